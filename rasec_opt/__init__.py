@@ -1,0 +1,1 @@
+"""rasec-opt: energy-constrained active palpation planning."""
