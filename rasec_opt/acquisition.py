@@ -1,0 +1,144 @@
+"""Acquisition terms of RASEC (Eq. 6-10) and the baselines' scores.
+
+All functions read a :class:`StepState` — the posterior on the grid and the
+robot's state — and return one score per grid point (N,). Larger is better.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.special import ndtr
+
+from .gp import GridGP
+from .robots import rotation_deg
+
+__all__ = [
+    "StepState",
+    "normalize",
+    "phi_terms",
+    "rasec_score",
+    "ils_ucb_score",
+    "ei_score",
+    "evr_score",
+]
+
+
+@dataclass
+class StepState:
+    """What every solver sees at step t (all grid arrays have length N).
+
+    Units: points in mm, angles in degrees, ``level`` in softness units.
+    ``prev_mm`` is x_{t−1} (the robot's current probe position; before the
+    first probe, the start position) and ``prev_base_deg`` its base angle.
+    """
+
+    grid: np.ndarray
+    mu: np.ndarray
+    sigma: np.ndarray
+    level: float
+    prev_mm: np.ndarray
+    prev_base_deg: float
+    grid_base_deg: np.ndarray
+    probed: np.ndarray
+    gp: GridGP
+    t: int
+    max_step_mm: float = math.inf
+    max_base_rotation_deg: float = math.inf
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    spacing_mm: float = 1.0
+    shape: tuple[int, int] | None = None
+    prev_joints_deg: np.ndarray | None = None
+    robot: object | None = None
+
+    @property
+    def distance_mm(self) -> np.ndarray:
+        """‖x − x_{t−1}‖ for every grid point."""
+        d = self.__dict__.get("_dist")
+        if d is None:
+            d = np.hypot(self.grid[:, 0] - self.prev_mm[0], self.grid[:, 1] - self.prev_mm[1])
+            self.__dict__["_dist"] = d
+        return d
+
+    @property
+    def rotation_deg(self) -> np.ndarray:
+        """|β(x) − β_{t−1}| for every grid point."""
+        r = self.__dict__.get("_rot")
+        if r is None:
+            r = rotation_deg(self.prev_base_deg, self.grid_base_deg)
+            self.__dict__["_rot"] = r
+        return r
+
+    def feasible_mask(self, slack: float = 1e-9) -> np.ndarray:
+        """Grid points within both hard limits of Eq. 1 (b, c)."""
+        return (self.distance_mm <= self.max_step_mm + slack) & (
+            self.rotation_deg <= self.max_base_rotation_deg + slack
+        )
+
+
+def normalize(v: np.ndarray) -> np.ndarray:
+    """Min-max normalisation to [0, 1]; a constant vector maps to 0 (never NaN)."""
+    v = np.asarray(v, dtype=float)
+    lo, hi = float(np.min(v)), float(np.max(v))
+    span = hi - lo
+    if not span > 1e-15 * max(1.0, abs(hi), abs(lo)):
+        return np.zeros_like(v)
+    return (v - lo) / span
+
+
+def phi_terms(s: StepState) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Φ1..Φ4 of Eq. 7-10, each normalised over the whole grid."""
+    return (
+        normalize(s.sigma),
+        normalize(np.abs(s.mu - s.level)),
+        normalize(s.distance_mm),
+        normalize(s.rotation_deg),
+    )
+
+
+def rasec_score(s: StepState, theta: float = 0.5, K_d: float = 0.5, K_beta: float = 0.5) -> np.ndarray:
+    """Eq. 6: (1−θ)Φ1 − θΦ2 − K_d Φ3 − K_β Φ4 (RAS: K_d = K_β = 0)."""
+    p1, p2, p3, p4 = phi_terms(s)
+    score = (1.0 - theta) * p1 - theta * p2
+    if K_d:
+        score = score - K_d * p3
+    if K_beta:
+        score = score - K_beta * p4
+    return score
+
+
+def ils_ucb_score(s: StepState, theta: float = 0.5) -> np.ndarray:
+    """ILS-UCB (Garg et al. 2016): (1−θ)σ − θ|μ − h|, not normalised."""
+    return (1.0 - theta) * s.sigma - theta * np.abs(s.mu - s.level)
+
+
+def ei_score(s: StepState, xi: float = 0.0) -> np.ndarray:
+    """Expected improvement over the softest value seen so far (softer = larger)."""
+    if s.gp.n == 0:
+        return s.sigma.copy()
+    best = float(np.max(s.gp.y)) + xi
+    sig = np.maximum(s.sigma, 1e-12)
+    z = (s.mu - best) / sig
+    return (s.mu - best) * ndtr(z) + sig * np.exp(-0.5 * z * z) / math.sqrt(2 * math.pi)
+
+
+def evr_score(s: StepState, candidates: int = 256) -> np.ndarray:
+    """Expected variance reduction Σᵢ Cov(xᵢ, x)² / (Var(x) + σ_n²), summed over the grid.
+
+    Exact for the ``candidates`` grid points of largest σ (the only ones that
+    can win: a probe's reduction is bounded by Var(x)²/(Var(x)+σ_n²)·N);
+    the rest score −inf. O(N·n·candidates) per step instead of O(N²·n).
+    """
+    gp = s.gp
+    var = s.sigma**2
+    m = min(int(candidates), len(var))
+    cand = np.argsort(-var, kind="stable")[:m]
+    C = gp.kernel(gp.grid, gp.grid[cand])
+    V = gp.grid_rows()
+    if len(V):
+        C -= V.T @ V[:, cand]
+    out = np.full(len(var), -np.inf)
+    out[cand] = np.einsum("ij,ij->j", C, C) / (var[cand] + gp.noise_var + 1e-12)
+    return out

@@ -1,0 +1,120 @@
+"""A simulated run: a :class:`~rasec_opt.planner.Planner` driven by a phantom's probe.
+
+There is no second loop here: the episode asks the planner, probes the
+phantom, tells the planner, and records metrics after each probe.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .metrics import prf1
+from .phantoms import Probe
+from .planner import Estimate, Planner
+from .problem import Problem
+
+__all__ = ["EpisodeResult", "run_episode"]
+
+
+@dataclass
+class EpisodeResult:
+    """Everything one seeded run measured; arrays have one entry per probe."""
+
+    problem: str
+    solver: str
+    seed: int
+    probes: np.ndarray            # (T, 3): x_mm, y_mm, value
+    precision: np.ndarray         # (T,)
+    recall: np.ndarray
+    f1: np.ndarray
+    f1_interior: np.ndarray       # F1 with boundary grid points left out
+    travel_mm: np.ndarray         # cumulative
+    rotation_deg: np.ndarray      # cumulative
+    step_travel_mm: np.ndarray
+    step_rotation_deg: np.ndarray
+    step_ms: np.ndarray
+    feasible: np.ndarray          # solver's own feasibility flag per step
+    fallback: np.ndarray          # solver fell back (diagnostics["fallback"])
+    violations: dict[str, float]
+    level: float
+    estimate: Estimate
+    planner: Planner = field(repr=False)
+    joints_deg: np.ndarray | None = None   # (T, 6) when the robot has joints
+    diagnostics: list[dict[str, Any]] = field(default_factory=list, repr=False)
+
+    @property
+    def final(self) -> dict[str, float]:
+        return {
+            "precision": float(self.precision[-1]),
+            "recall": float(self.recall[-1]),
+            "f1": float(self.f1[-1]),
+            "f1_interior": float(self.f1_interior[-1]),
+            "travel_mm": float(self.travel_mm[-1]),
+            "rotation_deg": float(self.rotation_deg[-1]),
+        }
+
+
+def run_episode(
+    problem: Problem,
+    solver: str = "rasec",
+    seed: int = 0,
+    n_probes: int | None = None,
+    solver_options: dict[str, Any] | None = None,
+    record_every_step: bool = True,
+) -> EpisodeResult:
+    """Run one seeded episode of ``n_probes`` (default: the problem's) probes.
+
+    The seed fixes the start position (for ``start_mm = "random"``), the
+    solver's random stream and the probe noise. Same seed, same result.
+    """
+    if problem.phantom is None:
+        raise ValueError(f"{problem.source}: an episode needs a phantom (the truth)")
+    T = int(n_probes or problem.n_probes)
+    planner = Planner(problem, solver, seed=seed, **(solver_options or {}))
+    noise_seed = np.random.SeedSequence([int(seed), 7919]).generate_state(1)[0]
+    probe = Probe(problem.phantom, problem.noise_std, seed=int(noise_seed))
+    truth = problem.truth_mask
+    interior = problem.interior_mask
+    P = np.zeros(T); R = np.zeros(T); F = np.zeros(T); FI = np.zeros(T)
+    ms = np.zeros(T)
+    feas = np.zeros(T, dtype=bool)
+    fb = np.zeros(T, dtype=bool)
+    diags: list[dict[str, Any]] = []
+    for t in range(T):
+        prop = planner.ask()
+        y = probe(prop.point_mm)
+        planner.tell(prop.point_mm, y)
+        ms[t] = prop.diagnostics.get("ask_ms", np.nan)
+        feas[t] = prop.feasible
+        fb[t] = bool(prop.diagnostics.get("fallback", False))
+        diags.append(planner.steps[-1].proposal)
+        if record_every_step or t == T - 1:
+            est_mask = planner.gp.mean >= planner.level()
+            P[t], R[t], F[t] = prf1(est_mask, truth)
+            FI[t] = prf1(est_mask, truth, where=interior)[2]
+    est = planner.estimate()
+    steps = planner.steps
+    d = np.array([s.travel_mm for s in steps])
+    r = np.array([s.rotation_deg for s in steps])
+    joints = None
+    if steps and steps[0].joints_deg is not None:
+        joints = np.array([s.joints_deg for s in steps])
+    return EpisodeResult(
+        problem=problem.name,
+        solver=planner.solver_name,
+        seed=int(seed),
+        probes=planner.probes,
+        precision=P, recall=R, f1=F, f1_interior=FI,
+        travel_mm=np.cumsum(d), rotation_deg=np.cumsum(r),
+        step_travel_mm=d, step_rotation_deg=r,
+        step_ms=ms, feasible=feas, fallback=fb,
+        violations=planner.violations(),
+        level=est.level,
+        estimate=est,
+        planner=planner,
+        joints_deg=joints,
+        diagnostics=diags,
+    )

@@ -1,0 +1,181 @@
+"""Truth softness fields (phantoms) and the simulated probe.
+
+A phantom is a set of regions (trachea rings) with softness λ inside, γ
+outside and (λ + γ)/2 on the boundary (paper §V-A), λ > γ. Regions are
+rectangles (optionally rotated) or polygons, in mm in the workspace frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Rect", "Polygon", "Phantom", "Probe", "random_rings"]
+
+#: points within this distance (mm) of a region's edge count as on the boundary
+BOUNDARY_TOL_MM = 1e-9
+
+
+@dataclass(frozen=True)
+class Polygon:
+    """A simple polygon given by its vertices (k x 2, mm), in either orientation."""
+
+    vertices_mm: tuple[tuple[float, float], ...]
+
+    def vertices(self) -> np.ndarray:
+        return np.asarray(self.vertices_mm, dtype=float)
+
+    def classify(self, P: np.ndarray) -> np.ndarray:
+        """+1 inside, 0 on the boundary (within BOUNDARY_TOL_MM), -1 outside."""
+        V = self.vertices()
+        x, y = P[:, 0], P[:, 1]
+        inside = np.zeros(len(P), dtype=bool)
+        dmin = np.full(len(P), np.inf)
+        for i in range(len(V)):
+            (x1, y1), (x2, y2) = V[i], V[(i + 1) % len(V)]
+            crosses = (y1 > y) != (y2 > y)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                xint = x1 + (y - y1) * (x2 - x1) / (y2 - y1)
+            inside ^= crosses & (x < xint)
+            ex, ey = x2 - x1, y2 - y1
+            L2 = ex * ex + ey * ey
+            t = np.clip(((x - x1) * ex + (y - y1) * ey) / L2, 0.0, 1.0) if L2 > 0 else 0.0
+            dmin = np.minimum(dmin, np.hypot(x - (x1 + t * ex), y - (y1 + t * ey)))
+        out = np.where(inside, 1, -1)
+        out[dmin <= BOUNDARY_TOL_MM] = 0
+        return out
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        V = self.vertices()
+        return V.min(axis=0), V.max(axis=0)
+
+
+def Rect(center_mm, size_mm, angle_deg: float = 0.0) -> Polygon:
+    """A rectangle ``size_mm = (width along x, height along y)`` rotated by ``angle_deg``."""
+    cx, cy = map(float, center_mm)
+    w, h = map(float, size_mm)
+    a = math.radians(angle_deg)
+    c, s = math.cos(a), math.sin(a)
+    corners = [(-w / 2, -h / 2), (w / 2, -h / 2), (w / 2, h / 2), (-w / 2, h / 2)]
+    verts = []
+    for u, v in corners:
+        x, y = cx + c * u - s * v, cy + s * u + c * v
+        # snap float noise so axis-aligned grid points land exactly on the edges
+        verts.append((round(x, 12), round(y, 12)))
+    return Polygon(tuple(verts))
+
+
+@dataclass(frozen=True)
+class Phantom:
+    """Softness field S(x): λ inside any region, γ outside, (λ+γ)/2 on a boundary."""
+
+    regions: tuple[Polygon, ...]
+    softness_inside: float = 1.0
+    softness_outside: float = 0.0
+
+    def __post_init__(self):
+        if not self.softness_inside > self.softness_outside:
+            raise ValueError(
+                "phantom: softness_inside (λ) must be greater than softness_outside (γ), got "
+                f"{self.softness_inside} <= {self.softness_outside}"
+            )
+
+    @property
+    def level(self) -> float:
+        """(λ + γ)/2: the softness that separates region from background."""
+        return 0.5 * (self.softness_inside + self.softness_outside)
+
+    def classify(self, points_mm: np.ndarray) -> np.ndarray:
+        """+1 inside some region, 0 on a boundary (and inside none), -1 outside all."""
+        P = np.atleast_2d(np.asarray(points_mm, dtype=float))
+        best = np.full(len(P), -1)
+        for region in self.regions:
+            best = np.maximum(best, region.classify(P))
+        return best
+
+    def softness(self, points_mm: np.ndarray) -> np.ndarray:
+        c = self.classify(points_mm)
+        lam, gam = self.softness_inside, self.softness_outside
+        return np.where(c > 0, lam, np.where(c < 0, gam, 0.5 * (lam + gam)))
+
+
+@dataclass
+class Probe:
+    """Simulated tactile probe: y = S(x) + ε, ε ~ N(0, noise_std²), seeded."""
+
+    phantom: Phantom
+    noise_std: float = 0.0
+    seed: int | None = 0
+    _rng: np.random.Generator = field(init=False, repr=False)
+
+    def __post_init__(self):
+        self._rng = np.random.default_rng(self.seed)
+
+    def __call__(self, point_mm) -> float:
+        s = float(self.phantom.softness(np.asarray(point_mm, dtype=float).reshape(1, 2))[0])
+        if self.noise_std > 0:
+            s += float(self._rng.normal(0.0, self.noise_std))
+        return s
+
+
+def random_rings(
+    seed: int,
+    size_mm: tuple[float, float] = (50.0, 50.0),
+    count: tuple[int, int] = (1, 3),
+    length_mm: tuple[float, float] = (20.0, 35.0),
+    width_mm: tuple[float, float] = (6.0, 12.0),
+    max_angle_deg: float = 20.0,
+    gap_mm: float = 2.0,
+    margin_mm: float = 1.0,
+    max_tries: int = 2000,
+) -> tuple[Polygon, ...]:
+    """A seeded random layout of 1-3 bands, rotated within ±max_angle_deg, not touching.
+
+    Bands are placed by rejection sampling: each must lie inside the workspace
+    (with ``margin_mm``) and keep ``gap_mm`` from the others (checked by
+    polygon distance on their vertices and edges). Deterministic for a seed.
+    """
+    rng = np.random.default_rng(seed)
+    half = np.asarray(size_mm, dtype=float) / 2.0
+    k = int(rng.integers(count[0], count[1] + 1))
+    for _ in range(max_tries):
+        placed: list[Polygon] = []
+        for _i in range(k):
+            for _t in range(200):
+                L = rng.uniform(*length_mm)
+                W = rng.uniform(*width_mm)
+                ang = rng.uniform(-max_angle_deg, max_angle_deg)
+                c = rng.uniform(-half, half)
+                poly = Rect(c, (L, W), ang)
+                lo, hi = poly.bounds()
+                if np.any(lo < -half + margin_mm) or np.any(hi > half - margin_mm):
+                    continue
+                if all(_poly_distance(poly, q) >= gap_mm for q in placed):
+                    placed.append(poly)
+                    break
+            else:
+                break
+        if len(placed) == k:
+            return tuple(placed)
+    raise RuntimeError(f"random_rings: could not place {k} bands in {max_tries} tries (seed {seed})")
+
+
+def _edge_points(V: np.ndarray, step_mm: float = 0.25) -> np.ndarray:
+    pts = []
+    for i in range(len(V)):
+        p1, p2 = V[i], V[(i + 1) % len(V)]
+        m = max(int(np.ceil(np.linalg.norm(p2 - p1) / step_mm)), 1)
+        t = np.arange(m)[:, None] / m
+        pts.append(p1 + t * (p2 - p1))
+    return np.vstack(pts)
+
+
+def _poly_distance(a: Polygon, b: Polygon) -> float:
+    """Distance between two polygons' boundaries (0 if they overlap), to ~0.1 mm."""
+    Pa, Pb = _edge_points(a.vertices()), _edge_points(b.vertices())
+    if np.any(b.classify(Pa) >= 0) or np.any(a.classify(Pb) >= 0):
+        return 0.0
+    d = np.sqrt(((Pa[:, None, :] - Pb[None, :, :]) ** 2).sum(-1))
+    return float(d.min())

@@ -1,0 +1,476 @@
+"""Problem instances: workspace, phantom, GP model, robot and limits; TOML loading.
+
+A problem file (``problems/*.toml``) looks like::
+
+    name = "paper_two_rings"
+    n_probes = 60
+
+    [workspace]
+    size_mm = [50, 50]
+    spacing_mm = 1.0
+
+    [phantom]
+    softness_inside = 1.0        # λ
+    softness_outside = 0.0       # γ
+    noise_std = 0.0
+    regions = [
+      { shape = "rect", center_mm = [0, -12], size_mm = [30, 10] },
+      { shape = "rect", center_mm = [0, 12], size_mm = [30, 10], angle_deg = 0 },
+    ]
+
+    [model]
+    kernel = "SE-OU"             # SE | OU | TP | SE-OU
+    params = { l1_mm = 4.0, l2_mm = 3.5, alpha = 0.25, beta = 0.1 }
+    noise_std = 1e-3
+    prior_mean = "level"         # "level" or a number
+    level = "fixed"              # "fixed" ((λ+γ)/2), "adaptive" (mid-range of data) or a number
+
+    [robot]
+    model = "planar"             # planar | ur5
+    base_mm = [0, -50]
+    start_mm = "random"          # or [x, y]; "random": a grid point drawn from the run's seed
+
+    [constraints]
+    max_step_mm = 10.0           # M (omit for none)
+    max_base_rotation_deg = 5.0  # N (omit for none)
+
+Every key is checked: an unknown key, a wrong type or a value out of range
+raises :class:`ProblemError` naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .kernels import Kernel, kernel_from_spec
+from .phantoms import Phantom, Polygon, Rect, random_rings
+from .robots import PlanarRobot, Robot
+
+__all__ = [
+    "Problem", "ProblemError", "Workspace", "load_problem", "problem_from_dict", "problem_to_dict",
+    "problem_paths", "PROBLEMS_DIR",
+]
+
+PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
+
+
+class ProblemError(ValueError):
+    """A problem file or description is invalid; the message names file and key."""
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """The square (or rectangular) patch Γ, origin at its centre, and its grid."""
+
+    size_mm: tuple[float, float] = (50.0, 50.0)
+    spacing_mm: float = 1.0
+
+    @cached_property
+    def axes(self) -> tuple[np.ndarray, np.ndarray]:
+        hx, hy = self.size_mm[0] / 2.0, self.size_mm[1] / 2.0
+        nx = int(round(self.size_mm[0] / self.spacing_mm)) + 1
+        ny = int(round(self.size_mm[1] / self.spacing_mm)) + 1
+        return np.linspace(-hx, hx, nx), np.linspace(-hy, hy, ny)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(ny, nx): grid arrays reshape to this, row = y."""
+        xs, ys = self.axes
+        return len(ys), len(xs)
+
+    @cached_property
+    def grid(self) -> np.ndarray:
+        """Candidate points (N x 2, mm), x fastest."""
+        xs, ys = self.axes
+        X, Y = np.meshgrid(xs, ys)
+        return np.column_stack([X.ravel(), Y.ravel()])
+
+    def contains(self, points_mm: np.ndarray, tol_mm: float = 1e-9) -> np.ndarray:
+        P = np.atleast_2d(np.asarray(points_mm, dtype=float))
+        hx, hy = self.size_mm[0] / 2.0 + tol_mm, self.size_mm[1] / 2.0 + tol_mm
+        return (np.abs(P[:, 0]) <= hx) & (np.abs(P[:, 1]) <= hy)
+
+    def nearest_index(self, point_mm) -> int:
+        xs, ys = self.axes
+        x, y = np.asarray(point_mm, dtype=float).reshape(2)
+        ix = int(np.clip(np.rint((x - xs[0]) / self.spacing_mm), 0, len(xs) - 1))
+        iy = int(np.clip(np.rint((y - ys[0]) / self.spacing_mm), 0, len(ys) - 1))
+        return iy * len(xs) + ix
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Everything a run needs: workspace, truth (optional), model, robot, limits.
+
+    ``phantom`` is ``None`` for a real robot (no truth). ``max_step_mm`` and
+    ``max_base_rotation_deg`` are the hard limits M and N of Eq. 1 (``inf``:
+    none). ``prior_mean`` is a number or ``"level"``; ``level`` is
+    ``"fixed"``, ``"adaptive"`` or a number.
+    """
+
+    name: str = "problem"
+    workspace: Workspace = field(default_factory=Workspace)
+    phantom: Phantom | None = None
+    noise_std: float = 0.0
+    n_probes: int = 60
+    kernel_name: str = "SE-OU"
+    kernel_params: dict[str, Any] = field(default_factory=dict)
+    model_noise_std: float = 1e-3
+    prior_mean: float | str = "level"
+    level: float | str = "fixed"
+    robot_model: str = "planar"
+    base_mm: tuple[float, float] = (0.0, -50.0)
+    start_mm: tuple[float, float] | str = "random"
+    tissue_center_m: tuple[float, float, float] | None = None
+    tcp_offset_m: tuple[float, float, float] | None = None
+    max_step_mm: float = math.inf
+    max_base_rotation_deg: float = math.inf
+    source: str = "<problem>"
+    random_layout: dict[str, Any] | None = None
+    layout_seed: int | None = None
+
+    # ---------------------------------------------------------------- derived
+    @property
+    def grid(self) -> np.ndarray:
+        return self.workspace.grid
+
+    def kernel(self) -> Kernel:
+        return kernel_from_spec(self.kernel_name, self.kernel_params, where=f"{self.source}: model")
+
+    @cached_property
+    def robot(self) -> Robot:
+        if self.robot_model == "planar":
+            return PlanarRobot(tuple(self.base_mm))
+        if self.robot_model == "ur5":
+            from .ur5 import UR5Robot, tissue_frame
+
+            kwargs: dict[str, Any] = {}
+            if self.tissue_center_m is not None:
+                kwargs["tissue_frame"] = tissue_frame(center_m=tuple(self.tissue_center_m))
+            if self.tcp_offset_m is not None:
+                kwargs["tcp_offset_m"] = tuple(self.tcp_offset_m)
+            return UR5Robot(self.grid, **kwargs)
+        raise ProblemError(f"{self.source}: robot.model: expected 'planar' or 'ur5', got {self.robot_model!r}")
+
+    @cached_property
+    def grid_base_angle_deg(self) -> np.ndarray:
+        return np.asarray(self.robot.base_angle_deg(self.grid), dtype=float)
+
+    def fixed_level(self) -> float:
+        """The level h when it does not adapt to data."""
+        if isinstance(self.level, (int, float)):
+            return float(self.level)
+        if self.phantom is None:
+            raise ProblemError(
+                f"{self.source}: model.level: a problem without a phantom needs a numeric level "
+                "or level = 'adaptive'"
+            )
+        return self.phantom.level
+
+    @cached_property
+    def truth_mask(self) -> np.ndarray:
+        """True region on the grid, {S ≥ h}: boundary points count as inside."""
+        if self.phantom is None:
+            raise ProblemError(f"{self.source}: no phantom, so no truth")
+        return self.phantom.classify(self.grid) >= 0
+
+    @cached_property
+    def interior_mask(self) -> np.ndarray:
+        """Grid points strictly inside or strictly outside (boundary left out)."""
+        return self.phantom.classify(self.grid) != 0
+
+    def with_overrides(self, **changes: Any) -> Problem:
+        """A copy with some fields changed (e.g. ``robot_model="ur5"``), re-validated."""
+        p = replace(self, **changes)
+        _validate(p)
+        return p
+
+    def with_layout(self, seed: int) -> Problem:
+        """For a random-layout problem: the layout drawn with ``seed``."""
+        if self.random_layout is None:
+            return self
+        ph = self.phantom
+        regions = random_rings(seed, size_mm=self.workspace.size_mm, **self.random_layout)
+        return replace(
+            self,
+            phantom=Phantom(regions, ph.softness_inside, ph.softness_outside),
+            layout_seed=int(seed),
+            name=f"{self.name}[{seed}]",
+        )
+
+
+# ------------------------------------------------------------------ loading
+def problem_paths(directory: Path | None = None) -> list[Path]:
+    """Every ``*.toml`` under ``problems/`` (sorted)."""
+    return sorted((directory or PROBLEMS_DIR).glob("*.toml"))
+
+
+def resolve_problem_path(name_or_path: str | Path) -> Path:
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    for base in (Path.cwd() / "problems", PROBLEMS_DIR):
+        cand = base / (p.name if p.suffix == ".toml" else p.name + ".toml")
+        if cand.is_file():
+            return cand
+    known = ", ".join(q.stem for q in problem_paths())
+    raise ProblemError(f"{name_or_path}: no such problem file (known problems: {known})")
+
+
+def load_problem(name_or_path: str | Path) -> Problem:
+    """Load and validate a problem file by path or by name (``problems/NAME.toml``)."""
+    path = resolve_problem_path(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ProblemError(f"{path}: not valid TOML: {exc}") from None
+    return problem_from_dict(data, source=str(path), default_name=path.stem)
+
+
+_TOP = {"name", "description", "n_probes", "workspace", "phantom", "model", "robot", "constraints"}
+_SECTIONS = {
+    "workspace": {"size_mm", "spacing_mm"},
+    "phantom": {"softness_inside", "softness_outside", "noise_std", "regions", "random"},
+    "model": {"kernel", "params", "noise_std", "prior_mean", "level"},
+    "robot": {"model", "base_mm", "start_mm", "tissue_center_m", "tcp_offset_m"},
+    "constraints": {"max_step_mm", "max_base_rotation_deg"},
+}
+_RANDOM = {"count", "length_mm", "width_mm", "max_angle_deg", "gap_mm", "margin_mm", "seed"}
+
+
+def _check_keys(d: dict, allowed: set[str], where: str) -> None:
+    if not isinstance(d, dict):
+        raise ProblemError(f"{where}: expected a table, got {type(d).__name__}")
+    unknown = sorted(set(d) - allowed)
+    if unknown:
+        raise ProblemError(f"{where}: unknown key {unknown[0]!r}; expected one of {sorted(allowed)}")
+
+
+def _num(d: dict, key: str, where: str, default=None, positive=False, nonneg=False, integer=False):
+    if key not in d:
+        if default is None:
+            raise ProblemError(f"{where}.{key}: missing (required)")
+        return default
+    v = d[key]
+    ok = isinstance(v, int) if integer else isinstance(v, (int, float))
+    if isinstance(v, bool) or not ok or not math.isfinite(v):
+        kind = "an integer" if integer else "a finite number"
+        raise ProblemError(f"{where}.{key}: expected {kind}, got {v!r}")
+    if positive and not v > 0:
+        raise ProblemError(f"{where}.{key}: expected a positive number, got {v!r}")
+    if nonneg and not v >= 0:
+        raise ProblemError(f"{where}.{key}: expected a number >= 0, got {v!r}")
+    return v
+
+
+def _pair(d: dict, key: str, where: str, default=None, positive=False) -> tuple[float, ...]:
+    if key not in d:
+        if default is None:
+            raise ProblemError(f"{where}.{key}: missing (required)")
+        return tuple(default)
+    v = d[key]
+    if (
+        not isinstance(v, list)
+        or len(v) != 2
+        or not all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in v)
+    ):
+        raise ProblemError(f"{where}.{key}: expected [x, y] (two finite numbers), got {v!r}")
+    if positive and not all(a > 0 for a in v):
+        raise ProblemError(f"{where}.{key}: expected positive sizes, got {v!r}")
+    return tuple(float(a) for a in v)
+
+
+def _region(d: dict, where: str) -> Polygon:
+    shape = d.get("shape", "rect") if isinstance(d, dict) else None
+    if shape == "rect":
+        _check_keys(d, {"shape", "center_mm", "size_mm", "angle_deg"}, where)
+        return Rect(
+            _pair(d, "center_mm", where),
+            _pair(d, "size_mm", where, positive=True),
+            _num(d, "angle_deg", where, default=0.0),
+        )
+    if shape == "polygon":
+        _check_keys(d, {"shape", "vertices_mm"}, where)
+        v = d.get("vertices_mm")
+        if not isinstance(v, list) or len(v) < 3:
+            raise ProblemError(f"{where}.vertices_mm: expected a list of >= 3 [x, y] points")
+        pts = tuple(_pair({"p": p}, "p", f"{where}.vertices_mm[{i}]") for i, p in enumerate(v))
+        return Polygon(pts)
+    raise ProblemError(f"{where}.shape: expected 'rect' or 'polygon', got {shape!r}")
+
+
+def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "problem") -> Problem:
+    """Build a :class:`Problem` from a parsed TOML/JSON dictionary, validating every key."""
+    _check_keys(data, _TOP, source)
+    for sec, keys in _SECTIONS.items():
+        if sec in data:
+            _check_keys(data[sec], keys, f"{source}: {sec}")
+    ws_d = data.get("workspace", {})
+    W = f"{source}: workspace"
+    ws = Workspace(
+        _pair(ws_d, "size_mm", W, default=(50.0, 50.0), positive=True),
+        float(_num(ws_d, "spacing_mm", W, default=1.0, positive=True)),
+    )
+    phantom = None
+    noise_std = 0.0
+    random_layout = None
+    if "phantom" in data:
+        ph = data["phantom"]
+        P = f"{source}: phantom"
+        lam = float(_num(ph, "softness_inside", P, default=1.0))
+        gam = float(_num(ph, "softness_outside", P, default=0.0))
+        if not lam > gam:
+            raise ProblemError(f"{P}.softness_inside: expected > softness_outside ({gam}), got {lam}")
+        noise_std = float(_num(ph, "noise_std", P, default=0.0, nonneg=True))
+        if "random" in ph:
+            rnd = ph["random"]
+            _check_keys(rnd, _RANDOM, f"{P}.random")
+            random_layout = {}
+            for key in ("count", "length_mm", "width_mm"):
+                if key in rnd:
+                    random_layout[key] = _pair(rnd, key, f"{P}.random", positive=True)
+            if "count" in random_layout:
+                random_layout["count"] = tuple(int(c) for c in random_layout["count"])
+            for key in ("max_angle_deg", "gap_mm", "margin_mm"):
+                if key in rnd:
+                    random_layout[key] = float(_num(rnd, key, f"{P}.random", nonneg=True))
+            seed = int(_num(rnd, "seed", f"{P}.random", default=0, integer=True))
+            regions = random_rings(seed, size_mm=ws.size_mm, **random_layout)
+        else:
+            regs = ph.get("regions")
+            if not isinstance(regs, list) or not regs:
+                raise ProblemError(f"{P}.regions: missing (required: a list of regions, or [phantom.random])")
+            regions = tuple(_region(r, f"{P}.regions[{i}]") for i, r in enumerate(regs))
+        phantom = Phantom(regions, lam, gam)
+
+    m = data.get("model", {})
+    M = f"{source}: model"
+    kname = m.get("kernel", "SE-OU")
+    kparams = m.get("params", {})
+    if not isinstance(kparams, dict):
+        raise ProblemError(f"{M}.params: expected a table of kernel parameters")
+    prior_mean = m.get("prior_mean", "level")
+    if not (prior_mean == "level" or (isinstance(prior_mean, (int, float)) and not isinstance(prior_mean, bool) and math.isfinite(prior_mean))):
+        raise ProblemError(f"{M}.prior_mean: expected 'level' or a number, got {prior_mean!r}")
+    level = m.get("level", "fixed")
+    if not (level in ("fixed", "adaptive") or (isinstance(level, (int, float)) and not isinstance(level, bool) and math.isfinite(level))):
+        raise ProblemError(f"{M}.level: expected 'fixed', 'adaptive' or a number, got {level!r}")
+
+    r = data.get("robot", {})
+    R = f"{source}: robot"
+    robot_model = r.get("model", "planar")
+    if robot_model not in ("planar", "ur5"):
+        raise ProblemError(f"{R}.model: expected 'planar' or 'ur5', got {robot_model!r}")
+    tc = r.get("tissue_center_m")
+    if tc is not None and (not isinstance(tc, list) or len(tc) != 3):
+        raise ProblemError(f"{R}.tissue_center_m: expected [x, y, z] in metres, got {tc!r}")
+    tcp = r.get("tcp_offset_m")
+    if tcp is not None and (not isinstance(tcp, list) or len(tcp) != 3):
+        raise ProblemError(f"{R}.tcp_offset_m: expected [x, y, z] in metres, got {tcp!r}")
+
+    c = data.get("constraints", {})
+    C = f"{source}: constraints"
+    n_probes = data.get("n_probes", 60)
+    if isinstance(n_probes, bool) or not isinstance(n_probes, int) or n_probes < 1:
+        raise ProblemError(f"{source}: n_probes: expected a positive integer, got {n_probes!r}")
+    prob = Problem(
+        name=str(data.get("name", default_name)),
+        workspace=ws,
+        phantom=phantom,
+        noise_std=noise_std,
+        n_probes=n_probes,
+        kernel_name=kname,
+        kernel_params=dict(kparams),
+        model_noise_std=float(_num(m, "noise_std", M, default=1e-3, nonneg=True)),
+        prior_mean=prior_mean,
+        level=level,
+        robot_model=robot_model,
+        base_mm=_pair(r, "base_mm", R, default=(0.0, -50.0)),
+        start_mm="random" if r.get("start_mm", "random") == "random" else _pair(r, "start_mm", R),
+        tissue_center_m=None if tc is None else tuple(float(a) for a in tc),
+        tcp_offset_m=None if tcp is None else tuple(float(a) for a in tcp),
+        max_step_mm=float(_num(c, "max_step_mm", C, default=math.inf, positive=True)) if "max_step_mm" in c else math.inf,
+        max_base_rotation_deg=float(_num(c, "max_base_rotation_deg", C, positive=True)) if "max_base_rotation_deg" in c else math.inf,
+        source=source,
+        random_layout=random_layout,
+    )
+    _validate(prob)
+    return prob
+
+
+def _validate(p: Problem) -> None:
+    """Cross-field checks shared by files, dicts and overrides."""
+    src = p.source
+    p.kernel()  # raises with the key named
+    if p.phantom is not None:
+        for i, region in enumerate(p.phantom.regions):
+            lo, hi = region.bounds()
+            half = np.asarray(p.workspace.size_mm) / 2.0
+            if np.any(lo < -half - 1e-9) or np.any(hi > half + 1e-9):
+                raise ProblemError(
+                    f"{src}: phantom.regions[{i}]: region spans {lo.round(3).tolist()}..{hi.round(3).tolist()} mm, "
+                    f"outside the workspace ±{half.tolist()} mm"
+                )
+    if p.start_mm != "random" and not p.workspace.contains(np.asarray(p.start_mm))[0]:
+        raise ProblemError(f"{src}: robot.start_mm: {list(p.start_mm)} is outside the workspace")
+    if p.max_step_mm < p.workspace.spacing_mm:
+        raise ProblemError(
+            f"{src}: constraints.max_step_mm: {p.max_step_mm} mm is below the grid spacing "
+            f"{p.workspace.spacing_mm} mm, so no grid point is reachable in one step; "
+            "expected max_step_mm >= spacing_mm"
+        )
+    if not p.max_base_rotation_deg > 0:
+        raise ProblemError(f"{src}: constraints.max_base_rotation_deg: expected > 0, got {p.max_base_rotation_deg}")
+    if p.robot_model not in ("planar", "ur5"):
+        raise ProblemError(f"{src}: robot.model: expected 'planar' or 'ur5', got {p.robot_model!r}")
+    if p.n_probes < 1:
+        raise ProblemError(f"{src}: n_probes: expected a positive integer, got {p.n_probes}")
+
+
+def problem_to_dict(p: Problem) -> dict[str, Any]:
+    """The problem in the file schema (regions as explicit polygons): round-trips
+    through :func:`problem_from_dict`. Used by saved planner states."""
+    d: dict[str, Any] = {
+        "name": p.name,
+        "n_probes": p.n_probes,
+        "workspace": {"size_mm": list(p.workspace.size_mm), "spacing_mm": p.workspace.spacing_mm},
+        "model": {
+            "kernel": p.kernel_name,
+            "params": dict(p.kernel_params),
+            "noise_std": p.model_noise_std,
+            "prior_mean": p.prior_mean,
+            "level": p.level,
+        },
+        "robot": {
+            "model": p.robot_model,
+            "base_mm": list(p.base_mm),
+            "start_mm": p.start_mm if isinstance(p.start_mm, str) else list(p.start_mm),
+        },
+        "constraints": {},
+    }
+    if p.tissue_center_m is not None:
+        d["robot"]["tissue_center_m"] = list(p.tissue_center_m)
+    if p.tcp_offset_m is not None:
+        d["robot"]["tcp_offset_m"] = list(p.tcp_offset_m)
+    if math.isfinite(p.max_step_mm):
+        d["constraints"]["max_step_mm"] = p.max_step_mm
+    if math.isfinite(p.max_base_rotation_deg):
+        d["constraints"]["max_base_rotation_deg"] = p.max_base_rotation_deg
+    if p.phantom is not None:
+        d["phantom"] = {
+            "softness_inside": p.phantom.softness_inside,
+            "softness_outside": p.phantom.softness_outside,
+            "noise_std": p.noise_std,
+            "regions": [
+                {"shape": "polygon", "vertices_mm": [list(v) for v in r.vertices_mm]}
+                for r in p.phantom.regions
+            ],
+        }
+    return d

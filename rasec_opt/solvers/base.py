@@ -1,0 +1,91 @@
+"""What every solver takes and returns, and the registry by name."""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from ..acquisition import StepState
+
+__all__ = ["Proposal", "Solver", "register", "make_solver", "solver_names", "SolverError", "argmax_first"]
+
+
+class SolverError(ValueError):
+    """Unknown solver name or option."""
+
+
+@dataclass
+class Proposal:
+    """A solver's answer: where to probe next.
+
+    ``point_mm`` (2,) in the workspace frame; ``index`` its grid index (or
+    ``None`` off the grid); ``joints_deg`` (6,) when the robot model has
+    joints; ``objective`` the value of the solver's own objective;
+    ``feasible`` whether the move satisfies both hard limits; ``diagnostics``
+    solver-specific facts (time_ms, status, iterations, fallback, …).
+    """
+
+    point_mm: np.ndarray
+    index: int | None
+    objective: float
+    feasible: bool = True
+    joints_deg: np.ndarray | None = None
+    diagnostics: dict[str, Any] = field(default_factory=dict)
+
+
+class Solver:
+    """Base class: ``propose(state) -> Proposal``; ``reset(problem, rng)`` per episode."""
+
+    name: str = "solver"
+
+    def reset(self, problem: Any, rng: np.random.Generator) -> None:  # noqa: D401
+        """Forget per-episode state (called once before the first step)."""
+
+    def propose(self, state: StepState) -> Proposal:
+        raise NotImplementedError
+
+    def options(self) -> dict[str, Any]:
+        return {}
+
+
+_REGISTRY: dict[str, Callable[..., Solver]] = {}
+
+
+def register(name: str) -> Callable[[type], type]:
+    """Class decorator: make a solver available to :func:`make_solver` by ``name``."""
+
+    def deco(cls: type) -> type:
+        cls.name = name
+        _REGISTRY[name] = cls
+        return cls
+
+    return deco
+
+
+def solver_names() -> list[str]:
+    return sorted(_REGISTRY)
+
+
+def make_solver(name: str, **options: Any) -> Solver:
+    """Build a registered solver; unknown names or options raise :class:`SolverError`."""
+    if name not in _REGISTRY:
+        raise SolverError(f"solver: expected one of {solver_names()}, got {name!r}")
+    cls = _REGISTRY[name]
+    params = inspect.signature(cls.__init__).parameters
+    allowed = [p for p in params if p != "self"]
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise SolverError(f"solver {name}: unknown option {unknown[0]!r}; expected some of {allowed}")
+    try:
+        return cls(**options)
+    except (TypeError, ValueError) as exc:
+        raise SolverError(f"solver {name}: {exc}") from None
+
+
+def argmax_first(score: np.ndarray, allowed: np.ndarray | None = None) -> int:
+    """Index of the largest score among ``allowed`` (lowest index wins ties)."""
+    s = np.where(allowed, score, -np.inf) if allowed is not None else score
+    return int(np.argmax(s))
