@@ -408,6 +408,14 @@ class UR5Robot:
         self.probe_rotation = probe_rotation(T, self.probe_yaw_deg)
         self._ik = _IKSolver(self.model, self.tcp_offset_m, self.probe_rotation)
         self._d4 = shoulder_offset_m(self.model)
+        # constants of the cheap reachability pre-check (_unreachable_reason)
+        R = self.probe_rotation
+        w3Mt = self.model.frames[self._ik.fid].placement  # tool0 in wrist_3 joint frame
+        self._tip_to_wrist3_m = R @ self.tcp_offset_m + R @ w3Mt.rotation.T @ w3Mt.translation
+        self._shoulder_m = self.model.jointPlacements[1].translation.copy()
+        self._reach_m = float(
+            sum(np.linalg.norm(self.model.jointPlacements[i].translation) for i in range(2, 7))
+        )
         self._grid_mm = pts.copy()
         self._grid_mm.setflags(write=False)
         from scipy.spatial import cKDTree
@@ -493,29 +501,20 @@ class UR5Robot:
     # -------------------------------------------------------------- internals
     def _unreachable_reason(self, p_tip: np.ndarray) -> str | None:
         """Cheap necessary-condition checks; ``None`` if the point may be reachable."""
-        import pinocchio as pin
-
-        model = self.model
-        R = self.probe_rotation
-        p_tool0 = p_tip - R @ self.tcp_offset_m
-        w3Mt = model.frames[self._ik.fid].placement  # tool0 in its parent joint (wrist_3)
-        R_w3 = R @ w3Mt.rotation.T
-        w = p_tool0 - R_w3 @ w3Mt.translation  # wrist-3 joint origin
+        # wrist-3 joint origin: fixed offset from the tip since the tool pose is fixed
+        w = p_tip - self._tip_to_wrist3_m
         r_xy = float(np.hypot(w[0], w[1]))
         if r_xy < abs(self._d4) - 1e-9:
             return (
                 f"inside the inner cylinder: wrist-3 centre {r_xy * 1e3:.1f} mm from the "
                 f"shoulder-pan axis < shoulder offset d4 = {abs(self._d4) * 1e3:.2f} mm"
             )
-        shoulder = model.jointPlacements[1].translation
-        reach = float(sum(np.linalg.norm(model.jointPlacements[i].translation) for i in range(2, 7)))
-        dist = float(np.linalg.norm(w - shoulder))
-        if dist > reach:
+        dist = float(np.linalg.norm(w - self._shoulder_m))
+        if dist > self._reach_m:
             return (
                 f"beyond reach: wrist-3 centre {dist * 1e3:.1f} mm from the shoulder > "
-                f"max {reach * 1e3:.1f} mm"
+                f"max {self._reach_m * 1e3:.1f} mm"
             )
-        del pin
         return None
 
     def _solve_point(self, p_des: np.ndarray, q_seed: np.ndarray, p_seed: np.ndarray | None = None):
@@ -536,8 +535,8 @@ class UR5Robot:
                 q = qc
         if not ok:
             return q, False, (
-                f"IK did not converge (position error {pe * 1e3:.3g} mm, "
-                f"axis error {np.rad2deg(re):.3g} deg): near a singularity or the workspace boundary"
+                f"IK did not converge (outside the workspace, or at a singularity / joint "
+                f"limit; best position error {pe * 1e3:.3g} mm, axis error {np.rad2deg(re):.3g} deg)"
             )
         if not self._ik.within_limits(q):
             return q, False, (
