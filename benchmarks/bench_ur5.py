@@ -19,10 +19,10 @@ try:
 except ImportError:  # running from a checkout without installation
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-import casadi as ca  # noqa: E402
-import pinocchio as pin  # noqa: E402
+import casadi as ca
+import pinocchio as pin
 
-from rasec_opt.ur5 import (  # noqa: E402
+from rasec_opt.ur5 import (
     UR5Robot,
     casadi_fk,
     casadi_tip_in_plane_mm,
@@ -74,10 +74,12 @@ def main() -> None:
     robots = {}
     for n in (51, 101):
         P = grid(n)
-        tmin, tmed, r = timeit(lambda: UR5Robot(P), repeat=3 if n == 51 else 2)
+        tmin, tmed, r = timeit(lambda P=P: UR5Robot(P), repeat=3 if n == 51 else 2)
         robots[n] = r
-        print(f"{n}x{n} ({len(P)} pts): min {tmin:.3f} s, median {tmed:.3f} s "
-              f"({1e6 * tmin / len(P):.0f} us/pt)")
+        print(
+            f"{n}x{n} ({len(P)} pts): min {tmin:.3f} s, median {tmed:.3f} s "
+            f"({1e6 * tmin / len(P):.0f} us/pt)"
+        )
 
     r = robots[51]
     targets = r.plane_to_base_m(r.grid_points_mm)
@@ -96,10 +98,14 @@ def main() -> None:
     dbdx = np.gradient(b, 1.0, axis=0)
     dbdy = np.gradient(b, 1.0, axis=1)
     c = 25
-    print(f"shoulder pan over patch: {b.min():.3f} .. {b.max():.3f} deg "
-          f"(span {b.max() - b.min():.3f} deg)")
-    print(f"shoulder pan rate at centre: d/dx {dbdx[c, c]:.4f} deg/mm, d/dy {dbdy[c, c]:.4f} deg/mm, "
-          f"|grad| max over patch {np.hypot(dbdx, dbdy).max():.4f} deg/mm")
+    print(
+        f"shoulder pan over patch: {b.min():.3f} .. {b.max():.3f} deg "
+        f"(span {b.max() - b.min():.3f} deg)"
+    )
+    print(
+        f"shoulder pan rate at centre: d/dx {dbdx[c, c]:.4f} deg/mm, d/dy {dbdy[c, c]:.4f} deg/mm, "
+        f"|grad| max over patch {np.hypot(dbdx, dbdy).max():.4f} deg/mm"
+    )
     print(f"inner-cylinder radius (shoulder offset d4): {1e3 * shoulder_offset_m():.3f} mm")
     print("joint ranges over the 51x51 patch [deg]:")
     for k, nm in enumerate(r.joint_names):
@@ -111,7 +117,9 @@ def main() -> None:
     tmin, tmed, _ = timeit(lambda: r.joints_deg(pts), repeat=3)
     print(f"joints_deg, 1000 random off-grid points: {1e6 * tmin / len(pts):.1f} us/pt")
     tmin, _, _ = timeit(lambda: r.joints_deg(r.grid_points_mm), repeat=3)
-    print(f"joints_deg, {len(r.grid_points_mm)} cached grid points: {1e6 * tmin / len(r.grid_points_mm):.2f} us/pt")
+    print(
+        f"joints_deg, {len(r.grid_points_mm)} cached grid points: {1e6 * tmin / len(r.grid_points_mm):.2f} us/pt"
+    )
 
     print("\n== FK ==")
     f = casadi_fk()
@@ -137,6 +145,7 @@ def main() -> None:
 
     tmin, _, _ = timeit(pin_fk, repeat=3)
     print(f"pinocchio forwardKinematics + updateFramePlacements: {1e6 * tmin / N:.1f} us")
+
 
 if __name__ == "__main__":
     main()

@@ -42,25 +42,26 @@ from __future__ import annotations
 import functools
 import importlib.metadata
 import pathlib
+import site
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 __all__ = [
-    "TABLE_Z_M",
-    "PATCH_CENTER_X_M",
-    "DEFAULT_TCP_OFFSET_M",
     "DEFAULT_HOME_JOINTS_DEG",
+    "DEFAULT_TCP_OFFSET_M",
+    "PATCH_CENTER_X_M",
+    "TABLE_Z_M",
     "TOOL_FRAME",
-    "ur5_urdf_path",
-    "load_ur5_model",
-    "tissue_frame",
-    "probe_rotation",
-    "shoulder_offset_m",
     "UR5Robot",
     "casadi_fk",
     "casadi_tip_in_plane_mm",
+    "load_ur5_model",
+    "probe_rotation",
+    "shoulder_offset_m",
+    "tissue_frame",
+    "ur5_urdf_path",
 ]
 
 #: Height of the tissue surface (patch plane) in the base frame [m].
@@ -111,13 +112,11 @@ def ur5_urdf_path() -> pathlib.Path:
         tried.append("<distribution 'example-robot-data' not installed>")
 
     roots: list[pathlib.Path] = []
-    try:
-        import site
-
-        roots += [pathlib.Path(p) for p in site.getsitepackages()]
-        roots.append(pathlib.Path(site.getusersitepackages()))
-    except Exception:  # pragma: no cover - e.g. virtualenv without site funcs
-        pass
+    # (old virtualenv `site` modules lack these functions)
+    roots += [pathlib.Path(p) for p in getattr(site, "getsitepackages", list)()]
+    user_site = getattr(site, "getusersitepackages", lambda: None)()
+    if user_site:
+        roots.append(pathlib.Path(user_site))
     roots += [pathlib.Path(p) for p in sys.path if p]
     for prefix in {sys.prefix, sys.exec_prefix, getattr(sys, "base_prefix", sys.prefix)}:
         pre = pathlib.Path(prefix)
@@ -125,7 +124,10 @@ def ur5_urdf_path() -> pathlib.Path:
         roots += list(pre.glob("lib/python*/site-packages"))
     seen: set[pathlib.Path] = set()
     for root in roots:
-        for cand in (root / _ERD_SHARE_REL / _URDF_REL, root / "share/example-robot-data" / _URDF_REL):
+        for cand in (
+            root / _ERD_SHARE_REL / _URDF_REL,
+            root / "share/example-robot-data" / _URDF_REL,
+        ):
             if cand in seen:
                 continue
             seen.add(cand)
@@ -139,7 +141,7 @@ def ur5_urdf_path() -> pathlib.Path:
     )
 
 
-@functools.lru_cache(maxsize=None)
+@functools.lru_cache(maxsize=None)  # noqa: UP033 - explicit lru_cache by design
 def load_ur5_model():
     """Load (once) the UR5 pinocchio ``Model`` from the example-robot-data URDF.
 
@@ -427,7 +429,9 @@ class UR5Robot:
         self._grid_q_deg.setflags(write=False)
 
     # ---------------------------------------------------------------- frames
-    def plane_to_base_m(self, points_mm: np.ndarray, height_mm: float | np.ndarray = 0.0) -> np.ndarray:
+    def plane_to_base_m(
+        self, points_mm: np.ndarray, height_mm: float | np.ndarray = 0.0
+    ) -> np.ndarray:
         """Tissue-frame points (x_mm, y_mm[, height]) -> base-frame positions (n, 3) [m]."""
         P = np.atleast_2d(np.asarray(points_mm, dtype=float))
         h = np.broadcast_to(np.asarray(height_mm, dtype=float), (len(P),))
@@ -453,6 +457,14 @@ class UR5Robot:
         """Numeric FK: ``(tip_position_m (3,), probe_axis (3,))`` in the base frame."""
         p, R = self._ik.tip(np.asarray(q_rad, dtype=float).reshape(6))
         return p.copy(), R[:, 2].copy()
+
+    def casadi_fk(self):
+        """:func:`casadi_fk` with this robot's tcp offset (q [rad] -> tip [m], axis)."""
+        return casadi_fk(self.model, self.tcp_offset_m)
+
+    def casadi_tip_in_plane_mm(self):
+        """:func:`casadi_tip_in_plane_mm` for this robot's tissue frame and tcp offset."""
+        return casadi_tip_in_plane_mm(self.tissue_frame, self.model, self.tcp_offset_m)
 
     # -------------------------------------------------------------------- IK
     @property
@@ -483,9 +495,10 @@ class UR5Robot:
         off = np.flatnonzero(dist > 1e-9)
         if len(off):
             targets = self.plane_to_base_m(P[off])
+            seeds_at = self.plane_to_base_m(self._grid_mm[nn[off]])
             bad = []
             for j, i in enumerate(off):
-                q, ok, reason = self._solve_point(targets[j], self._grid_q[nn[i]])
+                q, ok, reason = self._solve_point(targets[j], self._grid_q[nn[i]], seeds_at[j])
                 if not ok:
                     bad.append((P[i], reason))
                 else:
@@ -534,24 +547,34 @@ class UR5Robot:
             if ok:
                 q = qc
         if not ok:
-            return q, False, (
-                f"IK did not converge (outside the workspace, or at a singularity / joint "
-                f"limit; best position error {pe * 1e3:.3g} mm, axis error {np.rad2deg(re):.3g} deg)"
+            return (
+                q,
+                False,
+                (
+                    f"IK did not converge (outside the workspace, or at a singularity / joint "
+                    f"limit; best position error {pe * 1e3:.3g} mm, axis error {np.rad2deg(re):.3g} deg)"
+                ),
             )
         if not self._ik.within_limits(q):
-            return q, False, (
-                "solution violates joint limits: q = "
-                + np.array2string(np.rad2deg(q), precision=1)
-                + " deg"
+            return (
+                q,
+                False,
+                (
+                    "solution violates joint limits: q = "
+                    + np.array2string(np.rad2deg(q), precision=1)
+                    + " deg"
+                ),
             )
         return q, True, ""
 
     def _format_failures(self, bad, n_total: int) -> str:
-        lines = [
+        origin = np.round(self.tissue_frame[:3, 3], 4).tolist()
+        head = (
             f"UR5: {len(bad)} of {n_total} patch points are unreachable with the probe "
-            f"normal to the tissue (tissue origin {np.round(self.tissue_frame[:3, 3], 4).tolist()} m, "
+            f"normal to the tissue (tissue origin {origin} m, "
             f"tcp offset {self.tcp_offset_m.tolist()} m):"
-        ]
+        )
+        lines = [head]
         for p, reason in bad[:10]:
             lines.append(f"  ({p[0]:.3f}, {p[1]:.3f}) mm: {reason}")
         if len(bad) > 10:
@@ -719,5 +742,9 @@ def casadi_tip_in_plane_mm(
     align = 1 - ca.dot(axis, -n)
     tang = ca.vertcat(ca.dot(axis, ca.DM(T[:3, 0])), ca.dot(axis, ca.DM(T[:3, 1])))
     return ca.Function(
-        "ur5_tip_plane", [q], [local_mm, align, tang], ["q"], ["tip_mm", "align_err", "axis_tangent"]
+        "ur5_tip_plane",
+        [q],
+        [local_mm, align, tang],
+        ["q"],
+        ["tip_mm", "align_err", "axis_tangent"],
     )

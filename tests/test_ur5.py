@@ -131,11 +131,16 @@ def test_casadi_fk_default_and_robot_fk(robot):
 def test_casadi_fk_unaligned_revolute_joint():
     """The model walker also handles RevoluteUnaligned joints."""
     model = pin.Model()
-    j1 = model.addJoint(0, pin.JointModelRevoluteUnaligned(np.array([0.0, 0.6, 0.8])),
-                        pin.SE3(pin.rpy.rpyToMatrix(0.1, 0.2, 0.3), np.array([0.1, 0, 0.2])), "j1")
+    j1 = model.addJoint(
+        0,
+        pin.JointModelRevoluteUnaligned(np.array([0.0, 0.6, 0.8])),
+        pin.SE3(pin.rpy.rpyToMatrix(0.1, 0.2, 0.3), np.array([0.1, 0, 0.2])),
+        "j1",
+    )
     j2 = model.addJoint(j1, pin.JointModelRX(), pin.SE3(np.eye(3), np.array([0.0, 0.3, 0.0])), "j2")
-    model.addFrame(pin.Frame("tool0", j2, 0, pin.SE3(np.eye(3), np.array([0, 0, 0.1])),
-                             pin.FrameType.OP_FRAME))
+    model.addFrame(
+        pin.Frame("tool0", j2, 0, pin.SE3(np.eye(3), np.array([0, 0, 0.1])), pin.FrameType.OP_FRAME)
+    )
     data = model.createData()
     f = casadi_fk(model, tcp_offset_m=(0.0, 0.0, 0.05))
     for q in np.random.default_rng(3).uniform(-3, 3, (20, 2)):
@@ -146,7 +151,11 @@ def test_casadi_fk_unaligned_revolute_joint():
 
 
 def test_casadi_tip_in_plane(robot):
-    g = casadi_tip_in_plane_mm(robot.tissue_frame, tcp_offset_m=robot.tcp_offset_m)
+    g = robot.casadi_tip_in_plane_mm()
+    g_default = casadi_tip_in_plane_mm()  # robot uses the default frame / tcp offset
+    q_test = np.deg2rad(robot.grid_joints_deg[5] + 3.0)
+    for a, b in zip(g(q_test), g_default(q_test)):
+        np.testing.assert_allclose(np.array(a), np.array(b), atol=1e-12)
     idx = [0, 1300, 2600, 777]
     for i in idx:
         tip_mm, align, tang = g(np.deg2rad(robot.grid_joints_deg[i]))
@@ -206,8 +215,9 @@ def test_base_angle_closed_form(robot):
     assert d4 == pytest.approx(0.10915, abs=1e-12)
     assert shoulder_offset_m() == pytest.approx(d4, abs=1e-15)
     data = model.createData()
-    pts = np.array([[0.0, 0.0], [25.0, 25.0], [-25.0, 25.0], [25.0, -25.0], [-25.0, -25.0],
-                    [10.0, -3.0]])
+    pts = np.array(
+        [[0.0, 0.0], [25.0, 25.0], [-25.0, 25.0], [25.0, -25.0], [-25.0, -25.0], [10.0, -3.0]]
+    )
     q0_deg = robot.base_angle_deg(pts)
     targets = robot.plane_to_base_m(pts)
     for k, q_deg in enumerate(robot.joints_deg(pts)):
@@ -236,8 +246,9 @@ def test_off_grid_joints(robot):
     nn = np.argmin(np.linalg.norm(robot.grid_points_mm[None] - pts[:, None], axis=2), axis=1)
     assert np.abs(Q - robot.grid_joints_deg[nn]).max() < 1.0
     # grid points come straight from the cache
-    np.testing.assert_array_equal(robot.joints_deg(robot.grid_points_mm[[3, 99]]),
-                                  robot.grid_joints_deg[[3, 99]])
+    np.testing.assert_array_equal(
+        robot.joints_deg(robot.grid_points_mm[[3, 99]]), robot.grid_joints_deg[[3, 99]]
+    )
 
 
 def test_irregular_points_and_custom_frame():
