@@ -1,0 +1,119 @@
+"""``grid_exact``: Eq. 1 solved exactly on the grid.
+
+    x_t = argmax_x G(x)   s.t.   ‖x − x_{t−1}‖ ≤ M,   |β(x) − β_{t−1}| ≤ N,
+
+with G the Eq. 6 score ``(1−θ)Φ1 − θΦ2 − K_dΦ3 − K_βΦ4`` normalised over the
+*whole* grid (the objective's meaning must not depend on the feasible set; the
+constraints only restrict the argmax). K_d = K_β = 0 is the pure constrained
+form, positive values the hybrid that Eq. 1 writes.
+
+Pruning: only the grid window of the travel disk around x_{t−1} is examined,
+and within it only points inside the rotation wedge; Φ1..Φ4 are still
+normalised with the whole grid's minima and maxima, which are computed once.
+
+Fallback when no unprobed point is feasible: the best feasible *probed* point
+(re-probing never violates a limit; x_{t−1} itself is always feasible); the
+proposal says ``fallback = "reprobe"``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..acquisition import StepState
+from .base import Proposal, Solver, register
+from .scoring import _check_nonneg, _check_unit
+
+__all__ = ["GridExact", "feasible_window", "eq1_objective"]
+
+
+def feasible_window(s: StepState, slack: float = 1e-9) -> np.ndarray:
+    """Indices of grid points within both limits, by pruning: disk window, then wedge."""
+    M, N = s.max_step_mm, s.max_base_rotation_deg
+    if math.isfinite(M) and s.shape is not None:
+        ny, nx = s.shape
+        x0, y0 = s.grid[0]
+        h = s.spacing_mm
+        cx, cy = (s.prev_mm[0] - x0) / h, (s.prev_mm[1] - y0) / h
+        r = M / h
+        ix = np.arange(max(0, math.floor(cx - r)), min(nx - 1, math.ceil(cx + r)) + 1)
+        iy = np.arange(max(0, math.floor(cy - r)), min(ny - 1, math.ceil(cy + r)) + 1)
+        idx = (iy[:, None] * nx + ix[None, :]).ravel()
+    else:
+        idx = np.arange(len(s.grid))
+    P = s.grid[idx]
+    d = np.hypot(P[:, 0] - s.prev_mm[0], P[:, 1] - s.prev_mm[1])
+    keep = d <= M + slack
+    if math.isfinite(N):
+        rot = np.abs(s.grid_base_deg[idx] - s.prev_base_deg) % 360.0
+        rot = np.minimum(rot, 360.0 - rot)
+        keep &= rot <= N + slack
+    return idx[keep]
+
+
+def eq1_objective(
+    s: StepState, idx: np.ndarray, theta: float, K_d: float, K_beta: float
+) -> np.ndarray:
+    """G at grid indices ``idx``, with Φ1..Φ4 normalised over the whole grid."""
+
+    def norm_at(v_all: np.ndarray) -> np.ndarray:
+        lo, hi = float(v_all.min()), float(v_all.max())
+        span = hi - lo
+        if not span > 1e-15 * max(1.0, abs(hi), abs(lo)):
+            return np.zeros(len(idx))
+        return (v_all[idx] - lo) / span
+
+    dev = np.abs(s.mu - s.level)
+    g = (1.0 - theta) * norm_at(s.sigma) - theta * norm_at(dev)
+    if K_d:
+        g = g - K_d * norm_at(s.distance_mm)
+    if K_beta:
+        g = g - K_beta * norm_at(s.rotation_deg)
+    return g
+
+
+@register("grid_exact")
+class GridExact(Solver):
+    """Exact argmax of the Eq. 1 objective over the feasible grid points."""
+
+    def __init__(self, theta: float = 0.5, K_d: float = 0.0, K_beta: float = 0.0):
+        self.theta = _check_unit("theta", theta)
+        self.K_d = _check_nonneg("K_d", K_d)
+        self.K_beta = _check_nonneg("K_beta", K_beta)
+
+    def options(self):
+        return {"theta": self.theta, "K_d": self.K_d, "K_beta": self.K_beta}
+
+    def propose(self, s: StepState) -> Proposal:
+        t0 = time.perf_counter()
+        idx = feasible_window(s)
+        fresh = idx[~s.probed[idx]]
+        fallback: str | bool = False
+        pool = fresh
+        if len(pool) == 0:
+            fallback = "reprobe"
+            pool = idx
+        if len(pool) == 0:  # numerically impossible: x_{t-1} itself is feasible
+            i = int(np.argmin(np.hypot(*(s.grid - s.prev_mm).T)))
+            pool = np.array([i])
+            fallback = "stay"
+        g = eq1_objective(s, pool, self.theta, self.K_d, self.K_beta)
+        # ties: lowest grid index (pool is sorted ascending)
+        order = np.argsort(pool, kind="stable")
+        k = order[int(np.argmax(g[order]))]
+        i = int(pool[k])
+        return Proposal(
+            point_mm=s.grid[i].copy(),
+            index=i,
+            objective=float(g[k]),
+            feasible=True,
+            diagnostics={
+                "time_ms": 1e3 * (time.perf_counter() - t0),
+                "feasible_count": int(len(fresh)),
+                "fallback": fallback,
+            },
+        )
+
