@@ -17,12 +17,12 @@ from .robots import rotation_deg
 
 __all__ = [
     "StepState",
+    "ei_score",
+    "evr_score",
+    "ils_ucb_score",
     "normalize",
     "phi_terms",
     "rasec_score",
-    "ils_ucb_score",
-    "ei_score",
-    "evr_score",
 ]
 
 

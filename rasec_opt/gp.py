@@ -27,7 +27,7 @@ from scipy.linalg import solve_triangular
 
 from .kernels import TP, Kernel, _sqdist
 
-__all__ = ["GridGP", "GPNumericalError"]
+__all__ = ["GPNumericalError", "GridGP"]
 
 _JITTERS = (0.0, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4)
 

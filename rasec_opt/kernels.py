@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Kernel", "SE", "OU", "TP", "SEOU", "Product", "Scaled", "kernel_from_spec"]
+__all__ = ["OU", "SE", "SEOU", "TP", "Kernel", "Product", "Scaled", "kernel_from_spec"]
 
 #: Smoothing of the kink of |r| at r = 0 in CasADi expressions, in mm. Small
 #: against every length scale (>= 1 mm) so the smoothed kernel differs from the

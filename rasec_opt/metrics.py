@@ -13,7 +13,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.special import ndtr
 
-__all__ = ["prf1", "Zone", "Incision", "incision_zones"]
+__all__ = ["Incision", "Zone", "incision_zones", "prf1"]
 
 
 def prf1(estimated: np.ndarray, truth: np.ndarray, where: np.ndarray | None = None) -> tuple[float, float, float]:

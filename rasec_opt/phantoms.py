@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Rect", "Polygon", "Phantom", "Probe", "random_rings"]
+__all__ = ["Phantom", "Polygon", "Probe", "Rect", "random_rings"]
 
 #: points within this distance (mm) of a region's edge count as on the boundary
 BOUNDARY_TOL_MM = 1e-9

@@ -37,7 +37,7 @@ from .problem import Problem, ProblemError, load_problem, problem_from_dict, pro
 from .robots import rotation_deg
 from .solvers import Proposal, Solver, make_solver
 
-__all__ = ["Planner", "Estimate", "PlannerError"]
+__all__ = ["Estimate", "Planner", "PlannerError"]
 
 STATE_VERSION = 1
 _SLACK = 1e-6

@@ -43,7 +43,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -54,8 +54,14 @@ from .phantoms import Phantom, Polygon, Rect, random_rings
 from .robots import PlanarRobot, Robot
 
 __all__ = [
-    "Problem", "ProblemError", "Workspace", "load_problem", "problem_from_dict", "problem_to_dict",
-    "problem_paths", "PROBLEMS_DIR",
+    "PROBLEMS_DIR",
+    "Problem",
+    "ProblemError",
+    "Workspace",
+    "load_problem",
+    "problem_from_dict",
+    "problem_paths",
+    "problem_to_dict",
 ]
 
 PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
@@ -149,14 +155,8 @@ class Problem:
         if self.robot_model == "planar":
             return PlanarRobot(tuple(self.base_mm))
         if self.robot_model == "ur5":
-            from .ur5 import UR5Robot, tissue_frame
-
-            kwargs: dict[str, Any] = {}
-            if self.tissue_center_m is not None:
-                kwargs["tissue_frame"] = tissue_frame(center_m=tuple(self.tissue_center_m))
-            if self.tcp_offset_m is not None:
-                kwargs["tcp_offset_m"] = tuple(self.tcp_offset_m)
-            return UR5Robot(self.grid, **kwargs)
+            return _ur5(self.workspace.size_mm, self.workspace.spacing_mm,
+                        self.tissue_center_m, self.tcp_offset_m)
         raise ProblemError(f"{self.source}: robot.model: expected 'planar' or 'ur5', got {self.robot_model!r}")
 
     @cached_property
@@ -204,6 +204,19 @@ class Problem:
             layout_seed=int(seed),
             name=f"{self.name}[{seed}]",
         )
+
+
+@lru_cache(maxsize=8)
+def _ur5(size_mm, spacing_mm, tissue_center_m, tcp_offset_m):
+    """One IK cache per workspace and placement (shared by problems that differ in limits)."""
+    from .ur5 import UR5Robot, tissue_frame
+
+    kwargs: dict[str, Any] = {}
+    if tissue_center_m is not None:
+        kwargs["tissue_frame"] = tissue_frame(center_m=tuple(tissue_center_m))
+    if tcp_offset_m is not None:
+        kwargs["tcp_offset_m"] = tuple(tcp_offset_m)
+    return UR5Robot(Workspace(tuple(size_mm), spacing_mm).grid, **kwargs)
 
 
 # ------------------------------------------------------------------ loading
@@ -408,7 +421,10 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
 def _validate(p: Problem) -> None:
     """Cross-field checks shared by files, dicts and overrides."""
     src = p.source
-    p.kernel()  # raises with the key named
+    try:
+        p.kernel()
+    except ValueError as exc:
+        raise ProblemError(str(exc).replace(": model: ", ": model.params.")) from None
     if p.phantom is not None:
         for i, region in enumerate(p.phantom.regions):
             lo, hi = region.bounds()

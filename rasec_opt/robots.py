@@ -18,7 +18,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Robot", "PlanarRobot", "rotation_deg"]
+__all__ = ["PlanarRobot", "Robot", "rotation_deg"]
 
 
 @runtime_checkable

@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import inspect
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from ..acquisition import StepState
 
-__all__ = ["Proposal", "Solver", "register", "make_solver", "solver_names", "SolverError", "argmax_first"]
+__all__ = ["Proposal", "Solver", "SolverError", "argmax_first", "make_solver", "register", "solver_names"]
 
 
 class SolverError(ValueError):
@@ -41,7 +42,7 @@ class Solver:
 
     name: str = "solver"
 
-    def reset(self, problem: Any, rng: np.random.Generator) -> None:  # noqa: D401
+    def reset(self, problem: Any, rng: np.random.Generator) -> None:
         """Forget per-episode state (called once before the first step)."""
 
     def propose(self, state: StepState) -> Proposal:

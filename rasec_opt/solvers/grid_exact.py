@@ -27,7 +27,7 @@ from ..acquisition import StepState
 from .base import Proposal, Solver, register
 from .scoring import _check_nonneg, _check_unit
 
-__all__ = ["GridExact", "feasible_window", "eq1_objective"]
+__all__ = ["GridExact", "eq1_objective", "feasible_window"]
 
 
 def feasible_window(s: StepState, slack: float = 1e-9) -> np.ndarray:
@@ -112,7 +112,7 @@ class GridExact(Solver):
             feasible=True,
             diagnostics={
                 "time_ms": 1e3 * (time.perf_counter() - t0),
-                "feasible_count": int(len(fresh)),
+                "feasible_count": len(fresh),
                 "fallback": fallback,
             },
         )

@@ -15,7 +15,7 @@ import numpy as np
 from ..acquisition import StepState, ei_score, evr_score, ils_ucb_score, rasec_score
 from .base import Proposal, Solver, argmax_first, register
 
-__all__ = ["ScoreSolver", "Rasec", "Ras", "RandomSolver", "Unc", "Evr", "Ei", "IlsUcb", "Lse"]
+__all__ = ["Ei", "Evr", "IlsUcb", "Lse", "RandomSolver", "Ras", "Rasec", "ScoreSolver", "Unc"]
 
 
 def _check_unit(name: str, v: float) -> float:

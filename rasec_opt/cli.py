@@ -1,0 +1,219 @@
+"""Command line: ``rasec-opt run | reproduce``.
+
+A user's mistake (bad file, key, flag or value) prints one line
+``rasec-opt: error: <file>: <key>: expected ...`` and exits with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["main", "run_json"]
+
+
+class UsageError(Exception):
+    """A user's mistake: reported in one line, exit code 2."""
+
+
+def _positive_float(name: str):
+    def conv(s: str) -> float:
+        try:
+            v = float(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected a number, got {s!r}") from None
+        if not (v > 0 and not math.isnan(v)):
+            raise argparse.ArgumentTypeError(f"{name}: expected a positive number, got {s!r}")
+        return v
+    return conv
+
+
+def _option_value(s: str) -> Any:
+    try:
+        return json.loads(s)
+    except json.JSONDecodeError:
+        return s
+
+
+def _parse_options(items: Sequence[str] | None) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise UsageError(f"--option: expected KEY=VALUE (e.g. theta=0.3), got {item!r}")
+        k, v = item.split("=", 1)
+        out[k.strip()] = _option_value(v.strip())
+    return out
+
+
+def _problem_with_flags(args) -> Any:
+    from .problem import load_problem
+
+    p = load_problem(args.problem)
+    changes: dict[str, Any] = {}
+    if getattr(args, "robot", None):
+        changes["robot_model"] = args.robot
+    if getattr(args, "max_step_mm", None) is not None:
+        changes["max_step_mm"] = args.max_step_mm
+    if getattr(args, "max_base_rotation_deg", None) is not None:
+        changes["max_base_rotation_deg"] = args.max_base_rotation_deg
+    if getattr(args, "probes", None) is not None:
+        changes["n_probes"] = args.probes
+    return p.with_overrides(**changes) if changes else p
+
+
+def run_json(result, problem) -> dict[str, Any]:
+    """The JSON of ``rasec-opt run`` (schema in the README)."""
+    planner = result.planner
+    kernel = problem.kernel()
+    steps = planner.steps
+    out: dict[str, Any] = {
+        "problem": problem.name,
+        "solver": result.solver,
+        "solver_options": planner.solver.options(),
+        "seed": result.seed,
+        **{k: v for k, v in result.final.items()},
+        "probes": [[s.point_mm[0], s.point_mm[1], s.value] for s in steps],
+        "f1_curve": [float(v) for v in result.f1],
+        "travel_curve_mm": [float(v) for v in result.travel_mm],
+        "rotation_curve_deg": [float(v) for v in result.rotation_deg],
+        "model": {
+            "kernel": problem.kernel_name,
+            "params": kernel.params(),
+            "noise_std": problem.model_noise_std,
+            "prior_mean": planner.gp.prior_mean,
+            "level": float(result.level),
+            "level_mode": problem.level if isinstance(problem.level, str) else "number",
+        },
+        "robot": problem.robot_model,
+        "max_step_mm": problem.max_step_mm if math.isfinite(problem.max_step_mm) else None,
+        "max_base_rotation_deg": problem.max_base_rotation_deg if math.isfinite(problem.max_base_rotation_deg) else None,
+        "violations": result.violations,
+        "step_ms": [float(v) for v in result.step_ms],
+        "fallbacks": int(np.sum(result.fallback)),
+        "incision": result.estimate.incision.to_dict(),
+    }
+    if problem.robot_model == "ur5":
+        robot = problem.robot
+        out["joints_deg"] = [s.joints_deg for s in steps]
+        out["tissue_frame"] = np.asarray(robot.tissue_frame).tolist()
+        out["tcp_offset_m"] = [float(a) for a in robot.tcp_offset_m]
+    return out
+
+
+def _cmd_run(args) -> int:
+    from .episode import run_episode
+    from .plots import plot_map
+
+    problem = _problem_with_flags(args)
+    opts = _parse_options(args.option)
+    t0 = time.perf_counter()
+    res = run_episode(problem, args.solver, seed=args.seed, solver_options=opts)
+    wall = time.perf_counter() - t0
+    f = res.final
+    v = res.violations
+    print(f"{problem.name} · {args.solver} · seed {args.seed} · {len(res.probes)} probes · robot {problem.robot_model}")
+    print(f"  precision {f['precision']:.3f}  recall {f['recall']:.3f}  F1 {f['f1']:.3f}  (interior F1 {f['f1_interior']:.3f})")
+    print(f"  travel {f['travel_mm']:.1f} mm  base rotation {f['rotation_deg']:.2f} deg")
+    lim = f"M = {problem.max_step_mm:g} mm, N = {problem.max_base_rotation_deg:g} deg"
+    print(f"  limits {lim}: {v['steps']} violating steps (worst +{v['worst_step_excess_mm']:.2f} mm, "
+          f"+{v['worst_rotation_excess_deg']:.2f} deg)")
+    print(f"  step time median {np.median(res.step_ms):.2f} ms, episode {wall:.2f} s, fallbacks {int(res.fallback.sum())}")
+    best = res.estimate.incision.best
+    if best is None:
+        print("  incision: no soft zone found")
+    else:
+        print(f"  incision: cut at ({best.cut_mm[0]:.1f}, {best.cut_mm[1]:.1f}) mm in zone {best.rank} "
+              f"(area {best.area_mm2:.0f} mm², {best.length_mm:.0f} x {best.width_mm:.0f} mm, "
+              f"P(soft) {best.cut_confidence:.2f}); {len(res.estimate.incision.zones)} zone(s)")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(run_json(res, problem), indent=1))
+        print(f"  wrote {args.json}")
+    if args.plot:
+        for p in plot_map(res, args.plot):
+            print(f"  wrote {p}")
+    return 0
+
+
+def _machine() -> str:
+    return f"{platform.node()} · {platform.processor() or platform.machine()} · Python {platform.python_version()} · numpy {np.__version__}"
+
+
+def _cmd_reproduce(args) -> int:
+    from .reproduce import format_report, reproduce_all
+
+    sections = args.section or None
+    t0 = time.perf_counter()
+    rep = reproduce_all(trials=args.trials, sections=sections)
+    rep["machine"] = _machine()
+    rep["seconds"] = time.perf_counter() - t0
+    print(format_report(rep))
+    print(f"{args.trials} trials · {rep['seconds']:.1f} s on {rep['machine']}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(rep, indent=1))
+        print(f"wrote {args.json}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .solvers import solver_names
+
+    ap = argparse.ArgumentParser(prog="rasec-opt", description="Energy-constrained active palpation planning.")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="one seeded episode: summary, JSON, map figure")
+    r.add_argument("problem", help="problem name (problems/NAME.toml) or path to a .toml file")
+    r.add_argument("--solver", default="rasec", choices=solver_names(), metavar="NAME",
+                   help=f"one of: {', '.join(solver_names())} (default rasec)")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--probes", type=int, default=None, help="number of probes (default: the problem's)")
+    r.add_argument("--robot", choices=("planar", "ur5"), default=None)
+    r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None)
+    r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None)
+    r.add_argument("--option", "-o", action="append", metavar="KEY=VALUE", help="solver option, e.g. -o theta=0.3")
+    r.add_argument("--json", default=None, metavar="PATH")
+    r.add_argument("--plot", default=None, metavar="PATH", help="figure path (.png/.svg; no suffix: both)")
+    r.set_defaults(func=_cmd_run)
+
+    rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
+    rp.add_argument("--trials", type=int, default=10)
+    rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained"))
+    rp.add_argument("--json", default=None, metavar="PATH")
+    rp.set_defaults(func=_cmd_reproduce)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from .gp import GPNumericalError
+    from .planner import PlannerError
+    from .problem import ProblemError
+    from .solvers import SolverError
+
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    if getattr(args, "probes", None) is not None and args.probes < 1:
+        ap.error(f"--probes: expected a positive integer, got {args.probes}")
+    if getattr(args, "trials", None) is not None and args.trials < 1:
+        ap.error(f"--trials: expected a positive integer, got {args.trials}")
+    try:
+        return int(args.func(args) or 0)
+    except (UsageError, ProblemError, SolverError, PlannerError, FileNotFoundError) as exc:
+        print(f"rasec-opt: error: {exc}", file=sys.stderr)
+        return 2
+    except GPNumericalError as exc:
+        print(f"rasec-opt: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
