@@ -75,7 +75,8 @@ def run_episode(
     T = int(n_probes or problem.n_probes)
     planner = Planner(problem, solver, seed=seed, **(solver_options or {}))
     noise_seed = np.random.SeedSequence([int(seed), 7919]).generate_state(1)[0]
-    probe = Probe(problem.phantom, problem.noise_std, seed=int(noise_seed))
+    probe = Probe(problem.phantom, problem.noise_std, seed=int(noise_seed),
+                  grid_lookup=(problem.workspace, problem.grid_softness))
     truth = problem.truth_mask
     interior = problem.interior_mask
     P = np.zeros(T); R = np.zeros(T); F = np.zeros(T); FI = np.zeros(T)

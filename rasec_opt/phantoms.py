@@ -108,13 +108,24 @@ class Probe:
     phantom: Phantom
     noise_std: float = 0.0
     seed: int | None = 0
+    #: optional (workspace, softness on its grid (N,)) to look grid points up fast
+    grid_lookup: tuple[object, np.ndarray] | None = None
     _rng: np.random.Generator = field(init=False, repr=False)
 
     def __post_init__(self):
         self._rng = np.random.default_rng(self.seed)
 
     def __call__(self, point_mm) -> float:
-        s = float(self.phantom.softness(np.asarray(point_mm, dtype=float).reshape(1, 2))[0])
+        p = np.asarray(point_mm, dtype=float).reshape(2)
+        s = None
+        if self.grid_lookup is not None:
+            ws, S = self.grid_lookup
+            i = ws.nearest_index(p)
+            g = ws.grid[i]
+            if g[0] == p[0] and g[1] == p[1]:
+                s = float(S[i])
+        if s is None:
+            s = float(self.phantom.softness(p[None, :])[0])
         if self.noise_std > 0:
             s += float(self._rng.normal(0.0, self.noise_std))
         return s

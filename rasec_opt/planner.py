@@ -297,7 +297,7 @@ class Planner:
         self.rotation_deg += rot
         self._pos, self._base, self._joints = x, b, joints
         i = self.problem.workspace.nearest_index(x)
-        if np.allclose(self.grid[i], x, atol=1e-9):
+        if abs(self.grid[i, 0] - x[0]) <= 1e-9 and abs(self.grid[i, 1] - x[1]) <= 1e-9:
             self._probed[i] = True
         self._pending = None
         if self.state_path is not None:

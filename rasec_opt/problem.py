@@ -182,6 +182,11 @@ class Problem:
         return self.phantom.classify(self.grid) >= 0
 
     @cached_property
+    def grid_softness(self) -> np.ndarray:
+        """S(x) on the grid (N,)."""
+        return self.phantom.softness(self.grid)
+
+    @cached_property
     def interior_mask(self) -> np.ndarray:
         """Grid points strictly inside or strictly outside (boundary left out)."""
         return self.phantom.classify(self.grid) != 0
