@@ -210,16 +210,19 @@ class SEOU(Kernel):
     :math:`σ_f² \exp(−α r²/(2 l₁²) − β r / l₂)`, the product
     ``σ_f² · SE(l₁/√α) · OU(l₂/β)``. Only the ratios l₁/√α and l₂/β are
     identifiable from data; the paper fixes l₁ = 4 mm and l₂ = 3.5 mm and
-    leaves α, β open. Our defaults (α = 0.25, β = 0.1) come from the sweep in
-    ``benchmarks/alpha_beta_sweep.py`` (see the README): α = β = 1 gives an
-    effective length of about 2 mm, too short for 60 probes on 2601 points.
+    leaves α, β open. Our defaults (α = 0.25, β = 0.5: an SE length of 8 mm
+    and an OU length of 7 mm) maximise the mean F1 of RASEC and RAS over 30
+    random ring layouts in ``benchmarks/alpha_beta_sweep.py`` (results in
+    ``benchmarks/results/alpha_beta_sweep.md``); the optimum is flat (±0.01
+    F1 around it), and α = β = 1 with a zero prior mean is the worst corner
+    (F1 0.59 vs 0.83 for RASEC).
     """
 
     sigma_f: float = 1.0
     l1_mm: float = 4.0
     l2_mm: float = 3.5
     alpha: float = 0.25
-    beta: float = 0.1
+    beta: float = 0.5
     name = "SE-OU"
 
     def __post_init__(self):
