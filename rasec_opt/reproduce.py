@@ -123,29 +123,43 @@ def _active_fraction(results, M: float, N: float) -> tuple[float, float]:
     return float(np.mean(d >= 0.9 * M)), float(np.mean(a >= 0.9 * N))
 
 
+def _limit_violations(results, M: float, N: float) -> tuple[int, float, float]:
+    """Steps of recorded episodes over M or N (count), and the worst excesses."""
+    d = np.concatenate([r.step_travel_mm for r in results])
+    a = np.concatenate([r.step_rotation_deg for r in results])
+    over = (d > M + 1e-6) | (a > N + 1e-6)
+    return int(over.sum()), float(max(0.0, (d - M).max())), float(max(0.0, (a - N).max()))
+
+
 def constrained(trials: int = 10, progress: Progress = None, robots: Iterable[str] = ("planar", "ur5"),
                 sweep=CONSTRAINED_SWEEP, problem: str = "paper_two_rings") -> list[dict[str, Any]]:
     """Hard constraints vs penalty: grid_exact (pure, hybrid K_d = K_β = 0.1) over (M, N)
-    beside rasec and ras, whose violations of the same limits are counted."""
+    beside rasec and ras, whose violations of the same limits are counted.
+
+    rasec and ras do not see the limits, so their episodes are run once per
+    robot and checked against every (M, N) of the sweep.
+    """
     base = load_problem(problem)
-    forms = (("grid_exact", {}, "pure"), ("grid_exact", {"K_d": 0.1, "K_beta": 0.1}, "hybrid"),
-             ("rasec", {}, "penalty"), ("ras", {}, "none"))
+    hard = (("grid_exact", {}, "pure"), ("grid_exact", {"K_d": 0.1, "K_beta": 0.1}, "hybrid"))
+    soft = (("rasec", {}, "penalty"), ("ras", {}, "none"))
     rows = []
     for robot in robots:
         scale = UR5_ROTATION_SCALE if robot == "ur5" else 1.0
+        free = base.with_overrides(robot_model=robot)
+        unconstrained = {solver: _trials(free, solver, trials, opts, progress) for solver, opts, _ in soft}
         for M, N0 in sweep:
             N = N0 * scale
             p = base.with_overrides(robot_model=robot, max_step_mm=M, max_base_rotation_deg=N)
-            for solver, opts, form in forms:
-                res = _trials(p, solver, trials, opts, progress)
+            runs = [(solver, form, _trials(p, solver, trials, opts, progress)) for solver, opts, form in hard]
+            runs += [(solver, form, unconstrained[solver]) for solver, _, form in soft]
+            for solver, form, res in runs:
                 s = _summ(res)
+                count, worst_d, worst_r = _limit_violations(res, M, N)
                 act_d, act_r = _active_fraction(res, M, N)
-                worst_d = max(r.violations["worst_step_excess_mm"] for r in res)
-                worst_r = max(r.violations["worst_rotation_excess_deg"] for r in res)
                 rows.append({
                     "solver": solver, "form": form, "robot": robot, "max_step_mm": M, "max_base_rotation_deg": N,
                     "f1": s["f1"], "f1_std": s["f1_std"], "travel_mm": s["travel_mm"],
-                    "rotation_deg": s["rotation_deg"], "violations": s["violations"],
+                    "rotation_deg": s["rotation_deg"], "violations": count,
                     "worst_step_excess_mm": worst_d, "worst_rotation_excess_deg": worst_r,
                     "step_limit_active": act_d, "rotation_limit_active": act_r,
                     "step_ms_median": s["step_ms_median"],
