@@ -78,14 +78,20 @@ class StepState:
         )
 
 
-def normalize(v: np.ndarray) -> np.ndarray:
-    """Min-max normalisation to [0, 1]; a constant vector maps to 0 (never NaN)."""
+def normalize(v: np.ndarray, at: np.ndarray | None = None) -> np.ndarray:
+    """Min-max normalisation to [0, 1]; a constant vector maps to 0 (never NaN).
+
+    The minimum and maximum are always those of all of ``v``; ``at`` (indices)
+    returns only those entries, so a solver that scores a feasible subset
+    keeps the whole grid's normalisation.
+    """
     v = np.asarray(v, dtype=float)
     lo, hi = float(np.min(v)), float(np.max(v))
     span = hi - lo
+    sub = v if at is None else v[at]
     if not span > 1e-15 * max(1.0, abs(hi), abs(lo)):
-        return np.zeros_like(v)
-    return (v - lo) / span
+        return np.zeros(sub.shape)
+    return (sub - lo) / span
 
 
 def phi_terms(s: StepState) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

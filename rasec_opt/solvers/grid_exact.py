@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from ..acquisition import StepState
+from ..acquisition import StepState, normalize
 from .base import Proposal, Solver, register
 from .scoring import _check_nonneg, _check_unit
 
@@ -60,11 +60,7 @@ def eq1_objective(
     """G at grid indices ``idx``, with Φ1..Φ4 normalised over the whole grid."""
 
     def norm_at(v_all: np.ndarray) -> np.ndarray:
-        lo, hi = float(v_all.min()), float(v_all.max())
-        span = hi - lo
-        if not span > 1e-15 * max(1.0, abs(hi), abs(lo)):
-            return np.zeros(len(idx))
-        return (v_all[idx] - lo) / span
+        return normalize(v_all, at=idx)
 
     dev = np.abs(s.mu - s.level)
     g = (1.0 - theta) * norm_at(s.sigma) - theta * norm_at(dev)
