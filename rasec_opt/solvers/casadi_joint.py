@@ -1,0 +1,484 @@
+"""``casadi_joint``: each step of Eq. 1 as a continuous NLP over the UR5's joints (IPOPT).
+
+Decision variables, objective and constraints (UR5, q in rad inside CasADi)::
+
+    max_q  G(p) = (1−θ)Φ1(σ(p)) − θΦ2(|μ(p) − h|) − K_d Φ3(‖p − x_{t−1}‖) − K_β Φ4(|q_pan − q_pan,t−1|)
+    s.t.   p = FK(q)_xy                    probe tip (tissue frame, mm)
+           FK(q)_height = 0                tip on the tissue plane
+           axis_tangent(q) = 0             probe axis along −normal (2 equalities)
+           yaw(q) = 0                      tool x along the tissue x (the IK's convention)
+           p ∈ Γ                           inside the workspace
+           ‖p − x_{t−1}‖² ≤ (M − m)²       travel, task space
+           |q_pan − q_pan,t−1| ≤ N − m     base rotation, joint space (a variable bound)
+           q_lower ≤ q ≤ q_upper           joint limits
+
+with Φ1..Φ4 min–max normalised with the *grid's* minima and maxima at this
+step (the same constants as ``grid_exact``), μ and σ the GP posterior written
+as CasADi expressions (:class:`~rasec_opt.casadi_gp.SymbolicGP`), the kinks
+|r|, |μ − h|, ‖p − x‖ and |Δq_pan| smoothed as sqrt(v² + ε²), and a margin
+m (``margin``, 1e-5 mm / 1e-5 deg) that keeps IPOPT's relaxed bounds inside
+the true ones. The yaw equality removes the one null direction of the
+problem (wrist 3 turns the probe about its own axis without moving the tip)
+so that the solution is the very configuration the robot's IK returns at p.
+
+The NLP is built once per problem and size class of n_max (64, 128, …
+probes; the training data are parameters), not per step. Each step:
+
+1. ``grid_exact`` at the same state (the reference and the fallback);
+2. IPOPT from the best ``starts`` feasible grid candidates, warm-started from
+   their cached IK;
+3. every solution is checked numerically — IPOPT's status is not trusted: the
+   executed configuration is the robot's own IK at p
+   (``robot.joints_deg``), and pinocchio FK of it must put the tip on p
+   (1e-6 mm), on the plane (1e-6 mm) with the axis along −normal (1e-6),
+   within joint limits, travel ≤ M and |Δq_pan| ≤ N; a point marginally
+   over a limit is shrunk towards x_{t−1}, otherwise rejected;
+4. the true objective (numpy GP, same normalisation) of the best accepted
+   solution must be ≥ grid_exact's, else grid_exact's point is returned with
+   ``diagnostics["fallback"]`` saying why. No failure raises.
+
+On the ``planar`` robot (no joints) the same NLP is posed in task space:
+decision variable p ∈ R², the base rotation from the planar bearing.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from ..acquisition import StepState
+from ..casadi_gp import SymbolicGP, size_class
+from ..kernels import CASADI_EPS_MM
+from ..robots import rotation_deg
+from .base import Proposal, Solver, SolverError, register
+from .grid_exact import GridExact, eq1_objective, feasible_window
+from .scoring import _check_nonneg, _check_unit
+
+__all__ = ["CasadiJoint", "objective_at", "norm_constants"]
+
+#: Tolerances of the numerical acceptance check.
+POS_TOL_MM = 1e-6
+AXIS_TOL = 1e-6
+_SPAN_REL = 1e-15
+
+
+def norm_constants(s: StepState) -> list[tuple[float, float]]:
+    """(lo, span) of σ, |μ − h|, distance and rotation over the grid (span 0: constant)."""
+    out = []
+    for v in (s.sigma, np.abs(s.mu - s.level), s.distance_mm, s.rotation_deg):
+        lo, hi = float(np.min(v)), float(np.max(v))
+        span = hi - lo
+        if not span > _SPAN_REL * max(1.0, abs(hi), abs(lo)):
+            span = 0.0
+        out.append((lo, span))
+    return out
+
+
+def objective_at(
+    consts: list[tuple[float, float]],
+    weights: tuple[float, float, float, float],
+    sigma: float,
+    dev: float,
+    dist_mm: float,
+    rot_deg: float,
+) -> float:
+    """G = w1 n(σ) − w2 n(|μ−h|) − w3 n(d) − w4 n(rot) with the grid's constants
+    (the same value :func:`~rasec_opt.solvers.grid_exact.eq1_objective` gives at a grid point)."""
+    g = 0.0
+    for sign, w, (lo, span), v in zip((1, -1, -1, -1), weights, consts, (sigma, dev, dist_mm, rot_deg)):
+        if w and span:
+            g += sign * w * (v - lo) / span
+    return float(g)
+
+
+class _NLP:
+    """One built IPOPT solver (per size class of n_max) and its parameter layout."""
+
+    def __init__(self, solver, sgp: SymbolicGP, n_step: int, lbg, ubg):
+        self.solver = solver
+        self.sgp = sgp
+        self.n_step = n_step
+        self.lbg = np.asarray(lbg, dtype=float)
+        self.ubg = np.asarray(ubg, dtype=float)
+
+
+@register("casadi_joint")
+class CasadiJoint(Solver):
+    """Continuous Eq. 1 over the UR5 joint space (task space for ``planar``), IPOPT multi-start.
+
+    Parameters
+    ----------
+    theta, K_d, K_beta : float
+        The Eq. 1 objective's weights (as ``grid_exact``: 0.5, 0, 0).
+    starts : int
+        Number of IPOPT starts: the best feasible grid candidates (default 3).
+    max_iter : int
+        IPOPT iteration limit per start (default 50).
+    hessian : str
+        ``"limited-memory"`` (default: IPOPT's L-BFGS; ~10 iterations per start
+        here, as few as the exact Hessian needs and each cheaper) or ``"exact"``.
+    tol : float
+        IPOPT convergence tolerance.
+    margin : float
+        Tightening of the travel (mm) and rotation (deg) limits inside the NLP.
+    dev_eps : float
+        Smoothing of |μ − h| (softness units) in the NLP objective.
+    n_max : int or None
+        Fixed padding size; default: size classes 64, 128, 256, ….
+    graph : str
+        ``"MX"`` (default: the GP's L⁻¹ k is one dense product) or ``"SX"``
+        (scalar graph; faster to build, slower to evaluate for large n_max).
+    ipopt_options : dict, optional
+        Extra IPOPT options (override the defaults).
+    """
+
+    def __init__(
+        self,
+        theta: float = 0.5,
+        K_d: float = 0.0,
+        K_beta: float = 0.0,
+        starts: int = 3,
+        max_iter: int = 50,
+        hessian: str = "limited-memory",
+        tol: float = 1e-6,
+        margin: float = 1e-5,
+        dev_eps: float = 1e-4,
+        n_max: int | None = None,
+        graph: str = "MX",
+        ipopt_options: dict[str, Any] | None = None,
+    ):
+        self.theta = _check_unit("theta", theta)
+        self.K_d = _check_nonneg("K_d", K_d)
+        self.K_beta = _check_nonneg("K_beta", K_beta)
+        if int(starts) < 1:
+            raise ValueError(f"starts: expected an integer >= 1, got {starts}")
+        self.starts = int(starts)
+        if int(max_iter) < 0:
+            raise ValueError(f"max_iter: expected an integer >= 0, got {max_iter}")
+        self.max_iter = int(max_iter)
+        if hessian not in ("exact", "limited-memory"):
+            raise ValueError(f"hessian: expected 'exact' or 'limited-memory', got {hessian!r}")
+        self.hessian = hessian
+        self.tol = float(tol)
+        self.margin = _check_nonneg("margin", margin)
+        self.dev_eps = float(dev_eps)
+        if not self.dev_eps > 0:
+            raise ValueError(f"dev_eps: expected a number > 0, got {dev_eps}")
+        self.n_max = None if n_max is None else int(n_max)
+        self.ipopt_options = dict(ipopt_options or {})
+        if graph not in ("MX", "SX"):
+            raise ValueError(f"graph: expected 'MX' or 'SX', got {graph!r}")
+        self.graph = graph
+        self._grid = GridExact(theta, K_d, K_beta)
+        self._problem = None
+        self._nlps: dict[tuple[int, str], _NLP] = {}
+
+    def options(self) -> dict[str, Any]:
+        return {
+            "theta": self.theta,
+            "K_d": self.K_d,
+            "K_beta": self.K_beta,
+            "starts": self.starts,
+            "max_iter": self.max_iter,
+            "hessian": self.hessian,
+            "tol": self.tol,
+            "margin": self.margin,
+            "dev_eps": self.dev_eps,
+            "n_max": self.n_max,
+            "graph": self.graph,
+            "ipopt_options": dict(self.ipopt_options),
+        }
+
+    # ---------------------------------------------------------------- setup
+    def reset(self, problem: Any, rng: np.random.Generator) -> None:
+        """Pick the mode (joint space for a robot with CasADi FK, task space for planar)
+        and build the NLP for the first size class."""
+        robot = problem.robot
+        if hasattr(robot, "casadi_tip_in_plane_mm") and hasattr(robot, "grid_joints_deg"):
+            self._mode = "joint"
+        elif hasattr(robot, "base_mm"):
+            self._mode = "task"
+        else:
+            raise SolverError(
+                f"casadi_joint: robot model {getattr(robot, 'name', robot)!r} has neither "
+                "symbolic FK nor a planar base; use --robot ur5 (or robot.model = 'ur5')"
+            )
+        self._problem = problem
+        self._robot = robot
+        xs, ys = problem.workspace.axes
+        self._box = (float(xs[0]), float(xs[-1]), float(ys[0]), float(ys[-1]))
+        self._nlps = {}
+        self._geometry = None
+        kernel = problem.kernel()
+        if not (getattr(kernel, "R_mm", 0.0) is None):  # TP with training-set R: built lazily
+            self._nlp_for(kernel, self.n_max or size_class(1))
+
+    def _geom(self):
+        """Symbolic geometry of the joint mode: q -> (tip_mm (3,), axis_tangent (2,), yaw)."""
+        if self._geometry is None:
+            import casadi as ca
+
+            from ..ur5 import casadi_fk
+
+            r = self._robot
+            plane = r.casadi_tip_in_plane_mm()
+            # tool0 x axis = tip with tcp offset e_x minus tip with tcp offset 0 (public FK only)
+            fx = casadi_fk(r.model, (1.0, 0.0, 0.0))
+            f0 = casadi_fk(r.model, (0.0, 0.0, 0.0))
+            q = ca.SX.sym("q", 6)
+            tip_mm, _, tang = plane(q)
+            x_tool = fx(q)[0] - f0(q)[0]
+            yaw = ca.dot(x_tool, ca.DM(r.probe_rotation[:, 1]))
+            self._geometry = ca.Function("geom", [q], [tip_mm, tang, yaw])
+        return self._geometry
+
+    def _nlp_for(self, kernel, n_max: int) -> _NLP:
+        key = (n_max, repr(kernel))
+        nlp = self._nlps.get(key)
+        if nlp is None:
+            nlp = self._build(kernel, n_max)
+            self._nlps[key] = nlp
+        return nlp
+
+    def _build(self, kernel, n_max: int) -> _NLP:
+        """The NLP in lifted form: x = [q (6) | p (2) | t_dev | t_rot] (joint mode) or
+        [p (2) | t_dev | t_rot] (task mode). The GP then depends on two variables
+        only (its Hessian block is 2 x 2), and the kinks |μ − h| and |Δβ| are
+        exact epigraphs (t ≥ ±v) instead of smoothed absolute values."""
+        import casadi as ca
+
+        sgp = SymbolicGP(kernel, n_max, eps_mm=CASADI_EPS_MM)
+        S = getattr(ca, self.graph)
+        Pg = sgp.parameters(kind=self.graph)
+        # step parameters: h, (c_i, lo_i) i=1..4, x_prev (2), pan/bearing reference (2)
+        Ps = S.sym("step", 13)
+        h = Ps[0]
+        c, lo = Ps[1:9:2], Ps[2:9:2]
+        xprev = Ps[9:11]
+        ref = Ps[11:13]
+        eps = CASADI_EPS_MM
+        nx = 10 if self._mode == "joint" else 4
+        x = S.sym("x", nx)
+        p, t_dev, t_rot = x[nx - 4 : nx - 2], x[nx - 2], x[nx - 1]
+        if self._mode == "joint":
+            q = x[0:6]
+            tip_mm, tang, yaw = self._geom()(q)
+            dbeta = 180.0 / math.pi * (q[0] - ref[0])  # ref[0] = previous pan (rad)
+            g_eq = ca.vertcat(tip_mm[0:2] - p, tip_mm[2], tang, yaw)
+            g_beta = S(0, 1)
+        else:
+            base = ca.DM(np.asarray(self._robot.base_mm, dtype=float))
+            u, v = ref, p - base  # ref = x_prev − base (mm): the wrap-free bearing change
+            dbeta = 180.0 / math.pi * ca.atan2(u[0] * v[1] - u[1] * v[0], ca.dot(u, v))
+            g_eq = S(0, 1)
+            g_beta = dbeta  # |Δβ| <= N as a constraint row (set per step)
+        mu, _, std = sgp.posterior(p, Pg)
+        d2 = ca.sumsqr(p - xprev)
+        dist = ca.sqrt(d2 + eps * eps)
+        G = (
+            c[0] * (std - lo[0])
+            - c[1] * (t_dev - lo[1])
+            - c[2] * (dist - lo[2])
+            - c[3] * (t_rot - lo[3])
+        )
+        g = ca.vertcat(g_eq, g_beta, d2, t_dev - (mu - h), t_dev + (mu - h), t_rot - dbeta, t_rot + dbeta)
+        n_eq = g_eq.numel()
+        n_b = g_beta.numel()
+        lbg = [0.0] * n_eq + [-np.inf] * n_b + [-np.inf, 0.0, 0.0, 0.0, 0.0]
+        ubg = [0.0] * n_eq + [np.inf] * n_b + [np.inf] * 5
+        ipopt = {
+            "print_level": 0,
+            "sb": "yes",
+            "tol": self.tol,
+            "acceptable_tol": 1e-4,
+            "constr_viol_tol": 1e-9,
+            "max_iter": self.max_iter,
+            "hessian_approximation": self.hessian,
+            "mu_strategy": "adaptive",  # 13 iterations per start instead of 21 (monotone)
+        }
+        ipopt.update(self.ipopt_options)
+        opts = {"print_time": False, "error_on_fail": False, "ipopt": ipopt}
+        nlp = {"x": x, "p": ca.vertcat(Pg, Ps), "f": -G, "g": g}
+        solver = ca.nlpsol(f"casadi_{self._mode}_{n_max}", "ipopt", nlp, opts)
+        return _NLP(solver, sgp, 13, lbg, ubg)
+
+    # ---------------------------------------------------------------- a step
+    def propose(self, s: StepState) -> Proposal:
+        t0, c0 = time.perf_counter(), time.process_time()
+        ref = self._grid.propose(s)
+        diag: dict[str, Any] = {
+            "grid_objective": float(ref.objective),
+            "gain_over_grid": 0.0,
+            "ipopt_status": None,
+            "iterations": 0,
+            "starts": 0,
+            "accepted": 0,
+            "fallback": False,
+        }
+        try:
+            if self._problem is None:
+                raise SolverError("casadi_joint: reset(problem, rng) was not called")
+            best = self._solve(s, ref, diag)
+        except Exception as exc:  # a solver failure never reaches the episode
+            best = None
+            diag["fallback"] = f"error: {type(exc).__name__}: {exc}"
+        if best is None:
+            if not diag["fallback"]:
+                diag["fallback"] = "no accepted solution"
+            if ref.diagnostics.get("fallback"):
+                diag["grid_fallback"] = ref.diagnostics["fallback"]
+            diag["time_ms"] = 1e3 * (time.perf_counter() - t0)
+            diag["cpu_ms"] = 1e3 * (time.process_time() - c0)
+            return Proposal(ref.point_mm, ref.index, ref.objective, ref.feasible, ref.joints_deg, diag)
+        point, joints, obj = best
+        diag["gain_over_grid"] = float(obj - ref.objective)
+        diag["time_ms"] = 1e3 * (time.perf_counter() - t0)
+        diag["cpu_ms"] = 1e3 * (time.process_time() - c0)
+        return Proposal(point, None, obj, True, joints, diag)
+
+    def _weights(self) -> tuple[float, float, float, float]:
+        return (1.0 - self.theta, self.theta, self.K_d, self.K_beta)
+
+    def _solve(self, s: StepState, ref: Proposal, diag: dict[str, Any]):
+        gp = s.gp
+        n_max = self.n_max or size_class(max(gp.n, 1))
+        nlp = self._nlp_for(gp.kernel, n_max)
+        consts = norm_constants(s)
+        w = self._weights()
+        step = np.zeros(nlp.n_step)
+        step[0] = s.level
+        for i, ((lo, span), wi) in enumerate(zip(consts, w)):
+            step[1 + 2 * i] = wi / span if (wi and span) else 0.0
+            step[2 + 2 * i] = lo
+        step[9:11] = s.prev_mm
+        M, N = s.max_step_mm, s.max_base_rotation_deg
+        lbg, ubg = nlp.lbg.copy(), nlp.ubg.copy()
+        if math.isfinite(M):
+            ubg[-5] = max(M - self.margin, 0.0) ** 2
+        xmin, xmax, ymin, ymax = self._box
+        lb_p, ub_p = [xmin, ymin, 0.0, 0.0], [xmax, ymax, np.inf, np.inf]
+        if self._mode == "joint":
+            step[11] = math.radians(s.prev_base_deg)
+            lbq = np.deg2rad(self._robot.joint_lower_deg)
+            ubq = np.deg2rad(self._robot.joint_upper_deg)
+            if math.isfinite(N):
+                half = math.radians(max(N - self.margin, 0.0))
+                lbq[0] = max(lbq[0], step[11] - half)
+                ubq[0] = min(ubq[0], step[11] + half)
+            lbx, ubx = np.concatenate([lbq, lb_p]), np.concatenate([ubq, ub_p])
+        else:
+            step[11:13] = np.asarray(s.prev_mm) - np.asarray(self._robot.base_mm, dtype=float)
+            lbx, ubx = np.array(lb_p), np.array(ub_p)
+            if math.isfinite(N):
+                lbg[-6], ubg[-6] = -max(N - self.margin, 0.0), max(N - self.margin, 0.0)
+        import casadi as ca
+
+        P = ca.DM(np.concatenate([nlp.sgp.pack(gp), step]))  # converted once, shared by all starts
+
+        # starts: the best feasible grid candidates (grid_exact's ranking)
+        idx = feasible_window(s)
+        fresh = idx[~s.probed[idx]]
+        pool = fresh if len(fresh) else idx
+        if len(pool) == 0:
+            return None
+        g = eq1_objective(s, pool, self.theta, self.K_d, self.K_beta)
+        order = np.lexsort((pool, -g))[: self.starts]
+        cands = []
+        statuses = []
+        for j in order:
+            i0 = int(pool[j])
+            dev0 = abs(float(s.mu[i0]) - s.level) + 1e-3
+            rot0 = float(s.rotation_deg[i0]) + 1e-3
+            x0 = np.concatenate([s.grid[i0], [dev0, rot0]])
+            if self._mode == "joint":
+                x0 = np.concatenate([np.deg2rad(self._robot.grid_joints_deg[i0]), x0])
+            sol = self._call(nlp, x0, P, lbx, ubx, lbg, ubg)
+            st = nlp.solver.stats()
+            statuses.append(st.get("return_status"))
+            diag["iterations"] += int(st.get("iter_count", 0))
+            diag["starts"] += 1
+            xs = np.asarray(sol["x"], dtype=float).ravel()
+            ok = self._accept(s, xs)
+            if ok is not None:
+                cands.append((*ok, diag["starts"] - 1))
+        diag["ipopt_status"] = statuses[0] if len(set(statuses)) == 1 else statuses
+        diag["accepted"] = len(cands)
+        if not cands:
+            diag["fallback"] = "no start passed the constraint check"
+            return None
+        # the true objective: the numpy GP (no smoothing), the grid's normalisation
+        pts = np.array([c[0] for c in cands])
+        mu, sd = gp.predict(pts)
+        prev = np.asarray(s.prev_mm, dtype=float)
+        objs = [
+            objective_at(consts, w, float(sd[k]), abs(float(mu[k]) - s.level),
+                         float(np.hypot(*(pts[k] - prev))), cands[k][2])
+            for k in range(len(cands))
+        ]
+        k = int(np.argmax(objs))
+        diag["best_start"] = int(cands[k][3])
+        if not objs[k] >= ref.objective:
+            diag["fallback"] = f"no gain over grid_exact ({objs[k] - ref.objective:.3g})"
+            return None
+        return cands[k][0], cands[k][1], objs[k]
+
+    @staticmethod
+    def _call(nlp: _NLP, x0, P, lbx, ubx, lbg, ubg):
+        """One IPOPT solve (a seam for tests that force failures)."""
+        return nlp.solver(x0=x0, p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+
+    # ---------------------------------------------------- numerical checking
+    def _accept(self, s: StepState, xs: np.ndarray):
+        """``(point_mm, joints_deg, rotation_deg)`` executed for the NLP solution ``xs``
+        if every constraint holds there (or a little closer to x_{t−1}), else None."""
+        if not np.all(np.isfinite(xs)):
+            return None
+        if self._mode == "joint":
+            tip, _ = self._robot.fk_tip_m(xs[:6])
+            x_mm, y_mm, _h = self._robot.to_plane_mm(tip)
+            p = np.array([x_mm, y_mm])
+        else:
+            p = xs[:2].copy()
+        xmin, xmax, ymin, ymax = self._box
+        p = np.array([min(max(p[0], xmin), xmax), min(max(p[1], ymin), ymax)])
+        prev = np.asarray(s.prev_mm, dtype=float)
+        for shrink in (0.0, 1e-7, 1e-5, 1e-3, 1e-2):
+            pt = prev + (1.0 - shrink) * (p - prev)
+            res = self._check(s, pt)
+            if res is not None:
+                return pt, res[0], res[1]
+        return None
+
+    def _check(self, s: StepState, p: np.ndarray):
+        """(joints_deg or None, rotation_deg) if the move to p satisfies every limit, else None."""
+        prev = np.asarray(s.prev_mm, dtype=float)
+        if not bool(self._problem.workspace.contains(p[None, :], tol_mm=0.0)[0]):
+            return None
+        if float(np.hypot(*(p - prev))) > s.max_step_mm:
+            return None
+        robot = self._robot
+        if self._mode == "task":
+            beta = float(np.asarray(robot.base_angle_deg(p[None, :]))[0])
+            rot = float(rotation_deg(s.prev_base_deg, beta))
+            return (None, rot) if rot <= s.max_base_rotation_deg else None
+        try:
+            q_deg = np.asarray(robot.joints_deg(p[None, :]), dtype=float)[0]
+        except ValueError:  # unreachable with the probe normal to the tissue
+            return None
+        if np.any(q_deg < robot.joint_lower_deg) or np.any(q_deg > robot.joint_upper_deg):
+            return None
+        rot = abs(float(q_deg[0]) - s.prev_base_deg)
+        if rot > s.max_base_rotation_deg:
+            return None
+        tip, axis = robot.fk_tip_m(np.deg2rad(q_deg))
+        x_mm, y_mm, h_mm = robot.to_plane_mm(tip)
+        if max(abs(x_mm - p[0]), abs(y_mm - p[1]), abs(h_mm)) > POS_TOL_MM:
+            return None
+        n = robot.tissue_frame[:3, 2]
+        tang = axis - n * float(axis @ n)
+        if float(np.linalg.norm(tang)) > AXIS_TOL or float(axis @ n) > 0:
+            return None
+        return q_deg, rot
