@@ -31,7 +31,7 @@ import numpy as np
 from .gp import GridGP
 from .kernels import CASADI_EPS_MM, Kernel
 
-__all__ = ["SymbolicGP", "PAD_MM", "STD_FLOOR_VAR", "size_class", "inv_lower"]
+__all__ = ["PAD_MM", "STD_FLOOR_VAR", "SymbolicGP", "inv_lower", "size_class"]
 
 #: Where padded training rows sit (mm, both coordinates): far outside any
 #: workspace, so every kernel (SE, OU, SE-OU decay to exactly 0 in floating

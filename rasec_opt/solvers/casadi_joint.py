@@ -57,7 +57,7 @@ from .base import Proposal, Solver, SolverError, register
 from .grid_exact import GridExact, eq1_objective, feasible_window
 from .scoring import _check_nonneg, _check_unit
 
-__all__ = ["CasadiJoint", "objective_at", "norm_constants"]
+__all__ = ["CasadiJoint", "norm_constants", "objective_at"]
 
 #: Tolerances of the numerical acceptance check.
 POS_TOL_MM = 1e-6
@@ -322,7 +322,7 @@ class CasadiJoint(Solver):
             if self._problem is None:
                 raise SolverError("casadi_joint: reset(problem, rng) was not called")
             best = self._solve(s, ref, diag)
-        except Exception as exc:  # a solver failure never reaches the episode
+        except Exception as exc:  # noqa: BLE001 - a solver failure never reaches the episode
             best = None
             diag["fallback"] = f"error: {type(exc).__name__}: {exc}"
         if best is None:
