@@ -105,6 +105,7 @@ class SymbolicGP:
         self.k0 = float(kernel.variance)
         n = self.n_max
         self.n_par = 3 * n + n * n + 1
+        self.last: tuple = (np.zeros((0, 2)), np.zeros(0), np.zeros((0, 0)), 0.0)
         self._cache_L: np.ndarray | None = None
         self._cache_Linv: np.ndarray | None = None
 
@@ -166,15 +167,34 @@ class SymbolicGP:
         alpha = np.zeros(N)
         Linv = np.zeros((N, N))
         if n:
-            a, L = gp.weights()
+            Li = self._linv(gp.L)
+            a = Li.T @ (Li @ (gp.y - gp.prior_mean))  # = gp.weights()[0], without a trsm
             X[:n] = gp.X
             alpha[:n] = a
-            Linv[:n, :n] = self._linv(L)
+            Linv[:n, :n] = Li
+            self.last = (gp.X.copy(), a, Li, float(gp.prior_mean))
+        else:
+            self.last = (np.zeros((0, 2)), np.zeros(0), np.zeros((0, 0)), float(gp.prior_mean))
         out[0:N], out[N : 2 * N] = X[:, 0], X[:, 1]
         out[2 * N : 3 * N] = alpha
         out[3 * N : 3 * N + N * N] = Linv.ravel(order="F")
         out[-1] = gp.prior_mean
         return out
+
+    def predict_numpy(self, P_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Exact (unsmoothed) posterior mean and std at ``P_mm`` (m x 2) from the data of
+        the last :meth:`pack` — the same numbers as ``gp.predict`` (to round-off), using
+        only matrix-vector products."""
+        X, a, Li, m0 = self.last
+        P = np.atleast_2d(np.asarray(P_mm, dtype=float))
+        if len(X) == 0:
+            return np.full(len(P), m0), np.full(len(P), np.sqrt(max(self.k0, 0.0)))
+        r2 = (P[:, None, 0] - X[None, :, 0]) ** 2 + (P[:, None, 1] - X[None, :, 1]) ** 2
+        K = self.kernel.of_sqdist(r2)  # (m, n)
+        mu = m0 + K @ a
+        V = K @ Li.T  # rows: L^-1 k(X, p)
+        var = np.maximum(self.k0 - np.einsum("ij,ij->i", V, V), 0.0)
+        return mu, np.sqrt(var)
 
     def _linv(self, L: np.ndarray) -> np.ndarray:
         """L⁻¹, extending the previous call's inverse when L only gained rows."""

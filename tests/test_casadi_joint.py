@@ -65,6 +65,19 @@ def test_symbolic_posterior_matches_numpy(kernel, kind):
     assert np.max(np.abs(mu_c - (mu + 0.1))) > 1e-3
 
 
+@pytest.mark.parametrize("kernel", kernels, ids=lambda k: k.name)
+def test_numpy_posterior_of_the_packed_data_equals_gp_predict(kernel):
+    gp = _gp(kernel, 40)
+    sg = SymbolicGP(gp.kernel, 64)
+    sg.pack(gp)
+    P = np.vstack([np.random.default_rng(5).uniform(-25, 25, (100, 2)), gp.X[:5]])
+    mu, sd = gp.predict(P)
+    mu2, sd2 = sg.predict_numpy(P)
+    np.testing.assert_allclose(mu2, mu, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(sd2, sd, atol=1e-7, rtol=0)  # sqrt near 0 on top of probes
+    np.testing.assert_allclose(sg.last[1], gp.weights()[0], atol=1e-7, rtol=1e-9)
+
+
 @pytest.mark.parametrize("kernel", kernels[:3], ids=lambda k: k.name)
 def test_padding_does_not_change_the_posterior(kernel):
     gp = _gp(kernel, 30)

@@ -315,7 +315,6 @@ class CasadiJoint(Solver):
             "ipopt_status": None,
             "iterations": 0,
             "starts": 0,
-            "accepted": 0,
             "fallback": False,
         }
         try:
@@ -386,7 +385,7 @@ class CasadiJoint(Solver):
             return None
         g = eq1_objective(s, pool, self.theta, self.K_d, self.K_beta)
         order = np.lexsort((pool, -g))[: self.starts]
-        cands = []
+        sols = []
         statuses = []
         for j in order:
             i0 = int(pool[j])
@@ -401,41 +400,38 @@ class CasadiJoint(Solver):
             diag["iterations"] += int(st.get("iter_count", 0))
             diag["starts"] += 1
             xs = np.asarray(sol["x"], dtype=float).ravel()
-            ok = self._accept(s, xs)
-            if ok is not None:
-                cands.append((*ok, diag["starts"] - 1))
+            if np.all(np.isfinite(xs)):
+                sols.append((xs, diag["starts"] - 1))
         diag["ipopt_status"] = statuses[0] if len(set(statuses)) == 1 else statuses
-        diag["accepted"] = len(cands)
-        if not cands:
+        if not sols:
+            diag["fallback"] = "no finite IPOPT solution"
+            return None
+        # rank the solutions by their true objective at the IPOPT point, then check
+        # them in that order: the first that passes every check and beats grid_exact wins
+        sgp = nlp.sgp
+        pts = np.array([self._point_of(xs) for xs, _ in sols])
+        rots = np.array([self._rotation_of(s, xs, pt) for (xs, _), pt in zip(sols, pts)])
+        quick = self._objectives(s, sgp, consts, w, pts, rots)
+        best_seen = -np.inf
+        for k in np.argsort(-quick, kind="stable"):
+            ok = self._accept(s, pts[k])
+            if ok is None:
+                diag["rejected"] = diag.get("rejected", 0) + 1
+                continue
+            pt, q_deg, rot = ok
+            obj = float(self._objectives(s, sgp, consts, w, pt[None, :], np.array([rot]))[0])
+            best_seen = max(best_seen, obj)
+            if obj >= ref.objective:
+                diag["accepted_start"] = int(sols[k][1])
+                return pt, q_deg, obj
+        if best_seen == -np.inf:
             diag["fallback"] = "no start passed the constraint check"
-            return None
-        # the true objective: the numpy GP (no smoothing), the grid's normalisation
-        pts = np.array([c[0] for c in cands])
-        mu, sd = gp.predict(pts)
-        prev = np.asarray(s.prev_mm, dtype=float)
-        objs = [
-            objective_at(consts, w, float(sd[k]), abs(float(mu[k]) - s.level),
-                         float(np.hypot(*(pts[k] - prev))), cands[k][2])
-            for k in range(len(cands))
-        ]
-        k = int(np.argmax(objs))
-        diag["best_start"] = int(cands[k][3])
-        if not objs[k] >= ref.objective:
-            diag["fallback"] = f"no gain over grid_exact ({objs[k] - ref.objective:.3g})"
-            return None
-        return cands[k][0], cands[k][1], objs[k]
+        else:
+            diag["fallback"] = f"no gain over grid_exact ({best_seen - ref.objective:.3g})"
+        return None
 
-    @staticmethod
-    def _call(nlp: _NLP, x0, P, lbx, ubx, lbg, ubg):
-        """One IPOPT solve (a seam for tests that force failures)."""
-        return nlp.solver(x0=x0, p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-
-    # ---------------------------------------------------- numerical checking
-    def _accept(self, s: StepState, xs: np.ndarray):
-        """``(point_mm, joints_deg, rotation_deg)`` executed for the NLP solution ``xs``
-        if every constraint holds there (or a little closer to x_{t−1}), else None."""
-        if not np.all(np.isfinite(xs)):
-            return None
+    def _point_of(self, xs: np.ndarray) -> np.ndarray:
+        """The probe point (mm) of an NLP solution: pinocchio FK of q, or p itself; in the box."""
         if self._mode == "joint":
             tip, _ = self._robot.fk_tip_m(xs[:6])
             x_mm, y_mm, _h = self._robot.to_plane_mm(tip)
@@ -443,7 +439,33 @@ class CasadiJoint(Solver):
         else:
             p = xs[:2].copy()
         xmin, xmax, ymin, ymax = self._box
-        p = np.array([min(max(p[0], xmin), xmax), min(max(p[1], ymin), ymax)])
+        return np.array([min(max(p[0], xmin), xmax), min(max(p[1], ymin), ymax)])
+
+    def _rotation_of(self, s: StepState, xs: np.ndarray, p: np.ndarray) -> float:
+        if self._mode == "joint":
+            return abs(math.degrees(xs[0]) - s.prev_base_deg)
+        beta = float(np.asarray(self._robot.base_angle_deg(p[None, :]))[0])
+        return float(rotation_deg(s.prev_base_deg, beta))
+
+    def _objectives(self, s, sgp, consts, w, pts, rots) -> np.ndarray:
+        """True objective (exact numpy posterior, the grid's normalisation) at points (m, 2)."""
+        mu, sd = sgp.predict_numpy(pts)
+        prev = np.asarray(s.prev_mm, dtype=float)
+        dist = np.hypot(pts[:, 0] - prev[0], pts[:, 1] - prev[1])
+        return np.array([
+            objective_at(consts, w, float(sd[k]), abs(float(mu[k]) - s.level), float(dist[k]), float(rots[k]))
+            for k in range(len(pts))
+        ])
+
+    @staticmethod
+    def _call(nlp: _NLP, x0, P, lbx, ubx, lbg, ubg):
+        """One IPOPT solve (a seam for tests that force failures)."""
+        return nlp.solver(x0=x0, p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+
+    # ---------------------------------------------------- numerical checking
+    def _accept(self, s: StepState, p: np.ndarray):
+        """``(point_mm, joints_deg, rotation_deg)`` executed for the NLP's point ``p``
+        if every constraint holds there (or a little closer to x_{t−1}), else None."""
         prev = np.asarray(s.prev_mm, dtype=float)
         for shrink in (0.0, 1e-7, 1e-5, 1e-3, 1e-2):
             pt = prev + (1.0 - shrink) * (p - prev)
