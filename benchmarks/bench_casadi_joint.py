@@ -29,11 +29,11 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from rasec_opt.phantoms import Probe  # noqa: E402
-from rasec_opt.planner import Planner  # noqa: E402
-from rasec_opt.problem import load_problem  # noqa: E402
-from rasec_opt.robots import rotation_deg  # noqa: E402
-from rasec_opt.solvers.grid_exact import GridExact  # noqa: E402
+from rasec_opt.phantoms import Probe
+from rasec_opt.planner import Planner
+from rasec_opt.problem import load_problem
+from rasec_opt.robots import rotation_deg
+from rasec_opt.solvers.grid_exact import GridExact
 
 
 def machine() -> str:

@@ -114,7 +114,8 @@ class CasadiJoint(Solver):
     theta, K_d, K_beta : float
         The Eq. 1 objective's weights (as ``grid_exact``: 0.5, 0, 0).
     starts : int
-        Number of IPOPT starts: the best feasible grid candidates (default 3).
+        Number of IPOPT starts: the best feasible grid candidates (default 3),
+        at least ``start_sep`` grid spacings apart (default 2) where possible.
     max_iter : int
         IPOPT iteration limit per start (default 50).
     hessian : str
@@ -148,6 +149,7 @@ class CasadiJoint(Solver):
         dev_eps: float = 1e-4,
         n_max: int | None = None,
         graph: str = "MX",
+        start_sep: float = 2.0,
         ipopt_options: dict[str, Any] | None = None,
     ):
         self.theta = _check_unit("theta", theta)
@@ -172,6 +174,7 @@ class CasadiJoint(Solver):
         if graph not in ("MX", "SX"):
             raise ValueError(f"graph: expected 'MX' or 'SX', got {graph!r}")
         self.graph = graph
+        self.start_sep = _check_nonneg("start_sep", start_sep)
         self._grid = GridExact(theta, K_d, K_beta)
         self._problem = None
         self._nlps: dict[tuple[int, str], _NLP] = {}
@@ -189,6 +192,7 @@ class CasadiJoint(Solver):
             "dev_eps": self.dev_eps,
             "n_max": self.n_max,
             "graph": self.graph,
+            "start_sep": self.start_sep,
             "ipopt_options": dict(self.ipopt_options),
         }
 
@@ -384,7 +388,7 @@ class CasadiJoint(Solver):
         if len(pool) == 0:
             return None
         g = eq1_objective(s, pool, self.theta, self.K_d, self.K_beta)
-        order = np.lexsort((pool, -g))[: self.starts]
+        order = self._diverse(s.grid[pool], np.lexsort((pool, -g)), self.start_sep * s.spacing_mm)
         sols = []
         statuses = []
         for j in order:
@@ -426,6 +430,8 @@ class CasadiJoint(Solver):
                 return pt, q_deg, obj
         if best_seen == -np.inf:
             diag["fallback"] = "no start passed the constraint check"
+        elif best_seen >= ref.objective - 1e-6:  # e.g. a grid point on the travel circle and Γ's edge
+            diag["fallback"] = f"grid point is the continuous optimum ({best_seen - ref.objective:.3g})"
         else:
             diag["fallback"] = f"no gain over grid_exact ({best_seen - ref.objective:.3g})"
         return None
@@ -456,6 +462,22 @@ class CasadiJoint(Solver):
             objective_at(consts, w, float(sd[k]), abs(float(mu[k]) - s.level), float(dist[k]), float(rots[k]))
             for k in range(len(pts))
         ])
+
+    def _diverse(self, P: np.ndarray, ranked: np.ndarray, sep_mm: float) -> list[int]:
+        """The first ``starts`` of ``ranked`` that are ``sep_mm`` apart (neighbouring grid
+        points lead IPOPT to the same local optimum); topped up in rank order if too few."""
+        chosen: list[int] = []
+        for j in ranked:
+            if len(chosen) == self.starts:
+                break
+            if all(np.hypot(*(P[j] - P[c])) >= sep_mm for c in chosen):
+                chosen.append(int(j))
+        for j in ranked:
+            if len(chosen) == self.starts:
+                break
+            if int(j) not in chosen:
+                chosen.append(int(j))
+        return chosen
 
     @staticmethod
     def _call(nlp: _NLP, x0, P, lbx, ubx, lbg, ubg):
