@@ -251,6 +251,15 @@ def test_planar_task_space_episode():
     assert pl.violations()["steps"] == 0
 
 
+def test_outgrowing_n_max_builds_the_next_size_class():
+    p = load_problem("paper_two_rings").with_overrides(max_step_mm=6.0, max_base_rotation_deg=5.0)
+    pl, rows = _run(p, 8, n_max=4)
+    assert sorted(k[0] for k in pl.solver._nlps) == [4, 64]
+    for _, g, prop in rows[1:]:
+        assert not str(prop.diagnostics["fallback"]).startswith("error")
+        assert prop.objective >= g.objective
+
+
 def test_unconstrained_limits_and_same_seed_same_result():
     p = load_problem("paper_single_ring")
     a = _run(p, 5, seed=4)[0].probes

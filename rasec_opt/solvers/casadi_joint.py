@@ -128,7 +128,8 @@ class CasadiJoint(Solver):
     dev_eps : float
         Smoothing of |μ − h| (softness units) in the NLP objective.
     n_max : int or None
-        Fixed padding size; default: size classes 64, 128, 256, ….
+        Padding size while the GP holds at most n_max probes (then the next size
+        class); default: size classes 64, 128, 256, …. One NLP per class is built.
     graph : str
         ``"MX"`` (default: the GP's L⁻¹ k is one dense product) or ``"SX"``
         (scalar graph; faster to build, slower to evaluate for large n_max).
@@ -347,7 +348,7 @@ class CasadiJoint(Solver):
 
     def _solve(self, s: StepState, ref: Proposal, diag: dict[str, Any]):
         gp = s.gp
-        n_max = self.n_max or size_class(max(gp.n, 1))
+        n_max = self.n_max if (self.n_max and gp.n <= self.n_max) else size_class(max(gp.n, 1))
         nlp = self._nlp_for(gp.kernel, n_max)
         consts = norm_constants(s)
         w = self._weights()
