@@ -1,44 +1,53 @@
 """``casadi_joint``: each step of Eq. 1 as a continuous NLP over the UR5's joints (IPOPT).
 
-Decision variables, objective and constraints (UR5, q in rad inside CasADi)::
+Decision variables x = [q (6, rad) | p (2, mm) | t_dev | t_rot], objective and
+constraints (UR5)::
 
-    max_q  G(p) = (1−θ)Φ1(σ(p)) − θΦ2(|μ(p) − h|) − K_d Φ3(‖p − x_{t−1}‖) − K_β Φ4(|q_pan − q_pan,t−1|)
-    s.t.   p = FK(q)_xy                    probe tip (tissue frame, mm)
+    max_x  (1−θ) n1(σ(p)) − θ n2(t_dev) − K_d n3(‖p − x_{t−1}‖) − K_β n4(t_rot)
+    s.t.   FK(q)_xy − p = 0                probe tip (tissue frame, mm) is p
            FK(q)_height = 0                tip on the tissue plane
            axis_tangent(q) = 0             probe axis along −normal (2 equalities)
            yaw(q) = 0                      tool x along the tissue x (the IK's convention)
-           p ∈ Γ                           inside the workspace
+           p ∈ Γ                           inside the workspace (variable bounds)
            ‖p − x_{t−1}‖² ≤ (M − m)²       travel, task space
            |q_pan − q_pan,t−1| ≤ N − m     base rotation, joint space (a variable bound)
            q_lower ≤ q ≤ q_upper           joint limits
+           t_dev ≥ ±(μ(p) − h)             epigraph of |μ − h| (exact, no smoothing)
+           t_rot ≥ ±(q_pan − q_pan,t−1)    epigraph of |Δq_pan| in degrees
 
-with Φ1..Φ4 min–max normalised with the *grid's* minima and maxima at this
-step (the same constants as ``grid_exact``), μ and σ the GP posterior written
-as CasADi expressions (:class:`~rasec_opt.casadi_gp.SymbolicGP`), the kinks
-|r|, |μ − h|, ‖p − x‖ and |Δq_pan| smoothed as sqrt(v² + ε²), and a margin
+with n1..n4 the min–max normalisations with the *grid's* minima and maxima at
+this step (the same constants as ``grid_exact``; passed as parameters), μ and
+σ the GP posterior as CasADi expressions (:class:`~rasec_opt.casadi_gp.SymbolicGP`;
+|r| in the kernels and ‖p − x_{t−1}‖ smoothed as sqrt(v² + ε²)), and a margin
 m (``margin``, 1e-5 mm / 1e-5 deg) that keeps IPOPT's relaxed bounds inside
-the true ones. The yaw equality removes the one null direction of the
-problem (wrist 3 turns the probe about its own axis without moving the tip)
-so that the solution is the very configuration the robot's IK returns at p.
+the true ones. Lifting p out of q makes the GP a function of two variables
+(cheap derivatives); the epigraphs replace the ridge of |μ − h| — where the
+optimum usually lies — by two smooth constraints (with sqrt(v² + ε²) IPOPT
+hit its iteration limit on most steps and lost to the grid on half of them).
+The yaw equality removes the one null direction (wrist 3 turns the probe
+about its own axis without moving the tip), so the solution is the very
+configuration the robot's IK returns at p.
 
 The NLP is built once per problem and size class of n_max (64, 128, …
 probes; the training data are parameters), not per step. Each step:
 
 1. ``grid_exact`` at the same state (the reference and the fallback);
-2. IPOPT from the best ``starts`` feasible grid candidates, warm-started from
-   their cached IK;
-3. every solution is checked numerically — IPOPT's status is not trusted: the
-   executed configuration is the robot's own IK at p
-   (``robot.joints_deg``), and pinocchio FK of it must put the tip on p
-   (1e-6 mm), on the plane (1e-6 mm) with the axis along −normal (1e-6),
-   within joint limits, travel ≤ M and |Δq_pan| ≤ N; a point marginally
-   over a limit is shrunk towards x_{t−1}, otherwise rejected;
-4. the true objective (numpy GP, same normalisation) of the best accepted
-   solution must be ≥ grid_exact's, else grid_exact's point is returned with
-   ``diagnostics["fallback"]`` saying why. No failure raises.
+2. IPOPT from the best ``starts`` feasible grid candidates (``start_sep``
+   spacings apart), warm-started from their cached IK (degrees -> radians);
+3. the solutions are ranked by their true objective and checked
+   numerically — IPOPT's status is not trusted: the executed configuration
+   is the robot's own IK at p (``robot.joints_deg``, the same call the
+   planner makes), and pinocchio FK of it must put the tip on p (1e-6 mm),
+   on the plane (1e-6 mm) with the axis along −normal (1e-6), within joint
+   limits, travel ≤ M and |Δq_pan| ≤ N; a point marginally over a limit is
+   shrunk towards x_{t−1}, otherwise rejected;
+4. the true objective (exact numpy posterior, same normalisation) of the
+   accepted solution must be ≥ grid_exact's, else grid_exact's point is
+   returned with ``diagnostics["fallback"]`` saying why. No failure raises.
 
 On the ``planar`` robot (no joints) the same NLP is posed in task space:
-decision variable p ∈ R², the base rotation from the planar bearing.
+x = [p | t_dev | t_rot], the base rotation the wrap-free change of the planar
+bearing, |Δβ| ≤ N a constraint row.
 """
 
 from __future__ import annotations
