@@ -1,0 +1,205 @@
+"""Solver presets: the benchmark's columns, one TOML file each under ``solvers/``.
+
+A preset names a registered solver, its options and the problem overrides it
+needs (hard limits, robot, kernel). Its name is the file's stem::
+
+    # solvers/grid_exact_hybrid.toml
+    solver = "grid_exact"                  # a name in rasec_opt.solver_names()
+    description = "Eq. 1, hard limits, K_d = K_beta = 0.1"
+    slow = false                           # true: left out of `rasec-opt bench` defaults
+    order = 40                             # column position (default 100, then by name)
+
+    [options]                              # keyword arguments of the solver
+    theta = 0.5
+    K_d = 0.1
+    K_beta = 0.1
+
+    [problem]                              # overrides applied to every problem
+    max_step_mm = 10.0                     # M
+    max_base_rotation_deg = 5.0            # N
+    # robot = "ur5"                        # planar | ur5
+    # kernel = "SE"                        # SE | OU | TP | SE-OU
+    # kernel_params = { l_mm = 4.0 }       # replaces the problem's parameters
+
+Every key is checked when the file is loaded: an unknown key, a wrong type, a
+solver that is not registered or an option the solver does not take raises
+:class:`PresetError` naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .kernels import kernel_from_spec
+from .problem import Problem, ProblemError
+from .solvers import SolverError, make_solver, solver_names
+
+__all__ = [
+    "PRESETS_DIR",
+    "Preset",
+    "PresetError",
+    "default_presets",
+    "load_preset",
+    "load_presets",
+    "preset_from_dict",
+    "preset_paths",
+]
+
+PRESETS_DIR = Path(__file__).resolve().parent.parent / "solvers"
+
+_TOP = {"solver", "description", "slow", "order", "options", "problem"}
+_PROBLEM = {"max_step_mm", "max_base_rotation_deg", "robot", "kernel", "kernel_params"}
+
+
+class PresetError(SolverError):
+    """A solver preset is invalid; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class Preset:
+    """One benchmark column: solver, options and problem overrides.
+
+    ``problem`` holds overrides by preset key (``max_step_mm``,
+    ``max_base_rotation_deg``, ``robot``, ``kernel``, ``kernel_params``).
+    Presets are small and picklable (they travel to worker processes).
+    """
+
+    name: str
+    solver: str
+    options: dict[str, Any] = field(default_factory=dict)
+    problem: dict[str, Any] = field(default_factory=dict)
+    slow: bool = False
+    description: str = ""
+    order: int = 100
+    source: str = "<preset>"
+
+    def apply(self, problem: Problem) -> Problem:
+        """``problem`` with this preset's overrides (re-validated)."""
+        if not self.problem:
+            return problem
+        changes: dict[str, Any] = {}
+        o = self.problem
+        if "max_step_mm" in o:
+            changes["max_step_mm"] = float(o["max_step_mm"])
+        if "max_base_rotation_deg" in o:
+            changes["max_base_rotation_deg"] = float(o["max_base_rotation_deg"])
+        if "robot" in o:
+            changes["robot_model"] = o["robot"]
+        if "kernel" in o:
+            changes["kernel_name"] = o["kernel"]
+            changes["kernel_params"] = dict(o.get("kernel_params", {}))
+        elif "kernel_params" in o:
+            changes["kernel_params"] = dict(o["kernel_params"])
+        try:
+            return problem.with_overrides(**changes)
+        except ProblemError as exc:
+            raise PresetError(f"{self.source}: problem: does not apply to {problem.name}: {exc}") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "solver": self.solver, "options": dict(self.options),
+                "problem": dict(self.problem), "slow": self.slow, "order": self.order, "description": self.description}
+
+
+# ------------------------------------------------------------------ loading
+def preset_paths(directory: Path | None = None) -> list[Path]:
+    """Every ``*.toml`` under ``solvers/`` (sorted by name)."""
+    return sorted((directory or PRESETS_DIR).glob("*.toml"))
+
+
+def resolve_preset_path(name_or_path: str | Path) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" and p.is_file():
+        return p
+    for base in (Path.cwd() / "solvers", PRESETS_DIR):
+        cand = base / (p.name if p.suffix == ".toml" else p.name + ".toml")
+        if cand.is_file():
+            return cand
+    known = ", ".join(q.stem for q in preset_paths())
+    raise PresetError(f"{name_or_path}: no such solver preset (known presets: {known})")
+
+
+def load_preset(name_or_path: str | Path) -> Preset:
+    """Load and validate ``solvers/NAME.toml`` (by name or path)."""
+    path = resolve_preset_path(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise PresetError(f"{path}: not valid TOML: {exc}") from None
+    return preset_from_dict(data, name=path.stem, source=str(path))
+
+
+def load_presets(names: list[str] | None = None, include_slow: bool = False) -> list[Preset]:
+    """The named presets, or every preset in ``solvers/`` (without the slow ones unless asked)."""
+    if names:
+        return [load_preset(n) for n in names]
+    return default_presets(include_slow=include_slow)
+
+
+def default_presets(include_slow: bool = False, directory: Path | None = None) -> list[Preset]:
+    """Every preset in ``solvers/`` that is not marked ``slow`` (file-name order)."""
+    out = sorted((load_preset(p) for p in preset_paths(directory)), key=lambda p: (p.order, p.name))
+    return [p for p in out if include_slow or not p.slow]
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def preset_from_dict(data: dict, name: str = "preset", source: str = "<dict>") -> Preset:
+    """Build a :class:`Preset` from a parsed TOML dictionary, validating every key."""
+    unknown = sorted(set(data) - _TOP)
+    if unknown:
+        raise PresetError(f"{source}: unknown key {unknown[0]!r}; expected some of {sorted(_TOP)}")
+    solver = data.get("solver")
+    if solver is None:
+        raise PresetError(f"{source}: solver: missing (required: one of {solver_names()})")
+    if not isinstance(solver, str):
+        raise PresetError(f"{source}: solver: expected a solver name (string), got {solver!r}")
+    if solver not in solver_names():
+        raise PresetError(
+            f"{source}: solver: {solver!r} is not a registered solver; expected one of {solver_names()} "
+            "(a solver registers itself when rasec_opt.solvers imports its module)"
+        )
+    slow = data.get("slow", False)
+    if not isinstance(slow, bool):
+        raise PresetError(f"{source}: slow: expected true or false, got {slow!r}")
+    order = data.get("order", 100)
+    if isinstance(order, bool) or not isinstance(order, int):
+        raise PresetError(f"{source}: order: expected an integer, got {order!r}")
+    desc = data.get("description", "")
+    if not isinstance(desc, str):
+        raise PresetError(f"{source}: description: expected a string, got {desc!r}")
+    options = data.get("options", {})
+    if not isinstance(options, dict):
+        raise PresetError(f"{source}: options: expected a table of solver options, got {options!r}")
+    try:
+        make_solver(solver, **options)
+    except SolverError as exc:
+        msg = str(exc)
+        key = next((k for k in sorted(options, key=len, reverse=True) if repr(k) in msg or f"{k}:" in msg), None)
+        where = f"options.{key}" if key else "options"
+        raise PresetError(f"{source}: {where}: {msg}") from None
+    prob = data.get("problem", {})
+    if not isinstance(prob, dict):
+        raise PresetError(f"{source}: problem: expected a table of problem overrides, got {prob!r}")
+    unknown = sorted(set(prob) - _PROBLEM)
+    if unknown:
+        raise PresetError(f"{source}: problem.{unknown[0]}: unknown key; expected some of {sorted(_PROBLEM)}")
+    for key in ("max_step_mm", "max_base_rotation_deg"):
+        if key in prob and not (_is_number(prob[key]) and prob[key] > 0):
+            raise PresetError(f"{source}: problem.{key}: expected a positive number, got {prob[key]!r}")
+    if "robot" in prob and prob["robot"] not in ("planar", "ur5"):
+        raise PresetError(f"{source}: problem.robot: expected 'planar' or 'ur5', got {prob['robot']!r}")
+    if "kernel_params" in prob and not isinstance(prob["kernel_params"], dict):
+        raise PresetError(f"{source}: problem.kernel_params: expected a table, got {prob['kernel_params']!r}")
+    if "kernel" in prob:
+        try:
+            kernel_from_spec(prob["kernel"], prob.get("kernel_params", {}), where=f"{source}: problem")
+        except ValueError as exc:
+            raise PresetError(str(exc)) from None
+    return Preset(name=name, solver=solver, options=dict(options), problem=dict(prob), slow=slow,
+                  description=desc, order=order, source=source)
