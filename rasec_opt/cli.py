@@ -1,4 +1,4 @@
-"""Command line: ``rasec-opt run | reproduce``.
+"""Command line: ``rasec-opt run | reproduce | bench | plot``.
 
 A user's mistake (bad file, key, flag or value) prints one line
 ``rasec-opt: error: <file>: <key>: expected ...`` and exits with code 2.
@@ -165,6 +165,106 @@ def _cmd_reproduce(args) -> int:
     return 0
 
 
+def _positive_int(name: str):
+    def conv(s: str) -> int:
+        try:
+            v = int(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got {s!r}") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got {s!r}")
+        return v
+    return conv
+
+
+def _bench_progress(total: int, quiet: bool):
+    """A rich progress bar on stderr; returns (callback, context manager)."""
+    from contextlib import nullcontext
+
+    if quiet:
+        return None, nullcontext()
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    prog = Progress(TextColumn("[bold]bench"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                    TextColumn("{task.description}"), console=Console(stderr=True), transient=False)
+    task = prog.add_task("", total=total)
+
+    def cb(ep):
+        prog.update(task, advance=1, description=f"{ep['problem']} · {ep['solver']} · seed {ep['seed']}")
+    return cb, prog
+
+
+def _console():
+    from rich.console import Console
+
+    c = Console()
+    if not c.is_terminal:
+        c = Console(width=160)
+    return c
+
+
+def _cmd_bench(args) -> int:
+    from .bench import print_table, resolve_problems, run_bench, write_outputs
+    from .presets import load_presets
+
+    presets = load_presets(args.solver, include_slow=args.slow)
+    refs = resolve_problems(args.problems)
+    total = len(refs) * len(presets) * args.trials
+    cb, ctx = _bench_progress(total, args.quiet)
+    with ctx:
+        res = run_bench(refs, presets, trials=args.trials, iterations=args.iterations, jobs=args.jobs,
+                        dask=args.dask, progress=cb)
+    print_table(res.rows, console=_console())
+    m = res.machine
+    print(f"{m['episodes']} episodes in {res.seconds:.1f} s ({m['execution']}) on {m['cpu']}, {m['cores']} cores")
+    written = write_outputs(res, args.out, figures=not args.no_figures, presets=presets)
+    print(f"wrote {len(written)} files to {args.out}: " + ", ".join(p.name for p in written))
+    return 0
+
+
+def _cmd_plot(args) -> int:
+    from . import plots
+    from .bench import map_results, run_bench
+    from .presets import load_presets
+
+    out = Path(args.out)
+    kind = args.kind
+    if kind != "kernels" and kind != "pareto" and not args.problem:
+        raise UsageError(f"plot {kind}: expected a PROBLEM (e.g. rasec-opt plot {kind} paper_two_rings)")
+    written: list[Path] = []
+    if kind == "kernels":
+        written = plots.plot_kernels(out / "kernels")
+    elif kind == "maps":
+        presets = load_presets(args.solver, include_slow=args.slow)
+        res = map_results(args.problem, presets, seed=args.seed, iterations=args.iterations)
+        written = plots.plot_maps(res, out / f"maps_{res[0].problem}")
+    elif kind == "curves":
+        presets = load_presets(args.solver, include_slow=args.slow)
+        res = run_bench([args.problem], presets, trials=args.trials, iterations=args.iterations, jobs=args.jobs)
+        written = plots.plot_curves(res.episodes, out / f"curves_{res.rows[0]['problem']}")
+    elif kind == "joints":
+        presets = load_presets(args.solver or ["rasec"])
+        for pr in presets:
+            from dataclasses import replace
+
+            pr = replace(pr, problem={**pr.problem, "robot": "ur5"})
+            (r,) = map_results(args.problem, [pr], seed=args.seed, iterations=args.iterations)
+            written += plots.plot_joints(r, out / f"joints_{r.problem}_{pr.name}")
+    elif kind == "pareto":
+        try:
+            from .pareto import plot_pareto  # type: ignore[attr-defined]
+        except ImportError:
+            raise UsageError("plot pareto: rasec_opt.pareto (plot_pareto) is not available in this version") from None
+        src = Path(args.results or out / "results.json")
+        if not src.is_file():
+            raise UsageError(f"--results: {src}: no such file (run `rasec-opt bench --out {out}` first)")
+        written = list(plot_pareto(json.loads(src.read_text()), out / "pareto") or [])
+    for p in written:
+        print(f"wrote {p}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .solvers import solver_names
 
@@ -190,6 +290,34 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained"))
     rp.add_argument("--json", default=None, metavar="PATH")
     rp.set_defaults(func=_cmd_reproduce)
+
+    b = sub.add_parser("bench", help="problems x solver presets x seeded trials: table, JSON/CSV/MD, figures")
+    b.add_argument("problems", nargs="*", metavar="PROBLEM", help="problem names or .toml paths (default: all of problems/)")
+    b.add_argument("--solver", nargs="+", action="extend", metavar="PRESET",
+                   help="solver presets (solvers/NAME.toml or a path; default: every non-slow preset)")
+    b.add_argument("--slow", action="store_true", help="include presets marked slow = true in the default set")
+    b.add_argument("--trials", type=int, default=10, help="seeds 0..N-1, paired across presets (default 10)")
+    b.add_argument("--iterations", type=_positive_int("--iterations"), default=None,
+                   help="probes per episode (default: each problem's n_probes)")
+    b.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1, help="local worker processes")
+    b.add_argument("--dask", default=None, metavar="ADDRESS", help="run on an existing Dask scheduler (tcp://host:8786)")
+    b.add_argument("--out", default="out/bench", metavar="DIR", help="output folder (default out/bench)")
+    b.add_argument("--no-figures", action="store_true", help="write the tables only")
+    b.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    b.set_defaults(func=_cmd_bench)
+
+    pl = sub.add_parser("plot", help="one figure: kernels | maps | curves | joints | pareto")
+    pl.add_argument("kind", choices=("kernels", "maps", "curves", "joints", "pareto"))
+    pl.add_argument("problem", nargs="?", default=None, metavar="PROBLEM")
+    pl.add_argument("--solver", nargs="+", action="extend", metavar="PRESET", help="solver presets")
+    pl.add_argument("--slow", action="store_true", help="include slow presets in the default set")
+    pl.add_argument("--seed", type=int, default=0, help="seed of the episode (maps, joints)")
+    pl.add_argument("--trials", type=int, default=10, help="trials (curves)")
+    pl.add_argument("--iterations", type=_positive_int("--iterations"), default=None)
+    pl.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1)
+    pl.add_argument("--results", default=None, metavar="PATH", help="results.json of a bench run (pareto)")
+    pl.add_argument("--out", default="out/plots", metavar="DIR")
+    pl.set_defaults(func=_cmd_plot)
     return ap
 
 

@@ -14,7 +14,16 @@ import numpy as np
 if TYPE_CHECKING:
     from .episode import EpisodeResult
 
-__all__ = ["plot_map", "save_figure"]
+__all__ = [
+    "KERNEL_PANELS",
+    "draw_map",
+    "plot_curves",
+    "plot_joints",
+    "plot_kernels",
+    "plot_map",
+    "plot_maps",
+    "save_figure",
+]
 
 
 def save_figure(fig, path: str | Path) -> list[Path]:
@@ -66,4 +75,149 @@ def plot_map(result: EpisodeResult, path: str | Path) -> list[Path]:
     """One episode's hardness map with probes, true boundaries and the cut (paper Fig. 3)."""
     fig, ax = plt.subplots(figsize=(5, 4.4))
     draw_map(ax, result)
+    return save_figure(fig, path)
+
+
+def plot_maps(results: list[EpisodeResult], path: str | Path, ncols: int = 5,
+              titles: list[str] | None = None) -> list[Path]:
+    """One hardness-map panel per run (paper Fig. 3): e.g. one per solver preset,
+    same problem and seed. ``titles`` defaults to solver, F1, travel, rotation."""
+    n = len(results)
+    if n == 0:
+        raise ValueError("plot_maps: no results to draw")
+    ncols = max(1, min(ncols, n))
+    nrows = -(-n // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.8 * nrows), squeeze=False)
+    for i, ax in enumerate(axes.flat):
+        if i >= n:
+            ax.set_axis_off()
+            continue
+        r = results[i]
+        f = r.final
+        title = titles[i] if titles else (f"{r.solver}: F1 {f['f1']:.3f}, {f['travel_mm']:.0f} mm, "
+                                          f"{f['rotation_deg']:.0f}°")
+        draw_map(ax, r, title=title)
+    fig.suptitle(f"{results[0].problem}, seed {results[0].seed}, {len(results[0].f1)} probes", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def _band(curves: list[list[float]]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    T = min(len(c) for c in curves)
+    A = np.array([c[:T] for c in curves], dtype=float)
+    m = A.mean(axis=0)
+    s = A.std(axis=0, ddof=1) if len(A) > 1 else np.zeros(T)
+    return np.arange(1, T + 1), m, m - s, m + s
+
+
+def plot_curves(episodes: list[dict], path: str | Path, title: str | None = None) -> list[Path]:
+    """F1, cumulative travel and cumulative rotation vs iteration (paper Fig. 4).
+
+    ``episodes``: the benchmark's episode summaries (keys ``solver``,
+    ``f1_curve``, ``travel_curve_mm``, ``rotation_curve_deg``) for one
+    problem; one line per solver, mean over trials, band = ±1 std.
+    """
+    if not episodes:
+        raise ValueError("plot_curves: no episodes to draw")
+    solvers = list(dict.fromkeys(e["solver"] for e in episodes))
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    panels = (("f1_curve", "F1"), ("travel_curve_mm", "cumulative travel (mm)"),
+              ("rotation_curve_deg", "cumulative base rotation (deg)"))
+    cmap = plt.get_cmap("tab10" if len(solvers) <= 10 else "tab20")
+    for j, s in enumerate(solvers):
+        eps = [e for e in episodes if e["solver"] == s]
+        for ax, (key, _) in zip(axes, panels):
+            x, m, lo, hi = _band([e[key] for e in eps])
+            if key == "f1_curve":
+                lo, hi = np.clip(lo, 0, 1), np.clip(hi, 0, 1)
+            c = cmap(j % cmap.N)
+            ax.plot(x, m, color=c, lw=1.4, label=s)
+            ax.fill_between(x, lo, hi, color=c, alpha=0.15, lw=0)
+    for ax, (_, label) in zip(axes, panels):
+        ax.set_xlabel("iteration (probes)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylim(0, 1.02)
+    axes[0].legend(fontsize=7, ncol=2, loc="lower right")
+    n = len({e["seed"] for e in episodes})
+    fig.suptitle(title or f"{episodes[0]['problem']}: mean over {n} trials, band ±1 std", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def _kernel_panels():
+    from .kernels import OU, SE, SEOU, TP
+
+    return (("SE, l = 4 mm", SE(l_mm=4.0)), ("TP, R = 50√2 mm", TP()),
+            ("OU, l = 4 mm", OU(l_mm=4.0)), ("SE-OU (paper σ_f, l₁, l₂)", SEOU()))
+
+
+#: The kernels of paper Fig. 2, in its order (built lazily by :func:`plot_kernels`).
+KERNEL_PANELS = ("SE", "TP", "OU", "SE-OU")
+
+
+def plot_kernels(path: str | Path, line_points: int = 51, grid_side: int = 10,
+                 spacing_mm: float = 1.0) -> list[Path]:
+    """Covariance matrices as contour plots, one column per kernel (paper Fig. 2).
+
+    Top row: K over ``line_points`` points on a line at ``spacing_mm``
+    (index i = position along the line). Bottom row: K over a
+    ``grid_side`` x ``grid_side`` grid in row-major order (the block bands are
+    the grid's rows).
+    """
+    kernels = _kernel_panels()
+    xs = (np.arange(line_points) - (line_points - 1) / 2) * spacing_mm
+    line = np.column_stack([xs, np.zeros_like(xs)])
+    g = (np.arange(grid_side) - (grid_side - 1) / 2) * spacing_mm
+    GX, GY = np.meshgrid(g, g)
+    grid = np.column_stack([GX.ravel(), GY.ravel()])
+    fig, axes = plt.subplots(2, len(kernels), figsize=(3.6 * len(kernels), 6.6), squeeze=False)
+    for j, (label, k) in enumerate(kernels):
+        for i, (P, what) in enumerate(((line, f"{line_points} points on a line"),
+                                       (grid, f"{grid_side}×{grid_side} grid, row-major"))):
+            K = k(P, P)
+            ax = axes[i, j]
+            cs = ax.contourf(K, levels=12, cmap="viridis")
+            if i == 0:
+                ax.contour(K, levels=6, colors="k", linewidths=0.3)
+            ax.invert_yaxis()
+            ax.set_aspect("equal")
+            ax.set_title(f"{label}\n{what}", fontsize=8)
+            ax.set_xlabel("point index")
+            ax.set_ylabel("point index")
+            plt.colorbar(cs, ax=ax, fraction=0.046, pad=0.04)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_joints(result: EpisodeResult, path: str | Path) -> list[Path]:
+    """The base (shoulder-pan) angle per probe and each step's rotation.
+
+    With the UR5 model the angle is the IK solution's shoulder-pan joint
+    (``result.joints_deg[:, 0]``); with the planar model, the base bearing.
+    """
+    planner = result.planner
+    if result.joints_deg is not None:
+        beta = np.asarray(result.joints_deg, dtype=float)[:, 0]
+        label = "UR5 shoulder-pan q₀ (deg)"
+    else:
+        beta = np.asarray(planner.problem.robot.base_angle_deg(result.probes[:, :2]), dtype=float)
+        label = "base angle β (deg, planar model)"
+    t = np.arange(1, len(beta) + 1)
+    fig, (a0, a1) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    a0.plot(t, beta, "-o", ms=3, lw=1.2)
+    a0.set_ylabel(label)
+    a0.grid(alpha=0.3)
+    N = planner.problem.max_base_rotation_deg
+    a1.bar(t, result.step_rotation_deg, width=0.8, color="tab:orange")
+    if np.isfinite(N):
+        a1.axhline(N, color="tab:red", ls="--", lw=1, label=f"N = {N:g}°")
+        a1.legend(fontsize=7)
+    a1.set_ylabel("step rotation (deg)")
+    a1.set_xlabel("probe")
+    a1.grid(alpha=0.3)
+    f = result.final
+    a0.set_title(f"{result.solver} on {result.problem} ({planner.problem.robot_model}): "
+                 f"total rotation {f['rotation_deg']:.2f}°, travel {f['travel_mm']:.0f} mm", fontsize=9)
+    fig.tight_layout()
     return save_figure(fig, path)

@@ -1,0 +1,498 @@
+"""Problems × solver presets × seeded trials → tables, in one process, many, or on Dask.
+
+Every task is one ``(problem, preset, seed)`` episode; it returns a small
+picklable summary (:func:`run_task`), never the planner. Tasks run serially
+(``jobs=1``), in local worker processes (``jobs>1``,
+:class:`concurrent.futures.ProcessPoolExecutor`) or on a Dask cluster
+(``dask="tcp://host:8786"`` or a ``distributed.Client``); the results are put
+back in task order, so the table is the same bit for bit whichever way it ran
+(timings aside). BLAS runs single-threaded inside every task, which keeps the
+arithmetic identical across the three paths and stops two workers from
+oversubscribing two cores.
+
+Seeds 0..trials−1 are paired across presets: trial ``s`` starts every preset
+at the same point with the same probe noise (and, for a problem with a
+``[phantom.random]`` layout, on the same layout ``problem.with_layout(s)``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import platform
+import time
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .presets import Preset, load_presets
+from .problem import Problem, load_problem, problem_paths, resolve_problem_path
+
+__all__ = [
+    "BenchResult",
+    "Task",
+    "aggregate",
+    "format_markdown",
+    "machine_info",
+    "map_results",
+    "print_table",
+    "resolve_problems",
+    "task_problem",
+    "write_figures",
+    "make_tasks",
+    "run_bench",
+    "run_task",
+    "write_outputs",
+]
+
+#: Columns of results.json / results.csv, in order. ``violations`` and
+#: ``fallbacks`` are means per episode (steps); ``*_total`` the sums.
+ROW_KEYS = (
+    "problem", "solver", "trials", "iterations",
+    "precision_mean", "precision_std", "recall_mean", "recall_std",
+    "f1_mean", "f1_std", "f1_interior_mean",
+    "travel_mm_mean", "travel_mm_std", "rotation_deg_mean", "rotation_deg_std",
+    "violations", "violations_std", "violations_total",
+    "worst_step_excess_mm", "worst_rotation_excess_deg",
+    "step_ms_median", "fallbacks", "fallbacks_total", "episode_s_mean",
+)
+#: Row keys that are timings (machine-dependent, not compared across runs).
+TIMING_KEYS = ("step_ms_median", "episode_s_mean")
+
+Progress = Callable[[dict[str, Any]], None] | None
+
+
+@dataclass(frozen=True)
+class Task:
+    """One episode to run. ``problem`` is a problem file path (loaded once per
+    worker) or a :class:`Problem`; ``iterations`` ``None`` = the problem's probes."""
+
+    problem: str | Problem
+    preset: Preset
+    seed: int
+    iterations: int | None = None
+    index: int = 0
+
+
+@dataclass
+class BenchResult:
+    """The rows (one per problem × preset), the per-episode summaries, the machine."""
+
+    rows: list[dict[str, Any]]
+    episodes: list[dict[str, Any]]
+    machine: dict[str, Any] = field(default_factory=dict)
+    seconds: float = 0.0
+    iterations: int | None = None
+
+
+# --------------------------------------------------------------------- tasks
+@lru_cache(maxsize=32)
+def _load(path: str) -> Problem:
+    return load_problem(path)
+
+
+def _problem_of(task: Task) -> Problem:
+    base = _load(task.problem) if isinstance(task.problem, str) else task.problem
+    if base.random_layout is not None:
+        base = base.with_layout(task.seed)
+    return task.preset.apply(base)
+
+
+def task_problem(task: Task) -> Problem:
+    """The problem the task's episode runs on (layout drawn, preset applied)."""
+    return _problem_of(task)
+
+
+_BLAS_LIMITED = False
+
+
+def _single_thread_blas() -> None:
+    """Limit BLAS to one thread in this process, once (worker processes)."""
+    global _BLAS_LIMITED
+    if _BLAS_LIMITED:
+        return
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl ships with scikit-learn/scipy stacks
+        return
+    threadpool_limits(1)
+    _BLAS_LIMITED = True
+
+
+class _blas_one_thread:
+    """Context: BLAS single-threaded in this process, restored afterwards."""
+
+    def __enter__(self):
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:  # pragma: no cover
+            self._ctl = None
+            return self
+        self._ctl = threadpool_limits(1)
+        return self
+
+    def __exit__(self, *exc):
+        if self._ctl is not None:
+            self._ctl.restore_original_limits()
+        return False
+
+
+def run_task(task: Task) -> dict[str, Any]:
+    """Run one episode and return its small summary (JSON-able, picklable)."""
+    from .episode import run_episode
+
+    problem = _problem_of(task)
+    base_name = (_load(task.problem) if isinstance(task.problem, str) else task.problem).name
+    t0 = time.perf_counter()
+    res = run_episode(problem, task.preset.solver, seed=task.seed, n_probes=task.iterations,
+                      solver_options=task.preset.options)
+    wall = time.perf_counter() - t0
+    f = res.final
+    v = res.violations
+    return {
+        "index": task.index,
+        "problem": base_name,
+        "solver": task.preset.name,
+        "seed": task.seed,
+        "iterations": len(res.f1),
+        "precision": f["precision"], "recall": f["recall"], "f1": f["f1"], "f1_interior": f["f1_interior"],
+        "travel_mm": f["travel_mm"], "rotation_deg": f["rotation_deg"],
+        "violations": int(v["steps"]),
+        "worst_step_excess_mm": float(v["worst_step_excess_mm"]),
+        "worst_rotation_excess_deg": float(v["worst_rotation_excess_deg"]),
+        "fallbacks": int(np.sum(res.fallback)),
+        "f1_curve": [float(a) for a in res.f1],
+        "travel_curve_mm": [float(a) for a in res.travel_mm],
+        "rotation_curve_deg": [float(a) for a in res.rotation_deg],
+        "step_ms": [float(a) for a in res.step_ms],
+        "episode_s": wall,
+    }
+
+
+def _worker_task(task: Task) -> dict[str, Any]:
+    _single_thread_blas()
+    return run_task(task)
+
+
+def make_tasks(problems: Sequence[str | Problem], presets: Sequence[Preset], trials: int,
+               iterations: int | None = None) -> list[Task]:
+    """Problem-major, then preset, then seed; ``index`` is the position in this list."""
+    out: list[Task] = []
+    for p in problems:
+        for pr in presets:
+            for s in range(int(trials)):
+                out.append(Task(p, pr, s, iterations, len(out)))
+    return out
+
+
+# --------------------------------------------------------------- execution
+def _run_serial(tasks, progress):
+    out = []
+    with _blas_one_thread():
+        for t in tasks:
+            r = run_task(t)
+            out.append(r)
+            if progress:
+                progress(r)
+    return out
+
+
+def _run_pool(tasks, jobs, progress, mp_context):
+    import multiprocessing as mp
+
+    ctx = mp.get_context(mp_context)
+    out: list[dict[str, Any] | None] = [None] * len(tasks)
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as ex:
+        futs = {ex.submit(_worker_task, t): i for i, t in enumerate(tasks)}
+        for fut in as_completed(futs):
+            r = fut.result()
+            out[futs[fut]] = r
+            if progress:
+                progress(r)
+    return out
+
+
+def _run_dask(tasks, dask, progress):
+    try:
+        from distributed import Client, as_completed as d_completed
+    except ImportError as exc:  # pragma: no cover
+        raise ImportError("--dask needs dask.distributed: pip install 'rasec-opt[dask]'") from exc
+    own = not isinstance(dask, Client)
+    client = Client(dask) if own else dask
+    try:
+        with _blas_one_thread():  # in-process workers (LocalCluster(processes=False)) share our BLAS
+            futs = client.map(_worker_task, tasks, pure=False)
+            index = {f.key: i for i, f in enumerate(futs)}
+            out: list[dict[str, Any] | None] = [None] * len(tasks)
+            for fut in d_completed(futs):
+                r = fut.result()
+                out[index[fut.key]] = r
+                if progress:
+                    progress(r)
+    finally:
+        if own:
+            client.close()
+    return out
+
+
+def resolve_problems(problems: Iterable[str | Path | Problem] | None) -> list[str | Problem]:
+    """Problem names/paths → file paths (validated now, in this process); default: all of ``problems/``."""
+    if not problems:
+        refs: list[str | Problem] = [str(p) for p in problem_paths()]
+    else:
+        refs = [p if isinstance(p, Problem) else str(resolve_problem_path(p)) for p in problems]
+    for r in refs:
+        base = _load(r) if isinstance(r, str) else r
+        if base.phantom is None:
+            raise ValueError(f"{base.source}: the benchmark needs a phantom (the truth)")
+    return refs
+
+
+def run_bench(
+    problems: Iterable[str | Path | Problem] | None = None,
+    presets: Sequence[Preset | str] | None = None,
+    trials: int = 10,
+    iterations: int | None = None,
+    jobs: int = 1,
+    dask: Any = None,
+    progress: Progress = None,
+    mp_context: str = "spawn",
+) -> BenchResult:
+    """Run every (problem, preset, seed) episode and aggregate.
+
+    Parameters
+    ----------
+    problems : names, paths or Problems; default every file in ``problems/``.
+    presets : Presets or preset names; default every non-slow preset in ``solvers/``.
+    trials : seeds 0..trials−1, paired across presets.
+    iterations : probes per episode (default: each problem's ``n_probes``).
+    jobs : local worker processes (1: in this process).
+    dask : a scheduler address or a ``distributed.Client``; overrides ``jobs``.
+    progress : called with each episode summary as it finishes.
+    """
+    if trials < 1:
+        raise ValueError(f"trials: expected a positive integer, got {trials}")
+    if presets is None:
+        pre = load_presets()
+    else:
+        names = [p for p in presets if isinstance(p, str)]
+        loaded = iter(load_presets(names)) if names else iter(())
+        pre = [next(loaded) if isinstance(p, str) else p for p in presets]
+    refs = resolve_problems(problems)
+    for r in refs:  # a preset that cannot apply to a problem fails now, not in a worker
+        for p in pre:
+            p.apply(_load(r) if isinstance(r, str) else r)
+    tasks = make_tasks(refs, pre, trials, iterations)
+    t0 = time.perf_counter()
+    if dask is not None:
+        eps = _run_dask(tasks, dask, progress)
+        mode = f"dask {dask if isinstance(dask, str) else type(dask).__name__}"
+    elif jobs > 1:
+        eps = _run_pool(tasks, int(jobs), progress, mp_context)
+        mode = f"{int(jobs)} processes ({mp_context})"
+    else:
+        eps = _run_serial(tasks, progress)
+        mode = "1 process"
+    seconds = time.perf_counter() - t0
+    machine = machine_info()
+    machine.update({"execution": mode, "seconds": seconds, "episodes": len(tasks)})
+    return BenchResult(rows=aggregate(eps), episodes=eps, machine=machine, seconds=seconds,
+                       iterations=iterations)
+
+
+# ------------------------------------------------------------- aggregation
+def _mean_std(v: np.ndarray) -> tuple[float, float]:
+    return float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0
+
+
+def aggregate(episodes: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (problem, solver) in first-seen order: mean ± std over trials."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for e in episodes:
+        groups.setdefault((e["problem"], e["solver"]), []).append(e)
+    rows = []
+    for (prob, solver), eps in groups.items():
+        eps = sorted(eps, key=lambda e: e["seed"])
+        row: dict[str, Any] = {"problem": prob, "solver": solver, "trials": len(eps),
+                               "iterations": int(np.max([e["iterations"] for e in eps]))}
+        for k in ("precision", "recall", "f1", "travel_mm", "rotation_deg", "violations"):
+            m, s = _mean_std(np.array([e[k] for e in eps], dtype=float))
+            row[f"{k}_mean"], row[f"{k}_std"] = m, s
+        row["f1_interior_mean"] = float(np.mean([e["f1_interior"] for e in eps]))
+        row["violations"] = row.pop("violations_mean")
+        row["violations_total"] = int(sum(e["violations"] for e in eps))
+        row["worst_step_excess_mm"] = float(max(e["worst_step_excess_mm"] for e in eps))
+        row["worst_rotation_excess_deg"] = float(max(e["worst_rotation_excess_deg"] for e in eps))
+        ms = np.concatenate([np.asarray(e["step_ms"], dtype=float) for e in eps])
+        ms = ms[np.isfinite(ms)]
+        row["step_ms_median"] = float(np.median(ms)) if len(ms) else math.nan
+        row["fallbacks_total"] = int(sum(e["fallbacks"] for e in eps))
+        row["fallbacks"] = row["fallbacks_total"] / len(eps)
+        row["episode_s_mean"] = float(np.mean([e["episode_s"] for e in eps]))
+        rows.append({k: row[k] for k in ROW_KEYS})
+    return rows
+
+
+def machine_info() -> dict[str, Any]:
+    """Host, CPU, core count, Python and library versions (for results files)."""
+    import scipy
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "host": platform.node(),
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "date": time.strftime("%Y-%m-%d %H:%M:%S %z"),
+    }
+
+
+# ------------------------------------------------------------------ output
+def _pm(row, key, nd):
+    return f"{row[key + '_mean']:.{nd}f} ± {row[key + '_std']:.{nd}f}"
+
+
+TABLE_HEADER = ("problem", "solver", "precision", "recall", "F1", "travel (mm)", "rotation (deg)",
+                "violations", "step (ms)", "fallbacks")
+
+
+def table_cells(row: dict[str, Any]) -> list[str]:
+    """The printed table's cells for one row (mean ± std over trials)."""
+    return [
+        row["problem"], row["solver"], _pm(row, "precision", 3), _pm(row, "recall", 3), _pm(row, "f1", 3),
+        _pm(row, "travel_mm", 0), _pm(row, "rotation_deg", 1),
+        f"{row['violations']:.1f} ± {row['violations_std']:.1f}",
+        f"{row['step_ms_median']:.2f}", f"{row['fallbacks']:.1f}",
+    ]
+
+
+def format_markdown(rows: Sequence[dict[str, Any]], machine: dict[str, Any] | None = None) -> str:
+    """The table as Markdown (results.md)."""
+    lines = ["| " + " | ".join(TABLE_HEADER) + " |", "|" + "---|" * len(TABLE_HEADER)]
+    for r in rows:
+        lines.append("| " + " | ".join(table_cells(r)) + " |")
+    if rows:
+        T, it = rows[0]["trials"], rows[0]["iterations"]
+        note = (f"\nMean ± std over {T} seeded trials (seeds 0..{T - 1}, paired across solvers), "
+                f"{it} probes; violations = steps per episode over M or N of the preset; "
+                "step = median solver time per probe.")
+        if machine:
+            note += (f" {machine.get('episodes', '?')} episodes in {machine.get('seconds', 0):.1f} s "
+                     f"({machine.get('execution', '')}) on {machine.get('cpu', '?')}, {machine.get('cores', '?')} cores.")
+        lines.append(note)
+    return "\n".join(lines) + "\n"
+
+
+def print_table(rows: Sequence[dict[str, Any]], console=None) -> None:
+    """The table on the terminal (rich)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = console or Console()
+    t = Table(show_lines=False, header_style="bold")
+    for h in TABLE_HEADER:
+        t.add_column(h, justify="left" if h in ("problem", "solver") else "right")
+    prev = None
+    for r in rows:
+        cells = table_cells(r)
+        if prev is not None and r["problem"] != prev:
+            t.add_section()
+        prev = r["problem"]
+        t.add_row(*cells)
+    console.print(t)
+
+
+def write_outputs(result: BenchResult, out_dir: str | Path, figures: bool = True,
+                  map_problem: str | Problem | None = None, map_seed: int = 0,
+                  presets: Sequence[Preset] | None = None) -> list[Path]:
+    """results.json (a list of rows), results.csv, results.md, machine.json,
+    episodes.json and the figures (PNG + SVG) into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    p = out / "results.json"
+    p.write_text(json.dumps(result.rows, indent=1))
+    written.append(p)
+    p = out / "results.csv"
+    with p.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(ROW_KEYS))
+        w.writeheader()
+        for r in result.rows:
+            w.writerow(r)
+    written.append(p)
+    p = out / "results.md"
+    p.write_text(format_markdown(result.rows, result.machine))
+    written.append(p)
+    p = out / "machine.json"
+    p.write_text(json.dumps(result.machine, indent=1))
+    written.append(p)
+    p = out / "episodes.json"
+    p.write_text(json.dumps(result.episodes))
+    written.append(p)
+    if figures:
+        written += write_figures(result, out, map_problem=map_problem, map_seed=map_seed, presets=presets)
+    return written
+
+
+def write_figures(result: BenchResult, out: Path, map_problem=None, map_seed: int = 0,
+                  presets: Sequence[Preset] | None = None) -> list[Path]:
+    """F1 / travel / rotation curves per problem (Fig. 4), maps for one problem (Fig. 3),
+    and the Pareto figure when :mod:`rasec_opt.pareto` provides ``plot_pareto``."""
+    from . import plots
+
+    written: list[Path] = []
+    probs = list(dict.fromkeys(e["problem"] for e in result.episodes))
+    for prob in probs:
+        eps = [e for e in result.episodes if e["problem"] == prob]
+        written += plots.plot_curves(eps, out / f"curves_{_slug(prob)}")
+    if presets and probs:
+        ref = map_problem
+        if ref is None:
+            ref = next((str(p) for p in problem_paths() if _load(str(p)).name == probs[0]), probs[0])
+        res = map_results(ref, presets, seed=map_seed, iterations=result.iterations)
+        written += plots.plot_maps(res, out / f"maps_{_slug(res[0].problem)}")
+    try:
+        from .pareto import plot_pareto  # type: ignore[attr-defined]
+    except ImportError:
+        plot_pareto = None
+    if plot_pareto is not None:
+        written += list(plot_pareto(result.rows, out / "pareto") or [])
+    return written
+
+
+def map_results(problem: str | Path | Problem, presets: Sequence[Preset], seed: int = 0,
+                iterations: int | None = None) -> list:
+    """One full :class:`~rasec_opt.episode.EpisodeResult` per preset (same problem and
+    seed as in the sweep), for the map figure."""
+    from .episode import run_episode
+
+    ref = problem if isinstance(problem, Problem) else str(resolve_problem_path(problem))
+    out = []
+    with _blas_one_thread():
+        for pr in presets:
+            p = _problem_of(Task(ref, pr, seed, iterations))
+            r = run_episode(p, pr.solver, seed=seed, n_probes=iterations, solver_options=pr.options)
+            r.solver = pr.name
+            out.append(r)
+    return out
+
+
+def _slug(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in name)
