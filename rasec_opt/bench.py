@@ -162,6 +162,7 @@ def run_task(task: Task) -> dict[str, Any]:
         "solver": task.preset.name,
         "seed": task.seed,
         "iterations": len(res.f1),
+        "start_mm": [float(a) for a in res.probes[0, :2]],
         "precision": f["precision"], "recall": f["recall"], "f1": f["f1"], "f1_interior": f["f1_interior"],
         "travel_mm": f["travel_mm"], "rotation_deg": f["rotation_deg"],
         "violations": int(v["steps"]),
