@@ -30,10 +30,10 @@ from scipy.linalg import cho_factor, solve_triangular
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from rasec_opt.bench import machine_info  # noqa: E402
-from rasec_opt.gp import GridGP  # noqa: E402
-from rasec_opt.kernels import SEOU  # noqa: E402
-from rasec_opt.problem import Workspace  # noqa: E402
+from rasec_opt.bench import machine_info
+from rasec_opt.gp import GridGP
+from rasec_opt.kernels import SEOU
+from rasec_opt.problem import Workspace
 
 NOISE = 1e-3
 TARGETS = {("51x51", 60): 0.2, ("201x201", 300): 6.0}
@@ -62,7 +62,7 @@ def time_gridgp(kernel, grid, X, y, reps: int) -> float:
 
 
 def dense_refit(kernel, grid, X, y, m0=0.5):
-    c, low = cho_factor(kernel(X, X) + NOISE**2 * np.eye(len(X)), lower=True)
+    c, _ = cho_factor(kernel(X, X) + NOISE**2 * np.eye(len(X)), lower=True)
     L = np.tril(c)
     V = solve_triangular(L, kernel(X, grid), lower=True, check_finite=False)
     a = solve_triangular(L, y - m0, lower=True, check_finite=False)

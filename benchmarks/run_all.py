@@ -27,13 +27,13 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-import bench_gp  # noqa: E402
+import bench_gp
 
-from rasec_opt.bench import TIMING_KEYS, machine_info, run_bench  # noqa: E402
-from rasec_opt.phantoms import Probe  # noqa: E402
-from rasec_opt.planner import Planner  # noqa: E402
-from rasec_opt.problem import load_problem  # noqa: E402
-from rasec_opt.solvers.grid_exact import eq1_objective  # noqa: E402
+from rasec_opt.bench import TIMING_KEYS, machine_info, run_bench
+from rasec_opt.phantoms import Probe
+from rasec_opt.planner import Planner
+from rasec_opt.problem import load_problem
+from rasec_opt.solvers.grid_exact import eq1_objective
 
 SPACINGS = {"51x51": 1.0, "101x101": 0.5, "201x201": 0.25}
 LIMITS = {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0}
@@ -53,7 +53,7 @@ def solver_steps(quick: bool) -> list[dict]:
     rows = []
     for gname, sp in SPACINGS.items():
         for n in (60, 300):
-            if quick and (n == 300 or gname == "201x201") and not (gname == "51x51"):
+            if quick and gname == "201x201":
                 continue
             for solver, opts in cases:
                 big = gname != "51x51" or n == 300
@@ -98,7 +98,7 @@ def full_bench() -> dict:
         out[f"j{jobs}_s"] = time.perf_counter() - t0
         res[jobs] = r
         print(f"  bench -j {jobs}: {out[f'j{jobs}_s']:.1f} s ({r.machine['episodes']} episodes)", flush=True)
-    strip = lambda rs: [{k: v for k, v in row.items() if k not in TIMING_KEYS} for row in rs]  # noqa: E731
+    strip = lambda rs: [{k: v for k, v in row.items() if k not in TIMING_KEYS} for row in rs]
     out["speedup"] = out["j1_s"] / out["j2_s"]
     out["identical"] = strip(res[1].rows) == strip(res[2].rows)
     out["episodes"] = res[1].machine["episodes"]

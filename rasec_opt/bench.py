@@ -41,14 +41,14 @@ __all__ = [
     "aggregate",
     "format_markdown",
     "machine_info",
+    "make_tasks",
     "map_results",
     "print_table",
     "resolve_problems",
-    "task_problem",
-    "write_figures",
-    "make_tasks",
     "run_bench",
     "run_task",
+    "task_problem",
+    "write_figures",
     "write_outputs",
 ]
 
@@ -222,7 +222,8 @@ def _run_pool(tasks, jobs, progress, mp_context):
 
 def _run_dask(tasks, dask, progress):
     try:
-        from distributed import Client, as_completed as d_completed
+        from distributed import Client
+        from distributed import as_completed as d_completed
     except ImportError as exc:  # pragma: no cover
         raise ImportError("--dask needs dask.distributed: pip install 'rasec-opt[dask]'") from exc
     own = not isinstance(dask, Client)

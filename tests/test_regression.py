@@ -45,7 +45,7 @@ def _read(path: Path) -> list[dict]:
 
 def _compare(obtained: Path, expected: Path) -> None:
     got, exp = _read(obtained), _read(expected)
-    ident = lambda rows: [tuple(r[k] for k in KEYS) for r in rows]  # noqa: E731
+    ident = lambda rows: [tuple(r[k] for k in KEYS) for r in rows]
     assert ident(got) == ident(exp), (
         f"rows differ: expected {ident(exp)}, obtained {ident(got)} (obtained table: {obtained})")
     bad = []
