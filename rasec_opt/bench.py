@@ -173,6 +173,8 @@ def run_task(task: Task) -> dict[str, Any]:
         "travel_curve_mm": [float(a) for a in res.travel_mm],
         "rotation_curve_deg": [float(a) for a in res.rotation_deg],
         "step_ms": [float(a) for a in res.step_ms],
+        "step_travel_mm": [float(a) for a in res.step_travel_mm],
+        "step_rotation_deg": [float(a) for a in res.step_rotation_deg],
         "episode_s": wall,
     }
 
@@ -257,6 +259,16 @@ def resolve_problems(problems: Iterable[str | Path | Problem] | None) -> list[st
     return refs
 
 
+def run_tasks(tasks: Sequence[Task], jobs: int = 1, dask: Any = None, progress: Progress = None,
+              mp_context: str = "spawn") -> tuple[list[dict[str, Any]], str]:
+    """Run tasks serially, in ``jobs`` processes or on Dask; summaries in task order."""
+    if dask is not None:
+        return _run_dask(tasks, dask, progress), f"dask {dask if isinstance(dask, str) else type(dask).__name__}"
+    if jobs > 1:
+        return _run_pool(tasks, int(jobs), progress, mp_context), f"{int(jobs)} processes ({mp_context})"
+    return _run_serial(tasks, progress), "1 process"
+
+
 def run_bench(
     problems: Iterable[str | Path | Problem] | None = None,
     presets: Sequence[Preset | str] | None = None,
@@ -293,15 +305,7 @@ def run_bench(
             p.apply(_load(r) if isinstance(r, str) else r)
     tasks = make_tasks(refs, pre, trials, iterations)
     t0 = time.perf_counter()
-    if dask is not None:
-        eps = _run_dask(tasks, dask, progress)
-        mode = f"dask {dask if isinstance(dask, str) else type(dask).__name__}"
-    elif jobs > 1:
-        eps = _run_pool(tasks, int(jobs), progress, mp_context)
-        mode = f"{int(jobs)} processes ({mp_context})"
-    else:
-        eps = _run_serial(tasks, progress)
-        mode = "1 process"
+    eps, mode = run_tasks(tasks, jobs, dask, progress, mp_context)
     seconds = time.perf_counter() - t0
     machine = machine_info()
     machine.update({"execution": mode, "seconds": seconds, "episodes": len(tasks)})

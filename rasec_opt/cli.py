@@ -153,7 +153,7 @@ def _cmd_reproduce(args) -> int:
 
     sections = args.section or None
     t0 = time.perf_counter()
-    rep = reproduce_all(trials=args.trials, sections=sections)
+    rep = reproduce_all(trials=args.trials, sections=sections, jobs=args.jobs)
     rep["machine"] = _machine()
     rep["seconds"] = time.perf_counter() - t0
     print(format_report(rep))
@@ -288,6 +288,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
     rp.add_argument("--trials", type=int, default=10)
     rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained"))
+    rp.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
+                    help="local worker processes (results identical to -j 1)")
     rp.add_argument("--json", default=None, metavar="PATH")
     rp.set_defaults(func=_cmd_reproduce)
 
@@ -322,6 +324,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from threadpoolctl import threadpool_limits
+
     from .gp import GPNumericalError
     from .planner import PlannerError
     from .problem import ProblemError
@@ -334,7 +338,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "trials", None) is not None and args.trials < 1:
         ap.error(f"--trials: expected a positive integer, got {args.trials}")
     try:
-        return int(args.func(args) or 0)
+        # small dense solves: one BLAS thread is faster, and results do not depend on it
+        with threadpool_limits(1):
+            return int(args.func(args) or 0)
     except (UsageError, ProblemError, SolverError, PlannerError, FileNotFoundError) as exc:
         print(f"rasec-opt: error: {exc}", file=sys.stderr)
         return 2

@@ -12,8 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from .episode import run_episode
-from .problem import Problem, load_problem
+from .bench import Task, run_tasks
+from .presets import Preset
+from .problem import resolve_problem_path
 
 __all__ = [
     "CONSTRAINED_SWEEP",
@@ -45,51 +46,79 @@ TABLE3_SOLVERS = ("random", "unc", "evr", "ei", "lse", "ils-ucb", "ras", "rasec"
 CONSTRAINED_SWEEP = ((5.0, 3.0), (8.0, 4.0), (10.0, 5.0), (15.0, 8.0), (20.0, 10.0))
 UR5_ROTATION_SCALE = 0.1
 
-Progress = Callable[[str], None] | None
+Progress = Callable[[dict], None] | None
 
 
-def _trials(problem: Problem, solver: str, trials: int, options: dict | None = None, progress: Progress = None):
-    out = []
-    for seed in range(trials):
-        out.append(run_episode(problem, solver, seed, solver_options=options))
-        if progress:
-            progress(f"{problem.name} {solver} seed {seed}")
-    return out
+class _Batch:
+    """Collects (problem, solver, options, overrides) cells, runs all their seeded
+    episodes in one sweep (``jobs`` processes), then hands back summaries by key."""
+
+    def __init__(self, trials: int):
+        self.trials = int(trials)
+        self.cells: dict[tuple, Preset] = {}
+
+    def add(self, problem: str, solver: str, options: dict | None = None, **overrides: Any) -> tuple:
+        key = (problem, solver, tuple(sorted((options or {}).items())), tuple(sorted(overrides.items())))
+        if key not in self.cells:
+            self.cells[key] = Preset(name=solver, solver=solver, options=dict(options or {}),
+                                     problem=dict(overrides), source="<reproduce>")
+        return key
+
+    def run(self, jobs: int = 1, progress: Progress = None) -> dict[tuple, list[dict]]:
+        tasks: list[Task] = []
+        owner: list[tuple] = []
+        for key, preset in self.cells.items():
+            path = str(resolve_problem_path(key[0]))
+            for seed in range(self.trials):
+                tasks.append(Task(path, preset, seed, None, len(tasks)))
+                owner.append(key)
+        eps, _ = run_tasks(tasks, jobs=jobs, progress=progress)
+        out: dict[tuple, list[dict]] = {k: [] for k in self.cells}
+        for key, ep in zip(owner, eps):
+            out[key].append(ep)
+        return out
 
 
-def _summ(results, keys=("precision", "recall", "f1", "travel_mm", "rotation_deg")) -> dict[str, float]:
+def _summ(eps: list[dict], keys=("precision", "recall", "f1", "travel_mm", "rotation_deg")) -> dict[str, float]:
     row: dict[str, float] = {}
     for k in keys:
-        v = np.array([r.final[k] for r in results])
+        v = np.array([e[k] for e in eps])
         row[k] = float(v.mean())
         row[f"{k}_std"] = float(v.std(ddof=1)) if len(v) > 1 else 0.0
-    row["violations"] = int(sum(r.violations["steps"] for r in results))
-    row["step_ms_median"] = float(np.median(np.concatenate([r.step_ms for r in results])))
+    row["violations"] = int(sum(e["violations"] for e in eps))
+    row["step_ms_median"] = float(np.median(np.concatenate([e["step_ms"] for e in eps])))
     return row
 
 
-def table2(trials: int = 10, progress: Progress = None) -> list[dict[str, Any]]:
+# Each section: plan(batch, trials) -> state, then rows(state, results) -> list of rows.
+def _table2_plan(b: _Batch) -> list:
     """RASEC on the single ring under each kernel (paper Table II).
 
     SE and OU use l = 4 mm (paper Fig. 2); TP the fixed R (workspace
     diagonal); SE-OU the paper's σ_f, l₁, l₂ with our α, β.
     """
-    base = load_problem("paper_single_ring")
     specs = {"SE": {"l_mm": 4.0}, "OU": {"l_mm": 4.0}, "TP": {}, "SE-OU": {}}
+    return [(name, b.add("paper_single_ring", "rasec", kernel=name, kernel_params=_frozen(params)))
+            for name, params in specs.items()]
+
+
+def _table2_rows(plan, res) -> list[dict[str, Any]]:
     rows = []
-    for name, params in specs.items():
-        p = base.with_overrides(kernel_name=name, kernel_params=params)
-        s = _summ(_trials(p, "rasec", trials, progress=progress))
+    for name, key in plan:
+        s = _summ(res[key])
         rows.append({"kernel": name, "f1": s["f1"], "f1_std": s["f1_std"], "paper_f1": PAPER_TABLE2[name]})
     return rows
 
 
-def table3(trials: int = 10, progress: Progress = None, solvers: Iterable[str] = TABLE3_SOLVERS) -> list[dict[str, Any]]:
+def _table3_plan(b: _Batch, solvers: Iterable[str] = TABLE3_SOLVERS) -> list:
     """Every strategy on the two-ring sample (paper Table III)."""
-    p = load_problem("paper_two_rings")
+    return [(solver, b.add("paper_two_rings", solver)) for solver in solvers]
+
+
+def _table3_rows(plan, res) -> list[dict[str, Any]]:
     rows = []
-    for solver in solvers:
-        s = _summ(_trials(p, solver, trials, progress=progress))
+    for solver, key in plan:
+        s = _summ(res[key])
         paper = PAPER_TABLE3.get(solver)
         rows.append({
             "solver": solver,
@@ -102,12 +131,15 @@ def table3(trials: int = 10, progress: Progress = None, solvers: Iterable[str] =
     return rows
 
 
-def energy(trials: int = 10, progress: Progress = None) -> list[dict[str, Any]]:
+def _energy_plan(b: _Batch) -> list:
     """RAS vs RASEC on the two-ring sample (paper Fig. 4): F1, travel, rotation."""
-    p = load_problem("paper_two_rings")
+    return [(solver, b.add("paper_two_rings", solver)) for solver in ("ras", "rasec")]
+
+
+def _energy_rows(plan, res) -> list[dict[str, Any]]:
     rows = []
-    for solver in ("ras", "rasec"):
-        s = _summ(_trials(p, solver, trials, progress=progress))
+    for solver, key in plan:
+        s = _summ(res[key])
         rows.append({"solver": solver, "f1": s["f1"], "travel_mm": s["travel_mm"], "rotation_deg": s["rotation_deg"],
                      "f1_std": s["f1_std"], "travel_mm_std": s["travel_mm_std"], "rotation_deg_std": s["rotation_deg_std"]})
     ras, rasec = rows
@@ -116,63 +148,91 @@ def energy(trials: int = 10, progress: Progress = None) -> list[dict[str, Any]]:
     return rows
 
 
-def _active_fraction(results, M: float, N: float) -> tuple[float, float]:
-    """Share of steps where the move used >= 90 % of M (of N)."""
-    d = np.concatenate([r.step_travel_mm[1:] for r in results])
-    a = np.concatenate([r.step_rotation_deg[1:] for r in results])
+def _steps(eps, key) -> np.ndarray:
+    return np.concatenate([np.asarray(e[key]) for e in eps])
+
+
+def _active_fraction(eps, M: float, N: float) -> tuple[float, float]:
+    """Share of moves (after the first probe) that used >= 90 % of M (of N)."""
+    d = np.concatenate([np.asarray(e["step_travel_mm"][1:]) for e in eps])
+    a = np.concatenate([np.asarray(e["step_rotation_deg"][1:]) for e in eps])
     return float(np.mean(d >= 0.9 * M)), float(np.mean(a >= 0.9 * N))
 
 
-def _limit_violations(results, M: float, N: float) -> tuple[int, float, float]:
+def _limit_violations(eps, M: float, N: float) -> tuple[int, float, float]:
     """Steps of recorded episodes over M or N (count), and the worst excesses."""
-    d = np.concatenate([r.step_travel_mm for r in results])
-    a = np.concatenate([r.step_rotation_deg for r in results])
+    d, a = _steps(eps, "step_travel_mm"), _steps(eps, "step_rotation_deg")
     over = (d > M + 1e-6) | (a > N + 1e-6)
     return int(over.sum()), float(max(0.0, (d - M).max())), float(max(0.0, (a - N).max()))
 
 
-def constrained(trials: int = 10, progress: Progress = None, robots: Iterable[str] = ("planar", "ur5"),
-                sweep=CONSTRAINED_SWEEP, problem: str = "paper_two_rings") -> list[dict[str, Any]]:
+HARD_FORMS = (("grid_exact", {}, "pure"), ("grid_exact", {"K_d": 0.1, "K_beta": 0.1}, "hybrid"))
+SOFT_FORMS = (("rasec", {}, "penalty"), ("ras", {}, "none"))
+
+
+def _constrained_plan(b: _Batch, robots: Iterable[str] = ("planar", "ur5"), sweep=CONSTRAINED_SWEEP,
+                      problem: str = "paper_two_rings") -> list:
     """Hard constraints vs penalty: grid_exact (pure, hybrid K_d = K_β = 0.1) over (M, N)
     beside rasec and ras, whose violations of the same limits are counted.
 
     rasec and ras do not see the limits, so their episodes are run once per
     robot and checked against every (M, N) of the sweep.
     """
-    base = load_problem(problem)
-    hard = (("grid_exact", {}, "pure"), ("grid_exact", {"K_d": 0.1, "K_beta": 0.1}, "hybrid"))
-    soft = (("rasec", {}, "penalty"), ("ras", {}, "none"))
-    rows = []
+    plan = []
     for robot in robots:
         scale = UR5_ROTATION_SCALE if robot == "ur5" else 1.0
-        free = base.with_overrides(robot_model=robot)
-        unconstrained = {solver: _trials(free, solver, trials, opts, progress) for solver, opts, _ in soft}
+        free = {solver: b.add(problem, solver, opts, robot=robot) for solver, opts, _ in SOFT_FORMS}
         for M, N0 in sweep:
             N = N0 * scale
-            p = base.with_overrides(robot_model=robot, max_step_mm=M, max_base_rotation_deg=N)
-            runs = [(solver, form, _trials(p, solver, trials, opts, progress)) for solver, opts, form in hard]
-            runs += [(solver, form, unconstrained[solver]) for solver, _, form in soft]
-            for solver, form, res in runs:
-                s = _summ(res)
-                count, worst_d, worst_r = _limit_violations(res, M, N)
-                act_d, act_r = _active_fraction(res, M, N)
-                rows.append({
-                    "solver": solver, "form": form, "robot": robot, "max_step_mm": M, "max_base_rotation_deg": N,
-                    "f1": s["f1"], "f1_std": s["f1_std"], "travel_mm": s["travel_mm"],
-                    "rotation_deg": s["rotation_deg"], "violations": count,
-                    "worst_step_excess_mm": worst_d, "worst_rotation_excess_deg": worst_r,
-                    "step_limit_active": act_d, "rotation_limit_active": act_r,
-                    "step_ms_median": s["step_ms_median"],
-                })
+            for solver, opts, form in HARD_FORMS:
+                key = b.add(problem, solver, opts, robot=robot, max_step_mm=M, max_base_rotation_deg=N)
+                plan.append((robot, M, N, solver, form, key))
+            for solver, _, form in SOFT_FORMS:
+                plan.append((robot, M, N, solver, form, free[solver]))
+    return plan
+
+
+def _constrained_rows(plan, res) -> list[dict[str, Any]]:
+    rows = []
+    for robot, M, N, solver, form, key in plan:
+        eps = res[key]
+        s = _summ(eps)
+        count, worst_d, worst_r = _limit_violations(eps, M, N)
+        act_d, act_r = _active_fraction(eps, M, N)
+        rows.append({
+            "solver": solver, "form": form, "robot": robot, "max_step_mm": M, "max_base_rotation_deg": N,
+            "f1": s["f1"], "f1_std": s["f1_std"], "travel_mm": s["travel_mm"],
+            "rotation_deg": s["rotation_deg"], "violations": count,
+            "worst_step_excess_mm": worst_d, "worst_rotation_excess_deg": worst_r,
+            "step_limit_active": act_d, "rotation_limit_active": act_r,
+            "step_ms_median": s["step_ms_median"],
+        })
     return rows
 
 
-def reproduce_all(trials: int = 10, progress: Progress = None, sections: Iterable[str] | None = None) -> dict[str, Any]:
-    """Every section; the JSON written by ``rasec-opt reproduce --json``."""
-    fns = {"table2": table2, "table3": table3, "energy": energy, "constrained": constrained}
+def _frozen(d: dict) -> tuple:
+    return tuple(sorted(d.items()))
+
+
+SECTIONS = {
+    "table2": (_table2_plan, _table2_rows),
+    "table3": (_table3_plan, _table3_rows),
+    "energy": (_energy_plan, _energy_rows),
+    "constrained": (_constrained_plan, _constrained_rows),
+}
+
+
+def reproduce_all(trials: int = 10, progress: Progress = None, sections: Iterable[str] | None = None,
+                  jobs: int = 1) -> dict[str, Any]:
+    """Every section (or the named ones), all episodes in one sweep over ``jobs`` processes;
+    the JSON written by ``rasec-opt reproduce --json``."""
+    names = list(sections or SECTIONS)
+    batch = _Batch(trials)
+    plans = {name: SECTIONS[name][0](batch) for name in names}
+    res = batch.run(jobs=jobs, progress=progress)
     out: dict[str, Any] = {"trials": trials}
-    for name in sections or fns:
-        out[name] = fns[name](trials=trials, progress=progress)
+    for name in names:
+        out[name] = SECTIONS[name][1](plans[name], res)
     return out
 
 
