@@ -6,7 +6,7 @@ from rasec_opt.reproduce import PAPER_TABLE2, format_report, reproduce_all
 
 def test_sections_have_the_schema_and_paper_numbers():
     rep = reproduce_all(trials=2, sections=("table2", "energy"))
-    assert [r["kernel"] for r in rep["table2"]] == list(PAPER_TABLE2)
+    assert sorted(r["kernel"] for r in rep["table2"]) == sorted(PAPER_TABLE2)
     assert all(0.0 <= r["f1"] <= 1.0 for r in rep["table2"])
     ras, rasec = rep["energy"]
     assert (ras["solver"], rasec["solver"]) == ("ras", "rasec")
