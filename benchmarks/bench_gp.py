@@ -46,10 +46,10 @@ def _data(grid: np.ndarray, n: int, rng: np.random.Generator):
     return X, y
 
 
-def time_gridgp(kernel, grid, X, y, reps: int) -> float:
+def time_gridgp(kernel, grid, X, y, reps: int, storage: str = "float64") -> float:
     """Median ms of one ``GridGP.add`` with len(X) - reps probes already in."""
     n0 = len(X) - reps
-    gp = GridGP(kernel, grid, noise_std=NOISE, prior_mean=0.5, capacity=len(X) + 1)
+    gp = GridGP(kernel, grid, noise_std=NOISE, prior_mean=0.5, capacity=len(X) + 1, storage=storage)
     for x, v in zip(X[:n0], y[:n0]):
         gp.add(x, v)
     ts = []
@@ -102,6 +102,7 @@ def run(quick: bool = False) -> dict:
             reps = 5 if quick else 20
             X, y = _data(grid, n + reps, rng)
             t_add = time_gridgp(kernel, grid, X, y, reps)
+            t_add32 = time_gridgp(kernel, grid, X, y, reps, storage="float32")
             Xn, yn = X[: n + 1], y[: n + 1]
             ref_reps = 2 if (quick or gname == "201x201") else 10
             t_dense = time_call(lambda: dense_refit(kernel, grid, Xn, yn), ref_reps)
@@ -120,22 +121,25 @@ def run(quick: bool = False) -> dict:
             target = TARGETS.get((gname, n))
             rows.append({
                 "grid": gname, "grid_points": len(grid), "probes": n,
-                "gridgp_add_ms": t_add, "dense_refit_ms": t_dense, "sklearn_ms": t_sk,
+                "gridgp_add_ms": t_add, "gridgp_add_float32_ms": t_add32, "dense_refit_ms": t_dense, "sklearn_ms": t_sk,
                 "dense_over_add": t_dense / t_add, "sklearn_over_add": (t_sk / t_add) if t_sk else None,
                 "max_abs_diff_vs_dense": err,
                 "target_ms": target, "meets_target": None if target is None else bool(t_add <= target),
+                "meets_target_float32": None if target is None else bool(t_add32 <= target),
             })
     return {"benchmark": "gp_update", "machine": machine_info(), "rows": rows}
 
 
 def format_rows(rep: dict) -> str:
-    lines = ["| grid | probes | GridGP.add (ms) | dense refit (ms) | sklearn (ms) | dense / add | sklearn / add | target | max |diff| |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| grid | probes | GridGP.add (ms) | add, float32 V (ms) | dense refit (ms) | sklearn (ms) | dense / add | sklearn / add | target | max |diff| |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rep["rows"]:
         sk = f"{r['sklearn_ms']:.2f}" if r["sklearn_ms"] is not None else "—"
         skr = f"{r['sklearn_over_add']:.0f}x" if r["sklearn_over_add"] else "—"
-        tgt = "—" if r["target_ms"] is None else f"<= {r['target_ms']:g} ms: {'yes' if r['meets_target'] else 'NO'}"
-        lines.append(f"| {r['grid']} | {r['probes']} | {r['gridgp_add_ms']:.3f} | {r['dense_refit_ms']:.2f} | {sk} | "
+        tgt = "—" if r["target_ms"] is None else (
+            f"<= {r['target_ms']:g} ms: {'yes' if r['meets_target'] else 'NO'}"
+            f" (float32: {'yes' if r['meets_target_float32'] else 'NO'})")
+        lines.append(f"| {r['grid']} | {r['probes']} | {r['gridgp_add_ms']:.3f} | {r['gridgp_add_float32_ms']:.3f} | {r['dense_refit_ms']:.2f} | {sk} | "
                      f"{r['dense_over_add']:.0f}x | {skr} | {tgt} | {r['max_abs_diff_vs_dense']:.1e} |")
     return "\n".join(lines)
 

@@ -63,6 +63,11 @@ class GridGP:
         Observation noise σ_n of the model (softness units), > 0 recommended.
     prior_mean : float
         Constant prior mean m₀; may be changed later with :meth:`set_prior_mean`.
+    storage : "float64" or "float32"
+        Precision of the stored rows V (n x N). The update reads all of V once
+        per probe, so on large grids it is memory-bound; float32 halves that
+        (201 x 201 grid, 300 probes: see ``benchmarks/bench_gp.py``) at a
+        variance error of about 1e-7·k(0). Everything else stays float64.
     """
 
     def __init__(
@@ -72,6 +77,7 @@ class GridGP:
         noise_std: float = 1e-3,
         prior_mean: float = 0.0,
         capacity: int = 64,
+        storage: str = "float64",
     ):
         self.grid = np.ascontiguousarray(grid_mm, dtype=float)
         if self.grid.ndim != 2 or self.grid.shape[1] != 2:
@@ -83,6 +89,11 @@ class GridGP:
         self.kernel = kernel.with_R(1.0) if self._train_R else kernel
         self.noise_var = float(noise_std) ** 2
         self.prior_mean = float(prior_mean)
+        if storage not in ("float64", "float32"):
+            raise ValueError(f"storage: expected 'float64' or 'float32', got {storage!r}")
+        self._vdtype = np.dtype(storage)
+        self._gx = np.ascontiguousarray(self.grid[:, 0])
+        self._gy = np.ascontiguousarray(self.grid[:, 1])
         self.n = 0
         self._alloc(max(int(capacity), 1))
         self._reset_grid_state()
@@ -94,7 +105,7 @@ class GridGP:
             X=np.zeros((cap, 2)),
             y=np.zeros(cap),
             L=np.zeros((cap, cap)),
-            V=np.zeros((cap, N)),
+            V=np.zeros((cap, N), dtype=self._vdtype),
             a_y=np.zeros(cap),
             a_1=np.zeros(cap),
             jitter=np.zeros(cap),
@@ -189,8 +200,8 @@ class GridGP:
         if n + 1 > self._r.X.shape[0]:
             self._grow()
         r = self._r
-        kg = self.kernel(x[None, :], self.grid)[0]
-        v = (kg - l @ r.V[:n]) / lnn if n else kg / lnn
+        kg = self.kernel_row(x)
+        v = (kg - self._dot_rows(l, n)) / lnn if n else kg / lnn
         ay = (y - l @ r.a_y[:n]) / lnn
         a1 = (1.0 - l @ r.a_1[:n]) / lnn
         r.X[n], r.y[n], r.L[n, :n], r.L[n, n] = x, y, l, lnn
@@ -199,6 +210,19 @@ class GridGP:
         self._w_1 += v * a1
         self._var -= v * v
         self.n = n + 1
+
+    def kernel_row(self, x: np.ndarray) -> np.ndarray:
+        """k(x, G) for one point (N,), without building a distance matrix."""
+        dx = self._gx - x[0]
+        dy = self._gy - x[1]
+        return self.kernel.of_sqdist(dx * dx + dy * dy)
+
+    def _dot_rows(self, l: np.ndarray, n: int) -> np.ndarray:
+        """lᵀ V[:n] in float64 (V may be stored in float32)."""
+        V = self._r.V[:n]
+        if V.dtype == np.float64:
+            return l @ V
+        return (l.astype(V.dtype) @ V).astype(np.float64)
 
     def _refit_with(self, X: np.ndarray, y: np.ndarray) -> None:
         """Rebuild from scratch (TP with training-set R: R has grown)."""

@@ -84,3 +84,19 @@ def test_tp_training_R_refits():
     assert gp.kernel.R_mm == pytest.approx(R)
     mu, var = dense_posterior(gp.kernel, gp.X, gp.y, GRID, gp.noise_var, 0.0)
     np.testing.assert_allclose(gp.mean, mu, atol=1e-8)
+
+
+def test_float32_storage_is_close_to_float64():
+    rng = np.random.default_rng(5)
+    X = rng.uniform(-10, 10, size=(40, 2))
+    y = rng.normal(size=40)
+    a = GridGP(SEOU(), GRID, noise_std=1e-2)
+    b = GridGP(SEOU(), GRID, noise_std=1e-2, storage="float32")
+    for x, v in zip(X, y):
+        a.add(x, v)
+        b.add(x, v)
+    assert b.grid_rows().dtype == np.float32
+    np.testing.assert_allclose(b.var, a.var, atol=1e-5)
+    np.testing.assert_allclose(b.mean, a.mean, atol=1e-4)
+    with pytest.raises(ValueError, match="storage"):
+        GridGP(SEOU(), GRID, storage="half")
