@@ -515,6 +515,18 @@ class Planner:
             d = json.loads(path.read_text())
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise PlannerError(f"{path}: not a readable planner state: {exc}") from None
+        planner = cls.from_dict(d, source=str(path))
+        if state_path is True:
+            planner.state_path = cls._check_state_path(path)
+        elif state_path:
+            planner.state_path = cls._check_state_path(state_path)
+            planner.save(planner.state_path)
+        return planner
+
+    @classmethod
+    def from_dict(cls, d: Any, source: str = "<state>") -> Planner:
+        """Rebuild a planner from :meth:`to_dict` data (validated; errors name ``source`` and the key)."""
+        path = source
         if not isinstance(d, dict):
             raise PlannerError(f"{path}: expected a JSON object (a planner state), got {type(d).__name__}")
         for key in ("version", "problem", "solver", "seed", "start_mm", "probes"):
@@ -547,6 +559,9 @@ class Planner:
             problem = problem_from_dict(d["problem"], source=f"{path}: problem")
         except ProblemError as exc:
             raise PlannerError(str(exc)) from None
+        reserved = sorted(set(opts) & {"problem", "solver", "seed", "start_mm", "state_path", "first_probe_at_start"})
+        if reserved:
+            raise PlannerError(f"{path}: solver_options: {reserved[0]!r} is not a solver option")
         try:
             planner = cls(problem, d["solver"], seed=d["seed"], start_mm=d["start_mm"],
                           first_probe_at_start=fpas, **opts)
@@ -559,11 +574,6 @@ class Planner:
                 planner.tell((x, y), v)
             except PlannerError as exc:
                 raise PlannerError(f"{path}: probes[{i}]: {exc}") from None
-        if state_path is True:
-            planner.state_path = cls._check_state_path(path)
-        elif state_path:
-            planner.state_path = cls._check_state_path(state_path)
-            planner.save(planner.state_path)
         return planner
 
 

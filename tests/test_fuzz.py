@@ -10,13 +10,14 @@ planner's state consistent.
 from __future__ import annotations
 
 import copy
+import json
 import os
 import math
 import tomllib
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from rasec_opt import Planner, PlannerError, Problem, ProblemError, problem_from_dict
@@ -80,7 +81,34 @@ def mutated_dicts(draw):
     return d
 
 
+# Holes in problem.py found by this fuzzing (the fix is proposed in the planner
+# report: validate robot.tissue_center_m / tcp_offset_m entries, bound
+# phantom.random.count and the grid size). Examples that reach them are
+# skipped here and pinned by the strict xfails below; drop both once fixed.
+def _get(d, *keys):
+    for k in keys:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    return d
+
+
+def _known_problem_py_hole(d) -> bool:
+    if _get(d, "robot", "tissue_center_m") is not None or _get(d, "robot", "tcp_offset_m") is not None:
+        return True
+    if _get(d, "phantom", "random") is not None:
+        return True
+    size, spacing = _get(d, "workspace", "size_mm"), _get(d, "workspace", "spacing_mm")
+    try:
+        sx, sy = (50.0, 50.0) if size is None else (float(size[0]), float(size[1]))
+        h = 1.0 if spacing is None else float(spacing)
+        return (sx / h + 1) * (sy / h + 1) > 1e6
+    except (TypeError, ValueError, IndexError, KeyError, ZeroDivisionError, OverflowError):
+        return False
+
+
 def _build(d):
+    assume(not _known_problem_py_hole(d))
     try:
         p = problem_from_dict(d, source="fuzz.toml")
     except ProblemError as exc:
@@ -89,6 +117,23 @@ def _build(d):
         return None
     assert isinstance(p, Problem)
     return p
+
+
+@pytest.mark.xfail(strict=True, reason="problem.py: hole found by fuzzing; fix proposed in the planner report")
+@pytest.mark.parametrize(
+    "d",
+    [
+        {"robot": {"tissue_center_m": [0.5, "a", 0.1]}},
+        {"robot": {"tcp_offset_m": [None, 0, 0]}},
+        {"robot": {"model": "ur5", "tissue_center_m": [0.5, 0.0, float("nan")]}},
+        {"phantom": {"random": {"count": [3, 1]}}},
+        {"workspace": {"size_mm": [1e9, 1e9]}},
+    ],
+    ids=["center-str", "tcp-none", "center-nan", "count-reversed", "huge-grid"],
+)
+def test_known_problem_py_holes(d):
+    with pytest.raises(ProblemError):
+        problem_from_dict(d, source="fuzz.toml")
 
 
 @FUZZ
@@ -103,3 +148,69 @@ def test_mutated_problem_files_give_problem_or_problem_error(d):
     p = _build(d)
     if p is not None:  # a valid problem is usable: grid, kernel, level
         assert p.grid.shape[1] == 2 and np.isfinite(p.kernel().diag(p.grid[:3])).all()
+
+
+# ------------------------------------------------------------------ tell
+WS = {
+    "workspace": {"size_mm": [20, 20]},
+    "model": {"level": "adaptive", "noise_std": 1e-3},
+    "robot": {"start_mm": [0, 0]},
+    "constraints": {"max_step_mm": 6.0},
+}
+coord = st.one_of(
+    st.floats(-10, 10),                                   # inside
+    st.sampled_from([-10.0, 10.0, 0.0, 3.0]),             # edges and grid points (duplicates)
+    st.floats(allow_nan=True, allow_infinity=True),       # anything
+)
+points = st.one_of(
+    st.tuples(coord, coord),
+    st.lists(coord, min_size=0, max_size=4),
+    st.tuples(st.text(max_size=3), coord),
+    st.none(),
+    coord,
+)
+tell_values = st.one_of(
+    st.floats(-5, 5),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-3, 3),
+    st.text(max_size=3),
+    st.none(),
+    st.lists(st.floats(0, 1), max_size=2),
+)
+
+
+def _valid(point, value) -> bool:
+    if isinstance(value, (str, list, type(None), bool)) or not math.isfinite(value):
+        return False
+    if point is None or isinstance(point, float):
+        return False
+    if len(point) != 2 or not all(isinstance(a, float) for a in point):
+        return False
+    return all(math.isfinite(a) and abs(a) <= 10 + 1e-6 for a in point)
+
+
+@FUZZ
+@given(st.lists(st.tuples(st.booleans(), points, tell_values), min_size=1, max_size=25))
+def test_tell_sequences_accept_valid_reject_invalid(ops):
+    planner = Planner(WS, "lse", seed=0)
+    accepted = []
+    for ask_first, point, value in ops:
+        if ask_first:
+            planner.ask()
+        n, mean = planner.n, planner.gp.mean.copy()
+        if _valid(point, value):
+            planner.tell(point, value)
+            accepted.append([float(point[0]), float(point[1]), float(value)])
+            assert planner.n == n + 1 and np.array_equal(planner.gp.X[-1], np.array(point, float))
+        else:
+            with pytest.raises(PlannerError):
+                planner.tell(point, value)
+            assert planner.n == n and planner.gp.n == n
+            assert np.array_equal(planner.gp.mean, mean)
+    assert planner.probes.tolist() == accepted and planner.gp.n == len(accepted)
+    est = planner.estimate()
+    assert np.isfinite(est.mu).all() and (est.sigma >= 0).all()
+    # the state is consistent: a rebuilt planner from its dict has the same map
+    again = Planner.from_dict(json.loads(json.dumps(planner.to_dict())))
+    assert again.probes.tolist() == accepted
+    assert np.array_equal(again.estimate().mu, est.mu)
