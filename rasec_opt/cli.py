@@ -7,6 +7,8 @@ A user's mistake (bad file, key, flag or value) prints one line
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import math
 import platform
@@ -26,14 +28,46 @@ class UsageError(Exception):
 
 
 def _positive_float(name: str):
+    # argparse prefixes the message with "argument NAME: "
     def conv(s: str) -> float:
         try:
             v = float(s)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected a number, got {s!r}") from None
+            raise argparse.ArgumentTypeError(f"expected a number, got {s!r}") from None
         if not (v > 0 and not math.isnan(v)):
-            raise argparse.ArgumentTypeError(f"{name}: expected a positive number, got {s!r}")
+            raise argparse.ArgumentTypeError(f"expected a positive number, got {s!r}")
         return v
+    return conv
+
+
+def _int_at_least(lo: int):
+    def conv(s: str) -> int:
+        try:
+            v = int(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {s!r}") from None
+        if v < lo:
+            kind = "a positive integer" if lo == 1 else f"an integer >= {lo}"
+            raise argparse.ArgumentTypeError(f"expected {kind}, got {s!r}")
+        return v
+    return conv
+
+
+def _output_path(kind: str):
+    """An output file path: not a folder; for figures, a suffix matplotlib can write (or none)."""
+    def conv(s: str) -> str:
+        p = Path(s)
+        if not s or p.is_dir():
+            raise argparse.ArgumentTypeError(f"expected a file path, got the folder {s!r}" if s else "expected a file path")
+        if kind == "figure" and p.suffix:
+            from matplotlib.figure import Figure
+
+            formats = sorted(Figure().canvas.get_supported_filetypes())
+            if p.suffix[1:].lower() not in formats:
+                raise argparse.ArgumentTypeError(
+                    f"expected a figure path ending in one of .{', .'.join(formats)} (or no suffix: .png and .svg), got {s!r}"
+                )
+        return s
     return conv
 
 
@@ -275,22 +309,23 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("problem", help="problem name (problems/NAME.toml) or path to a .toml file")
     r.add_argument("--solver", default="rasec", choices=solver_names(), metavar="NAME",
                    help=f"one of: {', '.join(solver_names())} (default rasec)")
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--probes", type=int, default=None, help="number of probes (default: the problem's)")
+    r.add_argument("--seed", type=_int_at_least(0), default=0)
+    r.add_argument("--probes", type=_int_at_least(1), default=None, help="number of probes (default: the problem's)")
     r.add_argument("--robot", choices=("planar", "ur5"), default=None)
     r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None)
     r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None)
     r.add_argument("--option", "-o", action="append", metavar="KEY=VALUE", help="solver option, e.g. -o theta=0.3")
-    r.add_argument("--json", default=None, metavar="PATH")
-    r.add_argument("--plot", default=None, metavar="PATH", help="figure path (.png/.svg; no suffix: both)")
+    r.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
+    r.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
+                   help="figure path (.png/.svg; no suffix: both)")
     r.set_defaults(func=_cmd_run)
 
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
-    rp.add_argument("--trials", type=int, default=10)
+    rp.add_argument("--trials", type=_int_at_least(1), default=10)
     rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained"))
     rp.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
                     help="local worker processes (results identical to -j 1)")
-    rp.add_argument("--json", default=None, metavar="PATH")
+    rp.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
     rp.set_defaults(func=_cmd_reproduce)
 
     b = sub.add_parser("bench", help="problems x solver presets x seeded trials: table, JSON/CSV/MD, figures")
@@ -332,21 +367,45 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .solvers import SolverError
 
     ap = build_parser()
-    args = ap.parse_args(argv)
-    if getattr(args, "probes", None) is not None and args.probes < 1:
-        ap.error(f"--probes: expected a positive integer, got {args.probes}")
-    if getattr(args, "trials", None) is not None and args.trials < 1:
-        ap.error(f"--trials: expected a positive integer, got {args.trials}")
+    # argparse prints its usage block and the error; keep only the error line
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err):
+            args = ap.parse_args(argv)
+            if getattr(args, "probes", None) is not None and args.probes < 1:
+                ap.error(f"--probes: expected a positive integer, got {args.probes}")
+            if getattr(args, "trials", None) is not None and args.trials < 1:
+                ap.error(f"--trials: expected a positive integer, got {args.trials}")
+    except SystemExit as exc:
+        lines = err.getvalue().strip().splitlines()
+        if exc.code not in (0, None) and lines:
+            prog = lines[-1].split(": error:", 1)[0]
+            print(f"{lines[-1]} (see {prog} -h)", file=sys.stderr)
+        elif lines:
+            print("\n".join(lines), file=sys.stderr)
+        raise
     try:
         # small dense solves: one BLAS thread is faster, and results do not depend on it
         with threadpool_limits(1):
             return int(args.func(args) or 0)
-    except (UsageError, ProblemError, SolverError, PlannerError, FileNotFoundError) as exc:
-        print(f"rasec-opt: error: {exc}", file=sys.stderr)
+    except (UsageError, ProblemError, SolverError, PlannerError) as exc:
+        print(f"rasec-opt: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a path the user gave cannot be read or written
+        where = exc.filename if exc.filename is not None else ""
+        what = exc.strerror or str(exc)
+        print(f"rasec-opt: error: {where}: {what}" if where else f"rasec-opt: error: {what}", file=sys.stderr)
         return 2
     except GPNumericalError as exc:
-        print(f"rasec-opt: error: {exc}", file=sys.stderr)
+        print(f"rasec-opt: error: {_one_line(exc)}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("rasec-opt: interrupted", file=sys.stderr)
+        return 130
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split("\n"))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,88 @@
+"""Every user mistake on the command line: one line on stderr, exit code 2, no traceback."""
+
+from __future__ import annotations
+
+import pytest
+
+from rasec_opt.cli import main
+
+
+def invoke(argv, capsys) -> tuple[int, str]:
+    try:
+        code = main(argv)
+    except SystemExit as e:  # argparse's own errors
+        code = e.code
+    out = capsys.readouterr()
+    return code, out.err.strip()
+
+
+@pytest.fixture
+def files(tmp_path):
+    (tmp_path / "badkey.toml").write_text('[workspace]\nsize_mm = [50, 50]\nbogus = 1\n')
+    (tmp_path / "badtoml.toml").write_text("name = \n")
+    (tmp_path / "badvalue.toml").write_text('[model]\nnoise_std = -1\n')
+    (tmp_path / "badkernel.toml").write_text('[model]\nkernel = "RBF"\n')
+    (tmp_path / "outside.toml").write_text(
+        '[phantom]\nregions = [{ shape = "rect", center_mm = [40, 0], size_mm = [30, 10] }]\n')
+    (tmp_path / "smallM.toml").write_text(
+        '[phantom]\nregions = [{ shape = "rect", center_mm = [0, 0], size_mm = [30, 10] }]\n'
+        '[constraints]\nmax_step_mm = 0.5\n')
+    (tmp_path / "nophantom.toml").write_text('[model]\nlevel = 0.5\n')
+    (tmp_path / "folder").mkdir()
+    return tmp_path
+
+
+CASES = [
+    # (argv, text expected in the one line); "{d}" is the temp folder
+    (["run", "no_such_problem"], "no_such_problem: no such problem file"),
+    (["run", "{d}/badkey.toml"], "badkey.toml: workspace: unknown key 'bogus'"),
+    (["run", "{d}/badtoml.toml"], "badtoml.toml: not valid TOML"),
+    (["run", "{d}/badvalue.toml"], "badvalue.toml: model.noise_std: expected a number >= 0"),
+    (["run", "{d}/badkernel.toml"], "badkernel.toml: model"),
+    (["run", "{d}/outside.toml"], "outside.toml: phantom.regions[0]"),
+    (["run", "{d}/smallM.toml"], "smallM.toml: constraints.max_step_mm"),
+    (["run", "{d}/folder"], "no such problem file"),
+    (["run"], "the following arguments are required: problem"),
+    (["run", "paper_two_rings", "--seed", "x"], "argument --seed: expected an integer, got 'x'"),
+    (["run", "paper_two_rings", "--seed", "-1"], "argument --seed: expected an integer >= 0"),
+    (["run", "paper_two_rings", "--probes", "0"], "argument --probes: expected a positive integer"),
+    (["run", "paper_two_rings", "--probes", "2.5"], "argument --probes: expected an integer"),
+    (["run", "paper_two_rings", "--solver", "nope"], "argument --solver: invalid choice: 'nope'"),
+    (["run", "paper_two_rings", "--robot", "abb"], "argument --robot: invalid choice: 'abb'"),
+    (["run", "paper_two_rings", "--max-step-mm", "nan"], "argument --max-step-mm: expected a positive number"),
+    (["run", "paper_two_rings", "--max-step-mm", "-3"], "argument --max-step-mm: expected a positive number"),
+    (["run", "paper_two_rings", "--max-step-mm", "abc"], "argument --max-step-mm: expected a number"),
+    (["run", "paper_two_rings", "--max-step-mm", "0.5"], "constraints.max_step_mm"),
+    (["run", "paper_two_rings", "--max-base-rotation-deg", "0"], "argument --max-base-rotation-deg"),
+    (["run", "paper_two_rings", "-o", "theta"], "--option: expected KEY=VALUE"),
+    (["run", "paper_two_rings", "-o", "gamma=1"], "unknown option 'gamma'"),
+    (["run", "paper_two_rings", "-o", "theta=2"], "theta: expected a number in [0, 1]"),
+    (["run", "paper_two_rings", "--json", "{d}/folder"], "argument --json: expected a file path"),
+    (["run", "paper_two_rings", "--plot", "{d}/map.bmp"], "argument --plot: expected a figure path"),
+    (["run", "paper_two_rings", "--bogus"], "unrecognized arguments: --bogus"),
+    (["run", "paper_two_rings", "--probes", "2", "--json", "/proc/no/such/r.json"], "/proc/no"),
+    (["reproduce", "--trials", "0"], "argument --trials: expected a positive integer"),
+    (["reproduce", "--section", "table9"], "argument --section: invalid choice"),
+    (["bogus"], "invalid choice: 'bogus'"),
+    ([], "the following arguments are required: command"),
+    pytest.param(["run", "{d}/nophantom.toml"], "needs a phantom", marks=pytest.mark.xfail(
+        strict=True, reason="episode.py raises a plain ValueError; proposed: raise ProblemError")),
+]
+
+
+@pytest.mark.parametrize("argv, text", CASES)
+def test_user_error_is_one_line_and_exit_2(argv, text, files, capsys):
+    code, err = invoke([a.replace("{d}", str(files)) for a in argv], capsys)
+    assert code == 2, err
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("rasec-opt") and "error:" in err
+    assert "Traceback" not in err
+    assert text in err
+
+
+def test_help_is_not_an_error(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["run", "-h"])
+    assert e.value.code == 0
+    out = capsys.readouterr()
+    assert "--max-step-mm" in out.out and out.err == ""
