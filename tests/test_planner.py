@@ -423,3 +423,88 @@ def test_load_to_another_path_or_none(tmp_path):
     drive(q, 1)
     assert len(json.loads(path.read_text())["probes"]) == 3 and q.n == 4
     assert p.n == 3
+
+
+# ------------------------------------------------ incision on hand-made maps
+from rasec_opt.metrics import incision_zones  # noqa: E402
+
+AX = (np.arange(-10.0, 11.0), np.arange(-10.0, 11.0))  # 21 x 21 at 1 mm
+
+
+def zones_of(m, p_soft_in=0.99, sd=0.2):
+    """Zones of a boolean map whose soft points have P(soft) = p_soft_in, the rest 0."""
+    from scipy.special import ndtri
+
+    mu = np.where(m, 0.5 + sd * ndtri(p_soft_in), 0.0)
+    return incision_zones(m, mu, np.full(m.shape, sd), 0.5, AX)
+
+
+def inside(zone_mask, cut_mm):
+    ix, iy = int(cut_mm[0] + 10), int(cut_mm[1] + 10)
+    return bool(zone_mask[iy, ix])
+
+
+def test_l_shaped_zone_cut_is_inside_though_centroid_is_not():
+    m = np.zeros((21, 21), bool)
+    m[0:4, 0:21] = True   # the foot: y in [-10, -7]
+    m[0:21, 0:4] = True   # the leg: x in [-10, -7]
+    z = zones_of(m).best
+    cx, cy = z.centroid_mm
+    assert not inside(m, (round(cx), round(cy)))   # the centroid lies outside the L
+    assert inside(m, z.cut_mm) and z.cut_clearance_mm >= 2.0
+    # among the deepest points, the one nearest the centroid (the L's corner)
+    assert z.cut_mm[0] <= -7 and z.cut_mm[1] <= -7
+
+
+def test_zone_touching_the_workspace_edge_keeps_the_cut_off_the_edge():
+    m = np.zeros((21, 21), bool)
+    m[0:5, 3:18] = True  # band along the bottom edge, y in [-10, -6]
+    z = zones_of(m).best
+    assert z.extent_mm[2] == -10.0
+    assert z.cut_mm[1] == -8.0 and z.cut_clearance_mm == 3.0  # mid-band, not on the edge row
+    assert z.cut_mm[0] == 0.0  # the middle of the band, not its end
+
+
+def test_ties_are_broken_deterministically():
+    m = np.zeros((21, 21), bool)
+    m[2:7, 2:7] = True      # two identical 5 x 5 squares ...
+    m[14:19, 14:19] = True  # ... the lower one (y, then x) ranks first
+    inc = zones_of(m)
+    a, b = inc.zones
+    assert a.score == b.score and a.area_mm2 == b.area_mm2 == 25.0
+    assert a.centroid_mm == [-6.0, -6.0] and b.centroid_mm == [6.0, 6.0]
+    assert (a.rank, b.rank) == (1, 2)
+    assert a.cut_mm == [-6.0, -6.0]
+    again = zones_of(m[::-1, ::-1].copy())  # the same map mirrored: same rule, same answer
+    assert again.best.centroid_mm == [-6.0, -6.0]
+
+
+def test_a_sure_narrow_zone_beats_a_wide_unexplored_one():
+    m = np.zeros((21, 21), bool)
+    m[0:21, 0:12] = True  # wide, but P(soft) = 0.55 (barely above the level: unexplored)
+    m[3:7, 15:21] = True  # 4 mm wide band with P(soft) = 0.99 (confirmed by probes)
+    sd = 0.2
+    from scipy.special import ndtri
+
+    mu = np.zeros((21, 21))
+    mu[:, 0:12] = 0.5 + sd * ndtri(0.55)
+    mu[3:7, 15:21] = 0.5 + sd * ndtri(0.99)
+    inc = incision_zones(m, mu, np.full(m.shape, sd), 0.5, AX)
+    wide, band = sorted(inc.zones, key=lambda z: -z.area_mm2)
+    assert wide.cut_clearance_mm > 5 * band.cut_clearance_mm / 2
+    assert inc.best is band and band.cut_confidence == pytest.approx(0.99)
+    assert band.score == pytest.approx(0.99) and wide.score == pytest.approx(0.55)
+    # a one-point-wide zone is discounted by its clearance (1 mm of the 2 mm margin)
+    thin = np.zeros((21, 21), bool)
+    thin[10, 2:19] = True
+    t = zones_of(thin).best
+    assert t.cut_clearance_mm == 1.0 and t.score == pytest.approx(0.99 * 0.5)
+
+
+def test_incision_to_dict_documents_the_rule():
+    m = np.zeros((21, 21), bool)
+    m[2:7, 2:7] = True
+    d = zones_of(m).to_dict()
+    assert d["recommended"]["zone"] == 1 and d["recommended"]["cut_mm"] == [-6.0, -6.0]
+    assert "clearance" in d["ranking"] and d["safe_clearance_mm"] == 2.0
+    assert len(d["zones"]) == 1 and d["zones"][0]["score"] == pytest.approx(0.99)
