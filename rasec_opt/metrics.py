@@ -154,7 +154,7 @@ def incision_zones(
         c = np.array([px.mean(), py.mean()])
         if sel.sum() > 1:
             cov = np.cov(np.vstack([px, py]))
-            ev, evec = np.linalg.eigh(cov)
+            _, evec = np.linalg.eigh(cov)
             proj = (np.column_stack([px, py]) - c) @ evec
             width, length = (proj.max(axis=0) - proj.min(axis=0) + np.array([dx, dy]))
         else:

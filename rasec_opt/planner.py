@@ -31,6 +31,7 @@ solvers (LSE's intervals, the random solver's stream) included. A probe whose
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import numbers
@@ -55,6 +56,31 @@ __all__ = ["STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError
 STATE_VERSION = 1
 _SLACK = 1e-6
 _ON_GRID_MM = 1e-9
+
+
+_BLAS: Any = None  # threadpoolctl controller, built on first use (False: not installed)
+
+
+def _blas_threads(n: int | None) -> contextlib.AbstractContextManager:
+    """Limit BLAS to ``n`` threads for the duration (no-op for None or without threadpoolctl).
+
+    The GP update is one matrix-vector product of n x N; multi-threaded BLAS
+    on a busy machine made it ten times slower than one thread (see
+    benchmarks/bench_planner.py).
+    """
+    global _BLAS
+    if n is None:
+        return contextlib.nullcontext()
+    if _BLAS is None:
+        try:
+            from threadpoolctl import ThreadpoolController
+
+            _BLAS = ThreadpoolController()
+        except ImportError:  # optional
+            _BLAS = False
+    if _BLAS is False:
+        return contextlib.nullcontext()
+    return _BLAS.limit(limits=int(n), user_api="blas")
 
 
 class PlannerError(ValueError):
@@ -147,6 +173,13 @@ class Planner:
     first_probe_at_start : bool
         The first ``ask()`` proposes the start point itself (default): with no
         data every score is flat, so the first probe is where the probe is.
+    state_fsync : bool
+        fsync the state file at every write (default). The temp-file + rename
+        already survives a crash of the process; fsync also survives a crash
+        of the machine, at a few ms per ``tell``.
+    blas_threads : int or None
+        BLAS threads inside ``ask``/``tell`` (default 1, when threadpoolctl is
+        installed; None: leave BLAS alone). Same results either way.
     **solver_options
         Options for the solver (``theta``, ``K_d``, ``K_beta``, …).
 
@@ -176,9 +209,16 @@ class Planner:
         start_mm: tuple[float, float] | None = None,
         state_path: str | Path | None = None,
         first_probe_at_start: bool = True,
+        state_fsync: bool = True,
+        blas_threads: int | None = 1,
         **solver_options: Any,
     ):
         self.problem = _coerce_problem(problem)
+        if blas_threads is not None and (isinstance(blas_threads, bool) or not isinstance(blas_threads, int)
+                                         or blas_threads < 1):
+            raise PlannerError(f"blas_threads: expected a positive integer or None, got {blas_threads!r}")
+        self.blas_threads = blas_threads
+        self.state_fsync = bool(state_fsync)
         p = self.problem
         if p.level != "adaptive":
             p.fixed_level()  # a phantom-less problem with level = "fixed" fails here, not at the first ask
@@ -316,7 +356,8 @@ class Planner:
         if self.n == 0 and self.first_probe_at_start:
             prop = self._start_proposal()
         else:
-            prop = self.solver.propose(self.state())
+            with _blas_threads(self.blas_threads):
+                prop = self.solver.propose(self.state())
         self._asks += 1
         x = np.asarray(prop.point_mm, dtype=float)
         if prop.index is not None:
@@ -387,7 +428,8 @@ class Planner:
             # the file first: if it cannot be written, nothing has changed
             self._write(self.state_path, self.to_dict(extra_probe=(x, v)))
         try:
-            self.gp.add(x, v)  # raises GPNumericalError before changing the GP
+            with _blas_threads(self.blas_threads):
+                self.gp.add(x, v)  # raises GPNumericalError before changing the GP
         except Exception:
             if self.state_path is not None:
                 self._write(self.state_path, self.to_dict())
@@ -478,9 +520,8 @@ class Planner:
             raise PlannerError(f"state_path: {path}: is a folder, expected a file path")
         return path
 
-    @staticmethod
-    def _write(path: Path, state: dict[str, Any]) -> None:
-        data = json.dumps(state, indent=1, allow_nan=False)
+    def _write(self, path: Path, state: dict[str, Any]) -> None:
+        data = json.dumps(state, separators=(",", ":"), allow_nan=False)
         try:
             fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
         except OSError as exc:
@@ -489,7 +530,8 @@ class Planner:
             with os.fdopen(fd, "w") as fh:
                 fh.write(data)
                 fh.flush()
-                os.fsync(fh.fileno())
+                if self.state_fsync:
+                    os.fsync(fh.fileno())
             os.replace(tmp, path)
         except BaseException as exc:
             if os.path.exists(tmp):
@@ -499,7 +541,8 @@ class Planner:
             raise
 
     @classmethod
-    def load(cls, path: str | Path, state_path: str | Path | bool | None = True) -> Planner:
+    def load(cls, path: str | Path, state_path: str | Path | bool | None = True,
+             state_fsync: bool = True, blas_threads: int | None = 1) -> Planner:
         """Resume a saved planner: the probes (and the asks before each) are replayed.
 
         Replaying the asks as well restores stateful solvers (LSE's intervals,
@@ -515,7 +558,7 @@ class Planner:
             d = json.loads(path.read_text())
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise PlannerError(f"{path}: not a readable planner state: {exc}") from None
-        planner = cls.from_dict(d, source=str(path))
+        planner = cls.from_dict(d, source=str(path), state_fsync=state_fsync, blas_threads=blas_threads)
         if state_path is True:
             planner.state_path = cls._check_state_path(path)
         elif state_path:
@@ -524,7 +567,8 @@ class Planner:
         return planner
 
     @classmethod
-    def from_dict(cls, d: Any, source: str = "<state>") -> Planner:
+    def from_dict(cls, d: Any, source: str = "<state>", state_fsync: bool = True,
+                  blas_threads: int | None = 1) -> Planner:
         """Rebuild a planner from :meth:`to_dict` data (validated; errors name ``source`` and the key)."""
         path = source
         if not isinstance(d, dict):
@@ -559,12 +603,14 @@ class Planner:
             problem = problem_from_dict(d["problem"], source=f"{path}: problem")
         except ProblemError as exc:
             raise PlannerError(str(exc)) from None
-        reserved = sorted(set(opts) & {"problem", "solver", "seed", "start_mm", "state_path", "first_probe_at_start"})
+        reserved = sorted(set(opts) & {"problem", "solver", "seed", "start_mm", "state_path", "first_probe_at_start",
+                                       "state_fsync", "blas_threads"})
         if reserved:
             raise PlannerError(f"{path}: solver_options: {reserved[0]!r} is not a solver option")
         try:
             planner = cls(problem, d["solver"], seed=d["seed"], start_mm=d["start_mm"],
-                          first_probe_at_start=fpas, **opts)
+                          first_probe_at_start=fpas, state_fsync=state_fsync,
+                          blas_threads=blas_threads, **opts)
         except (PlannerError, SolverError, ProblemError) as exc:
             raise PlannerError(f"{path}: {exc}") from None
         for i, ((x, y, v), a) in enumerate(zip(probes, asks)):

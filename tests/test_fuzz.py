@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import copy
 import json
-import os
 import math
+import os
 import tomllib
 
 import numpy as np

@@ -64,11 +64,11 @@ def snapshot(planner: Planner) -> dict:
 
 def assert_same(a: dict, b: dict) -> None:
     assert a.keys() == b.keys()
-    for k in a:
-        if isinstance(a[k], np.ndarray):
-            assert np.array_equal(a[k], b[k]), k
+    for k, v in a.items():
+        if isinstance(v, np.ndarray):
+            assert np.array_equal(v, b[k]), k
         else:
-            assert a[k] == b[k], k
+            assert v == b[k], k
 
 
 # ------------------------------------------------------------ construction
@@ -357,7 +357,7 @@ def test_sigkill_midway_then_resume_to_the_identical_trace(tmp_path, solver):
     path = tmp_path / "state.json"
     k, total = 9, 20
     proc = subprocess.run([sys.executable, str(script), solver, str(k), str(path)],
-                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+                          capture_output=True, text=True, timeout=120, cwd=ROOT, check=False)
     assert proc.returncode == -signal.SIGKILL, proc.stderr
     assert len(json.loads(path.read_text())["probes"]) == k  # no told probe lost
     assert not list(tmp_path.glob("*.tmp"))
@@ -426,7 +426,7 @@ def test_load_to_another_path_or_none(tmp_path):
 
 
 # ------------------------------------------------ incision on hand-made maps
-from rasec_opt.metrics import incision_zones  # noqa: E402
+from rasec_opt.metrics import incision_zones
 
 AX = (np.arange(-10.0, 11.0), np.arange(-10.0, 11.0))  # 21 x 21 at 1 mm
 

@@ -12,7 +12,7 @@ ROOT = Path(__file__).resolve().parent.parent
 def readme_example() -> str:
     text = (ROOT / "README.md").read_text()
     section = text.split("## Library: ask/tell on a real robot", 1)[1].split("\n## ", 1)[0]
-    blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
+    blocks = re.findall(r"```python\n(.*?)```", section, flags=re.DOTALL)
     assert len(blocks) == 1, "one python block in the section"
     return blocks[0]
 
@@ -25,7 +25,7 @@ def test_readme_example_runs(capsys):
     g = runpy.run_path(str(ROOT / "examples" / "robot_loop.py"), run_name="__main__")
     out = capsys.readouterr().out
     assert "skipped: tell: value: expected a finite number, got nan" in out
-    assert re.search(r"^39 probes, \d+ mm travel", out, flags=re.M)
+    assert re.search(r"^39 probes, \d+ mm travel", out, flags=re.MULTILINE)
     planner, best = g["planner"], g["best"]
     # the resumed planner holds every accepted probe, and the cut is in the soft band
     assert planner.n == 39 and planner.state_path == g["state"]
