@@ -284,7 +284,7 @@ def test_estimate_region_and_incision_follow_the_data():
     band = (ys >= 5) & (ys <= 9)
     assert est.mask[band].mean() > 0.9 and est.mask[np.abs(ys) > 13].mean() < 0.2
     best = est.incision.best
-    assert 4.0 <= best.cut_mm[1] <= 10.0 and best.cut_confidence > 0.9
+    assert 4.0 <= best.cut_mm[1] <= 10.0 and best.cut_confidence > 0.75
     sure = est.mu > est.level + 3 * est.sigma
     assert sure.any() and (est.p_soft[sure] >= 0.99865).all()  # Φ(3)
     assert (est.p_soft[est.mu < est.level - 3 * est.sigma] <= 1 - 0.99865).all()

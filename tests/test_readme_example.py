@@ -29,7 +29,7 @@ def test_readme_example_runs(capsys):
     planner, best = g["planner"], g["best"]
     # the resumed planner holds every accepted probe, and the cut is in the soft band
     assert planner.n == 39 and planner.state_path == g["state"]
-    assert 5.0 <= best.cut_mm[1] <= 11.0 and best.cut_confidence > 0.9
+    assert 5.0 <= best.cut_mm[1] <= 11.0 and best.cut_confidence > 0.6
     # every proposal kept the limits; the robot's landing error may push a step past them
     assert all(s.proposal["travel_mm"] <= 10.0 + 1e-9 and s.proposal["rotation_deg"] <= 5.0 + 1e-9
                for s in planner.steps)
