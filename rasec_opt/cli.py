@@ -204,9 +204,9 @@ def _positive_int(name: str):
         try:
             v = int(s)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got {s!r}") from None
+            raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}") from None
         if v < 1:
-            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got {s!r}")
+            raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}")
         return v
     return conv
 
@@ -333,7 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--solver", nargs="+", action="extend", metavar="PRESET",
                    help="solver presets (solvers/NAME.toml or a path; default: every non-slow preset)")
     b.add_argument("--slow", action="store_true", help="include presets marked slow = true in the default set")
-    b.add_argument("--trials", type=int, default=10, help="seeds 0..N-1, paired across presets (default 10)")
+    b.add_argument("--trials", type=_int_at_least(1), default=10, help="seeds 0..N-1, paired across presets (default 10)")
     b.add_argument("--iterations", type=_positive_int("--iterations"), default=None,
                    help="probes per episode (default: each problem's n_probes)")
     b.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1, help="local worker processes")
@@ -348,8 +348,8 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("problem", nargs="?", default=None, metavar="PROBLEM")
     pl.add_argument("--solver", nargs="+", action="extend", metavar="PRESET", help="solver presets")
     pl.add_argument("--slow", action="store_true", help="include slow presets in the default set")
-    pl.add_argument("--seed", type=int, default=0, help="seed of the episode (maps, joints)")
-    pl.add_argument("--trials", type=int, default=10, help="trials (curves)")
+    pl.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of the episode (maps, joints)")
+    pl.add_argument("--trials", type=_int_at_least(1), default=10, help="trials (curves)")
     pl.add_argument("--iterations", type=_positive_int("--iterations"), default=None)
     pl.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1)
     pl.add_argument("--results", default=None, metavar="PATH", help="results.json of a bench run (pareto)")

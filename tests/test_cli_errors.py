@@ -63,6 +63,12 @@ CASES = [
     (["run", "paper_two_rings", "--probes", "2", "--json", "/proc/no/such/r.json"], "/proc/no"),
     (["reproduce", "--trials", "0"], "argument --trials: expected a positive integer"),
     (["reproduce", "--section", "table9"], "argument --section: invalid choice"),
+    (["reproduce", "-j", "0"], "argument -j/--jobs: expected a positive integer, got '0'"),
+    (["bench", "--trials", "0"], "argument --trials: expected a positive integer"),
+    (["bench", "no_such_problem", "--trials", "1", "-q"], "no_such_problem"),
+    (["plot", "maps", "paper_two_rings", "--seed", "-2"], "argument --seed: expected an integer >= 0"),
+    (["plot", "maps"], "expected a PROBLEM"),
+    (["plot", "nope"], "argument kind: invalid choice"),
     (["bogus"], "invalid choice: 'bogus'"),
     ([], "the following arguments are required: command"),
     pytest.param(["run", "{d}/nophantom.toml"], "needs a phantom", marks=pytest.mark.xfail(
