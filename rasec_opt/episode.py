@@ -14,7 +14,7 @@ import numpy as np
 from .metrics import prf1
 from .phantoms import Probe
 from .planner import Estimate, Planner
-from .problem import Problem
+from .problem import Problem, ProblemError
 
 __all__ = ["EpisodeResult", "run_episode"]
 
@@ -71,7 +71,7 @@ def run_episode(
     solver's random stream and the probe noise. Same seed, same result.
     """
     if problem.phantom is None:
-        raise ValueError(f"{problem.source}: an episode needs a phantom (the truth)")
+        raise ProblemError(f"{problem.source}: phantom: missing; an episode needs a phantom (the truth)")
     T = int(n_probes or problem.n_probes)
     planner = Planner(problem, solver, seed=seed, **(solver_options or {}))
     noise_seed = np.random.SeedSequence([int(seed), 7919]).generate_state(1)[0]

@@ -65,6 +65,7 @@ __all__ = [
 ]
 
 PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
+MAX_GRID_POINTS = 1_000_000
 
 
 class ProblemError(ValueError):
@@ -305,6 +306,16 @@ def _pair(d: dict, key: str, where: str, default=None, positive=False) -> tuple[
     return tuple(float(a) for a in v)
 
 
+def _triple(d: dict, key: str, where: str) -> tuple[float, float, float] | None:
+    v = d.get(key)
+    if v is None:
+        return None
+    if (not isinstance(v, list) or len(v) != 3
+            or not all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in v)):
+        raise ProblemError(f"{where}.{key}: expected [x, y, z] in metres (three finite numbers), got {v!r}")
+    return tuple(float(a) for a in v)
+
+
 def _region(d: dict, where: str) -> Polygon:
     shape = d.get("shape", "rect") if isinstance(d, dict) else None
     if shape == "rect":
@@ -336,6 +347,10 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
         _pair(ws_d, "size_mm", W, default=(50.0, 50.0), positive=True),
         float(_num(ws_d, "spacing_mm", W, default=1.0, positive=True)),
     )
+    n_grid = math.prod(math.floor(s / ws.spacing_mm + 0.5) + 1 for s in ws.size_mm)
+    if n_grid > MAX_GRID_POINTS:
+        raise ProblemError(f"{W}: size_mm / spacing_mm gives {n_grid:.3g} grid points; expected at most "
+                           f"{MAX_GRID_POINTS} (a coarser spacing_mm or a smaller size_mm)")
     phantom = None
     noise_std = 0.0
     random_layout = None
@@ -355,12 +370,19 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
                 if key in rnd:
                     random_layout[key] = _pair(rnd, key, f"{P}.random", positive=True)
             if "count" in random_layout:
-                random_layout["count"] = tuple(int(c) for c in random_layout["count"])
+                lo, hi = random_layout["count"]
+                if lo != int(lo) or hi != int(hi) or not 1 <= lo <= hi <= 4:
+                    raise ProblemError(f"{P}.random.count: expected [min, max], integers 1 <= min <= max <= 4, "
+                                       f"got {rnd['count']!r}")
+                random_layout["count"] = (int(lo), int(hi))
             for key in ("max_angle_deg", "gap_mm", "margin_mm"):
                 if key in rnd:
                     random_layout[key] = float(_num(rnd, key, f"{P}.random", nonneg=True))
             seed = int(_num(rnd, "seed", f"{P}.random", default=0, integer=True))
-            regions = random_rings(seed, size_mm=ws.size_mm, **random_layout)
+            try:
+                regions = random_rings(seed, size_mm=ws.size_mm, **random_layout)
+            except (RuntimeError, ValueError) as exc:
+                raise ProblemError(f"{P}.random: cannot draw this layout: {exc}") from None
         else:
             regs = ph.get("regions")
             if not isinstance(regs, list) or not regs:
@@ -386,12 +408,8 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
     robot_model = r.get("model", "planar")
     if robot_model not in ("planar", "ur5"):
         raise ProblemError(f"{R}.model: expected 'planar' or 'ur5', got {robot_model!r}")
-    tc = r.get("tissue_center_m")
-    if tc is not None and (not isinstance(tc, list) or len(tc) != 3):
-        raise ProblemError(f"{R}.tissue_center_m: expected [x, y, z] in metres, got {tc!r}")
-    tcp = r.get("tcp_offset_m")
-    if tcp is not None and (not isinstance(tcp, list) or len(tcp) != 3):
-        raise ProblemError(f"{R}.tcp_offset_m: expected [x, y, z] in metres, got {tcp!r}")
+    tc = _triple(r, "tissue_center_m", R)
+    tcp = _triple(r, "tcp_offset_m", R)
 
     c = data.get("constraints", {})
     C = f"{source}: constraints"
@@ -412,8 +430,8 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
         robot_model=robot_model,
         base_mm=_pair(r, "base_mm", R, default=(0.0, -50.0)),
         start_mm="random" if r.get("start_mm", "random") == "random" else _pair(r, "start_mm", R),
-        tissue_center_m=None if tc is None else tuple(float(a) for a in tc),
-        tcp_offset_m=None if tcp is None else tuple(float(a) for a in tcp),
+        tissue_center_m=tc,
+        tcp_offset_m=tcp,
         max_step_mm=float(_num(c, "max_step_mm", C, default=math.inf, positive=True)) if "max_step_mm" in c else math.inf,
         max_base_rotation_deg=float(_num(c, "max_base_rotation_deg", C, positive=True)) if "max_base_rotation_deg" in c else math.inf,
         source=source,

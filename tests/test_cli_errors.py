@@ -71,8 +71,7 @@ CASES = [
     (["plot", "nope"], "argument kind: invalid choice"),
     (["bogus"], "invalid choice: 'bogus'"),
     ([], "the following arguments are required: command"),
-    pytest.param(["run", "{d}/nophantom.toml"], "needs a phantom", marks=pytest.mark.xfail(
-        strict=True, reason="episode.py raises a plain ValueError; proposed: raise ProblemError")),
+    (["run", "{d}/nophantom.toml"], "needs a phantom"),
 ]
 
 

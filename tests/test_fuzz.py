@@ -17,7 +17,7 @@ import tomllib
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rasec_opt import Planner, PlannerError, Problem, ProblemError, problem_from_dict
@@ -81,34 +81,7 @@ def mutated_dicts(draw):
     return d
 
 
-# Holes in problem.py found by this fuzzing (the fix is proposed in the planner
-# report: validate robot.tissue_center_m / tcp_offset_m entries, bound
-# phantom.random.count and the grid size). Examples that reach them are
-# skipped here and pinned by the strict xfails below; drop both once fixed.
-def _get(d, *keys):
-    for k in keys:
-        if not isinstance(d, dict) or k not in d:
-            return None
-        d = d[k]
-    return d
-
-
-def _known_problem_py_hole(d) -> bool:
-    if _get(d, "robot", "tissue_center_m") is not None or _get(d, "robot", "tcp_offset_m") is not None:
-        return True
-    if _get(d, "phantom", "random") is not None:
-        return True
-    size, spacing = _get(d, "workspace", "size_mm"), _get(d, "workspace", "spacing_mm")
-    try:
-        sx, sy = (50.0, 50.0) if size is None else (float(size[0]), float(size[1]))
-        h = 1.0 if spacing is None else float(spacing)
-        return (sx / h + 1) * (sy / h + 1) > 1e6
-    except (TypeError, ValueError, IndexError, KeyError, ZeroDivisionError, OverflowError):
-        return False
-
-
 def _build(d):
-    assume(not _known_problem_py_hole(d))
     try:
         p = problem_from_dict(d, source="fuzz.toml")
     except ProblemError as exc:
@@ -119,7 +92,6 @@ def _build(d):
     return p
 
 
-@pytest.mark.xfail(strict=True, reason="problem.py: hole found by fuzzing; fix proposed in the planner report")
 @pytest.mark.parametrize(
     "d",
     [
@@ -131,7 +103,7 @@ def _build(d):
     ],
     ids=["center-str", "tcp-none", "center-nan", "count-reversed", "huge-grid"],
 )
-def test_known_problem_py_holes(d):
+def test_holes_found_by_fuzzing_are_closed(d):
     with pytest.raises(ProblemError):
         problem_from_dict(d, source="fuzz.toml")
 
