@@ -1,0 +1,194 @@
+"""``edge``: find the soft regions, then pin their edges by bisection.
+
+Why: the final map is {μ ≥ h} of the planner's GP, and with noise-free probes
+nearly every F1 point lost is a grid point next to a ring edge (boundary
+points are ~23 % of the region and honest solvers get about half of them
+wrong). The GP puts the crossing μ = h roughly half-way between a soft probe
+and a neighbouring hard probe, so the edge error there is up to half their
+distance. The scoring solvers (RASEC, RAS, LSE, …) almost never probe next to
+an edge; this one does so on purpose.
+
+Each step compares two kinds of candidate, both measured in millimetres of
+uncertainty, and takes the larger (after the energy penalties):
+
+* **bisection** of a *straddling pair*: a soft probe a (y ≥ h) and a hard
+  probe b (y < h) that are Gabriel neighbours (no other probe in the circle
+  with diameter ab, so the edge crosses ab between them). The candidate is
+  the grid point nearest the midpoint; its value is the edge-position
+  uncertainty of the pair, sqrt(c² + (ε·u)²), with c the component of b − a
+  along the estimated edge normal (the direction of ∇μ at the midpoint) and u
+  the component along the edge: straight edges are interpolated well by the
+  GP, so along-edge gaps count only with weight ε. Pairs closer than
+  ``done_mm`` are pinned to grid resolution and drop out.
+* **exploration**: the unprobed grid point farthest from every probe (the
+  largest empty circle), value = w_explore · that distance. A ring 6 mm wide
+  can hide only in a large empty region, so exploration wins while such
+  regions remain.
+
+Only the StepState is read (probes, values, level, posterior mean, robot
+state) — never the phantom. Deterministic: ties go to the lowest grid index.
+
+Energy: the penalty form subtracts ``K_d``·Φ3 and ``K_beta``·Φ4 (Eq. 6's
+terms, normalised over the whole grid) from value / max value. Under hard
+limits (finite M or N) only grid points in ``feasible_window`` are
+candidates; when no bisection midpoint is reachable the best reachable
+exploration point is taken, and when nothing unprobed is reachable a probed
+feasible point is re-probed (``fallback = "reprobe"``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..acquisition import StepState, normalize, phi_terms
+from ..kernels import _sqdist
+from .base import Proposal, Solver, register
+from .grid_exact import feasible_window
+from .scoring import _check_nonneg
+
+__all__ = ["Edge", "straddling_pairs"]
+
+
+def straddling_pairs(X: np.ndarray, y: np.ndarray, h: float, tol_mm: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """Gabriel-neighbour pairs (soft index, hard index) of the probes ``X`` (n x 2, mm).
+
+    Soft means y ≥ h (boundary values count as soft, like the truth).
+    """
+    soft = np.flatnonzero(y >= h)
+    hard = np.flatnonzero(y < h)
+    if len(soft) == 0 or len(hard) == 0:
+        return np.zeros(0, int), np.zeros(0, int)
+    A, B = np.meshgrid(soft, hard, indexing="ij")
+    A, B = A.ravel(), B.ravel()
+    M = 0.5 * (X[A] + X[B])                        # p x 2
+    r2 = 0.25 * ((X[A] - X[B]) ** 2).sum(-1)       # p
+    d2 = _sqdist(M, X)                             # p x n
+    d2[np.arange(len(A)), A] = np.inf
+    d2[np.arange(len(A)), B] = np.inf
+    ok = d2.min(axis=1) >= r2 - tol_mm
+    return A[ok], B[ok]
+
+
+@register("edge")
+class Edge(Solver):
+    """Explore, then bisect straddling pairs across the estimated edges (module docstring).
+
+    Parameters
+    ----------
+    along_weight : float
+        ε, the weight of a pair's along-edge extent in its uncertainty.
+    w_explore : float
+        Weight of the empty-circle radius (mm) against a pair's uncertainty (mm).
+    done_mm : float
+        Pairs at most this far apart are considered pinned.
+    K_d, K_beta : float
+        Energy penalties on Φ3 (travel) and Φ4 (base rotation), as in Eq. 6.
+    """
+
+    def __init__(self, along_weight: float = 0.5, w_explore: float = 0.7, done_mm: float = 1.5,
+                 ras_probes: int = 0, K_d: float = 0.0, K_beta: float = 0.0):
+        self.ras_probes = int(ras_probes)
+        if self.ras_probes < 0:
+            raise ValueError(f"ras_probes: expected an integer >= 0, got {ras_probes}")
+        self.along_weight = _check_nonneg("along_weight", along_weight)
+        self.w_explore = _check_nonneg("w_explore", w_explore)
+        self.done_mm = _check_nonneg("done_mm", done_mm)
+        self.K_d = _check_nonneg("K_d", K_d)
+        self.K_beta = _check_nonneg("K_beta", K_beta)
+
+    def options(self):
+        return {"along_weight": self.along_weight, "w_explore": self.w_explore, "done_mm": self.done_mm,
+                "ras_probes": self.ras_probes, "K_d": self.K_d, "K_beta": self.K_beta}
+
+    # ---------------------------------------------------------------- values
+    def values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:
+        """Uncertainty value (mm) of probing each grid point (N,), and a kind flag (1 = bisection)."""
+        G = s.grid
+        N = len(G)
+        X, y = s.gp.X, s.gp.y
+        value = np.zeros(N)
+        kind = np.zeros(N, dtype=int)
+        if len(X):
+            d_near = np.sqrt(_sqdist(G, X).min(axis=1))
+        else:
+            d_near = np.full(N, 1.0)
+        value[:] = self.w_explore * d_near
+        a, b = straddling_pairs(X, y, s.level)
+        if len(a):
+            D = X[b] - X[a]
+            length = np.hypot(D[:, 0], D[:, 1])
+            mid = 0.5 * (X[a] + X[b])
+            idx = np.array([_nearest(s, m) for m in mid], dtype=int)
+            nrm = _normals(s, idx, D)
+            c = np.abs((D * nrm).sum(-1))
+            u = np.sqrt(np.maximum(length**2 - c**2, 0.0))
+            unc = np.sqrt(c**2 + (self.along_weight * u) ** 2)
+            live = (length > self.done_mm) & ~s.probed[idx]
+            bis = np.zeros(N)
+            np.maximum.at(bis, idx[live], unc[live])
+            kind = ((bis > 0) & (bis >= value)).astype(int)
+            value = np.maximum(value, bis)
+        return value, kind
+
+    def propose(self, s: StepState) -> Proposal:
+        t0 = time.perf_counter()
+        limited = math.isfinite(s.max_step_mm) or math.isfinite(s.max_base_rotation_deg)
+        pool = feasible_window(s) if limited else np.arange(len(s.grid))
+        fresh = pool[~s.probed[pool]]
+        fallback: str | bool = False
+        if len(fresh) == 0:
+            fallback = "reprobe"
+            fresh = pool if len(pool) else np.array([int(np.argmin(s.distance_mm))])
+        if s.t < self.ras_probes:  # opening: Eq. 6 with θ = 0.5 finds the regions
+            p1, p2, _, _ = phi_terms(s)
+            value, kind = 1.0 + 0.5 * p1 - 0.5 * p2, np.zeros(len(s.grid), dtype=int)
+        else:
+            value, kind = self.values(s)
+        v = value[fresh]
+        top = float(v.max())
+        score = v / top if top > 0 else np.zeros(len(fresh))
+        if self.K_d:
+            score = score - self.K_d * normalize(s.distance_mm)[fresh]
+        if self.K_beta:
+            score = score - self.K_beta * normalize(s.rotation_deg)[fresh]
+        k = int(np.argmax(score))  # fresh is sorted: ties go to the lowest index
+        i = int(fresh[k])
+        return Proposal(
+            point_mm=s.grid[i].copy(),
+            index=i,
+            objective=float(score[k]),
+            feasible=bool(s.feasible_mask()[i]),
+            diagnostics={
+                "time_ms": 1e3 * (time.perf_counter() - t0),
+                "kind": "bisect" if kind[i] else "explore",
+                "value_mm": float(value[i]),
+                "fallback": fallback,
+            },
+        )
+
+
+def _nearest(s: StepState, p: np.ndarray) -> int:
+    """Grid index nearest to ``p`` (mm); exact halves round towards the lower index."""
+    ny, nx = s.shape if s.shape is not None else (int(round(math.sqrt(len(s.grid)))),) * 2
+    x0, y0 = s.grid[0]
+    hs = s.spacing_mm
+    ix = int(np.clip(math.floor((p[0] - x0) / hs + 0.5 - 1e-9), 0, nx - 1))
+    iy = int(np.clip(math.floor((p[1] - y0) / hs + 0.5 - 1e-9), 0, ny - 1))
+    return iy * nx + ix
+
+
+def _normals(s: StepState, idx: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """Unit edge normals at grid indices: ∇μ there (central differences), else the pair direction."""
+    L = np.hypot(D[:, 0], D[:, 1])[:, None]
+    fallback = D / np.maximum(L, 1e-12)
+    if s.shape is None:
+        return fallback
+    ny, nx = s.shape
+    img = s.mu.reshape(ny, nx)
+    gy, gx = np.gradient(img, s.spacing_mm)
+    g = np.column_stack([gx.ravel()[idx], gy.ravel()[idx]])
+    gn = np.hypot(g[:, 0], g[:, 1])[:, None]
+    return np.where(gn > 1e-9, g / np.maximum(gn, 1e-12), fallback)
