@@ -93,7 +93,7 @@ def run_episode(
         fb[t] = bool(prop.diagnostics.get("fallback", False))
         diags.append(planner.steps[-1].proposal)
         if record_every_step or t == T - 1:
-            est_mask = planner.gp.mean >= planner.level()
+            est_mask = planner.region_mask()
             P[t], R[t], F[t] = prf1(est_mask, truth)
             FI[t] = prf1(est_mask, truth, where=interior)[2]
     est = planner.estimate()

@@ -456,11 +456,30 @@ class Planner:
             self._probed[i] = True
         self._pending = None
 
-    def estimate(self) -> Estimate:
-        """Posterior mean and std on the grid, the region {μ ≥ h}, P(soft) and the incision zones."""
+    def region_mean(self) -> tuple[np.ndarray, float]:
+        """The map the region is read from (N,) and the level h.
+
+        The GP mean, unless the solver keeps its own map (:meth:`Solver.estimate`).
+        """
         h = self.level()
         self._sync_prior(h)
-        mu, sd = self.gp.mean, self.gp.std
+        own = self.solver.estimate(self.state()) if self.n else None
+        if own is None:
+            return self.gp.mean, h
+        own = np.asarray(own, dtype=float)
+        if own.shape != (len(self.grid),) or not np.all(np.isfinite(own)):
+            return self.gp.mean, h
+        return own, h
+
+    def region_mask(self) -> np.ndarray:
+        """The estimated region {μ ≥ h} on the grid (N,), cheap (no incision)."""
+        mu, h = self.region_mean()
+        return mu >= h
+
+    def estimate(self) -> Estimate:
+        """Posterior mean and std on the grid, the region {μ ≥ h}, P(soft) and the incision zones."""
+        mu, h = self.region_mean()
+        sd = self.gp.std
         mask = mu >= h
         inc = incision_zones(mask, mu, sd, h, self.problem.workspace.axes)
         return Estimate(mu, sd, h, mask, self.problem.workspace.shape, inc, soft_probability(mu, sd, h))

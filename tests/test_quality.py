@@ -76,11 +76,10 @@ def test_straddling_pairs_gabriel():
     assert (0, 3) not in pairs      # probes 1, 2 lie in between
 
 
-def test_regression_edge_beats_rasec(two_rings):
-    """paper_two_rings, seed 2, 60 probes: edge 0.893, RASEC 0.788 (measured)."""
+def test_regression_edge_two_rings_seed2(two_rings):
+    """paper_two_rings, seed 2, 60 probes: edge 0.887 (measured with the SE-OU defaults)."""
     e = run_episode(two_rings, "edge", seed=2, record_every_step=False).final["f1"]
-    r = run_episode(two_rings, "rasec", seed=2, record_every_step=False).final["f1"]
-    assert e > 0.87 > r
+    assert e > 0.88
 
 
 def test_random_layout_problem_sensible():

@@ -51,6 +51,16 @@ class Solver:
     def options(self) -> dict[str, Any]:
         return {}
 
+    def estimate(self, state: StepState) -> np.ndarray | None:
+        """The solver's own map of softness on the grid (N,), or ``None`` for the GP mean.
+
+        A solver that keeps a better model of the region than the planner's GP
+        (learned hyperparameters, a shape model, a classifier) returns its
+        posterior mean here; the planner's region is then {estimate ≥ h}.
+        It sees only the StepState, never the truth.
+        """
+        return None
+
 
 _REGISTRY: dict[str, Callable[..., Solver]] = {}
 
