@@ -21,9 +21,10 @@ import numpy as np
 
 __all__ = ["OU", "SE", "SEOU", "TP", "Kernel", "Product", "Scaled", "kernel_from_spec"]
 
-#: Smoothing of the kink of |r| at r = 0 in CasADi expressions, in mm. Small
-#: against every length scale (>= 1 mm) so the smoothed kernel differs from the
-#: exact one by < 1e-6 relative, large enough that sqrt stays differentiable.
+#: Smoothing of the kink of |r| at r = 0 in CasADi expressions, in mm:
+#: r ≈ sqrt(r² + ε²). The smoothed kernel differs from the exact one by at most
+#: ε/l relative, right on top of a probe (2.5e-5 for l = 4 mm; < 1e-8 at 0.05 mm
+#: and beyond), while sqrt stays differentiable for IPOPT.
 CASADI_EPS_MM = 1e-4
 
 
