@@ -40,7 +40,8 @@ future step's G; the j-th step after a node lies within j·M of it, so
 (disk maxima by a grey dilation of the G0 image; unprobed points only). The
 last two levels are evaluated in vectorised batches. Ties: the larger
 objective wins, then the lexicographically smallest tuple of grid indices.
-Under ``time_limit_ms`` the search is anytime: it returns its best plan and
+Under ``time_limit_ms`` the search is anytime (the first, greedy-by-bound
+descent always completes, so there is always a plan): it returns its best plan and
 ``bound_gap`` = (largest bound of any unexplored node) − (best objective).
 
 ``variant="scp"`` — sequential convex programming over H continuous
@@ -319,7 +320,7 @@ class _Search:
         for j in order:
             if bnd[j] < self.best_obj - _TIE:
                 break
-            if self._time_up():
+            if self.best_plan is not None and self._time_up():
                 self.open_bound = max(self.open_bound, float(bnd[j]))
                 return
             y = int(Y[j])
@@ -334,7 +335,7 @@ class _Search:
         while pos < len(order):
             if bnd[order[pos]] < self.best_obj - _TIE:
                 return
-            if self._time_up():
+            if self.best_plan is not None and self._time_up():
                 self.open_bound = max(self.open_bound, float(bnd[order[pos]]))
                 return
             sel = order[pos:pos + _CHUNK]

@@ -1,0 +1,224 @@
+"""multistep: branch and bound is exact, every planned step is feasible, SCP is checked."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rasec_opt.acquisition import StepState
+from rasec_opt.episode import run_episode
+from rasec_opt.gp import GridGP
+from rasec_opt.kernels import SEOU
+from rasec_opt.problem import Workspace, load_problem
+from rasec_opt.robots import PlanarRobot, rotation_deg
+from rasec_opt.solvers import make_solver
+from rasec_opt.solvers.grid_exact import GridExact
+from rasec_opt.solvers.multistep import (
+    Multistep, PlanModel, _ContinuousObjective, exhaustive_plan, plan_objective,
+)
+
+
+def small_state(seed: int, size_mm=10.0, n_probes=6, M=3.0, N=3.0, on_grid=True) -> StepState:
+    """A random posterior on an 11 x 11 grid (1 mm), the probe at a random point."""
+    rng = np.random.default_rng(seed)
+    ws = Workspace((size_mm, size_mm), 1.0)
+    grid = ws.grid
+    gp = GridGP(SEOU(l1_mm=4.0, l2_mm=3.5, alpha=0.25, beta=0.1), grid, noise_std=1e-3, prior_mean=0.5)
+    probed = np.zeros(len(grid), bool)
+    pick = rng.choice(len(grid), n_probes, replace=False)
+    for i in pick:
+        gp.add(grid[i], float(rng.random() > 0.5))
+        probed[i] = True
+    robot = PlanarRobot((0.0, -50.0))
+    gb = robot.base_angle_deg(grid)
+    prev = grid[pick[-1]].copy() if on_grid else grid[pick[-1]] + rng.uniform(-0.4, 0.4, 2)
+    return StepState(
+        grid=grid, mu=gp.mean, sigma=gp.std, level=0.5, prev_mm=prev,
+        prev_base_deg=float(robot.base_angle_deg(prev[None])[0]), grid_base_deg=gb,
+        probed=probed, gp=gp, t=n_probes, max_step_mm=M, max_base_rotation_deg=N,
+        spacing_mm=1.0, shape=ws.shape, robot=robot,
+    )
+
+
+def check_plan(s: StepState, plan_mm, budget_mm=None, budget_deg=None):
+    """Every planned step within M and N from the previous waypoint (exact), and the budgets."""
+    P = np.vstack([s.prev_mm, np.asarray(plan_mm)])
+    d = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    b = np.asarray(s.robot.base_angle_deg(P), dtype=float)
+    b[0] = s.prev_base_deg
+    r = rotation_deg(b[:-1], b[1:])
+    assert np.all(d <= s.max_step_mm + 1e-9), d
+    assert np.all(r <= s.max_base_rotation_deg + 1e-9), r
+    if budget_mm is not None:
+        assert d.sum() <= budget_mm + 1e-9
+    if budget_deg is not None:
+        assert r.sum() <= budget_deg + 1e-9
+
+
+CASES = [
+    # (seed, H, M, N, options)
+    (0, 2, 3.0, 3.0, {}),
+    (1, 2, 3.0, 2.0, {"K_d": 0.3, "K_beta": 0.3}),
+    (2, 2, 2.5, 4.0, {"theta": 0.2, "discount": 0.7}),
+    (3, 2, 3.0, 3.0, {"budget_mm": 4.0}),
+    (4, 3, 2.0, 3.0, {}),
+    (5, 3, 2.0, 2.5, {"K_d": 0.5, "K_beta": 0.1}),
+    (6, 3, 2.2, 3.0, {"budget_deg": 3.0, "theta": 0.7}),
+]
+
+
+@pytest.mark.parametrize("seed,H,M,N,opts", CASES)
+def test_branch_and_bound_equals_exhaustive(seed, H, M, N, opts):
+    s = small_state(seed, M=M, N=N, on_grid=seed % 2 == 0)
+    solver = Multistep(horizon=H, **opts)
+    srch, _ = solver.search(s)
+    ref_opts = {k: opts[k] for k in ("theta", "K_d", "K_beta", "discount", "budget_mm", "budget_deg") if k in opts}
+    ref_obj, ref_plan = exhaustive_plan(s, H, **ref_opts)
+    assert ref_plan is not None
+    assert srch.best_obj == pytest.approx(ref_obj, abs=1e-9)
+    # the objective the search claims is the one the independent reference computes
+    kw = {k: ref_opts[k] for k in ("theta", "K_d", "K_beta", "discount") if k in ref_opts}
+    assert plan_objective(s, srch.best_plan, **kw) == pytest.approx(srch.best_obj, abs=1e-9)
+    assert srch.best_plan == ref_plan
+    check_plan(s, s.grid[list(srch.best_plan)], opts.get("budget_mm"), opts.get("budget_deg"))
+    assert not any(s.probed[list(srch.best_plan)]) and len(set(srch.best_plan)) == H
+
+
+@pytest.mark.parametrize("H", [2, 3])
+def test_pruning_never_changes_the_result_on_the_full_grid(H):
+    p = load_problem("paper_two_rings").with_overrides(max_step_mm=6.0, max_base_rotation_deg=4.0)
+    res = run_episode(p, "grid_exact", seed=3, n_probes=12)
+    s = res.planner.state()
+    solver = Multistep(horizon=H, K_d=0.1, K_beta=0.1)
+    pruned, _ = solver.search(s, bound=True)
+    full, _ = solver.search(s, bound=False)
+    assert pruned.best_plan == full.best_plan
+    assert pruned.best_obj == pytest.approx(full.best_obj, abs=1e-12)
+    assert pruned.nodes < full.nodes  # the bound did prune something
+
+
+def test_horizon_one_is_grid_exact():
+    p = load_problem("paper_three_rings").with_overrides(max_step_mm=8.0, max_base_rotation_deg=4.0)
+    a = run_episode(p, "grid_exact", seed=1, n_probes=15, solver_options={"K_d": 0.1, "K_beta": 0.1})
+    b = run_episode(p, "multistep", seed=1, n_probes=15,
+                    solver_options={"horizon": 1, "K_d": 0.1, "K_beta": 0.1})
+    np.testing.assert_array_equal(a.probes, b.probes)
+
+
+def test_fantasy_matches_gp_variance_after():
+    s = small_state(7, M=3.0, N=3.0)
+    m = PlanModel(s, 0.5, 0.0, 0.0)
+    path = [int(i) for i in np.flatnonzero(~s.probed)[[3, 20, 41]]]
+    Lf = np.zeros((0, 0))
+    for k, i in enumerate(path):
+        vy = m.fantasy_rows(path[:k], Lf, np.array([i]))
+        var_i = m.var0[i] - float(np.sum(vy ** 2))
+        Lf = m.extend(Lf, vy[:, 0], var_i)
+    Y = np.arange(len(s.grid))
+    v = m.fantasy_rows(path, Lf, Y)
+    np.testing.assert_allclose(m.var0 - np.sum(v * v, axis=0), s.gp.variance_after(s.grid[path]), atol=1e-9)
+
+
+def test_continuous_objective_agrees_on_grid_plans():
+    s = small_state(8, M=3.0, N=3.0, on_grid=False)
+    solver = Multistep(horizon=3, K_d=0.2, K_beta=0.2)
+    srch, m = solver.search(s)
+    J = _ContinuousObjective(m, np.ones(3))
+    assert J(s.grid[list(srch.best_plan)][None])[0] == pytest.approx(srch.best_obj, abs=1e-9)
+
+
+@pytest.mark.parametrize("H", [2, 3])
+def test_every_planned_step_is_feasible_in_an_episode(H):
+    p = load_problem("paper_two_rings").with_overrides(max_step_mm=5.0, max_base_rotation_deg=3.0)
+    res = run_episode(p, "multistep", seed=2, n_probes=25, solver_options={"horizon": H})
+    assert res.violations["steps"] == 0
+    s = None
+    for t, diag in enumerate(res.diagnostics[1:], start=1):
+        assert len(diag["plan_mm"]) >= 1 and diag["bound_gap"] == 0.0
+        # re-check the whole plan from the position the robot was in
+        prev = res.probes[t - 1, :2]
+        P = np.vstack([prev, np.asarray(diag["plan_mm"])])
+        d = np.linalg.norm(np.diff(P, axis=0), axis=1)
+        b = p.robot.base_angle_deg(P)
+        assert np.all(d <= 5.0 + 1e-9)
+        assert np.all(rotation_deg(b[:-1], b[1:]) <= 3.0 + 1e-9)
+        np.testing.assert_allclose(P[1], res.probes[t, :2])  # the first step was executed
+    del s
+
+
+def test_scp_is_feasible_or_falls_back():
+    p = load_problem("paper_two_rings").with_overrides(max_step_mm=8.0, max_base_rotation_deg=4.0)
+    res = run_episode(p, "multistep", seed=4, n_probes=14,
+                      solver_options={"horizon": 2, "variant": "scp", "K_d": 0.1, "K_beta": 0.1})
+    assert res.violations["steps"] == 0
+    statuses = [d.get("scp_status") for d in res.diagnostics[1:]]
+    assert all(st in ("improved", "no_improvement", "solver_error") for st in statuses)
+    for t, d in enumerate(res.diagnostics[1:], start=1):
+        if d["scp_status"] == "solver_error":
+            assert d["fallback"] == "discrete"
+        prev = res.probes[t - 1, :2]
+        P = np.vstack([prev, np.asarray(d["plan_mm"])])
+        b = p.robot.base_angle_deg(P)
+        assert np.all(np.linalg.norm(np.diff(P, axis=0), axis=1) <= 8.0 + 1e-9)
+        assert np.all(rotation_deg(b[:-1], b[1:]) <= 4.0 + 1e-9)
+
+
+def test_scp_never_lowers_the_planning_objective():
+    s = small_state(9, size_mm=20.0, M=4.0, N=4.0)
+    exact = Multistep(horizon=2, K_d=0.1, K_beta=0.1)
+    scp = Multistep(horizon=2, K_d=0.1, K_beta=0.1, variant="scp")
+    a, b = exact.propose(s), scp.propose(s)
+    assert b.diagnostics["plan_objective"] >= a.diagnostics["plan_objective"] - 1e-12
+    check_plan(s, b.diagnostics["plan_mm"])
+
+
+def test_time_limit_is_anytime_and_reports_a_gap():
+    p = load_problem("paper_two_rings").with_overrides(max_step_mm=15.0, max_base_rotation_deg=8.0)
+    res = run_episode(p, "grid_exact", seed=0, n_probes=10)
+    s = res.planner.state()
+    prop = Multistep(horizon=3, time_limit_ms=1e-3).propose(s)
+    full = Multistep(horizon=3).propose(s)
+    assert prop.diagnostics["timed_out"] and prop.diagnostics["fallback"] is False
+    assert len(prop.diagnostics["plan_mm"]) == 3
+    gap = prop.diagnostics["bound_gap"]
+    assert gap >= 0.0
+    # the bound is valid: the true optimum lies within the reported gap
+    assert full.diagnostics["plan_objective"] <= prop.diagnostics["plan_objective"] + gap + 1e-9
+    check_plan(s, prop.diagnostics["plan_mm"])
+
+
+def test_same_seed_same_trace():
+    p = load_problem("paper_three_rings").with_overrides(max_step_mm=10.0, max_base_rotation_deg=5.0)
+    opts = {"horizon": 3, "K_d": 0.1, "K_beta": 0.1}
+    a = run_episode(p, "multistep", seed=5, n_probes=15, solver_options=opts)
+    b = run_episode(p, "multistep", seed=5, n_probes=15, solver_options=opts)
+    np.testing.assert_array_equal(a.probes, b.probes)
+    assert [d["plan_index"] for d in a.diagnostics[1:]] == [d["plan_index"] for d in b.diagnostics[1:]]
+
+
+def test_exhausted_neighbourhood_shortens_the_horizon():
+    s = small_state(10, M=1.0, N=10.0)
+    s.probed[:] = True
+    x = int(np.argmin(np.hypot(*(s.grid - s.prev_mm).T)))
+    nbrs = np.flatnonzero(np.hypot(*(s.grid - s.grid[x]).T) <= 1.0)
+    free = [i for i in nbrs if i != x][:1]
+    s.probed[free] = False  # one free neighbour, and nothing beyond it
+    s.prev_mm = s.grid[x].copy()
+    s.prev_base_deg = float(s.grid_base_deg[x])
+    s.__dict__.pop("_dist", None), s.__dict__.pop("_rot", None)
+    prop = Multistep(horizon=3).propose(s)
+    assert prop.index == free[0]
+    assert prop.diagnostics["horizon_used"] < 3
+
+
+def test_bad_options_are_named():
+    with pytest.raises(Exception, match="horizon"):
+        make_solver("multistep", horizon=0)
+    with pytest.raises(Exception, match="variant"):
+        make_solver("multistep", variant="magic")
+    with pytest.raises(Exception, match="discount"):
+        make_solver("multistep", discount=0.0)
+    assert isinstance(make_solver("multistep", horizon=2), Multistep)
+    assert not math.isnan(GridExact().theta)
