@@ -68,6 +68,7 @@ feasible, the proposal is ``grid_exact``'s re-probe fallback.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from dataclasses import replace
@@ -88,6 +89,29 @@ __all__ = ["Multistep", "PlanModel", "plan_objective", "exhaustive_plan"]
 _SLACK = 1e-9     # same slack as feasible_window
 _TIE = 1e-12      # objective tolerance for ties (then: smallest index tuple)
 _CHUNK = 24       # leaf-parents evaluated per vectorised batch
+
+
+_BLAS = None
+
+
+def _one_blas_thread():
+    """A context that runs BLAS/LAPACK single-threaded (threadpoolctl, if installed).
+
+    The linear algebra here is tiny (n <= a few hundred); a multithreaded
+    OpenBLAS on a loaded machine was measured to take 20 ms for a 31 x 31
+    triangular solve that takes 0.01 ms on one thread.
+    """
+    global _BLAS
+    if _BLAS is None:
+        try:
+            from threadpoolctl import ThreadpoolController
+
+            _BLAS = ThreadpoolController()
+        except Exception:  # not installed: leave the thread count alone
+            _BLAS = False
+    if _BLAS is False:
+        return contextlib.nullcontext()
+    return _BLAS.limit(limits=1, user_api="blas")
 
 
 def _span(v: np.ndarray) -> tuple[float, float]:
@@ -244,13 +268,32 @@ class _Search:
         self.timed_out = False
         self.open_bound = -math.inf
         s = m.s
-        # rest[j](x): Σ_{i=1..j} w_{k+i} A_i(x) is assembled per depth from A_i
-        self.A: list[np.ndarray] = [np.zeros(len(s.grid))]
-        if bound and H > 1:
-            g0img = m.g0().reshape(m.ny, m.nx)
-            for j in range(1, H):
-                rj = j * s.max_step_mm / m.h if math.isfinite(s.max_step_mm) else 2 * max(m.nx, m.ny)
-                self.A.append(_disk_max(g0img, rj).ravel())
+        # A_j(x) = max of G0 over the points reachable from x in j feasible steps
+        # (neighbour table: disk ∩ wedge), computed lazily where asked for
+        self._g0 = m.g0() if (bound and H > 1) else None
+        self._A: dict[int, np.ndarray] = {}
+
+    def A(self, j: int, Y: np.ndarray) -> np.ndarray:
+        """A_j at grid indices Y (A_0 = G0, A_j = max over feasible neighbours of A_{j−1})."""
+        if j == 0:
+            return self._g0[Y]
+        arr = self._A.get(j)
+        if arr is None:
+            arr = self._A[j] = np.full(len(self._g0), np.nan)
+        need = Y[np.isnan(arr[Y])]
+        if len(need):
+            need = np.flatnonzero(np.bincount(need, minlength=len(arr)))
+            nb = self.nb
+            Z = nb.Z[need]
+            valid = nb.valid[need]
+            Zs = np.where(valid, Z, 0)
+            mark = np.zeros(len(arr), dtype=bool)
+            mark[Zs[valid]] = True
+            U = np.flatnonzero(mark)
+            prevA = np.full(len(arr), -np.inf)
+            prevA[U] = self.A(j - 1, U)
+            arr[need] = np.max(np.where(valid, prevA[Zs], -np.inf), axis=1)
+        return arr[Y]
 
     def rest(self, depth: int, Y: np.ndarray) -> np.ndarray:
         """Upper bound of the steps after a node at ``depth`` located at Y."""
@@ -258,7 +301,7 @@ class _Search:
         if not self.use_bound:
             return out + np.inf if depth < self.H else out
         for j in range(1, self.H - depth + 1):
-            out += self.w[depth + j - 1] * self.A[j][Y]
+            out += self.w[depth + j - 1] * self.A(j, Y)
         return out
 
     def _time_up(self) -> bool:
@@ -285,7 +328,9 @@ class _Search:
         Y = nb.Z[x][row]
         d = nb.dist[row]
         r = rotation_deg(m.gb[x], m.gb[Y])
-        ok = ~m.s.probed[Y] & ~np.isin(Y, path) & (cum_d + d <= self.bmm + _SLACK) & (cum_r + r <= self.bdeg + _SLACK)
+        ok = ~m.s.probed[Y] & (cum_d + d <= self.bmm + _SLACK) & (cum_r + r <= self.bdeg + _SLACK)
+        for p in path:
+            ok &= Y != p
         Y, d, r = Y[ok], d[ok], r[ok]
         vy = m.fantasy_rows(path, Lf, Y)
         var = m.var0[Y] - np.sum(vy * vy, axis=0)
@@ -624,7 +669,8 @@ class Multistep(Solver):
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         try:
-            return self._propose(s, t0)
+            with _one_blas_thread():
+                return self._propose(s, t0)
         except Exception as exc:  # never reach the user mid-episode: grid_exact instead
             prop = self._fallback_solver.propose(s)
             prop.diagnostics.update({"fallback": "grid_exact", "error": f"{type(exc).__name__}: {exc}",
