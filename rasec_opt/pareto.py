@@ -1,0 +1,335 @@
+"""The comparison study: penalty form vs hard limits vs lookahead, on paired seeds.
+
+Forms compared (θ = 0.5 throughout):
+
+- ``rasec`` — the penalty form, Eq. 6, with K_d = K_β = K ∈ {0, 0.1, 0.25, 0.5,
+  0.75, 1}; it knows no limits (its largest step is reported instead).
+- ``grid_exact`` — Eq. 1, pure (K_d = K_β = 0) and hybrid (K_d = K_β = 0.1),
+  over the (M, N) sweep (5, 3), (8, 4), (10, 5), (15, 8), (20, 10) mm/deg.
+- ``multistep`` — the same, planning H ∈ {2, 3} probes (exact branch and bound).
+
+Seeds 0..trials−1 are paired: the same seed gives the same start point, so
+differences between forms are measured seed by seed (paired standard error
+``sd(diff)/sqrt(trials)``).
+
+>>> rows = pareto_rows(trials=2, quick=True)          # doctest: +SKIP
+>>> print(pareto_summary(rows))                        # doctest: +SKIP
+>>> plot_pareto(rows, "pareto")                        # pareto.png, pareto.svg  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+from .episode import run_episode
+from .problem import Problem, load_problem
+
+__all__ = ["pareto_rows", "pareto_summary", "plot_pareto", "SWEEP", "QUICK_SWEEP", "PENALTY_K"]
+
+SWEEP = ((5.0, 3.0), (8.0, 4.0), (10.0, 5.0), (15.0, 8.0), (20.0, 10.0))
+QUICK_SWEEP = ((5.0, 3.0), (10.0, 5.0), (20.0, 10.0))
+PENALTY_K = (0.0, 0.1, 0.25, 0.5, 0.75, 1.0)
+HYBRID_K = 0.1
+RASEC_OWN_K = 0.5   # the paper's setting θ = K_d = K_β = 0.5
+
+
+def _configs(sweep, horizons) -> list[dict[str, Any]]:
+    out = []
+    for K in PENALTY_K:
+        out.append({"solver": "rasec", "form": "rasec", "K": K, "H": None, "M": math.inf, "N": math.inf,
+                    "options": {"theta": 0.5, "K_d": K, "K_beta": K}})
+    for M, N in sweep:
+        for K, kind in ((0.0, "pure"), (HYBRID_K, "hybrid")):
+            out.append({"solver": "grid_exact", "form": f"grid_exact {kind}", "K": K, "H": 1, "M": M, "N": N,
+                        "options": {"theta": 0.5, "K_d": K, "K_beta": K}})
+            for H in horizons:
+                out.append({"solver": "multistep", "form": f"multistep H={H} {kind}", "K": K, "H": H,
+                            "M": M, "N": N, "options": {"theta": 0.5, "K_d": K, "K_beta": K, "horizon": H}})
+    return out
+
+
+def _settings(c: dict[str, Any]) -> str:
+    if c["solver"] == "rasec":
+        return f"K={c['K']:g}"
+    s = f"M={c['M']:g} N={c['N']:g} K={c['K']:g}"
+    return s + (f" H={c['H']}" if c["solver"] == "multistep" else "")
+
+
+def _reference(c: dict[str, Any]) -> tuple:
+    """Key of the row this row's F1 is paired against."""
+    if c["solver"] == "multistep":
+        return ("grid_exact", c["K"], c["M"], c["N"])   # the myopic search at the same limits
+    return ("rasec", RASEC_OWN_K, math.inf, math.inf)    # RASEC's own setting
+
+
+def pareto_rows(
+    problems: Iterable[str] = ("paper_two_rings", "paper_three_rings"),
+    trials: int = 10,
+    robot: str = "planar",
+    progress: Callable[[int, int, str], None] | None = None,
+    quick: bool = False,
+    horizons: tuple[int, ...] = (2, 3),
+) -> list[dict[str, Any]]:
+    """Run every form on every problem over paired seeds; one row per (problem, form, setting).
+
+    Parameters
+    ----------
+    problems : names or paths of problems
+    trials : seeds 0..trials−1 (paired across forms: same seed, same start point)
+    robot : "planar" or "ur5" (overrides the problems' robot model)
+    progress : called as ``progress(done, total, label)`` after every episode
+    quick : three sweep points (5, 3), (10, 5), (20, 10) instead of five
+
+    Returns
+    -------
+    list of dict with keys ``problem, solver, form, settings, K, H, M, N, trials,
+    f1, f1_std, f1_se, f1_diff, reference, travel_mm, travel_std, rotation_deg,
+    rotation_std, violations, max_step_mm, max_step_deg, step_ms, f1_trials``
+    (means over trials; ``f1_diff ± f1_se``: paired mean difference against
+    ``reference``; ``violations``: mean steps over M or N per episode).
+    """
+    sweep = QUICK_SWEEP if quick else SWEEP
+    configs = _configs(sweep, horizons)
+    probs: list[Problem] = []
+    for name in problems:
+        p = load_problem(name) if isinstance(name, (str, Path)) else name
+        if p.robot_model != robot:
+            p = p.with_overrides(robot_model=robot)
+        probs.append(p)
+    total = len(probs) * len(configs) * trials
+    done = 0
+    rows: list[dict[str, Any]] = []
+    for p in probs:
+        by_key: dict[tuple, dict[str, Any]] = {}
+        for c in configs:
+            pc = p.with_overrides(max_step_mm=c["M"], max_base_rotation_deg=c["N"])
+            f1, trav, rot, viol, smax, rmax, ms = ([] for _ in range(7))
+            for seed in range(trials):
+                r = run_episode(pc, c["solver"], seed=seed, solver_options=c["options"])
+                f1.append(r.final["f1"])
+                trav.append(r.final["travel_mm"])
+                rot.append(r.final["rotation_deg"])
+                viol.append(r.violations["steps"])
+                smax.append(float(r.step_travel_mm.max()))
+                rmax.append(float(r.step_rotation_deg.max()))
+                ms.append(float(np.nanmean(r.step_ms[1:])) if len(r.step_ms) > 1 else 0.0)
+                done += 1
+                if progress is not None:
+                    progress(done, total, f"{p.name} {c['form']} {_settings(c)} seed {seed}")
+            row = {
+                "problem": p.name, "solver": c["solver"], "form": c["form"], "settings": _settings(c),
+                "K": c["K"], "H": c["H"], "M": c["M"], "N": c["N"], "trials": trials,
+                "f1": float(np.mean(f1)), "f1_std": float(np.std(f1, ddof=1)) if trials > 1 else 0.0,
+                "travel_mm": float(np.mean(trav)), "travel_std": float(np.std(trav, ddof=1)) if trials > 1 else 0.0,
+                "rotation_deg": float(np.mean(rot)), "rotation_std": float(np.std(rot, ddof=1)) if trials > 1 else 0.0,
+                "violations": float(np.mean(viol)) if c["solver"] != "rasec" else None,
+                "max_step_mm": float(np.mean(smax)), "max_step_deg": float(np.mean(rmax)),
+                "step_ms": float(np.mean(ms)),
+                "f1_trials": [float(v) for v in f1],
+            }
+            key = (c["solver"], c["K"], c["M"], c["N"]) if c["solver"] != "multistep" else ("multistep", c["K"], c["M"], c["N"], c["H"])
+            by_key[key] = row
+            row["_ref"] = _reference(c)
+            rows.append(row)
+        for row in rows:
+            if row["problem"] != p.name or "_ref" not in row:
+                continue
+            ref = by_key.get(row.pop("_ref"))
+            if ref is None:
+                row.update(reference=None, f1_diff=math.nan, f1_se=math.nan)
+                continue
+            d, se = _paired(row["f1_trials"], ref["f1_trials"])
+            row.update(reference=f"{ref['solver']} {ref['settings']}", f1_diff=d, f1_se=se)
+    return rows
+
+
+def _paired(a, b) -> tuple[float, float]:
+    d = np.asarray(a, float) - np.asarray(b, float)
+    if len(d) < 2:
+        return float(d.mean()) if len(d) else math.nan, math.nan
+    return float(d.mean()), float(d.std(ddof=1) / math.sqrt(len(d)))
+
+
+def _fmt(d: float, se: float) -> str:
+    return f"{d:+.3f} ± {se:.3f}"
+
+
+def _verdict(d: float, se: float) -> str:
+    if not math.isfinite(se) or se == 0:
+        return "higher" if d > 0 else ("lower" if d < 0 else "equal")
+    if d > 2 * se:
+        return "higher"
+    if d < -2 * se:
+        return "lower"
+    return "no clear difference"
+
+
+def pareto_summary(rows: list[dict[str, Any]]) -> str:
+    """What the numbers say, in sentences: who dominates where, with paired standard errors.
+
+    A difference is called "higher"/"lower" when it exceeds two paired standard
+    errors, otherwise "no clear difference".
+    """
+    out: list[str] = []
+    for prob in dict.fromkeys(r["problem"] for r in rows):
+        R = [r for r in rows if r["problem"] == prob]
+        T = R[0]["trials"]
+        out.append(f"== {prob} ({T} paired seeds, mean final F1; differences ± paired SE) ==")
+        own = next((r for r in R if r["solver"] == "rasec" and r["K"] == RASEC_OWN_K), None)
+        # 1. lookahead vs the myopic constrained search at the same limits
+        ms_rows = [r for r in R if r["solver"] == "multistep"]
+        for H in sorted({r["H"] for r in ms_rows}):
+            for K, kind in ((0.0, "pure"), (HYBRID_K, "hybrid")):
+                sel = [r for r in ms_rows if r["H"] == H and r["K"] == K]
+                if not sel:
+                    continue
+                parts = [f"(M,N)=({r['M']:g},{r['N']:g}) {_fmt(r['f1_diff'], r['f1_se'])}" for r in sel]
+                diffs = np.concatenate([np.subtract(r["f1_trials"], _find(R, "grid_exact", K, r["M"], r["N"])["f1_trials"]) for r in sel])
+                d, se = float(diffs.mean()), float(diffs.std(ddof=1) / math.sqrt(len(diffs))) if len(diffs) > 1 else math.nan
+                tr = np.mean([r["travel_mm"] - _find(R, "grid_exact", K, r["M"], r["N"])["travel_mm"] for r in sel])
+                out.append(
+                    f"multistep H={H} {kind} vs grid_exact {kind}: F1 {_fmt(d, se)} over all limits "
+                    f"({_verdict(d, se)}; travel {tr:+.0f} mm); per limit: " + "; ".join(parts)
+                )
+        # 2. hybrid vs pure at the same limits (myopic search)
+        diffs, parts = [], []
+        for r in R:
+            if r["solver"] == "grid_exact" and r["K"] == HYBRID_K:
+                pure = _find(R, "grid_exact", 0.0, r["M"], r["N"])
+                dd = np.subtract(r["f1_trials"], pure["f1_trials"])
+                diffs.append(dd)
+                parts.append(f"({r['M']:g},{r['N']:g}) {_fmt(*_paired(r['f1_trials'], pure['f1_trials']))}, "
+                             f"travel {r['travel_mm'] - pure['travel_mm']:+.0f} mm")
+        if diffs:
+            dd = np.concatenate(diffs)
+            d, se = float(dd.mean()), float(dd.std(ddof=1) / math.sqrt(len(dd))) if len(dd) > 1 else math.nan
+            out.append(f"grid_exact hybrid (K={HYBRID_K:g}) vs pure: F1 {_fmt(d, se)} ({_verdict(d, se)}); "
+                       + "; ".join(parts))
+        # 3. constrained forms vs RASEC's own setting
+        if own is not None:
+            cons = [r for r in R if r["solver"] != "rasec"]
+            best = max(cons, key=lambda r: r["f1"]) if cons else None
+            wins = [r for r in cons if _verdict(*_paired(r["f1_trials"], own["f1_trials"])) == "higher"]
+            out.append(
+                f"RASEC own setting (K={RASEC_OWN_K:g}): F1 {own['f1']:.3f}, travel {own['travel_mm']:.0f} mm, "
+                f"rotation {own['rotation_deg']:.0f} deg, largest step {own['max_step_mm']:.1f} mm / "
+                f"{own['max_step_deg']:.1f} deg."
+            )
+            if best is not None:
+                d, se = _paired(best["f1_trials"], own["f1_trials"])
+                out.append(
+                    f"best constrained row: {best['form']} {best['settings']} F1 {best['f1']:.3f} "
+                    f"({_fmt(d, se)} vs RASEC own, {_verdict(d, se)}), travel {best['travel_mm']:.0f} mm, "
+                    f"rotation {best['rotation_deg']:.0f} deg; constrained rows with significantly higher F1 "
+                    f"than RASEC's own setting: {len(wins)} of {len(cons)}"
+                    + (": " + ", ".join(f"{w['form']} {w['settings']}" for w in wins[:6]) if wins else ".")
+                )
+        # 4. penalty points dominated (F1 at least as high, no more travel and rotation)
+        for r in (r for r in R if r["solver"] == "rasec"):
+            dom = [c for c in R if c["solver"] != "rasec" and c["f1"] >= r["f1"]
+                   and c["travel_mm"] <= r["travel_mm"] and c["rotation_deg"] <= r["rotation_deg"]]
+            if dom:
+                c = max(dom, key=lambda c: c["f1"])
+                out.append(f"rasec K={r['K']:g} (F1 {r['f1']:.3f}, {r['travel_mm']:.0f} mm, {r['rotation_deg']:.0f} deg) "
+                           f"is dominated by {len(dom)} constrained rows; best: {c['form']} {c['settings']} "
+                           f"F1 {_fmt(*_paired(c['f1_trials'], r['f1_trials']))}, {c['travel_mm']:.0f} mm, "
+                           f"{c['rotation_deg']:.0f} deg")
+            else:
+                out.append(f"rasec K={r['K']:g} (F1 {r['f1']:.3f}, {r['travel_mm']:.0f} mm, "
+                           f"{r['rotation_deg']:.0f} deg) is dominated by no constrained row")
+        # 5. the (F1, travel) Pareto front
+        front = _front(R, "travel_mm")
+        out.append("Pareto front (max F1, min travel): " + ", ".join(
+            f"{r['form']} {r['settings']} ({r['f1']:.3f}, {r['travel_mm']:.0f} mm)" for r in front))
+        front = _front(R, "rotation_deg")
+        out.append("Pareto front (max F1, min rotation): " + ", ".join(
+            f"{r['form']} {r['settings']} ({r['f1']:.3f}, {r['rotation_deg']:.0f} deg)" for r in front))
+        v = [r for r in R if r["violations"]]
+        out.append("constraint violations in constrained rows: " + ("none" if not v else ", ".join(
+            f"{r['form']} {r['settings']}: {r['violations']:.2f}/episode" for r in v)))
+        out.append("")
+    return "\n".join(out)
+
+
+def _find(R, solver, K, M, N):
+    return next(r for r in R if r["solver"] == solver and r["K"] == K and r["M"] == M and r["N"] == N)
+
+
+def _front(R, cost: str) -> list[dict[str, Any]]:
+    pts = sorted(R, key=lambda r: (r[cost], -r["f1"]))
+    front, best = [], -math.inf
+    for r in pts:
+        if r["f1"] > best:
+            front.append(r)
+            best = r["f1"]
+    return front
+
+
+_STYLE = {
+    "rasec": ("tab:red", "o"),
+    "grid_exact pure": ("tab:blue", "s"),
+    "grid_exact hybrid": ("tab:cyan", "D"),
+    "multistep H=2 pure": ("tab:green", "^"),
+    "multistep H=2 hybrid": ("tab:olive", "v"),
+    "multistep H=3 pure": ("tab:purple", "P"),
+    "multistep H=3 hybrid": ("tab:pink", "X"),
+}
+
+
+def plot_pareto(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
+    """Final F1 vs total travel and vs total rotation, one marker/colour per form (PNG + SVG).
+
+    ``path`` without suffix (or with .png/.svg); returns the files written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    probs = list(dict.fromkeys(r["problem"] for r in rows))
+    fig, axes = plt.subplots(len(probs), 2, figsize=(11, 4.2 * len(probs)), squeeze=False)
+    for i, prob in enumerate(probs):
+        R = [r for r in rows if r["problem"] == prob]
+        for j, (cost, label) in enumerate((("travel_mm", "total travel [mm]"), ("rotation_deg", "total base rotation [deg]"))):
+            ax = axes[i, j]
+            for form in dict.fromkeys(r["form"] for r in R):
+                F = sorted((r for r in R if r["form"] == form), key=lambda r: r[cost])
+                col, mk = _STYLE.get(form, ("k", "."))
+                ax.plot([r[cost] for r in F], [r["f1"] for r in F], marker=mk, color=col, ls="-", lw=0.8,
+                        ms=6, label=form)
+                if form == "rasec":
+                    for r in F:
+                        ax.annotate(f"K={r['K']:g}", (r[cost], r["f1"]), fontsize=7, xytext=(3, 3),
+                                    textcoords="offset points", color=col)
+            ax.set_xlabel(label)
+            ax.set_ylabel("final F1")
+            ax.set_title(f"{prob}: F1 vs {label.split(' [')[0]}")
+            ax.grid(alpha=0.3)
+            if i == 0 and j == 0:
+                ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    p = Path(path)
+    base = p.with_suffix("") if p.suffix in (".png", ".svg") else p
+    files = [base.with_suffix(".png"), base.with_suffix(".svg")]
+    for f in files:
+        fig.savefig(f, dpi=130)
+    plt.close(fig)
+    return files
+
+
+if __name__ == "__main__":  # python -m rasec_opt.pareto [trials] [quick]
+    import sys
+
+    trials = int(sys.argv[1]) if len(sys.argv) > 1 else 10
+    quick = len(sys.argv) > 2 and sys.argv[2] == "quick"
+    t0 = time.perf_counter()
+    rows = pareto_rows(trials=trials, quick=quick,
+                       progress=lambda d, t, s: print(f"\r{d}/{t} {s:60s}", end="", file=sys.stderr))
+    print(file=sys.stderr)
+    print(pareto_summary(rows))
+    print(f"study time: {time.perf_counter() - t0:.0f} s")
