@@ -322,14 +322,29 @@ def plot_pareto(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
     return files
 
 
-if __name__ == "__main__":  # python -m rasec_opt.pareto [trials] [quick]
+if __name__ == "__main__":  # python -m rasec_opt.pareto [--trials 10] [--quick] [--out DIR]
+    import argparse
+    import json
     import sys
 
-    trials = int(sys.argv[1]) if len(sys.argv) > 1 else 10
-    quick = len(sys.argv) > 2 and sys.argv[2] == "quick"
+    ap = argparse.ArgumentParser(description="penalty vs hard limits vs lookahead, paired seeds")
+    ap.add_argument("--trials", type=int, default=10)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--robot", default="planar")
+    ap.add_argument("--out", default=None, help="folder for pareto.json, pareto.png, pareto.svg, summary.txt")
+    a = ap.parse_args()
     t0 = time.perf_counter()
-    rows = pareto_rows(trials=trials, quick=quick,
-                       progress=lambda d, t, s: print(f"\r{d}/{t} {s:60s}", end="", file=sys.stderr))
+    c0 = time.process_time()
+    rows = pareto_rows(trials=a.trials, quick=a.quick, robot=a.robot,
+                       progress=lambda d, t, s: print(f"\r{d}/{t} {s:70s}", end="", file=sys.stderr))
     print(file=sys.stderr)
-    print(pareto_summary(rows))
-    print(f"study time: {time.perf_counter() - t0:.0f} s")
+    text = pareto_summary(rows)
+    text += (f"\nstudy: trials={a.trials} quick={a.quick} robot={a.robot}: wall {time.perf_counter() - t0:.0f} s, "
+             f"cpu {time.process_time() - c0:.0f} s\n")
+    print(text)
+    if a.out:
+        out = Path(a.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "pareto.json").write_text(json.dumps(rows, indent=1))
+        (out / "summary.txt").write_text(text)
+        plot_pareto(rows, out / "pareto")

@@ -222,3 +222,34 @@ def test_bad_options_are_named():
         make_solver("multistep", discount=0.0)
     assert isinstance(make_solver("multistep", horizon=2), Multistep)
     assert not math.isnan(GridExact().theta)
+
+
+def test_pareto_rows_pair_seeds_and_summarise(monkeypatch, tmp_path):
+    """The study's plumbing on a fake episode runner: pairing, references, summary, plot."""
+    from types import SimpleNamespace
+
+    from rasec_opt import pareto
+
+    calls = []
+
+    def fake(problem, solver, seed, solver_options=None):
+        calls.append((solver, seed))
+        K = solver_options.get("K_d", 0.0)
+        H = solver_options.get("horizon", 1)
+        f1 = 0.8 + 0.01 * seed + (0.02 * (H - 1) if solver == "multistep" else 0.0) - 0.05 * K
+        return SimpleNamespace(
+            final={"f1": f1, "travel_mm": 400.0 - 100 * K + seed, "rotation_deg": 200.0 - 50 * K},
+            violations={"steps": 0}, step_travel_mm=np.array([0.0, 5.0]),
+            step_rotation_deg=np.array([0.0, 2.0]), step_ms=np.array([0.0, 1.0]))
+
+    monkeypatch.setattr(pareto, "run_episode", fake)
+    rows = pareto.pareto_rows(problems=("paper_two_rings",), trials=3, quick=True)
+    assert len(rows) == 6 + 3 * 2 * 3
+    assert sorted({s for _, s in calls}) == [0, 1, 2]
+    ms = [r for r in rows if r["solver"] == "multistep" and r["H"] == 3 and r["K"] == 0.0]
+    assert all(r["reference"].startswith("grid_exact") for r in ms)
+    assert all(r["f1_diff"] == pytest.approx(0.04) and r["f1_se"] == pytest.approx(0.0, abs=1e-12) for r in ms)
+    text = pareto.pareto_summary(rows)
+    assert "multistep H=3 pure vs grid_exact pure: F1 +0.040" in text
+    files = pareto.plot_pareto(rows, tmp_path / "fig")
+    assert all(f.exists() and f.stat().st_size > 0 for f in files)

@@ -604,7 +604,7 @@ class Multistep(Solver):
     def __init__(self, theta: float = 0.5, K_d: float = 0.0, K_beta: float = 0.0, horizon: int = 2,
                  variant: str = "exact", time_limit_ms: float | None = None, discount: float = 1.0,
                  budget_mm: float | None = None, budget_deg: float | None = None,
-                 scp_iterations: int = 8):
+                 scp_iterations: int = 4):
         self.theta = _check_unit("theta", theta)
         self.K_d = _check_nonneg("K_d", K_d)
         self.K_beta = _check_nonneg("K_beta", K_beta)
