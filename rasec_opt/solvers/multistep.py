@@ -397,30 +397,41 @@ class _Search:
             mark[U] = np.arange(len(U))
             inv = mark[Zs]                                # Zs == U[inv]
             vu = m.fantasy_rows(path, Lf, U)              # (k, |U|)
-            var_u = m.var0[U] - np.sum(vu * vu, axis=0)
-            C = m.kern(Ys, U) - m.VT[Ys] @ m.VT[U].T - vy[:, sel].T @ vu   # (c, |U|)
-            sY = np.sqrt(np.maximum(var[sel] + m.noise, m.floor))
-            v = np.take_along_axis(C, inv, axis=1) / sY[:, None]
-            var_z = var_u[inv] - v * v
+            var_u = m.var0[U] - np.sum(vu * vu, axis=0)   # σ² after the path (not yet y)
             dist = nb.dist[None, :]
             rot = rotation_deg(m.gb[Ys][:, None], m.gb[Zs])
             mask &= ~m.s.probed[Zs] & (Zs != Ys[:, None])
             for p in path:
                 mask &= Zs != p
             mask &= (cum_d[sel][:, None] + dist <= self.bmm + _SLACK) & (cum_r[sel][:, None] + rot <= self.bdeg + _SLACK)
-            g = m.g_sigma(var_z) + m.static[Zs] - m.cD * (dist - m.Dlo) - m.cR * (rot - m.Rlo)
-            leaf = np.where(mask, tot[sel][:, None] + self.w[self.H - 1] * g, -np.inf)
-            jz = np.argmax(leaf, axis=1)                  # first max = lowest z (raster order)
-            best_row = leaf[np.arange(len(sel)), jz]
-            for i in np.lexsort((Ys, -best_row)):
-                o = float(best_row[i])
-                if not o > -math.inf:
+            wH = self.w[self.H - 1]
+            base = tot[sel][:, None] + wH * (m.static[Zs] - m.cD * (dist - m.Dlo) - m.cR * (rot - m.Rlo))
+            # entry bound: σ² after y can only be smaller than σ² after the path
+            ub = np.where(mask, base + wH * m.g_sigma(var_u)[inv], -np.inf)
+            ri, ci = np.nonzero(mask & (ub >= self.best_obj - _TIE))
+            if len(ri) == 0:
+                continue
+            sY = np.sqrt(np.maximum(var[sel] + m.noise, m.floor))
+            vys = vy[:, sel]
+            if len(ri) > 0.3 * ub.size:  # dense: one matrix product over the window
+                C = m.kern(Ys, U) - m.VT[Ys] @ m.VT[U].T - vys.T @ vu   # (c, |U|)
+                cyz = C[ri, inv[ri, ci]]
+            else:                        # sparse: only the entries that can still win
+                yy, uu = Ys[ri], inv[ri, ci]
+                zz = U[uu]
+                cyz = (m.ktab[np.abs(m.iy[yy] - m.iy[zz]), np.abs(m.ix[yy] - m.ix[zz])]
+                       - np.einsum("ij,ij->i", m.VT[yy], m.VT[zz])
+                       - np.einsum("ki,ki->i", vys[:, ri], vu[:, uu]))
+            v = cyz / sY[ri]
+            leaf = base[ri, ci] + wH * m.g_sigma(var_u[inv[ri, ci]] - v * v)
+            zsel = Zs[ri, ci]
+            for i in np.lexsort((zsel, Ys[ri], -leaf)):   # larger objective, then smaller (y, z)
+                o = float(leaf[i])
+                if o < self.best_obj - _TIE:
                     break
-                plan = tuple(path) + (int(Ys[i]), int(Zs[i, jz[i]]))
+                plan = tuple(path) + (int(Ys[ri[i]]), int(zsel[i]))
                 if _better(o, plan, self.best_obj, self.best_plan):
                     self.best_obj, self.best_plan = o, plan
-                elif o < self.best_obj - _TIE:
-                    break
 
 
 # ------------------------------------------------------------ references
