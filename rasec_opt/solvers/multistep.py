@@ -568,7 +568,7 @@ class _SCP:
         prev = [self.p0] + [P[k] for k in range(H - 1)]
         steps = [cp.norm(P[k] - prev[k]) for k in range(H)]
         if math.isfinite(M):
-            cons += [s_ <= M for s_ in steps]
+            cons += [s_ <= M - 1e-7 * max(1.0, M) for s_ in steps]  # strictly inside: solver tolerance
         if budget_mm is not None:
             cons.append(sum(steps) <= budget_mm)
         beta = [self.bconst[k] + self.bgrad[k] @ P[k] for k in range(H)]
@@ -735,7 +735,7 @@ class Multistep(Solver):
         d = np.linalg.norm(np.diff(prev, axis=0), axis=1)
         b = np.concatenate([[s.prev_base_deg], beta])
         r = rotation_deg(b[:-1], b[1:])
-        ok = bool(np.all(d <= s.max_step_mm + _SLACK) and np.all(r <= s.max_base_rotation_deg + _SLACK))
+        ok = bool(np.all(d <= s.max_step_mm) and np.all(r <= s.max_base_rotation_deg))  # no slack off the grid
         ok &= bool(np.all(np.abs(P[:, 0]) <= half[0] + 1e-9) and np.all(np.abs(P[:, 1]) <= half[1] + 1e-9))
         if self.budget_mm is not None:
             ok &= float(d.sum()) <= self.budget_mm + _SLACK
@@ -790,7 +790,7 @@ class Multistep(Solver):
             sub.bgrad.value = bgrad
             sub.bconst.value = bunw - np.sum(bgrad * best_P, axis=1)
             sub.delta.value = delta
-            sub.nlim.value = max(0.0, N - margin) if math.isfinite(N) else 0.0
+            sub.nlim.value = max(0.0, N - margin - 1e-7 * max(1.0, N)) if math.isfinite(N) else 0.0
             try:
                 Pn = sub.solve()
             except Exception as exc:
