@@ -83,7 +83,9 @@ def pareto_rows(
     trials : seeds 0..trials−1 (paired across forms: same seed, same start point)
     robot : "planar" or "ur5" (overrides the problems' robot model)
     progress : called as ``progress(done, total, label)`` after every episode
-    quick : three sweep points (5, 3), (10, 5), (20, 10) instead of five
+    quick : three sweep points (5, 3), (10, 5), (20, 10) instead of five, and at
+        most 5 trials (the full study, 720 episodes, takes ~10-20 min on 2 cores;
+        the quick one ~2-4 min)
 
     Returns
     -------
@@ -94,6 +96,8 @@ def pareto_rows(
     ``reference``; ``violations``: mean steps over M or N per episode).
     """
     sweep = QUICK_SWEEP if quick else SWEEP
+    if quick:
+        trials = min(int(trials), 5)
     configs = _configs(sweep, horizons)
     probs: list[Problem] = []
     for name in problems:

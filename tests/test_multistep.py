@@ -243,7 +243,7 @@ def test_pareto_rows_pair_seeds_and_summarise(monkeypatch, tmp_path):
             step_rotation_deg=np.array([0.0, 2.0]), step_ms=np.array([0.0, 1.0]))
 
     monkeypatch.setattr(pareto, "run_episode", fake)
-    rows = pareto.pareto_rows(problems=("paper_two_rings",), trials=3, quick=True)
+    rows = pareto.pareto_rows(problems=("paper_two_rings",), trials=3, quick=True)  # quick: <= 5 trials
     assert len(rows) == 6 + 3 * 2 * 3
     assert sorted({s for _, s in calls}) == [0, 1, 2]
     ms = [r for r in rows if r["solver"] == "multistep" and r["H"] == 3 and r["K"] == 0.0]
