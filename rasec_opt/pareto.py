@@ -21,15 +21,16 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import numpy as np
 
 from .episode import run_episode
 from .problem import Problem, load_problem
 
-__all__ = ["pareto_rows", "pareto_summary", "plot_pareto", "SWEEP", "QUICK_SWEEP", "PENALTY_K"]
+__all__ = ["PENALTY_K", "QUICK_SWEEP", "SWEEP", "pareto_rows", "pareto_summary", "plot_pareto"]
 
 SWEEP = ((5.0, 3.0), (8.0, 4.0), (10.0, 5.0), (15.0, 8.0), (20.0, 10.0))
 QUICK_SWEEP = ((5.0, 3.0), (10.0, 5.0), (20.0, 10.0))

@@ -16,7 +16,11 @@ from rasec_opt.robots import PlanarRobot, rotation_deg
 from rasec_opt.solvers import make_solver
 from rasec_opt.solvers.grid_exact import GridExact
 from rasec_opt.solvers.multistep import (
-    Multistep, PlanModel, _ContinuousObjective, exhaustive_plan, plan_objective,
+    Multistep,
+    PlanModel,
+    _ContinuousObjective,
+    exhaustive_plan,
+    plan_objective,
 )
 
 

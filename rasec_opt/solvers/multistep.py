@@ -84,7 +84,7 @@ from .base import Proposal, Solver, register
 from .grid_exact import GridExact, feasible_window
 from .scoring import _check_nonneg, _check_unit
 
-__all__ = ["Multistep", "PlanModel", "plan_objective", "exhaustive_plan"]
+__all__ = ["Multistep", "PlanModel", "exhaustive_plan", "plan_objective"]
 
 _SLACK = 1e-9     # same slack as feasible_window
 _TIE = 1e-12      # objective tolerance for ties (then: smallest index tuple)
@@ -107,7 +107,7 @@ def _one_blas_thread():
             from threadpoolctl import ThreadpoolController
 
             _BLAS = ThreadpoolController()
-        except Exception:  # not installed: leave the thread count alone
+        except Exception:  # noqa: BLE001 — not installed: leave the thread count alone
             _BLAS = False
     if _BLAS is False:
         return contextlib.nullcontext()
@@ -211,7 +211,7 @@ class _Neighbours:
 
     def __init__(self, m: PlanModel, M: float, N: float):
         h, nx, ny = m.h, m.nx, m.ny
-        r = int(math.floor(M / h + 1e-9)) if math.isfinite(M) else max(nx, ny)
+        r = math.floor(M / h + 1e-9) if math.isfinite(M) else max(nx, ny)
         r = min(r, max(nx, ny))
         oy, ox = np.meshgrid(np.arange(-r, r + 1), np.arange(-r, r + 1), indexing="ij")
         oy, ox = oy.ravel(), ox.ravel()
@@ -237,12 +237,12 @@ def _disk_max(img: np.ndarray, r: float) -> np.ndarray:
     each rectangle's max is separable (two 1-D max filters), so this is exact
     and much faster than a 2-D footprint filter.
     """
-    R = int(math.floor(r + 1e-9))
+    R = math.floor(r + 1e-9)
     R = min(R, 2 * max(img.shape))
     out = np.full(img.shape, -np.inf)
     prev_w = None
     for a in range(R, -1, -1):
-        wdt = int(math.floor(math.sqrt(max(r * r - a * a, 0.0)) + 1e-9))
+        wdt = math.floor(math.sqrt(max(r * r - a * a, 0.0)) + 1e-9)
         if wdt == prev_w:
             continue  # the taller rectangle with the same width already covers it
         prev_w = wdt
@@ -267,7 +267,6 @@ class _Search:
         self.nodes = 0
         self.timed_out = False
         self.open_bound = -math.inf
-        s = m.s
         # A_j(x) = max of G0 over the points reachable from x in j feasible steps
         # (neighbour table: disk ∩ wedge), computed lazily where asked for
         self._g0 = m.g0() if (bound and H > 1) else None
@@ -682,7 +681,7 @@ class Multistep(Solver):
         try:
             with _one_blas_thread():
                 return self._propose(s, t0)
-        except Exception as exc:  # never reach the user mid-episode: grid_exact instead
+        except Exception as exc:  # noqa: BLE001 — never reach the user mid-episode: grid_exact instead
             prop = self._fallback_solver.propose(s)
             prop.diagnostics.update({"fallback": "grid_exact", "error": f"{type(exc).__name__}: {exc}",
                                      "plan_mm": [prop.point_mm.tolist()], "plan_objective": prop.objective,
@@ -753,7 +752,7 @@ class Multistep(Solver):
                 self._scp = _SCP(H, s.max_step_mm, s.max_base_rotation_deg, half, self.budget_mm, self.budget_deg)
                 self._scp_key = key
             sub = self._scp
-        except Exception as exc:  # cvxpy missing or the problem not buildable
+        except Exception as exc:  # noqa: BLE001 — cvxpy missing or the problem not buildable
             info.update(scp_status="solver_error", fallback="discrete", scp_error=str(exc))
             return P, obj, info
         J = _ContinuousObjective(m, w)
@@ -793,7 +792,7 @@ class Multistep(Solver):
             sub.nlim.value = max(0.0, N - margin - 1e-7 * max(1.0, N)) if math.isfinite(N) else 0.0
             try:
                 Pn = sub.solve()
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001
                 info.update(scp_status="solver_error", scp_error=str(exc))
                 if best_J == J0:
                     info["fallback"] = "discrete"
