@@ -257,3 +257,15 @@ def test_pareto_rows_pair_seeds_and_summarise(monkeypatch, tmp_path):
     assert "multistep H=3 pure vs grid_exact pure: F1 +0.040" in text
     files = pareto.plot_pareto(rows, tmp_path / "fig")
     assert all(f.exists() and f.stat().st_size > 0 for f in files)
+
+
+def test_node_budget_is_deterministic_and_its_gap_valid():
+    p = load_problem("paper_two_rings").with_overrides(max_step_mm=15.0, max_base_rotation_deg=8.0)
+    s = run_episode(p, "grid_exact", seed=1, n_probes=20).planner.state()
+    full = Multistep(horizon=3).propose(s)
+    a = Multistep(horizon=3, max_nodes=30).propose(s)
+    b = Multistep(horizon=3, max_nodes=30).propose(s)
+    assert a.diagnostics["node_capped"] and a.diagnostics["plan_index"] == b.diagnostics["plan_index"]
+    assert full.diagnostics["nodes"] > 30
+    assert a.diagnostics["plan_objective"] <= full.diagnostics["plan_objective"] + 1e-12
+    assert full.diagnostics["plan_objective"] <= a.diagnostics["plan_objective"] + a.diagnostics["bound_gap"] + 1e-9

@@ -59,7 +59,7 @@ discrete plan is used and ``diagnostics["fallback"] = "discrete"``.
 
 Diagnostics: ``plan_mm`` (H x 2), ``plan_index``, ``plan_objective``,
 ``bound_gap``, ``nodes``, ``time_ms``, ``fallback``, ``horizon_used``,
-``timed_out`` (and ``scp_status``, ``scp_iterations``, ``scp_gain`` for SCP).
+``timed_out``, ``node_capped`` (and ``scp_status``, ``scp_iterations``, ``scp_gain`` for SCP).
 
 When no plan of length H exists (the feasible unprobed neighbourhood is
 exhausted) the horizon is shortened; when not even one unprobed point is
@@ -256,8 +256,10 @@ def _disk_max(img: np.ndarray, r: float) -> np.ndarray:
 class _Search:
     def __init__(self, m: PlanModel, nb: _Neighbours, H: int, w: np.ndarray,
                  budget_mm: float | None, budget_deg: float | None, deadline: float | None,
-                 bound: bool = True):
+                 bound: bool = True, max_nodes: int | None = None):
         self.m, self.nb, self.H, self.w = m, nb, H, w
+        self.max_nodes = max_nodes
+        self.capped = False
         self.bmm = math.inf if budget_mm is None else float(budget_mm)
         self.bdeg = math.inf if budget_deg is None else float(budget_deg)
         self.deadline = deadline
@@ -304,9 +306,12 @@ class _Search:
         return out
 
     def _time_up(self) -> bool:
-        if self.deadline is not None and time.perf_counter() > self.deadline:
+        """Stop? (time limit, or the deterministic node budget ``max_nodes``)."""
+        if self.max_nodes is not None and self.nodes >= self.max_nodes:
+            self.capped = True
+        elif self.deadline is not None and time.perf_counter() > self.deadline:
             self.timed_out = True
-        return self.timed_out
+        return self.timed_out or self.capped
 
     # children of the root (x_{t-1}, possibly off the grid)
     def root_children(self):
@@ -370,7 +375,7 @@ class _Search:
             y = int(Y[j])
             self._expand(path + [y], self.m.extend(Lf, vy[:, j], var[j]), float(tot[j]),
                          cum_d + d[j], cum_r + r[j])
-            if self.timed_out:
+            if self.timed_out or self.capped:
                 return
 
     def _leaf_batches(self, path, Lf, Y, vy, var, tot, cum_d, cum_r, bnd, order):
@@ -609,12 +614,16 @@ class Multistep(Solver):
         Total travel / rotation over the horizon.
     scp_iterations : int
         Maximum SCP iterations (variant="scp").
+    max_nodes : int, optional
+        Deterministic anytime budget: stop the branch and bound after this many
+        nodes (leaf-parents count one each) and report ``bound_gap``. Unlike
+        ``time_limit_ms`` the result does not depend on the machine's speed.
     """
 
     def __init__(self, theta: float = 0.5, K_d: float = 0.0, K_beta: float = 0.0, horizon: int = 2,
                  variant: str = "exact", time_limit_ms: float | None = None, discount: float = 1.0,
                  budget_mm: float | None = None, budget_deg: float | None = None,
-                 scp_iterations: int = 4):
+                 scp_iterations: int = 4, max_nodes: int | None = None):
         self.theta = _check_unit("theta", theta)
         self.K_d = _check_nonneg("K_d", K_d)
         self.K_beta = _check_nonneg("K_beta", K_beta)
@@ -636,6 +645,9 @@ class Multistep(Solver):
         self.budget_mm = None if budget_mm is None else float(budget_mm)
         self.budget_deg = None if budget_deg is None else float(budget_deg)
         self.scp_iterations = int(scp_iterations)
+        if max_nodes is not None and not int(max_nodes) >= 1:
+            raise ValueError(f"max_nodes: expected an integer >= 1 or None, got {max_nodes}")
+        self.max_nodes = None if max_nodes is None else int(max_nodes)
         self._nb_key = None
         self._nb = None
         self._scp_key = None
@@ -646,7 +658,7 @@ class Multistep(Solver):
         return {"theta": self.theta, "K_d": self.K_d, "K_beta": self.K_beta, "horizon": self.horizon,
                 "variant": self.variant, "time_limit_ms": self.time_limit_ms, "discount": self.discount,
                 "budget_mm": self.budget_mm, "budget_deg": self.budget_deg,
-                "scp_iterations": self.scp_iterations}
+                "scp_iterations": self.scp_iterations, "max_nodes": self.max_nodes}
 
     def reset(self, problem: Any, rng: np.random.Generator) -> None:
         self._nb_key = self._nb = None
@@ -671,7 +683,8 @@ class Multistep(Solver):
         deadline = None
         if self.time_limit_ms is not None:
             deadline = time.perf_counter() + 1e-3 * self.time_limit_ms
-        srch = _Search(m, nb, H, w, self.budget_mm, self.budget_deg, deadline, bound=bound)
+        srch = _Search(m, nb, H, w, self.budget_mm, self.budget_deg, deadline, bound=bound,
+                       max_nodes=self.max_nodes)
         srch.run()
         return srch, m
 
@@ -698,7 +711,7 @@ class Multistep(Solver):
             nodes += srch.nodes
             if srch.best_plan is not None:
                 break
-            if srch.timed_out:
+            if srch.timed_out or srch.capped:
                 break
             H -= 1
         if srch is None or srch.best_plan is None:
@@ -712,8 +725,9 @@ class Multistep(Solver):
         plan = list(srch.best_plan)
         plan_mm = s.grid[plan].copy()
         obj = srch.best_obj
-        gap = max(0.0, srch.open_bound - obj) if srch.timed_out else 0.0
+        gap = max(0.0, srch.open_bound - obj) if (srch.timed_out or srch.capped) else 0.0
         diag: dict[str, Any] = {"horizon_used": H, "nodes": nodes, "timed_out": srch.timed_out,
+                                "node_capped": srch.capped,
                                 "fallback": False, "plan_index": plan}
         index: int | None = plan[0]
         if self.variant == "scp":
