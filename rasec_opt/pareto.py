@@ -85,8 +85,9 @@ def pareto_rows(
     robot : "planar" or "ur5" (overrides the problems' robot model)
     progress : called as ``progress(done, total, label)`` after every episode
     quick : three sweep points (5, 3), (10, 5), (20, 10) instead of five, and at
-        most 5 trials (the full study, 720 episodes, takes ~10-20 min on 2 cores;
-        the quick one ~2-4 min)
+        most 5 trials. Measured on a loaded 2-core VM: quick (240 episodes)
+        287 s wall / 193 s CPU; the full study (720 episodes) is several times
+        that — the H = 3 rows at (15, 8) and (20, 10) dominate (0.1-1 s per step).
 
     Returns
     -------

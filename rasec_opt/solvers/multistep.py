@@ -61,6 +61,15 @@ Diagnostics: ``plan_mm`` (H x 2), ``plan_index``, ``plan_objective``,
 ``bound_gap``, ``nodes``, ``time_ms``, ``fallback``, ``horizon_used``,
 ``timed_out``, ``node_capped`` (and ``scp_status``, ``scp_iterations``, ``scp_gain`` for SCP).
 
+Measured (benchmarks/bench_multistep.py, 51 x 51 grid, n up to 60, planar,
+(M, N) = (10, 5), loaded 2-core VM): exact H=2 median 2.6 ms (max 7), H=3
+median 9-13 ms (p90 22-33, max 130), SCP H=2 19 ms, H=3 28-30 ms. At (20, 10)
+H=3 costs 60-115 ms median and up to ~1 s (the reachable set has ~1250
+points per step); ``max_nodes`` bounds it deterministically. The SCP polish
+raises the planning objective by ~0.015 per step but did not raise final F1
+(paired differences −0.03…+0.05, mostly within noise): the grid is already
+1 mm, and the objective's off-grid gains are not what F1 measures.
+
 When no plan of length H exists (the feasible unprobed neighbourhood is
 exhausted) the horizon is shortened; when not even one unprobed point is
 feasible, the proposal is ``grid_exact``'s re-probe fallback.
