@@ -85,9 +85,10 @@ def pareto_rows(
     robot : "planar" or "ur5" (overrides the problems' robot model)
     progress : called as ``progress(done, total, label)`` after every episode
     quick : three sweep points (5, 3), (10, 5), (20, 10) instead of five, and at
-        most 5 trials. Measured on a loaded 2-core VM: quick (240 episodes)
-        287 s wall / 193 s CPU; the full study (720 episodes) is several times
-        that — the H = 3 rows at (15, 8) and (20, 10) dominate (0.1-1 s per step).
+        most 5 trials. Measured on a shared 2-core VM: the full study (720
+        episodes, trials=10) 594 s wall / 556 s CPU; quick (240 episodes) 287 s
+        wall / 193 s CPU under heavy load. The H = 3 rows at (15, 8) and
+        (20, 10) dominate (0.1-1 s per step).
 
     Returns
     -------
@@ -233,7 +234,8 @@ def pareto_summary(rows: list[dict[str, Any]]) -> str:
                     f"({_fmt(d, se)} vs RASEC own, {_verdict(d, se)}), travel {best['travel_mm']:.0f} mm, "
                     f"rotation {best['rotation_deg']:.0f} deg; constrained rows with significantly higher F1 "
                     f"than RASEC's own setting: {len(wins)} of {len(cons)}"
-                    + (": " + ", ".join(f"{w['form']} {w['settings']}" for w in wins[:6]) if wins else ".")
+                    + (": " + ", ".join(f"{w['form']} {w['settings']}" for w in wins[:6])
+                       + (", …" if len(wins) > 6 else "") if wins else ".")
                 )
         # 4. penalty points dominated (F1 at least as high, no more travel and rotation)
         for r in (r for r in R if r["solver"] == "rasec"):
