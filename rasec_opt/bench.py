@@ -269,6 +269,36 @@ def run_tasks(tasks: Sequence[Task], jobs: int = 1, dask: Any = None, progress: 
     return _run_serial(tasks, progress), "1 process"
 
 
+class EpisodeBatch:
+    """Collects (problem, solver, options, overrides) cells, runs all their seeded
+    episodes in one sweep (``jobs`` processes), then hands back summaries by key."""
+
+    def __init__(self, trials: int):
+        self.trials = int(trials)
+        self.cells: dict[tuple, Preset] = {}
+
+    def add(self, problem: str, solver: str, options: dict | None = None, **overrides: Any) -> tuple:
+        key = (problem, solver, tuple(sorted((options or {}).items())), tuple(sorted(overrides.items())))
+        if key not in self.cells:
+            self.cells[key] = Preset(name=solver, solver=solver, options=dict(options or {}),
+                                     problem=dict(overrides), source="<reproduce>")
+        return key
+
+    def run(self, jobs: int = 1, progress: Progress = None) -> dict[tuple, list[dict]]:
+        tasks: list[Task] = []
+        owner: list[tuple] = []
+        for key, preset in self.cells.items():
+            path = str(resolve_problem_path(key[0]))
+            for seed in range(self.trials):
+                tasks.append(Task(path, preset, seed, None, len(tasks)))
+                owner.append(key)
+        eps, _ = run_tasks(tasks, jobs=jobs, progress=progress)
+        out: dict[tuple, list[dict]] = {k: [] for k in self.cells}
+        for key, ep in zip(owner, eps):
+            out[key].append(ep)
+        return out
+
+
 def run_bench(
     problems: Iterable[str | Path | Problem] | None = None,
     presets: Sequence[Preset | str] | None = None,
@@ -478,8 +508,12 @@ def write_figures(result: BenchResult, out: Path, map_problem=None, map_seed: in
         from .pareto import plot_pareto  # type: ignore[attr-defined]
     except ImportError:
         plot_pareto = None
-    if plot_pareto is not None:
-        written += list(plot_pareto(result.rows, out / "pareto") or [])
+    if plot_pareto is not None and result.rows:
+        # every preset is one point: F1 against total travel and rotation
+        pts = [{"problem": r["problem"], "form": r["solver"], "settings": r["solver"], "K": 0.0,
+                "f1": r["f1_mean"], "travel_mm": r["travel_mm_mean"], "rotation_deg": r["rotation_deg_mean"]}
+               for r in result.rows]
+        written += list(plot_pareto(pts, out / "pareto") or [])
     return written
 
 

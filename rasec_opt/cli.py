@@ -191,6 +191,13 @@ def _cmd_reproduce(args) -> int:
     rep["machine"] = _machine()
     rep["seconds"] = time.perf_counter() - t0
     print(format_report(rep))
+    if "pareto" in rep and args.plot:
+        from .pareto import plot_pareto
+
+        rows = [{**r, "M": math.inf if r["M"] is None else r["M"], "N": math.inf if r["N"] is None else r["N"]}
+                for r in rep["pareto"]]
+        for p in plot_pareto(rows, args.plot):
+            print(f"wrote {p}")
     print(f"{args.trials} trials · {rep['seconds']:.1f} s on {rep['machine']}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -322,7 +329,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
     rp.add_argument("--trials", type=_int_at_least(1), default=10)
-    rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained"))
+    rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained", "pareto"),
+                    help="default: table2, table3, energy, constrained; pareto (issue 5's study, "
+                         "720 episodes) only when asked")
+    rp.add_argument("--plot", default=None, metavar="PATH", help="with --section pareto: the Pareto figure")
     rp.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
                     help="local worker processes (results identical to -j 1)")
     rp.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")

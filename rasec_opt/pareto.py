@@ -12,6 +12,8 @@ Seeds 0..trials−1 are paired: the same seed gives the same start point, so
 differences between forms are measured seed by seed (paired standard error
 ``sd(diff)/sqrt(trials)``).
 
+Run it with ``rasec-opt reproduce --section pareto -j 2 --plot out/pareto``.
+
 >>> rows = pareto_rows(trials=2, quick=True)          # doctest: +SKIP
 >>> print(pareto_summary(rows))                        # doctest: +SKIP
 >>> plot_pareto(rows, "pareto")                        # pareto.png, pareto.svg  # doctest: +SKIP
@@ -27,10 +29,10 @@ from typing import Any
 
 import numpy as np
 
-from .episode import run_episode
-from .problem import Problem, load_problem
+from .bench import EpisodeBatch
 
-__all__ = ["PENALTY_K", "QUICK_SWEEP", "SWEEP", "pareto_rows", "pareto_summary", "plot_pareto"]
+__all__ = ["PENALTY_K", "QUICK_SWEEP", "SWEEP", "pareto_plan", "pareto_rows", "pareto_rows_from",
+           "pareto_summary", "plot_pareto"]
 
 SWEEP = ((5.0, 3.0), (8.0, 4.0), (10.0, 5.0), (15.0, 8.0), (20.0, 10.0))
 QUICK_SWEEP = ((5.0, 3.0), (10.0, 5.0), (20.0, 10.0))
@@ -68,27 +70,86 @@ def _reference(c: dict[str, Any]) -> tuple:
     return ("rasec", RASEC_OWN_K, math.inf, math.inf)    # RASEC's own setting
 
 
+def pareto_plan(batch: EpisodeBatch, problems: Iterable[str] = ("paper_two_rings", "paper_three_rings"),
+                robot: str = "planar", quick: bool = False, horizons: tuple[int, ...] = (2, 3)) -> list:
+    """Add every (problem, form, setting) cell of the study to ``batch``; returns the plan."""
+    sweep = QUICK_SWEEP if quick else SWEEP
+    plan = []
+    for name in problems:
+        for c in _configs(sweep, horizons):
+            limits = {} if c["solver"] == "rasec" else {"max_step_mm": c["M"], "max_base_rotation_deg": c["N"]}
+            plan.append((name, c, batch.add(name, c["solver"], c["options"], robot=robot, **limits)))
+    return plan
+
+
+def pareto_rows_from(plan: list, results: dict) -> list[dict[str, Any]]:
+    """Rows of the study from the batch's episode summaries (see :func:`pareto_rows`)."""
+    rows: list[dict[str, Any]] = []
+    for name in dict.fromkeys(p[0] for p in plan):
+        by_key: dict[tuple, dict[str, Any]] = {}
+        mine = []
+        for _, c, key in (p for p in plan if p[0] == name):
+            eps = results[key]
+            trials = len(eps)
+            f1 = [e["f1"] for e in eps]
+            trav = [e["travel_mm"] for e in eps]
+            rot = [e["rotation_deg"] for e in eps]
+            M, N = c["M"], c["N"]
+            viol = [int(np.sum((np.asarray(e["step_travel_mm"]) > M + 1e-6)
+                               | (np.asarray(e["step_rotation_deg"]) > N + 1e-6))) for e in eps]
+            sd = (lambda v: float(np.std(v, ddof=1)) if trials > 1 else 0.0)
+            row = {
+                "problem": eps[0]["problem"], "solver": c["solver"], "form": c["form"], "settings": _settings(c),
+                "K": c["K"], "H": c["H"], "M": M, "N": N, "trials": trials,
+                "f1": float(np.mean(f1)), "f1_std": sd(f1),
+                "travel_mm": float(np.mean(trav)), "travel_std": sd(trav),
+                "rotation_deg": float(np.mean(rot)), "rotation_std": sd(rot),
+                "violations": float(np.mean(viol)) if c["solver"] != "rasec" else None,
+                "max_step_mm": float(np.mean([max(e["step_travel_mm"]) for e in eps])),
+                "max_step_deg": float(np.mean([max(e["step_rotation_deg"]) for e in eps])),
+                "step_ms": float(np.mean([np.nanmean(e["step_ms"][1:]) for e in eps])),
+                "f1_trials": [float(v) for v in f1],
+            }
+            key2 = (c["solver"], c["K"], M, N) if c["solver"] != "multistep" else ("multistep", c["K"], M, N, c["H"])
+            by_key[key2] = row
+            mine.append((row, _reference(c)))
+        for row, refkey in mine:
+            ref = by_key.get(refkey)
+            if ref is None or ref is row:
+                row.update(reference=None, f1_diff=math.nan, f1_se=math.nan)
+            else:
+                d, se = _paired(row["f1_trials"], ref["f1_trials"])
+                row.update(reference=f"{ref['solver']} {ref['settings']}", f1_diff=d, f1_se=se)
+            rows.append(row)
+    return rows
+
+
 def pareto_rows(
     problems: Iterable[str] = ("paper_two_rings", "paper_three_rings"),
     trials: int = 10,
     robot: str = "planar",
-    progress: Callable[[int, int, str], None] | None = None,
+    progress: Callable[[dict], None] | None = None,
     quick: bool = False,
     horizons: tuple[int, ...] = (2, 3),
+    jobs: int = 1,
 ) -> list[dict[str, Any]]:
     """Run every form on every problem over paired seeds; one row per (problem, form, setting).
 
+    Forms: ``rasec`` with K_d = K_β in PENALTY_K (no limits); ``grid_exact``
+    pure (K = 0) and hybrid (K = 0.1) over the (M, N) sweep; ``multistep`` at
+    H in ``horizons``, pure and hybrid, over the same sweep.
+
     Parameters
     ----------
-    problems : names or paths of problems
+    problems : names or paths of problem files
     trials : seeds 0..trials−1 (paired across forms: same seed, same start point)
     robot : "planar" or "ur5" (overrides the problems' robot model)
-    progress : called as ``progress(done, total, label)`` after every episode
+    progress : called with each episode summary as it finishes
     quick : three sweep points (5, 3), (10, 5), (20, 10) instead of five, and at
-        most 5 trials. Measured on a shared 2-core VM: the full study (720
-        episodes, trials=10) 594 s wall / 556 s CPU; quick (240 episodes) 287 s
-        wall / 193 s CPU under heavy load. The H = 3 rows at (15, 8) and
-        (20, 10) dominate (0.1-1 s per step).
+        most 5 trials. The full study is 720 episodes (about 560 s of CPU on
+        this 2-core VM); the H = 3 rows at (15, 8) and (20, 10) dominate
+        (0.1-1 s per step).
+    jobs : local worker processes (results identical to ``jobs=1``)
 
     Returns
     -------
@@ -96,63 +157,15 @@ def pareto_rows(
     f1, f1_std, f1_se, f1_diff, reference, travel_mm, travel_std, rotation_deg,
     rotation_std, violations, max_step_mm, max_step_deg, step_ms, f1_trials``
     (means over trials; ``f1_diff ± f1_se``: paired mean difference against
-    ``reference``; ``violations``: mean steps over M or N per episode).
+    ``reference`` — grid_exact at the same limits for multistep rows, RASEC's
+    own setting K = 0.5 otherwise; ``violations``: mean steps over M or N per
+    episode).
     """
-    sweep = QUICK_SWEEP if quick else SWEEP
     if quick:
         trials = min(int(trials), 5)
-    configs = _configs(sweep, horizons)
-    probs: list[Problem] = []
-    for name in problems:
-        p = load_problem(name) if isinstance(name, (str, Path)) else name
-        if p.robot_model != robot:
-            p = p.with_overrides(robot_model=robot)
-        probs.append(p)
-    total = len(probs) * len(configs) * trials
-    done = 0
-    rows: list[dict[str, Any]] = []
-    for p in probs:
-        by_key: dict[tuple, dict[str, Any]] = {}
-        for c in configs:
-            pc = p.with_overrides(max_step_mm=c["M"], max_base_rotation_deg=c["N"])
-            f1, trav, rot, viol, smax, rmax, ms = ([] for _ in range(7))
-            for seed in range(trials):
-                r = run_episode(pc, c["solver"], seed=seed, solver_options=c["options"])
-                f1.append(r.final["f1"])
-                trav.append(r.final["travel_mm"])
-                rot.append(r.final["rotation_deg"])
-                viol.append(r.violations["steps"])
-                smax.append(float(r.step_travel_mm.max()))
-                rmax.append(float(r.step_rotation_deg.max()))
-                ms.append(float(np.nanmean(r.step_ms[1:])) if len(r.step_ms) > 1 else 0.0)
-                done += 1
-                if progress is not None:
-                    progress(done, total, f"{p.name} {c['form']} {_settings(c)} seed {seed}")
-            row = {
-                "problem": p.name, "solver": c["solver"], "form": c["form"], "settings": _settings(c),
-                "K": c["K"], "H": c["H"], "M": c["M"], "N": c["N"], "trials": trials,
-                "f1": float(np.mean(f1)), "f1_std": float(np.std(f1, ddof=1)) if trials > 1 else 0.0,
-                "travel_mm": float(np.mean(trav)), "travel_std": float(np.std(trav, ddof=1)) if trials > 1 else 0.0,
-                "rotation_deg": float(np.mean(rot)), "rotation_std": float(np.std(rot, ddof=1)) if trials > 1 else 0.0,
-                "violations": float(np.mean(viol)) if c["solver"] != "rasec" else None,
-                "max_step_mm": float(np.mean(smax)), "max_step_deg": float(np.mean(rmax)),
-                "step_ms": float(np.mean(ms)),
-                "f1_trials": [float(v) for v in f1],
-            }
-            key = (c["solver"], c["K"], c["M"], c["N"]) if c["solver"] != "multistep" else ("multistep", c["K"], c["M"], c["N"], c["H"])
-            by_key[key] = row
-            row["_ref"] = _reference(c)
-            rows.append(row)
-        for row in rows:
-            if row["problem"] != p.name or "_ref" not in row:
-                continue
-            ref = by_key.get(row.pop("_ref"))
-            if ref is None:
-                row.update(reference=None, f1_diff=math.nan, f1_se=math.nan)
-                continue
-            d, se = _paired(row["f1_trials"], ref["f1_trials"])
-            row.update(reference=f"{ref['solver']} {ref['settings']}", f1_diff=d, f1_se=se)
-    return rows
+    batch = EpisodeBatch(trials)
+    plan = pareto_plan(batch, problems, robot, quick, horizons)
+    return pareto_rows_from(plan, batch.run(jobs=jobs, progress=progress))
 
 
 def _paired(a, b) -> tuple[float, float]:
@@ -328,31 +341,3 @@ def plot_pareto(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
         fig.savefig(f, dpi=130)
     plt.close(fig)
     return files
-
-
-if __name__ == "__main__":  # python -m rasec_opt.pareto [--trials 10] [--quick] [--out DIR]
-    import argparse
-    import json
-    import sys
-
-    ap = argparse.ArgumentParser(description="penalty vs hard limits vs lookahead, paired seeds")
-    ap.add_argument("--trials", type=int, default=10)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--robot", default="planar")
-    ap.add_argument("--out", default=None, help="folder for pareto.json, pareto.png, pareto.svg, summary.txt")
-    a = ap.parse_args()
-    t0 = time.perf_counter()
-    c0 = time.process_time()
-    rows = pareto_rows(trials=a.trials, quick=a.quick, robot=a.robot,
-                       progress=lambda d, t, s: print(f"\r{d}/{t} {s:70s}", end="", file=sys.stderr))
-    print(file=sys.stderr)
-    text = pareto_summary(rows)
-    text += (f"\nstudy: trials={a.trials} quick={a.quick} robot={a.robot}: wall {time.perf_counter() - t0:.0f} s, "
-             f"cpu {time.process_time() - c0:.0f} s\n")
-    print(text)
-    if a.out:
-        out = Path(a.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "pareto.json").write_text(json.dumps(rows, indent=1))
-        (out / "summary.txt").write_text(text)
-        plot_pareto(rows, out / "pareto")

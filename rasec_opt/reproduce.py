@@ -7,26 +7,23 @@ rows: the same seed starts every solver at the same point).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
 
-from .bench import Task, run_tasks
-from .presets import Preset
-from .problem import resolve_problem_path
+from .bench import EpisodeBatch
 
 __all__ = [
     "CONSTRAINED_SWEEP",
+    "DEFAULT_SECTIONS",
     "PAPER_ENERGY",
     "PAPER_TABLE2",
     "PAPER_TABLE3",
-    "constrained",
-    "energy",
+    "SECTIONS",
     "format_report",
     "reproduce_all",
-    "table2",
-    "table3",
 ]
 
 PAPER_TABLE2 = {"SE": 0.943, "TP": 0.923, "OU": 0.910, "SE-OU": 0.951}
@@ -49,36 +46,6 @@ UR5_ROTATION_SCALE = 0.1
 Progress = Callable[[dict], None] | None
 
 
-class _Batch:
-    """Collects (problem, solver, options, overrides) cells, runs all their seeded
-    episodes in one sweep (``jobs`` processes), then hands back summaries by key."""
-
-    def __init__(self, trials: int):
-        self.trials = int(trials)
-        self.cells: dict[tuple, Preset] = {}
-
-    def add(self, problem: str, solver: str, options: dict | None = None, **overrides: Any) -> tuple:
-        key = (problem, solver, tuple(sorted((options or {}).items())), tuple(sorted(overrides.items())))
-        if key not in self.cells:
-            self.cells[key] = Preset(name=solver, solver=solver, options=dict(options or {}),
-                                     problem=dict(overrides), source="<reproduce>")
-        return key
-
-    def run(self, jobs: int = 1, progress: Progress = None) -> dict[tuple, list[dict]]:
-        tasks: list[Task] = []
-        owner: list[tuple] = []
-        for key, preset in self.cells.items():
-            path = str(resolve_problem_path(key[0]))
-            for seed in range(self.trials):
-                tasks.append(Task(path, preset, seed, None, len(tasks)))
-                owner.append(key)
-        eps, _ = run_tasks(tasks, jobs=jobs, progress=progress)
-        out: dict[tuple, list[dict]] = {k: [] for k in self.cells}
-        for key, ep in zip(owner, eps):
-            out[key].append(ep)
-        return out
-
-
 def _summ(eps: list[dict], keys=("precision", "recall", "f1", "travel_mm", "rotation_deg")) -> dict[str, float]:
     row: dict[str, float] = {}
     for k in keys:
@@ -91,7 +58,7 @@ def _summ(eps: list[dict], keys=("precision", "recall", "f1", "travel_mm", "rota
 
 
 # Each section: plan(batch, trials) -> state, then rows(state, results) -> list of rows.
-def _table2_plan(b: _Batch) -> list:
+def _table2_plan(b: EpisodeBatch) -> list:
     """RASEC on the single ring under each kernel (paper Table II).
 
     SE and OU use l = 4 mm (paper Fig. 2); TP the fixed R (workspace
@@ -110,7 +77,7 @@ def _table2_rows(plan, res) -> list[dict[str, Any]]:
     return rows
 
 
-def _table3_plan(b: _Batch, solvers: Iterable[str] = TABLE3_SOLVERS) -> list:
+def _table3_plan(b: EpisodeBatch, solvers: Iterable[str] = TABLE3_SOLVERS) -> list:
     """Every strategy on the two-ring sample (paper Table III)."""
     return [(solver, b.add("paper_two_rings", solver)) for solver in solvers]
 
@@ -131,7 +98,7 @@ def _table3_rows(plan, res) -> list[dict[str, Any]]:
     return rows
 
 
-def _energy_plan(b: _Batch) -> list:
+def _energy_plan(b: EpisodeBatch) -> list:
     """RAS vs RASEC on the two-ring sample (paper Fig. 4): F1, travel, rotation."""
     return [(solver, b.add("paper_two_rings", solver)) for solver in ("ras", "rasec")]
 
@@ -170,7 +137,7 @@ HARD_FORMS = (("grid_exact", {}, "pure"), ("grid_exact", {"K_d": 0.1, "K_beta": 
 SOFT_FORMS = (("rasec", {}, "penalty"), ("ras", {}, "none"))
 
 
-def _constrained_plan(b: _Batch, robots: Iterable[str] = ("planar", "ur5"), sweep=CONSTRAINED_SWEEP,
+def _constrained_plan(b: EpisodeBatch, robots: Iterable[str] = ("planar", "ur5"), sweep=CONSTRAINED_SWEEP,
                       problem: str = "paper_two_rings") -> list:
     """Hard constraints vs penalty: grid_exact (pure, hybrid K_d = K_β = 0.1) over (M, N)
     beside rasec and ras, whose violations of the same limits are counted.
@@ -214,20 +181,41 @@ def _frozen(d: dict) -> tuple:
     return tuple(sorted(d.items()))
 
 
+def _pareto_plan(b: EpisodeBatch) -> list:
+    """Penalty vs hard limits vs lookahead on two and three rings (issue 5; :mod:`rasec_opt.pareto`)."""
+    from .pareto import pareto_plan
+
+    return pareto_plan(b)
+
+
+def _pareto_rows(plan, res) -> list[dict[str, Any]]:
+    from .pareto import pareto_rows_from
+
+    rows = pareto_rows_from(plan, res)
+    for r in rows:  # JSON: no inf
+        for k in ("M", "N"):
+            if isinstance(r[k], float) and math.isinf(r[k]):
+                r[k] = None
+    return rows
+
+
 SECTIONS = {
     "table2": (_table2_plan, _table2_rows),
     "table3": (_table3_plan, _table3_rows),
     "energy": (_energy_plan, _energy_rows),
     "constrained": (_constrained_plan, _constrained_rows),
+    "pareto": (_pareto_plan, _pareto_rows),
 }
+#: sections run by default (pareto is 720 episodes, ~10 minutes of CPU: ask for it)
+DEFAULT_SECTIONS = ("table2", "table3", "energy", "constrained")
 
 
 def reproduce_all(trials: int = 10, progress: Progress = None, sections: Iterable[str] | None = None,
                   jobs: int = 1) -> dict[str, Any]:
     """Every section (or the named ones), all episodes in one sweep over ``jobs`` processes;
     the JSON written by ``rasec-opt reproduce --json``."""
-    names = list(sections or SECTIONS)
-    batch = _Batch(trials)
+    names = list(sections or DEFAULT_SECTIONS)
+    batch = EpisodeBatch(trials)
     plans = {name: SECTIONS[name][0](batch) for name in names}
     res = batch.run(jobs=jobs, progress=progress)
     out: dict[str, Any] = {"trials": trials}
@@ -280,4 +268,17 @@ def format_report(rep: dict[str, Any]) -> str:
                 f"{r['worst_step_excess_mm']:.1f} / {r['worst_rotation_excess_deg']:.2f} | "
                 f"{100 * r['step_limit_active']:.0f} % | {100 * r['rotation_limit_active']:.0f} % |")
         lines.append("")
+    if "pareto" in rep:
+        from .pareto import pareto_summary
+
+        lines += [f"### Penalty vs hard limits vs lookahead ({T} paired trials)", "",
+                  "| problem | form | settings | F1 | ΔF1 ± SE (vs reference) | travel (mm) | rotation (deg) | violations |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in rep["pareto"]:
+            d = "—" if r.get("reference") is None else f"{r['f1_diff']:+.3f} ± {r['f1_se']:.3f} ({r['reference']})"
+            v = "—" if r["violations"] is None else f"{r['violations']:.1f}"
+            lines.append(f"| {r['problem']} | {r['form']} | {r['settings']} | {r['f1']:.3f} | {d} | "
+                         f"{r['travel_mm']:.0f} | {r['rotation_deg']:.0f} | {v} |")
+        lines += ["", pareto_summary([{**r, "M": math.inf if r["M"] is None else r["M"],
+                                       "N": math.inf if r["N"] is None else r["N"]} for r in rep["pareto"]]), ""]
     return "\n".join(lines)

@@ -230,23 +230,23 @@ def test_bad_options_are_named():
 
 def test_pareto_rows_pair_seeds_and_summarise(monkeypatch, tmp_path):
     """The study's plumbing on a fake episode runner: pairing, references, summary, plot."""
-    from types import SimpleNamespace
-
     from rasec_opt import pareto
+
+    from rasec_opt import bench
 
     calls = []
 
-    def fake(problem, solver, seed, solver_options=None):
+    def fake(task):
+        solver, seed, opts = task.preset.solver, task.seed, task.preset.options
         calls.append((solver, seed))
-        K = solver_options.get("K_d", 0.0)
-        H = solver_options.get("horizon", 1)
+        K = opts.get("K_d", 0.0)
+        H = opts.get("horizon", 1)
         f1 = 0.8 + 0.01 * seed + (0.02 * (H - 1) if solver == "multistep" else 0.0) - 0.05 * K
-        return SimpleNamespace(
-            final={"f1": f1, "travel_mm": 400.0 - 100 * K + seed, "rotation_deg": 200.0 - 50 * K},
-            violations={"steps": 0}, step_travel_mm=np.array([0.0, 5.0]),
-            step_rotation_deg=np.array([0.0, 2.0]), step_ms=np.array([0.0, 1.0]))
+        return {"problem": "paper_two_rings", "f1": f1, "travel_mm": 400.0 - 100 * K + seed,
+                "rotation_deg": 200.0 - 50 * K, "step_travel_mm": [0.0, 5.0],
+                "step_rotation_deg": [0.0, 2.0], "step_ms": [0.0, 1.0]}
 
-    monkeypatch.setattr(pareto, "run_episode", fake)
+    monkeypatch.setattr(bench, "run_task", fake)
     rows = pareto.pareto_rows(problems=("paper_two_rings",), trials=3, quick=True)  # quick: <= 5 trials
     assert len(rows) == 6 + 3 * 2 * 3
     assert sorted({s for _, s in calls}) == [0, 1, 2]
