@@ -1,0 +1,212 @@
+"""``bands``: a rotated-rectangle estimator of the soft bands, with edge-pinning probes.
+
+Why (issue 8): the planner's map is {μ ≥ h} of a GP with an isotropic kernel;
+a hard probe ~1 mm outside an edge pulls μ below h several mm inside, so
+pinning edges point by point never yields a straight estimated edge. Ring
+edges are long and straight (the paper's own prior: an incision region is a
+30 x 10 mm rectangle), so this solver owns its estimator
+(:meth:`Bands.estimate`): one rotated rectangle per cluster of soft probes.
+
+Estimator (reads only the probes X, y, the level h and the GP mean μ):
+
+1. *clusters*: soft probes (y ≥ h) grouped by the connected component of
+   {μ ≥ h} they lie in;
+2. *orientation*: for a cluster, every angle θ in [−90°, 90°) (step
+   ``angle_step_deg``) gives the soft probes' bounding box I_θ in the rotated
+   frame; θ* maximises the soft-min (temperature ``tau_mm``) of the hard
+   probes' box distance to I_θ — the max-margin box, which puts a straddled
+   edge's angle half-way between its pairs;
+3. *edges*: each side of the box lies half-way between the outermost soft
+   probe and the nearest constraint (hard probe, or soft probe of another
+   cluster) in that side's slab; with no constraint it is ``open_mm`` beyond;
+4. *repair / fallback*: a constraint that still falls inside the box moves the
+   nearest side half-way towards it; when the soft probes cannot be boxed at
+   any angle without a hard probe inside (a non-rectangular region), the
+   cluster falls back to its component of {μ ≥ h}.
+
+Acquisition (inherited from :class:`~rasec_opt.solvers.edge.Edge`):
+exploration of the largest empty circle against bisection of straddling
+soft/hard Gabriel pairs, until pairs are ``done_mm`` apart; energy penalties
+K_d, K_β; hard limits via ``feasible_window``.
+
+Only the StepState is read — never the phantom. Deterministic.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage
+
+from ..acquisition import StepState
+from .base import register
+from ..kernels import _sqdist
+from .edge import Edge, _nearest
+from .scoring import _check_nonneg
+
+__all__ = ["Bands", "fit_box", "band_estimate"]
+
+
+def _rot(P: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """u, v coordinates (len(th) x n) of points P in frames rotated by th (rad)."""
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+    return c * P[:, 0] + s * P[:, 1], -s * P[:, 0] + c * P[:, 1]
+
+
+def fit_box(S: np.ndarray, H: np.ndarray, angle_step_deg: float = 0.5, tau_mm: float = 0.3,
+            open_mm: float = 1.0):
+    """Max-margin rotated box around soft points ``S`` (k x 2) excluding ``H`` (m x 2).
+
+    Returns ``(theta_rad, (u0, u1, v0, v1), margin_mm)`` or ``None`` when no angle
+    keeps every point of H out of the soft bounding box (margin < 0).
+    """
+    th = np.deg2rad(np.arange(-90.0, 90.0, angle_step_deg))
+    us, vs = _rot(S, th)
+    umin, umax, vmin, vmax = us.min(1), us.max(1), vs.min(1), vs.max(1)
+    if len(H):
+        uh, vh = _rot(H, th)
+        m = np.maximum.reduce([uh - umax[:, None], umin[:, None] - uh, vh - vmax[:, None], vmin[:, None] - vh])
+        mmin = m.min(1)
+        z = -m / tau_mm
+        zmax = z.max(1, keepdims=True)
+        soft = -tau_mm * (zmax[:, 0] + np.log(np.exp(z - zmax).sum(1)))
+        # small preference for compact boxes breaks plateaus
+        soft = soft - 1e-3 * (umax - umin) * (vmax - vmin) / 100.0
+        ok = mmin > 0
+        if not ok.any():
+            return None
+        soft = np.where(ok, soft, -np.inf)
+        j = int(np.argmax(soft))
+    else:
+        j = int(np.argmin((umax - umin) * (vmax - vmin)))
+        mmin = np.full(len(th), np.inf)
+    t = float(th[j])
+    u0, u1, v0, v1 = float(umin[j]), float(umax[j]), float(vmin[j]), float(vmax[j])
+    box = [u0 - open_mm, u1 + open_mm, v0 - open_mm, v1 + open_mm]
+    if len(H):
+        uh, vh = uh[j], vh[j]
+        eps = 1e-6
+        inv = (vh >= v0 - eps) & (vh <= v1 + eps)
+        inu = (uh >= u0 - eps) & (uh <= u1 + eps)
+        if np.any(inv & (uh > u1)):
+            box[1] = 0.5 * (u1 + uh[inv & (uh > u1)].min())
+        if np.any(inv & (uh < u0)):
+            box[0] = 0.5 * (u0 + uh[inv & (uh < u0)].max())
+        if np.any(inu & (vh > v1)):
+            box[3] = 0.5 * (v1 + vh[inu & (vh > v1)].min())
+        if np.any(inu & (vh < v0)):
+            box[2] = 0.5 * (v0 + vh[inu & (vh < v0)].max())
+        # repair: constraints still inside (corners) move the nearest side half-way
+        for _ in range(4):
+            inside = (uh > box[0]) & (uh < box[1]) & (vh > box[2]) & (vh < box[3])
+            if not inside.any():
+                break
+            for q in np.flatnonzero(inside):
+                cand = [(uh[q] - u1, 1), (u0 - uh[q], 0), (vh[q] - v1, 3), (v0 - vh[q], 2)]
+                d, side = max(cand)
+                if d <= 0:
+                    continue
+                if side == 1:
+                    box[1] = min(box[1], 0.5 * (u1 + uh[q]))
+                elif side == 0:
+                    box[0] = max(box[0], 0.5 * (u0 + uh[q]))
+                elif side == 3:
+                    box[3] = min(box[3], 0.5 * (v1 + vh[q]))
+                else:
+                    box[2] = max(box[2], 0.5 * (v0 + vh[q]))
+    return t, tuple(box), float(mmin[j])
+
+
+def _in_box(G: np.ndarray, t: float, box) -> np.ndarray:
+    u, v = _rot(G, np.array([t]))
+    u, v = u[0], v[0]
+    e = 1e-9
+    return (u >= box[0] - e) & (u <= box[1] + e) & (v >= box[2] - e) & (v <= box[3] + e)
+
+
+def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
+                  min_soft: int = 2) -> tuple[np.ndarray, list]:
+    """Boolean region (N,) from the rectangle model, and the fitted boxes [(theta, box, margin) | None]."""
+    X, y, h = s.gp.X, s.gp.y, s.level
+    N = len(s.grid)
+    mu_reg = s.mu >= h
+    if len(X) == 0:
+        return mu_reg, []
+    soft = y >= h
+    if not soft.any():
+        return np.zeros(N, dtype=bool), []
+    if s.shape is None:
+        return mu_reg, []
+    ny, nx = s.shape
+    lab, _ = ndimage.label(mu_reg.reshape(ny, nx))
+    lab = lab.ravel()
+    idx = np.array([_nearest(s, p) for p in X], dtype=int)
+    cl = lab[idx].copy()
+    # soft probes outside every component get their own cluster
+    nxt = int(lab.max()) + 1
+    for i in np.flatnonzero(soft & (cl == 0)):
+        cl[i] = nxt
+        nxt += 1
+    region = np.zeros(N, dtype=bool)
+    fits = []
+    for c in sorted(set(cl[soft].tolist())):
+        mine = soft & (cl == c)
+        S = X[mine]
+        H = X[~mine]
+        fit = fit_box(S, H, angle_step_deg, tau_mm, open_mm) if mine.sum() >= min_soft else None
+        fits.append(fit)
+        if fit is None:
+            if c < lab.max() + 1 and c > 0:
+                region |= lab == c
+            else:
+                region[idx[mine]] = True
+            continue
+        region |= _in_box(s.grid, fit[0], fit[1])
+    return region, fits
+
+
+@register("bands")
+class Bands(Edge):
+    """Edge-pinning acquisition with a rotated-rectangle estimator (module docstring)."""
+
+    def __init__(self, along_weight: float = 0.5, w_explore: float = 0.7, done_mm: float = 1.5,
+                 ras_probes: int = 0, K_d: float = 0.0, K_beta: float = 0.0,
+                 angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
+                 explore_mm: float = 6.0, y_scale: float = 1.0):
+        super().__init__(along_weight, w_explore, done_mm, ras_probes, K_d, K_beta)
+        self.explore_mm = _check_nonneg("explore_mm", explore_mm)
+        self.y_scale = _check_nonneg("y_scale", y_scale) or 1.0
+        self.angle_step_deg = float(angle_step_deg)
+        if not (0 < self.angle_step_deg <= 10):
+            raise ValueError(f"angle_step_deg: expected a number in (0, 10], got {angle_step_deg}")
+        self.tau_mm = _check_nonneg("tau_mm", tau_mm) or 1e-3
+        self.open_mm = _check_nonneg("open_mm", open_mm)
+
+    def options(self):
+        o = super().options()
+        o.update(angle_step_deg=self.angle_step_deg, tau_mm=self.tau_mm, open_mm=self.open_mm,
+                 explore_mm=self.explore_mm, y_scale=self.y_scale)
+        return o
+
+    def values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:
+        """Edge's values, with exploration first while an empty circle exceeds ``explore_mm``."""
+        value, kind = super().values(s)
+        X = s.gp.X
+        if len(X) == 0:
+            return value, kind
+        sc = np.array([1.0, self.y_scale])
+        d = np.sqrt(_sqdist(s.grid * sc, X * sc).min(axis=1))
+        big = d > self.explore_mm
+        if big.any():
+            value = np.where(big, 1e3 + d, 0.0)
+            kind = np.zeros_like(kind)
+        return value, kind
+
+    def estimate(self, s: StepState) -> np.ndarray | None:
+        try:
+            region, _ = band_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm)
+        except Exception:  # never reach the user mid-episode; the GP mean is the fallback
+            return None
+        h = s.level
+        return np.where(region, np.maximum(s.mu, h), np.minimum(s.mu, h - 1e-6))
