@@ -55,7 +55,7 @@ def _rot(P: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fit_box(S: np.ndarray, H: np.ndarray, angle_step_deg: float = 0.5, tau_mm: float = 0.3,
-            open_mm: float = 1.0):
+            open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05):
     """Max-margin rotated box around soft points ``S`` (k x 2) excluding ``H`` (m x 2).
 
     Returns ``(theta_rad, (u0, u1, v0, v1), margin_mm)`` or ``None`` when no angle
@@ -68,11 +68,11 @@ def fit_box(S: np.ndarray, H: np.ndarray, angle_step_deg: float = 0.5, tau_mm: f
         uh, vh = _rot(H, th)
         m = np.maximum.reduce([uh - umax[:, None], umin[:, None] - uh, vh - vmax[:, None], vmin[:, None] - vh])
         mmin = m.min(1)
-        z = -m / tau_mm
+        z = -np.minimum(m, cap_mm) / tau_mm
         zmax = z.max(1, keepdims=True)
         soft = -tau_mm * (zmax[:, 0] + np.log(np.exp(z - zmax).sum(1)))
         # small preference for compact boxes breaks plateaus
-        soft = soft - 1e-3 * (umax - umin) * (vmax - vmin) / 100.0
+        soft = soft - area_weight * (umax - umin) * (vmax - vmin) / 100.0
         ok = mmin > 0
         if not ok.any():
             return None
@@ -118,6 +118,17 @@ def fit_box(S: np.ndarray, H: np.ndarray, angle_step_deg: float = 0.5, tau_mm: f
     return t, tuple(box), float(mmin[j])
 
 
+def _box_sd(G: np.ndarray, t: float, box) -> np.ndarray:
+    """Signed distance (mm) of grid points to the rotated box (negative inside)."""
+    u, v = _rot(G, np.array([t]))
+    u, v = u[0], v[0]
+    cu, cv = 0.5 * (box[0] + box[1]), 0.5 * (box[2] + box[3])
+    hu, hv = 0.5 * (box[1] - box[0]), 0.5 * (box[3] - box[2])
+    qu, qv = np.abs(u - cu) - hu, np.abs(v - cv) - hv
+    out = np.hypot(np.maximum(qu, 0), np.maximum(qv, 0))
+    return out + np.minimum(np.maximum(qu, qv), 0.0)
+
+
 def _in_box(G: np.ndarray, t: float, box) -> np.ndarray:
     u, v = _rot(G, np.array([t]))
     u, v = u[0], v[0]
@@ -126,7 +137,7 @@ def _in_box(G: np.ndarray, t: float, box) -> np.ndarray:
 
 
 def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
-                  min_soft: int = 2) -> tuple[np.ndarray, list]:
+                  min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05) -> tuple[np.ndarray, list]:
     """Boolean region (N,) from the rectangle model, and the fitted boxes [(theta, box, margin) | None]."""
     X, y, h = s.gp.X, s.gp.y, s.level
     N = len(s.grid)
@@ -154,7 +165,7 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
         mine = soft & (cl == c)
         S = X[mine]
         H = X[~mine]
-        fit = fit_box(S, H, angle_step_deg, tau_mm, open_mm) if mine.sum() >= min_soft else None
+        fit = fit_box(S, H, angle_step_deg, tau_mm, open_mm, cap_mm, area_weight) if mine.sum() >= min_soft else None
         fits.append(fit)
         if fit is None:
             if c < lab.max() + 1 and c > 0:
@@ -173,8 +184,13 @@ class Bands(Edge):
     def __init__(self, along_weight: float = 0.5, w_explore: float = 0.7, done_mm: float = 1.5,
                  ras_probes: int = 0, K_d: float = 0.0, K_beta: float = 0.0,
                  angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
-                 explore_mm: float = 6.0, y_scale: float = 1.0):
+                 explore_mm: float = 12.0, y_scale: float = 2.5, cap_mm: float = 1.0, area_weight: float = 0.05,
+                 pin_weight: float = 1.0, band_mm: float = 0.75):
         super().__init__(along_weight, w_explore, done_mm, ras_probes, K_d, K_beta)
+        self.cap_mm = _check_nonneg("cap_mm", cap_mm)
+        self.pin_weight = _check_nonneg("pin_weight", pin_weight)
+        self.band_mm = _check_nonneg("band_mm", band_mm)
+        self.area_weight = _check_nonneg("area_weight", area_weight)
         self.explore_mm = _check_nonneg("explore_mm", explore_mm)
         self.y_scale = _check_nonneg("y_scale", y_scale) or 1.0
         self.angle_step_deg = float(angle_step_deg)
@@ -186,7 +202,8 @@ class Bands(Edge):
     def options(self):
         o = super().options()
         o.update(angle_step_deg=self.angle_step_deg, tau_mm=self.tau_mm, open_mm=self.open_mm,
-                 explore_mm=self.explore_mm, y_scale=self.y_scale)
+                 explore_mm=self.explore_mm, y_scale=self.y_scale, cap_mm=self.cap_mm,
+                 area_weight=self.area_weight, pin_weight=self.pin_weight, band_mm=self.band_mm)
         return o
 
     def values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:
@@ -201,11 +218,28 @@ class Bands(Edge):
         if big.any():
             value = np.where(big, 1e3 + d, 0.0)
             kind = np.zeros_like(kind)
+            return value, kind
+        if self.pin_weight > 0:
+            _, fits = band_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm,
+                                    self.area_weight)
+            y = s.gp.y
+            soft = y >= s.level
+            ds = np.sqrt(_sqdist(s.grid, X[soft]).min(axis=1)) if soft.any() else np.full(len(s.grid), 50.0)
+            dh = np.sqrt(_sqdist(s.grid, X[~soft]).min(axis=1)) if (~soft).any() else np.full(len(s.grid), 50.0)
+            loc = np.minimum(ds, dh)
+            for f in fits:
+                if f is None:
+                    continue
+                sd = _box_sd(s.grid, f[0], f[1])
+                edge = np.abs(sd) <= self.band_mm
+                pin = np.where(edge & (loc > self.done_mm), self.pin_weight * loc, 0.0)
+                kind = np.where(pin > value, 1, kind)
+                value = np.maximum(value, pin)
         return value, kind
 
     def estimate(self, s: StepState) -> np.ndarray | None:
         try:
-            region, _ = band_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm)
+            region, _ = band_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm, self.area_weight)
         except Exception:  # never reach the user mid-episode; the GP mean is the fallback
             return None
         h = s.level
