@@ -184,8 +184,8 @@ class Bands(Edge):
     def __init__(self, along_weight: float = 0.5, w_explore: float = 0.7, done_mm: float = 1.5,
                  ras_probes: int = 0, K_d: float = 0.0, K_beta: float = 0.0,
                  angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
-                 explore_mm: float = 12.0, y_scale: float = 2.5, cap_mm: float = 1.0, area_weight: float = 0.05,
-                 pin_weight: float = 1.0, band_mm: float = 0.75):
+                 explore_mm: float = 13.0, y_scale: float = 2.0, cap_mm: float = 1.0, area_weight: float = 0.05,
+                 pin_weight: float = 2.0, band_mm: float = 0.75):
         super().__init__(along_weight, w_explore, done_mm, ras_probes, K_d, K_beta)
         self.cap_mm = _check_nonneg("cap_mm", cap_mm)
         self.pin_weight = _check_nonneg("pin_weight", pin_weight)
