@@ -32,6 +32,8 @@ DEFAULT_SOLVERS: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("edge", "edge", {}),
     ("edge K=0.5", "edge", {"K_d": 0.5, "K_beta": 0.5}),
     ("boundary", "boundary", {}),
+    ("bands", "bands", {}),
+    ("bands K=0.5", "bands", {"K_d": 0.5, "K_beta": 0.5}),
 )
 
 FIXED = ("paper_two_rings", "paper_three_rings")
