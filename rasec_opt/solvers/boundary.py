@@ -38,7 +38,7 @@ from scipy.special import ndtr
 from ..kernels import _sqdist
 from ..acquisition import StepState, normalize
 from .base import Proposal, Solver, register
-from .grid_exact import feasible_window
+from .grid_exact import candidate_pool
 from .scoring import _check_nonneg
 
 __all__ = ["Boundary", "class_values", "misclassification_risk"]
@@ -182,13 +182,7 @@ class Boundary(Solver):
 
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
-        limited = math.isfinite(s.max_step_mm) or math.isfinite(s.max_base_rotation_deg)
-        pool = feasible_window(s) if limited else np.arange(len(s.grid))
-        fresh = pool[~s.probed[pool]]
-        fallback: str | bool = False
-        if len(fresh) == 0:
-            fallback = "reprobe"
-            fresh = pool if len(pool) else np.array([int(np.argmin(s.distance_mm))])
+        _, fresh, fallback = candidate_pool(s)
         amb = self.current_risk(s)[fresh]
         m = min(self.candidates, len(fresh))
         # most ambiguous first; ties by larger σ, then by lower index (deterministic)

@@ -46,7 +46,7 @@ import numpy as np
 from ..acquisition import StepState, normalize, phi_terms
 from ..kernels import _sqdist
 from .base import Proposal, Solver, register
-from .grid_exact import feasible_window
+from .grid_exact import candidate_pool
 from .scoring import _check_nonneg
 
 __all__ = ["Edge", "straddling_pairs"]
@@ -135,13 +135,7 @@ class Edge(Solver):
 
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
-        limited = math.isfinite(s.max_step_mm) or math.isfinite(s.max_base_rotation_deg)
-        pool = feasible_window(s) if limited else np.arange(len(s.grid))
-        fresh = pool[~s.probed[pool]]
-        fallback: str | bool = False
-        if len(fresh) == 0:
-            fallback = "reprobe"
-            fresh = pool if len(pool) else np.array([int(np.argmin(s.distance_mm))])
+        _, fresh, fallback = candidate_pool(s)
         if s.t < self.ras_probes:  # opening: Eq. 6 with θ = 0.5 finds the regions
             p1, p2, _, _ = phi_terms(s)
             value, kind = 1.0 + 0.5 * p1 - 0.5 * p2, np.zeros(len(s.grid), dtype=int)

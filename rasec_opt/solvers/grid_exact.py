@@ -54,6 +54,23 @@ def feasible_window(s: StepState, slack: float = 1e-9) -> np.ndarray:
     return idx[keep]
 
 
+def candidate_pool(s: StepState) -> tuple[np.ndarray, np.ndarray, str | bool]:
+    """Feasible grid indices, the unprobed ones among them, and the fallback used.
+
+    Returns ``(feasible, pool, fallback)``: ``pool`` is the feasible unprobed
+    points; when there are none it is the feasible probed points
+    (``fallback = "reprobe"``: re-probing never violates a limit, x_{t−1}
+    itself is always feasible), or the grid point nearest x_{t−1} (``"stay"``).
+    """
+    idx = feasible_window(s)
+    fresh = idx[~s.probed[idx]]
+    if len(fresh):
+        return idx, fresh, False
+    if len(idx):
+        return idx, idx, "reprobe"
+    return idx, np.array([int(np.argmin(s.distance_mm))]), "stay"
+
+
 def eq1_objective(
     s: StepState, idx: np.ndarray, theta: float, K_d: float, K_beta: float
 ) -> np.ndarray:
@@ -85,17 +102,8 @@ class GridExact(Solver):
 
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
-        idx = feasible_window(s)
-        fresh = idx[~s.probed[idx]]
-        fallback: str | bool = False
-        pool = fresh
-        if len(pool) == 0:
-            fallback = "reprobe"
-            pool = idx
-        if len(pool) == 0:  # numerically impossible: x_{t-1} itself is feasible
-            i = int(np.argmin(np.hypot(*(s.grid - s.prev_mm).T)))
-            pool = np.array([i])
-            fallback = "stay"
+        _, pool, fallback = candidate_pool(s)
+        fresh = pool if fallback is False else pool[:0]
         g = eq1_objective(s, pool, self.theta, self.K_d, self.K_beta)
         # ties: lowest grid index (pool is sorted ascending)
         order = np.argsort(pool, kind="stable")
