@@ -22,7 +22,6 @@ Run it with ``rasec-opt reproduce --section pareto -j 2 --plot out/pareto``.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
@@ -82,6 +81,10 @@ def pareto_plan(batch: EpisodeBatch, problems: Iterable[str] = ("paper_two_rings
     return plan
 
 
+def _sd(v) -> float:
+    return float(np.std(v, ddof=1)) if len(v) > 1 else 0.0
+
+
 def pareto_rows_from(plan: list, results: dict) -> list[dict[str, Any]]:
     """Rows of the study from the batch's episode summaries (see :func:`pareto_rows`)."""
     rows: list[dict[str, Any]] = []
@@ -97,13 +100,12 @@ def pareto_rows_from(plan: list, results: dict) -> list[dict[str, Any]]:
             M, N = c["M"], c["N"]
             viol = [int(np.sum((np.asarray(e["step_travel_mm"]) > M + 1e-6)
                                | (np.asarray(e["step_rotation_deg"]) > N + 1e-6))) for e in eps]
-            sd = (lambda v: float(np.std(v, ddof=1)) if trials > 1 else 0.0)
             row = {
                 "problem": eps[0]["problem"], "solver": c["solver"], "form": c["form"], "settings": _settings(c),
                 "K": c["K"], "H": c["H"], "M": M, "N": N, "trials": trials,
-                "f1": float(np.mean(f1)), "f1_std": sd(f1),
-                "travel_mm": float(np.mean(trav)), "travel_std": sd(trav),
-                "rotation_deg": float(np.mean(rot)), "rotation_std": sd(rot),
+                "f1": float(np.mean(f1)), "f1_std": _sd(f1),
+                "travel_mm": float(np.mean(trav)), "travel_std": _sd(trav),
+                "rotation_deg": float(np.mean(rot)), "rotation_std": _sd(rot),
                 "violations": float(np.mean(viol)) if c["solver"] != "rasec" else None,
                 "max_step_mm": float(np.mean([max(e["step_travel_mm"]) for e in eps])),
                 "max_step_deg": float(np.mean([max(e["step_rotation_deg"]) for e in eps])),

@@ -82,8 +82,8 @@ class Workspace:
     @cached_property
     def axes(self) -> tuple[np.ndarray, np.ndarray]:
         hx, hy = self.size_mm[0] / 2.0, self.size_mm[1] / 2.0
-        nx = int(round(self.size_mm[0] / self.spacing_mm)) + 1
-        ny = int(round(self.size_mm[1] / self.spacing_mm)) + 1
+        nx = round(self.size_mm[0] / self.spacing_mm) + 1
+        ny = round(self.size_mm[1] / self.spacing_mm) + 1
         return np.linspace(-hx, hx, nx), np.linspace(-hy, hy, ny)
 
     @property

@@ -13,7 +13,8 @@ probe budget (60) and the planner's own estimate {μ ≥ h}.
 from __future__ import annotations
 
 import math
-from typing import Any, Iterable, Sequence
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 import numpy as np
 

@@ -248,15 +248,16 @@ def format_report(rep: dict[str, Any]) -> str:
                 f"{r['paper_row'] or '—'} | {_fmt(r['paper_precision'])} | {_fmt(r['paper_recall'])} | {_fmt(r['paper_f1'])} |")
         lines.append("")
     if "energy" in rep:
-        ras, rasec = rep["energy"]
+        rasec = rep["energy"][1]
         lines += [f"### Fig. 4 — energy terms, two rings ({T} trials)", "",
                   "| solver | F1 | travel (mm) | rotation (deg) |", "|---|---|---|---|"]
         for r in rep["energy"]:
             lines.append(f"| {r['solver']} | {r['f1']:.3f} | {r['travel_mm']:.0f} ± {r['travel_mm_std']:.0f} | "
                          f"{r['rotation_deg']:.0f} ± {r['rotation_deg_std']:.0f} |")
-        lines += ["", f"Reduction by the energy terms: travel {rasec['travel_reduction_pct']:.1f} % "
-                  f"(paper {PAPER_ENERGY['travel_reduction_pct']:.0f} %), rotation {rasec['rotation_reduction_pct']:.1f} % "
-                  f"(paper {PAPER_ENERGY['rotation_reduction_pct']:.1f} %).", ""]
+        reduction = (f"Reduction by the energy terms: travel {rasec['travel_reduction_pct']:.1f} % "
+                     f"(paper {PAPER_ENERGY['travel_reduction_pct']:.0f} %), rotation "
+                     f"{rasec['rotation_reduction_pct']:.1f} % (paper {PAPER_ENERGY['rotation_reduction_pct']:.1f} %).")
+        lines += ["", reduction, ""]
     if "constrained" in rep:
         lines += [f"### Hard constraints vs penalty, two rings ({T} trials)", "",
                   "| robot | M (mm) | N (deg) | solver | form | F1 | travel (mm) | rotation (deg) | violations | worst excess (mm / deg) | M active | N active |",

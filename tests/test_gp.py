@@ -82,7 +82,7 @@ def test_tp_training_R_refits():
     gp.add([-8, 6], 0.5)
     R = np.sqrt(((gp.X[:, None] - gp.X[None]) ** 2).sum(-1)).max()
     assert gp.kernel.R_mm == pytest.approx(R)
-    mu, var = dense_posterior(gp.kernel, gp.X, gp.y, GRID, gp.noise_var, 0.0)
+    mu, _ = dense_posterior(gp.kernel, gp.X, gp.y, GRID, gp.noise_var, 0.0)
     np.testing.assert_allclose(gp.mean, mu, atol=1e-8)
 
 

@@ -230,9 +230,7 @@ def test_bad_options_are_named():
 
 def test_pareto_rows_pair_seeds_and_summarise(monkeypatch, tmp_path):
     """The study's plumbing on a fake episode runner: pairing, references, summary, plot."""
-    from rasec_opt import pareto
-
-    from rasec_opt import bench
+    from rasec_opt import bench, pareto
 
     calls = []
 

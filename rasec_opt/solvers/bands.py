@@ -64,18 +64,16 @@ Only the StepState is read — never the phantom. Deterministic.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from scipy import ndimage
 
 from ..acquisition import StepState
-from .base import register
 from ..kernels import _sqdist
+from .base import register
 from .edge import Edge, _nearest
 from .scoring import _check_nonneg
 
-__all__ = ["Bands", "fit_box", "band_estimate"]
+__all__ = ["Bands", "band_estimate", "fit_box"]
 
 
 def _rot(P: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -270,7 +268,7 @@ class Bands(Edge):
     def estimate(self, s: StepState) -> np.ndarray | None:
         try:
             region, _ = band_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm, self.area_weight)
-        except Exception:  # never reach the user mid-episode; the GP mean is the fallback
+        except Exception:  # noqa: BLE001  never reach the user mid-episode; the GP mean is the fallback
             return None
         h = s.level
         return np.where(region, np.maximum(s.mu, h), np.minimum(s.mu, h - 1e-6))

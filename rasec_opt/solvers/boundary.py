@@ -35,8 +35,8 @@ import time
 import numpy as np
 from scipy.special import ndtr
 
-from ..kernels import _sqdist
 from ..acquisition import StepState, normalize
+from ..kernels import _sqdist
 from .base import Proposal, Solver, register
 from .grid_exact import candidate_pool
 from .scoring import _check_nonneg

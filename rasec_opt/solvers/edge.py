@@ -166,7 +166,7 @@ class Edge(Solver):
 
 def _nearest(s: StepState, p: np.ndarray) -> int:
     """Grid index nearest to ``p`` (mm); exact halves round towards the lower index."""
-    ny, nx = s.shape if s.shape is not None else (int(round(math.sqrt(len(s.grid)))),) * 2
+    ny, nx = s.shape if s.shape is not None else (round(math.sqrt(len(s.grid))),) * 2
     x0, y0 = s.grid[0]
     hs = s.spacing_mm
     ix = int(np.clip(math.floor((p[0] - x0) / hs + 0.5 - 1e-9), 0, nx - 1))
