@@ -148,6 +148,8 @@ def _cmd_run(args) -> int:
     from .plots import plot_map
 
     problem = _problem_with_flags(args)
+    if problem.random_layout is not None:  # as in bench: the seed draws the layout too
+        problem = problem.with_layout(args.seed)
     opts = _parse_options(args.option)
     t0 = time.perf_counter()
     res = run_episode(problem, args.solver, seed=args.seed, solver_options=opts)
