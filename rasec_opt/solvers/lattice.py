@@ -11,7 +11,7 @@ import numpy as np
 
 from ..acquisition import StepState
 from ..kernels import _sqdist
-from .bands import Bands, _box_sd, band_estimate
+from .bands import Bands, _box_sd, _rot, band_estimate
 from .base import register
 from .scoring import _check_nonneg
 
@@ -40,7 +40,9 @@ class Lattice(Bands):
 
     def __init__(self, dx_mm: float = 15.0, dy_mm: float = 6.0, ox_mm: float = 7.5, oy_mm: float = 3.0,
                  skip_inside_mm: float = 2.0, cover_mm: float = 2.5, split_width_mm: float = 13.0,
-                 split_mm: float = 3.0,
+                 split_mm: float = 3.0, side_weight: float = 1.0, open_side_mm: float = 8.0,
+                 station_mm: float = 4.0, prune: bool = False, min_band_mm: tuple = (19.0, 5.5),
+                 max_angle_deg: float = 20.0, margin_mm: float = 0.5, gap_mm: float = 1.5,
                  along_weight: float = 0.5, w_explore: float = 0.7, done_mm: float = 1.5,
                  K_d: float = 0.0, K_beta: float = 0.0, explore_mm: float = 100.0, y_scale: float = 2.0,
                  pin_weight: float = 2.0, band_mm: float = 0.75, angle_step_deg: float = 0.5,
@@ -57,6 +59,14 @@ class Lattice(Bands):
         self.cover_mm = _check_nonneg("cover_mm", cover_mm)
         self.split_width_mm = _check_nonneg("split_width_mm", split_width_mm)
         self.split_mm = _check_nonneg("split_mm", split_mm)
+        self.side_weight = _check_nonneg("side_weight", side_weight)
+        self.open_side_mm = _check_nonneg("open_side_mm", open_side_mm)
+        self.station_mm = _check_nonneg("station_mm", station_mm) or 1.0
+        self.prune = bool(prune)
+        self.min_band_mm = (float(min_band_mm[0]), float(min_band_mm[1]))
+        self.max_angle_deg = _check_nonneg("max_angle_deg", max_angle_deg)
+        self.margin_mm = _check_nonneg("margin_mm", margin_mm)
+        self.gap_mm = _check_nonneg("gap_mm", gap_mm)
         self._lat: np.ndarray | None = None
 
     def options(self):
@@ -64,7 +74,10 @@ class Lattice(Bands):
         o.pop("ras_probes", None)
         o.update(dx_mm=self.dx_mm, dy_mm=self.dy_mm, ox_mm=self.ox_mm, oy_mm=self.oy_mm,
                  skip_inside_mm=self.skip_inside_mm, cover_mm=self.cover_mm,
-                 split_width_mm=self.split_width_mm, split_mm=self.split_mm)
+                 split_width_mm=self.split_width_mm, split_mm=self.split_mm, side_weight=self.side_weight,
+                 open_side_mm=self.open_side_mm, station_mm=self.station_mm,
+                 prune=self.prune, min_band_mm=list(self.min_band_mm), max_angle_deg=self.max_angle_deg,
+                 margin_mm=self.margin_mm, gap_mm=self.gap_mm)
         return o
 
     def reset(self, problem, rng) -> None:
@@ -91,7 +104,53 @@ class Lattice(Bands):
             for f in fits:
                 if f is not None and keep.any():
                     keep &= _box_sd(P, f[0], f[1]) > -self.skip_inside_mm
+        if self.prune and keep.any() and len(X):
+            keep[keep] = self._hideable(s, P[keep], fits)
         return P[keep]
+
+    def _hideable(self, s: StepState, P: np.ndarray, fits) -> np.ndarray:
+        """Which points of P lie in some empty placement of the smallest band.
+
+        A placement is a ``min_band_mm`` rectangle (centre on the grid, angle in
+        ±``max_angle_deg`` step 5°) inside the workspace less ``margin_mm``,
+        containing no probe and no point of a fitted box grown by ``gap_mm``.
+        A lattice point in no such placement cannot reveal a new band: skip it.
+        """
+        G = s.grid
+        X = s.gp.X
+        lo, hi = G.min(axis=0) + self.margin_mm, G.max(axis=0) - self.margin_mm
+        L, W = self.min_band_mm
+        need = np.zeros(len(P), dtype=bool)
+        # blockers: probes, and fitted boxes sampled on the grid, grown by the gap
+        B = [X]
+        for f in fits or ():
+            if f is not None:
+                inb = _box_sd(G, f[0], f[1]) < self.gap_mm
+                B.append(G[inb])
+        B = np.vstack(B)
+        for a in np.deg2rad(np.arange(-self.max_angle_deg, self.max_angle_deg + 1e-9, 5.0)):
+            c, sn = math.cos(a), math.sin(a)
+            hx = 0.5 * (L * abs(c) + W * abs(sn))
+            hy = 0.5 * (L * abs(sn) + W * abs(c))
+            C = G[(G[:, 0] - hx >= lo[0]) & (G[:, 0] + hx <= hi[0]) & (G[:, 1] - hy >= lo[1]) & (G[:, 1] + hy <= hi[1])]
+            if not len(C):
+                continue
+            empty = np.ones(len(C), dtype=bool)
+            for k in range(0, len(B), 512):
+                d = B[None, k:k + 512, :] - C[:, None, :]
+                u = c * d[..., 0] + sn * d[..., 1]
+                v = -sn * d[..., 0] + c * d[..., 1]
+                empty &= ~np.any((np.abs(u) < 0.5 * L) & (np.abs(v) < 0.5 * W), axis=1)
+            C = C[empty]
+            if not len(C):
+                continue
+            d = P[:, None, :] - C[None, :, :]
+            u = c * d[..., 0] + sn * d[..., 1]
+            v = -sn * d[..., 0] + c * d[..., 1]
+            need |= np.any((np.abs(u) <= 0.5 * L) & (np.abs(v) <= 0.5 * W), axis=1)
+            if need.all():
+                break
+        return need
 
     def values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:
         X = s.gp.X
@@ -107,6 +166,10 @@ class Lattice(Bands):
             value = 1e3 - d - 1e-3 * s.distance_mm
             return value, np.zeros(N, dtype=int)
         value, kind = super().values(s)
+        if fits and self.side_weight > 0 and len(X):
+            sv = self._side_values(s, fits)
+            kind = np.where(sv > value, 2, kind)
+            value = np.maximum(value, sv)
         if fits and self.split_width_mm > 0 and len(X):
             dn = np.sqrt(_sqdist(s.grid, X).min(axis=1))
             for f in fits:
@@ -119,3 +182,56 @@ class Lattice(Bands):
                     kind = np.where(sp > value, 1, kind)
                     value = np.maximum(value, sp)
         return value, kind
+
+    def _side_values(self, s: StepState, fits) -> np.ndarray:
+        """Bisection of each fitted side's uncertainty interval (the box model).
+
+        For a side, w = distance from the outermost soft probe of the box to the
+        nearest hard probe beyond it in the side's slab (``open_side_mm`` when
+        there is none); a probe at the interval's middle halves w for the whole
+        side. Value = side_weight x w x side length / 10 x min(1, d / station_mm),
+        d the distance to the nearest probe, on grid points within ``band_mm``
+        of the middle line, so one side gets probes at several stations.
+        """
+        X, y, h = s.gp.X, s.gp.y, s.level
+        G = s.grid
+        out = np.zeros(len(G))
+        soft = y >= h
+        dn = np.sqrt(_sqdist(G, X).min(axis=1))
+        th_all = np.array([f[0] for f in fits if f is not None])
+        if len(th_all) == 0:
+            return out
+        for f in fits:
+            if f is None:
+                continue
+            t, box = f[0], f[1]
+            ux, vx = _rot(X, np.array([t]))
+            ux, vx = ux[0], vx[0]
+            ug, vg = _rot(G, np.array([t]))
+            ug, vg = ug[0], vg[0]
+            e = 1e-6
+            mine = soft & (ux >= box[0] - e) & (ux <= box[1] + e) & (vx >= box[2] - e) & (vx <= box[3] + e)
+            if not mine.any():
+                continue
+            us0, us1, vs0, vs1 = ux[mine].min(), ux[mine].max(), vx[mine].min(), vx[mine].max()
+            hard = ~soft
+            # (normal coordinate of points, of the grid, sign, soft extent, slab coordinate, slab lo/hi)
+            sides = [
+                (ux, ug, +1.0, us1, vx, vg, vs0, vs1),
+                (ux, ug, -1.0, us0, vx, vg, vs0, vs1),
+                (vx, vg, +1.0, vs1, ux, ug, us0, us1),
+                (vx, vg, -1.0, vs0, ux, ug, us0, us1),
+            ]
+            for nX, nG, sg, ext, aX, aG, lo, hi in sides:
+                inslab = hard & (aX >= lo - e) & (aX <= hi + e) & (sg * (nX - ext) > 0)
+                w = float((sg * (nX[inslab] - ext)).min()) if inslab.any() else self.open_side_mm
+                if w <= self.done_mm:
+                    continue
+                target = ext + sg * 0.5 * w
+                length = max(hi - lo, 1.0)
+                near = (np.abs(nG - target) <= self.band_mm + 0.5 * s.spacing_mm) & (aG >= lo - 1.0) & (aG <= hi + 1.0)
+                if not near.any():
+                    continue
+                val = self.side_weight * w * length / 10.0 * np.minimum(1.0, dn / self.station_mm)
+                out = np.where(near, np.maximum(out, val), out)
+        return out
