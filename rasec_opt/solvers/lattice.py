@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from ..acquisition import StepState
+from ..acquisition import StepState, normalize
 from ..kernels import _sqdist
 from .bands import Bands, _box_sd, _rot, band_estimate
 from .base import register
@@ -40,10 +40,10 @@ class Lattice(Bands):
 
     def __init__(self, dx_mm: float = 15.0, dy_mm: float = 6.0, ox_mm: float = 7.5, oy_mm: float = 3.0,
                  skip_inside_mm: float = 2.0, cover_mm: float = 2.5, split_width_mm: float = 13.0,
-                 split_mm: float = 3.0, side_weight: float = 1.0, open_side_mm: float = 8.0,
+                 split_mm: float = 3.0, side_weight: float = 0.0, open_side_mm: float = 8.0,
                  station_mm: float = 4.0, prune: bool = False, min_band_mm: tuple = (19.0, 5.5),
                  max_angle_deg: float = 20.0, margin_mm: float = 0.5, gap_mm: float = 1.5,
-                 along_weight: float = 0.5, w_explore: float = 0.7, done_mm: float = 1.5,
+                 along_weight: float = 0.5, w_explore: float = 0.3, done_mm: float = 1.5,
                  K_d: float = 0.0, K_beta: float = 0.0, explore_mm: float = 100.0, y_scale: float = 2.0,
                  pin_weight: float = 2.0, band_mm: float = 0.75, angle_step_deg: float = 0.5,
                  tau_mm: float = 0.3, open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05):
@@ -163,7 +163,13 @@ class Lattice(Bands):
         if len(R):
             # go to (towards, under hard limits) the nearest remaining lattice point
             d = np.sqrt(_sqdist(s.grid, R).min(axis=1))
-            value = 1e3 - d - 1e-3 * s.distance_mm
+            if math.isfinite(s.max_step_mm) or math.isfinite(s.max_base_rotation_deg):
+                # under hard limits: step towards the nearest remaining lattice point
+                value = 1.0 - d / max(float(d.max()), 1e-9) + 1e-3 * (d < 0.5)
+            else:
+                # lattice points only (value 1, nearest first); 0 elsewhere, so K_d, K_beta < 1
+                # order the tour but never pull the probe off the lattice
+                value = np.where(d < 0.5, 1.0 - 1e-4 * normalize(s.distance_mm), 0.0)
             return value, np.zeros(N, dtype=int)
         value, kind = super().values(s)
         if fits and self.side_weight > 0 and len(X):
