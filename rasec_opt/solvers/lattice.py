@@ -11,11 +11,14 @@ import numpy as np
 
 from ..acquisition import StepState, normalize
 from ..kernels import _sqdist
-from .bands import Bands, _box_sd, _rot, band_estimate
+from scipy import ndimage
+
+from .bands import Bands, _box_sd, _in_box, _rot
+from .edge import Edge, _nearest
 from .base import register
 from .scoring import _check_nonneg
 
-__all__ = ["Lattice", "staggered_lattice"]
+__all__ = ["Lattice", "band_estimate_limited", "fit_box_limited", "staggered_lattice"]
 
 
 def staggered_lattice(half_mm: tuple[float, float] = (25.0, 25.0), dx_mm: float = 15.0, dy_mm: float = 6.0,
@@ -34,6 +37,116 @@ def staggered_lattice(half_mm: tuple[float, float] = (25.0, 25.0), dx_mm: float 
     return P[(np.abs(P[:, 0]) <= hx) & (np.abs(P[:, 1]) <= hy)]
 
 
+def fit_box_limited(S: np.ndarray, H: np.ndarray, max_angle_deg: float = 20.0, angle_step_deg: float = 0.5, tau_mm: float = 0.3,
+            open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05):
+    """``bands.fit_box`` with the box angle limited to ±``max_angle_deg`` (mod 90°).
+
+    A copy of :func:`rasec_opt.solvers.bands.fit_box` (which searches all of
+    [−90°, 90°)) with the prior that bands are rotated at most ``max_angle_deg``.
+
+    Returns ``(theta_rad, (u0, u1, v0, v1), margin_mm)`` or ``None`` when no angle
+    keeps every point of H out of the soft bounding box (margin < 0).
+    """
+    a = np.arange(-90.0, 90.0, angle_step_deg)
+    a = a[(np.abs(a) <= max_angle_deg + 1e-9) | (np.abs(np.abs(a) - 90.0) <= max_angle_deg + 1e-9)]
+    th = np.deg2rad(a)
+    us, vs = _rot(S, th)
+    umin, umax, vmin, vmax = us.min(1), us.max(1), vs.min(1), vs.max(1)
+    if len(H):
+        uh, vh = _rot(H, th)
+        m = np.maximum.reduce([uh - umax[:, None], umin[:, None] - uh, vh - vmax[:, None], vmin[:, None] - vh])
+        mmin = m.min(1)
+        z = -np.minimum(m, cap_mm) / tau_mm
+        zmax = z.max(1, keepdims=True)
+        soft = -tau_mm * (zmax[:, 0] + np.log(np.exp(z - zmax).sum(1)))
+        # small preference for compact boxes breaks plateaus
+        soft = soft - area_weight * (umax - umin) * (vmax - vmin) / 100.0
+        ok = mmin > 0
+        if not ok.any():
+            return None
+        soft = np.where(ok, soft, -np.inf)
+        j = int(np.argmax(soft))
+    else:
+        j = int(np.argmin((umax - umin) * (vmax - vmin)))
+        mmin = np.full(len(th), np.inf)
+    t = float(th[j])
+    u0, u1, v0, v1 = float(umin[j]), float(umax[j]), float(vmin[j]), float(vmax[j])
+    box = [u0 - open_mm, u1 + open_mm, v0 - open_mm, v1 + open_mm]
+    if len(H):
+        uh, vh = uh[j], vh[j]
+        eps = 1e-6
+        inv = (vh >= v0 - eps) & (vh <= v1 + eps)
+        inu = (uh >= u0 - eps) & (uh <= u1 + eps)
+        if np.any(inv & (uh > u1)):
+            box[1] = 0.5 * (u1 + uh[inv & (uh > u1)].min())
+        if np.any(inv & (uh < u0)):
+            box[0] = 0.5 * (u0 + uh[inv & (uh < u0)].max())
+        if np.any(inu & (vh > v1)):
+            box[3] = 0.5 * (v1 + vh[inu & (vh > v1)].min())
+        if np.any(inu & (vh < v0)):
+            box[2] = 0.5 * (v0 + vh[inu & (vh < v0)].max())
+        # repair: constraints still inside (corners) move the nearest side half-way
+        for _ in range(4):
+            inside = (uh > box[0]) & (uh < box[1]) & (vh > box[2]) & (vh < box[3])
+            if not inside.any():
+                break
+            for q in np.flatnonzero(inside):
+                cand = [(uh[q] - u1, 1), (u0 - uh[q], 0), (vh[q] - v1, 3), (v0 - vh[q], 2)]
+                d, side = max(cand)
+                if d <= 0:
+                    continue
+                if side == 1:
+                    box[1] = min(box[1], 0.5 * (u1 + uh[q]))
+                elif side == 0:
+                    box[0] = max(box[0], 0.5 * (u0 + uh[q]))
+                elif side == 3:
+                    box[3] = min(box[3], 0.5 * (v1 + vh[q]))
+                else:
+                    box[2] = max(box[2], 0.5 * (v0 + vh[q]))
+    return t, tuple(box), float(mmin[j])
+
+
+def band_estimate_limited(s: StepState, max_angle_deg: float = 20.0, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
+                  min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05) -> tuple[np.ndarray, list]:
+    """``bands.band_estimate`` with :func:`fit_box_limited` (angle prior ±``max_angle_deg``)."""
+    X, y, h = s.gp.X, s.gp.y, s.level
+    N = len(s.grid)
+    mu_reg = s.mu >= h
+    if len(X) == 0:
+        return mu_reg, []
+    soft = y >= h
+    if not soft.any():
+        return np.zeros(N, dtype=bool), []
+    if s.shape is None:
+        return mu_reg, []
+    ny, nx = s.shape
+    lab, _ = ndimage.label(mu_reg.reshape(ny, nx))
+    lab = lab.ravel()
+    idx = np.array([_nearest(s, p) for p in X], dtype=int)
+    cl = lab[idx].copy()
+    # soft probes outside every component get their own cluster
+    nxt = int(lab.max()) + 1
+    for i in np.flatnonzero(soft & (cl == 0)):
+        cl[i] = nxt
+        nxt += 1
+    region = np.zeros(N, dtype=bool)
+    fits = []
+    for c in sorted(set(cl[soft].tolist())):
+        mine = soft & (cl == c)
+        S = X[mine]
+        H = X[~mine]
+        fit = fit_box_limited(S, H, max_angle_deg, angle_step_deg, tau_mm, open_mm, cap_mm, area_weight) if mine.sum() >= min_soft else None
+        fits.append(fit)
+        if fit is None:
+            if c < lab.max() + 1 and c > 0:
+                region |= lab == c
+            else:
+                region[idx[mine]] = True
+            continue
+        region |= _in_box(s.grid, fit[0], fit[1])
+    return region, fits
+
+
 @register("lattice")
 class Lattice(Bands):
     """Staggered-lattice exploration, then ``bands``' edge pinning (module docstring)."""
@@ -42,7 +155,7 @@ class Lattice(Bands):
                  skip_inside_mm: float = 2.0, cover_mm: float = 2.5, split_width_mm: float = 13.0,
                  split_mm: float = 3.0, side_weight: float = 0.0, open_side_mm: float = 8.0,
                  station_mm: float = 4.0, prune: bool = False, min_band_mm: tuple = (19.0, 5.5),
-                 max_angle_deg: float = 20.0, margin_mm: float = 0.5, gap_mm: float = 1.5,
+                 angle_prior_deg: float = 20.0, max_angle_deg: float = 20.0, margin_mm: float = 0.5, gap_mm: float = 1.5,
                  along_weight: float = 0.5, w_explore: float = 0.3, done_mm: float = 1.5,
                  K_d: float = 0.0, K_beta: float = 0.0, explore_mm: float = 100.0, y_scale: float = 2.0,
                  pin_weight: float = 2.0, band_mm: float = 0.75, angle_step_deg: float = 0.5,
@@ -63,6 +176,7 @@ class Lattice(Bands):
         self.open_side_mm = _check_nonneg("open_side_mm", open_side_mm)
         self.station_mm = _check_nonneg("station_mm", station_mm) or 1.0
         self.prune = bool(prune)
+        self.angle_prior_deg = _check_nonneg("angle_prior_deg", angle_prior_deg)
         self.min_band_mm = (float(min_band_mm[0]), float(min_band_mm[1]))
         self.max_angle_deg = _check_nonneg("max_angle_deg", max_angle_deg)
         self.margin_mm = _check_nonneg("margin_mm", margin_mm)
@@ -76,7 +190,7 @@ class Lattice(Bands):
                  skip_inside_mm=self.skip_inside_mm, cover_mm=self.cover_mm,
                  split_width_mm=self.split_width_mm, split_mm=self.split_mm, side_weight=self.side_weight,
                  open_side_mm=self.open_side_mm, station_mm=self.station_mm,
-                 prune=self.prune, min_band_mm=list(self.min_band_mm), max_angle_deg=self.max_angle_deg,
+                 prune=self.prune, angle_prior_deg=self.angle_prior_deg, min_band_mm=list(self.min_band_mm), max_angle_deg=self.max_angle_deg,
                  margin_mm=self.margin_mm, gap_mm=self.gap_mm)
         return o
 
@@ -157,8 +271,7 @@ class Lattice(Bands):
         N = len(s.grid)
         fits = None
         if len(X) and (s.gp.y >= s.level).any():
-            _, fits = band_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm,
-                                    self.area_weight)
+            _, fits = self._estimate(s)
         R = self.remaining(s, fits)
         if len(R):
             # go to (towards, under hard limits) the nearest remaining lattice point
@@ -171,7 +284,24 @@ class Lattice(Bands):
                 # order the tour but never pull the probe off the lattice
                 value = np.where(d < 0.5, 1.0 - 1e-4 * normalize(s.distance_mm), 0.0)
             return value, np.zeros(N, dtype=int)
-        value, kind = super().values(s)
+        value, kind = Edge.values(self, s)   # straddling-pair bisection + empty-circle baseline
+        if self.explore_mm < 50.0:           # bands' ellipse exploration (off by default)
+            sc = np.array([1.0, self.y_scale])
+            d = np.sqrt(_sqdist(s.grid * sc, X * sc).min(axis=1))
+            if (d > self.explore_mm).any():
+                return np.where(d > self.explore_mm, 1e3 + d, 0.0), np.zeros(N, dtype=int)
+        if self.pin_weight > 0 and fits:     # bands' pinning of the fitted box edges
+            soft = s.gp.y >= s.level
+            ds = np.sqrt(_sqdist(s.grid, X[soft]).min(axis=1)) if soft.any() else np.full(N, 50.0)
+            dh = np.sqrt(_sqdist(s.grid, X[~soft]).min(axis=1)) if (~soft).any() else np.full(N, 50.0)
+            loc = np.minimum(ds, dh)
+            for f in fits:
+                if f is None:
+                    continue
+                edge = np.abs(_box_sd(s.grid, f[0], f[1])) <= self.band_mm
+                pin = np.where(edge & (loc > self.done_mm), self.pin_weight * loc, 0.0)
+                kind = np.where(pin > value, 1, kind)
+                value = np.maximum(value, pin)
         if fits and self.side_weight > 0 and len(X):
             sv = self._side_values(s, fits)
             kind = np.where(sv > value, 2, kind)
@@ -241,3 +371,15 @@ class Lattice(Bands):
                 val = self.side_weight * w * length / 10.0 * np.minimum(1.0, dn / self.station_mm)
                 out = np.where(near, np.maximum(out, val), out)
         return out
+
+    def _estimate(self, s: StepState):
+        return band_estimate_limited(s, self.angle_prior_deg, self.angle_step_deg, self.tau_mm, self.open_mm, 2,
+                                     self.cap_mm, self.area_weight)
+
+    def estimate(self, s: StepState) -> np.ndarray | None:
+        try:
+            region, _ = self._estimate(s)
+        except Exception:  # never reach the user mid-episode; the GP mean is the fallback
+            return None
+        h = s.level
+        return np.where(region, np.maximum(s.mu, h), np.minimum(s.mu, h - 1e-6))
