@@ -34,6 +34,8 @@ DEFAULT_SOLVERS: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("boundary", "boundary", {}),
     ("bands", "bands", {}),
     ("bands K=0.5", "bands", {"K_d": 0.5, "K_beta": 0.5}),
+    ("lattice", "lattice", {}),
+    ("lattice K=0.5", "lattice", {"K_d": 0.5, "K_beta": 0.5}),
 )
 
 FIXED = ("paper_two_rings", "paper_three_rings")

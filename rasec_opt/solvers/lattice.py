@@ -152,7 +152,7 @@ class Lattice(Bands):
     """Staggered-lattice exploration, then ``bands``' edge pinning (module docstring)."""
 
     def __init__(self, dx_mm: float = 15.0, dy_mm: float = 6.0, ox_mm: float = 7.5, oy_mm: float = 3.0,
-                 skip_inside_mm: float = 2.0, cover_mm: float = 2.5, split_width_mm: float = 13.0,
+                 skip_inside_mm: float = 2.0, cover_mm: float = 3.5, split_width_mm: float = 13.0,
                  split_mm: float = 3.0, side_weight: float = 0.0, open_side_mm: float = 8.0,
                  station_mm: float = 4.0, prune: bool = False, min_band_mm: tuple = (19.0, 5.5),
                  angle_prior_deg: float = 20.0, max_angle_deg: float = 20.0, margin_mm: float = 0.5, gap_mm: float = 1.5,
