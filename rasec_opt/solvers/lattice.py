@@ -30,7 +30,7 @@ def staggered_lattice(half_mm: tuple[float, float] = (25.0, 25.0), dx_mm: float 
     pts = set()
     for k, yy in enumerate(np.arange(-hy + oy_mm, hy + 1e-9, dy_mm)):
         off = 0.5 * dx_mm * (k % 2)
-        for xx in np.arange(-hx + ox_mm + off - dx_mm, hx + 1e-9, dx_mm):
+        for xx in np.arange(-hx + ox_mm + off, hx + 1e-9, dx_mm):
             if -hx <= xx <= hx:
                 pts.add((spacing_mm * round(xx / spacing_mm), spacing_mm * round(yy / spacing_mm)))
     P = np.array(sorted(pts), dtype=float).reshape(-1, 2)

@@ -1,0 +1,106 @@
+"""Issue 8 ``lattice`` solver: staggered-lattice exploration + bands' edge pinning."""
+
+import numpy as np
+import pytest
+
+from rasec_opt.episode import run_episode
+from rasec_opt.phantoms import Phantom, Rect
+from rasec_opt.planner import Planner
+from rasec_opt.problem import load_problem
+from rasec_opt.solvers import SolverError, make_solver, solver_names
+from rasec_opt.solvers.lattice import fit_box_limited, staggered_lattice
+
+OPTS = [{}, {"K_d": 0.5, "K_beta": 0.5}]
+IDS = ["lattice", "lattice-energy"]
+
+
+@pytest.fixture(scope="module")
+def two_rings():
+    return load_problem("paper_two_rings")
+
+
+def test_registered_and_options_checked():
+    assert "lattice" in solver_names()
+    with pytest.raises(SolverError):
+        make_solver("lattice", dx_mm=0.0)
+    with pytest.raises(SolverError):
+        make_solver("lattice", cover_mm=-1.0)
+    assert make_solver("lattice").options()["dx_mm"] == 15.0
+
+
+def test_lattice_hits_every_band_of_the_random_family():
+    """24 points; every band of random layouts 1000..1099 contains a lattice point."""
+    P = staggered_lattice()
+    assert len(P) == 24
+    assert np.all(np.abs(P) <= 25) and np.all(P == np.round(P))
+    base = load_problem("random_rings")
+    for seed in range(1000, 1100):
+        for r in base.with_layout(seed).phantom.regions:
+            assert np.any(r.classify(P) >= 0), seed
+
+
+@pytest.mark.parametrize("opts", OPTS, ids=IDS)
+def test_deterministic_in_workspace(two_rings, opts):
+    a = run_episode(two_rings, "lattice", seed=3, n_probes=30, solver_options=opts, record_every_step=False)
+    b = run_episode(two_rings, "lattice", seed=3, n_probes=30, solver_options=opts, record_every_step=False)
+    np.testing.assert_array_equal(a.probes, b.probes)
+    assert a.final["f1"] == b.final["f1"]
+    P = a.probes[:, :2]
+    assert np.all(np.abs(P) <= 25.0 + 1e-9)
+    assert len(np.unique(P, axis=0)) == len(P)
+
+
+def test_lattice_comes_first(two_rings):
+    """Without limits, the probes after the start are lattice points until the lattice is done or explained."""
+    r = run_episode(two_rings, "lattice", seed=0, n_probes=12, record_every_step=False)
+    L = {tuple(p) for p in staggered_lattice()}
+    assert all(tuple(p) in L for p in r.probes[1:, :2])
+
+
+@pytest.mark.parametrize("opts", OPTS, ids=IDS)
+def test_hard_limits_respected(two_rings, opts):
+    p = two_rings.with_overrides(max_step_mm=6.0, max_base_rotation_deg=4.0)
+    r = run_episode(p, "lattice", seed=1, n_probes=20, solver_options=opts, record_every_step=False)
+    assert r.violations["steps"] == 0
+    assert np.all(r.step_travel_mm <= 6.0 + 1e-6)
+    assert np.all(r.step_rotation_deg <= 4.0 + 1e-6)
+    assert len(np.unique(r.probes[:, :2], axis=0)) > 15  # it moves on, not stuck re-probing
+
+
+def test_does_not_read_the_phantom(two_rings):
+    """Different phantoms, same told values -> same proposals and the same estimate."""
+    other = Phantom((Rect((5, 5), (8, 20), 30.0),), 1.0, 0.0)
+    pa = Planner(two_rings, "lattice", seed=2)
+    pb = Planner(two_rings.with_overrides(phantom=other), "lattice", seed=2)
+    for _ in range(35):
+        qa, qb = pa.ask(), pb.ask()
+        np.testing.assert_array_equal(qa.point_mm, qb.point_mm)
+        v = float(two_rings.phantom.softness(qa.point_mm[None, :])[0])
+        pa.tell(qa.point_mm, v)
+        pb.tell(qb.point_mm, v)
+    np.testing.assert_array_equal(pa.region_mean()[0], pb.region_mean()[0])
+    assert pa.region_mask().any()
+
+
+def test_fit_box_limited_keeps_the_angle_prior():
+    """Two soft points on a 45° diagonal: the full search would tilt the box; the prior keeps |θ| <= 20° (mod 90)."""
+    S = np.array([[0.0, 0.0], [6.0, 6.0], [3.0, 3.0]])
+    H = np.array([[6.0, 0.0], [0.0, 6.0]])
+    fit = fit_box_limited(S, H, max_angle_deg=20.0)
+    if fit is not None:
+        a = abs(np.rad2deg(fit[0]))
+        assert min(a, abs(a - 90.0)) <= 20.0 + 1e-9
+    t = np.deg2rad(10.0)
+    R = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+    S = np.array([[-14.5, 4.5], [14.5, 4.5], [-14.5, -4.5], [14.5, -4.5], [0, 0]]) @ R.T
+    H = np.array([[-14.5, 5.5], [14.5, 5.5], [-14.5, -5.5], [14.5, -5.5], [-15.5, 0], [15.5, 0]]) @ R.T
+    th, box, _ = fit_box_limited(S, H)
+    assert abs(np.rad2deg(th) - 10.0) < 1.0
+    np.testing.assert_allclose(box, [-15.0, 15.0, -5.0, 5.0], atol=0.6)
+
+
+def test_regression_random_layout_1003():
+    """random_rings layout 1003 (a tuning layout), seed 1003, 60 probes: measured 0.97 (bands: 0.977)."""
+    p = load_problem("random_rings").with_layout(1003)
+    f = run_episode(p, "lattice", seed=1003, record_every_step=False).final["f1"]
+    assert f > 0.95
