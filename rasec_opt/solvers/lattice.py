@@ -107,8 +107,16 @@ def fit_box_limited(S: np.ndarray, H: np.ndarray, max_angle_deg: float = 20.0, a
 
 
 def band_estimate_limited(s: StepState, max_angle_deg: float = 20.0, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
-                  min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05) -> tuple[np.ndarray, list]:
-    """``bands.band_estimate`` with :func:`fit_box_limited` (angle prior ±``max_angle_deg``)."""
+                  min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05, merge_mm: float = 0.0,
+                  max_band_mm: tuple = (35.0, 12.0)) -> tuple[np.ndarray, list]:
+    """``bands.band_estimate`` with :func:`fit_box_limited` (angle prior ±``max_angle_deg``).
+
+    With ``merge_mm`` > 0, clusters (components of {μ ≥ h}) whose soft probes
+    are within ``merge_mm`` are merged when their union still fits one box
+    with no other probe inside and at most ``max_band_mm`` (+2 mm) in size:
+    the GP's mean fragments a band along a pinned edge (a row of soft probes
+    1 mm inside it forms its own component), which the box model repairs.
+    """
     X, y, h = s.gp.X, s.gp.y, s.level
     N = len(s.grid)
     mu_reg = s.mu >= h
@@ -129,6 +137,8 @@ def band_estimate_limited(s: StepState, max_angle_deg: float = 20.0, angle_step_
     for i in np.flatnonzero(soft & (cl == 0)):
         cl[i] = nxt
         nxt += 1
+    if merge_mm > 0:
+        cl = _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, max(angle_step_deg, 1.0))
     region = np.zeros(N, dtype=bool)
     fits = []
     for c in sorted(set(cl[soft].tolist())):
@@ -147,6 +157,39 @@ def band_estimate_limited(s: StepState, max_angle_deg: float = 20.0, angle_step_
     return region, fits
 
 
+def _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, angle_step_deg):
+    cl = cl.copy()
+    tried: set = set()
+    L, W = max_band_mm
+    for _ in range(20):
+        labs = sorted(set(cl[soft].tolist()))
+        best = None
+        for i, a in enumerate(labs):
+            A = X[soft & (cl == a)]
+            for b in labs[i + 1:]:
+                if (a, b) in tried:
+                    continue
+                B = X[soft & (cl == b)]
+                d = float(np.sqrt(_sqdist(A, B).min()))
+                if d <= merge_mm and (best is None or d < best[0]):
+                    best = (d, a, b)
+        if best is None:
+            break
+        _, a, b = best
+        tried.add((a, b))
+        union = soft & ((cl == a) | (cl == b))
+        fit = fit_box_limited(X[union], X[~union], max_angle_deg, angle_step_deg, open_mm=0.0)
+        if fit is None:
+            continue
+        u0, u1, v0, v1 = fit[1]
+        du, dv = u1 - u0, v1 - v0
+        if min(du, dv) > W + 2.0 or max(du, dv) > L + 2.0:
+            continue
+        cl[cl == b] = a
+        tried = {p for p in tried if b not in p}
+    return cl
+
+
 @register("lattice")
 class Lattice(Bands):
     """Staggered-lattice exploration, then ``bands``' edge pinning (module docstring)."""
@@ -155,7 +198,7 @@ class Lattice(Bands):
                  skip_inside_mm: float = 2.0, cover_mm: float = 3.5, split_width_mm: float = 13.0,
                  split_mm: float = 3.0, side_weight: float = 0.0, open_side_mm: float = 8.0,
                  station_mm: float = 4.0, prune: bool = False, min_band_mm: tuple = (19.0, 5.5),
-                 angle_prior_deg: float = 20.0, max_angle_deg: float = 20.0, margin_mm: float = 0.5, gap_mm: float = 1.5,
+                 angle_prior_deg: float = 20.0, merge_mm: float = 6.0, max_angle_deg: float = 20.0, margin_mm: float = 0.5, gap_mm: float = 1.5,
                  along_weight: float = 0.5, w_explore: float = 0.3, done_mm: float = 1.5,
                  K_d: float = 0.0, K_beta: float = 0.0, explore_mm: float = 100.0, y_scale: float = 2.0,
                  pin_weight: float = 2.0, band_mm: float = 0.75, angle_step_deg: float = 0.5,
@@ -177,6 +220,7 @@ class Lattice(Bands):
         self.station_mm = _check_nonneg("station_mm", station_mm) or 1.0
         self.prune = bool(prune)
         self.angle_prior_deg = _check_nonneg("angle_prior_deg", angle_prior_deg)
+        self.merge_mm = _check_nonneg("merge_mm", merge_mm)
         self.min_band_mm = (float(min_band_mm[0]), float(min_band_mm[1]))
         self.max_angle_deg = _check_nonneg("max_angle_deg", max_angle_deg)
         self.margin_mm = _check_nonneg("margin_mm", margin_mm)
@@ -190,7 +234,7 @@ class Lattice(Bands):
                  skip_inside_mm=self.skip_inside_mm, cover_mm=self.cover_mm,
                  split_width_mm=self.split_width_mm, split_mm=self.split_mm, side_weight=self.side_weight,
                  open_side_mm=self.open_side_mm, station_mm=self.station_mm,
-                 prune=self.prune, angle_prior_deg=self.angle_prior_deg, min_band_mm=list(self.min_band_mm), max_angle_deg=self.max_angle_deg,
+                 prune=self.prune, angle_prior_deg=self.angle_prior_deg, merge_mm=self.merge_mm, min_band_mm=list(self.min_band_mm), max_angle_deg=self.max_angle_deg,
                  margin_mm=self.margin_mm, gap_mm=self.gap_mm)
         return o
 
@@ -374,7 +418,7 @@ class Lattice(Bands):
 
     def _estimate(self, s: StepState):
         return band_estimate_limited(s, self.angle_prior_deg, self.angle_step_deg, self.tau_mm, self.open_mm, 2,
-                                     self.cap_mm, self.area_weight)
+                                     self.cap_mm, self.area_weight, self.merge_mm)
 
     def estimate(self, s: StepState) -> np.ndarray | None:
         try:
