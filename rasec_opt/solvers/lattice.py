@@ -1,6 +1,54 @@
-"""``lattice``: a fixed staggered exploration lattice, then edge pinning of ``bands``' boxes.
+"""``lattice``: a fixed staggered exploration lattice, then edge pinning of rotated boxes.
 
-(Docstring evidence is filled in below the idea once measured.)
+Why (issue 8): ``bands``' estimator (one max-margin rotated rectangle per
+cluster of soft probes) is good, but its greedy farthest-point exploration
+spends ~34 of 60 probes and still leaves bands unfound or merged. The random
+family (and the paper's rings) are bands >= 20 mm long, >= 6 mm wide, rotated
+<= ±20°, so a *fixed* lattice finds every one: rows 6 mm apart (y), points
+15 mm apart along a row (x), odd rows shifted 7.5 mm — 24 grid points
+(:func:`staggered_lattice`). A band's vertical chord is >= 6/cos 20° = 6.4 mm
+over a stretch >= 20 cos 20° − 12 sin 20° = 14.7 mm of x, and checked on
+20 000 sampled bands: the 24-point lattice misses 0.06 % (every band of
+layouts 1000..1099 is hit; a test). The lattice is probed first, nearest
+point first; a lattice point is skipped when a probe lies within
+``cover_mm`` or it lies ``skip_inside_mm`` inside a fitted box (already
+explained). The remaining ~36-40 probes pin edges, as in ``bands``:
+straddling soft/hard Gabriel pairs bisected (``edge``), points on the fitted
+box edges far from every probe (``pin_weight``), and the interior of a box
+wider than ``split_width_mm`` in both directions (two merged bands).
+
+Estimator: ``bands``' rotated boxes with two priors of the problem family
+(:func:`band_estimate_limited`): the box angle is searched only within
+±``angle_prior_deg`` (mod 90°), and clusters — components of {μ ≥ h}, which
+fragment along a pinned edge (a row of soft probes 1 mm inside an edge forms
+its own component and was boxed separately or not at all) — are merged when
+their soft probes are within ``merge_mm`` and their union still fits one box
+no probe falls in, of at most 35 x 12 mm (+2 mm).
+
+Energy: K_d, K_β in the penalty form (as ``edge``); in the lattice phase only
+lattice points have value (1, nearest first), so K < 1 orders the tour
+without pulling probes off the lattice. Hard limits (finite M or N): only
+``feasible_window`` points are candidates, and the lattice phase steps towards
+the nearest remaining lattice point.
+
+Evidence (60 noise-free probes, this machine, 2 cores; tuned only on random
+layouts 1000..1059; ms = mean ask time per step):
+
+EVIDENCE
+
+What did not help (tuning layouts 1000..1059, F1 with K = 0): side
+bisection of each fitted side's uncertainty interval weighted by side length
+(``side_weight`` 1: 0.881 vs 0.887 without); pruning lattice points no empty
+smallest-band placement covers (``prune``: 0.884, and 160 ms per step — off);
+a denser lattice (13 x 6 mm, 28 points: 0.880) or a sparser one (15 x 7 mm,
+21 points: 0.879); ``along_weight`` 0.25 / 1.0, ``tau_mm``, ``open_mm``,
+``band_mm``, ``done_mm``: within ±0.005. What did: the lattice (0.866 ->
+0.892 before the fixes below), not wasting 4 lattice points on the border
+column (0.891 -> 0.908), the cluster merge (two rings 0.935 -> 0.963 at
+K = 0.5; random unchanged), ``w_explore`` 0.3 (+0.004), the angle prior
+(+0.002).
+
+Only the StepState is read — never the phantom. Deterministic.
 """
 
 from __future__ import annotations
@@ -8,14 +56,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import ndimage
 
 from ..acquisition import StepState, normalize
 from ..kernels import _sqdist
-from scipy import ndimage
-
 from .bands import Bands, _box_sd, _in_box, _rot
-from .edge import Edge, _nearest
 from .base import register
+from .edge import Edge, _nearest
 from .scoring import _check_nonneg
 
 __all__ = ["Lattice", "band_estimate_limited", "fit_box_limited", "staggered_lattice"]
@@ -423,7 +470,7 @@ class Lattice(Bands):
     def estimate(self, s: StepState) -> np.ndarray | None:
         try:
             region, _ = self._estimate(s)
-        except Exception:  # never reach the user mid-episode; the GP mean is the fallback
+        except Exception:  # noqa: BLE001 -- never reach the user mid-episode; the GP mean is the fallback
             return None
         h = s.level
         return np.where(region, np.maximum(s.mu, h), np.minimum(s.mu, h - 1e-6))
