@@ -34,7 +34,25 @@ the nearest remaining lattice point.
 Evidence (60 noise-free probes, this machine, 2 cores; tuned only on random
 layouts 1000..1059; ms = mean ask time per step):
 
-EVIDENCE
+=====================  ============  ============  ============
+F1 mean ± std          two rings     three rings   random 0..49
+=====================  ============  ============  ============
+lattice                0.969 ± .017  0.911 ± .026  0.885 ± .082
+lattice K_d=K_β=0.5    0.963 ± .023  0.907 ± .024  0.888 ± .076
+bands                  0.886 ± .038  0.839 ± .037  0.866 ± .078
+bands K_d=K_β=0.5      0.896 ± .018  0.844 ± .035  0.867 ± .076
+rasec                  0.873 ± .039  0.767 ± .075  0.821 ± .084
+ras                    0.889 ± .013  0.820 ± .059  0.803 ± .093
+=====================  ============  ============  ============
+
+Travel / rotation per episode (two rings, three rings, random): lattice
+914 / 767°, 929 / 717°, 818 / 681°; K = 0.5: 642 / 340°, 667 / 347°,
+617 / 358°; bands 1532 / 1216° on two rings. ~3-5 ms per step (bands the
+same; rasec, ras 0.2). Tuning layouts 1000..1059: 0.908 (K = 0.5: 0.892).
+Targets: two rings >= 0.95 MET; three rings >= 0.92 and random >= 0.90 NOT
+met. Under hard limits M = 10 mm, N = 5° (random 0..19): lattice 0.798,
+K = 0.5 0.704, bands 0.492; two rings 0.919, three rings 0.844; no
+violations.
 
 What did not help (tuning layouts 1000..1059, F1 with K = 0): side
 bisection of each fitted side's uncertainty interval weighted by side length
