@@ -1,0 +1,494 @@
+"""``lattice``: a fixed staggered exploration lattice, then edge pinning of rotated boxes.
+
+Why (issue 8): ``bands``' estimator (one max-margin rotated rectangle per
+cluster of soft probes) is good, but its greedy farthest-point exploration
+spends ~34 of 60 probes and still leaves bands unfound or merged. The random
+family (and the paper's rings) are bands >= 20 mm long, >= 6 mm wide, rotated
+<= ±20°, so a *fixed* lattice finds every one: rows 6 mm apart (y), points
+15 mm apart along a row (x), odd rows shifted 7.5 mm — 24 grid points
+(:func:`staggered_lattice`). A band's vertical chord is >= 6/cos 20° = 6.4 mm
+over a stretch >= 20 cos 20° − 12 sin 20° = 14.7 mm of x, and checked on
+20 000 sampled bands: the 24-point lattice misses 0.06 % (every band of
+layouts 1000..1099 is hit; a test). The lattice is probed first, nearest
+point first; a lattice point is skipped when a probe lies within
+``cover_mm`` or it lies ``skip_inside_mm`` inside a fitted box (already
+explained). The remaining ~36-40 probes pin edges, as in ``bands``:
+straddling soft/hard Gabriel pairs bisected (``edge``), points on the fitted
+box edges far from every probe (``pin_weight``), and the interior of a box
+wider than ``split_width_mm`` in both directions (two merged bands).
+
+Estimator: ``bands``' rotated boxes with two priors of the problem family
+(:func:`band_estimate_limited`): the box angle is searched only within
+±``angle_prior_deg`` (mod 90°), and clusters — components of {μ ≥ h}, which
+fragment along a pinned edge (a row of soft probes 1 mm inside an edge forms
+its own component and was boxed separately or not at all) — are merged when
+their soft probes are within ``merge_mm`` and their union still fits one box
+no probe falls in, of at most 35 x 12 mm (+2 mm).
+
+Energy: K_d, K_β in the penalty form (as ``edge``); in the lattice phase only
+lattice points have value (1, nearest first), so K < 1 orders the tour
+without pulling probes off the lattice. Hard limits (finite M or N): only
+``feasible_window`` points are candidates, and the lattice phase steps towards
+the nearest remaining lattice point.
+
+Evidence (60 noise-free probes, this machine, 2 cores; tuned only on random
+layouts 1000..1059; ms = mean ask time per step):
+
+=====================  ============  ============  ============
+F1 mean ± std          two rings     three rings   random 0..49
+=====================  ============  ============  ============
+lattice                0.969 ± .017  0.911 ± .026  0.885 ± .082
+lattice K_d=K_β=0.5    0.963 ± .023  0.907 ± .024  0.888 ± .076
+bands                  0.886 ± .038  0.839 ± .037  0.866 ± .078
+bands K_d=K_β=0.5      0.896 ± .018  0.844 ± .035  0.867 ± .076
+rasec                  0.873 ± .039  0.767 ± .075  0.821 ± .084
+ras                    0.889 ± .013  0.820 ± .059  0.803 ± .093
+=====================  ============  ============  ============
+
+Travel / rotation per episode (two rings, three rings, random): lattice
+914 / 767°, 929 / 717°, 818 / 681°; K = 0.5: 642 / 340°, 667 / 347°,
+617 / 358°; bands 1532 / 1216° on two rings. ~3-5 ms per step (bands the
+same; rasec, ras 0.2). Tuning layouts 1000..1059: 0.908 (K = 0.5: 0.892).
+Targets: two rings >= 0.95 MET; three rings >= 0.92 and random >= 0.90 NOT
+met. Under hard limits M = 10 mm, N = 5° (random 0..19): lattice 0.798,
+K = 0.5 0.704, bands 0.492; two rings 0.919, three rings 0.844; no
+violations.
+
+What did not help (tuning layouts 1000..1059, F1 with K = 0): side
+bisection of each fitted side's uncertainty interval weighted by side length
+(``side_weight`` 1: 0.881 vs 0.887 without); pruning lattice points no empty
+smallest-band placement covers (``prune``: 0.884, and 160 ms per step — off);
+a denser lattice (13 x 6 mm, 28 points: 0.880) or a sparser one (15 x 7 mm,
+21 points: 0.879); ``along_weight`` 0.25 / 1.0, ``tau_mm``, ``open_mm``,
+``band_mm``, ``done_mm``: within ±0.005. What did: the lattice (0.866 ->
+0.892 before the fixes below), not wasting 4 lattice points on the border
+column (0.891 -> 0.908), the cluster merge (two rings 0.935 -> 0.963 at
+K = 0.5; random unchanged), ``w_explore`` 0.3 (+0.004), the angle prior
+(+0.002).
+
+Only the StepState is read — never the phantom. Deterministic.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage
+
+from ..acquisition import StepState, normalize
+from ..kernels import _sqdist
+from .bands import Bands, _box_sd, _in_box, _rot
+from .base import register
+from .edge import Edge, _nearest
+from .scoring import _check_nonneg
+
+__all__ = ["Lattice", "band_estimate_limited", "fit_box_limited", "staggered_lattice"]
+
+
+def staggered_lattice(half_mm: tuple[float, float] = (25.0, 25.0), dx_mm: float = 15.0, dy_mm: float = 6.0,
+                      ox_mm: float = 7.5, oy_mm: float = 3.0, spacing_mm: float = 1.0) -> np.ndarray:
+    """Points (k x 2, mm, on the grid) of a staggered lattice: rows ``dy_mm`` apart, points
+    ``dx_mm`` apart along a row, odd rows shifted by ``dx_mm / 2``; first row/column at
+    ``-half + oy_mm`` / ``-half + ox_mm``."""
+    hx, hy = half_mm
+    pts = set()
+    for k, yy in enumerate(np.arange(-hy + oy_mm, hy + 1e-9, dy_mm)):
+        off = 0.5 * dx_mm * (k % 2)
+        for xx in np.arange(-hx + ox_mm + off, hx + 1e-9, dx_mm):
+            if -hx <= xx <= hx:
+                pts.add((spacing_mm * round(xx / spacing_mm), spacing_mm * round(yy / spacing_mm)))
+    P = np.array(sorted(pts), dtype=float).reshape(-1, 2)
+    return P[(np.abs(P[:, 0]) <= hx) & (np.abs(P[:, 1]) <= hy)]
+
+
+def fit_box_limited(S: np.ndarray, H: np.ndarray, max_angle_deg: float = 20.0, angle_step_deg: float = 0.5, tau_mm: float = 0.3,
+            open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05):
+    """``bands.fit_box`` with the box angle limited to ±``max_angle_deg`` (mod 90°).
+
+    A copy of :func:`rasec_opt.solvers.bands.fit_box` (which searches all of
+    [−90°, 90°)) with the prior that bands are rotated at most ``max_angle_deg``.
+
+    Returns ``(theta_rad, (u0, u1, v0, v1), margin_mm)`` or ``None`` when no angle
+    keeps every point of H out of the soft bounding box (margin < 0).
+    """
+    a = np.arange(-90.0, 90.0, angle_step_deg)
+    a = a[(np.abs(a) <= max_angle_deg + 1e-9) | (np.abs(np.abs(a) - 90.0) <= max_angle_deg + 1e-9)]
+    th = np.deg2rad(a)
+    us, vs = _rot(S, th)
+    umin, umax, vmin, vmax = us.min(1), us.max(1), vs.min(1), vs.max(1)
+    if len(H):
+        uh, vh = _rot(H, th)
+        m = np.maximum.reduce([uh - umax[:, None], umin[:, None] - uh, vh - vmax[:, None], vmin[:, None] - vh])
+        mmin = m.min(1)
+        z = -np.minimum(m, cap_mm) / tau_mm
+        zmax = z.max(1, keepdims=True)
+        soft = -tau_mm * (zmax[:, 0] + np.log(np.exp(z - zmax).sum(1)))
+        # small preference for compact boxes breaks plateaus
+        soft = soft - area_weight * (umax - umin) * (vmax - vmin) / 100.0
+        ok = mmin > 0
+        if not ok.any():
+            return None
+        soft = np.where(ok, soft, -np.inf)
+        j = int(np.argmax(soft))
+    else:
+        j = int(np.argmin((umax - umin) * (vmax - vmin)))
+        mmin = np.full(len(th), np.inf)
+    t = float(th[j])
+    u0, u1, v0, v1 = float(umin[j]), float(umax[j]), float(vmin[j]), float(vmax[j])
+    box = [u0 - open_mm, u1 + open_mm, v0 - open_mm, v1 + open_mm]
+    if len(H):
+        uh, vh = uh[j], vh[j]
+        eps = 1e-6
+        inv = (vh >= v0 - eps) & (vh <= v1 + eps)
+        inu = (uh >= u0 - eps) & (uh <= u1 + eps)
+        if np.any(inv & (uh > u1)):
+            box[1] = 0.5 * (u1 + uh[inv & (uh > u1)].min())
+        if np.any(inv & (uh < u0)):
+            box[0] = 0.5 * (u0 + uh[inv & (uh < u0)].max())
+        if np.any(inu & (vh > v1)):
+            box[3] = 0.5 * (v1 + vh[inu & (vh > v1)].min())
+        if np.any(inu & (vh < v0)):
+            box[2] = 0.5 * (v0 + vh[inu & (vh < v0)].max())
+        # repair: constraints still inside (corners) move the nearest side half-way
+        for _ in range(4):
+            inside = (uh > box[0]) & (uh < box[1]) & (vh > box[2]) & (vh < box[3])
+            if not inside.any():
+                break
+            for q in np.flatnonzero(inside):
+                cand = [(uh[q] - u1, 1), (u0 - uh[q], 0), (vh[q] - v1, 3), (v0 - vh[q], 2)]
+                d, side = max(cand)
+                if d <= 0:
+                    continue
+                if side == 1:
+                    box[1] = min(box[1], 0.5 * (u1 + uh[q]))
+                elif side == 0:
+                    box[0] = max(box[0], 0.5 * (u0 + uh[q]))
+                elif side == 3:
+                    box[3] = min(box[3], 0.5 * (v1 + vh[q]))
+                else:
+                    box[2] = max(box[2], 0.5 * (v0 + vh[q]))
+    return t, tuple(box), float(mmin[j])
+
+
+def band_estimate_limited(s: StepState, max_angle_deg: float = 20.0, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
+                  min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05, merge_mm: float = 0.0,
+                  max_band_mm: tuple = (35.0, 12.0)) -> tuple[np.ndarray, list]:
+    """``bands.band_estimate`` with :func:`fit_box_limited` (angle prior ±``max_angle_deg``).
+
+    With ``merge_mm`` > 0, clusters (components of {μ ≥ h}) whose soft probes
+    are within ``merge_mm`` are merged when their union still fits one box
+    with no other probe inside and at most ``max_band_mm`` (+2 mm) in size:
+    the GP's mean fragments a band along a pinned edge (a row of soft probes
+    1 mm inside it forms its own component), which the box model repairs.
+    """
+    X, y, h = s.gp.X, s.gp.y, s.level
+    N = len(s.grid)
+    mu_reg = s.mu >= h
+    if len(X) == 0:
+        return mu_reg, []
+    soft = y >= h
+    if not soft.any():
+        return np.zeros(N, dtype=bool), []
+    if s.shape is None:
+        return mu_reg, []
+    ny, nx = s.shape
+    lab, _ = ndimage.label(mu_reg.reshape(ny, nx))
+    lab = lab.ravel()
+    idx = np.array([_nearest(s, p) for p in X], dtype=int)
+    cl = lab[idx].copy()
+    # soft probes outside every component get their own cluster
+    nxt = int(lab.max()) + 1
+    for i in np.flatnonzero(soft & (cl == 0)):
+        cl[i] = nxt
+        nxt += 1
+    if merge_mm > 0:
+        cl = _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, max(angle_step_deg, 1.0))
+    region = np.zeros(N, dtype=bool)
+    fits = []
+    for c in sorted(set(cl[soft].tolist())):
+        mine = soft & (cl == c)
+        S = X[mine]
+        H = X[~mine]
+        fit = fit_box_limited(S, H, max_angle_deg, angle_step_deg, tau_mm, open_mm, cap_mm, area_weight) if mine.sum() >= min_soft else None
+        fits.append(fit)
+        if fit is None:
+            if c < lab.max() + 1 and c > 0:
+                region |= lab == c
+            else:
+                region[idx[mine]] = True
+            continue
+        region |= _in_box(s.grid, fit[0], fit[1])
+    return region, fits
+
+
+def _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, angle_step_deg):
+    cl = cl.copy()
+    tried: set = set()
+    L, W = max_band_mm
+    for _ in range(20):
+        labs = sorted(set(cl[soft].tolist()))
+        best = None
+        for i, a in enumerate(labs):
+            A = X[soft & (cl == a)]
+            for b in labs[i + 1:]:
+                if (a, b) in tried:
+                    continue
+                B = X[soft & (cl == b)]
+                d = float(np.sqrt(_sqdist(A, B).min()))
+                if d <= merge_mm and (best is None or d < best[0]):
+                    best = (d, a, b)
+        if best is None:
+            break
+        _, a, b = best
+        tried.add((a, b))
+        union = soft & ((cl == a) | (cl == b))
+        fit = fit_box_limited(X[union], X[~union], max_angle_deg, angle_step_deg, open_mm=0.0)
+        if fit is None:
+            continue
+        u0, u1, v0, v1 = fit[1]
+        du, dv = u1 - u0, v1 - v0
+        if min(du, dv) > W + 2.0 or max(du, dv) > L + 2.0:
+            continue
+        cl[cl == b] = a
+        tried = {p for p in tried if b not in p}
+    return cl
+
+
+@register("lattice")
+class Lattice(Bands):
+    """Staggered-lattice exploration, then ``bands``' edge pinning (module docstring)."""
+
+    def __init__(self, dx_mm: float = 15.0, dy_mm: float = 6.0, ox_mm: float = 7.5, oy_mm: float = 3.0,
+                 skip_inside_mm: float = 2.0, cover_mm: float = 3.5, split_width_mm: float = 13.0,
+                 split_mm: float = 3.0, side_weight: float = 0.0, open_side_mm: float = 8.0,
+                 station_mm: float = 4.0, prune: bool = False, min_band_mm: tuple = (19.0, 5.5),
+                 angle_prior_deg: float = 20.0, merge_mm: float = 6.0, max_angle_deg: float = 20.0, margin_mm: float = 0.5, gap_mm: float = 1.5,
+                 along_weight: float = 0.5, w_explore: float = 0.3, done_mm: float = 1.5,
+                 K_d: float = 0.0, K_beta: float = 0.0, explore_mm: float = 100.0, y_scale: float = 2.0,
+                 pin_weight: float = 2.0, band_mm: float = 0.75, angle_step_deg: float = 0.5,
+                 tau_mm: float = 0.3, open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05):
+        super().__init__(along_weight, w_explore, done_mm, 0, K_d, K_beta, angle_step_deg, tau_mm, open_mm,
+                         explore_mm, y_scale, cap_mm, area_weight, pin_weight, band_mm)
+        self.dx_mm = float(dx_mm)
+        self.dy_mm = float(dy_mm)
+        if not (self.dx_mm > 0 and self.dy_mm > 0):
+            raise ValueError(f"dx_mm, dy_mm: expected numbers > 0, got {dx_mm}, {dy_mm}")
+        self.ox_mm = float(ox_mm)
+        self.oy_mm = float(oy_mm)
+        self.skip_inside_mm = _check_nonneg("skip_inside_mm", skip_inside_mm)
+        self.cover_mm = _check_nonneg("cover_mm", cover_mm)
+        self.split_width_mm = _check_nonneg("split_width_mm", split_width_mm)
+        self.split_mm = _check_nonneg("split_mm", split_mm)
+        self.side_weight = _check_nonneg("side_weight", side_weight)
+        self.open_side_mm = _check_nonneg("open_side_mm", open_side_mm)
+        self.station_mm = _check_nonneg("station_mm", station_mm) or 1.0
+        self.prune = bool(prune)
+        self.angle_prior_deg = _check_nonneg("angle_prior_deg", angle_prior_deg)
+        self.merge_mm = _check_nonneg("merge_mm", merge_mm)
+        self.min_band_mm = (float(min_band_mm[0]), float(min_band_mm[1]))
+        self.max_angle_deg = _check_nonneg("max_angle_deg", max_angle_deg)
+        self.margin_mm = _check_nonneg("margin_mm", margin_mm)
+        self.gap_mm = _check_nonneg("gap_mm", gap_mm)
+        self._lat: np.ndarray | None = None
+
+    def options(self):
+        o = super().options()
+        o.pop("ras_probes", None)
+        o.update(dx_mm=self.dx_mm, dy_mm=self.dy_mm, ox_mm=self.ox_mm, oy_mm=self.oy_mm,
+                 skip_inside_mm=self.skip_inside_mm, cover_mm=self.cover_mm,
+                 split_width_mm=self.split_width_mm, split_mm=self.split_mm, side_weight=self.side_weight,
+                 open_side_mm=self.open_side_mm, station_mm=self.station_mm,
+                 prune=self.prune, angle_prior_deg=self.angle_prior_deg, merge_mm=self.merge_mm, min_band_mm=list(self.min_band_mm), max_angle_deg=self.max_angle_deg,
+                 margin_mm=self.margin_mm, gap_mm=self.gap_mm)
+        return o
+
+    def reset(self, problem, rng) -> None:
+        self._lat = None
+
+    def _lattice(self, s: StepState) -> np.ndarray:
+        lo, hi = s.grid.min(axis=0), s.grid.max(axis=0)
+        c = 0.5 * (lo + hi)
+        P = staggered_lattice(tuple(0.5 * (hi - lo)), self.dx_mm, self.dy_mm, self.ox_mm, self.oy_mm,
+                              s.spacing_mm)
+        return P + c
+
+    def remaining(self, s: StepState, fits=None) -> np.ndarray:
+        """Lattice points still to probe: no probe within ``cover_mm``, not deep inside a fitted box."""
+        if self._lat is None:
+            self._lat = self._lattice(s)
+        P = self._lat
+        X = s.gp.X
+        if len(X):
+            keep = np.sqrt(_sqdist(P, X).min(axis=1)) > self.cover_mm
+        else:
+            keep = np.ones(len(P), dtype=bool)
+        if fits:
+            for f in fits:
+                if f is not None and keep.any():
+                    keep &= _box_sd(P, f[0], f[1]) > -self.skip_inside_mm
+        if self.prune and keep.any() and len(X):
+            keep[keep] = self._hideable(s, P[keep], fits)
+        return P[keep]
+
+    def _hideable(self, s: StepState, P: np.ndarray, fits) -> np.ndarray:
+        """Which points of P lie in some empty placement of the smallest band.
+
+        A placement is a ``min_band_mm`` rectangle (centre on the grid, angle in
+        ±``max_angle_deg`` step 5°) inside the workspace less ``margin_mm``,
+        containing no probe and no point of a fitted box grown by ``gap_mm``.
+        A lattice point in no such placement cannot reveal a new band: skip it.
+        """
+        G = s.grid
+        X = s.gp.X
+        lo, hi = G.min(axis=0) + self.margin_mm, G.max(axis=0) - self.margin_mm
+        L, W = self.min_band_mm
+        need = np.zeros(len(P), dtype=bool)
+        # blockers: probes, and fitted boxes sampled on the grid, grown by the gap
+        B = [X]
+        for f in fits or ():
+            if f is not None:
+                inb = _box_sd(G, f[0], f[1]) < self.gap_mm
+                B.append(G[inb])
+        B = np.vstack(B)
+        for a in np.deg2rad(np.arange(-self.max_angle_deg, self.max_angle_deg + 1e-9, 5.0)):
+            c, sn = math.cos(a), math.sin(a)
+            hx = 0.5 * (L * abs(c) + W * abs(sn))
+            hy = 0.5 * (L * abs(sn) + W * abs(c))
+            C = G[(G[:, 0] - hx >= lo[0]) & (G[:, 0] + hx <= hi[0]) & (G[:, 1] - hy >= lo[1]) & (G[:, 1] + hy <= hi[1])]
+            if not len(C):
+                continue
+            empty = np.ones(len(C), dtype=bool)
+            for k in range(0, len(B), 512):
+                d = B[None, k:k + 512, :] - C[:, None, :]
+                u = c * d[..., 0] + sn * d[..., 1]
+                v = -sn * d[..., 0] + c * d[..., 1]
+                empty &= ~np.any((np.abs(u) < 0.5 * L) & (np.abs(v) < 0.5 * W), axis=1)
+            C = C[empty]
+            if not len(C):
+                continue
+            d = P[:, None, :] - C[None, :, :]
+            u = c * d[..., 0] + sn * d[..., 1]
+            v = -sn * d[..., 0] + c * d[..., 1]
+            need |= np.any((np.abs(u) <= 0.5 * L) & (np.abs(v) <= 0.5 * W), axis=1)
+            if need.all():
+                break
+        return need
+
+    def values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:
+        X = s.gp.X
+        N = len(s.grid)
+        fits = None
+        if len(X) and (s.gp.y >= s.level).any():
+            _, fits = self._estimate(s)
+        R = self.remaining(s, fits)
+        if len(R):
+            # go to (towards, under hard limits) the nearest remaining lattice point
+            d = np.sqrt(_sqdist(s.grid, R).min(axis=1))
+            if math.isfinite(s.max_step_mm) or math.isfinite(s.max_base_rotation_deg):
+                # under hard limits: step towards the nearest remaining lattice point
+                value = 1.0 - d / max(float(d.max()), 1e-9) + 1e-3 * (d < 0.5)
+            else:
+                # lattice points only (value 1, nearest first); 0 elsewhere, so K_d, K_beta < 1
+                # order the tour but never pull the probe off the lattice
+                value = np.where(d < 0.5, 1.0 - 1e-4 * normalize(s.distance_mm), 0.0)
+            return value, np.zeros(N, dtype=int)
+        value, kind = Edge.values(self, s)   # straddling-pair bisection + empty-circle baseline
+        if self.explore_mm < 50.0:           # bands' ellipse exploration (off by default)
+            sc = np.array([1.0, self.y_scale])
+            d = np.sqrt(_sqdist(s.grid * sc, X * sc).min(axis=1))
+            if (d > self.explore_mm).any():
+                return np.where(d > self.explore_mm, 1e3 + d, 0.0), np.zeros(N, dtype=int)
+        if self.pin_weight > 0 and fits:     # bands' pinning of the fitted box edges
+            soft = s.gp.y >= s.level
+            ds = np.sqrt(_sqdist(s.grid, X[soft]).min(axis=1)) if soft.any() else np.full(N, 50.0)
+            dh = np.sqrt(_sqdist(s.grid, X[~soft]).min(axis=1)) if (~soft).any() else np.full(N, 50.0)
+            loc = np.minimum(ds, dh)
+            for f in fits:
+                if f is None:
+                    continue
+                edge = np.abs(_box_sd(s.grid, f[0], f[1])) <= self.band_mm
+                pin = np.where(edge & (loc > self.done_mm), self.pin_weight * loc, 0.0)
+                kind = np.where(pin > value, 1, kind)
+                value = np.maximum(value, pin)
+        if fits and self.side_weight > 0 and len(X):
+            sv = self._side_values(s, fits)
+            kind = np.where(sv > value, 2, kind)
+            value = np.maximum(value, sv)
+        if fits and self.split_width_mm > 0 and len(X):
+            dn = np.sqrt(_sqdist(s.grid, X).min(axis=1))
+            for f in fits:
+                if f is None:
+                    continue
+                u0, u1, v0, v1 = f[1]
+                if min(u1 - u0, v1 - v0) > self.split_width_mm:
+                    inside = _box_sd(s.grid, f[0], f[1]) < 0
+                    sp = np.where(inside & (dn > self.split_mm), 10.0 * dn, 0.0)
+                    kind = np.where(sp > value, 1, kind)
+                    value = np.maximum(value, sp)
+        return value, kind
+
+    def _side_values(self, s: StepState, fits) -> np.ndarray:
+        """Bisection of each fitted side's uncertainty interval (the box model).
+
+        For a side, w = distance from the outermost soft probe of the box to the
+        nearest hard probe beyond it in the side's slab (``open_side_mm`` when
+        there is none); a probe at the interval's middle halves w for the whole
+        side. Value = side_weight x w x side length / 10 x min(1, d / station_mm),
+        d the distance to the nearest probe, on grid points within ``band_mm``
+        of the middle line, so one side gets probes at several stations.
+        """
+        X, y, h = s.gp.X, s.gp.y, s.level
+        G = s.grid
+        out = np.zeros(len(G))
+        soft = y >= h
+        dn = np.sqrt(_sqdist(G, X).min(axis=1))
+        th_all = np.array([f[0] for f in fits if f is not None])
+        if len(th_all) == 0:
+            return out
+        for f in fits:
+            if f is None:
+                continue
+            t, box = f[0], f[1]
+            ux, vx = _rot(X, np.array([t]))
+            ux, vx = ux[0], vx[0]
+            ug, vg = _rot(G, np.array([t]))
+            ug, vg = ug[0], vg[0]
+            e = 1e-6
+            mine = soft & (ux >= box[0] - e) & (ux <= box[1] + e) & (vx >= box[2] - e) & (vx <= box[3] + e)
+            if not mine.any():
+                continue
+            us0, us1, vs0, vs1 = ux[mine].min(), ux[mine].max(), vx[mine].min(), vx[mine].max()
+            hard = ~soft
+            # (normal coordinate of points, of the grid, sign, soft extent, slab coordinate, slab lo/hi)
+            sides = [
+                (ux, ug, +1.0, us1, vx, vg, vs0, vs1),
+                (ux, ug, -1.0, us0, vx, vg, vs0, vs1),
+                (vx, vg, +1.0, vs1, ux, ug, us0, us1),
+                (vx, vg, -1.0, vs0, ux, ug, us0, us1),
+            ]
+            for nX, nG, sg, ext, aX, aG, lo, hi in sides:
+                inslab = hard & (aX >= lo - e) & (aX <= hi + e) & (sg * (nX - ext) > 0)
+                w = float((sg * (nX[inslab] - ext)).min()) if inslab.any() else self.open_side_mm
+                if w <= self.done_mm:
+                    continue
+                target = ext + sg * 0.5 * w
+                length = max(hi - lo, 1.0)
+                near = (np.abs(nG - target) <= self.band_mm + 0.5 * s.spacing_mm) & (aG >= lo - 1.0) & (aG <= hi + 1.0)
+                if not near.any():
+                    continue
+                val = self.side_weight * w * length / 10.0 * np.minimum(1.0, dn / self.station_mm)
+                out = np.where(near, np.maximum(out, val), out)
+        return out
+
+    def _estimate(self, s: StepState):
+        return band_estimate_limited(s, self.angle_prior_deg, self.angle_step_deg, self.tau_mm, self.open_mm, 2,
+                                     self.cap_mm, self.area_weight, self.merge_mm)
+
+    def estimate(self, s: StepState) -> np.ndarray | None:
+        try:
+            region, _ = self._estimate(s)
+        except Exception:  # noqa: BLE001 -- never reach the user mid-episode; the GP mean is the fallback
+            return None
+        h = s.level
+        return np.where(region, np.maximum(s.mu, h), np.minimum(s.mu, h - 1e-6))
