@@ -8,7 +8,8 @@ from rasec_opt.phantoms import Phantom, Rect
 from rasec_opt.planner import Planner
 from rasec_opt.problem import load_problem
 from rasec_opt.solvers import SolverError, make_solver, solver_names
-from rasec_opt.solvers.lattice import fit_box_limited, staggered_lattice
+from rasec_opt.solvers.bands import fit_box
+from rasec_opt.solvers.lattice import staggered_lattice
 
 OPTS = [{}, {"K_d": 0.5, "K_beta": 0.5}]
 IDS = ["lattice", "lattice-energy"]
@@ -82,11 +83,11 @@ def test_does_not_read_the_phantom(two_rings):
     assert pa.region_mask().any()
 
 
-def test_fit_box_limited_keeps_the_angle_prior():
+def test_fit_box_keeps_the_angle_prior():
     """Two soft points on a 45° diagonal: the full search would tilt the box; the prior keeps |θ| <= 20° (mod 90)."""
     S = np.array([[0.0, 0.0], [6.0, 6.0], [3.0, 3.0]])
     H = np.array([[6.0, 0.0], [0.0, 6.0]])
-    fit = fit_box_limited(S, H, max_angle_deg=20.0)
+    fit = fit_box(S, H, max_angle_deg=20.0)
     if fit is not None:
         a = abs(np.rad2deg(fit[0]))
         assert min(a, abs(a - 90.0)) <= 20.0 + 1e-9
@@ -94,7 +95,7 @@ def test_fit_box_limited_keeps_the_angle_prior():
     R = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
     S = np.array([[-14.5, 4.5], [14.5, 4.5], [-14.5, -4.5], [14.5, -4.5], [0, 0]]) @ R.T
     H = np.array([[-14.5, 5.5], [14.5, 5.5], [-14.5, -5.5], [14.5, -5.5], [-15.5, 0], [15.5, 0]]) @ R.T
-    th, box, _ = fit_box_limited(S, H)
+    th, box, _ = fit_box(S, H, max_angle_deg=20.0)
     assert abs(np.rad2deg(th) - 10.0) < 1.0
     np.testing.assert_allclose(box, [-15.0, 15.0, -5.0, 5.0], atol=0.6)
 

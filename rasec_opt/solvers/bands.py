@@ -83,13 +83,17 @@ def _rot(P: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fit_box(S: np.ndarray, H: np.ndarray, angle_step_deg: float = 0.5, tau_mm: float = 0.3,
-            open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05):
+            open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05,
+            max_angle_deg: float = 90.0):
     """Max-margin rotated box around soft points ``S`` (k x 2) excluding ``H`` (m x 2).
 
     Returns ``(theta_rad, (u0, u1, v0, v1), margin_mm)`` or ``None`` when no angle
     keeps every point of H out of the soft bounding box (margin < 0).
     """
-    th = np.deg2rad(np.arange(-90.0, 90.0, angle_step_deg))
+    a = np.arange(-90.0, 90.0, angle_step_deg)
+    if max_angle_deg < 90.0:  # the prior: bands rotated at most ±max_angle_deg (mod 90°)
+        a = a[(np.abs(a) <= max_angle_deg + 1e-9) | (np.abs(np.abs(a) - 90.0) <= max_angle_deg + 1e-9)]
+    th = np.deg2rad(a)
     us, vs = _rot(S, th)
     umin, umax, vmin, vmax = us.min(1), us.max(1), vs.min(1), vs.max(1)
     if len(H):
@@ -165,8 +169,18 @@ def _in_box(G: np.ndarray, t: float, box) -> np.ndarray:
 
 
 def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
-                  min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05) -> tuple[np.ndarray, list]:
-    """Boolean region (N,) from the rectangle model, and the fitted boxes [(theta, box, margin) | None]."""
+                  min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05,
+                  max_angle_deg: float = 90.0, merge_mm: float = 0.0,
+                  max_band_mm: tuple = (35.0, 12.0)) -> tuple[np.ndarray, list]:
+    """Boolean region (N,) from the rectangle model, and the fitted boxes [(theta, box, margin) | None].
+
+    ``max_angle_deg`` < 90 limits the box angle (a prior on the layout family).
+    With ``merge_mm`` > 0, clusters (components of {μ ≥ h}) whose soft probes
+    are within ``merge_mm`` are merged when their union still fits one box
+    with no other probe inside and at most ``max_band_mm`` (+2 mm) in size:
+    the GP's mean fragments a band along a pinned edge (a row of soft probes
+    1 mm inside it forms its own component), which the box model repairs.
+    """
     X, y, h = s.gp.X, s.gp.y, s.level
     N = len(s.grid)
     mu_reg = s.mu >= h
@@ -187,13 +201,16 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
     for i in np.flatnonzero(soft & (cl == 0)):
         cl[i] = nxt
         nxt += 1
+    if merge_mm > 0:
+        cl = _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, max(angle_step_deg, 1.0))
     region = np.zeros(N, dtype=bool)
     fits = []
     for c in sorted(set(cl[soft].tolist())):
         mine = soft & (cl == c)
         S = X[mine]
         H = X[~mine]
-        fit = fit_box(S, H, angle_step_deg, tau_mm, open_mm, cap_mm, area_weight) if mine.sum() >= min_soft else None
+        fit = (fit_box(S, H, angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg)
+               if mine.sum() >= min_soft else None)
         fits.append(fit)
         if fit is None:
             if c < lab.max() + 1 and c > 0:
@@ -203,6 +220,40 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
             continue
         region |= _in_box(s.grid, fit[0], fit[1])
     return region, fits
+
+
+def _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, angle_step_deg):
+    """Merge neighbouring clusters whose union still fits one band-sized box (see band_estimate)."""
+    cl = cl.copy()
+    tried: set = set()
+    L, W = max_band_mm
+    for _ in range(20):
+        labs = sorted(set(cl[soft].tolist()))
+        best = None
+        for i, a in enumerate(labs):
+            A = X[soft & (cl == a)]
+            for b in labs[i + 1:]:
+                if (a, b) in tried:
+                    continue
+                B = X[soft & (cl == b)]
+                d = float(np.sqrt(_sqdist(A, B).min()))
+                if d <= merge_mm and (best is None or d < best[0]):
+                    best = (d, a, b)
+        if best is None:
+            break
+        _, a, b = best
+        tried.add((a, b))
+        union = soft & ((cl == a) | (cl == b))
+        fit = fit_box(X[union], X[~union], angle_step_deg, open_mm=0.0, max_angle_deg=max_angle_deg)
+        if fit is None:
+            continue
+        u0, u1, v0, v1 = fit[1]
+        du, dv = u1 - u0, v1 - v0
+        if min(du, dv) > W + 2.0 or max(du, dv) > L + 2.0:
+            continue
+        cl[cl == b] = a
+        tried = {p for p in tried if b not in p}
+    return cl
 
 
 @register("bands")

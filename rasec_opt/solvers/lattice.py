@@ -18,7 +18,7 @@ box edges far from every probe (``pin_weight``), and the interior of a box
 wider than ``split_width_mm`` in both directions (two merged bands).
 
 Estimator: ``bands``' rotated boxes with two priors of the problem family
-(:func:`band_estimate_limited`): the box angle is searched only within
+(:func:`~rasec_opt.solvers.bands.band_estimate` with ``max_angle_deg`` and ``merge_mm``): the box angle is searched only within
 ±``angle_prior_deg`` (mod 90°), and clusters — components of {μ ≥ h}, which
 fragment along a pinned edge (a row of soft probes 1 mm inside an edge forms
 its own component and was boxed separately or not at all) — are merged when
@@ -74,16 +74,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import ndimage
 
 from ..acquisition import StepState, normalize
 from ..kernels import _sqdist
-from .bands import Bands, _box_sd, _in_box, _rot
+from .bands import Bands, _box_sd, _rot, band_estimate
 from .base import register
-from .edge import Edge, _nearest
+from .edge import Edge
 from .scoring import _check_nonneg
 
-__all__ = ["Lattice", "band_estimate_limited", "fit_box_limited", "staggered_lattice"]
+__all__ = ["Lattice", "staggered_lattice"]
 
 
 def staggered_lattice(half_mm: tuple[float, float] = (25.0, 25.0), dx_mm: float = 15.0, dy_mm: float = 6.0,
@@ -100,159 +99,6 @@ def staggered_lattice(half_mm: tuple[float, float] = (25.0, 25.0), dx_mm: float 
                 pts.add((spacing_mm * round(xx / spacing_mm), spacing_mm * round(yy / spacing_mm)))
     P = np.array(sorted(pts), dtype=float).reshape(-1, 2)
     return P[(np.abs(P[:, 0]) <= hx) & (np.abs(P[:, 1]) <= hy)]
-
-
-def fit_box_limited(S: np.ndarray, H: np.ndarray, max_angle_deg: float = 20.0, angle_step_deg: float = 0.5, tau_mm: float = 0.3,
-            open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05):
-    """``bands.fit_box`` with the box angle limited to ±``max_angle_deg`` (mod 90°).
-
-    A copy of :func:`rasec_opt.solvers.bands.fit_box` (which searches all of
-    [−90°, 90°)) with the prior that bands are rotated at most ``max_angle_deg``.
-
-    Returns ``(theta_rad, (u0, u1, v0, v1), margin_mm)`` or ``None`` when no angle
-    keeps every point of H out of the soft bounding box (margin < 0).
-    """
-    a = np.arange(-90.0, 90.0, angle_step_deg)
-    a = a[(np.abs(a) <= max_angle_deg + 1e-9) | (np.abs(np.abs(a) - 90.0) <= max_angle_deg + 1e-9)]
-    th = np.deg2rad(a)
-    us, vs = _rot(S, th)
-    umin, umax, vmin, vmax = us.min(1), us.max(1), vs.min(1), vs.max(1)
-    if len(H):
-        uh, vh = _rot(H, th)
-        m = np.maximum.reduce([uh - umax[:, None], umin[:, None] - uh, vh - vmax[:, None], vmin[:, None] - vh])
-        mmin = m.min(1)
-        z = -np.minimum(m, cap_mm) / tau_mm
-        zmax = z.max(1, keepdims=True)
-        soft = -tau_mm * (zmax[:, 0] + np.log(np.exp(z - zmax).sum(1)))
-        # small preference for compact boxes breaks plateaus
-        soft = soft - area_weight * (umax - umin) * (vmax - vmin) / 100.0
-        ok = mmin > 0
-        if not ok.any():
-            return None
-        soft = np.where(ok, soft, -np.inf)
-        j = int(np.argmax(soft))
-    else:
-        j = int(np.argmin((umax - umin) * (vmax - vmin)))
-        mmin = np.full(len(th), np.inf)
-    t = float(th[j])
-    u0, u1, v0, v1 = float(umin[j]), float(umax[j]), float(vmin[j]), float(vmax[j])
-    box = [u0 - open_mm, u1 + open_mm, v0 - open_mm, v1 + open_mm]
-    if len(H):
-        uh, vh = uh[j], vh[j]
-        eps = 1e-6
-        inv = (vh >= v0 - eps) & (vh <= v1 + eps)
-        inu = (uh >= u0 - eps) & (uh <= u1 + eps)
-        if np.any(inv & (uh > u1)):
-            box[1] = 0.5 * (u1 + uh[inv & (uh > u1)].min())
-        if np.any(inv & (uh < u0)):
-            box[0] = 0.5 * (u0 + uh[inv & (uh < u0)].max())
-        if np.any(inu & (vh > v1)):
-            box[3] = 0.5 * (v1 + vh[inu & (vh > v1)].min())
-        if np.any(inu & (vh < v0)):
-            box[2] = 0.5 * (v0 + vh[inu & (vh < v0)].max())
-        # repair: constraints still inside (corners) move the nearest side half-way
-        for _ in range(4):
-            inside = (uh > box[0]) & (uh < box[1]) & (vh > box[2]) & (vh < box[3])
-            if not inside.any():
-                break
-            for q in np.flatnonzero(inside):
-                cand = [(uh[q] - u1, 1), (u0 - uh[q], 0), (vh[q] - v1, 3), (v0 - vh[q], 2)]
-                d, side = max(cand)
-                if d <= 0:
-                    continue
-                if side == 1:
-                    box[1] = min(box[1], 0.5 * (u1 + uh[q]))
-                elif side == 0:
-                    box[0] = max(box[0], 0.5 * (u0 + uh[q]))
-                elif side == 3:
-                    box[3] = min(box[3], 0.5 * (v1 + vh[q]))
-                else:
-                    box[2] = max(box[2], 0.5 * (v0 + vh[q]))
-    return t, tuple(box), float(mmin[j])
-
-
-def band_estimate_limited(s: StepState, max_angle_deg: float = 20.0, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
-                  min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05, merge_mm: float = 0.0,
-                  max_band_mm: tuple = (35.0, 12.0)) -> tuple[np.ndarray, list]:
-    """``bands.band_estimate`` with :func:`fit_box_limited` (angle prior ±``max_angle_deg``).
-
-    With ``merge_mm`` > 0, clusters (components of {μ ≥ h}) whose soft probes
-    are within ``merge_mm`` are merged when their union still fits one box
-    with no other probe inside and at most ``max_band_mm`` (+2 mm) in size:
-    the GP's mean fragments a band along a pinned edge (a row of soft probes
-    1 mm inside it forms its own component), which the box model repairs.
-    """
-    X, y, h = s.gp.X, s.gp.y, s.level
-    N = len(s.grid)
-    mu_reg = s.mu >= h
-    if len(X) == 0:
-        return mu_reg, []
-    soft = y >= h
-    if not soft.any():
-        return np.zeros(N, dtype=bool), []
-    if s.shape is None:
-        return mu_reg, []
-    ny, nx = s.shape
-    lab, _ = ndimage.label(mu_reg.reshape(ny, nx))
-    lab = lab.ravel()
-    idx = np.array([_nearest(s, p) for p in X], dtype=int)
-    cl = lab[idx].copy()
-    # soft probes outside every component get their own cluster
-    nxt = int(lab.max()) + 1
-    for i in np.flatnonzero(soft & (cl == 0)):
-        cl[i] = nxt
-        nxt += 1
-    if merge_mm > 0:
-        cl = _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, max(angle_step_deg, 1.0))
-    region = np.zeros(N, dtype=bool)
-    fits = []
-    for c in sorted(set(cl[soft].tolist())):
-        mine = soft & (cl == c)
-        S = X[mine]
-        H = X[~mine]
-        fit = fit_box_limited(S, H, max_angle_deg, angle_step_deg, tau_mm, open_mm, cap_mm, area_weight) if mine.sum() >= min_soft else None
-        fits.append(fit)
-        if fit is None:
-            if c < lab.max() + 1 and c > 0:
-                region |= lab == c
-            else:
-                region[idx[mine]] = True
-            continue
-        region |= _in_box(s.grid, fit[0], fit[1])
-    return region, fits
-
-
-def _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, angle_step_deg):
-    cl = cl.copy()
-    tried: set = set()
-    L, W = max_band_mm
-    for _ in range(20):
-        labs = sorted(set(cl[soft].tolist()))
-        best = None
-        for i, a in enumerate(labs):
-            A = X[soft & (cl == a)]
-            for b in labs[i + 1:]:
-                if (a, b) in tried:
-                    continue
-                B = X[soft & (cl == b)]
-                d = float(np.sqrt(_sqdist(A, B).min()))
-                if d <= merge_mm and (best is None or d < best[0]):
-                    best = (d, a, b)
-        if best is None:
-            break
-        _, a, b = best
-        tried.add((a, b))
-        union = soft & ((cl == a) | (cl == b))
-        fit = fit_box_limited(X[union], X[~union], max_angle_deg, angle_step_deg, open_mm=0.0)
-        if fit is None:
-            continue
-        u0, u1, v0, v1 = fit[1]
-        du, dv = u1 - u0, v1 - v0
-        if min(du, dv) > W + 2.0 or max(du, dv) > L + 2.0:
-            continue
-        cl[cl == b] = a
-        tried = {p for p in tried if b not in p}
-    return cl
 
 
 @register("lattice")
@@ -482,8 +328,8 @@ class Lattice(Bands):
         return out
 
     def _estimate(self, s: StepState):
-        return band_estimate_limited(s, self.angle_prior_deg, self.angle_step_deg, self.tau_mm, self.open_mm, 2,
-                                     self.cap_mm, self.area_weight, self.merge_mm)
+        return band_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm,
+                             self.area_weight, max_angle_deg=self.angle_prior_deg, merge_mm=self.merge_mm)
 
     def estimate(self, s: StepState) -> np.ndarray | None:
         try:
