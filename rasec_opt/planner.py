@@ -463,7 +463,8 @@ class Planner:
         """
         h = self.level()
         self._sync_prior(h)
-        own = self.solver.estimate(self.state()) if self.n else None
+        has_own = type(self.solver).estimate is not Solver.estimate
+        own = self.solver.estimate(self.state()) if (self.n and has_own) else None
         if own is None:
             return self.gp.mean, h
         own = np.asarray(own, dtype=float)
