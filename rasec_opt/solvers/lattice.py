@@ -74,15 +74,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import ndimage
 
 from ..acquisition import StepState, normalize
 from ..kernels import _sqdist
-from .bands import Bands, _box_sd, _rot, band_estimate
+from .bands import Bands, _box_sd, _in_box, _merge_clusters, _rot, fit_box
 from .base import register
-from .edge import Edge
+from .edge import Edge, _nearest
 from .scoring import _check_nonneg
 
-__all__ = ["Lattice", "staggered_lattice"]
+__all__ = ["Lattice", "lattice_estimate", "split_cluster", "staggered_lattice"]
 
 
 def staggered_lattice(half_mm: tuple[float, float] = (25.0, 25.0), dx_mm: float = 15.0, dy_mm: float = 6.0,
@@ -101,6 +102,125 @@ def staggered_lattice(half_mm: tuple[float, float] = (25.0, 25.0), dx_mm: float 
     return P[(np.abs(P[:, 0]) <= hx) & (np.abs(P[:, 1]) <= hy)]
 
 
+def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = 20.0, angle_step_deg: float = 2.0,
+                  min_gap_mm: float = 1.0, depth: int = 3) -> list[np.ndarray]:
+    """Partition soft points ``S`` into groups that each fit a box with no point of ``H`` inside.
+
+    ``S`` fits -> [all]. Otherwise, over angles within ±``max_angle_deg`` (mod 90°) and
+    both rotated axes, every gap (> ``min_gap_mm``) between consecutive sorted
+    projections splits S in two; the split leaving the fewest points of H inside
+    the two halves' bounding boxes (ties: the widest gap) is taken and each half
+    is split again (``depth`` levels). Returns index arrays into S; a part that
+    still cannot be boxed is returned as it is.
+    """
+    idx = np.arange(len(S))
+    if len(S) < 2 or fit_box(S, H, max(angle_step_deg, 1.0), max_angle_deg=max_angle_deg) is not None:
+        return [idx]
+    if depth <= 0:
+        return [idx]
+    a = np.arange(-max_angle_deg, max_angle_deg + 1e-9, angle_step_deg)
+    th = np.deg2rad(a)
+    us, vs = _rot(S, th)
+    uh, vh = _rot(H, th) if len(H) else (np.zeros((len(th), 0)), np.zeros((len(th), 0)))
+    best = None
+    for j in range(len(th)):
+        for ps, ph, qs, qh in ((us[j], uh[j], vs[j], vh[j]), (vs[j], vh[j], us[j], uh[j])):
+            o = np.argsort(ps, kind="stable")
+            sp, sq = ps[o], qs[o]
+            gaps = np.diff(sp)
+            g = np.flatnonzero(gaps > min_gap_mm)
+            if not len(g):
+                continue
+            pmin, pmax = np.minimum.accumulate(sq), np.maximum.accumulate(sq)
+            smin, smax = np.minimum.accumulate(sq[::-1])[::-1], np.maximum.accumulate(sq[::-1])[::-1]
+            ph_, qh_ = ph[None, :], qh[None, :]
+            inA = (ph_ > sp[0]) & (ph_ < sp[g][:, None]) & (qh_ > pmin[g][:, None]) & (qh_ < pmax[g][:, None])
+            inB = ((ph_ > sp[g + 1][:, None]) & (ph_ < sp[-1]) & (qh_ > smin[g + 1][:, None])
+                   & (qh_ < smax[g + 1][:, None]))
+            n_in = inA.sum(1) + inB.sum(1)
+            # fewest hard points inside, then the widest gap
+            k = int(np.lexsort((-gaps[g], n_in))[0])
+            key = (int(n_in[k]), -float(gaps[g][k]))
+            if best is None or key < best[0]:
+                best = (key, ps <= 0.5 * (sp[g[k]] + sp[g[k] + 1]))
+    if best is None:
+        return [idx]
+    A = best[1]
+    out = []
+    for part in (A, ~A):
+        rest = np.vstack([H, S[~part]]) if len(H) else S[~part]
+        for sub in split_cluster(S[part], rest, max_angle_deg, angle_step_deg, min_gap_mm, depth - 1):
+            out.append(idx[part][sub])
+    return out
+
+
+def lattice_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
+                     min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05,
+                     max_angle_deg: float = 20.0, merge_mm: float = 6.0, split: bool = True,
+                     max_band_mm: tuple = (35.0, 12.0)) -> tuple[np.ndarray, list]:
+    """:func:`~rasec_opt.solvers.bands.band_estimate` with one more step: a cluster whose
+    soft probes cannot be boxed (two bands joined by the GP mean across a gap that
+    hard probes already show) is split by :func:`split_cluster` before falling back
+    to its component of {μ ≥ h}. Returns (region (N,), fits)."""
+    X, y, h = s.gp.X, s.gp.y, s.level
+    N = len(s.grid)
+    mu_reg = s.mu >= h
+    if len(X) == 0:
+        return mu_reg, []
+    soft = y >= h
+    if not soft.any():
+        return np.zeros(N, dtype=bool), []
+    if s.shape is None:
+        return mu_reg, []
+    ny, nx = s.shape
+    lab, _ = ndimage.label(mu_reg.reshape(ny, nx))
+    lab = lab.ravel()
+    idx = np.array([_nearest(s, p) for p in X], dtype=int)
+    cl = lab[idx].copy()
+    nlab = int(lab.max())
+    nxt = nlab + 1
+    for i in np.flatnonzero(soft & (cl == 0)):
+        cl[i] = nxt
+        nxt += 1
+    if merge_mm > 0:
+        cl = _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, max(angle_step_deg, 1.0))
+    region = np.zeros(N, dtype=bool)
+    fits = []
+    for c in sorted(set(cl[soft].tolist())):
+        mine = soft & (cl == c)
+        parts = [np.flatnonzero(mine)]
+        if split and mine.sum() >= 2:
+            S, H = X[mine], X[~mine]
+            if fit_box(S, H, angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg) is None:
+                sub = split_cluster(S, H, max_angle_deg)
+                if len(sub) > 1:
+                    parts = [np.flatnonzero(mine)[q] for q in sub]
+        pf = []
+        for q in parts:
+            m = np.zeros(len(X), dtype=bool)
+            m[q] = True
+            pf.append(fit_box(X[m], X[~m], angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg)
+                      if len(q) >= min_soft else None)
+        if len(parts) > 1 and all(f is not None or len(q) < min_soft for f, q in zip(pf, parts)):
+            for f, q in zip(pf, parts):
+                fits.append(f)
+                if f is None:
+                    region[idx[q]] = True
+                else:
+                    region |= _in_box(s.grid, f[0], f[1])
+            continue
+        fit = pf[0] if len(parts) == 1 else None
+        fits.append(fit)
+        if fit is None:
+            if 0 < c <= nlab:
+                region |= lab == c
+            else:
+                region[idx[mine]] = True
+            continue
+        region |= _in_box(s.grid, fit[0], fit[1])
+    return region, fits
+
+
 @register("lattice")
 class Lattice(Bands):
     """Staggered-lattice exploration, then ``bands``' edge pinning (module docstring)."""
@@ -113,7 +233,8 @@ class Lattice(Bands):
                  along_weight: float = 0.5, w_explore: float = 0.3, done_mm: float = 1.5,
                  K_d: float = 0.0, K_beta: float = 0.0, explore_mm: float = 100.0, y_scale: float = 2.0,
                  pin_weight: float = 2.0, band_mm: float = 0.75, angle_step_deg: float = 0.5,
-                 tau_mm: float = 0.3, open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05):
+                 tau_mm: float = 0.3, open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05,
+                 split: bool = True):
         super().__init__(along_weight, w_explore, done_mm, 0, K_d, K_beta, angle_step_deg, tau_mm, open_mm,
                          explore_mm, y_scale, cap_mm, area_weight, pin_weight, band_mm)
         self.dx_mm = float(dx_mm)
@@ -136,6 +257,7 @@ class Lattice(Bands):
         self.max_angle_deg = _check_nonneg("max_angle_deg", max_angle_deg)
         self.margin_mm = _check_nonneg("margin_mm", margin_mm)
         self.gap_mm = _check_nonneg("gap_mm", gap_mm)
+        self.split = bool(split)
         self._lat: np.ndarray | None = None
 
     def options(self):
@@ -146,7 +268,7 @@ class Lattice(Bands):
                  split_width_mm=self.split_width_mm, split_mm=self.split_mm, side_weight=self.side_weight,
                  open_side_mm=self.open_side_mm, station_mm=self.station_mm,
                  prune=self.prune, angle_prior_deg=self.angle_prior_deg, merge_mm=self.merge_mm, min_band_mm=list(self.min_band_mm), max_angle_deg=self.max_angle_deg,
-                 margin_mm=self.margin_mm, gap_mm=self.gap_mm)
+                 margin_mm=self.margin_mm, gap_mm=self.gap_mm, split=self.split)
         return o
 
     def reset(self, problem, rng) -> None:
@@ -328,8 +450,9 @@ class Lattice(Bands):
         return out
 
     def _estimate(self, s: StepState):
-        return band_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm,
-                             self.area_weight, max_angle_deg=self.angle_prior_deg, merge_mm=self.merge_mm)
+        return lattice_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm,
+                                self.area_weight, max_angle_deg=self.angle_prior_deg, merge_mm=self.merge_mm,
+                                split=self.split)
 
     def estimate(self, s: StepState) -> np.ndarray | None:
         try:
