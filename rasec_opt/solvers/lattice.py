@@ -234,7 +234,7 @@ class Lattice(Bands):
                  K_d: float = 0.0, K_beta: float = 0.0, explore_mm: float = 100.0, y_scale: float = 2.0,
                  pin_weight: float = 2.0, band_mm: float = 0.75, angle_step_deg: float = 0.5,
                  tau_mm: float = 0.3, open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05,
-                 split: bool = True):
+                 split: bool = True, inside_mm: float = 1.0):
         super().__init__(along_weight, w_explore, done_mm, 0, K_d, K_beta, angle_step_deg, tau_mm, open_mm,
                          explore_mm, y_scale, cap_mm, area_weight, pin_weight, band_mm)
         self.dx_mm = float(dx_mm)
@@ -258,6 +258,7 @@ class Lattice(Bands):
         self.margin_mm = _check_nonneg("margin_mm", margin_mm)
         self.gap_mm = _check_nonneg("gap_mm", gap_mm)
         self.split = bool(split)
+        self.inside_mm = _check_nonneg("inside_mm", inside_mm)
         self._lat: np.ndarray | None = None
 
     def options(self):
@@ -268,7 +269,8 @@ class Lattice(Bands):
                  split_width_mm=self.split_width_mm, split_mm=self.split_mm, side_weight=self.side_weight,
                  open_side_mm=self.open_side_mm, station_mm=self.station_mm,
                  prune=self.prune, angle_prior_deg=self.angle_prior_deg, merge_mm=self.merge_mm, min_band_mm=list(self.min_band_mm), max_angle_deg=self.max_angle_deg,
-                 margin_mm=self.margin_mm, gap_mm=self.gap_mm, split=self.split)
+                 margin_mm=self.margin_mm, gap_mm=self.gap_mm, split=self.split,
+                 inside_mm=self.inside_mm)
         return o
 
     def reset(self, problem, rng) -> None:
@@ -362,6 +364,15 @@ class Lattice(Bands):
                 value = np.where(d < 0.5, 1.0 - 1e-4 * normalize(s.distance_mm), 0.0)
             return value, np.zeros(N, dtype=int)
         value, kind = Edge.values(self, s)   # straddling-pair bisection + empty-circle baseline
+        if fits and self.inside_mm < 50.0:
+            # a pair's midpoint deep inside a fitted box is explained by the box model (the side
+            # lies between the box's outermost soft probe and the hard end): no bisection there
+            sd = np.min([_box_sd(s.grid, f[0], f[1]) for f in fits if f is not None] or [np.full(N, 1.0)], axis=0)
+            deep = (sd < -self.inside_mm) & (kind == 1)
+            if deep.any():
+                base = self.w_explore * np.sqrt(_sqdist(s.grid, X).min(axis=1))
+                value = np.where(deep, base, value)
+                kind = np.where(deep, 0, kind)
         if self.explore_mm < 50.0:           # bands' ellipse exploration (off by default)
             sc = np.array([1.0, self.y_scale])
             d = np.sqrt(_sqdist(s.grid * sc, X * sc).min(axis=1))
