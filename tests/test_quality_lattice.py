@@ -9,7 +9,7 @@ from rasec_opt.planner import Planner
 from rasec_opt.problem import load_problem
 from rasec_opt.solvers import SolverError, make_solver, solver_names
 from rasec_opt.solvers.bands import fit_box
-from rasec_opt.solvers.lattice import staggered_lattice
+from rasec_opt.solvers.lattice import split_cluster, staggered_lattice
 
 OPTS = [{}, {"K_d": 0.5, "K_beta": 0.5}]
 IDS = ["lattice", "lattice-energy"]
@@ -105,3 +105,33 @@ def test_regression_random_layout_1003():
     p = load_problem("random_rings").with_layout(1003)
     f = run_episode(p, "lattice", seed=1003, record_every_step=False).final["f1"]
     assert f > 0.95
+
+
+def test_split_cluster_separates_stacked_bands():
+    """Soft lattice probes of three 30 x 10 bands joined by the GP mean, hard probes in the gaps:
+    no single box fits, the split gives three groups that each fit (paper_three_rings, seed 1)."""
+    S = np.array([[12, -22], [5, -16], [-2, -22], [-10, -16], [-10, -4], [-2, 2], [5, -4], [12, 2],
+                  [-2, 14], [5, 20], [12, 14], [-10, 20]], dtype=float)
+    H = np.array([[14, -25], [-18, -22], [-18, -10], [-18, 2], [-10, 8], [12, -10], [20, -16], [20, -4],
+                  [5, 8], [20, 8], [20, 20], [-18, 14], [-3, -10]], dtype=float)
+    assert fit_box(S, H, max_angle_deg=20.0) is None
+    parts = split_cluster(S, H, 20.0)
+    assert len(parts) == 3
+    got = sorted(sorted(map(tuple, S[q].tolist())) for q in parts)
+    want = sorted(sorted(map(tuple, S[k:k + 4].tolist())) for k in (0, 4, 8))
+    assert got == want
+    for q in parts:
+        rest = np.vstack([H, np.delete(S, q, axis=0)])
+        assert fit_box(S[q], rest, max_angle_deg=20.0) is not None
+    # a boxable cluster is left whole
+    assert [len(q) for q in split_cluster(S[:4], H, 20.0)] == [4]
+
+
+def test_fit_box_along_x_only():
+    """along_x keeps the box angle within ±max_angle_deg of x (not mod 90°)."""
+    S = np.array([[0.0, -10.0], [1.0, 10.0], [0.0, 0.0]])
+    H = np.array([[5.0, 0.0], [-5.0, 0.0]])
+    th_any = fit_box(S, H, max_angle_deg=20.0)[0]
+    th_x = fit_box(S, H, max_angle_deg=20.0, along_x=True)[0]
+    assert abs(np.rad2deg(th_x)) <= 20.0 + 1e-9
+    assert abs(abs(np.rad2deg(th_any)) - 90.0) <= 20.0 + 1e-9

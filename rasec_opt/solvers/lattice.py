@@ -233,14 +233,14 @@ class Lattice(Bands):
 
     def __init__(self, dx_mm: float = 15.0, dy_mm: float = 6.0, ox_mm: float = 7.5, oy_mm: float = 3.0,
                  skip_inside_mm: float = 2.0, cover_mm: float = 3.5, split_width_mm: float = 13.0,
-                 split_mm: float = 3.0, side_weight: float = 1.0, open_side_mm: float = 8.0,
+                 split_mm: float = 3.0, side_weight: float = 0.0, open_side_mm: float = 8.0,
                  station_mm: float = 4.0, prune: bool = False, min_band_mm: tuple = (19.0, 5.5),
                  angle_prior_deg: float = 20.0, merge_mm: float = 6.0, max_angle_deg: float = 20.0, margin_mm: float = 0.5, gap_mm: float = 1.5,
                  along_weight: float = 0.5, w_explore: float = 0.3, done_mm: float = 1.5,
                  K_d: float = 0.0, K_beta: float = 0.0, explore_mm: float = 100.0, y_scale: float = 2.0,
                  pin_weight: float = 2.0, band_mm: float = 0.75, angle_step_deg: float = 0.5,
                  tau_mm: float = 0.3, open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05,
-                 split: bool = True, inside_mm: float = 0.5, along_x: bool = False,
+                 split: bool = True, inside_mm: float = 1.0, along_x: bool = False,
                  wide_mm: float = 1e9):
         super().__init__(along_weight, w_explore, done_mm, 0, K_d, K_beta, angle_step_deg, tau_mm, open_mm,
                          explore_mm, y_scale, cap_mm, area_weight, pin_weight, band_mm)
