@@ -126,12 +126,3 @@ def test_split_cluster_separates_stacked_bands():
     # a boxable cluster is left whole
     assert [len(q) for q in split_cluster(S[:4], H, 20.0)] == [4]
 
-
-def test_fit_box_along_x_only():
-    """along_x keeps the box angle within ±max_angle_deg of x (not mod 90°)."""
-    S = np.array([[0.0, -10.0], [1.0, 10.0], [0.0, 0.0]])
-    H = np.array([[5.0, 0.0], [-5.0, 0.0]])
-    th_any = fit_box(S, H, max_angle_deg=20.0)[0]
-    th_x = fit_box(S, H, max_angle_deg=20.0, along_x=True)[0]
-    assert abs(np.rad2deg(th_x)) <= 20.0 + 1e-9
-    assert abs(abs(np.rad2deg(th_any)) - 90.0) <= 20.0 + 1e-9

@@ -84,20 +84,15 @@ def _rot(P: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def fit_box(S: np.ndarray, H: np.ndarray, angle_step_deg: float = 0.5, tau_mm: float = 0.3,
             open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05,
-            max_angle_deg: float = 90.0, along_x: bool = False):
+            max_angle_deg: float = 90.0):
     """Max-margin rotated box around soft points ``S`` (k x 2) excluding ``H`` (m x 2).
-
-    ``along_x``: only angles within ±``max_angle_deg`` of the x axis (not mod 90°).
 
     Returns ``(theta_rad, (u0, u1, v0, v1), margin_mm)`` or ``None`` when no angle
     keeps every point of H out of the soft bounding box (margin < 0).
     """
     a = np.arange(-90.0, 90.0, angle_step_deg)
     if max_angle_deg < 90.0:  # the prior: bands rotated at most ±max_angle_deg (mod 90°)
-        keep = np.abs(a) <= max_angle_deg + 1e-9
-        if not along_x:
-            keep |= np.abs(np.abs(a) - 90.0) <= max_angle_deg + 1e-9
-        a = a[keep]
+        a = a[(np.abs(a) <= max_angle_deg + 1e-9) | (np.abs(np.abs(a) - 90.0) <= max_angle_deg + 1e-9)]
     th = np.deg2rad(a)
     us, vs = _rot(S, th)
     umin, umax, vmin, vmax = us.min(1), us.max(1), vs.min(1), vs.max(1)
@@ -227,7 +222,7 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
     return region, fits
 
 
-def _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, angle_step_deg, along_x=False):
+def _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, angle_step_deg):
     """Merge neighbouring clusters whose union still fits one band-sized box (see band_estimate)."""
     cl = cl.copy()
     tried: set = set()
@@ -249,7 +244,7 @@ def _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, angle_ste
         _, a, b = best
         tried.add((a, b))
         union = soft & ((cl == a) | (cl == b))
-        fit = fit_box(X[union], X[~union], angle_step_deg, open_mm=0.0, max_angle_deg=max_angle_deg, along_x=along_x)
+        fit = fit_box(X[union], X[~union], angle_step_deg, open_mm=0.0, max_angle_deg=max_angle_deg)
         if fit is None:
             continue
         u0, u1, v0, v1 = fit[1]

@@ -103,8 +103,7 @@ def staggered_lattice(half_mm: tuple[float, float] = (25.0, 25.0), dx_mm: float 
 
 
 def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = 20.0, angle_step_deg: float = 2.0,
-                  min_gap_mm: float = 1.0, depth: int = 3, along_x: bool = False,
-                  force: bool = False) -> list[np.ndarray]:
+                  min_gap_mm: float = 1.0, depth: int = 3) -> list[np.ndarray]:
     """Partition soft points ``S`` into groups that each fit a box with no point of ``H`` inside.
 
     ``S`` fits -> [all]. Otherwise, over angles within ±``max_angle_deg`` (mod 90°) and
@@ -115,8 +114,7 @@ def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = 20.0, ang
     still cannot be boxed is returned as it is.
     """
     idx = np.arange(len(S))
-    if len(S) < 2 or (not force and fit_box(S, H, max(angle_step_deg, 1.0), max_angle_deg=max_angle_deg,
-                                            along_x=along_x) is not None):
+    if len(S) < 2 or fit_box(S, H, max(angle_step_deg, 1.0), max_angle_deg=max_angle_deg) is not None:
         return [idx]
     if depth <= 0:
         return [idx]
@@ -151,7 +149,7 @@ def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = 20.0, ang
     out = []
     for part in (A, ~A):
         rest = np.vstack([H, S[~part]]) if len(H) else S[~part]
-        for sub in split_cluster(S[part], rest, max_angle_deg, angle_step_deg, min_gap_mm, depth - 1, along_x):
+        for sub in split_cluster(S[part], rest, max_angle_deg, angle_step_deg, min_gap_mm, depth - 1):
             out.append(idx[part][sub])
     return out
 
@@ -159,8 +157,7 @@ def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = 20.0, ang
 def lattice_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
                      min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05,
                      max_angle_deg: float = 20.0, merge_mm: float = 6.0, split: bool = True,
-                     max_band_mm: tuple = (35.0, 12.0), along_x: bool = False,
-                     wide_mm: float = np.inf) -> tuple[np.ndarray, list]:
+                     max_band_mm: tuple = (35.0, 12.0)) -> tuple[np.ndarray, list]:
     """:func:`~rasec_opt.solvers.bands.band_estimate` with one more step: a cluster whose
     soft probes cannot be boxed (two bands joined by the GP mean across a gap that
     hard probes already show) is split by :func:`split_cluster` before falling back
@@ -186,7 +183,7 @@ def lattice_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 
         cl[i] = nxt
         nxt += 1
     if merge_mm > 0:
-        cl = _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, max(angle_step_deg, 1.0), along_x)
+        cl = _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, max(angle_step_deg, 1.0))
     region = np.zeros(N, dtype=bool)
     fits = []
     for c in sorted(set(cl[soft].tolist())):
@@ -194,19 +191,16 @@ def lattice_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 
         parts = [np.flatnonzero(mine)]
         if split and mine.sum() >= 2:
             S, H = X[mine], X[~mine]
-            f0 = fit_box(S, H, angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg, along_x)
-            # a box wider than any band (``wide_mm`` across its long axis) is two bands: split it too
-            wide = f0 is not None and along_x and (f0[1][3] - f0[1][2]) > wide_mm
-            if f0 is None or wide:
-                sub = split_cluster(S, H, max_angle_deg, along_x=along_x, force=wide)
+            if fit_box(S, H, angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg) is None:
+                sub = split_cluster(S, H, max_angle_deg)
                 if len(sub) > 1:
                     parts = [np.flatnonzero(mine)[q] for q in sub]
         pf = []
         for q in parts:
             m = np.zeros(len(X), dtype=bool)
             m[q] = True
-            pf.append(fit_box(X[m], X[~m], angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg,
-                              along_x) if len(q) >= min_soft else None)
+            pf.append(fit_box(X[m], X[~m], angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg)
+                      if len(q) >= min_soft else None)
         if len(parts) > 1 and all(f is not None or len(q) < min_soft for f, q in zip(pf, parts)):
             for f, q in zip(pf, parts):
                 fits.append(f)
@@ -240,8 +234,7 @@ class Lattice(Bands):
                  K_d: float = 0.0, K_beta: float = 0.0, explore_mm: float = 100.0, y_scale: float = 2.0,
                  pin_weight: float = 2.0, band_mm: float = 0.75, angle_step_deg: float = 0.5,
                  tau_mm: float = 0.3, open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05,
-                 split: bool = True, inside_mm: float = 1.0, along_x: bool = False,
-                 wide_mm: float = 1e9):
+                 split: bool = True, inside_mm: float = 1.0):
         super().__init__(along_weight, w_explore, done_mm, 0, K_d, K_beta, angle_step_deg, tau_mm, open_mm,
                          explore_mm, y_scale, cap_mm, area_weight, pin_weight, band_mm)
         self.dx_mm = float(dx_mm)
@@ -265,8 +258,6 @@ class Lattice(Bands):
         self.margin_mm = _check_nonneg("margin_mm", margin_mm)
         self.gap_mm = _check_nonneg("gap_mm", gap_mm)
         self.split = bool(split)
-        self.along_x = bool(along_x)
-        self.wide_mm = _check_nonneg("wide_mm", wide_mm)
         self.inside_mm = _check_nonneg("inside_mm", inside_mm)
         self._lat: np.ndarray | None = None
 
@@ -279,7 +270,7 @@ class Lattice(Bands):
                  open_side_mm=self.open_side_mm, station_mm=self.station_mm,
                  prune=self.prune, angle_prior_deg=self.angle_prior_deg, merge_mm=self.merge_mm, min_band_mm=list(self.min_band_mm), max_angle_deg=self.max_angle_deg,
                  margin_mm=self.margin_mm, gap_mm=self.gap_mm, split=self.split,
-                 inside_mm=self.inside_mm, along_x=self.along_x, wide_mm=self.wide_mm)
+                 inside_mm=self.inside_mm)
         return o
 
     def reset(self, problem, rng) -> None:
@@ -472,7 +463,7 @@ class Lattice(Bands):
     def _estimate(self, s: StepState):
         return lattice_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm,
                                 self.area_weight, max_angle_deg=self.angle_prior_deg, merge_mm=self.merge_mm,
-                                split=self.split, along_x=self.along_x, wide_mm=self.wide_mm)
+                                split=self.split)
 
     def estimate(self, s: StepState) -> np.ndarray | None:
         try:
