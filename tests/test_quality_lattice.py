@@ -101,7 +101,7 @@ def test_fit_box_keeps_the_angle_prior():
 
 
 def test_regression_random_layout_1003():
-    """random_rings layout 1003 (a tuning layout), seed 1003, 60 probes: measured 0.986 (bands: 0.977)."""
+    """random_rings layout 1003 (a tuning layout), seed 1003, 60 probes: measured 0.977 (round 1: 0.986; bands: 0.977)."""
     p = load_problem("random_rings").with_layout(1003)
     f = run_episode(p, "lattice", seed=1003, record_every_step=False).final["f1"]
     assert f > 0.95
