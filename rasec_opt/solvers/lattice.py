@@ -96,13 +96,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import ndimage
 
 from ..acquisition import StepState, normalize
 from ..kernels import _sqdist
-from .bands import Bands, _box_sd, _in_box, _merge_clusters, _rot, fit_box
+from .bands import Bands, _box_sd, _in_box, _rot, band_estimate, fit_box
 from .base import register
-from .edge import Edge, _nearest
+from .edge import Edge
 from .scoring import _check_nonneg
 
 __all__ = ["Lattice", "lattice_estimate", "split_cluster", "staggered_lattice"]
@@ -184,63 +183,10 @@ def lattice_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 
     soft probes cannot be boxed (two bands joined by the GP mean across a gap that
     hard probes already show) is split by :func:`split_cluster` before falling back
     to its component of {μ ≥ h}. Returns (region (N,), fits)."""
-    X, y, h = s.gp.X, s.gp.y, s.level
-    N = len(s.grid)
-    mu_reg = s.mu >= h
-    if len(X) == 0:
-        return mu_reg, []
-    soft = y >= h
-    if not soft.any():
-        return np.zeros(N, dtype=bool), []
-    if s.shape is None:
-        return mu_reg, []
-    ny, nx = s.shape
-    lab, _ = ndimage.label(mu_reg.reshape(ny, nx))
-    lab = lab.ravel()
-    idx = np.array([_nearest(s, p) for p in X], dtype=int)
-    cl = lab[idx].copy()
-    nlab = int(lab.max())
-    nxt = nlab + 1
-    for i in np.flatnonzero(soft & (cl == 0)):
-        cl[i] = nxt
-        nxt += 1
-    if merge_mm > 0:
-        cl = _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, max(angle_step_deg, 1.0))
-    region = np.zeros(N, dtype=bool)
-    fits = []
-    for c in sorted(set(cl[soft].tolist())):
-        mine = soft & (cl == c)
-        parts = [np.flatnonzero(mine)]
-        if split and mine.sum() >= 2:
-            S, H = X[mine], X[~mine]
-            if fit_box(S, H, angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg) is None:
-                sub = split_cluster(S, H, max_angle_deg)
-                if len(sub) > 1:
-                    parts = [np.flatnonzero(mine)[q] for q in sub]
-        pf = []
-        for q in parts:
-            m = np.zeros(len(X), dtype=bool)
-            m[q] = True
-            pf.append(fit_box(X[m], X[~m], angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg)
-                      if len(q) >= min_soft else None)
-        if len(parts) > 1 and all(f is not None or len(q) < min_soft for f, q in zip(pf, parts)):
-            for f, q in zip(pf, parts):
-                fits.append(f)
-                if f is None:
-                    region[idx[q]] = True
-                else:
-                    region |= _in_box(s.grid, f[0], f[1])
-            continue
-        fit = pf[0] if len(parts) == 1 else None
-        fits.append(fit)
-        if fit is None:
-            if 0 < c <= nlab:
-                region |= lab == c
-            else:
-                region[idx[mine]] = True
-            continue
-        region |= _in_box(s.grid, fit[0], fit[1])
-    return region, fits
+    splitter = (lambda S, H: split_cluster(S, H, max_angle_deg)) if split else None
+    return band_estimate(s, angle_step_deg, tau_mm, open_mm, min_soft, cap_mm, area_weight,
+                         max_angle_deg=max_angle_deg, merge_mm=merge_mm, max_band_mm=max_band_mm,
+                         split=splitter)
 
 
 @register("lattice")
