@@ -123,8 +123,11 @@ class CasadiJoint(Solver):
     theta, K_d, K_beta : float
         The Eq. 1 objective's weights (as ``grid_exact``: 0.5, 0, 0).
     starts : int
-        Number of IPOPT starts: the best feasible grid candidates (default 3),
+        Number of IPOPT starts: the best feasible grid candidates (default 2),
         at least ``start_sep`` grid spacings apart (default 2) where possible.
+        1, 3 and 5 starts gave the same mean gain over grid_exact; 2 starts
+        keep the median step under 20 ms at 60 probes (17.6 ms vs 21.0 ms
+        with 3, UR5, 8 mm / 1°, this 2-core VM).
     max_iter : int
         IPOPT iteration limit per start (default 50).
     hessian : str
@@ -151,7 +154,7 @@ class CasadiJoint(Solver):
         theta: float = 0.5,
         K_d: float = 0.0,
         K_beta: float = 0.0,
-        starts: int = 3,
+        starts: int = 2,
         max_iter: int = 50,
         hessian: str = "limited-memory",
         tol: float = 1e-6,
