@@ -56,10 +56,10 @@ def main() -> None:
     lines = [
         "# SE-OU α, β and prior mean: sweep on random layouts",
         "",
-        f"Machine: {platform.node()} ({platform.processor() or platform.machine()}), "
-        f"Python {platform.python_version()}, numpy {np.__version__}; {time.perf_counter() - t0:.0f} s.",
-        f"{args.layouts} random layouts (seeds 2000-{1999 + args.layouts}), one seeded start each, 60 probes, "
-        "noise-free, σ_f = 1, l₁ = 4 mm, l₂ = 3.5 mm. F1 mean ± standard error.",
+        (f"Machine: {platform.node()} ({platform.processor() or platform.machine()}), "
+        f"Python {platform.python_version()}, numpy {np.__version__}; {time.perf_counter() - t0:.0f} s."),
+        (f"{args.layouts} random layouts (seeds 2000-{1999 + args.layouts}), one seeded start each, 60 probes, "
+        "noise-free, σ_f = 1, l₁ = 4 mm, l₂ = 3.5 mm. F1 mean ± standard error."),
         "",
         "| solver | prior mean | α | β | F1 |",
         "|---|---|---|---|---|",

@@ -105,7 +105,7 @@ def run(quick: bool = False) -> dict:
             t_add32 = time_gridgp(kernel, grid, X, y, reps, storage="float32")
             Xn, yn = X[: n + 1], y[: n + 1]
             ref_reps = 2 if (quick or gname == "201x201") else 10
-            t_dense = time_call(lambda: dense_refit(kernel, grid, Xn, yn), ref_reps)
+            t_dense = time_call(lambda grid=grid, Xn=Xn, yn=yn: dense_refit(kernel, grid, Xn, yn), ref_reps)
             # check: the incremental posterior equals the dense one
             gp = GridGP(kernel, grid, noise_std=NOISE, prior_mean=0.5, capacity=n + 2)
             for x, v in zip(Xn, yn):
@@ -114,7 +114,7 @@ def run(quick: bool = False) -> dict:
             err = float(max(np.abs(gp.mean - mu).max(), np.abs(gp.var - var).max()))
             t_sk = None
             if make_sk is not None:
-                def sk():
+                def sk(grid=grid, Xn=Xn, yn=yn):
                     m = make_sk().fit(Xn, yn - 0.5)
                     m.predict(grid, return_std=True)
                 t_sk = time_call(sk, ref_reps)

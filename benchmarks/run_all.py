@@ -145,8 +145,8 @@ def main(argv=None) -> int:
     stem = f"run_all_{m['host']}_{time.strftime('%Y%m%d-%H%M%S')}"
     (out / f"{stem}.json").write_text(json.dumps(rep, indent=1))
     md = [f"# Speed benchmarks on {m['host']} ({m['cpu']}, {m['cores']} cores), {m['date']}", "",
-          f"Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']}; load average at start "
-          f"{m.get('load_average')}.", "", "## GP update", "", bench_gp.format_rows({"rows": rep["gp_update"]}), "",
+          (f"Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']}; load average at start "
+          f"{m.get('load_average')}."), "", "## GP update", "", bench_gp.format_rows({"rows": rep["gp_update"]}), "",
           "## Solver step (median ask time)", "", "| solver | grid | probes | step (ms) | brute force (ms) | ratio | same argmax |",
           "|---|---|---|---|---|---|---|"]
     for r in rep["solver_steps"]:
@@ -159,8 +159,8 @@ def main(argv=None) -> int:
     if "full_bench" in rep:
         fb = rep["full_bench"]
         md += ["", "## Full bench (defaults, no figures)", "",
-               f"{fb['episodes']} episodes: -j 1 {fb['j1_s']:.1f} s, -j 2 {fb['j2_s']:.1f} s, speed-up "
-               f"{fb['speedup']:.2f}x, identical numbers: {fb['identical']}."]
+               (f"{fb['episodes']} episodes: -j 1 {fb['j1_s']:.1f} s, -j 2 {fb['j2_s']:.1f} s, speed-up "
+               f"{fb['speedup']:.2f}x, identical numbers: {fb['identical']}.")]
     (out / f"{stem}.md").write_text("\n".join(md) + "\n")
     print(f"wrote {out / stem}.json and .md")
     return 0
