@@ -20,6 +20,7 @@ __all__ = [
     "ei_score",
     "evr_score",
     "ils_ucb_score",
+    "minus_energy",
     "normalize",
     "phi_terms",
     "rasec_score",
@@ -104,15 +105,21 @@ def phi_terms(s: StepState) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndar
     )
 
 
+def minus_energy(score: np.ndarray, s: StepState, K_d: float, K_beta: float,
+                 at: np.ndarray | None = None) -> np.ndarray:
+    """``score − K_d Φ3 − K_β Φ4`` (Eq. 6's energy terms), Φ normalised over the whole
+    grid and read at indices ``at`` (all points when ``None``, then ``score`` is (N,))."""
+    if K_d:
+        score = score - K_d * normalize(s.distance_mm, at=at)
+    if K_beta:
+        score = score - K_beta * normalize(s.rotation_deg, at=at)
+    return score
+
+
 def rasec_score(s: StepState, theta: float = 0.5, K_d: float = 0.5, K_beta: float = 0.5) -> np.ndarray:
     """Eq. 6: (1−θ)Φ1 − θΦ2 − K_d Φ3 − K_β Φ4 (RAS: K_d = K_β = 0)."""
-    p1, p2, p3, p4 = phi_terms(s)
-    score = (1.0 - theta) * p1 - theta * p2
-    if K_d:
-        score = score - K_d * p3
-    if K_beta:
-        score = score - K_beta * p4
-    return score
+    score = (1.0 - theta) * normalize(s.sigma) - theta * normalize(np.abs(s.mu - s.level))
+    return minus_energy(score, s, K_d, K_beta)
 
 
 def ils_ucb_score(s: StepState, theta: float = 0.5) -> np.ndarray:

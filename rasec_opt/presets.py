@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from .kernels import kernel_from_spec
-from .problem import Problem, ProblemError
+from .problem import Problem, ProblemError, find_toml
 from .solvers import SolverError, make_solver, solver_names
 
 __all__ = [
@@ -111,15 +111,12 @@ def preset_paths(directory: Path | None = None) -> list[Path]:
 
 
 def resolve_preset_path(name_or_path: str | Path) -> Path:
-    p = Path(name_or_path)
-    if p.suffix == ".toml" and p.is_file():
-        return p
-    for base in (Path.cwd() / "solvers", PRESETS_DIR):
-        cand = base / (p.name if p.suffix == ".toml" else p.name + ".toml")
-        if cand.is_file():
-            return cand
-    known = ", ".join(q.stem for q in preset_paths())
-    raise PresetError(f"{name_or_path}: no such solver preset (known presets: {known})")
+    # only a .toml path counts as a path: a bare name is looked up in the preset folders
+    path = find_toml(name_or_path, PRESETS_DIR, as_path=Path(name_or_path).suffix == ".toml")
+    if path is None:
+        known = ", ".join(q.stem for q in preset_paths())
+        raise PresetError(f"{name_or_path}: no such solver preset (known presets: {known})")
+    return path
 
 
 def load_preset(name_or_path: str | Path) -> Preset:

@@ -231,16 +231,24 @@ def problem_paths(directory: Path | None = None) -> list[Path]:
     return sorted((directory or PROBLEMS_DIR).glob("*.toml"))
 
 
-def resolve_problem_path(name_or_path: str | Path) -> Path:
+def find_toml(name_or_path: str | Path, folder: Path, as_path: bool = True) -> Path | None:
+    """A TOML file by path (when ``as_path``), or by name in ``./<folder name>/`` then in ``folder``."""
     p = Path(name_or_path)
-    if p.is_file():
+    if as_path and p.is_file():
         return p
-    for base in (Path.cwd() / "problems", PROBLEMS_DIR):
+    for base in (Path.cwd() / folder.name, folder):
         cand = base / (p.name if p.suffix == ".toml" else p.name + ".toml")
         if cand.is_file():
             return cand
-    known = ", ".join(q.stem for q in problem_paths())
-    raise ProblemError(f"{name_or_path}: no such problem file (known problems: {known})")
+    return None
+
+
+def resolve_problem_path(name_or_path: str | Path) -> Path:
+    path = find_toml(name_or_path, PROBLEMS_DIR)
+    if path is None:
+        known = ", ".join(q.stem for q in problem_paths())
+        raise ProblemError(f"{name_or_path}: no such problem file (known problems: {known})")
+    return path
 
 
 def load_problem(name_or_path: str | Path) -> Problem:

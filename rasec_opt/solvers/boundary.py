@@ -35,7 +35,7 @@ import time
 import numpy as np
 from scipy.special import ndtr
 
-from ..acquisition import StepState, normalize
+from ..acquisition import StepState, minus_energy, normalize
 from ..kernels import _sqdist
 from .base import Proposal, Solver, register
 from .grid_exact import candidate_pool
@@ -190,10 +190,7 @@ class Boundary(Solver):
         cand = np.sort(fresh[order[:m]])
         g = self.gains(s, cand)
         score = normalize(g)
-        if self.K_d:
-            score = score - self.K_d * normalize(s.distance_mm)[cand]
-        if self.K_beta:
-            score = score - self.K_beta * normalize(s.rotation_deg)[cand]
+        score = minus_energy(score, s, self.K_d, self.K_beta, at=cand)
         k = int(np.argmax(score))
         i = int(cand[k])
         return Proposal(

@@ -43,7 +43,7 @@ import time
 
 import numpy as np
 
-from ..acquisition import StepState, normalize, phi_terms
+from ..acquisition import StepState, minus_energy, phi_terms
 from ..kernels import _sqdist
 from .base import Proposal, Solver, register
 from .grid_exact import candidate_pool
@@ -144,10 +144,7 @@ class Edge(Solver):
         v = value[fresh]
         top = float(v.max())
         score = v / top if top > 0 else np.zeros(len(fresh))
-        if self.K_d:
-            score = score - self.K_d * normalize(s.distance_mm)[fresh]
-        if self.K_beta:
-            score = score - self.K_beta * normalize(s.rotation_deg)[fresh]
+        score = minus_energy(score, s, self.K_d, self.K_beta, at=fresh)
         k = int(np.argmax(score))  # fresh is sorted: ties go to the lowest index
         i = int(fresh[k])
         return Proposal(

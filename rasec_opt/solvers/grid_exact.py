@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from ..acquisition import StepState, normalize
+from ..acquisition import StepState, minus_energy, normalize
 from .base import Proposal, Solver, register
 from .scoring import _check_nonneg, _check_unit
 
@@ -81,11 +81,7 @@ def eq1_objective(
 
     dev = np.abs(s.mu - s.level)
     g = (1.0 - theta) * norm_at(s.sigma) - theta * norm_at(dev)
-    if K_d:
-        g = g - K_d * norm_at(s.distance_mm)
-    if K_beta:
-        g = g - K_beta * norm_at(s.rotation_deg)
-    return g
+    return minus_energy(g, s, K_d, K_beta, at=idx)
 
 
 @register("grid_exact")
