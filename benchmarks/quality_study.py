@@ -14,7 +14,7 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from rasec_opt.quality import DEFAULT_SOLVERS, quality_rows, quality_table
+from rasec_opt.studies.quality import DEFAULT_SOLVERS, quality_rows, quality_table
 
 
 def main() -> None:

@@ -490,7 +490,7 @@ def write_outputs(result: BenchResult, out_dir: str | Path, figures: bool = True
 def write_figures(result: BenchResult, out: Path, map_problem=None, map_seed: int = 0,
                   presets: Sequence[Preset] | None = None) -> list[Path]:
     """F1 / travel / rotation curves per problem (Fig. 4), maps for one problem (Fig. 3),
-    and the Pareto figure when :mod:`rasec_opt.pareto` provides ``plot_pareto``."""
+    and the F1-vs-energy figure (one point per preset)."""
     from . import plots
 
     written: list[Path] = []
@@ -504,16 +504,12 @@ def write_figures(result: BenchResult, out: Path, map_problem=None, map_seed: in
             ref = next((str(p) for p in problem_paths() if _load(str(p)).name == probs[0]), probs[0])
         res = map_results(ref, presets, seed=map_seed, iterations=result.iterations)
         written += plots.plot_maps(res, out / f"maps_{_slug(res[0].problem)}")
-    try:
-        from .pareto import plot_pareto  # type: ignore[attr-defined]
-    except ImportError:
-        plot_pareto = None
-    if plot_pareto is not None and result.rows:
+    if result.rows:
         # every preset is one point: F1 against total travel and rotation
         pts = [{"problem": r["problem"], "form": r["solver"], "settings": r["solver"], "K": 0.0,
                 "f1": r["f1_mean"], "travel_mm": r["travel_mm_mean"], "rotation_deg": r["rotation_deg_mean"]}
                for r in result.rows]
-        written += list(plot_pareto(pts, out / "pareto") or [])
+        written += list(plots.plot_pareto(pts, out / "pareto") or [])
     return written
 
 

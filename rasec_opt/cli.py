@@ -185,7 +185,7 @@ def _machine() -> str:
 
 
 def _cmd_reproduce(args) -> int:
-    from .reproduce import format_report, reproduce_all
+    from .studies.reproduce import format_report, reproduce_all
 
     sections = args.section or None
     t0 = time.perf_counter()
@@ -194,7 +194,7 @@ def _cmd_reproduce(args) -> int:
     rep["seconds"] = time.perf_counter() - t0
     print(format_report(rep))
     if "pareto" in rep and args.plot:
-        from .pareto import plot_pareto
+        from .plots import plot_pareto
 
         rows = [{**r, "M": math.inf if r["M"] is None else r["M"], "N": math.inf if r["N"] is None else r["N"]}
                 for r in rep["pareto"]]
@@ -295,10 +295,8 @@ def _cmd_plot(args) -> int:
             (r,) = map_results(args.problem, [pr], seed=args.seed, iterations=args.iterations)
             written += plots.plot_joints(r, out / f"joints_{r.problem}_{pr.name}")
     elif kind == "pareto":
-        try:
-            from .pareto import plot_pareto  # type: ignore[attr-defined]
-        except ImportError:
-            raise UsageError("plot pareto: rasec_opt.pareto (plot_pareto) is not available in this version") from None
+        from .plots import plot_pareto
+
         src = Path(args.results or out / "results.json")
         if not src.is_file():
             raise UsageError(f"--results: {src}: no such file (run `rasec-opt bench --out {out}` first)")

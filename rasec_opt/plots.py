@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -21,6 +22,7 @@ __all__ = [
     "plot_joints",
     "plot_kernels",
     "plot_map",
+    "plot_pareto",
     "plot_maps",
     "save_figure",
 ]
@@ -221,3 +223,60 @@ def plot_joints(result: EpisodeResult, path: str | Path) -> list[Path]:
                  f"total rotation {f['rotation_deg']:.2f}°, travel {f['travel_mm']:.0f} mm", fontsize=9)
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def pareto_front(R, cost: str) -> list[dict[str, Any]]:
+    pts = sorted(R, key=lambda r: (r[cost], -r["f1"]))
+    front, best = [], -math.inf
+    for r in pts:
+        if r["f1"] > best:
+            front.append(r)
+            best = r["f1"]
+    return front
+
+
+_STYLE = {
+    "rasec": ("tab:red", "o"),
+    "grid_exact pure": ("tab:blue", "s"),
+    "grid_exact hybrid": ("tab:cyan", "D"),
+    "multistep H=2 pure": ("tab:green", "^"),
+    "multistep H=2 hybrid": ("tab:olive", "v"),
+    "multistep H=3 pure": ("tab:purple", "P"),
+    "multistep H=3 hybrid": ("tab:pink", "X"),
+}
+
+
+def plot_pareto(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
+    """Final F1 vs total travel and vs total rotation, one marker/colour per form (PNG + SVG).
+
+    ``path`` without suffix (or with .png/.svg); returns the files written.
+    """
+    probs = list(dict.fromkeys(r["problem"] for r in rows))
+    fig, axes = plt.subplots(len(probs), 2, figsize=(11, 4.2 * len(probs)), squeeze=False)
+    for i, prob in enumerate(probs):
+        R = [r for r in rows if r["problem"] == prob]
+        for j, (cost, label) in enumerate((("travel_mm", "total travel [mm]"), ("rotation_deg", "total base rotation [deg]"))):
+            ax = axes[i, j]
+            for form in dict.fromkeys(r["form"] for r in R):
+                F = sorted((r for r in R if r["form"] == form), key=lambda r: r[cost])
+                col, mk = _STYLE.get(form, ("k", "."))
+                ax.plot([r[cost] for r in F], [r["f1"] for r in F], marker=mk, color=col, ls="-", lw=0.8,
+                        ms=6, label=form)
+                if form == "rasec":
+                    for r in F:
+                        ax.annotate(f"K={r['K']:g}", (r[cost], r["f1"]), fontsize=7, xytext=(3, 3),
+                                    textcoords="offset points", color=col)
+            ax.set_xlabel(label)
+            ax.set_ylabel("final F1")
+            ax.set_title(f"{prob}: F1 vs {label.split(' [')[0]}")
+            ax.grid(alpha=0.3)
+            if i == 0 and j == 0:
+                ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    p = Path(path)
+    base = p.with_suffix("") if p.suffix in (".png", ".svg") else p
+    files = [base.with_suffix(".png"), base.with_suffix(".svg")]
+    for f in files:
+        fig.savefig(f, dpi=130)
+    plt.close(fig)
+    return files

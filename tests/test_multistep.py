@@ -230,7 +230,8 @@ def test_bad_options_are_named():
 
 def test_pareto_rows_pair_seeds_and_summarise(monkeypatch, tmp_path):
     """The study's plumbing on a fake episode runner: pairing, references, summary, plot."""
-    from rasec_opt import bench, pareto
+    from rasec_opt import bench, plots
+    from rasec_opt.studies import pareto
 
     calls = []
 
@@ -253,7 +254,7 @@ def test_pareto_rows_pair_seeds_and_summarise(monkeypatch, tmp_path):
     assert all(r["f1_diff"] == pytest.approx(0.04) and r["f1_se"] == pytest.approx(0.0, abs=1e-12) for r in ms)
     text = pareto.pareto_summary(rows)
     assert "multistep H=3 pure vs grid_exact pure: F1 +0.040" in text
-    files = pareto.plot_pareto(rows, tmp_path / "fig")
+    files = plots.plot_pareto(rows, tmp_path / "fig")
     assert all(f.exists() and f.stat().st_size > 0 for f in files)
 
 

@@ -9,7 +9,7 @@ from rasec_opt.episode import run_episode
 from rasec_opt.phantoms import Phantom, Rect
 from rasec_opt.planner import Planner
 from rasec_opt.problem import load_problem
-from rasec_opt.quality import quality_rows, quality_table
+from rasec_opt.studies.quality import quality_rows, quality_table
 from rasec_opt.solvers import SolverError, make_solver, solver_names
 from rasec_opt.solvers.edge import straddling_pairs
 

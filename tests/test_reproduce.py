@@ -1,7 +1,7 @@
 import json
 
 from rasec_opt.cli import main
-from rasec_opt.reproduce import PAPER_TABLE2, format_report, reproduce_all
+from rasec_opt.studies.reproduce import PAPER_TABLE2, format_report, reproduce_all
 
 
 def test_sections_have_the_schema_and_paper_numbers():

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .bench import EpisodeBatch
+from ..bench import EpisodeBatch
 
 __all__ = [
     "CONSTRAINED_SWEEP",
@@ -182,7 +182,7 @@ def _frozen(d: dict) -> tuple:
 
 
 def _pareto_plan(b: EpisodeBatch) -> list:
-    """Penalty vs hard limits vs lookahead on two and three rings (issue 5; :mod:`rasec_opt.pareto`)."""
+    """Penalty vs hard limits vs lookahead on two and three rings (:mod:`rasec_opt.studies.pareto`)."""
     from .pareto import pareto_plan
 
     return pareto_plan(b)

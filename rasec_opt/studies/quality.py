@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from .episode import run_episode
-from .problem import Problem, load_problem
+from ..episode import run_episode
+from ..problem import Problem, load_problem
 
 __all__ = ["DEFAULT_SOLVERS", "PAPER_F1", "quality_rows", "quality_table", "solver_label"]
 
