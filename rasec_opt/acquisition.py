@@ -53,6 +53,8 @@ class StepState:
     shape: tuple[int, int] | None = None
     prev_joints_deg: np.ndarray | None = None
     robot: object | None = None
+    travel_left_mm: float = math.inf
+    rotation_left_deg: float = math.inf
 
     @property
     def distance_mm(self) -> np.ndarray:

@@ -1,0 +1,107 @@
+"""Band hypotheses for ``route``'s exploration: where could a band still hide?
+
+A band of the family (at least ``min_band_mm`` = L x W, rotated within
+±``max_angle_deg``) contains an L x W rectangle at its own angle, so it has
+been hit by a probe once every such smallest rectangle holds one. A
+hypothesis is a smallest rectangle (centre on the grid, angle from a fixed
+list) inside the workspace less ``margin_mm``; it is *open* while no probe
+lies in it and it does not overlap a band already found (a fitted box grown
+by ``gap_mm``). The gain of probing a grid point is the number of open
+hypotheses it lies in (one correlation per angle).
+
+Everything here depends on the probe positions only, so the map is rebuilt
+identically on a resumed session. Units: mm, degrees.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.signal import fftconvolve
+
+__all__ = ["Hypotheses"]
+
+
+def _rect_kernel(L: float, W: float, th: float, h: float) -> np.ndarray:
+    """Grid offsets (2k+1 square, spacing h) lying in an L x W rectangle at angle th (rad)."""
+    c, s = math.cos(th), math.sin(th)
+    r = 0.5 * (L * abs(c) + W * abs(s)), 0.5 * (L * abs(s) + W * abs(c))
+    k = int(math.ceil(max(r) / h))
+    o = np.arange(-k, k + 1) * h
+    X, Y = np.meshgrid(o, o)  # row = y
+    u, v = c * X + s * Y, -s * X + c * Y
+    return ((np.abs(u) <= 0.5 * L + 1e-9) & (np.abs(v) <= 0.5 * W + 1e-9)).astype(float)
+
+
+class Hypotheses:
+    """Open smallest-band placements on a regular grid (see the module docstring)."""
+
+    def __init__(self, grid: np.ndarray, shape: tuple[int, int], spacing_mm: float,
+                 min_band_mm: tuple[float, float] = (20.0, 6.0), max_angle_deg: float = 20.0,
+                 angle_step_deg: float = 5.0, margin_mm: float = 1.0):
+        self.grid = grid
+        self.shape = shape
+        self.h = float(spacing_mm)
+        L, W = min_band_mm
+        self.L, self.W = float(L), float(W)
+        n = max(1, int(round(2 * max_angle_deg / angle_step_deg)))
+        self.angles = np.deg2rad(np.linspace(-max_angle_deg, max_angle_deg, n + 1)) if max_angle_deg > 0 \
+            else np.zeros(1)
+        lo, hi = grid.min(axis=0) + margin_mm, grid.max(axis=0) - margin_mm
+        self.kernels = [_rect_kernel(self.L, self.W, t, self.h) for t in self.angles]
+        open_ = []
+        for t in self.angles:
+            c, s = abs(math.cos(t)), abs(math.sin(t))
+            hx, hy = 0.5 * (self.L * c + self.W * s), 0.5 * (self.L * s + self.W * c)
+            ok = ((grid[:, 0] - hx >= lo[0] - 1e-9) & (grid[:, 0] + hx <= hi[0] + 1e-9)
+                  & (grid[:, 1] - hy >= lo[1] - 1e-9) & (grid[:, 1] + hy <= hi[1] + 1e-9))
+            open_.append(ok)
+        self.initial = np.array(open_)          # (angles, N) hypotheses that exist at all
+        self.open = self.initial.copy()
+        self._seen = 0
+
+    @property
+    def total(self) -> int:
+        return int(self.initial.sum())
+
+    def _inside(self, p: np.ndarray, t: float, grow: float = 0.0) -> np.ndarray:
+        """Centres (N,) whose rectangle at angle t (grown by ``grow``) contains point p."""
+        d = self.grid - p
+        c, s = math.cos(t), math.sin(t)
+        u, v = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+        return (np.abs(u) <= 0.5 * self.L + grow + 1e-9) & (np.abs(v) <= 0.5 * self.W + grow + 1e-9)
+
+    def update(self, X: np.ndarray) -> None:
+        """Close every hypothesis that holds one of the probes ``X`` (only new rows are read)."""
+        if len(X) < self._seen:          # a different history: start over
+            self.open = self.initial.copy()
+            self._seen = 0
+        for p in X[self._seen:]:
+            for a, t in enumerate(self.angles):
+                self.open[a] &= ~self._inside(p, t)
+        self._seen = len(X)
+
+    def open_now(self, box_sd: list[np.ndarray] | None = None, gap_mm: float = 2.0) -> np.ndarray:
+        """Open hypotheses (angles, N), also closing those that overlap a found band.
+
+        ``box_sd``: signed distances (N,) of the grid to each fitted box. A
+        centre closer than W/2 + ``gap_mm`` to a box is overlapped at every angle.
+        """
+        op = self.open
+        if box_sd:
+            near = np.zeros(len(self.grid), dtype=bool)
+            for sd in box_sd:
+                near |= sd < 0.5 * self.W + gap_mm
+            op = op & ~near[None, :]
+        return op
+
+    def gain(self, op: np.ndarray) -> np.ndarray:
+        """Open hypotheses each grid point lies in (N,), from ``open_now``."""
+        ny, nx = self.shape
+        g = np.zeros((ny, nx))
+        for a, K in enumerate(self.kernels):
+            m = op[a].reshape(ny, nx)
+            if m.any():
+                g += fftconvolve(m.astype(float), K, mode="same")
+        return np.maximum(np.rint(g), 0.0).ravel()

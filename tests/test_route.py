@@ -1,0 +1,119 @@
+"""``route``: routed band-hypothesis exploration and edge pinning under hard limits and budgets."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rasec_opt.episode import run_episode
+from rasec_opt.phantoms import Phantom, Polygon, Rect
+from rasec_opt.planner import Planner
+from rasec_opt.problem import load_problem
+from rasec_opt.solvers import SolverError, make_solver, solver_names
+from rasec_opt.solvers.route_cover import Hypotheses
+
+LIMITS = {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0}
+
+
+@pytest.fixture(scope="module")
+def two_rings():
+    return load_problem("paper_two_rings").with_overrides(**LIMITS)
+
+
+def test_registered_options_checked_and_round_trip():
+    assert "route" in solver_names()
+    for bad in ({"pin_share": 1.0}, {"w_travel": -1.0}, {"min_band_mm": (0, 6)}, {"n_probes": -1}):
+        with pytest.raises(SolverError):
+            make_solver("route", **bad)
+    s = make_solver("route", pin_share=0.3)
+    assert make_solver("route", **s.options()).options() == s.options()
+    assert s.constrained is True
+
+
+def test_closing_every_hypothesis_hits_every_band_of_the_family():
+    """Probes that close every smallest-band hypothesis hit every band of random layouts 1000..1059."""
+    p = load_problem("random_rings")
+    H = Hypotheses(p.grid, p.workspace.shape, p.workspace.spacing_mm)
+    X = []
+    while H.open.any():
+        X.append(p.grid[int(np.argmax(H.gain(H.open)))])
+        H.update(np.array(X))
+    X = np.array(X)
+    assert len(X) < 40
+    for seed in range(1000, 1060):
+        for r in p.with_layout(seed).phantom.regions:
+            assert np.any(r.classify(X) >= 0), seed
+
+
+def test_deterministic_and_in_workspace(two_rings):
+    opts = {"budget_travel_mm": 300.0, "budget_rotation_deg": 150.0}
+    a = run_episode(two_rings, "route", seed=3, n_probes=30, solver_options=opts, record_every_step=False)
+    b = run_episode(two_rings, "route", seed=3, n_probes=30, solver_options=opts, record_every_step=False)
+    np.testing.assert_array_equal(a.probes, b.probes)
+    assert a.final["f1"] == b.final["f1"]
+    assert np.all(np.abs(a.probes[:, :2]) <= 25.0 + 1e-9)
+    assert len(np.unique(a.probes[:, :2], axis=0)) > 25
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(M=st.floats(1.5, 15.0), N=st.floats(0.5, 10.0), travel=st.floats(3.0, 150.0),
+       rotation=st.floats(1.0, 80.0), seed=st.integers(0, 50))
+def test_never_exceeds_limits_or_budgets(M, N, travel, rotation, seed):
+    p = load_problem("paper_two_rings").with_overrides(max_step_mm=M, max_base_rotation_deg=N)
+    r = run_episode(p, "route", seed=seed, n_probes=14, record_every_step=False,
+                    solver_options={"budget_travel_mm": travel, "budget_rotation_deg": rotation})
+    assert r.violations["steps"] == 0
+    assert np.all(r.step_travel_mm <= M + 1e-9) and np.all(r.step_rotation_deg <= N + 1e-9)
+    assert r.final["travel_mm"] <= travel + 1e-9
+    assert r.final["rotation_deg"] <= rotation + 1e-9
+
+
+def test_ur5_limits_on_the_joints():
+    p = load_problem("paper_two_rings").with_overrides(robot_model="ur5", max_step_mm=10.0,
+                                                       max_base_rotation_deg=0.5)
+    r = run_episode(p, "route", seed=1, n_probes=20, record_every_step=False,
+                    solver_options={"budget_travel_mm": 120.0, "budget_rotation_deg": 6.0})
+    assert r.violations["steps"] == 0
+    pan = np.abs(np.diff(r.joints_deg[:, 0]))
+    assert np.all(pan <= 0.5 + 1e-9)
+    assert pan.sum() <= 6.0 + 1e-9
+    assert r.final["travel_mm"] <= 120.0 + 1e-9
+    assert len(np.unique(r.probes[:, :2], axis=0)) > 15
+
+
+@pytest.mark.parametrize("region", [
+    Polygon(((-15, -10), (10, -10), (10, -2), (-7, -2), (-7, 12), (-15, 12))),   # an L
+    Polygon(((-18, -12), (16, -12), (-2, 14))),                                     # a triangle
+], ids=["L", "triangle"])
+def test_graceful_on_non_rectangular_regions(two_rings, region):
+    p = two_rings.with_overrides(phantom=Phantom((region,), 1.0, 0.0))
+    r = run_episode(p, "route", seed=0, record_every_step=False,
+                    solver_options={"budget_travel_mm": 400.0, "budget_rotation_deg": 190.0})
+    assert r.violations["steps"] == 0
+    assert np.all(np.isfinite(r.estimate.mu))
+    assert r.final["f1"] > 0.75
+
+
+def test_does_not_read_the_phantom(two_rings):
+    """Different phantoms, same told values -> same proposals and the same estimate."""
+    other = Phantom((Rect((5, 5), (8, 20), 30.0),), 1.0, 0.0)
+    pa = Planner(two_rings, "route", seed=2)
+    pb = Planner(two_rings.with_overrides(phantom=other), "route", seed=2)
+    for _ in range(30):
+        qa, qb = pa.ask(), pb.ask()
+        np.testing.assert_array_equal(qa.point_mm, qb.point_mm)
+        v = float(two_rings.phantom.softness(qa.point_mm[None, :])[0])
+        pa.tell(qa.point_mm, v)
+        pb.tell(qb.point_mm, v)
+    np.testing.assert_array_equal(pa.region_mean()[0], pb.region_mean()[0])
+    assert pa.region_mask().any()
+
+
+def test_resumed_session_continues_identically(two_rings, tmp_path):
+    path = tmp_path / "s.json"
+    a = Planner(two_rings, "route", seed=4, state_path=path)
+    for _ in range(12):
+        q = a.ask()
+        a.tell(q.point_mm, float(two_rings.phantom.softness(q.point_mm[None, :])[0]))
+    b = Planner.load(path, state_path=None)
+    np.testing.assert_array_equal(a.ask().point_mm, b.ask().point_mm)
