@@ -50,6 +50,7 @@ from .edge import _nearest
 from .base import Proposal, Solver, register
 from .lattice import Lattice
 from .route_cover import Hypotheses
+from .route_design import best_tour
 from .scoring import _check_nonneg
 
 __all__ = ["Route"]
@@ -125,6 +126,9 @@ class Route(Solver):
         self._pin._lat = np.zeros((0, 2))
         self._hyp: Hypotheses | None = None
         self._gain_ref: float | None = None
+        self._tour: np.ndarray | None = None
+        self._ptr = 0
+        self._tour_name = ""
         self._horizon = self.n_probes or 60
         self._budget0: tuple[float, float] | None = None
 
@@ -143,6 +147,8 @@ class Route(Solver):
     def reset(self, problem, rng) -> None:
         self._hyp = None
         self._gain_ref = None
+        self._tour = None
+        self._ptr = 0
         self._budget0 = None
         self._pin._key = None
         self._horizon = self.n_probes or int(getattr(problem, "n_probes", 60) or 60)
@@ -176,7 +182,7 @@ class Route(Solver):
         Dbar = tl / left if math.isfinite(tl) else math.inf
         Rbar = rl / left if math.isfinite(rl) else math.inf
         # value of every grid point: open band hypotheses, or lattice's pinning values
-        phase, value = self._values(s, tl, rl, left)
+        phase, value, forced = self._values(s, tl, rl, left)
         value = np.where(s.probed, 0.0, value)
         reach = (d <= tl) & (r <= rl)
         steps = np.maximum(_ceil(d, s.max_step_mm), _ceil(r, s.max_base_rotation_deg))
@@ -197,7 +203,7 @@ class Route(Solver):
             fallback = "stay"
             target = i
         else:
-            target = int(np.argmax(rate))
+            target = int(np.argmax(rate)) if forced is None else forced
             i = self._step_toward(s, target, feas, value)
         if i is None:
             point = np.asarray(s.prev_mm, dtype=float).copy()
@@ -210,7 +216,7 @@ class Route(Solver):
                             "time_ms": 1e3 * (time.perf_counter() - t0), "phase": phase,
                             "target_mm": [float(a) for a in s.grid[target]], "fallback": fallback})
 
-    def _values(self, s: StepState, tl: float, rl: float, left: int) -> tuple[str, np.ndarray]:
+    def _values(self, s: StepState, tl: float, rl: float, left: int) -> tuple[str, np.ndarray, int | None]:
         if self._hyp is None:
             self._hyp = Hypotheses(s.grid, s.shape, s.spacing_mm, self.min_band_mm, self.max_angle_deg)
         self._hyp.update(s.gp.X)
@@ -226,13 +232,43 @@ class Route(Solver):
         # open sides of found bands only down to pin_share
         if op.any() and self._share_left(tl, rl, left) > 0.5 * self.pin_share:
             gain = self._hyp.gain(op) / self._gain_ref
+            if self._tour is None:
+                self._tour = self._plan_tour(s, tl, rl)
+            while self._ptr < len(self._tour) and gain[self._tour[self._ptr]] <= 0:
+                self._ptr += 1
+            if self._ptr < len(self._tour):
+                return "tour", gain, int(self._tour[self._ptr])
             if ext is not None:
                 gain = gain + self.ext_weight * np.minimum(ext, 1.0)
-            return "explore", gain
+            return "explore", gain, None
         if ext is not None and ext.any() and self._share_left(tl, rl, left) > self.pin_share:
-            return "extend", ext
+            return "extend", ext, None
         value, _ = self._pin.values(s)
-        return "pin", value
+        return "pin", value, None
+
+    def _plan_tour(self, s: StepState, tl: float, rl: float) -> np.ndarray:
+        """The cheapest exploration design's tour from here (:func:`.route_design.best_tour`)."""
+        T = self._horizon
+        w_d = self.w_travel * T / tl if math.isfinite(tl) and tl > 0 else 0.0
+        w_r = self.w_rotation * T / rl if math.isfinite(rl) and rl > 0 else 0.0
+        start = _nearest(s, s.prev_mm)
+        X0 = s.gp.X
+
+        def residual(order: np.ndarray) -> float:
+            H = Hypotheses(s.grid, s.shape, s.spacing_mm, self.min_band_mm, self.max_angle_deg)
+            pts = list(X0) + list(s.grid[order])
+            H.update(np.array(pts))
+            extra = 0
+            while H.open.any() and extra < 12:
+                pts.append(s.grid[int(np.argmax(H.gain(H.open)))])
+                H.update(np.array(pts))
+                extra += 1
+            return 2.0 * extra
+
+        out = best_tour(s.grid, s.shape, s.spacing_mm, s.grid_base_deg, start, s.max_step_mm,
+                        s.max_base_rotation_deg, w_d, w_r, self.min_band_mm, self.max_angle_deg, residual)
+        self._tour_name = out[0] if out else ""
+        return out[1] if out else np.zeros(0, int)
 
     def _share_left(self, tl: float, rl: float, left: int) -> float:
         """The smallest share left of the probes and of each finite budget (1 at the start)."""

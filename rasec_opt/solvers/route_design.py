@@ -1,0 +1,131 @@
+"""Exploration designs for ``route``: candidate tours, costed on the robot's own metric.
+
+Bands of the family are elongated along x (within ±20°), so a line crossing
+them (roughly along y) finds every band it passes when probed every
+``W`` mm (the smallest width), and such lines ``stretch`` mm apart miss none.
+Three families of tours are built and each is costed as the robot would fly
+it under the per-step limits: steps ``max(ceil(d / M), ceil(r / N))`` per
+hop, travel d and base rotation r (the planar bearing, the UR5 shoulder pan):
+
+* ``columns``: straight lines x = const, boustrophedon;
+* ``spokes``: curves of constant base angle (lines through the planar base:
+  no rotation at all along them), crossing y = 0 where the columns do;
+* ``rows``: the staggered lattice (rows ``W`` apart, points 2.5 W apart,
+  odd rows shifted), row by row: for robots whose cheap direction is x.
+
+:func:`best_tour` returns the cheapest. Units: mm, degrees.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..robots import rotation_deg
+
+__all__ = ["best_tour", "designs", "tour_cost"]
+
+
+def _nearest_index(grid: np.ndarray, shape: tuple[int, int], h: float, p: np.ndarray) -> int:
+    ny, nx = shape
+    x0, y0 = grid[0]
+    ix = int(np.clip(math.floor((p[0] - x0) / h + 0.5), 0, nx - 1))
+    iy = int(np.clip(math.floor((p[1] - y0) / h + 0.5), 0, ny - 1))
+    return iy * nx + ix
+
+
+def designs(grid: np.ndarray, shape: tuple[int, int], h: float, beta: np.ndarray,
+            min_band_mm=(20.0, 6.0), max_angle_deg: float = 20.0) -> dict[str, list[np.ndarray]]:
+    """Candidate designs: name -> list of lines (grid index arrays, each ordered by increasing y or x)."""
+    L, W = min_band_mm
+    th = math.radians(max_angle_deg)
+    stretch = max(W, L * math.cos(th) - W * math.sin(th))
+    lo, hi = grid.min(axis=0), grid.max(axis=0)
+    cx = 0.5 * (lo[0] + hi[0])
+    ys = np.arange(lo[1] + 0.5 * W, hi[1] - 0.5 * W + 1e-9, W)
+    ys = ys + 0.5 * ((hi[1] - 0.5 * W) - ys[-1]) if len(ys) else ys
+    ny, nx = shape
+    B = beta.reshape(ny, nx)
+    xs_row = grid[:nx, 0]
+    out: dict[str, list[np.ndarray]] = {}
+    span = hi[0] - lo[0]
+    for n in (3, 4):
+        gap = min(stretch, (span - 2.0) / n)
+        cs = cx + (np.arange(n) - 0.5 * (n - 1)) * gap
+        cols = [np.array([_nearest_index(grid, shape, h, np.array([c, y])) for y in ys]) for c in cs]
+        out[f"columns{n}"] = cols
+        spokes = []
+        jm = int(np.argmin(np.abs(grid[::nx, 1] - 0.5 * (lo[1] + hi[1]))))
+        for c in cs:
+            b0 = float(np.interp(c, xs_row, B[jm]))
+            pts = []
+            for y in ys:
+                j = int(np.argmin(np.abs(grid[::nx, 1] - y)))
+                row = B[j]
+                inc = row[-1] >= row[0]
+                if not (min(row[0], row[-1]) <= b0 <= max(row[0], row[-1])):
+                    continue
+                x = float(np.interp(b0, row, xs_row) if inc else np.interp(b0, row[::-1], xs_row[::-1]))
+                pts.append(_nearest_index(grid, shape, h, np.array([x, y])))
+            if pts:
+                spokes.append(np.array(pts))
+        out[f"spokes{n}"] = spokes
+    # the staggered lattice, row by row
+    dx = 2.5 * W
+    rows = []
+    for k, y in enumerate(ys):
+        x = np.arange(lo[0] + 0.5 * (dx / 2) + (dx / 2) * (k % 2), hi[0] + 1e-9, dx)
+        rows.append(np.array([_nearest_index(grid, shape, h, np.array([xx, y])) for xx in x]))
+    out["rows"] = rows
+    return out
+
+
+def tour_cost(order: np.ndarray, start: int, grid: np.ndarray, beta: np.ndarray, M: float,
+              N: float) -> tuple[float, float, float]:
+    """(steps, travel mm, rotation deg) of visiting ``order`` from grid index ``start``."""
+    path = np.concatenate([[start], order]).astype(int)
+    P = grid[path]
+    d = np.hypot(*np.diff(P, axis=0).T)
+    r = rotation_deg(beta[path[:-1]], beta[path[1:]])
+    steps = np.maximum(np.ceil(d / M - 1e-9) if math.isfinite(M) else (d > 0),
+                       np.ceil(r / N - 1e-9) if math.isfinite(N) else (r > 0))
+    return float(np.maximum(steps, 1).sum()), float(d.sum()), float(r.sum())
+
+
+def _boustrophedon(lines: list[np.ndarray], start: int, grid, beta, M, N, w_d, w_r):
+    """The cheapest boustrophedon over ``lines``: either line order, either first direction."""
+    best = None
+    for seq in (lines, lines[::-1]):
+        for flip in (False, True):
+            parts = []
+            for k, ln in enumerate(seq):
+                parts.append(ln[::-1] if (k % 2 == 1) != flip else ln)
+            order = np.concatenate(parts) if parts else np.zeros(0, int)
+            st, d, r = tour_cost(order, start, grid, beta, M, N)
+            c = st + w_d * d + w_r * r
+            if best is None or c < best[0]:
+                best = (c, order, st, d, r)
+    return best
+
+
+def best_tour(grid, shape, h, beta, start: int, M: float, N: float, w_d: float, w_r: float,
+              min_band_mm=(20.0, 6.0), max_angle_deg: float = 20.0, residual=None):
+    """The cheapest design's tour: (name, grid indices in visiting order, cost).
+
+    ``w_d``, ``w_r``: cost per mm and per degree (in probes); ``residual(order)``,
+    when given, adds the cost of what the design leaves uncovered.
+    """
+    best = None
+    for name, lines in designs(grid, shape, h, beta, min_band_mm, max_angle_deg).items():
+        lines = [ln for ln in lines if len(ln)]
+        if not lines:
+            continue
+        c, order, *_ = _boustrophedon(lines, start, grid, beta, M, N, w_d, w_r)
+        _, keep = np.unique(order, return_index=True)
+        order = order[np.sort(keep)]
+        if residual is not None:
+            c += residual(order)
+        if best is None or c < best[2]:
+            best = (name, order, c)
+    return best
