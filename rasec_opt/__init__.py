@@ -7,7 +7,8 @@ Start with :class:`Planner` (ask/tell), :func:`load_problem` and
 from .episode import EpisodeResult, run_episode
 from .gp import GPNumericalError, GridGP
 from .kernels import OU, SE, SEOU, TP, Kernel
-from .metrics import Incision, Zone, incision_zones, prf1
+from .incision import Incision, Zone, incision_zones
+from .metrics import prf1
 from .phantoms import Phantom, Polygon, Probe, Rect, random_rings
 from .planner import Estimate, Planner, PlannerError
 from .problem import Problem, ProblemError, Workspace, load_problem, problem_from_dict

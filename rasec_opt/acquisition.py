@@ -13,6 +13,7 @@ import numpy as np
 from scipy.special import ndtr
 
 from .gp import GridGP
+from .numerics import nearest_grid_index, normalize
 from .robots import rotation_deg
 
 __all__ = [
@@ -63,6 +64,11 @@ class StepState:
             self.__dict__["_dist"] = d
         return d
 
+    def nearest_index(self, point_mm: np.ndarray) -> int:
+        """Grid index nearest ``point_mm`` (exact halves go to the lower index)."""
+        shape = self.shape if self.shape is not None else (round(math.sqrt(len(self.grid))),) * 2
+        return nearest_grid_index(point_mm, self.grid[0], self.spacing_mm, shape)
+
     @property
     def rotation_deg(self) -> np.ndarray:
         """|β(x) − β_{t−1}| for every grid point."""
@@ -77,22 +83,6 @@ class StepState:
         return (self.distance_mm <= self.max_step_mm + slack) & (
             self.rotation_deg <= self.max_base_rotation_deg + slack
         )
-
-
-def normalize(v: np.ndarray, at: np.ndarray | None = None) -> np.ndarray:
-    """Min-max normalisation to [0, 1]; a constant vector maps to 0 (never NaN).
-
-    The minimum and maximum are always those of all of ``v``; ``at`` (indices)
-    returns only those entries, so a solver that scores a feasible subset
-    keeps the whole grid's normalisation.
-    """
-    v = np.asarray(v, dtype=float)
-    lo, hi = float(np.min(v)), float(np.max(v))
-    span = hi - lo
-    sub = v if at is None else v[at]
-    if not span > 1e-15 * max(1.0, abs(hi), abs(lo)):
-        return np.zeros(sub.shape)
-    return (sub - lo) / span
 
 
 def phi_terms(s: StepState) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

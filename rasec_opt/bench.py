@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from .numerics import blas_threads
 from .presets import Preset, load_presets
 from .problem import Problem, load_problem, problem_paths, resolve_problem_path
 
@@ -110,38 +111,14 @@ def task_problem(task: Task) -> Problem:
     return _problem_of(task)
 
 
-_BLAS_LIMITED = False
+_WORKER_BLAS = None  # the one-thread BLAS limit a worker process keeps for its life
 
 
 def _single_thread_blas() -> None:
-    """Limit BLAS to one thread in this process, once (worker processes)."""
-    global _BLAS_LIMITED
-    if _BLAS_LIMITED:
-        return
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl ships with scikit-learn/scipy stacks
-        return
-    threadpool_limits(1)
-    _BLAS_LIMITED = True
-
-
-class _blas_one_thread:
-    """Context: BLAS single-threaded in this process, restored afterwards."""
-
-    def __enter__(self):
-        try:
-            from threadpoolctl import threadpool_limits
-        except ImportError:  # pragma: no cover
-            self._ctl = None
-            return self
-        self._ctl = threadpool_limits(1)
-        return self
-
-    def __exit__(self, *exc):
-        if self._ctl is not None:
-            self._ctl.restore_original_limits()
-        return False
+    """Limit BLAS (and OpenMP) to one thread in this worker process, once."""
+    global _WORKER_BLAS
+    if _WORKER_BLAS is None:
+        _WORKER_BLAS = blas_threads(1, user_api=None)
 
 
 def run_task(task: Task) -> dict[str, Any]:
@@ -198,7 +175,7 @@ def make_tasks(problems: Sequence[str | Problem], presets: Sequence[Preset], tri
 # --------------------------------------------------------------- execution
 def _run_serial(tasks, progress):
     out = []
-    with _blas_one_thread():
+    with blas_threads(1, user_api=None):
         for t in tasks:
             r = run_task(t)
             out.append(r)
@@ -231,7 +208,7 @@ def _run_dask(tasks, dask, progress):
     own = not isinstance(dask, Client)
     client = Client(dask) if own else dask
     try:
-        with _blas_one_thread():  # in-process workers (LocalCluster(processes=False)) share our BLAS
+        with blas_threads(1, user_api=None):  # in-process workers (LocalCluster(processes=False)) share our BLAS
             futs = client.map(_worker_task, tasks, pure=False)
             index = {f.key: i for i, f in enumerate(futs)}
             out: list[dict[str, Any] | None] = [None] * len(tasks)
@@ -489,28 +466,18 @@ def write_outputs(result: BenchResult, out_dir: str | Path, figures: bool = True
 
 def write_figures(result: BenchResult, out: Path, map_problem=None, map_seed: int = 0,
                   presets: Sequence[Preset] | None = None) -> list[Path]:
-    """F1 / travel / rotation curves per problem (Fig. 4), maps for one problem (Fig. 3),
-    and the F1-vs-energy figure (one point per preset)."""
+    """The bench figures (:func:`rasec_opt.plots.bench_figures`); the map figure
+    re-runs seed ``map_seed`` of one problem (default: the first) for every preset."""
     from . import plots
 
-    written: list[Path] = []
+    maps = None
     probs = list(dict.fromkeys(e["problem"] for e in result.episodes))
-    for prob in probs:
-        eps = [e for e in result.episodes if e["problem"] == prob]
-        written += plots.plot_curves(eps, out / f"curves_{_slug(prob)}")
     if presets and probs:
         ref = map_problem
         if ref is None:
             ref = next((str(p) for p in problem_paths() if _load(str(p)).name == probs[0]), probs[0])
-        res = map_results(ref, presets, seed=map_seed, iterations=result.iterations)
-        written += plots.plot_maps(res, out / f"maps_{_slug(res[0].problem)}")
-    if result.rows:
-        # every preset is one point: F1 against total travel and rotation
-        pts = [{"problem": r["problem"], "form": r["solver"], "settings": r["solver"], "K": 0.0,
-                "f1": r["f1_mean"], "travel_mm": r["travel_mm_mean"], "rotation_deg": r["rotation_deg_mean"]}
-               for r in result.rows]
-        written += list(plots.plot_pareto(pts, out / "pareto") or [])
-    return written
+        maps = map_results(ref, presets, seed=map_seed, iterations=result.iterations)
+    return plots.bench_figures(result.episodes, result.rows, Path(out), maps=maps)
 
 
 def map_results(problem: str | Path | Problem, presets: Sequence[Preset], seed: int = 0,
@@ -521,14 +488,10 @@ def map_results(problem: str | Path | Problem, presets: Sequence[Preset], seed: 
 
     ref = problem if isinstance(problem, Problem) else str(resolve_problem_path(problem))
     out = []
-    with _blas_one_thread():
+    with blas_threads(1, user_api=None):
         for pr in presets:
             p = _problem_of(Task(ref, pr, seed, iterations))
             r = run_episode(p, pr.solver, seed=seed, n_probes=iterations, solver_options=pr.options)
             r.solver = pr.name
             out.append(r)
     return out
-
-
-def _slug(name: str) -> str:
-    return "".join(c if c.isalnum() or c in "-_" else "_" for c in name)

@@ -369,9 +369,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from threadpoolctl import threadpool_limits
-
     from .gp import GPNumericalError
+    from .numerics import blas_threads
     from .planner import PlannerError
     from .problem import ProblemError
     from .solvers import SolverError
@@ -396,7 +395,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise
     try:
         # small dense solves: one BLAS thread is faster, and results do not depend on it
-        with threadpool_limits(1):
+        with blas_threads(1, user_api=None):
             return int(args.func(args) or 0)
     except (UsageError, ProblemError, SolverError, PlannerError) as exc:
         print(f"rasec-opt: error: {_one_line(exc)}", file=sys.stderr)

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_triangular
 
-from .kernels import TP, Kernel, _sqdist
+from .kernels import TP, Kernel
+from .numerics import sqdist
 
 __all__ = ["GPNumericalError", "GridGP"]
 
@@ -191,7 +192,7 @@ class GridGP:
         x = np.asarray(x_mm, dtype=float).reshape(2)
         y = float(y)
         if self._train_R and self.n:
-            R = float(np.sqrt(_sqdist(self.X, x[None, :]).max()))
+            R = float(np.sqrt(sqdist(self.X, x[None, :]).max()))
             if R > self.kernel.R_mm + 1e-12:
                 self._refit_with(np.vstack([self.X, x]), np.append(self.y, y))
                 return
@@ -227,7 +228,7 @@ class GridGP:
     def _refit_with(self, X: np.ndarray, y: np.ndarray) -> None:
         """Rebuild from scratch (TP with training-set R: R has grown)."""
         if self._train_R and len(X) > 1:
-            R = float(np.sqrt(_sqdist(X, X).max()))
+            R = float(np.sqrt(sqdist(X, X).max()))
             self.kernel = self._base_kernel.with_R(max(R, 1e-9))
         self.n = 0
         self._reset_grid_state()

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from .numerics import sqdist
+
 __all__ = ["OU", "SE", "SEOU", "TP", "Kernel", "Product", "Scaled", "kernel_from_spec"]
 
 #: Smoothing of the kink of |r| at r = 0 in CasADi expressions, in mm:
@@ -26,17 +28,6 @@ __all__ = ["OU", "SE", "SEOU", "TP", "Kernel", "Product", "Scaled", "kernel_from
 #: ε/l relative, right on top of a probe (2.5e-5 for l = 4 mm; < 1e-8 at 0.05 mm
 #: and beyond), while sqrt stays differentiable for IPOPT.
 CASADI_EPS_MM = 1e-4
-
-
-def _sqdist(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    A = np.asarray(A, dtype=float)
-    B = np.asarray(B, dtype=float)
-    d2 = (
-        np.sum(A * A, axis=1)[:, None]
-        + np.sum(B * B, axis=1)[None, :]
-        - 2.0 * A @ B.T
-    )
-    return np.maximum(d2, 0.0)
 
 
 def _sqrt(r2: Any, xp: Any, eps: float) -> Any:
@@ -60,7 +51,7 @@ class Kernel:
 
     def __call__(self, A: np.ndarray, B: np.ndarray | None = None) -> np.ndarray:
         B = A if B is None else B
-        return self.of_sqdist(_sqdist(A, B))
+        return self.of_sqdist(sqdist(A, B))
 
     def diag(self, A: np.ndarray) -> np.ndarray:
         """k(x, x) for each row of ``A`` (n,): for isotropic kernels a constant."""

@@ -31,7 +31,6 @@ solvers (LSE's intervals, the random solver's stream) included. A probe whose
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import numbers
@@ -46,7 +45,8 @@ import numpy as np
 
 from .acquisition import StepState
 from .gp import GridGP
-from .metrics import Incision, incision_zones, soft_probability
+from .incision import Incision, incision_zones, soft_probability
+from .numerics import blas_threads
 from .problem import Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
 from .robots import rotation_deg
 from .solvers import Proposal, Solver, SolverError, make_solver
@@ -56,31 +56,6 @@ __all__ = ["STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError
 STATE_VERSION = 1
 _SLACK = 1e-6
 _ON_GRID_MM = 1e-9
-
-
-_BLAS: Any = None  # threadpoolctl controller, built on first use (False: not installed)
-
-
-def _blas_threads(n: int | None) -> contextlib.AbstractContextManager:
-    """Limit BLAS to ``n`` threads for the duration (no-op for None or without threadpoolctl).
-
-    The GP update is one matrix-vector product of n x N; multi-threaded BLAS
-    on a busy machine made it ten times slower than one thread (see
-    benchmarks/bench_planner.py).
-    """
-    global _BLAS
-    if n is None:
-        return contextlib.nullcontext()
-    if _BLAS is None:
-        try:
-            from threadpoolctl import ThreadpoolController
-
-            _BLAS = ThreadpoolController()
-        except ImportError:  # optional
-            _BLAS = False
-    if _BLAS is False:
-        return contextlib.nullcontext()
-    return _BLAS.limit(limits=int(n), user_api="blas")
 
 
 class PlannerError(ValueError):
@@ -96,7 +71,7 @@ class Estimate:
     ``p_soft`` (N,) the posterior probability P(S ≥ h) = Φ((μ − h)/σ);
     ``shape`` (ny, nx) to reshape grid arrays (row = y); ``incision`` the
     ranked soft zones and the recommended cut (see
-    :func:`rasec_opt.metrics.incision_zones`).
+    :func:`rasec_opt.incision.incision_zones`).
     """
 
     mu: np.ndarray
@@ -356,7 +331,7 @@ class Planner:
         if self.n == 0 and self.first_probe_at_start:
             prop = self._start_proposal()
         else:
-            with _blas_threads(self.blas_threads):
+            with blas_threads(self.blas_threads):
                 prop = self.solver.propose(self.state())
         self._asks += 1
         x = np.asarray(prop.point_mm, dtype=float)
@@ -428,7 +403,7 @@ class Planner:
             # the file first: if it cannot be written, nothing has changed
             self._write(self.state_path, self.to_dict(extra_probe=(x, v)))
         try:
-            with _blas_threads(self.blas_threads):
+            with blas_threads(self.blas_threads):
                 self.gp.add(x, v)  # raises GPNumericalError before changing the GP
         except Exception:
             if self.state_path is not None:

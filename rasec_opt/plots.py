@@ -280,3 +280,28 @@ def plot_pareto(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
         fig.savefig(f, dpi=130)
     plt.close(fig)
     return files
+
+
+def bench_figures(episodes: list[dict], rows: list[dict[str, Any]], out: str | Path,
+                  maps: list[EpisodeResult] | None = None) -> list[Path]:
+    """The bench's figures into ``out``: F1 / travel / rotation curves per problem
+    (Fig. 4), the maps of ``maps`` (Fig. 3; one episode per preset), and F1
+    against energy (one point per preset, from the table ``rows``)."""
+    out = Path(out)
+    written: list[Path] = []
+    for prob in dict.fromkeys(e["problem"] for e in episodes):
+        eps = [e for e in episodes if e["problem"] == prob]
+        written += plot_curves(eps, out / f"curves_{_slug(prob)}")
+    if maps:
+        written += plot_maps(maps, out / f"maps_{_slug(maps[0].problem)}")
+    if rows:
+        # every preset is one point: F1 against total travel and rotation
+        pts = [{"problem": r["problem"], "form": r["solver"], "settings": r["solver"], "K": 0.0,
+                "f1": r["f1_mean"], "travel_mm": r["travel_mm_mean"], "rotation_deg": r["rotation_deg_mean"]}
+               for r in rows]
+        written += list(plot_pareto(pts, out / "pareto") or [])
+    return written
+
+
+def _slug(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in name)

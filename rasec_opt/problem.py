@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from .kernels import Kernel, kernel_from_spec
+from .numerics import nearest_grid_index
 from .phantoms import Phantom, Polygon, Rect, random_rings
 from .robots import PlanarRobot, Robot
 
@@ -105,11 +106,9 @@ class Workspace:
         return (np.abs(P[:, 0]) <= hx) & (np.abs(P[:, 1]) <= hy)
 
     def nearest_index(self, point_mm) -> int:
+        """Grid index nearest ``point_mm`` (exact halves go to the lower index)."""
         xs, ys = self.axes
-        x, y = np.asarray(point_mm, dtype=float).reshape(2)
-        ix = int(np.clip(np.rint((x - xs[0]) / self.spacing_mm), 0, len(xs) - 1))
-        iy = int(np.clip(np.rint((y - ys[0]) / self.spacing_mm), 0, len(ys) - 1))
-        return iy * len(xs) + ix
+        return nearest_grid_index(point_mm, (xs[0], ys[0]), self.spacing_mm, self.shape)
 
 
 @dataclass(frozen=True)

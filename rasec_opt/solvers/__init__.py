@@ -1,10 +1,18 @@
 """Solvers: every way of choosing the next probe, registered by name.
 
-Importing this package registers all built-in solvers; ``make_solver(name,
-**options)`` builds one and ``solver_names()`` lists them.
+Each module of this package that defines a solver registers it with
+:func:`register`; importing the package imports every module in it (so a new
+solver is just a new module), ``make_solver(name, **options)`` builds one and
+``solver_names()`` lists them.
 """
 
-from . import bands, boundary, casadi_joint, edge, grid_exact, lattice, multistep, scoring  # noqa: F401  (registers them)
+import importlib
+import pkgutil
+
 from .base import Proposal, Solver, SolverError, make_solver, register, solver_names
+
+for _mod in sorted(m.name for m in pkgutil.iter_modules(__path__)):
+    if not _mod.startswith("_"):
+        importlib.import_module(f"{__name__}.{_mod}")
 
 __all__ = ["Proposal", "Solver", "SolverError", "make_solver", "register", "solver_names"]

@@ -68,104 +68,12 @@ import numpy as np
 from scipy import ndimage
 
 from ..acquisition import StepState
-from ..kernels import _sqdist
-from .base import register
-from .edge import Edge, _nearest
-from .scoring import _check_nonneg
+from ..numerics import sqdist
+from .base import check_nonneg, register
+from .boxes import box_sd, fit_box, in_box
+from .edge import Edge
 
 __all__ = ["Bands", "band_estimate", "fit_box"]
-
-
-def _rot(P: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """u, v coordinates (len(th) x n) of points P in frames rotated by th (rad)."""
-    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
-    return c * P[:, 0] + s * P[:, 1], -s * P[:, 0] + c * P[:, 1]
-
-
-def fit_box(S: np.ndarray, H: np.ndarray, angle_step_deg: float = 0.5, tau_mm: float = 0.3,
-            open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05,
-            max_angle_deg: float = 90.0):
-    """Max-margin rotated box around soft points ``S`` (k x 2) excluding ``H`` (m x 2).
-
-    Returns ``(theta_rad, (u0, u1, v0, v1), margin_mm)`` or ``None`` when no angle
-    keeps every point of H out of the soft bounding box (margin < 0).
-    """
-    a = np.arange(-90.0, 90.0, angle_step_deg)
-    if max_angle_deg < 90.0:  # the prior: bands rotated at most ±max_angle_deg (mod 90°)
-        a = a[(np.abs(a) <= max_angle_deg + 1e-9) | (np.abs(np.abs(a) - 90.0) <= max_angle_deg + 1e-9)]
-    th = np.deg2rad(a)
-    us, vs = _rot(S, th)
-    umin, umax, vmin, vmax = us.min(1), us.max(1), vs.min(1), vs.max(1)
-    if len(H):
-        uh, vh = _rot(H, th)
-        m = np.maximum.reduce([uh - umax[:, None], umin[:, None] - uh, vh - vmax[:, None], vmin[:, None] - vh])
-        mmin = m.min(1)
-        z = -np.minimum(m, cap_mm) / tau_mm
-        zmax = z.max(1, keepdims=True)
-        soft = -tau_mm * (zmax[:, 0] + np.log(np.exp(z - zmax).sum(1)))
-        # small preference for compact boxes breaks plateaus
-        soft = soft - area_weight * (umax - umin) * (vmax - vmin) / 100.0
-        ok = mmin > 0
-        if not ok.any():
-            return None
-        soft = np.where(ok, soft, -np.inf)
-        j = int(np.argmax(soft))
-    else:
-        j = int(np.argmin((umax - umin) * (vmax - vmin)))
-        mmin = np.full(len(th), np.inf)
-    t = float(th[j])
-    u0, u1, v0, v1 = float(umin[j]), float(umax[j]), float(vmin[j]), float(vmax[j])
-    box = [u0 - open_mm, u1 + open_mm, v0 - open_mm, v1 + open_mm]
-    if len(H):
-        uh, vh = uh[j], vh[j]
-        eps = 1e-6
-        inv = (vh >= v0 - eps) & (vh <= v1 + eps)
-        inu = (uh >= u0 - eps) & (uh <= u1 + eps)
-        if np.any(inv & (uh > u1)):
-            box[1] = 0.5 * (u1 + uh[inv & (uh > u1)].min())
-        if np.any(inv & (uh < u0)):
-            box[0] = 0.5 * (u0 + uh[inv & (uh < u0)].max())
-        if np.any(inu & (vh > v1)):
-            box[3] = 0.5 * (v1 + vh[inu & (vh > v1)].min())
-        if np.any(inu & (vh < v0)):
-            box[2] = 0.5 * (v0 + vh[inu & (vh < v0)].max())
-        # repair: constraints still inside (corners) move the nearest side half-way
-        for _ in range(4):
-            inside = (uh > box[0]) & (uh < box[1]) & (vh > box[2]) & (vh < box[3])
-            if not inside.any():
-                break
-            for q in np.flatnonzero(inside):
-                cand = [(uh[q] - u1, 1), (u0 - uh[q], 0), (vh[q] - v1, 3), (v0 - vh[q], 2)]
-                d, side = max(cand)
-                if d <= 0:
-                    continue
-                if side == 1:
-                    box[1] = min(box[1], 0.5 * (u1 + uh[q]))
-                elif side == 0:
-                    box[0] = max(box[0], 0.5 * (u0 + uh[q]))
-                elif side == 3:
-                    box[3] = min(box[3], 0.5 * (v1 + vh[q]))
-                else:
-                    box[2] = max(box[2], 0.5 * (v0 + vh[q]))
-    return t, tuple(box), float(mmin[j])
-
-
-def _box_sd(G: np.ndarray, t: float, box) -> np.ndarray:
-    """Signed distance (mm) of grid points to the rotated box (negative inside)."""
-    u, v = _rot(G, np.array([t]))
-    u, v = u[0], v[0]
-    cu, cv = 0.5 * (box[0] + box[1]), 0.5 * (box[2] + box[3])
-    hu, hv = 0.5 * (box[1] - box[0]), 0.5 * (box[3] - box[2])
-    qu, qv = np.abs(u - cu) - hu, np.abs(v - cv) - hv
-    out = np.hypot(np.maximum(qu, 0), np.maximum(qv, 0))
-    return out + np.minimum(np.maximum(qu, qv), 0.0)
-
-
-def _in_box(G: np.ndarray, t: float, box) -> np.ndarray:
-    u, v = _rot(G, np.array([t]))
-    u, v = u[0], v[0]
-    e = 1e-9
-    return (u >= box[0] - e) & (u <= box[1] + e) & (v >= box[2] - e) & (v <= box[3] + e)
 
 
 def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
@@ -196,7 +104,7 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
     ny, nx = s.shape
     lab, _ = ndimage.label(mu_reg.reshape(ny, nx))
     lab = lab.ravel()
-    idx = np.array([_nearest(s, p) for p in X], dtype=int)
+    idx = np.array([s.nearest_index(p) for p in X], dtype=int)
     cl = lab[idx].copy()
     # soft probes outside every component get their own cluster
     nxt = int(lab.max()) + 1
@@ -227,7 +135,7 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
                         if f is None:
                             region[idx[q]] = True
                         else:
-                            region |= _in_box(s.grid, f[0], f[1])
+                            region |= in_box(s.grid, f[0], f[1])
                     continue
         fits.append(fit)
         if fit is None:
@@ -236,7 +144,7 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
             else:
                 region[idx[mine]] = True
             continue
-        region |= _in_box(s.grid, fit[0], fit[1])
+        region |= in_box(s.grid, fit[0], fit[1])
     return region, fits
 
 
@@ -254,7 +162,7 @@ def _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, angle_ste
                 if (a, b) in tried:
                     continue
                 B = X[soft & (cl == b)]
-                d = float(np.sqrt(_sqdist(A, B).min()))
+                d = float(np.sqrt(sqdist(A, B).min()))
                 if d <= merge_mm and (best is None or d < best[0]):
                     best = (d, a, b)
         if best is None:
@@ -284,17 +192,17 @@ class Bands(Edge):
                  explore_mm: float = 13.0, y_scale: float = 2.0, cap_mm: float = 1.0, area_weight: float = 0.05,
                  pin_weight: float = 2.0, band_mm: float = 0.75):
         super().__init__(along_weight, w_explore, done_mm, ras_probes, K_d, K_beta)
-        self.cap_mm = _check_nonneg("cap_mm", cap_mm)
-        self.pin_weight = _check_nonneg("pin_weight", pin_weight)
-        self.band_mm = _check_nonneg("band_mm", band_mm)
-        self.area_weight = _check_nonneg("area_weight", area_weight)
-        self.explore_mm = _check_nonneg("explore_mm", explore_mm)
-        self.y_scale = _check_nonneg("y_scale", y_scale) or 1.0
+        self.cap_mm = check_nonneg("cap_mm", cap_mm)
+        self.pin_weight = check_nonneg("pin_weight", pin_weight)
+        self.band_mm = check_nonneg("band_mm", band_mm)
+        self.area_weight = check_nonneg("area_weight", area_weight)
+        self.explore_mm = check_nonneg("explore_mm", explore_mm)
+        self.y_scale = check_nonneg("y_scale", y_scale) or 1.0
         self.angle_step_deg = float(angle_step_deg)
         if not (0 < self.angle_step_deg <= 10):
             raise ValueError(f"angle_step_deg: expected a number in (0, 10], got {angle_step_deg}")
-        self.tau_mm = _check_nonneg("tau_mm", tau_mm) or 1e-3
-        self.open_mm = _check_nonneg("open_mm", open_mm)
+        self.tau_mm = check_nonneg("tau_mm", tau_mm) or 1e-3
+        self.open_mm = check_nonneg("open_mm", open_mm)
 
     def options(self):
         o = super().options()
@@ -310,7 +218,7 @@ class Bands(Edge):
         if len(X) == 0:
             return value, kind
         sc = np.array([1.0, self.y_scale])
-        d = np.sqrt(_sqdist(s.grid * sc, X * sc).min(axis=1))
+        d = np.sqrt(sqdist(s.grid * sc, X * sc).min(axis=1))
         big = d > self.explore_mm
         if big.any():
             value = np.where(big, 1e3 + d, 0.0)
@@ -321,13 +229,13 @@ class Bands(Edge):
                                     self.area_weight)
             y = s.gp.y
             soft = y >= s.level
-            ds = np.sqrt(_sqdist(s.grid, X[soft]).min(axis=1)) if soft.any() else np.full(len(s.grid), 50.0)
-            dh = np.sqrt(_sqdist(s.grid, X[~soft]).min(axis=1)) if (~soft).any() else np.full(len(s.grid), 50.0)
+            ds = np.sqrt(sqdist(s.grid, X[soft]).min(axis=1)) if soft.any() else np.full(len(s.grid), 50.0)
+            dh = np.sqrt(sqdist(s.grid, X[~soft]).min(axis=1)) if (~soft).any() else np.full(len(s.grid), 50.0)
             loc = np.minimum(ds, dh)
             for f in fits:
                 if f is None:
                     continue
-                sd = _box_sd(s.grid, f[0], f[1])
+                sd = box_sd(s.grid, f[0], f[1])
                 edge = np.abs(sd) <= self.band_mm
                 pin = np.where(edge & (loc > self.done_mm), self.pin_weight * loc, 0.0)
                 kind = np.where(pin > value, 1, kind)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -11,7 +12,7 @@ import numpy as np
 
 from ..acquisition import StepState
 
-__all__ = ["Proposal", "Solver", "SolverError", "argmax_first", "make_solver", "register", "solver_names"]
+__all__ = ["Proposal", "Solver", "SolverError", "argmax_first", "check_nonneg", "check_unit", "make_solver", "register", "solver_names"]
 
 
 class SolverError(ValueError):
@@ -100,3 +101,19 @@ def argmax_first(score: np.ndarray, allowed: np.ndarray | None = None) -> int:
     """Index of the largest score among ``allowed`` (lowest index wins ties)."""
     s = np.where(allowed, score, -np.inf) if allowed is not None else score
     return int(np.argmax(s))
+
+
+def check_unit(name: str, v: float) -> float:
+    """``v`` as a float in [0, 1], else ValueError naming the option."""
+    v = float(v)
+    if not (math.isfinite(v) and 0.0 <= v <= 1.0):
+        raise ValueError(f"{name}: expected a number in [0, 1], got {v}")
+    return v
+
+
+def check_nonneg(name: str, v: float) -> float:
+    """``v`` as a finite float >= 0, else ValueError naming the option."""
+    v = float(v)
+    if not (math.isfinite(v) and v >= 0.0):
+        raise ValueError(f"{name}: expected a number >= 0, got {v}")
+    return v

@@ -36,10 +36,9 @@ import numpy as np
 from scipy.special import ndtr
 
 from ..acquisition import StepState, minus_energy, normalize
-from ..kernels import _sqdist
-from .base import Proposal, Solver, register
+from ..numerics import sqdist
+from .base import Proposal, Solver, check_nonneg, register
 from .grid_exact import candidate_pool
-from .scoring import _check_nonneg
 
 __all__ = ["Boundary", "class_values", "misclassification_risk"]
 
@@ -124,8 +123,8 @@ class Boundary(Solver):
         self.candidates = int(candidates)
         if self.candidates < 1:
             raise ValueError(f"candidates: expected an integer >= 1, got {candidates}")
-        self.K_d = _check_nonneg("K_d", K_d)
-        self.K_beta = _check_nonneg("K_beta", K_beta)
+        self.K_d = check_nonneg("K_d", K_d)
+        self.K_beta = check_nonneg("K_beta", K_beta)
 
     def options(self):
         return {"kappa": self.kappa, "candidates": self.candidates, "K_d": self.K_d, "K_beta": self.K_beta}
@@ -160,7 +159,7 @@ class Boundary(Solver):
         q = _nn_belief(d_in, d_out, self.sharpness, self.cap_mm)
         est = mu >= h
         base = np.where(est, 1.0 - q, q).sum()
-        D = np.sqrt(_sqdist(G, G[cand]))
+        D = np.sqrt(sqdist(G, G[cand]))
         q_x = q[cand]
         exp_risk = np.zeros(len(cand))
         for y, w, soft in ((lam, q_x, True), (gam, 1.0 - q_x, False)):

@@ -61,29 +61,21 @@ import numpy as np
 from ..acquisition import StepState
 from ..casadi_gp import SymbolicGP, size_class
 from ..kernels import CASADI_EPS_MM
+from ..numerics import minmax_span
 from ..robots import rotation_deg
-from .base import Proposal, Solver, SolverError, register
+from .base import Proposal, Solver, SolverError, check_nonneg, check_unit, register
 from .grid_exact import GridExact, eq1_objective, feasible_window
-from .scoring import _check_nonneg, _check_unit
 
 __all__ = ["CasadiJoint", "norm_constants", "objective_at"]
 
 #: Tolerances of the numerical acceptance check.
 POS_TOL_MM = 1e-6
 AXIS_TOL = 1e-6
-_SPAN_REL = 1e-15
 
 
 def norm_constants(s: StepState) -> list[tuple[float, float]]:
     """(lo, span) of σ, |μ − h|, distance and rotation over the grid (span 0: constant)."""
-    out = []
-    for v in (s.sigma, np.abs(s.mu - s.level), s.distance_mm, s.rotation_deg):
-        lo, hi = float(np.min(v)), float(np.max(v))
-        span = hi - lo
-        if not span > _SPAN_REL * max(1.0, abs(hi), abs(lo)):
-            span = 0.0
-        out.append((lo, span))
-    return out
+    return [minmax_span(v) for v in (s.sigma, np.abs(s.mu - s.level), s.distance_mm, s.rotation_deg)]
 
 
 def objective_at(
@@ -165,9 +157,9 @@ class CasadiJoint(Solver):
         start_sep: float = 2.0,
         ipopt_options: dict[str, Any] | None = None,
     ):
-        self.theta = _check_unit("theta", theta)
-        self.K_d = _check_nonneg("K_d", K_d)
-        self.K_beta = _check_nonneg("K_beta", K_beta)
+        self.theta = check_unit("theta", theta)
+        self.K_d = check_nonneg("K_d", K_d)
+        self.K_beta = check_nonneg("K_beta", K_beta)
         if int(starts) < 1:
             raise ValueError(f"starts: expected an integer >= 1, got {starts}")
         self.starts = int(starts)
@@ -178,7 +170,7 @@ class CasadiJoint(Solver):
             raise ValueError(f"hessian: expected 'exact' or 'limited-memory', got {hessian!r}")
         self.hessian = hessian
         self.tol = float(tol)
-        self.margin = _check_nonneg("margin", margin)
+        self.margin = check_nonneg("margin", margin)
         self.dev_eps = float(dev_eps)
         if not self.dev_eps > 0:
             raise ValueError(f"dev_eps: expected a number > 0, got {dev_eps}")
@@ -187,7 +179,7 @@ class CasadiJoint(Solver):
         if graph not in ("MX", "SX"):
             raise ValueError(f"graph: expected 'MX' or 'SX', got {graph!r}")
         self.graph = graph
-        self.start_sep = _check_nonneg("start_sep", start_sep)
+        self.start_sep = check_nonneg("start_sep", start_sep)
         self._grid = GridExact(theta, K_d, K_beta)
         self._problem = None
         self._nlps: dict[tuple[int, str], _NLP] = {}

@@ -44,10 +44,9 @@ import time
 import numpy as np
 
 from ..acquisition import StepState, minus_energy, phi_terms
-from ..kernels import _sqdist
-from .base import Proposal, Solver, register
+from ..numerics import sqdist
+from .base import Proposal, Solver, check_nonneg, register
 from .grid_exact import candidate_pool
-from .scoring import _check_nonneg
 
 __all__ = ["Edge", "straddling_pairs"]
 
@@ -65,7 +64,7 @@ def straddling_pairs(X: np.ndarray, y: np.ndarray, h: float, tol_mm: float = 1e-
     A, B = A.ravel(), B.ravel()
     M = 0.5 * (X[A] + X[B])                        # p x 2
     r2 = 0.25 * ((X[A] - X[B]) ** 2).sum(-1)       # p
-    d2 = _sqdist(M, X)                             # p x n
+    d2 = sqdist(M, X)                             # p x n
     d2[np.arange(len(A)), A] = np.inf
     d2[np.arange(len(A)), B] = np.inf
     ok = d2.min(axis=1) >= r2 - tol_mm
@@ -93,11 +92,11 @@ class Edge(Solver):
         self.ras_probes = int(ras_probes)
         if self.ras_probes < 0:
             raise ValueError(f"ras_probes: expected an integer >= 0, got {ras_probes}")
-        self.along_weight = _check_nonneg("along_weight", along_weight)
-        self.w_explore = _check_nonneg("w_explore", w_explore)
-        self.done_mm = _check_nonneg("done_mm", done_mm)
-        self.K_d = _check_nonneg("K_d", K_d)
-        self.K_beta = _check_nonneg("K_beta", K_beta)
+        self.along_weight = check_nonneg("along_weight", along_weight)
+        self.w_explore = check_nonneg("w_explore", w_explore)
+        self.done_mm = check_nonneg("done_mm", done_mm)
+        self.K_d = check_nonneg("K_d", K_d)
+        self.K_beta = check_nonneg("K_beta", K_beta)
 
     def options(self):
         return {"along_weight": self.along_weight, "w_explore": self.w_explore, "done_mm": self.done_mm,
@@ -105,14 +104,21 @@ class Edge(Solver):
 
     # ---------------------------------------------------------------- values
     def values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:
-        """Uncertainty value (mm) of probing each grid point (N,), and a kind flag (1 = bisection)."""
+        """Value (mm) of probing each grid point (N,), and a kind flag (1 = bisection).
+
+        Subclasses refine this; :meth:`pair_values` stays the plain edge rule.
+        """
+        return self.pair_values(s)
+
+    def pair_values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:
+        """Straddling-pair bisection against the empty-circle exploration baseline (N,), kind (1 = bisection)."""
         G = s.grid
         N = len(G)
         X, y = s.gp.X, s.gp.y
         value = np.zeros(N)
         kind = np.zeros(N, dtype=int)
         if len(X):
-            d_near = np.sqrt(_sqdist(G, X).min(axis=1))
+            d_near = np.sqrt(sqdist(G, X).min(axis=1))
         else:
             d_near = np.full(N, 1.0)
         value[:] = self.w_explore * d_near
@@ -121,7 +127,7 @@ class Edge(Solver):
             D = X[b] - X[a]
             length = np.hypot(D[:, 0], D[:, 1])
             mid = 0.5 * (X[a] + X[b])
-            idx = np.array([_nearest(s, m) for m in mid], dtype=int)
+            idx = np.array([s.nearest_index(m) for m in mid], dtype=int)
             nrm = _normals(s, idx, D)
             c = np.abs((D * nrm).sum(-1))
             u = np.sqrt(np.maximum(length**2 - c**2, 0.0))
@@ -159,16 +165,6 @@ class Edge(Solver):
                 "fallback": fallback,
             },
         )
-
-
-def _nearest(s: StepState, p: np.ndarray) -> int:
-    """Grid index nearest to ``p`` (mm); exact halves round towards the lower index."""
-    ny, nx = s.shape if s.shape is not None else (round(math.sqrt(len(s.grid))),) * 2
-    x0, y0 = s.grid[0]
-    hs = s.spacing_mm
-    ix = int(np.clip(math.floor((p[0] - x0) / hs + 0.5 - 1e-9), 0, nx - 1))
-    iy = int(np.clip(math.floor((p[1] - y0) / hs + 0.5 - 1e-9), 0, ny - 1))
-    return iy * nx + ix
 
 
 def _normals(s: StepState, idx: np.ndarray, D: np.ndarray) -> np.ndarray:

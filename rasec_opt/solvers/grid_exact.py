@@ -24,8 +24,7 @@ import time
 import numpy as np
 
 from ..acquisition import StepState, minus_energy, normalize
-from .base import Proposal, Solver, register
-from .scoring import _check_nonneg, _check_unit
+from .base import Proposal, Solver, check_nonneg, check_unit, register
 
 __all__ = ["GridExact", "eq1_objective", "feasible_window"]
 
@@ -89,9 +88,9 @@ class GridExact(Solver):
     """Exact argmax of the Eq. 1 objective over the feasible grid points."""
 
     def __init__(self, theta: float = 0.5, K_d: float = 0.0, K_beta: float = 0.0):
-        self.theta = _check_unit("theta", theta)
-        self.K_d = _check_nonneg("K_d", K_d)
-        self.K_beta = _check_nonneg("K_beta", K_beta)
+        self.theta = check_unit("theta", theta)
+        self.K_d = check_nonneg("K_d", K_d)
+        self.K_beta = check_nonneg("K_beta", K_beta)
 
     def options(self):
         return {"theta": self.theta, "K_d": self.K_d, "K_beta": self.K_beta}

@@ -98,11 +98,10 @@ import math
 import numpy as np
 
 from ..acquisition import StepState, normalize
-from ..kernels import _sqdist
-from .bands import Bands, _box_sd, _in_box, _rot, band_estimate, fit_box
-from .base import register
-from .edge import Edge
-from .scoring import _check_nonneg
+from ..numerics import sqdist
+from .bands import Bands, band_estimate
+from .boxes import box_sd, fit_box, in_box, rotate
+from .base import check_nonneg, register
 
 __all__ = ["Lattice", "lattice_estimate", "split_cluster", "staggered_lattice"]
 
@@ -141,8 +140,8 @@ def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = 20.0, ang
         return [idx]
     a = np.arange(-max_angle_deg, max_angle_deg + 1e-9, angle_step_deg)
     th = np.deg2rad(a)
-    us, vs = _rot(S, th)
-    uh, vh = _rot(H, th) if len(H) else (np.zeros((len(th), 0)), np.zeros((len(th), 0)))
+    us, vs = rotate(S, th)
+    uh, vh = rotate(H, th) if len(H) else (np.zeros((len(th), 0)), np.zeros((len(th), 0)))
     best = None
     for j in range(len(th)):
         for ps, ph, qs, qh in ((us[j], uh[j], vs[j], vh[j]), (vs[j], vh[j], us[j], uh[j])):
@@ -211,23 +210,23 @@ class Lattice(Bands):
             raise ValueError(f"dx_mm, dy_mm: expected numbers > 0, got {dx_mm}, {dy_mm}")
         self.ox_mm = float(ox_mm)
         self.oy_mm = float(oy_mm)
-        self.skip_inside_mm = _check_nonneg("skip_inside_mm", skip_inside_mm)
-        self.cover_mm = _check_nonneg("cover_mm", cover_mm)
-        self.split_width_mm = _check_nonneg("split_width_mm", split_width_mm)
-        self.split_mm = _check_nonneg("split_mm", split_mm)
-        self.side_weight = _check_nonneg("side_weight", side_weight)
-        self.open_side_mm = _check_nonneg("open_side_mm", open_side_mm)
-        self.station_mm = _check_nonneg("station_mm", station_mm) or 1.0
+        self.skip_inside_mm = check_nonneg("skip_inside_mm", skip_inside_mm)
+        self.cover_mm = check_nonneg("cover_mm", cover_mm)
+        self.split_width_mm = check_nonneg("split_width_mm", split_width_mm)
+        self.split_mm = check_nonneg("split_mm", split_mm)
+        self.side_weight = check_nonneg("side_weight", side_weight)
+        self.open_side_mm = check_nonneg("open_side_mm", open_side_mm)
+        self.station_mm = check_nonneg("station_mm", station_mm) or 1.0
         self.prune = bool(prune)
-        self.angle_prior_deg = _check_nonneg("angle_prior_deg", angle_prior_deg)
-        self.merge_mm = _check_nonneg("merge_mm", merge_mm)
+        self.angle_prior_deg = check_nonneg("angle_prior_deg", angle_prior_deg)
+        self.merge_mm = check_nonneg("merge_mm", merge_mm)
         self.min_band_mm = (float(min_band_mm[0]), float(min_band_mm[1]))
-        self.max_angle_deg = _check_nonneg("max_angle_deg", max_angle_deg)
-        self.margin_mm = _check_nonneg("margin_mm", margin_mm)
-        self.gap_mm = _check_nonneg("gap_mm", gap_mm)
+        self.max_angle_deg = check_nonneg("max_angle_deg", max_angle_deg)
+        self.margin_mm = check_nonneg("margin_mm", margin_mm)
+        self.gap_mm = check_nonneg("gap_mm", gap_mm)
         self.split = bool(split)
         self.core = bool(core)
-        self.inside_mm = _check_nonneg("inside_mm", inside_mm)
+        self.inside_mm = check_nonneg("inside_mm", inside_mm)
         self._lat: np.ndarray | None = None
 
     def options(self):
@@ -259,13 +258,13 @@ class Lattice(Bands):
         P = self._lat
         X = s.gp.X
         if len(X):
-            keep = np.sqrt(_sqdist(P, X).min(axis=1)) > self.cover_mm
+            keep = np.sqrt(sqdist(P, X).min(axis=1)) > self.cover_mm
         else:
             keep = np.ones(len(P), dtype=bool)
         if fits:
             for f in fits:
                 if f is not None and keep.any():
-                    keep &= _box_sd(P, f[0], f[1]) > -self.skip_inside_mm
+                    keep &= box_sd(P, f[0], f[1]) > -self.skip_inside_mm
         if self.prune and keep.any() and len(X):
             keep[keep] = self._hideable(s, P[keep], fits)
         return P[keep]
@@ -287,7 +286,7 @@ class Lattice(Bands):
         B = [X]
         for f in fits or ():
             if f is not None:
-                inb = _box_sd(G, f[0], f[1]) < self.gap_mm
+                inb = box_sd(G, f[0], f[1]) < self.gap_mm
                 B.append(G[inb])
         B = np.vstack(B)
         for a in np.deg2rad(np.arange(-self.max_angle_deg, self.max_angle_deg + 1e-9, 5.0)):
@@ -323,7 +322,7 @@ class Lattice(Bands):
         R = self.remaining(s, fits)
         if len(R):
             # go to (towards, under hard limits) the nearest remaining lattice point
-            d = np.sqrt(_sqdist(s.grid, R).min(axis=1))
+            d = np.sqrt(sqdist(s.grid, R).min(axis=1))
             if math.isfinite(s.max_step_mm) or math.isfinite(s.max_base_rotation_deg):
                 # under hard limits: step towards the nearest remaining lattice point
                 value = 1.0 - d / max(float(d.max()), 1e-9) + 1e-3 * (d < 0.5)
@@ -332,7 +331,7 @@ class Lattice(Bands):
                 # order the tour but never pull the probe off the lattice
                 value = np.where(d < 0.5, 1.0 - 1e-4 * normalize(s.distance_mm), 0.0)
             return value, np.zeros(N, dtype=int)
-        value, kind = Edge.values(self, s)   # straddling-pair bisection + empty-circle baseline
+        value, kind = self.pair_values(s)   # straddling-pair bisection + empty-circle baseline
         if fits and self.inside_mm < 50.0:
             # a pair's midpoint deep inside a fitted box is explained by the box model (the side
             # lies between the box's outermost soft probe and the hard end): no bisection there
@@ -343,33 +342,33 @@ class Lattice(Bands):
                     continue
                 if self.core:
                     # the soft probes' own box in the fit's frame: certainly soft under the model
-                    mine = soft & _in_box(X, f[0], f[1])
+                    mine = soft & in_box(X, f[0], f[1])
                     if not mine.any():
                         continue
-                    ux, vx = _rot(X[mine], np.array([f[0]]))
+                    ux, vx = rotate(X[mine], np.array([f[0]]))
                     core = (float(ux.min()), float(ux.max()), float(vx.min()), float(vx.max()))
-                    deep |= _box_sd(s.grid, f[0], core) < -self.inside_mm
+                    deep |= box_sd(s.grid, f[0], core) < -self.inside_mm
                 else:
-                    deep |= _box_sd(s.grid, f[0], f[1]) < -self.inside_mm
+                    deep |= box_sd(s.grid, f[0], f[1]) < -self.inside_mm
             deep &= kind == 1
             if deep.any():
-                base = self.w_explore * np.sqrt(_sqdist(s.grid, X).min(axis=1))
+                base = self.w_explore * np.sqrt(sqdist(s.grid, X).min(axis=1))
                 value = np.where(deep, base, value)
                 kind = np.where(deep, 0, kind)
         if self.explore_mm < 50.0:           # bands' ellipse exploration (off by default)
             sc = np.array([1.0, self.y_scale])
-            d = np.sqrt(_sqdist(s.grid * sc, X * sc).min(axis=1))
+            d = np.sqrt(sqdist(s.grid * sc, X * sc).min(axis=1))
             if (d > self.explore_mm).any():
                 return np.where(d > self.explore_mm, 1e3 + d, 0.0), np.zeros(N, dtype=int)
         if self.pin_weight > 0 and fits:     # bands' pinning of the fitted box edges
             soft = s.gp.y >= s.level
-            ds = np.sqrt(_sqdist(s.grid, X[soft]).min(axis=1)) if soft.any() else np.full(N, 50.0)
-            dh = np.sqrt(_sqdist(s.grid, X[~soft]).min(axis=1)) if (~soft).any() else np.full(N, 50.0)
+            ds = np.sqrt(sqdist(s.grid, X[soft]).min(axis=1)) if soft.any() else np.full(N, 50.0)
+            dh = np.sqrt(sqdist(s.grid, X[~soft]).min(axis=1)) if (~soft).any() else np.full(N, 50.0)
             loc = np.minimum(ds, dh)
             for f in fits:
                 if f is None:
                     continue
-                edge = np.abs(_box_sd(s.grid, f[0], f[1])) <= self.band_mm
+                edge = np.abs(box_sd(s.grid, f[0], f[1])) <= self.band_mm
                 pin = np.where(edge & (loc > self.done_mm), self.pin_weight * loc, 0.0)
                 kind = np.where(pin > value, 1, kind)
                 value = np.maximum(value, pin)
@@ -378,13 +377,13 @@ class Lattice(Bands):
             kind = np.where(sv > value, 2, kind)
             value = np.maximum(value, sv)
         if fits and self.split_width_mm > 0 and len(X):
-            dn = np.sqrt(_sqdist(s.grid, X).min(axis=1))
+            dn = np.sqrt(sqdist(s.grid, X).min(axis=1))
             for f in fits:
                 if f is None:
                     continue
                 u0, u1, v0, v1 = f[1]
                 if min(u1 - u0, v1 - v0) > self.split_width_mm:
-                    inside = _box_sd(s.grid, f[0], f[1]) < 0
+                    inside = box_sd(s.grid, f[0], f[1]) < 0
                     sp = np.where(inside & (dn > self.split_mm), 10.0 * dn, 0.0)
                     kind = np.where(sp > value, 1, kind)
                     value = np.maximum(value, sp)
@@ -404,7 +403,7 @@ class Lattice(Bands):
         G = s.grid
         out = np.zeros(len(G))
         soft = y >= h
-        dn = np.sqrt(_sqdist(G, X).min(axis=1))
+        dn = np.sqrt(sqdist(G, X).min(axis=1))
         th_all = np.array([f[0] for f in fits if f is not None])
         if len(th_all) == 0:
             return out
@@ -412,9 +411,9 @@ class Lattice(Bands):
             if f is None:
                 continue
             t, box = f[0], f[1]
-            ux, vx = _rot(X, np.array([t]))
+            ux, vx = rotate(X, np.array([t]))
             ux, vx = ux[0], vx[0]
-            ug, vg = _rot(G, np.array([t]))
+            ug, vg = rotate(G, np.array([t]))
             ug, vg = ug[0], vg[0]
             e = 1e-6
             mine = soft & (ux >= box[0] - e) & (ux <= box[1] + e) & (vx >= box[2] - e) & (vx <= box[3] + e)

@@ -77,7 +77,6 @@ feasible, the proposal is ``grid_exact``'s re-probe fallback.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import time
 from dataclasses import replace
@@ -88,47 +87,16 @@ from scipy.linalg import solve_triangular
 from scipy.ndimage import maximum_filter1d
 
 from ..acquisition import StepState
+from ..numerics import blas_threads, minmax_span
 from ..robots import rotation_deg
-from .base import Proposal, Solver, register
+from .base import Proposal, Solver, check_nonneg, check_unit, register
 from .grid_exact import GridExact, feasible_window
-from .scoring import _check_nonneg, _check_unit
 
 __all__ = ["Multistep", "PlanModel", "exhaustive_plan", "plan_objective"]
 
 _SLACK = 1e-9     # same slack as feasible_window
 _TIE = 1e-12      # objective tolerance for ties (then: smallest index tuple)
 _CHUNK = 24       # leaf-parents evaluated per vectorised batch
-
-
-_BLAS = None
-
-
-def _one_blas_thread():
-    """A context that runs BLAS/LAPACK single-threaded (threadpoolctl, if installed).
-
-    The linear algebra here is tiny (n <= a few hundred); a multithreaded
-    OpenBLAS on a loaded machine was measured to take 20 ms for a 31 x 31
-    triangular solve that takes 0.01 ms on one thread.
-    """
-    global _BLAS
-    if _BLAS is None:
-        try:
-            from threadpoolctl import ThreadpoolController
-
-            _BLAS = ThreadpoolController()
-        except Exception:  # noqa: BLE001 — not installed: leave the thread count alone
-            _BLAS = False
-    if _BLAS is False:
-        return contextlib.nullcontext()
-    return _BLAS.limit(limits=1, user_api="blas")
-
-
-def _span(v: np.ndarray) -> tuple[float, float]:
-    lo, hi = float(np.min(v)), float(np.max(v))
-    span = hi - lo
-    if not span > 1e-15 * max(1.0, abs(hi), abs(lo)):
-        return lo, 0.0
-    return lo, span
 
 
 def _better(obj: float, plan: tuple, best_obj: float, best_plan: tuple | None) -> bool:
@@ -154,18 +122,18 @@ class PlanModel:
         self.VT = np.ascontiguousarray(gp.grid_rows().T)  # (N, n)
         self.noise = float(gp.noise_var)
         self.floor = 1e-12 * max(gp.k0, 1e-300)
-        slo, sspan = _span(s.sigma)
+        slo, sspan = minmax_span(s.sigma)
         self.a1 = (1.0 - theta) / sspan if sspan else 0.0
         self.b1 = -self.a1 * slo
         dev = np.abs(s.mu - s.level)
-        dlo, dspan = _span(dev)
+        dlo, dspan = minmax_span(dev)
         self.static = -theta * (dev - dlo) / dspan if dspan else np.zeros(len(dev))
         self.dev_lo, self.dev_span, self.theta = dlo, dspan, theta
         self.sig_lo, self.sig_span = slo, sspan
-        Dlo, Dspan = _span(s.distance_mm)
+        Dlo, Dspan = minmax_span(s.distance_mm)
         self.cD = K_d / Dspan if (K_d and Dspan) else 0.0
         self.Dlo = Dlo
-        Rlo, Rspan = _span(s.rotation_deg)
+        Rlo, Rspan = minmax_span(s.rotation_deg)
         self.cR = K_beta / Rspan if (K_beta and Rspan) else 0.0
         self.Rlo = Rlo
         self.gb = np.asarray(s.grid_base_deg, dtype=float)
@@ -633,9 +601,9 @@ class Multistep(Solver):
                  variant: str = "exact", time_limit_ms: float | None = None, discount: float = 1.0,
                  budget_mm: float | None = None, budget_deg: float | None = None,
                  scp_iterations: int = 4, max_nodes: int | None = None):
-        self.theta = _check_unit("theta", theta)
-        self.K_d = _check_nonneg("K_d", K_d)
-        self.K_beta = _check_nonneg("K_beta", K_beta)
+        self.theta = check_unit("theta", theta)
+        self.K_d = check_nonneg("K_d", K_d)
+        self.K_beta = check_nonneg("K_beta", K_beta)
         if int(horizon) != horizon or horizon < 1:
             raise ValueError(f"horizon: expected an integer >= 1, got {horizon}")
         self.horizon = int(horizon)
@@ -701,7 +669,7 @@ class Multistep(Solver):
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         try:
-            with _one_blas_thread():
+            with blas_threads(1):
                 return self._propose(s, t0)
         except Exception as exc:  # noqa: BLE001 — never reach the user mid-episode: grid_exact instead
             prop = self._fallback_solver.propose(s)

@@ -7,29 +7,14 @@ episode counts violations) so the penalty form's violations are measured.
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 
 from ..acquisition import StepState, ei_score, evr_score, ils_ucb_score, rasec_score
-from .base import Proposal, Solver, argmax_first, register
+from .base import Proposal, Solver, argmax_first, check_nonneg, check_unit, register
 
 __all__ = ["Ei", "Evr", "IlsUcb", "Lse", "RandomSolver", "Ras", "Rasec", "ScoreSolver", "Unc"]
-
-
-def _check_unit(name: str, v: float) -> float:
-    v = float(v)
-    if not (math.isfinite(v) and 0.0 <= v <= 1.0):
-        raise ValueError(f"{name}: expected a number in [0, 1], got {v}")
-    return v
-
-
-def _check_nonneg(name: str, v: float) -> float:
-    v = float(v)
-    if not (math.isfinite(v) and v >= 0.0):
-        raise ValueError(f"{name}: expected a number >= 0, got {v}")
-    return v
 
 
 class ScoreSolver(Solver):
@@ -58,9 +43,9 @@ class Rasec(ScoreSolver):
     """RASEC, paper Eq. 6: argmax (1−θ)Φ1 − θΦ2 − K_dΦ3 − K_βΦ4 (θ = K_d = K_β = 0.5)."""
 
     def __init__(self, theta: float = 0.5, K_d: float = 0.5, K_beta: float = 0.5):
-        self.theta = _check_unit("theta", theta)
-        self.K_d = _check_nonneg("K_d", K_d)
-        self.K_beta = _check_nonneg("K_beta", K_beta)
+        self.theta = check_unit("theta", theta)
+        self.K_d = check_nonneg("K_d", K_d)
+        self.K_beta = check_nonneg("K_beta", K_beta)
 
     def score(self, s):
         return rasec_score(s, self.theta, self.K_d, self.K_beta)
@@ -113,7 +98,7 @@ class Ei(ScoreSolver):
     """Expected improvement (Ayvali et al. 2016) over the softest value seen."""
 
     def __init__(self, xi: float = 0.0):
-        self.xi = _check_nonneg("xi", xi)
+        self.xi = check_nonneg("xi", xi)
 
     def score(self, s):
         return ei_score(s, self.xi)
@@ -127,7 +112,7 @@ class IlsUcb(ScoreSolver):
     """ILS-UCB (Garg et al. 2016): argmax (1−θ)σ − θ|μ − h|, unnormalised."""
 
     def __init__(self, theta: float = 0.5):
-        self.theta = _check_unit("theta", theta)
+        self.theta = check_unit("theta", theta)
 
     def score(self, s):
         return ils_ucb_score(s, self.theta)
@@ -148,8 +133,8 @@ class Lse(ScoreSolver):
     """
 
     def __init__(self, beta_sqrt: float = 3.0, epsilon: float = 0.0):
-        self.beta_sqrt = _check_nonneg("beta_sqrt", beta_sqrt)
-        self.epsilon = _check_nonneg("epsilon", epsilon)
+        self.beta_sqrt = check_nonneg("beta_sqrt", beta_sqrt)
+        self.epsilon = check_nonneg("epsilon", epsilon)
         self._lo = self._hi = None
 
     def reset(self, problem, rng):

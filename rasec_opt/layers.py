@@ -1,0 +1,81 @@
+"""The layer order of the library, written once.
+
+Data flows one way: a module imports only from its own layer or a layer
+below (and never in a cycle). ``tests/test_layers.py`` reads every import in
+``rasec_opt`` (with :mod:`ast`) and checks it against this table; the module
+table in ``docs/index.md`` is :func:`markdown_table`, checked by the same test.
+An entry is a module or a whole package (``solvers``, ``studies``) of
+``rasec_opt``; the top-level ``rasec_opt/__init__.py`` (the public facade) is
+above every layer.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["LAYERS", "layer_of", "markdown_table"]
+
+_HERE = Path(__file__).resolve().parent
+
+#: (layer, {module or package: its job}), lowest layer first
+LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
+    ("foundations", {
+        "layers": "this table: the layer order every import follows",
+        "numerics": "shared helpers: squared distances, min-max normalisation, nearest grid index, BLAS threads",
+        "kernels": "SE, OU, TP, SE-OU (paper Eq. 2-5) as composable objects; one formula serves numpy and CasADi",
+        "phantoms": "rectangles (rotated), polygons, λ inside / γ outside; seeded noisy probe; random ring layouts",
+        "robots": "the robot interface and the paper's planar base-bearing model",
+        "ur5": "the UR5 (pinocchio IK cache, symbolic CasADi FK)",
+    }),
+    ("problem, GP", {
+        "problem": "`Problem` and the validated TOML loader for `problems/*.toml`",
+        "gp": "`GridGP`: the posterior over the candidate grid, one Cholesky row per probe",
+        "casadi_gp": "the GP posterior as CasADi expressions (padded parameters)",
+    }),
+    ("acquisition, incision", {
+        "acquisition": "the solver's view of a step (`StepState`), Φ1..Φ4 (Eq. 7-10), baseline scores",
+        "incision": "incision zones: ranked soft components of the estimated region with a cut point",
+    }),
+    ("solvers", {
+        "solvers": "every way of choosing the next probe, one module each, registered by name",
+    }),
+    ("planner, session", {
+        "planner": "the ask/tell `Planner`: the one loop, used by the simulator and by a robot",
+    }),
+    ("episode, metrics", {
+        "episode": "a simulated run: a Planner driven by a phantom, metrics per probe",
+        "metrics": "precision / recall / F1 of the estimated region",
+    }),
+    ("bench, studies, plots", {
+        "plots": "the figures (kernels, maps, curves, UR5 joints, Pareto, bench figures)",
+        "presets": "solver presets (`solvers/*.toml`)",
+        "bench": "the benchmark sweep (serial, processes, Dask) and its tables",
+        "studies": "the comparison studies: reproduce (the paper's tables), pareto, quality",
+    }),
+    ("cli", {
+        "cli": "`rasec-opt run / bench / plot / reproduce`",
+    }),
+)
+
+
+def layer_of(module: str) -> int | None:
+    """Layer number (0 = lowest) of a dotted module name inside ``rasec_opt``, or None."""
+    parts = module.split(".")
+    if parts[0] == "rasec_opt":
+        parts = parts[1:]
+    if not parts:
+        return None
+    for i, (_, mods) in enumerate(LAYERS):
+        if parts[0] in mods:
+            return i
+    return None
+
+
+def markdown_table() -> str:
+    """The layer table as Markdown (shown in docs/index.md)."""
+    lines = ["| layer | module | job |", "|---|---|---|"]
+    for i, (name, mods) in enumerate(LAYERS):
+        for mod, job in mods.items():
+            path = f"rasec_opt/{mod}/" if (_HERE / mod).is_dir() else f"rasec_opt/{mod}.py"
+            lines.append(f"| {i + 1}. {name} | `{path}` | {job} |")
+    return "\n".join(lines) + "\n"

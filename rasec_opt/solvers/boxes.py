@@ -1,0 +1,104 @@
+"""Rotated boxes: the geometry shared by the box-model solvers (``bands``, ``lattice``).
+
+Angles in radians inside this module (they come from a degree grid);
+points and box extents in mm. A box is ``(u0, u1, v0, v1)`` in the frame
+rotated by ``theta``: u along the box, v across it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["box_sd", "fit_box", "in_box", "rotate"]
+
+
+def rotate(P: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """u, v coordinates (len(th) x n) of points P in frames rotated by th (rad)."""
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+    return c * P[:, 0] + s * P[:, 1], -s * P[:, 0] + c * P[:, 1]
+
+
+def fit_box(S: np.ndarray, H: np.ndarray, angle_step_deg: float = 0.5, tau_mm: float = 0.3,
+            open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05,
+            max_angle_deg: float = 90.0):
+    """Max-margin rotated box around soft points ``S`` (k x 2) excluding ``H`` (m x 2).
+
+    Returns ``(theta_rad, (u0, u1, v0, v1), margin_mm)`` or ``None`` when no angle
+    keeps every point of H out of the soft bounding box (margin < 0).
+    """
+    a = np.arange(-90.0, 90.0, angle_step_deg)
+    if max_angle_deg < 90.0:  # the prior: bands rotated at most ±max_angle_deg (mod 90°)
+        a = a[(np.abs(a) <= max_angle_deg + 1e-9) | (np.abs(np.abs(a) - 90.0) <= max_angle_deg + 1e-9)]
+    th = np.deg2rad(a)
+    us, vs = rotate(S, th)
+    umin, umax, vmin, vmax = us.min(1), us.max(1), vs.min(1), vs.max(1)
+    if len(H):
+        uh, vh = rotate(H, th)
+        m = np.maximum.reduce([uh - umax[:, None], umin[:, None] - uh, vh - vmax[:, None], vmin[:, None] - vh])
+        mmin = m.min(1)
+        z = -np.minimum(m, cap_mm) / tau_mm
+        zmax = z.max(1, keepdims=True)
+        soft = -tau_mm * (zmax[:, 0] + np.log(np.exp(z - zmax).sum(1)))
+        # small preference for compact boxes breaks plateaus
+        soft = soft - area_weight * (umax - umin) * (vmax - vmin) / 100.0
+        ok = mmin > 0
+        if not ok.any():
+            return None
+        soft = np.where(ok, soft, -np.inf)
+        j = int(np.argmax(soft))
+    else:
+        j = int(np.argmin((umax - umin) * (vmax - vmin)))
+        mmin = np.full(len(th), np.inf)
+    t = float(th[j])
+    u0, u1, v0, v1 = float(umin[j]), float(umax[j]), float(vmin[j]), float(vmax[j])
+    box = [u0 - open_mm, u1 + open_mm, v0 - open_mm, v1 + open_mm]
+    if len(H):
+        uh, vh = uh[j], vh[j]
+        eps = 1e-6
+        inv = (vh >= v0 - eps) & (vh <= v1 + eps)
+        inu = (uh >= u0 - eps) & (uh <= u1 + eps)
+        if np.any(inv & (uh > u1)):
+            box[1] = 0.5 * (u1 + uh[inv & (uh > u1)].min())
+        if np.any(inv & (uh < u0)):
+            box[0] = 0.5 * (u0 + uh[inv & (uh < u0)].max())
+        if np.any(inu & (vh > v1)):
+            box[3] = 0.5 * (v1 + vh[inu & (vh > v1)].min())
+        if np.any(inu & (vh < v0)):
+            box[2] = 0.5 * (v0 + vh[inu & (vh < v0)].max())
+        # repair: constraints still inside (corners) move the nearest side half-way
+        for _ in range(4):
+            inside = (uh > box[0]) & (uh < box[1]) & (vh > box[2]) & (vh < box[3])
+            if not inside.any():
+                break
+            for q in np.flatnonzero(inside):
+                cand = [(uh[q] - u1, 1), (u0 - uh[q], 0), (vh[q] - v1, 3), (v0 - vh[q], 2)]
+                d, side = max(cand)
+                if d <= 0:
+                    continue
+                if side == 1:
+                    box[1] = min(box[1], 0.5 * (u1 + uh[q]))
+                elif side == 0:
+                    box[0] = max(box[0], 0.5 * (u0 + uh[q]))
+                elif side == 3:
+                    box[3] = min(box[3], 0.5 * (v1 + vh[q]))
+                else:
+                    box[2] = max(box[2], 0.5 * (v0 + vh[q]))
+    return t, tuple(box), float(mmin[j])
+
+
+def box_sd(G: np.ndarray, t: float, box) -> np.ndarray:
+    """Signed distance (mm) of grid points to the rotated box (negative inside)."""
+    u, v = rotate(G, np.array([t]))
+    u, v = u[0], v[0]
+    cu, cv = 0.5 * (box[0] + box[1]), 0.5 * (box[2] + box[3])
+    hu, hv = 0.5 * (box[1] - box[0]), 0.5 * (box[3] - box[2])
+    qu, qv = np.abs(u - cu) - hu, np.abs(v - cv) - hv
+    out = np.hypot(np.maximum(qu, 0), np.maximum(qv, 0))
+    return out + np.minimum(np.maximum(qu, qv), 0.0)
+
+
+def in_box(G: np.ndarray, t: float, box) -> np.ndarray:
+    u, v = rotate(G, np.array([t]))
+    u, v = u[0], v[0]
+    e = 1e-9
+    return (u >= box[0] - e) & (u <= box[1] + e) & (v >= box[2] - e) & (v <= box[3] + e)
