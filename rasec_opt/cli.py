@@ -101,6 +101,8 @@ def _problem_with_flags(args) -> Any:
         changes["max_base_rotation_deg"] = args.max_base_rotation_deg
     if getattr(args, "probes", None) is not None:
         changes["n_probes"] = args.probes
+    if getattr(args, "soft_when", None) is not None:
+        changes["soft_when"] = args.soft_when
     return p.with_overrides(**changes) if changes else p
 
 
@@ -123,8 +125,9 @@ def run_json(result, problem) -> dict[str, Any]:
             "kernel": problem.kernel_name,
             "params": kernel.params(),
             "noise_std": problem.model_noise_std,
-            "prior_mean": planner.gp.prior_mean,
+            "prior_mean": planner.prior_mean,
             "level": float(result.level),
+            "soft_when": planner.soft_when,
             "level_mode": problem.level if isinstance(problem.level, str) else "number",
         },
         "robot": problem.robot_model,
@@ -321,6 +324,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--robot", choices=("planar", "ur5"), default=None)
     r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None)
     r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None)
+    r.add_argument("--soft-when", choices=("high", "low"), default=None,
+                   help="sensor polarity: soft tissue reads high (softness) or low (hardness); default: the problem's")
     r.add_argument("--option", "-o", action="append", metavar="KEY=VALUE", help="solver option, e.g. -o theta=0.3")
     r.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
     r.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",

@@ -1,8 +1,10 @@
 """Truth softness fields (phantoms) and the simulated probe.
 
-A phantom is a set of regions (trachea rings) with softness λ inside, γ
-outside and (λ + γ)/2 on the boundary (paper §V-A), λ > γ. Regions are
-rectangles (optionally rotated) or polygons, in mm in the workspace frame.
+A phantom is a set of regions (trachea rings) with reading λ inside, γ
+outside and (λ + γ)/2 on the boundary (paper §V-A). With a softness sensor
+λ > γ; with a hardness sensor (``soft_when = "low"``) the soft regions read
+lower, λ < γ. Regions are rectangles (optionally rotated) or polygons, in mm
+in the workspace frame.
 """
 
 from __future__ import annotations
@@ -69,17 +71,17 @@ def Rect(center_mm, size_mm, angle_deg: float = 0.0) -> Polygon:
 
 @dataclass(frozen=True)
 class Phantom:
-    """Softness field S(x): λ inside any region, γ outside, (λ+γ)/2 on a boundary."""
+    """Reading field S(x): λ inside any region, γ outside, (λ+γ)/2 on a boundary (λ ≠ γ)."""
 
     regions: tuple[Polygon, ...]
     softness_inside: float = 1.0
     softness_outside: float = 0.0
 
     def __post_init__(self):
-        if not self.softness_inside > self.softness_outside:
+        if not self.softness_inside != self.softness_outside:
             raise ValueError(
-                "phantom: softness_inside (λ) must be greater than softness_outside (γ), got "
-                f"{self.softness_inside} <= {self.softness_outside}"
+                "phantom: softness_inside (λ) must differ from softness_outside (γ), got "
+                f"{self.softness_inside} and {self.softness_outside}"
             )
 
     @property

@@ -20,6 +20,14 @@ the problem-file schema (see :mod:`rasec_opt.problem`)::
              "model": {"level": "adaptive"},
              "robot": {"model": "planar", "start_mm": [0, 0]}})
 
+Polarity: a softness sensor reads high on soft tissue, a hardness sensor low
+(``[model] soft_when = "low"`` or ``Planner(..., soft_when="low")``). The
+planner turns each reading into softness orientation once, at ``tell``
+(multiplying by −1 for ``"low"``), so the GP, the level, the prior mean, every
+solver's scores and band models and the incision zones all work on "higher is
+softer"; :meth:`Planner.estimate`, :meth:`Planner.level`, the recorded steps
+and the state file speak the sensor's own units again.
+
 Crash safety: with ``state_path`` the planner's whole state (problem, solver,
 seed, every told probe and how many asks preceded it) is written atomically
 (JSON, temp file + fsync + rename) *before* each ``tell`` takes effect and once
@@ -47,7 +55,7 @@ import numpy as np
 from .acquisition import StepState
 from .gp import GridGP
 from .metrics import Incision, incision_zones, soft_probability
-from .problem import Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
+from .problem import SOFT_WHEN, Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
 from .robots import rotation_deg
 from .solvers import Proposal, Solver, SolverError, make_solver
 
@@ -91,9 +99,10 @@ class PlannerError(ValueError):
 class Estimate:
     """The current map on the grid.
 
-    ``mu``, ``sigma`` (N,): posterior mean and std (softness units); ``level``
-    the level h; ``mask`` (N,) the estimated soft region {μ ≥ h};
-    ``p_soft`` (N,) the posterior probability P(S ≥ h) = Φ((μ − h)/σ);
+    ``mu``, ``sigma`` (N,): posterior mean and std, in the sensor's units;
+    ``level`` the level h; ``mask`` (N,) the estimated soft region — {μ ≥ h}
+    for ``soft_when = "high"``, {μ ≤ h} for ``"low"``; ``p_soft`` (N,) the
+    posterior probability that a point is soft, Φ(±(μ − h)/σ);
     ``shape`` (ny, nx) to reshape grid arrays (row = y); ``incision`` the
     ranked soft zones and the recommended cut (see
     :func:`rasec_opt.metrics.incision_zones`).
@@ -106,6 +115,7 @@ class Estimate:
     shape: tuple[int, int]
     incision: Incision
     p_soft: np.ndarray | None = None
+    soft_when: str = "high"
 
     def image(self, values: np.ndarray | None = None) -> np.ndarray:
         """A grid array (N,) as an image (ny x nx), row = y (default: ``mu``)."""
@@ -170,6 +180,10 @@ class Planner:
     state_path : path, optional
         Keep the state in this JSON file: written at construction and before
         every ``tell`` takes effect (atomically). Resume with :meth:`load`.
+    soft_when : "high", "low" or None
+        The sensor's polarity (overrides the problem's ``model.soft_when``):
+        ``"high"`` when soft tissue reads high (softness), ``"low"`` when it
+        reads low (hardness, e.g. a stiffness sensor).
     first_probe_at_start : bool
         The first ``ask()`` proposes the start point itself (default): with no
         data every score is flat, so the first probe is where the probe is.
@@ -211,9 +225,20 @@ class Planner:
         first_probe_at_start: bool = True,
         state_fsync: bool = True,
         blas_threads: int | None = 1,
+        soft_when: str | None = None,
         **solver_options: Any,
     ):
         self.problem = _coerce_problem(problem)
+        if soft_when is not None:
+            if soft_when not in SOFT_WHEN:
+                raise PlannerError(f"soft_when: expected 'high' or 'low', got {soft_when!r}")
+            if soft_when != self.problem.soft_when:
+                try:
+                    self.problem = self.problem.with_overrides(soft_when=soft_when)
+                except ProblemError as exc:
+                    raise PlannerError(f"soft_when: {exc}") from None
+        #: +1 (soft reads high) or -1 (soft reads low): readings x sign = softness orientation
+        self._sign = -1.0 if self.problem.soft_when == "low" else 1.0
         if blas_threads is not None and (isinstance(blas_threads, bool) or not isinstance(blas_threads, int)
                                          or blas_threads < 1):
             raise PlannerError(f"blas_threads: expected a positive integer or None, got {blas_threads!r}")
@@ -284,8 +309,24 @@ class Planner:
         """(n x 3): x_mm, y_mm, value."""
         return np.array([[*s.point_mm, s.value] for s in self.steps]).reshape(-1, 3)
 
+    @property
+    def soft_when(self) -> str:
+        """The sensor's polarity: ``"high"`` (soft reads high) or ``"low"`` (soft reads low)."""
+        return self.problem.soft_when
+
     def level(self) -> float:
-        """The level h now: a number, the phantom's (λ+γ)/2 (fixed), or the mid-range of the data (adaptive)."""
+        """The level h now, in the sensor's units: a number, the phantom's (λ+γ)/2 (fixed),
+        or the mid-range of the data (adaptive)."""
+        return self._sign * self._level()
+
+    @property
+    def prior_mean(self) -> float:
+        """The GP's prior mean now, in the sensor's units."""
+        self._sync_prior(self._level())
+        return self._sign * self.gp.prior_mean
+
+    def _level(self) -> float:
+        """The level in softness orientation (what the GP and the solvers see)."""
         p = self.problem
         if p.level == "adaptive":
             y = self.gp.y
@@ -293,12 +334,12 @@ class Planner:
                 return float(0.5 * (y.max() + y.min()))
             if len(y):
                 return float(y[0])
-            return float(p.prior_mean) if isinstance(p.prior_mean, (int, float)) else 0.0
-        return p.fixed_level()
+            return self._sign * float(p.prior_mean) if isinstance(p.prior_mean, (int, float)) else 0.0
+        return self._sign * p.fixed_level()
 
     def _sync_prior(self, h: float) -> None:
         pm = self.problem.prior_mean
-        self.gp.set_prior_mean(h if pm == "level" else float(pm))
+        self.gp.set_prior_mean(h if pm == "level" else self._sign * float(pm))
 
     def violations(self) -> dict[str, float]:
         """Steps over M or N, and the worst excess (mm, deg)."""
@@ -317,8 +358,8 @@ class Planner:
 
     # ------------------------------------------------------------- ask/tell
     def state(self) -> StepState:
-        """The solver's view of the current step."""
-        h = self.level()
+        """The solver's view of the current step (softness orientation: soft is high)."""
+        h = self._level()
         self._sync_prior(h)
         p = self.problem
         return StepState(
@@ -429,7 +470,7 @@ class Planner:
             self._write(self.state_path, self.to_dict(extra_probe=(x, v)))
         try:
             with _blas_threads(self.blas_threads):
-                self.gp.add(x, v)  # raises GPNumericalError before changing the GP
+                self.gp.add(x, self._sign * v)  # raises GPNumericalError before changing the GP
         except Exception:
             if self.state_path is not None:
                 self._write(self.state_path, self.to_dict())
@@ -457,11 +498,16 @@ class Planner:
         self._pending = None
 
     def region_mean(self) -> tuple[np.ndarray, float]:
-        """The map the region is read from (N,) and the level h.
+        """The map the region is read from (N,) and the level h, in the sensor's units.
 
         The GP mean, unless the solver keeps its own map (:meth:`Solver.estimate`).
         """
-        h = self.level()
+        mu, h = self._region_mean()
+        return self._sign * mu, self._sign * h
+
+    def _region_mean(self) -> tuple[np.ndarray, float]:
+        """:meth:`region_mean` in softness orientation (the region is {μ ≥ h})."""
+        h = self._level()
         self._sync_prior(h)
         has_own = type(self.solver).estimate is not Solver.estimate
         own = self.solver.estimate(self.state()) if (self.n and has_own) else None
@@ -473,17 +519,19 @@ class Planner:
         return own, h
 
     def region_mask(self) -> np.ndarray:
-        """The estimated region {μ ≥ h} on the grid (N,), cheap (no incision)."""
-        mu, h = self.region_mean()
+        """The estimated soft region on the grid (N,), cheap (no incision)."""
+        mu, h = self._region_mean()
         return mu >= h
 
     def estimate(self) -> Estimate:
-        """Posterior mean and std on the grid, the region {μ ≥ h}, P(soft) and the incision zones."""
-        mu, h = self.region_mean()
+        """Posterior mean and std on the grid (sensor's units), the soft region, P(soft) and the incision zones."""
+        mu, h = self._region_mean()
         sd = self.gp.std
         mask = mu >= h
         inc = incision_zones(mask, mu, sd, h, self.problem.workspace.axes)
-        return Estimate(mu, sd, h, mask, self.problem.workspace.shape, inc, soft_probability(mu, sd, h))
+        s = self._sign
+        return Estimate(s * mu, sd, s * h, mask, self.problem.workspace.shape, inc,
+                        soft_probability(mu, sd, h), self.soft_when)
 
     # ---------------------------------------------------------------- joints
     def _grid_joints(self, index: int) -> np.ndarray | None:
@@ -624,7 +672,7 @@ class Planner:
         except ProblemError as exc:
             raise PlannerError(str(exc)) from None
         reserved = sorted(set(opts) & {"problem", "solver", "seed", "start_mm", "state_path", "first_probe_at_start",
-                                       "state_fsync", "blas_threads"})
+                                       "state_fsync", "blas_threads", "soft_when"})
         if reserved:
             raise PlannerError(f"{path}: solver_options: {reserved[0]!r} is not a solver option")
         try:

@@ -40,13 +40,19 @@ def save_figure(fig, path: str | Path) -> list[Path]:
 
 
 def draw_map(ax, result: EpisodeResult, title: str | None = None) -> None:
-    """Estimated hardness map, true boundaries, probe path and recommended cut."""
+    """Estimated map in the sensor's units, true boundaries, probe path and recommended cut.
+
+    The colour scale follows the sensor's polarity: soft tissue is bright
+    either way, and the legend says "softness" or "hardness".
+    """
     planner = result.planner
     ws = planner.problem.workspace
     xs, ys = ws.axes
     est = result.estimate
     extent = (xs[0], xs[-1], ys[0], ys[-1])
-    im = ax.imshow(est.image(), origin="lower", extent=extent, cmap="viridis", aspect="equal")
+    hardness = est.soft_when == "low"
+    im = ax.imshow(est.image(), origin="lower", extent=extent, cmap="viridis_r" if hardness else "viridis",
+                   aspect="equal")
     ax.contour(xs, ys, est.image(), levels=[est.level], colors="w", linewidths=1.0, linestyles="--")
     ph = planner.problem.phantom
     if ph is not None:
@@ -70,7 +76,8 @@ def draw_map(ax, result: EpisodeResult, title: str | None = None) -> None:
     ax.set_title(title or f"{result.solver} on {result.problem}: F1 {f['f1']:.3f}, "
                  f"{f['travel_mm']:.0f} mm, {f['rotation_deg']:.0f}°", fontsize=8)
     ax.legend(loc="upper right", fontsize=6, framealpha=0.6)
-    plt.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label="softness μ")
+    plt.colorbar(im, ax=ax, fraction=0.046, pad=0.04,
+                 label="hardness μ (soft reads low)" if hardness else "softness μ (soft reads high)")
 
 
 def plot_map(result: EpisodeResult, path: str | Path) -> list[Path]:

@@ -24,6 +24,7 @@ A problem file (``problems/*.toml``) looks like::
     noise_std = 1e-3
     prior_mean = "level"         # "level" or a number
     level = "fixed"              # "fixed" ((λ+γ)/2), "adaptive" (mid-range of data) or a number
+    soft_when = "high"           # "high": soft tissue reads high (softness); "low": it reads low (hardness)
 
     [robot]
     model = "planar"             # planar | ur5
@@ -55,6 +56,7 @@ from .robots import PlanarRobot, Robot
 
 __all__ = [
     "PROBLEMS_DIR",
+    "SOFT_WHEN",
     "Problem",
     "ProblemError",
     "Workspace",
@@ -66,6 +68,8 @@ __all__ = [
 
 PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
 MAX_GRID_POINTS = 1_000_000
+#: the sensor's polarity: soft tissue reads "high" (a softness sensor) or "low" (a hardness sensor)
+SOFT_WHEN = ("high", "low")
 
 
 class ProblemError(ValueError):
@@ -119,7 +123,10 @@ class Problem:
     ``phantom`` is ``None`` for a real robot (no truth). ``max_step_mm`` and
     ``max_base_rotation_deg`` are the hard limits M and N of Eq. 1 (``inf``:
     none). ``prior_mean`` is a number or ``"level"``; ``level`` is
-    ``"fixed"``, ``"adaptive"`` or a number.
+    ``"fixed"``, ``"adaptive"`` or a number. ``soft_when`` is the sensor's
+    polarity: ``"high"`` (softness: soft tissue reads high) or ``"low"``
+    (hardness: soft tissue reads low); levels, prior means and phantom
+    readings are in the sensor's own units either way.
     """
 
     name: str = "problem"
@@ -132,6 +139,7 @@ class Problem:
     model_noise_std: float = 1e-3
     prior_mean: float | str = "level"
     level: float | str = "fixed"
+    soft_when: str = "high"
     robot_model: str = "planar"
     base_mm: tuple[float, float] = (0.0, -50.0)
     start_mm: tuple[float, float] | str = "random"
@@ -265,7 +273,7 @@ _TOP = {"name", "description", "n_probes", "workspace", "phantom", "model", "rob
 _SECTIONS = {
     "workspace": {"size_mm", "spacing_mm"},
     "phantom": {"softness_inside", "softness_outside", "noise_std", "regions", "random"},
-    "model": {"kernel", "params", "noise_std", "prior_mean", "level"},
+    "model": {"kernel", "params", "noise_std", "prior_mean", "level", "soft_when"},
     "robot": {"model", "base_mm", "start_mm", "tissue_center_m", "tcp_offset_m"},
     "constraints": {"max_step_mm", "max_base_rotation_deg"},
 }
@@ -362,13 +370,19 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
     phantom = None
     noise_std = 0.0
     random_layout = None
+    soft_when = data.get("model", {}).get("soft_when", "high")
+    if soft_when not in SOFT_WHEN:
+        raise ProblemError(f"{source}: model.soft_when: expected 'high' or 'low', got {soft_when!r}")
     if "phantom" in data:
         ph = data["phantom"]
         P = f"{source}: phantom"
-        lam = float(_num(ph, "softness_inside", P, default=1.0))
-        gam = float(_num(ph, "softness_outside", P, default=0.0))
-        if not lam > gam:
-            raise ProblemError(f"{P}.softness_inside: expected > softness_outside ({gam}), got {lam}")
+        lo_soft = soft_when == "low"
+        lam = float(_num(ph, "softness_inside", P, default=0.0 if lo_soft else 1.0))
+        gam = float(_num(ph, "softness_outside", P, default=1.0 if lo_soft else 0.0))
+        if not (lam < gam if lo_soft else lam > gam):
+            side = "<" if lo_soft else ">"
+            raise ProblemError(f"{P}.softness_inside: expected {side} softness_outside ({gam}) with "
+                               f"model.soft_when = {soft_when!r}, got {lam}")
         noise_std = float(_num(ph, "noise_std", P, default=0.0, nonneg=True))
         if "random" in ph:
             rnd = ph["random"]
@@ -435,6 +449,7 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
         model_noise_std=float(_num(m, "noise_std", M, default=1e-3, nonneg=True)),
         prior_mean=prior_mean,
         level=level,
+        soft_when=soft_when,
         robot_model=robot_model,
         base_mm=_pair(r, "base_mm", R, default=(0.0, -50.0)),
         start_mm="random" if r.get("start_mm", "random") == "random" else _pair(r, "start_mm", R),
@@ -479,6 +494,13 @@ def _validate(p: Problem) -> None:
         raise ProblemError(f"{src}: robot.model: expected 'planar' or 'ur5', got {p.robot_model!r}")
     if p.n_probes < 1:
         raise ProblemError(f"{src}: n_probes: expected a positive integer, got {p.n_probes}")
+    if p.soft_when not in SOFT_WHEN:
+        raise ProblemError(f"{src}: model.soft_when: expected 'high' or 'low', got {p.soft_when!r}")
+    if p.phantom is not None:
+        lam, gam = p.phantom.softness_inside, p.phantom.softness_outside
+        if not (lam < gam if p.soft_when == "low" else lam > gam):
+            raise ProblemError(f"{src}: phantom.softness_inside: expected {'<' if p.soft_when == 'low' else '>'} "
+                               f"softness_outside ({gam}) with model.soft_when = {p.soft_when!r}, got {lam}")
 
 
 def problem_to_dict(p: Problem) -> dict[str, Any]:
@@ -494,6 +516,7 @@ def problem_to_dict(p: Problem) -> dict[str, Any]:
             "noise_std": p.model_noise_std,
             "prior_mean": p.prior_mean,
             "level": p.level,
+            "soft_when": p.soft_when,
         },
         "robot": {
             "model": p.robot_model,
