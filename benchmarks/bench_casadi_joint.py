@@ -83,7 +83,7 @@ def episode(problem, seed: int, n: int, opts: dict):
     pl = Planner(problem, "casadi_joint", seed=seed, **opts)
     build_s = time.perf_counter() - t0
     probe = Probe(problem.phantom, problem.noise_std, seed=seed)
-    ref = GridExact(opts.get("theta", 0.5), opts.get("K_d", 0.0), opts.get("K_beta", 0.0))
+    ref = GridExact(theta=opts.get("theta", 0.5), K_d=opts.get("K_d", 0.0), K_beta=opts.get("K_beta", 0.0))
     rows = []
     for t in range(n):
         g = ref.propose(pl.state()).objective if t else None
@@ -131,10 +131,10 @@ def fixed_state(problem, n_probes: int, reps: int, opts: dict):
         prop = pl.ask()
         pl.tell(prop.point_mm, probe(prop.point_mm))
     s = pl.state()
-    from rasec_opt.solvers import make_solver
+    from rasec_opt.solvers import SolverContext, make_solver
 
     sol = make_solver("casadi_joint", **opts)
-    sol.reset(problem, np.random.default_rng(0))
+    sol.reset(SolverContext.of(problem), np.random.default_rng(0))
     sol.propose(s)
     wall, cpu = [], []
     for _ in range(reps):

@@ -71,20 +71,20 @@ def _output_path(kind: str):
     return conv
 
 
-def _option_value(s: str) -> Any:
-    try:
-        return json.loads(s)
-    except json.JSONDecodeError:
-        return s
+def _parse_options(items: Sequence[str] | None, solver: str) -> dict[str, Any]:
+    """``-o KEY=VALUE`` items, parsed and checked against the solver's declared options."""
+    from .solvers import SolverError, solver_class
+    from .solvers.kit import OptionError
 
-
-def _parse_options(items: Sequence[str] | None) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items or []:
         if "=" not in item:
             raise UsageError(f"--option: expected KEY=VALUE (e.g. theta=0.3), got {item!r}")
         k, v = item.split("=", 1)
-        out[k.strip()] = _option_value(v.strip())
+        try:
+            out[k.strip()] = solver_class(solver).Options.parse(k.strip(), v)
+        except OptionError as exc:
+            raise SolverError(f"--option: solver {solver}: {exc}", option=exc.option) from None
     return out
 
 
@@ -153,7 +153,7 @@ def _cmd_run(args) -> int:
     problem = _problem_with_flags(args)
     if problem.random_layout is not None:  # as in bench: the seed draws the layout too
         problem = problem.with_layout(args.seed)
-    opts = _parse_options(args.option)
+    opts = _parse_options(args.option, args.solver)
     t0 = time.perf_counter()
     res = run_episode(problem, args.solver, seed=args.seed, solver_options=opts)
     wall = time.perf_counter() - t0

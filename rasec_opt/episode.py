@@ -73,7 +73,7 @@ def run_episode(
     if problem.phantom is None:
         raise ProblemError(f"{problem.source}: phantom: missing; an episode needs a phantom (the truth)")
     T = int(n_probes or problem.n_probes)
-    planner = Planner(problem, solver, seed=seed, **(solver_options or {}))
+    planner = Planner(problem, solver, seed=seed, solver_options=solver_options)
     noise_seed = np.random.SeedSequence([int(seed), 7919]).generate_state(1)[0]
     probe = Probe(problem.phantom, problem.noise_std, seed=int(noise_seed),
                   grid_lookup=(problem.workspace, problem.grid_softness))

@@ -57,7 +57,7 @@ from .incision import Incision, incision_zones, soft_probability
 from .numerics import blas_threads
 from .problem import SOFT_WHEN, Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
 from .robots import rotation_deg
-from .solvers import Proposal, Solver, SolverError, make_solver
+from .solvers import Proposal, Solver, SolverContext, SolverError, make_solver
 
 __all__ = ["STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]
 
@@ -169,8 +169,13 @@ class Planner:
     blas_threads : int or None
         BLAS threads inside ``ask``/``tell`` (default 1, when threadpoolctl is
         installed; None: leave BLAS alone). Same results either way.
-    **solver_options
-        Options for the solver (``theta``, ``K_d``, ``K_beta``, …).
+    solver_options : dict, optional
+        Options for the solver by name (``{"theta": 0.3, "K_d": 0.1}``; see
+        ``docs/solvers.md`` or ``rasec-opt run --help``).
+    **options
+        Shorthand for ``solver_options``: ``Planner(p, "rasec", theta=0.3)``.
+        Planner parameters always bind to the planner; an option given both
+        ways is an error.
 
     Raises
     ------
@@ -201,7 +206,8 @@ class Planner:
         state_fsync: bool = True,
         blas_threads: int | None = 1,
         soft_when: str | None = None,
-        **solver_options: Any,
+        solver_options: dict[str, Any] | None = None,
+        **options: Any,
     ):
         self.problem = _coerce_problem(problem)
         if soft_when is not None:
@@ -225,18 +231,24 @@ class Planner:
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
             raise PlannerError(f"seed: expected an integer >= 0, got {seed!r}")
         self.seed = int(seed)
+        if solver_options is not None and not isinstance(solver_options, dict):
+            raise PlannerError(f"solver_options: expected a dict of solver options, got {solver_options!r}")
+        both = sorted(set(solver_options or {}) & set(options))
+        if both:
+            raise PlannerError(f"{both[0]}: given both in solver_options and as a keyword; give it once")
+        opts = {**(solver_options or {}), **options}
         if isinstance(solver, str):
-            self.solver = make_solver(solver, **solver_options)
+            self.solver = make_solver(solver, **opts)
             self.solver_name = solver
-            self.solver_options = dict(solver_options)
         elif isinstance(solver, Solver):
-            if solver_options:
+            if opts:
                 raise PlannerError("solver_options: pass options to the solver instance, not to Planner")
             self.solver = solver
             self.solver_name = solver.name
-            self.solver_options = dict(solver.options())
         else:
             raise PlannerError(f"solver: expected a solver name or a Solver, got {type(solver).__name__}")
+        #: every option of the solver (the state file rebuilds the same solver from it)
+        self.solver_options = self.solver.options()
         ss = np.random.SeedSequence(self.seed)
         start_rng, solver_rng = (np.random.default_rng(s) for s in ss.spawn(2))
         self.grid = p.grid
@@ -255,7 +267,8 @@ class Planner:
         self._base, self._joints = self._pose_at(start)
         self._probed = np.zeros(len(self.grid), dtype=bool)
         self._rng = solver_rng
-        self.solver.reset(p, solver_rng)
+        level = "adaptive" if p.level == "adaptive" else self.level()
+        self.solver.reset(SolverContext(p.workspace, p.robot, self.gp.kernel, level), solver_rng)
         self.steps: list[Step] = []
         self.travel_mm = 0.0
         self.rotation_deg = 0.0
@@ -653,7 +666,7 @@ class Planner:
         try:
             planner = cls(problem, d["solver"], seed=d["seed"], start_mm=d["start_mm"],
                           first_probe_at_start=fpas, state_fsync=state_fsync,
-                          blas_threads=blas_threads, **opts)
+                          blas_threads=blas_threads, solver_options=opts)
         except (PlannerError, SolverError, ProblemError) as exc:
             raise PlannerError(f"{path}: {exc}") from None
         for i, ((x, y, v), a) in enumerate(zip(probes, asks)):

@@ -176,10 +176,8 @@ def preset_from_dict(data: dict, name: str = "preset", source: str = "<dict>") -
     try:
         make_solver(solver, **options)
     except SolverError as exc:
-        msg = str(exc)
-        key = next((k for k in sorted(options, key=len, reverse=True) if repr(k) in msg or f"{k}:" in msg), None)
-        where = f"options.{key}" if key else "options"
-        raise PresetError(f"{source}: {where}: {msg}") from None
+        where = f"options.{exc.option}" if exc.option else "options"
+        raise PresetError(f"{source}: {where}: {exc}") from None
     prob = data.get("problem", {})
     if not isinstance(prob, dict):
         raise PresetError(f"{source}: problem: expected a table of problem overrides, got {prob!r}")

@@ -12,9 +12,9 @@ from rasec_opt.gp import GridGP
 from rasec_opt.kernels import OU, SE, SEOU, TP
 from rasec_opt.phantoms import Probe
 from rasec_opt.planner import Planner
-from rasec_opt.problem import load_problem
+from rasec_opt.problem import Workspace, load_problem
 from rasec_opt.robots import rotation_deg
-from rasec_opt.solvers import SolverError, make_solver
+from rasec_opt.solvers import SolverContext, SolverError, make_solver
 from rasec_opt.solvers.casadi_joint import CasadiJoint, norm_constants, objective_at
 from rasec_opt.solvers.grid_exact import GridExact, eq1_objective
 
@@ -161,7 +161,7 @@ def _run(problem, n, seed=0, **opts):
     """Drive a planner by hand; at each step compare with grid_exact at the same state."""
     pl = Planner(problem, "casadi_joint", seed=seed, **opts)
     probe = Probe(problem.phantom, problem.noise_std, seed=seed)
-    ref = GridExact(opts.get("theta", 0.5), opts.get("K_d", 0.0), opts.get("K_beta", 0.0))
+    ref = GridExact(theta=opts.get("theta", 0.5), K_d=opts.get("K_d", 0.0), K_beta=opts.get("K_beta", 0.0))
     rows = []
     for t in range(n):
         s = pl.state() if t else None
@@ -272,11 +272,9 @@ def test_robot_without_kinematics_is_a_clear_error():
     class Blob:
         name = "blob"
 
-    class P:
-        robot = Blob()
-
+    ctx = SolverContext(workspace=Workspace(), robot=Blob(), kernel=None, level=0.5)
     with pytest.raises(SolverError, match="--robot ur5"):
-        CasadiJoint().reset(P(), np.random.default_rng(0))
+        CasadiJoint().reset(ctx, np.random.default_rng(0))
 
 
 def test_bad_options():

@@ -64,16 +64,19 @@ Only the StepState is read — never the phantom. Deterministic.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy import ndimage
 
 from ..acquisition import StepState
 from ..numerics import sqdist
-from .base import check_nonneg, register
+from .base import register
 from .boxes import box_sd, fit_box, in_box
-from .edge import Edge
+from .edge import Edge, EdgeOptions
+from .kit import option
 
-__all__ = ["Bands", "band_estimate", "fit_box"]
+__all__ = ["Bands", "BandsOptions", "band_estimate", "fit_box"]
 
 
 def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
@@ -182,34 +185,24 @@ def _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, angle_ste
     return cl
 
 
+@dataclass(frozen=True)
+class BandsOptions(EdgeOptions):
+    angle_step_deg: float = option(0.5, "step of the box-angle search (deg)", gt=0, le=10)
+    tau_mm: float = option(0.3, "temperature of the soft-min box margin (mm)", gt=0)
+    open_mm: float = option(1.0, "a side with no probe beyond it lies this far past the outermost soft probe (mm)", ge=0)
+    explore_mm: float = option(13.0, "explore while an empty ellipse has a semi-axis above this (mm)", ge=0)
+    y_scale: float = option(2.0, "scale of y distances in the exploration ellipse (bands run along x)", gt=0)
+    cap_mm: float = option(1.0, "margin cap of the soft-min box score (mm)", ge=0)
+    area_weight: float = option(0.05, "preference for compact boxes (breaks plateaus of the margin)", ge=0)
+    pin_weight: float = option(2.0, "weight of a box-edge point's distance to its nearest probe", ge=0)
+    band_mm: float = option(0.75, "points within this of a fitted box edge are pinning candidates (mm)", ge=0)
+
+
 @register("bands")
 class Bands(Edge):
     """Edge-pinning acquisition with a rotated-rectangle estimator (module docstring)."""
 
-    def __init__(self, along_weight: float = 0.5, w_explore: float = 0.7, done_mm: float = 1.5,
-                 ras_probes: int = 0, K_d: float = 0.0, K_beta: float = 0.0,
-                 angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
-                 explore_mm: float = 13.0, y_scale: float = 2.0, cap_mm: float = 1.0, area_weight: float = 0.05,
-                 pin_weight: float = 2.0, band_mm: float = 0.75):
-        super().__init__(along_weight, w_explore, done_mm, ras_probes, K_d, K_beta)
-        self.cap_mm = check_nonneg("cap_mm", cap_mm)
-        self.pin_weight = check_nonneg("pin_weight", pin_weight)
-        self.band_mm = check_nonneg("band_mm", band_mm)
-        self.area_weight = check_nonneg("area_weight", area_weight)
-        self.explore_mm = check_nonneg("explore_mm", explore_mm)
-        self.y_scale = check_nonneg("y_scale", y_scale) or 1.0
-        self.angle_step_deg = float(angle_step_deg)
-        if not (0 < self.angle_step_deg <= 10):
-            raise ValueError(f"angle_step_deg: expected a number in (0, 10], got {angle_step_deg}")
-        self.tau_mm = check_nonneg("tau_mm", tau_mm) or 1e-3
-        self.open_mm = check_nonneg("open_mm", open_mm)
-
-    def options(self):
-        o = super().options()
-        o.update(angle_step_deg=self.angle_step_deg, tau_mm=self.tau_mm, open_mm=self.open_mm,
-                 explore_mm=self.explore_mm, y_scale=self.y_scale, cap_mm=self.cap_mm,
-                 area_weight=self.area_weight, pin_weight=self.pin_weight, band_mm=self.band_mm)
-        return o
+    Options = BandsOptions
 
     def values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:
         """Edge's values, with exploration first while an empty circle exceeds ``explore_mm``."""

@@ -2,21 +2,25 @@
 
 from __future__ import annotations
 
-import inspect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from ..acquisition import StepState
+from .kit import OptionError, SolverContext, SolverOptions
 
-__all__ = ["Proposal", "Solver", "SolverError", "argmax_first", "check_nonneg", "check_unit", "make_solver", "register", "solver_names"]
+__all__ = ["Proposal", "Solver", "SolverError", "argmax_first", "check_nonneg", "check_unit", "make_solver", "register", "solver_class", "solver_names"]
 
 
 class SolverError(ValueError):
-    """Unknown solver name or option."""
+    """Unknown solver name or a bad option; ``option`` names the option when there is one."""
+
+    def __init__(self, message: str, option: str | None = None):
+        super().__init__(message)
+        self.option = option
 
 
 @dataclass
@@ -39,18 +43,36 @@ class Proposal:
 
 
 class Solver:
-    """Base class: ``propose(state) -> Proposal``; ``reset(problem, rng)`` per episode."""
+    """Base class: ``propose(state) -> Proposal``; ``reset(context, rng)`` per episode.
+
+    A solver declares its options once, as ``Options`` (a
+    :class:`~rasec_opt.solvers.kit.SolverOptions` dataclass); the constructor
+    takes them as keywords, validates them and sets each as an attribute.
+    """
 
     name: str = "solver"
+    Options: ClassVar[type[SolverOptions]] = SolverOptions
 
-    def reset(self, problem: Any, rng: np.random.Generator) -> None:
-        """Forget per-episode state (called once before the first step)."""
+    def __init__(self, **options: Any):
+        try:
+            self.opts = self.Options.build(options)
+        except OptionError as exc:
+            raise SolverError(f"solver {self.name}: {exc}", option=exc.option) from None
+        for k, v in self.opts.to_dict().items():
+            setattr(self, k, v)
+
+    def reset(self, context: SolverContext, rng: np.random.Generator) -> None:
+        """Forget per-episode state (called once before the first step).
+
+        ``context`` holds the workspace, robot, kernel and level — never the phantom.
+        """
 
     def propose(self, state: StepState) -> Proposal:
         raise NotImplementedError
 
     def options(self) -> dict[str, Any]:
-        return {}
+        """Every option by name: ``type(self)(**solver.options())`` rebuilds the same solver."""
+        return self.opts.to_dict()
 
     def estimate(self, state: StepState) -> np.ndarray | None:
         """The solver's own map of softness on the grid (N,), or ``None`` for the GP mean.
@@ -82,19 +104,17 @@ def solver_names() -> list[str]:
 
 
 def make_solver(name: str, **options: Any) -> Solver:
-    """Build a registered solver; unknown names or options raise :class:`SolverError`."""
+    """Build a registered solver; unknown names or bad options raise :class:`SolverError`."""
     if name not in _REGISTRY:
         raise SolverError(f"solver: expected one of {solver_names()}, got {name!r}")
-    cls = _REGISTRY[name]
-    params = inspect.signature(cls.__init__).parameters
-    allowed = [p for p in params if p != "self"]
-    unknown = sorted(set(options) - set(allowed))
-    if unknown:
-        raise SolverError(f"solver {name}: unknown option {unknown[0]!r}; expected some of {allowed}")
-    try:
-        return cls(**options)
-    except (TypeError, ValueError) as exc:
-        raise SolverError(f"solver {name}: {exc}") from None
+    return _REGISTRY[name](**options)
+
+
+def solver_class(name: str) -> type[Solver]:
+    """The registered class of solver ``name`` (its ``Options`` describe its options)."""
+    if name not in _REGISTRY:
+        raise SolverError(f"solver: expected one of {solver_names()}, got {name!r}")
+    return _REGISTRY[name]
 
 
 def argmax_first(score: np.ndarray, allowed: np.ndarray | None = None) -> int:

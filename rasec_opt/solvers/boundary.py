@@ -31,16 +31,17 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.special import ndtr
 
 from ..acquisition import StepState, minus_energy, normalize
-from ..numerics import sqdist
-from .base import Proposal, Solver, check_nonneg, register
+from .base import Proposal, Solver, register
 from .grid_exact import candidate_pool
+from .kit import EnergyOptions, option
 
-__all__ = ["Boundary", "class_values", "misclassification_risk"]
+__all__ = ["Boundary", "BoundaryOptions", "class_values", "misclassification_risk"]
 
 
 def class_values(y: np.ndarray, h: float, k0: float) -> tuple[float, float]:
@@ -59,75 +60,26 @@ def class_values(y: np.ndarray, h: float, k0: float) -> tuple[float, float]:
     return h + d, h - d
 
 
-def _nearest_class_distances(G: np.ndarray, X: np.ndarray, y: np.ndarray, h: float):
-    """Distance (mm) from every grid point to the nearest soft (y ≥ h) and nearest hard probe (inf if none)."""
-    N = len(G)
-    d_in = np.full(N, np.inf)
-    d_out = np.full(N, np.inf)
-    if len(X):
-        D = np.sqrt(((G[:, None, :] - X[None, :, :]) ** 2).sum(-1))
-        soft = y >= h
-        if soft.any():
-            d_in = D[:, soft].min(axis=1)
-        if (~soft).any():
-            d_out = D[:, ~soft].min(axis=1)
-    return d_in, d_out
-
-
-def _nn_belief(d_in, d_out, a: float, cap: float = 10.0):
-    """P(soft) = d_out^a / (d_in^a + d_out^a), distances capped at ``cap`` mm.
-
-    The cap is the prior: a class not seen within ``cap`` mm may still be
-    there, so far from all probes the belief is 1/2.
-    """
-    di = np.minimum(d_in, cap)
-    do = np.minimum(d_out, cap)
-    if a != 1.0:
-        di, do = di**a, do**a
-    tot = di + do
-    with np.errstate(invalid="ignore", divide="ignore"):
-        q = np.where(tot > 0, do / np.where(tot > 0, tot, 1.0), 0.5)
-    return q
-
-
 def misclassification_risk(mu: np.ndarray, var: np.ndarray, h: float, kappa: float) -> np.ndarray:
     """min(p, 1 − p) with p = Φ((μ − h)/(κσ)), elementwise (any shape)."""
     z = np.abs(mu - h) / (kappa * np.sqrt(np.maximum(var, 1e-18)))
     return ndtr(-z)
 
 
+@dataclass(frozen=True)
+class BoundaryOptions(EnergyOptions):
+    kappa: float = option(1.0, "belief widening κ (1: the GP's own σ)", gt=0)
+    candidates: int = option(300, "how many ambiguous points get the exact lookahead each step", ge=1)
+
+
 @register("boundary")
 class Boundary(Solver):
     """Lookahead on the expected misclassification of {μ ≥ h} (see the module docstring).
 
-    Parameters
-    ----------
-    kappa : float
-        Belief widening κ > 0 (1 = the GP's own σ).
-    candidates : int
-        How many ambiguous points get the exact lookahead each step.
-    K_d, K_beta : float
-        Energy penalties on Φ3 (travel) and Φ4 (base rotation), as in Eq. 6.
+    Options: :class:`BoundaryOptions`.
     """
 
-    def __init__(self, belief: str = "gp", sharpness: float = 1.0, cap_mm: float = 10.0, kappa: float = 1.0, candidates: int = 300,
-                 K_d: float = 0.0, K_beta: float = 0.0):
-        if belief not in ("nn", "gp"):
-            raise ValueError(f"belief: expected 'nn' or 'gp', got {belief!r}")
-        self.belief = belief
-        self.sharpness = float(sharpness)
-        self.cap_mm = float(cap_mm)
-        self.kappa = float(kappa)
-        if not (math.isfinite(self.kappa) and self.kappa > 0):
-            raise ValueError(f"kappa: expected a number > 0, got {kappa}")
-        self.candidates = int(candidates)
-        if self.candidates < 1:
-            raise ValueError(f"candidates: expected an integer >= 1, got {candidates}")
-        self.K_d = check_nonneg("K_d", K_d)
-        self.K_beta = check_nonneg("K_beta", K_beta)
-
-    def options(self):
-        return {"kappa": self.kappa, "candidates": self.candidates, "K_d": self.K_d, "K_beta": self.K_beta}
+    Options = BoundaryOptions
 
     # ------------------------------------------------------------------ core
     def gains(self, s: StepState, cand: np.ndarray) -> np.ndarray:
@@ -143,41 +95,20 @@ class Boundary(Solver):
         s2 = var[cand] + gp.noise_var
         lam, gam = class_values(gp.y, h, gp.k0)
         gain_c = C / s2[None, :]
-        if self.belief == "gp":
-            kappa = self.kappa
-            base = misclassification_risk(mu, var, h, kappa)
-            var_new = var[:, None] - C * C / s2[None, :]
-            sd_new = kappa * np.sqrt(np.maximum(var_new, 1e-18))
-            p_soft = ndtr((mu[cand] - h) / (kappa * np.sqrt(np.maximum(var[cand], 1e-18))))
-            exp_risk = np.zeros(len(cand))
-            for y, w in ((lam, p_soft), (gam, 1.0 - p_soft)):
-                mu_new = mu[:, None] + gain_c * (y - mu[cand])[None, :]
-                exp_risk += w * ndtr(-np.abs(mu_new - h) / sd_new).sum(axis=0)
-            return base.sum() - exp_risk
-        # belief "nn": P(soft at g) from the distances to the nearest soft and hard probe
-        d_in, d_out = _nearest_class_distances(G, gp.X, gp.y, h)
-        q = _nn_belief(d_in, d_out, self.sharpness, self.cap_mm)
-        est = mu >= h
-        base = np.where(est, 1.0 - q, q).sum()
-        D = np.sqrt(sqdist(G, G[cand]))
-        q_x = q[cand]
+        kappa = self.kappa
+        base = misclassification_risk(mu, var, h, kappa)
+        var_new = var[:, None] - C * C / s2[None, :]
+        sd_new = kappa * np.sqrt(np.maximum(var_new, 1e-18))
+        p_soft = ndtr((mu[cand] - h) / (kappa * np.sqrt(np.maximum(var[cand], 1e-18))))
         exp_risk = np.zeros(len(cand))
-        for y, w, soft in ((lam, q_x, True), (gam, 1.0 - q_x, False)):
+        for y, w in ((lam, p_soft), (gam, 1.0 - p_soft)):
             mu_new = mu[:, None] + gain_c * (y - mu[cand])[None, :]
-            if soft:
-                qn = _nn_belief(np.minimum(d_in[:, None], D), d_out[:, None], self.sharpness, self.cap_mm)
-            else:
-                qn = _nn_belief(d_in[:, None], np.minimum(d_out[:, None], D), self.sharpness, self.cap_mm)
-            exp_risk += w * np.where(mu_new >= h, 1.0 - qn, qn).sum(axis=0)
-        return base - exp_risk
+            exp_risk += w * ndtr(-np.abs(mu_new - h) / sd_new).sum(axis=0)
+        return base.sum() - exp_risk
 
     def current_risk(self, s: StepState) -> np.ndarray:
         """Per grid point risk now (used to pick candidates)."""
-        if self.belief == "gp":
-            return misclassification_risk(s.mu, s.sigma**2, s.level, self.kappa)
-        d_in, d_out = _nearest_class_distances(s.grid, s.gp.X, s.gp.y, s.level)
-        q = _nn_belief(d_in, d_out, self.sharpness, self.cap_mm)
-        return np.minimum(q, 1.0 - q)
+        return misclassification_risk(s.mu, s.sigma**2, s.level, self.kappa)
 
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()

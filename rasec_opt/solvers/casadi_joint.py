@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -63,8 +64,9 @@ from ..casadi_gp import SymbolicGP, size_class
 from ..kernels import CASADI_EPS_MM
 from ..numerics import minmax_span
 from ..robots import rotation_deg
-from .base import Proposal, Solver, SolverError, check_nonneg, check_unit, register
-from .grid_exact import GridExact, eq1_objective, feasible_window
+from .base import Proposal, Solver, SolverError, register
+from .grid_exact import Eq1Options, GridExact, eq1_objective, feasible_window
+from .kit import SolverContext, option
 
 __all__ = ["CasadiJoint", "norm_constants", "objective_at"]
 
@@ -106,106 +108,42 @@ class _NLP:
         self.ubg = np.asarray(ubg, dtype=float)
 
 
+@dataclass(frozen=True)
+class CasadiJointOptions(Eq1Options):
+    starts: int = option(2, "IPOPT starts: the best feasible grid candidates", ge=1)
+    max_iter: int = option(50, "IPOPT iteration limit per start", ge=0)
+    hessian: str = option("limited-memory", "IPOPT's L-BFGS or the exact Hessian",
+                          choices=("limited-memory", "exact"))
+    tol: float = option(1e-6, "IPOPT convergence tolerance", gt=0)
+    margin: float = option(1e-5, "tightening of the travel (mm) and rotation (deg) limits inside the NLP", ge=0)
+    n_max: int | None = option(None, "GP padding size (none: size classes 64, 128, 256, …; one NLP per class)", ge=1)
+    graph: str = option("MX", "CasADi graph: MX (dense GP products) or SX (scalar; faster to build)",
+                        choices=("MX", "SX"))
+    start_sep: float = option(2.0, "starts at least this many grid spacings apart where possible", ge=0)
+    ipopt_options: dict = option({}, "extra IPOPT options (override the defaults)")
+
+
 @register("casadi_joint")
 class CasadiJoint(Solver):
     """Continuous Eq. 1 over the UR5 joint space (task space for ``planar``), IPOPT multi-start.
 
-    Parameters
-    ----------
-    theta, K_d, K_beta : float
-        The Eq. 1 objective's weights (as ``grid_exact``: 0.5, 0, 0).
-    starts : int
-        Number of IPOPT starts: the best feasible grid candidates (default 2),
-        at least ``start_sep`` grid spacings apart (default 2) where possible.
-        1, 3 and 5 starts gave the same mean gain over grid_exact; 2 starts
-        keep the median step under 20 ms at 60 probes (17.6 ms vs 21.0 ms
-        with 3, UR5, 8 mm / 1°, this 2-core VM).
-    max_iter : int
-        IPOPT iteration limit per start (default 50).
-    hessian : str
-        ``"limited-memory"`` (default: IPOPT's L-BFGS; ~10 iterations per start
-        here, as few as the exact Hessian needs and each cheaper) or ``"exact"``.
-    tol : float
-        IPOPT convergence tolerance.
-    margin : float
-        Tightening of the travel (mm) and rotation (deg) limits inside the NLP.
-    dev_eps : float
-        Smoothing of |μ − h| (softness units) in the NLP objective.
-    n_max : int or None
-        Padding size while the GP holds at most n_max probes (then the next size
-        class); default: size classes 64, 128, 256, …. One NLP per class is built.
-    graph : str
-        ``"MX"`` (default: the GP's L⁻¹ k is one dense product) or ``"SX"``
-        (scalar graph; faster to build, slower to evaluate for large n_max).
-    ipopt_options : dict, optional
-        Extra IPOPT options (override the defaults).
+    Options: :class:`CasadiJointOptions` (the Eq. 1 weights as ``grid_exact``'s,
+    then the IPOPT settings).
     """
 
-    def __init__(
-        self,
-        theta: float = 0.5,
-        K_d: float = 0.0,
-        K_beta: float = 0.0,
-        starts: int = 2,
-        max_iter: int = 50,
-        hessian: str = "limited-memory",
-        tol: float = 1e-6,
-        margin: float = 1e-5,
-        dev_eps: float = 1e-4,
-        n_max: int | None = None,
-        graph: str = "MX",
-        start_sep: float = 2.0,
-        ipopt_options: dict[str, Any] | None = None,
-    ):
-        self.theta = check_unit("theta", theta)
-        self.K_d = check_nonneg("K_d", K_d)
-        self.K_beta = check_nonneg("K_beta", K_beta)
-        if int(starts) < 1:
-            raise ValueError(f"starts: expected an integer >= 1, got {starts}")
-        self.starts = int(starts)
-        if int(max_iter) < 0:
-            raise ValueError(f"max_iter: expected an integer >= 0, got {max_iter}")
-        self.max_iter = int(max_iter)
-        if hessian not in ("exact", "limited-memory"):
-            raise ValueError(f"hessian: expected 'exact' or 'limited-memory', got {hessian!r}")
-        self.hessian = hessian
-        self.tol = float(tol)
-        self.margin = check_nonneg("margin", margin)
-        self.dev_eps = float(dev_eps)
-        if not self.dev_eps > 0:
-            raise ValueError(f"dev_eps: expected a number > 0, got {dev_eps}")
-        self.n_max = None if n_max is None else int(n_max)
-        self.ipopt_options = dict(ipopt_options or {})
-        if graph not in ("MX", "SX"):
-            raise ValueError(f"graph: expected 'MX' or 'SX', got {graph!r}")
-        self.graph = graph
-        self.start_sep = check_nonneg("start_sep", start_sep)
-        self._grid = GridExact(theta, K_d, K_beta)
-        self._problem = None
+    Options = CasadiJointOptions
+
+    def __init__(self, **options: Any):
+        super().__init__(**options)
+        self._grid = GridExact(theta=self.theta, K_d=self.K_d, K_beta=self.K_beta)
+        self._context = None
         self._nlps: dict[tuple[int, str], _NLP] = {}
 
-    def options(self) -> dict[str, Any]:
-        return {
-            "theta": self.theta,
-            "K_d": self.K_d,
-            "K_beta": self.K_beta,
-            "starts": self.starts,
-            "max_iter": self.max_iter,
-            "hessian": self.hessian,
-            "tol": self.tol,
-            "margin": self.margin,
-            "dev_eps": self.dev_eps,
-            "n_max": self.n_max,
-            "graph": self.graph,
-            "start_sep": self.start_sep,
-            "ipopt_options": dict(self.ipopt_options),
-        }
-
     # ---------------------------------------------------------------- setup
-    def reset(self, problem: Any, rng: np.random.Generator) -> None:
+    def reset(self, context: SolverContext, rng: np.random.Generator) -> None:
         """Pick the mode (joint space for a robot with CasADi FK, task space for planar)
         and build the NLP for the first size class."""
-        robot = problem.robot
+        robot = context.robot
         if hasattr(robot, "casadi_tip_in_plane_mm") and hasattr(robot, "grid_joints_deg"):
             self._mode = "joint"
         elif hasattr(robot, "base_mm"):
@@ -215,13 +153,13 @@ class CasadiJoint(Solver):
                 f"casadi_joint: robot model {getattr(robot, 'name', robot)!r} has neither "
                 "symbolic FK nor a planar base; use --robot ur5 (or robot.model = 'ur5')"
             )
-        self._problem = problem
+        self._context = context
         self._robot = robot
-        xs, ys = problem.workspace.axes
+        xs, ys = context.workspace.axes
         self._box = (float(xs[0]), float(xs[-1]), float(ys[0]), float(ys[-1]))
         self._nlps = {}
         self._geometry = None
-        kernel = problem.kernel()
+        kernel = context.kernel
         if not (getattr(kernel, "R_mm", 0.0) is None):  # TP with training-set R: built lazily
             self._nlp_for(kernel, self.n_max or size_class(1))
 
@@ -327,8 +265,8 @@ class CasadiJoint(Solver):
             "fallback": False,
         }
         try:
-            if self._problem is None:
-                raise SolverError("casadi_joint: reset(problem, rng) was not called")
+            if self._context is None:
+                raise SolverError("casadi_joint: reset(context, rng) was not called")
             best = self._solve(s, ref, diag)
         except Exception as exc:  # noqa: BLE001 - a solver failure never reaches the episode
             best = None
@@ -504,7 +442,7 @@ class CasadiJoint(Solver):
     def _check(self, s: StepState, p: np.ndarray):
         """(joints_deg or None, rotation_deg) if the move to p satisfies every limit, else None."""
         prev = np.asarray(s.prev_mm, dtype=float)
-        if not bool(self._problem.workspace.contains(p[None, :], tol_mm=0.0)[0]):
+        if not bool(self._context.workspace.contains(p[None, :], tol_mm=0.0)[0]):
             return None
         if float(np.hypot(*(p - prev))) > s.max_step_mm:
             return None

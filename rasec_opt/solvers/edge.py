@@ -38,17 +38,18 @@ feasible point is re-probed (``fallback = "reprobe"``).
 
 from __future__ import annotations
 
-import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..acquisition import StepState, minus_energy, phi_terms
+from ..acquisition import StepState, minus_energy
 from ..numerics import sqdist
-from .base import Proposal, Solver, check_nonneg, register
+from .base import Proposal, Solver, register
 from .grid_exact import candidate_pool
+from .kit import EnergyOptions, option
 
-__all__ = ["Edge", "straddling_pairs"]
+__all__ = ["Edge", "EdgeOptions", "straddling_pairs"]
 
 
 def straddling_pairs(X: np.ndarray, y: np.ndarray, h: float, tol_mm: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
@@ -71,36 +72,21 @@ def straddling_pairs(X: np.ndarray, y: np.ndarray, h: float, tol_mm: float = 1e-
     return A[ok], B[ok]
 
 
+@dataclass(frozen=True)
+class EdgeOptions(EnergyOptions):
+    along_weight: float = option(0.5, "ε: weight of a pair's along-edge extent in its uncertainty", ge=0)
+    w_explore: float = option(0.7, "weight of the empty-circle radius (mm) against a pair's uncertainty (mm)", ge=0)
+    done_mm: float = option(1.5, "pairs at most this far apart (mm) count as pinned", ge=0)
+
+
 @register("edge")
 class Edge(Solver):
     """Explore, then bisect straddling pairs across the estimated edges (module docstring).
 
-    Parameters
-    ----------
-    along_weight : float
-        ε, the weight of a pair's along-edge extent in its uncertainty.
-    w_explore : float
-        Weight of the empty-circle radius (mm) against a pair's uncertainty (mm).
-    done_mm : float
-        Pairs at most this far apart are considered pinned.
-    K_d, K_beta : float
-        Energy penalties on Φ3 (travel) and Φ4 (base rotation), as in Eq. 6.
+    Options: :class:`EdgeOptions`.
     """
 
-    def __init__(self, along_weight: float = 0.5, w_explore: float = 0.7, done_mm: float = 1.5,
-                 ras_probes: int = 0, K_d: float = 0.0, K_beta: float = 0.0):
-        self.ras_probes = int(ras_probes)
-        if self.ras_probes < 0:
-            raise ValueError(f"ras_probes: expected an integer >= 0, got {ras_probes}")
-        self.along_weight = check_nonneg("along_weight", along_weight)
-        self.w_explore = check_nonneg("w_explore", w_explore)
-        self.done_mm = check_nonneg("done_mm", done_mm)
-        self.K_d = check_nonneg("K_d", K_d)
-        self.K_beta = check_nonneg("K_beta", K_beta)
-
-    def options(self):
-        return {"along_weight": self.along_weight, "w_explore": self.w_explore, "done_mm": self.done_mm,
-                "ras_probes": self.ras_probes, "K_d": self.K_d, "K_beta": self.K_beta}
+    Options = EdgeOptions
 
     # ---------------------------------------------------------------- values
     def values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:
@@ -142,11 +128,7 @@ class Edge(Solver):
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         _, fresh, fallback = candidate_pool(s)
-        if s.t < self.ras_probes:  # opening: Eq. 6 with θ = 0.5 finds the regions
-            p1, p2, _, _ = phi_terms(s)
-            value, kind = 1.0 + 0.5 * p1 - 0.5 * p2, np.zeros(len(s.grid), dtype=int)
-        else:
-            value, kind = self.values(s)
+        value, kind = self.values(s)
         v = value[fresh]
         top = float(v.max())
         score = v / top if top > 0 else np.zeros(len(fresh))

@@ -20,13 +20,15 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..acquisition import StepState, minus_energy, normalize
-from .base import Proposal, Solver, check_nonneg, check_unit, register
+from .base import Proposal, Solver, register
+from .kit import EnergyOptions, ThetaOptions
 
-__all__ = ["GridExact", "eq1_objective", "feasible_window"]
+__all__ = ["Eq1Options", "GridExact", "candidate_pool", "eq1_objective", "feasible_window"]
 
 
 def feasible_window(s: StepState, slack: float = 1e-9) -> np.ndarray:
@@ -83,17 +85,16 @@ def eq1_objective(
     return minus_energy(g, s, K_d, K_beta, at=idx)
 
 
+@dataclass(frozen=True)
+class Eq1Options(EnergyOptions, ThetaOptions):
+    """The Eq. 1 objective: θ, and K_d, K_β (0: the pure constrained form; > 0: the hybrid)."""
+
+
 @register("grid_exact")
 class GridExact(Solver):
     """Exact argmax of the Eq. 1 objective over the feasible grid points."""
 
-    def __init__(self, theta: float = 0.5, K_d: float = 0.0, K_beta: float = 0.0):
-        self.theta = check_unit("theta", theta)
-        self.K_d = check_nonneg("K_d", K_d)
-        self.K_beta = check_nonneg("K_beta", K_beta)
-
-    def options(self):
-        return {"theta": self.theta, "K_d": self.K_d, "K_beta": self.K_beta}
+    Options = Eq1Options
 
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()

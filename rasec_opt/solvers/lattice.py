@@ -94,16 +94,18 @@ Only the StepState is read — never the phantom. Deterministic.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..acquisition import StepState, normalize
 from ..numerics import sqdist
-from .bands import Bands, band_estimate
-from .boxes import box_sd, fit_box, in_box, rotate
-from .base import check_nonneg, register
+from .bands import Bands, BandsOptions, band_estimate
+from .boxes import box_sd, fit_box, rotate
+from .base import register
+from .kit import option
 
-__all__ = ["Lattice", "lattice_estimate", "split_cluster", "staggered_lattice"]
+__all__ = ["Lattice", "LatticeOptions", "lattice_estimate", "split_cluster", "staggered_lattice"]
 
 
 def staggered_lattice(half_mm: tuple[float, float] = (25.0, 25.0), dx_mm: float = 15.0, dy_mm: float = 6.0,
@@ -188,60 +190,37 @@ def lattice_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 
                          split=splitter)
 
 
+@dataclass(frozen=True)
+class LatticeOptions(BandsOptions):
+    w_explore: float = option(0.3, "weight of the empty-circle radius (mm) against a pair's uncertainty (mm)", ge=0)
+    explore_mm: float = option(100.0, "bands' ellipse exploration threshold (mm; >= 50: off, the lattice explores)",
+                               ge=0)
+    dx_mm: float = option(15.0, "lattice: spacing of the points along a row (mm)", gt=0)
+    dy_mm: float = option(6.0, "lattice: spacing of the rows (mm)", gt=0)
+    ox_mm: float = option(7.5, "lattice: first column, from the left edge (mm)", ge=0)
+    oy_mm: float = option(3.0, "lattice: first row, from the bottom edge (mm)", ge=0)
+    skip_inside_mm: float = option(2.0, "skip a lattice point this deep inside a fitted box (mm)", ge=0)
+    cover_mm: float = option(3.5, "skip a lattice point with a probe this close (mm)", ge=0)
+    split_width_mm: float = option(13.0, "probe the interior of a box wider than this both ways (mm; 0: off)", ge=0)
+    split_mm: float = option(3.0, "... at interior points this far from every probe (mm)", ge=0)
+    angle_prior_deg: float = option(20.0, "box angles searched within ± this (mod 90°) (deg)", ge=0, le=90)
+    merge_mm: float = option(6.0, "merge clusters whose soft probes are this close, if one box fits (mm)", ge=0)
+    split: bool = option(True, "split a cluster no box fits along the widest gap of its soft probes")
+    inside_mm: float = option(1.0, "no bisection of a pair whose midpoint is this deep inside a box (mm; >= 50: off)",
+                              ge=0)
+
+
 @register("lattice")
 class Lattice(Bands):
     """Staggered-lattice exploration, then ``bands``' edge pinning (module docstring)."""
 
-    def __init__(self, dx_mm: float = 15.0, dy_mm: float = 6.0, ox_mm: float = 7.5, oy_mm: float = 3.0,
-                 skip_inside_mm: float = 2.0, cover_mm: float = 3.5, split_width_mm: float = 13.0,
-                 split_mm: float = 3.0, side_weight: float = 0.0, open_side_mm: float = 8.0,
-                 station_mm: float = 4.0, prune: bool = False, min_band_mm: tuple = (19.0, 5.5),
-                 angle_prior_deg: float = 20.0, merge_mm: float = 6.0, max_angle_deg: float = 20.0, margin_mm: float = 0.5, gap_mm: float = 1.5,
-                 along_weight: float = 0.5, w_explore: float = 0.3, done_mm: float = 1.5,
-                 K_d: float = 0.0, K_beta: float = 0.0, explore_mm: float = 100.0, y_scale: float = 2.0,
-                 pin_weight: float = 2.0, band_mm: float = 0.75, angle_step_deg: float = 0.5,
-                 tau_mm: float = 0.3, open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05,
-                 split: bool = True, inside_mm: float = 1.0, core: bool = False):
-        super().__init__(along_weight, w_explore, done_mm, 0, K_d, K_beta, angle_step_deg, tau_mm, open_mm,
-                         explore_mm, y_scale, cap_mm, area_weight, pin_weight, band_mm)
-        self.dx_mm = float(dx_mm)
-        self.dy_mm = float(dy_mm)
-        if not (self.dx_mm > 0 and self.dy_mm > 0):
-            raise ValueError(f"dx_mm, dy_mm: expected numbers > 0, got {dx_mm}, {dy_mm}")
-        self.ox_mm = float(ox_mm)
-        self.oy_mm = float(oy_mm)
-        self.skip_inside_mm = check_nonneg("skip_inside_mm", skip_inside_mm)
-        self.cover_mm = check_nonneg("cover_mm", cover_mm)
-        self.split_width_mm = check_nonneg("split_width_mm", split_width_mm)
-        self.split_mm = check_nonneg("split_mm", split_mm)
-        self.side_weight = check_nonneg("side_weight", side_weight)
-        self.open_side_mm = check_nonneg("open_side_mm", open_side_mm)
-        self.station_mm = check_nonneg("station_mm", station_mm) or 1.0
-        self.prune = bool(prune)
-        self.angle_prior_deg = check_nonneg("angle_prior_deg", angle_prior_deg)
-        self.merge_mm = check_nonneg("merge_mm", merge_mm)
-        self.min_band_mm = (float(min_band_mm[0]), float(min_band_mm[1]))
-        self.max_angle_deg = check_nonneg("max_angle_deg", max_angle_deg)
-        self.margin_mm = check_nonneg("margin_mm", margin_mm)
-        self.gap_mm = check_nonneg("gap_mm", gap_mm)
-        self.split = bool(split)
-        self.core = bool(core)
-        self.inside_mm = check_nonneg("inside_mm", inside_mm)
+    Options = LatticeOptions
+
+    def __init__(self, **options):
+        super().__init__(**options)
         self._lat: np.ndarray | None = None
 
-    def options(self):
-        o = super().options()
-        o.pop("ras_probes", None)
-        o.update(dx_mm=self.dx_mm, dy_mm=self.dy_mm, ox_mm=self.ox_mm, oy_mm=self.oy_mm,
-                 skip_inside_mm=self.skip_inside_mm, cover_mm=self.cover_mm,
-                 split_width_mm=self.split_width_mm, split_mm=self.split_mm, side_weight=self.side_weight,
-                 open_side_mm=self.open_side_mm, station_mm=self.station_mm,
-                 prune=self.prune, angle_prior_deg=self.angle_prior_deg, merge_mm=self.merge_mm, min_band_mm=list(self.min_band_mm), max_angle_deg=self.max_angle_deg,
-                 margin_mm=self.margin_mm, gap_mm=self.gap_mm, split=self.split,
-                 inside_mm=self.inside_mm, core=self.core)
-        return o
-
-    def reset(self, problem, rng) -> None:
+    def reset(self, context, rng) -> None:
         self._lat = None
 
     def _lattice(self, s: StepState) -> np.ndarray:
@@ -265,53 +244,7 @@ class Lattice(Bands):
             for f in fits:
                 if f is not None and keep.any():
                     keep &= box_sd(P, f[0], f[1]) > -self.skip_inside_mm
-        if self.prune and keep.any() and len(X):
-            keep[keep] = self._hideable(s, P[keep], fits)
         return P[keep]
-
-    def _hideable(self, s: StepState, P: np.ndarray, fits) -> np.ndarray:
-        """Which points of P lie in some empty placement of the smallest band.
-
-        A placement is a ``min_band_mm`` rectangle (centre on the grid, angle in
-        ±``max_angle_deg`` step 5°) inside the workspace less ``margin_mm``,
-        containing no probe and no point of a fitted box grown by ``gap_mm``.
-        A lattice point in no such placement cannot reveal a new band: skip it.
-        """
-        G = s.grid
-        X = s.gp.X
-        lo, hi = G.min(axis=0) + self.margin_mm, G.max(axis=0) - self.margin_mm
-        L, W = self.min_band_mm
-        need = np.zeros(len(P), dtype=bool)
-        # blockers: probes, and fitted boxes sampled on the grid, grown by the gap
-        B = [X]
-        for f in fits or ():
-            if f is not None:
-                inb = box_sd(G, f[0], f[1]) < self.gap_mm
-                B.append(G[inb])
-        B = np.vstack(B)
-        for a in np.deg2rad(np.arange(-self.max_angle_deg, self.max_angle_deg + 1e-9, 5.0)):
-            c, sn = math.cos(a), math.sin(a)
-            hx = 0.5 * (L * abs(c) + W * abs(sn))
-            hy = 0.5 * (L * abs(sn) + W * abs(c))
-            C = G[(G[:, 0] - hx >= lo[0]) & (G[:, 0] + hx <= hi[0]) & (G[:, 1] - hy >= lo[1]) & (G[:, 1] + hy <= hi[1])]
-            if not len(C):
-                continue
-            empty = np.ones(len(C), dtype=bool)
-            for k in range(0, len(B), 512):
-                d = B[None, k:k + 512, :] - C[:, None, :]
-                u = c * d[..., 0] + sn * d[..., 1]
-                v = -sn * d[..., 0] + c * d[..., 1]
-                empty &= ~np.any((np.abs(u) < 0.5 * L) & (np.abs(v) < 0.5 * W), axis=1)
-            C = C[empty]
-            if not len(C):
-                continue
-            d = P[:, None, :] - C[None, :, :]
-            u = c * d[..., 0] + sn * d[..., 1]
-            v = -sn * d[..., 0] + c * d[..., 1]
-            need |= np.any((np.abs(u) <= 0.5 * L) & (np.abs(v) <= 0.5 * W), axis=1)
-            if need.all():
-                break
-        return need
 
     def values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:
         X = s.gp.X
@@ -340,16 +273,7 @@ class Lattice(Bands):
             for f in fits:
                 if f is None:
                     continue
-                if self.core:
-                    # the soft probes' own box in the fit's frame: certainly soft under the model
-                    mine = soft & in_box(X, f[0], f[1])
-                    if not mine.any():
-                        continue
-                    ux, vx = rotate(X[mine], np.array([f[0]]))
-                    core = (float(ux.min()), float(ux.max()), float(vx.min()), float(vx.max()))
-                    deep |= box_sd(s.grid, f[0], core) < -self.inside_mm
-                else:
-                    deep |= box_sd(s.grid, f[0], f[1]) < -self.inside_mm
+                deep |= box_sd(s.grid, f[0], f[1]) < -self.inside_mm
             deep &= kind == 1
             if deep.any():
                 base = self.w_explore * np.sqrt(sqdist(s.grid, X).min(axis=1))
@@ -372,10 +296,6 @@ class Lattice(Bands):
                 pin = np.where(edge & (loc > self.done_mm), self.pin_weight * loc, 0.0)
                 kind = np.where(pin > value, 1, kind)
                 value = np.maximum(value, pin)
-        if fits and self.side_weight > 0 and len(X):
-            sv = self._side_values(s, fits)
-            kind = np.where(sv > value, 2, kind)
-            value = np.maximum(value, sv)
         if fits and self.split_width_mm > 0 and len(X):
             dn = np.sqrt(sqdist(s.grid, X).min(axis=1))
             for f in fits:
@@ -388,59 +308,6 @@ class Lattice(Bands):
                     kind = np.where(sp > value, 1, kind)
                     value = np.maximum(value, sp)
         return value, kind
-
-    def _side_values(self, s: StepState, fits) -> np.ndarray:
-        """Bisection of each fitted side's uncertainty interval (the box model).
-
-        For a side, w = distance from the outermost soft probe of the box to the
-        nearest hard probe beyond it in the side's slab (``open_side_mm`` when
-        there is none); a probe at the interval's middle halves w for the whole
-        side. Value = side_weight x w x side length / 10 x min(1, d / station_mm),
-        d the distance to the nearest probe, on grid points within ``band_mm``
-        of the middle line, so one side gets probes at several stations.
-        """
-        X, y, h = s.gp.X, s.gp.y, s.level
-        G = s.grid
-        out = np.zeros(len(G))
-        soft = y >= h
-        dn = np.sqrt(sqdist(G, X).min(axis=1))
-        th_all = np.array([f[0] for f in fits if f is not None])
-        if len(th_all) == 0:
-            return out
-        for f in fits:
-            if f is None:
-                continue
-            t, box = f[0], f[1]
-            ux, vx = rotate(X, np.array([t]))
-            ux, vx = ux[0], vx[0]
-            ug, vg = rotate(G, np.array([t]))
-            ug, vg = ug[0], vg[0]
-            e = 1e-6
-            mine = soft & (ux >= box[0] - e) & (ux <= box[1] + e) & (vx >= box[2] - e) & (vx <= box[3] + e)
-            if not mine.any():
-                continue
-            us0, us1, vs0, vs1 = ux[mine].min(), ux[mine].max(), vx[mine].min(), vx[mine].max()
-            hard = ~soft
-            # (normal coordinate of points, of the grid, sign, soft extent, slab coordinate, slab lo/hi)
-            sides = [
-                (ux, ug, +1.0, us1, vx, vg, vs0, vs1),
-                (ux, ug, -1.0, us0, vx, vg, vs0, vs1),
-                (vx, vg, +1.0, vs1, ux, ug, us0, us1),
-                (vx, vg, -1.0, vs0, ux, ug, us0, us1),
-            ]
-            for nX, nG, sg, ext, aX, aG, lo, hi in sides:
-                inslab = hard & (aX >= lo - e) & (aX <= hi + e) & (sg * (nX - ext) > 0)
-                w = float((sg * (nX[inslab] - ext)).min()) if inslab.any() else self.open_side_mm
-                if w <= self.done_mm:
-                    continue
-                target = ext + sg * 0.5 * w
-                length = max(hi - lo, 1.0)
-                near = (np.abs(nG - target) <= self.band_mm + 0.5 * s.spacing_mm) & (aG >= lo - 1.0) & (aG <= hi + 1.0)
-                if not near.any():
-                    continue
-                val = self.side_weight * w * length / 10.0 * np.minimum(1.0, dn / self.station_mm)
-                out = np.where(near, np.maximum(out, val), out)
-        return out
 
     def _estimate(self, s: StepState):
         return lattice_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm,

@@ -79,7 +79,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -89,8 +89,9 @@ from scipy.ndimage import maximum_filter1d
 from ..acquisition import StepState
 from ..numerics import blas_threads, minmax_span
 from ..robots import rotation_deg
-from .base import Proposal, Solver, check_nonneg, check_unit, register
-from .grid_exact import GridExact, feasible_window
+from .base import Proposal, Solver, register
+from .grid_exact import Eq1Options, GridExact, feasible_window
+from .kit import option
 
 __all__ = ["Multistep", "PlanModel", "exhaustive_plan", "plan_objective"]
 
@@ -571,73 +572,39 @@ class _SCP:
 
 
 # ------------------------------------------------------------------ solver
+@dataclass(frozen=True)
+class MultistepOptions(Eq1Options):
+    horizon: int = option(2, "planned probes H (1 is grid_exact)", ge=1)
+    variant: str = option("exact", "branch and bound on the grid, or SCP polishing of its plan off the grid",
+                          choices=("exact", "scp"))
+    time_limit_ms: float | None = option(None, "anytime limit of the branch and bound (ms; the best plan so far)",
+                                         gt=0)
+    discount: float = option(1.0, "weight discount^(k−1) of the k-th planned step", gt=0, le=1)
+    budget_mm: float | None = option(None, "total travel over the horizon (mm)", ge=0)
+    budget_deg: float | None = option(None, "total base rotation over the horizon (deg)", ge=0)
+    scp_iterations: int = option(4, "maximum SCP iterations (variant scp)", ge=0)
+    max_nodes: int | None = option(None, "deterministic anytime budget: branch-and-bound nodes (then bound_gap)",
+                                   ge=1)
+
+
 @register("multistep")
 class Multistep(Solver):
     """Receding-horizon lookahead of ``horizon`` probes under the per-step limits M, N.
 
-    Parameters
-    ----------
-    theta, K_d, K_beta : float
-        The Eq. 1 objective's weights (K_d = K_β = 0: pure constrained form).
-    horizon : int
-        Planned probes H (>= 1; 1 is ``grid_exact``).
-    variant : "exact" | "scp"
-        Branch and bound on the grid, or SCP polishing of its plan off the grid.
-    time_limit_ms : float, optional
-        Anytime limit of the branch and bound (the best plan found is returned).
-    discount : float
-        Weight discount^(k−1) of the k-th planned step, in (0, 1].
-    budget_mm, budget_deg : float, optional
-        Total travel / rotation over the horizon.
-    scp_iterations : int
-        Maximum SCP iterations (variant="scp").
-    max_nodes : int, optional
-        Deterministic anytime budget: stop the branch and bound after this many
-        nodes (leaf-parents count one each) and report ``bound_gap``. Unlike
-        ``time_limit_ms`` the result does not depend on the machine's speed.
+    Options: :class:`MultistepOptions`.
     """
 
-    def __init__(self, theta: float = 0.5, K_d: float = 0.0, K_beta: float = 0.0, horizon: int = 2,
-                 variant: str = "exact", time_limit_ms: float | None = None, discount: float = 1.0,
-                 budget_mm: float | None = None, budget_deg: float | None = None,
-                 scp_iterations: int = 4, max_nodes: int | None = None):
-        self.theta = check_unit("theta", theta)
-        self.K_d = check_nonneg("K_d", K_d)
-        self.K_beta = check_nonneg("K_beta", K_beta)
-        if int(horizon) != horizon or horizon < 1:
-            raise ValueError(f"horizon: expected an integer >= 1, got {horizon}")
-        self.horizon = int(horizon)
-        if variant not in ("exact", "scp"):
-            raise ValueError(f"variant: expected 'exact' or 'scp', got {variant!r}")
-        self.variant = variant
-        if time_limit_ms is not None and not float(time_limit_ms) > 0:
-            raise ValueError(f"time_limit_ms: expected a positive number or None, got {time_limit_ms}")
-        self.time_limit_ms = None if time_limit_ms is None else float(time_limit_ms)
-        if not 0.0 < float(discount) <= 1.0:
-            raise ValueError(f"discount: expected a number in (0, 1], got {discount}")
-        self.discount = float(discount)
-        for name, b in (("budget_mm", budget_mm), ("budget_deg", budget_deg)):
-            if b is not None and not float(b) >= 0:
-                raise ValueError(f"{name}: expected a number >= 0 or None, got {b}")
-        self.budget_mm = None if budget_mm is None else float(budget_mm)
-        self.budget_deg = None if budget_deg is None else float(budget_deg)
-        self.scp_iterations = int(scp_iterations)
-        if max_nodes is not None and not int(max_nodes) >= 1:
-            raise ValueError(f"max_nodes: expected an integer >= 1 or None, got {max_nodes}")
-        self.max_nodes = None if max_nodes is None else int(max_nodes)
+    Options = MultistepOptions
+
+    def __init__(self, **options: Any):
+        super().__init__(**options)
         self._nb_key = None
         self._nb = None
         self._scp_key = None
         self._scp = None
-        self._fallback_solver = GridExact(self.theta, self.K_d, self.K_beta)
+        self._fallback_solver = GridExact(theta=self.theta, K_d=self.K_d, K_beta=self.K_beta)
 
-    def options(self) -> dict[str, Any]:
-        return {"theta": self.theta, "K_d": self.K_d, "K_beta": self.K_beta, "horizon": self.horizon,
-                "variant": self.variant, "time_limit_ms": self.time_limit_ms, "discount": self.discount,
-                "budget_mm": self.budget_mm, "budget_deg": self.budget_deg,
-                "scp_iterations": self.scp_iterations, "max_nodes": self.max_nodes}
-
-    def reset(self, problem: Any, rng: np.random.Generator) -> None:
+    def reset(self, context: Any, rng: np.random.Generator) -> None:
         self._nb_key = self._nb = None
 
     # ------------------------------------------------------------ helpers

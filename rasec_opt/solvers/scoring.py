@@ -8,13 +8,33 @@ episode counts violations) so the penalty form's violations are measured.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..acquisition import StepState, ei_score, evr_score, ils_ucb_score, rasec_score
-from .base import Proposal, Solver, argmax_first, check_nonneg, check_unit, register
+from .base import Proposal, Solver, argmax_first, register
+from .kit import SolverOptions, ThetaOptions, option
 
 __all__ = ["Ei", "Evr", "IlsUcb", "Lse", "RandomSolver", "Ras", "Rasec", "ScoreSolver", "Unc"]
+
+
+
+@dataclass(frozen=True)
+class RasecOptions(ThetaOptions):
+    K_d: float = option(0.5, "travel penalty: weight of Φ3", ge=0)
+    K_beta: float = option(0.5, "base-rotation penalty: weight of Φ4", ge=0)
+
+
+@dataclass(frozen=True)
+class EiOptions(SolverOptions):
+    xi: float = option(0.0, "exploration margin ξ of expected improvement (softness units)", ge=0)
+
+
+@dataclass(frozen=True)
+class LseOptions(SolverOptions):
+    beta_sqrt: float = option(3.0, "confidence-interval half-width β^½ in posterior standard deviations", ge=0)
+    epsilon: float = option(0.0, "accuracy ε: a point is classified once its interval clears h ∓ ε", ge=0)
 
 
 class ScoreSolver(Solver):
@@ -42,34 +62,26 @@ class ScoreSolver(Solver):
 class Rasec(ScoreSolver):
     """RASEC, paper Eq. 6: argmax (1−θ)Φ1 − θΦ2 − K_dΦ3 − K_βΦ4 (θ = K_d = K_β = 0.5)."""
 
-    def __init__(self, theta: float = 0.5, K_d: float = 0.5, K_beta: float = 0.5):
-        self.theta = check_unit("theta", theta)
-        self.K_d = check_nonneg("K_d", K_d)
-        self.K_beta = check_nonneg("K_beta", K_beta)
+    Options = RasecOptions
 
     def score(self, s):
         return rasec_score(s, self.theta, self.K_d, self.K_beta)
-
-    def options(self):
-        return {"theta": self.theta, "K_d": self.K_d, "K_beta": self.K_beta}
 
 
 @register("ras")
 class Ras(Rasec):
     """RAS: Eq. 6 without the energy terms (K_d = K_β = 0)."""
 
-    def __init__(self, theta: float = 0.5):
-        super().__init__(theta=theta, K_d=0.0, K_beta=0.0)
-
-    def options(self):
-        return {"theta": self.theta}
+    Options = ThetaOptions
+    K_d = 0.0
+    K_beta = 0.0
 
 
 @register("random")
 class RandomSolver(ScoreSolver):
     """Uniformly random unprobed grid point (the paper's baseline), seeded per episode."""
 
-    def reset(self, problem, rng):
+    def reset(self, context, rng):
         self._rng = rng
 
     def score(self, s):
@@ -97,28 +109,20 @@ class Evr(ScoreSolver):
 class Ei(ScoreSolver):
     """Expected improvement (Ayvali et al. 2016) over the softest value seen."""
 
-    def __init__(self, xi: float = 0.0):
-        self.xi = check_nonneg("xi", xi)
+    Options = EiOptions
 
     def score(self, s):
         return ei_score(s, self.xi)
-
-    def options(self):
-        return {"xi": self.xi}
 
 
 @register("ils-ucb")
 class IlsUcb(ScoreSolver):
     """ILS-UCB (Garg et al. 2016): argmax (1−θ)σ − θ|μ − h|, unnormalised."""
 
-    def __init__(self, theta: float = 0.5):
-        self.theta = check_unit("theta", theta)
+    Options = ThetaOptions
 
     def score(self, s):
         return ils_ucb_score(s, self.theta)
-
-    def options(self):
-        return {"theta": self.theta}
 
 
 @register("lse")
@@ -132,12 +136,13 @@ class Lse(ScoreSolver):
     classified it falls back to the largest ambiguity overall.
     """
 
-    def __init__(self, beta_sqrt: float = 3.0, epsilon: float = 0.0):
-        self.beta_sqrt = check_nonneg("beta_sqrt", beta_sqrt)
-        self.epsilon = check_nonneg("epsilon", epsilon)
+    Options = LseOptions
+
+    def __init__(self, **options):
+        super().__init__(**options)
         self._lo = self._hi = None
 
-    def reset(self, problem, rng):
+    def reset(self, context, rng):
         self._lo = self._hi = None
 
     def score(self, s):
@@ -158,5 +163,3 @@ class Lse(ScoreSolver):
             return np.where(unclassified, amb, -np.inf)
         return amb
 
-    def options(self):
-        return {"beta_sqrt": self.beta_sqrt, "epsilon": self.epsilon}

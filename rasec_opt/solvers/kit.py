@@ -1,0 +1,241 @@
+"""The solver kit: typed options declared once, and the context a solver is reset with.
+
+A solver declares its options as a frozen dataclass derived from
+:class:`SolverOptions`, each field made with :func:`option` (default, range,
+one line of documentation)::
+
+    @dataclass(frozen=True)
+    class RasecOptions(SolverOptions):
+        theta: float = option(0.5, "weight of |μ − h| against σ", ge=0, le=1)
+        K_d: float = option(0.5, "travel penalty on Φ3", ge=0)
+
+Everything else is derived from that declaration: validation (a bad value
+raises :class:`OptionError` naming the option and the expected range — values
+are never silently replaced), ``Solver.options()``, the preset check, the
+CLI's ``-o KEY=VALUE`` parsing (:meth:`SolverOptions.parse`) and the option
+lists in ``--help`` and in docs/solvers.md (:func:`options_markdown`).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["EnergyOptions", "ThetaOptions", "OptionError", "SolverContext", "SolverOptions", "option", "options_markdown", "theta_option"]
+
+
+class OptionError(ValueError):
+    """A solver option has a bad value; ``option`` is its name."""
+
+    def __init__(self, option: str, message: str):
+        super().__init__(f"option {option}: {message}")
+        self.option = option
+
+    @classmethod
+    def unknown(cls, option: str, known: list[str]) -> OptionError:
+        exc = cls(option, "")
+        exc.args = (f"unknown option {option!r}; expected some of {known}",)
+        return exc
+
+
+@dataclass(frozen=True)
+class SolverContext:
+    """What a solver may know about an episode before it starts (never the truth).
+
+    ``workspace`` the patch and its grid (:class:`~rasec_opt.problem.Workspace`),
+    ``robot`` the robot model, ``kernel`` the GP kernel, ``level`` the level h
+    (a number, or ``"adaptive"`` when it follows the data).
+    """
+
+    workspace: Any
+    robot: Any
+    kernel: Any
+    level: float | str
+
+    @classmethod
+    def of(cls, problem: Any) -> SolverContext:
+        """The context of a :class:`~rasec_opt.problem.Problem` (its phantom is left out)."""
+        level = "adaptive" if problem.level == "adaptive" else float(problem.fixed_level())
+        return cls(workspace=problem.workspace, robot=problem.robot, kernel=problem.kernel(), level=level)
+
+
+def option(default: Any, doc: str, *, ge: float | None = None, gt: float | None = None,
+           le: float | None = None, lt: float | None = None, choices: tuple | None = None) -> Any:
+    """A dataclass field for a solver option: default, one-line doc, range or choices."""
+    meta = {"doc": doc, "ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices}
+    if isinstance(default, (dict, list)):
+        return field(default_factory=lambda: copy.deepcopy(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _base_type(tp: Any) -> tuple[Any, bool]:
+    """(the option's type, whether None is allowed) from its annotation."""
+    args = typing.get_args(tp)
+    if typing.get_origin(tp) in (typing.Union, types.UnionType) and type(None) in args:
+        rest = [a for a in args if a is not type(None)]
+        return rest[0], True
+    return (typing.get_origin(tp) or tp), False
+
+
+def _range_text(f: dataclasses.Field, tp: Any, optional: bool) -> str:
+    m = f.metadata
+    if m.get("choices"):
+        text = "one of " + ", ".join(repr(c) for c in m["choices"])
+    elif tp is bool:
+        text = "true or false"
+    elif tp is dict:
+        text = "a table (dict)"
+    elif tp in (int, float):
+        noun = "an integer" if tp is int else "a number"
+        lo = (m["ge"], "[") if m["ge"] is not None else (m["gt"], "(") if m["gt"] is not None else None
+        hi = (m["le"], "]") if m["le"] is not None else (m["lt"], ")") if m["lt"] is not None else None
+        if lo and hi:
+            text = f"{noun} in {lo[1]}{lo[0]:g}, {hi[0]:g}{hi[1]}"
+        elif lo:
+            text = f"{noun} {'>=' if lo[1] == '[' else '>'} {lo[0]:g}"
+        elif hi:
+            text = f"{noun} {'<=' if hi[1] == ']' else '<'} {hi[0]:g}"
+        else:
+            text = noun
+    else:
+        text = getattr(tp, "__name__", str(tp))
+    return text + (" or none" if optional else "")
+
+
+def _check(f: dataclasses.Field, tp: Any, optional: bool, v: Any) -> Any:
+    """``v`` validated and converted to the option's type, or OptionError."""
+    if v is None and optional:
+        return None
+    m = f.metadata
+    bad = OptionError(f.name, f"expected {_range_text(f, tp, optional)}, got {v!r}")
+    if tp is bool:
+        if not isinstance(v, bool):
+            raise bad
+        return v
+    if tp is dict:
+        if not isinstance(v, dict) or not all(isinstance(k, str) for k in v):
+            raise bad
+        return copy.deepcopy(v)
+    if tp in (int, float):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise bad
+        if tp is int:
+            if isinstance(v, float) and not (math.isfinite(v) and v == int(v)):
+                raise bad
+            v = int(v)
+        else:
+            v = float(v)
+            if not math.isfinite(v):
+                raise bad
+        if ((m["ge"] is not None and not v >= m["ge"]) or (m["gt"] is not None and not v > m["gt"])
+                or (m["le"] is not None and not v <= m["le"]) or (m["lt"] is not None and not v < m["lt"])):
+            raise bad
+        return v
+    if tp is str:
+        if not isinstance(v, str) or (m.get("choices") and v not in m["choices"]):
+            raise bad
+        return v
+    raise TypeError(f"option {f.name}: unsupported option type {tp!r}")  # a kit bug, not user input
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Base of every solver's options; the fields are validated on construction."""
+
+    def __post_init__(self) -> None:
+        for f, tp, optional in self.specs():
+            object.__setattr__(self, f.name, _check(f, tp, optional, getattr(self, f.name)))
+
+    @classmethod
+    def specs(cls) -> list[tuple[dataclasses.Field, Any, bool]]:
+        """(field, type, None allowed) of every option, in declaration order."""
+        hints = typing.get_type_hints(cls)
+        out = []
+        for f in dataclasses.fields(cls):
+            tp, optional = _base_type(hints[f.name])
+            out.append((f, tp, optional))
+        return out
+
+    @classmethod
+    def names(cls) -> list[str]:
+        return [f.name for f in dataclasses.fields(cls)]
+
+    @classmethod
+    def build(cls, values: dict[str, Any]) -> SolverOptions:
+        """Options from a dict; an unknown name raises :class:`OptionError`."""
+        known = cls.names()
+        for k in values:
+            if k not in known:
+                raise OptionError.unknown(k, known)
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every option by name (JSON-able; a state file or preset rebuilds the same options)."""
+        return {f.name: copy.deepcopy(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def parse(cls, key: str, text: str) -> Any:
+        """The value of option ``key`` from command-line text (``-o key=text``), checked."""
+        spec = {f.name: (f, tp, opt) for f, tp, opt in cls.specs()}
+        if key not in spec:
+            raise OptionError.unknown(key, cls.names())
+        f, tp, optional = spec[key]
+        t = text.strip()
+        if optional and t.lower() in ("none", "null"):
+            return None
+        if tp is bool and t.lower() in ("true", "false"):
+            value: Any = t.lower() == "true"
+        elif tp in (int, float, dict):
+            try:
+                value = json.loads(t)
+            except json.JSONDecodeError:
+                raise OptionError(key, f"expected {_range_text(f, tp, optional)}, got {t!r}") from None
+        else:
+            value = t
+        return _check(f, tp, optional, value)
+
+    @classmethod
+    def describe(cls) -> list[tuple[str, str, str, str]]:
+        """(name, default, expected, doc) of every option."""
+        rows = []
+        for f, tp, optional in cls.specs():
+            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            rows.append((f.name, json.dumps(default), _range_text(f, tp, optional), f.metadata.get("doc", "")))
+        return rows
+
+
+def options_markdown(options_cls: type[SolverOptions]) -> str:
+    """The options of one solver as a Markdown table (docs/solvers.md)."""
+    rows = options_cls.describe()
+    if not rows:
+        return "No options.\n"
+    lines = ["| option | default | expected | meaning |", "|---|---|---|---|"]
+    lines += [f"| `{n}` | `{d}` | {e} | {doc} |" for n, d, e, doc in rows]
+    return "\n".join(lines) + "\n"
+
+
+def theta_option(default: float = 0.5) -> Any:
+    """θ of Eq. 6: the weight of the boundary term |μ − h| against exploration σ."""
+    return option(default, "θ: weight of the boundary term |μ − h| against exploration σ", ge=0, le=1)
+
+
+@dataclass(frozen=True)
+class ThetaOptions(SolverOptions):
+    """θ of Eq. 6 alone."""
+
+    theta: float = theta_option()
+
+
+@dataclass(frozen=True)
+class EnergyOptions(SolverOptions):
+    """The energy penalties of Eq. 6 (off by default)."""
+
+    K_d: float = option(0.0, "travel penalty: weight of Φ3 (Eq. 6)", ge=0)
+    K_beta: float = option(0.0, "base-rotation penalty: weight of Φ4 (Eq. 6)", ge=0)
+
