@@ -110,7 +110,7 @@ def report(name, problem, seeds, n, opts):
         wall = np.array([x["time_ms"] for x in d])
         cpu = np.array([x["cpu_ms"] for x in d])
         its = np.array([x["iterations"] / max(x["starts"], 1) for x in d])
-        fb = [x["fallback"] for x in d if x["fallback"]]
+        fb = [x["fallback_reason"] for x in d if x.get("fallback_reason")]
         allfb.update(str(f).split(" (")[0] for f in fb)
         gains = np.array([r[1] for r in rows])
         ok = int(np.sum(gains >= 0))
@@ -143,7 +143,7 @@ def fixed_state(problem, n_probes: int, reps: int, opts: dict):
         cpu.append(d["cpu_ms"])
     print(f"fixed state, n = {n_probes} probes ({reps} repeats): wall median {np.median(wall):.1f} ms, "
           f"cpu median {np.median(cpu):.1f} ms, iterations {d['iterations']} over {d['starts']} starts, "
-          f"gain {d['gain_over_grid']:.4f}, fallback {d['fallback']}")
+          f"gain {d['gain_over_grid']:.4f}, fallback {d['fallback_reason']}")
 
 
 def main(argv=None) -> None:

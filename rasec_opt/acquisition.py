@@ -34,6 +34,10 @@ class StepState:
     Units: points in mm, angles in degrees, ``level`` in softness units.
     ``prev_mm`` is x_{t−1} (the robot's current probe position; before the
     first probe, the start position) and ``prev_base_deg`` its base angle.
+    ``max_step_mm`` and ``max_base_rotation_deg`` are the per-step limits M
+    and N; ``travel_left_mm`` and ``rotation_left_deg`` what is left of the
+    episode budgets before this step (``inf``: no budget). A move is feasible
+    when it is within :attr:`step_limit_mm` and :attr:`rotation_limit_deg`.
     """
 
     grid: np.ndarray
@@ -53,6 +57,18 @@ class StepState:
     shape: tuple[int, int] | None = None
     prev_joints_deg: np.ndarray | None = None
     robot: object | None = None
+    travel_left_mm: float = math.inf
+    rotation_left_deg: float = math.inf
+
+    @property
+    def step_limit_mm(self) -> float:
+        """The travel allowed in this step: min(M, what is left of the travel budget), >= 0."""
+        return max(0.0, min(self.max_step_mm, self.travel_left_mm))
+
+    @property
+    def rotation_limit_deg(self) -> float:
+        """The base rotation allowed in this step: min(N, what is left of the rotation budget), >= 0."""
+        return max(0.0, min(self.max_base_rotation_deg, self.rotation_left_deg))
 
     @property
     def distance_mm(self) -> np.ndarray:
@@ -73,9 +89,9 @@ class StepState:
         return r
 
     def feasible_mask(self, slack: float = 1e-9) -> np.ndarray:
-        """Grid points within both hard limits of Eq. 1 (b, c)."""
-        return (self.distance_mm <= self.max_step_mm + slack) & (
-            self.rotation_deg <= self.max_base_rotation_deg + slack
+        """Grid points within the hard limits of Eq. 1 (b, c) and the remaining episode budgets."""
+        return (self.distance_mm <= self.step_limit_mm + slack) & (
+            self.rotation_deg <= self.rotation_limit_deg + slack
         )
 
 

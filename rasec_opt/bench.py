@@ -54,6 +54,9 @@ __all__ = [
 
 #: Columns of results.json / results.csv, in order. ``violations`` and
 #: ``fallbacks`` are means per episode (steps); ``*_total`` the sums.
+#: ``budget_violations``: steps per episode that took the travel or rotation
+#: past an episode budget; ``total_travel_mm``, ``total_base_rotation_deg``
+#: the budgets (``None``: none).
 ROW_KEYS = (
     "problem", "solver", "trials", "iterations",
     "precision_mean", "precision_std", "recall_mean", "recall_std",
@@ -62,6 +65,8 @@ ROW_KEYS = (
     "violations", "violations_std", "violations_total",
     "worst_step_excess_mm", "worst_rotation_excess_deg",
     "step_ms_median", "fallbacks", "fallbacks_total", "episode_s_mean",
+    "total_travel_mm", "total_base_rotation_deg", "budget_violations", "budget_violations_total",
+    "travel_over_budget_mm", "rotation_over_budget_deg",
 )
 #: Row keys that are timings (machine-dependent, not compared across runs).
 TIMING_KEYS = ("step_ms_median", "episode_s_mean")
@@ -169,6 +174,11 @@ def run_task(task: Task) -> dict[str, Any]:
         "worst_step_excess_mm": float(v["worst_step_excess_mm"]),
         "worst_rotation_excess_deg": float(v["worst_rotation_excess_deg"]),
         "fallbacks": int(np.sum(res.fallback)),
+        "total_travel_mm": _budget(problem.total_travel_mm),
+        "total_base_rotation_deg": _budget(problem.total_base_rotation_deg),
+        "budget_violations": int(v["budget_steps"]),
+        "travel_over_budget_mm": float(v["travel_over_budget_mm"]),
+        "rotation_over_budget_deg": float(v["rotation_over_budget_deg"]),
         "f1_curve": [float(a) for a in res.f1],
         "travel_curve_mm": [float(a) for a in res.travel_mm],
         "rotation_curve_deg": [float(a) for a in res.rotation_deg],
@@ -177,6 +187,10 @@ def run_task(task: Task) -> dict[str, Any]:
         "step_rotation_deg": [float(a) for a in res.step_rotation_deg],
         "episode_s": wall,
     }
+
+
+def _budget(b: float) -> float | None:
+    return float(b) if math.isfinite(b) else None
 
 
 def _worker_task(task: Task) -> dict[str, Any]:
@@ -372,6 +386,13 @@ def aggregate(episodes: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         row["fallbacks_total"] = int(sum(e["fallbacks"] for e in eps))
         row["fallbacks"] = row["fallbacks_total"] / len(eps)
         row["episode_s_mean"] = float(np.mean([e["episode_s"] for e in eps]))
+        for k in ("total_travel_mm", "total_base_rotation_deg"):
+            row[k] = eps[0].get(k)
+        bv = [e.get("budget_violations", 0) for e in eps]
+        row["budget_violations_total"] = int(sum(bv))
+        row["budget_violations"] = row["budget_violations_total"] / len(eps)
+        for k in ("travel_over_budget_mm", "rotation_over_budget_deg"):
+            row[k] = float(max(e.get(k, 0.0) for e in eps))
         rows.append({k: row[k] for k in ROW_KEYS})
     return rows
 

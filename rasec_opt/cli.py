@@ -99,6 +99,9 @@ def _problem_with_flags(args) -> Any:
         changes["max_step_mm"] = args.max_step_mm
     if getattr(args, "max_base_rotation_deg", None) is not None:
         changes["max_base_rotation_deg"] = args.max_base_rotation_deg
+    for key in ("total_travel_mm", "total_base_rotation_deg"):
+        if getattr(args, key, None) is not None:
+            changes[key] = getattr(args, key)
     if getattr(args, "probes", None) is not None:
         changes["n_probes"] = args.probes
     return p.with_overrides(**changes) if changes else p
@@ -130,6 +133,9 @@ def run_json(result, problem) -> dict[str, Any]:
         "robot": problem.robot_model,
         "max_step_mm": problem.max_step_mm if math.isfinite(problem.max_step_mm) else None,
         "max_base_rotation_deg": problem.max_base_rotation_deg if math.isfinite(problem.max_base_rotation_deg) else None,
+        "total_travel_mm": problem.total_travel_mm if math.isfinite(problem.total_travel_mm) else None,
+        "total_base_rotation_deg": (problem.total_base_rotation_deg
+                                    if math.isfinite(problem.total_base_rotation_deg) else None),
         "violations": result.violations,
         "step_ms": [float(v) for v in result.step_ms],
         "fallbacks": int(np.sum(result.fallback)),
@@ -162,6 +168,10 @@ def _cmd_run(args) -> int:
     lim = f"M = {problem.max_step_mm:g} mm, N = {problem.max_base_rotation_deg:g} deg"
     print(f"  limits {lim}: {v['steps']} violating steps (worst +{v['worst_step_excess_mm']:.2f} mm, "
           f"+{v['worst_rotation_excess_deg']:.2f} deg)")
+    if math.isfinite(problem.total_travel_mm) or math.isfinite(problem.total_base_rotation_deg):
+        print(f"  budgets {problem.total_travel_mm:g} mm, {problem.total_base_rotation_deg:g} deg: "
+              f"{v['budget_steps']} steps past a budget (over by {v['travel_over_budget_mm']:.2f} mm, "
+              f"{v['rotation_over_budget_deg']:.2f} deg)")
     print(f"  step time median {np.median(res.step_ms):.2f} ms, episode {wall:.2f} s, fallbacks {int(res.fallback.sum())}")
     best = res.estimate.incision.best
     if best is None:
@@ -321,6 +331,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--robot", choices=("planar", "ur5"), default=None)
     r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None)
     r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None)
+    r.add_argument("--total-travel-mm", type=_positive_float("--total-travel-mm"), default=None,
+                   help="episode travel budget, a hard limit (default: the problem's)")
+    r.add_argument("--total-base-rotation-deg", type=_positive_float("--total-base-rotation-deg"), default=None,
+                   help="episode base-rotation budget, a hard limit (default: the problem's)")
     r.add_argument("--option", "-o", action="append", metavar="KEY=VALUE", help="solver option, e.g. -o theta=0.3")
     r.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
     r.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",

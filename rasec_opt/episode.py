@@ -36,8 +36,8 @@ class EpisodeResult:
     step_travel_mm: np.ndarray
     step_rotation_deg: np.ndarray
     step_ms: np.ndarray
-    feasible: np.ndarray          # solver's own feasibility flag per step
-    fallback: np.ndarray          # solver fell back (diagnostics["fallback"])
+    feasible: np.ndarray          # the proposal satisfied every limit (the planner's check)
+    fallback: np.ndarray          # the proposal was a fallback (Proposal.fallback is not None)
     violations: dict[str, float]
     level: float
     estimate: Estimate
@@ -90,7 +90,7 @@ def run_episode(
         planner.tell(prop.point_mm, y)
         ms[t] = prop.diagnostics.get("ask_ms", np.nan)
         feas[t] = prop.feasible
-        fb[t] = bool(prop.diagnostics.get("fallback", False))
+        fb[t] = prop.fallback is not None
         diags.append(planner.steps[-1].proposal)
         if record_every_step or t == T - 1:
             est_mask = planner.region_mask()

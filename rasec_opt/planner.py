@@ -46,15 +46,16 @@ import numpy as np
 
 from .acquisition import StepState
 from .gp import GridGP
+from .limits import Limits
 from .metrics import Incision, incision_zones, soft_probability
 from .problem import Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
 from .robots import rotation_deg
 from .solvers import Proposal, Solver, SolverError, make_solver
+from .solvers.base import stay_proposal
 
 __all__ = ["STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]
 
 STATE_VERSION = 1
-_SLACK = 1e-6
 _ON_GRID_MM = 1e-9
 
 
@@ -180,6 +181,12 @@ class Planner:
     blas_threads : int or None
         BLAS threads inside ``ask``/``tell`` (default 1, when threadpoolctl is
         installed; None: leave BLAS alone). Same results either way.
+    total_travel_mm, total_base_rotation_deg : float, optional
+        Episode budgets (override the problem's ``[constraints]``): the travel
+        and base rotation summed over the whole session. Hard limits like M and
+        N: a constrained solver's proposal that would break one is replaced by
+        the stay move; once a budget is spent, the planner re-probes where the
+        probe stands (``fallback = "budget_spent"``).
     **solver_options
         Options for the solver (``theta``, ``K_d``, ``K_beta``, …).
 
@@ -211,9 +218,20 @@ class Planner:
         first_probe_at_start: bool = True,
         state_fsync: bool = True,
         blas_threads: int | None = 1,
+        total_travel_mm: float | None = None,
+        total_base_rotation_deg: float | None = None,
         **solver_options: Any,
     ):
         self.problem = _coerce_problem(problem)
+        budgets = {}
+        for key, v in (("total_travel_mm", total_travel_mm), ("total_base_rotation_deg", total_base_rotation_deg)):
+            if v is not None:
+                if isinstance(v, bool) or not isinstance(v, numbers.Real) or math.isnan(v) or not v > 0:
+                    raise PlannerError(f"{key}: expected a positive number (or None: the problem's), got {v!r}")
+                budgets[key] = float(v)
+        if budgets:
+            self.problem = self.problem.with_overrides(**budgets)
+        self.limits = Limits.of(self.problem)
         if blas_threads is not None and (isinstance(blas_threads, bool) or not isinstance(blas_threads, int)
                                          or blas_threads < 1):
             raise PlannerError(f"blas_threads: expected a positive integer or None, got {blas_threads!r}")
@@ -301,19 +319,19 @@ class Planner:
         self.gp.set_prior_mean(h if pm == "level" else float(pm))
 
     def violations(self) -> dict[str, float]:
-        """Steps over M or N, and the worst excess (mm, deg)."""
-        M, N = self.problem.max_step_mm, self.problem.max_base_rotation_deg
-        d = np.array([s.travel_mm for s in self.steps])
-        r = np.array([s.rotation_deg for s in self.steps])
-        over_d = d > M + _SLACK if len(d) else np.zeros(0, bool)
-        over_r = r > N + _SLACK if len(r) else np.zeros(0, bool)
-        return {
-            "steps": int(np.sum(over_d | over_r)),
-            "step_mm": int(np.sum(over_d)),
-            "rotation_deg": int(np.sum(over_r)),
-            "worst_step_excess_mm": float(max(0.0, (d - M).max())) if len(d) and math.isfinite(M) else 0.0,
-            "worst_rotation_excess_deg": float(max(0.0, (r - N).max())) if len(r) and math.isfinite(N) else 0.0,
-        }
+        """Steps over M or N, steps past a budget, and the worst excesses (mm, deg); see
+        :meth:`rasec_opt.limits.Limits.violations`."""
+        return self.limits.violations([s.travel_mm for s in self.steps], [s.rotation_deg for s in self.steps])
+
+    @property
+    def travel_left_mm(self) -> float:
+        """What is left of the travel budget (``inf``: none; may be < 0 after a told over-budget move)."""
+        return self.limits.left(self.travel_mm, self.rotation_deg)[0]
+
+    @property
+    def rotation_left_deg(self) -> float:
+        """What is left of the base-rotation budget (``inf``: none)."""
+        return self.limits.left(self.travel_mm, self.rotation_deg)[1]
 
     # ------------------------------------------------------------- ask/tell
     def state(self) -> StepState:
@@ -339,6 +357,8 @@ class Planner:
             shape=p.workspace.shape,
             prev_joints_deg=self._joints,
             robot=p.robot,
+            travel_left_mm=self.travel_left_mm,
+            rotation_left_deg=self.rotation_left_deg,
         )
 
     def ask(self) -> Proposal:
@@ -351,27 +371,60 @@ class Planner:
         solver's own). The map does not change; call :meth:`tell` with the
         point actually probed. Asking again without a tell is allowed (a
         stateful solver's stream advances; a resumed session replays it).
+
+        Every proposal is checked against M, N and the episode budgets here:
+        ``feasible`` is true only when it satisfies all of them. A constrained
+        solver's (``Solver.constrained``) infeasible proposal is replaced by
+        the stay move — re-probe exactly where the probe is — with ``fallback
+        = "guard"`` and the replaced proposal in ``diagnostics["guard"]``;
+        once a budget is spent, a constrained solver is not asked at all
+        (``fallback = "budget_spent"``). An unconstrained solver's proposal is
+        returned as it is, flagged, and its violations are counted.
         """
         t0 = time.perf_counter()
+        constrained = bool(getattr(self.solver, "constrained", False))
+        spent = self.limits.spent(self.travel_mm, self.rotation_deg)
         if self.n == 0 and self.first_probe_at_start:
             prop = self._start_proposal()
+        elif constrained and spent:
+            prop = stay_proposal(self.state(), "budget_spent", budget_spent=spent)
         else:
             with _blas_threads(self.blas_threads):
                 prop = self.solver.propose(self.state())
         self._asks += 1
-        x = np.asarray(prop.point_mm, dtype=float)
-        if prop.index is not None:
-            b = float(self._grid_base[prop.index])
-            if prop.joints_deg is None:
-                prop.joints_deg = self._grid_joints(prop.index)
-        else:
-            b = float(np.asarray(self.problem.robot.base_angle_deg(x[None, :]))[0])
+        x, b = self._place(prop)
+        d = float(np.hypot(*(x - self._pos)))
+        rot = float(rotation_deg(self._base, b))
+        broken = self.limits.broken(d, rot, self.travel_mm, self.rotation_deg)
+        if broken and constrained:
+            replaced = {"point_mm": [float(a) for a in x], "index": prop.index, "travel_mm": d,
+                        "rotation_deg": rot, "broken": broken, "fallback": prop.fallback,
+                        "objective": float(prop.objective)}
+            prop = stay_proposal(self.state(), "guard", guard=replaced)
+            x, b = self._place(prop)
+            d, rot, broken = 0.0, 0.0, []
+        prop.feasible = not broken
+        if broken:
+            prop.diagnostics["broken"] = broken
         prop.diagnostics.setdefault("time_ms", 1e3 * (time.perf_counter() - t0))
-        prop.diagnostics["travel_mm"] = float(np.hypot(*(x - self._pos)))
-        prop.diagnostics["rotation_deg"] = float(rotation_deg(self._base, b))
+        prop.diagnostics["travel_mm"] = d
+        prop.diagnostics["rotation_deg"] = rot
         prop.diagnostics["ask_ms"] = 1e3 * (time.perf_counter() - t0)
         self._pending = prop
         return prop
+
+    def _place(self, prop: Proposal) -> tuple[np.ndarray, float]:
+        """The proposal's point and base angle; fills in its joints when the robot has them."""
+        x = np.asarray(prop.point_mm, dtype=float)
+        if np.array_equal(x, self._pos):  # staying: the pose is the current one, exactly
+            if prop.joints_deg is None and self._joints is not None:
+                prop.joints_deg = np.asarray(self._joints, dtype=float).copy()
+            return x, self._base
+        if prop.index is not None:
+            if prop.joints_deg is None:
+                prop.joints_deg = self._grid_joints(prop.index)
+            return x, float(self._grid_base[prop.index])
+        return x, float(np.asarray(self.problem.robot.base_angle_deg(x[None, :]))[0])
 
     def _start_proposal(self) -> Proposal:
         """The first probe is made where the probe starts: there is nothing to plan yet."""
@@ -442,6 +495,8 @@ class Planner:
             info = {k: _jsonable(v_) for k, v_ in prop.diagnostics.items()}
             info["objective"] = float(prop.objective)
             info["proposed_mm"] = [float(a) for a in prop.point_mm]
+            info["feasible"] = bool(prop.feasible)
+            info["fallback"] = prop.fallback
         self.steps.append(
             Step([float(x[0]), float(x[1])], v, d, rot, b, h,
                  None if joints is None else [float(a) for a in joints], info)
@@ -624,7 +679,8 @@ class Planner:
         except ProblemError as exc:
             raise PlannerError(str(exc)) from None
         reserved = sorted(set(opts) & {"problem", "solver", "seed", "start_mm", "state_path", "first_probe_at_start",
-                                       "state_fsync", "blas_threads"})
+                                       "state_fsync", "blas_threads", "total_travel_mm",
+                                       "total_base_rotation_deg"})
         if reserved:
             raise PlannerError(f"{path}: solver_options: {reserved[0]!r} is not a solver option")
         try:

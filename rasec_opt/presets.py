@@ -17,6 +17,8 @@ needs (hard limits, robot, kernel). Its name is the file's stem::
     [problem]                              # overrides applied to every problem
     max_step_mm = 10.0                     # M
     max_base_rotation_deg = 5.0            # N
+    # total_travel_mm = 400.0              # episode travel budget
+    # total_base_rotation_deg = 190.0      # episode base-rotation budget
     # robot = "ur5"                        # planar | ur5
     # kernel = "SE"                        # SE | OU | TP | SE-OU
     # kernel_params = { l_mm = 4.0 }       # replaces the problem's parameters
@@ -35,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from .kernels import kernel_from_spec
-from .problem import Problem, ProblemError, find_toml
+from .problem import BUDGET_KEYS, Problem, ProblemError, find_toml
 from .solvers import SolverError, make_solver, solver_names
 
 __all__ = [
@@ -52,7 +54,8 @@ __all__ = [
 PRESETS_DIR = Path(__file__).resolve().parent.parent / "solvers"
 
 _TOP = {"solver", "description", "slow", "order", "options", "problem"}
-_PROBLEM = {"max_step_mm", "max_base_rotation_deg", "robot", "kernel", "kernel_params"}
+_PROBLEM = {"max_step_mm", "max_base_rotation_deg", "total_travel_mm", "total_base_rotation_deg",
+            "robot", "kernel", "kernel_params"}
 
 
 class PresetError(SolverError):
@@ -64,7 +67,8 @@ class Preset:
     """One benchmark column: solver, options and problem overrides.
 
     ``problem`` holds overrides by preset key (``max_step_mm``,
-    ``max_base_rotation_deg``, ``robot``, ``kernel``, ``kernel_params``).
+    ``max_base_rotation_deg``, ``total_travel_mm``, ``total_base_rotation_deg``,
+    ``robot``, ``kernel``, ``kernel_params``).
     Presets are small and picklable (they travel to worker processes).
     """
 
@@ -87,6 +91,9 @@ class Preset:
             changes["max_step_mm"] = float(o["max_step_mm"])
         if "max_base_rotation_deg" in o:
             changes["max_base_rotation_deg"] = float(o["max_base_rotation_deg"])
+        for key in BUDGET_KEYS:
+            if key in o:
+                changes[key] = float(o[key])
         if "robot" in o:
             changes["robot_model"] = o["robot"]
         if "kernel" in o:
@@ -186,7 +193,7 @@ def preset_from_dict(data: dict, name: str = "preset", source: str = "<dict>") -
     unknown = sorted(set(prob) - _PROBLEM)
     if unknown:
         raise PresetError(f"{source}: problem.{unknown[0]}: unknown key; expected some of {sorted(_PROBLEM)}")
-    for key in ("max_step_mm", "max_base_rotation_deg"):
+    for key in ("max_step_mm", "max_base_rotation_deg", *BUDGET_KEYS):
         if key in prob and not (_is_number(prob[key]) and prob[key] > 0):
             raise PresetError(f"{source}: problem.{key}: expected a positive number, got {prob[key]!r}")
     if "robot" in prob and prob["robot"] not in ("planar", "ur5"):

@@ -33,6 +33,8 @@ A problem file (``problems/*.toml``) looks like::
     [constraints]
     max_step_mm = 10.0           # M (omit for none)
     max_base_rotation_deg = 5.0  # N (omit for none)
+    total_travel_mm = 400.0      # episode travel budget (omit for none)
+    total_base_rotation_deg = 190.0  # episode base-rotation budget (omit for none)
 
 Every key is checked: an unknown key, a wrong type or a value out of range
 raises :class:`ProblemError` naming the file and the key.
@@ -41,6 +43,7 @@ raises :class:`ProblemError` naming the file and the key.
 from __future__ import annotations
 
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
@@ -54,10 +57,12 @@ from .phantoms import Phantom, Polygon, Rect, random_rings
 from .robots import PlanarRobot, Robot
 
 __all__ = [
+    "BUDGET_KEYS",
     "PROBLEMS_DIR",
     "Problem",
     "ProblemError",
     "Workspace",
+    "check_budget",
     "load_problem",
     "problem_from_dict",
     "problem_paths",
@@ -118,7 +123,8 @@ class Problem:
 
     ``phantom`` is ``None`` for a real robot (no truth). ``max_step_mm`` and
     ``max_base_rotation_deg`` are the hard limits M and N of Eq. 1 (``inf``:
-    none). ``prior_mean`` is a number or ``"level"``; ``level`` is
+    none); ``total_travel_mm`` and ``total_base_rotation_deg`` the hard episode
+    budgets (the travel and base rotation summed over all steps; ``inf``: none). ``prior_mean`` is a number or ``"level"``; ``level`` is
     ``"fixed"``, ``"adaptive"`` or a number.
     """
 
@@ -139,6 +145,8 @@ class Problem:
     tcp_offset_m: tuple[float, float, float] | None = None
     max_step_mm: float = math.inf
     max_base_rotation_deg: float = math.inf
+    total_travel_mm: float = math.inf
+    total_base_rotation_deg: float = math.inf
     source: str = "<problem>"
     random_layout: dict[str, Any] | None = None
     layout_seed: int | None = None
@@ -267,9 +275,23 @@ _SECTIONS = {
     "phantom": {"softness_inside", "softness_outside", "noise_std", "regions", "random"},
     "model": {"kernel", "params", "noise_std", "prior_mean", "level"},
     "robot": {"model", "base_mm", "start_mm", "tissue_center_m", "tcp_offset_m"},
-    "constraints": {"max_step_mm", "max_base_rotation_deg"},
+    "constraints": {"max_step_mm", "max_base_rotation_deg", "total_travel_mm", "total_base_rotation_deg"},
 }
 _RANDOM = {"count", "length_mm", "width_mm", "max_angle_deg", "gap_mm", "margin_mm", "seed"}
+
+
+#: The episode budgets (Problem fields and ``[constraints]`` keys).
+BUDGET_KEYS = ("total_travel_mm", "total_base_rotation_deg")
+
+
+def check_budget(value: Any, where: str) -> float:
+    """An episode budget: a positive number (``inf``: none); bools, strings, NaN and <= 0 raise.
+
+    A budget smaller than the step limit M is valid: it simply binds sooner.
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or math.isnan(value) or not value > 0:
+        raise ProblemError(f"{where}: expected a positive number (omit it for no budget), got {value!r}")
+    return float(value)
 
 
 def _check_keys(d: dict, allowed: set[str], where: str) -> None:
@@ -442,6 +464,9 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
         tcp_offset_m=tcp,
         max_step_mm=float(_num(c, "max_step_mm", C, default=math.inf, positive=True)) if "max_step_mm" in c else math.inf,
         max_base_rotation_deg=float(_num(c, "max_base_rotation_deg", C, positive=True)) if "max_base_rotation_deg" in c else math.inf,
+        total_travel_mm=float(_num(c, "total_travel_mm", C, positive=True)) if "total_travel_mm" in c else math.inf,
+        total_base_rotation_deg=(float(_num(c, "total_base_rotation_deg", C, positive=True))
+                                 if "total_base_rotation_deg" in c else math.inf),
         source=source,
         random_layout=random_layout,
     )
@@ -475,6 +500,8 @@ def _validate(p: Problem) -> None:
         )
     if not p.max_base_rotation_deg > 0:
         raise ProblemError(f"{src}: constraints.max_base_rotation_deg: expected > 0, got {p.max_base_rotation_deg}")
+    for key in BUDGET_KEYS:
+        check_budget(getattr(p, key), f"{src}: constraints.{key}")
     if p.robot_model not in ("planar", "ur5"):
         raise ProblemError(f"{src}: robot.model: expected 'planar' or 'ur5', got {p.robot_model!r}")
     if p.n_probes < 1:
@@ -510,6 +537,9 @@ def problem_to_dict(p: Problem) -> dict[str, Any]:
         d["constraints"]["max_step_mm"] = p.max_step_mm
     if math.isfinite(p.max_base_rotation_deg):
         d["constraints"]["max_base_rotation_deg"] = p.max_base_rotation_deg
+    for key in BUDGET_KEYS:
+        if math.isfinite(getattr(p, key)):
+            d["constraints"][key] = getattr(p, key)
     if p.phantom is not None:
         d["phantom"] = {
             "softness_inside": p.phantom.softness_inside,

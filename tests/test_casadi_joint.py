@@ -183,7 +183,7 @@ def test_ur5_episode_beats_grid_and_never_violates(ur5_problem):
     off_grid = 0
     for t, ((s, true, base), g, prop) in enumerate(rows[1:], start=1):
         d = prop.diagnostics
-        for key in ("gain_over_grid", "ipopt_status", "iterations", "time_ms", "fallback", "starts"):
+        for key in ("gain_over_grid", "ipopt_status", "iterations", "time_ms", "fallback_reason", "starts"):
             assert key in d
         assert prop.objective >= g.objective, f"step {t}: {prop.objective} < grid {g.objective}"
         assert d["gain_over_grid"] >= 0.0
@@ -201,7 +201,7 @@ def test_ur5_episode_beats_grid_and_never_violates(ur5_problem):
         assert np.linalg.norm(axis + n) < 1e-6
         assert np.hypot(*(prop.point_mm - s.prev_mm)) <= p.max_step_mm
         assert abs(base - s.prev_base_deg) <= p.max_base_rotation_deg
-        if not d["fallback"]:
+        if prop.fallback is None:
             assert prop.index is None
             off_grid += 1
     assert off_grid >= 10  # the continuous solver does find better off-grid points
@@ -222,7 +222,8 @@ def test_forced_solver_failure_falls_back_to_grid_exact(ur5_problem, monkeypatch
     monkeypatch.setattr(CasadiJoint, "_call", staticmethod(boom))
     pl, rows = _run(ur5_problem, 4)
     for s, g, prop in rows[1:]:
-        assert prop.diagnostics["fallback"].startswith("error: RuntimeError")
+        assert prop.fallback == "error"
+        assert prop.diagnostics["fallback_reason"].startswith("error: RuntimeError")
         assert prop.index == g.index
         np.testing.assert_array_equal(prop.point_mm, g.point_mm)
         assert prop.objective == g.objective
@@ -256,7 +257,7 @@ def test_outgrowing_n_max_builds_the_next_size_class():
     pl, rows = _run(p, 8, n_max=4)
     assert sorted(k[0] for k in pl.solver._nlps) == [4, 64]
     for _, g, prop in rows[1:]:
-        assert not str(prop.diagnostics["fallback"]).startswith("error")
+        assert prop.fallback != "error"
         assert prop.objective >= g.objective
 
 

@@ -28,6 +28,7 @@ def files(tmp_path):
         '[phantom]\nregions = [{ shape = "rect", center_mm = [0, 0], size_mm = [30, 10] }]\n'
         '[constraints]\nmax_step_mm = 0.5\n')
     (tmp_path / "nophantom.toml").write_text('[model]\nlevel = 0.5\n')
+    (tmp_path / "badbudget.toml").write_text('[constraints]\ntotal_travel_mm = true\n')
     (tmp_path / "folder").mkdir()
     return tmp_path
 
@@ -54,6 +55,10 @@ CASES = [
     (["run", "paper_two_rings", "--max-step-mm", "abc"], "argument --max-step-mm: expected a number"),
     (["run", "paper_two_rings", "--max-step-mm", "0.5"], "constraints.max_step_mm"),
     (["run", "paper_two_rings", "--max-base-rotation-deg", "0"], "argument --max-base-rotation-deg"),
+    (["run", "paper_two_rings", "--total-travel-mm", "0"], "argument --total-travel-mm: expected a positive number"),
+    (["run", "paper_two_rings", "--total-base-rotation-deg", "nan"], "argument --total-base-rotation-deg"),
+    (["run", "paper_two_rings", "--total-travel-mm", "abc"], "argument --total-travel-mm: expected a number"),
+    (["run", "{d}/badbudget.toml"], "badbudget.toml: constraints.total_travel_mm: expected"),
     (["run", "paper_two_rings", "-o", "theta"], "--option: expected KEY=VALUE"),
     (["run", "paper_two_rings", "-o", "gamma=1"], "unknown option 'gamma'"),
     (["run", "paper_two_rings", "-o", "theta=2"], "theta: expected a number in [0, 1]"),

@@ -60,7 +60,7 @@ def test_fallback_when_no_unprobed_point_is_feasible():
                   prev_base_deg=90.0, grid_base_deg=BETA, probed=np.ones(n, bool), gp=GP, t=1,
                   max_step_mm=1.0, max_base_rotation_deg=5.0, spacing_mm=1.0, shape=WS.shape)
     p = make_solver("grid_exact").propose(s)
-    assert p.diagnostics["fallback"] == "reprobe" and p.feasible
+    assert p.fallback == "reprobe" and p.feasible
     assert np.hypot(*(p.point_mm - prev)) <= 1.0
 
 

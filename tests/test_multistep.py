@@ -184,7 +184,7 @@ def test_time_limit_is_anytime_and_reports_a_gap():
     s = res.planner.state()
     prop = Multistep(horizon=3, time_limit_ms=1e-3).propose(s)
     full = Multistep(horizon=3).propose(s)
-    assert prop.diagnostics["timed_out"] and prop.diagnostics["fallback"] is False
+    assert prop.diagnostics["timed_out"] and prop.fallback is None
     assert len(prop.diagnostics["plan_mm"]) == 3
     gap = prop.diagnostics["bound_gap"]
     assert gap >= 0.0

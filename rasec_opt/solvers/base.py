@@ -5,13 +5,27 @@ from __future__ import annotations
 import inspect
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
 from ..acquisition import StepState
 
-__all__ = ["Proposal", "Solver", "SolverError", "argmax_first", "make_solver", "register", "solver_names"]
+__all__ = ["FALLBACKS", "Fallback", "Proposal", "Solver", "SolverError", "argmax_first", "grid_index_at",
+           "make_solver", "register", "solver_names", "stay_proposal"]
+
+#: Why a proposal is not the solver's regular answer (``Proposal.fallback``; ``None``: it is).
+#:
+#: - ``"reprobe"``: no unprobed point is feasible; a feasible probed grid point is re-probed;
+#: - ``"stay"``: no grid point is feasible; the probe stays exactly at x_{t−1} (always feasible);
+#: - ``"timeout"``: the search hit its time or node limit before it found a plan;
+#: - ``"discrete"``: the continuous polish failed; the discrete plan is used;
+#: - ``"grid"``: the continuous solver's answer was rejected; its grid reference is used;
+#: - ``"error"``: the solver raised; a simpler solver answered instead;
+#: - ``"guard"``: the planner's check found the proposal over a limit and replaced it by the stay;
+#: - ``"budget_spent"``: an episode budget is spent; the planner re-probes where the probe stands.
+Fallback = Literal["reprobe", "stay", "timeout", "discrete", "grid", "error", "guard", "budget_spent"]
+FALLBACKS: tuple[str, ...] = get_args(Fallback)
 
 
 class SolverError(ValueError):
@@ -25,8 +39,10 @@ class Proposal:
     ``point_mm`` (2,) in the workspace frame; ``index`` its grid index (or
     ``None`` off the grid); ``joints_deg`` (6,) when the robot model has
     joints; ``objective`` the value of the solver's own objective;
-    ``feasible`` whether the move satisfies both hard limits; ``diagnostics``
-    solver-specific facts (time_ms, status, iterations, fallback, …).
+    ``feasible`` whether the move satisfies every limit (M, N and the episode
+    budgets; the planner re-checks it); ``fallback`` why this is not the
+    solver's regular answer (see :data:`Fallback`; ``None``: it is);
+    ``diagnostics`` solver-specific facts (time_ms, status, iterations, …).
     """
 
     point_mm: np.ndarray
@@ -35,12 +51,26 @@ class Proposal:
     feasible: bool = True
     joints_deg: np.ndarray | None = None
     diagnostics: dict[str, Any] = field(default_factory=dict)
+    fallback: Fallback | None = None
+
+    def __post_init__(self) -> None:
+        if self.fallback is not None and self.fallback not in FALLBACKS:
+            raise ValueError(f"fallback: expected one of {FALLBACKS} or None, got {self.fallback!r}")
 
 
 class Solver:
-    """Base class: ``propose(state) -> Proposal``; ``reset(problem, rng)`` per episode."""
+    """Base class: ``propose(state) -> Proposal``; ``reset(problem, rng)`` per episode.
+
+    ``constrained = True`` promises that every proposal obeys the hard limits
+    (M, N and the remaining episode budgets of the :class:`StepState`). The
+    planner checks every proposal of every solver; a constrained solver's
+    proposal over a limit is replaced by the stay move (``fallback =
+    "guard"``), an unconstrained solver's is flagged ``feasible = False`` and
+    its violations are counted.
+    """
 
     name: str = "solver"
+    constrained: bool = False
 
     def reset(self, problem: Any, rng: np.random.Generator) -> None:
         """Forget per-episode state (called once before the first step)."""
@@ -94,6 +124,29 @@ def make_solver(name: str, **options: Any) -> Solver:
         return cls(**options)
     except (TypeError, ValueError) as exc:
         raise SolverError(f"solver {name}: {exc}") from None
+
+
+def grid_index_at(s: StepState, point_mm: np.ndarray, tol_mm: float = 1e-9) -> int | None:
+    """The grid index of ``point_mm`` if it is a grid point (within ``tol_mm``), else None."""
+    p = np.asarray(point_mm, dtype=float)
+    if s.shape is not None:
+        ny, nx = s.shape
+        x0, y0 = s.grid[0]
+        ix = int(np.clip(np.rint((p[0] - x0) / s.spacing_mm), 0, nx - 1))
+        iy = int(np.clip(np.rint((p[1] - y0) / s.spacing_mm), 0, ny - 1))
+        i = iy * nx + ix
+    else:
+        i = int(np.argmin(np.hypot(s.grid[:, 0] - p[0], s.grid[:, 1] - p[1])))
+    g = s.grid[i]
+    return i if abs(g[0] - p[0]) <= tol_mm and abs(g[1] - p[1]) <= tol_mm else None
+
+
+def stay_proposal(s: StepState, fallback: Fallback = "stay", **diagnostics: Any) -> Proposal:
+    """Re-probe exactly at x_{t−1}: zero travel and zero rotation, the one move that
+    is always feasible (on the grid or off it). ``objective`` is 0: nothing is planned."""
+    joints = None if s.prev_joints_deg is None else np.asarray(s.prev_joints_deg, dtype=float).copy()
+    return Proposal(np.asarray(s.prev_mm, dtype=float).copy(), grid_index_at(s, s.prev_mm), 0.0, True,
+                    joints_deg=joints, diagnostics=dict(diagnostics), fallback=fallback)
 
 
 def argmax_first(score: np.ndarray, allowed: np.ndarray | None = None) -> int:

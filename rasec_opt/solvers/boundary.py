@@ -37,7 +37,7 @@ from scipy.special import ndtr
 
 from ..acquisition import StepState, minus_energy, normalize
 from ..kernels import _sqdist
-from .base import Proposal, Solver, register
+from .base import Proposal, Solver, register, stay_proposal
 from .grid_exact import candidate_pool
 from .scoring import _check_nonneg
 
@@ -183,6 +183,8 @@ class Boundary(Solver):
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         _, fresh, fallback = candidate_pool(s)
+        if fallback == "stay":
+            return stay_proposal(s, time_ms=1e3 * (time.perf_counter() - t0))
         amb = self.current_risk(s)[fresh]
         m = min(self.candidates, len(fresh))
         # most ambiguous first; ties by larger σ, then by lower index (deterministic)
@@ -202,6 +204,6 @@ class Boundary(Solver):
                 "time_ms": 1e3 * (time.perf_counter() - t0),
                 "gain": float(g[k]),
                 "candidates": int(m),
-                "fallback": fallback,
             },
+            fallback=fallback,
         )

@@ -43,7 +43,12 @@ probes; the training data are parameters), not per step. Each step:
    shrunk towards x_{t−1}, otherwise rejected;
 4. the true objective (exact numpy posterior, same normalisation) of the
    accepted solution must be ≥ grid_exact's, else grid_exact's point is
-   returned with ``diagnostics["fallback"]`` saying why. No failure raises.
+   returned with ``fallback = "grid"`` (``diagnostics["fallback_reason"]``
+   says why). No failure raises.
+
+The limits are M and N capped by what is left of the episode budgets
+(:attr:`StepState.step_limit_mm`, :attr:`StepState.rotation_limit_deg`), in
+the NLP's bounds and in the acceptance check alike.
 
 On the ``planar`` robot (no joints) the same NLP is posed in task space:
 x = [p | t_dev | t_rot], the base rotation the wrap-free change of the planar
@@ -148,6 +153,8 @@ class CasadiJoint(Solver):
     ipopt_options : dict, optional
         Extra IPOPT options (override the defaults).
     """
+
+    constrained = True
 
     def __init__(
         self,
@@ -332,7 +339,7 @@ class CasadiJoint(Solver):
             "ipopt_status": None,
             "iterations": 0,
             "starts": 0,
-            "fallback": False,
+            "fallback_reason": None,
         }
         try:
             if self._problem is None:
@@ -340,15 +347,17 @@ class CasadiJoint(Solver):
             best = self._solve(s, ref, diag)
         except Exception as exc:  # noqa: BLE001 - a solver failure never reaches the episode
             best = None
-            diag["fallback"] = f"error: {type(exc).__name__}: {exc}"
+            diag["fallback_reason"] = f"error: {type(exc).__name__}: {exc}"
         if best is None:
-            if not diag["fallback"]:
-                diag["fallback"] = "no accepted solution"
-            if ref.diagnostics.get("fallback"):
-                diag["grid_fallback"] = ref.diagnostics["fallback"]
+            if not diag["fallback_reason"]:
+                diag["fallback_reason"] = "no accepted solution"
+            if ref.fallback:
+                diag["grid_fallback"] = ref.fallback
             diag["time_ms"] = 1e3 * (time.perf_counter() - t0)
             diag["cpu_ms"] = 1e3 * (time.process_time() - c0)
-            return Proposal(ref.point_mm, ref.index, ref.objective, ref.feasible, ref.joints_deg, diag)
+            fb = "error" if diag["fallback_reason"].startswith("error") else "grid"
+            return Proposal(ref.point_mm, ref.index, ref.objective, ref.feasible, ref.joints_deg, diag,
+                            fallback=ref.fallback or fb)
         point, joints, obj = best
         diag["gain_over_grid"] = float(obj - ref.objective)
         diag["time_ms"] = 1e3 * (time.perf_counter() - t0)
@@ -370,7 +379,7 @@ class CasadiJoint(Solver):
             step[1 + 2 * i] = wi / span if (wi and span) else 0.0
             step[2 + 2 * i] = lo
         step[9:11] = s.prev_mm
-        M, N = s.max_step_mm, s.max_base_rotation_deg
+        M, N = s.step_limit_mm, s.rotation_limit_deg
         lbg, ubg = nlp.lbg.copy(), nlp.ubg.copy()
         if math.isfinite(M):
             ubg[-5] = max(M - self.margin, 0.0) ** 2
@@ -421,7 +430,7 @@ class CasadiJoint(Solver):
                 sols.append((xs, diag["starts"] - 1))
         diag["ipopt_status"] = statuses[0] if len(set(statuses)) == 1 else statuses
         if not sols:
-            diag["fallback"] = "no finite IPOPT solution"
+            diag["fallback_reason"] = "no finite IPOPT solution"
             return None
         # rank the solutions by their true objective at the IPOPT point, then check
         # them in that order: the first that passes every check and beats grid_exact wins
@@ -442,11 +451,11 @@ class CasadiJoint(Solver):
                 diag["accepted_start"] = int(sols[k][1])
                 return pt, q_deg, obj
         if best_seen == -np.inf:
-            diag["fallback"] = "no start passed the constraint check"
+            diag["fallback_reason"] = "no start passed the constraint check"
         elif best_seen >= ref.objective - 1e-6:  # e.g. a grid point on the travel circle and Γ's edge
-            diag["fallback"] = f"grid point is the continuous optimum ({best_seen - ref.objective:.3g})"
+            diag["fallback_reason"] = f"grid point is the continuous optimum ({best_seen - ref.objective:.3g})"
         else:
-            diag["fallback"] = f"no gain over grid_exact ({best_seen - ref.objective:.3g})"
+            diag["fallback_reason"] = f"no gain over grid_exact ({best_seen - ref.objective:.3g})"
         return None
 
     def _point_of(self, xs: np.ndarray) -> np.ndarray:
@@ -514,13 +523,13 @@ class CasadiJoint(Solver):
         prev = np.asarray(s.prev_mm, dtype=float)
         if not bool(self._problem.workspace.contains(p[None, :], tol_mm=0.0)[0]):
             return None
-        if float(np.hypot(*(p - prev))) > s.max_step_mm:
+        if float(np.hypot(*(p - prev))) > s.step_limit_mm:
             return None
         robot = self._robot
         if self._mode == "task":
             beta = float(np.asarray(robot.base_angle_deg(p[None, :]))[0])
             rot = float(rotation_deg(s.prev_base_deg, beta))
-            return (None, rot) if rot <= s.max_base_rotation_deg else None
+            return (None, rot) if rot <= s.rotation_limit_deg else None
         try:
             q_deg = np.asarray(robot.joints_deg(p[None, :]), dtype=float)[0]
         except ValueError:  # unreachable with the probe normal to the tissue
@@ -528,7 +537,7 @@ class CasadiJoint(Solver):
         if np.any(q_deg < robot.joint_lower_deg) or np.any(q_deg > robot.joint_upper_deg):
             return None
         rot = abs(float(q_deg[0]) - s.prev_base_deg)
-        if rot > s.max_base_rotation_deg:
+        if rot > s.rotation_limit_deg:
             return None
         tip, axis = robot.fk_tip_m(np.deg2rad(q_deg))
         x_mm, y_mm, h_mm = robot.to_plane_mm(tip)

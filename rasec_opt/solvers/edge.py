@@ -45,7 +45,7 @@ import numpy as np
 
 from ..acquisition import StepState, minus_energy, phi_terms
 from ..kernels import _sqdist
-from .base import Proposal, Solver, register
+from .base import Proposal, Solver, register, stay_proposal
 from .grid_exact import candidate_pool
 from .scoring import _check_nonneg
 
@@ -136,6 +136,8 @@ class Edge(Solver):
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         _, fresh, fallback = candidate_pool(s)
+        if fallback == "stay":
+            return stay_proposal(s, time_ms=1e3 * (time.perf_counter() - t0))
         if s.t < self.ras_probes:  # opening: Eq. 6 with θ = 0.5 finds the regions
             p1, p2, _, _ = phi_terms(s)
             value, kind = 1.0 + 0.5 * p1 - 0.5 * p2, np.zeros(len(s.grid), dtype=int)
@@ -156,8 +158,8 @@ class Edge(Solver):
                 "time_ms": 1e3 * (time.perf_counter() - t0),
                 "kind": "bisect" if kind[i] else "explore",
                 "value_mm": float(value[i]),
-                "fallback": fallback,
             },
+            fallback=fallback,
         )
 
 

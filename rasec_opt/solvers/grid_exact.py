@@ -11,9 +11,13 @@ Pruning: only the grid window of the travel disk around x_{t−1} is examined,
 and within it only points inside the rotation wedge; Φ1..Φ4 are still
 normalised with the whole grid's minima and maxima, which are computed once.
 
-Fallback when no unprobed point is feasible: the best feasible *probed* point
-(re-probing never violates a limit; x_{t−1} itself is always feasible); the
-proposal says ``fallback = "reprobe"``.
+The limits are the per-step M and N capped by what is left of the episode
+budgets (:attr:`StepState.step_limit_mm`, :attr:`StepState.rotation_limit_deg`).
+
+Fallback when no unprobed point is feasible: the best feasible *probed* grid
+point (``fallback = "reprobe"``); when no grid point at all is feasible (x_{t−1}
+off the grid, tiny limits or a spent budget), the probe stays exactly at
+x_{t−1} (``fallback = "stay"``) — the one move that is always feasible.
 """
 
 from __future__ import annotations
@@ -24,15 +28,15 @@ import time
 import numpy as np
 
 from ..acquisition import StepState, minus_energy, normalize
-from .base import Proposal, Solver, register
+from .base import Proposal, Solver, register, stay_proposal
 from .scoring import _check_nonneg, _check_unit
 
 __all__ = ["GridExact", "eq1_objective", "feasible_window"]
 
 
 def feasible_window(s: StepState, slack: float = 1e-9) -> np.ndarray:
-    """Indices of grid points within both limits, by pruning: disk window, then wedge."""
-    M, N = s.max_step_mm, s.max_base_rotation_deg
+    """Indices of grid points within both limits (budgets included), by pruning: disk window, then wedge."""
+    M, N = s.step_limit_mm, s.rotation_limit_deg
     if math.isfinite(M) and s.shape is not None:
         ny, nx = s.shape
         x0, y0 = s.grid[0]
@@ -54,21 +58,22 @@ def feasible_window(s: StepState, slack: float = 1e-9) -> np.ndarray:
     return idx[keep]
 
 
-def candidate_pool(s: StepState) -> tuple[np.ndarray, np.ndarray, str | bool]:
+def candidate_pool(s: StepState) -> tuple[np.ndarray, np.ndarray, str | None]:
     """Feasible grid indices, the unprobed ones among them, and the fallback used.
 
     Returns ``(feasible, pool, fallback)``: ``pool`` is the feasible unprobed
-    points; when there are none it is the feasible probed points
-    (``fallback = "reprobe"``: re-probing never violates a limit, x_{t−1}
-    itself is always feasible), or the grid point nearest x_{t−1} (``"stay"``).
+    points (``fallback`` None); when there are none it is the feasible probed
+    points (``"reprobe"``: re-probing a feasible point never violates a
+    limit); when no grid point is feasible it is empty (``"stay"``: the caller
+    proposes x_{t−1} itself, :func:`~rasec_opt.solvers.base.stay_proposal`).
     """
     idx = feasible_window(s)
     fresh = idx[~s.probed[idx]]
     if len(fresh):
-        return idx, fresh, False
+        return idx, fresh, None
     if len(idx):
         return idx, idx, "reprobe"
-    return idx, np.array([int(np.argmin(s.distance_mm))]), "stay"
+    return idx, idx, "stay"
 
 
 def eq1_objective(
@@ -88,6 +93,8 @@ def eq1_objective(
 class GridExact(Solver):
     """Exact argmax of the Eq. 1 objective over the feasible grid points."""
 
+    constrained = True
+
     def __init__(self, theta: float = 0.5, K_d: float = 0.0, K_beta: float = 0.0):
         self.theta = _check_unit("theta", theta)
         self.K_d = _check_nonneg("K_d", K_d)
@@ -99,7 +106,9 @@ class GridExact(Solver):
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         _, pool, fallback = candidate_pool(s)
-        fresh = pool if fallback is False else pool[:0]
+        if fallback == "stay":
+            return stay_proposal(s, time_ms=1e3 * (time.perf_counter() - t0), feasible_count=0)
+        fresh = pool if fallback is None else pool[:0]
         g = eq1_objective(s, pool, self.theta, self.K_d, self.K_beta)
         # ties: lowest grid index (pool is sorted ascending)
         order = np.argsort(pool, kind="stable")
@@ -113,7 +122,7 @@ class GridExact(Solver):
             diagnostics={
                 "time_ms": 1e3 * (time.perf_counter() - t0),
                 "feasible_count": len(fresh),
-                "fallback": fallback,
             },
+            fallback=fallback,
         )
 

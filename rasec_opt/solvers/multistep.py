@@ -55,10 +55,10 @@ A candidate is accepted only if it satisfies *every* constraint exactly
 (distance, ``robot.base_angle_deg`` rotation, workspace, budgets) *and*
 improves the true summed objective, so the SCP plan is never worse (in the
 planning objective) than the discrete one; if the convex solver fails, the
-discrete plan is used and ``diagnostics["fallback"] = "discrete"``.
+discrete plan is used and ``fallback = "discrete"``.
 
 Diagnostics: ``plan_mm`` (H x 2), ``plan_index``, ``plan_objective``,
-``bound_gap``, ``nodes``, ``time_ms``, ``fallback``, ``horizon_used``,
+``bound_gap``, ``nodes``, ``time_ms``, ``horizon_used``,
 ``timed_out``, ``node_capped`` (and ``scp_status``, ``scp_iterations``, ``scp_gain`` for SCP).
 
 Measured (benchmarks/bench_multistep.py, 51 x 51 grid, n up to 60, planar,
@@ -70,9 +70,14 @@ raises the planning objective by ~0.015 per step but did not raise final F1
 (paired differences −0.03…+0.05, mostly within noise): the grid is already
 1 mm, and the objective's off-grid gains are not what F1 measures.
 
+Episode budgets: the whole plan must fit what is left of them (the travel and
+rotation summed over the H steps, as ``budget_mm``/``budget_deg`` do over the
+horizon; the tighter of the two binds), so a plan never relies on a move the
+budget cannot pay for.
+
 When no plan of length H exists (the feasible unprobed neighbourhood is
 exhausted) the horizon is shortened; when not even one unprobed point is
-feasible, the proposal is ``grid_exact``'s re-probe fallback.
+feasible, the proposal is ``grid_exact``'s (re-probe, or stay exactly at x_{t−1}).
 """
 
 from __future__ import annotations
@@ -558,7 +563,7 @@ class _SCP:
     """The convex subproblem (built once, re-solved with new Parameters)."""
 
     def __init__(self, H: int, M: float, N: float, half: tuple[float, float],
-                 budget_mm: float | None, budget_deg: float | None):
+                 budget_mm: bool, budget_deg: bool):
         import cvxpy as cp
 
         self.cp = cp
@@ -573,6 +578,8 @@ class _SCP:
         self.bconst = cp.Parameter(H)        # β(Pref_k) − ∇β·Pref_k (unwrapped near b0)
         self.delta = cp.Parameter(nonneg=True)
         self.nlim = cp.Parameter(nonneg=True)  # N minus a safety margin
+        self.bmm = cp.Parameter(nonneg=True)   # travel budget of the plan (if budget_mm)
+        self.bdeg = cp.Parameter(nonneg=True)  # rotation budget of the plan (if budget_deg)
         # ---- objective: linear model of the summed G, small proximal term
         obj = cp.sum(cp.multiply(self.grad, P)) - 1e-3 * cp.sum_squares(P - self.Pref)
         # ---- constraints
@@ -582,15 +589,15 @@ class _SCP:
         steps = [cp.norm(P[k] - prev[k]) for k in range(H)]
         if math.isfinite(M):
             cons += [s_ <= M - 1e-7 * max(1.0, M) for s_ in steps]  # strictly inside: solver tolerance
-        if budget_mm is not None:
-            cons.append(sum(steps) <= budget_mm)
+        if budget_mm:
+            cons.append(sum(steps) <= self.bmm)
         beta = [self.bconst[k] + self.bgrad[k] @ P[k] for k in range(H)]
         bprev = [self.b0] + beta[:-1]
         rots = [cp.abs(beta[k] - bprev[k]) for k in range(H)]
         if math.isfinite(N):
             cons += [r_ <= self.nlim for r_ in rots]
-        if budget_deg is not None:
-            cons.append(sum(rots) <= budget_deg)
+        if budget_deg:
+            cons.append(sum(rots) <= self.bdeg)
         self.P = P
         self.problem = cp.Problem(cp.Maximize(obj), cons)
         assert self.problem.is_dpp()
@@ -628,6 +635,8 @@ class Multistep(Solver):
         nodes (leaf-parents count one each) and report ``bound_gap``. Unlike
         ``time_limit_ms`` the result does not depend on the machine's speed.
     """
+
+    constrained = True
 
     def __init__(self, theta: float = 0.5, K_d: float = 0.0, K_beta: float = 0.0, horizon: int = 2,
                  variant: str = "exact", time_limit_ms: float | None = None, discount: float = 1.0,
@@ -692,10 +701,18 @@ class Multistep(Solver):
         deadline = None
         if self.time_limit_ms is not None:
             deadline = time.perf_counter() + 1e-3 * self.time_limit_ms
-        srch = _Search(m, nb, H, w, self.budget_mm, self.budget_deg, deadline, bound=bound,
-                       max_nodes=self.max_nodes)
+        bmm, bdeg = self._budgets(s)
+        srch = _Search(m, nb, H, w, bmm, bdeg, deadline, bound=bound, max_nodes=self.max_nodes)
         srch.run()
         return srch, m
+
+    def _budgets(self, s: StepState) -> tuple[float | None, float | None]:
+        """Travel and rotation the plan may spend: the horizon budgets capped by the episode's."""
+        out = []
+        for own, left in ((self.budget_mm, s.travel_left_mm), (self.budget_deg, s.rotation_left_deg)):
+            b = min(math.inf if own is None else own, max(0.0, float(left)))
+            out.append(None if math.isinf(b) else b)
+        return out[0], out[1]
 
     # ------------------------------------------------------------ propose
     def propose(self, s: StepState) -> Proposal:
@@ -705,7 +722,8 @@ class Multistep(Solver):
                 return self._propose(s, t0)
         except Exception as exc:  # noqa: BLE001 — never reach the user mid-episode: grid_exact instead
             prop = self._fallback_solver.propose(s)
-            prop.diagnostics.update({"fallback": "grid_exact", "error": f"{type(exc).__name__}: {exc}",
+            prop.fallback = prop.fallback or "error"
+            prop.diagnostics.update({"error": f"{type(exc).__name__}: {exc}",
                                      "plan_mm": [prop.point_mm.tolist()], "plan_objective": prop.objective,
                                      "bound_gap": math.nan, "nodes": 0,
                                      "time_ms": 1e3 * (time.perf_counter() - t0)})
@@ -725,8 +743,11 @@ class Multistep(Solver):
             H -= 1
         if srch is None or srch.best_plan is None:
             prop = self._fallback_solver.propose(s)
-            fb = "timeout" if (srch is not None and srch.timed_out) else prop.diagnostics.get("fallback") or "stay"
-            prop.diagnostics.update({"fallback": fb, "plan_mm": [prop.point_mm.tolist()],
+            if srch is not None and (srch.timed_out or srch.capped):
+                prop.fallback = "timeout"
+            else:
+                prop.fallback = prop.fallback or "reprobe"
+            prop.diagnostics.update({"plan_mm": [prop.point_mm.tolist()],
                                      "plan_index": [prop.index], "plan_objective": prop.objective,
                                      "bound_gap": math.nan, "nodes": nodes, "horizon_used": 1,
                                      "time_ms": 1e3 * (time.perf_counter() - t0)})
@@ -736,8 +757,7 @@ class Multistep(Solver):
         obj = srch.best_obj
         gap = max(0.0, srch.open_bound - obj) if (srch.timed_out or srch.capped) else 0.0
         diag: dict[str, Any] = {"horizon_used": H, "nodes": nodes, "timed_out": srch.timed_out,
-                                "node_capped": srch.capped,
-                                "fallback": False, "plan_index": plan}
+                                "node_capped": srch.capped, "plan_index": plan}
         index: int | None = plan[0]
         if self.variant == "scp":
             w = self.discount ** np.arange(H)
@@ -747,9 +767,11 @@ class Multistep(Solver):
                 index = None
                 diag["plan_index"] = None
         point = plan_mm[0].copy()
+        fallback = diag.pop("fallback", None)
         diag.update({"plan_mm": plan_mm.tolist(), "plan_objective": float(obj), "bound_gap": float(gap),
                      "time_ms": 1e3 * (time.perf_counter() - t0)})
-        return Proposal(point_mm=point, index=index, objective=float(obj), feasible=True, diagnostics=diag)
+        return Proposal(point_mm=point, index=index, objective=float(obj), feasible=True, diagnostics=diag,
+                        fallback=fallback)
 
     # ------------------------------------------------------------ SCP
     def _feasible(self, s: StepState, P: np.ndarray, beta: np.ndarray, half) -> bool:
@@ -759,20 +781,22 @@ class Multistep(Solver):
         r = rotation_deg(b[:-1], b[1:])
         ok = bool(np.all(d <= s.max_step_mm) and np.all(r <= s.max_base_rotation_deg))  # no slack off the grid
         ok &= bool(np.all(np.abs(P[:, 0]) <= half[0] + 1e-9) and np.all(np.abs(P[:, 1]) <= half[1] + 1e-9))
-        if self.budget_mm is not None:
-            ok &= float(d.sum()) <= self.budget_mm + _SLACK
-        if self.budget_deg is not None:
-            ok &= float(r.sum()) <= self.budget_deg + _SLACK
+        bmm, bdeg = self._budgets(s)
+        if bmm is not None:
+            ok &= float(d.sum()) <= bmm
+        if bdeg is not None:
+            ok &= float(r.sum()) <= bdeg
         return ok
 
     def _scp_polish(self, s: StepState, m: PlanModel, w: np.ndarray, P: np.ndarray, obj: float):
         H = len(P)
         half = (float(np.max(np.abs(s.grid[:, 0]))), float(np.max(np.abs(s.grid[:, 1]))))
-        key = (H, s.max_step_mm, s.max_base_rotation_deg, half, self.budget_mm, self.budget_deg)
+        bmm, bdeg = self._budgets(s)
+        key = (H, s.max_step_mm, s.max_base_rotation_deg, half, bmm is None, bdeg is None)
         info: dict[str, Any] = {"scp_status": "no_improvement", "scp_iterations": 0, "scp_gain": 0.0}
         try:
             if key != self._scp_key:
-                self._scp = _SCP(H, s.max_step_mm, s.max_base_rotation_deg, half, self.budget_mm, self.budget_deg)
+                self._scp = _SCP(H, s.max_step_mm, s.max_base_rotation_deg, half, bmm is not None, bdeg is not None)
                 self._scp_key = key
             sub = self._scp
         except Exception as exc:  # noqa: BLE001 — cvxpy missing or the problem not buildable
@@ -813,6 +837,10 @@ class Multistep(Solver):
             sub.bconst.value = bunw - np.sum(bgrad * best_P, axis=1)
             sub.delta.value = delta
             sub.nlim.value = max(0.0, N - margin - 1e-7 * max(1.0, N)) if math.isfinite(N) else 0.0
+            if bmm is not None:
+                sub.bmm.value = max(0.0, bmm - 1e-7 * max(1.0, bmm))
+            if bdeg is not None:
+                sub.bdeg.value = max(0.0, bdeg - margin - 1e-7 * max(1.0, bdeg))
             try:
                 Pn = sub.solve()
             except Exception as exc:  # noqa: BLE001

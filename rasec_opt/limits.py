@@ -1,0 +1,109 @@
+"""The hard limits of a run: per-step M and N, and the episode budgets.
+
+One place decides whether a move breaks a limit, so the planner's check of
+every proposal and the violation counts of a finished run can never disagree.
+A move of ``d`` mm and ``r`` deg, made after ``travel`` mm and ``rotation``
+deg were spent, breaks
+
+- ``max_step_mm`` when d > M, ``max_base_rotation_deg`` when r > N;
+- ``total_travel_mm`` when d > max(0, B_travel − travel), i.e. it takes the
+  cumulative travel past the budget (staying put never does);
+- ``total_base_rotation_deg`` likewise for the base rotation,
+
+each with a slack of :data:`SLACK` (1e-6 mm or deg) for rounding.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["LIMIT_KEYS", "SLACK", "Limits"]
+
+#: Tolerance of every limit check (mm or deg): rounding, never a real move.
+SLACK = 1e-6
+
+#: The names of the four limits, as in the problem file's ``[constraints]``.
+LIMIT_KEYS = ("max_step_mm", "max_base_rotation_deg", "total_travel_mm", "total_base_rotation_deg")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """M and N (per step) and the episode budgets (sums over all steps); ``inf``: none."""
+
+    max_step_mm: float = math.inf
+    max_base_rotation_deg: float = math.inf
+    total_travel_mm: float = math.inf
+    total_base_rotation_deg: float = math.inf
+
+    @classmethod
+    def of(cls, problem: Any) -> Limits:
+        return cls(*(float(getattr(problem, k, math.inf)) for k in LIMIT_KEYS))
+
+    def left(self, travel_mm: float, rotation_deg: float) -> tuple[float, float]:
+        """What is left of the two budgets after ``travel_mm`` and ``rotation_deg`` (may be < 0)."""
+        return self.total_travel_mm - travel_mm, self.total_base_rotation_deg - rotation_deg
+
+    def spent(self, travel_mm: float, rotation_deg: float) -> list[str]:
+        """The budgets with no more than :data:`SLACK` left."""
+        tl, rl = self.left(travel_mm, rotation_deg)
+        out = []
+        if math.isfinite(self.total_travel_mm) and tl <= SLACK:
+            out.append("total_travel_mm")
+        if math.isfinite(self.total_base_rotation_deg) and rl <= SLACK:
+            out.append("total_base_rotation_deg")
+        return out
+
+    def broken(self, d_mm: float, r_deg: float, travel_mm: float, rotation_deg: float) -> list[str]:
+        """The limits a move of ``d_mm``/``r_deg`` breaks after ``travel_mm``/``rotation_deg`` were spent."""
+        tl, rl = self.left(travel_mm, rotation_deg)
+        out = []
+        if not d_mm <= self.max_step_mm + SLACK:
+            out.append("max_step_mm")
+        if not r_deg <= self.max_base_rotation_deg + SLACK:
+            out.append("max_base_rotation_deg")
+        if not d_mm <= max(0.0, tl) + SLACK:
+            out.append("total_travel_mm")
+        if not r_deg <= max(0.0, rl) + SLACK:
+            out.append("total_base_rotation_deg")
+        return out
+
+    def violations(self, d_mm: np.ndarray, r_deg: np.ndarray) -> dict[str, float]:
+        """Counts over a run's steps (travel ``d_mm``, rotation ``r_deg`` per step, in order).
+
+        ``steps``: steps over M or N (``step_mm``, ``rotation_deg`` each);
+        ``budget_steps``: steps that took a cumulative sum past a budget
+        (``budget_travel``, ``budget_rotation`` each); ``any``: steps that
+        broke any limit; the worst excesses in mm and deg (0 when none).
+        """
+        d = np.asarray(d_mm, dtype=float)
+        r = np.asarray(r_deg, dtype=float)
+        M, N = self.max_step_mm, self.max_base_rotation_deg
+        over_d = d > M + SLACK
+        over_r = r > N + SLACK
+        bt = np.zeros(len(d), dtype=bool)
+        br = np.zeros(len(d), dtype=bool)
+        cd = cr = 0.0
+        for k in range(len(d)):
+            b = self.broken(float(d[k]), float(r[k]), cd, cr)
+            bt[k] = "total_travel_mm" in b
+            br[k] = "total_base_rotation_deg" in b
+            cd += float(d[k])
+            cr += float(r[k])
+        return {
+            "steps": int(np.sum(over_d | over_r)),
+            "step_mm": int(np.sum(over_d)),
+            "rotation_deg": int(np.sum(over_r)),
+            "worst_step_excess_mm": float(max(0.0, (d - M).max())) if len(d) and math.isfinite(M) else 0.0,
+            "worst_rotation_excess_deg": float(max(0.0, (r - N).max())) if len(r) and math.isfinite(N) else 0.0,
+            "budget_steps": int(np.sum(bt | br)),
+            "budget_travel": int(np.sum(bt)),
+            "budget_rotation": int(np.sum(br)),
+            "travel_over_budget_mm": float(max(0.0, cd - self.total_travel_mm)) if math.isfinite(self.total_travel_mm) else 0.0,
+            "rotation_over_budget_deg": (float(max(0.0, cr - self.total_base_rotation_deg))
+                                         if math.isfinite(self.total_base_rotation_deg) else 0.0),
+            "any": int(np.sum(over_d | over_r | bt | br)),
+        }

@@ -1,0 +1,221 @@
+"""Hard limits hold from any position: property tests over every constrained solver.
+
+Every solver whose class says ``constrained = True`` (found through
+``solver_names()``, so a new one is covered without editing this file) is run
+from random, mostly off-grid positions with tiny M and N and random episode
+budgets. The planner must never return a move over a limit, and the solver
+itself must never need the planner's guard (zero replacements).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rasec_opt.planner import Planner, PlannerError
+from rasec_opt.problem import ProblemError, load_problem, problem_from_dict
+from rasec_opt.robots import rotation_deg
+from rasec_opt.solvers import Proposal, Solver, make_solver, solver_names
+
+CONSTRAINED = [n for n in solver_names() if make_solver(n).constrained]
+SLOW = {"casadi_joint"}  # IPOPT: a few examples only
+SLACK = 1e-6
+SIZE = 8.0  # mm: a small patch keeps every solver fast
+
+
+def test_the_constrained_solvers_are_known():
+    assert {"grid_exact", "multistep", "casadi_joint"} <= set(CONSTRAINED)
+    assert not make_solver("rasec").constrained
+
+
+def _problem(M, N, travel, rotation, base_y):
+    c = {"max_step_mm": M, "max_base_rotation_deg": N}
+    if travel is not None:
+        c["total_travel_mm"] = travel
+    if rotation is not None:
+        c["total_base_rotation_deg"] = rotation
+    return problem_from_dict({
+        "workspace": {"size_mm": [SIZE, SIZE], "spacing_mm": 1.0},
+        "model": {"level": 0.5, "kernel": "SE", "params": {"l_mm": 2.0}},
+        "robot": {"model": "planar", "start_mm": [0.0, 0.0], "base_mm": [0.0, base_y]},
+        "constraints": c,
+    }, source="<property>")
+
+
+coord = st.one_of(st.floats(-SIZE / 2, SIZE / 2, allow_nan=False), st.integers(-4, 4).map(float))
+limits = dict(
+    M=st.floats(1.0, 3.0),
+    N=st.sampled_from([1e-6, 1e-3, 0.5, 5.0, 90.0]),
+    travel=st.one_of(st.none(), st.none(), st.floats(0.01, 20.0)),
+    rotation=st.one_of(st.none(), st.none(), st.floats(1e-4, 60.0)),
+    base_y=st.sampled_from([-6.0, -50.0]),
+    told=st.lists(st.tuples(coord, coord, st.floats(0, 1)), min_size=1, max_size=4),
+    steps=st.integers(2, 5),
+)
+
+
+def _check_episode(name, M, N, travel, rotation, base_y, told, steps):
+    problem = _problem(M, N, travel, rotation, base_y)
+    opts = {"horizon": 2, "max_nodes": 2000} if name == "multistep" else {}
+    pl = Planner(problem, name, **opts)
+    for x, y, v in told:               # where the robot reports it landed (off the grid)
+        pl.tell((x, y), v)
+    robot = problem.robot
+    for _ in range(steps):
+        before_d, before_r = pl.travel_mm, pl.rotation_deg
+        prev, prev_b = pl.position_mm, pl._base
+        prop = pl.ask()
+        d = float(np.hypot(*(prop.point_mm - prev)))
+        b = prev_b if np.array_equal(prop.point_mm, prev) else float(robot.base_angle_deg(prop.point_mm[None, :])[0])
+        r = float(rotation_deg(prev_b, b))
+        assert prop.fallback != "guard", f"{name} proposed a move over a limit: {prop.diagnostics['guard']}"
+        assert prop.feasible
+        assert d <= M + SLACK and r <= N + SLACK
+        if travel is not None:
+            assert d <= max(0.0, travel - before_d) + SLACK
+        if rotation is not None:
+            assert r <= max(0.0, rotation - before_r) + SLACK
+        pl.tell(prop.point_mm, 0.3)
+    v = pl.limits.violations([s.travel_mm for s in pl.steps[len(told):]], [s.rotation_deg for s in pl.steps[len(told):]])
+    assert v["steps"] == 0 and v["step_mm"] == 0 and v["rotation_deg"] == 0
+
+
+@pytest.mark.parametrize("name", [n for n in CONSTRAINED if n not in SLOW])
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(**limits)
+def test_constrained_solver_never_breaks_a_limit(name, M, N, travel, rotation, base_y, told, steps):
+    _check_episode(name, M, N, travel, rotation, base_y, told, steps)
+
+
+@pytest.mark.parametrize("name", [n for n in CONSTRAINED if n in SLOW])
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(**{**limits, "steps": st.just(2)})
+def test_slow_constrained_solver_never_breaks_a_limit(name, M, N, travel, rotation, base_y, told, steps):
+    _check_episode(name, M, N, travel, rotation, base_y, told, steps)
+
+
+@pytest.mark.parametrize("name", ["grid_exact", "multistep", "casadi_joint"])
+def test_issue_example_stays_exactly_where_it_is(name):
+    """Planar, M = 1 mm, N = 1e-6 deg, told off the grid: the only feasible move is to stay."""
+    pl = Planner({"model": {"level": 0.5}, "robot": {"start_mm": [0, 0]},
+                  "constraints": {"max_step_mm": 1, "max_base_rotation_deg": 1e-6}}, name)
+    pl.tell((0.37, 0.41), 0.2)
+    p = pl.ask()
+    assert p.point_mm.tolist() == [0.37, 0.41] and p.index is None
+    assert p.feasible and p.fallback == "stay"
+    assert p.diagnostics["travel_mm"] == 0.0 and p.diagnostics["rotation_deg"] == 0.0
+
+
+# ------------------------------------------------------------------ the guard
+class _Wild(Solver):
+    """Proposes the far corner whatever the limits."""
+
+    name = "wild"
+
+    def propose(self, s):
+        return Proposal(s.grid[-1].copy(), len(s.grid) - 1, 1.0, True)
+
+
+class _WildConstrained(_Wild):
+    constrained = True
+
+
+def test_guard_replaces_a_constrained_solvers_bad_proposal_by_the_stay():
+    pl = Planner({"model": {"level": 0.5}, "robot": {"start_mm": [0, 0]},
+                  "constraints": {"max_step_mm": 5}}, _WildConstrained())
+    pl.tell((0.25, 0.5), 0.1)
+    p = pl.ask()
+    assert p.fallback == "guard" and p.feasible
+    assert p.point_mm.tolist() == [0.25, 0.5] and p.index is None
+    g = p.diagnostics["guard"]
+    assert g["broken"] == ["max_step_mm"] and g["point_mm"] == [25.0, 25.0]
+    pl.tell(p.point_mm, 0.1)
+    assert pl.steps[-1].proposal["fallback"] == "guard"   # recorded with the probe
+    assert pl.violations()["any"] == 0
+
+
+def test_unconstrained_solver_is_flagged_and_counted_not_replaced():
+    pl = Planner({"model": {"level": 0.5}, "robot": {"start_mm": [0, 0]},
+                  "constraints": {"max_step_mm": 5, "total_travel_mm": 20}}, _Wild())
+    pl.tell((0, 0), 0.1)
+    p = pl.ask()
+    assert p.point_mm.tolist() == [25.0, 25.0] and not p.feasible and p.fallback is None
+    assert p.diagnostics["broken"] == ["max_step_mm", "total_travel_mm"]
+    pl.tell(p.point_mm, 0.1)
+    v = pl.violations()
+    assert v["steps"] == 1 and v["budget_steps"] == 1 and v["any"] == 1
+    assert v["travel_over_budget_mm"] == pytest.approx(math.hypot(25, 25) - 20)
+
+
+def test_spent_budget_re_probes_where_it_stands_and_says_so():
+    pl = Planner("paper_two_rings", "grid_exact", total_travel_mm=12.0)
+    for _ in range(12):
+        p = pl.ask()
+        pl.tell(p.point_mm, 0.0)
+    assert pl.travel_mm <= 12.0 + SLACK
+    p = pl.ask()
+    assert p.fallback == "budget_spent" and p.diagnostics["budget_spent"] == ["total_travel_mm"]
+    assert p.point_mm.tolist() == pl.position_mm.tolist() and p.diagnostics["travel_mm"] == 0.0
+    assert pl.violations()["any"] == 0
+
+
+# ------------------------------------------------------------------ budgets
+@pytest.mark.parametrize("value", ["0", "-3.0", "nan", '"400"', "true"])
+@pytest.mark.parametrize("key", ["total_travel_mm", "total_base_rotation_deg"])
+def test_bad_budget_in_a_file_names_the_file_and_the_key(tmp_path, key, value):
+    f = tmp_path / "b.toml"
+    f.write_text(f"[model]\nlevel = 0.5\n[constraints]\n{key} = {value}\n")
+    with pytest.raises(ProblemError, match=rf"b\.toml: constraints\.{key}: expected"):
+        load_problem(f)
+
+
+@pytest.mark.parametrize("value", [0, -1.0, math.nan, "400", True])
+def test_bad_budget_in_the_planner_and_overrides(value):
+    with pytest.raises(PlannerError, match="total_travel_mm: expected a positive number"):
+        Planner("paper_two_rings", "grid_exact", total_travel_mm=value)
+    with pytest.raises(ProblemError, match="constraints.total_base_rotation_deg: expected"):
+        load_problem("paper_two_rings").with_overrides(total_base_rotation_deg=value)
+
+
+@pytest.mark.parametrize("value", [0, -2.0, "400", True, math.nan])
+def test_bad_budget_in_a_preset_names_the_file_and_the_key(value):
+    from rasec_opt.presets import PresetError, preset_from_dict
+
+    with pytest.raises(PresetError, match=r"p\.toml: problem\.total_travel_mm: expected a positive number"):
+        preset_from_dict({"solver": "grid_exact", "problem": {"total_travel_mm": value}}, source="p.toml")
+
+
+def test_preset_budget_applies():
+    from rasec_opt.presets import preset_from_dict
+
+    pr = preset_from_dict({"solver": "grid_exact", "problem": {"total_travel_mm": 100, "total_base_rotation_deg": 30}})
+    p = pr.apply(load_problem("paper_two_rings"))
+    assert (p.total_travel_mm, p.total_base_rotation_deg) == (100.0, 30.0)
+
+
+def test_budget_smaller_than_M_is_valid_and_binds():
+    p = load_problem("paper_two_rings").with_overrides(max_step_mm=10.0, total_travel_mm=3.0)
+    pl = Planner(p, "grid_exact")
+    for _ in range(6):
+        q = pl.ask()
+        pl.tell(q.point_mm, 0.0)
+    assert 0 < pl.travel_mm <= 3.0 + SLACK and pl.violations()["any"] == 0
+
+
+def test_resumed_planner_keeps_budgets_and_consumption_exactly(tmp_path):
+    f = tmp_path / "s.json"
+    p = load_problem("paper_two_rings").with_overrides(max_step_mm=8.0, max_base_rotation_deg=4.0)
+    pl = Planner(p, "grid_exact", state_path=f, total_travel_mm=40.0, total_base_rotation_deg=15.0)
+    for _ in range(8):
+        q = pl.ask()
+        pl.tell(q.point_mm + 0.01, 0.0)  # the robot lands a little off
+    back = Planner.load(f)
+    assert back.problem.total_travel_mm == 40.0 and back.problem.total_base_rotation_deg == 15.0
+    assert back.travel_mm == pl.travel_mm and back.rotation_deg == pl.rotation_deg
+    assert back.travel_left_mm == pl.travel_left_mm
+    a, b = pl.ask(), back.ask()
+    assert a.point_mm.tolist() == b.point_mm.tolist() and a.fallback == b.fallback
