@@ -104,6 +104,8 @@ def _problem_with_flags(args) -> Any:
             changes[key] = getattr(args, key)
     if getattr(args, "probes", None) is not None:
         changes["n_probes"] = args.probes
+    if getattr(args, "soft_when", None) is not None:
+        changes["soft_when"] = args.soft_when
     return p.with_overrides(**changes) if changes else p
 
 
@@ -126,8 +128,9 @@ def run_json(result, problem) -> dict[str, Any]:
             "kernel": problem.kernel_name,
             "params": kernel.params(),
             "noise_std": problem.model_noise_std,
-            "prior_mean": planner.gp.prior_mean,
+            "prior_mean": planner.prior_mean,
             "level": float(result.level),
+            "soft_when": planner.soft_when,
             "level_mode": problem.level if isinstance(problem.level, str) else "number",
         },
         "robot": problem.robot_model,
@@ -335,6 +338,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="episode travel budget, a hard limit (default: the problem's)")
     r.add_argument("--total-base-rotation-deg", type=_positive_float("--total-base-rotation-deg"), default=None,
                    help="episode base-rotation budget, a hard limit (default: the problem's)")
+    r.add_argument("--soft-when", choices=("high", "low"), default=None,
+                   help="sensor polarity: soft tissue reads high (softness) or low (hardness); default: the problem's")
     r.add_argument("--option", "-o", action="append", metavar="KEY=VALUE", help="solver option, e.g. -o theta=0.3")
     r.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
     r.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
@@ -383,9 +388,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from threadpoolctl import threadpool_limits
-
     from .gp import GPNumericalError
+    from .numerics import blas_threads
     from .planner import PlannerError
     from .problem import ProblemError
     from .solvers import SolverError
@@ -410,7 +414,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise
     try:
         # small dense solves: one BLAS thread is faster, and results do not depend on it
-        with threadpool_limits(1):
+        with blas_threads(1, user_api=None):
             return int(args.func(args) or 0)
     except (UsageError, ProblemError, SolverError, PlannerError) as exc:
         print(f"rasec-opt: error: {_one_line(exc)}", file=sys.stderr)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal, get_args
@@ -10,9 +11,10 @@ from typing import Any, Literal, get_args
 import numpy as np
 
 from ..acquisition import StepState
+from ..numerics import nearest_grid_index
 
-__all__ = ["FALLBACKS", "Fallback", "Proposal", "Solver", "SolverError", "argmax_first", "grid_index_at",
-           "make_solver", "register", "solver_names", "stay_proposal"]
+__all__ = ["FALLBACKS", "Fallback", "Proposal", "Solver", "SolverError", "argmax_first", "check_nonneg", "check_unit",
+           "grid_index_at", "make_solver", "register", "solver_names", "stay_proposal"]
 
 #: Why a proposal is not the solver's regular answer (``Proposal.fallback``; ``None``: it is).
 #:
@@ -130,11 +132,7 @@ def grid_index_at(s: StepState, point_mm: np.ndarray, tol_mm: float = 1e-9) -> i
     """The grid index of ``point_mm`` if it is a grid point (within ``tol_mm``), else None."""
     p = np.asarray(point_mm, dtype=float)
     if s.shape is not None:
-        ny, nx = s.shape
-        x0, y0 = s.grid[0]
-        ix = int(np.clip(np.rint((p[0] - x0) / s.spacing_mm), 0, nx - 1))
-        iy = int(np.clip(np.rint((p[1] - y0) / s.spacing_mm), 0, ny - 1))
-        i = iy * nx + ix
+        i = nearest_grid_index(p, s.grid[0], s.spacing_mm, s.shape)
     else:
         i = int(np.argmin(np.hypot(s.grid[:, 0] - p[0], s.grid[:, 1] - p[1])))
     g = s.grid[i]
@@ -153,3 +151,19 @@ def argmax_first(score: np.ndarray, allowed: np.ndarray | None = None) -> int:
     """Index of the largest score among ``allowed`` (lowest index wins ties)."""
     s = np.where(allowed, score, -np.inf) if allowed is not None else score
     return int(np.argmax(s))
+
+
+def check_unit(name: str, v: float) -> float:
+    """``v`` as a float in [0, 1], else ValueError naming the option."""
+    v = float(v)
+    if not (math.isfinite(v) and 0.0 <= v <= 1.0):
+        raise ValueError(f"{name}: expected a number in [0, 1], got {v}")
+    return v
+
+
+def check_nonneg(name: str, v: float) -> float:
+    """``v`` as a finite float >= 0, else ValueError naming the option."""
+    v = float(v)
+    if not (math.isfinite(v) and v >= 0.0):
+        raise ValueError(f"{name}: expected a number >= 0, got {v}")
+    return v
