@@ -1,4 +1,4 @@
-"""Command line: ``rasec-opt run | reproduce | bench | plot``.
+"""Command line: ``rasec-opt run | reproduce | bench | plot | problems | presets``.
 
 A user's mistake (bad file, key, flag or value) prints one line
 ``rasec-opt: error: <file>: <key>: expected ...`` and exits with code 2.
@@ -53,6 +53,14 @@ def _int_at_least(lo: int):
     return conv
 
 
+def _solver_name(s: str) -> str:
+    from .solvers import solver_names  # imported only when --solver is given: --help stays light
+
+    if s not in solver_names():
+        raise argparse.ArgumentTypeError(f"invalid choice: {s!r} (choose from {', '.join(solver_names())})")
+    return s
+
+
 def _output_path(kind: str):
     """An output file path: not a folder; for figures, a suffix matplotlib can write (or none)."""
     def conv(s: str) -> str:
@@ -88,10 +96,13 @@ def _parse_options(items: Sequence[str] | None) -> dict[str, Any]:
     return out
 
 
-def _problem_with_flags(args) -> Any:
+def _problem_with_flags(args, preset=None) -> Any:
+    """The problem file, then the preset's overrides, then the explicit flags (the last word wins)."""
     from .problem import load_problem
 
     p = load_problem(args.problem)
+    if preset is not None:
+        p = preset.apply(p)
     changes: dict[str, Any] = {}
     if getattr(args, "robot", None):
         changes["robot_model"] = args.robot
@@ -147,16 +158,26 @@ def _cmd_run(args) -> int:
     from .episode import run_episode
     from .plots import plot_map
 
-    problem = _problem_with_flags(args)
+    preset = None
+    if args.preset is not None:
+        if args.solver is not None:
+            raise UsageError(f"--solver, --preset: give one of them, got --solver {args.solver} and --preset {args.preset}")
+        from .presets import load_preset
+
+        preset = load_preset(args.preset)
+        solver, label = preset.solver, f"{preset.name} ({preset.solver})"
+    else:
+        solver = label = args.solver or "rasec"
+    problem = _problem_with_flags(args, preset)
     if problem.random_layout is not None:  # as in bench: the seed draws the layout too
         problem = problem.with_layout(args.seed)
-    opts = _parse_options(args.option)
+    opts = {**(preset.options if preset else {}), **_parse_options(args.option)}
     t0 = time.perf_counter()
-    res = run_episode(problem, args.solver, seed=args.seed, solver_options=opts)
+    res = run_episode(problem, solver, seed=args.seed, solver_options=opts)
     wall = time.perf_counter() - t0
     f = res.final
     v = res.violations
-    print(f"{problem.name} · {args.solver} · seed {args.seed} · {len(res.probes)} probes · robot {problem.robot_model}")
+    print(f"{problem.name} · {label} · seed {args.seed} · {len(res.probes)} probes · robot {problem.robot_model}")
     print(f"  precision {f['precision']:.3f}  recall {f['recall']:.3f}  F1 {f['f1']:.3f}  (interior F1 {f['f1_interior']:.3f})")
     print(f"  travel {f['travel_mm']:.1f} mm  base rotation {f['rotation_deg']:.2f} deg")
     lim = f"M = {problem.max_step_mm:g} mm, N = {problem.max_base_rotation_deg:g} deg"
@@ -306,16 +327,88 @@ def _cmd_plot(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from .solvers import solver_names
+def _cmd_problems(args) -> int:
+    from .problem import load_problem, problem_paths
 
-    ap = argparse.ArgumentParser(prog="rasec-opt", description="Energy-constrained active palpation planning.")
+    rows = []
+    for path in problem_paths():
+        p = load_problem(path)
+        lim = []
+        if math.isfinite(p.max_step_mm):
+            lim.append(f"M {p.max_step_mm:g} mm")
+        if math.isfinite(p.max_base_rotation_deg):
+            lim.append(f"N {p.max_base_rotation_deg:g} deg")
+        what = f"{p.n_probes} probes, {p.workspace.size_mm[0]:g} x {p.workspace.size_mm[1]:g} mm, {p.kernel_name}"
+        what += ", " + p.robot_model + (", " + ", ".join(lim) if lim else "")
+        rows.append((path.stem, _description(path), what, str(path)))
+    _print_listing("problems", rows, args)
+    return 0
+
+
+def _cmd_presets(args) -> int:
+    from .presets import load_preset, preset_paths
+
+    rows = []
+    for path in preset_paths():
+        pr = load_preset(path)
+        what = pr.solver + (", slow" if pr.slow else "")
+        if pr.problem:
+            what += ", " + ", ".join(f"{k} = {v}" for k, v in pr.problem.items())
+        rows.append((pr.name, pr.description, what, str(path)))
+    _print_listing("presets", rows, args)
+    if not args.json:
+        from .solvers import solver_names
+
+        print(f"registered solvers (run --solver NAME): {', '.join(solver_names())}")
+    return 0
+
+
+def _description(path: Path) -> str:
+    import tomllib
+
+    d = tomllib.loads(path.read_text()).get("description", "")
+    return d if isinstance(d, str) else ""
+
+
+def _print_listing(kind: str, rows: list[tuple[str, str, str, str]], args) -> None:
+    if args.json:
+        print(json.dumps([dict(zip(("name", "description", "summary", "path"), r)) for r in rows], indent=1))
+        return
+    from rich.table import Table
+
+    t = Table(title=None, show_edge=False, header_style="bold")
+    for col in ("name", "description", "solver and overrides" if kind == "presets" else "problem"):
+        t.add_column(col, overflow="fold")
+    for name, desc, what, _ in rows:
+        t.add_row(name, desc, what)
+    _console().print(t)
+    if args.paths:
+        for name, _, _, path in rows:
+            print(f"{name}: {path}")
+
+
+def _add_dirs(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--problems-dir", action="append", default=[], metavar="DIR",
+                   help="search this folder of problem files first (repeatable; also RASEC_OPT_PATH)")
+    p.add_argument("--presets-dir", action="append", default=[], metavar="DIR",
+                   help="search this folder of solver presets first (repeatable; also RASEC_OPT_PATH)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="rasec-opt", description="Energy-constrained active palpation planning.",
+        epilog="Problems and presets are found by name in --problems-dir/--presets-dir, the folders in "
+               "RASEC_OPT_PATH (each with problems/ and solvers/), ./problems and ./solvers, then those "
+               "shipped with the package; a path to a .toml file always works.")
     sub = ap.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="one seeded episode: summary, JSON, map figure")
-    r.add_argument("problem", help="problem name (problems/NAME.toml) or path to a .toml file")
-    r.add_argument("--solver", default="rasec", choices=solver_names(), metavar="NAME",
-                   help=f"one of: {', '.join(solver_names())} (default rasec)")
+    r.add_argument("problem", help="problem name (see `rasec-opt problems`) or path to a .toml file")
+    r.add_argument("--solver", default=None, metavar="NAME", type=_solver_name,
+                   help="a registered solver (default rasec; `rasec-opt presets` lists them)")
+    r.add_argument("--preset", default=None, metavar="PRESET",
+                   help="a solver preset (see `rasec-opt presets`) or path: its solver, options and "
+                        "problem overrides, as in bench; flags and -o given here override it")
     r.add_argument("--seed", type=_int_at_least(0), default=0)
     r.add_argument("--probes", type=_int_at_least(1), default=None, help="number of probes (default: the problem's)")
     r.add_argument("--robot", choices=("planar", "ur5"), default=None)
@@ -325,12 +418,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
     r.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
                    help="figure path (.png/.svg; no suffix: both)")
+    _add_dirs(r)
     r.set_defaults(func=_cmd_run)
 
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
     rp.add_argument("--trials", type=_int_at_least(1), default=10)
     rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained", "pareto"),
-                    help="default: table2, table3, energy, constrained; pareto (issue 5's study, "
+                    help="default: table2, table3, energy, constrained; pareto (the F1-vs-energy study over limits, "
                          "720 episodes) only when asked")
     rp.add_argument("--plot", default=None, metavar="PATH", help="with --section pareto: the Pareto figure")
     rp.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
@@ -351,6 +445,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="out/bench", metavar="DIR", help="output folder (default out/bench)")
     b.add_argument("--no-figures", action="store_true", help="write the tables only")
     b.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    _add_dirs(b)
     b.set_defaults(func=_cmd_bench)
 
     pl = sub.add_parser("plot", help="one figure: kernels | maps | curves | joints | pareto")
@@ -364,7 +459,15 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1)
     pl.add_argument("--results", default=None, metavar="PATH", help="results.json of a bench run (pareto)")
     pl.add_argument("--out", default="out/plots", metavar="DIR")
+    _add_dirs(pl)
     pl.set_defaults(func=_cmd_plot)
+
+    for name, func, what in (("problems", _cmd_problems, "problem files"), ("presets", _cmd_presets, "solver presets")):
+        ls = sub.add_parser(name, help=f"list the {what} found, with their descriptions")
+        ls.add_argument("--json", action="store_true", help="print a JSON list (name, description, summary, path)")
+        ls.add_argument("--paths", action="store_true", help="also print where each file was found")
+        _add_dirs(ls)
+        ls.set_defaults(func=func)
     return ap
 
 
@@ -396,7 +499,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise
     try:
         # small dense solves: one BLAS thread is faster, and results do not depend on it
-        with threadpool_limits(1):
+        from .datafiles import use_dirs
+
+        for flag in ("problems_dir", "presets_dir"):
+            for d in getattr(args, flag, ()):
+                if not Path(d).is_dir():
+                    raise UsageError(f"--{flag.replace('_', '-')}: expected a folder of .toml files, got {d!r}")
+        with threadpool_limits(1), use_dirs(getattr(args, "problems_dir", ()), getattr(args, "presets_dir", ())):
             return int(args.func(args) or 0)
     except (UsageError, ProblemError, SolverError, PlannerError) as exc:
         print(f"rasec-opt: error: {_one_line(exc)}", file=sys.stderr)

@@ -47,6 +47,7 @@ import numpy as np
 from .acquisition import StepState
 from .gp import GridGP
 from .metrics import Incision, incision_zones, soft_probability
+from .presets import Preset, load_preset
 from .problem import Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
 from .robots import rotation_deg
 from .solvers import Proposal, Solver, SolverError, make_solver
@@ -160,9 +161,15 @@ class Planner:
         "model": {"level": 0.5}, "robot": {"model": "planar"}}``; no phantom
         is needed, but then ``model.level`` must be a number or
         ``"adaptive"`` (``"fixed"`` means "the phantom's (λ+γ)/2").
-    solver : str or Solver
+    solver : str or Solver, optional
         A registered solver name (``rasec_opt.solver_names()``) or an instance
-        of a registered solver class.
+        of a registered solver class (default ``"rasec"``).
+    preset : str or Preset, optional
+        A solver preset (``solvers/NAME.toml``, a path, or a
+        :class:`~rasec_opt.presets.Preset`): its solver, options and problem
+        overrides (limits, robot, kernel), exactly as ``rasec-opt bench``
+        applies them. Give ``solver`` or ``preset``, not both; keyword
+        ``solver_options`` replace the preset's options of the same name.
     seed : int
         Seeds the start position (when ``start_mm = "random"``) and the solver.
     start_mm : (x, y), optional
@@ -204,16 +211,27 @@ class Planner:
     def __init__(
         self,
         problem: Problem | str | Path | dict,
-        solver: str | Solver = "rasec",
+        solver: str | Solver | None = None,
         seed: int = 0,
         start_mm: tuple[float, float] | None = None,
         state_path: str | Path | None = None,
         first_probe_at_start: bool = True,
         state_fsync: bool = True,
         blas_threads: int | None = 1,
+        preset: str | Path | Preset | None = None,
         **solver_options: Any,
     ):
         self.problem = _coerce_problem(problem)
+        self.preset = None
+        if preset is not None:
+            if solver is not None:
+                raise PlannerError(f"solver, preset: give one of them, got solver={solver!r} and preset={preset!r}")
+            pr = preset if isinstance(preset, Preset) else load_preset(preset)
+            self.problem = pr.apply(self.problem)
+            solver, solver_options = pr.solver, {**pr.options, **solver_options}
+            self.preset = pr.name
+        elif solver is None:
+            solver = "rasec"
         if blas_threads is not None and (isinstance(blas_threads, bool) or not isinstance(blas_threads, int)
                                          or blas_threads < 1):
             raise PlannerError(f"blas_threads: expected a positive integer or None, got {blas_threads!r}")

@@ -34,8 +34,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .datafiles import data_files, find_data_file, shipped_dir
 from .kernels import kernel_from_spec
-from .problem import Problem, ProblemError, find_toml
+from .problem import Problem, ProblemError
 from .solvers import SolverError, make_solver, solver_names
 
 __all__ = [
@@ -49,7 +50,7 @@ __all__ = [
     "preset_paths",
 ]
 
-PRESETS_DIR = Path(__file__).resolve().parent.parent / "solvers"
+PRESETS_DIR = shipped_dir("solvers")
 
 _TOP = {"solver", "description", "slow", "order", "options", "problem"}
 _PROBLEM = {"max_step_mm", "max_base_rotation_deg", "robot", "kernel", "kernel_params"}
@@ -106,13 +107,16 @@ class Preset:
 
 # ------------------------------------------------------------------ loading
 def preset_paths(directory: Path | None = None) -> list[Path]:
-    """Every ``*.toml`` under ``solvers/`` (sorted by name)."""
-    return sorted((directory or PRESETS_DIR).glob("*.toml"))
+    """Every preset file (sorted by name): the user's folders, ``./solvers/``, the shipped ones.
+
+    With ``directory``, only the files in that folder. See :mod:`rasec_opt.datafiles`.
+    """
+    return data_files("solvers", directory)
 
 
 def resolve_preset_path(name_or_path: str | Path) -> Path:
     # only a .toml path counts as a path: a bare name is looked up in the preset folders
-    path = find_toml(name_or_path, PRESETS_DIR, as_path=Path(name_or_path).suffix == ".toml")
+    path = find_data_file(name_or_path, "solvers", as_path=Path(name_or_path).suffix == ".toml")
     if path is None:
         known = ", ".join(q.stem for q in preset_paths())
         raise PresetError(f"{name_or_path}: no such solver preset (known presets: {known})")

@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from .datafiles import data_files, find_data_file, shipped_dir
 from .kernels import Kernel, kernel_from_spec
 from .phantoms import Phantom, Polygon, Rect, random_rings
 from .robots import PlanarRobot, Robot
@@ -64,7 +65,7 @@ __all__ = [
     "problem_to_dict",
 ]
 
-PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
+PROBLEMS_DIR = shipped_dir("problems")
 MAX_GRID_POINTS = 1_000_000
 
 
@@ -227,24 +228,24 @@ def _ur5(size_mm, spacing_mm, tissue_center_m, tcp_offset_m):
 
 # ------------------------------------------------------------------ loading
 def problem_paths(directory: Path | None = None) -> list[Path]:
-    """Every ``*.toml`` under ``problems/`` (sorted)."""
-    return sorted((directory or PROBLEMS_DIR).glob("*.toml"))
+    """Every problem file (sorted by name): the user's folders, ``./problems/``, the shipped ones.
+
+    With ``directory``, only the files in that folder. See :mod:`rasec_opt.datafiles`.
+    """
+    return data_files("problems", directory)
 
 
-def find_toml(name_or_path: str | Path, folder: Path, as_path: bool = True) -> Path | None:
-    """A TOML file by path (when ``as_path``), or by name in ``./<folder name>/`` then in ``folder``."""
-    p = Path(name_or_path)
-    if as_path and p.is_file():
-        return p
-    for base in (Path.cwd() / folder.name, folder):
-        cand = base / (p.name if p.suffix == ".toml" else p.name + ".toml")
-        if cand.is_file():
-            return cand
-    return None
+def find_toml(name_or_path: str | Path, folder: str | Path = "problems", as_path: bool = True) -> Path | None:
+    """A TOML file by path (when ``as_path``), or by name in the search folders of ``folder``.
+
+    ``folder`` is ``"problems"`` or ``"solvers"`` (or a folder of that name).
+    """
+    return find_data_file(name_or_path, Path(folder).name, as_path=as_path)  # type: ignore[arg-type]
 
 
 def resolve_problem_path(name_or_path: str | Path) -> Path:
-    path = find_toml(name_or_path, PROBLEMS_DIR)
+    """The problem file for a name or path; :class:`ProblemError` listing the known names if none."""
+    path = find_data_file(name_or_path, "problems")
     if path is None:
         known = ", ".join(q.stem for q in problem_paths())
         raise ProblemError(f"{name_or_path}: no such problem file (known problems: {known})")

@@ -77,6 +77,7 @@ def register(name: str) -> Callable[[type], type]:
 
 
 def solver_names() -> list[str]:
+    """The registered solver names, sorted (what ``solver=`` and presets accept)."""
     return sorted(_REGISTRY)
 
 

@@ -1,0 +1,127 @@
+"""A preset means the same thing in Planner, `run` and `bench`; the listings show every file."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from rasec_opt import Planner, PlannerError, load_problem
+from rasec_opt.bench import run_bench
+from rasec_opt.cli import main
+from rasec_opt.datafiles import use_dirs
+from rasec_opt.presets import PresetError, load_preset, preset_paths
+from rasec_opt.problem import problem_paths
+
+
+def invoke(argv, capsys) -> tuple[int, str, str]:
+    try:
+        code = main(argv)
+    except SystemExit as e:
+        code = e.code
+    out = capsys.readouterr()
+    return code, out.out, out.err.strip()
+
+
+@pytest.mark.parametrize("name", ["grid_exact_hybrid", "lattice_energy", "casadi_joint"])
+def test_planner_preset_is_the_presets_solver_options_and_overrides(name):
+    base = load_problem("paper_two_rings")
+    pr = load_preset(name)
+    p = Planner(base, preset=name)
+    want = pr.apply(base)
+    assert (p.solver_name, p.solver_options, p.preset) == (pr.solver, pr.options, name)
+    for key in ("max_step_mm", "max_base_rotation_deg", "robot_model", "kernel_name", "kernel_params"):
+        assert getattr(p.problem, key) == getattr(want, key), key
+    # a keyword option replaces the preset's option of that name, the others stay
+    key = next(iter(pr.options), None)
+    if key is not None:
+        q = Planner(base, preset=pr, **{key: pr.options[key]})
+        assert q.solver_options == pr.options
+
+
+def test_planner_preset_runs_the_same_probes_as_the_solver_by_hand():
+    base = load_problem("paper_two_rings")
+    pr = load_preset("grid_exact_hybrid")
+    a = Planner(base, preset="grid_exact_hybrid", seed=3)
+    b = Planner(pr.apply(base), pr.solver, seed=3, **pr.options)
+    for _ in range(6):
+        pa, pb = a.ask(), b.ask()
+        assert np.array_equal(pa.point_mm, pb.point_mm)
+        a.tell(pa.point_mm, 0.3)
+        b.tell(pb.point_mm, 0.3)
+
+
+def test_planner_refuses_solver_and_preset_together_and_unknown_presets():
+    with pytest.raises(PlannerError, match="solver, preset: give one of them"):
+        Planner("paper_two_rings", "rasec", preset="lattice")
+    with pytest.raises(PresetError, match="nope: no such solver preset"):
+        Planner("paper_two_rings", preset="nope")
+
+
+@pytest.mark.parametrize("preset", ["grid_exact", "bands_energy"])
+def test_run_preset_gives_the_bench_numbers(preset, tmp_path, capsys):
+    out = tmp_path / "run.json"
+    code, _, err = invoke(["run", "paper_two_rings", "--preset", preset, "--probes", "12", "--seed", "1",
+                           "--json", str(out)], capsys)
+    assert code == 0, err
+    got = json.loads(out.read_text())
+    (row,) = [e for e in run_bench(["paper_two_rings"], [preset], trials=2, iterations=12).episodes if e["seed"] == 1]
+    assert got["solver"] == load_preset(preset).solver
+    for key in ("f1", "precision", "recall", "travel_mm", "rotation_deg"):
+        assert got[key] == pytest.approx(row[key], abs=1e-12), key
+    assert got["max_step_mm"] == load_preset(preset).problem.get("max_step_mm")
+
+
+def test_run_flags_override_the_preset(tmp_path, capsys):
+    out = tmp_path / "run.json"
+    code, _, err = invoke(["run", "paper_two_rings", "--preset", "grid_exact", "--max-step-mm", "4", "--probes", "8",
+                           "-o", "theta=0.2", "--json", str(out)], capsys)
+    assert code == 0, err
+    got = json.loads(out.read_text())
+    assert got["max_step_mm"] == 4.0 and got["solver_options"]["theta"] == 0.2
+    assert max(np.hypot(*np.diff(np.array(got["probes"])[:, :2], axis=0).T)) <= 4.0 + 1e-9
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["run", "paper_two_rings", "--preset", "nope"], "nope: no such solver preset (known presets: "),
+    (["run", "paper_two_rings", "--preset", "lattice", "--solver", "rasec"], "--solver, --preset: give one of them"),
+    (["run", "paper_two_rings", "--solver", "nope"], "argument --solver: invalid choice: 'nope'"),
+    (["problems", "--problems-dir", "/no/such/folder"], "--problems-dir: expected a folder of .toml files"),
+    (["presets", "--presets-dir", "/no/such/folder"], "--presets-dir: expected a folder of .toml files"),
+])
+def test_preset_and_folder_mistakes_are_one_line_exit_2(argv, text, capsys):
+    code, _, err = invoke(argv, capsys)
+    assert code == 2 and len(err.splitlines()) == 1 and text in err, err
+
+
+@pytest.mark.parametrize("kind, paths", [("problems", problem_paths), ("presets", preset_paths)])
+def test_listings_show_every_file_with_its_description(kind, paths, capsys):
+    code, out, err = invoke([kind, "--json"], capsys)
+    assert code == 0, err
+    rows = json.loads(out)
+    assert [r["name"] for r in rows] == [p.stem for p in paths()]
+    import tomllib
+
+    for r in rows:
+        desc = tomllib.loads(open(r["path"], encoding="utf-8").read()).get("description", "")
+        assert r["description"] == desc
+    code, out, _ = invoke([kind], capsys)
+    assert code == 0 and all(r["name"] in out for r in rows)
+
+
+def test_a_users_folder_comes_first_and_adds_names(tmp_path, capsys, monkeypatch):
+    mine = tmp_path / "problems"
+    mine.mkdir()
+    text = (problem_paths()[0]).read_text()
+    (mine / "paper_two_rings.toml").write_text(text.replace("n_probes = 60", "n_probes = 7")
+                                               if "n_probes = 60" in text else "n_probes = 7\n" + text)
+    (mine / "extra.toml").write_text(text)
+    with use_dirs(problems=[mine]):
+        assert load_problem("paper_two_rings").n_probes == 7
+        assert load_problem("extra").source == str(mine / "extra.toml")
+    assert load_problem("paper_two_rings").n_probes == 60  # the folder is gone with the block
+    monkeypatch.setenv("RASEC_OPT_PATH", str(tmp_path))
+    code, out, _ = invoke(["problems", "--json"], capsys)
+    rows = {r["name"]: r["path"] for r in json.loads(out)}
+    assert rows["paper_two_rings"] == str(mine / "paper_two_rings.toml") and "extra" in rows
