@@ -45,7 +45,7 @@ import numpy as np
 
 from ..acquisition import StepState, minus_energy
 from ..numerics import sqdist
-from .base import Proposal, Solver, register
+from .base import Proposal, Solver, register, stay_proposal
 from .grid_exact import candidate_pool
 from .kit import EnergyOptions, option
 
@@ -128,6 +128,8 @@ class Edge(Solver):
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         _, fresh, fallback = candidate_pool(s)
+        if fallback == "stay":
+            return stay_proposal(s, time_ms=1e3 * (time.perf_counter() - t0))
         value, kind = self.values(s)
         v = value[fresh]
         top = float(v.max())
@@ -144,8 +146,8 @@ class Edge(Solver):
                 "time_ms": 1e3 * (time.perf_counter() - t0),
                 "kind": "bisect" if kind[i] else "explore",
                 "value_mm": float(value[i]),
-                "fallback": fallback,
             },
+            fallback=fallback,
         )
 
 
