@@ -64,6 +64,7 @@ def run_episode(
     n_probes: int | None = None,
     solver_options: dict[str, Any] | None = None,
     record_every_step: bool = True,
+    planner_options: dict[str, Any] | None = None,
 ) -> EpisodeResult:
     """Run one seeded episode of ``n_probes`` (default: the problem's) probes.
 
@@ -73,10 +74,11 @@ def run_episode(
     if problem.phantom is None:
         raise ProblemError(f"{problem.source}: phantom: missing; an episode needs a phantom (the truth)")
     T = int(n_probes or problem.n_probes)
-    planner = Planner(problem, solver, seed=seed, **(solver_options or {}))
+    planner = Planner(problem, solver, seed=seed, **(planner_options or {}), **(solver_options or {}))
     noise_seed = np.random.SeedSequence([int(seed), 7919]).generate_state(1)[0]
     probe = Probe(problem.phantom, problem.noise_std, seed=int(noise_seed),
-                  grid_lookup=(problem.workspace, problem.grid_softness))
+                  grid_lookup=(problem.workspace, problem.grid_softness),
+                  outlier_rate=problem.outlier_rate, outlier_kind=problem.outlier_kind)
     truth = problem.truth_mask
     interior = problem.interior_mask
     P = np.zeros(T); R = np.zeros(T); F = np.zeros(T); FI = np.zeros(T)

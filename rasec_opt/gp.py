@@ -234,6 +234,10 @@ class GridGP:
         for x, v in zip(X, y):
             self.add(x, v)
 
+    def reset_data(self, X: np.ndarray, y: np.ndarray) -> None:
+        """Condition on exactly these probes (m x 2, mm) and values (m,), from scratch."""
+        self._refit_with(np.asarray(X, dtype=float).reshape(-1, 2).copy(), np.asarray(y, dtype=float).copy())
+
     def refit(self) -> None:
         """Recompute everything from the stored probes (a dense check of the updates)."""
         self._refit_with(self.X.copy(), self.y.copy())

@@ -14,7 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Phantom", "Polygon", "Probe", "Rect", "random_rings"]
+__all__ = ["OUTLIER_KINDS", "Phantom", "Polygon", "Probe", "Rect", "random_rings"]
+
+#: how a simulated bad contact reads (see :class:`Probe`)
+OUTLIER_KINDS = ("uniform", "zero", "stuck", "spike", "mixed")
 
 #: points within this distance (mm) of a region's edge count as on the boundary
 BOUNDARY_TOL_MM = 1e-9
@@ -105,17 +108,41 @@ class Phantom:
 
 @dataclass
 class Probe:
-    """Simulated tactile probe: y = S(x) + ε, ε ~ N(0, noise_std²), seeded."""
+    """Simulated tactile probe: y = S(x) + ε, ε ~ N(0, noise_std²), seeded.
+
+    Bad contacts (a slip, a lost contact): each reading is, independently with
+    probability ``outlier_rate``, replaced by an outlier of ``outlier_kind``
+    (λ, γ the phantom's readings, C = |λ − γ|):
+
+    - ``"uniform"``: a value drawn uniformly in [min(λ, γ), max(λ, γ)];
+    - ``"zero"``: 0 (the contact was lost);
+    - ``"stuck"``: the previous reading again (the first reading is clean);
+    - ``"spike"``: the clean reading ± U(2, 6)·C, either sign;
+    - ``"mixed"``: one of the four above, drawn uniformly for each outlier.
+
+    The outliers have their own random stream (from ``seed``), so the noise
+    of the clean readings is the same with and without them.
+    """
 
     phantom: Phantom
     noise_std: float = 0.0
     seed: int | None = 0
     #: optional (workspace, softness on its grid (N,)) to look grid points up fast
     grid_lookup: tuple[object, np.ndarray] | None = None
+    outlier_rate: float = 0.0
+    outlier_kind: str = "uniform"
     _rng: np.random.Generator = field(init=False, repr=False)
 
     def __post_init__(self):
         self._rng = np.random.default_rng(self.seed)
+        if not 0.0 <= self.outlier_rate < 1.0:
+            raise ValueError(f"outlier_rate: expected a number in [0, 1), got {self.outlier_rate}")
+        if self.outlier_kind not in OUTLIER_KINDS:
+            raise ValueError(f"outlier_kind: expected one of {list(OUTLIER_KINDS)}, got {self.outlier_kind!r}")
+        self._out_rng = np.random.default_rng(np.random.SeedSequence([0 if self.seed is None else int(self.seed), 1871]))
+        self._last: float | None = None
+        #: True for each reading that was replaced by an outlier (for benchmarks)
+        self.outliers: list[bool] = []
 
     def __call__(self, point_mm) -> float:
         p = np.asarray(point_mm, dtype=float).reshape(2)
@@ -130,7 +157,27 @@ class Probe:
             s = float(self.phantom.softness(p[None, :])[0])
         if self.noise_std > 0:
             s += float(self._rng.normal(0.0, self.noise_std))
+        bad = self.outlier_rate > 0 and float(self._out_rng.random()) < self.outlier_rate
+        if bad:
+            s = self._outlier(s)
+        self.outliers.append(bad)
+        self._last = s
         return s
+
+    def _outlier(self, clean: float) -> float:
+        rng = self._out_rng
+        lam, gam = self.phantom.softness_inside, self.phantom.softness_outside
+        kind = self.outlier_kind
+        if kind == "mixed":
+            kind = OUTLIER_KINDS[int(rng.integers(4))]
+        if kind == "uniform":
+            return float(rng.uniform(min(lam, gam), max(lam, gam)))
+        if kind == "zero":
+            return 0.0
+        if kind == "stuck":
+            return clean if self._last is None else self._last
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        return clean + sign * float(rng.uniform(2.0, 6.0)) * abs(lam - gam)
 
 
 def random_rings(

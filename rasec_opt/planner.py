@@ -57,6 +57,7 @@ from .gp import GridGP
 from .metrics import Incision, incision_zones, soft_probability
 from .problem import SOFT_WHEN, Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
 from .robots import rotation_deg
+from .screen import OUTLIER_MODES, Screen, half_contrast
 from .solvers import Proposal, Solver, SolverError, make_solver
 
 __all__ = ["STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]
@@ -180,6 +181,11 @@ class Planner:
     state_path : path, optional
         Keep the state in this JSON file: written at construction and before
         every ``tell`` takes effect (atomically). Resume with :meth:`load`.
+    outliers : "reprobe", "off" or None
+        Outlier screening (overrides the problem's ``model.outliers``; see
+        :mod:`rasec_opt.screen`): ``"reprobe"`` re-probes (stay move) a
+        reading that contradicts the map and leaves out of the map single
+        readings their neighbours contradict; ``"off"`` uses every reading.
     soft_when : "high", "low" or None
         The sensor's polarity (overrides the problem's ``model.soft_when``):
         ``"high"`` when soft tissue reads high (softness), ``"low"`` when it
@@ -226,9 +232,15 @@ class Planner:
         state_fsync: bool = True,
         blas_threads: int | None = 1,
         soft_when: str | None = None,
+        outliers: str | None = None,
         **solver_options: Any,
     ):
         self.problem = _coerce_problem(problem)
+        if outliers is not None and outliers != self.problem.outliers:
+            if outliers not in OUTLIER_MODES:
+                raise PlannerError(f"outliers: expected one of {list(OUTLIER_MODES)}, got {outliers!r}")
+            self.problem = self.problem.with_overrides(outliers=outliers)
+        self.screen = Screen() if self.problem.outliers == "reprobe" else None
         if soft_when is not None:
             if soft_when not in SOFT_WHEN:
                 raise PlannerError(f"soft_when: expected 'high' or 'low', got {soft_when!r}")
@@ -285,6 +297,12 @@ class Planner:
         self.travel_mm = 0.0
         self.rotation_deg = 0.0
         self._pending: Proposal | None = None
+        self._obs_x: list[np.ndarray] = []   # every told point, and its reading in softness orientation
+        self._obs_v: list[float] = []
+        self._status: list[str] = []         # map | suspect | rejected | alone (see _screen_tell)
+        self._confirmed: list[bool] = []     # re-probed and agreed: never left out
+        self._suspect: list[int] = []        # readings of the point being re-probed
+        self._suspect_why = ""
         self._asks = 0               # ask() calls since the last tell
         self._asks_per_probe: list[int] = []
         self.first_probe_at_start = bool(first_probe_at_start)
@@ -394,7 +412,9 @@ class Planner:
         stateful solver's stream advances; a resumed session replays it).
         """
         t0 = time.perf_counter()
-        if self.n == 0 and self.first_probe_at_start:
+        if self._suspect:
+            prop = self._reprobe_proposal()
+        elif self.n == 0 and self.first_probe_at_start:
             prop = self._start_proposal()
         else:
             with _blas_threads(self.blas_threads):
@@ -420,6 +440,12 @@ class Planner:
         return Proposal(self.start_mm.copy(), i, 0.0, True,
                         joints_deg=None if self._joints is None else self._joints.copy(),
                         diagnostics={"initial": True})
+
+    def _reprobe_proposal(self) -> Proposal:
+        """The stay move: probe the suspect reading's point again (no travel, no rotation)."""
+        return Proposal(self._pos.copy(), self._grid_index(self._pos), 0.0, True,
+                        joints_deg=None if self._joints is None else self._joints.copy(),
+                        diagnostics={"reprobe": True, "reason": self._suspect_why})
 
     def _grid_index(self, x: np.ndarray) -> int | None:
         """The grid index of ``x`` if it is a grid point, else None."""
@@ -470,7 +496,11 @@ class Planner:
             self._write(self.state_path, self.to_dict(extra_probe=(x, v)))
         try:
             with _blas_threads(self.blas_threads):
-                self.gp.add(x, self._sign * v)  # raises GPNumericalError before changing the GP
+                if self.screen is None:
+                    self.gp.add(x, self._sign * v)  # raises GPNumericalError before changing the GP
+                    screened = ""
+                else:
+                    screened = self._screen_tell(x, self._sign * v)
         except Exception:
             if self.state_path is not None:
                 self._write(self.state_path, self.to_dict())
@@ -483,6 +513,8 @@ class Planner:
             info = {k: _jsonable(v_) for k, v_ in prop.diagnostics.items()}
             info["objective"] = float(prop.objective)
             info["proposed_mm"] = [float(a) for a in prop.point_mm]
+        if screened:
+            info["screen"] = screened
         self.steps.append(
             Step([float(x[0]), float(x[1])], v, d, rot, b, h,
                  None if joints is None else [float(a) for a in joints], info)
@@ -496,6 +528,106 @@ class Planner:
         if i is not None:
             self._probed[i] = True
         self._pending = None
+
+    # ------------------------------------------------------------ screening
+    @property
+    def left_out(self) -> np.ndarray:
+        """Indices of the told readings the map does not use now (see the ``outliers`` option)."""
+        return np.flatnonzero([st != "map" for st in self._status])
+
+    def _rebuild_map(self) -> None:
+        use = np.asarray([st == "map" for st in self._status], dtype=bool)
+        X = np.asarray(self._obs_x, dtype=float).reshape(-1, 2)[use]
+        self.gp.reset_data(X, np.asarray(self._obs_v, dtype=float)[use])
+
+    def _screen_tell(self, x: np.ndarray, v: float) -> str:
+        """Screen one reading (softness orientation) into the map; returns the verdict ('' if plain).
+
+        Status of each reading: "map" (used), "suspect" (waiting for its
+        re-probe), "rejected" (outvoted by its re-probes), "alone" (left out:
+        its neighbours contradict it; may be taken back).
+        """
+        sc = self.screen
+        h = self._level()
+        self._sync_prior(h)
+        i = len(self._obs_v)
+        verdict, new_status = "", "map"
+        add: list[int] = []
+        confirmed = False
+        group = self._suspect
+        if group and np.array_equal(x, self._obs_x[group[0]]):
+            vals = [self._obs_v[j] for j in group] + [v]
+            use = sc.resolve(vals, h, half_contrast(self.gp.y, h), sc.suspect(self.gp, x, v, h) is None)
+            if use is None:
+                verdict, new_status = "reprobe: disagrees, probe again", "suspect"
+                group = group + [i]
+            else:
+                add = [j for j, u in zip(group + [i], use) if u]
+                confirmed = len(add) >= 2
+                verdict = f"reprobe: {len(add)} of {len(use)} readings used"
+                new_status = "map" if i in add else "rejected"
+                for j, u in zip(group, use):
+                    self._status[j] = "map" if u else "rejected"
+                group = []
+        else:
+            add = list(group)  # the re-probe was not made: use the suspect reading after all
+            for j in group:
+                self._status[j] = "map"
+            why = sc.suspect(self.gp, x, v, h)
+            if why:
+                verdict, new_status, self._suspect_why = f"suspect: {why}", "suspect", why
+                group = [i]
+            else:
+                add.append(i)
+                group = []
+        for j in add:
+            xj, vj = (x, v) if j == i else (self._obs_x[j], self._obs_v[j])
+            self.gp.add(xj, vj)
+        self._obs_x.append(x.copy())
+        self._obs_v.append(float(v))
+        self._status.append(new_status)
+        self._confirmed.append(False)
+        for j in add:
+            self._confirmed[j] = confirmed
+        self._suspect = group
+        if add:
+            self._recheck()
+        return verdict
+
+    def _flush_suspect(self) -> None:
+        """Use a suspect reading whose re-probe will not come (the end of a recorded session)."""
+        if self._suspect:
+            for j in self._suspect:
+                self._status[j] = "map"
+                self.gp.add(self._obs_x[j], self._obs_v[j])
+            self._suspect = []
+            self._recheck()
+
+    def _recheck(self) -> None:
+        """Leave out single readings their neighbours contradict; take back those no longer contradicted."""
+        sc = self.screen
+        alone = [j for j, st in enumerate(self._status) if st == "alone"]
+        h = self._level()
+        self._sync_prior(h)
+        c = half_contrast(self.gp.y, h)
+        if alone and c > 0:
+            mu, sd = self.gp.predict(np.asarray([self._obs_x[j] for j in alone]))
+            back = [j for j, m, d in zip(alone, mu, sd)
+                    if not ((self._obs_v[j] - h) * (m - h) < 0 and abs(m - h) >= sc.loo_confident * c
+                            and d <= sc.loo_sigma * np.sqrt(self.gp.k0))]
+            for j in back:
+                self._status[j] = "map"
+            if back:
+                self._rebuild_map()
+        for _ in range(3):
+            idx = np.flatnonzero([st == "map" for st in self._status])
+            h = self._level()
+            self._sync_prior(h)
+            bad = sc.loo_outliers(self.gp, h, np.asarray(self._confirmed, dtype=bool)[idx])
+            if not len(bad):
+                break
+            self._status[int(idx[bad[0]])] = "alone"
+            self._rebuild_map()
 
     def region_mean(self) -> tuple[np.ndarray, float]:
         """The map the region is read from (N,) and the level h, in the sensor's units.
@@ -635,6 +767,47 @@ class Planner:
         return planner
 
     @classmethod
+    def from_readings(cls, problem: Problem | str | Path | dict, readings: Any, solver: str | Solver = "rasec",
+                      soft_when: str | None = None, **kwargs: Any) -> Planner:
+        """A planner told a recorded session's probes (no asks), for its map and incision.
+
+        ``readings``: a CSV path (format in :mod:`rasec_opt.readings`), a
+        :class:`~rasec_opt.readings.Readings`, or an (n x 3) array of x_mm,
+        y_mm, value rows in the order probed. The probe starts at the first
+        reading. ``solver`` picks the estimator: its own map when it keeps one
+        (``lattice``, ``bands``), else the GP mean. Other keyword arguments go
+        to :class:`Planner`. A bad row raises :class:`PlannerError` naming its
+        line (CSV) or row index (array).
+        """
+        from .readings import Readings, ReadingsError, read_readings
+
+        if isinstance(readings, (str, Path)):
+            try:
+                readings = read_readings(readings)
+            except ReadingsError as exc:
+                raise PlannerError(str(exc)) from None
+        if isinstance(readings, Readings):
+            pts, vals = readings.points_mm, readings.values
+            where = [f"{readings.source}: line {i}" for i in readings.lines]
+        else:
+            a = _real_array(readings, "readings", "an (n x 3) array of x_mm, y_mm, value")
+            if a.ndim != 2 or a.shape[1] != 3 or not len(a):
+                raise PlannerError(f"readings: expected an (n x 3) array of x_mm, y_mm, value, got shape {a.shape}")
+            pts, vals = a[:, :2], a[:, 2]
+            where = [f"readings[{i}]" for i in range(len(a))]
+        if not len(pts):
+            raise PlannerError("readings: no probes")
+        planner = cls(problem, solver, soft_when=soft_when, start_mm=_start_or_raise(pts[0], where[0], problem),
+                      **kwargs)
+        for x, v, w in zip(pts, vals, where):
+            try:
+                planner.tell(x, v)
+            except PlannerError as exc:
+                raise PlannerError(f"{w}: {str(exc).removeprefix('tell: ')}") from None
+        planner._flush_suspect()
+        return planner
+
+    @classmethod
     def from_dict(cls, d: Any, source: str = "<state>", state_fsync: bool = True,
                   blas_threads: int | None = 1) -> Planner:
         """Rebuild a planner from :meth:`to_dict` data (validated; errors name ``source`` and the key)."""
@@ -689,6 +862,16 @@ class Planner:
             except PlannerError as exc:
                 raise PlannerError(f"{path}: probes[{i}]: {exc}") from None
         return planner
+
+
+def _start_or_raise(x: np.ndarray, where: str, problem: Any) -> tuple[float, float]:
+    """The first reading's point as the start, or the one-line error that names its row."""
+    p = _coerce_problem(problem)
+    if not (np.all(np.isfinite(x)) and p.workspace.contains(np.asarray(x, dtype=float), tol_mm=1e-6)[0]):
+        hx, hy = (s / 2 for s in p.workspace.size_mm)
+        raise PlannerError(f"{where}: point_mm: {np.asarray(x).tolist()} mm is outside the workspace "
+                           f"(|x| <= {hx:g}, |y| <= {hy:g} mm)")
+    return float(x[0]), float(x[1])
 
 
 def _jsonable(v: Any) -> Any:

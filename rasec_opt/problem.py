@@ -13,6 +13,8 @@ A problem file (``problems/*.toml``) looks like::
     softness_inside = 1.0        # λ
     softness_outside = 0.0       # γ
     noise_std = 0.0
+    outlier_rate = 0.0           # fraction of readings replaced by outliers (see phantoms.Probe)
+    outlier_kind = "uniform"     # uniform | zero | stuck | spike | mixed
     regions = [
       { shape = "rect", center_mm = [0, -12], size_mm = [30, 10] },
       { shape = "rect", center_mm = [0, 12], size_mm = [30, 10], angle_deg = 0 },
@@ -25,6 +27,7 @@ A problem file (``problems/*.toml``) looks like::
     prior_mean = "level"         # "level" or a number
     level = "fixed"              # "fixed" ((λ+γ)/2), "adaptive" (mid-range of data) or a number
     soft_when = "high"           # "high": soft tissue reads high (softness); "low": it reads low (hardness)
+    outliers = "reprobe"         # "reprobe": screen readings (re-probe suspects, leave out lone ones); "off"
 
     [robot]
     model = "planar"             # planar | ur5
@@ -51,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from .kernels import Kernel, kernel_from_spec
-from .phantoms import Phantom, Polygon, Rect, random_rings
+from .phantoms import OUTLIER_KINDS, Phantom, Polygon, Rect, random_rings
 from .robots import PlanarRobot, Robot
 
 __all__ = [
@@ -133,6 +136,8 @@ class Problem:
     workspace: Workspace = field(default_factory=Workspace)
     phantom: Phantom | None = None
     noise_std: float = 0.0
+    outlier_rate: float = 0.0
+    outlier_kind: str = "uniform"
     n_probes: int = 60
     kernel_name: str = "SE-OU"
     kernel_params: dict[str, Any] = field(default_factory=dict)
@@ -140,6 +145,7 @@ class Problem:
     prior_mean: float | str = "level"
     level: float | str = "fixed"
     soft_when: str = "high"
+    outliers: str = "reprobe"
     robot_model: str = "planar"
     base_mm: tuple[float, float] = (0.0, -50.0)
     start_mm: tuple[float, float] | str = "random"
@@ -272,8 +278,9 @@ def load_problem(name_or_path: str | Path) -> Problem:
 _TOP = {"name", "description", "n_probes", "workspace", "phantom", "model", "robot", "constraints"}
 _SECTIONS = {
     "workspace": {"size_mm", "spacing_mm"},
-    "phantom": {"softness_inside", "softness_outside", "noise_std", "regions", "random"},
-    "model": {"kernel", "params", "noise_std", "prior_mean", "level", "soft_when"},
+    "phantom": {"softness_inside", "softness_outside", "noise_std", "regions", "random", "outlier_rate",
+                "outlier_kind"},
+    "model": {"kernel", "params", "noise_std", "prior_mean", "level", "soft_when", "outliers"},
     "robot": {"model", "base_mm", "start_mm", "tissue_center_m", "tcp_offset_m"},
     "constraints": {"max_step_mm", "max_base_rotation_deg"},
 }
@@ -369,6 +376,7 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
                            f"{MAX_GRID_POINTS} (a coarser spacing_mm or a smaller size_mm)")
     phantom = None
     noise_std = 0.0
+    outlier_rate, outlier_kind = 0.0, "uniform"
     random_layout = None
     soft_when = data.get("model", {}).get("soft_when", "high")
     if soft_when not in SOFT_WHEN:
@@ -384,6 +392,8 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
             raise ProblemError(f"{P}.softness_inside: expected {side} softness_outside ({gam}) with "
                                f"model.soft_when = {soft_when!r}, got {lam}")
         noise_std = float(_num(ph, "noise_std", P, default=0.0, nonneg=True))
+        outlier_rate = float(_num(ph, "outlier_rate", P, default=0.0, nonneg=True))
+        outlier_kind = ph.get("outlier_kind", "uniform")
         if "random" in ph:
             rnd = ph["random"]
             _check_keys(rnd, _RANDOM, f"{P}.random")
@@ -443,6 +453,8 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
         workspace=ws,
         phantom=phantom,
         noise_std=noise_std,
+        outlier_rate=outlier_rate,
+        outlier_kind=outlier_kind,
         n_probes=n_probes,
         kernel_name=kname,
         kernel_params=dict(kparams),
@@ -450,6 +462,7 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
         prior_mean=prior_mean,
         level=level,
         soft_when=soft_when,
+        outliers=m.get("outliers", "reprobe"),
         robot_model=robot_model,
         base_mm=_pair(r, "base_mm", R, default=(0.0, -50.0)),
         start_mm="random" if r.get("start_mm", "random") == "random" else _pair(r, "start_mm", R),
@@ -494,6 +507,13 @@ def _validate(p: Problem) -> None:
         raise ProblemError(f"{src}: robot.model: expected 'planar' or 'ur5', got {p.robot_model!r}")
     if p.n_probes < 1:
         raise ProblemError(f"{src}: n_probes: expected a positive integer, got {p.n_probes}")
+    if not 0.0 <= p.outlier_rate < 1.0:
+        raise ProblemError(f"{src}: phantom.outlier_rate: expected a number in [0, 1), got {p.outlier_rate}")
+    if p.outlier_kind not in OUTLIER_KINDS:
+        raise ProblemError(f"{src}: phantom.outlier_kind: expected one of {list(OUTLIER_KINDS)}, "
+                           f"got {p.outlier_kind!r}")
+    if p.outliers not in ("reprobe", "off"):
+        raise ProblemError(f"{src}: model.outliers: expected 'reprobe' or 'off', got {p.outliers!r}")
     if p.soft_when not in SOFT_WHEN:
         raise ProblemError(f"{src}: model.soft_when: expected 'high' or 'low', got {p.soft_when!r}")
     if p.phantom is not None:
@@ -517,6 +537,7 @@ def problem_to_dict(p: Problem) -> dict[str, Any]:
             "prior_mean": p.prior_mean,
             "level": p.level,
             "soft_when": p.soft_when,
+            "outliers": p.outliers,
         },
         "robot": {
             "model": p.robot_model,
@@ -538,6 +559,8 @@ def problem_to_dict(p: Problem) -> dict[str, Any]:
             "softness_inside": p.phantom.softness_inside,
             "softness_outside": p.phantom.softness_outside,
             "noise_std": p.noise_std,
+            "outlier_rate": p.outlier_rate,
+            "outlier_kind": p.outlier_kind,
             "regions": [
                 {"shape": "polygon", "vertices_mm": [list(v) for v in r.vertices_mm]}
                 for r in p.phantom.regions

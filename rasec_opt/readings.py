@@ -1,0 +1,164 @@
+"""Recorded probe readings: the CSV format read by ``rasec-opt estimate`` and
+:meth:`Planner.from_readings <rasec_opt.planner.Planner.from_readings>`.
+
+One probe per row, in the order they were made (or with a ``timestamp``
+column, sorted by it)::
+
+    x_mm,y_mm,value,timestamp
+    -12.0,3.5,0.12,0.0
+    -10.0,3.5,0.95,1.7
+
+- columns ``x_mm``, ``y_mm`` (mm, the workspace frame: origin at the patch
+  centre) and ``value`` (the sensor's reading, in its own units), in any
+  order; ``timestamp`` optional (seconds, or ISO 8601 date-times); other
+  columns are ignored. ``x``, ``y``, ``reading`` are accepted as names, and a
+  unit in the header (``x (mm)``, ``x [mm]``) is read when it is mm;
+- separator ``,``, ``;`` or a tab (detected from the header line); a UTF-8 BOM
+  is skipped; blank lines and lines starting with ``#`` are ignored;
+- a second header row holding units only (``mm,mm,kPa``) is skipped when the
+  coordinates are in mm.
+
+Every problem is refused with one line naming the file and the line: a
+missing or duplicate column, a row with too few fields, a value that is not a
+finite number (NaN, inf, a decimal comma), coordinates not in mm.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["Readings", "ReadingsError", "read_readings"]
+
+_ALIASES = {"x_mm": "x_mm", "x": "x_mm", "y_mm": "y_mm", "y": "y_mm", "value": "value", "reading": "value",
+            "timestamp": "timestamp", "time": "timestamp", "t": "timestamp", "time_s": "timestamp"}
+_UNIT = re.compile(r"^(?P<name>[^\(\[]*?)\s*[\(\[]\s*(?P<unit>[^\)\]]*?)\s*[\)\]]$")
+_LENGTH_UNITS = {"mm", "cm", "m", "um", "µm", "in", "inch"}
+
+
+class ReadingsError(ValueError):
+    """A readings file that cannot be read; the message names the file and the line."""
+
+
+@dataclass
+class Readings:
+    """Probes as recorded: ``points_mm`` (n x 2), ``values`` (n,), ``lines`` (n,) their line
+    numbers in the file (1-based), ``timestamps`` (n,) seconds or None."""
+
+    points_mm: np.ndarray
+    values: np.ndarray
+    lines: list[int]
+    timestamps: np.ndarray | None = None
+    source: str = "<readings>"
+
+
+def _column(raw: str, where: str) -> tuple[str, str | None]:
+    """Canonical column name and its unit (or None) from a header cell."""
+    cell = raw.strip().strip('"').strip()
+    unit = None
+    m = _UNIT.match(cell)
+    if m:
+        cell, unit = m.group("name").strip(), m.group("unit").strip().lower()
+    key = cell.lower().replace(" ", "_")
+    for suffix in ("_mm", "_cm", "_m"):
+        if key.endswith(suffix) and key[: -len(suffix)] in ("x", "y") and suffix != "_mm":
+            raise ReadingsError(f"{where}: column {raw.strip()!r}: coordinates must be in mm")
+    name = _ALIASES.get(key, key)
+    if unit is not None and name in ("x_mm", "y_mm") and unit != "mm":
+        raise ReadingsError(f"{where}: column {raw.strip()!r}: coordinates must be in mm, got {unit!r}")
+    return name, unit
+
+
+def _number(cell: str, what: str, where: str) -> float:
+    s = cell.strip()
+    try:
+        v = float(s)
+    except ValueError:
+        hint = " (a decimal comma? use a point)" if re.fullmatch(r"[-+]?\d+,\d+", s) else ""
+        raise ReadingsError(f"{where}: {what}: expected a number, got {s!r}{hint}") from None
+    if not math.isfinite(v):
+        raise ReadingsError(f"{where}: {what}: expected a finite number, got {s!r}")
+    return v
+
+
+def _time(cell: str, where: str) -> float:
+    s = cell.strip()
+    try:
+        v = float(s)
+    except ValueError:
+        try:
+            return datetime.fromisoformat(s).timestamp()
+        except ValueError:
+            raise ReadingsError(f"{where}: timestamp: expected seconds or an ISO 8601 date-time, got {s!r}") from None
+    if not math.isfinite(v):
+        raise ReadingsError(f"{where}: timestamp: expected a finite number, got {s!r}")
+    return v
+
+
+def read_readings(path: str | Path) -> Readings:
+    """Read a readings CSV (module docstring); raises :class:`ReadingsError` naming the line."""
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ReadingsError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    rows = [(i + 1, line) for i, line in enumerate(text.splitlines())
+            if line.strip() and not line.lstrip().startswith("#")]
+    if not rows:
+        raise ReadingsError(f"{path}: no header: expected a first row naming x_mm, y_mm, value")
+    hline, header = rows[0]
+    delim = max((";", "\t", ","), key=header.count) if any(d in header for d in ";\t,") else ","
+    where = f"{path}: line {hline}"
+    cells = next(csv.reader([header], delimiter=delim))
+    names: list[str] = []
+    units: list[str | None] = []
+    for c in cells:
+        n, u = _column(c, where)
+        if n in names:
+            raise ReadingsError(f"{where}: duplicate column {n!r}")
+        names.append(n)
+        units.append(u)
+    missing = [k for k in ("x_mm", "y_mm", "value") if k not in names]
+    if missing:
+        raise ReadingsError(f"{where}: missing column {missing[0]!r} (expected x_mm, y_mm, value[, timestamp]; "
+                            f"got {', '.join(c.strip() for c in cells)})")
+    col = {k: names.index(k) for k in ("x_mm", "y_mm", "value", "timestamp") if k in names}
+    body = rows[1:]
+    if body:  # a units row under the header
+        first = [c.strip().lower() for c in next(csv.reader([body[0][1]], delimiter=delim))]
+        xu = first[col["x_mm"]] if len(first) > col["x_mm"] else ""
+        if xu and not re.match(r"^[-+]?[\d.]", xu):
+            yu = first[col["y_mm"]] if len(first) > col["y_mm"] else ""
+            if xu.strip("()[]") in _LENGTH_UNITS and yu.strip("()[]") in _LENGTH_UNITS:
+                if xu.strip("()[]") != "mm" or yu.strip("()[]") != "mm":
+                    raise ReadingsError(f"{path}: line {body[0][0]}: units row: coordinates must be in mm, "
+                                        f"got {xu!r}, {yu!r}")
+                body = body[1:]
+    pts, vals, lines, ts = [], [], [], []
+    need = max(col.values()) + 1
+    for lineno, line in body:
+        where = f"{path}: line {lineno}"
+        f = next(csv.reader([line], delimiter=delim))
+        if len(f) < need:
+            raise ReadingsError(f"{where}: expected {len(names)} fields ({delim!r}-separated), got {len(f)}")
+        pts.append((_number(f[col["x_mm"]], "x_mm", where), _number(f[col["y_mm"]], "y_mm", where)))
+        vals.append(_number(f[col["value"]], "value", where))
+        if "timestamp" in col:
+            ts.append(_time(f[col["timestamp"]], where))
+        lines.append(lineno)
+    if not pts:
+        raise ReadingsError(f"{path}: no readings below the header")
+    P, v = np.array(pts, dtype=float), np.array(vals, dtype=float)
+    t = None
+    if ts:
+        t = np.array(ts, dtype=float)
+        order = np.argsort(t, kind="stable")
+        P, v, t = P[order], v[order], t[order]
+        lines = [lines[i] for i in order]
+    return Readings(P, v, lines, t, str(path))

@@ -1,0 +1,125 @@
+"""Outlier screening of readings: re-probe what contradicts the map, leave out what stays alone.
+
+A bad contact (a slip, a lost contact, a stuck or spiking sensor) gives a
+reading that is simply wrong. The planner screens every reading, in softness
+orientation (soft is high) against the level h and the half-contrast
+c = median |y − h| of the readings in the map (robust to up to half of them
+being wrong; it scales with the readings, so positive affine maps of the
+readings change nothing):
+
+1. *Suspect at once* — the reading is a spike (|y − h| > ``spike`` · c, or it
+   is the first reading off a flat record), or the map confidently predicted
+   the other class at that point (the GP mean is at least ``confident`` · c on
+   the other side of h, with a posterior std at most ``sigma`` · √k(0)). A
+   suspect reading is not used; the planner's next proposal is a *re-probe*:
+   the stay move, the probe pressed again at the same point (no travel, no
+   rotation: always within every hard limit). Two readings that agree (same
+   side of h, within ``agree`` · c) are both used; otherwise a third reading
+   decides (the median; the readings far from it are left out).
+2. *Left alone later* — a single reading whose leave-one-out prediction from
+   the others (exact GP formulas) confidently contradicts it (``loo_confident``,
+   ``loo_sigma``) is left out of the map, and taken back if later readings stop
+   contradicting it. A re-probed (confirmed) point is never left out.
+
+Nothing is lost: every reading is recorded and saved; only the map ignores
+the left-out ones. Only the readings and the GP are read, never a phantom.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solve_triangular
+
+from .gp import GridGP
+
+__all__ = ["OUTLIER_MODES", "Screen", "half_contrast", "loo_prediction"]
+
+#: the planner's ``outliers`` setting: screen readings ("reprobe") or take every reading as it is ("off")
+OUTLIER_MODES = ("reprobe", "off")
+
+
+def half_contrast(y: np.ndarray, h: float) -> float:
+    """Median distance of the readings from the level: about |λ − γ|/2 for clean two-class data."""
+    return float(np.median(np.abs(np.asarray(y, dtype=float) - h))) if len(y) else 0.0
+
+
+def loo_prediction(gp: GridGP) -> tuple[np.ndarray, np.ndarray]:
+    """Leave-one-out posterior mean and std (with the model noise) at every probe of ``gp``.
+
+    Exact for a GP: with K⁻¹ = (K + σ_n² I)⁻¹ and α = K⁻¹ (y − m₀),
+    μ₋ᵢ = yᵢ − αᵢ / [K⁻¹]ᵢᵢ and σ²₋ᵢ = 1 / [K⁻¹]ᵢᵢ.
+    """
+    n = gp.n
+    if n == 0:
+        return np.zeros(0), np.zeros(0)
+    Li = solve_triangular(gp.L, np.eye(n), lower=True, check_finite=False)
+    dinv = np.sum(Li * Li, axis=0)
+    alpha, _ = gp.weights()
+    return gp.y - alpha / dinv, np.sqrt(1.0 / dinv)
+
+
+@dataclass(frozen=True)
+class Screen:
+    """Thresholds of the screen (module docstring); c is the half-contrast, k(0) the prior variance."""
+
+    spike: float = 3.0
+    confident: float = 0.6
+    sigma: float = 0.5
+    agree: float = 0.6
+    loo_confident: float = 0.6
+    loo_sigma: float = 0.35
+    min_readings: int = 3
+
+    def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float) -> str | None:
+        """Why the new reading ``y`` at ``x`` should be re-probed before it is used, or None."""
+        Y = gp.y
+        if len(Y) < 2:
+            return None
+        c = half_contrast(Y, h)
+        if c <= 0:  # a flat record so far: the first different reading is checked once
+            return None if y == h else "off the record"
+        if abs(y - h) > self.spike * c:
+            return "spike"
+        if len(Y) < self.min_readings:
+            return None
+        mu, sd = gp.predict(x[None, :])
+        mu, sd = float(mu[0]), float(sd[0])
+        if (y - h) * (mu - h) < 0 and abs(mu - h) >= self.confident * c and sd <= self.sigma * np.sqrt(gp.k0):
+            return "contradicts the map"
+        return None
+
+    def resolve(self, values: list[float], h: float, c: float, plain: bool) -> list[bool] | None:
+        """Which readings of one point to use (True), or None: probe again.
+
+        ``plain``: the last reading would not have been suspect on its own.
+        Two readings that agree are both used; a plain re-probe that disagrees
+        with the suspect reading outvotes it (the map sides with it).
+        """
+        v = np.asarray(values, dtype=float)
+        tol = self.agree * max(c, 1e-12)
+        if len(v) == 2:
+            same = (v[0] - h) * (v[1] - h) >= 0 and abs(v[0] - v[1]) <= tol
+            if same:
+                return [True, True]
+            return [False, True] if plain else None
+        m = float(np.median(v))
+        use = (np.abs(v - m) <= tol) & ((v - h) * (m - h) >= 0)
+        if not use.any():
+            use = v == v[np.argmin(np.abs(v - m))]
+        return use.tolist()
+
+    def loo_outliers(self, gp: GridGP, h: float, confirmed: np.ndarray) -> np.ndarray:
+        """Indices (into gp's probes) of unconfirmed readings their neighbours confidently contradict."""
+        if gp.n < max(self.min_readings, 5):
+            return np.zeros(0, dtype=int)
+        c = half_contrast(gp.y, h)
+        if c <= 0:
+            return np.zeros(0, dtype=int)
+        mu, sd = loo_prediction(gp)
+        y = gp.y
+        bad = ((y - h) * (mu - h) < 0) & (np.abs(mu - h) >= self.loo_confident * c) \
+            & (sd <= self.loo_sigma * np.sqrt(gp.k0)) & ~confirmed
+        idx = np.flatnonzero(bad)
+        return idx[np.argsort(-np.abs(mu[idx] - h), kind="stable")]
