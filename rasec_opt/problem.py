@@ -27,7 +27,7 @@ A problem file (``problems/*.toml``) looks like::
     prior_mean = "level"         # "level" or a number
     level = "fixed"              # "fixed" ((λ+γ)/2), "adaptive" (mid-range of data) or a number
     soft_when = "high"           # "high": soft tissue reads high (softness); "low": it reads low (hardness)
-    outliers = "reprobe"         # "reprobe": screen readings (re-probe suspects, leave out lone ones); "off"
+    outliers = "off"             # "reprobe": screen readings (re-probe suspects, leave out lone ones), or "off"
 
     [robot]
     model = "planar"             # planar | ur5
@@ -54,6 +54,7 @@ from typing import Any
 import numpy as np
 
 from .kernels import Kernel, kernel_from_spec
+from .numerics import nearest_grid_index
 from .phantoms import OUTLIER_KINDS, Phantom, Polygon, Rect, random_rings
 from .robots import PlanarRobot, Robot
 
@@ -112,11 +113,9 @@ class Workspace:
         return (np.abs(P[:, 0]) <= hx) & (np.abs(P[:, 1]) <= hy)
 
     def nearest_index(self, point_mm) -> int:
+        """Grid index nearest ``point_mm`` (exact halves go to the lower index)."""
         xs, ys = self.axes
-        x, y = np.asarray(point_mm, dtype=float).reshape(2)
-        ix = int(np.clip(np.rint((x - xs[0]) / self.spacing_mm), 0, len(xs) - 1))
-        iy = int(np.clip(np.rint((y - ys[0]) / self.spacing_mm), 0, len(ys) - 1))
-        return iy * len(xs) + ix
+        return nearest_grid_index(point_mm, (xs[0], ys[0]), self.spacing_mm, self.shape)
 
 
 @dataclass(frozen=True)
@@ -145,7 +144,7 @@ class Problem:
     prior_mean: float | str = "level"
     level: float | str = "fixed"
     soft_when: str = "high"
-    outliers: str = "reprobe"
+    outliers: str = "off"
     robot_model: str = "planar"
     base_mm: tuple[float, float] = (0.0, -50.0)
     start_mm: tuple[float, float] | str = "random"
@@ -462,7 +461,7 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
         prior_mean=prior_mean,
         level=level,
         soft_when=soft_when,
-        outliers=m.get("outliers", "reprobe"),
+        outliers=m.get("outliers", "off"),
         robot_model=robot_model,
         base_mm=_pair(r, "base_mm", R, default=(0.0, -50.0)),
         start_mm="random" if r.get("start_mm", "random") == "random" else _pair(r, "start_mm", R),
