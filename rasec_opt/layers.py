@@ -21,7 +21,9 @@ _HERE = Path(__file__).resolve().parent
 LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("foundations", {
         "layers": "this table: the layer order every import follows",
+        "datafiles": "where problem files and presets are found (user folders, RASEC_OPT_PATH, package data)",
         "numerics": "shared helpers: squared distances, min-max normalisation, nearest grid index, BLAS threads",
+        "limits": "the hard limits (M, N, episode budgets): one check for the planner's guard and the counts",
         "kernels": "SE, OU, TP, SE-OU (paper Eq. 2-5) as composable objects; one formula serves numpy and CasADi",
         "phantoms": "rectangles (rotated), polygons, λ inside / γ outside; seeded noisy probe; random ring layouts",
         "robots": "the robot interface and the paper's planar base-bearing model",
@@ -44,6 +46,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     }),
     ("planner, session", {
         "planner": "the ask/tell `Planner`: the one loop, used by the simulator and by a robot",
+        "presets": "solver presets (`solvers/*.toml`): a solver, its options and problem overrides",
     }),
     ("episode, metrics", {
         "episode": "a simulated run: a Planner driven by a phantom, metrics per probe",
@@ -51,12 +54,11 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     }),
     ("bench, studies, plots", {
         "plots": "the figures (kernels, maps, curves, UR5 joints, Pareto, bench figures)",
-        "presets": "solver presets (`solvers/*.toml`)",
         "bench": "the benchmark sweep (serial, processes, Dask) and its tables",
         "studies": "the comparison studies: reproduce (the paper's tables), pareto, quality",
     }),
     ("cli", {
-        "cli": "`rasec-opt run / bench / plot / reproduce`",
+        "cli": "`rasec-opt run / bench / plot / reproduce / problems / presets`",
     }),
 )
 

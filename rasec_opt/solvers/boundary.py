@@ -37,7 +37,7 @@ from scipy.special import ndtr
 
 from ..acquisition import StepState, minus_energy, normalize
 from ..numerics import sqdist
-from .base import Proposal, Solver, check_nonneg, register
+from .base import Proposal, Solver, check_nonneg, register, stay_proposal
 from .grid_exact import candidate_pool
 
 __all__ = ["Boundary", "class_values", "misclassification_risk"]
@@ -182,6 +182,8 @@ class Boundary(Solver):
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         _, fresh, fallback = candidate_pool(s)
+        if fallback == "stay":
+            return stay_proposal(s, time_ms=1e3 * (time.perf_counter() - t0))
         amb = self.current_risk(s)[fresh]
         m = min(self.candidates, len(fresh))
         # most ambiguous first; ties by larger σ, then by lower index (deterministic)
@@ -201,6 +203,6 @@ class Boundary(Solver):
                 "time_ms": 1e3 * (time.perf_counter() - t0),
                 "gain": float(g[k]),
                 "candidates": int(m),
-                "fallback": fallback,
             },
+            fallback=fallback,
         )
