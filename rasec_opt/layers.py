@@ -28,11 +28,14 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "phantoms": "rectangles (rotated), polygons, λ inside / γ outside; seeded noisy probe; random ring layouts",
         "robots": "the robot interface and the paper's planar base-bearing model",
         "ur5": "the UR5 (pinocchio IK cache, symbolic CasADi FK)",
+        "readings": "recorded probe readings: the CSV reader of `estimate` (one-line errors naming the line)",
+        "images": "image phantoms: a softness image (PNG / .npy) resampled onto the grid",
     }),
     ("problem, GP", {
         "problem": "`Problem` and the validated TOML loader for `problems/*.toml`",
         "gp": "`GridGP`: the posterior over the candidate grid, one Cholesky row per probe",
         "casadi_gp": "the GP posterior as CasADi expressions (padded parameters)",
+        "screen": "outlier screening of readings: re-probe suspects, leave out lone contradicted readings",
     }),
     ("acquisition, incision", {
         "acquisition": "the solver's view of a step (`StepState`), Φ1..Φ4 (Eq. 7-10), baseline scores",
