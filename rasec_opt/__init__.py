@@ -1,49 +1,106 @@
 """rasec-opt: energy-constrained active palpation planning.
 
 Start with :class:`Planner` (ask/tell), :func:`load_problem` and
-:func:`run_episode`; solvers are listed by :func:`solver_names`.
+:func:`run_episode`; solvers are listed by :func:`solver_names`, presets by
+``rasec-opt presets``.
+
+The names below load on first use (PEP 562), so ``import rasec_opt`` and
+``rasec-opt --help`` stay light; ``from rasec_opt import Planner`` imports
+what the planner needs, and casadi, cvxpy and pinocchio load only when a
+solver or robot model uses them.
 """
 
-from .episode import EpisodeResult, run_episode
-from .gp import GPNumericalError, GridGP
-from .kernels import OU, SE, SEOU, TP, Kernel
-from .incision import Incision, Zone, incision_zones
-from .metrics import prf1
-from .phantoms import Phantom, Polygon, Probe, Rect, random_rings
-from .planner import Estimate, Planner, PlannerError
-from .problem import Problem, ProblemError, Workspace, load_problem, problem_from_dict
-from .robots import PlanarRobot, Robot
-from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __getattr__
+    from .episode import EpisodeResult, run_episode
+    from .gp import GPNumericalError, GridGP
+    from .kernels import OU, SE, SEOU, TP, Kernel
+    from .incision import Incision, Zone, incision_zones
+    from .metrics import prf1
+    from .phantoms import Phantom, Polygon, Probe, Rect, random_rings
+    from .planner import Estimate, Planner, PlannerError
+    from .problem import Problem, ProblemError, Workspace, load_problem, problem_from_dict
+    from .robots import PlanarRobot, Robot
+    from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
+    from .presets import Preset, PresetError, load_preset
 
 __version__ = "0.1.0"
 
+#: public name -> the module (inside rasec_opt) that defines it
+_WHERE: dict[str, str] = {
+    "EpisodeResult": "episode",
+    "Estimate": "planner",
+    "GPNumericalError": "gp",
+    "GridGP": "gp",
+    "Incision": "incision",
+    "Kernel": "kernels",
+    "OU": "kernels",
+    "Phantom": "phantoms",
+    "PlanarRobot": "robots",
+    "Planner": "planner",
+    "PlannerError": "planner",
+    "Polygon": "phantoms",
+    "Preset": "presets",
+    "PresetError": "presets",
+    "Probe": "phantoms",
+    "Problem": "problem",
+    "ProblemError": "problem",
+    "Proposal": "solvers",
+    "Rect": "phantoms",
+    "Robot": "robots",
+    "SE": "kernels",
+    "SEOU": "kernels",
+    "Solver": "solvers",
+    "SolverError": "solvers",
+    "TP": "kernels",
+    "Workspace": "problem",
+    "Zone": "incision",
+    "incision_zones": "incision",
+    "load_preset": "presets",
+    "load_problem": "problem",
+    "make_solver": "solvers",
+    "prf1": "metrics",
+    "problem_from_dict": "problem",
+    "random_rings": "phantoms",
+    "register": "solvers",
+    "run_episode": "episode",
+    "solver_names": "solvers",
+}
+
 __all__ = [
-    "OU",
-    "SE",
-    "SEOU",
-    "TP",
     "EpisodeResult",
     "Estimate",
     "GPNumericalError",
     "GridGP",
     "Incision",
     "Kernel",
+    "OU",
     "Phantom",
     "PlanarRobot",
     "Planner",
     "PlannerError",
     "Polygon",
+    "Preset",
+    "PresetError",
     "Probe",
     "Problem",
     "ProblemError",
     "Proposal",
     "Rect",
     "Robot",
+    "SE",
+    "SEOU",
     "Solver",
     "SolverError",
+    "TP",
     "Workspace",
     "Zone",
     "incision_zones",
+    "load_preset",
     "load_problem",
     "make_solver",
     "prf1",
@@ -53,3 +110,16 @@ __all__ = [
     "run_episode",
     "solver_names",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'rasec_opt' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

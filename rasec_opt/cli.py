@@ -18,65 +18,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from .cli_args import int_at_least as _int_at_least
+from .cli_args import output_path as _output_path
+from .cli_args import positive_float as _positive_float
+from .cli_args import positive_int as _positive_int
+from .cli_args import solver_name as _solver_name
 
 __all__ = ["main", "run_json"]
 
 
 class UsageError(Exception):
     """A user's mistake: reported in one line, exit code 2."""
-
-
-def _positive_float(name: str):
-    # argparse prefixes the message with "argument NAME: "
-    def conv(s: str) -> float:
-        try:
-            v = float(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {s!r}") from None
-        if not (v > 0 and not math.isnan(v)):
-            raise argparse.ArgumentTypeError(f"expected a positive number, got {s!r}")
-        return v
-    return conv
-
-
-def _int_at_least(lo: int):
-    def conv(s: str) -> int:
-        try:
-            v = int(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {s!r}") from None
-        if v < lo:
-            kind = "a positive integer" if lo == 1 else f"an integer >= {lo}"
-            raise argparse.ArgumentTypeError(f"expected {kind}, got {s!r}")
-        return v
-    return conv
-
-
-def _solver_name(s: str) -> str:
-    from .solvers import solver_names  # imported only when --solver is given: --help stays light
-
-    if s not in solver_names():
-        raise argparse.ArgumentTypeError(f"invalid choice: {s!r} (choose from {', '.join(solver_names())})")
-    return s
-
-
-def _output_path(kind: str):
-    """An output file path: not a folder; for figures, a suffix matplotlib can write (or none)."""
-    def conv(s: str) -> str:
-        p = Path(s)
-        if not s or p.is_dir():
-            raise argparse.ArgumentTypeError(f"expected a file path, got the folder {s!r}" if s else "expected a file path")
-        if kind == "figure" and p.suffix:
-            from matplotlib.figure import Figure
-
-            formats = sorted(Figure().canvas.get_supported_filetypes())
-            if p.suffix[1:].lower() not in formats:
-                raise argparse.ArgumentTypeError(
-                    f"expected a figure path ending in one of .{', .'.join(formats)} (or no suffix: .png and .svg), got {s!r}"
-                )
-        return s
-    return conv
 
 
 def _option_value(s: str) -> Any:
@@ -118,7 +70,9 @@ def _problem_with_flags(args, preset=None) -> Any:
 
 
 def run_json(result, problem) -> dict[str, Any]:
-    """The JSON of ``rasec-opt run`` (schema in the README)."""
+    """The JSON of ``rasec-opt run`` (schema in the docs' JSON page)."""
+    import numpy as np
+
     planner = result.planner
     kernel = problem.kernel()
     steps = planner.steps
@@ -158,6 +112,8 @@ def run_json(result, problem) -> dict[str, Any]:
 
 
 def _cmd_run(args) -> int:
+    import numpy as np
+
     from .episode import run_episode
     from .plots import plot_map
 
@@ -205,6 +161,8 @@ def _cmd_run(args) -> int:
 
 
 def _machine() -> str:
+    import numpy as np
+
     return f"{platform.node()} · {platform.processor() or platform.machine()} · Python {platform.python_version()} · numpy {np.__version__}"
 
 
@@ -230,18 +188,6 @@ def _cmd_reproduce(args) -> int:
         Path(args.json).write_text(json.dumps(rep, indent=1))
         print(f"wrote {args.json}")
     return 0
-
-
-def _positive_int(name: str):
-    def conv(s: str) -> int:
-        try:
-            v = int(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}")
-        return v
-    return conv
 
 
 def _bench_progress(total: int, quiet: bool):
@@ -330,64 +276,29 @@ def _cmd_plot(args) -> int:
     return 0
 
 
-def _cmd_problems(args) -> int:
-    from .problem import load_problem, problem_paths
+def _cmd_list(args) -> int:
+    from .catalog import preset_rows, problem_rows
 
-    rows = []
-    for path in problem_paths():
-        p = load_problem(path)
-        lim = []
-        if math.isfinite(p.max_step_mm):
-            lim.append(f"M {p.max_step_mm:g} mm")
-        if math.isfinite(p.max_base_rotation_deg):
-            lim.append(f"N {p.max_base_rotation_deg:g} deg")
-        what = f"{p.n_probes} probes, {p.workspace.size_mm[0]:g} x {p.workspace.size_mm[1]:g} mm, {p.kernel_name}"
-        what += ", " + p.robot_model + (", " + ", ".join(lim) if lim else "")
-        rows.append((path.stem, _description(path), what, str(path)))
-    _print_listing("problems", rows, args)
-    return 0
+    rows = problem_rows() if args.command == "problems" else preset_rows()
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return 0
+    from rich.table import Table
 
-
-def _cmd_presets(args) -> int:
-    from .presets import load_preset, preset_paths
-
-    rows = []
-    for path in preset_paths():
-        pr = load_preset(path)
-        what = pr.solver + (", slow" if pr.slow else "")
-        if pr.problem:
-            what += ", " + ", ".join(f"{k} = {v}" for k, v in pr.problem.items())
-        rows.append((pr.name, pr.description, what, str(path)))
-    _print_listing("presets", rows, args)
-    if not args.json:
+    t = Table(show_edge=False, header_style="bold")
+    for col in ("name", "description", "solver and overrides" if args.command == "presets" else "problem"):
+        t.add_column(col, overflow="fold")
+    for r in rows:
+        t.add_row(r["name"], r["description"], r["summary"])
+    _console().print(t)
+    if args.paths:
+        for r in rows:
+            print(f"{r['name']}: {r['path']}")
+    if args.command == "presets":
         from .solvers import solver_names
 
         print(f"registered solvers (run --solver NAME): {', '.join(solver_names())}")
     return 0
-
-
-def _description(path: Path) -> str:
-    import tomllib
-
-    d = tomllib.loads(path.read_text()).get("description", "")
-    return d if isinstance(d, str) else ""
-
-
-def _print_listing(kind: str, rows: list[tuple[str, str, str, str]], args) -> None:
-    if args.json:
-        print(json.dumps([dict(zip(("name", "description", "summary", "path"), r)) for r in rows], indent=1))
-        return
-    from rich.table import Table
-
-    t = Table(title=None, show_edge=False, header_style="bold")
-    for col in ("name", "description", "solver and overrides" if kind == "presets" else "problem"):
-        t.add_column(col, overflow="fold")
-    for name, desc, what, _ in rows:
-        t.add_row(name, desc, what)
-    _console().print(t)
-    if args.paths:
-        for name, _, _, path in rows:
-            print(f"{name}: {path}")
 
 
 def _add_dirs(p: argparse.ArgumentParser) -> None:
@@ -467,22 +378,16 @@ def build_parser() -> argparse.ArgumentParser:
     _add_dirs(pl)
     pl.set_defaults(func=_cmd_plot)
 
-    for name, func, what in (("problems", _cmd_problems, "problem files"), ("presets", _cmd_presets, "solver presets")):
+    for name, what in (("problems", "problem files"), ("presets", "solver presets")):
         ls = sub.add_parser(name, help=f"list the {what} found, with their descriptions")
         ls.add_argument("--json", action="store_true", help="print a JSON list (name, description, summary, path)")
         ls.add_argument("--paths", action="store_true", help="also print where each file was found")
         _add_dirs(ls)
-        ls.set_defaults(func=func)
+        ls.set_defaults(func=_cmd_list)
     return ap
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from .gp import GPNumericalError
-    from .numerics import blas_threads
-    from .planner import PlannerError
-    from .problem import ProblemError
-    from .solvers import SolverError
-
     ap = build_parser()
     # argparse prints its usage block and the error; keep only the error line
     err = io.StringIO()
@@ -501,9 +406,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif lines:
             print("\n".join(lines), file=sys.stderr)
         raise
+    # imported after parsing, so that --help and usage errors stay light
+    from .datafiles import use_dirs
+    from .gp import GPNumericalError
+    from .numerics import blas_threads
+    from .planner import PlannerError
+    from .problem import ProblemError
+    from .solvers import SolverError
+
     try:
         # small dense solves: one BLAS thread is faster, and results do not depend on it
-        from .datafiles import use_dirs
 
         for flag in ("problems_dir", "presets_dir"):
             for d in getattr(args, flag, ()):

@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy import ndimage
 from scipy.special import ndtr
 
 __all__ = ["Incision", "Zone", "incision_zones", "soft_probability"]
@@ -120,6 +119,8 @@ def incision_zones(
         raise ValueError(f"safe_clearance_mm: expected > 0, got {safe_clearance_mm}")
     dx = float(xs[1] - xs[0]) if len(xs) > 1 else 1.0
     dy = float(ys[1] - ys[0]) if len(ys) > 1 else 1.0
+    from scipy import ndimage  # lazy: scipy.ndimage costs ~0.25 s at import
+
     labels, k = ndimage.label(m, structure=np.ones((3, 3), dtype=int))
     p_soft = soft_probability(mu2, sd2, level)
     # distance to the nearest point outside the region; beyond the workspace edge counts as outside

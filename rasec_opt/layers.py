@@ -50,11 +50,13 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     }),
     ("bench, studies, plots", {
         "plots": "the figures (kernels, maps, curves, UR5 joints, Pareto, bench figures)",
+        "catalog": "the problems and presets available, with descriptions (`rasec-opt problems / presets`)",
         "bench": "the benchmark sweep (serial, processes, Dask) and its tables",
         "studies": "the comparison studies: reproduce (the paper's tables), pareto, quality",
     }),
     ("cli", {
         "cli": "`rasec-opt run / bench / plot / reproduce / problems / presets`",
+        "cli_args": "argument types of the command line, with one-line messages",
     }),
 )
 

@@ -65,7 +65,6 @@ Only the StepState is read — never the phantom. Deterministic.
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 from ..acquisition import StepState
 from ..numerics import sqdist
@@ -102,6 +101,8 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
     if s.shape is None:
         return mu_reg, []
     ny, nx = s.shape
+    from scipy import ndimage  # lazy: keeps `import rasec_opt` light
+
     lab, _ = ndimage.label(mu_reg.reshape(ny, nx))
     lab = lab.ravel()
     idx = np.array([s.nearest_index(p) for p in X], dtype=int)

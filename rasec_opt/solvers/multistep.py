@@ -84,7 +84,6 @@ from typing import Any
 
 import numpy as np
 from scipy.linalg import solve_triangular
-from scipy.ndimage import maximum_filter1d
 
 from ..acquisition import StepState
 from ..numerics import blas_threads, minmax_span
@@ -214,6 +213,8 @@ def _disk_max(img: np.ndarray, r: float) -> np.ndarray:
     each rectangle's max is separable (two 1-D max filters), so this is exact
     and much faster than a 2-D footprint filter.
     """
+    from scipy.ndimage import maximum_filter1d  # lazy: keeps `import rasec_opt` light
+
     R = math.floor(r + 1e-9)
     R = min(R, 2 * max(img.shape))
     out = np.full(img.shape, -np.inf)

@@ -1,0 +1,73 @@
+"""Argument types of the command line: one-line messages for argparse ("expected ..., got ...")."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+__all__ = ["int_at_least", "output_path", "positive_float", "positive_int", "solver_name"]
+
+
+def positive_float(name: str):
+    # argparse prefixes the message with "argument NAME: "
+    def conv(s: str) -> float:
+        try:
+            v = float(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {s!r}") from None
+        if not (v > 0 and not math.isnan(v)):
+            raise argparse.ArgumentTypeError(f"expected a positive number, got {s!r}")
+        return v
+    return conv
+
+
+def int_at_least(lo: int):
+    def conv(s: str) -> int:
+        try:
+            v = int(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {s!r}") from None
+        if v < lo:
+            kind = "a positive integer" if lo == 1 else f"an integer >= {lo}"
+            raise argparse.ArgumentTypeError(f"expected {kind}, got {s!r}")
+        return v
+    return conv
+
+
+def solver_name(s: str) -> str:
+    from .solvers import solver_names  # imported only when --solver is given: --help stays light
+
+    if s not in solver_names():
+        raise argparse.ArgumentTypeError(f"invalid choice: {s!r} (choose from {', '.join(solver_names())})")
+    return s
+
+
+def output_path(kind: str):
+    """An output file path: not a folder; for figures, a suffix matplotlib can write (or none)."""
+    def conv(s: str) -> str:
+        p = Path(s)
+        if not s or p.is_dir():
+            raise argparse.ArgumentTypeError(f"expected a file path, got the folder {s!r}" if s else "expected a file path")
+        if kind == "figure" and p.suffix:
+            from matplotlib.figure import Figure
+
+            formats = sorted(Figure().canvas.get_supported_filetypes())
+            if p.suffix[1:].lower() not in formats:
+                raise argparse.ArgumentTypeError(
+                    f"expected a figure path ending in one of .{', .'.join(formats)} (or no suffix: .png and .svg), got {s!r}"
+                )
+        return s
+    return conv
+
+
+def positive_int(name: str):
+    def conv(s: str) -> int:
+        try:
+            v = int(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}")
+        return v
+    return conv

@@ -1,0 +1,45 @@
+"""`import rasec_opt` and `rasec-opt --help` load no heavy library; the lazy exports are complete."""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import rasec_opt
+
+ROOT = Path(__file__).resolve().parent.parent
+HEAVY = ("numpy", "scipy", "matplotlib", "casadi", "cvxpy", "pinocchio", "rich")
+
+
+def _loaded_after(code: str) -> list[str]:
+    prog = f"import sys, json\n{code}\nprint(json.dumps([m for m in {HEAVY!r} if m in sys.modules]))"
+    out = subprocess.run([sys.executable, "-c", prog], cwd=ROOT, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_import_and_help_load_no_heavy_library():
+    assert _loaded_after("import rasec_opt") == []
+    help_code = ("import contextlib, io\nfrom rasec_opt.cli import main\n"
+                 "with contextlib.redirect_stdout(io.StringIO()):\n"
+                 "    try:\n        main(['--help'])\n    except SystemExit:\n        pass")
+    assert _loaded_after(help_code) == []
+
+
+def test_a_planner_loads_no_casadi_cvxpy_or_pinocchio():
+    loaded = _loaded_after("from rasec_opt import Planner\np = Planner('paper_two_rings', preset='rasec')\n"
+                           "p.tell(p.ask().point_mm, 0.5)\np.ask()")
+    assert not {"casadi", "cvxpy", "pinocchio", "matplotlib"} & set(loaded), loaded
+
+
+def test_every_export_resolves_and_is_listed_for_type_checkers():
+    tree = ast.parse((ROOT / "rasec_opt" / "__init__.py").read_text())
+    checked = {a.asname or a.name: node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
+               and node.level == 1 for a in node.names}
+    assert checked == rasec_opt._WHERE
+    assert sorted(rasec_opt.__all__) == sorted(rasec_opt._WHERE)
+    for name, module in rasec_opt._WHERE.items():
+        obj = getattr(rasec_opt, name)
+        assert obj is getattr(__import__(f"rasec_opt.{module}", fromlist=[name]), name)
