@@ -67,7 +67,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from ..acquisition import StepState
 from ..numerics import sqdist
@@ -105,6 +104,8 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
     if s.shape is None:
         return mu_reg, []
     ny, nx = s.shape
+    from scipy import ndimage  # lazy: keeps `import rasec_opt` light
+
     lab, _ = ndimage.label(mu_reg.reshape(ny, nx))
     lab = lab.ravel()
     idx = np.array([s.nearest_index(p) for p in X], dtype=int)
