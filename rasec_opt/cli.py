@@ -1,4 +1,4 @@
-"""Command line: ``rasec-opt run | reproduce | bench | plot``.
+"""Command line: ``rasec-opt run | reproduce | bench | plot | problems | presets``.
 
 A user's mistake (bad file, key, flag or value) prints one line
 ``rasec-opt: error: <file>: <key>: expected ...`` and exits with code 2.
@@ -18,7 +18,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from .cli_args import int_at_least as _int_at_least
+from .cli_args import output_path as _output_path
+from .cli_args import positive_float as _positive_float
+from .cli_args import positive_int as _positive_int
+from .cli_args import solver_name as _solver_name
 
 __all__ = ["main", "run_json"]
 
@@ -27,71 +31,30 @@ class UsageError(Exception):
     """A user's mistake: reported in one line, exit code 2."""
 
 
-def _positive_float(name: str):
-    # argparse prefixes the message with "argument NAME: "
-    def conv(s: str) -> float:
-        try:
-            v = float(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {s!r}") from None
-        if not (v > 0 and not math.isnan(v)):
-            raise argparse.ArgumentTypeError(f"expected a positive number, got {s!r}")
-        return v
-    return conv
+def _parse_options(items: Sequence[str] | None, solver: str) -> dict[str, Any]:
+    """``-o KEY=VALUE`` items, parsed and checked against the solver's declared options."""
+    from .solvers import SolverError, solver_class
+    from .solvers.kit import OptionError
 
-
-def _int_at_least(lo: int):
-    def conv(s: str) -> int:
-        try:
-            v = int(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {s!r}") from None
-        if v < lo:
-            kind = "a positive integer" if lo == 1 else f"an integer >= {lo}"
-            raise argparse.ArgumentTypeError(f"expected {kind}, got {s!r}")
-        return v
-    return conv
-
-
-def _output_path(kind: str):
-    """An output file path: not a folder; for figures, a suffix matplotlib can write (or none)."""
-    def conv(s: str) -> str:
-        p = Path(s)
-        if not s or p.is_dir():
-            raise argparse.ArgumentTypeError(f"expected a file path, got the folder {s!r}" if s else "expected a file path")
-        if kind == "figure" and p.suffix:
-            from matplotlib.figure import Figure
-
-            formats = sorted(Figure().canvas.get_supported_filetypes())
-            if p.suffix[1:].lower() not in formats:
-                raise argparse.ArgumentTypeError(
-                    f"expected a figure path ending in one of .{', .'.join(formats)} (or no suffix: .png and .svg), got {s!r}"
-                )
-        return s
-    return conv
-
-
-def _option_value(s: str) -> Any:
-    try:
-        return json.loads(s)
-    except json.JSONDecodeError:
-        return s
-
-
-def _parse_options(items: Sequence[str] | None) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items or []:
         if "=" not in item:
             raise UsageError(f"--option: expected KEY=VALUE (e.g. theta=0.3), got {item!r}")
         k, v = item.split("=", 1)
-        out[k.strip()] = _option_value(v.strip())
+        try:
+            out[k.strip()] = solver_class(solver).Options.parse(k.strip(), v)
+        except OptionError as exc:
+            raise SolverError(f"--option: solver {solver}: {exc}", option=exc.option) from None
     return out
 
 
-def _problem_with_flags(args) -> Any:
+def _problem_with_flags(args, preset=None) -> Any:
+    """The problem file, then the preset's overrides, then the explicit flags (the last word wins)."""
     from .problem import load_problem
 
     p = load_problem(args.problem)
+    if preset is not None:
+        p = preset.apply(p)
     changes: dict[str, Any] = {}
     if getattr(args, "robot", None):
         changes["robot_model"] = args.robot
@@ -99,13 +62,20 @@ def _problem_with_flags(args) -> Any:
         changes["max_step_mm"] = args.max_step_mm
     if getattr(args, "max_base_rotation_deg", None) is not None:
         changes["max_base_rotation_deg"] = args.max_base_rotation_deg
+    for key in ("total_travel_mm", "total_base_rotation_deg"):
+        if getattr(args, key, None) is not None:
+            changes[key] = getattr(args, key)
     if getattr(args, "probes", None) is not None:
         changes["n_probes"] = args.probes
+    if getattr(args, "soft_when", None) is not None:
+        changes["soft_when"] = args.soft_when
     return p.with_overrides(**changes) if changes else p
 
 
 def run_json(result, problem) -> dict[str, Any]:
-    """The JSON of ``rasec-opt run`` (schema in the README)."""
+    """The JSON of ``rasec-opt run`` (schema in the docs' JSON page)."""
+    import numpy as np
+
     planner = result.planner
     kernel = problem.kernel()
     steps = planner.steps
@@ -123,13 +93,17 @@ def run_json(result, problem) -> dict[str, Any]:
             "kernel": problem.kernel_name,
             "params": kernel.params(),
             "noise_std": problem.model_noise_std,
-            "prior_mean": planner.gp.prior_mean,
+            "prior_mean": planner.prior_mean,
             "level": float(result.level),
+            "soft_when": planner.soft_when,
             "level_mode": problem.level if isinstance(problem.level, str) else "number",
         },
         "robot": problem.robot_model,
         "max_step_mm": problem.max_step_mm if math.isfinite(problem.max_step_mm) else None,
         "max_base_rotation_deg": problem.max_base_rotation_deg if math.isfinite(problem.max_base_rotation_deg) else None,
+        "total_travel_mm": problem.total_travel_mm if math.isfinite(problem.total_travel_mm) else None,
+        "total_base_rotation_deg": (problem.total_base_rotation_deg
+                                    if math.isfinite(problem.total_base_rotation_deg) else None),
         "violations": result.violations,
         "step_ms": [float(v) for v in result.step_ms],
         "fallbacks": int(np.sum(result.fallback)),
@@ -144,24 +118,40 @@ def run_json(result, problem) -> dict[str, Any]:
 
 
 def _cmd_run(args) -> int:
+    import numpy as np
+
     from .episode import run_episode
     from .plots import plot_map
 
-    problem = _problem_with_flags(args)
+    preset = None
+    if args.preset is not None:
+        if args.solver is not None:
+            raise UsageError(f"--solver, --preset: give one of them, got --solver {args.solver} and --preset {args.preset}")
+        from .presets import load_preset
+
+        preset = load_preset(args.preset)
+        solver, label = preset.solver, f"{preset.name} ({preset.solver})"
+    else:
+        solver = label = args.solver or "rasec"
+    problem = _problem_with_flags(args, preset)
     if problem.random_layout is not None:  # as in bench: the seed draws the layout too
         problem = problem.with_layout(args.seed)
-    opts = _parse_options(args.option)
+    opts = {**(preset.options if preset else {}), **_parse_options(args.option, solver)}
     t0 = time.perf_counter()
-    res = run_episode(problem, args.solver, seed=args.seed, solver_options=opts)
+    res = run_episode(problem, solver, seed=args.seed, solver_options=opts)
     wall = time.perf_counter() - t0
     f = res.final
     v = res.violations
-    print(f"{problem.name} · {args.solver} · seed {args.seed} · {len(res.probes)} probes · robot {problem.robot_model}")
+    print(f"{problem.name} · {label} · seed {args.seed} · {len(res.probes)} probes · robot {problem.robot_model}")
     print(f"  precision {f['precision']:.3f}  recall {f['recall']:.3f}  F1 {f['f1']:.3f}  (interior F1 {f['f1_interior']:.3f})")
     print(f"  travel {f['travel_mm']:.1f} mm  base rotation {f['rotation_deg']:.2f} deg")
     lim = f"M = {problem.max_step_mm:g} mm, N = {problem.max_base_rotation_deg:g} deg"
     print(f"  limits {lim}: {v['steps']} violating steps (worst +{v['worst_step_excess_mm']:.2f} mm, "
           f"+{v['worst_rotation_excess_deg']:.2f} deg)")
+    if math.isfinite(problem.total_travel_mm) or math.isfinite(problem.total_base_rotation_deg):
+        print(f"  budgets {problem.total_travel_mm:g} mm, {problem.total_base_rotation_deg:g} deg: "
+              f"{v['budget_steps']} steps past a budget (over by {v['travel_over_budget_mm']:.2f} mm, "
+              f"{v['rotation_over_budget_deg']:.2f} deg)")
     print(f"  step time median {np.median(res.step_ms):.2f} ms, episode {wall:.2f} s, fallbacks {int(res.fallback.sum())}")
     best = res.estimate.incision.best
     if best is None:
@@ -181,6 +171,8 @@ def _cmd_run(args) -> int:
 
 
 def _machine() -> str:
+    import numpy as np
+
     return f"{platform.node()} · {platform.processor() or platform.machine()} · Python {platform.python_version()} · numpy {np.__version__}"
 
 
@@ -206,18 +198,6 @@ def _cmd_reproduce(args) -> int:
         Path(args.json).write_text(json.dumps(rep, indent=1))
         print(f"wrote {args.json}")
     return 0
-
-
-def _positive_int(name: str):
-    def conv(s: str) -> int:
-        try:
-            v = int(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}")
-        return v
-    return conv
 
 
 def _bench_progress(total: int, quiet: bool):
@@ -306,31 +286,75 @@ def _cmd_plot(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from .solvers import solver_names
+def _cmd_list(args) -> int:
+    from .catalog import preset_rows, problem_rows
 
-    ap = argparse.ArgumentParser(prog="rasec-opt", description="Energy-constrained active palpation planning.")
+    rows = problem_rows() if args.command == "problems" else preset_rows()
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return 0
+    from rich.table import Table
+
+    t = Table(show_edge=False, header_style="bold")
+    for col in ("name", "description", "solver and overrides" if args.command == "presets" else "problem"):
+        t.add_column(col, overflow="fold")
+    for r in rows:
+        t.add_row(r["name"], r["description"], r["summary"])
+    _console().print(t)
+    if args.paths:
+        for r in rows:
+            print(f"{r['name']}: {r['path']}")
+    if args.command == "presets":
+        from .solvers import solver_names
+
+        print(f"registered solvers (run --solver NAME): {', '.join(solver_names())}")
+    return 0
+
+
+def _add_dirs(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--problems-dir", action="append", default=[], metavar="DIR",
+                   help="search this folder of problem files first (repeatable; also RASEC_OPT_PATH)")
+    p.add_argument("--presets-dir", action="append", default=[], metavar="DIR",
+                   help="search this folder of solver presets first (repeatable; also RASEC_OPT_PATH)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="rasec-opt", description="Energy-constrained active palpation planning.",
+        epilog="Problems and presets are found by name in --problems-dir/--presets-dir, the folders in "
+               "RASEC_OPT_PATH (each with problems/ and solvers/), ./problems and ./solvers, then those "
+               "shipped with the package; a path to a .toml file always works.")
     sub = ap.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="one seeded episode: summary, JSON, map figure")
-    r.add_argument("problem", help="problem name (problems/NAME.toml) or path to a .toml file")
-    r.add_argument("--solver", default="rasec", choices=solver_names(), metavar="NAME",
-                   help=f"one of: {', '.join(solver_names())} (default rasec)")
+    r.add_argument("problem", help="problem name (see `rasec-opt problems`) or path to a .toml file")
+    r.add_argument("--solver", default=None, metavar="NAME", type=_solver_name,
+                   help="a registered solver (default rasec; `rasec-opt presets` lists them)")
+    r.add_argument("--preset", default=None, metavar="PRESET",
+                   help="a solver preset (see `rasec-opt presets`) or path: its solver, options and "
+                        "problem overrides, as in bench; flags and -o given here override it")
     r.add_argument("--seed", type=_int_at_least(0), default=0)
     r.add_argument("--probes", type=_int_at_least(1), default=None, help="number of probes (default: the problem's)")
     r.add_argument("--robot", choices=("planar", "ur5"), default=None)
     r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None)
     r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None)
+    r.add_argument("--total-travel-mm", type=_positive_float("--total-travel-mm"), default=None,
+                   help="episode travel budget, a hard limit (default: the problem's)")
+    r.add_argument("--total-base-rotation-deg", type=_positive_float("--total-base-rotation-deg"), default=None,
+                   help="episode base-rotation budget, a hard limit (default: the problem's)")
+    r.add_argument("--soft-when", choices=("high", "low"), default=None,
+                   help="sensor polarity: soft tissue reads high (softness) or low (hardness); default: the problem's")
     r.add_argument("--option", "-o", action="append", metavar="KEY=VALUE", help="solver option, e.g. -o theta=0.3")
     r.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
     r.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
                    help="figure path (.png/.svg; no suffix: both)")
+    _add_dirs(r)
     r.set_defaults(func=_cmd_run)
 
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
     rp.add_argument("--trials", type=_int_at_least(1), default=10)
     rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained", "pareto"),
-                    help="default: table2, table3, energy, constrained; pareto (issue 5's study, "
+                    help="default: table2, table3, energy, constrained; pareto (the F1-vs-energy study over limits, "
                          "720 episodes) only when asked")
     rp.add_argument("--plot", default=None, metavar="PATH", help="with --section pareto: the Pareto figure")
     rp.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
@@ -351,6 +375,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="out/bench", metavar="DIR", help="output folder (default out/bench)")
     b.add_argument("--no-figures", action="store_true", help="write the tables only")
     b.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    _add_dirs(b)
     b.set_defaults(func=_cmd_bench)
 
     pl = sub.add_parser("plot", help="one figure: kernels | maps | curves | joints | pareto")
@@ -364,18 +389,19 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1)
     pl.add_argument("--results", default=None, metavar="PATH", help="results.json of a bench run (pareto)")
     pl.add_argument("--out", default="out/plots", metavar="DIR")
+    _add_dirs(pl)
     pl.set_defaults(func=_cmd_plot)
+
+    for name, what in (("problems", "problem files"), ("presets", "solver presets")):
+        ls = sub.add_parser(name, help=f"list the {what} found, with their descriptions")
+        ls.add_argument("--json", action="store_true", help="print a JSON list (name, description, summary, path)")
+        ls.add_argument("--paths", action="store_true", help="also print where each file was found")
+        _add_dirs(ls)
+        ls.set_defaults(func=_cmd_list)
     return ap
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from threadpoolctl import threadpool_limits
-
-    from .gp import GPNumericalError
-    from .planner import PlannerError
-    from .problem import ProblemError
-    from .solvers import SolverError
-
     ap = build_parser()
     # argparse prints its usage block and the error; keep only the error line
     err = io.StringIO()
@@ -394,9 +420,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif lines:
             print("\n".join(lines), file=sys.stderr)
         raise
+    # imported after parsing, so that --help and usage errors stay light
+    from .datafiles import use_dirs
+    from .gp import GPNumericalError
+    from .numerics import blas_threads
+    from .planner import PlannerError
+    from .problem import ProblemError
+    from .solvers import SolverError
+
     try:
         # small dense solves: one BLAS thread is faster, and results do not depend on it
-        with threadpool_limits(1):
+
+        for flag in ("problems_dir", "presets_dir"):
+            for d in getattr(args, flag, ()):
+                if not Path(d).is_dir():
+                    raise UsageError(f"--{flag.replace('_', '-')}: expected a folder of .toml files, got {d!r}")
+        with blas_threads(1, user_api=None), use_dirs(getattr(args, "problems_dir", ()), getattr(args, "presets_dir", ())):
             return int(args.func(args) or 0)
     except (UsageError, ProblemError, SolverError, PlannerError) as exc:
         print(f"rasec-opt: error: {_one_line(exc)}", file=sys.stderr)

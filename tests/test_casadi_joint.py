@@ -12,9 +12,9 @@ from rasec_opt.gp import GridGP
 from rasec_opt.kernels import OU, SE, SEOU, TP
 from rasec_opt.phantoms import Probe
 from rasec_opt.planner import Planner
-from rasec_opt.problem import load_problem
+from rasec_opt.problem import Workspace, load_problem
 from rasec_opt.robots import rotation_deg
-from rasec_opt.solvers import SolverError, make_solver
+from rasec_opt.solvers import SolverContext, SolverError, make_solver
 from rasec_opt.solvers.casadi_joint import CasadiJoint, norm_constants, objective_at
 from rasec_opt.solvers.grid_exact import GridExact, eq1_objective
 
@@ -161,7 +161,7 @@ def _run(problem, n, seed=0, **opts):
     """Drive a planner by hand; at each step compare with grid_exact at the same state."""
     pl = Planner(problem, "casadi_joint", seed=seed, **opts)
     probe = Probe(problem.phantom, problem.noise_std, seed=seed)
-    ref = GridExact(opts.get("theta", 0.5), opts.get("K_d", 0.0), opts.get("K_beta", 0.0))
+    ref = GridExact(theta=opts.get("theta", 0.5), K_d=opts.get("K_d", 0.0), K_beta=opts.get("K_beta", 0.0))
     rows = []
     for t in range(n):
         s = pl.state() if t else None
@@ -183,7 +183,7 @@ def test_ur5_episode_beats_grid_and_never_violates(ur5_problem):
     off_grid = 0
     for t, ((s, true, base), g, prop) in enumerate(rows[1:], start=1):
         d = prop.diagnostics
-        for key in ("gain_over_grid", "ipopt_status", "iterations", "time_ms", "fallback", "starts"):
+        for key in ("gain_over_grid", "ipopt_status", "iterations", "time_ms", "fallback_reason", "starts"):
             assert key in d
         assert prop.objective >= g.objective, f"step {t}: {prop.objective} < grid {g.objective}"
         assert d["gain_over_grid"] >= 0.0
@@ -201,7 +201,7 @@ def test_ur5_episode_beats_grid_and_never_violates(ur5_problem):
         assert np.linalg.norm(axis + n) < 1e-6
         assert np.hypot(*(prop.point_mm - s.prev_mm)) <= p.max_step_mm
         assert abs(base - s.prev_base_deg) <= p.max_base_rotation_deg
-        if not d["fallback"]:
+        if prop.fallback is None:
             assert prop.index is None
             off_grid += 1
     assert off_grid >= 10  # the continuous solver does find better off-grid points
@@ -222,7 +222,8 @@ def test_forced_solver_failure_falls_back_to_grid_exact(ur5_problem, monkeypatch
     monkeypatch.setattr(CasadiJoint, "_call", staticmethod(boom))
     pl, rows = _run(ur5_problem, 4)
     for s, g, prop in rows[1:]:
-        assert prop.diagnostics["fallback"].startswith("error: RuntimeError")
+        assert prop.fallback == "error"
+        assert prop.diagnostics["fallback_reason"].startswith("error: RuntimeError")
         assert prop.index == g.index
         np.testing.assert_array_equal(prop.point_mm, g.point_mm)
         assert prop.objective == g.objective
@@ -256,7 +257,7 @@ def test_outgrowing_n_max_builds_the_next_size_class():
     pl, rows = _run(p, 8, n_max=4)
     assert sorted(k[0] for k in pl.solver._nlps) == [4, 64]
     for _, g, prop in rows[1:]:
-        assert not str(prop.diagnostics["fallback"]).startswith("error")
+        assert prop.fallback != "error"
         assert prop.objective >= g.objective
 
 
@@ -272,11 +273,9 @@ def test_robot_without_kinematics_is_a_clear_error():
     class Blob:
         name = "blob"
 
-    class P:
-        robot = Blob()
-
+    ctx = SolverContext(workspace=Workspace(), robot=Blob(), kernel=None, level=0.5)
     with pytest.raises(SolverError, match="--robot ur5"):
-        CasadiJoint().reset(P(), np.random.default_rng(0))
+        CasadiJoint().reset(ctx, np.random.default_rng(0))
 
 
 def test_bad_options():

@@ -22,7 +22,7 @@ def two_rings():
 
 def test_registered_options_checked_and_round_trip():
     assert "route" in solver_names()
-    for bad in ({"pin_share": 1.0}, {"w_travel": -1.0}, {"min_band_mm": (0, 6)}, {"n_probes": -1}):
+    for bad in ({"pin_share": 1.0}, {"w_travel": -1.0}, {"min_width_mm": 0.0}, {"max_length_mm": "35"}):
         with pytest.raises(SolverError):
             make_solver("route", **bad)
     s = make_solver("route", pin_share=0.3)
@@ -46,9 +46,9 @@ def test_closing_every_hypothesis_hits_every_band_of_the_family():
 
 
 def test_deterministic_and_in_workspace(two_rings):
-    opts = {"budget_travel_mm": 300.0, "budget_rotation_deg": 150.0}
-    a = run_episode(two_rings, "route", seed=3, n_probes=30, solver_options=opts, record_every_step=False)
-    b = run_episode(two_rings, "route", seed=3, n_probes=30, solver_options=opts, record_every_step=False)
+    p = two_rings.with_overrides(total_travel_mm=300.0, total_base_rotation_deg=150.0)
+    a = run_episode(p, "route", seed=3, n_probes=30, record_every_step=False)
+    b = run_episode(p, "route", seed=3, n_probes=30, record_every_step=False)
     np.testing.assert_array_equal(a.probes, b.probes)
     assert a.final["f1"] == b.final["f1"]
     assert np.all(np.abs(a.probes[:, :2]) <= 25.0 + 1e-9)
@@ -59,10 +59,12 @@ def test_deterministic_and_in_workspace(two_rings):
 @given(M=st.floats(1.5, 15.0), N=st.floats(0.5, 10.0), travel=st.floats(3.0, 150.0),
        rotation=st.floats(1.0, 80.0), seed=st.integers(0, 50))
 def test_never_exceeds_limits_or_budgets(M, N, travel, rotation, seed):
-    p = load_problem("paper_two_rings").with_overrides(max_step_mm=M, max_base_rotation_deg=N)
-    r = run_episode(p, "route", seed=seed, n_probes=14, record_every_step=False,
-                    solver_options={"budget_travel_mm": travel, "budget_rotation_deg": rotation})
-    assert r.violations["steps"] == 0
+    p = load_problem("paper_two_rings").with_overrides(max_step_mm=M, max_base_rotation_deg=N,
+                                                       total_travel_mm=travel, total_base_rotation_deg=rotation)
+    r = run_episode(p, "route", seed=seed, n_probes=14, record_every_step=False)
+    assert r.violations["steps"] == 0 and r.violations["budget_steps"] == 0
+    # the solver's own proposals obey every limit: the planner's guard never steps in
+    assert not any(d.get("fallback") == "guard" for d in r.diagnostics)
     assert np.all(r.step_travel_mm <= M + 1e-9) and np.all(r.step_rotation_deg <= N + 1e-9)
     assert r.final["travel_mm"] <= travel + 1e-9
     assert r.final["rotation_deg"] <= rotation + 1e-9
@@ -70,9 +72,9 @@ def test_never_exceeds_limits_or_budgets(M, N, travel, rotation, seed):
 
 def test_ur5_limits_on_the_joints():
     p = load_problem("paper_two_rings").with_overrides(robot_model="ur5", max_step_mm=10.0,
-                                                       max_base_rotation_deg=0.5)
-    r = run_episode(p, "route", seed=1, n_probes=20, record_every_step=False,
-                    solver_options={"budget_travel_mm": 120.0, "budget_rotation_deg": 6.0})
+                                                       max_base_rotation_deg=0.5, total_travel_mm=120.0,
+                                                       total_base_rotation_deg=6.0)
+    r = run_episode(p, "route", seed=1, n_probes=20, record_every_step=False)
     assert r.violations["steps"] == 0
     pan = np.abs(np.diff(r.joints_deg[:, 0]))
     assert np.all(pan <= 0.5 + 1e-9)
@@ -86,9 +88,9 @@ def test_ur5_limits_on_the_joints():
     Polygon(((-18, -12), (16, -12), (-2, 14))),                                     # a triangle
 ], ids=["L", "triangle"])
 def test_graceful_on_non_rectangular_regions(two_rings, region):
-    p = two_rings.with_overrides(phantom=Phantom((region,), 1.0, 0.0))
-    r = run_episode(p, "route", seed=0, record_every_step=False,
-                    solver_options={"budget_travel_mm": 400.0, "budget_rotation_deg": 190.0})
+    p = two_rings.with_overrides(phantom=Phantom((region,), 1.0, 0.0), total_travel_mm=400.0,
+                                 total_base_rotation_deg=190.0)
+    r = run_episode(p, "route", seed=0, record_every_step=False)
     assert r.violations["steps"] == 0
     assert np.all(np.isfinite(r.estimate.mu))
     assert r.final["f1"] > 0.75

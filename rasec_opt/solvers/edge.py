@@ -38,18 +38,18 @@ feasible point is re-probed (``fallback = "reprobe"``).
 
 from __future__ import annotations
 
-import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..acquisition import StepState, minus_energy, phi_terms
-from ..kernels import _sqdist
-from .base import Proposal, Solver, register
+from ..acquisition import StepState, minus_energy
+from ..numerics import sqdist
+from .base import Proposal, Solver, register, stay_proposal
 from .grid_exact import candidate_pool
-from .scoring import _check_nonneg
+from .kit import EnergyOptions, option
 
-__all__ = ["Edge", "straddling_pairs"]
+__all__ = ["Edge", "EdgeOptions", "straddling_pairs"]
 
 
 def straddling_pairs(X: np.ndarray, y: np.ndarray, h: float, tol_mm: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
@@ -65,54 +65,46 @@ def straddling_pairs(X: np.ndarray, y: np.ndarray, h: float, tol_mm: float = 1e-
     A, B = A.ravel(), B.ravel()
     M = 0.5 * (X[A] + X[B])                        # p x 2
     r2 = 0.25 * ((X[A] - X[B]) ** 2).sum(-1)       # p
-    d2 = _sqdist(M, X)                             # p x n
+    d2 = sqdist(M, X)                             # p x n
     d2[np.arange(len(A)), A] = np.inf
     d2[np.arange(len(A)), B] = np.inf
     ok = d2.min(axis=1) >= r2 - tol_mm
     return A[ok], B[ok]
 
 
+@dataclass(frozen=True)
+class EdgeOptions(EnergyOptions):
+    along_weight: float = option(0.5, "ε: weight of a pair's along-edge extent in its uncertainty", ge=0)
+    w_explore: float = option(0.7, "weight of the empty-circle radius (mm) against a pair's uncertainty (mm)", ge=0)
+    done_mm: float = option(1.5, "pairs at most this far apart (mm) count as pinned", ge=0)
+
+
 @register("edge")
 class Edge(Solver):
     """Explore, then bisect straddling pairs across the estimated edges (module docstring).
 
-    Parameters
-    ----------
-    along_weight : float
-        ε, the weight of a pair's along-edge extent in its uncertainty.
-    w_explore : float
-        Weight of the empty-circle radius (mm) against a pair's uncertainty (mm).
-    done_mm : float
-        Pairs at most this far apart are considered pinned.
-    K_d, K_beta : float
-        Energy penalties on Φ3 (travel) and Φ4 (base rotation), as in Eq. 6.
+    Options: :class:`EdgeOptions`.
     """
 
-    def __init__(self, along_weight: float = 0.5, w_explore: float = 0.7, done_mm: float = 1.5,
-                 ras_probes: int = 0, K_d: float = 0.0, K_beta: float = 0.0):
-        self.ras_probes = int(ras_probes)
-        if self.ras_probes < 0:
-            raise ValueError(f"ras_probes: expected an integer >= 0, got {ras_probes}")
-        self.along_weight = _check_nonneg("along_weight", along_weight)
-        self.w_explore = _check_nonneg("w_explore", w_explore)
-        self.done_mm = _check_nonneg("done_mm", done_mm)
-        self.K_d = _check_nonneg("K_d", K_d)
-        self.K_beta = _check_nonneg("K_beta", K_beta)
-
-    def options(self):
-        return {"along_weight": self.along_weight, "w_explore": self.w_explore, "done_mm": self.done_mm,
-                "ras_probes": self.ras_probes, "K_d": self.K_d, "K_beta": self.K_beta}
+    Options = EdgeOptions
 
     # ---------------------------------------------------------------- values
     def values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:
-        """Uncertainty value (mm) of probing each grid point (N,), and a kind flag (1 = bisection)."""
+        """Value (mm) of probing each grid point (N,), and a kind flag (1 = bisection).
+
+        Subclasses refine this; :meth:`pair_values` stays the plain edge rule.
+        """
+        return self.pair_values(s)
+
+    def pair_values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:
+        """Straddling-pair bisection against the empty-circle exploration baseline (N,), kind (1 = bisection)."""
         G = s.grid
         N = len(G)
         X, y = s.gp.X, s.gp.y
         value = np.zeros(N)
         kind = np.zeros(N, dtype=int)
         if len(X):
-            d_near = np.sqrt(_sqdist(G, X).min(axis=1))
+            d_near = np.sqrt(sqdist(G, X).min(axis=1))
         else:
             d_near = np.full(N, 1.0)
         value[:] = self.w_explore * d_near
@@ -121,7 +113,7 @@ class Edge(Solver):
             D = X[b] - X[a]
             length = np.hypot(D[:, 0], D[:, 1])
             mid = 0.5 * (X[a] + X[b])
-            idx = np.array([_nearest(s, m) for m in mid], dtype=int)
+            idx = np.array([s.nearest_index(m) for m in mid], dtype=int)
             nrm = _normals(s, idx, D)
             c = np.abs((D * nrm).sum(-1))
             u = np.sqrt(np.maximum(length**2 - c**2, 0.0))
@@ -136,11 +128,9 @@ class Edge(Solver):
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         _, fresh, fallback = candidate_pool(s)
-        if s.t < self.ras_probes:  # opening: Eq. 6 with θ = 0.5 finds the regions
-            p1, p2, _, _ = phi_terms(s)
-            value, kind = 1.0 + 0.5 * p1 - 0.5 * p2, np.zeros(len(s.grid), dtype=int)
-        else:
-            value, kind = self.values(s)
+        if fallback == "stay":
+            return stay_proposal(s, time_ms=1e3 * (time.perf_counter() - t0))
+        value, kind = self.values(s)
         v = value[fresh]
         top = float(v.max())
         score = v / top if top > 0 else np.zeros(len(fresh))
@@ -156,19 +146,9 @@ class Edge(Solver):
                 "time_ms": 1e3 * (time.perf_counter() - t0),
                 "kind": "bisect" if kind[i] else "explore",
                 "value_mm": float(value[i]),
-                "fallback": fallback,
             },
+            fallback=fallback,
         )
-
-
-def _nearest(s: StepState, p: np.ndarray) -> int:
-    """Grid index nearest to ``p`` (mm); exact halves round towards the lower index."""
-    ny, nx = s.shape if s.shape is not None else (round(math.sqrt(len(s.grid))),) * 2
-    x0, y0 = s.grid[0]
-    hs = s.spacing_mm
-    ix = int(np.clip(math.floor((p[0] - x0) / hs + 0.5 - 1e-9), 0, nx - 1))
-    iy = int(np.clip(math.floor((p[1] - y0) / hs + 0.5 - 1e-9), 0, ny - 1))
-    return iy * nx + ix
 
 
 def _normals(s: StepState, idx: np.ndarray, D: np.ndarray) -> np.ndarray:

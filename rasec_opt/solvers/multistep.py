@@ -55,10 +55,10 @@ A candidate is accepted only if it satisfies *every* constraint exactly
 (distance, ``robot.base_angle_deg`` rotation, workspace, budgets) *and*
 improves the true summed objective, so the SCP plan is never worse (in the
 planning objective) than the discrete one; if the convex solver fails, the
-discrete plan is used and ``diagnostics["fallback"] = "discrete"``.
+discrete plan is used and ``fallback = "discrete"``.
 
 Diagnostics: ``plan_mm`` (H x 2), ``plan_index``, ``plan_objective``,
-``bound_gap``, ``nodes``, ``time_ms``, ``fallback``, ``horizon_used``,
+``bound_gap``, ``nodes``, ``time_ms``, ``horizon_used``,
 ``timed_out``, ``node_capped`` (and ``scp_status``, ``scp_iterations``, ``scp_gain`` for SCP).
 
 Measured (benchmarks/bench_multistep.py, 51 x 51 grid, n up to 60, planar,
@@ -70,65 +70,38 @@ raises the planning objective by ~0.015 per step but did not raise final F1
 (paired differences −0.03…+0.05, mostly within noise): the grid is already
 1 mm, and the objective's off-grid gains are not what F1 measures.
 
+Episode budgets: the whole plan must fit what is left of them (the travel and
+rotation summed over the H steps, as ``budget_mm``/``budget_deg`` do over the
+horizon; the tighter of the two binds), so a plan never relies on a move the
+budget cannot pay for.
+
 When no plan of length H exists (the feasible unprobed neighbourhood is
 exhausted) the horizon is shortened; when not even one unprobed point is
-feasible, the proposal is ``grid_exact``'s re-probe fallback.
+feasible, the proposal is ``grid_exact``'s (re-probe, or stay exactly at x_{t−1}).
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 from scipy.linalg import solve_triangular
-from scipy.ndimage import maximum_filter1d
 
 from ..acquisition import StepState
+from ..numerics import blas_threads, minmax_span
 from ..robots import rotation_deg
 from .base import Proposal, Solver, register
-from .grid_exact import GridExact, feasible_window
-from .scoring import _check_nonneg, _check_unit
+from .grid_exact import Eq1Options, GridExact, feasible_window
+from .kit import option
 
 __all__ = ["Multistep", "PlanModel", "exhaustive_plan", "plan_objective"]
 
 _SLACK = 1e-9     # same slack as feasible_window
 _TIE = 1e-12      # objective tolerance for ties (then: smallest index tuple)
 _CHUNK = 24       # leaf-parents evaluated per vectorised batch
-
-
-_BLAS = None
-
-
-def _one_blas_thread():
-    """A context that runs BLAS/LAPACK single-threaded (threadpoolctl, if installed).
-
-    The linear algebra here is tiny (n <= a few hundred); a multithreaded
-    OpenBLAS on a loaded machine was measured to take 20 ms for a 31 x 31
-    triangular solve that takes 0.01 ms on one thread.
-    """
-    global _BLAS
-    if _BLAS is None:
-        try:
-            from threadpoolctl import ThreadpoolController
-
-            _BLAS = ThreadpoolController()
-        except Exception:  # noqa: BLE001 — not installed: leave the thread count alone
-            _BLAS = False
-    if _BLAS is False:
-        return contextlib.nullcontext()
-    return _BLAS.limit(limits=1, user_api="blas")
-
-
-def _span(v: np.ndarray) -> tuple[float, float]:
-    lo, hi = float(np.min(v)), float(np.max(v))
-    span = hi - lo
-    if not span > 1e-15 * max(1.0, abs(hi), abs(lo)):
-        return lo, 0.0
-    return lo, span
 
 
 def _better(obj: float, plan: tuple, best_obj: float, best_plan: tuple | None) -> bool:
@@ -154,18 +127,18 @@ class PlanModel:
         self.VT = np.ascontiguousarray(gp.grid_rows().T)  # (N, n)
         self.noise = float(gp.noise_var)
         self.floor = 1e-12 * max(gp.k0, 1e-300)
-        slo, sspan = _span(s.sigma)
+        slo, sspan = minmax_span(s.sigma)
         self.a1 = (1.0 - theta) / sspan if sspan else 0.0
         self.b1 = -self.a1 * slo
         dev = np.abs(s.mu - s.level)
-        dlo, dspan = _span(dev)
+        dlo, dspan = minmax_span(dev)
         self.static = -theta * (dev - dlo) / dspan if dspan else np.zeros(len(dev))
         self.dev_lo, self.dev_span, self.theta = dlo, dspan, theta
         self.sig_lo, self.sig_span = slo, sspan
-        Dlo, Dspan = _span(s.distance_mm)
+        Dlo, Dspan = minmax_span(s.distance_mm)
         self.cD = K_d / Dspan if (K_d and Dspan) else 0.0
         self.Dlo = Dlo
-        Rlo, Rspan = _span(s.rotation_deg)
+        Rlo, Rspan = minmax_span(s.rotation_deg)
         self.cR = K_beta / Rspan if (K_beta and Rspan) else 0.0
         self.Rlo = Rlo
         self.gb = np.asarray(s.grid_base_deg, dtype=float)
@@ -246,6 +219,8 @@ def _disk_max(img: np.ndarray, r: float) -> np.ndarray:
     each rectangle's max is separable (two 1-D max filters), so this is exact
     and much faster than a 2-D footprint filter.
     """
+    from scipy.ndimage import maximum_filter1d  # lazy: keeps `import rasec_opt` light
+
     R = math.floor(r + 1e-9)
     R = min(R, 2 * max(img.shape))
     out = np.full(img.shape, -np.inf)
@@ -558,7 +533,7 @@ class _SCP:
     """The convex subproblem (built once, re-solved with new Parameters)."""
 
     def __init__(self, H: int, M: float, N: float, half: tuple[float, float],
-                 budget_mm: float | None, budget_deg: float | None):
+                 budget_mm: bool, budget_deg: bool):
         import cvxpy as cp
 
         self.cp = cp
@@ -573,6 +548,8 @@ class _SCP:
         self.bconst = cp.Parameter(H)        # β(Pref_k) − ∇β·Pref_k (unwrapped near b0)
         self.delta = cp.Parameter(nonneg=True)
         self.nlim = cp.Parameter(nonneg=True)  # N minus a safety margin
+        self.bmm = cp.Parameter(nonneg=True)   # travel budget of the plan (if budget_mm)
+        self.bdeg = cp.Parameter(nonneg=True)  # rotation budget of the plan (if budget_deg)
         # ---- objective: linear model of the summed G, small proximal term
         obj = cp.sum(cp.multiply(self.grad, P)) - 1e-3 * cp.sum_squares(P - self.Pref)
         # ---- constraints
@@ -582,15 +559,15 @@ class _SCP:
         steps = [cp.norm(P[k] - prev[k]) for k in range(H)]
         if math.isfinite(M):
             cons += [s_ <= M - 1e-7 * max(1.0, M) for s_ in steps]  # strictly inside: solver tolerance
-        if budget_mm is not None:
-            cons.append(sum(steps) <= budget_mm)
+        if budget_mm:
+            cons.append(sum(steps) <= self.bmm)
         beta = [self.bconst[k] + self.bgrad[k] @ P[k] for k in range(H)]
         bprev = [self.b0] + beta[:-1]
         rots = [cp.abs(beta[k] - bprev[k]) for k in range(H)]
         if math.isfinite(N):
             cons += [r_ <= self.nlim for r_ in rots]
-        if budget_deg is not None:
-            cons.append(sum(rots) <= budget_deg)
+        if budget_deg:
+            cons.append(sum(rots) <= self.bdeg)
         self.P = P
         self.problem = cp.Problem(cp.Maximize(obj), cons)
         assert self.problem.is_dpp()
@@ -603,73 +580,41 @@ class _SCP:
 
 
 # ------------------------------------------------------------------ solver
+@dataclass(frozen=True)
+class MultistepOptions(Eq1Options):
+    horizon: int = option(2, "planned probes H (1 is grid_exact)", ge=1)
+    variant: str = option("exact", "branch and bound on the grid, or SCP polishing of its plan off the grid",
+                          choices=("exact", "scp"))
+    time_limit_ms: float | None = option(None, "anytime limit of the branch and bound (ms; the best plan so far)",
+                                         gt=0)
+    discount: float = option(1.0, "weight discount^(k−1) of the k-th planned step", gt=0, le=1)
+    budget_mm: float | None = option(None, "total travel over the horizon (mm)", ge=0)
+    budget_deg: float | None = option(None, "total base rotation over the horizon (deg)", ge=0)
+    scp_iterations: int = option(4, "maximum SCP iterations (variant scp)", ge=0)
+    max_nodes: int | None = option(None, "deterministic anytime budget: branch-and-bound nodes (then bound_gap)",
+                                   ge=1)
+
+
 @register("multistep")
 class Multistep(Solver):
     """Receding-horizon lookahead of ``horizon`` probes under the per-step limits M, N.
 
-    Parameters
-    ----------
-    theta, K_d, K_beta : float
-        The Eq. 1 objective's weights (K_d = K_β = 0: pure constrained form).
-    horizon : int
-        Planned probes H (>= 1; 1 is ``grid_exact``).
-    variant : "exact" | "scp"
-        Branch and bound on the grid, or SCP polishing of its plan off the grid.
-    time_limit_ms : float, optional
-        Anytime limit of the branch and bound (the best plan found is returned).
-    discount : float
-        Weight discount^(k−1) of the k-th planned step, in (0, 1].
-    budget_mm, budget_deg : float, optional
-        Total travel / rotation over the horizon.
-    scp_iterations : int
-        Maximum SCP iterations (variant="scp").
-    max_nodes : int, optional
-        Deterministic anytime budget: stop the branch and bound after this many
-        nodes (leaf-parents count one each) and report ``bound_gap``. Unlike
-        ``time_limit_ms`` the result does not depend on the machine's speed.
+    Options: :class:`MultistepOptions`.
     """
 
-    def __init__(self, theta: float = 0.5, K_d: float = 0.0, K_beta: float = 0.0, horizon: int = 2,
-                 variant: str = "exact", time_limit_ms: float | None = None, discount: float = 1.0,
-                 budget_mm: float | None = None, budget_deg: float | None = None,
-                 scp_iterations: int = 4, max_nodes: int | None = None):
-        self.theta = _check_unit("theta", theta)
-        self.K_d = _check_nonneg("K_d", K_d)
-        self.K_beta = _check_nonneg("K_beta", K_beta)
-        if int(horizon) != horizon or horizon < 1:
-            raise ValueError(f"horizon: expected an integer >= 1, got {horizon}")
-        self.horizon = int(horizon)
-        if variant not in ("exact", "scp"):
-            raise ValueError(f"variant: expected 'exact' or 'scp', got {variant!r}")
-        self.variant = variant
-        if time_limit_ms is not None and not float(time_limit_ms) > 0:
-            raise ValueError(f"time_limit_ms: expected a positive number or None, got {time_limit_ms}")
-        self.time_limit_ms = None if time_limit_ms is None else float(time_limit_ms)
-        if not 0.0 < float(discount) <= 1.0:
-            raise ValueError(f"discount: expected a number in (0, 1], got {discount}")
-        self.discount = float(discount)
-        for name, b in (("budget_mm", budget_mm), ("budget_deg", budget_deg)):
-            if b is not None and not float(b) >= 0:
-                raise ValueError(f"{name}: expected a number >= 0 or None, got {b}")
-        self.budget_mm = None if budget_mm is None else float(budget_mm)
-        self.budget_deg = None if budget_deg is None else float(budget_deg)
-        self.scp_iterations = int(scp_iterations)
-        if max_nodes is not None and not int(max_nodes) >= 1:
-            raise ValueError(f"max_nodes: expected an integer >= 1 or None, got {max_nodes}")
-        self.max_nodes = None if max_nodes is None else int(max_nodes)
+    constrained = True
+
+    Options = MultistepOptions
+
+    def __init__(self, **options: Any):
+        super().__init__(**options)
         self._nb_key = None
         self._nb = None
         self._scp_key = None
         self._scp = None
-        self._fallback_solver = GridExact(self.theta, self.K_d, self.K_beta)
+        self._fallback_solver = GridExact(theta=self.theta, K_d=self.K_d, K_beta=self.K_beta)
 
-    def options(self) -> dict[str, Any]:
-        return {"theta": self.theta, "K_d": self.K_d, "K_beta": self.K_beta, "horizon": self.horizon,
-                "variant": self.variant, "time_limit_ms": self.time_limit_ms, "discount": self.discount,
-                "budget_mm": self.budget_mm, "budget_deg": self.budget_deg,
-                "scp_iterations": self.scp_iterations, "max_nodes": self.max_nodes}
-
-    def reset(self, problem: Any, rng: np.random.Generator) -> None:
+    def reset(self, context: Any, rng: np.random.Generator) -> None:
         self._nb_key = self._nb = None
 
     # ------------------------------------------------------------ helpers
@@ -692,20 +637,29 @@ class Multistep(Solver):
         deadline = None
         if self.time_limit_ms is not None:
             deadline = time.perf_counter() + 1e-3 * self.time_limit_ms
-        srch = _Search(m, nb, H, w, self.budget_mm, self.budget_deg, deadline, bound=bound,
-                       max_nodes=self.max_nodes)
+        bmm, bdeg = self._budgets(s)
+        srch = _Search(m, nb, H, w, bmm, bdeg, deadline, bound=bound, max_nodes=self.max_nodes)
         srch.run()
         return srch, m
+
+    def _budgets(self, s: StepState) -> tuple[float | None, float | None]:
+        """Travel and rotation the plan may spend: the horizon budgets capped by the episode's."""
+        out = []
+        for own, left in ((self.budget_mm, s.travel_left_mm), (self.budget_deg, s.rotation_left_deg)):
+            b = min(math.inf if own is None else own, max(0.0, float(left)))
+            out.append(None if math.isinf(b) else b)
+        return out[0], out[1]
 
     # ------------------------------------------------------------ propose
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         try:
-            with _one_blas_thread():
+            with blas_threads(1):
                 return self._propose(s, t0)
         except Exception as exc:  # noqa: BLE001 — never reach the user mid-episode: grid_exact instead
             prop = self._fallback_solver.propose(s)
-            prop.diagnostics.update({"fallback": "grid_exact", "error": f"{type(exc).__name__}: {exc}",
+            prop.fallback = prop.fallback or "error"
+            prop.diagnostics.update({"error": f"{type(exc).__name__}: {exc}",
                                      "plan_mm": [prop.point_mm.tolist()], "plan_objective": prop.objective,
                                      "bound_gap": math.nan, "nodes": 0,
                                      "time_ms": 1e3 * (time.perf_counter() - t0)})
@@ -725,8 +679,11 @@ class Multistep(Solver):
             H -= 1
         if srch is None or srch.best_plan is None:
             prop = self._fallback_solver.propose(s)
-            fb = "timeout" if (srch is not None and srch.timed_out) else prop.diagnostics.get("fallback") or "stay"
-            prop.diagnostics.update({"fallback": fb, "plan_mm": [prop.point_mm.tolist()],
+            if srch is not None and (srch.timed_out or srch.capped):
+                prop.fallback = "timeout"
+            else:
+                prop.fallback = prop.fallback or "reprobe"
+            prop.diagnostics.update({"plan_mm": [prop.point_mm.tolist()],
                                      "plan_index": [prop.index], "plan_objective": prop.objective,
                                      "bound_gap": math.nan, "nodes": nodes, "horizon_used": 1,
                                      "time_ms": 1e3 * (time.perf_counter() - t0)})
@@ -736,8 +693,7 @@ class Multistep(Solver):
         obj = srch.best_obj
         gap = max(0.0, srch.open_bound - obj) if (srch.timed_out or srch.capped) else 0.0
         diag: dict[str, Any] = {"horizon_used": H, "nodes": nodes, "timed_out": srch.timed_out,
-                                "node_capped": srch.capped,
-                                "fallback": False, "plan_index": plan}
+                                "node_capped": srch.capped, "plan_index": plan}
         index: int | None = plan[0]
         if self.variant == "scp":
             w = self.discount ** np.arange(H)
@@ -747,9 +703,11 @@ class Multistep(Solver):
                 index = None
                 diag["plan_index"] = None
         point = plan_mm[0].copy()
+        fallback = diag.pop("fallback", None)
         diag.update({"plan_mm": plan_mm.tolist(), "plan_objective": float(obj), "bound_gap": float(gap),
                      "time_ms": 1e3 * (time.perf_counter() - t0)})
-        return Proposal(point_mm=point, index=index, objective=float(obj), feasible=True, diagnostics=diag)
+        return Proposal(point_mm=point, index=index, objective=float(obj), feasible=True, diagnostics=diag,
+                        fallback=fallback)
 
     # ------------------------------------------------------------ SCP
     def _feasible(self, s: StepState, P: np.ndarray, beta: np.ndarray, half) -> bool:
@@ -759,20 +717,22 @@ class Multistep(Solver):
         r = rotation_deg(b[:-1], b[1:])
         ok = bool(np.all(d <= s.max_step_mm) and np.all(r <= s.max_base_rotation_deg))  # no slack off the grid
         ok &= bool(np.all(np.abs(P[:, 0]) <= half[0] + 1e-9) and np.all(np.abs(P[:, 1]) <= half[1] + 1e-9))
-        if self.budget_mm is not None:
-            ok &= float(d.sum()) <= self.budget_mm + _SLACK
-        if self.budget_deg is not None:
-            ok &= float(r.sum()) <= self.budget_deg + _SLACK
+        bmm, bdeg = self._budgets(s)
+        if bmm is not None:
+            ok &= float(d.sum()) <= bmm
+        if bdeg is not None:
+            ok &= float(r.sum()) <= bdeg
         return ok
 
     def _scp_polish(self, s: StepState, m: PlanModel, w: np.ndarray, P: np.ndarray, obj: float):
         H = len(P)
         half = (float(np.max(np.abs(s.grid[:, 0]))), float(np.max(np.abs(s.grid[:, 1]))))
-        key = (H, s.max_step_mm, s.max_base_rotation_deg, half, self.budget_mm, self.budget_deg)
+        bmm, bdeg = self._budgets(s)
+        key = (H, s.max_step_mm, s.max_base_rotation_deg, half, bmm is None, bdeg is None)
         info: dict[str, Any] = {"scp_status": "no_improvement", "scp_iterations": 0, "scp_gain": 0.0}
         try:
             if key != self._scp_key:
-                self._scp = _SCP(H, s.max_step_mm, s.max_base_rotation_deg, half, self.budget_mm, self.budget_deg)
+                self._scp = _SCP(H, s.max_step_mm, s.max_base_rotation_deg, half, bmm is not None, bdeg is not None)
                 self._scp_key = key
             sub = self._scp
         except Exception as exc:  # noqa: BLE001 — cvxpy missing or the problem not buildable
@@ -813,6 +773,10 @@ class Multistep(Solver):
             sub.bconst.value = bunw - np.sum(bgrad * best_P, axis=1)
             sub.delta.value = delta
             sub.nlim.value = max(0.0, N - margin - 1e-7 * max(1.0, N)) if math.isfinite(N) else 0.0
+            if bmm is not None:
+                sub.bmm.value = max(0.0, bmm - 1e-7 * max(1.0, bmm))
+            if bdeg is not None:
+                sub.bdeg.value = max(0.0, bdeg - margin - 1e-7 * max(1.0, bdeg))
             try:
                 Pn = sub.solve()
             except Exception as exc:  # noqa: BLE001

@@ -22,17 +22,14 @@ import math
 
 import numpy as np
 
+from ..numerics import nearest_grid_index
 from ..robots import rotation_deg
 
 __all__ = ["best_tour", "designs", "tour_cost"]
 
 
 def _nearest_index(grid: np.ndarray, shape: tuple[int, int], h: float, p: np.ndarray) -> int:
-    ny, nx = shape
-    x0, y0 = grid[0]
-    ix = int(np.clip(math.floor((p[0] - x0) / h + 0.5), 0, nx - 1))
-    iy = int(np.clip(math.floor((p[1] - y0) / h + 0.5), 0, ny - 1))
-    return iy * nx + ix
+    return nearest_grid_index(p, grid[0], h, shape)
 
 
 def designs(grid: np.ndarray, shape: tuple[int, int], h: float, beta: np.ndarray,
