@@ -41,6 +41,7 @@ for _ in range(40):
         print("skipped:", err)                 # nothing recorded; the next ask re-plans
 
 # ... the session crashed? Resume from the file: no probe lost, same next proposals.
+planner.close()                                # (a crashed process releases the file's lock itself)
 planner = Planner.load(state)
 estimate = planner.estimate()                  # mu, sigma, mask, p_soft, incision
 best = estimate.incision.best

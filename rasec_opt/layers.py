@@ -43,6 +43,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     }),
     ("planner, session", {
         "planner": "the ask/tell `Planner`: the one loop, used by the simulator and by a robot",
+        "session": "the state file: one locked writer, atomic writes, no session erased, validated on load",
         "presets": "solver presets (`solvers/*.toml`): a solver, its options and problem overrides",
     }),
     ("episode, metrics", {

@@ -34,16 +34,17 @@ seed, every told probe and how many asks preceded it) is written atomically
 at construction. :meth:`Planner.load` replays it through ask/tell, so a resumed
 session continues bit for bit as the uninterrupted one would have — stateful
 solvers (LSE's intervals, the random solver's stream) included. A probe whose
-``tell`` returned is never lost; a ``tell`` that raised changed nothing.
+``tell`` returned is never lost; a ``tell`` that raised changed nothing. A
+session is never silently erased: a new planner refuses an existing state file
+(resume it with :meth:`Planner.load`, or pass ``overwrite=True``), and a
+planner holds an OS-level lock on its file, so two live planners cannot write
+one file (:mod:`rasec_opt.session`).
 """
 
 from __future__ import annotations
 
-import json
 import math
 import numbers
-import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,16 +61,12 @@ from .presets import Preset, load_preset
 from .problem import SOFT_WHEN, Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
 from .robots import rotation_deg
 from .solvers import Proposal, Solver, SolverError, make_solver
+from .session import STATE_VERSION, PlannerError, StateFile, check_state
 from .solvers.base import stay_proposal
 
 __all__ = ["STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]
 
-STATE_VERSION = 1
 _ON_GRID_MM = 1e-9
-
-
-class PlannerError(ValueError):
-    """A bad argument to the planner or a bad state file; the planner is left unchanged."""
 
 
 @dataclass
@@ -163,6 +160,10 @@ class Planner:
     state_path : path, optional
         Keep the state in this JSON file: written at construction and before
         every ``tell`` takes effect (atomically). Resume with :meth:`load`.
+        The planner locks the file while it lives (:meth:`close` releases it).
+    overwrite : bool
+        Allow ``state_path`` to name an existing file, replacing the session
+        in it (default False: a :class:`PlannerError` says to use :meth:`load`).
     soft_when : "high", "low" or None
         The sensor's polarity (overrides the problem's ``model.soft_when``):
         ``"high"`` when soft tissue reads high (softness), ``"low"`` when it
@@ -211,6 +212,7 @@ class Planner:
         seed: int = 0,
         start_mm: tuple[float, float] | None = None,
         state_path: str | Path | None = None,
+        overwrite: bool = False,
         first_probe_at_start: bool = True,
         state_fsync: bool = True,
         blas_threads: int | None = 1,
@@ -300,9 +302,9 @@ class Planner:
         self._asks_per_probe: list[int] = []
         self.first_probe_at_start = bool(first_probe_at_start)
         self.state_path: Path | None = None
+        self._file: StateFile | None = None
         if state_path is not None:
-            self.state_path = self._check_state_path(state_path)
-            self.save(self.state_path)
+            self._attach(StateFile(state_path, fsync=self.state_fsync), overwrite)
 
     # ----------------------------------------------------------- properties
     @property
@@ -513,13 +515,13 @@ class Planner:
             raise PlannerError(f"tell: point_mm: {x.tolist()} mm: {exc}") from None
         if self.state_path is not None:
             # the file first: if it cannot be written, nothing has changed
-            self._write(self.state_path, self.to_dict(extra_probe=(x, v)))
+            self._write_state(self.to_dict(extra_probe=(x, v)))
         try:
             with blas_threads(self.blas_threads):
                 self.gp.add(x, self._sign * v)  # raises GPNumericalError before changing the GP
         except Exception:
             if self.state_path is not None:
-                self._write(self.state_path, self.to_dict())
+                self._write_state(self.to_dict())
             raise
         d = float(np.hypot(*(x - self._pos)))
         rot = float(rotation_deg(self._base, b))
@@ -623,63 +625,85 @@ class Planner:
         }
 
     def save(self, path: str | Path) -> None:
-        """Write the state to ``path`` atomically (temp file in the same folder, fsync, rename)."""
-        self._write(Path(path), self.to_dict())
+        """Write the state to ``path`` atomically (temp file in the same folder, fsync, rename).
 
-    @staticmethod
-    def _check_state_path(path: str | Path) -> Path:
-        path = Path(path)
-        parent = path.parent if str(path.parent) else Path(".")
-        if not parent.is_dir():
-            raise PlannerError(f"state_path: {path}: folder {parent} does not exist")
-        if path.is_dir():
-            raise PlannerError(f"state_path: {path}: is a folder, expected a file path")
-        return path
+        Refused while another live planner holds ``path``; leftover temp files there are removed.
+        """
+        sf = StateFile(path, fsync=self.state_fsync)
+        if self._file is not None and sf.path == self._file.path:
+            self._write_state(self.to_dict())
+            return
+        sf.acquire()
+        try:
+            sf.clean_temps()
+            sf.write(self.to_dict())
+        finally:
+            sf.release()
 
-    def _write(self, path: Path, state: dict[str, Any]) -> None:
-        data = json.dumps(state, separators=(",", ":"), allow_nan=False)
+    def _attach(self, sf: StateFile, overwrite: bool) -> None:
+        """Keep the state in ``sf`` from now on: refuse an existing session unless ``overwrite``, lock, write."""
+        if sf.path.exists() and not overwrite:
+            raise PlannerError(
+                f"state_path: {sf.path}: a saved session is already there; resume it with "
+                f"Planner.load({str(sf.path)!r}), or pass overwrite=True to replace it")
+        sf.acquire()
         try:
-            fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-        except OSError as exc:
-            raise PlannerError(f"{path}: cannot write the planner state: {exc}") from None
-        try:
-            with os.fdopen(fd, "w") as fh:
-                fh.write(data)
-                fh.flush()
-                if self.state_fsync:
-                    os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException as exc:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            if isinstance(exc, OSError):
-                raise PlannerError(f"{path}: cannot write the planner state: {exc}") from None
+            sf.clean_temps()
+            sf.write(self.to_dict())
+        except BaseException:
+            sf.release()
             raise
+        self._file, self.state_path = sf, sf.path
+
+    def _write_state(self, state: dict[str, Any]) -> None:
+        sf = self._file
+        if sf is None or not sf.locked:
+            raise PlannerError(f"state_path: {self.state_path}: the planner was closed; "
+                               f"resume the session with Planner.load({str(self.state_path)!r})")
+        sf.write(state)
+
+    def close(self) -> None:
+        """Release the state file's lock (the file stays; later tells are refused). Idempotent."""
+        if self._file is not None:
+            self._file.release()
+
+    def __enter__(self) -> Planner:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
 
     @classmethod
     def load(cls, path: str | Path, state_path: str | Path | bool | None = True,
-             state_fsync: bool = True, blas_threads: int | None = 1) -> Planner:
+             state_fsync: bool = True, blas_threads: int | None = 1, overwrite: bool = False) -> Planner:
         """Resume a saved planner: the probes (and the asks before each) are replayed.
 
         Replaying the asks as well restores stateful solvers (LSE's intervals,
         the random solver's stream), so the resumed run continues exactly as
         the original would have. ``state_path=True`` keeps saving to ``path``;
-        a path saves elsewhere; ``None``/``False`` stops saving.
+        a path saves elsewhere (an existing file there only with
+        ``overwrite=True``); ``None``/``False`` stops saving. A planner that
+        keeps saving to ``path`` locks it first: a file another live planner
+        holds is refused. Leftover temp files of a crash are removed.
 
         Raises :class:`PlannerError` naming the file and the key for an
-        unreadable file, bad JSON, a wrong version or a missing or bad key.
+        unreadable file, bad JSON, a wrong version or a missing, unknown or bad key.
         """
-        path = Path(path)
+        sf = StateFile(path, fsync=state_fsync)
+        keep = state_path is True
+        if keep:
+            sf.acquire()
         try:
-            d = json.loads(path.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise PlannerError(f"{path}: not a readable planner state: {exc}") from None
-        planner = cls.from_dict(d, source=str(path), state_fsync=state_fsync, blas_threads=blas_threads)
-        if state_path is True:
-            planner.state_path = cls._check_state_path(path)
+            sf.clean_temps()
+            planner = cls.from_dict(sf.read(), source=str(sf.path), state_fsync=state_fsync,
+                                    blas_threads=blas_threads)
+        except BaseException:
+            sf.release()
+            raise
+        if keep:
+            planner._file, planner.state_path = sf, sf.path
         elif state_path:
-            planner.state_path = cls._check_state_path(state_path)
-            planner.save(planner.state_path)
+            planner._attach(StateFile(state_path, fsync=state_fsync), overwrite)
         return planner
 
     @classmethod
@@ -687,34 +711,11 @@ class Planner:
                   blas_threads: int | None = 1) -> Planner:
         """Rebuild a planner from :meth:`to_dict` data (validated; errors name ``source`` and the key)."""
         path = source
-        if not isinstance(d, dict):
-            raise PlannerError(f"{path}: expected a JSON object (a planner state), got {type(d).__name__}")
-        for key in ("version", "problem", "solver", "seed", "start_mm", "probes"):
-            if key not in d:
-                raise PlannerError(f"{path}: {key}: missing (required)")
-        if d["version"] != STATE_VERSION:
-            raise PlannerError(f"{path}: version: expected {STATE_VERSION}, got {d['version']!r}")
-        if not isinstance(d["problem"], dict):
-            raise PlannerError(f"{path}: problem: expected an object, got {type(d['problem']).__name__}")
-        if not isinstance(d["solver"], str):
-            raise PlannerError(f"{path}: solver: expected a solver name, got {d['solver']!r}")
+        check_state(d, path)
         opts = d.get("solver_options", {})
-        if not isinstance(opts, dict):
-            raise PlannerError(f"{path}: solver_options: expected an object, got {opts!r}")
         probes = d["probes"]
-        if not isinstance(probes, list) or not all(
-            isinstance(q, list) and len(q) == 3
-            and all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in q)
-            for q in probes
-        ):
-            raise PlannerError(f"{path}: probes: expected a list of [x_mm, y_mm, value]")
         asks = d.get("asks", [1] * len(probes))
-        if (not isinstance(asks, list) or len(asks) != len(probes)
-                or not all(isinstance(a, int) and not isinstance(a, bool) and a >= 0 for a in asks)):
-            raise PlannerError(f"{path}: asks: expected {len(probes)} integers >= 0 (one per probe)")
         fpas = d.get("first_probe_at_start", True)
-        if not isinstance(fpas, bool):
-            raise PlannerError(f"{path}: first_probe_at_start: expected true or false, got {fpas!r}")
         try:
             problem = problem_from_dict(d["problem"], source=f"{path}: problem")
         except ProblemError as exc:

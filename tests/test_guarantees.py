@@ -213,7 +213,7 @@ def test_resumed_planner_keeps_budgets_and_consumption_exactly(tmp_path):
     for _ in range(8):
         q = pl.ask()
         pl.tell(q.point_mm + 0.01, 0.0)  # the robot lands a little off
-    back = Planner.load(f)
+    back = Planner.load(f, state_path=None)
     assert back.problem.total_travel_mm == 40.0 and back.problem.total_base_rotation_deg == 15.0
     assert back.travel_mm == pl.travel_mm and back.rotation_deg == pl.rotation_deg
     assert back.travel_left_mm == pl.travel_left_mm

@@ -65,7 +65,7 @@ def test_polarity_round_trips_and_is_checked(tmp_path):
     planner = Planner(p, "rasec", state_path=tmp_path / "s.json")
     planner.tell(planner.ask().point_mm, 40.0)
     assert planner.level() == 30.0 and planner.prior_mean == 35.0
-    again = Planner.load(tmp_path / "s.json")
+    again = Planner.load(tmp_path / "s.json", state_path=None)  # a read-only copy: the first planner holds the file
     assert again.soft_when == "low" and again.probes.tolist() == planner.probes.tolist()
     with pytest.raises(ProblemError, match="soft_when"):
         problem_from_dict({**BASE, "model": {"soft_when": "soft"}})

@@ -1,0 +1,185 @@
+"""A planner's state file: one live writer, atomic writes, nothing erased, checked on load.
+
+- **One writer.** A planner that keeps a state file holds an OS-level lock
+  (:mod:`filelock`, ``<file>.lock`` beside it) for as long as it lives or until
+  :meth:`StateFile.release`. A second planner on the same file — in this
+  process or another — is refused; a killed process releases its lock.
+- **Atomic.** Every write goes to a temp file in the same folder, is fsynced
+  and renamed over the state, so a crash leaves the old state or the new one.
+- **Nothing erased.** Opening a session on an existing file is refused unless
+  the caller asks to overwrite it (see :class:`~rasec_opt.planner.Planner`).
+- **Leftovers.** Temp files left by a crash (``<file>.*.tmp``) are removed on
+  the next save or load by the lock holder.
+- **Checked.** :func:`check_state` validates a loaded state before anything is
+  replayed: known keys only, numbers that are not booleans, and at most
+  :data:`MAX_ASKS_PER_PROBE` asks before each probe (a replay is bounded by
+  the probe count).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import glob
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+__all__ = ["MAX_ASKS_PER_PROBE", "STATE_KEYS", "STATE_VERSION", "PlannerError", "StateFile", "check_state"]
+
+STATE_VERSION = 1
+
+#: The keys of a state file (required ones first).
+STATE_KEYS = ("version", "problem", "solver", "seed", "start_mm", "probes",
+              "solver_options", "first_probe_at_start", "asks")
+_REQUIRED = STATE_KEYS[:6]
+
+#: Most ``ask()`` calls recorded before one probe: a robot loop re-asks a few
+#: times at most; a state file claiming more is refused instead of replayed.
+MAX_ASKS_PER_PROBE = 1000
+
+
+class PlannerError(ValueError):
+    """A bad argument to the planner or a bad state file; the planner is left unchanged."""
+
+
+class StateFile:
+    """The state file at ``path``: its lock, atomic writes, temp-file cleanup, reading."""
+
+    def __init__(self, path: str | Path, fsync: bool = True):
+        path = Path(path)
+        parent = path.parent if str(path.parent) else Path(".")
+        if not parent.is_dir():
+            raise PlannerError(f"state_path: {path}: folder {parent} does not exist")
+        if path.is_dir():
+            raise PlannerError(f"state_path: {path}: is a folder, expected a file path")
+        self.path = path
+        self.fsync = bool(fsync)
+        self._lock: Any = None
+
+    @property
+    def lock_path(self) -> Path:
+        return self.path.with_name(self.path.name + ".lock")
+
+    @property
+    def locked(self) -> bool:
+        return self._lock is not None and self._lock.is_locked
+
+    def acquire(self) -> None:
+        """Take the lock now, or raise :class:`PlannerError` if another live planner holds it."""
+        if self.locked:
+            return
+        from filelock import FileLock, Timeout
+
+        lock = FileLock(str(self.lock_path), timeout=0, thread_local=False)
+        try:
+            lock.acquire(timeout=0)
+        except Timeout:
+            raise PlannerError(
+                f"{self.path}: another live planner holds this state file (lock {self.lock_path}); "
+                "close it (Planner.close) or let it end first") from None
+        except OSError as exc:
+            raise PlannerError(f"{self.path}: cannot lock the state file: {exc}") from None
+        self._lock = lock
+
+    def release(self) -> None:
+        if self._lock is not None:
+            with contextlib.suppress(Exception):
+                self._lock.release(force=True)
+            self._lock = None
+
+    def clean_temps(self) -> list[Path]:
+        """Remove temp files a crashed writer left beside the state (only while holding the lock)."""
+        if not self.locked:
+            return []
+        removed = []
+        pattern = os.path.join(glob.escape(str(self.path.parent)), glob.escape(self.path.name) + ".*.tmp")
+        for name in glob.glob(pattern):
+            with contextlib.suppress(OSError):
+                os.unlink(name)
+                removed.append(Path(name))
+        return removed
+
+    def write(self, state: dict[str, Any]) -> None:
+        """Write ``state`` atomically (temp file in the same folder, fsync, rename)."""
+        path = self.path
+        data = json.dumps(state, separators=(",", ":"), allow_nan=False)
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+        except OSError as exc:
+            raise PlannerError(f"{path}: cannot write the planner state: {exc}") from None
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(data)
+                fh.flush()
+                if self.fsync:
+                    os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException as exc:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            if isinstance(exc, OSError):
+                raise PlannerError(f"{path}: cannot write the planner state: {exc}") from None
+            raise
+
+    def read(self) -> Any:
+        """The parsed JSON; any unreadable, undecodable or too deeply nested file is one PlannerError."""
+        try:
+            return json.loads(self.path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
+            raise PlannerError(f"{self.path}: not a readable planner state: {_one_line(exc)}") from None
+        except RecursionError:
+            raise PlannerError(f"{self.path}: not a readable planner state: nested too deeply") from None
+
+    def __del__(self):
+        self.release()
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def check_state(d: Any, source: str) -> None:
+    """Validate a state's structure (not its problem, which the problem loader checks)."""
+    if not isinstance(d, dict):
+        raise PlannerError(f"{source}: expected a JSON object (a planner state), got {type(d).__name__}")
+    unknown = sorted(set(d) - set(STATE_KEYS), key=str)
+    if unknown:
+        raise PlannerError(f"{source}: unknown key {str(unknown[0])!r}; expected some of {list(STATE_KEYS)}")
+    for key in _REQUIRED:
+        if key not in d:
+            raise PlannerError(f"{source}: {key}: missing (required)")
+    v = d["version"]
+    if isinstance(v, bool) or v != STATE_VERSION:
+        raise PlannerError(f"{source}: version: expected {STATE_VERSION}, got {v!r}")
+    if not isinstance(d["problem"], dict):
+        raise PlannerError(f"{source}: problem: expected an object, got {type(d['problem']).__name__}")
+    if not isinstance(d["solver"], str):
+        raise PlannerError(f"{source}: solver: expected a solver name, got {d['solver']!r}")
+    seed = d["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise PlannerError(f"{source}: seed: expected an integer >= 0, got {seed!r}")
+    start = d["start_mm"]
+    if not (start == "random" or (isinstance(start, list) and len(start) == 2 and all(map(_is_number, start)))):
+        raise PlannerError(f"{source}: start_mm: expected [x_mm, y_mm], got {start!r}")
+    opts = d.get("solver_options", {})
+    if not isinstance(opts, dict):
+        raise PlannerError(f"{source}: solver_options: expected an object, got {opts!r}")
+    probes = d["probes"]
+    if not isinstance(probes, list) or not all(
+            isinstance(q, list) and len(q) == 3 and all(map(_is_number, q)) for q in probes):
+        raise PlannerError(f"{source}: probes: expected a list of [x_mm, y_mm, value] (numbers)")
+    asks = d.get("asks", [1] * len(probes))
+    if (not isinstance(asks, list) or len(asks) != len(probes)
+            or not all(isinstance(a, int) and not isinstance(a, bool) and 0 <= a <= MAX_ASKS_PER_PROBE
+                       for a in asks)):
+        raise PlannerError(f"{source}: asks: expected {len(probes)} integers in 0..{MAX_ASKS_PER_PROBE} "
+                           "(the ask() calls before each probe)")
+    fpas = d.get("first_probe_at_start", True)
+    if not isinstance(fpas, bool):
+        raise PlannerError(f"{source}: first_probe_at_start: expected true or false, got {fpas!r}")
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
