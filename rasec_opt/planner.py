@@ -61,7 +61,7 @@ from .presets import Preset, load_preset
 from .problem import SOFT_WHEN, Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
 from .robots import rotation_deg
 from .screen import OUTLIER_MODES, Screen, half_contrast
-from .solvers import Proposal, Solver, SolverError, make_solver
+from .solvers import Proposal, Solver, SolverContext, SolverError, make_solver
 from .session import STATE_VERSION, PlannerError, StateFile, check_state
 from .solvers.base import stay_proposal
 
@@ -190,8 +190,13 @@ class Planner:
         N: a constrained solver's proposal that would break one is replaced by
         the stay move; once a budget is spent, the planner re-probes where the
         probe stands (``fallback = "budget_spent"``).
-    **solver_options
-        Options for the solver (``theta``, ``K_d``, ``K_beta``, …).
+    solver_options : dict, optional
+        Options for the solver by name (``{"theta": 0.3, "K_d": 0.1}``; see
+        ``docs/solvers.md`` or ``rasec-opt run --help``).
+    **options
+        Shorthand for ``solver_options``: ``Planner(p, "rasec", theta=0.3)``.
+        Planner parameters always bind to the planner; an option given both
+        ways is an error.
 
     Raises
     ------
@@ -227,16 +232,18 @@ class Planner:
         total_travel_mm: float | None = None,
         total_base_rotation_deg: float | None = None,
         outliers: str | None = None,
-        **solver_options: Any,
+        solver_options: dict[str, Any] | None = None,
+        **options: Any,
     ):
         self.problem = _coerce_problem(problem)
         self.preset = None
+        preset_options: dict[str, Any] = {}
         if preset is not None:
             if solver is not None:
                 raise PlannerError(f"solver, preset: give one of them, got solver={solver!r} and preset={preset!r}")
             pr = preset if isinstance(preset, Preset) else load_preset(preset)
             self.problem = pr.apply(self.problem)
-            solver, solver_options = pr.solver, {**pr.options, **solver_options}
+            solver, preset_options = pr.solver, dict(pr.options)
             self.preset = pr.name
         elif solver is None:
             solver = "rasec"
@@ -275,18 +282,24 @@ class Planner:
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
             raise PlannerError(f"seed: expected an integer >= 0, got {seed!r}")
         self.seed = int(seed)
+        if solver_options is not None and not isinstance(solver_options, dict):
+            raise PlannerError(f"solver_options: expected a dict of solver options, got {solver_options!r}")
+        both = sorted(set(solver_options or {}) & set(options))
+        if both:
+            raise PlannerError(f"{both[0]}: given both in solver_options and as a keyword; give it once")
+        opts = {**preset_options, **(solver_options or {}), **options}
         if isinstance(solver, str):
-            self.solver = make_solver(solver, **solver_options)
+            self.solver = make_solver(solver, **opts)
             self.solver_name = solver
-            self.solver_options = dict(solver_options)
         elif isinstance(solver, Solver):
-            if solver_options:
+            if opts:
                 raise PlannerError("solver_options: pass options to the solver instance, not to Planner")
             self.solver = solver
             self.solver_name = solver.name
-            self.solver_options = dict(solver.options())
         else:
             raise PlannerError(f"solver: expected a solver name or a Solver, got {type(solver).__name__}")
+        #: every option of the solver (the state file rebuilds the same solver from it)
+        self.solver_options = self.solver.options()
         ss = np.random.SeedSequence(self.seed)
         start_rng, solver_rng = (np.random.default_rng(s) for s in ss.spawn(2))
         self.grid = p.grid
@@ -305,7 +318,8 @@ class Planner:
         self._base, self._joints = self._pose_at(start)
         self._probed = np.zeros(len(self.grid), dtype=bool)
         self._rng = solver_rng
-        self.solver.reset(p, solver_rng)
+        level = "adaptive" if p.level == "adaptive" else self.level()
+        self.solver.reset(SolverContext(p.workspace, p.robot, self.gp.kernel, level), solver_rng)
         self.steps: list[Step] = []
         self.travel_mm = 0.0
         self.rotation_deg = 0.0
@@ -893,15 +907,10 @@ class Planner:
             problem = problem_from_dict(d["problem"], source=f"{path}: problem")
         except ProblemError as exc:
             raise PlannerError(str(exc)) from None
-        reserved = sorted(set(opts) & {"problem", "solver", "seed", "start_mm", "state_path", "first_probe_at_start",
-                                       "state_fsync", "blas_threads", "soft_when", "total_travel_mm",
-                                       "total_base_rotation_deg"})
-        if reserved:
-            raise PlannerError(f"{path}: solver_options: {reserved[0]!r} is not a solver option")
         try:
             planner = cls(problem, d["solver"], seed=d["seed"], start_mm=d["start_mm"],
                           first_probe_at_start=fpas, state_fsync=state_fsync,
-                          blas_threads=blas_threads, **opts)
+                          blas_threads=blas_threads, solver_options=opts)
         except (PlannerError, SolverError, ProblemError) as exc:
             raise PlannerError(f"{path}: {exc}") from None
         for i, ((x, y, v), a) in enumerate(zip(probes, asks)):
