@@ -14,6 +14,7 @@ from scipy.special import ndtr
 
 from .gp import GridGP
 from .robots import rotation_deg
+from .variance_reduction import covariance_row_norms
 
 __all__ = [
     "StepState",
@@ -137,21 +138,16 @@ def ei_score(s: StepState, xi: float = 0.0) -> np.ndarray:
     return (s.mu - best) * ndtr(z) + sig * np.exp(-0.5 * z * z) / math.sqrt(2 * math.pi)
 
 
-def evr_score(s: StepState, candidates: int = 256) -> np.ndarray:
-    """Expected variance reduction Σᵢ Cov(xᵢ, x)² / (Var(x) + σ_n²), summed over the grid.
+def evr_score(s: StepState) -> np.ndarray:
+    """Expected variance reduction Σᵢ Cov(xᵢ, x)² / (Var(x) + σ_n²) of a probe at every grid point x.
 
-    Exact for the ``candidates`` grid points of largest σ (the only ones that
-    can win: a probe's reduction is bounded by Var(x)²/(Var(x)+σ_n²)·N);
-    the rest score −inf. O(N·n·candidates) per step instead of O(N²·n).
+    Exact for all N points (:func:`~rasec_opt.variance_reduction.covariance_row_norms`:
+    FFT convolutions on a regular grid, O(n·N log N) per step; dense blocks otherwise).
+    The numerator is capped at its Cauchy-Schwarz bound Var(x)·Σᵢ Var(xᵢ), which the
+    exact value never exceeds: at well-known points (Var ≈ 0) that keeps rounding
+    error from being amplified by the small denominator.
     """
     gp = s.gp
     var = s.sigma**2
-    m = min(int(candidates), len(var))
-    cand = np.argsort(-var, kind="stable")[:m]
-    C = gp.kernel(gp.grid, gp.grid[cand])
-    V = gp.grid_rows()
-    if len(V):
-        C -= V.T @ V[:, cand]
-    out = np.full(len(var), -np.inf)
-    out[cand] = np.einsum("ij,ij->j", C, C) / (var[cand] + gp.noise_var + 1e-12)
-    return out
+    S = np.minimum(covariance_row_norms(gp.kernel, gp.grid, gp.grid_rows()), var * float(var.sum()))
+    return S / (var + gp.noise_var + 1e-12)

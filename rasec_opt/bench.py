@@ -34,6 +34,7 @@ import numpy as np
 
 from .presets import Preset, load_presets
 from .problem import Problem, load_problem, problem_paths, resolve_problem_path
+from .stats import mean_std
 
 __all__ = [
     "BenchResult",
@@ -146,7 +147,7 @@ class _blas_one_thread:
 
 def run_task(task: Task) -> dict[str, Any]:
     """Run one episode and return its small summary (JSON-able, picklable)."""
-    from .episode import run_episode
+    from .episode import episode_region, run_episode
 
     problem = _problem_of(task)
     base_name = (_load(task.problem) if isinstance(task.problem, str) else task.problem).name
@@ -176,6 +177,7 @@ def run_task(task: Task) -> dict[str, Any]:
         "step_travel_mm": [float(a) for a in res.step_travel_mm],
         "step_rotation_deg": [float(a) for a in res.step_rotation_deg],
         "episode_s": wall,
+        "region": episode_region(res, problem),
     }
 
 
@@ -344,10 +346,6 @@ def run_bench(
 
 
 # ------------------------------------------------------------- aggregation
-def _mean_std(v: np.ndarray) -> tuple[float, float]:
-    return float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0
-
-
 def aggregate(episodes: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """One row per (problem, solver) in first-seen order: mean ± std over trials."""
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
@@ -359,7 +357,7 @@ def aggregate(episodes: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         row: dict[str, Any] = {"problem": prob, "solver": solver, "trials": len(eps),
                                "iterations": int(np.max([e["iterations"] for e in eps]))}
         for k in ("precision", "recall", "f1", "travel_mm", "rotation_deg", "violations"):
-            m, s = _mean_std(np.array([e[k] for e in eps], dtype=float))
+            m, s = mean_std([e[k] for e in eps])
             row[f"{k}_mean"], row[f"{k}_std"] = m, s
         row["f1_interior_mean"] = float(np.mean([e["f1_interior"] for e in eps]))
         row["violations"] = row.pop("violations_mean")

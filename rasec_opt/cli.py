@@ -106,6 +106,8 @@ def _problem_with_flags(args) -> Any:
 
 def run_json(result, problem) -> dict[str, Any]:
     """The JSON of ``rasec-opt run`` (schema in the README)."""
+    from .episode import episode_region
+
     planner = result.planner
     kernel = problem.kernel()
     steps = planner.steps
@@ -134,6 +136,7 @@ def run_json(result, problem) -> dict[str, Any]:
         "step_ms": [float(v) for v in result.step_ms],
         "fallbacks": int(np.sum(result.fallback)),
         "incision": result.estimate.incision.to_dict(),
+        "region": episode_region(result, problem),
     }
     if problem.robot_model == "ur5":
         robot = problem.robot

@@ -15,8 +15,9 @@ from .metrics import prf1
 from .phantoms import Probe
 from .planner import Estimate, Planner
 from .problem import Problem, ProblemError
+from .region_record import region_record
 
-__all__ = ["EpisodeResult", "run_episode"]
+__all__ = ["EpisodeResult", "episode_region", "run_episode"]
 
 
 @dataclass
@@ -119,3 +120,11 @@ def run_episode(
         joints_deg=joints,
         diagnostics=diags,
     )
+
+
+def episode_region(result: EpisodeResult, problem: Problem) -> dict[str, Any]:
+    """The final estimated region as a re-checkable JSON record (:mod:`rasec_opt.region_record`),
+    with the phantom's true region on the same grid when the problem has one."""
+    est = result.estimate
+    truth = problem.truth_mask if problem.phantom is not None else None
+    return region_record(est.mask, problem.workspace.axes, est.level, est.source, truth)

@@ -96,7 +96,9 @@ class Estimate:
     ``p_soft`` (N,) the posterior probability P(S ≥ h) = Φ((μ − h)/σ);
     ``shape`` (ny, nx) to reshape grid arrays (row = y); ``incision`` the
     ranked soft zones and the recommended cut (see
-    :func:`rasec_opt.metrics.incision_zones`).
+    :func:`rasec_opt.metrics.incision_zones`); ``source`` what produced ``mu``
+    and the region: ``"gp_mean"`` (the planner's GP) or ``"solver"`` (the
+    solver's own map, :meth:`Solver.estimate`).
     """
 
     mu: np.ndarray
@@ -106,6 +108,7 @@ class Estimate:
     shape: tuple[int, int]
     incision: Incision
     p_soft: np.ndarray | None = None
+    source: str = "gp_mean"
 
     def image(self, values: np.ndarray | None = None) -> np.ndarray:
         """A grid array (N,) as an image (ny x nx), row = y (default: ``mu``)."""
@@ -461,16 +464,22 @@ class Planner:
 
         The GP mean, unless the solver keeps its own map (:meth:`Solver.estimate`).
         """
+        mu, h, _ = self.region_map()
+        return mu, h
+
+    def region_map(self) -> tuple[np.ndarray, float, str]:
+        """:meth:`region_mean` and what produced the map: ``"gp_mean"`` or ``"solver"``
+        (a solver's own map that is missing, misshapen or not finite falls back to the GP mean)."""
         h = self.level()
         self._sync_prior(h)
         has_own = type(self.solver).estimate is not Solver.estimate
         own = self.solver.estimate(self.state()) if (self.n and has_own) else None
         if own is None:
-            return self.gp.mean, h
+            return self.gp.mean, h, "gp_mean"
         own = np.asarray(own, dtype=float)
         if own.shape != (len(self.grid),) or not np.all(np.isfinite(own)):
-            return self.gp.mean, h
-        return own, h
+            return self.gp.mean, h, "gp_mean"
+        return own, h, "solver"
 
     def region_mask(self) -> np.ndarray:
         """The estimated region {μ ≥ h} on the grid (N,), cheap (no incision)."""
@@ -479,11 +488,11 @@ class Planner:
 
     def estimate(self) -> Estimate:
         """Posterior mean and std on the grid, the region {μ ≥ h}, P(soft) and the incision zones."""
-        mu, h = self.region_mean()
+        mu, h, source = self.region_map()
         sd = self.gp.std
         mask = mu >= h
         inc = incision_zones(mask, mu, sd, h, self.problem.workspace.axes)
-        return Estimate(mu, sd, h, mask, self.problem.workspace.shape, inc, soft_probability(mu, sd, h))
+        return Estimate(mu, sd, h, mask, self.problem.workspace.shape, inc, soft_probability(mu, sd, h), source)
 
     # ---------------------------------------------------------------- joints
     def _grid_joints(self, index: int) -> np.ndarray | None:

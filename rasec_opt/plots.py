@@ -12,6 +12,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .stats import std
+
 if TYPE_CHECKING:
     from .episode import EpisodeResult
 
@@ -108,7 +110,7 @@ def _band(curves: list[list[float]]) -> tuple[np.ndarray, np.ndarray, np.ndarray
     T = min(len(c) for c in curves)
     A = np.array([c[:T] for c in curves], dtype=float)
     m = A.mean(axis=0)
-    s = A.std(axis=0, ddof=1) if len(A) > 1 else np.zeros(T)
+    s = std(A, axis=0)
     return np.arange(1, T + 1), m, m - s, m + s
 
 

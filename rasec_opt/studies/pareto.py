@@ -30,6 +30,7 @@ import numpy as np
 
 from ..bench import EpisodeBatch
 from ..plots import pareto_front
+from ..stats import mean_se, mean_std, paired_diff, verdict
 
 __all__ = ["PENALTY_K", "QUICK_SWEEP", "SWEEP", "pareto_plan", "pareto_rows", "pareto_rows_from",
            "pareto_summary", "plot_pareto"]
@@ -83,7 +84,7 @@ def pareto_plan(batch: EpisodeBatch, problems: Iterable[str] = ("paper_two_rings
 
 
 def _sd(v) -> float:
-    return float(np.std(v, ddof=1)) if len(v) > 1 else 0.0
+    return mean_std(v)[1]
 
 
 def pareto_rows_from(plan: list, results: dict) -> list[dict[str, Any]]:
@@ -171,25 +172,14 @@ def pareto_rows(
     return pareto_rows_from(plan, batch.run(jobs=jobs, progress=progress))
 
 
-def _paired(a, b) -> tuple[float, float]:
-    d = np.asarray(a, float) - np.asarray(b, float)
-    if len(d) < 2:
-        return float(d.mean()) if len(d) else math.nan, math.nan
-    return float(d.mean()), float(d.std(ddof=1) / math.sqrt(len(d)))
+_paired = paired_diff
 
 
 def _fmt(d: float, se: float) -> str:
     return f"{d:+.3f} ± {se:.3f}"
 
 
-def _verdict(d: float, se: float) -> str:
-    if not math.isfinite(se) or se == 0:
-        return "higher" if d > 0 else ("lower" if d < 0 else "equal")
-    if d > 2 * se:
-        return "higher"
-    if d < -2 * se:
-        return "lower"
-    return "no clear difference"
+_verdict = verdict
 
 
 def pareto_summary(rows: list[dict[str, Any]]) -> str:
@@ -213,7 +203,7 @@ def pareto_summary(rows: list[dict[str, Any]]) -> str:
                     continue
                 parts = [f"(M,N)=({r['M']:g},{r['N']:g}) {_fmt(r['f1_diff'], r['f1_se'])}" for r in sel]
                 diffs = np.concatenate([np.subtract(r["f1_trials"], _find(R, "grid_exact", K, r["M"], r["N"])["f1_trials"]) for r in sel])
-                d, se = float(diffs.mean()), float(diffs.std(ddof=1) / math.sqrt(len(diffs))) if len(diffs) > 1 else math.nan
+                d, se = mean_se(diffs)
                 tr = np.mean([r["travel_mm"] - _find(R, "grid_exact", K, r["M"], r["N"])["travel_mm"] for r in sel])
                 out.append(
                     f"multistep H={H} {kind} vs grid_exact {kind}: F1 {_fmt(d, se)} over all limits "
@@ -230,7 +220,7 @@ def pareto_summary(rows: list[dict[str, Any]]) -> str:
                              f"travel {r['travel_mm'] - pure['travel_mm']:+.0f} mm")
         if diffs:
             dd = np.concatenate(diffs)
-            d, se = float(dd.mean()), float(dd.std(ddof=1) / math.sqrt(len(dd))) if len(dd) > 1 else math.nan
+            d, se = mean_se(dd)
             out.append(f"grid_exact hybrid (K={HYBRID_K:g}) vs pure: F1 {_fmt(d, se)} ({_verdict(d, se)}); "
                        + "; ".join(parts))
         # 3. constrained forms vs RASEC's own setting

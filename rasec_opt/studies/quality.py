@@ -20,6 +20,7 @@ import numpy as np
 
 from ..episode import run_episode
 from ..problem import Problem, load_problem
+from ..stats import mean_std
 
 __all__ = ["DEFAULT_SOLVERS", "PAPER_F1", "quality_rows", "quality_table", "solver_label"]
 
@@ -51,13 +52,13 @@ def solver_label(spec: str | tuple) -> tuple[str, str, dict[str, Any]]:
 
 
 def _row(problem: str, label: str, results: list) -> dict[str, Any]:
-    f = np.array([r.final["f1"] for r in results])
+    f1_mean, f1_std = mean_std([r.final["f1"] for r in results])
     return {
         "problem": problem,
         "solver": label,
         "runs": len(results),
-        "f1_mean": float(f.mean()),
-        "f1_std": float(f.std()),
+        "f1_mean": f1_mean,
+        "f1_std": f1_std,
         "precision_mean": float(np.mean([r.final["precision"] for r in results])),
         "recall_mean": float(np.mean([r.final["recall"] for r in results])),
         "travel_mm_mean": float(np.mean([r.final["travel_mm"] for r in results])),

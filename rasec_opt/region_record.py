@@ -1,0 +1,81 @@
+"""The estimated region as JSON: a grid mask anyone can re-check without rerunning.
+
+``rasec-opt run --json`` and every episode of ``bench``'s ``episodes.json``
+carry a ``"region"`` record::
+
+    {"source": "gp_mean" | "solver",        # what produced the map the mask is read from
+     "level": h,                            # the mask is {map >= h}
+     "grid": {"x_mm": [x_min, x_max, nx], "y_mm": [y_min, y_max, ny],
+              "order": "row-major: index = iy * nx + ix (x fastest)"},
+     "mask_rle": [r0, r1, ...],             # estimated region
+     "truth_rle": [...] | null,             # the phantom's region {S >= h}, boundary points inside
+     "encoding": "run lengths over the grid index, alternating outside/inside, starting outside"}
+
+The grid points are ``np.linspace(x_min, x_max, nx)`` x ``np.linspace(y_min, y_max, ny)``.
+:func:`f1_from_record` recomputes precision, recall and F1 from the record alone.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .metrics import prf1
+
+__all__ = ["ORDER", "f1_from_record", "mask_from_record", "region_record", "rle_decode", "rle_encode"]
+
+ORDER = "row-major: index = iy * nx + ix (x fastest)"
+ENCODING = "run lengths over the grid index, alternating outside/inside, starting outside"
+
+
+def rle_encode(mask: np.ndarray) -> list[int]:
+    """Run lengths of a flat boolean mask, alternating False/True, the first run False
+    (0 when the mask starts inside). The runs sum to ``mask.size``."""
+    m = np.asarray(mask, dtype=bool).ravel()
+    if m.size == 0:
+        return []
+    change = np.flatnonzero(m[1:] != m[:-1]) + 1
+    bounds = np.concatenate([[0], change, [m.size]])
+    runs = np.diff(bounds).tolist()
+    return ([0] + runs) if m[0] else runs
+
+
+def rle_decode(runs: list[int], size: int | None = None) -> np.ndarray:
+    """The flat boolean mask of :func:`rle_encode` (``size`` checks the total)."""
+    r = np.asarray(runs, dtype=np.int64)
+    if np.any(r < 0):
+        raise ValueError("mask_rle: expected non-negative run lengths")
+    vals = np.arange(len(r)) % 2 == 1
+    m = np.repeat(vals, r)
+    if size is not None and m.size != size:
+        raise ValueError(f"mask_rle: runs cover {m.size} grid points, expected {size}")
+    return m
+
+
+def region_record(mask: np.ndarray, axes: tuple[np.ndarray, np.ndarray], level: float, source: str,
+                  truth: np.ndarray | None = None) -> dict[str, Any]:
+    """The JSON record of an estimated region on the grid with ``axes`` (xs, ys) in mm."""
+    xs, ys = (np.asarray(a, dtype=float) for a in axes)
+    return {
+        "source": source,
+        "level": float(level),
+        "grid": {"x_mm": [float(xs[0]), float(xs[-1]), int(len(xs))],
+                 "y_mm": [float(ys[0]), float(ys[-1]), int(len(ys))], "order": ORDER},
+        "mask_rle": rle_encode(mask),
+        "truth_rle": None if truth is None else rle_encode(truth),
+        "encoding": ENCODING,
+    }
+
+
+def mask_from_record(rec: dict[str, Any], key: str = "mask_rle") -> np.ndarray:
+    """The mask (ny x nx, row = y) of a record's ``mask_rle`` (or ``truth_rle``)."""
+    nx, ny = int(rec["grid"]["x_mm"][2]), int(rec["grid"]["y_mm"][2])
+    return rle_decode(rec[key], nx * ny).reshape(ny, nx)
+
+
+def f1_from_record(rec: dict[str, Any], truth: np.ndarray | None = None) -> tuple[float, float, float]:
+    """Precision, recall, F1 of the record's mask against ``truth`` (default: its ``truth_rle``)."""
+    est = mask_from_record(rec)
+    tru = mask_from_record(rec, "truth_rle") if truth is None else np.asarray(truth, dtype=bool).reshape(est.shape)
+    return prf1(est, tru)
