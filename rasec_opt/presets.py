@@ -20,6 +20,7 @@ needs (hard limits, robot, kernel). Its name is the file's stem::
     # robot = "ur5"                        # planar | ur5
     # kernel = "SE"                        # SE | OU | TP | SE-OU
     # kernel_params = { l_mm = 4.0 }       # replaces the problem's parameters
+    # prior_mean = 0.0                     # "level" (default) or a number
 
 Every key is checked when the file is loaded: an unknown key, a wrong type, a
 solver that is not registered or an option the solver does not take raises
@@ -52,7 +53,7 @@ __all__ = [
 PRESETS_DIR = Path(__file__).resolve().parent.parent / "solvers"
 
 _TOP = {"solver", "description", "slow", "order", "options", "problem"}
-_PROBLEM = {"max_step_mm", "max_base_rotation_deg", "robot", "kernel", "kernel_params"}
+_PROBLEM = {"max_step_mm", "max_base_rotation_deg", "robot", "kernel", "kernel_params", "prior_mean"}
 
 
 class PresetError(SolverError):
@@ -64,7 +65,7 @@ class Preset:
     """One benchmark column: solver, options and problem overrides.
 
     ``problem`` holds overrides by preset key (``max_step_mm``,
-    ``max_base_rotation_deg``, ``robot``, ``kernel``, ``kernel_params``).
+    ``max_base_rotation_deg``, ``robot``, ``kernel``, ``kernel_params``, ``prior_mean``).
     Presets are small and picklable (they travel to worker processes).
     """
 
@@ -94,6 +95,8 @@ class Preset:
             changes["kernel_params"] = dict(o.get("kernel_params", {}))
         elif "kernel_params" in o:
             changes["kernel_params"] = dict(o["kernel_params"])
+        if "prior_mean" in o:
+            changes["prior_mean"] = o["prior_mean"]
         try:
             return problem.with_overrides(**changes)
         except ProblemError as exc:
@@ -191,6 +194,9 @@ def preset_from_dict(data: dict, name: str = "preset", source: str = "<dict>") -
             raise PresetError(f"{source}: problem.{key}: expected a positive number, got {prob[key]!r}")
     if "robot" in prob and prob["robot"] not in ("planar", "ur5"):
         raise PresetError(f"{source}: problem.robot: expected 'planar' or 'ur5', got {prob['robot']!r}")
+    if "prior_mean" in prob and not (prob["prior_mean"] == "level" or (_is_number(prob["prior_mean"])
+                                                                     and math.isfinite(prob["prior_mean"]))):
+        raise PresetError(f"{source}: problem.prior_mean: expected 'level' or a number, got {prob['prior_mean']!r}")
     if "kernel_params" in prob and not isinstance(prob["kernel_params"], dict):
         raise PresetError(f"{source}: problem.kernel_params: expected a table, got {prob['kernel_params']!r}")
     if "kernel" in prob:

@@ -1,8 +1,16 @@
 """The paper's tables beside ours: Table II (kernels), Table III (strategies),
 Fig. 4 (energy), and the hard-constraints-vs-penalty section (Eq. 1 posed directly).
 
+Table II, Table III and Fig. 4 are shown under both prior means: the paper's
+(Section III: "the prior mean function is set to be zero", m₀ = 0) and ours
+(m₀ = the level h, the package default), side by side and labelled, with the
+paper's numbers beside both. Table II is shown for two kernel parameter sets:
+the paper's, and lengths chosen for every kernel by one procedure on held-out
+layouts (:mod:`rasec_opt.studies.kernel_sets`).
+
 Every number is a mean over seeded trials (seed t = 0..T−1, paired across
-rows: the same seed starts every solver at the same point).
+rows: the same seed starts every solver at the same point); ± is the sample
+standard deviation (ddof = 1, :mod:`rasec_opt.stats`).
 """
 
 from __future__ import annotations
@@ -14,6 +22,8 @@ from typing import Any
 import numpy as np
 
 from ..bench import EpisodeBatch
+from ..stats import mean_std, paired_diff, verdict
+from .kernel_sets import PRIOR_MEANS, kernel_params
 
 __all__ = [
     "CONSTRAINED_SWEEP",
@@ -24,20 +34,30 @@ __all__ = [
     "SECTIONS",
     "format_report",
     "reproduce_all",
+    "table2_winners",
 ]
 
 PAPER_TABLE2 = {"SE": 0.943, "TP": 0.923, "OU": 0.910, "SE-OU": 0.951}
-#: Table III; the paper's rows "EVR" and "IE" are the strategies its text calls UNC and EI.
+#: Table III by solver. The paper's row "EVR" is the strategy its text calls UNC
+#: (uncertainty sampling), so it is printed beside both readings, ``unc`` and ``evr``;
+#: its row "IE" is the text's EI.
 PAPER_TABLE3 = {
     "random": ("Random Sampling-Baseline", 0.766, 0.397, 0.523),
     "unc": ("EVR (text: UNC)", 0.791, 0.813, 0.802),
+    "evr": ("EVR (row label)", 0.791, 0.813, 0.802),
     "ei": ("IE (text: EI)", 0.780, 0.786, 0.783),
     "lse": ("LSE", 0.867, 0.918, 0.892),
     "ils-ucb": ("ILS-UCB", 0.911, 0.432, 0.586),
     "rasec": ("RASEC-Ours", 0.932, 0.973, 0.952),
 }
+TABLE3_WHY = ("The paper's Table III row \"EVR\" is the strategy its text calls uncertainty sampling (UNC), "
+              "so it is shown beside both readings: `unc` (the text) and `evr` (the row label); \"IE\" is the text's EI.")
 PAPER_ENERGY = {"travel_reduction_pct": 50.0, "rotation_reduction_pct": 71.4}
 TABLE3_SOLVERS = ("random", "unc", "evr", "ei", "lse", "ils-ucb", "ras", "rasec")
+#: Table II problems: the paper's single ring, and held-out random layouts (layout seed = trial seed)
+TABLE2_PROBLEMS = ("paper_single_ring", "random_rings")
+TABLE2_SETS = ("paper", "tuned")
+PROBLEM_LABELS = {"paper_single_ring": "single ring", "random_rings": "random layouts"}
 #: (M mm, N deg) pairs where both limits bind on the planar model; the UR5 turns
 #: its base about ten times less per mm, so its N is scaled by 1/10.
 CONSTRAINED_SWEEP = ((5.0, 3.0), (8.0, 4.0), (10.0, 5.0), (15.0, 8.0), (20.0, 10.0))
@@ -46,49 +66,80 @@ UR5_ROTATION_SCALE = 0.1
 Progress = Callable[[dict], None] | None
 
 
-def _summ(eps: list[dict], keys=("precision", "recall", "f1", "travel_mm", "rotation_deg")) -> dict[str, float]:
-    row: dict[str, float] = {}
+def _summ(eps: list[dict], keys=("precision", "recall", "f1", "travel_mm", "rotation_deg")) -> dict[str, Any]:
+    row: dict[str, Any] = {}
     for k in keys:
-        v = np.array([e[k] for e in eps])
-        row[k] = float(v.mean())
-        row[f"{k}_std"] = float(v.std(ddof=1)) if len(v) > 1 else 0.0
+        row[k], row[f"{k}_std"] = mean_std([e[k] for e in eps])
+    row["f1_trials"] = [float(e["f1"]) for e in eps]
     row["violations"] = int(sum(e["violations"] for e in eps))
     row["step_ms_median"] = float(np.median(np.concatenate([e["step_ms"] for e in eps])))
     return row
 
 
+def _prior_label(prior: float | str) -> str:
+    return next(label for label, p in PRIOR_MEANS if p == prior)
+
+
 # Each section: plan(batch, trials) -> state, then rows(state, results) -> list of rows.
 def _table2_plan(b: EpisodeBatch) -> list:
-    """RASEC on the single ring under each kernel (paper Table II).
-
-    SE and OU use l = 4 mm (paper Fig. 2); TP the fixed R (workspace
-    diagonal); SE-OU the paper's σ_f, l₁, l₂ with our α, β.
-    """
-    specs = {"SE": {"l_mm": 4.0}, "OU": {"l_mm": 4.0}, "TP": {}, "SE-OU": {}}
-    return [(name, b.add("paper_single_ring", "rasec", kernel=name, kernel_params=_frozen(params)))
-            for name, params in specs.items()]
+    """RASEC under each kernel (paper Table II), for both parameter sets
+    (:mod:`rasec_opt.studies.kernel_sets`) and both prior means, on the single
+    ring and on held-out random layouts."""
+    plan = []
+    for pset in TABLE2_SETS:
+        for _, prior in PRIOR_MEANS:
+            for problem in TABLE2_PROBLEMS:
+                for name in PAPER_TABLE2:
+                    params = kernel_params(pset, name, prior)
+                    key = b.add(problem, "rasec", kernel=name, kernel_params=_frozen(params), prior_mean=prior)
+                    plan.append((pset, prior, problem, name, params, key))
+    return plan
 
 
 def _table2_rows(plan, res) -> list[dict[str, Any]]:
     rows = []
-    for name, key in plan:
+    for pset, prior, problem, name, params, key in plan:
         s = _summ(res[key])
-        rows.append({"kernel": name, "f1": s["f1"], "f1_std": s["f1_std"], "paper_f1": PAPER_TABLE2[name]})
+        rows.append({"params": pset, "prior_mean": prior, "problem": problem, "kernel": name,
+                     "kernel_params": params, "f1": s["f1"], "f1_std": s["f1_std"], "f1_trials": s["f1_trials"],
+                     "paper_f1": PAPER_TABLE2[name]})
     return rows
 
 
+def table2_winners(rows: list[dict[str, Any]]) -> list[str]:
+    """Per (parameter set, prior mean, problem): the kernel with the highest mean F1 and
+    every other kernel's paired difference to it (± standard error, seeds paired)."""
+    out = []
+    for pset in dict.fromkeys(r["params"] for r in rows):
+        for prior in dict.fromkeys(r["prior_mean"] for r in rows):
+            for problem in dict.fromkeys(r["problem"] for r in rows):
+                R = [r for r in rows if (r["params"], r["prior_mean"], r["problem"]) == (pset, prior, problem)]
+                if not R:
+                    continue
+                best = max(R, key=lambda r: r["f1"])
+                parts = []
+                for r in R:
+                    if r is not best:
+                        d, se = paired_diff(r["f1_trials"], best["f1_trials"])
+                        parts.append(f"{r['kernel']} {d:+.3f} ± {se:.3f} ({verdict(d, se)})")
+                out.append(f"{pset} parameters, {_prior_label(prior)}, {problem}: {best['kernel']} "
+                           f"wins (F1 {best['f1']:.3f}); others vs it: " + "; ".join(parts))
+    return out
+
+
 def _table3_plan(b: EpisodeBatch, solvers: Iterable[str] = TABLE3_SOLVERS) -> list:
-    """Every strategy on the two-ring sample (paper Table III)."""
-    return [(solver, b.add("paper_two_rings", solver)) for solver in solvers]
+    """Every strategy on the two-ring sample (paper Table III), under both prior means."""
+    return [(solver, prior, b.add("paper_two_rings", solver, prior_mean=prior))
+            for _, prior in PRIOR_MEANS for solver in solvers]
 
 
 def _table3_rows(plan, res) -> list[dict[str, Any]]:
     rows = []
-    for solver, key in plan:
+    for solver, prior, key in plan:
         s = _summ(res[key])
         paper = PAPER_TABLE3.get(solver)
         rows.append({
-            "solver": solver,
+            "solver": solver, "prior_mean": prior,
             "precision": s["precision"], "recall": s["recall"], "f1": s["f1"], "f1_std": s["f1_std"],
             "paper_row": paper[0] if paper else None,
             "paper_precision": paper[1] if paper else None,
@@ -99,19 +150,21 @@ def _table3_rows(plan, res) -> list[dict[str, Any]]:
 
 
 def _energy_plan(b: EpisodeBatch) -> list:
-    """RAS vs RASEC on the two-ring sample (paper Fig. 4): F1, travel, rotation."""
-    return [(solver, b.add("paper_two_rings", solver)) for solver in ("ras", "rasec")]
+    """RAS vs RASEC on the two-ring sample (paper Fig. 4), under both prior means."""
+    return [(solver, prior, b.add("paper_two_rings", solver, prior_mean=prior))
+            for _, prior in PRIOR_MEANS for solver in ("ras", "rasec")]
 
 
 def _energy_rows(plan, res) -> list[dict[str, Any]]:
     rows = []
-    for solver, key in plan:
+    for solver, prior, key in plan:
         s = _summ(res[key])
-        rows.append({"solver": solver, "f1": s["f1"], "travel_mm": s["travel_mm"], "rotation_deg": s["rotation_deg"],
-                     "f1_std": s["f1_std"], "travel_mm_std": s["travel_mm_std"], "rotation_deg_std": s["rotation_deg_std"]})
-    ras, rasec = rows
-    for key in ("travel_mm", "rotation_deg"):
-        rasec[f"{key.split('_')[0]}_reduction_pct"] = 100.0 * (1.0 - rasec[key] / ras[key])
+        rows.append({"solver": solver, "prior_mean": prior, "f1": s["f1"], "travel_mm": s["travel_mm"],
+                     "rotation_deg": s["rotation_deg"], "f1_std": s["f1_std"], "travel_mm_std": s["travel_mm_std"],
+                     "rotation_deg_std": s["rotation_deg_std"]})
+    for ras, rasec in zip(rows[0::2], rows[1::2]):
+        for key in ("travel_mm", "rotation_deg"):
+            rasec[f"{key.split('_')[0]}_reduction_pct"] = 100.0 * (1.0 - rasec[key] / ras[key])
     return rows
 
 
@@ -228,36 +281,79 @@ def _fmt(v, nd=3) -> str:
     return "—" if v is None else f"{v:.{nd}f}"
 
 
+def _pm(r: dict[str, Any], key: str = "f1", nd: int = 3) -> str:
+    return f"{r[key]:.{nd}f} ± {r[key + '_std']:.{nd}f}"
+
+
+def _table2_text(rows: list[dict[str, Any]], T) -> list[str]:
+    cols = [(prob, prior) for prob in dict.fromkeys(r["problem"] for r in rows)
+            for _, prior in PRIOR_MEANS]
+    lines = []
+    for pset in dict.fromkeys(r["params"] for r in rows):
+        R = [r for r in rows if r["params"] == pset]
+        what = ("the paper's parameters (σ_f = 1; SE, OU l = 4 mm; SE-OU l₁ = 4, l₂ = 3.5 mm, α = β = 1; "
+                "TP with the training-set R)" if pset == "paper" else
+                "every kernel's lengths chosen by one procedure on random layouts 1000-1029, per prior mean "
+                "(benchmarks/kernel_tuning.py)")
+        lines += [f"### Table II — RASEC under each kernel, 60 probes, {what} ({T} trials)", "",
+                  "| kernel | " + " | ".join(f"{PROBLEM_LABELS.get(p, p)}, {_prior_label(m)}" for p, m in cols) + " | F1 (paper) |",
+                  "|---|" + "---|" * (len(cols) + 1)]
+        for k in dict.fromkeys(r["kernel"] for r in R):
+            cells = []
+            for prob, prior in cols:
+                r = next(x for x in R if (x["kernel"], x["problem"], x["prior_mean"]) == (k, prob, prior))
+                cells.append(_pm(r) + ("" if pset == "paper" else " (" + ", ".join(
+                    f"{a}={b}" for a, b in r["kernel_params"].items()) + ")"))
+            lines.append(f"| {k} | " + " | ".join(cells) + f" | {PAPER_TABLE2[k]:.3f} |")
+        lines += ["", f"F1 mean ± std (ddof = 1) over seeds 0..{T - 1 if T else '?'}; random_rings: layout seed = "
+                  "trial seed (held out: tuning used 1000+). Winners (paired differences ± standard error; "
+                  "'higher'/'lower' = beyond two standard errors):", ""]
+        lines += [f"- {w}" for w in table2_winners(R)]
+        lines.append("")
+    return lines
+
+
+def _table3_text(rows: list[dict[str, Any]], T) -> list[str]:
+    lines = [f"### Table III — strategies, two rings, 60 probes ({T} trials)", "",
+             "| solver | paper row | paper P / R / F1 | " + " | ".join(
+                 f"{label}: P / R / F1 (mean ± std)" for label, _ in PRIOR_MEANS) + " |",
+             "|---|---|---|" + "---|" * len(PRIOR_MEANS)]
+    for solver in dict.fromkeys(r["solver"] for r in rows):
+        R = {r["prior_mean"]: r for r in rows if r["solver"] == solver}
+        r0 = next(iter(R.values()))
+        paper = ("—" if r0["paper_row"] is None else
+                 f"{r0['paper_precision']:.3f} / {r0['paper_recall']:.3f} / {r0['paper_f1']:.3f}")
+        cells = [f"{R[p]['precision']:.3f} / {R[p]['recall']:.3f} / {_pm(R[p])}" for _, p in PRIOR_MEANS if p in R]
+        lines.append(f"| {solver} | {r0['paper_row'] or '—'} | {paper} | " + " | ".join(cells) + " |")
+    return lines + ["", TABLE3_WHY, ""]
+
+
+def _energy_text(rows: list[dict[str, Any]], T) -> list[str]:
+    lines = [f"### Fig. 4 — energy terms, two rings ({T} trials)", "",
+             "| prior mean | solver | F1 | travel (mm) | rotation (deg) |", "|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {_prior_label(r['prior_mean'])} | {r['solver']} | {_pm(r)} | {_pm(r, 'travel_mm', 0)} | "
+                     f"{_pm(r, 'rotation_deg', 0)} |")
+    lines.append("")
+    for r in rows:
+        if "travel_reduction_pct" in r:
+            lines.append(f"Reduction by the energy terms, {_prior_label(r['prior_mean'])}: travel "
+                         f"{r['travel_reduction_pct']:.1f} % (paper {PAPER_ENERGY['travel_reduction_pct']:.0f} %), "
+                         f"rotation {r['rotation_reduction_pct']:.1f} % "
+                         f"(paper {PAPER_ENERGY['rotation_reduction_pct']:.1f} %).")
+    return lines + [""]
+
+
 def format_report(rep: dict[str, Any]) -> str:
     """Markdown tables, ours beside the paper's."""
     T = rep.get("trials")
     lines: list[str] = []
     if "table2" in rep:
-        lines += [f"### Table II — RASEC under each kernel, single ring, 60 probes ({T} trials)", "",
-                  "| kernel | F1 (ours, mean ± std) | F1 (paper) |", "|---|---|---|"]
-        for r in rep["table2"]:
-            lines.append(f"| {r['kernel']} | {r['f1']:.3f} ± {r['f1_std']:.3f} | {r['paper_f1']:.3f} |")
-        lines.append("")
+        lines += _table2_text(rep["table2"], T)
     if "table3" in rep:
-        lines += [f"### Table III — strategies, two rings, 60 probes ({T} trials)", "",
-                  "| solver | precision | recall | F1 (mean ± std) | paper row | paper P | paper R | paper F1 |",
-                  "|---|---|---|---|---|---|---|---|"]
-        for r in rep["table3"]:
-            lines.append(
-                f"| {r['solver']} | {r['precision']:.3f} | {r['recall']:.3f} | {r['f1']:.3f} ± {r['f1_std']:.3f} | "
-                f"{r['paper_row'] or '—'} | {_fmt(r['paper_precision'])} | {_fmt(r['paper_recall'])} | {_fmt(r['paper_f1'])} |")
-        lines.append("")
+        lines += _table3_text(rep["table3"], T)
     if "energy" in rep:
-        rasec = rep["energy"][1]
-        lines += [f"### Fig. 4 — energy terms, two rings ({T} trials)", "",
-                  "| solver | F1 | travel (mm) | rotation (deg) |", "|---|---|---|---|"]
-        for r in rep["energy"]:
-            lines.append(f"| {r['solver']} | {r['f1']:.3f} | {r['travel_mm']:.0f} ± {r['travel_mm_std']:.0f} | "
-                         f"{r['rotation_deg']:.0f} ± {r['rotation_deg_std']:.0f} |")
-        reduction = (f"Reduction by the energy terms: travel {rasec['travel_reduction_pct']:.1f} % "
-                     f"(paper {PAPER_ENERGY['travel_reduction_pct']:.0f} %), rotation "
-                     f"{rasec['rotation_reduction_pct']:.1f} % (paper {PAPER_ENERGY['rotation_reduction_pct']:.1f} %).")
-        lines += ["", reduction, ""]
+        lines += _energy_text(rep["energy"], T)
     if "constrained" in rep:
         lines += [f"### Hard constraints vs penalty, two rings ({T} trials)", "",
                   "| robot | M (mm) | N (deg) | solver | form | F1 | travel (mm) | rotation (deg) | violations | worst excess (mm / deg) | M active | N active |",
