@@ -122,7 +122,8 @@ def table2_winners(rows: list[dict[str, Any]]) -> list[str]:
                     if r is not best:
                         d, se = paired_diff(r["f1_trials"], best["f1_trials"])
                         parts.append(f"{r['kernel']} {d:+.3f} ± {se:.3f} ({verdict(d, se)})")
-                out.append(f"{pset} parameters, {_prior_label(prior)}, {problem}: {best['kernel']} "
+                out.append(f"{pset} parameters, {_prior_label(prior)}, {PROBLEM_LABELS.get(problem, problem)}: "
+                           f"{best['kernel']} "
                            f"wins (F1 {best['f1']:.3f}); others vs it: " + "; ".join(parts))
     return out
 
