@@ -13,6 +13,7 @@ import numpy as np
 from scipy.special import ndtr
 
 from .gp import GridGP
+from .numerics import nearest_grid_index, normalize
 from .robots import rotation_deg
 from .variance_reduction import covariance_row_norms
 
@@ -35,6 +36,10 @@ class StepState:
     Units: points in mm, angles in degrees, ``level`` in softness units.
     ``prev_mm`` is x_{t−1} (the robot's current probe position; before the
     first probe, the start position) and ``prev_base_deg`` its base angle.
+    ``max_step_mm`` and ``max_base_rotation_deg`` are the per-step limits M
+    and N; ``travel_left_mm`` and ``rotation_left_deg`` what is left of the
+    episode budgets before this step (``inf``: no budget). A move is feasible
+    when it is within :attr:`step_limit_mm` and :attr:`rotation_limit_deg`.
     """
 
     grid: np.ndarray
@@ -54,6 +59,18 @@ class StepState:
     shape: tuple[int, int] | None = None
     prev_joints_deg: np.ndarray | None = None
     robot: object | None = None
+    travel_left_mm: float = math.inf
+    rotation_left_deg: float = math.inf
+
+    @property
+    def step_limit_mm(self) -> float:
+        """The travel allowed in this step: min(M, what is left of the travel budget), >= 0."""
+        return max(0.0, min(self.max_step_mm, self.travel_left_mm))
+
+    @property
+    def rotation_limit_deg(self) -> float:
+        """The base rotation allowed in this step: min(N, what is left of the rotation budget), >= 0."""
+        return max(0.0, min(self.max_base_rotation_deg, self.rotation_left_deg))
 
     @property
     def distance_mm(self) -> np.ndarray:
@@ -63,6 +80,11 @@ class StepState:
             d = np.hypot(self.grid[:, 0] - self.prev_mm[0], self.grid[:, 1] - self.prev_mm[1])
             self.__dict__["_dist"] = d
         return d
+
+    def nearest_index(self, point_mm: np.ndarray) -> int:
+        """Grid index nearest ``point_mm`` (exact halves go to the lower index)."""
+        shape = self.shape if self.shape is not None else (round(math.sqrt(len(self.grid))),) * 2
+        return nearest_grid_index(point_mm, self.grid[0], self.spacing_mm, shape)
 
     @property
     def rotation_deg(self) -> np.ndarray:
@@ -74,26 +96,10 @@ class StepState:
         return r
 
     def feasible_mask(self, slack: float = 1e-9) -> np.ndarray:
-        """Grid points within both hard limits of Eq. 1 (b, c)."""
-        return (self.distance_mm <= self.max_step_mm + slack) & (
-            self.rotation_deg <= self.max_base_rotation_deg + slack
+        """Grid points within the hard limits of Eq. 1 (b, c) and the remaining episode budgets."""
+        return (self.distance_mm <= self.step_limit_mm + slack) & (
+            self.rotation_deg <= self.rotation_limit_deg + slack
         )
-
-
-def normalize(v: np.ndarray, at: np.ndarray | None = None) -> np.ndarray:
-    """Min-max normalisation to [0, 1]; a constant vector maps to 0 (never NaN).
-
-    The minimum and maximum are always those of all of ``v``; ``at`` (indices)
-    returns only those entries, so a solver that scores a feasible subset
-    keeps the whole grid's normalisation.
-    """
-    v = np.asarray(v, dtype=float)
-    lo, hi = float(np.min(v)), float(np.max(v))
-    span = hi - lo
-    sub = v if at is None else v[at]
-    if not span > 1e-15 * max(1.0, abs(hi), abs(lo)):
-        return np.zeros(sub.shape)
-    return (sub - lo) / span
 
 
 def phi_terms(s: StepState) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

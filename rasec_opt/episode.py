@@ -37,8 +37,8 @@ class EpisodeResult:
     step_travel_mm: np.ndarray
     step_rotation_deg: np.ndarray
     step_ms: np.ndarray
-    feasible: np.ndarray          # solver's own feasibility flag per step
-    fallback: np.ndarray          # solver fell back (diagnostics["fallback"])
+    feasible: np.ndarray          # the proposal satisfied every limit (the planner's check)
+    fallback: np.ndarray          # the proposal was a fallback (Proposal.fallback is not None)
     violations: dict[str, float]
     level: float
     estimate: Estimate
@@ -65,6 +65,7 @@ def run_episode(
     n_probes: int | None = None,
     solver_options: dict[str, Any] | None = None,
     record_every_step: bool = True,
+    planner_options: dict[str, Any] | None = None,
 ) -> EpisodeResult:
     """Run one seeded episode of ``n_probes`` (default: the problem's) probes.
 
@@ -74,10 +75,11 @@ def run_episode(
     if problem.phantom is None:
         raise ProblemError(f"{problem.source}: phantom: missing; an episode needs a phantom (the truth)")
     T = int(n_probes or problem.n_probes)
-    planner = Planner(problem, solver, seed=seed, **(solver_options or {}))
+    planner = Planner(problem, solver, seed=seed, **(planner_options or {}), **(solver_options or {}))
     noise_seed = np.random.SeedSequence([int(seed), 7919]).generate_state(1)[0]
     probe = Probe(problem.phantom, problem.noise_std, seed=int(noise_seed),
-                  grid_lookup=(problem.workspace, problem.grid_softness))
+                  grid_lookup=(problem.workspace, problem.grid_softness),
+                  outlier_rate=problem.outlier_rate, outlier_kind=problem.outlier_kind)
     truth = problem.truth_mask
     interior = problem.interior_mask
     P = np.zeros(T); R = np.zeros(T); F = np.zeros(T); FI = np.zeros(T)
@@ -91,7 +93,7 @@ def run_episode(
         planner.tell(prop.point_mm, y)
         ms[t] = prop.diagnostics.get("ask_ms", np.nan)
         feas[t] = prop.feasible
-        fb[t] = bool(prop.diagnostics.get("fallback", False))
+        fb[t] = prop.fallback is not None
         diags.append(planner.steps[-1].proposal)
         if record_every_step or t == T - 1:
             est_mask = planner.region_mask()
@@ -127,4 +129,4 @@ def episode_region(result: EpisodeResult, problem: Problem) -> dict[str, Any]:
     with the phantom's true region on the same grid when the problem has one."""
     est = result.estimate
     truth = problem.truth_mask if problem.phantom is not None else None
-    return region_record(est.mask, problem.workspace.axes, est.level, est.source, truth)
+    return region_record(est.mask, problem.workspace.axes, est.level, est.source, truth, est.soft_when)

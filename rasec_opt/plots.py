@@ -42,13 +42,19 @@ def save_figure(fig, path: str | Path) -> list[Path]:
 
 
 def draw_map(ax, result: EpisodeResult, title: str | None = None) -> None:
-    """Estimated hardness map, true boundaries, probe path and recommended cut."""
+    """Estimated map in the sensor's units, true boundaries, probe path and recommended cut.
+
+    The colour scale follows the sensor's polarity: soft tissue is bright
+    either way, and the legend says "softness" or "hardness".
+    """
     planner = result.planner
     ws = planner.problem.workspace
     xs, ys = ws.axes
     est = result.estimate
     extent = (xs[0], xs[-1], ys[0], ys[-1])
-    im = ax.imshow(est.image(), origin="lower", extent=extent, cmap="viridis", aspect="equal")
+    hardness = est.soft_when == "low"
+    im = ax.imshow(est.image(), origin="lower", extent=extent, cmap="viridis_r" if hardness else "viridis",
+                   aspect="equal")
     ax.contour(xs, ys, est.image(), levels=[est.level], colors="w", linewidths=1.0, linestyles="--")
     ph = planner.problem.phantom
     if ph is not None:
@@ -72,7 +78,8 @@ def draw_map(ax, result: EpisodeResult, title: str | None = None) -> None:
     ax.set_title(title or f"{result.solver} on {result.problem}: F1 {f['f1']:.3f}, "
                  f"{f['travel_mm']:.0f} mm, {f['rotation_deg']:.0f}°", fontsize=8)
     ax.legend(loc="upper right", fontsize=6, framealpha=0.6)
-    plt.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label="softness μ")
+    plt.colorbar(im, ax=ax, fraction=0.046, pad=0.04,
+                 label="hardness μ (soft reads low)" if hardness else "softness μ (soft reads high)")
 
 
 def plot_map(result: EpisodeResult, path: str | Path) -> list[Path]:
@@ -282,3 +289,28 @@ def plot_pareto(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
         fig.savefig(f, dpi=130)
     plt.close(fig)
     return files
+
+
+def bench_figures(episodes: list[dict], rows: list[dict[str, Any]], out: str | Path,
+                  maps: list[EpisodeResult] | None = None) -> list[Path]:
+    """The bench's figures into ``out``: F1 / travel / rotation curves per problem
+    (Fig. 4), the maps of ``maps`` (Fig. 3; one episode per preset), and F1
+    against energy (one point per preset, from the table ``rows``)."""
+    out = Path(out)
+    written: list[Path] = []
+    for prob in dict.fromkeys(e["problem"] for e in episodes):
+        eps = [e for e in episodes if e["problem"] == prob]
+        written += plot_curves(eps, out / f"curves_{_slug(prob)}")
+    if maps:
+        written += plot_maps(maps, out / f"maps_{_slug(maps[0].problem)}")
+    if rows:
+        # every preset is one point: F1 against total travel and rotation
+        pts = [{"problem": r["problem"], "form": r["solver"], "settings": r["solver"], "K": 0.0,
+                "f1": r["f1_mean"], "travel_mm": r["travel_mm_mean"], "rotation_deg": r["rotation_deg_mean"]}
+               for r in rows]
+        written += list(plot_pareto(pts, out / "pareto") or [])
+    return written
+
+
+def _slug(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in name)

@@ -13,6 +13,8 @@ A problem file (``problems/*.toml``) looks like::
     softness_inside = 1.0        # λ
     softness_outside = 0.0       # γ
     noise_std = 0.0
+    outlier_rate = 0.0           # fraction of readings replaced by outliers (see phantoms.Probe)
+    outlier_kind = "uniform"     # uniform | zero | stuck | spike | mixed
     regions = [
       { shape = "rect", center_mm = [0, -12], size_mm = [30, 10] },
       { shape = "rect", center_mm = [0, 12], size_mm = [30, 10], angle_deg = 0 },
@@ -24,6 +26,8 @@ A problem file (``problems/*.toml``) looks like::
     noise_std = 1e-3
     prior_mean = "level"         # "level" or a number
     level = "fixed"              # "fixed" ((λ+γ)/2), "adaptive" (mid-range of data) or a number
+    soft_when = "high"           # "high": soft tissue reads high (softness); "low": it reads low (hardness)
+    outliers = "off"             # "reprobe": screen readings (re-probe suspects, leave out lone ones), or "off"
 
     [robot]
     model = "planar"             # planar | ur5
@@ -33,6 +37,8 @@ A problem file (``problems/*.toml``) looks like::
     [constraints]
     max_step_mm = 10.0           # M (omit for none)
     max_base_rotation_deg = 5.0  # N (omit for none)
+    total_travel_mm = 400.0      # episode travel budget (omit for none)
+    total_base_rotation_deg = 190.0  # episode base-rotation budget (omit for none)
 
 Every key is checked: an unknown key, a wrong type or a value out of range
 raises :class:`ProblemError` naming the file and the key.
@@ -41,6 +47,7 @@ raises :class:`ProblemError` naming the file and the key.
 from __future__ import annotations
 
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
@@ -49,23 +56,30 @@ from typing import Any
 
 import numpy as np
 
+from .datafiles import data_files, find_data_file, shipped_dir
 from .kernels import Kernel, kernel_from_spec
-from .phantoms import Phantom, Polygon, Rect, random_rings
+from .numerics import nearest_grid_index
+from .phantoms import OUTLIER_KINDS, Phantom, Polygon, Rect, random_rings
 from .robots import PlanarRobot, Robot
 
 __all__ = [
+    "BUDGET_KEYS",
     "PROBLEMS_DIR",
+    "SOFT_WHEN",
     "Problem",
     "ProblemError",
     "Workspace",
+    "check_budget",
     "load_problem",
     "problem_from_dict",
     "problem_paths",
     "problem_to_dict",
 ]
 
-PROBLEMS_DIR = Path(__file__).resolve().parent.parent / "problems"
+PROBLEMS_DIR = shipped_dir("problems")
 MAX_GRID_POINTS = 1_000_000
+#: the sensor's polarity: soft tissue reads "high" (a softness sensor) or "low" (a hardness sensor)
+SOFT_WHEN = ("high", "low")
 
 
 class ProblemError(ValueError):
@@ -105,11 +119,9 @@ class Workspace:
         return (np.abs(P[:, 0]) <= hx) & (np.abs(P[:, 1]) <= hy)
 
     def nearest_index(self, point_mm) -> int:
+        """Grid index nearest ``point_mm`` (exact halves go to the lower index)."""
         xs, ys = self.axes
-        x, y = np.asarray(point_mm, dtype=float).reshape(2)
-        ix = int(np.clip(np.rint((x - xs[0]) / self.spacing_mm), 0, len(xs) - 1))
-        iy = int(np.clip(np.rint((y - ys[0]) / self.spacing_mm), 0, len(ys) - 1))
-        return iy * len(xs) + ix
+        return nearest_grid_index(point_mm, (xs[0], ys[0]), self.spacing_mm, self.shape)
 
 
 @dataclass(frozen=True)
@@ -118,20 +130,29 @@ class Problem:
 
     ``phantom`` is ``None`` for a real robot (no truth). ``max_step_mm`` and
     ``max_base_rotation_deg`` are the hard limits M and N of Eq. 1 (``inf``:
-    none). ``prior_mean`` is a number or ``"level"``; ``level`` is
-    ``"fixed"``, ``"adaptive"`` or a number.
+    none); ``total_travel_mm`` and ``total_base_rotation_deg`` the hard episode
+    budgets (the travel and base rotation summed over all steps; ``inf``: none).
+    ``prior_mean`` is a number or ``"level"``; ``level`` is
+    ``"fixed"``, ``"adaptive"`` or a number. ``soft_when`` is the sensor's
+    polarity: ``"high"`` (softness: soft tissue reads high) or ``"low"``
+    (hardness: soft tissue reads low); levels, prior means and phantom
+    readings are in the sensor's own units either way.
     """
 
     name: str = "problem"
     workspace: Workspace = field(default_factory=Workspace)
     phantom: Phantom | None = None
     noise_std: float = 0.0
+    outlier_rate: float = 0.0
+    outlier_kind: str = "uniform"
     n_probes: int = 60
     kernel_name: str = "SE-OU"
     kernel_params: dict[str, Any] = field(default_factory=dict)
     model_noise_std: float = 1e-3
     prior_mean: float | str = "level"
     level: float | str = "fixed"
+    soft_when: str = "high"
+    outliers: str = "off"
     robot_model: str = "planar"
     base_mm: tuple[float, float] = (0.0, -50.0)
     start_mm: tuple[float, float] | str = "random"
@@ -139,6 +160,8 @@ class Problem:
     tcp_offset_m: tuple[float, float, float] | None = None
     max_step_mm: float = math.inf
     max_base_rotation_deg: float = math.inf
+    total_travel_mm: float = math.inf
+    total_base_rotation_deg: float = math.inf
     source: str = "<problem>"
     random_layout: dict[str, Any] | None = None
     layout_seed: int | None = None
@@ -227,24 +250,24 @@ def _ur5(size_mm, spacing_mm, tissue_center_m, tcp_offset_m):
 
 # ------------------------------------------------------------------ loading
 def problem_paths(directory: Path | None = None) -> list[Path]:
-    """Every ``*.toml`` under ``problems/`` (sorted)."""
-    return sorted((directory or PROBLEMS_DIR).glob("*.toml"))
+    """Every problem file (sorted by name): the user's folders, ``./problems/``, the shipped ones.
+
+    With ``directory``, only the files in that folder. See :mod:`rasec_opt.datafiles`.
+    """
+    return data_files("problems", directory)
 
 
-def find_toml(name_or_path: str | Path, folder: Path, as_path: bool = True) -> Path | None:
-    """A TOML file by path (when ``as_path``), or by name in ``./<folder name>/`` then in ``folder``."""
-    p = Path(name_or_path)
-    if as_path and p.is_file():
-        return p
-    for base in (Path.cwd() / folder.name, folder):
-        cand = base / (p.name if p.suffix == ".toml" else p.name + ".toml")
-        if cand.is_file():
-            return cand
-    return None
+def find_toml(name_or_path: str | Path, folder: str | Path = "problems", as_path: bool = True) -> Path | None:
+    """A TOML file by path (when ``as_path``), or by name in the search folders of ``folder``.
+
+    ``folder`` is ``"problems"`` or ``"solvers"`` (or a folder of that name).
+    """
+    return find_data_file(name_or_path, Path(folder).name, as_path=as_path)  # type: ignore[arg-type]
 
 
 def resolve_problem_path(name_or_path: str | Path) -> Path:
-    path = find_toml(name_or_path, PROBLEMS_DIR)
+    """The problem file for a name or path; :class:`ProblemError` listing the known names if none."""
+    path = find_data_file(name_or_path, "problems")
     if path is None:
         known = ", ".join(q.stem for q in problem_paths())
         raise ProblemError(f"{name_or_path}: no such problem file (known problems: {known})")
@@ -264,12 +287,27 @@ def load_problem(name_or_path: str | Path) -> Problem:
 _TOP = {"name", "description", "n_probes", "workspace", "phantom", "model", "robot", "constraints"}
 _SECTIONS = {
     "workspace": {"size_mm", "spacing_mm"},
-    "phantom": {"softness_inside", "softness_outside", "noise_std", "regions", "random"},
-    "model": {"kernel", "params", "noise_std", "prior_mean", "level"},
+    "phantom": {"softness_inside", "softness_outside", "noise_std", "regions", "random", "outlier_rate",
+                "outlier_kind"},
+    "model": {"kernel", "params", "noise_std", "prior_mean", "level", "soft_when", "outliers"},
     "robot": {"model", "base_mm", "start_mm", "tissue_center_m", "tcp_offset_m"},
-    "constraints": {"max_step_mm", "max_base_rotation_deg"},
+    "constraints": {"max_step_mm", "max_base_rotation_deg", "total_travel_mm", "total_base_rotation_deg"},
 }
 _RANDOM = {"count", "length_mm", "width_mm", "max_angle_deg", "gap_mm", "margin_mm", "seed"}
+
+
+#: The episode budgets (Problem fields and ``[constraints]`` keys).
+BUDGET_KEYS = ("total_travel_mm", "total_base_rotation_deg")
+
+
+def check_budget(value: Any, where: str) -> float:
+    """An episode budget: a positive number (``inf``: none); bools, strings, NaN and <= 0 raise.
+
+    A budget smaller than the step limit M is valid: it simply binds sooner.
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or math.isnan(value) or not value > 0:
+        raise ProblemError(f"{where}: expected a positive number (omit it for no budget), got {value!r}")
+    return float(value)
 
 
 def _check_keys(d: dict, allowed: set[str], where: str) -> None:
@@ -361,15 +399,24 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
                            f"{MAX_GRID_POINTS} (a coarser spacing_mm or a smaller size_mm)")
     phantom = None
     noise_std = 0.0
+    outlier_rate, outlier_kind = 0.0, "uniform"
     random_layout = None
+    soft_when = data.get("model", {}).get("soft_when", "high")
+    if soft_when not in SOFT_WHEN:
+        raise ProblemError(f"{source}: model.soft_when: expected 'high' or 'low', got {soft_when!r}")
     if "phantom" in data:
         ph = data["phantom"]
         P = f"{source}: phantom"
-        lam = float(_num(ph, "softness_inside", P, default=1.0))
-        gam = float(_num(ph, "softness_outside", P, default=0.0))
-        if not lam > gam:
-            raise ProblemError(f"{P}.softness_inside: expected > softness_outside ({gam}), got {lam}")
+        lo_soft = soft_when == "low"
+        lam = float(_num(ph, "softness_inside", P, default=0.0 if lo_soft else 1.0))
+        gam = float(_num(ph, "softness_outside", P, default=1.0 if lo_soft else 0.0))
+        if not (lam < gam if lo_soft else lam > gam):
+            side = "<" if lo_soft else ">"
+            raise ProblemError(f"{P}.softness_inside: expected {side} softness_outside ({gam}) with "
+                               f"model.soft_when = {soft_when!r}, got {lam}")
         noise_std = float(_num(ph, "noise_std", P, default=0.0, nonneg=True))
+        outlier_rate = float(_num(ph, "outlier_rate", P, default=0.0, nonneg=True))
+        outlier_kind = ph.get("outlier_kind", "uniform")
         if "random" in ph:
             rnd = ph["random"]
             _check_keys(rnd, _RANDOM, f"{P}.random")
@@ -429,12 +476,16 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
         workspace=ws,
         phantom=phantom,
         noise_std=noise_std,
+        outlier_rate=outlier_rate,
+        outlier_kind=outlier_kind,
         n_probes=n_probes,
         kernel_name=kname,
         kernel_params=dict(kparams),
         model_noise_std=float(_num(m, "noise_std", M, default=1e-3, nonneg=True)),
         prior_mean=prior_mean,
         level=level,
+        soft_when=soft_when,
+        outliers=m.get("outliers", "off"),
         robot_model=robot_model,
         base_mm=_pair(r, "base_mm", R, default=(0.0, -50.0)),
         start_mm="random" if r.get("start_mm", "random") == "random" else _pair(r, "start_mm", R),
@@ -442,6 +493,9 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
         tcp_offset_m=tcp,
         max_step_mm=float(_num(c, "max_step_mm", C, default=math.inf, positive=True)) if "max_step_mm" in c else math.inf,
         max_base_rotation_deg=float(_num(c, "max_base_rotation_deg", C, positive=True)) if "max_base_rotation_deg" in c else math.inf,
+        total_travel_mm=float(_num(c, "total_travel_mm", C, positive=True)) if "total_travel_mm" in c else math.inf,
+        total_base_rotation_deg=(float(_num(c, "total_base_rotation_deg", C, positive=True))
+                                 if "total_base_rotation_deg" in c else math.inf),
         source=source,
         random_layout=random_layout,
     )
@@ -475,10 +529,26 @@ def _validate(p: Problem) -> None:
         )
     if not p.max_base_rotation_deg > 0:
         raise ProblemError(f"{src}: constraints.max_base_rotation_deg: expected > 0, got {p.max_base_rotation_deg}")
+    for key in BUDGET_KEYS:
+        check_budget(getattr(p, key), f"{src}: constraints.{key}")
     if p.robot_model not in ("planar", "ur5"):
         raise ProblemError(f"{src}: robot.model: expected 'planar' or 'ur5', got {p.robot_model!r}")
     if p.n_probes < 1:
         raise ProblemError(f"{src}: n_probes: expected a positive integer, got {p.n_probes}")
+    if not 0.0 <= p.outlier_rate < 1.0:
+        raise ProblemError(f"{src}: phantom.outlier_rate: expected a number in [0, 1), got {p.outlier_rate}")
+    if p.outlier_kind not in OUTLIER_KINDS:
+        raise ProblemError(f"{src}: phantom.outlier_kind: expected one of {list(OUTLIER_KINDS)}, "
+                           f"got {p.outlier_kind!r}")
+    if p.outliers not in ("reprobe", "off"):
+        raise ProblemError(f"{src}: model.outliers: expected 'reprobe' or 'off', got {p.outliers!r}")
+    if p.soft_when not in SOFT_WHEN:
+        raise ProblemError(f"{src}: model.soft_when: expected 'high' or 'low', got {p.soft_when!r}")
+    if p.phantom is not None:
+        lam, gam = p.phantom.softness_inside, p.phantom.softness_outside
+        if not (lam < gam if p.soft_when == "low" else lam > gam):
+            raise ProblemError(f"{src}: phantom.softness_inside: expected {'<' if p.soft_when == 'low' else '>'} "
+                               f"softness_outside ({gam}) with model.soft_when = {p.soft_when!r}, got {lam}")
 
 
 def problem_to_dict(p: Problem) -> dict[str, Any]:
@@ -494,6 +564,8 @@ def problem_to_dict(p: Problem) -> dict[str, Any]:
             "noise_std": p.model_noise_std,
             "prior_mean": p.prior_mean,
             "level": p.level,
+            "soft_when": p.soft_when,
+            "outliers": p.outliers,
         },
         "robot": {
             "model": p.robot_model,
@@ -510,11 +582,16 @@ def problem_to_dict(p: Problem) -> dict[str, Any]:
         d["constraints"]["max_step_mm"] = p.max_step_mm
     if math.isfinite(p.max_base_rotation_deg):
         d["constraints"]["max_base_rotation_deg"] = p.max_base_rotation_deg
+    for key in BUDGET_KEYS:
+        if math.isfinite(getattr(p, key)):
+            d["constraints"][key] = getattr(p, key)
     if p.phantom is not None:
         d["phantom"] = {
             "softness_inside": p.phantom.softness_inside,
             "softness_outside": p.phantom.softness_outside,
             "noise_std": p.noise_std,
+            "outlier_rate": p.outlier_rate,
+            "outlier_kind": p.outlier_kind,
             "regions": [
                 {"shape": "polygon", "vertices_mm": [list(v) for v in r.vertices_mm]}
                 for r in p.phantom.regions

@@ -4,7 +4,7 @@
 carry a ``"region"`` record::
 
     {"source": "gp_mean" | "solver",        # what produced the map the mask is read from
-     "level": h,                            # the mask is {map >= h}
+     "level": h, "soft_when": "high" | "low",  # the mask is {map >= h} ("high") or {map <= h} ("low")
      "grid": {"x_mm": [x_min, x_max, nx], "y_mm": [y_min, y_max, ny],
               "order": "row-major: index = iy * nx + ix (x fastest)"},
      "mask_rle": [r0, r1, ...],             # estimated region
@@ -54,12 +54,14 @@ def rle_decode(runs: list[int], size: int | None = None) -> np.ndarray:
 
 
 def region_record(mask: np.ndarray, axes: tuple[np.ndarray, np.ndarray], level: float, source: str,
-                  truth: np.ndarray | None = None) -> dict[str, Any]:
-    """The JSON record of an estimated region on the grid with ``axes`` (xs, ys) in mm."""
+                  truth: np.ndarray | None = None, soft_when: str = "high") -> dict[str, Any]:
+    """The JSON record of an estimated region on the grid with ``axes`` (xs, ys) in mm;
+    ``level`` in the sensor's units (the mask is {map ≥ h}, or {map ≤ h} when soft is low)."""
     xs, ys = (np.asarray(a, dtype=float) for a in axes)
     return {
         "source": source,
         "level": float(level),
+        "soft_when": soft_when,
         "grid": {"x_mm": [float(xs[0]), float(xs[-1]), int(len(xs))],
                  "y_mm": [float(ys[0]), float(ys[-1]), int(len(ys))], "order": ORDER},
         "mask_rle": rle_encode(mask),
