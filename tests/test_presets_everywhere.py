@@ -13,6 +13,7 @@ from rasec_opt.cli import main
 from rasec_opt.datafiles import use_dirs
 from rasec_opt.presets import PresetError, load_preset, preset_paths
 from rasec_opt.problem import problem_paths
+from rasec_opt.solvers import make_solver
 
 
 def invoke(argv, capsys) -> tuple[int, str, str]:
@@ -30,14 +31,17 @@ def test_planner_preset_is_the_presets_solver_options_and_overrides(name):
     pr = load_preset(name)
     p = Planner(base, preset=name)
     want = pr.apply(base)
-    assert (p.solver_name, p.solver_options, p.preset) == (pr.solver, pr.options, name)
+    # solver_options holds every option of the solver: the preset's, and the defaults of the rest
+    assert (p.solver_name, p.preset) == (pr.solver, name)
+    assert p.solver_options == make_solver(pr.solver, **pr.options).options()
+    assert pr.options.items() <= p.solver_options.items()
     for key in ("max_step_mm", "max_base_rotation_deg", "robot_model", "kernel_name", "kernel_params"):
         assert getattr(p.problem, key) == getattr(want, key), key
     # a keyword option replaces the preset's option of that name, the others stay
     key = next(iter(pr.options), None)
     if key is not None:
         q = Planner(base, preset=pr, **{key: pr.options[key]})
-        assert q.solver_options == pr.options
+        assert q.solver_options == p.solver_options
 
 
 def test_planner_preset_runs_the_same_probes_as_the_solver_by_hand():
