@@ -76,6 +76,8 @@ def run_json(result, problem) -> dict[str, Any]:
     """The JSON of ``rasec-opt run`` (schema in the docs' JSON page)."""
     import numpy as np
 
+    from .episode import episode_region
+
     planner = result.planner
     kernel = problem.kernel()
     steps = planner.steps
@@ -108,6 +110,7 @@ def run_json(result, problem) -> dict[str, Any]:
         "step_ms": [float(v) for v in result.step_ms],
         "fallbacks": int(np.sum(result.fallback)),
         "incision": result.estimate.incision.to_dict(),
+        "region": episode_region(result, problem),
     }
     if problem.robot_model == "ur5":
         robot = problem.robot
