@@ -18,7 +18,7 @@ from rasec_opt.solvers import solver_names
 SMALL = {"name": "small", "n_probes": 12, "workspace": {"size_mm": [24, 20], "spacing_mm": 1.0},
          "phantom": {"regions": [{"shape": "rect", "center_mm": [0, -4], "size_mm": [14, 5]},
                                  {"shape": "rect", "center_mm": [1, 5], "size_mm": [12, 4]}]}}
-OWN_MAP = {"bands", "lattice"}
+OWN_MAP = {"bands", "lattice", "route"}
 
 
 @given(st.lists(st.booleans(), max_size=300))
