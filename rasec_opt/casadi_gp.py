@@ -58,8 +58,7 @@ def inv_lower(L: np.ndarray, known: np.ndarray | None = None) -> np.ndarray:
     ``known`` (m x m, m <= n), if given, is the inverse of ``L[:m, :m]`` and
     only rows m..n-1 are computed: the GP's factor grows by one row per probe,
     so a step costs one matrix-vector product. Only level-2 products are used
-    (a threaded level-3 ``trsm`` of a 60 x 60 identity took 100x longer on a
-    loaded 2-core machine).
+    (a threaded level-3 ``trsm`` is much slower here; docs/solvers.md).
     """
     L = np.asarray(L, dtype=float)
     n = L.shape[0]

@@ -311,6 +311,17 @@ def _cmd_list(args) -> int:
     return 0
 
 
+def _cmd_solvers(args) -> int:
+    from .solvers import solver_class, solver_names
+    from .solvers.kit import options_text
+
+    for name in args.names or solver_names():
+        cls = solver_class(name)
+        print(f"{name}{' (constrained)' if cls.constrained else ''}: {(cls.__doc__ or '').strip().splitlines()[0]}")
+        print(options_text(cls.Options), end="")
+    return 0
+
+
 def _add_dirs(p: argparse.ArgumentParser) -> None:
     p.add_argument("--problems-dir", action="append", default=[], metavar="DIR",
                    help="search this folder of problem files first (repeatable; also RASEC_OPT_PATH)")
@@ -344,7 +355,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="episode base-rotation budget, a hard limit (default: the problem's)")
     r.add_argument("--soft-when", choices=("high", "low"), default=None,
                    help="sensor polarity: soft tissue reads high (softness) or low (hardness); default: the problem's")
-    r.add_argument("--option", "-o", action="append", metavar="KEY=VALUE", help="solver option, e.g. -o theta=0.3")
+    r.add_argument("--option", "-o", action="append", metavar="KEY=VALUE", help="solver option, e.g. -o theta=0.3 (see `rasec-opt solvers NAME`)")
     r.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
     r.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
                    help="figure path (.png/.svg; no suffix: both)")
@@ -398,6 +409,9 @@ def build_parser() -> argparse.ArgumentParser:
         ls.add_argument("--paths", action="store_true", help="also print where each file was found")
         _add_dirs(ls)
         ls.set_defaults(func=_cmd_list)
+    sv = sub.add_parser("solvers", help="list the registered solvers and their options (-o KEY=VALUE)")
+    sv.add_argument("names", nargs="*", type=_solver_name, metavar="NAME", help="only these solvers")
+    sv.set_defaults(func=_cmd_solvers)
     return ap
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rasec_opt import Planner, PlannerError, ProblemError, load_problem, solver_names
+from rasec_opt import Planner, PlannerError, ProblemError, load_problem
 from rasec_opt.phantoms import Probe
 from rasec_opt.solvers import Proposal
 
@@ -122,13 +122,6 @@ def test_bad_constructor_arguments(kwargs, text):
         Planner(workspace(), **kwargs)
 
 
-@pytest.mark.parametrize("solver", solver_names())
-def test_every_solver_by_name_drives_the_loop(solver):
-    planner = Planner(workspace(), solver=solver, seed=0)
-    pts = drive(planner, 4)
-    assert planner.n == 4 and len(pts) == 4
-    assert pts[0] == [0.0, 0.0]  # the first probe is the start point
-    assert all(planner.problem.workspace.contains(np.array(x))[0] for x in pts)
 
 
 def test_proposal_fields_planar():

@@ -1,4 +1,4 @@
-"""Issue 8 solvers (edge, boundary), the random-layout problem and the quality study."""
+"""The region-model solvers (edge, boundary, bands, lattice) under limits, the random-layout problem and the quality study."""
 
 import math
 
@@ -6,16 +6,17 @@ import numpy as np
 import pytest
 
 from rasec_opt.episode import run_episode
-from rasec_opt.phantoms import Phantom, Rect
-from rasec_opt.planner import Planner
 from rasec_opt.problem import load_problem
 from rasec_opt.studies.quality import quality_rows, quality_table
 from rasec_opt.solvers import SolverError, make_solver, solver_names
 from rasec_opt.solvers.edge import straddling_pairs
 
 # boundary with a small candidate set keeps the tests fast
-SOLVERS = [("edge", {}), ("edge", {"K_d": 0.5, "K_beta": 0.5}), ("boundary", {"candidates": 40})]
-IDS = ["edge", "edge-energy", "boundary"]
+# the solvers that obey hard limits when given without being `constrained`; boundary with a small
+# candidate set keeps the tests fast (everything else they share is in test_solver_contract.py)
+SOLVERS = [("edge", {}), ("edge", {"K_d": 0.5, "K_beta": 0.5}), ("boundary", {"candidates": 40}),
+           ("bands", {}), ("bands", {"K_d": 0.5, "K_beta": 0.5}), ("lattice", {}), ("lattice", {"K_d": 0.5, "K_beta": 0.5})]
+IDS = ["edge", "edge-energy", "boundary", "bands", "bands-energy", "lattice", "lattice-energy"]
 
 
 @pytest.fixture(scope="module")
@@ -28,19 +29,9 @@ def test_registered():
     with pytest.raises(SolverError):
         make_solver("edge", w_explore=-1.0)
     with pytest.raises(SolverError):
-        make_solver("boundary", belief="magic")
+        make_solver("boundary", kappa=0.0)
 
 
-@pytest.mark.parametrize("solver,opts", SOLVERS, ids=IDS)
-def test_deterministic_in_workspace_never_reprobes(two_rings, solver, opts):
-    a = run_episode(two_rings, solver, seed=3, n_probes=15, solver_options=opts, record_every_step=False)
-    b = run_episode(two_rings, solver, seed=3, n_probes=15, solver_options=opts, record_every_step=False)
-    np.testing.assert_array_equal(a.probes, b.probes)
-    P = a.probes[:, :2]
-    assert np.all(np.abs(P) <= 25.0 + 1e-9)
-    assert len(np.unique(P, axis=0)) == len(P)          # no point probed twice
-    on_grid = np.allclose(P, np.round(P))               # 1 mm grid
-    assert on_grid
 
 
 @pytest.mark.parametrize("solver,opts", SOLVERS, ids=IDS)
@@ -52,18 +43,6 @@ def test_hard_limits_respected(two_rings, solver, opts):
     assert np.all(r.step_rotation_deg <= 4.0 + 1e-6)
 
 
-@pytest.mark.parametrize("solver,opts", SOLVERS, ids=IDS)
-def test_does_not_read_the_phantom(two_rings, solver, opts):
-    """Two planners whose problems carry different phantoms, told the same values, ask the same."""
-    other = Phantom((Rect((5, 5), (8, 20), 30.0),), 1.0, 0.0)
-    pa = Planner(two_rings, solver, seed=2, **opts)
-    pb = Planner(two_rings.with_overrides(phantom=other), solver, seed=2, **opts)
-    for _ in range(12):
-        qa, qb = pa.ask(), pb.ask()
-        np.testing.assert_array_equal(qa.point_mm, qb.point_mm)
-        v = float(two_rings.phantom.softness(qa.point_mm[None, :])[0])
-        pa.tell(qa.point_mm, v)
-        pb.tell(qb.point_mm, v)
 
 
 def test_straddling_pairs_gabriel():

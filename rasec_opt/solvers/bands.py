@@ -1,6 +1,6 @@
 """``bands``: a rotated-rectangle estimator of the soft bands, with edge-pinning probes.
 
-Why (issue 8): the planner's map is {μ ≥ h} of a GP with an isotropic kernel;
+Why: the planner's map is {μ ≥ h} of a GP with an isotropic kernel;
 a hard probe ~1 mm outside an edge pulls μ below h several mm inside, so
 pinning edges point by point never yields a straight estimated edge. Ring
 edges are long and straight (the paper's own prior: an incision region is a
@@ -34,30 +34,6 @@ Exploration comes first: while an empty *ellipse* (y distances scaled by
 its centre is probed. Then probes go to points on the fitted box edges (within
 ``band_mm``) whose nearest probe is farthest (``pin_weight`` x that distance,
 while > ``done_mm``), against the inherited straddling-pair bisection.
-
-Evidence (60 noise-free probes, this machine, 2 cores; tuned on layouts
-1000..1029 only; ms = mean ask time per step):
-
-=====================  ============  ============  ============
-F1 mean ± std          two rings     three rings   random 0..49
-=====================  ============  ============  ============
-bands                  0.886 ± .038  0.839 ± .037  0.866 ± .078
-bands K_d=K_β=0.5      0.896 ± .018  0.844 ± .035  0.867 ± .076
-rasec                  0.873 ± .039  0.767 ± .075  0.821 ± .084
-ras                    0.889 ± .013  0.820 ± .059  0.803 ± .093
-=====================  ============  ============  ============
-
-Travel / rotation per episode: bands 1532 mm / 1216° (two rings), K = 0.5
-593 mm / 326°, rasec 398 / 190, ras 1425 / 1100; bands ~4-5 ms per step.
-The issue-8 targets (0.95 / 0.92 / 0.90) are NOT met. What limits it: the
-exploration threshold trades missed bands against unpinned edges (about 34 of
-60 probes go to exploration at the defaults; lowering it loses whole bands),
-clusters of two bands 2 mm apart merge into one box until a probe lands in the
-gap, and the max-margin angle is loose until both ends of an edge are pinned.
-Non-rectangular regions: an L of two rects 0.872 (ras 0.898), a triangle
-0.909 (ras 0.928) — the fallback triggers only when a hard probe lies inside
-the soft probes' convex hull. Under hard limits (M = 10 mm, N = 5°) exploration
-works badly (random 0..19: F1 0.49, no violations).
 
 Only the StepState is read — never the phantom. Deterministic.
 """

@@ -27,7 +27,8 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["EnergyOptions", "ThetaOptions", "OptionError", "SolverContext", "SolverOptions", "option", "options_markdown", "theta_option"]
+__all__ = ["EnergyOptions", "ThetaOptions", "OptionError", "SolverContext", "SolverOptions", "option", "options_markdown", "options_text",
+           "theta_option"]
 
 
 class OptionError(ValueError):
@@ -210,13 +211,22 @@ class SolverOptions:
         return rows
 
 
+def options_text(options_cls: type[SolverOptions]) -> str:
+    """The options of one solver as plain text lines (``rasec-opt solvers``)."""
+    rows = options_cls.describe()
+    if not rows:
+        return "  (no options)\n"
+    w = max(len(f"{n} = {d}") for n, d, _, _ in rows)
+    return "".join(f"  {f'{n} = {d}':<{w}}  {e}: {doc}\n" for n, d, e, doc in rows)
+
+
 def options_markdown(options_cls: type[SolverOptions]) -> str:
     """The options of one solver as a Markdown table (docs/solvers.md)."""
     rows = options_cls.describe()
     if not rows:
         return "No options.\n"
     lines = ["| option | default | expected | meaning |", "|---|---|---|---|"]
-    lines += [f"| `{n}` | `{d}` | {e} | {doc} |" for n, d, e, doc in rows]
+    lines += [f"| `{n}` | `{d}` | {e} | {doc.replace('|', chr(92) + '|')} |" for n, d, e, doc in rows]
     return "\n".join(lines) + "\n"
 
 

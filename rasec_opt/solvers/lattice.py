@@ -1,6 +1,6 @@
 """``lattice``: a fixed staggered exploration lattice, then edge pinning of rotated boxes.
 
-Why (issue 8): ``bands``' estimator (one max-margin rotated rectangle per
+Why: ``bands``' estimator (one max-margin rotated rectangle per
 cluster of soft probes) is good, but its greedy farthest-point exploration
 spends ~34 of 60 probes and still leaves bands unfound or merged. The random
 family (and the paper's rings) are bands >= 20 mm long, >= 6 mm wide, rotated
@@ -23,7 +23,7 @@ of the problem family (``max_angle_deg`` and ``merge_mm`` of
 within ±``angle_prior_deg`` (mod 90°), and clusters — components of {μ ≥ h},
 which fragment along a pinned edge — are merged when their soft probes are
 within ``merge_mm`` and their union still fits one box no probe falls in, of
-at most 35 x 12 mm (+2 mm). Issue 8, round 2 (``split``): the opposite
+at most 35 x 12 mm (+2 mm). Splitting (``split``) repairs the opposite
 failure — the GP mean joins two or three bands across gaps that hard lattice
 probes already show, no box fits, and the cluster fell back to its μ-blob, so
 no box edges were pinned at all (three rings, seed 1: 7 probes bisected
@@ -32,7 +32,7 @@ widest gap of its soft probes' projections (angles within the prior, both
 axes) that leaves the fewest hard probes inside the halves' boxes,
 recursively; the split is kept when every part fits a box.
 
-Acquisition, round 2 (``inside_mm``): a straddling soft/hard pair whose
+Acquisition (``inside_mm``): a straddling soft/hard pair whose
 midpoint lies more than ``inside_mm`` inside a fitted box is not bisected —
 the box model already places that side between the box's outermost soft probe
 and the hard end, so a probe there only confirms the interior (these pairs
@@ -43,50 +43,6 @@ lattice points have value (1, nearest first), so K < 1 orders the tour
 without pulling probes off the lattice. Hard limits (finite M or N): only
 ``feasible_window`` points are candidates, and the lattice phase steps towards
 the nearest remaining lattice point.
-
-Evidence (60 noise-free probes, this machine, 2 cores, shared with other
-jobs; round 2 tuned only on random layouts 1000..1119; ms = mean ask time
-per step):
-
-=====================  ============  ============  ============
-F1 mean ± std          two rings     three rings   random 0..49
-=====================  ============  ============  ============
-lattice                0.953 ± .019  0.943 ± .015  0.934 ± .046
-lattice K_d=K_β=0.5    0.945 ± .036  0.914 ± .019  0.925 ± .048
-lattice (round 1)      0.969 ± .017  0.911 ± .026  0.885 ± .082
-round 1, K = 0.5       0.963 ± .023  0.907 ± .024  0.888 ± .076
-bands                  0.886 ± .038  0.839 ± .037  0.866 ± .078
-rasec                  0.873 ± .039  0.767 ± .075  0.821 ± .084
-=====================  ============  ============  ============
-
-Travel / rotation per episode (two rings, three rings, random): lattice
-898 / 807°, 970 / 824°, 831 / 705°; K = 0.5: 637 / 355°, 656 / 355°,
-625 / 356°. ~7 ms per step on two rings and random, ~11 on three rings
-(round 1 on the same loaded machine: 4-10). Tuning layouts 1000..1119:
-round 1 0.904, + split 0.919, + inside_mm 1.0 0.925. Targets (0.95 / 0.92 /
-0.90 at K = 0): all MET, two rings with little margin. Under hard limits
-M = 10 mm, N = 5°: random 0..19 0.864 (round 1 0.798), two rings 0.908
-(0.919), three rings 0.864 (0.844); no violations.
-
-Round 2, what did not help or was not taken (tuning 1000..1119):
-``side_weight`` 1 (version-space side bisection) 0.928 vs 0.927 at
-``inside_mm`` 0.5, but two rings fell to 0.914 — off; ``inside_mm`` 0.5:
-0.927 (two rings 0.954), 2.0: three rings 0.929; ``core`` (mask only inside
-the soft probes' own box, the region the model is sure of): 0.926, two rings
-0.968, three rings 0.920, random 0..49 0.927 — a tie on tuning, broken by
-the fixed problems (that is a look at the report set); restricting box
-angles to x ± 20° (not mod 90°) and splitting boxes wider than 14 mm: 0.927
-vs 0.929 (both with side_weight 1, inside_mm 0.5) (a box at θ and θ ± 90° is the same set; removed). Split alone
-keeps two rings at 0.969 but three rings 0.925, random 0..49 0.923.
-
-Round 1 (tuning layouts 1000..1059, K = 0): side bisection 0.881 vs 0.887;
-pruning lattice points no empty smallest-band placement covers (``prune``:
-0.884, 160 ms per step — off); a denser lattice (13 x 6 mm, 28 points:
-0.880) or a sparser one (15 x 7 mm, 21 points: 0.879); ``along_weight``,
-``tau_mm``, ``open_mm``, ``band_mm``, ``done_mm``: within ±0.005. What did:
-the lattice (0.866 -> 0.892), not wasting 4 lattice points on the border
-column (-> 0.908), the cluster merge (two rings 0.935 -> 0.963 at K = 0.5),
-``w_explore`` 0.3 (+0.004), the angle prior (+0.002).
 
 Only the StepState is read — never the phantom. Deterministic.
 """

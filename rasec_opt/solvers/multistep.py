@@ -61,14 +61,7 @@ Diagnostics: ``plan_mm`` (H x 2), ``plan_index``, ``plan_objective``,
 ``bound_gap``, ``nodes``, ``time_ms``, ``horizon_used``,
 ``timed_out``, ``node_capped`` (and ``scp_status``, ``scp_iterations``, ``scp_gain`` for SCP).
 
-Measured (benchmarks/bench_multistep.py, 51 x 51 grid, n up to 60, planar,
-(M, N) = (10, 5), loaded 2-core VM): exact H=2 median 2.6 ms (max 7), H=3
-median 9-13 ms (p90 22-33, max 130), SCP H=2 19 ms, H=3 28-30 ms. At (20, 10)
-H=3 costs 60-115 ms median and up to ~1 s (the reachable set has ~1250
-points per step); ``max_nodes`` bounds it deterministically. The SCP polish
-raises the planning objective by ~0.015 per step but did not raise final F1
-(paired differences −0.03…+0.05, mostly within noise): the grid is already
-1 mm, and the objective's off-grid gains are not what F1 measures.
+Speed and the measured value of the SCP polish: docs/solvers.md.
 
 Episode budgets: the whole plan must fit what is left of them (the travel and
 rotation summed over the H steps, as ``budget_mm``/``budget_deg`` do over the

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -149,9 +148,8 @@ def pareto_rows(
     robot : "planar" or "ur5" (overrides the problems' robot model)
     progress : called with each episode summary as it finishes
     quick : three sweep points (5, 3), (10, 5), (20, 10) instead of five, and at
-        most 5 trials. The full study is 720 episodes (about 560 s of CPU on
-        this 2-core VM); the H = 3 rows at (15, 8) and (20, 10) dominate
-        (0.1-1 s per step).
+        most 5 trials. The full study is 720 episodes; the H = 3 rows at
+        (15, 8) and (20, 10) dominate its time (docs/solvers.md).
     jobs : local worker processes (results identical to ``jobs=1``)
 
     Returns

@@ -1,4 +1,4 @@
-"""Quality study (issue 8): F1 beside the energy spent, on the paper's fixed
+"""Quality study: F1 beside the energy spent, on the paper's fixed
 problems and on seeded random layouts nobody tuned for.
 
     rows = quality_rows(trials=10, layouts=50)
@@ -26,7 +26,7 @@ __all__ = ["DEFAULT_SOLVERS", "PAPER_F1", "quality_rows", "quality_table", "solv
 #: the paper's reported RASEC F1 (Table III), for reference
 PAPER_F1 = 0.952
 
-#: (label, solver name, options): RASEC and RAS beside the issue-8 solvers
+#: (label, solver name, options): RASEC and RAS beside the region-model solvers
 DEFAULT_SOLVERS: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("rasec", "rasec", {}),
     ("ras", "ras", {}),
