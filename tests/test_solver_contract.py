@@ -108,6 +108,7 @@ def test_options_round_trip_and_resume_gives_the_identical_trace(name, tmp_path)
     path = tmp_path / "state.json"
     pl = _planner(name, True, state_path=path)
     first = _drive(pl, STEPS // 2)
+    pl.close()  # the session's one writer lets go of the file
     resumed = Planner.load(path)
     assert resumed.solver_name == name
     assert resumed.solver.options() == pl.solver.options() == make_solver(name, **pl.solver.options()).options()
