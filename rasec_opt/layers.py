@@ -23,6 +23,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "layers": "this table: the layer order every import follows",
         "datafiles": "where problem files and presets are found (user folders, RASEC_OPT_PATH, package data)",
         "numerics": "shared helpers: squared distances, min-max normalisation, nearest grid index, BLAS threads",
+        "stats": "summary statistics of seeded trials: mean ± std (ddof = 1), paired differences ± SE",
         "limits": "the hard limits (M, N, episode budgets): one check for the planner's guard and the counts",
         "kernels": "SE, OU, TP, SE-OU (paper Eq. 2-5) as composable objects; one formula serves numpy and CasADi",
         "phantoms": "rectangles (rotated), polygons, λ inside / γ outside; seeded noisy probe; random ring layouts",
@@ -40,6 +41,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("acquisition, incision", {
         "acquisition": "the solver's view of a step (`StepState`), Φ1..Φ4 (Eq. 7-10), baseline scores",
         "incision": "incision zones: ranked soft components of the estimated region with a cut point",
+        "variance_reduction": "exact Σᵢ Cov(xᵢ, x)² for every grid point (FFT on the grid): the `evr` score",
     }),
     ("solvers", {
         "solvers": "every way of choosing the next probe, one module each, registered by name",
@@ -52,6 +54,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("episode, metrics", {
         "episode": "a simulated run: a Planner driven by a phantom, metrics per probe",
         "metrics": "precision / recall / F1 of the estimated region",
+        "region_record": "the estimated region as JSON (run-length mask, grid, source) and F1 from it",
     }),
     ("bench, studies, plots", {
         "plots": "the figures (kernels, maps, curves, UR5 joints, Pareto, bench figures)",
