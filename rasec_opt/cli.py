@@ -195,6 +195,12 @@ def _cmd_reproduce(args) -> int:
                 for r in rep["pareto"]]
         for p in plot_pareto(rows, args.plot):
             print(f"wrote {p}")
+    if "budget" in rep and args.plot:
+        from .plots import plot_budget
+
+        path = args.plot if "pareto" not in rep else str(Path(args.plot).with_suffix("")) + "_budget"
+        for p in plot_budget(rep["budget"], path):
+            print(f"wrote {p}")
     print(f"{args.trials} trials · {rep['seconds']:.1f} s on {rep['machine']}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -367,10 +373,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
     rp.add_argument("--trials", type=_int_at_least(1), default=10)
-    rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained", "pareto"),
+    rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained", "pareto", "budget"),
                     help="default: table2, table3, energy, constrained; pareto (the F1-vs-energy study over limits, "
-                         "720 episodes) only when asked")
-    rp.add_argument("--plot", default=None, metavar="PATH", help="with --section pareto: the Pareto figure")
+                         "720 episodes) and budget (the F1-vs-budget front of route and RASEC) only when asked")
+    rp.add_argument("--plot", default=None, metavar="PATH",
+                    help="with --section pareto: the Pareto figure; with --section budget: the budget front")
     rp.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
                     help="local worker processes (results identical to -j 1)")
     rp.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")

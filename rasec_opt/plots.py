@@ -23,6 +23,7 @@ __all__ = [
     "plot_curves",
     "plot_joints",
     "plot_kernels",
+    "plot_budget",
     "plot_map",
     "plot_pareto",
     "plot_maps",
@@ -281,6 +282,50 @@ def plot_pareto(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
             ax.grid(alpha=0.3)
             if i == 0 and j == 0:
                 ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    p = Path(path)
+    base = p.with_suffix("") if p.suffix in (".png", ".svg") else p
+    files = [base.with_suffix(".png"), base.with_suffix(".svg")]
+    for f in files:
+        fig.savefig(f, dpi=130)
+    plt.close(fig)
+    return files
+
+
+def plot_budget(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
+    """The budget front (``reproduce --section budget``): F1 against travel and against rotation,
+    one column per problem family; ``route`` at each budget (line, ± standard error), RASEC at
+    each K (points). ``path`` without suffix writes PNG and SVG."""
+    from .stats import mean_se
+
+    probs = list(dict.fromkeys(r["problem"] for r in rows if r["solver"] != "compare"))
+    fig, axes = plt.subplots(2, len(probs), figsize=(4.6 * len(probs), 7.6), squeeze=False)
+    for j, prob in enumerate(probs):
+        R = [r for r in rows if r["problem"] == prob]
+        route = sorted((r for r in R if r["solver"] == "route"), key=lambda r: r["travel_budget_mm"])
+        rasec = sorted((r for r in R if r["solver"] == "rasec"), key=lambda r: r["travel_mm"])
+        for i, (cost, label) in enumerate((("travel_mm", "total travel [mm]"),
+                                           ("rotation_deg", "total base rotation [deg]"))):
+            ax = axes[i, j]
+            se = [mean_se(r["f1_trials"])[1] for r in route]
+            ax.errorbar([r[cost] for r in route], [r["f1"] for r in route], yerr=se, color="tab:blue", marker="o",
+                        ms=5, lw=1.2, capsize=3, label="route (budget B mm, 0.475 B deg)")
+            for r in route:
+                ax.annotate(f"{r['travel_budget_mm']:.0f}", (r[cost], r["f1"]), fontsize=7, xytext=(-4, 6),
+                            textcoords="offset points", color="tab:blue", ha="right")
+            se = [mean_se(r["f1_trials"])[1] for r in rasec]
+            ax.errorbar([r[cost] for r in rasec], [r["f1"] for r in rasec], yerr=se, color="tab:red", marker="s",
+                        ms=5, lw=0, elinewidth=1, capsize=3, label="RASEC, K_d = K_β = K")
+            for r in rasec:
+                ax.annotate(f"K={r['K']:g}", (r[cost], r["f1"]), fontsize=7, xytext=(4, -10),
+                            textcoords="offset points", color="tab:red")
+            ax.set_xlabel(label)
+            ax.set_ylabel("final F1")
+            ax.set_title(f"{prob}", fontsize=10)
+            ax.grid(alpha=0.3)
+            if i == 0 and j == 0:
+                ax.legend(fontsize=7, loc="lower right")
+    fig.suptitle("F1 against the episode budget: route (hard budgets, M = 10 mm, N = 5°) and RASEC", fontsize=11)
     fig.tight_layout()
     p = Path(path)
     base = p.with_suffix("") if p.suffix in (".png", ".svg") else p

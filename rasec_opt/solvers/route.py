@@ -154,32 +154,33 @@ class Route(Solver):
 
     def _values(self, s: StepState, tl: float, rl: float, left: int) -> tuple[str, np.ndarray, int | None]:
         """The phase, the value of every grid point, and the tour point to head for (or None)."""
-        if self._hyp is None:
-            self._hyp = Hypotheses(s.grid, s.shape, s.spacing_mm, self.min_band_mm, self.max_angle_deg)
-            self._gain_ref = max(1.0, float(self._hyp.gain(self._hyp.initial).max()))
-        self._hyp.update(s.gp.X)
+        share = self._share_left(tl, rl, left)
         fits = None
         if len(s.gp.X) and (s.gp.y >= s.level).any():
             _, fits = self._pin._estimate(s)
-        sds = [box_sd(s.grid, f[0], f[1]) for f in (fits or ()) if f is not None]
-        op = self._hyp.open_now(sds, self.gap_mm)
-        ext = open_sides(s, fits, self.ext_mm, self.max_band_mm, self.min_band_mm) if fits else None
-        share = self._share_left(tl, rl, left)
-        # open hypotheses may hide a whole band: explore them down to half of pin_share;
-        # open sides of found bands only down to pin_share
-        if op.any() and share > 0.5 * self.pin_share:
-            gain = self._hyp.gain(op) / self._gain_ref
-            if self._tour is None:
-                self._tour = self._plan_tour(s, tl, rl)
-            while self._ptr < len(self._tour) and gain[self._tour[self._ptr]] <= 0:
-                self._ptr += 1
-            if self._ptr < len(self._tour):
-                return "tour", gain, int(self._tour[self._ptr])
-            if ext is not None:
-                gain = gain + self.ext_weight * np.minimum(ext, 1.0)
-            return "explore", gain, None
-        if ext is not None and ext.any() and share > self.pin_share:
-            return "extend", ext, None
+        if share > 0.5 * self.pin_share:
+            if self._hyp is None:
+                self._hyp = Hypotheses(s.grid, s.shape, s.spacing_mm, self.min_band_mm, self.max_angle_deg)
+                self._gain_ref = max(1.0, float(self._hyp.gain(self._hyp.initial).max()))
+            self._hyp.update(s.gp.X)
+            sds = [box_sd(s.grid, f[0], f[1]) for f in (fits or ()) if f is not None]
+            op = self._hyp.open_now(sds, self.gap_mm)
+            ext = open_sides(s, fits, self.ext_mm, self.max_band_mm, self.min_band_mm) if fits else None
+            # open hypotheses may hide a whole band: explore them down to half of pin_share;
+            # open sides of found bands only down to pin_share
+            if op.any():
+                gain = self._hyp.gain(op) / self._gain_ref
+                if self._tour is None:
+                    self._tour = self._plan_tour(s, tl, rl)
+                while self._ptr < len(self._tour) and gain[self._tour[self._ptr]] <= 0:
+                    self._ptr += 1
+                if self._ptr < len(self._tour):
+                    return "tour", gain, int(self._tour[self._ptr])
+                if ext is not None:
+                    gain = gain + self.ext_weight * np.minimum(ext, 1.0)
+                return "explore", gain, None
+            if ext is not None and ext.any() and share > self.pin_share:
+                return "extend", ext, None
         value, _ = self._pin.values(s)
         return "pin", value, None
 

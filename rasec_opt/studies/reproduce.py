@@ -23,6 +23,7 @@ import numpy as np
 
 from ..bench import EpisodeBatch
 from ..stats import mean_std, paired_diff, verdict
+from .budget import budget_plan, budget_rows, budget_text
 from .kernel_sets import PRIOR_MEANS, kernel_params
 
 __all__ = [
@@ -259,6 +260,7 @@ SECTIONS = {
     "energy": (_energy_plan, _energy_rows),
     "constrained": (_constrained_plan, _constrained_rows),
     "pareto": (_pareto_plan, _pareto_rows),
+    "budget": (budget_plan, budget_rows),
 }
 #: sections run by default (pareto is 720 episodes, ~10 minutes of CPU: ask for it)
 DEFAULT_SECTIONS = ("table2", "table3", "energy", "constrained")
@@ -379,4 +381,6 @@ def format_report(rep: dict[str, Any]) -> str:
                          f"{r['travel_mm']:.0f} | {r['rotation_deg']:.0f} | {v} |")
         lines += ["", pareto_summary([{**r, "M": math.inf if r["M"] is None else r["M"],
                                        "N": math.inf if r["N"] is None else r["N"]} for r in rep["pareto"]]), ""]
+    if "budget" in rep:
+        lines += budget_text(rep["budget"], T)
     return "\n".join(lines)
