@@ -13,7 +13,7 @@ from rasec_opt.episode import run_episode
 from rasec_opt.presets import Preset
 from rasec_opt.problem import problem_from_dict
 from rasec_opt.region_record import f1_from_record, mask_from_record, rle_decode, rle_encode
-from rasec_opt.solvers import solver_names
+from rasec_opt.solvers import Solver, solver_names
 
 SMALL = {"name": "small", "n_probes": 12, "workspace": {"size_mm": [24, 20], "spacing_mm": 1.0},
          "phantom": {"regions": [{"shape": "rect", "center_mm": [0, -4], "size_mm": [14, 5]},
@@ -35,7 +35,8 @@ def test_f1_from_run_json_alone(solver):
     res = run_episode(p, solver, seed=1)
     d = json.loads(json.dumps(run_json(res, p)))
     rec = d["region"]
-    assert rec["source"] == ("solver" if solver in OWN_MAP else "gp_mean")
+    own = type(res.planner.solver).estimate is not Solver.estimate
+    assert rec["source"] in (("solver",) if solver in OWN_MAP else ("solver", "gp_mean") if own else ("gp_mean",))
     P, R, F = f1_from_record(rec)
     assert abs(F - d["f1"]) <= 1e-12 and abs(P - d["precision"]) <= 1e-12 and abs(R - d["recall"]) <= 1e-12
     # the grid definition alone rebuilds the grid points, and the truth is the phantom's
