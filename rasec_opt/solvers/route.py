@@ -52,7 +52,7 @@ from .boxes import box_sd, rotate
 from .kit import SolverOptions, option
 from .lattice import Lattice
 from .route_cover import Hypotheses
-from .route_design import best_tour
+from .route_design import best_tour, tour_cost
 
 __all__ = ["Route", "RouteOptions", "open_sides"]
 
@@ -75,6 +75,10 @@ class RouteOptions(SolverOptions):
     ext_mm: float = option(6.5, "an open interval beyond a found band's side wider than this is explored (mm)",
                            ge=0)
     ext_weight: float = option(0.5, "weight of open sides against open hypotheses while exploring", ge=0)
+    merge_mm: float = option(6.0, "the band model merges clusters whose soft probes are this close, if one box "
+                             "fits them (mm)", ge=0)
+    tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
+                               "point worth this many times the next tour point's rate (0: never)", ge=0)
 
     @property
     def min_band_mm(self) -> tuple[float, float]:
@@ -109,7 +113,7 @@ class Route(Solver):
     def __init__(self, **options):
         super().__init__(**options)
         self.min_band_mm, self.max_band_mm = self.opts.min_band_mm, self.opts.max_band_mm
-        self._pin = _Pinning(angle_prior_deg=self.max_angle_deg)
+        self._pin = _Pinning(angle_prior_deg=self.max_angle_deg, merge_mm=self.merge_mm)
         self._pin._lat = np.zeros((0, 2))
         self._horizon = 60
         self._clear()
@@ -119,6 +123,7 @@ class Route(Solver):
         self._gain_ref: float | None = None
         self._tour: np.ndarray | None = None
         self._ptr = 0
+        self._tight = False
         self._budget0: tuple[float, float] | None = None
         self._pin._key = None
 
@@ -144,7 +149,10 @@ class Route(Solver):
         ms = lambda: 1e3 * (time.perf_counter() - t0)  # noqa: E731
         if not feas.any() or (forced is None and not np.isfinite(rate).any()):
             return stay_proposal(s, time_ms=ms(), phase=phase)
-        target = int(np.argmax(rate)) if forced is None else forced
+        target = int(np.argmax(rate))
+        if forced is not None and not (self._tight and self.tour_yield > 0
+                                       and rate[target] > self.tour_yield * max(rate[forced], 0.0)):
+            target = forced
         i = self._step_toward(s, target, feas, value)
         return Proposal(point_mm=s.grid[i].copy(), index=i,
                         objective=float(rate[target]) if np.isfinite(rate[target]) else 0.0,
@@ -174,10 +182,10 @@ class Route(Solver):
                     self._tour = self._plan_tour(s, tl, rl)
                 while self._ptr < len(self._tour) and gain[self._tour[self._ptr]] <= 0:
                     self._ptr += 1
-                if self._ptr < len(self._tour):
-                    return "tour", gain, int(self._tour[self._ptr])
                 if ext is not None:
                     gain = gain + self.ext_weight * np.minimum(ext, 1.0)
+                if self._ptr < len(self._tour):
+                    return "tour", gain, int(self._tour[self._ptr])
                 return "explore", gain, None
             if ext is not None and ext.any() and share > self.pin_share:
                 return "extend", ext, None
@@ -214,9 +222,15 @@ class Route(Solver):
                 extra += 1
             return 2.0 * extra
 
+        max_steps = (1.0 - 0.5 * self.pin_share) * max(1, T - s.t)
         out = best_tour(s.grid, s.shape, s.spacing_mm, s.grid_base_deg, start, s.max_step_mm,
-                        s.max_base_rotation_deg, w_d, w_r, self.min_band_mm, self.max_angle_deg, residual)
-        return out[1] if out else np.zeros(0, int)
+                        s.max_base_rotation_deg, w_d, w_r, self.min_band_mm, self.max_angle_deg, residual,
+                        max_steps=max_steps)
+        if not out:
+            return np.zeros(0, int)
+        steps, _, _ = tour_cost(out[1], start, s.grid, s.grid_base_deg, s.max_step_mm, s.max_base_rotation_deg)
+        self._tight = steps > max_steps
+        return out[1]
 
     def _step_toward(self, s: StepState, target: int, feas: np.ndarray, value: np.ndarray) -> int:
         """The feasible grid point leaving the fewest steps to ``target``; then the most valuable."""

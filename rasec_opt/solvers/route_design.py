@@ -47,7 +47,7 @@ def designs(grid: np.ndarray, shape: tuple[int, int], h: float, beta: np.ndarray
     xs_row = grid[:nx, 0]
     out: dict[str, list[np.ndarray]] = {}
     span = hi[0] - lo[0]
-    for n in (3, 4):
+    for n in (1, 2, 3, 4):
         gap = min(stretch, (span - 2.0) / n)
         cs = cx + (np.arange(n) - 0.5 * (n - 1)) * gap
         cols = [np.array([_nearest_index(grid, shape, h, np.array([c, y])) for y in ys]) for c in cs]
@@ -107,18 +107,22 @@ def _boustrophedon(lines: list[np.ndarray], start: int, grid, beta, M, N, w_d, w
 
 
 def best_tour(grid, shape, h, beta, start: int, M: float, N: float, w_d: float, w_r: float,
-              min_band_mm=(20.0, 6.0), max_angle_deg: float = 20.0, residual=None):
+              min_band_mm=(20.0, 6.0), max_angle_deg: float = 20.0, residual=None,
+              max_steps: float = math.inf, over_weight: float = 3.0):
     """The cheapest design's tour: (name, grid indices in visiting order, cost).
 
     ``w_d``, ``w_r``: cost per mm and per degree (in probes); ``residual(order)``,
-    when given, adds the cost of what the design leaves uncovered.
+    when given, adds the cost of what the design leaves uncovered; every step
+    beyond ``max_steps`` (the probes exploration may use) costs ``over_weight``
+    more, so a short episode takes a coarser design.
     """
     best = None
     for name, lines in designs(grid, shape, h, beta, min_band_mm, max_angle_deg).items():
         lines = [ln for ln in lines if len(ln)]
         if not lines:
             continue
-        c, order, *_ = _boustrophedon(lines, start, grid, beta, M, N, w_d, w_r)
+        c, order, st, _, _ = _boustrophedon(lines, start, grid, beta, M, N, w_d, w_r)
+        c += over_weight * max(0.0, st - max_steps)
         _, keep = np.unique(order, return_index=True)
         order = order[np.sort(keep)]
         if residual is not None:
