@@ -52,7 +52,7 @@ from .boxes import box_sd, rotate
 from .kit import SolverOptions, option
 from .lattice import Lattice
 from .route_cover import Hypotheses
-from .route_design import best_tour, tour_cost
+from .route_design import best_tour
 
 __all__ = ["Route", "RouteOptions", "open_sides"]
 
@@ -77,6 +77,8 @@ class RouteOptions(SolverOptions):
     ext_weight: float = option(0.5, "weight of open sides against open hypotheses while exploring", ge=0)
     merge_mm: float = option(6.0, "the band model merges clusters whose soft probes are this close, if one box "
                              "fits them (mm)", ge=0)
+    tour_share: float = option(0.6, "the exploration tour: the complete design with the most lines that "
+                               "fits in this share of the probes and budgets", gt=0, le=1)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
                                "point worth this many times the next tour point's rate (0: never)", ge=0)
 
@@ -203,18 +205,22 @@ class Route(Solver):
         return share
 
     def _plan_tour(self, s: StepState, tl: float, rl: float) -> np.ndarray:
-        """The cheapest exploration design's tour from here (:func:`.route_design.best_tour`)."""
+        """The exploration tour from here (:func:`.route_design.best_tour`)."""
         T = self._horizon
         w_d = self.w_travel * T / tl if math.isfinite(tl) and tl > 0 else 0.0
         w_r = self.w_rotation * T / rl if math.isfinite(rl) and rl > 0 else 0.0
         start = nearest_grid_index(s.prev_mm, s.grid[0], s.spacing_mm, s.shape)
         X0 = s.gp.X
 
+        def closed_after(order: np.ndarray) -> Hypotheses:
+            H = Hypotheses(s.grid, s.shape, s.spacing_mm, self.min_band_mm, self.max_angle_deg)
+            H.update(np.vstack([X0, s.grid[order]]) if len(X0) else s.grid[order])
+            return H
+
         def residual(order: np.ndarray) -> float:
             """Two probes for each extra probe a greedy cover needs after the tour (at most 12)."""
-            H = Hypotheses(s.grid, s.shape, s.spacing_mm, self.min_band_mm, self.max_angle_deg)
+            H = closed_after(order)
             pts = list(X0) + list(s.grid[order])
-            H.update(np.array(pts))
             extra = 0
             while H.open.any() and extra < 12:
                 pts.append(s.grid[int(np.argmax(H.gain(H.open)))])
@@ -222,14 +228,15 @@ class Route(Solver):
                 extra += 1
             return 2.0 * extra
 
-        max_steps = (1.0 - 0.5 * self.pin_share) * max(1, T - s.t)
+        left = max(1, T - s.t)
         out = best_tour(s.grid, s.shape, s.spacing_mm, s.grid_base_deg, start, s.max_step_mm,
-                        s.max_base_rotation_deg, w_d, w_r, self.min_band_mm, self.max_angle_deg, residual,
-                        max_steps=max_steps)
+                        s.max_base_rotation_deg, w_d, w_r, self.min_band_mm, self.max_angle_deg,
+                        covers=lambda order: not closed_after(order).open.any(), residual=residual,
+                        fill_steps=self.tour_share * left, fill_travel_mm=self.tour_share * tl,
+                        fill_rotation_deg=self.tour_share * rl)
         if not out:
             return np.zeros(0, int)
-        steps, _, _ = tour_cost(out[1], start, s.grid, s.grid_base_deg, s.max_step_mm, s.max_base_rotation_deg)
-        self._tight = steps > max_steps
+        self._tight = out[2] > (1.0 - 0.5 * self.pin_share) * left
         return out[1]
 
     def _step_toward(self, s: StepState, target: int, feas: np.ndarray, value: np.ndarray) -> int:

@@ -107,26 +107,32 @@ def _boustrophedon(lines: list[np.ndarray], start: int, grid, beta, M, N, w_d, w
 
 
 def best_tour(grid, shape, h, beta, start: int, M: float, N: float, w_d: float, w_r: float,
-              min_band_mm=(20.0, 6.0), max_angle_deg: float = 20.0, residual=None,
-              max_steps: float = math.inf, over_weight: float = 3.0):
-    """The cheapest design's tour: (name, grid indices in visiting order, cost).
+              min_band_mm=(20.0, 6.0), max_angle_deg: float = 20.0, covers=None, residual=None,
+              fill_steps: float = math.inf, fill_travel_mm: float = math.inf, fill_rotation_deg: float = math.inf):
+    """The exploration tour: (name, grid indices in visiting order, steps).
 
-    ``w_d``, ``w_r``: cost per mm and per degree (in probes); ``residual(order)``,
-    when given, adds the cost of what the design leaves uncovered; every step
-    beyond ``max_steps`` (the probes exploration may use) costs ``over_weight``
-    more, so a short episode takes a coarser design.
+    Among the designs whose probes close every hypothesis (``covers(order)``),
+    the one with the most lines that fits in ``fill_steps`` steps,
+    ``fill_travel_mm`` and ``fill_rotation_deg`` (ties: the cheapest, ``steps
+    + w_d · travel + w_r · rotation``, ``w_d``, ``w_r`` per mm and per degree
+    in probes); when none fits, the cheapest with ``residual(order)`` (the
+    cost of covering what it leaves open) added.
     """
-    best = None
+    cands = []
     for name, lines in designs(grid, shape, h, beta, min_band_mm, max_angle_deg).items():
         lines = [ln for ln in lines if len(ln)]
         if not lines:
             continue
-        c, order, st, _, _ = _boustrophedon(lines, start, grid, beta, M, N, w_d, w_r)
-        c += over_weight * max(0.0, st - max_steps)
+        c, order, st, d, r = _boustrophedon(lines, start, grid, beta, M, N, w_d, w_r)
         _, keep = np.unique(order, return_index=True)
         order = order[np.sort(keep)]
-        if residual is not None:
-            c += residual(order)
-        if best is None or c < best[2]:
-            best = (name, order, c)
-    return best
+        fits = st <= fill_steps and d <= fill_travel_mm and r <= fill_rotation_deg
+        cands.append((name, order, st, c, len(lines), fits))
+    if not cands:
+        return None
+    fit = [x for x in cands if x[5] and (covers is None or covers(x[1]))]
+    if fit:
+        best = min(fit, key=lambda x: (-x[4], x[3]))
+    else:
+        best = min(cands, key=lambda x: x[3] + (residual(x[1]) if residual is not None else 0.0))
+    return best[0], best[1], best[2]
