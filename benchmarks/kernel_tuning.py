@@ -29,8 +29,6 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import numpy as np
-
 from rasec_opt.bench import Task, machine_info, run_tasks
 from rasec_opt.presets import Preset
 from rasec_opt.problem import load_problem
