@@ -29,15 +29,26 @@ FIXED = ("paper_two_rings", "paper_three_rings")
 
 
 def _episode(args):
+    import functools
+
+    import rasec_opt.planner as planner_module
     from rasec_opt.episode import run_episode
     from rasec_opt.problem import load_problem
+    from rasec_opt.screen import Screen
 
     name, layout, seed, solver, rate, kind, robust, noise = args
     p = load_problem(name)
     if layout is not None:
         p = p.with_layout(layout)
     p = p.with_overrides(noise_std=noise, outlier_rate=rate, outlier_kind=kind)
-    opts = {} if robust == "default" else {"outliers": robust}
+    kv = {}
+    robust_mode = robust
+    if robust not in ("default", "off", "reprobe"):  # tuning: reprobe with screen thresholds k=v,k=v
+        kv = dict(item.split("=") for item in robust.split(","))
+        kv = {k: type(getattr(Screen(), k))(v) for k, v in kv.items()}
+        robust_mode = "reprobe"
+    planner_module.Screen = functools.partial(Screen, **kv)
+    opts = {} if robust_mode == "default" else {"outliers": robust_mode}
     r = run_episode(p, solver, seed=seed, record_every_step=False, planner_options=opts)
     reprobes = sum(1 for s in r.planner.steps if s.proposal.get("reprobe"))
     return args, float(r.f1[-1]), reprobes

@@ -1,4 +1,4 @@
-"""Command line: ``rasec-opt run | reproduce | bench | plot | problems | presets``.
+"""Command line: ``rasec-opt run | estimate | reproduce | bench | plot | problems | presets``.
 
 A user's mistake (bad file, key, flag or value) prints one line
 ``rasec-opt: error: <file>: <key>: expected ...`` and exits with code 2.
@@ -207,6 +207,32 @@ def _cmd_run(args) -> int:
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(run_json(res, problem), indent=1))
+        print(f"  wrote {args.json}")
+    if args.plot:
+        for p in plot_map(res, args.plot):
+            print(f"  wrote {p}")
+    return 0
+
+
+#: the patch ``estimate`` assumes without --problem: the default workspace, adaptive level, no phantom
+DEFAULT_ESTIMATE_PROBLEM = {"name": "recorded", "model": {"level": "adaptive"}}
+
+
+def _cmd_estimate(args) -> int:
+    from .planner import Planner
+    from .plots import plot_map
+    from .problem import load_problem, problem_from_dict
+    from .recorded import estimate_json, recorded_result, summary_lines
+
+    problem = (load_problem(args.problem) if args.problem
+               else problem_from_dict(DEFAULT_ESTIMATE_PROBLEM, source="<default workspace>"))
+    planner = Planner.from_readings(problem, args.readings, solver=args.solver, soft_when=args.soft_when,
+                                    outliers=args.outliers)
+    res = recorded_result(planner)
+    print("\n".join(summary_lines(res, args.readings)))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(estimate_json(res, args.readings), indent=1, allow_nan=False))
         print(f"  wrote {args.json}")
     if args.plot:
         for p in plot_map(res, args.plot):
@@ -439,6 +465,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="figure path (.png/.svg; no suffix: both)")
     _add_dirs(r)
     r.set_defaults(func=_cmd_run)
+
+    e = sub.add_parser("estimate", help="the map and incision from a recorded session's readings (CSV)")
+    e.add_argument("readings", metavar="READINGS.csv", help="one probe per row: x_mm, y_mm, value[, timestamp]")
+    e.add_argument("--problem", default=None, metavar="PROBLEM",
+                   help="problem name or .toml: workspace, model, robot, limits (default: a 50 x 50 mm patch, "
+                        "1 mm grid, adaptive level, no phantom); with a phantom, F1 is reported")
+    e.add_argument("--solver", default="rasec", type=_solver_name, metavar="NAME",
+                   help="whose estimator: a solver's own map when it keeps one (lattice, bands), else the GP mean")
+    e.add_argument("--soft-when", choices=("high", "low"), default=None,
+                   help="sensor polarity: soft tissue reads high or low (default: the problem's)")
+    e.add_argument("--outliers", choices=("reprobe", "off"), default=None,
+                   help="outlier screen of the map (default: the problem's)")
+    e.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
+    e.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
+                   help="figure path (.png/.svg; no suffix: both)")
+    e.set_defaults(func=_cmd_estimate)
 
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
     rp.add_argument("--trials", type=_int_at_least(1), default=10)

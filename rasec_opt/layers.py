@@ -51,6 +51,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("episode, metrics", {
         "episode": "a simulated run: a Planner driven by a phantom, metrics per probe",
         "metrics": "precision / recall / F1 of the estimated region",
+        "recorded": "a recorded session offline: the map, incision, summary and JSON of `estimate`",
     }),
     ("bench, studies, plots", {
         "plots": "the figures (kernels, maps, curves, UR5 joints, Pareto, bench figures)",

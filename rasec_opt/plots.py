@@ -55,6 +55,9 @@ def draw_map(ax, result: EpisodeResult, title: str | None = None) -> None:
                    aspect="equal")
     ax.contour(xs, ys, est.image(), levels=[est.level], colors="w", linewidths=1.0, linestyles="--")
     ph = planner.problem.phantom
+    if ph is not None and not ph.regions:  # an image phantom: the true boundary is its level set
+        truth = planner.problem.truth_mask.reshape(ws.shape).astype(float)
+        ax.contour(xs, ys, truth, levels=[0.5], colors="tab:red", linewidths=1.2)
     if ph is not None:
         for region in ph.regions:
             v = np.vstack([region.vertices(), region.vertices()[:1]])
@@ -73,7 +76,8 @@ def draw_map(ax, result: EpisodeResult, title: str | None = None) -> None:
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     f = result.final
-    ax.set_title(title or f"{result.solver} on {result.problem}: F1 {f['f1']:.3f}, "
+    quality = f"F1 {f['f1']:.3f}" if math.isfinite(f["f1"]) else f"{len(P)} recorded probes"
+    ax.set_title(title or f"{result.solver} on {result.problem}: {quality}, "
                  f"{f['travel_mm']:.0f} mm, {f['rotation_deg']:.0f}°", fontsize=8)
     ax.legend(loc="upper right", fontsize=6, framealpha=0.6)
     plt.colorbar(im, ax=ax, fraction=0.046, pad=0.04,

@@ -57,6 +57,7 @@ from typing import Any
 import numpy as np
 
 from .datafiles import data_files, find_data_file, shipped_dir
+from .images import ImageError, ImagePhantom, image_phantom
 from .kernels import Kernel, kernel_from_spec
 from .numerics import nearest_grid_index
 from .phantoms import OUTLIER_KINDS, Phantom, Polygon, Rect, random_rings
@@ -288,7 +289,7 @@ _TOP = {"name", "description", "n_probes", "workspace", "phantom", "model", "rob
 _SECTIONS = {
     "workspace": {"size_mm", "spacing_mm"},
     "phantom": {"softness_inside", "softness_outside", "noise_std", "regions", "random", "outlier_rate",
-                "outlier_kind"},
+                "outlier_kind", "image", "pixel_mm", "origin_mm"},
     "model": {"kernel", "params", "noise_std", "prior_mean", "level", "soft_when", "outliers"},
     "robot": {"model", "base_mm", "start_mm", "tissue_center_m", "tcp_offset_m"},
     "constraints": {"max_step_mm", "max_base_rotation_deg", "total_travel_mm", "total_base_rotation_deg"},
@@ -417,7 +418,16 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
         noise_std = float(_num(ph, "noise_std", P, default=0.0, nonneg=True))
         outlier_rate = float(_num(ph, "outlier_rate", P, default=0.0, nonneg=True))
         outlier_kind = ph.get("outlier_kind", "uniform")
-        if "random" in ph:
+        if "image" in ph:
+            clash = sorted({"regions", "random"} & set(ph))
+            if clash:
+                raise ProblemError(f"{P}.{clash[0]}: give either image or {clash[0]}, not both")
+            base = Path(source).parent if Path(source).is_file() else Path.cwd()
+            try:
+                phantom = image_phantom(ph, P, base, ws.size_mm, lam, gam)
+            except ImageError as exc:
+                raise ProblemError(str(exc)) from None
+        elif "random" in ph:
             rnd = ph["random"]
             _check_keys(rnd, _RANDOM, f"{P}.random")
             random_layout = {}
@@ -443,7 +453,11 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
             if not isinstance(regs, list) or not regs:
                 raise ProblemError(f"{P}.regions: missing (required: a list of regions, or [phantom.random])")
             regions = tuple(_region(r, f"{P}.regions[{i}]") for i, r in enumerate(regs))
-        phantom = Phantom(regions, lam, gam)
+        if "image" not in ph:
+            stray = sorted({"pixel_mm", "origin_mm"} & set(ph))
+            if stray:
+                raise ProblemError(f"{P}.{stray[0]}: only with image (an image phantom)")
+            phantom = Phantom(regions, lam, gam)
 
     m = data.get("model", {})
     M = f"{source}: model"
@@ -592,9 +606,11 @@ def problem_to_dict(p: Problem) -> dict[str, Any]:
             "noise_std": p.noise_std,
             "outlier_rate": p.outlier_rate,
             "outlier_kind": p.outlier_kind,
-            "regions": [
-                {"shape": "polygon", "vertices_mm": [list(v) for v in r.vertices_mm]}
-                for r in p.phantom.regions
-            ],
         }
+        if isinstance(p.phantom, ImagePhantom):
+            d["phantom"].update(image=p.phantom.path, pixel_mm=p.phantom.pixel_mm,
+                                origin_mm=list(p.phantom.origin_mm))
+        else:
+            d["phantom"]["regions"] = [{"shape": "polygon", "vertices_mm": [list(v) for v in r.vertices_mm]}
+                                       for r in p.phantom.regions]
     return d

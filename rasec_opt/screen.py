@@ -71,6 +71,8 @@ class Screen:
     loo_confident: float = 0.6
     loo_sigma: float = 0.35
     min_readings: int = 3
+    mid: float = 0.0
+    new_zone_mm: float = 0.0
 
     def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float) -> str | None:
         """Why the new reading ``y`` at ``x`` should be re-probed before it is used, or None."""
@@ -84,6 +86,12 @@ class Screen:
             return "spike"
         if len(Y) < self.min_readings:
             return None
+        if abs(y - h) < self.mid * c:
+            return "ambiguous"
+        if self.new_zone_mm > 0 and y >= h:
+            soft = Y >= h
+            if not soft.any() or np.sqrt(((gp.X[soft] - x) ** 2).sum(1)).min() > self.new_zone_mm:
+                return "new soft zone"
         mu, sd = gp.predict(x[None, :])
         mu, sd = float(mu[0]), float(sd[0])
         if (y - h) * (mu - h) < 0 and abs(mu - h) >= self.confident * c and sd <= self.sigma * np.sqrt(gp.k0):

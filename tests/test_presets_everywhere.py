@@ -113,7 +113,7 @@ def test_listings_show_every_file_with_its_description(kind, paths, capsys):
 def test_a_users_folder_comes_first_and_adds_names(tmp_path, capsys, monkeypatch):
     mine = tmp_path / "problems"
     mine.mkdir()
-    text = (problem_paths()[0]).read_text()
+    text = next(p for p in problem_paths() if p.stem == "paper_two_rings").read_text()  # self-contained (no image)
     (mine / "paper_two_rings.toml").write_text(text.replace("n_probes = 60", "n_probes = 7")
                                                if "n_probes = 60" in text else "n_probes = 7\n" + text)
     (mine / "extra.toml").write_text(text)
