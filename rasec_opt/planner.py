@@ -34,16 +34,17 @@ seed, every told probe and how many asks preceded it) is written atomically
 at construction. :meth:`Planner.load` replays it through ask/tell, so a resumed
 session continues bit for bit as the uninterrupted one would have — stateful
 solvers (LSE's intervals, the random solver's stream) included. A probe whose
-``tell`` returned is never lost; a ``tell`` that raised changed nothing.
+``tell`` returned is never lost; a ``tell`` that raised changed nothing. A
+session is never silently erased: a new planner refuses an existing state file
+(resume it with :meth:`Planner.load`, or pass ``overwrite=True``), and a
+planner holds an OS-level lock on its file, so two live planners cannot write
+one file (:mod:`rasec_opt.session`).
 """
 
 from __future__ import annotations
 
-import json
 import math
 import numbers
-import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,17 +61,13 @@ from .presets import Preset, load_preset
 from .problem import SOFT_WHEN, Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
 from .robots import rotation_deg
 from .screen import OUTLIER_MODES, Screen, half_contrast
-from .solvers import Proposal, Solver, SolverError, make_solver
+from .solvers import Proposal, Solver, SolverContext, SolverError, make_solver
+from .session import STATE_VERSION, PlannerError, StateFile, check_state
 from .solvers.base import stay_proposal
 
 __all__ = ["STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]
 
-STATE_VERSION = 1
 _ON_GRID_MM = 1e-9
-
-
-class PlannerError(ValueError):
-    """A bad argument to the planner or a bad state file; the planner is left unchanged."""
 
 
 @dataclass
@@ -83,7 +80,9 @@ class Estimate:
     posterior probability that a point is soft, Φ(±(μ − h)/σ);
     ``shape`` (ny, nx) to reshape grid arrays (row = y); ``incision`` the
     ranked soft zones and the recommended cut (see
-    :func:`rasec_opt.incision.incision_zones`).
+    :func:`rasec_opt.incision.incision_zones`); ``source`` what produced ``mu``
+    and the region: ``"gp_mean"`` (the planner's GP) or ``"solver"`` (the
+    solver's own map, :meth:`Solver.estimate`).
     """
 
     mu: np.ndarray
@@ -94,6 +93,7 @@ class Estimate:
     incision: Incision
     p_soft: np.ndarray | None = None
     soft_when: str = "high"
+    source: str = "gp_mean"
 
     def image(self, values: np.ndarray | None = None) -> np.ndarray:
         """A grid array (N,) as an image (ny x nx), row = y (default: ``mu``)."""
@@ -164,6 +164,10 @@ class Planner:
     state_path : path, optional
         Keep the state in this JSON file: written at construction and before
         every ``tell`` takes effect (atomically). Resume with :meth:`load`.
+        The planner locks the file while it lives (:meth:`close` releases it).
+    overwrite : bool
+        Allow ``state_path`` to name an existing file, replacing the session
+        in it (default False: a :class:`PlannerError` says to use :meth:`load`).
     outliers : "reprobe", "off" or None
         Outlier screening (overrides the problem's ``model.outliers``; see
         :mod:`rasec_opt.screen`): ``"reprobe"`` re-probes (stay move) a
@@ -189,8 +193,13 @@ class Planner:
         N: a constrained solver's proposal that would break one is replaced by
         the stay move; once a budget is spent, the planner re-probes where the
         probe stands (``fallback = "budget_spent"``).
-    **solver_options
-        Options for the solver (``theta``, ``K_d``, ``K_beta``, …).
+    solver_options : dict, optional
+        Options for the solver by name (``{"theta": 0.3, "K_d": 0.1}``; see
+        ``docs/solvers.md`` or ``rasec-opt run --help``).
+    **options
+        Shorthand for ``solver_options``: ``Planner(p, "rasec", theta=0.3)``.
+        Planner parameters always bind to the planner; an option given both
+        ways is an error.
 
     Raises
     ------
@@ -217,6 +226,7 @@ class Planner:
         seed: int = 0,
         start_mm: tuple[float, float] | None = None,
         state_path: str | Path | None = None,
+        overwrite: bool = False,
         first_probe_at_start: bool = True,
         state_fsync: bool = True,
         blas_threads: int | None = 1,
@@ -225,16 +235,18 @@ class Planner:
         total_travel_mm: float | None = None,
         total_base_rotation_deg: float | None = None,
         outliers: str | None = None,
-        **solver_options: Any,
+        solver_options: dict[str, Any] | None = None,
+        **options: Any,
     ):
         self.problem = _coerce_problem(problem)
         self.preset = None
+        preset_options: dict[str, Any] = {}
         if preset is not None:
             if solver is not None:
                 raise PlannerError(f"solver, preset: give one of them, got solver={solver!r} and preset={preset!r}")
             pr = preset if isinstance(preset, Preset) else load_preset(preset)
             self.problem = pr.apply(self.problem)
-            solver, solver_options = pr.solver, {**pr.options, **solver_options}
+            solver, preset_options = pr.solver, dict(pr.options)
             self.preset = pr.name
         elif solver is None:
             solver = "rasec"
@@ -273,18 +285,24 @@ class Planner:
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
             raise PlannerError(f"seed: expected an integer >= 0, got {seed!r}")
         self.seed = int(seed)
+        if solver_options is not None and not isinstance(solver_options, dict):
+            raise PlannerError(f"solver_options: expected a dict of solver options, got {solver_options!r}")
+        both = sorted(set(solver_options or {}) & set(options))
+        if both:
+            raise PlannerError(f"{both[0]}: given both in solver_options and as a keyword; give it once")
+        opts = {**preset_options, **(solver_options or {}), **options}
         if isinstance(solver, str):
-            self.solver = make_solver(solver, **solver_options)
+            self.solver = make_solver(solver, **opts)
             self.solver_name = solver
-            self.solver_options = dict(solver_options)
         elif isinstance(solver, Solver):
-            if solver_options:
+            if opts:
                 raise PlannerError("solver_options: pass options to the solver instance, not to Planner")
             self.solver = solver
             self.solver_name = solver.name
-            self.solver_options = dict(solver.options())
         else:
             raise PlannerError(f"solver: expected a solver name or a Solver, got {type(solver).__name__}")
+        #: every option of the solver (the state file rebuilds the same solver from it)
+        self.solver_options = self.solver.options()
         ss = np.random.SeedSequence(self.seed)
         start_rng, solver_rng = (np.random.default_rng(s) for s in ss.spawn(2))
         self.grid = p.grid
@@ -303,7 +321,8 @@ class Planner:
         self._base, self._joints = self._pose_at(start)
         self._probed = np.zeros(len(self.grid), dtype=bool)
         self._rng = solver_rng
-        self.solver.reset(p, solver_rng)
+        level = "adaptive" if p.level == "adaptive" else self.level()
+        self.solver.reset(SolverContext(p.workspace, p.robot, self.gp.kernel, level), solver_rng)
         self.steps: list[Step] = []
         self.travel_mm = 0.0
         self.rotation_deg = 0.0
@@ -318,9 +337,9 @@ class Planner:
         self._asks_per_probe: list[int] = []
         self.first_probe_at_start = bool(first_probe_at_start)
         self.state_path: Path | None = None
+        self._file: StateFile | None = None
         if state_path is not None:
-            self.state_path = self._check_state_path(state_path)
-            self.save(self.state_path)
+            self._attach(StateFile(state_path, fsync=self.state_fsync), overwrite)
 
     # ----------------------------------------------------------- properties
     @property
@@ -539,7 +558,7 @@ class Planner:
             raise PlannerError(f"tell: point_mm: {x.tolist()} mm: {exc}") from None
         if self.state_path is not None:
             # the file first: if it cannot be written, nothing has changed
-            self._write(self.state_path, self.to_dict(extra_probe=(x, v)))
+            self._write_state(self.to_dict(extra_probe=(x, v)))
         try:
             with blas_threads(self.blas_threads):
                 if self.screen is None:
@@ -549,7 +568,7 @@ class Planner:
                     screened = self._screen_tell(x, self._sign * v)
         except Exception:
             if self.state_path is not None:
-                self._write(self.state_path, self.to_dict())
+                self._write_state(self.to_dict())
             raise
         d = float(np.hypot(*(x - self._pos)))
         rot = float(rotation_deg(self._base, b))
@@ -682,21 +701,31 @@ class Planner:
 
         The GP mean, unless the solver keeps its own map (:meth:`Solver.estimate`).
         """
-        mu, h = self._region_mean()
-        return self._sign * mu, self._sign * h
+        mu, h, _ = self.region_map()
+        return mu, h
+
+    def region_map(self) -> tuple[np.ndarray, float, str]:
+        """:meth:`region_mean` and what produced the map: ``"gp_mean"`` or ``"solver"``
+        (a solver's own map that is missing, misshapen or not finite falls back to the GP mean)."""
+        mu, h, source = self._region_map()
+        return self._sign * mu, self._sign * h, source
 
     def _region_mean(self) -> tuple[np.ndarray, float]:
         """:meth:`region_mean` in softness orientation (the region is {μ ≥ h})."""
+        mu, h, _ = self._region_map()
+        return mu, h
+
+    def _region_map(self) -> tuple[np.ndarray, float, str]:
         h = self._level()
         self._sync_prior(h)
         has_own = type(self.solver).estimate is not Solver.estimate
         own = self.solver.estimate(self.state()) if (self.n and has_own) else None
         if own is None:
-            return self.gp.mean, h
+            return self.gp.mean, h, "gp_mean"
         own = np.asarray(own, dtype=float)
         if own.shape != (len(self.grid),) or not np.all(np.isfinite(own)):
-            return self.gp.mean, h
-        return own, h
+            return self.gp.mean, h, "gp_mean"
+        return own, h, "solver"
 
     def region_mask(self) -> np.ndarray:
         """The estimated soft region on the grid (N,), cheap (no incision)."""
@@ -705,13 +734,13 @@ class Planner:
 
     def estimate(self) -> Estimate:
         """Posterior mean and std on the grid (sensor's units), the soft region, P(soft) and the incision zones."""
-        mu, h = self._region_mean()
+        mu, h, source = self._region_map()
         sd = self.gp.std
         mask = mu >= h
         inc = incision_zones(mask, mu, sd, h, self.problem.workspace.axes)
         s = self._sign
         return Estimate(s * mu, sd, s * h, mask, self.problem.workspace.shape, inc,
-                        soft_probability(mu, sd, h), self.soft_when)
+                        soft_probability(mu, sd, h), self.soft_when, source)
 
     # ---------------------------------------------------------------- joints
     def _grid_joints(self, index: int) -> np.ndarray | None:
@@ -755,63 +784,85 @@ class Planner:
         }
 
     def save(self, path: str | Path) -> None:
-        """Write the state to ``path`` atomically (temp file in the same folder, fsync, rename)."""
-        self._write(Path(path), self.to_dict())
+        """Write the state to ``path`` atomically (temp file in the same folder, fsync, rename).
 
-    @staticmethod
-    def _check_state_path(path: str | Path) -> Path:
-        path = Path(path)
-        parent = path.parent if str(path.parent) else Path(".")
-        if not parent.is_dir():
-            raise PlannerError(f"state_path: {path}: folder {parent} does not exist")
-        if path.is_dir():
-            raise PlannerError(f"state_path: {path}: is a folder, expected a file path")
-        return path
+        Refused while another live planner holds ``path``; leftover temp files there are removed.
+        """
+        sf = StateFile(path, fsync=self.state_fsync)
+        if self._file is not None and sf.path == self._file.path:
+            self._write_state(self.to_dict())
+            return
+        sf.acquire()
+        try:
+            sf.clean_temps()
+            sf.write(self.to_dict())
+        finally:
+            sf.release()
 
-    def _write(self, path: Path, state: dict[str, Any]) -> None:
-        data = json.dumps(state, separators=(",", ":"), allow_nan=False)
+    def _attach(self, sf: StateFile, overwrite: bool) -> None:
+        """Keep the state in ``sf`` from now on: refuse an existing session unless ``overwrite``, lock, write."""
+        if sf.path.exists() and not overwrite:
+            raise PlannerError(
+                f"state_path: {sf.path}: a saved session is already there; resume it with "
+                f"Planner.load({str(sf.path)!r}), or pass overwrite=True to replace it")
+        sf.acquire()
         try:
-            fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-        except OSError as exc:
-            raise PlannerError(f"{path}: cannot write the planner state: {exc}") from None
-        try:
-            with os.fdopen(fd, "w") as fh:
-                fh.write(data)
-                fh.flush()
-                if self.state_fsync:
-                    os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException as exc:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            if isinstance(exc, OSError):
-                raise PlannerError(f"{path}: cannot write the planner state: {exc}") from None
+            sf.clean_temps()
+            sf.write(self.to_dict())
+        except BaseException:
+            sf.release()
             raise
+        self._file, self.state_path = sf, sf.path
+
+    def _write_state(self, state: dict[str, Any]) -> None:
+        sf = self._file
+        if sf is None or not sf.locked:
+            raise PlannerError(f"state_path: {self.state_path}: the planner was closed; "
+                               f"resume the session with Planner.load({str(self.state_path)!r})")
+        sf.write(state)
+
+    def close(self) -> None:
+        """Release the state file's lock (the file stays; later tells are refused). Idempotent."""
+        if self._file is not None:
+            self._file.release()
+
+    def __enter__(self) -> Planner:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
 
     @classmethod
     def load(cls, path: str | Path, state_path: str | Path | bool | None = True,
-             state_fsync: bool = True, blas_threads: int | None = 1) -> Planner:
+             state_fsync: bool = True, blas_threads: int | None = 1, overwrite: bool = False) -> Planner:
         """Resume a saved planner: the probes (and the asks before each) are replayed.
 
         Replaying the asks as well restores stateful solvers (LSE's intervals,
         the random solver's stream), so the resumed run continues exactly as
         the original would have. ``state_path=True`` keeps saving to ``path``;
-        a path saves elsewhere; ``None``/``False`` stops saving.
+        a path saves elsewhere (an existing file there only with
+        ``overwrite=True``); ``None``/``False`` stops saving. A planner that
+        keeps saving to ``path`` locks it first: a file another live planner
+        holds is refused. Leftover temp files of a crash are removed.
 
         Raises :class:`PlannerError` naming the file and the key for an
-        unreadable file, bad JSON, a wrong version or a missing or bad key.
+        unreadable file, bad JSON, a wrong version or a missing, unknown or bad key.
         """
-        path = Path(path)
+        sf = StateFile(path, fsync=state_fsync)
+        keep = state_path is True
+        if keep:
+            sf.acquire()
         try:
-            d = json.loads(path.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise PlannerError(f"{path}: not a readable planner state: {exc}") from None
-        planner = cls.from_dict(d, source=str(path), state_fsync=state_fsync, blas_threads=blas_threads)
-        if state_path is True:
-            planner.state_path = cls._check_state_path(path)
+            sf.clean_temps()
+            planner = cls.from_dict(sf.read(), source=str(sf.path), state_fsync=state_fsync,
+                                    blas_threads=blas_threads)
+        except BaseException:
+            sf.release()
+            raise
+        if keep:
+            planner._file, planner.state_path = sf, sf.path
         elif state_path:
-            planner.state_path = cls._check_state_path(state_path)
-            planner.save(planner.state_path)
+            planner._attach(StateFile(state_path, fsync=state_fsync), overwrite)
         return planner
 
     @classmethod
@@ -860,47 +911,19 @@ class Planner:
                   blas_threads: int | None = 1) -> Planner:
         """Rebuild a planner from :meth:`to_dict` data (validated; errors name ``source`` and the key)."""
         path = source
-        if not isinstance(d, dict):
-            raise PlannerError(f"{path}: expected a JSON object (a planner state), got {type(d).__name__}")
-        for key in ("version", "problem", "solver", "seed", "start_mm", "probes"):
-            if key not in d:
-                raise PlannerError(f"{path}: {key}: missing (required)")
-        if d["version"] != STATE_VERSION:
-            raise PlannerError(f"{path}: version: expected {STATE_VERSION}, got {d['version']!r}")
-        if not isinstance(d["problem"], dict):
-            raise PlannerError(f"{path}: problem: expected an object, got {type(d['problem']).__name__}")
-        if not isinstance(d["solver"], str):
-            raise PlannerError(f"{path}: solver: expected a solver name, got {d['solver']!r}")
+        check_state(d, path)
         opts = d.get("solver_options", {})
-        if not isinstance(opts, dict):
-            raise PlannerError(f"{path}: solver_options: expected an object, got {opts!r}")
         probes = d["probes"]
-        if not isinstance(probes, list) or not all(
-            isinstance(q, list) and len(q) == 3
-            and all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in q)
-            for q in probes
-        ):
-            raise PlannerError(f"{path}: probes: expected a list of [x_mm, y_mm, value]")
         asks = d.get("asks", [1] * len(probes))
-        if (not isinstance(asks, list) or len(asks) != len(probes)
-                or not all(isinstance(a, int) and not isinstance(a, bool) and a >= 0 for a in asks)):
-            raise PlannerError(f"{path}: asks: expected {len(probes)} integers >= 0 (one per probe)")
         fpas = d.get("first_probe_at_start", True)
-        if not isinstance(fpas, bool):
-            raise PlannerError(f"{path}: first_probe_at_start: expected true or false, got {fpas!r}")
         try:
             problem = problem_from_dict(d["problem"], source=f"{path}: problem")
         except ProblemError as exc:
             raise PlannerError(str(exc)) from None
-        reserved = sorted(set(opts) & {"problem", "solver", "seed", "start_mm", "state_path", "first_probe_at_start",
-                                       "state_fsync", "blas_threads", "soft_when", "total_travel_mm",
-                                       "total_base_rotation_deg"})
-        if reserved:
-            raise PlannerError(f"{path}: solver_options: {reserved[0]!r} is not a solver option")
         try:
             planner = cls(problem, d["solver"], seed=d["seed"], start_mm=d["start_mm"],
                           first_probe_at_start=fpas, state_fsync=state_fsync,
-                          blas_threads=blas_threads, **opts)
+                          blas_threads=blas_threads, solver_options=opts)
         except (PlannerError, SolverError, ProblemError) as exc:
             raise PlannerError(f"{path}: {exc}") from None
         for i, ((x, y, v), a) in enumerate(zip(probes, asks)):
