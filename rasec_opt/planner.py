@@ -68,6 +68,8 @@ from .solvers.base import stay_proposal
 __all__ = ["STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]
 
 _ON_GRID_MM = 1e-9
+#: largest accepted reading: beyond it the GP's products overflow (no sensor reads 1e100)
+MAX_ABS_VALUE = 1e100
 
 
 @dataclass
@@ -538,6 +540,8 @@ class Planner:
         v = float(a)
         if not math.isfinite(v):
             raise PlannerError(f"tell: value: expected a finite number, got {v}")
+        if abs(v) > MAX_ABS_VALUE:
+            raise PlannerError(f"tell: value: expected a magnitude <= {MAX_ABS_VALUE:g}, got {v}")
         return v
 
     def tell(self, point_mm: Any, value: Any) -> None:

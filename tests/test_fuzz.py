@@ -21,6 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rasec_opt import Planner, PlannerError, Problem, ProblemError, problem_from_dict
+from rasec_opt.planner import MAX_ABS_VALUE
 from rasec_opt.problem import _SECTIONS, _TOP, problem_paths
 
 FUZZ = settings(max_examples=int(os.environ.get("RASEC_FUZZ_EXAMPLES", "60")), deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -144,6 +145,7 @@ points = st.one_of(
 tell_values = st.one_of(
     st.floats(-5, 5),
     st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([1e100, -1e100, 2.5e305]),            # the largest accepted reading, and beyond
     st.integers(-3, 3),
     st.text(max_size=3),
     st.none(),
@@ -152,7 +154,7 @@ tell_values = st.one_of(
 
 
 def _valid(point, value) -> bool:
-    if isinstance(value, (str, list, type(None), bool)) or not math.isfinite(value):
+    if isinstance(value, (str, list, type(None), bool)) or not math.isfinite(value) or abs(value) > MAX_ABS_VALUE:
         return False
     if point is None or isinstance(point, float):
         return False

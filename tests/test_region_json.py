@@ -13,12 +13,13 @@ from rasec_opt.episode import run_episode
 from rasec_opt.presets import Preset
 from rasec_opt.problem import problem_from_dict
 from rasec_opt.region_record import f1_from_record, mask_from_record, rle_decode, rle_encode
-from rasec_opt.solvers import solver_names
+from rasec_opt.solvers import Solver, solver_class, solver_names
 
 SMALL = {"name": "small", "n_probes": 12, "workspace": {"size_mm": [24, 20], "spacing_mm": 1.0},
          "phantom": {"regions": [{"shape": "rect", "center_mm": [0, -4], "size_mm": [14, 5]},
                                  {"shape": "rect", "center_mm": [1, 5], "size_mm": [12, 4]}]}}
-OWN_MAP = {"bands", "lattice"}
+#: the solvers that keep their own map of the region (Solver.estimate overridden)
+OWN_MAP = {n for n in solver_names() if solver_class(n).estimate is not Solver.estimate}
 
 
 @given(st.lists(st.booleans(), max_size=300))
