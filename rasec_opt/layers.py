@@ -54,6 +54,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("episode, metrics", {
         "episode": "a simulated run: a Planner driven by a phantom, metrics per probe",
         "metrics": "precision / recall / F1 of the estimated region",
+        "recorded": "a recorded session offline: the map, incision, summary and JSON of `estimate`",
         "region_record": "the estimated region as JSON (run-length mask, grid, source) and F1 from it",
     }),
     ("bench, studies, plots", {

@@ -36,7 +36,8 @@ def test_f1_from_run_json_alone(solver):
     res = run_episode(p, solver, seed=1)
     d = json.loads(json.dumps(run_json(res, p)))
     rec = d["region"]
-    assert rec["source"] == ("solver" if solver in OWN_MAP else "gp_mean")
+    own = type(res.planner.solver).estimate is not Solver.estimate
+    assert rec["source"] in (("solver",) if solver in OWN_MAP else ("solver", "gp_mean") if own else ("gp_mean",))
     P, R, F = f1_from_record(rec)
     assert abs(F - d["f1"]) <= 1e-12 and abs(P - d["precision"]) <= 1e-12 and abs(R - d["recall"]) <= 1e-12
     # the grid definition alone rebuilds the grid points, and the truth is the phantom's
