@@ -155,7 +155,7 @@ def _cmd_run(args) -> int:
     print(f"  step time median {np.median(res.step_ms):.2f} ms, episode {wall:.2f} s, fallbacks {int(res.fallback.sum())}")
     best = res.estimate.incision.best
     if best is None:
-        print("  incision: no soft zone found")
+        print(f"  incision: none recommended ({res.estimate.incision.reason})")
     else:
         print(f"  incision: cut at ({best.cut_mm[0]:.1f}, {best.cut_mm[1]:.1f}) mm in zone {best.rank} "
               f"(area {best.area_mm2:.0f} mm², {best.length_mm:.0f} x {best.width_mm:.0f} mm, "

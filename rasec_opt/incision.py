@@ -12,7 +12,11 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.special import ndtr
 
-__all__ = ["Incision", "Zone", "incision_zones", "soft_probability"]
+__all__ = ["MIN_CUT_CONFIDENCE", "Incision", "Zone", "incision_zones", "recommend", "soft_probability"]
+
+#: A cut is recommended only where P(soft) is above this (0.5 is a coin toss:
+#: what an empty or uninformed map says everywhere).
+MIN_CUT_CONFIDENCE = 0.6
 
 
 @dataclass
@@ -47,18 +51,27 @@ class Zone:
 
 @dataclass
 class Incision:
-    """Ranked zones; ``best`` is the recommended one (or None without any zone)."""
+    """Ranked zones; ``best`` the recommended one, or None with ``reason`` saying why.
+
+    No cut is recommended without a soft zone, and (see :func:`recommend`)
+    none when no probe read soft or when P(soft) at the best cut is not above
+    ``min_cut_confidence``: a degenerate or empty model gives no advice.
+    """
 
     zones: list[Zone]
     safe_clearance_mm: float = 2.0
+    reason: str | None = None
+    min_cut_confidence: float = MIN_CUT_CONFIDENCE
 
     @property
     def best(self) -> Zone | None:
-        return self.zones[0] if self.zones else None
+        return self.zones[0] if (self.zones and self.reason is None) else None
 
     def to_dict(self) -> dict:
         b = self.best
         return {
+            "reason": self.reason if b is None else None,
+            "min_cut_confidence": self.min_cut_confidence,
             "recommended": None if b is None else {
                 "zone": b.rank, "cut_mm": b.cut_mm, "confidence": b.cut_confidence,
                 "zone_confidence": b.confidence, "clearance_mm": b.cut_clearance_mm,
@@ -166,4 +179,25 @@ def incision_zones(
     zones.sort(key=lambda z: (-z.score, -z.cut_clearance_mm, -z.area_mm2, z.centroid_mm[1], z.centroid_mm[0]))
     for i, z in enumerate(zones):
         z.rank = i + 1
-    return Incision(zones, float(safe_clearance_mm))
+    return Incision(zones, float(safe_clearance_mm), None if zones else "no soft zone in the estimated map")
+
+
+def recommend(inc: Incision, n_probes: int, n_soft: int,
+              min_cut_confidence: float = MIN_CUT_CONFIDENCE) -> Incision:
+    """Withhold the cut (``best`` None, ``reason`` set) unless the data support it.
+
+    A cut is recommended only when at least one of the ``n_probes`` probes
+    read soft (``n_soft`` >= 1) and P(soft) at the best zone's cut point is
+    above ``min_cut_confidence``. The zones stay listed either way.
+    """
+    inc.min_cut_confidence = float(min_cut_confidence)
+    if inc.reason is not None:
+        return inc
+    if n_probes == 0:
+        inc.reason = "no probes yet"
+    elif n_soft == 0:
+        inc.reason = f"no probe read soft (0 of {n_probes})"
+    elif not inc.zones[0].cut_confidence > min_cut_confidence:
+        inc.reason = (f"P(soft) at the best cut is {inc.zones[0].cut_confidence:.2f}, "
+                      f"not above {min_cut_confidence:g}")
+    return inc

@@ -21,7 +21,8 @@ import numpy as np
 
 from .numerics import sqdist
 
-__all__ = ["OU", "SE", "SEOU", "TP", "Kernel", "Product", "Scaled", "kernel_from_spec"]
+__all__ = ["K0_RANGE", "OU", "SE", "SEOU", "TP", "Kernel", "Product", "Scaled", "check_kernel_scale",
+           "kernel_from_spec"]
 
 #: Smoothing of the kink of |r| at r = 0 in CasADi expressions, in mm:
 #: r ≈ sqrt(r² + ε²). The smoothed kernel differs from the exact one by at most
@@ -252,6 +253,56 @@ class SEOU(Kernel):
 
 
 _KERNELS: dict[str, type] = {"SE": SE, "OU": OU, "TP": TP, "SE-OU": SEOU}
+
+
+#: Sane range of the prior variance k(0): its square (in covariance products and
+#: variance reductions) must stay a normal float, neither 0 nor inf.
+K0_RANGE = (1e-150, 1e150)
+#: Sane length scales, relative to the grid: at least this fraction of the spacing ...
+MIN_LENGTH_PER_SPACING = 1e-3
+#: ... and at most this multiple of the patch (its largest side).
+MAX_LENGTH_PER_PATCH = 1e4
+
+
+def check_kernel_scale(kernel: Kernel, spacing_mm: float, patch_mm: float, where: str = "kernel") -> None:
+    """Refuse a kernel the GP cannot use on this grid (``ValueError`` naming the parameter).
+
+    k(0) must lie in :data:`K0_RANGE` (``sigma_f = 1e-200`` underflows to a zero
+    prior variance, ``1e200`` overflows); every length (``l_mm``, ``l1_mm``,
+    ``l2_mm``, ``R_mm``, and SE-OU's effective lengths l1/√α and l2/β) must
+    lie between :data:`MIN_LENGTH_PER_SPACING` × ``spacing_mm`` and
+    :data:`MAX_LENGTH_PER_PATCH` × ``patch_mm``: shorter, the map is noise
+    between grid points; longer, it is one constant.
+    """
+    params = kernel.params()
+    lo_k, hi_k = K0_RANGE
+    sf = params.get("sigma_f")
+    if sf is not None:
+        k0 = float(sf) ** 2 if abs(float(sf)) < 1e154 else math.inf
+        if not lo_k <= k0 <= hi_k:
+            raise ValueError(f"{where}.sigma_f: {sf!r} gives k(0) = sigma_f² = {k0:.3g}, which "
+                             f"{'underflows' if k0 < lo_k else 'overflows'}; expected {math.sqrt(lo_k):g} "
+                             f"<= sigma_f <= {math.sqrt(hi_k):g}")
+    else:
+        try:
+            k0 = kernel.variance
+        except (OverflowError, ValueError):  # e.g. TP with R from the data: checked when fitted
+            k0 = None
+        if k0 is not None and not lo_k <= k0 <= hi_k:
+            raise ValueError(f"{where}: k(0) = {k0:.3g} is outside {lo_k:g}..{hi_k:g}")
+    lo, hi = MIN_LENGTH_PER_SPACING * spacing_mm, MAX_LENGTH_PER_PATCH * patch_mm
+    lengths = {k: float(v) for k, v in params.items() if k.endswith("_mm") and v is not None and math.isfinite(v)}
+    if isinstance(kernel, SEOU):
+        eff = {"l1_mm / sqrt(alpha)": kernel.l1_mm / math.sqrt(kernel.alpha) if kernel.alpha > 0 else math.inf,
+               "l2_mm / beta": kernel.l2_mm / kernel.beta if kernel.beta > 0 else math.inf}
+        if all(math.isinf(v) for v in eff.values()):
+            raise ValueError(f"{where}.alpha, beta: both 0 make a constant kernel; expected alpha > 0 or beta > 0")
+        lengths.update({k: v for k, v in eff.items() if math.isfinite(v)})
+    for key, v in lengths.items():
+        if not lo <= v <= hi:
+            raise ValueError(f"{where}.{key}: {v:g} mm is {'below' if v < lo else 'above'} the sane range "
+                             f"{lo:g}..{hi:g} mm ({MIN_LENGTH_PER_SPACING:g} x the grid spacing .. "
+                             f"{MAX_LENGTH_PER_PATCH:g} x the patch)")
 
 
 def kernel_from_spec(name: str, params: dict[str, Any] | None = None, where: str = "kernel") -> Kernel:

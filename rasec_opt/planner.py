@@ -54,7 +54,7 @@ import numpy as np
 
 from .acquisition import StepState
 from .gp import GridGP
-from .incision import Incision, incision_zones, soft_probability
+from .incision import Incision, incision_zones, recommend, soft_probability
 from .limits import Limits
 from .numerics import blas_threads
 from .presets import Preset, load_preset
@@ -719,12 +719,18 @@ class Planner:
         mu, h = self._region_mean()
         return mu >= h
 
+    def _soft_probes(self, h: float) -> int:
+        """Probes in the map that read soft: at or above h (strictly above for an adaptive level,
+        where a flat set of readings sits exactly at h and shows no contrast)."""
+        y = self.gp.y
+        return int(np.sum(y > h) if self.problem.level == "adaptive" else np.sum(y >= h))
+
     def estimate(self) -> Estimate:
         """Posterior mean and std on the grid (sensor's units), the soft region, P(soft) and the incision zones."""
         mu, h = self._region_mean()
         sd = self.gp.std
         mask = mu >= h
-        inc = incision_zones(mask, mu, sd, h, self.problem.workspace.axes)
+        inc = recommend(incision_zones(mask, mu, sd, h, self.problem.workspace.axes), self.n, self._soft_probes(h))
         s = self._sign
         return Estimate(s * mu, sd, s * h, mask, self.problem.workspace.shape, inc,
                         soft_probability(mu, sd, h), self.soft_when)

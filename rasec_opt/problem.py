@@ -57,7 +57,7 @@ from typing import Any
 import numpy as np
 
 from .datafiles import data_files, find_data_file, shipped_dir
-from .kernels import Kernel, kernel_from_spec
+from .kernels import Kernel, check_kernel_scale, kernel_from_spec
 from .numerics import nearest_grid_index
 from .phantoms import OUTLIER_KINDS, Phantom, Polygon, Rect, random_rings
 from .robots import PlanarRobot, Robot
@@ -507,9 +507,13 @@ def _validate(p: Problem) -> None:
     """Cross-field checks shared by files, dicts and overrides."""
     src = p.source
     try:
-        p.kernel()
+        k = p.kernel()
     except ValueError as exc:
         raise ProblemError(str(exc).replace(": model: ", ": model.params.")) from None
+    try:
+        check_kernel_scale(k, p.workspace.spacing_mm, max(p.workspace.size_mm), where=f"{src}: model.params")
+    except ValueError as exc:
+        raise ProblemError(str(exc)) from None
     if p.phantom is not None:
         for i, region in enumerate(p.phantom.regions):
             lo, hi = region.bounds()

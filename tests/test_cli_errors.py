@@ -29,6 +29,7 @@ def files(tmp_path):
         '[constraints]\nmax_step_mm = 0.5\n')
     (tmp_path / "nophantom.toml").write_text('[model]\nlevel = 0.5\n')
     (tmp_path / "badbudget.toml").write_text('[constraints]\ntotal_travel_mm = true\n')
+    (tmp_path / "sigma.toml").write_text('[model.params]\nsigma_f = 1e200\n')
     (tmp_path / "folder").mkdir()
     return tmp_path
 
@@ -58,6 +59,7 @@ CASES = [
     (["run", "paper_two_rings", "--total-travel-mm", "0"], "argument --total-travel-mm: expected a positive number"),
     (["run", "paper_two_rings", "--total-base-rotation-deg", "nan"], "argument --total-base-rotation-deg"),
     (["run", "paper_two_rings", "--total-travel-mm", "abc"], "argument --total-travel-mm: expected a number"),
+    (["run", "{d}/sigma.toml"], "sigma.toml: model.params.sigma_f: 1e+200 gives k(0)"),
     (["run", "{d}/badbudget.toml"], "badbudget.toml: constraints.total_travel_mm: expected"),
     (["run", "paper_two_rings", "-o", "theta"], "--option: expected KEY=VALUE"),
     (["run", "paper_two_rings", "-o", "gamma=1"], "unknown option 'gamma'"),
