@@ -80,7 +80,9 @@ class Estimate:
     posterior probability that a point is soft, Φ(±(μ − h)/σ);
     ``shape`` (ny, nx) to reshape grid arrays (row = y); ``incision`` the
     ranked soft zones and the recommended cut (see
-    :func:`rasec_opt.incision.incision_zones`).
+    :func:`rasec_opt.incision.incision_zones`); ``source`` what produced ``mu``
+    and the region: ``"gp_mean"`` (the planner's GP) or ``"solver"`` (the
+    solver's own map, :meth:`Solver.estimate`).
     """
 
     mu: np.ndarray
@@ -91,6 +93,7 @@ class Estimate:
     incision: Incision
     p_soft: np.ndarray | None = None
     soft_when: str = "high"
+    source: str = "gp_mean"
 
     def image(self, values: np.ndarray | None = None) -> np.ndarray:
         """A grid array (N,) as an image (ny x nx), row = y (default: ``mu``)."""
@@ -319,7 +322,7 @@ class Planner:
         self._probed = np.zeros(len(self.grid), dtype=bool)
         self._rng = solver_rng
         level = "adaptive" if p.level == "adaptive" else self.level()
-        self.solver.reset(SolverContext(p.workspace, p.robot, self.gp.kernel, level), solver_rng)
+        self.solver.reset(SolverContext(p.workspace, p.robot, self.gp.kernel, level, p.n_probes), solver_rng)
         self.steps: list[Step] = []
         self.travel_mm = 0.0
         self.rotation_deg = 0.0
@@ -698,21 +701,31 @@ class Planner:
 
         The GP mean, unless the solver keeps its own map (:meth:`Solver.estimate`).
         """
-        mu, h = self._region_mean()
-        return self._sign * mu, self._sign * h
+        mu, h, _ = self.region_map()
+        return mu, h
+
+    def region_map(self) -> tuple[np.ndarray, float, str]:
+        """:meth:`region_mean` and what produced the map: ``"gp_mean"`` or ``"solver"``
+        (a solver's own map that is missing, misshapen or not finite falls back to the GP mean)."""
+        mu, h, source = self._region_map()
+        return self._sign * mu, self._sign * h, source
 
     def _region_mean(self) -> tuple[np.ndarray, float]:
         """:meth:`region_mean` in softness orientation (the region is {μ ≥ h})."""
+        mu, h, _ = self._region_map()
+        return mu, h
+
+    def _region_map(self) -> tuple[np.ndarray, float, str]:
         h = self._level()
         self._sync_prior(h)
         has_own = type(self.solver).estimate is not Solver.estimate
         own = self.solver.estimate(self.state()) if (self.n and has_own) else None
         if own is None:
-            return self.gp.mean, h
+            return self.gp.mean, h, "gp_mean"
         own = np.asarray(own, dtype=float)
         if own.shape != (len(self.grid),) or not np.all(np.isfinite(own)):
-            return self.gp.mean, h
-        return own, h
+            return self.gp.mean, h, "gp_mean"
+        return own, h, "solver"
 
     def region_mask(self) -> np.ndarray:
         """The estimated soft region on the grid (N,), cheap (no incision)."""
@@ -727,13 +740,13 @@ class Planner:
 
     def estimate(self) -> Estimate:
         """Posterior mean and std on the grid (sensor's units), the soft region, P(soft) and the incision zones."""
-        mu, h = self._region_mean()
+        mu, h, source = self._region_map()
         sd = self.gp.std
         mask = mu >= h
         inc = recommend(incision_zones(mask, mu, sd, h, self.problem.workspace.axes), self.n, self._soft_probes(h))
         s = self._sign
         return Estimate(s * mu, sd, s * h, mask, self.problem.workspace.shape, inc,
-                        soft_probability(mu, sd, h), self.soft_when)
+                        soft_probability(mu, sd, h), self.soft_when, source)
 
     # ---------------------------------------------------------------- joints
     def _grid_joints(self, index: int) -> np.ndarray | None:

@@ -50,19 +50,22 @@ class SolverContext:
 
     ``workspace`` the patch and its grid (:class:`~rasec_opt.problem.Workspace`),
     ``robot`` the robot model, ``kernel`` the GP kernel, ``level`` the level h
-    (a number, or ``"adaptive"`` when it follows the data).
+    (a number, or ``"adaptive"`` when it follows the data), ``n_probes`` the
+    episode's planned probe count (``None``: unknown).
     """
 
     workspace: Any
     robot: Any
     kernel: Any
     level: float | str
+    n_probes: int | None = None
 
     @classmethod
     def of(cls, problem: Any) -> SolverContext:
         """The context of a :class:`~rasec_opt.problem.Problem` (its phantom is left out)."""
         level = "adaptive" if problem.level == "adaptive" else float(problem.fixed_level())
-        return cls(workspace=problem.workspace, robot=problem.robot, kernel=problem.kernel(), level=level)
+        return cls(workspace=problem.workspace, robot=problem.robot, kernel=problem.kernel(), level=level,
+                   n_probes=problem.n_probes)
 
 
 def option(default: Any, doc: str, *, ge: float | None = None, gt: float | None = None,
