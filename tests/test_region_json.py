@@ -13,12 +13,12 @@ from rasec_opt.episode import run_episode
 from rasec_opt.presets import Preset
 from rasec_opt.problem import problem_from_dict
 from rasec_opt.region_record import f1_from_record, mask_from_record, rle_decode, rle_encode
-from rasec_opt.solvers import solver_names
+from rasec_opt.solvers import Solver, make_solver, solver_names
 
 SMALL = {"name": "small", "n_probes": 12, "workspace": {"size_mm": [24, 20], "spacing_mm": 1.0},
          "phantom": {"regions": [{"shape": "rect", "center_mm": [0, -4], "size_mm": [14, 5]},
                                  {"shape": "rect", "center_mm": [1, 5], "size_mm": [12, 4]}]}}
-OWN_MAP = {"bands", "lattice"}
+OWN_MAP = {n for n in solver_names() if type(make_solver(n)).estimate is not Solver.estimate}  # keep their own map
 
 
 @given(st.lists(st.booleans(), max_size=300))
