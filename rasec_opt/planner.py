@@ -54,7 +54,7 @@ import numpy as np
 
 from .acquisition import StepState
 from .gp import GridGP
-from .incision import Incision, incision_zones, soft_probability
+from .incision import Incision, incision_zones, recommend, soft_probability
 from .limits import Limits
 from .numerics import blas_threads
 from .presets import Preset, load_preset
@@ -68,6 +68,8 @@ from .solvers.base import stay_proposal
 __all__ = ["STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]
 
 _ON_GRID_MM = 1e-9
+#: largest accepted reading: beyond it the GP's products overflow (no sensor reads 1e100)
+MAX_ABS_VALUE = 1e100
 
 
 @dataclass
@@ -538,6 +540,8 @@ class Planner:
         v = float(a)
         if not math.isfinite(v):
             raise PlannerError(f"tell: value: expected a finite number, got {v}")
+        if abs(v) > MAX_ABS_VALUE:
+            raise PlannerError(f"tell: value: expected a magnitude <= {MAX_ABS_VALUE:g}, got {v}")
         return v
 
     def tell(self, point_mm: Any, value: Any) -> None:
@@ -732,12 +736,18 @@ class Planner:
         mu, h = self._region_mean()
         return mu >= h
 
+    def _soft_probes(self, h: float) -> int:
+        """Probes in the map that read soft: at or above h (strictly above for an adaptive level,
+        where a flat set of readings sits exactly at h and shows no contrast)."""
+        y = self.gp.y
+        return int(np.sum(y > h) if self.problem.level == "adaptive" else np.sum(y >= h))
+
     def estimate(self) -> Estimate:
         """Posterior mean and std on the grid (sensor's units), the soft region, P(soft) and the incision zones."""
         mu, h, source = self._region_map()
         sd = self.gp.std
         mask = mu >= h
-        inc = incision_zones(mask, mu, sd, h, self.problem.workspace.axes)
+        inc = recommend(incision_zones(mask, mu, sd, h, self.problem.workspace.axes), self.n, self._soft_probes(h))
         s = self._sign
         return Estimate(s * mu, sd, s * h, mask, self.problem.workspace.shape, inc,
                         soft_probability(mu, sd, h), self.soft_when, source)
