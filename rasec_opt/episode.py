@@ -47,6 +47,7 @@ class EpisodeResult:
 
     @property
     def final(self) -> dict[str, float]:
+        """The last step's metrics: precision, recall, F1 (and interior F1), travel (mm), rotation (deg)."""
         return {
             "precision": float(self.precision[-1]),
             "recall": float(self.recall[-1]),

@@ -144,9 +144,11 @@ class GridGP:
 
     @property
     def jitter(self) -> np.ndarray:
+        """Jitter added to each probe's diagonal entry (n,), escalated only when a factorisation needs it."""
         return self._r.jitter[: self.n]
 
     def set_prior_mean(self, m0: float) -> None:
+        """Change the constant prior mean m₀ (the posterior follows at once; no refit)."""
         self.prior_mean = float(m0)
 
     @property
@@ -162,6 +164,7 @@ class GridGP:
 
     @property
     def std(self) -> np.ndarray:
+        """Posterior standard deviation σ on the grid (N,), variance clipped at 0."""
         return np.sqrt(self.var)
 
     # ----------------------------------------------------------------- update

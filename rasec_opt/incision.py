@@ -42,6 +42,7 @@ class Zone:
     score: float = 0.0
 
     def to_dict(self) -> dict:
+        """JSON-able form of this zone (mm, mm², probabilities)."""
         return asdict(self)
 
 
@@ -54,9 +55,11 @@ class Incision:
 
     @property
     def best(self) -> Zone | None:
+        """The rank-1 zone (where to cut), or ``None`` when nothing is estimated soft."""
         return self.zones[0] if self.zones else None
 
     def to_dict(self) -> dict:
+        """JSON-able form, as in ``rasec-opt run --json`` under ``"incision"``."""
         b = self.best
         return {
             "recommended": None if b is None else {

@@ -47,6 +47,7 @@ class Kernel:
     name: str = "kernel"
 
     def of_sqdist(self, r2: Any, xp: Any = np, eps: float = CASADI_EPS_MM) -> Any:
+        """k as a function of squared distances (mm²): the one formula numpy and CasADi share."""
         raise NotImplementedError
 
     def __call__(self, A: np.ndarray, B: np.ndarray | None = None) -> np.ndarray:
@@ -132,6 +133,7 @@ class TP(Kernel):
     name = "TP"
 
     def with_R(self, R_mm: float) -> TP:
+        """A copy with the support radius R (mm) changed."""
         return TP(R_mm=R_mm, normalized=self.normalized)
 
     def of_sqdist(self, r2, xp=np, eps=CASADI_EPS_MM):

@@ -30,6 +30,7 @@ class Polygon:
     vertices_mm: tuple[tuple[float, float], ...]
 
     def vertices(self) -> np.ndarray:
+        """The polygon's vertices (K x 2, mm)."""
         return np.asarray(self.vertices_mm, dtype=float)
 
     def classify(self, P: np.ndarray) -> np.ndarray:
@@ -53,6 +54,7 @@ class Polygon:
         return out
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounding box as (lower-left, upper-right) corners, each (x, y) in mm."""
         V = self.vertices()
         return V.min(axis=0), V.max(axis=0)
 
@@ -101,6 +103,7 @@ class Phantom:
         return best
 
     def softness(self, points_mm: np.ndarray) -> np.ndarray:
+        """True softness S(x) at points (N x 2, mm): λ inside, γ outside, (λ+γ)/2 on a boundary."""
         c = self.classify(points_mm)
         lam, gam = self.softness_inside, self.softness_outside
         return np.where(c > 0, lam, np.where(c < 0, gam, 0.5 * (lam + gam)))

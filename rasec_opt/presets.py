@@ -108,6 +108,7 @@ class Preset:
             raise PresetError(f"{self.source}: problem: does not apply to {problem.name}: {exc}") from None
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-able form (name, solver, options, problem overrides, slow, order, description)."""
         return {"name": self.name, "solver": self.solver, "options": dict(self.options),
                 "problem": dict(self.problem), "slow": self.slow, "order": self.order, "description": self.description}
 

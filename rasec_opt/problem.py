@@ -114,6 +114,7 @@ class Workspace:
         return np.column_stack([X.ravel(), Y.ravel()])
 
     def contains(self, points_mm: np.ndarray, tol_mm: float = 1e-9) -> np.ndarray:
+        """Which points (N x 2, mm) lie in the patch (within ``tol_mm``)."""
         P = np.atleast_2d(np.asarray(points_mm, dtype=float))
         hx, hy = self.size_mm[0] / 2.0 + tol_mm, self.size_mm[1] / 2.0 + tol_mm
         return (np.abs(P[:, 0]) <= hx) & (np.abs(P[:, 1]) <= hy)
@@ -169,9 +170,11 @@ class Problem:
     # ---------------------------------------------------------------- derived
     @property
     def grid(self) -> np.ndarray:
+        """Candidate points (N x 2, mm), x fastest (see :class:`Workspace`)."""
         return self.workspace.grid
 
     def kernel(self) -> Kernel:
+        """The GP kernel this problem's ``[model]`` describes."""
         return kernel_from_spec(self.kernel_name, self.kernel_params, where=f"{self.source}: model")
 
     @cached_property

@@ -25,9 +25,13 @@ __all__ = ["PlanarRobot", "Robot", "rotation_deg"]
 class Robot(Protocol):
     name: str
 
-    def base_angle_deg(self, points_mm: np.ndarray) -> np.ndarray: ...
+    def base_angle_deg(self, points_mm: np.ndarray) -> np.ndarray:
+        """Base rotation angle β (deg) the robot has when probing each point (N x 2, mm)."""
+        ...
 
-    def joints_deg(self, points_mm: np.ndarray) -> np.ndarray | None: ...
+    def joints_deg(self, points_mm: np.ndarray) -> np.ndarray | None:
+        """Joint angles (deg) at a point, for robots with joints (UR5); ``None`` otherwise."""
+        ...
 
 
 def rotation_deg(beta_a, beta_b):
@@ -48,8 +52,10 @@ class PlanarRobot:
     name: str = "planar"
 
     def base_angle_deg(self, points_mm: np.ndarray) -> np.ndarray:
+        """Base angle β (deg) of the bearing from the base to each point (N x 2, mm)."""
         P = np.atleast_2d(np.asarray(points_mm, dtype=float))
         return np.degrees(np.arctan2(P[:, 1] - self.base_mm[1], P[:, 0] - self.base_mm[0]))
 
     def joints_deg(self, points_mm: np.ndarray) -> None:
+        """The planar model has no joints: ``None``."""
         return None

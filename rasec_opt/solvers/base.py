@@ -78,9 +78,11 @@ class Solver:
         """Forget per-episode state (called once before the first step)."""
 
     def propose(self, state: StepState) -> Proposal:
+        """The next probe for this step's state (the solver's one job); see :class:`Proposal`."""
         raise NotImplementedError
 
     def options(self) -> dict[str, Any]:
+        """The solver's options as a dict (what presets and the state file record)."""
         return {}
 
     def estimate(self, state: StepState) -> np.ndarray | None:
