@@ -11,6 +11,7 @@ nav:
   - Home: index.md
   - Results: results.md
   - Solvers: solvers.md
+  - The planner: planner.md
   - Problem and preset files: formats.md
   - JSON outputs: json.md
   - Real sensor readings: sensors.md

@@ -31,6 +31,14 @@ dt = time.perf_counter() - t
 print(json.dumps({"s": dt, "loaded": [m for m in HEAVY if m in sys.modules]}))
 """
 
+PLANNER = """
+import sys, time, json
+t = time.perf_counter()
+from rasec_opt import Planner
+dt = time.perf_counter() - t
+print(json.dumps({"s": dt, "loaded": [m for m in HEAVY if m in sys.modules]}))
+"""
+
 HELP = """
 import sys, time, json, io, contextlib
 t = time.perf_counter()
@@ -74,23 +82,25 @@ def main() -> None:
     roots = args.root or [Path(__file__).resolve().parents[1]]
     print(f"machine: {cpu_name()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
           f"median of {args.repeat} fresh processes; load average {os.getloadavg()[0]:.2f}")
-    print("| checkout | `import rasec_opt` (s) | `rasec-opt --help` (s) | heavy modules after import | after --help |")
-    print("|---|---|---|---|---|")
-    times = {(r, k): [] for r in roots for k in ("import", "help")}
+    print("| checkout | `import rasec_opt` (s) | `from rasec_opt import Planner` (s) | `rasec-opt --help` (s) "
+          "| heavy modules after import | after Planner | after --help |")
+    print("|---|---|---|---|---|---|---|")
+    kinds = (("import", IMPORT), ("planner", PLANNER), ("help", HELP))
+    times = {(r, k): [] for r in roots for k, _ in kinds}
     mods = {}
     for _ in range(args.repeat):  # interleaved, so a busy moment hits every checkout alike
         for root in roots:
-            for kind, code in (("import", IMPORT), ("help", HELP)):
+            for kind, code in kinds:
                 t, loaded = once(code, root)
                 times[root, kind].append(t)
                 mods[root, kind] = loaded
     for root in roots:
-        t_imp, t_help = (statistics.median(times[root, k]) for k in ("import", "help"))
-        print(f"| {root} | {t_imp:.3f} | {t_help:.3f} | {', '.join(mods[root, 'import']) or '-'} "
-              f"| {', '.join(mods[root, 'help']) or '-'} |")
+        med = [f"{statistics.median(times[root, k]):.3f}" for k, _ in kinds]
+        loaded = [", ".join(mods[root, k]) or "-" for k, _ in kinds]
+        print(f"| {root} | " + " | ".join(med + loaded) + " |")
     if len(roots) == 2:
         a, b = roots
-        for k in ("import", "help"):
+        for k, _ in kinds:
             print(f"{k}: {b} / {a} = {statistics.median(times[b, k]) / statistics.median(times[a, k]):.2f}")
 
 

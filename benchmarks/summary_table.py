@@ -1,0 +1,104 @@
+"""The README's summary table: the best preset of each solver family beside RASEC and the paper.
+
+Run:  python benchmarks/summary_table.py [--results FILE] [--write-readme]
+
+Reads a ``rasec-opt bench`` results.json (default: the committed
+``benchmarks/results/bench/results.json``), picks in each family the preset
+with the highest mean F1 on paper_two_rings (the paper's Table III problem) and
+prints one Markdown row per family. ``--write-readme`` replaces the table
+between the ``summary-table`` markers in README.md. A new family (or preset)
+is one line in ``FAMILIES``; a preset not listed there is shown in its own row
+so nothing measured goes missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results" / "bench" / "results.json"
+README = ROOT / "README.md"
+PROBLEM = "paper_two_rings"
+ALSO = ("paper_three_rings", "random_rings")
+
+#: family -> its presets (the columns of `rasec-opt bench`)
+FAMILIES: dict[str, tuple[str, ...]] = {
+    "the paper's method (penalty form, Eq. 6)": ("rasec",),
+    "acquisition baselines": ("ras", "random", "unc", "evr", "ei", "ils-ucb", "lse"),
+    "hard limits on the grid (Eq. 1)": ("grid_exact", "grid_exact_hybrid", "grid_exact_ur5"),
+    "hard limits over the UR5 joints": ("casadi_joint",),
+    "region models": ("edge", "boundary", "bands", "bands_energy", "lattice", "lattice_energy"),
+    "episode route under budgets": ("route",),
+}
+
+#: the paper's reported RASEC result on its own two-ring sample (Table III, Fig. 4)
+PAPER = "| the paper (its RASEC, its own sample) | — | 0.952 | — | — | −50 % vs RAS | −71.4 % vs RAS | — |"
+
+HEADER = ("| family | best preset | F1 two rings | F1 three rings | F1 random layouts "
+          "| travel (mm) | base rotation (deg) | limit violations / episode |\n"
+          "|---|---|---|---|---|---|---|---|")
+
+
+def _fmt(row: dict | None, key: str, digits: int = 3) -> str:
+    if row is None or key not in row or row[key] is None or not math.isfinite(row[key]):
+        return "—"
+    return f"{row[key]:.{digits}f}"
+
+
+def table(rows: list[dict]) -> str:
+    """The Markdown table for bench result rows."""
+    cell = {(r["problem"], r["solver"]): r for r in rows}
+    presets = sorted({r["solver"] for r in rows if r["problem"] == PROBLEM})
+    known = {p for ps in FAMILIES.values() for p in ps}
+    families = dict(FAMILIES)
+    for p in presets:
+        if p not in known:
+            families[f"other ({p})"] = (p,)
+    lines = [HEADER]
+    for family, members in families.items():
+        have = [p for p in members if (PROBLEM, p) in cell]
+        if not have:
+            continue
+        best = max(have, key=lambda p: cell[PROBLEM, p]["f1_mean"])
+        main = cell[PROBLEM, best]
+        f1 = f"{main['f1_mean']:.3f} ± {main['f1_std']:.3f}"
+        others = [_fmt(cell.get((q, best)), "f1_mean") for q in ALSO]
+        name = f"**{best}**" if best == "rasec" else f"`{best}`"
+        lines.append(f"| {family} | {name} | {f1} | {others[0]} | {others[1]} | {_fmt(main, 'travel_mm_mean', 0)} "
+                     f"| {_fmt(main, 'rotation_deg_mean', 1)} | {_fmt(main, 'violations', 1)} |")
+    lines.append(PAPER)
+    return "\n".join(lines)
+
+
+MARK = re.compile(r"(<!-- summary-table:start[^>]*-->\n)(.*?)(\n<!-- summary-table:end -->)", re.DOTALL)
+
+
+def readme_table(text: str) -> str:
+    """The table currently between the README's markers."""
+    m = MARK.search(text)
+    if m is None:
+        raise SystemExit("README.md: no <!-- summary-table:start --> ... <!-- summary-table:end --> markers")
+    return m.group(2)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--results", type=Path, default=RESULTS)
+    ap.add_argument("--write-readme", action="store_true")
+    args = ap.parse_args()
+    out = table(json.loads(args.results.read_text()))
+    if args.write_readme:
+        text = README.read_text()
+        readme_table(text)
+        README.write_text(MARK.sub(lambda m: m.group(1) + out + m.group(3), text))
+        print(f"wrote the table into {README}")
+    else:
+        print(out)
+
+
+if __name__ == "__main__":
+    main()
