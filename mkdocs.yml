@@ -2,7 +2,7 @@ site_name: rasec-opt
 site_description: Energy-constrained active palpation planning
 docs_dir: docs
 exclude_docs: |
-  hooks.py
+  *.py
 site_dir: site
 strict: true
 theme:

@@ -65,7 +65,10 @@ from .solvers import Proposal, Solver, SolverContext, SolverError, make_solver
 from .session import STATE_VERSION, PlannerError, StateFile, check_state
 from .solvers.base import stay_proposal
 
-__all__ = ["STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]
+__all__ = ["MAX_READING", "STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]
+
+#: largest |reading| accepted: beyond it the GP's sums overflow float64 (no sensor reads 1e150)
+MAX_READING = 1e150
 
 _ON_GRID_MM = 1e-9
 
@@ -322,7 +325,7 @@ class Planner:
         self._probed = np.zeros(len(self.grid), dtype=bool)
         self._rng = solver_rng
         level = "adaptive" if p.level == "adaptive" else self.level()
-        self.solver.reset(SolverContext(p.workspace, p.robot, self.gp.kernel, level), solver_rng)
+        self.solver.reset(SolverContext(p.workspace, p.robot, self.gp.kernel, level, p.n_probes), solver_rng)
         self.steps: list[Step] = []
         self.travel_mm = 0.0
         self.rotation_deg = 0.0
@@ -538,6 +541,9 @@ class Planner:
         v = float(a)
         if not math.isfinite(v):
             raise PlannerError(f"tell: value: expected a finite number, got {v}")
+        if abs(v) > MAX_READING:
+            raise PlannerError(f"tell: value: expected a reading within ±{MAX_READING:g} "
+                               f"(larger ones overflow the model's arithmetic), got {v}")
         return v
 
     def tell(self, point_mm: Any, value: Any) -> None:

@@ -21,6 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rasec_opt import Planner, PlannerError, Problem, ProblemError, problem_from_dict
+from rasec_opt.planner import MAX_READING
 from rasec_opt.problem import _SECTIONS, _TOP, problem_paths
 
 FUZZ = settings(max_examples=int(os.environ.get("RASEC_FUZZ_EXAMPLES", "60")), deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -152,7 +153,7 @@ tell_values = st.one_of(
 
 
 def _valid(point, value) -> bool:
-    if isinstance(value, (str, list, type(None), bool)) or not math.isfinite(value):
+    if isinstance(value, (str, list, type(None), bool)) or not math.isfinite(value) or abs(value) > MAX_READING:
         return False
     if point is None or isinstance(point, float):
         return False

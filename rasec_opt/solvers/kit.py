@@ -27,7 +27,8 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["EnergyOptions", "ThetaOptions", "OptionError", "SolverContext", "SolverOptions", "option", "options_markdown", "theta_option"]
+__all__ = ["EnergyOptions", "ThetaOptions", "OptionError", "SolverContext", "SolverOptions", "option", "options_markdown", "options_text",
+           "theta_option"]
 
 
 class OptionError(ValueError):
@@ -50,19 +51,22 @@ class SolverContext:
 
     ``workspace`` the patch and its grid (:class:`~rasec_opt.problem.Workspace`),
     ``robot`` the robot model, ``kernel`` the GP kernel, ``level`` the level h
-    (a number, or ``"adaptive"`` when it follows the data).
+    (a number, or ``"adaptive"`` when it follows the data), ``n_probes`` the
+    episode's planned probe count (``None``: unknown).
     """
 
     workspace: Any
     robot: Any
     kernel: Any
     level: float | str
+    n_probes: int | None = None
 
     @classmethod
     def of(cls, problem: Any) -> SolverContext:
         """The context of a :class:`~rasec_opt.problem.Problem` (its phantom is left out)."""
         level = "adaptive" if problem.level == "adaptive" else float(problem.fixed_level())
-        return cls(workspace=problem.workspace, robot=problem.robot, kernel=problem.kernel(), level=level)
+        return cls(workspace=problem.workspace, robot=problem.robot, kernel=problem.kernel(), level=level,
+                   n_probes=problem.n_probes)
 
 
 def option(default: Any, doc: str, *, ge: float | None = None, gt: float | None = None,
@@ -210,13 +214,22 @@ class SolverOptions:
         return rows
 
 
+def options_text(options_cls: type[SolverOptions]) -> str:
+    """The options of one solver as plain text lines (``rasec-opt solvers``)."""
+    rows = options_cls.describe()
+    if not rows:
+        return "  (no options)\n"
+    w = max(len(f"{n} = {d}") for n, d, _, _ in rows)
+    return "".join(f"  {f'{n} = {d}':<{w}}  {e}: {doc}\n" for n, d, e, doc in rows)
+
+
 def options_markdown(options_cls: type[SolverOptions]) -> str:
     """The options of one solver as a Markdown table (docs/solvers.md)."""
     rows = options_cls.describe()
     if not rows:
         return "No options.\n"
     lines = ["| option | default | expected | meaning |", "|---|---|---|---|"]
-    lines += [f"| `{n}` | `{d}` | {e} | {doc} |" for n, d, e, doc in rows]
+    lines += [f"| `{n}` | `{d}` | {e} | {doc.replace('|', chr(92) + '|')} |" for n, d, e, doc in rows]
     return "\n".join(lines) + "\n"
 
 

@@ -1,0 +1,298 @@
+"""``route``: plan the episode as a route under hard per-step limits and episode budgets.
+
+Idea. The accurate solver (``lattice``: exploration lattice, then edge
+pinning on a band model) moves wherever the information is, which costs 2-4x
+the travel and rotation of RASEC and breaks under hard limits. ``route``
+keeps lattice's map and pinning values but decides *where to go* as a
+routing problem:
+
+* **Exploration by band hypotheses** (:mod:`.route_cover`): every smallest
+  band of the family that holds no probe yet is an open hypothesis; a grid
+  point is worth the number of open hypotheses it lies in. Every probe closes
+  the hypotheses it lies in, including the probes made on the way to a
+  target, so intermediate probes are never wasted, and hypotheses that
+  overlap a band already found are closed too.
+* **Cost in probes and budget**: reaching a point takes
+  ``max(ceil(d / M), ceil(r / N))`` steps (travel d, base rotation r of the
+  robot model: the planar bearing or the UR5's shoulder pan), and spends d
+  and r of the budgets. A target's rate is its value divided by
+  ``steps + w_travel d / D + w_rotation r / R``, with D, R the travel and
+  rotation left per remaining probe: moves along a line of constant base
+  angle (a spoke through the planar base) are cheap, sideways moves near
+  the base dear. The best-rate target is chosen anew at every step (receding
+  horizon) and approached by the feasible step that leaves the fewest steps
+  to it, taking the most valuable one among those.
+* **Phases**: exploration while hypotheses are open and more than
+  ``pin_share`` of the probes and budgets are left; then lattice's edge
+  pinning values (straddling-pair bisection, fitted-box edges, splits).
+* **Hard limits**: every proposal lies within min(M, travel left) and
+  min(N, rotation left) of the current pose; when nothing else is, the
+  proposal is to stay (re-probe x_{t-1}), which is always feasible.
+
+The map is lattice's band model (rotated boxes, cluster splitting), which
+falls back to the GP's {μ ≥ h} component on regions no box fits.
+
+Only the StepState and the solver context (with the planned probe count) are
+read — never the phantom. Deterministic. Units: mm and degrees.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..acquisition import StepState
+from ..numerics import nearest_grid_index
+from ..robots import rotation_deg
+from .base import Proposal, Solver, register, stay_proposal
+from .boxes import box_sd, rotate
+from .kit import SolverOptions, option
+from .lattice import Lattice
+from .route_cover import Hypotheses
+from .route_design import best_tour
+
+__all__ = ["Route", "RouteOptions", "open_sides"]
+
+
+@dataclass(frozen=True)
+class RouteOptions(SolverOptions):
+    """``route``'s options (one configuration for every problem and robot)."""
+
+    min_length_mm: float = option(20.0, "length of the smallest band of the family (mm)", gt=0)
+    min_width_mm: float = option(6.0, "width of the smallest band of the family (mm)", gt=0)
+    max_length_mm: float = option(35.0, "length of the largest band of the family (mm)", gt=0)
+    max_width_mm: float = option(12.0, "width of the largest band of the family (mm)", gt=0)
+    max_angle_deg: float = option(20.0, "bands are rotated within ± this (mod 90°) (deg)", ge=0, le=45)
+    pin_share: float = option(0.45, "extend found bands while more than this share of the probes and "
+                              "budgets is left; explore down to half of it", ge=0, lt=1)
+    w_travel: float = option(0.3, "weight of a move's travel, per travel left per probe, in its cost", ge=0)
+    w_rotation: float = option(0.3, "weight of a move's rotation, per rotation left per probe, in its cost", ge=0)
+    gap_mm: float = option(2.0, "bands are at least this far apart: no hypothesis this close to a found band (mm)",
+                           ge=0)
+    ext_mm: float = option(6.5, "an open interval beyond a found band's side wider than this is explored (mm)",
+                           ge=0)
+    ext_weight: float = option(0.5, "weight of open sides against open hypotheses while exploring", ge=0)
+
+    @property
+    def min_band_mm(self) -> tuple[float, float]:
+        return (self.min_length_mm, self.min_width_mm)
+
+    @property
+    def max_band_mm(self) -> tuple[float, float]:
+        return (self.max_length_mm, self.max_width_mm)
+
+
+class _Pinning(Lattice):
+    """Lattice's pinning values and band model, the fit computed once per step."""
+
+    _key: tuple | None = None
+    _fit = None
+
+    def _estimate(self, s: StepState):
+        X, y = s.gp.X, s.gp.y
+        key = (len(X), float(X.sum()), float((X ** 2).sum()), float(y.sum()), float(s.level))
+        if key != self._key:
+            self._key, self._fit = key, super()._estimate(s)
+        return self._fit
+
+
+@register("route")
+class Route(Solver):
+    """Band-hypothesis exploration and edge pinning, routed under limits and budgets (module docstring)."""
+
+    constrained = True
+    Options = RouteOptions
+
+    def __init__(self, **options):
+        super().__init__(**options)
+        self.min_band_mm, self.max_band_mm = self.opts.min_band_mm, self.opts.max_band_mm
+        self._pin = _Pinning(angle_prior_deg=self.max_angle_deg)
+        self._pin._lat = np.zeros((0, 2))
+        self._horizon = 60
+        self._clear()
+
+    def _clear(self) -> None:
+        self._hyp: Hypotheses | None = None
+        self._gain_ref: float | None = None
+        self._tour: np.ndarray | None = None
+        self._ptr = 0
+        self._budget0: tuple[float, float] | None = None
+        self._pin._key = None
+
+    def reset(self, context, rng) -> None:
+        self._clear()
+        self._horizon = int(getattr(context, "n_probes", None) or 60)
+
+    # ----------------------------------------------------------- propose
+    def propose(self, s: StepState) -> Proposal:
+        t0 = time.perf_counter()
+        tl, rl = max(0.0, s.travel_left_mm), max(0.0, s.rotation_left_deg)
+        if self._budget0 is None:
+            self._budget0 = (tl, rl)
+        Ml, Nl = s.step_limit_mm, s.rotation_limit_deg
+        d, r = s.distance_mm, s.rotation_deg
+        feas = (d <= Ml) & (r <= Nl)
+        left = max(1, self._horizon - s.t)
+        phase, value, forced = self._values(s, tl, rl, left)
+        value = np.where(s.probed, 0.0, value)
+        steps = np.maximum(np.maximum(_steps(d, s.max_step_mm), _steps(r, s.max_base_rotation_deg)), 1.0)
+        cost = steps + _budget_cost(d, tl / left, self.w_travel) + _budget_cost(r, rl / left, self.w_rotation)
+        rate = np.where((d <= tl) & (r <= rl) & (value > 0), value / cost, -np.inf)
+        ms = lambda: 1e3 * (time.perf_counter() - t0)  # noqa: E731
+        if not feas.any() or (forced is None and not np.isfinite(rate).any()):
+            return stay_proposal(s, time_ms=ms(), phase=phase)
+        target = int(np.argmax(rate)) if forced is None else forced
+        i = self._step_toward(s, target, feas, value)
+        return Proposal(point_mm=s.grid[i].copy(), index=i,
+                        objective=float(rate[target]) if np.isfinite(rate[target]) else 0.0,
+                        feasible=bool(feas[i]),
+                        diagnostics={"time_ms": ms(), "phase": phase,
+                                     "target_mm": [float(a) for a in s.grid[target]]})
+
+    def _values(self, s: StepState, tl: float, rl: float, left: int) -> tuple[str, np.ndarray, int | None]:
+        """The phase, the value of every grid point, and the tour point to head for (or None)."""
+        if self._hyp is None:
+            self._hyp = Hypotheses(s.grid, s.shape, s.spacing_mm, self.min_band_mm, self.max_angle_deg)
+            self._gain_ref = max(1.0, float(self._hyp.gain(self._hyp.initial).max()))
+        self._hyp.update(s.gp.X)
+        fits = None
+        if len(s.gp.X) and (s.gp.y >= s.level).any():
+            _, fits = self._pin._estimate(s)
+        sds = [box_sd(s.grid, f[0], f[1]) for f in (fits or ()) if f is not None]
+        op = self._hyp.open_now(sds, self.gap_mm)
+        ext = open_sides(s, fits, self.ext_mm, self.max_band_mm, self.min_band_mm) if fits else None
+        share = self._share_left(tl, rl, left)
+        # open hypotheses may hide a whole band: explore them down to half of pin_share;
+        # open sides of found bands only down to pin_share
+        if op.any() and share > 0.5 * self.pin_share:
+            gain = self._hyp.gain(op) / self._gain_ref
+            if self._tour is None:
+                self._tour = self._plan_tour(s, tl, rl)
+            while self._ptr < len(self._tour) and gain[self._tour[self._ptr]] <= 0:
+                self._ptr += 1
+            if self._ptr < len(self._tour):
+                return "tour", gain, int(self._tour[self._ptr])
+            if ext is not None:
+                gain = gain + self.ext_weight * np.minimum(ext, 1.0)
+            return "explore", gain, None
+        if ext is not None and ext.any() and share > self.pin_share:
+            return "extend", ext, None
+        value, _ = self._pin.values(s)
+        return "pin", value, None
+
+    def _share_left(self, tl: float, rl: float, left: int) -> float:
+        """The smallest share left of the probes and of each finite budget (1 at the start)."""
+        T0, R0 = self._budget0
+        share = left / self._horizon
+        if math.isfinite(T0) and T0 > 0:
+            share = min(share, tl / T0)
+        if math.isfinite(R0) and R0 > 0:
+            share = min(share, rl / R0)
+        return share
+
+    def _plan_tour(self, s: StepState, tl: float, rl: float) -> np.ndarray:
+        """The cheapest exploration design's tour from here (:func:`.route_design.best_tour`)."""
+        T = self._horizon
+        w_d = self.w_travel * T / tl if math.isfinite(tl) and tl > 0 else 0.0
+        w_r = self.w_rotation * T / rl if math.isfinite(rl) and rl > 0 else 0.0
+        start = nearest_grid_index(s.prev_mm, s.grid[0], s.spacing_mm, s.shape)
+        X0 = s.gp.X
+
+        def residual(order: np.ndarray) -> float:
+            """Two probes for each extra probe a greedy cover needs after the tour (at most 12)."""
+            H = Hypotheses(s.grid, s.shape, s.spacing_mm, self.min_band_mm, self.max_angle_deg)
+            pts = list(X0) + list(s.grid[order])
+            H.update(np.array(pts))
+            extra = 0
+            while H.open.any() and extra < 12:
+                pts.append(s.grid[int(np.argmax(H.gain(H.open)))])
+                H.update(np.array(pts))
+                extra += 1
+            return 2.0 * extra
+
+        out = best_tour(s.grid, s.shape, s.spacing_mm, s.grid_base_deg, start, s.max_step_mm,
+                        s.max_base_rotation_deg, w_d, w_r, self.min_band_mm, self.max_angle_deg, residual)
+        return out[1] if out else np.zeros(0, int)
+
+    def _step_toward(self, s: StepState, target: int, feas: np.ndarray, value: np.ndarray) -> int:
+        """The feasible grid point leaving the fewest steps to ``target``; then the most valuable."""
+        if feas[target]:
+            return target
+        F = np.flatnonzero(feas)
+        g = s.grid[target]
+        dd = np.hypot(s.grid[F, 0] - g[0], s.grid[F, 1] - g[1])
+        rr = rotation_deg(s.grid_base_deg[F], s.grid_base_deg[target])
+        rest = np.maximum(_steps(dd, s.max_step_mm), _steps(rr, s.max_base_rotation_deg))
+        best = rest == rest.min()
+        cand, dc = F[best], dd[best]
+        # the most valuable intermediate probe, then the one nearest the target, then the lowest index
+        o = np.lexsort((cand, dc, -value[cand]))
+        return int(cand[o[0]])
+
+    def estimate(self, s: StepState) -> np.ndarray | None:
+        return self._pin.estimate(s)
+
+
+def _steps(a: np.ndarray, lim: float) -> np.ndarray:
+    """Steps of at most ``lim`` to cover ``a`` (one step when there is no limit)."""
+    if math.isinf(lim):
+        return np.ones_like(a)
+    return np.ceil(a / lim - 1e-9)
+
+
+def _budget_cost(a: np.ndarray, per_probe: float, w: float) -> np.ndarray | float:
+    """``w a / per_probe``: a move's share of what is left per remaining probe (0 without a budget)."""
+    if not math.isfinite(per_probe) or w == 0:
+        return 0.0
+    if per_probe <= 0:
+        return np.where(a > 0, np.inf, 0.0)
+    return w * a / per_probe
+
+
+def open_sides(s: StepState, fits, ext_mm: float, max_band_mm=(35.0, 12.0), min_band_mm=(20.0, 6.0)) -> np.ndarray:
+    """Value (N,) of probing half-way into each fitted side's open interval wider than ``ext_mm``.
+
+    For a side of a fitted box, the interval runs from the outermost soft probe
+    of the box to the nearest hard probe beyond it in the side's slab, or up
+    to the largest band of the family when there is none. Grid points within
+    1 mm of the interval's middle line, along the side, are worth the interval's
+    area over the smallest band's (the units of the hypotheses' gain).
+    """
+    X, y, h, G = s.gp.X, s.gp.y, s.level, s.grid
+    out = np.zeros(len(G))
+    if not fits:
+        return out
+    soft = y >= h
+    hard = ~soft
+    area0 = min_band_mm[0] * min_band_mm[1]
+    e = 1e-6
+    for f in fits:
+        if f is None:
+            continue
+        t, box = f[0], f[1]
+        ux, vx = (a[0] for a in rotate(X, np.array([t])))
+        ug, vg = (a[0] for a in rotate(G, np.array([t])))
+        mine = soft & (ux >= box[0] - e) & (ux <= box[1] + e) & (vx >= box[2] - e) & (vx <= box[3] + e)
+        if not mine.any():
+            continue
+        us0, us1, vs0, vs1 = ux[mine].min(), ux[mine].max(), vx[mine].min(), vx[mine].max()
+        long_u = (us1 - us0) >= (vs1 - vs0)
+        Lmax, Wmax = max_band_mm
+        room_u = (Lmax if long_u else Wmax) - (us1 - us0)
+        room_v = (Wmax if long_u else Lmax) - (vs1 - vs0)
+        sides = ((ux, ug, +1.0, us1, vx, vg, vs0, vs1, room_u), (ux, ug, -1.0, us0, vx, vg, vs0, vs1, room_u),
+                 (vx, vg, +1.0, vs1, ux, ug, us0, us1, room_v), (vx, vg, -1.0, vs0, ux, ug, us0, us1, room_v))
+        for nX, nG, sg, ext, aX, aG, lo, hi, room in sides:
+            inslab = hard & (aX >= lo - e) & (aX <= hi + e) & (sg * (nX - ext) > 0)
+            w = float((sg * (nX[inslab] - ext)).min()) if inslab.any() else math.inf
+            w = min(w, room + 1.0)
+            if w <= ext_mm:
+                continue
+            target = ext + sg * 0.5 * w
+            near = (np.abs(nG - target) <= 1.0) & (aG >= lo - 0.5) & (aG <= hi + 0.5)
+            val = w * max(hi - lo, 1.0) / area0
+            out = np.where(near & ~s.probed, np.maximum(out, val), out)
+    return out
