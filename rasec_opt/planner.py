@@ -67,6 +67,7 @@ from .solvers.base import stay_proposal
 
 __all__ = ["STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]
 
+
 _ON_GRID_MM = 1e-9
 #: largest accepted reading: beyond it the GP's products overflow (no sensor reads 1e100)
 MAX_ABS_VALUE = 1e100
