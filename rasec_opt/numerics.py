@@ -4,7 +4,8 @@
 - :func:`minmax_span` / :func:`normalize`: min-max normalisation with the one
   guard for a constant vector (normalises to 0, never NaN);
 - :func:`nearest_grid_index`: the grid point nearest a point, with one tie rule;
-- :func:`blas_threads`: limit BLAS threads for a block of code.
+- :func:`blas_threads`: limit BLAS threads for a block of code;
+- :class:`VectorLayout`: named blocks of a flat vector (an NLP's parameters).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["blas_threads", "minmax_span", "nearest_grid_index", "normalize", "sqdist"]
+__all__ = ["VectorLayout", "blas_threads", "minmax_span", "nearest_grid_index", "normalize", "sqdist"]
 
 #: relative size below which a span counts as zero (a constant vector)
 SPAN_REL = 1e-15
@@ -100,3 +101,54 @@ def blas_threads(n: int | None, user_api: str | None = "blas") -> contextlib.Abs
     if _BLAS is False:
         return contextlib.nullcontext()
     return _BLAS.limit(limits=int(n), user_api=user_api)
+
+
+class VectorLayout:
+    """Named blocks of a flat vector, in one declared order: the one source of truth for
+    where each block sits (an NLP's parameter vector, its constraint rows).
+
+    >>> lay = VectorLayout(("level", 1), ("x_prev_mm", 2))
+    >>> lay.size, lay["x_prev_mm"]
+    (3, slice(1, 3, None))
+    >>> lay.pack(level=0.5, x_prev_mm=[1.0, 2.0]).tolist()
+    [0.5, 1.0, 2.0]
+    """
+
+    def __init__(self, *blocks: tuple[str, int]):
+        self.blocks = tuple((str(n), int(k)) for n, k in blocks)
+        self._slices: dict[str, slice] = {}
+        at = 0
+        for name, k in self.blocks:
+            if name in self._slices or k < 0:
+                raise ValueError(f"VectorLayout: block {name!r} repeated or of negative size {k}")
+            self._slices[name] = slice(at, at + k)
+            at += k
+        self.size = at
+
+    def __getitem__(self, name: str) -> slice:
+        return self._slices[name]
+
+    def index(self, name: str) -> int:
+        """Position of a one-element block."""
+        sl = self._slices[name]
+        if sl.stop - sl.start != 1:
+            raise ValueError(f"VectorLayout: block {name!r} has {sl.stop - sl.start} elements, not one")
+        return sl.start
+
+    def split(self, vec: Any) -> dict[str, Any]:
+        """Each block of ``vec`` (a numpy array or a CasADi symbol) by name."""
+        return {name: vec[sl] for name, sl in self._slices.items()}
+
+    def pack(self, **values: Any) -> np.ndarray:
+        """A float vector from every block's values (each given exactly once)."""
+        missing = sorted(set(self._slices) - set(values))
+        extra = sorted(set(values) - set(self._slices))
+        if missing or extra:
+            raise ValueError(f"VectorLayout.pack: missing {missing}, unknown {extra}")
+        out = np.zeros(self.size)
+        for name, sl in self._slices.items():
+            v = np.asarray(values[name], dtype=float).ravel()
+            if v.size != sl.stop - sl.start:
+                raise ValueError(f"VectorLayout.pack: {name}: expected {sl.stop - sl.start} values, got {v.size}")
+            out[sl] = v
+        return out

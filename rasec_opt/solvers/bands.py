@@ -215,7 +215,7 @@ class Bands(Edge):
     def estimate(self, s: StepState) -> np.ndarray | None:
         try:
             region, _ = band_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm, self.area_weight)
-        except Exception:  # noqa: BLE001  never reach the user mid-episode; the GP mean is the fallback
+        except (ValueError, np.linalg.LinAlgError):  # a degenerate fit: the GP mean is the fallback
             return None
         h = s.level
         return np.where(region, np.maximum(s.mu, h), np.minimum(s.mu, h - 1e-6))

@@ -67,7 +67,7 @@ import numpy as np
 from ..acquisition import StepState
 from ..casadi_gp import SymbolicGP, size_class
 from ..kernels import CASADI_EPS_MM
-from ..numerics import minmax_span
+from ..numerics import VectorLayout, minmax_span
 from ..robots import rotation_deg
 from .base import Proposal, Solver, SolverError, register
 from .grid_exact import Eq1Options, GridExact, eq1_objective, feasible_window
@@ -105,12 +105,18 @@ def objective_at(
 class _NLP:
     """One built IPOPT solver (per size class of n_max) and its parameter layout."""
 
-    def __init__(self, solver, sgp: SymbolicGP, n_step: int, lbg, ubg):
+    def __init__(self, solver, sgp: SymbolicGP, rows: VectorLayout, lbg, ubg):
         self.solver = solver
         self.sgp = sgp
-        self.n_step = n_step
+        self.rows = rows
         self.lbg = np.asarray(lbg, dtype=float)
         self.ubg = np.asarray(ubg, dtype=float)
+
+
+#: the step parameters of the NLP: the level h, the normalisation (weight / span, minimum)
+#: of the four terms, x_{t-1} (mm), and the rotation reference (joint mode: previous pan in
+#: rad and 0; task mode: x_{t-1} minus the base, mm)
+STEP = VectorLayout(("level", 1), ("norm", 8), ("x_prev_mm", 2), ("ref", 2))
 
 
 @dataclass(frozen=True)
@@ -206,12 +212,10 @@ class CasadiJoint(Solver):
         sgp = SymbolicGP(kernel, n_max, eps_mm=CASADI_EPS_MM)
         S = getattr(ca, self.graph)
         Pg = sgp.parameters(kind=self.graph)
-        # step parameters: h, (c_i, lo_i) i=1..4, x_prev (2), pan/bearing reference (2)
-        Ps = S.sym("step", 13)
-        h = Ps[0]
-        c, lo = Ps[1:9:2], Ps[2:9:2]
-        xprev = Ps[9:11]
-        ref = Ps[11:13]
+        Ps = S.sym("step", STEP.size)
+        par = STEP.split(Ps)
+        h, xprev, ref = par["level"], par["x_prev_mm"], par["ref"]
+        c, lo = par["norm"][0::2], par["norm"][1::2]
         eps = CASADI_EPS_MM
         nx = 10 if self._mode == "joint" else 4
         x = S.sym("x", nx)
@@ -237,11 +241,13 @@ class CasadiJoint(Solver):
             - c[2] * (dist - lo[2])
             - c[3] * (t_rot - lo[3])
         )
+        rows = VectorLayout(("equal", g_eq.numel()), ("rotation", g_beta.numel()), ("travel", 1), ("dev", 2),
+                            ("rot", 2))
         g = ca.vertcat(g_eq, g_beta, d2, t_dev - (mu - h), t_dev + (mu - h), t_rot - dbeta, t_rot + dbeta)
-        n_eq = g_eq.numel()
-        n_b = g_beta.numel()
-        lbg = [0.0] * n_eq + [-np.inf] * n_b + [-np.inf, 0.0, 0.0, 0.0, 0.0]
-        ubg = [0.0] * n_eq + [np.inf] * n_b + [np.inf] * 5
+        lbg, ubg = np.zeros(rows.size), np.zeros(rows.size)
+        lbg[rows["rotation"]], ubg[rows["rotation"]] = -np.inf, np.inf
+        lbg[rows["travel"]], ubg[rows["travel"]] = -np.inf, np.inf
+        ubg[rows["dev"]] = ubg[rows["rot"]] = np.inf
         ipopt = {
             "print_level": 0,
             "sb": "yes",
@@ -256,7 +262,7 @@ class CasadiJoint(Solver):
         opts = {"print_time": False, "error_on_fail": False, "ipopt": ipopt}
         nlp = {"x": x, "p": ca.vertcat(Pg, Ps), "f": -G, "g": g}
         solver = ca.nlpsol(f"casadi_{self._mode}_{n_max}", "ipopt", nlp, opts)
-        return _NLP(solver, sgp, 13, lbg, ubg)
+        return _NLP(solver, sgp, rows, lbg, ubg)
 
     # ---------------------------------------------------------------- a step
     def propose(self, s: StepState) -> Proposal:
@@ -274,7 +280,7 @@ class CasadiJoint(Solver):
             if self._context is None:
                 raise SolverError("casadi_joint: reset(context, rng) was not called")
             best = self._solve(s, ref, diag)
-        except Exception as exc:  # noqa: BLE001 - a solver failure never reaches the episode
+        except (RuntimeError, np.linalg.LinAlgError) as exc:  # CasADi/IPOPT and GP numerics: grid_exact instead
             best = None
             diag["fallback_reason"] = f"error: {type(exc).__name__}: {exc}"
         if best is None:
@@ -302,32 +308,30 @@ class CasadiJoint(Solver):
         nlp = self._nlp_for(gp.kernel, n_max)
         consts = norm_constants(s)
         w = self._weights()
-        step = np.zeros(nlp.n_step)
-        step[0] = s.level
-        for i, ((lo, span), wi) in enumerate(zip(consts, w)):
-            step[1 + 2 * i] = wi / span if (wi and span) else 0.0
-            step[2 + 2 * i] = lo
-        step[9:11] = s.prev_mm
+        norm = [v for (lo, span), wi in zip(consts, w) for v in (wi / span if (wi and span) else 0.0, lo)]
         M, N = s.step_limit_mm, s.rotation_limit_deg
         lbg, ubg = nlp.lbg.copy(), nlp.ubg.copy()
         if math.isfinite(M):
-            ubg[-5] = max(M - self.margin, 0.0) ** 2
+            ubg[nlp.rows.index("travel")] = max(M - self.margin, 0.0) ** 2
         xmin, xmax, ymin, ymax = self._box
         lb_p, ub_p = [xmin, ymin, 0.0, 0.0], [xmax, ymax, np.inf, np.inf]
         if self._mode == "joint":
-            step[11] = math.radians(s.prev_base_deg)
+            pan = math.radians(s.prev_base_deg)
+            rot_ref = [pan, 0.0]
             lbq = np.deg2rad(self._robot.joint_lower_deg)
             ubq = np.deg2rad(self._robot.joint_upper_deg)
             if math.isfinite(N):
                 half = math.radians(max(N - self.margin, 0.0))
-                lbq[0] = max(lbq[0], step[11] - half)
-                ubq[0] = min(ubq[0], step[11] + half)
+                lbq[0] = max(lbq[0], pan - half)
+                ubq[0] = min(ubq[0], pan + half)
             lbx, ubx = np.concatenate([lbq, lb_p]), np.concatenate([ubq, ub_p])
         else:
-            step[11:13] = np.asarray(s.prev_mm) - np.asarray(self._robot.base_mm, dtype=float)
+            rot_ref = np.asarray(s.prev_mm) - np.asarray(self._robot.base_mm, dtype=float)
             lbx, ubx = np.array(lb_p), np.array(ub_p)
             if math.isfinite(N):
-                lbg[-6], ubg[-6] = -max(N - self.margin, 0.0), max(N - self.margin, 0.0)
+                rot = nlp.rows["rotation"]
+                lbg[rot], ubg[rot] = -max(N - self.margin, 0.0), max(N - self.margin, 0.0)
+        step = STEP.pack(level=s.level, norm=norm, x_prev_mm=s.prev_mm, ref=rot_ref)
         import casadi as ca
 
         P = ca.DM(np.concatenate([nlp.sgp.pack(gp), step]))  # converted once, shared by all starts

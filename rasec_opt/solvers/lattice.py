@@ -273,7 +273,7 @@ class Lattice(Bands):
     def estimate(self, s: StepState) -> np.ndarray | None:
         try:
             region, _ = self._estimate(s)
-        except Exception:  # noqa: BLE001 -- never reach the user mid-episode; the GP mean is the fallback
+        except (ValueError, np.linalg.LinAlgError):  # a degenerate fit: the GP mean is the fallback
             return None
         h = s.level
         return np.where(region, np.maximum(s.mu, h), np.minimum(s.mu, h - 1e-6))

@@ -97,6 +97,16 @@ _TIE = 1e-12      # objective tolerance for ties (then: smallest index tuple)
 _CHUNK = 24       # leaf-parents evaluated per vectorised batch
 
 
+def _cvxpy_errors() -> tuple[type[BaseException], ...]:
+    """The errors a convex subproblem may raise: cvxpy missing, not DCP/DPP, or the solver failing."""
+    try:
+        import cvxpy as cp
+    except ImportError:
+        return (ImportError,)
+    e = cp.error
+    return (ImportError, e.SolverError, e.DCPError, e.DPPError, e.ParameterError, ArithmeticError)
+
+
 def _better(obj: float, plan: tuple, best_obj: float, best_plan: tuple | None) -> bool:
     if best_plan is None or obj > best_obj + _TIE:
         return True
@@ -649,7 +659,7 @@ class Multistep(Solver):
         try:
             with blas_threads(1):
                 return self._propose(s, t0)
-        except Exception as exc:  # noqa: BLE001 — never reach the user mid-episode: grid_exact instead
+        except (np.linalg.LinAlgError, RuntimeError) as exc:  # numerics (GPNumericalError too): grid_exact instead
             prop = self._fallback_solver.propose(s)
             prop.fallback = prop.fallback or "error"
             prop.diagnostics.update({"error": f"{type(exc).__name__}: {exc}",
@@ -728,7 +738,7 @@ class Multistep(Solver):
                 self._scp = _SCP(H, s.max_step_mm, s.max_base_rotation_deg, half, bmm is not None, bdeg is not None)
                 self._scp_key = key
             sub = self._scp
-        except Exception as exc:  # noqa: BLE001 — cvxpy missing or the problem not buildable
+        except _cvxpy_errors() as exc:  # cvxpy missing or the problem not buildable
             info.update(scp_status="solver_error", fallback="discrete", scp_error=str(exc))
             return P, obj, info
         J = _ContinuousObjective(m, w)
@@ -772,7 +782,7 @@ class Multistep(Solver):
                 sub.bdeg.value = max(0.0, bdeg - margin - 1e-7 * max(1.0, bdeg))
             try:
                 Pn = sub.solve()
-            except Exception as exc:  # noqa: BLE001
+            except _cvxpy_errors() as exc:  # the convex solver failed: keep the best plan so far
                 info.update(scp_status="solver_error", scp_error=str(exc))
                 if best_J == J0:
                     info["fallback"] = "discrete"
