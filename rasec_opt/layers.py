@@ -48,6 +48,9 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     }),
     ("planner, session", {
         "planner": "the ask/tell `Planner`: the one loop, used by the simulator and by a robot",
+        "planner_map": "the planner's map: the level, the region, `Estimate` with the incision, probe poses",
+        "screened": "the planner's outlier bookkeeping: which told readings the map uses",
+        "replay": "the session half of the planner: its state as data, saved, loaded and replayed",
         "session": "the state file: one locked writer, atomic writes, no session erased, validated on load",
         "presets": "solver presets (`solvers/*.toml`): a solver, its options and problem overrides",
     }),

@@ -20,25 +20,8 @@ the problem-file schema (see :mod:`rasec_opt.problem`)::
              "model": {"level": "adaptive"},
              "robot": {"model": "planar", "start_mm": [0, 0]}})
 
-Polarity: a softness sensor reads high on soft tissue, a hardness sensor low
-(``[model] soft_when = "low"`` or ``Planner(..., soft_when="low")``). The
-planner turns each reading into softness orientation once, at ``tell``
-(multiplying by −1 for ``"low"``), so the GP, the level, the prior mean, every
-solver's scores and band models and the incision zones all work on "higher is
-softer"; :meth:`Planner.estimate`, :meth:`Planner.level`, the recorded steps
-and the state file speak the sensor's own units again.
-
-Crash safety: with ``state_path`` the planner's whole state (problem, solver,
-seed, every told probe and how many asks preceded it) is written atomically
-(JSON, temp file + fsync + rename) *before* each ``tell`` takes effect and once
-at construction. :meth:`Planner.load` replays it through ask/tell, so a resumed
-session continues bit for bit as the uninterrupted one would have — stateful
-solvers (LSE's intervals, the random solver's stream) included. A probe whose
-``tell`` returned is never lost; a ``tell`` that raised changed nothing. A
-session is never silently erased: a new planner refuses an existing state file
-(resume it with :meth:`Planner.load`, or pass ``overwrite=True``), and a
-planner holds an OS-level lock on its file, so two live planners cannot write
-one file (:mod:`rasec_opt.session`).
+Polarity, the map and the estimate: :mod:`rasec_opt.planner_map`; the state file, resume and
+replay: :mod:`rasec_opt.replay` and :mod:`rasec_opt.session`.
 """
 
 from __future__ import annotations
@@ -46,7 +29,6 @@ from __future__ import annotations
 import math
 import numbers
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -54,92 +36,24 @@ import numpy as np
 
 from .acquisition import StepState
 from .gp import GridGP
-from .incision import Incision, incision_zones, recommend, soft_probability
 from .limits import Limits
 from .numerics import blas_threads
 from .presets import Preset, load_preset
-from .problem import SOFT_WHEN, Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
+from .problem import SOFT_WHEN, Problem, ProblemError
 from .robots import rotation_deg
-from .screen import OUTLIER_MODES, Screen, half_contrast
-from .solvers import Proposal, Solver, SolverContext, SolverError, make_solver
-from .session import STATE_VERSION, PlannerError, StateFile, check_state
+from .planner_map import MAX_ABS_VALUE, Estimate, MapMixin, Step
+from .replay import SessionMixin, build_solver, coerce_problem, jsonable
+from .screen import OUTLIER_MODES, Screen
+from .screened import ScreeningMixin
+from .solvers import Proposal, Solver, SolverContext
+from .session import STATE_VERSION, PlannerError, StateFile
 from .solvers.base import stay_proposal
 
-__all__ = ["STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]
-
-_ON_GRID_MM = 1e-9
-#: largest accepted reading: beyond it the GP's products overflow (no sensor reads 1e100)
-MAX_ABS_VALUE = 1e100
+__all__ = ["MAX_ABS_VALUE", "STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]
 
 
-@dataclass
-class Estimate:
-    """The current map on the grid.
 
-    ``mu``, ``sigma`` (N,): posterior mean and std, in the sensor's units;
-    ``level`` the level h; ``mask`` (N,) the estimated soft region — {μ ≥ h}
-    for ``soft_when = "high"``, {μ ≤ h} for ``"low"``; ``p_soft`` (N,) the
-    posterior probability that a point is soft, Φ(±(μ − h)/σ);
-    ``shape`` (ny, nx) to reshape grid arrays (row = y); ``incision`` the
-    ranked soft zones and the recommended cut (see
-    :func:`rasec_opt.incision.incision_zones`); ``source`` what produced ``mu``
-    and the region: ``"gp_mean"`` (the planner's GP) or ``"solver"`` (the
-    solver's own map, :meth:`Solver.estimate`).
-    """
-
-    mu: np.ndarray
-    sigma: np.ndarray
-    level: float
-    mask: np.ndarray
-    shape: tuple[int, int]
-    incision: Incision
-    p_soft: np.ndarray | None = None
-    soft_when: str = "high"
-    source: str = "gp_mean"
-
-    def image(self, values: np.ndarray | None = None) -> np.ndarray:
-        """A grid array (N,) as an image (ny x nx), row = y (default: ``mu``)."""
-        return np.asarray(self.mu if values is None else values).reshape(self.shape)
-
-
-@dataclass
-class Step:
-    """One probe as recorded: where, what was measured, what it cost (mm, deg)."""
-
-    point_mm: list[float]
-    value: float
-    travel_mm: float
-    rotation_deg: float
-    base_deg: float
-    level: float
-    joints_deg: list[float] | None = None
-    proposal: dict[str, Any] = field(default_factory=dict)
-
-
-def _coerce_problem(problem: Problem | str | Path | dict) -> Problem:
-    if isinstance(problem, Problem):
-        return problem
-    if isinstance(problem, dict):
-        return problem_from_dict(problem, source="<workspace>")
-    if isinstance(problem, (str, Path)):
-        return load_problem(problem)
-    raise PlannerError(
-        f"problem: expected a Problem, a problem name or path, or a workspace dict, got {type(problem).__name__}"
-    )
-
-
-def _real_array(value: Any, name: str, what: str) -> np.ndarray:
-    """``value`` as a float array, refusing strings, bools, complex and objects."""
-    try:
-        a = np.asarray(value)
-    except (TypeError, ValueError):  # ragged nesting
-        raise PlannerError(f"{name}: expected {what}, got {value!r}") from None
-    if a.dtype.kind not in "iuf":
-        raise PlannerError(f"{name}: expected {what}, got {value!r}")
-    return a.astype(float)
-
-
-class Planner:
+class Planner(SessionMixin, ScreeningMixin, MapMixin):
     """Ask/tell palpation planner.
 
     Parameters
@@ -197,7 +111,7 @@ class Planner:
         probe stands (``fallback = "budget_spent"``).
     solver_options : dict, optional
         Options for the solver by name (``{"theta": 0.3, "K_d": 0.1}``; see
-        ``docs/solvers.md`` or ``rasec-opt run --help``).
+        ``docs/solvers.md`` or ``rasec-opt solvers NAME``).
     **options
         Shorthand for ``solver_options``: ``Planner(p, "rasec", theta=0.3)``.
         Planner parameters always bind to the planner; an option given both
@@ -240,7 +154,7 @@ class Planner:
         solver_options: dict[str, Any] | None = None,
         **options: Any,
     ):
-        self.problem = _coerce_problem(problem)
+        self.problem = coerce_problem(problem)
         self.preset = None
         preset_options: dict[str, Any] = {}
         if preset is not None:
@@ -287,22 +201,7 @@ class Planner:
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
             raise PlannerError(f"seed: expected an integer >= 0, got {seed!r}")
         self.seed = int(seed)
-        if solver_options is not None and not isinstance(solver_options, dict):
-            raise PlannerError(f"solver_options: expected a dict of solver options, got {solver_options!r}")
-        both = sorted(set(solver_options or {}) & set(options))
-        if both:
-            raise PlannerError(f"{both[0]}: given both in solver_options and as a keyword; give it once")
-        opts = {**preset_options, **(solver_options or {}), **options}
-        if isinstance(solver, str):
-            self.solver = make_solver(solver, **opts)
-            self.solver_name = solver
-        elif isinstance(solver, Solver):
-            if opts:
-                raise PlannerError("solver_options: pass options to the solver instance, not to Planner")
-            self.solver = solver
-            self.solver_name = solver.name
-        else:
-            raise PlannerError(f"solver: expected a solver name or a Solver, got {type(solver).__name__}")
+        self.solver, self.solver_name = build_solver(solver, preset_options, solver_options, options)
         #: every option of the solver (the state file rebuilds the same solver from it)
         self.solver_options = self.solver.options()
         ss = np.random.SeedSequence(self.seed)
@@ -363,33 +262,6 @@ class Planner:
     def soft_when(self) -> str:
         """The sensor's polarity: ``"high"`` (soft reads high) or ``"low"`` (soft reads low)."""
         return self.problem.soft_when
-
-    def level(self) -> float:
-        """The level h now, in the sensor's units: a number, the phantom's (λ+γ)/2 (fixed),
-        or the mid-range of the data (adaptive)."""
-        return self._sign * self._level()
-
-    @property
-    def prior_mean(self) -> float:
-        """The GP's prior mean now, in the sensor's units."""
-        self._sync_prior(self._level())
-        return self._sign * self.gp.prior_mean
-
-    def _level(self) -> float:
-        """The level in softness orientation (what the GP and the solvers see)."""
-        p = self.problem
-        if p.level == "adaptive":
-            y = self.gp.y
-            if len(y) >= 2 and y.max() > y.min():
-                return float(0.5 * (y.max() + y.min()))
-            if len(y):
-                return float(y[0])
-            return self._sign * float(p.prior_mean) if isinstance(p.prior_mean, (int, float)) else 0.0
-        return self._sign * p.fixed_level()
-
-    def _sync_prior(self, h: float) -> None:
-        pm = self.problem.prior_mean
-        self.gp.set_prior_mean(h if pm == "level" else self._sign * float(pm))
 
     def violations(self) -> dict[str, float]:
         """Steps over M or N, steps past a budget, and the worst excesses (mm, deg); see
@@ -514,36 +386,6 @@ class Planner:
                         joints_deg=None if self._joints is None else self._joints.copy(),
                         diagnostics={"reprobe": True, "reason": self._suspect_why})
 
-    def _grid_index(self, x: np.ndarray) -> int | None:
-        """The grid index of ``x`` if it is a grid point, else None."""
-        i = self.problem.workspace.nearest_index(x)
-        g = self.grid[i]
-        return i if abs(g[0] - x[0]) <= _ON_GRID_MM and abs(g[1] - x[1]) <= _ON_GRID_MM else None
-
-    def _check_point(self, point_mm: Any, name: str) -> np.ndarray:
-        x = _real_array(point_mm, name, "two numbers (x_mm, y_mm)")
-        if x.shape != (2,):
-            raise PlannerError(f"{name}: expected shape (2,) (x_mm, y_mm), got shape {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise PlannerError(f"{name}: expected finite coordinates, got {x.tolist()}")
-        if not self.problem.workspace.contains(x, tol_mm=1e-6)[0]:
-            hx, hy = (s / 2 for s in self.problem.workspace.size_mm)
-            raise PlannerError(
-                f"{name}: {x.tolist()} mm is outside the workspace (|x| <= {hx:g}, |y| <= {hy:g} mm)"
-            )
-        return x
-
-    def _check_value(self, value: Any) -> float:
-        a = _real_array(value, "tell: value", "a finite number")
-        if a.shape != ():
-            raise PlannerError(f"tell: value: expected one number, got an array of shape {a.shape}")
-        v = float(a)
-        if not math.isfinite(v):
-            raise PlannerError(f"tell: value: expected a finite number, got {v}")
-        if abs(v) > MAX_ABS_VALUE:
-            raise PlannerError(f"tell: value: expected a magnitude <= {MAX_ABS_VALUE:g}, got {v}")
-        return v
-
     def tell(self, point_mm: Any, value: Any) -> None:
         """Record a probe at ``point_mm`` (2,) mm measuring ``value`` (softness).
 
@@ -579,7 +421,7 @@ class Planner:
         prop = self._pending
         info: dict[str, Any] = {}
         if prop is not None:
-            info = {k: _jsonable(v_) for k, v_ in prop.diagnostics.items()}
+            info = {k: jsonable(v_) for k, v_ in prop.diagnostics.items()}
             info["objective"] = float(prop.objective)
             info["proposed_mm"] = [float(a) for a in prop.point_mm]
             info["feasible"] = bool(prop.feasible)
@@ -599,372 +441,3 @@ class Planner:
         if i is not None:
             self._probed[i] = True
         self._pending = None
-
-    # ------------------------------------------------------------ screening
-    @property
-    def left_out(self) -> np.ndarray:
-        """Indices of the told readings the map does not use now (see the ``outliers`` option)."""
-        return np.flatnonzero([st != "map" for st in self._status])
-
-    def _rebuild_map(self) -> None:
-        use = np.asarray([st == "map" for st in self._status], dtype=bool)
-        X = np.asarray(self._obs_x, dtype=float).reshape(-1, 2)[use]
-        self.gp.reset_data(X, np.asarray(self._obs_v, dtype=float)[use])
-
-    def _screen_tell(self, x: np.ndarray, v: float) -> str:
-        """Screen one reading (softness orientation) into the map; returns the verdict ('' if plain).
-
-        Status of each reading: "map" (used), "suspect" (waiting for its
-        re-probe), "rejected" (outvoted by its re-probes), "alone" (left out:
-        its neighbours contradict it; may be taken back).
-        """
-        sc = self.screen
-        h = self._level()
-        self._sync_prior(h)
-        i = len(self._obs_v)
-        verdict, new_status = "", "map"
-        add: list[int] = []
-        confirmed = False
-        group = self._suspect
-        if group and np.array_equal(x, self._obs_x[group[0]]):
-            vals = [self._obs_v[j] for j in group] + [v]
-            use = sc.resolve(vals, h, half_contrast(self.gp.y, h), sc.suspect(self.gp, x, v, h) is None)
-            if use is None:
-                verdict, new_status = "reprobe: disagrees, probe again", "suspect"
-                group = group + [i]
-            else:
-                add = [j for j, u in zip(group + [i], use) if u]
-                confirmed = len(add) >= 2
-                verdict = f"reprobe: {len(add)} of {len(use)} readings used"
-                new_status = "map" if i in add else "rejected"
-                for j, u in zip(group, use):
-                    self._status[j] = "map" if u else "rejected"
-                group = []
-        else:
-            add = list(group)  # the re-probe was not made: use the suspect reading after all
-            for j in group:
-                self._status[j] = "map"
-            why = sc.suspect(self.gp, x, v, h)
-            if why:
-                verdict, new_status, self._suspect_why = f"suspect: {why}", "suspect", why
-                group = [i]
-            else:
-                add.append(i)
-                group = []
-        for j in add:
-            xj, vj = (x, v) if j == i else (self._obs_x[j], self._obs_v[j])
-            self.gp.add(xj, vj)
-        self._obs_x.append(x.copy())
-        self._obs_v.append(float(v))
-        self._status.append(new_status)
-        self._confirmed.append(False)
-        for j in add:
-            self._confirmed[j] = confirmed
-        self._suspect = group
-        if add:
-            self._recheck()
-        return verdict
-
-    def _flush_suspect(self) -> None:
-        """Use a suspect reading whose re-probe will not come (the end of a recorded session)."""
-        if self._suspect:
-            for j in self._suspect:
-                self._status[j] = "map"
-                self.gp.add(self._obs_x[j], self._obs_v[j])
-            self._suspect = []
-            self._recheck()
-
-    def _recheck(self) -> None:
-        """Leave out single readings their neighbours contradict; take back those no longer contradicted."""
-        sc = self.screen
-        alone = [j for j, st in enumerate(self._status) if st == "alone"]
-        h = self._level()
-        self._sync_prior(h)
-        c = half_contrast(self.gp.y, h)
-        if alone and c > 0:
-            mu, sd = self.gp.predict(np.asarray([self._obs_x[j] for j in alone]))
-            back = [j for j, m, d in zip(alone, mu, sd)
-                    if not ((self._obs_v[j] - h) * (m - h) < 0 and abs(m - h) >= sc.loo_confident * c
-                            and d <= sc.loo_sigma * np.sqrt(self.gp.k0))]
-            for j in back:
-                self._status[j] = "map"
-            if back:
-                self._rebuild_map()
-        for _ in range(3):
-            idx = np.flatnonzero([st == "map" for st in self._status])
-            h = self._level()
-            self._sync_prior(h)
-            bad = sc.loo_outliers(self.gp, h, np.asarray(self._confirmed, dtype=bool)[idx])
-            if not len(bad):
-                break
-            self._status[int(idx[bad[0]])] = "alone"
-            self._rebuild_map()
-
-    def region_mean(self) -> tuple[np.ndarray, float]:
-        """The map the region is read from (N,) and the level h, in the sensor's units.
-
-        The GP mean, unless the solver keeps its own map (:meth:`Solver.estimate`).
-        """
-        mu, h, _ = self.region_map()
-        return mu, h
-
-    def region_map(self) -> tuple[np.ndarray, float, str]:
-        """:meth:`region_mean` and what produced the map: ``"gp_mean"`` or ``"solver"``
-        (a solver's own map that is missing, misshapen or not finite falls back to the GP mean)."""
-        mu, h, source = self._region_map()
-        return self._sign * mu, self._sign * h, source
-
-    def _region_mean(self) -> tuple[np.ndarray, float]:
-        """:meth:`region_mean` in softness orientation (the region is {μ ≥ h})."""
-        mu, h, _ = self._region_map()
-        return mu, h
-
-    def _region_map(self) -> tuple[np.ndarray, float, str]:
-        h = self._level()
-        self._sync_prior(h)
-        has_own = type(self.solver).estimate is not Solver.estimate
-        own = self.solver.estimate(self.state()) if (self.n and has_own) else None
-        if own is None:
-            return self.gp.mean, h, "gp_mean"
-        own = np.asarray(own, dtype=float)
-        if own.shape != (len(self.grid),) or not np.all(np.isfinite(own)):
-            return self.gp.mean, h, "gp_mean"
-        return own, h, "solver"
-
-    def region_mask(self) -> np.ndarray:
-        """The estimated soft region on the grid (N,), cheap (no incision)."""
-        mu, h = self._region_mean()
-        return mu >= h
-
-    def _soft_probes(self, h: float) -> int:
-        """Probes in the map that read soft: at or above h (strictly above for an adaptive level,
-        where a flat set of readings sits exactly at h and shows no contrast)."""
-        y = self.gp.y
-        return int(np.sum(y > h) if self.problem.level == "adaptive" else np.sum(y >= h))
-
-    def estimate(self) -> Estimate:
-        """Posterior mean and std on the grid (sensor's units), the soft region, P(soft) and the incision zones."""
-        mu, h, source = self._region_map()
-        sd = self.gp.std
-        mask = mu >= h
-        inc = recommend(incision_zones(mask, mu, sd, h, self.problem.workspace.axes), self.n, self._soft_probes(h))
-        s = self._sign
-        return Estimate(s * mu, sd, s * h, mask, self.problem.workspace.shape, inc,
-                        soft_probability(mu, sd, h), self.soft_when, source)
-
-    # ---------------------------------------------------------------- joints
-    def _grid_joints(self, index: int) -> np.ndarray | None:
-        gj = getattr(self.problem.robot, "grid_joints_deg", None)
-        return None if gj is None else np.asarray(gj[index], dtype=float).copy()
-
-    def _pose_at(self, x: np.ndarray) -> tuple[float, np.ndarray | None]:
-        """Base angle (deg) and joints (deg, or None) at ``x``: cached on the grid, solved off it."""
-        i = self._grid_index(x)
-        if i is not None:
-            return float(self._grid_base[i]), self._grid_joints(i)
-        robot = self.problem.robot
-        j = robot.joints_deg(np.asarray(x, dtype=float)[None, :])
-        joints = None if j is None else np.asarray(j, dtype=float)[0]
-        b = float(np.asarray(robot.base_angle_deg(x[None, :]))[0])
-        return b, joints
-
-    # ----------------------------------------------------------- persistence
-    def to_dict(self, extra_probe: tuple[np.ndarray, float] | None = None) -> dict[str, Any]:
-        """The whole state as JSON-able data: problem, solver, seed, every probe.
-
-        ``asks[i]`` is how many ``ask()`` calls preceded probe i (0: told
-        without asking); replaying them restores stateful solvers.
-        """
-        probes = [[s.point_mm[0], s.point_mm[1], s.value] for s in self.steps]
-        asks = list(self._asks_per_probe)
-        if extra_probe is not None:
-            x, v = extra_probe
-            probes.append([float(x[0]), float(x[1]), float(v)])
-            asks.append(self._asks)
-        return {
-            "version": STATE_VERSION,
-            "problem": problem_to_dict(self.problem),
-            "solver": self.solver_name,
-            "solver_options": {k: _jsonable(a) for k, a in self.solver_options.items()},
-            "seed": self.seed,
-            "start_mm": [float(a) for a in self.start_mm],
-            "first_probe_at_start": self.first_probe_at_start,
-            "probes": probes,
-            "asks": asks,
-        }
-
-    def save(self, path: str | Path) -> None:
-        """Write the state to ``path`` atomically (temp file in the same folder, fsync, rename).
-
-        Refused while another live planner holds ``path``; leftover temp files there are removed.
-        """
-        sf = StateFile(path, fsync=self.state_fsync)
-        if self._file is not None and sf.path == self._file.path:
-            self._write_state(self.to_dict())
-            return
-        sf.acquire()
-        try:
-            sf.clean_temps()
-            sf.write(self.to_dict())
-        finally:
-            sf.release()
-
-    def _attach(self, sf: StateFile, overwrite: bool) -> None:
-        """Keep the state in ``sf`` from now on: refuse an existing session unless ``overwrite``, lock, write."""
-        if sf.path.exists() and not overwrite:
-            raise PlannerError(
-                f"state_path: {sf.path}: a saved session is already there; resume it with "
-                f"Planner.load({str(sf.path)!r}), or pass overwrite=True to replace it")
-        sf.acquire()
-        try:
-            sf.clean_temps()
-            sf.write(self.to_dict())
-        except BaseException:
-            sf.release()
-            raise
-        self._file, self.state_path = sf, sf.path
-
-    def _write_state(self, state: dict[str, Any]) -> None:
-        sf = self._file
-        if sf is None or not sf.locked:
-            raise PlannerError(f"state_path: {self.state_path}: the planner was closed; "
-                               f"resume the session with Planner.load({str(self.state_path)!r})")
-        sf.write(state)
-
-    def close(self) -> None:
-        """Release the state file's lock (the file stays; later tells are refused). Idempotent."""
-        if self._file is not None:
-            self._file.release()
-
-    def __enter__(self) -> Planner:
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self.close()
-
-    @classmethod
-    def load(cls, path: str | Path, state_path: str | Path | bool | None = True,
-             state_fsync: bool = True, blas_threads: int | None = 1, overwrite: bool = False) -> Planner:
-        """Resume a saved planner: the probes (and the asks before each) are replayed.
-
-        Replaying the asks as well restores stateful solvers (LSE's intervals,
-        the random solver's stream), so the resumed run continues exactly as
-        the original would have. ``state_path=True`` keeps saving to ``path``;
-        a path saves elsewhere (an existing file there only with
-        ``overwrite=True``); ``None``/``False`` stops saving. A planner that
-        keeps saving to ``path`` locks it first: a file another live planner
-        holds is refused. Leftover temp files of a crash are removed.
-
-        Raises :class:`PlannerError` naming the file and the key for an
-        unreadable file, bad JSON, a wrong version or a missing, unknown or bad key.
-        """
-        sf = StateFile(path, fsync=state_fsync)
-        keep = state_path is True
-        if keep:
-            sf.acquire()
-        try:
-            sf.clean_temps()
-            planner = cls.from_dict(sf.read(), source=str(sf.path), state_fsync=state_fsync,
-                                    blas_threads=blas_threads)
-        except BaseException:
-            sf.release()
-            raise
-        if keep:
-            planner._file, planner.state_path = sf, sf.path
-        elif state_path:
-            planner._attach(StateFile(state_path, fsync=state_fsync), overwrite)
-        return planner
-
-    @classmethod
-    def from_readings(cls, problem: Problem | str | Path | dict, readings: Any, solver: str | Solver = "rasec",
-                      soft_when: str | None = None, **kwargs: Any) -> Planner:
-        """A planner told a recorded session's probes (no asks), for its map and incision.
-
-        ``readings``: a CSV path (format in :mod:`rasec_opt.readings`), a
-        :class:`~rasec_opt.readings.Readings`, or an (n x 3) array of x_mm,
-        y_mm, value rows in the order probed. The probe starts at the first
-        reading. ``solver`` picks the estimator: its own map when it keeps one
-        (``lattice``, ``bands``), else the GP mean. Other keyword arguments go
-        to :class:`Planner`. A bad row raises :class:`PlannerError` naming its
-        line (CSV) or row index (array).
-        """
-        from .readings import Readings, ReadingsError, read_readings
-
-        if isinstance(readings, (str, Path)):
-            try:
-                readings = read_readings(readings)
-            except ReadingsError as exc:
-                raise PlannerError(str(exc)) from None
-        if isinstance(readings, Readings):
-            pts, vals = readings.points_mm, readings.values
-            where = [f"{readings.source}: line {i}" for i in readings.lines]
-        else:
-            a = _real_array(readings, "readings", "an (n x 3) array of x_mm, y_mm, value")
-            if a.ndim != 2 or a.shape[1] != 3 or not len(a):
-                raise PlannerError(f"readings: expected an (n x 3) array of x_mm, y_mm, value, got shape {a.shape}")
-            pts, vals = a[:, :2], a[:, 2]
-            where = [f"readings[{i}]" for i in range(len(a))]
-        if not len(pts):
-            raise PlannerError("readings: no probes")
-        planner = cls(problem, solver, soft_when=soft_when, start_mm=_start_or_raise(pts[0], where[0], problem),
-                      **kwargs)
-        for x, v, w in zip(pts, vals, where):
-            try:
-                planner.tell(x, v)
-            except PlannerError as exc:
-                raise PlannerError(f"{w}: {str(exc).removeprefix('tell: ')}") from None
-        planner._flush_suspect()
-        return planner
-
-    @classmethod
-    def from_dict(cls, d: Any, source: str = "<state>", state_fsync: bool = True,
-                  blas_threads: int | None = 1) -> Planner:
-        """Rebuild a planner from :meth:`to_dict` data (validated; errors name ``source`` and the key)."""
-        path = source
-        check_state(d, path)
-        opts = d.get("solver_options", {})
-        probes = d["probes"]
-        asks = d.get("asks", [1] * len(probes))
-        fpas = d.get("first_probe_at_start", True)
-        try:
-            problem = problem_from_dict(d["problem"], source=f"{path}: problem")
-        except ProblemError as exc:
-            raise PlannerError(str(exc)) from None
-        try:
-            planner = cls(problem, d["solver"], seed=d["seed"], start_mm=d["start_mm"],
-                          first_probe_at_start=fpas, state_fsync=state_fsync,
-                          blas_threads=blas_threads, solver_options=opts)
-        except (PlannerError, SolverError, ProblemError) as exc:
-            raise PlannerError(f"{path}: {exc}") from None
-        for i, ((x, y, v), a) in enumerate(zip(probes, asks)):
-            for _ in range(a):
-                planner.ask()
-            try:
-                planner.tell((x, y), v)
-            except PlannerError as exc:
-                raise PlannerError(f"{path}: probes[{i}]: {exc}") from None
-        return planner
-
-
-def _start_or_raise(x: np.ndarray, where: str, problem: Any) -> tuple[float, float]:
-    """The first reading's point as the start, or the one-line error that names its row."""
-    p = _coerce_problem(problem)
-    if not (np.all(np.isfinite(x)) and p.workspace.contains(np.asarray(x, dtype=float), tol_mm=1e-6)[0]):
-        hx, hy = (s / 2 for s in p.workspace.size_mm)
-        raise PlannerError(f"{where}: point_mm: {np.asarray(x).tolist()} mm is outside the workspace "
-                           f"(|x| <= {hx:g}, |y| <= {hy:g} mm)")
-    return float(x[0]), float(x[1])
-
-
-def _jsonable(v: Any) -> Any:
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, (np.floating, np.integer, np.bool_)):
-        return v.item()
-    if isinstance(v, (str, int, float, bool)) or v is None:
-        return v
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(a) for a in v]
-    if isinstance(v, dict):
-        return {str(k): _jsonable(a) for k, a in v.items()}
-    return str(v)

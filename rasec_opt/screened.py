@@ -1,0 +1,120 @@
+"""Outlier screening inside the planner: which told readings the map uses.
+
+:class:`ScreeningMixin` gives :class:`~rasec_opt.planner.Planner` the
+bookkeeping of the ``outliers`` option (the rules are in
+:mod:`rasec_opt.screen`): a suspect reading waits for its re-probe, readings
+outvoted by their re-probes are rejected, and single readings their
+neighbours contradict are left out of the map (and taken back once they are
+no longer contradicted).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .screen import half_contrast
+
+__all__ = ["ScreeningMixin"]
+
+
+class ScreeningMixin:
+    """The screening state of a planner (see the module docstring)."""
+
+    @property
+    def left_out(self) -> np.ndarray:
+        """Indices of the told readings the map does not use now (see the ``outliers`` option)."""
+        return np.flatnonzero([st != "map" for st in self._status])
+
+    def _rebuild_map(self) -> None:
+        use = np.asarray([st == "map" for st in self._status], dtype=bool)
+        X = np.asarray(self._obs_x, dtype=float).reshape(-1, 2)[use]
+        self.gp.reset_data(X, np.asarray(self._obs_v, dtype=float)[use])
+
+    def _screen_tell(self, x: np.ndarray, v: float) -> str:
+        """Screen one reading (softness orientation) into the map; returns the verdict ('' if plain).
+
+        Status of each reading: "map" (used), "suspect" (waiting for its
+        re-probe), "rejected" (outvoted by its re-probes), "alone" (left out:
+        its neighbours contradict it; may be taken back).
+        """
+        sc = self.screen
+        h = self._level()
+        self._sync_prior(h)
+        i = len(self._obs_v)
+        verdict, new_status = "", "map"
+        add: list[int] = []
+        confirmed = False
+        group = self._suspect
+        if group and np.array_equal(x, self._obs_x[group[0]]):
+            vals = [self._obs_v[j] for j in group] + [v]
+            use = sc.resolve(vals, h, half_contrast(self.gp.y, h), sc.suspect(self.gp, x, v, h) is None)
+            if use is None:
+                verdict, new_status = "reprobe: disagrees, probe again", "suspect"
+                group = group + [i]
+            else:
+                add = [j for j, u in zip(group + [i], use) if u]
+                confirmed = len(add) >= 2
+                verdict = f"reprobe: {len(add)} of {len(use)} readings used"
+                new_status = "map" if i in add else "rejected"
+                for j, u in zip(group, use):
+                    self._status[j] = "map" if u else "rejected"
+                group = []
+        else:
+            add = list(group)  # the re-probe was not made: use the suspect reading after all
+            for j in group:
+                self._status[j] = "map"
+            why = sc.suspect(self.gp, x, v, h)
+            if why:
+                verdict, new_status, self._suspect_why = f"suspect: {why}", "suspect", why
+                group = [i]
+            else:
+                add.append(i)
+                group = []
+        for j in add:
+            xj, vj = (x, v) if j == i else (self._obs_x[j], self._obs_v[j])
+            self.gp.add(xj, vj)
+        self._obs_x.append(x.copy())
+        self._obs_v.append(float(v))
+        self._status.append(new_status)
+        self._confirmed.append(False)
+        for j in add:
+            self._confirmed[j] = confirmed
+        self._suspect = group
+        if add:
+            self._recheck()
+        return verdict
+
+    def _flush_suspect(self) -> None:
+        """Use a suspect reading whose re-probe will not come (the end of a recorded session)."""
+        if self._suspect:
+            for j in self._suspect:
+                self._status[j] = "map"
+                self.gp.add(self._obs_x[j], self._obs_v[j])
+            self._suspect = []
+            self._recheck()
+
+    def _recheck(self) -> None:
+        """Leave out single readings their neighbours contradict; take back those no longer contradicted."""
+        sc = self.screen
+        alone = [j for j, st in enumerate(self._status) if st == "alone"]
+        h = self._level()
+        self._sync_prior(h)
+        c = half_contrast(self.gp.y, h)
+        if alone and c > 0:
+            mu, sd = self.gp.predict(np.asarray([self._obs_x[j] for j in alone]))
+            back = [j for j, m, d in zip(alone, mu, sd)
+                    if not ((self._obs_v[j] - h) * (m - h) < 0 and abs(m - h) >= sc.loo_confident * c
+                            and d <= sc.loo_sigma * np.sqrt(self.gp.k0))]
+            for j in back:
+                self._status[j] = "map"
+            if back:
+                self._rebuild_map()
+        for _ in range(3):
+            idx = np.flatnonzero([st == "map" for st in self._status])
+            h = self._level()
+            self._sync_prior(h)
+            bad = sc.loo_outliers(self.gp, h, np.asarray(self._confirmed, dtype=bool)[idx])
+            if not len(bad):
+                break
+            self._status[int(idx[bad[0]])] = "alone"
+            self._rebuild_map()
