@@ -46,6 +46,7 @@ class Zone:
     score: float = 0.0
 
     def to_dict(self) -> dict:
+        """JSON-able form of this zone (mm, mm², probabilities)."""
         return asdict(self)
 
 
@@ -65,9 +66,11 @@ class Incision:
 
     @property
     def best(self) -> Zone | None:
+        """The rank-1 zone (where to cut), or ``None`` when no zone is safe to cut (``reason`` says why)."""
         return self.zones[0] if (self.zones and self.reason is None) else None
 
     def to_dict(self) -> dict:
+        """JSON-able form, as in ``rasec-opt run --json`` under ``"incision"``."""
         b = self.best
         return {
             "reason": self.reason if b is None else None,
