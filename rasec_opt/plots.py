@@ -314,15 +314,17 @@ def plot_budget(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
             se = [mean_se(r["f1_trials"])[1] for r in route]
             ax.errorbar([r[cost] for r in route], [r["f1"] for r in route], yerr=se, color="tab:blue", marker="o",
                         ms=5, lw=1.2, capsize=3, label="route (budget B mm, 0.475 B deg)")
-            for r in route:
-                ax.annotate(f"{r['travel_budget_mm']:.0f}", (r[cost], r["f1"]), fontsize=7, xytext=(-4, 6),
-                            textcoords="offset points", color="tab:blue", ha="right")
+            for k, r in enumerate(route):
+                ax.annotate(f"{r['travel_budget_mm']:.0f}", (r[cost], r["f1"]), fontsize=7,
+                            xytext=(-5, 4) if k % 2 == 0 else (5, -9), textcoords="offset points",
+                            color="tab:blue", ha="right" if k % 2 == 0 else "left")
             se = [mean_se(r["f1_trials"])[1] for r in rasec]
             ax.errorbar([r[cost] for r in rasec], [r["f1"] for r in rasec], yerr=se, color="tab:red", marker="s",
                         ms=5, lw=0, elinewidth=1, capsize=3, label="RASEC, K_d = K_β = K")
-            for r in rasec:
-                ax.annotate(f"K={r['K']:g}", (r[cost], r["f1"]), fontsize=7, xytext=(4, -10),
-                            textcoords="offset points", color="tab:red")
+            for k, r in enumerate(rasec):
+                ax.annotate(f"K={r['K']:g}", (r[cost], r["f1"]), fontsize=7,
+                            xytext=(5, -10) if k % 2 == 0 else (5, 6), textcoords="offset points", color="tab:red")
+            ax.margins(x=0.1)
             ax.set_xlabel(label)
             ax.set_ylabel("final F1")
             ax.set_title(f"{prob}", fontsize=10)
