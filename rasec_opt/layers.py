@@ -21,6 +21,7 @@ _HERE = Path(__file__).resolve().parent
 LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("foundations", {
         "layers": "this table: the layer order every import follows",
+        "paper": "the numbers the RASEC paper reports (Tables II, III, Fig. 4)",
         "datafiles": "where problem files and presets are found (user folders, RASEC_OPT_PATH, package data)",
         "numerics": "shared helpers: squared distances, min-max normalisation, nearest grid index, BLAS threads",
         "stats": "summary statistics of seeded trials: mean ± std (ddof = 1), paired differences ± SE",

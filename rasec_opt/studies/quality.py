@@ -19,13 +19,14 @@ from typing import Any
 import numpy as np
 
 from ..episode import run_episode
+from ..paper import PAPER_TABLE3
 from ..problem import Problem, load_problem
 from ..stats import mean_std
 
 __all__ = ["DEFAULT_SOLVERS", "PAPER_F1", "quality_rows", "quality_table", "solver_label"]
 
 #: the paper's reported RASEC F1 (Table III), for reference
-PAPER_F1 = 0.952
+PAPER_F1 = PAPER_TABLE3["rasec"][3]
 
 #: (label, solver name, options): RASEC and RAS beside the region-model solvers
 DEFAULT_SOLVERS: tuple[tuple[str, str, dict[str, Any]], ...] = (

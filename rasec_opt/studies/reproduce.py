@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..bench import EpisodeBatch
+from ..paper import PAPER_ENERGY, PAPER_TABLE2, PAPER_TABLE3
 from ..stats import mean_std, paired_diff, verdict
 from .kernel_sets import PRIOR_MEANS, kernel_params
 
@@ -37,22 +38,8 @@ __all__ = [
     "table2_winners",
 ]
 
-PAPER_TABLE2 = {"SE": 0.943, "TP": 0.923, "OU": 0.910, "SE-OU": 0.951}
-#: Table III by solver. The paper's row "EVR" is the strategy its text calls UNC
-#: (uncertainty sampling), so it is printed beside both readings, ``unc`` and ``evr``;
-#: its row "IE" is the text's EI.
-PAPER_TABLE3 = {
-    "random": ("Random Sampling-Baseline", 0.766, 0.397, 0.523),
-    "unc": ("EVR (text: UNC)", 0.791, 0.813, 0.802),
-    "evr": ("EVR (row label)", 0.791, 0.813, 0.802),
-    "ei": ("IE (text: EI)", 0.780, 0.786, 0.783),
-    "lse": ("LSE", 0.867, 0.918, 0.892),
-    "ils-ucb": ("ILS-UCB", 0.911, 0.432, 0.586),
-    "rasec": ("RASEC-Ours", 0.932, 0.973, 0.952),
-}
 TABLE3_WHY = ("The paper's Table III row \"EVR\" is the strategy its text calls uncertainty sampling (UNC), "
               "so it is shown beside both readings: `unc` (the text) and `evr` (the row label); \"IE\" is the text's EI.")
-PAPER_ENERGY = {"travel_reduction_pct": 50.0, "rotation_reduction_pct": 71.4}
 TABLE3_SOLVERS = ("random", "unc", "evr", "ei", "lse", "ils-ucb", "ras", "rasec")
 #: Table II problems: the paper's single ring, and held-out random layouts (layout seed = trial seed)
 TABLE2_PROBLEMS = ("paper_single_ring", "random_rings")
