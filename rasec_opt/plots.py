@@ -41,11 +41,13 @@ def save_figure(fig, path: str | Path) -> list[Path]:
     return outs
 
 
-def draw_map(ax, result: EpisodeResult, title: str | None = None) -> None:
+def draw_map(ax, result: EpisodeResult, title: str | None = None, legend: bool = True) -> None:
     """Estimated map in the sensor's units, true boundaries, probe path and recommended cut.
 
     The colour scale follows the sensor's polarity: soft tissue is bright
-    either way, and the legend says "softness" or "hardness".
+    either way, and the colour bar says "softness" or "hardness". With
+    ``legend`` the key sits below the map (not over it); :func:`plot_maps`
+    draws one key for all panels instead.
     """
     planner = result.planner
     ws = planner.problem.workspace
@@ -56,6 +58,7 @@ def draw_map(ax, result: EpisodeResult, title: str | None = None) -> None:
     im = ax.imshow(est.image(), origin="lower", extent=extent, cmap="viridis_r" if hardness else "viridis",
                    aspect="equal")
     ax.contour(xs, ys, est.image(), levels=[est.level], colors="w", linewidths=1.0, linestyles="--")
+    ax.plot([], [], color="0.45", ls="--", lw=1.0, label="estimated boundary (μ = h, white dashed)")
     ph = planner.problem.phantom
     if ph is not None and not ph.regions:  # an image phantom: the true boundary is its level set
         truth = planner.problem.truth_mask.reshape(ws.shape).astype(float)
@@ -64,31 +67,37 @@ def draw_map(ax, result: EpisodeResult, title: str | None = None) -> None:
         for region in ph.regions:
             v = np.vstack([region.vertices(), region.vertices()[:1]])
             ax.plot(v[:, 0], v[:, 1], color="tab:red", lw=1.2)
+        ax.plot([], [], color="tab:red", lw=1.2, label="true boundary")
     P = result.probes
     ax.plot(P[:, 0], P[:, 1], "-", color="0.85", lw=0.6, alpha=0.8)
-    ax.scatter(P[:, 0], P[:, 1], s=9, c="k", edgecolors="w", linewidths=0.3, zorder=3)
+    ax.scatter(P[:, 0], P[:, 1], s=9, c="k", edgecolors="w", linewidths=0.3, zorder=3, label="probes, in order")
     ax.scatter(P[:1, 0], P[:1, 1], s=30, marker="s", c="tab:orange", zorder=4, label="start")
     best = est.incision.best
     if best is not None:
         x0, x1, y0, y1 = best.extent_mm
         ax.add_patch(plt.Rectangle((x0 - 0.5, y0 - 0.5), x1 - x0 + 1, y1 - y0 + 1, fill=False,
                                    ec="tab:pink", lw=1.5, ls=":"))
-        ax.plot(*best.cut_mm, marker="X", ms=10, color="tab:pink", mec="k", zorder=5,
-                label=f"cut (P={best.cut_confidence:.2f})")
+        ax.plot(*best.cut_mm, marker="X", ms=10, color="tab:pink", mec="k", zorder=5, ls="",
+                label="recommended cut (zone dotted)")
+    ax.set_xlim(extent[0], extent[1])  # a zone's outline may reach past the patch
+    ax.set_ylim(extent[2], extent[3])
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     f = result.final
     quality = f"F1 {f['f1']:.3f}" if math.isfinite(f["f1"]) else f"{len(P)} recorded probes"
-    ax.set_title(title or f"{result.solver} on {result.problem}: {quality}, "
-                 f"{f['travel_mm']:.0f} mm, {f['rotation_deg']:.0f}°", fontsize=8)
-    ax.legend(loc="upper right", fontsize=6, framealpha=0.6)
-    plt.colorbar(im, ax=ax, fraction=0.046, pad=0.04,
-                 label="hardness μ (soft reads low)" if hardness else "softness μ (soft reads high)")
+    cut = f", cut P(soft) {best.cut_confidence:.2f}" if best is not None else ", no cut"
+    ax.set_title((title or f"{result.solver} on {result.problem}: {quality}, "
+                  f"{f['travel_mm']:.0f} mm, {f['rotation_deg']:.0f}°") + cut, fontsize=8.5)
+    if legend:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, fontsize=7, frameon=False)
+    what = "hardness" if hardness else "softness"
+    long = f"estimated {what} μ (sensor units; soft reads {'low' if hardness else 'high'})"
+    plt.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label=long if legend else f"{what} μ (sensor units)")
 
 
 def plot_map(result: EpisodeResult, path: str | Path) -> list[Path]:
     """One episode's hardness map with probes, true boundaries and the cut (paper Fig. 3)."""
-    fig, ax = plt.subplots(figsize=(5, 4.4))
+    fig, ax = plt.subplots(figsize=(5.4, 5.2))
     draw_map(ax, result)
     return save_figure(fig, path)
 
@@ -111,9 +120,12 @@ def plot_maps(results: list[EpisodeResult], path: str | Path, ncols: int = 5,
         f = r.final
         title = titles[i] if titles else (f"{r.solver}: F1 {f['f1']:.3f}, {f['travel_mm']:.0f} mm, "
                                           f"{f['rotation_deg']:.0f}°")
-        draw_map(ax, r, title=title)
-    fig.suptitle(f"{results[0].problem}, seed {results[0].seed}, {len(results[0].f1)} probes", fontsize=10)
-    fig.tight_layout()
+        draw_map(ax, r, title=title, legend=False)
+    fig.suptitle(f"{results[0].problem}, seed {results[0].seed}, {len(results[0].f1)} probes: the estimated map "
+                 "of each solver preset (panel title: F1, total travel, total base rotation)", fontsize=11)
+    handles, names = axes.flat[0].get_legend_handles_labels()
+    fig.tight_layout(rect=(0, 0.04 / nrows, 1, 1 - 0.09 / nrows))
+    fig.legend(handles, names, loc="lower center", ncol=len(names), fontsize=9, frameon=False)
     return save_figure(fig, path)
 
 
@@ -135,28 +147,33 @@ def plot_curves(episodes: list[dict], path: str | Path, title: str | None = None
     if not episodes:
         raise ValueError("plot_curves: no episodes to draw")
     solvers = list(dict.fromkeys(e["solver"] for e in episodes))
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
-    panels = (("f1_curve", "F1"), ("travel_curve_mm", "cumulative travel (mm)"),
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    panels = (("f1_curve", "F1 of the estimated region"), ("travel_curve_mm", "cumulative probe travel (mm)"),
               ("rotation_curve_deg", "cumulative base rotation (deg)"))
-    cmap = plt.get_cmap("tab10" if len(solvers) <= 10 else "tab20")
-    for j, s in enumerate(solvers):
+    styles = _styles(solvers)
+    for s in solvers:
         eps = [e for e in episodes if e["solver"] == s]
+        col, mk = styles[s]
         for ax, (key, _) in zip(axes, panels):
             x, m, lo, hi = _band([e[key] for e in eps])
             if key == "f1_curve":
                 lo, hi = np.clip(lo, 0, 1), np.clip(hi, 0, 1)
-            c = cmap(j % cmap.N)
-            ax.plot(x, m, color=c, lw=1.4, label=s)
-            ax.fill_between(x, lo, hi, color=c, alpha=0.15, lw=0)
+            is_rasec = s == "rasec"
+            ax.plot(x, m, color=col, lw=2.2 if is_rasec else 1.3, marker=mk, ms=4.5, markevery=max(1, len(x) // 6),
+                    label="RASEC" if is_rasec else s, zorder=3 if is_rasec else 2)
+            ax.fill_between(x, lo, hi, color=col, alpha=0.10, lw=0)
     for ax, (_, label) in zip(axes, panels):
-        ax.set_xlabel("iteration (probes)")
+        ax.set_xlabel("probes so far")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[0].set_ylim(0, 1.02)
-    axes[0].legend(fontsize=7, ncol=2, loc="lower right")
+    handles, names = axes[0].get_legend_handles_labels()
     n = len({e["seed"] for e in episodes})
-    fig.suptitle(title or f"{episodes[0]['problem']}: mean over {n} trials, band ±1 std", fontsize=10)
-    fig.tight_layout()
+    fig.suptitle(title or f"{episodes[0]['problem']}: mean over {n} seeded trials per preset, band ±1 std",
+                 fontsize=10)
+    fig.tight_layout(rect=(0, 0, 0.86, 1))
+    fig.legend(handles, names, loc="center left", bbox_to_anchor=(0.86, 0.5), fontsize=8, frameon=False,
+               title="solver preset", title_fontsize=8)
     return save_figure(fig, path)
 
 
@@ -198,9 +215,9 @@ def plot_kernels(path: str | Path, line_points: int = 51, grid_side: int = 10,
             ax.invert_yaxis()
             ax.set_aspect("equal")
             ax.set_title(f"{label}\n{what}", fontsize=8)
-            ax.set_xlabel("point index")
-            ax.set_ylabel("point index")
-            plt.colorbar(cs, ax=ax, fraction=0.046, pad=0.04)
+            ax.set_xlabel(f"point j ({spacing_mm:g} mm apart)" if i == 0 else "grid point j (row-major)")
+            ax.set_ylabel(f"point i ({spacing_mm:g} mm apart)" if i == 0 else "grid point i (row-major)")
+            plt.colorbar(cs, ax=ax, fraction=0.046, pad=0.04, label="covariance k(xᵢ, xⱼ) (softness²)")
     fig.tight_layout()
     return save_figure(fig, path)
 
@@ -248,7 +265,8 @@ def pareto_front(R, cost: str) -> list[dict[str, Any]]:
     return front
 
 
-_MARKERS = ("s", "D", "^", "v", "P", "X", "<", ">", "p", "h", "*", "d", "H", "8")
+#: 13 markers against 14 colours: no two of the first 182 forms look alike
+_MARKERS = ("s", "D", "^", "v", "P", "X", "<", ">", "p", "h", "*", "d", "H")
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:gray",
             "tab:olive", "tab:cyan", "navy", "darkgoldenrod", "teal", "indigo", "sienna")
 _COSTS = (("travel_mm", "total probe travel per episode (mm)", "travel"),
