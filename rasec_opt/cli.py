@@ -309,7 +309,14 @@ def _cmd_plot(args) -> int:
         src = Path(args.results or out / "results.json")
         if not src.is_file():
             raise UsageError(f"--results: {src}: no such file (run `rasec-opt bench --out {out}` first)")
-        written = list(plot_pareto(json.loads(src.read_text()), out / "pareto") or [])
+        rows = json.loads(src.read_text())
+        rows = rows["pareto"] if isinstance(rows, dict) and "pareto" in rows else rows  # reproduce --json
+        if args.problem:
+            if args.problem not in {r.get("problem") for r in rows}:
+                raise UsageError(f"plot pareto: {args.problem!r} is not a problem in {src}")
+            written = plot_pareto(rows, out / f"pareto_{args.problem}", problems=[args.problem])
+        else:
+            written = plot_pareto(rows, out / "pareto")
     for p in written:
         print(f"wrote {p}")
     return 0

@@ -24,6 +24,7 @@ __all__ = [
     "plot_joints",
     "plot_kernels",
     "plot_map",
+    "pareto_figure",
     "plot_pareto",
     "plot_maps",
     "save_figure",
@@ -344,7 +345,20 @@ def _place_labels(ax, items: list[tuple[float, float, str, dict]]) -> None:
 
 
 def plot_pareto(rows: list[dict[str, Any]], path: str | Path, problems: list[str] | None = None) -> list[Path]:
-    """Final F1 against total travel and against total base rotation (PNG + SVG).
+    """:func:`pareto_figure` saved as PNG + SVG (``path`` without suffix, or .png/.svg); the files."""
+    fig = pareto_figure(rows, problems)
+    p = Path(path)
+    base = p.with_suffix("") if p.suffix in (".png", ".svg") else p
+    base.parent.mkdir(parents=True, exist_ok=True)
+    files = [base.with_suffix(".png"), base.with_suffix(".svg")]
+    for f in files:
+        fig.savefig(f, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return files
+
+
+def pareto_figure(rows: list[dict[str, Any]], problems: list[str] | None = None):
+    """Final F1 against total travel and against total base rotation, one row of panels per problem.
 
     One point per preset (bench rows) or per setting of each form (the Pareto
     study's rows, joined by a thin line per form); every preset or form has
@@ -405,13 +419,7 @@ def plot_pareto(rows: list[dict[str, Any]], path: str | Path, problems: list[str
     handles, names = axes[0, 0].get_legend_handles_labels()
     fig.tight_layout(rect=(0, 0.045 / len(probs), 1, 1))
     fig.legend(handles, names, loc="lower center", ncol=len(names), fontsize=8, frameon=False)
-    p = Path(path)
-    base = p.with_suffix("") if p.suffix in (".png", ".svg") else p
-    files = [base.with_suffix(".png"), base.with_suffix(".svg")]
-    for f in files:
-        fig.savefig(f, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return files
+    return fig
 
 
 def bench_figures(episodes: list[dict], rows: list[dict[str, Any]], out: str | Path,
