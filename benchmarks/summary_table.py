@@ -32,7 +32,7 @@ FAMILIES: dict[str, tuple[str, ...]] = {
     "hard limits on the grid (Eq. 1)": ("grid_exact", "grid_exact_hybrid", "grid_exact_ur5"),
     "hard limits over the UR5 joints": ("casadi_joint",),
     "region models": ("edge", "boundary", "bands", "bands_energy", "lattice", "lattice_energy"),
-    "episode route under budgets": ("route",),
+    "routed exploration under limits and budgets": ("route", "route_ur5"),
 }
 
 #: the paper's reported RASEC result on its own two-ring sample (Table III, Fig. 4)
