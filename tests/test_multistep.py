@@ -15,13 +15,8 @@ from rasec_opt.problem import Workspace, load_problem
 from rasec_opt.robots import PlanarRobot, rotation_deg
 from rasec_opt.solvers import make_solver
 from rasec_opt.solvers.grid_exact import GridExact
-from rasec_opt.solvers.multistep import (
-    Multistep,
-    PlanModel,
-    _ContinuousObjective,
-    exhaustive_plan,
-    plan_objective,
-)
+from multistep_oracles import exhaustive_plan, plan_objective
+from rasec_opt.solvers.multistep import ContinuousObjective, Multistep, PlanModel
 
 
 def small_state(seed: int, size_mm=10.0, n_probes=6, M=3.0, N=3.0, on_grid=True) -> StepState:
@@ -129,7 +124,7 @@ def test_continuous_objective_agrees_on_grid_plans():
     s = small_state(8, M=3.0, N=3.0, on_grid=False)
     solver = Multistep(horizon=3, K_d=0.2, K_beta=0.2)
     srch, m = solver.search(s)
-    J = _ContinuousObjective(m, np.ones(3))
+    J = ContinuousObjective(m, np.ones(3))
     assert J(s.grid[list(srch.best_plan)][None])[0] == pytest.approx(srch.best_obj, abs=1e-9)
 
 
