@@ -125,5 +125,5 @@ def test_the_checker_sees_an_upward_import():
 
 def test_docs_index_shows_the_table():
     assert markdown_table() in DOCS_INDEX.read_text(), (
-        "docs/index.md: the module table differs from rasec_opt.layers.markdown_table(); paste its output"
+        "docs/index.md: the module table differs from rasec_opt/layers.py; run `python docs/gen_layers.py`"
     )
