@@ -34,7 +34,7 @@ import numpy as np
 
 from .numerics import blas_threads
 from .presets import Preset, load_presets
-from .problem import Problem, load_problem, problem_paths, resolve_problem_path
+from .problem import Problem, ProblemError, load_problem, problem_paths, resolve_problem_path
 from .stats import mean_std
 
 __all__ = [
@@ -97,6 +97,8 @@ class BenchResult:
     machine: dict[str, Any] = field(default_factory=dict)
     seconds: float = 0.0
     iterations: int | None = None
+    #: problem name -> the file path (or Problem) it was loaded from, for the figures
+    sources: dict[str, str | Problem] = field(default_factory=dict)
 
 
 # --------------------------------------------------------------------- tasks
@@ -248,7 +250,7 @@ def resolve_problems(problems: Iterable[str | Path | Problem] | None) -> list[st
     for r in refs:
         base = _load(r) if isinstance(r, str) else r
         if base.phantom is None:
-            raise ValueError(f"{base.source}: the benchmark needs a phantom (the truth)")
+            raise ProblemError(f"{base.source}: phantom: missing; the benchmark needs a phantom (the truth)")
     return refs
 
 
@@ -332,8 +334,9 @@ def run_bench(
     seconds = time.perf_counter() - t0
     machine = machine_info()
     machine.update({"execution": mode, "seconds": seconds, "episodes": len(tasks)})
+    sources = {(_load(r) if isinstance(r, str) else r).name: r for r in refs}
     return BenchResult(rows=aggregate(eps), episodes=eps, machine=machine, seconds=seconds,
-                       iterations=iterations)
+                       iterations=iterations, sources=sources)
 
 
 # ------------------------------------------------------------- aggregation
@@ -494,7 +497,8 @@ def write_figures(result: BenchResult, out: Path, map_problem=None, map_seed: in
     if presets and probs:
         ref = map_problem
         if ref is None:
-            ref = next((str(p) for p in problem_paths() if _load(str(p)).name == probs[0]), probs[0])
+            ref = result.sources.get(probs[0]) or next(
+                (str(p) for p in problem_paths() if _load(str(p)).name == probs[0]), probs[0])
         maps = map_results(ref, presets, seed=map_seed, iterations=result.iterations)
     return plots.bench_figures(result.episodes, result.rows, Path(out), maps=maps)
 

@@ -156,6 +156,11 @@ def _cmd_run(args) -> int:
               f"{v['budget_steps']} steps past a budget (over by {v['travel_over_budget_mm']:.2f} mm, "
               f"{v['rotation_over_budget_deg']:.2f} deg)")
     print(f"  step time median {np.median(res.step_ms):.2f} ms, episode {wall:.2f} s, fallbacks {int(res.fallback.sum())}")
+    capped = [d.get("bound_gap", 0.0) for d in res.diagnostics if d.get("timed_out") or d.get("node_capped")]
+    if capped:
+        known = [g for g in capped if g is not None and math.isfinite(g)]
+        worst = f"largest bound gap {max(known):.3g}" if len(known) == len(capped) else "bound gap unknown on some"
+        print(f"  search limit hit on {len(capped)} steps: best plan so far, {worst}")
     best = res.estimate.incision.best
     if best is None:
         print(f"  incision: none recommended ({res.estimate.incision.reason})")
@@ -279,6 +284,7 @@ def _cmd_plot(args) -> int:
     from . import plots
     from .bench import map_results, run_bench
     from .presets import load_presets
+    from .problem import clean_name
 
     out = Path(args.out)
     kind = args.kind
@@ -290,11 +296,11 @@ def _cmd_plot(args) -> int:
     elif kind == "maps":
         presets = load_presets(args.solver, include_slow=args.slow)
         res = map_results(args.problem, presets, seed=args.seed, iterations=args.iterations)
-        written = plots.plot_maps(res, out / f"maps_{res[0].problem}")
+        written = plots.plot_maps(res, out / f"maps_{clean_name(res[0].problem)}")
     elif kind == "curves":
         presets = load_presets(args.solver, include_slow=args.slow)
         res = run_bench([args.problem], presets, trials=args.trials, iterations=args.iterations, jobs=args.jobs)
-        written = plots.plot_curves(res.episodes, out / f"curves_{res.rows[0]['problem']}")
+        written = plots.plot_curves(res.episodes, out / f"curves_{clean_name(res.rows[0]['problem'])}")
     elif kind == "joints":
         presets = load_presets(args.solver or ["rasec"])
         for pr in presets:
@@ -302,14 +308,23 @@ def _cmd_plot(args) -> int:
 
             pr = replace(pr, problem={**pr.problem, "robot": "ur5"})
             (r,) = map_results(args.problem, [pr], seed=args.seed, iterations=args.iterations)
-            written += plots.plot_joints(r, out / f"joints_{r.problem}_{pr.name}")
+            written += plots.plot_joints(r, out / f"joints_{clean_name(r.problem)}_{clean_name(pr.name)}")
     elif kind == "pareto":
         from .plots import plot_pareto
 
         src = Path(args.results or out / "results.json")
         if not src.is_file():
             raise UsageError(f"--results: {src}: no such file (run `rasec-opt bench --out {out}` first)")
-        written = list(plot_pareto(json.loads(src.read_text()), out / "pareto") or [])
+        try:
+            rows = json.loads(src.read_text(encoding="utf-8"))
+        except (ValueError, RecursionError) as exc:
+            raise UsageError(f"--results: {src}: not a JSON file: {' '.join(str(exc).split())}") from None
+        if not (isinstance(rows, list) and rows and all(isinstance(r, dict) for r in rows)):
+            raise UsageError(f"--results: {src}: expected the results.json of `rasec-opt bench` (a list of rows)")
+        try:
+            written = list(plot_pareto(rows, out / "pareto") or [])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise UsageError(f"--results: {src}: not bench results (a row lacks or mangles {exc})") from None
     for p in written:
         print(f"wrote {p}")
     return 0
@@ -488,6 +503,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .solvers import SolverError
 
     try:
+        _check_outputs(args)
         # small dense solves: one BLAS thread is faster, and results do not depend on it
 
         for flag in ("problems_dir", "presets_dir"):
@@ -507,13 +523,53 @@ def main(argv: Sequence[str] | None = None) -> int:
     except GPNumericalError as exc:
         print(f"rasec-opt: error: {_one_line(exc)}", file=sys.stderr)
         return 1
+    except MemoryError:
+        print("rasec-opt: error: out of memory (a smaller grid, fewer probes or fewer trials)", file=sys.stderr)
+        return 2
+    except RecursionError:
+        print("rasec-opt: error: an input is nested too deeply", file=sys.stderr)
+        return 2
+    except ImportError as exc:  # an optional dependency the chosen option needs
+        print(f"rasec-opt: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except (ValueError, OverflowError) as exc:  # bad values that reached a library below the loaders
+        print(f"rasec-opt: error: {_one_line(exc) or type(exc).__name__}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("rasec-opt: interrupted", file=sys.stderr)
         return 130
 
 
 def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split("\n"))
+    return " ".join(str(exc).split())
+
+
+def _probe_dir(folder: Path, option: str) -> None:
+    """Create ``folder`` (and parents) and check a file can be written in it, before any work."""
+    import tempfile
+
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"{option}: {folder}: is a file, expected a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".rasec-opt-write-check-"):
+            pass
+    except OSError as exc:
+        raise UsageError(f"{option}: {folder}: cannot write there: {exc.strerror or exc}") from None
+
+
+def _check_outputs(args) -> None:
+    """Output paths fail now, not after minutes of computing: files' folders and --out folders."""
+    for opt in ("json", "plot"):
+        p = getattr(args, opt, None)
+        if p and isinstance(p, str):
+            path = Path(p)
+            if path.is_dir():
+                raise UsageError(f"--{opt}: expected a file path, got the folder {p!r}")
+            _probe_dir(path.parent if str(path.parent) else Path("."), f"--{opt}")
+    out = getattr(args, "out", None)
+    if out:
+        _probe_dir(Path(out), "--out")
 
 
 if __name__ == "__main__":

@@ -325,8 +325,11 @@ def kernel_from_spec(name: str, params: dict[str, Any] | None = None, where: str
         params["R_mm"] = None
     for key, value in params.items():
         if key == "normalized":
+            if not isinstance(value, bool):
+                raise ValueError(f"{where}: normalized: expected true or false, got {value!r}")
             continue
-        if value is not None and not (isinstance(value, (int, float)) and math.isfinite(value)):
+        if value is not None and (isinstance(value, bool) or not (isinstance(value, (int, float))
+                                                                 and math.isfinite(value))):
             raise ValueError(f"{where}: {key}: expected a finite number, got {value!r}")
         if key != "alpha" and key != "beta" and value is not None and value <= 0:
             raise ValueError(f"{where}: {key}: expected a positive number, got {value!r}")

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
@@ -65,12 +66,14 @@ from .robots import PlanarRobot, Robot
 
 __all__ = [
     "BUDGET_KEYS",
+    "MAX_PROBES",
     "PROBLEMS_DIR",
     "SOFT_WHEN",
     "Problem",
     "ProblemError",
     "Workspace",
     "check_budget",
+    "clean_name",
     "load_problem",
     "problem_from_dict",
     "problem_paths",
@@ -79,6 +82,17 @@ __all__ = [
 
 PROBLEMS_DIR = shipped_dir("problems")
 MAX_GRID_POINTS = 1_000_000
+#: Most probes of one episode (the GP holds one row of the grid per probe).
+MAX_PROBES = 10_000
+#: A problem's ``name``: it becomes part of output file names, so a plain slug.
+NAME_RE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.\-]{0,63}")
+
+
+def clean_name(text: str) -> str:
+    """``text`` as a plain name (:data:`NAME_RE`): other characters become ``_``; never empty."""
+    out = re.sub(r"[^A-Za-z0-9_.\-]", "_", str(text))[:64]
+    out = out.lstrip(".-") or "problem"
+    return out if NAME_RE.fullmatch(out) else "problem"
 #: the sensor's polarity: soft tissue reads "high" (a softness sensor) or "low" (a hardness sensor)
 SOFT_WHEN = ("high", "low")
 
@@ -180,8 +194,13 @@ class Problem:
         if self.robot_model == "planar":
             return PlanarRobot(tuple(self.base_mm))
         if self.robot_model == "ur5":
-            return _ur5(self.workspace.size_mm, self.workspace.spacing_mm,
-                        self.tissue_center_m, self.tcp_offset_m)
+            try:
+                return _ur5(self.workspace.size_mm, self.workspace.spacing_mm,
+                            self.tissue_center_m, self.tcp_offset_m)
+            except ValueError as exc:  # e.g. a tissue centre out of reach: one line, naming the key
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                raise ProblemError(f"{self.source}: robot.tissue_center_m: the UR5 cannot reach the patch: "
+                                   f"{first}") from None
         raise ProblemError(f"{self.source}: robot.model: expected 'planar' or 'ur5', got {self.robot_model!r}")
 
     @cached_property
@@ -279,10 +298,12 @@ def load_problem(name_or_path: str | Path) -> Problem:
     """Load and validate a problem file by path or by name (``problems/NAME.toml``)."""
     path = resolve_problem_path(name_or_path)
     try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ProblemError(f"{path}: not valid TOML: {exc}") from None
-    return problem_from_dict(data, source=str(path), default_name=path.stem)
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ProblemError(f"{path}: not valid TOML: {' '.join(str(exc).split())}") from None
+    except RecursionError:
+        raise ProblemError(f"{path}: not valid TOML: nested too deeply") from None
+    return problem_from_dict(data, source=str(path), default_name=clean_name(path.stem))
 
 
 _TOP = {"name", "description", "n_probes", "workspace", "phantom", "model", "robot", "constraints"}
@@ -378,6 +399,10 @@ def _region(d: dict, where: str) -> Polygon:
         if not isinstance(v, list) or len(v) < 3:
             raise ProblemError(f"{where}.vertices_mm: expected a list of >= 3 [x, y] points")
         pts = tuple(_pair({"p": p}, "p", f"{where}.vertices_mm[{i}]") for i, p in enumerate(v))
+        V = np.asarray(pts, dtype=float)
+        area = 0.5 * abs(float(np.dot(V[:, 0], np.roll(V[:, 1], -1)) - np.dot(V[:, 1], np.roll(V[:, 0], -1))))
+        if not area > 1e-9:
+            raise ProblemError(f"{where}.vertices_mm: the polygon has zero area; expected >= 3 points not on one line")
         return Polygon(pts)
     raise ProblemError(f"{where}.shape: expected 'rect' or 'polygon', got {shape!r}")
 
@@ -394,6 +419,11 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
         _pair(ws_d, "size_mm", W, default=(50.0, 50.0), positive=True),
         float(_num(ws_d, "spacing_mm", W, default=1.0, positive=True)),
     )
+    for side, size in zip("xy", ws.size_mm):
+        cells = size / ws.spacing_mm
+        if abs(cells - round(cells)) > 1e-9 * max(1.0, cells):
+            raise ProblemError(f"{W}.spacing_mm: {ws.spacing_mm:g} mm does not divide size_mm ({side}: {size:g} mm, "
+                               f"{cells:.4g} cells); expected a spacing that divides both sides")
     n_grid = math.prod(math.floor(s / ws.spacing_mm + 0.5) + 1 for s in ws.size_mm)
     if n_grid > MAX_GRID_POINTS:
         raise ProblemError(f"{W}: size_mm / spacing_mm gives {n_grid:.3g} grid points; expected at most "
@@ -483,10 +513,14 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
     c = data.get("constraints", {})
     C = f"{source}: constraints"
     n_probes = data.get("n_probes", 60)
-    if isinstance(n_probes, bool) or not isinstance(n_probes, int) or n_probes < 1:
-        raise ProblemError(f"{source}: n_probes: expected a positive integer, got {n_probes!r}")
+    if isinstance(n_probes, bool) or not isinstance(n_probes, int) or not 1 <= n_probes <= MAX_PROBES:
+        raise ProblemError(f"{source}: n_probes: expected an integer in 1..{MAX_PROBES}, got {n_probes!r}")
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not NAME_RE.fullmatch(name):
+        raise ProblemError(f"{source}: name: expected a plain name (letters, digits, '_', '-', '.'; "
+                           f"at most 64, not starting with '.' or '-'), got {name!r}")
     prob = Problem(
-        name=str(data.get("name", default_name)),
+        name=name,
         workspace=ws,
         phantom=phantom,
         noise_std=noise_std,
@@ -551,8 +585,8 @@ def _validate(p: Problem) -> None:
         check_budget(getattr(p, key), f"{src}: constraints.{key}")
     if p.robot_model not in ("planar", "ur5"):
         raise ProblemError(f"{src}: robot.model: expected 'planar' or 'ur5', got {p.robot_model!r}")
-    if p.n_probes < 1:
-        raise ProblemError(f"{src}: n_probes: expected a positive integer, got {p.n_probes}")
+    if isinstance(p.n_probes, bool) or not isinstance(p.n_probes, int) or not 1 <= p.n_probes <= MAX_PROBES:
+        raise ProblemError(f"{src}: n_probes: expected an integer in 1..{MAX_PROBES}, got {p.n_probes!r}")
     if not 0.0 <= p.outlier_rate < 1.0:
         raise ProblemError(f"{src}: phantom.outlier_rate: expected a number in [0, 1), got {p.outlier_rate}")
     if p.outlier_kind not in OUTLIER_KINDS:

@@ -30,6 +30,18 @@ def files(tmp_path):
     (tmp_path / "nophantom.toml").write_text('[model]\nlevel = 0.5\n')
     (tmp_path / "badbudget.toml").write_text('[constraints]\ntotal_travel_mm = true\n')
     (tmp_path / "sigma.toml").write_text('[model.params]\nsigma_f = 1e200\n')
+    (tmp_path / "nonutf8.toml").write_bytes(b'name = "x\xff"\n')
+    ph = '[phantom]\nregions = [{ shape = "rect", center_mm = [0, 0], size_mm = [10, 4] }]\n'
+    (tmp_path / "manyprobes.toml").write_text("n_probes = 99999999999999999\n" + ph)
+    (tmp_path / "far.toml").write_text('[robot]\nmodel = "ur5"\ntissue_center_m = [3.0, 0.0, 0.0]\n' + ph)
+    (tmp_path / "evil.toml").write_text('name = "a/../../../x"\n' + ph)
+    (tmp_path / "spacing.toml").write_text("[workspace]\nsize_mm = [50, 50]\nspacing_mm = 30\n" + ph)
+    (tmp_path / "boolkernel.toml").write_text('[model]\nkernel = "SE"\nparams = { l_mm = true }\n' + ph)
+    (tmp_path / "tp.toml").write_text('[model]\nkernel = "TP"\nparams = { normalized = "no" }\n' + ph)
+    (tmp_path / "flat.toml").write_text(
+        '[phantom]\nregions = [{ shape = "polygon", vertices_mm = [[0, 0], [5, 5], [10, 10]] }]\n')
+    (tmp_path / "results.txt").write_text("not json")
+    (tmp_path / "afile").write_text("")
     (tmp_path / "folder").mkdir()
     return tmp_path
 
@@ -59,6 +71,21 @@ CASES = [
     (["run", "paper_two_rings", "--total-travel-mm", "0"], "argument --total-travel-mm: expected a positive number"),
     (["run", "paper_two_rings", "--total-base-rotation-deg", "nan"], "argument --total-base-rotation-deg"),
     (["run", "paper_two_rings", "--total-travel-mm", "abc"], "argument --total-travel-mm: expected a number"),
+    (["run", "{d}/nonutf8.toml"], "nonutf8.toml: not valid TOML: 'utf-8' codec can't decode"),
+    (["run", "{d}/manyprobes.toml"], "manyprobes.toml: n_probes: expected an integer in 1..10000"),
+    (["run", "paper_two_rings", "--probes", "99999999999999999"], "n_probes: expected an integer in 1..10000"),
+    (["run", "{d}/far.toml", "--probes", "2"], "far.toml: robot.tissue_center_m: the UR5 cannot reach the patch"),
+    (["run", "{d}/evil.toml"], "evil.toml: name: expected a plain name"),
+    (["run", "{d}/spacing.toml"], "spacing.toml: workspace.spacing_mm: 30 mm does not divide size_mm"),
+    (["run", "{d}/boolkernel.toml"], "boolkernel.toml: model.params.l_mm: expected a finite number, got True"),
+    (["run", "{d}/tp.toml"], "tp.toml: model.params.normalized: expected true or false, got 'no'"),
+    (["run", "{d}/flat.toml"], "flat.toml: phantom.regions[0].vertices_mm: the polygon has zero area"),
+    (["bench", "{d}/nophantom.toml", "-q"], "nophantom.toml: phantom: missing; the benchmark needs a phantom"),
+    (["bench", "paper_two_rings", "-q", "--out", "{d}/afile"], "--out: {d}/afile: is a file, expected a folder"),
+    (["run", "paper_two_rings", "--json", "/proc/no/such/r.json"], "--json: /proc/no/such: cannot write there"),
+    (["plot", "pareto", "--results", "{d}/results.txt", "--out", "{d}/o"], "--results: {d}/results.txt: not a JSON file"),
+    (["run", "paper_two_rings", "-o", "theta=abc", "--probes", "2"], "option theta: expected a number in [0, 1], got 'abc'"),
+    (["run", "paper_two_rings", "-o", "theta=true", "--probes", "2"], "option theta: expected a number in [0, 1], got True"),
     (["run", "{d}/sigma.toml"], "sigma.toml: model.params.sigma_f: 1e+200 gives k(0)"),
     (["run", "{d}/badbudget.toml"], "badbudget.toml: constraints.total_travel_mm: expected"),
     (["run", "paper_two_rings", "-o", "theta"], "--option: expected KEY=VALUE"),
@@ -89,7 +116,7 @@ def test_user_error_is_one_line_and_exit_2(argv, text, files, capsys):
     assert len(err.splitlines()) == 1, err
     assert err.startswith("rasec-opt") and "error:" in err
     assert "Traceback" not in err
-    assert text in err
+    assert text.replace("{d}", str(files)) in err
 
 
 def test_help_is_not_an_error(capsys):
@@ -98,3 +125,21 @@ def test_help_is_not_an_error(capsys):
     assert e.value.code == 0
     out = capsys.readouterr()
     assert "--max-step-mm" in out.out and out.err == ""
+
+
+def test_dask_without_dask_is_one_line(files, capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if dask were not installed
+    code, err = invoke(["bench", "paper_two_rings", "--trials", "1", "--iterations", "2", "-q", "--no-figures",
+                        "--solver", "rasec", "--dask", "tcp://127.0.0.1:1", "--out", str(files / "o")], capsys)
+    assert code == 2 and len(err.splitlines()) == 1 and "--dask needs dask.distributed" in err
+
+
+def test_bench_accepts_a_problem_whose_name_is_not_its_file_stem(files, capsys):
+    (files / "my.toml").write_text('name = "other_name"\nn_probes = 3\n[workspace]\nsize_mm = [10, 10]\n'
+                                   '[phantom]\nregions = [{ shape = "rect", center_mm = [0, 0], size_mm = [6, 2] }]\n')
+    code, err = invoke(["bench", str(files / "my.toml"), "--trials", "1", "-q", "--solver", "rasec",
+                        "--out", str(files / "b")], capsys)
+    assert code == 0, err
+    assert (files / "b" / "maps_other_name.png").is_file() and (files / "b" / "curves_other_name.png").is_file()

@@ -40,7 +40,8 @@ future step's G; the j-th step after a node lies within j·M of it, so
 (disk maxima by a grey dilation of the G0 image; unprobed points only). The
 last two levels are evaluated in vectorised batches. Ties: the larger
 objective wins, then the lexicographically smallest tuple of grid indices.
-Under ``time_limit_ms`` the search is anytime (the first, greedy-by-bound
+Under ``time_limit_ms`` (default 1000 ms per step, so a long horizon never runs
+unbounded; None lifts it) the search is anytime (the first, greedy-by-bound
 descent always completes, so there is always a plan): it returns its best plan and
 ``bound_gap`` = (largest bound of any unexplored node) − (best objective).
 
@@ -230,6 +231,10 @@ def _disk_max(img: np.ndarray, r: float) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- B&B search
+class _Late(Exception):
+    """The deadline passed while computing bounds for the first plan."""
+
+
 class _Search:
     def __init__(self, m: PlanModel, nb: _Neighbours, H: int, w: np.ndarray,
                  budget_mm: float | None, budget_deg: float | None, deadline: float | None,
@@ -246,6 +251,9 @@ class _Search:
         self.nodes = 0
         self.timed_out = False
         self.open_bound = -math.inf
+        self.greedy = False  # long past the deadline before the first plan: finish it greedily, without bounds
+        # the first plan may overrun the limit by as much again (at least 0.1 s) before it turns greedy
+        self.hard_deadline = None if deadline is None else deadline + max(deadline - time.perf_counter(), 0.1)
         # A_j(x) = max of G0 over the points reachable from x in j feasible steps
         # (neighbour table: disk ∩ wedge), computed lazily where asked for
         self._g0 = m.g0() if (bound and H > 1) else None
@@ -255,6 +263,8 @@ class _Search:
         """A_j at grid indices Y (A_0 = G0, A_j = max over feasible neighbours of A_{j−1})."""
         if j == 0:
             return self._g0[Y]
+        if self.best_plan is None and self.hard_deadline is not None and time.perf_counter() > self.hard_deadline:
+            raise _Late
         arr = self._A.get(j)
         if arr is None:
             arr = self._A[j] = np.full(len(self._g0), np.nan)
@@ -338,7 +348,14 @@ class _Search:
         if len(Y) == 0:
             return
         tot = val + g
-        bnd = tot + self.rest(k + 1, Y)
+        if self.greedy:
+            bnd = tot.copy()
+        else:
+            try:
+                bnd = tot + self.rest(k + 1, Y)
+            except _Late:  # the bounds cost more than the time left: one greedy plan, gap unknown
+                self.greedy = self.timed_out = True
+                bnd = tot.copy()
         order = np.lexsort((Y, -bnd))
         if k == self.H - 2:
             self._leaf_batches(path, Lf, Y, vy, var, tot, cum_d + d, cum_r + r, bnd, order)
@@ -578,8 +595,8 @@ class MultistepOptions(Eq1Options):
     horizon: int = option(2, "planned probes H (1 is grid_exact)", ge=1)
     variant: str = option("exact", "branch and bound on the grid, or SCP polishing of its plan off the grid",
                           choices=("exact", "scp"))
-    time_limit_ms: float | None = option(None, "anytime limit of the branch and bound (ms; the best plan so far)",
-                                         gt=0)
+    time_limit_ms: float | None = option(1000.0, "anytime limit of the branch and bound per step (ms; the best "
+                                         "plan so far, its bound_gap reported; None: unbounded)", gt=0)
     discount: float = option(1.0, "weight discount^(k−1) of the k-th planned step", gt=0, le=1)
     budget_mm: float | None = option(None, "total travel over the horizon (mm)", ge=0)
     budget_deg: float | None = option(None, "total base rotation over the horizon (deg)", ge=0)
@@ -685,6 +702,8 @@ class Multistep(Solver):
         plan_mm = s.grid[plan].copy()
         obj = srch.best_obj
         gap = max(0.0, srch.open_bound - obj) if (srch.timed_out or srch.capped) else 0.0
+        if srch.greedy:
+            gap = math.inf  # reported as None: the greedy finish has no bound
         diag: dict[str, Any] = {"horizon_used": H, "nodes": nodes, "timed_out": srch.timed_out,
                                 "node_capped": srch.capped, "plan_index": plan}
         index: int | None = plan[0]
@@ -697,7 +716,8 @@ class Multistep(Solver):
                 diag["plan_index"] = None
         point = plan_mm[0].copy()
         fallback = diag.pop("fallback", None)
-        diag.update({"plan_mm": plan_mm.tolist(), "plan_objective": float(obj), "bound_gap": float(gap),
+        diag.update({"plan_mm": plan_mm.tolist(), "plan_objective": float(obj),
+                     "bound_gap": None if math.isinf(gap) else float(gap), "greedy_finish": srch.greedy,
                      "time_ms": 1e3 * (time.perf_counter() - t0)})
         return Proposal(point_mm=point, index=index, objective=float(obj), feasible=True, diagnostics=diag,
                         fallback=fallback)
