@@ -69,6 +69,8 @@ def _problem_with_flags(args, preset=None) -> Any:
         changes["n_probes"] = args.probes
     if getattr(args, "soft_when", None) is not None:
         changes["soft_when"] = args.soft_when
+    if getattr(args, "outliers", None) is not None:
+        changes["outliers"] = args.outliers
     return p.with_overrides(**changes) if changes else p
 
 
@@ -109,6 +111,8 @@ def run_json(result, problem) -> dict[str, Any]:
         "violations": result.violations,
         "step_ms": [float(v) for v in result.step_ms],
         "fallbacks": int(np.sum(result.fallback)),
+        "reprobes": sum(1 for s in steps if s.proposal.get("reprobe")),
+        "left_out": [int(i) for i in planner.left_out],
         "incision": result.estimate.incision.to_dict(),
         "region": episode_region(result, problem),
     }
@@ -156,6 +160,9 @@ def _cmd_run(args) -> int:
               f"{v['budget_steps']} steps past a budget (over by {v['travel_over_budget_mm']:.2f} mm, "
               f"{v['rotation_over_budget_deg']:.2f} deg)")
     print(f"  step time median {np.median(res.step_ms):.2f} ms, episode {wall:.2f} s, fallbacks {int(res.fallback.sum())}")
+    if res.planner.screen is not None:
+        n_re = sum(1 for s in res.planner.steps if s.proposal.get("reprobe"))
+        print(f"  outlier screen: {n_re} re-probes, {len(res.planner.left_out)} readings left out of the map")
     best = res.estimate.incision.best
     if best is None:
         print("  incision: no soft zone found")
@@ -384,6 +391,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="episode base-rotation budget, a hard limit (default: the problem's)")
     r.add_argument("--soft-when", choices=("high", "low"), default=None,
                    help="sensor polarity: soft tissue reads high (softness) or low (hardness); default: the problem's")
+    r.add_argument("--outliers", choices=("reprobe", "off"), default=None,
+                   help="outlier screen: re-probe suspect readings (stay move), leave out lone contradicted ones; "
+                        "default: the problem's model.outliers")
     r.add_argument("--option", "-o", action="append", metavar="KEY=VALUE", help="solver option, e.g. -o theta=0.3 (see `rasec-opt solvers NAME`)")
     r.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
     r.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",

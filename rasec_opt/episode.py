@@ -70,7 +70,9 @@ def run_episode(
     """Run one seeded episode of ``n_probes`` (default: the problem's) probes.
 
     The seed fixes the start position (for ``start_mm = "random"``), the
-    solver's random stream and the probe noise. Same seed, same result.
+    solver's random stream, the probe noise and the simulated outliers
+    (``problem.outlier_rate``). Same seed, same result. ``planner_options``
+    go to the :class:`Planner` (e.g. ``soft_when``, ``outliers``).
     """
     if problem.phantom is None:
         raise ProblemError(f"{problem.source}: phantom: missing; an episode needs a phantom (the truth)")

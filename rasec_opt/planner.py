@@ -640,7 +640,8 @@ class Planner:
             add = list(group)  # the re-probe was not made: use the suspect reading after all
             for j in group:
                 self._status[j] = "map"
-            why = sc.suspect(self.gp, x, v, h)
+            last = self._obs_v[-1] if self._obs_v and not np.array_equal(self._obs_x[-1], x) else None
+            why = sc.suspect(self.gp, x, v, h, last)
             if why:
                 verdict, new_status, self._suspect_why = f"suspect: {why}", "suspect", why
                 group = [i]

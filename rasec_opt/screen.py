@@ -8,14 +8,20 @@ being wrong; it scales with the readings, so positive affine maps of the
 readings change nothing):
 
 1. *Suspect at once* — the reading is a spike (|y − h| > ``spike`` · c, or it
-   is the first reading off a flat record), or the map confidently predicted
-   the other class at that point (the GP mean is at least ``confident`` · c on
-   the other side of h, with a posterior std at most ``sigma`` · √k(0)). A
-   suspect reading is not used; the planner's next proposal is a *re-probe*:
-   the stay move, the probe pressed again at the same point (no travel, no
-   rotation: always within every hard limit). Two readings that agree (same
-   side of h, within ``agree`` · c) are both used; otherwise a third reading
-   decides (the median; the readings far from it are left out).
+   is the first reading off a flat record), or ambiguous (|y − h| <
+   ``mid`` · c: neither soft nor hard, as an arbitrary in-range value often
+   is) unless it lies between a soft and a hard reading within ``edge_mm``
+   (an edge explains it), or the map confidently predicted the other class at that point (the
+   GP mean at least ``confident`` · c on the other side of h, with a
+   posterior std at most ``sigma`` · √k(0)). A suspect reading is not used;
+   the planner's next proposal is a *re-probe*: the stay move, the probe
+   pressed again at the same point (no travel, no rotation: always within
+   every hard limit and budget). From a sensor whose readings never repeat
+   exactly (a noisy, unquantised record), a reading equal to the previous
+   one or exactly 0 is suspect too (a stuck sensor, a lost contact). Two readings that agree (same side of h,
+   within ``agree`` · c) are both used; a re-probe that is not suspect itself
+   outvotes a suspect it disagrees with; otherwise a third reading decides
+   (the median; readings far from it are left out).
 2. *Left alone later* — a single reading whose leave-one-out prediction from
    the others (exact GP formulas) confidently contradicts it (``loo_confident``,
    ``loo_sigma``) is left out of the map, and taken back if later readings stop
@@ -65,20 +71,26 @@ class Screen:
     """Thresholds of the screen (module docstring); c is the half-contrast, k(0) the prior variance."""
 
     spike: float = 3.0
+    mid: float = 0.6
     confident: float = 0.6
-    sigma: float = 0.5
+    sigma: float = 0.7
     agree: float = 0.6
     loo_confident: float = 0.6
-    loo_sigma: float = 0.35
+    loo_sigma: float = 0.5
+    edge_mm: float = 8.0
     min_readings: int = 3
-    mid: float = 0.0
-    new_zone_mm: float = 0.0
 
-    def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float) -> str | None:
-        """Why the new reading ``y`` at ``x`` should be re-probed before it is used, or None."""
+    def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float, last: float | None = None) -> str | None:
+        """Why the new reading ``y`` at ``x`` should be re-probed before it is used, or None.
+
+        ``last`` is the previous reading (at another point), for the stuck-sensor check.
+        """
         Y = gp.y
         if len(Y) < 2:
             return None
+        if len(Y) >= self.min_readings and len(np.unique(Y)) == len(Y) and (y == last or y == 0.0):
+            # a sensor whose readings never repeat: an exact repeat or an exact zero is a stuck or lost contact
+            return "stuck" if y == last else "zero"
         c = half_contrast(Y, h)
         if c <= 0:  # a flat record so far: the first different reading is checked once
             return None if y == h else "off the record"
@@ -86,17 +98,27 @@ class Screen:
             return "spike"
         if len(Y) < self.min_readings:
             return None
-        if abs(y - h) < self.mid * c:
+        if abs(y - h) < self.mid * c and not self._at_an_edge(gp, x, h):
             return "ambiguous"
-        if self.new_zone_mm > 0 and y >= h:
-            soft = Y >= h
-            if not soft.any() or np.sqrt(((gp.X[soft] - x) ** 2).sum(1)).min() > self.new_zone_mm:
-                return "new soft zone"
         mu, sd = gp.predict(x[None, :])
         mu, sd = float(mu[0]), float(sd[0])
         if (y - h) * (mu - h) < 0 and abs(mu - h) >= self.confident * c and sd <= self.sigma * np.sqrt(gp.k0):
             return "contradicts the map"
         return None
+
+    def _at_an_edge(self, gp: GridGP, x: np.ndarray, h: float) -> bool:
+        """x lies between a soft and a hard reading within ``edge_mm`` (seen from x, at least
+        120° apart): an in-between reading is what an edge gives there."""
+        D = gp.X - x
+        d = np.sqrt((D * D).sum(axis=1))
+        near = (d <= self.edge_mm) & (d > 0)
+        soft = gp.y >= h
+        S, H = D[near & soft], D[near & ~soft]
+        if not len(S) or not len(H):
+            return False
+        S = S / np.linalg.norm(S, axis=1, keepdims=True)
+        H = H / np.linalg.norm(H, axis=1, keepdims=True)
+        return bool((S @ H.T).min() <= -0.5)
 
     def resolve(self, values: list[float], h: float, c: float, plain: bool) -> list[bool] | None:
         """Which readings of one point to use (True), or None: probe again.

@@ -1,0 +1,123 @@
+"""The outlier screen: re-probes are stay moves within every limit, spikes are outvoted,
+the screen is seeded and resumable, and affine maps of the readings change nothing."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rasec_opt import Planner, prf1, run_episode
+from rasec_opt.phantoms import Phantom, Probe, Rect
+from rasec_opt.problem import problem_from_dict
+
+SMALL = {"workspace": {"size_mm": [16, 12], "spacing_mm": 1.0},
+         "phantom": {"regions": [{"shape": "rect", "center_mm": [1, 0], "size_mm": [10, 5], "angle_deg": 8}],
+                     "noise_std": 0.05, "outlier_rate": 0.2, "outlier_kind": "mixed"},
+         "model": {"outliers": "reprobe"}, "robot": {"start_mm": [-6, -4]}}
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(M=st.floats(1.0, 4.0), N=st.sampled_from([1e-6, 0.5, 5.0]), travel=st.floats(0.5, 30.0),
+       seed=st.integers(0, 10_000), solver=st.sampled_from(["grid_exact", "route"]))
+def test_reprobes_are_stay_moves_and_limits_stay_hard(M, N, travel, seed, solver):
+    d = {**SMALL, "constraints": {"max_step_mm": M, "max_base_rotation_deg": N, "total_travel_mm": travel}}
+    p = problem_from_dict(d)
+    r = run_episode(p, solver, seed=seed, n_probes=12)
+    steps = r.planner.steps
+    for a, b in zip(steps, steps[1:]):
+        if b.proposal.get("reprobe"):
+            assert b.point_mm == a.point_mm and b.travel_mm == 0.0 and b.rotation_deg == 0.0
+            assert b.proposal["feasible"]
+    v = r.violations
+    assert v["steps"] == 0 and v["step_mm"] == 0 and v["rotation_deg"] == 0
+    assert r.planner.travel_mm <= travel + 1e-6
+
+
+def test_a_spike_is_reprobed_and_outvoted():
+    pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
+    for x, v in (((0, 0), 0.02), ((8, 0), 0.97), ((-8, 0), 0.01), ((0, 8), 1.02)):
+        pl.tell(x, v)
+    pl.tell((0, -8), 7.5)                       # a spike: 15 half-contrasts off the level
+    prop = pl.ask()
+    assert prop.diagnostics["reprobe"] and prop.point_mm.tolist() == [0.0, -8.0]
+    assert prop.diagnostics["travel_mm"] == 0.0 and prop.feasible
+    pl.tell(prop.point_mm, 0.04)                # the re-probe reads plain: it wins
+    assert pl.left_out.tolist() == [4] and 7.5 not in pl.gp.y.tolist() and pl.gp.n == 5
+    assert not pl.ask().diagnostics.get("reprobe")
+    assert pl.probes[:, 2].tolist() == [0.02, 0.97, 0.01, 1.02, 7.5, 0.04]  # nothing recorded is lost
+
+
+def test_two_agreeing_readings_are_a_real_feature():
+    pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
+    for x, v in (((0, 0), 0.0), ((2, 0), 0.0), ((0, 2), 0.0), ((2, 2), 0.0), ((-2, 0), 0.0)):
+        pl.tell(x, v)
+    pl.tell((1, 1), 1.0)                        # soft where the map says hard
+    assert pl.ask().diagnostics.get("reprobe")
+    pl.tell((1, 1), 0.98)
+    assert pl.left_out.tolist() == [] and pl.gp.n == 7
+
+
+def test_seeded_outliers_and_a_resumed_session_are_identical(tmp_path):
+    p = problem_from_dict(SMALL)
+    a = run_episode(p, "lattice", seed=4, n_probes=25)
+    b = run_episode(p, "lattice", seed=4, n_probes=25)
+    np.testing.assert_array_equal(a.probes, b.probes)
+    pl = Planner(p, "lattice", seed=4, state_path=tmp_path / "s.json")
+    probe = Probe(p.phantom, 0.05, seed=9, outlier_rate=0.2, outlier_kind="mixed")
+    for _ in range(20):
+        q = pl.ask()
+        pl.tell(q.point_mm, probe(q.point_mm))
+    pl.close()
+    again = Planner.load(tmp_path / "s.json", state_path=None)
+    assert again.left_out.tolist() == pl.left_out.tolist()
+    np.testing.assert_array_equal(again.gp.y, pl.gp.y)
+    assert again.ask().point_mm.tolist() == pl.ask().point_mm.tolist()
+
+
+def test_outliers_leave_the_clean_stream_alone():
+    ph = Phantom((Rect((0, 0), (6, 4)),))
+    pts = np.random.default_rng(1).uniform(-5, 5, (200, 2))
+    clean = Probe(ph, 0.05, seed=3)
+    dirty = Probe(ph, 0.05, seed=3, outlier_rate=0.1, outlier_kind="uniform")
+    a = np.array([clean(x) for x in pts])
+    b = np.array([dirty(x) for x in pts])
+    bad = np.array(dirty.outliers)
+    assert 8 <= bad.sum() <= 35 and np.array_equal(a[~bad], b[~bad])
+    assert np.all((b[bad] >= 0) & (b[bad] <= 1))
+
+
+def test_positive_affine_maps_change_nothing_with_the_screen():
+    base = {**SMALL, "model": {"outliers": "reprobe", "level": "adaptive"}}
+    p = problem_from_dict(base)
+    S = p.grid_softness
+    # (an exact 0 is a lost contact in the sensor's own units, so "zero" outliers are left out here)
+    probe = Probe(p.phantom, 0.05, seed=2, outlier_rate=0.2, outlier_kind="uniform", grid_lookup=(p.workspace, S))
+    raw = {}
+    planners = [Planner(p, "lattice", seed=1) for _ in range(2)]
+    for _ in range(25):
+        props = [pl.ask() for pl in planners]
+        np.testing.assert_allclose(props[0].point_mm, props[1].point_mm)
+        key = tuple(props[0].point_mm)
+        v = raw.setdefault((key, planners[0].n), probe(props[0].point_mm))
+        planners[0].tell(props[0].point_mm, v)
+        planners[1].tell(props[1].point_mm, 40.0 + 25.0 * v)
+    assert planners[0].left_out.tolist() == planners[1].left_out.tolist()
+    f = [prf1(pl.region_mask(), p.truth_mask)[2] for pl in planners]
+    assert f[0] == f[1]
+
+
+def test_slow_drift_does_not_hurt():
+    p = problem_from_dict({**SMALL, "model": {"outliers": "reprobe", "level": "adaptive"},
+                           "phantom": {**SMALL["phantom"], "outlier_rate": 0.0}})
+    S = p.grid_softness
+    f = []
+    for drift in (0.0, 0.004):  # 0.1 of the contrast over 25 probes
+        pl = Planner(p, "lattice", seed=1)
+        rng = np.random.default_rng(0)
+        for t in range(25):
+            q = pl.ask()
+            i = p.workspace.nearest_index(q.point_mm)
+            pl.tell(q.point_mm, S[i] + rng.normal(0, 0.05) + drift * t)
+        f.append(prf1(pl.region_mask(), p.truth_mask)[2])
+    assert f[1] >= f[0] - 0.05
