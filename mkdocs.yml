@@ -2,7 +2,7 @@ site_name: rasec-opt
 site_description: Energy-constrained active palpation planning
 docs_dir: docs
 exclude_docs: |
-  hooks.py
+  *.py
 site_dir: site
 strict: true
 theme:
@@ -11,6 +11,7 @@ nav:
   - Home: index.md
   - Results: results.md
   - Solvers: solvers.md
+  - The planner: planner.md
   - Problem and preset files: formats.md
   - JSON outputs: json.md
   - Real sensor readings: sensors.md

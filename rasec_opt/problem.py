@@ -58,7 +58,7 @@ import numpy as np
 
 from .datafiles import data_files, find_data_file, shipped_dir
 from .images import ImageError, ImagePhantom, image_phantom
-from .kernels import Kernel, kernel_from_spec
+from .kernels import Kernel, check_kernel_scale, kernel_from_spec
 from .numerics import nearest_grid_index
 from .phantoms import OUTLIER_KINDS, Phantom, Polygon, Rect, random_rings
 from .robots import PlanarRobot, Robot
@@ -115,6 +115,7 @@ class Workspace:
         return np.column_stack([X.ravel(), Y.ravel()])
 
     def contains(self, points_mm: np.ndarray, tol_mm: float = 1e-9) -> np.ndarray:
+        """Which points (N x 2, mm) lie in the patch (within ``tol_mm``)."""
         P = np.atleast_2d(np.asarray(points_mm, dtype=float))
         hx, hy = self.size_mm[0] / 2.0 + tol_mm, self.size_mm[1] / 2.0 + tol_mm
         return (np.abs(P[:, 0]) <= hx) & (np.abs(P[:, 1]) <= hy)
@@ -170,9 +171,11 @@ class Problem:
     # ---------------------------------------------------------------- derived
     @property
     def grid(self) -> np.ndarray:
+        """Candidate points (N x 2, mm), x fastest (see :class:`Workspace`)."""
         return self.workspace.grid
 
     def kernel(self) -> Kernel:
+        """The GP kernel this problem's ``[model]`` describes."""
         return kernel_from_spec(self.kernel_name, self.kernel_params, where=f"{self.source}: model")
 
     @cached_property
@@ -521,9 +524,13 @@ def _validate(p: Problem) -> None:
     """Cross-field checks shared by files, dicts and overrides."""
     src = p.source
     try:
-        p.kernel()
+        k = p.kernel()
     except ValueError as exc:
         raise ProblemError(str(exc).replace(": model: ", ": model.params.")) from None
+    try:
+        check_kernel_scale(k, p.workspace.spacing_mm, max(p.workspace.size_mm), where=f"{src}: model.params")
+    except ValueError as exc:
+        raise ProblemError(str(exc)) from None
     if p.phantom is not None:
         for i, region in enumerate(p.phantom.regions):
             lo, hi = region.bounds()

@@ -95,6 +95,7 @@ class Solver:
         """
 
     def propose(self, state: StepState) -> Proposal:
+        """The next probe for this step's state (the solver's one job); see :class:`Proposal`."""
         raise NotImplementedError
 
     def options(self) -> dict[str, Any]:
