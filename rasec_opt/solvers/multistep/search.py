@@ -16,6 +16,10 @@ __all__ = ["Search"]
 
 
 # ---------------------------------------------------------------- B&B search
+class _Late(Exception):
+    """The deadline passed long ago while computing bounds for the first plan."""
+
+
 class Search:
     def __init__(self, m: PlanModel, nb: Neighbours, H: int, w: np.ndarray,
                  budget_mm: float | None, budget_deg: float | None, deadline: float | None,
@@ -32,6 +36,9 @@ class Search:
         self.nodes = 0
         self.timed_out = False
         self.open_bound = -math.inf
+        self.greedy = False  # long past the deadline before the first plan: finish it greedily, without bounds
+        # the first plan may overrun the limit by as much again (at least 0.1 s) before it turns greedy
+        self.hard_deadline = None if deadline is None else deadline + max(deadline - time.perf_counter(), 0.1)
         # A_j(x) = max of G0 over the points reachable from x in j feasible steps
         # (neighbour table: disk ∩ wedge), computed lazily where asked for
         self._g0 = m.g0() if (bound and H > 1) else None
@@ -41,6 +48,8 @@ class Search:
         """A_j at grid indices Y (A_0 = G0, A_j = max over feasible neighbours of A_{j−1})."""
         if j == 0:
             return self._g0[Y]
+        if self.best_plan is None and self.hard_deadline is not None and time.perf_counter() > self.hard_deadline:
+            raise _Late
         arr = self._A.get(j)
         if arr is None:
             arr = self._A[j] = np.full(len(self._g0), np.nan)
@@ -124,7 +133,14 @@ class Search:
         if len(Y) == 0:
             return
         tot = val + g
-        bnd = tot + self.rest(k + 1, Y)
+        if self.greedy:
+            bnd = tot.copy()
+        else:
+            try:
+                bnd = tot + self.rest(k + 1, Y)
+            except _Late:  # the bounds cost more than the time left: one greedy plan, gap unknown
+                self.greedy = self.timed_out = True
+                bnd = tot.copy()
         order = np.lexsort((Y, -bnd))
         if k == self.H - 2:
             self._leaf_batches(path, Lf, Y, vy, var, tot, cum_d + d, cum_r + r, bnd, order)
