@@ -51,7 +51,7 @@ def incision_summary(incision: Incision) -> str:
     """The one-line incision recommendation printed by ``run`` and ``estimate``."""
     best = incision.best
     if best is None:
-        return "incision: no soft zone found"
+        return f"incision: none recommended ({incision.reason})"
     return (f"incision: cut at ({best.cut_mm[0]:.1f}, {best.cut_mm[1]:.1f}) mm in zone {best.rank} "
             f"(area {best.area_mm2:.0f} mm², {best.length_mm:.0f} x {best.width_mm:.0f} mm, "
             f"P(soft) {best.cut_confidence:.2f}); {len(incision.zones)} zone(s)")
