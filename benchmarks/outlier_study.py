@@ -15,6 +15,7 @@ outlier handling (the baseline). Prints the machine and the seconds taken.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import sys
@@ -65,37 +66,56 @@ def main() -> None:
     ap.add_argument("--kinds", nargs="*", default=["mixed"])
     ap.add_argument("--robust", nargs="*", default=["default"], help="planner outliers option(s)")
     ap.add_argument("--noise", type=float, default=0.05)
+    ap.add_argument("--log", default=None, metavar="PATH",
+                    help="append each finished episode as a JSON line (the table can be rebuilt from it)")
+    ap.add_argument("--table", default=None, metavar="PATH", help="only print the table of a --log file")
     a = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
           f"python {platform.python_version()}, numpy {np.__version__}")
     eps = [("random_rings", a.offset + i, i) for i in range(a.layouts)]
     eps += [(n, None, s) for n in FIXED for s in range(a.trials)]
     jobs = []
-    for solver in a.solvers:
-        for robust in a.robust:
-            for rate in a.rates:
-                for kind in (a.kinds if rate > 0 else [a.kinds[0]]):
-                    for name, layout, seed in eps:
+    for name, layout, seed in eps:  # episode by episode, so a partial run has complete pairs
+        for solver in a.solvers:
+            for robust in a.robust:
+                for rate in a.rates:
+                    for kind in (a.kinds if rate > 0 else [a.kinds[0]]):
                         jobs.append((name, layout, seed, solver, rate, kind, robust, a.noise))
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(a.jobs) as ex:
-        out = list(ex.map(_episode, jobs, chunksize=4))
-    res = {k: (f, n) for k, f, n in out}
+    if a.table:
+        with open(a.table) as fh:
+            out = [(tuple(r["job"]), r["f1"], r["reprobes"]) for r in map(json.loads, fh)]
+    else:
+        out = []
+        with ProcessPoolExecutor(a.jobs) as ex:
+            for k, f, n in ex.map(_episode, jobs, chunksize=1):
+                out.append((k, f, n))
+                if a.log:
+                    with open(a.log, "a") as fh:
+                        fh.write(json.dumps({"job": list(k), "f1": f, "reprobes": n}) + "\n")
+    res = {tuple(k): (f, n) for k, f, n in out}
+    done = [j for j in jobs if j in res]
+    if len(done) < len(jobs):
+        print(f"(partial: {len(done)} of {len(jobs)} episodes; cells average the episodes done in both)")
     print(f"\n{len(eps)} episodes per cell: {a.layouts} random layouts (offset {a.offset}) + "
           f"{a.trials} seeds x {', '.join(FIXED)}; noise σ = {a.noise}, 60 probes\n")
-    print("| solver | outliers | rate | kind | F1 | Δ vs clean | worst Δ | re-probes |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| solver | outliers | rate | kind | F1 | Δ vs clean | worst Δ | re-probes | episodes |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for solver in a.solvers:
         for robust in a.robust:
-            clean = np.array([res[(n, l, s, solver, 0.0, a.kinds[0], robust, a.noise)][0] for n, l, s in eps])
             for rate in a.rates:
                 for kind in (a.kinds if rate > 0 else [a.kinds[0]]):
-                    v = [res[(n, l, s, solver, rate, kind, robust, a.noise)] for n, l, s in eps]
-                    f = np.array([x[0] for x in v])
-                    rp = np.mean([x[1] for x in v])
+                    pairs = [((n, l, s, solver, 0.0, a.kinds[0], robust, a.noise),
+                              (n, l, s, solver, rate, kind, robust, a.noise)) for n, l, s in eps]
+                    pairs = [(c, k) for c, k in pairs if c in res and k in res]
+                    if not pairs:
+                        continue
+                    clean = np.array([res[c][0] for c, _ in pairs])
+                    f = np.array([res[k][0] for _, k in pairs])
+                    rp = np.mean([res[k][1] for _, k in pairs])
                     d = f - clean
                     print(f"| {solver} | {robust} | {rate:.2f} | {kind if rate else '-'} | {f.mean():.3f} | "
-                          f"{d.mean():+.3f} | {d.min():+.3f} | {rp:.1f} |")
+                          f"{d.mean():+.3f} | {d.min():+.3f} | {rp:.1f} | {len(pairs)} |")
     print(f"\n{time.perf_counter() - t0:.0f} s with {a.jobs} workers")
 
 

@@ -27,6 +27,9 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     from .robots import PlanarRobot, Robot
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
     from .presets import Preset, PresetError, load_preset
+    from .images import ImagePhantom
+    from .readings import Readings, ReadingsError, read_readings
+    from .screen import Screen
 
 __version__ = "0.1.0"
 
@@ -36,6 +39,7 @@ _WHERE: dict[str, str] = {
     "Estimate": "planner",
     "GPNumericalError": "gp",
     "GridGP": "gp",
+    "ImagePhantom": "images",
     "Incision": "incision",
     "Kernel": "kernels",
     "OU": "kernels",
@@ -50,10 +54,13 @@ _WHERE: dict[str, str] = {
     "Problem": "problem",
     "ProblemError": "problem",
     "Proposal": "solvers",
+    "Readings": "readings",
+    "ReadingsError": "readings",
     "Rect": "phantoms",
     "Robot": "robots",
     "SE": "kernels",
     "SEOU": "kernels",
+    "Screen": "screen",
     "Solver": "solvers",
     "SolverError": "solvers",
     "TP": "kernels",
@@ -66,6 +73,7 @@ _WHERE: dict[str, str] = {
     "prf1": "metrics",
     "problem_from_dict": "problem",
     "random_rings": "phantoms",
+    "read_readings": "readings",
     "register": "solvers",
     "run_episode": "episode",
     "solver_names": "solvers",
@@ -76,6 +84,7 @@ __all__ = [
     "Estimate",
     "GPNumericalError",
     "GridGP",
+    "ImagePhantom",
     "Incision",
     "Kernel",
     "OU",
@@ -90,10 +99,13 @@ __all__ = [
     "Problem",
     "ProblemError",
     "Proposal",
+    "Readings",
+    "ReadingsError",
     "Rect",
     "Robot",
     "SE",
     "SEOU",
+    "Screen",
     "Solver",
     "SolverError",
     "TP",
@@ -106,6 +118,7 @@ __all__ = [
     "prf1",
     "problem_from_dict",
     "random_rings",
+    "read_readings",
     "register",
     "run_episode",
     "solver_names",
