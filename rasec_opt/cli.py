@@ -326,10 +326,17 @@ def _cmd_plot(args) -> int:
             rows = json.loads(src.read_text(encoding="utf-8"))
         except (ValueError, RecursionError) as exc:
             raise UsageError(f"--results: {src}: not a JSON file: {' '.join(str(exc).split())}") from None
+        if isinstance(rows, dict) and isinstance(rows.get("pareto"), list):  # reproduce --json
+            rows = rows["pareto"]
         if not (isinstance(rows, list) and rows and all(isinstance(r, dict) for r in rows)):
             raise UsageError(f"--results: {src}: expected the results.json of `rasec-opt bench` (a list of rows)")
+        if args.problem and args.problem not in {r.get("problem") for r in rows}:
+            raise UsageError(f"plot pareto: {args.problem!r} is not a problem in {src}")
         try:
-            written = list(plot_pareto(rows, out / "pareto") or [])
+            if args.problem:
+                written = plot_pareto(rows, out / f"pareto_{args.problem}", problems=[args.problem])
+            else:
+                written = plot_pareto(rows, out / "pareto")
         except (KeyError, TypeError, ValueError) as exc:
             raise UsageError(f"--results: {src}: not bench results (a row lacks or mangles {exc})") from None
     for p in written:
