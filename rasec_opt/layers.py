@@ -21,6 +21,7 @@ _HERE = Path(__file__).resolve().parent
 LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("foundations", {
         "layers": "this table: the layer order every import follows",
+        "config": "the validated config layer of problem files and presets: find, parse, check keys and values",
         "datafiles": "where problem files and presets are found (user folders, RASEC_OPT_PATH, package data)",
         "numerics": "shared helpers: squared distances, min-max normalisation, nearest grid index, BLAS threads",
         "stats": "summary statistics of seeded trials: mean ± std (ddof = 1), paired differences ± SE",
@@ -33,7 +34,8 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "images": "image phantoms: a softness image (PNG / .npy) resampled onto the grid",
     }),
     ("problem, GP", {
-        "problem": "`Problem` and the validated TOML loader for `problems/*.toml`",
+        "problem_model": "`Problem` and `Workspace`: the problem as validated data (cross-field checks)",
+        "problem": "problem files: the validated TOML loader for `problems/*.toml` and dicts",
         "gp": "`GridGP`: the posterior over the candidate grid, one Cholesky row per probe",
         "casadi_gp": "the GP posterior as CasADi expressions (padded parameters)",
         "screen": "outlier screening of readings: re-probe suspects, leave out lone contradicted readings",

@@ -32,12 +32,12 @@ solver that is not registered or an option the solver does not take raises
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .datafiles import data_files, find_data_file, shipped_dir
+from . import config
+from .datafiles import data_files, shipped_dir
 from .kernels import kernel_from_spec
 from .problem import BUDGET_KEYS, Problem, ProblemError
 from .solvers import SolverError, make_solver, solver_names
@@ -125,22 +125,11 @@ def preset_paths(directory: Path | None = None) -> list[Path]:
     return data_files("solvers", directory)
 
 
-def resolve_preset_path(name_or_path: str | Path) -> Path:
-    # only a .toml path counts as a path: a bare name is looked up in the preset folders
-    path = find_data_file(name_or_path, "solvers", as_path=Path(name_or_path).suffix == ".toml")
-    if path is None:
-        known = ", ".join(q.stem for q in preset_paths())
-        raise PresetError(f"{name_or_path}: no such solver preset (known presets: {known})")
-    return path
-
-
 def load_preset(name_or_path: str | Path) -> Preset:
     """Load and validate ``solvers/NAME.toml`` (by name or path)."""
-    path = resolve_preset_path(name_or_path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise PresetError(f"{path}: not valid TOML: {exc}") from None
+    # only a .toml path counts as a path: a bare name is looked up in the preset folders
+    path, data = config.read_toml(name_or_path, "solvers", "solver preset", "presets", PresetError,
+                                  as_path=Path(name_or_path).suffix == ".toml")
     return preset_from_dict(data, name=path.stem, source=str(path))
 
 
@@ -157,15 +146,9 @@ def default_presets(include_slow: bool = False, directory: Path | None = None) -
     return [p for p in out if include_slow or not p.slow]
 
 
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
 def preset_from_dict(data: dict, name: str = "preset", source: str = "<dict>") -> Preset:
     """Build a :class:`Preset` from a parsed TOML dictionary, validating every key."""
-    unknown = sorted(set(data) - _TOP)
-    if unknown:
-        raise PresetError(f"{source}: unknown key {unknown[0]!r}; expected some of {sorted(_TOP)}")
+    config.check_keys(data, _TOP, source, PresetError)
     solver = data.get("solver")
     if solver is None:
         raise PresetError(f"{source}: solver: missing (required: one of {solver_names()})")
@@ -200,11 +183,11 @@ def preset_from_dict(data: dict, name: str = "preset", source: str = "<dict>") -
     if unknown:
         raise PresetError(f"{source}: problem.{unknown[0]}: unknown key; expected some of {sorted(_PROBLEM)}")
     for key in ("max_step_mm", "max_base_rotation_deg", *BUDGET_KEYS):
-        if key in prob and not (_is_number(prob[key]) and prob[key] > 0):
+        if key in prob and not (config.is_number(prob[key]) and prob[key] > 0):
             raise PresetError(f"{source}: problem.{key}: expected a positive number, got {prob[key]!r}")
     if "robot" in prob and prob["robot"] not in ("planar", "ur5"):
         raise PresetError(f"{source}: problem.robot: expected 'planar' or 'ur5', got {prob['robot']!r}")
-    if "prior_mean" in prob and not (prob["prior_mean"] == "level" or (_is_number(prob["prior_mean"])
+    if "prior_mean" in prob and not (prob["prior_mean"] == "level" or (config.is_number(prob["prior_mean"])
                                                                      and math.isfinite(prob["prior_mean"]))):
         raise PresetError(f"{source}: problem.prior_mean: expected 'level' or a number, got {prob['prior_mean']!r}")
     if "kernel_params" in prob and not isinstance(prob["kernel_params"], dict):

@@ -184,11 +184,9 @@ class Bands(Edge):
     def values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:
         """Edge's values, with exploration first while an empty circle exceeds ``explore_mm``."""
         value, kind = super().values(s)
-        X = s.gp.X
-        if len(X) == 0:
+        if len(s.gp.X) == 0:
             return value, kind
-        sc = np.array([1.0, self.y_scale])
-        d = np.sqrt(sqdist(s.grid * sc, X * sc).min(axis=1))
+        d = self.ellipse_gap_mm(s)
         big = d > self.explore_mm
         if big.any():
             value = np.where(big, 1e3 + d, 0.0)
@@ -197,24 +195,39 @@ class Bands(Edge):
         if self.pin_weight > 0:
             _, fits = band_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm,
                                     self.area_weight)
-            y = s.gp.y
-            soft = y >= s.level
-            ds = np.sqrt(sqdist(s.grid, X[soft]).min(axis=1)) if soft.any() else np.full(len(s.grid), 50.0)
-            dh = np.sqrt(sqdist(s.grid, X[~soft]).min(axis=1)) if (~soft).any() else np.full(len(s.grid), 50.0)
-            loc = np.minimum(ds, dh)
-            for f in fits:
-                if f is None:
-                    continue
-                sd = box_sd(s.grid, f[0], f[1])
-                edge = np.abs(sd) <= self.band_mm
-                pin = np.where(edge & (loc > self.done_mm), self.pin_weight * loc, 0.0)
-                kind = np.where(pin > value, 1, kind)
-                value = np.maximum(value, pin)
+            value, kind = self.pin_values(s, fits, value, kind)
         return value, kind
+
+    def ellipse_gap_mm(self, s: StepState) -> np.ndarray:
+        """Distance (mm) from every grid point to the nearest probe, y distances scaled by ``y_scale``."""
+        sc = np.array([1.0, self.y_scale])
+        return np.sqrt(sqdist(s.grid * sc, s.gp.X * sc).min(axis=1))
+
+    def pin_values(self, s: StepState, fits: list, value: np.ndarray, kind: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """``value``, ``kind`` raised at points within ``band_mm`` of a fitted box edge, by
+        ``pin_weight`` x their distance to the nearest probe (while it exceeds ``done_mm``)."""
+        X, N = s.gp.X, len(s.grid)
+        soft = s.gp.y >= s.level
+        ds = np.sqrt(sqdist(s.grid, X[soft]).min(axis=1)) if soft.any() else np.full(N, 50.0)
+        dh = np.sqrt(sqdist(s.grid, X[~soft]).min(axis=1)) if (~soft).any() else np.full(N, 50.0)
+        loc = np.minimum(ds, dh)
+        for f in fits:
+            if f is None:
+                continue
+            edge = np.abs(box_sd(s.grid, f[0], f[1])) <= self.band_mm
+            pin = np.where(edge & (loc > self.done_mm), self.pin_weight * loc, 0.0)
+            kind = np.where(pin > value, 1, kind)
+            value = np.maximum(value, pin)
+        return value, kind
+
+    def _estimate(self, s: StepState):
+        """The region model: (region (N,), fitted boxes)."""
+        return band_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm, self.area_weight)
 
     def estimate(self, s: StepState) -> np.ndarray | None:
         try:
-            region, _ = band_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm, self.area_weight)
+            region, _ = self._estimate(s)
         except (ValueError, np.linalg.LinAlgError):  # a degenerate fit: the GP mean is the fallback
             return None
         h = s.level

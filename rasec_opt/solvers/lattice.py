@@ -236,22 +236,11 @@ class Lattice(Bands):
                 value = np.where(deep, base, value)
                 kind = np.where(deep, 0, kind)
         if self.explore_mm < 50.0:           # bands' ellipse exploration (off by default)
-            sc = np.array([1.0, self.y_scale])
-            d = np.sqrt(sqdist(s.grid * sc, X * sc).min(axis=1))
+            d = self.ellipse_gap_mm(s)
             if (d > self.explore_mm).any():
                 return np.where(d > self.explore_mm, 1e3 + d, 0.0), np.zeros(N, dtype=int)
         if self.pin_weight > 0 and fits:     # bands' pinning of the fitted box edges
-            soft = s.gp.y >= s.level
-            ds = np.sqrt(sqdist(s.grid, X[soft]).min(axis=1)) if soft.any() else np.full(N, 50.0)
-            dh = np.sqrt(sqdist(s.grid, X[~soft]).min(axis=1)) if (~soft).any() else np.full(N, 50.0)
-            loc = np.minimum(ds, dh)
-            for f in fits:
-                if f is None:
-                    continue
-                edge = np.abs(box_sd(s.grid, f[0], f[1])) <= self.band_mm
-                pin = np.where(edge & (loc > self.done_mm), self.pin_weight * loc, 0.0)
-                kind = np.where(pin > value, 1, kind)
-                value = np.maximum(value, pin)
+            value, kind = self.pin_values(s, fits, value, kind)
         if fits and self.split_width_mm > 0 and len(X):
             dn = np.sqrt(sqdist(s.grid, X).min(axis=1))
             for f in fits:
@@ -269,11 +258,3 @@ class Lattice(Bands):
         return lattice_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm,
                                 self.area_weight, max_angle_deg=self.angle_prior_deg, merge_mm=self.merge_mm,
                                 split=self.split)
-
-    def estimate(self, s: StepState) -> np.ndarray | None:
-        try:
-            region, _ = self._estimate(s)
-        except (ValueError, np.linalg.LinAlgError):  # a degenerate fit: the GP mean is the fallback
-            return None
-        h = s.level
-        return np.where(region, np.maximum(s.mu, h), np.minimum(s.mu, h - 1e-6))

@@ -1,0 +1,109 @@
+"""The validated config layer shared by problem files and solver presets.
+
+Both are TOML files found by name (:mod:`rasec_opt.datafiles`) or path, and
+every key is checked with one-line errors that name the file and the key:
+:func:`read_toml` finds and parses a file, :func:`check_keys`,
+:func:`number`, :func:`pair` and :func:`triple` check values. Each takes the
+error class of its caller (``ProblemError``, ``PresetError``).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from .datafiles import data_files, find_data_file
+
+__all__ = ["ConfigError", "check_keys", "find_or_raise", "is_number", "number", "pair", "read_toml", "triple"]
+
+
+class ConfigError(ValueError):
+    """A bad config file or value (callers pass their own subclass of ValueError)."""
+
+
+def read_toml(name_or_path: str | Path, folder: str, what: str, plural: str, error: type[Exception] = ConfigError,
+              as_path: bool = True) -> tuple[Path, dict[str, Any]]:
+    """Find ``name_or_path`` (a name in the ``folder`` data folders, or a path) and parse it.
+
+    An unknown name lists the known ones; invalid TOML names the file.
+    """
+    path = find_or_raise(name_or_path, folder, what, plural, error, as_path)
+    try:
+        return path, tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML: {exc}") from None
+
+
+def find_or_raise(name_or_path: str | Path, folder: str, what: str, plural: str,
+                  error: type[Exception] = ConfigError, as_path: bool = True) -> Path:
+    """The file for a name or path; ``error`` listing the known names if there is none."""
+    path = find_data_file(name_or_path, folder, as_path=as_path)
+    if path is None:
+        known = ", ".join(q.stem for q in data_files(folder))
+        raise error(f"{name_or_path}: no such {what} (known {plural}: {known})")
+    return path
+
+
+def is_number(v: Any) -> bool:
+    """A finite int or float (not a bool)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def check_keys(d: Any, allowed: set[str], where: str, error: type[Exception] = ConfigError) -> None:
+    """``d`` is a table with only ``allowed`` keys, else ``error`` naming ``where`` and the first unknown key."""
+    if not isinstance(d, dict):
+        raise error(f"{where}: expected a table, got {type(d).__name__}")
+    unknown = sorted(set(d) - allowed)
+    if unknown:
+        raise error(f"{where}: unknown key {unknown[0]!r}; expected one of {sorted(allowed)}")
+
+
+def number(d: dict, key: str, where: str, default=None, positive=False, nonneg=False, integer=False,
+           error: type[Exception] = ConfigError):
+    """``d[key]`` as a finite number (or ``default`` when absent; required when ``default`` is None)."""
+    if key not in d:
+        if default is None:
+            raise error(f"{where}.{key}: missing (required)")
+        return default
+    v = d[key]
+    ok = isinstance(v, int) if integer else isinstance(v, (int, float))
+    if isinstance(v, bool) or not ok or not math.isfinite(v):
+        kind = "an integer" if integer else "a finite number"
+        raise error(f"{where}.{key}: expected {kind}, got {v!r}")
+    if positive and not v > 0:
+        raise error(f"{where}.{key}: expected a positive number, got {v!r}")
+    if nonneg and not v >= 0:
+        raise error(f"{where}.{key}: expected a number >= 0, got {v!r}")
+    return v
+
+
+def pair(d: dict, key: str, where: str, default=None, positive=False,
+         error: type[Exception] = ConfigError) -> tuple[float, ...]:
+    """``d[key]`` as [x, y] (two finite numbers; positive sizes when asked)."""
+    if key not in d:
+        if default is None:
+            raise error(f"{where}.{key}: missing (required)")
+        return tuple(default)
+    v = d[key]
+    if (
+        not isinstance(v, list)
+        or len(v) != 2
+        or not all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in v)
+    ):
+        raise error(f"{where}.{key}: expected [x, y] (two finite numbers), got {v!r}")
+    if positive and not all(a > 0 for a in v):
+        raise error(f"{where}.{key}: expected positive sizes, got {v!r}")
+    return tuple(float(a) for a in v)
+
+
+def triple(d: dict, key: str, where: str, error: type[Exception] = ConfigError) -> tuple[float, float, float] | None:
+    """``d[key]`` as [x, y, z] in metres, or None when absent."""
+    v = d.get(key)
+    if v is None:
+        return None
+    if (not isinstance(v, list) or len(v) != 3
+            or not all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in v)):
+        raise error(f"{where}.{key}: expected [x, y, z] in metres (three finite numbers), got {v!r}")
+    return tuple(float(a) for a in v)
