@@ -31,9 +31,11 @@ def read_toml(name_or_path: str | Path, folder: str, what: str, plural: str, err
     """
     path = find_or_raise(name_or_path, folder, what, plural, error, as_path)
     try:
-        return path, tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{path}: not valid TOML: {exc}") from None
+        return path, tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: not valid TOML: {' '.join(str(exc).split())}") from None
+    except RecursionError:
+        raise error(f"{path}: not valid TOML: nested too deeply") from None
 
 
 def find_or_raise(name_or_path: str | Path, folder: str, what: str, plural: str,

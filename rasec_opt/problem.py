@@ -44,13 +44,14 @@ Every key is checked: an unknown key, a wrong type or a value out of range
 raises :class:`ProblemError` naming the file and the key.
 """
 
-
 from __future__ import annotations
 
 import functools
 import math
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from . import config
 from .datafiles import data_files, find_data_file, shipped_dir
@@ -59,22 +60,27 @@ from .phantoms import Phantom, Polygon, Rect, random_rings
 from .problem_model import (
     BUDGET_KEYS,
     MAX_GRID_POINTS,
+    MAX_PROBES,
+    NAME_RE,
     SOFT_WHEN,
     Problem,
     ProblemError,
     Workspace,
     check_budget,
+    clean_name,
     validate_problem,
 )
 
 __all__ = [
     "BUDGET_KEYS",
+    "MAX_PROBES",
     "PROBLEMS_DIR",
     "SOFT_WHEN",
     "Problem",
     "ProblemError",
     "Workspace",
     "check_budget",
+    "clean_name",
     "load_problem",
     "problem_from_dict",
     "problem_paths",
@@ -113,7 +119,7 @@ def resolve_problem_path(name_or_path: str | Path) -> Path:
 def load_problem(name_or_path: str | Path) -> Problem:
     """Load and validate a problem file by path or by name (``problems/NAME.toml``)."""
     path, data = config.read_toml(name_or_path, "problems", "problem file", "problems", ProblemError)
-    return problem_from_dict(data, source=str(path), default_name=path.stem)
+    return problem_from_dict(data, source=str(path), default_name=clean_name(path.stem))
 
 
 _TOP = {"name", "description", "n_probes", "workspace", "phantom", "model", "robot", "constraints"}
@@ -143,6 +149,10 @@ def _region(d: dict, where: str) -> Polygon:
         if not isinstance(v, list) or len(v) < 3:
             raise ProblemError(f"{where}.vertices_mm: expected a list of >= 3 [x, y] points")
         pts = tuple(_pair({"p": p}, "p", f"{where}.vertices_mm[{i}]") for i, p in enumerate(v))
+        V = np.asarray(pts, dtype=float)
+        area = 0.5 * abs(float(np.dot(V[:, 0], np.roll(V[:, 1], -1)) - np.dot(V[:, 1], np.roll(V[:, 0], -1))))
+        if not area > 1e-9:
+            raise ProblemError(f"{where}.vertices_mm: the polygon has zero area; expected >= 3 points not on one line")
         return Polygon(pts)
     raise ProblemError(f"{where}.shape: expected 'rect' or 'polygon', got {shape!r}")
 
@@ -159,6 +169,11 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
         _pair(ws_d, "size_mm", W, default=(50.0, 50.0), positive=True),
         float(_num(ws_d, "spacing_mm", W, default=1.0, positive=True)),
     )
+    for side, size in zip("xy", ws.size_mm):
+        cells = size / ws.spacing_mm
+        if abs(cells - round(cells)) > 1e-9 * max(1.0, cells):
+            raise ProblemError(f"{W}.spacing_mm: {ws.spacing_mm:g} mm does not divide size_mm ({side}: {size:g} mm, "
+                               f"{cells:.4g} cells); expected a spacing that divides both sides")
     n_grid = math.prod(math.floor(s / ws.spacing_mm + 0.5) + 1 for s in ws.size_mm)
     if n_grid > MAX_GRID_POINTS:
         raise ProblemError(f"{W}: size_mm / spacing_mm gives {n_grid:.3g} grid points; expected at most "
@@ -248,10 +263,14 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
     c = data.get("constraints", {})
     C = f"{source}: constraints"
     n_probes = data.get("n_probes", 60)
-    if isinstance(n_probes, bool) or not isinstance(n_probes, int) or n_probes < 1:
-        raise ProblemError(f"{source}: n_probes: expected a positive integer, got {n_probes!r}")
+    if isinstance(n_probes, bool) or not isinstance(n_probes, int) or not 1 <= n_probes <= MAX_PROBES:
+        raise ProblemError(f"{source}: n_probes: expected an integer in 1..{MAX_PROBES}, got {n_probes!r}")
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not NAME_RE.fullmatch(name):
+        raise ProblemError(f"{source}: name: expected a plain name (letters, digits, '_', '-', '.'; "
+                           f"at most 64, not starting with '.' or '-'), got {name!r}")
     prob = Problem(
-        name=str(data.get("name", default_name)),
+        name=name,
         workspace=ws,
         phantom=phantom,
         noise_std=noise_std,

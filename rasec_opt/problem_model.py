@@ -9,6 +9,7 @@ building one (a file, a dict, :meth:`Problem.with_overrides`) ends in
 from __future__ import annotations
 
 import math
+import re
 import numbers
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
@@ -21,10 +22,23 @@ from .numerics import nearest_grid_index
 from .phantoms import OUTLIER_KINDS, Phantom, random_rings
 from .robots import PlanarRobot, Robot
 
-__all__ = ["BUDGET_KEYS", "MAX_GRID_POINTS", "SOFT_WHEN", "Problem", "ProblemError", "Workspace", "check_budget",
+__all__ = ["BUDGET_KEYS", "MAX_GRID_POINTS", "MAX_PROBES", "NAME_RE", "SOFT_WHEN", "clean_name", "Problem", "ProblemError", "Workspace", "check_budget",
            "validate_problem"]
 
 MAX_GRID_POINTS = 1_000_000
+#: Most probes of one episode (the GP holds one row of the grid per probe).
+MAX_PROBES = 10_000
+#: A problem's ``name``: it becomes part of output file names, so a plain slug.
+NAME_RE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.\-]{0,63}")
+
+
+def clean_name(text: str) -> str:
+    """``text`` as a plain name (:data:`NAME_RE`): other characters become ``_``; never empty."""
+    out = re.sub(r"[^A-Za-z0-9_.\-]", "_", str(text))[:64]
+    out = out.lstrip(".-") or "problem"
+    return out if NAME_RE.fullmatch(out) else "problem"
+
+
 #: the sensor's polarity: soft tissue reads "high" (a softness sensor) or "low" (a hardness sensor)
 SOFT_WHEN = ("high", "low")
 
@@ -129,8 +143,13 @@ class Problem:
         if self.robot_model == "planar":
             return PlanarRobot(tuple(self.base_mm))
         if self.robot_model == "ur5":
-            return _ur5(self.workspace.size_mm, self.workspace.spacing_mm,
-                        self.tissue_center_m, self.tcp_offset_m)
+            try:
+                return _ur5(self.workspace.size_mm, self.workspace.spacing_mm,
+                            self.tissue_center_m, self.tcp_offset_m)
+            except ValueError as exc:  # e.g. a tissue centre out of reach: one line, naming the key
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                raise ProblemError(f"{self.source}: robot.tissue_center_m: the UR5 cannot reach the patch: "
+                                   f"{first}") from None
         raise ProblemError(f"{self.source}: robot.model: expected 'planar' or 'ur5', got {self.robot_model!r}")
 
     @cached_property
@@ -246,8 +265,8 @@ def validate_problem(p: Problem) -> None:
         check_budget(getattr(p, key), f"{src}: constraints.{key}")
     if p.robot_model not in ("planar", "ur5"):
         raise ProblemError(f"{src}: robot.model: expected 'planar' or 'ur5', got {p.robot_model!r}")
-    if p.n_probes < 1:
-        raise ProblemError(f"{src}: n_probes: expected a positive integer, got {p.n_probes}")
+    if isinstance(p.n_probes, bool) or not isinstance(p.n_probes, int) or not 1 <= p.n_probes <= MAX_PROBES:
+        raise ProblemError(f"{src}: n_probes: expected an integer in 1..{MAX_PROBES}, got {p.n_probes!r}")
     if not 0.0 <= p.outlier_rate < 1.0:
         raise ProblemError(f"{src}: phantom.outlier_rate: expected a number in [0, 1), got {p.outlier_rate}")
     if p.outlier_kind not in OUTLIER_KINDS:

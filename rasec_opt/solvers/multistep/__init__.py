@@ -41,7 +41,8 @@ with A_j(x) the largest G0 over the unprobed points reachable from x in j
 feasible steps (the neighbour table: disk ∩ wedge; computed lazily). The
 last two levels are evaluated in vectorised batches. Ties: the larger
 objective wins, then the lexicographically smallest tuple of grid indices.
-Under ``time_limit_ms`` the search is anytime (the first, greedy-by-bound
+Under ``time_limit_ms`` (default 1000 ms per step, so a long horizon never runs
+unbounded; None lifts it) the search is anytime (the first, greedy-by-bound
 descent always completes, so there is always a plan): it returns its best plan and
 ``bound_gap`` = (largest bound of any unexplored node) − (best objective).
 
