@@ -22,6 +22,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("foundations", {
         "layers": "this table: the layer order every import follows",
         "config": "the validated config layer of problem files and presets: find, parse, check keys and values",
+        "paper": "the numbers the RASEC paper reports (Tables II, III, Fig. 4)",
         "datafiles": "where problem files and presets are found (user folders, RASEC_OPT_PATH, package data)",
         "numerics": "shared helpers: squared distances, min-max normalisation, nearest grid index, BLAS threads",
         "stats": "summary statistics of seeded trials: mean ± std (ddof = 1), paired differences ± SE",

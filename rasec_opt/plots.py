@@ -24,6 +24,7 @@ __all__ = [
     "plot_joints",
     "plot_kernels",
     "plot_map",
+    "pareto_figure",
     "plot_pareto",
     "plot_maps",
     "save_figure",
@@ -41,11 +42,13 @@ def save_figure(fig, path: str | Path) -> list[Path]:
     return outs
 
 
-def draw_map(ax, result: EpisodeResult, title: str | None = None) -> None:
+def draw_map(ax, result: EpisodeResult, title: str | None = None, legend: bool = True) -> None:
     """Estimated map in the sensor's units, true boundaries, probe path and recommended cut.
 
     The colour scale follows the sensor's polarity: soft tissue is bright
-    either way, and the legend says "softness" or "hardness".
+    either way, and the colour bar says "softness" or "hardness". With
+    ``legend`` the key sits below the map (not over it); :func:`plot_maps`
+    draws one key for all panels instead.
     """
     planner = result.planner
     ws = planner.problem.workspace
@@ -56,6 +59,7 @@ def draw_map(ax, result: EpisodeResult, title: str | None = None) -> None:
     im = ax.imshow(est.image(), origin="lower", extent=extent, cmap="viridis_r" if hardness else "viridis",
                    aspect="equal")
     ax.contour(xs, ys, est.image(), levels=[est.level], colors="w", linewidths=1.0, linestyles="--")
+    ax.plot([], [], color="0.45", ls="--", lw=1.0, label="estimated boundary (μ = h, white dashed)")
     ph = planner.problem.phantom
     if ph is not None and not ph.regions:  # an image phantom: the true boundary is its level set
         truth = planner.problem.truth_mask.reshape(ws.shape).astype(float)
@@ -64,31 +68,37 @@ def draw_map(ax, result: EpisodeResult, title: str | None = None) -> None:
         for region in ph.regions:
             v = np.vstack([region.vertices(), region.vertices()[:1]])
             ax.plot(v[:, 0], v[:, 1], color="tab:red", lw=1.2)
+        ax.plot([], [], color="tab:red", lw=1.2, label="true boundary")
     P = result.probes
     ax.plot(P[:, 0], P[:, 1], "-", color="0.85", lw=0.6, alpha=0.8)
-    ax.scatter(P[:, 0], P[:, 1], s=9, c="k", edgecolors="w", linewidths=0.3, zorder=3)
+    ax.scatter(P[:, 0], P[:, 1], s=9, c="k", edgecolors="w", linewidths=0.3, zorder=3, label="probes, in order")
     ax.scatter(P[:1, 0], P[:1, 1], s=30, marker="s", c="tab:orange", zorder=4, label="start")
     best = est.incision.best
     if best is not None:
         x0, x1, y0, y1 = best.extent_mm
         ax.add_patch(plt.Rectangle((x0 - 0.5, y0 - 0.5), x1 - x0 + 1, y1 - y0 + 1, fill=False,
                                    ec="tab:pink", lw=1.5, ls=":"))
-        ax.plot(*best.cut_mm, marker="X", ms=10, color="tab:pink", mec="k", zorder=5,
-                label=f"cut (P={best.cut_confidence:.2f})")
+        ax.plot(*best.cut_mm, marker="X", ms=10, color="tab:pink", mec="k", zorder=5, ls="",
+                label="recommended cut (zone dotted)")
+    ax.set_xlim(extent[0], extent[1])  # a zone's outline may reach past the patch
+    ax.set_ylim(extent[2], extent[3])
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     f = result.final
     quality = f"F1 {f['f1']:.3f}" if math.isfinite(f["f1"]) else f"{len(P)} recorded probes"
-    ax.set_title(title or f"{result.solver} on {result.problem}: {quality}, "
-                 f"{f['travel_mm']:.0f} mm, {f['rotation_deg']:.0f}°", fontsize=8)
-    ax.legend(loc="upper right", fontsize=6, framealpha=0.6)
-    plt.colorbar(im, ax=ax, fraction=0.046, pad=0.04,
-                 label="hardness μ (soft reads low)" if hardness else "softness μ (soft reads high)")
+    cut = f", cut P(soft) {best.cut_confidence:.2f}" if best is not None else ", no cut"
+    ax.set_title((title or f"{result.solver} on {result.problem}: {quality}, "
+                  f"{f['travel_mm']:.0f} mm, {f['rotation_deg']:.0f}°") + cut, fontsize=8.5)
+    if legend:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, fontsize=7, frameon=False)
+    what = "hardness" if hardness else "softness"
+    long = f"estimated {what} μ (sensor units; soft reads {'low' if hardness else 'high'})"
+    plt.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label=long if legend else f"{what} μ (sensor units)")
 
 
 def plot_map(result: EpisodeResult, path: str | Path) -> list[Path]:
     """One episode's hardness map with probes, true boundaries and the cut (paper Fig. 3)."""
-    fig, ax = plt.subplots(figsize=(5, 4.4))
+    fig, ax = plt.subplots(figsize=(5.4, 5.2))
     draw_map(ax, result)
     return save_figure(fig, path)
 
@@ -111,9 +121,12 @@ def plot_maps(results: list[EpisodeResult], path: str | Path, ncols: int = 5,
         f = r.final
         title = titles[i] if titles else (f"{r.solver}: F1 {f['f1']:.3f}, {f['travel_mm']:.0f} mm, "
                                           f"{f['rotation_deg']:.0f}°")
-        draw_map(ax, r, title=title)
-    fig.suptitle(f"{results[0].problem}, seed {results[0].seed}, {len(results[0].f1)} probes", fontsize=10)
-    fig.tight_layout()
+        draw_map(ax, r, title=title, legend=False)
+    fig.suptitle(f"{results[0].problem}, seed {results[0].seed}, {len(results[0].f1)} probes: the estimated map "
+                 "of each solver preset (panel title: F1, total travel, total base rotation)", fontsize=11)
+    handles, names = axes.flat[0].get_legend_handles_labels()
+    fig.tight_layout(rect=(0, 0.04 / nrows, 1, 1 - 0.09 / nrows))
+    fig.legend(handles, names, loc="lower center", ncol=len(names), fontsize=9, frameon=False)
     return save_figure(fig, path)
 
 
@@ -135,28 +148,33 @@ def plot_curves(episodes: list[dict], path: str | Path, title: str | None = None
     if not episodes:
         raise ValueError("plot_curves: no episodes to draw")
     solvers = list(dict.fromkeys(e["solver"] for e in episodes))
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
-    panels = (("f1_curve", "F1"), ("travel_curve_mm", "cumulative travel (mm)"),
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    panels = (("f1_curve", "F1 of the estimated region"), ("travel_curve_mm", "cumulative probe travel (mm)"),
               ("rotation_curve_deg", "cumulative base rotation (deg)"))
-    cmap = plt.get_cmap("tab10" if len(solvers) <= 10 else "tab20")
-    for j, s in enumerate(solvers):
+    styles = _styles(solvers)
+    for s in solvers:
         eps = [e for e in episodes if e["solver"] == s]
+        col, mk = styles[s]
         for ax, (key, _) in zip(axes, panels):
             x, m, lo, hi = _band([e[key] for e in eps])
             if key == "f1_curve":
                 lo, hi = np.clip(lo, 0, 1), np.clip(hi, 0, 1)
-            c = cmap(j % cmap.N)
-            ax.plot(x, m, color=c, lw=1.4, label=s)
-            ax.fill_between(x, lo, hi, color=c, alpha=0.15, lw=0)
+            is_rasec = s == "rasec"
+            ax.plot(x, m, color=col, lw=2.2 if is_rasec else 1.3, marker=mk, ms=4.5, markevery=max(1, len(x) // 6),
+                    label="RASEC" if is_rasec else s, zorder=3 if is_rasec else 2)
+            ax.fill_between(x, lo, hi, color=col, alpha=0.10, lw=0)
     for ax, (_, label) in zip(axes, panels):
-        ax.set_xlabel("iteration (probes)")
+        ax.set_xlabel("probes so far")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[0].set_ylim(0, 1.02)
-    axes[0].legend(fontsize=7, ncol=2, loc="lower right")
+    handles, names = axes[0].get_legend_handles_labels()
     n = len({e["seed"] for e in episodes})
-    fig.suptitle(title or f"{episodes[0]['problem']}: mean over {n} trials, band ±1 std", fontsize=10)
-    fig.tight_layout()
+    fig.suptitle(title or f"{episodes[0]['problem']}: mean over {n} seeded trials per preset, band ±1 std",
+                 fontsize=10)
+    fig.tight_layout(rect=(0, 0, 0.86, 1))
+    fig.legend(handles, names, loc="center left", bbox_to_anchor=(0.86, 0.5), fontsize=8, frameon=False,
+               title="solver preset", title_fontsize=8)
     return save_figure(fig, path)
 
 
@@ -198,9 +216,9 @@ def plot_kernels(path: str | Path, line_points: int = 51, grid_side: int = 10,
             ax.invert_yaxis()
             ax.set_aspect("equal")
             ax.set_title(f"{label}\n{what}", fontsize=8)
-            ax.set_xlabel("point index")
-            ax.set_ylabel("point index")
-            plt.colorbar(cs, ax=ax, fraction=0.046, pad=0.04)
+            ax.set_xlabel(f"point j ({spacing_mm:g} mm apart)" if i == 0 else "grid point j (row-major)")
+            ax.set_ylabel(f"point i ({spacing_mm:g} mm apart)" if i == 0 else "grid point i (row-major)")
+            plt.colorbar(cs, ax=ax, fraction=0.046, pad=0.04, label="covariance k(xᵢ, xⱼ) (softness²)")
     fig.tight_layout()
     return save_figure(fig, path)
 
@@ -248,51 +266,160 @@ def pareto_front(R, cost: str) -> list[dict[str, Any]]:
     return front
 
 
-_STYLE = {
-    "rasec": ("tab:red", "o"),
-    "grid_exact pure": ("tab:blue", "s"),
-    "grid_exact hybrid": ("tab:cyan", "D"),
-    "multistep H=2 pure": ("tab:green", "^"),
-    "multistep H=2 hybrid": ("tab:olive", "v"),
-    "multistep H=3 pure": ("tab:purple", "P"),
-    "multistep H=3 hybrid": ("tab:pink", "X"),
-}
+#: 13 markers against 14 colours: no two of the first 182 forms look alike
+_MARKERS = ("s", "D", "^", "v", "P", "X", "<", ">", "p", "h", "*", "d", "H")
+_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:gray",
+            "tab:olive", "tab:cyan", "navy", "darkgoldenrod", "teal", "indigo", "sienna")
+_COSTS = (("travel_mm", "total probe travel per episode (mm)", "travel"),
+          ("rotation_deg", "total base rotation per episode (deg)", "base rotation"))
 
 
-def plot_pareto(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
-    """Final F1 vs total travel and vs total rotation, one marker/colour per form (PNG + SVG).
+def _pareto_points(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Study rows (``form``, ``f1``, ...) or bench rows (``solver``, ``f1_mean``, ...) as points."""
+    out = []
+    for r in rows:
+        if "f1" in r:
+            out.append({"problem": r["problem"], "form": r.get("form", r.get("solver")), "K": r.get("K"),
+                        "f1": r["f1"], "travel_mm": r["travel_mm"], "rotation_deg": r["rotation_deg"]})
+        else:
+            out.append({"problem": r["problem"], "form": r["solver"], "K": None, "f1": r["f1_mean"],
+                        "travel_mm": r["travel_mm_mean"], "rotation_deg": r["rotation_deg_mean"]})
+    return out
 
-    ``path`` without suffix (or with .png/.svg); returns the files written.
-    """
-    probs = list(dict.fromkeys(r["problem"] for r in rows))
-    fig, axes = plt.subplots(len(probs), 2, figsize=(11, 4.2 * len(probs)), squeeze=False)
-    for i, prob in enumerate(probs):
-        R = [r for r in rows if r["problem"] == prob]
-        for j, (cost, label) in enumerate((("travel_mm", "total travel [mm]"), ("rotation_deg", "total base rotation [deg]"))):
-            ax = axes[i, j]
-            for form in dict.fromkeys(r["form"] for r in R):
-                F = sorted((r for r in R if r["form"] == form), key=lambda r: r[cost])
-                col, mk = _STYLE.get(form, ("k", "."))
-                ax.plot([r[cost] for r in F], [r["f1"] for r in F], marker=mk, color=col, ls="-", lw=0.8,
-                        ms=6, label=form)
-                if form == "rasec":
-                    for r in F:
-                        ax.annotate(f"K={r['K']:g}", (r[cost], r["f1"]), fontsize=7, xytext=(3, 3),
-                                    textcoords="offset points", color=col)
-            ax.set_xlabel(label)
-            ax.set_ylabel("final F1")
-            ax.set_title(f"{prob}: F1 vs {label.split(' [')[0]}")
-            ax.grid(alpha=0.3)
-            if i == 0 and j == 0:
-                ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+
+def _styles(forms: list[str]) -> dict[str, tuple[str, str]]:
+    """A colour and marker per form, RASEC always red circles; stable in the order given."""
+    out, i = {}, 0
+    for f in forms:
+        if f == "rasec":
+            out[f] = ("tab:red", "o")
+        else:
+            out[f] = (_COLOURS[i % len(_COLOURS)], _MARKERS[i % len(_MARKERS)])
+            i += 1
+    return out
+
+
+def _place_labels(ax, items: list[tuple[float, float, str, dict]]) -> None:
+    """Direct labels beside their points: the first free spot among a few offsets (no overlaps kept
+    when avoidable); a far spot gets a thin leader line. ``items``: (x, y, text, text kwargs)."""
+    fig = ax.figure
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    frame = ax.get_window_extent(renderer)
+    taken = []
+    for x, y, _, _ in items:  # the markers themselves
+        px, py = ax.transData.transform((x, y))
+        taken.append((px - 5, py - 5, px + 5, py + 5))
+    offsets = [(7, 3), (7, -11), (-7, 3), (-7, -11), (0, 9), (0, -16), (14, 14), (14, -22), (-14, 14),
+               (-14, -22), (28, 4), (-28, 4), (0, 24), (0, -30), (30, 22), (-30, 22), (30, -30), (-30, -30),
+               (50, 34), (-50, 34), (50, -44), (-50, -44), (64, 0), (-64, 0), (0, 46), (0, -52)]
+
+    def overlap(b):
+        return sum(max(0, min(b[2], t[2]) - max(b[0], t[0])) * max(0, min(b[3], t[3]) - max(b[1], t[1]))
+                   for t in taken)
+
+    for x, y, text, kw in items:
+        best = None
+        for dx, dy in offsets:
+            ha = "left" if dx > 0 else "right" if dx < 0 else "center"
+            t = ax.annotate(text, (x, y), xytext=(dx, dy), textcoords="offset points", ha=ha, va="bottom", **kw)
+            e = t.get_window_extent(renderer)
+            box = (e.x0 - 1, e.y0 - 1, e.x1 + 1, e.y1 + 1)
+            outside = (e.x0 < frame.x0) or (e.x1 > frame.x1) or (e.y0 < frame.y0) or (e.y1 > frame.y1)
+            score = overlap(box) + (1e6 if outside else 0)
+            if best is None or score < best[0]:
+                if best is not None:
+                    best[1].remove()
+                best = (score, t, box, (dx, dy))
+            else:
+                t.remove()
+            if score == 0:
+                break
+        _, t, box, (dx, dy) = best
+        if abs(dx) + abs(dy) > 25:  # far from its point: a thin leader line
+            t.remove()
+            ax.annotate(text, (x, y), xytext=(dx, dy), textcoords="offset points", ha=t.get_ha(), va="bottom",
+                        arrowprops={"arrowstyle": "-", "lw": 0.5, "color": kw.get("color", "0.3"),
+                                    "shrinkA": 0, "shrinkB": 3}, **kw)
+        taken.append(box)
+
+
+def plot_pareto(rows: list[dict[str, Any]], path: str | Path, problems: list[str] | None = None) -> list[Path]:
+    """:func:`pareto_figure` saved as PNG + SVG (``path`` without suffix, or .png/.svg); the files."""
+    fig = pareto_figure(rows, problems)
     p = Path(path)
     base = p.with_suffix("") if p.suffix in (".png", ".svg") else p
+    base.parent.mkdir(parents=True, exist_ok=True)
     files = [base.with_suffix(".png"), base.with_suffix(".svg")]
     for f in files:
-        fig.savefig(f, dpi=130)
+        fig.savefig(f, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return files
+
+
+def pareto_figure(rows: list[dict[str, Any]], problems: list[str] | None = None):
+    """Final F1 against total travel and against total base rotation, one row of panels per problem.
+
+    One point per preset (bench rows) or per setting of each form (the Pareto
+    study's rows, joined by a thin line per form); every preset or form has
+    its own colour and marker and a direct label. The non-dominated front
+    (highest F1 for its cost or less) is the black staircase; RASEC is the red
+    circle; the paper's reported RASEC F1 is the dotted line (the paper gives no
+    absolute travel or rotation). ``problems``: only these (default all).
+    """
+    from .paper import reported_f1
+
+    pts = _pareto_points(rows)
+    probs = [p for p in dict.fromkeys(r["problem"] for r in pts) if problems is None or p in problems]
+    styles = _styles(list(dict.fromkeys(r["form"] for r in pts)))
+    fig, axes = plt.subplots(len(probs), 2, figsize=(13, 5.2 * len(probs)), squeeze=False)
+    for i, prob in enumerate(probs):
+        R = [r for r in pts if r["problem"] == prob]
+        for j, (cost, xlabel, what) in enumerate(_COSTS):
+            ax = axes[i, j]
+            front = pareto_front(R, cost)
+            xs = [r[cost] for r in R]
+            span = max(xs) - min(xs) or 1.0
+            fx = [r[cost] for r in front] + [max(xs) + 0.04 * span]
+            ax.plot(fx, [r["f1"] for r in front] + [front[-1]["f1"]], drawstyle="steps-post", color="k",
+                    lw=1.4, alpha=0.75, zorder=1, label="non-dominated front (no preset has higher F1 for less)")
+            labels = []
+            for form in dict.fromkeys(r["form"] for r in R):
+                F = sorted((r for r in R if r["form"] == form), key=lambda r: r[cost])
+                col, mk = styles[form]
+                is_rasec = form == "rasec"
+                ax.plot([r[cost] for r in F], [r["f1"] for r in F], marker=mk, color=col, ls="-" if len(F) > 1 else "",
+                        lw=0.8, ms=9 if is_rasec else 6.5, mec="k" if is_rasec else col, mew=1.0, alpha=0.9,
+                        zorder=3 if is_rasec else 2, label="RASEC (the paper's method)" if is_rasec else None)
+                last = F[-1]
+                name = "RASEC" if is_rasec else form
+                if is_rasec and len(F) > 1:
+                    for r in F:
+                        if r.get("K") is not None:
+                            labels.append((r[cost], r["f1"], f"K={r['K']:g}", {"fontsize": 7, "color": col}))
+                labels.append((last[cost], last["f1"], name,
+                               {"fontsize": 8, "color": col, "fontweight": "bold" if is_rasec else "normal"}))
+            paper = reported_f1(prob)
+            lo = min(r["f1"] for r in R)
+            hi = max([r["f1"] for r in R] + ([paper] if paper else []))
+            if paper is not None:
+                ax.axhline(paper, color="tab:red", ls=":", lw=1.2, zorder=1,
+                           label="the paper's reported RASEC F1 (its own sample; it reports no travel or rotation)")
+                ax.annotate(f"paper: {paper:.3f}", (0.005, paper), xycoords=("axes fraction", "data"),
+                            xytext=(0, 2), textcoords="offset points", fontsize=7, color="tab:red")
+            ax.set_xlim(min(xs) - 0.08 * span, max(xs) + 0.12 * span)
+            ax.set_ylim(lo - 0.08 * (hi - lo + 1e-3), hi + 0.1 * (hi - lo + 1e-3))
+            ax.set_xlabel(f"{xlabel}  (less is better)")
+            ax.set_ylabel("final F1  (higher is better)")
+            ax.set_title(f"{prob}: F1 against {what}", fontsize=11)
+            ax.grid(alpha=0.3)
+            _place_labels(ax, sorted(labels, key=lambda t: (t[2] != "RASEC", -t[1])))
+    fig.suptitle("Each marker: one solver preset or setting (mean over seeded trials). Up and to the left is better.",
+                 fontsize=10, y=1.0)
+    handles, names = axes[0, 0].get_legend_handles_labels()
+    fig.tight_layout(rect=(0, 0.045 / len(probs), 1, 1))
+    fig.legend(handles, names, loc="lower center", ncol=len(names), fontsize=8, frameon=False)
+    return fig
 
 
 def bench_figures(episodes: list[dict], rows: list[dict[str, Any]], out: str | Path,
@@ -307,12 +434,8 @@ def bench_figures(episodes: list[dict], rows: list[dict[str, Any]], out: str | P
         written += plot_curves(eps, out / f"curves_{_slug(prob)}")
     if maps:
         written += plot_maps(maps, out / f"maps_{_slug(maps[0].problem)}")
-    if rows:
-        # every preset is one point: F1 against total travel and rotation
-        pts = [{"problem": r["problem"], "form": r["solver"], "settings": r["solver"], "K": 0.0,
-                "f1": r["f1_mean"], "travel_mm": r["travel_mm_mean"], "rotation_deg": r["rotation_deg_mean"]}
-               for r in rows]
-        written += list(plot_pareto(pts, out / "pareto") or [])
+    if rows:  # every preset is one point: F1 against total travel and rotation
+        written += plot_pareto(rows, out / "pareto")
     return written
 
 
