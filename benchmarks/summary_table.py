@@ -17,9 +17,11 @@ import argparse
 import json
 import math
 import re
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results" / "bench" / "results.json"
 README = ROOT / "README.md"
 PROBLEM = "paper_two_rings"
@@ -49,6 +51,16 @@ def _fmt(row: dict | None, key: str, digits: int = 3) -> str:
     return f"{row[key]:.{digits}f}"
 
 
+def _robot(preset: str) -> str:
+    """The robot model a preset overrides to ("planar" when it does not, or it is not installed)."""
+    try:
+        from rasec_opt.presets import load_preset
+
+        return load_preset(preset).problem.get("robot", "planar")
+    except Exception:  # a preset file that is gone: the table still prints
+        return "planar"
+
+
 def table(rows: list[dict]) -> str:
     """The Markdown table for bench result rows."""
     cell = {(r["problem"], r["solver"]): r for r in rows}
@@ -68,6 +80,8 @@ def table(rows: list[dict]) -> str:
         f1 = f"{main['f1_mean']:.3f} ± {main['f1_std']:.3f}"
         others = [_fmt(cell.get((q, best)), "f1_mean") for q in ALSO]
         name = f"**{best}**" if best == "rasec" else f"`{best}`"
+        if _robot(best) == "ur5":
+            name += " (UR5)"
         lines.append(f"| {family} | {name} | {f1} | {others[0]} | {others[1]} | {_fmt(main, 'travel_mm_mean', 0)} "
                      f"| {_fmt(main, 'rotation_deg_mean', 1)} | {_fmt(main, 'violations', 1)} |")
     lines.append(PAPER)
