@@ -28,7 +28,8 @@ class MultistepOptions(Eq1Options):
     horizon: int = option(2, "planned probes H (1 is grid_exact)", ge=1)
     variant: str = option("exact", "branch and bound on the grid, or SCP polishing of its plan off the grid",
                           choices=("exact", "scp"))
-    time_limit_ms: float | None = option(None, "anytime limit of the branch and bound (ms; the best plan so far)",
+    time_limit_ms: float | None = option(1000.0, "anytime limit of the branch and bound per step (ms; the best "
+                                         "plan so far, its bound_gap reported; None: unbounded)",
                                          gt=0)
     discount: float = option(1.0, "weight discount^(k−1) of the k-th planned step", gt=0, le=1)
     budget_mm: float | None = option(None, "total travel over the horizon (mm)", ge=0)
@@ -135,6 +136,8 @@ class Multistep(Solver):
         plan_mm = s.grid[plan].copy()
         obj = srch.best_obj
         gap = max(0.0, srch.open_bound - obj) if (srch.timed_out or srch.capped) else 0.0
+        if srch.greedy:
+            gap = math.inf  # reported as None: the greedy finish has no bound
         diag: dict[str, Any] = {"horizon_used": H, "nodes": nodes, "timed_out": srch.timed_out,
                                 "node_capped": srch.capped, "plan_index": plan}
         index: int | None = plan[0]
@@ -147,7 +150,8 @@ class Multistep(Solver):
                 diag["plan_index"] = None
         point = plan_mm[0].copy()
         fallback = diag.pop("fallback", None)
-        diag.update({"plan_mm": plan_mm.tolist(), "plan_objective": float(obj), "bound_gap": float(gap),
+        diag.update({"plan_mm": plan_mm.tolist(), "plan_objective": float(obj),
+                     "bound_gap": None if math.isinf(gap) else float(gap), "greedy_finish": srch.greedy,
                      "time_ms": 1e3 * (time.perf_counter() - t0)})
         return Proposal(point_mm=point, index=index, objective=float(obj), feasible=True, diagnostics=diag,
                         fallback=fallback)
