@@ -66,6 +66,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("bench, studies, plots", {
         "plots": "the figures (kernels, maps, curves, UR5 joints, Pareto, bench figures)",
         "catalog": "the problems and presets available, with descriptions (`rasec-opt problems / presets`)",
+        "bench_report": "the benchmark's table (terminal, Markdown) and the machine it ran on",
         "bench": "the benchmark sweep (serial, processes, Dask) and its tables",
         "studies": "the comparison studies: reproduce (the paper's tables), pareto, quality",
     }),

@@ -67,9 +67,10 @@ import numpy as np
 from ..acquisition import StepState
 from ..casadi_gp import SymbolicGP, size_class
 from ..kernels import CASADI_EPS_MM
-from ..numerics import VectorLayout, minmax_span
+from ..numerics import VectorLayout
 from ..robots import rotation_deg
 from .base import Proposal, Solver, SolverError, register
+from .casadi_nlp import NLP, STEP, norm_constants, objective_at
 from .grid_exact import Eq1Options, GridExact, eq1_objective, feasible_window
 from .kit import SolverContext, option
 
@@ -78,45 +79,6 @@ __all__ = ["CasadiJoint", "norm_constants", "objective_at"]
 #: Tolerances of the numerical acceptance check.
 POS_TOL_MM = 1e-6
 AXIS_TOL = 1e-6
-
-
-def norm_constants(s: StepState) -> list[tuple[float, float]]:
-    """(lo, span) of σ, |μ − h|, distance and rotation over the grid (span 0: constant)."""
-    return [minmax_span(v) for v in (s.sigma, np.abs(s.mu - s.level), s.distance_mm, s.rotation_deg)]
-
-
-def objective_at(
-    consts: list[tuple[float, float]],
-    weights: tuple[float, float, float, float],
-    sigma: float,
-    dev: float,
-    dist_mm: float,
-    rot_deg: float,
-) -> float:
-    """G = w1 n(σ) − w2 n(|μ−h|) − w3 n(d) − w4 n(rot) with the grid's constants
-    (the same value :func:`~rasec_opt.solvers.grid_exact.eq1_objective` gives at a grid point)."""
-    g = 0.0
-    for sign, w, (lo, span), v in zip((1, -1, -1, -1), weights, consts, (sigma, dev, dist_mm, rot_deg)):
-        if w and span:
-            g += sign * w * (v - lo) / span
-    return float(g)
-
-
-class _NLP:
-    """One built IPOPT solver (per size class of n_max) and its parameter layout."""
-
-    def __init__(self, solver, sgp: SymbolicGP, rows: VectorLayout, lbg, ubg):
-        self.solver = solver
-        self.sgp = sgp
-        self.rows = rows
-        self.lbg = np.asarray(lbg, dtype=float)
-        self.ubg = np.asarray(ubg, dtype=float)
-
-
-#: the step parameters of the NLP: the level h, the normalisation (weight / span, minimum)
-#: of the four terms, x_{t-1} (mm), and the rotation reference (joint mode: previous pan in
-#: rad and 0; task mode: x_{t-1} minus the base, mm)
-STEP = VectorLayout(("level", 1), ("norm", 8), ("x_prev_mm", 2), ("ref", 2))
 
 
 @dataclass(frozen=True)
@@ -149,7 +111,7 @@ class CasadiJoint(Solver):
         super().__init__(**options)
         self._grid = GridExact(theta=self.theta, K_d=self.K_d, K_beta=self.K_beta)
         self._context = None
-        self._nlps: dict[tuple[int, str], _NLP] = {}
+        self._nlps: dict[tuple[int, str], NLP] = {}
 
     # ---------------------------------------------------------------- setup
     def reset(self, context: SolverContext, rng: np.random.Generator) -> None:
@@ -194,7 +156,7 @@ class CasadiJoint(Solver):
             self._geometry = ca.Function("geom", [q], [tip_mm, tang, yaw])
         return self._geometry
 
-    def _nlp_for(self, kernel, n_max: int) -> _NLP:
+    def _nlp_for(self, kernel, n_max: int) -> NLP:
         key = (n_max, repr(kernel))
         nlp = self._nlps.get(key)
         if nlp is None:
@@ -202,7 +164,7 @@ class CasadiJoint(Solver):
             self._nlps[key] = nlp
         return nlp
 
-    def _build(self, kernel, n_max: int) -> _NLP:
+    def _build(self, kernel, n_max: int) -> NLP:
         """The NLP in lifted form: x = [q (6) | p (2) | t_dev | t_rot] (joint mode) or
         [p (2) | t_dev | t_rot] (task mode). The GP then depends on two variables
         only (its Hessian block is 2 x 2), and the kinks |μ − h| and |Δβ| are
@@ -262,7 +224,7 @@ class CasadiJoint(Solver):
         opts = {"print_time": False, "error_on_fail": False, "ipopt": ipopt}
         nlp = {"x": x, "p": ca.vertcat(Pg, Ps), "f": -G, "g": g}
         solver = ca.nlpsol(f"casadi_{self._mode}_{n_max}", "ipopt", nlp, opts)
-        return _NLP(solver, sgp, rows, lbg, ubg)
+        return NLP(solver, sgp, rows, lbg, ubg)
 
     # ---------------------------------------------------------------- a step
     def propose(self, s: StepState) -> Proposal:
@@ -435,7 +397,7 @@ class CasadiJoint(Solver):
         return chosen
 
     @staticmethod
-    def _call(nlp: _NLP, x0, P, lbx, ubx, lbg, ubg):
+    def _call(nlp: NLP, x0, P, lbx, ubx, lbg, ubg):
         """One IPOPT solve (a seam for tests that force failures)."""
         return nlp.solver(x0=x0, p=P, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
 

@@ -1,0 +1,92 @@
+"""The benchmark's report: the table (terminal and Markdown) and the machine it ran on."""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["TABLE_HEADER", "format_markdown", "machine_info", "print_table", "table_cells"]
+
+
+def machine_info() -> dict[str, Any]:
+    """Host, CPU, core count, Python and library versions (for results files)."""
+    import scipy
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "host": platform.node(),
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "date": time.strftime("%Y-%m-%d %H:%M:%S %z"),
+    }
+
+
+def _pm(row, key, nd):
+    return f"{row[key + '_mean']:.{nd}f} ± {row[key + '_std']:.{nd}f}"
+
+
+TABLE_HEADER = ("problem", "solver", "precision", "recall", "F1", "travel (mm)", "rotation (deg)",
+                "violations", "step (ms)", "fallbacks")
+
+
+def table_cells(row: dict[str, Any]) -> list[str]:
+    """The printed table's cells for one row (mean ± std over trials)."""
+    return [
+        row["problem"], row["solver"], _pm(row, "precision", 3), _pm(row, "recall", 3), _pm(row, "f1", 3),
+        _pm(row, "travel_mm", 0), _pm(row, "rotation_deg", 1),
+        f"{row['violations']:.1f} ± {row['violations_std']:.1f}",
+        f"{row['step_ms_median']:.2f}", f"{row['fallbacks']:.1f}",
+    ]
+
+
+def format_markdown(rows: Sequence[dict[str, Any]], machine: dict[str, Any] | None = None) -> str:
+    """The table as Markdown (results.md)."""
+    lines = ["| " + " | ".join(TABLE_HEADER) + " |", "|" + "---|" * len(TABLE_HEADER)]
+    for r in rows:
+        lines.append("| " + " | ".join(table_cells(r)) + " |")
+    if rows:
+        T, it = rows[0]["trials"], rows[0]["iterations"]
+        note = (f"\nMean ± std over {T} seeded trials (seeds 0..{T - 1}, paired across solvers), "
+                f"{it} probes; violations = steps per episode over M or N of the preset; "
+                "step = median solver time per probe.")
+        if machine:
+            note += (f" {machine.get('episodes', '?')} episodes in {machine.get('seconds', 0):.1f} s "
+                     f"({machine.get('execution', '')}) on {machine.get('cpu', '?')}, {machine.get('cores', '?')} cores.")
+        lines.append(note)
+    return "\n".join(lines) + "\n"
+
+
+def print_table(rows: Sequence[dict[str, Any]], console=None) -> None:
+    """The table on the terminal (rich)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = console or Console()
+    t = Table(show_lines=False, header_style="bold")
+    for h in TABLE_HEADER:
+        t.add_column(h, justify="left" if h in ("problem", "solver") else "right")
+    prev = None
+    for r in rows:
+        cells = table_cells(r)
+        if prev is not None and r["problem"] != prev:
+            t.add_section()
+        prev = r["problem"]
+        t.add_row(*cells)
+    console.print(t)
