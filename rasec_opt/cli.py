@@ -10,13 +10,10 @@ import argparse
 import contextlib
 import io
 import json
-import math
-import platform
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from .cli_args import int_at_least as _int_at_least
 from .cli_args import output_path as _output_path
@@ -24,360 +21,19 @@ from .cli_args import positive_float as _positive_float
 from .cli_args import positive_int as _positive_int
 from .cli_args import solver_name as _solver_name
 
+from .cli_commands import (
+    UsageError,
+    cmd_bench,
+    cmd_estimate,
+    cmd_list,
+    cmd_plot,
+    cmd_reproduce,
+    cmd_run,
+    cmd_solvers,
+    run_json,
+)
+
 __all__ = ["main", "run_json"]
-
-
-class UsageError(Exception):
-    """A user's mistake: reported in one line, exit code 2."""
-
-
-def _parse_options(items: Sequence[str] | None, solver: str) -> dict[str, Any]:
-    """``-o KEY=VALUE`` items, parsed and checked against the solver's declared options."""
-    from .solvers import SolverError, solver_class
-    from .solvers.kit import OptionError
-
-    out: dict[str, Any] = {}
-    for item in items or []:
-        if "=" not in item:
-            raise UsageError(f"--option: expected KEY=VALUE (e.g. theta=0.3), got {item!r}")
-        k, v = item.split("=", 1)
-        try:
-            out[k.strip()] = solver_class(solver).Options.parse(k.strip(), v)
-        except OptionError as exc:
-            raise SolverError(f"--option: solver {solver}: {exc}", option=exc.option) from None
-    return out
-
-
-def _problem_with_flags(args, preset=None) -> Any:
-    """The problem file, then the preset's overrides, then the explicit flags (the last word wins)."""
-    from .problem import load_problem
-
-    p = load_problem(args.problem)
-    if preset is not None:
-        p = preset.apply(p)
-    changes: dict[str, Any] = {}
-    if getattr(args, "robot", None):
-        changes["robot_model"] = args.robot
-    if getattr(args, "max_step_mm", None) is not None:
-        changes["max_step_mm"] = args.max_step_mm
-    if getattr(args, "max_base_rotation_deg", None) is not None:
-        changes["max_base_rotation_deg"] = args.max_base_rotation_deg
-    for key in ("total_travel_mm", "total_base_rotation_deg"):
-        if getattr(args, key, None) is not None:
-            changes[key] = getattr(args, key)
-    if getattr(args, "probes", None) is not None:
-        changes["n_probes"] = args.probes
-    if getattr(args, "soft_when", None) is not None:
-        changes["soft_when"] = args.soft_when
-    if getattr(args, "outliers", None) is not None:
-        changes["outliers"] = args.outliers
-    return p.with_overrides(**changes) if changes else p
-
-
-def run_json(result, problem) -> dict[str, Any]:
-    """The JSON of ``rasec-opt run`` (schema in the docs' JSON page)."""
-    import numpy as np
-
-    from .episode import episode_region
-
-    planner = result.planner
-    kernel = problem.kernel()
-    steps = planner.steps
-    out: dict[str, Any] = {
-        "problem": problem.name,
-        "solver": result.solver,
-        "solver_options": planner.solver.options(),
-        "seed": result.seed,
-        **{k: v for k, v in result.final.items()},
-        "probes": [[s.point_mm[0], s.point_mm[1], s.value] for s in steps],
-        "f1_curve": [float(v) for v in result.f1],
-        "travel_curve_mm": [float(v) for v in result.travel_mm],
-        "rotation_curve_deg": [float(v) for v in result.rotation_deg],
-        "model": {
-            "kernel": problem.kernel_name,
-            "params": kernel.params(),
-            "noise_std": problem.model_noise_std,
-            "prior_mean": planner.prior_mean,
-            "level": float(result.level),
-            "soft_when": planner.soft_when,
-            "level_mode": problem.level if isinstance(problem.level, str) else "number",
-        },
-        "robot": problem.robot_model,
-        "max_step_mm": problem.max_step_mm if math.isfinite(problem.max_step_mm) else None,
-        "max_base_rotation_deg": problem.max_base_rotation_deg if math.isfinite(problem.max_base_rotation_deg) else None,
-        "total_travel_mm": problem.total_travel_mm if math.isfinite(problem.total_travel_mm) else None,
-        "total_base_rotation_deg": (problem.total_base_rotation_deg
-                                    if math.isfinite(problem.total_base_rotation_deg) else None),
-        "violations": result.violations,
-        "step_ms": [float(v) for v in result.step_ms],
-        "fallbacks": int(np.sum(result.fallback)),
-        "reprobes": sum(1 for s in steps if s.proposal.get("reprobe")),
-        "left_out": [int(i) for i in planner.left_out],
-        "incision": result.estimate.incision.to_dict(),
-        "region": episode_region(result, problem),
-    }
-    if problem.robot_model == "ur5":
-        robot = problem.robot
-        out["joints_deg"] = [s.joints_deg for s in steps]
-        out["tissue_frame"] = np.asarray(robot.tissue_frame).tolist()
-        out["tcp_offset_m"] = [float(a) for a in robot.tcp_offset_m]
-    return out
-
-
-def _cmd_run(args) -> int:
-    import numpy as np
-
-    from .episode import run_episode
-    from .plots import plot_map
-
-    preset = None
-    if args.preset is not None:
-        if args.solver is not None:
-            raise UsageError(f"--solver, --preset: give one of them, got --solver {args.solver} and --preset {args.preset}")
-        from .presets import load_preset
-
-        preset = load_preset(args.preset)
-        solver, label = preset.solver, f"{preset.name} ({preset.solver})"
-    else:
-        solver = label = args.solver or "rasec"
-    problem = _problem_with_flags(args, preset)
-    if problem.random_layout is not None:  # as in bench: the seed draws the layout too
-        problem = problem.with_layout(args.seed)
-    opts = {**(preset.options if preset else {}), **_parse_options(args.option, solver)}
-    t0 = time.perf_counter()
-    res = run_episode(problem, solver, seed=args.seed, solver_options=opts)
-    wall = time.perf_counter() - t0
-    f = res.final
-    v = res.violations
-    print(f"{problem.name} · {label} · seed {args.seed} · {len(res.probes)} probes · robot {problem.robot_model}")
-    print(f"  precision {f['precision']:.3f}  recall {f['recall']:.3f}  F1 {f['f1']:.3f}  (interior F1 {f['f1_interior']:.3f})")
-    print(f"  travel {f['travel_mm']:.1f} mm  base rotation {f['rotation_deg']:.2f} deg")
-    lim = f"M = {problem.max_step_mm:g} mm, N = {problem.max_base_rotation_deg:g} deg"
-    print(f"  limits {lim}: {v['steps']} violating steps (worst +{v['worst_step_excess_mm']:.2f} mm, "
-          f"+{v['worst_rotation_excess_deg']:.2f} deg)")
-    if math.isfinite(problem.total_travel_mm) or math.isfinite(problem.total_base_rotation_deg):
-        print(f"  budgets {problem.total_travel_mm:g} mm, {problem.total_base_rotation_deg:g} deg: "
-              f"{v['budget_steps']} steps past a budget (over by {v['travel_over_budget_mm']:.2f} mm, "
-              f"{v['rotation_over_budget_deg']:.2f} deg)")
-    print(f"  step time median {np.median(res.step_ms):.2f} ms, episode {wall:.2f} s, fallbacks {int(res.fallback.sum())}")
-    if res.planner.screen is not None:
-        n_re = sum(1 for s in res.planner.steps if s.proposal.get("reprobe"))
-        print(f"  outlier screen: {n_re} re-probes, {len(res.planner.left_out)} readings left out of the map")
-    capped = [d.get("bound_gap", 0.0) for d in res.diagnostics if d.get("timed_out") or d.get("node_capped")]
-    if capped:
-        known = [g for g in capped if g is not None and math.isfinite(g)]
-        worst = f"largest bound gap {max(known):.3g}" if len(known) == len(capped) else "bound gap unknown on some"
-        print(f"  search limit hit on {len(capped)} steps: best plan so far, {worst}")
-    best = res.estimate.incision.best
-    if best is None:
-        print(f"  incision: none recommended ({res.estimate.incision.reason})")
-    else:
-        print(f"  incision: cut at ({best.cut_mm[0]:.1f}, {best.cut_mm[1]:.1f}) mm in zone {best.rank} "
-              f"(area {best.area_mm2:.0f} mm², {best.length_mm:.0f} x {best.width_mm:.0f} mm, "
-              f"P(soft) {best.cut_confidence:.2f}); {len(res.estimate.incision.zones)} zone(s)")
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(run_json(res, problem), indent=1))
-        print(f"  wrote {args.json}")
-    if args.plot:
-        for p in plot_map(res, args.plot):
-            print(f"  wrote {p}")
-    return 0
-
-
-#: the patch ``estimate`` assumes without --problem: the default workspace, adaptive level, no phantom
-DEFAULT_ESTIMATE_PROBLEM = {"name": "recorded", "model": {"level": "adaptive"}}
-
-
-def _cmd_estimate(args) -> int:
-    from .planner import Planner
-    from .plots import plot_map
-    from .problem import load_problem, problem_from_dict
-    from .recorded import estimate_json, recorded_result, summary_lines
-
-    problem = (load_problem(args.problem) if args.problem
-               else problem_from_dict(DEFAULT_ESTIMATE_PROBLEM, source="<default workspace>"))
-    planner = Planner.from_readings(problem, args.readings, solver=args.solver, soft_when=args.soft_when,
-                                    outliers=args.outliers)
-    res = recorded_result(planner)
-    print("\n".join(summary_lines(res, args.readings)))
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(estimate_json(res, args.readings), indent=1, allow_nan=False))
-        print(f"  wrote {args.json}")
-    if args.plot:
-        for p in plot_map(res, args.plot):
-            print(f"  wrote {p}")
-    return 0
-
-
-def _machine() -> str:
-    import numpy as np
-
-    return f"{platform.node()} · {platform.processor() or platform.machine()} · Python {platform.python_version()} · numpy {np.__version__}"
-
-
-def _cmd_reproduce(args) -> int:
-    from .studies.reproduce import format_report, reproduce_all
-
-    sections = args.section or None
-    t0 = time.perf_counter()
-    rep = reproduce_all(trials=args.trials, sections=sections, jobs=args.jobs)
-    rep["machine"] = _machine()
-    rep["seconds"] = time.perf_counter() - t0
-    print(format_report(rep))
-    if "pareto" in rep and args.plot:
-        from .plots import plot_pareto
-
-        rows = [{**r, "M": math.inf if r["M"] is None else r["M"], "N": math.inf if r["N"] is None else r["N"]}
-                for r in rep["pareto"]]
-        for p in plot_pareto(rows, args.plot):
-            print(f"wrote {p}")
-    print(f"{args.trials} trials · {rep['seconds']:.1f} s on {rep['machine']}")
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(rep, indent=1))
-        print(f"wrote {args.json}")
-    return 0
-
-
-def _bench_progress(total: int, quiet: bool):
-    """A rich progress bar on stderr; returns (callback, context manager)."""
-    from contextlib import nullcontext
-
-    if quiet:
-        return None, nullcontext()
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    prog = Progress(TextColumn("[bold]bench"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                    TextColumn("{task.description}"), console=Console(stderr=True), transient=False)
-    task = prog.add_task("", total=total)
-
-    def cb(ep):
-        prog.update(task, advance=1, description=f"{ep['problem']} · {ep['solver']} · seed {ep['seed']}")
-    return cb, prog
-
-
-def _console():
-    from rich.console import Console
-
-    c = Console()
-    if not c.is_terminal:
-        c = Console(width=160)
-    return c
-
-
-def _cmd_bench(args) -> int:
-    from .bench import print_table, resolve_problems, run_bench, write_outputs
-    from .presets import load_presets
-
-    presets = load_presets(args.solver, include_slow=args.slow)
-    refs = resolve_problems(args.problems)
-    total = len(refs) * len(presets) * args.trials
-    cb, ctx = _bench_progress(total, args.quiet)
-    with ctx:
-        res = run_bench(refs, presets, trials=args.trials, iterations=args.iterations, jobs=args.jobs,
-                        dask=args.dask, progress=cb)
-    print_table(res.rows, console=_console())
-    m = res.machine
-    print(f"{m['episodes']} episodes in {res.seconds:.1f} s ({m['execution']}) on {m['cpu']}, {m['cores']} cores")
-    written = write_outputs(res, args.out, figures=not args.no_figures, presets=presets)
-    print(f"wrote {len(written)} files to {args.out}: " + ", ".join(p.name for p in written))
-    return 0
-
-
-def _cmd_plot(args) -> int:
-    from . import plots
-    from .bench import map_results, run_bench
-    from .presets import load_presets
-    from .problem import clean_name
-
-    out = Path(args.out)
-    kind = args.kind
-    if kind != "kernels" and kind != "pareto" and not args.problem:
-        raise UsageError(f"plot {kind}: expected a PROBLEM (e.g. rasec-opt plot {kind} paper_two_rings)")
-    written: list[Path] = []
-    if kind == "kernels":
-        written = plots.plot_kernels(out / "kernels")
-    elif kind == "maps":
-        presets = load_presets(args.solver, include_slow=args.slow)
-        res = map_results(args.problem, presets, seed=args.seed, iterations=args.iterations)
-        written = plots.plot_maps(res, out / f"maps_{clean_name(res[0].problem)}")
-    elif kind == "curves":
-        presets = load_presets(args.solver, include_slow=args.slow)
-        res = run_bench([args.problem], presets, trials=args.trials, iterations=args.iterations, jobs=args.jobs)
-        written = plots.plot_curves(res.episodes, out / f"curves_{clean_name(res.rows[0]['problem'])}")
-    elif kind == "joints":
-        presets = load_presets(args.solver or ["rasec"])
-        for pr in presets:
-            from dataclasses import replace
-
-            pr = replace(pr, problem={**pr.problem, "robot": "ur5"})
-            (r,) = map_results(args.problem, [pr], seed=args.seed, iterations=args.iterations)
-            written += plots.plot_joints(r, out / f"joints_{clean_name(r.problem)}_{clean_name(pr.name)}")
-    elif kind == "pareto":
-        from .plots import plot_pareto
-
-        src = Path(args.results or out / "results.json")
-        if not src.is_file():
-            raise UsageError(f"--results: {src}: no such file (run `rasec-opt bench --out {out}` first)")
-        try:
-            rows = json.loads(src.read_text(encoding="utf-8"))
-        except (ValueError, RecursionError) as exc:
-            raise UsageError(f"--results: {src}: not a JSON file: {' '.join(str(exc).split())}") from None
-        if isinstance(rows, dict) and isinstance(rows.get("pareto"), list):  # reproduce --json
-            rows = rows["pareto"]
-        if not (isinstance(rows, list) and rows and all(isinstance(r, dict) for r in rows)):
-            raise UsageError(f"--results: {src}: expected the results.json of `rasec-opt bench` (a list of rows)")
-        if args.problem and args.problem not in {r.get("problem") for r in rows}:
-            raise UsageError(f"plot pareto: {args.problem!r} is not a problem in {src}")
-        try:
-            if args.problem:
-                written = plot_pareto(rows, out / f"pareto_{args.problem}", problems=[args.problem])
-            else:
-                written = plot_pareto(rows, out / "pareto")
-        except (KeyError, TypeError, ValueError) as exc:
-            raise UsageError(f"--results: {src}: not bench results (a row lacks or mangles {exc})") from None
-    for p in written:
-        print(f"wrote {p}")
-    return 0
-
-
-def _cmd_list(args) -> int:
-    from .catalog import preset_rows, problem_rows
-
-    rows = problem_rows() if args.command == "problems" else preset_rows()
-    if args.json:
-        print(json.dumps(rows, indent=1))
-        return 0
-    from rich.table import Table
-
-    t = Table(show_edge=False, header_style="bold")
-    for col in ("name", "description", "solver and overrides" if args.command == "presets" else "problem"):
-        t.add_column(col, overflow="fold")
-    for r in rows:
-        t.add_row(r["name"], r["description"], r["summary"])
-    _console().print(t)
-    if args.paths:
-        for r in rows:
-            print(f"{r['name']}: {r['path']}")
-    if args.command == "presets":
-        from .solvers import solver_names
-
-        print(f"registered solvers (run --solver NAME): {', '.join(solver_names())}")
-    return 0
-
-
-def _cmd_solvers(args) -> int:
-    from .solvers import solver_class, solver_names
-    from .solvers.kit import options_text
-
-    for name in args.names or solver_names():
-        cls = solver_class(name)
-        print(f"{name}{' (constrained)' if cls.constrained else ''}: {(cls.__doc__ or '').strip().splitlines()[0]}")
-        print(options_text(cls.Options), end="")
-    return 0
 
 
 def _add_dirs(p: argparse.ArgumentParser) -> None:
@@ -421,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
                    help="figure path (.png/.svg; no suffix: both)")
     _add_dirs(r)
-    r.set_defaults(func=_cmd_run)
+    r.set_defaults(func=cmd_run)
 
     e = sub.add_parser("estimate", help="the map and incision from a recorded session's readings (CSV)")
     e.add_argument("readings", metavar="READINGS.csv", help="one probe per row: x_mm, y_mm, value[, timestamp]")
@@ -437,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
     e.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
                    help="figure path (.png/.svg; no suffix: both)")
-    e.set_defaults(func=_cmd_estimate)
+    e.set_defaults(func=cmd_estimate)
 
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
     rp.add_argument("--trials", type=_int_at_least(1), default=10)
@@ -448,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
                     help="local worker processes (results identical to -j 1)")
     rp.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
-    rp.set_defaults(func=_cmd_reproduce)
+    rp.set_defaults(func=cmd_reproduce)
 
     b = sub.add_parser("bench", help="problems x solver presets x seeded trials: table, JSON/CSV/MD, figures")
     b.add_argument("problems", nargs="*", metavar="PROBLEM", help="problem names or .toml paths (default: all of problems/)")
@@ -464,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-figures", action="store_true", help="write the tables only")
     b.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     _add_dirs(b)
-    b.set_defaults(func=_cmd_bench)
+    b.set_defaults(func=cmd_bench)
 
     pl = sub.add_parser("plot", help="one figure: kernels | maps | curves | joints | pareto")
     pl.add_argument("kind", choices=("kernels", "maps", "curves", "joints", "pareto"))
@@ -478,17 +134,17 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--results", default=None, metavar="PATH", help="results.json of a bench run (pareto)")
     pl.add_argument("--out", default="out/plots", metavar="DIR")
     _add_dirs(pl)
-    pl.set_defaults(func=_cmd_plot)
+    pl.set_defaults(func=cmd_plot)
 
     for name, what in (("problems", "problem files"), ("presets", "solver presets")):
         ls = sub.add_parser(name, help=f"list the {what} found, with their descriptions")
         ls.add_argument("--json", action="store_true", help="print a JSON list (name, description, summary, path)")
         ls.add_argument("--paths", action="store_true", help="also print where each file was found")
         _add_dirs(ls)
-        ls.set_defaults(func=_cmd_list)
+        ls.set_defaults(func=cmd_list)
     sv = sub.add_parser("solvers", help="list the registered solvers and their options (-o KEY=VALUE)")
     sv.add_argument("names", nargs="*", type=_solver_name, metavar="NAME", help="only these solvers")
-    sv.set_defaults(func=_cmd_solvers)
+    sv.set_defaults(func=cmd_solvers)
     return ap
 
 

@@ -72,6 +72,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     }),
     ("cli", {
         "cli": "`rasec-opt run / bench / plot / reproduce / problems / presets`",
+        "cli_commands": "the subcommands: run, estimate, reproduce, bench, plot, problems, presets, solvers",
         "cli_args": "argument types of the command line, with one-line messages",
     }),
 )
