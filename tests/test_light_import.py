@@ -11,7 +11,8 @@ from pathlib import Path
 import rasec_opt
 
 ROOT = Path(__file__).resolve().parent.parent
-HEAVY = ("numpy", "scipy", "matplotlib", "casadi", "cvxpy", "pinocchio", "rich")
+HEAVY = ("numpy", "scipy", "matplotlib", "casadi", "cvxpy", "pinocchio", "rich", "scipy.signal", "scipy.stats",
+         "scipy.ndimage")
 
 
 def _loaded_after(code: str) -> list[str]:
@@ -28,10 +29,11 @@ def test_import_and_help_load_no_heavy_library():
     assert _loaded_after(help_code) == []
 
 
-def test_a_planner_loads_no_casadi_cvxpy_or_pinocchio():
+def test_a_planner_loads_no_optional_heavy_library():
     loaded = _loaded_after("from rasec_opt import Planner\np = Planner('paper_two_rings', preset='rasec')\n"
                            "p.tell(p.ask().point_mm, 0.5)\np.ask()")
-    assert not {"casadi", "cvxpy", "pinocchio", "matplotlib"} & set(loaded), loaded
+    # every solver module is imported (they register themselves): none may import these at module level
+    assert not {"casadi", "cvxpy", "pinocchio", "matplotlib", "scipy.signal", "scipy.stats", "scipy.ndimage"} & set(loaded), loaded
 
 
 def test_every_export_resolves_and_is_listed_for_type_checkers():

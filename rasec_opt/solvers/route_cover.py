@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.signal import fftconvolve
 
 __all__ = ["Hypotheses"]
 
@@ -98,6 +97,8 @@ class Hypotheses:
 
     def gain(self, op: np.ndarray) -> np.ndarray:
         """Open hypotheses each grid point lies in (N,), from ``open_now``."""
+        from scipy.signal import fftconvolve  # lazy: scipy.signal (and scipy.stats) cost ~1.5 s at import
+
         ny, nx = self.shape
         g = np.zeros((ny, nx))
         for a, K in enumerate(self.kernels):
