@@ -62,8 +62,9 @@ def test_wheel_ships_problems_and_presets(wheel_venv):
 
     bindir, work, whl = wheel_venv
     names = set(zipfile.ZipFile(whl).namelist())
-    for folder, prefix in (("problems", "rasec_opt/_data/problems/"), ("solvers", "rasec_opt/_data/solvers/")):
-        want = {prefix + p.name for p in (ROOT / folder).glob("*.toml")}
+    for folder, prefix, pattern in (("problems", "rasec_opt/_data/problems/", "*"),
+                                    ("solvers", "rasec_opt/_data/solvers/", "*.toml")):
+        want = {prefix + p.name for p in (ROOT / folder).glob(pattern) if p.is_file()}
         assert want and want <= names, sorted(want - names)
     code = ("import json, rasec_opt, rasec_opt.datafiles as d; "
             "print(json.dumps([rasec_opt.__file__, str(d.shipped_dir('problems')), str(d.shipped_dir('solvers'))]))")
@@ -73,6 +74,9 @@ def test_wheel_ships_problems_and_presets(wheel_venv):
         assert Path(p).resolve().is_relative_to(venv_root), p
     listed = json.loads(_run([str(bindir / "rasec-opt"), "presets", "--json"], cwd=work).stdout)
     assert {r["name"] for r in listed} == {p.stem for p in (ROOT / "solvers").glob("*.toml")}
+    # every shipped problem loads there, image phantoms included (the listing loads each file)
+    listed = json.loads(_run([str(bindir / "rasec-opt"), "problems", "--json"], cwd=work).stdout)
+    assert {r["name"] for r in listed} == {p.stem for p in (ROOT / "problems").glob("*.toml")}
 
 
 def test_wheel_runs_the_main_commands(wheel_venv):
