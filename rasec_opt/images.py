@@ -122,6 +122,7 @@ class ImagePhantom:
 
     @property
     def level(self) -> float:
+        """The level h = (λ + γ)/2 between the soft and the hard reading."""
         return 0.5 * (self.softness_inside + self.softness_outside)
 
     @property
@@ -142,10 +143,12 @@ class ImagePhantom:
         return map_coordinates(self.t[::-1], [v, u], order=1, mode="nearest")
 
     def classify(self, points_mm: np.ndarray) -> np.ndarray:
+        """+1 inside the soft region, -1 outside, 0 on its boundary, at points (N x 2, mm)."""
         t = self.fraction(points_mm)
         return np.where(t > 0.5, 1, np.where(t < 0.5, -1, 0))
 
     def softness(self, points_mm: np.ndarray) -> np.ndarray:
+        """True softness at points (N x 2, mm): γ + (λ − γ) × the image's soft fraction there."""
         lam, gam = self.softness_inside, self.softness_outside
         return gam + (lam - gam) * self.fraction(points_mm)
 
