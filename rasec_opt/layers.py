@@ -64,7 +64,8 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "region_record": "the estimated region as JSON (run-length mask, grid, source) and F1 from it",
     }),
     ("bench, studies, plots", {
-        "plots": "the figures (kernels, maps, curves, UR5 joints, Pareto, bench figures)",
+        "plots": "the figures (kernels, maps, curves, UR5 joints, bench figures)",
+        "plots_front": "the energy-front figures: F1 against travel and rotation, the budget front",
         "catalog": "the problems and presets available, with descriptions (`rasec-opt problems / presets`)",
         "bench_report": "the benchmark's table (terminal, Markdown) and the machine it ran on",
         "bench": "the benchmark sweep (serial, processes, Dask) and its tables",

@@ -48,6 +48,7 @@ class StateFile:
     """The state file at ``path``: its lock, atomic writes, temp-file cleanup, reading."""
 
     def __init__(self, path: str | Path, fsync: bool = True):
+        self._lock: Any = None  # first: __del__ runs even when a check below raises
         path = Path(path)
         parent = path.parent if str(path.parent) else Path(".")
         if not parent.is_dir():
@@ -56,7 +57,6 @@ class StateFile:
             raise PlannerError(f"state_path: {path}: is a folder, expected a file path")
         self.path = path
         self.fsync = bool(fsync)
-        self._lock: Any = None
 
     @property
     def lock_path(self) -> Path:
