@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import collections
 import os
-import platform
 import sys
 import time
 
@@ -34,23 +33,13 @@ from rasec_opt.planner import Planner
 from rasec_opt.problem import load_problem
 from rasec_opt.robots import rotation_deg
 from rasec_opt.solvers.grid_exact import GridExact
+from rasec_opt.bench_report import machine_line
 
 
 def machine() -> str:
     import casadi
 
-    cpu = "?"
-    try:
-        with open("/proc/cpuinfo") as fh:
-            cpu = next(line.split(":", 1)[1].strip() for line in fh if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    load = os.getloadavg() if hasattr(os, "getloadavg") else ("?",)
-    return (
-        f"{platform.platform()} | {cpu} | {os.cpu_count()} cores | load {load[0]:.2f} | "
-        f"python {platform.python_version()} | numpy {np.__version__} | casadi {casadi.__version__} | "
-        f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}"
-    )
+    return machine_line(f"casadi {casadi.__version__}")
 
 
 def check_step(problem, step, prev, M, N) -> list[str]:

@@ -17,8 +17,6 @@ step, measured in this one run on this machine (single-threaded BLAS).
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -31,17 +29,11 @@ from threadpoolctl import threadpool_limits
 from rasec_opt.acquisition import evr_score
 from rasec_opt.planner import Planner
 from rasec_opt.problem import load_problem
+from rasec_opt.bench_report import machine_line
 
 
 def machine() -> str:
-    try:
-        with open("/proc/cpuinfo") as fh:
-            cpu = next(ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name"))
-    except (OSError, StopIteration):
-        cpu = platform.processor()
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return (f"{platform.node()} | {cpu} | {os.cpu_count()} cpus | load {load:.1f} | python "
-            f"{platform.python_version()} | numpy {np.__version__} | BLAS 1 thread")
+    return machine_line("BLAS 1 thread")
 
 
 def brute(s) -> np.ndarray:

@@ -19,7 +19,6 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # tiny linear algebra: threads only hurt
 
 import argparse
-import platform
 import sys
 import time
 from pathlib import Path
@@ -30,18 +29,11 @@ import numpy as np
 
 from rasec_opt.episode import run_episode
 from rasec_opt.problem import load_problem
+from rasec_opt.bench_report import machine_line
 
 
 def machine() -> str:
-    try:
-        with open("/proc/cpuinfo") as fh:
-            cpu = next(ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name"))
-    except (OSError, StopIteration):
-        cpu = platform.processor()
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return (f"{platform.node()} | {cpu} | {os.cpu_count()} cpus | load {load:.1f} | python "
-            f"{platform.python_version()} | numpy {np.__version__} | OPENBLAS_NUM_THREADS="
-            f"{os.environ.get('OPENBLAS_NUM_THREADS')}")
+    return machine_line()
 
 
 def step_times(res) -> np.ndarray:

@@ -12,8 +12,6 @@ when threadpoolctl is installed), BLAS's own threading, and with a state file
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import tempfile
 import time
@@ -25,17 +23,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from rasec_opt import Planner, load_problem
 from rasec_opt.phantoms import Probe
+from rasec_opt.bench_report import machine_line
 
 PHASES = ((0, 60), (60, 200), (200, 500))
 
 
 def machine() -> str:
-    try:
-        load = f"load {os.getloadavg()[0]:.2f}"
-    except OSError:
-        load = ""
-    return (f"{platform.node()} · {platform.processor() or platform.machine()} · {os.cpu_count()} cpu · {load} · "
-            f"Python {platform.python_version()} · numpy {np.__version__}")
+    return machine_line()
 
 
 def session(problem, solver: str, probes: int, state_path=None, **kw) -> tuple[np.ndarray, np.ndarray]:

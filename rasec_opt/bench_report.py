@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["TABLE_HEADER", "format_markdown", "machine_info", "print_table", "table_cells"]
+__all__ = ["TABLE_HEADER", "format_markdown", "machine_info", "machine_line", "print_table", "table_cells"]
 
 
 def machine_info() -> dict[str, Any]:
@@ -36,6 +36,17 @@ def machine_info() -> dict[str, Any]:
         "scipy": scipy.__version__,
         "date": time.strftime("%Y-%m-%d %H:%M:%S %z"),
     }
+
+
+def machine_line(*extra: str) -> str:
+    """:func:`machine_info` as one line for a benchmark's output, with the load average
+    (a shared machine's timings are read against it) and any ``extra`` facts."""
+    m = machine_info()
+    load = f"load {os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else "load ?"
+    blas = f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}"
+    parts = [m["host"], m["cpu"], f"{m['cores']} cores", load, f"python {m['python']}",
+             f"numpy {m['numpy']}", blas, *extra]
+    return " | ".join(parts)
 
 
 def _pm(row, key, nd):
