@@ -9,9 +9,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
-import json
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 

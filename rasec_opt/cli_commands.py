@@ -3,8 +3,6 @@ the exit code (:mod:`rasec_opt.cli` builds the parser and turns errors into one 
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import math
 import platform

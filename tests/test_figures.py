@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import pytest
-from matplotlib.lines import Line2D
 
 from rasec_opt.plots import pareto_figure, pareto_front
 

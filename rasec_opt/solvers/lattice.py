@@ -225,7 +225,6 @@ class Lattice(Bands):
             # a pair's midpoint deep inside a fitted box is explained by the box model (the side
             # lies between the box's outermost soft probe and the hard end): no bisection there
             deep = np.zeros(N, dtype=bool)
-            soft = s.gp.y >= s.level
             for f in fits:
                 if f is None:
                     continue

@@ -32,7 +32,7 @@ from ..plots import pareto_front
 from ..stats import mean_se, mean_std, paired_diff, verdict
 
 __all__ = ["PENALTY_K", "QUICK_SWEEP", "SWEEP", "pareto_plan", "pareto_rows", "pareto_rows_from",
-           "pareto_summary", "plot_pareto"]
+           "pareto_summary"]
 
 SWEEP = ((5.0, 3.0), (8.0, 4.0), (10.0, 5.0), (15.0, 8.0), (20.0, 10.0))
 QUICK_SWEEP = ((5.0, 3.0), (10.0, 5.0), (20.0, 10.0))

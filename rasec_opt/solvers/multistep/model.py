@@ -10,7 +10,6 @@ import numpy as np
 from ...acquisition import StepState
 from ...numerics import minmax_span
 from ...robots import rotation_deg
-from ..grid_exact import feasible_window
 
 __all__ = ["CHUNK", "SLACK", "TIE", "Neighbours", "PlanModel", "better"]
 
