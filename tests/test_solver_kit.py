@@ -82,7 +82,7 @@ def test_cli_text_of_the_wrong_type_is_refused():
 
 
 def test_docs_solvers_page_is_generated_from_the_options():
-    r = subprocess.run([sys.executable, str(ROOT / "docs" / "gen_solvers.py"), "--check"], cwd=ROOT)
+    r = subprocess.run([sys.executable, str(ROOT / "docs" / "gen_solvers.py"), "--check"], cwd=ROOT, check=False)
     assert r.returncode == 0, "docs/solvers.md is stale: run `python docs/gen_solvers.py`"
 
 

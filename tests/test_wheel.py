@@ -28,21 +28,26 @@ def _env() -> dict[str, str]:
 
 
 def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    res = subprocess.run(cmd, cwd=cwd, env=_env(), capture_output=True, text=True, timeout=600)
+    res = subprocess.run(cmd, cwd=cwd, env=_env(), capture_output=True, text=True, timeout=600, check=False)
     assert res.returncode == 0, f"{' '.join(map(str, cmd))} exited {res.returncode}:\n{res.stdout}\n{res.stderr}"
     return res
+
+
+def _copy_sources(src):
+    """A clean copy of the project's sources at ``src``: no stale build/ or egg-info from the checkout."""
+    src.mkdir()
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", "build")
+    for name in SOURCES:
+        s = ROOT / name
+        (shutil.copytree(s, src / name, ignore=ignore) if s.is_dir() else shutil.copy2(s, src / name))
+    return src
 
 
 @pytest.fixture(scope="module")
 def wheel_venv(tmp_path_factory):
     """(venv bin folder, a working folder outside the repo) with the freshly built wheel installed."""
     tmp = tmp_path_factory.mktemp("wheel")
-    src = tmp / "src"  # a clean copy: no stale build/ or egg-info from the checkout
-    src.mkdir()
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", "build")
-    for name in SOURCES:
-        s = ROOT / name
-        (shutil.copytree(s, src / name, ignore=ignore) if s.is_dir() else shutil.copy2(s, src / name))
+    src = _copy_sources(tmp / "src")
     dist = tmp / "dist"
     _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(dist), str(src)], cwd=tmp)
     (whl,) = dist.glob("rasec_opt-*.whl")
@@ -103,18 +108,13 @@ def test_wheel_finds_a_users_own_folders(wheel_venv):
     out = _run([cli, "run", "my_ring", "--probes", "3", "--problems-dir", str(mine / "problems")], cwd=work).stdout
     assert out.startswith("my_ring · rasec")
     env = {**_env(), "RASEC_OPT_PATH": str(mine)}
-    res = subprocess.run([cli, "problems", "--json"], cwd=work, env=env, capture_output=True, text=True, timeout=120)
+    res = subprocess.run([cli, "problems", "--json"], cwd=work, env=env, capture_output=True, text=True, timeout=120, check=False)
     names = [r["name"] for r in json.loads(res.stdout)]
     assert "my_ring" in names and "paper_two_rings" in names
 
 
 def test_editable_install_reads_the_top_level_folders(tmp_path):
-    src = tmp_path / "src"
-    src.mkdir()
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", "build")
-    for name in SOURCES:
-        s = ROOT / name
-        (shutil.copytree(s, src / name, ignore=ignore) if s.is_dir() else shutil.copy2(s, src / name))
+    src = _copy_sources(tmp_path / "src")
     env_dir = tmp_path / "venv"
     venv.EnvBuilder(system_site_packages=True, with_pip=False, symlinks=True).create(env_dir)
     py = str(env_dir / "bin" / "python")
