@@ -119,3 +119,40 @@ def test_resumed_session_continues_identically(two_rings, tmp_path):
         a.tell(q.point_mm, float(two_rings.phantom.softness(q.point_mm[None, :])[0]))
     b = Planner.load(path, state_path=None)
     np.testing.assert_array_equal(a.ask().point_mm, b.ask().point_mm)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.floats(-20, 20), st.floats(-20, 20)), min_size=1, max_size=6),
+       st.lists(st.tuples(st.floats(-25, 25), st.floats(-25, 25)), min_size=0, max_size=30),
+       st.floats(-20.0, 20.0))
+def test_completed_box_holds_its_soft_probes_and_no_other_probe(soft, other, angle_deg):
+    """The band-size completion never drops a soft probe of the box nor swallows another probe."""
+    from rasec_opt.solvers.boxes import in_box, rotate
+    from rasec_opt.solvers.route_map import complete_box
+
+    t = np.deg2rad(angle_deg)
+    S, C = np.array(soft), np.array(other).reshape(-1, 2)
+    su, sv = (a[0] for a in rotate(S, np.array([t])))
+    if len(C):
+        cu, cv = (a[0] for a in rotate(C, np.array([t])))
+        out = (cu < su.min() - 1e-3) | (cu > su.max() + 1e-3) | (cv < sv.min() - 1e-3) | (cv > sv.max() + 1e-3)
+        C = C[out]                    # the fit guarantees no other probe in the soft bounding box
+    g = np.arange(-25.0, 25.01, 1.0)
+    G = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    box = (su.min() - 1, su.max() + 1, sv.min() - 1, sv.max() + 1)
+    nb = complete_box(t, box, S, C, G)
+    assert in_box(S, t, nb).all()
+    if len(C):
+        cu, cv = (a[0] for a in rotate(C, np.array([t])))
+        strictly = (cu > nb[0] + 1e-9) & (cu < nb[1] - 1e-9) & (cv > nb[2] + 1e-9) & (cv < nb[3] - 1e-9)
+        assert not strictly.any()
+
+
+def test_completion_gives_one_probe_a_band_sized_box():
+    """A single soft probe with nothing near becomes a box of the family's size range, not a sliver."""
+    from rasec_opt.solvers.route_map import complete_box
+
+    g = np.arange(-25.0, 25.01, 1.0)
+    G = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    nb = complete_box(0.0, (-1, 1, -1, 1), np.array([[0.0, 0.0]]), np.zeros((0, 2)), G)
+    assert 20.0 <= nb[1] - nb[0] <= 35.0 and 6.0 <= nb[3] - nb[2] <= 12.0

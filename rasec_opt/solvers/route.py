@@ -50,7 +50,8 @@ from ..robots import rotation_deg
 from .base import Proposal, Solver, register, stay_proposal
 from .boxes import box_sd, rotate
 from .kit import SolverOptions, option
-from .lattice import Lattice
+from .lattice import Lattice, lattice_estimate
+from .route_map import complete_fits
 from .route_cover import Hypotheses
 from .route_design import best_tour
 
@@ -79,6 +80,9 @@ class RouteOptions(SolverOptions):
                              "fits them (mm)", ge=0)
     tour_share: float = option(0.6, "the exploration tour: the complete design with the most lines that "
                                "fits in this share of the probes and budgets", gt=0, le=1)
+    complete: bool = option(True, "the map completes each fitted box to the family's band sizes "
+                            "(expected sides given the probes)")
+    min_soft: int = option(1, "soft probes a cluster needs for a box", ge=1)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
                                "point worth this many times the next tour point's rate (0: never)", ge=0)
 
@@ -96,12 +100,20 @@ class _Pinning(Lattice):
 
     _key: tuple | None = None
     _fit = None
+    complete: bool = False
+    min_soft: int = 2
+    sizes: tuple = ((20.0, 6.0), (35.0, 12.0))
 
     def _estimate(self, s: StepState):
         X, y = s.gp.X, s.gp.y
         key = (len(X), float(X.sum()), float((X ** 2).sum()), float(y.sum()), float(s.level))
         if key != self._key:
-            self._key, self._fit = key, super()._estimate(s)
+            fit = lattice_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, self.min_soft, self.cap_mm,
+                                   self.area_weight, max_angle_deg=self.angle_prior_deg, merge_mm=self.merge_mm,
+                                   split=self.split)
+            if self.complete:
+                fit = complete_fits(s.grid, X, y, s.level, fit[0], fit[1], *self.sizes)
+            self._key, self._fit = key, fit
         return self._fit
 
 
@@ -117,6 +129,8 @@ class Route(Solver):
         self.min_band_mm, self.max_band_mm = self.opts.min_band_mm, self.opts.max_band_mm
         self._pin = _Pinning(angle_prior_deg=self.max_angle_deg, merge_mm=self.merge_mm)
         self._pin._lat = np.zeros((0, 2))
+        self._pin.complete, self._pin.min_soft = self.complete, self.min_soft
+        self._pin.sizes = (self.min_band_mm, self.max_band_mm)
         self._horizon = 60
         self._clear()
 

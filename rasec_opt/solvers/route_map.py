@@ -1,0 +1,139 @@
+"""``route``'s map: the band model's boxes completed with the family's band sizes.
+
+The max-margin box of a cluster puts each side half-way between its outermost
+soft probe and the nearest hard probe beyond, or ``open_mm`` beyond the soft
+probes when nothing bounds it. With few probes per band (a short episode, or
+a band only just found) that box is far smaller than any band of the family:
+a band found by one or two probes of an exploration line becomes a sliver.
+
+:func:`complete_box` keeps the fitted angle and re-estimates the four sides
+from what the probes allow: each side lies somewhere between the outermost
+soft probe and the nearest constraint beyond it (a probe of another cluster or
+a hard probe in the side's slab, else the workspace), and the band's width
+and length lie within the family's ranges. Each side is put at its mean under
+a uniform prior on that set — the width first (constraints in the slab of the
+soft probes), then the length (constraints in the slab of the new width) —
+and a constraint still inside the box pulls the nearest side half-way back.
+With many probes both estimates agree (the interval is short); with few,
+the box has the family's expected size. The long axis is the one nearer the
+x axis (the family's bands run along x within the angle prior).
+
+Only probe positions, readings and the level are read. Units: mm; the box
+angle in radians (as in :mod:`.boxes`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .boxes import in_box, rotate
+
+__all__ = ["complete_box", "complete_fits"]
+
+
+def _interval_means(lo: float, s0: float, s1: float, hi: float, dmin: float, dmax: float,
+                    step: float = 0.25) -> tuple[float, float] | None:
+    """Means of a in [lo, s0] and b in [s1, hi] under a uniform prior with dmin <= b - a <= dmax."""
+    if not (lo <= s0 and s1 <= hi):
+        return None
+    A = np.arange(s0, lo - 1e-9, -step)
+    B = np.arange(s1, hi + 1e-9, step)
+    if not len(A) or not len(B):
+        return None
+    L = B[None, :] - A[:, None]
+    ok = (L >= dmin - 1e-9) & (L <= dmax + 1e-9)
+    n = int(ok.sum())
+    if n == 0:
+        return None
+    Ag, Bg = np.broadcast_to(A[:, None], ok.shape), np.broadcast_to(B[None, :], ok.shape)
+    return float(Ag[ok].sum() / n), float(Bg[ok].sum() / n)
+
+
+def complete_box(t: float, box, S: np.ndarray, C: np.ndarray, G: np.ndarray,
+                 min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), tol_mm: float = 1.0):
+    """The fitted box ``(t, box)`` of soft probes ``S`` re-estimated against constraints ``C``
+    (every other probe) within the grid ``G`` (module docstring). Returns the new box."""
+    th = np.array([t])
+    su, sv = (a[0] for a in rotate(S, th))
+    cu, cv = (a[0] for a in rotate(C, th)) if len(C) else (np.zeros(0), np.zeros(0))
+    gu, gv = (a[0] for a in rotate(G, th))
+    long_u = abs(math.degrees(t)) <= 45.0
+    if not long_u:                        # work in (long, across) coordinates
+        su, sv, cu, cv, gu, gv = sv, su, cv, cu, gv, gu
+    (Lmin, Wmin), (Lmax, Wmax) = min_band_mm, max_band_mm
+    u0, u1, v0, v1 = float(su.min()), float(su.max()), float(sv.min()), float(sv.max())
+    old = list(box) if long_u else [box[2], box[3], box[0], box[1]]
+
+    def bounds(nc, ac, ng, ag, lo_a, hi_a, s0, s1):
+        """Nearest constraint (or grid end) below s0 and above s1 along n, in the slab [lo_a, hi_a] of a."""
+        sl = (ac >= lo_a - tol_mm) & (ac <= hi_a + tol_mm)
+        gs = (ag >= lo_a - tol_mm) & (ag <= hi_a + tol_mm)
+        lo = float(ng[gs].min()) if gs.any() else s0
+        hi = float(ng[gs].max()) if gs.any() else s1
+        below, above = sl & (nc < s0), sl & (nc > s1)
+        if below.any():
+            lo = max(lo, float(nc[below].max()))
+        if above.any():
+            hi = min(hi, float(nc[above].min()))
+        return min(lo, s0), max(hi, s1)
+
+    lo, hi = bounds(cv, cu, gv, gu, u0, u1, v0, v1)
+    m = _interval_means(lo, v0, v1, hi, Wmin, Wmax)
+    c, d = m if m is not None else (old[2], old[3])
+    lo, hi = bounds(cu, cv, gu, gv, max(c, v0 - 0.5 * Wmin) + tol_mm, min(d, v1 + 0.5 * Wmin) - tol_mm, u0, u1)
+    m = _interval_means(lo, u0, u1, hi, Lmin, Lmax)
+    a, b = m if m is not None else (old[0], old[1])
+    nb = [min(a, u0), max(b, u1), min(c, v0), max(d, v1)]
+    for _ in range(4):                     # a constraint still inside pulls the nearest side half-way back
+        inside = (cu > nb[0]) & (cu < nb[1]) & (cv > nb[2]) & (cv < nb[3])
+        if not inside.any():
+            break
+        for q in np.flatnonzero(inside):
+            cand = [(cu[q] - u1, 1), (u0 - cu[q], 0), (cv[q] - v1, 3), (v0 - cv[q], 2)]
+            dist, side = max(cand)
+            if dist <= 0:
+                continue
+            if side == 1:
+                nb[1] = min(nb[1], 0.5 * (u1 + cu[q]))
+            elif side == 0:
+                nb[0] = max(nb[0], 0.5 * (u0 + cu[q]))
+            elif side == 3:
+                nb[3] = min(nb[3], 0.5 * (v1 + cv[q]))
+            else:
+                nb[2] = max(nb[2], 0.5 * (v0 + cv[q]))
+    return tuple(nb) if long_u else (nb[2], nb[3], nb[0], nb[1])
+
+
+def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
+                  min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0)) -> tuple[np.ndarray, list]:
+    """``(region, fits)`` of the band model with every fitted box completed by :func:`complete_box`.
+
+    A fit's soft probes are the soft probes inside its box; the region keeps
+    what the boxes did not produce (the {μ ≥ h} fallback of unfitted clusters).
+    """
+    if not fits or not any(f is not None for f in fits):
+        return region, fits
+    soft = y >= level
+    e = 1e-6
+    old = np.zeros(len(grid), dtype=bool)
+    out = []
+    for f in fits:
+        if f is None:
+            out.append(None)
+            continue
+        t, box = f[0], f[1]
+        old |= in_box(grid, t, box)
+        u, v = (a[0] for a in rotate(X, np.array([t])))
+        mine = soft & (u >= box[0] - e) & (u <= box[1] + e) & (v >= box[2] - e) & (v <= box[3] + e)
+        if not mine.any():
+            out.append(f)
+            continue
+        nb = complete_box(t, box, X[mine], X[~mine], grid, min_band_mm, max_band_mm)
+        out.append((t, nb) + tuple(f[2:]))
+    new = region & ~old
+    for f in out:
+        if f is not None:
+            new |= in_box(grid, f[0], f[1])
+    return new, out
