@@ -21,9 +21,10 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     from .kernels import OU, SE, SEOU, TP, Kernel
     from .incision import Incision, Zone, incision_zones
     from .metrics import prf1
-    from .phantoms import Phantom, Polygon, Probe, Rect, random_rings
+    from .phantoms import Phantom, PhantomReadings, Polygon, Probe, RandomLayout, Rect, random_rings
     from .planner import Estimate, Planner, PlannerError
-    from .problem import Problem, ProblemError, Workspace, load_problem, problem_from_dict
+    from .problem import (Constraints, ModelConfig, Problem, ProblemError, RobotConfig, Workspace, load_problem,
+                          problem_from_dict)
     from .robots import PlanarRobot, Robot
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
     from .presets import Preset, PresetError, load_preset
@@ -35,6 +36,7 @@ __version__ = "0.1.0"
 
 #: public name -> the module (inside rasec_opt) that defines it
 _WHERE: dict[str, str] = {
+    "Constraints": "problem",
     "EpisodeResult": "episode",
     "Estimate": "planner",
     "GPNumericalError": "gp",
@@ -42,8 +44,10 @@ _WHERE: dict[str, str] = {
     "ImagePhantom": "images",
     "Incision": "incision",
     "Kernel": "kernels",
+    "ModelConfig": "problem",
     "OU": "kernels",
     "Phantom": "phantoms",
+    "PhantomReadings": "phantoms",
     "PlanarRobot": "robots",
     "Planner": "planner",
     "PlannerError": "planner",
@@ -54,10 +58,12 @@ _WHERE: dict[str, str] = {
     "Problem": "problem",
     "ProblemError": "problem",
     "Proposal": "solvers",
+    "RandomLayout": "phantoms",
     "Readings": "readings",
     "ReadingsError": "readings",
     "Rect": "phantoms",
     "Robot": "robots",
+    "RobotConfig": "problem",
     "SE": "kernels",
     "SEOU": "kernels",
     "Screen": "screen",
@@ -80,6 +86,7 @@ _WHERE: dict[str, str] = {
 }
 
 __all__ = [
+    "Constraints",
     "EpisodeResult",
     "Estimate",
     "GPNumericalError",
@@ -87,8 +94,10 @@ __all__ = [
     "ImagePhantom",
     "Incision",
     "Kernel",
+    "ModelConfig",
     "OU",
     "Phantom",
+    "PhantomReadings",
     "PlanarRobot",
     "Planner",
     "PlannerError",
@@ -99,10 +108,12 @@ __all__ = [
     "Problem",
     "ProblemError",
     "Proposal",
+    "RandomLayout",
     "Readings",
     "ReadingsError",
     "Rect",
     "Robot",
+    "RobotConfig",
     "SE",
     "SEOU",
     "Screen",

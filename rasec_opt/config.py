@@ -2,9 +2,10 @@
 
 Both are TOML files found by name (:mod:`rasec_opt.datafiles`) or path, and
 every key is checked with one-line errors that name the file and the key:
-:func:`read_toml` finds and parses a file, :func:`check_keys`,
-:func:`number`, :func:`pair` and :func:`triple` check values. Each takes the
-error class of its caller (``ProblemError``, ``PresetError``).
+:func:`read_toml` finds and parses a file, :func:`table` and
+:func:`check_keys` check tables, :func:`number`, :func:`pair`,
+:func:`triple`, :func:`choice` and :func:`word_or_number` check values. Each
+takes the error class of its caller (``ProblemError``, ``PresetError``).
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from typing import Any
 
 from .datafiles import data_files, find_data_file
 
-__all__ = ["ConfigError", "check_keys", "find_or_raise", "is_number", "number", "pair", "read_toml", "triple"]
+__all__ = ["ConfigError", "check_keys", "choice", "find_or_raise", "is_number", "number", "pair", "read_toml", "table",
+           "triple", "word_or_number"]
 
 
 class ConfigError(ValueError):
@@ -60,6 +62,33 @@ def check_keys(d: Any, allowed: set[str], where: str, error: type[Exception] = C
     unknown = sorted(set(d) - allowed)
     if unknown:
         raise error(f"{where}: unknown key {unknown[0]!r}; expected one of {sorted(allowed)}")
+
+
+def table(d: dict, key: str, allowed: set[str], where: str, error: type[Exception] = ConfigError) -> dict[str, Any]:
+    """The sub-table ``d[key]`` (empty when absent) with only ``allowed`` keys; ``where`` names it in errors."""
+    sub = d.get(key, {})
+    check_keys(sub, allowed, where, error)
+    return sub
+
+
+def choice(d: dict, key: str, where: str, allowed: tuple[str, ...], default: str,
+           error: type[Exception] = ConfigError) -> str:
+    """``d[key]`` (or ``default``), one of the words ``allowed``."""
+    v = d.get(key, default)
+    if not isinstance(v, str) or v not in allowed:
+        words = f"{allowed[0]!r} or {allowed[1]!r}" if len(allowed) == 2 else f"one of {list(allowed)}"
+        raise error(f"{where}.{key}: expected {words}, got {v!r}")
+    return v
+
+
+def word_or_number(d: dict, key: str, where: str, words: tuple[str, ...], default: str,
+                   error: type[Exception] = ConfigError) -> float | str:
+    """``d[key]`` (or ``default``): one of the ``words`` or a finite number (kept as given)."""
+    v = d.get(key, default)
+    if not ((isinstance(v, str) and v in words) or is_number(v)):
+        said = " or ".join([", ".join(repr(w) for w in words), "a number"])
+        raise error(f"{where}.{key}: expected {said}, got {v!r}")
+    return v
 
 
 def number(d: dict, key: str, where: str, default=None, positive=False, nonneg=False, integer=False,

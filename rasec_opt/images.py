@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .phantoms import PhantomReadings
+
 __all__ = ["ImagePhantom", "load_image"]
 
 
@@ -104,12 +106,13 @@ def _png(path: Path, key: str) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class ImagePhantom:
+class ImagePhantom(PhantomReadings):
     """Readings γ + (λ − γ)·t(x) from an image of fractions t (module docstring).
 
     Quacks like :class:`~rasec_opt.phantoms.Phantom` (``classify``,
-    ``softness``, ``level``, ``softness_inside``/``softness_outside``); it has
-    no drawn ``regions``.
+    ``softness``, ``level``, ``softness_inside``/``softness_outside``, and the
+    probe's noise and outliers); it has no drawn ``regions`` and no ``random``
+    layout.
     """
 
     t: np.ndarray
@@ -119,6 +122,7 @@ class ImagePhantom:
     softness_outside: float = 0.0
     path: str = ""
     regions: tuple = field(default=())
+    random: None = None
 
     @property
     def level(self) -> float:

@@ -4,7 +4,10 @@ A phantom is a set of regions (trachea rings) with reading λ inside, γ
 outside and (λ + γ)/2 on the boundary (paper §V-A). With a softness sensor
 λ > γ; with a hardness sensor (``soft_when = "low"``) the soft regions read
 lower, λ < γ. Regions are rectangles (optionally rotated) or polygons, in mm
-in the workspace frame.
+in the workspace frame. A phantom also carries how its simulated probe reads
+(:class:`PhantomReadings`: noise and bad contacts) and, for a random layout,
+the generator its regions were drawn from (:class:`RandomLayout`), so that it
+holds exactly the keys of a problem file's ``[phantom]`` table.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["OUTLIER_KINDS", "Phantom", "Polygon", "Probe", "Rect", "random_rings"]
+__all__ = ["OUTLIER_KINDS", "Phantom", "PhantomReadings", "Polygon", "Probe", "RandomLayout", "Rect", "random_rings"]
 
 #: how a simulated bad contact reads (see :class:`Probe`)
 OUTLIER_KINDS = ("uniform", "zero", "stuck", "spike", "mixed")
@@ -75,12 +78,58 @@ def Rect(center_mm, size_mm, angle_deg: float = 0.0) -> Polygon:
 
 
 @dataclass(frozen=True)
-class Phantom:
-    """Reading field S(x): λ inside any region, γ outside, (λ+γ)/2 on a boundary (λ ≠ γ)."""
+class RandomLayout:
+    """A ``[phantom.random]`` table: the generator of seeded random ring layouts (:func:`random_rings`).
+
+    ``None`` leaves a key at :func:`random_rings`' default; ``seed`` is the
+    seed the phantom's regions were drawn with.
+    """
+
+    count: tuple[int, int] | None = None
+    length_mm: tuple[float, float] | None = None
+    width_mm: tuple[float, float] | None = None
+    max_angle_deg: float | None = None
+    gap_mm: float | None = None
+    margin_mm: float | None = None
+    seed: int = 0
+
+    def draw(self, size_mm: tuple[float, float], seed: int | None = None) -> tuple[Polygon, ...]:
+        """The regions for ``seed`` (default: this layout's own seed) in a patch of ``size_mm``."""
+        given = {k: v for k, v in vars(self).items() if k != "seed" and v is not None}
+        return random_rings(self.seed if seed is None else int(seed), size_mm=size_mm, **given)
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class PhantomReadings:
+    """How a phantom's simulated probe reads: Gaussian noise and bad contacts (see :class:`Probe`).
+
+    ``noise_std`` is in sensor units; ``outlier_rate`` the chance that a
+    reading is a bad contact, of ``outlier_kind`` (:data:`OUTLIER_KINDS`).
+    Shared by drawn and image phantoms (their ``[phantom]`` keys).
+    """
+
+    noise_std: float = 0.0
+    outlier_rate: float = 0.0
+    outlier_kind: str = "uniform"
+
+    def probe(self, seed: int | None = 0, grid_lookup: tuple[object, np.ndarray] | None = None) -> Probe:
+        """The seeded simulated :class:`Probe` on this phantom, with its noise and outliers."""
+        return Probe(self, self.noise_std, seed=seed, grid_lookup=grid_lookup,  # type: ignore[arg-type]
+                     outlier_rate=self.outlier_rate, outlier_kind=self.outlier_kind)
+
+
+@dataclass(frozen=True)
+class Phantom(PhantomReadings):
+    """Reading field S(x): λ inside any region, γ outside, (λ+γ)/2 on a boundary (λ ≠ γ).
+
+    ``random`` is the layout generator the regions were drawn from (``None``
+    for regions given one by one).
+    """
 
     regions: tuple[Polygon, ...]
     softness_inside: float = 1.0
     softness_outside: float = 0.0
+    random: RandomLayout | None = None
 
     def __post_init__(self):
         if not self.softness_inside != self.softness_outside:

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -56,15 +57,18 @@ import numpy as np
 from . import config
 from .datafiles import data_files, find_data_file, shipped_dir
 from .images import ImageError, ImagePhantom, image_phantom
-from .phantoms import Phantom, Polygon, Rect, random_rings
+from .phantoms import Phantom, Polygon, RandomLayout, Rect
 from .problem_model import (
     BUDGET_KEYS,
     MAX_GRID_POINTS,
     MAX_PROBES,
     NAME_RE,
     SOFT_WHEN,
+    Constraints,
+    ModelConfig,
     Problem,
     ProblemError,
+    RobotConfig,
     Workspace,
     check_budget,
     clean_name,
@@ -76,8 +80,11 @@ __all__ = [
     "MAX_PROBES",
     "PROBLEMS_DIR",
     "SOFT_WHEN",
+    "Constraints",
+    "ModelConfig",
     "Problem",
     "ProblemError",
+    "RobotConfig",
     "Workspace",
     "check_budget",
     "clean_name",
@@ -93,6 +100,9 @@ _check_keys = functools.partial(config.check_keys, error=ProblemError)
 _num = functools.partial(config.number, error=ProblemError)
 _pair = functools.partial(config.pair, error=ProblemError)
 _triple = functools.partial(config.triple, error=ProblemError)
+_table = functools.partial(config.table, error=ProblemError)
+_choice = functools.partial(config.choice, error=ProblemError)
+_word_or_number = functools.partial(config.word_or_number, error=ProblemError)
 
 
 def problem_paths(directory: Path | None = None) -> list[Path]:
@@ -157,18 +167,9 @@ def _region(d: dict, where: str) -> Polygon:
     raise ProblemError(f"{where}.shape: expected 'rect' or 'polygon', got {shape!r}")
 
 
-def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "problem") -> Problem:
-    """Build a :class:`Problem` from a parsed TOML/JSON dictionary, validating every key."""
-    _check_keys(data, _TOP, source)
-    for sec, keys in _SECTIONS.items():
-        if sec in data:
-            _check_keys(data[sec], keys, f"{source}: {sec}")
-    ws_d = data.get("workspace", {})
-    W = f"{source}: workspace"
-    ws = Workspace(
-        _pair(ws_d, "size_mm", W, default=(50.0, 50.0), positive=True),
-        float(_num(ws_d, "spacing_mm", W, default=1.0, positive=True)),
-    )
+def _workspace(d: dict, W: str) -> Workspace:
+    ws = Workspace(_pair(d, "size_mm", W, default=(50.0, 50.0), positive=True),
+                   float(_num(d, "spacing_mm", W, default=1.0, positive=True)))
     for side, size in zip("xy", ws.size_mm):
         cells = size / ws.spacing_mm
         if abs(cells - round(cells)) > 1e-9 * max(1.0, cells):
@@ -178,90 +179,107 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
     if n_grid > MAX_GRID_POINTS:
         raise ProblemError(f"{W}: size_mm / spacing_mm gives {n_grid:.3g} grid points; expected at most "
                            f"{MAX_GRID_POINTS} (a coarser spacing_mm or a smaller size_mm)")
-    phantom = None
-    noise_std = 0.0
-    outlier_rate, outlier_kind = 0.0, "uniform"
-    random_layout = None
-    soft_when = data.get("model", {}).get("soft_when", "high")
-    if soft_when not in SOFT_WHEN:
-        raise ProblemError(f"{source}: model.soft_when: expected 'high' or 'low', got {soft_when!r}")
-    if "phantom" in data:
-        ph = data["phantom"]
-        P = f"{source}: phantom"
-        lo_soft = soft_when == "low"
-        lam = float(_num(ph, "softness_inside", P, default=0.0 if lo_soft else 1.0))
-        gam = float(_num(ph, "softness_outside", P, default=1.0 if lo_soft else 0.0))
-        if not (lam < gam if lo_soft else lam > gam):
-            side = "<" if lo_soft else ">"
-            raise ProblemError(f"{P}.softness_inside: expected {side} softness_outside ({gam}) with "
-                               f"model.soft_when = {soft_when!r}, got {lam}")
-        noise_std = float(_num(ph, "noise_std", P, default=0.0, nonneg=True))
-        outlier_rate = float(_num(ph, "outlier_rate", P, default=0.0, nonneg=True))
-        outlier_kind = ph.get("outlier_kind", "uniform")
-        if "image" in ph:
-            clash = sorted({"regions", "random"} & set(ph))
-            if clash:
-                raise ProblemError(f"{P}.{clash[0]}: give either image or {clash[0]}, not both")
-            base = Path(source).parent if Path(source).is_file() else Path.cwd()
-            try:
-                phantom = image_phantom(ph, P, base, ws.size_mm, lam, gam)
-            except ImageError as exc:
-                raise ProblemError(str(exc)) from None
-        elif "random" in ph:
-            rnd = ph["random"]
-            _check_keys(rnd, _RANDOM, f"{P}.random")
-            random_layout = {}
-            for key in ("count", "length_mm", "width_mm"):
-                if key in rnd:
-                    random_layout[key] = _pair(rnd, key, f"{P}.random", positive=True)
-            if "count" in random_layout:
-                lo, hi = random_layout["count"]
-                if lo != int(lo) or hi != int(hi) or not 1 <= lo <= hi <= 4:
-                    raise ProblemError(f"{P}.random.count: expected [min, max], integers 1 <= min <= max <= 4, "
-                                       f"got {rnd['count']!r}")
-                random_layout["count"] = (int(lo), int(hi))
-            for key in ("max_angle_deg", "gap_mm", "margin_mm"):
-                if key in rnd:
-                    random_layout[key] = float(_num(rnd, key, f"{P}.random", nonneg=True))
-            seed = int(_num(rnd, "seed", f"{P}.random", default=0, integer=True))
-            try:
-                regions = random_rings(seed, size_mm=ws.size_mm, **random_layout)
-            except (RuntimeError, ValueError) as exc:
-                raise ProblemError(f"{P}.random: cannot draw this layout: {exc}") from None
-        else:
-            regs = ph.get("regions")
-            if not isinstance(regs, list) or not regs:
-                raise ProblemError(f"{P}.regions: missing (required: a list of regions, or [phantom.random])")
-            regions = tuple(_region(r, f"{P}.regions[{i}]") for i, r in enumerate(regs))
-        if "image" not in ph:
-            stray = sorted({"pixel_mm", "origin_mm"} & set(ph))
-            if stray:
-                raise ProblemError(f"{P}.{stray[0]}: only with image (an image phantom)")
-            phantom = Phantom(regions, lam, gam)
+    return ws
 
-    m = data.get("model", {})
-    M = f"{source}: model"
-    kname = m.get("kernel", "SE-OU")
-    kparams = m.get("params", {})
-    if not isinstance(kparams, dict):
+
+def _random_layout(rnd: dict, where: str) -> RandomLayout:
+    _check_keys(rnd, _RANDOM, where)
+    given: dict[str, Any] = {}
+    for key in ("count", "length_mm", "width_mm"):
+        if key in rnd:
+            given[key] = _pair(rnd, key, where, positive=True)
+    if "count" in given:
+        lo, hi = given["count"]
+        if lo != int(lo) or hi != int(hi) or not 1 <= lo <= hi <= 4:
+            raise ProblemError(f"{where}.count: expected [min, max], integers 1 <= min <= max <= 4, "
+                               f"got {rnd['count']!r}")
+        given["count"] = (int(lo), int(hi))
+    for key in ("max_angle_deg", "gap_mm", "margin_mm"):
+        if key in rnd:
+            given[key] = float(_num(rnd, key, where, nonneg=True))
+    return RandomLayout(**given, seed=int(_num(rnd, "seed", where, default=0, integer=True)))
+
+
+def _phantom(ph: dict, P: str, source: str, ws: Workspace, soft_when: str) -> Phantom | ImagePhantom:
+    lo_soft = soft_when == "low"
+    lam = float(_num(ph, "softness_inside", P, default=0.0 if lo_soft else 1.0))
+    gam = float(_num(ph, "softness_outside", P, default=1.0 if lo_soft else 0.0))
+    if not (lam < gam if lo_soft else lam > gam):
+        side = "<" if lo_soft else ">"
+        raise ProblemError(f"{P}.softness_inside: expected {side} softness_outside ({gam}) with "
+                           f"model.soft_when = {soft_when!r}, got {lam}")
+    readings = {"noise_std": float(_num(ph, "noise_std", P, default=0.0, nonneg=True)),
+                "outlier_rate": float(_num(ph, "outlier_rate", P, default=0.0, nonneg=True)),
+                "outlier_kind": ph.get("outlier_kind", "uniform")}
+    if "image" in ph:
+        clash = sorted({"regions", "random"} & set(ph))
+        if clash:
+            raise ProblemError(f"{P}.{clash[0]}: give either image or {clash[0]}, not both")
+        base = Path(source).parent if Path(source).is_file() else Path.cwd()
+        try:
+            return replace(image_phantom(ph, P, base, ws.size_mm, lam, gam), **readings)
+        except ImageError as exc:
+            raise ProblemError(str(exc)) from None
+    stray = sorted({"pixel_mm", "origin_mm"} & set(ph))
+    if stray:
+        raise ProblemError(f"{P}.{stray[0]}: only with image (an image phantom)")
+    if "random" in ph:
+        layout = _random_layout(ph["random"], f"{P}.random")
+        try:
+            regions = layout.draw(ws.size_mm)
+        except (RuntimeError, ValueError) as exc:
+            raise ProblemError(f"{P}.random: cannot draw this layout: {exc}") from None
+        return Phantom(regions, lam, gam, random=layout, **readings)
+    regs = ph.get("regions")
+    if not isinstance(regs, list) or not regs:
+        raise ProblemError(f"{P}.regions: missing (required: a list of regions, or [phantom.random])")
+    return Phantom(tuple(_region(r, f"{P}.regions[{i}]") for i, r in enumerate(regs)), lam, gam, **readings)
+
+
+def _model(m: dict, M: str) -> ModelConfig:
+    params = m.get("params", {})
+    if not isinstance(params, dict):
         raise ProblemError(f"{M}.params: expected a table of kernel parameters")
-    prior_mean = m.get("prior_mean", "level")
-    if not (prior_mean == "level" or (isinstance(prior_mean, (int, float)) and not isinstance(prior_mean, bool) and math.isfinite(prior_mean))):
-        raise ProblemError(f"{M}.prior_mean: expected 'level' or a number, got {prior_mean!r}")
-    level = m.get("level", "fixed")
-    if not (level in ("fixed", "adaptive") or (isinstance(level, (int, float)) and not isinstance(level, bool) and math.isfinite(level))):
-        raise ProblemError(f"{M}.level: expected 'fixed', 'adaptive' or a number, got {level!r}")
+    return ModelConfig(
+        kernel=m.get("kernel", "SE-OU"),
+        params=dict(params),
+        noise_std=float(_num(m, "noise_std", M, default=1e-3, nonneg=True)),
+        prior_mean=_word_or_number(m, "prior_mean", M, ("level",), "level"),
+        level=_word_or_number(m, "level", M, ("fixed", "adaptive"), "fixed"),
+        soft_when=_choice(m, "soft_when", M, SOFT_WHEN, "high"),
+        outliers=_choice(m, "outliers", M, ("reprobe", "off"), "off"),
+    )
 
-    r = data.get("robot", {})
-    R = f"{source}: robot"
-    robot_model = r.get("model", "planar")
-    if robot_model not in ("planar", "ur5"):
-        raise ProblemError(f"{R}.model: expected 'planar' or 'ur5', got {robot_model!r}")
-    tc = _triple(r, "tissue_center_m", R)
-    tcp = _triple(r, "tcp_offset_m", R)
 
-    c = data.get("constraints", {})
-    C = f"{source}: constraints"
+def _robot(r: dict, R: str) -> RobotConfig:
+    return RobotConfig(
+        model=_choice(r, "model", R, ("planar", "ur5"), "planar"),
+        base_mm=_pair(r, "base_mm", R, default=(0.0, -50.0)),
+        start_mm="random" if r.get("start_mm", "random") == "random" else _pair(r, "start_mm", R),
+        tissue_center_m=_triple(r, "tissue_center_m", R),
+        tcp_offset_m=_triple(r, "tcp_offset_m", R),
+    )
+
+
+def _constraints(c: dict, C: str) -> Constraints:
+    keys = [f.name for f in fields(Constraints)]
+    return Constraints(**{key: float(_num(c, key, C, positive=True)) for key in keys if key in c})
+
+
+def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "problem") -> Problem:
+    """Build a :class:`Problem` from a parsed TOML/JSON dictionary, validating every key.
+
+    Each table becomes its section (:class:`Workspace`, the phantom,
+    :class:`ModelConfig`, :class:`RobotConfig`, :class:`Constraints`).
+    """
+    _check_keys(data, _TOP, source)
+    tables = {sec: _table(data, sec, keys, f"{source}: {sec}") for sec, keys in _SECTIONS.items()}
+    ws = _workspace(tables["workspace"], f"{source}: workspace")
+    model = _model(tables["model"], f"{source}: model")
+    phantom = (_phantom(tables["phantom"], f"{source}: phantom", source, ws, model.soft_when)
+               if "phantom" in data else None)
+    robot = _robot(tables["robot"], f"{source}: robot")
+    constraints = _constraints(tables["constraints"], f"{source}: constraints")
     n_probes = data.get("n_probes", 60)
     if isinstance(n_probes, bool) or not isinstance(n_probes, int) or not 1 <= n_probes <= MAX_PROBES:
         raise ProblemError(f"{source}: n_probes: expected an integer in 1..{MAX_PROBES}, got {n_probes!r}")
@@ -269,84 +287,43 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
     if not isinstance(name, str) or not NAME_RE.fullmatch(name):
         raise ProblemError(f"{source}: name: expected a plain name (letters, digits, '_', '-', '.'; "
                            f"at most 64, not starting with '.' or '-'), got {name!r}")
-    prob = Problem(
-        name=name,
-        workspace=ws,
-        phantom=phantom,
-        noise_std=noise_std,
-        outlier_rate=outlier_rate,
-        outlier_kind=outlier_kind,
-        n_probes=n_probes,
-        kernel_name=kname,
-        kernel_params=dict(kparams),
-        model_noise_std=float(_num(m, "noise_std", M, default=1e-3, nonneg=True)),
-        prior_mean=prior_mean,
-        level=level,
-        soft_when=soft_when,
-        outliers=m.get("outliers", "off"),
-        robot_model=robot_model,
-        base_mm=_pair(r, "base_mm", R, default=(0.0, -50.0)),
-        start_mm="random" if r.get("start_mm", "random") == "random" else _pair(r, "start_mm", R),
-        tissue_center_m=tc,
-        tcp_offset_m=tcp,
-        max_step_mm=float(_num(c, "max_step_mm", C, default=math.inf, positive=True)) if "max_step_mm" in c else math.inf,
-        max_base_rotation_deg=float(_num(c, "max_base_rotation_deg", C, positive=True)) if "max_base_rotation_deg" in c else math.inf,
-        total_travel_mm=float(_num(c, "total_travel_mm", C, positive=True)) if "total_travel_mm" in c else math.inf,
-        total_base_rotation_deg=(float(_num(c, "total_base_rotation_deg", C, positive=True))
-                                 if "total_base_rotation_deg" in c else math.inf),
-        source=source,
-        random_layout=random_layout,
-    )
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ProblemError(f"{source}: description: expected a string, got {description!r}")
+    prob = Problem(name=name, description=description, n_probes=n_probes, workspace=ws, phantom=phantom,
+                   model=model, robot_config=robot, constraints=constraints, source=source)
     validate_problem(prob)
     return prob
 
 
 def problem_to_dict(p: Problem) -> dict[str, Any]:
     """The problem in the file schema (regions as explicit polygons): round-trips
-    through :func:`problem_from_dict`. Used by saved planner states."""
+    through :func:`problem_from_dict`. Used by saved planner states.
+
+    Every section is written key for key; infinite constraints (none) are left out.
+    """
     d: dict[str, Any] = {
         "name": p.name,
         "n_probes": p.n_probes,
         "workspace": {"size_mm": list(p.workspace.size_mm), "spacing_mm": p.workspace.spacing_mm},
-        "model": {
-            "kernel": p.kernel_name,
-            "params": dict(p.kernel_params),
-            "noise_std": p.model_noise_std,
-            "prior_mean": p.prior_mean,
-            "level": p.level,
-            "soft_when": p.soft_when,
-            "outliers": p.outliers,
-        },
-        "robot": {
-            "model": p.robot_model,
-            "base_mm": list(p.base_mm),
-            "start_mm": p.start_mm if isinstance(p.start_mm, str) else list(p.start_mm),
-        },
-        "constraints": {},
+        "model": {**_plain(p.model), "params": dict(p.model.params)},
+        "robot": {k: v for k, v in _plain(p.robot_config).items() if v is not None},
+        "constraints": {k: v for k, v in _plain(p.constraints).items() if math.isfinite(v)},
     }
-    if p.tissue_center_m is not None:
-        d["robot"]["tissue_center_m"] = list(p.tissue_center_m)
-    if p.tcp_offset_m is not None:
-        d["robot"]["tcp_offset_m"] = list(p.tcp_offset_m)
-    if math.isfinite(p.max_step_mm):
-        d["constraints"]["max_step_mm"] = p.max_step_mm
-    if math.isfinite(p.max_base_rotation_deg):
-        d["constraints"]["max_base_rotation_deg"] = p.max_base_rotation_deg
-    for key in BUDGET_KEYS:
-        if math.isfinite(getattr(p, key)):
-            d["constraints"][key] = getattr(p, key)
-    if p.phantom is not None:
-        d["phantom"] = {
-            "softness_inside": p.phantom.softness_inside,
-            "softness_outside": p.phantom.softness_outside,
-            "noise_std": p.noise_std,
-            "outlier_rate": p.outlier_rate,
-            "outlier_kind": p.outlier_kind,
-        }
-        if isinstance(p.phantom, ImagePhantom):
-            d["phantom"].update(image=p.phantom.path, pixel_mm=p.phantom.pixel_mm,
-                                origin_mm=list(p.phantom.origin_mm))
+    if p.description:
+        d["description"] = p.description
+    ph = p.phantom
+    if ph is not None:
+        d["phantom"] = {"softness_inside": ph.softness_inside, "softness_outside": ph.softness_outside,
+                        "noise_std": ph.noise_std, "outlier_rate": ph.outlier_rate, "outlier_kind": ph.outlier_kind}
+        if isinstance(ph, ImagePhantom):
+            d["phantom"].update(image=ph.path, pixel_mm=ph.pixel_mm, origin_mm=list(ph.origin_mm))
         else:
             d["phantom"]["regions"] = [{"shape": "polygon", "vertices_mm": [list(v) for v in r.vertices_mm]}
-                                       for r in p.phantom.regions]
+                                       for r in ph.regions]
     return d
+
+
+def _plain(section: Any) -> dict[str, Any]:
+    """A section's keys with tuples as lists (the file schema)."""
+    return {f.name: list(v) if isinstance(v := getattr(section, f.name), tuple) else v for f in fields(section)}

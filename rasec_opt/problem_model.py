@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import re
 import numbers
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from functools import cached_property, lru_cache
 from typing import Any
 
@@ -19,11 +19,12 @@ import numpy as np
 
 from .kernels import Kernel, check_kernel_scale, kernel_from_spec
 from .numerics import nearest_grid_index
-from .phantoms import OUTLIER_KINDS, Phantom, random_rings
+from .phantoms import OUTLIER_KINDS, Phantom, PhantomReadings
 from .robots import PlanarRobot, Robot
 
-__all__ = ["BUDGET_KEYS", "MAX_GRID_POINTS", "MAX_PROBES", "NAME_RE", "SOFT_WHEN", "clean_name", "Problem", "ProblemError", "Workspace", "check_budget",
-           "validate_problem"]
+__all__ = ["BUDGET_KEYS", "FLAT_OVERRIDES", "MAX_GRID_POINTS", "MAX_PROBES", "NAME_RE", "SECTIONS", "SOFT_WHEN",
+           "Constraints", "ModelConfig", "Problem", "ProblemError", "RobotConfig", "Workspace", "check_budget",
+           "clean_name", "validate_problem"]
 
 MAX_GRID_POINTS = 1_000_000
 #: Most probes of one episode (the GP holds one row of the grid per probe).
@@ -87,46 +88,103 @@ class Workspace:
 
 
 @dataclass(frozen=True)
-class Problem:
-    """Everything a run needs: workspace, truth (optional), model, robot, limits.
+class ModelConfig:
+    """The ``[model]`` table: the GP and the level set it estimates.
 
-    ``phantom`` is ``None`` for a real robot (no truth). ``max_step_mm`` and
-    ``max_base_rotation_deg`` are the hard limits M and N of Eq. 1 (``inf``:
-    none); ``total_travel_mm`` and ``total_base_rotation_deg`` the hard episode
-    budgets (the travel and base rotation summed over all steps; ``inf``: none).
-    ``prior_mean`` is a number or ``"level"``; ``level`` is
-    ``"fixed"``, ``"adaptive"`` or a number. ``soft_when`` is the sensor's
-    polarity: ``"high"`` (softness: soft tissue reads high) or ``"low"``
-    (hardness: soft tissue reads low); levels, prior means and phantom
-    readings are in the sensor's own units either way.
+    ``kernel`` names the kernel (SE, OU, TP, SE-OU) and ``params`` its
+    parameters (:meth:`Problem.kernel` builds it); ``noise_std`` is the GP's
+    noise (sensor units); ``prior_mean`` a number or ``"level"``; ``level``
+    ``"fixed"``, ``"adaptive"`` or a number; ``soft_when`` the sensor's
+    polarity, ``"high"`` (softness: soft tissue reads high) or ``"low"``
+    (hardness: soft tissue reads low); ``outliers`` ``"reprobe"`` (screen
+    readings) or ``"off"``. Levels and prior means are in the sensor's own
+    units either way.
     """
 
-    name: str = "problem"
-    workspace: Workspace = field(default_factory=Workspace)
-    phantom: Phantom | None = None
-    noise_std: float = 0.0
-    outlier_rate: float = 0.0
-    outlier_kind: str = "uniform"
-    n_probes: int = 60
-    kernel_name: str = "SE-OU"
-    kernel_params: dict[str, Any] = field(default_factory=dict)
-    model_noise_std: float = 1e-3
+    kernel: str = "SE-OU"
+    params: dict[str, Any] = field(default_factory=dict)
+    noise_std: float = 1e-3
     prior_mean: float | str = "level"
     level: float | str = "fixed"
     soft_when: str = "high"
     outliers: str = "off"
-    robot_model: str = "planar"
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """The ``[robot]`` table: which robot, where it stands and where an episode starts.
+
+    ``model`` is ``"planar"`` (the paper's base-bearing model, base at
+    ``base_mm``) or ``"ur5"`` (placed by ``tissue_center_m`` and
+    ``tcp_offset_m``, metres, ``None``: the defaults); ``start_mm`` is a
+    point of the patch or ``"random"`` (a grid point drawn from the run's
+    seed). :attr:`Problem.robot` is the robot this describes.
+    """
+
+    model: str = "planar"
     base_mm: tuple[float, float] = (0.0, -50.0)
     start_mm: tuple[float, float] | str = "random"
     tissue_center_m: tuple[float, float, float] | None = None
     tcp_offset_m: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """The ``[constraints]`` table: the hard limits, ``inf`` for none.
+
+    ``max_step_mm`` and ``max_base_rotation_deg`` are the per-step limits M
+    and N of Eq. 1; ``total_travel_mm`` and ``total_base_rotation_deg`` the
+    episode budgets (travel and base rotation summed over all steps).
+    """
+
     max_step_mm: float = math.inf
     max_base_rotation_deg: float = math.inf
     total_travel_mm: float = math.inf
     total_base_rotation_deg: float = math.inf
+
+
+#: The sections of :class:`Problem`, one per table of a problem file: table name -> attribute.
+SECTIONS = {"workspace": "workspace", "phantom": "phantom", "model": "model", "robot": "robot_config",
+            "constraints": "constraints"}
+
+#: The flat keyword spellings of :meth:`Problem.with_overrides`: name -> (section attribute, key).
+FLAT_OVERRIDES: dict[str, tuple[str, str]] = {
+    "noise_std": ("phantom", "noise_std"),
+    "outlier_rate": ("phantom", "outlier_rate"),
+    "outlier_kind": ("phantom", "outlier_kind"),
+    "kernel_name": ("model", "kernel"),
+    "kernel_params": ("model", "params"),
+    "model_noise_std": ("model", "noise_std"),
+    **{k: ("model", k) for k in ("prior_mean", "level", "soft_when", "outliers")},
+    "robot_model": ("robot_config", "model"),
+    **{k: ("robot_config", k) for k in ("base_mm", "start_mm", "tissue_center_m", "tcp_offset_m")},
+    **{k: ("constraints", k) for k in ("max_step_mm", "max_base_rotation_deg", "total_travel_mm",
+                                         "total_base_rotation_deg")},
+}
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Everything a run needs, in the sections of a problem file.
+
+    ``name``, ``description`` and ``n_probes`` are the file's top-level keys;
+    ``workspace`` (:class:`Workspace`), ``phantom`` (the truth with its
+    probe's noise and outliers; ``None`` for a real robot), ``model``
+    (:class:`ModelConfig`), ``robot_config`` (:class:`RobotConfig`; the
+    ``[robot]`` table, as :attr:`robot` is the robot itself) and
+    ``constraints`` (:class:`Constraints`) its tables, key for key.
+    ``source`` names the file in every error.
+    """
+
+    name: str = "problem"
+    description: str = ""
+    n_probes: int = 60
+    workspace: Workspace = field(default_factory=Workspace)
+    phantom: Phantom | None = None
+    model: ModelConfig = field(default_factory=ModelConfig)
+    robot_config: RobotConfig = field(default_factory=RobotConfig)
+    constraints: Constraints = field(default_factory=Constraints)
     source: str = "<problem>"
-    random_layout: dict[str, Any] | None = None
-    layout_seed: int | None = None
 
     # ---------------------------------------------------------------- derived
     @property
@@ -136,30 +194,33 @@ class Problem:
 
     def kernel(self) -> Kernel:
         """The GP kernel this problem's ``[model]`` describes."""
-        return kernel_from_spec(self.kernel_name, self.kernel_params, where=f"{self.source}: model")
+        return kernel_from_spec(self.model.kernel, self.model.params, where=f"{self.source}: model")
 
     @cached_property
     def robot(self) -> Robot:
-        if self.robot_model == "planar":
-            return PlanarRobot(tuple(self.base_mm))
-        if self.robot_model == "ur5":
+        """The robot ``[robot]`` describes (built once; the UR5's IK tables are shared by equal placements)."""
+        rc = self.robot_config
+        if rc.model == "planar":
+            return PlanarRobot(tuple(rc.base_mm))
+        if rc.model == "ur5":
             try:
-                return _ur5(self.workspace.size_mm, self.workspace.spacing_mm,
-                            self.tissue_center_m, self.tcp_offset_m)
+                return _ur5(self.workspace.size_mm, self.workspace.spacing_mm, rc.tissue_center_m, rc.tcp_offset_m)
             except ValueError as exc:  # e.g. a tissue centre out of reach: one line, naming the key
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
                 raise ProblemError(f"{self.source}: robot.tissue_center_m: the UR5 cannot reach the patch: "
                                    f"{first}") from None
-        raise ProblemError(f"{self.source}: robot.model: expected 'planar' or 'ur5', got {self.robot_model!r}")
+        raise ProblemError(f"{self.source}: robot.model: expected 'planar' or 'ur5', got {rc.model!r}")
 
     @cached_property
     def grid_base_angle_deg(self) -> np.ndarray:
+        """The robot's base angle (deg) at every grid point (N,)."""
         return np.asarray(self.robot.base_angle_deg(self.grid), dtype=float)
 
     def fixed_level(self) -> float:
         """The level h when it does not adapt to data."""
-        if isinstance(self.level, (int, float)):
-            return float(self.level)
+        level = self.model.level
+        if isinstance(level, (int, float)):
+            return float(level)
         if self.phantom is None:
             raise ProblemError(
                 f"{self.source}: model.level: a problem without a phantom needs a numeric level "
@@ -185,23 +246,67 @@ class Problem:
         return self.phantom.classify(self.grid) != 0
 
     def with_overrides(self, **changes: Any) -> Problem:
-        """A copy with some fields changed (e.g. ``robot_model="ur5"``), re-validated."""
-        p = replace(self, **changes)
+        """A copy with some keys changed, re-validated.
+
+        A section is given whole (``constraints=Constraints(...)``) or as a
+        table of its keys to change (``constraints={"max_step_mm": 8.0}``,
+        ``robot_config={"model": "ur5"}``); a top-level key as itself
+        (``n_probes=30``). The flat spellings of :data:`FLAT_OVERRIDES` name
+        one key each (``max_step_mm=8.0``, ``robot_model="ur5"``,
+        ``kernel_name``/``kernel_params``, ``model_noise_std``, the phantom's
+        ``noise_std``/``outlier_rate``/``outlier_kind``); they apply after
+        whole sections.
+        """
+        top: dict[str, Any] = {}
+        keys: dict[str, dict[str, Any]] = {}
+        for name, value in changes.items():
+            if name in FLAT_OVERRIDES:
+                sec, key = FLAT_OVERRIDES[name]
+                keys.setdefault(sec, {})[key] = value
+            elif name in SECTIONS.values() and isinstance(value, dict):
+                keys.setdefault(name, {}).update(value)
+            elif name in _FIELDS:
+                top[name] = value
+            else:
+                raise TypeError(f"with_overrides: unknown key {name!r}; expected a field of Problem "
+                                f"({sorted(_FIELDS)}) or one of {sorted(FLAT_OVERRIDES)}")
+        p = replace(self, **top)
+        sections: dict[str, Any] = {}
+        for sec, kv in keys.items():
+            current = getattr(p, sec)
+            if current is None:
+                raise ProblemError(f"{p.source}: phantom.{next(iter(kv))}: the problem has no phantom")
+            unknown = sorted(set(kv) - {f.name for f in fields(current)})
+            if unknown:
+                raise TypeError(f"with_overrides: {sec} has no key {unknown[0]!r}")
+            sections[sec] = replace(current, **kv)
+        p = replace(p, **sections)
         validate_problem(p)
         return p
 
     def with_layout(self, seed: int) -> Problem:
         """For a random-layout problem: the layout drawn with ``seed``."""
-        if self.random_layout is None:
-            return self
         ph = self.phantom
-        regions = random_rings(seed, size_mm=self.workspace.size_mm, **self.random_layout)
-        return replace(
-            self,
-            phantom=Phantom(regions, ph.softness_inside, ph.softness_outside),
-            layout_seed=int(seed),
-            name=f"{self.name}[{seed}]",
-        )
+        if ph is None or ph.random is None:
+            return self
+        layout = replace(ph.random, seed=int(seed))
+        return replace(self, phantom=replace(ph, regions=layout.draw(self.workspace.size_mm), random=layout),
+                       name=f"{self.name}[{seed}]")
+
+
+_FIELDS = {f.name for f in fields(Problem)}
+
+
+def _flat(sec: str, key: str) -> property:
+    def get(self: Problem) -> Any:
+        section = getattr(self, sec)
+        return getattr(PhantomReadings(), key, None) if section is None else getattr(section, key)
+    return property(get, doc=f"Transitional read-only alias of ``{sec}.{key}``; read the section instead.")
+
+
+# Transitional read-only flat names (``problem.max_step_mm``), delegating to the sections.
+for _name, (_sec, _key) in {**FLAT_OVERRIDES, "random_layout": ("phantom", "random")}.items():
+    setattr(Problem, _name, _flat(_sec, _key))
 
 
 @lru_cache(maxsize=8)
@@ -251,33 +356,36 @@ def validate_problem(p: Problem) -> None:
                     f"{src}: phantom.regions[{i}]: region spans {lo.round(3).tolist()}..{hi.round(3).tolist()} mm, "
                     f"outside the workspace ±{half.tolist()} mm"
                 )
-    if p.start_mm != "random" and not p.workspace.contains(np.asarray(p.start_mm))[0]:
-        raise ProblemError(f"{src}: robot.start_mm: {list(p.start_mm)} is outside the workspace")
-    if p.max_step_mm < p.workspace.spacing_mm:
+    rc, c, m, ph = p.robot_config, p.constraints, p.model, p.phantom
+    if rc.start_mm != "random" and not p.workspace.contains(np.asarray(rc.start_mm))[0]:
+        raise ProblemError(f"{src}: robot.start_mm: {list(rc.start_mm)} is outside the workspace")
+    if c.max_step_mm < p.workspace.spacing_mm:
         raise ProblemError(
-            f"{src}: constraints.max_step_mm: {p.max_step_mm} mm is below the grid spacing "
+            f"{src}: constraints.max_step_mm: {c.max_step_mm} mm is below the grid spacing "
             f"{p.workspace.spacing_mm} mm, so no grid point is reachable in one step; "
             "expected max_step_mm >= spacing_mm"
         )
-    if not p.max_base_rotation_deg > 0:
-        raise ProblemError(f"{src}: constraints.max_base_rotation_deg: expected > 0, got {p.max_base_rotation_deg}")
+    if not c.max_base_rotation_deg > 0:
+        raise ProblemError(f"{src}: constraints.max_base_rotation_deg: expected > 0, got {c.max_base_rotation_deg}")
     for key in BUDGET_KEYS:
-        check_budget(getattr(p, key), f"{src}: constraints.{key}")
-    if p.robot_model not in ("planar", "ur5"):
-        raise ProblemError(f"{src}: robot.model: expected 'planar' or 'ur5', got {p.robot_model!r}")
+        check_budget(getattr(c, key), f"{src}: constraints.{key}")
+    if rc.model not in ("planar", "ur5"):
+        raise ProblemError(f"{src}: robot.model: expected 'planar' or 'ur5', got {rc.model!r}")
     if isinstance(p.n_probes, bool) or not isinstance(p.n_probes, int) or not 1 <= p.n_probes <= MAX_PROBES:
         raise ProblemError(f"{src}: n_probes: expected an integer in 1..{MAX_PROBES}, got {p.n_probes!r}")
-    if not 0.0 <= p.outlier_rate < 1.0:
-        raise ProblemError(f"{src}: phantom.outlier_rate: expected a number in [0, 1), got {p.outlier_rate}")
-    if p.outlier_kind not in OUTLIER_KINDS:
-        raise ProblemError(f"{src}: phantom.outlier_kind: expected one of {list(OUTLIER_KINDS)}, "
-                           f"got {p.outlier_kind!r}")
-    if p.outliers not in ("reprobe", "off"):
-        raise ProblemError(f"{src}: model.outliers: expected 'reprobe' or 'off', got {p.outliers!r}")
-    if p.soft_when not in SOFT_WHEN:
-        raise ProblemError(f"{src}: model.soft_when: expected 'high' or 'low', got {p.soft_when!r}")
-    if p.phantom is not None:
-        lam, gam = p.phantom.softness_inside, p.phantom.softness_outside
-        if not (lam < gam if p.soft_when == "low" else lam > gam):
-            raise ProblemError(f"{src}: phantom.softness_inside: expected {'<' if p.soft_when == 'low' else '>'} "
-                               f"softness_outside ({gam}) with model.soft_when = {p.soft_when!r}, got {lam}")
+    if not isinstance(p.description, str):
+        raise ProblemError(f"{src}: description: expected a string, got {p.description!r}")
+    if m.outliers not in ("reprobe", "off"):
+        raise ProblemError(f"{src}: model.outliers: expected 'reprobe' or 'off', got {m.outliers!r}")
+    if m.soft_when not in SOFT_WHEN:
+        raise ProblemError(f"{src}: model.soft_when: expected 'high' or 'low', got {m.soft_when!r}")
+    if ph is not None:
+        if not 0.0 <= ph.outlier_rate < 1.0:
+            raise ProblemError(f"{src}: phantom.outlier_rate: expected a number in [0, 1), got {ph.outlier_rate}")
+        if ph.outlier_kind not in OUTLIER_KINDS:
+            raise ProblemError(f"{src}: phantom.outlier_kind: expected one of {list(OUTLIER_KINDS)}, "
+                               f"got {ph.outlier_kind!r}")
+        lam, gam = ph.softness_inside, ph.softness_outside
+        if not (lam < gam if m.soft_when == "low" else lam > gam):
+            raise ProblemError(f"{src}: phantom.softness_inside: expected {'<' if m.soft_when == 'low' else '>'} "
+                               f"softness_outside ({gam}) with model.soft_when = {m.soft_when!r}, got {lam}")
