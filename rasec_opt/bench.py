@@ -85,6 +85,7 @@ class Task:
     seed: int
     iterations: int | None = None
     index: int = 0
+    curves: bool = True  # False: F1 only after the last probe (same episode, cheaper); ``f1_curve`` None
 
 
 @dataclass
@@ -136,7 +137,7 @@ def run_task(task: Task) -> dict[str, Any]:
     base_name = (_load(task.problem) if isinstance(task.problem, str) else task.problem).name
     t0 = time.perf_counter()
     res = run_episode(problem, task.preset.solver, seed=task.seed, n_probes=task.iterations,
-                      solver_options=task.preset.options)
+                      solver_options=task.preset.options, record_every_step=task.curves)
     wall = time.perf_counter() - t0
     f = res.final
     v = res.violations
@@ -158,7 +159,7 @@ def run_task(task: Task) -> dict[str, Any]:
         "budget_violations": int(v["budget_steps"]),
         "travel_over_budget_mm": float(v["travel_over_budget_mm"]),
         "rotation_over_budget_deg": float(v["rotation_over_budget_deg"]),
-        "f1_curve": [float(a) for a in res.f1],
+        "f1_curve": [float(a) for a in res.f1] if task.curves else None,
         "travel_curve_mm": [float(a) for a in res.travel_mm],
         "rotation_curve_deg": [float(a) for a in res.rotation_deg],
         "step_ms": [float(a) for a in res.step_ms],
@@ -265,14 +266,18 @@ def run_tasks(tasks: Sequence[Task], jobs: int = 1, dask: Any = None, progress: 
 
 class EpisodeBatch:
     """Collects (problem, solver, options, overrides) cells, runs all their seeded
-    episodes in one sweep (``jobs`` processes), then hands back summaries by key."""
+    episodes in one sweep (``jobs`` processes), then hands back summaries by key.
+    A cell runs seeds 0..``trials``−1 (the batch's, or its own); ``curves=False``
+    records F1 only after the last probe (the same episodes, cheaper)."""
 
     def __init__(self, trials: int):
         self.trials = int(trials)
         self.cells: dict[tuple, Preset] = {}
 
-    def add(self, problem: str, solver: str, options: dict | None = None, **overrides: Any) -> tuple:
-        key = (problem, solver, tuple(sorted((options or {}).items())), tuple(sorted(overrides.items())))
+    def add(self, problem: str, solver: str, options: dict | None = None, *, trials: int | None = None,
+            curves: bool = True, **overrides: Any) -> tuple:
+        key = (problem, solver, tuple(sorted((options or {}).items())), tuple(sorted(overrides.items())),
+               int(trials or self.trials), bool(curves))
         if key not in self.cells:
             self.cells[key] = Preset(name=solver, solver=solver, options=dict(options or {}),
                                      problem=dict(overrides), source="<reproduce>")
@@ -283,8 +288,8 @@ class EpisodeBatch:
         owner: list[tuple] = []
         for key, preset in self.cells.items():
             path = str(resolve_problem_path(key[0]))
-            for seed in range(self.trials):
-                tasks.append(Task(path, preset, seed, None, len(tasks)))
+            for seed in range(key[4]):
+                tasks.append(Task(path, preset, seed, None, len(tasks), key[5]))
                 owner.append(key)
         eps, _ = run_tasks(tasks, jobs=jobs, progress=progress)
         out: dict[tuple, list[dict]] = {k: [] for k in self.cells}

@@ -94,7 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.set_defaults(func=cmd_estimate)
 
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
-    rp.add_argument("--trials", type=_int_at_least(1), default=10)
+    rp.add_argument("--trials", type=_int_at_least(1), default=None,
+                    help="seeded trials per cell (default: 10; 20 for the budget section)")
     rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained", "pareto", "budget"),
                     help="default: table2, table3, energy, constrained; pareto (the F1-vs-energy study over limits, "
                          "720 episodes) and budget (the F1-vs-budget front of route and RASEC) only when asked")

@@ -227,7 +227,8 @@ def cmd_reproduce(args) -> int:
         path = args.plot if "pareto" not in rep else str(Path(args.plot).with_suffix("")) + "_budget"
         for p in plot_budget(rep["budget"], path):
             print(f"wrote {p}")
-    print(f"{args.trials} trials · {rep['seconds']:.1f} s on {rep['machine']}")
+    trials = ", ".join(f"{k} {v}" for k, v in rep["section_trials"].items())
+    print(f"trials: {trials} · {rep['seconds']:.1f} s on {rep['machine']}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(rep, indent=1))

@@ -124,44 +124,74 @@ def plot_pareto(rows: list[dict[str, Any]], path: str | Path, problems: list[str
 
 
 def plot_budget(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
-    """The budget front (``reproduce --section budget``): F1 against travel and against rotation,
-    one column per problem family; ``route`` at each budget (line, ± standard error), RASEC at
-    each K (points). ``path`` without suffix writes PNG and SVG."""
-    from .stats import mean_se
+    """The budget front (``reproduce --section budget``): final F1 against the travel (top row)
+    and the rotation (bottom row), one column per problem family, log-scaled cost axes.
 
-    probs = list(dict.fromkeys(r["problem"] for r in rows if r["solver"] != "compare"))
-    fig, axes = plt.subplots(2, len(probs), figsize=(4.6 * len(probs), 7.6), squeeze=False)
+    ``route``'s front: its F1 at each hard budget, drawn at the budget (it spends at most
+    that); RASEC: one point per K at its mean consumption; ``route`` re-run with each RASEC
+    point's own travel and rotation as budgets: the open diamond beside it, joined by a thin
+    line. Error bars: ± one standard error over the paired seeds. ``path`` without suffix (or
+    .png/.svg) writes PNG and SVG; returns the files."""
+    from matplotlib.ticker import FixedLocator, NullLocator, ScalarFormatter
+    from matplotlib.transforms import offset_copy
+
+    pts = [r for r in rows if r["solver"] != "compare"]
+    probs = list(dict.fromkeys(r["problem"] for r in pts))
+    labels = {"paper_two_rings": "two rings", "paper_three_rings": "three rings", "random_rings": "random layouts"}
+    fig, axes = plt.subplots(2, len(probs), figsize=(4.4 * len(probs) + 0.6, 8.0), squeeze=False)
+    costs = (("travel_budget_mm", "travel_mm", "total travel per episode (mm)", (150, 200, 300, 400, 600, 1000, 1500)),
+             ("rotation_budget_deg", "rotation_deg", "total base rotation per episode (deg)",
+              (50, 70, 100, 150, 200, 300, 500, 1000)))
     for j, prob in enumerate(probs):
-        R = [r for r in rows if r["problem"] == prob]
-        route = sorted((r for r in R if r["solver"] == "route"), key=lambda r: r["travel_budget_mm"])
+        R = [r for r in pts if r["problem"] == prob]
+        front = sorted((r for r in R if r["solver"] == "route" and r.get("at_rasec_K") is None),
+                       key=lambda r: r["travel_budget_mm"])
+        at = {r["at_rasec_K"]: r for r in R if r["solver"] == "route" and r.get("at_rasec_K") is not None}
         rasec = sorted((r for r in R if r["solver"] == "rasec"), key=lambda r: r["travel_mm"])
-        for i, (cost, label) in enumerate((("travel_mm", "total travel [mm]"),
-                                           ("rotation_deg", "total base rotation [deg]"))):
+        n = max(r.get("trials", len(r["f1_trials"])) for r in R)
+        for i, (bkey, ckey, xlabel, ticks) in enumerate(costs):
             ax = axes[i, j]
-            se = [mean_se(r["f1_trials"])[1] for r in route]
-            ax.errorbar([r[cost] for r in route], [r["f1"] for r in route], yerr=se, color="tab:blue", marker="o",
-                        ms=5, lw=1.2, capsize=3, label="route (budget B mm, 0.475 B deg)")
-            for k, r in enumerate(route):
-                ax.annotate(f"{r['travel_budget_mm']:.0f}", (r[cost], r["f1"]), fontsize=7,
-                            xytext=(-5, 4) if k % 2 == 0 else (5, -9), textcoords="offset points",
-                            color="tab:blue", ha="right" if k % 2 == 0 else "left")
-            se = [mean_se(r["f1_trials"])[1] for r in rasec]
-            ax.errorbar([r[cost] for r in rasec], [r["f1"] for r in rasec], yerr=se, color="tab:red", marker="s",
-                        ms=5, lw=0, elinewidth=1, capsize=3, label="RASEC, K_d = K_β = K")
-            for k, r in enumerate(rasec):
-                ax.annotate(f"K={r['K']:g}", (r[cost], r["f1"]), fontsize=7,
-                            xytext=(5, -10) if k % 2 == 0 else (5, 6), textcoords="offset points", color="tab:red")
-            ax.margins(x=0.1)
-            ax.set_xlabel(label)
-            ax.set_ylabel("final F1")
-            ax.set_title(f"{prob}", fontsize=10)
+            se = lambda rr: [r.get("f1_se", float("nan")) for r in rr]  # noqa: E731
+            ax.errorbar([r[bkey] for r in front], [r["f1"] for r in front], yerr=se(front), color="tab:blue",
+                        marker="o", ms=6, lw=1.6, capsize=3, zorder=3,
+                        label="route, hard budgets (at the budget: B mm, 0.475·B deg)")
+            ax.errorbar([r[ckey] for r in rasec], [r["f1"] for r in rasec], yerr=se(rasec), color="tab:red",
+                        marker="s", ms=6, lw=0, elinewidth=1.2, capsize=3, zorder=3,
+                        label="RASEC, K_d = K_β = K (at its mean use; unbudgeted)")
+            shift = offset_copy(ax.transData, fig=fig, x=6, y=0, units="points")
+            for r in rasec:
+                q = at.get(r["K"])
+                if q is None:
+                    continue
+                ax.plot([r[ckey], q[bkey]], [r["f1"], q["f1"]], color="0.55", lw=0.8, ls=":", zorder=2,
+                        transform=shift)
+                ax.errorbar([q[bkey]], [q["f1"]], yerr=[q.get("f1_se", float("nan"))], color="tab:blue",
+                            marker="D", mfc="white", ms=6, lw=0, elinewidth=1.0, capsize=2, zorder=4,
+                            transform=shift, label="route with that RASEC setting's travel and rotation as budgets"
+                            if r is rasec[0] else None)
+            ax.set_xscale("log")
+            lo = min([r[bkey] for r in front] + [r[ckey] for r in rasec])
+            hi = max([r[bkey] for r in front] + [r[ckey] for r in rasec])
+            ax.set_xlim(lo / 1.15, hi * 1.15)
+            ax.xaxis.set_major_locator(FixedLocator([t for t in ticks if lo / 1.15 <= t <= hi * 1.15]))
+            ax.xaxis.set_major_formatter(ScalarFormatter())
+            ax.xaxis.set_minor_locator(NullLocator())
+            ax.set_xlabel(xlabel + ", log scale", fontsize=9)
+            ax.set_ylabel("final F1 (60 probes)", fontsize=9)
+            ax.set_title(f"{labels.get(prob, prob)}" + (f" 0–{n - 1}" if prob == "random_rings" else "")
+                         + f" ({n} paired seeds)", fontsize=10)
             ax.grid(alpha=0.3)
-            if i == 0 and j == 0:
-                ax.legend(fontsize=7, loc="lower right")
-    fig.suptitle("F1 against the episode budget: route (hard budgets, M = 10 mm, N = 5°) and RASEC", fontsize=11)
-    fig.tight_layout()
+            ax.tick_params(labelsize=8)
+            _place_labels(ax, [(r[ckey], r["f1"], f"K={r['K']:g}", {"fontsize": 8, "color": "tab:red"})
+                               for r in rasec])
+    fig.suptitle("F1 against the episode budget, hard per-step limits M = 10 mm, N = 5° (error bars: ± 1 SE)",
+                 fontsize=11)
+    handles, names = axes[0, 0].get_legend_handles_labels()
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    fig.legend(handles, names, loc="lower center", ncol=min(3, len(names)), fontsize=8, frameon=False)
     p = Path(path)
     base = p.with_suffix("") if p.suffix in (".png", ".svg") else p
+    base.parent.mkdir(parents=True, exist_ok=True)
     files = [base.with_suffix(".png"), base.with_suffix(".svg")]
     for f in files:
         fig.savefig(f, dpi=130)

@@ -24,7 +24,7 @@ import numpy as np
 from ..bench import EpisodeBatch
 from ..paper import PAPER_ENERGY, PAPER_TABLE2, PAPER_TABLE3
 from ..stats import mean_std, paired_diff, verdict
-from .budget import budget_plan, budget_rows, budget_text
+from .budget import BUDGET_TRIALS, budget_followup, budget_plan, budget_rows, budget_text
 from .kernel_sets import PRIOR_MEANS, kernel_params
 
 __all__ = [
@@ -34,8 +34,10 @@ __all__ = [
     "PAPER_TABLE2",
     "PAPER_TABLE3",
     "SECTIONS",
+    "SECTION_TRIALS",
     "format_report",
     "reproduce_all",
+    "section_trials",
     "table2_winners",
 ]
 
@@ -247,21 +249,43 @@ SECTIONS = {
     "energy": (_energy_plan, _energy_rows),
     "constrained": (_constrained_plan, _constrained_rows),
     "pareto": (_pareto_plan, _pareto_rows),
-    "budget": (budget_plan, budget_rows),
+    "budget": (budget_plan, budget_rows, budget_followup),
 }
 #: sections run by default (pareto is 720 episodes, ~10 minutes of CPU: ask for it)
 DEFAULT_SECTIONS = ("table2", "table3", "energy", "constrained")
+#: seeded trials per section when none are asked for
+DEFAULT_TRIALS = 10
+SECTION_TRIALS = {"budget": BUDGET_TRIALS}
 
 
-def reproduce_all(trials: int = 10, progress: Progress = None, sections: Iterable[str] | None = None,
+def section_trials(name: str, trials: int | None = None) -> int:
+    """The trials a section runs: ``trials`` when given, else its own default (10; budget: 20)."""
+    return int(trials) if trials is not None else SECTION_TRIALS.get(name, DEFAULT_TRIALS)
+
+
+def reproduce_all(trials: int | None = None, progress: Progress = None, sections: Iterable[str] | None = None,
                   jobs: int = 1) -> dict[str, Any]:
-    """Every section (or the named ones), all episodes in one sweep over ``jobs`` processes;
-    the JSON written by ``rasec-opt reproduce --json``."""
+    """Every section (or the named ones), all episodes in one sweep over ``jobs`` processes
+    (a section with a second stage, such as budget, in a second sweep); the JSON written by
+    ``rasec-opt reproduce --json``. ``trials``: seeds per cell, default each section's own."""
     names = list(sections or DEFAULT_SECTIONS)
-    batch = EpisodeBatch(trials)
-    plans = {name: SECTIONS[name][0](batch) for name in names}
+    per = {name: section_trials(name, trials) for name in names}
+    batch = EpisodeBatch(DEFAULT_TRIALS)
+    plans = {}
+    for name in names:
+        batch.trials = per[name]
+        plans[name] = SECTIONS[name][0](batch)
     res = batch.run(jobs=jobs, progress=progress)
-    out: dict[str, Any] = {"trials": trials}
+    later = EpisodeBatch(DEFAULT_TRIALS)
+    for name in names:
+        if len(SECTIONS[name]) > 2:
+            later.trials = per[name]
+            plans[name] = SECTIONS[name][2](plans[name], res, later)
+    if later.cells:
+        res.update(later.run(jobs=jobs, progress=progress))
+    # "trials": what every section ran, or (mixed) what all but the budget section ran
+    common = per[names[0]] if len(set(per.values())) == 1 else DEFAULT_TRIALS
+    out: dict[str, Any] = {"trials": common, "section_trials": per}
     for name in names:
         out[name] = SECTIONS[name][1](plans[name], res)
     return out
@@ -369,5 +393,5 @@ def format_report(rep: dict[str, Any]) -> str:
         lines += ["", pareto_summary([{**r, "M": math.inf if r["M"] is None else r["M"],
                                        "N": math.inf if r["N"] is None else r["N"]} for r in rep["pareto"]]), ""]
     if "budget" in rep:
-        lines += budget_text(rep["budget"], T)
+        lines += budget_text(rep["budget"], rep.get("section_trials", {}).get("budget", T))
     return "\n".join(lines)
