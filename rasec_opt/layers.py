@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["LAYERS", "layer_of", "markdown_table"]
+__all__ = ["LAYERS", "flow_line", "layer_of", "markdown_table"]
 
 _HERE = Path(__file__).resolve().parent
 
@@ -100,3 +100,8 @@ def markdown_table() -> str:
             path = f"rasec_opt/{mod}/" if (_HERE / mod).is_dir() else f"rasec_opt/{mod}.py"
             lines.append(f"| {i + 1}. {name} | `{path}` | {job} |")
     return "\n".join(lines) + "\n"
+
+
+def flow_line() -> str:
+    """The layer order on one line, lowest first (shown in the README)."""
+    return " → ".join(name for name, _ in LAYERS)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-from rasec_opt.layers import LAYERS, layer_of, markdown_table
+from rasec_opt.layers import LAYERS, flow_line, layer_of, markdown_table
 
 PKG = Path(__file__).resolve().parent.parent / "rasec_opt"
 DOCS_INDEX = PKG.parent / "docs" / "index.md"
@@ -127,3 +127,10 @@ def test_docs_index_shows_the_table():
     assert markdown_table() in DOCS_INDEX.read_text(), (
         "docs/index.md: the module table differs from rasec_opt/layers.py; run `python docs/gen_layers.py`"
     )
+
+
+def test_readme_shows_the_layer_order():
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    start = readme.index("<!-- layers:start")
+    block = readme[start:readme.index("<!-- layers:end -->")].split("\n")[1:]
+    assert "\n".join(block).strip() == flow_line(), "README's layer line is stale: copy rasec_opt.layers.flow_line()"
