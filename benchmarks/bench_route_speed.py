@@ -1,0 +1,179 @@
+"""``route``'s step time at 60 probes, planar and UR5, beside reference solvers in the same run.
+
+    python benchmarks/bench_route_speed.py [--seeds 5] [--probes 60] [--profile N] [--json PATH]
+
+For every seed the solvers run one 60-probe episode each, interleaved
+(route, grid_exact, lattice, then the next seed), so a shared machine's load
+falls on all of them alike. Per step it measures the solver's ``propose``
+(a wrapper around the solver's method) and the planner's ``ask()`` +
+``tell()`` (everything the caller waits for). The first probe (made at the
+start, not planned) is left out. Reported: median and 90th percentile over
+all steps, the median over probes 41-60, and each median as a ratio to
+``grid_exact``'s in the same run. Planar: M = 10 mm, N = 5°, budgets
+400 mm / 190°; UR5: M = 10 mm, N = 0.5°, budgets 415 mm / 18° (the presets'),
+on two rings and random layouts (layout = seed). ``lattice`` runs unconstrained (its own preset). ``--profile N``:
+cProfile over N route episodes per robot, the top functions by own time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import json
+import pstats
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from rasec_opt import Planner, load_problem  # noqa: E402
+from rasec_opt.bench_report import machine_line  # noqa: E402
+from rasec_opt.phantoms import Probe  # noqa: E402
+
+ROBOTS = {
+    "planar": {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0, "total_travel_mm": 400.0,
+               "total_base_rotation_deg": 190.0},
+    "ur5": {"robot_model": "ur5", "max_step_mm": 10.0, "max_base_rotation_deg": 0.5, "total_travel_mm": 415.0,
+            "total_base_rotation_deg": 18.0},
+}
+SOLVERS = ("route", "grid_exact", "lattice")
+
+
+def problem_for(robot: str, solver: str, name: str = "paper_two_rings", layout: int | None = None):
+    over = dict(ROBOTS[robot])
+    if solver == "lattice":  # unconstrained: no limits, no budgets
+        over = {k: v for k, v in over.items() if k == "robot_model"}
+    p = load_problem(name)
+    if layout is not None:
+        p = p.with_layout(layout)
+    return p.with_overrides(**over)
+
+
+def episode(problem, solver: str, seed: int, probes: int) -> tuple[np.ndarray, np.ndarray, list]:
+    """(propose ms, ask+tell ms, proposals) per planned step of one seeded episode."""
+    planner = Planner(problem, solver, seed=seed)
+    probe = Probe(problem.phantom, problem.noise_std, seed=seed)
+    inner = planner.solver.propose
+    spent: list[float] = []
+
+    def timed(s):
+        t0 = time.perf_counter()
+        out = inner(s)
+        spent.append(1e3 * (time.perf_counter() - t0))
+        return out
+
+    planner.solver.propose = timed
+    prop_ms, step_ms, points = [], [], []
+    for _ in range(probes):
+        n0 = len(spent)
+        t0 = time.perf_counter()
+        p = planner.ask()
+        t1 = time.perf_counter()
+        y = probe(p.point_mm)
+        t2 = time.perf_counter()
+        planner.tell(p.point_mm, y)
+        t3 = time.perf_counter()
+        points.append([float(a) for a in p.point_mm])
+        if len(spent) > n0:  # a planned step (not the start probe, not a stay without asking)
+            prop_ms.append(sum(spent[n0:]))
+            step_ms.append(1e3 * ((t1 - t0) + (t3 - t2)))
+        else:
+            prop_ms.append(np.nan)
+            step_ms.append(np.nan)
+    return np.array(prop_ms), np.array(step_ms), points
+
+
+def summary(a: np.ndarray) -> dict:
+    """Median, p90, max over all planned steps; median over probes 41-60 (``a``: (episodes, probes))."""
+    ok = a[np.isfinite(a)]
+    late = a[:, 40:60]
+    late = late[np.isfinite(late)]
+    return {"median": float(np.median(ok)), "p90": float(np.percentile(ok, 90)), "max": float(ok.max()),
+            "median_41_60": float(np.median(late)) if len(late) else float("nan"), "steps": int(len(ok))}
+
+
+def profile(robot: str, episodes: int, probes: int, top: int = 22) -> str:
+    pr = cProfile.Profile()
+    problem = problem_for(robot, "route")
+    for seed in range(episodes):
+        planner = Planner(problem, "route", seed=seed)
+        probe = Probe(problem.phantom, problem.noise_std, seed=seed)
+        for _ in range(probes):
+            pr.enable()
+            p = planner.ask()
+            pr.disable()
+            y = probe(p.point_mm)
+            pr.enable()
+            planner.tell(p.point_mm, y)
+            pr.disable()
+    out = io.StringIO()
+    st = pstats.Stats(pr, stream=out)
+    st.sort_stats("tottime").print_stats(top)
+    st.sort_stats("cumulative").print_stats(top)
+    return out.getvalue()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--probes", type=int, default=60)
+    ap.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=list(ROBOTS))
+    ap.add_argument("--problems", nargs="+", default=["paper_two_rings", "random_rings"],
+                    help="random_rings: layout = seed")
+    ap.add_argument("--profile", type=int, default=0, metavar="N", help="cProfile N route episodes per robot")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    if args.seeds < 1 or args.probes < 2:
+        print("bench_route_speed: --seeds must be >= 1 and --probes >= 2", file=sys.stderr)
+        raise SystemExit(2)
+    print(f"machine: {machine_line()}")
+    print(f"{', '.join(args.problems)}; {args.probes} probes, seeds 0..{args.seeds - 1}, interleaved per seed")
+    out: dict = {"machine": machine_line(), "probes": args.probes, "seeds": args.seeds, "rows": []}
+    for robot in args.robots:
+        episode(problem_for(robot, "route"), "route", 99, 5)  # warm-up (imports, IK cache)
+        acc = {s: ([], []) for s in SOLVERS}
+        for seed in range(args.seeds):
+            for name in args.problems:
+                lay = seed if name == "random_rings" else None
+                for s in SOLVERS:
+                    pm, sm, _ = episode(problem_for(robot, s, name, lay), s, seed, args.probes)
+                    acc[s][0].append(pm)
+                    acc[s][1].append(sm)
+        ref = None
+        print(f"\n{robot}: {', '.join(f'{k} = {v:g}' for k, v in ROBOTS[robot].items() if k != 'robot_model')}"
+              f" (lattice unconstrained); {len(acc['route'][0])} episodes per solver")
+        print(f"  {'solver':<11} {'steps':>5}  {'propose med':>11} {'p90':>7} {'41-60':>7}  "
+              f"{'ask+tell med':>12} {'p90':>7} {'max':>7} {'41-60':>7}  {'ratio to grid_exact (ask+tell med)':>34}")
+        for s in SOLVERS:
+            P = summary(np.vstack(acc[s][0]))
+            S = summary(np.vstack(acc[s][1]))
+            if s == "grid_exact":
+                ref = S["median"]
+            out["rows"].append({"robot": robot, "solver": s, "propose_ms": P, "ask_tell_ms": S})
+        for row in out["rows"]:
+            if row["robot"] != robot:
+                continue
+            P, S = row["propose_ms"], row["ask_tell_ms"]
+            row["ratio_to_grid_exact"] = S["median"] / ref
+            print(f"  {row['solver']:<11} {S['steps']:>5}  {P['median']:11.2f} {P['p90']:7.2f} "
+                  f"{P['median_41_60']:7.2f}  {S['median']:12.2f} {S['p90']:7.2f} {S['max']:7.1f} "
+                  f"{S['median_41_60']:7.2f}  "
+                  f"{row['ratio_to_grid_exact']:34.1f}")
+    print("\n(ms; propose = the solver's method; ask+tell = what the caller waits for per probe)")
+    print(f"machine after: {machine_line()}")
+    if args.profile:
+        for robot in args.robots:
+            print(f"\n=== cProfile: {args.profile} route episodes, {robot}, ask() + tell() only ===")
+            print(profile(robot, args.profile, args.probes))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(out, indent=1))
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
