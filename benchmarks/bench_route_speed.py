@@ -8,8 +8,9 @@ falls on all of them alike. Per step it measures the solver's ``propose``
 (a wrapper around the solver's method) and the planner's ``ask()`` +
 ``tell()`` (everything the caller waits for). The first probe (made at the
 start, not planned) is left out. Reported: median and 90th percentile over
-all steps, the median over probes 41-60, and each median as a ratio to
-``grid_exact``'s in the same run. Planar: M = 10 mm, N = 5°, budgets
+all steps, the median over probes 41-60, the ask+tell's CPU time (less
+sensitive to a shared machine's load than the wall clock), and each median
+as a ratio to ``grid_exact``'s in the same run. Planar: M = 10 mm, N = 5°, budgets
 400 mm / 190°; UR5: M = 10 mm, N = 0.5°, budgets 415 mm / 18° (the presets'),
 on two rings and random layouts (layout = seed). ``lattice`` runs unconstrained (its own preset). ``--profile N``:
 cProfile over N route episodes per robot, the top functions by own time.
@@ -53,10 +54,10 @@ def problem_for(robot: str, solver: str, name: str = "paper_two_rings", layout: 
     return p.with_overrides(**over)
 
 
-def episode(problem, solver: str, seed: int, probes: int) -> tuple[np.ndarray, np.ndarray, list]:
-    """(propose ms, ask+tell ms, proposals) per planned step of one seeded episode."""
+def episode(problem, solver: str, seed: int, probes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
+    """(propose ms, ask+tell ms, ask+tell CPU ms, points) per planned step of one seeded episode."""
     planner = Planner(problem, solver, seed=seed)
-    probe = Probe(problem.phantom, problem.noise_std, seed=seed)
+    probe = Probe(problem.phantom, problem.phantom.noise_std, seed=seed)
     inner = planner.solver.propose
     spent: list[float] = []
 
@@ -67,24 +68,26 @@ def episode(problem, solver: str, seed: int, probes: int) -> tuple[np.ndarray, n
         return out
 
     planner.solver.propose = timed
-    prop_ms, step_ms, points = [], [], []
+    prop_ms, step_ms, cpu_ms, points = [], [], [], []
     for _ in range(probes):
         n0 = len(spent)
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         p = planner.ask()
-        t1 = time.perf_counter()
+        c1, t1 = time.process_time(), time.perf_counter()
         y = probe(p.point_mm)
-        t2 = time.perf_counter()
+        c2, t2 = time.process_time(), time.perf_counter()
         planner.tell(p.point_mm, y)
-        t3 = time.perf_counter()
+        c3, t3 = time.process_time(), time.perf_counter()
         points.append([float(a) for a in p.point_mm])
         if len(spent) > n0:  # a planned step (not the start probe, not a stay without asking)
             prop_ms.append(sum(spent[n0:]))
             step_ms.append(1e3 * ((t1 - t0) + (t3 - t2)))
+            cpu_ms.append(1e3 * ((c1 - c0) + (c3 - c2)))
         else:
             prop_ms.append(np.nan)
             step_ms.append(np.nan)
-    return np.array(prop_ms), np.array(step_ms), points
+            cpu_ms.append(np.nan)
+    return np.array(prop_ms), np.array(step_ms), np.array(cpu_ms), points
 
 
 def summary(a: np.ndarray) -> dict:
@@ -101,7 +104,7 @@ def profile(robot: str, episodes: int, probes: int, top: int = 22) -> str:
     problem = problem_for(robot, "route")
     for seed in range(episodes):
         planner = Planner(problem, "route", seed=seed)
-        probe = Probe(problem.phantom, problem.noise_std, seed=seed)
+        probe = Probe(problem.phantom, problem.phantom.noise_std, seed=seed)
         for _ in range(probes):
             pr.enable()
             p = planner.ask()
@@ -135,35 +138,40 @@ def main() -> None:
     out: dict = {"machine": machine_line(), "probes": args.probes, "seeds": args.seeds, "rows": []}
     for robot in args.robots:
         episode(problem_for(robot, "route"), "route", 99, 5)  # warm-up (imports, IK cache)
-        acc = {s: ([], []) for s in SOLVERS}
+        acc = {s: ([], [], []) for s in SOLVERS}
         for seed in range(args.seeds):
             for name in args.problems:
                 lay = seed if name == "random_rings" else None
                 for s in SOLVERS:
-                    pm, sm, _ = episode(problem_for(robot, s, name, lay), s, seed, args.probes)
+                    pm, sm, cm, _ = episode(problem_for(robot, s, name, lay), s, seed, args.probes)
                     acc[s][0].append(pm)
                     acc[s][1].append(sm)
+                    acc[s][2].append(cm)
         ref = None
         print(f"\n{robot}: {', '.join(f'{k} = {v:g}' for k, v in ROBOTS[robot].items() if k != 'robot_model')}"
               f" (lattice unconstrained); {len(acc['route'][0])} episodes per solver")
         print(f"  {'solver':<11} {'steps':>5}  {'propose med':>11} {'p90':>7} {'41-60':>7}  "
-              f"{'ask+tell med':>12} {'p90':>7} {'max':>7} {'41-60':>7}  {'ratio to grid_exact (ask+tell med)':>34}")
+              f"{'ask+tell med':>12} {'p90':>7} {'max':>7} {'41-60':>7}  {'CPU med':>7} {'p90':>7}  "
+              f"{'ratio to grid_exact (med, CPU med)':>34}")
         for s in SOLVERS:
             P = summary(np.vstack(acc[s][0]))
             S = summary(np.vstack(acc[s][1]))
+            C = summary(np.vstack(acc[s][2]))
             if s == "grid_exact":
-                ref = S["median"]
-            out["rows"].append({"robot": robot, "solver": s, "propose_ms": P, "ask_tell_ms": S})
+                ref = (S["median"], C["median"])
+            out["rows"].append({"robot": robot, "solver": s, "propose_ms": P, "ask_tell_ms": S, "ask_tell_cpu_ms": C})
         for row in out["rows"]:
             if row["robot"] != robot:
                 continue
-            P, S = row["propose_ms"], row["ask_tell_ms"]
-            row["ratio_to_grid_exact"] = S["median"] / ref
+            P, S, C = row["propose_ms"], row["ask_tell_ms"], row["ask_tell_cpu_ms"]
+            row["ratio_to_grid_exact"] = S["median"] / ref[0]
+            row["cpu_ratio_to_grid_exact"] = C["median"] / ref[1]
             print(f"  {row['solver']:<11} {S['steps']:>5}  {P['median']:11.2f} {P['p90']:7.2f} "
                   f"{P['median_41_60']:7.2f}  {S['median']:12.2f} {S['p90']:7.2f} {S['max']:7.1f} "
-                  f"{S['median_41_60']:7.2f}  "
-                  f"{row['ratio_to_grid_exact']:34.1f}")
-    print("\n(ms; propose = the solver's method; ask+tell = what the caller waits for per probe)")
+                  f"{S['median_41_60']:7.2f}  {C['median']:7.2f} {C['p90']:7.2f}  "
+                  f"{row['ratio_to_grid_exact']:26.1f}, {row['cpu_ratio_to_grid_exact']:5.1f}")
+    print("\n(ms; propose = the solver's method; ask+tell = what the caller waits for per probe, wall clock;"
+          " CPU = this process's CPU time for ask+tell, less sensitive to other jobs)")
     print(f"machine after: {machine_line()}")
     if args.profile:
         for robot in args.robots:

@@ -20,7 +20,8 @@ Measurement only, nothing is tuned. Three parts, on two rings and three rings
     starts, minimising those probes, ties by travel) with its probes, travel
     and rotation; and orders-independent lower bounds: travel ≥ the minimum
     spanning tree, rotation ≥ the exact 1-D minimum (sweep the bearings),
-    probes ≥ max(points, ⌈MST/M⌉, ⌈rotation min/N⌉). Hindsight is free here
+    probes ≥ 1 + the minimum spanning tree in the per-leg probe counts (a tour
+    is a spanning tree; each leg's count is itself a lower bound). Hindsight is free here
     (the pins' places are known in advance), so a real adaptive run costs more.
 """
 
@@ -145,12 +146,14 @@ def cheapest_tour(P: np.ndarray, B: np.ndarray, restarts: int = 8, seed: int = 0
     for _ in range(restarts):
         starts.append(np.concatenate([[0], 1 + rng.permutation(n - 1)]))
     best = min((_two_opt(o, C) for o in starts), key=lambda o: _path_cost(o, C))
-    mst = float(minimum_spanning_tree(d + 1e-12 * (d == 0) * (1 - np.eye(n))).sum()) if n > 1 else 0.0
+    off = 1e-12 * (1 - np.eye(n))  # distinct points: no zero-cost edge is lost
+    mst = float(minimum_spanning_tree(d + off).sum()) if n > 1 else 0.0
+    mst_steps = float(np.rint(minimum_spanning_tree(steps + off).sum())) if n > 1 else 0.0
     lo, hi = float(B.min()), float(B.max())
     rot_min = (hi - lo) + min(B[0] - lo, hi - B[0])
     return {"points": n, "probes": 1 + _path_cost(best, steps), "travel_mm": _path_cost(best, d),
             "rotation_deg": _path_cost(best, r), "travel_lb_mm": mst, "rotation_lb_deg": rot_min,
-            "probes_lb": max(n, 1 + math.ceil(mst / M_MM - 1e-9), 1 + math.ceil(rot_min / N_DEG - 1e-9))}
+            "probes_lb": max(1 + mst_steps, 1 + math.ceil(mst / M_MM - 1e-9), 1 + math.ceil(rot_min / N_DEG - 1e-9))}
 
 
 def tour_costs(e: dict) -> dict:
@@ -181,12 +184,32 @@ def _b(x):
     return "∞" if math.isinf(x) else f"{x:g}"
 
 
+def route_phases(table: dict, out: dict) -> None:
+    """(d): route's spending per phase of its plan."""
+    print("\n(d) route's probes / travel (mm) / rotation (deg) per phase of its plan, M = 10 mm, N = 5° "
+          "(means per episode; tour + explore = finding the bands, extend + pin = their edges)\n")
+    print("| problem | budgets (mm / deg) | " + " | ".join(PHASES) + " |")
+    print("|---|---|" + "---|" * len(PHASES))
+    for f in FAMILIES:
+        for bud in ((400.0, 190.0), (math.inf, math.inf)):
+            E = table[("route", "M = 10 mm, N = 5°", bud, f)]
+            cells_ = []
+            for k in PHASES:
+                v = np.mean([e["phases"].get(k, [0, 0.0, 0.0]) for e in E], axis=0)
+                cells_.append(f"{v[0]:.1f} / {v[1]:.0f} / {v[2]:.0f}")
+            print(f"| {LABEL[f]} | {_b(bud[0])} / {_b(bud[1])} | " + " | ".join(cells_) + " |")
+            out.setdefault("phases", []).append({"problem": f, "budget": [_json(bud[0]), _json(bud[1])],
+                                                 "episodes": [e["phases"] for e in E]})
+
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=10, help="seeds on two rings and three rings")
     ap.add_argument("--layouts", type=int, default=20, help="random layouts 0..n-1")
     ap.add_argument("-j", "--jobs", type=int, default=1)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--tours-only", action="store_true", help="only (c): lattice's episodes and the tours")
     args = ap.parse_args()
     if args.trials < 1 or args.layouts < 1 or args.jobs < 1:
         print("route_reach: --trials, --layouts and --jobs must be >= 1", file=sys.stderr)
@@ -200,6 +223,8 @@ def main() -> None:
                           False))
     cells.append(("lattice", "no step limits", (math.inf, math.inf), {}, True))
     cells.append(("lattice", "M = 10 mm, N = 5°", (math.inf, math.inf), limits, True))
+    if args.tours_only:
+        cells = cells[-2:-1]
     jobs = [(f, s, c[0], c[3], c[4]) for c in cells for f in FAMILIES for s in seeds[f]]
     print(f"machine: {machine_line()}")
     t0 = time.perf_counter()
@@ -242,26 +267,13 @@ def main() -> None:
                 parts.append(f"{_ms([a for a, _ in st])} ({np.mean([n for _, n in st]):.0f} probes)")
             print(f"| lattice, stopped at the budget | {c[1]} | 400 / 190 | " + " | ".join(parts) + " | — |")
 
-    print("\n(d) route's probes / travel (mm) / rotation (deg) per phase of its plan, M = 10 mm, N = 5° "
-          "(means per episode; tour + explore = finding the bands, extend + pin = their edges)\n")
-    print("| problem | budgets (mm / deg) | " + " | ".join(PHASES) + " |")
-    print("|---|---|" + "---|" * len(PHASES))
-    for f in FAMILIES:
-        for bud in ((400.0, 190.0), (math.inf, math.inf)):
-            E = table[("route", "M = 10 mm, N = 5°", bud, f)]
-            cells_ = []
-            for k in PHASES:
-                v = np.mean([e["phases"].get(k, [0, 0.0, 0.0]) for e in E], axis=0)
-                cells_.append(f"{v[0]:.1f} / {v[1]:.0f} / {v[2]:.0f}")
-            print(f"| {LABEL[f]} | {_b(bud[0])} / {_b(bud[1])} | " + " | ".join(cells_) + " |")
-            out.setdefault("phases", []).append({"problem": f, "budget": [_json(bud[0]), _json(bud[1])],
-                                                 "episodes": [e["phases"] for e in E]})
-
+    if not args.tours_only:
+        route_phases(table, out)
     print("\n(c) lattice's probes (unconstrained episodes) visited under M = 10 mm, N = 5°, from its start: "
           "cheapest tour found [orders-independent lower bound]; means over the episodes\n")
     print("| problem | point set | points | probes needed | travel (mm) | rotation (deg) | "
-          "share of episodes over 60 probes / 400 mm / 190° (tour found) |")
-    print("|---|---|---|---|---|---|---|")
+          "episodes over 60 probes: found [proven] | over 400 mm / 190° (tour found) |")
+    print("|---|---|---|---|---|---|---|---|")
     out["tours"] = []
     for f in FAMILIES:
         E = table[("lattice", "no step limits", (math.inf, math.inf), f)]
@@ -270,11 +282,11 @@ def main() -> None:
             R = [t[what] for t in T]
             mean = {k: float(np.mean([r[k] for r in R])) for k in R[0]}
             over = (np.mean([r["probes"] > 60 for r in R]), np.mean([r["travel_mm"] > BUDGET[0] for r in R]),
-                    np.mean([r["rotation_deg"] > BUDGET[1] for r in R]))
+                    np.mean([r["rotation_deg"] > BUDGET[1] for r in R]), np.mean([r["probes_lb"] > 60 for r in R]))
             print(f"| {LABEL[f]} | {name} | {mean['points']:.1f} | {mean['probes']:.1f} [{mean['probes_lb']:.1f}] | "
                   f"{mean['travel_mm']:.0f} [{mean['travel_lb_mm']:.0f}] | "
                   f"{mean['rotation_deg']:.0f} [{mean['rotation_lb_deg']:.0f}] | "
-                  f"{100 * over[0]:.0f} % / {100 * over[1]:.0f} % / {100 * over[2]:.0f} % |")
+                  f"{100 * over[0]:.0f} % [{100 * over[3]:.0f} %] | {100 * over[1]:.0f} % / {100 * over[2]:.0f} % |")
             out["tours"].append({"problem": f, "set": what, "episodes": R})
     print(f"\nmachine after: {machine_line()}")
     if args.json:

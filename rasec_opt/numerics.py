@@ -67,10 +67,11 @@ def nearest_grid_index(point_mm: Any, origin_mm: Any, spacing_mm: float, shape: 
     spacing) goes to the lower index.
     """
     ny, nx = shape
-    x, y = (float(a) for a in np.asarray(point_mm, dtype=float).reshape(2))
-    x0, y0 = (float(a) for a in np.asarray(origin_mm, dtype=float).reshape(2))
-    ix = int(np.clip(math.floor((x - x0) / spacing_mm + 0.5 - 1e-9), 0, nx - 1))
-    iy = int(np.clip(math.floor((y - y0) / spacing_mm + 0.5 - 1e-9), 0, ny - 1))
+    x, y = np.asarray(point_mm, dtype=float).reshape(2).tolist()
+    x0, y0 = np.asarray(origin_mm, dtype=float).reshape(2).tolist()
+    # plain int arithmetic: np.clip on Python ints costs ~10 µs, and this runs dozens of times a step
+    ix = min(max(math.floor((x - x0) / spacing_mm + 0.5 - 1e-9), 0), nx - 1)
+    iy = min(max(math.floor((y - y0) / spacing_mm + 0.5 - 1e-9), 0), ny - 1)
     return iy * nx + ix
 
 
