@@ -23,7 +23,8 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     from .metrics import prf1
     from .phantoms import Phantom, PhantomReadings, Polygon, Probe, RandomLayout, Rect, random_rings
     from .planner import Estimate, Planner, PlannerError
-    from .problem import (Constraints, ModelConfig, Problem, ProblemError, RobotConfig, Workspace, load_problem,
+    from .limits import Limits
+    from .problem import (ModelConfig, Problem, ProblemError, RobotConfig, Workspace, load_problem,
                           problem_from_dict)
     from .robots import PlanarRobot, Robot
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
@@ -36,7 +37,6 @@ __version__ = "0.1.0"
 
 #: public name -> the module (inside rasec_opt) that defines it
 _WHERE: dict[str, str] = {
-    "Constraints": "problem",
     "EpisodeResult": "episode",
     "Estimate": "planner",
     "GPNumericalError": "gp",
@@ -44,6 +44,7 @@ _WHERE: dict[str, str] = {
     "ImagePhantom": "images",
     "Incision": "incision",
     "Kernel": "kernels",
+    "Limits": "limits",
     "ModelConfig": "problem",
     "OU": "kernels",
     "Phantom": "phantoms",
@@ -86,7 +87,6 @@ _WHERE: dict[str, str] = {
 }
 
 __all__ = [
-    "Constraints",
     "EpisodeResult",
     "Estimate",
     "GPNumericalError",
@@ -94,6 +94,7 @@ __all__ = [
     "ImagePhantom",
     "Incision",
     "Kernel",
+    "Limits",
     "ModelConfig",
     "OU",
     "Phantom",

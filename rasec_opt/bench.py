@@ -109,9 +109,7 @@ def _load(path: str) -> Problem:
 
 def _problem_of(task: Task) -> Problem:
     base = _load(task.problem) if isinstance(task.problem, str) else task.problem
-    if base.random_layout is not None:
-        base = base.with_layout(task.seed)
-    return task.preset.apply(base)
+    return task.preset.apply(base.with_layout(task.seed))  # a random layout: one per seed
 
 
 def task_problem(task: Task) -> Problem:
@@ -154,8 +152,8 @@ def run_task(task: Task) -> dict[str, Any]:
         "worst_step_excess_mm": float(v["worst_step_excess_mm"]),
         "worst_rotation_excess_deg": float(v["worst_rotation_excess_deg"]),
         "fallbacks": int(np.sum(res.fallback)),
-        "total_travel_mm": _budget(problem.total_travel_mm),
-        "total_base_rotation_deg": _budget(problem.total_base_rotation_deg),
+        "total_travel_mm": _budget(problem.constraints.total_travel_mm),
+        "total_base_rotation_deg": _budget(problem.constraints.total_base_rotation_deg),
         "budget_violations": int(v["budget_steps"]),
         "travel_over_budget_mm": float(v["travel_over_budget_mm"]),
         "rotation_over_budget_deg": float(v["rotation_over_budget_deg"]),

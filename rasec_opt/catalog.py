@@ -10,18 +10,11 @@ preset's solver and problem overrides) and ``path`` (where it was found, see
 from __future__ import annotations
 
 import math
-import tomllib
-from pathlib import Path
 
 from .presets import load_preset, preset_paths
 from .problem import load_problem, problem_paths
 
 __all__ = ["preset_rows", "problem_rows"]
-
-
-def _description(path: Path) -> str:
-    d = tomllib.loads(path.read_text()).get("description", "")
-    return d if isinstance(d, str) else ""
 
 
 def problem_rows() -> list[dict[str, str]]:
@@ -30,14 +23,14 @@ def problem_rows() -> list[dict[str, str]]:
     for path in problem_paths():
         p = load_problem(path)
         parts = [f"{p.n_probes} probes", f"{p.workspace.size_mm[0]:g} x {p.workspace.size_mm[1]:g} mm",
-                 p.kernel_name, p.robot_model]
-        if math.isfinite(p.max_step_mm):
-            parts.append(f"M {p.max_step_mm:g} mm")
-        if math.isfinite(p.max_base_rotation_deg):
-            parts.append(f"N {p.max_base_rotation_deg:g} deg")
-        if p.random_layout is not None:
+                 p.model.kernel, p.robot_config.model]
+        if math.isfinite(p.constraints.max_step_mm):
+            parts.append(f"M {p.constraints.max_step_mm:g} mm")
+        if math.isfinite(p.constraints.max_base_rotation_deg):
+            parts.append(f"N {p.constraints.max_base_rotation_deg:g} deg")
+        if getattr(p.phantom, "random", None) is not None:
             parts.append("random layout per seed")
-        rows.append({"name": path.stem, "description": _description(path), "summary": ", ".join(parts),
+        rows.append({"name": path.stem, "description": p.description, "summary": ", ".join(parts),
                      "path": str(path)})
     return rows
 

@@ -36,6 +36,16 @@ def _parse_options(items: Sequence[str] | None, solver: str) -> dict[str, Any]:
     return out
 
 
+#: the flags that set a key of a problem section: flag (argparse dest) -> (section, key)
+_FLAGS = {
+    "robot": ("robot_config", "model"),
+    **{k: ("constraints", k) for k in ("max_step_mm", "max_base_rotation_deg", "total_travel_mm",
+                                         "total_base_rotation_deg")},
+    "soft_when": ("model", "soft_when"),
+    "outliers": ("model", "outliers"),
+}
+
+
 def _problem_with_flags(args, preset=None) -> Any:
     """The problem file, then the preset's overrides, then the explicit flags (the last word wins)."""
     from .problem import load_problem
@@ -44,21 +54,11 @@ def _problem_with_flags(args, preset=None) -> Any:
     if preset is not None:
         p = preset.apply(p)
     changes: dict[str, Any] = {}
-    if getattr(args, "robot", None):
-        changes["robot_model"] = args.robot
-    if getattr(args, "max_step_mm", None) is not None:
-        changes["max_step_mm"] = args.max_step_mm
-    if getattr(args, "max_base_rotation_deg", None) is not None:
-        changes["max_base_rotation_deg"] = args.max_base_rotation_deg
-    for key in ("total_travel_mm", "total_base_rotation_deg"):
-        if getattr(args, key, None) is not None:
-            changes[key] = getattr(args, key)
+    for flag, (sec, key) in _FLAGS.items():
+        if getattr(args, flag, None) is not None:
+            changes.setdefault(sec, {})[key] = getattr(args, flag)
     if getattr(args, "probes", None) is not None:
         changes["n_probes"] = args.probes
-    if getattr(args, "soft_when", None) is not None:
-        changes["soft_when"] = args.soft_when
-    if getattr(args, "outliers", None) is not None:
-        changes["outliers"] = args.outliers
     return p.with_overrides(**changes) if changes else p
 
 
@@ -67,9 +67,9 @@ def run_json(result, problem) -> dict[str, Any]:
     import numpy as np
 
     from .episode import episode_region
+    from .recorded import model_json
 
     planner = result.planner
-    kernel = problem.kernel()
     steps = planner.steps
     out: dict[str, Any] = {
         "problem": problem.name,
@@ -81,21 +81,9 @@ def run_json(result, problem) -> dict[str, Any]:
         "f1_curve": [float(v) for v in result.f1],
         "travel_curve_mm": [float(v) for v in result.travel_mm],
         "rotation_curve_deg": [float(v) for v in result.rotation_deg],
-        "model": {
-            "kernel": problem.kernel_name,
-            "params": kernel.params(),
-            "noise_std": problem.model_noise_std,
-            "prior_mean": planner.prior_mean,
-            "level": float(result.level),
-            "soft_when": planner.soft_when,
-            "level_mode": problem.level if isinstance(problem.level, str) else "number",
-        },
-        "robot": problem.robot_model,
-        "max_step_mm": problem.max_step_mm if math.isfinite(problem.max_step_mm) else None,
-        "max_base_rotation_deg": problem.max_base_rotation_deg if math.isfinite(problem.max_base_rotation_deg) else None,
-        "total_travel_mm": problem.total_travel_mm if math.isfinite(problem.total_travel_mm) else None,
-        "total_base_rotation_deg": (problem.total_base_rotation_deg
-                                    if math.isfinite(problem.total_base_rotation_deg) else None),
+        "model": model_json(planner, result.level),
+        "robot": problem.robot_config.model,
+        **problem.constraints.to_json(),
         "violations": result.violations,
         "step_ms": [float(v) for v in result.step_ms],
         "fallbacks": int(np.sum(result.fallback)),
@@ -104,7 +92,7 @@ def run_json(result, problem) -> dict[str, Any]:
         "incision": result.estimate.incision.to_dict(),
         "region": episode_region(result, problem),
     }
-    if problem.robot_model == "ur5":
+    if problem.robot_config.model == "ur5":
         robot = problem.robot
         out["joints_deg"] = [s.joints_deg for s in steps]
         out["tissue_frame"] = np.asarray(robot.tissue_frame).tolist()
@@ -129,22 +117,22 @@ def cmd_run(args) -> int:
     else:
         solver = label = args.solver or "rasec"
     problem = _problem_with_flags(args, preset)
-    if problem.random_layout is not None:  # as in bench: the seed draws the layout too
-        problem = problem.with_layout(args.seed)
+    problem = problem.with_layout(args.seed)  # a random layout: as in bench, the seed draws it too
     opts = {**(preset.options if preset else {}), **_parse_options(args.option, solver)}
     t0 = time.perf_counter()
     res = run_episode(problem, solver, seed=args.seed, solver_options=opts)
     wall = time.perf_counter() - t0
     f = res.final
     v = res.violations
-    print(f"{problem.name} · {label} · seed {args.seed} · {len(res.probes)} probes · robot {problem.robot_model}")
+    lim = problem.constraints
+    print(f"{problem.name} · {label} · seed {args.seed} · {len(res.probes)} probes · robot {problem.robot_config.model}")
     print(f"  precision {f['precision']:.3f}  recall {f['recall']:.3f}  F1 {f['f1']:.3f}  (interior F1 {f['f1_interior']:.3f})")
     print(f"  travel {f['travel_mm']:.1f} mm  base rotation {f['rotation_deg']:.2f} deg")
-    lim = f"M = {problem.max_step_mm:g} mm, N = {problem.max_base_rotation_deg:g} deg"
-    print(f"  limits {lim}: {v['steps']} violating steps (worst +{v['worst_step_excess_mm']:.2f} mm, "
+    print(f"  limits M = {lim.max_step_mm:g} mm, N = {lim.max_base_rotation_deg:g} deg: {v['steps']} violating steps "
+          f"(worst +{v['worst_step_excess_mm']:.2f} mm, "
           f"+{v['worst_rotation_excess_deg']:.2f} deg)")
-    if math.isfinite(problem.total_travel_mm) or math.isfinite(problem.total_base_rotation_deg):
-        print(f"  budgets {problem.total_travel_mm:g} mm, {problem.total_base_rotation_deg:g} deg: "
+    if math.isfinite(lim.total_travel_mm) or math.isfinite(lim.total_base_rotation_deg):
+        print(f"  budgets {lim.total_travel_mm:g} mm, {lim.total_base_rotation_deg:g} deg: "
               f"{v['budget_steps']} steps past a budget (over by {v['travel_over_budget_mm']:.2f} mm, "
               f"{v['rotation_over_budget_deg']:.2f} deg)")
     print(f"  step time median {np.median(res.step_ms):.2f} ms, episode {wall:.2f} s, fallbacks {int(res.fallback.sum())}")

@@ -12,7 +12,6 @@ from typing import Any
 import numpy as np
 
 from .metrics import prf1
-from .phantoms import Probe
 from .planner import Estimate, Planner
 from .problem import Problem, ProblemError
 from .region_record import region_record
@@ -72,7 +71,7 @@ def run_episode(
 
     The seed fixes the start position (for ``start_mm = "random"``), the
     solver's random stream, the probe noise and the simulated outliers
-    (``problem.outlier_rate``). Same seed, same result. ``planner_options``
+    (``problem.phantom.outlier_rate``). Same seed, same result. ``planner_options``
     go to the :class:`Planner` (e.g. ``soft_when``, ``outliers``).
     """
     if problem.phantom is None:
@@ -80,9 +79,7 @@ def run_episode(
     T = int(n_probes or problem.n_probes)
     planner = Planner(problem, solver, seed=seed, solver_options=solver_options, **(planner_options or {}))
     noise_seed = np.random.SeedSequence([int(seed), 7919]).generate_state(1)[0]
-    probe = Probe(problem.phantom, problem.noise_std, seed=int(noise_seed),
-                  grid_lookup=(problem.workspace, problem.grid_softness),
-                  outlier_rate=problem.outlier_rate, outlier_kind=problem.outlier_kind)
+    probe = problem.phantom.probe(seed=int(noise_seed), grid_lookup=(problem.workspace, problem.grid_softness))
     truth = problem.truth_mask
     interior = problem.interior_mask
     P = np.zeros(T); R = np.zeros(T); F = np.zeros(T); FI = np.zeros(T)

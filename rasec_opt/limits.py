@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -32,16 +31,19 @@ LIMIT_KEYS = ("max_step_mm", "max_base_rotation_deg", "total_travel_mm", "total_
 
 @dataclass(frozen=True)
 class Limits:
-    """M and N (per step) and the episode budgets (sums over all steps); ``inf``: none."""
+    """M and N (per step) and the episode budgets (sums over all steps); ``inf``: none.
+
+    A problem's ``[constraints]`` table, key for key (``problem.constraints``).
+    """
 
     max_step_mm: float = math.inf
     max_base_rotation_deg: float = math.inf
     total_travel_mm: float = math.inf
     total_base_rotation_deg: float = math.inf
 
-    @classmethod
-    def of(cls, problem: Any) -> Limits:
-        return cls(*(float(getattr(problem, k, math.inf)) for k in LIMIT_KEYS))
+    def to_json(self) -> dict[str, float | None]:
+        """The four limits by key, ``None`` for none (JSON has no infinity)."""
+        return {k: v if math.isfinite(v := getattr(self, k)) else None for k in LIMIT_KEYS}
 
     def left(self, travel_mm: float, rotation_deg: float) -> tuple[float, float]:
         """What is left of the two budgets after ``travel_mm`` and ``rotation_deg`` (may be < 0)."""

@@ -166,21 +166,21 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
             self.preset = pr.name
         elif solver is None:
             solver = "rasec"
-        if outliers is not None and outliers != self.problem.outliers:
+        if outliers is not None and outliers != self.problem.model.outliers:
             if outliers not in OUTLIER_MODES:
                 raise PlannerError(f"outliers: expected one of {list(OUTLIER_MODES)}, got {outliers!r}")
-            self.problem = self.problem.with_overrides(outliers=outliers)
-        self.screen = Screen() if self.problem.outliers == "reprobe" else None
+            self.problem = self.problem.with_overrides(model={"outliers": outliers})
+        self.screen = Screen() if self.problem.model.outliers == "reprobe" else None
         if soft_when is not None:
             if soft_when not in SOFT_WHEN:
                 raise PlannerError(f"soft_when: expected 'high' or 'low', got {soft_when!r}")
-            if soft_when != self.problem.soft_when:
+            if soft_when != self.problem.model.soft_when:
                 try:
-                    self.problem = self.problem.with_overrides(soft_when=soft_when)
+                    self.problem = self.problem.with_overrides(model={"soft_when": soft_when})
                 except ProblemError as exc:
                     raise PlannerError(f"soft_when: {exc}") from None
         #: +1 (soft reads high) or -1 (soft reads low): readings x sign = softness orientation
-        self._sign = -1.0 if self.problem.soft_when == "low" else 1.0
+        self._sign = -1.0 if self.problem.model.soft_when == "low" else 1.0
         budgets = {}
         for key, v in (("total_travel_mm", total_travel_mm), ("total_base_rotation_deg", total_base_rotation_deg)):
             if v is not None:
@@ -188,15 +188,15 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
                     raise PlannerError(f"{key}: expected a positive number (or None: the problem's), got {v!r}")
                 budgets[key] = float(v)
         if budgets:
-            self.problem = self.problem.with_overrides(**budgets)
-        self.limits = Limits.of(self.problem)
+            self.problem = self.problem.with_overrides(constraints=budgets)
+        self.limits: Limits = self.problem.constraints
         if blas_threads is not None and (isinstance(blas_threads, bool) or not isinstance(blas_threads, int)
                                          or blas_threads < 1):
             raise PlannerError(f"blas_threads: expected a positive integer or None, got {blas_threads!r}")
         self.blas_threads = blas_threads
         self.state_fsync = bool(state_fsync)
         p = self.problem
-        if p.level != "adaptive":
+        if p.model.level != "adaptive":
             p.fixed_level()  # a phantom-less problem with level = "fixed" fails here, not at the first ask
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
             raise PlannerError(f"seed: expected an integer >= 0, got {seed!r}")
@@ -207,10 +207,10 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         ss = np.random.SeedSequence(self.seed)
         start_rng, solver_rng = (np.random.default_rng(s) for s in ss.spawn(2))
         self.grid = p.grid
-        self.gp = GridGP(p.kernel(), self.grid, noise_std=p.model_noise_std, prior_mean=0.0)
+        self.gp = GridGP(p.kernel(), self.grid, noise_std=p.model.noise_std, prior_mean=0.0)
         self._grid_base = p.grid_base_angle_deg
         if start_mm is None:
-            start_mm = p.start_mm
+            start_mm = p.robot_config.start_mm
         if isinstance(start_mm, str):
             if start_mm != "random":
                 raise PlannerError(f"start_mm: expected (x_mm, y_mm) or 'random', got {start_mm!r}")
@@ -222,7 +222,7 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         self._base, self._joints = self._pose_at(start)
         self._probed = np.zeros(len(self.grid), dtype=bool)
         self._rng = solver_rng
-        level = "adaptive" if p.level == "adaptive" else self.level()
+        level = "adaptive" if p.model.level == "adaptive" else self.level()
         self.solver.reset(SolverContext(p.workspace, p.robot, self.gp.kernel, level, p.n_probes), solver_rng)
         self.steps: list[Step] = []
         self.travel_mm = 0.0
@@ -261,7 +261,7 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
     @property
     def soft_when(self) -> str:
         """The sensor's polarity: ``"high"`` (soft reads high) or ``"low"`` (soft reads low)."""
-        return self.problem.soft_when
+        return self.problem.model.soft_when
 
     def violations(self) -> dict[str, float]:
         """Steps over M or N, steps past a budget, and the worst excesses (mm, deg); see
@@ -295,8 +295,8 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
             probed=self._probed,
             gp=self.gp,
             t=self.n,
-            max_step_mm=p.max_step_mm,
-            max_base_rotation_deg=p.max_base_rotation_deg,
+            max_step_mm=p.constraints.max_step_mm,
+            max_base_rotation_deg=p.constraints.max_base_rotation_deg,
             rng=self._rng,
             spacing_mm=p.workspace.spacing_mm,
             shape=p.workspace.shape,

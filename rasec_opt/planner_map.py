@@ -96,17 +96,17 @@ class MapMixin:
     def _level(self) -> float:
         """The level in softness orientation (what the GP and the solvers see)."""
         p = self.problem
-        if p.level == "adaptive":
+        if p.model.level == "adaptive":
             y = self.gp.y
             if len(y) >= 2 and y.max() > y.min():
                 return float(0.5 * (y.max() + y.min()))
             if len(y):
                 return float(y[0])
-            return self._sign * float(p.prior_mean) if isinstance(p.prior_mean, (int, float)) else 0.0
+            return self._sign * float(p.model.prior_mean) if isinstance(p.model.prior_mean, (int, float)) else 0.0
         return self._sign * p.fixed_level()
 
     def _sync_prior(self, h: float) -> None:
-        pm = self.problem.prior_mean
+        pm = self.problem.model.prior_mean
         self.gp.set_prior_mean(h if pm == "level" else self._sign * float(pm))
 
     def _grid_index(self, x: np.ndarray) -> int | None:
@@ -179,7 +179,7 @@ class MapMixin:
         """Probes in the map that read soft: at or above h (strictly above for an adaptive level,
         where a flat set of readings sits exactly at h and shows no contrast)."""
         y = self.gp.y
-        return int(np.sum(y > h) if self.problem.level == "adaptive" else np.sum(y >= h))
+        return int(np.sum(y > h) if self.problem.model.level == "adaptive" else np.sum(y >= h))
 
     def estimate(self) -> Estimate:
         """Posterior mean and std on the grid (sensor's units), the soft region, P(soft) and the incision zones."""

@@ -245,7 +245,7 @@ def plot_joints(result: EpisodeResult, path: str | Path) -> list[Path]:
     a0.plot(t, beta, "-o", ms=3, lw=1.2)
     a0.set_ylabel(label)
     a0.grid(alpha=0.3)
-    N = planner.problem.max_base_rotation_deg
+    N = planner.problem.constraints.max_base_rotation_deg
     a1.bar(t, result.step_rotation_deg, width=0.8, color="tab:orange")
     if np.isfinite(N):
         a1.axhline(N, color="tab:red", ls="--", lw=1, label=f"N = {N:g}°")
@@ -254,7 +254,7 @@ def plot_joints(result: EpisodeResult, path: str | Path) -> list[Path]:
     a1.set_xlabel("probe")
     a1.grid(alpha=0.3)
     f = result.final
-    a0.set_title(f"{result.solver} on {result.problem} ({planner.problem.robot_model}): "
+    a0.set_title(f"{result.solver} on {result.problem} ({planner.problem.robot_config.model}): "
                  f"total rotation {f['rotation_deg']:.2f}°, travel {f['travel_mm']:.0f} mm", fontsize=9)
     fig.tight_layout()
     return save_figure(fig, path)

@@ -31,7 +31,6 @@ solver that is not registered or an option the solver does not take raises
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,11 +38,13 @@ from typing import Any
 from . import config
 from .datafiles import data_files, shipped_dir
 from .kernels import kernel_from_spec
-from .problem import BUDGET_KEYS, Problem, ProblemError
+from .limits import LIMIT_KEYS
+from .problem import Problem, ProblemError
 from .solvers import SolverError, make_solver, solver_names
 
 __all__ = [
     "PRESETS_DIR",
+    "PROBLEM_KEYS",
     "Preset",
     "PresetError",
     "default_presets",
@@ -56,8 +57,14 @@ __all__ = [
 PRESETS_DIR = shipped_dir("solvers")
 
 _TOP = {"solver", "description", "slow", "order", "options", "problem"}
-_PROBLEM = {"max_step_mm", "max_base_rotation_deg", "total_travel_mm", "total_base_rotation_deg",
-            "robot", "kernel", "kernel_params", "prior_mean"}
+#: A preset's ``[problem]`` keys: key -> (section of :class:`~rasec_opt.problem.Problem`, its key).
+PROBLEM_KEYS: dict[str, tuple[str, str]] = {
+    **{k: ("constraints", k) for k in LIMIT_KEYS},
+    "robot": ("robot_config", "model"),
+    "kernel": ("model", "kernel"),
+    "kernel_params": ("model", "params"),
+    "prior_mean": ("model", "prior_mean"),
+}
 
 
 class PresetError(SolverError):
@@ -84,29 +91,22 @@ class Preset:
     source: str = "<preset>"
 
     def apply(self, problem: Problem) -> Problem:
-        """``problem`` with this preset's overrides (re-validated)."""
+        """``problem`` with this preset's overrides (re-validated).
+
+        Each key of ``[problem]`` sets one key of a problem section
+        (:data:`PROBLEM_KEYS`); a new ``kernel`` starts from ``kernel_params``
+        (or the kernel's defaults), never from the problem's own parameters.
+        """
         if not self.problem:
             return problem
-        changes: dict[str, Any] = {}
-        o = self.problem
-        if "max_step_mm" in o:
-            changes["max_step_mm"] = float(o["max_step_mm"])
-        if "max_base_rotation_deg" in o:
-            changes["max_base_rotation_deg"] = float(o["max_base_rotation_deg"])
-        for key in BUDGET_KEYS:
-            if key in o:
-                changes[key] = float(o[key])
-        if "robot" in o:
-            changes["robot_model"] = o["robot"]
-        if "kernel" in o:
-            changes["kernel_name"] = o["kernel"]
-            changes["kernel_params"] = dict(o.get("kernel_params", {}))
-        elif "kernel_params" in o:
-            changes["kernel_params"] = dict(o["kernel_params"])
-        if "prior_mean" in o:
-            changes["prior_mean"] = o["prior_mean"]
+        tables: dict[str, dict[str, Any]] = {}
+        for key, value in self.problem.items():
+            sec, name = PROBLEM_KEYS[key]
+            tables.setdefault(sec, {})[name] = float(value) if sec == "constraints" else value
+        if "kernel" in self.problem or "kernel_params" in self.problem:
+            tables["model"]["params"] = dict(self.problem.get("kernel_params", {}))
         try:
-            return problem.with_overrides(**changes)
+            return problem.with_overrides(**tables)
         except ProblemError as exc:
             raise PresetError(f"{self.source}: problem: does not apply to {problem.name}: {exc}") from None
 
@@ -179,17 +179,17 @@ def preset_from_dict(data: dict, name: str = "preset", source: str = "<dict>") -
     prob = data.get("problem", {})
     if not isinstance(prob, dict):
         raise PresetError(f"{source}: problem: expected a table of problem overrides, got {prob!r}")
-    unknown = sorted(set(prob) - _PROBLEM)
+    unknown = sorted(set(prob) - set(PROBLEM_KEYS))
     if unknown:
-        raise PresetError(f"{source}: problem.{unknown[0]}: unknown key; expected some of {sorted(_PROBLEM)}")
-    for key in ("max_step_mm", "max_base_rotation_deg", *BUDGET_KEYS):
+        raise PresetError(f"{source}: problem.{unknown[0]}: unknown key; expected some of {sorted(PROBLEM_KEYS)}")
+    P = f"{source}: problem"
+    for key in LIMIT_KEYS:
         if key in prob and not (config.is_number(prob[key]) and prob[key] > 0):
-            raise PresetError(f"{source}: problem.{key}: expected a positive number, got {prob[key]!r}")
-    if "robot" in prob and prob["robot"] not in ("planar", "ur5"):
-        raise PresetError(f"{source}: problem.robot: expected 'planar' or 'ur5', got {prob['robot']!r}")
-    if "prior_mean" in prob and not (prob["prior_mean"] == "level" or (config.is_number(prob["prior_mean"])
-                                                                     and math.isfinite(prob["prior_mean"]))):
-        raise PresetError(f"{source}: problem.prior_mean: expected 'level' or a number, got {prob['prior_mean']!r}")
+            raise PresetError(f"{P}.{key}: expected a positive number, got {prob[key]!r}")
+    if "robot" in prob:
+        config.choice(prob, "robot", P, ("planar", "ur5"), "planar", error=PresetError)
+    if "prior_mean" in prob:
+        config.word_or_number(prob, "prior_mean", P, ("level",), "level", error=PresetError)
     if "kernel_params" in prob and not isinstance(prob["kernel_params"], dict):
         raise PresetError(f"{source}: problem.kernel_params: expected a table, got {prob['kernel_params']!r}")
     if "kernel" in prob:

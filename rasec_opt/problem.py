@@ -57,6 +57,7 @@ import numpy as np
 from . import config
 from .datafiles import data_files, find_data_file, shipped_dir
 from .images import ImageError, ImagePhantom, image_phantom
+from .limits import LIMIT_KEYS, Limits
 from .phantoms import Phantom, Polygon, RandomLayout, Rect
 from .problem_model import (
     BUDGET_KEYS,
@@ -64,7 +65,6 @@ from .problem_model import (
     MAX_PROBES,
     NAME_RE,
     SOFT_WHEN,
-    Constraints,
     ModelConfig,
     Problem,
     ProblemError,
@@ -80,7 +80,6 @@ __all__ = [
     "MAX_PROBES",
     "PROBLEMS_DIR",
     "SOFT_WHEN",
-    "Constraints",
     "ModelConfig",
     "Problem",
     "ProblemError",
@@ -261,16 +260,15 @@ def _robot(r: dict, R: str) -> RobotConfig:
     )
 
 
-def _constraints(c: dict, C: str) -> Constraints:
-    keys = [f.name for f in fields(Constraints)]
-    return Constraints(**{key: float(_num(c, key, C, positive=True)) for key in keys if key in c})
+def _constraints(c: dict, C: str) -> Limits:
+    return Limits(**{key: float(_num(c, key, C, positive=True)) for key in LIMIT_KEYS if key in c})
 
 
 def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "problem") -> Problem:
     """Build a :class:`Problem` from a parsed TOML/JSON dictionary, validating every key.
 
     Each table becomes its section (:class:`Workspace`, the phantom,
-    :class:`ModelConfig`, :class:`RobotConfig`, :class:`Constraints`).
+    :class:`ModelConfig`, :class:`RobotConfig`, :class:`~rasec_opt.limits.Limits`).
     """
     _check_keys(data, _TOP, source)
     tables = {sec: _table(data, sec, keys, f"{source}: {sec}") for sec, keys in _SECTIONS.items()}

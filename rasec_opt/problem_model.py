@@ -18,12 +18,13 @@ from typing import Any
 import numpy as np
 
 from .kernels import Kernel, check_kernel_scale, kernel_from_spec
+from .limits import LIMIT_KEYS, Limits
 from .numerics import nearest_grid_index
 from .phantoms import OUTLIER_KINDS, Phantom, PhantomReadings
 from .robots import PlanarRobot, Robot
 
 __all__ = ["BUDGET_KEYS", "FLAT_OVERRIDES", "MAX_GRID_POINTS", "MAX_PROBES", "NAME_RE", "SECTIONS", "SOFT_WHEN",
-           "Constraints", "ModelConfig", "Problem", "ProblemError", "RobotConfig", "Workspace", "check_budget",
+           "ModelConfig", "Problem", "ProblemError", "RobotConfig", "Workspace", "check_budget",
            "clean_name", "validate_problem"]
 
 MAX_GRID_POINTS = 1_000_000
@@ -128,21 +129,6 @@ class RobotConfig:
     tcp_offset_m: tuple[float, float, float] | None = None
 
 
-@dataclass(frozen=True)
-class Constraints:
-    """The ``[constraints]`` table: the hard limits, ``inf`` for none.
-
-    ``max_step_mm`` and ``max_base_rotation_deg`` are the per-step limits M
-    and N of Eq. 1; ``total_travel_mm`` and ``total_base_rotation_deg`` the
-    episode budgets (travel and base rotation summed over all steps).
-    """
-
-    max_step_mm: float = math.inf
-    max_base_rotation_deg: float = math.inf
-    total_travel_mm: float = math.inf
-    total_base_rotation_deg: float = math.inf
-
-
 #: The sections of :class:`Problem`, one per table of a problem file: table name -> attribute.
 SECTIONS = {"workspace": "workspace", "phantom": "phantom", "model": "model", "robot": "robot_config",
             "constraints": "constraints"}
@@ -158,8 +144,7 @@ FLAT_OVERRIDES: dict[str, tuple[str, str]] = {
     **{k: ("model", k) for k in ("prior_mean", "level", "soft_when", "outliers")},
     "robot_model": ("robot_config", "model"),
     **{k: ("robot_config", k) for k in ("base_mm", "start_mm", "tissue_center_m", "tcp_offset_m")},
-    **{k: ("constraints", k) for k in ("max_step_mm", "max_base_rotation_deg", "total_travel_mm",
-                                         "total_base_rotation_deg")},
+    **{k: ("constraints", k) for k in LIMIT_KEYS},
 }
 
 
@@ -172,7 +157,8 @@ class Problem:
     probe's noise and outliers; ``None`` for a real robot), ``model``
     (:class:`ModelConfig`), ``robot_config`` (:class:`RobotConfig`; the
     ``[robot]`` table, as :attr:`robot` is the robot itself) and
-    ``constraints`` (:class:`Constraints`) its tables, key for key.
+    ``constraints`` (:class:`~rasec_opt.limits.Limits`, the hard limits) its
+    tables, key for key.
     ``source`` names the file in every error.
     """
 
@@ -183,7 +169,7 @@ class Problem:
     phantom: Phantom | None = None
     model: ModelConfig = field(default_factory=ModelConfig)
     robot_config: RobotConfig = field(default_factory=RobotConfig)
-    constraints: Constraints = field(default_factory=Constraints)
+    constraints: Limits = field(default_factory=Limits)
     source: str = "<problem>"
 
     # ---------------------------------------------------------------- derived
@@ -248,7 +234,7 @@ class Problem:
     def with_overrides(self, **changes: Any) -> Problem:
         """A copy with some keys changed, re-validated.
 
-        A section is given whole (``constraints=Constraints(...)``) or as a
+        A section is given whole (``constraints=Limits(...)``) or as a
         table of its keys to change (``constraints={"max_step_mm": 8.0}``,
         ``robot_config={"model": "ur5"}``); a top-level key as itself
         (``n_probes=30``). The flat spellings of :data:`FLAT_OVERRIDES` name
@@ -322,8 +308,8 @@ def _ur5(size_mm, spacing_mm, tissue_center_m, tcp_offset_m):
     return UR5Robot(Workspace(tuple(size_mm), spacing_mm).grid, **kwargs)
 
 
-#: The episode budgets (Problem fields and ``[constraints]`` keys).
-BUDGET_KEYS = ("total_travel_mm", "total_base_rotation_deg")
+#: The episode budgets (``[constraints]`` keys and fields of :attr:`Problem.constraints`).
+BUDGET_KEYS = LIMIT_KEYS[2:]
 
 
 def check_budget(value: Any, where: str) -> float:

@@ -69,7 +69,7 @@ def summary_lines(res: EpisodeResult, source: str) -> list[str]:
         lines.append(f"  precision {f['precision']:.3f}  recall {f['recall']:.3f}  F1 {f['f1']:.3f}  "
                      f"(interior F1 {f['f1_interior']:.3f})")
     lines.append(f"  travel {f['travel_mm']:.1f} mm  base rotation {f['rotation_deg']:.2f} deg (in the recorded order)")
-    lim = f"M = {p.max_step_mm:g} mm, N = {p.max_base_rotation_deg:g} deg"
+    lim = f"M = {p.constraints.max_step_mm:g} mm, N = {p.constraints.max_base_rotation_deg:g} deg"
     lines.append(f"  limits {lim}: {v['steps']} violating steps (worst +{v['worst_step_excess_mm']:.2f} mm, "
                  f"+{v['worst_rotation_excess_deg']:.2f} deg)")
     out = planner.left_out
@@ -78,6 +78,21 @@ def summary_lines(res: EpisodeResult, source: str) -> list[str]:
                      + ", ".join(str(int(i) + 1) for i in out[:12]) + (" …)" if len(out) > 12 else ")"))
     lines.append(f"  level {res.level:.4g}  " + incision_summary(res.estimate.incision))
     return lines
+
+
+def model_json(planner: Planner, level: float) -> dict[str, Any]:
+    """The ``"model"`` block of the run and estimate JSON: kernel, parameters, noise, prior mean, level, polarity."""
+    p = planner.problem
+    return {
+        "kernel": p.model.kernel,
+        "params": p.kernel().params(),
+        "noise_std": p.model.noise_std,
+        "prior_mean": planner.prior_mean,
+        "level": float(level),
+        "soft_when": planner.soft_when,
+        "level_mode": p.model.level if isinstance(p.model.level, str) else "number",
+        "outliers": p.model.outliers,
+    }
 
 
 def estimate_json(res: EpisodeResult, readings: str) -> dict[str, Any]:
@@ -94,19 +109,9 @@ def estimate_json(res: EpisodeResult, readings: str) -> dict[str, Any]:
         **fin,
         "probes": [[s.point_mm[0], s.point_mm[1], s.value] for s in planner.steps],
         "left_out": [int(i) for i in planner.left_out],
-        "model": {
-            "kernel": p.kernel_name,
-            "params": p.kernel().params(),
-            "noise_std": p.model_noise_std,
-            "prior_mean": planner.prior_mean,
-            "level": float(est.level),
-            "soft_when": planner.soft_when,
-            "level_mode": p.level if isinstance(p.level, str) else "number",
-            "outliers": p.outliers,
-        },
-        "robot": p.robot_model,
-        "max_step_mm": p.max_step_mm if math.isfinite(p.max_step_mm) else None,
-        "max_base_rotation_deg": p.max_base_rotation_deg if math.isfinite(p.max_base_rotation_deg) else None,
+        "model": model_json(planner, est.level),
+        "robot": p.robot_config.model,
+        **p.constraints.to_json(),
         "violations": res.violations,
         "incision": est.incision.to_dict(),
         "map": {

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from rasec_opt import Constraints, ImagePhantom, ModelConfig, Phantom, RandomLayout, RobotConfig, Workspace
+from rasec_opt import ImagePhantom, Limits, ModelConfig, Phantom, RandomLayout, RobotConfig, Workspace
 from rasec_opt.problem import (
     _SECTIONS,
     _TOP,
@@ -32,7 +32,7 @@ FULL = {
     "constraints": {"max_step_mm": 8.0, "max_base_rotation_deg": 4.0, "total_travel_mm": 300.0,
                     "total_base_rotation_deg": 90.0},
 }
-SECTION_TYPES = {"workspace": Workspace, "model": ModelConfig, "robot": RobotConfig, "constraints": Constraints}
+SECTION_TYPES = {"workspace": Workspace, "model": ModelConfig, "robot": RobotConfig, "constraints": Limits}
 
 
 def _names(cls) -> set[str]:
@@ -55,7 +55,7 @@ def test_every_key_lands_in_its_field():
     assert p.workspace == Workspace((40.0, 30.0), 2.0)
     assert p.model == ModelConfig("SE", {"l_mm": 3.0}, 0.02, 0.7, "adaptive", "high", "reprobe")
     assert p.robot_config == RobotConfig("ur5", (1.0, -40.0), (2.0, 4.0), (0.4, 0.0, 0.0), (0.0, 0.0, 0.1))
-    assert p.constraints == Constraints(8.0, 4.0, 300.0, 90.0)
+    assert p.constraints == Limits(8.0, 4.0, 300.0, 90.0)
     ph = p.phantom
     assert (ph.softness_inside, ph.softness_outside, ph.noise_std, ph.outlier_rate, ph.outlier_kind) == (
         2.0, 0.5, 0.03, 0.1, "spike")
@@ -65,7 +65,7 @@ def test_every_key_lands_in_its_field():
 def test_defaults_are_the_section_defaults():
     p = problem_from_dict(BASE, source=SRC)
     assert (p.workspace, p.model, p.robot_config, p.constraints) == (Workspace(), ModelConfig(), RobotConfig(),
-                                                                     Constraints())
+                                                                     Limits())
     assert all(math.isinf(v) for v in dataclasses.astuple(p.constraints))
 
 

@@ -64,7 +64,7 @@ class SolverContext:
     @classmethod
     def of(cls, problem: Any) -> SolverContext:
         """The context of a :class:`~rasec_opt.problem.Problem` (its phantom is left out)."""
-        level = "adaptive" if problem.level == "adaptive" else float(problem.fixed_level())
+        level = "adaptive" if problem.model.level == "adaptive" else float(problem.fixed_level())
         return cls(workspace=problem.workspace, robot=problem.robot, kernel=problem.kernel(), level=level,
                    n_probes=problem.n_probes)
 

@@ -89,12 +89,12 @@ def quality_rows(
     for name in problems:
         p = load_problem(name)
         if limits:
-            p = p.with_overrides(**limits)
+            p = p.with_overrides(constraints=limits)
         probs.append((name, [(p, s) for s in range(trials)]))
     if layouts:
         base = load_problem(random_problem)
         if limits:
-            base = base.with_overrides(**limits)
+            base = base.with_overrides(constraints=limits)
         seeds = range(layout_offset, layout_offset + layouts)
         probs.append((f"{random_problem}[{seeds[0]}..{seeds[-1]}]", [(base.with_layout(s), s) for s in seeds]))
     rows = []
