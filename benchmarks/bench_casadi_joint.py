@@ -28,7 +28,6 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from rasec_opt.phantoms import Probe
 from rasec_opt.planner import Planner
 from rasec_opt.problem import load_problem
 from rasec_opt.robots import rotation_deg
@@ -71,7 +70,7 @@ def episode(problem, seed: int, n: int, opts: dict):
     t0 = time.perf_counter()
     pl = Planner(problem, "casadi_joint", seed=seed, **opts)
     build_s = time.perf_counter() - t0
-    probe = Probe(problem.phantom, problem.noise_std, seed=seed)
+    probe = problem.phantom.probe(seed=seed)
     ref = GridExact(theta=opts.get("theta", 0.5), K_d=opts.get("K_d", 0.0), K_beta=opts.get("K_beta", 0.0))
     rows = []
     for t in range(n):
@@ -81,15 +80,16 @@ def episode(problem, seed: int, n: int, opts: dict):
             rows.append((prop.diagnostics, prop.objective - g))
         pl.tell(prop.point_mm, probe(prop.point_mm))
     viol = collections.Counter()
-    M, N = problem.max_step_mm, problem.max_base_rotation_deg
+    M, N = problem.constraints.max_step_mm, problem.constraints.max_base_rotation_deg
     for a, b in zip(pl.steps[:-1], pl.steps[1:]):
         viol.update(check_step(problem, b, a, M, N))
     return pl, rows, viol, build_s
 
 
 def report(name, problem, seeds, n, opts):
-    print(f"\n## {name}: M = {problem.max_step_mm} mm, N = {problem.max_base_rotation_deg} deg, "
-          f"robot {problem.robot_model}, {n} probes, options {opts or 'defaults'}")
+    lim = problem.constraints
+    print(f"\n## {name}: M = {lim.max_step_mm} mm, N = {lim.max_base_rotation_deg} deg, "
+          f"robot {problem.robot_config.model}, {n} probes, options {opts or 'defaults'}")
     print("seed | wall ms med/p90 | cpu ms med/p90 | iters/start | fallback | gain min/mean | "
           "obj >= grid | violations | build s")
     allfb = collections.Counter()
@@ -115,7 +115,7 @@ def report(name, problem, seeds, n, opts):
 def fixed_state(problem, n_probes: int, reps: int, opts: dict):
     """Median propose time at one state with ``n_probes`` probes (grid_exact's path)."""
     pl = Planner(problem, "grid_exact", seed=0)
-    probe = Probe(problem.phantom, problem.noise_std, seed=0)
+    probe = problem.phantom.probe(seed=0)
     for _ in range(n_probes):
         prop = pl.ask()
         pl.tell(prop.point_mm, probe(prop.point_mm))

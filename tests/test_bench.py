@@ -36,7 +36,7 @@ def test_every_shipped_preset_loads_and_default_set_is_ordered():
     assert pre["grid_exact"].problem == {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0}
     assert [p.name for p in default_presets()][:2] == ["rasec", "ras"]
     p = pre["grid_exact"].apply(load_problem("paper_two_rings"))
-    assert p.max_step_mm == 10.0 and p.max_base_rotation_deg == 5.0
+    assert p.constraints.max_step_mm == 10.0 and p.constraints.max_base_rotation_deg == 5.0
 
 
 @pytest.mark.parametrize(

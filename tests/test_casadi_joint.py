@@ -160,7 +160,7 @@ def _true_objective(s, point, base_deg, theta=0.5, K_d=0.0, K_beta=0.0):
 def _run(problem, n, seed=0, **opts):
     """Drive a planner by hand; at each step compare with grid_exact at the same state."""
     pl = Planner(problem, "casadi_joint", seed=seed, **opts)
-    probe = Probe(problem.phantom, problem.noise_std, seed=seed)
+    probe = problem.phantom.probe(seed=seed)
     ref = GridExact(theta=opts.get("theta", 0.5), K_d=opts.get("K_d", 0.0), K_beta=opts.get("K_beta", 0.0))
     rows = []
     for t in range(n):
@@ -199,8 +199,8 @@ def test_ur5_episode_beats_grid_and_never_violates(ur5_problem):
         np.testing.assert_allclose(tip, robot.plane_to_base_m(prop.point_mm[None, :])[0], atol=1e-9)
         n = robot.tissue_frame[:3, 2]
         assert np.linalg.norm(axis + n) < 1e-6
-        assert np.hypot(*(prop.point_mm - s.prev_mm)) <= p.max_step_mm
-        assert abs(base - s.prev_base_deg) <= p.max_base_rotation_deg
+        assert np.hypot(*(prop.point_mm - s.prev_mm)) <= p.constraints.max_step_mm
+        assert abs(base - s.prev_base_deg) <= p.constraints.max_base_rotation_deg
         if prop.fallback is None:
             assert prop.index is None
             off_grid += 1
@@ -266,7 +266,7 @@ def test_unconstrained_limits_and_same_seed_same_result():
     a = _run(p, 5, seed=4)[0].probes
     b = _run(p, 5, seed=4)[0].probes
     np.testing.assert_array_equal(a, b)
-    assert math.isinf(p.max_step_mm)
+    assert math.isinf(p.constraints.max_step_mm)
 
 
 def test_robot_without_kinematics_is_a_clear_error():

@@ -194,7 +194,7 @@ def test_preset_budget_applies():
 
     pr = preset_from_dict({"solver": "grid_exact", "problem": {"total_travel_mm": 100, "total_base_rotation_deg": 30}})
     p = pr.apply(load_problem("paper_two_rings"))
-    assert (p.total_travel_mm, p.total_base_rotation_deg) == (100.0, 30.0)
+    assert (p.constraints.total_travel_mm, p.constraints.total_base_rotation_deg) == (100.0, 30.0)
 
 
 def test_budget_smaller_than_M_is_valid_and_binds():
@@ -214,7 +214,7 @@ def test_resumed_planner_keeps_budgets_and_consumption_exactly(tmp_path):
         q = pl.ask()
         pl.tell(q.point_mm + 0.01, 0.0)  # the robot lands a little off
     back = Planner.load(f, state_path=None)
-    assert back.problem.total_travel_mm == 40.0 and back.problem.total_base_rotation_deg == 15.0
+    assert back.problem.constraints.total_travel_mm == 40.0 and back.problem.constraints.total_base_rotation_deg == 15.0
     assert back.travel_mm == pl.travel_mm and back.rotation_deg == pl.rotation_deg
     assert back.travel_left_mm == pl.travel_left_mm
     a, b = pl.ask(), back.ask()

@@ -64,7 +64,7 @@ def test_round_trip_through_dict():
     p = load_problem("paper_three_rings").with_overrides(max_step_mm=8.0)
     q = problem_from_dict(problem_to_dict(p))
     assert np.array_equal(p.truth_mask, q.truth_mask)
-    assert q.max_step_mm == 8.0 and math.isinf(q.max_base_rotation_deg)
+    assert q.constraints.max_step_mm == 8.0 and math.isinf(q.constraints.max_base_rotation_deg)
 
 
 def test_boundary_points_get_mid_softness():
