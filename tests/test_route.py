@@ -156,3 +156,14 @@ def test_completion_gives_one_probe_a_band_sized_box():
     G = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
     nb = complete_box(0.0, (-1, 1, -1, 1), np.array([[0.0, 0.0]]), np.zeros((0, 2)), G)
     assert 20.0 <= nb[1] - nb[0] <= 35.0 and 6.0 <= nb[3] - nb[2] <= 12.0
+
+
+def test_prior_angle_prefers_the_family_mean_on_a_margin_plateau():
+    """Two soft probes on a slanted line with no probe near: the box keeps angle 0, not the line's."""
+    from rasec_opt.solvers.route_map import prior_angle
+
+    S = np.array([[-3.0, -15.0], [5.0, -12.0]])
+    C = np.array([[-20.0, 10.0], [20.0, 10.0], [0.0, 15.0]])
+    assert prior_angle(S, C) == 0.0
+    assert prior_angle(S, np.zeros((0, 2))) == 0.0
+    assert np.isnan(prior_angle(S, np.array([[1.0, -13.5]])))

@@ -51,9 +51,9 @@ from .base import Proposal, Solver, register, stay_proposal
 from .boxes import box_sd, rotate
 from .kit import SolverOptions, option
 from .lattice import Lattice, lattice_estimate
-from .route_map import complete_fits
 from .route_cover import Hypotheses
 from .route_design import best_tour
+from .route_map import complete_fits
 
 __all__ = ["Route", "RouteOptions", "open_sides"]
 
@@ -83,6 +83,10 @@ class RouteOptions(SolverOptions):
     complete: bool = option(True, "the map completes each fitted box to the family's band sizes "
                             "(expected sides given the probes)")
     min_soft: int = option(1, "soft probes a cluster needs for a box", ge=1)
+    prior_angle: bool = option(True, "a box's angle: of the max-margin angles the one nearest 0 (the family's "
+                               "mean), not the most compact box")
+    pin_weight: float = option(4.0, "weight of a fitted box edge point's distance to its nearest probe "
+                               "while pinning (lattice's value)", ge=0)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
                                "point worth this many times the next tour point's rate (0: never)", ge=0)
 
@@ -103,6 +107,7 @@ class _Pinning(Lattice):
     complete: bool = False
     min_soft: int = 2
     sizes: tuple = ((20.0, 6.0), (35.0, 12.0))
+    prior_angle_deg: float | None = None
 
     def _estimate(self, s: StepState):
         X, y = s.gp.X, s.gp.y
@@ -112,7 +117,8 @@ class _Pinning(Lattice):
                                    self.area_weight, max_angle_deg=self.angle_prior_deg, merge_mm=self.merge_mm,
                                    split=self.split)
             if self.complete:
-                fit = complete_fits(s.grid, X, y, s.level, fit[0], fit[1], *self.sizes)
+                fit = complete_fits(s.grid, X, y, s.level, fit[0], fit[1], *self.sizes,
+                                    prior_angle_deg=self.prior_angle_deg)
             self._key, self._fit = key, fit
         return self._fit
 
@@ -127,10 +133,11 @@ class Route(Solver):
     def __init__(self, **options):
         super().__init__(**options)
         self.min_band_mm, self.max_band_mm = self.opts.min_band_mm, self.opts.max_band_mm
-        self._pin = _Pinning(angle_prior_deg=self.max_angle_deg, merge_mm=self.merge_mm)
+        self._pin = _Pinning(angle_prior_deg=self.max_angle_deg, merge_mm=self.merge_mm, pin_weight=self.pin_weight)
         self._pin._lat = np.zeros((0, 2))
         self._pin.complete, self._pin.min_soft = self.complete, self.min_soft
         self._pin.sizes = (self.min_band_mm, self.max_band_mm)
+        self._pin.prior_angle_deg = self.max_angle_deg if self.prior_angle else None
         self._horizon = 60
         self._clear()
 

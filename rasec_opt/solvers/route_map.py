@@ -30,7 +30,7 @@ import numpy as np
 
 from .boxes import in_box, rotate
 
-__all__ = ["complete_box", "complete_fits"]
+__all__ = ["box_of", "complete_box", "complete_fits", "prior_angle"]
 
 
 def _interval_means(lo: float, s0: float, s1: float, hi: float, dmin: float, dmax: float,
@@ -106,12 +106,49 @@ def complete_box(t: float, box, S: np.ndarray, C: np.ndarray, G: np.ndarray,
     return tuple(nb) if long_u else (nb[2], nb[3], nb[0], nb[1])
 
 
+def box_of(S: np.ndarray, t: float, open_mm: float = 1.0):
+    """The bounding box of ``S`` in the frame rotated by ``t`` (rad), grown by ``open_mm``."""
+    u, v = (a[0] for a in rotate(S, np.array([t])))
+    return (float(u.min()) - open_mm, float(u.max()) + open_mm, float(v.min()) - open_mm, float(v.max()) + open_mm)
+
+
+def prior_angle(S: np.ndarray, C: np.ndarray, max_angle_deg: float = 20.0, step_deg: float = 0.5,
+                tau_mm: float = 0.3, cap_mm: float = 1.0) -> float:
+    """The box angle (rad) of soft probes ``S`` among constraints ``C``, or NaN when none fits.
+
+    Of the angles within ±``max_angle_deg`` whose capped soft-min margin (as in
+    :func:`.boxes.fit_box`) is the largest, the one nearest 0, the family's
+    mean angle. The margin is capped, so it is flat over a range of angles
+    whenever no constraint is close; :func:`.boxes.fit_box` then takes the
+    most compact box, which aligns the box with the line of its few soft
+    probes (an exploration line) rather than with the band.
+    """
+    if not len(C):
+        return 0.0
+    a = np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg)
+    th = np.deg2rad(a)
+    us, vs = rotate(S, th)
+    uh, vh = rotate(C, th)
+    m = np.maximum.reduce([uh - us.max(1)[:, None], us.min(1)[:, None] - uh, vh - vs.max(1)[:, None],
+                           vs.min(1)[:, None] - vh])
+    z = -np.minimum(m, cap_mm) / tau_mm
+    zmax = z.max(1, keepdims=True)
+    soft = np.where(m.min(1) > 0, -tau_mm * (zmax[:, 0] + np.log(np.exp(z - zmax).sum(1))), -np.inf)
+    if not np.isfinite(soft).any():
+        return float("nan")
+    best = np.flatnonzero(soft >= soft.max() - 1e-9)
+    return float(th[best[np.argmin(np.abs(a[best]))]])
+
+
 def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
-                  min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0)) -> tuple[np.ndarray, list]:
+                  min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), prior_angle_deg: float | None = None
+                  ) -> tuple[np.ndarray, list]:
     """``(region, fits)`` of the band model with every fitted box completed by :func:`complete_box`.
 
     A fit's soft probes are the soft probes inside its box; the region keeps
     what the boxes did not produce (the {μ ≥ h} fallback of unfitted clusters).
+    With ``prior_angle_deg``, each box first takes :func:`prior_angle` within
+    ± that angle.
     """
     if not fits or not any(f is not None for f in fits):
         return region, fits
@@ -130,6 +167,10 @@ def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, 
         if not mine.any():
             out.append(f)
             continue
+        if prior_angle_deg is not None:
+            t2 = prior_angle(X[mine], X[~mine], prior_angle_deg)
+            if np.isfinite(t2):
+                t, box = t2, box_of(X[mine], t2)
         nb = complete_box(t, box, X[mine], X[~mine], grid, min_band_mm, max_band_mm)
         out.append((t, nb) + tuple(f[2:]))
     new = region & ~old
