@@ -26,7 +26,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "datafiles": "where problem files and presets are found (user folders, RASEC_OPT_PATH, package data)",
         "numerics": "shared helpers: squared distances, min-max normalisation, nearest grid index, BLAS threads",
         "stats": "summary statistics of seeded trials: mean ± std (ddof = 1), paired differences ± SE",
-        "limits": "the hard limits (M, N, episode budgets): one check for the planner's guard and the counts",
+        "limits": "the hard limits (M, N, episode budgets; a problem's `[constraints]`): one check for the guard and the counts",
         "kernels": "SE, OU, TP, SE-OU (paper Eq. 2-5) as composable objects; one formula serves numpy and CasADi",
         "phantoms": "rectangles (rotated), polygons, λ inside / γ outside; seeded noisy probe; random ring layouts",
         "robots": "the robot interface and the paper's planar base-bearing model",
@@ -35,7 +35,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "images": "image phantoms: a softness image (PNG / .npy) resampled onto the grid",
     }),
     ("problem, GP", {
-        "problem_model": "`Problem` and `Workspace`: the problem as validated data (cross-field checks)",
+        "problem_model": "`Problem` and its sections (`Workspace`, `ModelConfig`, `RobotConfig`): validated data, one section per table",
         "problem": "problem files: the validated TOML loader for `problems/*.toml` and dicts",
         "gp": "`GridGP`: the posterior over the candidate grid, one Cholesky row per probe",
         "casadi_gp": "the GP posterior as CasADi expressions (padded parameters)",
