@@ -343,6 +343,10 @@ def validate_problem(p: Problem) -> None:
                     f"outside the workspace ±{half.tolist()} mm"
                 )
     rc, c, m, ph = p.robot_config, p.constraints, p.model, p.phantom
+    for key in LIMIT_KEYS[:2]:
+        v = getattr(c, key)
+        if isinstance(v, bool) or not isinstance(v, numbers.Real) or math.isnan(v):
+            raise ProblemError(f"{src}: constraints.{key}: expected a positive number (omit it for none), got {v!r}")
     if rc.start_mm != "random" and not p.workspace.contains(np.asarray(rc.start_mm))[0]:
         raise ProblemError(f"{src}: robot.start_mm: {list(rc.start_mm)} is outside the workspace")
     if c.max_step_mm < p.workspace.spacing_mm:

@@ -151,6 +151,8 @@ def test_bad_overrides():
     p = problem_from_dict(BASE, source=SRC)
     with pytest.raises(ProblemError, match=f"^{SRC}: constraints.total_travel_mm: expected a positive number"):
         p.with_overrides(constraints={"total_travel_mm": 0.0})
+    with pytest.raises(ProblemError, match=f"^{SRC}: constraints.max_step_mm: expected a positive number"):
+        p.with_overrides(max_step_mm="10")
     with pytest.raises(ProblemError, match=f"^{SRC}: model.soft_when"):
         p.with_overrides(soft_when="sideways")
     with pytest.raises(TypeError, match="unknown key 'max_step'"):
