@@ -10,10 +10,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.special import ndtr
 
 from .gp import GridGP
-from .numerics import nearest_grid_index, normalize
+from .numerics import nearest_grid_index, normal_cdf, normalize
 from .robots import rotation_deg
 from .variance_reduction import covariance_row_norms
 
@@ -141,7 +140,7 @@ def ei_score(s: StepState, xi: float = 0.0) -> np.ndarray:
     best = float(np.max(s.gp.y)) + xi
     sig = np.maximum(s.sigma, 1e-12)
     z = (s.mu - best) / sig
-    return (s.mu - best) * ndtr(z) + sig * np.exp(-0.5 * z * z) / math.sqrt(2 * math.pi)
+    return (s.mu - best) * normal_cdf(z) + sig * np.exp(-0.5 * z * z) / math.sqrt(2 * math.pi)
 
 
 def evr_score(s: StepState) -> np.ndarray:

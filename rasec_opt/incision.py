@@ -10,7 +10,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy.special import ndtr
+
+from .numerics import normal_cdf
 
 __all__ = ["MIN_CUT_CONFIDENCE", "Incision", "Zone", "incision_zones", "recommend", "soft_probability"]
 
@@ -93,7 +94,7 @@ def soft_probability(mu: np.ndarray, sigma: np.ndarray, level: float) -> np.ndar
     with np.errstate(divide="ignore", invalid="ignore"):
         z = (mu - level) / sigma
     z = np.where(sigma > 0, z, np.where(mu >= level, np.inf, -np.inf))
-    return ndtr(z)
+    return normal_cdf(z)
 
 
 def incision_zones(

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["VectorLayout", "blas_threads", "minmax_span", "nearest_grid_index", "normalize", "sqdist"]
+__all__ = ["VectorLayout", "blas_threads", "minmax_span", "nearest_grid_index", "normal_cdf", "normalize", "sqdist"]
 
 #: relative size below which a span counts as zero (a constant vector)
 SPAN_REL = 1e-15
@@ -32,6 +32,17 @@ def sqdist(A: np.ndarray, B: np.ndarray) -> np.ndarray:
         - 2.0 * A @ B.T
     )
     return np.maximum(d2, 0.0)
+
+
+def normal_cdf(z: Any) -> np.ndarray:
+    """Φ(z), the standard normal CDF, elementwise (scipy's ``ndtr``).
+
+    scipy.special is imported here, on first use, because importing it costs
+    about half a second, more than the rest of the library.
+    """
+    from scipy.special import ndtr
+
+    return ndtr(z)
 
 
 def minmax_span(v: np.ndarray) -> tuple[float, float]:

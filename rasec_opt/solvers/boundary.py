@@ -34,9 +34,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import ndtr
 
 from ..acquisition import StepState, minus_energy, normalize
+from ..numerics import normal_cdf
 from .base import Proposal, Solver, register, stay_proposal
 from .grid_exact import candidate_pool
 from .kit import EnergyOptions, option
@@ -63,7 +63,7 @@ def class_values(y: np.ndarray, h: float, k0: float) -> tuple[float, float]:
 def misclassification_risk(mu: np.ndarray, var: np.ndarray, h: float, kappa: float) -> np.ndarray:
     """min(p, 1 − p) with p = Φ((μ − h)/(κσ)), elementwise (any shape)."""
     z = np.abs(mu - h) / (kappa * np.sqrt(np.maximum(var, 1e-18)))
-    return ndtr(-z)
+    return normal_cdf(-z)
 
 
 @dataclass(frozen=True)
@@ -99,11 +99,11 @@ class Boundary(Solver):
         base = misclassification_risk(mu, var, h, kappa)
         var_new = var[:, None] - C * C / s2[None, :]
         sd_new = kappa * np.sqrt(np.maximum(var_new, 1e-18))
-        p_soft = ndtr((mu[cand] - h) / (kappa * np.sqrt(np.maximum(var[cand], 1e-18))))
+        p_soft = normal_cdf((mu[cand] - h) / (kappa * np.sqrt(np.maximum(var[cand], 1e-18))))
         exp_risk = np.zeros(len(cand))
         for y, w in ((lam, p_soft), (gam, 1.0 - p_soft)):
             mu_new = mu[:, None] + gain_c * (y - mu[cand])[None, :]
-            exp_risk += w * ndtr(-np.abs(mu_new - h) / sd_new).sum(axis=0)
+            exp_risk += w * normal_cdf(-np.abs(mu_new - h) / sd_new).sum(axis=0)
         return base.sum() - exp_risk
 
     def current_risk(self, s: StepState) -> np.ndarray:
