@@ -35,8 +35,8 @@ def test_planner_preset_is_the_presets_solver_options_and_overrides(name):
     assert (p.solver_name, p.preset) == (pr.solver, name)
     assert p.solver_options == make_solver(pr.solver, **pr.options).options()
     assert pr.options.items() <= p.solver_options.items()
-    for key in ("max_step_mm", "max_base_rotation_deg", "robot_model", "kernel_name", "kernel_params"):
-        assert getattr(p.problem, key) == getattr(want, key), key
+    for section in ("constraints", "robot_config", "model"):
+        assert getattr(p.problem, section) == getattr(want, section), section
     # a keyword option replaces the preset's option of that name, the others stay
     key = next(iter(pr.options), None)
     if key is not None:
