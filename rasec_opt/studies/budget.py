@@ -125,17 +125,17 @@ def budget_text(rows: list[dict[str, Any]], trials) -> list[str]:
     """Markdown: the route front, the RASEC points, and the paired comparisons."""
     lines = [f"### Budget front — F1 against the travel budget, M = 10 mm, N = 5° ({trials} paired trials)", "",
              "`route` under hard budgets (travel B, rotation 0.475 B) and RASEC unbudgeted; F1 mean ± std; "
-             "travel and rotation are what the episodes spent (means); violations: steps past M, N or a budget.", "",
-             "| problem | solver | setting | F1 | travel (mm) | rotation (deg) | violations | step ms (median) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "travel and rotation are what the episodes spent (means); violations: steps past M, N or a budget, "
+             "summed over the trials (RASEC is not constrained: it is counted, not stopped).", "",
+             "| problem | solver | setting | F1 | travel (mm) | rotation (deg) | violations |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["solver"] == "compare" or r.get("at_rasec_K") is not None:
             continue
         setting = (f"budget {r['travel_budget_mm']:.0f} mm / {r['rotation_budget_deg']:.0f}°" if r["solver"] == "route"
                    else f"K = {r['K']:g}")
         lines.append(f"| {_fam(r['problem'])} | {r['solver']} | {setting} | {r['f1']:.3f} ± {r['f1_std']:.3f} | "
-                     f"{r['travel_mm']:.0f} | {r['rotation_deg']:.0f} | "
-                     f"{r['violations'] + r['budget_violations']} | {r['step_ms_median']:.1f} |")
+                     f"{r['travel_mm']:.0f} | {r['rotation_deg']:.0f} | {r['violations'] + r['budget_violations']} |")
     cmp = [r for r in rows if r["solver"] == "compare"]
     lines += ["", "At each RASEC setting: `route` with that setting's mean travel and rotation as hard budgets "
               "(ΔF1 = route − RASEC, paired by seed, ± standard error; 'higher' = beyond two standard errors).", "",
