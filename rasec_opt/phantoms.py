@@ -93,10 +93,13 @@ class RandomLayout:
     margin_mm: float | None = None
     seed: int = 0
 
+    def given(self) -> dict[str, object]:
+        """The keys set (not ``None``), without ``seed``: keyword arguments of :func:`random_rings`."""
+        return {k: v for k, v in vars(self).items() if k != "seed" and v is not None}
+
     def draw(self, size_mm: tuple[float, float], seed: int | None = None) -> tuple[Polygon, ...]:
         """The regions for ``seed`` (default: this layout's own seed) in a patch of ``size_mm``."""
-        given = {k: v for k, v in vars(self).items() if k != "seed" and v is not None}
-        return random_rings(self.seed if seed is None else int(seed), size_mm=size_mm, **given)
+        return random_rings(self.seed if seed is None else int(seed), size_mm=size_mm, **self.given())
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)

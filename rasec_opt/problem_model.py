@@ -291,8 +291,11 @@ def _flat(sec: str, key: str) -> property:
 
 
 # Transitional read-only flat names (``problem.max_step_mm``), delegating to the sections.
-for _name, (_sec, _key) in {**FLAT_OVERRIDES, "random_layout": ("phantom", "random")}.items():
+for _name, (_sec, _key) in FLAT_OVERRIDES.items():
     setattr(Problem, _name, _flat(_sec, _key))
+Problem.random_layout = property(  # type: ignore[attr-defined]
+    lambda self: None if getattr(self.phantom, "random", None) is None else self.phantom.random.given(),
+    doc="Transitional read-only alias of ``phantom.random.given()`` (a dict, as before); read the section instead.")
 
 
 @lru_cache(maxsize=8)

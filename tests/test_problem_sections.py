@@ -72,6 +72,7 @@ def test_defaults_are_the_section_defaults():
 def test_random_layout_is_its_own_table():
     p = problem_from_dict({"phantom": {"random": {"seed": 4, "count": [2, 2], "gap_mm": 3.0}}}, source=SRC)
     assert p.phantom.random == RandomLayout(count=(2, 2), gap_mm=3.0, seed=4)
+    assert p.phantom.random.given() == {"count": (2, 2), "gap_mm": 3.0}
     q = p.with_layout(9)
     assert q.phantom.random.seed == 9 and q.phantom.regions == RandomLayout(count=(2, 2), gap_mm=3.0).draw(
         p.workspace.size_mm, 9)
