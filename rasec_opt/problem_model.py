@@ -291,8 +291,11 @@ def _flat(sec: str, key: str) -> property:
 
 
 # Transitional read-only flat names (``problem.max_step_mm``), delegating to the sections.
-for _name, (_sec, _key) in {**FLAT_OVERRIDES, "random_layout": ("phantom", "random")}.items():
+for _name, (_sec, _key) in FLAT_OVERRIDES.items():
     setattr(Problem, _name, _flat(_sec, _key))
+Problem.random_layout = property(  # type: ignore[attr-defined]
+    lambda self: None if getattr(self.phantom, "random", None) is None else self.phantom.random.given(),
+    doc="Transitional read-only alias of ``phantom.random.given()`` (a dict, as before); read the section instead.")
 
 
 @lru_cache(maxsize=8)
@@ -343,6 +346,10 @@ def validate_problem(p: Problem) -> None:
                     f"outside the workspace ±{half.tolist()} mm"
                 )
     rc, c, m, ph = p.robot_config, p.constraints, p.model, p.phantom
+    for key in LIMIT_KEYS[:2]:
+        v = getattr(c, key)
+        if isinstance(v, bool) or not isinstance(v, numbers.Real) or math.isnan(v):
+            raise ProblemError(f"{src}: constraints.{key}: expected a positive number (omit it for none), got {v!r}")
     if rc.start_mm != "random" and not p.workspace.contains(np.asarray(rc.start_mm))[0]:
         raise ProblemError(f"{src}: robot.start_mm: {list(rc.start_mm)} is outside the workspace")
     if c.max_step_mm < p.workspace.spacing_mm:
