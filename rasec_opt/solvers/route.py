@@ -78,7 +78,7 @@ class RouteOptions(SolverOptions):
     ext_weight: float = option(0.5, "weight of open sides against open hypotheses while exploring", ge=0)
     merge_mm: float = option(6.0, "the band model merges clusters whose soft probes are this close, if one box "
                              "fits them (mm)", ge=0)
-    tour_share: float = option(0.6, "the exploration tour: the complete design with the most lines that "
+    tour_share: float = option(0.5, "the exploration tour: the complete design with the most lines that "
                                "fits in this share of the probes and budgets", gt=0, le=1)
     complete: bool = option(True, "the map completes each fitted box to the family's band sizes "
                             "(expected sides given the probes)")
