@@ -1,11 +1,14 @@
 """What is reachable under M = 10 mm, N = 5° per step and the episode budgets (planar, 60 probes).
 
-    python benchmarks/route_reach.py [--trials 10] [--layouts 20] [-j 2] [--json PATH]
+    python benchmarks/route_reach.py [--trials 10] [--layouts 20] [-j 2] [--robot planar|ur5] [--json PATH]
+
+(``--robot ur5``: N = 0.5° of shoulder pan, budgets 415 mm / 18°, the rotation
+read from the IK cache; everything else as below.)
 
 Measurement only, nothing is tuned. Three parts, on two rings and three rings
 (seeds 0..trials−1) and random layouts 0..layouts−1 (layout = seed):
 
-(a) ``route`` as the budgets grow toward ∞, with the step limits M = 10 mm,
+(a) ``route`` as the budgets grow toward ∞ (1, 1.5, 2.5, 5 times 400 mm / 190°, and ∞), with the step limits M = 10 mm,
     N = 5° and with no step limits: where does its F1 stop rising?
 (b) ``lattice`` (the accurate unconstrained solver) without limits, and with
     the step limits (it obeys them when given, but not budgets); for both,
@@ -44,9 +47,13 @@ from rasec_opt.episode import run_episode  # noqa: E402
 from rasec_opt.problem import load_problem  # noqa: E402
 from rasec_opt.stats import mean_se  # noqa: E402
 
-M_MM, N_DEG = 10.0, 5.0
-BUDGET = (400.0, 190.0)
-ROUTE_BUDGETS = ((400.0, 190.0), (600.0, 285.0), (1000.0, 475.0), (2000.0, 950.0), (math.inf, math.inf))
+#: per robot: step limits (mm, deg), the budgets (RASEC's consumption: its presets' values), overrides
+ROBOTS = {"planar": (10.0, 5.0, (400.0, 190.0), {}),
+          "ur5": (10.0, 0.5, (415.0, 18.0), {"robot_model": "ur5"})}
+#: route's budgets as multiples of the robot's budgets
+SCALES = (1.0, 1.5, 2.5, 5.0, math.inf)
+M_MM, N_DEG, BUDGET, ROBOT_OVER = ROBOTS["planar"]
+LIM = "M = 10 mm, N = 5°"
 FAMILIES = ("paper_two_rings", "paper_three_rings", "random_rings")
 LABEL = {"paper_two_rings": "two rings", "paper_three_rings": "three rings", "random_rings": "random layouts"}
 PHASES = ("start", "tour", "explore", "extend", "pin", "stay")
@@ -186,13 +193,13 @@ def _b(x):
 
 def route_phases(table: dict, out: dict) -> None:
     """(d): route's spending per phase of its plan."""
-    print("\n(d) route's probes / travel (mm) / rotation (deg) per phase of its plan, M = 10 mm, N = 5° "
+    print(f"\n(d) route's probes / travel (mm) / rotation (deg) per phase of its plan, {LIM} "
           "(means per episode; tour + explore = finding the bands, extend + pin = their edges)\n")
     print("| problem | budgets (mm / deg) | " + " | ".join(PHASES) + " |")
     print("|---|---|" + "---|" * len(PHASES))
     for f in FAMILIES:
-        for bud in ((400.0, 190.0), (math.inf, math.inf)):
-            E = table[("route", "M = 10 mm, N = 5°", bud, f)]
+        for bud in (BUDGET, (math.inf, math.inf)):
+            E = table[("route", LIM, bud, f)]
             cells_ = []
             for k in PHASES:
                 v = np.mean([e["phases"].get(k, [0, 0.0, 0.0]) for e in E], axis=0)
@@ -210,23 +217,33 @@ def main() -> None:
     ap.add_argument("-j", "--jobs", type=int, default=1)
     ap.add_argument("--json", default=None)
     ap.add_argument("--tours-only", action="store_true", help="only (c): lattice's episodes and the tours")
+    ap.add_argument("--route-only", action="store_true", help="only (a) and (d): route's episodes")
+    ap.add_argument("--robot", choices=list(ROBOTS), default="planar",
+                    help="planar: M = 10 mm, N = 5°, budgets 400 mm / 190°; ur5: N = 0.5° (shoulder pan), 415 mm / 18°")
     args = ap.parse_args()
     if args.trials < 1 or args.layouts < 1 or args.jobs < 1:
         print("route_reach: --trials, --layouts and --jobs must be >= 1", file=sys.stderr)
         raise SystemExit(2)
     seeds = {f: range(args.layouts if f == "random_rings" else args.trials) for f in FAMILIES}
-    limits = {"max_step_mm": M_MM, "max_base_rotation_deg": N_DEG}
+    global M_MM, N_DEG, BUDGET, ROBOT_OVER, LIM
+    M_MM, N_DEG, BUDGET, ROBOT_OVER = ROBOTS[args.robot]
+    LIM = f"M = {M_MM:g} mm, N = {N_DEG:g}°"
+    limits = {"max_step_mm": M_MM, "max_base_rotation_deg": N_DEG, **ROBOT_OVER}
     cells = []
-    for lim_name, lim in (("M = 10 mm, N = 5°", limits), ("no step limits", {})):
-        for bt, br in ROUTE_BUDGETS:
+    for lim_name, lim in ((LIM, limits), ("no step limits", dict(ROBOT_OVER))):
+        for k in SCALES:
+            bt, br = k * BUDGET[0], k * BUDGET[1]
             cells.append(("route", lim_name, (bt, br), {**lim, "total_travel_mm": bt, "total_base_rotation_deg": br},
                           False))
-    cells.append(("lattice", "no step limits", (math.inf, math.inf), {}, True))
-    cells.append(("lattice", "M = 10 mm, N = 5°", (math.inf, math.inf), limits, True))
+    cells.append(("lattice", "no step limits", (math.inf, math.inf), dict(ROBOT_OVER), True))
+    cells.append(("lattice", LIM, (math.inf, math.inf), limits, True))
     if args.tours_only:
         cells = cells[-2:-1]
+    elif args.route_only:
+        cells = cells[:-2]
     jobs = [(f, s, c[0], c[3], c[4]) for c in cells for f in FAMILIES for s in seeds[f]]
     print(f"machine: {machine_line()}")
+    print(f"robot: {args.robot}, {LIM}, budgets {BUDGET[0]:g} mm / {BUDGET[1]:g}°")
     t0 = time.perf_counter()
     if args.jobs > 1:
         with ProcessPoolExecutor(args.jobs) as ex:
@@ -265,14 +282,15 @@ def main() -> None:
             for f in FAMILIES:
                 st = [_stopped_f1(e, *BUDGET) for e in table[(c[0], c[1], c[2], f)]]
                 parts.append(f"{_ms([a for a, _ in st])} ({np.mean([n for _, n in st]):.0f} probes)")
-            print(f"| lattice, stopped at the budget | {c[1]} | 400 / 190 | " + " | ".join(parts) + " | — |")
+            print(f"| lattice, stopped at the budget | {c[1]} | {_b(BUDGET[0])} / {_b(BUDGET[1])} | "
+                  + " | ".join(parts) + " | — |")
 
     if not args.tours_only:
         route_phases(table, out)
-    print("\n(c) lattice's probes (unconstrained episodes) visited under M = 10 mm, N = 5°, from its start: "
+    print(f"\n(c) lattice's probes (unconstrained episodes) visited under {LIM}, from its start: "
           "cheapest tour found [orders-independent lower bound]; means over the episodes\n")
     print("| problem | point set | points | probes needed | travel (mm) | rotation (deg) | "
-          "episodes over 60 probes: found [proven] | over 400 mm / 190° (tour found) |")
+          f"episodes over 60 probes: found [proven] | over {BUDGET[0]:g} mm / {BUDGET[1]:g}° (tour found) |")
     print("|---|---|---|---|---|---|---|---|")
     out["tours"] = []
     for f in FAMILIES:
@@ -288,6 +306,10 @@ def main() -> None:
                   f"{mean['rotation_deg']:.0f} [{mean['rotation_lb_deg']:.0f}] | "
                   f"{100 * over[0]:.0f} % [{100 * over[3]:.0f} %] | {100 * over[1]:.0f} % / {100 * over[2]:.0f} % |")
             out["tours"].append({"problem": f, "set": what, "episodes": R})
+    _finish(args, out)
+
+
+def _finish(args, out: dict) -> None:
     print(f"\nmachine after: {machine_line()}")
     if args.json:
         with open(args.json, "w") as fh:
