@@ -102,6 +102,7 @@ def summary(a: np.ndarray) -> dict:
 def profile(robot: str, episodes: int, probes: int, top: int = 22) -> str:
     pr = cProfile.Profile()
     problem = problem_for(robot, "route")
+    episode(problem, "route", 99, 5)  # warm-up: one-time imports and caches are not a step's cost
     for seed in range(episodes):
         planner = Planner(problem, "route", seed=seed)
         probe = Probe(problem.phantom, problem.phantom.noise_std, seed=seed)
