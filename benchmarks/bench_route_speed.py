@@ -99,6 +99,33 @@ def summary(a: np.ndarray) -> dict:
             "median_41_60": float(np.median(late)) if len(late) else float("nan"), "steps": int(len(ok))}
 
 
+_FRESH = """
+import sys, time
+sys.path.insert(0, {root!r})
+sys.argv = ["x"]
+sys.path.insert(0, {here!r})
+import bench_route_speed as b
+from rasec_opt import Planner
+from rasec_opt.phantoms import Probe
+p = b.problem_for({robot!r}, "route")
+pl = Planner(p, "route", seed=0)
+pr = Probe(p.phantom, p.phantom.noise_std, seed=0)
+q = pl.ask(); pl.tell(q.point_mm, pr(q.point_mm))
+t = time.perf_counter(); q = pl.ask(); pl.tell(q.point_mm, pr(q.point_mm))
+print(1e3 * (time.perf_counter() - t))
+"""
+
+
+def first_step_fresh(robot: str, runs: int = 3) -> list[float]:
+    """The first planned step (ask + tell, ms) in a fresh process: one-time imports and the tour included."""
+    import subprocess
+
+    here = str(Path(__file__).resolve().parent)
+    code = _FRESH.format(root=str(Path(here).parent), here=here, robot=robot)
+    return [float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                 check=True).stdout.strip()) for _ in range(runs)]
+
+
 def profile(robot: str, episodes: int, probes: int, top: int = 22) -> str:
     pr = cProfile.Profile()
     problem = problem_for(robot, "route")
@@ -171,6 +198,11 @@ def main() -> None:
                   f"{P['median_41_60']:7.2f}  {S['median']:12.2f} {S['p90']:7.2f} {S['max']:7.1f} "
                   f"{S['median_41_60']:7.2f}  {C['median']:7.2f} {C['p90']:7.2f}  "
                   f"{row['ratio_to_grid_exact']:26.1f}, {row['cpu_ratio_to_grid_exact']:5.1f}")
+    for robot in args.robots:
+        fresh = first_step_fresh(robot)
+        out.setdefault("first_step_fresh_ms", {})[robot] = fresh
+        print(f"\n{robot}: the first planned step in a fresh process (imports, tour planning): "
+              + ", ".join(f"{v:.0f}" for v in fresh) + " ms")
     print("\n(ms; propose = the solver's method; ask+tell = what the caller waits for per probe, wall clock;"
           " CPU = this process's CPU time for ask+tell, less sensitive to other jobs)")
     print(f"machine after: {machine_line()}")
