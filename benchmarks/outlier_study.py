@@ -3,6 +3,9 @@
     python benchmarks/outlier_study.py [--layouts 30] [--offset 0] [--trials 5] [-j 2]
         [--solvers lattice rasec] [--rates 0 0.05 0.1] [--kinds mixed] [--robust on off]
 
+Outlier kinds: the simulator's (uniform, zero, stuck, spike, mixed: ``[phantom] outlier_kind``)
+and the study's own (:class:`OwnOutliers`: tune, flip, lost, stuckn, wide, spike2, burst, patch).
+
 Every cell is the mean F1 over the episodes (60 probes, noise σ = 0.05 on a
 0/1 phantom): ``--layouts`` random layouts (``random_rings``, layout seed =
 offset + i, run seed i) plus ``--trials`` seeds of each fixed problem
@@ -29,11 +32,76 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 FIXED = ("paper_two_rings", "paper_three_rings")
 
 
+#: the study's own outlier model (the one the screen was tuned on, layouts >= 1000): "tune" draws
+#: one of flip, lost, stuckn, wide, spike2 per outlier; "burst" and "patch" were never tuned on
+OWN_KINDS = ("tune", "flip", "lost", "stuckn", "wide", "spike2", "burst", "patch")
+
+
+class OwnOutliers:
+    """The study's own outliers on top of the simulator's clean noisy readings (λ, γ the
+    phantom's readings, C = |λ − γ|, σ the noise std), seeded by the run seed:
+
+    - ``flip``: the other class's reading plus noise — a wrong value that looks right;
+    - ``lost``: a lost contact, min(λ, γ) + |N(0, (0.1 C)²)|;
+    - ``stuckn``: the previous reading again plus a little noise (0.02 C);
+    - ``wide``: uniform in [min − C/2, max + C/2];
+    - ``spike2``: the clean reading ± U(1.5, 8)·C;
+    - ``tune``: one of the five above per outlier (the tuning model);
+    - ``burst`` (untuned): with probability rate/3 a lost contact starts and lasts 3 readings
+      (the same value ± 0.01 C), so a re-probe inside a burst agrees with the bad reading;
+    - ``patch`` (untuned): a bad 7 mm disk at a seeded place where every reading is uniform in
+      [min, max] (rate: ignored; the share of bad readings follows from where the solver goes).
+    """
+
+    def __init__(self, kind, rate, lam, gam, noise, seed):
+        self.kind, self.rate, self.noise = kind, rate, noise
+        self.lam, self.gam = lam, gam
+        self.lo, self.hi, self.C = min(lam, gam), max(lam, gam), abs(lam - gam)
+        self.rng = np.random.default_rng(np.random.SeedSequence([int(seed), 4242]))
+        self.last = None
+        self.burst, self.bval = 0, None
+        self.patch = self.rng.uniform(-18, 18, size=2)
+
+    def _one(self, kind, clean):
+        rng, C = self.rng, self.C
+        if kind == "flip":
+            soft = (clean - 0.5 * (self.lam + self.gam)) * (self.lam - self.gam) >= 0
+            return (self.gam if soft else self.lam) + rng.normal(0, self.noise)
+        if kind == "lost":
+            return self.lo + abs(rng.normal(0, 0.1 * C))
+        if kind == "stuckn":
+            return (clean if self.last is None else self.last) + rng.normal(0, 0.02 * C)
+        if kind == "wide":
+            return rng.uniform(self.lo - 0.5 * C, self.hi + 0.5 * C)
+        return clean + (1 if rng.random() < 0.5 else -1) * rng.uniform(1.5, 8.0) * C
+
+    def __call__(self, x, clean):
+        rng, bad, y = self.rng, False, clean
+        if self.kind == "burst":
+            if self.burst > 0:
+                self.burst -= 1
+                bad, y = True, self.bval + rng.normal(0, 0.01 * self.C)
+            elif rng.random() < self.rate / 3:
+                self.burst, self.bval = 2, self.lo + abs(rng.normal(0, 0.1 * self.C))
+                bad, y = True, self.bval
+        elif self.kind == "patch":
+            if np.hypot(*(np.asarray(x) - self.patch)) <= 7.0:
+                bad, y = True, rng.uniform(self.lo, self.hi)
+        elif self.rate > 0 and rng.random() < self.rate:
+            kinds = OWN_KINDS[1:6]
+            bad = True
+            y = self._one(kinds[int(rng.integers(5))] if self.kind == "tune" else self.kind, clean)
+        self.last = y
+        return float(y), bad
+
+
 def _episode(args):
     import functools
 
     import rasec_opt.planner as planner_module
-    from rasec_opt.episode import run_episode
+    from rasec_opt.metrics import prf1
+    from rasec_opt.phantoms import Probe
+    from rasec_opt.planner import Planner
     from rasec_opt.problem import load_problem
     from rasec_opt.screen import Screen
 
@@ -41,7 +109,8 @@ def _episode(args):
     p = load_problem(name)
     if layout is not None:
         p = p.with_layout(layout)
-    p = p.with_overrides(noise_std=noise, outlier_rate=rate, outlier_kind=kind)
+    own = kind in OWN_KINDS
+    p = p.with_overrides(noise_std=noise, outlier_rate=0.0 if own else rate, outlier_kind="uniform" if own else kind)
     kv = {}
     robust_mode = robust
     if robust not in ("default", "off", "reprobe"):  # tuning: reprobe with screen thresholds k=v,k=v
@@ -50,9 +119,26 @@ def _episode(args):
         robust_mode = "reprobe"
     planner_module.Screen = functools.partial(Screen, **kv)
     opts = {} if robust_mode == "default" else {"outliers": robust_mode}
-    r = run_episode(p, solver, seed=seed, record_every_step=False, planner_options=opts)
-    reprobes = sum(1 for s in r.planner.steps if s.proposal.get("reprobe"))
-    return args, float(r.f1[-1]), reprobes
+    planner = Planner(p, solver, seed=seed, **opts)
+    # the same clean readings as run_episode (same noise stream), outliers on top
+    noise_seed = np.random.SeedSequence([int(seed), 7919]).generate_state(1)[0]
+    probe = Probe(p.phantom, p.noise_std, seed=int(noise_seed), grid_lookup=(p.workspace, p.grid_softness),
+                  outlier_rate=p.outlier_rate, outlier_kind=p.outlier_kind)
+    extra = OwnOutliers(kind, rate, p.phantom.softness_inside, p.phantom.softness_outside, noise, seed) \
+        if own else None
+    bad = 0
+    for _ in range(p.n_probes):
+        prop = planner.ask()
+        y = probe(prop.point_mm)
+        if extra is not None:
+            y, b = extra(prop.point_mm, y)
+        else:
+            b = probe.outliers[-1]
+        bad += bool(b)
+        planner.tell(prop.point_mm, y)
+    f1 = prf1(planner.region_mask(), p.truth_mask)[2]
+    reprobes = sum(1 for s in planner.steps if s.proposal.get("reprobe"))
+    return args, float(f1), reprobes, bad
 
 
 def main() -> None:
@@ -63,7 +149,8 @@ def main() -> None:
     ap.add_argument("-j", "--jobs", type=int, default=2)
     ap.add_argument("--solvers", nargs="*", default=["lattice", "rasec"])
     ap.add_argument("--rates", nargs="*", type=float, default=[0.0, 0.05, 0.10])
-    ap.add_argument("--kinds", nargs="*", default=["mixed"])
+    ap.add_argument("--kinds", nargs="*", default=["mixed"],
+                    help="simulator kinds (uniform zero stuck spike mixed) or the study's own (" + " ".join(OWN_KINDS) + ")")
     ap.add_argument("--robust", nargs="*", default=["default"], help="planner outliers option(s)")
     ap.add_argument("--noise", type=float, default=0.05)
     ap.add_argument("--log", default=None, metavar="PATH",
@@ -84,23 +171,23 @@ def main() -> None:
     t0 = time.perf_counter()
     if a.table:
         with open(a.table) as fh:
-            out = [(tuple(r["job"]), r["f1"], r["reprobes"]) for r in map(json.loads, fh)]
+            out = [(tuple(r["job"]), r["f1"], r["reprobes"], r.get("bad", 0)) for r in map(json.loads, fh)]
     else:
         out = []
         with ProcessPoolExecutor(a.jobs) as ex:
-            for k, f, n in ex.map(_episode, jobs, chunksize=1):
-                out.append((k, f, n))
+            for k, f, n, nb in ex.map(_episode, jobs, chunksize=1):
+                out.append((k, f, n, nb))
                 if a.log:
                     with open(a.log, "a") as fh:
-                        fh.write(json.dumps({"job": list(k), "f1": f, "reprobes": n}) + "\n")
-    res = {tuple(k): (f, n) for k, f, n in out}
+                        fh.write(json.dumps({"job": list(k), "f1": f, "reprobes": n, "bad": nb}) + "\n")
+    res = {tuple(k): (f, n, nb) for k, f, n, nb in out}
     done = [j for j in jobs if j in res]
     if len(done) < len(jobs):
         print(f"(partial: {len(done)} of {len(jobs)} episodes; cells average the episodes done in both)")
     print(f"\n{len(eps)} episodes per cell: {a.layouts} random layouts (offset {a.offset}) + "
           f"{a.trials} seeds x {', '.join(FIXED)}; noise σ = {a.noise}, 60 probes\n")
-    print("| solver | outliers | rate | kind | F1 | Δ vs clean | worst Δ | re-probes | episodes |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| solver | outliers | rate | kind | F1 | Δ vs clean | worst Δ | re-probes | bad readings | episodes |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for solver in a.solvers:
         for robust in a.robust:
             for rate in a.rates:
@@ -113,9 +200,10 @@ def main() -> None:
                     clean = np.array([res[c][0] for c, _ in pairs])
                     f = np.array([res[k][0] for _, k in pairs])
                     rp = np.mean([res[k][1] for _, k in pairs])
+                    nb = np.mean([res[k][2] for _, k in pairs])
                     d = f - clean
                     print(f"| {solver} | {robust} | {rate:.2f} | {kind if rate else '-'} | {f.mean():.3f} | "
-                          f"{d.mean():+.3f} | {d.min():+.3f} | {rp:.1f} | {len(pairs)} |")
+                          f"{d.mean():+.3f} | {d.min():+.3f} | {rp:.1f} | {nb:.1f} | {len(pairs)} |")
     print(f"\n{time.perf_counter() - t0:.0f} s with {a.jobs} workers")
 
 

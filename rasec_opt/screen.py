@@ -40,7 +40,7 @@ from scipy.linalg import solve_triangular
 
 from .gp import GridGP
 
-__all__ = ["OUTLIER_MODES", "Screen", "half_contrast", "loo_prediction"]
+__all__ = ["OUTLIER_MODES", "Screen", "class_values", "half_contrast", "loo_prediction", "never_repeats"]
 
 #: the planner's ``outliers`` setting: screen readings ("reprobe") or take every reading as it is ("off")
 OUTLIER_MODES = ("reprobe", "off")
@@ -49,6 +49,30 @@ OUTLIER_MODES = ("reprobe", "off")
 def half_contrast(y: np.ndarray, h: float) -> float:
     """Median distance of the readings from the level: about |λ − γ|/2 for clean two-class data."""
     return float(np.median(np.abs(np.asarray(y, dtype=float) - h))) if len(y) else 0.0
+
+
+def class_values(y: np.ndarray, h: float, min_class: int = 3) -> tuple[float, float, float] | None:
+    """The two classes' typical readings and the readings' noise, robustly: the medians of the
+    readings at or above h and below h, and the pooled median absolute deviation from them
+    (× 1.4826: a std for Gaussian noise). None while a class has fewer than ``min_class``."""
+    y = np.asarray(y, dtype=float)
+    soft = y >= h
+    if soft.sum() < min_class or (~soft).sum() < min_class:
+        return None
+    lam, gam = float(np.median(y[soft])), float(np.median(y[~soft]))
+    dev = np.where(soft, np.abs(y - lam), np.abs(y - gam))
+    return lam, gam, 1.4826 * float(np.median(dev))
+
+
+def never_repeats(told: np.ndarray, min_readings: int = 3) -> bool:
+    """The sensor's readings never repeat exactly (a noisy, unquantised record): the told
+    readings, apart from exact zeros and exact repeats of the one before (the very readings a
+    stuck or lost contact gives), are all different, and there are at least ``min_readings``."""
+    v = np.asarray(told, dtype=float)
+    keep = v != 0.0
+    keep[1:] &= v[1:] != v[:-1]
+    v = v[keep]
+    return len(v) >= min_readings and len(np.unique(v)) == len(v)
 
 
 def loo_prediction(gp: GridGP) -> tuple[np.ndarray, np.ndarray]:
@@ -77,32 +101,60 @@ class Screen:
     agree: float = 0.6
     loo_confident: float = 0.6
     loo_sigma: float = 0.5
-    edge_mm: float = 8.0
+    edge_mm: float = 3.0
     min_readings: int = 3
+    k_noise: float = 3.0
+    noise_floor: float = 0.1
+    min_class: int = 3
+    settled: float = 0.5
+    settle_sigma: float = 0.7
 
-    def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float, last: float | None = None) -> str | None:
+    def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float, last: float | None = None,
+                told: np.ndarray | None = None) -> str | None:
         """Why the new reading ``y`` at ``x`` should be re-probed before it is used, or None.
 
-        ``last`` is the previous reading (at another point), for the stuck-sensor check.
+        ``last`` is the previous reading (at another point), for the stuck-sensor check;
+        ``told`` every reading told so far, in order (default: the map's). A suspect the
+        map already settles — the map confidently reads the same class there — is used as
+        it is: pressing again could not change the map (spikes are always re-probed).
         """
         Y = gp.y
         if len(Y) < 2:
             return None
-        if len(Y) >= self.min_readings and len(np.unique(Y)) == len(Y) and (y == last or y == 0.0):
+        c = half_contrast(Y, h)
+        why = self._why(gp, x, y, h, c, last, told)
+        if why is None or why in ("spike", "off the record") or c <= 0:
+            return why
+        mu, sd = gp.predict(x[None, :])
+        if (y - h) * (mu[0] - h) > 0 and abs(mu[0] - h) >= self.settled * c \
+                and sd[0] <= self.settle_sigma * np.sqrt(gp.k0):
+            return None
+        return why
+
+    def _why(self, gp: GridGP, x: np.ndarray, y: float, h: float, c: float, last: float | None,
+             told: np.ndarray | None) -> str | None:
+        Y = gp.y
+        if (y == last or y == 0.0) and never_repeats(Y if told is None else told, self.min_readings):
             # a sensor whose readings never repeat: an exact repeat or an exact zero is a stuck or lost contact
             return "stuck" if y == last else "zero"
-        c = half_contrast(Y, h)
         if c <= 0:  # a flat record so far: the first different reading is checked once
             return None if y == h else "off the record"
         if abs(y - h) > self.spike * c:
             return "spike"
         if len(Y) < self.min_readings:
             return None
-        if abs(y - h) < self.mid * c and not self._at_an_edge(gp, x, h):
+        cls = class_values(Y, h, self.min_class)
+        if cls is not None:
+            lam, gam, sn = cls
+            if min(abs(y - lam), abs(y - gam)) > self.k_noise * max(sn, self.noise_floor * c):
+                if not min(lam, gam) < y < max(lam, gam):
+                    return "off the class values"
+                if not self._at_an_edge(gp, x, h):
+                    return "ambiguous"
+        elif abs(y - h) < self.mid * c and not self._at_an_edge(gp, x, h):
             return "ambiguous"
         mu, sd = gp.predict(x[None, :])
-        mu, sd = float(mu[0]), float(sd[0])
-        if (y - h) * (mu - h) < 0 and abs(mu - h) >= self.confident * c and sd <= self.sigma * np.sqrt(gp.k0):
+        if (y - h) * (mu[0] - h) < 0 and abs(mu[0] - h) >= self.confident * c and sd[0] <= self.sigma * np.sqrt(gp.k0):
             return "contradicts the map"
         return None
 

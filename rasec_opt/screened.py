@@ -47,7 +47,8 @@ class ScreeningMixin:
         group = self._suspect
         if group and np.array_equal(x, self._obs_x[group[0]]):
             vals = [self._obs_v[j] for j in group] + [v]
-            use = sc.resolve(vals, h, half_contrast(self.gp.y, h), sc.suspect(self.gp, x, v, h) is None)
+            use = sc.resolve(vals, h, half_contrast(self.gp.y, h),
+                             sc.suspect(self.gp, x, v, h, told=np.asarray(self._obs_v + [v])) is None)
             if use is None:
                 verdict, new_status = "reprobe: disagrees, probe again", "suspect"
                 group = group + [i]
@@ -64,7 +65,7 @@ class ScreeningMixin:
             for j in group:
                 self._status[j] = "map"
             last = self._obs_v[-1] if self._obs_v and not np.array_equal(self._obs_x[-1], x) else None
-            why = sc.suspect(self.gp, x, v, h, last)
+            why = sc.suspect(self.gp, x, v, h, last, told=np.asarray(self._obs_v + [v]))
             if why:
                 verdict, new_status, self._suspect_why = f"suspect: {why}", "suspect", why
                 group = [i]
