@@ -95,6 +95,28 @@ class OwnOutliers:
         return float(y), bad
 
 
+#: a tuning family of the study: random layouts with axis-aligned bands whose edges lie on the
+#: 1 mm grid lines, so that grid points on an edge read the mid value (as the paper problems' do)
+GRID_FAMILY = "random_rings_grid"
+
+
+def _grid_layout(p, seed):
+    from dataclasses import replace
+
+    from rasec_opt.phantoms import Phantom, Polygon, random_rings
+
+    bands = random_rings(seed, size_mm=p.workspace.size_mm, **{**p.random_layout, "max_angle_deg": 0.0})
+    snapped = []
+    for b in bands:
+        V = b.vertices()
+        x0, y0 = np.round(V.min(axis=0))
+        x1, y1 = np.round(V.max(axis=0))
+        snapped.append(Polygon(((x0, y0), (x1, y0), (x1, y1), (x0, y1))))
+    ph = p.phantom
+    return replace(p, phantom=Phantom(tuple(snapped), ph.softness_inside, ph.softness_outside),
+                   layout_seed=int(seed), name=f"{GRID_FAMILY}[{seed}]")
+
+
 def _episode(args):
     import functools
 
@@ -106,8 +128,10 @@ def _episode(args):
     from rasec_opt.screen import Screen
 
     name, layout, seed, solver, rate, kind, robust, noise = args
-    p = load_problem(name)
-    if layout is not None:
+    p = load_problem("random_rings" if name == GRID_FAMILY else name)
+    if name == GRID_FAMILY:
+        p = _grid_layout(p, layout)
+    elif layout is not None:
         p = p.with_layout(layout)
     own = kind in OWN_KINDS
     p = p.with_overrides(noise_std=noise, outlier_rate=0.0 if own else rate, outlier_kind="uniform" if own else kind)
@@ -146,6 +170,8 @@ def main() -> None:
     ap.add_argument("--layouts", type=int, default=30)
     ap.add_argument("--offset", type=int, default=0)
     ap.add_argument("--trials", type=int, default=5, help="seeds of each fixed problem")
+    ap.add_argument("--family", default="random_rings", choices=["random_rings", GRID_FAMILY],
+                    help="the random layouts: as drawn, or axis-aligned with edges on the grid lines (tuning)")
     ap.add_argument("-j", "--jobs", type=int, default=2)
     ap.add_argument("--solvers", nargs="*", default=["lattice", "rasec"])
     ap.add_argument("--rates", nargs="*", type=float, default=[0.0, 0.05, 0.10])
@@ -159,7 +185,7 @@ def main() -> None:
     a = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
           f"python {platform.python_version()}, numpy {np.__version__}")
-    eps = [("random_rings", a.offset + i, i) for i in range(a.layouts)]
+    eps = [(a.family, a.offset + i, i) for i in range(a.layouts)]
     eps += [(n, None, s) for n in FIXED for s in range(a.trials)]
     jobs = []
     for name, layout, seed in eps:  # episode by episode, so a partial run has complete pairs

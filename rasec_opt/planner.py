@@ -232,6 +232,7 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         self._obs_v: list[float] = []
         self._status: list[str] = []         # map | suspect | rejected | alone (see _screen_tell)
         self._confirmed: list[bool] = []     # re-probed and agreed: never left out
+        self._plain: list[bool] = []         # not suspect on its own when told
         self._suspect: list[int] = []        # readings of the point being re-probed
         self._suspect_why = ""
         self._asks = 0               # ask() calls since the last tell

@@ -8,20 +8,26 @@ being wrong; it scales with the readings, so positive affine maps of the
 readings change nothing):
 
 1. *Suspect at once* — the reading is a spike (|y − h| > ``spike`` · c, or it
-   is the first reading off a flat record), or ambiguous (|y − h| <
-   ``mid`` · c: neither soft nor hard, as an arbitrary in-range value often
-   is) unless it lies between a soft and a hard reading within ``edge_mm``
-   (an edge explains it), or the map confidently predicted the other class at that point (the
-   GP mean at least ``confident`` · c on the other side of h, with a
-   posterior std at most ``sigma`` · √k(0)). A suspect reading is not used;
-   the planner's next proposal is a *re-probe*: the stay move, the probe
-   pressed again at the same point (no travel, no rotation: always within
-   every hard limit and budget). From a sensor whose readings never repeat
-   exactly (a noisy, unquantised record), a reading equal to the previous
-   one or exactly 0 is suspect too (a stuck sensor, a lost contact). Two readings that agree (same side of h,
-   within ``agree`` · c) are both used; a re-probe that is not suspect itself
-   outvotes a suspect it disagrees with; otherwise a third reading decides
-   (the median; readings far from it are left out).
+   is the first reading off a flat record), or it lies more than ``k_noise``
+   noise-σ from both classes' typical readings (the medians of the readings
+   above and below h; σ the pooled median absolute deviation from them, at
+   least ``noise_floor`` · c): beyond them ("off the class values"), or
+   between them ("ambiguous") unless it lies between a soft and a hard reading
+   within ``edge_mm`` (an edge explains it); or the map confidently predicted
+   the other class at that point (the GP mean at least ``confident`` · c on
+   the other side of h, with a posterior std at most ``sigma`` · √k(0)). From
+   a sensor whose readings never repeat exactly (a noisy, unquantised record),
+   a reading equal to the previous one or exactly 0 is suspect too (a stuck
+   sensor, a lost contact). A suspect that the map already settles — the GP
+   confidently reads the same class there (``settled``, ``settle_sigma``) —
+   is used at once: pressing again could not change the map. Otherwise the
+   suspect is not used; the planner's next proposal is a *re-probe*: the stay
+   move, the probe pressed again at the same point (no travel, no rotation:
+   always within every hard limit and budget). Two readings that agree (same
+   side of h, within ``agree`` · c) are both used; a re-probe that is not
+   suspect itself outvotes a suspect it disagrees with; otherwise a third
+   reading decides (the median of the plain readings; with none, the point is
+   left out of the map).
 2. *Left alone later* — a single reading whose leave-one-out prediction from
    the others (exact GP formulas) confidently contradicts it (``loo_confident``,
    ``loo_sigma``) is left out of the map, and taken back if later readings stop
@@ -101,11 +107,11 @@ class Screen:
     agree: float = 0.6
     loo_confident: float = 0.6
     loo_sigma: float = 0.5
-    edge_mm: float = 3.0
+    edge_mm: float = 8.0
     min_readings: int = 3
     k_noise: float = 3.0
     noise_floor: float = 0.1
-    min_class: int = 3
+    min_class: int = 5
     settled: float = 0.5
     settle_sigma: float = 0.7
 
@@ -172,24 +178,31 @@ class Screen:
         H = H / np.linalg.norm(H, axis=1, keepdims=True)
         return bool((S @ H.T).min() <= -0.5)
 
-    def resolve(self, values: list[float], h: float, c: float, plain: bool) -> list[bool] | None:
+    def resolve(self, values: list[float], h: float, c: float, plain: list[bool]) -> list[bool] | None:
         """Which readings of one point to use (True), or None: probe again.
 
-        ``plain``: the last reading would not have been suspect on its own.
-        Two readings that agree are both used; a plain re-probe that disagrees
-        with the suspect reading outvotes it (the map sides with it).
+        ``plain[i]``: reading i would not have been suspect on its own (the first never is).
+        Two readings that agree are both used (a real feature; also two in-between readings
+        either side of h: an edge) — unless the second repeats the first exactly (a stuck
+        sensor); a plain re-probe that disagrees with the suspect outvotes it (the map sides
+        with it). From three readings on, only the plain ones vote (the median of them and
+        those close to it are used); with none plain, the point is left out of the map.
         """
         v = np.asarray(values, dtype=float)
         tol = self.agree * max(c, 1e-12)
         if len(v) == 2:
-            same = (v[0] - h) * (v[1] - h) >= 0 and abs(v[0] - v[1]) <= tol
-            if same:
+            same = abs(v[0] - v[1]) <= tol and ((v[0] - h) * (v[1] - h) >= 0
+                                                or np.abs(v - h).max() < self.mid * c)
+            if same and not (v[1] == v[0] and not plain[1]):
                 return [True, True]
-            return [False, True] if plain else None
-        m = float(np.median(v))
-        use = (np.abs(v - m) <= tol) & ((v - h) * (m - h) >= 0)
+            return [False, True] if plain[1] else None
+        ok = np.asarray(plain, dtype=bool)
+        if not ok.any():
+            return [False] * len(v)
+        m = float(np.median(v[ok]))
+        use = ok & (np.abs(v - m) <= tol) & ((v - h) * (m - h) >= 0)
         if not use.any():
-            use = v == v[np.argmin(np.abs(v - m))]
+            use = ok & (v == v[ok][np.argmin(np.abs(v[ok] - m))])
         return use.tolist()
 
     def loo_outliers(self, gp: GridGP, h: float, confirmed: np.ndarray) -> np.ndarray:

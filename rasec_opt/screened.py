@@ -45,16 +45,18 @@ class ScreeningMixin:
         add: list[int] = []
         confirmed = False
         group = self._suspect
+        plain = True
         if group and np.array_equal(x, self._obs_x[group[0]]):
             vals = [self._obs_v[j] for j in group] + [v]
-            use = sc.resolve(vals, h, half_contrast(self.gp.y, h),
-                             sc.suspect(self.gp, x, v, h, told=np.asarray(self._obs_v + [v])) is None)
+            plain = sc.suspect(self.gp, x, v, h, self._obs_v[-1], told=np.asarray(self._obs_v + [v])) is None
+            use = sc.resolve(vals, h, half_contrast(self.gp.y, h), [self._plain[j] for j in group] + [plain])
             if use is None:
                 verdict, new_status = "reprobe: disagrees, probe again", "suspect"
+                self._suspect_why = "disagrees"
                 group = group + [i]
             else:
                 add = [j for j, u in zip(group + [i], use) if u]
-                confirmed = len(add) >= 2
+                confirmed = True  # agreeing readings, or a plain re-probe that outvoted a suspect
                 verdict = f"reprobe: {len(add)} of {len(use)} readings used"
                 new_status = "map" if i in add else "rejected"
                 for j, u in zip(group, use):
@@ -68,7 +70,7 @@ class ScreeningMixin:
             why = sc.suspect(self.gp, x, v, h, last, told=np.asarray(self._obs_v + [v]))
             if why:
                 verdict, new_status, self._suspect_why = f"suspect: {why}", "suspect", why
-                group = [i]
+                group, plain = [i], False
             else:
                 add.append(i)
                 group = []
@@ -78,6 +80,7 @@ class ScreeningMixin:
         self._obs_x.append(x.copy())
         self._obs_v.append(float(v))
         self._status.append(new_status)
+        self._plain.append(plain)
         self._confirmed.append(False)
         for j in add:
             self._confirmed[j] = confirmed

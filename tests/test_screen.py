@@ -121,3 +121,38 @@ def test_slow_drift_does_not_hurt():
             pl.tell(q.point_mm, S[i] + rng.normal(0, 0.05) + drift * t)
         f.append(prf1(pl.region_mask(), p.truth_mask)[2])
     assert f[1] >= f[0] - 0.05
+
+
+def test_the_stuck_and_zero_checks_survive_their_own_accepted_readings():
+    from rasec_opt.screen import never_repeats
+    assert never_repeats(np.array([0.1, 0.0, 0.0, 0.93, 0.93, 0.2]))  # zeros and repeats of the one before
+    assert not never_repeats(np.array([0.1, 0.5, 0.1]))                # a repeat further back: quantised
+    pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
+    for x, v in (((0, 0), 0.03), ((9, 0), 0.96), ((-9, 0), 0.02), ((0, 9), 1.01), ((18, 18), 0.0)):
+        pl.tell(x, v)
+    assert pl.ask().diagnostics.get("reprobe")          # a zero where the map knows nothing
+    pl.tell((18, 18), 0.04)                             # hard tissue after all: both readings used
+    assert pl.left_out.tolist() == [] and 0.0 in pl.gp.y.tolist()
+    pl.tell((-18, 18), 0.0)                             # a second zero is still suspect
+    assert pl.ask().diagnostics.get("reason") == "zero"
+
+
+def test_a_reading_off_the_class_values_is_suspect_at_the_sensors_noise():
+    def planner_with(noise):
+        pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
+        rng = np.random.default_rng(0)
+        for k in range(10):                             # a ring of probes 12 mm apart, alternately soft
+            a = np.radians(36 * k)
+            pl.tell((20 * np.cos(a), 20 * np.sin(a)), (1.0 if k % 2 else 0.0) + noise * rng.standard_normal())
+        pl.tell((0, 0), 0.8)                            # far from every probe: only its value can tell
+        return pl.ask().diagnostics.get("reason")
+    assert planner_with(0.02) == "ambiguous"            # 10 noise-σ below the soft reading
+    assert planner_with(0.15) is None                   # within the noise of a noisier sensor
+
+
+def test_a_suspect_the_map_settles_is_used_at_once():
+    pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
+    for x, v in (((0, 0), 0.03), ((1, 0), 0.01), ((0, 1), 0.02), ((-1, 0), 0.04), ((20, 20), 0.97)):
+        pl.tell(x, v)
+    pl.tell((0, -1), 0.0)                               # an exact zero amid hard readings: it cannot mislead
+    assert not pl.ask().diagnostics.get("reprobe") and pl.left_out.tolist() == []
