@@ -7,8 +7,10 @@ c = median |y − h| of the readings in the map (robust to up to half of them
 being wrong; it scales with the readings, so positive affine maps of the
 readings change nothing):
 
-1. *Suspect at once* — the reading is a spike (|y − h| > ``spike`` · c, or it
-   is the first reading off a flat record), or it lies more than ``k_noise``
+1. *Suspect at once* — the reading is a spike (|y − h| > ``spike`` · c, twice
+   that before ``min_class`` readings, and
+   beyond the range of the readings so far by more than that range, or it is the first
+   reading off a flat record), or it lies more than ``k_noise``
    noise-σ from both classes' typical readings (the medians of the readings
    above and below h; σ the pooled median absolute deviation from them, at
    least ``noise_floor`` · c): beyond them ("off the class values"), or
@@ -26,8 +28,7 @@ readings change nothing):
    always within every hard limit and budget). Two readings that agree (same
    side of h, within ``agree`` · c) are both used; a re-probe that is not
    suspect itself outvotes a suspect it disagrees with; otherwise a third
-   reading decides (the median of the plain readings; with none, the point is
-   left out of the map).
+   reading decides (the median of the plain readings, or of all when none is).
 2. *Left alone later* — a single reading whose leave-one-out prediction from
    the others (exact GP formulas) confidently contradicts it (``loo_confident``,
    ``loo_sigma``) is left out of the map, and taken back if later readings stop
@@ -53,8 +54,11 @@ OUTLIER_MODES = ("reprobe", "off")
 
 
 def half_contrast(y: np.ndarray, h: float) -> float:
-    """Median distance of the readings from the level: about |λ − γ|/2 for clean two-class data."""
-    return float(np.median(np.abs(np.asarray(y, dtype=float) - h))) if len(y) else 0.0
+    """Median distance of the readings from the level — about |λ − γ|/2 for clean two-class
+    data — or a quarter of their range if larger (early on, when in-between readings at an
+    edge can be half of them)."""
+    y = np.asarray(y, dtype=float)
+    return max(float(np.median(np.abs(y - h))), 0.25 * float(np.ptp(y))) if len(y) else 0.0
 
 
 def class_values(y: np.ndarray, h: float, min_class: int = 3) -> tuple[float, float, float] | None:
@@ -145,8 +149,10 @@ class Screen:
             return "stuck" if y == last else "zero"
         if c <= 0:  # a flat record so far: the first different reading is checked once
             return None if y == h else "off the record"
-        if abs(y - h) > self.spike * c:
-            return "spike"
+        span = max(float(np.ptp(Y)), c)
+        far = self.spike * c * (1 if len(Y) >= self.min_class else 2)  # stricter on a short record
+        if len(Y) >= self.min_readings and abs(y - h) > far and not Y.min() - span <= y <= Y.max() + span:
+            return "spike"  # far from the level and beyond the record by its span (a one-class record's c is noise)
         if len(Y) < self.min_readings:
             return None
         cls = class_values(Y, h, self.min_class)
@@ -186,19 +192,20 @@ class Screen:
         either side of h: an edge) — unless the second repeats the first exactly (a stuck
         sensor); a plain re-probe that disagrees with the suspect outvotes it (the map sides
         with it). From three readings on, only the plain ones vote (the median of them and
-        those close to it are used); with none plain, the point is left out of the map.
+        those close to it are used); with none plain, all vote but exact repeats.
         """
         v = np.asarray(values, dtype=float)
         tol = self.agree * max(c, 1e-12)
         if len(v) == 2:
+            tol = self.agree * max(c, float(np.abs(v - h).min()))  # 1.0 and 1.07 agree, whatever c
             same = abs(v[0] - v[1]) <= tol and ((v[0] - h) * (v[1] - h) >= 0
                                                 or np.abs(v - h).max() < self.mid * c)
             if same and not (v[1] == v[0] and not plain[1]):
                 return [True, True]
             return [False, True] if plain[1] else None
         ok = np.asarray(plain, dtype=bool)
-        if not ok.any():
-            return [False] * len(v)
+        if not ok.any():  # nothing plain: all readings vote, an exact repeat of the one before does not
+            ok = np.r_[True, v[1:] != v[:-1]]
         m = float(np.median(v[ok]))
         use = ok & (np.abs(v - m) <= tol) & ((v - h) * (m - h) >= 0)
         if not use.any():
