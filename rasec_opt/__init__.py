@@ -21,9 +21,11 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     from .kernels import OU, SE, SEOU, TP, Kernel
     from .incision import Incision, Zone, incision_zones
     from .metrics import prf1
-    from .phantoms import Phantom, Polygon, Probe, Rect, random_rings
+    from .phantoms import Phantom, PhantomReadings, Polygon, Probe, RandomLayout, Rect, random_rings
     from .planner import Estimate, Planner, PlannerError
-    from .problem import Problem, ProblemError, Workspace, load_problem, problem_from_dict
+    from .limits import Limits
+    from .problem import (ModelConfig, Problem, ProblemError, RobotConfig, Workspace, load_problem,
+                          problem_from_dict)
     from .robots import PlanarRobot, Robot
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
     from .presets import Preset, PresetError, load_preset
@@ -42,8 +44,11 @@ _WHERE: dict[str, str] = {
     "ImagePhantom": "images",
     "Incision": "incision",
     "Kernel": "kernels",
+    "Limits": "limits",
+    "ModelConfig": "problem",
     "OU": "kernels",
     "Phantom": "phantoms",
+    "PhantomReadings": "phantoms",
     "PlanarRobot": "robots",
     "Planner": "planner",
     "PlannerError": "planner",
@@ -54,10 +59,12 @@ _WHERE: dict[str, str] = {
     "Problem": "problem",
     "ProblemError": "problem",
     "Proposal": "solvers",
+    "RandomLayout": "phantoms",
     "Readings": "readings",
     "ReadingsError": "readings",
     "Rect": "phantoms",
     "Robot": "robots",
+    "RobotConfig": "problem",
     "SE": "kernels",
     "SEOU": "kernels",
     "Screen": "screen",
@@ -87,8 +94,11 @@ __all__ = [
     "ImagePhantom",
     "Incision",
     "Kernel",
+    "Limits",
+    "ModelConfig",
     "OU",
     "Phantom",
+    "PhantomReadings",
     "PlanarRobot",
     "Planner",
     "PlannerError",
@@ -99,10 +109,12 @@ __all__ = [
     "Problem",
     "ProblemError",
     "Proposal",
+    "RandomLayout",
     "Readings",
     "ReadingsError",
     "Rect",
     "Robot",
+    "RobotConfig",
     "SE",
     "SEOU",
     "Screen",

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["VectorLayout", "blas_threads", "minmax_span", "nearest_grid_index", "normalize", "sqdist"]
+__all__ = ["VectorLayout", "blas_threads", "minmax_span", "nearest_grid_index", "normal_cdf", "normalize", "sqdist"]
 
 #: relative size below which a span counts as zero (a constant vector)
 SPAN_REL = 1e-15
@@ -32,6 +32,17 @@ def sqdist(A: np.ndarray, B: np.ndarray) -> np.ndarray:
         - 2.0 * A @ B.T
     )
     return np.maximum(d2, 0.0)
+
+
+def normal_cdf(z: Any) -> np.ndarray:
+    """Φ(z), the standard normal CDF, elementwise (scipy's ``ndtr``).
+
+    scipy.special is imported here, on first use, because importing it costs
+    about half a second, more than the rest of the library.
+    """
+    from scipy.special import ndtr
+
+    return ndtr(z)
 
 
 def minmax_span(v: np.ndarray) -> tuple[float, float]:
@@ -67,10 +78,11 @@ def nearest_grid_index(point_mm: Any, origin_mm: Any, spacing_mm: float, shape: 
     spacing) goes to the lower index.
     """
     ny, nx = shape
-    x, y = (float(a) for a in np.asarray(point_mm, dtype=float).reshape(2))
-    x0, y0 = (float(a) for a in np.asarray(origin_mm, dtype=float).reshape(2))
-    ix = int(np.clip(math.floor((x - x0) / spacing_mm + 0.5 - 1e-9), 0, nx - 1))
-    iy = int(np.clip(math.floor((y - y0) / spacing_mm + 0.5 - 1e-9), 0, ny - 1))
+    x, y = np.asarray(point_mm, dtype=float).reshape(2).tolist()
+    x0, y0 = np.asarray(origin_mm, dtype=float).reshape(2).tolist()
+    # plain int arithmetic: np.clip on Python ints costs ~10 µs, and this runs dozens of times a step
+    ix = min(max(math.floor((x - x0) / spacing_mm + 0.5 - 1e-9), 0), nx - 1)
+    iy = min(max(math.floor((y - y0) / spacing_mm + 0.5 - 1e-9), 0), ny - 1)
     return iy * nx + ix
 
 
