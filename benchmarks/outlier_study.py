@@ -103,18 +103,17 @@ GRID_FAMILY = "random_rings_grid"
 def _grid_layout(p, seed):
     from dataclasses import replace
 
-    from rasec_opt.phantoms import Phantom, Polygon, random_rings
+    from rasec_opt.phantoms import Polygon
 
-    bands = random_rings(seed, size_mm=p.workspace.size_mm, **{**p.random_layout, "max_angle_deg": 0.0})
+    layout = replace(p.phantom.random, seed=int(seed), max_angle_deg=0.0)
     snapped = []
-    for b in bands:
+    for b in layout.draw(p.workspace.size_mm):
         V = b.vertices()
         x0, y0 = np.round(V.min(axis=0))
         x1, y1 = np.round(V.max(axis=0))
         snapped.append(Polygon(((x0, y0), (x1, y0), (x1, y1), (x0, y1))))
-    ph = p.phantom
-    return replace(p, phantom=Phantom(tuple(snapped), ph.softness_inside, ph.softness_outside),
-                   layout_seed=int(seed), name=f"{GRID_FAMILY}[{seed}]")
+    return replace(p, phantom=replace(p.phantom, regions=tuple(snapped), random=layout),
+                   name=f"{GRID_FAMILY}[{seed}]")
 
 
 def _episode(args):
@@ -122,7 +121,6 @@ def _episode(args):
 
     import rasec_opt.planner as planner_module
     from rasec_opt.metrics import prf1
-    from rasec_opt.phantoms import Probe
     from rasec_opt.planner import Planner
     from rasec_opt.problem import load_problem
     from rasec_opt.screen import Screen
@@ -146,8 +144,7 @@ def _episode(args):
     planner = Planner(p, solver, seed=seed, **opts)
     # the same clean readings as run_episode (same noise stream), outliers on top
     noise_seed = np.random.SeedSequence([int(seed), 7919]).generate_state(1)[0]
-    probe = Probe(p.phantom, p.noise_std, seed=int(noise_seed), grid_lookup=(p.workspace, p.grid_softness),
-                  outlier_rate=p.outlier_rate, outlier_kind=p.outlier_kind)
+    probe = p.phantom.probe(seed=int(noise_seed), grid_lookup=(p.workspace, p.grid_softness))
     extra = OwnOutliers(kind, rate, p.phantom.softness_inside, p.phantom.softness_outside, noise, seed) \
         if own else None
     bad = 0
