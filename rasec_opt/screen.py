@@ -7,21 +7,28 @@ c = median |y − h| of the readings in the map (robust to up to half of them
 being wrong; it scales with the readings, so positive affine maps of the
 readings change nothing):
 
-1. *Suspect at once* — the reading is a spike (|y − h| > ``spike`` · c, or it
-   is the first reading off a flat record), or ambiguous (|y − h| <
-   ``mid`` · c: neither soft nor hard, as an arbitrary in-range value often
-   is) unless it lies between a soft and a hard reading within ``edge_mm``
-   (an edge explains it), or the map confidently predicted the other class at that point (the
-   GP mean at least ``confident`` · c on the other side of h, with a
-   posterior std at most ``sigma`` · √k(0)). A suspect reading is not used;
-   the planner's next proposal is a *re-probe*: the stay move, the probe
-   pressed again at the same point (no travel, no rotation: always within
-   every hard limit and budget). From a sensor whose readings never repeat
-   exactly (a noisy, unquantised record), a reading equal to the previous
-   one or exactly 0 is suspect too (a stuck sensor, a lost contact). Two readings that agree (same side of h,
-   within ``agree`` · c) are both used; a re-probe that is not suspect itself
-   outvotes a suspect it disagrees with; otherwise a third reading decides
-   (the median; readings far from it are left out).
+1. *Suspect at once* — the reading is a spike (|y − h| > ``spike`` · c, twice
+   that before ``min_class`` readings, and
+   beyond the range of the readings so far by more than that range, or it is the first
+   reading off a flat record), or it lies more than ``k_noise``
+   noise-σ from both classes' typical readings (the medians of the readings
+   above and below h; σ the pooled median absolute deviation from them, at
+   least ``noise_floor`` · c): beyond them ("off the class values"), or
+   between them ("ambiguous") unless it lies between a soft and a hard reading
+   within ``edge_mm`` (an edge explains it); or the map confidently predicted
+   the other class at that point (the GP mean at least ``confident`` · c on
+   the other side of h, with a posterior std at most ``sigma`` · √k(0)). From
+   a sensor whose readings never repeat exactly (a noisy, unquantised record),
+   a reading equal to the previous one or exactly 0 is suspect too (a stuck
+   sensor, a lost contact). A suspect that the map already settles — the GP
+   confidently reads the same class there (``settled``, ``settle_sigma``) —
+   is used at once: pressing again could not change the map. Otherwise the
+   suspect is not used; the planner's next proposal is a *re-probe*: the stay
+   move, the probe pressed again at the same point (no travel, no rotation:
+   always within every hard limit and budget). Two readings that agree (same
+   side of h, within ``agree`` · c) are both used; a re-probe that is not
+   suspect itself outvotes a suspect it disagrees with; otherwise a third
+   reading decides (the median of the plain readings, or of all when none is).
 2. *Left alone later* — a single reading whose leave-one-out prediction from
    the others (exact GP formulas) confidently contradicts it (``loo_confident``,
    ``loo_sigma``) is left out of the map, and taken back if later readings stop
@@ -40,15 +47,42 @@ from scipy.linalg import solve_triangular
 
 from .gp import GridGP
 
-__all__ = ["OUTLIER_MODES", "Screen", "half_contrast", "loo_prediction"]
+__all__ = ["OUTLIER_MODES", "Screen", "class_values", "half_contrast", "loo_prediction", "never_repeats"]
 
 #: the planner's ``outliers`` setting: screen readings ("reprobe") or take every reading as it is ("off")
 OUTLIER_MODES = ("reprobe", "off")
 
 
 def half_contrast(y: np.ndarray, h: float) -> float:
-    """Median distance of the readings from the level: about |λ − γ|/2 for clean two-class data."""
-    return float(np.median(np.abs(np.asarray(y, dtype=float) - h))) if len(y) else 0.0
+    """Median distance of the readings from the level — about |λ − γ|/2 for clean two-class
+    data — or a quarter of their range if larger (early on, when in-between readings at an
+    edge can be half of them)."""
+    y = np.asarray(y, dtype=float)
+    return max(float(np.median(np.abs(y - h))), 0.25 * float(np.ptp(y))) if len(y) else 0.0
+
+
+def class_values(y: np.ndarray, h: float, min_class: int = 3) -> tuple[float, float, float] | None:
+    """The two classes' typical readings and the readings' noise, robustly: the medians of the
+    readings at or above h and below h, and the pooled median absolute deviation from them
+    (× 1.4826: a std for Gaussian noise). None while a class has fewer than ``min_class``."""
+    y = np.asarray(y, dtype=float)
+    soft = y >= h
+    if soft.sum() < min_class or (~soft).sum() < min_class:
+        return None
+    lam, gam = float(np.median(y[soft])), float(np.median(y[~soft]))
+    dev = np.where(soft, np.abs(y - lam), np.abs(y - gam))
+    return lam, gam, 1.4826 * float(np.median(dev))
+
+
+def never_repeats(told: np.ndarray, min_readings: int = 3) -> bool:
+    """The sensor's readings never repeat exactly (a noisy, unquantised record): the told
+    readings, apart from exact zeros and exact repeats of the one before (the very readings a
+    stuck or lost contact gives), are all different, and there are at least ``min_readings``."""
+    v = np.asarray(told, dtype=float)
+    keep = v != 0.0
+    keep[1:] &= v[1:] != v[:-1]
+    v = v[keep]
+    return len(v) >= min_readings and len(np.unique(v)) == len(v)
 
 
 def loo_prediction(gp: GridGP) -> tuple[np.ndarray, np.ndarray]:
@@ -79,30 +113,60 @@ class Screen:
     loo_sigma: float = 0.5
     edge_mm: float = 8.0
     min_readings: int = 3
+    k_noise: float = 3.0
+    noise_floor: float = 0.1
+    min_class: int = 5
+    settled: float = 0.5
+    settle_sigma: float = 0.7
 
-    def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float, last: float | None = None) -> str | None:
+    def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float, last: float | None = None,
+                told: np.ndarray | None = None) -> str | None:
         """Why the new reading ``y`` at ``x`` should be re-probed before it is used, or None.
 
-        ``last`` is the previous reading (at another point), for the stuck-sensor check.
+        ``last`` is the previous reading (at another point), for the stuck-sensor check;
+        ``told`` every reading told so far, in order (default: the map's). A suspect the
+        map already settles — the map confidently reads the same class there — is used as
+        it is: pressing again could not change the map (spikes are always re-probed).
         """
         Y = gp.y
         if len(Y) < 2:
             return None
-        if len(Y) >= self.min_readings and len(np.unique(Y)) == len(Y) and (y == last or y == 0.0):
+        c = half_contrast(Y, h)
+        why = self._why(gp, x, y, h, c, last, told)
+        if why is None or why in ("spike", "off the record") or c <= 0:
+            return why
+        mu, sd = gp.predict(x[None, :])
+        if (y - h) * (mu[0] - h) > 0 and abs(mu[0] - h) >= self.settled * c \
+                and sd[0] <= self.settle_sigma * np.sqrt(gp.k0):
+            return None
+        return why
+
+    def _why(self, gp: GridGP, x: np.ndarray, y: float, h: float, c: float, last: float | None,
+             told: np.ndarray | None) -> str | None:
+        Y = gp.y
+        if (y == last or y == 0.0) and never_repeats(Y if told is None else told, self.min_readings):
             # a sensor whose readings never repeat: an exact repeat or an exact zero is a stuck or lost contact
             return "stuck" if y == last else "zero"
-        c = half_contrast(Y, h)
         if c <= 0:  # a flat record so far: the first different reading is checked once
             return None if y == h else "off the record"
-        if abs(y - h) > self.spike * c:
-            return "spike"
+        span = max(float(np.ptp(Y)), c)
+        far = self.spike * c * (1 if len(Y) >= self.min_class else 2)  # stricter on a short record
+        if len(Y) >= self.min_readings and abs(y - h) > far and not Y.min() - span <= y <= Y.max() + span:
+            return "spike"  # far from the level and beyond the record by its span (a one-class record's c is noise)
         if len(Y) < self.min_readings:
             return None
-        if abs(y - h) < self.mid * c and not self._at_an_edge(gp, x, h):
+        cls = class_values(Y, h, self.min_class)
+        if cls is not None:
+            lam, gam, sn = cls
+            if min(abs(y - lam), abs(y - gam)) > self.k_noise * max(sn, self.noise_floor * c):
+                if not min(lam, gam) < y < max(lam, gam):
+                    return "off the class values"
+                if not self._at_an_edge(gp, x, h):
+                    return "ambiguous"
+        elif abs(y - h) < self.mid * c and not self._at_an_edge(gp, x, h):
             return "ambiguous"
         mu, sd = gp.predict(x[None, :])
-        mu, sd = float(mu[0]), float(sd[0])
-        if (y - h) * (mu - h) < 0 and abs(mu - h) >= self.confident * c and sd <= self.sigma * np.sqrt(gp.k0):
+        if (y - h) * (mu[0] - h) < 0 and abs(mu[0] - h) >= self.confident * c and sd[0] <= self.sigma * np.sqrt(gp.k0):
             return "contradicts the map"
         return None
 
@@ -120,24 +184,32 @@ class Screen:
         H = H / np.linalg.norm(H, axis=1, keepdims=True)
         return bool((S @ H.T).min() <= -0.5)
 
-    def resolve(self, values: list[float], h: float, c: float, plain: bool) -> list[bool] | None:
+    def resolve(self, values: list[float], h: float, c: float, plain: list[bool]) -> list[bool] | None:
         """Which readings of one point to use (True), or None: probe again.
 
-        ``plain``: the last reading would not have been suspect on its own.
-        Two readings that agree are both used; a plain re-probe that disagrees
-        with the suspect reading outvotes it (the map sides with it).
+        ``plain[i]``: reading i would not have been suspect on its own (the first never is).
+        Two readings that agree are both used (a real feature; also two in-between readings
+        either side of h: an edge) — unless the second repeats the first exactly (a stuck
+        sensor); a plain re-probe that disagrees with the suspect outvotes it (the map sides
+        with it). From three readings on, only the plain ones vote (the median of them and
+        those close to it are used); with none plain, all vote but exact repeats.
         """
         v = np.asarray(values, dtype=float)
         tol = self.agree * max(c, 1e-12)
         if len(v) == 2:
-            same = (v[0] - h) * (v[1] - h) >= 0 and abs(v[0] - v[1]) <= tol
-            if same:
+            tol = self.agree * max(c, float(np.abs(v - h).min()))  # 1.0 and 1.07 agree, whatever c
+            same = abs(v[0] - v[1]) <= tol and ((v[0] - h) * (v[1] - h) >= 0
+                                                or np.abs(v - h).max() < self.mid * c)
+            if same and not (v[1] == v[0] and not plain[1]):
                 return [True, True]
-            return [False, True] if plain else None
-        m = float(np.median(v))
-        use = (np.abs(v - m) <= tol) & ((v - h) * (m - h) >= 0)
+            return [False, True] if plain[1] else None
+        ok = np.asarray(plain, dtype=bool)
+        if not ok.any():  # nothing plain: all readings vote, an exact repeat of the one before does not
+            ok = np.r_[True, v[1:] != v[:-1]]
+        m = float(np.median(v[ok]))
+        use = ok & (np.abs(v - m) <= tol) & ((v - h) * (m - h) >= 0)
         if not use.any():
-            use = v == v[np.argmin(np.abs(v - m))]
+            use = ok & (v == v[ok][np.argmin(np.abs(v[ok] - m))])
         return use.tolist()
 
     def loo_outliers(self, gp: GridGP, h: float, confirmed: np.ndarray) -> np.ndarray:
