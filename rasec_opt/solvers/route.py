@@ -29,8 +29,16 @@ routing problem:
   min(N, rotation left) of the current pose; when nothing else is, the
   proposal is to stay (re-probe x_{t-1}), which is always feasible.
 
-The map is lattice's band model (rotated boxes, cluster splitting), which
-falls back to the GP's {μ ≥ h} component on regions no box fits.
+The map is lattice's band model (rotated boxes, cluster merging and
+splitting), which falls back to the GP's {μ ≥ h} component on regions no box
+fits, with two changes (:mod:`.route_map`): a box is fitted from a single
+soft probe on, at the max-margin angle nearest the family's mean angle (the
+margin is capped, so it is often flat; the most compact box would follow
+the line of the exploration probes instead of the band), and every box is
+*completed* to the family's band sizes: each side goes to its expected
+position between the outermost soft probe and the nearest constraint
+beyond it. With few probes per band the box then has a band's expected size
+instead of the soft probes' hull; with many, both agree.
 
 Only the StepState and the solver context (with the planned probe count) are
 read — never the phantom. Deterministic. Units: mm and degrees.
@@ -38,9 +46,11 @@ read — never the phantom. Deterministic. Units: mm and degrees.
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -85,6 +95,8 @@ class RouteOptions(SolverOptions):
     min_soft: int = option(1, "soft probes a cluster needs for a box", ge=1)
     prior_angle: bool = option(True, "a box's angle: of the max-margin angles the one nearest 0 (the family's "
                                "mean), not the most compact box")
+    near_level: float = option(0.25, "the band model leaves out hard readings this share of the soft/hard "
+                               "contrast below the level (edge probes read the level)", ge=0, lt=1)
     pin_weight: float = option(4.0, "weight of a fitted box edge point's distance to its nearest probe "
                                "while pinning (lattice's value)", ge=0)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
@@ -108,11 +120,14 @@ class _Pinning(Lattice):
     min_soft: int = 2
     sizes: tuple = ((20.0, 6.0), (35.0, 12.0))
     prior_angle_deg: float | None = None
+    near_level: float = 0.0
 
     def _estimate(self, s: StepState):
         X, y = s.gp.X, s.gp.y
         key = (len(X), float(X.sum()), float((X ** 2).sum()), float(y.sum()), float(s.level))
         if key != self._key:
+            s = _without_near_level(s, self.near_level)
+            X, y = s.gp.X, s.gp.y
             fit = lattice_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, self.min_soft, self.cap_mm,
                                    self.area_weight, max_angle_deg=self.angle_prior_deg, merge_mm=self.merge_mm,
                                    split=self.split)
@@ -121,6 +136,26 @@ class _Pinning(Lattice):
                                     prior_angle_deg=self.prior_angle_deg)
             self._key, self._fit = key, fit
         return self._fit
+
+
+def _without_near_level(s: StepState, share: float) -> StepState:
+    """``s`` without the hard readings within ``share`` of the soft/hard contrast below the level.
+
+    A probe on an edge reads the level itself (the truth counts it as soft); with
+    noise about half of such readings fall just below it, and as hard probes
+    inside a band they stop every box from fitting. The band model leaves them
+    out (they are neither soft nor constraints); the rest of the solver sees them.
+    """
+    y, h = s.gp.y, s.level
+    soft = y >= h
+    if share <= 0 or soft.all() or not soft.any():
+        return s
+    near = ~soft & (y >= h - share * (float(np.median(y[soft])) - float(np.median(y[~soft]))))
+    if not near.any():
+        return s
+    out = copy.copy(s)
+    out.gp = SimpleNamespace(X=s.gp.X[~near], y=y[~near])
+    return out
 
 
 @register("route")
@@ -138,6 +173,7 @@ class Route(Solver):
         self._pin.complete, self._pin.min_soft = self.complete, self.min_soft
         self._pin.sizes = (self.min_band_mm, self.max_band_mm)
         self._pin.prior_angle_deg = self.max_angle_deg if self.prior_angle else None
+        self._pin.near_level = self.near_level
         self._horizon = 60
         self._clear()
 
