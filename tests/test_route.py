@@ -170,15 +170,16 @@ def test_prior_angle_prefers_the_family_mean_on_a_margin_plateau():
 
 
 def test_near_level_readings_leave_the_band_model_only():
-    """Hard readings just below the level are dropped from the band model's view, nothing else."""
+    """Readings at or just below the level are dropped from the band model's view, nothing else."""
     from types import SimpleNamespace
 
     from rasec_opt.solvers.route import _without_near_level
 
     X = np.arange(10.0).reshape(5, 2)
-    y = np.array([1.0, 0.98, 0.45, 0.02, -0.1])
+    y = np.array([1.0, 0.5, 0.45, 0.02, -0.1])
     s = SimpleNamespace(gp=SimpleNamespace(X=X, y=y), level=0.5)
     out = _without_near_level(s, 0.25)
-    np.testing.assert_array_equal(out.gp.y, [1.0, 0.98, 0.02, -0.1])
+    np.testing.assert_array_equal(out.gp.y, [1.0, 0.02, -0.1])
+    np.testing.assert_array_equal(out.gp.X, X[[0, 3, 4]])
     assert s.gp.y is y and len(s.gp.X) == 5
     assert _without_near_level(s, 0.0) is s

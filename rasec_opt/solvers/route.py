@@ -95,8 +95,8 @@ class RouteOptions(SolverOptions):
     min_soft: int = option(1, "soft probes a cluster needs for a box", ge=1)
     prior_angle: bool = option(True, "a box's angle: of the max-margin angles the one nearest 0 (the family's "
                                "mean), not the most compact box")
-    near_level: float = option(0.25, "the band model leaves out hard readings this share of the soft/hard "
-                               "contrast below the level (edge probes read the level)", ge=0, lt=1)
+    near_level: float = option(0.25, "the band model leaves out readings at the level or up to this share of "
+                               "the soft/hard contrast below it (edge probes read the level)", ge=0, lt=1)
     pin_weight: float = option(4.0, "weight of a fitted box edge point's distance to its nearest probe "
                                "while pinning (lattice's value)", ge=0)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
@@ -139,18 +139,20 @@ class _Pinning(Lattice):
 
 
 def _without_near_level(s: StepState, share: float) -> StepState:
-    """``s`` without the hard readings within ``share`` of the soft/hard contrast below the level.
+    """``s`` without the readings at the level or within ``share`` of the soft/hard contrast below it.
 
     A probe on an edge reads the level itself (the truth counts it as soft); with
     noise about half of such readings fall just below it, and as hard probes
     inside a band they stop every box from fitting. The band model leaves them
-    out (they are neither soft nor constraints); the rest of the solver sees them.
+    out (they are neither soft probes nor constraints: the box sides are then
+    placed between the probes on either side of the edge); the rest of the
+    solver sees them.
     """
     y, h = s.gp.y, s.level
     soft = y >= h
     if share <= 0 or soft.all() or not soft.any():
         return s
-    near = ~soft & (y >= h - share * (float(np.median(y[soft])) - float(np.median(y[~soft]))))
+    near = (y <= h) & (y >= h - share * (float(np.median(y[soft])) - float(np.median(y[~soft]))))
     if not near.any():
         return s
     out = copy.copy(s)
