@@ -11,7 +11,7 @@ Every cell is the mean F1 over the episodes (60 probes, noise σ = 0.05 on a
 offset + i, run seed i) plus ``--trials`` seeds of each fixed problem
 (paper_two_rings, paper_three_rings). ``--offset 1000`` is the tuning set;
 report on offset 0. Δ is the mean of the paired differences to the clean
-(rate 0) run of the same episode. ``--robust off`` disables the planner's
+(rate 0) run of the same episode, ± its standard error. ``--robust off`` disables the planner's
 outlier handling (the baseline). Prints the machine and the seconds taken.
 """
 
@@ -209,8 +209,8 @@ def main() -> None:
         print(f"(partial: {len(done)} of {len(jobs)} episodes; cells average the episodes done in both)")
     print(f"\n{len(eps)} episodes per cell: {a.layouts} random layouts (offset {a.offset}) + "
           f"{a.trials} seeds x {', '.join(FIXED)}; noise σ = {a.noise}, 60 probes\n")
-    print("| solver | outliers | rate | kind | F1 | Δ vs clean | worst Δ | re-probes | bad readings | episodes |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| solver | outliers | rate | kind | F1 | Δ vs clean | ± SE | worst Δ | re-probes | bad readings | episodes |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for solver in a.solvers:
         for robust in a.robust:
             for rate in a.rates:
@@ -225,8 +225,17 @@ def main() -> None:
                     rp = np.mean([res[k][1] for _, k in pairs])
                     nb = np.mean([res[k][2] for _, k in pairs])
                     d = f - clean
+                    se = float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan")
                     print(f"| {solver} | {robust} | {rate:.2f} | {kind if rate else '-'} | {f.mean():.3f} | "
-                          f"{d.mean():+.3f} | {d.min():+.3f} | {rp:.1f} | {nb:.1f} | {len(pairs)} |")
+                          f"{d.mean():+.3f} | {se:.3f} | {d.min():+.3f} | {rp:.1f} | {nb:.1f} | {len(pairs)} |")
+    for solver in a.solvers:  # what each setting costs on clean data, against the first
+        for robust in a.robust[1:]:
+            keys = [((n, l, s, solver, 0.0, a.kinds[0], a.robust[0], a.noise),
+                     (n, l, s, solver, 0.0, a.kinds[0], robust, a.noise)) for n, l, s in eps]
+            d = np.array([res[k][0] - res[b][0] for b, k in keys if b in res and k in res])
+            if len(d) > 1:
+                print(f"clean data, {solver}: {robust} - {a.robust[0]} = {d.mean():+.4f} ± {d.std(ddof=1) / np.sqrt(len(d)):.4f} "
+                      f"(worst {d.min():+.3f}, {int(np.sum(d != 0))} of {len(d)} episodes changed)")
     print(f"\n{time.perf_counter() - t0:.0f} s with {a.jobs} workers")
 
 

@@ -3,13 +3,14 @@
 A bad contact (a slip, a lost contact, a stuck or spiking sensor) gives a
 reading that is simply wrong. The planner screens every reading, in softness
 orientation (soft is high) against the level h and the half-contrast
-c = median |y − h| of the readings in the map (robust to up to half of them
-being wrong; it scales with the readings, so positive affine maps of the
-readings change nothing):
+c = median |y − h| of the readings in the map, or half the distance between
+the medians of the readings above and below h if larger (robust to a good
+share of them being wrong; it scales with the readings, so positive affine
+maps of the readings change nothing):
 
 1. *Suspect at once* — the reading is a spike (|y − h| > ``spike`` · c, twice
    that before ``min_class`` readings, and
-   beyond the range of the readings so far by more than that range, or it is the first
+   beyond the 5-95 % range of the readings so far by more than that range, or it is the first
    reading off a flat record), or it lies more than ``k_noise``
    noise-σ from both classes' typical readings (the medians of the readings
    above and below h; σ the pooled median absolute deviation from them, at
@@ -20,9 +21,10 @@ readings change nothing):
    the other side of h, with a posterior std at most ``sigma`` · √k(0)). From
    a sensor whose readings never repeat exactly (a noisy, unquantised record),
    a reading equal to the previous one or exactly 0 is suspect too (a stuck
-   sensor, a lost contact). A suspect that the map already settles — the GP
-   confidently reads the same class there (``settled``, ``settle_sigma``) —
-   is used at once: pressing again could not change the map. Otherwise the
+   sensor, a lost contact). A zero, stuck or in-between suspect that the map
+   already settles — the GP confidently reads the same class there
+   (``settled``, ``settle_sigma``) — is used at once: pressing again could
+   not change the map. Otherwise the
    suspect is not used; the planner's next proposal is a *re-probe*: the stay
    move, the probe pressed again at the same point (no travel, no rotation:
    always within every hard limit and budget). Two readings that agree (same
@@ -55,10 +57,17 @@ OUTLIER_MODES = ("reprobe", "off")
 
 def half_contrast(y: np.ndarray, h: float) -> float:
     """Median distance of the readings from the level — about |λ − γ|/2 for clean two-class
-    data — or a quarter of their range if larger (early on, when in-between readings at an
-    edge can be half of them)."""
+    data — or half the distance between the medians of the readings above and below h if
+    larger (early on, when in-between readings at an edge can be half of them). Medians
+    only: a wrong reading in the record does not move it."""
     y = np.asarray(y, dtype=float)
-    return max(float(np.median(np.abs(y - h))), 0.25 * float(np.ptp(y))) if len(y) else 0.0
+    if not len(y):
+        return 0.0
+    c = float(np.median(np.abs(y - h)))
+    soft = y >= h
+    if soft.any() and (~soft).any():
+        c = max(c, 0.5 * float(np.median(y[soft]) - np.median(y[~soft])))
+    return c
 
 
 def class_values(y: np.ndarray, h: float, min_class: int = 3) -> tuple[float, float, float] | None:
@@ -126,15 +135,16 @@ class Screen:
         ``last`` is the previous reading (at another point), for the stuck-sensor check;
         ``told`` every reading told so far, in order (default: the map's). A suspect the
         map already settles — the map confidently reads the same class there — is used as
-        it is: pressing again could not change the map (spikes are always re-probed).
+        it is: pressing again could not change the map (only for zero, stuck and in-between
+        readings: a value beyond the class values moves the GP mean by its size).
         """
         Y = gp.y
         if len(Y) < 2:
             return None
         c = half_contrast(Y, h)
         why = self._why(gp, x, y, h, c, last, told)
-        if why is None or why in ("spike", "off the record") or c <= 0:
-            return why
+        if why not in ("zero", "stuck", "ambiguous") or c <= 0:
+            return why  # a value beyond the class values is never harmless: its size moves the GP mean
         mu, sd = gp.predict(x[None, :])
         if (y - h) * (mu[0] - h) > 0 and abs(mu[0] - h) >= self.settled * c \
                 and sd[0] <= self.settle_sigma * np.sqrt(gp.k0):
@@ -149,9 +159,10 @@ class Screen:
             return "stuck" if y == last else "zero"
         if c <= 0:  # a flat record so far: the first different reading is checked once
             return None if y == h else "off the record"
-        span = max(float(np.ptp(Y)), c)
+        lo, hi = np.quantile(Y, [0.05, 0.95])
+        span = max(float(hi - lo), c)
         far = self.spike * c * (1 if len(Y) >= self.min_class else 2)  # stricter on a short record
-        if len(Y) >= self.min_readings and abs(y - h) > far and not Y.min() - span <= y <= Y.max() + span:
+        if len(Y) >= self.min_readings and abs(y - h) > far and not lo - span <= y <= hi + span:
             return "spike"  # far from the level and beyond the record by its span (a one-class record's c is noise)
         if len(Y) < self.min_readings:
             return None
@@ -197,7 +208,6 @@ class Screen:
         v = np.asarray(values, dtype=float)
         tol = self.agree * max(c, 1e-12)
         if len(v) == 2:
-            tol = self.agree * max(c, float(np.abs(v - h).min()))  # 1.0 and 1.07 agree, whatever c
             same = abs(v[0] - v[1]) <= tol and ((v[0] - h) * (v[1] - h) >= 0
                                                 or np.abs(v - h).max() < self.mid * c)
             if same and not (v[1] == v[0] and not plain[1]):
