@@ -167,6 +167,7 @@ def main() -> None:
     ap.add_argument("--layouts", type=int, default=30)
     ap.add_argument("--offset", type=int, default=0)
     ap.add_argument("--trials", type=int, default=5, help="seeds of each fixed problem")
+    ap.add_argument("--fixed", nargs="*", default=list(FIXED), help="the fixed problems (--trials seeds each)")
     ap.add_argument("--family", default="random_rings", choices=["random_rings", GRID_FAMILY],
                     help="the random layouts: as drawn, or axis-aligned with edges on the grid lines (tuning)")
     ap.add_argument("-j", "--jobs", type=int, default=2)
@@ -183,7 +184,7 @@ def main() -> None:
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
           f"python {platform.python_version()}, numpy {np.__version__}")
     eps = [(a.family, a.offset + i, i) for i in range(a.layouts)]
-    eps += [(n, None, s) for n in FIXED for s in range(a.trials)]
+    eps += [(n, None, s) for n in a.fixed for s in range(a.trials)]
     jobs = []
     for name, layout, seed in eps:  # episode by episode, so a partial run has complete pairs
         for solver in a.solvers:
@@ -208,7 +209,7 @@ def main() -> None:
     if len(done) < len(jobs):
         print(f"(partial: {len(done)} of {len(jobs)} episodes; cells average the episodes done in both)")
     print(f"\n{len(eps)} episodes per cell: {a.layouts} random layouts (offset {a.offset}) + "
-          f"{a.trials} seeds x {', '.join(FIXED)}; noise σ = {a.noise}, 60 probes\n")
+          f"{a.trials} seeds x {', '.join(a.fixed)}; noise σ = {a.noise}, each problem's n_probes (60 for the random layouts)\n")
     print("| solver | outliers | rate | kind | F1 | Δ vs clean | ± SE | worst Δ | re-probes | bad readings | episodes |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for solver in a.solvers:
