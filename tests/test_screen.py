@@ -156,3 +156,24 @@ def test_a_suspect_the_map_settles_is_used_at_once():
         pl.tell(x, v)
     pl.tell((0, -1), 0.0)                               # an exact zero amid hard readings: it cannot mislead
     assert not pl.ask().diagnostics.get("reprobe") and pl.left_out.tolist() == []
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(values=st.lists(st.one_of(st.sampled_from([0.0, 0.5, 1.0, -40.0, 60.0]), st.floats(-3, 4)),
+                       min_size=3, max_size=30),
+       level=st.sampled_from([0.5, "adaptive"]), follow=st.booleans())
+def test_any_reading_sequence_keeps_the_screen_consistent(values, level, follow):
+    """Zeros, repeats, spikes and in-between values in any order: the map holds exactly the
+    readings marked "map", a suspect is followed by a stay proposal, nothing recorded is lost."""
+    pl = Planner({"workspace": {"size_mm": [20, 20]}, "model": {"level": level, "outliers": "reprobe"},
+                  "robot": {"start_mm": [0, 0]}}, "grid_exact", seed=1)
+    for v in values:
+        q = pl.ask()
+        if q.diagnostics.get("reprobe"):
+            assert q.diagnostics["travel_mm"] == 0.0 and q.feasible
+        x = q.point_mm if follow or not q.diagnostics.get("reprobe") else np.array([3.0, -2.0])
+        pl.tell(x, v)
+        used = [i for i, s in enumerate(pl._status) if s == "map"]
+        assert pl.gp.n == len(used)
+        np.testing.assert_array_equal(pl.gp.y, [pl._obs_v[i] for i in used])
+    assert pl.probes[:, 2].tolist() == [float(v) for v in values]
