@@ -287,6 +287,9 @@ def main() -> None:
 
     if not args.tours_only:
         route_phases(table, out)
+    if args.route_only:
+        _finish(args, out)
+        return
     print(f"\n(c) lattice's probes (unconstrained episodes) visited under {LIM}, from its start: "
           "cheapest tour found [orders-independent lower bound]; means over the episodes\n")
     print("| problem | point set | points | probes needed | travel (mm) | rotation (deg) | "

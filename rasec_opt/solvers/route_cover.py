@@ -7,7 +7,7 @@ hypothesis is a smallest rectangle (centre on the grid, angle from a fixed
 list) inside the workspace less ``margin_mm``; it is *open* while no probe
 lies in it and it does not overlap a band already found (a fitted box grown
 by ``gap_mm``). The gain of probing a grid point is the number of open
-hypotheses it lies in (one correlation per angle).
+hypotheses it lies in (one FFT convolution per angle, summed in the frequency domain).
 
 Everything here depends on the probe positions only, so the map is rebuilt
 identically on a resumed session. Units: mm, degrees.
@@ -59,6 +59,7 @@ class Hypotheses:
         self.initial = np.array(open_)          # (angles, N) hypotheses that exist at all
         self.open = self.initial.copy()
         self._seen = 0
+        self._kf: tuple | None = None  # the kernels' spectra, built on the first gain
 
     @property
     def total(self) -> int:
@@ -95,14 +96,32 @@ class Hypotheses:
             op = op & ~near[None, :]
         return op
 
+    def _spectra(self):
+        """The kernels, centred in one (2k+1)² frame, as real FFTs of the linear-convolution size."""
+        from scipy import fft  # scipy.fft is light; scipy.signal would import scipy.stats (~1.5 s)
+
+        if self._kf is None:
+            ny, nx = self.shape
+            k = max(K.shape[0] for K in self.kernels) // 2
+            size = (fft.next_fast_len(ny + 2 * k, True), fft.next_fast_len(nx + 2 * k, True))
+            pads = [np.pad(K, (k - K.shape[0] // 2,) * 2) for K in self.kernels]
+            self._kf = (k, size, [fft.rfft2(P, size) for P in pads])
+        return self._kf
+
     def gain(self, op: np.ndarray) -> np.ndarray:
-        """Open hypotheses each grid point lies in (N,), from ``open_now``."""
-        from scipy.signal import fftconvolve  # lazy: scipy.signal (and scipy.stats) cost ~1.5 s at import
+        """Open hypotheses each grid point lies in (N,), from ``open_now``: per angle, the open
+        centres correlated with the rectangle (a sum of 0/1 terms, rounded to the exact count)."""
+        from scipy import fft
 
         ny, nx = self.shape
-        g = np.zeros((ny, nx))
-        for a, K in enumerate(self.kernels):
+        k, size, kf = self._spectra()
+        acc = None
+        for a, F in enumerate(kf):
             m = op[a].reshape(ny, nx)
             if m.any():
-                g += fftconvolve(m.astype(float), K, mode="same")
+                term = fft.rfft2(m.astype(float), size) * F
+                acc = term if acc is None else acc + term
+        if acc is None:
+            return np.zeros(ny * nx)
+        g = fft.irfft2(acc, size)[k:k + ny, k:k + nx]
         return np.maximum(np.rint(g), 0.0).ravel()
