@@ -20,7 +20,7 @@ import numpy as np
 from .kernels import Kernel, check_kernel_scale, kernel_from_spec
 from .limits import LIMIT_KEYS, Limits
 from .numerics import nearest_grid_index
-from .phantoms import OUTLIER_KINDS, Phantom, PhantomReadings
+from .phantoms import OUTLIER_KINDS, Phantom
 from .robots import PlanarRobot, Robot
 
 __all__ = ["BUDGET_KEYS", "FLAT_OVERRIDES", "MAX_GRID_POINTS", "MAX_PROBES", "NAME_RE", "SECTIONS", "SOFT_WHEN",
@@ -281,21 +281,6 @@ class Problem:
 
 
 _FIELDS = {f.name for f in fields(Problem)}
-
-
-def _flat(sec: str, key: str) -> property:
-    def get(self: Problem) -> Any:
-        section = getattr(self, sec)
-        return getattr(PhantomReadings(), key, None) if section is None else getattr(section, key)
-    return property(get, doc=f"Transitional read-only alias of ``{sec}.{key}``; read the section instead.")
-
-
-# Transitional read-only flat names (``problem.max_step_mm``), delegating to the sections.
-for _name, (_sec, _key) in FLAT_OVERRIDES.items():
-    setattr(Problem, _name, _flat(_sec, _key))
-Problem.random_layout = property(  # type: ignore[attr-defined]
-    lambda self: None if getattr(self.phantom, "random", None) is None else self.phantom.random.given(),
-    doc="Transitional read-only alias of ``phantom.random.given()`` (a dict, as before); read the section instead.")
 
 
 @lru_cache(maxsize=8)

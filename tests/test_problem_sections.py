@@ -163,3 +163,10 @@ def test_bad_overrides():
     bare = problem_from_dict({"model": {"level": 0.5}}, source=SRC)
     with pytest.raises(ProblemError, match=f"^{SRC}: phantom.noise_std: the problem has no phantom"):
         bare.with_overrides(noise_std=0.1)
+
+
+def test_one_spelling_to_read_a_key():
+    """The flat override names are not attributes: a key is read only from its section."""
+    p = problem_from_dict(BASE, source=SRC)
+    for name in [*FLAT_OVERRIDES, "random_layout", "layout_seed"]:
+        assert not hasattr(p, name), name
