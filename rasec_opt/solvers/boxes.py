@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["box_sd", "fit_box", "in_box", "rotate"]
+__all__ = ["box_sd", "fit_box", "in_box", "pull_back", "rotate"]
 
 
 def rotate(P: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -65,25 +65,34 @@ def fit_box(S: np.ndarray, H: np.ndarray, angle_step_deg: float = 0.5, tau_mm: f
             box[3] = 0.5 * (v1 + vh[inu & (vh > v1)].min())
         if np.any(inu & (vh < v0)):
             box[2] = 0.5 * (v0 + vh[inu & (vh < v0)].max())
-        # repair: constraints still inside (corners) move the nearest side half-way
-        for _ in range(4):
-            inside = (uh > box[0]) & (uh < box[1]) & (vh > box[2]) & (vh < box[3])
-            if not inside.any():
-                break
-            for q in np.flatnonzero(inside):
-                cand = [(uh[q] - u1, 1), (u0 - uh[q], 0), (vh[q] - v1, 3), (v0 - vh[q], 2)]
-                d, side = max(cand)
-                if d <= 0:
-                    continue
-                if side == 1:
-                    box[1] = min(box[1], 0.5 * (u1 + uh[q]))
-                elif side == 0:
-                    box[0] = max(box[0], 0.5 * (u0 + uh[q]))
-                elif side == 3:
-                    box[3] = min(box[3], 0.5 * (v1 + vh[q]))
-                else:
-                    box[2] = max(box[2], 0.5 * (v0 + vh[q]))
+        pull_back(box, uh, vh, u0, u1, v0, v1)  # repair: constraints still inside (corners)
     return t, tuple(box), float(mmin[j])
+
+
+def pull_back(box: list, u: np.ndarray, v: np.ndarray, u0: float, u1: float, v0: float, v1: float) -> None:
+    """Move sides of ``box`` (u-, u+, v-, v+; mm, in place) so no constraint point (u, v) stays inside.
+
+    A point inside pulls the side it is furthest beyond the soft probes' extent
+    (``u0..u1`` x ``v0..v1``) half-way back to it; four rounds at most, so a
+    point on no side beyond the extent is left where it is.
+    """
+    for _ in range(4):
+        inside = (u > box[0]) & (u < box[1]) & (v > box[2]) & (v < box[3])
+        if not inside.any():
+            break
+        for q in np.flatnonzero(inside):
+            cand = [(u[q] - u1, 1), (u0 - u[q], 0), (v[q] - v1, 3), (v0 - v[q], 2)]
+            d, side = max(cand)
+            if d <= 0:
+                continue
+            if side == 1:
+                box[1] = min(box[1], 0.5 * (u1 + u[q]))
+            elif side == 0:
+                box[0] = max(box[0], 0.5 * (u0 + u[q]))
+            elif side == 3:
+                box[3] = min(box[3], 0.5 * (v1 + v[q]))
+            else:
+                box[2] = max(box[2], 0.5 * (v0 + v[q]))
 
 
 def box_sd(G: np.ndarray, t: float, box) -> np.ndarray:

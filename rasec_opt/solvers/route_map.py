@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from .boxes import in_box, rotate
+from .boxes import in_box, pull_back, rotate
 
 __all__ = ["box_of", "complete_box", "complete_fits", "prior_angle"]
 
@@ -86,23 +86,7 @@ def complete_box(t: float, box, S: np.ndarray, C: np.ndarray, G: np.ndarray,
     m = _interval_means(lo, u0, u1, hi, Lmin, Lmax)
     a, b = m if m is not None else (old[0], old[1])
     nb = [min(a, u0), max(b, u1), min(c, v0), max(d, v1)]
-    for _ in range(4):                     # a constraint still inside pulls the nearest side half-way back
-        inside = (cu > nb[0]) & (cu < nb[1]) & (cv > nb[2]) & (cv < nb[3])
-        if not inside.any():
-            break
-        for q in np.flatnonzero(inside):
-            cand = [(cu[q] - u1, 1), (u0 - cu[q], 0), (cv[q] - v1, 3), (v0 - cv[q], 2)]
-            dist, side = max(cand)
-            if dist <= 0:
-                continue
-            if side == 1:
-                nb[1] = min(nb[1], 0.5 * (u1 + cu[q]))
-            elif side == 0:
-                nb[0] = max(nb[0], 0.5 * (u0 + cu[q]))
-            elif side == 3:
-                nb[3] = min(nb[3], 0.5 * (v1 + cv[q]))
-            else:
-                nb[2] = max(nb[2], 0.5 * (v0 + cv[q]))
+    pull_back(nb, cu, cv, u0, u1, v0, v1)  # a constraint still inside pulls the nearest side half-way back
     return tuple(nb) if long_u else (nb[2], nb[3], nb[0], nb[1])
 
 
