@@ -31,9 +31,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from rasec_opt import Planner, load_problem  # noqa: E402
-from rasec_opt.bench_report import machine_line  # noqa: E402
-from rasec_opt.phantoms import Probe  # noqa: E402
+from rasec_opt import Planner, load_problem
+from rasec_opt.bench_report import machine_line
+from rasec_opt.phantoms import Probe
 
 ROBOTS = {
     "planar": {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0, "total_travel_mm": 400.0,

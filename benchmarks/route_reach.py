@@ -42,10 +42,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from rasec_opt.bench_report import machine_line  # noqa: E402
-from rasec_opt.episode import run_episode  # noqa: E402
-from rasec_opt.problem import load_problem  # noqa: E402
-from rasec_opt.stats import mean_se  # noqa: E402
+from rasec_opt.bench_report import machine_line
+from rasec_opt.episode import run_episode
+from rasec_opt.problem import load_problem
+from rasec_opt.stats import mean_se
 
 #: per robot: step limits (mm, deg), the budgets (RASEC's consumption: its presets' values), overrides
 ROBOTS = {"planar": (10.0, 5.0, (400.0, 190.0), {}),

@@ -22,9 +22,9 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from rasec_opt.episode import run_episode  # noqa: E402
-from rasec_opt.presets import load_presets  # noqa: E402
-from rasec_opt.problem import load_problem  # noqa: E402
+from rasec_opt.episode import run_episode
+from rasec_opt.presets import load_presets
+from rasec_opt.problem import load_problem
 
 
 def digest(res) -> str:

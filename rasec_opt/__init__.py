@@ -18,20 +18,27 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __getattr__
     from .episode import EpisodeResult, run_episode
     from .gp import GPNumericalError, GridGP
-    from .kernels import OU, SE, SEOU, TP, Kernel
+    from .images import ImagePhantom
     from .incision import Incision, Zone, incision_zones
+    from .kernels import OU, SE, SEOU, TP, Kernel
+    from .limits import Limits
     from .metrics import prf1
     from .phantoms import Phantom, PhantomReadings, Polygon, Probe, RandomLayout, Rect, random_rings
     from .planner import Estimate, Planner, PlannerError
-    from .limits import Limits
-    from .problem import (ModelConfig, Problem, ProblemError, RobotConfig, Workspace, load_problem,
-                          problem_from_dict)
-    from .robots import PlanarRobot, Robot
-    from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
     from .presets import Preset, PresetError, load_preset
-    from .images import ImagePhantom
+    from .problem import (
+        ModelConfig,
+        Problem,
+        ProblemError,
+        RobotConfig,
+        Workspace,
+        load_problem,
+        problem_from_dict,
+    )
     from .readings import Readings, ReadingsError, read_readings
+    from .robots import PlanarRobot, Robot
     from .screen import Screen
+    from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
 
 __version__ = "0.1.0"
 
@@ -87,6 +94,10 @@ _WHERE: dict[str, str] = {
 }
 
 __all__ = [
+    "OU",
+    "SE",
+    "SEOU",
+    "TP",
     "EpisodeResult",
     "Estimate",
     "GPNumericalError",
@@ -96,7 +107,6 @@ __all__ = [
     "Kernel",
     "Limits",
     "ModelConfig",
-    "OU",
     "Phantom",
     "PhantomReadings",
     "PlanarRobot",
@@ -115,12 +125,9 @@ __all__ = [
     "Rect",
     "Robot",
     "RobotConfig",
-    "SE",
-    "SEOU",
     "Screen",
     "Solver",
     "SolverError",
-    "TP",
     "Workspace",
     "Zone",
     "incision_zones",

@@ -18,7 +18,6 @@ from .cli_args import output_path as _output_path
 from .cli_args import positive_float as _positive_float
 from .cli_args import positive_int as _positive_int
 from .cli_args import solver_name as _solver_name
-
 from .cli_commands import (
     UsageError,
     cmd_bench,

@@ -38,15 +38,15 @@ from .acquisition import StepState
 from .gp import GridGP
 from .limits import Limits
 from .numerics import blas_threads
+from .planner_map import MAX_ABS_VALUE, Estimate, MapMixin, Step
 from .presets import Preset, load_preset
 from .problem import SOFT_WHEN, Problem, ProblemError
-from .robots import rotation_deg
-from .planner_map import MAX_ABS_VALUE, Estimate, MapMixin, Step
 from .replay import SessionMixin, build_solver, coerce_problem, jsonable
+from .robots import rotation_deg
 from .screen import OUTLIER_MODES, Screen
 from .screened import ScreeningMixin
-from .solvers import Proposal, Solver, SolverContext
 from .session import STATE_VERSION, PlannerError, StateFile
+from .solvers import Proposal, Solver, SolverContext
 from .solvers.base import stay_proposal
 
 __all__ = ["MAX_ABS_VALUE", "STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]

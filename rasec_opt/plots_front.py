@@ -151,7 +151,7 @@ def plot_budget(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
         n = max(r.get("trials", len(r["f1_trials"])) for r in R)
         for i, (bkey, ckey, xlabel, ticks) in enumerate(costs):
             ax = axes[i, j]
-            se = lambda rr: [r.get("f1_se", float("nan")) for r in rr]  # noqa: E731
+            se = lambda rr: [r.get("f1_se", float("nan")) for r in rr]
             ax.errorbar([r[bkey] for r in front], [r["f1"] for r in front], yerr=se(front), color="tab:blue",
                         marker="o", ms=6, lw=1.6, capsize=3, zorder=3,
                         label="route, hard budgets (at the budget: B mm, 0.475·B deg)")

@@ -9,8 +9,8 @@ building one (a file, a dict, :meth:`Problem.with_overrides`) ends in
 from __future__ import annotations
 
 import math
-import re
 import numbers
+import re
 from dataclasses import dataclass, field, fields, replace
 from functools import cached_property, lru_cache
 from typing import Any

@@ -4,7 +4,13 @@ import numpy as np
 
 from rasec_opt.bench import EpisodeBatch
 from rasec_opt.plots import plot_budget
-from rasec_opt.studies.budget import ROTATION_PER_MM, budget_followup, budget_plan, budget_rows, budget_text
+from rasec_opt.studies.budget import (
+    ROTATION_PER_MM,
+    budget_followup,
+    budget_plan,
+    budget_rows,
+    budget_text,
+)
 from rasec_opt.studies.reproduce import SECTIONS, section_trials
 
 

@@ -5,7 +5,15 @@ import math
 
 import pytest
 
-from rasec_opt import ImagePhantom, Limits, ModelConfig, Phantom, RandomLayout, RobotConfig, Workspace
+from rasec_opt import (
+    ImagePhantom,
+    Limits,
+    ModelConfig,
+    Phantom,
+    RandomLayout,
+    RobotConfig,
+    Workspace,
+)
 from rasec_opt.problem import (
     _SECTIONS,
     _TOP,

@@ -27,8 +27,17 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["EnergyOptions", "ThetaOptions", "OptionError", "SolverContext", "SolverOptions", "option", "options_markdown", "options_text",
-           "theta_option"]
+__all__ = [
+    "EnergyOptions",
+    "OptionError",
+    "SolverContext",
+    "SolverOptions",
+    "ThetaOptions",
+    "option",
+    "options_markdown",
+    "options_text",
+    "theta_option",
+]
 
 
 class OptionError(ValueError):

@@ -207,7 +207,7 @@ class Route(Solver):
         steps = np.maximum(np.maximum(_steps(d, s.max_step_mm), _steps(r, s.max_base_rotation_deg)), 1.0)
         cost = steps + _budget_cost(d, tl / left, self.w_travel) + _budget_cost(r, rl / left, self.w_rotation)
         rate = np.where((d <= tl) & (r <= rl) & (value > 0), value / cost, -np.inf)
-        ms = lambda: 1e3 * (time.perf_counter() - t0)  # noqa: E731
+        ms = lambda: 1e3 * (time.perf_counter() - t0)
         if not feas.any() or (forced is None and not np.isfinite(rate).any()):
             return stay_proposal(s, time_ms=ms(), phase=phase)
         target = int(np.argmax(rate))
