@@ -147,7 +147,7 @@ def main(argv=None) -> None:
     base = load_problem("paper_two_rings")
     ur5 = base.with_overrides(robot_model="ur5", max_step_mm=8.0, max_base_rotation_deg=1.0)
     t0 = time.perf_counter()
-    ur5.robot  # builds the grid IK cache once, outside the timed steps
+    _ = ur5.robot  # builds the grid IK cache once, outside the timed steps
     print(f"UR5 grid IK cache: {time.perf_counter() - t0:.2f} s")
     report("UR5, pure Eq. 1", ur5, seeds, n, {})
     report("UR5, hybrid Eq. 1", ur5, seeds, n, {"K_d": 0.2, "K_beta": 0.2})
