@@ -37,8 +37,7 @@ def sqdist(A: np.ndarray, B: np.ndarray) -> np.ndarray:
 def normal_cdf(z: Any) -> np.ndarray:
     """Φ(z), the standard normal CDF, elementwise (scipy's ``ndtr``).
 
-    scipy.special is imported here, on first use, because importing it costs
-    about half a second, more than the rest of the library.
+    The one place the library reaches scipy.special; it is imported on first use.
     """
     from scipy.special import ndtr
 
