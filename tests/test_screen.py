@@ -3,6 +3,8 @@ the screen is seeded and resumable, and affine maps of the readings change nothi
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -25,7 +27,7 @@ def test_reprobes_are_stay_moves_and_limits_stay_hard(M, N, travel, seed, solver
     p = problem_from_dict(d)
     r = run_episode(p, solver, seed=seed, n_probes=12)
     steps = r.planner.steps
-    for a, b in zip(steps, steps[1:]):
+    for a, b in itertools.pairwise(steps):
         if b.proposal.get("reprobe"):
             assert b.point_mm == a.point_mm and b.travel_mm == 0.0 and b.rotation_deg == 0.0
             assert b.proposal["feasible"]
