@@ -12,7 +12,16 @@ offset + i, run seed i) plus ``--trials`` seeds of each fixed problem
 (paper_two_rings, paper_three_rings). ``--offset 1000`` is the tuning set;
 report on offset 0. Δ is the mean of the paired differences to the clean
 (rate 0) run of the same episode, ± its standard error. ``--robust off`` disables the planner's
-outlier handling (the baseline). Prints the machine and the seconds taken.
+outlier handling (the baseline); ``--robust oracle`` knows which readings are bad and does not
+tell them (each still spends its probe: the best any re-probing screen can do).
+
+Columns: "wrong used" are bad readings more than 0.3 C off the truth that the map uses; "others
+left out" the other readings it does not use; "fewer probes Δ" what the clean run had lost had
+it stopped as many probes earlier as this one spent on re-probes (the oracle: on bad readings).
+
+``--pairing good`` draws the clean noise only for good readings (common random numbers): the
+oracle then equals its clean run cut short, and Δ measures the screen, not how a changed noise
+sequence moves a trajectory. Prints the machine and the seconds taken.
 """
 
 from __future__ import annotations
@@ -125,21 +134,24 @@ def _episode(args):
     from rasec_opt.problem import load_problem
     from rasec_opt.screen import Screen
 
-    name, layout, seed, solver, rate, kind, robust, noise = args
+    name, layout, seed, solver, rate, kind, robust, noise, pairing = args
     p = load_problem("random_rings" if name == GRID_FAMILY else name)
     if name == GRID_FAMILY:
         p = _grid_layout(p, layout)
     elif layout is not None:
         p = p.with_layout(layout)
     own = kind in OWN_KINDS
-    p = p.with_overrides(noise_std=noise, outlier_rate=0.0 if own else rate, outlier_kind="uniform" if own else kind)
+    p = p.with_overrides(noise_std=noise, outlier_rate=0.0 if own or pairing == "good" else rate, outlier_kind="uniform" if own else kind)
     kv = {}
     robust_mode = robust
-    if robust not in ("default", "off", "reprobe"):  # tuning: reprobe with screen thresholds k=v,k=v
+    if robust not in ("default", "off", "reprobe", "oracle"):  # tuning: reprobe with screen thresholds k=v,k=v
         kv = dict(item.split("=") for item in robust.split(","))
         kv = {k: type(getattr(Screen(), k))(v) for k, v in kv.items()}
         robust_mode = "reprobe"
     planner_module.Screen = functools.partial(Screen, **kv)
+    oracle = robust_mode == "oracle"  # outliers off, and a bad reading is not told (its probe is spent)
+    if oracle:
+        robust_mode = "off"
     opts = {} if robust_mode == "default" else {"outliers": robust_mode}
     planner = Planner(p, solver, seed=seed, **opts)
     # the same clean readings as run_episode (same noise stream), outliers on top
@@ -147,19 +159,53 @@ def _episode(args):
     probe = p.phantom.probe(seed=int(noise_seed), grid_lookup=(p.workspace, p.grid_softness))
     extra = OwnOutliers(kind, rate, p.phantom.softness_inside, p.phantom.softness_outside, noise, seed) \
         if own else None
-    bad = 0
+    flags, tail = [], []
+    C = abs(p.phantom.softness_inside - p.phantom.softness_outside)
+    nbad = 0
+    if pairing == "good":  # the clean stream advances only on good readings (common random numbers)
+        from rasec_opt.phantoms import Probe
+
+        gen = None if own else Probe(p.phantom, noise, seed=int(noise_seed), outlier_rate=rate, outlier_kind=kind,
+                                     grid_lookup=(p.workspace, p.grid_softness))
+        alt = np.random.default_rng(np.random.SeedSequence([int(seed), 5151]))
     for _ in range(p.n_probes):
         prop = planner.ask()
-        y = probe(prop.point_mm)
-        if extra is not None:
-            y, b = extra(prop.point_mm, y)
+        if pairing == "good":
+            x = prop.point_mm
+            if own:
+                true_s = float(p.phantom.softness(np.asarray(x, dtype=float)[None, :])[0])
+                y, b = extra(x, true_s + alt.normal(0.0, noise))
+            else:
+                y, b = gen(x), gen.outliers[-1]
+            if not b:
+                y = probe(x)
+            if own:
+                extra.last = y
+            else:
+                gen._last = y
         else:
-            b = probe.outliers[-1]
-        bad += bool(b)
+            y = probe(prop.point_mm)
+            if extra is not None:
+                y, b = extra(prop.point_mm, y)
+            else:
+                b = probe.outliers[-1]
+        nbad += bool(b)
+        if oracle and b:
+            continue
+        true_s = float(p.phantom.softness(np.asarray(prop.point_mm, dtype=float)[None, :])[0])
+        flags.append(bool(b) and abs(y - true_s) > 0.3 * C)  # a bad reading that is also wrong
         planner.tell(prop.point_mm, y)
+        if p.n_probes - planner.n < 12:  # F1 after each of the last 12 probes (what a shorter episode gets)
+            tail.append(float(prf1(planner.region_mask(), p.truth_mask)[2]))
     f1 = prf1(planner.region_mask(), p.truth_mask)[2]
     reprobes = sum(1 for s in planner.steps if s.proposal.get("reprobe"))
-    return args, float(f1), reprobes, bad
+    flags = np.asarray(flags, dtype=bool)
+    used = np.ones(len(flags), dtype=bool)
+    used[planner.left_out] = False
+    # wrong readings (bad and more than 0.3 C off the truth) the map uses, other readings it leaves out
+    diag = {"bad_used": int(np.sum(flags & used)), "good_out": int(np.sum(~flags & ~used)), "tail": tail,
+            "wrong_at": np.flatnonzero(flags & used).tolist()}
+    return args, float(f1), reprobes, nbad, diag
 
 
 def main() -> None:
@@ -177,6 +223,11 @@ def main() -> None:
                     help="simulator kinds (uniform zero stuck spike mixed) or the study's own (" + " ".join(OWN_KINDS) + ")")
     ap.add_argument("--robust", nargs="*", default=["default"], help="planner outliers option(s)")
     ap.add_argument("--noise", type=float, default=0.05)
+    ap.add_argument("--pairing", default="stream", choices=["stream", "good"],
+                    help="stream: one noise stream per episode, drawn at every reading (a bad reading uses up a "
+                         "draw, so the rest of the episode sees other noise than its clean run); good: the clean "
+                         "readings' noise is drawn only for good readings, so the k-th good reading has the same "
+                         "noise as the clean run's k-th (common random numbers: smaller SE, same expectation)")
     ap.add_argument("--log", default=None, metavar="PATH",
                     help="append each finished episode as a JSON line (the table can be rebuilt from it)")
     ap.add_argument("--table", default=None, metavar="PATH", help="only print the table of a --log file")
@@ -191,33 +242,35 @@ def main() -> None:
             for robust in a.robust:
                 for rate in a.rates:
                     for kind in (a.kinds if rate > 0 else [a.kinds[0]]):
-                        jobs.append((name, layout, seed, solver, rate, kind, robust, a.noise))
+                        jobs.append((name, layout, seed, solver, rate, kind, robust, a.noise, a.pairing))
     t0 = time.perf_counter()
     if a.table:
         with open(a.table) as fh:
-            out = [(tuple(r["job"]), r["f1"], r["reprobes"], r.get("bad", 0)) for r in map(json.loads, fh)]
+            out = [(tuple(r["job"] + ["stream"] * (len(r["job"]) == 8)), r["f1"], r["reprobes"], r.get("bad", 0),
+                    {k: r.get(k, 0) for k in ("bad_used", "good_out", "tail")}) for r in map(json.loads, fh)]
     else:
         out = []
         with ProcessPoolExecutor(a.jobs) as ex:
-            for k, f, n, nb in ex.map(_episode, jobs, chunksize=1):
-                out.append((k, f, n, nb))
+            for k, f, n, nb, dg in ex.map(_episode, jobs, chunksize=1):
+                out.append((k, f, n, nb, dg))
                 if a.log:
                     with open(a.log, "a") as fh:
-                        fh.write(json.dumps({"job": list(k), "f1": f, "reprobes": n, "bad": nb}) + "\n")
-    res = {tuple(k): (f, n, nb) for k, f, n, nb in out}
+                        fh.write(json.dumps({"job": list(k), "f1": f, "reprobes": n, "bad": nb, **dg}) + "\n")
+    res = {tuple(k): (f, n, nb, dg) for k, f, n, nb, dg in out}
     done = [j for j in jobs if j in res]
     if len(done) < len(jobs):
         print(f"(partial: {len(done)} of {len(jobs)} episodes; cells average the episodes done in both)")
     print(f"\n{len(eps)} episodes per cell: {a.layouts} random layouts (offset {a.offset}) + "
           f"{a.trials} seeds x {', '.join(a.fixed)}; noise σ = {a.noise}, each problem's n_probes (60 for the random layouts)\n")
-    print("| solver | outliers | rate | kind | F1 | Δ vs clean | ± SE | worst Δ | re-probes | bad readings | episodes |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| solver | outliers | rate | kind | F1 | Δ vs clean | ± SE | worst Δ | re-probes | bad readings "
+          "| wrong used | others left out | fewer probes Δ | episodes |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for solver in a.solvers:
         for robust in a.robust:
             for rate in a.rates:
                 for kind in (a.kinds if rate > 0 else [a.kinds[0]]):
-                    pairs = [((n, l, s, solver, 0.0, a.kinds[0], robust, a.noise),
-                              (n, l, s, solver, rate, kind, robust, a.noise)) for n, l, s in eps]
+                    pairs = [((n, l, s, solver, 0.0, a.kinds[0], robust, a.noise, a.pairing),
+                              (n, l, s, solver, rate, kind, robust, a.noise, a.pairing)) for n, l, s in eps]
                     pairs = [(c, k) for c, k in pairs if c in res and k in res]
                     if not pairs:
                         continue
@@ -225,14 +278,20 @@ def main() -> None:
                     f = np.array([res[k][0] for _, k in pairs])
                     rp = np.mean([res[k][1] for _, k in pairs])
                     nb = np.mean([res[k][2] for _, k in pairs])
+                    def short(c, k):  # what the clean run would lose with the probes this one spent on bad readings
+                        tail, m = res[c][3].get("tail") or [], res[k][1] if robust != "oracle" else res[k][2]
+                        return tail[-1 - m] - tail[-1] if tail and m < len(tail) else float("nan")
+                    sh = np.nanmean([short(c, k) for c, k in pairs])
+                    bu = np.mean([res[k][3]["bad_used"] for _, k in pairs])
+                    go = np.mean([res[k][3]["good_out"] for _, k in pairs])
                     d = f - clean
                     se = float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan")
                     print(f"| {solver} | {robust} | {rate:.2f} | {kind if rate else '-'} | {f.mean():.3f} | "
-                          f"{d.mean():+.3f} | {se:.3f} | {d.min():+.3f} | {rp:.1f} | {nb:.1f} | {len(pairs)} |")
+                          f"{d.mean():+.3f} | {se:.3f} | {d.min():+.3f} | {rp:.1f} | {nb:.1f} | {bu:.1f} | {go:.1f} | {sh:+.3f} | {len(pairs)} |")
     for solver in a.solvers:  # what each setting costs on clean data, against the first
         for robust in a.robust[1:]:
-            keys = [((n, l, s, solver, 0.0, a.kinds[0], a.robust[0], a.noise),
-                     (n, l, s, solver, 0.0, a.kinds[0], robust, a.noise)) for n, l, s in eps]
+            keys = [((n, l, s, solver, 0.0, a.kinds[0], a.robust[0], a.noise, a.pairing),
+                     (n, l, s, solver, 0.0, a.kinds[0], robust, a.noise, a.pairing)) for n, l, s in eps]
             d = np.array([res[k][0] - res[b][0] for b, k in keys if b in res and k in res])
             if len(d) > 1:
                 print(f"clean data, {solver}: {robust} - {a.robust[0]} = {d.mean():+.4f} ± {d.std(ddof=1) / np.sqrt(len(d)):.4f} "
