@@ -8,8 +8,7 @@ the medians of the readings above and below h if larger (robust to a good
 share of them being wrong; it scales with the readings, so positive affine
 maps of the readings change nothing):
 
-1. *Suspect at once* — the reading is a spike (|y − h| > ``spike`` · c, twice
-   that before ``min_class`` readings, and
+1. *Suspect at once* — the reading is a spike (|y − h| > ``spike`` · c and
    beyond the 5-95 % range of the readings so far by more than that range, or it is the first
    reading off a flat record), or it lies more than ``k_noise``
    noise-σ from both classes' typical readings (the medians of the readings
@@ -31,7 +30,9 @@ maps of the readings change nothing):
    side of h, within ``agree`` · c) are both used; a re-probe that is not
    suspect itself outvotes a suspect it disagrees with; otherwise a third
    reading decides (the median of the plain readings, or of all when none is).
-2. *Left alone later* — a single reading whose leave-one-out prediction from
+2. *Left out later* — a reading in the map that lies beyond the class values of the map's
+   readings by more than ``beyond`` noise-σ (a spike let in before the record could tell it)
+   is left out, and taken back if the class values come to include it. A single reading whose leave-one-out prediction from
    the others (exact GP formulas) confidently contradicts it (``loo_confident``,
    ``loo_sigma``) is left out of the map, and taken back if later readings stop
    contradicting it. A re-probed (confirmed) point is never left out.
@@ -55,17 +56,18 @@ __all__ = ["OUTLIER_MODES", "Screen", "class_values", "half_contrast", "loo_pred
 OUTLIER_MODES = ("reprobe", "off")
 
 
-def half_contrast(y: np.ndarray, h: float) -> float:
+def half_contrast(y: np.ndarray, h: float, min_side: int = 3) -> float:
     """Median distance of the readings from the level — about |λ − γ|/2 for clean two-class
     data — or half the distance between the medians of the readings above and below h if
-    larger (early on, when in-between readings at an edge can be half of them). Medians
-    only: a wrong reading in the record does not move it."""
+    larger (early on, when in-between readings at an edge can be half of them) and both
+    sides have ``min_side`` readings. Medians only: a wrong reading in the record does not
+    move it (not even a lone spike on one side of h)."""
     y = np.asarray(y, dtype=float)
     if not len(y):
         return 0.0
     c = float(np.median(np.abs(y - h)))
     soft = y >= h
-    if soft.any() and (~soft).any():
+    if soft.sum() >= min_side and (~soft).sum() >= min_side:
         c = max(c, 0.5 * float(np.median(y[soft]) - np.median(y[~soft])))
     return c
 
@@ -127,6 +129,7 @@ class Screen:
     min_class: int = 5
     settled: float = 0.5
     settle_sigma: float = 0.7
+    beyond: float = 6.0
 
     def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float, last: float | None = None,
                 told: np.ndarray | None = None) -> str | None:
@@ -161,7 +164,7 @@ class Screen:
             return None if y == h else "off the record"
         lo, hi = np.quantile(Y, [0.05, 0.95])
         span = max(float(hi - lo), c)
-        far = self.spike * c * (1 if len(Y) >= self.min_class else 2)  # stricter on a short record
+        far = self.spike * c
         if len(Y) >= self.min_readings and abs(y - h) > far and not lo - span <= y <= hi + span:
             return "spike"  # far from the level and beyond the record by its span (a one-class record's c is noise)
         if len(Y) < self.min_readings:
@@ -221,6 +224,22 @@ class Screen:
         if not use.any():
             use = ok & (v == v[ok][np.argmin(np.abs(v[ok] - m))])
         return use.tolist()
+
+    def beyond_classes(self, y: np.ndarray, Y: np.ndarray, h: float) -> np.ndarray:
+        """Which of the readings ``y`` lie beyond the class values of the map's readings ``Y``
+        by more than ``beyond`` noise-σ (σ as in the suspect rule), or, while a class has fewer
+        than ``min_class`` readings, more than ``spike`` half-contrasts from h: values no
+        two-class tissue gives (a spike let in before the record could tell)."""
+        y = np.asarray(y, dtype=float)
+        c = half_contrast(Y, h)
+        if len(Y) < self.min_class or c <= 0:
+            return np.zeros(len(y), dtype=bool)
+        cls = class_values(Y, h, self.min_class)
+        if cls is None:
+            return np.abs(y - h) > self.spike * c
+        lam, gam, sn = cls
+        tol = self.beyond * max(sn, self.noise_floor * c)
+        return (y > max(lam, gam) + tol) | (y < min(lam, gam) - tol)
 
     def loo_outliers(self, gp: GridGP, h: float, confirmed: np.ndarray) -> np.ndarray:
         """Indices (into gp's probes) of unconfirmed readings their neighbours confidently contradict."""

@@ -35,7 +35,8 @@ class ScreeningMixin:
 
         Status of each reading: "map" (used), "suspect" (waiting for its
         re-probe), "rejected" (outvoted by its re-probes), "alone" (left out:
-        its neighbours contradict it; may be taken back).
+        its neighbours contradict it; may be taken back), "beyond" (left out: beyond
+        the class values of the map's readings; may be taken back).
         """
         sc = self.screen
         h = self._level()
@@ -56,7 +57,10 @@ class ScreeningMixin:
                 group = group + [i]
             else:
                 add = [j for j, u in zip(group + [i], use) if u]
-                confirmed = True  # agreeing readings, or a plain re-probe that outvoted a suspect
+                flags = dict(zip(group + [i], [self._plain[j] for j in group] + [plain]))
+                # agreeing readings, or a plain one that outvoted the suspect; a lone median of
+                # suspect readings is not confirmed (the later checks still apply to it)
+                confirmed = len(add) >= 2 or any(flags[j] for j in add)
                 verdict = f"reprobe: {len(add)} of {len(use)} readings used"
                 new_status = "map" if i in add else "rejected"
                 for j, u in zip(group, use):
@@ -89,6 +93,24 @@ class ScreeningMixin:
             self._recheck()
         return verdict
 
+    def _recheck_beyond(self) -> None:
+        """Leave out unconfirmed readings beyond the class values of the map; take back the others."""
+        sc = self.screen
+        cand = [j for j, st in enumerate(self._status)
+                if (st == "map" and not self._confirmed[j]) or st == "beyond"]
+        if not cand:
+            return
+        h = self._level()
+        self._sync_prior(h)
+        out = sc.beyond_classes(np.asarray([self._obs_v[j] for j in cand]), self.gp.y, h)
+        changed = False
+        for j, o in zip(cand, out):
+            st = "beyond" if o else "map"
+            changed |= st != self._status[j]
+            self._status[j] = st
+        if changed:
+            self._rebuild_map()
+
     def _flush_suspect(self) -> None:
         """Use a suspect reading whose re-probe will not come (the end of a recorded session)."""
         if self._suspect:
@@ -101,6 +123,7 @@ class ScreeningMixin:
     def _recheck(self) -> None:
         """Leave out single readings their neighbours contradict; take back those no longer contradicted."""
         sc = self.screen
+        self._recheck_beyond()
         alone = [j for j, st in enumerate(self._status) if st == "alone"]
         h = self._level()
         self._sync_prior(h)
