@@ -1,6 +1,6 @@
 """The README's summary table: the best preset of each solver family beside RASEC and the paper.
 
-Run:  python benchmarks/summary_table.py [--results FILE] [--write-readme]
+Run:  python benchmarks/summary_table.py [--results FILE] [--write-readme] [--write-docs]
 
 Reads a ``rasec-opt bench`` results.json (default: the committed
 ``benchmarks/results/bench/results.json``), picks in each family the preset
@@ -8,7 +8,10 @@ with the highest mean F1 on paper_two_rings (the paper's Table III problem) and
 prints one Markdown row per family. ``--write-readme`` replaces the table
 between the ``summary-table`` markers in README.md. A new family (or preset)
 is one line in ``FAMILIES``; a preset not listed there is shown in its own row
-so nothing measured goes missing.
+so nothing measured goes missing. ``--write-docs`` copies the paper_two_rings
+rows and the run's footer (trials, episodes, time, machine) of the bench's
+``results.md`` next to the results file into ``docs/results.md``, between the
+``bench-rows`` markers.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results" / "bench" / "results.json"
 README = ROOT / "README.md"
+DOCS = ROOT / "docs" / "results.md"
 PROBLEM = "paper_two_rings"
 ALSO = ("paper_three_rings", "random_rings")
 
@@ -89,20 +93,38 @@ def table(rows: list[dict]) -> str:
 
 
 MARK = re.compile(r"(<!-- summary-table:start[^>]*-->\n)(.*?)(\n<!-- summary-table:end -->)", re.DOTALL)
+DOCS_MARK = re.compile(r"(<!-- bench-rows:start[^>]*-->\n)(.*?)(\n<!-- bench-rows:end -->)", re.DOTALL)
+
+
+def docs_rows(results_md: str, problem: str = PROBLEM) -> str:
+    """The bench's Markdown table cut to one problem's rows, with the run's footer line."""
+    lines = results_md.splitlines()
+    head = lines[:2]
+    rows = [ln for ln in lines if ln.startswith(f"| {problem} |")]
+    footer = [ln for ln in lines if ln.startswith("Mean ± std")]
+    if len(head) < 2 or not head[1].startswith("|---") or not rows or not footer:
+        raise SystemExit(f"results.md: expected the bench's table with {problem} rows and its 'Mean ± std' footer")
+    return "\n".join([*head, *rows, "", footer[-1]])
+
+
+def marked(text: str, mark: re.Pattern, name: str) -> str:
+    """The text currently between a file's markers."""
+    m = mark.search(text)
+    if m is None:
+        raise SystemExit(f"{name}: no <!-- ...:start --> ... <!-- ...:end --> markers")
+    return m.group(2)
 
 
 def readme_table(text: str) -> str:
     """The table currently between the README's markers."""
-    m = MARK.search(text)
-    if m is None:
-        raise SystemExit("README.md: no <!-- summary-table:start --> ... <!-- summary-table:end --> markers")
-    return m.group(2)
+    return marked(text, MARK, "README.md")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--results", type=Path, default=RESULTS)
     ap.add_argument("--write-readme", action="store_true")
+    ap.add_argument("--write-docs", action="store_true")
     args = ap.parse_args()
     out = table(json.loads(args.results.read_text()))
     if args.write_readme:
@@ -110,7 +132,13 @@ def main() -> None:
         readme_table(text)
         README.write_text(MARK.sub(lambda m: m.group(1) + out + m.group(3), text))
         print(f"wrote the table into {README}")
-    else:
+    if args.write_docs:
+        rows = docs_rows((args.results.parent / "results.md").read_text())
+        text = DOCS.read_text()
+        marked(text, DOCS_MARK, "docs/results.md")
+        DOCS.write_text(DOCS_MARK.sub(lambda m: m.group(1) + rows + m.group(3), text))
+        print(f"wrote the {PROBLEM} rows into {DOCS}")
+    if not (args.write_readme or args.write_docs):
         print(out)
 
 

@@ -77,3 +77,15 @@ def test_summary_table_is_the_committed_benchmark():
     assert mod.readme_table(README) == mod.table(rows), (
         "README's summary table differs from benchmarks/results/bench/results.json: "
         "run python benchmarks/summary_table.py --write-readme")
+
+
+def test_docs_bench_rows_are_the_committed_benchmark():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("summary_table", ROOT / "benchmarks" / "summary_table.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    committed = mod.docs_rows((mod.RESULTS.parent / "results.md").read_text())
+    assert mod.marked(mod.DOCS.read_text(), mod.DOCS_MARK, "docs/results.md") == committed, (
+        "docs/results.md's bench rows differ from benchmarks/results/bench/results.md: "
+        "run python benchmarks/summary_table.py --write-docs")
