@@ -179,3 +179,31 @@ def test_any_reading_sequence_keeps_the_screen_consistent(values, level, follow)
         assert pl.gp.n == len(used)
         np.testing.assert_array_equal(pl.gp.y, [pl._obs_v[i] for i in used])
     assert pl.probes[:, 2].tolist() == [float(v) for v in values]
+
+
+def _two_class_planner():
+    pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
+    rng = np.random.default_rng(3)
+    return pl, rng
+
+
+def test_a_spike_let_in_before_the_record_could_tell_is_left_out_later():
+    pl, rng = _two_class_planner()
+    pl.tell((0, 0), 4.0)                                # the first reading: nothing to judge it by
+    for k in range(12):                                 # then a ring of plain readings of both classes
+        a = np.radians(30 * k)
+        pl.tell((20 * np.cos(a), 20 * np.sin(a)), (1.0 if k % 2 else 0.0) + 0.05 * rng.standard_normal())
+    assert 0 in pl.left_out.tolist() and 4.0 not in pl.gp.y.tolist()
+    assert pl.probes[0, 2] == 4.0                       # recorded all the same
+
+
+def test_a_median_of_three_suspect_readings_is_not_confirmed():
+    pl, rng = _two_class_planner()
+    for k in range(12):
+        a = np.radians(30 * k)
+        pl.tell((20 * np.cos(a), 20 * np.sin(a)), (1.0 if k % 2 else 0.0) + 0.05 * rng.standard_normal())
+    for v in (-4.2, -6.0, 5.4):                         # three spikes in a row at one point
+        q = pl.ask()
+        pl.tell((0, 0) if v == -4.2 else q.point_mm, v)
+    assert not pl.ask().diagnostics.get("reprobe")
+    assert set(pl.left_out.tolist()) == {12, 13, 14} and pl.gp.n == 12
