@@ -48,6 +48,7 @@ class _Rows:
     a_y: np.ndarray
     a_1: np.ndarray
     jitter: np.ndarray
+    extra: np.ndarray
 
 
 class GridGP:
@@ -110,6 +111,7 @@ class GridGP:
             a_y=np.zeros(cap),
             a_1=np.zeros(cap),
             jitter=np.zeros(cap),
+            extra=np.zeros(cap),
         )
 
     def _grow(self) -> None:
@@ -118,6 +120,7 @@ class GridGP:
         r = self._r
         r.X[:n], r.y[:n], r.L[:n, :n], r.V[:n] = old.X[:n], old.y[:n], old.L[:n, :n], old.V[:n]
         r.a_y[:n], r.a_1[:n], r.jitter[:n] = old.a_y[:n], old.a_1[:n], old.jitter[:n]
+        r.extra[:n] = old.extra[:n]
 
     def _reset_grid_state(self) -> None:
         N = self.grid.shape[0]
@@ -141,6 +144,11 @@ class GridGP:
     def L(self) -> np.ndarray:
         """Lower Cholesky factor of K(X, X) + σ_n² I (+ per-row jitter)."""
         return self._r.L[: self.n, : self.n]
+
+    @property
+    def extra_noise_var(self) -> np.ndarray:
+        """Extra noise variance of each probe (n,), on top of σ_n² (0 unless given to :meth:`add`)."""
+        return self._r.extra[: self.n]
 
     @property
     def jitter(self) -> np.ndarray:
@@ -190,17 +198,23 @@ class GridGP:
             "use a positive noise_std or a different kernel"
         )
 
-    def add(self, x_mm, y: float) -> None:
-        """Condition on one probe ``y`` at ``x_mm`` (2,). O(n·N)."""
+    def add(self, x_mm, y: float, extra_noise_var: float = 0.0) -> None:
+        """Condition on one probe ``y`` at ``x_mm`` (2,). O(n·N).
+
+        ``extra_noise_var`` (softness units², ≥ 0) is added to this probe's noise variance
+        σ_n²: a reading the caller trusts less (a robust likelihood's down-weighting)."""
         x = np.asarray(x_mm, dtype=float).reshape(2)
         y = float(y)
+        e = float(extra_noise_var)
+        if not e >= 0:
+            raise ValueError(f"extra_noise_var: expected >= 0, got {extra_noise_var}")
         if self._train_R and self.n:
             R = float(np.sqrt(sqdist(self.X, x[None, :]).max()))
             if R > self.kernel.R_mm + 1e-12:
-                self._refit_with(np.vstack([self.X, x]), np.append(self.y, y))
+                self._refit_with(np.vstack([self.X, x]), np.append(self.y, y), np.append(self.extra_noise_var, e))
                 return
         n = self.n
-        l, lnn, jit = self._new_row(x, n)
+        l, lnn, jit = self._new_row(x, n, e)
         if n + 1 > self._r.X.shape[0]:
             self._grow()
         r = self._r
@@ -209,7 +223,7 @@ class GridGP:
         ay = (y - l @ r.a_y[:n]) / lnn
         a1 = (1.0 - l @ r.a_1[:n]) / lnn
         r.X[n], r.y[n], r.L[n, :n], r.L[n, n] = x, y, l, lnn
-        r.V[n], r.a_y[n], r.a_1[n], r.jitter[n] = v, ay, a1, jit
+        r.V[n], r.a_y[n], r.a_1[n], r.jitter[n], r.extra[n] = v, ay, a1, jit, e
         self._w_y += v * ay
         self._w_1 += v * a1
         self._var -= v * v
@@ -228,23 +242,31 @@ class GridGP:
             return l @ V
         return (l.astype(V.dtype) @ V).astype(np.float64)
 
-    def _refit_with(self, X: np.ndarray, y: np.ndarray) -> None:
+    def _refit_with(self, X: np.ndarray, y: np.ndarray, extra: np.ndarray | None = None) -> None:
         """Rebuild from scratch (TP with training-set R: R has grown)."""
         if self._train_R and len(X) > 1:
             R = float(np.sqrt(sqdist(X, X).max()))
             self.kernel = self._base_kernel.with_R(max(R, 1e-9))
         self.n = 0
         self._reset_grid_state()
-        for x, v in zip(X, y):
-            self.add(x, v)
+        if extra is None:
+            for x, v in zip(X, y):
+                self.add(x, v)
+        else:
+            for x, v, e in zip(X, y, extra):
+                self.add(x, v, e)
 
-    def reset_data(self, X: np.ndarray, y: np.ndarray) -> None:
-        """Condition on exactly these probes (m x 2, mm) and values (m,), from scratch."""
-        self._refit_with(np.asarray(X, dtype=float).reshape(-1, 2).copy(), np.asarray(y, dtype=float).copy())
+    def reset_data(self, X: np.ndarray, y: np.ndarray, extra_noise_var: np.ndarray | None = None) -> None:
+        """Condition on exactly these probes (m x 2, mm) and values (m,), from scratch
+        (``extra_noise_var`` (m,): each probe's extra noise variance, as in :meth:`add`)."""
+        X = np.asarray(X, dtype=float).reshape(-1, 2).copy()
+        y = np.asarray(y, dtype=float).copy()
+        e = None if extra_noise_var is None else np.asarray(extra_noise_var, dtype=float).reshape(len(y)).copy()
+        self._refit_with(X, y, e)
 
     def refit(self) -> None:
         """Recompute everything from the stored probes (a dense check of the updates)."""
-        self._refit_with(self.X.copy(), self.y.copy())
+        self._refit_with(self.X.copy(), self.y.copy(), self.extra_noise_var.copy())
 
     # ------------------------------------------------------------ predictions
     def predict(self, P_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -314,6 +336,6 @@ class GridGP:
         new = object.__new__(GridGP)
         new.__dict__.update(self.__dict__)
         r = self._r
-        new._r = _Rows(*(a.copy() for a in (r.X, r.y, r.L, r.V, r.a_y, r.a_1, r.jitter)))
+        new._r = _Rows(*(a.copy() for a in (r.X, r.y, r.L, r.V, r.a_y, r.a_1, r.jitter, r.extra)))
         new._var, new._w_y, new._w_1 = self._var.copy(), self._w_y.copy(), self._w_1.copy()
         return new

@@ -130,6 +130,7 @@ class Screen:
     settled: float = 0.5
     settle_sigma: float = 0.7
     beyond: float = 6.0
+    downweight: float = 0.0
 
     def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float, last: float | None = None,
                 told: np.ndarray | None = None) -> str | None:
@@ -224,6 +225,21 @@ class Screen:
         if not use.any():
             use = ok & (v == v[ok][np.argmin(np.abs(v[ok] - m))])
         return use.tolist()
+
+    def extra_noise_var(self, y: float, Y: np.ndarray, h: float) -> float:
+        """Extra GP noise variance for a reading used although it lies between the class values
+        by more than ``k_noise`` noise-σ (an edge, or a wrong value the screen let through):
+        ``downweight`` × its distance to the nearer class value, squared (0: no down-weighting)."""
+        if not self.downweight:
+            return 0.0
+        cls = class_values(Y, h, self.min_class)
+        if cls is None:
+            return 0.0
+        lam, gam, sn = cls
+        d = min(abs(y - lam), abs(y - gam))
+        if not min(lam, gam) < y < max(lam, gam) or d <= self.k_noise * max(sn, self.noise_floor * half_contrast(Y, h)):
+            return 0.0
+        return self.downweight * d * d
 
     def beyond_classes(self, y: np.ndarray, Y: np.ndarray, h: float) -> np.ndarray:
         """Which of the readings ``y`` lie beyond the class values of the map's readings ``Y``

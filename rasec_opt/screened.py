@@ -28,7 +28,24 @@ class ScreeningMixin:
     def _rebuild_map(self) -> None:
         use = np.asarray([st == "map" for st in self._status], dtype=bool)
         X = np.asarray(self._obs_x, dtype=float).reshape(-1, 2)[use]
-        self.gp.reset_data(X, np.asarray(self._obs_v, dtype=float)[use])
+        extra = self._extra_var
+        e = [extra.get(j, 0.0) for j in np.flatnonzero(use)]
+        self.gp.reset_data(X, np.asarray(self._obs_v, dtype=float)[use], e if any(e) else None)
+
+    @property
+    def _extra_var(self) -> dict[int, float]:
+        """Extra noise variance of the readings the map down-weights (index -> variance)."""
+        return self.__dict__.setdefault("_screen_extra_var", {})
+
+    def _map_add(self, j: int, x: np.ndarray, v: float) -> None:
+        """Put reading j into the map, down-weighted if it lies between the class values."""
+        h = self._level()
+        e = self.screen.extra_noise_var(v, self.gp.y, h)
+        if e:
+            self._extra_var[j] = e
+        else:
+            self._extra_var.pop(j, None)
+        self.gp.add(x, v, e)
 
     def _screen_tell(self, x: np.ndarray, v: float) -> str:
         """Screen one reading (softness orientation) into the map; returns the verdict ('' if plain).
@@ -80,7 +97,7 @@ class ScreeningMixin:
                 group = []
         for j in add:
             xj, vj = (x, v) if j == i else (self._obs_x[j], self._obs_v[j])
-            self.gp.add(xj, vj)
+            self._map_add(j, xj, vj)
         self._obs_x.append(x.copy())
         self._obs_v.append(float(v))
         self._status.append(new_status)
@@ -116,7 +133,7 @@ class ScreeningMixin:
         if self._suspect:
             for j in self._suspect:
                 self._status[j] = "map"
-                self.gp.add(self._obs_x[j], self._obs_v[j])
+                self._map_add(j, self._obs_x[j], self._obs_v[j])
             self._suspect = []
             self._recheck()
 

@@ -100,3 +100,33 @@ def test_float32_storage_is_close_to_float64():
     np.testing.assert_allclose(b.mean, a.mean, atol=1e-4)
     with pytest.raises(ValueError, match="storage"):
         GridGP(SEOU(), GRID, storage="half")
+
+
+@pytest.mark.parametrize("kernel", [SEOU(), TP()], ids=repr)
+def test_per_probe_extra_noise_equals_dense_and_survives_refit(kernel):
+    rng = np.random.default_rng(5)
+    X = rng.uniform(-10, 10, size=(12, 2))
+    y = rng.normal(size=12)
+    e = np.where(rng.random(12) < 0.4, rng.uniform(0.1, 2.0, 12), 0.0)
+    gp = GridGP(kernel, GRID, noise_std=0.05, prior_mean=0.3, capacity=4)
+    for x, v, ei in zip(X, y, e):
+        gp.add(x, v, ei)
+    K = gp.kernel(X) + np.diag(0.05**2 + e)
+    Ks = gp.kernel(X, GRID)
+    mu = 0.3 + Ks.T @ np.linalg.solve(K, y - 0.3)
+    np.testing.assert_allclose(gp.mean, mu, atol=1e-8)
+    np.testing.assert_array_equal(gp.extra_noise_var, e)
+    mean = gp.mean.copy()
+    gp.refit()
+    np.testing.assert_allclose(gp.mean, mean, atol=1e-10)
+    with pytest.raises(ValueError, match="extra_noise_var"):
+        gp.add((0.0, 0.0), 1.0, -1.0)
+
+
+def test_zero_extra_noise_is_bit_identical():
+    rng = np.random.default_rng(6)
+    a, b = (GridGP(SEOU(), GRID, noise_std=1e-3, prior_mean=0.5) for _ in range(2))
+    for x, v in zip(rng.uniform(-10, 10, size=(15, 2)), rng.normal(size=15)):
+        a.add(x, v)
+        b.add(x, v, 0.0)
+    assert a.mean.tobytes() == b.mean.tobytes() and a.var.tobytes() == b.var.tobytes()
