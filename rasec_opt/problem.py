@@ -196,6 +196,8 @@ def _random_layout(rnd: dict, where: str) -> RandomLayout:
     for key in ("max_angle_deg", "gap_mm", "margin_mm"):
         if key in rnd:
             given[key] = float(_num(rnd, key, where, nonneg=True))
+    if given.get("max_angle_deg", 0.0) > 90.0:  # a band turned by 90° + a is the band turned by a - 90°
+        raise ProblemError(f"{where}.max_angle_deg: expected a number in [0, 90], got {rnd['max_angle_deg']!r}")
     return RandomLayout(**given, seed=int(_num(rnd, "seed", where, default=0, integer=True)))
 
 

@@ -124,6 +124,13 @@ BAD = [
 ]
 
 
+def test_random_layout_angle_beyond_a_quarter_turn_is_refused():
+    data = {**BASE, "phantom": {"random": {"max_angle_deg": 120}}}
+    with pytest.raises(ProblemError, match=r"phantom\.random\.max_angle_deg: expected a number in \[0, 90\]"):
+        problem_from_dict(data, source=SRC)
+    assert problem_from_dict({**BASE, "phantom": {"random": {"max_angle_deg": 90}}}, source=SRC)
+
+
 @pytest.mark.parametrize("table, key, value, message", BAD, ids=[f"{t}.{k}" for t, k, _, _ in BAD])
 def test_bad_keys_are_one_line_errors_naming_file_and_key(table, key, value, message):
     data = {**BASE, table: {**BASE.get(table, {}), key: value}}
