@@ -4,7 +4,8 @@ A bad contact (a slip, a lost contact, a stuck or spiking sensor) gives a
 reading that is simply wrong. The planner screens every reading, in softness
 orientation (soft is high) against the level h and the half-contrast
 c = median |y − h| of the readings in the map, or half the distance between
-the medians of the readings above and below h if larger (robust to a good
+the medians of the readings above and below h if larger and each side has 3
+readings (robust to a good
 share of them being wrong; it scales with the readings, so positive affine
 maps of the readings change nothing):
 
@@ -30,12 +31,21 @@ maps of the readings change nothing):
    side of h, within ``agree`` · c) are both used; a re-probe that is not
    suspect itself outvotes a suspect it disagrees with; otherwise a third
    reading decides (the median of the plain readings, or of all when none is).
-2. *Left out later* — a reading in the map that lies beyond the class values of the map's
-   readings by more than ``beyond`` noise-σ (a spike let in before the record could tell it)
-   is left out, and taken back if the class values come to include it. A single reading whose leave-one-out prediction from
-   the others (exact GP formulas) confidently contradicts it (``loo_confident``,
-   ``loo_sigma``) is left out of the map, and taken back if later readings stop
-   contradicting it. A re-probed (confirmed) point is never left out.
+   Agreeing readings, or a plain one that outvoted a suspect, are *confirmed*;
+   a lone median of suspect readings is not.
+2. *Left out later* — an unconfirmed reading in the map that lies beyond the
+   class values of the map's readings by more than ``beyond`` noise-σ (or,
+   while a class has fewer than ``min_class`` readings, more than ``spike`` ·
+   c from h) is left out: a spike let in before the record could tell it. It
+   is taken back if the class values come to include it. A single reading
+   whose leave-one-out prediction from the others (exact GP formulas)
+   confidently contradicts it (``loo_confident``, ``loo_sigma``) is left out
+   too, and taken back if later readings stop contradicting it. A confirmed
+   reading is never left out.
+3. *Down-weighting* (``downweight`` > 0; off by default) — a reading used
+   although it lies between the class values by more than ``k_noise`` noise-σ
+   gets ``downweight`` × (its distance to the nearer class value)² of extra GP
+   noise variance instead of the model's σ_n² alone.
 
 Nothing is lost: every reading is recorded and saved; only the map ignores
 the left-out ones. Only the readings and the GP are read, never a phantom.
