@@ -34,9 +34,8 @@ maps of the readings change nothing):
    Agreeing readings, or a plain one that outvoted a suspect, are *confirmed*;
    a lone median of suspect readings is not.
 2. *Left out later* — an unconfirmed reading in the map that lies beyond the
-   class values of the map's readings by more than ``beyond`` noise-σ (or,
-   while a class has fewer than ``min_class`` readings, more than ``spike`` ·
-   c from h) is left out: a spike let in before the record could tell it. It
+   class values of the map's readings by more than ``beyond`` noise-σ (once
+   each class has ``min_class`` readings) is left out: a spike let in before the record could tell it. It
    is taken back if the class values come to include it. A single reading
    whose leave-one-out prediction from the others (exact GP formulas)
    confidently contradicts it (``loo_confident``, ``loo_sigma``) is left out
@@ -253,16 +252,16 @@ class Screen:
 
     def beyond_classes(self, y: np.ndarray, Y: np.ndarray, h: float) -> np.ndarray:
         """Which of the readings ``y`` lie beyond the class values of the map's readings ``Y``
-        by more than ``beyond`` noise-σ (σ as in the suspect rule), or, while a class has fewer
-        than ``min_class`` readings, more than ``spike`` half-contrasts from h: values no
-        two-class tissue gives (a spike let in before the record could tell)."""
+        by more than ``beyond`` noise-σ (σ as in the suspect rule): values no two-class tissue
+        gives (a spike let in before the record could tell). None before each class has
+        ``min_class`` readings."""
         y = np.asarray(y, dtype=float)
         c = half_contrast(Y, h)
         if len(Y) < self.min_class or c <= 0:
             return np.zeros(len(y), dtype=bool)
         cls = class_values(Y, h, self.min_class)
-        if cls is None:
-            return np.abs(y - h) > self.spike * c
+        if cls is None:  # no class values yet: a record of in-between readings (an edge) has a tiny c
+            return np.zeros(len(y), dtype=bool)
         lam, gam, sn = cls
         tol = self.beyond * max(sn, self.noise_floor * c)
         return (y > max(lam, gam) + tol) | (y < min(lam, gam) - tol)
