@@ -134,7 +134,8 @@ def _episode(args):
     from rasec_opt.problem import load_problem
     from rasec_opt.screen import Screen
 
-    name, layout, seed, solver, rate, kind, robust, noise, pairing = args
+    name, layout, seed, solver, rate, kind, robust, noise, pairing = args[:9]
+    loo = len(args) > 9 and args[9]
     p = load_problem("random_rings" if name == GRID_FAMILY else name)
     if name == GRID_FAMILY:
         p = _grid_layout(p, layout)
@@ -202,8 +203,15 @@ def _episode(args):
     flags = np.asarray(flags, dtype=bool)
     used = np.ones(len(flags), dtype=bool)
     used[planner.left_out] = False
+    if loo:  # how far each reading in the map is from its leave-one-out prediction, in its std
+        from rasec_opt.screen import loo_prediction
+
+        mu, sd = loo_prediction(planner.gp)
+        z = np.abs(planner.gp.y - mu) / np.maximum(sd, 1e-300)
+        w = flags[used]
+        loo = {"z_wrong": z[w].tolist(), "z_good": z[~w].tolist()}
     # wrong readings (bad and more than 0.3 C off the truth) the map uses, other readings it leaves out
-    diag = {"bad_used": int(np.sum(flags & used)), "good_out": int(np.sum(~flags & ~used)), "tail": tail,
+    diag = {**(loo or {}), "bad_used": int(np.sum(flags & used)), "good_out": int(np.sum(~flags & ~used)), "tail": tail,
             "wrong_at": np.flatnonzero(flags & used).tolist()}
     return args, float(f1), reprobes, nbad, diag
 
@@ -230,6 +238,9 @@ def main() -> None:
                          "noise as the clean run's k-th (common random numbers: smaller SE, same expectation)")
     ap.add_argument("--log", default=None, metavar="PATH",
                     help="append each finished episode as a JSON line (the table can be rebuilt from it)")
+    ap.add_argument("--loo", action="store_true",
+                    help="also print, per cell, the leave-one-out residuals |y - mu_-i| / sd_-i at the end of the "
+                         "episodes of the wrong readings the map uses and of the others")
     ap.add_argument("--table", default=None, metavar="PATH", help="only print the table of a --log file")
     a = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
@@ -242,7 +253,7 @@ def main() -> None:
             for robust in a.robust:
                 for rate in a.rates:
                     for kind in (a.kinds if rate > 0 else [a.kinds[0]]):
-                        jobs.append((name, layout, seed, solver, rate, kind, robust, a.noise, a.pairing))
+                        jobs.append((name, layout, seed, solver, rate, kind, robust, a.noise, a.pairing) + ((True,) if a.loo else ()))
     t0 = time.perf_counter()
     if a.table:
         with open(a.table) as fh:
@@ -256,8 +267,8 @@ def main() -> None:
                 if a.log:
                     with open(a.log, "a") as fh:
                         fh.write(json.dumps({"job": list(k), "f1": f, "reprobes": n, "bad": nb, **dg}) + "\n")
-    res = {tuple(k): (f, n, nb, dg) for k, f, n, nb, dg in out}
-    done = [j for j in jobs if j in res]
+    res = {tuple(k)[:9]: (f, n, nb, dg) for k, f, n, nb, dg in out}
+    done = [j for j in jobs if j[:9] in res]
     if len(done) < len(jobs):
         print(f"(partial: {len(done)} of {len(jobs)} episodes; cells average the episodes done in both)")
     print(f"\n{len(eps)} episodes per cell: {a.layouts} random layouts (offset {a.offset}) + "
@@ -296,6 +307,14 @@ def main() -> None:
             if len(d) > 1:
                 print(f"clean data, {solver}: {robust} - {a.robust[0]} = {d.mean():+.4f} ± {d.std(ddof=1) / np.sqrt(len(d)):.4f} "
                       f"(worst {d.min():+.3f}, {int(np.sum(d != 0))} of {len(d)} episodes changed)")
+    if a.loo:
+        print("\nleave-one-out residual z = |y - mu_-i| / sd_-i at the end (readings in the map):")
+        for k in sorted({j[3:9] for j in jobs if j[4] > 0}, key=str):
+            zw = np.concatenate([res[j[:9]][3].get("z_wrong", []) for j in jobs if j[3:9] == k and j[:9] in res] or [[]])
+            zg = np.concatenate([res[j[:9]][3].get("z_good", []) for j in jobs if j[3:9] == k and j[:9] in res] or [[]])
+            if len(zw) and len(zg):
+                print(f"  {k[0]} {k[3]} {k[1]:.2f} {k[2]}: wrong {len(zw)} median {np.median(zw):.2f}, good {len(zg)} "
+                      f"median {np.median(zg):.2f}; z > 2: {int(np.sum(zw > 2))} wrong, {int(np.sum(zg > 2))} good")
     print(f"\n{time.perf_counter() - t0:.0f} s with {a.jobs} workers")
 
 

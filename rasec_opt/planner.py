@@ -441,4 +441,6 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         i = self._grid_index(x)
         if i is not None:
             self._probed[i] = True
+        if self.screen is not None:
+            self._sync_probed()  # a point whose readings the map leaves out may be probed again
         self._pending = None

@@ -25,6 +25,18 @@ class ScreeningMixin:
         """Indices of the told readings the map does not use now (see the ``outliers`` option)."""
         return np.flatnonzero([st != "map" for st in self._status])
 
+    def _sync_probed(self) -> None:
+        """The solvers' ``probed`` mask: grid points with a reading in the map, or waiting for
+        a re-probe. A point whose readings are all left out counts as unprobed again, so that a
+        solver that covers the patch by the map's points (``gp.X``) and skips probed points
+        sees one picture of it."""
+        self._probed[:] = False
+        for j, st in enumerate(self._status):
+            if st in ("map", "suspect"):
+                i = self._grid_index(self._obs_x[j])
+                if i is not None:
+                    self._probed[i] = True
+
     def _rebuild_map(self) -> None:
         use = np.asarray([st == "map" for st in self._status], dtype=bool)
         X = np.asarray(self._obs_x, dtype=float).reshape(-1, 2)[use]

@@ -166,7 +166,8 @@ def test_a_suspect_the_map_settles_is_used_at_once():
        level=st.sampled_from([0.5, "adaptive"]), follow=st.booleans())
 def test_any_reading_sequence_keeps_the_screen_consistent(values, level, follow):
     """Zeros, repeats, spikes and in-between values in any order: the map holds exactly the
-    readings marked "map", a suspect is followed by a stay proposal, nothing recorded is lost."""
+    readings marked "map", the solvers' probed mask exactly their points (and the suspects'),
+    a suspect is followed by a stay proposal, nothing recorded is lost."""
     pl = Planner({"workspace": {"size_mm": [20, 20]}, "model": {"level": level, "outliers": "reprobe"},
                   "robot": {"start_mm": [0, 0]}}, "grid_exact", seed=1)
     for v in values:
@@ -178,6 +179,8 @@ def test_any_reading_sequence_keeps_the_screen_consistent(values, level, follow)
         used = [i for i, s in enumerate(pl._status) if s == "map"]
         assert pl.gp.n == len(used)
         np.testing.assert_array_equal(pl.gp.y, [pl._obs_v[i] for i in used])
+        held = {pl._grid_index(pl._obs_x[i]) for i, s in enumerate(pl._status) if s in ("map", "suspect")}
+        assert set(np.flatnonzero(pl.state().probed).tolist()) == held - {None}  # the solvers' one picture
     assert pl.probes[:, 2].tolist() == [float(v) for v in values]
 
 
@@ -195,6 +198,7 @@ def test_a_spike_let_in_before_the_record_could_tell_is_left_out_later():
         pl.tell((20 * np.cos(a), 20 * np.sin(a)), (1.0 if k % 2 else 0.0) + 0.05 * rng.standard_normal())
     assert 0 in pl.left_out.tolist() and 4.0 not in pl.gp.y.tolist()
     assert pl.probes[0, 2] == 4.0                       # recorded all the same
+    assert not pl.state().probed[pl.problem.workspace.nearest_index(np.zeros(2))]  # may be probed again
 
 
 def test_a_median_of_three_suspect_readings_is_not_confirmed():
