@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from .boxes import in_box, pull_back, rotate
+from .route_posterior import band_posterior, posterior_angle
 
 __all__ = ["box_of", "complete_box", "complete_fits", "prior_angle"]
 
@@ -124,6 +125,26 @@ def prior_angle(S: np.ndarray, C: np.ndarray, max_angle_deg: float = 20.0, step_
     return float(th[best[np.argmin(np.abs(a[best]))]])
 
 
+ANGLE_RULE = "posterior"
+MARGINAL = False
+MARGINAL_LEVEL = 0.5
+MARGINAL_STEP = (1.0, 0.5)
+
+
+def _angle(S, C, grid, min_band_mm, max_band_mm, max_angle_deg) -> float:
+    """The posterior mean angle when no constraint falls in the soft probes' box there, else :func:`prior_angle`."""
+    if ANGLE_RULE == "posterior":
+        t = posterior_angle(S, C, grid.min(0), grid.max(0), min_band_mm, max_band_mm, max_angle_deg)
+        if np.isfinite(t):
+            if not len(C):
+                return t
+            u0, u1, v0, v1 = box_of(S, t, 0.0)
+            cu, cv = (a[0] for a in rotate(C, np.array([t])))
+            if not ((cu > u0) & (cu < u1) & (cv > v0) & (cv < v1)).any():
+                return t
+    return prior_angle(S, C, max_angle_deg)
+
+
 def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
                   min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), prior_angle_deg: float | None = None
                   ) -> tuple[np.ndarray, list]:
@@ -152,7 +173,7 @@ def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, 
             out.append(f)
             continue
         if prior_angle_deg is not None:
-            t2 = prior_angle(X[mine], X[~mine], prior_angle_deg)
+            t2 = _angle(X[mine], X[~mine], grid, min_band_mm, max_band_mm, prior_angle_deg)
             if np.isfinite(t2):
                 t, box = t2, box_of(X[mine], t2)
         nb = complete_box(t, box, X[mine], X[~mine], grid, min_band_mm, max_band_mm)
@@ -161,4 +182,15 @@ def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, 
     for f in out:
         if f is not None:
             new |= in_box(grid, f[0], f[1])
+    if MARGINAL:
+        new = region & ~old
+        for f in out:
+            if f is None:
+                continue
+            t, box = f[0], f[1]
+            u, v = (a[0] for a in rotate(X, np.array([t])))
+            mine = soft & (u >= box[0] - e) & (u <= box[1] + e) & (v >= box[2] - e) & (v <= box[3] + e)
+            P = band_posterior(grid, X[mine], X[~mine], grid.min(0), grid.max(0), min_band_mm, max_band_mm,
+                               prior_angle_deg or 20.0, MARGINAL_STEP[0])[0] if mine.any() else None
+            new |= in_box(grid, t, box) if P is None else P >= MARGINAL_LEVEL
     return new, out

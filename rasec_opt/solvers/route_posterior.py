@@ -1,0 +1,224 @@
+"""The posterior of a band's angle given its soft probes and every other probe.
+
+A band of the family is a rectangle of length in [Lmin, Lmax] and width in
+[Wmin, Wmax], rotated by θ within ±``max_angle_deg``, placed uniformly. Given
+the soft probes ``S`` of one cluster (inside the band) and the constraints
+``C`` (every other probe: hard probes, and soft probes of other bands, are
+outside it), the sides (a, b, c, d) of the band in the frame rotated by θ —
+u along it in [a, b], v across it in [c, d] — are uniform on the set those
+probes allow, so the posterior of θ is proportional to that set's volume.
+
+For fixed θ and fixed across-sides (c, d), the constraints in the slab
+c ≤ v ≤ d bound a from below and b from above (one inside [u0, u1], the soft
+probes' extent, makes the slab impossible), and the (a, b) area within
+Lmin ≤ b − a ≤ Lmax is exact (:func:`_pair_area`). (c, d) run over a
+``side_step_mm`` grid. The band's centre line must end inside the grid's
+bounding rectangle (a band may reach past the grid, but the grid is all that
+is seen).
+
+The max-margin angle of the box model uses only the constraints nearest the
+soft probes' hull, and with the margin capped it is flat over a range of
+angles whenever no constraint is close; the posterior mean uses every probe
+and the family's sizes: a slanted row of soft probes whose 0° box would need
+a wide band, or a hard probe a 0° band would have to reach past, moves it.
+
+Units: mm; angles in radians (as in :mod:`.boxes`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .boxes import rotate
+
+__all__ = ["angle_posterior", "posterior_angle"]
+
+
+def _q(t: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """∫_0^t clip(s, 0, w) ds (elementwise; w ≥ 0)."""
+    t = np.maximum(t, 0.0)
+    return np.where(t <= w, 0.5 * t * t, 0.5 * w * w + w * (t - w))
+
+
+def _pair_area(A0, A1, B0, B1, Lmin: float, Lmax: float) -> np.ndarray:
+    """Area of {(a, b): A0 ≤ a ≤ A1, B0 ≤ b ≤ B1, Lmin ≤ b − a ≤ Lmax} (elementwise; 0 if empty)."""
+    A0, A1, B0, B1 = np.broadcast_arrays(A0, A1, B0, B1)
+    ok = (A1 >= A0) & (B1 >= B0)
+    w = np.where(ok, B1 - B0, 0.0)
+
+    def F(L):  # area with b − a ≥ L: ∫_{A0}^{A1} clip(B1 − L − a, 0, w) da
+        k = B1 - L
+        return _q(k - A0, w) - _q(k - A1, w)
+
+    return np.where(ok, np.maximum(F(Lmin) - F(Lmax), 0.0), 0.0)
+
+
+def angle_posterior(S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=(20.0, 6.0),
+                    max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0, step_deg: float = 1.0,
+                    side_step_mm: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """Angles (rad) within ±``max_angle_deg`` and their posterior weights (unnormalised volumes).
+
+    ``S`` (k x 2) the cluster's soft probes, ``C`` (m x 2) every other probe,
+    ``lo_xy``/``hi_xy`` the grid's corners (mm). All weights are 0 when no
+    band of the family holds S and excludes C at any angle.
+    """
+    (Lmin, Wmin), (Lmax, Wmax) = min_band_mm, max_band_mm
+    th = np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg))
+    us, vs = rotate(S, th)
+    u0, u1, v0, v1 = us.min(1), us.max(1), vs.min(1), vs.max(1)
+    n = int(math.floor((Wmax + 1e-9) / side_step_mm)) + 1
+    j = np.arange(n) * side_step_mm
+    c = v0[:, None] - j[None, :]                        # (T, n) lower across-side
+    d = v1[:, None] + j[None, :]                        # (T, n) upper across-side
+    W = d[:, None, :] - c[:, :, None]                   # (T, nc, nd)
+    okw = (W >= Wmin - 1e-9) & (W <= Wmax + 1e-9)
+    T = len(th)
+    lo_a = np.full(W.shape, -np.inf)
+    hi_b = np.full(W.shape, np.inf)
+    if len(C):
+        uc, vc = rotate(C, th)                          # (T, m)
+        cc, dd = c[:, :, None, None], d[:, None, :, None]
+        slab = (vc[:, None, None, :] >= cc) & (vc[:, None, None, :] <= dd)
+        U = uc[:, None, None, :]
+        inner = slab & (U >= u0[:, None, None, None]) & (U <= u1[:, None, None, None])
+        okw &= ~inner.any(-1)
+        lo_a = np.where(slab & (U < u0[:, None, None, None]), U, -np.inf).max(-1)
+        hi_b = np.where(slab & (U > u1[:, None, None, None]), U, np.inf).min(-1)
+    # the centre line's ends inside the grid's rectangle
+    (x0, y0), (x1, y1) = lo_xy, hi_xy
+    m = 0.5 * (c[:, :, None] + d[:, None, :])
+    ct, st = np.cos(th)[:, None, None], np.sin(th)[:, None, None]
+    amin = (x0 + m * st) / ct
+    amax = (x1 + m * st) / ct
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ya, yb = (y0 - m * ct) / st, (y1 - m * ct) / st
+    pos, neg = st > 1e-9, st < -1e-9
+    amin = np.where(pos, np.maximum(amin, ya), np.where(neg, np.maximum(amin, yb), amin))
+    amax = np.where(pos, np.minimum(amax, yb), np.where(neg, np.minimum(amax, ya), amax))
+    lo_a = np.minimum(np.maximum(lo_a, amin), u0[:, None, None])
+    hi_b = np.maximum(np.minimum(hi_b, amax), u1[:, None, None])
+    area = _pair_area(lo_a, u0[:, None, None], u1[:, None, None], hi_b, Lmin, Lmax)
+    vol = np.where(okw, area, 0.0).reshape(T, -1).sum(1)
+    return th, vol
+
+
+def posterior_angle(S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=(20.0, 6.0),
+                    max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0) -> float:
+    """The posterior mean angle (rad) of :func:`angle_posterior`, or NaN when no band fits."""
+    th, w = angle_posterior(S, C, lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg)
+    tot = float(w.sum())
+    if not tot > 0:
+        return float("nan")
+    return float((th * w).sum() / tot)
+
+
+
+
+def _side_cells(vc, uc, u0, u1, start, stop, sign):
+    """The across-side's cells beyond the soft probes, for every angle at once (T x k).
+
+    ``sign`` −1 walks down from ``start`` = v0 (the side c), +1 up from v1 (the
+    side d), as far as ``stop`` or the first constraint over the soft probes'
+    extent [u0, u1] (no slab may reach it). Returns the cell ends (T, k + 1)
+    from ``start`` outwards (zero-width cells pad the rows) and, per cell, the
+    nearest constraint below u0 and above u1 the slab then holds (T, k).
+    """
+    d = sign * (vc - start[:, None])                        # distance beyond the soft probes (T, m)
+    reach = np.abs(stop - start)
+    block = (d > 0) & (uc >= u0[:, None]) & (uc <= u1[:, None])
+    reach = np.minimum(reach, np.where(block, d, np.inf).min(1))
+    keep = (d > 0) & (d < reach[:, None])
+    dk = np.where(keep, d, np.inf)
+    o = np.argsort(dk, axis=1, kind="stable")
+    k = max(int(keep.sum(1).max()), 0)
+    o = o[:, :k]
+    ds = np.take_along_axis(dk, o, 1)
+    us = np.take_along_axis(uc, o, 1)
+    ok = np.isfinite(ds)
+    ds = np.where(ok, ds, reach[:, None])
+    ends = start[:, None] + sign * np.concatenate([np.zeros((len(d), 1)), ds, reach[:, None]], 1)
+    lo = np.maximum.accumulate(np.concatenate([np.full((len(d), 1), -np.inf),
+                                               np.where(ok & (us < u0[:, None]), us, -np.inf)], 1), 1)
+    hi = np.minimum.accumulate(np.concatenate([np.full((len(d), 1), np.inf),
+                                               np.where(ok & (us > u1[:, None]), us, np.inf)], 1), 1)
+    return ends, lo, hi
+
+
+def _cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm):
+    """Every angle's cells of the across-sides (c, d), flattened: the angle index, the soft
+    probes' extent, the (a, b) rectangle's outer ends, the (c, d) cell, and its posterior volume."""
+    (Lmin, Wmin), (Lmax, Wmax) = min_band_mm, max_band_mm
+    us, vs = rotate(S, th)
+    u0, u1, v0, v1 = us.min(1), us.max(1), vs.min(1), vs.max(1)
+    uc, vc = rotate(C, th) if len(C) else (np.zeros((len(th), 0)), np.zeros((len(th), 0)))
+    core = (vc >= v0[:, None]) & (vc <= v1[:, None])
+    fits = (v1 - v0 <= Wmax) & (u1 - u0 <= Lmax) & ~(core & (uc >= u0[:, None]) & (uc <= u1[:, None])).any(1)
+    lo0 = np.where(core & (uc < u0[:, None]), uc, -np.inf).max(1, initial=-np.inf)
+    hi0 = np.where(core & (uc > u1[:, None]), uc, np.inf).min(1, initial=np.inf)
+    ce, clo, chi = _side_cells(vc, uc, u0, u1, v0, v1 - Wmax, -1.0)
+    de, dlo, dhi = _side_cells(vc, uc, u0, u1, v1, v0 + Wmax, +1.0)
+    c_hi, c_lo = ce[:, :-1, None], ce[:, 1:, None]           # (T, i, j): c in [c_lo, c_hi], d in [d_lo, d_hi]
+    d_lo, d_hi = de[:, None, :-1], de[:, None, 1:]
+    A0 = np.maximum(np.maximum(lo0[:, None, None], clo[:, :, None]), dlo[:, None, :])
+    B1 = np.minimum(np.minimum(hi0[:, None, None], chi[:, :, None]), dhi[:, None, :])
+    # the centre line's ends inside the grid's rectangle (at the cell's middle)
+    m = 0.25 * (c_lo + c_hi + d_lo + d_hi)
+    (x0, y0), (x1, y1) = lo_xy, hi_xy
+    ct, st = np.cos(th)[:, None, None], np.sin(th)[:, None, None]
+    amin, amax = (x0 + m * st) / ct, (x1 + m * st) / ct
+    sn = np.where(np.abs(st) > 1e-9, st, 1e-9)
+    ya, yb = (y0 - m * ct) / sn, (y1 - m * ct) / sn
+    tilt = np.abs(st) > 1e-9
+    amin = np.where(tilt, np.maximum(amin, np.minimum(ya, yb)), amin)
+    amax = np.where(tilt, np.minimum(amax, np.maximum(ya, yb)), amax)
+    U0, U1 = u0[:, None, None], u1[:, None, None]
+    A0 = np.minimum(np.maximum(A0, amin), U0)
+    B1 = np.maximum(np.minimum(B1, amax), U1)
+    area = _pair_area(A0, U0, U1, B1, Lmin, Lmax) * _pair_area(c_lo, c_hi, d_lo, d_hi, Wmin, Wmax)
+    area = np.where(fits[:, None, None], area, 0.0)
+    k = area > 0
+    shp = area.shape
+    f = lambda a: np.broadcast_to(a, shp)[k]  # noqa: E731
+    t_idx = f(np.arange(len(th))[:, None, None])
+    return t_idx, f(U0), f(U1), f(A0), f(B1), f(c_lo), f(c_hi), f(d_lo), f(d_hi), area[k]
+
+
+def band_posterior(G: np.ndarray, S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=(20.0, 6.0),
+                   max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0, step_deg: float = 1.0,
+                   min_weight: float = 1e-3) -> tuple[np.ndarray | None, float]:
+    """P(grid point in the band) (N,) and the posterior mean angle (rad); ``(None, nan)`` when no band fits.
+
+    Exact in the four sides for each angle of a ``step_deg`` grid; cells with
+    less than ``min_weight`` of the largest cell's volume are left out of P.
+    """
+    (Lmin, Wmin), (Lmax, Wmax) = min_band_mm, max_band_mm
+    th = np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg))
+    t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w = _cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm)
+    if not len(w):
+        return None, float("nan")
+    mean = float((th[t] * w).sum() / w.sum())
+    k = w >= min_weight * w.max()
+    t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w = (a[k] for a in (t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w))
+    tu = np.unique(t)
+    ug, vg = rotate(G, th[tu])
+    row = np.searchsorted(tu, t)
+    # grid points some cell's box may hold
+    lo_u, hi_u = np.full(len(tu), np.inf), np.full(len(tu), -np.inf)
+    lo_v, hi_v = lo_u.copy(), hi_u.copy()
+    np.minimum.at(lo_u, row, A0)
+    np.maximum.at(hi_u, row, B1)
+    np.minimum.at(lo_v, row, np.maximum(c_lo, d_lo - Wmax))
+    np.maximum.at(hi_v, row, np.minimum(d_hi, c_hi + Wmax))
+    near = ((ug >= lo_u[:, None]) & (ug <= hi_u[:, None]) & (vg >= lo_v[:, None]) & (vg <= hi_v[:, None])).any(0)
+    P = np.zeros(len(G))
+    if not near.any():
+        return P, mean
+    u, v = ug[:, near][row], vg[:, near][row]               # (cells, n)
+    col = lambda a: a[:, None]  # noqa: E731
+    pv = _pair_area(col(c_lo), np.minimum(col(c_hi), v), np.maximum(col(d_lo), v), col(d_hi), Wmin, Wmax)
+    ab = _pair_area(col(A0), np.minimum(u, col(u0)), col(u1), col(B1), Lmin, Lmax)   # a <= u (u < u0)
+    ab = np.where(u > col(u1), _pair_area(col(A0), col(u0), np.maximum(u, col(u1)), col(B1), Lmin, Lmax), ab)
+    P[near] = (ab * pv).sum(0) / w.sum()
+    return P, mean
