@@ -125,7 +125,7 @@ def prior_angle(S: np.ndarray, C: np.ndarray, max_angle_deg: float = 20.0, step_
     return float(th[best[np.argmin(np.abs(a[best]))]])
 
 
-ANGLE_RULE = "posterior"
+ANGLE_RULE = "prior"
 MARGINAL = False
 MARGINAL_LEVEL = 0.5
 MARGINAL_STEP = (1.0, 0.5)
