@@ -63,7 +63,7 @@ from .kit import SolverOptions, option
 from .lattice import Lattice, lattice_estimate
 from .route_cover import Hypotheses
 from .route_design import best_tour
-from .route_map import complete_fits
+from .route_map import complete_fits, posterior_region
 
 __all__ = ["Route", "RouteOptions", "open_sides"]
 
@@ -99,6 +99,8 @@ class RouteOptions(SolverOptions):
                                "the soft/hard contrast below it (edge probes read the level)", ge=0, lt=1)
     pin_weight: float = option(4.0, "weight of a fitted box edge point's distance to its nearest probe "
                                "while pinning (lattice's value)", ge=0)
+    posterior_map: bool = option(True, "the map: each fitted band's posterior given every probe and the family's "
+                                 "sizes, thresholded for the best expected F1 (false: the completed boxes)")
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
                                "point worth this many times the next tour point's rate (0: never)", ge=0)
 
@@ -121,6 +123,16 @@ class _Pinning(Lattice):
     sizes: tuple = ((20.0, 6.0), (35.0, 12.0))
     prior_angle_deg: float | None = None
     near_level: float = 0.0
+    posterior: bool = False
+
+    def estimate(self, s: StepState) -> np.ndarray | None:
+        if not self.posterior:
+            return super().estimate(s)
+        region, fits = self._estimate(s)
+        f = _without_near_level(s, self.near_level)
+        region = posterior_region(s.grid, f.gp.X, f.gp.y, s.level, region, fits, *self.sizes,
+                                  self.prior_angle_deg or self.angle_prior_deg)
+        return np.where(region, np.maximum(s.mu, s.level), np.minimum(s.mu, s.level - 1e-6))
 
     def _estimate(self, s: StepState):
         X, y = s.gp.X, s.gp.y
@@ -176,6 +188,7 @@ class Route(Solver):
         self._pin.sizes = (self.min_band_mm, self.max_band_mm)
         self._pin.prior_angle_deg = self.max_angle_deg if self.prior_angle else None
         self._pin.near_level = self.near_level
+        self._pin.posterior = self.posterior_map and self.complete
         self._horizon = 60
         self._clear()
 

@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from .boxes import in_box, pull_back, rotate
-from .route_posterior import band_posterior, posterior_angle
+from .route_posterior import band_posterior
 
 __all__ = ["box_of", "complete_box", "complete_fits", "prior_angle"]
 
@@ -125,24 +125,25 @@ def prior_angle(S: np.ndarray, C: np.ndarray, max_angle_deg: float = 20.0, step_
     return float(th[best[np.argmin(np.abs(a[best]))]])
 
 
-ANGLE_RULE = "prior"
-MARGINAL = False
-MARGINAL_LEVEL = 0.5
-MARGINAL_STEP = (1.0, 0.5)
+def f1_threshold(P: np.ndarray, rounds: int = 20) -> float:
+    """The threshold on P(soft) that maximises the expected F1: half the expected F1 of its own region.
 
-
-def _angle(S, C, grid, min_band_mm, max_band_mm, max_angle_deg) -> float:
-    """The posterior mean angle when no constraint falls in the soft probes' box there, else :func:`prior_angle`."""
-    if ANGLE_RULE == "posterior":
-        t = posterior_angle(S, C, grid.min(0), grid.max(0), min_band_mm, max_band_mm, max_angle_deg)
-        if np.isfinite(t):
-            if not len(C):
-                return t
-            u0, u1, v0, v1 = box_of(S, t, 0.0)
-            cu, cv = (a[0] for a in rotate(C, np.array([t])))
-            if not ((cu > u0) & (cu < u1) & (cv > v0) & (cv < v1)).any():
-                return t
-    return prior_angle(S, C, max_angle_deg)
+    For independent pixel probabilities the F1-optimal region is {P ≥ F1*/2}
+    (F1* the best expected F1); the expected F1 of {P ≥ τ} is estimated as
+    2 Σ_{P≥τ} P / (|{P ≥ τ}| + Σ P), and τ iterated from 1/2 to its fixed point.
+    """
+    tot = float(P.sum())
+    if not tot > 0:
+        return 0.5
+    tau = 0.5
+    for _ in range(rounds):
+        sel = P >= tau
+        f1 = 2.0 * float(P[sel].sum()) / (float(sel.sum()) + tot) if sel.any() else 0.0
+        new = max(0.5 * f1, 1e-3)
+        if abs(new - tau) < 1e-4:
+            break
+        tau = new
+    return tau
 
 
 def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
@@ -173,7 +174,7 @@ def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, 
             out.append(f)
             continue
         if prior_angle_deg is not None:
-            t2 = _angle(X[mine], X[~mine], grid, min_band_mm, max_band_mm, prior_angle_deg)
+            t2 = prior_angle(X[mine], X[~mine], prior_angle_deg)
             if np.isfinite(t2):
                 t, box = t2, box_of(X[mine], t2)
         nb = complete_box(t, box, X[mine], X[~mine], grid, min_band_mm, max_band_mm)
@@ -182,15 +183,39 @@ def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, 
     for f in out:
         if f is not None:
             new |= in_box(grid, f[0], f[1])
-    if MARGINAL:
-        new = region & ~old
-        for f in out:
-            if f is None:
-                continue
-            t, box = f[0], f[1]
-            u, v = (a[0] for a in rotate(X, np.array([t])))
-            mine = soft & (u >= box[0] - e) & (u <= box[1] + e) & (v >= box[2] - e) & (v <= box[3] + e)
-            P = band_posterior(grid, X[mine], X[~mine], grid.min(0), grid.max(0), min_band_mm, max_band_mm,
-                               prior_angle_deg or 20.0, MARGINAL_STEP[0])[0] if mine.any() else None
-            new |= in_box(grid, t, box) if P is None else P >= MARGINAL_LEVEL
     return new, out
+
+
+def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
+                     min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0) -> np.ndarray:
+    """The band model's region (N,) with each fitted box replaced by its band's posterior.
+
+    ``region``, ``fits`` as :func:`complete_fits` returns them. For every fitted
+    box, P(grid point in the band) given the box's soft probes and every other
+    probe (:func:`.route_posterior.band_posterior`: the family's band sizes and
+    angles, every probe as evidence); a box no band of the family explains
+    keeps P = 1 inside it, and the region no box produced (the {μ ≥ h}
+    fallback) P = 1. The map is {P ≥ τ} with τ from :func:`f1_threshold`: with
+    many probes per band τ is near 1/2 and the map is the posterior median
+    band; with few, τ falls and the map keeps more of the likely band.
+    """
+    if not fits or not any(f is not None for f in fits):
+        return region
+    soft = y >= level
+    e = 1e-6
+    boxes = np.zeros(len(grid), dtype=bool)
+    for f in fits:
+        if f is not None:
+            boxes |= in_box(grid, f[0], f[1])
+    P = (region & ~boxes).astype(float)
+    lo, hi = grid.min(0), grid.max(0)
+    for f in fits:
+        if f is None:
+            continue
+        t, box = f[0], f[1]
+        u, v = (a[0] for a in rotate(X, np.array([t])))
+        mine = soft & (u >= box[0] - e) & (u <= box[1] + e) & (v >= box[2] - e) & (v <= box[3] + e)
+        Pb = band_posterior(grid, X[mine], X[~mine], lo, hi, min_band_mm, max_band_mm, max_angle_deg)[0] \
+            if mine.any() else None
+        P = np.maximum(P, in_box(grid, t, box) if Pb is None else Pb)
+    return P >= f1_threshold(P)

@@ -1,28 +1,30 @@
-"""The posterior of a band's angle given its soft probes and every other probe.
+"""The posterior of one band given its soft probes and every other probe: P(point in band).
 
-A band of the family is a rectangle of length in [Lmin, Lmax] and width in
-[Wmin, Wmax], rotated by θ within ±``max_angle_deg``, placed uniformly. Given
-the soft probes ``S`` of one cluster (inside the band) and the constraints
-``C`` (every other probe: hard probes, and soft probes of other bands, are
-outside it), the sides (a, b, c, d) of the band in the frame rotated by θ —
-u along it in [a, b], v across it in [c, d] — are uniform on the set those
-probes allow, so the posterior of θ is proportional to that set's volume.
+Why: the band model's box is one guess per side — half-way to the nearest
+hard probe, or the family's expected size, at the max-margin angle nearest
+0° — and with a few soft probes per band that guess is often off in angle
+and length at once. The map the user gets should instead weigh every band
+the probes still allow.
 
-For fixed θ and fixed across-sides (c, d), the constraints in the slab
-c ≤ v ≤ d bound a from below and b from above (one inside [u0, u1], the soft
-probes' extent, makes the slab impossible), and the (a, b) area within
-Lmin ≤ b − a ≤ Lmax is exact (:func:`_pair_area`). (c, d) run over a
-``side_step_mm`` grid. The band's centre line must end inside the grid's
-bounding rectangle (a band may reach past the grid, but the grid is all that
-is seen).
+Model: a band of the family is a rectangle of length in [Lmin, Lmax] and
+width in [Wmin, Wmax], rotated by θ within ±``max_angle_deg``, placed
+uniformly. It holds the cluster's soft probes ``S`` and no point of ``C``
+(every other probe: hard probes, and soft probes of other bands). In the
+frame rotated by θ (u along the band in [a, b], v across it in [c, d]) the
+sides are then uniform on the set the probes allow. The band's centre line
+ends inside the grid's bounding rectangle (a band may reach past the grid,
+but the grid is all that is seen).
 
-The max-margin angle of the box model uses only the constraints nearest the
-soft probes' hull, and with the margin capped it is flat over a range of
-angles whenever no constraint is close; the posterior mean uses every probe
-and the family's sizes: a slanted row of soft probes whose 0° box would need
-a wide band, or a hard probe a 0° band would have to reach past, moves it.
+Exact cells: for fixed θ, as the across-sides c (below the soft probes) and
+d (above) move outwards they take in the constraints one by one; between two
+constraints' v the slab's nearest constraint below and above the soft
+probes' u-range — the bounds of a and b — are fixed, so each (c, d) cell is
+a rectangle in (c, d) and one in (a, b), each cut by a size strip, and both
+areas are exact (:func:`_pair_area`). A constraint over the soft probes'
+u-range ends the walk. P(x in band) sums, over the angles (``step_deg``
+grid) and cells, the areas of the side sets that hold x. No sampling.
 
-Units: mm; angles in radians (as in :mod:`.boxes`).
+Units: mm; angles in radians inside (as in :mod:`.boxes`), degrees in the arguments.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ import numpy as np
 
 from .boxes import rotate
 
-__all__ = ["angle_posterior", "posterior_angle"]
+__all__ = ["band_posterior"]
 
 
 def _q(t: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -55,67 +57,6 @@ def _pair_area(A0, A1, B0, B1, Lmin: float, Lmax: float) -> np.ndarray:
     return np.where(ok, np.maximum(F(Lmin) - F(Lmax), 0.0), 0.0)
 
 
-def angle_posterior(S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=(20.0, 6.0),
-                    max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0, step_deg: float = 1.0,
-                    side_step_mm: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
-    """Angles (rad) within ±``max_angle_deg`` and their posterior weights (unnormalised volumes).
-
-    ``S`` (k x 2) the cluster's soft probes, ``C`` (m x 2) every other probe,
-    ``lo_xy``/``hi_xy`` the grid's corners (mm). All weights are 0 when no
-    band of the family holds S and excludes C at any angle.
-    """
-    (Lmin, Wmin), (Lmax, Wmax) = min_band_mm, max_band_mm
-    th = np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg))
-    us, vs = rotate(S, th)
-    u0, u1, v0, v1 = us.min(1), us.max(1), vs.min(1), vs.max(1)
-    n = int(math.floor((Wmax + 1e-9) / side_step_mm)) + 1
-    j = np.arange(n) * side_step_mm
-    c = v0[:, None] - j[None, :]                        # (T, n) lower across-side
-    d = v1[:, None] + j[None, :]                        # (T, n) upper across-side
-    W = d[:, None, :] - c[:, :, None]                   # (T, nc, nd)
-    okw = (W >= Wmin - 1e-9) & (W <= Wmax + 1e-9)
-    T = len(th)
-    lo_a = np.full(W.shape, -np.inf)
-    hi_b = np.full(W.shape, np.inf)
-    if len(C):
-        uc, vc = rotate(C, th)                          # (T, m)
-        cc, dd = c[:, :, None, None], d[:, None, :, None]
-        slab = (vc[:, None, None, :] >= cc) & (vc[:, None, None, :] <= dd)
-        U = uc[:, None, None, :]
-        inner = slab & (U >= u0[:, None, None, None]) & (U <= u1[:, None, None, None])
-        okw &= ~inner.any(-1)
-        lo_a = np.where(slab & (U < u0[:, None, None, None]), U, -np.inf).max(-1)
-        hi_b = np.where(slab & (U > u1[:, None, None, None]), U, np.inf).min(-1)
-    # the centre line's ends inside the grid's rectangle
-    (x0, y0), (x1, y1) = lo_xy, hi_xy
-    m = 0.5 * (c[:, :, None] + d[:, None, :])
-    ct, st = np.cos(th)[:, None, None], np.sin(th)[:, None, None]
-    amin = (x0 + m * st) / ct
-    amax = (x1 + m * st) / ct
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ya, yb = (y0 - m * ct) / st, (y1 - m * ct) / st
-    pos, neg = st > 1e-9, st < -1e-9
-    amin = np.where(pos, np.maximum(amin, ya), np.where(neg, np.maximum(amin, yb), amin))
-    amax = np.where(pos, np.minimum(amax, yb), np.where(neg, np.minimum(amax, ya), amax))
-    lo_a = np.minimum(np.maximum(lo_a, amin), u0[:, None, None])
-    hi_b = np.maximum(np.minimum(hi_b, amax), u1[:, None, None])
-    area = _pair_area(lo_a, u0[:, None, None], u1[:, None, None], hi_b, Lmin, Lmax)
-    vol = np.where(okw, area, 0.0).reshape(T, -1).sum(1)
-    return th, vol
-
-
-def posterior_angle(S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=(20.0, 6.0),
-                    max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0) -> float:
-    """The posterior mean angle (rad) of :func:`angle_posterior`, or NaN when no band fits."""
-    th, w = angle_posterior(S, C, lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg)
-    tot = float(w.sum())
-    if not tot > 0:
-        return float("nan")
-    return float((th * w).sum() / tot)
-
-
-
-
 def _side_cells(vc, uc, u0, u1, start, stop, sign):
     """The across-side's cells beyond the soft probes, for every angle at once (T x k).
 
@@ -128,11 +69,11 @@ def _side_cells(vc, uc, u0, u1, start, stop, sign):
     d = sign * (vc - start[:, None])                        # distance beyond the soft probes (T, m)
     reach = np.abs(stop - start)
     block = (d > 0) & (uc >= u0[:, None]) & (uc <= u1[:, None])
-    reach = np.minimum(reach, np.where(block, d, np.inf).min(1))
+    reach = np.minimum(reach, np.where(block, d, np.inf).min(1, initial=np.inf))
     keep = (d > 0) & (d < reach[:, None])
     dk = np.where(keep, d, np.inf)
     o = np.argsort(dk, axis=1, kind="stable")
-    k = max(int(keep.sum(1).max()), 0)
+    k = int(keep.sum(1).max(initial=0))
     o = o[:, :k]
     ds = np.take_along_axis(dk, o, 1)
     us = np.take_along_axis(uc, o, 1)

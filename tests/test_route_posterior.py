@@ -1,0 +1,107 @@
+"""``route``'s band posterior: exact side areas, the probes as hard evidence, the F1 threshold."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rasec_opt.solvers.route_map import f1_threshold
+from rasec_opt.solvers.route_posterior import _pair_area, band_posterior
+
+g = np.arange(-25.0, 25.01, 1.0)
+GRID = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+LO, HI = GRID.min(0), GRID.max(0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(-5, 5), st.floats(0, 8), st.floats(-5, 5), st.floats(0, 8), st.floats(0, 6), st.floats(0, 6))
+def test_pair_area_is_the_area_of_the_rectangle_in_the_strip(a0, wa, b0, wb, lmin, dl):
+    """The (a, b) area with lmin <= b - a <= lmax against a fine grid count."""
+    A0, A1, B0, B1, lmax = a0, a0 + wa, b0, b0 + wb, lmin + dl
+    h = 0.02
+    A = np.arange(A0 + h / 2, A1, h)
+    B = np.arange(B0 + h / 2, B1, h)
+    D = B[None, :] - A[:, None]
+    count = float(((D >= lmin) & (D <= lmax)).sum()) * h * h
+    assert abs(float(_pair_area(A0, A1, B0, B1, lmin, lmax)) - count) <= 0.02 * wa + 0.02 * wb + 0.01
+
+
+def test_posterior_at_one_angle_matches_counting_every_box():
+    """With one angle, P(point in band) equals the share of the allowed boxes (a 0.25 mm lattice of
+    sides) that hold it: soft probes inside, every other probe outside, the family's sizes."""
+    S = np.array([[-4.0, 0.0], [3.0, 1.0]])
+    C = np.array([[-12.0, 0.0], [0.0, 5.0], [9.0, -3.0], [2.0, -5.0], [14.0, 1.0]])
+    Lmin, Wmin, Lmax, Wmax = 10.0, 4.0, 20.0, 8.0
+    P, mean = band_posterior(GRID, S, C, LO, HI, (Lmin, Wmin), (Lmax, Wmax), max_angle_deg=0.0)
+    assert mean == 0.0
+    h = 0.25
+    a = np.arange(-25.0, -4.0 + 1e-9, h) - h / 2
+    b = np.arange(3.0, 25.0 + 1e-9, h) + h / 2
+    c = np.arange(-25.0, 0.0 + 1e-9, h) - h / 2
+    d = np.arange(1.0, 25.0 + 1e-9, h) + h / 2
+    A, B, Cc, D = np.meshgrid(a, b, c, d, indexing="ij", sparse=True)
+    ok = (B - A >= Lmin) & (B - A <= Lmax) & (D - Cc >= Wmin) & (D - Cc <= Wmax)
+    for x, y in C:
+        ok = ok & ~((A < x) & (x < B) & (Cc < y) & (y < D))
+    ok = ok & (A >= -25.0) & (B <= 25.0)
+    n = ok.sum()
+    for x, y in [(-6.0, 0.0), (6.0, 1.0), (0.0, 3.0), (0.0, -2.0), (-9.0, 2.0), (10.0, -1.0)]:
+        inside = ok & (A <= x) & (x <= B) & (Cc <= y) & (y <= D)
+        i = int(np.flatnonzero((GRID[:, 0] == x) & (GRID[:, 1] == y))[0])
+        assert abs(P[i] - inside.sum() / n) < 0.04, (x, y, P[i], inside.sum() / n)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.tuples(st.integers(-6, 6), st.integers(-2, 2)), min_size=1, max_size=5),
+       st.lists(st.tuples(st.integers(-25, 25), st.integers(-25, 25)), max_size=25))
+def test_soft_probes_are_in_the_band_and_other_probes_never(soft, other):
+    """Every allowed band holds the soft probes and no other probe: P = 1 and P = 0 there."""
+    S = np.array(soft, dtype=float)
+    C = np.array([p for p in set(other) if p not in set(soft)], dtype=float).reshape(-1, 2)
+    P, mean = band_posterior(GRID, S, C, LO, HI)
+    if P is None:
+        return
+    assert -np.deg2rad(20.0) - 1e-9 <= mean <= np.deg2rad(20.0) + 1e-9
+    idx = lambda Q: [int(np.flatnonzero((GRID == q).all(1))[0]) for q in Q]  # noqa: E731
+    assert np.allclose(P[idx(S)], 1.0)
+    if len(C):
+        assert np.all(P[idx(C)] < 1e-9)
+
+
+def test_a_slanted_row_of_soft_probes_tilts_the_posterior_angle():
+    """Soft probes along a 15° line between hard probes just off it: the posterior mean angle follows them."""
+    t = np.deg2rad(15.0)
+    along = np.array([np.cos(t), np.sin(t)])
+    across = np.array([-np.sin(t), np.cos(t)])
+    S = np.array([k * along for k in (-8.0, -3.0, 2.0, 7.0)])
+    C = np.array([k * along + s * 5.0 * across for k in (-8.0, 0.0, 8.0) for s in (-1, 1)])
+    _, mean = band_posterior(GRID, S, C, LO, HI)
+    assert np.rad2deg(mean) > 8.0
+
+
+def test_f1_threshold_is_half_the_expected_f1():
+    """Certain maps keep their region; for an uncertain one τ is the fixed point τ = F̂1(τ)/2."""
+    P = np.array([1.0, 1.0, 0.0, 0.0])
+    assert (P >= f1_threshold(P)).tolist() == [True, True, False, False]
+    P = np.array([1.0] * 10 + [0.4] * 10 + [0.1] * 30)
+    tau = f1_threshold(P)
+    sel = P >= tau
+    assert sel.sum() == 20
+    assert abs(tau - float(P[sel].sum()) / (sel.sum() + P.sum())) < 1e-3
+    assert f1_threshold(np.zeros(5)) == 0.5
+
+
+def test_the_posterior_map_changes_the_map_not_the_probes():
+    """``posterior_map`` is read by the estimate only: the same probes, the region may differ."""
+    from rasec_opt.episode import run_episode
+    from rasec_opt.problem import load_problem
+
+    p = load_problem("random_rings").with_layout(1003).with_overrides(max_step_mm=10.0, max_base_rotation_deg=5.0)
+    a = run_episode(p, "route", seed=1, n_probes=24, solver_options={"posterior_map": False}, record_every_step=False)
+    b = run_episode(p, "route", seed=1, n_probes=24, solver_options={"posterior_map": True}, record_every_step=False)
+    np.testing.assert_array_equal(a.probes, b.probes)
+    assert b.estimate.source == "solver"
+    soft = b.probes[:, 2] >= b.level
+    idx = [p.workspace.nearest_index(x) for x in b.probes[:, :2]]
+    assert b.estimate.mask[idx][soft].all() and not b.estimate.mask[idx][~soft].any()
