@@ -26,6 +26,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import replace
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -34,6 +35,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from rasec_opt.episode import run_episode  # noqa: E402
 from rasec_opt.metrics import prf1  # noqa: E402
+from rasec_opt.phantoms import Rect, _poly_distance  # noqa: E402
 from rasec_opt.problem import load_problem  # noqa: E402
 from rasec_opt.solvers.boxes import in_box, rotate  # noqa: E402
 from rasec_opt.solvers.route_map import box_of, complete_box  # noqa: E402
@@ -52,9 +54,26 @@ def _apply_sets(sets) -> None:
         setattr(m, name, json.loads(v))
 
 
+def _aligned(p):
+    """The layout's bands turned to 0° with their edges on whole millimetres (edge probes read the level)."""
+    regs = []
+    for q in p.phantom.regions:
+        c, L, W, _ = _rect(q)
+        x0, x1 = round(c[0] - L / 2), round(c[0] + L / 2)
+        y0, y1 = round(c[1] - W / 2), round(c[1] + W / 2)
+        regs.append(Rect(((x0 + x1) / 2, (y0 + y1) / 2), (x1 - x0, y1 - y0)))
+    if any(_poly_distance(a, b) < 1.0 for i, a in enumerate(regs) for b in regs[i + 1:]):
+        return None
+    return replace(p, phantom=replace(p.phantom, regions=tuple(regs)))
+
+
 def _problem(layout, over):
     p = load_problem("random_rings").with_layout(layout)
-    return p.with_overrides(**over)
+    if over.get("aligned"):
+        p = _aligned(p)
+        if p is None:
+            return None
+    return p.with_overrides(**{k: v for k, v in over.items() if k != "aligned"})
 
 
 def _rect(poly):
@@ -88,6 +107,8 @@ def _episode(job):
     layout, over, probes, solver_opts, sets = job
     _apply_sets(sets)
     p = _problem(layout, over)
+    if p is None:
+        return None
     r = run_episode(p, "route", seed=layout, n_probes=probes, solver_options=solver_opts,
                     record_every_step=False)
     pl = r.planner
@@ -161,7 +182,10 @@ def _episode(job):
 
 def _rasec(job):
     layout, over, probes = job
-    r = run_episode(_problem(layout, over), "rasec", seed=layout, n_probes=probes, solver_options=RASEC,
+    p = _problem(layout, over)
+    if p is None:
+        return None
+    r = run_episode(p, "rasec", seed=layout, n_probes=probes, solver_options=RASEC,
                     record_every_step=False)
     return r.final["travel_mm"], r.final["rotation_deg"]
 
@@ -173,6 +197,7 @@ def main() -> None:
     ap.add_argument("--probes", type=int, default=60)
     ap.add_argument("--noise", type=float, default=0.0)
     ap.add_argument("--ur5", action="store_true")
+    ap.add_argument("--aligned", action="store_true", help="bands at 0° with edges on whole mm (grid-aligned)")
     ap.add_argument("-j", "--jobs", type=int, default=1)
     ap.add_argument("--json", default=None)
     ap.add_argument("--budget-cache", default=None)
@@ -183,16 +208,19 @@ def main() -> None:
     over = dict(UR5 if a.ur5 else PLANAR)
     if a.noise:
         over["noise_std"] = a.noise
+    if a.aligned:
+        over["aligned"] = True
     pool = ProcessPoolExecutor(a.jobs) if a.jobs > 1 else None
     mp = pool.map if pool else map
     t0 = time.perf_counter()
-    key = f"{a.start}:{a.layouts}:{a.probes}:{int(a.ur5)}"
+    key = f"{a.start}:{a.layouts}:{a.probes}:{int(a.ur5)}" + (":aligned" if a.aligned else "")
     cache = {}
     if a.budget_cache and os.path.exists(a.budget_cache):
         with open(a.budget_cache) as fh:
             cache = json.load(fh)
     if key not in cache:
         ras = list(mp(_rasec, [(lay, over, a.probes) for lay in L]))
+        ras = [r for r in ras if r is not None]
         cache[key] = [float(np.mean([r[0] for r in ras])), float(np.mean([r[1] for r in ras]))]
         if a.budget_cache:
             with open(a.budget_cache, "w") as fh:
@@ -200,11 +228,12 @@ def main() -> None:
     bt, br = cache[key]
     bud = {**over, "total_travel_mm": bt, "total_base_rotation_deg": br}
     opts = {k: json.loads(v) for k, v in (s.split("=", 1) for s in a.opt)}
-    eps = list(mp(_episode, [(lay, bud, a.probes, opts, a.set) for lay in L]))
+    eps = [e for e in mp(_episode, [(lay, bud, a.probes, opts, a.set) for lay in L]) if e is not None]
     if pool:
         pool.shutdown()
     f1 = np.array([e["f1"] for e in eps])
-    print(f"layouts {L[0]}..{L[-1]}, {a.probes} probes, noise {a.noise}, {'ur5' if a.ur5 else 'planar'}, "
+    print(f"layouts {L[0]}..{L[-1]} ({len(eps)} run){' aligned' if a.aligned else ''}, {a.probes} probes, "
+          f"noise {a.noise}, {'ur5' if a.ur5 else 'planar'}, "
           f"budgets {bt:.0f} mm / {br:.1f} deg, sets {a.set} opts {opts}")
     print(f"F1 {f1.mean():.4f} ± {f1.std(ddof=1) / math.sqrt(len(f1)):.4f} (se); violations "
           f"{sum(e['violations'] for e in eps)}")

@@ -105,3 +105,23 @@ def test_the_posterior_map_changes_the_map_not_the_probes():
     soft = b.probes[:, 2] >= b.level
     idx = [p.workspace.nearest_index(x) for x in b.probes[:, :2]]
     assert b.estimate.mask[idx][soft].all() and not b.estimate.mask[idx][~soft].any()
+
+
+def test_probes_on_the_edges_pin_a_grid_aligned_band_exactly():
+    """Readings at the level lie on an edge: with them (and hard probes 2 mm beyond) the posterior map is
+    the band itself, edge grid points included; as plain soft probes the map would reach past them."""
+    from rasec_opt.solvers.boxes import in_box
+    from rasec_opt.solvers.route_map import posterior_region
+
+    truth = (np.abs(GRID[:, 0]) <= 12) & (np.abs(GRID[:, 1]) <= 4)
+    S = np.array([[x, y] for x in (-9.0, -3.0, 3.0, 9.0) for y in (-2.0, 2.0)])
+    E = np.array([[x, s * 4.0] for x in (-8.0, 0.0, 8.0) for s in (-1, 1)] + [[s * 12.0, 0.0] for s in (-1, 1)])
+    H = np.array([[x, s * 6.0] for x in (-8.0, 0.0, 8.0) for s in (-1, 1)] + [[s * 14.0, 0.0] for s in (-1, 1)])
+    X = np.vstack([S, H])
+    y = np.r_[np.ones(len(S)), np.zeros(len(H))]
+    fits = [(0.0, (-13.0, 13.0, -5.0, 5.0), 1.0)]
+    region = in_box(GRID, 0.0, fits[0][1])
+    m = posterior_region(GRID, X, y, 0.5, region, fits, on_edge=E)
+    assert (m == truth).all()
+    m2 = posterior_region(GRID, np.vstack([X, E]), np.r_[y, np.ones(len(E))], 0.5, region, fits)
+    assert (m2 & ~truth).any()

@@ -63,7 +63,7 @@ from .kit import SolverOptions, option
 from .lattice import Lattice, lattice_estimate
 from .route_cover import Hypotheses
 from .route_design import best_tour
-from .route_map import complete_fits, posterior_region
+from .route_map import complete_fits, edge_readings, posterior_region
 
 __all__ = ["Route", "RouteOptions", "open_sides"]
 
@@ -129,9 +129,9 @@ class _Pinning(Lattice):
         if not self.posterior:
             return super().estimate(s)
         region, fits = self._estimate(s)
-        f = _without_near_level(s, self.near_level)
-        region = posterior_region(s.grid, f.gp.X, f.gp.y, s.level, region, fits, *self.sizes,
-                                  self.prior_angle_deg or self.angle_prior_deg)
+        edge = edge_readings(s.gp.y, s.level, self.near_level)
+        region = posterior_region(s.grid, s.gp.X[~edge], s.gp.y[~edge], s.level, region, fits, *self.sizes,
+                                  self.prior_angle_deg or self.angle_prior_deg, s.gp.X[edge])
         return np.where(region, np.maximum(s.mu, s.level), np.minimum(s.mu, s.level - 1e-6))
 
     def _estimate(self, s: StepState):

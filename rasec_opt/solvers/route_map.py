@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from .boxes import in_box, pull_back, rotate
+from .boxes import box_sd, in_box, pull_back, rotate
 from .route_posterior import band_posterior
 
 __all__ = ["box_of", "complete_box", "complete_fits", "prior_angle"]
@@ -186,8 +186,40 @@ def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, 
     return new, out
 
 
+def edge_readings(y: np.ndarray, level: float, share: float) -> np.ndarray:
+    """Readings within ``share`` of the soft/hard contrast of the level (either side): probes on an edge.
+
+    The contrast is the median soft reading minus the median hard one. A
+    noise-free probe on an edge reads the level itself; with noise, readings
+    about half-way between the classes are still edge readings.
+    """
+    soft = y >= level
+    if share <= 0 or soft.all() or not soft.any():
+        return y == level
+    c = float(np.median(y[soft])) - float(np.median(y[~soft]))
+    return np.abs(y - level) <= share * c
+
+
+def _just_outside(E: np.ndarray, t: float, box, step_mm: float = 0.01) -> np.ndarray:
+    """Points ``step_mm`` beyond each probe on an edge, along the outward normal of the box side nearest it.
+
+    As constraints they make the band's boundary pass through the probe (between
+    it and the point just beyond), whatever side of the band it lies on.
+    """
+    if not len(E):
+        return E
+    u, v = (a[0] for a in rotate(E, np.array([t])))
+    d = np.stack([u - box[0], box[1] - u, v - box[2], box[3] - v])          # to the sides u-, u+, v-, v+
+    k = np.argmin(np.abs(d), 0)
+    du = np.where(k == 0, -step_mm, np.where(k == 1, step_mm, 0.0))
+    dv = np.where(k == 2, -step_mm, np.where(k == 3, step_mm, 0.0))
+    c, s = math.cos(t), math.sin(t)
+    return E + np.stack([c * du - s * dv, s * du + c * dv], 1)
+
+
 def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
-                     min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0) -> np.ndarray:
+                     min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0,
+                     on_edge: np.ndarray | None = None, edge_mm: float = 2.0) -> np.ndarray:
     """The band model's region (N,) with each fitted box replaced by its band's posterior.
 
     ``region``, ``fits`` as :func:`complete_fits` returns them. For every fitted
@@ -198,9 +230,20 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
     fallback) P = 1. The map is {P ≥ τ} with τ from :func:`f1_threshold`: with
     many probes per band τ is near 1/2 and the map is the posterior median
     band; with few, τ falls and the map keeps more of the likely band.
+
+    ``on_edge`` (k x 2): probes that read the level itself, so lie on a band's
+    edge (the band model leaves them out). Each belongs to the box it is
+    nearest, if within ``edge_mm``, and counts there as a soft probe (the truth
+    counts edges as soft) and for the other bands as a constraint: a band
+    through a probe on its edge cannot turn away from it.
     """
     if not fits or not any(f is not None for f in fits):
         return region
+    E = np.zeros((0, 2)) if on_edge is None else np.asarray(on_edge, dtype=float).reshape(-1, 2)
+    owner = np.full(len(E), -1)
+    if len(E):
+        sd = np.array([box_sd(E, f[0], f[1]) if f is not None else np.full(len(E), np.inf) for f in fits])
+        owner = np.where(sd.min(0) <= edge_mm, sd.argmin(0), -1)
     soft = y >= level
     e = 1e-6
     boxes = np.zeros(len(grid), dtype=bool)
@@ -209,13 +252,16 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
             boxes |= in_box(grid, f[0], f[1])
     P = (region & ~boxes).astype(float)
     lo, hi = grid.min(0), grid.max(0)
-    for f in fits:
+    for j, f in enumerate(fits):
         if f is None:
             continue
         t, box = f[0], f[1]
         u, v = (a[0] for a in rotate(X, np.array([t])))
         mine = soft & (u >= box[0] - e) & (u <= box[1] + e) & (v >= box[2] - e) & (v <= box[3] + e)
-        Pb = band_posterior(grid, X[mine], X[~mine], lo, hi, min_band_mm, max_band_mm, max_angle_deg)[0] \
+        Ej = E[owner == j]
+        S = np.vstack([X[mine], Ej])
+        C = np.vstack([X[~mine], E[(owner != j) & (owner >= 0)], _just_outside(Ej, t, box)])
+        Pb = band_posterior(grid, S, C, lo, hi, min_band_mm, max_band_mm, max_angle_deg)[0] \
             if mine.any() else None
         P = np.maximum(P, in_box(grid, t, box) if Pb is None else Pb)
     return P >= f1_threshold(P)
