@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from .boxes import box_sd, in_box, pull_back, rotate
-from .route_posterior import band_posterior
+from .route_posterior import band_posterior, band_volume, prior_volume
 
 __all__ = ["box_of", "complete_box", "complete_fits", "prior_angle"]
 
@@ -217,6 +217,33 @@ def _just_outside(E: np.ndarray, t: float, box, step_mm: float = 0.01) -> np.nda
     return E + np.stack([c * du - s * dv, s * du + c * dv], 1)
 
 
+def _merge_groups(groups: list, vol, Z: float) -> list:
+    """Merge groups of soft probes while one band explains two of them better than two bands do.
+
+    The evidence of one band holding both groups is ``vol(union) / Z`` and of two
+    bands ``vol(A) vol(B) / Z²`` (``vol`` counts each group's bands with every
+    other probe outside, ``Z`` every band of the family); with even prior odds
+    the pair with the largest ratio above 1 is merged, and so on.
+    """
+    V = [vol(g) for g in groups]
+    while len(groups) > 1:
+        best = None
+        for i in range(len(groups)):
+            for k in range(i + 1, len(groups)):
+                gi, gk = groups[i], groups[k]
+                g = (gi[0] + gk[0], gi[1] | gk[1], gi[2] | gk[2], np.vstack([gi[3], gk[3]]))
+                v = vol(g)
+                ratio = v * Z / max(V[i] * V[k], 1e-300) if v > 0 else 0.0
+                if ratio > 1.0 and (best is None or ratio > best[0]):
+                    best = (ratio, i, k, g, v)
+        if best is None:
+            return groups
+        _, i, k, g, v = best
+        groups = [x for q, x in enumerate(groups) if q not in (i, k)] + [g]
+        V = [x for q, x in enumerate(V) if q not in (i, k)] + [v]
+    return groups
+
+
 def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
                      min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0,
                      on_edge: np.ndarray | None = None, edge_mm: float = 2.0) -> np.ndarray:
@@ -236,6 +263,11 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
     nearest, if within ``edge_mm``, and counts there as a soft probe (the truth
     counts edges as soft) and for the other bands as a constraint: a band
     through a probe on its edge cannot turn away from it.
+
+    Boxes whose soft probes one band explains better than two
+    (:func:`_merge_groups`: the evidence of each hypothesis, exact volumes)
+    share one posterior: a band found at both ends by two exploration lines
+    is one band, not two bands that must each stop short of the other's probes.
     """
     if not fits or not any(f is not None for f in fits):
         return region
@@ -252,16 +284,30 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
             boxes |= in_box(grid, f[0], f[1])
     P = (region & ~boxes).astype(float)
     lo, hi = grid.min(0), grid.max(0)
+    groups = []          # per fitted box: [its index], its soft probes, its edge probes, points just beyond those
     for j, f in enumerate(fits):
         if f is None:
             continue
         t, box = f[0], f[1]
         u, v = (a[0] for a in rotate(X, np.array([t])))
         mine = soft & (u >= box[0] - e) & (u <= box[1] + e) & (v >= box[2] - e) & (v <= box[3] + e)
-        Ej = E[owner == j]
-        S = np.vstack([X[mine], Ej])
-        C = np.vstack([X[~mine], E[(owner != j) & (owner >= 0)], _just_outside(Ej, t, box)])
+        groups.append(([j], mine, owner == j, _just_outside(E[owner == j], t, box)))
+
+    def parts(g):
+        """A group's soft probes (with its edge probes) and its constraints (every other probe)."""
+        return np.vstack([X[g[1]], E[g[2]]]), np.vstack([X[~g[1]], E[(owner >= 0) & ~g[2]], g[3]])
+
+    def vol(g):
+        return band_volume(*parts(g), lo, hi, min_band_mm, max_band_mm, max_angle_deg) if g[1].any() else 0.0
+
+    groups = _merge_groups(groups, vol, prior_volume(lo, hi, min_band_mm, max_band_mm, max_angle_deg))
+    for g in groups:
+        S, C = parts(g)
         Pb = band_posterior(grid, S, C, lo, hi, min_band_mm, max_band_mm, max_angle_deg)[0] \
-            if mine.any() else None
-        P = np.maximum(P, in_box(grid, t, box) if Pb is None else Pb)
+            if g[1].any() else None
+        if Pb is None:
+            Pb = np.zeros(len(grid))
+            for j in g[0]:
+                Pb = np.maximum(Pb, in_box(grid, fits[j][0], fits[j][1]))
+        P = np.maximum(P, Pb)
     return P >= f1_threshold(P)

@@ -163,3 +163,29 @@ def band_posterior(G: np.ndarray, S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, mi
     ab = np.where(u > col(u1), _pair_area(col(A0), col(u0), np.maximum(u, col(u1)), col(B1), Lmin, Lmax), ab)
     P[near] = (ab * pv).sum(0) / w.sum()
     return P, mean
+
+
+def band_volume(S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0),
+                max_angle_deg: float = 20.0, step_deg: float = 1.0) -> float:
+    """The volume (mm⁴, summed over the angle grid) of the bands of the family that hold ``S`` and no point of ``C``."""
+    th = np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg))
+    return float(_cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm)[-1].sum())
+
+
+def prior_volume(lo_xy, hi_xy, min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0,
+                 step_deg: float = 1.0, m_step_mm: float = 0.5) -> float:
+    """The volume of every band of the family (no probe), as :func:`band_volume` counts it: the evidence's unit."""
+    (Lmin, Wmin), (Lmax, Wmax) = min_band_mm, max_band_mm
+    (x0, y0), (x1, y1) = lo_xy, hi_xy
+    tot = 0.0
+    for t in np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg)):
+        ct, st = math.cos(t), math.sin(t)
+        corners = np.array([[x0, y0], [x0, y1], [x1, y0], [x1, y1]])
+        v = -st * corners[:, 0] + ct * corners[:, 1]
+        m = np.arange(v.min(), v.max() + 1e-9, m_step_mm)
+        amin, amax = (x0 + m * st) / ct, (x1 + m * st) / ct
+        if abs(st) > 1e-9:
+            ya, yb = (y0 - m * ct) / st, (y1 - m * ct) / st
+            amin, amax = np.maximum(amin, np.minimum(ya, yb)), np.minimum(amax, np.maximum(ya, yb))
+        tot += float(_pair_area(amin, amax, amin, amax, Lmin, Lmax).sum()) * m_step_mm * (Wmax - Wmin)
+    return tot
