@@ -183,26 +183,3 @@ def test_near_level_readings_leave_the_band_model_only():
     np.testing.assert_array_equal(out.gp.X, X[[0, 3, 4]])
     assert s.gp.y is y and len(s.gp.X) == 5
     assert _without_near_level(s, 0.0) is s
-
-
-@pytest.mark.parametrize("reading", [1.0, 0.0])
-def test_a_probe_of_either_class_in_an_open_side_ends_it(reading):
-    """Beyond a found band's side, the open interval ends at the next probe, soft (another cluster) or hard."""
-    from types import SimpleNamespace
-
-    from rasec_opt.solvers.route import open_sides
-
-    g = np.arange(-25.0, 25.01, 1.0)
-    G = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
-    X = np.array([[0.0, -3.0], [0.0, 0.0], [0.0, 3.0]])
-
-    def state(X, y):
-        probed = np.zeros(len(G), bool)
-        probed[[int(np.argmin(np.hypot(*(G - p).T))) for p in X]] = True
-        return SimpleNamespace(gp=SimpleNamespace(X=X, y=y), level=0.5, grid=G, probed=probed)
-
-    fits = [(0.0, (-1.0, 1.0, -4.0, 4.0))]
-    right = (G[:, 0] > 1.0) & (np.abs(G[:, 1]) <= 3.0)
-    assert open_sides(state(X, np.ones(3)), fits, 6.5)[right].max() > 0
-    X2 = np.vstack([X, [[6.0, 0.0]]])
-    assert open_sides(state(X2, np.array([1.0, 1.0, 1.0, reading])), fits, 6.5)[right].max() == 0

@@ -337,12 +337,8 @@ def open_sides(s: StepState, fits, ext_mm: float, max_band_mm=(35.0, 12.0), min_
     """Value (N,) of probing half-way into each fitted side's open interval wider than ``ext_mm``.
 
     For a side of a fitted box, the interval runs from the outermost soft probe
-    of the box to the nearest other probe beyond it in the side's slab, or up
-    to the largest band of the family when there is none. A hard probe ends the
-    band there; a soft probe outside the box (another cluster, often the same
-    band split between two exploration lines) shows what lies there too, so it
-    ends the open interval as well: otherwise the interval stays open however
-    many probes land in it. Grid points within
+    of the box to the nearest hard probe beyond it in the side's slab, or up
+    to the largest band of the family when there is none. Grid points within
     1 mm of the interval's middle line, along the side, are worth the interval's
     area over the smallest band's (the units of the hypotheses' gain).
     """
@@ -351,6 +347,7 @@ def open_sides(s: StepState, fits, ext_mm: float, max_band_mm=(35.0, 12.0), min_
     if not fits:
         return out
     soft = y >= h
+    hard = ~soft
     area0 = min_band_mm[0] * min_band_mm[1]
     e = 1e-6
     for f in fits:
@@ -370,7 +367,7 @@ def open_sides(s: StepState, fits, ext_mm: float, max_band_mm=(35.0, 12.0), min_
         sides = ((ux, ug, +1.0, us1, vx, vg, vs0, vs1, room_u), (ux, ug, -1.0, us0, vx, vg, vs0, vs1, room_u),
                  (vx, vg, +1.0, vs1, ux, ug, us0, us1, room_v), (vx, vg, -1.0, vs0, ux, ug, us0, us1, room_v))
         for nX, nG, sg, ext, aX, aG, lo, hi, room in sides:
-            inslab = ~mine & (aX >= lo - e) & (aX <= hi + e) & (sg * (nX - ext) > 0)
+            inslab = hard & (aX >= lo - e) & (aX <= hi + e) & (sg * (nX - ext) > 0)
             w = float((sg * (nX[inslab] - ext)).min()) if inslab.any() else math.inf
             w = min(w, room + 1.0)
             if w <= ext_mm:
