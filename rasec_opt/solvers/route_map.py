@@ -28,7 +28,8 @@ import math
 
 import numpy as np
 
-from .boxes import in_box, pull_back, rotate
+from .boxes import box_sd, in_box, pull_back, rotate
+from .route_posterior import band_posterior, band_volume, prior_volume
 
 __all__ = ["box_of", "complete_box", "complete_fits", "prior_angle"]
 
@@ -124,6 +125,27 @@ def prior_angle(S: np.ndarray, C: np.ndarray, max_angle_deg: float = 20.0, step_
     return float(th[best[np.argmin(np.abs(a[best]))]])
 
 
+def f1_threshold(P: np.ndarray, rounds: int = 20) -> float:
+    """The threshold on P(soft) that maximises the expected F1: half the expected F1 of its own region.
+
+    For independent pixel probabilities the F1-optimal region is {P ≥ F1*/2}
+    (F1* the best expected F1); the expected F1 of {P ≥ τ} is estimated as
+    2 Σ_{P≥τ} P / (|{P ≥ τ}| + Σ P), and τ iterated from 1/2 to its fixed point.
+    """
+    tot = float(P.sum())
+    if not tot > 0:
+        return 0.5
+    tau = 0.5
+    for _ in range(rounds):
+        sel = P >= tau
+        f1 = 2.0 * float(P[sel].sum()) / (float(sel.sum()) + tot) if sel.any() else 0.0
+        new = max(0.5 * f1, 1e-3)
+        if abs(new - tau) < 1e-4:
+            break
+        tau = new
+    return tau
+
+
 def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
                   min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), prior_angle_deg: float | None = None
                   ) -> tuple[np.ndarray, list]:
@@ -162,3 +184,130 @@ def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, 
         if f is not None:
             new |= in_box(grid, f[0], f[1])
     return new, out
+
+
+def edge_readings(y: np.ndarray, level: float, share: float) -> np.ndarray:
+    """Readings within ``share`` of the soft/hard contrast of the level (either side): probes on an edge.
+
+    The contrast is the median soft reading minus the median hard one. A
+    noise-free probe on an edge reads the level itself; with noise, readings
+    about half-way between the classes are still edge readings.
+    """
+    soft = y >= level
+    if share <= 0 or soft.all() or not soft.any():
+        return y == level
+    c = float(np.median(y[soft])) - float(np.median(y[~soft]))
+    return np.abs(y - level) <= share * c
+
+
+def _just_outside(E: np.ndarray, t: float, box, step_mm: float = 0.01) -> np.ndarray:
+    """Points ``step_mm`` beyond each probe on an edge, along the outward normal of the box side nearest it.
+
+    As constraints they make the band's boundary pass through the probe (between
+    it and the point just beyond), whatever side of the band it lies on.
+    """
+    if not len(E):
+        return E
+    u, v = (a[0] for a in rotate(E, np.array([t])))
+    d = np.stack([u - box[0], box[1] - u, v - box[2], box[3] - v])          # to the sides u-, u+, v-, v+
+    k = np.argmin(np.abs(d), 0)
+    du = np.where(k == 0, -step_mm, np.where(k == 1, step_mm, 0.0))
+    dv = np.where(k == 2, -step_mm, np.where(k == 3, step_mm, 0.0))
+    c, s = math.cos(t), math.sin(t)
+    return E + np.stack([c * du - s * dv, s * du + c * dv], 1)
+
+
+def _merge_groups(groups: list, vol, Z: float) -> list:
+    """Merge groups of soft probes while one band explains two of them better than two bands do.
+
+    The evidence of one band holding both groups is ``vol(union) / Z`` and of two
+    bands ``vol(A) vol(B) / Z²`` (``vol`` counts each group's bands with every
+    other probe outside, ``Z`` every band of the family); with even prior odds
+    the pair with the largest ratio above 1 is merged, and so on.
+    """
+    V = [vol(g) for g in groups]
+    while len(groups) > 1:
+        best = None
+        for i in range(len(groups)):
+            for k in range(i + 1, len(groups)):
+                gi, gk = groups[i], groups[k]
+                g = (gi[0] + gk[0], gi[1] | gk[1], gi[2] | gk[2], np.vstack([gi[3], gk[3]]))
+                v = vol(g)
+                ratio = v * Z / max(V[i] * V[k], 1e-300) if v > 0 else 0.0
+                if ratio > 1.0 and (best is None or ratio > best[0]):
+                    best = (ratio, i, k, g, v)
+        if best is None:
+            return groups
+        _, i, k, g, v = best
+        groups = [x for q, x in enumerate(groups) if q not in (i, k)] + [g]
+        V = [x for q, x in enumerate(V) if q not in (i, k)] + [v]
+    return groups
+
+
+def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
+                     min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0,
+                     on_edge: np.ndarray | None = None, edge_mm: float = 2.0) -> np.ndarray:
+    """The band model's region (N,) with each fitted box replaced by its band's posterior.
+
+    ``region``, ``fits`` as :func:`complete_fits` returns them. For every fitted
+    box, P(grid point in the band) given the box's soft probes and every other
+    probe (:func:`.route_posterior.band_posterior`: the family's band sizes and
+    angles, every probe as evidence); a box no band of the family explains
+    keeps P = 1 inside it, and the region no box produced (the {μ ≥ h}
+    fallback) P = 1. The map is {P ≥ τ} with τ from :func:`f1_threshold`: with
+    many probes per band τ is near 1/2 and the map is the posterior median
+    band; with few, τ falls and the map keeps more of the likely band.
+
+    ``on_edge`` (k x 2): probes that read the level itself, so lie on a band's
+    edge (the band model leaves them out). Each belongs to the box it is
+    nearest, if within ``edge_mm``, and counts there as a soft probe (the truth
+    counts edges as soft) and for the other bands as a constraint: a band
+    through a probe on its edge cannot turn away from it.
+
+    Boxes whose soft probes one band explains better than two
+    (:func:`_merge_groups`: the evidence of each hypothesis, exact volumes)
+    share one posterior: a band found at both ends by two exploration lines
+    is one band, not two bands that must each stop short of the other's probes.
+    """
+    if not fits or not any(f is not None for f in fits):
+        return region
+    E = np.zeros((0, 2)) if on_edge is None else np.asarray(on_edge, dtype=float).reshape(-1, 2)
+    owner = np.full(len(E), -1)
+    if len(E):
+        sd = np.array([box_sd(E, f[0], f[1]) if f is not None else np.full(len(E), np.inf) for f in fits])
+        owner = np.where(sd.min(0) <= edge_mm, sd.argmin(0), -1)
+    soft = y >= level
+    e = 1e-6
+    boxes = np.zeros(len(grid), dtype=bool)
+    for f in fits:
+        if f is not None:
+            boxes |= in_box(grid, f[0], f[1])
+    P = (region & ~boxes).astype(float)
+    lo, hi = grid.min(0), grid.max(0)
+    groups = []          # per fitted box: [its index], its soft probes, its edge probes, points just beyond those
+    for j, f in enumerate(fits):
+        if f is None:
+            continue
+        t, box = f[0], f[1]
+        u, v = (a[0] for a in rotate(X, np.array([t])))
+        mine = soft & (u >= box[0] - e) & (u <= box[1] + e) & (v >= box[2] - e) & (v <= box[3] + e)
+        groups.append(([j], mine, owner == j, _just_outside(E[owner == j], t, box)))
+
+    def parts(g):
+        """A group's soft probes (with its edge probes) and its constraints (every other probe)."""
+        return np.vstack([X[g[1]], E[g[2]]]), np.vstack([X[~g[1]], E[(owner >= 0) & ~g[2]], g[3]])
+
+    def vol(g):
+        return band_volume(*parts(g), lo, hi, min_band_mm, max_band_mm, max_angle_deg) if g[1].any() else 0.0
+
+    groups = _merge_groups(groups, vol, prior_volume(lo, hi, min_band_mm, max_band_mm, max_angle_deg))
+    for g in groups:
+        S, C = parts(g)
+        Pb = band_posterior(grid, S, C, lo, hi, min_band_mm, max_band_mm, max_angle_deg)[0] \
+            if g[1].any() else None
+        if Pb is None:
+            Pb = np.zeros(len(grid))
+            for j in g[0]:
+                Pb = np.maximum(Pb, in_box(grid, fits[j][0], fits[j][1]))
+        P = np.maximum(P, Pb)
+    return P >= f1_threshold(P)
