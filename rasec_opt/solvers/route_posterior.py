@@ -11,9 +11,8 @@ width in [Wmin, Wmax], rotated by θ within ±``max_angle_deg``, placed
 uniformly. It holds the cluster's soft probes ``S`` and no point of ``C``
 (every other probe: hard probes, and soft probes of other bands). In the
 frame rotated by θ (u along the band in [a, b], v across it in [c, d]) the
-sides are then uniform on the set the probes allow. The band's centre line
-ends inside the grid's bounding rectangle (a band may reach past the grid,
-but the grid is all that is seen).
+sides are then uniform on the set the probes allow. The band lies inside the
+grid's bounding rectangle (its corners, checked at each cell's middle).
 
 Exact cells: for fixed θ, as the across-sides c (below the soft probes) and
 d (above) move outwards they take in the constraints one by one; between two
@@ -42,6 +41,18 @@ def _q(t: np.ndarray, w: np.ndarray) -> np.ndarray:
     """∫_0^t clip(s, 0, w) ds (elementwise; w ≥ 0)."""
     t = np.maximum(t, 0.0)
     return np.where(t <= w, 0.5 * t * t, 0.5 * w * w + w * (t - w))
+
+
+def _ends(th, v, lo_xy, hi_xy):
+    """The range of u (mm) over which the line v = const of the frame rotated by ``th`` lies in the rectangle."""
+    (x0, y0), (x1, y1) = lo_xy, hi_xy
+    ct, st = np.cos(th), np.sin(th)
+    amin, amax = (x0 + v * st) / ct, (x1 + v * st) / ct
+    tilt = np.abs(st) > 1e-9
+    sn = np.where(tilt, st, 1.0)
+    ya, yb = (y0 - v * ct) / sn, (y1 - v * ct) / sn
+    return (np.where(tilt, np.maximum(amin, np.minimum(ya, yb)), amin),
+            np.where(tilt, np.minimum(amax, np.maximum(ya, yb)), amax))
 
 
 def _pair_area(A0, A1, B0, B1, Lmin: float, Lmax: float) -> np.ndarray:
@@ -104,16 +115,11 @@ def _cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm):
     d_lo, d_hi = de[:, None, :-1], de[:, None, 1:]
     A0 = np.maximum(np.maximum(lo0[:, None, None], clo[:, :, None]), dlo[:, None, :])
     B1 = np.minimum(np.minimum(hi0[:, None, None], chi[:, :, None]), dhi[:, None, :])
-    # the centre line's ends inside the grid's rectangle (at the cell's middle)
-    m = 0.25 * (c_lo + c_hi + d_lo + d_hi)
-    (x0, y0), (x1, y1) = lo_xy, hi_xy
-    ct, st = np.cos(th)[:, None, None], np.sin(th)[:, None, None]
-    amin, amax = (x0 + m * st) / ct, (x1 + m * st) / ct
-    sn = np.where(np.abs(st) > 1e-9, st, 1e-9)
-    ya, yb = (y0 - m * ct) / sn, (y1 - m * ct) / sn
-    tilt = np.abs(st) > 1e-9
-    amin = np.where(tilt, np.maximum(amin, np.minimum(ya, yb)), amin)
-    amax = np.where(tilt, np.minimum(amax, np.maximum(ya, yb)), amax)
+    # the band's corners inside the grid's rectangle (at the cell's middle)
+    c_m, d_m = 0.5 * (c_lo + c_hi), 0.5 * (d_lo + d_hi)
+    amin, amax = _ends(th[:, None, None], c_m, lo_xy, hi_xy)
+    a2, b2 = _ends(th[:, None, None], d_m, lo_xy, hi_xy)
+    amin, amax = np.maximum(amin, a2), np.minimum(amax, b2)
     U0, U1 = u0[:, None, None], u1[:, None, None]
     A0 = np.minimum(np.maximum(A0, amin), U0)
     B1 = np.maximum(np.minimum(B1, amax), U1)
@@ -173,19 +179,19 @@ def band_volume(S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=(20.0, 6
 
 
 def prior_volume(lo_xy, hi_xy, min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0,
-                 step_deg: float = 1.0, m_step_mm: float = 0.5) -> float:
-    """The volume of every band of the family (no probe), as :func:`band_volume` counts it: the evidence's unit."""
+                 step_deg: float = 1.0, side_step_mm: float = 0.5) -> float:
+    """The volume of every band of the family in the grid (no probe), as :func:`band_volume` counts it:
+    the unit of the evidence. The across-sides on a ``side_step_mm`` grid, the along-sides exact."""
     (Lmin, Wmin), (Lmax, Wmax) = min_band_mm, max_band_mm
     (x0, y0), (x1, y1) = lo_xy, hi_xy
+    corners = np.array([[x0, y0], [x0, y1], [x1, y0], [x1, y1]])
+    W = np.arange(Wmin + 0.5 * side_step_mm, Wmax, side_step_mm)
     tot = 0.0
     for t in np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg)):
-        ct, st = math.cos(t), math.sin(t)
-        corners = np.array([[x0, y0], [x0, y1], [x1, y0], [x1, y1]])
-        v = -st * corners[:, 0] + ct * corners[:, 1]
-        m = np.arange(v.min(), v.max() + 1e-9, m_step_mm)
-        amin, amax = (x0 + m * st) / ct, (x1 + m * st) / ct
-        if abs(st) > 1e-9:
-            ya, yb = (y0 - m * ct) / st, (y1 - m * ct) / st
-            amin, amax = np.maximum(amin, np.minimum(ya, yb)), np.minimum(amax, np.maximum(ya, yb))
-        tot += float(_pair_area(amin, amax, amin, amax, Lmin, Lmax).sum()) * m_step_mm * (Wmax - Wmin)
+        v = -math.sin(t) * corners[:, 0] + math.cos(t) * corners[:, 1]
+        c = np.arange(v.min(), v.max() + 1e-9, side_step_mm)[:, None]
+        a1, b1 = _ends(t, c, lo_xy, hi_xy)
+        a2, b2 = _ends(t, c + W[None, :], lo_xy, hi_xy)
+        amin, amax = np.maximum(a1, a2), np.minimum(b1, b2)
+        tot += float(_pair_area(amin, amax, amin, amax, Lmin, Lmax).sum()) * side_step_mm * side_step_mm
     return tot
