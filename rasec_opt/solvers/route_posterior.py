@@ -29,6 +29,7 @@ Units: mm; angles in radians inside (as in :mod:`.boxes`), degrees in the argume
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -182,6 +183,12 @@ def prior_volume(lo_xy, hi_xy, min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0)
                  step_deg: float = 1.0, side_step_mm: float = 0.5) -> float:
     """The volume of every band of the family in the grid (no probe), as :func:`band_volume` counts it:
     the unit of the evidence. The across-sides on a ``side_step_mm`` grid, the along-sides exact."""
+    return _prior_volume(tuple(map(float, lo_xy)), tuple(map(float, hi_xy)), tuple(map(float, min_band_mm)),
+                         tuple(map(float, max_band_mm)), float(max_angle_deg), float(step_deg), float(side_step_mm))
+
+
+@lru_cache(maxsize=32)
+def _prior_volume(lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_deg, side_step_mm) -> float:
     (Lmin, Wmin), (Lmax, Wmax) = min_band_mm, max_band_mm
     (x0, y0), (x1, y1) = lo_xy, hi_xy
     corners = np.array([[x0, y0], [x0, y1], [x1, y0], [x1, y1]])
