@@ -38,7 +38,9 @@ the line of the exploration probes instead of the band), and every box is
 *completed* to the family's band sizes: each side goes to its expected
 position between the outermost soft probe and the nearest constraint
 beyond it. With few probes per band the box then has a band's expected size
-instead of the soft probes' hull; with many, both agree.
+instead of the soft probes' hull; with many, both agree. The boxes steer
+the pinning; the map the estimate returns is each box's band posterior given
+every probe (:mod:`.route_posterior`), thresholded for the best expected F1.
 
 Only the StepState and the solver context (with the planned probe count) are
 read — never the phantom. Deterministic. Units: mm and degrees.
