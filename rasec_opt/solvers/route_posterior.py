@@ -41,7 +41,13 @@ __all__ = ["band_posterior"]
 def _q(t: np.ndarray, w: np.ndarray) -> np.ndarray:
     """∫_0^t clip(s, 0, w) ds (elementwise; w ≥ 0)."""
     t = np.maximum(t, 0.0)
-    return np.where(t <= w, 0.5 * t * t, 0.5 * w * w + w * (t - w))
+    m = np.minimum(t, w)
+    r = t - m
+    r *= w
+    m *= m
+    m *= 0.5
+    m += r  # 0.5 m² + w (t − m), in place: these arrays are the map's largest
+    return m
 
 
 def _ends(th, v, lo_xy, hi_xy):
@@ -58,15 +64,18 @@ def _ends(th, v, lo_xy, hi_xy):
 
 def _pair_area(A0, A1, B0, B1, Lmin: float, Lmax: float) -> np.ndarray:
     """Area of {(a, b): A0 ≤ a ≤ A1, B0 ≤ b ≤ B1, Lmin ≤ b − a ≤ Lmax} (elementwise; 0 if empty)."""
-    A0, A1, B0, B1 = np.broadcast_arrays(A0, A1, B0, B1)
     ok = (A1 >= A0) & (B1 >= B0)
     w = np.where(ok, B1 - B0, 0.0)
 
     def F(L):  # area with b − a ≥ L: ∫_{A0}^{A1} clip(B1 − L − a, 0, w) da
         k = B1 - L
-        return _q(k - A0, w) - _q(k - A1, w)
+        f = _q(k - A0, w)
+        f -= _q(k - A1, w)
+        return f
 
-    return np.where(ok, np.maximum(F(Lmin) - F(Lmax), 0.0), 0.0)
+    f = F(Lmin)
+    f -= F(Lmax)
+    return np.where(ok, np.maximum(f, 0.0), 0.0)
 
 
 def _side_cells(vc, uc, u0, u1, start, stop, sign):
@@ -166,8 +175,7 @@ def band_posterior(G: np.ndarray, S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, mi
     u, v = ug[:, near][row], vg[:, near][row]               # (cells, n)
     col = lambda a: a[:, None]  # noqa: E731
     pv = _pair_area(col(c_lo), np.minimum(col(c_hi), v), np.maximum(col(d_lo), v), col(d_hi), Wmin, Wmax)
-    ab = _pair_area(col(A0), np.minimum(u, col(u0)), col(u1), col(B1), Lmin, Lmax)   # a <= u (u < u0)
-    ab = np.where(u > col(u1), _pair_area(col(A0), col(u0), np.maximum(u, col(u1)), col(B1), Lmin, Lmax), ab)
+    ab = _pair_area(col(A0), np.minimum(u, col(u0)), np.maximum(u, col(u1)), col(B1), Lmin, Lmax)  # a <= u <= b
     P[near] = (ab * pv).sum(0) / w.sum()
     return P, mean
 
