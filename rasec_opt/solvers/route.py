@@ -85,7 +85,7 @@ class RouteOptions(SolverOptions):
     w_rotation: float = option(0.3, "weight of a move's rotation, per rotation left per probe, in its cost", ge=0)
     gap_mm: float = option(2.0, "bands are at least this far apart: no hypothesis this close to a found band (mm)",
                            ge=0)
-    ext_mm: float = option(6.5, "an open interval beyond a found band's side wider than this is explored (mm)",
+    ext_mm: float = option(4.5, "an open interval beyond a found band's side wider than this is explored (mm)",
                            ge=0)
     ext_weight: float = option(0.5, "weight of open sides against open hypotheses while exploring", ge=0)
     merge_mm: float = option(6.0, "the band model merges clusters whose soft probes are this close, if one box "
