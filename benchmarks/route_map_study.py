@@ -26,19 +26,18 @@ import math
 import os
 import sys
 import time
-from dataclasses import replace
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from rasec_opt.episode import run_episode  # noqa: E402
-from rasec_opt.metrics import prf1  # noqa: E402
-from rasec_opt.phantoms import Rect, _poly_distance  # noqa: E402
-from rasec_opt.problem import load_problem  # noqa: E402
-from rasec_opt.solvers.boxes import in_box, rotate  # noqa: E402
-from rasec_opt.solvers.route_map import box_of, complete_box  # noqa: E402
+from rasec_opt.episode import run_episode
+from rasec_opt.phantoms import Rect, _poly_distance
+from rasec_opt.problem import load_problem
+from rasec_opt.solvers.boxes import in_box, rotate
+from rasec_opt.solvers.route_map import box_of, complete_box
 
 PLANAR = {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0}
 UR5 = {"robot_model": "ur5", "max_step_mm": 10.0, "max_base_rotation_deg": 0.5}
@@ -153,7 +152,7 @@ def _episode(job):
             t, b = boxes[cov[0]]
             c1, L1, W1, a1 = _canon(t, b)
             tb = band[j]
-            err = lambda m: int((m & ~tb & mine).sum() + (~m & tb).sum())  # noqa: E731
+            err = lambda m: int((m & ~tb & mine).sum() + (~m & tb).sum())
             rec["box_err"] = err(_rect_mask(G, c1, L1, W1, a1))
             rec["err_true_angle"] = err(_rect_mask(G, c1, L1, W1, a0))
             # true extent along / across: the true rect's projections in the box's own frame

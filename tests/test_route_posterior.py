@@ -63,7 +63,7 @@ def test_soft_probes_are_in_the_band_and_other_probes_never(soft, other):
     if P is None:
         return
     assert -np.deg2rad(20.0) - 1e-9 <= mean <= np.deg2rad(20.0) + 1e-9
-    idx = lambda Q: [int(np.flatnonzero((GRID == q).all(1))[0]) for q in Q]  # noqa: E731
+    idx = lambda Q: [int(np.flatnonzero((GRID == q).all(1))[0]) for q in Q]
     assert np.allclose(P[idx(S)], 1.0)
     if len(C):
         assert np.all(P[idx(C)] < 1e-9)
@@ -137,13 +137,13 @@ def test_two_ends_of_one_band_are_one_band_by_evidence():
     A = np.array([[-12.0, -2.0], [-12.0, 2.0], [-10.0, 0.0]])
     B = np.array([[10.0, -2.0], [10.0, 2.0], [12.0, 0.0]])
     H = np.array([[x, s * 7.0] for x in (-12.0, -4.0, 4.0, 12.0) for s in (-1, 1)] + [[-17.0, 0.0], [17.0, 0.0]])
-    vol = lambda S, C: band_volume(S, C, LO, HI)  # noqa: E731
+    vol = lambda S, C: band_volume(S, C, LO, HI)
     assert vol(np.vstack([A, B]), H) * Z > vol(A, np.vstack([B, H])) * vol(B, np.vstack([A, H]))
     A2, B2 = A + [0.0, 6.0], A - [0.0, 6.0]
     H2 = np.array([[x, 0.0] for x in (-14.0, -11.0, -8.0)])
     assert vol(np.vstack([A2, B2]), H2) == 0.0
     # the greedy merge takes the pair of best evidence while it is above 1
-    g = lambda i: ([i], np.eye(3, dtype=bool)[i], np.zeros(0, bool), np.zeros((0, 2)))  # noqa: E731
+    g = lambda i: ([i], np.eye(3, dtype=bool)[i], np.zeros(0, bool), np.zeros((0, 2)))
     table = {(0,): 2.0, (1,): 2.0, (2,): 2.0, (0, 1): 8.0, (0, 2): 1.0, (1, 2): 1.0, (0, 1, 2): 0.1}
     out = _merge_groups([g(0), g(1), g(2)], lambda q: table[tuple(sorted(q[0]))], Z=1.0)
     assert sorted(sorted(q[0]) for q in out) == [[0, 1], [2]]

@@ -137,7 +137,7 @@ def _cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm):
     area = np.where(fits[:, None, None], area, 0.0)
     k = area > 0
     shp = area.shape
-    f = lambda a: np.broadcast_to(a, shp)[k]  # noqa: E731
+    f = lambda a: np.broadcast_to(a, shp)[k]
     t_idx = f(np.arange(len(th))[:, None, None])
     return t_idx, f(U0), f(U1), f(A0), f(B1), f(c_lo), f(c_hi), f(d_lo), f(d_hi), area[k]
 
@@ -173,7 +173,7 @@ def band_posterior(G: np.ndarray, S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, mi
     if not near.any():
         return P, mean
     u, v = ug[:, near][row], vg[:, near][row]               # (cells, n)
-    col = lambda a: a[:, None]  # noqa: E731
+    col = lambda a: a[:, None]
     pv = _pair_area(col(c_lo), np.minimum(col(c_hi), v), np.maximum(col(d_lo), v), col(d_hi), Wmin, Wmax)
     ab = _pair_area(col(A0), np.minimum(u, col(u0)), np.maximum(u, col(u1)), col(B1), Lmin, Lmax)  # a <= u <= b
     P[near] = (ab * pv).sum(0) / w.sum()
