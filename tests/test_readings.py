@@ -36,8 +36,8 @@ def test_formats_read_alike(tmp_path):
     rows = [(-3.0, 2.5, 0.1, 2.0), (4.0, -1.0, 0.9, 1.0)]
     plain = read_readings(_csv(tmp_path / "a.csv", rows, "x_mm,y_mm,value,timestamp"))
     bom = tmp_path / "b.csv"
-    bom.write_bytes(b"\xef\xbb\xbf" + "x (mm);y [mm];reading;time\nmm;mm;kPa;s\n"
-                    .encode() + "\n".join(";".join(map(str, r)) for r in rows).encode() + b"\n")
+    body = "\n".join(";".join(map(str, r)) for r in rows)
+    bom.write_bytes(b"\xef\xbb\xbf" + f"x (mm);y [mm];reading;time\nmm;mm;kPa;s\n{body}\n".encode())
     other = read_readings(bom)
     for r in (plain, other):  # sorted by timestamp
         assert r.points_mm.tolist() == [[4.0, -1.0], [-3.0, 2.5]] and r.values.tolist() == [0.9, 0.1]

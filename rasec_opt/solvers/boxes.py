@@ -106,8 +106,8 @@ def box_sd(G: np.ndarray, t: float, box) -> np.ndarray:
     return out + np.minimum(np.maximum(qu, qv), 0.0)
 
 
-def in_box(G: np.ndarray, t: float, box) -> np.ndarray:
+def in_box(G: np.ndarray, t: float, box, tol_mm: float = 1e-9) -> np.ndarray:
     u, v = rotate(G, np.array([t]))
     u, v = u[0], v[0]
-    e = 1e-9
+    e = tol_mm
     return (u >= box[0] - e) & (u <= box[1] + e) & (v >= box[2] - e) & (v <= box[3] + e)

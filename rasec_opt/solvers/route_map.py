@@ -277,7 +277,6 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
         sd = np.array([box_sd(E, f[0], f[1]) if f is not None else np.full(len(E), np.inf) for f in fits])
         owner = np.where(sd.min(0) <= edge_mm, sd.argmin(0), -1)
     soft = y >= level
-    e = 1e-6
     boxes = np.zeros(len(grid), dtype=bool)
     for f in fits:
         if f is not None:
@@ -288,10 +287,8 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
     for j, f in enumerate(fits):
         if f is None:
             continue
-        t, box = f[0], f[1]
-        u, v = (a[0] for a in rotate(X, np.array([t])))
-        mine = soft & (u >= box[0] - e) & (u <= box[1] + e) & (v >= box[2] - e) & (v <= box[3] + e)
-        groups.append(([j], mine, owner == j, _just_outside(E[owner == j], t, box)))
+        mine = soft & in_box(X, f[0], f[1], tol_mm=1e-6)
+        groups.append(([j], mine, owner == j, _just_outside(E[owner == j], f[0], f[1])))
 
     def parts(g):
         """A group's soft probes (with its edge probes) and its constraints (every other probe)."""
