@@ -160,7 +160,7 @@ def _episode(args):
     probe = p.phantom.probe(seed=int(noise_seed), grid_lookup=(p.workspace, p.grid_softness))
     extra = OwnOutliers(kind, rate, p.phantom.softness_inside, p.phantom.softness_outside, noise, seed) \
         if own else None
-    flags, tail = [], []
+    flags, tail, bads = [], [], []
     C = abs(p.phantom.softness_inside - p.phantom.softness_outside)
     nbad = 0
     if pairing == "good":  # the clean stream advances only on good readings (common random numbers)
@@ -195,11 +195,23 @@ def _episode(args):
             continue
         true_s = float(p.phantom.softness(np.asarray(prop.point_mm, dtype=float)[None, :])[0])
         flags.append(bool(b) and abs(y - true_s) > 0.3 * C)  # a bad reading that is also wrong
+        bads.append(bool(b))
         planner.tell(prop.point_mm, y)
         if p.n_probes - planner.n < 12:  # F1 after each of the last 12 probes (what a shorter episode gets)
             tail.append(float(prf1(planner.region_mask(), p.truth_mask)[2]))
     f1 = prf1(planner.region_mask(), p.truth_mask)[2]
     reprobes = sum(1 for s in planner.steps if s.proposal.get("reprobe"))
+    why: dict[str, int] = {}  # what made the screen re-probe, and what it leaves out at the end
+    for s, b in zip(planner.steps, bads):
+        v = str(s.proposal.get("screen", ""))
+        if v.startswith("suspect: "):
+            w = v[9:] + (" (bad)" if b else "")
+            why[w] = why.get(w, 0) + 1
+    out = {}
+    for st, b in zip(planner._status, bads):
+        if st != "map":
+            w = st + (" (bad)" if b else "")
+            out[w] = out.get(w, 0) + 1
     flags = np.asarray(flags, dtype=bool)
     used = np.ones(len(flags), dtype=bool)
     used[planner.left_out] = False
@@ -212,7 +224,12 @@ def _episode(args):
         loo = {"z_wrong": z[w].tolist(), "z_good": z[~w].tolist()}
     # wrong readings (bad and more than 0.3 C off the truth) the map uses, other readings it leaves out
     diag = {**(loo or {}), "bad_used": int(np.sum(flags & used)), "good_out": int(np.sum(~flags & ~used)), "tail": tail,
-            "wrong_at": np.flatnonzero(flags & used).tolist()}
+            "wrong_at": np.flatnonzero(flags & used).tolist(), "why": why, "out": out}
+    diag["f1_back"] = float(f1)
+    if out and planner.screen is not None:  # the same probes with every reading in the map
+        planner._status = ["map"] * len(planner._status)
+        planner._rebuild_map()
+        diag["f1_back"] = float(prf1(planner.region_mask(), p.truth_mask)[2])
     return args, float(f1), reprobes, nbad, diag
 
 
@@ -258,7 +275,7 @@ def main() -> None:
     if a.table:
         with open(a.table) as fh:
             out = [(tuple(r["job"] + ["stream"] * (len(r["job"]) == 8)), r["f1"], r["reprobes"], r.get("bad", 0),
-                    {k: r.get(k, 0) for k in ("bad_used", "good_out", "tail")}) for r in map(json.loads, fh)]
+                    {k: r.get(k, 0) for k in ("bad_used", "good_out", "tail", "why", "out", "f1_back")}) for r in map(json.loads, fh)]
     else:
         out = []
         with ProcessPoolExecutor(a.jobs) as ex:
@@ -307,6 +324,18 @@ def main() -> None:
             if len(d) > 1:
                 print(f"clean data, {solver}: {robust} - {a.robust[0]} = {d.mean():+.4f} ± {d.std(ddof=1) / np.sqrt(len(d)):.4f} "
                       f"(worst {d.min():+.3f}, {int(np.sum(d != 0))} of {len(d)} episodes changed)")
+            ks = [k for _, k in keys if k in res]
+            why, out = {}, {}
+            for k in ks:
+                for w, n in (res[k][3].get("why") or {}).items():
+                    why[w] = why.get(w, 0) + n
+                for w, n in (res[k][3].get("out") or {}).items():
+                    out[w] = out.get(w, 0) + n
+            if ks and (why or out):  # where the clean cost comes from: re-probes spent, readings left out
+                back = np.mean([res[k][3].get("f1_back", res[k][0]) - res[k][0] for k in ks])
+                print("  re-probed per episode: " + ", ".join(f"{w} {n / len(ks):.2f}" for w, n in sorted(why.items()))
+                      + "; left out at the end: " + (", ".join(f"{w} {n / len(ks):.2f}" for w, n in sorted(out.items())) or "none")
+                      + f"; F1 with them put back: {back:+.4f}")
     if a.loo:
         print("\nleave-one-out residual z = |y - mu_-i| / sd_-i at the end (readings in the map):")
         for k in sorted({j[3:9] for j in jobs if j[4] > 0}, key=str):

@@ -84,13 +84,23 @@ def half_contrast(y: np.ndarray, h: float, min_side: int = 3) -> float:
 def class_values(y: np.ndarray, h: float, min_class: int = 3) -> tuple[float, float, float] | None:
     """The two classes' typical readings and the readings' noise, robustly: the medians of the
     readings at or above h and below h, and the pooled median absolute deviation from them
-    (× 1.4826: a std for Gaussian noise). None while a class has fewer than ``min_class``."""
+    (× 1.4826: a std for Gaussian noise). None while a class has fewer than ``min_class``.
+
+    In-between readings (edges, partial contacts) would pull a class median towards h and
+    distort the noise; so each side keeps only its readings at least halfway from h to the
+    median of its outer half (the readings farther from h than the side's median), and the
+    medians and the noise are taken of what is left. Clean two-class readings lose nothing,
+    and in-between readings, as long as they are fewer than a side's own, do not move it."""
     y = np.asarray(y, dtype=float)
     soft = y >= h
     if soft.sum() < min_class or (~soft).sum() < min_class:
         return None
-    lam, gam = float(np.median(y[soft])), float(np.median(y[~soft]))
-    dev = np.where(soft, np.abs(y - lam), np.abs(y - gam))
+    S, H = y[soft], y[~soft]
+    top = float(np.median(S[S >= np.median(S)]))
+    bottom = float(np.median(H[H <= np.median(H)]))
+    S, H = S[S >= 0.5 * (h + top)], H[H <= 0.5 * (h + bottom)]
+    lam, gam = float(np.median(S)), float(np.median(H))
+    dev = np.r_[np.abs(S - lam), np.abs(H - gam)]
     return lam, gam, 1.4826 * float(np.median(dev))
 
 
@@ -140,9 +150,11 @@ class Screen:
     settle_sigma: float = 0.7
     beyond: float = 6.0
     downweight: float = 0.0
+    edge_trust: int = 1
+    beyond_margin: float = 0.5
 
     def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float, last: float | None = None,
-                told: np.ndarray | None = None) -> str | None:
+                told: np.ndarray | None = None, faults: int | None = None) -> str | None:
         """Why the new reading ``y`` at ``x`` should be re-probed before it is used, or None.
 
         ``last`` is the previous reading (at another point), for the stuck-sensor check;
@@ -156,6 +168,8 @@ class Screen:
             return None
         c = half_contrast(Y, h)
         why = self._why(gp, x, y, h, c, last, told)
+        if why == "ambiguous" and faults is not None and faults < self.edge_trust:
+            why = None  # an in-between reading is what an edge gives: judged only once the sensor has shown faults
         if why not in ("zero", "stuck", "ambiguous") or c <= 0:
             return why  # a value beyond the class values is never harmless: its size moves the GP mean
         mu, sd = gp.predict(x[None, :])
@@ -184,7 +198,8 @@ class Screen:
             lam, gam, sn = cls
             if min(abs(y - lam), abs(y - gam)) > self.k_noise * max(sn, self.noise_floor * c):
                 if not min(lam, gam) < y < max(lam, gam):
-                    return "off the class values"
+                    if min(abs(y - lam), abs(y - gam)) > self.beyond_margin * c:
+                        return "off the class values"
                 if not self._at_an_edge(gp, x, h):
                     return "ambiguous"
         elif abs(y - h) < self.mid * c and not self._at_an_edge(gp, x, h):
@@ -263,7 +278,7 @@ class Screen:
         if cls is None:  # no class values yet: a record of in-between readings (an edge) has a tiny c
             return np.zeros(len(y), dtype=bool)
         lam, gam, sn = cls
-        tol = self.beyond * max(sn, self.noise_floor * c)
+        tol = max(self.beyond * max(sn, self.noise_floor * c), c)
         return (y > max(lam, gam) + tol) | (y < min(lam, gam) - tol)
 
     def loo_outliers(self, gp: GridGP, h: float, confirmed: np.ndarray) -> np.ndarray:

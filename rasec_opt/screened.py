@@ -25,6 +25,11 @@ class ScreeningMixin:
         """Indices of the told readings the map does not use now (see the ``outliers`` option)."""
         return np.flatnonzero([st != "map" for st in self._status])
 
+    def _faults(self) -> int:
+        """Readings the screen has found wrong so far: outvoted by their re-probes, or beyond
+        the class values of the map."""
+        return sum(st in ("rejected", "beyond") for st in self._status)
+
     def _sync_probed(self) -> None:
         """The solvers' ``probed`` mask: grid points with a reading in the map, or waiting for
         a re-probe. A point whose readings are all left out counts as unprobed again, so that a
@@ -78,7 +83,7 @@ class ScreeningMixin:
         plain = True
         if group and np.array_equal(x, self._obs_x[group[0]]):
             vals = [self._obs_v[j] for j in group] + [v]
-            plain = sc.suspect(self.gp, x, v, h, self._obs_v[-1], told=np.asarray(self._obs_v + [v])) is None
+            plain = sc.suspect(self.gp, x, v, h, self._obs_v[-1], told=np.asarray(self._obs_v + [v]), faults=self._faults()) is None
             use = sc.resolve(vals, h, half_contrast(self.gp.y, h), [self._plain[j] for j in group] + [plain])
             if use is None:
                 verdict, new_status = "reprobe: disagrees, probe again", "suspect"
@@ -100,7 +105,7 @@ class ScreeningMixin:
             for j in group:
                 self._status[j] = "map"
             last = self._obs_v[-1] if self._obs_v and not np.array_equal(self._obs_x[-1], x) else None
-            why = sc.suspect(self.gp, x, v, h, last, told=np.asarray(self._obs_v + [v]))
+            why = sc.suspect(self.gp, x, v, h, last, told=np.asarray(self._obs_v + [v]), faults=self._faults())
             if why:
                 verdict, new_status, self._suspect_why = f"suspect: {why}", "suspect", why
                 group, plain = [i], False
@@ -131,7 +136,10 @@ class ScreeningMixin:
             return
         h = self._level()
         self._sync_prior(h)
-        out = sc.beyond_classes(np.asarray([self._obs_v[j] for j in cand]), self.gp.y, h)
+        # judged against the record (the map's readings and these), so that the readings left out
+        # cannot shrink a class until its own readings look beyond it
+        rec = np.asarray([self._obs_v[j] for j, st in enumerate(self._status) if st in ("map", "beyond")])
+        out = sc.beyond_classes(np.asarray([self._obs_v[j] for j in cand]), rec, h)
         changed = False
         for j, o in zip(cand, out):
             st = "beyond" if o else "map"

@@ -139,17 +139,62 @@ def test_the_stuck_and_zero_checks_survive_their_own_accepted_readings():
     assert pl.ask().diagnostics.get("reason") == "zero"
 
 
+def _ring(pl, noise, rng, n=10):
+    for k in range(n):                                  # a ring of probes 12 mm apart, alternately soft
+        a = np.radians(360 / n * k)
+        pl.tell((20 * np.cos(a), 20 * np.sin(a)), (1.0 if k % 2 else 0.0) + noise * rng.standard_normal())
+
+
 def test_a_reading_off_the_class_values_is_suspect_at_the_sensors_noise():
-    def planner_with(noise):
+    def planner_with(noise, fault):
         pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
         rng = np.random.default_rng(0)
-        for k in range(10):                             # a ring of probes 12 mm apart, alternately soft
-            a = np.radians(36 * k)
-            pl.tell((20 * np.cos(a), 20 * np.sin(a)), (1.0 if k % 2 else 0.0) + noise * rng.standard_normal())
+        _ring(pl, noise, rng)
+        if fault:                                       # the sensor shows a fault: a spike outvoted by its re-probe
+            pl.tell((0, -9), 7.0)
+            pl.tell(pl.ask().point_mm, 0.01)
+            assert pl._status[-2] == "rejected"
         pl.tell((0, 0), 0.8)                            # far from every probe: only its value can tell
         return pl.ask().diagnostics.get("reason")
-    assert planner_with(0.02) == "ambiguous"            # 10 noise-σ below the soft reading
-    assert planner_with(0.15) is None                   # within the noise of a noisier sensor
+    assert planner_with(0.02, True) == "ambiguous"      # 10 noise-σ below the soft reading
+    assert planner_with(0.15, True) is None             # within the noise of a noisier sensor
+    assert planner_with(0.02, False) is None            # no fault seen yet: in-between is what an edge gives
+
+
+def test_in_between_readings_at_an_edge_cost_no_probe_and_keep_the_classes():
+    """A clean record with many in-between readings (probes on an edge) before the second soft
+    one: the edge's readings are not re-probed (at most the soft reading that follows them) and
+    nothing is left out: the soft readings do not come to look beyond the classes."""
+    pl = Planner({"model": {"level": "adaptive", "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
+    rng = np.random.default_rng(1)
+    pts = [(20.0, 20.0)] + [(x, -12.0) for x in range(-20, 21, 5)] + [(x, 0.0) for x in range(-20, 21, 5)] \
+        + [(x, 6.0) for x in range(-20, 21, 5)]
+    vals = [1.0] + [0.0] * 9 + [0.5] * 9 + [1.0] * 9      # one soft, hard, then on the edge, then soft
+    reprobes = 0
+    for x, v in zip(pts, vals):
+        pl.ask()
+        pl.tell(x, v + 0.03 * rng.standard_normal())
+        if pl.ask().diagnostics.get("reprobe"):       # pressed again: the same tissue reads the same
+            reprobes += 1
+            pl.tell(x, v + 0.03 * rng.standard_normal())
+    assert reprobes <= 1                                # the first soft reading after the edge's may be
+    assert pl.left_out.tolist() == [] and pl.gp.n == 28 + reprobes
+
+
+@settings(max_examples=60, deadline=None)
+@given(lam=st.floats(0.5, 50), n=st.integers(5, 15), m=st.integers(0, 4), seed=st.integers(0, 10_000))
+def test_in_between_readings_do_not_move_the_class_values(lam, n, m, seed):
+    """Fewer in-between readings than a class has (each side's nearer third to h) leave the
+    class values exactly the medians of the clean readings."""
+    from rasec_opt.screen import class_values
+    rng = np.random.default_rng(seed)
+    h, d = 0.0, lam
+    soft = lam + rng.uniform(-0.2, 0.2, n) * d
+    hard = -lam + rng.uniform(-0.2, 0.2, n + 3) * d
+    mid = np.r_[rng.uniform(0, 0.3, min(m, n - 1)) * d, -rng.uniform(1e-9, 0.3, m) * d]
+    got = class_values(np.r_[soft, mid, hard], h, 5)
+    assert got is not None
+    assert got[0] == np.median(soft) and got[1] == np.median(hard)
 
 
 def test_a_suspect_the_map_settles_is_used_at_once():
