@@ -13,10 +13,14 @@ maps of the readings change nothing):
    beyond the 5-95 % range of the readings so far by more than that range, or it is the first
    reading off a flat record), or it lies more than ``k_noise``
    noise-σ from both classes' typical readings (the medians of the readings
-   above and below h; σ the pooled median absolute deviation from them, at
-   least ``noise_floor`` · c): beyond them ("off the class values"), or
-   between them ("ambiguous") unless it lies between a soft and a hard reading
-   within ``edge_mm`` (an edge explains it); or the map confidently predicted
+   above and below h, trimmed of in-between ones; σ the pooled median absolute
+   deviation from them, at least ``noise_floor`` · c): beyond them by more
+   than ``beyond_margin`` · c as well ("off the class values"), or between
+   them ("ambiguous"). An in-between reading is what an edge gives (a partial
+   contact), so it is judged only once the sensor has shown ``doubt_after``
+   faults (readings outvoted by their re-probes or left out as beyond the
+   classes), and not when it lies between a soft and a hard reading within
+   ``edge_mm`` (an edge explains it); or the map confidently predicted
    the other class at that point (the GP mean at least ``confident`` · c on
    the other side of h, with a posterior std at most ``sigma`` · √k(0)). From
    a sensor whose readings never repeat exactly (a noisy, unquantised record),
@@ -34,8 +38,9 @@ maps of the readings change nothing):
    Agreeing readings, or a plain one that outvoted a suspect, are *confirmed*;
    a lone median of suspect readings is not.
 2. *Left out later* — an unconfirmed reading in the map that lies beyond the
-   class values of the map's readings by more than ``beyond`` noise-σ (once
-   each class has ``min_class`` readings) is left out: a spike let in before the record could tell it. It
+   class values of the record (the map's readings and these) by more than
+   ``beyond`` noise-σ and more than c (once each class has ``min_class``
+   readings) is left out: a spike let in before the record could tell it. It
    is taken back if the class values come to include it. A single reading
    whose leave-one-out prediction from the others (exact GP formulas)
    confidently contradicts it (``loo_confident``, ``loo_sigma``) is left out
@@ -150,7 +155,7 @@ class Screen:
     settle_sigma: float = 0.7
     beyond: float = 6.0
     downweight: float = 0.0
-    edge_trust: int = 1
+    doubt_after: int = 1
     beyond_margin: float = 0.5
 
     def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float, last: float | None = None,
@@ -168,7 +173,7 @@ class Screen:
             return None
         c = half_contrast(Y, h)
         why = self._why(gp, x, y, h, c, last, told)
-        if why == "ambiguous" and faults is not None and faults < self.edge_trust:
+        if why == "ambiguous" and faults is not None and faults < self.doubt_after:
             why = None  # an in-between reading is what an edge gives: judged only once the sensor has shown faults
         if why not in ("zero", "stuck", "ambiguous") or c <= 0:
             return why  # a value beyond the class values is never harmless: its size moves the GP mean
@@ -266,10 +271,10 @@ class Screen:
         return self.downweight * d * d
 
     def beyond_classes(self, y: np.ndarray, Y: np.ndarray, h: float) -> np.ndarray:
-        """Which of the readings ``y`` lie beyond the class values of the map's readings ``Y``
-        by more than ``beyond`` noise-σ (σ as in the suspect rule): values no two-class tissue
-        gives (a spike let in before the record could tell). None before each class has
-        ``min_class`` readings."""
+        """Which of the readings ``y`` lie beyond the class values of the readings ``Y`` by more
+        than ``beyond`` noise-σ (σ as in the suspect rule) and more than the half-contrast:
+        values no two-class tissue gives (a spike let in before the record could tell). None
+        before each class has ``min_class`` readings."""
         y = np.asarray(y, dtype=float)
         c = half_contrast(Y, h)
         if len(Y) < self.min_class or c <= 0:
