@@ -157,8 +157,6 @@ class Screen:
     downweight: float = 0.0
     doubt_after: int = 1
     beyond_margin: float = 0.5
-    loo_between: bool = False
-    doubt_alone: bool = False
 
     def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float, last: float | None = None,
                 told: np.ndarray | None = None, faults: int | None = None) -> str | None:
@@ -169,16 +167,13 @@ class Screen:
         map already settles — the map confidently reads the same class there — is used as
         it is: pressing again could not change the map (only for zero, stuck and in-between
         readings: a value beyond the class values moves the GP mean by its size).
-        ``faults``: how many readings the screen has found wrong so far; below
-        ``doubt_after``, in-between readings are taken as an edge's (None: always doubted).
         """
         Y = gp.y
         if len(Y) < 2:
             return None
         c = half_contrast(Y, h)
-        doubt = faults is None or faults >= self.doubt_after  # faults unknown: doubt every reading
         why = self._why(gp, x, y, h, c, last, told)
-        if why == "ambiguous" and not doubt:
+        if why == "ambiguous" and faults is not None and faults < self.doubt_after:
             why = None  # an in-between reading is what an edge gives: judged only once the sensor has shown faults
         if why not in ("zero", "stuck", "ambiguous") or c <= 0:
             return why  # a value beyond the class values is never harmless: its size moves the GP mean
@@ -291,33 +286,16 @@ class Screen:
         tol = max(self.beyond * max(sn, self.noise_floor * c), c)
         return (y > max(lam, gam) + tol) | (y < min(lam, gam) - tol)
 
-    def contradicted(self, y: np.ndarray, mu: np.ndarray, sd: np.ndarray, Y: np.ndarray, h: float,
-                     k0: float) -> np.ndarray:
-        """Which readings ``y`` their neighbours' prediction (``mu``, ``sd``) confidently
-        contradicts: the prediction at least ``loo_confident`` · c from h, with a std at most
-        ``loo_sigma`` · √k(0), and on the other side of h — or, with ``loo_between``, on
-        either side when the reading lies between the class values of ``Y`` (an in-between
-        reading amid one confident class is not an edge's)."""
-        y, mu, sd = (np.asarray(a, dtype=float) for a in (y, mu, sd))
-        c = half_contrast(Y, h)
-        sure = (np.abs(mu - h) >= self.loo_confident * c) & (sd <= self.loo_sigma * np.sqrt(k0))
-        other = (y - h) * (mu - h) < 0
-        if self.loo_between:
-            cls = class_values(Y, h, self.min_class)
-            if cls is not None:
-                lam, gam, sn = cls
-                tol = self.k_noise * max(sn, self.noise_floor * c)
-                other |= (np.minimum(np.abs(y - lam), np.abs(y - gam)) > tol) \
-                    & (y > min(lam, gam)) & (y < max(lam, gam))
-        return sure & other & (c > 0)
-
     def loo_outliers(self, gp: GridGP, h: float, confirmed: np.ndarray) -> np.ndarray:
         """Indices (into gp's probes) of unconfirmed readings their neighbours confidently contradict."""
         if gp.n < max(self.min_readings, 5):
             return np.zeros(0, dtype=int)
-        if half_contrast(gp.y, h) <= 0:
+        c = half_contrast(gp.y, h)
+        if c <= 0:
             return np.zeros(0, dtype=int)
         mu, sd = loo_prediction(gp)
-        bad = self.contradicted(gp.y, mu, sd, gp.y, h, gp.k0) & ~confirmed
+        y = gp.y
+        bad = ((y - h) * (mu - h) < 0) & (np.abs(mu - h) >= self.loo_confident * c) \
+            & (sd <= self.loo_sigma * np.sqrt(gp.k0)) & ~confirmed
         idx = np.flatnonzero(bad)
         return idx[np.argsort(-np.abs(mu[idx] - h), kind="stable")]

@@ -28,8 +28,7 @@ class ScreeningMixin:
     def _faults(self) -> int:
         """Readings the screen has found wrong so far: outvoted by their re-probes, or beyond
         the class values of the map."""
-        shown = ("rejected", "beyond", "alone") if self.screen.doubt_alone else ("rejected", "beyond")
-        return sum(st in shown for st in self._status)
+        return sum(st in ("rejected", "beyond") for st in self._status)
 
     def _sync_probed(self) -> None:
         """The solvers' ``probed`` mask: grid points with a reading in the map, or waiting for
@@ -165,10 +164,12 @@ class ScreeningMixin:
         alone = [j for j, st in enumerate(self._status) if st == "alone"]
         h = self._level()
         self._sync_prior(h)
-        if alone and half_contrast(self.gp.y, h) > 0:
+        c = half_contrast(self.gp.y, h)
+        if alone and c > 0:
             mu, sd = self.gp.predict(np.asarray([self._obs_x[j] for j in alone]))
-            still = sc.contradicted([self._obs_v[j] for j in alone], mu, sd, self.gp.y, h, self.gp.k0)
-            back = [j for j, s in zip(alone, still) if not s]
+            back = [j for j, m, d in zip(alone, mu, sd)
+                    if not ((self._obs_v[j] - h) * (m - h) < 0 and abs(m - h) >= sc.loo_confident * c
+                            and d <= sc.loo_sigma * np.sqrt(self.gp.k0))]
             for j in back:
                 self._status[j] = "map"
             if back:
