@@ -147,3 +147,91 @@ def test_two_ends_of_one_band_are_one_band_by_evidence():
     table = {(0,): 2.0, (1,): 2.0, (2,): 2.0, (0, 1): 8.0, (0, 2): 1.0, (1, 2): 1.0, (0, 1, 2): 0.1}
     out = _merge_groups([g(0), g(1), g(2)], lambda q: table[tuple(sorted(q[0]))], Z=1.0)
     assert sorted(sorted(q[0]) for q in out) == [[0, 1], [2]]
+
+
+def test_robust_posterior_at_one_angle_matches_counting_every_box_with_one_wrong_reading():
+    """With one angle, the mixture of :func:`robust_terms` equals counting the boxes of a 0.5 mm side
+    lattice with weight 1 when every reading agrees, ε/(1-ε) when exactly one disagrees (a soft reading
+    outside, or a hard one inside), 0 otherwise."""
+    from rasec_opt.solvers.route_posterior import robust_posterior, robust_terms
+
+    g1 = np.arange(-15.0, 15.01, 1.0)
+    G = np.stack(np.meshgrid(g1, g1), -1).reshape(-1, 2)
+    lo, hi = G.min(0), G.max(0)
+    S = np.array([[-4.0, 0.0], [3.0, 1.0], [9.0, 0.0]])
+    H = np.array([[0.0, 0.0], [0.0, 5.0], [2.0, -4.0], [12.0, 1.0], [-10.0, 0.0]])
+    sizes = dict(min_band_mm=(8.0, 3.0), max_band_mm=(20.0, 7.0), max_angle_deg=0.0)
+    eps = 0.1
+    terms = robust_terms(S, H, np.zeros((0, 2)), np.zeros((0, 2)), lo, hi, eps, **sizes)
+    P = robust_posterior(G, terms, lo, hi, **sizes)
+    h = 0.5
+    a = np.arange(-15.0, 15.0 + 1e-9, h) + h / 2
+    A, B, Cc, D = np.meshgrid(a, a, a, a, indexing="ij", sparse=True)
+    ok = (B - A >= 8.0) & (B - A <= 20.0) & (D - Cc >= 3.0) & (D - Cc <= 7.0) & (B <= 15.0) & (D <= 15.0)
+    inside = lambda x, y: (A < x) & (x < B) & (Cc < y) & (y < D)
+    wrong = sum((~inside(x, y)).astype(np.int8) for x, y in S) + sum(inside(x, y).astype(np.int8) for x, y in H)
+    w = np.where(ok & (wrong == 0), 1.0, np.where(ok & (wrong == 1), eps / (1 - eps), 0.0))
+    n = w.sum()
+    assert n > 0
+    for x, y in [(0.0, 0.0), (-6.0, 0.0), (6.0, 1.0), (0.0, 3.0), (11.0, -1.0), (-9.0, 2.0), (13.0, 0.0)]:
+        i = int(np.flatnonzero((G[:, 0] == x) & (G[:, 1] == y))[0])
+        q = float((w * inside(x, y)).sum() / n)
+        assert abs(P[i] - q) < 0.03, (x, y, P[i], q)
+    # the hard reading at (0, 0) cuts every band without a wrong reading: the mixture bridges it
+    i0 = int(np.flatnonzero((G[:, 0] == 0.0) & (G[:, 1] == 0.0))[0])
+    assert band_posterior(G, S, H, lo, hi, **sizes)[0] is None and P[i0] > 0.3
+
+
+def _lattice_readings(cx, cy, length, width, angle_deg):
+    """Probes on a 4 mm lattice over the workspace reading 1 inside a band and 0 outside, and the band's truth."""
+    t = np.deg2rad(angle_deg)
+
+    def inside(Q):
+        u = np.cos(t) * (Q[:, 0] - cx) + np.sin(t) * (Q[:, 1] - cy)
+        v = -np.sin(t) * (Q[:, 0] - cx) + np.cos(t) * (Q[:, 1] - cy)
+        return (np.abs(u) <= length / 2) & (np.abs(v) <= width / 2)
+
+    g1 = np.arange(-24.0, 24.01, 4.0)
+    P = np.stack(np.meshgrid(g1, g1 + 1.0), -1).reshape(-1, 2)
+    P = P[(np.abs(P) <= 25).all(1)]
+    return P, inside(P).astype(float), inside
+
+
+def _route_map_f1(P, y, inside, reading_error):
+    from rasec_opt.metrics import prf1
+    from rasec_opt.planner import Planner
+
+    pl = Planner({"model": {"level": 0.5}, "robot": {"start_mm": [0, 0]},
+                  "workspace": {"size_mm": [50, 50], "spacing_mm": 1.0}}, "route",
+                 solver_options={"reading_error": reading_error})
+    for p, v in zip(P, y):
+        pl.tell(p, v)
+    m = pl.region_mask()
+    return float(prf1(m, inside(pl.grid))[2]), m, pl
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.floats(-8, 8), st.floats(-8, 8), st.floats(20, 35), st.floats(6, 12), st.floats(-20, 20),
+       st.integers(0, 99), st.booleans())
+def test_one_wrong_reading_inside_a_band_no_longer_cuts_it(cx, cy, length, width, angle, pick, soft_kind):
+    """A hard reading amid soft ones (its four lattice neighbours soft), or a lone soft reading amid hard
+    ones: no band of the family agrees with every reading. The robust map gives the same F1 as without
+    the wrong reading; the map that trusts every reading (``reading_error`` 0) is cut or grows a box."""
+    P, y, inside = _lattice_readings(cx, cy, length, width, angle)
+    key = {tuple(p): v for p, v in zip(P, y)}
+    near = lambda p, v: all(key.get((p[0] + dx, p[1] + dy), v) == v for dx, dy in ((4, 0), (-4, 0), (0, 4), (0, -4)))
+    if soft_kind:   # a soft reading with every probe within 8 mm hard, and a band's length from the band
+        cand = [i for i, p in enumerate(P) if y[i] == 0 and np.hypot(*(P[y > 0.5] - p).T).min() > 9
+                and (np.abs(P - p).max(1) <= 8).sum() >= 20]
+    else:
+        cand = [i for i, p in enumerate(P) if y[i] == 1 and near(p, 1.0)]
+    if not cand:
+        return
+    i = cand[pick % len(cand)]
+    y2 = y.copy()
+    y2[i] = 1.0 - y2[i]
+    f_clean = _route_map_f1(P, y, inside, 0.05)[0]
+    f_wrong, m, pl = _route_map_f1(P, y2, inside, 0.05)
+    assert f_wrong >= f_clean - 0.01, (f_clean, f_wrong)
+    assert m[pl.problem.workspace.nearest_index(P[i])] == bool(y[i])
+    assert _route_map_f1(P, y, inside, 0.0)[0] == f_clean

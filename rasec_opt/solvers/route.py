@@ -103,6 +103,12 @@ class RouteOptions(SolverOptions):
                                "while pinning (lattice's value)", ge=0)
     posterior_map: bool = option(True, "the map: each fitted band's posterior given every probe and the family's "
                                  "sizes, thresholded for the best expected F1 (false: the completed boxes)")
+    reading_error: float = option(0.05, "probability that a reading is wrong (a slipped or lost contact): where "
+                                  "no band agrees with every reading, the posterior map weighs the bands with one "
+                                  "wrong reading, and a lone soft reading competes with 'no band' (0: every reading "
+                                  "is right)", ge=0, lt=1)
+    expected_bands: float = option(2.0, "bands expected in the workspace (the family's mean count): the prior a lone "
+                                   "soft reading's band is weighed with", gt=0)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
                                "point worth this many times the next tour point's rate (0: never)", ge=0)
 
@@ -126,6 +132,8 @@ class _Pinning(Lattice):
     prior_angle_deg: float | None = None
     near_level: float = 0.0
     posterior: bool = False
+    error_rate: float = 0.0
+    band_rate: float = 0.0
 
     def estimate(self, s: StepState) -> np.ndarray | None:
         if not self.posterior:
@@ -133,7 +141,8 @@ class _Pinning(Lattice):
         region, fits = self._estimate(s)
         edge = edge_readings(s.gp.y, s.level, self.near_level)
         region = posterior_region(s.grid, s.gp.X[~edge], s.gp.y[~edge], s.level, region, fits, *self.sizes,
-                                  self.prior_angle_deg or self.angle_prior_deg, s.gp.X[edge])
+                                  self.prior_angle_deg or self.angle_prior_deg, s.gp.X[edge],
+                                  error_rate=self.error_rate, band_rate=self.band_rate)
         return np.where(region, np.maximum(s.mu, s.level), np.minimum(s.mu, s.level - 1e-6))
 
     def _estimate(self, s: StepState):
@@ -144,10 +153,10 @@ class _Pinning(Lattice):
             X, y = s.gp.X, s.gp.y
             fit = lattice_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, self.min_soft, self.cap_mm,
                                    self.area_weight, max_angle_deg=self.angle_prior_deg, merge_mm=self.merge_mm,
-                                   split=self.split)
+                                   split=self.split, drop_one=self.error_rate > 0)
             if self.complete:
                 fit = complete_fits(s.grid, X, y, s.level, fit[0], fit[1], *self.sizes,
-                                    prior_angle_deg=self.prior_angle_deg)
+                                    prior_angle_deg=self.prior_angle_deg, hold_inside=self.error_rate > 0)
             self._key, self._fit = key, fit
         return self._fit
 
@@ -191,6 +200,7 @@ class Route(Solver):
         self._pin.prior_angle_deg = self.max_angle_deg if self.prior_angle else None
         self._pin.near_level = self.near_level
         self._pin.posterior = self.posterior_map and self.complete
+        self._pin.error_rate, self._pin.band_rate = self.reading_error, self.expected_bands
         self._horizon = 60
         self._clear()
 

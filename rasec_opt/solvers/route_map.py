@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from .boxes import box_sd, in_box, pull_back, rotate
-from .route_posterior import band_posterior, band_volume, prior_volume
+from .route_posterior import band_posterior, band_volume, prior_volume, robust_posterior, robust_terms
 
 __all__ = ["box_of", "complete_box", "complete_fits", "prior_angle"]
 
@@ -147,14 +147,15 @@ def f1_threshold(P: np.ndarray, rounds: int = 20) -> float:
 
 
 def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
-                  min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), prior_angle_deg: float | None = None
-                  ) -> tuple[np.ndarray, list]:
+                  min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), prior_angle_deg: float | None = None,
+                  hold_inside: bool = False) -> tuple[np.ndarray, list]:
     """``(region, fits)`` of the band model with every fitted box completed by :func:`complete_box`.
 
     A fit's soft probes are the soft probes inside its box; the region keeps
     what the boxes did not produce (the {μ ≥ h} fallback of unfitted clusters).
     With ``prior_angle_deg``, each box first takes :func:`prior_angle` within
-    ± that angle.
+    ± that angle. With ``hold_inside``, hard probes inside a fitted box (a box
+    fitted through one wrong hard reading) are no constraints of its completion.
     """
     if not fits or not any(f is not None for f in fits):
         return region, fits
@@ -173,11 +174,12 @@ def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, 
         if not mine.any():
             out.append(f)
             continue
+        other = ~mine & ~(hold_inside & ~soft & (u > box[0]) & (u < box[1]) & (v > box[2]) & (v < box[3]))
         if prior_angle_deg is not None:
-            t2 = prior_angle(X[mine], X[~mine], prior_angle_deg)
+            t2 = prior_angle(X[mine], X[other], prior_angle_deg)
             if np.isfinite(t2):
                 t, box = t2, box_of(X[mine], t2)
-        nb = complete_box(t, box, X[mine], X[~mine], grid, min_band_mm, max_band_mm)
+        nb = complete_box(t, box, X[mine], X[other], grid, min_band_mm, max_band_mm)
         out.append((t, nb) + tuple(f[2:]))
     new = region & ~old
     for f in out:
@@ -246,7 +248,8 @@ def _merge_groups(groups: list, vol, Z: float) -> list:
 
 def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
                      min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0,
-                     on_edge: np.ndarray | None = None, edge_mm: float = 2.0) -> np.ndarray:
+                     on_edge: np.ndarray | None = None, edge_mm: float = 2.0, error_rate: float = 0.0,
+                     band_rate: float = 0.0) -> np.ndarray:
     """The band model's region (N,) with each fitted box replaced by its band's posterior.
 
     ``region``, ``fits`` as :func:`complete_fits` returns them. For every fitted
@@ -294,14 +297,36 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
         """A group's soft probes (with its edge probes) and its constraints (every other probe)."""
         return np.vstack([X[g[1]], E[g[2]]]), np.vstack([X[~g[1]], E[(owner >= 0) & ~g[2]], g[3]])
 
+    cache: dict = {}
+    memo: dict = {}
+
+    def terms(g, merge: bool = False):
+        """The group's hypotheses when one reading may be wrong (:func:`.route_posterior.robust_terms`);
+        for the merge evidence only a wrong hard reading between them (dropping a group's only
+        soft reading is the no-band hypothesis, not a merge)."""
+        key = (g[1].tobytes(), g[2].tobytes(), merge)
+        if key not in cache:
+            cache[key] = robust_terms(X[g[1]], X[~g[1] & ~soft], E[g[2]],
+                                      np.vstack([X[~g[1] & soft], E[(owner >= 0) & ~g[2]], g[3]]), lo, hi,
+                                      error_rate, min_band_mm, max_band_mm, max_angle_deg, soft=not merge,
+                                      band_rate=0.0 if merge else band_rate, memo=memo)
+        return cache[key]
+
     def vol(g):
-        return band_volume(*parts(g), lo, hi, min_band_mm, max_band_mm, max_angle_deg) if g[1].any() else 0.0
+        if not g[1].any():
+            return 0.0
+        if error_rate > 0:
+            return float(sum(t[0] for t in terms(g, merge=True)))
+        return band_volume(*parts(g), lo, hi, min_band_mm, max_band_mm, max_angle_deg)
 
     groups = _merge_groups(groups, vol, prior_volume(lo, hi, min_band_mm, max_band_mm, max_angle_deg))
     for g in groups:
-        S, C = parts(g)
-        Pb = band_posterior(grid, S, C, lo, hi, min_band_mm, max_band_mm, max_angle_deg)[0] \
-            if g[1].any() else None
+        if not g[1].any():
+            Pb = None
+        elif error_rate > 0:
+            Pb = robust_posterior(grid, terms(g), lo, hi, min_band_mm, max_band_mm, max_angle_deg)
+        else:
+            Pb = band_posterior(grid, *parts(g), lo, hi, min_band_mm, max_band_mm, max_angle_deg)[0]
         if Pb is None:
             Pb = np.zeros(len(grid))
             for j in g[0]:

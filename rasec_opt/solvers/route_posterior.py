@@ -35,7 +35,7 @@ import numpy as np
 
 from .boxes import rotate
 
-__all__ = ["band_posterior"]
+__all__ = ["band_posterior", "robust_terms", "robust_posterior"]
 
 
 def _q(t: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -210,3 +210,96 @@ def _prior_volume(lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_de
         amin, amax = np.maximum(a1, a2), np.minimum(b1, b2)
         tot += float(_pair_area(amin, amax, amin, amax, Lmin, Lmax).sum()) * side_step_mm * side_step_mm
     return tot
+
+
+def _reach(S: np.ndarray, H: np.ndarray, th: np.ndarray, max_band_mm) -> np.ndarray:
+    """Which points of ``H`` one band of the largest size at some angle of ``th`` could hold together with ``S``."""
+    if not len(H):
+        return np.zeros(0, dtype=bool)
+    Lmax, Wmax = max_band_mm
+    us, vs = rotate(S, th)
+    uh, vh = rotate(H, th)
+    u0, u1, v0, v1 = (a[:, None] for a in (us.min(1), us.max(1), vs.min(1), vs.max(1)))
+    ok = (np.maximum(u1, uh) - np.minimum(u0, uh) <= Lmax) & (np.maximum(v1, vh) - np.minimum(v0, vh) <= Wmax)
+    return ok.any(0)
+
+
+def _extremes(S: np.ndarray, th: np.ndarray) -> np.ndarray:
+    """Indices of the points of ``S`` outermost along u or v at some angle of ``th`` (the others lie
+    inside every band that holds the rest, so they cannot be the one wrong reading)."""
+    us, vs = rotate(S, th)
+    return np.unique(np.concatenate([us.argmin(1), us.argmax(1), vs.argmin(1), vs.argmax(1)]))
+
+
+def robust_terms(S: np.ndarray, H: np.ndarray, S_fix: np.ndarray, C_fix: np.ndarray, lo_xy, hi_xy,
+                 error_rate: float, min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0),
+                 max_angle_deg: float = 20.0, step_deg: float = 1.0, soft: bool = True,
+                 band_rate: float = 0.0, memo: dict | None = None) -> list:
+    """The band's hypotheses, each a hard-constraint problem with its weight, when readings may be wrong.
+
+    ``S`` the band's soft readings and ``H`` the hard readings (each may be the
+    wrong one); ``S_fix`` soft points and ``C_fix`` constraints that are not
+    readings of their own (kept as they are). Each reading is wrong with
+    probability ε = ``error_rate``, so a hypothesis with k wrong readings has
+    its volume times (ε / (1 − ε))^k. Readings that agree with some band
+    outweigh any hypothesis with a wrong one as ε → 0, so: the hypothesis that
+    every reading is right (the exact volume of bands holding ``S`` and no
+    point of ``H``) when it has volume; else every hypothesis with exactly one
+    wrong reading — a soft reading outside the band (with ``soft``: only those
+    outermost at some angle can change the volume) or a hard reading inside it
+    (only those a band could hold with ``S``, within the largest band width of
+    a soft point: a wrong reading that cuts a band lies amid its soft readings).
+    Two or more wrong readings are left out. With ``band_rate`` λ > 0 and a single soft reading, "that reading
+    is wrong and there is no band" competes with weight ε / (1 − ε) Z / λ
+    (Z the family's volume, λ the expected number of bands): its evidence
+    against a band λ V / Z. Returns ``[(weight, S', C')]`` (``C'`` None: no band).
+    ``memo`` (a dict) keeps the volumes for later calls on the same probes.
+    """
+    th = np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg))
+    r = error_rate / (1.0 - error_rate)
+    memo = {} if memo is None else memo
+
+    def vol(A, B):
+        key = (A.tobytes(), B.tobytes())
+        if key not in memo:
+            memo[key] = band_volume(A, B, lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_deg)
+        return memo[key]
+
+    A0, B0 = np.vstack([S, S_fix]), np.vstack([H, C_fix])
+    v0 = vol(A0, B0) if len(A0) else 0.0
+    out = [(v0, A0, B0)] if v0 > 0 else []
+    if r > 0 and len(S) and v0 <= 0:
+        cases = []
+        for i in (_extremes(S, th) if soft and len(S) > 1 else ()):
+            keep = np.arange(len(S)) != i
+            cases.append((np.vstack([S[keep], S_fix]), np.vstack([H, S[i:i + 1], C_fix])))
+        near = np.sqrt(((H[:, None, :] - A0[None, :, :]) ** 2).sum(-1)).min(1) <= max_band_mm[1]
+        cand = np.flatnonzero(_reach(A0, H, th, max_band_mm) & near)
+        # a band holding one of them is a band with none of them as constraints: if there is none, skip
+        if len(cand) and vol(A0, np.vstack([np.delete(H, cand, 0), C_fix])) > 0:
+            for k in cand:
+                keep = np.arange(len(H)) != k
+                cases.append((np.vstack([S, H[k:k + 1], S_fix]), np.vstack([H[keep], C_fix])))
+        for A, B in cases:
+            v = vol(A, B)
+            if v > 0:
+                out.append((r * v, A, B))
+    if r > 0 and band_rate > 0 and len(S) == 1 and not len(S_fix):
+        Z = prior_volume(lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_deg)
+        out.append((r * Z / band_rate, np.zeros((0, 2)), None))
+    return out
+
+
+def robust_posterior(G: np.ndarray, terms: list, lo_xy, hi_xy, min_band_mm=(20.0, 6.0),
+                     max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0) -> np.ndarray | None:
+    """P(grid point in the band) (N,) under the weighted hypotheses of :func:`robust_terms`
+    (None when there are none): the weighted mean of their exact posteriors, a no-band
+    hypothesis (``C'`` None) counting with P = 0."""
+    P, tot = np.zeros(len(G)), 0.0
+    for w, A, B in terms:
+        Pj = None if B is None else band_posterior(G, A, B, lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg)[0]
+        if Pj is not None:
+            P += w * Pj
+        if Pj is not None or B is None:
+            tot += w
+    return P / tot if tot > 0 else None
