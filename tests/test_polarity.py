@@ -15,8 +15,9 @@ BASE = {
 PROBES = 8
 
 
-def _run(solver: str, soft_when: str, readings, seed: int = 0, phantom_readings: bool = True):
-    d = {**BASE, "model": {**BASE["model"], "soft_when": soft_when}}
+def _run(solver: str, soft_when: str, readings, seed: int = 0, phantom_readings: bool = True,
+         outliers: str = "off", spikes: dict[int, float] | None = None):
+    d = {**BASE, "model": {**BASE["model"], "soft_when": soft_when, "outliers": outliers}}
     if phantom_readings:
         d["phantom"] = {**BASE["phantom"], "softness_inside": readings(1.0), "softness_outside": readings(0.0)}
     p = problem_from_dict(d)
@@ -27,7 +28,7 @@ def _run(solver: str, soft_when: str, readings, seed: int = 0, phantom_readings:
     for t in range(PROBES):
         x = planner.ask().point_mm
         i = p.workspace.nearest_index(x)
-        planner.tell(x, readings(S01[i] + noise[t]))
+        planner.tell(x, readings((spikes or {}).get(t, S01[i] + noise[t])))
     return planner, p
 
 
@@ -47,6 +48,22 @@ def test_hardness_readings_give_the_same_probes_and_f1(solver):
     np.testing.assert_allclose(e_lo.mu - a, -(e_hi.mu - a), atol=1e-8)
     np.testing.assert_allclose(e_lo.level - a, -(e_hi.level - a), atol=1e-9)
     assert e_lo.soft_when == "low" and np.array_equal(e_lo.mask, e_hi.mask)
+
+
+@pytest.mark.parametrize("solver", ["lattice", "rasec", "route"])
+def test_the_outlier_screen_respects_polarity(solver):
+    """The screen judges readings in softness orientation: a hardness sensor's wrong readings
+    (a spike either way, an in-between value) are screened exactly like a softness sensor's."""
+    a, b = 40.0, 25.0
+    spikes = {3: 4.0, 5: -3.0, 7: 0.5}
+    kw = {"outliers": "reprobe", "spikes": spikes}
+    hi, p = _run(solver, "high", lambda s: a + b * s, **kw)
+    lo, _ = _run(solver, "low", lambda s: a - b * s, **kw)
+    xy = hi.probes[:, :2]
+    assert len(hi.left_out) or (np.abs(np.diff(xy, axis=0)).sum(axis=1) == 0).any()  # the screen acted
+    np.testing.assert_array_equal(hi.probes[:, :2], lo.probes[:, :2])
+    assert hi.left_out.tolist() == lo.left_out.tolist()
+    assert np.array_equal(hi.region_mask(), lo.region_mask())
 
 
 def test_wrong_polarity_loses_the_region():
