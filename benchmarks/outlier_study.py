@@ -136,6 +136,7 @@ def _episode(args):
 
     name, layout, seed, solver, rate, kind, robust, noise, pairing = args[:9]
     loo = len(args) > 9 and args[9]
+    level = args[10] if len(args) > 10 else None
     p = load_problem("random_rings" if name == GRID_FAMILY else name)
     if name == GRID_FAMILY:
         p = _grid_layout(p, layout)
@@ -143,6 +144,8 @@ def _episode(args):
         p = p.with_layout(layout)
     own = kind in OWN_KINDS
     p = p.with_overrides(noise_std=noise, outlier_rate=0.0 if own or pairing == "good" else rate, outlier_kind="uniform" if own else kind)
+    if level is not None:  # the planner's level: "adaptive" (mid-range of the readings) or a number
+        p = p.with_overrides(model={"level": level if level == "adaptive" else float(level)})
     kv = {}
     robust_mode = robust
     if robust not in ("default", "off", "reprobe", "oracle"):  # tuning: reprobe with screen thresholds k=v,k=v
@@ -248,6 +251,7 @@ def main() -> None:
                     help="simulator kinds (uniform zero stuck spike mixed) or the study's own (" + " ".join(OWN_KINDS) + ")")
     ap.add_argument("--robust", nargs="*", default=["default"], help="planner outliers option(s)")
     ap.add_argument("--noise", type=float, default=0.05)
+    ap.add_argument("--level", default=None, help='the planner\'s level: "adaptive" or a number (default: the problem\'s)')
     ap.add_argument("--pairing", default="stream", choices=["stream", "good"],
                     help="stream: one noise stream per episode, drawn at every reading (a bad reading uses up a "
                          "draw, so the rest of the episode sees other noise than its clean run); good: the clean "
@@ -270,7 +274,8 @@ def main() -> None:
             for robust in a.robust:
                 for rate in a.rates:
                     for kind in (a.kinds if rate > 0 else [a.kinds[0]]):
-                        jobs.append((name, layout, seed, solver, rate, kind, robust, a.noise, a.pairing) + ((True,) if a.loo else ()))
+                        jobs.append((name, layout, seed, solver, rate, kind, robust, a.noise, a.pairing)
+                                    + ((a.loo, a.level) if a.level else ((True,) if a.loo else ())))
     t0 = time.perf_counter()
     if a.table:
         with open(a.table) as fh:

@@ -159,7 +159,8 @@ class Screen:
     beyond_margin: float = 0.5
 
     def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float, last: float | None = None,
-                told: np.ndarray | None = None, faults: int | None = None) -> str | None:
+                told: np.ndarray | None = None, faults: int | None = None,
+                trust: int | None = None) -> str | None:
         """Why the new reading ``y`` at ``x`` should be re-probed before it is used, or None.
 
         ``last`` is the previous reading (at another point), for the stuck-sensor check;
@@ -167,14 +168,23 @@ class Screen:
         map already settles — the map confidently reads the same class there — is used as
         it is: pressing again could not change the map (only for zero, stuck and in-between
         readings: a value beyond the class values moves the GP mean by its size).
+
+        In-between readings are judged by the record: ``trust`` is how many in-between
+        readings it has shown genuine minus how many wrong (:meth:`between_trust`). Above 0
+        they are used; below 0 they are re-probed even at an edge; at 0 they are re-probed
+        away from an edge once the sensor has shown ``faults`` ≥ ``doubt_after`` (None: both
+        unknown, doubt as at 0 with faults).
         """
         Y = gp.y
         if len(Y) < 2:
             return None
         c = half_contrast(Y, h)
         why = self._why(gp, x, y, h, c, last, told)
-        if why == "ambiguous" and faults is not None and faults < self.doubt_after:
-            why = None  # an in-between reading is what an edge gives: judged only once the sensor has shown faults
+        if why in ("ambiguous", "ambiguous at an edge"):
+            # an in-between reading is what an edge gives: doubted by what the record has shown
+            t = 0 if trust is None else trust
+            doubt = faults is None or faults >= self.doubt_after
+            why = None if t > 0 or (t == 0 and (why != "ambiguous" or not doubt)) else "ambiguous"
         if why not in ("zero", "stuck", "ambiguous") or c <= 0:
             return why  # a value beyond the class values is never harmless: its size moves the GP mean
         mu, sd = gp.predict(x[None, :])
@@ -198,21 +208,61 @@ class Screen:
             return "spike"  # far from the level and beyond the record by its span (a one-class record's c is noise)
         if len(Y) < self.min_readings:
             return None
-        cls = class_values(Y, h, self.min_class)
-        if cls is not None:
-            lam, gam, sn = cls
-            if min(abs(y - lam), abs(y - gam)) > self.k_noise * max(sn, self.noise_floor * c):
-                if not min(lam, gam) < y < max(lam, gam):
-                    if min(abs(y - lam), abs(y - gam)) > self.beyond_margin * c:
-                        return "off the class values"
-                if not self._at_an_edge(gp, x, h):
-                    return "ambiguous"
-        elif abs(y - h) < self.mid * c and not self._at_an_edge(gp, x, h):
+        where = self.place(y, Y, h)
+        if where == "off":
+            return "off the class values"
+        if where == "between" and not self._at_an_edge(gp, x, h):
             return "ambiguous"
         mu, sd = gp.predict(x[None, :])
         if (y - h) * (mu[0] - h) < 0 and abs(mu[0] - h) >= self.confident * c and sd[0] <= self.sigma * np.sqrt(gp.k0):
             return "contradicts the map"
-        return None
+        return "ambiguous at an edge" if where == "between" else None
+
+    def place(self, y: float, Y: np.ndarray, h: float) -> str | None:
+        """Where the reading ``y`` lies against the class values of the readings ``Y``: "between"
+        them by more than ``k_noise`` noise-σ (before each class has ``min_class`` readings:
+        within ``mid`` · c of h), "off" beyond them by more than that and ``beyond_margin`` · c,
+        or None (a plain reading of a class)."""
+        c = half_contrast(Y, h)
+        cls = class_values(Y, h, self.min_class)
+        if cls is None:
+            return "between" if abs(y - h) < self.mid * c else None
+        lam, gam, sn = cls
+        d = min(abs(y - lam), abs(y - gam))
+        if d <= self.k_noise * max(sn, self.noise_floor * c):
+            return None
+        if min(lam, gam) < y < max(lam, gam):
+            return "between"
+        return "off" if d > self.beyond_margin * c else None
+
+    def between_trust(self, gp: GridGP, h: float, X: np.ndarray, rows: np.ndarray, status: list[str],
+                      confirmed: list[bool]) -> int:
+        """How many in-between readings the record shows genuine, minus how many it shows wrong.
+
+        ``X`` the points of the in-between readings (as told, first readings of their points),
+        ``rows`` each one's row in ``gp`` (-1 if not in the map), ``status`` and ``confirmed``
+        the screen's verdicts on them. Genuine: confirmed by an agreeing re-probe, or lying
+        between a soft and a hard reading within ``edge_mm`` (an edge's); wrong: outvoted by
+        its re-probe or left out, or in the map where its leave-one-out prediction is
+        confidently one class (``loo_confident``, ``loo_sigma``): an in-between reading amid
+        one class is not an edge's. Readings neither shows yet do not count.
+        """
+        if not len(rows):
+            return 0
+        mu = sd = None
+        c = half_contrast(gp.y, h)
+        score = 0
+        for x, r, st, ok in zip(X, rows, status, confirmed):
+            if st in ("rejected", "alone", "beyond"):
+                score -= 1
+            elif st == "map" and (ok or self._at_an_edge(gp, np.asarray(x, dtype=float), h)):
+                score += 1
+            elif st == "map" and r >= 0 and gp.n >= max(self.min_readings, 5) and c > 0:
+                if mu is None:
+                    mu, sd = loo_prediction(gp)
+                if abs(mu[r] - h) >= self.loo_confident * c and sd[r] <= self.loo_sigma * np.sqrt(gp.k0):
+                    score -= 1
+        return score
 
     def _at_an_edge(self, gp: GridGP, x: np.ndarray, h: float) -> bool:
         """x lies between a soft and a hard reading within ``edge_mm`` (seen from x, at least

@@ -25,6 +25,23 @@ class ScreeningMixin:
         """Indices of the told readings the map does not use now (see the ``outliers`` option)."""
         return np.flatnonzero([st != "map" for st in self._status])
 
+    @property
+    def _between(self) -> list[bool]:
+        """Per told reading: the first reading of its point, and in between the classes when told."""
+        return self.__dict__.setdefault("_screen_between", [])
+
+    def _trust(self) -> int:
+        """In-between readings the record shows genuine minus those it shows wrong (Screen.between_trust)."""
+        idx = [j for j, b in enumerate(self._between) if b]
+        if not idx:
+            return 0
+        row = np.cumsum([st == "map" for st in self._status]) - 1
+        rows = np.asarray([row[j] if self._status[j] == "map" else -1 for j in idx])
+        h = self._level()
+        self._sync_prior(h)
+        return self.screen.between_trust(self.gp, h, [self._obs_x[j] for j in idx], rows,
+                                         [self._status[j] for j in idx], [self._confirmed[j] for j in idx])
+
     def _faults(self) -> int:
         """Readings the screen has found wrong so far: outvoted by their re-probes, or beyond
         the class values of the map."""
@@ -81,9 +98,12 @@ class ScreeningMixin:
         confirmed = False
         group = self._suspect
         plain = True
-        if group and np.array_equal(x, self._obs_x[group[0]]):
+        first = not (group and np.array_equal(x, self._obs_x[group[0]]))
+        between = first and self.gp.n >= sc.min_readings and sc.place(v, self.gp.y, h) == "between"
+        if not first:
             vals = [self._obs_v[j] for j in group] + [v]
-            plain = sc.suspect(self.gp, x, v, h, self._obs_v[-1], told=np.asarray(self._obs_v + [v]), faults=self._faults()) is None
+            plain = sc.suspect(self.gp, x, v, h, self._obs_v[-1], told=np.asarray(self._obs_v + [v]), faults=self._faults(),
+                               trust=self._trust()) is None
             use = sc.resolve(vals, h, half_contrast(self.gp.y, h), [self._plain[j] for j in group] + [plain])
             if use is None:
                 verdict, new_status = "reprobe: disagrees, probe again", "suspect"
@@ -105,7 +125,8 @@ class ScreeningMixin:
             for j in group:
                 self._status[j] = "map"
             last = self._obs_v[-1] if self._obs_v and not np.array_equal(self._obs_x[-1], x) else None
-            why = sc.suspect(self.gp, x, v, h, last, told=np.asarray(self._obs_v + [v]), faults=self._faults())
+            why = sc.suspect(self.gp, x, v, h, last, told=np.asarray(self._obs_v + [v]), faults=self._faults(),
+                               trust=self._trust())
             if why:
                 verdict, new_status, self._suspect_why = f"suspect: {why}", "suspect", why
                 group, plain = [i], False
@@ -118,6 +139,7 @@ class ScreeningMixin:
         self._obs_x.append(x.copy())
         self._obs_v.append(float(v))
         self._status.append(new_status)
+        self._between.append(bool(between))
         self._plain.append(plain)
         self._confirmed.append(False)
         for j in add:
