@@ -235,27 +235,26 @@ class Screen:
             return "between"
         return "off" if d > self.beyond_margin * c else None
 
-    def between_trust(self, gp: GridGP, h: float, X: np.ndarray, rows: np.ndarray, status: list[str],
+    def between_trust(self, gp: GridGP, h: float, rows: np.ndarray, status: list[str],
                       confirmed: list[bool]) -> int:
         """How many in-between readings the record shows genuine, minus how many it shows wrong.
 
-        ``X`` the points of the in-between readings (as told, first readings of their points),
-        ``rows`` each one's row in ``gp`` (-1 if not in the map), ``status`` and ``confirmed``
-        the screen's verdicts on them. Genuine: confirmed by an agreeing re-probe, or lying
-        between a soft and a hard reading within ``edge_mm`` (an edge's); wrong: outvoted by
-        its re-probe or left out, or in the map where its leave-one-out prediction is
-        confidently one class (``loo_confident``, ``loo_sigma``): an in-between reading amid
-        one class is not an edge's. Readings neither shows yet do not count.
+        ``rows`` the row in ``gp`` of each in-between reading (first readings of their points,
+        as told; -1 if not in the map), ``status`` and ``confirmed`` the screen's verdicts on
+        them. Genuine: confirmed by an agreeing re-probe. Wrong: outvoted by its re-probe or
+        left out, or in the map where its leave-one-out prediction is confidently one class
+        (``loo_confident``, ``loo_sigma``): an in-between reading amid one class is not an
+        edge's. Readings neither shows yet do not count.
         """
         if not len(rows):
             return 0
         mu = sd = None
         c = half_contrast(gp.y, h)
         score = 0
-        for x, r, st, ok in zip(X, rows, status, confirmed):
+        for r, st, ok in zip(rows, status, confirmed):
             if st in ("rejected", "alone", "beyond"):
                 score -= 1
-            elif st == "map" and (ok or self._at_an_edge(gp, np.asarray(x, dtype=float), h)):
+            elif st == "map" and ok:
                 score += 1
             elif st == "map" and r >= 0 and gp.n >= max(self.min_readings, 5) and c > 0:
                 if mu is None:

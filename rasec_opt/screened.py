@@ -39,7 +39,7 @@ class ScreeningMixin:
         rows = np.asarray([row[j] if self._status[j] == "map" else -1 for j in idx])
         h = self._level()
         self._sync_prior(h)
-        return self.screen.between_trust(self.gp, h, [self._obs_x[j] for j in idx], rows,
+        return self.screen.between_trust(self.gp, h, rows,
                                          [self._status[j] for j in idx], [self._confirmed[j] for j in idx])
 
     def _faults(self) -> int:
@@ -99,11 +99,12 @@ class ScreeningMixin:
         group = self._suspect
         plain = True
         first = not (group and np.array_equal(x, self._obs_x[group[0]]))
+        trust = self._trust()  # before any verdict below changes: the map holds exactly the "map" readings
         between = first and self.gp.n >= sc.min_readings and sc.place(v, self.gp.y, h) == "between"
         if not first:
             vals = [self._obs_v[j] for j in group] + [v]
             plain = sc.suspect(self.gp, x, v, h, self._obs_v[-1], told=np.asarray(self._obs_v + [v]), faults=self._faults(),
-                               trust=self._trust()) is None
+                               trust=trust) is None
             use = sc.resolve(vals, h, half_contrast(self.gp.y, h), [self._plain[j] for j in group] + [plain])
             if use is None:
                 verdict, new_status = "reprobe: disagrees, probe again", "suspect"
@@ -126,7 +127,7 @@ class ScreeningMixin:
                 self._status[j] = "map"
             last = self._obs_v[-1] if self._obs_v and not np.array_equal(self._obs_x[-1], x) else None
             why = sc.suspect(self.gp, x, v, h, last, told=np.asarray(self._obs_v + [v]), faults=self._faults(),
-                               trust=self._trust())
+                               trust=trust)
             if why:
                 verdict, new_status, self._suspect_why = f"suspect: {why}", "suspect", why
                 group, plain = [i], False

@@ -256,3 +256,40 @@ def test_a_median_of_three_suspect_readings_is_not_confirmed():
         pl.tell((0, 0) if v == -4.2 else q.point_mm, v)
     assert not pl.ask().diagnostics.get("reprobe")
     assert set(pl.left_out.tolist()) == {12, 13, 14} and pl.gp.n == 12
+
+
+def _cluster_planner():
+    """Hard readings 2 mm apart around the origin, soft ones 12 and 20 mm away (fixed level 0.5)."""
+    pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
+    rng = np.random.default_rng(5)
+    for x in (-2, 0, 2):
+        for y in (-2, 0, 2):
+            if (x, y) != (0, 0):
+                pl.tell((x, y), 0.02 * rng.standard_normal())
+    for k in range(5):
+        a = np.radians(72 * k)
+        pl.tell((20 * np.cos(a), 20 * np.sin(a)), 1.0 + 0.02 * rng.standard_normal())
+    pl.tell((12, 0), 1.0 + 0.02 * rng.standard_normal())
+    return pl
+
+
+def test_in_between_readings_amid_one_class_make_the_screen_doubt_them():
+    pl = _cluster_planner()
+    pl.tell((0, 0), 0.4)                                # in between, amid hard readings: used (no fault yet)
+    assert not pl.ask().diagnostics.get("reprobe") and pl._trust() == -1
+    pl.tell((7, 0), 0.6)                                # in between at an edge (hard 5 mm left, soft 5 mm right)
+    assert pl.ask().diagnostics.get("reason") == "ambiguous"   # re-probed all the same: the record doubts them
+
+
+def test_in_between_readings_the_record_shows_genuine_are_used():
+    pl = _cluster_planner()
+    pl.tell((0, -9), 7.0)                               # a fault: a spike outvoted by its re-probe
+    pl.tell(pl.ask().point_mm, 0.01)
+    assert pl._faults() == 1
+    pl.tell((-12, 12), 0.5)                             # in between, far from every reading: doubted now
+    q = pl.ask()
+    assert q.diagnostics.get("reason") == "ambiguous"
+    pl.tell(q.point_mm, 0.52)                           # the re-probe agrees: an edge's after all
+    assert pl._trust() == 1 and pl.left_out.tolist() == [14]
+    pl.tell((12, -12), 0.55)                            # the next in-between reading is used as it is
+    assert not pl.ask().diagnostics.get("reprobe")
