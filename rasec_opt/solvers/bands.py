@@ -57,7 +57,7 @@ __all__ = ["Bands", "BandsOptions", "band_estimate", "fit_box"]
 def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
                   min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05,
                   max_angle_deg: float = 90.0, merge_mm: float = 0.0,
-                  max_band_mm: tuple = (35.0, 12.0), split=None, drop_one: bool = False) -> tuple[np.ndarray, list]:
+                  max_band_mm: tuple = (35.0, 12.0), split=None) -> tuple[np.ndarray, list]:
     """Boolean region (N,) from the rectangle model, and the fitted boxes [(theta, box, margin) | None].
 
     ``max_angle_deg`` < 90 limits the box angle (a prior on the layout family).
@@ -68,9 +68,6 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
     1 mm inside it forms its own component), which the box model repairs.
     ``split(S, H) -> [index arrays]``, when given, partitions the soft probes of
     a cluster that no box fits; the parts are used if every part fits a box.
-    With ``drop_one``, a cluster that no box fits first tries a box that holds
-    one hard probe, of at most ``max_band_mm`` (+2 mm): a single wrong hard
-    reading amid soft ones (:func:`fit_without_one`) would else cut the band.
     """
     X, y, h = s.gp.X, s.gp.y, s.level
     N = len(s.grid)
@@ -103,9 +100,6 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
         rows = np.flatnonzero(mine)
         fit = (fit_box(X[mine], X[~mine], angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg)
                if len(rows) >= min_soft else None)
-        if fit is None and drop_one and len(rows) >= 2:
-            fit = fit_without_one(X[mine], X[~mine & ~soft], X[~mine & soft], max_band_mm,
-                                  angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg)
         if fit is None and split is not None and len(rows) >= 2:
             parts = [rows[q] for q in split(X[mine], X[~mine])]
             if len(parts) > 1:
@@ -132,31 +126,6 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
             continue
         region |= in_box(s.grid, fit[0], fit[1])
     return region, fits
-
-
-def fit_without_one(S: np.ndarray, H: np.ndarray, O: np.ndarray, max_band_mm=(35.0, 12.0), angle_step_deg=0.5,
-                    tau_mm=0.3, open_mm=1.0, cap_mm=1.0, area_weight=0.05, max_angle_deg=90.0):
-    """The box of soft probes ``S`` that holds exactly one of the hard probes ``H`` and none of ``O``, or None.
-
-    Tried only for hard probes within the soft probes' bounding box (at 0°) grown
-    by 1 mm, nearest the soft probes' centre first; the box must be at most
-    ``max_band_mm`` (+2 mm) in size. Returns :func:`fit_box`'s tuple for the first
-    hard probe whose removal lets one box fit.
-    """
-    lo, hi = S.min(0) - 1.0, S.max(0) + 1.0
-    cand = np.flatnonzero(((H >= lo) & (H <= hi)).all(1))
-    cand = cand[np.argsort(np.hypot(*(H[cand] - S.mean(0)).T), kind="stable")]
-    L, W = max_band_mm
-    for k in cand:
-        keep = np.arange(len(H)) != k
-        fit = fit_box(S, np.vstack([H[keep], O]), angle_step_deg, tau_mm, open_mm, cap_mm, area_weight,
-                      max_angle_deg)
-        if fit is None:
-            continue
-        u0, u1, v0, v1 = fit[1]
-        if max(u1 - u0, v1 - v0) <= L + 2.0 and min(u1 - u0, v1 - v0) <= W + 2.0:
-            return fit
-    return None
 
 
 def _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, angle_step_deg):

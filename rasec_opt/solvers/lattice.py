@@ -135,7 +135,7 @@ def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = 20.0, ang
 def lattice_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
                      min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05,
                      max_angle_deg: float = 20.0, merge_mm: float = 6.0, split: bool = True,
-                     max_band_mm: tuple = (35.0, 12.0), drop_one: bool = False) -> tuple[np.ndarray, list]:
+                     max_band_mm: tuple = (35.0, 12.0)) -> tuple[np.ndarray, list]:
     """:func:`~rasec_opt.solvers.bands.band_estimate` with one more step: a cluster whose
     soft probes cannot be boxed (two bands joined by the GP mean across a gap that
     hard probes already show) is split by :func:`split_cluster` before falling back
@@ -143,7 +143,7 @@ def lattice_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 
     splitter = (lambda S, H: split_cluster(S, H, max_angle_deg)) if split else None
     return band_estimate(s, angle_step_deg, tau_mm, open_mm, min_soft, cap_mm, area_weight,
                          max_angle_deg=max_angle_deg, merge_mm=merge_mm, max_band_mm=max_band_mm,
-                         split=splitter, drop_one=drop_one)
+                         split=splitter)
 
 
 @dataclass(frozen=True)

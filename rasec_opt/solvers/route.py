@@ -153,10 +153,10 @@ class _Pinning(Lattice):
             X, y = s.gp.X, s.gp.y
             fit = lattice_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, self.min_soft, self.cap_mm,
                                    self.area_weight, max_angle_deg=self.angle_prior_deg, merge_mm=self.merge_mm,
-                                   split=self.split, drop_one=self.error_rate > 0)
+                                   split=self.split)
             if self.complete:
                 fit = complete_fits(s.grid, X, y, s.level, fit[0], fit[1], *self.sizes,
-                                    prior_angle_deg=self.prior_angle_deg, hold_inside=self.error_rate > 0)
+                                    prior_angle_deg=self.prior_angle_deg)
             self._key, self._fit = key, fit
         return self._fit
 

@@ -147,15 +147,14 @@ def f1_threshold(P: np.ndarray, rounds: int = 20) -> float:
 
 
 def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
-                  min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), prior_angle_deg: float | None = None,
-                  hold_inside: bool = False) -> tuple[np.ndarray, list]:
+                  min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), prior_angle_deg: float | None = None
+                  ) -> tuple[np.ndarray, list]:
     """``(region, fits)`` of the band model with every fitted box completed by :func:`complete_box`.
 
     A fit's soft probes are the soft probes inside its box; the region keeps
     what the boxes did not produce (the {μ ≥ h} fallback of unfitted clusters).
     With ``prior_angle_deg``, each box first takes :func:`prior_angle` within
-    ± that angle. With ``hold_inside``, hard probes inside a fitted box (a box
-    fitted through one wrong hard reading) are no constraints of its completion.
+    ± that angle.
     """
     if not fits or not any(f is not None for f in fits):
         return region, fits
@@ -174,12 +173,11 @@ def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, 
         if not mine.any():
             out.append(f)
             continue
-        other = ~mine & ~(hold_inside & ~soft & (u > box[0]) & (u < box[1]) & (v > box[2]) & (v < box[3]))
         if prior_angle_deg is not None:
-            t2 = prior_angle(X[mine], X[other], prior_angle_deg)
+            t2 = prior_angle(X[mine], X[~mine], prior_angle_deg)
             if np.isfinite(t2):
                 t, box = t2, box_of(X[mine], t2)
-        nb = complete_box(t, box, X[mine], X[other], grid, min_band_mm, max_band_mm)
+        nb = complete_box(t, box, X[mine], X[~mine], grid, min_band_mm, max_band_mm)
         out.append((t, nb) + tuple(f[2:]))
     new = region & ~old
     for f in out:
@@ -219,30 +217,45 @@ def _just_outside(E: np.ndarray, t: float, box, step_mm: float = 0.01) -> np.nda
     return E + np.stack([c * du - s * dv, s * du + c * dv], 1)
 
 
-def _merge_groups(groups: list, vol, Z: float) -> list:
+def _merge_groups(groups: list, vol, Z: float, X: np.ndarray | None = None) -> list:
     """Merge groups of soft probes while one band explains two of them better than two bands do.
 
     The evidence of one band holding both groups is ``vol(union) / Z`` and of two
     bands ``vol(A) vol(B) / Z²`` (``vol`` counts each group's bands with every
     other probe outside, ``Z`` every band of the family); with even prior odds
-    the pair with the largest ratio above 1 is merged, and so on.
+    the pair with the largest ratio above 1 is merged, and so on. With the
+    probes ``X``, a pair's union also takes in every group whose soft probes lie
+    within the pair's bounding rectangle (grown 1 mm), with the evidence of m
+    bands against one: a band cut into several pieces (by one wrong reading)
+    can only be joined whole, since each piece's probes bound the others.
     """
     V = [vol(g) for g in groups]
     while len(groups) > 1:
         best = None
         for i in range(len(groups)):
             for k in range(i + 1, len(groups)):
-                gi, gk = groups[i], groups[k]
-                g = (gi[0] + gk[0], gi[1] | gk[1], gi[2] | gk[2], np.vstack([gi[3], gk[3]]))
+                members = [i, k]
+                if X is not None:
+                    pts = X[groups[i][1] | groups[k][1]]
+                    lo, hi = pts.min(0) - 1.0, pts.max(0) + 1.0
+                    members += [q for q in range(len(groups)) if q not in (i, k) and groups[q][1].any()
+                                and ((X[groups[q][1]] >= lo) & (X[groups[q][1]] <= hi)).all()]
+                g = groups[members[0]]
+                for q in members[1:]:
+                    gq = groups[q]
+                    g = (g[0] + gq[0], g[1] | gq[1], g[2] | gq[2], np.vstack([g[3], gq[3]]))
                 v = vol(g)
-                ratio = v * Z / max(V[i] * V[k], 1e-300) if v > 0 else 0.0
+                den = 1.0
+                for q in members:
+                    den *= V[q]
+                ratio = v * Z ** (len(members) - 1) / max(den, 1e-300) if v > 0 else 0.0
                 if ratio > 1.0 and (best is None or ratio > best[0]):
-                    best = (ratio, i, k, g, v)
+                    best = (ratio, members, g, v)
         if best is None:
             return groups
-        _, i, k, g, v = best
-        groups = [x for q, x in enumerate(groups) if q not in (i, k)] + [g]
-        V = [x for q, x in enumerate(V) if q not in (i, k)] + [v]
+        _, members, g, v = best
+        groups = [x for q, x in enumerate(groups) if q not in members] + [g]
+        V = [x for q, x in enumerate(V) if q not in members] + [v]
     return groups
 
 
@@ -287,11 +300,13 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
     P = (region & ~boxes).astype(float)
     lo, hi = grid.min(0), grid.max(0)
     groups = []          # per fitted box: [its index], its soft probes, its edge probes, points just beyond those
+    E_out = np.zeros_like(E)
     for j, f in enumerate(fits):
         if f is None:
             continue
         mine = soft & in_box(X, f[0], f[1], tol_mm=1e-6)
         groups.append(([j], mine, owner == j, _just_outside(E[owner == j], f[0], f[1])))
+        E_out[owner == j] = groups[-1][3]
 
     def parts(g):
         """A group's soft probes (with its edge probes) and its constraints (every other probe)."""
@@ -306,10 +321,10 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
         soft reading is the no-band hypothesis, not a merge)."""
         key = (g[1].tobytes(), g[2].tobytes(), merge)
         if key not in cache:
-            cache[key] = robust_terms(X[g[1]], X[~g[1] & ~soft], E[g[2]],
-                                      np.vstack([X[~g[1] & soft], E[(owner >= 0) & ~g[2]], g[3]]), lo, hi,
+            cache[key] = robust_terms(X[g[1]], X[~g[1] & ~soft], np.zeros((0, 2)),
+                                      np.vstack([X[~g[1] & soft], E[(owner >= 0) & ~g[2]]]), lo, hi,
                                       error_rate, min_band_mm, max_band_mm, max_angle_deg, soft=not merge,
-                                      band_rate=0.0 if merge else band_rate, memo=memo)
+                                      band_rate=0.0 if merge else band_rate, memo=memo, E=E[g[2]], E_out=E_out[g[2]])
         return cache[key]
 
     def vol(g):
@@ -319,7 +334,8 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
             return float(sum(t[0] for t in terms(g, merge=True)))
         return band_volume(*parts(g), lo, hi, min_band_mm, max_band_mm, max_angle_deg)
 
-    groups = _merge_groups(groups, vol, prior_volume(lo, hi, min_band_mm, max_band_mm, max_angle_deg))
+    groups = _merge_groups(groups, vol, prior_volume(lo, hi, min_band_mm, max_band_mm, max_angle_deg),
+                           X if error_rate > 0 else None)
     for g in groups:
         if not g[1].any():
             Pb = None

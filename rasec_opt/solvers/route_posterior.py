@@ -234,7 +234,8 @@ def _extremes(S: np.ndarray, th: np.ndarray) -> np.ndarray:
 def robust_terms(S: np.ndarray, H: np.ndarray, S_fix: np.ndarray, C_fix: np.ndarray, lo_xy, hi_xy,
                  error_rate: float, min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0),
                  max_angle_deg: float = 20.0, step_deg: float = 1.0, soft: bool = True,
-                 band_rate: float = 0.0, memo: dict | None = None) -> list:
+                 band_rate: float = 0.0, memo: dict | None = None, E: np.ndarray | None = None,
+                 E_out: np.ndarray | None = None) -> list:
     """The band's hypotheses, each a hard-constraint problem with its weight, when readings may be wrong.
 
     ``S`` the band's soft readings and ``H`` the hard readings (each may be the
@@ -254,6 +255,8 @@ def robust_terms(S: np.ndarray, H: np.ndarray, S_fix: np.ndarray, C_fix: np.ndar
     (Z the family's volume, λ the expected number of bands): its evidence
     against a band λ V / Z. Returns ``[(weight, S', C')]`` (``C'`` None: no band).
     ``memo`` (a dict) keeps the volumes for later calls on the same probes.
+    ``E`` (k x 2): readings on the band's edge, each with its point just beyond
+    the edge in ``E_out`` (k x 2); one of them wrong means both go.
     """
     th = np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg))
     r = error_rate / (1.0 - error_rate)
@@ -265,6 +268,9 @@ def robust_terms(S: np.ndarray, H: np.ndarray, S_fix: np.ndarray, C_fix: np.ndar
             memo[key] = band_volume(A, B, lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_deg)
         return memo[key]
 
+    E = np.zeros((0, 2)) if E is None else E
+    E_out = np.zeros((0, 2)) if E_out is None else E_out
+    S_fix, C_fix = np.vstack([S_fix, E]), np.vstack([C_fix, E_out])
     A0, B0 = np.vstack([S, S_fix]), np.vstack([H, C_fix])
     v0 = vol(A0, B0) if len(A0) else 0.0
     out = [(v0, A0, B0)] if v0 > 0 else []
@@ -274,6 +280,10 @@ def robust_terms(S: np.ndarray, H: np.ndarray, S_fix: np.ndarray, C_fix: np.ndar
             keep = np.arange(len(S)) != i
             cases.append((np.vstack([S[keep], S_fix]), np.vstack([H, S[i:i + 1], C_fix])))
         near = np.sqrt(((H[:, None, :] - A0[None, :, :]) ** 2).sum(-1)).min(1) <= max_band_mm[1]
+        S_own, C_own = S_fix[:len(S_fix) - len(E)], C_fix[:len(C_fix) - len(E)]
+        for e in range(len(E) if soft else 0):
+            keep = np.arange(len(E)) != e
+            cases.append((np.vstack([S, S_own, E[keep]]), np.vstack([H, C_own, E_out[keep]])))
         cand = np.flatnonzero(_reach(A0, H, th, max_band_mm) & near)
         # a band holding one of them is a band with none of them as constraints: if there is none, skip
         if len(cand) and vol(A0, np.vstack([np.delete(H, cand, 0), C_fix])) > 0:
