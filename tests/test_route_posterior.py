@@ -235,3 +235,67 @@ def test_one_wrong_reading_inside_a_band_no_longer_cuts_it(cx, cy, length, width
     assert f_wrong >= f_clean - 0.01, (f_clean, f_wrong)
     assert m[pl.problem.workspace.nearest_index(P[i])] == bool(y[i])
     assert _route_map_f1(P, y, inside, 0.0)[0] == f_clean
+
+
+def test_readings_that_a_band_agrees_with_keep_the_exact_posterior():
+    """Where some band of the family holds every soft reading and no hard one, the robust terms are that
+    single hypothesis (the limit ε → 0), so the map is the hard-constraint posterior bit for bit; a
+    single soft reading also competes with "no band" (weight ε/(1-ε) Z/λ, P = 0)."""
+    from rasec_opt.solvers.route_posterior import prior_volume, robust_posterior, robust_terms
+
+    S = np.array([[-9.0, 0.0], [-3.0, 1.0], [3.0, 0.0], [9.0, 1.0]])
+    H = np.array([[x, s * 7.0] for x in (-9.0, 0.0, 9.0) for s in (-1, 1)] + [[-17.0, 0.0], [17.0, 0.0]])
+    none = np.zeros((0, 2))
+    terms = robust_terms(S, H, none, none, LO, HI, 0.05)
+    assert len(terms) == 1
+    np.testing.assert_array_equal(robust_posterior(GRID, terms, LO, HI), band_posterior(GRID, S, H, LO, HI)[0])
+    one = robust_terms(S[:1], H, none, none, LO, HI, 0.05, band_rate=2.0)
+    assert len(one) == 2 and one[1][2] is None
+    assert abs(one[1][0] - 0.05 / 0.95 * prior_volume(LO, HI) / 2.0) < 1e-6 * one[1][0]
+    P1 = robust_posterior(GRID, one, LO, HI)
+    np.testing.assert_allclose(P1, band_posterior(GRID, S[:1], H, LO, HI)[0] * one[0][0] / (one[0][0] + one[1][0]))
+
+
+def test_boxes_without_soft_probes_pass_through_the_robust_merge():
+    """A fitted box may hold no soft reading (e.g. its readings moved to the edge set): the robust map
+    still merges and maps the others, as the map without wrong readings does."""
+    from rasec_opt.solvers.boxes import in_box
+    from rasec_opt.solvers.route_map import posterior_region
+
+    S = np.array([[x, y] for x in (-9.0, -3.0, 3.0, 9.0) for y in (-2.0, 2.0)])
+    H = np.array([[x, s * 7.0] for x in (-9.0, 0.0, 9.0) for s in (-1, 1)] + [[s * 15.0, 0.0] for s in (-1, 1)])
+    X = np.vstack([S, H])
+    y = np.r_[np.ones(len(S)), np.zeros(len(H))]
+    fits = [(0.0, (-12.0, 12.0, -4.0, 4.0), 1.0), (0.0, (16.0, 20.0, 16.0, 20.0), 1.0), None]
+    region = in_box(GRID, 0.0, fits[0][1]) | in_box(GRID, 0.0, fits[1][1])
+    m = posterior_region(GRID, X, y, 0.5, region, fits, error_rate=0.05, band_rate=2.0)
+    m0 = posterior_region(GRID, X, y, 0.5, region, fits)
+    np.testing.assert_array_equal(m, m0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.integers(-25, 25), st.integers(-25, 25), st.sampled_from([0.0, 0.3, 0.5, 0.7, 1.0])),
+                min_size=1, max_size=30),
+       st.lists(st.one_of(st.none(), st.tuples(st.floats(-0.35, 0.35), st.integers(-25, 15), st.integers(1, 25),
+                                               st.integers(-25, 20), st.integers(1, 12))), min_size=1, max_size=4),
+       st.lists(st.tuples(st.integers(-25, 25), st.integers(-25, 25)), max_size=4))
+def test_the_robust_map_takes_any_readings_and_boxes(readings, boxes, edges):
+    """Any readings, any fitted boxes (with or without soft readings inside, or none) and any edge
+    readings: the robust map never raises and is a region of the grid."""
+    from rasec_opt.solvers.boxes import in_box
+    from rasec_opt.solvers.route_map import posterior_region
+
+    pts = {}
+    for x, y, v in readings:
+        pts.setdefault((float(x), float(y)), v)
+    X = np.array(list(pts), dtype=float)
+    y = np.array(list(pts.values()))
+    fits = [None if b is None else (b[0], (float(b[1]), float(b[1] + b[2]), float(b[3]), float(b[3] + b[4])), 1.0)
+            for b in boxes]
+    region = np.zeros(len(GRID), dtype=bool)
+    for f in fits:
+        if f is not None:
+            region |= in_box(GRID, f[0], f[1])
+    E = np.array([e for e in set(edges) if e not in pts], dtype=float).reshape(-1, 2)
+    m = posterior_region(GRID, X, y, 0.5, region, fits, on_edge=E, error_rate=0.05, band_rate=2.0)
+    assert m.shape == (len(GRID),) and m.dtype == bool

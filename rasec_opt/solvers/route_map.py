@@ -235,7 +235,7 @@ def _merge_groups(groups: list, vol, Z: float, X: np.ndarray | None = None) -> l
         for i in range(len(groups)):
             for k in range(i + 1, len(groups)):
                 members = [i, k]
-                if X is not None:
+                if X is not None and (groups[i][1] | groups[k][1]).any():
                     pts = X[groups[i][1] | groups[k][1]]
                     lo, hi = pts.min(0) - 1.0, pts.max(0) + 1.0
                     members += [q for q in range(len(groups)) if q not in (i, k) and groups[q][1].any()

@@ -305,6 +305,8 @@ def robust_posterior(G: np.ndarray, terms: list, lo_xy, hi_xy, min_band_mm=(20.0
     """P(grid point in the band) (N,) under the weighted hypotheses of :func:`robust_terms`
     (None when there are none): the weighted mean of their exact posteriors, a no-band
     hypothesis (``C'`` None) counting with P = 0."""
+    if len(terms) == 1 and terms[0][2] is not None:  # one hypothesis: its posterior as it is
+        return band_posterior(G, terms[0][1], terms[0][2], lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg)[0]
     P, tot = np.zeros(len(G)), 0.0
     for w, A, B in terms:
         Pj = None if B is None else band_posterior(G, A, B, lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg)[0]
