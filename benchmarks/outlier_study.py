@@ -19,6 +19,10 @@ Columns: "wrong used" are bad readings more than 0.3 C off the truth that the ma
 left out" the other readings it does not use; "fewer probes Δ" what the clean run had lost had
 it stopped as many probes earlier as this one spent on re-probes (the oracle: on bad readings).
 
+Under the clean-data cost of each setting it prints the re-probes per episode by reason, the
+readings left out at the end by verdict (bad ones marked), and what F1 would be with those put
+back on the same probes. ``--level adaptive`` runs the planner with the adaptive level.
+
 ``--pairing good`` draws the clean noise only for good readings (common random numbers): the
 oracle then equals its clean run cut short, and Δ measures the screen, not how a changed noise
 sequence moves a trajectory. Prints the machine and the seconds taken.

@@ -17,10 +17,13 @@ maps of the readings change nothing):
    deviation from them, at least ``noise_floor`` · c): beyond them by more
    than ``beyond_margin`` · c as well ("off the class values"), or between
    them ("ambiguous"). An in-between reading is what an edge gives (a partial
-   contact), so it is judged only once the sensor has shown ``doubt_after``
-   faults (readings outvoted by their re-probes or left out as beyond the
-   classes), and not when it lies between a soft and a hard reading within
-   ``edge_mm`` (an edge explains it); or the map confidently predicted
+   contact), so the record judges it (:meth:`Screen.between_trust`): used when
+   more in-between readings were shown genuine (a re-probe agreed) than wrong
+   (outvoted, left out, or amid one confident class), re-probed when more were
+   shown wrong; when even, re-probed only once the sensor has shown
+   ``doubt_after`` faults (readings outvoted by their re-probes or left out as
+   beyond the classes), and not when it lies between a soft and a hard reading
+   within ``edge_mm`` (an edge explains it); or the map confidently predicted
    the other class at that point (the GP mean at least ``confident`` · c on
    the other side of h, with a posterior std at most ``sigma`` · √k(0)). From
    a sensor whose readings never repeat exactly (a noisy, unquantised record),
