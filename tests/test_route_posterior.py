@@ -160,7 +160,7 @@ def test_robust_posterior_at_one_angle_matches_counting_every_box_with_one_wrong
     lo, hi = G.min(0), G.max(0)
     S = np.array([[-4.0, 0.0], [3.0, 1.0], [9.0, 0.0]])
     H = np.array([[0.0, 0.0], [0.0, 5.0], [2.0, -4.0], [12.0, 1.0], [-10.0, 0.0]])
-    sizes = dict(min_band_mm=(8.0, 3.0), max_band_mm=(20.0, 7.0), max_angle_deg=0.0)
+    sizes = {"min_band_mm": (8.0, 3.0), "max_band_mm": (20.0, 7.0), "max_angle_deg": 0.0}
     eps = 0.1
     terms = robust_terms(S, H, np.zeros((0, 2)), np.zeros((0, 2)), lo, hi, eps, **sizes)
     P = robust_posterior(G, terms, lo, hi, **sizes)

@@ -29,7 +29,13 @@ import math
 import numpy as np
 
 from .boxes import box_sd, in_box, pull_back, rotate
-from .route_posterior import band_posterior, band_volume, prior_volume, robust_posterior, robust_terms
+from .route_posterior import (
+    band_posterior,
+    band_volume,
+    prior_volume,
+    robust_posterior,
+    robust_terms,
+)
 
 __all__ = ["box_of", "complete_box", "complete_fits", "prior_angle"]
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from .boxes import rotate
 
-__all__ = ["band_posterior", "robust_terms", "robust_posterior"]
+__all__ = ["band_posterior", "robust_posterior", "robust_terms"]
 
 
 def _q(t: np.ndarray, w: np.ndarray) -> np.ndarray:
