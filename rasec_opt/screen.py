@@ -42,7 +42,7 @@ maps of the readings change nothing):
    a lone median of suspect readings is not.
 2. *Left out later* — an unconfirmed reading in the map that lies beyond the
    class values of the record (the map's readings and these) by more than
-   ``beyond`` noise-σ and more than c (once each class has ``min_class``
+   ``beyond`` noise-σ (once each class has ``min_class``
    readings) is left out: a spike let in before the record could tell it. It
    is taken back if the class values come to include it. A single reading
    whose leave-one-out prediction from the others (exact GP formulas)
@@ -96,17 +96,15 @@ def class_values(y: np.ndarray, h: float, min_class: int = 3) -> tuple[float, fl
 
     In-between readings (edges, partial contacts) would pull a class median towards h and
     distort the noise; so each side keeps only its readings at least halfway from h to the
-    median of its outer half (the readings farther from h than the side's median), and the
-    medians and the noise are taken of what is left. Clean two-class readings lose nothing,
-    and in-between readings, as long as they are fewer than a side's own, do not move it."""
+    side's median, and the medians and the noise are taken of what is left. Clean two-class
+    readings lose nothing, in-between readings, as long as they are fewer than a side's own,
+    do not move it, and neither do values beyond it (the median anchors the trim)."""
     y = np.asarray(y, dtype=float)
     soft = y >= h
     if soft.sum() < min_class or (~soft).sum() < min_class:
         return None
     S, H = y[soft], y[~soft]
-    top = float(np.median(S[S >= np.median(S)]))
-    bottom = float(np.median(H[H <= np.median(H)]))
-    S, H = S[S >= 0.5 * (h + top)], H[H <= 0.5 * (h + bottom)]
+    S, H = S[S >= 0.5 * (h + np.median(S))], H[H <= 0.5 * (h + np.median(H))]
     lam, gam = float(np.median(S)), float(np.median(H))
     dev = np.r_[np.abs(S - lam), np.abs(H - gam)]
     return lam, gam, 1.4826 * float(np.median(dev))
@@ -324,7 +322,7 @@ class Screen:
 
     def beyond_classes(self, y: np.ndarray, Y: np.ndarray, h: float) -> np.ndarray:
         """Which of the readings ``y`` lie beyond the class values of the readings ``Y`` by more
-        than ``beyond`` noise-σ (σ as in the suspect rule) and more than the half-contrast:
+        than ``beyond`` noise-σ (σ as in the suspect rule):
         values no two-class tissue gives (a spike let in before the record could tell). None
         before each class has ``min_class`` readings."""
         y = np.asarray(y, dtype=float)
@@ -335,7 +333,7 @@ class Screen:
         if cls is None:  # no class values yet: a record of in-between readings (an edge) has a tiny c
             return np.zeros(len(y), dtype=bool)
         lam, gam, sn = cls
-        tol = max(self.beyond * max(sn, self.noise_floor * c), c)
+        tol = self.beyond * max(sn, self.noise_floor * c)
         return (y > max(lam, gam) + tol) | (y < min(lam, gam) - tol)
 
     def loo_outliers(self, gp: GridGP, h: float, confirmed: np.ndarray) -> np.ndarray:

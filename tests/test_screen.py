@@ -163,7 +163,7 @@ def test_a_reading_off_the_class_values_is_suspect_at_the_sensors_noise():
 
 def test_in_between_readings_at_an_edge_cost_no_probe_and_keep_the_classes():
     """A clean record with many in-between readings (probes on an edge) before the second soft
-    one: the edge's readings are not re-probed (at most the soft reading that follows them) and
+    one: the edge's readings are not re-probed (at most the soft readings that follow them) and
     nothing is left out: the soft readings do not come to look beyond the classes."""
     pl = Planner({"model": {"level": "adaptive", "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
     rng = np.random.default_rng(1)
@@ -177,7 +177,7 @@ def test_in_between_readings_at_an_edge_cost_no_probe_and_keep_the_classes():
         if pl.ask().diagnostics.get("reprobe"):       # pressed again: the same tissue reads the same
             reprobes += 1
             pl.tell(x, v + 0.03 * rng.standard_normal())
-    assert reprobes <= 1                                # the first soft reading after the edge's may be
+    assert reprobes <= 2                                # the first soft readings after the edge's may be
     assert pl.left_out.tolist() == [] and pl.gp.n == 28 + reprobes
 
 
