@@ -223,7 +223,8 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         self._probed = np.zeros(len(self.grid), dtype=bool)
         self._rng = solver_rng
         level = "adaptive" if p.model.level == "adaptive" else self.level()
-        self.solver.reset(SolverContext(p.workspace, p.robot, self.gp.kernel, level, p.n_probes), solver_rng)
+        self.solver.reset(SolverContext(p.workspace, p.robot, self.gp.kernel, level, p.n_probes, p.model.outliers),
+                          solver_rng)
         self.steps: list[Step] = []
         self.travel_mm = 0.0
         self.rotation_deg = 0.0

@@ -183,3 +183,15 @@ def test_near_level_readings_leave_the_band_model_only():
     np.testing.assert_array_equal(out.gp.X, X[[0, 3, 4]])
     assert s.gp.y is y and len(s.gp.X) == 5
     assert _without_near_level(s, 0.0) is s
+
+
+def test_the_robust_map_follows_whether_contacts_can_fail():
+    """route's map doubts a reading by default only where the problem says contacts can fail
+    (``outliers = "reprobe"``); on clean readings it is the exact map. An explicit
+    ``reading_error`` applies either way."""
+    from rasec_opt import Planner
+
+    rate = lambda **kw: Planner("random_rings", "route", **kw).solver._pin.error_rate
+    assert rate(outliers="off") == 0.0 and rate(outliers="reprobe") == 0.05
+    assert rate(outliers="off", solver_options={"reading_error": 0.1}) == 0.1
+    assert rate(outliers="reprobe", solver_options={"reading_error": 0.0}) == 0.0

@@ -61,7 +61,9 @@ class SolverContext:
     ``workspace`` the patch and its grid (:class:`~rasec_opt.problem.Workspace`),
     ``robot`` the robot model, ``kernel`` the GP kernel, ``level`` the level h
     (a number, or ``"adaptive"`` when it follows the data), ``n_probes`` the
-    episode's planned probe count (``None``: unknown).
+    episode's planned probe count (``None``: unknown), ``outliers`` the
+    problem's outlier setting (``"off"``: every reading is taken as right;
+    ``"reprobe"``: the sensor's contacts can fail, so a reading may be wrong).
     """
 
     workspace: Any
@@ -69,13 +71,14 @@ class SolverContext:
     kernel: Any
     level: float | str
     n_probes: int | None = None
+    outliers: str = "off"
 
     @classmethod
     def of(cls, problem: Any) -> SolverContext:
         """The context of a :class:`~rasec_opt.problem.Problem` (its phantom is left out)."""
         level = "adaptive" if problem.model.level == "adaptive" else float(problem.fixed_level())
         return cls(workspace=problem.workspace, robot=problem.robot, kernel=problem.kernel(), level=level,
-                   n_probes=problem.n_probes)
+                   n_probes=problem.n_probes, outliers=problem.model.outliers)
 
 
 def option(default: Any, doc: str, *, ge: float | None = None, gt: float | None = None,

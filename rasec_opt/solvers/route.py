@@ -103,10 +103,11 @@ class RouteOptions(SolverOptions):
                                "while pinning (lattice's value)", ge=0)
     posterior_map: bool = option(True, "the map: each fitted band's posterior given every probe and the family's "
                                  "sizes, thresholded for the best expected F1 (false: the completed boxes)")
-    reading_error: float = option(0.05, "probability that a reading is wrong (a slipped or lost contact): where "
-                                  "no band agrees with every reading, the posterior map weighs the bands with one "
-                                  "wrong reading, and a lone soft reading competes with 'no band' (0: every reading "
-                                  "is right)", ge=0, lt=1)
+    reading_error: float | None = option(None, "probability that a reading is wrong (a slipped or lost contact): "
+                                         "where no band agrees with every reading, the posterior map weighs the "
+                                         "bands with one wrong reading, and a lone soft reading competes with 'no "
+                                         "band' (0: every reading is right; default: 0.05 where the problem says "
+                                         "contacts can fail, outliers = 'reprobe', else 0)", ge=0, lt=1)
     expected_bands: float = option(2.0, "bands expected in the workspace (the family's mean count): the prior a lone "
                                    "soft reading's band is weighed with", gt=0)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
@@ -200,7 +201,7 @@ class Route(Solver):
         self._pin.prior_angle_deg = self.max_angle_deg if self.prior_angle else None
         self._pin.near_level = self.near_level
         self._pin.posterior = self.posterior_map and self.complete
-        self._pin.error_rate, self._pin.band_rate = self.reading_error, self.expected_bands
+        self._pin.error_rate, self._pin.band_rate = self.reading_error or 0.0, self.expected_bands
         self._horizon = 60
         self._clear()
 
@@ -216,6 +217,10 @@ class Route(Solver):
     def reset(self, context, rng) -> None:
         self._clear()
         self._horizon = int(getattr(context, "n_probes", None) or 60)
+        # by default a reading may be wrong only where the problem says the sensor's contacts can
+        # fail: on clean readings the exact map is better (a shape outside the band family is no error)
+        if self.reading_error is None:
+            self._pin.error_rate = 0.05 if getattr(context, "outliers", "off") != "off" else 0.0
 
     # ----------------------------------------------------------- propose
     def propose(self, s: StepState) -> Proposal:
