@@ -57,7 +57,7 @@ def test_the_outlier_screen_respects_polarity(solver):
     a, b = 40.0, 25.0
     spikes = {3: 4.0, 5: -3.0, 7: 0.5}
     kw = {"outliers": "reprobe", "spikes": spikes}
-    hi, p = _run(solver, "high", lambda s: a + b * s, **kw)
+    hi, _ = _run(solver, "high", lambda s: a + b * s, **kw)
     lo, _ = _run(solver, "low", lambda s: a - b * s, **kw)
     xy = hi.probes[:, :2]
     assert len(hi.left_out) or (np.abs(np.diff(xy, axis=0)).sum(axis=1) == 0).any()  # the screen acted
