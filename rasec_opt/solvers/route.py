@@ -201,7 +201,7 @@ class Route(Solver):
         self._pin.prior_angle_deg = self.max_angle_deg if self.prior_angle else None
         self._pin.near_level = self.near_level
         self._pin.posterior = self.posterior_map and self.complete
-        self._pin.error_rate, self._pin.band_rate = self.reading_error or 0.0, self.expected_bands
+        self._pin.band_rate = self.expected_bands
         self._horizon = 60
         self._clear()
 
@@ -219,8 +219,8 @@ class Route(Solver):
         self._horizon = int(getattr(context, "n_probes", None) or 60)
         # by default a reading may be wrong only where the problem says the sensor's contacts can
         # fail: on clean readings the exact map is better (a shape outside the band family is no error)
-        if self.reading_error is None:
-            self._pin.error_rate = 0.05 if getattr(context, "outliers", "off") != "off" else 0.0
+        faulty = getattr(context, "outliers", "off") != "off"
+        self._pin.error_rate = self.reading_error if self.reading_error is not None else 0.05 * faulty
 
     # ----------------------------------------------------------- propose
     def propose(self, s: StepState) -> Proposal:
