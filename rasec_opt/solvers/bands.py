@@ -57,7 +57,8 @@ __all__ = ["Bands", "BandsOptions", "band_estimate", "fit_box"]
 def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
                   min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05,
                   max_angle_deg: float = 90.0, merge_mm: float = 0.0,
-                  max_band_mm: tuple = (35.0, 12.0), split=None) -> tuple[np.ndarray, list]:
+                  max_band_mm: tuple = (35.0, 12.0), split=None, E: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, list]:
     """Boolean region (N,) from the rectangle model, and the fitted boxes [(theta, box, margin) | None].
 
     ``max_angle_deg`` < 90 limits the box angle (a prior on the layout family).
@@ -68,6 +69,8 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
     1 mm inside it forms its own component), which the box model repairs.
     ``split(S, H) -> [index arrays]``, when given, partitions the soft probes of
     a cluster that no box fits; the parts are used if every part fits a box.
+    ``E`` (e x 2, mm): readings on an edge, not among the probes; a box side pins
+    through them (:func:`~rasec_opt.solvers.boxes.fit_box`).
     """
     X, y, h = s.gp.X, s.gp.y, s.level
     N = len(s.grid)
@@ -98,8 +101,8 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
     for c in sorted(set(cl[soft].tolist())):
         mine = soft & (cl == c)
         rows = np.flatnonzero(mine)
-        fit = (fit_box(X[mine], X[~mine], angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg)
-               if len(rows) >= min_soft else None)
+        fit = (fit_box(X[mine], X[~mine], angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg,
+                       E=E) if len(rows) >= min_soft else None)
         if fit is None and split is not None and len(rows) >= 2:
             parts = [rows[q] for q in split(X[mine], X[~mine])]
             if len(parts) > 1:
@@ -108,7 +111,7 @@ def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3
                     m = np.zeros(len(X), dtype=bool)
                     m[q] = True
                     pf.append(fit_box(X[m], X[~m], angle_step_deg, tau_mm, open_mm, cap_mm, area_weight,
-                                      max_angle_deg) if len(q) >= min_soft else None)
+                                      max_angle_deg, E=E) if len(q) >= min_soft else None)
                 if all(f is not None or len(q) < min_soft for f, q in zip(pf, parts)):
                     for f, q in zip(pf, parts):
                         fits.append(f)

@@ -20,12 +20,31 @@ def rotate(P: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def fit_box(S: np.ndarray, H: np.ndarray, angle_step_deg: float = 0.5, tau_mm: float = 0.3,
             open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05,
-            max_angle_deg: float = 90.0):
+            max_angle_deg: float = 90.0, E: np.ndarray | None = None, max_side_mm: float = 37.0):
     """Max-margin rotated box around soft points ``S`` (k x 2) excluding ``H`` (m x 2).
 
     Returns ``(theta_rad, (u0, u1, v0, v1), margin_mm)`` or ``None`` when no angle
     keeps every point of H out of the soft bounding box (margin < 0).
+    ``E`` (e x 2): points on an edge (readings between the classes). A side with
+    points of E in its slab beyond the soft points, nearer than every point of H
+    there and within ``max_side_mm`` of the opposite soft extent, goes through the
+    nearest of them instead of half-way to H. The angle is chosen with E among the
+    constraints (an edge point lies outside the band's soft points), unless no box
+    then fits.
     """
+    if E is not None and len(E):
+        HE = np.vstack([H.reshape(-1, 2), E])
+        fit = fit_box(S, HE, angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg)
+        if fit is None:
+            fit = fit_box(S, H, angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg)
+        if fit is None:
+            return None
+        t, box, m = fit
+        box = list(box)
+        (uS, vS), (ue, ve) = rotate(S, np.array([t])), rotate(E, np.array([t]))
+        _edge_sides(box, ue, ve, *(rotate(H, np.array([t])) if len(H) else (None, None)),
+                    uS.min(), uS.max(), vS.min(), vS.max(), max_side_mm)
+        return t, tuple(box), m
     a = np.arange(-90.0, 90.0, angle_step_deg)
     if max_angle_deg < 90.0:  # the prior: bands rotated at most ±max_angle_deg (mod 90°)
         a = a[(np.abs(a) <= max_angle_deg + 1e-9) | (np.abs(np.abs(a) - 90.0) <= max_angle_deg + 1e-9)]
@@ -67,6 +86,28 @@ def fit_box(S: np.ndarray, H: np.ndarray, angle_step_deg: float = 0.5, tau_mm: f
             box[2] = 0.5 * (v0 + vh[inu & (vh < v0)].max())
         pull_back(box, uh, vh, u0, u1, v0, v1)  # repair: constraints still inside (corners)
     return t, tuple(box), float(mmin[j])
+
+
+def _edge_sides(box: list, ue, ve, uh, vh, u0, u1, v0, v1, max_side_mm) -> None:
+    """Move each side of ``box`` (in place) onto the nearest edge point beyond it (see fit_box)."""
+    ue, ve = ue[0], ve[0]
+    uh = np.zeros(0) if uh is None else uh[0]
+    vh = np.zeros(0) if vh is None else vh[0]
+    eps = 1e-6
+    for side, (pe, qe, ph, qh, lo, hi, inner, sign) in enumerate((
+            (ue, ve, uh, vh, v0, v1, u0, -1), (ue, ve, uh, vh, v0, v1, u1, 1),
+            (ve, ue, vh, uh, u0, u1, v0, -1), (ve, ue, vh, uh, u0, u1, v1, 1))):
+        e = sign * (pe - inner)
+        ok = (qe >= lo - eps) & (qe <= hi + eps) & (e > 0)
+        if not ok.any():
+            continue
+        far = inner - sign * (u1 - u0 if side < 2 else v1 - v0)
+        ok &= sign * (pe - far) <= max_side_mm
+        hh = (qh >= lo - eps) & (qh <= hi + eps) & (sign * (ph - inner) > 0)
+        if hh.any():
+            ok &= e < (sign * (ph[hh] - inner)).min()
+        if ok.any():
+            box[side] = inner + sign * float(e[ok].min())
 
 
 def pull_back(box: list, u: np.ndarray, v: np.ndarray, u0: float, u1: float, v0: float, v1: float) -> None:

@@ -56,6 +56,7 @@ import numpy as np
 
 from ..acquisition import StepState, normalize
 from ..numerics import sqdist
+from .band_trust import restrict, trusted_readings
 from .bands import Bands, BandsOptions, band_estimate
 from .boxes import box_sd, fit_box, rotate
 from .base import register
@@ -143,7 +144,7 @@ def lattice_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 
     splitter = (lambda S, H: split_cluster(S, H, max_angle_deg)) if split else None
     return band_estimate(s, angle_step_deg, tau_mm, open_mm, min_soft, cap_mm, area_weight,
                          max_angle_deg=max_angle_deg, merge_mm=merge_mm, max_band_mm=max_band_mm,
-                         split=splitter)
+                         split=splitter, E=getattr(s.gp, "edge_mm", None))
 
 
 @dataclass(frozen=True)
@@ -164,6 +165,8 @@ class LatticeOptions(BandsOptions):
     split: bool = option(True, "split a cluster no box fits along the widest gap of its soft probes")
     inside_mm: float = option(1.0, "no bisection of a pair whose midpoint is this deep inside a box (mm; >= 50: off)",
                               ge=0)
+    wary: bool | None = option(None, "a reading may be wrong: the box model uses only readings consistent with the "
+                               "band family (None: where the problem says contacts can fail, outliers = 'reprobe')")
 
 
 @register("lattice")
@@ -178,6 +181,17 @@ class Lattice(Bands):
 
     def reset(self, context, rng) -> None:
         self._lat = None
+        self._wary = self.wary if self.wary is not None else getattr(context, "outliers", "off") != "off"
+
+    def trusted(self, s: StepState) -> tuple[StepState, StepState]:
+        """(for the acquisition, for the box fit): ``s`` without the readings the box model
+        does not trust; for the fit, the readings on an edge are edge points (all of them
+        kept and none an edge point unless wary)."""
+        if not getattr(self, "_wary", False) or not len(s.gp.X):
+            return s, s
+        keep, edge = trusted_readings(s, self._estimate, max_angle_deg=self.angle_prior_deg)
+        acq = s if keep.all() else restrict(s, keep)
+        return acq, (restrict(s, keep & ~edge, edge_mm=s.gp.X[edge]) if edge.any() else acq)
 
     def _lattice(self, s: StepState) -> np.ndarray:
         lo, hi = s.grid.min(axis=0), s.grid.max(axis=0)
@@ -203,12 +217,13 @@ class Lattice(Bands):
         return P[keep]
 
     def values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:
+        full, (s, sf) = s, self.trusted(s)
         X = s.gp.X
         N = len(s.grid)
         fits = None
         if len(X) and (s.gp.y >= s.level).any():
-            _, fits = self._estimate(s)
-        R = self.remaining(s, fits)
+            _, fits = self._estimate(sf)
+        R = self.remaining(full, fits)
         if len(R):
             # go to (towards, under hard limits) the nearest remaining lattice point
             d = np.sqrt(sqdist(s.grid, R).min(axis=1))
@@ -252,6 +267,9 @@ class Lattice(Bands):
                     kind = np.where(sp > value, 1, kind)
                     value = np.maximum(value, sp)
         return value, kind
+
+    def estimate(self, s: StepState) -> np.ndarray | None:
+        return super().estimate(self.trusted(s)[1])
 
     def _estimate(self, s: StepState):
         return lattice_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm,

@@ -1,0 +1,159 @@
+"""Which readings the box model may trust when a sensor's contacts can fail.
+
+Why: the box model classifies a probe as soft iff y ≥ h. A wrong reading
+*inside* the readings' range (a slipped or half contact) then either makes a
+false soft cluster in hard tissue or, read as hard inside a real band, stops
+the band's box fit. A genuine reading between the two class values is edge
+evidence: a probe reads in between only where an edge passes within about a
+grid cell of it (a partial contact; on a phantom whose edges lie on the grid
+lines, the edge points themselves). So an in-between reading is *consistent*
+when the confident probes leave room for an edge within ``near_mm`` of it:
+
+- it lies in the uncertain zone of a box fitted to the confident probes
+  (within ``near_mm`` of the box, not deeper than ``near_mm`` inside the hull of
+  the box's confident soft probes), or
+- a band of the family (``length_mm`` x ``width_mm`` at least, rotated within
+  ±``max_angle_deg``) fits within ``near_mm`` of it with every confident hard
+  probe at least ``clear_mm`` outside it (:func:`band_room`).
+
+It is *inconsistent* deep inside a box of confident soft probes, or where the
+confident hard probes around it leave no room for such a band. A lone soft
+probe (near no fitted box) is inconsistent when no band of the family can hold
+it without a confident hard probe inside. Inconsistent readings are not used
+by the box fit, the map or the edge pinning (:func:`trusted_readings`).
+
+Reads only the StepState (probes, values, level). Units: mm, degrees.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from types import SimpleNamespace
+
+import numpy as np
+
+from ..acquisition import StepState
+from ..screen import class_values
+from .boxes import box_sd, fit_box, rotate
+
+__all__ = ["band_room", "between_readings", "restrict", "trusted_readings"]
+
+
+def between_readings(y: np.ndarray, h: float, k_sigma: float = 3.0, min_class: int = 5) -> np.ndarray:
+    """Readings more than ``k_sigma`` noise-σ from both class values and between them
+    (the robust class values and σ of :func:`~rasec_opt.screen.class_values`, σ at least
+    5 % of the contrast); none while a class has fewer than ``min_class`` readings."""
+    y = np.asarray(y, dtype=float)
+    cv = class_values(y, h, min_class)
+    if cv is None:
+        return np.zeros(len(y), dtype=bool)
+    lam, gam, sig = cv
+    sig = max(sig, 0.05 * abs(lam - gam))
+    lo, hi = min(lam, gam), max(lam, gam)
+    return (y > lo + k_sigma * sig) & (y < hi - k_sigma * sig)
+
+
+def band_room(z: np.ndarray, H: np.ndarray, length_mm: float = 20.0, width_mm: float = 6.0,
+              max_angle_deg: float = 20.0, near_mm: float = 1.0, clear_mm: float = 0.3,
+              angle_step_deg: float = 2.0, step_mm: float = 0.5) -> bool:
+    """Whether some ``length_mm`` x ``width_mm`` box, rotated within ±``max_angle_deg``, lies
+    within ``near_mm`` of point ``z`` (inside it when ``near_mm`` < 0: at least that deep) with
+    no point of ``H`` (m x 2, mm) closer than ``clear_mm`` to it (``clear_mm`` < 0: no point
+    deeper than that inside it). Placements: angles on an ``angle_step_deg`` grid, sides on a
+    ``step_mm`` grid relative to z (exact for axis-aligned edges on a 1 mm grid)."""
+    z = np.asarray(z, dtype=float)
+    H = np.asarray(H, dtype=float).reshape(-1, 2)
+    reach = length_mm + width_mm + abs(near_mm) + abs(clear_mm)
+    H = H[np.hypot(*(H - z).T) < reach]
+    if not len(H):
+        return True
+    th = np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, angle_step_deg))
+    u, v = rotate(H - z, th)                                        # (angles, m)
+    a = np.arange(-length_mm - near_mm, near_mm + 1e-9, step_mm)   # lower u side, z at u = 0
+    b = np.arange(-width_mm - near_mm, near_mm + 1e-9, step_mm)    # lower v side, z at v = 0
+    e = clear_mm
+    # hard points inside box (a, a+L) x (b, b+W), grown by e, for every angle and placement
+    in_u = (u[:, None, :] > a[None, :, None] - e) & (u[:, None, :] < a[None, :, None] + length_mm + e)
+    in_v = (v[:, None, :] > b[None, :, None] - e) & (v[:, None, :] < b[None, :, None] + width_mm + e)
+    hit = np.einsum("kam,kbm->kab", in_u.astype(np.uint8), in_v.astype(np.uint8))
+    return bool((hit == 0).any())
+
+
+def restrict(s: StepState, keep: np.ndarray, edge_mm: np.ndarray | None = None) -> StepState:
+    """The StepState with only the readings ``keep`` (the GP mean and all else unchanged);
+    ``edge_mm``, when given, are points on an edge for the box fit."""
+    return replace(s, gp=SimpleNamespace(X=s.gp.X[keep], y=s.gp.y[keep], edge_mm=edge_mm))
+
+
+def trusted_readings(s: StepState, fit, length_mm: float = 20.0, width_mm: float = 6.0,
+                     max_angle_deg: float = 20.0, near_mm: float = 1.0, clear_mm: float = 0.3,
+                     k_sigma: float = 3.0, max_band_mm: tuple = (35.0, 12.0)) -> tuple[np.ndarray, np.ndarray]:
+    """(keep, edge): which of ``s.gp``'s readings the box model may use, and which of them are
+    edge points of a fitted box (in-between readings a box's side may pin through). Module
+    docstring.
+
+    ``fit(state) -> (region, fits)`` is the box model (fits: ``(theta, box, margin) | None``).
+    """
+    X, y, h = s.gp.X, s.gp.y, s.level
+    keep = np.ones(len(y), dtype=bool)
+    mid = between_readings(y, h, k_sigma)
+    if not len(y):
+        return keep, mid
+    conf = ~mid
+    _, fits = fit(restrict(s, conf))
+    fits = [f for f in fits if f is not None]
+    soft_c = conf & (y >= h)
+    hard_c = X[conf & (y < h)]
+    S = X[soft_c]
+    edge = np.zeros(len(y), dtype=bool)
+    deep = np.zeros(len(y), dtype=bool)
+    near_box = np.zeros(len(y), dtype=bool)
+    L, W = max_band_mm
+    for t, box, _ in fits:
+        near_box |= box_sd(X, t, box) <= near_mm
+        mine = S[box_sd(S, t, box) <= 0]
+        if len(mine) < 2:
+            continue
+        (us, vs), (uz, vz) = rotate(mine, np.array([t])), rotate(X, np.array([t]))
+        us, vs, uz, vz = us[0], vs[0], uz[0], vz[0]
+        deep |= mid & ((uz > us.min() + near_mm) & (uz < us.max() - near_mm)
+                       & (vz > vs.min() + near_mm) & (vz < vs.max() - near_mm))
+        for i in np.flatnonzero(mid & ~deep & ~edge):
+            g = fit_box(np.vstack([mine, X[i]]), hard_c, 1.0, open_mm=0.0, max_angle_deg=max_angle_deg)
+            if g is not None:
+                u0, u1, v0, v1 = g[1]
+                edge[i] = max(u1 - u0, v1 - v0) <= L + 2.0 and min(u1 - u0, v1 - v0) <= W + 2.0
+    keep[deep] = False
+    for i in np.flatnonzero(mid & ~deep & ~edge):
+        keep[i] = band_room(X[i], hard_c, length_mm, width_mm, max_angle_deg, near_mm, clear_mm)
+    for i in np.flatnonzero(soft_c & ~near_box):   # a lone confident soft probe
+        keep[i] = band_room(X[i], hard_c, length_mm, width_mm, max_angle_deg, -0.0, -0.5)
+    keep[_lone_hard(X, conf & (y < h), S, near_mm, max_angle_deg, max_band_mm)] = False
+    return keep, edge
+
+
+def _lone_hard(X, hard, S, near_mm, max_angle_deg, max_band_mm, reach_mm: float = 10.0) -> np.ndarray:
+    """Indices of hard probes that alone stop a band's box: the soft probes within ``reach_mm``
+    fit one band-sized box without it but not with it, and it lies deeper than ``near_mm``
+    inside their extent (soft probes around it on both sides)."""
+    out = []
+    L, W = max_band_mm
+    Hi = np.flatnonzero(hard)
+    if not len(S) or not len(Hi):
+        return np.array(out, dtype=int)
+    for j in Hi:
+        Sj = S[np.hypot(*(S - X[j]).T) <= reach_mm]
+        if len(Sj) < 3 or not ((Sj.min(0) < X[j] - near_mm) & (Sj.max(0) > X[j] + near_mm)).any():
+            continue
+        others = X[Hi[Hi != j]]
+        g = fit_box(Sj, others, 1.0, open_mm=0.0, max_angle_deg=max_angle_deg)
+        if g is None or fit_box(Sj, np.vstack([others, X[j:j + 1]]), 1.0, open_mm=0.0,
+                                max_angle_deg=max_angle_deg) is not None:
+            continue
+        u0, u1, v0, v1 = g[1]
+        if max(u1 - u0, v1 - v0) > L + 2.0 or min(u1 - u0, v1 - v0) > W + 2.0:
+            continue
+        (us, vs), = [tuple(c[0] for c in rotate(X[j:j + 1], np.array([g[0]])))]
+        if u0 + near_mm < us[0] < u1 - near_mm and v0 + near_mm < vs[0] < v1 - near_mm:
+            out.append(j)
+    return np.array(out, dtype=int)

@@ -1,0 +1,80 @@
+"""``lattice`` with ``wary``: wrong in-range readings do not break the box model, and a
+genuine edge reading pins its side."""
+
+import numpy as np
+import pytest
+
+from rasec_opt.planner import Planner
+from rasec_opt.problem import load_problem
+from rasec_opt.solvers import make_solver
+from rasec_opt.solvers.band_trust import band_room, between_readings
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return load_problem("random_rings").with_overrides(noise_std=0.0, outliers="off")
+
+
+def _band_readings(extra):
+    """Soft probes in the band [-10, 10] x [2, 10], hard ones around it, then ``extra``."""
+    rows = [(x, y, 1.0) for x in (-8, -4, 0, 4, 8) for y in (4, 8)]
+    rows += [(x, y, 0.0) for x in range(-12, 13, 4) for y in (-1, 13)]
+    rows += [(x, 6, 0.0) for x in (-13, 13)]
+    rows += [(x, y, 0.0) for x in range(-24, 25, 5) for y in range(-24, -4, 5)]   # hard tissue
+    jitter = 0.01 * np.sin(np.arange(len(rows)))        # a little noise, deterministic
+    rows = [(x, y, v + j) for (x, y, v), j in zip(rows, jitter)]
+    return np.array(rows + list(extra), dtype=float)
+
+
+def _map(problem, rows, wary):
+    q = Planner.from_readings(problem, rows, solver=make_solver("lattice", wary=wary))
+    g = problem.grid
+    return q.region_mask(), g
+
+
+@pytest.mark.parametrize("wrong", [0.3, 0.45, 0.0])
+def test_one_wrong_reading_inside_a_band_no_longer_breaks_it(problem, wrong):
+    rows = _band_readings([(0.0, 6.0, wrong)])
+    region, g = _map(problem, rows, True)
+    core = (np.abs(g[:, 0]) <= 8) & (g[:, 1] >= 4) & (g[:, 1] <= 8)
+    assert region[core].all()
+    if wrong > 0:   # in between: inconsistent deep inside the band; the plain model loses the core
+        plain, _ = _map(problem, rows, False)
+        assert not plain[core].all()
+
+
+def test_a_wrong_in_between_reading_amid_hard_probes_makes_no_band(problem):
+    rows = _band_readings([(-2.0, -12.0, 0.6)])
+    region, g = _map(problem, rows, True)
+    assert not region[np.hypot(g[:, 0] + 2, g[:, 1] + 12) <= 1.5].any()
+    plain, _ = _map(problem, rows, False)
+    assert plain[np.hypot(g[:, 0] + 2, g[:, 1] + 12) <= 0.5].any()
+
+
+def test_a_genuine_edge_reading_pins_the_side(problem):
+    rows = _band_readings([(-4.0, 10.0, 0.5), (4.0, 10.0, 0.5)])
+    sol = make_solver("lattice", wary=True)
+    q = Planner.from_readings(problem, rows, solver=sol)
+    region = q.region_mask()
+    g = problem.grid
+    col = (np.abs(g[:, 0]) <= 6)
+    top = g[col & region, 1].max()
+    assert top == 10.0     # through the edge readings, not half-way to the hard row at 13
+    plain, _ = _map(problem, rows, False)
+    assert g[col & plain, 1].max() > 10.0
+
+
+def test_band_room_and_between():
+    H = np.array([(x, y) for x in range(-30, 31, 3) for y in range(-30, 31, 3)], dtype=float)
+    assert not band_room(np.array([0.0, 0.0]), H)                 # a 3 mm lattice leaves no room
+    assert band_room(np.array([0.0, 0.0]), H[np.abs(H[:, 1]) > 5])  # a 6 mm+ strip is free
+    y = np.r_[np.zeros(6), np.ones(6), 0.5, 0.9]
+    assert between_readings(y, 0.5).tolist() == [False] * 12 + [True, False]
+
+
+def test_off_by_default_without_outliers(problem):
+    sol = make_solver("lattice")
+    q = Planner.from_readings(problem, _band_readings([(0.0, 6.0, 0.3)]), solver=sol)
+    s = q.state()
+    acq, fit = sol.trusted(s)
+    assert acq is s and fit is s
