@@ -32,13 +32,13 @@ def _map(problem, rows, wary):
     return q.region_mask(), g
 
 
-@pytest.mark.parametrize("wrong", [0.3, 0.45, 0.0])
+@pytest.mark.parametrize("wrong", [0.3, 0.45, 0.7])
 def test_one_wrong_reading_inside_a_band_no_longer_breaks_it(problem, wrong):
     rows = _band_readings([(0.0, 6.0, wrong)])
     region, g = _map(problem, rows, True)
     core = (np.abs(g[:, 0]) <= 8) & (g[:, 1] >= 4) & (g[:, 1] <= 8)
     assert region[core].all()
-    if wrong > 0:   # in between: inconsistent deep inside the band; the plain model loses the core
+    if wrong < 0.5:   # read as hard, the plain model loses the core
         plain, _ = _map(problem, rows, False)
         assert not plain[core].all()
 

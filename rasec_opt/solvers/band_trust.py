@@ -87,10 +87,13 @@ def restrict(s: StepState, keep: np.ndarray, edge_mm: np.ndarray | None = None) 
 
 def trusted_readings(s: StepState, fit, length_mm: float = 20.0, width_mm: float = 6.0,
                      max_angle_deg: float = 20.0, near_mm: float = 1.0, clear_mm: float = 0.3,
-                     k_sigma: float = 3.0, max_band_mm: tuple = (35.0, 12.0)) -> tuple[np.ndarray, np.ndarray]:
-    """(keep, edge): which of ``s.gp``'s readings the box model may use, and which of them are
-    edge points of a fitted box (in-between readings a box's side may pin through). Module
-    docstring.
+                     k_sigma: float = 3.0, max_band_mm: tuple = (35.0, 12.0), lone_mm: float = 3.0,
+                     line_mm: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(keep, edge, aside) over ``s.gp``'s readings: which the box model may use, which of
+    them are edge points of a fitted box (in-between readings a box's side may pin through),
+    and which the box fit sets aside: the edge points and the in-between readings farther
+    than ``lone_mm`` from every box (a lone one; the acquisition still checks it, by the
+    level). Module docstring.
 
     ``fit(state) -> (region, fits)`` is the box model (fits: ``(theta, box, margin) | None``).
     """
@@ -98,7 +101,7 @@ def trusted_readings(s: StepState, fit, length_mm: float = 20.0, width_mm: float
     keep = np.ones(len(y), dtype=bool)
     mid = between_readings(y, h, k_sigma)
     if not len(y):
-        return keep, mid
+        return keep, mid, mid
     conf = ~mid
     _, fits = fit(restrict(s, conf))
     fits = [f for f in fits if f is not None]
@@ -118,42 +121,28 @@ def trusted_readings(s: StepState, fit, length_mm: float = 20.0, width_mm: float
         us, vs, uz, vz = us[0], vs[0], uz[0], vz[0]
         deep |= mid & ((uz > us.min() + near_mm) & (uz < us.max() - near_mm)
                        & (vz > vs.min() + near_mm) & (vz < vs.max() - near_mm))
+        cand = np.zeros(len(y), dtype=bool)
         for i in np.flatnonzero(mid & ~deep & ~edge):
             g = fit_box(np.vstack([mine, X[i]]), hard_c, 1.0, open_mm=0.0, max_angle_deg=max_angle_deg)
             if g is not None:
                 u0, u1, v0, v1 = g[1]
-                edge[i] = max(u1 - u0, v1 - v0) <= L + 2.0 and min(u1 - u0, v1 - v0) <= W + 2.0
+                cand[i] = max(u1 - u0, v1 - v0) <= L + 2.0 and min(u1 - u0, v1 - v0) <= W + 2.0
+        if cand.any():   # a straight edge: another candidate on the same side line
+            c = np.flatnonzero(cand)
+            du = np.abs(uz[c][:, None] - uz[c][None, :]) <= line_mm
+            dv = np.abs(vz[c][:, None] - vz[c][None, :]) <= line_mm
+            np.fill_diagonal(du, False)
+            np.fill_diagonal(dv, False)
+            cand[c] = (du | dv).any(1)
+        edge |= cand
     keep[deep] = False
     for i in np.flatnonzero(mid & ~deep & ~edge):
         keep[i] = band_room(X[i], hard_c, length_mm, width_mm, max_angle_deg, near_mm, clear_mm)
     for i in np.flatnonzero(soft_c & ~near_box):   # a lone confident soft probe
         keep[i] = band_room(X[i], hard_c, length_mm, width_mm, max_angle_deg, -0.0, -0.5)
-    keep[_lone_hard(X, conf & (y < h), S, near_mm, max_angle_deg, max_band_mm)] = False
-    return keep, edge
+    by_box = np.zeros(len(y), dtype=bool)    # near a box but not its edge: read by the level
+    for t, box, _ in fits:
+        by_box |= box_sd(X, t, box) <= lone_mm
+    mid &= ~by_box | edge
+    return keep, edge, mid
 
-
-def _lone_hard(X, hard, S, near_mm, max_angle_deg, max_band_mm, reach_mm: float = 10.0) -> np.ndarray:
-    """Indices of hard probes that alone stop a band's box: the soft probes within ``reach_mm``
-    fit one band-sized box without it but not with it, and it lies deeper than ``near_mm``
-    inside their extent (soft probes around it on both sides)."""
-    out = []
-    L, W = max_band_mm
-    Hi = np.flatnonzero(hard)
-    if not len(S) or not len(Hi):
-        return np.array(out, dtype=int)
-    for j in Hi:
-        Sj = S[np.hypot(*(S - X[j]).T) <= reach_mm]
-        if len(Sj) < 3 or not ((Sj.min(0) < X[j] - near_mm) & (Sj.max(0) > X[j] + near_mm)).any():
-            continue
-        others = X[Hi[Hi != j]]
-        g = fit_box(Sj, others, 1.0, open_mm=0.0, max_angle_deg=max_angle_deg)
-        if g is None or fit_box(Sj, np.vstack([others, X[j:j + 1]]), 1.0, open_mm=0.0,
-                                max_angle_deg=max_angle_deg) is not None:
-            continue
-        u0, u1, v0, v1 = g[1]
-        if max(u1 - u0, v1 - v0) > L + 2.0 or min(u1 - u0, v1 - v0) > W + 2.0:
-            continue
-        (us, vs), = [tuple(c[0] for c in rotate(X[j:j + 1], np.array([g[0]])))]
-        if u0 + near_mm < us[0] < u1 - near_mm and v0 + near_mm < vs[0] < v1 - near_mm:
-            out.append(j)
-    return np.array(out, dtype=int)

@@ -185,13 +185,19 @@ class Lattice(Bands):
 
     def trusted(self, s: StepState) -> tuple[StepState, StepState]:
         """(for the acquisition, for the box fit): ``s`` without the readings the box model
-        does not trust; for the fit, the readings on an edge are edge points (all of them
-        kept and none an edge point unless wary)."""
+        does not trust. Readings on a box's edge are edge points for the fit and read as
+        just below the level for the acquisition, so the pair they form with the box's
+        soft probes is bisected (it checks them) and nothing beyond them is. Unless wary,
+        ``(s, s)``."""
         if not getattr(self, "_wary", False) or not len(s.gp.X):
             return s, s
-        keep, edge = trusted_readings(s, self._estimate, max_angle_deg=self.angle_prior_deg)
-        acq = s if keep.all() else restrict(s, keep)
-        return acq, (restrict(s, keep & ~edge, edge_mm=s.gp.X[edge]) if edge.any() else acq)
+        keep, edge, mid = trusted_readings(s, self._estimate, max_angle_deg=self.angle_prior_deg)
+        acq = s if keep.all() and not edge.any() else restrict(s, keep)
+        if edge.any():   # the acquisition checks an edge point from the box's side, not beyond it
+            acq.gp.y = np.where(edge[keep], np.nextafter(s.level, -np.inf), acq.gp.y)
+        if mid.any():   # the fit: confident readings and edge points; a lone in-between one waits
+            return acq, restrict(s, keep & ~mid, edge_mm=s.gp.X[edge])
+        return acq, acq
 
     def _lattice(self, s: StepState) -> np.ndarray:
         lo, hi = s.grid.min(axis=0), s.grid.max(axis=0)
