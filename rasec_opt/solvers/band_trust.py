@@ -6,21 +6,27 @@ false soft cluster in hard tissue or, read as hard inside a real band, stops
 the band's box fit. A genuine reading between the two class values is edge
 evidence: a probe reads in between only where an edge passes within about a
 grid cell of it (a partial contact; on a phantom whose edges lie on the grid
-lines, the edge points themselves). So an in-between reading is *consistent*
-when the confident probes leave room for an edge within ``near_mm`` of it:
+lines, the edge points themselves). So an in-between reading is judged
+against the box model fitted to the *confident* readings (nearer a class value):
 
-- it lies in the uncertain zone of a box fitted to the confident probes
-  (within ``near_mm`` of the box, not deeper than ``near_mm`` inside the hull of
-  the box's confident soft probes), or
-- a band of the family (``length_mm`` x ``width_mm`` at least, rotated within
-  ±``max_angle_deg``) fits within ``near_mm`` of it with every confident hard
-  probe at least ``clear_mm`` outside it (:func:`band_room`).
+- *deep*: more than ``near_mm`` inside the extent of a box's confident soft
+  probes, where no edge can be: dropped;
+- *edge point*: the box's soft probes and it still fit one band-sized box with
+  no confident hard probe inside, and a second such reading lies on the same
+  side line (within ``line_mm`` in the box's frame: a straight edge). The box's
+  side then goes through it (:func:`~rasec_opt.solvers.boxes.fit_box` with
+  ``E``), where the plain model put it half-way to the next probe;
+- otherwise it is dropped when the confident hard probes around it leave no
+  room for a band of the family (``length_mm`` x ``width_mm`` at least, rotated
+  within ±``max_angle_deg``, within ``near_mm`` of it, every confident hard
+  probe ``clear_mm`` outside: :func:`band_room`). Kept, it is read by the level
+  within ``lone_mm`` of a box, as before; farther (*lone*) it is kept out of
+  the box fit — not yet evidence of a band — while the acquisition still
+  checks it.
 
-It is *inconsistent* deep inside a box of confident soft probes, or where the
-confident hard probes around it leave no room for such a band. A lone soft
-probe (near no fitted box) is inconsistent when no band of the family can hold
-it without a confident hard probe inside. Inconsistent readings are not used
-by the box fit, the map or the edge pinning (:func:`trusted_readings`).
+A lone confident soft probe (near no fitted box) is dropped when no band of the
+family can hold it without a confident hard probe inside. Dropped readings are
+used by neither the box fit, the map nor the edge pinning.
 
 Reads only the StepState (probes, values, level). Units: mm, degrees.
 """

@@ -44,6 +44,13 @@ without pulling probes off the lattice. Hard limits (finite M or N): only
 ``feasible_window`` points are candidates, and the lattice phase steps towards
 the nearest remaining lattice point.
 
+Wary (``wary``; on where the problem says contacts can fail, ``outliers =
+"reprobe"``): a wrong reading inside the readings' range would make a false
+soft cluster or stop a band's box. The box model then uses only the readings
+:func:`~rasec_opt.solvers.band_trust.trusted_readings` finds consistent with
+the band family; in-between readings on a straight box side are edge points
+the side goes through, and the acquisition checks them from the box's side.
+
 Only the StepState is read — never the phantom. Deterministic.
 """
 
