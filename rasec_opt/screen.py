@@ -67,7 +67,8 @@ from scipy.linalg import solve_triangular
 
 from .gp import GridGP
 
-__all__ = ["OUTLIER_MODES", "Screen", "class_values", "half_contrast", "loo_prediction", "never_repeats"]
+__all__ = ["OUTLIER_MODES", "Screen", "class_values", "contrast_shown", "half_contrast", "loo_prediction",
+           "never_repeats"]
 
 #: the planner's ``outliers`` setting: screen readings ("reprobe") or take every reading as it is ("off")
 OUTLIER_MODES = ("reprobe", "off")
@@ -87,6 +88,25 @@ def half_contrast(y: np.ndarray, h: float, min_side: int = 3) -> float:
     if soft.sum() >= min_side and (~soft).sum() >= min_side:
         c = max(c, 0.5 * float(np.median(y[soft]) - np.median(y[~soft])))
     return c
+
+
+def contrast_shown(y: np.ndarray, h: float, ratio: float = 10.0, min_readings: int = 5) -> bool:
+    """The readings show two classes about the level h: the medians of the readings at or above h
+    and below h lie more than ``ratio`` noise-σ apart (σ: 1.4826 × the median absolute deviation
+    of every reading from its side's median: robust to in-between readings, edges, as long as
+    they are fewer than half), with at least ``min_readings`` readings.
+
+    A level taken from the readings themselves (the adaptive level, their mid-range) lies inside
+    the one class a record of one tissue holds: there the half-contrast is the sensor's noise,
+    and every judgement made against it ("in between", "a spike", "disagrees") is a judgement of
+    noise. Scale-free: positive affine maps of the readings do not change it."""
+    y = np.asarray(y, dtype=float)
+    soft = y >= h
+    if len(y) < min_readings or soft.all() or not soft.any():
+        return False
+    ms, mh = float(np.median(y[soft])), float(np.median(y[~soft]))
+    dev = np.r_[np.abs(y[soft] - ms), np.abs(y[~soft] - mh)]
+    return bool(ms - mh > ratio * 1.4826 * float(np.median(dev)))
 
 
 def class_values(y: np.ndarray, h: float, min_class: int = 3) -> tuple[float, float, float] | None:
@@ -158,10 +178,24 @@ class Screen:
     downweight: float = 0.0
     doubt_after: int = 1
     beyond_margin: float = 0.5
+    settle_ratio: float = 10.0
+    unsettled_span: float = 2.0
+
+    def level_settled(self, y: np.ndarray, h: float) -> bool:
+        """A level taken from the readings is settled once they show two classes about it
+        (:func:`contrast_shown`, ``settle_ratio``); before that only a spike, a stuck or a zero
+        reading is judged (a given level is always settled)."""
+        return contrast_shown(y, h, self.settle_ratio, self.min_class)
+
+    def readings_agree(self, a: float, b: float, h: float, c: float) -> bool:
+        """Two readings of one point agree: within ``agree`` · c, and on the same side of h or
+        both within ``mid`` · c of it (the test :meth:`resolve` applies to two readings)."""
+        return abs(a - b) <= self.agree * max(c, 1e-12) and ((a - h) * (b - h) >= 0
+                                                             or max(abs(a - h), abs(b - h)) < self.mid * c)
 
     def suspect(self, gp: GridGP, x: np.ndarray, y: float, h: float, last: float | None = None,
                 told: np.ndarray | None = None, faults: int | None = None,
-                trust: int | None = None) -> str | None:
+                trust: int | None = None, settled: bool = True) -> str | None:
         """Why the new reading ``y`` at ``x`` should be re-probed before it is used, or None.
 
         ``last`` is the previous reading (at another point), for the stuck-sensor check;
@@ -175,12 +209,17 @@ class Screen:
         they are used; below 0 they are re-probed even at an edge; at 0 they are re-probed
         away from an edge once the sensor has shown ``faults`` ≥ ``doubt_after`` (None: both
         unknown, doubt as at 0 with faults).
+
+        ``settled`` False (a level taken from readings that show one class only,
+        :meth:`level_settled`): only a spike — beyond the record by ``unsettled_span`` times its span,
+        since a few readings of one tissue tell little of its noise — a stuck or a zero reading is
+        suspect; there are no classes yet to be in between, beyond or contradicted.
         """
         Y = gp.y
         if len(Y) < 2:
             return None
         c = half_contrast(Y, h)
-        why = self._why(gp, x, y, h, c, last, told)
+        why = self._why(gp, x, y, h, c, last, told, settled)
         if why in ("ambiguous", "ambiguous at an edge"):
             # an in-between reading is what an edge gives: doubted by what the record has shown
             t = 0 if trust is None else trust
@@ -195,7 +234,7 @@ class Screen:
         return why
 
     def _why(self, gp: GridGP, x: np.ndarray, y: float, h: float, c: float, last: float | None,
-             told: np.ndarray | None) -> str | None:
+             told: np.ndarray | None, settled: bool = True) -> str | None:
         Y = gp.y
         if (y == last or y == 0.0) and never_repeats(Y if told is None else told, self.min_readings):
             # a sensor whose readings never repeat: an exact repeat or an exact zero is a stuck or lost contact
@@ -203,11 +242,11 @@ class Screen:
         if c <= 0:  # a flat record so far: the first different reading is checked once
             return None if y == h else "off the record"
         lo, hi = np.quantile(Y, [0.05, 0.95])
-        span = max(float(hi - lo), c)
+        span = max(float(hi - lo), c) * (1.0 if settled else self.unsettled_span)
         far = self.spike * c
         if len(Y) >= self.min_readings and abs(y - h) > far and not lo - span <= y <= hi + span:
             return "spike"  # far from the level and beyond the record by its span (a one-class record's c is noise)
-        if len(Y) < self.min_readings:
+        if len(Y) < self.min_readings or not settled:
             return None
         where = self.place(y, Y, h)
         if where == "off":

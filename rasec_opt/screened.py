@@ -30,22 +30,45 @@ class ScreeningMixin:
         """Per told reading: the first reading of its point, and in between the classes when told."""
         return self.__dict__.setdefault("_screen_between", [])
 
+    @property
+    def _unsettled_vote(self) -> list[bool]:
+        """Per told reading: rejected by a vote made while the level was unsettled (to be revisited)."""
+        return self.__dict__.setdefault("_screen_unsettled", [])
+
+    @property
+    def _vote_c(self) -> list[float | None]:
+        """Per told reading rejected by a vote at an adaptive level: the half-contrast the vote used."""
+        return self.__dict__.setdefault("_screen_vote_c", [])
+
+    @property
+    def _between_c(self) -> list[float | None]:
+        """Per told reading flagged in between at an adaptive level: the half-contrast then."""
+        return self.__dict__.setdefault("_screen_between_c", [])
+
+    def _settled(self, h: float) -> bool:
+        """The level is settled: a given level always, one taken from the readings once the map's
+        readings show two classes about it (Screen.level_settled)."""
+        return self.problem.model.level != "adaptive" or self.screen.level_settled(self.gp.y, h)
+
     def _trust(self) -> int:
         """In-between readings the record shows genuine minus those it shows wrong (Screen.between_trust)."""
-        idx = [j for j, b in enumerate(self._between) if b]
+        c = half_contrast(self.gp.y, self._level())
+        bc = self._between_c
+        # a flag set against less than half today's half-contrast was set against a level that has moved since
+        idx = [j for j, b in enumerate(self._between) if b and (bc[j] is None or bc[j] >= 0.5 * c)]
         if not idx:
             return 0
         row = np.cumsum([st == "map" for st in self._status]) - 1
         rows = np.asarray([row[j] if self._status[j] == "map" else -1 for j in idx])
         h = self._level()
         self._sync_prior(h)
-        return self.screen.between_trust(self.gp, h, rows,
-                                         [self._status[j] for j in idx], [self._confirmed[j] for j in idx])
+        status = ["pending" if self._unsettled_vote[j] else self._status[j] for j in idx]
+        return self.screen.between_trust(self.gp, h, rows, status, [self._confirmed[j] for j in idx])
 
     def _faults(self) -> int:
         """Readings the screen has found wrong so far: outvoted by their re-probes, or beyond
         the class values of the map."""
-        return sum(st in ("rejected", "beyond") for st in self._status)
+        return sum(st in ("rejected", "beyond") and not u for st, u in zip(self._status, self._unsettled_vote))
 
     def _sync_probed(self) -> None:
         """The solvers' ``probed`` mask: grid points with a reading in the map, or waiting for
@@ -88,6 +111,11 @@ class ScreeningMixin:
         re-probe), "rejected" (outvoted by its re-probes), "alone" (left out:
         its neighbours contradict it; may be taken back), "beyond" (left out: beyond
         the class values of the map's readings; may be taken back).
+
+        While the level is unsettled (:meth:`_settled`) only spikes, stuck and zero readings are
+        suspect, a re-probe's vote is judged against the level and half-contrast of the record
+        with the point's readings in it, and a reading it rejects is revisited once the level
+        settles (:meth:`_revisit`): until then it is not counted as a fault.
         """
         sc = self.screen
         h = self._level()
@@ -99,13 +127,20 @@ class ScreeningMixin:
         group = self._suspect
         plain = True
         first = not (group and np.array_equal(x, self._obs_x[group[0]]))
+        cv = None
         trust = self._trust()  # before any verdict below changes: the map holds exactly the "map" readings
-        between = first and self.gp.n >= sc.min_readings and sc.place(v, self.gp.y, h) == "between"
+        settled = self._settled(h)
+        between = first and settled and self.gp.n >= sc.min_readings and sc.place(v, self.gp.y, h) == "between"
         if not first:
             vals = [self._obs_v[j] for j in group] + [v]
             plain = sc.suspect(self.gp, x, v, h, self._obs_v[-1], told=np.asarray(self._obs_v + [v]), faults=self._faults(),
-                               trust=trust) is None
-            use = sc.resolve(vals, h, half_contrast(self.gp.y, h), [self._plain[j] for j in group] + [plain])
+                               trust=trust, settled=settled) is None
+            hv, cv = h, half_contrast(self.gp.y, h)
+            if not settled:  # no contrast yet: the point's readings show what the record lacks
+                allv = np.r_[self.gp.y, vals]
+                hv = float(0.5 * (allv.max() + allv.min()))
+                cv = half_contrast(allv, hv)
+            use = sc.resolve(vals, hv, cv, [self._plain[j] for j in group] + [plain])
             if use is None:
                 verdict, new_status = "reprobe: disagrees, probe again", "suspect"
                 self._suspect_why = "disagrees"
@@ -120,6 +155,8 @@ class ScreeningMixin:
                 new_status = "map" if i in add else "rejected"
                 for j, u in zip(group, use):
                     self._status[j] = "map" if u else "rejected"
+                    self._unsettled_vote[j] = not u and not settled
+                    self._vote_c[j] = cv if not u and self.problem.model.level == "adaptive" else None
                 group = []
         else:
             add = list(group)  # the re-probe was not made: use the suspect reading after all
@@ -127,7 +164,7 @@ class ScreeningMixin:
                 self._status[j] = "map"
             last = self._obs_v[-1] if self._obs_v and not np.array_equal(self._obs_x[-1], x) else None
             why = sc.suspect(self.gp, x, v, h, last, told=np.asarray(self._obs_v + [v]), faults=self._faults(),
-                               trust=trust)
+                             trust=trust, settled=settled)
             if why:
                 verdict, new_status, self._suspect_why = f"suspect: {why}", "suspect", why
                 group, plain = [i], False
@@ -141,8 +178,11 @@ class ScreeningMixin:
         self._obs_v.append(float(v))
         self._status.append(new_status)
         self._between.append(bool(between))
+        self._between_c.append(half_contrast(self.gp.y, h) if between and self.problem.model.level == "adaptive" else None)
         self._plain.append(plain)
         self._confirmed.append(False)
+        self._unsettled_vote.append(new_status == "rejected" and not settled)
+        self._vote_c.append(cv if new_status == "rejected" and self.problem.model.level == "adaptive" else None)
         for j in add:
             self._confirmed[j] = confirmed
         self._suspect = group
@@ -180,9 +220,46 @@ class ScreeningMixin:
             self._suspect = []
             self._recheck()
 
+    def _revisit(self) -> None:
+        """Readings rejected by a vote made against a level taken from the readings while it was
+        unsettled, or against less than half today's half-contrast (the level has moved since),
+        judged again now that it is settled: one that agrees with a reading of its point in the
+        map is put back (both confirmed); the others' rejection stands (and counts as a fault from
+        now on) until the half-contrast doubles again."""
+        h = self._level()
+        self._sync_prior(h)
+        c = half_contrast(self.gp.y, h)
+        back = False
+        for j, vc in enumerate(self._vote_c):
+            if vc is None or not (self._unsettled_vote[j] or vc < 0.5 * c):
+                continue
+            self._unsettled_vote[j] = False
+            self._vote_c[j] = c  # judged again only if the half-contrast doubles once more
+            if self._status[j] != "rejected":
+                self._vote_c[j] = None
+                continue
+            mates = [k for k, st in enumerate(self._status)
+                     if st == "map" and np.array_equal(self._obs_x[k], self._obs_x[j])]
+            agree = [k for k in mates if self.screen.readings_agree(self._obs_v[j], self._obs_v[k], h, c)]
+            if agree:
+                self._vote_c[j] = None
+                self._status[j] = "map"
+                for k in [j, *agree]:
+                    self._confirmed[k] = True
+                back = True
+        if back:
+            self._rebuild_map()
+
     def _recheck(self) -> None:
-        """Leave out single readings their neighbours contradict; take back those no longer contradicted."""
+        """Leave out single readings their neighbours contradict; take back those no longer
+        contradicted (only against a settled level: before, there are no classes to judge by)."""
         sc = self.screen
+        h = self._level()
+        self._sync_prior(h)
+        if not self._settled(h):
+            return
+        if any(vc is not None for vc in self._vote_c):
+            self._revisit()
         self._recheck_beyond()
         alone = [j for j, st in enumerate(self._status) if st == "alone"]
         h = self._level()
