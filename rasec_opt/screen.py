@@ -54,6 +54,17 @@ maps of the readings change nothing):
    gets ``downweight`` × (its distance to the nearer class value)² of extra GP
    noise variance instead of the model's σ_n² alone.
 
+A level taken from the readings (``level = "adaptive"``, their mid-range) is
+*unsettled* while they show one tissue only (:func:`contrast_shown`): the level
+then lies inside that tissue's noise and c is the noise, so every judgement
+against them would be a judgement of noise. Until the readings show two classes
+only a spike (beyond the record by ``unsettled_span`` times its span), a stuck
+or a zero reading is suspect, a re-probe's vote is judged against the level and
+half-contrast of the record with the point's readings in it, and rules 2 and 3
+wait. Verdicts made against a level that was unsettled, or against less than
+half of today's c, are revisited (:class:`~rasec_opt.screened.ScreeningMixin`).
+A given level is always settled.
+
 Nothing is lost: every reading is recorded and saved; only the map ignores
 the left-out ones. Only the readings and the GP are read, never a phantom.
 """

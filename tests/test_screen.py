@@ -295,6 +295,16 @@ def test_in_between_readings_the_record_shows_genuine_are_used():
     assert not pl.ask().diagnostics.get("reprobe")
 
 
+def _tell_until_used(pl, rng, x, tissue):
+    """Tell a reading of ``tissue`` at x and press again while the planner asks; the re-probes made."""
+    pl.tell(x, tissue + 0.05 * rng.standard_normal())
+    n = 0
+    while pl.ask().diagnostics.get("reprobe"):              # pressed again: the same tissue, new noise
+        n += 1
+        pl.tell(x, tissue + 0.05 * rng.standard_normal())
+    return n
+
+
 def test_an_adaptive_level_over_one_tissue_does_not_judge_noise_as_classes():
     """Under an adaptive level (the readings' mid-range) a record of one tissue puts the level
     inside its noise: noise readings must not be judged in between, spikes or outvoted, and the
@@ -305,19 +315,11 @@ def test_an_adaptive_level_over_one_tissue_does_not_judge_noise_as_classes():
         rng = np.random.default_rng(seed)
         pl = Planner({"model": {"level": "adaptive", "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
         pts = rng.permutation([(x, y) for x in range(-20, 21, 8) for y in range(-20, 21, 8)])[:16]
-
-        def tell(x, tissue):
-            pl.tell(x, tissue + 0.05 * rng.standard_normal())
-            n = 0
-            while pl.ask().diagnostics.get("reprobe"):      # pressed again: the same tissue, new noise
-                n += 1
-                pl.tell(x, tissue + 0.05 * rng.standard_normal())
-            return n
-        noise_reprobes += sum(tell(x, 0.0) for x in pts[:12])  # hard tissue only
-        third += tell(pts[12], 1.0) >= 2                        # the first soft reading
+        noise_reprobes += sum(_tell_until_used(pl, rng, x, 0.0) for x in pts[:12])  # hard tissue only
+        third += _tell_until_used(pl, rng, pts[12], 1.0) >= 2                        # the first soft reading
         for x in pts[13:]:
-            tell(x, 1.0)
+            _tell_until_used(pl, rng, x, 1.0)
         left += len(pl.left_out)
         faults += pl._faults()
     assert (third, left, faults) == (0, 0, 0)
-    assert noise_reprobes <= 3                                  # a 3-reading record says little of its noise
+    assert noise_reprobes <= 2                                  # a 3-reading record says little of its noise
