@@ -1,8 +1,9 @@
-"""``route``'s band posterior: exact side areas, the probes as hard evidence, the F1 threshold."""
+"""``route``'s band posterior: exact side areas, the probes as hard evidence, the F1 threshold, wrong readings."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -297,5 +298,54 @@ def test_the_robust_map_takes_any_readings_and_boxes(readings, boxes, edges):
         if f is not None:
             region |= in_box(GRID, f[0], f[1])
     E = np.array([e for e in set(edges) if e not in pts], dtype=float).reshape(-1, 2)
-    m = posterior_region(GRID, X, y, 0.5, region, fits, on_edge=E, error_rate=0.05, band_rate=2.0)
-    assert m.shape == (len(GRID),) and m.dtype == bool
+    for cell in (None, 1.0):
+        m = posterior_region(GRID, X, y, 0.5, region, fits, on_edge=E, error_rate=0.05, band_rate=2.0, cell_mm=cell)
+        assert m.shape == (len(GRID),) and m.dtype == bool
+
+
+
+def _map(P, y, **opts):
+    from rasec_opt.planner import Planner
+
+    pl = Planner({"model": {"level": 0.5}, "robot": {"start_mm": [0, 0]},
+                  "workspace": {"size_mm": [50, 50], "spacing_mm": 1.0}}, "route", solver_options=opts)
+    for p, v in zip(P, y):
+        pl.tell(p, v)
+    return pl.region_mask(), pl.grid
+
+
+def _f1(P, y, inside, **opts):
+    from rasec_opt.metrics import prf1
+
+    m, G = _map(P, y, **opts)
+    return float(prf1(m, inside(G))[2])
+
+
+@pytest.mark.parametrize("wrong", [
+    (((-4.0, 1.0), 0.5), ((4.0, 1.0), 0.4)),   # two in-between readings amid a band's soft ones
+    (((0.0, -15.0), 0.6),),                     # one above the level amid hard readings, far from the band
+])
+def test_wrong_in_between_readings_cost_the_robust_map_nothing(wrong):
+    """Two wrong in-range readings inside one band no longer cut it (the one-wrong-reading limit alone
+    cannot drop both), and a lone one in hard tissue makes no band: F1 as without them. With every
+    in-between reading taken as an edge (``doubt_edges`` false, or ``reading_error`` 0) F1 falls."""
+    P, y, inside = _lattice_readings(0.0, 1.0, 26.0, 9.0, 5.0)
+    y2 = y.copy()
+    for q, v in wrong:
+        y2[(P == q).all(1)] = v
+    clean = _f1(P, y, inside, reading_error=0.05)
+    assert _f1(P, y2, inside, reading_error=0.05) == clean
+    assert _f1(P, y2, inside, reading_error=0.05, doubt_edges=False) < clean - 0.02
+    assert _f1(P, y2, inside, reading_error=0.0) < clean - 0.02
+
+
+def test_a_genuine_edge_reading_still_pins_the_edge():
+    """A band's end between its outermost soft probe (x = 12) and the next hard one (x = 16): an in-between
+    reading on the true end (x = 13) pins the map's end there, as when every in-between reading is an edge."""
+    P, y, _ = _lattice_readings(1.0, 1.0, 24.0, 8.0, 0.0)
+    m0, G = _map(P, y, reading_error=0.05)
+    Pe, ye = np.vstack([P, [[13.0, 1.0]]]), np.r_[y, 0.5]
+    m, _ = _map(Pe, ye, reading_error=0.05)
+    row = G[:, 1] == 1.0
+    assert G[row & m0][:, 0].max() == 14.0 and G[row & m][:, 0].max() == 13.0
+    np.testing.assert_array_equal(m, _map(Pe, ye, reading_error=0.05, doubt_edges=False)[0])

@@ -108,6 +108,9 @@ class RouteOptions(SolverOptions):
                                          "bands with one wrong reading, and a lone soft reading competes with 'no "
                                          "band' (0: every reading is right; default: 0.05 where the problem says "
                                          "contacts can fail, outliers = 'reprobe', else 0)", ge=0, lt=1)
+    doubt_edges: bool = option(True, "with a reading error, an in-between reading (near the level) may be wrong "
+                               "too: it pins a band's edge only as far as an edge is likely next to it, and a box "
+                               "of in-between readings alone weighs its band against 'no band'")
     expected_bands: float = option(2.0, "bands expected in the workspace (the family's mean count): the prior a lone "
                                    "soft reading's band is weighed with", gt=0)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
@@ -135,6 +138,7 @@ class _Pinning(Lattice):
     posterior: bool = False
     error_rate: float = 0.0
     band_rate: float = 0.0
+    doubt_edges: bool = False
 
     def estimate(self, s: StepState) -> np.ndarray | None:
         if not self.posterior:
@@ -143,7 +147,8 @@ class _Pinning(Lattice):
         edge = edge_readings(s.gp.y, s.level, self.near_level)
         region = posterior_region(s.grid, s.gp.X[~edge], s.gp.y[~edge], s.level, region, fits, *self.sizes,
                                   self.prior_angle_deg or self.angle_prior_deg, s.gp.X[edge],
-                                  error_rate=self.error_rate, band_rate=self.band_rate)
+                                  error_rate=self.error_rate, band_rate=self.band_rate,
+                                  cell_mm=s.spacing_mm if self.doubt_edges else None)
         return np.where(region, np.maximum(s.mu, s.level), np.minimum(s.mu, s.level - 1e-6))
 
     def _estimate(self, s: StepState):
@@ -202,6 +207,7 @@ class Route(Solver):
         self._pin.near_level = self.near_level
         self._pin.posterior = self.posterior_map and self.complete
         self._pin.band_rate = self.expected_bands
+        self._pin.doubt_edges = self.doubt_edges
         self._horizon = 60
         self._clear()
 

@@ -33,6 +33,7 @@ from .route_posterior import (
     band_posterior,
     band_volume,
     prior_volume,
+    edge_terms,
     robust_posterior,
     robust_terms,
 )
@@ -206,7 +207,11 @@ def edge_readings(y: np.ndarray, level: float, share: float) -> np.ndarray:
     return np.abs(y - level) <= share * c
 
 
-def _just_outside(E: np.ndarray, t: float, box, step_mm: float = 0.01) -> np.ndarray:
+#: how far beyond a probe on an edge its constraint lies (mm): the band's boundary passes between them
+_EDGE_STEP_MM = 0.01
+
+
+def _just_outside(E: np.ndarray, t: float, box, step_mm: float = _EDGE_STEP_MM) -> np.ndarray:
     """Points ``step_mm`` beyond each probe on an edge, along the outward normal of the box side nearest it.
 
     As constraints they make the band's boundary pass through the probe (between
@@ -268,7 +273,7 @@ def _merge_groups(groups: list, vol, Z: float, X: np.ndarray | None = None) -> l
 def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
                      min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0,
                      on_edge: np.ndarray | None = None, edge_mm: float = 2.0, error_rate: float = 0.0,
-                     band_rate: float = 0.0) -> np.ndarray:
+                     band_rate: float = 0.0, cell_mm: float | None = None) -> np.ndarray:
     """The band model's region (N,) with each fitted box replaced by its band's posterior.
 
     ``region``, ``fits`` as :func:`complete_fits` returns them. For every fitted
@@ -290,6 +295,10 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
     (:func:`_merge_groups`: the evidence of each hypothesis, exact volumes)
     share one posterior: a band found at both ends by two exploration lines
     is one band, not two bands that must each stop short of the other's probes.
+
+    With ``error_rate`` > 0 and ``cell_mm`` (the width of a probe's cell), the
+    edge probes may be wrong too (:func:`.route_posterior.edge_terms`), and a
+    box whose only readings are edge probes weighs its band against "no band".
     """
     if not fits or not any(f is not None for f in fits):
         return region
@@ -321,11 +330,17 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
     cache: dict = {}
     memo: dict = {}
 
+    doubt_edges = error_rate > 0 and cell_mm is not None
+
     def terms(g, merge: bool = False):
         """The group's hypotheses when one reading may be wrong (:func:`.route_posterior.robust_terms`);
         for the merge evidence only a wrong hard reading between them (dropping a group's only
         soft reading is the no-band hypothesis, not a merge)."""
         key = (g[1].tobytes(), g[2].tobytes(), merge)
+        if key not in cache and doubt_edges and not merge:
+            cache[key] = edge_terms(X[g[1]], X[~g[1] & ~soft], np.vstack([X[~g[1] & soft], E[(owner >= 0) & ~g[2]]]),
+                                    E[g[2]], E_out[g[2]], lo, hi, error_rate, _EDGE_STEP_MM / cell_mm, min_band_mm,
+                                    max_band_mm, max_angle_deg, band_rate=band_rate, memo=memo)
         if key not in cache:
             cache[key] = robust_terms(X[g[1]], X[~g[1] & ~soft], np.zeros((0, 2)),
                                       np.vstack([X[~g[1] & soft], E[(owner >= 0) & ~g[2]]]), lo, hi,
@@ -343,7 +358,9 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
     groups = _merge_groups(groups, vol, prior_volume(lo, hi, min_band_mm, max_band_mm, max_angle_deg),
                            X if error_rate > 0 else None)
     for g in groups:
-        if not g[1].any():
+        if doubt_edges and (g[1].any() or g[2].any()):
+            Pb = robust_posterior(grid, terms(g), lo, hi, min_band_mm, max_band_mm, max_angle_deg)
+        elif not g[1].any():
             Pb = None
         elif error_rate > 0:
             Pb = robust_posterior(grid, terms(g), lo, hi, min_band_mm, max_band_mm, max_angle_deg)

@@ -35,7 +35,7 @@ import numpy as np
 
 from .boxes import rotate
 
-__all__ = ["band_posterior", "robust_posterior", "robust_terms"]
+__all__ = ["band_posterior", "edge_terms", "robust_posterior", "robust_terms"]
 
 
 def _q(t: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -297,6 +297,78 @@ def robust_terms(S: np.ndarray, H: np.ndarray, S_fix: np.ndarray, C_fix: np.ndar
     if r > 0 and band_rate > 0 and len(S) == 1 and not len(S_fix):
         Z = prior_volume(lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_deg)
         out.append((r * Z / band_rate, np.zeros((0, 2)), None))
+    return out
+
+
+def edge_terms(S: np.ndarray, H: np.ndarray, C_fix: np.ndarray, E: np.ndarray, E_out: np.ndarray, lo_xy, hi_xy,
+               error_rate: float, edge_share: float, min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0),
+               max_angle_deg: float = 20.0, step_deg: float = 1.0, band_rate: float = 0.0,
+               memo: dict | None = None) -> list:
+    """The band's hypotheses (as :func:`robust_terms`) when its in-between readings ``E`` may be wrong too.
+
+    A genuine in-between reading is a probe whose cell an edge crosses, so it
+    is likely only where a band puts its edge next to it: the hypothesis that
+    it is genuine holds the bands whose boundary passes between it and its
+    point ``E_out`` just beyond (a slab of the pair's distance), with the
+    density of an edge at that place, ``1 / edge_share`` times the slab's
+    volume (``edge_share``: the pair's distance over the width of the probe's
+    cell). The hypothesis that it is wrong holds every band regardless of it,
+    with ε / (1 − ε) (an in-between value is as likely from a bad contact as
+    from a partial one). So an in-between reading far from every edge the
+    other readings allow costs nothing, and one in an open interval between a
+    band's soft and hard readings pins the edge in proportion to how likely
+    an edge is there. The wrong set is the most likely one found by dropping
+    one reading at a time; the mixture holds it and every set one reading
+    away, each through :func:`robust_terms` (a soft, hard or in-between
+    reading may still be the one wrong reading, so two wrong in-between
+    readings amid a band's soft ones no longer cut it). With ``band_rate`` λ > 0 and at most one soft
+    reading, "every soft and in-between reading is wrong and there is no
+    band" competes as in :func:`robust_terms`. Returns ``[(weight, S', C')]``.
+    """
+    r = error_rate / (1.0 - error_rate)
+    rho = r * edge_share
+    memo = {} if memo is None else memo
+    none = np.zeros((0, 2))
+
+    def vol(keep):
+        A, B = np.vstack([S, E[keep]]), np.vstack([H, C_fix, E_out[keep]])
+        if not len(A):
+            return 0.0
+        key = (A.tobytes(), B.tobytes())
+        if key not in memo:
+            memo[key] = band_volume(A, B, lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_deg)
+        return memo[key]
+
+    def weight(keep):
+        return vol(keep) * rho ** int((~keep).sum())
+
+    keep = np.ones(len(E), dtype=bool)
+    best = weight(keep)
+    while keep.any():   # drop the reading that raises the weight most, while one does
+        trials = []
+        for e in np.flatnonzero(keep):
+            k = keep.copy()
+            k[e] = False
+            trials.append((weight(k), k))
+        w, k = max(trials, key=lambda t: t[0])
+        if w <= best:
+            break
+        best, keep = w, k
+    sets = [keep]
+    for e in range(len(E)):
+        k = keep.copy()
+        k[e] = not k[e]
+        if weight(k) >= 1e-3 * best:
+            sets.append(k)
+    out = []
+    for k in sets:
+        if len(S) or k.any():
+            out += [(rho ** int((~k).sum()) * v, A, B)
+                    for v, A, B in robust_terms(S, H, none, C_fix, lo_xy, hi_xy, error_rate, min_band_mm, max_band_mm,
+                                                max_angle_deg, step_deg, memo=memo, E=E[k], E_out=E_out[k])]
+    if r > 0 and band_rate > 0 and len(S) <= 1:
+        Z = prior_volume(lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_deg)
+        out.append((r ** len(S) * rho ** len(E) * Z / band_rate, none, None))
     return out
 
 
