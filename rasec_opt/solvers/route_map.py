@@ -297,8 +297,9 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
     is one band, not two bands that must each stop short of the other's probes.
 
     With ``error_rate`` > 0 and ``cell_mm`` (the width of a probe's cell), the
-    edge probes may be wrong too (:func:`.route_posterior.edge_terms`), and a
-    box whose only readings are edge probes weighs its band against "no band".
+    edge probes may be wrong too (:func:`.route_posterior.edge_terms`), in the
+    map and in the merge evidence, and a box whose only readings are edge
+    probes weighs its band against "no band".
     """
     if not fits or not any(f is not None for f in fits):
         return region
@@ -337,10 +338,11 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
         for the merge evidence only a wrong hard reading between them (dropping a group's only
         soft reading is the no-band hypothesis, not a merge)."""
         key = (g[1].tobytes(), g[2].tobytes(), merge)
-        if key not in cache and doubt_edges and not merge:
+        if key not in cache and doubt_edges:
             cache[key] = edge_terms(X[g[1]], X[~g[1] & ~soft], np.vstack([X[~g[1] & soft], E[(owner >= 0) & ~g[2]]]),
                                     E[g[2]], E_out[g[2]], lo, hi, error_rate, _EDGE_STEP_MM / cell_mm, min_band_mm,
-                                    max_band_mm, max_angle_deg, band_rate=band_rate, memo=memo)
+                                    max_band_mm, max_angle_deg, band_rate=0.0 if merge else band_rate, memo=memo,
+                                    soft=not merge)
         if key not in cache:
             cache[key] = robust_terms(X[g[1]], X[~g[1] & ~soft], np.zeros((0, 2)),
                                       np.vstack([X[~g[1] & soft], E[(owner >= 0) & ~g[2]]]), lo, hi,

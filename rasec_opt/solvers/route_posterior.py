@@ -303,7 +303,7 @@ def robust_terms(S: np.ndarray, H: np.ndarray, S_fix: np.ndarray, C_fix: np.ndar
 def edge_terms(S: np.ndarray, H: np.ndarray, C_fix: np.ndarray, E: np.ndarray, E_out: np.ndarray, lo_xy, hi_xy,
                error_rate: float, edge_share: float, min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0),
                max_angle_deg: float = 20.0, step_deg: float = 1.0, band_rate: float = 0.0,
-               memo: dict | None = None) -> list:
+               memo: dict | None = None, soft: bool = True) -> list:
     """The band's hypotheses (as :func:`robust_terms`) when its in-between readings ``E`` may be wrong too.
 
     A genuine in-between reading is a probe whose cell an edge crosses, so it
@@ -323,7 +323,7 @@ def edge_terms(S: np.ndarray, H: np.ndarray, C_fix: np.ndarray, E: np.ndarray, E
     reading may still be the one wrong reading, so two wrong in-between
     readings amid a band's soft ones no longer cut it). With ``band_rate`` λ > 0 and at most one soft
     reading, "every soft and in-between reading is wrong and there is no
-    band" competes as in :func:`robust_terms`. Returns ``[(weight, S', C')]``.
+    band" competes as in :func:`robust_terms`. ``soft`` as there. Returns ``[(weight, S', C')]``.
     """
     r = error_rate / (1.0 - error_rate)
     rho = r * edge_share
@@ -365,7 +365,8 @@ def edge_terms(S: np.ndarray, H: np.ndarray, C_fix: np.ndarray, E: np.ndarray, E
         if len(S) or k.any():
             out += [(rho ** int((~k).sum()) * v, A, B)
                     for v, A, B in robust_terms(S, H, none, C_fix, lo_xy, hi_xy, error_rate, min_band_mm, max_band_mm,
-                                                max_angle_deg, step_deg, memo=memo, E=E[k], E_out=E_out[k])]
+                                                max_angle_deg, step_deg, soft=soft, memo=memo, E=E[k],
+                                                E_out=E_out[k])]
     if r > 0 and band_rate > 0 and len(S) <= 1:
         Z = prior_volume(lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_deg)
         out.append((r ** len(S) * rho ** len(E) * Z / band_rate, none, None))
