@@ -322,13 +322,13 @@ def _f1(P, y, inside, **opts):
 
 
 @pytest.mark.parametrize("wrong", [
-    (((-4.0, 1.0), 0.5), ((4.0, 1.0), 0.4)),   # two in-between readings amid a band's soft ones
-    (((0.0, -15.0), 0.6),),                     # one above the level amid hard readings, far from the band
+    (((0.0, -15.0), 0.6),),                      # above the level amid hard readings, far from the band
+    (((0.0, -15.0), 0.6), ((-12.0, 15.0), 0.7)),  # two of them, far apart
 ])
-def test_wrong_in_between_readings_cost_the_robust_map_nothing(wrong):
-    """Two wrong in-range readings inside one band no longer cut it (the one-wrong-reading limit alone
-    cannot drop both), and a lone one in hard tissue makes no band: F1 as without them. With every
-    in-between reading taken as an edge (``doubt_edges`` false, or ``reading_error`` 0) F1 falls."""
+def test_wrong_in_between_readings_far_from_a_band_make_no_band(wrong):
+    """An in-between reading above the level in hard tissue is a box of its own with no soft reading:
+    weighed against "it is wrong and there is no band", it makes no band, and F1 is as without it.
+    Taken as an edge (``doubt_edges`` false, or ``reading_error`` 0) its box keeps P = 1 and F1 falls."""
     P, y, inside = _lattice_readings(0.0, 1.0, 26.0, 9.0, 5.0)
     y2 = y.copy()
     for q, v in wrong:

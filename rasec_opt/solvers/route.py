@@ -108,9 +108,9 @@ class RouteOptions(SolverOptions):
                                          "bands with one wrong reading, and a lone soft reading competes with 'no "
                                          "band' (0: every reading is right; default: 0.05 where the problem says "
                                          "contacts can fail, outliers = 'reprobe', else 0)", ge=0, lt=1)
-    doubt_edges: bool = option(True, "with a reading error, an in-between reading (near the level) may be wrong "
-                               "too: it pins a band's edge only as far as an edge is likely next to it, and a box "
-                               "of in-between readings alone weighs its band against 'no band'")
+    doubt_edges: bool = option(True, "with a reading error, a box whose only readings are in-between ones (near the "
+                               "level) weighs its band against 'they are wrong and there is no band' (a genuine "
+                               "one lies on an edge, likely only where a band puts its edge next to it)")
     expected_bands: float = option(2.0, "bands expected in the workspace (the family's mean count): the prior a lone "
                                    "soft reading's band is weighed with", gt=0)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "

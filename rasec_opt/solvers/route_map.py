@@ -296,10 +296,10 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
     share one posterior: a band found at both ends by two exploration lines
     is one band, not two bands that must each stop short of the other's probes.
 
-    With ``error_rate`` > 0 and ``cell_mm`` (the width of a probe's cell), the
-    edge probes may be wrong too (:func:`.route_posterior.edge_terms`), in the
-    map and in the merge evidence, and a box whose only readings are edge
-    probes weighs its band against "no band".
+    With ``error_rate`` > 0 and ``cell_mm`` (the width of a probe's cell), a
+    box whose only readings are edge probes weighs its band against "they are
+    wrong and there is no band" (:func:`.route_posterior.edge_terms`), instead
+    of keeping P = 1 inside the box.
     """
     if not fits or not any(f is not None for f in fits):
         return region
@@ -338,11 +338,10 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
         for the merge evidence only a wrong hard reading between them (dropping a group's only
         soft reading is the no-band hypothesis, not a merge)."""
         key = (g[1].tobytes(), g[2].tobytes(), merge)
-        if key not in cache and doubt_edges:
+        if key not in cache and doubt_edges and not g[1].any():
             cache[key] = edge_terms(X[g[1]], X[~g[1] & ~soft], np.vstack([X[~g[1] & soft], E[(owner >= 0) & ~g[2]]]),
                                     E[g[2]], E_out[g[2]], lo, hi, error_rate, _EDGE_STEP_MM / cell_mm, min_band_mm,
-                                    max_band_mm, max_angle_deg, band_rate=0.0 if merge else band_rate, memo=memo,
-                                    soft=not merge)
+                                    max_band_mm, max_angle_deg, band_rate=band_rate, memo=memo)
         if key not in cache:
             cache[key] = robust_terms(X[g[1]], X[~g[1] & ~soft], np.zeros((0, 2)),
                                       np.vstack([X[~g[1] & soft], E[(owner >= 0) & ~g[2]]]), lo, hi,

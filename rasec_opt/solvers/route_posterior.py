@@ -321,9 +321,9 @@ def edge_terms(S: np.ndarray, H: np.ndarray, C_fix: np.ndarray, E: np.ndarray, E
     one reading at a time; the mixture holds it and every set one reading
     away, each through :func:`robust_terms` (a soft, hard or in-between
     reading may still be the one wrong reading, so two wrong in-between
-    readings amid a band's soft ones no longer cut it). With ``band_rate`` λ > 0 and at most one soft
-    reading, "every soft and in-between reading is wrong and there is no
-    band" competes as in :func:`robust_terms`. ``soft`` as there. Returns ``[(weight, S', C')]``.
+    readings amid a band's soft ones no longer cut it). With ``band_rate`` λ > 0, a box of in-between
+    readings alone (or of one soft reading alone) competes with "they are all
+    wrong and there is no band" as in :func:`robust_terms`. ``soft`` as there. Returns ``[(weight, S', C')]``.
     """
     r = error_rate / (1.0 - error_rate)
     rho = r * edge_share
@@ -367,7 +367,7 @@ def edge_terms(S: np.ndarray, H: np.ndarray, C_fix: np.ndarray, E: np.ndarray, E
                     for v, A, B in robust_terms(S, H, none, C_fix, lo_xy, hi_xy, error_rate, min_band_mm, max_band_mm,
                                                 max_angle_deg, step_deg, soft=soft, memo=memo, E=E[k],
                                                 E_out=E_out[k])]
-    if r > 0 and band_rate > 0 and len(S) <= 1:
+    if r > 0 and band_rate > 0 and (len(S) == 0 or (len(S) == 1 and not len(E))):
         Z = prior_volume(lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_deg)
         out.append((r ** len(S) * rho ** len(E) * Z / band_rate, none, None))
     return out
