@@ -323,3 +323,19 @@ def test_an_adaptive_level_over_one_tissue_does_not_judge_noise_as_classes():
         faults += pl._faults()
     assert (third, left, faults) == (0, 0, 0)
     assert noise_reprobes <= 2                                  # a 3-reading record says little of its noise
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(5, 30), soft=st.integers(0, 6), a=st.floats(-50, 50), b=st.floats(0.01, 100),
+       seed=st.integers(0, 10_000))
+def test_whether_the_level_is_settled_is_scale_free(n, soft, a, b, seed):
+    """The adaptive level's settledness reads the readings only through their order and ratios:
+    a positive affine map changes nothing; two tissues 50 noise-σ apart settle it."""
+    from rasec_opt.screen import contrast_shown
+    rng = np.random.default_rng(seed)
+    y = np.r_[rng.normal(0, 0.02, n), rng.normal(1, 0.02, soft)]
+    h = 0.5 * (y.max() + y.min())
+    z = a + b * y
+    assert contrast_shown(y, h) == contrast_shown(z, 0.5 * (z.max() + z.min()))
+    if soft >= 1:
+        assert contrast_shown(y, h)
