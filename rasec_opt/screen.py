@@ -20,9 +20,11 @@ maps of the readings change nothing):
    contact), so the record judges it (:meth:`Screen.between_trust`): used when
    more in-between readings were shown genuine (a re-probe agreed) than wrong
    (outvoted, left out, or amid one confident class), re-probed when more were
-   shown wrong; when even, re-probed only once the sensor has shown
+   shown wrong; when even, re-probed once the sensor has shown
    ``doubt_after`` faults (readings outvoted by their re-probes or left out as
-   beyond the classes), and not when it lies between a soft and a hard reading
+   beyond the classes) or when it lies more than ``midpoint_noise`` noise-σ from
+   the classes' midpoint (a probe across an edge reads half one tissue, half the
+   other: the midpoint), and not when it lies between a soft and a hard reading
    within ``edge_mm`` (an edge explains it); or the map confidently predicted
    the other class at that point (the GP mean at least ``confident`` · c on
    the other side of h, with a posterior std at most ``sigma`` · √k(0)). From
@@ -190,6 +192,7 @@ class Screen:
     doubt_after: int = 1
     beyond_margin: float = 0.5
     settle_ratio: float = 10.0
+    midpoint_noise: float = 3.0
     unsettled_span: float = 2.0
 
     def level_settled(self, y: np.ndarray, h: float) -> bool:
@@ -219,7 +222,8 @@ class Screen:
         readings it has shown genuine minus how many wrong (:meth:`between_trust`). Above 0
         they are used; below 0 they are re-probed even at an edge; at 0 they are re-probed
         away from an edge once the sensor has shown ``faults`` ≥ ``doubt_after`` (None: both
-        unknown, doubt as at 0 with faults).
+        unknown, doubt as at 0 with faults), or when they lie off the classes' midpoint
+        (:meth:`off_midpoint`).
 
         ``settled`` False (a level taken from readings that show one class only,
         :meth:`level_settled`): only a spike — beyond the record by ``unsettled_span`` times its span,
@@ -235,6 +239,8 @@ class Screen:
             # an in-between reading is what an edge gives: doubted by what the record has shown
             t = 0 if trust is None else trust
             doubt = faults is None or faults >= self.doubt_after
+            # away from every edge, a value off the classes' midpoint is one no edge gives either
+            doubt = doubt or (why == "ambiguous" and self.off_midpoint(y, Y, h))
             why = None if t > 0 or (t == 0 and (why != "ambiguous" or not doubt)) else "ambiguous"
         if why not in ("zero", "stuck", "ambiguous") or c <= 0:
             return why  # a value beyond the class values is never harmless: its size moves the GP mean
@@ -285,6 +291,19 @@ class Screen:
         if min(lam, gam) < y < max(lam, gam):
             return "between"
         return "off" if d > self.beyond_margin * c else None
+
+    def off_midpoint(self, y: float, Y: np.ndarray, h: float) -> bool:
+        """``y`` lies more than ``midpoint_noise`` noise-σ from the midpoint of the class values
+        of ``Y`` (σ as in :meth:`place`): not the value a probe across an edge gives (half one
+        tissue, half the other). False before each class has ``min_class`` readings, or with
+        ``midpoint_noise`` = 0 (off)."""
+        if not self.midpoint_noise:
+            return False
+        cls = class_values(Y, h, self.min_class)
+        if cls is None:
+            return False
+        lam, gam, sn = cls
+        return abs(y - 0.5 * (lam + gam)) > self.midpoint_noise * max(sn, self.noise_floor * half_contrast(Y, h))
 
     def between_trust(self, gp: GridGP, h: float, rows: np.ndarray, status: list[str],
                       confirmed: list[bool]) -> int:

@@ -146,7 +146,7 @@ def _ring(pl, noise, rng, n=10):
 
 
 def test_a_reading_off_the_class_values_is_suspect_at_the_sensors_noise():
-    def planner_with(noise, fault):
+    def planner_with(noise, fault, value=0.8):
         pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
         rng = np.random.default_rng(0)
         _ring(pl, noise, rng)
@@ -154,11 +154,12 @@ def test_a_reading_off_the_class_values_is_suspect_at_the_sensors_noise():
             pl.tell((0, -9), 7.0)
             pl.tell(pl.ask().point_mm, 0.01)
             assert pl._status[-2] == "rejected"
-        pl.tell((0, 0), 0.8)                            # far from every probe: only its value can tell
+        pl.tell((0, 0), value)                          # far from every probe: only its value can tell
         return pl.ask().diagnostics.get("reason")
     assert planner_with(0.02, True) == "ambiguous"      # 10 noise-σ below the soft reading
     assert planner_with(0.15, True) is None             # within the noise of a noisier sensor
-    assert planner_with(0.02, False) is None            # no fault seen yet: in-between is what an edge gives
+    assert planner_with(0.02, False, 0.5) is None       # no fault seen yet: the classes' midpoint is what an edge gives
+    assert planner_with(0.02, False) == "ambiguous"     # ... and 0.8 is a value no edge gives
 
 
 def test_in_between_readings_at_an_edge_cost_no_probe_and_keep_the_classes():
