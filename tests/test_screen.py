@@ -146,7 +146,7 @@ def _ring(pl, noise, rng, n=10):
 
 
 def test_a_reading_off_the_class_values_is_suspect_at_the_sensors_noise():
-    def planner_with(noise, fault):
+    def planner_with(noise, fault, value=0.8):
         pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
         rng = np.random.default_rng(0)
         _ring(pl, noise, rng)
@@ -154,11 +154,12 @@ def test_a_reading_off_the_class_values_is_suspect_at_the_sensors_noise():
             pl.tell((0, -9), 7.0)
             pl.tell(pl.ask().point_mm, 0.01)
             assert pl._status[-2] == "rejected"
-        pl.tell((0, 0), 0.8)                            # far from every probe: only its value can tell
+        pl.tell((0, 0), value)                          # far from every probe: only its value can tell
         return pl.ask().diagnostics.get("reason")
     assert planner_with(0.02, True) == "ambiguous"      # 10 noise-σ below the soft reading
     assert planner_with(0.15, True) is None             # within the noise of a noisier sensor
-    assert planner_with(0.02, False) is None            # no fault seen yet: in-between is what an edge gives
+    assert planner_with(0.02, False, 0.5) is None       # no fault seen yet: the classes' midpoint is what an edge gives
+    assert planner_with(0.02, False) == "ambiguous"     # ... and 0.8 is a value no edge gives
 
 
 def test_in_between_readings_at_an_edge_cost_no_probe_and_keep_the_classes():
@@ -323,3 +324,19 @@ def test_an_adaptive_level_over_one_tissue_does_not_judge_noise_as_classes():
         faults += pl._faults()
     assert (third, left, faults) == (0, 0, 0)
     assert noise_reprobes <= 2                                  # a 3-reading record says little of its noise
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(5, 30), soft=st.integers(0, 6), a=st.floats(-50, 50), b=st.floats(0.01, 100),
+       seed=st.integers(0, 10_000))
+def test_whether_the_level_is_settled_is_scale_free(n, soft, a, b, seed):
+    """The adaptive level's settledness reads the readings only through their order and ratios:
+    a positive affine map changes nothing; two tissues 50 noise-σ apart settle it."""
+    from rasec_opt.screen import contrast_shown
+    rng = np.random.default_rng(seed)
+    y = np.r_[rng.normal(0, 0.02, n), rng.normal(1, 0.02, soft)]
+    h = 0.5 * (y.max() + y.min())
+    z = a + b * y
+    assert contrast_shown(y, h) == contrast_shown(z, 0.5 * (z.max() + z.min()))
+    if soft >= 1:
+        assert contrast_shown(y, h)
