@@ -32,8 +32,8 @@ from .boxes import box_sd, in_box, pull_back, rotate
 from .route_posterior import (
     band_posterior,
     band_volume,
-    prior_volume,
     edge_terms,
+    prior_volume,
     robust_posterior,
     robust_terms,
 )
