@@ -65,8 +65,8 @@ from ..acquisition import StepState, normalize
 from ..numerics import sqdist
 from .band_trust import restrict, trusted_readings
 from .bands import Bands, BandsOptions, band_estimate
-from .boxes import box_sd, fit_box, rotate
 from .base import register
+from .boxes import box_sd, fit_box, rotate
 from .kit import option
 
 __all__ = ["Lattice", "LatticeOptions", "lattice_estimate", "split_cluster", "staggered_lattice"]
