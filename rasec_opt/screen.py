@@ -23,9 +23,11 @@ maps of the readings change nothing):
    shown wrong; when even, re-probed once the sensor has shown
    ``doubt_after`` faults (readings outvoted by their re-probes or left out as
    beyond the classes) or when it lies more than ``midpoint_noise`` noise-σ from
-   the classes' midpoint (a probe across an edge reads half one tissue, half the
-   other: the midpoint), and not when it lies between a soft and a hard reading
-   within ``edge_mm`` (an edge explains it); or the map confidently predicted
+   the classes' midpoint (a probe centred on an edge reads half one tissue, half
+   the other; a genuine partial contact off the midpoint costs one re-probe, whose
+   agreement then makes the record trust in-between readings), and not when it
+   lies between a soft and a hard reading within ``edge_mm`` (an edge explains
+   it); or the map confidently predicted
    the other class at that point (the GP mean at least ``confident`` · c on
    the other side of h, with a posterior std at most ``sigma`` · √k(0)). From
    a sensor whose readings never repeat exactly (a noisy, unquantised record),
@@ -239,7 +241,7 @@ class Screen:
             # an in-between reading is what an edge gives: doubted by what the record has shown
             t = 0 if trust is None else trust
             doubt = faults is None or faults >= self.doubt_after
-            # away from every edge, a value off the classes' midpoint is one no edge gives either
+            # away from every edge, a value off the classes' midpoint is not what a centred edge probe gives
             doubt = doubt or (why == "ambiguous" and self.off_midpoint(y, Y, h))
             why = None if t > 0 or (t == 0 and (why != "ambiguous" or not doubt)) else "ambiguous"
         if why not in ("zero", "stuck", "ambiguous") or c <= 0:
@@ -294,8 +296,8 @@ class Screen:
 
     def off_midpoint(self, y: float, Y: np.ndarray, h: float) -> bool:
         """``y`` lies more than ``midpoint_noise`` noise-σ from the midpoint of the class values
-        of ``Y`` (σ as in :meth:`place`): not the value a probe across an edge gives (half one
-        tissue, half the other). False before each class has ``min_class`` readings, or with
+        of ``Y`` (σ as in :meth:`place`): not the value a probe centred on an edge gives (half
+        one tissue, half the other). False before each class has ``min_class`` readings, or with
         ``midpoint_noise`` = 0 (off)."""
         if not self.midpoint_noise:
             return False

@@ -21,7 +21,7 @@ SMALL = {"workspace": {"size_mm": [16, 12], "spacing_mm": 1.0},
 
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(M=st.floats(1.0, 4.0), N=st.sampled_from([1e-6, 0.5, 5.0]), travel=st.floats(0.5, 30.0),
-       seed=st.integers(0, 10_000), solver=st.sampled_from(["grid_exact", "route"]))
+       seed=st.integers(0, 10_000), solver=st.sampled_from(["grid_exact", "route", "lattice"]))
 def test_reprobes_are_stay_moves_and_limits_stay_hard(M, N, travel, seed, solver):
     d = {**SMALL, "constraints": {"max_step_mm": M, "max_base_rotation_deg": N, "total_travel_mm": travel}}
     p = problem_from_dict(d)
