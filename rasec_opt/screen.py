@@ -362,8 +362,7 @@ class Screen:
         v = np.asarray(values, dtype=float)
         tol = self.agree * max(c, 1e-12)
         if len(v) == 2:
-            same = abs(v[0] - v[1]) <= tol and ((v[0] - h) * (v[1] - h) >= 0
-                                                or np.abs(v - h).max() < self.mid * c)
+            same = self.readings_agree(float(v[0]), float(v[1]), h, c)
             if same and not (v[1] == v[0] and not plain[1]):
                 return [True, True]
             return [False, True] if plain[1] else None

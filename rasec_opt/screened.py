@@ -42,7 +42,8 @@ class ScreeningMixin:
 
     @property
     def _between_c(self) -> list[float | None]:
-        """Per told reading flagged in between at an adaptive level: the half-contrast then."""
+        """Per told reading flagged in between at an adaptive level: the half-contrast of the map
+        just after it was told (the reading itself included when it was used)."""
         return self.__dict__.setdefault("_screen_between_c", [])
 
     def _settled(self, h: float) -> bool:

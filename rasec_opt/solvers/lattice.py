@@ -282,7 +282,11 @@ class Lattice(Bands):
         return value, kind
 
     def estimate(self, s: StepState) -> np.ndarray | None:
-        return super().estimate(self.trusted(s)[1])
+        try:
+            s = self.trusted(s)[1]
+        except (ValueError, np.linalg.LinAlgError):  # a degenerate fit: the GP mean is the fallback
+            return None
+        return super().estimate(s)
 
     def _estimate(self, s: StepState):
         return lattice_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm,
