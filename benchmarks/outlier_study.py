@@ -315,7 +315,7 @@ def main() -> None:
                     f = np.array([res[k][0] for _, k in pairs])
                     rp = np.mean([res[k][1] for _, k in pairs])
                     nb = np.mean([res[k][2] for _, k in pairs])
-                    def short(c, k):  # what the clean run would lose with the probes this one spent on bad readings
+                    def short(c, k, robust=robust):  # what the clean run would lose with the probes this one spent on bad readings
                         tail, m = res[c][3].get("tail") or [], res[k][1] if robust != "oracle" else res[k][2]
                         return tail[-1 - m] - tail[-1] if tail and m < len(tail) else float("nan")
                     sh = np.nanmean([short(c, k) for c, k in pairs])
