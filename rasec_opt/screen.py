@@ -26,8 +26,10 @@ maps of the readings change nothing):
    the classes' midpoint (a probe centred on an edge reads half one tissue, half
    the other; a genuine partial contact off the midpoint costs one re-probe, whose
    agreement then makes the record trust in-between readings), and not when it
-   lies between a soft and a hard reading within ``edge_mm`` (an edge explains
-   it); or the map confidently predicted
+   lies between a soft and a hard reading within ``edge_mm`` and at the
+   classes' midpoint (an edge explains it: ``edge_needs_midpoint``; off the
+   midpoint it is re-probed there too, as a wrong value inside the readings'
+   range usually is); or the map confidently predicted
    the other class at that point (the GP mean at least ``confident`` · c on
    the other side of h, with a posterior std at most ``sigma`` · √k(0)). From
    a sensor whose readings never repeat exactly (a noisy, unquantised record),
@@ -196,6 +198,7 @@ class Screen:
     settle_ratio: float = 10.0
     midpoint_noise: float = 3.0
     unsettled_span: float = 2.0
+    edge_needs_midpoint: bool = True
 
     def level_settled(self, y: np.ndarray, h: float) -> bool:
         """A level taken from the readings is settled once they show two classes about it
@@ -225,7 +228,9 @@ class Screen:
         they are used; below 0 they are re-probed even at an edge; at 0 they are re-probed
         away from an edge once the sensor has shown ``faults`` ≥ ``doubt_after`` (None: both
         unknown, doubt as at 0 with faults), or when they lie off the classes' midpoint
-        (:meth:`off_midpoint`).
+        (:meth:`off_midpoint`) — at an edge too with ``edge_needs_midpoint``: a probe centred
+        on an edge reads the midpoint, and a genuine partial contact off it costs one re-probe,
+        whose agreement then makes the record trust in-between readings.
 
         ``settled`` False (a level taken from readings that show one class only,
         :meth:`level_settled`): only a spike — beyond the record by ``unsettled_span`` times its span,
@@ -242,8 +247,13 @@ class Screen:
             t = 0 if trust is None else trust
             doubt = faults is None or faults >= self.doubt_after
             # away from every edge, a value off the classes' midpoint is not what a centred edge probe gives
-            doubt = doubt or (why == "ambiguous" and self.off_midpoint(y, Y, h))
-            why = None if t > 0 or (t == 0 and (why != "ambiguous" or not doubt)) else "ambiguous"
+            off_mid = self.off_midpoint(y, Y, h)
+            if self.edge_needs_midpoint:  # an edge explains an in-between reading only at the classes' midpoint
+                at_edge = why == "ambiguous at an edge" and not off_mid
+                why = None if t > 0 or (t == 0 and (at_edge or (not doubt and not off_mid))) else "ambiguous"
+            else:
+                doubt = doubt or (why == "ambiguous" and off_mid)
+                why = None if t > 0 or (t == 0 and (why != "ambiguous" or not doubt)) else "ambiguous"
         if why not in ("zero", "stuck", "ambiguous") or c <= 0:
             return why  # a value beyond the class values is never harmless: its size moves the GP mean
         mu, sd = gp.predict(x[None, :])

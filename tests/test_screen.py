@@ -162,6 +162,28 @@ def test_a_reading_off_the_class_values_is_suspect_at_the_sensors_noise():
     assert planner_with(0.02, False) == "ambiguous"     # ... and 0.8 is a value no edge gives
 
 
+def test_an_edge_explains_an_in_between_reading_only_at_the_classes_midpoint():
+    """Between a soft and a hard reading 4 mm away (an edge), a reading at the classes'
+    midpoint is what a probe centred on the edge gives and is used; a value off the midpoint is
+    what a wrong contact gives and is re-probed, before the sensor has shown any fault."""
+    from rasec_opt.screen import Screen
+
+    def reason(value, **screen):
+        pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
+        if screen:
+            pl.screen = Screen(**screen)
+        rng = np.random.default_rng(3)
+        _ring(pl, 0.02, rng)
+        pl.tell((0, 4), 1.0 + 0.02 * rng.standard_normal())
+        pl.tell((0, -4), 0.02 * rng.standard_normal())
+        pl.tell((0, 0), value)
+        return pl.ask().diagnostics.get("reason")
+    assert reason(0.5) is None                          # the midpoint: an edge's reading
+    assert reason(0.8) == "ambiguous"                   # off the midpoint: pressed again
+    assert reason(0.2) == "ambiguous"
+    assert reason(0.8, edge_needs_midpoint=False) is None   # the older rule: any value at an edge
+
+
 def test_in_between_readings_at_an_edge_cost_no_probe_and_keep_the_classes():
     """A clean record with many in-between readings (probes on an edge) before the second soft
     one: the edge's readings are not re-probed (at most the soft readings that follow them) and
