@@ -78,3 +78,15 @@ def test_off_by_default_without_outliers(problem):
     s = q.state()
     acq, fit = sol.trusted(s)
     assert acq is s and fit is s
+
+
+def test_a_point_pressed_twice_makes_no_straight_edge(problem):
+    """Two in-between readings of one point (a re-probe that agreed) are one place: no line for a
+    side to pin through, so the box reads them as one edge reading, not as a straight edge."""
+    g = problem.grid
+    col = np.abs(g[:, 0]) <= 6
+    tops = []
+    for extra in ([(4.0, 10.0, 0.5)], [(4.0, 10.0, 0.5), (4.0, 10.0, 0.51)]):
+        q = Planner.from_readings(problem, _band_readings(extra), solver=make_solver("lattice", wary=True))
+        tops.append(g[col & q.region_mask(), 1].max())
+    assert tops[1] == tops[0] > 10.0    # as one reading: the side is not pinned through it

@@ -13,7 +13,8 @@ against the box model fitted to the *confident* readings (nearer a class value):
   probes, where no edge can be: dropped;
 - *edge point*: the box's soft probes and it still fit one band-sized box with
   no confident hard probe inside, and a second such reading lies on the same
-  side line (within ``line_mm`` in the box's frame: a straight edge). The box's
+  side line (within ``line_mm`` in the box's frame: a straight edge) at another
+  place (a point pressed twice, a re-probe, makes no line). The box's
   side then goes through it (:func:`~rasec_opt.solvers.boxes.fit_box` with
   ``E``), where the plain model put it half-way to the next probe;
 - otherwise it is dropped when the confident hard probes around it leave no
@@ -133,13 +134,11 @@ def trusted_readings(s: StepState, fit, length_mm: float = 20.0, width_mm: float
             if g is not None:
                 u0, u1, v0, v1 = g[1]
                 cand[i] = max(u1 - u0, v1 - v0) <= L + 2.0 and min(u1 - u0, v1 - v0) <= W + 2.0
-        if cand.any():   # a straight edge: another candidate on the same side line
+        if cand.any():   # a straight edge: another candidate on the same side line, at another place
             c = np.flatnonzero(cand)
             du = np.abs(uz[c][:, None] - uz[c][None, :]) <= line_mm
             dv = np.abs(vz[c][:, None] - vz[c][None, :]) <= line_mm
-            np.fill_diagonal(du, False)
-            np.fill_diagonal(dv, False)
-            cand[c] = (du | dv).any(1)
+            cand[c] = (du ^ dv).any(1)   # both: one place (a point pressed again), no line
         edge |= cand
     keep[deep] = False
     for i in np.flatnonzero(mid & ~deep & ~edge):
