@@ -1,6 +1,9 @@
 """``lattice`` with ``wary``: wrong in-range readings do not break the box model, and a
 genuine edge reading pins its side."""
 
+import copy
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -90,3 +93,72 @@ def test_a_point_pressed_twice_makes_no_straight_edge(problem):
         q = Planner.from_readings(problem, _band_readings(extra), solver=make_solver("lattice", wary=True))
         tops.append(g[col & q.region_mask(), 1].max())
     assert tops[1] == tops[0] > 10.0    # as one reading: the side is not pinned through it
+
+
+def _fresh_estimate(sol, s):
+    """``sol``'s map of ``s`` computed from scratch (a copy with nothing remembered)."""
+    f = copy.deepcopy(sol)
+    f.reset(SimpleNamespace(outliers="reprobe"), None)
+    return f.estimate(s)
+
+
+def test_a_remembered_fit_follows_readings_left_out_and_put_back(problem):
+    """The outlier screen re-fits the GP in place (a reading left out, then put back): the map
+    is what a fresh solver computes from the readings now, never the one remembered."""
+    rows = _band_readings([(0.0, 6.0, 0.3), (-4.0, 10.0, 0.5), (4.0, 10.0, 0.5)])
+    sol = make_solver("lattice", wary=True)
+    q = Planner.from_readings(problem, rows, solver=sol)
+    X, y = q.gp.X.copy(), q.gp.y.copy()
+    first = sol.estimate(q.state())
+    for keep in (np.arange(len(y)) != len(y) - 1, np.arange(len(y)) < len(y) - 3):
+        q.gp.reset_data(X[keep], y[keep])
+        s = q.state()
+        sol.values(s)
+        now = sol.estimate(s)
+        assert not np.array_equal(now, first)
+        np.testing.assert_array_equal(now, _fresh_estimate(sol, s))
+    q.gp.reset_data(X, y)
+    np.testing.assert_array_equal(sol.estimate(q.state()), first)
+
+
+def test_each_step_finds_its_trusted_readings_once(monkeypatch):
+    """An episode asks for the next probe and the map of the same readings every step: the
+    trusted readings are found once for both, and the maps equal a fresh solver's."""
+    from rasec_opt import run_episode
+    from rasec_opt.solvers import lattice as lat
+
+    calls = []
+    real = lat.trusted_readings
+    monkeypatch.setattr(lat, "trusted_readings", lambda *a, **k: calls.append(1) or real(*a, **k))
+    p = load_problem("random_rings").with_layout(1000).with_overrides(
+        noise_std=0.05, outlier_rate=0.1, outlier_kind="uniform", outliers="reprobe")
+    r = run_episode(p, "lattice", seed=3, n_probes=20)
+    assert 0 < len(calls) <= len(r.planner.steps)
+    s = r.planner.state()
+    np.testing.assert_array_equal(r.planner.solver.estimate(s), _fresh_estimate(r.planner.solver, s))
+
+
+def test_the_remembered_fits_key_changes_with_every_input(problem):
+    """A step's box fit is remembered by its data: the same data in new arrays is the same key;
+    one reading, its point, the level, the GP mean or an edge point changed by one ulp is not."""
+    from rasec_opt.solvers.band_trust import restrict
+    from rasec_opt.solvers.lattice import _state_key
+
+    q = Planner.from_readings(problem, _band_readings([(0.0, 6.0, 0.3)]), solver=make_solver("lattice", wary=True))
+    s = restrict(q.state(), np.ones(q.gp.n, dtype=bool), edge_mm=np.zeros((1, 2)))
+    key = _state_key(s)
+    same = copy.copy(s)
+    same.gp = SimpleNamespace(X=s.gp.X.copy(), y=s.gp.y.copy(), edge_mm=s.gp.edge_mm.copy())
+    same.mu = s.mu.copy()
+    assert _state_key(same) == key
+    up = lambda a, i: np.where(np.arange(a.size) == i, np.nextafter(a.ravel(), np.inf), a.ravel()).reshape(a.shape)
+    for field in ("X", "y", "edge_mm", "mu", "level"):
+        t = copy.copy(s)
+        t.gp = SimpleNamespace(**vars(s.gp))
+        if field == "mu":
+            t.mu = up(s.mu, 7)
+        elif field == "level":
+            t.level = float(np.nextafter(s.level, np.inf))
+        else:
+            setattr(t.gp, field, up(getattr(s.gp, field), 1))
+        assert _state_key(t) != key, field

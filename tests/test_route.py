@@ -195,3 +195,23 @@ def test_the_robust_map_follows_whether_contacts_can_fail():
     assert rate(outliers="off") == 0.0 and rate(outliers="reprobe") == 0.05
     assert rate(outliers="off", solver_options={"reading_error": 0.1}) == 0.1
     assert rate(outliers="reprobe", solver_options={"reading_error": 0.0}) == 0.0
+
+
+def test_the_band_models_view_is_the_step_with_fewer_readings(two_rings):
+    """The band model's view of a real step: the same StepState, only its readings subset
+    (the GP mean, grid and position the same objects), and the step itself unchanged."""
+    from rasec_opt.acquisition import StepState
+    from rasec_opt.solvers.route import _without_near_level
+
+    rows = np.array([(x, y, v) for x, y, v in [(-8, 4, 1.0), (0, 4, 1.0), (8, 4, 0.98), (0, 0, 0.5),
+                                               (4, 0, 0.45), (0, -8, 0.0), (8, -8, 0.02), (-8, -8, 0.01)]],
+                    dtype=float)
+    q = Planner.from_readings(two_rings, rows, solver="route")
+    s = q.state()
+    out = _without_near_level(s, 0.25)
+    assert type(out) is StepState and out is not s and s.gp is q.gp
+    near = np.isin(s.gp.y, [0.5, 0.45])   # at the level and 0.05 below it (contrast 0.975)
+    assert near.sum() == 2
+    np.testing.assert_array_equal(out.gp.X, s.gp.X[~near])
+    np.testing.assert_array_equal(out.gp.y, s.gp.y[~near])
+    assert out.mu is s.mu and out.grid is s.grid and out.prev_mm is s.prev_mm and out.t == s.t

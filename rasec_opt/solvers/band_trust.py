@@ -34,7 +34,7 @@ Reads only the StepState (probes, values, level). Units: mm, degrees.
 
 from __future__ import annotations
 
-from dataclasses import replace
+import copy
 from types import SimpleNamespace
 
 import numpy as np
@@ -87,9 +87,12 @@ def band_room(z: np.ndarray, H: np.ndarray, length_mm: float = 20.0, width_mm: f
 
 
 def restrict(s: StepState, keep: np.ndarray, edge_mm: np.ndarray | None = None) -> StepState:
-    """The StepState with only the readings ``keep`` (the GP mean and all else unchanged);
-    ``edge_mm``, when given, are points on an edge for the box fit."""
-    return replace(s, gp=SimpleNamespace(X=s.gp.X[keep], y=s.gp.y[keep], edge_mm=edge_mm))
+    """A shallow copy of the StepState with only the readings ``keep`` (the GP mean and all
+    else unchanged; ``s`` is not changed); ``edge_mm``, when given, are points on an edge for
+    the box fit."""
+    out = copy.copy(s)
+    out.gp = SimpleNamespace(X=s.gp.X[keep], y=s.gp.y[keep], edge_mm=edge_mm)
+    return out
 
 
 def trusted_readings(s: StepState, fit, length_mm: float = 20.0, width_mm: float = 6.0,

@@ -51,6 +51,12 @@ soft cluster or stop a band's box. The box model then uses only the readings
 the band family; in-between readings on a straight box side are edge points
 the side goes through, and the acquisition checks them from the box's side.
 
+A step's trusted readings and box fits are computed once: the acquisition
+(:meth:`Lattice.values`) and the map (:meth:`Lattice.estimate`) of the same
+readings share them, keyed by the bytes of the readings, the level, the GP mean
+and the grid (so a GP re-fit in place — the outlier screen leaving a reading
+out or putting it back — is a new key).
+
 Only the StepState is read — never the phantom. Deterministic.
 """
 
@@ -70,6 +76,35 @@ from .boxes import box_sd, fit_box, rotate
 from .kit import option
 
 __all__ = ["Lattice", "LatticeOptions", "lattice_estimate", "split_cluster", "staggered_lattice"]
+
+
+def _state_key(s: StepState) -> tuple:
+    """The data a box fit and the trusted readings of ``s`` are a function of, as bytes: the
+    readings (and edge points), the level, the GP mean, the grid and its shape and spacing."""
+    def b(a):
+        a = np.asarray(a)
+        return a.dtype.str, a.shape, a.tobytes()
+
+    e = getattr(s.gp, "edge_mm", None)
+    return (b(s.gp.X), b(s.gp.y), None if e is None else b(e), b(np.float64(s.level)), b(s.mu), b(s.grid),
+            s.shape, b(np.float64(s.spacing_mm)))
+
+
+class _Memo:
+    """The last ``size`` results of a deterministic function of a step's data, by an exact key
+    (a step's acquisition and map ask for the same ones)."""
+
+    def __init__(self, size: int = 4):
+        self.size = size
+        self.items: list[tuple[tuple, object]] = []
+
+    def get(self, key: tuple, compute):
+        for k, v in self.items:
+            if k == key:
+                return v
+        v = compute()    # an exception is raised, nothing kept
+        self.items = [(key, v)] + self.items[: self.size - 1]
+        return v
 
 
 def staggered_lattice(half_mm: tuple[float, float] = (25.0, 25.0), dx_mm: float = 15.0, dy_mm: float = 6.0,
@@ -185,9 +220,11 @@ class Lattice(Bands):
     def __init__(self, **options):
         super().__init__(**options)
         self._lat: np.ndarray | None = None
+        self._fits, self._trust = _Memo(), _Memo()
 
     def reset(self, context, rng) -> None:
         self._lat = None
+        self._fits, self._trust = _Memo(), _Memo()
         self._wary = self.wary if self.wary is not None else getattr(context, "outliers", "off") != "off"
 
     def trusted(self, s: StepState) -> tuple[StepState, StepState]:
@@ -198,7 +235,9 @@ class Lattice(Bands):
         ``(s, s)``."""
         if not getattr(self, "_wary", False) or not len(s.gp.X):
             return s, s
-        keep, edge, mid = trusted_readings(s, self._estimate, max_angle_deg=self.angle_prior_deg)
+        key = (_state_key(s), self._options_key())
+        keep, edge, mid = self._trust.get(
+            key, lambda: trusted_readings(s, self._estimate, max_angle_deg=self.angle_prior_deg))
         acq = s if keep.all() and not edge.any() else restrict(s, keep)
         if edge.any():   # the acquisition checks an edge point from the box's side, not beyond it
             acq.gp.y = np.where(edge[keep], np.nextafter(s.level, -np.inf), acq.gp.y)
@@ -288,7 +327,13 @@ class Lattice(Bands):
             return None
         return super().estimate(s)
 
+    def _options_key(self) -> tuple:
+        return (self.angle_step_deg, self.tau_mm, self.open_mm, self.cap_mm, self.area_weight,
+                self.angle_prior_deg, self.merge_mm, self.split)
+
     def _estimate(self, s: StepState):
-        return lattice_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm,
-                                self.area_weight, max_angle_deg=self.angle_prior_deg, merge_mm=self.merge_mm,
-                                split=self.split)
+        """The box model's (region, fits) of ``s``, computed once per distinct step data."""
+        key = (_state_key(s), self._options_key())
+        return self._fits.get(key, lambda: lattice_estimate(
+            s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm, self.area_weight,
+            max_angle_deg=self.angle_prior_deg, merge_mm=self.merge_mm, split=self.split))

@@ -48,17 +48,16 @@ read — never the phantom. Deterministic. Units: mm and degrees.
 
 from __future__ import annotations
 
-import copy
 import math
 import time
 from dataclasses import dataclass
-from types import SimpleNamespace
 
 import numpy as np
 
 from ..acquisition import StepState
 from ..numerics import nearest_grid_index
 from ..robots import rotation_deg
+from .band_trust import restrict
 from .base import Proposal, Solver, register, stay_proposal
 from .boxes import box_sd, rotate
 from .kit import SolverOptions, option
@@ -184,9 +183,7 @@ def _without_near_level(s: StepState, share: float) -> StepState:
     near = (y <= h) & (y >= h - share * (float(np.median(y[soft])) - float(np.median(y[~soft]))))
     if not near.any():
         return s
-    out = copy.copy(s)
-    out.gp = SimpleNamespace(X=s.gp.X[~near], y=y[~near])
-    return out
+    return restrict(s, ~near)
 
 
 @register("route")
