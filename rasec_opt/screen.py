@@ -69,7 +69,12 @@ or a zero reading is suspect, a re-probe's vote is judged against the level and
 half-contrast of the record with the point's readings in it, and rules 2 and 3
 wait. Verdicts made against a level that was unsettled, or against less than
 half of today's c, are revisited (:class:`~rasec_opt.screened.ScreeningMixin`).
-A given level is always settled.
+A given level is always settled. The first readings, told before anything could
+judge them, are judged later: an unconfirmed one that lies alone beyond the
+map's other readings by more than ``unsettled_span`` times their range
+(:meth:`Screen.lone_extreme`) is left out while it does, since a spike there
+would be half the adaptive level; a genuine reading of the other tissue comes
+back once a second one is in the map.
 
 Nothing is lost: every reading is recorded and saved; only the map ignores
 the left-out ones. Only the readings and the GP are read, never a phantom.
@@ -205,6 +210,14 @@ class Screen:
         (:func:`contrast_shown`, ``settle_ratio``); before that only a spike, a stuck or a zero
         reading is judged (a given level is always settled)."""
         return contrast_shown(y, h, self.settle_ratio, self.min_class)
+
+    def lone_extreme(self, y: float, rest: np.ndarray) -> bool:
+        """``y`` lies beyond the range of the readings ``rest`` by more than ``unsettled_span``
+        times that range: no other reading shares its value, and the readings' mid-range (an
+        adaptive level) would be half of it. Scale-free."""
+        lo, hi = float(np.min(rest)), float(np.max(rest))
+        gap = max(lo - y, y - hi)
+        return gap > 0 and gap > self.unsettled_span * (hi - lo)
 
     def readings_agree(self, a: float, b: float, h: float, c: float) -> bool:
         """Two readings of one point agree: within ``agree`` · c, and on the same side of h or

@@ -46,6 +46,12 @@ class ScreeningMixin:
         just after it was told (the reading itself included when it was used)."""
         return self.__dict__.setdefault("_screen_between_c", [])
 
+    @property
+    def _early(self) -> list[bool]:
+        """Per told reading: the first reading of its point, told before the map held
+        ``min_readings`` readings (so before anything could judge it)."""
+        return self.__dict__.setdefault("_screen_early", [])
+
     def _settled(self, h: float) -> bool:
         """The level is settled: a given level always, one taken from the readings once the map's
         readings show two classes about it (Screen.level_settled)."""
@@ -111,7 +117,8 @@ class ScreeningMixin:
         Status of each reading: "map" (used), "suspect" (waiting for its
         re-probe), "rejected" (outvoted by its re-probes), "alone" (left out:
         its neighbours contradict it; may be taken back), "beyond" (left out: beyond
-        the class values of the map's readings; may be taken back).
+        the class values of the map's readings; may be taken back), "early" (left out:
+        an early reading alone beyond the others at an adaptive level; may be taken back).
 
         While the level is unsettled (:meth:`_settled`) only spikes, stuck and zero readings are
         suspect, a re-probe's vote is judged against the level and half-contrast of the record
@@ -129,6 +136,7 @@ class ScreeningMixin:
         plain = True
         first = not (group and np.array_equal(x, self._obs_x[group[0]]))
         cv = None
+        early = first and self.gp.n < sc.min_readings
         trust = self._trust()  # before any verdict below changes: the map holds exactly the "map" readings
         settled = self._settled(h)
         between = first and settled and self.gp.n >= sc.min_readings and sc.place(v, self.gp.y, h) == "between"
@@ -181,6 +189,7 @@ class ScreeningMixin:
         self._between.append(bool(between))
         self._between_c.append(half_contrast(self.gp.y, h) if between and self.problem.model.level == "adaptive" else None)
         self._plain.append(plain)
+        self._early.append(bool(early))
         self._confirmed.append(False)
         self._unsettled_vote.append(new_status == "rejected" and not settled)
         self._vote_c.append(cv if new_status == "rejected" and self.problem.model.level == "adaptive" else None)
@@ -251,10 +260,40 @@ class ScreeningMixin:
         if back:
             self._rebuild_map()
 
+    def _recheck_early(self) -> None:
+        """At a level taken from the readings: leave out an unconfirmed early reading (told before
+        anything could judge it) that stands alone beyond the other readings of the map
+        (Screen.lone_extreme), and take it back once it no longer does. A spike among the first
+        readings would otherwise be half the adaptive level (the readings' mid-range) and every
+        later judgement would be made against it; a genuine reading of the other tissue waits for
+        a second one (whose re-probe confirms it), then comes back."""
+        if self.problem.model.level != "adaptive":
+            return
+        sc = self.screen
+        cand = [j for j, st in enumerate(self._status)
+                if self._early[j] and not self._confirmed[j] and st in ("map", "early")]
+        if not cand:
+            return
+        v = np.asarray(self._obs_v, dtype=float)
+        in_map = np.asarray([st == "map" for st in self._status], dtype=bool)
+        changed = False
+        for j in cand:
+            rest = in_map.copy()
+            rest[j] = False
+            if rest.sum() < sc.min_readings:
+                continue
+            st = "early" if sc.lone_extreme(float(v[j]), v[rest]) else "map"
+            changed |= st != self._status[j]
+            self._status[j] = st
+        if changed:
+            self._rebuild_map()
+
     def _recheck(self) -> None:
         """Leave out single readings their neighbours contradict; take back those no longer
-        contradicted (only against a settled level: before, there are no classes to judge by)."""
+        contradicted (only against a settled level: before, there are no classes to judge by).
+        Early lone extremes at an adaptive level are judged first, settled or not."""
         sc = self.screen
+        self._recheck_early()
         h = self._level()
         self._sync_prior(h)
         if not self._settled(h):
