@@ -25,7 +25,10 @@ back on the same probes. ``--level adaptive`` runs the planner with the adaptive
 
 ``--pairing good`` draws the clean noise only for good readings (common random numbers): the
 oracle then equals its clean run cut short, and Δ measures the screen, not how a changed noise
-sequence moves a trajectory. Prints the machine and the seconds taken.
+sequence moves a trajectory. ``--robust hide-flips`` / ``hide-between`` run the screen but do not
+tell the bad readings that read like the other class / that lie between the classes (each still
+spends its probe): where the screen's remaining loss comes from. Prints the machine and the
+seconds taken.
 """
 
 from __future__ import annotations
@@ -129,6 +132,21 @@ def _grid_layout(p, seed):
                    name=f"{GRID_FAMILY}[{seed}]")
 
 
+#: ``--robust`` modes that run the screen but do not tell one class of bad readings (each still
+#: spends its probe): those that read like the other class ("hide-flips": within 3 noise-σ of the
+#: other class's value) or those between the classes ("hide-between": more than 3 σ from both)
+HIDE = ("hide-flips", "hide-between")
+
+
+def _hidden(hide, y, x, p, noise):
+    lam, gam = p.phantom.softness_inside, p.phantom.softness_outside
+    true_s = float(p.phantom.softness(np.asarray(x, dtype=float)[None, :])[0])
+    other = gam if abs(true_s - lam) < abs(true_s - gam) else lam
+    if hide == "hide-flips":
+        return abs(y - other) <= 3 * noise
+    return min(abs(y - lam), abs(y - gam)) > 3 * noise and min(lam, gam) < y < max(lam, gam)
+
+
 def _episode(args):
     import functools
 
@@ -151,6 +169,9 @@ def _episode(args):
     if level is not None:  # the planner's level: "adaptive" (mid-range of the readings) or a number
         p = p.with_overrides(model={"level": level if level == "adaptive" else float(level)})
     kv = {}
+    hide = robust if robust in HIDE else None  # the screen on, and one class of bad readings not told
+    if hide:
+        robust = "reprobe"
     robust_mode = robust
     if robust not in ("default", "off", "reprobe", "oracle"):  # tuning: reprobe with screen thresholds k=v,k=v
         kv = dict(item.split("=") for item in robust.split(","))
@@ -199,6 +220,8 @@ def _episode(args):
                 b = probe.outliers[-1]
         nbad += bool(b)
         if oracle and b:
+            continue
+        if hide and b and _hidden(hide, y, prop.point_mm, p, noise):
             continue
         true_s = float(p.phantom.softness(np.asarray(prop.point_mm, dtype=float)[None, :])[0])
         flags.append(bool(b) and abs(y - true_s) > 0.3 * C)  # a bad reading that is also wrong
