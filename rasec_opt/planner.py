@@ -231,7 +231,7 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         self._pending: Proposal | None = None
         self._obs_x: list[np.ndarray] = []   # every told point, and its reading in softness orientation
         self._obs_v: list[float] = []
-        self._status: list[str] = []         # map | suspect | rejected | alone (see _screen_tell)
+        self._status: list[str] = []         # map | suspect | rejected | alone | beyond | early (see _screen_tell)
         self._confirmed: list[bool] = []     # re-probed and agreed: never left out
         self._plain: list[bool] = []         # not suspect on its own when told
         self._suspect: list[int] = []        # readings of the point being re-probed

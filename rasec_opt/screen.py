@@ -71,7 +71,7 @@ wait. Verdicts made against a level that was unsettled, or against less than
 half of today's c, are revisited (:class:`~rasec_opt.screened.ScreeningMixin`).
 A given level is always settled. The first readings, told before anything could
 judge them, are judged later: an unconfirmed one that lies alone beyond the
-map's other readings by more than ``unsettled_span`` times their range
+map's other readings by more than ``early_span`` times their range
 (:meth:`Screen.lone_extreme`) is left out while it does, since a spike there
 would be half the adaptive level; a genuine reading of the other tissue comes
 back once a second one is in the map.
@@ -204,6 +204,7 @@ class Screen:
     midpoint_noise: float = 3.0
     unsettled_span: float = 2.0
     edge_needs_midpoint: bool = True
+    early_span: float = 1.0
 
     def level_settled(self, y: np.ndarray, h: float) -> bool:
         """A level taken from the readings is settled once they show two classes about it
@@ -212,12 +213,14 @@ class Screen:
         return contrast_shown(y, h, self.settle_ratio, self.min_class)
 
     def lone_extreme(self, y: float, rest: np.ndarray) -> bool:
-        """``y`` lies beyond the range of the readings ``rest`` by more than ``unsettled_span``
+        """``y`` lies beyond the range of the readings ``rest`` by more than ``early_span``
         times that range: no other reading shares its value, and the readings' mid-range (an
-        adaptive level) would be half of it. Scale-free."""
+        adaptive level) would be half of it. Against a record of two tissues that is a value
+        more than a contrast beyond both, which no tissue gives; against one tissue, any reading
+        of the other (it waits for a second). Scale-free."""
         lo, hi = float(np.min(rest)), float(np.max(rest))
         gap = max(lo - y, y - hi)
-        return gap > 0 and gap > self.unsettled_span * (hi - lo)
+        return gap > 0 and gap > self.early_span * (hi - lo)
 
     def readings_agree(self, a: float, b: float, h: float, c: float) -> bool:
         """Two readings of one point agree: within ``agree`` · c, and on the same side of h or
@@ -259,7 +262,7 @@ class Screen:
             # an in-between reading is what an edge gives: doubted by what the record has shown
             t = 0 if trust is None else trust
             doubt = faults is None or faults >= self.doubt_after
-            # away from every edge, a value off the classes' midpoint is not what a centred edge probe gives
+            # a value off the classes' midpoint is not what a centred edge probe gives
             off_mid = self.off_midpoint(y, Y, h)
             if self.edge_needs_midpoint:  # an edge explains an in-between reading only at the classes' midpoint
                 at_edge = why == "ambiguous at an edge" and not off_mid

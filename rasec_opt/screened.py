@@ -5,7 +5,8 @@ bookkeeping of the ``outliers`` option (the rules are in
 :mod:`rasec_opt.screen`): a suspect reading waits for its re-probe, readings
 outvoted by their re-probes are rejected, and single readings their
 neighbours contradict are left out of the map (and taken back once they are
-no longer contradicted).
+no longer contradicted), and at an adaptive level an early reading alone beyond
+the others waits until it no longer is.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ class ScreeningMixin:
 
     @property
     def _early(self) -> list[bool]:
-        """Per told reading: the first reading of its point, told before the map held
+        """Per told reading: not a re-probe of a suspect, and told while the map held fewer than
         ``min_readings`` readings (so before anything could judge it)."""
         return self.__dict__.setdefault("_screen_early", [])
 
@@ -275,10 +276,12 @@ class ScreeningMixin:
         if not cand:
             return
         v = np.asarray(self._obs_v, dtype=float)
-        in_map = np.asarray([st == "map" for st in self._status], dtype=bool)
+        # judged against the record (the map's readings and the ones left out this way), so that
+        # two early readings of one value cannot keep each other out
+        record = np.asarray([st in ("map", "early") for st in self._status], dtype=bool)
         changed = False
         for j in cand:
-            rest = in_map.copy()
+            rest = record.copy()
             rest[j] = False
             if rest.sum() < sc.min_readings:
                 continue

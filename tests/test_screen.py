@@ -378,7 +378,7 @@ def _tell_confirmed(pl, x, v):
         pl.tell(x, v + 0.01)
 
 
-@pytest.mark.parametrize("spike", [50.0, -50.0])
+@pytest.mark.parametrize("spike", [50.0, -50.0, 2.5, -2.0])
 def test_a_spike_among_the_first_readings_does_not_make_the_adaptive_level(spike):
     """The second reading spikes, before anything can judge it: once the map holds enough
     other readings it is left out, and the level is the genuine readings' mid-range."""
