@@ -70,11 +70,10 @@ half-contrast of the record with the point's readings in it, and rules 2 and 3
 wait. Verdicts made against a level that was unsettled, or against less than
 half of today's c, are revisited (:class:`~rasec_opt.screened.ScreeningMixin`).
 A given level is always settled. The first readings, told before anything could
-judge them, are judged later: an unconfirmed one that lies alone beyond the
-map's other readings by more than ``early_span`` times their range
-(:meth:`Screen.lone_extreme`) is left out while it does, since a spike there
-would be half the adaptive level; a genuine reading of the other tissue comes
-back once a second one is in the map.
+judge them, are judged later: once the map's other readings show two tissues,
+an unconfirmed one that lies alone beyond them by more than ``early_span`` times
+their range (:meth:`Screen.lone_extreme`) is left out while it does, since a
+spike there would be half the adaptive level. No tissue reads beyond both.
 
 Nothing is lost: every reading is recorded and saved; only the map ignores
 the left-out ones. Only the readings and the GP are read, never a phantom.
@@ -204,7 +203,7 @@ class Screen:
     midpoint_noise: float = 3.0
     unsettled_span: float = 2.0
     edge_needs_midpoint: bool = True
-    early_span: float = 1.0
+    early_span: float = 0.5
 
     def level_settled(self, y: np.ndarray, h: float) -> bool:
         """A level taken from the readings is settled once they show two classes about it
@@ -213,14 +212,18 @@ class Screen:
         return contrast_shown(y, h, self.settle_ratio, self.min_class)
 
     def lone_extreme(self, y: float, rest: np.ndarray) -> bool:
-        """``y`` lies beyond the range of the readings ``rest`` by more than ``early_span``
-        times that range: no other reading shares its value, and the readings' mid-range (an
-        adaptive level) would be half of it. Against a record of two tissues that is a value
-        more than a contrast beyond both, which no tissue gives; against one tissue, any reading
-        of the other (it waits for a second). Scale-free."""
+        """``y`` lies beyond the range of the readings ``rest``, which show two tissues
+        (:func:`contrast_shown` about their mid-range), by more than ``early_span`` times that
+        range: a value beyond both tissues that no other reading shares, which the readings'
+        mid-range (an adaptive level) would make half the level. While ``rest`` shows one
+        tissue nothing is judged: a reading of the other tissue and a spike look alike until
+        the other tissue shows. Scale-free."""
+        rest = np.asarray(rest, dtype=float)
         lo, hi = float(np.min(rest)), float(np.max(rest))
         gap = max(lo - y, y - hi)
-        return gap > 0 and gap > self.early_span * (hi - lo)
+        if gap <= 0 or not contrast_shown(rest, 0.5 * (lo + hi), self.settle_ratio, self.min_readings):
+            return False
+        return gap > self.early_span * (hi - lo)
 
     def readings_agree(self, a: float, b: float, h: float, c: float) -> bool:
         """Two readings of one point agree: within ``agree`` · c, and on the same side of h or

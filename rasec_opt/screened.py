@@ -264,10 +264,9 @@ class ScreeningMixin:
     def _recheck_early(self) -> None:
         """At a level taken from the readings: leave out an unconfirmed early reading (told before
         anything could judge it) that stands alone beyond the other readings of the map
-        (Screen.lone_extreme), and take it back once it no longer does. A spike among the first
-        readings would otherwise be half the adaptive level (the readings' mid-range) and every
-        later judgement would be made against it; a genuine reading of the other tissue waits for
-        a second one (whose re-probe confirms it), then comes back."""
+        (Screen.lone_extreme: judged once they show two tissues), and take it back once it no
+        longer does. A spike among the first readings would otherwise be half the adaptive level
+        (the readings' mid-range) and every later judgement would be made against it."""
         if self.problem.model.level != "adaptive":
             return
         sc = self.screen

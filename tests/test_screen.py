@@ -187,7 +187,7 @@ def test_an_edge_explains_an_in_between_reading_only_at_the_classes_midpoint():
 
 def test_in_between_readings_at_an_edge_cost_no_probe_and_keep_the_classes():
     """A clean record with many in-between readings (probes on an edge) before the second soft
-    one: the edge's readings are not re-probed (at most the first of them and the soft readings that follow) and
+    one: the edge's readings are not re-probed (at most the soft readings that follow them) and
     nothing is left out: the soft readings do not come to look beyond the classes."""
     pl = Planner({"model": {"level": "adaptive", "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
     rng = np.random.default_rng(1)
@@ -201,9 +201,7 @@ def test_in_between_readings_at_an_edge_cost_no_probe_and_keep_the_classes():
         if pl.ask().diagnostics.get("reprobe"):       # pressed again: the same tissue reads the same
             reprobes += 1
             pl.tell(x, v + 0.03 * rng.standard_normal())
-    # the first soft readings after the edge's may be; and the first edge reading: the lone soft
-    # reading told first waits (an early lone extreme, as a spike would be) until more than one tissue shows
-    assert reprobes <= 3
+    assert reprobes <= 2                                # the first soft readings after the edge's may be
     assert pl.left_out.tolist() == [] and pl.gp.n == 28 + reprobes
 
 
@@ -393,11 +391,13 @@ def test_a_spike_among_the_first_readings_does_not_make_the_adaptive_level(spike
     assert abs(pl._level() - 0.5) < 0.05
 
 
-def test_a_genuine_early_reading_of_the_other_tissue_comes_back_with_a_second():
+def test_a_genuine_early_reading_of_the_other_tissue_is_never_left_out():
+    """A first reading of the other tissue looks like a spike to a one-tissue record, so it is
+    not judged until the record shows both tissues, and then it is one of them."""
     pl = _adaptive_planner()
     pl.tell((0, 0), 1.0)                                # the first reading is soft, then hard ones
     for k, x in enumerate(range(5, 25, 5)):
         pl.tell((x, 0), 0.01 * k)
-    assert pl._status[0] == "early"                     # alone beyond the others: could be a spike
-    _tell_confirmed(pl, (0, 10), 0.98)                  # a second soft reading, confirmed by its re-probe
+        assert pl._status[0] == "map"
+    _tell_confirmed(pl, (0, 10), 0.98)
     assert pl._status[0] == "map" and pl.left_out.tolist() == []
