@@ -203,7 +203,7 @@ class Screen:
     midpoint_noise: float = 3.0
     unsettled_span: float = 2.0
     edge_needs_midpoint: bool = True
-    early_span: float = 0.5
+    early_span: float = 1.0
 
     def level_settled(self, y: np.ndarray, h: float) -> bool:
         """A level taken from the readings is settled once they show two classes about it
@@ -213,16 +213,19 @@ class Screen:
 
     def lone_extreme(self, y: float, rest: np.ndarray) -> bool:
         """``y`` lies beyond the range of the readings ``rest``, which show two tissues
-        (:func:`contrast_shown` about their mid-range), by more than ``early_span`` times that
-        range: a value beyond both tissues that no other reading shares, which the readings'
+        (:func:`contrast_shown` about their mid-range, at least ``min_class`` readings, two on
+        each side), by more than ``early_span`` times that range: a value beyond both tissues that no other reading shares, which the readings'
         mid-range (an adaptive level) would make half the level. While ``rest`` shows one
         tissue nothing is judged: a reading of the other tissue and a spike look alike until
         the other tissue shows. Scale-free."""
         rest = np.asarray(rest, dtype=float)
         lo, hi = float(np.min(rest)), float(np.max(rest))
         gap = max(lo - y, y - hi)
-        if gap <= 0 or not contrast_shown(rest, 0.5 * (lo + hi), self.settle_ratio, self.min_readings):
-            return False
+        h = 0.5 * (lo + hi)
+        n_soft = int(np.sum(rest >= h))
+        if gap <= 0 or min(n_soft, len(rest) - n_soft) < 2 \
+                or not contrast_shown(rest, h, self.settle_ratio, self.min_class):
+            return False   # one tissue (or one and an edge reading) so far: nothing to judge by
         return gap > self.early_span * (hi - lo)
 
     def readings_agree(self, a: float, b: float, h: float, c: float) -> bool:
