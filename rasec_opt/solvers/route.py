@@ -152,7 +152,7 @@ class _Pinning(Lattice):
 
     def _estimate(self, s: StepState):
         X, y = s.gp.X, s.gp.y
-        key = (len(X), float(X.sum()), float((X ** 2).sum()), float(y.sum()), float(s.level))
+        key = (X.shape, X.tobytes(), y.tobytes(), float(s.level))   # the readings themselves: no two states share it
         if key != self._key:
             s = _without_near_level(s, self.near_level)
             X, y = s.gp.X, s.gp.y
