@@ -407,6 +407,7 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         if self.state_path is not None:
             # the file first: if it cannot be written, nothing has changed
             self._write_state(self.to_dict(extra_probe=(x, v)))
+        snap = self._screen_snapshot() if self.screen is not None else None
         try:
             with blas_threads(self.blas_threads):
                 if self.screen is None:
@@ -415,6 +416,8 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
                 else:
                     screened = self._screen_tell(x, self._sign * v)
         except Exception:
+            if snap is not None:   # the screen may have changed its records and the map before failing
+                self._screen_restore(snap)
             if self.state_path is not None:
                 self._write_state(self.to_dict())
             raise

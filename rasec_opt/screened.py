@@ -11,6 +11,8 @@ the others waits until it no longer is.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from .screen import half_contrast
@@ -111,6 +113,24 @@ class ScreeningMixin:
         else:
             self._extra_var.pop(j, None)
         self.gp.add(x, v, e)
+
+    def _screen_snapshot(self) -> tuple:
+        """Everything a screened tell changes (the per-reading records, the pending re-probe,
+        the map's data), so that a tell that fails half-way leaves the planner as it was."""
+        extra = {k: copy.copy(val) for k, val in self.__dict__.items() if k.startswith("_screen_")}
+        own = [list(self._obs_x), list(self._obs_v), list(self._status), list(self._confirmed),
+               list(self._plain), list(self._suspect), self._suspect_why]
+        return extra, own, self.gp.n, self.gp.X.copy(), self.gp.y.copy(), self.gp.extra_noise_var.copy()
+
+    def _screen_restore(self, snap: tuple) -> None:
+        extra, own, n, X, y, e = snap
+        for k in [k for k in self.__dict__ if k.startswith("_screen_")]:
+            del self.__dict__[k]
+        self.__dict__.update(extra)
+        (self._obs_x, self._obs_v, self._status, self._confirmed, self._plain, self._suspect,
+         self._suspect_why) = own
+        if self.gp.n != n or not (np.array_equal(self.gp.X, X) and np.array_equal(self.gp.y, y)):
+            self.gp.reset_data(X, y, e if e.any() else None)
 
     def _screen_tell(self, x: np.ndarray, v: float) -> str:
         """Screen one reading (softness orientation) into the map; returns the verdict ('' if plain).

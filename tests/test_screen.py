@@ -401,3 +401,36 @@ def test_a_genuine_early_reading_of_the_other_tissue_is_never_left_out():
         assert pl._status[0] == "map"
     _tell_confirmed(pl, (0, 10), 0.98)
     assert pl._status[0] == "map" and pl.left_out.tolist() == []
+
+
+def test_a_screened_tell_that_fails_half_way_leaves_the_planner_as_it_was():
+    """The map fails while a re-probe's vote puts two readings into it: the tell raises, and the
+    planner's records, pending re-probe and map are those before it, so the same tell again
+    gives what a planner that never failed gives."""
+    from rasec_opt.gp import GPNumericalError
+
+    def planner():
+        pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
+        _ring(pl, 0.02, np.random.default_rng(5))
+        pl.tell((0, 0), 0.8)                            # in between, far from every probe: re-probed
+        assert pl.ask().diagnostics.get("reprobe")
+        return pl
+    pl, ref = planner(), planner()
+    before = (list(pl._status), pl.gp.n, pl.gp.y.copy(), list(pl._suspect), len(pl.__dict__["_screen_between"]))
+    add, calls = pl.gp.add, []
+
+    def failing_add(*a, **k):
+        calls.append(1)
+        if len(calls) == 2:                             # the second of the two readings the vote uses
+            raise GPNumericalError("injected")
+        return add(*a, **k)
+    pl.gp.add = failing_add
+    with pytest.raises(GPNumericalError):
+        pl.tell((0, 0), 0.81)                           # agrees: both readings would be used
+    pl.gp.add = add
+    assert (list(pl._status), pl.gp.n, list(pl._suspect), len(pl.__dict__["_screen_between"])) == \
+        (before[0], before[1], before[3], before[4])
+    assert np.array_equal(pl.gp.y, before[2])
+    pl.tell((0, 0), 0.81)
+    ref.tell((0, 0), 0.81)
+    assert pl._status == ref._status and np.allclose(pl.gp.y, ref.gp.y) and pl.gp.n == ref.gp.n
