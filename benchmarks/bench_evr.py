@@ -27,9 +27,9 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from rasec_opt.acquisition import evr_score
+from rasec_opt.bench_report import machine_line
 from rasec_opt.planner import Planner
 from rasec_opt.problem import load_problem
-from rasec_opt.bench_report import machine_line
 
 
 def machine() -> str:

@@ -27,9 +27,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np
 
+from rasec_opt.bench_report import machine_line
 from rasec_opt.episode import run_episode
 from rasec_opt.problem import load_problem
-from rasec_opt.bench_report import machine_line
 
 
 def machine() -> str:

@@ -22,8 +22,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from rasec_opt import Planner, load_problem
-from rasec_opt.phantoms import Probe
 from rasec_opt.bench_report import machine_line
+from rasec_opt.phantoms import Probe
 
 PHASES = ((0, 60), (60, 200), (200, 500))
 

@@ -214,10 +214,10 @@ class Screen:
     def lone_extreme(self, y: float, rest: np.ndarray) -> bool:
         """``y`` lies beyond the range of the readings ``rest``, which show two tissues
         (:func:`contrast_shown` about their mid-range, at least ``min_class`` readings, two on
-        each side), by more than ``early_span`` times that range: a value beyond both tissues that no other reading shares, which the readings'
-        mid-range (an adaptive level) would make half the level. While ``rest`` shows one
-        tissue nothing is judged: a reading of the other tissue and a spike look alike until
-        the other tissue shows. Scale-free."""
+        each side), by more than ``early_span`` times that range: a value beyond both tissues
+        that no other reading shares, which the readings' mid-range (an adaptive level) would
+        make half the level. While ``rest`` shows one tissue nothing is judged: a reading of the
+        other tissue and a spike look alike until the other tissue shows. Scale-free."""
         rest = np.asarray(rest, dtype=float)
         lo, hi = float(np.min(rest)), float(np.max(rest))
         gap = max(lo - y, y - hi)

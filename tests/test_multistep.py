@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from multistep_oracles import exhaustive_plan, plan_objective
 
 from rasec_opt.acquisition import StepState
 from rasec_opt.episode import run_episode
@@ -15,7 +16,6 @@ from rasec_opt.problem import Workspace, load_problem
 from rasec_opt.robots import PlanarRobot, rotation_deg
 from rasec_opt.solvers import make_solver
 from rasec_opt.solvers.grid_exact import GridExact
-from multistep_oracles import exhaustive_plan, plan_objective
 from rasec_opt.solvers.multistep import ContinuousObjective, Multistep, PlanModel
 
 

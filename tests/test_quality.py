@@ -7,9 +7,9 @@ import pytest
 
 from rasec_opt.episode import run_episode
 from rasec_opt.problem import load_problem
-from rasec_opt.studies.quality import quality_rows, quality_table
 from rasec_opt.solvers import SolverError, make_solver, solver_names
 from rasec_opt.solvers.edge import straddling_pairs
+from rasec_opt.studies.quality import quality_rows, quality_table
 
 # boundary with a small candidate set keeps the tests fast
 # the solvers that obey hard limits when given without being `constrained`; boundary with a small

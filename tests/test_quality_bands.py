@@ -9,7 +9,6 @@ from rasec_opt.solvers import SolverError, make_solver, solver_names
 from rasec_opt.solvers.bands import fit_box
 
 
-
 @pytest.fixture(scope="module")
 def two_rings():
     return load_problem("paper_two_rings")

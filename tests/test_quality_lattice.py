@@ -10,7 +10,6 @@ from rasec_opt.solvers.bands import fit_box
 from rasec_opt.solvers.lattice import split_cluster, staggered_lattice
 
 
-
 @pytest.fixture(scope="module")
 def two_rings():
     return load_problem("paper_two_rings")

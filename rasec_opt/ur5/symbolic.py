@@ -6,7 +6,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .kinematics import DEFAULT_TCP_OFFSET_M, TOOL_FRAME, check_frame, default_tissue_frame, load_ur5_model
+from .kinematics import (
+    DEFAULT_TCP_OFFSET_M,
+    TOOL_FRAME,
+    check_frame,
+    default_tissue_frame,
+    load_ur5_model,
+)
+
 
 # --------------------------------------------------------------------------
 # Symbolic FK for CasADi (the PyPI `pin` wheel has no pinocchio.casadi)
