@@ -39,6 +39,9 @@ class StepState:
     and N; ``travel_left_mm`` and ``rotation_left_deg`` what is left of the
     episode budgets before this step (``inf``: no budget). A move is feasible
     when it is within :attr:`step_limit_mm` and :attr:`rotation_limit_deg`.
+    ``doubtful`` (one flag per reading of ``gp``, in its order) marks the readings the
+    planner's outlier screen cannot vouch for (see :meth:`~rasec_opt.planner.Planner.state`);
+    None when every reading is taken as it is.
     """
 
     grid: np.ndarray
@@ -60,6 +63,7 @@ class StepState:
     robot: object | None = None
     travel_left_mm: float = math.inf
     rotation_left_deg: float = math.inf
+    doubtful: np.ndarray | None = None
 
     @property
     def step_limit_mm(self) -> float:

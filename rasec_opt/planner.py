@@ -306,6 +306,7 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
             robot=p.robot,
             travel_left_mm=self.travel_left_mm,
             rotation_left_deg=self.rotation_left_deg,
+            doubtful=None if self.screen is None else self._doubtful(),
         )
 
     def ask(self) -> Proposal:

@@ -302,7 +302,7 @@ class Screen:
         where = self.place(y, Y, h)
         if where == "off":
             return "off the class values"
-        if where == "between" and not self._at_an_edge(gp, x, h):
+        if where == "between" and not self.at_an_edge(gp, x, h):
             return "ambiguous"
         mu, sd = gp.predict(x[None, :])
         if (y - h) * (mu[0] - h) < 0 and abs(mu[0] - h) >= self.confident * c and sd[0] <= self.sigma * np.sqrt(gp.k0):
@@ -367,7 +367,7 @@ class Screen:
                     score -= 1
         return score
 
-    def _at_an_edge(self, gp: GridGP, x: np.ndarray, h: float) -> bool:
+    def at_an_edge(self, gp: GridGP, x: np.ndarray, h: float) -> bool:
         """x lies between a soft and a hard reading within ``edge_mm`` (seen from x, at least
         120° apart): an in-between reading is what an edge gives there."""
         D = gp.X - x

@@ -75,6 +75,17 @@ class ScreeningMixin:
         status = ["pending" if self._unsettled_vote[j] else self._status[j] for j in idx]
         return self.screen.between_trust(self.gp, h, rows, status, [self._confirmed[j] for j in idx])
 
+    def _doubtful(self) -> np.ndarray:
+        """Per reading in the map (in its order): the screen cannot vouch for its value. That is
+        every reading no re-probe confirmed, as long as the record does not show in-between
+        readings genuine (:meth:`_trust` ≤ 0): a wrong value inside the readings' range looks
+        like a partial contact, and only the record tells which a sensor gives. The band models
+        read a doubtful in-between reading as no class (:attr:`StepState.doubtful`)."""
+        use = [j for j, st in enumerate(self._status) if st == "map"]
+        if self._trust() > 0:
+            return np.zeros(len(use), dtype=bool)
+        return np.asarray([not self._confirmed[j] for j in use], dtype=bool)
+
     def _faults(self) -> int:
         """Readings the screen has found wrong so far: outvoted by their re-probes, or beyond
         the class values of the map."""

@@ -92,6 +92,8 @@ def restrict(s: StepState, keep: np.ndarray, edge_mm: np.ndarray | None = None) 
     the box fit."""
     out = copy.copy(s)
     out.gp = SimpleNamespace(X=s.gp.X[keep], y=s.gp.y[keep], edge_mm=edge_mm)
+    d = getattr(s, "doubtful", None)
+    out.doubtful = None if d is None else np.asarray(d, dtype=bool)[keep]
     return out
 
 
@@ -151,6 +153,7 @@ def trusted_readings(s: StepState, fit, length_mm: float = 20.0, width_mm: float
     by_box = np.zeros(len(y), dtype=bool)    # near a box but not its edge: read by the level
     for t, box, _ in fits:
         by_box |= box_sd(X, t, box) <= lone_mm
-    mid &= ~by_box | edge
+    doubt = getattr(s, "doubtful", None)
+    mid &= ~by_box | edge | (np.zeros(len(y), dtype=bool) if doubt is None else np.asarray(doubt, dtype=bool))
     return keep, edge, mid
 

@@ -86,8 +86,9 @@ def _state_key(s: StepState) -> tuple:
         return a.dtype.str, a.shape, a.tobytes()
 
     e = getattr(s.gp, "edge_mm", None)
-    return (b(s.gp.X), b(s.gp.y), None if e is None else b(e), b(np.float64(s.level)), b(s.mu), b(s.grid),
-            s.shape, b(np.float64(s.spacing_mm)))
+    d = getattr(s, "doubtful", None)
+    return (b(s.gp.X), b(s.gp.y), None if e is None else b(e), None if d is None else b(d), b(np.float64(s.level)),
+            b(s.mu), b(s.grid), s.shape, b(np.float64(s.spacing_mm)))
 
 
 class _Memo:

@@ -57,7 +57,8 @@ import numpy as np
 from ..acquisition import StepState
 from ..numerics import nearest_grid_index
 from ..robots import rotation_deg
-from .band_trust import restrict
+from ..screen import Screen
+from .band_trust import between_readings, restrict
 from .base import Proposal, Solver, register, stay_proposal
 from .boxes import box_sd, rotate
 from .kit import SolverOptions, option
@@ -166,6 +167,26 @@ class _Pinning(Lattice):
         return self._fit
 
 
+def _vouched(s: StepState) -> StepState:
+    """``s`` without the in-between readings the planner's screen does not vouch for
+    (:attr:`~rasec_opt.acquisition.StepState.doubtful`), unless an edge explains one: it lies
+    between a soft and a hard reading and at the classes' midpoint, the value a probe centred
+    on an edge gives (:meth:`~rasec_opt.screen.Screen.at_an_edge`,
+    :meth:`~rasec_opt.screen.Screen.off_midpoint`). The band model takes an in-between
+    reading for a point its band's boundary passes through, so a wrong one would move a side;
+    left out, the side lies between the readings around it."""
+    d = getattr(s, "doubtful", None)
+    if d is None or not np.any(d):
+        return s
+    X, y, h = s.gp.X, s.gp.y, s.level
+    drop = np.asarray(d, dtype=bool) & between_readings(y, h)
+    sc = Screen()
+    for i in np.flatnonzero(drop):
+        if sc.at_an_edge(s.gp, X[i], h) and not sc.off_midpoint(float(y[i]), y, h):
+            drop[i] = False
+    return restrict(s, ~drop) if drop.any() else s
+
+
 def _without_near_level(s: StepState, share: float) -> StepState:
     """``s`` without the readings at the level or within ``share`` of the soft/hard contrast below it.
 
@@ -258,13 +279,15 @@ class Route(Solver):
         """The phase, the value of every grid point, and the tour point to head for (or None)."""
         share = self._share_left(tl, rl, left)
         fits = None
+        probed_mm = s.gp.X
+        s = _vouched(s)
         if len(s.gp.X) and (s.gp.y >= s.level).any():
             _, fits = self._pin._estimate(s)
         if share > 0.5 * self.pin_share:
             if self._hyp is None:
                 self._hyp = Hypotheses(s.grid, s.shape, s.spacing_mm, self.min_band_mm, self.max_angle_deg)
                 self._gain_ref = max(1.0, float(self._hyp.gain(self._hyp.initial).max()))
-            self._hyp.update(s.gp.X)
+            self._hyp.update(probed_mm)
             sds = [box_sd(s.grid, f[0], f[1]) for f in (fits or ()) if f is not None]
             op = self._hyp.open_now(sds, self.gap_mm)
             ext = open_sides(s, fits, self.ext_mm, self.max_band_mm, self.min_band_mm) if fits else None
@@ -347,7 +370,7 @@ class Route(Solver):
         return int(cand[o[0]])
 
     def estimate(self, s: StepState) -> np.ndarray | None:
-        return self._pin.estimate(s)
+        return self._pin.estimate(_vouched(s))
 
 
 def _steps(a: np.ndarray, lim: float) -> np.ndarray:
