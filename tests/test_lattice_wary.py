@@ -162,3 +162,25 @@ def test_the_remembered_fits_key_changes_with_every_input(problem):
         else:
             setattr(t.gp, field, up(getattr(s.gp, field), 1))
         assert _state_key(t) != key, field
+    for d in (np.zeros(q.gp.n, dtype=bool), np.eye(1, q.gp.n, 3, dtype=bool)[0]):   # what the screen vouches for
+        t = copy.copy(s)
+        t.doubtful = d
+        assert _state_key(t) != key and _state_key(t) != _state_key(restrict(t, ~np.eye(1, q.gp.n, 3, dtype=bool)[0]))
+
+
+def test_an_in_between_reading_the_screen_cannot_vouch_for_is_no_class_near_a_band(problem):
+    """Near a box an in-between reading is read by the level (0.4: hard, so the side moves in to
+    half-way to it); one the screen cannot vouch for is set aside, and the side lies half-way
+    between the readings around it, as if it had not been made."""
+    sol = make_solver("lattice", wary=True)
+    g = problem.grid
+    col = np.abs(g[:, 0]) <= 2
+    tops = {}
+    for extra, doubt in (([], None), ([(0.0, 11.0, 0.4)], None), ([(0.0, 11.0, 0.4)], True)):
+        q = Planner.from_readings(problem, _band_readings(extra), solver=sol)
+        s = copy.copy(q.state())
+        if doubt:
+            s.doubtful = np.ones(q.gp.n, dtype=bool)
+        tops[(len(extra), doubt)] = g[col & (sol.estimate(s) >= s.level), 1].max()
+    assert tops[(1, None)] < tops[(0, None)]            # read by the level: a hard reading pulls the side in
+    assert tops[(1, True)] == tops[(0, None)]           # set aside: as without it

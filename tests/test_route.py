@@ -215,3 +215,27 @@ def test_the_band_models_view_is_the_step_with_fewer_readings(two_rings):
     np.testing.assert_array_equal(out.gp.X, s.gp.X[~near])
     np.testing.assert_array_equal(out.gp.y, s.gp.y[~near])
     assert out.mu is s.mu and out.grid is s.grid and out.prev_mm is s.prev_mm and out.t == s.t
+
+
+def test_route_leaves_out_in_between_readings_the_screen_cannot_vouch_for_unless_an_edge_explains_them():
+    """A doubtful in-between reading off the classes' midpoint is left out of route's band model;
+    one at the midpoint between a soft and a hard reading (a probe centred on an edge) stays, and
+    so does every reading the screen vouches for."""
+    import copy
+
+    from rasec_opt.solvers.route import _vouched
+
+    rows = [(x, y, 1.0) for x in (-8, -4, 0, 4, 8) for y in (4, 8)]
+    rows += [(x, y, 0.0) for x in range(-12, 13, 4) for y in (-1, 13)] + [(-13.0, 6.0, 0.0), (13.0, 6.0, 0.0)]
+    rows = [(x, y, v + 0.01 * np.sin(k)) for k, (x, y, v) in enumerate(rows)]
+    rows += [(0.0, 11.0, 0.3), (-11.0, 6.0, 0.5)]      # off the midpoint; at the midpoint, at an edge
+    p = load_problem("random_rings").with_overrides(noise_std=0.0, outliers="off")
+    q = Planner.from_readings(p, np.array(rows), solver="route")
+    s = q.state()
+    assert s.doubtful is None and _vouched(s) is s
+    for doubt, kept in ((False, len(rows)), (True, len(rows) - 1)):
+        t = copy.copy(s)
+        t.doubtful = np.full(q.gp.n, doubt)
+        v = _vouched(t)
+        assert len(v.gp.y) == kept
+        assert [-11.0, 6.0] in v.gp.X.tolist() and ([0.0, 11.0] in v.gp.X.tolist()) == (not doubt)

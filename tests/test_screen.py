@@ -434,3 +434,19 @@ def test_a_screened_tell_that_fails_half_way_leaves_the_planner_as_it_was():
     pl.tell((0, 0), 0.81)
     ref.tell((0, 0), 0.81)
     assert pl._status == ref._status and np.allclose(pl.gp.y, ref.gp.y) and pl.gp.n == ref.gp.n
+
+
+def test_the_band_models_are_told_which_readings_the_screen_cannot_vouch_for():
+    """``StepState.doubtful``: None without a screen; with one, every reading no re-probe
+    confirmed, until the record shows in-between readings genuine (then none)."""
+    assert Planner({"model": {"level": 0.5}, "robot": {"start_mm": [0, 0]}}, "rasec").state().doubtful is None
+    pl = _cluster_planner()
+    d = pl.state().doubtful
+    assert d.shape == (pl.gp.n,) and d.all()           # nothing confirmed, nothing shown genuine
+    pl.tell((0, -9), 7.0)                               # a spike, outvoted by its re-probe: that one is confirmed
+    pl.tell(pl.ask().point_mm, 0.01)
+    d = pl.state().doubtful
+    assert d.shape == (pl.gp.n,) and d.sum() == pl.gp.n - 1 and not d[-1]
+    pl.tell((-12, 12), 0.5)                             # in between, re-probed, and the re-probe agrees
+    pl.tell(pl.ask().point_mm, 0.52)
+    assert pl._trust() == 1 and not pl.state().doubtful.any()
