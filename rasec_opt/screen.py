@@ -326,6 +326,17 @@ class Screen:
             return "between"
         return "off" if d > self.beyond_margin * c else None
 
+    def repeats(self, a: float, b: float, Y: np.ndarray, h: float) -> bool:
+        """Two readings of one point are the same value: their difference is within ``k_noise``
+        times its own noise, √2 σ (σ of the readings ``Y`` as in :meth:`place`; before each class
+        has ``min_class`` readings, within ``agree`` · c). What a genuine partial contact pressed
+        again gives."""
+        c = half_contrast(Y, h)
+        cls = class_values(Y, h, self.min_class)
+        if cls is None:
+            return abs(a - b) <= self.agree * max(c, 1e-12)
+        return abs(a - b) <= self.k_noise * np.sqrt(2.0) * max(cls[2], self.noise_floor * c)
+
     def off_midpoint(self, y: float, Y: np.ndarray, h: float) -> bool:
         """``y`` lies more than ``midpoint_noise`` noise-σ from the midpoint of the class values
         of ``Y`` (σ as in :meth:`place`): not the value a probe centred on an edge gives (half

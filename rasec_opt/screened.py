@@ -73,7 +73,20 @@ class ScreeningMixin:
         h = self._level()
         self._sync_prior(h)
         status = ["pending" if self._unsettled_vote[j] else self._status[j] for j in idx]
-        return self.screen.between_trust(self.gp, h, rows, status, [self._confirmed[j] for j in idx])
+        return self.screen.between_trust(self.gp, h, rows, status, [self._repeated_between(j) for j in idx])
+
+    def _repeated_between(self, j: int) -> bool:
+        """In-between reading j is confirmed by a re-probe of its point that read the same value,
+        within the sensor's noise (:meth:`~rasec_opt.screen.Screen.repeats`): a partial contact
+        repeats. A re-probe that agrees only loosely (within ``agree`` · c) agrees with a wrong
+        in-between value near a class as well: it shows the point's class, not that the
+        sensor's in-between readings are genuine."""
+        if not self._confirmed[j]:
+            return False
+        x, v = self._obs_x[j], self._obs_v[j]
+        h = self._level()
+        return any(k != j and self._status[k] == "map" and np.array_equal(self._obs_x[k], x)
+                   and self.screen.repeats(v, self._obs_v[k], self.gp.y, h) for k in range(len(self._status)))
 
     def _doubtful(self) -> np.ndarray:
         """Per reading in the map (in its order): the screen cannot vouch for its value. That is
