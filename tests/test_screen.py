@@ -450,3 +450,21 @@ def test_the_band_models_are_told_which_readings_the_screen_cannot_vouch_for():
     pl.tell((-12, 12), 0.5)                             # in between, re-probed, and the re-probe agrees
     pl.tell(pl.ask().point_mm, 0.52)
     assert pl._trust() == 1 and not pl.state().doubtful.any()
+
+
+def test_a_re_probe_that_reads_a_plain_class_value_shows_no_in_between_reading_genuine():
+    """Two readings within agree·c of each other on one side of the level are both used, but only
+    a re-probe that repeats an in-between value within the noise shows it was a partial contact:
+    0.3 then 0.02 is a hard point (and a wrong first value as likely as an edge's)."""
+    pl = _cluster_planner()
+    pl.tell((0, -9), 7.0)                               # a fault: in-between readings are re-probed from now on
+    pl.tell(pl.ask().point_mm, 0.01)
+    pl.tell((-12, 12), 0.3)
+    q = pl.ask()
+    assert q.diagnostics.get("reason") == "ambiguous"
+    pl.tell(q.point_mm, 0.02)                           # agrees loosely: both used, confirmed
+    assert pl._confirmed[-1] and pl._confirmed[-2]
+    assert pl._trust() <= 0                             # but in-between readings are not shown genuine
+    assert pl.state().doubtful.any()
+    pl.tell((12, -12), 0.55)                            # so the next one is still doubted
+    assert pl.ask().diagnostics.get("reason") == "ambiguous"
