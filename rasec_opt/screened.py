@@ -90,14 +90,21 @@ class ScreeningMixin:
 
     def _doubtful(self) -> np.ndarray:
         """Per reading in the map (in its order): the screen cannot vouch for its value. That is
-        every reading no re-probe confirmed, as long as the record does not show in-between
-        readings genuine (:meth:`_trust` ≤ 0): a wrong value inside the readings' range looks
-        like a partial contact, and only the record tells which a sensor gives. The band models
-        read a doubtful in-between reading as no class (:attr:`StepState.doubtful`)."""
+        a reading that lay between the classes when it was told and that no re-probe confirmed,
+        as long as the record does not show in-between readings genuine (:meth:`_trust` ≤ 0): a
+        wrong value inside the readings' range looks like a partial contact, and only the record
+        tells which a sensor gives. Judged when told, not against today's class values: a class
+        value that wrong readings have pulled outwards (a saturated sensor) would make the
+        class's own readings look in between. The band models read a doubtful in-between
+        reading as no class (:attr:`StepState.doubtful`)."""
         use = [j for j, st in enumerate(self._status) if st == "map"]
         if self._trust() > 0:
             return np.zeros(len(use), dtype=bool)
-        return np.asarray([not self._confirmed[j] for j in use], dtype=bool)
+        c = half_contrast(self.gp.y, self._level())
+        bc = self._between_c
+        # as in _trust: a flag set against less than half today's half-contrast was set against a level that has moved
+        return np.asarray([self._between[j] and not self._confirmed[j] and (bc[j] is None or bc[j] >= 0.5 * c)
+                           for j in use], dtype=bool)
 
     def _faults(self) -> int:
         """Readings the screen has found wrong so far: outvoted by their re-probes, or beyond

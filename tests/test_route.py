@@ -239,3 +239,26 @@ def test_route_leaves_out_in_between_readings_the_screen_cannot_vouch_for_unless
         v = _vouched(t)
         assert len(v.gp.y) == kept
         assert [-11.0, 6.0] in v.gp.X.tolist() and ([0.0, 11.0] in v.gp.X.tolist()) == (not doubt)
+
+
+def test_readings_a_saturated_sensor_makes_look_in_between_are_not_doubted():
+    """Doubt is judged when a reading is told. Once a saturated sensor's readings (1.5) are half
+    the soft ones, the soft class value is 1.5 and the genuine soft readings (1.0) lie in between
+    it and the hard one; they must still count, or the band they show is lost."""
+    from rasec_opt.solvers.band_trust import between_readings
+    from rasec_opt.solvers.route import _vouched
+
+    pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "route")
+    rng = np.random.default_rng(3)
+    for x in (-2, 0, 2):
+        for y in (-2, 0, 2):
+            pl.tell((x, y), 0.02 * rng.standard_normal())
+    for k in range(6):
+        pl.tell((-10 + 4 * k, 15), 1.0 + 0.02 * rng.standard_normal())
+    for k in range(8):                                  # pegged readings, told where the planner did not ask
+        pl.tell((-14 + 4 * k, -15), 1.5)
+    s = pl.state()
+    soft_genuine = np.abs(s.gp.y - 1.0) < 0.1
+    assert soft_genuine.sum() == 6 and between_readings(s.gp.y, s.level)[soft_genuine].all()   # the premise
+    assert not s.doubtful[soft_genuine].any()
+    assert soft_genuine.sum() == (np.abs(_vouched(s).gp.y - 1.0) < 0.1).sum()

@@ -437,19 +437,22 @@ def test_a_screened_tell_that_fails_half_way_leaves_the_planner_as_it_was():
 
 
 def test_the_band_models_are_told_which_readings_the_screen_cannot_vouch_for():
-    """``StepState.doubtful``: None without a screen; with one, every reading no re-probe
-    confirmed, until the record shows in-between readings genuine (then none)."""
+    """``StepState.doubtful``: None without a screen; with one, the readings that were in between
+    when told and that no re-probe confirmed, until the record shows in-between readings genuine
+    (then none)."""
     assert Planner({"model": {"level": 0.5}, "robot": {"start_mm": [0, 0]}}, "rasec").state().doubtful is None
     pl = _cluster_planner()
     d = pl.state().doubtful
-    assert d.shape == (pl.gp.n,) and d.all()           # nothing confirmed, nothing shown genuine
-    pl.tell((0, -9), 7.0)                               # a spike, outvoted by its re-probe: that one is confirmed
+    assert d.shape == (pl.gp.n,) and not d.any()       # plain readings of two classes
+    pl.tell((0, 0), 0.4)                                # in between, used as it is (no fault yet)
+    assert pl.state().doubtful.tolist() == [False] * (pl.gp.n - 1) + [True]
+    pl = _cluster_planner()
+    pl.tell((0, -9), 7.0)                               # a fault: a spike, outvoted by its re-probe
     pl.tell(pl.ask().point_mm, 0.01)
-    d = pl.state().doubtful
-    assert d.shape == (pl.gp.n,) and d.sum() == pl.gp.n - 1 and not d[-1]
-    pl.tell((-12, 12), 0.5)                             # in between, re-probed, and the re-probe agrees
+    pl.tell((-12, 12), 0.5)                             # in between, re-probed, and the re-probe repeats it
     pl.tell(pl.ask().point_mm, 0.52)
-    assert pl._trust() == 1 and not pl.state().doubtful.any()
+    pl.tell((12, -12), 0.55)                            # used as it is: the record shows them genuine
+    assert pl._trust() == 1 and pl.gp.y[-1] == 0.55 and not pl.state().doubtful.any()
 
 
 def test_a_re_probe_that_reads_a_plain_class_value_shows_no_in_between_reading_genuine():
@@ -465,6 +468,5 @@ def test_a_re_probe_that_reads_a_plain_class_value_shows_no_in_between_reading_g
     pl.tell(q.point_mm, 0.02)                           # agrees loosely: both used, confirmed
     assert pl._confirmed[-1] and pl._confirmed[-2]
     assert pl._trust() <= 0                             # but in-between readings are not shown genuine
-    assert pl.state().doubtful.any()
     pl.tell((12, -12), 0.55)                            # so the next one is still doubted
     assert pl.ask().diagnostics.get("reason") == "ambiguous"
