@@ -18,7 +18,7 @@ maps of the readings change nothing):
    than ``beyond_margin`` · c as well ("off the class values"), or between
    them ("ambiguous"). An in-between reading is what an edge gives (a partial
    contact), so the record judges it (:meth:`Screen.between_trust`): used when
-   more in-between readings were shown genuine (a re-probe agreed) than wrong
+   more in-between readings were shown genuine (a re-probe repeated one within the noise) than wrong
    (outvoted, left out, or amid one confident class), re-probed when more were
    shown wrong; when even, re-probed once the sensor has shown
    ``doubt_after`` faults (readings outvoted by their re-probes or left out as
@@ -356,7 +356,7 @@ class Screen:
 
         ``rows`` the row in ``gp`` of each in-between reading (first readings of their points,
         as told; -1 if not in the map), ``status`` and ``confirmed`` the screen's verdicts on
-        them. Genuine: confirmed by an agreeing re-probe. Wrong: outvoted by its re-probe or
+        them. Genuine: confirmed by a re-probe that repeated it (:meth:`repeats`). Wrong: outvoted by its re-probe or
         left out, or in the map where its leave-one-out prediction is confidently one class
         (``loo_confident``, ``loo_sigma``): an in-between reading amid one class is not an
         edge's. Readings neither shows yet do not count.
