@@ -21,9 +21,10 @@ against the box model fitted to the *confident* readings (nearer a class value):
   room for a band of the family (``length_mm`` x ``width_mm`` at least, rotated
   within ±``max_angle_deg``, within ``near_mm`` of it, every confident hard
   probe ``clear_mm`` outside: :func:`band_room`). Kept, it is read by the level
-  within ``lone_mm`` of a box, as before; farther (*lone*) it is kept out of
-  the box fit — not yet evidence of a band — while the acquisition still
-  checks it.
+  within ``lone_mm`` of a box, as before; farther (*lone*), or when the
+  planner's outlier screen cannot vouch for it (``StepState.doubtful``: a wrong
+  value there would stretch a box or pull a side in), it is kept out of the box
+  fit — not evidence of a band — while the acquisition still checks it.
 
 A lone confident soft probe (near no fitted box) is dropped when no band of the
 family can hold it without a confident hard probe inside. Dropped readings are
@@ -153,7 +154,10 @@ def trusted_readings(s: StepState, fit, length_mm: float = 20.0, width_mm: float
     by_box = np.zeros(len(y), dtype=bool)    # near a box but not its edge: read by the level
     for t, box, _ in fits:
         by_box |= box_sd(X, t, box) <= lone_mm
+    aside = ~by_box | edge
     doubt = getattr(s, "doubtful", None)
-    mid &= ~by_box | edge | (np.zeros(len(y), dtype=bool) if doubt is None else np.asarray(doubt, dtype=bool))
+    if doubt is not None:   # a reading the planner's screen cannot vouch for is no class, near a box too
+        aside |= np.asarray(doubt, dtype=bool)
+    mid &= aside
     return keep, edge, mid
 
