@@ -60,12 +60,16 @@ class ScreeningMixin:
         readings show two classes about it (Screen.level_settled)."""
         return self.problem.model.level != "adaptive" or self.screen.level_settled(self.gp.y, h)
 
-    def _trust(self) -> int:
-        """In-between readings the record shows genuine minus those it shows wrong (Screen.between_trust)."""
+    def _flagged_between(self) -> list[int]:
+        """The told readings flagged in between whose flag still holds: one set against less than
+        half today's half-contrast was set against a level that has moved since."""
         c = half_contrast(self.gp.y, self._level())
         bc = self._between_c
-        # a flag set against less than half today's half-contrast was set against a level that has moved since
-        idx = [j for j, b in enumerate(self._between) if b and (bc[j] is None or bc[j] >= 0.5 * c)]
+        return [j for j, b in enumerate(self._between) if b and (bc[j] is None or bc[j] >= 0.5 * c)]
+
+    def _trust(self) -> int:
+        """In-between readings the record shows genuine minus those it shows wrong (Screen.between_trust)."""
+        idx = self._flagged_between()
         if not idx:
             return 0
         row = np.cumsum([st == "map" for st in self._status]) - 1
@@ -100,11 +104,8 @@ class ScreeningMixin:
         use = [j for j, st in enumerate(self._status) if st == "map"]
         if self._trust() > 0:
             return np.zeros(len(use), dtype=bool)
-        c = half_contrast(self.gp.y, self._level())
-        bc = self._between_c
-        # as in _trust: a flag set against less than half today's half-contrast was set against a level that has moved
-        return np.asarray([self._between[j] and not self._confirmed[j] and (bc[j] is None or bc[j] >= 0.5 * c)
-                           for j in use], dtype=bool)
+        flagged = set(self._flagged_between())
+        return np.asarray([j in flagged and not self._confirmed[j] for j in use], dtype=bool)
 
     def _faults(self) -> int:
         """Readings the screen has found wrong so far: outvoted by their re-probes, or beyond
