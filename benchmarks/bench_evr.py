@@ -108,9 +108,9 @@ def main() -> None:
         "# `evr`: exact score, step time",
         "",
         f"Machine: {head}",
-        f"`python benchmarks/bench_evr.py --seeds {a.seeds} --steps {a.steps}`: {a.problem} "
-        f"(grid {p.workspace.shape[0]} x {p.workspace.shape[1]}), `evr` episodes, seeds 0..{a.seeds - 1}, "
-        f"{steps} scored steps (n = 1..{a.steps - 1} probes in the GP).",
+        (f"`python benchmarks/bench_evr.py --seeds {a.seeds} --steps {a.steps}`: {a.problem} "
+         f"(grid {p.workspace.shape[0]} x {p.workspace.shape[1]}), `evr` episodes, seeds 0..{a.seeds - 1}, "
+         f"{steps} scored steps (n = 1..{a.steps - 1} probes in the GP)."),
         "",
         "| method | median ms / step | median ms, n >= " + f"{a.steps - 10} | ratio to exact |",
         "|---|---|---|---|",

@@ -84,10 +84,10 @@ def main() -> None:
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out + ".json").write_text(json.dumps(out, indent=1))
     lines = ["# Kernel lengths chosen by one procedure on random layouts", "",
-             f"`{out['command']}`: RASEC, 60 noise-free probes, random_rings layouts {seeds[0]}..{seeds[-1]} "
-             f"(start seed = layout seed); {len(tasks)} episodes in {seconds:.0f} s ({mode}) on "
-             f"{machine['cpu']}, {machine['cores']} cores, Python {machine['python']}, numpy {machine['numpy']}. "
-             "F1 mean ± standard error over the layouts (ddof = 1); ★ = chosen (highest mean).", ""]
+             (f"`{out['command']}`: RASEC, 60 noise-free probes, random_rings layouts {seeds[0]}..{seeds[-1]} "
+              f"(start seed = layout seed); {len(tasks)} episodes in {seconds:.0f} s ({mode}) on "
+              f"{machine['cpu']}, {machine['cores']} cores, Python {machine['python']}, numpy {machine['numpy']}. "
+              "F1 mean ± standard error over the layouts (ddof = 1); ★ = chosen (highest mean)."), ""]
     for prior in PRIORS:
         lines += [f"## prior mean = {prior}", "", "| kernel | parameters | F1 | vs chosen (paired) |", "|---|---|---|---|"]
         for kernel in GRIDS:

@@ -40,9 +40,9 @@ def main() -> None:
     a = ap.parse_args()
     m = machine_info()
     lines = ["# From the paper's setting to ours: RASEC, SE-OU", "",
-             f"`python benchmarks/prior_gap.py --trials {a.trials}` on {m['cpu']}, {m['cores']} cores, "
-             f"Python {m['python']}, numpy {m['numpy']}. 60 noise-free probes, seeds 0..{a.trials - 1}; "
-             "mean ± std (ddof = 1). Paper: F1 0.952 (Table III, two rings), 0.951 (Table II, single ring).", "",
+             (f"`python benchmarks/prior_gap.py --trials {a.trials}` on {m['cpu']}, {m['cores']} cores, "
+              f"Python {m['python']}, numpy {m['numpy']}. 60 noise-free probes, seeds 0..{a.trials - 1}; "
+              "mean ± std (ddof = 1). Paper: F1 0.952 (Table III, two rings), 0.951 (Table II, single ring)."), "",
              "| problem | setting | F1 | recall | F1 without boundary points | F1 − ours (paired ± SE) |",
              "|---|---|---|---|---|---|"]
     for name in ("paper_two_rings", "paper_single_ring"):

@@ -63,8 +63,8 @@ def summary_lines(res: EpisodeResult, source: str) -> list[str]:
     p = planner.problem
     f = res.final
     v = res.violations
-    lines = [f"{p.name} · estimate from {len(res.probes)} recorded probes ({source}) · estimator "
-             f"{planner.solver_name} · soft reads {planner.soft_when}"]
+    lines = [(f"{p.name} · estimate from {len(res.probes)} recorded probes ({source}) · estimator "
+              f"{planner.solver_name} · soft reads {planner.soft_when}")]
     if p.phantom is not None:
         lines.append(f"  precision {f['precision']:.3f}  recall {f['recall']:.3f}  F1 {f['f1']:.3f}  "
                      f"(interior F1 {f['f1_interior']:.3f})")

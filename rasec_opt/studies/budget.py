@@ -124,9 +124,9 @@ def _fam(p: str) -> str:
 def budget_text(rows: list[dict[str, Any]], trials) -> list[str]:
     """Markdown: the route front, the RASEC points, and the paired comparisons."""
     lines = [f"### Budget front — F1 against the travel budget, M = 10 mm, N = 5° ({trials} paired trials)", "",
-             "`route` under hard budgets (travel B, rotation 0.475 B) and RASEC unbudgeted; F1 mean ± std; "
-             "travel and rotation are what the episodes spent (means); violations: steps past M, N or a budget, "
-             "summed over the trials (RASEC is not constrained: it is counted, not stopped).", "",
+             ("`route` under hard budgets (travel B, rotation 0.475 B) and RASEC unbudgeted; F1 mean ± std; "
+              "travel and rotation are what the episodes spent (means); violations: steps past M, N or a budget, "
+              "summed over the trials (RASEC is not constrained: it is counted, not stopped)."), "",
              "| problem | solver | setting | F1 | travel (mm) | rotation (deg) | violations |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -137,10 +137,10 @@ def budget_text(rows: list[dict[str, Any]], trials) -> list[str]:
         lines.append(f"| {_fam(r['problem'])} | {r['solver']} | {setting} | {r['f1']:.3f} ± {r['f1_std']:.3f} | "
                      f"{r['travel_mm']:.0f} | {r['rotation_deg']:.0f} | {r['violations'] + r['budget_violations']} |")
     cmp = [r for r in rows if r["solver"] == "compare"]
-    lines += ["", "At each RASEC setting: `route` with that setting's mean travel and rotation as hard budgets "
-              "(ΔF1 = route − RASEC, paired by seed, ± standard error; 'higher' = beyond two standard errors).", "",
-              "| problem | RASEC K | RASEC F1 ± SE | RASEC travel / rotation = route's budgets | route F1 ± SE | "
-              "route spent | route violations | ΔF1 ± SE | route higher beyond 2 SE? |",
+    lines += ["", ("At each RASEC setting: `route` with that setting's mean travel and rotation as hard budgets "
+                   "(ΔF1 = route − RASEC, paired by seed, ± standard error; 'higher' = beyond two standard errors)."), "",
+              ("| problem | RASEC K | RASEC F1 ± SE | RASEC travel / rotation = route's budgets | route F1 ± SE | "
+               "route spent | route violations | ΔF1 ± SE | route higher beyond 2 SE? |"),
               "|---|---|---|---|---|---|---|---|---|"]
     for r in cmp:
         head = (f"| {_fam(r['problem'])} | {r['K']:g} | {r['rasec_f1']:.3f} ± {r['rasec_f1_se']:.3f} | "

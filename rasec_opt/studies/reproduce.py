@@ -319,9 +319,9 @@ def _table2_text(rows: list[dict[str, Any]], T) -> list[str]:
                 cells.append(_pm(r) + ("" if pset == "paper" else " (" + ", ".join(
                     f"{a}={b}" for a, b in r["kernel_params"].items()) + ")"))
             lines.append(f"| {k} | " + " | ".join(cells) + f" | {PAPER_TABLE2[k]:.3f} |")
-        lines += ["", f"F1 mean ± std (ddof = 1) over seeds 0..{T - 1 if T else '?'}; random_rings: layout seed = "
-                  "trial seed (held out: tuning used 1000+). Winners (paired differences ± standard error; "
-                  "'higher'/'lower' = beyond two standard errors):", ""]
+        lines += ["", (f"F1 mean ± std (ddof = 1) over seeds 0..{T - 1 if T else '?'}; random_rings: layout seed = "
+                       "trial seed (held out: tuning used 1000+). Winners (paired differences ± standard error; "
+                       "'higher'/'lower' = beyond two standard errors):"), ""]
         lines += [f"- {w}" for w in table2_winners(R)]
         lines.append("")
     return lines
