@@ -96,7 +96,7 @@ def summary(a: np.ndarray) -> dict:
     late = a[:, 40:60]
     late = late[np.isfinite(late)]
     return {"median": float(np.median(ok)), "p90": float(np.percentile(ok, 90)), "max": float(ok.max()),
-            "median_41_60": float(np.median(late)) if len(late) else float("nan"), "steps": int(len(ok))}
+            "median_41_60": float(np.median(late)) if len(late) else float("nan"), "steps": len(ok)}
 
 
 _FRESH = """

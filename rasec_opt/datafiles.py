@@ -77,7 +77,7 @@ def find_data_file(name_or_path: str | Path, kind: Kind, as_path: bool = True) -
     p = Path(name_or_path)
     if as_path and p.is_file():
         return p
-    stem = p.name[:-5] if p.name.endswith(".toml") else p.name
+    stem = p.name.removesuffix(".toml")
     for d in search_dirs(kind):
         cand = d / f"{stem}.toml"
         if cand.is_file():

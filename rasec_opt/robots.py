@@ -58,4 +58,3 @@ class PlanarRobot:
 
     def joints_deg(self, points_mm: np.ndarray) -> None:
         """The planar model has no joints: ``None``."""
-        return None

@@ -47,15 +47,15 @@ def _problem(M, N, travel, rotation, base_y):
 
 
 coord = st.one_of(st.floats(-SIZE / 2, SIZE / 2, allow_nan=False), st.integers(-4, 4).map(float))
-limits = dict(
-    M=st.floats(1.0, 3.0),
-    N=st.sampled_from([1e-6, 1e-3, 0.5, 5.0, 90.0]),
-    travel=st.one_of(st.none(), st.none(), st.floats(0.01, 20.0)),
-    rotation=st.one_of(st.none(), st.none(), st.floats(1e-4, 60.0)),
-    base_y=st.sampled_from([-6.0, -50.0]),
-    told=st.lists(st.tuples(coord, coord, st.floats(0, 1)), min_size=1, max_size=4),
-    steps=st.integers(2, 5),
-)
+limits = {
+    "M": st.floats(1.0, 3.0),
+    "N": st.sampled_from([1e-6, 1e-3, 0.5, 5.0, 90.0]),
+    "travel": st.one_of(st.none(), st.none(), st.floats(0.01, 20.0)),
+    "rotation": st.one_of(st.none(), st.none(), st.floats(1e-4, 60.0)),
+    "base_y": st.sampled_from([-6.0, -50.0]),
+    "told": st.lists(st.tuples(coord, coord, st.floats(0, 1)), min_size=1, max_size=4),
+    "steps": st.integers(2, 5),
+}
 
 
 def _check_episode(name, M, N, travel, rotation, base_y, told, steps):

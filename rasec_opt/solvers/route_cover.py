@@ -26,7 +26,7 @@ def _rect_kernel(L: float, W: float, th: float, h: float) -> np.ndarray:
     """Grid offsets (2k+1 square, spacing h) lying in an L x W rectangle at angle th (rad)."""
     c, s = math.cos(th), math.sin(th)
     r = 0.5 * (L * abs(c) + W * abs(s)), 0.5 * (L * abs(s) + W * abs(c))
-    k = int(math.ceil(max(r) / h))
+    k = math.ceil(max(r) / h)
     o = np.arange(-k, k + 1) * h
     X, Y = np.meshgrid(o, o)  # row = y
     u, v = c * X + s * Y, -s * X + c * Y
@@ -44,7 +44,7 @@ class Hypotheses:
         self.h = float(spacing_mm)
         L, W = min_band_mm
         self.L, self.W = float(L), float(W)
-        n = max(1, int(round(2 * max_angle_deg / angle_step_deg)))
+        n = max(1, round(2 * max_angle_deg / angle_step_deg))
         self.angles = np.deg2rad(np.linspace(-max_angle_deg, max_angle_deg, n + 1)) if max_angle_deg > 0 \
             else np.zeros(1)
         lo, hi = grid.min(axis=0) + margin_mm, grid.max(axis=0) - margin_mm
