@@ -24,8 +24,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from rasec_opt.episode import run_episode  # noqa: E402
-from rasec_opt.problem import load_problem  # noqa: E402
+from rasec_opt.episode import run_episode
+from rasec_opt.problem import load_problem
 
 PLANAR = {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0}
 UR5 = {"robot_model": "ur5", "max_step_mm": 10.0, "max_base_rotation_deg": 0.5}

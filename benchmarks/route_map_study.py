@@ -112,7 +112,7 @@ def _episode(job):
                     record_every_step=False)
     pl = r.planner
     st = pl.state()
-    region, fits = pl.solver._pin._estimate(st)
+    _, fits = pl.solver._pin._estimate(st)
     G = p.grid
     est = pl.region_mask()
     truth = p.truth_mask
@@ -134,7 +134,7 @@ def _episode(job):
         fh = int((~est & truth & mine).sum())
         S = X[soft & (q.classify(X) >= 0)]
         cov = [i for i, m in enumerate(bm) if (m & band[j]).sum() >= 0.1 * band[j].sum()]
-        c0, L0, W0, a0 = _rect(q)
+        _, L0, W0, a0 = _rect(q)
         rec = {"area": int(band[j].sum()), "false_soft": fs, "false_hard": fh, "n_soft": len(S),
                "L": L0, "W": W0, "angle_deg": math.degrees(a0)}
         if len(S) == 0:
@@ -152,7 +152,7 @@ def _episode(job):
             t, b = boxes[cov[0]]
             c1, L1, W1, a1 = _canon(t, b)
             tb = band[j]
-            err = lambda m: int((m & ~tb & mine).sum() + (~m & tb).sum())
+            err = lambda m, tb=tb, mine=mine: int((m & ~tb & mine).sum() + (~m & tb).sum())
             rec["box_err"] = err(_rect_mask(G, c1, L1, W1, a1))
             rec["err_true_angle"] = err(_rect_mask(G, c1, L1, W1, a0))
             # true extent along / across: the true rect's projections in the box's own frame

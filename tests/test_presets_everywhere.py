@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -108,7 +109,7 @@ def test_listings_show_every_file_with_its_description(kind, paths, capsys):
     import tomllib
 
     for r in rows:
-        desc = tomllib.loads(open(r["path"], encoding="utf-8").read()).get("description", "")
+        desc = tomllib.loads(Path(r["path"]).read_text(encoding="utf-8")).get("description", "")
         assert r["description"] == desc
     code, out, _ = invoke([kind], capsys)
     assert code == 0 and all(r["name"] in out for r in rows)
@@ -126,6 +127,7 @@ def test_a_users_folder_comes_first_and_adds_names(tmp_path, capsys, monkeypatch
         assert load_problem("extra").source == str(mine / "extra.toml")
     assert load_problem("paper_two_rings").n_probes == 60  # the folder is gone with the block
     monkeypatch.setenv("RASEC_OPT_PATH", str(tmp_path))
-    code, out, _ = invoke(["problems", "--json"], capsys)
+    code, out, err = invoke(["problems", "--json"], capsys)
+    assert code == 0, err
     rows = {r["name"]: r["path"] for r in json.loads(out)}
     assert rows["paper_two_rings"] == str(mine / "paper_two_rings.toml") and "extra" in rows
