@@ -57,11 +57,11 @@ def _fmt(row: dict | None, key: str, digits: int = 3) -> str:
 
 def _robot(preset: str) -> str:
     """The robot model a preset overrides to ("planar" when it does not, or it is not installed)."""
-    try:
-        from rasec_opt.presets import load_preset
+    from rasec_opt.presets import PresetError, load_preset
 
+    try:
         return load_preset(preset).problem.get("robot", "planar")
-    except Exception:  # a preset file that is gone: the table still prints
+    except PresetError:  # a preset file that is gone: the table still prints
         return "planar"
 
 

@@ -93,7 +93,8 @@ class CasadiJointOptions(Eq1Options):
     graph: str = option("MX", "CasADi graph: MX (dense GP products) or SX (scalar; faster to build)",
                         choices=("MX", "SX"))
     start_sep: float = option(2.0, "starts at least this many grid spacings apart where possible", ge=0)
-    ipopt_options: dict = option({}, "extra IPOPT options (override the defaults)")
+    ipopt_options: dict = option(  # noqa: RUF009 - option() builds the field: a fresh dict per instance
+        {}, "extra IPOPT options (override the defaults)")
 
 
 @register("casadi_joint")
