@@ -41,7 +41,10 @@ maps of the readings change nothing):
    suspect is not used; the planner's next proposal is a *re-probe*: the stay
    move, the probe pressed again at the same point (no travel, no rotation:
    always within every hard limit and budget). Two readings that agree (same
-   side of h, within ``agree`` · c) are both used; a re-probe that is not
+   side of h, within ``agree`` · c) are both used, unless one is in between and
+   the other a plain class value that does not repeat it within the noise (a
+   partial contact pressed again repeats its value: the in-between one was
+   wrong, and is outvoted); a re-probe that is not
    suspect itself outvotes a suspect it disagrees with; otherwise a third
    reading decides (the median of the plain readings, or of all when none is).
    Agreeing readings, or a plain one that outvoted a suspect, are *confirmed*;
@@ -392,13 +395,18 @@ class Screen:
         H = H / np.linalg.norm(H, axis=1, keepdims=True)
         return bool((S @ H.T).min() <= -0.5)
 
-    def resolve(self, values: list[float], h: float, c: float, plain: list[bool]) -> list[bool] | None:
+    def resolve(self, values: list[float], h: float, c: float, plain: list[bool],
+                Y: np.ndarray | None = None) -> list[bool] | None:
         """Which readings of one point to use (True), or None: probe again.
 
         ``plain[i]``: reading i would not have been suspect on its own (the first never is).
         Two readings that agree are both used (a real feature; also two in-between readings
         either side of h: an edge) — unless the second repeats the first exactly (a stuck
-        sensor); a plain re-probe that disagrees with the suspect outvotes it (the map sides
+        sensor), or one lies between the class values of the map's readings ``Y`` and the other
+        is a plain class value that does not repeat it within the noise (:meth:`repeats`): a
+        partial contact pressed again reads the same value, so only the class value is used
+        and the in-between one was wrong (without ``Y``, as while the level is unsettled, both
+        are used). A plain re-probe that disagrees with the suspect outvotes it (the map sides
         with it). From three readings on, only the plain ones vote (the median of them and
         those close to it are used); with none plain, all vote but exact repeats.
         """
@@ -407,6 +415,10 @@ class Screen:
         if len(v) == 2:
             same = self.readings_agree(float(v[0]), float(v[1]), h, c)
             if same and not (v[1] == v[0] and not plain[1]):
+                if Y is not None:   # a partial contact pressed again repeats its value
+                    mid = [self.place(float(a), Y, h) == "between" for a in v]
+                    if mid[0] != mid[1] and not self.repeats(float(v[0]), float(v[1]), Y, h):
+                        return [not mid[0], not mid[1]]
                 return [True, True]
             return [False, True] if plain[1] else None
         ok = np.asarray(plain, dtype=bool)

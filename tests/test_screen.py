@@ -455,18 +455,35 @@ def test_the_band_models_are_told_which_readings_the_screen_cannot_vouch_for():
     assert pl._trust() == 1 and pl.gp.y[-1] == 0.55 and not pl.state().doubtful.any()
 
 
-def test_a_re_probe_that_reads_a_plain_class_value_shows_no_in_between_reading_genuine():
-    """Two readings within agree·c of each other on one side of the level are both used, but only
-    a re-probe that repeats an in-between value within the noise shows it was a partial contact:
-    0.3 then 0.02 is a hard point (and a wrong first value as likely as an edge's)."""
+def test_a_re_probe_that_reads_a_plain_class_value_outvotes_the_in_between_value_it_does_not_repeat():
+    """0.3 then 0.02 at one point agree (within agree·c, one side of the level), but a partial
+    contact pressed again repeats its value within the noise: the point is hard and the 0.3 was
+    wrong. Only the re-probe's value is used, the 0.3 counts as a fault, and the record shows no
+    in-between reading genuine, so the next one is still doubted."""
     pl = _cluster_planner()
     pl.tell((0, -9), 7.0)                               # a fault: in-between readings are re-probed from now on
     pl.tell(pl.ask().point_mm, 0.01)
+    faults = pl._faults()
     pl.tell((-12, 12), 0.3)
     q = pl.ask()
     assert q.diagnostics.get("reason") == "ambiguous"
-    pl.tell(q.point_mm, 0.02)                           # agrees loosely: both used, confirmed
-    assert pl._confirmed[-1] and pl._confirmed[-2]
-    assert pl._trust() <= 0                             # but in-between readings are not shown genuine
-    pl.tell((12, -12), 0.55)                            # so the next one is still doubted
+    pl.tell(q.point_mm, 0.02)
+    assert pl._status[-2:] == ["rejected", "map"] and pl._confirmed[-1]
+    assert pl.gp.y[-1] == 0.02 and 0.3 not in pl.gp.y.tolist()
+    assert pl._faults() == faults + 1 and pl._trust() < 0
+    pl.tell((12, -12), 0.55)
     assert pl.ask().diagnostics.get("reason") == "ambiguous"
+
+
+def test_a_re_probe_that_repeats_an_in_between_value_keeps_both_readings():
+    """The same point read 0.35 then 0.33: a partial contact repeated within the noise (an edge),
+    so both readings are used; 0.35 then 0.05 does not repeat it, and only the class value is;
+    without the map's readings (an unsettled level) both are used, as before."""
+    from rasec_opt.screen import Screen
+    Y = np.r_[np.full(8, 1.0) + 0.03 * np.sin(np.arange(8)), 0.03 * np.cos(np.arange(12))]
+    sc = Screen()
+    assert sc.resolve([0.35, 0.33], 0.5, 0.5, [False, True], Y) == [True, True]
+    assert sc.resolve([0.35, 0.05], 0.5, 0.5, [False, True], Y) == [False, True]
+    assert sc.resolve([0.05, 0.35], 0.5, 0.5, [False, False], Y) == [True, False]
+    assert sc.resolve([0.35, 0.05], 0.5, 0.5, [False, True]) == [True, True]
+    assert sc.resolve([0.98, 1.02], 0.5, 0.5, [False, True], Y) == [True, True]   # two class values
