@@ -41,10 +41,10 @@ maps of the readings change nothing):
    suspect is not used; the planner's next proposal is a *re-probe*: the stay
    move, the probe pressed again at the same point (no travel, no rotation:
    always within every hard limit and budget). Two readings that agree (same
-   side of h, within ``agree`` · c) are both used, unless one is in between and
-   the other a plain class value that does not repeat it within the noise (a
-   partial contact pressed again repeats its value: the in-between one was
-   wrong, and is outvoted); a re-probe that is not
+   side of h, within ``agree`` · c) are both used, unless the suspect is in
+   between and a re-probe that is not suspect itself reads a class value that
+   does not repeat it within the noise (a partial contact pressed again repeats
+   its value: the in-between one was wrong, and is outvoted); a re-probe that is not
    suspect itself outvotes a suspect it disagrees with; otherwise a third
    reading decides (the median of the plain readings, or of all when none is).
    Agreeing readings, or a plain one that outvoted a suspect, are *confirmed*;
@@ -329,6 +329,14 @@ class Screen:
             return "between"
         return "off" if d > self.beyond_margin * c else None
 
+    def unrepeated_between(self, a: float, b: float, Y: np.ndarray, h: float) -> bool:
+        """``a`` lies between the class values of the readings ``Y`` (:meth:`place`), ``b``, a
+        second reading of its point, is a class value (``place`` None) and does not repeat it
+        within the noise (:meth:`repeats`). A partial contact pressed again reads the same
+        value, so ``a`` was wrong, however near ``b`` it lies."""
+        return (self.place(a, Y, h) == "between" and self.place(b, Y, h) is None
+                and not self.repeats(a, b, Y, h))
+
     def repeats(self, a: float, b: float, Y: np.ndarray, h: float) -> bool:
         """Two readings of one point are the same value: their difference is within ``k_noise``
         times its own noise, √2 σ (σ of the readings ``Y`` as in :meth:`place`; before each class
@@ -402,12 +410,11 @@ class Screen:
         ``plain[i]``: reading i would not have been suspect on its own (the first never is).
         Two readings that agree are both used (a real feature; also two in-between readings
         either side of h: an edge) — unless the second repeats the first exactly (a stuck
-        sensor), or one lies between the class values of the map's readings ``Y`` and the other
-        is a plain class value that does not repeat it within the noise (:meth:`repeats`): a
-        partial contact pressed again reads the same value, so only the class value is used
-        and the in-between one was wrong (without ``Y``, as while the level is unsettled, both
-        are used). A plain re-probe that disagrees with the suspect outvotes it (the map sides
-        with it). From three readings on, only the plain ones vote (the median of them and
+        sensor), or the suspect lies between the class values of the map's readings ``Y`` and a
+        plain re-probe reads a class value that does not repeat it within the noise
+        (:meth:`unrepeated_between`): a partial contact pressed again reads the same value, so
+        only the re-probe is used (without ``Y``, as while the level is unsettled, both are).
+        A plain re-probe that disagrees with the suspect outvotes it (the map sides with it). From three readings on, only the plain ones vote (the median of them and
         those close to it are used); with none plain, all vote but exact repeats.
         """
         v = np.asarray(values, dtype=float)
@@ -415,10 +422,8 @@ class Screen:
         if len(v) == 2:
             same = self.readings_agree(float(v[0]), float(v[1]), h, c)
             if same and not (v[1] == v[0] and not plain[1]):
-                if Y is not None:   # a partial contact pressed again repeats its value
-                    mid = [self.place(float(a), Y, h) == "between" for a in v]
-                    if mid[0] != mid[1] and not self.repeats(float(v[0]), float(v[1]), Y, h):
-                        return [not mid[0], not mid[1]]
+                if Y is not None and plain[1] and self.unrepeated_between(float(v[0]), float(v[1]), Y, h):
+                    return [False, True]
                 return [True, True]
             return [False, True] if plain[1] else None
         ok = np.asarray(plain, dtype=bool)

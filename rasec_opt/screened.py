@@ -287,8 +287,10 @@ class ScreeningMixin:
         """Readings rejected by a vote made against a level taken from the readings while it was
         unsettled, or against less than half today's half-contrast (the level has moved since),
         judged again now that it is settled: one that agrees with a reading of its point in the
-        map is put back (both confirmed); the others' rejection stands (and counts as a fault from
-        now on) until the half-contrast doubles again."""
+        map is put back (both confirmed), unless it lies in between and that reading, a class
+        value, does not repeat it (:meth:`~rasec_opt.screen.Screen.unrepeated_between`); the
+        others' rejection stands (and counts as a fault from now on) until the half-contrast
+        doubles again."""
         h = self._level()
         self._sync_prior(h)
         c = half_contrast(self.gp.y, h)
@@ -303,7 +305,8 @@ class ScreeningMixin:
                 continue
             mates = [k for k, st in enumerate(self._status)
                      if st == "map" and np.array_equal(self._obs_x[k], self._obs_x[j])]
-            agree = [k for k in mates if self.screen.readings_agree(self._obs_v[j], self._obs_v[k], h, c)]
+            agree = [k for k in mates if self.screen.readings_agree(self._obs_v[j], self._obs_v[k], h, c)
+                     and not self.screen.unrepeated_between(self._obs_v[j], self._obs_v[k], self.gp.y, h)]
             if agree:
                 self._vote_c[j] = None
                 self._status[j] = "map"

@@ -484,6 +484,30 @@ def test_a_re_probe_that_repeats_an_in_between_value_keeps_both_readings():
     sc = Screen()
     assert sc.resolve([0.35, 0.33], 0.5, 0.5, [False, True], Y) == [True, True]
     assert sc.resolve([0.35, 0.05], 0.5, 0.5, [False, True], Y) == [False, True]
-    assert sc.resolve([0.05, 0.35], 0.5, 0.5, [False, False], Y) == [True, False]
+    assert sc.resolve([0.05, 0.35], 0.5, 0.5, [False, True], Y) == [True, True]    # a plain re-probe is kept
+    assert sc.resolve([0.35, 0.05], 0.5, 0.5, [False, False], Y) == [True, True]   # by a suspect one, nothing
     assert sc.resolve([0.35, 0.05], 0.5, 0.5, [False, True]) == [True, True]
     assert sc.resolve([0.98, 1.02], 0.5, 0.5, [False, True], Y) == [True, True]   # two class values
+
+
+def test_a_vote_revisited_at_a_moved_level_keeps_an_unrepeated_in_between_value_out():
+    """At an adaptive level, a rejection is judged again once the half-contrast has doubled;
+    an in-between value the re-probe did not repeat stays out (readings that agree loosely are
+    not put back), so the fault stands."""
+    pl = Planner({"model": {"level": "adaptive", "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
+    rng = np.random.default_rng(4)
+    for k in range(12):
+        a = np.radians(30 * k)
+        pl.tell((20 * np.cos(a), 20 * np.sin(a)), (1.0 if k % 2 else 0.0) + 0.03 * rng.standard_normal())
+    pl.tell((0, -9), 7.0)                               # a fault: in-between readings are re-probed from now on
+    pl.tell(pl.ask().point_mm, 0.01)
+    pl.tell((-12, 12), 0.3)
+    q = pl.ask()
+    assert q.diagnostics.get("reason") == "ambiguous"
+    pl.tell(q.point_mm, 0.02)
+    j = len(pl._status) - 2
+    assert pl._status[j] == "rejected" and pl._vote_c[j] is not None
+    faults = pl._faults()
+    pl._vote_c[j] *= 0.2                                # as if the half-contrast had doubled since
+    pl._revisit()
+    assert pl._status[j] == "rejected" and pl._faults() == faults
