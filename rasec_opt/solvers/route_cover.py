@@ -44,7 +44,7 @@ class Hypotheses:
         self.h = float(spacing_mm)
         L, W = min_band_mm
         self.L, self.W = float(L), float(W)
-        n = max(1, round(2 * max_angle_deg / angle_step_deg))
+        n = max(1, round(float(2 * max_angle_deg / angle_step_deg)))   # an int on every numpy
         self.angles = np.deg2rad(np.linspace(-max_angle_deg, max_angle_deg, n + 1)) if max_angle_deg > 0 \
             else np.zeros(1)
         lo, hi = grid.min(axis=0) + margin_mm, grid.max(axis=0) - margin_mm
