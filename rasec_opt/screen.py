@@ -414,8 +414,9 @@ class Screen:
         plain re-probe reads a class value that does not repeat it within the noise
         (:meth:`unrepeated_between`): a partial contact pressed again reads the same value, so
         only the re-probe is used (without ``Y``, as while the level is unsettled, both are).
-        A plain re-probe that disagrees with the suspect outvotes it (the map sides with it). From three readings on, only the plain ones vote (the median of them and
-        those close to it are used); with none plain, all vote but exact repeats.
+        A plain re-probe that disagrees with the suspect outvotes it (the map sides with it).
+        From three readings on, only the plain ones vote (the median of them and those close
+        to it are used); with none plain, all vote but exact repeats.
         """
         v = np.asarray(values, dtype=float)
         tol = self.agree * max(c, 1e-12)

@@ -202,7 +202,8 @@ class ScreeningMixin:
                 allv = np.r_[self.gp.y, vals]
                 hv = float(0.5 * (allv.max() + allv.min()))
                 cv = half_contrast(allv, hv)
-            use = sc.resolve(vals, hv, cv, [self._plain[j] for j in group] + [plain], self.gp.y if settled else None)
+            use = sc.resolve(vals, hv, cv, [self._plain[j] for j in group] + [plain],
+                             self.gp.y if settled else None)
             if use is None:
                 verdict, new_status = "reprobe: disagrees, probe again", "suspect"
                 self._suspect_why = "disagrees"
