@@ -13,6 +13,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from .cli_args import MAX_PROBES
 from .cli_args import int_at_least as _int_at_least
 from .cli_args import output_path as _output_path
 from .cli_args import positive_float as _positive_float
@@ -56,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a solver preset (see `rasec-opt presets`) or path: its solver, options and "
                         "problem overrides, as in bench; flags and -o given here override it")
     r.add_argument("--seed", type=_int_at_least(0), default=0)
-    r.add_argument("--probes", type=_int_at_least(1), default=None, help="number of probes (default: the problem's)")
+    r.add_argument("--probes", type=_int_at_least(1, MAX_PROBES), default=None, help="number of probes (default: the problem's)")
     r.add_argument("--robot", choices=("planar", "ur5"), default=None)
     r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None)
     r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None)
@@ -111,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="solver presets (solvers/NAME.toml or a path; default: every non-slow preset)")
     b.add_argument("--slow", action="store_true", help="include presets marked slow = true in the default set")
     b.add_argument("--trials", type=_int_at_least(1), default=10, help="seeds 0..N-1, paired across presets (default 10)")
-    b.add_argument("--iterations", type=_positive_int("--iterations"), default=None,
+    b.add_argument("--iterations", type=_int_at_least(1, MAX_PROBES), default=None,
                    help="probes per episode (default: each problem's n_probes)")
     b.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1, help="local worker processes")
     b.add_argument("--dask", default=None, metavar="ADDRESS", help="run on an existing Dask scheduler (tcp://host:8786)")
@@ -128,7 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--slow", action="store_true", help="include slow presets in the default set")
     pl.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of the episode (maps, joints)")
     pl.add_argument("--trials", type=_int_at_least(1), default=10, help="trials (curves)")
-    pl.add_argument("--iterations", type=_positive_int("--iterations"), default=None)
+    pl.add_argument("--iterations", type=_int_at_least(1, MAX_PROBES), default=None)
     pl.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1)
     pl.add_argument("--results", default=None, metavar="PATH", help="results.json of a bench run (pareto)")
     pl.add_argument("--out", default="out/plots", metavar="DIR")
@@ -180,7 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         for flag in ("problems_dir", "presets_dir"):
             for d in getattr(args, flag, ()):
-                if not Path(d).is_dir():
+                if not d.strip() or not Path(d).is_dir():
                     raise UsageError(f"--{flag.replace('_', '-')}: expected a folder of .toml files, got {d!r}")
         with blas_threads(1, user_api=None), use_dirs(getattr(args, "problems_dir", ()), getattr(args, "presets_dir", ())):
             return int(args.func(args) or 0)
@@ -240,7 +241,9 @@ def _check_outputs(args) -> None:
                 raise UsageError(f"--{opt}: expected a file path, got the folder {p!r}")
             _probe_dir(path.parent if str(path.parent) else Path("."), f"--{opt}")
     out = getattr(args, "out", None)
-    if out:
+    if out is not None:
+        if not out.strip():  # Path("") is the current folder: files would land there unasked
+            raise UsageError(f"--out: expected a folder, got {out!r}")
         _probe_dir(Path(out), "--out")
 
 

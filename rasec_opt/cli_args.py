@@ -6,7 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
-__all__ = ["int_at_least", "output_path", "positive_float", "positive_int", "solver_name"]
+__all__ = ["MAX_PROBES", "int_at_least", "output_path", "positive_float", "positive_int", "solver_name"]
 
 
 def positive_float(name: str):
@@ -22,7 +22,11 @@ def positive_float(name: str):
     return conv
 
 
-def int_at_least(lo: int):
+#: the most probes of one episode (``rasec_opt.problem_model.MAX_PROBES``; not imported, so --help stays light)
+MAX_PROBES = 10_000
+
+
+def int_at_least(lo: int, hi: int | None = None):
     def conv(s: str) -> int:
         try:
             v = int(s)
@@ -31,6 +35,8 @@ def int_at_least(lo: int):
         if v < lo:
             kind = "a positive integer" if lo == 1 else f"an integer >= {lo}"
             raise argparse.ArgumentTypeError(f"expected {kind}, got {s!r}")
+        if hi is not None and v > hi:
+            raise argparse.ArgumentTypeError(f"expected an integer in {lo}..{hi}, got {s!r}")
         return v
     return conv
 

@@ -11,6 +11,7 @@ takes the error class of its caller (``ProblemError``, ``PresetError``).
 from __future__ import annotations
 
 import math
+import numbers
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -51,8 +52,19 @@ def find_or_raise(name_or_path: str | Path, folder: str, what: str, plural: str,
 
 
 def is_number(v: Any) -> bool:
-    """A finite int or float (not a bool)."""
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    """A finite real number (an int, a float or a NumPy scalar; not a bool)."""
+    return _real(v) and math.isfinite(v)
+
+
+def _real(v: Any) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, (bool, type(None))) and type(v).__name__ != "bool_"
+
+
+def _seq(v: Any) -> list | None:
+    """``v`` as a list when it is a list, a tuple or a 1-D array (sections hold tuples), else None."""
+    if isinstance(v, (list, tuple)) or (type(v).__name__ == "ndarray" and getattr(v, "ndim", 0) == 1):
+        return list(v)
+    return None
 
 
 def check_keys(d: Any, allowed: set[str], where: str, error: type[Exception] = ConfigError) -> None:
@@ -99,8 +111,8 @@ def number(d: dict, key: str, where: str, default=None, positive=False, nonneg=F
             raise error(f"{where}.{key}: missing (required)")
         return default
     v = d[key]
-    ok = isinstance(v, int) if integer else isinstance(v, (int, float))
-    if isinstance(v, bool) or not ok or not math.isfinite(v):
+    ok = isinstance(v, numbers.Integral) if integer else _real(v)
+    if not _real(v) or not ok or not math.isfinite(v):
         kind = "an integer" if integer else "a finite number"
         raise error(f"{where}.{key}: expected {kind}, got {v!r}")
     if positive and not v > 0:
@@ -117,13 +129,9 @@ def pair(d: dict, key: str, where: str, default=None, positive=False,
         if default is None:
             raise error(f"{where}.{key}: missing (required)")
         return tuple(default)
-    v = d[key]
-    if (
-        not isinstance(v, list)
-        or len(v) != 2
-        or not all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in v)
-    ):
-        raise error(f"{where}.{key}: expected [x, y] (two finite numbers), got {v!r}")
+    v = _seq(d[key])
+    if v is None or len(v) != 2 or not all(is_number(a) for a in v):
+        raise error(f"{where}.{key}: expected [x, y] (two finite numbers), got {d[key]!r}")
     if positive and not all(a > 0 for a in v):
         raise error(f"{where}.{key}: expected positive sizes, got {v!r}")
     return tuple(float(a) for a in v)
@@ -131,10 +139,9 @@ def pair(d: dict, key: str, where: str, default=None, positive=False,
 
 def triple(d: dict, key: str, where: str, error: type[Exception] = ConfigError) -> tuple[float, float, float] | None:
     """``d[key]`` as [x, y, z] in metres, or None when absent."""
-    v = d.get(key)
-    if v is None:
+    if d.get(key) is None:
         return None
-    if (not isinstance(v, list) or len(v) != 3
-            or not all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in v)):
-        raise error(f"{where}.{key}: expected [x, y, z] in metres (three finite numbers), got {v!r}")
+    v = _seq(d[key])
+    if v is None or len(v) != 3 or not all(is_number(a) for a in v):
+        raise error(f"{where}.{key}: expected [x, y, z] in metres (three finite numbers), got {d[key]!r}")
     return tuple(float(a) for a in v)

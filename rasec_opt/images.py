@@ -80,6 +80,8 @@ def _png(path: Path, key: str) -> np.ndarray:
 
     try:
         with Image.open(path) as im:
+            if im.format != "PNG":  # e.g. a JPEG renamed: its grey levels are lossy
+                raise ImageError(f"{key}: {path}: expected a PNG file, got {im.format or 'an unknown'} data")
             im.load()
             mode = im.mode
             if mode == "P":
@@ -91,7 +93,7 @@ def _png(path: Path, key: str) -> np.ndarray:
     if mode in ("L", "1"):
         return a.astype(float) / (1.0 if mode == "1" else 255.0)
     if mode in ("I;16", "I;16B", "I;16L", "I"):
-        return a.astype(float) / (65535.0 if mode.startswith("I;16") else float(max(a.max(), 1)))
+        return a.astype(float) / 65535.0  # a PNG holds at most 16 bits per grey level
     if mode in ("LA", "RGB", "RGBA"):
         a = a.astype(float)
         colour = a[..., :1] if mode == "LA" else a[..., :3]

@@ -47,6 +47,7 @@ raises :class:`ProblemError` naming the file and the key.
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 from dataclasses import fields, replace
 from pathlib import Path
@@ -58,10 +59,9 @@ from . import config
 from .datafiles import data_files, find_data_file, shipped_dir
 from .images import ImageError, ImagePhantom, image_phantom
 from .limits import LIMIT_KEYS, Limits
-from .phantoms import Phantom, Polygon, RandomLayout, Rect
+from .phantoms import Phantom, Polygon, RandomLayout, Rect, random_rings
 from .problem_model import (
     BUDGET_KEYS,
-    MAX_GRID_POINTS,
     MAX_PROBES,
     NAME_RE,
     SOFT_WHEN,
@@ -71,6 +71,7 @@ from .problem_model import (
     RobotConfig,
     Workspace,
     check_budget,
+    check_grid,
     clean_name,
     validate_problem,
 )
@@ -169,15 +170,7 @@ def _region(d: dict, where: str) -> Polygon:
 def _workspace(d: dict, W: str) -> Workspace:
     ws = Workspace(_pair(d, "size_mm", W, default=(50.0, 50.0), positive=True),
                    float(_num(d, "spacing_mm", W, default=1.0, positive=True)))
-    for side, size in zip("xy", ws.size_mm):
-        cells = size / ws.spacing_mm
-        if abs(cells - round(cells)) > 1e-9 * max(1.0, cells):
-            raise ProblemError(f"{W}.spacing_mm: {ws.spacing_mm:g} mm does not divide size_mm ({side}: {size:g} mm, "
-                               f"{cells:.4g} cells); expected a spacing that divides both sides")
-    n_grid = math.prod(math.floor(s / ws.spacing_mm + 0.5) + 1 for s in ws.size_mm)
-    if n_grid > MAX_GRID_POINTS:
-        raise ProblemError(f"{W}: size_mm / spacing_mm gives {n_grid:.3g} grid points; expected at most "
-                           f"{MAX_GRID_POINTS} (a coarser spacing_mm or a smaller size_mm)")
+    check_grid(ws, W)
     return ws
 
 
@@ -199,6 +192,25 @@ def _random_layout(rnd: dict, where: str) -> RandomLayout:
     if given.get("max_angle_deg", 0.0) > 90.0:  # a band turned by 90° + a is the band turned by a - 90°
         raise ProblemError(f"{where}.max_angle_deg: expected a number in [0, 90], got {rnd['max_angle_deg']!r}")
     return RandomLayout(**given, seed=int(_num(rnd, "seed", where, default=0, integer=True)))
+
+
+def _check_fits(layout: RandomLayout, size_mm: tuple[float, float], where: str) -> None:
+    """Refuse at once a layout no draw can satisfy (the draw would search for long, then fail):
+    the smallest band must fit inside the margins at some allowed angle, and two bands inside them
+    must be able to keep ``gap_mm`` apart."""
+    defaults = {k: v.default for k, v in inspect.signature(random_rings).parameters.items()}
+    g = {**defaults, **layout.given()}
+    (L, W), m = (g["length_mm"][0], g["width_mm"][0]), g["margin_mm"]
+    room = (size_mm[0] - 2 * m, size_mm[1] - 2 * m)
+    a = np.radians(np.linspace(0.0, g["max_angle_deg"], 91))
+    c, s = np.cos(a), np.sin(a)
+    if not np.any((L * c + W * s < room[0]) & (L * s + W * c < room[1])):
+        raise ProblemError(f"{where}: the smallest band ({L:g} x {W:g} mm) does not fit in the patch "
+                           f"({size_mm[0]:g} x {size_mm[1]:g} mm) inside margin_mm = {m:g}; expected smaller "
+                           "length_mm / width_mm / margin_mm")
+    if g["count"][1] >= 2 and not g["gap_mm"] < math.hypot(*room):
+        raise ProblemError(f"{where}.gap_mm: {g['gap_mm']:g} mm between bands cannot fit in the patch inside the "
+                           f"margins ({room[0]:g} x {room[1]:g} mm); expected a smaller gap_mm or count = [1, 1]")
 
 
 def _phantom(ph: dict, P: str, source: str, ws: Workspace, soft_when: str) -> Phantom | ImagePhantom:
@@ -226,6 +238,7 @@ def _phantom(ph: dict, P: str, source: str, ws: Workspace, soft_when: str) -> Ph
         raise ProblemError(f"{P}.{stray[0]}: only with image (an image phantom)")
     if "random" in ph:
         layout = _random_layout(ph["random"], f"{P}.random")
+        _check_fits(layout, ws.size_mm, f"{P}.random")
         try:
             regions = layout.draw(ws.size_mm)
         except (RuntimeError, ValueError) as exc:

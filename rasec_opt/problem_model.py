@@ -17,17 +17,22 @@ from typing import Any
 
 import numpy as np
 
+from . import config
 from .kernels import Kernel, check_kernel_scale, kernel_from_spec
 from .limits import LIMIT_KEYS, Limits
 from .numerics import nearest_grid_index
-from .phantoms import OUTLIER_KINDS, Phantom
+from .phantoms import OUTLIER_KINDS, Phantom, PhantomReadings, Polygon
 from .robots import PlanarRobot, Robot
 
-__all__ = ["BUDGET_KEYS", "FLAT_OVERRIDES", "MAX_GRID_POINTS", "MAX_PROBES", "NAME_RE", "SECTIONS", "SOFT_WHEN",
-           "ModelConfig", "Problem", "ProblemError", "RobotConfig", "Workspace", "check_budget",
+__all__ = ["BUDGET_KEYS", "FLAT_OVERRIDES", "MAX_GRID_POINTS", "MAX_PROBES", "MAX_SENSOR_UNITS", "NAME_RE", "SECTIONS", "SOFT_WHEN",
+           "ModelConfig", "Problem", "ProblemError", "RobotConfig", "Workspace", "check_budget", "check_grid",
            "clean_name", "validate_problem"]
 
 MAX_GRID_POINTS = 1_000_000
+#: Largest magnitude of a value in sensor units (softness, noise, level, prior mean): the
+#: planner refuses readings beyond 1e100, and a phantom's readings (λ, γ, spikes of up to
+#: 6|λ − γ|, noise) stay below that.
+MAX_SENSOR_UNITS = 1e98
 #: Most probes of one episode (the GP holds one row of the grid per probe).
 MAX_PROBES = 10_000
 #: A problem's ``name``: it becomes part of output file names, so a plain slug.
@@ -310,9 +315,79 @@ def check_budget(value: Any, where: str) -> float:
     return float(value)
 
 
+def check_grid(ws: Workspace, where: str) -> None:
+    """The patch's sizes and spacing: positive, the spacing divides both sides, at most
+    :data:`MAX_GRID_POINTS` grid points (``where`` names the table in errors)."""
+    d = {f.name: getattr(ws, f.name) for f in fields(ws)}
+    size = config.pair(d, "size_mm", where, positive=True, error=ProblemError)
+    spacing = config.number(d, "spacing_mm", where, positive=True, error=ProblemError)
+    cells = [s / spacing for s in size]
+    n_grid = math.prod(c + 1 for c in cells)  # a float: no overflow for a tiny spacing
+    if not n_grid <= MAX_GRID_POINTS:
+        raise ProblemError(f"{where}: size_mm / spacing_mm gives {n_grid:.3g} grid points; expected at most "
+                           f"{MAX_GRID_POINTS} (a coarser spacing_mm or a smaller size_mm)")
+    for side, s, c in zip("xy", size, cells):
+        if abs(c - round(c)) > 1e-9 * max(1.0, c):
+            raise ProblemError(f"{where}.spacing_mm: {spacing:g} mm does not divide size_mm ({side}: {s:g} mm, "
+                               f"{c:.4g} cells); expected a spacing that divides both sides")
+
+
+def _check_sections(p: Problem) -> None:
+    """Every key of every section, as the file loader checks it: a section built in code or
+    changed by :meth:`Problem.with_overrides` is held to the rules of a problem file."""
+    src, err = p.source, ProblemError
+    for key in ("name", "source"):
+        if not isinstance(getattr(p, key), str):
+            raise err(f"{src}: {key}: expected a string, got {getattr(p, key)!r}")
+    for attr, cls in (("workspace", Workspace), ("model", ModelConfig), ("robot_config", RobotConfig),
+                      ("constraints", Limits), ("phantom", PhantomReadings)):
+        sec = getattr(p, attr)
+        if not isinstance(sec, cls) and not (attr == "phantom" and sec is None):
+            raise err(f"{src}: {attr}: expected a {cls.__name__}, got {type(sec).__name__}")
+    check_grid(p.workspace, f"{src}: workspace")
+    m, M = vars(p.model), f"{src}: model"
+    if not isinstance(m["kernel"], str):
+        raise err(f"{M}.kernel: expected a kernel name ('SE', 'OU', 'TP' or 'SE-OU'), got {m['kernel']!r}")
+    if not isinstance(m["params"], dict):
+        raise err(f"{M}.params: expected a table of kernel parameters, got {m['params']!r}")
+    config.number(m, "noise_std", M, nonneg=True, error=err)
+    config.word_or_number(m, "prior_mean", M, ("level",), "level", error=err)
+    config.word_or_number(m, "level", M, ("fixed", "adaptive"), "fixed", error=err)
+    _in_sensor_range(m, ("noise_std", "prior_mean", "level"), M)
+    config.choice(m, "soft_when", M, SOFT_WHEN, "high", error=err)
+    config.choice(m, "outliers", M, ("reprobe", "off"), "off", error=err)
+    r, R = vars(p.robot_config), f"{src}: robot"
+    config.choice(r, "model", R, ("planar", "ur5"), "planar", error=err)
+    config.pair(r, "base_mm", R, error=err)
+    if not (isinstance(r["start_mm"], str) and r["start_mm"] == "random"):
+        config.pair(r, "start_mm", R, error=err)
+    config.triple(r, "tissue_center_m", R, error=err)
+    config.triple(r, "tcp_offset_m", R, error=err)
+    ph = p.phantom
+    if ph is not None:
+        d, P = vars(ph), f"{src}: phantom"
+        for key in ("softness_inside", "softness_outside"):
+            config.number(d, key, P, error=err)
+        config.number(d, "noise_std", P, nonneg=True, error=err)
+        config.number(d, "outlier_rate", P, nonneg=True, error=err)
+        config.choice(d, "outlier_kind", P, OUTLIER_KINDS, "uniform", error=err)
+        _in_sensor_range(d, ("softness_inside", "softness_outside", "noise_std"), P)
+        if isinstance(ph, Phantom) and (not isinstance(ph.regions, (tuple, list)) or not ph.regions
+                                        or not all(isinstance(g, Polygon) for g in ph.regions)):
+            raise err(f"{P}.regions: expected a non-empty list of regions (Polygon, Rect), got {ph.regions!r}")
+
+
+def _in_sensor_range(d: dict[str, Any], keys: tuple[str, ...], where: str) -> None:
+    for key in keys:
+        v = d[key]
+        if not isinstance(v, str) and not abs(float(v)) <= MAX_SENSOR_UNITS:
+            raise ProblemError(f"{where}.{key}: expected a magnitude <= {MAX_SENSOR_UNITS:g} (sensor units), got {v!r}")
+
+
 def validate_problem(p: Problem) -> None:
-    """Cross-field checks shared by files, dicts and overrides."""
+    """Cross-field checks shared by files, dicts and overrides (every key first, as in a file)."""
     src = p.source
+    _check_sections(p)
     try:
         k = p.kernel()
     except ValueError as exc:

@@ -19,8 +19,11 @@ column, sorted by it)::
   coordinates are in mm.
 
 Every problem is refused with one line naming the file and the line: a
-missing or duplicate column, a row with too few fields, a value that is not a
-finite number (NaN, inf, a decimal comma), coordinates not in mm.
+missing or duplicate column, a row with too few fields or more non-empty
+fields than the header names (a decimal comma would shift the columns), a
+value that is not a plain finite decimal number (NaN, inf, a decimal comma,
+``1_000``, hex), a timestamp column that mixes seconds and date-times (or
+date-times with and without a UTC offset), coordinates not in mm.
 """
 
 from __future__ import annotations
@@ -40,6 +43,9 @@ _ALIASES = {"x_mm": "x_mm", "x": "x_mm", "y_mm": "y_mm", "y": "y_mm", "value": "
             "timestamp": "timestamp", "time": "timestamp", "t": "timestamp", "time_s": "timestamp"}
 _UNIT = re.compile(r"^(?P<name>[^\(\[]*?)\s*[\(\[]\s*(?P<unit>[^\)\]]*?)\s*[\)\]]$")
 _LENGTH_UNITS = {"mm", "cm", "m", "um", "µm", "in", "inch"}
+
+
+_KIND = {"seconds": "in seconds", "local": "a date-time without a UTC offset", "utc": "a date-time with a UTC offset"}
 
 
 class ReadingsError(ValueError):
@@ -75,37 +81,55 @@ def _column(raw: str, where: str) -> tuple[str, str | None]:
     return name, unit
 
 
+#: a plain decimal number (what ``float`` reads, less ``1_000``, non-ASCII digits, hex and words)
+_DECIMAL = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?", re.ASCII)
+_NONFINITE = re.compile(r"[-+]?(nan|inf|infinity)", re.IGNORECASE)
+
+
+def _shown(s: str, most: int = 40) -> str:
+    """``s`` quoted for an error line, cut to ``most`` characters."""
+    return repr(s) if len(s) <= most else repr(s[:most]) + f"… ({len(s)} characters)"
+
+
 def _number(cell: str, what: str, where: str) -> float:
     s = cell.strip()
-    try:
-        v = float(s)
-    except ValueError:
+    if _NONFINITE.fullmatch(s):
+        raise ReadingsError(f"{where}: {what}: expected a finite number, got {_shown(s)}")
+    if not _DECIMAL.fullmatch(s):
         hint = " (a decimal comma? use a point)" if re.fullmatch(r"[-+]?\d+,\d+", s) else ""
-        raise ReadingsError(f"{where}: {what}: expected a number, got {s!r}{hint}") from None
+        raise ReadingsError(f"{where}: {what}: expected a number, got {_shown(s)}{hint}")
+    v = float(s)
     if not math.isfinite(v):
-        raise ReadingsError(f"{where}: {what}: expected a finite number, got {s!r}")
+        raise ReadingsError(f"{where}: {what}: expected a finite number, got {_shown(s)}")
     return v
 
 
-def _time(cell: str, where: str) -> float:
+def _time(cell: str, where: str) -> tuple[float, str]:
+    """Seconds, and the kind of the cell: ``"seconds"``, ``"local"`` or ``"utc"`` (a date-time
+    with or without a UTC offset), so that a column mixing kinds can be refused."""
     s = cell.strip()
-    try:
+    if _DECIMAL.fullmatch(s) or _NONFINITE.fullmatch(s):
         v = float(s)
+        if not math.isfinite(v):
+            raise ReadingsError(f"{where}: timestamp: expected a finite number, got {_shown(s)}")
+        return v, "seconds"
+    try:
+        t = datetime.fromisoformat(s)
     except ValueError:
-        try:
-            return datetime.fromisoformat(s).timestamp()
-        except ValueError:
-            raise ReadingsError(f"{where}: timestamp: expected seconds or an ISO 8601 date-time, got {s!r}") from None
-    if not math.isfinite(v):
-        raise ReadingsError(f"{where}: timestamp: expected a finite number, got {s!r}")
-    return v
+        raise ReadingsError(f"{where}: timestamp: expected seconds or an ISO 8601 date-time, "
+                            f"got {_shown(s)}") from None
+    return t.timestamp(), "local" if t.tzinfo is None else "utc"
 
 
 def read_readings(path: str | Path) -> Readings:
     """Read a readings CSV (module docstring); raises :class:`ReadingsError` naming the line."""
     path = Path(path)
+    if path.is_dir():
+        raise ReadingsError(f"{path}: is a folder; expected a readings CSV file")
     try:
         text = path.read_bytes().decode("utf-8-sig")
+    except OSError as exc:
+        raise ReadingsError(f"{path}: cannot read it: {exc.strerror or exc}") from None
     except UnicodeDecodeError as exc:
         raise ReadingsError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     rows = [(i + 1, line) for i, line in enumerate(text.splitlines())
@@ -127,7 +151,7 @@ def read_readings(path: str | Path) -> Readings:
     missing = [k for k in ("x_mm", "y_mm", "value") if k not in names]
     if missing:
         raise ReadingsError(f"{where}: missing column {missing[0]!r} (expected x_mm, y_mm, value[, timestamp]; "
-                            f"got {', '.join(c.strip() for c in cells)})")
+                            f"got {_shown(', '.join(c.strip() for c in cells), 80)})")
     col = {k: names.index(k) for k in ("x_mm", "y_mm", "value", "timestamp") if k in names}
     body = rows[1:]
     if body:  # a units row under the header
@@ -140,17 +164,23 @@ def read_readings(path: str | Path) -> Readings:
                     raise ReadingsError(f"{path}: line {body[0][0]}: units row: coordinates must be in mm, "
                                         f"got {xu!r}, {yu!r}")
                 body = body[1:]
-    pts, vals, lines, ts = [], [], [], []
+    pts, vals, lines, ts, kinds = [], [], [], [], []
     need = max(col.values()) + 1
     for lineno, line in body:
         where = f"{path}: line {lineno}"
         f = next(csv.reader([line], delimiter=delim))
-        if len(f) < need:
+        if len(f) < need or any(c.strip() for c in f[len(names):]):
+            # more fields than the header names: a decimal comma or a shifted row would be misread
             raise ReadingsError(f"{where}: expected {len(names)} fields ({delim!r}-separated), got {len(f)}")
         pts.append((_number(f[col["x_mm"]], "x_mm", where), _number(f[col["y_mm"]], "y_mm", where)))
         vals.append(_number(f[col["value"]], "value", where))
         if "timestamp" in col:
-            ts.append(_time(f[col["timestamp"]], where))
+            t, kind = _time(f[col["timestamp"]], where)
+            if kinds and kind != kinds[0]:
+                raise ReadingsError(f"{where}: timestamp: {_shown(f[col['timestamp']].strip())} is {_KIND[kind]}, "
+                                    f"the first row's is {_KIND[kinds[0]]}; expected one kind in the column")
+            ts.append(t)
+            kinds.append(kind)
         lines.append(lineno)
     if not pts:
         raise ReadingsError(f"{path}: no readings below the header")

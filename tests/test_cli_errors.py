@@ -40,6 +40,15 @@ def files(tmp_path):
     (tmp_path / "tp.toml").write_text('[model]\nkernel = "TP"\nparams = { normalized = "no" }\n' + ph)
     (tmp_path / "flat.toml").write_text(
         '[phantom]\nregions = [{ shape = "polygon", vertices_mm = [[0, 0], [5, 5], [10, 10]] }]\n')
+    (tmp_path / "listkernel.toml").write_text('[model]\nkernel = ["SE"]\n' + ph)
+    (tmp_path / "finespacing.toml").write_text("[workspace]\nspacing_mm = 1e-300\n" + ph)
+    (tmp_path / "bignoise.toml").write_text("[model]\nnoise_std = 1e308\n" + ph)
+    (tmp_path / "gap.toml").write_text("[phantom.random]\ncount = [1, 3]\ngap_mm = 100.0\n")
+    (tmp_path / "margin.toml").write_text("[phantom.random]\nmargin_mm = 30.0\n")
+    from PIL import Image
+
+    Image.new("L", (100, 100)).save(tmp_path / "jpeg.png", format="JPEG")
+    (tmp_path / "jpeg.toml").write_text('[phantom]\nimage = "jpeg.png"\npixel_mm = 0.5\n')
     (tmp_path / "results.txt").write_text("not json")
     (tmp_path / "afile").write_text("")
     (tmp_path / "folder").mkdir()
@@ -73,7 +82,7 @@ CASES = [
     (["run", "paper_two_rings", "--total-travel-mm", "abc"], "argument --total-travel-mm: expected a number"),
     (["run", "{d}/nonutf8.toml"], "nonutf8.toml: not valid TOML: 'utf-8' codec can't decode"),
     (["run", "{d}/manyprobes.toml"], "manyprobes.toml: n_probes: expected an integer in 1..10000"),
-    (["run", "paper_two_rings", "--probes", "99999999999999999"], "n_probes: expected an integer in 1..10000"),
+    (["run", "paper_two_rings", "--probes", "99999999999999999"], "argument --probes: expected an integer in 1..10000"),
     (["run", "{d}/far.toml", "--probes", "2"], "far.toml: robot.tissue_center_m: the UR5 cannot reach the patch"),
     (["run", "{d}/evil.toml"], "evil.toml: name: expected a plain name"),
     (["run", "{d}/spacing.toml"], "spacing.toml: workspace.spacing_mm: 30 mm does not divide size_mm"),
@@ -106,6 +115,17 @@ CASES = [
     (["bogus"], "invalid choice: 'bogus'"),
     ([], "the following arguments are required: command"),
     (["run", "{d}/nophantom.toml"], "needs a phantom"),
+    (["bench", "paper_two_rings", "-q", "--out", ""], "--out: expected a folder, got ''"),
+    (["bench", "paper_two_rings", "-q", "--iterations", "20000"], "argument --iterations: expected an integer in 1..10000"),
+    (["run", "paper_two_rings", "--problems-dir", ""], "--problems-dir: expected a folder of .toml files, got ''"),
+    (["estimate", "{d}/folder"], "folder: is a folder; expected a readings CSV file"),
+    (["estimate", "{d}/no.csv"], "no.csv: cannot read it: No such file"),
+    (["run", "{d}/listkernel.toml"], "listkernel.toml: model.kernel: expected a kernel name"),
+    (["run", "{d}/finespacing.toml"], "finespacing.toml: workspace: size_mm / spacing_mm gives"),
+    (["run", "{d}/bignoise.toml"], "bignoise.toml: model.noise_std: expected a magnitude <= 1e+98"),
+    (["run", "{d}/gap.toml"], "gap.toml: phantom.random.gap_mm"),
+    (["run", "{d}/margin.toml"], "margin.toml: phantom.random: the smallest band"),
+    (["run", "{d}/jpeg.toml"], "jpeg.toml: phantom.image: {d}/jpeg.png: expected a PNG file, got JPEG data"),
 ]
 
 

@@ -1,0 +1,181 @@
+"""Hostile values through every way of building a problem, and hostile readings files.
+
+A problem built in code or changed by ``Problem.with_overrides`` is held to
+the rules of a problem file: every key of every section, with a one-line
+:class:`ProblemError` naming it. Readings cells are plain decimal numbers; a
+row with more non-empty fields than the header, or a timestamp column that
+mixes kinds, is refused rather than misread.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rasec_opt import Planner, PlannerError
+from rasec_opt.problem import ProblemError, load_problem, problem_from_dict
+from rasec_opt.problem_model import FLAT_OVERRIDES, MAX_PROBES, MAX_SENSOR_UNITS, Workspace
+from rasec_opt.readings import ReadingsError, read_readings
+
+BASE = load_problem("phantom_a")
+#: values no key of a section accepts (kernel_params is a table: {} is fine there)
+NEVER = [object(), 1j, [math.nan, 1.0], (1, 2, 3, 4), b"x"]
+
+
+def _one_line(exc: BaseException, *names: str) -> str:
+    msg = str(exc)
+    assert "\n" not in msg and BASE.source in msg and all(n in msg for n in names), msg
+    return msg
+
+
+@pytest.mark.parametrize("key", sorted(FLAT_OVERRIDES))
+@pytest.mark.parametrize("value", NEVER, ids=repr)
+def test_every_override_key_refuses_a_bad_value_in_one_line(key, value):
+    with pytest.raises(ProblemError) as ei:
+        BASE.with_overrides(**{key: value})
+    _one_line(ei.value, FLAT_OVERRIDES[key][1].replace("model", ""))
+
+
+@pytest.mark.parametrize("key, value, names", [
+    ("noise_std", "0.1", ("phantom.noise_std",)),
+    ("model_noise_std", -1.0, ("model.noise_std", ">= 0")),
+    ("prior_mean", "mean", ("model.prior_mean",)),
+    ("level", True, ("model.level",)),
+    ("base_mm", [0.0], ("robot.base_mm",)),
+    ("start_mm", "centre", ("robot.start_mm",)),
+    ("tissue_center_m", [0.0, 0.3], ("robot.tissue_center_m",)),
+    ("kernel_name", ["SE"], ("model.kernel",)),
+    ("kernel_params", 3, ("model.params",)),
+    ("outlier_rate", "0.1", ("phantom.outlier_rate",)),
+    ("model_noise_std", 1e308, ("model.noise_std", "magnitude")),
+    ("level", 1e300, ("model.level", "magnitude")),
+])
+def test_overrides_are_checked_as_in_a_file(key, value, names):
+    with pytest.raises(ProblemError) as ei:
+        BASE.with_overrides(**{key: value})
+    _one_line(ei.value, *names)
+
+
+def test_sections_built_in_code_are_checked():
+    for changes, name in [({"workspace": {"spacing_mm": 0.0}}, "workspace.spacing_mm"),
+                          ({"workspace": Workspace((50.0, 50.0), 1e-300)}, "grid points"),
+                          ({"model": "SE"}, "model: expected a ModelConfig"),
+                          ({"phantom": {"regions": ("rect",)}}, "phantom.regions"),
+                          ({"name": 7}, "name: expected a string")]:
+        with pytest.raises(ProblemError) as ei:
+            BASE.with_overrides(**changes)
+        _one_line(ei.value, name)
+
+
+def test_numpy_scalars_are_numbers():
+    p = BASE.with_overrides(max_step_mm=np.float64(8.0), noise_std=np.float32(0.1), base_mm=np.array([0.0, -50.0]),
+                            n_probes=5)
+    assert p.constraints.max_step_mm == 8.0 and p.n_probes == 5
+
+
+def test_sensor_range_keeps_phantom_readings_below_the_planners_limit():
+    from rasec_opt.planner_map import MAX_ABS_VALUE
+
+    # λ, γ, noise at the bound; a spike adds up to 6|λ − γ|, noise a few σ
+    assert MAX_SENSOR_UNITS * (1 + 6 * 2 + 50) < MAX_ABS_VALUE
+
+
+def test_the_clis_probe_bound_is_the_problems():
+    from rasec_opt.cli_args import MAX_PROBES as CLI_MAX
+
+    assert CLI_MAX == MAX_PROBES
+
+
+def _ring_file(**random):
+    return {"phantom": {"random": random}}
+
+
+@pytest.mark.parametrize("random, name", [
+    ({"margin_mm": 100.0}, "the smallest band"),
+    ({"length_mm": [60, 70]}, "the smallest band"),
+    ({"gap_mm": 100.0}, "phantom.random.gap_mm"),
+    ({"count": [2, 2], "gap_mm": 1e6}, "phantom.random.gap_mm"),
+])
+def test_a_random_layout_no_draw_can_satisfy_is_refused_at_once(random, name):
+    with pytest.raises(ProblemError) as ei:
+        problem_from_dict(_ring_file(**random), source="r.toml")
+    assert name in str(ei.value) and "r.toml" in str(ei.value)
+
+
+def test_a_tight_random_layout_that_fits_still_loads():
+    p = problem_from_dict(_ring_file(count=[1, 1], length_mm=[40, 40], width_mm=[5, 5], max_angle_deg=0.0,
+                                     margin_mm=2.0), source="r.toml")
+    assert len(p.phantom.regions) == 1
+
+
+@pytest.mark.parametrize("bad", [[1, 2], {}, ["SE"], None])
+def test_a_kernel_that_is_not_a_name_is_refused(bad):
+    d = {"model": {"level": 0.5}}
+    d["model"]["kernel"] = bad
+    with pytest.raises(ProblemError, match=r"k\.toml: model\.kernel"):
+        problem_from_dict(d, source="k.toml")
+
+
+def _csv(tmp_path, text, name="r.csv"):
+    f = tmp_path / name
+    f.write_text(text, encoding="utf-8", newline="")
+    return f
+
+
+@pytest.mark.parametrize("cell", ["1_0", "0x1", "١٢", "1e", ".", "--1", "1.2.3", " 1 2", "Infinity", "1,5"])
+def test_a_cell_that_is_not_a_plain_decimal_number_is_refused(tmp_path, cell):
+    f = _csv(tmp_path, f'x_mm,y_mm,value\n0,0,"{cell}"\n')
+    with pytest.raises(ReadingsError, match=r"line 2: value"):
+        read_readings(f)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(st.text(alphabet="0123456789+-.eE_ xinfa", min_size=1, max_size=8))
+def test_a_cell_is_read_exactly_or_refused(cell):
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as d:
+        f = Path(d) / "r.csv"
+        f.write_text(f'x_mm,y_mm,value\n0,0,"{cell}"\n', encoding="utf-8")
+        try:
+            r = read_readings(f)
+        except ReadingsError as exc:
+            assert "\n" not in str(exc) and "line 2" in str(exc)
+            return
+    assert "_" not in cell and r.values[0] == float(cell) and math.isfinite(r.values[0])
+
+
+def test_a_row_with_more_fields_than_the_header_is_refused(tmp_path):
+    # decimal commas in a comma file: "0,5" would shift the columns
+    f = _csv(tmp_path, "x_mm,y_mm,value\n0,5,1,5,0,3\n")
+    with pytest.raises(ReadingsError, match=r"line 2: expected 3 fields"):
+        read_readings(f)
+    ok = _csv(tmp_path, "x_mm,y_mm,value\n0,5,1,\n1,1,0,,\n", "trailing.csv")
+    assert read_readings(ok).values.tolist() == [1.0, 0.0]
+
+
+@pytest.mark.parametrize("a, b", [("2024-01-01T00:00:01", "5"), ("5", "2024-01-01T00:00:00"),
+                                  ("2024-01-01T00:00:01+00:00", "2024-01-01T00:00:00")])
+def test_a_timestamp_column_mixing_kinds_is_refused(tmp_path, a, b):
+    f = _csv(tmp_path, f"x_mm,y_mm,value,timestamp\n0,0,1,{a}\n1,1,0,{b}\n")
+    with pytest.raises(ReadingsError, match=r"line 3: timestamp: .*expected one kind"):
+        read_readings(f)
+
+
+def test_a_huge_cell_is_shortened_in_the_error(tmp_path):
+    f = _csv(tmp_path, "x_mm,y_mm,value\n0,0," + "1" * 100_000 + "\n")
+    with pytest.raises(ReadingsError) as ei:
+        read_readings(f)
+    assert len(str(ei.value)) < 300 and "100000 characters" in str(ei.value)
+
+
+def test_a_missing_file_or_a_folder_is_a_readings_error(tmp_path):
+    with pytest.raises(PlannerError, match=r"no\.csv: cannot read it"):
+        Planner.from_readings(BASE, tmp_path / "no.csv")
+    with pytest.raises(PlannerError, match=r"is a folder"):
+        Planner.from_readings(BASE, tmp_path)
