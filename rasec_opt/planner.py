@@ -45,12 +45,11 @@ from .replay import SessionMixin, build_solver, coerce_problem, jsonable
 from .robots import rotation_deg
 from .screen import OUTLIER_MODES, Screen
 from .screened import ScreeningMixin
-from .session import STATE_VERSION, PlannerError, StateFile
+from .session import MAX_ASKS_PER_PROBE, STATE_VERSION, PlannerError, StateFile
 from .solvers import Proposal, Solver, SolverContext
 from .solvers.base import stay_proposal
 
 __all__ = ["MAX_ABS_VALUE", "STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]
-
 
 
 class Planner(SessionMixin, ScreeningMixin, MapMixin):
@@ -328,7 +327,11 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         once a budget is spent, a constrained solver is not asked at all
         (``fallback = "budget_spent"``). An unconstrained solver's proposal is
         returned as it is, flagged, and its violations are counted.
+        At most ``MAX_ASKS_PER_PROBE`` (1000) asks precede a tell (a state file replays them all).
         """
+        if self._asks >= MAX_ASKS_PER_PROBE:
+            raise PlannerError(f"ask: {self._asks} asks since the last tell, the most a session records; "
+                               "tell the probe made before asking again")
         t0 = time.perf_counter()
         constrained = bool(getattr(self.solver, "constrained", False))
         spent = self.limits.spent(self.travel_mm, self.rotation_deg)

@@ -174,3 +174,28 @@ def test_fuzzed_state_files_load_or_give_planner_error(tmp_path_factory, key, va
         Planner.load(f, state_path=None)
     except PlannerError as exc:
         assert "\n" not in str(exc) and str(exc).startswith(str(f))
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(asks=st.lists(st.one_of(st.integers(0, 3), st.integers(MAX_ASKS_PER_PROBE - 2, MAX_ASKS_PER_PROBE + 300)),
+                     min_size=1, max_size=3))
+def test_whatever_a_loop_asks_its_state_file_loads(tmp_path_factory, asks):
+    """A robot loop may re-ask any number of times before a tell: the planner records no more asks
+    than a state file replays (the ask past the cap is refused and changes nothing), so the file
+    it keeps always loads and the resumed session goes on as the live one."""
+    f = tmp_path_factory.mktemp("asks") / "s.json"
+    ws = {**WS, "workspace": {"size_mm": [4, 4]}}
+    pl = Planner(ws, "random", seed=3, state_path=f)   # random: every ask advances its stream
+    for k in asks:
+        point = pl.position_mm
+        for i in range(k):
+            try:
+                point = pl.ask().point_mm
+            except PlannerError as exc:
+                assert i == MAX_ASKS_PER_PROBE and f"ask: {i} asks since the last tell" in str(exc)
+                break
+        pl.tell(point, 0.5)
+    pl.close()
+    back = Planner.load(f, state_path=None)
+    assert back.probes.tolist() == pl.probes.tolist()
+    assert back.ask().point_mm.tolist() == pl.ask().point_mm.tolist()
