@@ -84,7 +84,9 @@ class SessionMixin:
         """The whole state as JSON-able data: problem, solver, seed, every probe.
 
         ``asks[i]`` is how many ``ask()`` calls preceded probe i (0: told
-        without asking); replaying them restores stateful solvers.
+        without asking); replaying them restores stateful solvers. ``flushed``
+        (only when it happened): after how many probes a suspect reading whose
+        re-probe would not come was used in the map (:meth:`from_readings`).
         """
         probes = [[s.point_mm[0], s.point_mm[1], s.value] for s in self.steps]
         asks = list(self._asks_per_probe)
@@ -92,7 +94,7 @@ class SessionMixin:
             x, v = extra_probe
             probes.append([float(x[0]), float(x[1]), float(v)])
             asks.append(self._asks)
-        return {
+        d = {
             "version": STATE_VERSION,
             "problem": problem_to_dict(self.problem),
             "solver": self.solver_name,
@@ -103,6 +105,9 @@ class SessionMixin:
             "probes": probes,
             "asks": asks,
         }
+        if getattr(self, "_flushed", None) is not None:
+            d["flushed"] = self._flushed
+        return d
 
     def save(self, path: str | Path) -> None:
         """Write the state to ``path`` atomically (temp file in the same folder, fsync, rename).
@@ -198,6 +203,10 @@ class SessionMixin:
         (``lattice``, ``bands``), else the GP mean. Other keyword arguments go
         to :class:`Planner`. A bad row raises :class:`PlannerError` naming its
         line (CSV) or row index (array).
+
+        A suspect last reading (see the ``outliers`` option) is used in the map,
+        as its re-probe will not come; the state file records that, so
+        :meth:`load` resumes this very planner.
         """
         from .readings import Readings, ReadingsError, read_readings
 
@@ -224,7 +233,11 @@ class SessionMixin:
                 planner.tell(x, v)
             except PlannerError as exc:
                 raise PlannerError(f"{w}: {str(exc).removeprefix('tell: ')}") from None
-        planner._flush_suspect()
+        if planner._suspect:
+            planner._flushed = planner.n
+            planner._flush_suspect()
+            if planner.state_path is not None:
+                planner._write_state(planner.to_dict())
         return planner
 
     @classmethod
@@ -254,6 +267,9 @@ class SessionMixin:
                 planner.tell((x, y), v)
             except PlannerError as exc:
                 raise PlannerError(f"{path}: probes[{i}]: {exc}") from None
+            if d.get("flushed") == i + 1:
+                planner._flushed = i + 1
+                planner._flush_suspect()
         return planner
 
 

@@ -32,7 +32,7 @@ STATE_VERSION = 1
 
 #: The keys of a state file (required ones first).
 STATE_KEYS = ("version", "problem", "solver", "seed", "start_mm", "probes",
-              "solver_options", "first_probe_at_start", "asks")
+              "solver_options", "first_probe_at_start", "asks", "flushed")
 _REQUIRED = STATE_KEYS[:6]
 
 #: Most ``ask()`` calls recorded before one probe: a robot loop re-asks a few
@@ -179,6 +179,11 @@ def check_state(d: Any, source: str) -> None:
     fpas = d.get("first_probe_at_start", True)
     if not isinstance(fpas, bool):
         raise PlannerError(f"{source}: first_probe_at_start: expected true or false, got {fpas!r}")
+    flushed = d.get("flushed", len(probes) or None)
+    if flushed is not None and (isinstance(flushed, bool) or not isinstance(flushed, int)
+                                or not 1 <= flushed <= len(probes)):
+        raise PlannerError(f"{source}: flushed: expected an integer in 1..{len(probes)} "
+                           f"(the probes told before a suspect reading was used), got {flushed!r}")
 
 
 def _one_line(exc: BaseException) -> str:

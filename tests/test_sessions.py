@@ -138,6 +138,8 @@ def _bad_state(tmp_path, change) -> Path:
     (lambda d: json.dumps({**d, "asks": [1, 1]}), "asks: expected 3 integers"),
     (lambda d: json.dumps({**d, "asks": [1, True, 1]}), "asks: expected"),
     (lambda d: json.dumps({**d, "first_probe_at_start": 1}), "first_probe_at_start: expected true or false"),
+    (lambda d: json.dumps({**d, "flushed": 4}), "flushed: expected an integer in 1..3"),
+    (lambda d: json.dumps({**d, "flushed": True}), "flushed: expected an integer in 1..3"),
     ("[" * 100_000 + "]" * 100_000, "not a readable planner state: nested too deeply"),
     (lambda d: json.dumps(d).replace('"grid_exact"', '"grid\\udcff"'), "solver"),
 ])
@@ -164,7 +166,7 @@ json_values = st.recursive(
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(key=st.sampled_from(["version", "problem", "solver", "solver_options", "seed", "start_mm",
-                            "first_probe_at_start", "probes", "asks", "bogus"]), value=json_values)
+                            "first_probe_at_start", "probes", "asks", "flushed", "bogus"]), value=json_values)
 def test_fuzzed_state_files_load_or_give_planner_error(tmp_path_factory, key, value):
     f = _saved(tmp_path_factory.mktemp("fz"), 2)
     d = json.loads(f.read_text())
