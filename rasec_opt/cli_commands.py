@@ -197,6 +197,9 @@ def cmd_reproduce(args) -> int:
     from .studies.reproduce import format_report, reproduce_all
 
     sections = args.section or None
+    if args.plot and not {"pareto", "budget"} & set(sections or ()):
+        raise UsageError("--plot: expected --section pareto or --section budget with it (the default sections "
+                         "draw no figure)")
     t0 = time.perf_counter()
     rep = reproduce_all(trials=args.trials, sections=sections, jobs=args.jobs)
     rep["machine"] = _machine()

@@ -16,7 +16,8 @@ column, sorted by it)::
 - separator ``,``, ``;`` or a tab (detected from the header line); a UTF-8 BOM
   is skipped; blank lines and lines starting with ``#`` are ignored;
 - a second header row holding units only (``mm,mm,kPa``) is skipped when the
-  coordinates are in mm.
+  coordinates are in mm;
+- at most :data:`MAX_READINGS` readings.
 
 Every problem is refused with one line naming the file and the line: a
 missing or duplicate column, a row with too few fields or more non-empty
@@ -37,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Readings", "ReadingsError", "read_readings"]
+__all__ = ["MAX_READINGS", "Readings", "ReadingsError", "read_readings"]
 
 _ALIASES = {"x_mm": "x_mm", "x": "x_mm", "y_mm": "y_mm", "y": "y_mm", "value": "value", "reading": "value",
             "timestamp": "timestamp", "time": "timestamp", "t": "timestamp", "time_s": "timestamp"}
@@ -46,6 +47,11 @@ _LENGTH_UNITS = {"mm", "cm", "m", "um", "µm", "in", "inch"}
 
 
 _KIND = {"seconds": "in seconds", "local": "a date-time without a UTC offset", "utc": "a date-time with a UTC offset"}
+
+
+#: most readings of one file: an episode's most probes (``problem_model.MAX_PROBES``); the map's
+#: cost grows with the square of the count, so a larger file would run for hours
+MAX_READINGS = 10_000
 
 
 class ReadingsError(ValueError):
@@ -168,6 +174,9 @@ def read_readings(path: str | Path) -> Readings:
     need = max(col.values()) + 1
     for lineno, line in body:
         where = f"{path}: line {lineno}"
+        if len(pts) == MAX_READINGS:
+            raise ReadingsError(f"{where}: more than {MAX_READINGS} readings; expected at most {MAX_READINGS} "
+                                "(one session)")
         f = next(csv.reader([line], delimiter=delim))
         if len(f) < need or any(c.strip() for c in f[len(names):]):
             # more fields than the header names: a decimal comma or a shifted row would be misread

@@ -125,6 +125,7 @@ CASES = [
     (["run", "{d}/bignoise.toml"], "bignoise.toml: model.noise_std: expected a magnitude <= 1e+98"),
     (["run", "{d}/gap.toml"], "gap.toml: phantom.random.gap_mm"),
     (["run", "{d}/margin.toml"], "margin.toml: phantom.random: the smallest band"),
+    (["reproduce", "--plot", "{d}/p.png"], "--plot: expected --section pareto or --section budget"),
     (["run", "{d}/jpeg.toml"], "jpeg.toml: phantom.image: {d}/jpeg.png: expected a PNG file, got JPEG data"),
 ]
 

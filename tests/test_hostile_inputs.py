@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from rasec_opt import Planner, PlannerError
 from rasec_opt.problem import ProblemError, load_problem, problem_from_dict
 from rasec_opt.problem_model import FLAT_OVERRIDES, MAX_PROBES, MAX_SENSOR_UNITS, Workspace
-from rasec_opt.readings import ReadingsError, read_readings
+from rasec_opt.readings import MAX_READINGS, ReadingsError, read_readings
 
 BASE = load_problem("phantom_a")
 #: values no key of a section accepts (kernel_params is a table: {} is fine there)
@@ -84,10 +84,10 @@ def test_sensor_range_keeps_phantom_readings_below_the_planners_limit():
     assert MAX_SENSOR_UNITS * (1 + 6 * 2 + 50) < MAX_ABS_VALUE
 
 
-def test_the_clis_probe_bound_is_the_problems():
+def test_the_clis_and_the_readings_bounds_are_the_problems():
     from rasec_opt.cli_args import MAX_PROBES as CLI_MAX
 
-    assert CLI_MAX == MAX_PROBES
+    assert CLI_MAX == MAX_PROBES == MAX_READINGS
 
 
 def _ring_file(**random):
@@ -179,3 +179,12 @@ def test_a_missing_file_or_a_folder_is_a_readings_error(tmp_path):
         Planner.from_readings(BASE, tmp_path / "no.csv")
     with pytest.raises(PlannerError, match=r"is a folder"):
         Planner.from_readings(BASE, tmp_path)
+
+
+def test_more_readings_than_one_session_holds_are_refused(tmp_path):
+    rows = [f"{i % 50 - 25},{i // 50 % 50 - 25},0.5\n" for i in range(MAX_READINGS + 1)]
+    f = _csv(tmp_path, "x_mm,y_mm,value\n" + "".join(rows))
+    with pytest.raises(ReadingsError, match=rf"line {MAX_READINGS + 2}: more than {MAX_READINGS} readings"):
+        read_readings(f)
+    ok = _csv(tmp_path, "x_mm,y_mm,value\n" + "".join(rows[:MAX_READINGS]), "ok.csv")
+    assert len(read_readings(ok).values) == MAX_READINGS
