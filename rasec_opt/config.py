@@ -45,6 +45,8 @@ def find_or_raise(name_or_path: str | Path, folder: str, what: str, plural: str,
                   error: type[Exception] = ConfigError, as_path: bool = True) -> Path:
     """The file for a name or path; ``error`` listing the known names if there is none."""
     path = find_data_file(name_or_path, folder, as_path=as_path)
+    if path is None and as_path and Path(name_or_path).is_dir():
+        raise error(f"{name_or_path}: is a folder; expected a {what} (.toml) or a {what.split()[0]} name")
     if path is None:
         known = ", ".join(q.stem for q in data_files(folder))
         raise error(f"{name_or_path}: no such {what} (known {plural}: {known})")

@@ -64,7 +64,7 @@ CASES = [
     (["run", "{d}/badkernel.toml"], "badkernel.toml: model"),
     (["run", "{d}/outside.toml"], "outside.toml: phantom.regions[0]"),
     (["run", "{d}/smallM.toml"], "smallM.toml: constraints.max_step_mm"),
-    (["run", "{d}/folder"], "no such problem file"),
+    (["run", "{d}/folder"], "folder: is a folder; expected a problem file (.toml) or a problem name"),
     (["run"], "the following arguments are required: problem"),
     (["run", "paper_two_rings", "--seed", "x"], "argument --seed: expected an integer, got 'x'"),
     (["run", "paper_two_rings", "--seed", "-1"], "argument --seed: expected an integer >= 0"),
