@@ -138,6 +138,8 @@ def _bad_state(tmp_path, change) -> Path:
     (lambda d: json.dumps({**d, "asks": [1, 1]}), "asks: expected 3 integers"),
     (lambda d: json.dumps({**d, "asks": [1, True, 1]}), "asks: expected"),
     (lambda d: json.dumps({**d, "first_probe_at_start": 1}), "first_probe_at_start: expected true or false"),
+    (lambda d: json.dumps({**d, "flushed": 4}), "flushed: expected an integer in 1..3"),
+    (lambda d: json.dumps({**d, "flushed": True}), "flushed: expected an integer in 1..3"),
     ("[" * 100_000 + "]" * 100_000, "not a readable planner state: nested too deeply"),
     (lambda d: json.dumps(d).replace('"grid_exact"', '"grid\\udcff"'), "solver"),
 ])
@@ -164,7 +166,7 @@ json_values = st.recursive(
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(key=st.sampled_from(["version", "problem", "solver", "solver_options", "seed", "start_mm",
-                            "first_probe_at_start", "probes", "asks", "bogus"]), value=json_values)
+                            "first_probe_at_start", "probes", "asks", "flushed", "bogus"]), value=json_values)
 def test_fuzzed_state_files_load_or_give_planner_error(tmp_path_factory, key, value):
     f = _saved(tmp_path_factory.mktemp("fz"), 2)
     d = json.loads(f.read_text())
@@ -174,3 +176,28 @@ def test_fuzzed_state_files_load_or_give_planner_error(tmp_path_factory, key, va
         Planner.load(f, state_path=None)
     except PlannerError as exc:
         assert "\n" not in str(exc) and str(exc).startswith(str(f))
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(asks=st.lists(st.one_of(st.integers(0, 3), st.integers(MAX_ASKS_PER_PROBE - 2, MAX_ASKS_PER_PROBE + 300)),
+                     min_size=1, max_size=3))
+def test_whatever_a_loop_asks_its_state_file_loads(tmp_path_factory, asks):
+    """A robot loop may re-ask any number of times before a tell: the planner records no more asks
+    than a state file replays (the ask past the cap is refused and changes nothing), so the file
+    it keeps always loads and the resumed session goes on as the live one."""
+    f = tmp_path_factory.mktemp("asks") / "s.json"
+    ws = {**WS, "workspace": {"size_mm": [4, 4]}}
+    pl = Planner(ws, "random", seed=3, state_path=f)   # random: every ask advances its stream
+    for k in asks:
+        point = pl.position_mm
+        for i in range(k):
+            try:
+                point = pl.ask().point_mm
+            except PlannerError as exc:
+                assert i == MAX_ASKS_PER_PROBE and f"ask: {i} asks since the last tell" in str(exc)
+                break
+        pl.tell(point, 0.5)
+    pl.close()
+    back = Planner.load(f, state_path=None)
+    assert back.probes.tolist() == pl.probes.tolist()
+    assert back.ask().point_mm.tolist() == pl.ask().point_mm.tolist()
