@@ -127,10 +127,7 @@ class SessionMixin:
 
     def _attach(self, sf: StateFile, overwrite: bool) -> None:
         """Keep the state in ``sf`` from now on: refuse an existing session unless ``overwrite``, lock, write."""
-        if sf.path.exists() and not overwrite:
-            raise PlannerError(
-                f"state_path: {sf.path}: a saved session is already there; resume it with "
-                f"Planner.load({str(sf.path)!r}), or pass overwrite=True to replace it")
+        _refuse_existing(sf, overwrite)
         sf.acquire()
         try:
             sf.clean_temps()
@@ -206,7 +203,8 @@ class SessionMixin:
 
         A suspect last reading (see the ``outliers`` option) is used in the map,
         as its re-probe will not come; the state file records that, so
-        :meth:`load` resumes this very planner.
+        :meth:`load` resumes this very planner. A ``state_path`` is written
+        once every reading is told: after a bad row there is no file.
         """
         from .readings import Readings, ReadingsError, read_readings
 
@@ -226,6 +224,10 @@ class SessionMixin:
             where = [f"readings[{i}]" for i in range(len(a))]
         if not len(pts):
             raise PlannerError("readings: no probes")
+        state_path, overwrite = kwargs.pop("state_path", None), kwargs.pop("overwrite", False)
+        sf = None if state_path is None else StateFile(state_path, fsync=kwargs.get("state_fsync", True))
+        if sf is not None:
+            _refuse_existing(sf, overwrite)
         planner = cls(problem, solver, soft_when=soft_when, start_mm=_start_or_raise(pts[0], where[0], problem),
                       **kwargs)
         for x, v, w in zip(pts, vals, where):
@@ -236,8 +238,8 @@ class SessionMixin:
         if planner._suspect:
             planner._flushed = planner.n
             planner._flush_suspect()
-            if planner.state_path is not None:
-                planner._write_state(planner.to_dict())
+        if sf is not None:
+            planner._attach(sf, overwrite)
         return planner
 
     @classmethod
@@ -271,6 +273,14 @@ class SessionMixin:
                 planner._flushed = i + 1
                 planner._flush_suspect()
         return planner
+
+
+def _refuse_existing(sf: StateFile, overwrite: bool) -> None:
+    """A new session never replaces a saved one unless asked to (``overwrite``)."""
+    if sf.path.exists() and not overwrite:
+        raise PlannerError(
+            f"state_path: {sf.path}: a saved session is already there; resume it with "
+            f"Planner.load({str(sf.path)!r}), or pass overwrite=True to replace it")
 
 
 def _start_or_raise(x: np.ndarray, where: str, problem: Any) -> tuple[float, float]:

@@ -8,10 +8,11 @@ same map, the same readings left out, and propose the same next probes.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rasec_opt.planner import Planner
+from rasec_opt.planner import Planner, PlannerError
 
 WS = {"workspace": {"size_mm": [8, 8], "spacing_mm": 1.0}, "model": {"level": 0.5, "outliers": "reprobe"},
       "robot": {"start_mm": [0, 0]}, "constraints": {"max_step_mm": 2.0, "max_base_rotation_deg": 5.0}}
@@ -45,3 +46,18 @@ def test_a_recorded_session_resumes_as_the_planner_built_from_it(tmp_path_factor
         live = Planner.from_readings(WS, a, solver=solver)
         live.save(f)
     _same(live, Planner.load(f, state_path=None))
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(rows=st.lists(reading, min_size=2, max_size=6), at=st.integers(0, 6),
+       bad=st.sampled_from([(99.0, 0.0, 0.5), (0.0, 0.0, float("nan")), (4.5, -4.0, 0.5)]))
+def test_a_bad_row_leaves_no_half_session_behind(tmp_path_factory, rows, at, bad):
+    """A recorded session with a bad row is refused whole: no state file is left that a retry
+    with the row fixed would have to overwrite, and the retry resumes as itself."""
+    f = tmp_path_factory.mktemp("bad") / "s.json"
+    at = min(at, len(rows)) or 1          # the first row is the start: any later one can be bad
+    with pytest.raises(PlannerError, match=rf"readings\[{at}\]: "):
+        Planner.from_readings(WS, np.asarray([*rows[:at], bad, *rows[at:]], dtype=float), state_path=f)
+    assert not f.exists()
+    live = Planner.from_readings(WS, np.asarray(rows, dtype=float), state_path=f)
+    _same(live, Planner.load(f, state_path=None), steps=1)
