@@ -23,7 +23,11 @@ import numpy as np
 
 from .metrics import prf1
 
-__all__ = ["ORDER", "f1_from_record", "mask_from_record", "region_record", "rle_decode", "rle_encode"]
+__all__ = ["ORDER", "RegionRecordError", "f1_from_record", "mask_from_record", "region_record", "rle_decode", "rle_encode"]
+
+class RegionRecordError(ValueError):
+    """A malformed region record; the message names the key."""
+
 
 ORDER = "row-major: index = iy * nx + ix (x fastest)"
 ENCODING = "run lengths over the grid index, alternating outside/inside, starting outside"
@@ -41,16 +45,22 @@ def rle_encode(mask: np.ndarray) -> list[int]:
     return ([0] + runs) if m[0] else runs
 
 
-def rle_decode(runs: list[int], size: int | None = None) -> np.ndarray:
-    """The flat boolean mask of :func:`rle_encode` (``size`` checks the total)."""
-    r = np.asarray(runs, dtype=np.int64)
-    if np.any(r < 0):
-        raise ValueError("mask_rle: expected non-negative run lengths")
+def rle_decode(runs: list[int], size: int | None = None, key: str = "mask_rle") -> np.ndarray:
+    """The flat boolean mask of :func:`rle_encode` (``size`` checks the total; ``key`` names it in errors)."""
+    ints = (isinstance(runs, np.ndarray) and runs.dtype.kind in "iu") or (
+        isinstance(runs, (list, tuple)) and all(isinstance(a, (int, np.integer)) and not isinstance(a, bool) for a in runs))
+    if not ints:
+        raise RegionRecordError(f"{key}: expected a list of run lengths (integers), got {str(runs)[:60]}")
+    try:
+        r = np.asarray(runs, dtype=np.int64)
+    except OverflowError:
+        raise RegionRecordError(f"{key}: expected run lengths up to the grid's size, got {str(runs)[:60]}") from None
+    if r.ndim != 1 or np.any(r < 0):
+        raise RegionRecordError(f"{key}: expected non-negative run lengths")
+    if size is not None and int(r.sum()) != size:  # before np.repeat: a huge total would not fit in memory
+        raise RegionRecordError(f"{key}: runs cover {int(r.sum())} grid points, expected {size}")
     vals = np.arange(len(r)) % 2 == 1
-    m = np.repeat(vals, r)
-    if size is not None and m.size != size:
-        raise ValueError(f"mask_rle: runs cover {m.size} grid points, expected {size}")
-    return m
+    return np.repeat(vals, r)
 
 
 def region_record(mask: np.ndarray, axes: tuple[np.ndarray, np.ndarray], level: float, source: str,
@@ -71,9 +81,23 @@ def region_record(mask: np.ndarray, axes: tuple[np.ndarray, np.ndarray], level: 
 
 
 def mask_from_record(rec: dict[str, Any], key: str = "mask_rle") -> np.ndarray:
-    """The mask (ny x nx, row = y) of a record's ``mask_rle`` (or ``truth_rle``)."""
-    nx, ny = int(rec["grid"]["x_mm"][2]), int(rec["grid"]["y_mm"][2])
-    return rle_decode(rec[key], nx * ny).reshape(ny, nx)
+    """The mask (ny x nx, row = y) of a record's ``mask_rle`` (or ``truth_rle``).
+
+    A malformed record raises :class:`RegionRecordError` (a ValueError) naming the key.
+    """
+    if not isinstance(rec, dict) or not isinstance(rec.get("grid"), dict):
+        raise RegionRecordError(f"grid: expected a region record with a grid table, got {str(rec)[:60]}")
+    n = []
+    for axis in ("x_mm", "y_mm"):
+        a = rec["grid"].get(axis)
+        if (not isinstance(a, (list, tuple)) or len(a) != 3 or isinstance(a[2], bool)
+                or not isinstance(a[2], (int, np.integer)) or a[2] < 1):
+            raise RegionRecordError(f"grid.{axis}: expected [min, max, count] with a positive integer count, got {a!r}")
+        n.append(int(a[2]))
+    if rec.get(key) is None:
+        what = "null (no phantom): pass truth" if key == "truth_rle" and key in rec else "missing"
+        raise RegionRecordError(f"{key}: {what}")
+    return rle_decode(rec[key], n[0] * n[1], key).reshape(n[1], n[0])
 
 
 def f1_from_record(rec: dict[str, Any], truth: np.ndarray | None = None) -> tuple[float, float, float]:

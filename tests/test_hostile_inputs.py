@@ -188,3 +188,33 @@ def test_more_readings_than_one_session_holds_are_refused(tmp_path):
         read_readings(f)
     ok = _csv(tmp_path, "x_mm,y_mm,value\n" + "".join(rows[:MAX_READINGS]), "ok.csv")
     assert len(read_readings(ok).values) == MAX_READINGS
+
+
+def _record():
+    from rasec_opt.region_record import region_record
+
+    m = np.zeros(15, bool)
+    m[3:7] = True
+    return region_record(m, (np.linspace(-2, 2, 5), np.linspace(-1, 1, 3)), 0.5, "gp_mean", truth=m)
+
+
+@pytest.mark.parametrize("edit, key", [
+    (lambda r: r.update(mask_rle=None), "mask_rle"),
+    (lambda r: r.update(mask_rle=1.5), "mask_rle"),
+    (lambda r: r.update(mask_rle=[2**70]), "mask_rle"),
+    (lambda r: r.update(mask_rle=[3, True, 11]), "mask_rle"),
+    (lambda r: r.update(mask_rle=[3, 4, 9]), "mask_rle: runs cover 16"),
+    (lambda r: r.update(truth_rle=None), "truth_rle: null"),
+    (lambda r: r.pop("truth_rle"), "truth_rle: missing"),
+    (lambda r: r.update(grid=[1, 2]), "grid"),
+    (lambda r: r["grid"].update(x_mm=[-2, 2]), "grid.x_mm"),
+    (lambda r: r["grid"].update(y_mm=[-1, 1, 2.5]), "grid.y_mm"),
+])
+def test_a_malformed_region_record_names_the_key(edit, key):
+    from rasec_opt.region_record import RegionRecordError, f1_from_record
+
+    rec = _record()
+    assert f1_from_record(rec) == (1.0, 1.0, 1.0)
+    edit(rec)
+    with pytest.raises(RegionRecordError, match=key.replace("[", r"\[")):
+        f1_from_record(rec)
