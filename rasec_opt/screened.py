@@ -89,7 +89,7 @@ class ScreeningMixin:
             return False
         x, v = self._obs_x[j], self._obs_v[j]
         h = self._level()
-        return any(k != j and self._status[k] == "map" and np.array_equal(self._obs_x[k], x)
+        return any(k != j and self._status[k] == "map" and self.screen.same_point(self._obs_x[k], x)
                    and self.screen.repeats(v, self._obs_v[k], self.gp.y, h) for k in range(len(self._status)))
 
     def _doubtful(self) -> np.ndarray:
@@ -187,7 +187,7 @@ class ScreeningMixin:
         confirmed = False
         group = self._suspect
         plain = True
-        first = not (group and np.array_equal(x, self._obs_x[group[0]]))
+        first = not (group and self.screen.same_point(x, self._obs_x[group[0]]))
         cv = None
         early = first and self.gp.n < sc.min_readings
         trust = self._trust()  # before any verdict below changes: the map holds exactly the "map" readings
@@ -225,7 +225,7 @@ class ScreeningMixin:
             add = list(group)  # the re-probe was not made: use the suspect reading after all
             for j in group:
                 self._status[j] = "map"
-            last = self._obs_v[-1] if self._obs_v and not np.array_equal(self._obs_x[-1], x) else None
+            last = self._obs_v[-1] if self._obs_v and not self.screen.same_point(self._obs_x[-1], x) else None
             why = sc.suspect(self.gp, x, v, h, last, told=np.asarray(self._obs_v + [v]), faults=self._faults(),
                              trust=trust, settled=settled)
             if why:
@@ -305,7 +305,7 @@ class ScreeningMixin:
                 self._vote_c[j] = None
                 continue
             mates = [k for k, st in enumerate(self._status)
-                     if st == "map" and np.array_equal(self._obs_x[k], self._obs_x[j])]
+                     if st == "map" and self.screen.same_point(self._obs_x[k], self._obs_x[j])]
             agree = [k for k in mates if self.screen.readings_agree(self._obs_v[j], self._obs_v[k], h, c)
                      and not self.screen.unrepeated_between(self._obs_v[j], self._obs_v[k], self.gp.y, h)]
             if agree:

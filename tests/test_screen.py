@@ -511,3 +511,36 @@ def test_a_vote_revisited_at_a_moved_level_keeps_an_unrepeated_in_between_value_
     pl._vote_c[j] *= 0.2                                # as if the half-contrast had doubled since
     pl._revisit()
     assert pl._status[j] == "rejected" and pl._faults() == faults
+
+
+def test_a_re_probe_the_robot_reports_a_little_off_is_still_the_re_probe():
+    """A robot told to stay reports where it is, rarely the same float twice: a tell within
+    Screen.same_point_mm of the suspect's point is its re-probe, and the readings vote."""
+    pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
+    for x, v in (((0, 0), 0.02), ((8, 0), 0.97), ((-8, 0), 0.01), ((0, 8), 1.02)):
+        pl.tell(x, v)
+    pl.tell((0, -8), 7.5)                       # a spike
+    prop = pl.ask()
+    assert prop.diagnostics["reprobe"]
+    pl.tell(prop.point_mm + np.array([3e-3, -2e-3]), 0.04)
+    assert pl.left_out.tolist() == [4] and 7.5 not in pl.gp.y.tolist()
+    assert not pl.ask().diagnostics.get("reprobe")
+
+
+def test_tells_that_land_a_hair_off_give_the_same_verdicts():
+    """The same episode with every tell off the proposal by 1e-10 mm (on the grid, but not the
+    same float): the same stay moves, the same readings left out."""
+    p = problem_from_dict(SMALL)
+
+    def episode(jitter):
+        pl = Planner(p, "lattice", seed=4)
+        probe = Probe(p.phantom, 0.05, seed=9, outlier_rate=0.2, outlier_kind="mixed")
+        for _ in range(25):
+            q = pl.ask()
+            x = q.point_mm + jitter
+            pl.tell(x, probe(q.point_mm))
+        return [bool(s.proposal.get("reprobe")) for s in pl.steps], pl.left_out.tolist()
+
+    exact = episode(np.zeros(2))
+    assert any(exact[0])                         # the episode has stay moves to compare
+    assert episode(np.array([1e-10, -1e-10])) == exact
