@@ -19,8 +19,10 @@ Row 0 is the image's top edge (largest y), column 0 its left edge, as the
 image is viewed. The field between pixel centres is bilinear (exact for a
 field linear in x and y), held constant beyond the outermost centres.
 
-Refused at load, naming the key: a missing or unreadable file, NaN or
-out-of-range pixels, colour or extra channels, and an image whose extent
+Refused at load, naming the key: a missing or unreadable file, a ``.png``
+holding another format, more than :data:`MAX_IMAGE_PIXELS` pixels (checked
+before decoding), NaN or out-of-range pixels, colour or extra channels, and
+an image whose extent
 (pixels x ``pixel_mm``) does not cover the patch or overshoots it by more
 than one pixel on a side.
 """
@@ -35,7 +37,11 @@ import numpy as np
 
 from .phantoms import PhantomReadings
 
-__all__ = ["ImagePhantom", "load_image"]
+__all__ = ["MAX_IMAGE_PIXELS", "ImagePhantom", "load_image"]
+
+
+#: most pixels of an image phantom (4000 x 4000): far finer than any patch's grid needs
+MAX_IMAGE_PIXELS = 16_000_000
 
 
 class ImageError(ValueError):
@@ -49,7 +55,9 @@ def load_image(path: Path, key: str) -> np.ndarray:
     suffix = path.suffix.lower()
     if suffix == ".npy":
         try:
-            a = np.load(path, allow_pickle=False)
+            a = np.load(path, allow_pickle=False, mmap_mode="r")  # the shape first, the pixels after the check
+            _too_big(a.shape if a.ndim >= 2 else (1, a.size), key, path)
+            a = np.array(a)
         except (OSError, ValueError) as exc:
             raise ImageError(f"{key}: {path}: not a readable .npy array: {exc}") from None
         if a.ndim == 3 and a.shape[2] == 1:
@@ -75,19 +83,34 @@ def load_image(path: Path, key: str) -> np.ndarray:
     return t
 
 
+def _too_big(shape: tuple[int, ...], key: str, path: Path) -> None:
+    if math.prod(shape[:2]) > MAX_IMAGE_PIXELS:
+        raise ImageError(f"{key}: {path}: {shape[1]} x {shape[0]} pixels; expected at most {MAX_IMAGE_PIXELS:g} "
+                         "(a coarser image: the patch's grid has at most 1e6 points)")
+
+
 def _png(path: Path, key: str) -> np.ndarray:
+    import warnings
+
     from PIL import Image, UnidentifiedImageError
 
     try:
-        with Image.open(path) as im:
+        with warnings.catch_warnings():  # the size is checked here, before decoding, in one line
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            im = Image.open(path)
+        with im:
             if im.format != "PNG":  # e.g. a JPEG renamed: its grey levels are lossy
                 raise ImageError(f"{key}: {path}: expected a PNG file, got {im.format or 'an unknown'} data")
+            _too_big(im.size[::-1], key, path)
             im.load()
             mode = im.mode
             if mode == "P":
                 im = im.convert("RGBA")
                 mode = "RGBA"
             a = np.asarray(im)
+    except Image.DecompressionBombError:
+        raise ImageError(f"{key}: {path}: more than {Image.MAX_IMAGE_PIXELS * 2:g} pixels; expected at most "
+                         f"{MAX_IMAGE_PIXELS:g}") from None
     except (OSError, UnidentifiedImageError) as exc:
         raise ImageError(f"{key}: {path}: not a readable PNG: {exc}") from None
     if mode in ("L", "1"):

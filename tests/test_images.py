@@ -82,3 +82,30 @@ def test_bad_pngs_and_keys_are_refused(tmp_path):
         problem_from_dict({"phantom": {"image": "nope.png", "pixel_mm": 1.0}})
     with pytest.raises(ProblemError, match="phantom.pixel_mm: only with image"):
         problem_from_dict({"phantom": {"pixel_mm": 1.0, "regions": [{"center_mm": [0, 0], "size_mm": [5, 5]}]}})
+
+
+@pytest.mark.parametrize("name", ["big.png", "big.npy"])
+def test_an_image_with_too_many_pixels_is_refused_before_it_is_decoded(tmp_path, monkeypatch, name):
+    from rasec_opt import images
+
+    monkeypatch.setattr(images, "MAX_IMAGE_PIXELS", 1000)
+    with pytest.raises(ProblemError, match=r"phantom.image: .* 50 x 30 pixels; expected at most 1000"):
+        _problem(tmp_path, np.zeros((30, 50), dtype=np.uint8 if name.endswith(".png") else float), name=name)
+
+
+def test_a_decompression_bomb_is_one_line(tmp_path, monkeypatch):
+    from PIL import Image
+
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 100)  # Pillow refuses > 2x this at open
+    with pytest.raises(ProblemError, match=r"phantom.image: .* more than 200 pixels") as ei:
+        _problem(tmp_path, np.zeros((30, 50), dtype=np.uint8), name="bomb.png")
+    assert "\n" not in str(ei.value)
+
+
+def test_png_data_of_another_format_is_refused(tmp_path):
+    from PIL import Image
+
+    Image.new("L", (50, 30)).save(tmp_path / "j.png", format="JPEG")
+    (tmp_path / "p.toml").write_text('[workspace]\nsize_mm = [20, 12]\n[phantom]\nimage = "j.png"\npixel_mm = 0.4\n')
+    with pytest.raises(ProblemError, match=r"phantom.image: .*j.png: expected a PNG file, got JPEG data"):
+        load_problem(tmp_path / "p.toml")
