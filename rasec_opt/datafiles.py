@@ -91,11 +91,12 @@ def data_files(kind: Kind, directory: Path | None = None) -> list[Path]:
     With ``directory``, only the files in that folder.
     """
     if directory is not None:
-        return sorted(Path(directory).glob("*.toml"))
+        return sorted(f for f in Path(directory).glob("*.toml") if f.is_file())
     found: dict[str, Path] = {}
     for d in search_dirs(kind):
         for f in sorted(d.glob("*.toml")):
-            found.setdefault(f.stem, f)
+            if f.is_file():  # a folder named x.toml is not a file to list or load
+                found.setdefault(f.stem, f)
     return [found[k] for k in sorted(found)]
 
 

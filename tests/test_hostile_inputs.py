@@ -218,3 +218,14 @@ def test_a_malformed_region_record_names_the_key(edit, key):
     edit(rec)
     with pytest.raises(RegionRecordError, match=key.replace("[", r"\[")):
         f1_from_record(rec)
+
+
+def test_a_folder_named_like_a_problem_file_is_not_listed(tmp_path):
+    from rasec_opt.datafiles import data_files, use_dirs
+
+    (tmp_path / "folder.toml").mkdir()
+    (tmp_path / "real.toml").write_text('[model]\nlevel = 0.5\n')
+    assert [f.name for f in data_files("problems", tmp_path)] == ["real.toml"]
+    with use_dirs([tmp_path]):
+        names = [f.stem for f in data_files("problems")]
+    assert "real" in names and "folder" not in names
