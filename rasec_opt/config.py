@@ -11,14 +11,13 @@ takes the error class of its caller (``ProblemError``, ``PresetError``).
 from __future__ import annotations
 
 import math
-import numbers
 import tomllib
 from pathlib import Path
 from typing import Any
 
 from .datafiles import data_files, find_data_file
 
-__all__ = ["ConfigError", "check_keys", "choice", "find_or_raise", "is_number", "number", "pair", "read_toml", "table",
+__all__ = ["ConfigError", "check_keys", "choice", "find_or_raise", "is_number", "number", "pair", "plain", "read_toml", "table",
            "triple", "word_or_number"]
 
 
@@ -54,19 +53,23 @@ def find_or_raise(name_or_path: str | Path, folder: str, what: str, plural: str,
 
 
 def is_number(v: Any) -> bool:
-    """A finite real number (an int, a float or a NumPy scalar; not a bool)."""
-    return _real(v) and math.isfinite(v)
+    """A finite int or float (not a bool)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def _real(v: Any) -> bool:
-    return isinstance(v, numbers.Real) and not isinstance(v, (bool, type(None))) and type(v).__name__ != "bool_"
+def plain(v: Any) -> Any:
+    """NumPy scalars and 1-D arrays as the built-in float/int/tuple a problem file gives (others as they are)."""
+    if type(v).__module__ == "numpy":
+        if getattr(v, "ndim", None) == 0 and hasattr(v, "item"):
+            return v.item()
+        if getattr(v, "ndim", None) == 1:
+            return tuple(v.tolist())
+    return v
 
 
 def _seq(v: Any) -> list | None:
-    """``v`` as a list when it is a list, a tuple or a 1-D array (sections hold tuples), else None."""
-    if isinstance(v, (list, tuple)) or (type(v).__name__ == "ndarray" and getattr(v, "ndim", 0) == 1):
-        return list(v)
-    return None
+    """``v`` as a list when it is a list or a tuple (sections hold tuples), else None."""
+    return list(v) if isinstance(v, (list, tuple)) else None
 
 
 def check_keys(d: Any, allowed: set[str], where: str, error: type[Exception] = ConfigError) -> None:
@@ -113,8 +116,8 @@ def number(d: dict, key: str, where: str, default=None, positive=False, nonneg=F
             raise error(f"{where}.{key}: missing (required)")
         return default
     v = d[key]
-    ok = isinstance(v, numbers.Integral) if integer else _real(v)
-    if not _real(v) or not ok or not math.isfinite(v):
+    ok = isinstance(v, int) if integer else isinstance(v, (int, float))
+    if isinstance(v, bool) or not ok or not math.isfinite(v):
         kind = "an integer" if integer else "a finite number"
         raise error(f"{where}.{key}: expected {kind}, got {v!r}")
     if positive and not v > 0:

@@ -195,22 +195,33 @@ def _random_layout(rnd: dict, where: str) -> RandomLayout:
 
 
 def _check_fits(layout: RandomLayout, size_mm: tuple[float, float], where: str) -> None:
-    """Refuse at once a layout no draw can satisfy (the draw would search for long, then fail):
-    the smallest band must fit inside the margins at some allowed angle, and two bands inside them
-    must be able to keep ``gap_mm`` apart."""
+    """Refuse at once a layout its draws cannot satisfy (a draw would search for minutes, then fail).
+
+    Necessary conditions, with the smallest band (``length_mm``/``width_mm`` minima) at its best
+    allowed angle: one band fits inside the margins; and when a draw may hold two or more bands,
+    two of them can keep ``gap_mm`` apart, i.e. along some direction u the two bands' widths plus
+    the gap fit in the room's width (two convex sets that far apart are separated along some u).
+    Sampled angles, with a tolerance, so that no layout that can be drawn is refused.
+    """
     defaults = {k: v.default for k, v in inspect.signature(random_rings).parameters.items()}
     g = {**defaults, **layout.given()}
-    (L, W), m = (g["length_mm"][0], g["width_mm"][0]), g["margin_mm"]
-    room = (size_mm[0] - 2 * m, size_mm[1] - 2 * m)
-    a = np.radians(np.linspace(0.0, g["max_angle_deg"], 91))
-    c, s = np.cos(a), np.sin(a)
-    if not np.any((L * c + W * s < room[0]) & (L * s + W * c < room[1])):
+    (L, W), m, gap = (g["length_mm"][0], g["width_mm"][0]), g["margin_mm"], g["gap_mm"]
+    rx, ry = size_mm[0] - 2 * m, size_mm[1] - 2 * m
+    a = np.radians(np.linspace(-g["max_angle_deg"], g["max_angle_deg"], 181))[:, None]   # band angles
+    u = np.linspace(0.0, np.pi, 721)[None, :]                                              # directions
+    step = max(math.radians(2 * g["max_angle_deg"]) / 180, np.pi / 720)
+    tol = (2 * (L + W) + rx + ry) * step + 0.25  # sampling of angles and of the draw's distance check
+    c, s = np.cos(a[:, 0]), np.abs(np.sin(a[:, 0]))
+    if not np.any((L * c + W * s < rx + tol) & (L * s + W * c < ry + tol)):
         raise ProblemError(f"{where}: the smallest band ({L:g} x {W:g} mm) does not fit in the patch "
                            f"({size_mm[0]:g} x {size_mm[1]:g} mm) inside margin_mm = {m:g}; expected smaller "
                            "length_mm / width_mm / margin_mm")
-    if g["count"][1] >= 2 and not g["gap_mm"] < math.hypot(*room):
-        raise ProblemError(f"{where}.gap_mm: {g['gap_mm']:g} mm between bands cannot fit in the patch inside the "
-                           f"margins ({room[0]:g} x {room[1]:g} mm); expected a smaller gap_mm or count = [1, 1]")
+    band = (L * np.abs(np.cos(u - a)) + W * np.abs(np.sin(u - a))).min(axis=0)   # narrowest width along u
+    room = rx * np.abs(np.cos(u[0])) + ry * np.abs(np.sin(u[0]))
+    if g["count"][1] >= 2 and not np.any(2 * band + gap <= room + tol):
+        raise ProblemError(f"{where}.gap_mm: two bands of at least {L:g} x {W:g} mm cannot keep {gap:g} mm apart "
+                           f"inside the margins ({rx:g} x {ry:g} mm), so a draw of 2 or more bands cannot be "
+                           "placed; expected a smaller gap_mm, smaller bands or count = [1, 1]")
 
 
 def _phantom(ph: dict, P: str, source: str, ws: Workspace, soft_when: str) -> Phantom | ImagePhantom:

@@ -250,12 +250,13 @@ class Problem:
         """
         top: dict[str, Any] = {}
         keys: dict[str, dict[str, Any]] = {}
+        changes = {k: config.plain(v) for k, v in changes.items()}
         for name, value in changes.items():
             if name in FLAT_OVERRIDES:
                 sec, key = FLAT_OVERRIDES[name]
                 keys.setdefault(sec, {})[key] = value
             elif name in SECTIONS.values() and isinstance(value, dict):
-                keys.setdefault(name, {}).update(value)
+                keys.setdefault(name, {}).update({k: config.plain(v) for k, v in value.items()})
             elif name in _FIELDS:
                 top[name] = value
             else:
@@ -286,6 +287,7 @@ class Problem:
 
 
 _FIELDS = {f.name for f in fields(Problem)}
+
 
 
 @lru_cache(maxsize=8)
@@ -322,14 +324,18 @@ def check_grid(ws: Workspace, where: str) -> None:
     size = config.pair(d, "size_mm", where, positive=True, error=ProblemError)
     spacing = config.number(d, "spacing_mm", where, positive=True, error=ProblemError)
     cells = [s / spacing for s in size]
-    n_grid = math.prod(c + 1 for c in cells)  # a float: no overflow for a tiny spacing
-    if not n_grid <= MAX_GRID_POINTS:
-        raise ProblemError(f"{where}: size_mm / spacing_mm gives {n_grid:.3g} grid points; expected at most "
-                           f"{MAX_GRID_POINTS} (a coarser spacing_mm or a smaller size_mm)")
+    too_many = (f"{where}: size_mm / spacing_mm gives {{:.3g}} grid points; expected at most {MAX_GRID_POINTS} "
+                "(a coarser spacing_mm or a smaller size_mm)")
+    rough = math.prod(c + 1 for c in cells)  # a float: no overflow for a tiny spacing
+    if not rough <= 2 * MAX_GRID_POINTS:
+        raise ProblemError(too_many.format(rough))
     for side, s, c in zip("xy", size, cells):
         if abs(c - round(c)) > 1e-9 * max(1.0, c):
             raise ProblemError(f"{where}.spacing_mm: {spacing:g} mm does not divide size_mm ({side}: {s:g} mm, "
                                f"{c:.4g} cells); expected a spacing that divides both sides")
+    n_grid = math.prod(round(c) + 1 for c in cells)  # exact, once the spacing divides both sides
+    if n_grid > MAX_GRID_POINTS:
+        raise ProblemError(too_many.format(n_grid))
 
 
 def _check_sections(p: Problem) -> None:

@@ -88,7 +88,7 @@ def _column(raw: str, where: str) -> tuple[str, str | None]:
 
 
 #: a plain decimal number (what ``float`` reads, less ``1_000``, non-ASCII digits, hex and words)
-_DECIMAL = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?", re.ASCII)
+_DECIMAL = re.compile(r"[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?", re.ASCII)  # unambiguous: linear
 _NONFINITE = re.compile(r"[-+]?(nan|inf|infinity)", re.IGNORECASE)
 
 

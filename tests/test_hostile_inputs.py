@@ -229,3 +229,42 @@ def test_a_folder_named_like_a_problem_file_is_not_listed(tmp_path):
     with use_dirs([tmp_path]):
         names = [f.stem for f in data_files("problems")]
     assert "real" in names and "folder" not in names
+
+
+def test_a_long_digit_run_with_a_trailing_letter_is_refused(tmp_path):
+    # the decimal pattern is unambiguous, so refusing this does not backtrack over the digits
+    f = _csv(tmp_path, "x_mm,y_mm,value\n0,0," + "1" * 20_000 + "x\n")
+    with pytest.raises(ReadingsError, match=r"line 2: value: expected a number"):
+        read_readings(f)
+
+
+def test_two_bands_that_cannot_keep_the_gap_are_refused_at_once():
+    d = {"workspace": {"size_mm": [32, 32]},
+         "phantom": {"random": {"count": [2, 2], "length_mm": [25, 25], "width_mm": [6, 6], "max_angle_deg": 0.0,
+                                "gap_mm": 20.0, "margin_mm": 1.0}}}
+    with pytest.raises(ProblemError, match=r"g\.toml: phantom\.random\.gap_mm: two bands"):
+        problem_from_dict(d, source="g.toml")
+    d["phantom"]["random"]["gap_mm"] = 16.0  # 6 + 16 + 6 mm fit in the 30 mm inside the margins
+    assert len(problem_from_dict(d, source="g.toml").phantom.regions) == 2
+
+
+def test_numpy_values_are_kept_as_the_built_in_values_a_file_gives(tmp_path):
+    p = BASE.with_overrides(noise_std=np.float32(0.25), level=np.float32(0.375), start_mm=np.array([0.0, 3.0]),
+                            n_probes=np.int64(5))
+    assert type(p.phantom.noise_std) is float and type(p.model.level) is float and p.robot_config.start_mm == (0.0, 3.0)
+    assert p.fixed_level() == 0.375 and p.n_probes == 5
+    state = tmp_path / "s.json"
+    with Planner(p, "rasec", seed=0, state_path=state) as planner:
+        planner.tell(planner.ask().point_mm, 0.3)
+        assert planner.level() == 0.375
+    with Planner.load(state, state_path=None) as back:
+        assert back.level() == 0.375 and back.n == 1
+
+
+def test_a_grid_of_exactly_the_most_points_loads():
+    # 64 x 15625 points = MAX_GRID_POINTS, whose unrounded float product is 1000000.0000000001
+    sp = 0.007
+    ws = {"size_mm": [63 * sp, 15624 * sp], "spacing_mm": sp}
+    p = problem_from_dict({"workspace": ws, "model": {"level": 0.5, "params": {"l1_mm": 1.0, "l2_mm": 1.0}}},
+                          source="g.toml")
+    assert p.workspace.shape == (15625, 64)
