@@ -246,18 +246,31 @@ def test_one_wrong_reading_inside_a_band_no_longer_cuts_it(cx, cy, length, width
     _check_one_wrong_reading(cx, cy, length, width, angle, pick, soft_kind)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="a known limit of route's robust map: in these geometries one wrong "
-                   "hard reading still moves the band, or the robust map differs from the trusting one on "
-                   "clean readings")
-@pytest.mark.parametrize("geometry", [(1.0, 3.5, 34.0, 12.0, 13.0, 0, False), (8.0, 0.0, 34.0, 9.0, 9.0, 0, False)])
-def test_geometries_where_one_wrong_reading_still_moves_the_band(geometry):
-    """Found by random search: a band 12 mm wide whose wrong reading the map explains by a wrong soft
-    reading at its side instead (F1 −0.099), and one where edge doubt changes the clean map
-    (F1 0.968 against 0.987). Strict: a fix makes these pass, and the marker must go."""
-    def premise(ok):
+def _premise(geometry):
+    def check(ok):
         if not ok:
             raise RuntimeError(f"{geometry}: some band agrees with every reading")
-    _check_one_wrong_reading(*geometry, require=premise)
+    return check
+
+
+def test_a_wrong_hard_reading_that_leaves_no_box_is_still_bridged():
+    """Found by random search: a band 12 mm wide whose wrong hard reading leaves its cluster with no box
+    at all (every box of its soft readings holds that hard one), so the map was the GP's region
+    (F1 −0.099). The robust map now weighs such a cluster's bands too, and bridges the reading."""
+    geometry = (1.0, 3.5, 34.0, 12.0, 13.0, 0, False)
+    _check_one_wrong_reading(*geometry, require=_premise(geometry))
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="a band outside the family route assumes: no band "
+                   "inside the grid's rectangle agrees even with the clean readings")
+def test_a_band_beyond_the_grid_is_outside_the_family():
+    """Found by random search: a band whose corner lies 0.5 mm beyond the grid's last column (the family
+    keeps every band inside the grid's rectangle; random layouts keep 1 mm inside the workspace). No
+    band of the family agrees even with the clean readings: the trusting map falls back to the completed
+    box (F1 0.987), the robust one explains the readings by one wrong soft reading at a corner (0.968),
+    and with the wrong reading its two pieces cannot be one band (0.937). Strict: a fix makes it pass."""
+    geometry = (8.0, 0.0, 34.0, 9.0, 9.0, 0, False)
+    _check_one_wrong_reading(*geometry, require=_premise(geometry))
 
 
 def test_readings_that_a_band_agrees_with_keep_the_exact_posterior():

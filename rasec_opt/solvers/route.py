@@ -148,7 +148,7 @@ class _Pinning(Lattice):
         region = posterior_region(s.grid, s.gp.X[~edge], s.gp.y[~edge], s.level, region, fits, *self.sizes,
                                   self.prior_angle_deg or self.angle_prior_deg, s.gp.X[edge],
                                   error_rate=self.error_rate, band_rate=self.band_rate,
-                                  cell_mm=s.spacing_mm if self.doubt_edges else None)
+                                  cell_mm=s.spacing_mm if self.doubt_edges else None, shape=s.shape)
         return np.where(region, np.maximum(s.mu, s.level), np.minimum(s.mu, s.level - 1e-6))
 
     def _estimate(self, s: StepState):

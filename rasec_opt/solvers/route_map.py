@@ -270,10 +270,38 @@ def _merge_groups(groups: list, vol, Z: float, X: np.ndarray | None = None) -> l
     return groups
 
 
+def _loose_clusters(grid: np.ndarray, X: np.ndarray, soft: np.ndarray, region: np.ndarray, fits: list,
+                    shape: tuple[int, int] | None) -> list:
+    """The clusters no box fits: ``[(component (N,), its soft probes (len X,))]`` for each component of
+    the region outside every fitted box (grid ``shape``) that holds soft probes outside every box."""
+    if shape is None or not soft.any():
+        return []
+    from scipy import ndimage  # lazy: keeps `import rasec_opt` light
+
+    inside = np.zeros(len(X), dtype=bool)
+    boxes = np.zeros(len(grid), dtype=bool)
+    for f in fits:
+        if f is not None:
+            inside |= in_box(X, f[0], f[1], tol_mm=1e-6)
+            boxes |= in_box(grid, f[0], f[1])
+    free = soft & ~inside
+    if not free.any():
+        return []
+    lab = ndimage.label((region & ~boxes).reshape(shape))[0].ravel()
+    at = lab[((X[free, None, :] - grid[None, :, :]) ** 2).sum(-1).argmin(1)]
+    out = []
+    for c in sorted(set(at.tolist()) - {0}):
+        mine = np.zeros(len(X), dtype=bool)
+        mine[np.flatnonzero(free)[at == c]] = True
+        out.append((lab == c, mine))
+    return out
+
+
 def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
                      min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0,
                      on_edge: np.ndarray | None = None, edge_mm: float = 2.0, error_rate: float = 0.0,
-                     band_rate: float = 0.0, cell_mm: float | None = None) -> np.ndarray:
+                     band_rate: float = 0.0, cell_mm: float | None = None,
+                     shape: tuple[int, int] | None = None) -> np.ndarray:
     """The band model's region (N,) with each fitted box replaced by its band's posterior.
 
     ``region``, ``fits`` as :func:`complete_fits` returns them. For every fitted
@@ -300,8 +328,16 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
     box whose only readings are edge probes weighs its band against "they are
     wrong and there is no band" (:func:`.route_posterior.edge_terms`), instead
     of keeping P = 1 inside the box.
+
+    With ``error_rate`` > 0 and the grid's ``shape`` (rows, columns), the soft
+    probes of a cluster no box fits (a component of the fallback region) are a
+    group too: one wrong hard reading amid a band's soft ones leaves no box
+    with no probe inside, but a band with that one reading wrong may explain
+    them. Their posterior replaces the component where some hypothesis has
+    volume; else the component stays.
     """
-    if not fits or not any(f is not None for f in fits):
+    loose = _loose_clusters(grid, X, y >= level, region, fits, shape) if error_rate > 0 else []
+    if not loose and (not fits or not any(f is not None for f in fits)):
         return region
     E = np.zeros((0, 2)) if on_edge is None else np.asarray(on_edge, dtype=float).reshape(-1, 2)
     owner = np.full(len(E), -1)
@@ -313,7 +349,10 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
     for f in fits:
         if f is not None:
             boxes |= in_box(grid, f[0], f[1])
-    P = (region & ~boxes).astype(float)
+    rest = region & ~boxes
+    for comp, _ in loose:
+        rest &= ~comp
+    P = rest.astype(float)
     lo, hi = grid.min(0), grid.max(0)
     groups = []          # per fitted box: [its index], its soft probes, its edge probes, points just beyond those
     E_out = np.zeros_like(E)
@@ -323,6 +362,8 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
         mine = soft & in_box(X, f[0], f[1], tol_mm=1e-6)
         groups.append(([j], mine, owner == j, _just_outside(E[owner == j], f[0], f[1])))
         E_out[owner == j] = groups[-1][3]
+    for k, (_, mine) in enumerate(loose):   # ids below 0: the loose clusters
+        groups.append(([-1 - k], mine, np.zeros(len(E), dtype=bool), np.zeros((0, 2))))
 
     def parts(g):
         """A group's soft probes (with its edge probes) and its constraints (every other probe)."""
@@ -370,6 +411,6 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
         if Pb is None:
             Pb = np.zeros(len(grid))
             for j in g[0]:
-                Pb = np.maximum(Pb, in_box(grid, fits[j][0], fits[j][1]))
+                Pb = np.maximum(Pb, in_box(grid, fits[j][0], fits[j][1]) if j >= 0 else loose[-1 - j][0])
         P = np.maximum(P, Pb)
     return P >= f1_threshold(P)
