@@ -316,8 +316,8 @@ def test_boxes_without_soft_probes_pass_through_the_robust_merge():
                                                st.integers(-25, 20), st.integers(1, 12))), min_size=1, max_size=4),
        st.lists(st.tuples(st.integers(-25, 25), st.integers(-25, 25)), max_size=4))
 def test_the_robust_map_takes_any_readings_and_boxes(readings, boxes, edges):
-    """Any readings, any fitted boxes (with or without soft readings inside, or none) and any edge
-    readings: the robust map never raises and is a region of the grid."""
+    """Any readings, any fitted boxes (with or without soft readings inside, or none, and soft readings
+    outside every box) and any edge readings: the robust map never raises and is a region of the grid."""
     from rasec_opt.solvers.boxes import in_box
     from rasec_opt.solvers.route_map import posterior_region
 
@@ -333,8 +333,11 @@ def test_the_robust_map_takes_any_readings_and_boxes(readings, boxes, edges):
         if f is not None:
             region |= in_box(GRID, f[0], f[1])
     E = np.array([e for e in set(edges) if e not in pts], dtype=float).reshape(-1, 2)
+    if (y >= 0.5).any():   # the fallback region of clusters no box fits: around the soft readings
+        region |= (((GRID[:, None, :] - X[y >= 0.5][None]) ** 2).sum(-1) <= 9.0).any(1)
     for cell in (None, 1.0):
-        m = posterior_region(GRID, X, y, 0.5, region, fits, on_edge=E, error_rate=0.05, band_rate=2.0, cell_mm=cell)
+        m = posterior_region(GRID, X, y, 0.5, region, fits, on_edge=E, error_rate=0.05, band_rate=2.0, cell_mm=cell,
+                             shape=(len(g), len(g)))
         assert m.shape == (len(GRID),) and m.dtype == bool
 
 
