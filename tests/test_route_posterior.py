@@ -211,8 +211,10 @@ def _route_map_f1(P, y, inside, reading_error):
     return float(prf1(m, inside(pl.grid))[2]), m, pl
 
 
-def _check_one_wrong_reading(cx, cy, length, width, angle, pick, soft_kind, require=assume):
+def _check_one_wrong_reading(cx, cy, length, width, angle, pick, soft_kind, require=assume, family=assume):
     P, y, inside = _lattice_readings(cx, cy, length, width, angle)
+    from rasec_opt.solvers.route_posterior import band_volume
+    family(band_volume(P[y > 0.5], P[y <= 0.5], LO, HI) > 0.0)   # the clean readings: a band of the family
     key = {tuple(p): v for p, v in zip(P, y)}
     near = lambda p, v: all(key.get((p[0] + dx, p[1] + dy), v) == v for dx, dy in ((4, 0), (-4, 0), (0, 4), (0, -4)))
     if soft_kind:   # a soft reading with every probe within 8 mm hard, and a band's length from the band
@@ -225,7 +227,6 @@ def _check_one_wrong_reading(cx, cy, length, width, angle, pick, soft_kind, requ
     i = cand[pick % len(cand)]
     y2 = y.copy()
     y2[i] = 1.0 - y2[i]
-    from rasec_opt.solvers.route_posterior import band_volume
     S = P[i:i + 1] if soft_kind else P[y2 > 0.5]
     require(band_volume(S, P[y2 <= 0.5], LO, HI) == 0.0)   # the premise: no band agrees with every reading
     f_clean = _route_map_f1(P, y, inside, 0.05)[0]
@@ -240,16 +241,17 @@ def _check_one_wrong_reading(cx, cy, length, width, angle, pick, soft_kind, requ
        st.integers(0, 99), st.booleans())
 def test_one_wrong_reading_inside_a_band_no_longer_cuts_it(cx, cy, length, width, angle, pick, soft_kind):
     """A hard reading amid soft ones (its four lattice neighbours soft), or a lone soft reading amid hard
-    ones, where no band of the family agrees with every reading: the robust map gives the same F1 as
-    without the wrong reading; the map that trusts every reading (``reading_error`` 0) is cut or grows
-    a box. The same examples every run (derandomized): the geometries below break it."""
+    ones, where no band of the family agrees with every reading but one does with the clean readings
+    (a band crossing the grid's edge is outside the family: pinned below): the robust map gives the same
+    F1 as without the wrong reading; the map that trusts every reading (``reading_error`` 0) is cut or
+    grows a box. The same examples every run (derandomized)."""
     _check_one_wrong_reading(cx, cy, length, width, angle, pick, soft_kind)
 
 
-def _premise(geometry):
+def _premise(geometry, what="some band agrees with every reading"):
     def check(ok):
         if not ok:
-            raise RuntimeError(f"{geometry}: some band agrees with every reading")
+            raise RuntimeError(f"{geometry}: {what}")
     return check
 
 
@@ -258,7 +260,8 @@ def test_a_wrong_hard_reading_that_leaves_no_box_is_still_bridged():
     at all (every box of its soft readings holds that hard one), so the map was the GP's region
     (F1 −0.099). The robust map now weighs such a cluster's bands too, and bridges the reading."""
     geometry = (1.0, 3.5, 34.0, 12.0, 13.0, 0, False)
-    _check_one_wrong_reading(*geometry, require=_premise(geometry))
+    _check_one_wrong_reading(*geometry, require=_premise(geometry),
+                             family=_premise(geometry, "no band of the family agrees with the clean readings"))
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason="a band outside the family route assumes: no band "
@@ -270,7 +273,11 @@ def test_a_band_beyond_the_grid_is_outside_the_family():
     box (F1 0.987), the robust one explains the readings by one wrong soft reading at a corner (0.968),
     and with the wrong reading its two pieces cannot be one band (0.937). Strict: a fix makes it pass."""
     geometry = (8.0, 0.0, 34.0, 9.0, 9.0, 0, False)
-    _check_one_wrong_reading(*geometry, require=_premise(geometry))
+    P, y, _ = _lattice_readings(*geometry[:5])
+    from rasec_opt.solvers.route_posterior import band_volume
+    if band_volume(P[y > 0.5], P[y <= 0.5], LO, HI) > 0.0:
+        raise RuntimeError(f"{geometry}: a band of the family agrees with the clean readings")
+    _check_one_wrong_reading(*geometry, require=_premise(geometry), family=lambda ok: None)
 
 
 def test_readings_that_a_band_agrees_with_keep_the_exact_posterior():
