@@ -209,11 +209,13 @@ class Screen:
     early_span: float = 1.0
     same_point_mm: float = 0.5
 
-    def same_point(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """Two tells are one point pressed again: less than ``same_point_mm`` apart. A robot told
-        to stay reports where it is, which is rarely the same float twice (its repeatability,
-        its encoders); a probe's footprint is millimetres across."""
-        return bool(np.hypot(a[0] - b[0], a[1] - b[1]) < self.same_point_mm)
+    def same_point(self, a: np.ndarray, b: np.ndarray, spacing_mm: float | None = None) -> bool:
+        """Two tells are one point pressed again: less than ``same_point_mm`` apart, and less than
+        half the grid's ``spacing_mm`` when given (neighbouring grid points stay two points). A
+        robot told to stay reports where it is, which is rarely the same float twice (its
+        repeatability, its encoders); a probe's footprint is millimetres across."""
+        tol = self.same_point_mm if spacing_mm is None else min(self.same_point_mm, 0.5 * spacing_mm)
+        return bool(np.hypot(a[0] - b[0], a[1] - b[1]) < tol)
 
     def level_settled(self, y: np.ndarray, h: float) -> bool:
         """A level taken from the readings is settled once they show two classes about it

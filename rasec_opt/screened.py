@@ -89,7 +89,7 @@ class ScreeningMixin:
             return False
         x, v = self._obs_x[j], self._obs_v[j]
         h = self._level()
-        return any(k != j and self._status[k] == "map" and self.screen.same_point(self._obs_x[k], x)
+        return any(k != j and self._status[k] == "map" and self._same_point(self._obs_x[k], x)
                    and self.screen.repeats(v, self._obs_v[k], self.gp.y, h) for k in range(len(self._status)))
 
     def _doubtful(self) -> np.ndarray:
@@ -112,16 +112,22 @@ class ScreeningMixin:
         the class values of the map."""
         return sum(st in ("rejected", "beyond") and not u for st, u in zip(self._status, self._unsettled_vote))
 
+    def _same_point(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Two tells are one point pressed again (:meth:`~rasec_opt.screen.Screen.same_point`)."""
+        return self.screen.same_point(a, b, self.problem.workspace.spacing_mm)
+
     def _sync_probed(self) -> None:
         """The solvers' ``probed`` mask: grid points with a reading in the map, or waiting for
-        a re-probe. A point whose readings are all left out counts as unprobed again, so that a
-        solver that covers the patch by the map's points (``gp.X``) and skips probed points
-        sees one picture of it."""
+        a re-probe, at the grid point or as one point with it (:meth:`_same_point`: a robot
+        lands a little off). A point whose readings are all left out counts as unprobed again,
+        so that a solver that covers the patch by the map's points (``gp.X``) and skips probed
+        points sees one picture of it."""
         self._probed[:] = False
         for j, st in enumerate(self._status):
             if st in ("map", "suspect"):
-                i = self._grid_index(self._obs_x[j])
-                if i is not None:
+                x = self._obs_x[j]
+                i = self.problem.workspace.nearest_index(x)
+                if self._grid_index(x) is not None or self._same_point(x, self.grid[i]):
                     self._probed[i] = True
 
     def _rebuild_map(self) -> None:
@@ -187,7 +193,7 @@ class ScreeningMixin:
         confirmed = False
         group = self._suspect
         plain = True
-        first = not (group and self.screen.same_point(x, self._obs_x[group[0]]))
+        first = not (group and self._same_point(x, self._obs_x[group[-1]]))   # the stay move is at the last one
         cv = None
         early = first and self.gp.n < sc.min_readings
         trust = self._trust()  # before any verdict below changes: the map holds exactly the "map" readings
@@ -225,7 +231,7 @@ class ScreeningMixin:
             add = list(group)  # the re-probe was not made: use the suspect reading after all
             for j in group:
                 self._status[j] = "map"
-            last = self._obs_v[-1] if self._obs_v and not self.screen.same_point(self._obs_x[-1], x) else None
+            last = self._obs_v[-1] if self._obs_v and not self._same_point(self._obs_x[-1], x) else None
             why = sc.suspect(self.gp, x, v, h, last, told=np.asarray(self._obs_v + [v]), faults=self._faults(),
                              trust=trust, settled=settled)
             if why:
@@ -305,7 +311,7 @@ class ScreeningMixin:
                 self._vote_c[j] = None
                 continue
             mates = [k for k, st in enumerate(self._status)
-                     if st == "map" and self.screen.same_point(self._obs_x[k], self._obs_x[j])]
+                     if st == "map" and self._same_point(self._obs_x[k], self._obs_x[j])]
             agree = [k for k in mates if self.screen.readings_agree(self._obs_v[j], self._obs_v[k], h, c)
                      and not self.screen.unrepeated_between(self._obs_v[j], self._obs_v[k], self.gp.y, h)]
             if agree:

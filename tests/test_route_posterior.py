@@ -394,3 +394,14 @@ def test_a_genuine_edge_reading_still_pins_the_edge():
     row = G[:, 1] == 1.0
     assert G[row & m0][:, 0].max() == 14.0 and G[row & m][:, 0].max() == 13.0
     np.testing.assert_array_equal(m, _map(Pe, ye, reading_error=0.05, doubt_edges=False)[0])
+
+
+def test_the_robust_map_takes_readings_on_an_edge_with_no_box_at_all():
+    """No fitted box, a soft reading in the region and a reading on an edge: the robust map weighs
+    the loose cluster and does not try to give the edge reading to a box."""
+    from rasec_opt.solvers.route_map import posterior_region
+
+    region = np.ones(len(GRID), dtype=bool)
+    m = posterior_region(GRID, np.array([[3.0, 2.0]]), np.array([1.0]), 0.5, region, [], error_rate=0.05,
+                         shape=(len(g), len(g)), on_edge=np.array([[0.0, 0.0]]))
+    assert m.shape == (len(GRID),) and m.dtype == bool and m.any()

@@ -544,3 +544,32 @@ def test_tells_that_land_a_hair_off_give_the_same_verdicts():
     exact = episode(np.zeros(2))
     assert any(exact[0])                         # the episode has stay moves to compare
     assert episode(np.array([1e-10, -1e-10])) == exact
+
+
+def test_re_probes_are_matched_where_the_stay_move_was_proposed():
+    """The stay move is at the last reading of the suspect's point; a robot off by 0.3 mm each
+    time is still pressing that point again after two stay moves, and the third reading decides."""
+    pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
+    for x, v in (((0, 0), 0.02), ((8, 0), 0.97), ((-8, 0), 0.01), ((0, 8), 1.02)):
+        pl.tell(x, v)
+    pl.tell((0, -8), 7.5)                       # a spike
+    for v in (4.0, 0.03):                       # a second spike, then a plain reading
+        prop = pl.ask()
+        assert prop.diagnostics["reprobe"]
+        pl.tell(prop.point_mm + np.array([0.3, 0.0]), v)
+    assert sorted(pl.left_out.tolist()) == [4, 5] and pl.gp.y.tolist()[-1] == 0.03
+    ws = pl.problem.workspace
+    assert pl.state().probed[ws.nearest_index(np.array([0.6, -8.0]))]   # off the grid, still one point
+
+
+def test_neighbouring_grid_points_of_a_fine_grid_are_two_points():
+    """On a 0.25 mm grid a tell at the neighbouring grid point is a new probe, not the re-probe."""
+    spec = {"workspace": {"size_mm": [4, 4], "spacing_mm": 0.25}, "model": {"level": 0.5, "outliers": "reprobe"},
+            "robot": {"start_mm": [0, 0]}}
+    pl = Planner(spec, "rasec")
+    for x, v in (((0, 0), 0.02), ((1, 0), 0.97), ((-1, 0), 0.01), ((0, 1), 1.02)):
+        pl.tell(x, v)
+    pl.tell((0, -1), 7.5)                       # a spike: its re-probe is due
+    assert pl.ask().diagnostics["reprobe"]
+    pl.tell((0.25, -1), 0.04)                   # the robot went to the neighbour instead
+    assert 4 not in pl.left_out.tolist()        # the spike was not outvoted by another point's reading

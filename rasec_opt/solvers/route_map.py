@@ -288,7 +288,7 @@ def _loose_clusters(grid: np.ndarray, X: np.ndarray, soft: np.ndarray, region: n
     if not free.any():
         return []
     lab = ndimage.label((region & ~boxes).reshape(shape))[0].ravel()
-    at = lab[((X[free, None, :] - grid[None, :, :]) ** 2).sum(-1).argmin(1)]
+    at = lab[[int(((grid - p) ** 2).sum(1).argmin()) for p in X[free]]]   # nearest grid point, one reading at a time
     out = []
     for c in sorted(set(at.tolist()) - {0}):
         mine = np.zeros(len(X), dtype=bool)
@@ -341,7 +341,7 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
         return region
     E = np.zeros((0, 2)) if on_edge is None else np.asarray(on_edge, dtype=float).reshape(-1, 2)
     owner = np.full(len(E), -1)
-    if len(E):
+    if len(E) and any(f is not None for f in fits):
         sd = np.array([box_sd(E, f[0], f[1]) if f is not None else np.full(len(E), np.inf) for f in fits])
         owner = np.where(sd.min(0) <= edge_mm, sd.argmin(0), -1)
     soft = y >= level
