@@ -313,7 +313,7 @@ def kernel_from_spec(name: str, params: dict[str, Any] | None = None, where: str
     ``where`` prefixes error messages (e.g. ``"problems/x.toml: model"``).
     """
     params = dict(params or {})
-    if name not in _KERNELS:
+    if not isinstance(name, str) or name not in _KERNELS:
         raise ValueError(f"{where}: kernel: expected one of {sorted(_KERNELS)}, got {name!r}")
     cls = _KERNELS[name]
     allowed = {f for f in cls.__dataclass_fields__}

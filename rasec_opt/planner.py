@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -153,6 +154,12 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         solver_options: dict[str, Any] | None = None,
         **options: Any,
     ):
+        for key, v in (("overwrite", overwrite), ("first_probe_at_start", first_probe_at_start),
+                       ("state_fsync", state_fsync)):
+            if not isinstance(v, (bool, np.bool_)):
+                raise PlannerError(f"{key}: expected True or False, got {v!r}")
+        if state_path is not None and not isinstance(state_path, (str, os.PathLike)):
+            raise PlannerError(f"state_path: expected a file path (str or Path) or None, got {state_path!r}")
         self.problem = coerce_problem(problem)
         self.preset = None
         preset_options: dict[str, Any] = {}
@@ -165,13 +172,13 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
             self.preset = pr.name
         elif solver is None:
             solver = "rasec"
+        if outliers is not None and (not isinstance(outliers, str) or outliers not in OUTLIER_MODES):
+            raise PlannerError(f"outliers: expected one of {list(OUTLIER_MODES)}, got {outliers!r}")
         if outliers is not None and outliers != self.problem.model.outliers:
-            if outliers not in OUTLIER_MODES:
-                raise PlannerError(f"outliers: expected one of {list(OUTLIER_MODES)}, got {outliers!r}")
             self.problem = self.problem.with_overrides(model={"outliers": outliers})
         self.screen = Screen() if self.problem.model.outliers == "reprobe" else None
         if soft_when is not None:
-            if soft_when not in SOFT_WHEN:
+            if not isinstance(soft_when, str) or soft_when not in SOFT_WHEN:
                 raise PlannerError(f"soft_when: expected 'high' or 'low', got {soft_when!r}")
             if soft_when != self.problem.model.soft_when:
                 try:

@@ -268,3 +268,26 @@ def test_a_grid_of_exactly_the_most_points_loads():
     p = problem_from_dict({"workspace": ws, "model": {"level": 0.5, "params": {"l1_mm": 1.0, "l2_mm": 1.0}}},
                           source="g.toml")
     assert p.workspace.shape == (15625, 64)
+
+
+@pytest.mark.parametrize("kw, key", [
+    ({"soft_when": np.array(["low"])}, "soft_when"),
+    ({"outliers": ["reprobe"]}, "outliers"),
+    ({"state_path": True}, "state_path"),
+    ({"state_path": 3}, "state_path"),
+    ({"overwrite": "yes"}, "overwrite"),
+    ({"first_probe_at_start": 1}, "first_probe_at_start"),
+    ({"state_fsync": None}, "state_fsync"),
+])
+def test_planner_arguments_of_the_wrong_type_are_one_line_errors(kw, key):
+    with pytest.raises(PlannerError, match=rf"^{key}: expected") as e:
+        Planner("paper_two_rings", "rasec", **kw)
+    assert "\n" not in str(e.value)
+
+
+def test_a_preset_kernel_that_is_not_a_name_is_a_one_line_error():
+    from rasec_opt.kernels import kernel_from_spec
+
+    with pytest.raises(ValueError, match=r"^preset x: kernel: expected one of") as e:
+        kernel_from_spec(["SE"], where="preset x")
+    assert "\n" not in str(e.value)
