@@ -289,7 +289,6 @@ class Problem:
 _FIELDS = {f.name for f in fields(Problem)}
 
 
-
 @lru_cache(maxsize=8)
 def _ur5(size_mm, spacing_mm, tissue_center_m, tcp_offset_m):
     """One IK cache per workspace and placement (shared by problems that differ in limits)."""

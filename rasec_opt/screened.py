@@ -127,7 +127,7 @@ class ScreeningMixin:
             if st in ("map", "suspect"):
                 x = self._obs_x[j]
                 i = self.problem.workspace.nearest_index(x)
-                if self._grid_index(x) is not None or self._same_point(x, self.grid[i]):
+                if self._same_point(x, self.grid[i]):
                     self._probed[i] = True
 
     def _rebuild_map(self) -> None:

@@ -179,7 +179,7 @@ def check_state(d: Any, source: str) -> None:
     fpas = d.get("first_probe_at_start", True)
     if not isinstance(fpas, bool):
         raise PlannerError(f"{source}: first_probe_at_start: expected true or false, got {fpas!r}")
-    flushed = d.get("flushed", len(probes) or None)
+    flushed = d.get("flushed")
     if flushed is not None and (isinstance(flushed, bool) or not isinstance(flushed, int)
                                 or not 1 <= flushed <= len(probes)):
         raise PlannerError(f"{source}: flushed: expected an integer in 1..{len(probes)} "
