@@ -11,7 +11,7 @@ Measurement only, nothing is tuned. Three parts, on two rings and three rings
 (a) ``route`` as the budgets grow toward ∞ (1, 1.5, 2.5, 5 times 400 mm / 190°, and ∞), with the step limits M = 10 mm,
     N = 5° and with no step limits: where does its F1 stop rising?
 (b) ``lattice`` (the accurate unconstrained solver) without limits, and with
-    the step limits (it obeys them when given, but not budgets); for both,
+    the step limits (it keeps the limits it is given, but does not plan for budgets); for both,
     also its F1 at the last probe that its cumulative travel and rotation
     allow within 400 mm / 190° (as if it stopped there and re-probed in place).
 (c) What lattice's probes cost when visited under the limits: for every

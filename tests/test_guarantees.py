@@ -1,10 +1,13 @@
 """Hard limits hold from any position: property tests over every constrained solver.
 
-Every solver whose class says ``constrained = True`` (found through
-``solver_names()``, so a new one is covered without editing this file) is run
-from random, mostly off-grid positions with tiny M and N and random episode
-budgets. The planner must never return a move over a limit, and the solver
-itself must never need the planner's guard (zero replacements).
+Every registered solver but the penalty forms (:data:`PENALTY`, whose limits are
+soft by design) must say ``constrained = True``, so that the planner guards it;
+each of them (found through ``solver_names()``, so a new one is covered without
+editing this file) is run from random, mostly off-grid positions with tiny M and
+N and random episode budgets. The planner must never return a move over a
+limit, and the solver itself must never need the planner's guard (zero
+replacements). A toy solver that forgets the budgets shows the property fails
+on a solver that breaks a limit, guarded or not.
 """
 
 from __future__ import annotations
@@ -13,23 +16,29 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from rasec_opt.planner import Planner, PlannerError
 from rasec_opt.problem import ProblemError, load_problem, problem_from_dict
 from rasec_opt.robots import rotation_deg
 from rasec_opt.solvers import Proposal, Solver, make_solver, solver_names
+from rasec_opt.solvers.base import stay_proposal
 
+#: The paper's penalty forms and the acquisition baselines: they do not plan within M, N or
+#: the budgets (their violations are counted, not prevented). Every other solver does.
+PENALTY = {"rasec", "ras", "random", "unc", "evr", "ei", "ils-ucb", "lse"}
+HARD = [n for n in solver_names() if n not in PENALTY]
 CONSTRAINED = [n for n in solver_names() if make_solver(n).constrained]
 SLOW = {"casadi_joint"}  # IPOPT: a few examples only
 SLACK = 1e-6
 SIZE = 8.0  # mm: a small patch keeps every solver fast
 
 
-def test_the_constrained_solvers_are_known():
-    assert {"grid_exact", "multistep", "casadi_joint"} <= set(CONSTRAINED)
-    assert not make_solver("rasec").constrained
+def test_every_solver_but_the_penalty_forms_is_constrained():
+    assert PENALTY <= set(solver_names())
+    assert set(CONSTRAINED) == set(HARD)
+    assert {"grid_exact", "multistep", "casadi_joint", "route", "edge", "boundary", "bands", "lattice"} <= set(HARD)
 
 
 def _problem(M, N, travel, rotation, base_y):
@@ -59,6 +68,7 @@ limits = {
 
 
 def _check_episode(name, M, N, travel, rotation, base_y, told, steps):
+    """``name``: a registered solver's name, or a solver instance."""
     problem = _problem(M, N, travel, rotation, base_y)
     opts = {"horizon": 2, "max_nodes": 2000} if name == "multistep" else {}
     pl = Planner(problem, name, **opts)
@@ -73,7 +83,7 @@ def _check_episode(name, M, N, travel, rotation, base_y, told, steps):
         b = prev_b if np.array_equal(prop.point_mm, prev) else float(robot.base_angle_deg(prop.point_mm[None, :])[0])
         r = float(rotation_deg(prev_b, b))
         assert prop.fallback != "guard", f"{name} proposed a move over a limit: {prop.diagnostics['guard']}"
-        assert prop.feasible
+        assert prop.feasible, f"{name}: the planner returned a move over a limit: {prop.diagnostics['broken']}"
         assert d <= M + SLACK and r <= N + SLACK
         if travel is not None:
             assert d <= max(0.0, travel - before_d) + SLACK
@@ -84,14 +94,43 @@ def _check_episode(name, M, N, travel, rotation, base_y, told, steps):
     assert v["steps"] == 0 and v["step_mm"] == 0 and v["rotation_deg"] == 0
 
 
-@pytest.mark.parametrize("name", [n for n in CONSTRAINED if n not in SLOW])
+@pytest.mark.parametrize("name", [n for n in HARD if n not in SLOW])
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(**limits)
 def test_constrained_solver_never_breaks_a_limit(name, M, N, travel, rotation, base_y, told, steps):
     _check_episode(name, M, N, travel, rotation, base_y, told, steps)
 
 
-@pytest.mark.parametrize("name", [n for n in CONSTRAINED if n in SLOW])
+class _ForgetsBudgets(Solver):
+    """A broken solver: the farthest unprobed grid point within M and N, the budgets forgotten
+    (it reads ``max_step_mm`` where ``step_limit_mm`` is meant)."""
+
+    name = "forgets_budgets"
+
+    def propose(self, s):
+        ok = (s.distance_mm <= s.max_step_mm) & (s.rotation_deg <= s.max_base_rotation_deg) & ~s.probed
+        if not ok.any():
+            return stay_proposal(s)
+        i = int(np.argmax(np.where(ok, s.distance_mm, -1.0)))
+        return Proposal(s.grid[i].copy(), i, 0.0, True)
+
+
+@pytest.mark.parametrize("constrained", [True, False], ids=["guarded", "unguarded"])
+def test_the_property_fails_on_a_solver_that_breaks_a_limit(constrained):
+    """Guarded, the planner replaces its moves (the solver needed the guard); unguarded, they break a budget."""
+    toy = type("Toy", (_ForgetsBudgets,), {"constrained": constrained})
+
+    @settings(max_examples=50, deadline=None, database=None, derandomize=True, phases=[Phase.generate],
+              report_multiple_bugs=False)
+    @given(**limits)
+    def prop(M, N, travel, rotation, base_y, told, steps):
+        _check_episode(toy(), M, N, travel, rotation, base_y, told, steps)
+
+    with pytest.raises(AssertionError, match="proposed a move over a limit" if constrained else "returned a move over a limit"):
+        prop()
+
+
+@pytest.mark.parametrize("name", [n for n in HARD if n in SLOW])
 @settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(**{**limits, "steps": st.just(2)})
 def test_slow_constrained_solver_never_breaks_a_limit(name, M, N, travel, rotation, base_y, told, steps):

@@ -32,6 +32,9 @@ def _problem(c):
     limits = {"max_step_mm": c["M"], "max_base_rotation_deg": c["N"]}
     if c["travel"] is not None:
         limits["total_travel_mm"] = c["travel"]
+    if c["rotation"] is not None:
+        limits["total_base_rotation_deg"] = c["rotation"]
+    start = [-sx / 2, -sy / 2] if c["start"] is None else [c["start"][0] * sx, c["start"][1] * sy]
     return problem_from_dict({
         "workspace": {"size_mm": [sx, sy], "spacing_mm": 1.0},
         "phantom": {"regions": [{"shape": "rect", "center_mm": [0, 0], "size_mm": [sx / 2, sy / 2], "angle_deg": 0}],
@@ -39,7 +42,7 @@ def _problem(c):
                     "outlier_rate": c["rate"], "outlier_kind": c["kind"]},
         "model": {"level": c["level"], "soft_when": "low" if c["low"] else "high", "outliers": c["outliers"],
                   "kernel": "SE", "params": {"l_mm": 1.5}},
-        "robot": {"model": "planar", "start_mm": [-sx / 2, -sy / 2], "base_mm": [0.0, c["base_y"]]},
+        "robot": {"model": "planar", "start_mm": start, "base_mm": [0.0, c["base_y"]]},
         "constraints": limits,
     }, source="<loop>")
 
@@ -84,6 +87,8 @@ loops = st.fixed_dictionaries({
     "M": st.sampled_from([1.0, 1.0 + 1e-7, 2 ** 0.5, 2.5]),
     "N": st.sampled_from([1e-6, 0.5, 5.0, 90.0]),
     "travel": st.one_of(st.none(), st.sampled_from([1.0, 3.3, 12.0])),
+    "rotation": st.one_of(st.none(), st.sampled_from([0.5, 4.0, 25.0])),
+    "start": st.one_of(st.none(), st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5))),   # None: a corner
     "base_y": st.sampled_from([-50.0, -6.0]),
     "rate": st.sampled_from([0.0, 0.3, 0.5]),
     "kind": st.sampled_from(KINDS),

@@ -11,9 +11,8 @@ from rasec_opt.solvers import SolverError, make_solver, solver_names
 from rasec_opt.solvers.edge import straddling_pairs
 from rasec_opt.studies.quality import quality_rows, quality_table
 
-# boundary with a small candidate set keeps the tests fast
-# the solvers that obey hard limits when given without being `constrained`; boundary with a small
-# candidate set keeps the tests fast (everything else they share is in test_solver_contract.py)
+# the region-model solvers (constrained: they keep the hard limits they are given); boundary with a
+# small candidate set keeps the tests fast (everything else they share is in test_solver_contract.py)
 SOLVERS = [("edge", {}), ("edge", {"K_d": 0.5, "K_beta": 0.5}), ("boundary", {"candidates": 40}),
            ("bands", {}), ("bands", {"K_d": 0.5, "K_beta": 0.5}), ("lattice", {}), ("lattice", {"K_d": 0.5, "K_beta": 0.5})]
 IDS = ["edge", "edge-energy", "boundary", "bands", "bands-energy", "lattice", "lattice-energy"]

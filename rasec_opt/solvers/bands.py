@@ -27,7 +27,8 @@ Estimator (reads only the probes X, y, the level h and the GP mean μ):
 Acquisition (inherited from :class:`~rasec_opt.solvers.edge.Edge`):
 exploration of the largest empty circle against bisection of straddling
 soft/hard Gabriel pairs, until pairs are ``done_mm`` apart; energy penalties
-K_d, K_β; hard limits via ``feasible_window``.
+K_d, K_β; hard limits (M, N, the budgets' remainder) via ``feasible_window``
+(``constrained``, as ``edge``).
 
 Exploration comes first: while an empty *ellipse* (y distances scaled by
 ``y_scale``; bands run roughly along x) has a semi-axis above ``explore_mm``,

@@ -22,7 +22,10 @@ state — never the phantom.
 
 Candidates: the ``candidates`` unprobed points with the largest current
 risk contribution min(p, 1 − p) (ambiguous points: edges and unexplored
-space), within the hard limits when M, N are finite (``feasible_window``).
+space) among those within the hard limits — M, N and what is left of the
+episode budgets (``feasible_window``); a probed feasible point when no
+unprobed one is, the stay when none is. So the solver is ``constrained``: the
+planner guards its every proposal.
 Energy: the penalty form subtracts ``K_d``·Φ3 and ``K_beta``·Φ4 (normalised
 over the whole grid as in Eq. 6) from the normalised gain.
 """
@@ -80,6 +83,7 @@ class Boundary(Solver):
     """
 
     Options = BoundaryOptions
+    constrained = True   # candidates from candidate_pool: within M, N and the budgets' remainder
 
     # ------------------------------------------------------------------ core
     def gains(self, s: StepState, cand: np.ndarray) -> np.ndarray:

@@ -29,11 +29,15 @@ Only the StepState is read (probes, values, level, posterior mean, robot
 state) — never the phantom. Deterministic: ties go to the lowest grid index.
 
 Energy: the penalty form subtracts ``K_d``·Φ3 and ``K_beta``·Φ4 (Eq. 6's
-terms, normalised over the whole grid) from value / max value. Under hard
-limits (finite M or N) only grid points in ``feasible_window`` are
-candidates; when no bisection midpoint is reachable the best reachable
-exploration point is taken, and when nothing unprobed is reachable a probed
-feasible point is re-probed (``fallback = "reprobe"``).
+terms, normalised over the whole grid) from value / max value.
+
+Hard limits: the candidates are the grid points of ``feasible_window``, within
+M, N and what is left of the episode budgets (every point when there are
+none); when no bisection midpoint is reachable the best reachable exploration
+point is taken, when nothing unprobed is reachable a probed feasible point is
+re-probed (``fallback = "reprobe"``), and when no grid point is feasible the
+probe stays (``fallback = "stay"``). So the solver is ``constrained``: the
+planner guards its every proposal. ``bands`` and ``lattice`` inherit this.
 """
 
 from __future__ import annotations
@@ -87,6 +91,7 @@ class Edge(Solver):
     """
 
     Options = EdgeOptions
+    constrained = True   # candidates from candidate_pool: within M, N and the budgets' remainder
 
     # ---------------------------------------------------------------- values
     def values(self, s: StepState) -> tuple[np.ndarray, np.ndarray]:

@@ -40,9 +40,10 @@ were the lattice rows' long vertical soft-hard pairs, 12 mm apart).
 
 Energy: K_d, K_β in the penalty form (as ``edge``); in the lattice phase only
 lattice points have value (1, nearest first), so K < 1 orders the tour
-without pulling probes off the lattice. Hard limits (finite M or N): only
-``feasible_window`` points are candidates, and the lattice phase steps towards
-the nearest remaining lattice point.
+without pulling probes off the lattice. Hard limits: only ``feasible_window``
+points — within M, N and what is left of the episode budgets — are candidates
+(``constrained``, as ``edge``), and under finite M or N the lattice phase steps
+towards the nearest remaining lattice point.
 
 Wary (``wary``; on where the problem says contacts can fail, ``outliers =
 "reprobe"``): a wrong reading inside the readings' range would make a false
