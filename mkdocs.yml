@@ -15,6 +15,7 @@ nav:
   - Problem and preset files: formats.md
   - JSON outputs: json.md
   - Real sensor readings: sensors.md
+  - 'Outlier screening: the measurements': outliers.md
   - Guarantees: guarantees.md
   - Speed: speed.md
   - API reference: api.md
