@@ -59,6 +59,15 @@ class Limits:
             out.append("total_base_rotation_deg")
         return out
 
+    def no_move_left(self, travel_mm: float, rotation_deg: float) -> bool:
+        """True when no move but the stay is within the budgets: the travel budget is spent.
+
+        Every move travels more than 0 mm, so a spent travel budget leaves only
+        the stay. A spent rotation budget does not: the moves that keep the base
+        angle (planar: along the ray from the base) travel without rotating.
+        """
+        return "total_travel_mm" in self.spent(travel_mm, rotation_deg)
+
     def broken(self, d_mm: float, r_deg: float, travel_mm: float, rotation_deg: float) -> list[str]:
         """The limits a move of ``d_mm``/``r_deg`` breaks after ``travel_mm``/``rotation_deg`` were spent."""
         tl, rl = self.left(travel_mm, rotation_deg)

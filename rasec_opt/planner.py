@@ -107,8 +107,9 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         Episode budgets (override the problem's ``[constraints]``): the travel
         and base rotation summed over the whole session. Hard limits like M and
         N: a constrained solver's proposal that would break one is replaced by
-        the stay move; once a budget is spent, the planner re-probes where the
-        probe stands (``fallback = "budget_spent"``).
+        the stay move; once the travel budget is spent, the planner re-probes
+        where the probe stands (``fallback = "budget_spent"``), and once the
+        rotation budget is, only moves that keep the base angle remain.
     solver_options : dict, optional
         Options for the solver by name (``{"theta": 0.3, "K_d": 0.1}``; see
         ``docs/solvers.md`` or ``rasec-opt solvers NAME``).
@@ -331,8 +332,11 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         solver's (``Solver.constrained``) infeasible proposal is replaced by
         the stay move — re-probe exactly where the probe is — with ``fallback
         = "guard"`` and the replaced proposal in ``diagnostics["guard"]``;
-        once a budget is spent, a constrained solver is not asked at all
-        (``fallback = "budget_spent"``). An unconstrained solver's proposal is
+        once the travel budget is spent (no move but the stay is left), a
+        constrained solver is not asked at all (``fallback = "budget_spent"``);
+        with only the rotation budget spent it is asked and plans with no
+        rotation left (:attr:`StepState.rotation_limit_deg` 0), so it may
+        still move where the base angle stays. An unconstrained solver's proposal is
         returned as it is, flagged, and its violations are counted.
         At most ``MAX_ASKS_PER_PROBE`` (1000) asks precede a tell (a state file replays them all).
         """
@@ -346,7 +350,7 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
             prop = self._reprobe_proposal()
         elif self.n == 0 and self.first_probe_at_start:
             prop = self._start_proposal()
-        elif constrained and spent:
+        elif constrained and self.limits.no_move_left(self.travel_mm, self.rotation_deg):
             prop = stay_proposal(self.state(), "budget_spent", budget_spent=spent)
         else:
             with blas_threads(self.blas_threads):

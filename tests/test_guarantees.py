@@ -3,11 +3,14 @@
 Every registered solver but the penalty forms (:data:`PENALTY`, whose limits are
 soft by design) must say ``constrained = True``, so that the planner guards it;
 each of them (found through ``solver_names()``, so a new one is covered without
-editing this file) is run from random, mostly off-grid positions with tiny M and
-N and random episode budgets. The planner must never return a move over a
-limit, and the solver itself must never need the planner's guard (zero
-replacements). A toy solver that forgets the budgets shows the property fails
-on a solver that breaks a limit, guarded or not.
+editing this file) is run from random, mostly off-grid positions with tiny or no
+M and N and random episode budgets, drawn as what is left once the robot's own
+told moves are paid (so that most asks reach the solver, which the test
+checks). The planner must never return a move over a limit, and the solver
+itself must never need the planner's guard (zero replacements). With only the
+rotation budget spent a solver is still asked and moves where the base angle
+stays. A toy solver that forgets the budgets shows the property fails on a
+solver that breaks a limit, guarded or not.
 """
 
 from __future__ import annotations
@@ -42,11 +45,8 @@ def test_every_solver_but_the_penalty_forms_is_constrained():
 
 
 def _problem(M, N, travel, rotation, base_y):
-    c = {"max_step_mm": M, "max_base_rotation_deg": N}
-    if travel is not None:
-        c["total_travel_mm"] = travel
-    if rotation is not None:
-        c["total_base_rotation_deg"] = rotation
+    c = {k: v for k, v in (("max_step_mm", M), ("max_base_rotation_deg", N), ("total_travel_mm", travel),
+                           ("total_base_rotation_deg", rotation)) if v is not None and math.isfinite(v)}
     return problem_from_dict({
         "workspace": {"size_mm": [SIZE, SIZE], "spacing_mm": 1.0},
         "model": {"level": 0.5, "kernel": "SE", "params": {"l_mm": 2.0}},
@@ -55,12 +55,28 @@ def _problem(M, N, travel, rotation, base_y):
     }, source="<property>")
 
 
+def _told_spends(told, base_y):
+    """Travel (mm) and base rotation (deg) the robot's own told moves spend."""
+    pl = Planner(_problem(None, None, None, None, base_y), "grid_exact")
+    for x, y, v in told:
+        pl.tell((x, y), v)
+    return pl.travel_mm, pl.rotation_deg
+
+
+def _budget(spent, left):
+    """A budget with ``left`` still unspent after ``spent`` (None: no budget; a spent one is positive)."""
+    return None if left is None else max(spent + left, SLACK / 2)
+
+
 coord = st.one_of(st.floats(-SIZE / 2, SIZE / 2, allow_nan=False), st.integers(-4, 4).map(float))
+#: M and N sometimes inf (no per-step limit: feasible_window has no disk window, lattice its
+#: no-limits branch); the budgets are drawn as what is left once the robot's own told moves are
+#: paid, so that every first ask reaches the solver (rotation 0: spent before it, travel left)
 limits = {
-    "M": st.floats(1.0, 3.0),
-    "N": st.sampled_from([1e-6, 1e-3, 0.5, 5.0, 90.0]),
-    "travel": st.one_of(st.none(), st.none(), st.floats(0.01, 20.0)),
-    "rotation": st.one_of(st.none(), st.none(), st.floats(1e-4, 60.0)),
+    "M": st.one_of(st.floats(1.0, 3.0), st.floats(1.0, 3.0), st.just(math.inf)),
+    "N": st.sampled_from([1e-6, 1e-3, 0.5, 5.0, 90.0, math.inf]),
+    "travel": st.one_of(st.none(), st.floats(0.01, 20.0)),
+    "rotation": st.one_of(st.none(), st.none(), st.floats(1e-4, 60.0), st.just(0.0)),
     "base_y": st.sampled_from([-6.0, -50.0]),
     "told": st.lists(st.tuples(coord, coord, st.floats(0, 1)), min_size=1, max_size=4),
     "steps": st.integers(2, 5),
@@ -68,12 +84,19 @@ limits = {
 
 
 def _check_episode(name, M, N, travel, rotation, base_y, told, steps):
-    """``name``: a registered solver's name, or a solver instance."""
-    problem = _problem(M, N, travel, rotation, base_y)
+    """``name``: a registered solver's name, or a solver instance; ``travel``, ``rotation``: what is
+    left of the budgets after the told moves (None: no budget). Returns (asks, asks the solver answered)."""
+    d0, r0 = _told_spends(told, base_y)
+    problem = _problem(M, N, _budget(d0, travel), _budget(r0, rotation), base_y)
     opts = {"horizon": 2, "max_nodes": 2000} if name == "multistep" else {}
     pl = Planner(problem, name, **opts)
+    calls = []
+    propose = pl.solver.propose
+    pl.solver.propose = lambda s: calls.append(1) or propose(s)
     for x, y, v in told:               # where the robot reports it landed (off the grid)
         pl.tell((x, y), v)
+    assert (pl.travel_mm, pl.rotation_deg) == (d0, r0)
+    c = problem.constraints
     robot = problem.robot
     for _ in range(steps):
         before_d, before_r = pl.travel_mm, pl.rotation_deg
@@ -85,20 +108,90 @@ def _check_episode(name, M, N, travel, rotation, base_y, told, steps):
         assert prop.fallback != "guard", f"{name} proposed a move over a limit: {prop.diagnostics['guard']}"
         assert prop.feasible, f"{name}: the planner returned a move over a limit: {prop.diagnostics['broken']}"
         assert d <= M + SLACK and r <= N + SLACK
-        if travel is not None:
-            assert d <= max(0.0, travel - before_d) + SLACK
-        if rotation is not None:
-            assert r <= max(0.0, rotation - before_r) + SLACK
+        assert d <= max(0.0, c.total_travel_mm - before_d) + SLACK
+        assert r <= max(0.0, c.total_base_rotation_deg - before_r) + SLACK
         pl.tell(prop.point_mm, 0.3)
     v = pl.limits.violations([s.travel_mm for s in pl.steps[len(told):]], [s.rotation_deg for s in pl.steps[len(told):]])
     assert v["steps"] == 0 and v["step_mm"] == 0 and v["rotation_deg"] == 0
+    return steps, len(calls)
+
+
+def _run_property(name, examples, strategies):
+    """Run the limit property; returns (examples, examples that asked the solver, asks, asks it answered)."""
+    counts = np.zeros(4, dtype=int)
+
+    @settings(max_examples=examples, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(**strategies)
+    def prop(**kw):
+        asks, answered = _check_episode(name, **kw)
+        counts[:] += (1, answered > 0, asks, answered)
+
+    prop()
+    return counts.tolist()
 
 
 @pytest.mark.parametrize("name", [n for n in HARD if n not in SLOW])
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(**limits)
-def test_constrained_solver_never_breaks_a_limit(name, M, N, travel, rotation, base_y, told, steps):
-    _check_episode(name, M, N, travel, rotation, base_y, told, steps)
+def test_constrained_solver_never_breaks_a_limit(name):
+    # travel is left at the first ask of every example, so the solver must answer it; a travel
+    # budget spent later skips it (about a quarter of the asks): the property cannot pass by never calling it
+    examples, asked, asks, answered = _run_property(name, 25, limits)
+    assert asked == examples and answered > asks / 2
+
+
+@pytest.mark.parametrize("name", [n for n in HARD if n in SLOW])
+def test_slow_constrained_solver_never_breaks_a_limit(name):
+    examples, asked, _, _ = _run_property(name, 4, {**limits, "steps": st.just(2)})
+    assert asked == examples
+
+
+#: Solvers that stay when nothing within reach is worth a probe to them: route does the same with
+#: N = 1e-6 deg and no budget, so its staying says nothing about the spent budget.
+VALUE_OR_STAY = {"route"}
+ray = {   # planar, the base at (0, base_y): the column x = 0 of the grid is a ray from the base
+    "M": st.one_of(st.floats(1.0, 3.0), st.just(math.inf)),
+    "N": st.sampled_from([1e-6, 0.5, 5.0, math.inf]),
+    "base_y": st.sampled_from([-6.0, -50.0]),
+    "told": st.lists(st.tuples(coord, coord, st.floats(0, 1)), max_size=3),
+    "off": st.tuples(st.floats(0.5, SIZE / 2), st.sampled_from([-1.0, 1.0]), coord),
+    "on_ray_y": coord,
+    "rotation_share": st.floats(0.01, 1.0),
+    "travel": st.one_of(st.none(), st.floats(2.0, 20.0)),
+    "steps": st.integers(2, 4),
+}
+
+
+@pytest.mark.parametrize("name", [n for n in HARD if n not in SLOW])
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(**ray)
+def test_spent_rotation_budget_leaves_the_moves_that_keep_the_base_angle(name, M, N, base_y, told, off,
+                                                                         on_ray_y, rotation_share, travel, steps):
+    """The robot's own moves overspend the rotation budget and end on a ray from the base, travel
+    left: the solver is still asked (no ``budget_spent``), moves along the ray where an unprobed
+    grid point on it is within reach, and never rotates the base or breaks a limit."""
+    told = [*told, (off[0] * off[1], off[2], 0.2), (0.0, on_ray_y, 0.4)]
+    d0, r0 = _told_spends(told, base_y)
+    assert r0 > 0   # the off-ray point and the ray point have different base angles
+    problem = _problem(M, N, _budget(d0, travel), r0 * rotation_share, base_y)
+    opts = {"horizon": 2, "max_nodes": 2000} if name == "multistep" else {}
+    pl = Planner(problem, name, **opts)
+    for x, y, v in told:
+        pl.tell((x, y), v)
+    assert pl.limits.spent(pl.travel_mm, pl.rotation_deg) == ["total_base_rotation_deg"]
+    for t in range(steps):
+        s = pl.state()
+        fresh = s.feasible_mask() & ~s.probed     # unprobed grid points within reach, base angle kept
+        before_d, before_r = pl.travel_mm, pl.rotation_deg
+        travel_left = not pl.limits.no_move_left(before_d, before_r)
+        prop = pl.ask()
+        assert prop.fallback != "guard" and prop.feasible
+        assert (prop.fallback == "budget_spent") != travel_left, prop.fallback   # only a spent travel stops it
+        d, r = prop.diagnostics["travel_mm"], prop.diagnostics["rotation_deg"]
+        assert r <= SLACK and not pl.limits.broken(d, r, before_d, before_r)
+        if t == 0 and fresh.any() and name not in VALUE_OR_STAY:
+            assert d > 0, f"{name} stayed though {int(fresh.sum())} grid points on the ray were within reach"
+        pl.tell(prop.point_mm, 0.3)
+    assert pl.limits.violations([q.travel_mm for q in pl.steps[len(told):]],
+                                [q.rotation_deg for q in pl.steps[len(told):]])["any"] == 0
 
 
 class _ForgetsBudgets(Solver):
@@ -119,25 +212,23 @@ class _ForgetsBudgets(Solver):
 def test_the_property_fails_on_a_solver_that_breaks_a_limit(constrained):
     """Guarded, the planner replaces its moves (the solver needed the guard); unguarded, they break a budget."""
     toy = type("Toy", (_ForgetsBudgets,), {"constrained": constrained})
+    # every example can expose it: less than half a grid spacing of travel is left, M >= 1 mm and
+    # N wide, so the farthest unprobed grid point within M (always more than 0.5 mm away, and
+    # there are unprobed ones: 1 to 4 told points, 81 grid points) is over the travel budget
+    breaks = {**limits, "M": st.one_of(st.floats(1.0, 3.0), st.just(math.inf)), "N": st.sampled_from([90.0, math.inf]),
+              "travel": st.floats(0.01, 0.49)}
 
-    @settings(max_examples=50, deadline=None, database=None, derandomize=True, phases=[Phase.generate],
+    @settings(max_examples=20, deadline=None, database=None, derandomize=True, phases=[Phase.generate],
               report_multiple_bugs=False)
-    @given(**limits)
-    def prop(M, N, travel, rotation, base_y, told, steps):
-        _check_episode(toy(), M, N, travel, rotation, base_y, told, steps)
+    @given(**breaks)
+    def prop(**kw):
+        _check_episode(toy(), **kw)
 
     with pytest.raises(AssertionError, match="proposed a move over a limit" if constrained else "returned a move over a limit"):
         prop()
 
 
-@pytest.mark.parametrize("name", [n for n in HARD if n in SLOW])
-@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(**{**limits, "steps": st.just(2)})
-def test_slow_constrained_solver_never_breaks_a_limit(name, M, N, travel, rotation, base_y, told, steps):
-    _check_episode(name, M, N, travel, rotation, base_y, told, steps)
-
-
-@pytest.mark.parametrize("name", ["grid_exact", "multistep", "casadi_joint"])
+@pytest.mark.parametrize("name", ["grid_exact", "multistep", "casadi_joint", "edge", "boundary", "bands", "lattice"])
 def test_issue_example_stays_exactly_where_it_is(name):
     """Planar, M = 1 mm, N = 1e-6 deg, told off the grid: the only feasible move is to stay."""
     pl = Planner({"model": {"level": 0.5}, "robot": {"start_mm": [0, 0]},
@@ -200,6 +291,16 @@ def test_spent_budget_re_probes_where_it_stands_and_says_so():
     assert p.fallback == "budget_spent" and p.diagnostics["budget_spent"] == ["total_travel_mm"]
     assert p.point_mm.tolist() == pl.position_mm.tolist() and p.diagnostics["travel_mm"] == 0.0
     assert pl.violations()["any"] == 0
+
+
+def test_only_a_spent_travel_budget_leaves_no_move():
+    from rasec_opt.limits import Limits
+
+    lim = Limits(total_travel_mm=10.0, total_base_rotation_deg=3.0)
+    assert lim.spent(5.0, 4.0) == ["total_base_rotation_deg"] and not lim.no_move_left(5.0, 4.0)
+    assert lim.spent(10.0, 1.0) == ["total_travel_mm"] and lim.no_move_left(10.0, 1.0)
+    assert lim.no_move_left(10.0 - 1e-7, 3.0) and not lim.no_move_left(9.9, 3.0)
+    assert not Limits().no_move_left(1e9, 1e9)
 
 
 # ------------------------------------------------------------------ budgets

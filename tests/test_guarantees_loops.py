@@ -11,6 +11,8 @@ the resumed run must tell, map and propose exactly what the uninterrupted one do
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -29,7 +31,7 @@ KINDS = ["uniform", "zero", "stuck", "spike", "mixed"]
 def _problem(c):
     sx, sy = c["size"]
     inside, outside = (0.0, 1.0) if c["low"] else (1.0, 0.0)
-    limits = {"max_step_mm": c["M"], "max_base_rotation_deg": c["N"]}
+    limits = {k: c[n] for k, n in (("max_step_mm", "M"), ("max_base_rotation_deg", "N")) if math.isfinite(c[n])}
     if c["travel"] is not None:
         limits["total_travel_mm"] = c["travel"]
     if c["rotation"] is not None:
@@ -84,8 +86,8 @@ def _loop(name, c, path=None):
 
 loops = st.fixed_dictionaries({
     "size": st.tuples(st.integers(3, 9), st.integers(2, 7)).map(lambda s: (float(s[0]), float(s[1]))),
-    "M": st.sampled_from([1.0, 1.0 + 1e-7, 2 ** 0.5, 2.5]),
-    "N": st.sampled_from([1e-6, 0.5, 5.0, 90.0]),
+    "M": st.sampled_from([1.0, 1.0 + 1e-7, 2 ** 0.5, 2.5, math.inf]),   # inf: no per-step limit
+    "N": st.sampled_from([1e-6, 0.5, 5.0, 90.0, math.inf]),
     "travel": st.one_of(st.none(), st.sampled_from([1.0, 3.3, 12.0])),
     "rotation": st.one_of(st.none(), st.sampled_from([0.5, 4.0, 25.0])),
     "start": st.one_of(st.none(), st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5))),   # None: a corner
