@@ -12,7 +12,7 @@ all steps, the median over probes 41-60, the ask+tell's CPU time (less
 sensitive to a shared machine's load than the wall clock), and each median
 as a ratio to ``grid_exact``'s in the same run. Planar: M = 10 mm, N = 5°, budgets
 400 mm / 190°; UR5: M = 10 mm, N = 0.5°, budgets 415 mm / 18° (the presets'),
-on two rings and random layouts (layout = seed). ``lattice`` runs unconstrained (its own preset). ``--profile N``:
+on two rings and random layouts (layout = seed). ``lattice`` runs without limits or budgets (its own preset). ``--profile N``:
 cProfile over N route episodes per robot, the top functions by own time.
 """
 
@@ -46,7 +46,7 @@ SOLVERS = ("route", "grid_exact", "lattice")
 
 def problem_for(robot: str, solver: str, name: str = "paper_two_rings", layout: int | None = None):
     over = dict(ROBOTS[robot])
-    if solver == "lattice":  # unconstrained: no limits, no budgets
+    if solver == "lattice":  # run without limits or budgets
         over = {k: v for k, v in over.items() if k == "robot_model"}
     p = load_problem(name)
     if layout is not None:
@@ -177,7 +177,7 @@ def main() -> None:
                     acc[s][2].append(cm)
         ref = None
         print(f"\n{robot}: {', '.join(f'{k} = {v:g}' for k, v in ROBOTS[robot].items() if k != 'robot_model')}"
-              f" (lattice unconstrained); {len(acc['route'][0])} episodes per solver")
+              f" (lattice without limits); {len(acc['route'][0])} episodes per solver")
         print(f"  {'solver':<11} {'steps':>5}  {'propose med':>11} {'p90':>7} {'41-60':>7}  "
               f"{'ask+tell med':>12} {'p90':>7} {'max':>7} {'41-60':>7}  {'CPU med':>7} {'p90':>7}  "
               f"{'ratio to grid_exact (med, CPU med)':>34}")

@@ -10,12 +10,12 @@ Measurement only, nothing is tuned. Three parts, on two rings and three rings
 
 (a) ``route`` as the budgets grow toward ∞ (1, 1.5, 2.5, 5 times 400 mm / 190°, and ∞), with the step limits M = 10 mm,
     N = 5° and with no step limits: where does its F1 stop rising?
-(b) ``lattice`` (the accurate unconstrained solver) without limits, and with
+(b) ``lattice`` (accurate when nothing limits it), run without limits and with
     the step limits (it keeps the limits it is given, but does not plan for budgets); for both,
     also its F1 at the last probe that its cumulative travel and rotation
     allow within 400 mm / 190° (as if it stopped there and re-probed in place).
 (c) What lattice's probes cost when visited under the limits: for every
-    unconstrained lattice episode, its exploration design (the staggered
+    lattice episode run without limits, its exploration design (the staggered
     lattice points it probed) and all 60 of its probes (design and pins), from
     its start. A leg a→b of travel d and base rotation r takes at least
     max(⌈d/M⌉, ⌈r/N⌉) probes (the ones on the way count), d mm and r°.
@@ -290,7 +290,7 @@ def main() -> None:
     if args.route_only:
         _finish(args, out)
         return
-    print(f"\n(c) lattice's probes (unconstrained episodes) visited under {LIM}, from its start: "
+    print(f"\n(c) lattice's probes (episodes run without limits) visited under {LIM}, from its start: "
           "cheapest tour found [orders-independent lower bound]; means over the episodes\n")
     print("| problem | point set | points | probes needed | travel (mm) | rotation (deg) | "
           f"episodes over 60 probes: found [proven] | over {BUDGET[0]:g} mm / {BUDGET[1]:g}° (tour found) |")
