@@ -1,0 +1,79 @@
+"""Every ```python block of the README and the docs pages, and every example, runs as written.
+
+A block runs in a fresh folder, after the set-up its page shows before it (the command
+that writes the file it reads). A block whose first line is a comment
+``# not runnable: <reason>`` is skipped with that reason. The README's block is
+``examples/robot_loop.py``, run with its own checks in ``tests/test_readme_example.py``.
+"""
+
+from __future__ import annotations
+
+import re
+import runpy
+from pathlib import Path
+
+import pytest
+
+from rasec_opt.cli import main
+from rasec_opt.solvers import base
+
+ROOT = Path(__file__).resolve().parent.parent
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
+SHOWN = {p.read_text() for p in EXAMPLES}
+
+#: what a page's text has the reader run before its blocks (scaled down: fewer probes)
+SETUP = {
+    "json.md": [["run", "paper_two_rings", "--solver", "rasec", "--seed", "1", "--json", "out/run.json",
+                 "--probes", "10"]],
+}
+
+
+def _blocks() -> list:
+    out = []
+    for page in PAGES:
+        for k, code in enumerate(re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.DOTALL)):
+            if code in SHOWN:
+                continue
+            first = code.lstrip().splitlines()[0] if code.strip() else ""
+            marks = []
+            if first.startswith("# not runnable:"):
+                marks = [pytest.mark.skip(reason=first[len("# not runnable:"):].strip())]
+            out.append(pytest.param(page.name, code, id=f"{page.name}-{k}", marks=marks))
+    return out
+
+
+BLOCKS = _blocks()
+
+
+@pytest.fixture
+def scratch(tmp_path, monkeypatch):
+    """A fresh folder; solvers an example registers are forgotten afterwards."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    monkeypatch.setattr(base, "_REGISTRY", dict(base._REGISTRY))
+    return tmp_path
+
+
+def test_the_pages_show_python():
+    assert len(BLOCKS) >= 1 and any(name == "json.md" for name, _ in (b.values for b in BLOCKS))
+
+
+@pytest.mark.parametrize(("page", "code"), BLOCKS)
+def test_doc_block_runs(page, code, scratch, capsys):
+    for argv in SETUP.get(page, []):
+        assert main(argv) == 0, capsys.readouterr().err
+    script = scratch / f"snippet_{page.replace('.', '_')}.py"
+    script.write_text(code)
+    runpy.run_path(str(script), run_name="__main__")
+
+
+@pytest.mark.parametrize("path", [p for p in EXAMPLES if p.name != "robot_loop.py"], ids=lambda p: p.name)
+def test_example_runs(path, scratch, capsys):
+    g = runpy.run_path(str(path), run_name="__main__")
+    out = capsys.readouterr().out
+    assert out.strip(), "an example prints what it did"
+    if path.name == "custom_solver.py":
+        # the solver keeps the limits it promises, and the planner built it by name with its option
+        assert g["result"].violations["steps"] == 0 and g["result"].violations["any"] == 0
+        assert g["planner"].solver.w == 0.5
