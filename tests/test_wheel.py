@@ -43,6 +43,15 @@ def _copy_sources(src):
     return src
 
 
+def _solver_names() -> list[str]:
+    """The solvers this checkout registers, in a fresh process (tests may register toy ones)."""
+    code = "import json, rasec_opt; print(json.dumps(rasec_opt.solver_names()))"
+    env = {**_env(), "PYTHONPATH": str(ROOT)}
+    res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
+                         timeout=120, check=True)
+    return json.loads(res.stdout)
+
+
 @pytest.fixture(scope="module")
 def wheel_venv(tmp_path_factory):
     """(venv bin folder, a working folder outside the repo) with the freshly built wheel installed."""
@@ -71,12 +80,18 @@ def test_wheel_ships_problems_and_presets(wheel_venv):
                                     ("solvers", "rasec_opt/_data/solvers/", "*.toml")):
         want = {prefix + p.name for p in (ROOT / folder).glob(pattern) if p.is_file()}
         assert want and want <= names, sorted(want - names)
+    # every module of the package, subpackages included (the UR5 model, multistep)
+    modules = {p.relative_to(ROOT).as_posix() for p in (ROOT / "rasec_opt").rglob("*.py")
+               if "__pycache__" not in p.parts}
+    assert modules - names == set(), sorted(modules - names)
     code = ("import json, rasec_opt, rasec_opt.datafiles as d; "
             "print(json.dumps([rasec_opt.__file__, str(d.shipped_dir('problems')), str(d.shipped_dir('solvers'))]))")
     mod, probs, sols = json.loads(_run([str(bindir / "python"), "-c", code], cwd=work).stdout)
     venv_root = bindir.parent.resolve()
     for p in (mod, probs, sols):
         assert Path(p).resolve().is_relative_to(venv_root), p
+    code = "import json, rasec_opt; print(json.dumps(rasec_opt.solver_names()))"
+    assert json.loads(_run([str(bindir / "python"), "-c", code], cwd=work).stdout) == _solver_names()
     listed = json.loads(_run([str(bindir / "rasec-opt"), "presets", "--json"], cwd=work).stdout)
     assert {r["name"] for r in listed} == {p.stem for p in (ROOT / "solvers").glob("*.toml")}
     # every shipped problem loads there, image phantoms included (the listing loads each file)
