@@ -23,7 +23,9 @@ simulator, and a bad reading replaces the clean one (C = 1 the contrast):
 With ``--soft-when low`` the sensor reads 40 − 25·S (a hardness sensor). ``Δ`` is the
 mean paired difference to the same layout's clean run with the same screen setting
 (the clean noise stream is the same), ± its standard error; the last column is the
-difference to the clean run with the screen off. Prints the machine and the seconds taken.
+difference to the clean run with the screen off, ± its standard error (on the clean rows: what the
+screen costs on clean readings). ``--rates`` with no value runs the clean episodes only.
+Prints the machine and the seconds taken.
 """
 
 from __future__ import annotations
@@ -139,8 +141,9 @@ def main() -> None:
         off = np.array([f1[(lay, s, 0.0, "clean", "off", *rest)] for lay in layouts])
         d = f - clean
         se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
+        se_off = (f - off).std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
         print(f"| {s} | {r} | {rate:.2f} | {'-' if k == 'clean' else k} | {f.mean():.3f} | {d.mean():+.3f} | "
-              f"{se:.3f} | {np.mean(f - off):+.3f} |")
+              f"{se:.3f} | {np.mean(f - off):+.3f} ± {se_off:.3f} |")
 
 
 if __name__ == "__main__":
