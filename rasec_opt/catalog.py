@@ -10,18 +10,36 @@ preset's solver and problem overrides) and ``path`` (where it was found, see
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
-from .presets import load_preset, preset_paths
-from .problem import load_problem, problem_paths
+from .presets import PresetError, load_preset, preset_paths
+from .problem import ProblemError, load_problem, problem_paths
 
 __all__ = ["preset_rows", "problem_rows"]
 
+Invalid = list[tuple[str, str]]
 
-def problem_rows() -> list[dict[str, str]]:
-    """One row per problem file found (sorted by name); a bad file raises its ProblemError."""
+
+def _loaded(paths: list[Path], load: Callable[[Path], Any], errors: tuple[type[Exception], ...],
+            invalid: Invalid | None):
+    """(path, loaded) for each file that loads; the others raise, or go to ``invalid``."""
+    for path in paths:
+        try:
+            yield path, load(path)
+        except errors as exc:
+            if invalid is None:
+                raise
+            msg = " ".join(str(exc).split()) or type(exc).__name__
+            invalid.append((str(path), msg if str(path) in msg else f"{path}: {msg}"))
+
+
+def problem_rows(invalid: Invalid | None = None) -> list[dict[str, str]]:
+    """One row per problem file found (sorted by name); a bad file raises its ProblemError
+    (or, given the list ``invalid``, is reported there and left out)."""
     rows = []
-    for path in problem_paths():
-        p = load_problem(path)
+    for path, p in _loaded(problem_paths(), load_problem, (ProblemError, OSError), invalid):
         parts = [f"{p.n_probes} probes", f"{p.workspace.size_mm[0]:g} x {p.workspace.size_mm[1]:g} mm",
                  p.model.kernel, p.robot_config.model]
         if math.isfinite(p.constraints.max_step_mm):
@@ -35,11 +53,11 @@ def problem_rows() -> list[dict[str, str]]:
     return rows
 
 
-def preset_rows() -> list[dict[str, str]]:
-    """One row per preset file found (sorted by name); a bad file raises its PresetError."""
+def preset_rows(invalid: Invalid | None = None) -> list[dict[str, str]]:
+    """One row per preset file found (sorted by name); a bad file raises its PresetError
+    (or, given the list ``invalid``, is reported there and left out)."""
     rows = []
-    for path in preset_paths():
-        pr = load_preset(path)
+    for path, pr in _loaded(preset_paths(), load_preset, (PresetError, OSError), invalid):
         parts = [pr.solver] + (["slow"] if pr.slow else [])
         parts += [f"{k} = {v}" for k, v in pr.problem.items()]
         rows.append({"name": pr.name, "description": pr.description, "summary": ", ".join(parts),

@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .cli_args import MAX_PROBES
+from .cli_args import MAX_PROBES, Parser
 from .cli_args import int_at_least as _int_at_least
 from .cli_args import output_path as _output_path
 from .cli_args import positive_float as _positive_float
@@ -42,7 +42,7 @@ def _add_dirs(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+    ap = Parser(
         prog="rasec-opt", description="Energy-constrained active palpation planning.",
         epilog="Problems and presets are found by name in --problems-dir/--presets-dir, the folders in "
                "RASEC_OPT_PATH (each with problems/ and solvers/), ./problems and ./solvers, then those "

@@ -4,9 +4,28 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from pathlib import Path
 
-__all__ = ["MAX_PROBES", "int_at_least", "output_path", "positive_float", "positive_int", "solver_name"]
+__all__ = ["MAX_PROBES", "Parser", "int_at_least", "output_path", "positive_float", "positive_int", "solver_name"]
+
+#: what a number given with a leading '-' looks like: -3, -.5, -1e3, -inf, -nan, -Infinity
+_SIGNED_NUMBER = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, where a value that starts with '-' and reads as a number is a value, not a flag.
+
+    argparse takes only plain negatives (-3, -0.5) as values; ``--seed -inf`` or
+    ``--max-step-mm -1e3`` were "expected one argument". Taken as values, they
+    reach the flag's own check, whose message names the flag and what it expects.
+    The subcommands' parsers are of this class too (``add_subparsers`` uses the
+    parent's class).
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _SIGNED_NUMBER
 
 
 def positive_float(name: str):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import platform
+import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -333,10 +334,18 @@ def cmd_plot(args) -> int:
 def cmd_list(args) -> int:
     from .catalog import preset_rows, problem_rows
 
-    rows = problem_rows() if args.command == "problems" else preset_rows()
+    invalid: list[tuple[str, str]] = []
+    rows = problem_rows(invalid) if args.command == "problems" else preset_rows(invalid)
+    _print_list(args, rows)
+    for _, msg in invalid:  # every valid file is listed; each invalid one is a line on stderr, exit code 2
+        print(f"rasec-opt: error: {msg}", file=sys.stderr)
+    return 2 if invalid else 0
+
+
+def _print_list(args, rows: list[dict[str, str]]) -> None:
     if args.json:
         print(json.dumps(rows, indent=1))
-        return 0
+        return
     from rich.table import Table
 
     t = Table(show_edge=False, header_style="bold")
@@ -352,7 +361,6 @@ def cmd_list(args) -> int:
         from .solvers import solver_names
 
         print(f"registered solvers (run --solver NAME): {', '.join(solver_names())}")
-    return 0
 
 
 def cmd_solvers(args) -> int:

@@ -49,3 +49,51 @@ def test_bad_flag_value_exits_2(capsys):
     with pytest.raises(SystemExit) as e:
         main(["run", "paper_two_rings", "--max-step-mm", "-3"])
     assert e.value.code == 2
+
+
+@pytest.fixture
+def folder_with_bad_files(tmp_path):
+    """A problems folder: one valid problem and two invalid files (bad TOML, an unknown key)."""
+    d = tmp_path / "problems"
+    d.mkdir()
+    (d / "mine.toml").write_text('n_probes = 3\n[workspace]\nsize_mm = [10, 10]\n'
+                                 '[phantom]\nregions = [{ shape = "rect", center_mm = [0, 0], size_mm = [6, 2] }]\n')
+    (d / "broken.toml").write_text("name = \n")
+    (d / "typo.toml").write_text("[workspace]\nbogus = 1\n")
+    return d
+
+
+@pytest.mark.parametrize("as_json", [False, True])
+def test_problems_lists_every_valid_file_and_reports_each_invalid_one(folder_with_bad_files, capsys, as_json):
+    d = folder_with_bad_files
+    code = main(["problems", "--problems-dir", str(d)] + (["--json"] if as_json else []))
+    out = capsys.readouterr()
+    assert code == 2
+    names = [r["name"] for r in json.loads(out.out)] if as_json else out.out
+    for name in ("mine", "paper_two_rings", "random_rings"):  # the folder's valid file and the shipped ones
+        assert name in names
+    assert "broken" not in names and "typo" not in names
+    err = out.err.strip().splitlines()
+    assert len(err) == 2, err
+    assert err[0].startswith(f"rasec-opt: error: {d / 'broken.toml'}: not valid TOML")
+    assert err[1].startswith(f"rasec-opt: error: {d / 'typo.toml'}: workspace: unknown key 'bogus'")
+
+
+def test_presets_lists_the_valid_ones_past_an_invalid_one(tmp_path, capsys):
+    (tmp_path / "nosolver.toml").write_text("[options]\ntheta = 0.5\n")
+    assert main(["presets", "--presets-dir", str(tmp_path), "--json"]) == 2
+    out = capsys.readouterr()
+    assert "rasec" in [r["name"] for r in json.loads(out.out)]
+    err = out.err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"rasec-opt: error: {tmp_path / 'nosolver.toml'}: solver: missing")
+
+
+def test_a_named_problem_runs_past_an_invalid_file_in_its_folder(folder_with_bad_files, capsys, monkeypatch):
+    d = folder_with_bad_files
+    assert main(["run", "mine", "--problems-dir", str(d), "--probes", "2"]) == 0
+    assert main(["bench", "mine", "--problems-dir", str(d), "--trials", "1", "-q", "--no-figures",
+                 "--solver", "rasec", "--out", str(d.parent / "b")]) == 0
+    monkeypatch.chdir(d.parent)  # the folder as ./problems
+    assert main(["run", "paper_two_rings", "--probes", "2"]) == 0
+    assert main(["problems"]) == 2
+    assert "mine" in capsys.readouterr().out

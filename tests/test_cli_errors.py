@@ -129,8 +129,31 @@ CASES = [
     (["run", "{d}/jpeg.toml"], "jpeg.toml: phantom.image: {d}/jpeg.png: expected a PNG file, got JPEG data"),
 ]
 
+#: every numeric flag given a value with a leading '-' that argparse alone would take for a flag
+#: (non-finite, exponent): the flag's own check answers, naming it
+SIGNED_CASES = [
+    (["run", "paper_two_rings", "--seed", "-inf"], "argument --seed: expected an integer, got '-inf'"),
+    (["run", "paper_two_rings", "--probes", "-1e3"], "argument --probes: expected an integer, got '-1e3'"),
+    (["run", "paper_two_rings", "--max-step-mm", "-inf"], "argument --max-step-mm: expected a positive number"),
+    (["run", "paper_two_rings", "--max-base-rotation-deg", "-nan"],
+     "argument --max-base-rotation-deg: expected a positive number, got '-nan'"),
+    (["run", "paper_two_rings", "--total-travel-mm", "-1e3"], "argument --total-travel-mm: expected a positive"),
+    (["run", "paper_two_rings", "--total-base-rotation-deg", "-Infinity"],
+     "argument --total-base-rotation-deg: expected a positive number, got '-Infinity'"),
+    (["reproduce", "--trials", "-inf"], "argument --trials: expected an integer, got '-inf'"),
+    (["reproduce", "-j", "-1e3"], "argument -j/--jobs: expected a positive integer, got '-1e3'"),
+    (["bench", "--trials", "-nan"], "argument --trials: expected an integer, got '-nan'"),
+    (["bench", "--iterations", "-inf"], "argument --iterations: expected an integer, got '-inf'"),
+    (["bench", "--jobs", "-.5e1"], "argument -j/--jobs: expected a positive integer, got '-.5e1'"),
+    (["plot", "maps", "paper_two_rings", "--seed", "-1E3"], "argument --seed: expected an integer, got '-1E3'"),
+    (["plot", "curves", "paper_two_rings", "--trials", "-inf"], "argument --trials: expected an integer"),
+    (["plot", "curves", "paper_two_rings", "--iterations", "-NaN"], "argument --iterations: expected an integer"),
+    (["plot", "curves", "paper_two_rings", "-j", "-inf"], "argument -j/--jobs: expected a positive integer"),
+    (["run", "paper_two_rings", "--seed", "--probes", "3"], "argument --seed: expected one argument"),  # a flag
+]
 
-@pytest.mark.parametrize("argv, text", CASES)
+
+@pytest.mark.parametrize("argv, text", CASES + SIGNED_CASES)
 def test_user_error_is_one_line_and_exit_2(argv, text, files, capsys):
     code, err = invoke([a.replace("{d}", str(files)) for a in argv], capsys)
     assert code == 2, err
@@ -138,6 +161,22 @@ def test_user_error_is_one_line_and_exit_2(argv, text, files, capsys):
     assert err.startswith("rasec-opt") and "error:" in err
     assert "Traceback" not in err
     assert text.replace("{d}", str(files)) in err
+
+
+def test_signed_cases_cover_every_numeric_flag():
+    """A numeric flag added later needs its case above (every typed flag but names and paths is numeric)."""
+    from rasec_opt.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.choices and "run" in a.choices)
+    numeric = set()
+    for cmd, parser in sub.choices.items():
+        for act in parser._actions:
+            if act.type is not None and act.type.__qualname__.split(".")[0] not in ("solver_name", "output_path"):
+                assert isinstance(act.type("1"), (int, float)), (cmd, act.option_strings)
+                numeric.add((cmd, act.option_strings[-1]))
+    covered = {(argv[0], f) for argv, _ in SIGNED_CASES for f in argv if f.startswith("-")}
+    covered |= {(c, "--jobs") for c, f in list(covered) if f == "-j"}
+    assert numeric and numeric <= covered, sorted(numeric - covered)
 
 
 def test_help_is_not_an_error(capsys):
