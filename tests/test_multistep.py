@@ -12,11 +12,11 @@ from rasec_opt.acquisition import StepState
 from rasec_opt.episode import run_episode
 from rasec_opt.gp import GridGP
 from rasec_opt.kernels import SEOU
-from rasec_opt.problem import Workspace, load_problem
+from rasec_opt.problem import Problem, Workspace, load_problem, problem_from_dict
 from rasec_opt.robots import PlanarRobot, rotation_deg
 from rasec_opt.solvers import make_solver
 from rasec_opt.solvers.grid_exact import GridExact
-from rasec_opt.solvers.multistep import ContinuousObjective, Multistep, PlanModel
+from rasec_opt.solvers.multistep import ContinuousObjective, Multistep, MultistepOptions, PlanModel
 
 
 def small_state(seed: int, size_mm=10.0, n_probes=6, M=3.0, N=3.0, on_grid=True) -> StepState:
@@ -178,7 +178,7 @@ def test_time_limit_is_anytime_and_reports_a_gap():
     res = run_episode(p, "grid_exact", seed=0, n_probes=10)
     s = res.planner.state()
     prop = Multistep(horizon=3, time_limit_ms=1e-3).propose(s)
-    full = Multistep(horizon=3).propose(s)
+    full = Multistep(horizon=3, max_nodes=None).propose(s)
     assert prop.diagnostics["timed_out"] and prop.fallback is None
     assert len(prop.diagnostics["plan_mm"]) == 3
     gap = prop.diagnostics["bound_gap"]
@@ -256,10 +256,47 @@ def test_pareto_rows_pair_seeds_and_summarise(monkeypatch, tmp_path):
 def test_node_budget_is_deterministic_and_its_gap_valid():
     p = load_problem("paper_two_rings").with_overrides(max_step_mm=15.0, max_base_rotation_deg=8.0)
     s = run_episode(p, "grid_exact", seed=1, n_probes=20).planner.state()
-    full = Multistep(horizon=3).propose(s)
+    full = Multistep(horizon=3, max_nodes=None).propose(s)
     a = Multistep(horizon=3, max_nodes=30).propose(s)
     b = Multistep(horizon=3, max_nodes=30).propose(s)
     assert a.diagnostics["node_capped"] and a.diagnostics["plan_index"] == b.diagnostics["plan_index"]
     assert full.diagnostics["nodes"] > 30
     assert a.diagnostics["plan_objective"] <= full.diagnostics["plan_objective"] + 1e-12
     assert full.diagnostics["plan_objective"] <= a.diagnostics["plan_objective"] + a.diagnostics["bound_gap"] + 1e-9
+
+
+def patch_problem(size_mm: float, constraints: dict) -> Problem:
+    """A small square patch (1 mm grid) with one band, for searches that grow fast."""
+    return problem_from_dict({"workspace": {"size_mm": [size_mm, size_mm]}, "constraints": constraints,
+                              "phantom": {"regions": [{"shape": "rect", "center_mm": [0, 0],
+                                                       "size_mm": [size_mm / 2, 3]}]}}, source="patch")
+
+
+def test_the_default_node_budget_binds_not_the_clock_and_repeats_exactly():
+    """Same seed, same result by default: where the search is cut short it is the node budget
+    that cuts it (deterministic), so two runs give the same probes and plans."""
+    defaults = MultistepOptions()
+    assert defaults.time_limit_ms is None and defaults.max_nodes is not None
+    p = patch_problem(20.0, {"max_step_mm": 10.0, "max_base_rotation_deg": 90.0})
+    runs = [run_episode(p, "multistep", seed=3, n_probes=3, solver_options={"horizon": 6}) for _ in range(2)]
+    a, b = (r.diagnostics[1:] for r in runs)
+    assert any(d["node_capped"] for d in a) and not any(d["timed_out"] for d in a + b)
+    assert all(d["nodes"] >= defaults.max_nodes for d in a if d["node_capped"])
+    np.testing.assert_array_equal(runs[0].probes, runs[1].probes)
+    assert [d["plan_index"] for d in a] == [d["plan_index"] for d in b]
+    assert [d["bound_gap"] for d in a] == [d["bound_gap"] for d in b]
+
+
+def test_costly_bounds_finish_the_first_plan_greedily_without_a_clock():
+    """The bounds of the first plan are charged to the node budget too: past it, the plan is
+    finished greedily (gap unknown), the same way on every run, every limit kept."""
+    s = run_episode(patch_problem(30.0, {}), "grid_exact", seed=0, n_probes=5).planner.state()
+    solver = Multistep(horizon=5, max_nodes=1)   # unlimited M, N: each bound table spans the grid
+    d = solver.propose(s).diagnostics
+    assert d["greedy_finish"] and d["node_capped"] and not d["timed_out"]
+    assert d["bound_gap"] is None and len(d["plan_mm"]) == 5
+    assert solver.propose(s).diagnostics["plan_index"] == d["plan_index"]
+    small = small_state(4, M=3.0, N=10.0)   # cheap bounds: the first plan keeps them, its gap is known
+    d = Multistep(horizon=4, max_nodes=1).propose(small).diagnostics
+    assert not d["greedy_finish"] and d["node_capped"] and d["bound_gap"] >= 0.0
+    check_plan(small, d["plan_mm"])

@@ -12,12 +12,20 @@ from ...robots import rotation_deg
 from ..grid_exact import feasible_window
 from .model import CHUNK, SLACK, TIE, Neighbours, PlanModel, better
 
-__all__ = ["Search"]
+__all__ = ["BOUND_ENTRIES_PER_NODE", "MIN_BOUND_ENTRIES", "Search"]
 
 
 # ---------------------------------------------------------------- B&B search
 class _Late(Exception):
-    """The deadline passed long ago while computing bounds for the first plan."""
+    """The bounds of the first plan cost more than the limit allows: finish it greedily."""
+
+
+#: the bounds of the first plan may fill this many bound-table entries per node of
+#: ``max_nodes`` (a node costs about as much as this many entries), and at least
+#: MIN_BOUND_ENTRIES, before the plan is finished greedily: the deterministic counterpart
+#: of the time limit's overrun ("as much again, at least 0.1 s")
+BOUND_ENTRIES_PER_NODE = 2000
+MIN_BOUND_ENTRIES = 2_000_000
 
 
 class Search:
@@ -36,9 +44,12 @@ class Search:
         self.nodes = 0
         self.timed_out = False
         self.open_bound = -math.inf
-        self.greedy = False  # long past the deadline before the first plan: finish it greedily, without bounds
+        self.greedy = False  # the first plan's bounds cost too much: finish it greedily, without bounds
         # the first plan may overrun the limit by as much again (at least 0.1 s) before it turns greedy
         self.hard_deadline = None if deadline is None else deadline + max(deadline - time.perf_counter(), 0.1)
+        self.max_bound_entries = (None if max_nodes is None
+                                  else max(BOUND_ENTRIES_PER_NODE * max_nodes, MIN_BOUND_ENTRIES))
+        self.bound_entries = 0
         # A_j(x) = max of G0 over the points reachable from x in j feasible steps
         # (neighbour table: disk ∩ wedge), computed lazily where asked for
         self._g0 = m.g0() if (bound and H > 1) else None
@@ -48,8 +59,13 @@ class Search:
         """A_j at grid indices Y (A_0 = G0, A_j = max over feasible neighbours of A_{j−1})."""
         if j == 0:
             return self._g0[Y]
-        if self.best_plan is None and self.hard_deadline is not None and time.perf_counter() > self.hard_deadline:
-            raise _Late
+        if self.best_plan is None:
+            if self.max_bound_entries is not None and self.bound_entries > self.max_bound_entries:
+                self.capped = True
+                raise _Late
+            if self.hard_deadline is not None and time.perf_counter() > self.hard_deadline:
+                self.timed_out = True
+                raise _Late
         arr = self._A.get(j)
         if arr is None:
             arr = self._A[j] = np.full(len(self._g0), np.nan)
@@ -58,6 +74,7 @@ class Search:
             need = np.flatnonzero(np.bincount(need, minlength=len(arr)))
             nb = self.nb
             Z = nb.Z[need]
+            self.bound_entries += Z.size
             valid = nb.valid[need]
             Zs = np.where(valid, Z, 0)
             mark = np.zeros(len(arr), dtype=bool)
@@ -138,8 +155,8 @@ class Search:
         else:
             try:
                 bnd = tot + self.rest(k + 1, Y)
-            except _Late:  # the bounds cost more than the time left: one greedy plan, gap unknown
-                self.greedy = self.timed_out = True
+            except _Late:  # the bounds cost more than the limit allows: one greedy plan, gap unknown
+                self.greedy = True
                 bnd = tot.copy()
         order = np.lexsort((Y, -bnd))
         if k == self.H - 2:

@@ -28,15 +28,18 @@ class MultistepOptions(Eq1Options):
     horizon: int = option(2, "planned probes H (1 is grid_exact)", ge=1)
     variant: str = option("exact", "branch and bound on the grid, or SCP polishing of its plan off the grid",
                           choices=("exact", "scp"))
-    time_limit_ms: float | None = option(1000.0, "anytime limit of the branch and bound per step (ms; the best "
-                                         "plan so far, its bound_gap reported; None: unbounded)",
+    time_limit_ms: float | None = option(None, "wall-clock limit of the branch and bound per step (ms; then the "
+                                         "best plan so far and its bound_gap): bounds the time, but the plan then "
+                                         "depends on the machine's speed and load (same seed, same result no "
+                                         "longer holds); None: no clock, max_nodes bounds the search",
                                          gt=0)
     discount: float = option(1.0, "weight discount^(k−1) of the k-th planned step", gt=0, le=1)
     budget_mm: float | None = option(None, "total travel over the horizon (mm)", ge=0)
     budget_deg: float | None = option(None, "total base rotation over the horizon (deg)", ge=0)
     scp_iterations: int = option(4, "maximum SCP iterations (variant scp)", ge=0)
-    max_nodes: int | None = option(None, "deterministic anytime budget: branch-and-bound nodes (then bound_gap)",
-                                   ge=1)
+    max_nodes: int | None = option(10_000, "deterministic anytime budget of the branch and bound per step: nodes "
+                                   "(then the best plan so far and its bound_gap); the same plan on every machine; "
+                                   "None: unbounded", ge=1)
 
 
 @register("multistep")
