@@ -10,6 +10,15 @@
 2. Zero constraint violations in every run.
 3. SCP vs exact: planning-objective gain of the continuous polish and the
    final F1 on paired seeds.
+
+    python benchmarks/bench_multistep.py --budget-study [--options JSON] [--problems ...]
+
+4. How often the per-step budget binds: H = 2, 3, 4 at (M, N) = (5, 3), (10, 5),
+   (20, 10), pure and hybrid, one seed per problem: steps cut short by the node
+   budget (``node_capped``) and by the clock (``timed_out``), nodes per step, the
+   per-step time and nodes per second. ``--options`` sets solver options for every
+   run, e.g. '{"time_limit_ms": 1000, "max_nodes": null}' for a wall-clock limit.
+   Run two at once to see a busy machine.
 """
 
 from __future__ import annotations
@@ -19,6 +28,8 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # tiny linear algebra: threads only hurt
 
 import argparse
+import hashlib
+import json
 import sys
 import time
 from pathlib import Path
@@ -46,8 +57,15 @@ def main() -> None:
     ap.add_argument("--problem", default="paper_two_rings")
     ap.add_argument("--M", type=float, default=10.0)
     ap.add_argument("--N", type=float, default=5.0)
+    ap.add_argument("--budget-study", action="store_true", help="section 4 only")
+    ap.add_argument("--options", default="{}", help="solver options for the budget study (JSON)")
+    ap.add_argument("--problems", nargs="+", default=["paper_two_rings", "paper_three_rings", "random_rings"],
+                    help="problems of the budget study (random_rings: layout = seed)")
     a = ap.parse_args()
     print(machine())
+    if a.budget_study:
+        budget_study(a.problems, json.loads(a.options), a.seeds)
+        return
     p = load_problem(a.problem).with_overrides(max_step_mm=a.M, max_base_rotation_deg=a.N)
     print(f"problem {a.problem}, grid {p.workspace.shape}, (M, N) = ({a.M:g}, {a.N:g}), "
           f"{p.n_probes} probes, seeds 0..{a.seeds - 1}\n")
@@ -102,6 +120,45 @@ def main() -> None:
             se = df1.std(ddof=1) / np.sqrt(len(df1)) if len(df1) > 1 else float("nan")
             print(f"  H={H} K={K:g}: steps improved {improved}/{len(gains)}, mean gain {np.mean(gains):.4f} "
                   f"(objective units), fallbacks {fb}, F1(scp) − F1(exact) = {df1.mean():+.3f} ± {se:.3f}")
+
+
+def budget_study(problems: list[str], options: dict, seeds: int) -> None:
+    """Section 4: how often the per-step budget (nodes or clock) binds, and what a step costs."""
+    print(f"budget study: options {options or 'defaults'}, problems {', '.join(problems)}, "
+          f"seeds 0..{seeds - 1}, pure and hybrid (K = 0.1)\n")
+    print(f"{'H':>2s} {'M, N':>7s} {'steps':>6s} {'capped':>6s} {'timed':>6s} {'nodes med':>9s} {'p99':>6s} "
+          f"{'max':>6s} {'ms med':>7s} {'ms p99':>7s} {'ms max':>7s} {'nodes/s':>8s} {'gap max':>8s} probes")
+    for H in (2, 3, 4):
+        for M, N in ((5.0, 3.0), (10.0, 5.0), (20.0, 10.0)):
+            nodes, ms, capped, timed, gaps = [], [], 0, 0, [0.0]
+            trace = hashlib.sha256()
+            for name in problems:
+                for seed in range(seeds):
+                    p = load_problem(name)
+                    p = (p.with_layout(seed) if name == "random_rings" else p).with_overrides(
+                        max_step_mm=M, max_base_rotation_deg=N)
+                    for K in (0.0, 0.1):
+                        r = run_episode(p, "multistep", seed=seed,
+                                        solver_options={"horizon": H, "K_d": K, "K_beta": K, **options})
+                        trace.update(np.ascontiguousarray(r.probes, dtype=np.float64).tobytes())
+                        for i, d in enumerate(r.diagnostics[1:]):
+                            nodes.append(d.get("nodes", 0))
+                            ms.append(d.get("time_ms", np.nan) if i else np.nan)  # step 1 builds the table
+                            cut = bool(d.get("node_capped")) or bool(d.get("timed_out"))
+                            capped += bool(d.get("node_capped"))
+                            timed += bool(d.get("timed_out"))
+                            if cut:
+                                gaps.append(np.inf if d.get("bound_gap") is None else d["bound_gap"])
+            n, t = np.array(nodes), np.array(ms)
+            big = (n >= 500) & np.isfinite(t)  # steps with a real search, not only a step's fixed cost
+            rate = np.median(1e3 * n[big] / t[big]) if big.any() else np.nan
+            print(f"{H:2d} {f'{M:g}, {N:g}':>7s} {len(n):6d} {capped:6d} {timed:6d} {np.median(n):9.0f} "
+                  f"{np.percentile(n, 99):6.0f} {n.max():6d} {np.nanmedian(t):7.1f} {np.nanpercentile(t, 99):7.0f} "
+                  f"{np.nanmax(t):7.0f} {rate:8.0f} {max(gaps):8.3g} {trace.hexdigest()[:12]}")
+    print("\ncapped: steps the node budget cut short; timed: steps the clock cut short (their plan depends on "
+          "the machine); times from step 2 on (step 1 builds the neighbour table); nodes/s: median over steps of "
+          ">= 500 nodes; gap max: largest bound_gap of a cut step; probes: digest of the row's probe "
+          "traces (two runs agree on it where the result does not depend on the machine)")
 
 
 if __name__ == "__main__":

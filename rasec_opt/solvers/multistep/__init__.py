@@ -41,10 +41,15 @@ with A_j(x) the largest G0 over the unprobed points reachable from x in j
 feasible steps (the neighbour table: disk ∩ wedge; computed lazily). The
 last two levels are evaluated in vectorised batches. Ties: the larger
 objective wins, then the lexicographically smallest tuple of grid indices.
-Under ``time_limit_ms`` (default 1000 ms per step, so a long horizon never runs
-unbounded; None lifts it) the search is anytime (the first, greedy-by-bound
-descent always completes, so there is always a plan): it returns its best plan and
-``bound_gap`` = (largest bound of any unexplored node) − (best objective).
+The search is anytime under ``max_nodes`` (default 5000 nodes per step, so a
+long horizon never runs unbounded; None lifts it): the first, greedy-by-bound
+descent always completes, so there is always a plan, and past the budget it
+returns its best plan and ``bound_gap`` = (largest bound of any unexplored node)
+− (best objective). The budget counts nodes, not time, so the plan is the same on
+every machine (same seed, same result). The bounds of the first plan are charged
+to it too; when they alone exceed it, the plan is finished greedily and the gap is
+unknown. ``time_limit_ms`` (off by default) adds a wall-clock limit that acts the
+same way, but then the plan depends on the machine's speed and load.
 
 ``variant="scp"`` — sequential convex programming over H continuous
 waypoints, warm-started from the exact discrete plan: the summed objective is

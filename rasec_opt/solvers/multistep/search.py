@@ -21,10 +21,10 @@ class _Late(Exception):
 
 
 #: the bounds of the first plan may fill this many bound-table entries per node of
-#: ``max_nodes`` (a node costs about as much as this many entries), and at least
-#: MIN_BOUND_ENTRIES, before the plan is finished greedily: the deterministic counterpart
-#: of the time limit's overrun ("as much again, at least 0.1 s")
-BOUND_ENTRIES_PER_NODE = 2000
+#: ``max_nodes`` (a node costs about as much as 2000 entries: the budget's cost once
+#: more), and at least MIN_BOUND_ENTRIES, before the plan is finished greedily: the
+#: deterministic counterpart of the time limit's overrun ("as much again, at least 0.1 s")
+BOUND_ENTRIES_PER_NODE = 4000
 MIN_BOUND_ENTRIES = 2_000_000
 
 

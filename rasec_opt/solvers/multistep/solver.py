@@ -37,7 +37,7 @@ class MultistepOptions(Eq1Options):
     budget_mm: float | None = option(None, "total travel over the horizon (mm)", ge=0)
     budget_deg: float | None = option(None, "total base rotation over the horizon (deg)", ge=0)
     scp_iterations: int = option(4, "maximum SCP iterations (variant scp)", ge=0)
-    max_nodes: int | None = option(10_000, "deterministic anytime budget of the branch and bound per step: nodes "
+    max_nodes: int | None = option(5_000, "deterministic anytime budget of the branch and bound per step: nodes "
                                    "(then the best plan so far and its bound_gap); the same plan on every machine; "
                                    "None: unbounded", ge=1)
 
