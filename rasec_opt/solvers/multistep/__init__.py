@@ -42,14 +42,23 @@ feasible steps (the neighbour table: disk ∩ wedge; computed lazily). The
 last two levels are evaluated in vectorised batches. Ties: the larger
 objective wins, then the lexicographically smallest tuple of grid indices.
 The search is anytime under ``max_nodes`` (default 5000 nodes per step, so a
-long horizon never runs unbounded; None lifts it): the first, greedy-by-bound
-descent always completes, so there is always a plan, and past the budget it
-returns its best plan and ``bound_gap`` = (largest bound of any unexplored node)
-− (best objective). The budget counts nodes, not time, so the plan is the same on
-every machine (same seed, same result). The bounds of the first plan are charged
-to it too; when they alone exceed it, the plan is finished greedily and the gap is
-unknown. ``time_limit_ms`` (off by default) adds a wall-clock limit that acts the
-same way, but then the plan depends on the machine's speed and load.
+long horizon never runs unbounded; None lifts it): once it has a plan, past the
+budget it returns its best plan and ``bound_gap`` = (largest bound of any
+unexplored node, the unexplored siblings along the path included) − (best
+objective). Before its first plan the depth-first search backtracks out of dead
+ends (budgets spent, neighbours probed) for up to ``FIRST_PLAN_BUDGETS`` (4) times
+the budget, plus H nodes so that the first descent always reaches its last level;
+past that it gives up this horizon and H − 1 is tried, down to H = 1 (the best
+feasible point, scored once), so one step expands at most
+(H − 1) · (4 · max_nodes + H + 24) nodes before it.
+A node whose remaining steps cannot fit the travel budget (every step after the
+first joins two grid points, at least one spacing apart) is not expanded. The
+budget counts nodes, not time, so the plan is the same on every machine (same
+seed, same result). The bounds of the first plan are charged to it too; when they
+alone exceed it, the plan is finished greedily (backtracking within the same
+first-plan limit) and the gap is unknown. ``time_limit_ms`` (off by default) adds
+a wall-clock limit that acts the same way (before a first plan: 4 times the limit,
+at least 0.1 s each), but then the plan depends on the machine's speed and load.
 
 ``variant="scp"`` — sequential convex programming over H continuous
 waypoints, warm-started from the exact discrete plan: the summed objective is
@@ -79,8 +88,11 @@ horizon; the tighter of the two binds), so a plan never relies on a move the
 budget cannot pay for.
 
 When no plan of length H exists (the feasible unprobed neighbourhood is
-exhausted) the horizon is shortened; when not even one unprobed point is
-feasible, the proposal is ``grid_exact``'s (re-probe, or stay exactly at x_{t−1}).
+exhausted), or none was found within the first-plan limit, the horizon is
+shortened (``node_capped``/``timed_out`` then say that a limit gave up the longer
+horizon); when not even one unprobed point is feasible, the proposal is
+``grid_exact``'s (re-probe, or stay exactly at x_{t−1}) with its travel and
+rotation limits capped by ``budget_mm``/``budget_deg`` as well, so it keeps them.
 """
 
 from .model import PlanModel

@@ -12,7 +12,7 @@ from ...robots import rotation_deg
 from ..grid_exact import feasible_window
 from .model import CHUNK, SLACK, TIE, Neighbours, PlanModel, better
 
-__all__ = ["BOUND_ENTRIES_PER_NODE", "MIN_BOUND_ENTRIES", "Search"]
+__all__ = ["BOUND_ENTRIES_PER_NODE", "FIRST_PLAN_BUDGETS", "MIN_BOUND_ENTRIES", "Search"]
 
 
 # ---------------------------------------------------------------- B&B search
@@ -26,6 +26,12 @@ class _Late(Exception):
 #: deterministic counterpart of the time limit's overrun ("as much again, at least 0.1 s")
 BOUND_ENTRIES_PER_NODE = 4000
 MIN_BOUND_ENTRIES = 2_000_000
+
+#: before its first complete plan the search may spend this many times the budget
+#: (``max_nodes`` nodes; under a time limit this many times the limit, at least 0.1 s
+#: each), backtracking out of dead ends (budgets spent, neighbours probed); past it the
+#: search gives up on this horizon without a plan and the solver tries a shorter one
+FIRST_PLAN_BUDGETS = 4
 
 
 class Search:
@@ -46,12 +52,22 @@ class Search:
         self.open_bound = -math.inf
         self.greedy = False  # the first plan's bounds cost too much: finish it greedily, without bounds
         # the first plan may overrun the limit by as much again (at least 0.1 s) before it turns greedy
-        self.hard_deadline = None if deadline is None else deadline + max(deadline - time.perf_counter(), 0.1)
+        limit = None if deadline is None else max(deadline - time.perf_counter(), 0.1)
+        self.hard_deadline = None if deadline is None else deadline + limit
+        self.first_deadline = None if deadline is None else time.perf_counter() + FIRST_PLAN_BUDGETS * limit
+        # (plus H: the first descent always reaches its last level)
+        self.max_first_nodes = None if max_nodes is None else FIRST_PLAN_BUDGETS * max_nodes + H
+        self.stopped = False  # a limit ended the search (with or without a plan)
         self.max_bound_entries = (None if max_nodes is None
                                   else max(BOUND_ENTRIES_PER_NODE * max_nodes, MIN_BOUND_ENTRIES))
         self.bound_entries = 0
         # A_j(x) = max of G0 over the points reachable from x in j feasible steps
         # (neighbour table: disk ∩ wedge), computed lazily where asked for
+        # every step after the first joins two distinct grid points, so it travels at least
+        # the smallest neighbour offset: a node whose remaining steps cannot fit the travel
+        # budget has no complete plan below it and is not expanded
+        pos = nb.dist[nb.dist > 0]
+        self.min_step = float(pos.min()) if len(pos) else 0.0
         self._g0 = m.g0() if (bound and H > 1) else None
         self._A: dict[int, np.ndarray] = {}
 
@@ -95,12 +111,22 @@ class Search:
         return out
 
     def _time_up(self) -> bool:
-        """Stop? (time limit, or the deterministic node budget ``max_nodes``)."""
-        if self.max_nodes is not None and self.nodes >= self.max_nodes:
-            self.capped = True
+        """Stop? With a plan: at the time limit or the node budget ``max_nodes`` (a greedy
+        finish stops at its first plan). Without one: at FIRST_PLAN_BUDGETS times them."""
+        if self.stopped:
+            return True
+        if self.best_plan is None:
+            if self.max_first_nodes is not None and self.nodes >= self.max_first_nodes:
+                self.capped = self.stopped = True
+            elif self.first_deadline is not None and time.perf_counter() > self.first_deadline:
+                self.timed_out = self.stopped = True
+        elif self.greedy:
+            self.stopped = True
+        elif self.max_nodes is not None and self.nodes >= self.max_nodes:
+            self.capped = self.stopped = True
         elif self.deadline is not None and time.perf_counter() > self.deadline:
-            self.timed_out = True
-        return self.timed_out or self.capped
+            self.timed_out = self.stopped = True
+        return self.stopped
 
     # children of the root (x_{t-1}, possibly off the grid)
     def root_children(self):
@@ -109,7 +135,7 @@ class Search:
         idx = idx[~s.probed[idx]]
         d = s.distance_mm[idx]
         r = s.rotation_deg[idx]
-        ok = (d <= self.bmm + SLACK) & (r <= self.bdeg + SLACK)
+        ok = (d + (self.H - 1) * self.min_step <= self.bmm + SLACK) & (r <= self.bdeg + SLACK)
         idx, d, r = idx[ok], d[ok], r[ok]
         g = m.g_sigma(m.var0[idx]) + m.static[idx] - m.cD * (d - m.Dlo) - m.cR * (r - m.Rlo)
         return idx, np.zeros((0, len(idx))), m.var0[idx], self.w[0] * g, d, r
@@ -121,7 +147,8 @@ class Search:
         Y = nb.Z[x][row]
         d = nb.dist[row]
         r = rotation_deg(m.gb[x], m.gb[Y])
-        ok = ~m.s.probed[Y] & (cum_d + d <= self.bmm + SLACK) & (cum_r + r <= self.bdeg + SLACK)
+        rest = (self.H - len(path) - 1) * self.min_step  # the least travel of the steps after Y
+        ok = ~m.s.probed[Y] & (cum_d + d + rest <= self.bmm + SLACK) & (cum_r + r <= self.bdeg + SLACK)
         for p in path:
             ok &= Y != p
         Y, d, r = Y[ok], d[ok], r[ok]
@@ -162,16 +189,19 @@ class Search:
         if k == self.H - 2:
             self._leaf_batches(path, Lf, Y, vy, var, tot, cum_d + d, cum_r + r, bnd, order)
             return
-        for j in order:
+        for pos, j in enumerate(order):
             if bnd[j] < self.best_obj - TIE:
                 break
-            if self.best_plan is not None and self._time_up():
+            if self._time_up():
                 self.open_bound = max(self.open_bound, float(bnd[j]))
                 return
             y = int(Y[j])
             self._expand(path + [y], self.m.extend(Lf, vy[:, j], var[j]), float(tot[j]),
                          cum_d + d[j], cum_r + r[j])
-            if self.timed_out or self.capped:
+            if self.stopped:
+                # the unexplored siblings are open too: the next one has the largest bound
+                if pos + 1 < len(order):
+                    self.open_bound = max(self.open_bound, float(bnd[order[pos + 1]]))
                 return
 
     def _leaf_batches(self, path, Lf, Y, vy, var, tot, cum_d, cum_r, bnd, order):
@@ -180,7 +210,7 @@ class Search:
         while pos < len(order):
             if bnd[order[pos]] < self.best_obj - TIE:
                 return
-            if self.best_plan is not None and self._time_up():
+            if self._time_up():
                 self.open_bound = max(self.open_bound, float(bnd[order[pos]]))
                 return
             sel = order[pos:pos + CHUNK]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -17,7 +17,7 @@ from ..grid_exact import Eq1Options, GridExact
 from ..kit import option
 from .model import Neighbours, PlanModel
 from .scp import SCP, ContinuousObjective, cvxpy_errors
-from .search import Search
+from .search import FIRST_PLAN_BUDGETS, Search
 
 __all__ = ["Multistep", "MultistepOptions"]
 
@@ -38,8 +38,10 @@ class MultistepOptions(Eq1Options):
     budget_deg: float | None = option(None, "total base rotation over the horizon (deg)", ge=0)
     scp_iterations: int = option(4, "maximum SCP iterations (variant scp)", ge=0)
     max_nodes: int | None = option(5_000, "deterministic anytime budget of the branch and bound per step: nodes "
-                                   "(then the best plan so far and its bound_gap); the same plan on every machine; "
-                                   "None: unbounded", ge=1)
+                                   "(then the best plan so far and its bound_gap); before a first plan up to "
+                                   f"{FIRST_PLAN_BUDGETS} times "
+                                   "as many, then a shorter horizon; the same plan on every machine; None: unbounded",
+                                   ge=1)
 
 
 @register("multistep")
@@ -104,7 +106,7 @@ class Multistep(Solver):
             with blas_threads(1):
                 return self._propose(s, t0)
         except (np.linalg.LinAlgError, RuntimeError) as exc:  # numerics (GPNumericalError too): grid_exact instead
-            prop = self._fallback_solver.propose(s)
+            prop = self._fallback(s)
             prop.fallback = prop.fallback or "error"
             prop.diagnostics.update({"error": f"{type(exc).__name__}: {exc}",
                                      "plan_mm": [prop.point_mm.tolist()], "plan_objective": prop.objective,
@@ -112,27 +114,35 @@ class Multistep(Solver):
                                      "time_ms": 1e3 * (time.perf_counter() - t0)})
             return prop
 
+    def _fallback(self, s: StepState) -> Proposal:
+        """``grid_exact``'s proposal within the plan's budgets too (they cap its travel and
+        rotation limits, as what is left of the episode's budgets does)."""
+        bmm, bdeg = self._budgets(s)
+        if bmm is not None or bdeg is not None:
+            s = replace(s, travel_left_mm=s.travel_left_mm if bmm is None else bmm,
+                        rotation_left_deg=s.rotation_left_deg if bdeg is None else bdeg)
+        return self._fallback_solver.propose(s)
+
     def _propose(self, s: StepState, t0: float) -> Proposal:
         srch = m = None
         H = self.horizon
         nodes = 0
-        while H >= 1:
+        capped = timed_out = False
+        while H >= 1:  # no plan of length H (none exists, or the budget ran out first): try H − 1
             srch, m = self.search(s, H)
             nodes += srch.nodes
+            capped |= srch.capped
+            timed_out |= srch.timed_out
             if srch.best_plan is not None:
-                break
-            if srch.timed_out or srch.capped:
                 break
             H -= 1
         if srch is None or srch.best_plan is None:
-            prop = self._fallback_solver.propose(s)
-            if srch is not None and (srch.timed_out or srch.capped):
-                prop.fallback = "timeout"
-            else:
-                prop.fallback = prop.fallback or "reprobe"
+            prop = self._fallback(s)
+            prop.fallback = prop.fallback or "reprobe"
             prop.diagnostics.update({"plan_mm": [prop.point_mm.tolist()],
                                      "plan_index": [prop.index], "plan_objective": prop.objective,
                                      "bound_gap": math.nan, "nodes": nodes, "horizon_used": 1,
+                                     "timed_out": timed_out, "node_capped": capped,
                                      "time_ms": 1e3 * (time.perf_counter() - t0)})
             return prop
         plan = list(srch.best_plan)
@@ -141,8 +151,8 @@ class Multistep(Solver):
         gap = max(0.0, srch.open_bound - obj) if (srch.timed_out or srch.capped) else 0.0
         if srch.greedy:
             gap = math.inf  # reported as None: the greedy finish has no bound
-        diag: dict[str, Any] = {"horizon_used": H, "nodes": nodes, "timed_out": srch.timed_out,
-                                "node_capped": srch.capped, "plan_index": plan}
+        diag: dict[str, Any] = {"horizon_used": H, "nodes": nodes, "timed_out": timed_out,
+                                "node_capped": capped, "plan_index": plan}
         index: int | None = plan[0]
         if self.variant == "scp":
             w = self.discount ** np.arange(H)
