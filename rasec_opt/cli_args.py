@@ -25,7 +25,18 @@ class Parser(argparse.ArgumentParser):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
+        if not hasattr(self, "_negative_number_matcher"):  # argparse's internal: fail loudly if it is gone
+            raise RuntimeError("rasec-opt: this Python's argparse has no _negative_number_matcher; "
+                               "signed numbers such as -inf would not parse as values")
         self._negative_number_matcher = _SIGNED_NUMBER
+
+    def add_argument(self, *args, **kwargs):
+        # a flag -i... or -n... would take -inf or -nan as itself plus a value
+        for a in args:
+            if isinstance(a, str) and a[:1] == "-" and a[1:2] in ("i", "n", "I", "N"):
+                raise ValueError(f"flag {a!r}: a single-dash flag may not start with 'i' or 'n' "
+                                 "(it would take -inf or -nan as a flag)")
+        return super().add_argument(*args, **kwargs)
 
 
 def positive_float(name: str):
