@@ -4,9 +4,39 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from pathlib import Path
 
-__all__ = ["MAX_PROBES", "int_at_least", "output_path", "positive_float", "positive_int", "solver_name"]
+__all__ = ["MAX_PROBES", "Parser", "int_at_least", "output_path", "positive_float", "positive_int", "solver_name"]
+
+#: what a number given with a leading '-' looks like: -3, -.5, -1e3, -inf, -nan, -Infinity
+_SIGNED_NUMBER = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, where a value that starts with '-' and reads as a number is a value, not a flag.
+
+    argparse takes only plain negatives (-3, -0.5) as values; ``--seed -inf`` or
+    ``--max-step-mm -1e3`` were "expected one argument". Taken as values, they
+    reach the flag's own check, whose message names the flag and what it expects.
+    The subcommands' parsers are of this class too (``add_subparsers`` uses the
+    parent's class).
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        if not hasattr(self, "_negative_number_matcher"):  # argparse's internal: fail loudly if it is gone
+            raise RuntimeError("rasec-opt: this Python's argparse has no _negative_number_matcher; "
+                               "signed numbers such as -inf would not parse as values")
+        self._negative_number_matcher = _SIGNED_NUMBER
+
+    def add_argument(self, *args, **kwargs):
+        # a flag -i... or -n... would take -inf or -nan as itself plus a value
+        for a in args:
+            if isinstance(a, str) and a[:1] == "-" and a[1:2] in ("i", "n", "I", "N"):
+                raise ValueError(f"flag {a!r}: a single-dash flag may not start with 'i' or 'n' "
+                                 "(it would take -inf or -nan as a flag)")
+        return super().add_argument(*args, **kwargs)
 
 
 def positive_float(name: str):
