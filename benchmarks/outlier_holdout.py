@@ -24,7 +24,8 @@ With ``--soft-when low`` the sensor reads 40 − 25·S (a hardness sensor). ``Δ
 mean paired difference to the same layout's clean run with the same screen setting
 (the clean noise stream is the same), ± its standard error; the last column is the
 difference to the clean run with the screen off, ± its standard error (on the clean rows: what the
-screen costs on clean readings). ``--rates`` with no value runs the clean episodes only.
+screen costs on clean readings), and the re-probes (stay moves) per episode. ``--rates`` with
+no value runs the clean episodes only.
 Prints the machine and the seconds taken.
 """
 
@@ -95,13 +96,16 @@ def episode(job: tuple) -> tuple[tuple, float]:
     planner = Planner(p, solver, seed=layout)
     noise_rng = np.random.default_rng([layout, 11])
     bad = Corrupt(kind, rate, layout) if kind != "clean" else None
+    reprobes = 0
     for _ in range(p.n_probes):
-        x = planner.ask().point_mm
+        proposal = planner.ask()
+        x = proposal.point_mm
+        reprobes += bool(proposal.diagnostics.get("reprobe"))
         y = float(S[p.workspace.nearest_index(np.asarray(x, dtype=float))]) + float(noise_rng.normal(0.0, noise))
         if bad is not None:
             y, _ = bad(y)
         planner.tell(x, a + b * y)
-    return job, float(prf1(planner.region_mask(), p.truth_mask)[2])
+    return job, (float(prf1(planner.region_mask(), p.truth_mask)[2]), reprobes)
 
 
 def main() -> None:
@@ -127,14 +131,16 @@ def main() -> None:
     jobs += [(lay, s, 0.0, "clean", "off", *rest) for s in a.solvers for lay in layouts if "off" not in a.screen]
     t0 = time.time()
     with ProcessPoolExecutor(a.jobs) as ex:
-        f1 = dict(ex.map(episode, jobs, chunksize=2))
+        done = dict(ex.map(episode, jobs, chunksize=2))
+    f1 = {k: v[0] for k, v in done.items()}
+    stays = {k: v[1] for k, v in done.items()}
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, Python "
           f"{platform.python_version()}, numpy {np.__version__}; {len(jobs)} episodes in {time.time() - t0:.0f} s "
           f"with {a.jobs} workers")
     print(f"layouts {a.offset}..{a.offset + a.layouts - 1} of random_rings, 60 probes, noise σ = {a.noise}, "
           f"level {a.level}, robot {a.robot}, soft reads {a.soft_when}\n")
-    print("| solver | screen | rate | kind | F1 | Δ vs clean | ± SE | Δ vs clean, screen off |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| solver | screen | rate | kind | F1 | Δ vs clean | ± SE | Δ vs clean, screen off | re-probes |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for s, r, rate, k in cells:
         f = np.array([f1[(lay, s, rate, k, r, *rest)] for lay in layouts])
         clean = np.array([f1[(lay, s, 0.0, "clean", r, *rest)] for lay in layouts])
@@ -143,7 +149,8 @@ def main() -> None:
         se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
         se_off = (f - off).std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
         print(f"| {s} | {r} | {rate:.2f} | {'-' if k == 'clean' else k} | {f.mean():.3f} | {d.mean():+.3f} | "
-              f"{se:.3f} | {np.mean(f - off):+.3f} ± {se_off:.3f} |")
+              f"{se:.3f} | {np.mean(f - off):+.3f} ± {se_off:.3f} | "
+              f"{np.mean([stays[(lay, s, rate, k, r, *rest)] for lay in layouts]):.2f} |")
 
 
 if __name__ == "__main__":

@@ -304,6 +304,8 @@ def main() -> None:
                         jobs.append((name, layout, seed, solver, rate, kind, robust, a.noise, a.pairing)
                                     + ((a.loo, a.level) if a.level else ((True,) if a.loo else ())))
     t0 = time.perf_counter()
+    if a.log:
+        os.makedirs(os.path.dirname(os.path.abspath(a.log)), exist_ok=True)
     if a.table:
         with open(a.table) as fh:
             out = [(tuple(r["job"] + ["stream"] * (len(r["job"]) == 8)), r["f1"], r["reprobes"], r.get("bad", 0),
