@@ -19,7 +19,8 @@ __all__ = ["FALLBACKS", "Fallback", "Proposal", "Solver", "SolverError", "argmax
 #:
 #: - ``"reprobe"``: no unprobed point is feasible; a feasible probed grid point is re-probed;
 #: - ``"stay"``: no grid point is feasible; the probe stays exactly at x_{t−1} (always feasible);
-#: - ``"timeout"``: the search hit its time or node limit before it found a plan;
+#: - ``"timeout"``: in records of earlier versions only: the search hit its time or node limit before
+#:   it found a plan (a search limit now shortens the horizon instead);
 #: - ``"discrete"``: the continuous polish failed; the discrete plan is used;
 #: - ``"grid"``: the continuous solver's answer was rejected; its grid reference is used;
 #: - ``"error"``: the solver raised; a simpler solver answered instead;
