@@ -163,8 +163,18 @@ ray = {   # planar, the base at (0, base_y): the column x = 0 of the grid is a r
 @pytest.mark.parametrize("name", [n for n in HARD if n not in SLOW])
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(**ray)
-def test_spent_rotation_budget_leaves_the_moves_that_keep_the_base_angle(name, M, N, base_y, told, off,
-                                                                         on_ray_y, rotation_share, travel, steps):
+def test_spent_rotation_budget_leaves_the_moves_that_keep_the_base_angle(name, **kw):
+    _check_ray(name, **kw)
+
+
+@pytest.mark.parametrize("name", [n for n in HARD if n in SLOW])
+@settings(max_examples=3, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(**{**ray, "steps": st.just(2)})
+def test_slow_spent_rotation_budget_leaves_the_moves_that_keep_the_base_angle(name, **kw):
+    _check_ray(name, **kw)
+
+
+def _check_ray(name, M, N, base_y, told, off, on_ray_y, rotation_share, travel, steps):
     """The robot's own moves overspend the rotation budget and end on a ray from the base, travel
     left: the solver is still asked (no ``budget_spent``), moves along the ray where an unprobed
     grid point on it is within reach, and never rotates the base or breaks a limit."""
