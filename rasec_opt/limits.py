@@ -76,9 +76,11 @@ class Limits:
             out.append("max_step_mm")
         if not r_deg <= self.max_base_rotation_deg + SLACK:
             out.append("max_base_rotation_deg")
-        if not d_mm <= max(0.0, tl) + SLACK:
+        # the slack is given once per episode, not per move: a move that adds anything once the
+        # sum is past its budget (by the robot's own moves, say) breaks it; staying never does
+        if d_mm > 0.0 and not d_mm <= tl + SLACK:
             out.append("total_travel_mm")
-        if not r_deg <= max(0.0, rl) + SLACK:
+        if r_deg > 0.0 and not r_deg <= rl + SLACK:
             out.append("total_base_rotation_deg")
         return out
 

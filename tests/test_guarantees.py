@@ -238,6 +238,33 @@ def test_the_property_fails_on_a_solver_that_breaks_a_limit(constrained):
         prop()
 
 
+class _Creeps(Solver):
+    """A constrained solver that turns the base by 0.9e-6 deg a step, off the grid: each step is
+    within the per-move slack, but the steps add up."""
+
+    name = "creeps"
+    constrained = True
+
+    def propose(self, s):
+        base = np.array([0.0, -50.0])
+        v = np.asarray(s.prev_mm, dtype=float) - base
+        a = math.radians(0.9e-6)
+        x = base + np.array([v[0] * math.cos(a) - v[1] * math.sin(a), v[0] * math.sin(a) + v[1] * math.cos(a)])
+        return Proposal(x, None, 0.0, True)
+
+
+@pytest.mark.parametrize("budget_deg", [2e-6, 1e-7])
+def test_a_budget_is_kept_in_total_not_move_by_move(budget_deg):
+    """The slack is given once: moves each within it cannot add up past the budget."""
+    pl = Planner({"model": {"level": 0.5}, "robot": {"start_mm": [0, 0], "base_mm": [0, -50]},
+                  "constraints": {"total_base_rotation_deg": budget_deg}}, _Creeps())
+    for _ in range(40):
+        prop = pl.ask()
+        pl.tell(prop.point_mm, 0.3)
+    assert pl.rotation_deg <= budget_deg + SLACK
+    assert any(q.proposal.get("fallback") == "guard" for q in pl.steps)
+
+
 @pytest.mark.parametrize("name", ["grid_exact", "multistep", "casadi_joint", "edge", "boundary", "bands", "lattice"])
 def test_issue_example_stays_exactly_where_it_is(name):
     """Planar, M = 1 mm, N = 1e-6 deg, told off the grid: the only feasible move is to stay."""

@@ -25,7 +25,8 @@ __all__ = ["FALLBACKS", "Fallback", "Proposal", "Solver", "SolverError", "argmax
 #: - ``"grid"``: the continuous solver's answer was rejected; its grid reference is used;
 #: - ``"error"``: the solver raised; a simpler solver answered instead;
 #: - ``"guard"``: the planner's check found the proposal over a limit and replaced it by the stay;
-#: - ``"budget_spent"``: an episode budget is spent; the planner re-probes where the probe stands.
+#: - ``"budget_spent"``: the travel budget is spent (no move but the stay is left); the planner
+#:   re-probes where the probe stands.
 Fallback = Literal["reprobe", "stay", "timeout", "discrete", "grid", "error", "guard", "budget_spent"]
 FALLBACKS: tuple[str, ...] = get_args(Fallback)
 
