@@ -18,7 +18,6 @@ at the same point with the same probe noise (and, for a problem with a
 from __future__ import annotations
 
 import csv
-import json
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -31,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from .bench_report import format_markdown, machine_info, print_table
+from .config import json_text
 from .numerics import blas_threads
 from .presets import Preset, load_presets
 from .problem import Problem, ProblemError, load_problem, problem_paths, resolve_problem_path
@@ -386,7 +386,7 @@ def write_outputs(result: BenchResult, out_dir: str | Path, figures: bool = True
     out.mkdir(parents=True, exist_ok=True)
     written = []
     p = out / "results.json"
-    p.write_text(json.dumps(result.rows, indent=1))
+    p.write_text(json_text(result.rows, indent=1))
     written.append(p)
     p = out / "results.csv"
     with p.open("w", newline="") as fh:
@@ -399,10 +399,10 @@ def write_outputs(result: BenchResult, out_dir: str | Path, figures: bool = True
     p.write_text(format_markdown(result.rows, result.machine))
     written.append(p)
     p = out / "machine.json"
-    p.write_text(json.dumps(result.machine, indent=1))
+    p.write_text(json_text(result.machine, indent=1))
     written.append(p)
     p = out / "episodes.json"
-    p.write_text(json.dumps(result.episodes))
+    p.write_text(json_text(result.episodes))
     written.append(p)
     if figures:
         written += write_figures(result, out, map_problem=map_problem, map_seed=map_seed, presets=presets)

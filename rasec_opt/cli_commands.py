@@ -12,6 +12,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from .config import json_text
+
 __all__ = ["UsageError", "cmd_bench", "cmd_estimate", "cmd_list", "cmd_plot", "cmd_reproduce", "cmd_run", "cmd_solvers",
            "run_json"]
 
@@ -154,7 +156,7 @@ def cmd_run(args) -> int:
               f"P(soft) {best.cut_confidence:.2f}); {len(res.estimate.incision.zones)} zone(s)")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(run_json(res, problem), indent=1))
+        Path(args.json).write_text(json_text(run_json(res, problem), indent=1))
         print(f"  wrote {args.json}")
     if args.plot:
         for p in plot_map(res, args.plot):
@@ -180,7 +182,7 @@ def cmd_estimate(args) -> int:
     print("\n".join(summary_lines(res, args.readings)))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(estimate_json(res, args.readings), indent=1, allow_nan=False))
+        Path(args.json).write_text(json_text(estimate_json(res, args.readings), indent=1))
         print(f"  wrote {args.json}")
     if args.plot:
         for p in plot_map(res, args.plot):
@@ -223,7 +225,7 @@ def cmd_reproduce(args) -> int:
     print(f"trials: {trials} · {rep['seconds']:.1f} s on {rep['machine']}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(rep, indent=1))
+        Path(args.json).write_text(json_text(rep, indent=1))
         print(f"wrote {args.json}")
     return 0
 
@@ -344,7 +346,7 @@ def cmd_list(args) -> int:
 
 def _print_list(args, rows: list[dict[str, str]]) -> None:
     if args.json:
-        print(json.dumps(rows, indent=1))
+        print(json_text(rows, indent=1))
         return
     from rich.table import Table
 

@@ -10,6 +10,7 @@ takes the error class of its caller (``ProblemError``, ``PresetError``).
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 from pathlib import Path
@@ -17,7 +18,7 @@ from typing import Any
 
 from .datafiles import data_files, find_data_file
 
-__all__ = ["ConfigError", "check_keys", "choice", "find_or_raise", "is_number", "number", "pair", "plain", "read_toml", "table",
+__all__ = ["ConfigError", "check_keys", "choice", "find_or_raise", "is_number", "json_text", "number", "pair", "plain", "read_toml", "table",
            "triple", "word_or_number"]
 
 
@@ -65,6 +66,24 @@ def plain(v: Any) -> Any:
         if getattr(v, "ndim", None) == 1:
             return tuple(v.tolist())
     return v
+
+
+def _strict(v: Any) -> Any:
+    """``v`` with NumPy values made plain and every non-finite float made None (JSON ``null``)."""
+    v = plain(v)
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: _strict(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_strict(x) for x in v]
+    return v
+
+
+def json_text(obj: Any, **kwargs: Any) -> str:
+    """Standard JSON of ``obj``: NaN and infinities (a mean over nothing, a limit that is not
+    set) are ``null``, which every JSON reader accepts; ``kwargs`` go to :func:`json.dumps`."""
+    return json.dumps(_strict(obj), allow_nan=False, **kwargs)
 
 
 def _seq(v: Any) -> list | None:
