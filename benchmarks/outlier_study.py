@@ -291,6 +291,8 @@ def main() -> None:
                          "episodes of the wrong readings the map uses and of the others")
     ap.add_argument("--table", default=None, metavar="PATH", help="only print the table of a --log file")
     a = ap.parse_args()
+    if 0.0 not in a.rates:
+        ap.error("--rates: include 0, the clean run every Δ is paired with")
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
           f"python {platform.python_version()}, numpy {np.__version__}")
     eps = [(a.family, a.offset + i, i) for i in range(a.layouts)]
