@@ -24,6 +24,10 @@ __all__ = ["LIMIT_KEYS", "SLACK", "Limits"]
 
 #: Tolerance of every limit check (mm or deg): rounding, never a real move.
 SLACK = 1e-6
+#: A move's travel (mm) or rotation (deg) at most this is rounding, not a move (what the
+#: solvers' feasibility allows past a limit): a move that keeps the base angle off the grid
+#: comes out rotating by about 1e-14 deg.
+NOISE = 1e-9
 
 #: The names of the four limits, as in the problem file's ``[constraints]``.
 LIMIT_KEYS = ("max_step_mm", "max_base_rotation_deg", "total_travel_mm", "total_base_rotation_deg")
@@ -76,11 +80,11 @@ class Limits:
             out.append("max_step_mm")
         if not r_deg <= self.max_base_rotation_deg + SLACK:
             out.append("max_base_rotation_deg")
-        # the slack is given once per episode, not per move: a move that adds anything once the
-        # sum is past its budget (by the robot's own moves, say) breaks it; staying never does
-        if d_mm > 0.0 and not d_mm <= tl + SLACK:
+        # the slack is given once per episode, not per move: a move that adds more than rounding
+        # once the sum is past its budget (by the robot's own moves, say) breaks it
+        if d_mm > NOISE and not d_mm <= tl + SLACK:
             out.append("total_travel_mm")
-        if r_deg > 0.0 and not r_deg <= rl + SLACK:
+        if r_deg > NOISE and not r_deg <= rl + SLACK:
             out.append("total_base_rotation_deg")
         return out
 

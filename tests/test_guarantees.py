@@ -265,6 +265,24 @@ def test_a_budget_is_kept_in_total_not_move_by_move(budget_deg):
     assert any(q.proposal.get("fallback") == "guard" for q in pl.steps)
 
 
+@pytest.mark.parametrize("name", ["grid_exact", "lattice", "edge"])
+def test_an_off_grid_probe_still_moves_along_its_ray_after_the_rotation_budget(name):
+    """Told off the grid past a spent rotation budget, the grid point on the same ray from the base
+    rotates by about 1e-14 deg in floats: rounding, so the solver's move along the ray stands."""
+    pl = Planner({"model": {"level": 0.5}, "robot": {"start_mm": [0, 0]},
+                  "constraints": {"total_base_rotation_deg": 2.0}}, name)
+    for pt in [(0, 0), (10, 0), (-19.887996509184603, -4.541722264720903)]:
+        pl.ask()
+        pl.tell(pt, 0.3)
+    props = []
+    for k in range(6):
+        props.append(pl.ask())
+        pl.tell(props[-1].point_mm, 0.3 + 0.01 * k)
+    assert not any(p.fallback == "guard" for p in props)
+    assert any(p.diagnostics["travel_mm"] > 0 for p in props)
+    assert all(p.diagnostics["rotation_deg"] <= 1e-9 for p in props)
+
+
 @pytest.mark.parametrize("name", ["grid_exact", "multistep", "casadi_joint", "edge", "boundary", "bands", "lattice"])
 def test_issue_example_stays_exactly_where_it_is(name):
     """Planar, M = 1 mm, N = 1e-6 deg, told off the grid: the only feasible move is to stay."""
