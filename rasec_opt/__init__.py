@@ -38,6 +38,7 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     from .readings import Readings, ReadingsError, read_readings
     from .robots import PlanarRobot, Robot
     from .screen import Screen
+    from .shapes import ShapeLayout, random_shapes
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
 
 __version__ = "0.1.0"
@@ -75,6 +76,7 @@ _WHERE: dict[str, str] = {
     "SE": "kernels",
     "SEOU": "kernels",
     "Screen": "screen",
+    "ShapeLayout": "shapes",
     "Solver": "solvers",
     "SolverError": "solvers",
     "TP": "kernels",
@@ -87,6 +89,7 @@ _WHERE: dict[str, str] = {
     "prf1": "metrics",
     "problem_from_dict": "problem",
     "random_rings": "phantoms",
+    "random_shapes": "shapes",
     "read_readings": "readings",
     "register": "solvers",
     "run_episode": "episode",
@@ -126,6 +129,7 @@ __all__ = [
     "Robot",
     "RobotConfig",
     "Screen",
+    "ShapeLayout",
     "Solver",
     "SolverError",
     "Workspace",
@@ -137,6 +141,7 @@ __all__ = [
     "prf1",
     "problem_from_dict",
     "random_rings",
+    "random_shapes",
     "read_readings",
     "register",
     "run_episode",

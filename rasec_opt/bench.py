@@ -144,6 +144,7 @@ def run_task(task: Task) -> dict[str, Any]:
         "problem": base_name,
         "solver": task.preset.name,
         "seed": task.seed,
+        "shape_class": res.shape_class,
         "iterations": len(res.f1),
         "start_mm": [float(a) for a in res.probes[0, :2]],
         "precision": f["precision"], "recall": f["recall"], "f1": f["f1"], "f1_interior": f["f1_interior"],

@@ -79,6 +79,7 @@ def run_json(result, problem) -> dict[str, Any]:
         "solver": result.solver,
         "solver_options": planner.solver.options(),
         "seed": result.seed,
+        "shape_class": result.shape_class,
         **{k: v for k, v in result.final.items()},
         "probes": [[s.point_mm[0], s.point_mm[1], s.value] for s in steps],
         "f1_curve": [float(v) for v in result.f1],

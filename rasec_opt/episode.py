@@ -15,6 +15,7 @@ from .metrics import prf1
 from .planner import Estimate, Planner
 from .problem import Problem, ProblemError
 from .region_record import region_record
+from .shapes import layout_class
 
 __all__ = ["EpisodeResult", "episode_region", "run_episode"]
 
@@ -44,6 +45,8 @@ class EpisodeResult:
     planner: Planner = field(repr=False)
     joints_deg: np.ndarray | None = None   # (T, 6) when the robot has joints
     diagnostics: list[dict[str, Any]] = field(default_factory=list, repr=False)
+    #: the layout's shape class (:func:`~rasec_opt.shapes.layout_class`): e.g. ``"disc"``, ``"bands"``, or None
+    shape_class: str | None = None
 
     @property
     def final(self) -> dict[str, float]:
@@ -121,6 +124,7 @@ def run_episode(
         planner=planner,
         joints_deg=joints,
         diagnostics=diags,
+        shape_class=layout_class(problem.phantom.random),
     )
 
 

@@ -60,6 +60,7 @@ from .datafiles import data_files, find_data_file, shipped_dir
 from .images import ImageError, ImagePhantom, image_phantom
 from .limits import LIMIT_KEYS, Limits
 from .phantoms import Phantom, Polygon, RandomLayout, Rect, random_rings
+from .shapes import ShapeLayout, check_fits
 from .problem_model import (
     BUDGET_KEYS,
     MAX_PROBES,
@@ -135,7 +136,7 @@ def load_problem(name_or_path: str | Path) -> Problem:
 _TOP = {"name", "description", "n_probes", "workspace", "phantom", "model", "robot", "constraints"}
 _SECTIONS = {
     "workspace": {"size_mm", "spacing_mm"},
-    "phantom": {"softness_inside", "softness_outside", "noise_std", "regions", "random", "outlier_rate",
+    "phantom": {"softness_inside", "softness_outside", "noise_std", "regions", "random", "shapes", "outlier_rate",
                 "outlier_kind", "image", "pixel_mm", "origin_mm"},
     "model": {"kernel", "params", "noise_std", "prior_mean", "level", "soft_when", "outliers"},
     "robot": {"model", "base_mm", "start_mm", "tissue_center_m", "tcp_offset_m"},
@@ -194,6 +195,31 @@ def _random_layout(rnd: dict, where: str) -> RandomLayout:
     return RandomLayout(**given, seed=int(_num(rnd, "seed", where, default=0, integer=True)))
 
 
+def _shape_layout(d: dict, where: str) -> ShapeLayout:
+    """A ``[phantom.shapes]`` table (:class:`~rasec_opt.shapes.ShapeLayout`): every key checked, one line
+    naming the file and the key (an empty range, a size <= 0, a value that is not finite, an angle
+    range wider than 180°, an unknown class)."""
+    keys = {f.name for f in fields(ShapeLayout)}
+    _check_keys(d, keys, where)
+    given: dict[str, Any] = {}
+    for key, v in d.items():
+        if key == "seed":
+            given[key] = int(_num(d, "seed", where, integer=True))
+        elif key in ("gap_mm", "margin_mm"):
+            given[key] = float(_num(d, key, where, nonneg=True))
+        elif not isinstance(v, list):
+            what = "a list of class names" if key == "classes" else "[low, high]"
+            raise ProblemError(f"{where}.{key}: expected {what}, got {v!r}")
+        elif key.endswith("count") and all(isinstance(a, int) and not isinstance(a, bool) for a in v):
+            given[key] = tuple(int(a) for a in v)
+        else:
+            given[key] = tuple(v)
+    try:
+        return ShapeLayout(**given)
+    except ValueError as exc:
+        raise ProblemError(f"{where.rsplit('.', 1)[0]}.{exc}") from None
+
+
 def _check_fits(layout: RandomLayout, size_mm: tuple[float, float], where: str) -> None:
     """Refuse at once a layout its draws cannot satisfy (a draw would search for minutes, then fail).
 
@@ -235,8 +261,11 @@ def _phantom(ph: dict, P: str, source: str, ws: Workspace, soft_when: str) -> Ph
     readings = {"noise_std": float(_num(ph, "noise_std", P, default=0.0, nonneg=True)),
                 "outlier_rate": float(_num(ph, "outlier_rate", P, default=0.0, nonneg=True)),
                 "outlier_kind": ph.get("outlier_kind", "uniform")}
+    given_as = sorted({"regions", "random", "shapes"} & set(ph))
+    if len(given_as) > 1:
+        raise ProblemError(f"{P}.{given_as[1]}: give one of regions, random and shapes, not {given_as[0]} too")
     if "image" in ph:
-        clash = sorted({"regions", "random"} & set(ph))
+        clash = given_as
         if clash:
             raise ProblemError(f"{P}.{clash[0]}: give either image or {clash[0]}, not both")
         base = Path(source).parent if Path(source).is_file() else Path.cwd()
@@ -255,9 +284,20 @@ def _phantom(ph: dict, P: str, source: str, ws: Workspace, soft_when: str) -> Ph
         except (RuntimeError, ValueError) as exc:
             raise ProblemError(f"{P}.random: cannot draw this layout: {exc}") from None
         return Phantom(regions, lam, gam, random=layout, **readings)
+    if "shapes" in ph:
+        shapes = _shape_layout(ph["shapes"], f"{P}.shapes")
+        try:
+            check_fits(shapes, ws.size_mm, f"{P}.shapes")
+        except ValueError as exc:
+            raise ProblemError(str(exc)) from None
+        try:
+            regions = shapes.draw(ws.size_mm)
+        except (RuntimeError, ValueError) as exc:
+            raise ProblemError(f"{P}.shapes: cannot draw this layout: {exc}") from None
+        return Phantom(regions, lam, gam, random=shapes, **readings)  # type: ignore[arg-type]
     regs = ph.get("regions")
     if not isinstance(regs, list) or not regs:
-        raise ProblemError(f"{P}.regions: missing (required: a list of regions, or [phantom.random])")
+        raise ProblemError(f"{P}.regions: missing (required: a list of regions, [phantom.random] or [phantom.shapes])")
     return Phantom(tuple(_region(r, f"{P}.regions[{i}]") for i, r in enumerate(regs)), lam, gam, **readings)
 
 

@@ -51,9 +51,10 @@ def test_every_table_is_one_section_and_every_key_one_field():
     assert _TOP == {"name", "description", "n_probes", *SECTIONS}
     for table, cls in SECTION_TYPES.items():
         assert _names(cls) == _SECTIONS[table], table
-    # [phantom]: a drawn phantom's fields, plus an image phantom's (its ``path`` is the file's ``image``)
+    # [phantom]: a drawn phantom's fields, plus an image phantom's (its ``path`` is the file's ``image``);
+    # a [phantom.shapes] generator is held in ``random``, like [phantom.random]'s
     image_keys = {"image", "pixel_mm", "origin_mm"}
-    assert _SECTIONS["phantom"] - image_keys == _names(Phantom)
+    assert _SECTIONS["phantom"] - image_keys - {"shapes"} == _names(Phantom)
     assert _names(ImagePhantom) - {"t", "path"} | {"image"} <= _SECTIONS["phantom"]
 
 
