@@ -73,6 +73,7 @@ from .base import Proposal, Solver, SolverError, register
 from .casadi_nlp import NLP, STEP, norm_constants, objective_at
 from .grid_exact import Eq1Options, GridExact, eq1_objective, feasible_window
 from .kit import SolverContext, option
+from .passthrough import IPOPT
 
 __all__ = ["CasadiJoint", "norm_constants", "objective_at"]
 
@@ -94,7 +95,8 @@ class CasadiJointOptions(Eq1Options):
                         choices=("MX", "SX"))
     start_sep: float = option(2.0, "starts at least this many grid spacings apart where possible", ge=0)
     ipopt_options: dict = option(  # noqa: RUF009 - option() builds the field: a fresh dict per instance
-        {}, "extra IPOPT options (override the defaults)")
+        {}, "extra IPOPT options (override the defaults; allow-listed keys only, docs/guarantees.md)",
+        allowed=IPOPT)
 
 
 @register("casadi_joint")

@@ -82,9 +82,15 @@ class SolverContext:
 
 
 def option(default: Any, doc: str, *, ge: float | None = None, gt: float | None = None,
-           le: float | None = None, lt: float | None = None, choices: tuple | None = None) -> Any:
-    """A dataclass field for a solver option: default, one-line doc, range or choices."""
-    meta = {"doc": doc, "ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices}
+           le: float | None = None, lt: float | None = None, choices: tuple | None = None,
+           allowed: Any = None) -> Any:
+    """A dataclass field for a solver option: default, one-line doc, range or choices.
+
+    ``allowed`` (a :class:`~rasec_opt.solvers.passthrough.AllowList`) is
+    required of a table handed on to a native solver: only its keys and value
+    types pass.
+    """
+    meta = {"doc": doc, "ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices, "allowed": allowed}
     if isinstance(default, (dict, list)):
         return field(default_factory=lambda: copy.deepcopy(default), metadata=meta)
     return field(default=default, metadata=meta)
@@ -106,7 +112,8 @@ def _range_text(f: dataclasses.Field, tp: Any, optional: bool) -> str:
     elif tp is bool:
         text = "true or false"
     elif tp is dict:
-        text = "a table (dict)"
+        allowed = m.get("allowed")
+        text = f"a table of {allowed.solver} options (allow-listed)" if allowed else "a table (dict)"
     elif tp in (int, float):
         noun = "an integer" if tp is int else "a number"
         lo = (m["ge"], "[") if m["ge"] is not None else (m["gt"], "(") if m["gt"] is not None else None
@@ -135,6 +142,8 @@ def _check(f: dataclasses.Field, tp: Any, optional: bool, v: Any) -> Any:
             raise bad
         return v
     if tp is dict:
+        if m.get("allowed") is not None:
+            return m["allowed"].check(f.name, v)
         if not isinstance(v, dict) or not all(isinstance(k, str) for k in v):
             raise bad
         return copy.deepcopy(v)
