@@ -40,7 +40,15 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--solvers", nargs="+", default=["route", "route_ur5"], help="preset names")
     ap.add_argument("--problems", nargs="+", default=["paper_two_rings", "random_rings"])
+    ap.add_argument("--outlier-rate", type=float, default=None,
+                    help="the phantom's outlier_rate (default: the problem's)")
+    ap.add_argument("--outlier-kind", default=None, help="the phantom's outlier_kind (default: the problem's)")
+    ap.add_argument("--outliers", choices=("reprobe", "off"), default=None,
+                    help="the planner's outlier screening (default: the problem's)")
     args = ap.parse_args()
+    flat = {k: v for k, v in (("outlier_rate", args.outlier_rate), ("outlier_kind", args.outlier_kind))
+            if v is not None}
+    model = {k: v for k, v in (("outliers", args.outliers),) if v is not None}
     total = hashlib.sha256()
     for preset in load_presets(args.solvers):
         for name in args.problems:
@@ -49,6 +57,10 @@ def main() -> None:
                 if name == "random_rings":
                     p = p.with_layout(seed)
                 p = preset.apply(p)
+                if flat:
+                    p = p.with_overrides(**flat)
+                if model:
+                    p = p.with_overrides(model=model)
                 r = run_episode(p, preset.solver, seed=seed, solver_options=preset.options)
                 d = digest(r)
                 total.update(d.encode())
