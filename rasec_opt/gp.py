@@ -15,7 +15,8 @@ Numerics: a new diagonal entry that is not safely positive (a duplicate probe
 with tiny noise) gets jitter, escalated in decades up to 1e-4·k(0); that is the
 same as a slightly noisier observation of that probe, so the factor stays a
 valid Cholesky factor. Past the last decade :class:`GPNumericalError` is raised
-and the GP is left unchanged. Variances are clipped at 0.
+and the GP is left unchanged. Fantasised probes (:meth:`GridGP.variance_after`)
+follow the same rule. Variances are clipped at 0.
 """
 
 from __future__ import annotations
@@ -187,11 +188,18 @@ class GridGP:
         else:
             l = np.zeros(0)
             d0 = kxx
+        lnn, jit = self._pivot(d0, x, n)
+        return l, lnn, jit
+
+    def _pivot(self, d0: float, x: np.ndarray, n: int) -> tuple[float, float]:
+        """The new diagonal entry of the factor from its Schur complement ``d0``, and its jitter:
+        the one numerical policy of the GP (escalated in decades, then :class:`GPNumericalError`),
+        for real probes (:meth:`add`) and fantasised ones (:meth:`variance_after`) alike."""
         floor = 1e-12 * max(self.k0, 1e-300)
         for j in _JITTERS:
             d = d0 + j * self.k0
             if d > floor:
-                return l, float(np.sqrt(d)), j * self.k0
+                return float(np.sqrt(d)), j * self.k0
         raise GPNumericalError(
             f"Cholesky update failed at probe {n + 1} ({x[0]:.3f}, {x[1]:.3f}) mm even with "
             f"jitter {_JITTERS[-1]:g}·k(0): the kernel matrix is not positive definite; "
@@ -302,27 +310,22 @@ class GridGP:
         """Grid variance (N,) after fantasised probes at ``points_mm`` (h x 2).
 
         The variance does not depend on the unseen values, so this is exact.
-        The GP itself is not changed.
+        The GP itself is not changed. A fantasised probe's diagonal entry gets
+        the jitter a real probe there would get (:meth:`add`): one policy.
         """
         P = np.atleast_2d(np.asarray(points_mm, dtype=float))
         n, r = self.n, self._r
-        L = r.L[:n, :n]
         Xall = r.X[:n]
-        rows = []
-        lrows: list[np.ndarray] = []
         var = self._var.copy()
-        Lf = L
+        Lf = r.L[:n, :n]
         Vf = r.V[:n]
         for x in P:
             kx = self.kernel(Xall, x[None, :])[:, 0] if len(Xall) else np.zeros(0)
             l = solve_triangular(Lf, kx, lower=True, check_finite=False) if len(kx) else kx
-            d = self.k0 + self.noise_var + extra_noise - float(l @ l)
-            lnn = np.sqrt(max(d, 1e-12 * self.k0))
+            lnn, _ = self._pivot(self.k0 + self.noise_var + extra_noise - float(l @ l), x, len(Xall))
             kg = self.kernel(x[None, :], self.grid)[0]
             v = (kg - l @ Vf) / lnn if len(l) else kg / lnn
             var -= v * v
-            rows.append(v)
-            lrows.append(l)
             m = Lf.shape[0]
             Lnew = np.zeros((m + 1, m + 1))
             Lnew[:m, :m], Lnew[m, :m], Lnew[m, m] = Lf, l, lnn

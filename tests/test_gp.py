@@ -130,3 +130,16 @@ def test_zero_extra_noise_is_bit_identical():
         a.add(x, v)
         b.add(x, v, 0.0)
     assert a.mean.tobytes() == b.mean.tobytes() and a.var.tobytes() == b.var.tobytes()
+
+
+def test_a_fantasised_duplicate_probe_gets_the_jitter_a_real_one_gets():
+    # no model noise: a second probe at the same point needs jitter; the fantasy and the real
+    # update follow one numerical policy, so their variances agree
+    gp = GridGP(SEOU(), GRID, noise_std=0.0)
+    gp.add([1.0, 2.0], 1.0)
+    fantasy = gp.variance_after(np.array([[1.0, 2.0], [1.0, 2.0]]))
+    g2 = gp.copy()
+    g2.add([1.0, 2.0], 1.0)
+    g2.add([1.0, 2.0], 1.0)
+    assert g2.jitter[1:].min() > 0
+    np.testing.assert_allclose(fantasy, g2.var, atol=1e-12)

@@ -92,3 +92,21 @@ def test_cli_lists_the_declared_options(capsys):
     assert main(["solvers", "grid_exact"]) == 0
     out = capsys.readouterr().out
     assert "grid_exact (constrained)" in out and "theta = 0.5" in out and "a number in [0, 1]" in out
+
+
+def test_a_second_class_under_a_registered_name_is_refused(monkeypatch):
+    from rasec_opt.solvers import base
+    from rasec_opt.solvers.route import Route
+
+    monkeypatch.setattr(base, "_REGISTRY", dict(base._REGISTRY))
+
+    class Impostor(base.Solver):
+        def propose(self, state):  # pragma: no cover - never built
+            raise AssertionError
+
+    with pytest.raises(SolverError) as err:
+        base.register("route")(Impostor)
+    msg = str(err.value)
+    assert "\n" not in msg and "rasec_opt.solvers.route.Route" in msg and "Impostor" in msg
+    assert solver_class("route") is Route and Route.name == "route"
+    assert base.register("route")(Route) is Route  # the same class again is no conflict

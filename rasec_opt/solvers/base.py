@@ -119,14 +119,27 @@ _REGISTRY: dict[str, Callable[..., Solver]] = {}
 
 
 def register(name: str) -> Callable[[type], type]:
-    """Class decorator: make a solver available to :func:`make_solver` by ``name``."""
+    """Class decorator: make a solver available to :func:`make_solver` by ``name``.
+
+    A name belongs to one class: registering a second class under it raises
+    :class:`SolverError` naming both (the same class defined again, as a
+    re-imported module does, replaces its older self).
+    """
 
     def deco(cls: type) -> type:
+        old = _REGISTRY.get(name)
+        if old is not None and old is not cls and _qualname(old) != _qualname(cls):
+            raise SolverError(f"solver {name!r}: already registered by {_qualname(old)}; "
+                              f"{_qualname(cls)} needs another name")
         cls.name = name
         _REGISTRY[name] = cls
         return cls
 
     return deco
+
+
+def _qualname(cls: Any) -> str:
+    return f"{cls.__module__}.{cls.__qualname__}"
 
 
 def solver_names() -> list[str]:
