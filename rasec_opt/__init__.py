@@ -40,7 +40,9 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     from .screen import Screen
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
 
-__version__ = "0.1.0"
+#: the version, written once in pyproject.toml (rasec_opt.version)
+__version__: str = importlib.import_module(".version", __name__).VERSION
+
 
 #: public name -> the module (inside rasec_opt) that defines it
 _WHERE: dict[str, str] = {

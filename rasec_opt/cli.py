@@ -47,6 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Problems and presets are found by name in --problems-dir/--presets-dir, the folders in "
                "RASEC_OPT_PATH (each with problems/ and solvers/), ./problems and ./solvers, then those "
                "shipped with the package; a path to a .toml file always works.")
+    from .version import VERSION
+
+    ap.add_argument("--version", action="version", version=f"rasec-opt {VERSION}",
+                    help="print the version and exit")
     sub = ap.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="one seeded episode: summary, JSON, map figure")
@@ -149,6 +153,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; the exit code: 0, 1 (numerical failure), 2 (a user's mistake), 130 (Ctrl-C).
+
+    Output cut by a closed pipe (``rasec-opt problems | head -1``) ends quietly with
+    exit code 0: the command still finishes, and the files it was asked to write are
+    written whole; only the text nobody reads is dropped.
+    """
+    with _pipe_guard(), _warnings_shown_once():
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     ap = build_parser()
     # argparse prints its usage block and the error; keep only the error line
     err = io.StringIO()
@@ -211,6 +226,90 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("rasec-opt: interrupted", file=sys.stderr)
         return 130
+
+
+class _CutPipe:
+    """stdout that, once its reader has gone (EPIPE), sends the rest to the null device.
+
+    Python's recipe for a closed pipe: point the file descriptor at ``os.devnull`` so
+    that neither later writes nor the interpreter's last flush raise.
+    """
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+
+    def _cut(self) -> None:
+        import os
+
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, self._stream.fileno())
+        finally:
+            os.close(null)
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._cut()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._cut()
+            with contextlib.suppress(BrokenPipeError, ValueError):
+                self._stream.flush()
+
+    def __getattr__(self, name: str):  # isatty, fileno, encoding, ...: the real stream's
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _pipe_guard():
+    """Wrap the real stdout (one with a file descriptor) in :class:`_CutPipe` while the command runs."""
+    stream = sys.stdout
+    try:
+        stream.fileno()
+    except (AttributeError, OSError, ValueError):  # captured or closed: nothing to guard
+        yield
+        return
+    sys.stdout = _CutPipe(stream)
+    try:
+        yield
+        sys.stdout.flush()
+    finally:
+        sys.stdout = stream
+
+
+@contextlib.contextmanager
+def _warnings_shown_once():
+    """Show the library's warnings (``logging.getLogger("rasec_opt")``) on stderr, each message once."""
+    import logging
+
+    class _Once(logging.Filter):
+        def __init__(self) -> None:
+            super().__init__()
+            self.seen: set[str] = set()
+
+        def filter(self, record: logging.LogRecord) -> bool:
+            msg = record.getMessage()
+            if msg in self.seen:
+                return False
+            self.seen.add(msg)
+            return True
+
+    log = logging.getLogger("rasec_opt")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("rasec-opt: warning: %(message)s"))
+    handler.addFilter(_Once())
+    handler.setLevel(logging.WARNING)
+    log.addHandler(handler)
+    try:
+        yield
+    finally:
+        log.removeHandler(handler)
 
 
 def _one_line(exc: BaseException) -> str:

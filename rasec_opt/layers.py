@@ -21,6 +21,7 @@ _HERE = Path(__file__).resolve().parent
 LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("foundations", {
         "layers": "this table: the layer order every import follows",
+        "version": "the package's version, read from `pyproject.toml` or the installed metadata",
         "config": "the validated config layer of problem files and presets: find, parse, check keys and values",
         "paper": "the numbers the RASEC paper reports (Tables II, III, Fig. 4)",
         "datafiles": "where problem files and presets are found (user folders, RASEC_OPT_PATH, package data)",
@@ -75,6 +76,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "cli": "`rasec-opt run / bench / plot / reproduce / problems / presets`",
         "cli_commands": "the subcommands: run, estimate, reproduce, bench, plot, problems, presets, solvers",
         "cli_args": "argument types of the command line, with one-line messages",
+        "__main__": "`python -m rasec_opt`: the same command line as `rasec-opt`",
     }),
 )
 

@@ -1,0 +1,8 @@
+"""``python -m rasec_opt``: the ``rasec-opt`` command line."""
+
+import sys
+
+from .cli import main
+
+if __name__ == "__main__":
+    sys.exit(main())
