@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from .inert import inert, inert_text
+
 __all__ = ["TABLE_HEADER", "format_markdown", "machine_info", "machine_line", "print_table", "table_cells"]
 
 
@@ -71,7 +73,7 @@ def format_markdown(rows: Sequence[dict[str, Any]], machine: dict[str, Any] | No
     """The table as Markdown (results.md)."""
     lines = ["| " + " | ".join(TABLE_HEADER) + " |", "|" + "---|" * len(TABLE_HEADER)]
     for r in rows:
-        lines.append("| " + " | ".join(table_cells(r)) + " |")
+        lines.append("| " + " | ".join(inert(c) for c in table_cells(r)) + " |")
     if rows:
         T, it = rows[0]["trials"], rows[0]["iterations"]
         note = (f"\nMean ± std over {T} seeded trials (seeds 0..{T - 1}, paired across solvers), "
@@ -99,5 +101,5 @@ def print_table(rows: Sequence[dict[str, Any]], console=None) -> None:
         if prev is not None and r["problem"] != prev:
             t.add_section()
         prev = r["problem"]
-        t.add_row(*cells)
+        t.add_row(*(inert_text(c) for c in cells))
     console.print(t)

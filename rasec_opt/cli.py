@@ -177,8 +177,10 @@ def _main(argv: Sequence[str] | None) -> int:
     except SystemExit as exc:
         lines = err.getvalue().strip().splitlines()
         if exc.code not in (0, None) and lines:
+            from .inert import inert
+
             prog = lines[-1].split(": error:", 1)[0]
-            print(f"{lines[-1]} (see {prog} -h)", file=sys.stderr)
+            print(f"{inert(lines[-1])} (see {prog} -h)", file=sys.stderr)
         elif lines:
             print("\n".join(lines), file=sys.stderr)
         raise
@@ -204,8 +206,10 @@ def _main(argv: Sequence[str] | None) -> int:
         print(f"rasec-opt: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except OSError as exc:  # a path the user gave cannot be read or written
-        where = exc.filename if exc.filename is not None else ""
-        what = exc.strerror or str(exc)
+        from .inert import inert
+
+        where = inert(exc.filename) if exc.filename is not None else ""
+        what = inert(exc.strerror or str(exc))
         print(f"rasec-opt: error: {where}: {what}" if where else f"rasec-opt: error: {what}", file=sys.stderr)
         return 2
     except GPNumericalError as exc:
@@ -294,10 +298,13 @@ def _warnings_shown_once():
             self.seen: set[str] = set()
 
         def filter(self, record: logging.LogRecord) -> bool:
-            msg = record.getMessage()
+            from .inert import inert
+
+            msg = inert(record.getMessage())
             if msg in self.seen:
                 return False
             self.seen.add(msg)
+            record.msg, record.args = msg, None
             return True
 
     log = logging.getLogger("rasec_opt")
@@ -313,7 +320,10 @@ def _warnings_shown_once():
 
 
 def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
+    """The message on one line, control characters from files shown as escapes (``inert``)."""
+    from .inert import inert
+
+    return inert(" ".join(str(exc).split()))
 
 
 def _probe_dir(folder: Path, option: str) -> None:

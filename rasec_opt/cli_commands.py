@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import json_text
+from .inert import inert, inert_markup, inert_text
 
 __all__ = ["UsageError", "cmd_bench", "cmd_estimate", "cmd_list", "cmd_plot", "cmd_reproduce", "cmd_run", "cmd_solvers",
            "run_json"]
@@ -128,7 +129,7 @@ def cmd_run(args) -> int:
     f = res.final
     v = res.violations
     lim = problem.constraints
-    print(f"{problem.name} · {label} · seed {args.seed} · {len(res.probes)} probes · robot {problem.robot_config.model}")
+    print(f"{inert(problem.name)} · {inert(label)} · seed {args.seed} · {len(res.probes)} probes · robot {problem.robot_config.model}")
     print(f"  precision {f['precision']:.3f}  recall {f['recall']:.3f}  F1 {f['f1']:.3f}  (interior F1 {f['f1_interior']:.3f})")
     print(f"  travel {f['travel_mm']:.1f} mm  base rotation {f['rotation_deg']:.2f} deg")
     print(f"  limits M = {lim.max_step_mm:g} mm, N = {lim.max_base_rotation_deg:g} deg: {v['steps']} violating steps "
@@ -149,7 +150,7 @@ def cmd_run(args) -> int:
         print(f"  search limit hit on {len(capped)} steps: best plan so far, {worst}")
     best = res.estimate.incision.best
     if best is None:
-        print(f"  incision: none recommended ({res.estimate.incision.reason})")
+        print(f"  incision: none recommended ({inert(res.estimate.incision.reason)})")
     else:
         print(f"  incision: cut at ({best.cut_mm[0]:.1f}, {best.cut_mm[1]:.1f}) mm in zone {best.rank} "
               f"(area {best.area_mm2:.0f} mm², {best.length_mm:.0f} x {best.width_mm:.0f} mm, "
@@ -157,10 +158,10 @@ def cmd_run(args) -> int:
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json_text(run_json(res, problem), indent=1))
-        print(f"  wrote {args.json}")
+        print(f"  wrote {inert(args.json)}")
     if args.plot:
         for p in plot_map(res, args.plot):
-            print(f"  wrote {p}")
+            print(f"  wrote {inert(p)}")
     return 0
 
 
@@ -179,14 +180,14 @@ def cmd_estimate(args) -> int:
     planner = Planner.from_readings(problem, args.readings, solver=args.solver, soft_when=args.soft_when,
                                     outliers=args.outliers)
     res = recorded_result(planner)
-    print("\n".join(summary_lines(res, args.readings)))
+    print("\n".join(inert(line) for line in summary_lines(res, args.readings)))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json_text(estimate_json(res, args.readings), indent=1))
-        print(f"  wrote {args.json}")
+        print(f"  wrote {inert(args.json)}")
     if args.plot:
         for p in plot_map(res, args.plot):
-            print(f"  wrote {p}")
+            print(f"  wrote {inert(p)}")
     return 0
 
 
@@ -214,19 +215,19 @@ def cmd_reproduce(args) -> int:
         rows = [{**r, "M": math.inf if r["M"] is None else r["M"], "N": math.inf if r["N"] is None else r["N"]}
                 for r in rep["pareto"]]
         for p in plot_pareto(rows, args.plot):
-            print(f"wrote {p}")
+            print(f"wrote {inert(p)}")
     if "budget" in rep and args.plot:
         from .plots import plot_budget
 
         path = args.plot if "pareto" not in rep else str(Path(args.plot).with_suffix("")) + "_budget"
         for p in plot_budget(rep["budget"], path):
-            print(f"wrote {p}")
+            print(f"wrote {inert(p)}")
     trials = ", ".join(f"{k} {v}" for k, v in rep["section_trials"].items())
     print(f"trials: {trials} · {rep['seconds']:.1f} s on {rep['machine']}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json_text(rep, indent=1))
-        print(f"wrote {args.json}")
+        print(f"wrote {inert(args.json)}")
     return 0
 
 
@@ -244,7 +245,7 @@ def _bench_progress(total: int, quiet: bool):
     task = prog.add_task("", total=total)
 
     def cb(ep):
-        prog.update(task, advance=1, description=f"{ep['problem']} · {ep['solver']} · seed {ep['seed']}")
+        prog.update(task, advance=1, description=inert_markup(f"{ep['problem']} · {ep['solver']} · seed {ep['seed']}"))
     return cb, prog
 
 
@@ -272,7 +273,7 @@ def cmd_bench(args) -> int:
     m = res.machine
     print(f"{m['episodes']} episodes in {res.seconds:.1f} s ({m['execution']}) on {m['cpu']}, {m['cores']} cores")
     written = write_outputs(res, args.out, figures=not args.no_figures, presets=presets)
-    print(f"wrote {len(written)} files to {args.out}: " + ", ".join(p.name for p in written))
+    print(f"wrote {len(written)} files to {inert(args.out)}: " + ", ".join(inert(p.name) for p in written))
     return 0
 
 
@@ -329,7 +330,7 @@ def cmd_plot(args) -> int:
         except (KeyError, TypeError, ValueError) as exc:
             raise UsageError(f"--results: {src}: not bench results (a row lacks or mangles {exc})") from None
     for p in written:
-        print(f"wrote {p}")
+        print(f"wrote {inert(p)}")
     return 0
 
 
@@ -340,7 +341,7 @@ def cmd_list(args) -> int:
     rows = problem_rows(invalid) if args.command == "problems" else preset_rows(invalid)
     _print_list(args, rows)
     for _, msg in invalid:  # every valid file is listed; each invalid one is a line on stderr, exit code 2
-        print(f"rasec-opt: error: {msg}", file=sys.stderr)
+        print(f"rasec-opt: error: {inert(msg)}", file=sys.stderr)
     return 2 if invalid else 0
 
 
@@ -354,11 +355,11 @@ def _print_list(args, rows: list[dict[str, str]]) -> None:
     for col in ("name", "description", "solver and overrides" if args.command == "presets" else "problem"):
         t.add_column(col, overflow="fold")
     for r in rows:
-        t.add_row(r["name"], r["description"], r["summary"])
+        t.add_row(inert_text(r["name"]), inert_text(r["description"]), inert_text(r["summary"]))
     _console().print(t)
     if args.paths:
         for r in rows:
-            print(f"{r['name']}: {r['path']}")
+            print(f"{inert(r['name'])}: {inert(r['path'])}")
     if args.command == "presets":
         from .solvers import solver_names
 

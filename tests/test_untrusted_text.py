@@ -1,0 +1,147 @@
+"""Printed text from files is inert: control characters are escaped, rich markup is not read."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rasec_opt.cli import main
+from rasec_opt.inert import inert, inert_markup, inert_text
+
+ROOT = Path(__file__).resolve().parent.parent
+ESC = "\x1b]0;owned\x07\x1b[2J\x1b[31m"
+MARKUP = "[bold red]alarm[/bold red]"
+NAME = f"x{ESC}[bold red]alarm"  # a file name: no slash
+HOSTILE = f"{ESC}{MARKUP}\x9b6n\u202eevil"
+
+
+def invoke(argv, capsys) -> tuple[int, str, str]:
+    try:
+        code = main(argv)
+    except SystemExit as e:
+        code = e.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def assert_inert(text: str) -> None:
+    """No control character but newlines between lines; the markup shown as written."""
+    for ch in text:
+        assert ch == "\n" or not (ord(ch) < 0x20 or 0x7f <= ord(ch) <= 0x9f or ch in "\u202e\u2066"), repr(text)
+
+
+def test_inert_escapes_controls_and_keeps_the_rest():
+    assert inert("a\x1b[2Jb") == "a\\x1b[2Jb"
+    assert inert("\x9b6n\u202e\n\t\x7f") == "\\x9b6n\\u202e\\x0a\\x09\\x7f"
+    plain = "paper_two_rings · 30 x 10 mm, μ ± σ, 0.5 deg [0, 1]"
+    assert inert(plain) == plain
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.text(max_size=40))
+def test_inert_text_never_holds_a_control_character_and_rich_reads_no_markup(s):
+    from rich.text import Text
+
+    assert_inert(inert(s))
+    assert inert_text(s).plain == inert(s)
+    assert Text.from_markup(inert_markup(s)).plain == inert(s)
+
+
+@pytest.fixture
+def hostile_folder(tmp_path, monkeypatch):
+    """A problems/ and a solvers/ folder whose description and preset name carry ESC and markup."""
+    problems, solvers = tmp_path / "problems", tmp_path / "solvers"
+    problems.mkdir()
+    solvers.mkdir()
+    text = (ROOT / "problems" / "paper_two_rings.toml").read_text()
+    text = text.replace('description = "Paper Table III: two 30 x 10 mm rings at y = -12, +12 mm"',
+                        "description = " + _toml_string(HOSTILE))
+    assert HOSTILE[-4:] in text
+    (problems / "hostile.toml").write_text(text.replace('name = "paper_two_rings"', 'name = "hostile"'))
+    (solvers / f"{NAME}.toml").write_text(
+        'solver = "rasec"\ndescription = ' + _toml_string(HOSTILE) + "\n")
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def _toml_string(s: str) -> str:
+    return '"' + "".join(c if c.isprintable() and c not in '"\\' else f"\\u{ord(c):04x}" for c in s) + '"'
+
+
+def test_problems_listing_shows_a_hostile_description_inert(hostile_folder, capsys):
+    code, out, err = invoke(["problems", "--paths"], capsys)
+    assert code == 0, err
+    assert_inert(out)
+    assert MARKUP in out
+    assert "\\x1b" in out and "\\u202e" in out
+
+
+def test_presets_listing_shows_a_hostile_name_and_description_inert(hostile_folder, capsys):
+    code, out, err = invoke(["presets", "--paths"], capsys)
+    assert code == 0, err
+    assert_inert(out)
+    assert "[bold red]" in out.replace("\n", "")
+    assert "x\\x1b]0;owned" in out
+
+
+def test_run_prints_a_hostile_preset_name_inert(hostile_folder, capsys):
+    preset = next((hostile_folder / "solvers").glob("*.toml"))
+    code, out, err = invoke(["run", "paper_two_rings", "--preset", str(preset), "--probes", "2"], capsys)
+    assert code == 0, err
+    assert_inert(out)
+    assert "x\\x1b]0;owned\\x07\\x1b[2J\\x1b[31m[bold red]alarm" in out
+
+
+def test_bench_table_shows_a_hostile_preset_name_inert(hostile_folder, capsys, tmp_path):
+    code, out, err = invoke(["bench", "paper_two_rings", "--solver", NAME,
+                             "--trials", "1", "--iterations", "2", "--quiet", "--no-figures",
+                             "--out", str(tmp_path / "out")], capsys)
+    assert code == 0, err
+    assert_inert(out)
+    assert "x\\x1b]0;owned" in out and "red]alarm" in out
+    md = (tmp_path / "out" / "results.md").read_text()
+    assert "\x1b" not in md and "x\\x1b]0;owned" in md
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", f"/nonexistent/{NAME}.toml"],
+    ["run", "paper_two_rings", "--preset", f"/nonexistent/{ESC}.toml"],
+    ["estimate", f"/nonexistent/{ESC}.csv"],
+    ["run", "paper_two_rings", "--solver", f"no{ESC}such"],
+])
+def test_an_error_naming_a_hostile_path_is_inert(argv, capsys):
+    code, out, err = invoke(argv, capsys)
+    assert code == 2, err
+    assert_inert(err)
+    assert len(err.strip().splitlines()) == 1, err
+    assert "\\x1b" in err
+
+
+def test_a_hostile_bad_file_in_the_listing_is_reported_inert(tmp_path, monkeypatch, capsys):
+    (tmp_path / "problems").mkdir()
+    (tmp_path / "problems" / f"bad{ESC}.toml").write_text(f'name = "x"\nn_probes = "{MARKUP}"\n')
+    monkeypatch.chdir(tmp_path)
+    code, out, err = invoke(["problems"], capsys)
+    assert code == 2
+    assert_inert(err) and assert_inert(out)
+    assert "bad\\x1b" in err
+
+
+def test_a_warning_from_the_library_is_printed_inert(monkeypatch, capsys):
+    import rasec_opt.cli_commands as cc
+
+    def warn(args):
+        logging.getLogger("rasec_opt").warning("file %s", f"a{ESC}b")
+        return 0
+
+    monkeypatch.setattr(cc, "cmd_solvers", warn)
+    monkeypatch.setattr("rasec_opt.cli.cmd_solvers", warn, raising=False)
+    code, out, err = invoke(["solvers"], capsys)
+    if "warning" not in err:
+        pytest.fail(f"the warning was not shown: {err!r}")
+    assert_inert(err)
+    assert "a\\x1b]0;owned" in err
