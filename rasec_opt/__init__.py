@@ -16,6 +16,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __getattr__
+    from .band_family import RING_FAMILY, BandFamily, FamilyError
     from .episode import EpisodeResult, run_episode
     from .gp import GPNumericalError, GridGP
     from .images import ImagePhantom
@@ -44,6 +45,9 @@ __version__ = "0.1.0"
 
 #: public name -> the module (inside rasec_opt) that defines it
 _WHERE: dict[str, str] = {
+    "BandFamily": "band_family",
+    "FamilyError": "band_family",
+    "RING_FAMILY": "band_family",
     "EpisodeResult": "episode",
     "Estimate": "planner",
     "GPNumericalError": "gp",
@@ -98,8 +102,11 @@ __all__ = [
     "SE",
     "SEOU",
     "TP",
+    "RING_FAMILY",
+    "BandFamily",
     "EpisodeResult",
     "Estimate",
+    "FamilyError",
     "GPNumericalError",
     "GridGP",
     "ImagePhantom",

@@ -28,6 +28,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "stats": "summary statistics of seeded trials: mean ± std (ddof = 1), paired differences ± SE",
         "limits": "the hard limits (M, N, episode budgets; a problem's `[constraints]`): one check for the guard and the counts",
         "kernels": "SE, OU, TP, SE-OU (paper Eq. 2-5) as composable objects; one formula serves numpy and CasADi",
+        "band_family": "`BandFamily`: the sizes, angles and count of soft bands, for the layout generator and every band model",
         "phantoms": "rectangles (rotated), polygons, λ inside / γ outside; seeded noisy probe; random ring layouts",
         "robots": "the robot interface and the paper's planar base-bearing model",
         "ur5": "the UR5 (pinocchio IK cache, symbolic CasADi FK)",

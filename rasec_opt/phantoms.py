@@ -13,9 +13,11 @@ holds exactly the keys of a problem file's ``[phantom]`` table.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+
+from .band_family import RING_FAMILY, BandFamily, FamilyError
 
 __all__ = ["OUTLIER_KINDS", "Phantom", "PhantomReadings", "Polygon", "Probe", "RandomLayout", "Rect", "random_rings"]
 
@@ -79,10 +81,12 @@ def Rect(center_mm, size_mm, angle_deg: float = 0.0) -> Polygon:
 
 @dataclass(frozen=True)
 class RandomLayout:
-    """A ``[phantom.random]`` table: the generator of seeded random ring layouts (:func:`random_rings`).
+    """A ``[phantom.random]`` table: the generator of seeded random band layouts (:func:`random_rings`).
 
-    ``None`` leaves a key at :func:`random_rings`' default; ``seed`` is the
-    seed the phantom's regions were drawn with.
+    ``None`` leaves a key at the rings' value (:data:`~rasec_opt.band_family.RING_FAMILY`,
+    ``gap_mm`` 2, ``margin_mm`` 1); ``seed`` is the seed the phantom's regions were drawn
+    with. ``max_angle_deg`` (a tilt within ±a) and ``angle_deg`` (a range [min, max]) are
+    two spellings of the family's angles; give one.
     """
 
     count: tuple[int, int] | None = None
@@ -92,14 +96,31 @@ class RandomLayout:
     gap_mm: float | None = None
     margin_mm: float | None = None
     seed: int = 0
+    angle_deg: tuple[float, float] | None = None
 
     def given(self) -> dict[str, object]:
-        """The keys set (not ``None``), without ``seed``: keyword arguments of :func:`random_rings`."""
+        """The keys set (not ``None``), without ``seed``."""
         return {k: v for k, v in vars(self).items() if k != "seed" and v is not None}
+
+    @property
+    def family(self) -> BandFamily:
+        """The band family drawn from: the rings' with the keys given (raises
+        :class:`~rasec_opt.band_family.FamilyError` naming the key when invalid)."""
+        g = self.given()
+        f = {k: g[k] for k in ("count", "length_mm", "width_mm", "angle_deg") if k in g}
+        if "max_angle_deg" in g:
+            a = float(g["max_angle_deg"])
+            try:
+                f["angle_deg"] = (-a, a)
+                return replace(RING_FAMILY, **f)
+            except FamilyError as exc:
+                raise FamilyError("max_angle_deg", exc.message) from None
+        return replace(RING_FAMILY, **f)
 
     def draw(self, size_mm: tuple[float, float], seed: int | None = None) -> tuple[Polygon, ...]:
         """The regions for ``seed`` (default: this layout's own seed) in a patch of ``size_mm``."""
-        return random_rings(self.seed if seed is None else int(seed), size_mm=size_mm, **self.given())
+        extra = {k: v for k, v in self.given().items() if k in ("gap_mm", "margin_mm")}
+        return random_rings(self.seed if seed is None else int(seed), size_mm, self.family, **extra)
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -238,15 +259,13 @@ class Probe:
 def random_rings(
     seed: int,
     size_mm: tuple[float, float] = (50.0, 50.0),
-    count: tuple[int, int] = (1, 3),
-    length_mm: tuple[float, float] = (20.0, 35.0),
-    width_mm: tuple[float, float] = (6.0, 12.0),
-    max_angle_deg: float = 20.0,
+    family: BandFamily = RING_FAMILY,
     gap_mm: float = 2.0,
     margin_mm: float = 1.0,
     max_tries: int = 2000,
 ) -> tuple[Polygon, ...]:
-    """A seeded random layout of 1-3 bands, rotated within ±max_angle_deg, not touching.
+    """A seeded random layout of bands drawn from ``family`` (default: the rings, 1-3 bands of
+    20-35 x 6-12 mm tilted within ±20°), not touching.
 
     Bands are placed by rejection sampling: each must lie inside the workspace
     (with ``margin_mm``) and keep ``gap_mm`` from the others (checked by
@@ -254,6 +273,7 @@ def random_rings(
     """
     rng = np.random.default_rng(seed)
     half = np.asarray(size_mm, dtype=float) / 2.0
+    count, length_mm, width_mm, angle_deg = family.count, family.length_mm, family.width_mm, family.angle_deg
     k = int(rng.integers(count[0], count[1] + 1))
     for _ in range(max_tries):
         placed: list[Polygon] = []
@@ -261,7 +281,7 @@ def random_rings(
             for _t in range(200):
                 L = rng.uniform(*length_mm)
                 W = rng.uniform(*width_mm)
-                ang = rng.uniform(-max_angle_deg, max_angle_deg)
+                ang = rng.uniform(*angle_deg)
                 c = rng.uniform(-half, half)
                 poly = Rect(c, (L, W), ang)
                 lo, hi = poly.bounds()

@@ -59,6 +59,7 @@ from . import config
 from .datafiles import data_files, find_data_file, shipped_dir
 from .images import ImageError, ImagePhantom, image_phantom
 from .limits import LIMIT_KEYS, Limits
+from .band_family import FamilyError
 from .phantoms import Phantom, Polygon, RandomLayout, Rect, random_rings
 from .problem_model import (
     BUDGET_KEYS,
@@ -141,7 +142,7 @@ _SECTIONS = {
     "robot": {"model", "base_mm", "start_mm", "tissue_center_m", "tcp_offset_m"},
     "constraints": {"max_step_mm", "max_base_rotation_deg", "total_travel_mm", "total_base_rotation_deg"},
 }
-_RANDOM = {"count", "length_mm", "width_mm", "max_angle_deg", "gap_mm", "margin_mm", "seed"}
+_RANDOM = {"count", "length_mm", "width_mm", "max_angle_deg", "angle_deg", "gap_mm", "margin_mm", "seed"}
 
 
 def _region(d: dict, where: str) -> Polygon:
@@ -191,7 +192,16 @@ def _random_layout(rnd: dict, where: str) -> RandomLayout:
             given[key] = float(_num(rnd, key, where, nonneg=True))
     if given.get("max_angle_deg", 0.0) > 90.0:  # a band turned by 90° + a is the band turned by a - 90°
         raise ProblemError(f"{where}.max_angle_deg: expected a number in [0, 90], got {rnd['max_angle_deg']!r}")
-    return RandomLayout(**given, seed=int(_num(rnd, "seed", where, default=0, integer=True)))
+    if "angle_deg" in rnd:
+        if "max_angle_deg" in rnd:
+            raise ProblemError(f"{where}.angle_deg: give either angle_deg or max_angle_deg, not both")
+        given["angle_deg"] = _pair(rnd, "angle_deg", where)
+    layout = RandomLayout(**given, seed=int(_num(rnd, "seed", where, default=0, integer=True)))
+    try:
+        layout.family
+    except FamilyError as exc:
+        raise ProblemError(f"{where}.{exc}") from None
+    return layout
 
 
 def _check_fits(layout: RandomLayout, size_mm: tuple[float, float], where: str) -> None:
@@ -205,11 +215,12 @@ def _check_fits(layout: RandomLayout, size_mm: tuple[float, float], where: str) 
     """
     defaults = {k: v.default for k, v in inspect.signature(random_rings).parameters.items()}
     g = {**defaults, **layout.given()}
-    (L, W), m, gap = (g["length_mm"][0], g["width_mm"][0]), g["margin_mm"], g["gap_mm"]
+    fam = layout.family
+    (L, W), m, gap = fam.min_band_mm, g["margin_mm"], g["gap_mm"]
     rx, ry = size_mm[0] - 2 * m, size_mm[1] - 2 * m
-    a = np.radians(np.linspace(-g["max_angle_deg"], g["max_angle_deg"], 181))[:, None]   # band angles
-    u = np.linspace(0.0, np.pi, 721)[None, :]                                              # directions
-    step = max(math.radians(2 * g["max_angle_deg"]) / 180, np.pi / 720)
+    a = np.radians(np.linspace(*fam.angle_deg, 181))[:, None]   # band angles
+    u = np.linspace(0.0, np.pi, 721)[None, :]                     # directions
+    step = max(math.radians(fam.angle_deg[1] - fam.angle_deg[0]) / 180, np.pi / 720)
     tol = (2 * (L + W) + rx + ry) * step + 0.25  # sampling of angles and of the draw's distance check
     c, s = np.cos(a[:, 0]), np.abs(np.sin(a[:, 0]))
     if not np.any((L * c + W * s < rx + tol) & (L * s + W * c < ry + tol)):
@@ -218,7 +229,7 @@ def _check_fits(layout: RandomLayout, size_mm: tuple[float, float], where: str) 
                            "length_mm / width_mm / margin_mm")
     band = (L * np.abs(np.cos(u - a)) + W * np.abs(np.sin(u - a))).min(axis=0)   # narrowest width along u
     room = rx * np.abs(np.cos(u[0])) + ry * np.abs(np.sin(u[0]))
-    if g["count"][1] >= 2 and not np.any(2 * band + gap <= room + tol):
+    if fam.count[1] >= 2 and not np.any(2 * band + gap <= room + tol):
         raise ProblemError(f"{where}.gap_mm: two bands of at least {L:g} x {W:g} mm cannot keep {gap:g} mm apart "
                            f"inside the margins ({rx:g} x {ry:g} mm), so a draw of 2 or more bands cannot be "
                            "placed; expected a smaller gap_mm, smaller bands or count = [1, 1]")

@@ -40,6 +40,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from ..band_family import RING_FAMILY
 from ..acquisition import StepState
 from ..screen import class_values
 from .boxes import box_sd, fit_box, rotate
@@ -61,8 +62,8 @@ def between_readings(y: np.ndarray, h: float, k_sigma: float = 3.0, min_class: i
     return (y > lo + k_sigma * sig) & (y < hi - k_sigma * sig)
 
 
-def band_room(z: np.ndarray, H: np.ndarray, length_mm: float = 20.0, width_mm: float = 6.0,
-              max_angle_deg: float = 20.0, near_mm: float = 1.0, clear_mm: float = 0.3,
+def band_room(z: np.ndarray, H: np.ndarray, length_mm: float = RING_FAMILY.length_mm[0], width_mm: float = RING_FAMILY.width_mm[0],
+              max_angle_deg: float = RING_FAMILY.max_angle_deg, near_mm: float = 1.0, clear_mm: float = 0.3,
               angle_step_deg: float = 2.0, step_mm: float = 0.5) -> bool:
     """Whether some ``length_mm`` x ``width_mm`` box, rotated within ±``max_angle_deg``, lies
     within ``near_mm`` of point ``z`` (inside it when ``near_mm`` < 0: at least that deep) with
@@ -98,9 +99,9 @@ def restrict(s: StepState, keep: np.ndarray, edge_mm: np.ndarray | None = None) 
     return out
 
 
-def trusted_readings(s: StepState, fit, length_mm: float = 20.0, width_mm: float = 6.0,
-                     max_angle_deg: float = 20.0, near_mm: float = 1.0, clear_mm: float = 0.3,
-                     k_sigma: float = 3.0, max_band_mm: tuple = (35.0, 12.0), lone_mm: float = 3.0,
+def trusted_readings(s: StepState, fit, length_mm: float = RING_FAMILY.length_mm[0], width_mm: float = RING_FAMILY.width_mm[0],
+                     max_angle_deg: float = RING_FAMILY.max_angle_deg, near_mm: float = 1.0, clear_mm: float = 0.3,
+                     k_sigma: float = 3.0, max_band_mm: tuple = RING_FAMILY.max_band_mm, lone_mm: float = 3.0,
                      line_mm: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(keep, edge, aside) over ``s.gp``'s readings: which the box model may use, which of
     them are edge points of a fitted box (in-between readings a box's side may pin through),

@@ -45,6 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..band_family import RING_FAMILY
 from ..acquisition import StepState
 from ..numerics import sqdist
 from .base import register
@@ -58,7 +59,7 @@ __all__ = ["Bands", "BandsOptions", "band_estimate", "fit_box"]
 def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
                   min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05,
                   max_angle_deg: float = 90.0, merge_mm: float = 0.0,
-                  max_band_mm: tuple = (35.0, 12.0), split=None, E: np.ndarray | None = None
+                  max_band_mm: tuple = RING_FAMILY.max_band_mm, split=None, E: np.ndarray | None = None
                   ) -> tuple[np.ndarray, list]:
     """Boolean region (N,) from the rectangle model, and the fitted boxes [(theta, box, margin) | None].
 

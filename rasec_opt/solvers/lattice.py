@@ -68,6 +68,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..band_family import RING_FAMILY
 from ..acquisition import StepState, normalize
 from ..numerics import sqdist
 from .band_trust import restrict, trusted_readings
@@ -125,7 +126,7 @@ def staggered_lattice(half_mm: tuple[float, float] = (25.0, 25.0), dx_mm: float 
     return P[(np.abs(P[:, 0]) <= hx) & (np.abs(P[:, 1]) <= hy)]
 
 
-def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = 20.0, angle_step_deg: float = 2.0,
+def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = RING_FAMILY.max_angle_deg, angle_step_deg: float = 2.0,
                   min_gap_mm: float = 1.0, depth: int = 3) -> list[np.ndarray]:
     """Partition soft points ``S`` into groups that each fit a box with no point of ``H`` inside.
 
@@ -179,8 +180,8 @@ def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = 20.0, ang
 
 def lattice_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
                      min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05,
-                     max_angle_deg: float = 20.0, merge_mm: float = 6.0, split: bool = True,
-                     max_band_mm: tuple = (35.0, 12.0)) -> tuple[np.ndarray, list]:
+                     max_angle_deg: float = RING_FAMILY.max_angle_deg, merge_mm: float = 6.0, split: bool = True,
+                     max_band_mm: tuple = RING_FAMILY.max_band_mm) -> tuple[np.ndarray, list]:
     """:func:`~rasec_opt.solvers.bands.band_estimate` with one more step: a cluster whose
     soft probes cannot be boxed (two bands joined by the GP mean across a gap that
     hard probes already show) is split by :func:`split_cluster` before falling back
@@ -204,7 +205,7 @@ class LatticeOptions(BandsOptions):
     cover_mm: float = option(3.5, "skip a lattice point with a probe this close (mm)", ge=0)
     split_width_mm: float = option(13.0, "probe the interior of a box wider than this both ways (mm; 0: off)", ge=0)
     split_mm: float = option(3.0, "... at interior points this far from every probe (mm)", ge=0)
-    angle_prior_deg: float = option(20.0, "box angles searched within ± this (mod 90°) (deg)", ge=0, le=90)
+    angle_prior_deg: float = option(RING_FAMILY.max_angle_deg, "box angles searched within ± this (mod 90°) (deg)", ge=0, le=90)
     merge_mm: float = option(6.0, "merge clusters whose soft probes are this close, if one box fits (mm)", ge=0)
     split: bool = option(True, "split a cluster no box fits along the widest gap of its soft probes")
     inside_mm: float = option(1.0, "no bisection of a pair whose midpoint is this deep inside a box (mm; >= 50: off)",

@@ -54,6 +54,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..band_family import RING_FAMILY, BandFamily
 from ..acquisition import StepState
 from ..numerics import nearest_grid_index
 from ..robots import rotation_deg
@@ -74,11 +75,11 @@ __all__ = ["Route", "RouteOptions", "open_sides"]
 class RouteOptions(SolverOptions):
     """``route``'s options (one configuration for every problem and robot)."""
 
-    min_length_mm: float = option(20.0, "length of the smallest band of the family (mm)", gt=0)
-    min_width_mm: float = option(6.0, "width of the smallest band of the family (mm)", gt=0)
-    max_length_mm: float = option(35.0, "length of the largest band of the family (mm)", gt=0)
-    max_width_mm: float = option(12.0, "width of the largest band of the family (mm)", gt=0)
-    max_angle_deg: float = option(20.0, "bands are rotated within ± this (mod 90°) (deg)", ge=0, le=45)
+    min_length_mm: float = option(RING_FAMILY.length_mm[0], "length of the smallest band of the family (mm)", gt=0)
+    min_width_mm: float = option(RING_FAMILY.width_mm[0], "width of the smallest band of the family (mm)", gt=0)
+    max_length_mm: float = option(RING_FAMILY.length_mm[1], "length of the largest band of the family (mm)", gt=0)
+    max_width_mm: float = option(RING_FAMILY.width_mm[1], "width of the largest band of the family (mm)", gt=0)
+    max_angle_deg: float = option(RING_FAMILY.max_angle_deg, "bands are rotated within ± this (mod 90°) (deg)", ge=0, le=45)
     pin_share: float = option(0.45, "extend found bands while more than this share of the probes and "
                               "budgets is left; explore down to half of it", ge=0, lt=1)
     w_travel: float = option(0.3, "weight of a move's travel, per travel left per probe, in its cost", ge=0)
@@ -111,10 +112,16 @@ class RouteOptions(SolverOptions):
     doubt_edges: bool = option(True, "with a reading error, a box whose only readings are in-between ones (near the "
                                "level) weighs its band against 'they are wrong and there is no band' (a genuine "
                                "one lies on an edge, likely only where a band puts its edge next to it)")
-    expected_bands: float = option(2.0, "bands expected in the workspace (the family's mean count): the prior a lone "
+    expected_bands: float = option(RING_FAMILY.mean_count, "bands expected in the workspace (the family's mean count): the prior a lone "
                                    "soft reading's band is weighed with", gt=0)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
                                "point worth this many times the next tour point's rate (0: never)", ge=0)
+
+    @property
+    def family(self) -> BandFamily:
+        """The band family the options describe (the rings' count)."""
+        return BandFamily.symmetric(self.max_angle_deg, length_mm=(self.min_length_mm, self.max_length_mm),
+                                    width_mm=(self.min_width_mm, self.max_width_mm), count=RING_FAMILY.count)
 
     @property
     def min_band_mm(self) -> tuple[float, float]:
@@ -132,7 +139,7 @@ class _Pinning(Lattice):
     _fit = None
     complete: bool = False
     min_soft: int = 2
-    sizes: tuple = ((20.0, 6.0), (35.0, 12.0))
+    sizes: tuple = (RING_FAMILY.min_band_mm, RING_FAMILY.max_band_mm)
     prior_angle_deg: float | None = None
     near_level: float = 0.0
     posterior: bool = False
@@ -389,7 +396,7 @@ def _budget_cost(a: np.ndarray, per_probe: float, w: float) -> np.ndarray | floa
     return w * a / per_probe
 
 
-def open_sides(s: StepState, fits, ext_mm: float, max_band_mm=(35.0, 12.0), min_band_mm=(20.0, 6.0)) -> np.ndarray:
+def open_sides(s: StepState, fits, ext_mm: float, max_band_mm=RING_FAMILY.max_band_mm, min_band_mm=RING_FAMILY.min_band_mm) -> np.ndarray:
     """Value (N,) of probing half-way into each fitted side's open interval wider than ``ext_mm``.
 
     For a side of a fitted box, the interval runs from the outermost soft probe

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from ..band_family import RING_FAMILY
 __all__ = ["Hypotheses"]
 
 
@@ -37,7 +38,7 @@ class Hypotheses:
     """Open smallest-band placements on a regular grid (see the module docstring)."""
 
     def __init__(self, grid: np.ndarray, shape: tuple[int, int], spacing_mm: float,
-                 min_band_mm: tuple[float, float] = (20.0, 6.0), max_angle_deg: float = 20.0,
+                 min_band_mm: tuple[float, float] = RING_FAMILY.min_band_mm, max_angle_deg: float = RING_FAMILY.max_angle_deg,
                  angle_step_deg: float = 5.0, margin_mm: float = 1.0):
         self.grid = grid
         self.shape = shape

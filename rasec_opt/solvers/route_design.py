@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from ..band_family import RING_FAMILY
 from ..numerics import nearest_grid_index
 from ..robots import rotation_deg
 
@@ -33,7 +34,7 @@ def _nearest_index(grid: np.ndarray, shape: tuple[int, int], h: float, p: np.nda
 
 
 def designs(grid: np.ndarray, shape: tuple[int, int], h: float, beta: np.ndarray,
-            min_band_mm=(20.0, 6.0), max_angle_deg: float = 20.0) -> dict[str, list[np.ndarray]]:
+            min_band_mm=RING_FAMILY.min_band_mm, max_angle_deg: float = RING_FAMILY.max_angle_deg) -> dict[str, list[np.ndarray]]:
     """Candidate designs: name -> list of lines (grid index arrays, each ordered by increasing y or x)."""
     L, W = min_band_mm
     th = math.radians(max_angle_deg)
@@ -107,7 +108,7 @@ def _boustrophedon(lines: list[np.ndarray], start: int, grid, beta, M, N, w_d, w
 
 
 def best_tour(grid, shape, h, beta, start: int, M: float, N: float, w_d: float, w_r: float,
-              min_band_mm=(20.0, 6.0), max_angle_deg: float = 20.0, covers=None, residual=None,
+              min_band_mm=RING_FAMILY.min_band_mm, max_angle_deg: float = RING_FAMILY.max_angle_deg, covers=None, residual=None,
               fill_steps: float = math.inf, fill_travel_mm: float = math.inf, fill_rotation_deg: float = math.inf):
     """The exploration tour: (name, grid indices in visiting order, steps).
 

@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 
+from ..band_family import RING_FAMILY
 from .boxes import box_sd, in_box, pull_back, rotate
 from .route_posterior import (
     band_posterior,
@@ -60,7 +61,7 @@ def _interval_means(lo: float, s0: float, s1: float, hi: float, dmin: float, dma
 
 
 def complete_box(t: float, box, S: np.ndarray, C: np.ndarray, G: np.ndarray,
-                 min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), tol_mm: float = 1.0):
+                 min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm, tol_mm: float = 1.0):
     """The fitted box ``(t, box)`` of soft probes ``S`` re-estimated against constraints ``C``
     (every other probe) within the grid ``G`` (module docstring). Returns the new box."""
     th = np.array([t])
@@ -104,7 +105,7 @@ def box_of(S: np.ndarray, t: float, open_mm: float = 1.0):
     return (float(u.min()) - open_mm, float(u.max()) + open_mm, float(v.min()) - open_mm, float(v.max()) + open_mm)
 
 
-def prior_angle(S: np.ndarray, C: np.ndarray, max_angle_deg: float = 20.0, step_deg: float = 0.5,
+def prior_angle(S: np.ndarray, C: np.ndarray, max_angle_deg: float = RING_FAMILY.max_angle_deg, step_deg: float = 0.5,
                 tau_mm: float = 0.3, cap_mm: float = 1.0) -> float:
     """The box angle (rad) of soft probes ``S`` among constraints ``C``, or NaN when none fits.
 
@@ -154,7 +155,7 @@ def f1_threshold(P: np.ndarray, rounds: int = 20) -> float:
 
 
 def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
-                  min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), prior_angle_deg: float | None = None
+                  min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm, prior_angle_deg: float | None = None
                   ) -> tuple[np.ndarray, list]:
     """``(region, fits)`` of the band model with every fitted box completed by :func:`complete_box`.
 
@@ -298,7 +299,7 @@ def _loose_clusters(grid: np.ndarray, X: np.ndarray, soft: np.ndarray, region: n
 
 
 def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
-                     min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0,
+                     min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm, max_angle_deg: float = RING_FAMILY.max_angle_deg,
                      on_edge: np.ndarray | None = None, edge_mm: float = 2.0, error_rate: float = 0.0,
                      band_rate: float = 0.0, cell_mm: float | None = None,
                      shape: tuple[int, int] | None = None) -> np.ndarray:

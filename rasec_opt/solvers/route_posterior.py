@@ -33,6 +33,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..band_family import RING_FAMILY
 from .boxes import rotate
 
 __all__ = ["band_posterior", "edge_terms", "robust_posterior", "robust_terms"]
@@ -142,8 +143,8 @@ def _cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm):
     return t_idx, f(U0), f(U1), f(A0), f(B1), f(c_lo), f(c_hi), f(d_lo), f(d_hi), area[k]
 
 
-def band_posterior(G: np.ndarray, S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=(20.0, 6.0),
-                   max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0, step_deg: float = 1.0,
+def band_posterior(G: np.ndarray, S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=RING_FAMILY.min_band_mm,
+                   max_band_mm=RING_FAMILY.max_band_mm, max_angle_deg: float = RING_FAMILY.max_angle_deg, step_deg: float = 1.0,
                    min_weight: float = 1e-3) -> tuple[np.ndarray | None, float]:
     """P(grid point in the band) (N,) and the posterior mean angle (rad); ``(None, nan)`` when no band fits.
 
@@ -180,14 +181,14 @@ def band_posterior(G: np.ndarray, S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, mi
     return P, mean
 
 
-def band_volume(S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0),
-                max_angle_deg: float = 20.0, step_deg: float = 1.0) -> float:
+def band_volume(S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm,
+                max_angle_deg: float = RING_FAMILY.max_angle_deg, step_deg: float = 1.0) -> float:
     """The volume (mm⁴, summed over the angle grid) of the bands of the family that hold ``S`` and no point of ``C``."""
     th = np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg))
     return float(_cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm)[-1].sum())
 
 
-def prior_volume(lo_xy, hi_xy, min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0,
+def prior_volume(lo_xy, hi_xy, min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm, max_angle_deg: float = RING_FAMILY.max_angle_deg,
                  step_deg: float = 1.0, side_step_mm: float = 0.5) -> float:
     """The volume of every band of the family in the grid (no probe), as :func:`band_volume` counts it:
     the unit of the evidence. The across-sides on a ``side_step_mm`` grid, the along-sides exact."""
@@ -232,8 +233,8 @@ def _extremes(S: np.ndarray, th: np.ndarray) -> np.ndarray:
 
 
 def robust_terms(S: np.ndarray, H: np.ndarray, S_fix: np.ndarray, C_fix: np.ndarray, lo_xy, hi_xy,
-                 error_rate: float, min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0),
-                 max_angle_deg: float = 20.0, step_deg: float = 1.0, soft: bool = True,
+                 error_rate: float, min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm,
+                 max_angle_deg: float = RING_FAMILY.max_angle_deg, step_deg: float = 1.0, soft: bool = True,
                  band_rate: float = 0.0, memo: dict | None = None, E: np.ndarray | None = None,
                  E_out: np.ndarray | None = None) -> list:
     """The band's hypotheses, each a hard-constraint problem with its weight, when readings may be wrong.
@@ -301,8 +302,8 @@ def robust_terms(S: np.ndarray, H: np.ndarray, S_fix: np.ndarray, C_fix: np.ndar
 
 
 def edge_terms(S: np.ndarray, H: np.ndarray, C_fix: np.ndarray, E: np.ndarray, E_out: np.ndarray, lo_xy, hi_xy,
-               error_rate: float, edge_share: float, min_band_mm=(20.0, 6.0), max_band_mm=(35.0, 12.0),
-               max_angle_deg: float = 20.0, step_deg: float = 1.0, band_rate: float = 0.0,
+               error_rate: float, edge_share: float, min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm,
+               max_angle_deg: float = RING_FAMILY.max_angle_deg, step_deg: float = 1.0, band_rate: float = 0.0,
                memo: dict | None = None, soft: bool = True) -> list:
     """The band's hypotheses (as :func:`robust_terms`) when its in-between readings ``E`` may be wrong too.
 
@@ -373,8 +374,8 @@ def edge_terms(S: np.ndarray, H: np.ndarray, C_fix: np.ndarray, E: np.ndarray, E
     return out
 
 
-def robust_posterior(G: np.ndarray, terms: list, lo_xy, hi_xy, min_band_mm=(20.0, 6.0),
-                     max_band_mm=(35.0, 12.0), max_angle_deg: float = 20.0) -> np.ndarray | None:
+def robust_posterior(G: np.ndarray, terms: list, lo_xy, hi_xy, min_band_mm=RING_FAMILY.min_band_mm,
+                     max_band_mm=RING_FAMILY.max_band_mm, max_angle_deg: float = RING_FAMILY.max_angle_deg) -> np.ndarray | None:
     """P(grid point in the band) (N,) under the weighted hypotheses of :func:`robust_terms`
     (None when there are none): the weighted mean of their exact posteriors, a no-band
     hypothesis (``C'`` None) counting with P = 0."""
