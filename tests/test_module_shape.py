@@ -22,7 +22,6 @@ KNOWN_LONG_MODULES: dict[str, int] = {
 
 #: "module:function" -> its parameter count today (self and cls not counted, *args/**kwargs not counted)
 KNOWN_LONG_SIGNATURES: dict[str, int] = {
-    "phantoms.py:random_rings": 9,
     "planner.py:__init__": 15,
     "screen.py:suspect": 9,
     "solvers/band_trust.py:band_room": 9,
