@@ -55,6 +55,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "screened": "the planner's outlier bookkeeping: which told readings the map uses",
         "replay": "the session half of the planner: its state as data, saved, loaded and replayed",
         "session": "the state file: one locked writer, atomic writes, no session erased, validated on load",
+        "one_caller": "one caller at a time: a second thread inside a planner is refused, never interleaved",
         "presets": "solver presets (`solvers/*.toml`): a solver, its options and problem overrides",
     }),
     ("episode, metrics", {

@@ -39,6 +39,7 @@ from .acquisition import StepState
 from .gp import GridGP
 from .limits import Limits
 from .numerics import blas_threads
+from .one_caller import OneCaller
 from .planner_map import MAX_ABS_VALUE, Estimate, MapMixin, Step
 from .presets import Preset, load_preset
 from .problem import SOFT_WHEN, Problem, ProblemError
@@ -155,6 +156,7 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         solver_options: dict[str, Any] | None = None,
         **options: Any,
     ):
+        self._caller = OneCaller()
         for key, v in (("overwrite", overwrite), ("first_probe_at_start", first_probe_at_start),
                        ("state_fsync", state_fsync)):
             if not isinstance(v, (bool, np.bool_)):
@@ -339,7 +341,12 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         still move where the base angle stays. An unconstrained solver's proposal is
         returned as it is, flagged, and its violations are counted.
         At most ``MAX_ASKS_PER_PROBE`` (1000) asks precede a tell (a state file replays them all).
+        One caller at a time: a second thread calling while another is inside gets :class:`PlannerError`.
         """
+        with self._caller.enter("ask"):
+            return self._ask()
+
+    def _ask(self) -> Proposal:
         if self._asks >= MAX_ASKS_PER_PROBE:
             raise PlannerError(f"ask: {self._asks} asks since the last tell, the most a session records; "
                                "tell the probe made before asking again")
@@ -410,8 +417,13 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         proposal and need not be a grid point. Duplicate probes are fine.
         Rejects a non-finite value, a wrong shape or type, or a point outside
         the workspace (or out of the robot's reach) with :class:`PlannerError`,
-        leaving the planner — and its state file — unchanged.
+        leaving the planner — and its state file — unchanged. One caller at a time: a second
+        thread calling while another is inside gets :class:`PlannerError` and changes nothing.
         """
+        with self._caller.enter("tell"):
+            self._tell(point_mm, value)
+
+    def _tell(self, point_mm: Any, value: Any) -> None:
         x = self._check_point(point_mm, "tell: point_mm")
         v = self._check_value(value)
         h = self.level()

@@ -183,6 +183,10 @@ class MapMixin:
 
     def estimate(self) -> Estimate:
         """Posterior mean and std on the grid (sensor's units), the soft region, P(soft) and the incision zones."""
+        with self._caller.enter("estimate"):
+            return self._estimate()
+
+    def _estimate(self) -> Estimate:
         mu, h, source = self._region_map()
         sd = self.gp.std
         mask = mu >= h

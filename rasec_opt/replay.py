@@ -114,6 +114,10 @@ class SessionMixin:
 
         Refused while another live planner holds ``path``; leftover temp files there are removed.
         """
+        with self._caller.enter("save"):
+            self._save(path)
+
+    def _save(self, path: str | Path) -> None:
         sf = StateFile(path, fsync=self.state_fsync)
         if self._file is not None and sf.path == self._file.path:
             self._write_state(self.to_dict())
