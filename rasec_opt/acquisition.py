@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .gp import GridGP
+from .limits import paced_allowance
 from .numerics import nearest_grid_index, normal_cdf, normalize
 from .robots import rotation_deg
 from .variance_reduction import covariance_row_norms
@@ -37,8 +38,11 @@ class StepState:
     first probe, the start position) and ``prev_base_deg`` its base angle.
     ``max_step_mm`` and ``max_base_rotation_deg`` are the per-step limits M
     and N; ``travel_left_mm`` and ``rotation_left_deg`` what is left of the
-    episode budgets before this step (``inf``: no budget). A move is feasible
-    when it is within :attr:`step_limit_mm` and :attr:`rotation_limit_deg`.
+    episode budgets before this step (``inf``: no budget); ``probes_left`` the
+    probes of the episode still to make, this one included (``None``: unknown,
+    then the budgets are not paced). A move is feasible when it is within
+    :attr:`step_limit_mm` and :attr:`rotation_limit_deg`: the per-step limits
+    and the paced share of the budgets (:meth:`allowance`).
     ``doubtful`` (one flag per reading of ``gp``, in its order) marks the readings the
     planner's outlier screen cannot vouch for (see :meth:`~rasec_opt.planner.Planner.state`);
     None when every reading is taken as it is.
@@ -64,16 +68,48 @@ class StepState:
     travel_left_mm: float = math.inf
     rotation_left_deg: float = math.inf
     doubtful: np.ndarray | None = None
+    probes_left: int | None = None
 
     @property
     def step_limit_mm(self) -> float:
-        """The travel allowed in this step: min(M, what is left of the travel budget), >= 0."""
-        return max(0.0, min(self.max_step_mm, self.travel_left_mm))
+        """The travel allowed in this step: min(M, the paced travel allowance), >= 0 (:meth:`allowance`)."""
+        return max(0.0, min(self.max_step_mm, self.allowance()[0]))
 
     @property
     def rotation_limit_deg(self) -> float:
-        """The base rotation allowed in this step: min(N, what is left of the rotation budget), >= 0."""
-        return max(0.0, min(self.max_base_rotation_deg, self.rotation_left_deg))
+        """The base rotation allowed in this step: min(N, the paced rotation allowance), >= 0."""
+        return max(0.0, min(self.max_base_rotation_deg, self.allowance()[1]))
+
+    @property
+    def rotation_quantum_deg(self) -> float:
+        """The base rotation a one-spacing move typically needs (deg): the median over the grid of the
+        smaller rotation of the x and y neighbour moves (planar: about 0.25°; UR5: about 0.04°)."""
+        q = self.__dict__.get("_rq")
+        if q is None:
+            b = np.asarray(self.grid_base_deg, dtype=float)
+            if self.shape is not None and min(self.shape) >= 2:
+                B = b.reshape(self.shape)
+                dx = rotation_deg(B[:-1, :-1], B[:-1, 1:])
+                dy = rotation_deg(B[:-1, :-1], B[1:, :-1])
+                q = float(np.median(np.minimum(dx, dy)))
+            else:
+                q = 0.0
+            self.__dict__["_rq"] = q
+        return q
+
+    def allowance(self, steps: int = 1) -> tuple[float, float]:
+        """Travel (mm) and base rotation (deg) the next ``steps`` probes may spend of the budgets.
+
+        What is left of each budget, paced over :attr:`probes_left` by
+        :func:`~rasec_opt.limits.paced_allowance` (quanta: one grid spacing of
+        travel, :attr:`rotation_quantum_deg`); without ``probes_left``, simply
+        what is left. ``inf``: no budget.
+        """
+        tl, rl = max(0.0, self.travel_left_mm), max(0.0, self.rotation_left_deg)
+        if self.probes_left is None:
+            return tl, rl
+        return (paced_allowance(tl, self.probes_left, self.spacing_mm, steps),
+                paced_allowance(rl, self.probes_left, self.rotation_quantum_deg, steps))
 
     @property
     def distance_mm(self) -> np.ndarray:

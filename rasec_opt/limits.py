@@ -11,6 +11,11 @@ deg were spent, breaks
 - ``total_base_rotation_deg`` likewise for the base rotation,
 
 each with a slack of :data:`SLACK` (1e-6 mm or deg) for rounding.
+
+Budgets are also *paced* (:func:`paced_allowance`): a constrained solver is
+offered, at each step, no more of a budget than the pacing rule allows, so
+that it cannot spend one budget early and then re-probe in place for the
+rest of the episode while the other budget remains.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LIMIT_KEYS", "SLACK", "Limits"]
+__all__ = ["LIMIT_KEYS", "PACE", "SLACK", "Limits", "paced_allowance"]
 
 #: Tolerance of every limit check (mm or deg): rounding, never a real move.
 SLACK = 1e-6
@@ -28,6 +33,9 @@ SLACK = 1e-6
 #: solvers' feasibility allows past a limit): a move that keeps the base angle off the grid
 #: comes out rotating by about 1e-14 deg.
 NOISE = 1e-9
+
+#: The pacing rule's slack: a step may spend up to this many times its even share of what is left.
+PACE = 2.0
 
 #: The names of the four limits, as in the problem file's ``[constraints]``.
 LIMIT_KEYS = ("max_step_mm", "max_base_rotation_deg", "total_travel_mm", "total_base_rotation_deg")
@@ -124,3 +132,30 @@ class Limits:
                                          if math.isfinite(self.total_base_rotation_deg) else 0.0),
             "any": int(np.sum(over_d | over_r | bt | br)),
         }
+
+
+def paced_allowance(left: float, probes_left: int, quantum: float, steps: int = 1, pace: float = PACE) -> float:
+    """What the next ``steps`` probes may spend of a budget with ``left`` remaining (mm or deg).
+
+    The rule, for R = ``probes_left`` (this one included), k = ``steps`` and q
+    = ``quantum`` (the cost of the smallest useful move: one grid spacing of
+    travel, or the rotation such a move typically needs):
+
+    - the even share, with slack: at most ``pace`` · k · left / R, but never
+      less than k · q (a small move is always allowed while it is affordable);
+    - a reserve for the rest: at least q for every later probe, left − q (R − k),
+      unless even that is not affordable (then up to k · q, as far as it goes);
+    - and never more than is left.
+
+    So a solver that spends as fast as it is allowed keeps a small move for
+    every remaining probe instead of running a budget dry and re-probing in
+    place; with no budget (``left`` infinite) nothing is paced.
+    """
+    if not math.isfinite(left):
+        return math.inf
+    left = max(0.0, float(left))
+    R = max(int(probes_left), 1)
+    k = min(max(int(steps), 1), R)
+    share = max(k * quantum, pace * k * left / R)
+    reserve = max(left - quantum * (R - k), min(left, k * quantum))
+    return max(0.0, min(left, share, reserve))

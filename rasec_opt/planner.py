@@ -315,6 +315,7 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
             robot=p.robot,
             travel_left_mm=self.travel_left_mm,
             rotation_left_deg=self.rotation_left_deg,
+            probes_left=max(1, p.n_probes - self.n),
             doubtful=None if self.screen is None else self._doubtful(),
         )
 

@@ -338,10 +338,12 @@ def test_unconstrained_solver_is_flagged_and_counted_not_replaced():
 
 def test_spent_budget_re_probes_where_it_stands_and_says_so():
     pl = Planner("paper_two_rings", "grid_exact", total_travel_mm=12.0)
-    for _ in range(12):
+    for _ in range(40):  # paced: about one grid spacing a probe once the budget is short
+        if pl.limits.no_move_left(pl.travel_mm, pl.rotation_deg):
+            break
         p = pl.ask()
         pl.tell(p.point_mm, 0.0)
-    assert pl.travel_mm <= 12.0 + SLACK
+    assert 12.0 - SLACK <= pl.travel_mm <= 12.0 + SLACK
     p = pl.ask()
     assert p.fallback == "budget_spent" and p.diagnostics["budget_spent"] == ["total_travel_mm"]
     assert p.point_mm.tolist() == pl.position_mm.tolist() and p.diagnostics["travel_mm"] == 0.0

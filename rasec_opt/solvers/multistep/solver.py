@@ -92,9 +92,10 @@ class Multistep(Solver):
         return srch, m
 
     def _budgets(self, s: StepState) -> tuple[float | None, float | None]:
-        """Travel and rotation the plan may spend: the horizon budgets capped by the episode's."""
+        """Travel and rotation the plan may spend: the horizon budgets capped by the episode's, paced
+        over the horizon (:meth:`~rasec_opt.acquisition.StepState.allowance`)."""
         out = []
-        for own, left in ((self.budget_mm, s.travel_left_mm), (self.budget_deg, s.rotation_left_deg)):
+        for own, left in zip((self.budget_mm, self.budget_deg), s.allowance(self.horizon)):
             b = min(math.inf if own is None else own, max(0.0, float(left)))
             out.append(None if math.isinf(b) else b)
         return out[0], out[1]
