@@ -18,6 +18,7 @@ at the same point with the same probe noise (and, for a problem with a
 from __future__ import annotations
 
 import csv
+import io
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -32,6 +33,7 @@ import numpy as np
 from .bench_report import format_markdown, machine_info, print_table
 from .config import json_text
 from .numerics import blas_threads
+from .outputs import held_interrupts, replace_together
 from .presets import Preset, load_presets
 from .problem import Problem, ProblemError, load_problem, problem_paths, resolve_problem_path
 from .stats import mean_std
@@ -203,15 +205,23 @@ def _run_serial(tasks, progress):
 def _run_pool(tasks, jobs, progress, mp_context):
     import multiprocessing as mp
 
-    ctx = mp.get_context(mp_context)
     out: list[dict[str, Any] | None] = [None] * len(tasks)
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as ex:
-        futs = {ex.submit(_worker_task, t): i for i, t in enumerate(tasks)}
+    ex = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context(mp_context))
+    # Ctrl-C is the parent's: workers start with SIGINT blocked (inherited), so one that comes while
+    # they import prints no traceback; a Ctrl-C meanwhile is held until the unblock, not lost
+    try:
+        with held_interrupts():
+            futs = {ex.submit(_worker_task, t): i for i, t in enumerate(tasks)}
         for fut in as_completed(futs):
-            r = fut.result()
-            out[futs[fut]] = r
+            out[futs[fut]] = r = fut.result()
             if progress:
                 progress(r)
+    except BaseException:  # Ctrl-C or a failed task: stop the workers now, not after their episodes
+        for proc in list((getattr(ex, "_processes", None) or {}).values()):
+            proc.terminate()
+        ex.shutdown(wait=True, cancel_futures=True)
+        raise
+    ex.shutdown(wait=True)
     return out
 
 
@@ -381,32 +391,25 @@ def write_outputs(result: BenchResult, out_dir: str | Path, figures: bool = True
                   map_problem: str | Problem | None = None, map_seed: int = 0,
                   presets: Sequence[Preset] | None = None) -> list[Path]:
     """results.json (a list of rows), results.csv, results.md, machine.json,
-    episodes.json and the figures (PNG + SVG) into ``out_dir``."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    p = out / "results.json"
-    p.write_text(json_text(result.rows, indent=1))
-    written.append(p)
-    p = out / "results.csv"
-    with p.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(ROW_KEYS))
+    episodes.json and the figures (PNG + SVG) into ``out_dir``, replaced together:
+    an interrupted or failed write leaves the previous run's set (:mod:`rasec_opt.outputs`)."""
+    def write(out: Path) -> list[Path]:
+        csv_text = io.StringIO(newline="")
+        w = csv.DictWriter(csv_text, fieldnames=list(ROW_KEYS))
         w.writeheader()
-        for r in result.rows:
-            w.writerow(r)
-    written.append(p)
-    p = out / "results.md"
-    p.write_text(format_markdown(result.rows, result.machine))
-    written.append(p)
-    p = out / "machine.json"
-    p.write_text(json_text(result.machine, indent=1))
-    written.append(p)
-    p = out / "episodes.json"
-    p.write_text(json_text(result.episodes))
-    written.append(p)
-    if figures:
-        written += write_figures(result, out, map_problem=map_problem, map_seed=map_seed, presets=presets)
-    return written
+        w.writerows(result.rows)
+        texts = {"results.json": json_text(result.rows, indent=1), "results.csv": csv_text.getvalue(),
+                 "results.md": format_markdown(result.rows, result.machine),
+                 "machine.json": json_text(result.machine, indent=1), "episodes.json": json_text(result.episodes)}
+        written = []
+        for name, text in texts.items():
+            with (out / name).open("w", newline="") as fh:
+                fh.write(text)
+            written.append(out / name)
+        if figures:
+            written += write_figures(result, out, map_problem=map_problem, map_seed=map_seed, presets=presets)
+        return written
+    return replace_together(out_dir, write)
 
 
 def write_figures(result: BenchResult, out: Path, map_problem=None, map_seed: int = 0,

@@ -6,10 +6,26 @@ A user's mistake (bad file, key, flag or value) prints one line
 
 from __future__ import annotations
 
+import os
+import signal
+import sys
+
+
+def _interrupted_early(signum, frame) -> None:  # pragma: no cover - exercised in a subprocess
+    """Ctrl-C while the command line is still importing: nothing has started, so leave at once."""
+    os.write(2, b"rasec-opt: interrupted\n")
+    os._exit(130)
+
+
+# run as the command (not imported by a program) and Python's own handler still set
+if (__name__ == "__main__" or os.path.basename(sys.argv[0]) == "rasec-opt") and \
+        signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+    signal.signal(signal.SIGINT, _interrupted_early)
+
+# the imports after the Ctrl-C handler, which covers them
 import argparse
 import contextlib
 import io
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -149,6 +165,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code (2: a user's mistake, 130: interrupted)."""
+    try:
+        if signal.getsignal(signal.SIGINT) is _interrupted_early:  # from here on, Ctrl-C is KeyboardInterrupt
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+        return _main(argv)
+    except KeyboardInterrupt:  # Ctrl-C at any moment, parsing and imports included: no traceback
+        print("rasec-opt: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: Sequence[str] | None) -> int:
     ap = build_parser()
     # argparse prints its usage block and the error; keep only the error line
     err = io.StringIO()

@@ -83,7 +83,12 @@ def output_path(kind: str):
     """An output file path: not a folder; for figures, a suffix matplotlib can write (or none)."""
     def conv(s: str) -> str:
         p = Path(s)
-        if not s or p.is_dir():
+        try:
+            is_dir = p.is_dir()
+        except (OSError, ValueError) as exc:  # a name too long for the file system, a NUL byte
+            what = exc.strerror if isinstance(exc, OSError) and exc.strerror else " ".join(str(exc).split())
+            raise argparse.ArgumentTypeError(f"cannot be a file: {what} ({_shown(s)})") from None
+        if not s or is_dir:
             raise argparse.ArgumentTypeError(f"expected a file path, got the folder {s!r}" if s else "expected a file path")
         if kind == "figure" and p.suffix:
             from matplotlib.figure import Figure
@@ -95,6 +100,11 @@ def output_path(kind: str):
                 )
         return s
     return conv
+
+
+def _shown(s: str, most: int = 60) -> str:
+    """``s`` quoted for an error line, cut to ``most`` characters."""
+    return repr(s) if len(s) <= most else repr(s[:most]) + f"… ({len(s)} characters)"
 
 
 def positive_int(name: str):

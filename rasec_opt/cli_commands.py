@@ -319,6 +319,11 @@ def cmd_plot(args) -> int:
             rows = rows["pareto"]
         if not (isinstance(rows, list) and rows and all(isinstance(r, dict) for r in rows)):
             raise UsageError(f"--results: {src}: expected the results.json of `rasec-opt bench` (a list of rows)")
+        for i, r in enumerate(rows):
+            for key in ("problem", "solver"):
+                if not isinstance(r.get(key), str):
+                    raise UsageError(f"--results: {src}: row {i + 1}: {key}: expected a name (a string), "
+                                     f"got {type(r.get(key)).__name__ if key in r else 'nothing'}")
         if args.problem and args.problem not in {r.get("problem") for r in rows}:
             raise UsageError(f"plot pareto: {args.problem!r} is not a problem in {src}")
         try:
@@ -326,7 +331,7 @@ def cmd_plot(args) -> int:
                 written = plot_pareto(rows, out / f"pareto_{args.problem}", problems=[args.problem])
             else:
                 written = plot_pareto(rows, out / "pareto")
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise UsageError(f"--results: {src}: not bench results (a row lacks or mangles {exc})") from None
     for p in written:
         print(f"wrote {p}")

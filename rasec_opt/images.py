@@ -54,20 +54,14 @@ def load_image(path: Path, key: str) -> np.ndarray:
         raise ImageError(f"{key}: {path}: no such file")
     suffix = path.suffix.lower()
     if suffix == ".npy":
+        shape, _ = _npy_header(path, key)
         try:
-            a = np.load(path, allow_pickle=False, mmap_mode="r")  # the shape first, the pixels after the check
-            _too_big(a.shape if a.ndim >= 2 else (1, a.size), key, path)
-            a = np.array(a)
-        except (OSError, ValueError) as exc:
+            a = np.load(path, allow_pickle=False)
+        except (OSError, ValueError, EOFError) as exc:
             raise ImageError(f"{key}: {path}: not a readable .npy array: {exc}") from None
-        if a.ndim == 3 and a.shape[2] == 1:
-            a = a[:, :, 0]
-        if a.ndim != 2:
-            raise ImageError(f"{key}: {path}: expected a 2-D array of fractions in [0, 1] (one channel), "
-                             f"got shape {a.shape}")
-        if a.dtype.kind not in "iuf":
-            raise ImageError(f"{key}: {path}: expected numbers, got dtype {a.dtype}")
-        t = a.astype(float)
+        if not isinstance(a, np.ndarray) or a.shape != shape:  # changed between the header and the load
+            raise ImageError(f"{key}: {path}: not a readable .npy array (its header says shape {shape})")
+        t = (a[:, :, 0] if a.ndim == 3 else a).astype(float)
     elif suffix == ".png":
         t = _png(path, key)
     else:
@@ -84,13 +78,41 @@ def load_image(path: Path, key: str) -> np.ndarray:
 
 
 def _too_big(shape: tuple[int, ...], key: str, path: Path) -> None:
-    if math.prod(shape[:2]) > MAX_IMAGE_PIXELS:
-        raise ImageError(f"{key}: {path}: {shape[1]} x {shape[0]} pixels; expected at most {MAX_IMAGE_PIXELS:g} "
+    if math.prod(shape) > MAX_IMAGE_PIXELS:
+        what = " x ".join(str(n) for n in shape[::-1]) if len(shape) == 2 else f"shape {shape}, {math.prod(shape):g} values"
+        raise ImageError(f"{key}: {path}: {what} pixels; expected at most {MAX_IMAGE_PIXELS:g} "
                          "(a coarser image: the patch's grid has at most 1e6 points)")
 
 
+def _npy_header(path: Path, key: str) -> tuple[tuple[int, ...], np.dtype]:
+    """The shape and dtype from a ``.npy`` header, checked before a pixel is read: a 2-D
+    array (or one channel), numbers, at most :data:`MAX_IMAGE_PIXELS` values in all."""
+    from numpy.lib import format as npy
+
+    try:
+        with path.open("rb") as fh:
+            version = npy.read_magic(fh)
+            read = {(1, 0): npy.read_array_header_1_0, (2, 0): npy.read_array_header_2_0}.get(version)
+            if read is None:
+                raise ValueError(f"format version {version}: expected 1.0 or 2.0")
+            shape, _, dtype = read(fh, max_header_size=10_000)
+    except (OSError, ValueError, EOFError, SyntaxError) as exc:
+        first = " ".join(str(exc).split())[:120]
+        raise ImageError(f"{key}: {path}: not a readable .npy array (an .npz or another file renamed?): "
+                         f"{first}") from None
+    if len(shape) not in (2, 3) or (len(shape) == 3 and shape[2] != 1):
+        raise ImageError(f"{key}: {path}: expected a 2-D array of fractions in [0, 1] (one channel), "
+                         f"got shape {shape}")
+    _too_big(shape, key, path)
+    if dtype.kind not in "iuf" or dtype.hasobject:
+        raise ImageError(f"{key}: {path}: expected numbers, got dtype {dtype}")
+    return shape, dtype
+
+
 def _png(path: Path, key: str) -> np.ndarray:
+    import struct
     import warnings
+    import zlib
 
     from PIL import Image, UnidentifiedImageError
 
@@ -111,8 +133,11 @@ def _png(path: Path, key: str) -> np.ndarray:
     except Image.DecompressionBombError:
         raise ImageError(f"{key}: {path}: more than {Image.MAX_IMAGE_PIXELS * 2:g} pixels; expected at most "
                          f"{MAX_IMAGE_PIXELS:g}") from None
-    except (OSError, UnidentifiedImageError) as exc:
-        raise ImageError(f"{key}: {path}: not a readable PNG: {exc}") from None
+    except ImageError:
+        raise
+    except (OSError, UnidentifiedImageError, ValueError, SyntaxError, EOFError, zlib.error, struct.error) as exc:
+        # a corrupted chunk: PIL says so with any of these (e.g. ValueError "Truncated pHYs chunk")
+        raise ImageError(f"{key}: {path}: not a readable PNG: {' '.join(str(exc).split())[:160]}") from None
     if mode in ("L", "1"):
         return a.astype(float) / (1.0 if mode == "1" else 255.0)
     if mode in ("I;16", "I;16B", "I;16L", "I"):

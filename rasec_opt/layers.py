@@ -33,6 +33,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "ur5": "the UR5 (pinocchio IK cache, symbolic CasADi FK)",
         "readings": "recorded probe readings: the CSV reader of `estimate` (one-line errors naming the line)",
         "images": "image phantoms: a softness image (PNG / .npy) resampled onto the grid",
+        "outputs": "a set of output files replaced together (staged, then swapped in), or not at all",
     }),
     ("problem, GP", {
         "problem_model": "`Problem` and its sections (`Workspace`, `ModelConfig`, `RobotConfig`): validated data, one section per table",

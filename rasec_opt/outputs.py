@@ -1,0 +1,83 @@
+"""A set of output files replaced together, or not at all.
+
+``rasec-opt bench`` writes tables and figures of one run into a folder. Were
+they written in place, a run interrupted half-way (Ctrl-C, a full disk, a
+failing figure) would leave the new tables beside the previous run's figures.
+:func:`replace_together` writes the whole set into a staging folder inside the
+output folder (the same file system, so every move is a rename), and only
+once every file is written moves them in, with Ctrl-C held off for those few
+renames. The set it replaced is remembered in a small manifest
+(:data:`MANIFEST`), so files of the previous run that this run does not write
+(figures, after ``--no-figures``) are removed with it: the folder holds one
+run's set, never a mix. Other files in the folder are left alone.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+__all__ = ["MANIFEST", "held_interrupts", "replace_together"]
+
+#: the file (in the output folder) naming the files of the set last written there
+MANIFEST = ".rasec-opt-files.json"
+
+
+@contextmanager
+def held_interrupts() -> Iterator[None]:
+    """SIGINT held (not lost) in this thread: a Ctrl-C arrives once the block ends. Processes
+    started meanwhile inherit the block (worker processes that leave Ctrl-C to their parent)."""
+    can = hasattr(signal, "pthread_sigmask")
+    if can:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        if can:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+def _previous(out: Path) -> list[str]:
+    try:
+        names = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return []
+    if not isinstance(names, list):
+        return []
+    # only plain names of files in this folder: a hand-edited manifest cannot reach elsewhere
+    return [n for n in names if isinstance(n, str) and n and Path(n).name == n and n not in (".", "..")]
+
+
+def replace_together(out_dir: str | Path, write: Callable[[Path], list[Path]]) -> list[Path]:
+    """Call ``write(stage)`` to write the set into a staging folder, then swap it into ``out_dir``.
+
+    ``write`` returns the paths it wrote (files directly in ``stage``). If it
+    raises (or is interrupted), ``out_dir`` is as it was. Returns the final paths.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=".rasec-opt-new-", dir=out))
+    try:
+        written = [Path(p) for p in write(stage)]
+        names = list(dict.fromkeys(p.name for p in written))
+        for p in written:
+            if p.parent.resolve() != stage.resolve():
+                raise ValueError(f"{p}: expected a file in the staging folder {stage}")
+        manifest = stage / MANIFEST
+        manifest.write_text(json.dumps(names), encoding="utf-8")
+        with held_interrupts():
+            for old in _previous(out):
+                if old not in names and (out / old).is_file():
+                    (out / old).unlink()
+            for n in names:
+                os.replace(stage / n, out / n)
+            os.replace(manifest, out / MANIFEST)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return [out / n for n in names]

@@ -1,0 +1,94 @@
+"""Ctrl-C and half-written outputs: exit code 130 and no traceback at any moment, and one
+``bench`` run's tables and figures replaced together or not at all."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from rasec_opt import bench
+from rasec_opt.outputs import MANIFEST
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _console_script(tmp_path: Path) -> Path:
+    """What pip installs as ``rasec-opt``: import main, exit with its code."""
+    p = tmp_path / "rasec-opt"
+    p.write_text(f"#!{sys.executable}\nimport sys\nfrom rasec_opt.cli import main\n"
+                 "if __name__ == '__main__':\n    sys.exit(main())\n")
+    p.chmod(0o755)
+    return p
+
+
+@pytest.mark.skipif(not hasattr(os, "killpg"), reason="POSIX process groups")
+@pytest.mark.parametrize("delay_s", [0.25, 0.7, 1.4])
+def test_ctrl_c_in_bench_with_two_workers_is_exit_130_without_traceback(tmp_path, delay_s):
+    # the terminal sends SIGINT to the whole process group: the parent and its workers
+    script = _console_script(tmp_path)
+    env = {**os.environ, "PYTHONPATH": str(REPO), "MPLBACKEND": "Agg"}
+    p = subprocess.Popen([str(script), "bench", "paper_two_rings", "--solver", "random", "rasec", "--trials", "4",
+                          "--iterations", "30", "-j", "2", "-q", "--out", str(tmp_path / "out")],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, env=env,
+                         cwd=tmp_path)
+    time.sleep(delay_s)
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    text = err.decode(errors="replace")
+    assert "Traceback" not in text, text[-2000:]
+    assert p.returncode == 130, (p.returncode, text[-2000:])
+    assert text.strip().splitlines()[-1] == "rasec-opt: interrupted"
+
+
+@pytest.fixture(scope="module")
+def small_result():
+    return bench.run_bench(["paper_two_rings"], ["random"], trials=1, iterations=3)
+
+
+def _fake_figures(tag: str, fail: bool = False):
+    def write_figures(result, out, **kw):
+        p = Path(out) / "curves_fake.png"
+        p.write_text(tag)
+        if fail:
+            raise KeyboardInterrupt
+        return [p]
+    return write_figures
+
+
+def test_interrupted_bench_write_leaves_the_previous_set_whole(tmp_path, small_result, monkeypatch):
+    out = tmp_path / "bench"
+    monkeypatch.setattr(bench, "write_figures", _fake_figures("run 1"))
+    first = bench.write_outputs(small_result, out, figures=True)
+    before = {p.name: p.read_bytes() for p in first}
+    assert "curves_fake.png" in before and "results.json" in before
+
+    changed = bench.BenchResult(rows=[dict(r, f1_mean=-1.0) for r in small_result.rows],
+                                episodes=small_result.episodes, machine=small_result.machine)
+    monkeypatch.setattr(bench, "write_figures", _fake_figures("run 2", fail=True))
+    with pytest.raises(KeyboardInterrupt):  # interrupted while it wrote the figures, after the tables
+        bench.write_outputs(changed, out, figures=True)
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.name != MANIFEST}
+    assert after == before  # the previous run's tables and figures, none of the new ones
+    assert not any(p.name.startswith(".rasec-opt-new-") for p in out.iterdir())  # no staging left
+
+
+def test_a_run_without_figures_removes_the_previous_runs_figures(tmp_path, small_result, monkeypatch):
+    out = tmp_path / "bench"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")  # not a bench file: left alone
+    monkeypatch.setattr(bench, "write_figures", _fake_figures("run 1"))
+    bench.write_outputs(small_result, out, figures=True)
+    assert (out / "curves_fake.png").is_file()
+    bench.write_outputs(small_result, out, figures=False)
+    names = {p.name for p in out.iterdir()}
+    assert "curves_fake.png" not in names  # no old figure beside the new tables
+    assert {"results.json", "results.csv", "results.md", "machine.json", "episodes.json", "notes.txt"} <= names
+    assert json.loads((out / MANIFEST).read_text()) == ["results.json", "results.csv", "results.md",
+                                                        "machine.json", "episodes.json"]
