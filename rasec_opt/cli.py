@@ -63,6 +63,10 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Problems and presets are found by name in --problems-dir/--presets-dir, the folders in "
                "RASEC_OPT_PATH (each with problems/ and solvers/), ./problems and ./solvers, then those "
                "shipped with the package; a path to a .toml file always works.")
+    from .version import VERSION
+
+    ap.add_argument("--version", action="version", version=f"rasec-opt {VERSION}",
+                    help="print the version and exit")
     sub = ap.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="one seeded episode: summary, JSON, map figure")
@@ -165,12 +169,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit code (2: a user's mistake, 130: interrupted)."""
+    """Run the command line; the exit code: 0, 1 (numerical failure), 2 (a user's mistake), 130 (Ctrl-C).
+
+    Output cut by a closed pipe (``rasec-opt problems | head -1``) ends quietly with
+    exit code 0: the command still finishes, and the files it was asked to write are
+    written whole; only the text nobody reads is dropped. Ctrl-C at any moment (imports
+    and parsing included) prints one line and no traceback.
+    """
     try:
         if signal.getsignal(signal.SIGINT) is _interrupted_early:  # from here on, Ctrl-C is KeyboardInterrupt
             signal.signal(signal.SIGINT, signal.default_int_handler)
-        return _main(argv)
-    except KeyboardInterrupt:  # Ctrl-C at any moment, parsing and imports included: no traceback
+        with _pipe_guard(), _warnings_shown_once():
+            return _main(argv)
+    except KeyboardInterrupt:
         print("rasec-opt: interrupted", file=sys.stderr)
         return 130
 
@@ -189,8 +200,10 @@ def _main(argv: Sequence[str] | None) -> int:
     except SystemExit as exc:
         lines = err.getvalue().strip().splitlines()
         if exc.code not in (0, None) and lines:
+            from .inert import inert
+
             prog = lines[-1].split(": error:", 1)[0]
-            print(f"{lines[-1]} (see {prog} -h)", file=sys.stderr)
+            print(f"{inert(lines[-1])} (see {prog} -h)", file=sys.stderr)
         elif lines:
             print("\n".join(lines), file=sys.stderr)
         raise
@@ -216,8 +229,10 @@ def _main(argv: Sequence[str] | None) -> int:
         print(f"rasec-opt: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except OSError as exc:  # a path the user gave cannot be read or written
-        where = exc.filename if exc.filename is not None else ""
-        what = exc.strerror or str(exc)
+        from .inert import inert
+
+        where = inert(exc.filename) if exc.filename is not None else ""
+        what = inert(exc.strerror or str(exc))
         print(f"rasec-opt: error: {where}: {what}" if where else f"rasec-opt: error: {what}", file=sys.stderr)
         return 2
     except GPNumericalError as exc:
@@ -240,8 +255,98 @@ def _main(argv: Sequence[str] | None) -> int:
         return 130
 
 
+class _CutPipe:
+    """stdout that, once its reader has gone (EPIPE), sends the rest to the null device.
+
+    Python's recipe for a closed pipe: point the file descriptor at ``os.devnull`` so
+    that neither later writes nor the interpreter's last flush raise.
+    """
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+
+    def _cut(self) -> None:
+        import os
+
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, self._stream.fileno())
+        finally:
+            os.close(null)
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._cut()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._cut()
+            with contextlib.suppress(BrokenPipeError, ValueError):
+                self._stream.flush()
+
+    def __getattr__(self, name: str):  # isatty, fileno, encoding, ...: the real stream's
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _pipe_guard():
+    """Wrap the real stdout (one with a file descriptor) in :class:`_CutPipe` while the command runs."""
+    stream = sys.stdout
+    try:
+        stream.fileno()
+    except (AttributeError, OSError, ValueError):  # captured or closed: nothing to guard
+        yield
+        return
+    sys.stdout = _CutPipe(stream)
+    try:
+        yield
+        sys.stdout.flush()
+    finally:
+        sys.stdout = stream
+
+
+@contextlib.contextmanager
+def _warnings_shown_once():
+    """Show the library's warnings (``logging.getLogger("rasec_opt")``) on stderr, each message once."""
+    import logging
+
+    class _Once(logging.Filter):
+        def __init__(self) -> None:
+            super().__init__()
+            self.seen: set[str] = set()
+
+        def filter(self, record: logging.LogRecord) -> bool:
+            from .inert import inert
+
+            msg = inert(record.getMessage())
+            if msg in self.seen:
+                return False
+            self.seen.add(msg)
+            record.msg, record.args = msg, None
+            return True
+
+    log = logging.getLogger("rasec_opt")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("rasec-opt: warning: %(message)s"))
+    handler.addFilter(_Once())
+    handler.setLevel(logging.WARNING)
+    log.addHandler(handler)
+    try:
+        yield
+    finally:
+        log.removeHandler(handler)
+
+
 def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
+    """The message on one line, control characters from files shown as escapes (``inert``)."""
+    from .inert import inert
+
+    return inert(" ".join(str(exc).split()))
 
 
 def _probe_dir(folder: Path, option: str) -> None:
