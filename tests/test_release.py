@@ -101,3 +101,22 @@ def test_library_warnings_are_shown_once(monkeypatch, capsys):
     assert cli.main(["problems"]) == 0
     assert capsys.readouterr().err.splitlines() == ["rasec-opt: warning: the same thing",
                                                     "rasec-opt: warning: another thing"]
+
+
+def test_licence_and_citation_agree_with_the_project():
+    yaml = pytest.importorskip("yaml")  # PyYAML comes with the docs extra, which CI installs
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert project["license"] == "MIT" and (ROOT / "LICENSE").read_text().startswith("MIT License")
+    assert set(project["license-files"]) == {"LICENSE", "CITATION.cff"}
+    assert (ROOT / "rasec_opt" / "py.typed").is_file()
+    cff = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    assert (cff["cff-version"], cff["type"], cff["version"], cff["license"]) == ("1.2.0", "software", VERSION, "MIT")
+    (paper,) = cff["references"]
+    # the paper as it names itself (title line and author line); no venue or year is given there
+    assert " ".join(paper["title"].split()) == (
+        "RASEC: Rescaling Acquisition Strategy with Energy Constraints under SE-OU Fusion Kernel "
+        "for Active Trachea Palpation and Incision Recommendation in Laryngeal Region")
+    assert [f"{a['given-names']} {a['family-names']}" for a in paper["authors"]] == [
+        "Wenchao Yue", "Fan Bai", "Jianbang Liu", "Feng Ju", "Max Q-H Meng", "Chwee Ming Lim", "Hongliang Ren"]
+    assert not {"year", "journal", "date-published", "conference", "doi"} & set(paper)

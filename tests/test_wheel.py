@@ -1,4 +1,4 @@
-"""The wheel carries the problem and preset files: built, installed in a fresh venv, run outside the repo.
+"""The wheel as the README builds it (``python -m build``), installed in a fresh venv, run outside the repo.
 
 The venv sees the system's site-packages (numpy, casadi, ... are not downloaded
 again); the wheel is installed into the venv itself and the test checks that
@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-SOURCES = ("pyproject.toml", "README.md", "rasec_opt", "problems", "solvers")
+SOURCES = ("pyproject.toml", "README.md", "LICENSE", "CITATION.cff", "rasec_opt", "problems", "solvers")
 
 
 def _env() -> dict[str, str]:
@@ -58,7 +58,8 @@ def wheel_venv(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("wheel")
     src = _copy_sources(tmp / "src")
     dist = tmp / "dist"
-    _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(dist), str(src)], cwd=tmp)
+    # the README's command (sdist, then the wheel from the sdist); the build backend comes from the package index
+    _run([sys.executable, "-m", "build", "--outdir", str(dist), str(src)], cwd=tmp)
     (whl,) = dist.glob("rasec_opt-*.whl")
     env_dir = tmp / "venv"
     venv.EnvBuilder(system_site_packages=True, with_pip=False, symlinks=True).create(env_dir)
@@ -84,6 +85,12 @@ def test_wheel_ships_problems_and_presets(wheel_venv):
     modules = {p.relative_to(ROOT).as_posix() for p in (ROOT / "rasec_opt").rglob("*.py")
                if "__pycache__" not in p.parts}
     assert modules - names == set(), sorted(modules - names)
+    # the release files: the typing marker, the licence and the citation
+    dist_info = f"rasec_opt-{whl.name.split('-')[1]}.dist-info"
+    assert "rasec_opt/py.typed" in names
+    for f in ("LICENSE", "CITATION.cff"):
+        assert f"{dist_info}/licenses/{f}" in names, sorted(n for n in names if n.startswith(dist_info))
+        assert zipfile.ZipFile(whl).read(f"{dist_info}/licenses/{f}") == (ROOT / f).read_bytes()
     code = ("import json, rasec_opt, rasec_opt.datafiles as d; "
             "print(json.dumps([rasec_opt.__file__, str(d.shipped_dir('problems')), str(d.shipped_dir('solvers'))]))")
     mod, probs, sols = json.loads(_run([str(bindir / "python"), "-c", code], cwd=work).stdout)
@@ -110,6 +117,30 @@ def test_wheel_runs_the_main_commands(wheel_venv):
     rows = json.loads((work / "bench" / "results.json").read_text())
     assert [(r["problem"], r["solver"]) for r in rows] == [("paper_two_rings", "rasec")]
     out = _run([str(bindir / "python"), str(ROOT / "examples" / "robot_loop.py")], cwd=work).stdout
+    assert "39 probes" in out and "cut at" in out
+
+
+def test_wheel_as_a_new_user_meets_it(wheel_venv):
+    """--version, python -m rasec_opt, a listing cut by head, and the README's example, all outside the repo."""
+    import tomllib
+
+    bindir, work, whl = wheel_venv
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    assert whl.name.startswith(f"rasec_opt-{version}-")
+    cli, py = str(bindir / "rasec-opt"), str(bindir / "python")
+    assert _run([cli, "--version"], cwd=work).stdout.strip() == f"rasec-opt {version}"
+    assert _run([py, "-c", "import rasec_opt; print(rasec_opt.__version__)"], cwd=work).stdout.strip() == version
+    out = _run([py, "-m", "rasec_opt", "--help"], cwd=work).stdout
+    assert out.startswith("usage: rasec-opt") and "reproduce" in out
+    # as typed in a shell; pipefail makes the pipeline's code rasec-opt's own
+    res = subprocess.run(["bash", "-c", f"set -o pipefail; {cli} problems | head -1"], cwd=work, env=_env(),
+                         capture_output=True, text=True, timeout=300, check=False)
+    assert (res.returncode, res.stderr, len(res.stdout.splitlines())) == (0, "", 1)
+    # the README's own example block, as a user would paste it into a file
+    from test_readme_example import readme_example
+
+    (work / "readme_example.py").write_text(readme_example())
+    out = _run([py, "readme_example.py"], cwd=work).stdout
     assert "39 probes" in out and "cut at" in out
 
 
