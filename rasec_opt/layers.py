@@ -22,6 +22,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("foundations", {
         "layers": "this table: the layer order every import follows",
         "version": "the package's version, read from `pyproject.toml` or the installed metadata",
+        "inert": "text from files made inert for the terminal: control characters escaped, no rich markup read",
         "config": "the validated config layer of problem files and presets: find, parse, check keys and values",
         "paper": "the numbers the RASEC paper reports (Tables II, III, Fig. 4)",
         "datafiles": "where problem files and presets are found (user folders, RASEC_OPT_PATH, package data)",
@@ -29,6 +30,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "stats": "summary statistics of seeded trials: mean ± std (ddof = 1), paired differences ± SE",
         "limits": "the hard limits (M, N, episode budgets; a problem's `[constraints]`): one check for the guard and the counts",
         "kernels": "SE, OU, TP, SE-OU (paper Eq. 2-5) as composable objects; one formula serves numpy and CasADi",
+        "band_family": "`BandFamily`: the sizes, angles and count of soft bands, for the layout generator and every band model",
         "phantoms": "rectangles (rotated), polygons, λ inside / γ outside; seeded noisy probe; random ring layouts",
         "robots": "the robot interface and the paper's planar base-bearing model",
         "ur5": "the UR5 (pinocchio IK cache, symbolic CasADi FK)",
@@ -56,6 +58,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "screened": "the planner's outlier bookkeeping: which told readings the map uses",
         "replay": "the session half of the planner: its state as data, saved, loaded and replayed",
         "session": "the state file: one locked writer, atomic writes, no session erased, validated on load",
+        "one_caller": "one caller at a time: a second thread inside a planner is refused, never interleaved",
         "presets": "solver presets (`solvers/*.toml`): a solver, its options and problem overrides",
     }),
     ("episode, metrics", {
