@@ -19,6 +19,7 @@ import os
 import shutil
 import signal
 import tempfile
+import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -31,16 +32,27 @@ MANIFEST = ".rasec-opt-files.json"
 
 @contextmanager
 def held_interrupts() -> Iterator[None]:
-    """SIGINT held (not lost) in this thread: a Ctrl-C arrives once the block ends. Processes
-    started meanwhile inherit the block (worker processes that leave Ctrl-C to their parent)."""
-    can = hasattr(signal, "pthread_sigmask")
-    if can:
+    """A Ctrl-C meanwhile is held, not lost: it arrives (as KeyboardInterrupt) once the block ends.
+
+    Processes started meanwhile inherit SIGINT blocked: worker processes that leave Ctrl-C to
+    their parent. Python runs its signal handlers in the main thread whichever thread the signal
+    reached, so the handler is deferred too, not only this thread's signal mask.
+    """
+    held: list[int] = []
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum)) if in_main else None
+    can_mask = hasattr(signal, "pthread_sigmask")
+    if can_mask:
         signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:
-        if can:
+        if can_mask:
             signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        if in_main:
+            signal.signal(signal.SIGINT, previous)
+            if held and callable(previous):
+                previous(signal.SIGINT, None)  # Python's own handler raises KeyboardInterrupt here
 
 
 def _previous(out: Path) -> list[str]:

@@ -28,9 +28,34 @@ def _console_script(tmp_path: Path) -> Path:
     return p
 
 
-@pytest.mark.skipif(not hasattr(os, "killpg"), reason="POSIX process groups")
-@pytest.mark.parametrize("delay_s", [0.25, 0.7, 1.4])
-def test_ctrl_c_in_bench_with_two_workers_is_exit_130_without_traceback(tmp_path, delay_s):
+def _wait_for(cond, timeout_s: float = 60.0) -> None:
+    t0 = time.monotonic()
+    while not cond():
+        if time.monotonic() - t0 > timeout_s:
+            raise AssertionError("the command never got there")
+        time.sleep(0.01)
+
+
+def _numpy_loaded(pid: int) -> bool:
+    try:
+        return "_multiarray_umath" in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return False
+
+
+def _has_children(pid: int) -> bool:
+    try:
+        return bool(Path(f"/proc/{pid}/task/{pid}/children").read_text().split())
+    except OSError:
+        return False
+
+
+# The moments: once the command line runs our code (numpy loaded: the interpreter's own start-up,
+# before any of rasec-opt's code, is not ours to handle), and 0 / 0.3 s after the workers start
+# (they are still importing: each printed a traceback).
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="reads /proc to time the Ctrl-C")
+@pytest.mark.parametrize("moment", [("numpy", 0.0), ("workers", 0.0), ("workers", 0.3)])
+def test_ctrl_c_in_bench_with_two_workers_is_exit_130_without_traceback(tmp_path, moment):
     # the terminal sends SIGINT to the whole process group: the parent and its workers
     script = _console_script(tmp_path)
     env = {**os.environ, "PYTHONPATH": str(REPO), "MPLBACKEND": "Agg"}
@@ -38,9 +63,14 @@ def test_ctrl_c_in_bench_with_two_workers_is_exit_130_without_traceback(tmp_path
                           "--iterations", "30", "-j", "2", "-q", "--out", str(tmp_path / "out")],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, env=env,
                          cwd=tmp_path)
-    time.sleep(delay_s)
-    os.killpg(p.pid, signal.SIGINT)
-    _, err = p.communicate(timeout=120)
+    try:
+        _wait_for(lambda: _numpy_loaded(p.pid) if moment[0] == "numpy" else _has_children(p.pid))
+        time.sleep(moment[1])
+        os.killpg(p.pid, signal.SIGINT)
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
     text = err.decode(errors="replace")
     assert "Traceback" not in text, text[-2000:]
     assert p.returncode == 130, (p.returncode, text[-2000:])
