@@ -55,6 +55,12 @@ def _fmt(row: dict | None, key: str, digits: int = 3) -> str:
     return f"{row[key]:.{digits}f}"
 
 
+def plus_minus(mean, spread, nd: int = 3) -> str:
+    from rasec_opt.stats import plus_minus as pm
+
+    return pm(mean, spread, nd)
+
+
 def _robot(preset: str) -> str:
     """The robot model a preset overrides to ("planar" when it does not, or it is not installed)."""
     from rasec_opt.presets import PresetError, load_preset
@@ -81,7 +87,8 @@ def table(rows: list[dict]) -> str:
             continue
         best = max(have, key=lambda p: cell[PROBLEM, p]["f1_mean"])
         main = cell[PROBLEM, best]
-        f1 = f"{main['f1_mean']:.3f} ± {main['f1_std']:.3f}"
+        # one trial has no std (older results.json files stored 0 there): "n = 1" in its place
+        f1 = plus_minus(main["f1_mean"], main.get("f1_std") if main.get("trials", 2) >= 2 else None)
         others = [_fmt(cell.get((q, best)), "f1_mean") for q in ALSO]
         name = f"**{best}**" if best == "rasec" else f"`{best}`"
         if _robot(best) == "ur5":

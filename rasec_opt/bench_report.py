@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from .inert import inert, inert_text
+from .stats import plus_minus
 
 __all__ = ["TABLE_HEADER", "format_markdown", "machine_info", "machine_line", "print_table", "table_cells"]
 
@@ -52,7 +53,7 @@ def machine_line(*extra: str) -> str:
 
 
 def _pm(row, key, nd):
-    return f"{row[key + '_mean']:.{nd}f} ± {row[key + '_std']:.{nd}f}"
+    return plus_minus(row[key + '_mean'], row[key + '_std'], nd)
 
 
 TABLE_HEADER = ("problem", "solver", "precision", "recall", "F1", "travel (mm)", "rotation (deg)",
@@ -64,7 +65,7 @@ def table_cells(row: dict[str, Any]) -> list[str]:
     return [
         row["problem"], row["solver"], _pm(row, "precision", 3), _pm(row, "recall", 3), _pm(row, "f1", 3),
         _pm(row, "travel_mm", 0), _pm(row, "rotation_deg", 1),
-        f"{row['violations']:.1f} ± {row['violations_std']:.1f}",
+        plus_minus(row["violations"], row["violations_std"], 1),
         f"{row['step_ms_median']:.2f}", f"{row['fallbacks']:.1f}",
     ]
 
@@ -76,7 +77,8 @@ def format_markdown(rows: Sequence[dict[str, Any]], machine: dict[str, Any] | No
         lines.append("| " + " | ".join(inert(c) for c in table_cells(r)) + " |")
     if rows:
         T, it = rows[0]["trials"], rows[0]["iterations"]
-        note = (f"\nMean ± std over {T} seeded trials (seeds 0..{T - 1}, paired across solvers), "
+        what = "Mean ± std" if T >= 2 else "One trial (n = 1: no std)"
+        note = (f"\n{what} over {T} seeded trials (seeds 0..{T - 1}, paired across solvers), "
                 f"{it} probes; violations = steps per episode over M or N of the preset; "
                 "step = median solver time per probe.")
         if machine:

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..bench import EpisodeBatch
-from ..stats import mean_se, mean_std, paired_diff, verdict
+from ..stats import NO_VERDICT, mean_se, mean_std, paired_diff, plus_minus, verdict
 
 __all__ = ["BUDGET_TRIALS", "FAMILIES", "FAMILY_LABELS", "RASEC_K", "ROTATION_PER_MM", "TRAVEL_BUDGETS_MM",
            "budget_followup", "budget_plan", "budget_rows", "budget_text", "front_comparison"]
@@ -134,7 +134,7 @@ def budget_text(rows: list[dict[str, Any]], trials) -> list[str]:
             continue
         setting = (f"budget {r['travel_budget_mm']:.0f} mm / {r['rotation_budget_deg']:.0f}°" if r["solver"] == "route"
                    else f"K = {r['K']:g}")
-        lines.append(f"| {_fam(r['problem'])} | {r['solver']} | {setting} | {r['f1']:.3f} ± {r['f1_std']:.3f} | "
+        lines.append(f"| {_fam(r['problem'])} | {r['solver']} | {setting} | {plus_minus(r['f1'], r['f1_std'])} | "
                      f"{r['travel_mm']:.0f} | {r['rotation_deg']:.0f} | {r['violations'] + r['budget_violations']} |")
     cmp = [r for r in rows if r["solver"] == "compare"]
     lines += ["", ("At each RASEC setting: `route` with that setting's mean travel and rotation as hard budgets "
@@ -143,15 +143,16 @@ def budget_text(rows: list[dict[str, Any]], trials) -> list[str]:
                "route spent | route violations | ΔF1 ± SE | route higher beyond 2 SE? |"),
               "|---|---|---|---|---|---|---|---|---|"]
     for r in cmp:
-        head = (f"| {_fam(r['problem'])} | {r['K']:g} | {r['rasec_f1']:.3f} ± {r['rasec_f1_se']:.3f} | "
+        head = (f"| {_fam(r['problem'])} | {r['K']:g} | {plus_minus(r['rasec_f1'], r['rasec_f1_se'])} | "
                 f"{r['rasec_travel_mm']:.0f} mm / {r['rasec_rotation_deg']:.0f}° | ")
         if r["route_f1"] is None:
             lines.append(head + f"— | — | — | — | {r['verdict']} |")
             continue
-        yes = "yes" if r["verdict"] == "higher" else f"no ({r['verdict']})"
-        lines.append(head + f"{r['route_f1']:.3f} ± {r['route_f1_se']:.3f} | {r['route_travel_mm']:.0f} mm / "
+        yes = ("yes" if r["verdict"] == "higher" else "— (n = 1)" if r["verdict"] == NO_VERDICT
+               else f"no ({r['verdict']})")
+        lines.append(head + f"{plus_minus(r['route_f1'], r['route_f1_se'])} | {r['route_travel_mm']:.0f} mm / "
                      f"{r['route_rotation_deg']:.0f}° | {r['route_violations']} | "
-                     f"{r['f1_diff']:+.3f} ± {r['f1_se']:.3f} | {yes} |")
+                     f"{plus_minus(r['f1_diff'], r['f1_se'], signed=True)} | {yes} |")
     if cmp:
         lines += ["", "Route higher beyond two standard errors: " + "; ".join(
             f"{_fam(p)} {sum(r['verdict'] == 'higher' for r in cmp if r['problem'] == p)} of "

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..bench import EpisodeBatch
 from ..plots import pareto_front
-from ..stats import mean_se, mean_std, paired_diff, verdict
+from ..stats import mean_se, mean_std, paired_diff, plus_minus, verdict
 
 __all__ = ["PENALTY_K", "QUICK_SWEEP", "SWEEP", "pareto_plan", "pareto_rows", "pareto_rows_from",
            "pareto_summary"]
@@ -174,7 +174,7 @@ _paired = paired_diff
 
 
 def _fmt(d: float, se: float) -> str:
-    return f"{d:+.3f} ± {se:.3f}"
+    return plus_minus(d, se, signed=True)
 
 
 _verdict = verdict

@@ -21,7 +21,7 @@ import numpy as np
 from ..episode import run_episode
 from ..paper import PAPER_TABLE3
 from ..problem import Problem, load_problem
-from ..stats import mean_std
+from ..stats import mean_std, plus_minus
 
 __all__ = ["DEFAULT_SOLVERS", "PAPER_F1", "quality_rows", "quality_table", "solver_label"]
 
@@ -112,7 +112,7 @@ def quality_table(rows: list[dict[str, Any]]) -> str:
     lines = [head]
     for r in rows:
         lines.append(
-            f"| {r['problem']} | {r['solver']} | {r['f1_mean']:.3f} ± {r['f1_std']:.3f} | "
+            f"| {r['problem']} | {r['solver']} | {plus_minus(r['f1_mean'], r['f1_std'])} | "
             f"{r['precision_mean']:.3f} | {r['recall_mean']:.3f} | {r['travel_mm_mean']:.0f} | "
             f"{r['rotation_deg_mean']:.0f} | {r.get('step_ms_mean', math.nan):.1f} |"
         )

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..bench import EpisodeBatch
 from ..paper import PAPER_ENERGY, PAPER_TABLE2, PAPER_TABLE3
-from ..stats import mean_std, paired_diff, verdict
+from ..stats import mean_std, paired_diff, plus_minus, verdict
 from .budget import BUDGET_TRIALS, budget_followup, budget_plan, budget_rows, budget_text
 from .kernel_sets import PRIOR_MEANS, kernel_params
 
@@ -111,7 +111,7 @@ def table2_winners(rows: list[dict[str, Any]]) -> list[str]:
                 for r in R:
                     if r is not best:
                         d, se = paired_diff(r["f1_trials"], best["f1_trials"])
-                        parts.append(f"{r['kernel']} {d:+.3f} ± {se:.3f} ({verdict(d, se)})")
+                        parts.append(f"{r['kernel']} {plus_minus(d, se, signed=True)} ({verdict(d, se)})")
                 out.append(f"{pset} parameters, {_prior_label(prior)}, {PROBLEM_LABELS.get(problem, problem)}: "
                            f"{best['kernel']} "
                            f"wins (F1 {best['f1']:.3f}); others vs it: " + "; ".join(parts))
@@ -296,7 +296,7 @@ def _fmt(v, nd=3) -> str:
 
 
 def _pm(r: dict[str, Any], key: str = "f1", nd: int = 3) -> str:
-    return f"{r[key]:.{nd}f} ± {r[key + '_std']:.{nd}f}"
+    return plus_minus(r[key], r[key + "_std"], nd)
 
 
 def _table2_text(rows: list[dict[str, Any]], T) -> list[str]:
@@ -386,7 +386,8 @@ def format_report(rep: dict[str, Any]) -> str:
                   "| problem | form | settings | F1 | ΔF1 ± SE (vs reference) | travel (mm) | rotation (deg) | violations |",
                   "|---|---|---|---|---|---|---|---|"]
         for r in rep["pareto"]:
-            d = "—" if r.get("reference") is None else f"{r['f1_diff']:+.3f} ± {r['f1_se']:.3f} ({r['reference']})"
+            d = ("—" if r.get("reference") is None
+                 else f"{plus_minus(r['f1_diff'], r['f1_se'], signed=True)} ({r['reference']})")
             v = "—" if r["violations"] is None else f"{r['violations']:.1f}"
             lines.append(f"| {r['problem']} | {r['form']} | {r['settings']} | {r['f1']:.3f} | {d} | "
                          f"{r['travel_mm']:.0f} | {r['rotation_deg']:.0f} | {v} |")
