@@ -6,10 +6,26 @@ A user's mistake (bad file, key, flag or value) prints one line
 
 from __future__ import annotations
 
+import os
+import signal
+import sys
+
+
+def _interrupted_early(signum, frame) -> None:  # pragma: no cover - exercised in a subprocess
+    """Ctrl-C while the command line is still importing: nothing has started, so leave at once."""
+    os.write(2, b"rasec-opt: interrupted\n")
+    os._exit(130)
+
+
+# run as the command (not imported by a program) and Python's own handler still set
+if (__name__ == "__main__" or os.path.basename(sys.argv[0]) == "rasec-opt") and \
+        signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+    signal.signal(signal.SIGINT, _interrupted_early)
+
+# the imports after the Ctrl-C handler, which covers them
 import argparse
 import contextlib
 import io
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -157,10 +173,17 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Output cut by a closed pipe (``rasec-opt problems | head -1``) ends quietly with
     exit code 0: the command still finishes, and the files it was asked to write are
-    written whole; only the text nobody reads is dropped.
+    written whole; only the text nobody reads is dropped. Ctrl-C at any moment (imports
+    and parsing included) prints one line and no traceback.
     """
-    with _pipe_guard(), _warnings_shown_once():
-        return _main(argv)
+    try:
+        if signal.getsignal(signal.SIGINT) is _interrupted_early:  # from here on, Ctrl-C is KeyboardInterrupt
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+        with _pipe_guard(), _warnings_shown_once():
+            return _main(argv)
+    except KeyboardInterrupt:
+        print("rasec-opt: interrupted", file=sys.stderr)
+        return 130
 
 
 def _main(argv: Sequence[str] | None) -> int:
