@@ -36,6 +36,7 @@ from .cli_args import positive_float as _positive_float
 from .cli_args import positive_int as _positive_int
 from .cli_args import solver_name as _solver_name
 from .cli_commands import (
+    BENCH_OUT,
     UsageError,
     cmd_bench,
     cmd_estimate,
@@ -76,11 +77,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--preset", default=None, metavar="PRESET",
                    help="a solver preset (see `rasec-opt presets`) or path: its solver, options and "
                         "problem overrides, as in bench; flags and -o given here override it")
-    r.add_argument("--seed", type=_int_at_least(0), default=0)
+    r.add_argument("--seed", type=_int_at_least(0), default=0,
+                   help="seed of the episode: the noise, a random layout, the solver's draws (default 0)")
     r.add_argument("--probes", type=_int_at_least(1, MAX_PROBES), default=None, help="number of probes (default: the problem's)")
-    r.add_argument("--robot", choices=("planar", "ur5"), default=None)
-    r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None)
-    r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None)
+    r.add_argument("--robot", choices=("planar", "ur5"), default=None,
+                   help="robot model: the paper's planar base-bearing model or the UR5 (default: the problem's)")
+    r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None,
+                   help="M: the longest step between probes, mm (default: the problem's)")
+    r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None,
+                   help="N: the largest base rotation per step, deg (default: the problem's)")
     r.add_argument("--total-travel-mm", type=_positive_float("--total-travel-mm"), default=None,
                    help="episode travel budget, a hard limit (default: the problem's)")
     r.add_argument("--total-base-rotation-deg", type=_positive_float("--total-base-rotation-deg"), default=None,
@@ -91,7 +96,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="outlier screen: re-probe suspect readings (stay move), leave out lone contradicted ones; "
                         "default: the problem's model.outliers")
     r.add_argument("--option", "-o", action="append", metavar="KEY=VALUE", help="solver option, e.g. -o theta=0.3 (see `rasec-opt solvers NAME`)")
-    r.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
+    r.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH",
+                   help="write the episode as JSON: metrics, probes, curves, incision, region")
     r.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
                    help="figure path (.png/.svg; no suffix: both)")
     _add_dirs(r)
@@ -108,7 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="sensor polarity: soft tissue reads high or low (default: the problem's)")
     e.add_argument("--outliers", choices=("reprobe", "off"), default=None,
                    help="outlier screen of the map (default: the problem's)")
-    e.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
+    e.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH",
+                   help="write the map's summary and incision as JSON")
     e.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
                    help="figure path (.png/.svg; no suffix: both)")
     e.set_defaults(func=cmd_estimate)
@@ -123,7 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --section pareto: the Pareto figure; with --section budget: the budget front")
     rp.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
                     help="local worker processes (results identical to -j 1)")
-    rp.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
+    rp.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH",
+                   help="write every section's rows as JSON")
     rp.set_defaults(func=cmd_reproduce)
 
     b = sub.add_parser("bench", help="problems x solver presets x seeded trials: table, JSON/CSV/MD, figures")
@@ -136,23 +144,27 @@ def build_parser() -> argparse.ArgumentParser:
                    help="probes per episode (default: each problem's n_probes)")
     b.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1, help="local worker processes")
     b.add_argument("--dask", default=None, metavar="ADDRESS", help="run on an existing Dask scheduler (tcp://host:8786)")
-    b.add_argument("--out", default="out/bench", metavar="DIR", help="output folder (default out/bench)")
+    b.add_argument("--out", default=str(BENCH_OUT), metavar="DIR", help=f"output folder (default {BENCH_OUT})")
     b.add_argument("--no-figures", action="store_true", help="write the tables only")
     b.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     _add_dirs(b)
     b.set_defaults(func=cmd_bench)
 
     pl = sub.add_parser("plot", help="one figure: kernels | maps | curves | joints | pareto")
-    pl.add_argument("kind", choices=("kernels", "maps", "curves", "joints", "pareto"))
-    pl.add_argument("problem", nargs="?", default=None, metavar="PROBLEM")
+    pl.add_argument("kind", choices=("kernels", "maps", "curves", "joints", "pareto"), help="which figure")
+    pl.add_argument("problem", nargs="?", default=None, metavar="PROBLEM",
+                    help="problem name or .toml path (maps, curves, joints; pareto: draw this problem only)")
     pl.add_argument("--solver", nargs="+", action="extend", metavar="PRESET", help="solver presets")
     pl.add_argument("--slow", action="store_true", help="include slow presets in the default set")
     pl.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of the episode (maps, joints)")
     pl.add_argument("--trials", type=_int_at_least(1), default=10, help="trials (curves)")
-    pl.add_argument("--iterations", type=_int_at_least(1, MAX_PROBES), default=None)
-    pl.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1)
-    pl.add_argument("--results", default=None, metavar="PATH", help="results.json of a bench run (pareto)")
-    pl.add_argument("--out", default="out/plots", metavar="DIR")
+    pl.add_argument("--iterations", type=_int_at_least(1, MAX_PROBES), default=None,
+                    help="probes per episode (default: the problem's n_probes)")
+    pl.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
+                    help="local worker processes (curves; results identical to -j 1)")
+    pl.add_argument("--results", default=None, metavar="PATH",
+                    help=f"pareto: a bench run's results.json (default {BENCH_OUT / 'results.json'}, bench's own output)")
+    pl.add_argument("--out", default="out/plots", metavar="DIR", help="output folder (default out/plots)")
     _add_dirs(pl)
     pl.set_defaults(func=cmd_plot)
 

@@ -15,8 +15,12 @@ from typing import Any
 from .config import json_text
 from .inert import inert, inert_markup, inert_text
 
-__all__ = ["UsageError", "cmd_bench", "cmd_estimate", "cmd_list", "cmd_plot", "cmd_reproduce", "cmd_run", "cmd_solvers",
+__all__ = ["BENCH_OUT", "UsageError", "cmd_bench", "cmd_estimate", "cmd_list", "cmd_plot", "cmd_reproduce", "cmd_run", "cmd_solvers",
            "run_json"]
+
+
+#: where ``rasec-opt bench`` writes by default, and where ``plot pareto`` reads from by default
+BENCH_OUT = Path("out/bench")
 
 
 class UsageError(Exception):
@@ -310,9 +314,10 @@ def cmd_plot(args) -> int:
     elif kind == "pareto":
         from .plots import plot_pareto
 
-        src = Path(args.results or out / "results.json")
+        src = Path(args.results or BENCH_OUT / "results.json")
         if not src.is_file():
-            raise UsageError(f"--results: {src}: no such file (run `rasec-opt bench --out {out}` first)")
+            hint = "run `rasec-opt bench` first" if args.results is None else "the results.json of a bench run"
+            raise UsageError(f"--results: {src}: no such file ({hint})")
         try:
             rows = json.loads(src.read_text(encoding="utf-8"))
         except (ValueError, RecursionError) as exc:
