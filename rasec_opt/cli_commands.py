@@ -15,8 +15,12 @@ from typing import Any
 from .config import json_text
 from .inert import inert, inert_markup, inert_text
 
-__all__ = ["UsageError", "cmd_bench", "cmd_estimate", "cmd_list", "cmd_plot", "cmd_reproduce", "cmd_run", "cmd_solvers",
+__all__ = ["BENCH_OUT", "UsageError", "cmd_bench", "cmd_estimate", "cmd_list", "cmd_plot", "cmd_reproduce", "cmd_run", "cmd_solvers",
            "run_json"]
+
+
+#: where ``rasec-opt bench`` writes by default, and where ``plot pareto`` reads from by default
+BENCH_OUT = Path("out/bench")
 
 
 class UsageError(Exception):
@@ -310,9 +314,10 @@ def cmd_plot(args) -> int:
     elif kind == "pareto":
         from .plots import plot_pareto
 
-        src = Path(args.results or out / "results.json")
+        src = Path(args.results or BENCH_OUT / "results.json")
         if not src.is_file():
-            raise UsageError(f"--results: {src}: no such file (run `rasec-opt bench --out {out}` first)")
+            hint = "run `rasec-opt bench` first" if args.results is None else "the results.json of a bench run"
+            raise UsageError(f"--results: {src}: no such file ({hint})")
         try:
             rows = json.loads(src.read_text(encoding="utf-8"))
         except (ValueError, RecursionError) as exc:
@@ -321,6 +326,11 @@ def cmd_plot(args) -> int:
             rows = rows["pareto"]
         if not (isinstance(rows, list) and rows and all(isinstance(r, dict) for r in rows)):
             raise UsageError(f"--results: {src}: expected the results.json of `rasec-opt bench` (a list of rows)")
+        for i, r in enumerate(rows):
+            for key in ("problem", "solver"):
+                if not isinstance(r.get(key), str):
+                    raise UsageError(f"--results: {src}: row {i + 1}: {key}: expected a name (a string), "
+                                     f"got {type(r.get(key)).__name__ if key in r else 'nothing'}")
         if args.problem and args.problem not in {r.get("problem") for r in rows}:
             raise UsageError(f"plot pareto: {args.problem!r} is not a problem in {src}")
         try:
@@ -328,7 +338,7 @@ def cmd_plot(args) -> int:
                 written = plot_pareto(rows, out / f"pareto_{args.problem}", problems=[args.problem])
             else:
                 written = plot_pareto(rows, out / "pareto")
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise UsageError(f"--results: {src}: not bench results (a row lacks or mangles {exc})") from None
     for p in written:
         print(f"wrote {inert(p)}")
