@@ -277,26 +277,35 @@ class EpisodeBatch:
     """Collects (problem, solver, options, overrides) cells, runs all their seeded
     episodes in one sweep (``jobs`` processes), then hands back summaries by key.
     A cell runs seeds 0..``trials``−1 (the batch's, or its own); ``curves=False``
-    records F1 only after the last probe (the same episodes, cheaper)."""
+    records F1 only after the last probe (the same episodes, cheaper); ``changes``
+    are keys of :meth:`~rasec_opt.problem.Problem.with_overrides` a preset cannot
+    set (the phantom's ``noise_std``, the GP's ``model_noise_std``), applied to the
+    problem first."""
 
     def __init__(self, trials: int):
         self.trials = int(trials)
         self.cells: dict[tuple, Preset] = {}
+        self.changes: dict[tuple, dict[str, Any]] = {}
 
     def add(self, problem: str, solver: str, options: dict | None = None, *, trials: int | None = None,
-            curves: bool = True, **overrides: Any) -> tuple:
+            curves: bool = True, changes: dict[str, Any] | None = None, **overrides: Any) -> tuple:
         key = (problem, solver, tuple(sorted((options or {}).items())), tuple(sorted(overrides.items())),
                int(trials or self.trials), bool(curves))
+        if changes:
+            key = key + (tuple(sorted(changes.items())),)
         if key not in self.cells:
             self.cells[key] = Preset(name=solver, solver=solver, options=dict(options or {}),
                                      problem=dict(overrides), source="<reproduce>")
+            self.changes[key] = dict(changes or {})
         return key
 
     def run(self, jobs: int = 1, progress: Progress = None) -> dict[tuple, list[dict]]:
         tasks: list[Task] = []
         owner: list[tuple] = []
         for key, preset in self.cells.items():
-            path = str(resolve_problem_path(key[0]))
+            path: str | Problem = str(resolve_problem_path(key[0]))
+            if self.changes.get(key):
+                path = load_problem(path).with_overrides(**self.changes[key])
             for seed in range(key[4]):
                 tasks.append(Task(path, preset, seed, None, len(tasks), key[5]))
                 owner.append(key)

@@ -123,9 +123,11 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
     rp.add_argument("--trials", type=_int_at_least(1), default=None,
                     help="seeded trials per cell (default: 10; 20 for the budget section)")
-    rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained", "pareto", "budget"),
+    rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained", "pareto", "budget", "shapes"),
                     help="default: table2, table3, energy, constrained; pareto (the F1-vs-energy study over limits, "
-                         "720 episodes) and budget (the F1-vs-budget front of route and RASEC) only when asked")
+                         "720 episodes), budget (the F1-vs-budget front of route and RASEC) and shapes (every constrained "
+                         "solver on shapes in and outside the band family within RASEC's energy, with and without "
+                         "limits) only when asked")
     rp.add_argument("--plot", default=None, metavar="PATH",
                     help="with --section pareto: the Pareto figure; with --section budget: the budget front")
     rp.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,

@@ -26,6 +26,7 @@ from ..paper import PAPER_ENERGY, PAPER_TABLE2, PAPER_TABLE3
 from ..stats import mean_std, paired_diff, plus_minus, verdict
 from .budget import BUDGET_TRIALS, budget_followup, budget_plan, budget_rows, budget_text
 from .kernel_sets import PRIOR_MEANS, kernel_params
+from .shapes import shapes_followup, shapes_plan, shapes_rows, shapes_text
 
 __all__ = [
     "CONSTRAINED_SWEEP",
@@ -250,6 +251,7 @@ SECTIONS = {
     "constrained": (_constrained_plan, _constrained_rows),
     "pareto": (_pareto_plan, _pareto_rows),
     "budget": (budget_plan, budget_rows, budget_followup),
+    "shapes": (shapes_plan, shapes_rows, shapes_followup),
 }
 #: sections run by default (pareto is 720 episodes, ~10 minutes of CPU: ask for it)
 DEFAULT_SECTIONS = ("table2", "table3", "energy", "constrained")
@@ -395,4 +397,6 @@ def format_report(rep: dict[str, Any]) -> str:
                                        "N": math.inf if r["N"] is None else r["N"]} for r in rep["pareto"]]), ""]
     if "budget" in rep:
         lines += budget_text(rep["budget"], rep.get("section_trials", {}).get("budget", T))
+    if "shapes" in rep:
+        lines += shapes_text(rep["shapes"], rep.get("section_trials", {}).get("shapes", T))
     return "\n".join(lines)
