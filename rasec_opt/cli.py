@@ -47,6 +47,7 @@ from .cli_commands import (
     cmd_solvers,
     run_json,
 )
+from .cli_io import pipe_guard, warnings_shown_once
 
 __all__ = ["main", "run_json"]
 
@@ -191,7 +192,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if signal.getsignal(signal.SIGINT) is _interrupted_early:  # from here on, Ctrl-C is KeyboardInterrupt
             signal.signal(signal.SIGINT, signal.default_int_handler)
-        with _pipe_guard(), _warnings_shown_once():
+        with pipe_guard(), warnings_shown_once():
             return _main(argv)
     except KeyboardInterrupt:
         print("rasec-opt: interrupted", file=sys.stderr)
@@ -265,93 +266,6 @@ def _main(argv: Sequence[str] | None) -> int:
     except KeyboardInterrupt:
         print("rasec-opt: interrupted", file=sys.stderr)
         return 130
-
-
-class _CutPipe:
-    """stdout that, once its reader has gone (EPIPE), sends the rest to the null device.
-
-    Python's recipe for a closed pipe: point the file descriptor at ``os.devnull`` so
-    that neither later writes nor the interpreter's last flush raise.
-    """
-
-    def __init__(self, stream) -> None:
-        self._stream = stream
-
-    def _cut(self) -> None:
-        import os
-
-        null = os.open(os.devnull, os.O_WRONLY)
-        try:
-            os.dup2(null, self._stream.fileno())
-        finally:
-            os.close(null)
-
-    def write(self, text: str) -> int:
-        try:
-            return self._stream.write(text)
-        except BrokenPipeError:
-            self._cut()
-            return len(text)
-
-    def flush(self) -> None:
-        try:
-            self._stream.flush()
-        except BrokenPipeError:
-            self._cut()
-            with contextlib.suppress(BrokenPipeError, ValueError):
-                self._stream.flush()
-
-    def __getattr__(self, name: str):  # isatty, fileno, encoding, ...: the real stream's
-        return getattr(self._stream, name)
-
-
-@contextlib.contextmanager
-def _pipe_guard():
-    """Wrap the real stdout (one with a file descriptor) in :class:`_CutPipe` while the command runs."""
-    stream = sys.stdout
-    try:
-        stream.fileno()
-    except (AttributeError, OSError, ValueError):  # captured or closed: nothing to guard
-        yield
-        return
-    sys.stdout = _CutPipe(stream)
-    try:
-        yield
-        sys.stdout.flush()
-    finally:
-        sys.stdout = stream
-
-
-@contextlib.contextmanager
-def _warnings_shown_once():
-    """Show the library's warnings (``logging.getLogger("rasec_opt")``) on stderr, each message once."""
-    import logging
-
-    class _Once(logging.Filter):
-        def __init__(self) -> None:
-            super().__init__()
-            self.seen: set[str] = set()
-
-        def filter(self, record: logging.LogRecord) -> bool:
-            from .inert import inert
-
-            msg = inert(record.getMessage())
-            if msg in self.seen:
-                return False
-            self.seen.add(msg)
-            record.msg, record.args = msg, None
-            return True
-
-    log = logging.getLogger("rasec_opt")
-    handler = logging.StreamHandler(sys.stderr)
-    handler.setFormatter(logging.Formatter("rasec-opt: warning: %(message)s"))
-    handler.addFilter(_Once())
-    handler.setLevel(logging.WARNING)
-    log.addHandler(handler)
-    try:
-        yield
-    finally:
-        log.removeHandler(handler)
 
 
 def _one_line(exc: BaseException) -> str:

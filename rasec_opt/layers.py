@@ -81,6 +81,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "cli": "`rasec-opt run / bench / plot / reproduce / problems / presets`",
         "cli_commands": "the subcommands: run, estimate, reproduce, bench, plot, problems, presets, solvers",
         "cli_args": "argument types of the command line, with one-line messages",
+        "cli_io": "the command line's streams: a closed pipe ends quietly, warnings shown once",
         "__main__": "`python -m rasec_opt`: the same command line as `rasec-opt`",
     }),
 )

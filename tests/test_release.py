@@ -120,3 +120,16 @@ def test_licence_and_citation_agree_with_the_project():
     assert [f"{a['given-names']} {a['family-names']}" for a in paper["authors"]] == [
         "Wenchao Yue", "Fan Bai", "Jianbang Liu", "Feng Ju", "Max Q-H Meng", "Chwee Ming Lim", "Hongliang Ren"]
     assert not {"year", "journal", "date-published", "conference", "doi"} & set(paper)
+
+
+def test_python_warnings_are_one_line_and_shown_once(monkeypatch, capsys):
+    import warnings
+
+    def warns(args):
+        for _ in range(2):
+            warnings.warn("problems/x.toml: robot.old_key: renamed new_key", FutureWarning, stacklevel=1)
+        return 0
+
+    monkeypatch.setattr(cli, "cmd_list", warns)
+    assert cli.main(["problems"]) == 0
+    assert capsys.readouterr().err.splitlines() == ["rasec-opt: warning: problems/x.toml: robot.old_key: renamed new_key"]
