@@ -36,8 +36,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from rasec_opt.episode import run_episode
 from rasec_opt.phantoms import Rect, _poly_distance
 from rasec_opt.problem import load_problem
-from rasec_opt.solvers.boxes import in_box, rotate
-from rasec_opt.solvers.route_map import box_of, complete_box
+from rasec_opt.regions.band_map import box_of, complete_box
+from rasec_opt.regions.boxes import in_box, rotate
 
 PLANAR = {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0}
 UR5 = {"robot_model": "ur5", "max_step_mm": 10.0, "max_base_rotation_deg": 0.5}

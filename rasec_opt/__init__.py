@@ -101,10 +101,10 @@ _WHERE: dict[str, str] = {
 
 __all__ = [
     "OU",
+    "RING_FAMILY",
     "SE",
     "SEOU",
     "TP",
-    "RING_FAMILY",
     "BandFamily",
     "EpisodeResult",
     "Estimate",

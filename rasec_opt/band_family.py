@@ -59,7 +59,7 @@ class BandFamily:
     count: tuple[int, int] = (1, 3)
 
     def __post_init__(self):
-        set_ = lambda k, v: object.__setattr__(self, k, v)   # noqa: E731  (frozen)
+        set_ = lambda k, v: object.__setattr__(self, k, v)
         set_("length_mm", _range("length_mm", self.length_mm, positive=True))
         set_("width_mm", _range("width_mm", self.width_mm, positive=True))
         lo, hi = _range("angle_deg", self.angle_deg, positive=False)

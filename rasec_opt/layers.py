@@ -46,6 +46,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("acquisition, incision", {
         "acquisition": "the solver's view of a step (`StepState`), Φ1..Φ4 (Eq. 7-10), baseline scores",
         "incision": "incision zones: ranked soft components of the estimated region with a cut point",
+        "regions": "region models: from the readings to P(inside), the F1-optimal mask, the evidence and what is open (GP level set, band family, learned-scale GP; the evidence-weighted map)",
         "variance_reduction": "exact Σᵢ Cov(xᵢ, x)² for every grid point (FFT on the grid): the `evr` score",
     }),
     ("solvers", {

@@ -56,10 +56,10 @@ from typing import Any
 import numpy as np
 
 from . import config
+from .band_family import FamilyError
 from .datafiles import data_files, find_data_file, shipped_dir
 from .images import ImageError, ImagePhantom, image_phantom
 from .limits import LIMIT_KEYS, Limits
-from .band_family import FamilyError
 from .phantoms import Phantom, Polygon, RandomLayout, Rect, random_rings
 from .problem_model import (
     BUDGET_KEYS,

@@ -9,8 +9,8 @@ import pytest
 
 from rasec_opt.planner import Planner
 from rasec_opt.problem import load_problem
+from rasec_opt.regions.band_trust import band_room, between_readings
 from rasec_opt.solvers import make_solver
-from rasec_opt.solvers.band_trust import band_room, between_readings
 
 
 @pytest.fixture(scope="module")
@@ -141,30 +141,28 @@ def test_each_step_finds_its_trusted_readings_once(monkeypatch):
 def test_the_remembered_fits_key_changes_with_every_input(problem):
     """A step's box fit is remembered by its data: the same data in new arrays is the same key;
     one reading, its point, the level, the GP mean or an edge point changed by one ulp is not."""
-    from rasec_opt.solvers.band_trust import restrict
+    from rasec_opt.regions.band_trust import restrict
     from rasec_opt.solvers.lattice import _state_key
 
     q = Planner.from_readings(problem, _band_readings([(0.0, 6.0, 0.3)]), solver=make_solver("lattice", wary=True))
     s = restrict(q.state(), np.ones(q.gp.n, dtype=bool), edge_mm=np.zeros((1, 2)))
     key = _state_key(s)
-    same = copy.copy(s)
-    same.gp = SimpleNamespace(X=s.gp.X.copy(), y=s.gp.y.copy(), edge_mm=s.gp.edge_mm.copy())
-    same.mu = s.mu.copy()
+    from dataclasses import replace
+
+    same = replace(s, gp=replace(s.gp, X=s.gp.X.copy(), y=s.gp.y.copy(), edge_mm=s.gp.edge_mm.copy()),
+                   mu=s.mu.copy())
     assert _state_key(same) == key
     up = lambda a, i: np.where(np.arange(a.size) == i, np.nextafter(a.ravel(), np.inf), a.ravel()).reshape(a.shape)
     for field in ("X", "y", "edge_mm", "mu", "level"):
-        t = copy.copy(s)
-        t.gp = SimpleNamespace(**vars(s.gp))
         if field == "mu":
-            t.mu = up(s.mu, 7)
+            t = replace(s, mu=up(s.mu, 7))
         elif field == "level":
-            t.level = float(np.nextafter(s.level, np.inf))
+            t = replace(s, level=float(np.nextafter(s.level, np.inf)))
         else:
-            setattr(t.gp, field, up(getattr(s.gp, field), 1))
+            t = replace(s, gp=replace(s.gp, **{field: up(getattr(s.gp, field), 1)}))
         assert _state_key(t) != key, field
     for d in (np.zeros(q.gp.n, dtype=bool), np.eye(1, q.gp.n, 3, dtype=bool)[0]):   # what the screen vouches for
-        t = copy.copy(s)
-        t.doubtful = d
+        t = replace(s, doubtful=d)
         assert _state_key(t) != key and _state_key(t) != _state_key(restrict(t, ~np.eye(1, q.gp.n, 3, dtype=bool)[0]))
 
 

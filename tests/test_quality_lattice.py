@@ -5,9 +5,10 @@ import pytest
 
 from rasec_opt.episode import run_episode
 from rasec_opt.problem import load_problem
+from rasec_opt.regions.band_fit import split_cluster
+from rasec_opt.regions.boxes import fit_box
 from rasec_opt.solvers import SolverError, make_solver, solver_names
-from rasec_opt.solvers.bands import fit_box
-from rasec_opt.solvers.lattice import split_cluster, staggered_lattice
+from rasec_opt.solvers.lattice import staggered_lattice
 
 
 @pytest.fixture(scope="module")

@@ -127,8 +127,8 @@ def test_resumed_session_continues_identically(two_rings, tmp_path):
        st.floats(-20.0, 20.0))
 def test_completed_box_holds_its_soft_probes_and_no_other_probe(soft, other, angle_deg):
     """The band-size completion never drops a soft probe of the box nor swallows another probe."""
-    from rasec_opt.solvers.boxes import in_box, rotate
-    from rasec_opt.solvers.route_map import complete_box
+    from rasec_opt.regions.band_map import complete_box
+    from rasec_opt.regions.boxes import in_box, rotate
 
     t = np.deg2rad(angle_deg)
     S, C = np.array(soft), np.array(other).reshape(-1, 2)
@@ -150,7 +150,7 @@ def test_completed_box_holds_its_soft_probes_and_no_other_probe(soft, other, ang
 
 def test_completion_gives_one_probe_a_band_sized_box():
     """A single soft probe with nothing near becomes a box of the family's size range, not a sliver."""
-    from rasec_opt.solvers.route_map import complete_box
+    from rasec_opt.regions.band_map import complete_box
 
     g = np.arange(-25.0, 25.01, 1.0)
     G = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
@@ -160,7 +160,7 @@ def test_completion_gives_one_probe_a_band_sized_box():
 
 def test_prior_angle_prefers_the_family_mean_on_a_margin_plateau():
     """Two soft probes on a slanted line with no probe near: the box keeps angle 0, not the line's."""
-    from rasec_opt.solvers.route_map import prior_angle
+    from rasec_opt.regions.band_map import prior_angle
 
     S = np.array([[-3.0, -15.0], [5.0, -12.0]])
     C = np.array([[-20.0, 10.0], [20.0, 10.0], [0.0, 15.0]])
@@ -171,18 +171,18 @@ def test_prior_angle_prefers_the_family_mean_on_a_margin_plateau():
 
 def test_near_level_readings_leave_the_band_model_only():
     """Readings at or just below the level are dropped from the band model's view, nothing else."""
-    from types import SimpleNamespace
-
-    from rasec_opt.solvers.route import _without_near_level
+    from rasec_opt.regions.band_model import without_near_level
+    from rasec_opt.regions.base import ProbeSet, RegionData
 
     X = np.arange(10.0).reshape(5, 2)
     y = np.array([1.0, 0.5, 0.45, 0.02, -0.1])
-    s = SimpleNamespace(gp=SimpleNamespace(X=X, y=y), level=0.5)
-    out = _without_near_level(s, 0.25)
+    G = np.zeros((4, 2))
+    s = RegionData(G, (2, 2), 1.0, ProbeSet(X, y), 0.5, np.zeros(4), np.ones(4))
+    out = without_near_level(s, 0.25)
     np.testing.assert_array_equal(out.gp.y, [1.0, 0.02, -0.1])
     np.testing.assert_array_equal(out.gp.X, X[[0, 3, 4]])
     assert s.gp.y is y and len(s.gp.X) == 5
-    assert _without_near_level(s, 0.0) is s
+    assert without_near_level(s, 0.0) is s
 
 
 def test_the_robust_map_follows_whether_contacts_can_fail():
@@ -191,30 +191,30 @@ def test_the_robust_map_follows_whether_contacts_can_fail():
     ``reading_error`` applies either way."""
     from rasec_opt import Planner
 
-    rate = lambda **kw: Planner("random_rings", "route", **kw).solver._pin.error_rate
+    rate = lambda **kw: Planner("random_rings", "route", **kw).solver.model.prior.error_rate
     assert rate(outliers="off") == 0.0 and rate(outliers="reprobe") == 0.05
     assert rate(outliers="off", solver_options={"reading_error": 0.1}) == 0.1
     assert rate(outliers="reprobe", solver_options={"reading_error": 0.0}) == 0.0
 
 
 def test_the_band_models_view_is_the_step_with_fewer_readings(two_rings):
-    """The band model's view of a real step: the same StepState, only its readings subset
-    (the GP mean, grid and position the same objects), and the step itself unchanged."""
-    from rasec_opt.acquisition import StepState
-    from rasec_opt.solvers.route import _without_near_level
+    """The band model's view of a real step: typed region data with only a subset of the readings
+    (the GP mean and grid the same objects), and the step itself unchanged."""
+    from rasec_opt.regions.band_model import without_near_level
+    from rasec_opt.regions.base import RegionData
 
     rows = np.array([(x, y, v) for x, y, v in [(-8, 4, 1.0), (0, 4, 1.0), (8, 4, 0.98), (0, 0, 0.5),
                                                (4, 0, 0.45), (0, -8, 0.0), (8, -8, 0.02), (-8, -8, 0.01)]],
                     dtype=float)
     q = Planner.from_readings(two_rings, rows, solver="route")
     s = q.state()
-    out = _without_near_level(s, 0.25)
-    assert type(out) is StepState and out is not s and s.gp is q.gp
+    out = without_near_level(s, 0.25)
+    assert type(out) is RegionData and out is not s and s.gp is q.gp
     near = np.isin(s.gp.y, [0.5, 0.45])   # at the level and 0.05 below it (contrast 0.975)
     assert near.sum() == 2
     np.testing.assert_array_equal(out.gp.X, s.gp.X[~near])
     np.testing.assert_array_equal(out.gp.y, s.gp.y[~near])
-    assert out.mu is s.mu and out.grid is s.grid and out.prev_mm is s.prev_mm and out.t == s.t
+    assert out.mu is s.mu and out.grid is s.grid and out.level == s.level and out.shape == tuple(s.shape)
 
 
 def test_route_leaves_out_in_between_readings_the_screen_cannot_vouch_for_unless_an_edge_explains_them():
@@ -245,7 +245,7 @@ def test_readings_a_saturated_sensor_makes_look_in_between_are_not_doubted():
     """Doubt is judged when a reading is told. Once a saturated sensor's readings (1.5) are half
     the soft ones, the soft class value is 1.5 and the genuine soft readings (1.0) lie in between
     it and the hard one; they must still count, or the band they show is lost."""
-    from rasec_opt.solvers.band_trust import between_readings
+    from rasec_opt.regions.band_trust import between_readings
     from rasec_opt.solvers.route import _vouched
 
     pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "route")

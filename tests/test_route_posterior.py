@@ -7,8 +7,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from rasec_opt.solvers.route_map import f1_threshold
-from rasec_opt.solvers.route_posterior import _pair_area, band_posterior
+from rasec_opt.regions.band_posterior import _pair_area, band_posterior
+from rasec_opt.regions.band_region import f1_threshold
 
 g = np.arange(-25.0, 25.01, 1.0)
 GRID = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
@@ -111,8 +111,8 @@ def test_the_posterior_map_changes_the_map_not_the_probes():
 def test_probes_on_the_edges_pin_a_grid_aligned_band_exactly():
     """Readings at the level lie on an edge: with them (and hard probes 2 mm beyond) the posterior map is
     the band itself, edge grid points included; as plain soft probes the map would reach past them."""
-    from rasec_opt.solvers.boxes import in_box
-    from rasec_opt.solvers.route_map import posterior_region
+    from rasec_opt.regions.band_region import BoxReadings, posterior_region
+    from rasec_opt.regions.boxes import in_box
 
     truth = (np.abs(GRID[:, 0]) <= 12) & (np.abs(GRID[:, 1]) <= 4)
     S = np.array([[x, y] for x in (-9.0, -3.0, 3.0, 9.0) for y in (-2.0, 2.0)])
@@ -122,17 +122,17 @@ def test_probes_on_the_edges_pin_a_grid_aligned_band_exactly():
     y = np.r_[np.ones(len(S)), np.zeros(len(H))]
     fits = [(0.0, (-13.0, 13.0, -5.0, 5.0), 1.0)]
     region = in_box(GRID, 0.0, fits[0][1])
-    m = posterior_region(GRID, X, y, 0.5, region, fits, on_edge=E)
+    m = posterior_region(GRID, BoxReadings(X, y, 0.5, region, fits, E))
     assert (m == truth).all()
-    m2 = posterior_region(GRID, np.vstack([X, E]), np.r_[y, np.ones(len(E))], 0.5, region, fits)
+    m2 = posterior_region(GRID, BoxReadings(np.vstack([X, E]), np.r_[y, np.ones(len(E))], 0.5, region, fits))
     assert (m2 & ~truth).any()
 
 
 def test_two_ends_of_one_band_are_one_band_by_evidence():
     """Soft probes at both ends of a band, nothing between: one band explains them better than two
     (V_AB Z > V_A V_B); two rows with hard probes between them cannot be one band (V_AB = 0)."""
-    from rasec_opt.solvers.route_map import _merge_groups
-    from rasec_opt.solvers.route_posterior import band_volume, prior_volume
+    from rasec_opt.regions.band_posterior import band_volume, prior_volume
+    from rasec_opt.regions.band_region import _merge_groups
 
     Z = prior_volume(LO, HI)
     A = np.array([[-12.0, -2.0], [-12.0, 2.0], [-10.0, 0.0]])
@@ -154,7 +154,7 @@ def test_robust_posterior_at_one_angle_matches_counting_every_box_with_one_wrong
     """With one angle, the mixture of :func:`robust_terms` equals counting the boxes of a 0.5 mm side
     lattice with weight 1 when every reading agrees, ε/(1-ε) when exactly one disagrees (a soft reading
     outside, or a hard one inside), 0 otherwise."""
-    from rasec_opt.solvers.route_posterior import robust_posterior, robust_terms
+    from rasec_opt.regions.band_posterior import robust_posterior, robust_terms
 
     g1 = np.arange(-15.0, 15.01, 1.0)
     G = np.stack(np.meshgrid(g1, g1), -1).reshape(-1, 2)
@@ -213,7 +213,7 @@ def _route_map_f1(P, y, inside, reading_error):
 
 def _check_one_wrong_reading(cx, cy, length, width, angle, pick, soft_kind, require=assume, family=assume):
     P, y, inside = _lattice_readings(cx, cy, length, width, angle)
-    from rasec_opt.solvers.route_posterior import band_volume
+    from rasec_opt.regions.band_posterior import band_volume
     family(band_volume(P[y > 0.5], P[y <= 0.5], LO, HI) > 0.0)   # the clean readings: a band of the family
     key = {tuple(p): v for p, v in zip(P, y)}
     near = lambda p, v: all(key.get((p[0] + dx, p[1] + dy), v) == v for dx, dy in ((4, 0), (-4, 0), (0, 4), (0, -4)))
@@ -274,7 +274,7 @@ def test_a_band_beyond_the_grid_is_outside_the_family():
     and with the wrong reading its two pieces cannot be one band (0.937). Strict: a fix makes it pass."""
     geometry = (8.0, 0.0, 34.0, 9.0, 9.0, 0, False)
     P, y, _ = _lattice_readings(*geometry[:5])
-    from rasec_opt.solvers.route_posterior import band_volume
+    from rasec_opt.regions.band_posterior import band_volume
     if band_volume(P[y > 0.5], P[y <= 0.5], LO, HI) > 0.0:
         raise RuntimeError(f"{geometry}: a band of the family agrees with the clean readings")
     _check_one_wrong_reading(*geometry, require=_premise(geometry), family=lambda ok: None)
@@ -284,7 +284,7 @@ def test_readings_that_a_band_agrees_with_keep_the_exact_posterior():
     """Where some band of the family holds every soft reading and no hard one, the robust terms are that
     single hypothesis (the limit ε → 0), so the map is the hard-constraint posterior bit for bit; a
     single soft reading also competes with "no band" (weight ε/(1-ε) Z/λ, P = 0)."""
-    from rasec_opt.solvers.route_posterior import prior_volume, robust_posterior, robust_terms
+    from rasec_opt.regions.band_posterior import prior_volume, robust_posterior, robust_terms
 
     S = np.array([[-9.0, 0.0], [-3.0, 1.0], [3.0, 0.0], [9.0, 1.0]])
     H = np.array([[x, s * 7.0] for x in (-9.0, 0.0, 9.0) for s in (-1, 1)] + [[-17.0, 0.0], [17.0, 0.0]])
@@ -302,8 +302,8 @@ def test_readings_that_a_band_agrees_with_keep_the_exact_posterior():
 def test_boxes_without_soft_probes_pass_through_the_robust_merge():
     """A fitted box may hold no soft reading (e.g. its readings moved to the edge set): the robust map
     still merges and maps the others, as the map without wrong readings does."""
-    from rasec_opt.solvers.boxes import in_box
-    from rasec_opt.solvers.route_map import posterior_region
+    from rasec_opt.regions.band_region import BandPrior, BoxReadings, posterior_region
+    from rasec_opt.regions.boxes import in_box
 
     S = np.array([[x, y] for x in (-9.0, -3.0, 3.0, 9.0) for y in (-2.0, 2.0)])
     H = np.array([[x, s * 7.0] for x in (-9.0, 0.0, 9.0) for s in (-1, 1)] + [[s * 15.0, 0.0] for s in (-1, 1)])
@@ -311,8 +311,8 @@ def test_boxes_without_soft_probes_pass_through_the_robust_merge():
     y = np.r_[np.ones(len(S)), np.zeros(len(H))]
     fits = [(0.0, (-12.0, 12.0, -4.0, 4.0), 1.0), (0.0, (16.0, 20.0, 16.0, 20.0), 1.0), None]
     region = in_box(GRID, 0.0, fits[0][1]) | in_box(GRID, 0.0, fits[1][1])
-    m = posterior_region(GRID, X, y, 0.5, region, fits, error_rate=0.05, band_rate=2.0)
-    m0 = posterior_region(GRID, X, y, 0.5, region, fits)
+    m = posterior_region(GRID, BoxReadings(X, y, 0.5, region, fits), BandPrior(error_rate=0.05, band_rate=2.0))
+    m0 = posterior_region(GRID, BoxReadings(X, y, 0.5, region, fits))
     np.testing.assert_array_equal(m, m0)
 
 
@@ -325,8 +325,8 @@ def test_boxes_without_soft_probes_pass_through_the_robust_merge():
 def test_the_robust_map_takes_any_readings_and_boxes(readings, boxes, edges):
     """Any readings, any fitted boxes (with or without soft readings inside, or none, and soft readings
     outside every box) and any edge readings: the robust map never raises and is a region of the grid."""
-    from rasec_opt.solvers.boxes import in_box
-    from rasec_opt.solvers.route_map import posterior_region
+    from rasec_opt.regions.band_region import BandPrior, BoxReadings, posterior_region
+    from rasec_opt.regions.boxes import in_box
 
     pts = {}
     for x, y, v in readings:
@@ -343,8 +343,8 @@ def test_the_robust_map_takes_any_readings_and_boxes(readings, boxes, edges):
     if (y >= 0.5).any():   # the fallback region of clusters no box fits: around the soft readings
         region |= (((GRID[:, None, :] - X[y >= 0.5][None]) ** 2).sum(-1) <= 9.0).any(1)
     for cell in (None, 1.0):
-        m = posterior_region(GRID, X, y, 0.5, region, fits, on_edge=E, error_rate=0.05, band_rate=2.0, cell_mm=cell,
-                             shape=(len(g), len(g)))
+        m = posterior_region(GRID, BoxReadings(X, y, 0.5, region, fits, E),
+                             BandPrior(error_rate=0.05, band_rate=2.0, cell_mm=cell), shape=(len(g), len(g)))
         assert m.shape == (len(GRID),) and m.dtype == bool
 
 
@@ -399,9 +399,9 @@ def test_a_genuine_edge_reading_still_pins_the_edge():
 def test_the_robust_map_takes_readings_on_an_edge_with_no_box_at_all():
     """No fitted box, a soft reading in the region and a reading on an edge: the robust map weighs
     the loose cluster and does not try to give the edge reading to a box."""
-    from rasec_opt.solvers.route_map import posterior_region
+    from rasec_opt.regions.band_region import BandPrior, BoxReadings, posterior_region
 
     region = np.ones(len(GRID), dtype=bool)
-    m = posterior_region(GRID, np.array([[3.0, 2.0]]), np.array([1.0]), 0.5, region, [], error_rate=0.05,
-                         shape=(len(g), len(g)), on_edge=np.array([[0.0, 0.0]]))
+    m = posterior_region(GRID, BoxReadings(np.array([[3.0, 2.0]]), np.array([1.0]), 0.5, region, [],
+                                     np.array([[0.0, 0.0]])), BandPrior(error_rate=0.05), shape=(len(g), len(g)))
     assert m.shape == (len(GRID),) and m.dtype == bool and m.any()

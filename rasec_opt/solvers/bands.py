@@ -45,126 +45,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..band_family import RING_FAMILY
 from ..acquisition import StepState
+from ..band_family import BandFamily
 from ..numerics import sqdist
+from ..regions.band_model import BandModel, BoxSettings
+from ..regions.boxes import box_sd
 from .base import register
-from .boxes import box_sd, fit_box, in_box
 from .edge import Edge, EdgeOptions
 from .kit import option
 
-__all__ = ["Bands", "BandsOptions", "band_estimate", "fit_box"]
-
-
-def band_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
-                  min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05,
-                  max_angle_deg: float = 90.0, merge_mm: float = 0.0,
-                  max_band_mm: tuple = RING_FAMILY.max_band_mm, split=None, E: np.ndarray | None = None
-                  ) -> tuple[np.ndarray, list]:
-    """Boolean region (N,) from the rectangle model, and the fitted boxes [(theta, box, margin) | None].
-
-    ``max_angle_deg`` < 90 limits the box angle (a prior on the layout family).
-    With ``merge_mm`` > 0, clusters (components of {μ ≥ h}) whose soft probes
-    are within ``merge_mm`` are merged when their union still fits one box
-    with no other probe inside and at most ``max_band_mm`` (+2 mm) in size:
-    the GP's mean fragments a band along a pinned edge (a row of soft probes
-    1 mm inside it forms its own component), which the box model repairs.
-    ``split(S, H) -> [index arrays]``, when given, partitions the soft probes of
-    a cluster that no box fits; the parts are used if every part fits a box.
-    ``E`` (e x 2, mm): readings on an edge, not among the probes; a box side pins
-    through them (:func:`~rasec_opt.solvers.boxes.fit_box`).
-    """
-    X, y, h = s.gp.X, s.gp.y, s.level
-    N = len(s.grid)
-    mu_reg = s.mu >= h
-    if len(X) == 0:
-        return mu_reg, []
-    soft = y >= h
-    if not soft.any():
-        return np.zeros(N, dtype=bool), []
-    if s.shape is None:
-        return mu_reg, []
-    ny, nx = s.shape
-    from scipy import ndimage  # lazy: keeps `import rasec_opt` light
-
-    lab, _ = ndimage.label(mu_reg.reshape(ny, nx))
-    lab = lab.ravel()
-    idx = np.array([s.nearest_index(p) for p in X], dtype=int)
-    cl = lab[idx].copy()
-    # soft probes outside every component get their own cluster
-    nxt = int(lab.max()) + 1
-    for i in np.flatnonzero(soft & (cl == 0)):
-        cl[i] = nxt
-        nxt += 1
-    if merge_mm > 0:
-        cl = _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, max(angle_step_deg, 1.0))
-    region = np.zeros(N, dtype=bool)
-    fits = []
-    for c in sorted(set(cl[soft].tolist())):
-        mine = soft & (cl == c)
-        rows = np.flatnonzero(mine)
-        fit = (fit_box(X[mine], X[~mine], angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg,
-                       E=E) if len(rows) >= min_soft else None)
-        if fit is None and split is not None and len(rows) >= 2:
-            parts = [rows[q] for q in split(X[mine], X[~mine])]
-            if len(parts) > 1:
-                pf = []
-                for q in parts:
-                    m = np.zeros(len(X), dtype=bool)
-                    m[q] = True
-                    pf.append(fit_box(X[m], X[~m], angle_step_deg, tau_mm, open_mm, cap_mm, area_weight,
-                                      max_angle_deg, E=E) if len(q) >= min_soft else None)
-                if all(f is not None or len(q) < min_soft for f, q in zip(pf, parts)):
-                    for f, q in zip(pf, parts):
-                        fits.append(f)
-                        if f is None:
-                            region[idx[q]] = True
-                        else:
-                            region |= in_box(s.grid, f[0], f[1])
-                    continue
-        fits.append(fit)
-        if fit is None:
-            if 0 < c <= lab.max():
-                region |= lab == c
-            else:
-                region[idx[mine]] = True
-            continue
-        region |= in_box(s.grid, fit[0], fit[1])
-    return region, fits
-
-
-def _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, angle_step_deg):
-    """Merge neighbouring clusters whose union still fits one band-sized box (see band_estimate)."""
-    cl = cl.copy()
-    tried: set = set()
-    L, W = max_band_mm
-    for _ in range(20):
-        labs = sorted(set(cl[soft].tolist()))
-        best = None
-        for i, a in enumerate(labs):
-            A = X[soft & (cl == a)]
-            for b in labs[i + 1:]:
-                if (a, b) in tried:
-                    continue
-                B = X[soft & (cl == b)]
-                d = float(np.sqrt(sqdist(A, B).min()))
-                if d <= merge_mm and (best is None or d < best[0]):
-                    best = (d, a, b)
-        if best is None:
-            break
-        _, a, b = best
-        tried.add((a, b))
-        union = soft & ((cl == a) | (cl == b))
-        fit = fit_box(X[union], X[~union], angle_step_deg, open_mm=0.0, max_angle_deg=max_angle_deg)
-        if fit is None:
-            continue
-        u0, u1, v0, v1 = fit[1]
-        du, dv = u1 - u0, v1 - v0
-        if min(du, dv) > W + 2.0 or max(du, dv) > L + 2.0:
-            continue
-        cl[cl == b] = a
-        tried = {p for p in tried if b not in p}
-    return cl
+__all__ = ["Bands", "BandsOptions"]
 
 
 @dataclass(frozen=True)
@@ -198,8 +88,7 @@ class Bands(Edge):
             kind = np.zeros_like(kind)
             return value, kind
         if self.pin_weight > 0:
-            _, fits = band_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm,
-                                    self.area_weight)
+            _, fits = self.model.fit_boxes_now(s)
             value, kind = self.pin_values(s, fits, value, kind)
         return value, kind
 
@@ -226,9 +115,25 @@ class Bands(Edge):
             value = np.maximum(value, pin)
         return value, kind
 
+    @property
+    def model(self) -> BandModel:
+        """The band model this solver holds: boxes at any angle, no merging or splitting."""
+        m = self.__dict__.get("_model")
+        if m is None:
+            m = self.__dict__["_model"] = BandModel(BandFamily(), self._box_settings(merge_mm=0.0, split=False))
+        return m
+
+    @model.setter
+    def model(self, m: BandModel) -> None:
+        self.__dict__["_model"] = m
+
+    def _box_settings(self, merge_mm: float, split: bool) -> BoxSettings:
+        return BoxSettings(self.angle_step_deg, self.tau_mm, self.open_mm, self.cap_mm, self.area_weight, 2,
+                           merge_mm, split)
+
     def _estimate(self, s: StepState):
         """The region model: (region (N,), fitted boxes)."""
-        return band_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm, self.area_weight)
+        return self.model.fit_boxes_now(s)
 
     def estimate(self, s: StepState) -> np.ndarray | None:
         try:

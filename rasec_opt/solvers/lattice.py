@@ -19,7 +19,7 @@ wider than ``split_width_mm`` in both directions (two merged bands).
 
 Estimator (:func:`lattice_estimate`): ``bands``' rotated boxes with two priors
 of the problem family (``max_angle_deg`` and ``merge_mm`` of
-:func:`~rasec_opt.solvers.bands.band_estimate`): the box angle is searched only
+:func:`~rasec_opt.regions.band_fit.band_estimate`): the box angle is searched only
 within ±``angle_prior_deg`` (mod 90°), and clusters — components of {μ ≥ h},
 which fragment along a pinned edge — are merged when their soft probes are
 within ``merge_mm`` and their union still fits one box no probe falls in, of
@@ -48,7 +48,7 @@ towards the nearest remaining lattice point.
 Wary (``wary``; on where the problem says contacts can fail, ``outliers =
 "reprobe"``): a wrong reading inside the readings' range would make a false
 soft cluster or stop a band's box. The box model then uses only the readings
-:func:`~rasec_opt.solvers.band_trust.trusted_readings` finds consistent with
+:func:`~rasec_opt.regions.band_trust.trusted_readings` finds consistent with
 the band family; in-between readings on a straight box side are edge points
 the side goes through, and the acquisition checks them from the box's side.
 
@@ -63,21 +63,37 @@ Only the StepState is read — never the phantom. Deterministic.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..band_family import RING_FAMILY
 from ..acquisition import StepState, normalize
+from ..band_family import RING_FAMILY, BandFamily
 from ..numerics import sqdist
-from .band_trust import restrict, trusted_readings
-from .bands import Bands, BandsOptions, band_estimate
+from ..regions.band_model import BandModel
+from ..regions.band_trust import restrict, trusted_readings
+from ..regions.base import ProbeSet
+from ..regions.boxes import box_sd
+from .bands import Bands, BandsOptions
 from .base import register
-from .boxes import box_sd, fit_box, rotate
 from .kit import option
 
-__all__ = ["Lattice", "LatticeOptions", "lattice_estimate", "split_cluster", "staggered_lattice"]
+__all__ = ["Lattice", "LatticeOptions", "restrict_state", "staggered_lattice"]
+
+
+def restrict_state(s: StepState, keep: np.ndarray, y: np.ndarray | None = None) -> StepState:
+    """A shallow copy of the StepState whose readings are only ``keep`` (values ``y`` instead,
+    when given), for an acquisition that must not see the others. Its ``gp`` is then the
+    typed :class:`~rasec_opt.regions.base.ProbeSet` of those readings (the GP posterior
+    fields ``mu``, ``sigma`` are unchanged; ``s`` is not changed)."""
+    out = copy.copy(s)
+    keep = np.asarray(keep, dtype=bool)
+    out.gp = ProbeSet(s.gp.X[keep], s.gp.y[keep] if y is None else np.asarray(y, dtype=float))
+    d = getattr(s, "doubtful", None)
+    out.doubtful = None if d is None else np.asarray(d, dtype=bool)[keep]
+    return out
 
 
 def _state_key(s: StepState) -> tuple:
@@ -124,72 +140,6 @@ def staggered_lattice(half_mm: tuple[float, float] = (25.0, 25.0), dx_mm: float 
                 pts.add((spacing_mm * round(xx / spacing_mm), spacing_mm * round(yy / spacing_mm)))
     P = np.array(sorted(pts), dtype=float).reshape(-1, 2)
     return P[(np.abs(P[:, 0]) <= hx) & (np.abs(P[:, 1]) <= hy)]
-
-
-def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = RING_FAMILY.max_angle_deg, angle_step_deg: float = 2.0,
-                  min_gap_mm: float = 1.0, depth: int = 3) -> list[np.ndarray]:
-    """Partition soft points ``S`` into groups that each fit a box with no point of ``H`` inside.
-
-    ``S`` fits -> [all]. Otherwise, over angles within ±``max_angle_deg`` (mod 90°) and
-    both rotated axes, every gap (> ``min_gap_mm``) between consecutive sorted
-    projections splits S in two; the split leaving the fewest points of H inside
-    the two halves' bounding boxes (ties: the widest gap) is taken and each half
-    is split again (``depth`` levels). Returns index arrays into S; a part that
-    still cannot be boxed is returned as it is.
-    """
-    idx = np.arange(len(S))
-    if len(S) < 2 or fit_box(S, H, max(angle_step_deg, 1.0), max_angle_deg=max_angle_deg) is not None:
-        return [idx]
-    if depth <= 0:
-        return [idx]
-    a = np.arange(-max_angle_deg, max_angle_deg + 1e-9, angle_step_deg)
-    th = np.deg2rad(a)
-    us, vs = rotate(S, th)
-    uh, vh = rotate(H, th) if len(H) else (np.zeros((len(th), 0)), np.zeros((len(th), 0)))
-    best = None
-    for j in range(len(th)):
-        for ps, ph, qs, qh in ((us[j], uh[j], vs[j], vh[j]), (vs[j], vh[j], us[j], uh[j])):
-            o = np.argsort(ps, kind="stable")
-            sp, sq = ps[o], qs[o]
-            gaps = np.diff(sp)
-            g = np.flatnonzero(gaps > min_gap_mm)
-            if not len(g):
-                continue
-            pmin, pmax = np.minimum.accumulate(sq), np.maximum.accumulate(sq)
-            smin, smax = np.minimum.accumulate(sq[::-1])[::-1], np.maximum.accumulate(sq[::-1])[::-1]
-            ph_, qh_ = ph[None, :], qh[None, :]
-            inA = (ph_ > sp[0]) & (ph_ < sp[g][:, None]) & (qh_ > pmin[g][:, None]) & (qh_ < pmax[g][:, None])
-            inB = ((ph_ > sp[g + 1][:, None]) & (ph_ < sp[-1]) & (qh_ > smin[g + 1][:, None])
-                   & (qh_ < smax[g + 1][:, None]))
-            n_in = inA.sum(1) + inB.sum(1)
-            # fewest hard points inside, then the widest gap
-            k = int(np.lexsort((-gaps[g], n_in))[0])
-            key = (int(n_in[k]), -float(gaps[g][k]))
-            if best is None or key < best[0]:
-                best = (key, ps <= 0.5 * (sp[g[k]] + sp[g[k] + 1]))
-    if best is None:
-        return [idx]
-    A = best[1]
-    out = []
-    for part in (A, ~A):
-        rest = np.vstack([H, S[~part]]) if len(H) else S[~part]
-        for sub in split_cluster(S[part], rest, max_angle_deg, angle_step_deg, min_gap_mm, depth - 1):
-            out.append(idx[part][sub])
-    return out
-
-
-def lattice_estimate(s: StepState, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
-                     min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05,
-                     max_angle_deg: float = RING_FAMILY.max_angle_deg, merge_mm: float = 6.0, split: bool = True,
-                     max_band_mm: tuple = RING_FAMILY.max_band_mm) -> tuple[np.ndarray, list]:
-    """:func:`~rasec_opt.solvers.bands.band_estimate` with one more step: a cluster whose
-    soft probes cannot be boxed (two bands joined by the GP mean across a gap that
-    hard probes already show) is split by :func:`split_cluster` before falling back
-    to its component of {μ ≥ h}. Returns (region (N,), fits)."""
-    splitter = (lambda S, H: split_cluster(S, H, max_angle_deg)) if split else None
-    return band_estimate(s, angle_step_deg, tau_mm, open_mm, min_soft, cap_mm, area_weight,
-                         max_angle_deg=max_angle_deg, merge_mm=merge_mm, max_band_mm=max_band_mm,
-                         split=splitter, E=getattr(s.gp, "edge_mm", None))
 
 
 @dataclass(frozen=True)
@@ -241,9 +191,9 @@ class Lattice(Bands):
         key = (_state_key(s), self._options_key())
         keep, edge, mid = self._trust.get(
             key, lambda: trusted_readings(s, self._estimate, max_angle_deg=self.angle_prior_deg))
-        acq = s if keep.all() and not edge.any() else restrict(s, keep)
+        acq = s if keep.all() and not edge.any() else restrict_state(s, keep)
         if edge.any():   # the acquisition checks an edge point from the box's side, not beyond it
-            acq.gp.y = np.where(edge[keep], np.nextafter(s.level, -np.inf), acq.gp.y)
+            acq = restrict_state(s, keep, np.where(edge[keep], np.nextafter(s.level, -np.inf), s.gp.y[keep]))
         if mid.any():   # the fit: confident readings and edge points; a lone in-between one waits
             return acq, restrict(s, keep & ~mid, edge_mm=s.gp.X[edge])
         return acq, acq
@@ -337,6 +287,20 @@ class Lattice(Bands):
     def _estimate(self, s: StepState):
         """The box model's (region, fits) of ``s``, computed once per distinct step data."""
         key = (_state_key(s), self._options_key())
-        return self._fits.get(key, lambda: lattice_estimate(
-            s, self.angle_step_deg, self.tau_mm, self.open_mm, 2, self.cap_mm, self.area_weight,
-            max_angle_deg=self.angle_prior_deg, merge_mm=self.merge_mm, split=self.split))
+        return self._fits.get(key, lambda: self.model.fit_boxes_now(s))
+
+    @property
+    def model(self) -> BandModel:
+        """The band model this solver holds: the rings' sizes tilted within ±``angle_prior_deg``,
+        clusters merged within ``merge_mm`` and split when ``split``."""
+        m = self.__dict__.get("_model")
+        if m is None:
+            fam = BandFamily.symmetric(self.angle_prior_deg, length_mm=RING_FAMILY.length_mm,
+                                       width_mm=RING_FAMILY.width_mm, count=RING_FAMILY.count)
+            m = self.__dict__["_model"] = BandModel(fam, self._box_settings(self.merge_mm, self.split),
+                                                    name="lattice bands")
+        return m
+
+    @model.setter
+    def model(self, m: BandModel) -> None:
+        self.__dict__["_model"] = m

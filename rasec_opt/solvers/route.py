@@ -31,7 +31,7 @@ routing problem:
 
 The map is lattice's band model (rotated boxes, cluster merging and
 splitting), which falls back to the GP's {μ ≥ h} component on regions no box
-fits, with two changes (:mod:`.route_map`): a box is fitted from a single
+fits, with two changes (:mod:`rasec_opt.regions.band_map`): a box is fitted from a single
 soft probe on, at the max-margin angle nearest the family's mean angle (the
 margin is capped, so it is often flat; the most compact box would follow
 the line of the exploration probes instead of the band), and every box is
@@ -40,7 +40,7 @@ position between the outermost soft probe and the nearest constraint
 beyond it. With few probes per band the box then has a band's expected size
 instead of the soft probes' hull; with many, both agree. The boxes steer
 the pinning; the map the estimate returns is each box's band posterior given
-every probe (:mod:`.route_posterior`), thresholded for the best expected F1.
+every probe (:mod:`rasec_opt.regions.band_posterior`), thresholded for the best expected F1.
 
 Only the StepState and the solver context (with the planned probe count) are
 read — never the phantom. Deterministic. Units: mm and degrees.
@@ -50,25 +50,35 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..band_family import RING_FAMILY, BandFamily
 from ..acquisition import StepState
+from ..band_family import RING_FAMILY, BandFamily
 from ..numerics import nearest_grid_index
+from ..problem_model import Problem
+from ..regions.band_model import BandModel, BoxSettings
+from ..regions.band_region import BandPrior
+from ..regions.band_trust import between_readings
+from ..regions.boxes import box_sd, rotate
 from ..robots import rotation_deg
 from ..screen import Screen
-from .band_trust import between_readings, restrict
 from .base import Proposal, Solver, register, stay_proposal
-from .boxes import box_sd, rotate
 from .kit import SolverOptions, option
-from .lattice import Lattice, lattice_estimate
+from .lattice import Lattice, restrict_state
 from .route_cover import Hypotheses
 from .route_design import best_tour
-from .route_map import complete_fits, edge_readings, posterior_region
 
-__all__ = ["Route", "RouteOptions", "open_sides"]
+__all__ = ["DEFAULT_PROBES", "DEFAULT_READING_ERROR", "Route", "RouteOptions", "open_sides"]
+
+#: the episode length planned for when the solver's context gives none: a problem's default ``n_probes``
+DEFAULT_PROBES: int = next(f.default for f in fields(Problem) if f.name == "n_probes")
+
+#: the share of wrong readings the band posterior assumes by default where the problem says a
+#: contact can fail (``reading_error``'s default there): the bad-contact rate of the shipped
+#: sensor studies (docs/sensors.md), at which a lone wrong reading is worth weighing
+DEFAULT_READING_ERROR: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -114,6 +124,10 @@ class RouteOptions(SolverOptions):
                                "one lies on an edge, likely only where a band puts its edge next to it)")
     expected_bands: float = option(RING_FAMILY.mean_count, "bands expected in the workspace (the family's mean count): the prior a lone "
                                    "soft reading's band is weighed with", gt=0)
+    residual_probes: int = option(12, "a candidate tour's residual: the extra probes a greedy cover needs after "
+                                  "it, counted up to this many (a tour leaving more is as bad)", ge=0)
+    residual_weight: float = option(2.0, "a candidate tour's cost per extra probe its residual needs (an extra probe "
+                                    "off the tour costs about two on it: the way there and back)", ge=0)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
                                "point worth this many times the next tour point's rate (0: never)", ge=0)
 
@@ -133,45 +147,16 @@ class RouteOptions(SolverOptions):
 
 
 class _Pinning(Lattice):
-    """Lattice's pinning values and band model, the fit computed once per step."""
-
-    _key: tuple | None = None
-    _fit = None
-    complete: bool = False
-    min_soft: int = 2
-    sizes: tuple = (RING_FAMILY.min_band_mm, RING_FAMILY.max_band_mm)
-    prior_angle_deg: float | None = None
-    near_level: float = 0.0
-    posterior: bool = False
-    error_rate: float = 0.0
-    band_rate: float = 0.0
-    doubt_edges: bool = False
+    """Lattice's pinning values over route's band model (``model``, set by the route that holds it)."""
 
     def estimate(self, s: StepState) -> np.ndarray | None:
-        if not self.posterior:
+        if not self.model.posterior:
             return super().estimate(s)
-        region, fits = self._estimate(s)
-        edge = edge_readings(s.gp.y, s.level, self.near_level)
-        region = posterior_region(s.grid, s.gp.X[~edge], s.gp.y[~edge], s.level, region, fits, *self.sizes,
-                                  self.prior_angle_deg or self.angle_prior_deg, s.gp.X[edge],
-                                  error_rate=self.error_rate, band_rate=self.band_rate,
-                                  cell_mm=s.spacing_mm if self.doubt_edges else None, shape=s.shape)
+        region = self.model.region(s)
         return np.where(region, np.maximum(s.mu, s.level), np.minimum(s.mu, s.level - 1e-6))
 
     def _estimate(self, s: StepState):
-        X, y = s.gp.X, s.gp.y
-        key = (X.shape, X.tobytes(), y.tobytes(), float(s.level))   # the readings themselves: no two states share it
-        if key != self._key:
-            s = _without_near_level(s, self.near_level)
-            X, y = s.gp.X, s.gp.y
-            fit = lattice_estimate(s, self.angle_step_deg, self.tau_mm, self.open_mm, self.min_soft, self.cap_mm,
-                                   self.area_weight, max_angle_deg=self.angle_prior_deg, merge_mm=self.merge_mm,
-                                   split=self.split)
-            if self.complete:
-                fit = complete_fits(s.grid, X, y, s.level, fit[0], fit[1], *self.sizes,
-                                    prior_angle_deg=self.prior_angle_deg)
-            self._key, self._fit = key, fit
-        return self._fit
+        return self.model.fit_boxes(s)
 
 
 def _vouched(s: StepState) -> StepState:
@@ -191,27 +176,7 @@ def _vouched(s: StepState) -> StepState:
     for i in np.flatnonzero(drop):
         if sc.at_an_edge(s.gp, X[i], h) and not sc.off_midpoint(float(y[i]), y, h):
             drop[i] = False
-    return restrict(s, ~drop) if drop.any() else s
-
-
-def _without_near_level(s: StepState, share: float) -> StepState:
-    """``s`` without the readings at the level or within ``share`` of the soft/hard contrast below it.
-
-    A probe on an edge reads the level itself (the truth counts it as soft); with
-    noise about half of such readings fall just below it, and as hard probes
-    inside a band they stop every box from fitting. The band model leaves them
-    out (they are neither soft probes nor constraints: the box sides are then
-    placed between the probes on either side of the edge); the rest of the
-    solver sees them.
-    """
-    y, h = s.gp.y, s.level
-    soft = y >= h
-    if share <= 0 or soft.all() or not soft.any():
-        return s
-    near = (y <= h) & (y >= h - share * (float(np.median(y[soft])) - float(np.median(y[~soft]))))
-    if not near.any():
-        return s
-    return restrict(s, ~near)
+    return restrict_state(s, ~drop) if drop.any() else s
 
 
 @register("route")
@@ -226,14 +191,8 @@ class Route(Solver):
         self.min_band_mm, self.max_band_mm = self.opts.min_band_mm, self.opts.max_band_mm
         self._pin = _Pinning(angle_prior_deg=self.max_angle_deg, merge_mm=self.merge_mm, pin_weight=self.pin_weight)
         self._pin._lat = np.zeros((0, 2))
-        self._pin.complete, self._pin.min_soft = self.complete, self.min_soft
-        self._pin.sizes = (self.min_band_mm, self.max_band_mm)
-        self._pin.prior_angle_deg = self.max_angle_deg if self.prior_angle else None
-        self._pin.near_level = self.near_level
-        self._pin.posterior = self.posterior_map and self.complete
-        self._pin.band_rate = self.expected_bands
-        self._pin.doubt_edges = self.doubt_edges
-        self._horizon = 60
+        self.model = self._pin.model = self._band_model(error_rate=0.0)
+        self._horizon = DEFAULT_PROBES
         self._clear()
 
     def _clear(self) -> None:
@@ -243,15 +202,27 @@ class Route(Solver):
         self._ptr = 0
         self._tight = False
         self._budget0: tuple[float, float] | None = None
-        self._pin._key = None
+        self._pin.model = self.model = self._band_model(self._pin.model.prior.error_rate)
 
     def reset(self, context, rng) -> None:
         self._clear()
-        self._horizon = int(getattr(context, "n_probes", None) or 60)
+        self._horizon = int(getattr(context, "n_probes", None) or DEFAULT_PROBES)
         # by default a reading may be wrong only where the problem says the sensor's contacts can
         # fail: on clean readings the exact map is better (a shape outside the band family is no error)
         faulty = getattr(context, "outliers", "off") != "off"
-        self._pin.error_rate = self.reading_error if self.reading_error is not None else 0.05 * faulty
+        err = self.reading_error if self.reading_error is not None else DEFAULT_READING_ERROR * faulty
+        self.model = self._pin.model = self._band_model(err)
+
+    def _band_model(self, error_rate: float) -> BandModel:
+        """The band model this route holds (its family and settings from the options)."""
+        p = self._pin
+        return BandModel(self.opts.family,
+                         BoxSettings(p.angle_step_deg, p.tau_mm, p.open_mm, p.cap_mm, p.area_weight, self.min_soft,
+                                     self.merge_mm, p.split),
+                         complete=self.complete, prior_angle=self.prior_angle, near_level=self.near_level,
+                         posterior=self.posterior_map and self.complete,
+                         prior=BandPrior(error_rate=error_rate, band_rate=self.expected_bands),
+                         doubt_edges=self.doubt_edges, name="route bands")
 
     # ----------------------------------------------------------- propose
     def propose(self, s: StepState) -> Proposal:
@@ -340,15 +311,16 @@ class Route(Solver):
             return H
 
         def residual(order: np.ndarray) -> float:
-            """Two probes for each extra probe a greedy cover needs after the tour (at most 12)."""
+            """``residual_weight`` probes for each extra probe a greedy cover needs after the tour
+            (counted up to ``residual_probes``)."""
             H = closed_after(order)
             pts = list(X0) + list(s.grid[order])
             extra = 0
-            while H.open.any() and extra < 12:
+            while H.open.any() and extra < self.residual_probes:
                 pts.append(s.grid[int(np.argmax(H.gain(H.open)))])
                 H.update(np.array(pts))
                 extra += 1
-            return 2.0 * extra
+            return self.residual_weight * extra
 
         left = max(1, T - s.t)
         out = best_tour(s.grid, s.shape, s.spacing_mm, s.grid_base_deg, start, s.max_step_mm,

@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from ..band_family import RING_FAMILY
+
 __all__ = ["Hypotheses"]
 
 

@@ -15,7 +15,7 @@ against the box model fitted to the *confident* readings (nearer a class value):
   no confident hard probe inside, and a second such reading lies on the same
   side line (within ``line_mm`` in the box's frame: a straight edge) at another
   place (a point pressed twice, a re-probe, makes no line). The box's
-  side then goes through it (:func:`~rasec_opt.solvers.boxes.fit_box` with
+  side then goes through it (:func:`~rasec_opt.regions.boxes.fit_box` with
   ``E``), where the plain model put it half-way to the next probe;
 - otherwise it is dropped when the confident hard probes around it leave no
   room for a band of the family (``length_mm`` x ``width_mm`` at least, rotated
@@ -35,14 +35,12 @@ Reads only the StepState (probes, values, level). Units: mm, degrees.
 
 from __future__ import annotations
 
-import copy
-from types import SimpleNamespace
-
 import numpy as np
 
-from ..band_family import RING_FAMILY
 from ..acquisition import StepState
+from ..band_family import RING_FAMILY
 from ..screen import class_values
+from .base import RegionData
 from .boxes import box_sd, fit_box, rotate
 
 __all__ = ["band_room", "between_readings", "restrict", "trusted_readings"]
@@ -88,15 +86,13 @@ def band_room(z: np.ndarray, H: np.ndarray, length_mm: float = RING_FAMILY.lengt
     return bool((hit == 0).any())
 
 
-def restrict(s: StepState, keep: np.ndarray, edge_mm: np.ndarray | None = None) -> StepState:
-    """A shallow copy of the StepState with only the readings ``keep`` (the GP mean and all
-    else unchanged; ``s`` is not changed); ``edge_mm``, when given, are points on an edge for
-    the box fit."""
-    out = copy.copy(s)
-    out.gp = SimpleNamespace(X=s.gp.X[keep], y=s.gp.y[keep], edge_mm=edge_mm)
-    d = getattr(s, "doubtful", None)
-    out.doubtful = None if d is None else np.asarray(d, dtype=bool)[keep]
-    return out
+def restrict(s, keep: np.ndarray, edge_mm: np.ndarray | None = None) -> RegionData:
+    """The band model's view of ``s`` (a :class:`~rasec_opt.acquisition.StepState` or
+    :class:`~.base.RegionData`) with only the readings ``keep`` (the GP mean and all else
+    unchanged; ``s`` is not changed); ``edge_mm``, when given, are points on an edge for the
+    box fit. The result is a typed :class:`~.base.RegionData`, never a patched StepState."""
+    d = s if isinstance(s, RegionData) else RegionData.from_state(s)
+    return d.restrict(np.asarray(keep, dtype=bool), edge_mm)
 
 
 def trusted_readings(s: StepState, fit, length_mm: float = RING_FAMILY.length_mm[0], width_mm: float = RING_FAMILY.width_mm[0],

@@ -1,36 +1,24 @@
-"""``route``'s map: the band model's boxes completed with the family's band sizes.
+"""The band model's map: each fitted box replaced by its band's exact posterior.
 
-The max-margin box of a cluster puts each side half-way between its outermost
-soft probe and the nearest hard probe beyond, or ``open_mm`` beyond the soft
-probes when nothing bounds it. With few probes per band (a short episode, or
-a band only just found) that box is far smaller than any band of the family:
-a band found by one or two probes of an exploration line becomes a sliver.
+:func:`posterior_probability` gives P(grid point in a band) given every probe,
+the boxes of :func:`~.band_map.complete_fits` steering which probes belong to
+which band (:mod:`.band_posterior` for one band; boxes one band explains better
+than two share one posterior); :func:`posterior_region` thresholds it for the
+best expected F1 (:func:`f1_threshold`). With a reading error, a band with
+one wrong reading is weighed too, and a lone soft reading competes with "no band".
 
-:func:`complete_box` keeps the fitted angle and re-estimates the four sides
-from what the probes allow: each side lies somewhere between the outermost
-soft probe and the nearest constraint beyond it (a probe of another cluster or
-a hard probe in the side's slab, else the workspace), and the band's width
-and length lie within the family's ranges. Each side is put at its mean under
-a uniform prior on that set — the width first (constraints in the slab of the
-soft probes), then the length (constraints in the slab of the new width) —
-and a constraint still inside the box pulls the nearest side half-way back.
-With many probes both estimates agree (the interval is short); with few,
-the box has the family's expected size. The long axis is the one nearer the
-x axis (the family's bands run along x within the angle prior).
-
-Only probe positions, readings and the level are read. Units: mm; the box
-angle in radians (as in :mod:`.boxes`).
+Units: mm; angles in degrees in the arguments.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..band_family import RING_FAMILY
-from .boxes import box_sd, in_box, pull_back, rotate
-from .route_posterior import (
+from ..band_family import RING_FAMILY, BandFamily
+from .band_posterior import (
     band_posterior,
     band_volume,
     edge_terms,
@@ -38,99 +26,9 @@ from .route_posterior import (
     robust_posterior,
     robust_terms,
 )
+from .boxes import box_sd, in_box, rotate
 
-__all__ = ["box_of", "complete_box", "complete_fits", "prior_angle"]
-
-
-def _interval_means(lo: float, s0: float, s1: float, hi: float, dmin: float, dmax: float,
-                    step: float = 0.25) -> tuple[float, float] | None:
-    """Means of a in [lo, s0] and b in [s1, hi] under a uniform prior with dmin <= b - a <= dmax."""
-    if not (lo <= s0 and s1 <= hi):
-        return None
-    A = np.arange(s0, lo - 1e-9, -step)
-    B = np.arange(s1, hi + 1e-9, step)
-    if not len(A) or not len(B):
-        return None
-    L = B[None, :] - A[:, None]
-    ok = (L >= dmin - 1e-9) & (L <= dmax + 1e-9)
-    n = int(ok.sum())
-    if n == 0:
-        return None
-    Ag, Bg = np.broadcast_to(A[:, None], ok.shape), np.broadcast_to(B[None, :], ok.shape)
-    return float(Ag[ok].sum() / n), float(Bg[ok].sum() / n)
-
-
-def complete_box(t: float, box, S: np.ndarray, C: np.ndarray, G: np.ndarray,
-                 min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm, tol_mm: float = 1.0):
-    """The fitted box ``(t, box)`` of soft probes ``S`` re-estimated against constraints ``C``
-    (every other probe) within the grid ``G`` (module docstring). Returns the new box."""
-    th = np.array([t])
-    su, sv = (a[0] for a in rotate(S, th))
-    cu, cv = (a[0] for a in rotate(C, th)) if len(C) else (np.zeros(0), np.zeros(0))
-    gu, gv = (a[0] for a in rotate(G, th))
-    long_u = abs(math.degrees(t)) <= 45.0
-    if not long_u:                        # work in (long, across) coordinates
-        su, sv, cu, cv, gu, gv = sv, su, cv, cu, gv, gu
-    (Lmin, Wmin), (Lmax, Wmax) = min_band_mm, max_band_mm
-    u0, u1, v0, v1 = float(su.min()), float(su.max()), float(sv.min()), float(sv.max())
-    old = list(box) if long_u else [box[2], box[3], box[0], box[1]]
-
-    def bounds(nc, ac, ng, ag, lo_a, hi_a, s0, s1):
-        """Nearest constraint (or grid end) below s0 and above s1 along n, in the slab [lo_a, hi_a] of a."""
-        sl = (ac >= lo_a - tol_mm) & (ac <= hi_a + tol_mm)
-        gs = (ag >= lo_a - tol_mm) & (ag <= hi_a + tol_mm)
-        lo = float(ng[gs].min()) if gs.any() else s0
-        hi = float(ng[gs].max()) if gs.any() else s1
-        below, above = sl & (nc < s0), sl & (nc > s1)
-        if below.any():
-            lo = max(lo, float(nc[below].max()))
-        if above.any():
-            hi = min(hi, float(nc[above].min()))
-        return min(lo, s0), max(hi, s1)
-
-    lo, hi = bounds(cv, cu, gv, gu, u0, u1, v0, v1)
-    m = _interval_means(lo, v0, v1, hi, Wmin, Wmax)
-    c, d = m if m is not None else (old[2], old[3])
-    lo, hi = bounds(cu, cv, gu, gv, max(c, v0 - 0.5 * Wmin) + tol_mm, min(d, v1 + 0.5 * Wmin) - tol_mm, u0, u1)
-    m = _interval_means(lo, u0, u1, hi, Lmin, Lmax)
-    a, b = m if m is not None else (old[0], old[1])
-    nb = [min(a, u0), max(b, u1), min(c, v0), max(d, v1)]
-    pull_back(nb, cu, cv, u0, u1, v0, v1)  # a constraint still inside pulls the nearest side half-way back
-    return tuple(nb) if long_u else (nb[2], nb[3], nb[0], nb[1])
-
-
-def box_of(S: np.ndarray, t: float, open_mm: float = 1.0):
-    """The bounding box of ``S`` in the frame rotated by ``t`` (rad), grown by ``open_mm``."""
-    u, v = (a[0] for a in rotate(S, np.array([t])))
-    return (float(u.min()) - open_mm, float(u.max()) + open_mm, float(v.min()) - open_mm, float(v.max()) + open_mm)
-
-
-def prior_angle(S: np.ndarray, C: np.ndarray, max_angle_deg: float = RING_FAMILY.max_angle_deg, step_deg: float = 0.5,
-                tau_mm: float = 0.3, cap_mm: float = 1.0) -> float:
-    """The box angle (rad) of soft probes ``S`` among constraints ``C``, or NaN when none fits.
-
-    Of the angles within ±``max_angle_deg`` whose capped soft-min margin (as in
-    :func:`.boxes.fit_box`) is the largest, the one nearest 0, the family's
-    mean angle. The margin is capped, so it is flat over a range of angles
-    whenever no constraint is close; :func:`.boxes.fit_box` then takes the
-    most compact box, which aligns the box with the line of its few soft
-    probes (an exploration line) rather than with the band.
-    """
-    if not len(C):
-        return 0.0
-    a = np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg)
-    th = np.deg2rad(a)
-    us, vs = rotate(S, th)
-    uh, vh = rotate(C, th)
-    m = np.maximum.reduce([uh - us.max(1)[:, None], us.min(1)[:, None] - uh, vh - vs.max(1)[:, None],
-                           vs.min(1)[:, None] - vh])
-    z = -np.minimum(m, cap_mm) / tau_mm
-    zmax = z.max(1, keepdims=True)
-    soft = np.where(m.min(1) > 0, -tau_mm * (zmax[:, 0] + np.log(np.exp(z - zmax).sum(1))), -np.inf)
-    if not np.isfinite(soft).any():
-        return float("nan")
-    best = np.flatnonzero(soft >= soft.max() - 1e-9)
-    return float(th[best[np.argmin(np.abs(a[best]))]])
+__all__ = ["BandPrior", "BoxReadings", "edge_readings", "f1_threshold", "posterior_probability", "posterior_region"]
 
 
 def f1_threshold(P: np.ndarray, rounds: int = 20) -> float:
@@ -152,46 +50,6 @@ def f1_threshold(P: np.ndarray, rounds: int = 20) -> float:
             break
         tau = new
     return tau
-
-
-def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
-                  min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm, prior_angle_deg: float | None = None
-                  ) -> tuple[np.ndarray, list]:
-    """``(region, fits)`` of the band model with every fitted box completed by :func:`complete_box`.
-
-    A fit's soft probes are the soft probes inside its box; the region keeps
-    what the boxes did not produce (the {μ ≥ h} fallback of unfitted clusters).
-    With ``prior_angle_deg``, each box first takes :func:`prior_angle` within
-    ± that angle.
-    """
-    if not fits or not any(f is not None for f in fits):
-        return region, fits
-    soft = y >= level
-    e = 1e-6
-    old = np.zeros(len(grid), dtype=bool)
-    out = []
-    for f in fits:
-        if f is None:
-            out.append(None)
-            continue
-        t, box = f[0], f[1]
-        old |= in_box(grid, t, box)
-        u, v = (a[0] for a in rotate(X, np.array([t])))
-        mine = soft & (u >= box[0] - e) & (u <= box[1] + e) & (v >= box[2] - e) & (v <= box[3] + e)
-        if not mine.any():
-            out.append(f)
-            continue
-        if prior_angle_deg is not None:
-            t2 = prior_angle(X[mine], X[~mine], prior_angle_deg)
-            if np.isfinite(t2):
-                t, box = t2, box_of(X[mine], t2)
-        nb = complete_box(t, box, X[mine], X[~mine], grid, min_band_mm, max_band_mm)
-        out.append((t, nb) + tuple(f[2:]))
-    new = region & ~old
-    for f in out:
-        if f is not None:
-            new |= in_box(grid, f[0], f[1])
-    return new, out
 
 
 def edge_readings(y: np.ndarray, level: float, share: float) -> np.ndarray:
@@ -298,16 +156,51 @@ def _loose_clusters(grid: np.ndarray, X: np.ndarray, soft: np.ndarray, region: n
     return out
 
 
-def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
-                     min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm, max_angle_deg: float = RING_FAMILY.max_angle_deg,
-                     on_edge: np.ndarray | None = None, edge_mm: float = 2.0, error_rate: float = 0.0,
-                     band_rate: float = 0.0, cell_mm: float | None = None,
+@dataclass(frozen=True)
+class BandPrior:
+    """The band posterior's prior and reading model: the ``family``; ``edge_mm``, how far an
+    edge probe may lie from the box it belongs to (mm); ``error_rate``, the probability a
+    reading is wrong; ``band_rate``, the bands expected (the prior a lone soft reading's band
+    is weighed with); ``cell_mm``, the width of a probe's cell (given: a box whose only
+    readings are edge readings is doubted)."""
+
+    family: BandFamily = RING_FAMILY
+    edge_mm: float = 2.0
+    error_rate: float = 0.0
+    band_rate: float = 0.0
+    cell_mm: float | None = None
+
+
+@dataclass(frozen=True)
+class BoxReadings:
+    """The readings of a box fit: probes ``X`` (n x 2, mm) and readings ``y`` (n,) with the
+    ``level``, the fitted ``fits`` and the ``region`` they came with (as :func:`complete_fits`
+    returns them), and the probes that read the level (``on_edge``, k x 2, mm)."""
+
+    X: np.ndarray
+    y: np.ndarray
+    level: float
+    region: np.ndarray
+    fits: list
+    on_edge: np.ndarray | None = None
+
+
+def posterior_region(grid: np.ndarray, r: BoxReadings, prior: BandPrior = BandPrior(),
                      shape: tuple[int, int] | None = None) -> np.ndarray:
-    """The band model's region (N,) with each fitted box replaced by its band's posterior.
+    """The band model's region (N,): {P ≥ τ} of :func:`posterior_probability`, τ from
+    :func:`f1_threshold`: with many probes per band τ is near 1/2 and the map is the
+    posterior median band; with few, τ falls and the map keeps more of the likely band."""
+    P = posterior_probability(grid, r, prior, shape)
+    return P >= f1_threshold(P)
+
+
+def posterior_probability(grid: np.ndarray, r: BoxReadings, prior: BandPrior = BandPrior(),
+                          shape: tuple[int, int] | None = None) -> np.ndarray:
+    """P(inside) (N,) of the band model: each fitted box replaced by its band's posterior.
 
     ``region``, ``fits`` as :func:`complete_fits` returns them. For every fitted
     box, P(grid point in the band) given the box's soft probes and every other
-    probe (:func:`.route_posterior.band_posterior`: the family's band sizes and
+    probe (:func:`.band_posterior.band_posterior`: the family's band sizes and
     angles, every probe as evidence); a box no band of the family explains
     keeps P = 1 inside it, and the region no box produced (the {μ ≥ h}
     fallback) P = 1. The map is {P ≥ τ} with τ from :func:`f1_threshold`: with
@@ -327,7 +220,7 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
 
     With ``error_rate`` > 0 and ``cell_mm`` (the width of a probe's cell), a
     box whose only readings are edge probes weighs its band against "they are
-    wrong and there is no band" (:func:`.route_posterior.edge_terms`), instead
+    wrong and there is no band" (:func:`.band_posterior.edge_terms`), instead
     of keeping P = 1 inside the box.
 
     With ``error_rate`` > 0 and the grid's ``shape`` (rows, columns), the soft
@@ -337,9 +230,13 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
     them. Their posterior replaces the component where some hypothesis has
     volume; else the component stays.
     """
+    X, y, level, region, fits, on_edge = r.X, r.y, r.level, r.region, r.fits, r.on_edge
+    fam = prior.family
+    min_band_mm, max_band_mm, max_angle_deg = fam.min_band_mm, fam.max_band_mm, fam.max_angle_deg
+    edge_mm, error_rate, band_rate, cell_mm = prior.edge_mm, prior.error_rate, prior.band_rate, prior.cell_mm
     loose = _loose_clusters(grid, X, y >= level, region, fits, shape) if error_rate > 0 else []
     if not loose and (not fits or not any(f is not None for f in fits)):
-        return region
+        return region.astype(float)
     E = np.zeros((0, 2)) if on_edge is None else np.asarray(on_edge, dtype=float).reshape(-1, 2)
     owner = np.full(len(E), -1)
     if len(E) and any(f is not None for f in fits):
@@ -376,7 +273,7 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
     doubt_edges = error_rate > 0 and cell_mm is not None
 
     def terms(g, merge: bool = False):
-        """The group's hypotheses when one reading may be wrong (:func:`.route_posterior.robust_terms`);
+        """The group's hypotheses when one reading may be wrong (:func:`.band_posterior.robust_terms`);
         for the merge evidence only a wrong hard reading between them (dropping a group's only
         soft reading is the no-band hypothesis, not a merge)."""
         key = (g[1].tobytes(), g[2].tobytes(), merge)
@@ -414,4 +311,4 @@ def posterior_region(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: floa
             for j in g[0]:
                 Pb = np.maximum(Pb, in_box(grid, fits[j][0], fits[j][1]) if j >= 0 else loose[-1 - j][0])
         P = np.maximum(P, Pb)
-    return P >= f1_threshold(P)
+    return P

@@ -1,0 +1,128 @@
+"""The band-family model: soft regions are rotated bands of a :class:`~rasec_opt.band_family.BandFamily`.
+
+The model behind ``bands``, ``lattice`` and ``route`` (each holds one, with its
+own settings): the soft probes are clustered and boxed (:mod:`.band_fit`),
+optionally completed to the family's band sizes (:mod:`.band_map`), and
+P(inside) is each box's exact band posterior given every probe
+(:mod:`.band_posterior`). Readings at the level (edge probes) can be left
+out of the fit (``near_level``), and a reading may be wrong (``error_rate``).
+
+Without the posterior (``posterior`` false), P is the fitted boxes' 0/1 region.
+Outside the family (a disc, an arc, an L) no box may fit a cluster and the
+model falls back to the GP's {μ ≥ h} component there: its evidence then says
+how badly it explains the readings (:func:`~.base.label_evidence`).
+
+Reads only the readings, the level and the GP mean. Units: mm, degrees.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..band_family import RING_FAMILY, BandFamily
+from .band_fit import lattice_estimate
+from .band_map import complete_fits
+from .band_region import BandPrior, BoxReadings, edge_readings, f1_threshold, posterior_probability
+from .band_trust import restrict
+
+__all__ = ["BandModel", "BoxSettings", "without_near_level"]
+
+
+@dataclass(frozen=True)
+class BoxSettings:
+    """How boxes are fitted (:func:`~.band_fit.band_estimate`): the angle search step (deg),
+    the soft-min temperature, open side and margin cap (mm), the compactness weight, the
+    soft probes a cluster needs, the merge distance (mm; 0: no merging) and splitting."""
+
+    angle_step_deg: float = 0.5
+    tau_mm: float = 0.3
+    open_mm: float = 1.0
+    cap_mm: float = 1.0
+    area_weight: float = 0.05
+    min_soft: int = 2
+    merge_mm: float = 0.0
+    split: bool = False
+
+
+@dataclass(eq=False)
+class BandModel:
+    """The band-family region model (module docstring), a :class:`~.base.RegionModel`.
+
+    ``family`` the band prior; ``boxes`` the fit settings; ``complete`` completes every box
+    to the family's sizes, at the max-margin angle nearest 0 when ``prior_angle``;
+    ``near_level`` leaves out readings within that share of the contrast below the level;
+    ``posterior`` makes P the band posterior (else the boxes' 0/1 region); ``prior`` the
+    posterior's reading model (its family is ``family``); ``doubt_edges`` doubts a box whose only
+    readings are edge readings (with an error rate; the probe cell is the grid spacing)."""
+
+    family: BandFamily = RING_FAMILY
+    boxes: BoxSettings = field(default_factory=BoxSettings)
+    complete: bool = False
+    prior_angle: bool = False
+    near_level: float = 0.0
+    posterior: bool = False
+    prior: BandPrior = field(default_factory=BandPrior)
+    doubt_edges: bool = False
+    name: str = "bands"
+    _key: tuple | None = field(default=None, repr=False)
+    _fit: tuple | None = field(default=None, repr=False)
+
+    def fit_boxes(self, s) -> tuple[np.ndarray, list]:
+        """(region (N,), fits) of the box model on ``s`` (a StepState or RegionData), the
+        readings at the level left out first; computed once per distinct readings."""
+        X, y = s.gp.X, s.gp.y
+        key = (X.shape, X.tobytes(), y.tobytes(), float(s.level))
+        if key != self._key:
+            self._key, self._fit = key, self.fit_boxes_now(s)
+        return self._fit
+
+    def fit_boxes_now(self, s) -> tuple[np.ndarray, list]:
+        """:meth:`fit_boxes` without the cache (the GP mean of ``s`` may have changed)."""
+        s = without_near_level(s, self.near_level)
+        X, y = s.gp.X, s.gp.y
+        b = self.boxes
+        fit = lattice_estimate(s, b.angle_step_deg, b.tau_mm, b.open_mm, b.min_soft, b.cap_mm, b.area_weight,
+                               max_angle_deg=self.family.max_angle_deg, merge_mm=b.merge_mm, split=b.split,
+                               max_band_mm=self.family.max_band_mm)
+        if self.complete:
+            fit = complete_fits(s.grid, X, y, s.level, fit[0], fit[1], self.family.min_band_mm,
+                                self.family.max_band_mm,
+                                prior_angle_deg=self.family.max_angle_deg if self.prior_angle else None)
+        return fit
+
+    def probability(self, s) -> np.ndarray:
+        """P(inside) (N,) on ``s`` (a StepState or :class:`~.base.RegionData`)."""
+        region, fits = self.fit_boxes(s)
+        if not self.posterior:
+            return region.astype(float)
+        edge = edge_readings(s.gp.y, s.level, self.near_level)
+        r = BoxReadings(s.gp.X[~edge], s.gp.y[~edge], s.level, region, fits, s.gp.X[edge])
+        prior = replace(self.prior, family=self.family, cell_mm=s.spacing_mm if self.doubt_edges else None)
+        return posterior_probability(s.grid, r, prior, shape=s.shape)
+
+    def region(self, s) -> np.ndarray:
+        """The model's map (N,): {P ≥ τ}, τ from :func:`~.band_region.f1_threshold` (the boxes' region
+        without the posterior)."""
+        P = self.probability(s)
+        return P >= f1_threshold(P) if self.posterior else P > 0.5
+
+
+def without_near_level(s, share: float):
+    """``s`` without the readings at the level or within ``share`` of the soft/hard contrast below it.
+
+    A probe on an edge reads the level itself (the truth counts it as soft); with
+    noise about half of such readings fall just below it, and as hard probes
+    inside a band they stop every box from fitting. The band model leaves them
+    out (they are neither soft probes nor constraints: the box sides are then
+    placed between the probes on either side of the edge).
+    """
+    y, h = s.gp.y, s.level
+    soft = y >= h
+    if share <= 0 or soft.all() or not soft.any():
+        return s
+    near = (y <= h) & (y >= h - share * (float(np.median(y[soft])) - float(np.median(y[~soft]))))
+    if not near.any():
+        return s
+    return restrict(s, ~near)

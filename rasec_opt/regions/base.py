@@ -1,0 +1,216 @@
+"""The region-model protocol: from the readings so far to P(inside) at every grid point.
+
+A region model answers four questions about the soft region, given the probes
+(mm), their readings and the level h that separates soft from hard:
+
+- ``p_inside`` (N,): the probability that each grid point lies in the region;
+- ``mask`` (N,): the region that maximises the expected F1 given ``p_inside``
+  (:func:`f1_mask`, not simply P ≥ 1/2);
+- ``log_evidence``: how well the model explains the readings, as a number the
+  models can be compared by (:func:`label_evidence`: the cross-validated
+  log-likelihood of the readings' soft/hard labels, in nats);
+- ``open`` (N,): what is still open for exploration (by default the entropy of
+  P in bits: 0 where the model is sure, 1 where P = 1/2).
+
+A model is any object with a ``name`` and a ``probability(data) -> (N,)``
+method; :func:`fit_region` turns it into a :class:`RegionFit`. Models live one
+per module in :mod:`rasec_opt.regions`; planners (``route``) plan over any of
+them through this protocol, and :class:`~rasec_opt.regions.evidence.EvidenceMap`
+weighs several by their evidence.
+
+Units: millimetres; readings in softness units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = ["ProbeSet", "RegionData", "RegionFit", "RegionModel", "entropy_bits", "expected_f1", "f1_mask",
+           "fit_region", "label_evidence"]
+
+
+@dataclass(frozen=True)
+class ProbeSet:
+    """The readings a region model uses: probe points ``X`` (n x 2, mm), readings ``y`` (n,)
+    and, when known, points on an edge (``edge_mm``, e x 2, mm: readings at the level)."""
+
+    X: np.ndarray
+    y: np.ndarray
+    edge_mm: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        """The number of readings."""
+        return len(self.y)
+
+
+@dataclass(frozen=True, eq=False)
+class RegionData:
+    """What a region model reads: the grid, the readings, the level and the GP posterior.
+
+    ``grid`` (N x 2, mm) of ``shape`` (rows, columns), ``spacing_mm`` apart; ``gp`` the
+    readings (:class:`ProbeSet`); ``level`` h; ``mu``, ``sigma`` (N,) the GP posterior
+    mean and std given these readings (``mu`` sorts the soft probes into clusters);
+    ``doubtful`` (n,) the readings an outlier screen cannot vouch for, or None;
+    ``kernel`` and ``noise_std`` the GP's, for models that re-fit it on a subset.
+    """
+
+    grid: np.ndarray
+    shape: tuple[int, int]
+    spacing_mm: float
+    gp: ProbeSet
+    level: float
+    mu: np.ndarray
+    sigma: np.ndarray
+    doubtful: np.ndarray | None = None
+    kernel: object | None = None
+    noise_std: float = 1e-3
+    prior_mean: float | None = None
+
+    @classmethod
+    def from_state(cls, s) -> RegionData:
+        """The region data of a solver's :class:`~rasec_opt.acquisition.StepState` (or a planner's map)."""
+        gp = s.gp
+        shape = s.shape if s.shape is not None else (round(math.sqrt(len(s.grid))),) * 2
+        return cls(s.grid, tuple(shape), float(s.spacing_mm),
+                   ProbeSet(np.asarray(gp.X, float).reshape(-1, 2), np.asarray(gp.y, float),
+                            getattr(gp, "edge_mm", None)),
+                   float(s.level), s.mu, s.sigma, getattr(s, "doubtful", None),
+                   getattr(gp, "kernel", None), math.sqrt(getattr(gp, "noise_var", 1e-6)),
+                   getattr(gp, "prior_mean", None))
+
+    @property
+    def X(self) -> np.ndarray:
+        return self.gp.X
+
+    @property
+    def y(self) -> np.ndarray:
+        return self.gp.y
+
+    def nearest_index(self, point_mm: np.ndarray) -> int:
+        """Grid index nearest ``point_mm``."""
+        from ..numerics import nearest_grid_index
+
+        return nearest_grid_index(point_mm, self.grid[0], self.spacing_mm, self.shape)
+
+    def restrict(self, keep: np.ndarray, edge_mm: np.ndarray | None = None) -> RegionData:
+        """Only the readings ``keep`` (the GP posterior unchanged); ``edge_mm``: edge points."""
+        keep = np.asarray(keep, dtype=bool)
+        d = None if self.doubtful is None else np.asarray(self.doubtful, dtype=bool)[keep]
+        return replace(self, gp=ProbeSet(self.X[keep], self.y[keep], edge_mm), doubtful=d)
+
+    def without(self, drop: np.ndarray) -> RegionData:
+        """The data as if the readings ``drop`` had never been made: the GP posterior is
+        re-fitted on the rest (needs ``kernel``; else the posterior is kept)."""
+        keep = ~np.asarray(drop, dtype=bool)
+        out = self.restrict(keep, self.gp.edge_mm)
+        if self.kernel is None:
+            return out
+        from ..gp import GridGP
+
+        g = GridGP(self.kernel, self.grid, noise_std=self.noise_std,
+                   prior_mean=self.level if self.prior_mean is None else self.prior_mean)
+        g.reset_data(out.X, out.y)
+        return replace(out, mu=g.mean, sigma=g.std)
+
+
+@dataclass(frozen=True, eq=False)
+class RegionFit:
+    """A region model's answer (module docstring): P(inside), the F1-optimal mask, the
+    evidence (nats; NaN when not computed), what is open, and the model's name."""
+
+    name: str
+    p_inside: np.ndarray
+    mask: np.ndarray
+    log_evidence: float = math.nan
+    open: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    expected_f1: float = math.nan
+
+
+@runtime_checkable
+class RegionModel(Protocol):
+    """A region model: ``name`` and ``probability(data) -> P(inside) (N,)`` in [0, 1].
+
+    Optional: ``open_weight(data, P) -> (N,)`` (what is still open; default
+    :func:`entropy_bits`) and ``evidence(data) -> float`` (default
+    :func:`label_evidence`)."""
+
+    name: str
+
+    def probability(self, data: RegionData) -> np.ndarray: ...
+
+
+def f1_mask(P: np.ndarray) -> tuple[np.ndarray, float]:
+    """The mask of the top-k points by P that maximises the expected F1 ≈ 2 Σ_top P / (k + Σ P),
+    and that expected F1. Exact over k for that approximation (sort once, one cumulative sum);
+    ties are broken by the lower grid index. All-zero P gives the empty mask (F1 0)."""
+    P = np.clip(np.asarray(P, dtype=float), 0.0, 1.0)
+    tot = float(P.sum())
+    if not tot > 0:
+        return np.zeros(len(P), dtype=bool), 0.0
+    o = np.argsort(-P, kind="stable")
+    c = np.cumsum(P[o])
+    k = np.arange(1, len(P) + 1)
+    f = 2.0 * c / (k + tot)
+    best = int(np.argmax(f))
+    mask = np.zeros(len(P), dtype=bool)
+    mask[o[: best + 1]] = True
+    return mask, float(f[best])
+
+
+def expected_f1(P: np.ndarray, mask: np.ndarray) -> float:
+    """The expected F1 (≈ 2 Σ_mask P / (|mask| + Σ P)) of ``mask`` under P."""
+    P = np.asarray(P, dtype=float)
+    den = float(mask.sum()) + float(P.sum())
+    return 2.0 * float(P[mask].sum()) / den if den > 0 else 1.0
+
+
+def entropy_bits(P: np.ndarray) -> np.ndarray:
+    """Bernoulli entropy of P (bits, in [0, 1])."""
+    p = np.clip(np.asarray(P, dtype=float), 1e-12, 1 - 1e-12)
+    return -(p * np.log2(p) + (1 - p) * np.log2(1 - p))
+
+
+#: a label's probability is kept within [LABEL_FLOOR, 1 - LABEL_FLOOR] in the evidence, so a
+#: model that is sure and wrong about one reading pays log(0.02) ≈ -3.9 nats, not -inf
+LABEL_FLOOR = 0.02
+
+
+def label_evidence(model: RegionModel, data: RegionData, folds: int = 10) -> float:
+    """The cross-validated log-likelihood (nats) of the readings' soft/hard labels under ``model``.
+
+    The readings are dealt into ``folds`` folds (reading i to fold i mod folds: no
+    randomness); each fold's labels are scored by P(inside) at their grid points from
+    the model fitted without them (:meth:`RegionData.without`), floored at
+    :data:`LABEL_FLOOR`. Models are compared on the same readings by this number: it
+    rewards calibrated P, not only a good mask. Fewer than 2 readings: 0.
+    """
+    n = data.gp.n
+    if n < 2:
+        return 0.0
+    soft = data.y >= data.level
+    idx = np.array([data.nearest_index(x) for x in data.X], dtype=int)
+    total = 0.0
+    k = min(folds, n)
+    for f in range(k):
+        drop = (np.arange(n) % k) == f
+        P = np.asarray(model.probability(data.without(drop)), dtype=float)[idx[drop]]
+        p = np.where(soft[drop], P, 1.0 - P)
+        total += float(np.log(np.clip(p, LABEL_FLOOR, 1.0)).sum())
+    return total
+
+
+def fit_region(model: RegionModel, data: RegionData, evidence: bool = False) -> RegionFit:
+    """``model``'s :class:`RegionFit` on ``data`` (the evidence only when asked: it re-fits the
+    model once per fold)."""
+    P = np.clip(np.asarray(model.probability(data), dtype=float), 0.0, 1.0)
+    mask, ef1 = f1_mask(P)
+    op = model.open_weight(data, P) if hasattr(model, "open_weight") else entropy_bits(P)
+    ev = math.nan
+    if evidence:
+        ev = float(model.evidence(data)) if hasattr(model, "evidence") else label_evidence(model, data)
+    return RegionFit(model.name, P, mask, ev, op, ef1)

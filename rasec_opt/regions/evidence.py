@@ -1,0 +1,121 @@
+"""The evidence chooses the model: a map that weighs region models by how well they explain the readings.
+
+Bayesian model averaging: each model's weight is ∝ exp(E / T), E its
+cross-validated label evidence (:func:`~.base.label_evidence`, nats; a
+model's own ``evidence(data)`` when it has one) and T the ``temperature``
+(1: plain BMA); P(inside) is the weighted mean of the models' P, and the map
+is the F1-optimal mask of that mean (:func:`~.base.f1_mask`). Bands are then
+mapped as bands and a disc as a disc, with nothing set by hand: on band
+layouts the band posterior explains the held-out labels best, on discs, arcs
+and unions (where no band fits, or the band prior is sure and wrong) a
+shape-agnostic model does.
+
+A model whose evidence is NaN or infinite (a failed fit, a degenerate
+posterior) is dropped from the average, and the reason recorded
+(:attr:`EvidenceFit.dropped`); it is never silently weighted. When every
+model is dropped the first model's own P is the map, and that is recorded too.
+
+Planners call :meth:`EvidenceMap.fit` with a :class:`~.base.RegionData`
+(:meth:`~.base.RegionData.from_state` of a step, or of the planner's map).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .base import RegionData, RegionModel, entropy_bits, f1_mask, label_evidence
+
+__all__ = ["EvidenceFit", "EvidenceMap", "default_models"]
+
+
+@dataclass(frozen=True, eq=False)
+class EvidenceFit:
+    """The evidence-weighted map: P(inside) (N,), its F1-optimal ``mask`` and expected F1, each
+    model's ``evidence`` (nats) and ``weights`` (sum 1 over the kept models), the models
+    ``dropped`` with the reason, what is ``open`` (entropy of P, bits) and the ``winner``
+    (the model with the largest weight)."""
+
+    p_inside: np.ndarray
+    mask: np.ndarray
+    expected_f1: float
+    evidence: dict[str, float]
+    weights: dict[str, float]
+    dropped: dict[str, str] = field(default_factory=dict)
+    open: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    winner: str = ""
+
+
+def default_models() -> tuple[RegionModel, ...]:
+    """The GP level set, the band family (the rings' family at any angle, the route's
+    settings) and the learned-scale GP."""
+    from ..band_family import BandFamily
+    from .band_model import BandModel, BoxSettings
+    from .band_region import BandPrior
+    from .gp_level import GPLevelSet
+    from .learned_gp import LearnedGP
+
+    band = BandModel(BandFamily.symmetric(45.0), BoxSettings(min_soft=1, merge_mm=6.0, split=True), complete=True,
+                     prior_angle=True, near_level=0.25, posterior=True, prior=BandPrior(band_rate=2.0),
+                     name="bands")
+    return (GPLevelSet(), band, LearnedGP())
+
+
+@dataclass(frozen=True)
+class EvidenceMap:
+    """Bayesian model averaging over ``models`` (module docstring); ``temperature`` T > 0
+    tempers the weights (∝ exp(E / T)); ``folds`` the evidence's cross-validation folds."""
+
+    models: tuple = field(default_factory=default_models)
+    temperature: float = 1.0
+    folds: int = 10
+    name: str = "evidence"
+
+    def __post_init__(self):
+        if not (self.temperature > 0 and math.isfinite(self.temperature)):
+            raise ValueError(f"temperature: expected a finite number > 0, got {self.temperature!r}")
+        if not self.models:
+            raise ValueError("models: expected at least one region model")
+
+    def evidence(self, model: RegionModel, data: RegionData) -> float:
+        if hasattr(model, "evidence"):
+            return float(model.evidence(data))
+        return label_evidence(model, data, self.folds)
+
+    def fit(self, data: RegionData) -> EvidenceFit:
+        """Every model's P and evidence on ``data``, and their weighted map."""
+        Ps, ev, dropped = {}, {}, {}
+        for m in self.models:
+            try:
+                P = np.clip(np.asarray(m.probability(data), dtype=float), 0.0, 1.0)
+                e = self.evidence(m, data)
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+                dropped[m.name] = f"fit failed: {type(exc).__name__}: {exc}"
+                continue
+            ev[m.name] = e
+            if not math.isfinite(e):
+                dropped[m.name] = f"evidence is {e!r} (not finite)"
+            elif not np.isfinite(P).all():
+                dropped[m.name] = "P(inside) is not finite everywhere"
+            else:
+                Ps[m.name] = P
+        if not Ps:
+            first = self.models[0]
+            P = np.clip(np.nan_to_num(np.asarray(first.probability(data), dtype=float), nan=0.5), 0.0, 1.0)
+            dropped.setdefault(first.name, "every model dropped")
+            mask, f1 = f1_mask(P)
+            return EvidenceFit(P, mask, f1, ev, {}, dropped, entropy_bits(P), "")
+        names = list(Ps)
+        E = np.array([ev[n] for n in names]) / self.temperature
+        w = np.exp(E - E.max())
+        w /= w.sum()
+        P = sum(wi * Ps[n] for wi, n in zip(w, names))
+        mask, f1 = f1_mask(P)
+        weights = {n: float(wi) for n, wi in zip(names, w)}
+        return EvidenceFit(P, mask, f1, ev, weights, dropped, entropy_bits(P), names[int(np.argmax(w))])
+
+    def probability(self, data: RegionData) -> np.ndarray:
+        """The weighted P(inside) (so the map is itself a region model)."""
+        return self.fit(data).p_inside
