@@ -22,6 +22,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("foundations", {
         "layers": "this table: the layer order every import follows",
         "version": "the package's version, read from `pyproject.toml` or the installed metadata",
+        "inert": "text from files made inert for the terminal: control characters escaped, no rich markup read",
         "config": "the validated config layer of problem files and presets: find, parse, check keys and values",
         "paper": "the numbers the RASEC paper reports (Tables II, III, Fig. 4)",
         "datafiles": "where problem files and presets are found (user folders, RASEC_OPT_PATH, package data)",
@@ -31,10 +32,12 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "kernels": "SE, OU, TP, SE-OU (paper Eq. 2-5) as composable objects; one formula serves numpy and CasADi",
         "band_family": "`BandFamily`: the sizes, angles and count of soft bands, for the layout generator and every band model",
         "phantoms": "rectangles (rotated), polygons, λ inside / γ outside; seeded noisy probe; random ring layouts",
+        "shapes": "random layouts of shape classes outside the bands (discs, arcs, L/T, stacks, small zones)",
         "robots": "the robot interface and the paper's planar base-bearing model",
         "ur5": "the UR5 (pinocchio IK cache, symbolic CasADi FK)",
         "readings": "recorded probe readings: the CSV reader of `estimate` (one-line errors naming the line)",
         "images": "image phantoms: a softness image (PNG / .npy) resampled onto the grid",
+        "outputs": "a set of output files replaced together (staged, then swapped in), or not at all",
     }),
     ("problem, GP", {
         "problem_model": "`Problem` and its sections (`Workspace`, `ModelConfig`, `RobotConfig`): validated data, one section per table",
