@@ -24,6 +24,8 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from .config import json_text
+
 __all__ = ["MANIFEST", "held_interrupts", "replace_together"]
 
 #: the file (in the output folder) naming the files of the set last written there
@@ -82,7 +84,7 @@ def replace_together(out_dir: str | Path, write: Callable[[Path], list[Path]]) -
             if p.parent.resolve() != stage.resolve():
                 raise ValueError(f"{p}: expected a file in the staging folder {stage}")
         manifest = stage / MANIFEST
-        manifest.write_text(json.dumps(names), encoding="utf-8")
+        manifest.write_text(json_text(names), encoding="utf-8")
         with held_interrupts():
             for old in _previous(out):
                 if old not in names and (out / old).is_file():

@@ -31,7 +31,7 @@ def test_every_json_writer_goes_through_json_text():
     not_files = {"config.py", "kit.py"}   # json_text itself; kit shows an option's default in a table
     for path in sorted(root.rglob("*.py")):
         for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
-            if "json.dumps(" in line and path.name not in not_files:
+            if ("json.dumps(" in line or "json.dump(" in line) and path.name not in not_files:
                 assert "allow_nan=False" in line, f"{path.relative_to(root.parent)}:{n}: use config.json_text"
 
 
