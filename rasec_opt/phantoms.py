@@ -19,7 +19,8 @@ import numpy as np
 
 from .band_family import RING_FAMILY, BandFamily, FamilyError
 
-__all__ = ["OUTLIER_KINDS", "Phantom", "PhantomReadings", "Polygon", "Probe", "RandomLayout", "Rect", "random_rings"]
+__all__ = ["OUTLIER_KINDS", "Phantom", "PhantomReadings", "Polygon", "Probe", "RandomLayout", "Rect", "point_segments_distance",
+           "polygon_distance", "random_rings"]
 
 #: how a simulated bad contact reads (see :class:`Probe`)
 OUTLIER_KINDS = ("uniform", "zero", "stuck", "spike", "mixed")
@@ -39,23 +40,17 @@ class Polygon:
         return np.asarray(self.vertices_mm, dtype=float)
 
     def classify(self, P: np.ndarray) -> np.ndarray:
-        """+1 inside, 0 on the boundary (within BOUNDARY_TOL_MM), -1 outside."""
+        """+1 inside, 0 on the boundary (within BOUNDARY_TOL_MM), -1 outside.
+
+        Inside is matplotlib's point-in-polygon test; the boundary is decided by the
+        exact distance to the edges, so a point on an edge is 0 whatever that test says.
+        """
+        from matplotlib.path import Path
+
+        P = np.asarray(P, dtype=float).reshape(-1, 2)
         V = self.vertices()
-        x, y = P[:, 0], P[:, 1]
-        inside = np.zeros(len(P), dtype=bool)
-        dmin = np.full(len(P), np.inf)
-        for i in range(len(V)):
-            (x1, y1), (x2, y2) = V[i], V[(i + 1) % len(V)]
-            crosses = (y1 > y) != (y2 > y)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                xint = x1 + (y - y1) * (x2 - x1) / (y2 - y1)
-            inside ^= crosses & (x < xint)
-            ex, ey = x2 - x1, y2 - y1
-            L2 = ex * ex + ey * ey
-            t = np.clip(((x - x1) * ex + (y - y1) * ey) / L2, 0.0, 1.0) if L2 > 0 else 0.0
-            dmin = np.minimum(dmin, np.hypot(x - (x1 + t * ex), y - (y1 + t * ey)))
-        out = np.where(inside, 1, -1)
-        out[dmin <= BOUNDARY_TOL_MM] = 0
+        out = np.where(Path(V).contains_points(P), 1, -1)
+        out[point_segments_distance(P, V) <= BOUNDARY_TOL_MM] = 0
         return out
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -269,7 +264,7 @@ def random_rings(
 
     Bands are placed by rejection sampling: each must lie inside the workspace
     (with ``margin_mm``) and keep ``gap_mm`` from the others (checked by
-    polygon distance on their vertices and edges). Deterministic for a seed.
+    exact polygon distance). Deterministic for a seed.
     """
     rng = np.random.default_rng(seed)
     half = np.asarray(size_mm, dtype=float) / 2.0
@@ -287,7 +282,7 @@ def random_rings(
                 lo, hi = poly.bounds()
                 if np.any(lo < -half + margin_mm) or np.any(hi > half - margin_mm):
                     continue
-                if all(_poly_distance(poly, q) >= gap_mm for q in placed):
+                if all(polygon_distance(poly, q) >= gap_mm for q in placed):
                     placed.append(poly)
                     break
             else:
@@ -297,20 +292,37 @@ def random_rings(
     raise RuntimeError(f"random_rings: could not place {k} bands in {max_tries} tries (seed {seed})")
 
 
-def _edge_points(V: np.ndarray, step_mm: float = 0.25) -> np.ndarray:
-    pts = []
-    for i in range(len(V)):
-        p1, p2 = V[i], V[(i + 1) % len(V)]
-        m = max(int(np.ceil(np.linalg.norm(p2 - p1) / step_mm)), 1)
-        t = np.arange(m)[:, None] / m
-        pts.append(p1 + t * (p2 - p1))
-    return np.vstack(pts)
+def point_segments_distance(P: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """Exact distance (mm) from each point of ``P`` (n x 2) to the closed polygon ``V``'s edges."""
+    P = np.asarray(P, dtype=float).reshape(-1, 2)
+    A = np.asarray(V, dtype=float)
+    E = np.roll(A, -1, axis=0) - A
+    L2 = (E * E).sum(axis=1)
+    d = np.full(len(P), np.inf)
+    for a, e, l2 in zip(A, E, L2):  # one edge at a time: memory stays n, not n x k
+        t = np.clip(((P - a) @ e) / l2, 0.0, 1.0) if l2 > 0 else np.zeros(len(P))
+        d = np.minimum(d, np.hypot(*(P - (a + t[:, None] * e)).T))
+    return d
 
 
-def _poly_distance(a: Polygon, b: Polygon) -> float:
-    """Distance between two polygons' boundaries (0 if they overlap), to ~0.1 mm."""
-    Pa, Pb = _edge_points(a.vertices()), _edge_points(b.vertices())
-    if np.any(b.classify(Pa) >= 0) or np.any(a.classify(Pb) >= 0):
+def _crossing(V: np.ndarray, W: np.ndarray) -> bool:
+    """Some edge of V properly crosses some edge of W (touching is caught by distance 0)."""
+    a, b = V[:, None, :], np.roll(V, -1, axis=0)[:, None, :]
+    c, d = W[None], np.roll(W, -1, axis=0)[None]
+
+    def cross(o, p, q):
+        return (p[..., 0] - o[..., 0]) * (q[..., 1] - o[..., 1]) - (p[..., 1] - o[..., 1]) * (q[..., 0] - o[..., 0])
+
+    return bool(np.any((cross(a, b, c) * cross(a, b, d) < 0) & (cross(c, d, a) * cross(c, d, b) < 0)))
+
+
+def polygon_distance(a: Polygon, b: Polygon) -> float:
+    """Exact distance between two polygons (mm): 0 when they overlap, touch or one holds the other.
+
+    Apart, the closest pair of points has a vertex of one of them, so the distance is the
+    smallest vertex-to-edge distance either way.
+    """
+    V, W = a.vertices(), b.vertices()
+    if np.any(b.classify(V) >= 0) or np.any(a.classify(W) >= 0) or _crossing(V, W):
         return 0.0
-    d = np.sqrt(((Pa[:, None, :] - Pb[None, :, :]) ** 2).sum(-1))
-    return float(d.min())
+    return float(min(point_segments_distance(V, W).min(), point_segments_distance(W, V).min()))

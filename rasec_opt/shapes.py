@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from .phantoms import Polygon, RandomLayout, Rect
+from .phantoms import Polygon, RandomLayout, Rect, polygon_distance
 
 __all__ = ["SHAPE_CLASSES", "ShapeLayout", "layout_class", "random_shapes"]
 
@@ -221,33 +221,7 @@ def _apart(a: Polygon, b: Polygon, gap_mm: float) -> bool:
     (alo, ahi), (blo, bhi) = a.bounds(), b.bounds()
     if np.any(alo - bhi >= gap_mm) or np.any(blo - ahi >= gap_mm):
         return True
-    return _distance(a, b) >= gap_mm
-
-
-def _point_segments(P: np.ndarray, V: np.ndarray) -> float:
-    """Smallest distance from the points P (n x 2) to the closed polygon V's edges (mm)."""
-    A, B = V, np.roll(V, -1, axis=0)
-    E = B - A
-    L2 = np.maximum((E * E).sum(axis=1), 1e-300)
-    t = np.clip(((P[:, None, :] - A[None]) * E[None]).sum(-1) / L2[None], 0.0, 1.0)
-    Q = A[None] + t[..., None] * E[None]
-    return float(np.sqrt(((P[:, None, :] - Q) ** 2).sum(-1)).min())
-
-
-def _crossing(V: np.ndarray, W: np.ndarray) -> bool:
-    """Some edge of V crosses some edge of W (proper crossings; touching is caught by distance 0)."""
-    a, b = V[:, None, :], np.roll(V, -1, axis=0)[:, None, :]
-    c, d = W[None], np.roll(W, -1, axis=0)[None]
-    cross = lambda o, p, q: (p[..., 0] - o[..., 0]) * (q[..., 1] - o[..., 1]) - (p[..., 1] - o[..., 1]) * (q[..., 0] - o[..., 0])  # noqa: E731
-    return bool(np.any((cross(a, b, c) * cross(a, b, d) < 0) & (cross(c, d, a) * cross(c, d, b) < 0)))
-
-
-def _distance(a: Polygon, b: Polygon) -> float:
-    """Distance between two polygons (0 when they overlap or one holds the other), mm."""
-    V, W = a.vertices(), b.vertices()
-    if np.any(b.classify(V) >= 0) or np.any(a.classify(W) >= 0) or _crossing(V, W):
-        return 0.0
-    return min(_point_segments(V, W), _point_segments(W, V))
+    return polygon_distance(a, b) >= gap_mm
 
 
 def _polygon(V: np.ndarray) -> Polygon:
