@@ -13,6 +13,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from . import robots
 from .cli_args import MAX_PROBES, Parser
 from .cli_args import int_at_least as _int_at_least
 from .cli_args import output_path as _output_path
@@ -58,7 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "problem overrides, as in bench; flags and -o given here override it")
     r.add_argument("--seed", type=_int_at_least(0), default=0)
     r.add_argument("--probes", type=_int_at_least(1, MAX_PROBES), default=None, help="number of probes (default: the problem's)")
-    r.add_argument("--robot", choices=("planar", "ur5"), default=None)
+    r.add_argument("--robot", choices=robots.robot_names(), default=None,
+                   help="robot model (default: the problem's, listed under --robot by `rasec-opt run --help`)")
     r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None)
     r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None)
     r.add_argument("--total-travel-mm", type=_positive_float("--total-travel-mm"), default=None,

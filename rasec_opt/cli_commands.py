@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import json_text
+from .robots import robot_model, robot_names
 
 __all__ = ["UsageError", "cmd_bench", "cmd_estimate", "cmd_list", "cmd_plot", "cmd_reproduce", "cmd_run", "cmd_solvers",
            "run_json"]
@@ -65,6 +66,11 @@ def _problem_with_flags(args, preset=None) -> Any:
     return p.with_overrides(**changes) if changes else p
 
 
+def _joint_robot() -> str:
+    """The robot `plot joints` draws: the first registered robot model that has joints."""
+    return next(n for n in robot_names() if robot_model(n).has_joints)
+
+
 def run_json(result, problem) -> dict[str, Any]:
     """The JSON of ``rasec-opt run`` (schema in the docs' JSON page)."""
     import numpy as np
@@ -95,11 +101,10 @@ def run_json(result, problem) -> dict[str, Any]:
         "incision": result.estimate.incision.to_dict(),
         "region": episode_region(result, problem),
     }
-    if problem.robot_config.model == "ur5":
-        robot = problem.robot
+    model = robot_model(problem.robot_config.model)
+    if model.has_joints:
         out["joints_deg"] = [s.joints_deg for s in steps]
-        out["tissue_frame"] = np.asarray(robot.tissue_frame).tolist()
-        out["tcp_offset_m"] = [float(a) for a in robot.tcp_offset_m]
+    out.update(model.run_json(problem.robot))
     return out
 
 
@@ -302,7 +307,7 @@ def cmd_plot(args) -> int:
         for pr in presets:
             from dataclasses import replace
 
-            pr = replace(pr, problem={**pr.problem, "robot": "ur5"})
+            pr = replace(pr, problem={**pr.problem, "robot": _joint_robot()})
             (r,) = map_results(args.problem, [pr], seed=args.seed, iterations=args.iterations)
             written += plots.plot_joints(r, out / f"joints_{clean_name(r.problem)}_{clean_name(pr.name)}")
     elif kind == "pareto":

@@ -29,7 +29,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "limits": "the hard limits (M, N, episode budgets; a problem's `[constraints]`): one check for the guard and the counts",
         "kernels": "SE, OU, TP, SE-OU (paper Eq. 2-5) as composable objects; one formula serves numpy and CasADi",
         "phantoms": "rectangles (rotated), polygons, λ inside / γ outside; seeded noisy probe; random ring layouts",
-        "robots": "the robot interface and the paper's planar base-bearing model",
+        "robots": "robot models, one module each, registered by name: their `[robot]` keys and the joint N limits",
         "ur5": "the UR5 (pinocchio IK cache, symbolic CasADi FK)",
         "readings": "recorded probe readings: the CSV reader of `estimate` (one-line errors naming the line)",
         "images": "image phantoms: a softness image (PNG / .npy) resampled onto the grid",

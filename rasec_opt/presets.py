@@ -19,7 +19,7 @@ needs (hard limits, robot, kernel). Its name is the file's stem::
     max_base_rotation_deg = 5.0            # N
     # total_travel_mm = 400.0              # episode travel budget
     # total_base_rotation_deg = 190.0      # episode base-rotation budget
-    # robot = "ur5"                        # planar | ur5
+    # robot = "ur5"                        # a registered robot
     # kernel = "SE"                        # SE | OU | TP | SE-OU
     # kernel_params = { l_mm = 4.0 }       # replaces the problem's parameters
     # prior_mean = 0.0                     # "level" (default) or a number
@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import config
+from . import config, robots
 from .datafiles import data_files, shipped_dir
 from .kernels import kernel_from_spec
 from .limits import LIMIT_KEYS
@@ -187,7 +187,7 @@ def preset_from_dict(data: dict, name: str = "preset", source: str = "<dict>") -
         if key in prob and not (config.is_number(prob[key]) and prob[key] > 0):
             raise PresetError(f"{P}.{key}: expected a positive number, got {prob[key]!r}")
     if "robot" in prob:
-        config.choice(prob, "robot", P, ("planar", "ur5"), "planar", error=PresetError)
+        config.choice(prob, "robot", P, tuple(robots.robot_names()), robots.default_robot(), error=PresetError)
     if "prior_mean" in prob:
         config.word_or_number(prob, "prior_mean", P, ("level",), "level", error=PresetError)
     if "kernel_params" in prob and not isinstance(prob["kernel_params"], dict):

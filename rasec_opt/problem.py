@@ -30,8 +30,8 @@ A problem file (``problems/*.toml``) looks like::
     outliers = "off"             # "reprobe": screen readings (re-probe suspects, leave out lone ones), or "off"
 
     [robot]
-    model = "planar"             # planar | ur5
-    base_mm = [0, -50]
+    model = "planar"             # a registered robot model (see --robot in `rasec-opt run --help`)
+    base_mm = [0, -50]           # the planar robot's base (the UR5: tissue_center_mm, tcp_offset_mm)
     start_mm = "random"          # or [x, y]; "random": a grid point drawn from the run's seed
 
     [constraints]
@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from . import config
+from . import config, robots
 from .datafiles import data_files, find_data_file, shipped_dir
 from .images import ImageError, ImagePhantom, image_phantom
 from .limits import LIMIT_KEYS, Limits
@@ -99,7 +99,6 @@ PROBLEMS_DIR = shipped_dir("problems")
 _check_keys = functools.partial(config.check_keys, error=ProblemError)
 _num = functools.partial(config.number, error=ProblemError)
 _pair = functools.partial(config.pair, error=ProblemError)
-_triple = functools.partial(config.triple, error=ProblemError)
 _table = functools.partial(config.table, error=ProblemError)
 _choice = functools.partial(config.choice, error=ProblemError)
 _word_or_number = functools.partial(config.word_or_number, error=ProblemError)
@@ -138,7 +137,7 @@ _SECTIONS = {
     "phantom": {"softness_inside", "softness_outside", "noise_std", "regions", "random", "outlier_rate",
                 "outlier_kind", "image", "pixel_mm", "origin_mm"},
     "model": {"kernel", "params", "noise_std", "prior_mean", "level", "soft_when", "outliers"},
-    "robot": {"model", "base_mm", "start_mm", "tissue_center_m", "tcp_offset_m"},
+    "robot": {"model", "start_mm"},  # and every registered robot's keys (robots.key_names)
     "constraints": {"max_step_mm", "max_base_rotation_deg", "total_travel_mm", "total_base_rotation_deg"},
 }
 _RANDOM = {"count", "length_mm", "width_mm", "max_angle_deg", "gap_mm", "margin_mm", "seed"}
@@ -278,11 +277,9 @@ def _model(m: dict, M: str) -> ModelConfig:
 
 def _robot(r: dict, R: str) -> RobotConfig:
     return RobotConfig(
-        model=_choice(r, "model", R, ("planar", "ur5"), "planar"),
-        base_mm=_pair(r, "base_mm", R, default=(0.0, -50.0)),
+        model=_choice(r, "model", R, tuple(robots.robot_names()), robots.default_robot()),
         start_mm="random" if r.get("start_mm", "random") == "random" else _pair(r, "start_mm", R),
-        tissue_center_m=_triple(r, "tissue_center_m", R),
-        tcp_offset_m=_triple(r, "tcp_offset_m", R),
+        settings=tuple(robots.check_keys(r, R, ProblemError).items()),
     )
 
 
@@ -297,7 +294,8 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
     :class:`ModelConfig`, :class:`RobotConfig`, :class:`~rasec_opt.limits.Limits`).
     """
     _check_keys(data, _TOP, source)
-    tables = {sec: _table(data, sec, keys, f"{source}: {sec}") for sec, keys in _SECTIONS.items()}
+    sections = {**_SECTIONS, "robot": _SECTIONS["robot"] | set(robots.key_names(renamed=True))}
+    tables = {sec: _table(data, sec, keys, f"{source}: {sec}") for sec, keys in sections.items()}
     ws = _workspace(tables["workspace"], f"{source}: workspace")
     model = _model(tables["model"], f"{source}: model")
     phantom = (_phantom(tables["phantom"], f"{source}: phantom", source, ws, model.soft_when)
@@ -331,7 +329,7 @@ def problem_to_dict(p: Problem) -> dict[str, Any]:
         "n_probes": p.n_probes,
         "workspace": {"size_mm": list(p.workspace.size_mm), "spacing_mm": p.workspace.spacing_mm},
         "model": {**_plain(p.model), "params": dict(p.model.params)},
-        "robot": {k: v for k, v in _plain(p.robot_config).items() if v is not None},
+        "robot": {k: list(v) if isinstance(v, tuple) else v for k, v in p.robot_config.as_dict().items()},
         "constraints": {k: v for k, v in _plain(p.constraints).items() if math.isfinite(v)},
     }
     if p.description:

@@ -12,7 +12,7 @@ import math
 import numbers
 import re
 from dataclasses import dataclass, field, fields, replace
-from functools import cached_property, lru_cache
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -22,7 +22,8 @@ from .kernels import Kernel, check_kernel_scale, kernel_from_spec
 from .limits import LIMIT_KEYS, Limits
 from .numerics import nearest_grid_index
 from .phantoms import OUTLIER_KINDS, Phantom, PhantomReadings, Polygon
-from .robots import PlanarRobot, Robot
+from . import robots
+from .robots import Robot
 
 __all__ = ["BUDGET_KEYS", "FLAT_OVERRIDES", "MAX_GRID_POINTS", "MAX_PROBES", "MAX_SENSOR_UNITS", "NAME_RE", "SECTIONS", "SOFT_WHEN",
            "ModelConfig", "Problem", "ProblemError", "RobotConfig", "Workspace", "check_budget", "check_grid",
@@ -120,18 +121,55 @@ class ModelConfig:
 class RobotConfig:
     """The ``[robot]`` table: which robot, where it stands and where an episode starts.
 
-    ``model`` is ``"planar"`` (the paper's base-bearing model, base at
-    ``base_mm``) or ``"ur5"`` (placed by ``tissue_center_m`` and
-    ``tcp_offset_m``, metres, ``None``: the defaults); ``start_mm`` is a
-    point of the patch or ``"random"`` (a grid point drawn from the run's
-    seed). :attr:`Problem.robot` is the robot this describes.
+    ``model`` names a registered robot model (:mod:`rasec_opt.robots`;
+    ``--robot`` of ``rasec-opt run --help`` lists them) and ``start_mm`` is a point of the
+    patch or ``"random"`` (a grid point drawn from the run's seed). The
+    robot's own keys (``base_mm``, ``tissue_center_mm``, …, as each model
+    declares them) are ``settings`` and read as attributes
+    (``config.base_mm``); absent keys of the model hold its defaults. Build
+    one with :meth:`make`. :attr:`Problem.robot` is the robot this describes.
     """
 
-    model: str = "planar"
-    base_mm: tuple[float, float] = (0.0, -50.0)
+    model: str = robots.default_robot()
     start_mm: tuple[float, float] | str = "random"
-    tissue_center_m: tuple[float, float, float] | None = None
-    tcp_offset_m: tuple[float, float, float] | None = None
+    settings: tuple[tuple[str, Any], ...] = ()
+
+    def __post_init__(self) -> None:
+        given = dict(self.settings)
+        full = robots.settings_for(self.model, given) if isinstance(self.model, str) else given
+        object.__setattr__(self, "settings", tuple(sorted(full.items())))
+
+    @classmethod
+    def make(cls, model: str | None = None, start_mm: tuple[float, float] | str = "random",
+             **keys: Any) -> RobotConfig:
+        """A config from keys as a file gives them (``RobotConfig.make("ur5", tissue_center_mm=(400, 0, 0))``)."""
+        return cls(robots.default_robot() if model is None else model, start_mm, tuple(keys.items()))
+
+    def __getattr__(self, key: str) -> Any:
+        if key.startswith("_") or key == "settings":
+            raise AttributeError(key)
+        d = dict(object.__getattribute__(self, "settings"))
+        if key in d:
+            return d[key]
+        if key in robots.key_names():
+            return None
+        raise AttributeError(f"RobotConfig has no key {key!r}")
+
+    def as_dict(self) -> dict[str, Any]:
+        """``model``, ``start_mm`` and the robot keys (those set), as a file gives them."""
+        return {"model": self.model, "start_mm": self.start_mm,
+                **{k: v for k, v in self.settings if v is not None}}
+
+    def with_keys(self, where: str = "<robot>", **changes: Any) -> RobotConfig:
+        """A copy with some keys changed (renamed keys read as in a file), checked."""
+        extra = sorted(set(changes) - {"model", "start_mm"} - set(robots.key_names(renamed=True)))
+        if extra:
+            raise TypeError(f"with_overrides: robot_config has no key {extra[0]!r}")
+        keys = {k: config.plain(v) for k, v in changes.items() if k not in ("model", "start_mm")}
+        given = robots.check_keys(keys, where, ProblemError)
+        current = {k: v for k, v in self.settings if k not in given}
+        return RobotConfig(changes.get("model", self.model), config.plain(changes.get("start_mm", self.start_mm)),
+                           tuple({**current, **given}.items()))
 
 
 #: The sections of :class:`Problem`, one per table of a problem file: table name -> attribute.
@@ -148,7 +186,7 @@ FLAT_OVERRIDES: dict[str, tuple[str, str]] = {
     "model_noise_std": ("model", "noise_std"),
     **{k: ("model", k) for k in ("prior_mean", "level", "soft_when", "outliers")},
     "robot_model": ("robot_config", "model"),
-    **{k: ("robot_config", k) for k in ("base_mm", "start_mm", "tissue_center_m", "tcp_offset_m")},
+    **{k: ("robot_config", k) for k in ("start_mm", *robots.key_names())},
     **{k: ("constraints", k) for k in LIMIT_KEYS},
 }
 
@@ -189,18 +227,21 @@ class Problem:
 
     @cached_property
     def robot(self) -> Robot:
-        """The robot ``[robot]`` describes (built once; the UR5's IK tables are shared by equal placements)."""
+        """The robot ``[robot]`` describes (built once; a robot model may share it between equal placements)."""
         rc = self.robot_config
-        if rc.model == "planar":
-            return PlanarRobot(tuple(rc.base_mm))
-        if rc.model == "ur5":
-            try:
-                return _ur5(self.workspace.size_mm, self.workspace.spacing_mm, rc.tissue_center_m, rc.tcp_offset_m)
-            except ValueError as exc:  # e.g. a tissue centre out of reach: one line, naming the key
-                first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-                raise ProblemError(f"{self.source}: robot.tissue_center_m: the UR5 cannot reach the patch: "
-                                   f"{first}") from None
-        raise ProblemError(f"{self.source}: robot.model: expected 'planar' or 'ur5', got {rc.model!r}")
+        try:
+            model = robots.robot_model(rc.model)
+        except KeyError:
+            raise ProblemError(f"{self.source}: robot.model: expected one of {robots.robot_names()}, "
+                               f"got {rc.model!r}") from None
+        ws = self.workspace
+        try:
+            return model.build(dict(rc.settings), ws.grid, tuple(ws.size_mm), ws.spacing_mm)
+        except ValueError as exc:  # e.g. a tissue centre out of reach: one line, naming the key
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            key = f"robot.{model.reach_key}" if model.reach_key else "robot"
+            raise ProblemError(f"{self.source}: {key}: the {model.label or model.name} cannot reach the patch: "
+                               f"{first}") from None
 
     @cached_property
     def grid_base_angle_deg(self) -> np.ndarray:
@@ -259,6 +300,8 @@ class Problem:
                 keys.setdefault(name, {}).update({k: config.plain(v) for k, v in value.items()})
             elif name in _FIELDS:
                 top[name] = value
+            elif name in robots.key_names(renamed=True):  # a robot model registered after import
+                keys.setdefault("robot_config", {})[name] = value
             else:
                 raise TypeError(f"with_overrides: unknown key {name!r}; expected a field of Problem "
                                 f"({sorted(_FIELDS)}) or one of {sorted(FLAT_OVERRIDES)}")
@@ -266,6 +309,9 @@ class Problem:
         sections: dict[str, Any] = {}
         for sec, kv in keys.items():
             current = getattr(p, sec)
+            if sec == "robot_config":
+                sections[sec] = current.with_keys(f"{p.source}: robot", **kv)
+                continue
             if current is None:
                 raise ProblemError(f"{p.source}: phantom.{next(iter(kv))}: the problem has no phantom")
             unknown = sorted(set(kv) - {f.name for f in fields(current)})
@@ -287,19 +333,6 @@ class Problem:
 
 
 _FIELDS = {f.name for f in fields(Problem)}
-
-
-@lru_cache(maxsize=8)
-def _ur5(size_mm, spacing_mm, tissue_center_m, tcp_offset_m):
-    """One IK cache per workspace and placement (shared by problems that differ in limits)."""
-    from .ur5 import UR5Robot, tissue_frame
-
-    kwargs: dict[str, Any] = {}
-    if tissue_center_m is not None:
-        kwargs["tissue_frame"] = tissue_frame(center_m=tuple(tissue_center_m))
-    if tcp_offset_m is not None:
-        kwargs["tcp_offset_m"] = tuple(tcp_offset_m)
-    return UR5Robot(Workspace(tuple(size_mm), spacing_mm).grid, **kwargs)
 
 
 #: The episode budgets (``[constraints]`` keys and fields of :attr:`Problem.constraints`).
@@ -362,12 +395,10 @@ def _check_sections(p: Problem) -> None:
     config.choice(m, "soft_when", M, SOFT_WHEN, "high", error=err)
     config.choice(m, "outliers", M, ("reprobe", "off"), "off", error=err)
     r, R = vars(p.robot_config), f"{src}: robot"
-    config.choice(r, "model", R, ("planar", "ur5"), "planar", error=err)
-    config.pair(r, "base_mm", R, error=err)
+    config.choice(r, "model", R, tuple(robots.robot_names()), robots.default_robot(), error=err)
     if not (isinstance(r["start_mm"], str) and r["start_mm"] == "random"):
         config.pair(r, "start_mm", R, error=err)
-    config.triple(r, "tissue_center_m", R, error=err)
-    config.triple(r, "tcp_offset_m", R, error=err)
+    robots.check_keys(dict(p.robot_config.settings), R, err, warn=False)
     ph = p.phantom
     if ph is not None:
         d, P = vars(ph), f"{src}: phantom"
@@ -427,8 +458,6 @@ def validate_problem(p: Problem) -> None:
         raise ProblemError(f"{src}: constraints.max_base_rotation_deg: expected > 0, got {c.max_base_rotation_deg}")
     for key in BUDGET_KEYS:
         check_budget(getattr(c, key), f"{src}: constraints.{key}")
-    if rc.model not in ("planar", "ur5"):
-        raise ProblemError(f"{src}: robot.model: expected 'planar' or 'ur5', got {rc.model!r}")
     if isinstance(p.n_probes, bool) or not isinstance(p.n_probes, int) or not 1 <= p.n_probes <= MAX_PROBES:
         raise ProblemError(f"{src}: n_probes: expected an integer in 1..{MAX_PROBES}, got {p.n_probes!r}")
     if not isinstance(p.description, str):

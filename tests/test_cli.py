@@ -26,7 +26,7 @@ def test_run_ur5_json_has_kinematics(tmp_path):
                  "--max-step-mm", "8", "--max-base-rotation-deg", "0.5", "--json", str(out)]) == 0
     d = json.loads(out.read_text())
     assert d["robot"] == "ur5" and len(d["joints_deg"]) == 5 and len(d["joints_deg"][0]) == 6
-    assert len(d["tissue_frame"]) == 4 and len(d["tcp_offset_m"]) == 3
+    assert len(d["tissue_frame_mm"]) == 4 and len(d["tcp_offset_mm"]) == 3
     assert d["max_step_mm"] == 8.0 and d["violations"]["steps"] == 0
 
 

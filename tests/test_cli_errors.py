@@ -33,7 +33,7 @@ def files(tmp_path):
     (tmp_path / "nonutf8.toml").write_bytes(b'name = "x\xff"\n')
     ph = '[phantom]\nregions = [{ shape = "rect", center_mm = [0, 0], size_mm = [10, 4] }]\n'
     (tmp_path / "manyprobes.toml").write_text("n_probes = 99999999999999999\n" + ph)
-    (tmp_path / "far.toml").write_text('[robot]\nmodel = "ur5"\ntissue_center_m = [3.0, 0.0, 0.0]\n' + ph)
+    (tmp_path / "far.toml").write_text('[robot]\nmodel = "ur5"\ntissue_center_mm = [3000.0, 0.0, 0.0]\n' + ph)
     (tmp_path / "evil.toml").write_text('name = "a/../../../x"\n' + ph)
     (tmp_path / "spacing.toml").write_text("[workspace]\nsize_mm = [50, 50]\nspacing_mm = 30\n" + ph)
     (tmp_path / "boolkernel.toml").write_text('[model]\nkernel = "SE"\nparams = { l_mm = true }\n' + ph)
@@ -83,7 +83,7 @@ CASES = [
     (["run", "{d}/nonutf8.toml"], "nonutf8.toml: not valid TOML: 'utf-8' codec can't decode"),
     (["run", "{d}/manyprobes.toml"], "manyprobes.toml: n_probes: expected an integer in 1..10000"),
     (["run", "paper_two_rings", "--probes", "99999999999999999"], "argument --probes: expected an integer in 1..10000"),
-    (["run", "{d}/far.toml", "--probes", "2"], "far.toml: robot.tissue_center_m: the UR5 cannot reach the patch"),
+    (["run", "{d}/far.toml", "--probes", "2"], "far.toml: robot.tissue_center_mm: the UR5 cannot reach the patch"),
     (["run", "{d}/evil.toml"], "evil.toml: name: expected a plain name"),
     (["run", "{d}/spacing.toml"], "spacing.toml: workspace.spacing_mm: 30 mm does not divide size_mm"),
     (["run", "{d}/boolkernel.toml"], "boolkernel.toml: model.params.l_mm: expected a finite number, got True"),

@@ -96,9 +96,9 @@ def _build(d):
 @pytest.mark.parametrize(
     "d",
     [
-        {"robot": {"tissue_center_m": [0.5, "a", 0.1]}},
-        {"robot": {"tcp_offset_m": [None, 0, 0]}},
-        {"robot": {"model": "ur5", "tissue_center_m": [0.5, 0.0, float("nan")]}},
+        {"robot": {"tissue_center_mm": [500, "a", 100]}},
+        {"robot": {"tcp_offset_mm": [None, 0, 0]}},
+        {"robot": {"model": "ur5", "tissue_center_mm": [500, 0.0, float("nan")]}},
         {"phantom": {"random": {"count": [3, 1]}}},
         {"workspace": {"size_mm": [1e9, 1e9]}},
     ],

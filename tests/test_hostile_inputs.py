@@ -47,7 +47,7 @@ def test_every_override_key_refuses_a_bad_value_in_one_line(key, value):
     ("level", True, ("model.level",)),
     ("base_mm", [0.0], ("robot.base_mm",)),
     ("start_mm", "centre", ("robot.start_mm",)),
-    ("tissue_center_m", [0.0, 0.3], ("robot.tissue_center_m",)),
+    ("tissue_center_mm", [0.0, 300], ("robot.tissue_center_mm",)),
     ("kernel_name", ["SE"], ("model.kernel",)),
     ("kernel_params", 3, ("model.params",)),
     ("outlier_rate", "0.1", ("phantom.outlier_rate",)),

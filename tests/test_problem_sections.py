@@ -35,8 +35,8 @@ FULL = {
                 "outlier_kind": "spike", "regions": BASE["phantom"]["regions"]},
     "model": {"kernel": "SE", "params": {"l_mm": 3.0}, "noise_std": 0.02, "prior_mean": 0.7, "level": "adaptive",
               "soft_when": "high", "outliers": "reprobe"},
-    "robot": {"model": "ur5", "base_mm": [1.0, -40.0], "start_mm": [2.0, 4.0], "tissue_center_m": [0.4, 0.0, 0.0],
-              "tcp_offset_m": [0.0, 0.0, 0.1]},
+    "robot": {"model": "ur5", "base_mm": [1.0, -40.0], "start_mm": [2.0, 4.0], "tissue_center_mm": [400, 0.0, 0.0],
+              "tcp_offset_mm": [0.0, 0.0, 100]},
     "constraints": {"max_step_mm": 8.0, "max_base_rotation_deg": 4.0, "total_travel_mm": 300.0,
                     "total_base_rotation_deg": 90.0},
 }
@@ -50,6 +50,9 @@ def _names(cls) -> set[str]:
 def test_every_table_is_one_section_and_every_key_one_field():
     assert _TOP == {"name", "description", "n_probes", *SECTIONS}
     for table, cls in SECTION_TYPES.items():
+        if table == "robot":  # model and start_mm; the robot models declare the rest (rasec_opt.robots)
+            assert _names(cls) - {"settings"} == _SECTIONS[table]
+            continue
         assert _names(cls) == _SECTIONS[table], table
     # [phantom]: a drawn phantom's fields, plus an image phantom's (its ``path`` is the file's ``image``)
     image_keys = {"image", "pixel_mm", "origin_mm"}
@@ -62,7 +65,8 @@ def test_every_key_lands_in_its_field():
     assert (p.name, p.description, p.n_probes) == ("full", "every key", 12)
     assert p.workspace == Workspace((40.0, 30.0), 2.0)
     assert p.model == ModelConfig("SE", {"l_mm": 3.0}, 0.02, 0.7, "adaptive", "high", "reprobe")
-    assert p.robot_config == RobotConfig("ur5", (1.0, -40.0), (2.0, 4.0), (0.4, 0.0, 0.0), (0.0, 0.0, 0.1))
+    assert p.robot_config == RobotConfig.make("ur5", (2.0, 4.0), base_mm=(1.0, -40.0), tissue_center_mm=(400.0, 0.0, 0.0),
+                                              tcp_offset_mm=(0.0, 0.0, 100.0))
     assert p.constraints == Limits(8.0, 4.0, 300.0, 90.0)
     ph = p.phantom
     assert (ph.softness_inside, ph.softness_outside, ph.noise_std, ph.outlier_rate, ph.outlier_kind) == (
@@ -117,7 +121,7 @@ BAD = [
     ("model", "params", 3, "model.params: expected a table"),
     ("robot", "model", "scara", "robot.model: expected 'planar' or 'ur5'"),
     ("robot", "start_mm", [99, 0], "robot.start_mm: [99.0, 0.0] is outside the workspace"),
-    ("robot", "tcp_offset_m", [0, 1], "robot.tcp_offset_m: expected [x, y, z]"),
+    ("robot", "tcp_offset_mm", [0, 1], "robot.tcp_offset_mm: expected [x, y, z]"),
     ("constraints", "max_step_mm", -2, "constraints.max_step_mm: expected a positive number"),
     ("constraints", "total_travel_mm", "far", "constraints.total_travel_mm: expected a finite number"),
     ("constraints", "unknown_mm", 1, "constraints: unknown key 'unknown_mm'"),
@@ -153,11 +157,13 @@ def test_overrides_flat_and_nested_agree():
     for flat, (sec, key) in FLAT_OVERRIDES.items():
         value = {"outlier_kind": "zero", "kernel_name": "SE", "kernel_params": {"l1_mm": 2.0}, "prior_mean": 0.2,
                  "level": "adaptive", "soft_when": "high", "outliers": "reprobe", "robot_model": "planar",
-                 "base_mm": (1.0, -60.0), "start_mm": (0.0, 1.0), "tissue_center_m": (0.4, 0.0, 0.0),
-                 "tcp_offset_m": (0.0, 0.0, 0.12)}.get(flat, 0.05 if "rate" in flat or "noise" in flat else 9.0)
+                 "base_mm": (1.0, -60.0), "start_mm": (0.0, 1.0), "tissue_center_mm": (400.0, 0.0, 0.0),
+                 "tcp_offset_mm": (0.0, 0.0, 120.0)}.get(flat, 0.05 if "rate" in flat or "noise" in flat else 9.0)
         a = p.with_overrides(**{flat: value})
         b = p.with_overrides(**{sec: {key: value}})
-        c = p.with_overrides(**{sec: dataclasses.replace(getattr(p, sec), **{key: value})})
+        whole = (getattr(p, sec).with_keys(**{key: value}) if sec == "robot_config"
+                 else dataclasses.replace(getattr(p, sec), **{key: value}))
+        c = p.with_overrides(**{sec: whole})
         assert getattr(getattr(a, sec), key) == value, flat
         assert getattr(a, sec) == getattr(b, sec) == getattr(c, sec), flat
     assert p.with_overrides(n_probes=7).n_probes == 7

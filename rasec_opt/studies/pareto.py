@@ -29,6 +29,7 @@ import numpy as np
 
 from ..bench import EpisodeBatch
 from ..plots import pareto_front
+from ..robots import default_robot
 from ..stats import mean_se, mean_std, paired_diff, verdict
 
 __all__ = ["PENALTY_K", "QUICK_SWEEP", "SWEEP", "pareto_plan", "pareto_rows", "pareto_rows_from",
@@ -71,8 +72,12 @@ def _reference(c: dict[str, Any]) -> tuple:
 
 
 def pareto_plan(batch: EpisodeBatch, problems: Iterable[str] = ("paper_two_rings", "paper_three_rings"),
-                robot: str = "planar", quick: bool = False, horizons: tuple[int, ...] = (2, 3)) -> list:
-    """Add every (problem, form, setting) cell of the study to ``batch``; returns the plan."""
+                robot: str | None = None, quick: bool = False, horizons: tuple[int, ...] = (2, 3)) -> list:
+    """Add every (problem, form, setting) cell of the study to ``batch``; returns the plan.
+
+    ``robot`` overrides the problems' robot model (``None``: the default robot model).
+    """
+    robot = default_robot() if robot is None else robot
     sweep = QUICK_SWEEP if quick else SWEEP
     plan = []
     for name in problems:
@@ -130,7 +135,7 @@ def pareto_rows_from(plan: list, results: dict) -> list[dict[str, Any]]:
 def pareto_rows(
     problems: Iterable[str] = ("paper_two_rings", "paper_three_rings"),
     trials: int = 10,
-    robot: str = "planar",
+    robot: str | None = None,
     progress: Callable[[dict], None] | None = None,
     quick: bool = False,
     horizons: tuple[int, ...] = (2, 3),
@@ -146,7 +151,7 @@ def pareto_rows(
     ----------
     problems : names or paths of problem files
     trials : seeds 0..trials−1 (paired across forms: same seed, same start point)
-    robot : "planar" or "ur5" (overrides the problems' robot model)
+    robot : a registered robot model (overrides the problems' robot model; default: the default robot model)
     progress : called with each episode summary as it finishes
     quick : three sweep points (5, 3), (10, 5), (20, 10) instead of five, and at
         most 5 trials. The full study is 720 episodes; the H = 3 rows at

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..bench import EpisodeBatch
 from ..paper import PAPER_ENERGY, PAPER_TABLE2, PAPER_TABLE3
+from ..robots import robot_model, robot_names
 from ..stats import mean_std, paired_diff, verdict
 from .budget import BUDGET_TRIALS, budget_followup, budget_plan, budget_rows, budget_text
 from .kernel_sets import PRIOR_MEANS, kernel_params
@@ -48,10 +49,10 @@ TABLE3_SOLVERS = ("random", "unc", "evr", "ei", "lse", "ils-ucb", "ras", "rasec"
 TABLE2_PROBLEMS = ("paper_single_ring", "random_rings")
 TABLE2_SETS = ("paper", "tuned")
 PROBLEM_LABELS = {"paper_single_ring": "single ring", "random_rings": "random layouts"}
-#: (M mm, N deg) pairs where both limits bind on the planar model; the UR5 turns
-#: its base about ten times less per mm, so its N is scaled by 1/10.
+#: (M mm, N deg) pairs where both limits bind on the planar model; each robot model
+#: scales N by its ``study_rotation_scale`` (the UR5 turns its base about ten times
+#: less per mm: 1/10), and robot models without one are left out of the study.
 CONSTRAINED_SWEEP = ((5.0, 3.0), (8.0, 4.0), (10.0, 5.0), (15.0, 8.0), (20.0, 10.0))
-UR5_ROTATION_SCALE = 0.1
 
 Progress = Callable[[dict], None] | None
 
@@ -181,7 +182,7 @@ HARD_FORMS = (("grid_exact", {}, "pure"), ("grid_exact", {"K_d": 0.1, "K_beta": 
 SOFT_FORMS = (("rasec", {}, "penalty"), ("ras", {}, "none"))
 
 
-def _constrained_plan(b: EpisodeBatch, robots: Iterable[str] = ("planar", "ur5"), sweep=CONSTRAINED_SWEEP,
+def _constrained_plan(b: EpisodeBatch, robots: Iterable[str] | None = None, sweep=CONSTRAINED_SWEEP,
                       problem: str = "paper_two_rings") -> list:
     """Hard constraints vs penalty: grid_exact (pure, hybrid K_d = K_β = 0.1) over (M, N)
     beside rasec and ras, whose violations of the same limits are counted.
@@ -190,8 +191,10 @@ def _constrained_plan(b: EpisodeBatch, robots: Iterable[str] = ("planar", "ur5")
     robot and checked against every (M, N) of the sweep.
     """
     plan = []
+    if robots is None:
+        robots = [n for n in robot_names() if robot_model(n).study_rotation_scale is not None]
     for robot in robots:
-        scale = UR5_ROTATION_SCALE if robot == "ur5" else 1.0
+        scale = robot_model(robot).study_rotation_scale or 1.0
         free = {solver: b.add(problem, solver, opts, robot=robot) for solver, opts, _ in SOFT_FORMS}
         for M, N0 in sweep:
             N = N0 * scale
