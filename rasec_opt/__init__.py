@@ -36,7 +36,7 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
         problem_from_dict,
     )
     from .readings import Readings, ReadingsError, read_readings
-    from .robots import PlanarRobot, Robot
+    from .robots import PlanarRobot, Robot, RobotKey, RobotModel, register_robot, robot_names
     from .screen import Screen
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
 
@@ -72,6 +72,8 @@ _WHERE: dict[str, str] = {
     "Rect": "phantoms",
     "Robot": "robots",
     "RobotConfig": "problem",
+    "RobotKey": "robots",
+    "RobotModel": "robots",
     "SE": "kernels",
     "SEOU": "kernels",
     "Screen": "screen",
@@ -89,6 +91,8 @@ _WHERE: dict[str, str] = {
     "random_rings": "phantoms",
     "read_readings": "readings",
     "register": "solvers",
+    "register_robot": "robots",
+    "robot_names": "robots",
     "run_episode": "episode",
     "solver_names": "solvers",
 }
@@ -125,6 +129,8 @@ __all__ = [
     "Rect",
     "Robot",
     "RobotConfig",
+    "RobotKey",
+    "RobotModel",
     "Screen",
     "Solver",
     "SolverError",
@@ -139,6 +145,8 @@ __all__ = [
     "random_rings",
     "read_readings",
     "register",
+    "register_robot",
+    "robot_names",
     "run_episode",
     "solver_names",
 ]

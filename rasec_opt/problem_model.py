@@ -17,12 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from . import config
+from . import config, robots
 from .kernels import Kernel, check_kernel_scale, kernel_from_spec
 from .limits import LIMIT_KEYS, Limits
 from .numerics import nearest_grid_index
 from .phantoms import OUTLIER_KINDS, Phantom, PhantomReadings, Polygon
-from . import robots
 from .robots import Robot
 
 __all__ = ["BUDGET_KEYS", "FLAT_OVERRIDES", "MAX_GRID_POINTS", "MAX_PROBES", "MAX_SENSOR_UNITS", "NAME_RE", "SECTIONS", "SOFT_WHEN",

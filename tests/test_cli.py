@@ -27,6 +27,7 @@ def test_run_ur5_json_has_kinematics(tmp_path):
     d = json.loads(out.read_text())
     assert d["robot"] == "ur5" and len(d["joints_deg"]) == 5 and len(d["joints_deg"][0]) == 6
     assert len(d["tissue_frame_mm"]) == 4 and len(d["tcp_offset_mm"]) == 3
+    assert [row[3] for row in d["tissue_frame_mm"]] == [400.0, 0.0, 0.0, 1.0] and d["tcp_offset_mm"] == [0.0, 0.0, 100.0]
     assert d["max_step_mm"] == 8.0 and d["violations"]["steps"] == 0
 
 

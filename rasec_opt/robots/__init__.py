@@ -41,7 +41,7 @@ for _mod in sorted(m.name for m in pkgutil.iter_modules(__path__)):
     if _mod != "base" and not _mod.startswith("_"):
         importlib.import_module(f"{__name__}.{_mod}")
 
-from .planar import PlanarRobot  # noqa: E402  (re-exported: rasec_opt.robots.PlanarRobot)
+from .planar import PlanarRobot
 
 __all__ = ["PlanarRobot", "Robot", "RobotKey", "RobotModel", "check_keys", "default_robot", "key_names",
            "register_robot", "robot_model", "robot_names", "rotation_deg", "settings_for", "travel_mm",

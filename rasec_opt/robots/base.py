@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 from decimal import Decimal
-from typing import Any, ClassVar, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
+
 
 __all__ = ["Robot", "RobotKey", "RobotModel", "check_keys", "default_robot", "key_names", "register_robot",
            "robot_model", "robot_names", "rotation_deg", "settings_for", "travel_mm", "unregister_robot"]
@@ -30,12 +33,16 @@ class Robot(Protocol):
 
 def rotation_deg(beta_a, beta_b):
     """|β_b − β_a| wrapped to [0, 180] degrees (elementwise): the rotation of a move."""
+    import numpy as np
+
     d = np.abs(np.asarray(beta_b, dtype=float) - np.asarray(beta_a, dtype=float)) % 360.0
     return np.minimum(d, 360.0 - d)
 
 
 def travel_mm(a_mm, b_mm):
     """Probe travel (mm) of a move between patch points (..., 2): the straight segment's length."""
+    import numpy as np
+
     d = np.asarray(b_mm, dtype=float) - np.asarray(a_mm, dtype=float)
     return np.hypot(d[..., 0], d[..., 1])
 
@@ -68,7 +75,7 @@ class RobotKey:
         n = _KINDS[self.kind]
         v = list(value) if isinstance(value, (list, tuple)) else None
         if v is None or len(v) != n or not all(isinstance(a, (int, float)) and not isinstance(a, bool)
-                                                and np.isfinite(a) for a in v):
+                                                and math.isfinite(a) for a in v):
             shape = "[x, y]" if n == 2 else "[x, y, z]"
             raise error(f"{where}.{self.name}: expected {shape} ({n} finite numbers), got {value!r}")
         return tuple(float(a) for a in v)

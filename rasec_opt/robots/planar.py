@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from .base import RobotKey, RobotModel, register_robot
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 @dataclass(frozen=True)
@@ -23,6 +24,8 @@ class PlanarRobot:
 
     def base_angle_deg(self, points_mm: np.ndarray) -> np.ndarray:
         """Base angle β (deg) of the bearing from the base to each point (N x 2, mm)."""
+        import numpy as np
+
         P = np.atleast_2d(np.asarray(points_mm, dtype=float))
         return np.degrees(np.arctan2(P[:, 1] - self.base_mm[1], P[:, 0] - self.base_mm[0]))
 

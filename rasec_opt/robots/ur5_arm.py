@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from .base import Robot, RobotKey, RobotModel, register_robot
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 @register_robot
@@ -31,7 +32,7 @@ class UR5(RobotModel):
         RobotKey("tcp_offset_mm", "triple", None, "probe tip in the tool0 frame (mm)",
                  renamed_from="tcp_offset_m", renamed_scale=1000.0),
     )
-    unreachable_example = {"tissue_center_mm": (3000.0, 0.0, 0.0)}
+    unreachable_example: ClassVar[dict[str, Any]] = {"tissue_center_mm": (3000.0, 0.0, 0.0)}
 
     @classmethod
     def build(cls, settings: dict[str, Any], grid_mm: np.ndarray, size_mm: tuple[float, float],
@@ -48,13 +49,15 @@ class UR5(RobotModel):
     @classmethod
     def run_json(cls, robot: Any) -> dict[str, Any]:
         """The placement in the run JSON: the tissue frame (4 x 4, translation in mm) and the tip offset (mm)."""
+        import numpy as np
+
         T = np.array(robot.tissue_frame, dtype=float)
         T[:3, 3] = _mm(T[:3, 3])
-        return {"tissue_frame_mm": T.tolist(), "tcp_offset_mm": [float(a) for a in _mm(robot.tcp_offset_m)]}
+        return {"tissue_frame_mm": T.tolist(), "tcp_offset_mm": _mm(robot.tcp_offset_m)}
 
 
-def _mm(v_m) -> np.ndarray:
-    return np.asarray(v_m, dtype=float) * 1e3
+def _mm(v_m) -> list[float]:
+    return [float(a) * 1e3 for a in v_m]
 
 
 def _m(v_mm) -> tuple[float, ...]:
