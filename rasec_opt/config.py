@@ -4,7 +4,7 @@ Both are TOML files found by name (:mod:`rasec_opt.datafiles`) or path, and
 every key is checked with one-line errors that name the file and the key:
 :func:`read_toml` finds and parses a file, :func:`table` and
 :func:`check_keys` check tables, :func:`number`, :func:`pair`,
-:func:`triple`, :func:`choice` and :func:`word_or_number` check values. Each
+:func:`choice` and :func:`word_or_number` check values. Each
 takes the error class of its caller (``ProblemError``, ``PresetError``).
 """
 
@@ -19,7 +19,7 @@ from typing import Any
 from .datafiles import data_files, find_data_file
 
 __all__ = ["ConfigError", "check_keys", "choice", "find_or_raise", "is_number", "json_text", "number", "pair", "plain", "read_toml", "table",
-           "triple", "word_or_number"]
+           "word_or_number"]
 
 
 class ConfigError(ValueError):
@@ -158,14 +158,4 @@ def pair(d: dict, key: str, where: str, default=None, positive=False,
         raise error(f"{where}.{key}: expected [x, y] (two finite numbers), got {d[key]!r}")
     if positive and not all(a > 0 for a in v):
         raise error(f"{where}.{key}: expected positive sizes, got {v!r}")
-    return tuple(float(a) for a in v)
-
-
-def triple(d: dict, key: str, where: str, error: type[Exception] = ConfigError) -> tuple[float, float, float] | None:
-    """``d[key]`` as [x, y, z] in metres, or None when absent."""
-    if d.get(key) is None:
-        return None
-    v = _seq(d[key])
-    if v is None or len(v) != 3 or not all(is_number(a) for a in v):
-        raise error(f"{where}.{key}: expected [x, y, z] in metres (three finite numbers), got {d[key]!r}")
     return tuple(float(a) for a in v)
