@@ -22,7 +22,7 @@ from .kernels import Kernel, check_kernel_scale, kernel_from_spec
 from .limits import LIMIT_KEYS, Limits
 from .numerics import nearest_grid_index
 from .phantoms import OUTLIER_KINDS, Phantom, PhantomReadings, Polygon
-from .robots import Robot
+from .robots import Robot, RobotConfig
 
 __all__ = ["BUDGET_KEYS", "FLAT_OVERRIDES", "MAX_GRID_POINTS", "MAX_PROBES", "MAX_SENSOR_UNITS", "NAME_RE", "SECTIONS", "SOFT_WHEN",
            "ModelConfig", "Problem", "ProblemError", "RobotConfig", "Workspace", "check_budget", "check_grid",
@@ -114,61 +114,6 @@ class ModelConfig:
     level: float | str = "fixed"
     soft_when: str = "high"
     outliers: str = "off"
-
-
-@dataclass(frozen=True)
-class RobotConfig:
-    """The ``[robot]`` table: which robot, where it stands and where an episode starts.
-
-    ``model`` names a registered robot model (:mod:`rasec_opt.robots`;
-    ``--robot`` of ``rasec-opt run --help`` lists them) and ``start_mm`` is a point of the
-    patch or ``"random"`` (a grid point drawn from the run's seed). The
-    robot's own keys (``base_mm``, ``tissue_center_mm``, …, as each model
-    declares them) are ``settings`` and read as attributes
-    (``config.base_mm``); absent keys of the model hold its defaults. Build
-    one with :meth:`make`. :attr:`Problem.robot` is the robot this describes.
-    """
-
-    model: str = robots.default_robot()
-    start_mm: tuple[float, float] | str = "random"
-    settings: tuple[tuple[str, Any], ...] = ()
-
-    def __post_init__(self) -> None:
-        given = dict(self.settings)
-        full = robots.settings_for(self.model, given) if isinstance(self.model, str) else given
-        object.__setattr__(self, "settings", tuple(sorted(full.items())))
-
-    @classmethod
-    def make(cls, model: str | None = None, start_mm: tuple[float, float] | str = "random",
-             **keys: Any) -> RobotConfig:
-        """A config from keys as a file gives them (``RobotConfig.make("ur5", tissue_center_mm=(400, 0, 0))``)."""
-        return cls(robots.default_robot() if model is None else model, start_mm, tuple(keys.items()))
-
-    def __getattr__(self, key: str) -> Any:
-        if key.startswith("_") or key == "settings":
-            raise AttributeError(key)
-        d = dict(object.__getattribute__(self, "settings"))
-        if key in d:
-            return d[key]
-        if key in robots.key_names():
-            return None
-        raise AttributeError(f"RobotConfig has no key {key!r}")
-
-    def as_dict(self) -> dict[str, Any]:
-        """``model``, ``start_mm`` and the robot keys (those set), as a file gives them."""
-        return {"model": self.model, "start_mm": self.start_mm,
-                **{k: v for k, v in self.settings if v is not None}}
-
-    def with_keys(self, where: str = "<robot>", **changes: Any) -> RobotConfig:
-        """A copy with some keys changed (renamed keys read as in a file), checked."""
-        extra = sorted(set(changes) - {"model", "start_mm"} - set(robots.key_names(renamed=True)))
-        if extra:
-            raise TypeError(f"with_overrides: robot_config has no key {extra[0]!r}")
-        keys = {k: config.plain(v) for k, v in changes.items() if k not in ("model", "start_mm")}
-        given = robots.check_keys(keys, where, ProblemError)
-        current = {k: v for k, v in self.settings if k not in given}
-        return RobotConfig(changes.get("model", self.model), config.plain(changes.get("start_mm", self.start_mm)),
-                           tuple({**current, **given}.items()))
 
 
 #: The sections of :class:`Problem`, one per table of a problem file: table name -> attribute.
@@ -309,7 +254,7 @@ class Problem:
         for sec, kv in keys.items():
             current = getattr(p, sec)
             if sec == "robot_config":
-                sections[sec] = current.with_keys(f"{p.source}: robot", **kv)
+                sections[sec] = current.with_keys(f"{p.source}: robot", ProblemError, **kv)
                 continue
             if current is None:
                 raise ProblemError(f"{p.source}: phantom.{next(iter(kv))}: the problem has no phantom")

@@ -38,11 +38,12 @@ from .base import (
 )
 
 for _mod in sorted(m.name for m in pkgutil.iter_modules(__path__)):
-    if _mod != "base" and not _mod.startswith("_"):
+    if _mod not in ("base", "config") and not _mod.startswith("_"):
         importlib.import_module(f"{__name__}.{_mod}")
 
+from .config import RobotConfig  # after the models: its default model is the registered default
 from .planar import PlanarRobot
 
-__all__ = ["PlanarRobot", "Robot", "RobotKey", "RobotModel", "check_keys", "default_robot", "key_names",
+__all__ = ["PlanarRobot", "Robot", "RobotConfig", "RobotKey", "RobotModel", "check_keys", "default_robot", "key_names",
            "register_robot", "robot_model", "robot_names", "rotation_deg", "settings_for", "travel_mm",
            "unregister_robot"]
