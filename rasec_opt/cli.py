@@ -341,18 +341,28 @@ def _probe_dir(folder: Path, option: str) -> None:
 
 
 def _check_outputs(args) -> None:
-    """Output paths fail now, not after minutes of computing: files' folders and --out folders."""
+    """Output paths fail now, not after minutes of computing: files' folders and --out folders;
+    a device, FIFO or socket where a file would be written is refused (``check_target``)."""
+    from .targets import check_target
+
     for opt in ("json", "plot"):
         p = getattr(args, opt, None)
         if p and isinstance(p, str):
             path = Path(p)
             if path.is_dir():
                 raise UsageError(f"--{opt}: expected a file path, got the folder {p!r}")
+            for target in [path] if opt == "json" or path.suffix else [path.with_suffix(".png"),
+                                                                         path.with_suffix(".svg")]:
+                check_target(target, f"--{opt}")
             _probe_dir(path.parent if str(path.parent) else Path("."), f"--{opt}")
     out = getattr(args, "out", None)
     if out is not None:
         if not out.strip():  # Path("") is the current folder: files would land there unasked
             raise UsageError(f"--out: expected a folder, got {out!r}")
+        if Path(out).is_dir():
+            for entry in Path(out).iterdir():
+                if entry.suffix in (".json", ".csv", ".md", ".png", ".svg") and not entry.is_dir():
+                    check_target(entry, "--out")
         _probe_dir(Path(out), "--out")
 
 

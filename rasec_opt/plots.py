@@ -14,6 +14,7 @@ import numpy as np
 
 from .plots_front import pareto_figure, pareto_front, plot_budget, plot_pareto, preset_styles
 from .stats import std
+from .targets import TargetError, check_target
 
 if TYPE_CHECKING:
     from .episode import EpisodeResult
@@ -40,6 +41,12 @@ def save_figure(fig, path: str | Path) -> list[Path]:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     outs = [path] if path.suffix else [path.with_suffix(".png"), path.with_suffix(".svg")]
+    try:
+        for p in outs:
+            check_target(p, "figure")  # a device, FIFO or socket there is refused, not written into
+    except TargetError:
+        plt.close(fig)
+        raise
     for p in outs:
         fig.savefig(p, dpi=150, bbox_inches="tight")
     plt.close(fig)

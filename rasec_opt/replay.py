@@ -109,21 +109,24 @@ class SessionMixin:
             d["flushed"] = self._flushed
         return d
 
-    def save(self, path: str | Path) -> None:
+    def save(self, path: str | Path, overwrite: bool = False) -> None:
         """Write the state to ``path`` atomically (temp file in the same folder, fsync, rename).
 
-        Refused while another live planner holds ``path``; leftover temp files there are removed.
+        Refused while another live planner holds ``path``, and over an existing file unless
+        ``overwrite=True`` (the constructor's rule for ``state_path``; the planner's own state
+        file is always saved); leftover temp files there are removed.
         """
         with self._caller.enter("save"):
-            self._save(path)
+            self._save(path, overwrite)
 
-    def _save(self, path: str | Path) -> None:
+    def _save(self, path: str | Path, overwrite: bool) -> None:
         sf = StateFile(path, fsync=self.state_fsync)
-        if self._file is not None and sf.path == self._file.path:
+        if self._file is not None and sf.same_file(self._file):
             self._write_state(self.to_dict())
             return
         sf.acquire()
         try:
+            _refuse_existing(sf, overwrite)
             sf.clean_temps()
             sf.write(self.to_dict())
         finally:
@@ -175,7 +178,7 @@ class SessionMixin:
         Raises :class:`PlannerError` naming the file and the key for an
         unreadable file, bad JSON, a wrong version or a missing, unknown or bad key.
         """
-        sf = StateFile(path, fsync=state_fsync)
+        sf = StateFile(path, fsync=state_fsync, what="path")
         keep = state_path is True
         if keep:
             sf.acquire()

@@ -1,9 +1,15 @@
 """A planner's state file: one live writer, atomic writes, nothing erased, checked on load.
 
 - **One writer.** A planner that keeps a state file holds an OS-level lock
-  (:mod:`filelock`, ``<file>.lock`` beside it) for as long as it lives or until
-  :meth:`StateFile.release`. A second planner on the same file — in this
-  process or another — is refused; a killed process releases its lock.
+  (:mod:`filelock`, ``<file>.lock`` beside the file the path resolves to) for
+  as long as it lives or until :meth:`StateFile.release`, and an ``flock`` on
+  the file itself (its inode, taken on the temp file before each rename). A
+  second planner on the same file — in this process or another, through the
+  same path, a symbolic link or a hard link — is refused; a killed process
+  releases its locks.
+- **Regular files only.** A device node, a FIFO, a socket or a link to
+  nothing as the path is refused before anything is written
+  (:func:`~rasec_opt.targets.check_target`).
 - **Atomic.** Every write goes to a temp file in the same folder, is fsynced
   and renamed over the state, so a crash leaves the old state or the new one.
 - **Nothing erased.** Opening a session on an existing file is refused unless
@@ -26,6 +32,13 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from .targets import TargetError, check_target
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: the path lock alone
+    fcntl = None  # type: ignore[assignment]
+
 __all__ = ["MAX_ASKS_PER_PROBE", "STATE_KEYS", "STATE_VERSION", "PlannerError", "StateFile", "check_state"]
 
 STATE_VERSION = 1
@@ -47,24 +60,40 @@ class PlannerError(ValueError):
 class StateFile:
     """The state file at ``path``: its lock, atomic writes, temp-file cleanup, reading."""
 
-    def __init__(self, path: str | Path, fsync: bool = True):
+    def __init__(self, path: str | Path, fsync: bool = True, what: str = "state_path"):
         self._lock: Any = None  # first: __del__ runs even when a check below raises
+        self._held: int | None = None  # the open, flock-ed state file (its inode)
         path = Path(path)
         parent = path.parent if str(path.parent) else Path(".")
         if not parent.is_dir():
-            raise PlannerError(f"state_path: {path}: folder {parent} does not exist")
+            raise PlannerError(f"{what}: {path}: folder {parent} does not exist")
         if path.is_dir():
-            raise PlannerError(f"state_path: {path}: is a folder, expected a file path")
+            raise PlannerError(f"{what}: {path}: is a folder, expected a file path")
+        try:
+            check_target(path, what)
+        except TargetError as exc:
+            raise PlannerError(str(exc)) from None
         self.path = path
+        #: the file the path resolves to (symbolic links followed): locks and writes go there
+        self.real = Path(os.path.realpath(path))
         self.fsync = bool(fsync)
 
     @property
     def lock_path(self) -> Path:
-        return self.path.with_name(self.path.name + ".lock")
+        return self.real.with_name(self.real.name + ".lock")
 
     @property
     def locked(self) -> bool:
         return self._lock is not None and self._lock.is_locked
+
+    def same_file(self, other: StateFile) -> bool:
+        """Whether ``other`` names this very file (same resolved path, or a hard link to it)."""
+        if self.real == other.real:
+            return True
+        try:
+            return os.path.samefile(self.real, other.real)
+        except OSError:
+            return False
 
     def acquire(self) -> None:
         """Take the lock now, or raise :class:`PlannerError` if another live planner holds it."""
@@ -82,8 +111,45 @@ class StateFile:
         except OSError as exc:
             raise PlannerError(f"{self.path}: cannot lock the state file: {exc}") from None
         self._lock = lock
+        try:
+            self._hold_inode()
+        except BaseException:
+            self.release()
+            raise
+
+    def _hold_inode(self) -> None:
+        """``flock`` the file the path names now (a hard link under another name shares it)."""
+        if fcntl is None:
+            return
+        for _ in range(100):  # the holder renames a new file in: lock the one the path names after
+            try:
+                fd = os.open(self.real, os.O_RDONLY | os.O_NONBLOCK)
+            except FileNotFoundError:
+                return  # a new session: its first write creates the file, locked
+            except OSError as exc:
+                raise PlannerError(f"{self.path}: cannot lock the state file: {exc}") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                raise PlannerError(
+                    f"{self.path}: another live planner holds this state file (under another name: a "
+                    "hard link or a symbolic link to it); close it (Planner.close) or let it end first") from None
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(self.real))
+            except OSError:
+                same = False
+            if same:
+                self._held = fd
+                return
+            os.close(fd)
+        raise PlannerError(f"{self.path}: cannot lock the state file: it keeps being replaced")
 
     def release(self) -> None:
+        if self._held is not None:
+            with contextlib.suppress(OSError):
+                os.close(self._held)
+            self._held = None
         if self._lock is not None:
             with contextlib.suppress(Exception):
                 self._lock.release(force=True)
@@ -94,7 +160,7 @@ class StateFile:
         if not self.locked:
             return []
         removed = []
-        pattern = os.path.join(glob.escape(str(self.path.parent)), glob.escape(self.path.name) + ".*.tmp")
+        pattern = os.path.join(glob.escape(str(self.real.parent)), glob.escape(self.real.name) + ".*.tmp")
         for name in glob.glob(pattern):
             with contextlib.suppress(OSError):
                 os.unlink(name)
@@ -102,26 +168,43 @@ class StateFile:
         return removed
 
     def write(self, state: dict[str, Any]) -> None:
-        """Write ``state`` atomically (temp file in the same folder, fsync, rename)."""
-        path = self.path
+        """Write ``state`` atomically (temp file in the same folder, fsync, rename).
+
+        The lock holder ``flock``-s the temp file before the rename, so the file
+        the path names is locked at every moment.
+        """
+        path, real = self.path, self.real
         data = json.dumps(state, separators=(",", ":"), allow_nan=False)
         try:
-            fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+            check_target(real, "state_path")  # a FIFO or device put there since: refused, not replaced
+            fd, tmp = tempfile.mkstemp(prefix=real.name + ".", suffix=".tmp", dir=real.parent)
+        except TargetError as exc:
+            raise PlannerError(str(exc)) from None
         except OSError as exc:
             raise PlannerError(f"{path}: cannot write the planner state: {exc}") from None
+        hold = self.locked and fcntl is not None
         try:
-            with os.fdopen(fd, "w") as fh:
+            with os.fdopen(fd, "w", closefd=False) as fh:
                 fh.write(data)
                 fh.flush()
                 if self.fsync:
                     os.fsync(fh.fileno())
-            os.replace(tmp, path)
+            if hold:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            os.replace(tmp, real)
         except BaseException as exc:
+            os.close(fd)
             if os.path.exists(tmp):
                 os.unlink(tmp)
             if isinstance(exc, OSError):
                 raise PlannerError(f"{path}: cannot write the planner state: {exc}") from None
             raise
+        if hold:
+            old, self._held = self._held, fd
+            if old is not None:
+                os.close(old)
+        else:
+            os.close(fd)
 
     def read(self) -> Any:
         """The parsed JSON; any unreadable, undecodable or too deeply nested file is one PlannerError."""

@@ -117,7 +117,7 @@ def test_leftover_temp_files_are_removed_on_the_next_load_and_save(tmp_path):
     assert not any(j.exists() for j in junk) and keep.exists()
     pl.close()
     junk[0].write_text("{again")
-    Planner(WS, "grid_exact").save(f)
+    Planner(WS, "grid_exact").save(f, overwrite=True)
     assert not junk[0].exists()
 
 
