@@ -3,7 +3,6 @@ the exit code (:mod:`rasec_opt.cli` builds the parser and turns errors into one 
 
 from __future__ import annotations
 
-import json
 import math
 import platform
 import sys
@@ -12,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .config import json_text
+from .config import DuplicateKeyError, json_loads, json_text
 from .inert import inert, inert_markup, inert_text
 
 __all__ = ["BENCH_OUT", "UsageError", "cmd_bench", "cmd_estimate", "cmd_list", "cmd_plot", "cmd_reproduce", "cmd_run", "cmd_solvers",
@@ -319,7 +318,9 @@ def cmd_plot(args) -> int:
             hint = "run `rasec-opt bench` first" if args.results is None else "the results.json of a bench run"
             raise UsageError(f"--results: {src}: no such file ({hint})")
         try:
-            rows = json.loads(src.read_text(encoding="utf-8"))
+            rows = json_loads(src.read_text(encoding="utf-8"))
+        except DuplicateKeyError as exc:
+            raise UsageError(f"--results: {src}: {exc}") from None
         except (ValueError, RecursionError) as exc:
             raise UsageError(f"--results: {src}: not a JSON file: {' '.join(str(exc).split())}") from None
         if isinstance(rows, dict) and isinstance(rows.get("pareto"), list):  # reproduce --json

@@ -18,8 +18,8 @@ from typing import Any
 
 from .datafiles import data_files, find_data_file
 
-__all__ = ["ConfigError", "check_keys", "choice", "find_or_raise", "is_number", "json_text", "number", "pair", "plain", "read_toml", "table",
-           "triple", "word_or_number"]
+__all__ = ["ConfigError", "DuplicateKeyError", "check_keys", "choice", "find_or_raise", "is_number", "json_loads",
+           "json_text", "number", "pair", "plain", "read_toml", "table", "triple", "word_or_number"]
 
 
 class ConfigError(ValueError):
@@ -78,6 +78,29 @@ def _strict(v: Any) -> Any:
     if isinstance(v, (list, tuple)):
         return [_strict(x) for x in v]
     return v
+
+
+class DuplicateKeyError(ValueError):
+    """A JSON object that gives one key twice (JSON readers disagree on which one wins)."""
+
+
+def _unique_pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in pairs:
+        if k in out:
+            raise DuplicateKeyError(f"key {k!r} appears twice in one object")
+        out[k] = v
+    return out
+
+
+def json_loads(text: str) -> Any:
+    """Parse JSON, refusing an object with a key given twice (:class:`DuplicateKeyError`).
+
+    Python keeps the last of duplicated keys, other readers the first: a state
+    file with two ``"probes"`` would mean different sessions to different
+    tools, so it is refused, not guessed.
+    """
+    return json.loads(text, object_pairs_hook=_unique_pairs)
 
 
 def json_text(obj: Any, **kwargs: Any) -> str:

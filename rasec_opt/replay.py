@@ -47,8 +47,19 @@ def coerce_problem(problem: Problem | str | Path | dict) -> Problem:
     )
 
 
+def _masked(value: Any) -> bool:
+    """Whether ``value`` is or holds a numpy masked element (numpy reads one as 0.0 or NaN)."""
+    if isinstance(value, np.ma.MaskedArray):  # np.ma.masked is one too
+        return bool(np.ma.getmaskarray(value).any())
+    if isinstance(value, (list, tuple)):
+        return any(_masked(v) for v in value)
+    return False
+
+
 def real_array(value: Any, name: str, what: str) -> np.ndarray:
-    """``value`` as a float array, refusing strings, bools, complex and objects."""
+    """``value`` as a float array, refusing strings, bools, complex, objects and masked values."""
+    if _masked(value):
+        raise PlannerError(f"{name}: expected {what}, got a masked value (numpy would read it as 0.0)")
     try:
         a = np.asarray(value)
     except (TypeError, ValueError):  # ragged nesting

@@ -32,6 +32,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from .config import json_loads
 from .targets import TargetError, check_target
 
 try:
@@ -209,7 +210,7 @@ class StateFile:
     def read(self) -> Any:
         """The parsed JSON; any unreadable, undecodable or too deeply nested file is one PlannerError."""
         try:
-            return json.loads(self.path.read_text(encoding="utf-8"))
+            return json_loads(self.path.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
             raise PlannerError(f"{self.path}: not a readable planner state: {_one_line(exc)}") from None
         except RecursionError:

@@ -83,14 +83,17 @@ class SolverContext:
 
 def option(default: Any, doc: str, *, ge: float | None = None, gt: float | None = None,
            le: float | None = None, lt: float | None = None, choices: tuple | None = None,
-           allowed: Any = None) -> Any:
+           allowed: Any = None, at_most: str | None = None) -> Any:
     """A dataclass field for a solver option: default, one-line doc, range or choices.
 
     ``allowed`` (a :class:`~rasec_opt.solvers.passthrough.AllowList`) is
     required of a table handed on to a native solver: only its keys and value
-    types pass.
+    types pass. ``at_most`` names the option this one may not exceed (a
+    ``min_*`` and its ``max_*``): a pair given the other way round is an
+    :class:`OptionError` when the options are built, not a silent swap.
     """
-    meta = {"doc": doc, "ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices, "allowed": allowed}
+    meta = {"doc": doc, "ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices, "allowed": allowed,
+            "at_most": at_most}
     if isinstance(default, (dict, list)):
         return field(default_factory=lambda: copy.deepcopy(default), metadata=meta)
     return field(default=default, metadata=meta)
@@ -128,6 +131,8 @@ def _range_text(f: dataclasses.Field, tp: Any, optional: bool) -> str:
             text = noun
     else:
         text = getattr(tp, "__name__", str(tp))
+    if m.get("at_most"):
+        text += f", at most {m['at_most']}"
     return text + (" or none" if optional else "")
 
 
@@ -174,8 +179,22 @@ class SolverOptions:
     """Base of every solver's options; the fields are validated on construction."""
 
     def __post_init__(self) -> None:
-        for f, tp, optional in self.specs():
+        specs = self.specs()
+        for f, tp, optional in specs:
             object.__setattr__(self, f.name, _check(f, tp, optional, getattr(self, f.name)))
+        for f, _, _ in specs:
+            other = f.metadata.get("at_most")
+            if other is None:
+                continue
+            lo, hi = getattr(self, f.name), getattr(self, other)
+            if lo is not None and hi is not None and lo > hi:
+                raise OptionError(f.name, f"expected at most {other} ({hi:g}), got {lo:g} "
+                                          f"(a {f.name} above {other} describes nothing)")
+
+    @classmethod
+    def relations(cls) -> list[tuple[str, str]]:
+        """(lower, upper) option pairs declared with ``at_most``: lower <= upper is required."""
+        return [(f.name, f.metadata["at_most"]) for f in dataclasses.fields(cls) if f.metadata.get("at_most")]
 
     @classmethod
     def specs(cls) -> list[tuple[dataclasses.Field, Any, bool]]:

@@ -85,8 +85,10 @@ DEFAULT_READING_ERROR: float = 0.05
 class RouteOptions(SolverOptions):
     """``route``'s options (one configuration for every problem and robot)."""
 
-    min_length_mm: float = option(RING_FAMILY.length_mm[0], "length of the smallest band of the family (mm)", gt=0)
-    min_width_mm: float = option(RING_FAMILY.width_mm[0], "width of the smallest band of the family (mm)", gt=0)
+    min_length_mm: float = option(RING_FAMILY.length_mm[0], "length of the smallest band of the family (mm)", gt=0,
+                                  at_most="max_length_mm")
+    min_width_mm: float = option(RING_FAMILY.width_mm[0], "width of the smallest band of the family (mm)", gt=0,
+                                 at_most="max_width_mm")
     max_length_mm: float = option(RING_FAMILY.length_mm[1], "length of the largest band of the family (mm)", gt=0)
     max_width_mm: float = option(RING_FAMILY.width_mm[1], "width of the largest band of the family (mm)", gt=0)
     max_angle_deg: float = option(RING_FAMILY.max_angle_deg, "bands are rotated within ± this (mod 90°) (deg)", ge=0, le=45)
