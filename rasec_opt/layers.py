@@ -23,6 +23,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "layers": "this table: the layer order every import follows",
         "version": "the package's version, read from `pyproject.toml` or the installed metadata",
         "inert": "text from files made inert for the terminal: control characters escaped, no rich markup read",
+        "targets": "where outputs are written: regular files or new paths, never a device, FIFO or socket",
         "config": "the validated config layer of problem files and presets: find, parse, check keys and values",
         "paper": "the numbers the RASEC paper reports (Tables II, III, Fig. 4)",
         "datafiles": "where problem files and presets are found (user folders, RASEC_OPT_PATH, package data)",
@@ -49,6 +50,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("acquisition, incision", {
         "acquisition": "the solver's view of a step (`StepState`), Φ1..Φ4 (Eq. 7-10), baseline scores",
         "incision": "incision zones: ranked soft components of the estimated region with a cut point",
+        "regions": "region models: from the readings to P(inside), the F1-optimal mask, the evidence and what is open (GP level set, band family, learned-scale GP; the evidence-weighted map)",
         "variance_reduction": "exact Σᵢ Cov(xᵢ, x)² for every grid point (FFT on the grid): the `evr` score",
     }),
     ("solvers", {
@@ -81,6 +83,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "cli": "`rasec-opt run / bench / plot / reproduce / problems / presets`",
         "cli_commands": "the subcommands: run, estimate, reproduce, bench, plot, problems, presets, solvers",
         "cli_args": "argument types of the command line, with one-line messages",
+        "cli_io": "the command line's streams: a closed pipe ends quietly, warnings shown once",
         "__main__": "`python -m rasec_opt`: the same command line as `rasec-opt`",
     }),
 )
