@@ -29,6 +29,7 @@ import io
 from collections.abc import Sequence
 from pathlib import Path
 
+from . import robots
 from .cli_args import MAX_PROBES, Parser
 from .cli_args import int_at_least as _int_at_least
 from .cli_args import output_path as _output_path
@@ -81,8 +82,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=_int_at_least(0), default=0,
                    help="seed of the episode: the noise, a random layout, the solver's draws (default 0)")
     r.add_argument("--probes", type=_int_at_least(1, MAX_PROBES), default=None, help="number of probes (default: the problem's)")
-    r.add_argument("--robot", choices=("planar", "ur5"), default=None,
-                   help="robot model: the paper's planar base-bearing model or the UR5 (default: the problem's)")
+    r.add_argument("--robot", choices=robots.robot_names(), default=None,
+                   help="robot model (default: the problem's)")
     r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None,
                    help="M: the longest step between probes, mm (default: the problem's)")
     r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None,
@@ -290,18 +291,28 @@ def _probe_dir(folder: Path, option: str) -> None:
 
 
 def _check_outputs(args) -> None:
-    """Output paths fail now, not after minutes of computing: files' folders and --out folders."""
+    """Output paths fail now, not after minutes of computing: files' folders and --out folders;
+    a device, FIFO or socket where a file would be written is refused (``check_target``)."""
+    from .targets import check_target
+
     for opt in ("json", "plot"):
         p = getattr(args, opt, None)
         if p and isinstance(p, str):
             path = Path(p)
             if path.is_dir():
                 raise UsageError(f"--{opt}: expected a file path, got the folder {p!r}")
+            for target in [path] if opt == "json" or path.suffix else [path.with_suffix(".png"),
+                                                                         path.with_suffix(".svg")]:
+                check_target(target, f"--{opt}")
             _probe_dir(path.parent if str(path.parent) else Path("."), f"--{opt}")
     out = getattr(args, "out", None)
     if out is not None:
         if not out.strip():  # Path("") is the current folder: files would land there unasked
             raise UsageError(f"--out: expected a folder, got {out!r}")
+        if Path(out).is_dir():
+            for entry in Path(out).iterdir():
+                if entry.suffix in (".json", ".csv", ".md", ".png", ".svg") and not entry.is_dir():
+                    check_target(entry, "--out")
         _probe_dir(Path(out), "--out")
 
 
