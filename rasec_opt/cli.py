@@ -29,6 +29,7 @@ import io
 from collections.abc import Sequence
 from pathlib import Path
 
+from . import robots
 from .cli_args import MAX_PROBES, Parser
 from .cli_args import int_at_least as _int_at_least
 from .cli_args import output_path as _output_path
@@ -47,6 +48,7 @@ from .cli_commands import (
     cmd_solvers,
     run_json,
 )
+from .cli_io import pipe_guard, warnings_shown_once
 
 __all__ = ["main", "run_json"]
 
@@ -80,8 +82,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=_int_at_least(0), default=0,
                    help="seed of the episode: the noise, a random layout, the solver's draws (default 0)")
     r.add_argument("--probes", type=_int_at_least(1, MAX_PROBES), default=None, help="number of probes (default: the problem's)")
-    r.add_argument("--robot", choices=("planar", "ur5"), default=None,
-                   help="robot model: the paper's planar base-bearing model or the UR5 (default: the problem's)")
+    r.add_argument("--robot", choices=robots.robot_names(), default=None,
+                   help="robot model (default: the problem's)")
     r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None,
                    help="M: the longest step between probes, mm (default: the problem's)")
     r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None,
@@ -193,7 +195,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if signal.getsignal(signal.SIGINT) is _interrupted_early:  # from here on, Ctrl-C is KeyboardInterrupt
             signal.signal(signal.SIGINT, signal.default_int_handler)
-        with _pipe_guard(), _warnings_shown_once():
+        with pipe_guard(), warnings_shown_once():
             return _main(argv)
     except KeyboardInterrupt:
         print("rasec-opt: interrupted", file=sys.stderr)
@@ -269,93 +271,6 @@ def _main(argv: Sequence[str] | None) -> int:
         return 130
 
 
-class _CutPipe:
-    """stdout that, once its reader has gone (EPIPE), sends the rest to the null device.
-
-    Python's recipe for a closed pipe: point the file descriptor at ``os.devnull`` so
-    that neither later writes nor the interpreter's last flush raise.
-    """
-
-    def __init__(self, stream) -> None:
-        self._stream = stream
-
-    def _cut(self) -> None:
-        import os
-
-        null = os.open(os.devnull, os.O_WRONLY)
-        try:
-            os.dup2(null, self._stream.fileno())
-        finally:
-            os.close(null)
-
-    def write(self, text: str) -> int:
-        try:
-            return self._stream.write(text)
-        except BrokenPipeError:
-            self._cut()
-            return len(text)
-
-    def flush(self) -> None:
-        try:
-            self._stream.flush()
-        except BrokenPipeError:
-            self._cut()
-            with contextlib.suppress(BrokenPipeError, ValueError):
-                self._stream.flush()
-
-    def __getattr__(self, name: str):  # isatty, fileno, encoding, ...: the real stream's
-        return getattr(self._stream, name)
-
-
-@contextlib.contextmanager
-def _pipe_guard():
-    """Wrap the real stdout (one with a file descriptor) in :class:`_CutPipe` while the command runs."""
-    stream = sys.stdout
-    try:
-        stream.fileno()
-    except (AttributeError, OSError, ValueError):  # captured or closed: nothing to guard
-        yield
-        return
-    sys.stdout = _CutPipe(stream)
-    try:
-        yield
-        sys.stdout.flush()
-    finally:
-        sys.stdout = stream
-
-
-@contextlib.contextmanager
-def _warnings_shown_once():
-    """Show the library's warnings (``logging.getLogger("rasec_opt")``) on stderr, each message once."""
-    import logging
-
-    class _Once(logging.Filter):
-        def __init__(self) -> None:
-            super().__init__()
-            self.seen: set[str] = set()
-
-        def filter(self, record: logging.LogRecord) -> bool:
-            from .inert import inert
-
-            msg = inert(record.getMessage())
-            if msg in self.seen:
-                return False
-            self.seen.add(msg)
-            record.msg, record.args = msg, None
-            return True
-
-    log = logging.getLogger("rasec_opt")
-    handler = logging.StreamHandler(sys.stderr)
-    handler.setFormatter(logging.Formatter("rasec-opt: warning: %(message)s"))
-    handler.addFilter(_Once())
-    handler.setLevel(logging.WARNING)
-    log.addHandler(handler)
-    try:
-        yield
-    finally:
-        log.removeHandler(handler)
-
-
 def _one_line(exc: BaseException) -> str:
     """The message on one line, control characters from files shown as escapes (``inert``)."""
     from .inert import inert
@@ -378,18 +293,28 @@ def _probe_dir(folder: Path, option: str) -> None:
 
 
 def _check_outputs(args) -> None:
-    """Output paths fail now, not after minutes of computing: files' folders and --out folders."""
+    """Output paths fail now, not after minutes of computing: files' folders and --out folders;
+    a device, FIFO or socket where a file would be written is refused (``check_target``)."""
+    from .targets import check_target
+
     for opt in ("json", "plot"):
         p = getattr(args, opt, None)
         if p and isinstance(p, str):
             path = Path(p)
             if path.is_dir():
                 raise UsageError(f"--{opt}: expected a file path, got the folder {p!r}")
+            for target in [path] if opt == "json" or path.suffix else [path.with_suffix(".png"),
+                                                                         path.with_suffix(".svg")]:
+                check_target(target, f"--{opt}")
             _probe_dir(path.parent if str(path.parent) else Path("."), f"--{opt}")
     out = getattr(args, "out", None)
     if out is not None:
         if not out.strip():  # Path("") is the current folder: files would land there unasked
             raise UsageError(f"--out: expected a folder, got {out!r}")
+        if Path(out).is_dir():
+            for entry in Path(out).iterdir():
+                if entry.suffix in (".json", ".csv", ".md", ".png", ".svg") and not entry.is_dir():
+                    check_target(entry, "--out")
         _probe_dir(Path(out), "--out")
 
 
