@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from .cli_io import write_whole
 from .config import DuplicateKeyError, json_loads, json_text
 from .inert import inert, inert_markup, inert_text
 from .robots import robot_model, robot_names
@@ -166,7 +167,7 @@ def cmd_run(args) -> int:
               f"P(soft) {best.cut_confidence:.2f}); {len(res.estimate.incision.zones)} zone(s)")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json_text(run_json(res, problem), indent=1))
+        write_whole(args.json, json_text(run_json(res, problem), indent=1))
         print(f"  wrote {inert(args.json)}")
     if args.plot:
         for p in plot_map(res, args.plot):
@@ -192,7 +193,7 @@ def cmd_estimate(args) -> int:
     print("\n".join(inert(line) for line in summary_lines(res, args.readings)))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json_text(estimate_json(res, args.readings), indent=1))
+        write_whole(args.json, json_text(estimate_json(res, args.readings), indent=1))
         print(f"  wrote {inert(args.json)}")
     if args.plot:
         for p in plot_map(res, args.plot):
@@ -235,7 +236,7 @@ def cmd_reproduce(args) -> int:
     print(f"trials: {trials} · {rep['seconds']:.1f} s on {rep['machine']}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json_text(rep, indent=1))
+        write_whole(args.json, json_text(rep, indent=1))
         print(f"wrote {inert(args.json)}")
     return 0
 

@@ -1,12 +1,34 @@
-"""The command line's streams: output cut by a closed pipe ends quietly; warnings shown once, one line each."""
+"""The command line's streams and files: output cut by a closed pipe ends quietly; warnings
+shown once, one line each; a file the user named is written whole or not at all."""
 
 from __future__ import annotations
 
 import contextlib
+import os
+import secrets
 import sys
 from collections.abc import Iterator
+from pathlib import Path
 
-__all__ = ["pipe_guard", "warnings_shown_once"]
+__all__ = ["pipe_guard", "warnings_shown_once", "write_whole"]
+
+
+def write_whole(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` whole or not at all (Ctrl-C, a full disk): a file beside it, then one rename.
+
+    An interrupted write leaves ``path`` as it was (absent, or the previous run's file) and
+    no stray file behind; the new file gets the permissions of any file created here.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.part")
+    try:
+        with open(tmp, "x", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 class _CutPipe:

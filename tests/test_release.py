@@ -133,3 +133,22 @@ def test_python_warnings_are_one_line_and_shown_once(monkeypatch, capsys):
     monkeypatch.setattr(cli, "cmd_list", warns)
     assert cli.main(["problems"]) == 0
     assert capsys.readouterr().err.splitlines() == ["rasec-opt: warning: problems/x.toml: robot.old_key: renamed new_key"]
+
+
+def test_a_json_file_is_written_whole_or_not_at_all(tmp_path, monkeypatch):
+    from rasec_opt import cli_io
+
+    target = tmp_path / "run.json"
+    target.write_text('{"previous": true}')
+
+    def interrupted(src, dst):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli_io.os, "replace", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        cli_io.write_whole(target, '{"new": true}')
+    assert target.read_text() == '{"previous": true}'   # the previous file, not half a new one
+    assert [p.name for p in tmp_path.iterdir()] == ["run.json"]  # and nothing left beside it
+    monkeypatch.undo()
+    cli_io.write_whole(target, '{"new": true}')
+    assert json.loads(target.read_text()) == {"new": True} and len(list(tmp_path.iterdir())) == 1
