@@ -1,6 +1,6 @@
 """``route``'s step time at 60 probes, planar and UR5, beside reference solvers in the same run.
 
-    python benchmarks/bench_route_speed.py [--seeds 5] [--probes 60] [--profile N] [--json PATH]
+    python benchmarks/bench_route_speed.py [--seeds 5] [--probes 60] [--spacing-mm 1.0] [--profile N] [--json PATH]
 
 For every seed the solvers run one 60-probe episode each, interleaved
 (route, grid_exact, lattice, then the next seed), so a shared machine's load
@@ -14,6 +14,7 @@ as a ratio to ``grid_exact``'s in the same run. Planar: M = 10 mm, N = 5°, budg
 400 mm / 190°; UR5: M = 10 mm, N = 0.5°, budgets 415 mm / 18° (the presets'),
 on two rings and random layouts (layout = seed). ``lattice`` runs without limits or budgets (its own preset). ``--profile N``:
 cProfile over N route episodes per robot, the top functions by own time.
+``--spacing-mm 0.5``: the 50 mm patch on a 101 x 101 grid instead of 51 x 51.
 """
 
 from __future__ import annotations
@@ -42,6 +43,8 @@ ROBOTS = {
             "total_base_rotation_deg": 18.0},
 }
 SOLVERS = ("route", "grid_exact", "lattice")
+#: the grid spacing of every problem (mm); --spacing-mm sets it
+SPACING = {"mm": 1.0}
 
 
 def problem_for(robot: str, solver: str, name: str = "paper_two_rings", layout: int | None = None):
@@ -51,6 +54,8 @@ def problem_for(robot: str, solver: str, name: str = "paper_two_rings", layout: 
     p = load_problem(name)
     if layout is not None:
         p = p.with_layout(layout)
+    if SPACING["mm"] != p.workspace.spacing_mm:
+        over["workspace"] = {"spacing_mm": SPACING["mm"]}
     return p.with_overrides(**over)
 
 
@@ -105,6 +110,7 @@ sys.path.insert(0, {root!r})
 sys.argv = ["x"]
 sys.path.insert(0, {here!r})
 import bench_route_speed as b
+b.SPACING["mm"] = {spacing!r}
 from rasec_opt import Planner
 from rasec_opt.phantoms import Probe
 p = b.problem_for({robot!r}, "route")
@@ -121,7 +127,7 @@ def first_step_fresh(robot: str, runs: int = 3) -> list[float]:
     import subprocess
 
     here = str(Path(__file__).resolve().parent)
-    code = _FRESH.format(root=str(Path(here).parent), here=here, robot=robot)
+    code = _FRESH.format(root=str(Path(here).parent), here=here, robot=robot, spacing=SPACING["mm"])
     return [float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                                  check=True).stdout.strip()) for _ in range(runs)]
 
@@ -156,13 +162,17 @@ def main() -> None:
     ap.add_argument("--problems", nargs="+", default=["paper_two_rings", "random_rings"],
                     help="random_rings: layout = seed")
     ap.add_argument("--profile", type=int, default=0, metavar="N", help="cProfile N route episodes per robot")
+    ap.add_argument("--spacing-mm", type=float, default=1.0, help="grid spacing (0.5: a 101 x 101 grid)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
+    SPACING["mm"] = args.spacing_mm
     if args.seeds < 1 or args.probes < 2:
         print("bench_route_speed: --seeds must be >= 1 and --probes >= 2", file=sys.stderr)
         raise SystemExit(2)
     print(f"machine: {machine_line()}")
-    print(f"{', '.join(args.problems)}; {args.probes} probes, seeds 0..{args.seeds - 1}, interleaved per seed")
+    n = round(50 / args.spacing_mm) + 1
+    print(f"{', '.join(args.problems)}; {n} x {n} grid; {args.probes} probes, seeds 0..{args.seeds - 1}, "
+          "interleaved per seed")
     out: dict = {"machine": machine_line(), "probes": args.probes, "seeds": args.seeds, "rows": []}
     for robot in args.robots:
         episode(problem_for(robot, "route"), "route", 99, 5)  # warm-up (imports, IK cache)

@@ -64,6 +64,18 @@ def test_plan_budgets_rows_and_text():
     assert "σ = 0.1" in text
 
 
+def test_the_freedom_check_says_which_solvers_it_did_not_run():
+    b = EpisodeBatch(1)
+    plan = shapes_plan(b, FAMS[1:], ("route", "multistep"), noise=False, free_solvers=("route",))
+    assert [(s, c) for *_, s, c, _ in plan] == [("rasec", "rasec"), ("route", "free")]
+    res = _fake(plan)
+    later = EpisodeBatch(1)
+    plan = shapes_followup(plan, res, later, ("route", "multistep"))
+    res.update(_fake(plan[2:]))
+    text = "\n".join(shapes_text(shapes_rows(plan, res), 1))
+    assert "Not checked (not run without limits): multistep." in text
+
+
 def test_a_tiny_real_run_keeps_every_limit_at_rasecs_budgets():
     b = EpisodeBatch(1)
     fams = (("paper_two_rings", "planar", False),)

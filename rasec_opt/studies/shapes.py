@@ -56,8 +56,11 @@ def _variant(variant: str) -> dict[str, Any]:
     return {"noise_std": NOISE_STD, "model_noise_std": NOISE_STD} if variant == "noise" else {}
 
 
-def shapes_plan(b: EpisodeBatch, families=SHAPE_FAMILIES, solvers=SHAPE_SOLVERS, noise: bool = True) -> list:
-    """Stage 1 cells: (family, robot, variant, solver, condition, key); condition "rasec" or "free"."""
+def shapes_plan(b: EpisodeBatch, families=SHAPE_FAMILIES, solvers=SHAPE_SOLVERS, noise: bool = True,
+                free_solvers=None) -> list:
+    """Stage 1 cells: (family, robot, variant, solver, condition, key); condition "rasec" or "free".
+
+    ``free_solvers``: the solvers of the freedom check (default: every one of ``solvers``)."""
     plan = []
     for fam, robot, rand in families:
         n = b.trials * (LAYOUTS_PER_TRIAL if rand else 1)
@@ -66,7 +69,7 @@ def shapes_plan(b: EpisodeBatch, families=SHAPE_FAMILIES, solvers=SHAPE_SOLVERS,
             key = b.add(fam, "rasec", RASEC, trials=n, curves=False, changes=_variant(variant), max_step_mm=M,
                         max_base_rotation_deg=N, **_robot(robot))
             plan.append((fam, robot, variant, "rasec", "rasec", key))
-        for solver in solvers:
+        for solver in solvers if free_solvers is None else free_solvers:
             key = b.add(fam, solver, None, trials=n, curves=False, **FREE, **_robot(robot))
             plan.append((fam, robot, "clean", solver, "free", key))
     return plan
@@ -184,7 +187,9 @@ def shapes_text(rows: list[dict[str, Any]], trials) -> list[str]:
                 fails.append(f"{s} on {_label(fam, robot)}")
             cells.append(f"{f['f1']:.3f} ({plus_minus(d, se, signed=True)}){'' if ok else ' **fails**'}")
         lines.append(f"| {_label(fam, robot)} | " + " | ".join(cells) + " |")
-    lines += ["", "Freedom check fails: " + ("; ".join(fails) if fails else "none") + ".", ""]
+    unchecked = [s for s in solvers if not any(r["solver"] == s and r["condition"] == "free" for r in rows)]
+    lines += ["", "Freedom check fails: " + ("; ".join(fails) if fails else "none") + "."
+              + (f" Not checked (not run without limits): {', '.join(unchecked)}." if unchecked else ""), ""]
     noisy = [r for r in rows if r["variant"] == "noise" and r["shape_class"] is None]
     if noisy:
         lines += [f"Probe noise σ = {NOISE_STD} (the GP told the same σ; budgets: RASEC's consumption with that "
