@@ -48,6 +48,7 @@ def test_plan_budgets_rows_and_text():
         assert over["total_travel_mm"] == 400.0 and over["max_step_mm"] == 10.0
         assert over["max_base_rotation_deg"] == (0.5 if r == "ur5" else 5.0)
         assert over["total_base_rotation_deg"] == (18.0 if r == "ur5" else 180.0)
+        assert over.get("robot") == ("ur5" if r == "ur5" else None)  # a preset's [problem] key
         assert later.changes[k] == ({"noise_std": NOISE_STD, "model_noise_std": NOISE_STD} if v == "noise" else {})
     res.update(_fake(plan2[len(plan):]))
     rows = shapes_rows(plan2, res)

@@ -49,7 +49,7 @@ LABELS = {"paper_two_rings": "two rings", "paper_three_rings": "three rings"}
 
 
 def _robot(robot: str) -> dict[str, Any]:
-    return {"robot_model": "ur5"} if robot == "ur5" else {}
+    return {"robot": "ur5"} if robot == "ur5" else {}
 
 
 def _variant(variant: str) -> dict[str, Any]:
