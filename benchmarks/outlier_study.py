@@ -238,7 +238,7 @@ def _episode(args):
             w = v[9:] + (" (bad)" if b else "")
             why[w] = why.get(w, 0) + 1
     out = {}
-    for st, b in zip(planner._status, bads):
+    for st, b in zip(getattr(planner.screen, "status", ["map"] * planner.n), bads):
         if st != "map":
             w = st + (" (bad)" if b else "")
             out[w] = out.get(w, 0) + 1
@@ -256,9 +256,9 @@ def _episode(args):
     diag = {**(loo or {}), "bad_used": int(np.sum(flags & used)), "good_out": int(np.sum(~flags & ~used)), "tail": tail,
             "wrong_at": np.flatnonzero(flags & used).tolist(), "why": why, "out": out}
     diag["f1_back"] = float(f1)
-    if out and planner.screen is not None:  # the same probes with every reading in the map
-        planner._status = ["map"] * len(planner._status)
-        planner._rebuild_map()
+    if out:  # the same probes with every reading in the map
+        planner.screen.status = ["map"] * len(planner.screen.status)
+        planner.screen._rebuild_map()
         diag["f1_back"] = float(prf1(planner.region_mask(), p.truth_mask)[2])
     return args, float(f1), reprobes, nbad, diag
 

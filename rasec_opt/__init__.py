@@ -37,7 +37,9 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     )
     from .readings import Readings, ReadingsError, read_readings
     from .robots import PlanarRobot, Robot
+    from .planner_setup import SessionOptions
     from .screen import Screen
+    from .sensor import Sensor
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
 
 #: the version, written once in pyproject.toml (rasec_opt.version)
@@ -58,6 +60,8 @@ _WHERE: dict[str, str] = {
     "OU": "kernels",
     "Phantom": "phantoms",
     "PhantomReadings": "phantoms",
+    "Sensor": "sensor",
+    "SessionOptions": "planner_setup",
     "PlanarRobot": "robots",
     "Planner": "planner",
     "PlannerError": "planner",
@@ -128,6 +132,8 @@ __all__ = [
     "Robot",
     "RobotConfig",
     "Screen",
+    "Sensor",
+    "SessionOptions",
     "Solver",
     "SolverError",
     "Workspace",

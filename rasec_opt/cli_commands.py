@@ -139,7 +139,7 @@ def cmd_run(args) -> int:
               f"{v['budget_steps']} steps past a budget (over by {v['travel_over_budget_mm']:.2f} mm, "
               f"{v['rotation_over_budget_deg']:.2f} deg)")
     print(f"  step time median {np.median(res.step_ms):.2f} ms, episode {wall:.2f} s, fallbacks {int(res.fallback.sum())}")
-    if res.planner.screen is not None:
+    if res.planner.sensor.contacts_can_fail:
         n_re = sum(1 for s in res.planner.steps if s.proposal.get("reprobe"))
         print(f"  outlier screen: {n_re} re-probes, {len(res.planner.left_out)} readings left out of the map")
     capped = [d.get("bound_gap", 0.0) for d in res.diagnostics if d.get("timed_out") or d.get("node_capped")]
@@ -176,8 +176,8 @@ def cmd_estimate(args) -> int:
 
     problem = (load_problem(args.problem) if args.problem
                else problem_from_dict(DEFAULT_ESTIMATE_PROBLEM, source="<default workspace>"))
-    planner = Planner.from_readings(problem, args.readings, solver=args.solver, soft_when=args.soft_when,
-                                    outliers=args.outliers)
+    sensor = {k: v for k, v in (("soft_when", args.soft_when), ("outliers", args.outliers)) if v is not None}
+    planner = Planner.from_readings(problem, args.readings, solver=args.solver, sensor=sensor or None)
     res = recorded_result(planner)
     print("\n".join(summary_lines(res, args.readings)))
     if args.json:

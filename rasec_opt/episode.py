@@ -72,7 +72,7 @@ def run_episode(
     The seed fixes the start position (for ``start_mm = "random"``), the
     solver's random stream, the probe noise and the simulated outliers
     (``problem.phantom.outlier_rate``). Same seed, same result. ``planner_options``
-    go to the :class:`Planner` (e.g. ``soft_when``, ``outliers``).
+    go to the :class:`Planner` (e.g. ``sensor={"outliers": "reprobe"}``).
     """
     if problem.phantom is None:
         raise ProblemError(f"{problem.source}: phantom: missing; an episode needs a phantom (the truth)")

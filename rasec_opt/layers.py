@@ -40,6 +40,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "problem": "problem files: the validated TOML loader for `problems/*.toml` and dicts",
         "gp": "`GridGP`: the posterior over the candidate grid, one Cholesky row per probe",
         "casadi_gp": "the GP posterior as CasADi expressions (padded parameters)",
+        "screen_values": "the robust statistics the screen judges by: half-contrast, class values, leave-one-out",
         "screen": "outlier screening of readings: re-probe suspects, leave out lone contradicted readings",
     }),
     ("acquisition, incision", {
@@ -52,9 +53,11 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     }),
     ("planner, session", {
         "planner": "the ask/tell `Planner`: the one loop, used by the simulator and by a robot",
-        "planner_map": "the planner's map: the level, the region, `Estimate` with the incision, probe poses",
-        "screened": "the planner's outlier bookkeeping: which told readings the map uses",
-        "replay": "the session half of the planner: its state as data, saved, loaded and replayed",
+        "planner_setup": "a planner's arguments validated into settings (`SessionOptions`; earlier keywords)",
+        "planner_map": "the planner's map object: the level, the region, `Estimate` with the incision, probe poses",
+        "sensor": "the `Sensor`: polarity, level, noise, outlier policy; makes the planner's screen object",
+        "screened": "the planner's screen object: which told readings the map uses",
+        "replay": "the planner's session object and its state as data: saved, loaded and replayed",
         "session": "the state file: one locked writer, atomic writes, no session erased, validated on load",
         "one_caller": "one caller at a time: a second thread inside a planner is refused, never interleaved",
         "presets": "solver presets (`solvers/*.toml`): a solver, its options and problem overrides",

@@ -1,10 +1,15 @@
 """The ask/tell Planner: the one loop of the house.
 
-A planner owns the GP, the solver, and the robot's state (where the probe is,
-the base angle, the energy spent, the limits broken). ``ask()`` proposes the
-next probe; ``tell(point, value)`` records the probe that was actually made.
-The simulator (:mod:`rasec_opt.episode`) and a user's robot loop drive this
-same class; nothing in it assumes a simulator::
+A planner holds the GP, the solver, the robot's state (where the probe is,
+the base angle, the energy spent, the limits broken) and four parts it is
+composed of: the sensor (:class:`~rasec_opt.sensor.Sensor`: polarity, level,
+noise, outlier policy), its screen object (which told readings the map uses,
+:mod:`rasec_opt.screened`), the map (:class:`~rasec_opt.planner_map.PlannerMap`:
+level, region, estimate, poses) and the session (:class:`~rasec_opt.replay.Session`:
+the state file). ``ask()`` proposes the next probe; ``tell(point, value)``
+records the probe that was actually made. The simulator
+(:mod:`rasec_opt.episode`) and a user's robot loop drive this same class;
+nothing in it assumes a simulator::
 
     planner = Planner("paper_two_rings", solver="rasec", seed=0)
     for _ in range(60):
@@ -19,42 +24,37 @@ the problem-file schema (see :mod:`rasec_opt.problem`)::
     Planner({"workspace": {"size_mm": [50, 50]},
              "model": {"level": "adaptive"},
              "robot": {"model": "planar", "start_mm": [0, 0]}})
-
-Polarity, the map and the estimate: :mod:`rasec_opt.planner_map`; the state file, resume and
-replay: :mod:`rasec_opt.replay` and :mod:`rasec_opt.session`.
 """
 
 from __future__ import annotations
 
-import math
-import numbers
-import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 
+from . import replay
 from .acquisition import StepState
 from .gp import GridGP
 from .limits import Limits
 from .numerics import blas_threads
 from .one_caller import OneCaller
-from .planner_map import MAX_ABS_VALUE, Estimate, MapMixin, Step
-from .presets import Preset, load_preset
-from .problem import SOFT_WHEN, Problem, ProblemError
-from .replay import SessionMixin, build_solver, coerce_problem, jsonable
+from .planner_map import MAX_ABS_VALUE, Estimate, PlannerMap, Step
+from .planner_setup import PlannerArgs, SessionOptions, settings_of
+from .presets import Preset
+from .problem import Problem, ProblemError
 from .robots import rotation_deg
-from .screen import OUTLIER_MODES, Screen
-from .screened import ScreeningMixin
+from .sensor import Sensor
 from .session import MAX_ASKS_PER_PROBE, STATE_VERSION, PlannerError, StateFile
 from .solvers import Proposal, Solver, SolverContext
 from .solvers.base import stay_proposal
 
-__all__ = ["MAX_ABS_VALUE", "STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "Step"]
+__all__ = ["MAX_ABS_VALUE", "STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError",
+           "SessionOptions", "Step"]
 
 
-class Planner(SessionMixin, ScreeningMixin, MapMixin):
+class Planner:
     """Ask/tell palpation planner.
 
     Parameters
@@ -68,56 +68,44 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
     solver : str or Solver, optional
         A registered solver name (``rasec_opt.solver_names()``) or an instance
         of a registered solver class (default ``"rasec"``).
+    seed : int
+        Seeds the start position (when ``start_mm = "random"``) and the solver.
     preset : str or Preset, optional
         A solver preset (``solvers/NAME.toml``, a path, or a
         :class:`~rasec_opt.presets.Preset`): its solver, options and problem
         overrides (limits, robot, kernel), exactly as ``rasec-opt bench``
         applies them. Give ``solver`` or ``preset``, not both; keyword
         ``solver_options`` replace the preset's options of the same name.
-    seed : int
-        Seeds the start position (when ``start_mm = "random"``) and the solver.
-    start_mm : (x, y), optional
-        Where the probe is before the first step (mm; overrides the problem).
-    state_path : path, optional
-        Keep the state in this JSON file: written at construction and before
-        every ``tell`` takes effect (atomically). Resume with :meth:`load`.
-        The planner locks the file while it lives (:meth:`close` releases it).
-    overwrite : bool
-        Allow ``state_path`` to name an existing file, replacing the session
-        in it (default False: a :class:`PlannerError` says to use :meth:`load`).
-    outliers : "reprobe", "off" or None
-        Outlier screening (overrides the problem's ``model.outliers``; see
-        :mod:`rasec_opt.screen`): ``"reprobe"`` re-probes (stay move) a
-        reading that contradicts the map and leaves out of the map single
-        readings their neighbours contradict; ``"off"`` uses every reading.
-    soft_when : "high", "low" or None
-        The sensor's polarity (overrides the problem's ``model.soft_when``):
-        ``"high"`` when soft tissue reads high (softness), ``"low"`` when it
-        reads low (hardness, e.g. a stiffness sensor).
-    first_probe_at_start : bool
-        The first ``ask()`` proposes the start point itself (default): with no
-        data every score is flat, so the first probe is where the probe is.
-    state_fsync : bool
-        fsync the state file at every write (default). The temp-file + rename
-        already survives a crash of the process; fsync also survives a crash
-        of the machine, at a few ms per ``tell``.
-    blas_threads : int or None
-        BLAS threads inside ``ask``/``tell`` (default 1, when threadpoolctl is
-        installed; None: leave BLAS alone). Same results either way.
-    total_travel_mm, total_base_rotation_deg : float, optional
-        Episode budgets (override the problem's ``[constraints]``): the travel
-        and base rotation summed over the whole session. Hard limits like M and
-        N: a constrained solver's proposal that would break one is replaced by
-        the stay move; once the travel budget is spent, the planner re-probes
-        where the probe stands (``fallback = "budget_spent"``), and once the
-        rotation budget is, only moves that keep the base angle remain.
+    sensor : Sensor or dict, optional
+        The readings model (:class:`~rasec_opt.sensor.Sensor`, or a dict of
+        its keys): ``soft_when`` (``"high"``: soft tissue reads high;
+        ``"low"``: it reads low, a hardness sensor), ``level``, ``noise_std``
+        and ``outliers`` (``"reprobe"`` re-probes — stay move — a reading that
+        contradicts the map and leaves out single readings their neighbours
+        contradict; ``"off"`` uses every reading). Default: the problem's ``[model]``.
+    limits : Limits or dict, optional
+        The hard limits, whole or as keys to change (``{"total_travel_mm": 400}``):
+        M, N and the episode budgets (travel and base rotation summed over the
+        session). A constrained solver's proposal that would break one is
+        replaced by the stay move; once the travel budget is spent, the planner
+        re-probes where the probe stands (``fallback = "budget_spent"``), and once
+        the rotation budget is, only moves that keep the base angle remain.
+    session : SessionOptions, optional
+        How the session starts, runs and is kept (:class:`SessionOptions`):
+        ``state_path`` (keep the state in this JSON file, written atomically at
+        construction and before every ``tell`` takes effect, locked while the
+        planner lives; resume with :meth:`load`), ``overwrite`` (replace a
+        session already there; default: refused), ``start_mm``,
+        ``first_probe_at_start`` (the first ``ask()`` proposes the start:
+        with no data every score is flat), ``state_fsync`` and ``blas_threads``.
     solver_options : dict, optional
         Options for the solver by name (``{"theta": 0.3, "K_d": 0.1}``; see
         ``docs/solvers.md`` or ``rasec-opt solvers NAME``).
     **options
-        Shorthand for ``solver_options``: ``Planner(p, "rasec", theta=0.3)``.
-        Planner parameters always bind to the planner; an option given both
-        ways is an error.
+        Shorthand for ``solver_options``: ``Planner(p, "rasec", theta=0.3)``;
+        an option given both ways is an error. The keywords of earlier
+        versions (``state_path``, ``start_mm``, ``soft_when``, ``outliers``,
+        ``total_travel_mm``, ...) still work, with a ``FutureWarning``.
 
     Raises
     ------
@@ -137,121 +125,57 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
     1
     """
 
-    def __init__(
-        self,
-        problem: Problem | str | Path | dict,
-        solver: str | Solver | None = None,
-        seed: int = 0,
-        start_mm: tuple[float, float] | None = None,
-        state_path: str | Path | None = None,
-        overwrite: bool = False,
-        first_probe_at_start: bool = True,
-        state_fsync: bool = True,
-        blas_threads: int | None = 1,
-        soft_when: str | None = None,
-        preset: str | Path | Preset | None = None,
-        total_travel_mm: float | None = None,
-        total_base_rotation_deg: float | None = None,
-        outliers: str | None = None,
-        solver_options: dict[str, Any] | None = None,
-        **options: Any,
-    ):
+    def __init__(self, problem: Problem | str | Path | dict, solver: str | Solver | None = None, seed: int = 0, *,
+                 preset: str | Path | Preset | None = None, sensor: Sensor | dict | None = None,
+                 limits: Limits | dict | None = None, session: SessionOptions | None = None,
+                 solver_options: dict[str, Any] | None = None, **options: Any):
         self._caller = OneCaller()
-        for key, v in (("overwrite", overwrite), ("first_probe_at_start", first_probe_at_start),
-                       ("state_fsync", state_fsync)):
-            if not isinstance(v, (bool, np.bool_)):
-                raise PlannerError(f"{key}: expected True or False, got {v!r}")
-        if state_path is not None and not isinstance(state_path, (str, os.PathLike)):
-            raise PlannerError(f"state_path: expected a file path (str or Path) or None, got {state_path!r}")
-        self.problem = coerce_problem(problem)
-        self.preset = None
-        preset_options: dict[str, Any] = {}
-        if preset is not None:
-            if solver is not None:
-                raise PlannerError(f"solver, preset: give one of them, got solver={solver!r} and preset={preset!r}")
-            pr = preset if isinstance(preset, Preset) else load_preset(preset)
-            self.problem = pr.apply(self.problem)
-            solver, preset_options = pr.solver, dict(pr.options)
-            self.preset = pr.name
-        elif solver is None:
-            solver = "rasec"
-        if outliers is not None and (not isinstance(outliers, str) or outliers not in OUTLIER_MODES):
-            raise PlannerError(f"outliers: expected one of {list(OUTLIER_MODES)}, got {outliers!r}")
-        if outliers is not None and outliers != self.problem.model.outliers:
-            self.problem = self.problem.with_overrides(model={"outliers": outliers})
-        self.screen = Screen() if self.problem.model.outliers == "reprobe" else None
-        if soft_when is not None:
-            if not isinstance(soft_when, str) or soft_when not in SOFT_WHEN:
-                raise PlannerError(f"soft_when: expected 'high' or 'low', got {soft_when!r}")
-            if soft_when != self.problem.model.soft_when:
-                try:
-                    self.problem = self.problem.with_overrides(model={"soft_when": soft_when})
-                except ProblemError as exc:
-                    raise PlannerError(f"soft_when: {exc}") from None
-        #: +1 (soft reads high) or -1 (soft reads low): readings x sign = softness orientation
-        self._sign = -1.0 if self.problem.model.soft_when == "low" else 1.0
-        budgets = {}
-        for key, v in (("total_travel_mm", total_travel_mm), ("total_base_rotation_deg", total_base_rotation_deg)):
-            if v is not None:
-                if isinstance(v, bool) or not isinstance(v, numbers.Real) or math.isnan(v) or not v > 0:
-                    raise PlannerError(f"{key}: expected a positive number (or None: the problem's), got {v!r}")
-                budgets[key] = float(v)
-        if budgets:
-            self.problem = self.problem.with_overrides(constraints=budgets)
-        self.limits: Limits = self.problem.constraints
-        if blas_threads is not None and (isinstance(blas_threads, bool) or not isinstance(blas_threads, int)
-                                         or blas_threads < 1):
-            raise PlannerError(f"blas_threads: expected a positive integer or None, got {blas_threads!r}")
-        self.blas_threads = blas_threads
-        self.state_fsync = bool(state_fsync)
-        p = self.problem
-        if p.model.level != "adaptive":
-            p.fixed_level()  # a phantom-less problem with level = "fixed" fails here, not at the first ask
-        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-            raise PlannerError(f"seed: expected an integer >= 0, got {seed!r}")
-        self.seed = int(seed)
-        self.solver, self.solver_name = build_solver(solver, preset_options, solver_options, options)
+        s = settings_of(PlannerArgs(problem, solver, seed, preset, sensor, limits, session, solver_options,
+                                    dict(options)))
+        self.problem, self.preset, self.seed, self.sensor = s.problem, s.preset, s.seed, s.sensor
+        self.solver, self.solver_name = s.solver, s.solver_name
         #: every option of the solver (the state file rebuilds the same solver from it)
         self.solver_options = self.solver.options()
-        ss = np.random.SeedSequence(self.seed)
-        start_rng, solver_rng = (np.random.default_rng(s) for s in ss.spawn(2))
+        run = s.session
+        self.blas_threads, self.state_fsync = run.blas_threads, run.state_fsync
+        self.first_probe_at_start = run.first_probe_at_start
+        p = self.problem
+        self.limits: Limits = p.constraints
+        #: the robot model (travel, base angle, joints)
+        self.robot = p.robot
+        start_rng, self._rng = (np.random.default_rng(q) for q in np.random.SeedSequence(self.seed).spawn(2))
         self.grid = p.grid
         self.gp = GridGP(p.kernel(), self.grid, noise_std=p.model.noise_std, prior_mean=0.0)
-        self._grid_base = p.grid_base_angle_deg
-        if start_mm is None:
-            start_mm = p.robot_config.start_mm
+        #: the map object: level, region, estimate, points and poses
+        self.map = PlannerMap(p, self.gp, self.sensor, self.solver)
+        #: the screen object: which told readings the map uses
+        self.screen = self.sensor.new_screen(self.map)
+        #: the session object: the state file, if one is kept
+        self.session = replay.Session(fsync=self.state_fsync)
+        start_mm = p.robot_config.start_mm if run.start_mm is None else run.start_mm
         if isinstance(start_mm, str):
             if start_mm != "random":
                 raise PlannerError(f"start_mm: expected (x_mm, y_mm) or 'random', got {start_mm!r}")
             start = self.grid[int(start_rng.integers(len(self.grid)))].copy()  # a seeded grid point
         else:
-            start = self._check_point(start_mm, "start_mm")
+            start = self.map.check_point(start_mm, "start_mm")
         self.start_mm = start
         self._pos = start.copy()
-        self._base, self._joints = self._pose_at(start)
+        self._base, self._joints = self.map.pose_at(start)
         self._probed = np.zeros(len(self.grid), dtype=bool)
-        self._rng = solver_rng
         level = "adaptive" if p.model.level == "adaptive" else self.level()
-        self.solver.reset(SolverContext(p.workspace, p.robot, self.gp.kernel, level, p.n_probes, p.model.outliers),
-                          solver_rng)
+        self.solver.reset(SolverContext(workspace=p.workspace, robot=self.robot, kernel=self.gp.kernel, level=level,
+                                        n_probes=p.n_probes, contacts_can_fail=self.sensor.contacts_can_fail),
+                          self._rng)
         self.steps: list[Step] = []
         self.travel_mm = 0.0
         self.rotation_deg = 0.0
         self._pending: Proposal | None = None
-        self._obs_x: list[np.ndarray] = []   # every told point, and its reading in softness orientation
-        self._obs_v: list[float] = []
-        self._status: list[str] = []         # map | suspect | rejected | alone | beyond | early (see _screen_tell)
-        self._confirmed: list[bool] = []     # re-probed and agreed: never left out
-        self._plain: list[bool] = []         # not suspect on its own when told
-        self._suspect: list[int] = []        # readings of the point being re-probed
-        self._suspect_why = ""
         self._asks = 0               # ask() calls since the last tell
         self._asks_per_probe: list[int] = []
-        self.first_probe_at_start = bool(first_probe_at_start)
-        self.state_path: Path | None = None
-        self._file: StateFile | None = None
-        if state_path is not None:
-            self._attach(StateFile(state_path, fsync=self.state_fsync), overwrite)
+        self._flushed: int | None = None  # after how many probes a suspect whose re-probe never came was used
+        if run.state_path is not None:
+            self.session.attach(StateFile(run.state_path, fsync=self.state_fsync), run.overwrite, self.to_dict())
 
     # ----------------------------------------------------------- properties
     @property
@@ -272,12 +196,22 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
     @property
     def soft_when(self) -> str:
         """The sensor's polarity: ``"high"`` (soft reads high) or ``"low"`` (soft reads low)."""
-        return self.problem.model.soft_when
+        return self.sensor.soft_when
 
-    def violations(self) -> dict[str, float]:
-        """Steps over M or N, steps past a budget, and the worst excesses (mm, deg); see
-        :meth:`rasec_opt.limits.Limits.violations`."""
-        return self.limits.violations([s.travel_mm for s in self.steps], [s.rotation_deg for s in self.steps])
+    @property
+    def state_path(self) -> Path | None:
+        """The state file this planner keeps (None: none)."""
+        return self.session.path
+
+    @property
+    def left_out(self) -> np.ndarray:
+        """Indices of the told readings the map does not use now (see the sensor's ``outliers``)."""
+        return self.screen.left_out
+
+    @property
+    def prior_mean(self) -> float:
+        """The GP's prior mean now, in the sensor's units."""
+        return self.map.prior_mean()
 
     @property
     def travel_left_mm(self) -> float:
@@ -289,33 +223,53 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         """What is left of the base-rotation budget (``inf``: none)."""
         return self.limits.left(self.travel_mm, self.rotation_deg)[1]
 
+    def violations(self) -> dict[str, float]:
+        """Steps over M or N, steps past a budget, and the worst excesses (mm, deg); see
+        :meth:`rasec_opt.limits.Limits.violations`."""
+        return self.limits.violations([s.travel_mm for s in self.steps], [s.rotation_deg for s in self.steps])
+
+    # ------------------------------------------------------------------ map
+    def level(self) -> float:
+        """The level h now, in the sensor's units: a number, the phantom's (λ+γ)/2 (fixed),
+        or the mid-range of the data (adaptive)."""
+        return self.map.level()
+
+    def region_map(self) -> tuple[np.ndarray, float, str]:
+        """The map the region is read from (N,) and the level h, in the sensor's units, and what
+        produced the map: ``"gp_mean"`` or ``"solver"`` (the solver's own map,
+        :meth:`Solver.estimate`; one that is missing, misshapen or not finite falls back to the GP mean)."""
+        mu, h, source = self.map.region_map(self.state, self.n)
+        return self.sensor.reading(mu), self.sensor.reading(h), source
+
+    def region_mean(self) -> tuple[np.ndarray, float]:
+        """The map the region is read from (N,) and the level h, in the sensor's units."""
+        mu, h, _ = self.region_map()
+        return mu, h
+
+    def region_mask(self) -> np.ndarray:
+        """The estimated soft region on the grid (N,), cheap (no incision)."""
+        mu, h, _ = self.map.region_map(self.state, self.n)
+        return mu >= h
+
+    def estimate(self) -> Estimate:
+        """Posterior mean and std on the grid (sensor's units), the soft region, P(soft) and the incision zones."""
+        with self._caller.enter("estimate"):
+            return self.map.estimate(self.state, self.n)
+
     # ------------------------------------------------------------- ask/tell
     def state(self) -> StepState:
         """The solver's view of the current step (softness orientation: soft is high)."""
-        h = self._level()
-        self._sync_prior(h)
+        h = self.map.level_soft()
+        self.map.sync_prior(h)
         p = self.problem
         return StepState(
-            grid=self.grid,
-            mu=self.gp.mean,
-            sigma=self.gp.std,
-            level=h,
-            prev_mm=self._pos,
-            prev_base_deg=self._base,
-            grid_base_deg=self._grid_base,
-            probed=self._probed,
-            gp=self.gp,
-            t=self.n,
-            max_step_mm=p.constraints.max_step_mm,
-            max_base_rotation_deg=p.constraints.max_base_rotation_deg,
-            rng=self._rng,
-            spacing_mm=p.workspace.spacing_mm,
-            shape=p.workspace.shape,
-            prev_joints_deg=self._joints,
-            robot=p.robot,
-            travel_left_mm=self.travel_left_mm,
-            rotation_left_deg=self.rotation_left_deg,
-            doubtful=None if self.screen is None else self._doubtful(),
+            grid=self.grid, mu=self.gp.mean, sigma=self.gp.std, level=h, prev_mm=self._pos,
+            prev_base_deg=self._base, grid_base_deg=self.map.grid_base, probed=self._probed, gp=self.gp,
+            t=self.n, max_step_mm=p.constraints.max_step_mm,
+            max_base_rotation_deg=p.constraints.max_base_rotation_deg, rng=self._rng,
+            spacing_mm=p.workspace.spacing_mm, shape=p.workspace.shape, prev_joints_deg=self._joints,
+            robot=self.robot, travel_left_mm=self.travel_left_mm, rotation_left_deg=self.rotation_left_deg,
+            doubtful=self.screen.doubtful(),
         )
 
     def ask(self) -> Proposal:
@@ -353,8 +307,9 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         t0 = time.perf_counter()
         constrained = bool(getattr(self.solver, "constrained", False))
         spent = self.limits.spent(self.travel_mm, self.rotation_deg)
-        if self._suspect:
-            prop = self._reprobe_proposal()
+        reprobe = self.screen.reprobe_reason
+        if reprobe is not None:
+            prop = self._reprobe_proposal(reprobe)
         elif self.n == 0 and self.first_probe_at_start:
             prop = self._start_proposal()
         elif constrained and self.limits.no_move_left(self.travel_mm, self.rotation_deg):
@@ -393,25 +348,24 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
             return x, self._base
         if prop.index is not None:
             if prop.joints_deg is None:
-                prop.joints_deg = self._grid_joints(prop.index)
-            return x, float(self._grid_base[prop.index])
-        return x, float(np.asarray(self.problem.robot.base_angle_deg(x[None, :]))[0])
+                prop.joints_deg = self.map.grid_joints(prop.index)
+            return x, float(self.map.grid_base[prop.index])
+        return x, float(np.asarray(self.robot.base_angle_deg(x[None, :]))[0])
 
     def _start_proposal(self) -> Proposal:
         """The first probe is made where the probe starts: there is nothing to plan yet."""
-        i = self._grid_index(self.start_mm)
-        return Proposal(self.start_mm.copy(), i, 0.0, True,
+        return Proposal(self.start_mm.copy(), self.map.grid_index(self.start_mm), 0.0, True,
                         joints_deg=None if self._joints is None else self._joints.copy(),
                         diagnostics={"initial": True})
 
-    def _reprobe_proposal(self) -> Proposal:
+    def _reprobe_proposal(self, reason: str) -> Proposal:
         """The stay move: probe the suspect reading's point again (no travel, no rotation)."""
-        return Proposal(self._pos.copy(), self._grid_index(self._pos), 0.0, True,
+        return Proposal(self._pos.copy(), self.map.grid_index(self._pos), 0.0, True,
                         joints_deg=None if self._joints is None else self._joints.copy(),
-                        diagnostics={"reprobe": True, "reason": self._suspect_why})
+                        diagnostics={"reprobe": True, "reason": reason})
 
     def tell(self, point_mm: Any, value: Any) -> None:
-        """Record a probe at ``point_mm`` (2,) mm measuring ``value`` (softness).
+        """Record a probe at ``point_mm`` (2,) mm measuring ``value`` (the sensor's units).
 
         ``point_mm`` is the point actually probed: it may differ from the
         proposal and need not be a grid point. Duplicate probes are fine.
@@ -424,54 +378,124 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
             self._tell(point_mm, value)
 
     def _tell(self, point_mm: Any, value: Any) -> None:
-        x = self._check_point(point_mm, "tell: point_mm")
-        v = self._check_value(value)
+        x = self.map.check_point(point_mm, "tell: point_mm")
+        v = self.map.check_value(value)
         h = self.level()
         try:
-            b, joints = self._pose_at(x)
+            b, joints = self.map.pose_at(x)
         except ValueError as exc:
             raise PlannerError(f"tell: point_mm: {x.tolist()} mm: {exc}") from None
         if self.state_path is not None:
             # the file first: if it cannot be written, nothing has changed
-            self._write_state(self.to_dict(extra_probe=(x, v)))
-        snap = self._screen_snapshot() if self.screen is not None else None
+            self.session.write(self.to_dict(extra_probe=(x, v)))
+        snap = self.screen.snapshot()
         try:
             with blas_threads(self.blas_threads):
-                if self.screen is None:
-                    self.gp.add(x, self._sign * v)  # raises GPNumericalError before changing the GP
-                    screened = ""
-                else:
-                    screened = self._screen_tell(x, self._sign * v)
+                screened = self.screen.tell(x, self.sensor.softness(v))
         except Exception:
-            if snap is not None:   # the screen may have changed its records and the map before failing
-                self._screen_restore(snap)
+            self.screen.restore(snap)  # the screen may have changed its records and the map before failing
             if self.state_path is not None:
-                self._write_state(self.to_dict())
+                self.session.write(self.to_dict())
             raise
         d = float(np.hypot(*(x - self._pos)))
         rot = float(rotation_deg(self._base, b))
         prop = self._pending
         info: dict[str, Any] = {}
         if prop is not None:
-            info = {k: jsonable(v_) for k, v_ in prop.diagnostics.items()}
+            info = {k: replay.jsonable(v_) for k, v_ in prop.diagnostics.items()}
             info["objective"] = float(prop.objective)
             info["proposed_mm"] = [float(a) for a in prop.point_mm]
             info["feasible"] = bool(prop.feasible)
             info["fallback"] = prop.fallback
         if screened:
             info["screen"] = screened
-        self.steps.append(
-            Step([float(x[0]), float(x[1])], v, d, rot, b, h,
-                 None if joints is None else [float(a) for a in joints], info)
-        )
+        self.steps.append(Step([float(x[0]), float(x[1])], v, d, rot, b, h,
+                               None if joints is None else [float(a) for a in joints], info))
         self._asks_per_probe.append(self._asks)
         self._asks = 0
         self.travel_mm += d
         self.rotation_deg += rot
         self._pos, self._base, self._joints = x, b, joints
-        i = self._grid_index(x)
-        if i is not None:
-            self._probed[i] = True
-        if self.screen is not None:
-            self._sync_probed()  # a point whose readings the map leaves out may be probed again
+        # a point whose readings the map leaves out may be probed again
+        self.screen.mark_probed(self._probed, self.map.grid_index(x))
         self._pending = None
+
+    # -------------------------------------------------------------- session
+    def to_dict(self, extra_probe: tuple[np.ndarray, float] | None = None) -> dict[str, Any]:
+        """The whole state as JSON-able data: problem, solver, seed, every probe.
+
+        ``asks[i]`` is how many ``ask()`` calls preceded probe i (0: told
+        without asking); replaying them restores stateful solvers. ``flushed``
+        (only when it happened): after how many probes a suspect reading whose
+        re-probe would not come was used in the map (:meth:`from_readings`);
+        ``sensor`` (only for a sensor model other than the problem's own) its name.
+        """
+        return replay.state_dict(self, extra_probe)
+
+    def save(self, path: str | Path) -> None:
+        """Write the state to ``path`` atomically (temp file in the same folder, fsync, rename).
+
+        Refused while another live planner holds ``path``; leftover temp files there are removed.
+        """
+        with self._caller.enter("save"):
+            self.session.save(path, self.to_dict())
+
+    def close(self) -> None:
+        """Release the state file's lock (the file stays; later tells are refused). Idempotent."""
+        self.session.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @classmethod
+    def load(cls, path: str | Path, state_path: str | Path | bool | None = True,
+             session: SessionOptions | None = None, sensor: Sensor | None = None, **legacy: Any) -> Self:
+        """Resume a saved planner: the probes (and the asks before each) are replayed.
+
+        Replaying the asks as well restores stateful solvers (LSE's intervals,
+        the random solver's stream), so the resumed run continues exactly as
+        the original would have. ``state_path=True`` keeps saving to ``path``;
+        a path saves elsewhere (an existing file there only with
+        ``session=SessionOptions(overwrite=True)``); ``None``/``False`` stops saving.
+        A planner that keeps saving to ``path`` locks it first: a file another live
+        planner holds is refused. Leftover temp files of a crash are removed.
+        ``session`` gives ``state_fsync``, ``blas_threads`` and ``overwrite``
+        (the keywords of those names still work, with a ``FutureWarning``);
+        ``sensor`` the sensor model the session was recorded with, when it is not
+        the problem's own (the file names it, and is refused without it).
+
+        Raises :class:`PlannerError` naming the file and the key for an
+        unreadable file, bad JSON, a wrong version or a missing, unknown or bad key.
+        """
+        return replay.load(cls, path, state_path, replay.session_of(session, legacy), sensor)
+
+    @classmethod
+    def from_readings(cls, problem: Problem | str | Path | dict, readings: Any, solver: str | Solver = "rasec",
+                      **kwargs: Any) -> Self:
+        """A planner told a recorded session's probes (no asks), for its map and incision.
+
+        ``readings``: a CSV path (format in :mod:`rasec_opt.readings`), a
+        :class:`~rasec_opt.readings.Readings`, or an (n x 3) array of x_mm,
+        y_mm, value rows in the order probed. The probe starts at the first
+        reading. ``solver`` picks the estimator: its own map when it keeps one
+        (``lattice``, ``bands``), else the GP mean. Other keyword arguments go
+        to :class:`Planner` (``sensor=``, ``session=``, ...). A bad row raises
+        :class:`PlannerError` naming its line (CSV) or row index (array).
+
+        A suspect last reading (see the sensor's ``outliers``) is used in the map,
+        as its re-probe will not come; the state file records that, so
+        :meth:`load` resumes this very planner. A ``state_path`` is written
+        once every reading is told: after a bad row there is no file.
+        """
+        return replay.from_readings(cls, problem, readings, solver, kwargs)
+
+    @classmethod
+    def from_dict(cls, d: Any, source: str = "<state>", session: SessionOptions | None = None,
+                  sensor: Sensor | None = None, **legacy: Any) -> Self:
+        """Rebuild a planner from :meth:`to_dict` data (validated; errors name ``source`` and the key).
+
+        ``session`` gives ``state_fsync`` and ``blas_threads``; ``sensor`` as in :meth:`load`."""
+        return replay.from_dict(cls, d, source, replay.session_of(session, legacy), sensor)

@@ -1,14 +1,15 @@
 """The planner's map and geometry: the level, the region, the estimate, points and poses.
 
-:class:`MapMixin` gives :class:`~rasec_opt.planner.Planner` what it reads
-from its GP (or from the solver's own map, :meth:`Solver.estimate`): the level
-h, the estimated region and :class:`Estimate` with the incision zones, and the
-checks and poses of probe points (grid index, base angle, joints).
-:class:`Step` is one recorded probe.
+:class:`PlannerMap` is the map object a :class:`~rasec_opt.planner.Planner`
+holds: what it reads from its GP (or from the solver's own map,
+:meth:`Solver.estimate`): the level h, the estimated region and
+:class:`Estimate` with the incision zones, and the checks and poses of probe
+points (grid index, base angle, joints). The planner's screen object sees the
+planner through it. :class:`Step` is one recorded probe.
 
 Polarity: a softness sensor reads high on soft tissue, a hardness sensor low
-(``[model] soft_when = "low"`` or ``Planner(..., soft_when="low")``). The
-planner turns each reading into softness orientation once, at ``tell``
+(``[model] soft_when = "low"``, or a :class:`~rasec_opt.sensor.Sensor` with
+``soft_when="low"``). The planner turns each reading into softness orientation once, at ``tell``
 (multiplying by −1 for ``"low"``), so the GP, the level, the prior mean, every
 solver's scores and band models and the incision zones all work on "higher is
 softer"; :meth:`Planner.estimate`, :meth:`Planner.level`, the recorded steps
@@ -18,8 +19,9 @@ and the state file speak the sensor's own units again.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,7 +30,10 @@ from .replay import real_array
 from .session import PlannerError
 from .solvers import Solver
 
-__all__ = ["MAX_ABS_VALUE", "Estimate", "MapMixin", "Step"]
+if TYPE_CHECKING:
+    from .sensor import Sensor
+
+__all__ = ["MAX_ABS_VALUE", "Estimate", "PlannerMap", "Step"]
 
 _ON_GRID_MM = 1e-9
 #: largest accepted reading: beyond it the GP's products overflow (no sensor reads 1e100)
@@ -79,56 +84,71 @@ class Step:
     proposal: dict[str, Any] = field(default_factory=dict)
 
 
-class MapMixin:
-    """The map half of a planner (see the module docstring)."""
+class PlannerMap:
+    """The map of a planner: level, region, estimate, points and poses (see the module docstring).
+
+    ``problem`` the validated problem, ``gp`` the GP the readings go into (softness orientation),
+    ``sensor`` the readings model (polarity, level), ``solver`` the solver whose own map, if it
+    keeps one, the region is read from.
+    """
+
+    def __init__(self, problem: Any, gp: Any, sensor: Sensor, solver: Solver):
+        self.problem, self.gp, self.sensor, self.solver = problem, gp, sensor, solver
+        self.workspace = problem.workspace
+        self.grid = problem.grid
+        self.grid_base = problem.grid_base_angle_deg
+        self.adaptive = problem.model.level == "adaptive"
 
     def level(self) -> float:
         """The level h now, in the sensor's units: a number, the phantom's (λ+γ)/2 (fixed),
         or the mid-range of the data (adaptive)."""
-        return self._sign * self._level()
+        return self.sensor.reading(self.level_soft())
 
-    @property
     def prior_mean(self) -> float:
         """The GP's prior mean now, in the sensor's units."""
-        self._sync_prior(self._level())
-        return self._sign * self.gp.prior_mean
+        self.sync_prior(self.level_soft())
+        return self.sensor.reading(self.gp.prior_mean)
 
-    def _level(self) -> float:
+    def level_soft(self) -> float:
         """The level in softness orientation (what the GP and the solvers see)."""
-        p = self.problem
-        if p.model.level == "adaptive":
+        p, s = self.problem, self.sensor
+        if self.adaptive:
             y = self.gp.y
             if len(y) >= 2 and y.max() > y.min():
                 return float(0.5 * (y.max() + y.min()))
             if len(y):
                 return float(y[0])
-            return self._sign * float(p.model.prior_mean) if isinstance(p.model.prior_mean, (int, float)) else 0.0
-        return self._sign * p.fixed_level()
+            return s.softness(float(p.model.prior_mean)) if isinstance(p.model.prior_mean, (int, float)) else 0.0
+        return s.softness(p.fixed_level())
 
-    def _sync_prior(self, h: float) -> None:
+    def sync_prior(self, h: float) -> None:
+        """Set the GP's prior mean for level ``h`` (softness orientation): h itself, or the model's number."""
         pm = self.problem.model.prior_mean
-        self.gp.set_prior_mean(h if pm == "level" else self._sign * float(pm))
+        self.gp.set_prior_mean(h if pm == "level" else self.sensor.softness(float(pm)))
 
-    def _grid_index(self, x: np.ndarray) -> int | None:
+    def grid_index(self, x: np.ndarray) -> int | None:
         """The grid index of ``x`` if it is a grid point, else None."""
-        i = self.problem.workspace.nearest_index(x)
+        i = self.workspace.nearest_index(x)
         g = self.grid[i]
         return i if abs(g[0] - x[0]) <= _ON_GRID_MM and abs(g[1] - x[1]) <= _ON_GRID_MM else None
 
-    def _check_point(self, point_mm: Any, name: str) -> np.ndarray:
+    def check_point(self, point_mm: Any, name: str) -> np.ndarray:
+        """``point_mm`` as a (2,) array inside the workspace, or :class:`PlannerError` naming ``name``."""
         x = real_array(point_mm, name, "two numbers (x_mm, y_mm)")
         if x.shape != (2,):
             raise PlannerError(f"{name}: expected shape (2,) (x_mm, y_mm), got shape {x.shape}")
         if not np.all(np.isfinite(x)):
             raise PlannerError(f"{name}: expected finite coordinates, got {x.tolist()}")
-        if not self.problem.workspace.contains(x, tol_mm=1e-6)[0]:
-            hx, hy = (s / 2 for s in self.problem.workspace.size_mm)
+        if not self.workspace.contains(x, tol_mm=1e-6)[0]:
+            hx, hy = (s / 2 for s in self.workspace.size_mm)
             raise PlannerError(
                 f"{name}: {x.tolist()} mm is outside the workspace (|x| <= {hx:g}, |y| <= {hy:g} mm)"
             )
         return x
 
-    def _check_value(self, value: Any) -> float:
+    @staticmethod
+    def check_value(value: Any) -> float:
+        """A told reading as a finite float of magnitude at most :data:`MAX_ABS_VALUE`, or PlannerError."""
         a = real_array(value, "tell: value", "a finite number")
         if a.shape != ():
             raise PlannerError(f"tell: value: expected one number, got an array of shape {a.shape}")
@@ -139,30 +159,15 @@ class MapMixin:
             raise PlannerError(f"tell: value: expected a magnitude <= {MAX_ABS_VALUE:g}, got {v}")
         return v
 
-    def region_mean(self) -> tuple[np.ndarray, float]:
-        """The map the region is read from (N,) and the level h, in the sensor's units.
-
-        The GP mean, unless the solver keeps its own map (:meth:`Solver.estimate`).
-        """
-        mu, h, _ = self.region_map()
-        return mu, h
-
-    def region_map(self) -> tuple[np.ndarray, float, str]:
-        """:meth:`region_mean` and what produced the map: ``"gp_mean"`` or ``"solver"``
-        (a solver's own map that is missing, misshapen or not finite falls back to the GP mean)."""
-        mu, h, source = self._region_map()
-        return self._sign * mu, self._sign * h, source
-
-    def _region_mean(self) -> tuple[np.ndarray, float]:
-        """:meth:`region_mean` in softness orientation (the region is {μ ≥ h})."""
-        mu, h, _ = self._region_map()
-        return mu, h
-
-    def _region_map(self) -> tuple[np.ndarray, float, str]:
-        h = self._level()
-        self._sync_prior(h)
+    def region_map(self, state: Callable[[], Any], n: int) -> tuple[np.ndarray, float, str]:
+        """The map the region is read from (N,), the level h (softness orientation) and its source:
+        ``"gp_mean"``, or ``"solver"`` when the solver keeps its own map (:meth:`Solver.estimate`,
+        asked with ``state()`` once ``n`` probes are told); a missing, misshapen or non-finite
+        one falls back to the GP mean."""
+        h = self.level_soft()
+        self.sync_prior(h)
         has_own = type(self.solver).estimate is not Solver.estimate
-        own = self.solver.estimate(self.state()) if (self.n and has_own) else None
+        own = self.solver.estimate(state()) if (n and has_own) else None
         if own is None:
             return self.gp.mean, h, "gp_mean"
         own = np.asarray(own, dtype=float)
@@ -170,41 +175,32 @@ class MapMixin:
             return self.gp.mean, h, "gp_mean"
         return own, h, "solver"
 
-    def region_mask(self) -> np.ndarray:
-        """The estimated soft region on the grid (N,), cheap (no incision)."""
-        mu, h = self._region_mean()
-        return mu >= h
-
     def _soft_probes(self, h: float) -> int:
         """Probes in the map that read soft: at or above h (strictly above for an adaptive level,
         where a flat set of readings sits exactly at h and shows no contrast)."""
         y = self.gp.y
-        return int(np.sum(y > h) if self.problem.model.level == "adaptive" else np.sum(y >= h))
+        return int(np.sum(y > h) if self.adaptive else np.sum(y >= h))
 
-    def estimate(self) -> Estimate:
-        """Posterior mean and std on the grid (sensor's units), the soft region, P(soft) and the incision zones."""
-        with self._caller.enter("estimate"):
-            return self._estimate()
-
-    def _estimate(self) -> Estimate:
-        mu, h, source = self._region_map()
+    def estimate(self, state: Callable[[], Any], n: int) -> Estimate:
+        """The :class:`Estimate` after ``n`` told probes (``state`` as in :meth:`region_map`)."""
+        mu, h, source = self.region_map(state, n)
         sd = self.gp.std
         mask = mu >= h
-        inc = recommend(incision_zones(mask, mu, sd, h, self.problem.workspace.axes), self.n, self._soft_probes(h))
-        s = self._sign
-        return Estimate(s * mu, sd, s * h, mask, self.problem.workspace.shape, inc,
-                        soft_probability(mu, sd, h), self.soft_when, source)
+        inc = recommend(incision_zones(mask, mu, sd, h, self.workspace.axes), n, self._soft_probes(h))
+        s = self.sensor
+        return Estimate(s.reading(mu), sd, s.reading(h), mask, self.workspace.shape, inc,
+                        soft_probability(mu, sd, h), s.soft_when, source)
 
-    # ---------------------------------------------------------------- joints
-    def _grid_joints(self, index: int) -> np.ndarray | None:
+    def grid_joints(self, index: int) -> np.ndarray | None:
+        """The robot's joints (deg) cached at grid point ``index`` (None: a robot without joints)."""
         gj = getattr(self.problem.robot, "grid_joints_deg", None)
         return None if gj is None else np.asarray(gj[index], dtype=float).copy()
 
-    def _pose_at(self, x: np.ndarray) -> tuple[float, np.ndarray | None]:
+    def pose_at(self, x: np.ndarray) -> tuple[float, np.ndarray | None]:
         """Base angle (deg) and joints (deg, or None) at ``x``: cached on the grid, solved off it."""
-        i = self._grid_index(x)
+        i = self.grid_index(x)
         if i is not None:
-            return float(self._grid_base[i]), self._grid_joints(i)
+            return float(self.grid_base[i]), self.grid_joints(i)
         robot = self.problem.robot
         j = robot.joints_deg(np.asarray(x, dtype=float)[None, :])
         joints = None if j is None else np.asarray(j, dtype=float)[0]

@@ -1,12 +1,13 @@
-"""The session half of the planner: its state as data, saved, loaded and replayed.
+"""The session of a planner: its state as data, saved, loaded and replayed.
 
-:class:`SessionMixin` gives :class:`~rasec_opt.planner.Planner` its
-persistence: :meth:`~SessionMixin.to_dict` (problem, solver and every option,
-seed, every told probe and how many asks preceded it), atomic saves through
-the locked :class:`~rasec_opt.session.StateFile`, :meth:`~SessionMixin.load`
-and :meth:`~SessionMixin.from_dict`, which replay the asks and tells so a
-resumed session continues bit for bit, and :meth:`~SessionMixin.from_readings`
-for a recorded session.
+:class:`Session` is the session object a :class:`~rasec_opt.planner.Planner`
+holds: its state file (atomic saves through the locked
+:class:`~rasec_opt.session.StateFile`). :func:`state_dict` is the planner's
+state as data (problem, solver and every option, seed, every told probe and
+how many asks preceded it); :func:`load`, :func:`from_dict` and
+:func:`from_readings` build planners from a state file, state data or a
+recorded session, replaying the asks and tells so a resumed session continues
+bit for bit.
 
 Crash safety: with ``state_path`` the planner's whole state (problem, solver,
 seed, every told probe and how many asks preceded it) is written atomically
@@ -23,28 +24,19 @@ one file (:mod:`rasec_opt.session`).
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
-from typing import Any, Self
+from typing import Any
 
 import numpy as np
 
-from .problem import Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
+from .planner_setup import LEGACY_KEYWORDS, SessionOptions, coerce_problem
+from .problem import ProblemError, problem_from_dict, problem_to_dict
+from .sensor import DEFAULT_SENSOR
 from .session import STATE_VERSION, PlannerError, StateFile, check_state
-from .solvers import Solver, SolverError, make_solver
+from .solvers import SolverError
 
-__all__ = ["SessionMixin", "build_solver", "coerce_problem", "jsonable", "real_array"]
-
-
-def coerce_problem(problem: Problem | str | Path | dict) -> Problem:
-    if isinstance(problem, Problem):
-        return problem
-    if isinstance(problem, dict):
-        return problem_from_dict(problem, source="<workspace>")
-    if isinstance(problem, (str, Path)):
-        return load_problem(problem)
-    raise PlannerError(
-        f"problem: expected a Problem, a problem name or path, or a workspace dict, got {type(problem).__name__}"
-    )
+__all__ = ["Session", "from_dict", "from_readings", "jsonable", "load", "real_array", "state_dict"]
 
 
 def real_array(value: Any, name: str, what: str) -> np.ndarray:
@@ -58,228 +50,209 @@ def real_array(value: Any, name: str, what: str) -> np.ndarray:
     return a.astype(float)
 
 
-def build_solver(solver: str | Solver, preset_options: dict[str, Any], solver_options: dict[str, Any] | None,
-                 options: dict[str, Any]) -> tuple[Solver, str]:
-    """The planner's solver and its name: a registered name with its options (the preset's, then
-    ``solver_options``, then the keyword shorthand; a name given twice is an error), or an instance."""
-    if solver_options is not None and not isinstance(solver_options, dict):
-        raise PlannerError(f"solver_options: expected a dict of solver options, got {solver_options!r}")
-    both = sorted(set(solver_options or {}) & set(options))
-    if both:
-        raise PlannerError(f"{both[0]}: given both in solver_options and as a keyword; give it once")
-    opts = {**preset_options, **(solver_options or {}), **options}
-    if isinstance(solver, str):
-        return make_solver(solver, **opts), solver
-    if isinstance(solver, Solver):
-        if opts:
-            raise PlannerError("solver_options: pass options to the solver instance, not to Planner")
-        return solver, solver.name
-    raise PlannerError(f"solver: expected a solver name or a Solver, got {type(solver).__name__}")
+def session_of(session: Any, legacy: dict[str, Any]) -> Any:
+    """``session`` for :func:`load` and :func:`from_dict`, or SessionOptions of the keywords of earlier
+    versions (``state_fsync``, ``blas_threads``, ``overwrite``; with a FutureWarning)."""
+    bad = sorted(set(legacy) - {"state_fsync", "blas_threads", "overwrite"})
+    if bad:
+        raise TypeError(f"unexpected keyword argument {bad[0]!r}")
+    if not legacy:
+        return session
+    if session is not None:
+        raise PlannerError(f"{', '.join(legacy)}: given with session=; give it in session only")
+    import warnings
+
+    warnings.warn(f"{', '.join(f'{k}=' for k in sorted(legacy))}: keyword deprecated; pass "
+                  "session=SessionOptions(...) instead", FutureWarning, stacklevel=3)
+    return SessionOptions(**legacy)
 
 
-class SessionMixin:
-    """Persistence and replay of a :class:`~rasec_opt.planner.Planner` (see the module docstring)."""
+def state_dict(planner: Any, extra_probe: tuple[np.ndarray, float] | None = None) -> dict[str, Any]:
+    """The whole state of ``planner`` as JSON-able data (see :meth:`Planner.to_dict`)."""
+    probes = [[s.point_mm[0], s.point_mm[1], s.value] for s in planner.steps]
+    asks = list(planner._asks_per_probe)
+    if extra_probe is not None:
+        x, v = extra_probe
+        probes.append([float(x[0]), float(x[1]), float(v)])
+        asks.append(planner._asks)
+    d = {
+        "version": STATE_VERSION,
+        "problem": problem_to_dict(planner.problem),
+        "solver": planner.solver_name,
+        "solver_options": {k: jsonable(a) for k, a in planner.solver_options.items()},
+        "seed": planner.seed,
+        "start_mm": [float(a) for a in planner.start_mm],
+        "first_probe_at_start": planner.first_probe_at_start,
+        "probes": probes,
+        "asks": asks,
+    }
+    if planner.sensor.name != DEFAULT_SENSOR:
+        d["sensor"] = planner.sensor.name
+    if planner._flushed is not None:
+        d["flushed"] = planner._flushed
+    return d
 
-    def to_dict(self, extra_probe: tuple[np.ndarray, float] | None = None) -> dict[str, Any]:
-        """The whole state as JSON-able data: problem, solver, seed, every probe.
 
-        ``asks[i]`` is how many ``ask()`` calls preceded probe i (0: told
-        without asking); replaying them restores stateful solvers. ``flushed``
-        (only when it happened): after how many probes a suspect reading whose
-        re-probe would not come was used in the map (:meth:`from_readings`).
-        """
-        probes = [[s.point_mm[0], s.point_mm[1], s.value] for s in self.steps]
-        asks = list(self._asks_per_probe)
-        if extra_probe is not None:
-            x, v = extra_probe
-            probes.append([float(x[0]), float(x[1]), float(v)])
-            asks.append(self._asks)
-        d = {
-            "version": STATE_VERSION,
-            "problem": problem_to_dict(self.problem),
-            "solver": self.solver_name,
-            "solver_options": {k: jsonable(a) for k, a in self.solver_options.items()},
-            "seed": self.seed,
-            "start_mm": [float(a) for a in self.start_mm],
-            "first_probe_at_start": self.first_probe_at_start,
-            "probes": probes,
-            "asks": asks,
-        }
-        if getattr(self, "_flushed", None) is not None:
-            d["flushed"] = self._flushed
-        return d
+class Session:
+    """The state file of one planner session, if it keeps one (see the module docstring)."""
 
-    def save(self, path: str | Path) -> None:
-        """Write the state to ``path`` atomically (temp file in the same folder, fsync, rename).
+    def __init__(self, fsync: bool = True):
+        self.file: StateFile | None = None
+        self.fsync = bool(fsync)
 
-        Refused while another live planner holds ``path``; leftover temp files there are removed.
-        """
-        with self._caller.enter("save"):
-            self._save(path)
+    @property
+    def path(self) -> Path | None:
+        """The state file kept (None: none)."""
+        return None if self.file is None else self.file.path
 
-    def _save(self, path: str | Path) -> None:
-        sf = StateFile(path, fsync=self.state_fsync)
-        if self._file is not None and sf.path == self._file.path:
-            self._write_state(self.to_dict())
+    def attach(self, sf: StateFile, overwrite: bool, state: dict[str, Any]) -> None:
+        """Keep the state in ``sf`` from now on: refuse an existing session unless ``overwrite``, lock, write."""
+        refuse_existing(sf, overwrite)
+        sf.acquire()
+        try:
+            sf.clean_temps()
+            sf.write(state)
+        except BaseException:
+            sf.release()
+            raise
+        self.file = sf
+
+    def write(self, state: dict[str, Any]) -> None:
+        """Write ``state`` to the kept file (refused once the planner was closed)."""
+        sf = self.file
+        if sf is None or not sf.locked:
+            raise PlannerError(f"state_path: {self.path}: the planner was closed; "
+                               f"resume the session with Planner.load({str(self.path)!r})")
+        sf.write(state)
+
+    def save(self, path: str | Path, state: dict[str, Any]) -> None:
+        """Write ``state`` to ``path`` atomically (the kept file, or another one while no live planner holds it)."""
+        sf = StateFile(path, fsync=self.fsync)
+        if self.file is not None and sf.path == self.file.path:
+            self.write(state)
             return
         sf.acquire()
         try:
             sf.clean_temps()
-            sf.write(self.to_dict())
+            sf.write(state)
         finally:
             sf.release()
 
-    def _attach(self, sf: StateFile, overwrite: bool) -> None:
-        """Keep the state in ``sf`` from now on: refuse an existing session unless ``overwrite``, lock, write."""
-        _refuse_existing(sf, overwrite)
-        sf.acquire()
-        try:
-            sf.clean_temps()
-            sf.write(self.to_dict())
-        except BaseException:
-            sf.release()
-            raise
-        self._file, self.state_path = sf, sf.path
-
-    def _write_state(self, state: dict[str, Any]) -> None:
-        sf = self._file
-        if sf is None or not sf.locked:
-            raise PlannerError(f"state_path: {self.state_path}: the planner was closed; "
-                               f"resume the session with Planner.load({str(self.state_path)!r})")
-        sf.write(state)
-
     def close(self) -> None:
-        """Release the state file's lock (the file stays; later tells are refused). Idempotent."""
-        if self._file is not None:
-            self._file.release()
+        """Release the state file's lock (the file stays). Idempotent."""
+        if self.file is not None:
+            self.file.release()
 
-    def __enter__(self) -> Self:
-        return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+def load(cls: Any, path: str | Path, state_path: str | Path | bool | None = True,
+         session: Any = None, sensor: Any = None) -> Any:
+    """A planner of class ``cls`` resumed from the state file ``path`` (see :meth:`Planner.load`;
+    ``session`` the :class:`~rasec_opt.planner_setup.SessionOptions` for ``state_fsync``,
+    ``blas_threads`` and ``overwrite``)."""
+    opts = SessionOptions() if session is None else session
+    sf = StateFile(path, fsync=opts.state_fsync)
+    keep = state_path is True
+    if keep:
+        sf.acquire()
+    try:
+        sf.clean_temps()
+        planner = from_dict(cls, sf.read(), str(sf.path), opts, sensor)
+    except BaseException:
+        sf.release()
+        raise
+    if keep:
+        planner.session.file = sf
+    elif state_path:
+        planner.session.attach(StateFile(state_path, fsync=opts.state_fsync), opts.overwrite, planner.to_dict())
+    return planner
 
-    @classmethod
-    def load(cls, path: str | Path, state_path: str | Path | bool | None = True,
-             state_fsync: bool = True, blas_threads: int | None = 1, overwrite: bool = False) -> Self:
-        """Resume a saved planner: the probes (and the asks before each) are replayed.
 
-        Replaying the asks as well restores stateful solvers (LSE's intervals,
-        the random solver's stream), so the resumed run continues exactly as
-        the original would have. ``state_path=True`` keeps saving to ``path``;
-        a path saves elsewhere (an existing file there only with
-        ``overwrite=True``); ``None``/``False`` stops saving. A planner that
-        keeps saving to ``path`` locks it first: a file another live planner
-        holds is refused. Leftover temp files of a crash are removed.
+def from_readings(cls: Any, problem: Any, readings: Any, solver: Any = "rasec", kwargs: dict | None = None) -> Any:
+    """A planner of class ``cls`` told a recorded session's probes (see :meth:`Planner.from_readings`)."""
+    from .readings import Readings, ReadingsError, read_readings
 
-        Raises :class:`PlannerError` naming the file and the key for an
-        unreadable file, bad JSON, a wrong version or a missing, unknown or bad key.
-        """
-        sf = StateFile(path, fsync=state_fsync)
-        keep = state_path is True
-        if keep:
-            sf.acquire()
+    kwargs = dict(kwargs or {})
+    if isinstance(readings, (str, Path)):
         try:
-            sf.clean_temps()
-            planner = cls.from_dict(sf.read(), source=str(sf.path), state_fsync=state_fsync,
-                                    blas_threads=blas_threads)
-        except BaseException:
-            sf.release()
-            raise
-        if keep:
-            planner._file, planner.state_path = sf, sf.path
-        elif state_path:
-            planner._attach(StateFile(state_path, fsync=state_fsync), overwrite)
-        return planner
-
-    @classmethod
-    def from_readings(cls, problem: Problem | str | Path | dict, readings: Any, solver: str | Solver = "rasec",
-                      soft_when: str | None = None, **kwargs: Any) -> Self:
-        """A planner told a recorded session's probes (no asks), for its map and incision.
-
-        ``readings``: a CSV path (format in :mod:`rasec_opt.readings`), a
-        :class:`~rasec_opt.readings.Readings`, or an (n x 3) array of x_mm,
-        y_mm, value rows in the order probed. The probe starts at the first
-        reading. ``solver`` picks the estimator: its own map when it keeps one
-        (``lattice``, ``bands``), else the GP mean. Other keyword arguments go
-        to :class:`Planner`. A bad row raises :class:`PlannerError` naming its
-        line (CSV) or row index (array).
-
-        A suspect last reading (see the ``outliers`` option) is used in the map,
-        as its re-probe will not come; the state file records that, so
-        :meth:`load` resumes this very planner. A ``state_path`` is written
-        once every reading is told: after a bad row there is no file.
-        """
-        from .readings import Readings, ReadingsError, read_readings
-
-        if isinstance(readings, (str, Path)):
-            try:
-                readings = read_readings(readings)
-            except ReadingsError as exc:
-                raise PlannerError(str(exc)) from None
-        if isinstance(readings, Readings):
-            pts, vals = readings.points_mm, readings.values
-            where = [f"{readings.source}: line {i}" for i in readings.lines]
-        else:
-            a = real_array(readings, "readings", "an (n x 3) array of x_mm, y_mm, value")
-            if a.ndim != 2 or a.shape[1] != 3 or not len(a):
-                raise PlannerError(f"readings: expected an (n x 3) array of x_mm, y_mm, value, got shape {a.shape}")
-            pts, vals = a[:, :2], a[:, 2]
-            where = [f"readings[{i}]" for i in range(len(a))]
-        if not len(pts):
-            raise PlannerError("readings: no probes")
-        state_path, overwrite = kwargs.pop("state_path", None), kwargs.pop("overwrite", False)
-        sf = None if state_path is None else StateFile(state_path, fsync=kwargs.get("state_fsync", True))
-        if sf is not None:
-            _refuse_existing(sf, overwrite)
-        planner = cls(problem, solver, soft_when=soft_when, start_mm=_start_or_raise(pts[0], where[0], problem),
-                      **kwargs)
-        for x, v, w in zip(pts, vals, where):
-            try:
-                planner.tell(x, v)
-            except PlannerError as exc:
-                raise PlannerError(f"{w}: {str(exc).removeprefix('tell: ')}") from None
-        if planner._suspect:
-            planner._flushed = planner.n
-            planner._flush_suspect()
-        if sf is not None:
-            planner._attach(sf, overwrite)
-        return planner
-
-    @classmethod
-    def from_dict(cls, d: Any, source: str = "<state>", state_fsync: bool = True,
-                  blas_threads: int | None = 1) -> Self:
-        """Rebuild a planner from :meth:`to_dict` data (validated; errors name ``source`` and the key)."""
-        path = source
-        check_state(d, path)
-        opts = d.get("solver_options", {})
-        probes = d["probes"]
-        asks = d.get("asks", [1] * len(probes))
-        fpas = d.get("first_probe_at_start", True)
-        try:
-            problem = problem_from_dict(d["problem"], source=f"{path}: problem")
-        except ProblemError as exc:
+            readings = read_readings(readings)
+        except ReadingsError as exc:
             raise PlannerError(str(exc)) from None
+    if isinstance(readings, Readings):
+        pts, vals = readings.points_mm, readings.values
+        where = [f"{readings.source}: line {i}" for i in readings.lines]
+    else:
+        a = real_array(readings, "readings", "an (n x 3) array of x_mm, y_mm, value")
+        if a.ndim != 2 or a.shape[1] != 3 or not len(a):
+            raise PlannerError(f"readings: expected an (n x 3) array of x_mm, y_mm, value, got shape {a.shape}")
+        pts, vals = a[:, :2], a[:, 2]
+        where = [f"readings[{i}]" for i in range(len(a))]
+    if not len(pts):
+        raise PlannerError("readings: no probes")
+    session = kwargs.pop("session", None)
+    legacy = {k: kwargs.pop(k) for k in list(kwargs) if LEGACY_KEYWORDS.get(k) == "session"}
+    if legacy and session is not None:
+        raise PlannerError(f"{', '.join(legacy)}: given with session=; give it in session only")
+    session = session or SessionOptions()
+    if legacy:
+        session = replace(session, **legacy)
+    sf = None if session.state_path is None else StateFile(session.state_path, fsync=session.state_fsync)
+    if sf is not None:
+        refuse_existing(sf, session.overwrite)
+    start = _start_or_raise(pts[0], where[0], problem)
+    planner = cls(problem, solver, session=replace(session, state_path=None, start_mm=start), **kwargs)
+    for x, v, w in zip(pts, vals, where):
         try:
-            planner = cls(problem, d["solver"], seed=d["seed"], start_mm=d["start_mm"],
-                          first_probe_at_start=fpas, state_fsync=state_fsync,
-                          blas_threads=blas_threads, solver_options=opts)
-        except (PlannerError, SolverError, ProblemError) as exc:
-            raise PlannerError(f"{path}: {exc}") from None
-        for i, ((x, y, v), a) in enumerate(zip(probes, asks)):
-            for _ in range(a):
-                planner.ask()
-            try:
-                planner.tell((x, y), v)
-            except PlannerError as exc:
-                raise PlannerError(f"{path}: probes[{i}]: {exc}") from None
-            if d.get("flushed") == i + 1:
-                planner._flushed = i + 1
-                planner._flush_suspect()
-        return planner
+            planner.tell(x, v)
+        except PlannerError as exc:
+            raise PlannerError(f"{w}: {str(exc).removeprefix('tell: ')}") from None
+    if planner.screen.flush():
+        planner._flushed = planner.n
+    if sf is not None:
+        planner.session.attach(sf, session.overwrite, planner.to_dict())
+    return planner
 
 
-def _refuse_existing(sf: StateFile, overwrite: bool) -> None:
+def from_dict(cls: Any, d: Any, source: str = "<state>", session: Any = None, sensor: Any = None) -> Any:
+    """A planner of class ``cls`` rebuilt from :func:`state_dict` data (validated; errors name ``source``
+    and the key); ``session`` gives ``state_fsync`` and ``blas_threads``, ``sensor`` the sensor model
+    the session was recorded with when it is not the problem's own."""
+    path = source
+    check_state(d, path)
+    opts = d.get("solver_options", {})
+    probes = d["probes"]
+    asks = d.get("asks", [1] * len(probes))
+    try:
+        problem = problem_from_dict(d["problem"], source=f"{path}: problem")
+    except ProblemError as exc:
+        raise PlannerError(str(exc)) from None
+    recorded = d.get("sensor", DEFAULT_SENSOR)
+    given = DEFAULT_SENSOR if sensor is None else getattr(sensor, "name", DEFAULT_SENSOR)
+    if given != recorded:
+        raise PlannerError(f"{path}: sensor: the session was recorded with sensor model {recorded!r}, "
+                           f"got {given!r}; pass the same sensor (Planner.load(path, sensor=...))")
+    if sensor is not None and any(getattr(problem.model, k) != v for k, v in sensor.model_keys().items()):
+        raise PlannerError(f"{path}: sensor: its keys {sensor.model_keys()} differ from the recorded [model]")
+    base = SessionOptions() if session is None else session
+    run = replace(base, state_path=None, overwrite=False, start_mm=d["start_mm"],
+                  first_probe_at_start=d.get("first_probe_at_start", True))
+    try:
+        planner = cls(problem, d["solver"], d["seed"], sensor=sensor, session=run, solver_options=opts)
+    except (PlannerError, SolverError, ProblemError) as exc:
+        raise PlannerError(f"{path}: {exc}") from None
+    for i, ((x, y, v), a) in enumerate(zip(probes, asks)):
+        for _ in range(a):
+            planner.ask()
+        try:
+            planner.tell((x, y), v)
+        except PlannerError as exc:
+            raise PlannerError(f"{path}: probes[{i}]: {exc}") from None
+        if d.get("flushed") == i + 1:
+            planner._flushed = i + 1
+            planner.screen.flush()
+    return planner
+
+
+def refuse_existing(sf: StateFile, overwrite: bool) -> None:
     """A new session never replaces a saved one unless asked to (``overwrite``)."""
     if sf.path.exists() and not overwrite:
         raise PlannerError(

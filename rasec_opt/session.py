@@ -32,7 +32,7 @@ STATE_VERSION = 1
 
 #: The keys of a state file (required ones first).
 STATE_KEYS = ("version", "problem", "solver", "seed", "start_mm", "probes",
-              "solver_options", "first_probe_at_start", "asks", "flushed")
+              "solver_options", "first_probe_at_start", "asks", "flushed", "sensor")
 _REQUIRED = STATE_KEYS[:6]
 
 #: Most ``ask()`` calls recorded before one probe: a robot loop re-asks a few
@@ -179,6 +179,9 @@ def check_state(d: Any, source: str) -> None:
     fpas = d.get("first_probe_at_start", True)
     if not isinstance(fpas, bool):
         raise PlannerError(f"{source}: first_probe_at_start: expected true or false, got {fpas!r}")
+    sensor = d.get("sensor", "default")
+    if not isinstance(sensor, str):
+        raise PlannerError(f"{source}: sensor: expected the name of a sensor model, got {sensor!r}")
     flushed = d.get("flushed")
     if flushed is not None and (isinstance(flushed, bool) or not isinstance(flushed, int)
                                 or not 1 <= flushed <= len(probes)):

@@ -154,7 +154,7 @@ def test_a_reading_off_the_class_values_is_suspect_at_the_sensors_noise():
         if fault:                                       # the sensor shows a fault: a spike outvoted by its re-probe
             pl.tell((0, -9), 7.0)
             pl.tell(pl.ask().point_mm, 0.01)
-            assert pl._status[-2] == "rejected"
+            assert pl.screen.status[-2] == "rejected"
         pl.tell((0, 0), value)                          # far from every probe: only its value can tell
         return pl.ask().diagnostics.get("reason")
     assert planner_with(0.02, True) == "ambiguous"      # 10 noise-σ below the soft reading
@@ -172,7 +172,7 @@ def test_an_edge_explains_an_in_between_reading_only_at_the_classes_midpoint():
     def reason(value, **screen):
         pl = Planner({"model": {"level": 0.5, "outliers": "reprobe"}, "robot": {"start_mm": [0, 0]}}, "rasec")
         if screen:
-            pl.screen = Screen(**screen)
+            pl.screen.rules = Screen(**screen)
         rng = np.random.default_rng(3)
         _ring(pl, 0.02, rng)
         pl.tell((0, 4), 1.0 + 0.02 * rng.standard_normal())
@@ -245,10 +245,10 @@ def test_any_reading_sequence_keeps_the_screen_consistent(values, level, follow)
             assert q.diagnostics["travel_mm"] == 0.0 and q.feasible
         x = q.point_mm if follow or not q.diagnostics.get("reprobe") else np.array([3.0, -2.0])
         pl.tell(x, v)
-        used = [i for i, s in enumerate(pl._status) if s == "map"]
+        used = [i for i, s in enumerate(pl.screen.status) if s == "map"]
         assert pl.gp.n == len(used)
-        np.testing.assert_array_equal(pl.gp.y, [pl._obs_v[i] for i in used])
-        held = {pl._grid_index(pl._obs_x[i]) for i, s in enumerate(pl._status) if s in ("map", "suspect")}
+        np.testing.assert_array_equal(pl.gp.y, [pl.screen.obs_v[i] for i in used])
+        held = {pl.map.grid_index(pl.screen.obs_x[i]) for i, s in enumerate(pl.screen.status) if s in ("map", "suspect")}
         assert set(np.flatnonzero(pl.state().probed).tolist()) == held - {None}  # the solvers' one picture
     assert pl.probes[:, 2].tolist() == [float(v) for v in values]
 
@@ -300,7 +300,7 @@ def _cluster_planner():
 def test_in_between_readings_amid_one_class_make_the_screen_doubt_them():
     pl = _cluster_planner()
     pl.tell((0, 0), 0.4)                                # in between, amid hard readings: used (no fault yet)
-    assert not pl.ask().diagnostics.get("reprobe") and pl._trust() == -1
+    assert not pl.ask().diagnostics.get("reprobe") and pl.screen.trust() == -1
     pl.tell((7, 0), 0.6)                                # in between at an edge (hard 5 mm left, soft 5 mm right)
     assert pl.ask().diagnostics.get("reason") == "ambiguous"   # re-probed all the same: the record doubts them
 
@@ -309,12 +309,12 @@ def test_in_between_readings_the_record_shows_genuine_are_used():
     pl = _cluster_planner()
     pl.tell((0, -9), 7.0)                               # a fault: a spike outvoted by its re-probe
     pl.tell(pl.ask().point_mm, 0.01)
-    assert pl._faults() == 1
+    assert pl.screen.faults() == 1
     pl.tell((-12, 12), 0.5)                             # in between, far from every reading: doubted now
     q = pl.ask()
     assert q.diagnostics.get("reason") == "ambiguous"
     pl.tell(q.point_mm, 0.52)                           # the re-probe agrees: an edge's after all
-    assert pl._trust() == 1 and pl.left_out.tolist() == [14]
+    assert pl.screen.trust() == 1 and pl.left_out.tolist() == [14]
     pl.tell((12, -12), 0.55)                            # the next in-between reading is used as it is
     assert not pl.ask().diagnostics.get("reprobe")
 
@@ -344,7 +344,7 @@ def test_an_adaptive_level_over_one_tissue_does_not_judge_noise_as_classes():
         for x in pts[13:]:
             _tell_until_used(pl, rng, x, 1.0)
         left += len(pl.left_out)
-        faults += pl._faults()
+        faults += pl.screen.faults()
     assert (third, left, faults) == (0, 0, 0)
     assert noise_reprobes <= 2                                  # a 3-reading record says little of its noise
 
@@ -387,8 +387,8 @@ def test_a_spike_among_the_first_readings_does_not_make_the_adaptive_level(spike
         pl.tell((x, 0), 0.01 * k)
     for x in (-20, -15, -10):
         _tell_confirmed(pl, (x, 10), 1.0)
-    assert pl._status[1] == "early" and 1 in pl.left_out.tolist()
-    assert abs(pl._level() - 0.5) < 0.05
+    assert pl.screen.status[1] == "early" and 1 in pl.left_out.tolist()
+    assert abs(pl.map.level_soft() - 0.5) < 0.05
 
 
 def test_a_genuine_early_reading_of_the_other_tissue_is_never_left_out():
@@ -398,9 +398,9 @@ def test_a_genuine_early_reading_of_the_other_tissue_is_never_left_out():
     pl.tell((0, 0), 1.0)                                # the first reading is soft, then hard ones
     for k, x in enumerate(range(5, 25, 5)):
         pl.tell((x, 0), 0.01 * k)
-        assert pl._status[0] == "map"
+        assert pl.screen.status[0] == "map"
     _tell_confirmed(pl, (0, 10), 0.98)
-    assert pl._status[0] == "map" and pl.left_out.tolist() == []
+    assert pl.screen.status[0] == "map" and pl.left_out.tolist() == []
 
 
 def test_a_screened_tell_that_fails_half_way_leaves_the_planner_as_it_was():
@@ -416,7 +416,7 @@ def test_a_screened_tell_that_fails_half_way_leaves_the_planner_as_it_was():
         assert pl.ask().diagnostics.get("reprobe")
         return pl
     pl, ref = planner(), planner()
-    before = (list(pl._status), pl.gp.n, pl.gp.y.copy(), list(pl._suspect), len(pl.__dict__["_screen_between"]))
+    before = (list(pl.screen.status), pl.gp.n, pl.gp.y.copy(), list(pl.screen.suspect), len(pl.screen.between))
     add, calls = pl.gp.add, []
 
     def failing_add(*a, **k):
@@ -428,12 +428,12 @@ def test_a_screened_tell_that_fails_half_way_leaves_the_planner_as_it_was():
     with pytest.raises(GPNumericalError):
         pl.tell((0, 0), 0.81)                           # agrees: both readings would be used
     pl.gp.add = add
-    assert (list(pl._status), pl.gp.n, list(pl._suspect), len(pl.__dict__["_screen_between"])) == \
+    assert (list(pl.screen.status), pl.gp.n, list(pl.screen.suspect), len(pl.screen.between)) == \
         (before[0], before[1], before[3], before[4])
     assert np.array_equal(pl.gp.y, before[2])
     pl.tell((0, 0), 0.81)
     ref.tell((0, 0), 0.81)
-    assert pl._status == ref._status and np.allclose(pl.gp.y, ref.gp.y) and pl.gp.n == ref.gp.n
+    assert pl.screen.status == ref.screen.status and np.allclose(pl.gp.y, ref.gp.y) and pl.gp.n == ref.gp.n
 
 
 def test_the_band_models_are_told_which_readings_the_screen_cannot_vouch_for():
@@ -452,7 +452,7 @@ def test_the_band_models_are_told_which_readings_the_screen_cannot_vouch_for():
     pl.tell((-12, 12), 0.5)                             # in between, re-probed, and the re-probe repeats it
     pl.tell(pl.ask().point_mm, 0.52)
     pl.tell((12, -12), 0.55)                            # used as it is: the record shows them genuine
-    assert pl._trust() == 1 and pl.gp.y[-1] == 0.55 and not pl.state().doubtful.any()
+    assert pl.screen.trust() == 1 and pl.gp.y[-1] == 0.55 and not pl.state().doubtful.any()
 
 
 def test_a_re_probe_that_reads_a_plain_class_value_outvotes_the_in_between_value_it_does_not_repeat():
@@ -463,14 +463,14 @@ def test_a_re_probe_that_reads_a_plain_class_value_outvotes_the_in_between_value
     pl = _cluster_planner()
     pl.tell((0, -9), 7.0)                               # a fault: in-between readings are re-probed from now on
     pl.tell(pl.ask().point_mm, 0.01)
-    faults = pl._faults()
+    faults = pl.screen.faults()
     pl.tell((-12, 12), 0.3)
     q = pl.ask()
     assert q.diagnostics.get("reason") == "ambiguous"
     pl.tell(q.point_mm, 0.02)
-    assert pl._status[-2:] == ["rejected", "map"] and pl._confirmed[-1]
+    assert pl.screen.status[-2:] == ["rejected", "map"] and pl.screen.confirmed[-1]
     assert pl.gp.y[-1] == 0.02 and 0.3 not in pl.gp.y.tolist()
-    assert pl._faults() == faults + 1 and pl._trust() < 0
+    assert pl.screen.faults() == faults + 1 and pl.screen.trust() < 0
     pl.tell((12, -12), 0.55)
     assert pl.ask().diagnostics.get("reason") == "ambiguous"
 
@@ -505,12 +505,12 @@ def test_a_vote_revisited_at_a_moved_level_keeps_an_unrepeated_in_between_value_
     q = pl.ask()
     assert q.diagnostics.get("reason") == "ambiguous"
     pl.tell(q.point_mm, 0.02)
-    j = len(pl._status) - 2
-    assert pl._status[j] == "rejected" and pl._vote_c[j] is not None
-    faults = pl._faults()
-    pl._vote_c[j] *= 0.2                                # as if the half-contrast had doubled since
-    pl._revisit()
-    assert pl._status[j] == "rejected" and pl._faults() == faults
+    j = len(pl.screen.status) - 2
+    assert pl.screen.status[j] == "rejected" and pl.screen.vote_c[j] is not None
+    faults = pl.screen.faults()
+    pl.screen.vote_c[j] *= 0.2                                # as if the half-contrast had doubled since
+    pl.screen._revisit()
+    assert pl.screen.status[j] == "rejected" and pl.screen.faults() == faults
 
 
 def test_a_re_probe_the_robot_reports_a_little_off_is_still_the_re_probe():

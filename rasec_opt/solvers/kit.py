@@ -27,6 +27,8 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..screen import contacts_can_fail
+
 __all__ = [
     "EnergyOptions",
     "OptionError",
@@ -61,9 +63,10 @@ class SolverContext:
     ``workspace`` the patch and its grid (:class:`~rasec_opt.problem.Workspace`),
     ``robot`` the robot model, ``kernel`` the GP kernel, ``level`` the level h
     (a number, or ``"adaptive"`` when it follows the data), ``n_probes`` the
-    episode's planned probe count (``None``: unknown), ``outliers`` the
-    problem's outlier setting (``"off"``: every reading is taken as right;
-    ``"reprobe"``: the sensor's contacts can fail, so a reading may be wrong).
+    episode's planned probe count (``None``: unknown), ``contacts_can_fail``
+    what the sensor's outlier policy means for a solver: a reading may be wrong
+    (a slipped or lost contact; the planner screens readings), or every reading
+    is taken as right (False).
     """
 
     workspace: Any
@@ -71,14 +74,14 @@ class SolverContext:
     kernel: Any
     level: float | str
     n_probes: int | None = None
-    outliers: str = "off"
+    contacts_can_fail: bool = False
 
     @classmethod
     def of(cls, problem: Any) -> SolverContext:
         """The context of a :class:`~rasec_opt.problem.Problem` (its phantom is left out)."""
         level = "adaptive" if problem.model.level == "adaptive" else float(problem.fixed_level())
         return cls(workspace=problem.workspace, robot=problem.robot, kernel=problem.kernel(), level=level,
-                   n_probes=problem.n_probes, outliers=problem.model.outliers)
+                   n_probes=problem.n_probes, contacts_can_fail=contacts_can_fail(problem.model.outliers))
 
 
 def option(default: Any, doc: str, *, ge: float | None = None, gt: float | None = None,

@@ -227,7 +227,7 @@ class Lattice(Bands):
     def reset(self, context, rng) -> None:
         self._lat = None
         self._fits, self._trust = _Memo(), _Memo()
-        self._wary = self.wary if self.wary is not None else getattr(context, "outliers", "off") != "off"
+        self._wary = self.wary if self.wary is not None else context.contacts_can_fail
 
     def trusted(self, s: StepState) -> tuple[StepState, StepState]:
         """(for the acquisition, for the box fit): ``s`` without the readings the box model

@@ -243,7 +243,7 @@ class Route(Solver):
         self._horizon = int(getattr(context, "n_probes", None) or 60)
         # by default a reading may be wrong only where the problem says the sensor's contacts can
         # fail: on clean readings the exact map is better (a shape outside the band family is no error)
-        faulty = getattr(context, "outliers", "off") != "off"
+        faulty = context.contacts_can_fail
         self._pin.error_rate = self.reading_error if self.reading_error is not None else 0.05 * faulty
 
     # ----------------------------------------------------------- propose
