@@ -21,7 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from rasec_opt import Planner, load_problem
+from rasec_opt import Planner, SessionOptions, load_problem
 from rasec_opt.bench_report import machine_line
 from rasec_opt.phantoms import Probe
 
@@ -33,7 +33,7 @@ def machine() -> str:
 
 
 def session(problem, solver: str, probes: int, state_path=None, **kw) -> tuple[np.ndarray, np.ndarray]:
-    planner = Planner(problem, solver, seed=0, state_path=state_path, **kw)
+    planner = Planner(problem, solver, seed=0, session=SessionOptions(state_path=state_path, **kw))
     probe = Probe(problem.phantom, 0.0, seed=0)
     ask = np.zeros(probes)
     tell = np.zeros(probes)

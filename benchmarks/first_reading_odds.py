@@ -43,7 +43,7 @@ def main() -> None:
         seed = layout - 1000 if layout >= 1000 else layout
         p = load_problem("random_rings").with_layout(layout).with_overrides(
             noise_std=0.05, outlier_rate=a.rate, outlier_kind=a.kind)
-        planner = Planner(p, a.solver, seed=seed, outliers="reprobe")
+        planner = Planner(p, a.solver, seed=seed, sensor={"outliers": "reprobe"})
         probe_seed = int(np.random.SeedSequence([seed, 7919]).generate_state(1)[0])
         probe = p.phantom.probe(seed=probe_seed, grid_lookup=(p.workspace, p.grid_softness))
         lam, gam = p.phantom.softness_inside, p.phantom.softness_outside

@@ -4,7 +4,7 @@ import math
 import tempfile
 from pathlib import Path
 
-from rasec_opt import Planner, PlannerError
+from rasec_opt import Planner, PlannerError, SessionOptions
 
 # The workspace as you set it up: a 50 x 50 mm patch on a 1 mm grid, the level
 # h between hard and soft readings, your limits per step, where the probe is now.
@@ -31,7 +31,7 @@ def palpate(point_mm):
 
 
 state = Path(tempfile.mkdtemp()) / "session.json"
-planner = Planner(workspace, solver="grid_exact", seed=0, state_path=state, theta=0.5)
+planner = Planner(workspace, solver="grid_exact", seed=0, session=SessionOptions(state_path=state), theta=0.5)
 for _ in range(40):
     proposal = planner.ask()                   # proposal.point_mm, .joints_deg, .objective
     reached_mm, value = palpate(proposal.point_mm)

@@ -25,6 +25,7 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     from .metrics import prf1
     from .phantoms import Phantom, PhantomReadings, Polygon, Probe, RandomLayout, Rect, random_rings
     from .planner import Estimate, Planner, PlannerError
+    from .planner_setup import SessionOptions
     from .presets import Preset, PresetError, load_preset
     from .problem import (
         ModelConfig,
@@ -37,7 +38,6 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     )
     from .readings import Readings, ReadingsError, read_readings
     from .robots import PlanarRobot, Robot
-    from .planner_setup import SessionOptions
     from .screen import Screen
     from .sensor import Sensor
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names

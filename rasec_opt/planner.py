@@ -1,15 +1,14 @@
 """The ask/tell Planner: the one loop of the house.
 
-A planner holds the GP, the solver, the robot's state (where the probe is,
-the base angle, the energy spent, the limits broken) and four parts it is
-composed of: the sensor (:class:`~rasec_opt.sensor.Sensor`: polarity, level,
-noise, outlier policy), its screen object (which told readings the map uses,
-:mod:`rasec_opt.screened`), the map (:class:`~rasec_opt.planner_map.PlannerMap`:
-level, region, estimate, poses) and the session (:class:`~rasec_opt.replay.Session`:
-the state file). ``ask()`` proposes the next probe; ``tell(point, value)``
-records the probe that was actually made. The simulator
-(:mod:`rasec_opt.episode`) and a user's robot loop drive this same class;
-nothing in it assumes a simulator::
+A planner holds the GP, the solver, the robot's state (where the probe is, the
+base angle, the energy spent) and the parts it is composed of: the sensor
+(:class:`~rasec_opt.sensor.Sensor`), its screen object (which told readings
+the map uses, :mod:`rasec_opt.screened`), the map
+(:class:`~rasec_opt.planner_map.PlannerMap`) and the session
+(:class:`~rasec_opt.replay.Session`: the state file). ``ask()`` proposes the
+next probe; ``tell(point, value)`` records the probe actually made. The
+simulator (:mod:`rasec_opt.episode`) and a user's robot loop drive this same
+class::
 
     planner = Planner("paper_two_rings", solver="rasec", seed=0)
     for _ in range(60):
@@ -18,12 +17,9 @@ nothing in it assumes a simulator::
         planner.tell(proposal.point_mm, value)
     zone = planner.estimate().incision.best
 
-A user with a real robot and no phantom describes the workspace as a dict in
-the problem-file schema (see :mod:`rasec_opt.problem`)::
-
-    Planner({"workspace": {"size_mm": [50, 50]},
-             "model": {"level": "adaptive"},
-             "robot": {"model": "planar", "start_mm": [0, 0]}})
+With a real robot and no phantom, describe the workspace as a dict in the
+problem-file schema (:mod:`rasec_opt.problem`), e.g.
+``{"workspace": {"size_mm": [50, 50]}, "model": {"level": "adaptive"}}``.
 """
 
 from __future__ import annotations
@@ -109,12 +105,9 @@ class Planner:
 
     Raises
     ------
-    ProblemError
-        The problem is invalid (e.g. no phantom and ``level = "fixed"``).
-    SolverError
-        Unknown solver or option.
-    PlannerError
-        Any other bad argument (seed, start point, state path).
+    ProblemError, SolverError, PlannerError
+        An invalid problem (e.g. no phantom and ``level = "fixed"``); an unknown
+        solver or option; any other bad argument (seed, start point, state path).
 
     Examples
     --------
@@ -143,7 +136,7 @@ class Planner:
         self.limits: Limits = p.constraints
         #: the robot model (travel, base angle, joints)
         self.robot = p.robot
-        start_rng, self._rng = (np.random.default_rng(q) for q in np.random.SeedSequence(self.seed).spawn(2))
+        self._rng = s.rng
         self.grid = p.grid
         self.gp = GridGP(p.kernel(), self.grid, noise_std=p.model.noise_std, prior_mean=0.0)
         #: the map object: level, region, estimate, points and poses
@@ -152,21 +145,13 @@ class Planner:
         self.screen = self.sensor.new_screen(self.map)
         #: the session object: the state file, if one is kept
         self.session = replay.Session(fsync=self.state_fsync)
-        start_mm = p.robot_config.start_mm if run.start_mm is None else run.start_mm
-        if isinstance(start_mm, str):
-            if start_mm != "random":
-                raise PlannerError(f"start_mm: expected (x_mm, y_mm) or 'random', got {start_mm!r}")
-            start = self.grid[int(start_rng.integers(len(self.grid)))].copy()  # a seeded grid point
-        else:
-            start = self.map.check_point(start_mm, "start_mm")
-        self.start_mm = start
-        self._pos = start.copy()
-        self._base, self._joints = self.map.pose_at(start)
+        self.start_mm = s.start
+        self._pos = s.start.copy()
+        self._base, self._joints = self.map.pose_at(s.start)
         self._probed = np.zeros(len(self.grid), dtype=bool)
         level = "adaptive" if p.model.level == "adaptive" else self.level()
-        self.solver.reset(SolverContext(workspace=p.workspace, robot=self.robot, kernel=self.gp.kernel, level=level,
-                                        n_probes=p.n_probes, contacts_can_fail=self.sensor.contacts_can_fail),
-                          self._rng)
+        self.solver.reset(SolverContext(p.workspace, self.robot, self.gp.kernel, level, p.n_probes,
+                                        contacts_can_fail=self.sensor.contacts_can_fail), self._rng)
         self.steps: list[Step] = []
         self.travel_mm = 0.0
         self.rotation_deg = 0.0
@@ -235,9 +220,8 @@ class Planner:
         return self.map.level()
 
     def region_map(self) -> tuple[np.ndarray, float, str]:
-        """The map the region is read from (N,) and the level h, in the sensor's units, and what
-        produced the map: ``"gp_mean"`` or ``"solver"`` (the solver's own map,
-        :meth:`Solver.estimate`; one that is missing, misshapen or not finite falls back to the GP mean)."""
+        """:meth:`region_mean` and what produced the map: ``"gp_mean"`` or ``"solver"``
+        (:meth:`Solver.estimate`; a missing, misshapen or non-finite one falls back to the GP mean)."""
         mu, h, source = self.map.region_map(self.state, self.n)
         return self.sensor.reading(mu), self.sensor.reading(h), source
 
@@ -275,27 +259,25 @@ class Planner:
     def ask(self) -> Proposal:
         """Propose the next probe.
 
-        Returns a :class:`~rasec_opt.solvers.Proposal`: ``point_mm`` (2,),
-        ``index`` (grid index or None), ``joints_deg`` (6,) when the robot
-        model has joints, ``objective``, ``feasible`` and ``diagnostics``
-        (``ask_ms``, ``travel_mm``, ``rotation_deg`` of the move, and the
-        solver's own). The map does not change; call :meth:`tell` with the
-        point actually probed. Asking again without a tell is allowed (a
-        stateful solver's stream advances; a resumed session replays it).
+        Returns a :class:`~rasec_opt.solvers.Proposal`: ``point_mm`` (2,), ``index`` (grid index
+        or None), ``joints_deg`` (6,) when the robot model has joints, ``objective``,
+        ``feasible`` and ``diagnostics`` (``ask_ms``, ``travel_mm``, ``rotation_deg`` of the
+        move, and the solver's own). The map does not change; call :meth:`tell` with the point
+        actually probed. Asking again without a tell is allowed (a stateful solver's stream
+        advances; a resumed session replays it); at most ``MAX_ASKS_PER_PROBE`` (1000) asks
+        precede a tell.
 
-        Every proposal is checked against M, N and the episode budgets here:
-        ``feasible`` is true only when it satisfies all of them. A constrained
-        solver's (``Solver.constrained``) infeasible proposal is replaced by
-        the stay move — re-probe exactly where the probe is — with ``fallback
-        = "guard"`` and the replaced proposal in ``diagnostics["guard"]``;
-        once the travel budget is spent (no move but the stay is left), a
-        constrained solver is not asked at all (``fallback = "budget_spent"``);
-        with only the rotation budget spent it is asked and plans with no
-        rotation left (:attr:`StepState.rotation_limit_deg` 0), so it may
-        still move where the base angle stays. An unconstrained solver's proposal is
-        returned as it is, flagged, and its violations are counted.
-        At most ``MAX_ASKS_PER_PROBE`` (1000) asks precede a tell (a state file replays them all).
-        One caller at a time: a second thread calling while another is inside gets :class:`PlannerError`.
+        Every proposal is checked against M, N and the episode budgets here: ``feasible`` is
+        true only when it satisfies all of them. A constrained solver's
+        (``Solver.constrained``) infeasible proposal is replaced by the stay move — re-probe
+        exactly where the probe is — with ``fallback = "guard"`` and the replaced proposal in
+        ``diagnostics["guard"]``; once the travel budget is spent (no move but the stay is
+        left), a constrained solver is not asked at all (``fallback = "budget_spent"``); with
+        only the rotation budget spent it is asked and plans with no rotation left
+        (:attr:`StepState.rotation_limit_deg` 0), so it may still move where the base angle
+        stays. An unconstrained solver's proposal is returned as it is, flagged, and its
+        violations are counted. One caller at a time: a second thread calling while another
+        is inside gets :class:`PlannerError`.
         """
         with self._caller.enter("ask"):
             return self._ask()
@@ -308,17 +290,17 @@ class Planner:
         constrained = bool(getattr(self.solver, "constrained", False))
         spent = self.limits.spent(self.travel_mm, self.rotation_deg)
         reprobe = self.screen.reprobe_reason
-        if reprobe is not None:
-            prop = self._reprobe_proposal(reprobe)
-        elif self.n == 0 and self.first_probe_at_start:
-            prop = self._start_proposal()
+        if reprobe is not None:  # the stay move: probe the suspect reading's point again
+            prop = self.map.here(self._pos, self._joints, {"reprobe": True, "reason": reprobe})
+        elif self.n == 0 and self.first_probe_at_start:  # nothing to plan yet: probe where the probe starts
+            prop = self.map.here(self.start_mm, self._joints, {"initial": True})
         elif constrained and self.limits.no_move_left(self.travel_mm, self.rotation_deg):
             prop = stay_proposal(self.state(), "budget_spent", budget_spent=spent)
         else:
             with blas_threads(self.blas_threads):
                 prop = self.solver.propose(self.state())
         self._asks += 1
-        x, b = self._place(prop)
+        x, b = self.map.place(prop, self._pos, self._base, self._joints)
         d = float(np.hypot(*(x - self._pos)))
         rot = float(rotation_deg(self._base, b))
         broken = self.limits.broken(d, rot, self.travel_mm, self.rotation_deg)
@@ -327,7 +309,7 @@ class Planner:
                         "rotation_deg": rot, "broken": broken, "fallback": prop.fallback,
                         "objective": float(prop.objective)}
             prop = stay_proposal(self.state(), "guard", guard=replaced)
-            x, b = self._place(prop)
+            x, b = self.map.place(prop, self._pos, self._base, self._joints)
             d, rot, broken = 0.0, 0.0, []
         prop.feasible = not broken
         if broken:
@@ -338,31 +320,6 @@ class Planner:
         prop.diagnostics["ask_ms"] = 1e3 * (time.perf_counter() - t0)
         self._pending = prop
         return prop
-
-    def _place(self, prop: Proposal) -> tuple[np.ndarray, float]:
-        """The proposal's point and base angle; fills in its joints when the robot has them."""
-        x = np.asarray(prop.point_mm, dtype=float)
-        if np.array_equal(x, self._pos):  # staying: the pose is the current one, exactly
-            if prop.joints_deg is None and self._joints is not None:
-                prop.joints_deg = np.asarray(self._joints, dtype=float).copy()
-            return x, self._base
-        if prop.index is not None:
-            if prop.joints_deg is None:
-                prop.joints_deg = self.map.grid_joints(prop.index)
-            return x, float(self.map.grid_base[prop.index])
-        return x, float(np.asarray(self.robot.base_angle_deg(x[None, :]))[0])
-
-    def _start_proposal(self) -> Proposal:
-        """The first probe is made where the probe starts: there is nothing to plan yet."""
-        return Proposal(self.start_mm.copy(), self.map.grid_index(self.start_mm), 0.0, True,
-                        joints_deg=None if self._joints is None else self._joints.copy(),
-                        diagnostics={"initial": True})
-
-    def _reprobe_proposal(self, reason: str) -> Proposal:
-        """The stay move: probe the suspect reading's point again (no travel, no rotation)."""
-        return Proposal(self._pos.copy(), self.map.grid_index(self._pos), 0.0, True,
-                        joints_deg=None if self._joints is None else self._joints.copy(),
-                        diagnostics={"reprobe": True, "reason": reason})
 
     def tell(self, point_mm: Any, value: Any) -> None:
         """Record a probe at ``point_mm`` (2,) mm measuring ``value`` (the sensor's units).
@@ -453,22 +410,18 @@ class Planner:
     @classmethod
     def load(cls, path: str | Path, state_path: str | Path | bool | None = True,
              session: SessionOptions | None = None, sensor: Sensor | None = None, **legacy: Any) -> Self:
-        """Resume a saved planner: the probes (and the asks before each) are replayed.
+        """Resume a saved planner: the probes and the asks before each are replayed, so stateful
+        solvers (LSE's intervals, the random solver's stream) continue exactly as they would have.
 
-        Replaying the asks as well restores stateful solvers (LSE's intervals,
-        the random solver's stream), so the resumed run continues exactly as
-        the original would have. ``state_path=True`` keeps saving to ``path``;
-        a path saves elsewhere (an existing file there only with
-        ``session=SessionOptions(overwrite=True)``); ``None``/``False`` stops saving.
-        A planner that keeps saving to ``path`` locks it first: a file another live
-        planner holds is refused. Leftover temp files of a crash are removed.
-        ``session`` gives ``state_fsync``, ``blas_threads`` and ``overwrite``
-        (the keywords of those names still work, with a ``FutureWarning``);
-        ``sensor`` the sensor model the session was recorded with, when it is not
-        the problem's own (the file names it, and is refused without it).
-
-        Raises :class:`PlannerError` naming the file and the key for an
-        unreadable file, bad JSON, a wrong version or a missing, unknown or bad key.
+        ``state_path=True`` keeps saving to ``path`` (locked first: a file another live planner
+        holds is refused); a path saves elsewhere (an existing file there only with
+        ``session=SessionOptions(overwrite=True)``); ``None``/``False`` stops saving. Leftover
+        temp files of a crash are removed. ``session`` gives ``state_fsync``, ``blas_threads``
+        and ``overwrite`` (the keywords of those names still work, with a ``FutureWarning``);
+        ``sensor`` the sensor model the session was recorded with, when it is not the
+        problem's own (the file names it and is refused without it). A bad file (unreadable,
+        bad JSON, wrong version, missing, unknown or bad key) raises :class:`PlannerError`
+        naming the file and the key.
         """
         return replay.load(cls, path, state_path, replay.session_of(session, legacy), sensor)
 
@@ -478,17 +431,13 @@ class Planner:
         """A planner told a recorded session's probes (no asks), for its map and incision.
 
         ``readings``: a CSV path (format in :mod:`rasec_opt.readings`), a
-        :class:`~rasec_opt.readings.Readings`, or an (n x 3) array of x_mm,
-        y_mm, value rows in the order probed. The probe starts at the first
-        reading. ``solver`` picks the estimator: its own map when it keeps one
-        (``lattice``, ``bands``), else the GP mean. Other keyword arguments go
-        to :class:`Planner` (``sensor=``, ``session=``, ...). A bad row raises
-        :class:`PlannerError` naming its line (CSV) or row index (array).
-
-        A suspect last reading (see the sensor's ``outliers``) is used in the map,
-        as its re-probe will not come; the state file records that, so
-        :meth:`load` resumes this very planner. A ``state_path`` is written
-        once every reading is told: after a bad row there is no file.
+        :class:`~rasec_opt.readings.Readings`, or an (n x 3) array of x_mm, y_mm, value rows
+        in the order probed; the probe starts at the first. ``solver`` picks the estimator:
+        its own map when it keeps one (``lattice``, ``bands``), else the GP mean. Other
+        keywords go to :class:`Planner`. A bad row raises :class:`PlannerError` naming its
+        line or index. A suspect last reading (the sensor's ``outliers``) is used in the map,
+        as its re-probe will not come, and the state file records that. A ``state_path`` is
+        written once every reading is told: after a bad row there is no file.
         """
         return replay.from_readings(cls, problem, readings, solver, kwargs)
 

@@ -26,14 +26,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .incision import Incision, incision_zones, recommend, soft_probability
-from .replay import real_array
 from .session import PlannerError
-from .solvers import Solver
+from .solvers import Proposal, Solver
 
 if TYPE_CHECKING:
     from .sensor import Sensor
 
-__all__ = ["MAX_ABS_VALUE", "Estimate", "PlannerMap", "Step"]
+__all__ = ["MAX_ABS_VALUE", "Estimate", "PlannerMap", "Step", "check_point", "real_array"]
 
 _ON_GRID_MM = 1e-9
 #: largest accepted reading: beyond it the GP's products overflow (no sensor reads 1e100)
@@ -82,6 +81,30 @@ class Step:
     level: float
     joints_deg: list[float] | None = None
     proposal: dict[str, Any] = field(default_factory=dict)
+
+
+def real_array(value: Any, name: str, what: str) -> np.ndarray:
+    """``value`` as a float array, refusing strings, bools, complex and objects."""
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nesting
+        raise PlannerError(f"{name}: expected {what}, got {value!r}") from None
+    if a.dtype.kind not in "iuf":
+        raise PlannerError(f"{name}: expected {what}, got {value!r}")
+    return a.astype(float)
+
+
+def check_point(workspace: Any, point_mm: Any, name: str) -> np.ndarray:
+    """``point_mm`` as a (2,) array inside ``workspace``, or :class:`PlannerError` naming ``name``."""
+    x = real_array(point_mm, name, "two numbers (x_mm, y_mm)")
+    if x.shape != (2,):
+        raise PlannerError(f"{name}: expected shape (2,) (x_mm, y_mm), got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise PlannerError(f"{name}: expected finite coordinates, got {x.tolist()}")
+    if not workspace.contains(x, tol_mm=1e-6)[0]:
+        hx, hy = (s / 2 for s in workspace.size_mm)
+        raise PlannerError(f"{name}: {x.tolist()} mm is outside the workspace (|x| <= {hx:g}, |y| <= {hy:g} mm)")
+    return x
 
 
 class PlannerMap:
@@ -134,17 +157,7 @@ class PlannerMap:
 
     def check_point(self, point_mm: Any, name: str) -> np.ndarray:
         """``point_mm`` as a (2,) array inside the workspace, or :class:`PlannerError` naming ``name``."""
-        x = real_array(point_mm, name, "two numbers (x_mm, y_mm)")
-        if x.shape != (2,):
-            raise PlannerError(f"{name}: expected shape (2,) (x_mm, y_mm), got shape {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise PlannerError(f"{name}: expected finite coordinates, got {x.tolist()}")
-        if not self.workspace.contains(x, tol_mm=1e-6)[0]:
-            hx, hy = (s / 2 for s in self.workspace.size_mm)
-            raise PlannerError(
-                f"{name}: {x.tolist()} mm is outside the workspace (|x| <= {hx:g}, |y| <= {hy:g} mm)"
-            )
-        return x
+        return check_point(self.workspace, point_mm, name)
 
     @staticmethod
     def check_value(value: Any) -> float:
@@ -206,3 +219,22 @@ class PlannerMap:
         joints = None if j is None else np.asarray(j, dtype=float)[0]
         b = float(np.asarray(robot.base_angle_deg(x[None, :]))[0])
         return b, joints
+
+    def here(self, x: np.ndarray, joints: np.ndarray | None, diagnostics: dict[str, Any]) -> Proposal:
+        """The proposal to probe ``x`` (where the probe is, pose ``joints``): no travel, no rotation."""
+        return Proposal(np.array(x, dtype=float), self.grid_index(x), 0.0, True,
+                        joints_deg=None if joints is None else np.array(joints, dtype=float), diagnostics=diagnostics)
+
+    def place(self, prop: Proposal, pos: np.ndarray, base: float, joints: np.ndarray | None) -> tuple[np.ndarray, float]:
+        """The proposal's point and base angle, seen from the probe at ``pos`` (base angle ``base``,
+        ``joints``); fills in the proposal's joints when the robot has them."""
+        x = np.asarray(prop.point_mm, dtype=float)
+        if np.array_equal(x, pos):  # staying: the pose is the current one, exactly
+            if prop.joints_deg is None and joints is not None:
+                prop.joints_deg = np.asarray(joints, dtype=float).copy()
+            return x, base
+        if prop.index is not None:
+            if prop.joints_deg is None:
+                prop.joints_deg = self.grid_joints(prop.index)
+            return x, float(self.grid_base[prop.index])
+        return x, float(np.asarray(self.problem.robot.base_angle_deg(x[None, :]))[0])

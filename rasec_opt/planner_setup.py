@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from .limits import Limits
+from .planner_map import check_point
 from .presets import Preset, load_preset
 from .problem import SOFT_WHEN, Problem, ProblemError, load_problem, problem_from_dict
 from .screen import OUTLIER_MODES
@@ -95,6 +96,8 @@ class Settings:
     seed: int
     sensor: Sensor
     session: SessionOptions
+    start: np.ndarray
+    rng: np.random.Generator
 
 
 def coerce_problem(problem: Problem | str | Path | dict) -> Problem:
@@ -231,4 +234,12 @@ def settings_of(a: PlannerArgs) -> Settings:
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise PlannerError(f"seed: expected an integer >= 0, got {seed!r}")
     built, name = build_solver(solver, preset_options, a.solver_options, a.options)
-    return Settings(problem, preset_name, built, name, int(seed), sensor, session)
+    start_rng, rng = (np.random.default_rng(q) for q in np.random.SeedSequence(int(seed)).spawn(2))
+    start_mm = problem.robot_config.start_mm if session.start_mm is None else session.start_mm
+    if isinstance(start_mm, str):
+        if start_mm != "random":
+            raise PlannerError(f"start_mm: expected (x_mm, y_mm) or 'random', got {start_mm!r}")
+        start = problem.grid[int(start_rng.integers(len(problem.grid)))].copy()  # a seeded grid point
+    else:
+        start = check_point(problem.workspace, start_mm, "start_mm")
+    return Settings(problem, preset_name, built, name, int(seed), sensor, session, start, rng)

@@ -30,24 +30,14 @@ from typing import Any
 
 import numpy as np
 
+from .planner_map import real_array
 from .planner_setup import LEGACY_KEYWORDS, SessionOptions, coerce_problem
 from .problem import ProblemError, problem_from_dict, problem_to_dict
 from .sensor import DEFAULT_SENSOR
 from .session import STATE_VERSION, PlannerError, StateFile, check_state
 from .solvers import SolverError
 
-__all__ = ["Session", "from_dict", "from_readings", "jsonable", "load", "real_array", "state_dict"]
-
-
-def real_array(value: Any, name: str, what: str) -> np.ndarray:
-    """``value`` as a float array, refusing strings, bools, complex and objects."""
-    try:
-        a = np.asarray(value)
-    except (TypeError, ValueError):  # ragged nesting
-        raise PlannerError(f"{name}: expected {what}, got {value!r}") from None
-    if a.dtype.kind not in "iuf":
-        raise PlannerError(f"{name}: expected {what}, got {value!r}")
-    return a.astype(float)
+__all__ = ["Session", "from_dict", "from_readings", "jsonable", "load", "session_of", "state_dict"]
 
 
 def session_of(session: Any, legacy: dict[str, Any]) -> Any:

@@ -89,7 +89,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .gp import GridGP
-from .screen_values import class_values, contrast_shown, half_contrast, loo_prediction, never_repeats
+from .screen_values import (
+    class_values,
+    contrast_shown,
+    half_contrast,
+    loo_prediction,
+    never_repeats,
+)
 
 __all__ = ["OUTLIER_MODES", "Screen", "Told", "class_values", "contacts_can_fail", "contrast_shown",
            "half_contrast", "loo_prediction", "never_repeats"]

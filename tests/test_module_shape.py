@@ -15,16 +15,11 @@ MAX_LINES = 450
 MAX_PARAMS = 8
 
 #: module -> line count allowed for now (none: every module fits)
-KNOWN_LONG_MODULES: dict[str, int] = {
-    "planner.py": 465,
-    "screen.py": 491,
-}
+KNOWN_LONG_MODULES: dict[str, int] = {}
 
 #: "module:function" -> its parameter count today (self and cls not counted, *args/**kwargs not counted)
 KNOWN_LONG_SIGNATURES: dict[str, int] = {
     "phantoms.py:random_rings": 9,
-    "planner.py:__init__": 15,
-    "screen.py:suspect": 9,
     "solvers/band_trust.py:band_room": 9,
     "solvers/band_trust.py:trusted_readings": 11,
     "solvers/bands.py:band_estimate": 12,
