@@ -24,6 +24,7 @@ one file (:mod:`rasec_opt.session`).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -50,8 +51,6 @@ def session_of(session: Any, legacy: dict[str, Any]) -> Any:
         return session
     if session is not None:
         raise PlannerError(f"{', '.join(legacy)}: given with session=; give it in session only")
-    import warnings
-
     warnings.warn(f"{', '.join(f'{k}=' for k in sorted(legacy))}: keyword deprecated; pass "
                   "session=SessionOptions(...) instead", FutureWarning, stacklevel=3)
     return SessionOptions(**legacy)
@@ -184,6 +183,8 @@ def from_readings(cls: Any, problem: Any, readings: Any, solver: Any = "rasec", 
         raise PlannerError(f"{', '.join(legacy)}: given with session=; give it in session only")
     session = session or SessionOptions()
     if legacy:
+        warnings.warn(f"Planner.from_readings({', '.join(f'{k}=' for k in sorted(legacy))}): keyword deprecated; "
+                      "pass session=SessionOptions(...) instead", FutureWarning, stacklevel=3)
         session = replace(session, **legacy)
     sf = None if session.state_path is None else StateFile(session.state_path, fsync=session.state_fsync)
     if sf is not None:

@@ -71,7 +71,7 @@ only a spike (beyond the record by ``unsettled_span`` times its span), a stuck
 or a zero reading is suspect, a re-probe's vote is judged against the level and
 half-contrast of the record with the point's readings in it, and rules 2 and 3
 wait. Verdicts made against a level that was unsettled, or against less than
-half of today's c, are revisited (:class:`~rasec_opt.screened.ScreeningMixin`).
+half of today's c, are revisited (:class:`~rasec_opt.screened.ReprobeScreen`).
 A given level is always settled. The first readings, told before anything could
 judge them, are judged later: once the map's other readings show two tissues,
 an unconfirmed one that lies alone beyond them by more than ``early_span`` times

@@ -98,7 +98,7 @@ def test_a_point_pressed_twice_makes_no_straight_edge(problem):
 def _fresh_estimate(sol, s):
     """``sol``'s map of ``s`` computed from scratch (a copy with nothing remembered)."""
     f = copy.deepcopy(sol)
-    f.reset(SimpleNamespace(outliers="reprobe"), None)
+    f.reset(SimpleNamespace(contacts_can_fail=True), None)
     return f.estimate(s)
 
 
