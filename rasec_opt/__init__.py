@@ -16,6 +16,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __getattr__
+    from .band_family import RING_FAMILY, BandFamily, FamilyError
     from .episode import EpisodeResult, run_episode
     from .gp import GPNumericalError, GridGP
     from .images import ImagePhantom
@@ -40,6 +41,7 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     from .robots import PlanarRobot, Robot
     from .screen import Screen
     from .sensor import Sensor
+    from .shapes import ShapeLayout, random_shapes
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
 
 #: the version, written once in pyproject.toml (rasec_opt.version)
@@ -48,6 +50,9 @@ __version__: str = importlib.import_module(".version", __name__).VERSION
 
 #: public name -> the module (inside rasec_opt) that defines it
 _WHERE: dict[str, str] = {
+    "BandFamily": "band_family",
+    "FamilyError": "band_family",
+    "RING_FAMILY": "band_family",
     "EpisodeResult": "episode",
     "Estimate": "planner",
     "GPNumericalError": "gp",
@@ -81,6 +86,7 @@ _WHERE: dict[str, str] = {
     "SE": "kernels",
     "SEOU": "kernels",
     "Screen": "screen",
+    "ShapeLayout": "shapes",
     "Solver": "solvers",
     "SolverError": "solvers",
     "TP": "kernels",
@@ -93,6 +99,7 @@ _WHERE: dict[str, str] = {
     "prf1": "metrics",
     "problem_from_dict": "problem",
     "random_rings": "phantoms",
+    "random_shapes": "shapes",
     "read_readings": "readings",
     "register": "solvers",
     "run_episode": "episode",
@@ -101,11 +108,14 @@ _WHERE: dict[str, str] = {
 
 __all__ = [
     "OU",
+    "RING_FAMILY",
     "SE",
     "SEOU",
     "TP",
+    "BandFamily",
     "EpisodeResult",
     "Estimate",
+    "FamilyError",
     "GPNumericalError",
     "GridGP",
     "ImagePhantom",
@@ -134,6 +144,7 @@ __all__ = [
     "Screen",
     "Sensor",
     "SessionOptions",
+    "ShapeLayout",
     "Solver",
     "SolverError",
     "Workspace",
@@ -145,6 +156,7 @@ __all__ = [
     "prf1",
     "problem_from_dict",
     "random_rings",
+    "random_shapes",
     "read_readings",
     "register",
     "run_episode",

@@ -6,10 +6,26 @@ A user's mistake (bad file, key, flag or value) prints one line
 
 from __future__ import annotations
 
+import os
+import signal
+import sys
+
+
+def _interrupted_early(signum, frame) -> None:  # pragma: no cover - exercised in a subprocess
+    """Ctrl-C while the command line is still importing: nothing has started, so leave at once."""
+    os.write(2, b"rasec-opt: interrupted\n")
+    os._exit(130)
+
+
+# run as the command (not imported by a program) and Python's own handler still set
+if (__name__ == "__main__" or os.path.basename(sys.argv[0]) == "rasec-opt") and \
+        signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+    signal.signal(signal.SIGINT, _interrupted_early)
+
+# the imports after the Ctrl-C handler, which covers them
 import argparse
 import contextlib
 import io
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -20,6 +36,7 @@ from .cli_args import positive_float as _positive_float
 from .cli_args import positive_int as _positive_int
 from .cli_args import solver_name as _solver_name
 from .cli_commands import (
+    BENCH_OUT,
     UsageError,
     cmd_bench,
     cmd_estimate,
@@ -30,6 +47,7 @@ from .cli_commands import (
     cmd_solvers,
     run_json,
 )
+from .cli_io import pipe_guard, warnings_shown_once
 
 __all__ = ["main", "run_json"]
 
@@ -60,11 +78,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--preset", default=None, metavar="PRESET",
                    help="a solver preset (see `rasec-opt presets`) or path: its solver, options and "
                         "problem overrides, as in bench; flags and -o given here override it")
-    r.add_argument("--seed", type=_int_at_least(0), default=0)
+    r.add_argument("--seed", type=_int_at_least(0), default=0,
+                   help="seed of the episode: the noise, a random layout, the solver's draws (default 0)")
     r.add_argument("--probes", type=_int_at_least(1, MAX_PROBES), default=None, help="number of probes (default: the problem's)")
-    r.add_argument("--robot", choices=("planar", "ur5"), default=None)
-    r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None)
-    r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None)
+    r.add_argument("--robot", choices=("planar", "ur5"), default=None,
+                   help="robot model: the paper's planar base-bearing model or the UR5 (default: the problem's)")
+    r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None,
+                   help="M: the longest step between probes, mm (default: the problem's)")
+    r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None,
+                   help="N: the largest base rotation per step, deg (default: the problem's)")
     r.add_argument("--total-travel-mm", type=_positive_float("--total-travel-mm"), default=None,
                    help="episode travel budget, a hard limit (default: the problem's)")
     r.add_argument("--total-base-rotation-deg", type=_positive_float("--total-base-rotation-deg"), default=None,
@@ -75,7 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="outlier screen: re-probe suspect readings (stay move), leave out lone contradicted ones; "
                         "default: the problem's model.outliers")
     r.add_argument("--option", "-o", action="append", metavar="KEY=VALUE", help="solver option, e.g. -o theta=0.3 (see `rasec-opt solvers NAME`)")
-    r.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
+    r.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH",
+                   help="write the episode as JSON: metrics, probes, curves, incision, region")
     r.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
                    help="figure path (.png/.svg; no suffix: both)")
     _add_dirs(r)
@@ -92,7 +115,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="sensor polarity: soft tissue reads high or low (default: the problem's)")
     e.add_argument("--outliers", choices=("reprobe", "off"), default=None,
                    help="outlier screen of the map (default: the problem's)")
-    e.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
+    e.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH",
+                   help="write the map's summary and incision as JSON")
     e.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
                    help="figure path (.png/.svg; no suffix: both)")
     e.set_defaults(func=cmd_estimate)
@@ -107,7 +131,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --section pareto: the Pareto figure; with --section budget: the budget front")
     rp.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
                     help="local worker processes (results identical to -j 1)")
-    rp.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH")
+    rp.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH",
+                   help="write every section's rows as JSON")
     rp.set_defaults(func=cmd_reproduce)
 
     b = sub.add_parser("bench", help="problems x solver presets x seeded trials: table, JSON/CSV/MD, figures")
@@ -120,23 +145,27 @@ def build_parser() -> argparse.ArgumentParser:
                    help="probes per episode (default: each problem's n_probes)")
     b.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1, help="local worker processes")
     b.add_argument("--dask", default=None, metavar="ADDRESS", help="run on an existing Dask scheduler (tcp://host:8786)")
-    b.add_argument("--out", default="out/bench", metavar="DIR", help="output folder (default out/bench)")
+    b.add_argument("--out", default=str(BENCH_OUT), metavar="DIR", help=f"output folder (default {BENCH_OUT})")
     b.add_argument("--no-figures", action="store_true", help="write the tables only")
     b.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     _add_dirs(b)
     b.set_defaults(func=cmd_bench)
 
     pl = sub.add_parser("plot", help="one figure: kernels | maps | curves | joints | pareto")
-    pl.add_argument("kind", choices=("kernels", "maps", "curves", "joints", "pareto"))
-    pl.add_argument("problem", nargs="?", default=None, metavar="PROBLEM")
+    pl.add_argument("kind", choices=("kernels", "maps", "curves", "joints", "pareto"), help="which figure")
+    pl.add_argument("problem", nargs="?", default=None, metavar="PROBLEM",
+                    help="problem name or .toml path (maps, curves, joints; pareto: draw this problem only)")
     pl.add_argument("--solver", nargs="+", action="extend", metavar="PRESET", help="solver presets")
     pl.add_argument("--slow", action="store_true", help="include slow presets in the default set")
     pl.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of the episode (maps, joints)")
     pl.add_argument("--trials", type=_int_at_least(1), default=10, help="trials (curves)")
-    pl.add_argument("--iterations", type=_int_at_least(1, MAX_PROBES), default=None)
-    pl.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1)
-    pl.add_argument("--results", default=None, metavar="PATH", help="results.json of a bench run (pareto)")
-    pl.add_argument("--out", default="out/plots", metavar="DIR")
+    pl.add_argument("--iterations", type=_int_at_least(1, MAX_PROBES), default=None,
+                    help="probes per episode (default: the problem's n_probes)")
+    pl.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
+                    help="local worker processes (curves; results identical to -j 1)")
+    pl.add_argument("--results", default=None, metavar="PATH",
+                    help=f"pareto: a bench run's results.json (default {BENCH_OUT / 'results.json'}, bench's own output)")
+    pl.add_argument("--out", default="out/plots", metavar="DIR", help="output folder (default out/plots)")
     _add_dirs(pl)
     pl.set_defaults(func=cmd_plot)
 
@@ -157,10 +186,17 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Output cut by a closed pipe (``rasec-opt problems | head -1``) ends quietly with
     exit code 0: the command still finishes, and the files it was asked to write are
-    written whole; only the text nobody reads is dropped.
+    written whole; only the text nobody reads is dropped. Ctrl-C at any moment (imports
+    and parsing included) prints one line and no traceback.
     """
-    with _pipe_guard(), _warnings_shown_once():
-        return _main(argv)
+    try:
+        if signal.getsignal(signal.SIGINT) is _interrupted_early:  # from here on, Ctrl-C is KeyboardInterrupt
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+        with pipe_guard(), warnings_shown_once():
+            return _main(argv)
+    except KeyboardInterrupt:
+        print("rasec-opt: interrupted", file=sys.stderr)
+        return 130
 
 
 def _main(argv: Sequence[str] | None) -> int:
@@ -177,8 +213,10 @@ def _main(argv: Sequence[str] | None) -> int:
     except SystemExit as exc:
         lines = err.getvalue().strip().splitlines()
         if exc.code not in (0, None) and lines:
+            from .inert import inert
+
             prog = lines[-1].split(": error:", 1)[0]
-            print(f"{lines[-1]} (see {prog} -h)", file=sys.stderr)
+            print(f"{inert(lines[-1])} (see {prog} -h)", file=sys.stderr)
         elif lines:
             print("\n".join(lines), file=sys.stderr)
         raise
@@ -204,8 +242,10 @@ def _main(argv: Sequence[str] | None) -> int:
         print(f"rasec-opt: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except OSError as exc:  # a path the user gave cannot be read or written
-        where = exc.filename if exc.filename is not None else ""
-        what = exc.strerror or str(exc)
+        from .inert import inert
+
+        where = inert(exc.filename) if exc.filename is not None else ""
+        what = inert(exc.strerror or str(exc))
         print(f"rasec-opt: error: {where}: {what}" if where else f"rasec-opt: error: {what}", file=sys.stderr)
         return 2
     except GPNumericalError as exc:
@@ -228,92 +268,11 @@ def _main(argv: Sequence[str] | None) -> int:
         return 130
 
 
-class _CutPipe:
-    """stdout that, once its reader has gone (EPIPE), sends the rest to the null device.
-
-    Python's recipe for a closed pipe: point the file descriptor at ``os.devnull`` so
-    that neither later writes nor the interpreter's last flush raise.
-    """
-
-    def __init__(self, stream) -> None:
-        self._stream = stream
-
-    def _cut(self) -> None:
-        import os
-
-        null = os.open(os.devnull, os.O_WRONLY)
-        try:
-            os.dup2(null, self._stream.fileno())
-        finally:
-            os.close(null)
-
-    def write(self, text: str) -> int:
-        try:
-            return self._stream.write(text)
-        except BrokenPipeError:
-            self._cut()
-            return len(text)
-
-    def flush(self) -> None:
-        try:
-            self._stream.flush()
-        except BrokenPipeError:
-            self._cut()
-            with contextlib.suppress(BrokenPipeError, ValueError):
-                self._stream.flush()
-
-    def __getattr__(self, name: str):  # isatty, fileno, encoding, ...: the real stream's
-        return getattr(self._stream, name)
-
-
-@contextlib.contextmanager
-def _pipe_guard():
-    """Wrap the real stdout (one with a file descriptor) in :class:`_CutPipe` while the command runs."""
-    stream = sys.stdout
-    try:
-        stream.fileno()
-    except (AttributeError, OSError, ValueError):  # captured or closed: nothing to guard
-        yield
-        return
-    sys.stdout = _CutPipe(stream)
-    try:
-        yield
-        sys.stdout.flush()
-    finally:
-        sys.stdout = stream
-
-
-@contextlib.contextmanager
-def _warnings_shown_once():
-    """Show the library's warnings (``logging.getLogger("rasec_opt")``) on stderr, each message once."""
-    import logging
-
-    class _Once(logging.Filter):
-        def __init__(self) -> None:
-            super().__init__()
-            self.seen: set[str] = set()
-
-        def filter(self, record: logging.LogRecord) -> bool:
-            msg = record.getMessage()
-            if msg in self.seen:
-                return False
-            self.seen.add(msg)
-            return True
-
-    log = logging.getLogger("rasec_opt")
-    handler = logging.StreamHandler(sys.stderr)
-    handler.setFormatter(logging.Formatter("rasec-opt: warning: %(message)s"))
-    handler.addFilter(_Once())
-    handler.setLevel(logging.WARNING)
-    log.addHandler(handler)
-    try:
-        yield
-    finally:
-        log.removeHandler(handler)
-
-
 def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
+    """The message on one line, control characters from files shown as escapes (``inert``)."""
+    from .inert import inert
+
+    return inert(" ".join(str(exc).split()))
 
 
 def _probe_dir(folder: Path, option: str) -> None:
@@ -331,18 +290,28 @@ def _probe_dir(folder: Path, option: str) -> None:
 
 
 def _check_outputs(args) -> None:
-    """Output paths fail now, not after minutes of computing: files' folders and --out folders."""
+    """Output paths fail now, not after minutes of computing: files' folders and --out folders;
+    a device, FIFO or socket where a file would be written is refused (``check_target``)."""
+    from .targets import check_target
+
     for opt in ("json", "plot"):
         p = getattr(args, opt, None)
         if p and isinstance(p, str):
             path = Path(p)
             if path.is_dir():
                 raise UsageError(f"--{opt}: expected a file path, got the folder {p!r}")
+            for target in [path] if opt == "json" or path.suffix else [path.with_suffix(".png"),
+                                                                         path.with_suffix(".svg")]:
+                check_target(target, f"--{opt}")
             _probe_dir(path.parent if str(path.parent) else Path("."), f"--{opt}")
     out = getattr(args, "out", None)
     if out is not None:
         if not out.strip():  # Path("") is the current folder: files would land there unasked
             raise UsageError(f"--out: expected a folder, got {out!r}")
+        if Path(out).is_dir():
+            for entry in Path(out).iterdir():
+                if entry.suffix in (".json", ".csv", ".md", ".png", ".svg") and not entry.is_dir():
+                    check_target(entry, "--out")
         _probe_dir(Path(out), "--out")
 
 

@@ -22,6 +22,8 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("foundations", {
         "layers": "this table: the layer order every import follows",
         "version": "the package's version, read from `pyproject.toml` or the installed metadata",
+        "inert": "text from files made inert for the terminal: control characters escaped, no rich markup read",
+        "targets": "where outputs are written: regular files or new paths, never a device, FIFO or socket",
         "config": "the validated config layer of problem files and presets: find, parse, check keys and values",
         "paper": "the numbers the RASEC paper reports (Tables II, III, Fig. 4)",
         "datafiles": "where problem files and presets are found (user folders, RASEC_OPT_PATH, package data)",
@@ -29,11 +31,14 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "stats": "summary statistics of seeded trials: mean ± std (ddof = 1), paired differences ± SE",
         "limits": "the hard limits (M, N, episode budgets; a problem's `[constraints]`): one check for the guard and the counts",
         "kernels": "SE, OU, TP, SE-OU (paper Eq. 2-5) as composable objects; one formula serves numpy and CasADi",
+        "band_family": "`BandFamily`: the sizes, angles and count of soft bands, for the layout generator and every band model",
         "phantoms": "rectangles (rotated), polygons, λ inside / γ outside; seeded noisy probe; random ring layouts",
+        "shapes": "random layouts of shape classes outside the bands (discs, arcs, L/T, stacks, small zones)",
         "robots": "the robot interface and the paper's planar base-bearing model",
         "ur5": "the UR5 (pinocchio IK cache, symbolic CasADi FK)",
         "readings": "recorded probe readings: the CSV reader of `estimate` (one-line errors naming the line)",
         "images": "image phantoms: a softness image (PNG / .npy) resampled onto the grid",
+        "outputs": "a set of output files replaced together (staged, then swapped in), or not at all",
     }),
     ("problem, GP", {
         "problem_model": "`Problem` and its sections (`Workspace`, `ModelConfig`, `RobotConfig`): validated data, one section per table",
@@ -46,6 +51,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
     ("acquisition, incision", {
         "acquisition": "the solver's view of a step (`StepState`), Φ1..Φ4 (Eq. 7-10), baseline scores",
         "incision": "incision zones: ranked soft components of the estimated region with a cut point",
+        "regions": "region models: from the readings to P(inside), the F1-optimal mask, the evidence and what is open (GP level set, band family, learned-scale GP; the evidence-weighted map)",
         "variance_reduction": "exact Σᵢ Cov(xᵢ, x)² for every grid point (FFT on the grid): the `evr` score",
     }),
     ("solvers", {
@@ -80,6 +86,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "cli": "`rasec-opt run / bench / plot / reproduce / problems / presets`",
         "cli_commands": "the subcommands: run, estimate, reproduce, bench, plot, problems, presets, solvers",
         "cli_args": "argument types of the command line, with one-line messages",
+        "cli_io": "the command line's streams: a closed pipe ends quietly, warnings shown once",
         "__main__": "`python -m rasec_opt`: the same command line as `rasec-opt`",
     }),
 )

@@ -253,7 +253,7 @@ class Planner:
             max_base_rotation_deg=p.constraints.max_base_rotation_deg, rng=self._rng,
             spacing_mm=p.workspace.spacing_mm, shape=p.workspace.shape, prev_joints_deg=self._joints,
             robot=self.robot, travel_left_mm=self.travel_left_mm, rotation_left_deg=self.rotation_left_deg,
-            doubtful=self.screen.doubtful(),
+            probes_left=max(1, p.n_probes - self.n), doubtful=self.screen.doubtful(),
         )
 
     def ask(self) -> Proposal:
@@ -389,13 +389,15 @@ class Planner:
         """
         return replay.state_dict(self, extra_probe)
 
-    def save(self, path: str | Path) -> None:
+    def save(self, path: str | Path, overwrite: bool = False) -> None:
         """Write the state to ``path`` atomically (temp file in the same folder, fsync, rename).
 
-        Refused while another live planner holds ``path``; leftover temp files there are removed.
+        Refused while another live planner holds ``path``, and over an existing file unless
+        ``overwrite=True`` (the constructor's rule for ``state_path``; the planner's own state
+        file is always saved); leftover temp files there are removed.
         """
         with self._caller.enter("save"):
-            self.session.save(path, self.to_dict())
+            self.session.save(path, self.to_dict(), overwrite)
 
     def close(self) -> None:
         """Release the state file's lock (the file stays; later tells are refused). Idempotent."""

@@ -56,10 +56,12 @@ from typing import Any
 import numpy as np
 
 from . import config
+from .band_family import FamilyError
 from .datafiles import data_files, find_data_file, shipped_dir
 from .images import ImageError, ImagePhantom, image_phantom
 from .limits import LIMIT_KEYS, Limits
 from .phantoms import Phantom, Polygon, RandomLayout, Rect, random_rings
+from .shapes import ShapeLayout, check_fits
 from .problem_model import (
     BUDGET_KEYS,
     MAX_PROBES,
@@ -135,13 +137,13 @@ def load_problem(name_or_path: str | Path) -> Problem:
 _TOP = {"name", "description", "n_probes", "workspace", "phantom", "model", "robot", "constraints"}
 _SECTIONS = {
     "workspace": {"size_mm", "spacing_mm"},
-    "phantom": {"softness_inside", "softness_outside", "noise_std", "regions", "random", "outlier_rate",
+    "phantom": {"softness_inside", "softness_outside", "noise_std", "regions", "random", "shapes", "outlier_rate",
                 "outlier_kind", "image", "pixel_mm", "origin_mm"},
     "model": {"kernel", "params", "noise_std", "prior_mean", "level", "soft_when", "outliers"},
     "robot": {"model", "base_mm", "start_mm", "tissue_center_m", "tcp_offset_m"},
     "constraints": {"max_step_mm", "max_base_rotation_deg", "total_travel_mm", "total_base_rotation_deg"},
 }
-_RANDOM = {"count", "length_mm", "width_mm", "max_angle_deg", "gap_mm", "margin_mm", "seed"}
+_RANDOM = {"count", "length_mm", "width_mm", "max_angle_deg", "angle_deg", "gap_mm", "margin_mm", "seed"}
 
 
 def _region(d: dict, where: str) -> Polygon:
@@ -191,7 +193,41 @@ def _random_layout(rnd: dict, where: str) -> RandomLayout:
             given[key] = float(_num(rnd, key, where, nonneg=True))
     if given.get("max_angle_deg", 0.0) > 90.0:  # a band turned by 90° + a is the band turned by a - 90°
         raise ProblemError(f"{where}.max_angle_deg: expected a number in [0, 90], got {rnd['max_angle_deg']!r}")
-    return RandomLayout(**given, seed=int(_num(rnd, "seed", where, default=0, integer=True)))
+    if "angle_deg" in rnd:
+        if "max_angle_deg" in rnd:
+            raise ProblemError(f"{where}.angle_deg: give either angle_deg or max_angle_deg, not both")
+        given["angle_deg"] = _pair(rnd, "angle_deg", where)
+    layout = RandomLayout(**given, seed=int(_num(rnd, "seed", where, default=0, integer=True)))
+    try:
+        layout.family
+    except FamilyError as exc:
+        raise ProblemError(f"{where}.{exc}") from None
+    return layout
+
+
+def _shape_layout(d: dict, where: str) -> ShapeLayout:
+    """A ``[phantom.shapes]`` table (:class:`~rasec_opt.shapes.ShapeLayout`): every key checked, one line
+    naming the file and the key (an empty range, a size <= 0, a value that is not finite, an angle
+    range wider than 180°, an unknown class)."""
+    keys = {f.name for f in fields(ShapeLayout)}
+    _check_keys(d, keys, where)
+    given: dict[str, Any] = {}
+    for key, v in d.items():
+        if key == "seed":
+            given[key] = int(_num(d, "seed", where, integer=True))
+        elif key in ("gap_mm", "margin_mm"):
+            given[key] = float(_num(d, key, where, nonneg=True))
+        elif not isinstance(v, list):
+            what = "a list of class names" if key == "classes" else "[low, high]"
+            raise ProblemError(f"{where}.{key}: expected {what}, got {v!r}")
+        elif key.endswith("count") and all(isinstance(a, int) and not isinstance(a, bool) for a in v):
+            given[key] = tuple(int(a) for a in v)
+        else:
+            given[key] = tuple(v)
+    try:
+        return ShapeLayout(**given)
+    except ValueError as exc:
+        raise ProblemError(f"{where.rsplit('.', 1)[0]}.{exc}") from None
 
 
 def _check_fits(layout: RandomLayout, size_mm: tuple[float, float], where: str) -> None:
@@ -205,11 +241,12 @@ def _check_fits(layout: RandomLayout, size_mm: tuple[float, float], where: str) 
     """
     defaults = {k: v.default for k, v in inspect.signature(random_rings).parameters.items()}
     g = {**defaults, **layout.given()}
-    (L, W), m, gap = (g["length_mm"][0], g["width_mm"][0]), g["margin_mm"], g["gap_mm"]
+    fam = layout.family
+    (L, W), m, gap = fam.min_band_mm, g["margin_mm"], g["gap_mm"]
     rx, ry = size_mm[0] - 2 * m, size_mm[1] - 2 * m
-    a = np.radians(np.linspace(-g["max_angle_deg"], g["max_angle_deg"], 181))[:, None]   # band angles
-    u = np.linspace(0.0, np.pi, 721)[None, :]                                              # directions
-    step = max(math.radians(2 * g["max_angle_deg"]) / 180, np.pi / 720)
+    a = np.radians(np.linspace(*fam.angle_deg, 181))[:, None]   # band angles
+    u = np.linspace(0.0, np.pi, 721)[None, :]                     # directions
+    step = max(math.radians(fam.angle_deg[1] - fam.angle_deg[0]) / 180, np.pi / 720)
     tol = (2 * (L + W) + rx + ry) * step + 0.25  # sampling of angles and of the draw's distance check
     c, s = np.cos(a[:, 0]), np.abs(np.sin(a[:, 0]))
     if not np.any((L * c + W * s < rx + tol) & (L * s + W * c < ry + tol)):
@@ -218,7 +255,7 @@ def _check_fits(layout: RandomLayout, size_mm: tuple[float, float], where: str) 
                            "length_mm / width_mm / margin_mm")
     band = (L * np.abs(np.cos(u - a)) + W * np.abs(np.sin(u - a))).min(axis=0)   # narrowest width along u
     room = rx * np.abs(np.cos(u[0])) + ry * np.abs(np.sin(u[0]))
-    if g["count"][1] >= 2 and not np.any(2 * band + gap <= room + tol):
+    if fam.count[1] >= 2 and not np.any(2 * band + gap <= room + tol):
         raise ProblemError(f"{where}.gap_mm: two bands of at least {L:g} x {W:g} mm cannot keep {gap:g} mm apart "
                            f"inside the margins ({rx:g} x {ry:g} mm), so a draw of 2 or more bands cannot be "
                            "placed; expected a smaller gap_mm, smaller bands or count = [1, 1]")
@@ -235,8 +272,11 @@ def _phantom(ph: dict, P: str, source: str, ws: Workspace, soft_when: str) -> Ph
     readings = {"noise_std": float(_num(ph, "noise_std", P, default=0.0, nonneg=True)),
                 "outlier_rate": float(_num(ph, "outlier_rate", P, default=0.0, nonneg=True)),
                 "outlier_kind": ph.get("outlier_kind", "uniform")}
+    given_as = sorted({"regions", "random", "shapes"} & set(ph))
+    if len(given_as) > 1:
+        raise ProblemError(f"{P}.{given_as[1]}: give one of regions, random and shapes, not {given_as[0]} too")
     if "image" in ph:
-        clash = sorted({"regions", "random"} & set(ph))
+        clash = given_as
         if clash:
             raise ProblemError(f"{P}.{clash[0]}: give either image or {clash[0]}, not both")
         base = Path(source).parent if Path(source).is_file() else Path.cwd()
@@ -255,9 +295,20 @@ def _phantom(ph: dict, P: str, source: str, ws: Workspace, soft_when: str) -> Ph
         except (RuntimeError, ValueError) as exc:
             raise ProblemError(f"{P}.random: cannot draw this layout: {exc}") from None
         return Phantom(regions, lam, gam, random=layout, **readings)
+    if "shapes" in ph:
+        shapes = _shape_layout(ph["shapes"], f"{P}.shapes")
+        try:
+            check_fits(shapes, ws.size_mm, f"{P}.shapes")
+        except ValueError as exc:
+            raise ProblemError(str(exc)) from None
+        try:
+            regions = shapes.draw(ws.size_mm)
+        except (RuntimeError, ValueError) as exc:
+            raise ProblemError(f"{P}.shapes: cannot draw this layout: {exc}") from None
+        return Phantom(regions, lam, gam, random=shapes, **readings)  # type: ignore[arg-type]
     regs = ph.get("regions")
     if not isinstance(regs, list) or not regs:
-        raise ProblemError(f"{P}.regions: missing (required: a list of regions, or [phantom.random])")
+        raise ProblemError(f"{P}.regions: missing (required: a list of regions, [phantom.random] or [phantom.shapes])")
     return Phantom(tuple(_region(r, f"{P}.regions[{i}]") for i, r in enumerate(regs)), lam, gam, **readings)
 
 

@@ -114,14 +114,16 @@ class Session:
                                f"resume the session with Planner.load({str(self.path)!r})")
         sf.write(state)
 
-    def save(self, path: str | Path, state: dict[str, Any]) -> None:
-        """Write ``state`` to ``path`` atomically (the kept file, or another one while no live planner holds it)."""
+    def save(self, path: str | Path, state: dict[str, Any], overwrite: bool = False) -> None:
+        """Write ``state`` to ``path`` atomically: the kept file, or another one while no live planner
+        holds it and no session is there (unless ``overwrite``)."""
         sf = StateFile(path, fsync=self.fsync)
-        if self.file is not None and sf.path == self.file.path:
+        if self.file is not None and sf.same_file(self.file):
             self.write(state)
             return
         sf.acquire()
         try:
+            refuse_existing(sf, overwrite)
             sf.clean_temps()
             sf.write(state)
         finally:
@@ -139,7 +141,7 @@ def load(cls: Any, path: str | Path, state_path: str | Path | bool | None = True
     ``session`` the :class:`~rasec_opt.planner_setup.SessionOptions` for ``state_fsync``,
     ``blas_threads`` and ``overwrite``)."""
     opts = SessionOptions() if session is None else session
-    sf = StateFile(path, fsync=opts.state_fsync)
+    sf = StateFile(path, fsync=opts.state_fsync, what="path")
     keep = state_path is True
     if keep:
         sf.acquire()

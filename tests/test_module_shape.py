@@ -19,21 +19,19 @@ KNOWN_LONG_MODULES: dict[str, int] = {}
 
 #: "module:function" -> its parameter count today (self and cls not counted, *args/**kwargs not counted)
 KNOWN_LONG_SIGNATURES: dict[str, int] = {
-    "phantoms.py:random_rings": 9,
-    "solvers/band_trust.py:band_room": 9,
-    "solvers/band_trust.py:trusted_readings": 11,
-    "solvers/bands.py:band_estimate": 12,
-    "solvers/boxes.py:fit_box": 10,
-    "solvers/boxes.py:_edge_sides": 10,
-    "solvers/lattice.py:lattice_estimate": 11,
+    "regions/band_trust.py:band_room": 9,
+    "regions/band_trust.py:trusted_readings": 11,
+    "regions/band_fit.py:band_estimate": 12,
+    "regions/boxes.py:fit_box": 10,
+    "regions/boxes.py:_edge_sides": 10,
+    "regions/band_fit.py:lattice_estimate": 11,
     "solvers/multistep/search.py:__init__": 9,
     "solvers/multistep/search.py:_leaf_batches": 10,
     "solvers/route_design.py:best_tour": 16,
-    "solvers/route_map.py:complete_fits": 9,
-    "solvers/route_map.py:posterior_region": 15,
-    "solvers/route_posterior.py:band_posterior": 10,
-    "solvers/route_posterior.py:robust_terms": 16,
-    "solvers/route_posterior.py:edge_terms": 16,
+    "regions/band_map.py:complete_fits": 9,
+    "regions/band_posterior.py:band_posterior": 10,
+    "regions/band_posterior.py:robust_terms": 16,
+    "regions/band_posterior.py:edge_terms": 16,
 }
 
 
