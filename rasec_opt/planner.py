@@ -391,11 +391,9 @@ class Planner:
 
     def save(self, path: str | Path, overwrite: bool = False) -> None:
         """Write the state to ``path`` atomically (temp file in the same folder, fsync, rename).
-
         Refused while another live planner holds ``path``, and over an existing file unless
-        ``overwrite=True`` (the constructor's rule for ``state_path``; the planner's own state
-        file is always saved); leftover temp files there are removed.
-        """
+        ``overwrite=True`` (the constructor's rule; the planner's own state file is always
+        saved); leftover temp files there are removed."""
         with self._caller.enter("save"):
             self.session.save(path, self.to_dict(), overwrite)
 
