@@ -29,6 +29,7 @@ import io
 from collections.abc import Sequence
 from pathlib import Path
 
+from . import robots
 from .cli_args import MAX_PROBES, Parser
 from .cli_args import int_at_least as _int_at_least
 from .cli_args import output_path as _output_path
@@ -81,8 +82,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=_int_at_least(0), default=0,
                    help="seed of the episode: the noise, a random layout, the solver's draws (default 0)")
     r.add_argument("--probes", type=_int_at_least(1, MAX_PROBES), default=None, help="number of probes (default: the problem's)")
-    r.add_argument("--robot", choices=("planar", "ur5"), default=None,
-                   help="robot model: the paper's planar base-bearing model or the UR5 (default: the problem's)")
+    r.add_argument("--robot", choices=robots.robot_names(), default=None,
+                   help="robot model (default: the problem's)")
     r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None,
                    help="M: the longest step between probes, mm (default: the problem's)")
     r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None,
@@ -124,9 +125,11 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
     rp.add_argument("--trials", type=_int_at_least(1), default=None,
                     help="seeded trials per cell (default: 10; 20 for the budget section)")
-    rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained", "pareto", "budget"),
+    rp.add_argument("--section", action="append", choices=("table2", "table3", "energy", "constrained", "pareto", "budget", "shapes"),
                     help="default: table2, table3, energy, constrained; pareto (the F1-vs-energy study over limits, "
-                         "720 episodes) and budget (the F1-vs-budget front of route and RASEC) only when asked")
+                         "720 episodes), budget (the F1-vs-budget front of route and RASEC) and shapes (every constrained "
+                         "solver on shapes in and outside the band family within RASEC's energy, with and without "
+                         "limits) only when asked")
     rp.add_argument("--plot", default=None, metavar="PATH",
                     help="with --section pareto: the Pareto figure; with --section budget: the budget front")
     rp.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
