@@ -31,29 +31,18 @@ from typing import Any
 import numpy as np
 
 from .bench_report import format_markdown, machine_info, print_table
+from .bounds import check_problem_run, check_sweep, max_jobs
 from .config import json_text
 from .numerics import blas_threads
 from .outputs import held_interrupts, replace_together
 from .presets import Preset, load_presets
 from .problem import Problem, ProblemError, load_problem, problem_paths, resolve_problem_path
+from .robots import model_grid_cost
+from .solvers import solver_class
 from .stats import mean_std
 
-__all__ = [
-    "BenchResult",
-    "Task",
-    "aggregate",
-    "format_markdown",
-    "machine_info",
-    "make_tasks",
-    "map_results",
-    "print_table",
-    "resolve_problems",
-    "run_bench",
-    "run_task",
-    "task_problem",
-    "write_figures",
-    "write_outputs",
-]
+__all__ = ["BenchResult", "Task", "aggregate", "format_markdown", "machine_info", "make_tasks", "map_results",
+           "print_table", "resolve_problems", "run_bench", "run_task", "task_problem", "write_figures", "write_outputs"]
 
 #: Columns of results.json / results.csv, in order. ``violations`` and
 #: ``fallbacks`` are means per episode (steps); ``*_total`` the sums.
@@ -268,8 +257,9 @@ def run_tasks(tasks: Sequence[Task], jobs: int = 1, dask: Any = None, progress: 
     """Run tasks serially, in ``jobs`` processes or on Dask; summaries in task order."""
     if dask is not None:
         return _run_dask(tasks, dask, progress), f"dask {dask if isinstance(dask, str) else type(dask).__name__}"
+    jobs = min(int(jobs), max_jobs(len(tasks)))  # -j 10000: no more workers than cores x 4 or episodes
     if jobs > 1:
-        return _run_pool(tasks, int(jobs), progress, mp_context), f"{int(jobs)} processes ({mp_context})"
+        return _run_pool(tasks, jobs, progress, mp_context), f"{jobs} processes ({mp_context})"
     return _run_serial(tasks, progress), "1 process"
 
 
@@ -293,6 +283,8 @@ class EpisodeBatch:
         return key
 
     def run(self, jobs: int = 1, progress: Progress = None) -> dict[tuple, list[dict]]:
+        check_sweep(sum(k[4] for k in self.cells), max((_load(str(resolve_problem_path(k[0]))).n_probes
+                                                        for k in self.cells), default=1), "--trials")
         tasks: list[Task] = []
         owner: list[tuple] = []
         for key, preset in self.cells.items():
@@ -338,9 +330,13 @@ def run_bench(
         loaded = iter(load_presets(names)) if names else iter(())
         pre = [next(loaded) if isinstance(p, str) else p for p in presets]
     refs = resolve_problems(problems)
-    for r in refs:  # a preset that cannot apply to a problem fails now, not in a worker
+    bases = [_load(r) if isinstance(r, str) else r for r in refs]
+    check_sweep(len(refs) * len(pre) * int(trials), iterations or max(b.n_probes for b in bases), "--trials x --iterations")
+    for base in bases:  # a preset that cannot apply to a problem, or a run too large, fails now, not in a worker
         for p in pre:
-            p.apply(_load(r) if isinstance(r, str) else r)
+            q = p.apply(base)
+            check_problem_run(q, solver_class(p.solver), p.options, iterations or q.n_probes,
+                              model_grid_cost(q.robot_config.model), where=f"{q.source}: preset {p.name}")
     tasks = make_tasks(refs, pre, trials, iterations)
     t0 = time.perf_counter()
     eps, mode = run_tasks(tasks, jobs, dask, progress, mp_context)

@@ -37,6 +37,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "ur5": "the UR5 (pinocchio IK cache, symbolic CasADi FK)",
         "readings": "recorded probe readings: the CSV reader of `estimate` (one-line errors naming the line)",
         "images": "image phantoms: a softness image (PNG / .npy) resampled onto the grid",
+        "bounds": "resource bounds: what a run may allocate or compute, estimated and capped before it starts",
         "outputs": "a set of output files replaced together (staged, then swapped in), or not at all",
     }),
     ("problem, GP", {

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from .acquisition import StepState
+from .bounds import BoundError, check_problem_run
 from .gp import GridGP
 from .limits import Limits
 from .numerics import blas_threads
@@ -44,7 +45,7 @@ from .planner_map import MAX_ABS_VALUE, Estimate, MapMixin, Step
 from .presets import Preset, load_preset
 from .problem import SOFT_WHEN, Problem, ProblemError
 from .replay import SessionMixin, build_solver, coerce_problem, jsonable
-from .robots import rotation_deg
+from .robots import model_grid_cost, rotation_deg
 from .screen import OUTLIER_MODES, Screen
 from .screened import ScreeningMixin
 from .session import MAX_ASKS_PER_PROBE, STATE_VERSION, PlannerError, StateFile
@@ -211,6 +212,11 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
             raise PlannerError(f"seed: expected an integer >= 0, got {seed!r}")
         self.seed = int(seed)
         self.solver, self.solver_name = build_solver(solver, preset_options, solver_options, options)
+        try:  # before the robot's tables and the GP are built
+            check_problem_run(p, type(self.solver), self.solver.options(), p.n_probes,
+                              model_grid_cost(p.robot_config.model))
+        except BoundError as exc:
+            raise PlannerError(str(exc)) from None
         #: every option of the solver (the state file rebuilds the same solver from it)
         self.solver_options = self.solver.options()
         ss = np.random.SeedSequence(self.seed)

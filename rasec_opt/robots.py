@@ -14,11 +14,13 @@ of a move is ``|β(x_t) − β(x_{t−1})|`` wrapped to [0°, 180°].
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["PlanarRobot", "Robot", "rotation_deg"]
+from .bounds import GridCost
+
+__all__ = ["PlanarRobot", "Robot", "model_grid_cost", "rotation_deg"]
 
 
 @runtime_checkable
@@ -50,6 +52,8 @@ class PlanarRobot:
 
     base_mm: tuple[float, float] = (0.0, -50.0)
     name: str = "planar"
+    #: per grid point: the base angle cached on the grid (rasec_opt.bounds)
+    grid_cost: ClassVar[GridCost] = GridCost(bytes_per_point=16, us_per_point=0.5)
 
     def base_angle_deg(self, points_mm: np.ndarray) -> np.ndarray:
         """Base angle β (deg) of the bearing from the base to each point (N x 2, mm)."""
@@ -58,3 +62,12 @@ class PlanarRobot:
 
     def joints_deg(self, points_mm: np.ndarray) -> None:
         """The planar model has no joints: ``None``."""
+
+
+def model_grid_cost(model: str) -> GridCost:
+    """The per-point cost a robot model declares (its class's ``grid_cost``), without building it."""
+    if model == "ur5":
+        from .ur5.robot import UR5Robot
+
+        return UR5Robot.grid_cost
+    return PlanarRobot.grid_cost

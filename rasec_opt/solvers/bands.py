@@ -45,8 +45,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..band_family import RING_FAMILY
 from ..acquisition import StepState
+from ..band_family import RING_FAMILY
+from ..bounds import GridCost
 from ..numerics import sqdist
 from .base import register
 from .boxes import box_sd, fit_box, in_box
@@ -183,6 +184,8 @@ class BandsOptions(EdgeOptions):
 @register("bands")
 class Bands(Edge):
     """Edge-pinning acquisition with a rotated-rectangle estimator (module docstring)."""
+
+    grid_cost = GridCost(bytes_per_point=100, us_per_point=11)  # per grid point (rasec_opt.bounds)
 
     Options = BandsOptions
 

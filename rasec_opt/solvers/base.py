@@ -9,6 +9,7 @@ from typing import Any, ClassVar, Literal, get_args
 import numpy as np
 
 from ..acquisition import StepState
+from ..bounds import GridCost
 from ..numerics import nearest_grid_index
 from .kit import OptionError, SolverContext, SolverOptions
 
@@ -81,6 +82,15 @@ class Solver:
     #: replaced by the stay move (``fallback = "guard"``), an unconstrained
     #: solver's is flagged ``feasible = False`` and its violations are counted.
     constrained: bool = False
+    #: what the solver needs per grid point (bytes held, microseconds of work per step), for the
+    #: cost check before a run (:mod:`rasec_opt.bounds`); every registered solver declares its own
+    grid_cost: ClassVar[GridCost] = GridCost(bytes_per_point=0.0, us_per_point=0.0)
+
+    @classmethod
+    def grid_cost_for(cls, workspace: Any, limits: Any, options: dict[str, Any]) -> GridCost:
+        """The per-point cost on ``workspace`` under ``limits`` with these options (default:
+        :attr:`grid_cost`; a solver whose tables grow with M or an option says so here)."""
+        return cls.grid_cost
 
     def __init__(self, **options: Any):
         try:

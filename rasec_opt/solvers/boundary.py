@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..acquisition import StepState, minus_energy, normalize
+from ..bounds import GridCost
 from ..numerics import normal_cdf
 from .base import Proposal, Solver, register, stay_proposal
 from .grid_exact import candidate_pool
@@ -81,6 +82,8 @@ class Boundary(Solver):
 
     Options: :class:`BoundaryOptions`.
     """
+
+    grid_cost = GridCost(bytes_per_point=25000, us_per_point=130)  # per grid point (rasec_opt.bounds)
 
     Options = BoundaryOptions
     constrained = True   # candidates from candidate_pool: within M, N and the budgets' remainder

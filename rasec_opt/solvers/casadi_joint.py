@@ -65,6 +65,7 @@ from typing import Any
 import numpy as np
 
 from ..acquisition import StepState
+from ..bounds import GridCost
 from ..casadi_gp import SymbolicGP, size_class
 from ..kernels import CASADI_EPS_MM
 from ..numerics import VectorLayout
@@ -106,6 +107,8 @@ class CasadiJoint(Solver):
     Options: :class:`CasadiJointOptions` (the Eq. 1 weights as ``grid_exact``'s,
     then the IPOPT settings).
     """
+
+    grid_cost = GridCost(bytes_per_point=2000, us_per_point=120)  # per grid point (rasec_opt.bounds)
 
     constrained = True
     Options = CasadiJointOptions

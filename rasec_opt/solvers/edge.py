@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..acquisition import StepState, minus_energy
+from ..bounds import GridCost
 from ..numerics import sqdist
 from .base import Proposal, Solver, register, stay_proposal
 from .grid_exact import candidate_pool
@@ -89,6 +90,8 @@ class Edge(Solver):
 
     Options: :class:`EdgeOptions`.
     """
+
+    grid_cost = GridCost(bytes_per_point=100, us_per_point=6)  # per grid point (rasec_opt.bounds)
 
     Options = EdgeOptions
     constrained = True   # candidates from candidate_pool: within M, N and the budgets' remainder

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..acquisition import StepState, minus_energy, normalize
+from ..bounds import GridCost
 from .base import Proposal, Solver, register, stay_proposal
 from .kit import EnergyOptions, ThetaOptions
 
@@ -98,6 +99,8 @@ class Eq1Options(EnergyOptions, ThetaOptions):
 @register("grid_exact")
 class GridExact(Solver):
     """Exact argmax of the Eq. 1 objective over the feasible grid points."""
+
+    grid_cost = GridCost(bytes_per_point=100, us_per_point=7)  # per grid point (rasec_opt.bounds)
 
     constrained = True
     Options = Eq1Options

@@ -68,8 +68,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..band_family import RING_FAMILY
 from ..acquisition import StepState, normalize
+from ..band_family import RING_FAMILY
+from ..bounds import GridCost
 from ..numerics import sqdist
 from .band_trust import restrict, trusted_readings
 from .bands import Bands, BandsOptions, band_estimate
@@ -217,6 +218,8 @@ class LatticeOptions(BandsOptions):
 @register("lattice")
 class Lattice(Bands):
     """Staggered-lattice exploration, then ``bands``' edge pinning (module docstring)."""
+
+    grid_cost = GridCost(bytes_per_point=2600, us_per_point=20)  # per grid point (rasec_opt.bounds)
 
     Options = LatticeOptions
 

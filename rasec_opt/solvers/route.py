@@ -51,11 +51,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from ..band_family import RING_FAMILY, BandFamily
 from ..acquisition import StepState
+from ..band_family import RING_FAMILY, BandFamily
+from ..bounds import GridCost
 from ..numerics import nearest_grid_index
 from ..robots import rotation_deg
 from ..screen import Screen
@@ -217,6 +219,15 @@ def _without_near_level(s: StepState, share: float) -> StepState:
 @register("route")
 class Route(Solver):
     """Band-hypothesis exploration and edge pinning, routed under limits and budgets (module docstring)."""
+
+    grid_cost = GridCost(bytes_per_point=1000, us_per_point=90)  # per grid point (rasec_opt.bounds)
+
+    @classmethod
+    def grid_cost_for(cls, workspace: Any, limits: Any, options: dict[str, Any]) -> GridCost:
+        """Route's work per point grows with the grid (a step on 10,201 points: 0.6 s, on 40,401:
+        7.5 s, measured): ``us_per_point`` × (N / 10,201)^0.9 beyond 10,201 points."""
+        n = len(workspace.grid)
+        return GridCost(cls.grid_cost.bytes_per_point, cls.grid_cost.us_per_point * max(1.0, n / 10_201) ** 0.9)
 
     constrained = True
     Options = RouteOptions

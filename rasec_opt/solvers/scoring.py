@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..acquisition import StepState, ei_score, evr_score, ils_ucb_score, rasec_score
+from ..bounds import GridCost
 from .base import Proposal, Solver, argmax_first, register
 from .kit import SolverOptions, ThetaOptions, option
 
@@ -62,6 +63,8 @@ class ScoreSolver(Solver):
 class Rasec(ScoreSolver):
     """RASEC, paper Eq. 6: argmax (1−θ)Φ1 − θΦ2 − K_dΦ3 − K_βΦ4 (θ = K_d = K_β = 0.5)."""
 
+    grid_cost = GridCost(bytes_per_point=100, us_per_point=8)  # per grid point (rasec_opt.bounds)
+
     Options = RasecOptions
 
     def score(self, s):
@@ -72,6 +75,8 @@ class Rasec(ScoreSolver):
 class Ras(Rasec):
     """RAS: Eq. 6 without the energy terms (K_d = K_β = 0)."""
 
+    grid_cost = GridCost(bytes_per_point=100, us_per_point=7)  # per grid point (rasec_opt.bounds)
+
     Options = ThetaOptions
     K_d = 0.0
     K_beta = 0.0
@@ -80,6 +85,8 @@ class Ras(Rasec):
 @register("random")
 class RandomSolver(ScoreSolver):
     """Uniformly random unprobed grid point (the paper's baseline), seeded per episode."""
+
+    grid_cost = GridCost(bytes_per_point=100, us_per_point=6)  # per grid point (rasec_opt.bounds)
 
     def reset(self, context, rng):
         self._rng = rng
@@ -93,6 +100,8 @@ class RandomSolver(ScoreSolver):
 class Unc(ScoreSolver):
     """Uncertainty sampling (Dragiev et al. 2013): argmax σ(x)."""
 
+    grid_cost = GridCost(bytes_per_point=100, us_per_point=5)  # per grid point (rasec_opt.bounds)
+
     def score(self, s):
         return s.sigma
 
@@ -101,6 +110,8 @@ class Unc(ScoreSolver):
 class Evr(ScoreSolver):
     """Expected variance reduction: the probe that most reduces Σ_grid Var."""
 
+    grid_cost = GridCost(bytes_per_point=900, us_per_point=11)  # per grid point (rasec_opt.bounds)
+
     def score(self, s):
         return evr_score(s)
 
@@ -108,6 +119,8 @@ class Evr(ScoreSolver):
 @register("ei")
 class Ei(ScoreSolver):
     """Expected improvement (Ayvali et al. 2016) over the softest value seen."""
+
+    grid_cost = GridCost(bytes_per_point=100, us_per_point=7)  # per grid point (rasec_opt.bounds)
 
     Options = EiOptions
 
@@ -118,6 +131,8 @@ class Ei(ScoreSolver):
 @register("ils-ucb")
 class IlsUcb(ScoreSolver):
     """ILS-UCB (Garg et al. 2016): argmax (1−θ)σ − θ|μ − h|, unnormalised."""
+
+    grid_cost = GridCost(bytes_per_point=100, us_per_point=5)  # per grid point (rasec_opt.bounds)
 
     Options = ThetaOptions
 
@@ -135,6 +150,8 @@ class Lse(ScoreSolver):
     ambiguity a(x) = min(max C(x) − h, h − min C(x)). With every point
     classified it falls back to the largest ambiguity overall.
     """
+
+    grid_cost = GridCost(bytes_per_point=100, us_per_point=6)  # per grid point (rasec_opt.bounds)
 
     Options = LseOptions
 

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..bounds import GridCost
 from . import symbolic
 from .kinematics import (
     DEFAULT_HOME_JOINTS_DEG,
@@ -52,6 +53,8 @@ class UR5Robot:
     """
 
     name = "ur5"
+    #: per grid point, paid once: the IK solve of the grid cache (10,201 points: 7.5 s, measured)
+    grid_cost = GridCost(bytes_per_point=1000, us_per_point=1000)
 
     def __init__(
         self,

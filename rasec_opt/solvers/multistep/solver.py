@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from ...acquisition import StepState
+from ...bounds import GridCost
 from ...numerics import blas_threads
 from ...robots import rotation_deg
 from ..base import Proposal, Solver, register
@@ -25,7 +26,7 @@ __all__ = ["Multistep", "MultistepOptions"]
 # ------------------------------------------------------------------ solver
 @dataclass(frozen=True)
 class MultistepOptions(Eq1Options):
-    horizon: int = option(2, "planned probes H (1 is grid_exact)", ge=1)
+    horizon: int = option(2, "planned probes H (1 is grid_exact; at most 200: H = 1000 held 2.6 GB)", ge=1, le=200)
     variant: str = option("exact", "branch and bound on the grid, or SCP polishing of its plan off the grid",
                           choices=("exact", "scp"))
     time_limit_ms: float | None = option(None, "wall-clock limit of the branch and bound per step (ms; then the "
@@ -51,9 +52,27 @@ class Multistep(Solver):
     Options: :class:`MultistepOptions`.
     """
 
+    grid_cost = GridCost(bytes_per_point=200, us_per_point=10)  # per grid point (rasec_opt.bounds)
+
     constrained = True
 
     Options = MultistepOptions
+
+    @classmethod
+    def grid_cost_for(cls, workspace: Any, limits: Any, options: dict[str, Any]) -> GridCost:
+        """The neighbour table holds, for every grid point, every grid offset within M (the whole
+        grid when M is infinite): ~56 B and ~0.3 us per (point, offset) (2601 points with M = ∞:
+        1.1 GB, 5 s a step, measured); the search expands at most (H − 1)(4 max_nodes + H + 24)
+        nodes a step, ~1 us each."""
+        nx, ny = (round(s / workspace.spacing_mm) + 1 for s in workspace.size_mm)
+        M = limits.max_step_mm
+        r = min(math.floor(M / workspace.spacing_mm + 1e-9) if math.isfinite(M) else max(nx, ny), max(nx, ny))
+        offsets = (2 * r + 1) ** 2 if not math.isfinite(M) else min((2 * r + 1) ** 2, math.pi * (r + 1) ** 2)
+        opts = cls.Options.build(options)
+        H, nodes = opts.horizon, opts.max_nodes
+        search_us = (H - 1) * (4 * nodes + H + 24) if nodes is not None else 0.0
+        return cls.grid_cost + GridCost(bytes_per_point=56.0 * offsets,
+                                        us_per_point=0.3 * offsets + search_us / (nx * ny))
 
     def __init__(self, **options: Any):
         super().__init__(**options)
