@@ -23,13 +23,18 @@ import os
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["MAX_EPISODES", "MAX_PROBE_RECORDS", "MAX_RUN_BYTES", "MAX_STEP_SECONDS", "BoundError", "GridCost",
-           "RunCost", "check_problem_run", "check_run", "check_sweep", "gp_cost", "max_jobs"]
+__all__ = ["MAX_EPISODES", "MAX_PHANTOM_TESTS", "MAX_PROBE_RECORDS", "MAX_REGIONS", "MAX_RUN_BYTES", "MAX_STEP_SECONDS", "BoundError", "GridCost",
+           "RunCost", "check_phantom", "check_problem_run", "check_run", "check_sweep", "gp_cost", "max_jobs"]
 
 #: most memory a run is estimated to need (one process: the GP, the solver's and the robot's tables)
 MAX_RUN_BYTES = 3 * 2**30
 #: most time one step (the first, with the robot's tables) is estimated to take on the reference machine
 MAX_STEP_SECONDS = 60.0
+#: most regions drawn in one phantom (each is tested against every grid point)
+MAX_REGIONS = 1000
+#: most (grid point, region vertex) tests of a phantom's truth on the grid: ~0.65 us each over a
+#: run (3 calls of the grid; 1000 rectangles on 2601 points: 6.7 s, measured), so ~30 s at the cap
+MAX_PHANTOM_TESTS = 50_000_000
 #: most episodes of one ``bench`` or study sweep (its task list and summaries are held in memory)
 MAX_EPISODES = 200_000
 #: most probes of all episodes of one sweep together (each probe's record is kept: ~0.3 kB)
@@ -100,6 +105,18 @@ def check_problem_run(problem: Any, solver_cls: Any, options: dict[str, Any], n_
     s_cost = solver_cls.grid_cost_for(ws, problem.constraints, options)
     return check_run(len(ws.grid), max(1, int(n_probes)), (solver_cls.name, s_cost),
                      (problem.robot_config.model, robot_cost), where or problem.source)
+
+
+def check_phantom(n_points: int, regions: Any, where: str) -> None:
+    """A drawn phantom's regions: at most :data:`MAX_REGIONS`, and at most :data:`MAX_PHANTOM_TESTS`
+    (grid point, vertex) tests to paint its truth on the grid."""
+    if len(regions) > MAX_REGIONS:
+        raise BoundError(f"{where}.regions: {len(regions)} regions; expected at most {MAX_REGIONS}")
+    vertices = sum(len(r.vertices()) for r in regions)
+    if n_points * vertices > MAX_PHANTOM_TESTS:
+        raise BoundError(f"{where}.regions: {len(regions)} regions of {vertices} vertices in all on {n_points} grid "
+                         f"points: {n_points * vertices:.3g} point tests; expected at most {MAX_PHANTOM_TESTS:g} "
+                         "(fewer or simpler regions, or a coarser spacing_mm)")
 
 
 def max_jobs(episodes: int) -> int:

@@ -57,11 +57,11 @@ import numpy as np
 
 from . import config
 from .band_family import FamilyError
+from .bounds import MAX_REGIONS
 from .datafiles import data_files, find_data_file, shipped_dir
 from .images import ImageError, ImagePhantom, image_phantom
 from .limits import LIMIT_KEYS, Limits
 from .phantoms import Phantom, Polygon, RandomLayout, Rect, random_rings
-from .shapes import ShapeLayout, check_fits
 from .problem_model import (
     BUDGET_KEYS,
     MAX_PROBES,
@@ -77,6 +77,7 @@ from .problem_model import (
     clean_name,
     validate_problem,
 )
+from .shapes import ShapeLayout, check_fits
 
 __all__ = [
     "BUDGET_KEYS",
@@ -307,6 +308,8 @@ def _phantom(ph: dict, P: str, source: str, ws: Workspace, soft_when: str) -> Ph
             raise ProblemError(f"{P}.shapes: cannot draw this layout: {exc}") from None
         return Phantom(regions, lam, gam, random=shapes, **readings)  # type: ignore[arg-type]
     regs = ph.get("regions")
+    if isinstance(regs, list) and len(regs) > MAX_REGIONS:  # before parsing each one
+        raise ProblemError(f"{P}.regions: {len(regs)} regions; expected at most {MAX_REGIONS}")
     if not isinstance(regs, list) or not regs:
         raise ProblemError(f"{P}.regions: missing (required: a list of regions, [phantom.random] or [phantom.shapes])")
     return Phantom(tuple(_region(r, f"{P}.regions[{i}]") for i, r in enumerate(regs)), lam, gam, **readings)

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MAX_READINGS", "Readings", "ReadingsError", "read_readings"]
+__all__ = ["MAX_COLUMNS", "MAX_READINGS", "Readings", "ReadingsError", "read_readings"]
 
 _ALIASES = {"x_mm": "x_mm", "x": "x_mm", "y_mm": "y_mm", "y": "y_mm", "value": "value", "reading": "value",
             "timestamp": "timestamp", "time": "timestamp", "t": "timestamp", "time_s": "timestamp"}
@@ -49,9 +49,14 @@ _LENGTH_UNITS = {"mm", "cm", "m", "um", "µm", "in", "inch"}
 _KIND = {"seconds": "in seconds", "local": "a date-time without a UTC offset", "utc": "a date-time with a UTC offset"}
 
 
-#: most readings of one file: an episode's most probes (``problem_model.MAX_PROBES``); the map's
-#: cost grows with the square of the count, so a larger file would run for hours
-MAX_READINGS = 10_000
+#: most readings of one file: what ``rasec-opt estimate`` maps within a minute on two cores
+#: (the map's cost grows faster than the square of the count: 10,000 readings ran for over 15
+#: minutes; ``benchmarks/bench_bounds.py`` measures the cap)
+MAX_READINGS = 2_000
+
+
+#: most columns of a readings file (the header is checked before any row is read)
+MAX_COLUMNS = 1000
 
 
 class ReadingsError(ValueError):
@@ -124,7 +129,13 @@ def _time(cell: str, where: str) -> tuple[float, str]:
     except ValueError:
         raise ReadingsError(f"{where}: timestamp: expected seconds or an ISO 8601 date-time, "
                             f"got {_shown(s)}") from None
-    return t.timestamp(), "local" if t.tzinfo is None else "utc"
+    try:
+        seconds = t.timestamp()  # a local time is converted by the platform: year 1 fails there
+    except (OverflowError, ValueError, OSError) as exc:
+        raise ReadingsError(f"{where}: timestamp: {_shown(s)} cannot be converted to seconds "
+                            f"({' '.join(str(exc).split())}); expected a date-time in years 2..9998 "
+                            "or seconds") from None
+    return seconds, "local" if t.tzinfo is None else "utc"
 
 
 def read_readings(path: str | Path) -> Readings:
@@ -146,12 +157,17 @@ def read_readings(path: str | Path) -> Readings:
     delim = max((";", "\t", ","), key=header.count) if any(d in header for d in ";\t,") else ","
     where = f"{path}: line {hline}"
     cells = next(csv.reader([header], delimiter=delim))
+    if len(cells) > MAX_COLUMNS:
+        raise ReadingsError(f"{where}: {len(cells)} columns; expected at most {MAX_COLUMNS} "
+                            "(x_mm, y_mm, value[, timestamp] and a few others)")
     names: list[str] = []
     units: list[str | None] = []
+    seen: set[str] = set()
     for c in cells:
         n, u = _column(c, where)
-        if n in names:
-            raise ReadingsError(f"{where}: duplicate column {n!r}")
+        if n in seen:
+            raise ReadingsError(f"{where}: duplicate column {_shown(n)}")
+        seen.add(n)
         names.append(n)
         units.append(u)
     missing = [k for k in ("x_mm", "y_mm", "value") if k not in names]

@@ -106,3 +106,147 @@ def test_plot_pareto_with_a_mangled_problem_field_is_one_line(tmp_path, capsys, 
     code, err = invoke(["plot", "pareto", *problem, "--results", str(tmp_path / "r.json"),
                         "--out", str(tmp_path / "o")], capsys)
     _one_line(code, err, "row 1: problem: expected a name")
+
+
+# ------------------------------------------------------------------ what a run would allocate
+from rasec_opt import bench  # noqa: E402
+from rasec_opt.bounds import MAX_REGIONS, BoundError, check_problem_run  # noqa: E402
+from rasec_opt.planner import Planner, PlannerError  # noqa: E402
+from rasec_opt.problem import ProblemError, problem_from_dict  # noqa: E402
+from rasec_opt.readings import MAX_COLUMNS, MAX_READINGS, ReadingsError, read_readings  # noqa: E402
+from rasec_opt.robots import PlanarRobot, model_grid_cost  # noqa: E402
+from rasec_opt.solvers import SolverError, make_solver, solver_class, solver_names  # noqa: E402
+
+RECT = {"regions": [{"shape": "rect", "center_mm": [0, 0], "size_mm": [20, 10]}]}
+
+
+def _problem(size=50.0, spacing=1.0, robot="planar", **extra):
+    return problem_from_dict({"name": "b", "n_probes": 3, "workspace": {"size_mm": [size, size], "spacing_mm": spacing},
+                              "phantom": RECT, "robot": {"model": robot}, **extra})
+
+
+@pytest.mark.parametrize("name", solver_names())
+def test_every_solver_declares_what_it_needs_per_grid_point(name):
+    cls = solver_class(name)
+    assert "grid_cost" in vars(cls), f"{name}: declare grid_cost (bytes and us per grid point)"
+    cost = cls.grid_cost_for(_problem().workspace, _problem().constraints, {})
+    assert cost.bytes_per_point > 0 and cost.us_per_point > 0
+
+
+def test_every_robot_model_declares_what_it_needs_per_grid_point():
+    from rasec_opt.ur5.robot import UR5Robot
+
+    assert "grid_cost" in vars(PlanarRobot) and "grid_cost" in vars(UR5Robot)
+    assert model_grid_cost("ur5").us_per_point > 100 * model_grid_cost("planar").us_per_point  # the IK cache
+
+
+FINE = 0.0625  # 801 x 801 = 641,601 grid points: under the grid-point cap, too much for these
+
+
+@pytest.mark.parametrize("solver, text", [("boundary", "GiB"), ("route", "a step would take")])
+def test_a_fine_grid_is_refused_for_a_solver_that_needs_much_per_point(solver, text):
+    tracemalloc.start()
+    try:
+        with pytest.raises(PlannerError, match=text):
+            Planner(_problem(spacing=FINE), solver=solver)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 300e6  # the grid itself, not the solver's tables
+
+
+def test_the_same_grid_is_fine_for_a_light_solver():
+    Planner(_problem(spacing=FINE), solver="rasec")  # 641k points x ~1 kB: well under the cap
+
+
+def test_a_fine_grid_on_the_ur5_is_refused_before_its_ik_cache_is_built():
+    p = _problem(spacing=FINE, robot="ur5")
+    with pytest.raises(BoundError, match="ur5 robot"):
+        check_problem_run(p, solver_class("rasec"), {}, 3, model_grid_cost("ur5"))
+    assert "robot" not in p.__dict__  # the robot (its IK over 641k points) was never built
+
+
+def test_multistep_with_no_step_limit_on_a_large_patch_is_refused_not_allocated(capsys):
+    # its neighbour table holds every grid offset for every point: 10,201 x 41,209 x 56 B
+    with pytest.raises(PlannerError, match=r"GiB .*multistep"):
+        Planner(_problem(size=100.0), solver="multistep")
+    Planner(_problem(size=100.0, constraints={"max_step_mm": 3.0}), solver="multistep")  # a small window: fine
+
+
+def test_a_huge_horizon_is_refused_by_the_option_itself():
+    with pytest.raises(SolverError, match=r"horizon: expected an integer in \[1, 200\]"):
+        make_solver("multistep", horizon=1_000_000)
+
+
+def test_more_readings_than_the_problem_plans_are_costed_too():
+    p = _problem(spacing=0.125)  # 160,801 points
+    with pytest.raises(BoundError, match="at 2000 probes"):
+        check_problem_run(p, solver_class("rasec"), {}, 2000, model_grid_cost("planar"))
+
+
+# ------------------------------------------------------------------ sweeps
+def _never_run(*a, **k):
+    raise AssertionError("the sweep started")
+
+
+def test_bench_trials_times_iterations_is_checked_before_the_task_list(monkeypatch):
+    monkeypatch.setattr(bench, "run_tasks", _never_run)
+    with pytest.raises(BoundError, match="episodes; expected at most"):
+        bench.run_bench(["paper_two_rings"], ["random"], trials=300_000)
+    with pytest.raises(BoundError, match="probe records"):
+        bench.run_bench(["paper_two_rings"], ["random"], trials=100_000, iterations=100)
+
+
+def test_bench_trials_on_the_command_line_is_one_line(capsys, monkeypatch):
+    monkeypatch.setattr(bench, "run_tasks", _never_run)
+    _one_line(*invoke(["bench", "paper_two_rings", "--solver", "random", "--trials", "100000000", "-q"], capsys),
+              "episodes; expected at most")
+
+
+def test_jobs_are_capped_at_the_episodes_and_the_cores(monkeypatch):
+    seen = {}
+
+    def fake_pool(tasks, jobs, progress, mp_context):
+        seen["jobs"] = jobs
+        return [bench.run_task(t) for t in tasks]
+
+    monkeypatch.setattr(bench, "_run_pool", fake_pool)
+    tasks = bench.make_tasks(["paper_two_rings"], [bench.load_presets(["random"])[0]], 2, iterations=2)
+    bench.run_tasks(tasks, jobs=10_000)
+    assert seen["jobs"] == 2  # two episodes: two workers, not 10,000
+
+
+# ------------------------------------------------------------------ problem files and readings
+def test_too_many_regions_are_refused_before_each_is_parsed():
+    regs = [{"shape": "rect", "center_mm": [0, 0], "size_mm": [1, 1]}] * (MAX_REGIONS + 1)
+    with pytest.raises(ProblemError, match=f"{MAX_REGIONS + 1} regions; expected at most {MAX_REGIONS}"):
+        problem_from_dict({"phantom": {"regions": regs}})
+
+
+def test_regions_times_grid_points_is_bounded():
+    regs = [{"shape": "rect", "center_mm": [i % 20 - 10, i // 20 - 10], "size_mm": [0.5, 0.5]} for i in range(400)]
+    problem_from_dict({"phantom": {"regions": regs}})  # 2601 points x 1600 vertices: fine
+    with pytest.raises(ProblemError, match="point tests; expected at most"):
+        problem_from_dict({"workspace": {"spacing_mm": 0.25}, "phantom": {"regions": regs}})  # 40,401 points
+
+
+def test_a_readings_header_with_too_many_columns_is_refused(tmp_path):
+    extra = ",".join(f"c{i}" for i in range(MAX_COLUMNS + 10))
+    (tmp_path / "wide.csv").write_text(f"x_mm,y_mm,value,{extra}\n0,0,1\n")
+    with pytest.raises(ReadingsError, match=rf"wide\.csv: line 1: {MAX_COLUMNS + 13} columns; expected at most"):
+        read_readings(tmp_path / "wide.csv")
+    few = ",".join(f"c{i}" for i in range(MAX_COLUMNS - 10))  # under the cap: read (a set, not a list scan)
+    (tmp_path / "ok.csv").write_text(f"x_mm,y_mm,value,{few}\n0,0,1\n")
+    assert len(read_readings(tmp_path / "ok.csv").values) == 1
+
+
+def test_the_row_cap_is_what_estimate_finishes_in_a_minute():
+    # measured by benchmarks/bench_bounds.py (docs/guarantees.md); 10,000 rows took over 15 minutes
+    assert MAX_READINGS <= 2500
+
+
+@pytest.mark.parametrize("stamp", ["0001-01-01T00:00:00", "0001-01-01"])
+def test_a_timestamp_the_platform_cannot_convert_names_the_file_and_the_row(tmp_path, stamp):
+    (tmp_path / "t.csv").write_text(f"x_mm,y_mm,value,timestamp\n0,0,1,5\n1,1,0,{stamp}\n")
+    with pytest.raises(ReadingsError, match=rf"t\.csv: line 3: timestamp: '{stamp}' cannot be converted"):
+        read_readings(tmp_path / "t.csv")

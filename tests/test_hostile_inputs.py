@@ -87,7 +87,7 @@ def test_sensor_range_keeps_phantom_readings_below_the_planners_limit():
 def test_the_clis_and_the_readings_bounds_are_the_problems():
     from rasec_opt.cli_args import MAX_PROBES as CLI_MAX
 
-    assert CLI_MAX == MAX_PROBES == MAX_READINGS
+    assert CLI_MAX == MAX_PROBES >= MAX_READINGS  # a recorded session fits in an episode
 
 
 def _ring_file(**random):
