@@ -97,24 +97,31 @@ def check_run(n_points: int, n_probes: int, solver: tuple[str, GridCost], robot:
 
 
 def check_problem_run(problem: Any, solver_cls: Any, options: dict[str, Any], n_probes: int,
-                      robot_cost: GridCost, where: str | None = None) -> RunCost:
+                      robot_cost: GridCost, where: str | None = None,
+                      error: type[Exception] = BoundError) -> RunCost:
     """:func:`check_run` for a :class:`~rasec_opt.problem.Problem`, a solver class with its options
     (``solver_cls.grid_cost_for``) and the robot model's cost
-    (:func:`rasec_opt.robots.model_grid_cost`), before the robot's tables or the GP are built."""
+    (:func:`rasec_opt.robots.model_grid_cost`), before the robot's tables or the GP are built;
+    over a cap, ``error`` (e.g. the planner's own error class) is raised with the message."""
     ws = problem.workspace
     s_cost = solver_cls.grid_cost_for(ws, problem.constraints, options)
-    return check_run(len(ws.grid), max(1, int(n_probes)), (solver_cls.name, s_cost),
-                     (problem.robot_config.model, robot_cost), where or problem.source)
+    try:
+        return check_run(len(ws.grid), max(1, int(n_probes)), (solver_cls.name, s_cost),
+                         (problem.robot_config.model, robot_cost), where or problem.source)
+    except BoundError as exc:
+        if error is BoundError:
+            raise
+        raise error(str(exc)) from None
 
 
-def check_phantom(n_points: int, regions: Any, where: str) -> None:
+def check_phantom(n_points: int, regions: Any, where: str, error: type[Exception] = BoundError) -> None:
     """A drawn phantom's regions: at most :data:`MAX_REGIONS`, and at most :data:`MAX_PHANTOM_TESTS`
-    (grid point, vertex) tests to paint its truth on the grid."""
+    (grid point, vertex) tests to paint its truth on the grid; ``error`` raised otherwise."""
     if len(regions) > MAX_REGIONS:
-        raise BoundError(f"{where}.regions: {len(regions)} regions; expected at most {MAX_REGIONS}")
+        raise error(f"{where}.regions: {len(regions)} regions; expected at most {MAX_REGIONS}")
     vertices = sum(len(r.vertices()) for r in regions)
     if n_points * vertices > MAX_PHANTOM_TESTS:
-        raise BoundError(f"{where}.regions: {len(regions)} regions of {vertices} vertices in all on {n_points} grid "
+        raise error(f"{where}.regions: {len(regions)} regions of {vertices} vertices in all on {n_points} grid "
                          f"points: {n_points * vertices:.3g} point tests; expected at most {MAX_PHANTOM_TESTS:g} "
                          "(fewer or simpler regions, or a coarser spacing_mm)")
 

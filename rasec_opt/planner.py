@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from .acquisition import StepState
-from .bounds import BoundError, check_problem_run
+from .bounds import check_problem_run
 from .gp import GridGP
 from .limits import Limits
 from .numerics import blas_threads
@@ -212,11 +212,8 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
             raise PlannerError(f"seed: expected an integer >= 0, got {seed!r}")
         self.seed = int(seed)
         self.solver, self.solver_name = build_solver(solver, preset_options, solver_options, options)
-        try:  # before the robot's tables and the GP are built
-            check_problem_run(p, type(self.solver), self.solver.options(), p.n_probes,
-                              model_grid_cost(p.robot_config.model))
-        except BoundError as exc:
-            raise PlannerError(str(exc)) from None
+        check_problem_run(p, type(self.solver), self.solver.options(), p.n_probes,  # before the robot and GP
+                          model_grid_cost(p.robot_config.model), error=PlannerError)
         #: every option of the solver (the state file rebuilds the same solver from it)
         self.solver_options = self.solver.options()
         ss = np.random.SeedSequence(self.seed)

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import config
-from .bounds import BoundError, check_phantom
+from .bounds import check_phantom
 from .kernels import Kernel, check_kernel_scale, kernel_from_spec
 from .limits import LIMIT_KEYS, Limits
 from .numerics import nearest_grid_index
@@ -403,10 +403,7 @@ def validate_problem(p: Problem) -> None:
     except ValueError as exc:
         raise ProblemError(str(exc)) from None
     if p.phantom is not None:
-        try:
-            check_phantom(len(p.workspace.grid), p.phantom.regions, f"{src}: phantom")
-        except BoundError as exc:
-            raise ProblemError(str(exc)) from None
+        check_phantom(len(p.workspace.grid), p.phantom.regions, f"{src}: phantom", error=ProblemError)
         for i, region in enumerate(p.phantom.regions):
             lo, hi = region.bounds()
             half = np.asarray(p.workspace.size_mm) / 2.0

@@ -28,7 +28,7 @@ from typing import Any, Self
 
 import numpy as np
 
-from .bounds import BoundError, check_problem_run
+from .bounds import check_problem_run
 from .problem import Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
 from .robots import model_grid_cost
 from .session import STATE_VERSION, PlannerError, StateFile, check_state
@@ -239,11 +239,8 @@ class SessionMixin:
             _refuse_existing(sf, overwrite)
         planner = cls(problem, solver, soft_when=soft_when, start_mm=_start_or_raise(pts[0], where[0], problem),
                       **kwargs)
-        try:  # the map of every reading: more probes than the problem plans
-            check_problem_run(planner.problem, type(planner.solver), planner.solver_options, len(pts),
-                              model_grid_cost(planner.problem.robot_config.model))
-        except BoundError as exc:
-            raise PlannerError(str(exc)) from None
+        check_problem_run(planner.problem, type(planner.solver), planner.solver_options, len(pts),  # every reading
+                          model_grid_cost(planner.problem.robot_config.model), error=PlannerError)
         for x, v, w in zip(pts, vals, where):
             try:
                 planner.tell(x, v)
