@@ -37,7 +37,7 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
         problem_from_dict,
     )
     from .readings import Readings, ReadingsError, read_readings
-    from .robots import PlanarRobot, Robot
+    from .robots import PlanarRobot, Robot, RobotKey, RobotModel, register_robot, robot_names
     from .screen import Screen
     from .shapes import ShapeLayout, random_shapes
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
@@ -79,6 +79,8 @@ _WHERE: dict[str, str] = {
     "Rect": "phantoms",
     "Robot": "robots",
     "RobotConfig": "problem",
+    "RobotKey": "robots",
+    "RobotModel": "robots",
     "SE": "kernels",
     "SEOU": "kernels",
     "Screen": "screen",
@@ -98,6 +100,8 @@ _WHERE: dict[str, str] = {
     "random_shapes": "shapes",
     "read_readings": "readings",
     "register": "solvers",
+    "register_robot": "robots",
+    "robot_names": "robots",
     "run_episode": "episode",
     "solver_names": "solvers",
 }
@@ -137,6 +141,8 @@ __all__ = [
     "Rect",
     "Robot",
     "RobotConfig",
+    "RobotKey",
+    "RobotModel",
     "Screen",
     "ShapeLayout",
     "Solver",
@@ -153,6 +159,8 @@ __all__ = [
     "random_shapes",
     "read_readings",
     "register",
+    "register_robot",
+    "robot_names",
     "run_episode",
     "solver_names",
 ]

@@ -29,6 +29,7 @@ import io
 from collections.abc import Sequence
 from pathlib import Path
 
+from . import robots
 from .cli_args import MAX_PROBES, Parser
 from .cli_args import int_at_least as _int_at_least
 from .cli_args import output_path as _output_path
@@ -81,8 +82,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=_int_at_least(0), default=0,
                    help="seed of the episode: the noise, a random layout, the solver's draws (default 0)")
     r.add_argument("--probes", type=_int_at_least(1, MAX_PROBES), default=None, help="number of probes (default: the problem's)")
-    r.add_argument("--robot", choices=("planar", "ur5"), default=None,
-                   help="robot model: the paper's planar base-bearing model or the UR5 (default: the problem's)")
+    r.add_argument("--robot", choices=robots.robot_names(), default=None,
+                   help="robot model (default: the problem's)")
     r.add_argument("--max-step-mm", type=_positive_float("--max-step-mm"), default=None,
                    help="M: the longest step between probes, mm (default: the problem's)")
     r.add_argument("--max-base-rotation-deg", type=_positive_float("--max-base-rotation-deg"), default=None,

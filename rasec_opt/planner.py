@@ -36,7 +36,6 @@ from typing import Any
 import numpy as np
 
 from .acquisition import StepState
-from .bounds import check_problem_run
 from .gp import GridGP
 from .limits import Limits
 from .numerics import blas_threads
@@ -45,7 +44,7 @@ from .planner_map import MAX_ABS_VALUE, Estimate, MapMixin, Step
 from .presets import Preset, load_preset
 from .problem import SOFT_WHEN, Problem, ProblemError
 from .replay import SessionMixin, build_solver, coerce_problem, jsonable
-from .robots import model_grid_cost, rotation_deg
+from .robots import rotation_deg
 from .screen import OUTLIER_MODES, Screen
 from .screened import ScreeningMixin
 from .session import MAX_ASKS_PER_PROBE, STATE_VERSION, PlannerError, StateFile
@@ -211,9 +210,7 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
             raise PlannerError(f"seed: expected an integer >= 0, got {seed!r}")
         self.seed = int(seed)
-        self.solver, self.solver_name = build_solver(solver, preset_options, solver_options, options)
-        check_problem_run(p, type(self.solver), self.solver.options(), p.n_probes,  # before the robot and GP
-                          model_grid_cost(p.robot_config.model), error=PlannerError)
+        self.solver, self.solver_name = build_solver(solver, preset_options, solver_options, options, p)
         #: every option of the solver (the state file rebuilds the same solver from it)
         self.solver_options = self.solver.options()
         ss = np.random.SeedSequence(self.seed)

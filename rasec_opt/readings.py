@@ -52,7 +52,7 @@ _KIND = {"seconds": "in seconds", "local": "a date-time without a UTC offset", "
 #: most readings of one file: what ``rasec-opt estimate`` maps within a minute on two cores
 #: (the map's cost grows faster than the square of the count: 10,000 readings ran for over 15
 #: minutes; ``benchmarks/bench_bounds.py`` measures the cap)
-MAX_READINGS = 2_000
+MAX_READINGS = 1_500
 
 
 #: most columns of a readings file (the header is checked before any row is read)

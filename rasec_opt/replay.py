@@ -49,8 +49,19 @@ def coerce_problem(problem: Problem | str | Path | dict) -> Problem:
     )
 
 
+def _masked(value: Any) -> bool:
+    """Whether ``value`` is or holds a numpy masked element (numpy reads one as 0.0 or NaN)."""
+    if isinstance(value, np.ma.MaskedArray):  # np.ma.masked is one too
+        return bool(np.ma.getmaskarray(value).any())
+    if isinstance(value, (list, tuple)):
+        return any(_masked(v) for v in value)
+    return False
+
+
 def real_array(value: Any, name: str, what: str) -> np.ndarray:
-    """``value`` as a float array, refusing strings, bools, complex and objects."""
+    """``value`` as a float array, refusing strings, bools, complex, objects and masked values."""
+    if _masked(value):
+        raise PlannerError(f"{name}: expected {what}, got a masked value (numpy would read it as 0.0)")
     try:
         a = np.asarray(value)
     except (TypeError, ValueError):  # ragged nesting
@@ -61,9 +72,20 @@ def real_array(value: Any, name: str, what: str) -> np.ndarray:
 
 
 def build_solver(solver: str | Solver, preset_options: dict[str, Any], solver_options: dict[str, Any] | None,
-                 options: dict[str, Any]) -> tuple[Solver, str]:
+                 options: dict[str, Any], problem: Problem | None = None) -> tuple[Solver, str]:
     """The planner's solver and its name: a registered name with its options (the preset's, then
-    ``solver_options``, then the keyword shorthand; a name given twice is an error), or an instance."""
+    ``solver_options``, then the keyword shorthand; a name given twice is an error), or an instance.
+    With ``problem``, a run of its ``n_probes`` is checked against the resource bounds
+    (:mod:`rasec_opt.bounds`) before the robot's tables or the GP are built."""
+    built = _build_solver(solver, preset_options, solver_options, options)
+    if problem is not None:
+        check_problem_run(problem, type(built[0]), built[0].options(), problem.n_probes,
+                          model_grid_cost(problem.robot_config.model), error=PlannerError)
+    return built
+
+
+def _build_solver(solver: str | Solver, preset_options: dict[str, Any], solver_options: dict[str, Any] | None,
+                  options: dict[str, Any]) -> tuple[Solver, str]:
     if solver_options is not None and not isinstance(solver_options, dict):
         raise PlannerError(f"solver_options: expected a dict of solver options, got {solver_options!r}")
     both = sorted(set(solver_options or {}) & set(options))

@@ -114,7 +114,7 @@ from rasec_opt.bounds import MAX_REGIONS, BoundError, check_problem_run  # noqa:
 from rasec_opt.planner import Planner, PlannerError  # noqa: E402
 from rasec_opt.problem import ProblemError, problem_from_dict  # noqa: E402
 from rasec_opt.readings import MAX_COLUMNS, MAX_READINGS, ReadingsError, read_readings  # noqa: E402
-from rasec_opt.robots import PlanarRobot, model_grid_cost  # noqa: E402
+from rasec_opt.robots import model_grid_cost, robot_model, robot_names  # noqa: E402
 from rasec_opt.solvers import SolverError, make_solver, solver_class, solver_names  # noqa: E402
 
 RECT = {"regions": [{"shape": "rect", "center_mm": [0, 0], "size_mm": [20, 10]}]}
@@ -133,11 +133,14 @@ def test_every_solver_declares_what_it_needs_per_grid_point(name):
     assert cost.bytes_per_point > 0 and cost.us_per_point > 0
 
 
-def test_every_robot_model_declares_what_it_needs_per_grid_point():
-    from rasec_opt.ur5.robot import UR5Robot
+@pytest.mark.parametrize("name", robot_names())
+def test_every_robot_model_declares_what_it_needs_per_grid_point(name):
+    assert "grid_cost" in vars(robot_model(name)), f"{name}: declare grid_cost (bytes and us per grid point)"
+    assert model_grid_cost(name).us_per_point > 0
 
-    assert "grid_cost" in vars(PlanarRobot) and "grid_cost" in vars(UR5Robot)
-    assert model_grid_cost("ur5").us_per_point > 100 * model_grid_cost("planar").us_per_point  # the IK cache
+
+def test_the_ur5_declares_its_ik_cache():
+    assert model_grid_cost("ur5").us_per_point > 100 * model_grid_cost("planar").us_per_point
 
 
 FINE = 0.0625  # 801 x 801 = 641,601 grid points: under the grid-point cap, too much for these
@@ -242,7 +245,7 @@ def test_a_readings_header_with_too_many_columns_is_refused(tmp_path):
 
 def test_the_row_cap_is_what_estimate_finishes_in_a_minute():
     # measured by benchmarks/bench_bounds.py (docs/guarantees.md); 10,000 rows took over 15 minutes
-    assert MAX_READINGS <= 2500
+    assert MAX_READINGS <= 1500
 
 
 @pytest.mark.parametrize("stamp", ["0001-01-01T00:00:00", "0001-01-01"])

@@ -109,7 +109,6 @@ class CasadiJoint(Solver):
     """
 
     grid_cost = GridCost(bytes_per_point=2000, us_per_point=120)  # per grid point (rasec_opt.bounds)
-
     constrained = True
     Options = CasadiJointOptions
 
