@@ -13,11 +13,14 @@ import numpy as np
 
 from .numerics import normal_cdf
 
-__all__ = ["MIN_CUT_CONFIDENCE", "Incision", "Zone", "incision_zones", "recommend", "soft_probability"]
+__all__ = ["MIN_CUT_CONFIDENCE", "MIN_SIDE_READINGS", "Incision", "Zone", "evidence_cap", "incision_zones",
+           "recommend", "soft_probability"]
 
 #: A cut is recommended only where P(soft) is above this (0.5 is a coin toss:
 #: what an empty or uninformed map says everywhere).
 MIN_CUT_CONFIDENCE = 0.6
+#: A cut needs at least this many readings on each side of the level (soft, and hard).
+MIN_SIDE_READINGS = 2
 
 
 @dataclass
@@ -56,8 +59,9 @@ class Incision:
     """Ranked zones; ``best`` the recommended one, or None with ``reason`` saying why.
 
     No cut is recommended without a soft zone, and (see :func:`recommend`)
-    none when no probe read soft or when P(soft) at the best cut is not above
-    ``min_cut_confidence``: a degenerate or empty model gives no advice.
+    none with fewer than two soft (or hard) readings or when P(soft) at the best
+    cut, capped by the evidence, is not above ``min_cut_confidence``: a
+    degenerate, empty or barely probed model gives no advice.
     """
 
     zones: list[Zone]
@@ -186,21 +190,45 @@ def incision_zones(
     return Incision(zones, float(safe_clearance_mm), None if zones else "no soft zone in the estimated map")
 
 
+def evidence_cap(n_soft: int) -> float:
+    """The most confidence ``n_soft`` agreeing soft readings can give a cut: (n + 1) / (n + 2).
+
+    The posterior's P(soft) is conditional on its model (the noise, the kernel, no wrong reading);
+    a soft reading right at the cut makes it 1.00 however few readings there are. Laplace's rule of
+    succession bounds it by the evidence instead: 2 soft readings give at most 0.75, 10 give 0.92,
+    and "1.00" (0.995 or more) takes 199.
+    """
+    n = max(int(n_soft), 0)
+    return (n + 1) / (n + 2)
+
+
 def recommend(inc: Incision, n_probes: int, n_soft: int,
-              min_cut_confidence: float = MIN_CUT_CONFIDENCE) -> Incision:
+              min_cut_confidence: float = MIN_CUT_CONFIDENCE, n_hard: int | None = None) -> Incision:
     """Withhold the cut (``best`` None, ``reason`` set) unless the data support it.
 
-    A cut is recommended only when at least one of the ``n_probes`` probes
-    read soft (``n_soft`` >= 1) and P(soft) at the best zone's cut point is
-    above ``min_cut_confidence``. The zones stay listed either way.
+    A cut is recommended only when at least :data:`MIN_SIDE_READINGS` of the ``n_probes`` probes
+    read soft (``n_soft``) and, when ``n_hard`` is given, as many read hard (a contrast shown
+    twice on each side, not one reading that could be a spike), and P(soft) at the best zone's cut
+    point is above ``min_cut_confidence``. Every zone's confidence (and score) is first capped by
+    :func:`evidence_cap` of ``n_soft``. The zones stay listed either way.
     """
     inc.min_cut_confidence = float(min_cut_confidence)
+    cap = evidence_cap(n_soft)
+    for z in inc.zones:
+        if z.cut_confidence > cap or z.confidence > cap:
+            z.score *= min(1.0, cap / z.confidence) if z.confidence > 0 else 1.0
+            z.confidence, z.cut_confidence = min(z.confidence, cap), min(z.cut_confidence, cap)
     if inc.reason is not None:
         return inc
     if n_probes == 0:
         inc.reason = "no probes yet"
     elif n_soft == 0:
         inc.reason = f"no probe read soft (0 of {n_probes})"
+    elif n_soft < MIN_SIDE_READINGS:
+        inc.reason = f"{n_soft} probe read soft; expected at least {MIN_SIDE_READINGS} before a cut"
+    elif n_hard is not None and n_hard < MIN_SIDE_READINGS:
+        inc.reason = (f"{n_hard} probe(s) read hard; expected at least {MIN_SIDE_READINGS} (a contrast) "
+                      "before a cut")
     elif not inc.zones[0].cut_confidence > min_cut_confidence:
         inc.reason = (f"P(soft) at the best cut is {inc.zones[0].cut_confidence:.2f}, "
                       f"not above {min_cut_confidence:g}")

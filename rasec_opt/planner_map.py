@@ -39,7 +39,8 @@ MAX_ABS_VALUE = 1e100
 class Estimate:
     """The current map on the grid.
 
-    ``mu``, ``sigma`` (N,): posterior mean and std, in the sensor's units;
+    ``mu``, ``sigma`` (N,): posterior mean and std, in the sensor's units (with an adaptive
+    level, the std scaled to the data's contrast: see ``_sigma_scale``);
     ``level`` the level h; ``mask`` (N,) the estimated soft region — {μ ≥ h}
     for ``soft_when = "high"``, {μ ≤ h} for ``"low"``; ``p_soft`` (N,) the
     posterior probability that a point is soft, Φ(±(μ − h)/σ);
@@ -175,11 +176,29 @@ class MapMixin:
         mu, h = self._region_mean()
         return mu >= h
 
-    def _soft_probes(self, h: float) -> int:
+    def _soft_probes(self, h: float) -> tuple[int, int]:
         """Probes in the map that read soft: at or above h (strictly above for an adaptive level,
-        where a flat set of readings sits exactly at h and shows no contrast)."""
+        where a flat set of readings sits exactly at h and shows no contrast), and those that read hard
+        (below h)."""
         y = self.gp.y
-        return int(np.sum(y > h) if self.problem.model.level == "adaptive" else np.sum(y >= h))
+        soft = int(np.sum(y > h) if self.problem.model.level == "adaptive" else np.sum(y >= h))
+        return soft, int(np.sum(y < h))
+
+    def _sigma_scale(self) -> float:
+        """The factor from the GP's std (the model's units) to the readings' units.
+
+        With an adaptive level the readings' units are unknown: the kernel amplitude and the noise
+        are stated for a contrast of one unit (or the phantom's λ − γ), so the std is scaled by the
+        data's contrast, range(y) / that reference. The mean and the level follow every positive
+        affine map of the readings (y → a·y + b), and so does this std: the region, P(soft) and the
+        incision do not depend on the sensor's units. A fixed level states the units: factor 1.
+        """
+        y = self.gp.y
+        if self.problem.model.level != "adaptive" or len(y) < 2 or not y.max() > y.min():
+            return 1.0
+        ph = self.problem.phantom
+        ref = abs(ph.softness_inside - ph.softness_outside) if ph is not None else 1.0
+        return float((y.max() - y.min()) / ref) if ref > 0 else 1.0
 
     def estimate(self) -> Estimate:
         """Posterior mean and std on the grid (sensor's units), the soft region, P(soft) and the incision zones."""
@@ -188,9 +207,10 @@ class MapMixin:
 
     def _estimate(self) -> Estimate:
         mu, h, source = self._region_map()
-        sd = self.gp.std
+        sd = self.gp.std * self._sigma_scale()
         mask = mu >= h
-        inc = recommend(incision_zones(mask, mu, sd, h, self.problem.workspace.axes), self.n, self._soft_probes(h))
+        n_soft, n_hard = self._soft_probes(h)
+        inc = recommend(incision_zones(mask, mu, sd, h, self.problem.workspace.axes), self.n, n_soft, n_hard=n_hard)
         s = self._sign
         return Estimate(s * mu, sd, s * h, mask, self.problem.workspace.shape, inc,
                         soft_probability(mu, sd, h), self.soft_when, source)

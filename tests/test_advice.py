@@ -74,7 +74,7 @@ def test_cut_withheld_at_or_below_the_threshold(p_in, recommended):
     m[8:13, 4:17] = True
     sd = 0.2
     mu = np.where(m, 0.5 + sd * ndtri(p_in), 0.0)
-    inc = recommend(incision_zones(m, mu, np.full(m.shape, sd), 0.5, ax), n_probes=5, n_soft=1)
+    inc = recommend(incision_zones(m, mu, np.full(m.shape, sd), 0.5, ax), n_probes=5, n_soft=3)
     assert (inc.best is not None) == recommended
     if not recommended:
         assert inc.reason.startswith("P(soft) at the best cut is") and inc.zones
