@@ -37,6 +37,11 @@ def reading(x) -> float:
     return 1.0 if abs(float(x[1])) <= SOFT_BAND else 0.0
 
 
+def _file(v):
+    """A key's value as a file writes it: a list for a pair or triple, a number as itself."""
+    return list(v) if isinstance(v, tuple) else v
+
+
 def check_keys(name: str) -> None:
     """Every declared key has its unit in its name, a default that passes its own check, and
     loads from a file; a renamed key reads as the new one with a FutureWarning; both is an error."""
@@ -48,18 +53,19 @@ def check_keys(name: str) -> None:
         assert key.check(key.default, "<battery>", ProblemError) == key.default
         if key.default is not None:
             d = problem_dict(name)
-            d["robot"][key.name] = list(key.default)
+            d["robot"][key.name] = _file(key.default)
             assert problem_from_dict(d, source="<battery>").robot_config == base.robot_config
         if key.renamed_from is not None:
-            value = key.default or (1.0,) * {"pair": 2, "triple": 3}[key.kind]
-            old = [v / key.renamed_scale for v in value]
+            value = key.default if key.default is not None else 1.0 if key.kind == "number" else (1.0,) * (
+                2 if key.kind == "pair" else 3)
+            old = value / key.renamed_scale if key.kind == "number" else [v / key.renamed_scale for v in value]
             new_d, old_d = problem_dict(name), problem_dict(name)
-            new_d["robot"][key.name], old_d["robot"][key.renamed_from] = list(value), old
+            new_d["robot"][key.name], old_d["robot"][key.renamed_from] = _file(value), old
             with pytest.warns(FutureWarning, match=rf"{key.renamed_from}.*{key.name}"):
                 q = problem_from_dict(old_d, source="<battery>")
             assert q.robot_config == problem_from_dict(new_d, source="<battery>").robot_config
             both = problem_dict(name)
-            both["robot"].update({key.name: list(value), key.renamed_from: old})
+            both["robot"].update({key.name: _file(value), key.renamed_from: old})
             with pytest.raises(ProblemError) as exc:
                 problem_from_dict(both, source="<battery>")
             assert "\n" not in str(exc.value) and key.name in str(exc.value) and key.renamed_from in str(exc.value)
@@ -140,7 +146,7 @@ def check_unreachable(name: str) -> None:
     if model.unreachable_example is None:
         return
     d = problem_dict(name)
-    d["robot"].update({k: list(v) for k, v in model.unreachable_example.items()})
+    d["robot"].update({k: _file(v) for k, v in model.unreachable_example.items()})
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         p = problem_from_dict(d, source="far.toml")

@@ -47,15 +47,16 @@ def travel_mm(a_mm, b_mm):
     return np.hypot(d[..., 0], d[..., 1])
 
 
-_KINDS = {"pair": 2, "triple": 3}
+_KINDS = {"number": 1, "pair": 2, "triple": 3}
+_SHAPES = {"number": "a number", "pair": "[x, y]", "triple": "[x, y, z]"}
 
 
 @dataclass(frozen=True)
 class RobotKey:
     """One key of the ``[robot]`` table.
 
-    ``name`` carries its unit (``base_mm``); ``kind`` is ``"pair"`` ([x, y])
-    or ``"triple"`` ([x, y, z]); ``default`` is used when the key is absent
+    ``name`` carries its unit (``base_mm``); ``kind`` is ``"number"``,
+    ``"pair"`` ([x, y]) or ``"triple"`` ([x, y, z]); ``default`` is used when the key is absent
     (``None``: the robot's own default). ``renamed_from`` is an older name
     still read, with a ``FutureWarning``, its values multiplied by
     ``renamed_scale`` (e.g. metres to millimetres: 1000).
@@ -63,22 +64,22 @@ class RobotKey:
 
     name: str
     kind: str
-    default: tuple[float, ...] | None = None
+    default: float | tuple[float, ...] | None = None
     doc: str = ""
     renamed_from: str | None = None
     renamed_scale: float = 1.0
 
-    def check(self, value: Any, where: str, error: type[Exception]) -> tuple[float, ...] | None:
-        """The value as a tuple of floats (``None`` stays ``None``), else ``error`` naming the key."""
+    def check(self, value: Any, where: str, error: type[Exception]) -> float | tuple[float, ...] | None:
+        """The value as a float or a tuple of floats (``None`` stays ``None``), else ``error`` naming the key."""
         if value is None:
             return None
         n = _KINDS[self.kind]
-        v = list(value) if isinstance(value, (list, tuple)) else None
+        v = [value] if n == 1 else list(value) if isinstance(value, (list, tuple)) else None
         if v is None or len(v) != n or not all(isinstance(a, (int, float)) and not isinstance(a, bool)
                                                 and math.isfinite(a) for a in v):
-            shape = "[x, y]" if n == 2 else "[x, y, z]"
-            raise error(f"{where}.{self.name}: expected {shape} ({n} finite numbers), got {value!r}")
-        return tuple(float(a) for a in v)
+            count = "finite" if n == 1 else f"{n} finite numbers"
+            raise error(f"{where}.{self.name}: expected {_SHAPES[self.kind]} ({count}), got {value!r}")
+        return float(v[0]) if n == 1 else tuple(float(a) for a in v)
 
 
 class RobotModel:
@@ -90,8 +91,9 @@ class RobotModel:
     ``has_joints`` (its robot object reports joint angles); ``default`` (the
     model of a problem that names none: exactly one); ``study_rotation_scale``
     (when set, the paper-table studies run this robot with N scaled by it);
-    ``grid_point_bytes`` (memory its robot object holds per grid point, for
-    resource caps; 0: negligible). ``unreachable_example`` holds keys that put
+    ``grid_bytes_per_point`` and ``grid_us_per_point`` (the memory its robot
+    object holds per grid point and the microseconds per point of building it,
+    once, for resource caps). ``unreachable_example`` holds keys that put
     the patch out of its reach (the contract battery checks the error), or
     ``None`` when every placement reaches it.
     """
@@ -104,7 +106,8 @@ class RobotModel:
     has_joints: ClassVar[bool] = False
     default: ClassVar[bool] = False
     study_rotation_scale: ClassVar[float | None] = None
-    grid_point_bytes: ClassVar[int] = 0
+    grid_bytes_per_point: ClassVar[float] = 0.0
+    grid_us_per_point: ClassVar[float] = 0.0
     unreachable_example: ClassVar[dict[str, Any] | None] = None
 
     @classmethod
@@ -181,9 +184,11 @@ def key_names(renamed: bool = False) -> list[str]:
     return sorted(set(keys) | ({k.renamed_from for k in keys.values() if k.renamed_from} if renamed else set()))
 
 
-def _scaled(v: tuple[float, ...], scale: float) -> tuple[float, ...]:
+def _scaled(v: float | tuple[float, ...], scale: float) -> float | tuple[float, ...]:
     # a decimal shift of the written number: 0.42 m reads as 420.0 mm exactly, and back
-    return tuple(float(Decimal(repr(a)) * Decimal(repr(scale))) for a in v)
+    if isinstance(v, tuple):
+        return tuple(float(Decimal(repr(a)) * Decimal(repr(scale))) for a in v)
+    return float(Decimal(repr(v)) * Decimal(repr(scale)))
 
 
 def check_keys(table: dict[str, Any], where: str, error: type[Exception], warn: bool = True) -> dict[str, Any]:
@@ -203,8 +208,9 @@ def check_keys(table: dict[str, Any], where: str, error: type[Exception], warn: 
             if k.name in table:
                 raise error(f"{where}.{old}: give {k.name} or the old name {old}, not both")
             if warn:
-                warnings.warn(f"{where}.{old} is renamed {k.name} (the value times {k.renamed_scale:g}); "
-                              f"{old} is still read in this minor version", FutureWarning, stacklevel=3)
+                warnings.warn(f"{where}.{old} is renamed {k.name} (the value times {k.renamed_scale:g}); the old "
+                              "name still loads in this minor version and is refused from the next",
+                              FutureWarning, stacklevel=3)
             v = RobotKey(old, k.kind).check(table[old], where, error)
             out[k.name] = None if v is None else _scaled(v, k.renamed_scale)
         elif k.name in table:

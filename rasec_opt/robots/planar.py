@@ -42,6 +42,8 @@ class Planar(RobotModel):
     default = True
     n_joint = "base bearing"
     study_rotation_scale = 1.0
+    grid_bytes_per_point = 16.0   # the base angle on the grid, and its copy in the step state
+    grid_us_per_point = 0.5
     keys = (RobotKey("base_mm", "pair", (0.0, -50.0), "where the base joint stands (mm, tissue frame)"),)
 
     @classmethod

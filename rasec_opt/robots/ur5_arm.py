@@ -25,7 +25,9 @@ class UR5(RobotModel):
     reach_key = "tissue_center_mm"
     has_joints = True
     study_rotation_scale = 0.1
-    grid_point_bytes = 2 * 6 * 8  # the IK table in rad and in deg, 6 joints, float64
+    # the IK table over the grid, solved once (10,201 points: 7.5 s on a 2-core x86-64, rounded up)
+    grid_bytes_per_point = 1000.0
+    grid_us_per_point = 1000.0
     keys = (
         RobotKey("tissue_center_mm", "triple", None, "centre of the patch in the UR5 base_link frame (mm)",
                  renamed_from="tissue_center_m", renamed_scale=1000.0),
