@@ -180,7 +180,8 @@ class Problem:
                                f"got {rc.model!r}") from None
         ws = self.workspace
         try:
-            return model.build(dict(rc.settings), ws.grid, tuple(ws.size_mm), ws.spacing_mm)
+            return model.build(robots.settings_for(rc.model, dict(rc.settings)), ws.grid, tuple(ws.size_mm),
+                               ws.spacing_mm)
         except ValueError as exc:  # e.g. a tissue centre out of reach: one line, naming the key
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             key = f"robot.{model.reach_key}" if model.reach_key else "robot"

@@ -45,6 +45,14 @@ def test_the_old_metre_keys_warn_and_give_the_identical_problem():
     assert flat == new
 
 
+def test_a_config_switched_between_models_equals_one_loaded_so():
+    ur5 = problem_from_dict(_ur5(), source="t.toml")
+    planar = problem_from_dict({**_ur5(), "robot": {"model": "planar", "start_mm": [0, 0]}}, source="t.toml")
+    assert ur5.with_overrides(robot_model="planar").robot_config == planar.robot_config
+    assert ur5.robot_config.tissue_center_mm is None and dict(ur5.robot_config.settings) == {}
+    assert ur5.robot_config.base_mm == planar.robot_config.base_mm == (0.0, -50.0)  # the declared default
+
+
 @pytest.mark.parametrize("old, new", [("tissue_center_m", "tissue_center_mm"), ("tcp_offset_m", "tcp_offset_mm")])
 def test_both_the_old_and_the_new_key_is_a_one_line_error(old, new):
     with pytest.raises(ProblemError) as exc:

@@ -12,7 +12,7 @@ if TYPE_CHECKING:
     import numpy as np
 
 
-__all__ = ["Robot", "RobotKey", "RobotModel", "check_keys", "default_robot", "key_names", "register_robot",
+__all__ = ["Robot", "RobotKey", "RobotModel", "check_keys", "default_robot", "key_defaults", "key_names", "register_robot",
            "robot_model", "robot_names", "rotation_deg", "settings_for", "travel_mm", "unregister_robot"]
 
 
@@ -182,6 +182,11 @@ def key_names(renamed: bool = False) -> list[str]:
     """Every ``[robot]`` key some registered robot declares (with ``renamed``: the old names too)."""
     keys = _all_keys()
     return sorted(set(keys) | ({k.renamed_from for k in keys.values() if k.renamed_from} if renamed else set()))
+
+
+def key_defaults() -> dict[str, Any]:
+    """Every declared ``[robot]`` key with its default (``None``: the model's own default)."""
+    return {name: k.default for name, k in _all_keys().items()}
 
 
 def _scaled(v: float | tuple[float, ...], scale: float) -> float | tuple[float, ...]:

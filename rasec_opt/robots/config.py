@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..config import plain
-from .base import check_keys, default_robot, key_names, settings_for
+from .base import check_keys, default_robot, key_defaults, key_names, settings_for
 
 __all__ = ["RobotConfig"]
 
@@ -20,7 +20,7 @@ class RobotConfig:
     patch or ``"random"`` (a grid point drawn from the run's seed). The
     robot's own keys (``base_mm``, ``tissue_center_mm``, …, as each model
     declares them) are ``settings`` and read as attributes
-    (``config.base_mm``); absent keys of the model hold its defaults. Build
+    (``config.base_mm``: the value given, else the default the declaring model gives it). Build
     one with :meth:`make`. :attr:`Problem.robot` is the robot this describes.
     """
 
@@ -31,7 +31,8 @@ class RobotConfig:
     def __post_init__(self) -> None:
         given = dict(self.settings)
         full = settings_for(self.model, given) if isinstance(self.model, str) else given
-        object.__setattr__(self, "settings", tuple(sorted(full.items())))
+        # a key at None is a key not given: configs that say the same thing compare equal
+        object.__setattr__(self, "settings", tuple(sorted((k, v) for k, v in full.items() if v is not None)))
 
     @classmethod
     def make(cls, model: str | None = None, start_mm: tuple[float, float] | str = "random",
@@ -45,8 +46,9 @@ class RobotConfig:
         d = dict(object.__getattribute__(self, "settings"))
         if key in d:
             return d[key]
-        if key in key_names():
-            return None
+        default = key_defaults()
+        if key in default:
+            return default[key]
         raise AttributeError(f"RobotConfig has no key {key!r}")
 
     def as_dict(self) -> dict[str, Any]:
