@@ -27,20 +27,34 @@ from typing import Any
 import numpy as np
 
 from ..bench import EpisodeBatch
+from ..robots import default_robot, robot_model, robot_names
 from ..stats import mean_se, paired_diff, plus_minus
 
 __all__ = ["SHAPE_FAMILIES", "SHAPE_SOLVERS", "shapes_followup", "shapes_plan", "shapes_rows", "shapes_text"]
 
+#: (problem, random layouts?) on the default robot, in table order; the ones marked are run on every
+#: other study robot (a robot model with a ``study_rotation_scale``) too
+SHAPE_PROBLEMS = (("random_shapes", True), ("oval", False), ("c_groove", False), ("paper_two_rings", False),
+                  ("paper_three_rings", False), ("random_rings", True))
+ON_EVERY_ROBOT = ("paper_two_rings", "random_rings")
+#: the step limits (M mm, N deg) on the default robot; a robot model scales N by its study_rotation_scale
+STEP_LIMITS = (10.0, 5.0)
+
+
+def _families() -> tuple[tuple[str, str, bool], ...]:
+    base = default_robot()
+    others = [n for n in robot_names() if n != base and robot_model(n).study_rotation_scale is not None]
+    return (tuple((p, base, r) for p, r in SHAPE_PROBLEMS)
+            + tuple((p, o, r) for o in others for p, r in SHAPE_PROBLEMS if p in ON_EVERY_ROBOT))
+
+
 #: (problem, robot, random layouts?) of every family, in table order
-SHAPE_FAMILIES = (("random_shapes", "planar", True), ("oval", "planar", False), ("c_groove", "planar", False),
-                  ("paper_two_rings", "planar", False), ("paper_three_rings", "planar", False),
-                  ("random_rings", "planar", True), ("paper_two_rings", "ur5", False), ("random_rings", "ur5", True))
+SHAPE_FAMILIES = _families()
 SHAPE_SOLVERS = ("route", "lattice", "grid_exact", "multistep", "casadi_joint")
 #: the solvers of the noise variant
 NOISE_SOLVERS = ("route",)
 NOISE_STD = 0.1
 RASEC = {"theta": 0.5, "K_d": 0.5, "K_beta": 0.5}
-STEP = {"planar": (10.0, 5.0), "ur5": (10.0, 0.5)}
 FREE = {"max_step_mm": math.inf, "max_base_rotation_deg": math.inf, "total_travel_mm": math.inf,
         "total_base_rotation_deg": math.inf}
 #: random layouts per family = this times the section's trials (50 at the default 10)
@@ -49,7 +63,11 @@ LABELS = {"paper_two_rings": "two rings", "paper_three_rings": "three rings"}
 
 
 def _robot(robot: str) -> dict[str, Any]:
-    return {"robot_model": "ur5"} if robot == "ur5" else {}
+    return {} if robot == default_robot() else {"robot_model": robot}
+
+
+def _step(robot: str) -> tuple[float, float]:
+    return STEP_LIMITS[0], STEP_LIMITS[1] * (robot_model(robot).study_rotation_scale or 1.0)
 
 
 def _variant(variant: str) -> dict[str, Any]:
@@ -61,7 +79,7 @@ def shapes_plan(b: EpisodeBatch, families=SHAPE_FAMILIES, solvers=SHAPE_SOLVERS,
     plan = []
     for fam, robot, rand in families:
         n = b.trials * (LAYOUTS_PER_TRIAL if rand else 1)
-        M, N = STEP[robot]
+        M, N = _step(robot)
         for variant in ("clean", "noise") if noise else ("clean",):
             key = b.add(fam, "rasec", RASEC, trials=n, curves=False, changes=_variant(variant), max_step_mm=M,
                         max_base_rotation_deg=N, **_robot(robot))
@@ -79,7 +97,7 @@ def shapes_followup(plan: list, res: dict, b: EpisodeBatch, solvers=SHAPE_SOLVER
         if cond != "rasec":
             continue
         eps = res[key]
-        M, N = STEP[robot]
+        M, N = _step(robot)
         budgets = {"total_travel_mm": float(np.mean([e["travel_mm"] for e in eps])),
                    "total_base_rotation_deg": float(np.mean([e["rotation_deg"] for e in eps]))}
         for s in (solvers if variant == "clean" else [x for x in solvers if x in NOISE_SOLVERS]):
@@ -119,7 +137,7 @@ def shapes_rows(plan: list, res: dict) -> list[dict[str, Any]]:
 
 
 def _label(fam: str, robot: str) -> str:
-    return LABELS.get(fam, fam) + (" (UR5)" if robot == "ur5" else "")
+    return LABELS.get(fam, fam) + ("" if robot == default_robot() else f" ({robot_model(robot).label or robot})")
 
 
 def _find(rows, fam, robot, solver, cond, variant="clean", cls=None):
