@@ -135,7 +135,7 @@ def test_every_solver_declares_what_it_needs_per_grid_point(name):
 
 @pytest.mark.parametrize("name", robot_names())
 def test_every_robot_model_declares_what_it_needs_per_grid_point(name):
-    assert "grid_cost" in vars(robot_model(name)), f"{name}: declare grid_cost (bytes and us per grid point)"
+    assert "grid_us_per_point" in vars(robot_model(name)), f"{name}: declare its cost per grid point"
     assert model_grid_cost(name).us_per_point > 0
 
 
