@@ -37,6 +37,11 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
         problem_from_dict,
     )
     from .readings import Readings, ReadingsError, read_readings
+    from .regions.band_model import BandModel
+    from .regions.base import RegionData, RegionFit, RegionModel, fit_region
+    from .regions.evidence import EvidenceFit, EvidenceMap, evidence_estimate
+    from .regions.gp_level import GPLevelSet
+    from .regions.background_gp import BackgroundGP
     from .robots import PlanarRobot, Robot
     from .screen import Screen
     from .shapes import ShapeLayout, random_shapes
@@ -48,6 +53,16 @@ __version__: str = importlib.import_module(".version", __name__).VERSION
 
 #: public name -> the module (inside rasec_opt) that defines it
 _WHERE: dict[str, str] = {
+    "BandModel": "regions.band_model",
+    "EvidenceFit": "regions.evidence",
+    "EvidenceMap": "regions.evidence",
+    "GPLevelSet": "regions.gp_level",
+    "BackgroundGP": "regions.background_gp",
+    "RegionData": "regions.base",
+    "RegionFit": "regions.base",
+    "RegionModel": "regions.base",
+    "evidence_estimate": "regions.evidence",
+    "fit_region": "regions.base",
     "BandFamily": "band_family",
     "FamilyError": "band_family",
     "RING_FAMILY": "band_family",
@@ -109,14 +124,19 @@ __all__ = [
     "SEOU",
     "TP",
     "BandFamily",
+    "BandModel",
     "EpisodeResult",
     "Estimate",
+    "EvidenceFit",
+    "EvidenceMap",
     "FamilyError",
+    "GPLevelSet",
     "GPNumericalError",
     "GridGP",
     "ImagePhantom",
     "Incision",
     "Kernel",
+    "BackgroundGP",
     "Limits",
     "ModelConfig",
     "Phantom",
@@ -135,6 +155,9 @@ __all__ = [
     "Readings",
     "ReadingsError",
     "Rect",
+    "RegionData",
+    "RegionFit",
+    "RegionModel",
     "Robot",
     "RobotConfig",
     "Screen",
@@ -143,6 +166,8 @@ __all__ = [
     "SolverError",
     "Workspace",
     "Zone",
+    "evidence_estimate",
+    "fit_region",
     "incision_zones",
     "load_preset",
     "load_problem",

@@ -32,11 +32,8 @@ KNOWN_LONG_SIGNATURES: dict[str, int] = {
     "regions/band_fit.py:lattice_estimate": 11,
     "solvers/multistep/search.py:__init__": 9,
     "solvers/multistep/search.py:_leaf_batches": 10,
-    "solvers/route_design.py:best_tour": 16,
     "regions/band_map.py:complete_fits": 9,
     "regions/band_posterior.py:band_posterior": 10,
-    "regions/band_posterior.py:robust_terms": 16,
-    "regions/band_posterior.py:edge_terms": 16,
 }
 
 

@@ -11,10 +11,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rasec_opt.regions import ProbeSet, RegionData, RegionModel, f1_mask, fit_region, label_evidence
+from rasec_opt.regions.background_gp import BackgroundGP
 from rasec_opt.regions.band_model import BandModel
 from rasec_opt.regions.evidence import EvidenceMap, default_models
 from rasec_opt.regions.gp_level import GPLevelSet
-from rasec_opt.regions.learned_gp import LearnedGP
 
 g = np.arange(-12.0, 12.5, 1.0)
 GRID = np.array([(x, y) for y in g for x in g])
@@ -63,12 +63,12 @@ def test_every_model_follows_the_protocol_and_maps_a_disc():
     X, y = _disc_readings()
     d = _data(X, y)
     truth = np.hypot(GRID[:, 0], GRID[:, 1]) <= 6.0
-    for m in (GPLevelSet(), LearnedGP(), *default_models()):
+    for m in (GPLevelSet(), BackgroundGP(), *default_models()):
         assert isinstance(m, RegionModel)
         f = fit_region(m, d)
         assert f.p_inside.shape == (len(GRID),) and ((f.p_inside >= 0) & (f.p_inside <= 1)).all()
         assert f.mask.dtype == bool and f.open.shape == (len(GRID),) and (f.open >= 0).all()
-    lg = fit_region(LearnedGP(), d).mask
+    lg = fit_region(BackgroundGP(), d).mask
     f1 = 2 * (lg & truth).sum() / (lg.sum() + truth.sum())
     assert f1 > 0.85
 
@@ -94,7 +94,7 @@ def test_label_evidence_prefers_the_model_that_predicts_the_labels():
         def probability(self, data):
             return np.full(len(data.grid), self.p)
 
-    good = label_evidence(LearnedGP(), d)
+    good = label_evidence(BackgroundGP(), d)
     assert good > label_evidence(Const(0.5), d) > label_evidence(Const(0.99), d)
 
 
@@ -145,7 +145,7 @@ def test_when_every_model_is_dropped_the_map_says_so():
 def test_the_evidence_map_on_real_models_has_finite_evidence_and_weights():
     X, y = _disc_readings()
     f = EvidenceMap(folds=5).fit(_data(X, y))
-    assert set(f.weights) == {"gp", "bands", "learned gp"} and not f.dropped
+    assert set(f.weights) == {"bands", "background gp"} and not f.dropped
     assert all(math.isfinite(v) for v in f.evidence.values())
     assert sum(f.weights.values()) == pytest.approx(1.0)
 
@@ -161,3 +161,7 @@ def test_region_data_of_a_planner_step():
     assert d.gp.n == 4 and d.mu is s.mu and d.shape == tuple(s.shape)
     w = d.without(np.array([True, False, False, False]))
     assert w.gp.n == 3 and not np.allclose(w.mu, d.mu)
+    from rasec_opt.regions.evidence import evidence_estimate
+
+    f = evidence_estimate(s)
+    assert f.p_inside.shape == (len(s.grid),) and f.mask.dtype == bool and f.winner in f.weights

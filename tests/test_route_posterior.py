@@ -154,7 +154,14 @@ def test_robust_posterior_at_one_angle_matches_counting_every_box_with_one_wrong
     """With one angle, the mixture of :func:`robust_terms` equals counting the boxes of a 0.5 mm side
     lattice with weight 1 when every reading agrees, ε/(1-ε) when exactly one disagrees (a soft reading
     outside, or a hard one inside), 0 otherwise."""
-    from rasec_opt.regions.band_posterior import robust_posterior, robust_terms
+    from rasec_opt.band_family import BandFamily
+    from rasec_opt.regions.band_posterior import (
+        BandSpace,
+        Fixed,
+        Rates,
+        robust_posterior,
+        robust_terms,
+    )
 
     g1 = np.arange(-15.0, 15.01, 1.0)
     G = np.stack(np.meshgrid(g1, g1), -1).reshape(-1, 2)
@@ -163,7 +170,8 @@ def test_robust_posterior_at_one_angle_matches_counting_every_box_with_one_wrong
     H = np.array([[0.0, 0.0], [0.0, 5.0], [2.0, -4.0], [12.0, 1.0], [-10.0, 0.0]])
     sizes = {"min_band_mm": (8.0, 3.0), "max_band_mm": (20.0, 7.0), "max_angle_deg": 0.0}
     eps = 0.1
-    terms = robust_terms(S, H, np.zeros((0, 2)), np.zeros((0, 2)), lo, hi, eps, **sizes)
+    fam = BandFamily(length_mm=(8.0, 20.0), width_mm=(3.0, 7.0), angle_deg=(0.0, 0.0))
+    terms = robust_terms(S, H, Fixed(), BandSpace(lo, hi, fam), Rates(eps))
     P = robust_posterior(G, terms, lo, hi, **sizes)
     h = 0.5
     a = np.arange(-15.0, 15.0 + 1e-9, h) + h / 2
@@ -284,15 +292,22 @@ def test_readings_that_a_band_agrees_with_keep_the_exact_posterior():
     """Where some band of the family holds every soft reading and no hard one, the robust terms are that
     single hypothesis (the limit ε → 0), so the map is the hard-constraint posterior bit for bit; a
     single soft reading also competes with "no band" (weight ε/(1-ε) Z/λ, P = 0)."""
-    from rasec_opt.regions.band_posterior import prior_volume, robust_posterior, robust_terms
+    from rasec_opt.regions.band_posterior import (
+        BandSpace,
+        Fixed,
+        Rates,
+        prior_volume,
+        robust_posterior,
+        robust_terms,
+    )
 
     S = np.array([[-9.0, 0.0], [-3.0, 1.0], [3.0, 0.0], [9.0, 1.0]])
     H = np.array([[x, s * 7.0] for x in (-9.0, 0.0, 9.0) for s in (-1, 1)] + [[-17.0, 0.0], [17.0, 0.0]])
     none = np.zeros((0, 2))
-    terms = robust_terms(S, H, none, none, LO, HI, 0.05)
+    terms = robust_terms(S, H, Fixed(none, none), BandSpace(LO, HI), Rates(0.05))
     assert len(terms) == 1
     np.testing.assert_array_equal(robust_posterior(GRID, terms, LO, HI), band_posterior(GRID, S, H, LO, HI)[0])
-    one = robust_terms(S[:1], H, none, none, LO, HI, 0.05, band_rate=2.0)
+    one = robust_terms(S[:1], H, Fixed(none, none), BandSpace(LO, HI), Rates(0.05, band_rate=2.0))
     assert len(one) == 2 and one[1][2] is None
     assert abs(one[1][0] - 0.05 / 0.95 * prior_volume(LO, HI) / 2.0) < 1e-6 * one[1][0]
     P1 = robust_posterior(GRID, one, LO, HI)

@@ -9,9 +9,9 @@ still open):
 - :class:`~.band_model.BandModel`: the exact band-family posterior (rotated
   bands of a :class:`~rasec_opt.band_family.BandFamily`), the model ``bands``,
   ``lattice`` and ``route`` hold;
-- :class:`~.learned_gp.LearnedGP`: a GP level set whose length scale the
-  readings choose (marginal likelihood over a few scales): the shape-agnostic
-  alternative for discs, arcs and unions;
+- :class:`~.background_gp.BackgroundGP`: a GP level set with the planner's
+  kernel and a background prior (P ≈ 0.16 far from every probe, not 1/2): the
+  shape-agnostic alternative for discs, arcs and unions;
 
 and :class:`~.evidence.EvidenceMap` weighs several by how well they explain
 the readings (Bayesian model averaging over their cross-validated label

@@ -29,14 +29,15 @@ Units: mm; angles in radians inside (as in :mod:`.boxes`), degrees in the argume
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
 
-from ..band_family import RING_FAMILY
+from ..band_family import RING_FAMILY, BandFamily
 from .boxes import rotate
 
-__all__ = ["band_posterior", "edge_terms", "robust_posterior", "robust_terms"]
+__all__ = ["BandSpace", "Fixed", "Rates", "band_posterior", "edge_terms", "robust_posterior", "robust_terms"]
 
 
 def _q(t: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -232,11 +233,55 @@ def _extremes(S: np.ndarray, th: np.ndarray) -> np.ndarray:
     return np.unique(np.concatenate([us.argmin(1), us.argmax(1), vs.argmin(1), vs.argmax(1)]))
 
 
-def robust_terms(S: np.ndarray, H: np.ndarray, S_fix: np.ndarray, C_fix: np.ndarray, lo_xy, hi_xy,
-                 error_rate: float, min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm,
-                 max_angle_deg: float = RING_FAMILY.max_angle_deg, step_deg: float = 1.0, soft: bool = True,
-                 band_rate: float = 0.0, memo: dict | None = None, E: np.ndarray | None = None,
-                 E_out: np.ndarray | None = None) -> list:
+def _none() -> np.ndarray:
+    return np.zeros((0, 2))
+
+
+@dataclass(frozen=True)
+class BandSpace:
+    """Where the bands lie: inside the rectangle ``lo_xy``..``hi_xy`` (mm), drawn from ``family``,
+    angles on a ``step_deg`` grid (deg)."""
+
+    lo_xy: tuple
+    hi_xy: tuple
+    family: BandFamily = RING_FAMILY
+    step_deg: float = 1.0
+
+    def volume(self, S: np.ndarray, C: np.ndarray) -> float:
+        """:func:`band_volume` of the bands holding ``S`` and no point of ``C``."""
+        f = self.family
+        return band_volume(S, C, self.lo_xy, self.hi_xy, f.min_band_mm, f.max_band_mm, f.max_angle_deg,
+                           self.step_deg)
+
+    def prior(self) -> float:
+        """:func:`prior_volume` of the family."""
+        f = self.family
+        return prior_volume(self.lo_xy, self.hi_xy, f.min_band_mm, f.max_band_mm, f.max_angle_deg, self.step_deg)
+
+
+@dataclass(frozen=True)
+class Fixed:
+    """Points of a band's hypotheses that are not readings of their own: soft points ``S`` and
+    constraints ``C`` kept as they are, and the band's edge readings ``E`` (k x 2), each with its
+    point just beyond the edge in ``E_out`` (k x 2; one of them wrong means both go)."""
+
+    S: np.ndarray = field(default_factory=_none)
+    C: np.ndarray = field(default_factory=_none)
+    E: np.ndarray = field(default_factory=_none)
+    E_out: np.ndarray = field(default_factory=_none)
+
+
+@dataclass(frozen=True)
+class Rates:
+    """The reading model: ``error_rate`` ε, the probability a reading is wrong; ``band_rate`` λ,
+    the bands expected (0: "no band" is not weighed)."""
+
+    error_rate: float = 0.0
+    band_rate: float = 0.0
+
+
+def robust_terms(S: np.ndarray, H: np.ndarray, fixed: Fixed, space: BandSpace, rates: Rates, soft: bool = True,
+                 memo: dict | None = None) -> list:
     """The band's hypotheses, each a hard-constraint problem with its weight, when readings may be wrong.
 
     ``S`` the band's soft readings and ``H`` the hard readings (each may be the
@@ -251,14 +296,16 @@ def robust_terms(S: np.ndarray, H: np.ndarray, S_fix: np.ndarray, C_fix: np.ndar
     outermost at some angle can change the volume) or a hard reading inside it
     (only those a band could hold with ``S``, within the largest band width of
     a soft point: a wrong reading that cuts a band lies amid its soft readings).
-    Two or more wrong readings are left out. With ``band_rate`` λ > 0 and a single soft reading, "that reading
+    Two or more wrong readings are left out. With ``band_rate`` λ > 0 (of ``rates``) and a single soft reading, "that reading
     is wrong and there is no band" competes with weight ε / (1 − ε) Z / λ
     (Z the family's volume, λ the expected number of bands): its evidence
     against a band λ V / Z. Returns ``[(weight, S', C')]`` (``C'`` None: no band).
     ``memo`` (a dict) keeps the volumes for later calls on the same probes.
-    ``E`` (k x 2): readings on the band's edge, each with its point just beyond
-    the edge in ``E_out`` (k x 2); one of them wrong means both go.
+    ``fixed``: the points that are no readings of their own (:class:`Fixed`, with the
+    band's edge readings); ``space``: the bands' place and family (:class:`BandSpace`).
     """
+    max_angle_deg, step_deg, max_band_mm = space.family.max_angle_deg, space.step_deg, space.family.max_band_mm
+    error_rate, band_rate = rates.error_rate, rates.band_rate
     th = np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg))
     r = error_rate / (1.0 - error_rate)
     memo = {} if memo is None else memo
@@ -266,12 +313,11 @@ def robust_terms(S: np.ndarray, H: np.ndarray, S_fix: np.ndarray, C_fix: np.ndar
     def vol(A, B):
         key = (A.tobytes(), B.tobytes())
         if key not in memo:
-            memo[key] = band_volume(A, B, lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_deg)
+            memo[key] = space.volume(A, B)
         return memo[key]
 
-    E = np.zeros((0, 2)) if E is None else E
-    E_out = np.zeros((0, 2)) if E_out is None else E_out
-    S_fix, C_fix = np.vstack([S_fix, E]), np.vstack([C_fix, E_out])
+    E, E_out = fixed.E, fixed.E_out
+    S_fix, C_fix = np.vstack([fixed.S, E]), np.vstack([fixed.C, E_out])
     A0, B0 = np.vstack([S, S_fix]), np.vstack([H, C_fix])
     v0 = vol(A0, B0) if len(A0) else 0.0
     out = [(v0, A0, B0)] if v0 > 0 else []
@@ -296,16 +342,14 @@ def robust_terms(S: np.ndarray, H: np.ndarray, S_fix: np.ndarray, C_fix: np.ndar
             if v > 0:
                 out.append((r * v, A, B))
     if r > 0 and band_rate > 0 and len(S) == 1 and not len(S_fix):
-        Z = prior_volume(lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_deg)
-        out.append((r * Z / band_rate, np.zeros((0, 2)), None))
+        out.append((r * space.prior() / band_rate, np.zeros((0, 2)), None))
     return out
 
 
-def edge_terms(S: np.ndarray, H: np.ndarray, C_fix: np.ndarray, E: np.ndarray, E_out: np.ndarray, lo_xy, hi_xy,
-               error_rate: float, edge_share: float, min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm,
-               max_angle_deg: float = RING_FAMILY.max_angle_deg, step_deg: float = 1.0, band_rate: float = 0.0,
+def edge_terms(S: np.ndarray, H: np.ndarray, fixed: Fixed, space: BandSpace, rates: Rates, edge_share: float,
                memo: dict | None = None, soft: bool = True) -> list:
-    """The band's hypotheses (as :func:`robust_terms`) when its in-between readings ``E`` may be wrong too.
+    """The band's hypotheses (as :func:`robust_terms`) when its in-between readings ``fixed.E`` may be wrong too
+    (``fixed.C``: constraints that are no readings of their own; ``fixed.S`` is not used).
 
     A genuine in-between reading is a probe whose cell an edge crosses, so it
     is likely only where a band puts its edge next to it: the hypothesis that
@@ -326,7 +370,8 @@ def edge_terms(S: np.ndarray, H: np.ndarray, C_fix: np.ndarray, E: np.ndarray, E
     readings alone (or of one soft reading alone) competes with "they are all
     wrong and there is no band" as in :func:`robust_terms`. ``soft`` as there. Returns ``[(weight, S', C')]``.
     """
-    r = error_rate / (1.0 - error_rate)
+    E, E_out, C_fix = fixed.E, fixed.E_out, fixed.C
+    r = rates.error_rate / (1.0 - rates.error_rate)
     rho = r * edge_share
     memo = {} if memo is None else memo
     none = np.zeros((0, 2))
@@ -337,7 +382,7 @@ def edge_terms(S: np.ndarray, H: np.ndarray, C_fix: np.ndarray, E: np.ndarray, E
             return 0.0
         key = (A.tobytes(), B.tobytes())
         if key not in memo:
-            memo[key] = band_volume(A, B, lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_deg)
+            memo[key] = space.volume(A, B)
         return memo[key]
 
     def weight(keep):
@@ -365,12 +410,10 @@ def edge_terms(S: np.ndarray, H: np.ndarray, C_fix: np.ndarray, E: np.ndarray, E
     for k in sets:
         if len(S) or k.any():
             out += [(rho ** int((~k).sum()) * v, A, B)
-                    for v, A, B in robust_terms(S, H, none, C_fix, lo_xy, hi_xy, error_rate, min_band_mm, max_band_mm,
-                                                max_angle_deg, step_deg, soft=soft, memo=memo, E=E[k],
-                                                E_out=E_out[k])]
-    if r > 0 and band_rate > 0 and (len(S) == 0 or (len(S) == 1 and not len(E))):
-        Z = prior_volume(lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_deg)
-        out.append((r ** len(S) * rho ** len(E) * Z / band_rate, none, None))
+                    for v, A, B in robust_terms(S, H, Fixed(none, C_fix, E[k], E_out[k]), space,
+                                                Rates(rates.error_rate), soft=soft, memo=memo)]
+    if r > 0 and rates.band_rate > 0 and (len(S) == 0 or (len(S) == 1 and not len(E))):
+        out.append((r ** len(S) * rho ** len(E) * space.prior() / rates.band_rate, none, None))
     return out
 
 

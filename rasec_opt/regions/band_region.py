@@ -19,6 +19,9 @@ import numpy as np
 
 from ..band_family import RING_FAMILY, BandFamily
 from .band_posterior import (
+    BandSpace,
+    Fixed,
+    Rates,
     band_posterior,
     band_volume,
     edge_terms,
@@ -252,6 +255,7 @@ def posterior_probability(grid: np.ndarray, r: BoxReadings, prior: BandPrior = B
         rest &= ~comp
     P = rest.astype(float)
     lo, hi = grid.min(0), grid.max(0)
+    space = BandSpace(lo, hi, fam)
     groups = []          # per fitted box: [its index], its soft probes, its edge probes, points just beyond those
     E_out = np.zeros_like(E)
     for j, f in enumerate(fits):
@@ -278,14 +282,15 @@ def posterior_probability(grid: np.ndarray, r: BoxReadings, prior: BandPrior = B
         soft reading is the no-band hypothesis, not a merge)."""
         key = (g[1].tobytes(), g[2].tobytes(), merge)
         if key not in cache and doubt_edges and not g[1].any():
-            cache[key] = edge_terms(X[g[1]], X[~g[1] & ~soft], np.vstack([X[~g[1] & soft], E[(owner >= 0) & ~g[2]]]),
-                                    E[g[2]], E_out[g[2]], lo, hi, error_rate, _EDGE_STEP_MM / cell_mm, min_band_mm,
-                                    max_band_mm, max_angle_deg, band_rate=band_rate, memo=memo)
+            cache[key] = edge_terms(X[g[1]], X[~g[1] & ~soft],
+                                    Fixed(C=np.vstack([X[~g[1] & soft], E[(owner >= 0) & ~g[2]]]), E=E[g[2]],
+                                          E_out=E_out[g[2]]),
+                                    space, Rates(error_rate, band_rate), _EDGE_STEP_MM / cell_mm, memo=memo)
         if key not in cache:
-            cache[key] = robust_terms(X[g[1]], X[~g[1] & ~soft], np.zeros((0, 2)),
-                                      np.vstack([X[~g[1] & soft], E[(owner >= 0) & ~g[2]]]), lo, hi,
-                                      error_rate, min_band_mm, max_band_mm, max_angle_deg, soft=not merge,
-                                      band_rate=0.0 if merge else band_rate, memo=memo, E=E[g[2]], E_out=E_out[g[2]])
+            cache[key] = robust_terms(X[g[1]], X[~g[1] & ~soft],
+                                      Fixed(C=np.vstack([X[~g[1] & soft], E[(owner >= 0) & ~g[2]]]), E=E[g[2]],
+                                            E_out=E_out[g[2]]),
+                                      space, Rates(error_rate, 0.0 if merge else band_rate), soft=not merge, memo=memo)
         return cache[key]
 
     def vol(g):

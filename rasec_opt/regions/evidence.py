@@ -15,8 +15,8 @@ posterior) is dropped from the average, and the reason recorded
 (:attr:`EvidenceFit.dropped`); it is never silently weighted. When every
 model is dropped the first model's own P is the map, and that is recorded too.
 
-Planners call :meth:`EvidenceMap.fit` with a :class:`~.base.RegionData`
-(:meth:`~.base.RegionData.from_state` of a step, or of the planner's map).
+Planners call :func:`evidence_estimate` with a step (``Planner.state()``), or
+:meth:`EvidenceMap.fit` with a :class:`~.base.RegionData`.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ import numpy as np
 
 from .base import RegionData, RegionModel, entropy_bits, f1_mask, label_evidence
 
-__all__ = ["EvidenceFit", "EvidenceMap", "default_models"]
+__all__ = ["EvidenceFit", "EvidenceMap", "default_models", "evidence_estimate"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,18 +49,29 @@ class EvidenceFit:
 
 
 def default_models() -> tuple[RegionModel, ...]:
-    """The GP level set, the band family (the rings' family at any angle, the route's
-    settings) and the learned-scale GP."""
+    """The models the evidence map weighs by default: the band family at any angle (the route's
+    settings) and the background-prior GP. Chosen by measurement (``benchmarks/region_models.py``, tuning
+    layouts ≥ 1000): with the GP level set of the planner's own GP in the average too, the map
+    was worse on discs, arcs, unions and stacks, because that P is 1/2 wherever nobody probed
+    (its prior mean is the level), so its held-out labels look no worse than a confident model's
+    near misses, while its F1-optimal mask swallows the unexplored patch."""
     from ..band_family import BandFamily
+    from .background_gp import BackgroundGP
     from .band_model import BandModel, BoxSettings
     from .band_region import BandPrior
-    from .gp_level import GPLevelSet
-    from .learned_gp import LearnedGP
 
     band = BandModel(BandFamily.symmetric(45.0), BoxSettings(min_soft=1, merge_mm=6.0, split=True), complete=True,
                      prior_angle=True, near_level=0.25, posterior=True, prior=BandPrior(band_rate=2.0),
                      name="bands")
-    return (GPLevelSet(), band, LearnedGP())
+    return (band, BackgroundGP())
+
+
+def evidence_estimate(state, models: tuple | None = None, temperature: float = 1.0) -> EvidenceFit:
+    """The evidence-weighted map of a step (a :class:`~rasec_opt.acquisition.StepState`, e.g.
+    ``Planner.state()``): :meth:`EvidenceMap.fit` of its :class:`~.base.RegionData` over
+    ``models`` (default :func:`default_models`). The function a planner's estimate calls."""
+    m = EvidenceMap(models if models is not None else default_models(), temperature=temperature)
+    return m.fit(state if isinstance(state, RegionData) else RegionData.from_state(state))
 
 
 @dataclass(frozen=True)

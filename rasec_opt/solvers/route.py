@@ -68,7 +68,7 @@ from .base import Proposal, Solver, register, stay_proposal
 from .kit import SolverOptions, option
 from .lattice import Lattice, restrict_state
 from .route_cover import Hypotheses
-from .route_design import best_tour
+from .route_design import TourCost, TourFill, TourGrid, best_tour
 
 __all__ = ["DEFAULT_PROBES", "DEFAULT_READING_ERROR", "Route", "RouteOptions", "open_sides"]
 
@@ -323,11 +323,10 @@ class Route(Solver):
             return self.residual_weight * extra
 
         left = max(1, T - s.t)
-        out = best_tour(s.grid, s.shape, s.spacing_mm, s.grid_base_deg, start, s.max_step_mm,
-                        s.max_base_rotation_deg, w_d, w_r, self.min_band_mm, self.max_angle_deg,
+        out = best_tour(TourGrid(s.grid, s.shape, s.spacing_mm, s.grid_base_deg), start,
+                        TourCost(s.max_step_mm, s.max_base_rotation_deg, w_d, w_r), self.opts.family,
                         covers=lambda order: not closed_after(order).open.any(), residual=residual,
-                        fill_steps=self.tour_share * left, fill_travel_mm=self.tour_share * tl,
-                        fill_rotation_deg=self.tour_share * rl)
+                        fill=TourFill(self.tour_share * left, self.tour_share * tl, self.tour_share * rl))
         if not out:
             return np.zeros(0, int)
         self._tight = out[2] > (1.0 - 0.5 * self.pin_share) * left

@@ -19,14 +19,15 @@ hop, travel d and base rotation r (the planar bearing, the UR5 shoulder pan):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..band_family import RING_FAMILY
+from ..band_family import RING_FAMILY, BandFamily
 from ..numerics import nearest_grid_index
 from ..robots import rotation_deg
 
-__all__ = ["best_tour", "designs", "tour_cost"]
+__all__ = ["TourCost", "TourFill", "TourGrid", "best_tour", "designs", "tour_cost"]
 
 
 def _nearest_index(grid: np.ndarray, shape: tuple[int, int], h: float, p: np.ndarray) -> int:
@@ -107,18 +108,51 @@ def _boustrophedon(lines: list[np.ndarray], start: int, grid, beta, M, N, w_d, w
     return best
 
 
-def best_tour(grid, shape, h, beta, start: int, M: float, N: float, w_d: float, w_r: float,
-              min_band_mm=RING_FAMILY.min_band_mm, max_angle_deg: float = RING_FAMILY.max_angle_deg, covers=None, residual=None,
-              fill_steps: float = math.inf, fill_travel_mm: float = math.inf, fill_rotation_deg: float = math.inf):
+@dataclass(frozen=True)
+class TourGrid:
+    """The candidate grid (N x 2, mm) of ``shape`` (rows, columns), ``h`` mm apart, and each
+    point's base angle ``beta`` (N,, deg) on the robot."""
+
+    grid: np.ndarray
+    shape: tuple[int, int]
+    h: float
+    beta: np.ndarray
+
+
+@dataclass(frozen=True)
+class TourCost:
+    """A tour's limits and price: ``M`` mm and ``N`` deg per step; ``w_d``, ``w_r`` probes per mm
+    and per degree of the tour's travel and rotation."""
+
+    M: float
+    N: float
+    w_d: float = 0.0
+    w_r: float = 0.0
+
+
+@dataclass(frozen=True)
+class TourFill:
+    """What a tour may use: ``steps``, ``travel_mm`` and ``rotation_deg`` (inf: no bound)."""
+
+    steps: float = math.inf
+    travel_mm: float = math.inf
+    rotation_deg: float = math.inf
+
+
+def best_tour(g: TourGrid, start: int, cost: TourCost, family: BandFamily = RING_FAMILY, covers=None,
+              residual=None, fill: TourFill = TourFill()):
     """The exploration tour: (name, grid indices in visiting order, steps).
 
-    Among the designs whose probes close every hypothesis (``covers(order)``),
-    the one with the most lines that fits in ``fill_steps`` steps,
-    ``fill_travel_mm`` and ``fill_rotation_deg`` (ties: the cheapest, ``steps
-    + w_d · travel + w_r · rotation``, ``w_d``, ``w_r`` per mm and per degree
-    in probes); when none fits, the cheapest with ``residual(order)`` (the
-    cost of covering what it leaves open) added.
+    Among the designs for the smallest band of ``family`` whose probes close every
+    hypothesis (``covers(order)``), the one with the most lines that fits in
+    ``fill`` (ties: the cheapest, ``steps + w_d · travel + w_r · rotation``); when
+    none fits, the cheapest with ``residual(order)`` (the cost of covering what it
+    leaves open) added.
     """
+    grid, shape, h, beta = g.grid, g.shape, g.h, g.beta
+    M, N, w_d, w_r = cost.M, cost.N, cost.w_d, cost.w_r
+    min_band_mm, max_angle_deg = family.min_band_mm, family.max_angle_deg
+    fill_steps, fill_travel_mm, fill_rotation_deg = fill.steps, fill.travel_mm, fill.rotation_deg
     cands = []
     for name, lines in designs(grid, shape, h, beta, min_band_mm, max_angle_deg).items():
         lines = [ln for ln in lines if len(ln)]
