@@ -125,7 +125,7 @@ def test_weights_follow_the_evidence_and_the_temperature():
     X, y = _disc_readings()
     d = _data(X, y)
     ms = (_Fixed("a", 0.0, -10.0), _Fixed("b", 1.0, -10.0 + math.log(3.0)))
-    f = EvidenceMap(ms).fit(d)
+    f = EvidenceMap(ms, temperature=1.0).fit(d)
     assert f.weights["b"] == pytest.approx(0.75) and f.winner == "b"
     np.testing.assert_allclose(f.p_inside, 0.75)
     hot = EvidenceMap(ms, temperature=1e6).fit(d)

@@ -119,5 +119,6 @@ class BackgroundGP:
         return mu, np.sqrt(var)
 
     def probability(self, data: RegionData) -> np.ndarray:
+        """P(inside) (N,) = Φ((μ − h)/σ) of the background-prior GP."""
         mu, sd = self.posterior(data)
         return level_probability(mu, sd, data.level)

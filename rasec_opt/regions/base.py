@@ -85,10 +85,12 @@ class RegionData:
 
     @property
     def X(self) -> np.ndarray:
+        """The probe points (n x 2, mm)."""
         return self.gp.X
 
     @property
     def y(self) -> np.ndarray:
+        """The readings (n,)."""
         return self.gp.y
 
     def nearest_index(self, point_mm: np.ndarray) -> int:
@@ -141,7 +143,9 @@ class RegionModel(Protocol):
 
     name: str
 
-    def probability(self, data: RegionData) -> np.ndarray: ...
+    def probability(self, data: RegionData) -> np.ndarray:
+        """P(inside) (N,) in [0, 1] at every grid point of ``data``."""
+        ...
 
 
 def f1_mask(P: np.ndarray) -> tuple[np.ndarray, float]:

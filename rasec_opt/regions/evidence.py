@@ -3,7 +3,7 @@
 Bayesian model averaging: each model's weight is ∝ exp(E / T), E its
 cross-validated label evidence (:func:`~.base.label_evidence`, nats; a
 model's own ``evidence(data)`` when it has one) and T the ``temperature``
-(1: plain BMA); P(inside) is the weighted mean of the models' P, and the map
+(1: plain BMA; by default :data:`DEFAULT_TEMPERATURE`, measured); P(inside) is the weighted mean of the models' P, and the map
 is the F1-optimal mask of that mean (:func:`~.base.f1_mask`). Bands are then
 mapped as bands and a disc as a disc, with nothing set by hand: on band
 layouts the band posterior explains the held-out labels best, on discs, arcs
@@ -28,7 +28,12 @@ import numpy as np
 
 from .base import RegionData, RegionModel, entropy_bits, f1_mask, label_evidence
 
-__all__ = ["EvidenceFit", "EvidenceMap", "default_models", "evidence_estimate"]
+__all__ = ["DEFAULT_TEMPERATURE", "EvidenceFit", "EvidenceMap", "default_models", "evidence_estimate"]
+
+#: the weights' temperature by default: the evidence of 60 readings is noisy (one held-out label
+#: near an edge moves it by ~4 nats), and on the tuning layouts (benchmarks/region_models.py,
+#: layouts 1000..1013) T = 10 gave the best mean F1 of 1, 3 and 10 (0.782 against 0.770)
+DEFAULT_TEMPERATURE: float = 10.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,7 +71,7 @@ def default_models() -> tuple[RegionModel, ...]:
     return (band, BackgroundGP())
 
 
-def evidence_estimate(state, models: tuple | None = None, temperature: float = 1.0) -> EvidenceFit:
+def evidence_estimate(state, models: tuple | None = None, temperature: float = DEFAULT_TEMPERATURE) -> EvidenceFit:
     """The evidence-weighted map of a step (a :class:`~rasec_opt.acquisition.StepState`, e.g.
     ``Planner.state()``): :meth:`EvidenceMap.fit` of its :class:`~.base.RegionData` over
     ``models`` (default :func:`default_models`). The function a planner's estimate calls."""
@@ -80,7 +85,7 @@ class EvidenceMap:
     tempers the weights (∝ exp(E / T)); ``folds`` the evidence's cross-validation folds."""
 
     models: tuple = field(default_factory=default_models)
-    temperature: float = 1.0
+    temperature: float = DEFAULT_TEMPERATURE
     folds: int = 10
     name: str = "evidence"
 
@@ -91,6 +96,8 @@ class EvidenceMap:
             raise ValueError("models: expected at least one region model")
 
     def evidence(self, model: RegionModel, data: RegionData) -> float:
+        """``model``'s evidence on ``data`` (nats): its own ``evidence`` method, else the
+        cross-validated label evidence over :attr:`folds` folds."""
         if hasattr(model, "evidence"):
             return float(model.evidence(data))
         return label_evidence(model, data, self.folds)

@@ -40,4 +40,5 @@ class GPLevelSet:
     name: str = "gp"
 
     def probability(self, data: RegionData) -> np.ndarray:
+        """P(inside) (N,) = Φ((μ − h)/σ) of the data's GP posterior."""
         return level_probability(data.mu, data.sigma, data.level)
