@@ -37,12 +37,12 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
         problem_from_dict,
     )
     from .readings import Readings, ReadingsError, read_readings
+    from .regions.background_gp import BackgroundGP
     from .regions.band_model import BandModel
     from .regions.base import RegionData, RegionFit, RegionModel, fit_region
     from .regions.evidence import EvidenceFit, EvidenceMap, evidence_estimate
     from .regions.gp_level import GPLevelSet
-    from .regions.background_gp import BackgroundGP
-    from .robots import PlanarRobot, Robot
+    from .robots import PlanarRobot, Robot, RobotKey, RobotModel, register_robot, robot_names
     from .screen import Screen
     from .shapes import ShapeLayout, random_shapes
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
@@ -94,6 +94,8 @@ _WHERE: dict[str, str] = {
     "Rect": "phantoms",
     "Robot": "robots",
     "RobotConfig": "problem",
+    "RobotKey": "robots",
+    "RobotModel": "robots",
     "SE": "kernels",
     "SEOU": "kernels",
     "Screen": "screen",
@@ -113,6 +115,8 @@ _WHERE: dict[str, str] = {
     "random_shapes": "shapes",
     "read_readings": "readings",
     "register": "solvers",
+    "register_robot": "robots",
+    "robot_names": "robots",
     "run_episode": "episode",
     "solver_names": "solvers",
 }
@@ -160,6 +164,8 @@ __all__ = [
     "RegionModel",
     "Robot",
     "RobotConfig",
+    "RobotKey",
+    "RobotModel",
     "Screen",
     "ShapeLayout",
     "Solver",
@@ -178,6 +184,8 @@ __all__ = [
     "random_shapes",
     "read_readings",
     "register",
+    "register_robot",
+    "robot_names",
     "run_episode",
     "solver_names",
 ]
