@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import DuplicateKeyError, json_loads, json_text
-from .inert import inert, inert_markup, inert_text
+from .inert import inert, inert_text
 
 __all__ = ["BENCH_OUT", "UsageError", "cmd_bench", "cmd_estimate", "cmd_list", "cmd_plot", "cmd_reproduce", "cmd_run", "cmd_solvers",
            "run_json"]
@@ -245,11 +245,11 @@ def _bench_progress(total: int, quiet: bool):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     prog = Progress(TextColumn("[bold]bench"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                    TextColumn("{task.description}"), console=Console(stderr=True), transient=False)
+                    TextColumn("{task.description}", markup=False), console=Console(stderr=True), transient=False)
     task = prog.add_task("", total=total)
 
     def cb(ep):
-        prog.update(task, advance=1, description=inert_markup(f"{ep['problem']} · {ep['solver']} · seed {ep['seed']}"))
+        prog.update(task, advance=1, description=inert(f"{ep['problem']} · {ep['solver']} · seed {ep['seed']}"))
     return cb, prog
 
 

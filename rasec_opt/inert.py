@@ -5,7 +5,8 @@ files that labs share. Printed raw, an ESC sequence in them can move the
 cursor, retitle the window or hide the rest of a line, and rich markup
 (``[bold red]``, ``[link=...]``) would be obeyed by a rich table. Every string
 from a file that the command line prints goes through :func:`inert` (plain
-prints) or :func:`inert_text` (rich tables and progress bars): control
+prints, and rich columns that read no markup) or :func:`inert_text` (rich
+table cells): control
 characters (C0, DEL, C1), bidirectional overrides and line separators are
 shown as visible escapes (``\\x1b``, ``\\u202e``), and rich never reads
 markup in them.
@@ -16,7 +17,7 @@ from __future__ import annotations
 import re
 from typing import Any
 
-__all__ = ["inert", "inert_markup", "inert_text"]
+__all__ = ["inert", "inert_text"]
 
 #: C0 controls (tab and newline too: a field is one line), DEL, C1 controls,
 #: the bidirectional marks, embeddings, overrides and isolates, and the
@@ -39,10 +40,3 @@ def inert_text(value: Any) -> Any:
     from rich.text import Text
 
     return Text(inert(value))
-
-
-def inert_markup(value: Any) -> str:
-    """:func:`inert` ``(value)`` with rich markup escaped, for a place rich reads as markup."""
-    from rich.markup import escape
-
-    return escape(inert(value))

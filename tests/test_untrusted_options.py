@@ -302,33 +302,50 @@ def tables(draw, allow: AllowList):
     return table, ok
 
 
+def _table_options() -> list[tuple[str, str, AllowList]]:
+    """(solver, option, allow-list) of every table option that reaches a native solver."""
+    return [(name, f.name, f.metadata["allowed"]) for name in solver_names()
+            for f, tp, _ in solver_class(name).Options.specs() if tp is dict and f.metadata.get("allowed")]
+
+
+@st.composite
+def passthrough_cases(draw):
+    solver, opt, allow = draw(st.sampled_from(_table_options()))
+    table, ok = draw(tables(allow))
+    return solver, opt, table, ok
+
+
+def test_the_fuzz_reaches_every_pass_through():
+    assert ("casadi_joint", "ipopt_options") in {(s, o) for s, o, _ in _table_options()}
+
+
 @settings(max_examples=150, deadline=None)
-@given(case=tables(IPOPT))
+@given(case=passthrough_cases())
 def test_fuzz_only_allowed_key_and_value_pairs_pass(case):
-    table, ok = case
+    solver, opt, table, ok = case
     if ok:
-        got = make_solver("casadi_joint", ipopt_options=table).options()["ipopt_options"]
+        got = make_solver(solver, **{opt: table}).options()[opt]
         assert got == table and list(got) == list(table)
-        assert make_solver("casadi_joint", ipopt_options=json.loads(json.dumps(got))).options()["ipopt_options"] == got
+        assert make_solver(solver, **{opt: json.loads(json.dumps(got))}).options()[opt] == got
     else:
         with pytest.raises(SolverError) as exc:
-            make_solver("casadi_joint", ipopt_options=table)
-        assert len(str(exc.value).splitlines()) == 1
+            make_solver(solver, **{opt: table})
+        assert len(str(exc.value).splitlines()) == 1 and opt in str(exc.value)
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(case=tables(IPOPT))
+@given(case=passthrough_cases())
 def test_fuzz_the_option_flag_errors_in_one_line(case, capsys, tmp_path):
-    table, ok = case
+    solver, opt, table, ok = case
     if ok:
         return
     try:
         text = json.dumps(table, allow_nan=False)
     except ValueError:  # NaN and infinities are not JSON: the flag cannot carry them
         return
-    code, _, err = invoke(["run", "paper_two_rings", "--solver", "casadi_joint", "--probes", "1",
-                           "--json", str(tmp_path / "out.json"), "-o", f"ipopt_options={text}"], capsys)
-    one_line_error(code, err, "ipopt_options")
+    code, _, err = invoke(["run", "paper_two_rings", "--solver", solver, "--probes", "1",
+                           "--json", str(tmp_path / "out.json"), "-o", f"{opt}={text}"], capsys)
+    one_line_error(code, err, opt)
     assert not (tmp_path / "out.json").exists()
 
 

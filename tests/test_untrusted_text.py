@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rasec_opt.cli import main
-from rasec_opt.inert import inert, inert_markup, inert_text
+from rasec_opt.inert import inert, inert_text
 
 ROOT = Path(__file__).resolve().parent.parent
 ESC = "\x1b]0;owned\x07\x1b[2J\x1b[31m"
@@ -44,11 +44,8 @@ def test_inert_escapes_controls_and_keeps_the_rest():
 @settings(max_examples=60, deadline=None)
 @given(st.text(max_size=40))
 def test_inert_text_never_holds_a_control_character_and_rich_reads_no_markup(s):
-    from rich.text import Text
-
     assert_inert(inert(s))
     assert inert_text(s).plain == inert(s)
-    assert Text.from_markup(inert_markup(s)).plain == inert(s)
 
 
 @pytest.fixture
@@ -145,3 +142,14 @@ def test_a_warning_from_the_library_is_printed_inert(monkeypatch, capsys):
         pytest.fail(f"the warning was not shown: {err!r}")
     assert_inert(err)
     assert "a\\x1b]0;owned" in err
+
+
+def test_the_bench_progress_bar_shows_a_hostile_preset_name_as_written():
+    from rasec_opt.cli_commands import _bench_progress
+
+    cb, prog = _bench_progress(1, quiet=False)
+    cb({"problem": "p", "solver": NAME + "[/]", "seed": 0})
+    task = prog.tasks[0]
+    shown = prog.columns[-1].render(task).plain
+    assert_inert(shown)
+    assert "[bold red]alarm[/]" in shown and "x\\x1b]0;owned" in shown

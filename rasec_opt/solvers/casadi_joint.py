@@ -72,7 +72,7 @@ from ..robots import rotation_deg
 from .base import Proposal, Solver, SolverError, register
 from .casadi_nlp import NLP, STEP, norm_constants, objective_at
 from .grid_exact import Eq1Options, GridExact, eq1_objective, feasible_window
-from .kit import SolverContext, option
+from .kit import SolverContext, option, passthrough_option
 from .passthrough import IPOPT
 
 __all__ = ["CasadiJoint", "norm_constants", "objective_at"]
@@ -94,9 +94,8 @@ class CasadiJointOptions(Eq1Options):
     graph: str = option("MX", "CasADi graph: MX (dense GP products) or SX (scalar; faster to build)",
                         choices=("MX", "SX"))
     start_sep: float = option(2.0, "starts at least this many grid spacings apart where possible", ge=0)
-    ipopt_options: dict = option(  # noqa: RUF009 - option() builds the field: a fresh dict per instance
-        {}, "extra IPOPT options (override the defaults; allow-listed keys only, docs/guarantees.md)",
-        allowed=IPOPT)
+    ipopt_options: dict = passthrough_option(  # noqa: RUF009 - builds the field: a fresh dict per instance
+        "extra IPOPT options (override the defaults; allow-listed keys only, docs/guarantees.md)", IPOPT)
 
 
 @register("casadi_joint")

@@ -36,6 +36,7 @@ __all__ = [
     "option",
     "options_markdown",
     "options_text",
+    "passthrough_option",
     "theta_option",
 ]
 
@@ -83,20 +84,24 @@ class SolverContext:
 
 def option(default: Any, doc: str, *, ge: float | None = None, gt: float | None = None,
            le: float | None = None, lt: float | None = None, choices: tuple | None = None,
-           allowed: Any = None, at_most: str | None = None) -> Any:
+           at_most: str | None = None) -> Any:
     """A dataclass field for a solver option: default, one-line doc, range or choices.
 
-    ``allowed`` (a :class:`~rasec_opt.solvers.passthrough.AllowList`) is
-    required of a table handed on to a native solver: only its keys and value
-    types pass. ``at_most`` names the option this one may not exceed (a
-    ``min_*`` and its ``max_*``): a pair given the other way round is an
-    :class:`OptionError` when the options are built, not a silent swap.
+    ``at_most`` names the option this one may not exceed (a ``min_*`` and its
+    ``max_*``): a pair given the other way round is an :class:`OptionError`
+    when the options are built, not a silent swap.
     """
-    meta = {"doc": doc, "ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices, "allowed": allowed,
-            "at_most": at_most}
+    meta = {"doc": doc, "ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices, "at_most": at_most}
     if isinstance(default, (dict, list)):
         return field(default_factory=lambda: copy.deepcopy(default), metadata=meta)
     return field(default=default, metadata=meta)
+
+
+def passthrough_option(doc: str, allowed: Any) -> Any:
+    """A table option handed on to a native solver (empty by default): only the keys and
+    value types of ``allowed`` (a :class:`~rasec_opt.solvers.passthrough.AllowList`) pass."""
+    meta = {"doc": doc, "ge": None, "gt": None, "le": None, "lt": None, "choices": None, "allowed": allowed}
+    return field(default_factory=dict, metadata=meta)
 
 
 def _base_type(tp: Any) -> tuple[Any, bool]:
