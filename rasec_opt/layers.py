@@ -34,7 +34,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "band_family": "`BandFamily`: the sizes, angles and count of soft bands, for the layout generator and every band model",
         "phantoms": "rectangles (rotated), polygons, λ inside / γ outside; seeded noisy probe; random ring layouts",
         "shapes": "random layouts of shape classes outside the bands (discs, arcs, L/T, stacks, small zones)",
-        "robots": "the robot interface and the paper's planar base-bearing model",
+        "robots": "robot models, one module each, registered by name: their `[robot]` keys and the joint N limits",
         "ur5": "the UR5 (pinocchio IK cache, symbolic CasADi FK)",
         "readings": "recorded probe readings: the CSV reader of `estimate` (one-line errors naming the line)",
         "images": "image phantoms: a softness image (PNG / .npy) resampled onto the grid",
