@@ -28,10 +28,12 @@ from typing import Any
 
 import numpy as np
 
+from .bounds import check_problem_run
 from .limits import Limits
 from .planner_map import check_point
 from .presets import Preset, load_preset
 from .problem import SOFT_WHEN, Problem, ProblemError, load_problem, problem_from_dict
+from .robots import model_grid_cost
 from .screen import OUTLIER_MODES
 from .sensor import Sensor
 from .session import PlannerError
@@ -114,9 +116,20 @@ def coerce_problem(problem: Problem | str | Path | dict) -> Problem:
 
 
 def build_solver(solver: str | Solver, preset_options: dict[str, Any], solver_options: dict[str, Any] | None,
-                 options: dict[str, Any]) -> tuple[Solver, str]:
+                 options: dict[str, Any], problem: Problem | None = None) -> tuple[Solver, str]:
     """The planner's solver and its name: a registered name with its options (the preset's, then
-    ``solver_options``, then the keyword shorthand; a name given twice is an error), or an instance."""
+    ``solver_options``, then the keyword shorthand; a name given twice is an error), or an instance.
+    With ``problem``, a run of its ``n_probes`` is checked against the resource bounds
+    (:mod:`rasec_opt.bounds`) before the robot's tables or the GP are built."""
+    built = _build_solver(solver, preset_options, solver_options, options)
+    if problem is not None:
+        check_problem_run(problem, type(built[0]), built[0].options(), problem.n_probes,
+                          model_grid_cost(problem.robot_config.model), error=PlannerError)
+    return built
+
+
+def _build_solver(solver: str | Solver, preset_options: dict[str, Any], solver_options: dict[str, Any] | None,
+                  options: dict[str, Any]) -> tuple[Solver, str]:
     if solver_options is not None and not isinstance(solver_options, dict):
         raise PlannerError(f"solver_options: expected a dict of solver options, got {solver_options!r}")
     both = sorted(set(solver_options or {}) & set(options))
@@ -233,7 +246,7 @@ def settings_of(a: PlannerArgs) -> Settings:
     seed = a.seed
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise PlannerError(f"seed: expected an integer >= 0, got {seed!r}")
-    built, name = build_solver(solver, preset_options, a.solver_options, a.options)
+    built, name = build_solver(solver, preset_options, a.solver_options, a.options, problem)
     start_rng, rng = (np.random.default_rng(q) for q in np.random.SeedSequence(int(seed)).spawn(2))
     start_mm = problem.robot_config.start_mm if session.start_mm is None else session.start_mm
     if isinstance(start_mm, str):

@@ -31,9 +31,11 @@ from typing import Any
 
 import numpy as np
 
+from .bounds import check_problem_run
 from .planner_map import real_array
 from .planner_setup import LEGACY_KEYWORDS, SessionOptions, coerce_problem
 from .problem import ProblemError, problem_from_dict, problem_to_dict
+from .robots import model_grid_cost
 from .sensor import DEFAULT_SENSOR
 from .session import STATE_VERSION, PlannerError, StateFile, check_state
 from .solvers import SolverError
@@ -193,6 +195,8 @@ def from_readings(cls: Any, problem: Any, readings: Any, solver: Any = "rasec", 
         refuse_existing(sf, session.overwrite)
     start = _start_or_raise(pts[0], where[0], problem)
     planner = cls(problem, solver, session=replace(session, state_path=None, start_mm=start), **kwargs)
+    check_problem_run(planner.problem, type(planner.solver), planner.solver_options, len(pts),  # every reading
+                      model_grid_cost(planner.problem.robot_config.model), error=PlannerError)
     for x, v, w in zip(pts, vals, where):
         try:
             planner.tell(x, v)

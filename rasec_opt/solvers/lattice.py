@@ -71,6 +71,7 @@ import numpy as np
 
 from ..acquisition import StepState, normalize
 from ..band_family import RING_FAMILY, BandFamily
+from ..bounds import GridCost
 from ..numerics import sqdist
 from ..regions.band_model import BandModel
 from ..regions.band_trust import restrict, trusted_readings
@@ -167,6 +168,8 @@ class LatticeOptions(BandsOptions):
 @register("lattice")
 class Lattice(Bands):
     """Staggered-lattice exploration, then ``bands``' edge pinning (module docstring)."""
+
+    grid_cost = GridCost(bytes_per_point=2600, us_per_point=20)  # per grid point (rasec_opt.bounds)
 
     Options = LatticeOptions
 

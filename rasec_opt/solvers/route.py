@@ -51,11 +51,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
 from ..acquisition import StepState
 from ..band_family import RING_FAMILY, BandFamily
+from ..bounds import GridCost
 from ..numerics import nearest_grid_index
 from ..problem_model import Problem
 from ..regions.band_model import BandModel, BoxSettings
@@ -68,7 +70,7 @@ from .base import Proposal, Solver, register, stay_proposal
 from .kit import SolverOptions, option
 from .lattice import Lattice, restrict_state
 from .route_cover import Hypotheses
-from .route_design import best_tour
+from .route_design import TourCost, TourFill, TourGrid, best_tour
 
 __all__ = ["DEFAULT_PROBES", "DEFAULT_READING_ERROR", "Route", "RouteOptions", "open_sides"]
 
@@ -184,6 +186,15 @@ def _vouched(s: StepState) -> StepState:
 @register("route")
 class Route(Solver):
     """Band-hypothesis exploration and edge pinning, routed under limits and budgets (module docstring)."""
+
+    grid_cost = GridCost(bytes_per_point=1000, us_per_point=90)  # per grid point (rasec_opt.bounds)
+
+    @classmethod
+    def grid_cost_for(cls, workspace: Any, limits: Any, options: dict[str, Any]) -> GridCost:
+        """Route's work per point grows with the grid (a step on 10,201 points: 0.6 s, on 40,401:
+        7.5 s, measured): ``us_per_point`` × (N / 10,201)^0.9 beyond 10,201 points."""
+        n = len(workspace.grid)
+        return GridCost(cls.grid_cost.bytes_per_point, cls.grid_cost.us_per_point * max(1.0, n / 10_201) ** 0.9)
 
     constrained = True
     Options = RouteOptions
@@ -325,11 +336,10 @@ class Route(Solver):
             return self.residual_weight * extra
 
         left = max(1, T - s.t)
-        out = best_tour(s.grid, s.shape, s.spacing_mm, s.grid_base_deg, start, s.max_step_mm,
-                        s.max_base_rotation_deg, w_d, w_r, self.min_band_mm, self.max_angle_deg,
+        out = best_tour(TourGrid(s.grid, s.shape, s.spacing_mm, s.grid_base_deg), start,
+                        TourCost(s.max_step_mm, s.max_base_rotation_deg, w_d, w_r), self.opts.family,
                         covers=lambda order: not closed_after(order).open.any(), residual=residual,
-                        fill_steps=self.tour_share * left, fill_travel_mm=self.tour_share * tl,
-                        fill_rotation_deg=self.tour_share * rl)
+                        fill=TourFill(self.tour_share * left, self.tour_share * tl, self.tour_share * rl))
         if not out:
             return np.zeros(0, int)
         self._tight = out[2] > (1.0 - 0.5 * self.pin_share) * left
