@@ -21,7 +21,6 @@ KNOWN_LONG_MODULES: dict[str, int] = {
 
 #: "module:function" -> its parameter count today (self and cls not counted, *args/**kwargs not counted)
 KNOWN_LONG_SIGNATURES: dict[str, int] = {
-    "solvers/kit.py:option": 9,
     "regions/band_trust.py:band_room": 9,
     "regions/band_trust.py:trusted_readings": 11,
     "regions/band_fit.py:band_estimate": 12,
