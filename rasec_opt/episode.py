@@ -6,15 +6,17 @@ phantom, tells the planner, and records metrics after each probe.
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from .metrics import prf1
-from .planner import Estimate, Planner
-from .problem import Problem, ProblemError
+from .planner import Estimate, Planner, PlannerError
+from .problem import MAX_PROBES, Problem, ProblemError
 from .region_record import region_record
+from .replay import coerce_problem
 from .shapes import layout_class
 
 __all__ = ["EpisodeResult", "episode_region", "run_episode"]
@@ -62,7 +64,7 @@ class EpisodeResult:
 
 
 def run_episode(
-    problem: Problem,
+    problem: Problem | str | dict,
     solver: str = "rasec",
     seed: int = 0,
     n_probes: int | None = None,
@@ -77,8 +79,12 @@ def run_episode(
     (``problem.phantom.outlier_rate``). Same seed, same result. ``planner_options``
     go to the :class:`Planner` (e.g. ``soft_when``, ``outliers``).
     """
+    problem = coerce_problem(problem)  # a Problem, a name or path, or a dict
     if problem.phantom is None:
         raise ProblemError(f"{problem.source}: phantom: missing; an episode needs a phantom (the truth)")
+    if n_probes is not None and (isinstance(n_probes, bool) or not isinstance(n_probes, numbers.Integral)
+                                 or not 1 <= n_probes <= MAX_PROBES):
+        raise PlannerError(f"n_probes: expected an integer in 1..{MAX_PROBES} or None, got {n_probes!r:.80}")
     T = int(n_probes or problem.n_probes)
     planner = Planner(problem, solver, seed=seed, solver_options=solver_options, **(planner_options or {}))
     noise_seed = np.random.SeedSequence([int(seed), 7919]).generate_state(1)[0]

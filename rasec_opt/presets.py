@@ -31,6 +31,7 @@ solver that is not registered or an option the solver does not take raises
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -127,6 +128,8 @@ def preset_paths(directory: Path | None = None) -> list[Path]:
 
 def load_preset(name_or_path: str | Path) -> Preset:
     """Load and validate ``solvers/NAME.toml`` (by name or path)."""
+    if not isinstance(name_or_path, (str, os.PathLike)) or not str(name_or_path):
+        raise PresetError(f"preset: expected a preset name or a .toml path, got {name_or_path!r:.80}")
     # only a .toml path counts as a path: a bare name is looked up in the preset folders
     path, data = config.read_toml(name_or_path, "solvers", "solver preset", "presets", PresetError,
                                   as_path=Path(name_or_path).suffix == ".toml")

@@ -64,6 +64,8 @@ class StateFile:
     def __init__(self, path: str | Path, fsync: bool = True, what: str = "state_path"):
         self._lock: Any = None  # first: __del__ runs even when a check below raises
         self._held: int | None = None  # the open, flock-ed state file (its inode)
+        if not isinstance(path, (str, os.PathLike)) or not str(path):
+            raise PlannerError(f"{what}: expected a file path (str or Path), got {path!r:.80}")
         path = Path(path)
         parent = path.parent if str(path.parent) else Path(".")
         if not parent.is_dir():

@@ -253,3 +253,34 @@ def test_a_timestamp_the_platform_cannot_convert_names_the_file_and_the_row(tmp_
     (tmp_path / "t.csv").write_text(f"x_mm,y_mm,value,timestamp\n0,0,1,5\n1,1,0,{stamp}\n")
     with pytest.raises(ReadingsError, match=rf"t\.csv: line 3: timestamp: '{stamp}' cannot be converted"):
         read_readings(tmp_path / "t.csv")
+
+
+# ------------------------------------------------------------------ the API's errors are named
+from rasec_opt.episode import run_episode  # noqa: E402
+from rasec_opt.presets import PresetError  # noqa: E402
+
+
+@pytest.mark.parametrize("bad", [5, None, True, ["a.json"], 1.5])
+def test_a_path_that_is_not_a_path_is_a_planner_error(tmp_path, bad):
+    pl = Planner("paper_two_rings")
+    with pytest.raises(PlannerError, match="expected a file path"):
+        pl.save(bad)
+    with pytest.raises(PlannerError, match="expected a file path"):
+        Planner.load(bad)
+    if bad is not None:
+        with pytest.raises(PlannerError, match="expected a file path"):
+            Planner("paper_two_rings", state_path=bad)
+        with pytest.raises(PresetError, match="expected a preset name"):
+            Planner("paper_two_rings", preset=bad)
+
+
+@pytest.mark.parametrize("n", [10**9, -1, 0, "x", 2.5, True])
+def test_run_episode_checks_its_probe_count_before_allocating(n):
+    with pytest.raises(PlannerError, match="n_probes: expected an integer in 1..10000"):
+        run_episode("paper_two_rings", "random", n_probes=n)
+
+
+def test_errors_of_the_api_are_value_errors_with_names():
+    assert issubclass(PlannerError, ValueError) and issubclass(BoundError, ValueError)
+    res = run_episode("paper_two_rings", "random", n_probes=2)  # a problem by name, as the Planner takes it
+    assert len(res.f1) == 2
