@@ -354,3 +354,15 @@ def test_the_guarantees_page_shows_every_allow_list():
     for allow in {a.solver: a for a in NATIVE_CALLS.values() if a.keys}.values():
         b, e = f"<!-- allow-list {allow.solver}: begin -->", f"<!-- allow-list {allow.solver}: end -->"
         assert text.split(b)[1].split(e)[0].strip() == allow.markdown().strip(), "regenerate the allow-list table"
+
+
+def test_an_ipopt_opt_file_in_the_working_directory_is_not_read(tmp_path, monkeypatch):
+    """IPOPT reads ``./ipopt.opt`` by default, with any key (``hsllib`` too): a shared directory
+    holding one would set what no allow-list lets a file set."""
+    log = tmp_path / "ipopt_log.txt"
+    (tmp_path / "ipopt.opt").write_text(f"output_file {log}\nfile_print_level 5\n")
+    monkeypatch.chdir(tmp_path)
+    p = Planner("paper_two_rings", "casadi_joint", seed=0)
+    p.tell(p.ask().point_mm, 0.5)
+    p.ask()
+    assert not log.exists()

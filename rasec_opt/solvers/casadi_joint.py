@@ -225,6 +225,7 @@ class CasadiJoint(Solver):
             "mu_strategy": "adaptive",  # 13 iterations per start instead of 21 (monotone)
         }
         ipopt.update(self.ipopt_options)
+        ipopt["option_file_name"] = ""  # IPOPT would read ./ipopt.opt (any key, hsllib too) from the working dir
         opts = {"print_time": False, "error_on_fail": False, "ipopt": ipopt}
         nlp = {"x": x, "p": ca.vertcat(Pg, Ps), "f": -G, "g": g}
         solver = ca.nlpsol(f"casadi_{self._mode}_{n_max}", "ipopt", nlp, opts)
