@@ -34,7 +34,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "band_family": "`BandFamily`: the sizes, angles and count of soft bands, for the layout generator and every band model",
         "phantoms": "rectangles (rotated), polygons, λ inside / γ outside; seeded noisy probe; random ring layouts",
         "shapes": "random layouts of shape classes outside the bands (discs, arcs, L/T, stacks, small zones)",
-        "robots": "robot models, one module each, registered by name: their `[robot]` keys and the joint N limits",
+        "robots": "robot models, one module each, registered by name: their `[robot]` keys (`RobotConfig`) and the joint N limits",
         "ur5": "the UR5 (pinocchio IK cache, symbolic CasADi FK)",
         "readings": "recorded probe readings: the CSV reader of `estimate` (one-line errors naming the line)",
         "images": "image phantoms: a softness image (PNG / .npy) resampled onto the grid",
@@ -42,7 +42,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "outputs": "a set of output files replaced together (staged, then swapped in), or not at all",
     }),
     ("problem, GP", {
-        "problem_model": "`Problem` and its sections (`Workspace`, `ModelConfig`, `RobotConfig`): validated data, one section per table",
+        "problem_model": "`Problem` and its sections (`Workspace`, `ModelConfig`; `RobotConfig` from robots): validated data, one section per table",
         "problem": "problem files: the validated TOML loader for `problems/*.toml` and dicts",
         "gp": "`GridGP`: the posterior over the candidate grid, one Cholesky row per probe",
         "casadi_gp": "the GP posterior as CasADi expressions (padded parameters)",
