@@ -80,3 +80,12 @@ def test_an_old_state_file_in_metres_loads_and_replays_identically(tmp_path):
     pl.save(tmp_path / "new.json")
     robot = json.loads((tmp_path / "new.json").read_text())["problem"]["robot"]
     assert robot["tissue_center_mm"] == [420.0, 50.0, 10.0] and "tissue_center_m" not in robot
+
+
+def test_one_unreachable_point_is_one_line_in_mm():
+    from rasec_opt.ur5 import UR5Robot, tissue_frame
+
+    with pytest.raises(ValueError) as exc:
+        UR5Robot(np.array([[0.0, 0.0]]), tissue_frame((3.0, 0.0, 0.0)))
+    text = str(exc.value)
+    assert "\n" not in text and "tissue origin [3000.0, 0.0, 0.0] mm" in text and "tcp offset [0.0, 0.0, 100.0] mm" in text

@@ -239,13 +239,16 @@ class UR5Robot:
         return q, True, ""
 
     def _format_failures(self, bad, n_total: int) -> str:
-        origin = np.round(self.tissue_frame[:3, 3], 4).tolist()
+        origin = [round(float(a) * 1e3, 1) for a in self.tissue_frame[:3, 3]]
+        tcp = [round(float(a) * 1e3, 1) for a in self.tcp_offset_m]
         head = (
             f"UR5: {len(bad)} of {n_total} patch points are unreachable with the probe "
-            f"normal to the tissue (tissue origin {origin} m, "
-            f"tcp offset {self.tcp_offset_m.tolist()} m):"
+            f"normal to the tissue (tissue origin {origin} mm, tcp offset {tcp} mm)"
         )
-        lines = [head]
+        if len(bad) == 1:  # one point (a told probe off the grid): one line
+            p, reason = bad[0]
+            return f"{head}: ({p[0]:.3f}, {p[1]:.3f}) mm: {reason}"
+        lines = [head + ":"]
         for p, reason in bad[:10]:
             lines.append(f"  ({p[0]:.3f}, {p[1]:.3f}) mm: {reason}")
         if len(bad) > 10:
