@@ -28,7 +28,9 @@ from typing import Any, Self
 
 import numpy as np
 
+from .bounds import check_problem_run
 from .problem import Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
+from .robots import model_grid_cost
 from .session import STATE_VERSION, PlannerError, StateFile, check_state
 from .solvers import Solver, SolverError, make_solver
 
@@ -70,9 +72,20 @@ def real_array(value: Any, name: str, what: str) -> np.ndarray:
 
 
 def build_solver(solver: str | Solver, preset_options: dict[str, Any], solver_options: dict[str, Any] | None,
-                 options: dict[str, Any]) -> tuple[Solver, str]:
+                 options: dict[str, Any], problem: Problem | None = None) -> tuple[Solver, str]:
     """The planner's solver and its name: a registered name with its options (the preset's, then
-    ``solver_options``, then the keyword shorthand; a name given twice is an error), or an instance."""
+    ``solver_options``, then the keyword shorthand; a name given twice is an error), or an instance.
+    With ``problem``, a run of its ``n_probes`` is checked against the resource bounds
+    (:mod:`rasec_opt.bounds`) before the robot's tables or the GP are built."""
+    built = _build_solver(solver, preset_options, solver_options, options)
+    if problem is not None:
+        check_problem_run(problem, type(built[0]), built[0].options(), problem.n_probes,
+                          model_grid_cost(problem.robot_config.model), error=PlannerError)
+    return built
+
+
+def _build_solver(solver: str | Solver, preset_options: dict[str, Any], solver_options: dict[str, Any] | None,
+                  options: dict[str, Any]) -> tuple[Solver, str]:
     if solver_options is not None and not isinstance(solver_options, dict):
         raise PlannerError(f"solver_options: expected a dict of solver options, got {solver_options!r}")
     both = sorted(set(solver_options or {}) & set(options))
@@ -248,6 +261,8 @@ class SessionMixin:
             _refuse_existing(sf, overwrite)
         planner = cls(problem, solver, soft_when=soft_when, start_mm=_start_or_raise(pts[0], where[0], problem),
                       **kwargs)
+        check_problem_run(planner.problem, type(planner.solver), planner.solver_options, len(pts),  # every reading
+                          model_grid_cost(planner.problem.robot_config.model), error=PlannerError)
         for x, v, w in zip(pts, vals, where):
             try:
                 planner.tell(x, v)

@@ -28,6 +28,7 @@ from .base import (
     check_keys,
     default_robot,
     key_names,
+    model_grid_cost,
     register_robot,
     robot_model,
     robot_names,
@@ -45,5 +46,5 @@ from .config import RobotConfig  # after the models: its default model is the re
 from .planar import PlanarRobot
 
 __all__ = ["PlanarRobot", "Robot", "RobotConfig", "RobotKey", "RobotModel", "check_keys", "default_robot", "key_names",
-           "register_robot", "robot_model", "robot_names", "rotation_deg", "settings_for", "travel_mm",
+           "model_grid_cost", "register_robot", "robot_model", "robot_names", "rotation_deg", "settings_for", "travel_mm",
            "unregister_robot"]
