@@ -152,3 +152,12 @@ def test_a_json_file_is_written_whole_or_not_at_all(tmp_path, monkeypatch):
     monkeypatch.undo()
     cli_io.write_whole(target, '{"new": true}')
     assert json.loads(target.read_text()) == {"new": True} and len(list(tmp_path.iterdir())) == 1
+
+
+def test_every_subpackage_is_in_the_wheels_package_list():
+    # the list in pyproject.toml is written by hand (the _data packages are mapped folders);
+    # a package left out is missing from a wheel install (the wheel test builds one to be sure)
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "rasec_opt").rglob("__init__.py")
+             if "__pycache__" not in p.parts}
+    assert found - listed == set(), f"add to [tool.setuptools] packages in pyproject.toml: {sorted(found - listed)}"
