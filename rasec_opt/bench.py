@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from .bench_report import format_markdown, machine_info, print_table
+from .bench_report import format_markdown, is_output_name, machine_info, print_table
 from .bounds import check_problem_run, check_sweep, max_jobs
 from .config import json_text
 from .numerics import blas_threads
@@ -415,7 +415,7 @@ def write_outputs(result: BenchResult, out_dir: str | Path, figures: bool = True
         if figures:
             written += write_figures(result, out, map_problem=map_problem, map_seed=map_seed, presets=presets)
         return written
-    return replace_together(out_dir, write)
+    return replace_together(out_dir, write, owns=is_output_name)
 
 
 def write_figures(result: BenchResult, out: Path, map_problem=None, map_seed: int = 0,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -14,7 +15,7 @@ import numpy as np
 from .inert import inert, inert_text
 from .stats import plus_minus
 
-__all__ = ["TABLE_HEADER", "format_markdown", "machine_info", "machine_line", "print_table", "table_cells"]
+__all__ = ["TABLE_HEADER", "format_markdown", "is_output_name", "machine_info", "machine_line", "print_table", "table_cells"]
 
 
 def machine_info() -> dict[str, Any]:
@@ -105,3 +106,14 @@ def print_table(rows: Sequence[dict[str, Any]], console=None) -> None:
         prev = r["problem"]
         t.add_row(*(inert_text(c) for c in cells))
     console.print(t)
+
+
+#: the names :func:`rasec_opt.bench.write_outputs` writes: its tables, and the figures
+#: of :func:`rasec_opt.plots.bench_figures`
+_OUTPUT_NAME = re.compile(r"(results\.(json|csv|md)|machine\.json|episodes\.json"
+                          r"|(curves_[A-Za-z0-9_-]*|maps_[A-Za-z0-9_-]*|pareto)\.(png|svg))")
+
+
+def is_output_name(name: str) -> bool:
+    """Whether ``name`` is one :func:`rasec_opt.bench.write_outputs` writes (the only ones it ever removes)."""
+    return _OUTPUT_NAME.fullmatch(name) is not None

@@ -9,7 +9,11 @@ once every file is written moves them in, with Ctrl-C held off for those few
 renames. The set it replaced is remembered in a small manifest
 (:data:`MANIFEST`), so files of the previous run that this run does not write
 (figures, after ``--no-figures``) are removed with it: the folder holds one
-run's set, never a mix. Other files in the folder are left alone.
+run's set, never a mix. Only names the caller owns (``owns``) are ever removed:
+a manifest is a file in a folder that may be shared, so one naming ``notes.txt``
+removes nothing. Other files in the folder are left alone. A device node, FIFO or
+socket at the manifest's or an output's name is refused
+(:func:`~rasec_opt.targets.check_target`) before anything is swapped in.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import json
 import os
 import shutil
 import signal
+import stat
 import tempfile
 import threading
 from collections.abc import Callable, Iterator
@@ -25,6 +30,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from .config import json_text
+from .targets import check_target
 
 __all__ = ["MANIFEST", "held_interrupts", "replace_together"]
 
@@ -57,25 +63,40 @@ def held_interrupts() -> Iterator[None]:
                 previous(signal.SIGINT, None)  # Python's own handler raises KeyboardInterrupt here
 
 
-def _previous(out: Path) -> list[str]:
+def _previous(out: Path, owns: Callable[[str], bool]) -> list[str]:
     try:
-        names = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
+        fd = os.open(out / MANIFEST, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0))
+    except OSError:
+        return []
+    try:
+        with os.fdopen(fd, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                return []
+            names = json.loads(fh.read(1 << 20).decode("utf-8"))
     except (OSError, ValueError):
         return []
     if not isinstance(names, list):
         return []
-    # only plain names of files in this folder: a hand-edited manifest cannot reach elsewhere
-    return [n for n in names if isinstance(n, str) and n and Path(n).name == n and n not in (".", "..")]
+    # only plain names of files in this folder that the caller writes: a hand-edited
+    # manifest cannot reach elsewhere, nor remove a file the caller never wrote
+    return [n for n in names if isinstance(n, str) and n and Path(n).name == n and n not in (".", "..")
+            and owns(n)]
 
 
-def replace_together(out_dir: str | Path, write: Callable[[Path], list[Path]]) -> list[Path]:
+def replace_together(out_dir: str | Path, write: Callable[[Path], list[Path]],
+                     owns: Callable[[str], bool] = lambda name: False) -> list[Path]:
     """Call ``write(stage)`` to write the set into a staging folder, then swap it into ``out_dir``.
 
     ``write`` returns the paths it wrote (files directly in ``stage``). If it
-    raises (or is interrupted), ``out_dir`` is as it was. Returns the final paths.
+    raises (or is interrupted), ``out_dir`` is as it was. A file the previous set
+    had and this one lacks is removed if ``owns(name)``. Returns the final paths.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    check_target(out / MANIFEST, "output manifest")
+    for entry in out.iterdir():  # before any work: a node where the set would land
+        if owns(entry.name):
+            check_target(entry, "output")
     stage = Path(tempfile.mkdtemp(prefix=".rasec-opt-new-", dir=out))
     try:
         written = [Path(p) for p in write(stage)]
@@ -83,10 +104,12 @@ def replace_together(out_dir: str | Path, write: Callable[[Path], list[Path]]) -
         for p in written:
             if p.parent.resolve() != stage.resolve():
                 raise ValueError(f"{p}: expected a file in the staging folder {stage}")
+        for n in names:  # one put there meanwhile
+            check_target(out / n, "output")
         manifest = stage / MANIFEST
         manifest.write_text(json_text(names), encoding="utf-8")
         with held_interrupts():
-            for old in _previous(out):
+            for old in _previous(out, owns):
                 if old not in names and (out / old).is_file():
                     (out / old).unlink()
             for n in names:

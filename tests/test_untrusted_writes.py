@@ -230,3 +230,79 @@ def test_a_hard_link_held_in_another_process_is_refused(tmp_path):
         child.kill()
         child.wait()
     Planner.load(f).close()  # the killed holder released it
+
+
+# ------------------------------------------------------------------ bench's library call
+
+@pytest.fixture(scope="module")
+def small_bench():
+    from rasec_opt import bench
+
+    return bench.run_bench(["paper_two_rings"], ["random"], trials=1, iterations=2)
+
+
+@pytest.mark.parametrize("which", ["fifo", "device", "sock", "link_to_device"])
+def test_write_outputs_refuses_a_node_among_its_files_and_leaves_it(which, request, tmp_path, small_bench):
+    from rasec_opt import bench
+
+    out = tmp_path / "out"
+    out.mkdir()
+    if which == "link_to_device":
+        node = request.getfixturevalue("device")
+        (out / "results.csv").symlink_to(node)
+        target = out / "results.csv"
+    else:
+        node = request.getfixturevalue(which)
+        target = out / "results.csv"
+        os.replace(node, target)
+    before = os.lstat(target)
+    with pytest.raises(ValueError, match="results.csv"):
+        bench.write_outputs(small_bench, out, figures=False)
+    after = os.lstat(target)
+    assert (after.st_mode, after.st_ino) == (before.st_mode, before.st_ino)
+    assert sorted(p.name for p in out.iterdir()) == ["results.csv"]  # nothing written beside
+
+
+def test_write_outputs_refuses_a_fifo_as_its_manifest_without_blocking(tmp_path, small_bench):
+    import threading
+    import time
+
+    from rasec_opt import bench
+    from rasec_opt.outputs import MANIFEST
+
+    out = tmp_path / "out"
+    out.mkdir()
+    os.mkfifo(out / MANIFEST)
+    done = threading.Event()
+
+    def unblock():  # a reader blocked on the FIFO is released after 5 s, so a failing test ends
+        t0 = time.monotonic()
+        while not done.is_set() and time.monotonic() - t0 < 60:
+            try:
+                os.close(os.open(out / MANIFEST, os.O_WRONLY | os.O_NONBLOCK))
+            except OSError:
+                pass
+            time.sleep(0.05 if time.monotonic() - t0 > 5 else 0.2)
+
+    t = threading.Thread(target=unblock, daemon=True)
+    t.start()
+    try:
+        with pytest.raises(ValueError, match="FIFO"):
+            bench.write_outputs(small_bench, out, figures=False)
+    finally:
+        done.set()
+    assert stat.S_ISFIFO(os.lstat(out / MANIFEST).st_mode)
+
+
+def test_a_manifest_in_a_shared_folder_removes_no_file_bench_does_not_write(tmp_path, small_bench):
+    from rasec_opt import bench
+    from rasec_opt.outputs import MANIFEST
+
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("notes.txt", "paper.md", "data.csv", "photo.png"):
+        (out / name).write_text("mine")
+    (out / MANIFEST).write_text(json.dumps(["notes.txt", "paper.md", "data.csv", "photo.png", "results.csv"]))
+    bench.write_outputs(small_bench, out, figures=False)
+    for name in ("notes.txt", "paper.md", "data.csv", "photo.png"):
+        assert (out / name).read_text() == "mine", name
