@@ -23,13 +23,15 @@ import os
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["MAX_EPISODES", "MAX_PHANTOM_TESTS", "MAX_PROBE_RECORDS", "MAX_REGIONS", "MAX_RUN_BYTES", "MAX_STEP_SECONDS", "BoundError", "GridCost",
+__all__ = ["MAX_CONFIG_BYTES", "MAX_EPISODES", "MAX_PHANTOM_TESTS", "MAX_PROBE_RECORDS", "MAX_REGIONS", "MAX_RUN_BYTES", "MAX_STEP_SECONDS", "BoundError", "GridCost",
            "RunCost", "check_phantom", "check_problem_run", "check_run", "check_sweep", "gp_cost", "max_jobs"]
 
 #: most memory a run is estimated to need (one process: the GP, the solver's and the robot's tables)
 MAX_RUN_BYTES = 3 * 2**30
 #: most time one step (the first, with the robot's tables) is estimated to take on the reference machine
 MAX_STEP_SECONDS = 60.0
+#: largest problem file or preset read (TOML parsing takes ~2 us a byte; 1000 regions are ~70 kB)
+MAX_CONFIG_BYTES = 2_000_000
 #: most regions drawn in one phantom (each is tested against every grid point)
 MAX_REGIONS = 1000
 #: most (grid point, region vertex) tests of a phantom's truth on the grid: ~0.65 us each over a

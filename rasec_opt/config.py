@@ -16,6 +16,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from .bounds import MAX_CONFIG_BYTES
 from .datafiles import data_files, find_data_file
 
 __all__ = ["ConfigError", "DuplicateKeyError", "check_keys", "choice", "find_or_raise", "is_number", "json_loads",
@@ -34,6 +35,9 @@ def read_toml(name_or_path: str | Path, folder: str, what: str, plural: str, err
     """
     path = find_or_raise(name_or_path, folder, what, plural, error, as_path)
     try:
+        size = path.stat().st_size
+        if size > MAX_CONFIG_BYTES:  # parsing is ~2 us a byte: a 7 MB file took 15 s before any check
+            raise error(f"{path}: {size / 1e6:.1f} MB; expected a {what} of at most {MAX_CONFIG_BYTES / 1e6:g} MB")
         return path, tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise error(f"{path}: not valid TOML: {' '.join(str(exc).split())}") from None

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MAX_COLUMNS", "MAX_READINGS", "Readings", "ReadingsError", "read_readings"]
+__all__ = ["MAX_COLUMNS", "MAX_READINGS", "MAX_READINGS_BYTES", "Readings", "ReadingsError", "read_readings"]
 
 _ALIASES = {"x_mm": "x_mm", "x": "x_mm", "y_mm": "y_mm", "y": "y_mm", "value": "value", "reading": "value",
             "timestamp": "timestamp", "time": "timestamp", "t": "timestamp", "time_s": "timestamp"}
@@ -55,6 +55,8 @@ _KIND = {"seconds": "in seconds", "local": "a date-time without a UTC offset", "
 MAX_READINGS = 1_500
 
 
+#: largest readings file read (it is read whole: the rows and columns caps with room to spare)
+MAX_READINGS_BYTES = 50_000_000
 #: most columns of a readings file (the header is checked before any row is read)
 MAX_COLUMNS = 1000
 
@@ -144,6 +146,10 @@ def read_readings(path: str | Path) -> Readings:
     if path.is_dir():
         raise ReadingsError(f"{path}: is a folder; expected a readings CSV file")
     try:
+        size = path.stat().st_size
+        if size > MAX_READINGS_BYTES:  # read whole before the rows are counted
+            raise ReadingsError(f"{path}: {size / 1e6:.0f} MB; expected a readings file of at most "
+                                f"{MAX_READINGS_BYTES / 1e6:g} MB ({MAX_READINGS} rows)")
         text = path.read_bytes().decode("utf-8-sig")
     except OSError as exc:
         raise ReadingsError(f"{path}: cannot read it: {exc.strerror or exc}") from None

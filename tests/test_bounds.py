@@ -284,3 +284,26 @@ def test_errors_of_the_api_are_value_errors_with_names():
     assert issubclass(PlannerError, ValueError) and issubclass(BoundError, ValueError)
     res = run_episode("paper_two_rings", "random", n_probes=2)  # a problem by name, as the Planner takes it
     assert len(res.f1) == 2
+
+
+def test_a_problem_file_too_large_to_parse_quickly_is_refused_before_parsing(tmp_path):
+    from rasec_opt.bounds import MAX_CONFIG_BYTES
+    from rasec_opt.problem import load_problem
+
+    path = tmp_path / "big.toml"
+    with path.open("w") as fh:
+        fh.write("# " + "x" * 100 + "\n")
+        fh.truncate(MAX_CONFIG_BYTES + 1)  # sparse: parsing it would take seconds, reading it nothing
+    with pytest.raises(ProblemError, match=r"big\.toml: 2\.0 MB; expected a problem file of at most 2 MB"):
+        load_problem(str(path))
+
+
+def test_a_readings_file_too_large_is_refused_before_it_is_read(tmp_path):
+    from rasec_opt.readings import MAX_READINGS_BYTES
+
+    path = tmp_path / "huge.csv"
+    with path.open("w") as fh:
+        fh.write("x_mm,y_mm,value\n")
+        fh.truncate(MAX_READINGS_BYTES + 1)
+    with pytest.raises(ReadingsError, match=r"huge\.csv: 50 MB; expected a readings file of at most"):
+        read_readings(path)
