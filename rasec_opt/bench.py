@@ -407,11 +407,9 @@ def write_outputs(result: BenchResult, out_dir: str | Path, figures: bool = True
         texts = {"results.json": json_text(result.rows, indent=1), "results.csv": csv_text.getvalue(),
                  "results.md": format_markdown(result.rows, result.machine),
                  "machine.json": json_text(result.machine, indent=1), "episodes.json": json_text(result.episodes)}
-        written = []
         for name, text in texts.items():
-            with (out / name).open("w", newline="") as fh:
-                fh.write(text)
-            written.append(out / name)
+            (out / name).write_text(text, newline="")
+        written = [out / name for name in texts]
         if figures:
             written += write_figures(result, out, map_problem=map_problem, map_seed=map_seed, presets=presets)
         return written
