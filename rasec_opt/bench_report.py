@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .inert import inert, inert_text
+from .inert import inert_markdown, inert_text
 from .stats import plus_minus
 
 __all__ = ["TABLE_HEADER", "format_markdown", "is_output_name", "machine_info", "machine_line", "print_table", "table_cells"]
@@ -75,7 +75,7 @@ def format_markdown(rows: Sequence[dict[str, Any]], machine: dict[str, Any] | No
     """The table as Markdown (results.md)."""
     lines = ["| " + " | ".join(TABLE_HEADER) + " |", "|" + "---|" * len(TABLE_HEADER)]
     for r in rows:
-        lines.append("| " + " | ".join(inert(c) for c in table_cells(r)) + " |")
+        lines.append("| " + " | ".join(inert_markdown(c) for c in table_cells(r)) + " |")
     if rows:
         T, it = rows[0]["trials"], rows[0]["iterations"]
         what = "Mean ± std" if T >= 2 else "One trial (n = 1: no std)"

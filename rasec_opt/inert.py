@@ -9,7 +9,9 @@ prints, and rich columns that read no markup) or :func:`inert_text` (rich
 table cells): control
 characters (C0, DEL, C1), bidirectional overrides and line separators are
 shown as visible escapes (``\\x1b``, ``\\u202e``), and rich never reads
-markup in them.
+markup in them. :func:`inert_markdown` does the same for a Markdown table cell
+(``results.md``): a ``|`` cannot split the cell, and raw HTML, a link or code
+in a name is shown as written, not rendered.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from __future__ import annotations
 import re
 from typing import Any
 
-__all__ = ["inert", "inert_text"]
+__all__ = ["inert", "inert_markdown", "inert_text"]
 
 #: C0 controls (tab and newline too: a field is one line), DEL, C1 controls,
 #: the bidirectional marks, embeddings, overrides and isolates, and the
@@ -40,3 +42,14 @@ def inert_text(value: Any) -> Any:
     from rich.text import Text
 
     return Text(inert(value))
+
+
+#: Markdown's inline punctuation (backslash-escaped), HTML's specials (as entities), and an
+#: underscore that could open or close emphasis (one inside a word, ``paper_two_rings``, cannot)
+_MARKDOWN = re.compile(r"[\\`*\[\]|~!#]|[<>&]|(?<![A-Za-z0-9])_|_(?![A-Za-z0-9])")
+_ENTITY = {"<": "&lt;", ">": "&gt;", "&": "&amp;"}
+
+
+def inert_markdown(value: Any) -> str:
+    """:func:`inert` ``(value)`` for a Markdown table cell: nothing in it is read as Markdown or HTML."""
+    return _MARKDOWN.sub(lambda m: _ENTITY.get(m.group(), "\\" + m.group()), inert(value))

@@ -101,7 +101,16 @@ def test_bench_table_shows_a_hostile_preset_name_inert(hostile_folder, capsys, t
     assert_inert(out)
     assert "x\\x1b]0;owned" in out and "red]alarm" in out
     md = (tmp_path / "out" / "results.md").read_text()
-    assert "\x1b" not in md and "x\\x1b]0;owned" in md
+    assert "\x1b" not in md and "x\\x1b]0;owned" in _rendered(md)  # shown as written once rendered
+
+
+def _rendered(md: str) -> str:
+    """The text a Markdown viewer shows for ``md`` (CommonMark with tables)."""
+    import html
+
+    from markdown_it import MarkdownIt
+
+    return html.unescape(MarkdownIt("commonmark").enable("table").render(md))
 
 
 @pytest.mark.parametrize("argv", [
@@ -153,3 +162,32 @@ def test_the_bench_progress_bar_shows_a_hostile_preset_name_as_written():
     shown = prog.columns[-1].render(task).plain
     assert_inert(shown)
     assert "[bold red]alarm[/]" in shown and "x\\x1b]0;owned" in shown
+
+
+def _row(problem: str, solver: str) -> dict:
+    from rasec_opt.bench import ROW_KEYS
+
+    row = dict.fromkeys(ROW_KEYS, 0.0)
+    row.update(problem=problem, solver=solver, trials=1, iterations=2)
+    return row
+
+
+@pytest.mark.parametrize("name", ["a|b", "x<script>alert(1)</script>", "<img src=x onerror=alert(1)>",
+                                  "[click](javascript:alert(1))", "`code`|", "a\\|b", "&lt;b&gt;"])
+def test_results_md_keeps_a_hostile_name_in_its_cell_as_written(name):
+    """A preset's name is its file's stem: a ``|`` would split the table's cell, and raw HTML or a
+    link in results.md would be rendered by whatever shows the Markdown."""
+    from markdown_it import MarkdownIt
+
+    from rasec_opt.bench_report import TABLE_HEADER, format_markdown
+
+    md = format_markdown([_row("paper_two_rings", name)])
+    html = MarkdownIt("commonmark").enable("table").render(md)
+    assert "<script" not in html and "<img" not in html and "<a " not in html and "<code" not in html, html
+    body = html.split("<tbody>")[1]
+    cells = body.count("<td")
+    assert cells == len(TABLE_HEADER), html
+    solver_cell = body.split("<td>")[2].split("</td>")[0]
+    import html as html_lib
+
+    assert html_lib.unescape(solver_cell) == name, html
