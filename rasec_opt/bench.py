@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from .bench_report import format_markdown, machine_info, print_table
+from .bench_report import format_markdown, is_output_name, machine_info, print_table
 from .bounds import check_problem_run, check_sweep, max_jobs
 from .config import json_text
 from .numerics import blas_threads
@@ -407,15 +407,13 @@ def write_outputs(result: BenchResult, out_dir: str | Path, figures: bool = True
         texts = {"results.json": json_text(result.rows, indent=1), "results.csv": csv_text.getvalue(),
                  "results.md": format_markdown(result.rows, result.machine),
                  "machine.json": json_text(result.machine, indent=1), "episodes.json": json_text(result.episodes)}
-        written = []
         for name, text in texts.items():
-            with (out / name).open("w", newline="") as fh:
-                fh.write(text)
-            written.append(out / name)
+            (out / name).write_text(text, newline="")
+        written = [out / name for name in texts]
         if figures:
             written += write_figures(result, out, map_problem=map_problem, map_seed=map_seed, presets=presets)
         return written
-    return replace_together(out_dir, write)
+    return replace_together(out_dir, write, owns=is_output_name)
 
 
 def write_figures(result: BenchResult, out: Path, map_problem=None, map_seed: int = 0,
