@@ -366,3 +366,12 @@ def test_an_ipopt_opt_file_in_the_working_directory_is_not_read(tmp_path, monkey
     p.tell(p.ask().point_mm, 0.5)
     p.ask()
     assert not log.exists()
+
+
+@pytest.mark.parametrize("text", ['{"tol": 1e-6, "tol": 1e-3}', '{"print_level": 0, "print_level": 0}'])
+def test_the_option_flag_refuses_a_key_given_twice(text, capsys, tmp_path):
+    """Python keeps the last of two keys, other readers the first: one flag, two meanings."""
+    code, _, err = invoke(["run", "paper_two_rings", "--solver", "casadi_joint", "--probes", "1",
+                           "--json", str(tmp_path / "o.json"), "-o", f"ipopt_options={text}"], capsys)
+    one_line_error(code, err, "ipopt_options", "twice")
+    assert not (tmp_path / "o.json").exists()

@@ -241,8 +241,12 @@ class SolverOptions:
         if tp is bool and t.lower() in ("true", "false"):
             value: Any = t.lower() == "true"
         elif tp in (int, float, dict):
+            from ..config import DuplicateKeyError, json_loads
+
             try:
-                value = json.loads(t)
+                value = json_loads(t)  # a key given twice is refused, not the last one kept
+            except DuplicateKeyError as exc:
+                raise OptionError(key, str(exc)) from None
             except json.JSONDecodeError:
                 raise OptionError(key, f"expected {_range_text(f, tp, optional)}, got {t!r}") from None
         else:
