@@ -32,6 +32,7 @@ from __future__ import annotations
 import csv
 import math
 import re
+import unicodedata
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -84,7 +85,10 @@ def _column(raw: str, where: str) -> tuple[str, str | None]:
     m = _UNIT.match(cell)
     if m:
         cell, unit = m.group("name").strip(), m.group("unit").strip().lower()
-    key = cell.lower().replace(" ", "_")
+    # as a reader sees it: 'ｘ_mm' (full width) or 'x_mm' with a zero-width space is x_mm, so a
+    # second such column is a duplicate, not a column silently left unread
+    cell = "".join(ch for ch in unicodedata.normalize("NFKC", cell) if unicodedata.category(ch) != "Cf").strip()
+    key = cell.casefold().replace(" ", "_")
     for suffix in ("_mm", "_cm", "_m"):
         if key.endswith(suffix) and key[: -len(suffix)] in ("x", "y") and suffix != "_mm":
             raise ReadingsError(f"{where}: column {raw.strip()!r}: coordinates must be in mm")

@@ -203,3 +203,16 @@ def test_a_pair_passes_exactly_when_min_is_at_most_max(rel, a, b):
     else:
         with pytest.raises(SolverError, match=lo):
             make_solver(solver, **{lo: a, hi: b})
+
+
+@pytest.mark.parametrize("header", ["x_mm,y_mm,value,X_MM", "x_mm,y_mm,value, x mm ", "x_mm,y_mm,value,x_mm\u200b",
+                                    "\u200bx_mm,x_mm,y_mm,value", "x_mm,y_mm,value,\uff58_mm",
+                                    "x_mm,y_mm,Value,value\u2060", "x_mm,y_mm,value,\ufeffvalue"])
+def test_a_csv_header_naming_a_column_twice_in_another_spelling_is_refused(header, tmp_path):
+    """A reader sees these columns as one name twice: the parser must not pick one silently."""
+    from rasec_opt.readings import ReadingsError, read_readings
+
+    f = tmp_path / "r.csv"
+    f.write_text(header + "\n" + ",".join(["1"] * header.count(",")) + ",2\n", encoding="utf-8")
+    with pytest.raises(ReadingsError, match="duplicate column"):
+        read_readings(f)
