@@ -204,7 +204,7 @@ def _with_sensor(problem: Problem, sensor: Any) -> tuple[Problem, Sensor]:
             problem = problem.with_overrides(model=changed)
         except ProblemError as exc:
             raise PlannerError(f"{next(iter(changed))}: {exc}") from None
-    return problem, Sensor.of(problem.model) if sensor is None else sensor
+    return problem, Sensor.of(problem.model) if sensor is None else sensor.of_model(problem.model)
 
 
 def _with_limits(problem: Problem, limits: Any) -> Problem:

@@ -22,7 +22,7 @@ without it: files are data, never code).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar
 
 from .screen import OUTLIER_MODES, Screen, contacts_can_fail
@@ -37,6 +37,9 @@ DEFAULT_SENSOR = "default"
 @dataclass(frozen=True)
 class Sensor:
     """The readings model: polarity, level, noise and outlier policy (see the module docstring).
+
+    Every key left None is the problem's own (its ``[model]`` table); the planner's sensor has
+    them all filled in.
 
     Parameters
     ----------
@@ -54,10 +57,10 @@ class Sensor:
         The thresholds of the screen (:class:`~rasec_opt.screen.Screen`) under ``"reprobe"``.
     """
 
-    soft_when: str = "high"
-    level: float | str = "fixed"
-    noise_std: float = 1e-3
-    outliers: str = "off"
+    soft_when: str | None = None
+    level: float | str | None = None
+    noise_std: float | None = None
+    outliers: str | None = None
     rules: Screen = field(default_factory=Screen)
 
     #: the sensor model's name; a state file records it unless it is the default
@@ -70,9 +73,15 @@ class Sensor:
                    outliers=model.outliers)
 
     def model_keys(self) -> dict[str, Any]:
-        """This sensor as the keys of a problem's ``[model]`` table (what a state file records)."""
-        return {"soft_when": self.soft_when, "level": self.level, "noise_std": self.noise_std,
+        """The keys this sensor sets in a problem's ``[model]`` table (what a state file records)."""
+        keys = {"soft_when": self.soft_when, "level": self.level, "noise_std": self.noise_std,
                 "outliers": self.outliers}
+        return {k: v for k, v in keys.items() if v is not None}
+
+    def of_model(self, model: Any) -> Sensor:
+        """This sensor with every key taken from a problem's ``[model]`` (the planner's sensor)."""
+        return replace(self, soft_when=model.soft_when, level=model.level, noise_std=model.noise_std,
+                       outliers=model.outliers)
 
     @property
     def sign(self) -> float:
@@ -82,7 +91,7 @@ class Sensor:
     @property
     def contacts_can_fail(self) -> bool:
         """A reading may be wrong (a slipped or lost contact): what solvers see of the outlier policy."""
-        return contacts_can_fail(self.outliers)
+        return contacts_can_fail(self.outliers or "off")
 
     def softness(self, value: float) -> float:
         """A reading in softness orientation (higher is softer)."""

@@ -110,11 +110,13 @@ def test_the_sensor_speaks_its_own_units(sensor):
     for v in (-2.5, 0.0, 0.75):
         assert sensor.reading(sensor.softness(v)) == v
     pl = _run(Planner(WORKSPACE, "rasec", sensor=sensor))
+    s = pl.sensor
+    assert type(s) is type(sensor) and s.model_keys().items() >= sensor.model_keys().items()
     est = pl.estimate()
-    y = np.array([s.value for s in pl.steps])
-    assert min(y) <= est.level <= max(y) and est.soft_when == sensor.soft_when == pl.soft_when
+    y = np.array([st.value for st in pl.steps])
+    assert min(y) <= est.level <= max(y) and est.soft_when == s.soft_when == pl.soft_when
     # the soft region is where the readings say soft, in either polarity
-    soft = sensor.softness(est.mu) >= sensor.softness(est.level)
+    soft = s.softness(est.mu) >= s.softness(est.level)
     np.testing.assert_array_equal(soft, est.mask)
 
 
@@ -157,6 +159,14 @@ def test_a_session_of_another_sensor_model_is_not_resumed_without_it(tmp_path):
     with pytest.raises(PlannerError, match="sensor model 'toy_zero_drop'"):
         Planner.from_dict(d)
     assert "sensor" not in _run(Planner(WORKSPACE, "rasec"), n=2).to_dict()
+
+
+def test_a_key_the_sensor_leaves_unset_is_the_problem_s_own():
+    pl = Planner({**WORKSPACE, "model": {"level": "adaptive", "noise_std": 0.02, "outliers": "reprobe"}}, "rasec",
+                 sensor=Sensor(soft_when="low"))
+    assert (pl.sensor.soft_when, pl.sensor.level, pl.sensor.noise_std, pl.sensor.outliers) == \
+        ("low", "adaptive", 0.02, "reprobe")
+    assert pl.problem.model.soft_when == "low" and pl.sensor.contacts_can_fail
 
 
 def test_a_sensor_dict_and_the_problem_agree():
