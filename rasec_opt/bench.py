@@ -57,7 +57,11 @@ __all__ = [
 #: ``fallbacks`` are means per episode (steps); ``*_total`` the sums.
 #: ``budget_violations``: steps per episode that took the travel or rotation
 #: past an episode budget; ``total_travel_mm``, ``total_base_rotation_deg``
-#: the budgets (``None``: none).
+#: the budgets (``None``: none). ``max_step_mm``, ``max_base_rotation_deg``: the
+#: run's own M and N (``None``: none); ``reference_violations``: steps per episode
+#: over the common reference M and N of its robot model
+#: (:data:`rasec_opt.limits.REFERENCE_LIMITS`, the same for every row whatever
+#: limits its preset ran under); ``robot``: ``planar`` or ``ur5``.
 ROW_KEYS = (
     "problem", "solver", "trials", "iterations",
     "precision_mean", "precision_std", "recall_mean", "recall_std",
@@ -68,6 +72,7 @@ ROW_KEYS = (
     "step_ms_median", "fallbacks", "fallbacks_total", "episode_s_mean",
     "total_travel_mm", "total_base_rotation_deg", "budget_violations", "budget_violations_total",
     "travel_over_budget_mm", "rotation_over_budget_deg",
+    "robot", "max_step_mm", "max_base_rotation_deg", "reference_violations", "reference_violations_total",
 )
 #: Row keys that are timings (machine-dependent, not compared across runs).
 TIMING_KEYS = ("step_ms_median", "episode_s_mean")
@@ -130,6 +135,7 @@ def _single_thread_blas() -> None:
 def run_task(task: Task) -> dict[str, Any]:
     """Run one episode and return its small summary (JSON-able, picklable)."""
     from .episode import episode_region, run_episode
+    from .limits import reference_limits
 
     problem = _problem_of(task)
     base_name = (_load(task.problem) if isinstance(task.problem, str) else task.problem).name
@@ -157,6 +163,11 @@ def run_task(task: Task) -> dict[str, Any]:
         "budget_violations": int(v["budget_steps"]),
         "travel_over_budget_mm": float(v["travel_over_budget_mm"]),
         "rotation_over_budget_deg": float(v["rotation_over_budget_deg"]),
+        "robot": problem.robot_config.model,
+        "max_step_mm": _budget(problem.constraints.max_step_mm),
+        "max_base_rotation_deg": _budget(problem.constraints.max_base_rotation_deg),
+        "reference_violations": int(reference_limits(problem.robot_config.model).violations(
+            res.step_travel_mm, res.step_rotation_deg)["steps"]),
         "f1_curve": [float(a) for a in res.f1] if task.curves else None,
         "travel_curve_mm": [float(a) for a in res.travel_mm],
         "rotation_curve_deg": [float(a) for a in res.rotation_deg],
@@ -366,8 +377,11 @@ def aggregate(episodes: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         row["fallbacks_total"] = int(sum(e["fallbacks"] for e in eps))
         row["fallbacks"] = row["fallbacks_total"] / len(eps)
         row["episode_s_mean"] = float(np.mean([e["episode_s"] for e in eps]))
-        for k in ("total_travel_mm", "total_base_rotation_deg"):
+        for k in ("total_travel_mm", "total_base_rotation_deg", "robot", "max_step_mm", "max_base_rotation_deg"):
             row[k] = eps[0].get(k)
+        rv = [e.get("reference_violations", 0) for e in eps]
+        row["reference_violations_total"] = int(sum(rv))
+        row["reference_violations"] = row["reference_violations_total"] / len(eps)
         bv = [e.get("budget_violations", 0) for e in eps]
         row["budget_violations_total"] = int(sum(bv))
         row["budget_violations"] = row["budget_violations_total"] / len(eps)

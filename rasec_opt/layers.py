@@ -56,6 +56,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "replay": "the session half of the planner: its state as data, saved, loaded and replayed",
         "session": "the state file: one locked writer, atomic writes, no session erased, validated on load",
         "presets": "solver presets (`solvers/*.toml`): a solver, its options and problem overrides",
+        "families": "the solver family of each preset and its robot model, for the summary table and the figures",
     }),
     ("episode, metrics", {
         "episode": "a simulated run: a Planner driven by a phantom, metrics per probe",

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LIMIT_KEYS", "SLACK", "Limits"]
+__all__ = ["LIMIT_KEYS", "REFERENCE_LIMITS", "SLACK", "Limits", "reference_limits"]
 
 #: Tolerance of every limit check (mm or deg): rounding, never a real move.
 SLACK = 1e-6
@@ -124,3 +124,21 @@ class Limits:
                                          if math.isfinite(self.total_base_rotation_deg) else 0.0),
             "any": int(np.sum(over_d | over_r | bt | br)),
         }
+
+
+#: The common per-step limits every benchmark row is counted against, whatever limits its
+#: preset ran under (the penalty form and the unconstrained presets have none): M = 10 mm,
+#: N = 5 deg of planar base rotation. On the UR5 the rotation is the shoulder-pan joint's,
+#: about a tenth of the planar bearing's per mm of travel, so its N is 0.5 deg.
+REFERENCE_LIMITS: dict[str, Limits] = {
+    "planar": Limits(max_step_mm=10.0, max_base_rotation_deg=5.0),
+    "ur5": Limits(max_step_mm=10.0, max_base_rotation_deg=0.5),
+}
+
+
+def reference_limits(robot_model: str) -> Limits:
+    """The reference M and N for a robot model (``"planar"`` or ``"ur5"``)."""
+    try:
+        return REFERENCE_LIMITS[robot_model]
+    except KeyError:
+        raise ValueError(f"robot model: expected one of {sorted(REFERENCE_LIMITS)}, got {robot_model!r}") from None

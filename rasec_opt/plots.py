@@ -1,4 +1,4 @@
-"""Matplotlib figures (Agg backend; PNG and SVG by the path's suffix)."""
+"""Matplotlib figures (Agg backend; PNG, or the format the path's suffix names)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .plots_front import pareto_figure, pareto_front, plot_budget, plot_pareto, preset_styles
+from .plots_front import pareto_figure, pareto_front, plot_budget, plot_pareto, write_figure
 from .stats import std
 
 if TYPE_CHECKING:
@@ -35,24 +35,35 @@ __all__ = [
 ]
 
 
-def save_figure(fig, path: str | Path) -> list[Path]:
-    """Save ``fig`` at ``path``; a path without suffix is written as both .png and .svg."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    outs = [path] if path.suffix else [path.with_suffix(".png"), path.with_suffix(".svg")]
-    for p in outs:
-        fig.savefig(p, dpi=150, bbox_inches="tight")
-    plt.close(fig)
-    return outs
+def save_figure(fig, path: str | Path, dpi: int = 110, tight: bool = True) -> list[Path]:
+    """Save ``fig`` at ``path`` and close it; a path without suffix is written as .png.
+
+    PNG at ``dpi`` (256 colours, :func:`~rasec_opt.plots_front.write_figure`) by
+    default: a bench figure is a few hundred kB and takes well under a second to
+    write, where the SVG of a map or a kernel matrix (one element per cell) is
+    megabytes and seconds. Name a ``.svg`` (or ``.pdf``) path for vector output.
+    ``tight``: crop to the drawn artists (one more draw; a figure laid out with
+    fixed margins passes False).
+    """
+    return write_figure(fig, path, dpi, tight)
 
 
-def draw_map(ax, result: EpisodeResult, title: str | None = None, legend: bool = True) -> None:
+def _margins(fig, left: float, right: float, bottom: float, top: float, **space) -> None:
+    """Fixed margins in inches (no tight-layout pass: it measures every tick label of every
+    panel, most of a small-multiples figure's drawing time)."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h, **space)
+
+
+def draw_map(ax, result: EpisodeResult, title: str | None = None, legend: bool = True,
+             colorbar: bool = True, vlim: tuple[float, float] | None = None):
     """Estimated map in the sensor's units, true boundaries, probe path and recommended cut.
 
     The colour scale follows the sensor's polarity: soft tissue is bright
     either way, and the colour bar says "softness" or "hardness". With
     ``legend`` the key sits below the map (not over it); :func:`plot_maps`
-    draws one key for all panels instead.
+    draws one key and one colour bar for all panels instead (``legend`` and
+    ``colorbar`` False, ``vlim`` the shared colour range). Returns the image.
     """
     planner = result.planner
     ws = planner.problem.workspace
@@ -60,8 +71,9 @@ def draw_map(ax, result: EpisodeResult, title: str | None = None, legend: bool =
     est = result.estimate
     extent = (xs[0], xs[-1], ys[0], ys[-1])
     hardness = est.soft_when == "low"
+    lo, hi = vlim if vlim is not None else (None, None)
     im = ax.imshow(est.image(), origin="lower", extent=extent, cmap="viridis_r" if hardness else "viridis",
-                   aspect="equal")
+                   aspect="equal", vmin=lo, vmax=hi, interpolation="nearest")
     ax.contour(xs, ys, est.image(), levels=[est.level], colors="w", linewidths=1.0, linestyles="--")
     ax.plot([], [], color="0.45", ls="--", lw=1.0, label="estimated boundary (μ = h, white dashed)")
     ph = planner.problem.phantom
@@ -92,46 +104,65 @@ def draw_map(ax, result: EpisodeResult, title: str | None = None, legend: bool =
     quality = f"F1 {f['f1']:.3f}" if math.isfinite(f["f1"]) else f"{len(P)} recorded probes"
     cut = f", cut P(soft) {best.cut_confidence:.2f}" if best is not None else ", no cut"
     ax.set_title((title or f"{result.solver} on {result.problem}: {quality}, "
-                  f"{f['travel_mm']:.0f} mm, {f['rotation_deg']:.0f}°") + cut, fontsize=8.5)
+                  f"{f['travel_mm']:.0f} mm, {f['rotation_deg']:.0f}°") + ("" if title else cut), fontsize=9)
     if legend:
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, fontsize=7, frameon=False)
-    what = "hardness" if hardness else "softness"
-    long = f"estimated {what} μ (sensor units; soft reads {'low' if hardness else 'high'})"
-    plt.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label=long if legend else f"{what} μ (sensor units)")
+    if colorbar:
+        plt.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label=map_scale_label(est.soft_when))
+    return im
+
+
+def map_scale_label(soft_when: str) -> str:
+    """The colour bar's label of a map: what μ is, in the sensor's units, and which end is soft."""
+    what = "hardness" if soft_when == "low" else "softness"
+    return f"estimated {what} μ (sensor units; soft reads {'low' if soft_when == 'low' else 'high'})"
 
 
 def plot_map(result: EpisodeResult, path: str | Path) -> list[Path]:
     """One episode's hardness map with probes, true boundaries and the cut (paper Fig. 3)."""
     fig, ax = plt.subplots(figsize=(5.4, 5.2))
     draw_map(ax, result)
-    return save_figure(fig, path)
+    return save_figure(fig, path, dpi=130)
 
 
-def plot_maps(results: list[EpisodeResult], path: str | Path, ncols: int = 5,
+def plot_maps(results: list[EpisodeResult], path: str | Path, ncols: int = 6,
               titles: list[str] | None = None) -> list[Path]:
     """One hardness-map panel per run (paper Fig. 3): e.g. one per solver preset,
-    same problem and seed. ``titles`` defaults to solver, F1, travel, rotation."""
+    same problem and seed, on one colour scale with one colour bar and one key.
+    ``titles`` defaults to the preset, its F1, travel and rotation."""
     n = len(results)
     if n == 0:
         raise ValueError("plot_maps: no results to draw")
     ncols = max(1, min(ncols, n))
     nrows = -(-n // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.8 * nrows), squeeze=False)
+    images = [r.estimate.image() for r in results]
+    vlim = (min(float(np.nanmin(a)) for a in images), max(float(np.nanmax(a)) for a in images))
+    fig, axes = plt.subplots(nrows, ncols, figsize=(2.7 * ncols + 1.0, 3.15 * nrows + 1.0), squeeze=False,
+                             sharex=True, sharey=True)
+    im = None
     for i, ax in enumerate(axes.flat):
         if i >= n:
             ax.set_axis_off()
             continue
         r = results[i]
         f = r.final
-        title = titles[i] if titles else (f"{r.solver}: F1 {f['f1']:.3f}, {f['travel_mm']:.0f} mm, "
+        title = titles[i] if titles else (f"{r.solver}\nF1 {f['f1']:.3f} · {f['travel_mm']:.0f} mm · "
                                           f"{f['rotation_deg']:.0f}°")
-        draw_map(ax, r, title=title, legend=False)
-    fig.suptitle(f"{results[0].problem}, seed {results[0].seed}, {len(results[0].f1)} probes: the estimated map "
-                 "of each solver preset (panel title: F1, total travel, total base rotation)", fontsize=11)
+        im = draw_map(ax, r, title=title, legend=False, colorbar=False, vlim=vlim)
+        ax.tick_params(labelsize=7)
+        if i % ncols:
+            ax.set_ylabel("")
+        if i < n - ncols:
+            ax.set_xlabel("")
+    fig.suptitle(f"{results[0].problem}, seed {results[0].seed}, {len(results[0].f1)} probes: the map each preset "
+                 "estimates (title: F1 · total travel · total base rotation)", fontsize=12)
     handles, names = axes.flat[0].get_legend_handles_labels()
-    fig.tight_layout(rect=(0, 0.04 / nrows, 1, 1 - 0.09 / nrows))
+    _margins(fig, 0.7, 1.3, 0.85, 0.75, wspace=0.08, hspace=0.32)
+    w, h = fig.get_size_inches()
+    cax = fig.add_axes((1 - 1.05 / w, 0.85 / h, 0.15 / w, 1 - 1.6 / h))
+    fig.colorbar(im, cax=cax, label=map_scale_label(results[0].estimate.soft_when))
     fig.legend(handles, names, loc="lower center", ncol=len(names), fontsize=9, frameon=False)
-    return save_figure(fig, path)
+    return save_figure(fig, path, dpi=100, tight=False)
 
 
 def _band(curves: list[list[float]]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -142,44 +173,72 @@ def _band(curves: list[list[float]]) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return np.arange(1, T + 1), m, m - s, m + s
 
 
+#: colours inside one family's panels (red is RASEC's, drawn in every panel)
+_FAMILY_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:gray",
+                   "tab:olive", "tab:cyan")
+_FAMILY_MARKERS = ("s", "D", "^", "v", "P", "X", "<", ">", "h")
+
+
 def plot_curves(episodes: list[dict], path: str | Path, title: str | None = None) -> list[Path]:
-    """F1, cumulative travel and cumulative rotation vs iteration (paper Fig. 4).
+    """F1, cumulative travel and cumulative rotation vs iteration (paper Fig. 4), small multiples.
 
     ``episodes``: the benchmark's episode summaries (keys ``solver``,
     ``f1_curve``, ``travel_curve_mm``, ``rotation_curve_deg``) for one
-    problem; one line per solver, mean over trials, band = ±1 std.
+    problem. One column per solver family (:mod:`rasec_opt.families`), a row
+    per quantity on a shared scale; RASEC, the paper's method, is the red
+    reference line in every panel. Lines: mean over trials, band = ±1 std.
     """
+    from .families import family_of, group_by_family, is_ur5
+
     if not episodes:
         raise ValueError("plot_curves: no episodes to draw")
     solvers = list(dict.fromkeys(e["solver"] for e in episodes))
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
-    panels = (("f1_curve", "F1 of the estimated region"), ("travel_curve_mm", "cumulative probe travel (mm)"),
+    groups = group_by_family(solvers)
+    ref = "rasec" if "rasec" in solvers else None
+    cols = {f: ps for f, ps in groups.items() if ps != [ref]} or groups
+    panels = (("f1_curve", "F1 of the estimated region"), ("travel_curve_mm", "cumulative travel (mm)"),
               ("rotation_curve_deg", "cumulative base rotation (deg)"))
-    styles = preset_styles(solvers)
-    for s in solvers:
-        eps = [e for e in episodes if e["solver"] == s]
-        col, mk = styles[s]
-        for ax, (key, _) in zip(axes, panels):
-            x, m, lo, hi = _band([e[key] for e in eps])
-            if key == "f1_curve":
-                lo, hi = np.clip(lo, 0, 1), np.clip(hi, 0, 1)
-            is_rasec = s == "rasec"
-            ax.plot(x, m, color=col, lw=2.2 if is_rasec else 1.3, marker=mk, ms=4.5, markevery=max(1, len(x) // 6),
-                    label="RASEC" if is_rasec else s, zorder=3 if is_rasec else 2)
-            ax.fill_between(x, lo, hi, color=col, alpha=0.10, lw=0)
-    for ax, (_, label) in zip(axes, panels):
-        ax.set_xlabel("probes so far")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].set_ylim(0, 1.02)
-    handles, names = axes[0].get_legend_handles_labels()
+    nc = len(cols)
+    fig, axes = plt.subplots(3, nc, figsize=(3.4 * nc + 0.6, 8.4), squeeze=False, sharex=True, sharey="row")
+
+    def draw(ax, s, key, col, mk, lw, z):
+        eps = [e for e in episodes if e["solver"] == s and e.get(key) is not None]
+        if not eps:
+            return
+        x, m, lo, hi = _band([e[key] for e in eps])
+        if key == "f1_curve":
+            lo, hi = np.clip(lo, 0, 1), np.clip(hi, 0, 1)
+        ur5 = " (UR5: shoulder pan)" if key == "rotation_curve_deg" and is_ur5(s) else ""
+        ax.plot(x, m, color=col, lw=lw, marker=mk, ms=4, markevery=max(1, len(x) // 6), zorder=z,
+                label=("RASEC" if s == "rasec" else s) + (" (UR5)" if is_ur5(s) and not ur5 else ur5))
+        ax.fill_between(x, lo, hi, color=col, alpha=0.12, lw=0)
+
+    for j, (fam, members) in enumerate(cols.items()):
+        for i, (key, label) in enumerate(panels):
+            ax = axes[i, j]
+            if ref is not None and ref not in members:
+                draw(ax, ref, key, "tab:red", None, 2.4, 4)
+            for k, s in enumerate(members):
+                col, mk = ("tab:red", "o") if s == "rasec" else (_FAMILY_COLOURS[k % len(_FAMILY_COLOURS)],
+                                                                  _FAMILY_MARKERS[k % len(_FAMILY_MARKERS)])
+                draw(ax, s, key, col, mk, 1.5, 3)
+            ax.grid(alpha=0.3)
+            ax.tick_params(labelsize=8)
+            if j == 0:
+                ax.set_ylabel(label, fontsize=9)
+            if i == 2:
+                ax.set_xlabel("probes so far", fontsize=9)
+            if i == 0:
+                ax.set_title(fam if fam != family_of("rasec") else "RASEC", fontsize=9.5)
+            if i == 2:
+                ax.legend(fontsize=7.5, frameon=False, loc="upper left")
+    axes[0, 0].set_ylim(0, 1.02)
     n = len({e["seed"] for e in episodes})
-    fig.suptitle(title or f"{episodes[0]['problem']}: mean over {n} seeded trials per preset, band ±1 std",
-                 fontsize=10)
-    fig.tight_layout(rect=(0, 0, 0.86, 1))
-    fig.legend(handles, names, loc="center left", bbox_to_anchor=(0.86, 0.5), fontsize=8, frameon=False,
-               title="solver preset", title_fontsize=8)
-    return save_figure(fig, path)
+    what = "RASEC in red in every column" if ref is not None and len(cols) > 1 else "one column per family"
+    fig.suptitle(title or f"{episodes[0]['problem']}: mean over {n} seeded trials per preset, band ±1 std; "
+                 f"one column per solver family, {what}", fontsize=11)
+    _margins(fig, 0.75, 0.15, 0.55, 0.6, wspace=0.08, hspace=0.12)
+    return save_figure(fig, path, tight=False)
 
 
 def _kernel_panels():
@@ -195,12 +254,15 @@ KERNEL_PANELS = ("SE", "TP", "OU", "SE-OU")
 
 def plot_kernels(path: str | Path, line_points: int = 51, grid_side: int = 10,
                  spacing_mm: float = 1.0) -> list[Path]:
-    """Covariance matrices as contour plots, one column per kernel (paper Fig. 2).
+    """Covariance matrices, one column per kernel (paper Fig. 2), and k(r) against distance.
 
     Top row: K over ``line_points`` points on a line at ``spacing_mm``
-    (index i = position along the line). Bottom row: K over a
+    (index i = position along the line). Middle row: K over a
     ``grid_side`` x ``grid_side`` grid in row-major order (the block bands are
-    the grid's rows).
+    the grid's rows). Each matrix is drawn cell by cell (no contouring: the OU
+    kernel has a kink at r = 0 that contour lines would smear along the
+    diagonal), all on one colour scale. Bottom: k(r) of every kernel against
+    the distance r in mm, where the kink shows as a corner at r = 0.
     """
     kernels = _kernel_panels()
     xs = (np.arange(line_points) - (line_points - 1) / 2) * spacing_mm
@@ -208,22 +270,38 @@ def plot_kernels(path: str | Path, line_points: int = 51, grid_side: int = 10,
     g = (np.arange(grid_side) - (grid_side - 1) / 2) * spacing_mm
     GX, GY = np.meshgrid(g, g)
     grid = np.column_stack([GX.ravel(), GY.ravel()])
-    fig, axes = plt.subplots(2, len(kernels), figsize=(3.6 * len(kernels), 6.6), squeeze=False)
-    for j, (label, k) in enumerate(kernels):
-        for i, (P, what) in enumerate(((line, f"{line_points} points on a line"),
-                                       (grid, f"{grid_side}×{grid_side} grid, row-major"))):
-            K = k(P, P)
-            ax = axes[i, j]
-            cs = ax.contourf(K, levels=12, cmap="viridis")
-            if i == 0:
-                ax.contour(K, levels=6, colors="k", linewidths=0.3)
-            ax.invert_yaxis()
-            ax.set_aspect("equal")
-            ax.set_title(f"{label}\n{what}", fontsize=8)
-            ax.set_xlabel(f"point j ({spacing_mm:g} mm apart)" if i == 0 else "grid point j (row-major)")
-            ax.set_ylabel(f"point i ({spacing_mm:g} mm apart)" if i == 0 else "grid point i (row-major)")
-            plt.colorbar(cs, ax=ax, fraction=0.046, pad=0.04, label="covariance k(xᵢ, xⱼ) (softness²)")
-    fig.tight_layout()
+    mats = [[k(P, P) for P in (line, grid)] for _, k in kernels]
+    vmax = max(float(K.max()) for pair in mats for K in pair)
+    n = len(kernels)
+    fig = plt.figure(figsize=(2.9 * n + 1.0, 9.2))
+    gs = fig.add_gridspec(3, n + 1, width_ratios=[1] * n + [0.06], height_ratios=[1, 1, 0.85],
+                          hspace=0.45, wspace=0.35)
+    im = None
+    for j, (label, _) in enumerate(kernels):
+        for i, what in enumerate((f"{line_points} points on a line, {spacing_mm:g} mm apart",
+                                  f"{grid_side}×{grid_side} grid, row-major")):
+            ax = fig.add_subplot(gs[i, j])
+            im = ax.imshow(mats[j][i], cmap="viridis", vmin=0.0, vmax=vmax, interpolation="nearest")
+            ax.set_title(f"{label}\n{what}", fontsize=9)
+            ax.set_xlabel("point j" if i == 0 else "grid point j", fontsize=8)
+            ax.set_ylabel("point i" if i == 0 else "grid point i", fontsize=8)
+            ax.tick_params(labelsize=7)
+    cax = fig.add_subplot(gs[0:2, n])
+    fig.colorbar(im, cax=cax, label="covariance k(xᵢ, xⱼ) (softness²)")
+    ax = fig.add_subplot(gs[2, :n])
+    r = np.linspace(0.0, 25.0, 501)
+    pts = np.column_stack([r, np.zeros_like(r)])
+    origin = np.zeros((1, 2))
+    for label, k in kernels:
+        ax.plot(r, k(origin, pts)[0], lw=1.6, label=label)
+    ax.set_xlabel("distance r between two points (mm)")
+    ax.set_ylabel("k(r) (softness²)")
+    ax.set_title("the same kernels against distance: OU (and SE-OU, through its OU part) has a corner at r = 0",
+                 fontsize=9)
+    ax.set_xlim(0, 25)
+    ax.set_ylim(0, vmax * 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, frameon=False, ncol=len(kernels), loc="center right")
     return save_figure(fig, path)
 
 

@@ -3,7 +3,7 @@
 One point per solver preset (bench rows) or per setting of a form (the Pareto
 and budget studies), each with its own colour, marker and direct label; the
 non-dominated front drawn as a staircase; RASEC and the paper's reported F1
-marked. PNG and SVG by the path's suffix, like every figure of :mod:`rasec_opt.plots`.
+marked. PNG, or the format the path's suffix names, like every figure of :mod:`rasec_opt.plots`.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-__all__ = ["pareto_figure", "pareto_front", "plot_budget", "plot_pareto", "preset_styles"]
+__all__ = ["pareto_figure", "pareto_front", "plot_budget", "plot_pareto", "preset_styles", "write_figure"]
 
 
 def pareto_front(R: list[dict[str, Any]], cost: str) -> list[dict[str, Any]]:
@@ -36,20 +36,28 @@ def pareto_front(R: list[dict[str, Any]], cost: str) -> list[dict[str, Any]]:
 _MARKERS = ("s", "D", "^", "v", "P", "X", "<", ">", "p", "h", "*", "d", "H")
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:gray",
             "tab:olive", "tab:cyan", "navy", "darkgoldenrod", "teal", "indigo", "sienna")
-_COSTS = (("travel_mm", "total probe travel per episode (mm)", "travel"),
-          ("rotation_deg", "total base rotation per episode (deg)", "base rotation"))
+#: the panels of a problem's row: (cost key, x label, title, which robot's points; None: all)
+_PANELS = (("travel_mm", "total probe travel per episode (mm)", "travel", None),
+           ("rotation_deg", "total base rotation per episode (deg, planar base bearing)", "base rotation (planar)",
+            "planar"),
+           ("rotation_deg", "total shoulder-pan rotation (deg, UR5)", "UR5 shoulder pan", "ur5"))
 
 
 def _pareto_points(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Study rows (``form``, ``f1``, ...) or bench rows (``solver``, ``f1_mean``, ...) as points."""
+    """Study rows (``form``, ``f1``, ...) or bench rows (``solver``, ``f1_mean``, ...) as points,
+    each with its robot model (the row's ``robot``, else its preset file's)."""
+    from .families import is_ur5
+
     out = []
     for r in rows:
         if "f1" in r:
-            out.append({"problem": r["problem"], "form": r.get("form", r.get("solver")), "K": r.get("K"),
-                        "f1": r["f1"], "travel_mm": r["travel_mm"], "rotation_deg": r["rotation_deg"]})
+            p = {"problem": r["problem"], "form": r.get("form", r.get("solver")), "K": r.get("K"),
+                 "f1": r["f1"], "travel_mm": r["travel_mm"], "rotation_deg": r["rotation_deg"]}
         else:
-            out.append({"problem": r["problem"], "form": r["solver"], "K": None, "f1": r["f1_mean"],
-                        "travel_mm": r["travel_mm_mean"], "rotation_deg": r["rotation_deg_mean"]})
+            p = {"problem": r["problem"], "form": r["solver"], "K": None, "f1": r["f1_mean"],
+                 "travel_mm": r["travel_mm_mean"], "rotation_deg": r["rotation_deg_mean"]}
+        p["robot"] = r.get("robot") or ("ur5" if is_ur5(str(p["form"])) else "planar")
+        out.append(p)
     return out
 
 
@@ -65,17 +73,23 @@ def preset_styles(forms: list[str]) -> dict[str, tuple[str, str]]:
     return out
 
 
-def _place_labels(ax, items: list[tuple[float, float, str, dict]]) -> None:
-    """Direct labels beside their points: the first free spot among a few offsets (no overlaps kept
-    when avoidable); a far spot gets a thin leader line. ``items``: (x, y, text, text kwargs)."""
-    fig = ax.figure
-    fig.canvas.draw()
-    renderer = fig.canvas.get_renderer()
-    frame = ax.get_window_extent(renderer)
-    taken = []
-    for x, y, _, _ in items:  # the markers themselves
+def _marker_boxes(ax, xy: list[tuple[float, float]], half: float = 5.0) -> list[tuple[float, float, float, float]]:
+    """The pixel boxes of markers at data points ``xy`` (``half`` px each way)."""
+    out = []
+    for x, y in xy:
         px, py = ax.transData.transform((x, y))
-        taken.append((px - 5, py - 5, px + 5, py + 5))
+        out.append((px - half, py - half, px + half, py + half))
+    return out
+
+
+def _place_labels(ax, items: list[tuple[float, float, str, dict]],
+                  fixed: list[tuple[float, float, float, float]] = ()) -> None:
+    """Direct labels beside their points: the first free spot among a few offsets (no overlaps kept
+    when avoidable); a far spot gets a thin leader line. ``items``: (x, y, text, text kwargs);
+    ``fixed``: pixel boxes already taken (another label, a marker without a label)."""
+    renderer = ax.figure.canvas.get_renderer()  # no draw: the layout is final, the transforms are current
+    frame = ax.get_window_extent(renderer)
+    taken = list(fixed) + _marker_boxes(ax, [(x, y) for x, y, _, _ in items])
     offsets = [(7, 3), (7, -11), (-7, 3), (-7, -11), (0, 9), (0, -16), (14, 14), (14, -22), (-14, 14),
                (-14, -22), (28, 4), (-28, 4), (0, 24), (0, -30), (30, 22), (-30, 22), (30, -30), (-30, -30),
                (50, 34), (-50, 34), (50, -44), (-50, -44), (64, 0), (-64, 0), (0, 46), (0, -52)]
@@ -110,17 +124,37 @@ def _place_labels(ax, items: list[tuple[float, float, str, dict]]) -> None:
         taken.append(box)
 
 
-def plot_pareto(rows: list[dict[str, Any]], path: str | Path, problems: list[str] | None = None) -> list[Path]:
-    """:func:`pareto_figure` saved as PNG + SVG (``path`` without suffix, or .png/.svg); the files."""
-    fig = pareto_figure(rows, problems)
+def write_figure(fig, path: str | Path, dpi: int, tight: bool = True) -> list[Path]:
+    """Save and close ``fig``: ``path`` as named, .png when it has no suffix; returns the file.
+
+    A PNG is written with a palette of 256 colours (Pillow's octree quantizer): a
+    third of the size of the full-colour file, with its flat colours and text kept
+    and a smooth colour map shown in a few dozen steps. Any other suffix is
+    matplotlib's own writer.
+    """
     p = Path(path)
-    base = p.with_suffix("") if p.suffix in (".png", ".svg") else p
-    base.parent.mkdir(parents=True, exist_ok=True)
-    files = [base.with_suffix(".png"), base.with_suffix(".svg")]
-    for f in files:
-        fig.savefig(f, dpi=110, bbox_inches="tight")
+    out = p if p.suffix else p.with_suffix(".png")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    bbox = "tight" if tight else None
+    if out.suffix.lower() == ".png":
+        import io
+
+        from PIL import Image
+
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=dpi, bbox_inches=bbox)
+        buf.seek(0)
+        with Image.open(buf) as im:
+            im.convert("RGB").quantize(256, method=Image.Quantize.FASTOCTREE).save(out, optimize=True)
+    else:
+        fig.savefig(out, dpi=dpi, bbox_inches=bbox)
     plt.close(fig)
-    return files
+    return [out]
+
+
+def plot_pareto(rows: list[dict[str, Any]], path: str | Path, problems: list[str] | None = None) -> list[Path]:
+    """:func:`pareto_figure` saved at ``path`` (.png when it has no suffix); the files."""
+    return write_figure(pareto_figure(rows, problems), path, dpi=110, tight=False)
 
 
 def plot_budget(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
@@ -130,8 +164,8 @@ def plot_budget(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
     ``route``'s front: its F1 at each hard budget, drawn at the budget (it spends at most
     that); RASEC: one point per K at its mean consumption; ``route`` re-run with each RASEC
     point's own travel and rotation as budgets: the open diamond beside it, joined by a thin
-    line. Error bars: ± one standard error over the paired seeds. ``path`` without suffix (or
-    .png/.svg) writes PNG and SVG; returns the files."""
+    line. Error bars: ± one standard error over the paired seeds. ``path`` without suffix
+    writes a PNG; returns the files."""
     from matplotlib.ticker import FixedLocator, NullLocator, ScalarFormatter
     from matplotlib.transforms import offset_copy
 
@@ -189,14 +223,31 @@ def plot_budget(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
     handles, names = axes[0, 0].get_legend_handles_labels()
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     fig.legend(handles, names, loc="lower center", ncol=min(3, len(names)), fontsize=8, frameon=False)
-    p = Path(path)
-    base = p.with_suffix("") if p.suffix in (".png", ".svg") else p
-    base.parent.mkdir(parents=True, exist_ok=True)
-    files = [base.with_suffix(".png"), base.with_suffix(".svg")]
-    for f in files:
-        fig.savefig(f, dpi=130)
-    plt.close(fig)
-    return files
+    return write_figure(fig, path, dpi=130, tight=False)
+
+
+def _paper_label(ax, paper: float, markers: list[tuple[float, float, float, float]]):
+    """The paper's F1 line's label, at the end of the line (left or right, above or below) that
+    covers no marker; returns its pixel box and the line's, for the direct labels to keep clear of."""
+    renderer = ax.figure.canvas.get_renderer()
+    best = None
+    for xa, ha in ((0.995, "right"), (0.005, "left")):
+        for dy, va in ((2, "bottom"), (-2, "top")):
+            t = ax.annotate(f"paper: {paper:.3f}", (xa, paper), xycoords=("axes fraction", "data"), xytext=(0, dy),
+                            textcoords="offset points", fontsize=7, color="tab:red", ha=ha, va=va)
+            e = t.get_window_extent(renderer)
+            box = (e.x0 - 1, e.y0 - 1, e.x1 + 1, e.y1 + 1)
+            hit = sum(max(0, min(box[2], m[2]) - max(box[0], m[0])) * max(0, min(box[3], m[3]) - max(box[1], m[1]))
+                      for m in markers)
+            if best is None or hit < best[0]:
+                if best is not None:
+                    best[1].remove()
+                best = (hit, t, box)
+            else:
+                t.remove()
+    frame = ax.get_window_extent(renderer)
+    _, py = ax.transData.transform((0.0, paper))
+    return [best[2], (frame.x0, py - 1.5, frame.x1, py + 1.5)]
 
 
 def pareto_figure(rows: list[dict[str, Any]], problems: list[str] | None = None):
@@ -207,21 +258,34 @@ def pareto_figure(rows: list[dict[str, Any]], problems: list[str] | None = None)
     its own colour and marker and a direct label. The non-dominated front
     (highest F1 for its cost or less) is the black staircase; RASEC is the red
     circle; the paper's reported RASEC F1 is the dotted line (the paper gives no
-    absolute travel or rotation). ``problems``: only these (default all).
+    absolute travel or rotation). The UR5's rotation is its shoulder-pan
+    joint's, not the planar base bearing's: UR5 presets get their own rotation
+    panel and front, and are marked "(UR5)" in the travel panel, whose
+    millimetres are the probe's on both models. ``problems``: only these (default all).
     """
     from .paper import reported_f1
 
     pts = _pareto_points(rows)
     probs = [p for p in dict.fromkeys(r["problem"] for r in pts) if problems is None or p in problems]
     styles = preset_styles(list(dict.fromkeys(r["form"] for r in pts)))
-    fig, axes = plt.subplots(len(probs), 2, figsize=(13, 5.2 * len(probs)), squeeze=False)
+    robots = {r["robot"] for r in pts if r["problem"] in probs}
+    panels = [pn for pn in _PANELS if pn[3] is None or pn[3] in robots]
+    if robots == {"ur5"}:
+        panels = [pn for pn in panels if pn[3] != "planar"]
+    widths = [1.0 if pn[3] != "ur5" else 0.6 for pn in panels]
+    fig, axes = plt.subplots(len(probs), len(panels), figsize=(6.4 * sum(widths) + 0.4, 5.2 * len(probs)),
+                             squeeze=False, gridspec_kw={"width_ratios": widths})
+    todo = []
     for i, prob in enumerate(probs):
-        R = [r for r in pts if r["problem"] == prob]
-        for j, (cost, xlabel, what) in enumerate(_COSTS):
+        for j, (cost, xlabel, what, robot) in enumerate(panels):
             ax = axes[i, j]
+            R = [r for r in pts if r["problem"] == prob and (robot is None or r["robot"] == robot)]
+            if not R:
+                ax.set_axis_off()
+                continue
             front = pareto_front(R, cost)
             xs = [r[cost] for r in R]
-            span = max(xs) - min(xs) or 1.0
+            span = max(xs) - min(xs) or max(1.0, 0.2 * max(xs))
             fx = [r[cost] for r in front] + [max(xs) + 0.04 * span]
             ax.plot(fx, [r["f1"] for r in front] + [front[-1]["f1"]], drawstyle="steps-post", color="k",
                     lw=1.4, alpha=0.75, zorder=1, label="non-dominated front (no preset has higher F1 for less)")
@@ -235,6 +299,8 @@ def pareto_figure(rows: list[dict[str, Any]], problems: list[str] | None = None)
                         zorder=3 if is_rasec else 2, label="RASEC (the paper's method)" if is_rasec else None)
                 last = F[-1]
                 name = "RASEC" if is_rasec else form
+                if robot is None and last["robot"] == "ur5":
+                    name += " (UR5)"
                 if is_rasec and len(F) > 1:
                     for r in F:
                         if r.get("K") is not None:
@@ -244,21 +310,24 @@ def pareto_figure(rows: list[dict[str, Any]], problems: list[str] | None = None)
             paper = reported_f1(prob)
             lo = min(r["f1"] for r in R)
             hi = max([r["f1"] for r in R] + ([paper] if paper else []))
+            ax.set_xlim(min(xs) - 0.08 * span, max(xs) + 0.12 * span)
+            ax.set_ylim(lo - 0.08 * (hi - lo + 1e-3), hi + 0.1 * (hi - lo + 1e-3))
+            ax.set_xlabel(f"{xlabel}  (less is better)", fontsize=9)
+            ax.set_ylabel("final F1  (higher is better)", fontsize=9)
+            ax.set_title(f"{prob}: F1 against {what}" if j == 0 else f"F1 against {what}", fontsize=10.5)
+            ax.grid(alpha=0.3)
             if paper is not None:
                 ax.axhline(paper, color="tab:red", ls=":", lw=1.2, zorder=1,
                            label="the paper's reported RASEC F1 (its own sample; it reports no travel or rotation)")
-                ax.annotate(f"paper: {paper:.3f}", (0.005, paper), xycoords=("axes fraction", "data"),
-                            xytext=(0, 2), textcoords="offset points", fontsize=7, color="tab:red")
-            ax.set_xlim(min(xs) - 0.08 * span, max(xs) + 0.12 * span)
-            ax.set_ylim(lo - 0.08 * (hi - lo + 1e-3), hi + 0.1 * (hi - lo + 1e-3))
-            ax.set_xlabel(f"{xlabel}  (less is better)")
-            ax.set_ylabel("final F1  (higher is better)")
-            ax.set_title(f"{prob}: F1 against {what}", fontsize=11)
-            ax.grid(alpha=0.3)
-            _place_labels(ax, sorted(labels, key=lambda t: (t[2] != "RASEC", -t[1])))
+            todo.append((ax, labels, paper, [(r[cost], r["f1"]) for r in R]))
     fig.suptitle("Each marker: one solver preset or setting (mean over seeded trials). Up and to the left is better.",
-                 fontsize=10, y=1.0)
+                 fontsize=10, y=1 - 0.12 / (5.2 * len(probs)))
     handles, names = axes[0, 0].get_legend_handles_labels()
-    fig.tight_layout(rect=(0, 0.045 / len(probs), 1, 1))
+    w, h = fig.get_size_inches()  # fixed margins in inches: no tight-layout pass over every tick label
+    fig.subplots_adjust(left=0.7 / w, right=1 - 0.2 / w, bottom=0.85 / h, top=1 - 0.5 / h, wspace=0.22,
+                        hspace=0.3)
     fig.legend(handles, names, loc="lower center", ncol=len(names), fontsize=8, frameon=False)
+    for ax, labels, paper, xy in todo:  # placed in the final layout's pixels
+        fixed = [] if paper is None else _paper_label(ax, paper, _marker_boxes(ax, xy, 6.0))
+        _place_labels(ax, sorted(labels, key=lambda t: (t[2] != "RASEC", -t[1])), fixed)
     return fig
