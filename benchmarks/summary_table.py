@@ -5,9 +5,11 @@ Run:  python benchmarks/summary_table.py [--results FILE] [--write-readme] [--wr
 Reads a ``rasec-opt bench`` results.json (default: the committed
 ``benchmarks/results/bench/results.json``), picks in each family the preset
 with the highest mean F1 on paper_two_rings (the paper's Table III problem) and
-prints one Markdown row per family. ``--write-readme`` replaces the table
+prints one Markdown row per family: its own limits, and the steps over the one
+reference limit every row is counted against (M = 10 mm, N = 5° of base
+rotation; the UR5's N is 0.5° of shoulder pan), whatever limits its preset ran under. ``--write-readme`` replaces the table
 between the ``summary-table`` markers in README.md. A new family (or preset)
-is one line in ``FAMILIES``; a preset not listed there is shown in its own row
+is one line in ``rasec_opt.families.FAMILIES``; a preset not listed there is shown in its own row
 so nothing measured goes missing. ``--write-docs`` copies the paper_two_rings
 rows and the run's footer (trials, episodes, time, machine) of the bench's
 ``results.md`` next to the results file into ``docs/results.md``, between the
@@ -31,22 +33,16 @@ DOCS = ROOT / "docs" / "results.md"
 PROBLEM = "paper_two_rings"
 ALSO = ("paper_three_rings", "random_rings")
 
-#: family -> its presets (the columns of `rasec-opt bench`)
-FAMILIES: dict[str, tuple[str, ...]] = {
-    "the paper's method (penalty form, Eq. 6)": ("rasec",),
-    "acquisition baselines": ("ras", "random", "unc", "evr", "ei", "ils-ucb", "lse"),
-    "hard limits on the grid (Eq. 1)": ("grid_exact", "grid_exact_hybrid", "grid_exact_ur5"),
-    "hard limits over the UR5 joints": ("casadi_joint",),
-    "region models": ("edge", "boundary", "bands", "bands_energy", "lattice", "lattice_energy"),
-    "routed exploration under limits and budgets": ("route", "route_ur5"),
-}
-
 #: the paper's reported RASEC result on its own two-ring sample (Table III, Fig. 4)
-PAPER = "| the paper (its RASEC, its own sample) | — | 0.952 | — | — | −50 % vs RAS | −71.4 % vs RAS | — |"
+PAPER = "| the paper (its RASEC, its own sample) | — | — | 0.952 | — | — | −50 % vs RAS | −71.4 % vs RAS | — |"
 
-HEADER = ("| family | best preset | F1 two rings | F1 three rings | F1 random layouts "
-          "| travel (mm) | base rotation (deg) | limit violations / episode |\n"
-          "|---|---|---|---|---|---|---|---|")
+
+def header(trials: int) -> str:
+    """The table's head: the F1 columns name the seeds (layouts) they average over."""
+    return ("| family | best preset | its own limits | F1 two rings | F1 three rings "
+            f"| F1 random layouts 0..{trials - 1} | travel (mm) | base rotation (deg) "
+            "| steps over M = 10 mm or N = 5° (UR5: 0.5°) / episode |\n"
+            "|---|---|---|---|---|---|---|---|---|")
 
 
 def _fmt(row: dict | None, key: str, digits: int = 3) -> str:
@@ -55,26 +51,40 @@ def _fmt(row: dict | None, key: str, digits: int = 3) -> str:
     return f"{row[key]:.{digits}f}"
 
 
-def _robot(preset: str) -> str:
-    """The robot model a preset overrides to ("planar" when it does not, or it is not installed)."""
-    from rasec_opt.presets import PresetError, load_preset
+def _robot(row: dict) -> str:
+    """The row's robot model (older results: the preset file's, "planar" when it is gone)."""
+    from rasec_opt.families import is_ur5
 
-    try:
-        return load_preset(preset).problem.get("robot", "planar")
-    except PresetError:  # a preset file that is gone: the table still prints
-        return "planar"
+    return row.get("robot") or ("ur5" if is_ur5(row["solver"]) else "planar")
+
+
+def own_limits(row: dict) -> str:
+    """The preset's own M and N and episode budgets, as it ran ("none" when it had none)."""
+    def num(key: str, unit: str) -> str | None:
+        v = row.get(key)
+        return f"{v:g} {unit}" if isinstance(v, (int, float)) and math.isfinite(v) else None
+
+    if "max_step_mm" not in row:
+        return "—"
+    step = [x for x in (num("max_step_mm", "mm"), num("max_base_rotation_deg", "°")) if x]
+    total = [x for x in (num("total_travel_mm", "mm"), num("total_base_rotation_deg", "°")) if x]
+    parts = ([", ".join(step) + " a step"] if step else []) + ([", ".join(total) + " in all"] if total else [])
+    return "; ".join(parts) or "none"
 
 
 def table(rows: list[dict]) -> str:
     """The Markdown table for bench result rows."""
     cell = {(r["problem"], r["solver"]): r for r in rows}
     presets = sorted({r["solver"] for r in rows if r["problem"] == PROBLEM})
+    from rasec_opt.families import FAMILIES
+
     known = {p for ps in FAMILIES.values() for p in ps}
     families = dict(FAMILIES)
     for p in presets:
         if p not in known:
             families[f"other ({p})"] = (p,)
-    lines = [HEADER]
+    head = header(max(r["trials"] for r in rows))
+    lines = [head]
     for family, members in families.items():
         have = [p for p in members if (PROBLEM, p) in cell]
         if not have:
@@ -84,10 +94,11 @@ def table(rows: list[dict]) -> str:
         f1 = f"{main['f1_mean']:.3f} ± {main['f1_std']:.3f}"
         others = [_fmt(cell.get((q, best)), "f1_mean") for q in ALSO]
         name = f"**{best}**" if best == "rasec" else f"`{best}`"
-        if _robot(best) == "ur5":
+        if _robot(main) == "ur5":
             name += " (UR5)"
-        lines.append(f"| {family} | {name} | {f1} | {others[0]} | {others[1]} | {_fmt(main, 'travel_mm_mean', 0)} "
-                     f"| {_fmt(main, 'rotation_deg_mean', 1)} | {_fmt(main, 'violations', 1)} |")
+        lines.append(f"| {family} | {name} | {own_limits(main)} | {f1} | {others[0]} | {others[1]} "
+                     f"| {_fmt(main, 'travel_mm_mean', 0)} | {_fmt(main, 'rotation_deg_mean', 1)} "
+                     f"| {_fmt(main, 'reference_violations', 1)} |")
     lines.append(PAPER)
     return "\n".join(lines)
 
