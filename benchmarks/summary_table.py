@@ -51,6 +51,12 @@ def _fmt(row: dict | None, key: str, digits: int = 3) -> str:
     return f"{row[key]:.{digits}f}"
 
 
+def plus_minus(mean, spread, nd: int = 3) -> str:
+    from rasec_opt.stats import plus_minus as pm
+
+    return pm(mean, spread, nd)
+
+
 def _robot(row: dict) -> str:
     """The row's robot model (older results: the preset file's, "planar" when it is gone)."""
     from rasec_opt.families import is_ur5
@@ -91,7 +97,8 @@ def table(rows: list[dict]) -> str:
             continue
         best = max(have, key=lambda p: cell[PROBLEM, p]["f1_mean"])
         main = cell[PROBLEM, best]
-        f1 = f"{main['f1_mean']:.3f} ± {main['f1_std']:.3f}"
+        # one trial has no std (older results.json files stored 0 there): "n = 1" in its place
+        f1 = plus_minus(main["f1_mean"], main.get("f1_std") if main.get("trials", 2) >= 2 else None)
         others = [_fmt(cell.get((q, best)), "f1_mean") for q in ALSO]
         name = f"**{best}**" if best == "rasec" else f"`{best}`"
         if _robot(main) == "ur5":

@@ -16,6 +16,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __getattr__
+    from .band_family import RING_FAMILY, BandFamily, FamilyError
     from .episode import EpisodeResult, run_episode
     from .gp import GPNumericalError, GridGP
     from .images import ImagePhantom
@@ -38,12 +39,18 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     from .readings import Readings, ReadingsError, read_readings
     from .robots import PlanarRobot, Robot
     from .screen import Screen
+    from .shapes import ShapeLayout, random_shapes
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
 
-__version__ = "0.1.0"
+#: the version, written once in pyproject.toml (rasec_opt.version)
+__version__: str = importlib.import_module(".version", __name__).VERSION
+
 
 #: public name -> the module (inside rasec_opt) that defines it
 _WHERE: dict[str, str] = {
+    "BandFamily": "band_family",
+    "FamilyError": "band_family",
+    "RING_FAMILY": "band_family",
     "EpisodeResult": "episode",
     "Estimate": "planner",
     "GPNumericalError": "gp",
@@ -75,6 +82,7 @@ _WHERE: dict[str, str] = {
     "SE": "kernels",
     "SEOU": "kernels",
     "Screen": "screen",
+    "ShapeLayout": "shapes",
     "Solver": "solvers",
     "SolverError": "solvers",
     "TP": "kernels",
@@ -87,6 +95,7 @@ _WHERE: dict[str, str] = {
     "prf1": "metrics",
     "problem_from_dict": "problem",
     "random_rings": "phantoms",
+    "random_shapes": "shapes",
     "read_readings": "readings",
     "register": "solvers",
     "run_episode": "episode",
@@ -95,11 +104,14 @@ _WHERE: dict[str, str] = {
 
 __all__ = [
     "OU",
+    "RING_FAMILY",
     "SE",
     "SEOU",
     "TP",
+    "BandFamily",
     "EpisodeResult",
     "Estimate",
+    "FamilyError",
     "GPNumericalError",
     "GridGP",
     "ImagePhantom",
@@ -126,6 +138,7 @@ __all__ = [
     "Robot",
     "RobotConfig",
     "Screen",
+    "ShapeLayout",
     "Solver",
     "SolverError",
     "Workspace",
@@ -137,6 +150,7 @@ __all__ = [
     "prf1",
     "problem_from_dict",
     "random_rings",
+    "random_shapes",
     "read_readings",
     "register",
     "run_episode",

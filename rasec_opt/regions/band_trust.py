@@ -15,7 +15,7 @@ against the box model fitted to the *confident* readings (nearer a class value):
   no confident hard probe inside, and a second such reading lies on the same
   side line (within ``line_mm`` in the box's frame: a straight edge) at another
   place (a point pressed twice, a re-probe, makes no line). The box's
-  side then goes through it (:func:`~rasec_opt.solvers.boxes.fit_box` with
+  side then goes through it (:func:`~rasec_opt.regions.boxes.fit_box` with
   ``E``), where the plain model put it half-way to the next probe;
 - otherwise it is dropped when the confident hard probes around it leave no
   room for a band of the family (``length_mm`` x ``width_mm`` at least, rotated
@@ -35,13 +35,12 @@ Reads only the StepState (probes, values, level). Units: mm, degrees.
 
 from __future__ import annotations
 
-import copy
-from types import SimpleNamespace
-
 import numpy as np
 
 from ..acquisition import StepState
+from ..band_family import RING_FAMILY
 from ..screen import class_values
+from .base import RegionData
 from .boxes import box_sd, fit_box, rotate
 
 __all__ = ["band_room", "between_readings", "restrict", "trusted_readings"]
@@ -61,8 +60,8 @@ def between_readings(y: np.ndarray, h: float, k_sigma: float = 3.0, min_class: i
     return (y > lo + k_sigma * sig) & (y < hi - k_sigma * sig)
 
 
-def band_room(z: np.ndarray, H: np.ndarray, length_mm: float = 20.0, width_mm: float = 6.0,
-              max_angle_deg: float = 20.0, near_mm: float = 1.0, clear_mm: float = 0.3,
+def band_room(z: np.ndarray, H: np.ndarray, length_mm: float = RING_FAMILY.length_mm[0], width_mm: float = RING_FAMILY.width_mm[0],
+              max_angle_deg: float = RING_FAMILY.max_angle_deg, near_mm: float = 1.0, clear_mm: float = 0.3,
               angle_step_deg: float = 2.0, step_mm: float = 0.5) -> bool:
     """Whether some ``length_mm`` x ``width_mm`` box, rotated within ±``max_angle_deg``, lies
     within ``near_mm`` of point ``z`` (inside it when ``near_mm`` < 0: at least that deep) with
@@ -87,20 +86,18 @@ def band_room(z: np.ndarray, H: np.ndarray, length_mm: float = 20.0, width_mm: f
     return bool((hit == 0).any())
 
 
-def restrict(s: StepState, keep: np.ndarray, edge_mm: np.ndarray | None = None) -> StepState:
-    """A shallow copy of the StepState with only the readings ``keep`` (the GP mean and all
-    else unchanged; ``s`` is not changed); ``edge_mm``, when given, are points on an edge for
-    the box fit."""
-    out = copy.copy(s)
-    out.gp = SimpleNamespace(X=s.gp.X[keep], y=s.gp.y[keep], edge_mm=edge_mm)
-    d = getattr(s, "doubtful", None)
-    out.doubtful = None if d is None else np.asarray(d, dtype=bool)[keep]
-    return out
+def restrict(s, keep: np.ndarray, edge_mm: np.ndarray | None = None) -> RegionData:
+    """The band model's view of ``s`` (a :class:`~rasec_opt.acquisition.StepState` or
+    :class:`~.base.RegionData`) with only the readings ``keep`` (the GP mean and all else
+    unchanged; ``s`` is not changed); ``edge_mm``, when given, are points on an edge for the
+    box fit. The result is a typed :class:`~.base.RegionData`, never a patched StepState."""
+    d = s if isinstance(s, RegionData) else RegionData.from_state(s)
+    return d.restrict(np.asarray(keep, dtype=bool), edge_mm)
 
 
-def trusted_readings(s: StepState, fit, length_mm: float = 20.0, width_mm: float = 6.0,
-                     max_angle_deg: float = 20.0, near_mm: float = 1.0, clear_mm: float = 0.3,
-                     k_sigma: float = 3.0, max_band_mm: tuple = (35.0, 12.0), lone_mm: float = 3.0,
+def trusted_readings(s: StepState, fit, length_mm: float = RING_FAMILY.length_mm[0], width_mm: float = RING_FAMILY.width_mm[0],
+                     max_angle_deg: float = RING_FAMILY.max_angle_deg, near_mm: float = 1.0, clear_mm: float = 0.3,
+                     k_sigma: float = 3.0, max_band_mm: tuple = RING_FAMILY.max_band_mm, lone_mm: float = 3.0,
                      line_mm: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(keep, edge, aside) over ``s.gp``'s readings: which the box model may use, which of
     them are edge points of a fitted box (in-between readings a box's side may pin through),
