@@ -57,7 +57,7 @@ def _pm(row, key, nd):
 
 
 TABLE_HEADER = ("problem", "solver", "precision", "recall", "F1", "travel (mm)", "rotation (deg)",
-                "violations", "step (ms)", "fallbacks")
+                "over own M, N", "over 10 mm, 5°", "step (ms)", "fallbacks")
 
 
 def table_cells(row: dict[str, Any]) -> list[str]:
@@ -66,6 +66,7 @@ def table_cells(row: dict[str, Any]) -> list[str]:
         row["problem"], row["solver"], _pm(row, "precision", 3), _pm(row, "recall", 3), _pm(row, "f1", 3),
         _pm(row, "travel_mm", 0), _pm(row, "rotation_deg", 1),
         plus_minus(row["violations"], row["violations_std"], 1),
+        f"{ref:.1f}" if isinstance(ref := row.get("reference_violations"), (int, float)) else "—",
         f"{row['step_ms_median']:.2f}", f"{row['fallbacks']:.1f}",
     ]
 
@@ -79,7 +80,9 @@ def format_markdown(rows: Sequence[dict[str, Any]], machine: dict[str, Any] | No
         T, it = rows[0]["trials"], rows[0]["iterations"]
         what = "Mean ± std" if T >= 2 else "One trial (n = 1: no std)"
         note = (f"\n{what} over {T} seeded trials (seeds 0..{T - 1}, paired across solvers), "
-                f"{it} probes; violations = steps per episode over M or N of the preset; "
+                f"{it} probes; over own M, N = steps per episode over the preset's own limits (none: 0); "
+                "over 10 mm, 5° = steps per episode over the reference M = 10 mm, N = 5° every row is counted "
+                "against (UR5: N = 0.5° of shoulder pan); "
                 "step = median solver time per probe.")
         if machine:
             note += (f" {machine.get('episodes', '?')} episodes in {machine.get('seconds', 0):.1f} s "

@@ -140,6 +140,11 @@ def cmd_run(args) -> int:
     print(f"  limits M = {lim.max_step_mm:g} mm, N = {lim.max_base_rotation_deg:g} deg: {v['steps']} violating steps "
           f"(worst +{v['worst_step_excess_mm']:.2f} mm, "
           f"+{v['worst_rotation_excess_deg']:.2f} deg)")
+    from .limits import reference_limits
+
+    ref = reference_limits(problem.robot_config.model)
+    print(f"  reference M = {ref.max_step_mm:g} mm, N = {ref.max_base_rotation_deg:g} deg (the bench's, whatever the "
+          f"limits above): {ref.violations(res.step_travel_mm, res.step_rotation_deg)['steps']} steps over")
     if math.isfinite(lim.total_travel_mm) or math.isfinite(lim.total_base_rotation_deg):
         print(f"  budgets {lim.total_travel_mm:g} mm, {lim.total_base_rotation_deg:g} deg: "
               f"{v['budget_steps']} steps past a budget (over by {v['travel_over_budget_mm']:.2f} mm, "

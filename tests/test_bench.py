@@ -83,6 +83,23 @@ def test_unknown_preset_name_lists_known(capsys):
 
 
 # ------------------------------------------------------------ execution
+def test_violations_against_the_reference_do_not_depend_on_the_presets_own_limits():
+    """RASEC with its preset's M, N and without any: its own-limit count differs (none: 0),
+    the count against the reference M = 10 mm, N = 5 deg is the same, as is the episode."""
+    from dataclasses import replace
+
+    from rasec_opt.bench import run_task
+
+    rasec = load_preset("rasec")
+    bare = replace(rasec, name="rasec", problem={})
+    a, b = (run_task(Task("paper_two_rings", pr, 0, 20)) for pr in (rasec, bare))
+    assert a["travel_curve_mm"] == b["travel_curve_mm"]
+    assert a["max_step_mm"] == 10.0 and b["max_step_mm"] is None and b["violations"] == 0
+    assert a["reference_violations"] == b["reference_violations"] == a["violations"] > 0
+    ur5 = run_task(Task("paper_two_rings", load_preset("grid_exact_ur5"), 0, 8))
+    assert ur5["robot"] == "ur5" and ur5["max_base_rotation_deg"] == 0.5 and ur5["reference_violations"] == 0
+
+
 def test_sweep_is_paired_and_seeded(tiny_serial):
     rows, eps = _numbers(tiny_serial)
     assert [(r["problem"], r["solver"]) for r in rows] == [("paper_two_rings", "rasec"),
@@ -145,13 +162,14 @@ def test_bench_cli_writes_files_with_schema(tmp_path, capsys):
     machine = json.loads((out / "machine.json").read_text())
     assert {"host", "cpu", "cores", "python", "numpy", "seconds", "execution"} <= set(machine)
     for name in ("curves_paper_two_rings", "curves_phantom_a", "maps_paper_two_rings"):
-        for ext in (".png", ".svg"):
-            assert (out / (name + ext)).stat().st_size > 1000
+        assert 1000 < (out / (name + ".png")).stat().st_size < 500_000
+        assert not (out / (name + ".svg")).exists()  # PNG only: an SVG map is megabytes
+
 
 
 def test_plot_kernels_cli(tmp_path, capsys):
     assert main(["plot", "kernels", "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "kernels.png").stat().st_size > 1000 and (tmp_path / "kernels.svg").is_file()
+    assert 1000 < (tmp_path / "kernels.png").stat().st_size < 300_000
 
 
 def test_plot_needs_problem(capsys):
