@@ -100,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH",
                    help="write the episode as JSON: metrics, probes, curves, incision, region")
     r.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
-                   help="figure path (.png/.svg; no suffix: both)")
+                   help="figure path (.png, .svg, .pdf...; no suffix: .png)")
     _add_dirs(r)
     r.set_defaults(func=cmd_run)
 
@@ -118,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH",
                    help="write the map's summary and incision as JSON")
     e.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
-                   help="figure path (.png/.svg; no suffix: both)")
+                   help="figure path (.png, .svg, .pdf...; no suffix: .png)")
     e.set_defaults(func=cmd_estimate)
 
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")

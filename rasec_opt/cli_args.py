@@ -96,7 +96,7 @@ def output_path(kind: str):
             formats = sorted(Figure().canvas.get_supported_filetypes())
             if p.suffix[1:].lower() not in formats:
                 raise argparse.ArgumentTypeError(
-                    f"expected a figure path ending in one of .{', .'.join(formats)} (or no suffix: .png and .svg), got {s!r}"
+                    f"expected a figure path ending in one of .{', .'.join(formats)} (or no suffix: .png), got {s!r}"
                 )
         return s
     return conv

@@ -321,10 +321,10 @@ def pareto_figure(rows: list[dict[str, Any]], problems: list[str] | None = None)
                            label="the paper's reported RASEC F1 (its own sample; it reports no travel or rotation)")
             todo.append((ax, labels, paper, [(r[cost], r["f1"]) for r in R]))
     fig.suptitle("Each marker: one solver preset or setting (mean over seeded trials). Up and to the left is better.",
-                 fontsize=10, y=1 - 0.12 / (5.2 * len(probs)))
+                 fontsize=10, y=1 - 0.1 / (5.2 * len(probs)))
     handles, names = axes[0, 0].get_legend_handles_labels()
     w, h = fig.get_size_inches()  # fixed margins in inches: no tight-layout pass over every tick label
-    fig.subplots_adjust(left=0.7 / w, right=1 - 0.2 / w, bottom=0.85 / h, top=1 - 0.5 / h, wspace=0.22,
+    fig.subplots_adjust(left=0.7 / w, right=1 - 0.2 / w, bottom=0.85 / h, top=1 - 0.75 / h, wspace=0.22,
                         hspace=0.3)
     fig.legend(handles, names, loc="lower center", ncol=len(names), fontsize=8, frameon=False)
     for ax, labels, paper, xy in todo:  # placed in the final layout's pixels
