@@ -3,7 +3,6 @@ the exit code (:mod:`rasec_opt.cli` builds the parser and turns errors into one 
 
 from __future__ import annotations
 
-import json
 import math
 import platform
 import sys
@@ -12,8 +11,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .config import json_text
-from .inert import inert, inert_markup, inert_text
+from .cli_io import write_whole
+from .config import DuplicateKeyError, json_loads, json_text
+from .inert import inert, inert_text
+from .robots import robot_model, robot_names
 
 __all__ = ["BENCH_OUT", "UsageError", "cmd_bench", "cmd_estimate", "cmd_list", "cmd_plot", "cmd_reproduce", "cmd_run", "cmd_solvers",
            "run_json"]
@@ -70,6 +71,11 @@ def _problem_with_flags(args, preset=None) -> Any:
     return p.with_overrides(**changes) if changes else p
 
 
+def _joint_robot() -> str:
+    """The robot `plot joints` draws: the first registered robot model that has joints."""
+    return next(n for n in robot_names() if robot_model(n).has_joints)
+
+
 def run_json(result, problem) -> dict[str, Any]:
     """The JSON of ``rasec-opt run`` (schema in the docs' JSON page)."""
     import numpy as np
@@ -101,11 +107,10 @@ def run_json(result, problem) -> dict[str, Any]:
         "incision": result.estimate.incision.to_dict(),
         "region": episode_region(result, problem),
     }
-    if problem.robot_config.model == "ur5":
-        robot = problem.robot
+    model = robot_model(problem.robot_config.model)
+    if model.has_joints:
         out["joints_deg"] = [s.joints_deg for s in steps]
-        out["tissue_frame"] = np.asarray(robot.tissue_frame).tolist()
-        out["tcp_offset_m"] = [float(a) for a in robot.tcp_offset_m]
+    out.update(model.run_json(problem.robot))
     return out
 
 
@@ -167,7 +172,7 @@ def cmd_run(args) -> int:
               f"P(soft) {best.cut_confidence:.2f}); {len(res.estimate.incision.zones)} zone(s)")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json_text(run_json(res, problem), indent=1))
+        write_whole(args.json, json_text(run_json(res, problem), indent=1))
         print(f"  wrote {inert(args.json)}")
     if args.plot:
         for p in plot_map(res, args.plot):
@@ -193,7 +198,7 @@ def cmd_estimate(args) -> int:
     print("\n".join(inert(line) for line in summary_lines(res, args.readings)))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json_text(estimate_json(res, args.readings), indent=1))
+        write_whole(args.json, json_text(estimate_json(res, args.readings), indent=1))
         print(f"  wrote {inert(args.json)}")
     if args.plot:
         for p in plot_map(res, args.plot):
@@ -236,7 +241,7 @@ def cmd_reproduce(args) -> int:
     print(f"trials: {trials} · {rep['seconds']:.1f} s on {rep['machine']}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json_text(rep, indent=1))
+        write_whole(args.json, json_text(rep, indent=1))
         print(f"wrote {inert(args.json)}")
     return 0
 
@@ -251,11 +256,11 @@ def _bench_progress(total: int, quiet: bool):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     prog = Progress(TextColumn("[bold]bench"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                    TextColumn("{task.description}"), console=Console(stderr=True), transient=False)
+                    TextColumn("{task.description}", markup=False), console=Console(stderr=True), transient=False)
     task = prog.add_task("", total=total)
 
     def cb(ep):
-        prog.update(task, advance=1, description=inert_markup(f"{ep['problem']} · {ep['solver']} · seed {ep['seed']}"))
+        prog.update(task, advance=1, description=inert(f"{ep['problem']} · {ep['solver']} · seed {ep['seed']}"))
     return cb, prog
 
 
@@ -313,7 +318,7 @@ def cmd_plot(args) -> int:
         for pr in presets:
             from dataclasses import replace
 
-            pr = replace(pr, problem={**pr.problem, "robot": "ur5"})
+            pr = replace(pr, problem={**pr.problem, "robot": _joint_robot()})
             (r,) = map_results(args.problem, [pr], seed=args.seed, iterations=args.iterations)
             written += plots.plot_joints(r, out / f"joints_{clean_name(r.problem)}_{clean_name(pr.name)}")
     elif kind == "pareto":
@@ -324,7 +329,9 @@ def cmd_plot(args) -> int:
             hint = "run `rasec-opt bench` first" if args.results is None else "the results.json of a bench run"
             raise UsageError(f"--results: {src}: no such file ({hint})")
         try:
-            rows = json.loads(src.read_text(encoding="utf-8"))
+            rows = json_loads(src.read_text(encoding="utf-8"))
+        except DuplicateKeyError as exc:
+            raise UsageError(f"--results: {src}: {exc}") from None
         except (ValueError, RecursionError) as exc:
             raise UsageError(f"--results: {src}: not a JSON file: {' '.join(str(exc).split())}") from None
         if isinstance(rows, dict) and isinstance(rows.get("pareto"), list):  # reproduce --json

@@ -210,7 +210,7 @@ class Planner(SessionMixin, ScreeningMixin, MapMixin):
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
             raise PlannerError(f"seed: expected an integer >= 0, got {seed!r}")
         self.seed = int(seed)
-        self.solver, self.solver_name = build_solver(solver, preset_options, solver_options, options)
+        self.solver, self.solver_name = build_solver(solver, preset_options, solver_options, options, p)
         #: every option of the solver (the state file rebuilds the same solver from it)
         self.solver_options = self.solver.options()
         ss = np.random.SeedSequence(self.seed)

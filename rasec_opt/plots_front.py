@@ -17,6 +17,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from .targets import TargetError, check_target
+
 __all__ = ["pareto_figure", "pareto_front", "plot_budget", "plot_pareto", "preset_styles", "write_figure"]
 
 
@@ -136,6 +138,11 @@ def write_figure(fig, path: str | Path, dpi: int, tight: bool = True) -> list[Pa
     out = p if p.suffix else p.with_suffix(".png")
     out.parent.mkdir(parents=True, exist_ok=True)
     bbox = "tight" if tight else None
+    try:
+        check_target(out, "figure")  # a device, FIFO or socket there is refused, not written into
+    except TargetError:
+        plt.close(fig)
+        raise
     if out.suffix.lower() == ".png":
         import io
 

@@ -28,7 +28,9 @@ from typing import Any, Self
 
 import numpy as np
 
+from .bounds import check_problem_run
 from .problem import Problem, ProblemError, load_problem, problem_from_dict, problem_to_dict
+from .robots import model_grid_cost
 from .session import STATE_VERSION, PlannerError, StateFile, check_state
 from .solvers import Solver, SolverError, make_solver
 
@@ -47,8 +49,19 @@ def coerce_problem(problem: Problem | str | Path | dict) -> Problem:
     )
 
 
+def _masked(value: Any) -> bool:
+    """Whether ``value`` is or holds a numpy masked element (numpy reads one as 0.0 or NaN)."""
+    if isinstance(value, np.ma.MaskedArray):  # np.ma.masked is one too
+        return bool(np.ma.getmaskarray(value).any())
+    if isinstance(value, (list, tuple)):
+        return any(_masked(v) for v in value)
+    return False
+
+
 def real_array(value: Any, name: str, what: str) -> np.ndarray:
-    """``value`` as a float array, refusing strings, bools, complex and objects."""
+    """``value`` as a float array, refusing strings, bools, complex, objects and masked values."""
+    if _masked(value):
+        raise PlannerError(f"{name}: expected {what}, got a masked value (numpy would read it as 0.0)")
     try:
         a = np.asarray(value)
     except (TypeError, ValueError):  # ragged nesting
@@ -59,9 +72,20 @@ def real_array(value: Any, name: str, what: str) -> np.ndarray:
 
 
 def build_solver(solver: str | Solver, preset_options: dict[str, Any], solver_options: dict[str, Any] | None,
-                 options: dict[str, Any]) -> tuple[Solver, str]:
+                 options: dict[str, Any], problem: Problem | None = None) -> tuple[Solver, str]:
     """The planner's solver and its name: a registered name with its options (the preset's, then
-    ``solver_options``, then the keyword shorthand; a name given twice is an error), or an instance."""
+    ``solver_options``, then the keyword shorthand; a name given twice is an error), or an instance.
+    With ``problem``, a run of its ``n_probes`` is checked against the resource bounds
+    (:mod:`rasec_opt.bounds`) before the robot's tables or the GP are built."""
+    built = _build_solver(solver, preset_options, solver_options, options)
+    if problem is not None:
+        check_problem_run(problem, type(built[0]), built[0].options(), problem.n_probes,
+                          model_grid_cost(problem.robot_config.model), error=PlannerError)
+    return built
+
+
+def _build_solver(solver: str | Solver, preset_options: dict[str, Any], solver_options: dict[str, Any] | None,
+                  options: dict[str, Any]) -> tuple[Solver, str]:
     if solver_options is not None and not isinstance(solver_options, dict):
         raise PlannerError(f"solver_options: expected a dict of solver options, got {solver_options!r}")
     both = sorted(set(solver_options or {}) & set(options))
@@ -109,21 +133,24 @@ class SessionMixin:
             d["flushed"] = self._flushed
         return d
 
-    def save(self, path: str | Path) -> None:
+    def save(self, path: str | Path, overwrite: bool = False) -> None:
         """Write the state to ``path`` atomically (temp file in the same folder, fsync, rename).
 
-        Refused while another live planner holds ``path``; leftover temp files there are removed.
+        Refused while another live planner holds ``path``, and over an existing file unless
+        ``overwrite=True`` (the constructor's rule for ``state_path``; the planner's own state
+        file is always saved); leftover temp files there are removed.
         """
         with self._caller.enter("save"):
-            self._save(path)
+            self._save(path, overwrite)
 
-    def _save(self, path: str | Path) -> None:
+    def _save(self, path: str | Path, overwrite: bool) -> None:
         sf = StateFile(path, fsync=self.state_fsync)
-        if self._file is not None and sf.path == self._file.path:
+        if self._file is not None and sf.same_file(self._file):
             self._write_state(self.to_dict())
             return
         sf.acquire()
         try:
+            _refuse_existing(sf, overwrite)
             sf.clean_temps()
             sf.write(self.to_dict())
         finally:
@@ -175,7 +202,7 @@ class SessionMixin:
         Raises :class:`PlannerError` naming the file and the key for an
         unreadable file, bad JSON, a wrong version or a missing, unknown or bad key.
         """
-        sf = StateFile(path, fsync=state_fsync)
+        sf = StateFile(path, fsync=state_fsync, what="path")
         keep = state_path is True
         if keep:
             sf.acquire()
@@ -234,6 +261,8 @@ class SessionMixin:
             _refuse_existing(sf, overwrite)
         planner = cls(problem, solver, soft_when=soft_when, start_mm=_start_or_raise(pts[0], where[0], problem),
                       **kwargs)
+        check_problem_run(planner.problem, type(planner.solver), planner.solver_options, len(pts),  # every reading
+                          model_grid_cost(planner.problem.robot_config.model), error=PlannerError)
         for x, v, w in zip(pts, vals, where):
             try:
                 planner.tell(x, v)

@@ -47,7 +47,7 @@ def test_every_override_key_refuses_a_bad_value_in_one_line(key, value):
     ("level", True, ("model.level",)),
     ("base_mm", [0.0], ("robot.base_mm",)),
     ("start_mm", "centre", ("robot.start_mm",)),
-    ("tissue_center_m", [0.0, 0.3], ("robot.tissue_center_m",)),
+    ("tissue_center_mm", [0.0, 300], ("robot.tissue_center_mm",)),
     ("kernel_name", ["SE"], ("model.kernel",)),
     ("kernel_params", 3, ("model.params",)),
     ("outlier_rate", "0.1", ("phantom.outlier_rate",)),
@@ -87,7 +87,7 @@ def test_sensor_range_keeps_phantom_readings_below_the_planners_limit():
 def test_the_clis_and_the_readings_bounds_are_the_problems():
     from rasec_opt.cli_args import MAX_PROBES as CLI_MAX
 
-    assert CLI_MAX == MAX_PROBES == MAX_READINGS
+    assert CLI_MAX == MAX_PROBES >= MAX_READINGS  # a recorded session fits in an episode
 
 
 def _ring_file(**random):
