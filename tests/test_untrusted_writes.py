@@ -120,8 +120,7 @@ def test_cli_outputs_that_are_not_regular_files_are_refused_before_any_work(case
                       "--quiet", "--no-figures", "--out", str(tmp_path / "out")],
         "device": ["run", "paper_two_rings", "--probes", "2", "--json", str(device)],
     }[case]
-    if case == "run_plot_stem":  # no suffix: the figure is m.png
-        _fifo_at(tmp_path / "m.png")
+    # run_plot_stem: no suffix, so the figure is m.png, the FIFO "run_plot" made
     if case == "bench_out":
         _fifo_at(tmp_path / "out" / "results.csv")
     before = {p.name for p in tmp_path.rglob("*")}
