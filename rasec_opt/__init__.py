@@ -26,6 +26,7 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     from .metrics import prf1
     from .phantoms import Phantom, PhantomReadings, Polygon, Probe, RandomLayout, Rect, random_rings
     from .planner import Estimate, Planner, PlannerError
+    from .planner_setup import SessionOptions
     from .presets import Preset, PresetError, load_preset
     from .problem import (
         ModelConfig,
@@ -44,6 +45,7 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     from .regions.gp_level import GPLevelSet
     from .robots import PlanarRobot, Robot, RobotKey, RobotModel, register_robot, robot_names
     from .screen import Screen
+    from .sensor import Sensor
     from .shapes import ShapeLayout, random_shapes
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
 
@@ -78,6 +80,8 @@ _WHERE: dict[str, str] = {
     "OU": "kernels",
     "Phantom": "phantoms",
     "PhantomReadings": "phantoms",
+    "Sensor": "sensor",
+    "SessionOptions": "planner_setup",
     "PlanarRobot": "robots",
     "Planner": "planner",
     "PlannerError": "planner",
@@ -167,6 +171,8 @@ __all__ = [
     "RobotKey",
     "RobotModel",
     "Screen",
+    "Sensor",
+    "SessionOptions",
     "ShapeLayout",
     "Solver",
     "SolverError",

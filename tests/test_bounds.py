@@ -253,3 +253,57 @@ def test_a_timestamp_the_platform_cannot_convert_names_the_file_and_the_row(tmp_
     (tmp_path / "t.csv").write_text(f"x_mm,y_mm,value,timestamp\n0,0,1,5\n1,1,0,{stamp}\n")
     with pytest.raises(ReadingsError, match=rf"t\.csv: line 3: timestamp: '{stamp}' cannot be converted"):
         read_readings(tmp_path / "t.csv")
+
+
+# ------------------------------------------------------------------ the API's errors are named
+from rasec_opt.episode import run_episode  # noqa: E402
+from rasec_opt.presets import PresetError  # noqa: E402
+
+
+@pytest.mark.parametrize("bad", [5, None, True, ["a.json"], 1.5])
+def test_a_path_that_is_not_a_path_is_a_planner_error(tmp_path, bad):
+    pl = Planner("paper_two_rings")
+    with pytest.raises(PlannerError, match="expected a file path"):
+        pl.save(bad)
+    with pytest.raises(PlannerError, match="expected a file path"):
+        Planner.load(bad)
+    if bad is not None:
+        with pytest.raises(PlannerError, match="expected a file path"):
+            Planner("paper_two_rings", state_path=bad)
+        with pytest.raises(PresetError, match="expected a preset name"):
+            Planner("paper_two_rings", preset=bad)
+
+
+@pytest.mark.parametrize("n", [10**9, -1, 0, "x", 2.5, True])
+def test_run_episode_checks_its_probe_count_before_allocating(n):
+    with pytest.raises(PlannerError, match="n_probes: expected an integer in 1..10000"):
+        run_episode("paper_two_rings", "random", n_probes=n)
+
+
+def test_errors_of_the_api_are_value_errors_with_names():
+    assert issubclass(PlannerError, ValueError) and issubclass(BoundError, ValueError)
+    res = run_episode("paper_two_rings", "random", n_probes=2)  # a problem by name, as the Planner takes it
+    assert len(res.f1) == 2
+
+
+def test_a_problem_file_too_large_to_parse_quickly_is_refused_before_parsing(tmp_path):
+    from rasec_opt.bounds import MAX_CONFIG_BYTES
+    from rasec_opt.problem import load_problem
+
+    path = tmp_path / "big.toml"
+    with path.open("w") as fh:
+        fh.write("# " + "x" * 100 + "\n")
+        fh.truncate(MAX_CONFIG_BYTES + 1)  # sparse: parsing it would take seconds, reading it nothing
+    with pytest.raises(ProblemError, match=r"big\.toml: 2\.0 MB; expected a problem file of at most 2 MB"):
+        load_problem(str(path))
+
+
+def test_a_readings_file_too_large_is_refused_before_it_is_read(tmp_path):
+    from rasec_opt.readings import MAX_READINGS_BYTES
+
+    path = tmp_path / "huge.csv"
+    with path.open("w") as fh:
+        fh.write("x_mm,y_mm,value\n")
+        fh.truncate(MAX_READINGS_BYTES + 1)
+    with pytest.raises(ReadingsError, match=r"huge\.csv: 50 MB; expected a readings file of at most"):
+        read_readings(path)

@@ -354,3 +354,24 @@ def test_the_guarantees_page_shows_every_allow_list():
     for allow in {a.solver: a for a in NATIVE_CALLS.values() if a.keys}.values():
         b, e = f"<!-- allow-list {allow.solver}: begin -->", f"<!-- allow-list {allow.solver}: end -->"
         assert text.split(b)[1].split(e)[0].strip() == allow.markdown().strip(), "regenerate the allow-list table"
+
+
+def test_an_ipopt_opt_file_in_the_working_directory_is_not_read(tmp_path, monkeypatch):
+    """IPOPT reads ``./ipopt.opt`` by default, with any key (``hsllib`` too): a shared directory
+    holding one would set what no allow-list lets a file set."""
+    log = tmp_path / "ipopt_log.txt"
+    (tmp_path / "ipopt.opt").write_text(f"output_file {log}\nfile_print_level 5\n")
+    monkeypatch.chdir(tmp_path)
+    p = Planner("paper_two_rings", "casadi_joint", seed=0)
+    p.tell(p.ask().point_mm, 0.5)
+    p.ask()
+    assert not log.exists()
+
+
+@pytest.mark.parametrize("text", ['{"tol": 1e-6, "tol": 1e-3}', '{"print_level": 0, "print_level": 0}'])
+def test_the_option_flag_refuses_a_key_given_twice(text, capsys, tmp_path):
+    """Python keeps the last of two keys, other readers the first: one flag, two meanings."""
+    code, _, err = invoke(["run", "paper_two_rings", "--solver", "casadi_joint", "--probes", "1",
+                           "--json", str(tmp_path / "o.json"), "-o", f"ipopt_options={text}"], capsys)
+    one_line_error(code, err, "ipopt_options", "twice")
+    assert not (tmp_path / "o.json").exists()

@@ -222,7 +222,7 @@ class Route(Solver):
         self._horizon = int(getattr(context, "n_probes", None) or DEFAULT_PROBES)
         # by default a reading may be wrong only where the problem says the sensor's contacts can
         # fail: on clean readings the exact map is better (a shape outside the band family is no error)
-        faulty = getattr(context, "outliers", "off") != "off"
+        faulty = context.contacts_can_fail
         err = self.reading_error if self.reading_error is not None else DEFAULT_READING_ERROR * faulty
         self.model = self._pin.model = self._band_model(err)
 
