@@ -214,6 +214,12 @@ def cmd_reproduce(args) -> int:
     if args.plot and not {"pareto", "budget"} & set(sections or ()):
         raise UsageError("--plot: expected --section pareto or --section budget with it (the default sections "
                          "draw no figure)")
+    if args.plot:  # every figure file it will save, checked before the episodes run
+        from .plots_front import figure_files
+
+        figure_files(args.plot)
+        if {"pareto", "budget"} <= set(sections):
+            figure_files(str(Path(args.plot).with_suffix("")) + "_budget")
     t0 = time.perf_counter()
     rep = reproduce_all(trials=args.trials, sections=sections, jobs=args.jobs)
     rep["machine"] = _machine()
@@ -342,7 +348,7 @@ def cmd_plot(args) -> int:
             raise UsageError(f"plot pareto: {args.problem!r} is not a problem in {src}")
         try:
             if args.problem:
-                written = plot_pareto(rows, out / f"pareto_{args.problem}", problems=[args.problem])
+                written = plot_pareto(rows, out / f"pareto_{clean_name(args.problem)}", problems=[args.problem])
             else:
                 written = plot_pareto(rows, out / "pareto")
         except (KeyError, TypeError, ValueError, AttributeError) as exc:

@@ -17,7 +17,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-__all__ = ["pareto_figure", "pareto_front", "plot_budget", "plot_pareto", "preset_styles"]
+from .targets import check_target
+
+__all__ = ["figure_files", "pareto_figure", "pareto_front", "plot_budget", "plot_pareto", "preset_styles"]
 
 
 def pareto_front(R: list[dict[str, Any]], cost: str) -> list[dict[str, Any]]:
@@ -112,14 +114,24 @@ def _place_labels(ax, items: list[tuple[float, float, str, dict]]) -> None:
 
 def plot_pareto(rows: list[dict[str, Any]], path: str | Path, problems: list[str] | None = None) -> list[Path]:
     """:func:`pareto_figure` saved as PNG + SVG (``path`` without suffix, or .png/.svg); the files."""
+    files = figure_files(path)  # a device, FIFO or socket there is refused before the figure is drawn
     fig = pareto_figure(rows, problems)
-    p = Path(path)
-    base = p.with_suffix("") if p.suffix in (".png", ".svg") else p
-    base.parent.mkdir(parents=True, exist_ok=True)
-    files = [base.with_suffix(".png"), base.with_suffix(".svg")]
+    files[0].parent.mkdir(parents=True, exist_ok=True)
     for f in files:
         fig.savefig(f, dpi=110, bbox_inches="tight")
     plt.close(fig)
+    return files
+
+
+def figure_files(path: str | Path) -> list[Path]:
+    """The PNG and SVG a front figure at ``path`` is saved as (``path`` without suffix, or
+    .png/.svg), each checked to be a regular file or a new path
+    (:func:`~rasec_opt.targets.check_target`): a FIFO would block the save, a device take it."""
+    p = Path(path)
+    base = p.with_suffix("") if p.suffix in (".png", ".svg") else p
+    files = [base.with_suffix(".png"), base.with_suffix(".svg")]
+    for f in files:
+        check_target(f, "figure")
     return files
 
 
@@ -189,10 +201,12 @@ def plot_budget(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
     handles, names = axes[0, 0].get_legend_handles_labels()
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     fig.legend(handles, names, loc="lower center", ncol=min(3, len(names)), fontsize=8, frameon=False)
-    p = Path(path)
-    base = p.with_suffix("") if p.suffix in (".png", ".svg") else p
-    base.parent.mkdir(parents=True, exist_ok=True)
-    files = [base.with_suffix(".png"), base.with_suffix(".svg")]
+    try:
+        files = figure_files(path)
+    except ValueError:
+        plt.close(fig)
+        raise
+    files[0].parent.mkdir(parents=True, exist_ok=True)
     for f in files:
         fig.savefig(f, dpi=130)
     plt.close(fig)

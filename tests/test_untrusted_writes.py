@@ -306,3 +306,45 @@ def test_a_manifest_in_a_shared_folder_removes_no_file_bench_does_not_write(tmp_
     bench.write_outputs(small_bench, out, figures=False)
     for name in ("notes.txt", "paper.md", "data.csv", "photo.png"):
         assert (out / name).read_text() == "mine", name
+
+
+@pytest.mark.parametrize("given", ["front.png", "front"])
+def test_plot_pareto_refuses_a_device_at_either_file_it_saves(given, tmp_path, device, small_bench):
+    """``plot_pareto(rows, "front.png")`` saves front.png and front.svg: a node at the .svg counts."""
+    from rasec_opt.plots import plot_pareto
+
+    os.replace(device, tmp_path / "front.svg")
+    before = os.lstat(tmp_path / "front.svg")
+    with pytest.raises(ValueError, match=r"front\.svg"):
+        plot_pareto(small_bench.rows, tmp_path / given)
+    assert os.lstat(tmp_path / "front.svg").st_ino == before.st_ino
+    assert not (tmp_path / "front.png").exists()
+
+
+@pytest.mark.parametrize(("sections", "node"), [(["pareto"], "fig.svg"), (["budget"], "fig.svg"),
+                                                (["pareto", "budget"], "fig_budget.svg")])
+def test_reproduce_refuses_a_node_at_a_figure_file_before_any_episode(sections, node, tmp_path, capsys,
+                                                                      monkeypatch):
+    import rasec_opt.studies.reproduce as reproduce
+
+    def no_work(**kw):
+        raise AssertionError("the episodes ran before the outputs were checked")
+
+    monkeypatch.setattr(reproduce, "reproduce_all", no_work)
+    os.mkfifo(tmp_path / node)
+    argv = ["reproduce", *[a for s in sections for a in ("--section", s)], "--plot", str(tmp_path / "fig.png")]
+    code, _, err = invoke(argv, capsys)
+    assert code == 2 and node in err and "FIFO" in err and len(err.splitlines()) == 1, err
+    assert stat.S_ISFIFO(os.lstat(tmp_path / node).st_mode)
+
+
+def test_plot_pareto_of_a_problem_named_like_a_path_writes_inside_out(tmp_path, capsys, small_bench):
+    """The problem names in a results.json are data: one reading ``../x`` names no file outside --out."""
+    rows = [dict(r, problem="../../escaped") for r in small_bench.rows]
+    src = tmp_path / "results.json"
+    src.write_text(json.dumps(rows))
+    out = tmp_path / "a" / "b" / "plots"
+    code, _, err = invoke(["plot", "pareto", "../../escaped", "--results", str(src), "--out", str(out)], capsys)
+    assert code == 0, err
+    assert not list(tmp_path.glob("a/pareto_*")) and not list(tmp_path.glob("a/b/pareto_*"))
+    assert {p.suffix for p in out.iterdir()} == {".png", ".svg"}
