@@ -13,11 +13,9 @@ assumes nothing about the shape.
 Optionally (``scales_mm``, ``mean_shares``) SE length scales and prior means
 are candidates too, chosen by the readings' leave-one-out predictive
 log-likelihood of their soft/hard labels, in closed form for a GP
-(μ₋ᵢ = yᵢ − [K⁻¹r]ᵢ / [K⁻¹]ᵢᵢ, σ²₋ᵢ = 1 / [K⁻¹]ᵢᵢ). Measured on the tuning layouts
-(``benchmarks/region_models.py``, docs/results.md) the learned scale lost to the
-planner's kernel on every class but stacks of narrow bands, so by default the
-planner's kernel is the only candidate; without one (no ``data.kernel``) the
-SE scales are.
+(μ₋ᵢ = yᵢ − [K⁻¹r]ᵢ / [K⁻¹]ᵢᵢ, σ²₋ᵢ = 1 / [K⁻¹]ᵢᵢ). A learned scale lost to the
+planner's kernel on most shapes (docs/results.md, "Region models"), so by default the
+planner's kernel is the only candidate; without one (no ``data.kernel``) SE scales are.
 
 Cost: a Cholesky of the n readings per candidate and one n x N solve.
 Units: mm; softness units.

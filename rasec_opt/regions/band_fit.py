@@ -23,28 +23,47 @@ clusters are merged and split as :func:`band_estimate` says. Units: mm, degrees.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..acquisition import StepState
-from ..band_family import RING_FAMILY
+from ..band_family import RING_FAMILY, BandFamily
 from ..numerics import sqdist
 from .base import RegionData
 from .boxes import fit_box, in_box, rotate
 
-__all__ = ["band_estimate", "lattice_estimate", "split_cluster"]
+__all__ = ["BoxSettings", "band_estimate", "lattice_estimate", "split_cluster"]
 
 
-def band_estimate(s: StepState | RegionData, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
-                  min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05,
-                  max_angle_deg: float = 90.0, merge_mm: float = 0.0,
-                  max_band_mm: tuple = RING_FAMILY.max_band_mm, split=None, E: np.ndarray | None = None
-                  ) -> tuple[np.ndarray, list]:
+#: the band family at any angle (the default of :func:`band_estimate`: no prior on the angle)
+ANY_BAND = BandFamily()
+
+
+@dataclass(frozen=True)
+class BoxSettings:
+    """How boxes are fitted (:func:`band_estimate`): the angle search step (deg), the soft-min
+    temperature, open side and margin cap (mm), the compactness weight, the soft probes a
+    cluster needs, the merge distance (mm; 0: no merging) and splitting (:func:`split_cluster`)."""
+
+    angle_step_deg: float = 0.5
+    tau_mm: float = 0.3
+    open_mm: float = 1.0
+    cap_mm: float = 1.0
+    area_weight: float = 0.05
+    min_soft: int = 2
+    merge_mm: float = 0.0
+    split: bool = False
+
+
+def band_estimate(s: StepState | RegionData, box: BoxSettings = BoxSettings(), family: BandFamily = ANY_BAND,
+                  split=None, E: np.ndarray | None = None) -> tuple[np.ndarray, list]:
     """Boolean region (N,) from the rectangle model, and the fitted boxes [(theta, box, margin) | None].
 
-    ``max_angle_deg`` < 90 limits the box angle (a prior on the layout family).
-    With ``merge_mm`` > 0, clusters (components of {μ ≥ h}) whose soft probes
+    ``box``: the fit's settings; ``family``: the prior on the layout (its ``max_angle_deg``
+    < 90 limits the box angle). With ``box.merge_mm`` > 0, clusters (components of {μ ≥ h}) whose soft probes
     are within ``merge_mm`` are merged when their union still fits one box
-    with no other probe inside and at most ``max_band_mm`` (+2 mm) in size:
+    with no other probe inside and at most the family's largest band (+2 mm) in size:
     the GP's mean fragments a band along a pinned edge (a row of soft probes
     1 mm inside it forms its own component), which the box model repairs.
     ``split(S, H) -> [index arrays]``, when given, partitions the soft probes of
@@ -52,6 +71,9 @@ def band_estimate(s: StepState | RegionData, angle_step_deg: float = 0.5, tau_mm
     ``E`` (e x 2, mm): readings on an edge, not among the probes; a box side pins
     through them (:func:`~rasec_opt.regions.boxes.fit_box`).
     """
+    angle_step_deg, tau_mm, open_mm, min_soft = box.angle_step_deg, box.tau_mm, box.open_mm, box.min_soft
+    cap_mm, area_weight, merge_mm = box.cap_mm, box.area_weight, box.merge_mm
+    max_angle_deg, max_band_mm = family.max_angle_deg, family.max_band_mm
     X, y, h = s.gp.X, s.gp.y, s.level
     N = len(s.grid)
     mu_reg = s.mu >= h
@@ -197,15 +219,11 @@ def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = RING_FAMI
     return out
 
 
-def lattice_estimate(s: StepState | RegionData, angle_step_deg: float = 0.5, tau_mm: float = 0.3, open_mm: float = 1.0,
-                     min_soft: int = 2, cap_mm: float = 1.0, area_weight: float = 0.05,
-                     max_angle_deg: float = RING_FAMILY.max_angle_deg, merge_mm: float = 6.0, split: bool = True,
-                     max_band_mm: tuple = RING_FAMILY.max_band_mm) -> tuple[np.ndarray, list]:
-    """:func:`band_estimate` with one more step: a cluster whose
-    soft probes cannot be boxed (two bands joined by the GP mean across a gap that
-    hard probes already show) is split by :func:`split_cluster` before falling back
-    to its component of {μ ≥ h}. Returns (region (N,), fits)."""
-    splitter = (lambda S, H: split_cluster(S, H, max_angle_deg)) if split else None
-    return band_estimate(s, angle_step_deg, tau_mm, open_mm, min_soft, cap_mm, area_weight,
-                         max_angle_deg=max_angle_deg, merge_mm=merge_mm, max_band_mm=max_band_mm,
-                         split=splitter, E=getattr(s.gp, "edge_mm", None))
+def lattice_estimate(s: StepState | RegionData, box: BoxSettings = BoxSettings(merge_mm=6.0, split=True),
+                     family: BandFamily = RING_FAMILY) -> tuple[np.ndarray, list]:
+    """:func:`band_estimate` with one more step: a cluster whose soft probes cannot be boxed
+    (two bands joined by the GP mean across a gap that hard probes already show) is split by
+    :func:`split_cluster` (when ``box.split``) before falling back to its component of
+    {μ ≥ h}; edge points are ``s.gp.edge_mm``. Returns (region (N,), fits)."""
+    splitter = (lambda S, H: split_cluster(S, H, family.max_angle_deg)) if box.split else None
+    return band_estimate(s, box, family, split=splitter, E=getattr(s.gp, "edge_mm", None))

@@ -22,28 +22,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..band_family import RING_FAMILY, BandFamily
-from .band_fit import lattice_estimate
+from .band_fit import BoxSettings, lattice_estimate
 from .band_map import complete_fits
 from .band_region import BandPrior, BoxReadings, edge_readings, f1_threshold, posterior_probability
 from .band_trust import restrict
 
 __all__ = ["BandModel", "BoxSettings", "without_near_level"]
-
-
-@dataclass(frozen=True)
-class BoxSettings:
-    """How boxes are fitted (:func:`~.band_fit.band_estimate`): the angle search step (deg),
-    the soft-min temperature, open side and margin cap (mm), the compactness weight, the
-    soft probes a cluster needs, the merge distance (mm; 0: no merging) and splitting."""
-
-    angle_step_deg: float = 0.5
-    tau_mm: float = 0.3
-    open_mm: float = 1.0
-    cap_mm: float = 1.0
-    area_weight: float = 0.05
-    min_soft: int = 2
-    merge_mm: float = 0.0
-    split: bool = False
 
 
 @dataclass(eq=False)
@@ -82,10 +66,7 @@ class BandModel:
         """:meth:`fit_boxes` without the cache (the GP mean of ``s`` may have changed)."""
         s = without_near_level(s, self.near_level)
         X, y = s.gp.X, s.gp.y
-        b = self.boxes
-        fit = lattice_estimate(s, b.angle_step_deg, b.tau_mm, b.open_mm, b.min_soft, b.cap_mm, b.area_weight,
-                               max_angle_deg=self.family.max_angle_deg, merge_mm=b.merge_mm, split=b.split,
-                               max_band_mm=self.family.max_band_mm)
+        fit = lattice_estimate(s, self.boxes, self.family)
         if self.complete:
             fit = complete_fits(s.grid, X, y, s.level, fit[0], fit[1], self.family.min_band_mm,
                                 self.family.max_band_mm,

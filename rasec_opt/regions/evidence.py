@@ -30,9 +30,9 @@ from .base import RegionData, RegionModel, entropy_bits, f1_mask, label_evidence
 
 __all__ = ["DEFAULT_TEMPERATURE", "EvidenceFit", "EvidenceMap", "default_models", "evidence_estimate"]
 
-#: the weights' temperature by default: the evidence of 60 readings is noisy (one held-out label
-#: near an edge moves it by ~4 nats), and on the tuning layouts (benchmarks/region_models.py,
-#: layouts 1000..1013) T = 10 gave the best mean F1 of 1, 3 and 10 (0.782 against 0.770)
+#: the weights' temperature by default: the evidence of a few dozen readings is noisy (one
+#: held-out label near an edge moves it by several nats), so plain averaging (T = 1) is nearly a
+#: hard switch; T = 10 averaged better in the measurements of docs/results.md ("Region models")
 DEFAULT_TEMPERATURE: float = 10.0
 
 
@@ -55,11 +55,11 @@ class EvidenceFit:
 
 def default_models() -> tuple[RegionModel, ...]:
     """The models the evidence map weighs by default: the band family at any angle (the route's
-    settings) and the background-prior GP. Chosen by measurement (``benchmarks/region_models.py``, tuning
-    layouts ≥ 1000): with the GP level set of the planner's own GP in the average too, the map
-    was worse on discs, arcs, unions and stacks, because that P is 1/2 wherever nobody probed
-    (its prior mean is the level), so its held-out labels look no worse than a confident model's
-    near misses, while its F1-optimal mask swallows the unexplored patch."""
+    settings) and the background-prior GP. The GP level set of the planner's own GP is left out:
+    its P is 1/2 wherever nobody probed (its prior mean is the level), so its held-out labels
+    look no worse than a confident model's near misses while its F1-optimal mask swallows the
+    unexplored patch; with it in the average the map was worse on discs, arcs and unions
+    (docs/results.md, "Region models")."""
     from ..band_family import BandFamily
     from .background_gp import BackgroundGP
     from .band_model import BandModel, BoxSettings

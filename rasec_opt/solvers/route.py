@@ -42,6 +42,12 @@ instead of the soft probes' hull; with many, both agree. The boxes steer
 the pinning; the map the estimate returns is each box's band posterior given
 every probe (:mod:`rasec_opt.regions.band_posterior`), thresholded for the best expected F1.
 
+The band model is held, not inherited: ``Route.model`` is a
+:class:`~rasec_opt.regions.band_model.BandModel` of the options' family
+(:attr:`RouteOptions.family`), the region model of :mod:`rasec_opt.regions`
+whose protocol (P(inside), the F1-optimal mask, the evidence, what is open)
+any planner can read.
+
 Only the StepState and the solver context (with the planned probe count) are
 read — never the phantom. Deterministic. Units: mm and degrees.
 """
