@@ -46,7 +46,7 @@ STATE_VERSION = 1
 
 #: The keys of a state file (required ones first).
 STATE_KEYS = ("version", "problem", "solver", "seed", "start_mm", "probes",
-              "solver_options", "first_probe_at_start", "asks", "flushed")
+              "solver_options", "first_probe_at_start", "asks", "flushed", "sensor")
 _REQUIRED = STATE_KEYS[:6]
 
 #: Most ``ask()`` calls recorded before one probe: a robot loop re-asks a few
@@ -64,6 +64,8 @@ class StateFile:
     def __init__(self, path: str | Path, fsync: bool = True, what: str = "state_path"):
         self._lock: Any = None  # first: __del__ runs even when a check below raises
         self._held: int | None = None  # the open, flock-ed state file (its inode)
+        if not isinstance(path, (str, os.PathLike)) or not str(path):
+            raise PlannerError(f"{what}: expected a file path (str or Path), got {path!r:.80}")
         path = Path(path)
         parent = path.parent if str(path.parent) else Path(".")
         if not parent.is_dir():
@@ -263,6 +265,9 @@ def check_state(d: Any, source: str) -> None:
     fpas = d.get("first_probe_at_start", True)
     if not isinstance(fpas, bool):
         raise PlannerError(f"{source}: first_probe_at_start: expected true or false, got {fpas!r}")
+    sensor = d.get("sensor", "default")
+    if not isinstance(sensor, str):
+        raise PlannerError(f"{source}: sensor: expected the name of a sensor model, got {sensor!r}")
     flushed = d.get("flushed")
     if flushed is not None and (isinstance(flushed, bool) or not isinstance(flushed, int)
                                 or not 1 <= flushed <= len(probes)):

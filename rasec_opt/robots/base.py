@@ -8,6 +8,8 @@ from dataclasses import dataclass
 from decimal import Decimal
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
+from ..bounds import GridCost
+
 if TYPE_CHECKING:
     import numpy as np
 
@@ -154,6 +156,13 @@ def unregister_robot(name: str) -> None:
 
 def _declared(model: type[RobotModel], key: str) -> RobotKey:
     return next(k for k in model.keys if k.name == key)
+
+
+def model_grid_cost(name: str) -> GridCost:
+    """The per-point cost robot model ``name`` declares (``grid_bytes_per_point``,
+    ``grid_us_per_point``), for :mod:`rasec_opt.bounds`, without building the robot."""
+    m = robot_model(name)
+    return GridCost(bytes_per_point=m.grid_bytes_per_point, us_per_point=m.grid_us_per_point)
 
 
 def robot_names() -> list[str]:

@@ -47,6 +47,7 @@ import numpy as np
 
 from ..acquisition import StepState
 from ..band_family import BandFamily
+from ..bounds import GridCost
 from ..numerics import sqdist
 from ..regions.band_model import BandModel, BoxSettings
 from ..regions.boxes import box_sd
@@ -73,6 +74,8 @@ class BandsOptions(EdgeOptions):
 @register("bands")
 class Bands(Edge):
     """Edge-pinning acquisition with a rotated-rectangle estimator (module docstring)."""
+
+    grid_cost = GridCost(bytes_per_point=100, us_per_point=11)  # per grid point (rasec_opt.bounds)
 
     Options = BandsOptions
 

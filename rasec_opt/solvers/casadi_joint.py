@@ -65,6 +65,7 @@ from typing import Any
 import numpy as np
 
 from ..acquisition import StepState
+from ..bounds import GridCost
 from ..casadi_gp import SymbolicGP, size_class
 from ..kernels import CASADI_EPS_MM
 from ..numerics import VectorLayout
@@ -106,6 +107,7 @@ class CasadiJoint(Solver):
     then the IPOPT settings).
     """
 
+    grid_cost = GridCost(bytes_per_point=2000, us_per_point=120)  # per grid point (rasec_opt.bounds)
     constrained = True
     Options = CasadiJointOptions
 
@@ -223,6 +225,7 @@ class CasadiJoint(Solver):
             "mu_strategy": "adaptive",  # 13 iterations per start instead of 21 (monotone)
         }
         ipopt.update(self.ipopt_options)
+        ipopt["option_file_name"] = ""  # IPOPT would read ./ipopt.opt (any key, hsllib too) from the working dir
         opts = {"print_time": False, "error_on_fail": False, "ipopt": ipopt}
         nlp = {"x": x, "p": ca.vertcat(Pg, Ps), "f": -G, "g": g}
         solver = ca.nlpsol(f"casadi_{self._mode}_{n_max}", "ipopt", nlp, opts)

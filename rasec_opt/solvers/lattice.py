@@ -71,6 +71,7 @@ import numpy as np
 
 from ..acquisition import StepState, normalize
 from ..band_family import RING_FAMILY, BandFamily
+from ..bounds import GridCost
 from ..numerics import sqdist
 from ..regions.band_model import BandModel
 from ..regions.band_trust import restrict, trusted_readings
@@ -168,6 +169,8 @@ class LatticeOptions(BandsOptions):
 class Lattice(Bands):
     """Staggered-lattice exploration, then ``bands``' edge pinning (module docstring)."""
 
+    grid_cost = GridCost(bytes_per_point=2600, us_per_point=20)  # per grid point (rasec_opt.bounds)
+
     Options = LatticeOptions
 
     def __init__(self, **options):
@@ -178,7 +181,7 @@ class Lattice(Bands):
     def reset(self, context, rng) -> None:
         self._lat = None
         self._fits, self._trust = _Memo(), _Memo()
-        self._wary = self.wary if self.wary is not None else getattr(context, "outliers", "off") != "off"
+        self._wary = self.wary if self.wary is not None else context.contacts_can_fail
 
     def trusted(self, s: StepState) -> tuple[StepState, StepState]:
         """(for the acquisition, for the box fit): ``s`` without the readings the box model

@@ -57,11 +57,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
 from ..acquisition import StepState
 from ..band_family import RING_FAMILY, BandFamily
+from ..bounds import GridCost
 from ..numerics import nearest_grid_index
 from ..problem_model import Problem
 from ..regions.band_model import BandModel, BoxSettings
@@ -191,6 +193,15 @@ def _vouched(s: StepState) -> StepState:
 class Route(Solver):
     """Band-hypothesis exploration and edge pinning, routed under limits and budgets (module docstring)."""
 
+    grid_cost = GridCost(bytes_per_point=1000, us_per_point=90)  # per grid point (rasec_opt.bounds)
+
+    @classmethod
+    def grid_cost_for(cls, workspace: Any, limits: Any, options: dict[str, Any]) -> GridCost:
+        """Route's work per point grows with the grid (a step on 10,201 points: 0.6 s, on 40,401:
+        7.5 s, measured): ``us_per_point`` × (N / 10,201)^0.9 beyond 10,201 points."""
+        n = len(workspace.grid)
+        return GridCost(cls.grid_cost.bytes_per_point, cls.grid_cost.us_per_point * max(1.0, n / 10_201) ** 0.9)
+
     constrained = True
     Options = RouteOptions
 
@@ -217,7 +228,7 @@ class Route(Solver):
         self._horizon = int(getattr(context, "n_probes", None) or DEFAULT_PROBES)
         # by default a reading may be wrong only where the problem says the sensor's contacts can
         # fail: on clean readings the exact map is better (a shape outside the band family is no error)
-        faulty = getattr(context, "outliers", "off") != "off"
+        faulty = context.contacts_can_fail
         err = self.reading_error if self.reading_error is not None else DEFAULT_READING_ERROR * faulty
         self.model = self._pin.model = self._band_model(err)
 
