@@ -77,7 +77,7 @@ def run_episode(
     The seed fixes the start position (for ``start_mm = "random"``), the
     solver's random stream, the probe noise and the simulated outliers
     (``problem.phantom.outlier_rate``). Same seed, same result. ``planner_options``
-    go to the :class:`Planner` (e.g. ``soft_when``, ``outliers``).
+    go to the :class:`Planner` (e.g. ``sensor={"outliers": "reprobe"}``).
     """
     problem = coerce_problem(problem)  # a Problem, a name or path, or a dict
     if problem.phantom is None:

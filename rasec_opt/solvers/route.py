@@ -42,6 +42,12 @@ instead of the soft probes' hull; with many, both agree. The boxes steer
 the pinning; the map the estimate returns is each box's band posterior given
 every probe (:mod:`rasec_opt.regions.band_posterior`), thresholded for the best expected F1.
 
+The band model is held, not inherited: ``Route.model`` is a
+:class:`~rasec_opt.regions.band_model.BandModel` of the options' family
+(:attr:`RouteOptions.family`), the region model of :mod:`rasec_opt.regions`
+whose protocol (P(inside), the F1-optimal mask, the evidence, what is open)
+any planner can read.
+
 Only the StepState and the solver context (with the planned probe count) are
 read — never the phantom. Deterministic. Units: mm and degrees.
 """
@@ -222,7 +228,7 @@ class Route(Solver):
         self._horizon = int(getattr(context, "n_probes", None) or DEFAULT_PROBES)
         # by default a reading may be wrong only where the problem says the sensor's contacts can
         # fail: on clean readings the exact map is better (a shape outside the band family is no error)
-        faulty = getattr(context, "outliers", "off") != "off"
+        faulty = context.contacts_can_fail
         err = self.reading_error if self.reading_error is not None else DEFAULT_READING_ERROR * faulty
         self.model = self._pin.model = self._band_model(err)
 
