@@ -19,7 +19,8 @@ import matplotlib.pyplot as plt
 
 from .targets import TargetError, check_target
 
-__all__ = ["pareto_figure", "pareto_front", "plot_budget", "plot_pareto", "preset_styles", "write_figure"]
+__all__ = ["figure_files", "pareto_figure", "pareto_front", "plot_budget", "plot_pareto", "preset_styles",
+           "write_figure"]
 
 
 def pareto_front(R: list[dict[str, Any]], cost: str) -> list[dict[str, Any]]:
@@ -127,22 +128,21 @@ def _place_labels(ax, items: list[tuple[float, float, str, dict]],
 
 
 def write_figure(fig, path: str | Path, dpi: int, tight: bool = True) -> list[Path]:
-    """Save and close ``fig``: ``path`` as named, .png when it has no suffix; returns the file.
+    """Save and close ``fig`` at :func:`figure_files` ``(path)`` (a PNG unless ``path`` names
+    another image format); returns the file.
 
     A PNG is written with a palette of 256 colours (Pillow's octree quantizer): a
     third of the size of the full-colour file, with its flat colours and text kept
     and a smooth colour map shown in a few dozen steps. Any other suffix is
     matplotlib's own writer.
     """
-    p = Path(path)
-    out = p if p.suffix else p.with_suffix(".png")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    bbox = "tight" if tight else None
     try:
-        check_target(out, "figure")  # a device, FIFO or socket there is refused, not written into
+        (out,) = figure_files(path)  # a device, FIFO or socket there is refused, not written into
     except TargetError:
         plt.close(fig)
         raise
+    out.parent.mkdir(parents=True, exist_ok=True)
+    bbox = "tight" if tight else None
     if out.suffix.lower() == ".png":
         import io
 
@@ -161,7 +161,22 @@ def write_figure(fig, path: str | Path, dpi: int, tight: bool = True) -> list[Pa
 
 def plot_pareto(rows: list[dict[str, Any]], path: str | Path, problems: list[str] | None = None) -> list[Path]:
     """:func:`pareto_figure` saved at ``path`` (.png when it has no suffix); the files."""
+    figure_files(path)  # refused before the figure is drawn
     return write_figure(pareto_figure(rows, problems), path, dpi=110, tight=False)
+
+
+def figure_files(path: str | Path) -> list[Path]:
+    """The file a figure at ``path`` is saved as: ``path`` as named when its suffix is an image
+    format (.png, .svg, .pdf ...), else ``path`` + ".png" (``pareto_a.b`` -> ``pareto_a.b.png``);
+    checked to be a regular file or a new path (:func:`~rasec_opt.targets.check_target`): a
+    FIFO would block the save, a device take it. Call it before drawing, to fail early."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    p = Path(path)
+    known = p.suffix[1:].lower() in FigureCanvasBase.get_supported_filetypes()
+    out = p if known else p.with_name(p.name + ".png")
+    check_target(out, "figure")
+    return [out]
 
 
 def plot_budget(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
@@ -176,6 +191,7 @@ def plot_budget(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
     from matplotlib.ticker import FixedLocator, NullLocator, ScalarFormatter
     from matplotlib.transforms import offset_copy
 
+    figure_files(path)  # refused before the figure is drawn
     pts = [r for r in rows if r["solver"] != "compare"]
     probs = list(dict.fromkeys(r["problem"] for r in pts))
     labels = {"paper_two_rings": "two rings", "paper_three_rings": "three rings", "random_rings": "random layouts"}
