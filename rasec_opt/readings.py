@@ -31,7 +31,9 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import re
+import stat
 import unicodedata
 from dataclasses import dataclass
 from datetime import datetime
@@ -150,11 +152,17 @@ def read_readings(path: str | Path) -> Readings:
     if path.is_dir():
         raise ReadingsError(f"{path}: is a folder; expected a readings CSV file")
     try:
-        size = path.stat().st_size
-        if size > MAX_READINGS_BYTES:  # read whole before the rows are counted
-            raise ReadingsError(f"{path}: {size / 1e6:.0f} MB; expected a readings file of at most "
-                                f"{MAX_READINGS_BYTES / 1e6:g} MB ({MAX_READINGS} rows)")
-        text = path.read_bytes().decode("utf-8-sig")
+        # non-blocking: a FIFO there would block the read until a writer came, forever
+        with os.fdopen(os.open(path, os.O_RDONLY | os.O_NONBLOCK), "rb") as fh:
+            st = os.fstat(fh.fileno())
+            if not stat.S_ISREG(st.st_mode):
+                raise ReadingsError(f"{path}: not a regular file (a FIFO, device or socket); expected a readings "
+                                    "CSV file")
+            size = st.st_size
+            if size > MAX_READINGS_BYTES:  # read whole before the rows are counted
+                raise ReadingsError(f"{path}: {size / 1e6:.0f} MB; expected a readings file of at most "
+                                    f"{MAX_READINGS_BYTES / 1e6:g} MB ({MAX_READINGS} rows)")
+            text = fh.read(MAX_READINGS_BYTES + 1).decode("utf-8-sig")
     except OSError as exc:
         raise ReadingsError(f"{path}: cannot read it: {exc.strerror or exc}") from None
     except UnicodeDecodeError as exc:

@@ -216,3 +216,39 @@ def test_a_csv_header_naming_a_column_twice_in_another_spelling_is_refused(heade
     f.write_text(header + "\n" + ",".join(["1"] * header.count(",")) + ",2\n", encoding="utf-8")
     with pytest.raises(ReadingsError, match="duplicate column"):
         read_readings(f)
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device"])
+def test_estimate_refuses_a_readings_path_that_is_not_a_regular_file_without_blocking(kind, tmp_path, capsys):
+    """A FIFO blocked the read until a writer came (forever); a device is not a CSV."""
+    import os
+    import stat
+    import threading
+    import time
+
+    path = tmp_path / "r.csv"
+    if kind == "fifo":
+        os.mkfifo(path)
+    else:
+        try:
+            os.mknod(path, stat.S_IFCHR | 0o666, os.stat("/dev/null").st_rdev)
+        except (PermissionError, OSError):
+            os.symlink("/dev/null", path)
+    done = threading.Event()
+
+    def unblock():  # a reader blocked on the FIFO gets an empty file after 5 s, so a failing test ends
+        t0 = time.monotonic()
+        while kind == "fifo" and not done.is_set() and time.monotonic() - t0 < 60:
+            if time.monotonic() - t0 > 5:
+                try:
+                    os.close(os.open(path, os.O_WRONLY | os.O_NONBLOCK))
+                except OSError:
+                    pass
+            time.sleep(0.05)
+
+    threading.Thread(target=unblock, daemon=True).start()
+    try:
+        code, _, err = invoke(["estimate", str(path)], capsys)
+    finally:
+        done.set()
+    assert code == 2 and "not a regular file" in err and len(err.splitlines()) == 1, err
