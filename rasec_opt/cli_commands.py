@@ -145,6 +145,11 @@ def cmd_run(args) -> int:
     print(f"  limits M = {lim.max_step_mm:g} mm, N = {lim.max_base_rotation_deg:g} deg: {v['steps']} violating steps "
           f"(worst +{v['worst_step_excess_mm']:.2f} mm, "
           f"+{v['worst_rotation_excess_deg']:.2f} deg)")
+    from .limits import reference_limits
+
+    ref = reference_limits(problem.robot_config.model)
+    print(f"  reference M = {ref.max_step_mm:g} mm, N = {ref.max_base_rotation_deg:g} deg (the bench's, whatever the "
+          f"limits above): {ref.violations(res.step_travel_mm, res.step_rotation_deg)['steps']} steps over")
     if math.isfinite(lim.total_travel_mm) or math.isfinite(lim.total_base_rotation_deg):
         print(f"  budgets {lim.total_travel_mm:g} mm, {lim.total_base_rotation_deg:g} deg: "
               f"{v['budget_steps']} steps past a budget (over by {v['travel_over_budget_mm']:.2f} mm, "
@@ -214,6 +219,12 @@ def cmd_reproduce(args) -> int:
     if args.plot and not {"pareto", "budget"} & set(sections or ()):
         raise UsageError("--plot: expected --section pareto or --section budget with it (the default sections "
                          "draw no figure)")
+    if args.plot:  # every figure file it will save, checked before the episodes run
+        from .plots_front import figure_files
+
+        figure_files(args.plot)
+        if {"pareto", "budget"} <= set(sections):
+            figure_files(str(Path(args.plot).with_suffix("")) + "_budget")
     t0 = time.perf_counter()
     rep = reproduce_all(trials=args.trials, sections=sections, jobs=args.jobs)
     rep["machine"] = _machine()
@@ -342,7 +353,7 @@ def cmd_plot(args) -> int:
             raise UsageError(f"plot pareto: {args.problem!r} is not a problem in {src}")
         try:
             if args.problem:
-                written = plot_pareto(rows, out / f"pareto_{args.problem}", problems=[args.problem])
+                written = plot_pareto(rows, out / f"pareto_{clean_name(args.problem)}", problems=[args.problem])
             else:
                 written = plot_pareto(rows, out / "pareto")
         except (KeyError, TypeError, ValueError, AttributeError) as exc:

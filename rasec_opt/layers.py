@@ -68,6 +68,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "session": "the state file: one locked writer, atomic writes, no session erased, validated on load",
         "one_caller": "one caller at a time: a second thread inside a planner is refused, never interleaved",
         "presets": "solver presets (`solvers/*.toml`): a solver, its options and problem overrides",
+        "families": "the solver family of each preset and its robot model, for the summary table and the figures",
     }),
     ("episode, metrics", {
         "episode": "a simulated run: a Planner driven by a phantom, metrics per probe",

@@ -21,10 +21,8 @@ KNOWN_LONG_MODULES: dict[str, int] = {}
 KNOWN_LONG_SIGNATURES: dict[str, int] = {
     "regions/band_trust.py:band_room": 9,
     "regions/band_trust.py:trusted_readings": 11,
-    "regions/band_fit.py:band_estimate": 12,
     "regions/boxes.py:fit_box": 10,
     "regions/boxes.py:_edge_sides": 10,
-    "regions/band_fit.py:lattice_estimate": 11,
     "solvers/multistep/search.py:__init__": 9,
     "solvers/multistep/search.py:_leaf_batches": 10,
     "regions/band_map.py:complete_fits": 9,
