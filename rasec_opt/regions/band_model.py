@@ -39,7 +39,9 @@ class BandModel:
     ``near_level`` leaves out readings within that share of the contrast below the level;
     ``posterior`` makes P the band posterior (else the boxes' 0/1 region); ``prior`` the
     posterior's reading model (its family is ``family``); ``doubt_edges`` doubts a box whose only
-    readings are edge readings (with an error rate; the probe cell is the grid spacing)."""
+    readings are edge readings (with an error rate; the probe cell is the grid spacing);
+    ``cache_by_readings``: a solver holding the model may keep its boxes by the readings alone
+    (:meth:`fit_boxes`; the route's), not by every input of the fit."""
 
     family: BandFamily = RING_FAMILY
     boxes: BoxSettings = field(default_factory=BoxSettings)
@@ -49,6 +51,7 @@ class BandModel:
     posterior: bool = False
     prior: BandPrior = field(default_factory=BandPrior)
     doubt_edges: bool = False
+    cache_by_readings: bool = False
     name: str = "bands"
     _key: tuple | None = field(default=None, repr=False)
     _fit: tuple | None = field(default=None, repr=False)

@@ -55,7 +55,7 @@ from .base import register
 from .edge import Edge, EdgeOptions
 from .kit import option
 
-__all__ = ["Bands", "BandsOptions"]
+__all__ = ["Bands", "BandsOptions", "box_map", "box_settings", "ellipse_gap_mm", "pin_values"]
 
 
 @dataclass(frozen=True)
@@ -96,27 +96,13 @@ class Bands(Edge):
         return value, kind
 
     def ellipse_gap_mm(self, s: StepState) -> np.ndarray:
-        """Distance (mm) from every grid point to the nearest probe, y distances scaled by ``y_scale``."""
-        sc = np.array([1.0, self.y_scale])
-        return np.sqrt(sqdist(s.grid * sc, s.gp.X * sc).min(axis=1))
+        """:func:`ellipse_gap_mm` with this solver's ``y_scale``."""
+        return ellipse_gap_mm(s, self.y_scale)
 
     def pin_values(self, s: StepState, fits: list, value: np.ndarray, kind: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray]:
-        """``value``, ``kind`` raised at points within ``band_mm`` of a fitted box edge, by
-        ``pin_weight`` x their distance to the nearest probe (while it exceeds ``done_mm``)."""
-        X, N = s.gp.X, len(s.grid)
-        soft = s.gp.y >= s.level
-        ds = np.sqrt(sqdist(s.grid, X[soft]).min(axis=1)) if soft.any() else np.full(N, 50.0)
-        dh = np.sqrt(sqdist(s.grid, X[~soft]).min(axis=1)) if (~soft).any() else np.full(N, 50.0)
-        loc = np.minimum(ds, dh)
-        for f in fits:
-            if f is None:
-                continue
-            edge = np.abs(box_sd(s.grid, f[0], f[1])) <= self.band_mm
-            pin = np.where(edge & (loc > self.done_mm), self.pin_weight * loc, 0.0)
-            kind = np.where(pin > value, 1, kind)
-            value = np.maximum(value, pin)
-        return value, kind
+        """:func:`pin_values` with this solver's ``pin_weight``, ``band_mm`` and ``done_mm``."""
+        return pin_values(s, fits, (value, kind), self.pin_weight, self.band_mm, self.done_mm)
 
     @property
     def model(self) -> BandModel:
@@ -131,17 +117,55 @@ class Bands(Edge):
         self.__dict__["_model"] = m
 
     def _box_settings(self, merge_mm: float, split: bool) -> BoxSettings:
-        return BoxSettings(self.angle_step_deg, self.tau_mm, self.open_mm, self.cap_mm, self.area_weight, 2,
-                           merge_mm, split)
+        return box_settings(self, merge_mm, split)
 
     def _estimate(self, s: StepState):
         """The region model: (region (N,), fitted boxes)."""
         return self.model.fit_boxes_now(s)
 
     def estimate(self, s: StepState) -> np.ndarray | None:
-        try:
-            region, _ = self._estimate(s)
-        except (ValueError, np.linalg.LinAlgError):  # a degenerate fit: the GP mean is the fallback
-            return None
-        h = s.level
-        return np.where(region, np.maximum(s.mu, h), np.minimum(s.mu, h - 1e-6))
+        return box_map(self._estimate, s)
+
+
+def ellipse_gap_mm(s: StepState, y_scale: float) -> np.ndarray:
+    """Distance (mm) from every grid point to the nearest probe, y distances scaled by ``y_scale``."""
+    sc = np.array([1.0, y_scale])
+    return np.sqrt(sqdist(s.grid * sc, s.gp.X * sc).min(axis=1))
+
+
+def pin_values(s: StepState, fits: list, values: tuple[np.ndarray, np.ndarray], pin_weight: float, band_mm: float,
+               done_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """``values`` (value, kind) raised at points within ``band_mm`` of a fitted box edge, by
+    ``pin_weight`` x their distance to the nearest probe (while it exceeds ``done_mm``)."""
+    value, kind = values
+    X, N = s.gp.X, len(s.grid)
+    soft = s.gp.y >= s.level
+    ds = np.sqrt(sqdist(s.grid, X[soft]).min(axis=1)) if soft.any() else np.full(N, 50.0)
+    dh = np.sqrt(sqdist(s.grid, X[~soft]).min(axis=1)) if (~soft).any() else np.full(N, 50.0)
+    loc = np.minimum(ds, dh)
+    for f in fits:
+        if f is None:
+            continue
+        edge = np.abs(box_sd(s.grid, f[0], f[1])) <= band_mm
+        pin = np.where(edge & (loc > done_mm), pin_weight * loc, 0.0)
+        kind = np.where(pin > value, 1, kind)
+        value = np.maximum(value, pin)
+    return value, kind
+
+
+def box_settings(opts, merge_mm: float, split: bool) -> BoxSettings:
+    """The box fit's settings from a solver's band options (``angle_step_deg``, ``tau_mm``, ...)."""
+    return BoxSettings(opts.angle_step_deg, opts.tau_mm, opts.open_mm, opts.cap_mm, opts.area_weight, 2,
+                       merge_mm, split)
+
+
+def box_map(fit, s: StepState) -> np.ndarray | None:
+    """The solver's map from a box model ``fit(s) -> (region, fits)``: μ pushed to at least the
+    level inside the region and below it outside (None when the fit is degenerate: the GP mean
+    is the fallback)."""
+    try:
+        region, _ = fit(s)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    h = s.level
+    return np.where(region, np.maximum(s.mu, h), np.minimum(s.mu, h - 1e-6))

@@ -77,8 +77,9 @@ from ..regions.band_model import BandModel
 from ..regions.band_trust import restrict, trusted_readings
 from ..regions.base import ProbeSet
 from ..regions.boxes import box_sd
-from .bands import Bands, BandsOptions
+from .bands import BandsOptions, box_map, box_settings, ellipse_gap_mm, pin_values
 from .base import register
+from .edge import Edge
 from .kit import option
 
 __all__ = ["Lattice", "LatticeOptions", "restrict_state", "staggered_lattice"]
@@ -166,8 +167,11 @@ class LatticeOptions(BandsOptions):
 
 
 @register("lattice")
-class Lattice(Bands):
-    """Staggered-lattice exploration, then ``bands``' edge pinning (module docstring)."""
+class Lattice(Edge):
+    """Staggered-lattice exploration, then ``bands``' edge pinning (module docstring).
+
+    ``edge``'s straddling-pair acquisition, ``bands``' box pinning values (functions of
+    :mod:`.bands`, not its class) and a band model of its own (:attr:`model`)."""
 
     grid_cost = GridCost(bytes_per_point=2600, us_per_point=20)  # per grid point (rasec_opt.bounds)
 
@@ -258,11 +262,11 @@ class Lattice(Bands):
                 value = np.where(deep, base, value)
                 kind = np.where(deep, 0, kind)
         if self.explore_mm < 50.0:           # bands' ellipse exploration (off by default)
-            d = self.ellipse_gap_mm(s)
+            d = ellipse_gap_mm(s, self.y_scale)
             if (d > self.explore_mm).any():
                 return np.where(d > self.explore_mm, 1e3 + d, 0.0), np.zeros(N, dtype=int)
         if self.pin_weight > 0 and fits:     # bands' pinning of the fitted box edges
-            value, kind = self.pin_values(s, fits, value, kind)
+            value, kind = pin_values(s, fits, (value, kind), self.pin_weight, self.band_mm, self.done_mm)
         if fits and self.split_width_mm > 0 and len(X):
             dn = np.sqrt(sqdist(s.grid, X).min(axis=1))
             for f in fits:
@@ -281,7 +285,7 @@ class Lattice(Bands):
             s = self.trusted(s)[1]
         except (ValueError, np.linalg.LinAlgError):  # a degenerate fit: the GP mean is the fallback
             return None
-        return super().estimate(s)
+        return box_map(self._estimate, s)
 
     def _options_key(self) -> tuple:
         return (self.angle_step_deg, self.tau_mm, self.open_mm, self.cap_mm, self.area_weight,
@@ -289,6 +293,8 @@ class Lattice(Bands):
 
     def _estimate(self, s: StepState):
         """The box model's (region, fits) of ``s``, computed once per distinct step data."""
+        if self.model.cache_by_readings:
+            return self.model.fit_boxes(s)
         key = (_state_key(s), self._options_key())
         return self._fits.get(key, lambda: self.model.fit_boxes_now(s))
 
@@ -300,10 +306,11 @@ class Lattice(Bands):
         if m is None:
             fam = BandFamily.symmetric(self.angle_prior_deg, length_mm=RING_FAMILY.length_mm,
                                        width_mm=RING_FAMILY.width_mm, count=RING_FAMILY.count)
-            m = self.__dict__["_model"] = BandModel(fam, self._box_settings(self.merge_mm, self.split),
+            m = self.__dict__["_model"] = BandModel(fam, box_settings(self, self.merge_mm, self.split),
                                                     name="lattice bands")
         return m
 
     @model.setter
     def model(self, m: BandModel) -> None:
         self.__dict__["_model"] = m
+        self._fits = _Memo()

@@ -156,19 +156,6 @@ class RouteOptions(SolverOptions):
         return (self.max_length_mm, self.max_width_mm)
 
 
-class _Pinning(Lattice):
-    """Lattice's pinning values over route's band model (``model``, set by the route that holds it)."""
-
-    def estimate(self, s: StepState) -> np.ndarray | None:
-        if not self.model.posterior:
-            return super().estimate(s)
-        region = self.model.region(s)
-        return np.where(region, np.maximum(s.mu, s.level), np.minimum(s.mu, s.level - 1e-6))
-
-    def _estimate(self, s: StepState):
-        return self.model.fit_boxes(s)
-
-
 def _vouched(s: StepState) -> StepState:
     """``s`` without the in-between readings the planner's screen does not vouch for
     (:attr:`~rasec_opt.acquisition.StepState.doubtful`), unless an edge explains one: it lies
@@ -208,7 +195,8 @@ class Route(Solver):
     def __init__(self, **options):
         super().__init__(**options)
         self.min_band_mm, self.max_band_mm = self.opts.min_band_mm, self.opts.max_band_mm
-        self._pin = _Pinning(angle_prior_deg=self.max_angle_deg, merge_mm=self.merge_mm, pin_weight=self.pin_weight)
+        # lattice's pinning values (its lattice empty: route explores by itself) over this route's model
+        self._pin = Lattice(angle_prior_deg=self.max_angle_deg, merge_mm=self.merge_mm, pin_weight=self.pin_weight)
         self._pin._lat = np.zeros((0, 2))
         self.model = self._pin.model = self._band_model(error_rate=0.0)
         self._horizon = DEFAULT_PROBES
@@ -241,7 +229,7 @@ class Route(Solver):
                          complete=self.complete, prior_angle=self.prior_angle, near_level=self.near_level,
                          posterior=self.posterior_map and self.complete,
                          prior=BandPrior(error_rate=error_rate, band_rate=self.expected_bands),
-                         doubt_edges=self.doubt_edges, name="route bands")
+                         doubt_edges=self.doubt_edges, cache_by_readings=True, name="route bands")
 
     # ----------------------------------------------------------- propose
     def propose(self, s: StepState) -> Proposal:
@@ -367,7 +355,11 @@ class Route(Solver):
         return int(cand[o[0]])
 
     def estimate(self, s: StepState) -> np.ndarray | None:
-        return self._pin.estimate(_vouched(s))
+        s = _vouched(s)
+        if not self.model.posterior:
+            return self._pin.estimate(s)
+        region = self.model.region(s)
+        return np.where(region, np.maximum(s.mu, s.level), np.minimum(s.mu, s.level - 1e-6))
 
 
 def _steps(a: np.ndarray, lim: float) -> np.ndarray:
