@@ -101,7 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH",
                    help="write the episode as JSON: metrics, probes, curves, incision, region")
     r.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
-                   help="figure path (.png/.svg; no suffix: both)")
+                   help="figure path (.png, .svg, .pdf...; no suffix: .png)")
     _add_dirs(r)
     r.set_defaults(func=cmd_run)
 
@@ -119,7 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH",
                    help="write the map's summary and incision as JSON")
     e.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
-                   help="figure path (.png/.svg; no suffix: both)")
+                   help="figure path (.png, .svg, .pdf...; no suffix: .png)")
     e.set_defaults(func=cmd_estimate)
 
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
@@ -303,9 +303,7 @@ def _check_outputs(args) -> None:
             path = Path(p)
             if path.is_dir():
                 raise UsageError(f"--{opt}: expected a file path, got the folder {p!r}")
-            for target in [path] if opt == "json" or path.suffix else [path.with_suffix(".png"),
-                                                                         path.with_suffix(".svg")]:
-                check_target(target, f"--{opt}")
+            check_target(path if opt == "json" or path.suffix else path.with_suffix(".png"), f"--{opt}")
             _probe_dir(path.parent if str(path.parent) else Path("."), f"--{opt}")
     out = getattr(args, "out", None)
     if out is not None:
