@@ -181,8 +181,8 @@ def _episode(args):
     oracle = robust_mode == "oracle"  # outliers off, and a bad reading is not told (its probe is spent)
     if oracle:
         robust_mode = "off"
-    opts = {} if robust_mode == "default" else {"outliers": robust_mode}
-    planner = Planner(p, solver, seed=seed, **opts)
+    sensor = None if robust_mode == "default" else {"outliers": robust_mode}
+    planner = Planner(p, solver, seed=seed, sensor=sensor)
     # the same clean readings as run_episode (same noise stream), outliers on top
     noise_seed = np.random.SeedSequence([int(seed), 7919]).generate_state(1)[0]
     probe = p.phantom.probe(seed=int(noise_seed), grid_lookup=(p.workspace, p.grid_softness))
