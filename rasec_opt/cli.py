@@ -48,7 +48,7 @@ from .cli_commands import (
     cmd_solvers,
     run_json,
 )
-from .cli_io import pipe_guard, warnings_shown_once
+from .cli_io import matplotlib_without_working_dir_rc, pipe_guard, warnings_shown_once
 
 __all__ = ["main", "run_json"]
 
@@ -203,6 +203,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _main(argv: Sequence[str] | None) -> int:
+    matplotlib_without_working_dir_rc()  # before the parser: an output path's check imports matplotlib
     ap = build_parser()
     # argparse prints its usage block and the error; keep only the error line
     err = io.StringIO()

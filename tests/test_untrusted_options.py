@@ -375,3 +375,26 @@ def test_the_option_flag_refuses_a_key_given_twice(text, capsys, tmp_path):
                            "--json", str(tmp_path / "o.json"), "-o", f"ipopt_options={text}"], capsys)
     one_line_error(code, err, "ipopt_options", "twice")
     assert not (tmp_path / "o.json").exists()
+
+
+@pytest.mark.parametrize("rc", ["text.usetex: True\n", "fifo"])
+def test_a_matplotlibrc_in_the_working_folder_is_not_read_by_the_command_line(rc, tmp_path):
+    """matplotlib reads ./matplotlibrc first: a shared folder's one made every figure run LaTeX
+    (a traceback without it), and a FIFO of that name blocked the import forever."""
+    import os
+    import subprocess
+    import sys
+
+    if rc == "fifo":
+        os.mkfifo(tmp_path / "matplotlibrc")
+    else:
+        (tmp_path / "matplotlibrc").write_text(rc)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env.pop("MPLBACKEND", None)
+    try:
+        r = subprocess.run([sys.executable, "-m", "rasec_opt", "run", "paper_two_rings", "--probes", "2",
+                            "--plot", "x.png"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    except subprocess.TimeoutExpired:
+        pytest.fail("the command blocked on the working folder's matplotlibrc")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert (tmp_path / "x.png").stat().st_size > 0

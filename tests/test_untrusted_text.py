@@ -191,3 +191,4 @@ def test_results_md_keeps_a_hostile_name_in_its_cell_as_written(name):
     import html as html_lib
 
     assert html_lib.unescape(solver_cell) == name, html
+
