@@ -120,8 +120,7 @@ def test_cli_outputs_that_are_not_regular_files_are_refused_before_any_work(case
                       "--quiet", "--no-figures", "--out", str(tmp_path / "out")],
         "device": ["run", "paper_two_rings", "--probes", "2", "--json", str(device)],
     }[case]
-    if case == "run_plot_stem":
-        _fifo_at(tmp_path / "m.svg")
+    # run_plot_stem: no suffix, so the figure is m.png, the FIFO "run_plot" made
     if case == "bench_out":
         _fifo_at(tmp_path / "out" / "results.csv")
     before = {p.name for p in tmp_path.rglob("*")}
@@ -309,20 +308,20 @@ def test_a_manifest_in_a_shared_folder_removes_no_file_bench_does_not_write(tmp_
 
 
 @pytest.mark.parametrize("given", ["front.png", "front"])
-def test_plot_pareto_refuses_a_device_at_either_file_it_saves(given, tmp_path, device, small_bench):
-    """``plot_pareto(rows, "front.png")`` saves front.png and front.svg: a node at the .svg counts."""
+def test_plot_pareto_refuses_a_device_at_the_file_it_saves(given, tmp_path, device, small_bench):
+    """``plot_pareto(rows, "front")`` saves front.png: a node there is refused before the figure is drawn."""
     from rasec_opt.plots import plot_pareto
 
-    os.replace(device, tmp_path / "front.svg")
-    before = os.lstat(tmp_path / "front.svg")
-    with pytest.raises(ValueError, match=r"front\.svg"):
+    os.replace(device, tmp_path / "front.png")
+    before = os.lstat(tmp_path / "front.png")
+    with pytest.raises(ValueError, match=r"front\.png"):
         plot_pareto(small_bench.rows, tmp_path / given)
-    assert os.lstat(tmp_path / "front.svg").st_ino == before.st_ino
-    assert not (tmp_path / "front.png").exists()
+    assert os.lstat(tmp_path / "front.png").st_ino == before.st_ino
+    assert not (tmp_path / "front.svg").exists()
 
 
-@pytest.mark.parametrize(("sections", "node"), [(["pareto"], "fig.svg"), (["budget"], "fig.svg"),
-                                                (["pareto", "budget"], "fig_budget.svg")])
+@pytest.mark.parametrize(("sections", "node"), [(["pareto"], "fig.png"), (["budget"], "fig.png"),
+                                                (["pareto", "budget"], "fig_budget.png")])
 def test_reproduce_refuses_a_node_at_a_figure_file_before_any_episode(sections, node, tmp_path, capsys,
                                                                       monkeypatch):
     import rasec_opt.studies.reproduce as reproduce
@@ -347,4 +346,4 @@ def test_plot_pareto_of_a_problem_named_like_a_path_writes_inside_out(tmp_path, 
     code, _, err = invoke(["plot", "pareto", "../../escaped", "--results", str(src), "--out", str(out)], capsys)
     assert code == 0, err
     assert not list(tmp_path.glob("a/pareto_*")) and not list(tmp_path.glob("a/b/pareto_*"))
-    assert {p.suffix for p in out.iterdir()} == {".png", ".svg"}
+    assert {p.suffix for p in out.iterdir()} == {".png"}

@@ -16,7 +16,7 @@ Run it with ``rasec-opt reproduce --section pareto -j 2 --plot out/pareto``.
 
 >>> rows = pareto_rows(trials=2, quick=True)          # doctest: +SKIP
 >>> print(pareto_summary(rows))                        # doctest: +SKIP
->>> plot_pareto(rows, "pareto")                        # pareto.png, pareto.svg  # doctest: +SKIP
+>>> plot_pareto(rows, "pareto")                        # pareto.png  # doctest: +SKIP
 """
 
 from __future__ import annotations
