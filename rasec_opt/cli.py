@@ -18,8 +18,9 @@ def _interrupted_early(signum, frame) -> None:  # pragma: no cover - exercised i
 
 
 # run as the command (not imported by a program) and Python's own handler still set
-if (__name__ == "__main__" or os.path.basename(sys.argv[0]) == "rasec-opt") and \
-        signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+_AS_COMMAND = (__name__ == "__main__" or os.path.basename(sys.argv[0]) == "rasec-opt"
+               or sys.argv[0].endswith(os.path.join("rasec_opt", "__main__.py")))  # python -m rasec_opt
+if _AS_COMMAND and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
     signal.signal(signal.SIGINT, _interrupted_early)
 
 # the imports after the Ctrl-C handler, which covers them

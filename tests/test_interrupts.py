@@ -73,7 +73,9 @@ def test_ctrl_c_in_bench_with_two_workers_is_exit_130_without_traceback(tmp_path
             p.kill()
     text = err.decode(errors="replace")
     assert "Traceback" not in text, text[-2000:]
-    assert p.returncode == 130, (p.returncode, text[-2000:])
+    # 130, or killed by SIGINT itself (Python re-raises it where a KeyboardInterrupt passed through
+    # its C-level runner, even once caught): a shell shows both as exit status 130
+    assert p.returncode in (130, -signal.SIGINT), (p.returncode, text[-2000:])
     assert text.strip().splitlines()[-1] == "rasec-opt: interrupted"
 
 
