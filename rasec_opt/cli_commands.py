@@ -145,12 +145,17 @@ def cmd_run(args) -> int:
     print(f"  limits M = {lim.max_step_mm:g} mm, N = {lim.max_base_rotation_deg:g} deg: {v['steps']} violating steps "
           f"(worst +{v['worst_step_excess_mm']:.2f} mm, "
           f"+{v['worst_rotation_excess_deg']:.2f} deg)")
+    from .limits import reference_limits
+
+    ref = reference_limits(problem.robot_config.model)
+    print(f"  reference M = {ref.max_step_mm:g} mm, N = {ref.max_base_rotation_deg:g} deg (the bench's, whatever the "
+          f"limits above): {ref.violations(res.step_travel_mm, res.step_rotation_deg)['steps']} steps over")
     if math.isfinite(lim.total_travel_mm) or math.isfinite(lim.total_base_rotation_deg):
         print(f"  budgets {lim.total_travel_mm:g} mm, {lim.total_base_rotation_deg:g} deg: "
               f"{v['budget_steps']} steps past a budget (over by {v['travel_over_budget_mm']:.2f} mm, "
               f"{v['rotation_over_budget_deg']:.2f} deg)")
     print(f"  step time median {np.median(res.step_ms):.2f} ms, episode {wall:.2f} s, fallbacks {int(res.fallback.sum())}")
-    if res.planner.screen is not None:
+    if res.planner.sensor.contacts_can_fail:
         n_re = sum(1 for s in res.planner.steps if s.proposal.get("reprobe"))
         print(f"  outlier screen: {n_re} re-probes, {len(res.planner.left_out)} readings left out of the map")
     capped = [d.get("bound_gap", 0.0) for d in res.diagnostics if d.get("timed_out") or d.get("node_capped")]
@@ -187,8 +192,8 @@ def cmd_estimate(args) -> int:
 
     problem = (load_problem(args.problem) if args.problem
                else problem_from_dict(DEFAULT_ESTIMATE_PROBLEM, source="<default workspace>"))
-    planner = Planner.from_readings(problem, args.readings, solver=args.solver, soft_when=args.soft_when,
-                                    outliers=args.outliers)
+    sensor = {k: v for k, v in (("soft_when", args.soft_when), ("outliers", args.outliers)) if v is not None}
+    planner = Planner.from_readings(problem, args.readings, solver=args.solver, sensor=sensor or None)
     res = recorded_result(planner)
     print("\n".join(inert(line) for line in summary_lines(res, args.readings)))
     if args.json:
@@ -214,6 +219,12 @@ def cmd_reproduce(args) -> int:
     if args.plot and not {"pareto", "budget"} & set(sections or ()):
         raise UsageError("--plot: expected --section pareto or --section budget with it (the default sections "
                          "draw no figure)")
+    if args.plot:  # every figure file it will save, checked before the episodes run
+        from .plots_front import figure_files
+
+        figure_files(args.plot)
+        if {"pareto", "budget"} <= set(sections):
+            figure_files(str(Path(args.plot).with_suffix("")) + "_budget")
     t0 = time.perf_counter()
     rep = reproduce_all(trials=args.trials, sections=sections, jobs=args.jobs)
     rep["machine"] = _machine()
@@ -342,7 +353,7 @@ def cmd_plot(args) -> int:
             raise UsageError(f"plot pareto: {args.problem!r} is not a problem in {src}")
         try:
             if args.problem:
-                written = plot_pareto(rows, out / f"pareto_{args.problem}", problems=[args.problem])
+                written = plot_pareto(rows, out / f"pareto_{clean_name(args.problem)}", problems=[args.problem])
             else:
                 written = plot_pareto(rows, out / "pareto")
         except (KeyError, TypeError, ValueError, AttributeError) as exc:

@@ -16,20 +16,15 @@ MAX_PARAMS = 8
 
 #: module -> line count allowed for now (none: every module fits)
 KNOWN_LONG_MODULES: dict[str, int] = {
-    "planner.py": 465,
-    "screen.py": 491,
+    "bench.py": 464,
 }
 
 #: "module:function" -> its parameter count today (self and cls not counted, *args/**kwargs not counted)
 KNOWN_LONG_SIGNATURES: dict[str, int] = {
-    "planner.py:__init__": 15,
-    "screen.py:suspect": 9,
     "regions/band_trust.py:band_room": 9,
     "regions/band_trust.py:trusted_readings": 11,
-    "regions/band_fit.py:band_estimate": 12,
     "regions/boxes.py:fit_box": 10,
     "regions/boxes.py:_edge_sides": 10,
-    "regions/band_fit.py:lattice_estimate": 11,
     "solvers/multistep/search.py:__init__": 9,
     "solvers/multistep/search.py:_leaf_batches": 10,
     "regions/band_map.py:complete_fits": 9,

@@ -22,28 +22,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..band_family import RING_FAMILY, BandFamily
-from .band_fit import lattice_estimate
+from .band_fit import BoxSettings, lattice_estimate
 from .band_map import complete_fits
 from .band_region import BandPrior, BoxReadings, edge_readings, f1_threshold, posterior_probability
 from .band_trust import restrict
 
 __all__ = ["BandModel", "BoxSettings", "without_near_level"]
-
-
-@dataclass(frozen=True)
-class BoxSettings:
-    """How boxes are fitted (:func:`~.band_fit.band_estimate`): the angle search step (deg),
-    the soft-min temperature, open side and margin cap (mm), the compactness weight, the
-    soft probes a cluster needs, the merge distance (mm; 0: no merging) and splitting."""
-
-    angle_step_deg: float = 0.5
-    tau_mm: float = 0.3
-    open_mm: float = 1.0
-    cap_mm: float = 1.0
-    area_weight: float = 0.05
-    min_soft: int = 2
-    merge_mm: float = 0.0
-    split: bool = False
 
 
 @dataclass(eq=False)
@@ -55,7 +39,9 @@ class BandModel:
     ``near_level`` leaves out readings within that share of the contrast below the level;
     ``posterior`` makes P the band posterior (else the boxes' 0/1 region); ``prior`` the
     posterior's reading model (its family is ``family``); ``doubt_edges`` doubts a box whose only
-    readings are edge readings (with an error rate; the probe cell is the grid spacing)."""
+    readings are edge readings (with an error rate; the probe cell is the grid spacing);
+    ``cache_by_readings``: a solver holding the model may keep its boxes by the readings alone
+    (:meth:`fit_boxes`; the route's), not by every input of the fit."""
 
     family: BandFamily = RING_FAMILY
     boxes: BoxSettings = field(default_factory=BoxSettings)
@@ -65,6 +51,7 @@ class BandModel:
     posterior: bool = False
     prior: BandPrior = field(default_factory=BandPrior)
     doubt_edges: bool = False
+    cache_by_readings: bool = False
     name: str = "bands"
     _key: tuple | None = field(default=None, repr=False)
     _fit: tuple | None = field(default=None, repr=False)
@@ -82,10 +69,7 @@ class BandModel:
         """:meth:`fit_boxes` without the cache (the GP mean of ``s`` may have changed)."""
         s = without_near_level(s, self.near_level)
         X, y = s.gp.X, s.gp.y
-        b = self.boxes
-        fit = lattice_estimate(s, b.angle_step_deg, b.tau_mm, b.open_mm, b.min_soft, b.cap_mm, b.area_weight,
-                               max_angle_deg=self.family.max_angle_deg, merge_mm=b.merge_mm, split=b.split,
-                               max_band_mm=self.family.max_band_mm)
+        fit = lattice_estimate(s, self.boxes, self.family)
         if self.complete:
             fit = complete_fits(s.grid, X, y, s.level, fit[0], fit[1], self.family.min_band_mm,
                                 self.family.max_band_mm,
