@@ -26,6 +26,7 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     from .metrics import prf1
     from .phantoms import Phantom, PhantomReadings, Polygon, Probe, RandomLayout, Rect, random_rings
     from .planner import Estimate, Planner, PlannerError
+    from .planner_setup import SessionOptions
     from .presets import Preset, PresetError, load_preset
     from .problem import (
         ModelConfig,
@@ -37,8 +38,14 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
         problem_from_dict,
     )
     from .readings import Readings, ReadingsError, read_readings
+    from .regions.background_gp import BackgroundGP
+    from .regions.band_model import BandModel
+    from .regions.base import RegionData, RegionFit, RegionModel, fit_region
+    from .regions.evidence import EvidenceFit, EvidenceMap, evidence_estimate
+    from .regions.gp_level import GPLevelSet
     from .robots import PlanarRobot, Robot, RobotKey, RobotModel, register_robot, robot_names
     from .screen import Screen
+    from .sensor import Sensor
     from .shapes import ShapeLayout, random_shapes
     from .solvers import Proposal, Solver, SolverError, make_solver, register, solver_names
 
@@ -48,6 +55,16 @@ __version__: str = importlib.import_module(".version", __name__).VERSION
 
 #: public name -> the module (inside rasec_opt) that defines it
 _WHERE: dict[str, str] = {
+    "BandModel": "regions.band_model",
+    "EvidenceFit": "regions.evidence",
+    "EvidenceMap": "regions.evidence",
+    "GPLevelSet": "regions.gp_level",
+    "BackgroundGP": "regions.background_gp",
+    "RegionData": "regions.base",
+    "RegionFit": "regions.base",
+    "RegionModel": "regions.base",
+    "evidence_estimate": "regions.evidence",
+    "fit_region": "regions.base",
     "BandFamily": "band_family",
     "FamilyError": "band_family",
     "RING_FAMILY": "band_family",
@@ -63,6 +80,8 @@ _WHERE: dict[str, str] = {
     "OU": "kernels",
     "Phantom": "phantoms",
     "PhantomReadings": "phantoms",
+    "Sensor": "sensor",
+    "SessionOptions": "planner_setup",
     "PlanarRobot": "robots",
     "Planner": "planner",
     "PlannerError": "planner",
@@ -112,10 +131,15 @@ __all__ = [
     "SE",
     "SEOU",
     "TP",
+    "BackgroundGP",
     "BandFamily",
+    "BandModel",
     "EpisodeResult",
     "Estimate",
+    "EvidenceFit",
+    "EvidenceMap",
     "FamilyError",
+    "GPLevelSet",
     "GPNumericalError",
     "GridGP",
     "ImagePhantom",
@@ -139,16 +163,23 @@ __all__ = [
     "Readings",
     "ReadingsError",
     "Rect",
+    "RegionData",
+    "RegionFit",
+    "RegionModel",
     "Robot",
     "RobotConfig",
     "RobotKey",
     "RobotModel",
     "Screen",
+    "Sensor",
+    "SessionOptions",
     "ShapeLayout",
     "Solver",
     "SolverError",
     "Workspace",
     "Zone",
+    "evidence_estimate",
+    "fit_region",
     "incision_zones",
     "load_preset",
     "load_problem",

@@ -30,36 +30,29 @@ from typing import Any
 
 import numpy as np
 
-from .bench_report import format_markdown, machine_info, print_table
+from .bench_report import format_markdown, is_output_name, machine_info, print_table
+from .bounds import check_problem_run, check_sweep, max_jobs
 from .config import json_text
 from .numerics import blas_threads
 from .outputs import held_interrupts, replace_together
 from .presets import Preset, load_presets
 from .problem import Problem, ProblemError, load_problem, problem_paths, resolve_problem_path
+from .robots import model_grid_cost
+from .solvers import solver_class
 from .stats import mean_std
 
-__all__ = [
-    "BenchResult",
-    "Task",
-    "aggregate",
-    "format_markdown",
-    "machine_info",
-    "make_tasks",
-    "map_results",
-    "print_table",
-    "resolve_problems",
-    "run_bench",
-    "run_task",
-    "task_problem",
-    "write_figures",
-    "write_outputs",
-]
+__all__ = ["BenchResult", "Task", "aggregate", "format_markdown", "machine_info", "make_tasks", "map_results",
+           "print_table", "resolve_problems", "run_bench", "run_task", "task_problem", "write_figures", "write_outputs"]
 
 #: Columns of results.json / results.csv, in order. ``violations`` and
 #: ``fallbacks`` are means per episode (steps); ``*_total`` the sums.
 #: ``budget_violations``: steps per episode that took the travel or rotation
 #: past an episode budget; ``total_travel_mm``, ``total_base_rotation_deg``
-#: the budgets (``None``: none).
+#: the budgets (``None``: none). ``max_step_mm``, ``max_base_rotation_deg``: the
+#: run's own M and N (``None``: none); ``reference_violations``: steps per episode
+#: over the common reference M and N of its robot model
+#: (:data:`rasec_opt.limits.REFERENCE_LIMITS`, the same for every row whatever
+#: limits its preset ran under); ``robot``: ``planar`` or ``ur5``.
 ROW_KEYS = (
     "problem", "solver", "trials", "iterations",
     "precision_mean", "precision_std", "recall_mean", "recall_std",
@@ -70,6 +63,7 @@ ROW_KEYS = (
     "step_ms_median", "fallbacks", "fallbacks_total", "episode_s_mean",
     "total_travel_mm", "total_base_rotation_deg", "budget_violations", "budget_violations_total",
     "travel_over_budget_mm", "rotation_over_budget_deg",
+    "robot", "max_step_mm", "max_base_rotation_deg", "reference_violations", "reference_violations_total",
 )
 #: Row keys that are timings (machine-dependent, not compared across runs).
 TIMING_KEYS = ("step_ms_median", "episode_s_mean")
@@ -132,6 +126,7 @@ def _single_thread_blas() -> None:
 def run_task(task: Task) -> dict[str, Any]:
     """Run one episode and return its small summary (JSON-able, picklable)."""
     from .episode import episode_region, run_episode
+    from .limits import reference_limits
 
     problem = _problem_of(task)
     base_name = (_load(task.problem) if isinstance(task.problem, str) else task.problem).name
@@ -160,6 +155,11 @@ def run_task(task: Task) -> dict[str, Any]:
         "budget_violations": int(v["budget_steps"]),
         "travel_over_budget_mm": float(v["travel_over_budget_mm"]),
         "rotation_over_budget_deg": float(v["rotation_over_budget_deg"]),
+        "robot": problem.robot_config.model,
+        "max_step_mm": _budget(problem.constraints.max_step_mm),
+        "max_base_rotation_deg": _budget(problem.constraints.max_base_rotation_deg),
+        "reference_violations": int(reference_limits(problem.robot_config.model).violations(
+            res.step_travel_mm, res.step_rotation_deg)["steps"]),
         "f1_curve": [float(a) for a in res.f1] if task.curves else None,
         "travel_curve_mm": [float(a) for a in res.travel_mm],
         "rotation_curve_deg": [float(a) for a in res.rotation_deg],
@@ -268,8 +268,9 @@ def run_tasks(tasks: Sequence[Task], jobs: int = 1, dask: Any = None, progress: 
     """Run tasks serially, in ``jobs`` processes or on Dask; summaries in task order."""
     if dask is not None:
         return _run_dask(tasks, dask, progress), f"dask {dask if isinstance(dask, str) else type(dask).__name__}"
+    jobs = min(int(jobs), max_jobs(len(tasks)))  # -j 10000: no more workers than cores x 4 or episodes
     if jobs > 1:
-        return _run_pool(tasks, int(jobs), progress, mp_context), f"{int(jobs)} processes ({mp_context})"
+        return _run_pool(tasks, jobs, progress, mp_context), f"{jobs} processes ({mp_context})"
     return _run_serial(tasks, progress), "1 process"
 
 
@@ -300,6 +301,8 @@ class EpisodeBatch:
         return key
 
     def run(self, jobs: int = 1, progress: Progress = None) -> dict[tuple, list[dict]]:
+        check_sweep(sum(k[4] for k in self.cells), max((_load(str(resolve_problem_path(k[0]))).n_probes
+                                                        for k in self.cells), default=1), "--trials")
         tasks: list[Task] = []
         owner: list[tuple] = []
         for key, preset in self.cells.items():
@@ -347,9 +350,13 @@ def run_bench(
         loaded = iter(load_presets(names)) if names else iter(())
         pre = [next(loaded) if isinstance(p, str) else p for p in presets]
     refs = resolve_problems(problems)
-    for r in refs:  # a preset that cannot apply to a problem fails now, not in a worker
+    bases = [_load(r) if isinstance(r, str) else r for r in refs]
+    check_sweep(len(refs) * len(pre) * int(trials), iterations or max(b.n_probes for b in bases), "--trials x --iterations")
+    for base in bases:  # a preset that cannot apply to a problem, or a run too large, fails now, not in a worker
         for p in pre:
-            p.apply(_load(r) if isinstance(r, str) else r)
+            q = p.apply(base)
+            check_problem_run(q, solver_class(p.solver), p.options, iterations or q.n_probes,
+                              model_grid_cost(q.robot_config.model), where=f"{q.source}: preset {p.name}")
     tasks = make_tasks(refs, pre, trials, iterations)
     t0 = time.perf_counter()
     eps, mode = run_tasks(tasks, jobs, dask, progress, mp_context)
@@ -386,8 +393,11 @@ def aggregate(episodes: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         row["fallbacks_total"] = int(sum(e["fallbacks"] for e in eps))
         row["fallbacks"] = row["fallbacks_total"] / len(eps)
         row["episode_s_mean"] = float(np.mean([e["episode_s"] for e in eps]))
-        for k in ("total_travel_mm", "total_base_rotation_deg"):
+        for k in ("total_travel_mm", "total_base_rotation_deg", "robot", "max_step_mm", "max_base_rotation_deg"):
             row[k] = eps[0].get(k)
+        rv = [e.get("reference_violations", 0) for e in eps]
+        row["reference_violations_total"] = int(sum(rv))
+        row["reference_violations"] = row["reference_violations_total"] / len(eps)
         bv = [e.get("budget_violations", 0) for e in eps]
         row["budget_violations_total"] = int(sum(bv))
         row["budget_violations"] = row["budget_violations_total"] / len(eps)
@@ -411,15 +421,13 @@ def write_outputs(result: BenchResult, out_dir: str | Path, figures: bool = True
         texts = {"results.json": json_text(result.rows, indent=1), "results.csv": csv_text.getvalue(),
                  "results.md": format_markdown(result.rows, result.machine),
                  "machine.json": json_text(result.machine, indent=1), "episodes.json": json_text(result.episodes)}
-        written = []
         for name, text in texts.items():
-            with (out / name).open("w", newline="") as fh:
-                fh.write(text)
-            written.append(out / name)
+            (out / name).write_text(text, newline="")
+        written = [out / name for name in texts]
         if figures:
             written += write_figures(result, out, map_problem=map_problem, map_seed=map_seed, presets=presets)
         return written
-    return replace_together(out_dir, write)
+    return replace_together(out_dir, write, owns=is_output_name)
 
 
 def write_figures(result: BenchResult, out: Path, map_problem=None, map_seed: int = 0,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -11,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from .inert import inert, inert_text
+from .inert import inert_markdown, inert_text
 from .stats import plus_minus
 
-__all__ = ["TABLE_HEADER", "format_markdown", "machine_info", "machine_line", "print_table", "table_cells"]
+__all__ = ["TABLE_HEADER", "format_markdown", "is_output_name", "machine_info", "machine_line", "print_table", "table_cells"]
 
 
 def machine_info() -> dict[str, Any]:
@@ -57,7 +58,7 @@ def _pm(row, key, nd):
 
 
 TABLE_HEADER = ("problem", "solver", "precision", "recall", "F1", "travel (mm)", "rotation (deg)",
-                "violations", "step (ms)", "fallbacks")
+                "over own M, N", "over 10 mm, 5°", "step (ms)", "fallbacks")
 
 
 def table_cells(row: dict[str, Any]) -> list[str]:
@@ -66,6 +67,7 @@ def table_cells(row: dict[str, Any]) -> list[str]:
         row["problem"], row["solver"], _pm(row, "precision", 3), _pm(row, "recall", 3), _pm(row, "f1", 3),
         _pm(row, "travel_mm", 0), _pm(row, "rotation_deg", 1),
         plus_minus(row["violations"], row["violations_std"], 1),
+        f"{ref:.1f}" if isinstance(ref := row.get("reference_violations"), (int, float)) else "—",
         f"{row['step_ms_median']:.2f}", f"{row['fallbacks']:.1f}",
     ]
 
@@ -74,12 +76,14 @@ def format_markdown(rows: Sequence[dict[str, Any]], machine: dict[str, Any] | No
     """The table as Markdown (results.md)."""
     lines = ["| " + " | ".join(TABLE_HEADER) + " |", "|" + "---|" * len(TABLE_HEADER)]
     for r in rows:
-        lines.append("| " + " | ".join(inert(c) for c in table_cells(r)) + " |")
+        lines.append("| " + " | ".join(inert_markdown(c) for c in table_cells(r)) + " |")
     if rows:
         T, it = rows[0]["trials"], rows[0]["iterations"]
         what = "Mean ± std" if T >= 2 else "One trial (n = 1: no std)"
         note = (f"\n{what} over {T} seeded trials (seeds 0..{T - 1}, paired across solvers), "
-                f"{it} probes; violations = steps per episode over M or N of the preset; "
+                f"{it} probes; over own M, N = steps per episode over the preset's own limits (none: 0); "
+                "over 10 mm, 5° = steps per episode over the reference M = 10 mm, N = 5° every row is counted "
+                "against (UR5: N = 0.5° of shoulder pan); "
                 "step = median solver time per probe.")
         if machine:
             note += (f" {machine.get('episodes', '?')} episodes in {machine.get('seconds', 0):.1f} s "
@@ -105,3 +109,14 @@ def print_table(rows: Sequence[dict[str, Any]], console=None) -> None:
         prev = r["problem"]
         t.add_row(*(inert_text(c) for c in cells))
     console.print(t)
+
+
+#: the names :func:`rasec_opt.bench.write_outputs` writes: its tables, and the figures
+#: of :func:`rasec_opt.plots.bench_figures`
+_OUTPUT_NAME = re.compile(r"(results\.(json|csv|md)|machine\.json|episodes\.json"
+                          r"|(curves_[A-Za-z0-9_-]*|maps_[A-Za-z0-9_-]*|pareto)\.(png|svg))")
+
+
+def is_output_name(name: str) -> bool:
+    """Whether ``name`` is one :func:`rasec_opt.bench.write_outputs` writes (the only ones it ever removes)."""
+    return _OUTPUT_NAME.fullmatch(name) is not None

@@ -5,10 +5,13 @@ files that labs share. Printed raw, an ESC sequence in them can move the
 cursor, retitle the window or hide the rest of a line, and rich markup
 (``[bold red]``, ``[link=...]``) would be obeyed by a rich table. Every string
 from a file that the command line prints goes through :func:`inert` (plain
-prints) or :func:`inert_text` (rich tables and progress bars): control
+prints, and rich columns that read no markup) or :func:`inert_text` (rich
+table cells): control
 characters (C0, DEL, C1), bidirectional overrides and line separators are
 shown as visible escapes (``\\x1b``, ``\\u202e``), and rich never reads
-markup in them.
+markup in them. :func:`inert_markdown` does the same for a Markdown table cell
+(``results.md``): a ``|`` cannot split the cell, and raw HTML, a link or code
+in a name is shown as written, not rendered.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from __future__ import annotations
 import re
 from typing import Any
 
-__all__ = ["inert", "inert_markup", "inert_text"]
+__all__ = ["inert", "inert_markdown", "inert_text"]
 
 #: C0 controls (tab and newline too: a field is one line), DEL, C1 controls,
 #: the bidirectional marks, embeddings, overrides and isolates, and the
@@ -41,8 +44,12 @@ def inert_text(value: Any) -> Any:
     return Text(inert(value))
 
 
-def inert_markup(value: Any) -> str:
-    """:func:`inert` ``(value)`` with rich markup escaped, for a place rich reads as markup."""
-    from rich.markup import escape
+#: Markdown's inline punctuation (backslash-escaped), HTML's specials (as entities), and an
+#: underscore that could open or close emphasis (one inside a word, ``paper_two_rings``, cannot)
+_MARKDOWN = re.compile(r"[\\`*\[\]|~!#]|[<>&]|(?<![A-Za-z0-9])_|_(?![A-Za-z0-9])")
+_ENTITY = {"<": "&lt;", ">": "&gt;", "&": "&amp;"}
 
-    return escape(inert(value))
+
+def inert_markdown(value: Any) -> str:
+    """:func:`inert` ``(value)`` for a Markdown table cell: nothing in it is read as Markdown or HTML."""
+    return _MARKDOWN.sub(lambda m: _ENTITY.get(m.group(), "\\" + m.group()), inert(value))

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import config, robots
+from .bounds import check_phantom
 from .kernels import Kernel, check_kernel_scale, kernel_from_spec
 from .limits import LIMIT_KEYS, Limits
 from .numerics import nearest_grid_index
@@ -180,7 +181,8 @@ class Problem:
                                f"got {rc.model!r}") from None
         ws = self.workspace
         try:
-            return model.build(dict(rc.settings), ws.grid, tuple(ws.size_mm), ws.spacing_mm)
+            return model.build(robots.settings_for(rc.model, dict(rc.settings)), ws.grid, tuple(ws.size_mm),
+                               ws.spacing_mm)
         except ValueError as exc:  # e.g. a tissue centre out of reach: one line, naming the key
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             key = f"robot.{model.reach_key}" if model.reach_key else "robot"
@@ -377,6 +379,7 @@ def validate_problem(p: Problem) -> None:
     except ValueError as exc:
         raise ProblemError(str(exc)) from None
     if p.phantom is not None:
+        check_phantom(len(p.workspace.grid), p.phantom.regions, f"{src}: phantom", error=ProblemError)
         for i, region in enumerate(p.phantom.regions):
             lo, hi = region.bounds()
             half = np.asarray(p.workspace.size_mm) / 2.0

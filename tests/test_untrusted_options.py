@@ -302,33 +302,50 @@ def tables(draw, allow: AllowList):
     return table, ok
 
 
+def _table_options() -> list[tuple[str, str, AllowList]]:
+    """(solver, option, allow-list) of every table option that reaches a native solver."""
+    return [(name, f.name, f.metadata["allowed"]) for name in solver_names()
+            for f, tp, _ in solver_class(name).Options.specs() if tp is dict and f.metadata.get("allowed")]
+
+
+@st.composite
+def passthrough_cases(draw):
+    solver, opt, allow = draw(st.sampled_from(_table_options()))
+    table, ok = draw(tables(allow))
+    return solver, opt, table, ok
+
+
+def test_the_fuzz_reaches_every_pass_through():
+    assert ("casadi_joint", "ipopt_options") in {(s, o) for s, o, _ in _table_options()}
+
+
 @settings(max_examples=150, deadline=None)
-@given(case=tables(IPOPT))
+@given(case=passthrough_cases())
 def test_fuzz_only_allowed_key_and_value_pairs_pass(case):
-    table, ok = case
+    solver, opt, table, ok = case
     if ok:
-        got = make_solver("casadi_joint", ipopt_options=table).options()["ipopt_options"]
+        got = make_solver(solver, **{opt: table}).options()[opt]
         assert got == table and list(got) == list(table)
-        assert make_solver("casadi_joint", ipopt_options=json.loads(json.dumps(got))).options()["ipopt_options"] == got
+        assert make_solver(solver, **{opt: json.loads(json.dumps(got))}).options()[opt] == got
     else:
         with pytest.raises(SolverError) as exc:
-            make_solver("casadi_joint", ipopt_options=table)
-        assert len(str(exc.value).splitlines()) == 1
+            make_solver(solver, **{opt: table})
+        assert len(str(exc.value).splitlines()) == 1 and opt in str(exc.value)
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(case=tables(IPOPT))
+@given(case=passthrough_cases())
 def test_fuzz_the_option_flag_errors_in_one_line(case, capsys, tmp_path):
-    table, ok = case
+    solver, opt, table, ok = case
     if ok:
         return
     try:
         text = json.dumps(table, allow_nan=False)
     except ValueError:  # NaN and infinities are not JSON: the flag cannot carry them
         return
-    code, _, err = invoke(["run", "paper_two_rings", "--solver", "casadi_joint", "--probes", "1",
-                           "--json", str(tmp_path / "out.json"), "-o", f"ipopt_options={text}"], capsys)
-    one_line_error(code, err, "ipopt_options")
+    code, _, err = invoke(["run", "paper_two_rings", "--solver", solver, "--probes", "1",
+                           "--json", str(tmp_path / "out.json"), "-o", f"{opt}={text}"], capsys)
+    one_line_error(code, err, opt)
     assert not (tmp_path / "out.json").exists()
 
 
@@ -337,3 +354,47 @@ def test_the_guarantees_page_shows_every_allow_list():
     for allow in {a.solver: a for a in NATIVE_CALLS.values() if a.keys}.values():
         b, e = f"<!-- allow-list {allow.solver}: begin -->", f"<!-- allow-list {allow.solver}: end -->"
         assert text.split(b)[1].split(e)[0].strip() == allow.markdown().strip(), "regenerate the allow-list table"
+
+
+def test_an_ipopt_opt_file_in_the_working_directory_is_not_read(tmp_path, monkeypatch):
+    """IPOPT reads ``./ipopt.opt`` by default, with any key (``hsllib`` too): a shared directory
+    holding one would set what no allow-list lets a file set."""
+    log = tmp_path / "ipopt_log.txt"
+    (tmp_path / "ipopt.opt").write_text(f"output_file {log}\nfile_print_level 5\n")
+    monkeypatch.chdir(tmp_path)
+    p = Planner("paper_two_rings", "casadi_joint", seed=0)
+    p.tell(p.ask().point_mm, 0.5)
+    p.ask()
+    assert not log.exists()
+
+
+@pytest.mark.parametrize("text", ['{"tol": 1e-6, "tol": 1e-3}', '{"print_level": 0, "print_level": 0}'])
+def test_the_option_flag_refuses_a_key_given_twice(text, capsys, tmp_path):
+    """Python keeps the last of two keys, other readers the first: one flag, two meanings."""
+    code, _, err = invoke(["run", "paper_two_rings", "--solver", "casadi_joint", "--probes", "1",
+                           "--json", str(tmp_path / "o.json"), "-o", f"ipopt_options={text}"], capsys)
+    one_line_error(code, err, "ipopt_options", "twice")
+    assert not (tmp_path / "o.json").exists()
+
+
+@pytest.mark.parametrize("rc", ["text.usetex: True\n", "fifo"])
+def test_a_matplotlibrc_in_the_working_folder_is_not_read_by_the_command_line(rc, tmp_path):
+    """matplotlib reads ./matplotlibrc first: a shared folder's one made every figure run LaTeX
+    (a traceback without it), and a FIFO of that name blocked the import forever."""
+    import os
+    import subprocess
+    import sys
+
+    if rc == "fifo":
+        os.mkfifo(tmp_path / "matplotlibrc")
+    else:
+        (tmp_path / "matplotlibrc").write_text(rc)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env.pop("MPLBACKEND", None)
+    try:
+        r = subprocess.run([sys.executable, "-m", "rasec_opt", "run", "paper_two_rings", "--probes", "2",
+                            "--plot", "x.png"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    except subprocess.TimeoutExpired:
+        pytest.fail("the command blocked on the working folder's matplotlibrc")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert (tmp_path / "x.png").stat().st_size > 0

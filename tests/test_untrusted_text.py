@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rasec_opt.cli import main
-from rasec_opt.inert import inert, inert_markup, inert_text
+from rasec_opt.inert import inert, inert_text
 
 ROOT = Path(__file__).resolve().parent.parent
 ESC = "\x1b]0;owned\x07\x1b[2J\x1b[31m"
@@ -44,11 +44,8 @@ def test_inert_escapes_controls_and_keeps_the_rest():
 @settings(max_examples=60, deadline=None)
 @given(st.text(max_size=40))
 def test_inert_text_never_holds_a_control_character_and_rich_reads_no_markup(s):
-    from rich.text import Text
-
     assert_inert(inert(s))
     assert inert_text(s).plain == inert(s)
-    assert Text.from_markup(inert_markup(s)).plain == inert(s)
 
 
 @pytest.fixture
@@ -104,7 +101,16 @@ def test_bench_table_shows_a_hostile_preset_name_inert(hostile_folder, capsys, t
     assert_inert(out)
     assert "x\\x1b]0;owned" in out and "red]alarm" in out
     md = (tmp_path / "out" / "results.md").read_text()
-    assert "\x1b" not in md and "x\\x1b]0;owned" in md
+    assert "\x1b" not in md and "x\\x1b]0;owned" in _rendered(md)  # shown as written once rendered
+
+
+def _rendered(md: str) -> str:
+    """The text a Markdown viewer shows for ``md`` (CommonMark with tables)."""
+    import html
+
+    from markdown_it import MarkdownIt
+
+    return html.unescape(MarkdownIt("commonmark").enable("table").render(md))
 
 
 @pytest.mark.parametrize("argv", [
@@ -145,3 +151,44 @@ def test_a_warning_from_the_library_is_printed_inert(monkeypatch, capsys):
         pytest.fail(f"the warning was not shown: {err!r}")
     assert_inert(err)
     assert "a\\x1b]0;owned" in err
+
+
+def test_the_bench_progress_bar_shows_a_hostile_preset_name_as_written():
+    from rasec_opt.cli_commands import _bench_progress
+
+    cb, prog = _bench_progress(1, quiet=False)
+    cb({"problem": "p", "solver": NAME + "[/]", "seed": 0})
+    task = prog.tasks[0]
+    shown = prog.columns[-1].render(task).plain
+    assert_inert(shown)
+    assert "[bold red]alarm[/]" in shown and "x\\x1b]0;owned" in shown
+
+
+def _row(problem: str, solver: str) -> dict:
+    from rasec_opt.bench import ROW_KEYS
+
+    row = dict.fromkeys(ROW_KEYS, 0.0)
+    row.update(problem=problem, solver=solver, trials=1, iterations=2)
+    return row
+
+
+@pytest.mark.parametrize("name", ["a|b", "x<script>alert(1)</script>", "<img src=x onerror=alert(1)>",
+                                  "[click](javascript:alert(1))", "`code`|", "a\\|b", "&lt;b&gt;"])
+def test_results_md_keeps_a_hostile_name_in_its_cell_as_written(name):
+    """A preset's name is its file's stem: a ``|`` would split the table's cell, and raw HTML or a
+    link in results.md would be rendered by whatever shows the Markdown."""
+    from markdown_it import MarkdownIt
+
+    from rasec_opt.bench_report import TABLE_HEADER, format_markdown
+
+    md = format_markdown([_row("paper_two_rings", name)])
+    html = MarkdownIt("commonmark").enable("table").render(md)
+    assert "<script" not in html and "<img" not in html and "<a " not in html and "<code" not in html, html
+    body = html.split("<tbody>")[1]
+    cells = body.count("<td")
+    assert cells == len(TABLE_HEADER), html
+    solver_cell = body.split("<td>")[2].split("</td>")[0]
+    import html as html_lib
+
+    assert html_lib.unescape(solver_cell) == name, html
+

@@ -120,8 +120,7 @@ def test_cli_outputs_that_are_not_regular_files_are_refused_before_any_work(case
                       "--quiet", "--no-figures", "--out", str(tmp_path / "out")],
         "device": ["run", "paper_two_rings", "--probes", "2", "--json", str(device)],
     }[case]
-    if case == "run_plot_stem":
-        _fifo_at(tmp_path / "m.svg")
+    # run_plot_stem: no suffix, so the figure is m.png, the FIFO "run_plot" made
     if case == "bench_out":
         _fifo_at(tmp_path / "out" / "results.csv")
     before = {p.name for p in tmp_path.rglob("*")}
@@ -230,3 +229,121 @@ def test_a_hard_link_held_in_another_process_is_refused(tmp_path):
         child.kill()
         child.wait()
     Planner.load(f).close()  # the killed holder released it
+
+
+# ------------------------------------------------------------------ bench's library call
+
+@pytest.fixture(scope="module")
+def small_bench():
+    from rasec_opt import bench
+
+    return bench.run_bench(["paper_two_rings"], ["random"], trials=1, iterations=2)
+
+
+@pytest.mark.parametrize("which", ["fifo", "device", "sock", "link_to_device"])
+def test_write_outputs_refuses_a_node_among_its_files_and_leaves_it(which, request, tmp_path, small_bench):
+    from rasec_opt import bench
+
+    out = tmp_path / "out"
+    out.mkdir()
+    if which == "link_to_device":
+        node = request.getfixturevalue("device")
+        (out / "results.csv").symlink_to(node)
+        target = out / "results.csv"
+    else:
+        node = request.getfixturevalue(which)
+        target = out / "results.csv"
+        os.replace(node, target)
+    before = os.lstat(target)
+    with pytest.raises(ValueError, match="results.csv"):
+        bench.write_outputs(small_bench, out, figures=False)
+    after = os.lstat(target)
+    assert (after.st_mode, after.st_ino) == (before.st_mode, before.st_ino)
+    assert sorted(p.name for p in out.iterdir()) == ["results.csv"]  # nothing written beside
+
+
+def test_write_outputs_refuses_a_fifo_as_its_manifest_without_blocking(tmp_path, small_bench):
+    import threading
+    import time
+
+    from rasec_opt import bench
+    from rasec_opt.outputs import MANIFEST
+
+    out = tmp_path / "out"
+    out.mkdir()
+    os.mkfifo(out / MANIFEST)
+    done = threading.Event()
+
+    def unblock():  # a reader blocked on the FIFO is released after 5 s, so a failing test ends
+        t0 = time.monotonic()
+        while not done.is_set() and time.monotonic() - t0 < 60:
+            try:
+                os.close(os.open(out / MANIFEST, os.O_WRONLY | os.O_NONBLOCK))
+            except OSError:
+                pass
+            time.sleep(0.05 if time.monotonic() - t0 > 5 else 0.2)
+
+    t = threading.Thread(target=unblock, daemon=True)
+    t.start()
+    try:
+        with pytest.raises(ValueError, match="FIFO"):
+            bench.write_outputs(small_bench, out, figures=False)
+    finally:
+        done.set()
+    assert stat.S_ISFIFO(os.lstat(out / MANIFEST).st_mode)
+
+
+def test_a_manifest_in_a_shared_folder_removes_no_file_bench_does_not_write(tmp_path, small_bench):
+    from rasec_opt import bench
+    from rasec_opt.outputs import MANIFEST
+
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("notes.txt", "paper.md", "data.csv", "photo.png"):
+        (out / name).write_text("mine")
+    (out / MANIFEST).write_text(json.dumps(["notes.txt", "paper.md", "data.csv", "photo.png", "results.csv"]))
+    bench.write_outputs(small_bench, out, figures=False)
+    for name in ("notes.txt", "paper.md", "data.csv", "photo.png"):
+        assert (out / name).read_text() == "mine", name
+
+
+@pytest.mark.parametrize("given", ["front.png", "front"])
+def test_plot_pareto_refuses_a_device_at_the_file_it_saves(given, tmp_path, device, small_bench):
+    """``plot_pareto(rows, "front")`` saves front.png: a node there is refused before the figure is drawn."""
+    from rasec_opt.plots import plot_pareto
+
+    os.replace(device, tmp_path / "front.png")
+    before = os.lstat(tmp_path / "front.png")
+    with pytest.raises(ValueError, match=r"front\.png"):
+        plot_pareto(small_bench.rows, tmp_path / given)
+    assert os.lstat(tmp_path / "front.png").st_ino == before.st_ino
+    assert not (tmp_path / "front.svg").exists()
+
+
+@pytest.mark.parametrize(("sections", "node"), [(["pareto"], "fig.png"), (["budget"], "fig.png"),
+                                                (["pareto", "budget"], "fig_budget.png")])
+def test_reproduce_refuses_a_node_at_a_figure_file_before_any_episode(sections, node, tmp_path, capsys,
+                                                                      monkeypatch):
+    import rasec_opt.studies.reproduce as reproduce
+
+    def no_work(**kw):
+        raise AssertionError("the episodes ran before the outputs were checked")
+
+    monkeypatch.setattr(reproduce, "reproduce_all", no_work)
+    os.mkfifo(tmp_path / node)
+    argv = ["reproduce", *[a for s in sections for a in ("--section", s)], "--plot", str(tmp_path / "fig.png")]
+    code, _, err = invoke(argv, capsys)
+    assert code == 2 and node in err and "FIFO" in err and len(err.splitlines()) == 1, err
+    assert stat.S_ISFIFO(os.lstat(tmp_path / node).st_mode)
+
+
+def test_plot_pareto_of_a_problem_named_like_a_path_writes_inside_out(tmp_path, capsys, small_bench):
+    """The problem names in a results.json are data: one reading ``../x`` names no file outside --out."""
+    rows = [dict(r, problem="../../escaped") for r in small_bench.rows]
+    src = tmp_path / "results.json"
+    src.write_text(json.dumps(rows))
+    out = tmp_path / "a" / "b" / "plots"
+    code, _, err = invoke(["plot", "pareto", "../../escaped", "--results", str(src), "--out", str(out)], capsys)
+    assert code == 0, err
+    assert not list(tmp_path.glob("a/pareto_*")) and not list(tmp_path.glob("a/b/pareto_*"))
+    assert {p.suffix for p in out.iterdir()} == {".png"}

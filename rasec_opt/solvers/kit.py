@@ -27,6 +27,8 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..screen import contacts_can_fail
+
 __all__ = [
     "EnergyOptions",
     "OptionError",
@@ -36,6 +38,7 @@ __all__ = [
     "option",
     "options_markdown",
     "options_text",
+    "passthrough_option",
     "theta_option",
 ]
 
@@ -61,9 +64,10 @@ class SolverContext:
     ``workspace`` the patch and its grid (:class:`~rasec_opt.problem.Workspace`),
     ``robot`` the robot model, ``kernel`` the GP kernel, ``level`` the level h
     (a number, or ``"adaptive"`` when it follows the data), ``n_probes`` the
-    episode's planned probe count (``None``: unknown), ``outliers`` the
-    problem's outlier setting (``"off"``: every reading is taken as right;
-    ``"reprobe"``: the sensor's contacts can fail, so a reading may be wrong).
+    episode's planned probe count (``None``: unknown), ``contacts_can_fail``
+    what the sensor's outlier policy means for a solver: a reading may be wrong
+    (a slipped or lost contact; the planner screens readings), or every reading
+    is taken as right (False).
     """
 
     workspace: Any
@@ -71,32 +75,36 @@ class SolverContext:
     kernel: Any
     level: float | str
     n_probes: int | None = None
-    outliers: str = "off"
+    contacts_can_fail: bool = False
 
     @classmethod
     def of(cls, problem: Any) -> SolverContext:
         """The context of a :class:`~rasec_opt.problem.Problem` (its phantom is left out)."""
         level = "adaptive" if problem.model.level == "adaptive" else float(problem.fixed_level())
         return cls(workspace=problem.workspace, robot=problem.robot, kernel=problem.kernel(), level=level,
-                   n_probes=problem.n_probes, outliers=problem.model.outliers)
+                   n_probes=problem.n_probes, contacts_can_fail=contacts_can_fail(problem.model.outliers))
 
 
 def option(default: Any, doc: str, *, ge: float | None = None, gt: float | None = None,
            le: float | None = None, lt: float | None = None, choices: tuple | None = None,
-           allowed: Any = None, at_most: str | None = None) -> Any:
+           at_most: str | None = None) -> Any:
     """A dataclass field for a solver option: default, one-line doc, range or choices.
 
-    ``allowed`` (a :class:`~rasec_opt.solvers.passthrough.AllowList`) is
-    required of a table handed on to a native solver: only its keys and value
-    types pass. ``at_most`` names the option this one may not exceed (a
-    ``min_*`` and its ``max_*``): a pair given the other way round is an
-    :class:`OptionError` when the options are built, not a silent swap.
+    ``at_most`` names the option this one may not exceed (a ``min_*`` and its
+    ``max_*``): a pair given the other way round is an :class:`OptionError`
+    when the options are built, not a silent swap.
     """
-    meta = {"doc": doc, "ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices, "allowed": allowed,
-            "at_most": at_most}
+    meta = {"doc": doc, "ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices, "at_most": at_most}
     if isinstance(default, (dict, list)):
         return field(default_factory=lambda: copy.deepcopy(default), metadata=meta)
     return field(default=default, metadata=meta)
+
+
+def passthrough_option(doc: str, allowed: Any) -> Any:
+    """A table option handed on to a native solver (empty by default): only the keys and
+    value types of ``allowed`` (a :class:`~rasec_opt.solvers.passthrough.AllowList`) pass."""
+    meta = {"doc": doc, "ge": None, "gt": None, "le": None, "lt": None, "choices": None, "allowed": allowed}
+    return field(default_factory=dict, metadata=meta)
 
 
 def _base_type(tp: Any) -> tuple[Any, bool]:
@@ -236,8 +244,12 @@ class SolverOptions:
         if tp is bool and t.lower() in ("true", "false"):
             value: Any = t.lower() == "true"
         elif tp in (int, float, dict):
+            from ..config import DuplicateKeyError, json_loads
+
             try:
-                value = json.loads(t)
+                value = json_loads(t)  # a key given twice is refused, not the last one kept
+            except DuplicateKeyError as exc:
+                raise OptionError(key, str(exc)) from None
             except json.JSONDecodeError:
                 raise OptionError(key, f"expected {_range_text(f, tp, optional)}, got {t!r}") from None
         else:

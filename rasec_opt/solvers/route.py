@@ -42,6 +42,12 @@ instead of the soft probes' hull; with many, both agree. The boxes steer
 the pinning; the map the estimate returns is each box's band posterior given
 every probe (:mod:`rasec_opt.regions.band_posterior`), thresholded for the best expected F1.
 
+The band model is held, not inherited: ``Route.model`` is a
+:class:`~rasec_opt.regions.band_model.BandModel` of the options' family
+(:attr:`RouteOptions.family`), the region model of :mod:`rasec_opt.regions`
+whose protocol (P(inside), the F1-optimal mask, the evidence, what is open)
+any planner can read.
+
 Only the StepState and the solver context (with the planned probe count) are
 read — never the phantom. Deterministic. Units: mm and degrees.
 """
@@ -51,11 +57,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
 from ..acquisition import StepState
 from ..band_family import RING_FAMILY, BandFamily
+from ..bounds import GridCost
 from ..numerics import nearest_grid_index
 from ..problem_model import Problem
 from ..regions.band_model import BandModel, BoxSettings
@@ -68,7 +76,7 @@ from .base import Proposal, Solver, register, stay_proposal
 from .kit import SolverOptions, option
 from .lattice import Lattice, restrict_state
 from .route_cover import Hypotheses
-from .route_design import best_tour
+from .route_design import TourCost, TourFill, TourGrid, best_tour
 
 __all__ = ["DEFAULT_PROBES", "DEFAULT_READING_ERROR", "Route", "RouteOptions", "open_sides"]
 
@@ -148,19 +156,6 @@ class RouteOptions(SolverOptions):
         return (self.max_length_mm, self.max_width_mm)
 
 
-class _Pinning(Lattice):
-    """Lattice's pinning values over route's band model (``model``, set by the route that holds it)."""
-
-    def estimate(self, s: StepState) -> np.ndarray | None:
-        if not self.model.posterior:
-            return super().estimate(s)
-        region = self.model.region(s)
-        return np.where(region, np.maximum(s.mu, s.level), np.minimum(s.mu, s.level - 1e-6))
-
-    def _estimate(self, s: StepState):
-        return self.model.fit_boxes(s)
-
-
 def _vouched(s: StepState) -> StepState:
     """``s`` without the in-between readings the planner's screen does not vouch for
     (:attr:`~rasec_opt.acquisition.StepState.doubtful`), unless an edge explains one: it lies
@@ -185,13 +180,23 @@ def _vouched(s: StepState) -> StepState:
 class Route(Solver):
     """Band-hypothesis exploration and edge pinning, routed under limits and budgets (module docstring)."""
 
+    grid_cost = GridCost(bytes_per_point=1000, us_per_point=90)  # per grid point (rasec_opt.bounds)
+
+    @classmethod
+    def grid_cost_for(cls, workspace: Any, limits: Any, options: dict[str, Any]) -> GridCost:
+        """Route's work per point grows with the grid (a step on 10,201 points: 0.6 s, on 40,401:
+        7.5 s, measured): ``us_per_point`` × (N / 10,201)^0.9 beyond 10,201 points."""
+        n = len(workspace.grid)
+        return GridCost(cls.grid_cost.bytes_per_point, cls.grid_cost.us_per_point * max(1.0, n / 10_201) ** 0.9)
+
     constrained = True
     Options = RouteOptions
 
     def __init__(self, **options):
         super().__init__(**options)
         self.min_band_mm, self.max_band_mm = self.opts.min_band_mm, self.opts.max_band_mm
-        self._pin = _Pinning(angle_prior_deg=self.max_angle_deg, merge_mm=self.merge_mm, pin_weight=self.pin_weight)
+        # lattice's pinning values (its lattice empty: route explores by itself) over this route's model
+        self._pin = Lattice(angle_prior_deg=self.max_angle_deg, merge_mm=self.merge_mm, pin_weight=self.pin_weight)
         self._pin._lat = np.zeros((0, 2))
         self.model = self._pin.model = self._band_model(error_rate=0.0)
         self._horizon = DEFAULT_PROBES
@@ -211,7 +216,7 @@ class Route(Solver):
         self._horizon = int(getattr(context, "n_probes", None) or DEFAULT_PROBES)
         # by default a reading may be wrong only where the problem says the sensor's contacts can
         # fail: on clean readings the exact map is better (a shape outside the band family is no error)
-        faulty = getattr(context, "outliers", "off") != "off"
+        faulty = context.contacts_can_fail
         err = self.reading_error if self.reading_error is not None else DEFAULT_READING_ERROR * faulty
         self.model = self._pin.model = self._band_model(err)
 
@@ -224,7 +229,7 @@ class Route(Solver):
                          complete=self.complete, prior_angle=self.prior_angle, near_level=self.near_level,
                          posterior=self.posterior_map and self.complete,
                          prior=BandPrior(error_rate=error_rate, band_rate=self.expected_bands),
-                         doubt_edges=self.doubt_edges, name="route bands")
+                         doubt_edges=self.doubt_edges, cache_by_readings=True, name="route bands")
 
     # ----------------------------------------------------------- propose
     def propose(self, s: StepState) -> Proposal:
@@ -325,11 +330,10 @@ class Route(Solver):
             return self.residual_weight * extra
 
         left = max(1, T - s.t)
-        out = best_tour(s.grid, s.shape, s.spacing_mm, s.grid_base_deg, start, s.max_step_mm,
-                        s.max_base_rotation_deg, w_d, w_r, self.min_band_mm, self.max_angle_deg,
+        out = best_tour(TourGrid(s.grid, s.shape, s.spacing_mm, s.grid_base_deg), start,
+                        TourCost(s.max_step_mm, s.max_base_rotation_deg, w_d, w_r), self.opts.family,
                         covers=lambda order: not closed_after(order).open.any(), residual=residual,
-                        fill_steps=self.tour_share * left, fill_travel_mm=self.tour_share * tl,
-                        fill_rotation_deg=self.tour_share * rl)
+                        fill=TourFill(self.tour_share * left, self.tour_share * tl, self.tour_share * rl))
         if not out:
             return np.zeros(0, int)
         self._tight = out[2] > (1.0 - 0.5 * self.pin_share) * left
@@ -351,7 +355,11 @@ class Route(Solver):
         return int(cand[o[0]])
 
     def estimate(self, s: StepState) -> np.ndarray | None:
-        return self._pin.estimate(_vouched(s))
+        s = _vouched(s)
+        if not self.model.posterior:
+            return self._pin.estimate(s)
+        region = self.model.region(s)
+        return np.where(region, np.maximum(s.mu, s.level), np.minimum(s.mu, s.level - 1e-6))
 
 
 def _steps(a: np.ndarray, lim: float) -> np.ndarray:
