@@ -249,7 +249,9 @@ def _main(argv: Sequence[str] | None) -> int:
     except OSError as exc:  # a path the user gave cannot be read or written
         from .inert import inert
 
-        where = inert(exc.filename) if exc.filename is not None else ""
+        where = inert(str(exc.filename)) if exc.filename is not None else ""
+        if len(where) > 200:  # a name too long for the file system: its start says which
+            where = f"{where[:80]}… ({len(where)} characters)"
         what = inert(exc.strerror or str(exc))
         print(f"rasec-opt: error: {where}: {what}" if where else f"rasec-opt: error: {what}", file=sys.stderr)
         return 2

@@ -98,6 +98,17 @@ def test_a_too_long_output_name_is_one_line(argv, capsys):
     assert len(err) < 400  # the name is shown cut
 
 
+@pytest.mark.parametrize("argv", [
+    ["run", "x" * 5000 + ".toml"],
+    ["estimate", "y" * 5000 + ".csv"],
+    ["run", "paper_two_rings", "--preset", "z" * 5000 + ".toml"],
+])
+def test_a_too_long_input_name_is_one_short_line(argv, capsys):
+    code, err = invoke(argv, capsys)
+    _one_line(code, err, "characters")
+    assert len(err) < 400
+
+
 @pytest.mark.parametrize("value", [["paper_two_rings"], None, 3])
 @pytest.mark.parametrize("problem", [[], ["paper_two_rings"]])
 def test_plot_pareto_with_a_mangled_problem_field_is_one_line(tmp_path, capsys, value, problem):
