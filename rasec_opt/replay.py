@@ -49,6 +49,8 @@ def session_of(session: Any, legacy: dict[str, Any]) -> Any:
     bad = sorted(set(legacy) - {"state_fsync", "blas_threads", "overwrite"})
     if bad:
         raise TypeError(f"unexpected keyword argument {bad[0]!r}")
+    if session is not None and not isinstance(session, SessionOptions):
+        raise PlannerError(f"session: expected SessionOptions or None, got {session!r}")
     if not legacy:
         return session
     if session is not None:

@@ -202,3 +202,14 @@ def test_the_planner_is_composed_and_declares_its_public_methods():
     pl = Planner(WORKSPACE, "rasec")
     for part in ("sensor", "screen", "map", "session", "robot"):
         assert getattr(pl, part) is not None
+
+
+def test_load_takes_its_options_in_session_or_the_old_keywords(tmp_path):
+    path = tmp_path / "s.json"
+    _run(Planner(WORKSPACE, "rasec", session=SessionOptions(state_path=path)), n=3).close()
+    with pytest.warns(FutureWarning, match="state_fsync=: keyword deprecated"):
+        old = Planner.load(path, None, state_fsync=False)
+    new = Planner.load(path, None, session=SessionOptions(state_fsync=False))
+    assert old.n == new.n == 3 and not old.state_fsync and not new.state_fsync
+    with pytest.raises(PlannerError, match="session: expected SessionOptions"):
+        Planner.load(path, None, False)  # the old positional state_fsync
