@@ -19,8 +19,6 @@ KNOWN_LONG_MODULES: dict[str, int] = {}
 
 #: "module:function" -> its parameter count today (self and cls not counted, *args/**kwargs not counted)
 KNOWN_LONG_SIGNATURES: dict[str, int] = {
-    "regions/band_trust.py:band_room": 9,
-    "regions/band_trust.py:trusted_readings": 11,
     "regions/boxes.py:fit_box": 10,
     "regions/boxes.py:_edge_sides": 10,
     "solvers/multistep/search.py:__init__": 9,

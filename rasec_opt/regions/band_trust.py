@@ -35,15 +35,17 @@ Reads only the StepState (probes, values, level). Units: mm, degrees.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..acquisition import StepState
-from ..band_family import RING_FAMILY
+from ..band_family import RING_FAMILY, BandFamily
 from ..screen import class_values
 from .base import RegionData
 from .boxes import box_sd, fit_box, rotate
 
-__all__ = ["band_room", "between_readings", "restrict", "trusted_readings"]
+__all__ = ["TrustTolerances", "band_room", "between_readings", "restrict", "trusted_readings"]
 
 
 def between_readings(y: np.ndarray, h: float, k_sigma: float = 3.0, min_class: int = 5) -> np.ndarray:
@@ -60,14 +62,16 @@ def between_readings(y: np.ndarray, h: float, k_sigma: float = 3.0, min_class: i
     return (y > lo + k_sigma * sig) & (y < hi - k_sigma * sig)
 
 
-def band_room(z: np.ndarray, H: np.ndarray, length_mm: float = RING_FAMILY.length_mm[0], width_mm: float = RING_FAMILY.width_mm[0],
-              max_angle_deg: float = RING_FAMILY.max_angle_deg, near_mm: float = 1.0, clear_mm: float = 0.3,
-              angle_step_deg: float = 2.0, step_mm: float = 0.5) -> bool:
-    """Whether some ``length_mm`` x ``width_mm`` box, rotated within ±``max_angle_deg``, lies
-    within ``near_mm`` of point ``z`` (inside it when ``near_mm`` < 0: at least that deep) with
-    no point of ``H`` (m x 2, mm) closer than ``clear_mm`` to it (``clear_mm`` < 0: no point
-    deeper than that inside it). Placements: angles on an ``angle_step_deg`` grid, sides on a
-    ``step_mm`` grid relative to z (exact for axis-aligned edges on a 1 mm grid)."""
+def band_room(z: np.ndarray, H: np.ndarray, family: BandFamily = RING_FAMILY, near_mm: float = 1.0,
+              clear_mm: float = 0.3, search: tuple[float, float] = (2.0, 0.5)) -> bool:
+    """Whether some box of the smallest band of ``family`` (``length_mm`` x ``width_mm``),
+    rotated within ±``max_angle_deg``, lies within ``near_mm`` of point ``z`` (inside it when
+    ``near_mm`` < 0: at least that deep) with no point of ``H`` (m x 2, mm) closer than
+    ``clear_mm`` to it (``clear_mm`` < 0: no point deeper than that inside it). Placements
+    (``search``: ``angle_step_deg``, ``step_mm``): angles on an ``angle_step_deg`` grid, sides on
+    a ``step_mm`` grid relative to z (exact for axis-aligned edges on a 1 mm grid)."""
+    (length_mm, width_mm), max_angle_deg = family.min_band_mm, family.max_angle_deg
+    angle_step_deg, step_mm = search
     z = np.asarray(z, dtype=float)
     H = np.asarray(H, dtype=float).reshape(-1, 2)
     reach = length_mm + width_mm + abs(near_mm) + abs(clear_mm)
@@ -95,18 +99,33 @@ def restrict(s, keep: np.ndarray, edge_mm: np.ndarray | None = None) -> RegionDa
     return d.restrict(np.asarray(keep, dtype=bool), edge_mm)
 
 
-def trusted_readings(s: StepState, fit, length_mm: float = RING_FAMILY.length_mm[0], width_mm: float = RING_FAMILY.width_mm[0],
-                     max_angle_deg: float = RING_FAMILY.max_angle_deg, near_mm: float = 1.0, clear_mm: float = 0.3,
-                     k_sigma: float = 3.0, max_band_mm: tuple = RING_FAMILY.max_band_mm, lone_mm: float = 3.0,
-                     line_mm: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class TrustTolerances:
+    """How :func:`trusted_readings` judges: ``near_mm`` (deep inside / near a box), ``clear_mm``
+    (a band's room clears the hard probes by it), ``k_sigma`` (in-between readings are this many
+    noise-σ from both class values), ``lone_mm`` (farther from every box: a lone reading) and
+    ``line_mm`` (two edge points on one side line). Millimetres."""
+
+    near_mm: float = 1.0
+    clear_mm: float = 0.3
+    k_sigma: float = 3.0
+    lone_mm: float = 3.0
+    line_mm: float = 0.5
+
+
+def trusted_readings(s: StepState, fit, family: BandFamily = RING_FAMILY,
+                     tol: TrustTolerances = TrustTolerances()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(keep, edge, aside) over ``s.gp``'s readings: which the box model may use, which of
     them are edge points of a fitted box (in-between readings a box's side may pin through),
     and which the box fit sets aside: the edge points and the in-between readings farther
     than ``lone_mm`` from every box (a lone one; the acquisition still checks it, by the
     level). Module docstring.
 
-    ``fit(state) -> (region, fits)`` is the box model (fits: ``(theta, box, margin) | None``).
+    ``fit(state) -> (region, fits)`` is the box model (fits: ``(theta, box, margin) | None``);
+    ``family`` the band family it assumes.
     """
+    near_mm, clear_mm, k_sigma, lone_mm, line_mm = tol.near_mm, tol.clear_mm, tol.k_sigma, tol.lone_mm, tol.line_mm
+    max_angle_deg, max_band_mm = family.max_angle_deg, family.max_band_mm
     X, y, h = s.gp.X, s.gp.y, s.level
     keep = np.ones(len(y), dtype=bool)
     mid = between_readings(y, h, k_sigma)
@@ -145,9 +164,9 @@ def trusted_readings(s: StepState, fit, length_mm: float = RING_FAMILY.length_mm
         edge |= cand
     keep[deep] = False
     for i in np.flatnonzero(mid & ~deep & ~edge):
-        keep[i] = band_room(X[i], hard_c, length_mm, width_mm, max_angle_deg, near_mm, clear_mm)
+        keep[i] = band_room(X[i], hard_c, family, near_mm, clear_mm)
     for i in np.flatnonzero(soft_c & ~near_box):   # a lone confident soft probe
-        keep[i] = band_room(X[i], hard_c, length_mm, width_mm, max_angle_deg, -0.0, -0.5)
+        keep[i] = band_room(X[i], hard_c, family, -0.0, -0.5)
     by_box = np.zeros(len(y), dtype=bool)    # near a box but not its edge: read by the level
     for t, box, _ in fits:
         by_box |= box_sd(X, t, box) <= lone_mm

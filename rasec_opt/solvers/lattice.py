@@ -197,7 +197,7 @@ class Lattice(Edge):
             return s, s
         key = (_state_key(s), self._options_key())
         keep, edge, mid = self._trust.get(
-            key, lambda: trusted_readings(s, self._estimate, max_angle_deg=self.angle_prior_deg))
+            key, lambda: trusted_readings(s, self._estimate, self.model.family))
         acq = s if keep.all() and not edge.any() else restrict_state(s, keep)
         if edge.any():   # the acquisition checks an edge point from the box's side, not beyond it
             acq = restrict_state(s, keep, np.where(edge[keep], np.nextafter(s.level, -np.inf), s.gp.y[keep]))
