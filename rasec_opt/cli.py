@@ -18,8 +18,9 @@ def _interrupted_early(signum, frame) -> None:  # pragma: no cover - exercised i
 
 
 # run as the command (not imported by a program) and Python's own handler still set
-if (__name__ == "__main__" or os.path.basename(sys.argv[0]) == "rasec-opt") and \
-        signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+_AS_COMMAND = (__name__ == "__main__" or os.path.basename(sys.argv[0]) == "rasec-opt"
+               or sys.argv[0].endswith(os.path.join("rasec_opt", "__main__.py")))  # python -m rasec_opt
+if _AS_COMMAND and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
     signal.signal(signal.SIGINT, _interrupted_early)
 
 # the imports after the Ctrl-C handler, which covers them
@@ -48,7 +49,7 @@ from .cli_commands import (
     cmd_solvers,
     run_json,
 )
-from .cli_io import pipe_guard, warnings_shown_once
+from .cli_io import matplotlib_without_working_dir_rc, pipe_guard, warnings_shown_once
 
 __all__ = ["main", "run_json"]
 
@@ -203,6 +204,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _main(argv: Sequence[str] | None) -> int:
+    matplotlib_without_working_dir_rc()  # before the parser: an output path's check imports matplotlib
     ap = build_parser()
     # argparse prints its usage block and the error; keep only the error line
     err = io.StringIO()
@@ -247,7 +249,9 @@ def _main(argv: Sequence[str] | None) -> int:
     except OSError as exc:  # a path the user gave cannot be read or written
         from .inert import inert
 
-        where = inert(exc.filename) if exc.filename is not None else ""
+        where = inert(str(exc.filename)) if exc.filename is not None else ""
+        if len(where) > 200:  # a name too long for the file system: its start says which
+            where = f"{where[:80]}… ({len(where)} characters)"
         what = inert(exc.strerror or str(exc))
         print(f"rasec-opt: error: {where}: {what}" if where else f"rasec-opt: error: {what}", file=sys.stderr)
         return 2
