@@ -393,7 +393,7 @@ def test_a_matplotlibrc_in_the_working_folder_is_not_read_by_the_command_line(rc
     env.pop("MPLBACKEND", None)
     try:
         r = subprocess.run([sys.executable, "-m", "rasec_opt", "run", "paper_two_rings", "--probes", "2",
-                            "--plot", "x.png"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+                            "--plot", "x.png"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120, check=False)
     except subprocess.TimeoutExpired:
         pytest.fail("the command blocked on the working folder's matplotlibrc")
     assert r.returncode == 0, r.stderr[-2000:]
