@@ -12,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .plots_front import pareto_figure, pareto_front, plot_budget, plot_pareto, write_figure
+from .plots_front import AS_WRITTEN, pareto_figure, pareto_front, plot_budget, plot_pareto, write_figure
 from .stats import std
 
 if TYPE_CHECKING:
@@ -55,6 +55,7 @@ def _margins(fig, left: float, right: float, bottom: float, top: float, **space)
     fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h, **space)
 
 
+@matplotlib.rc_context(AS_WRITTEN)
 def draw_map(ax, result: EpisodeResult, title: str | None = None, legend: bool = True,
              colorbar: bool = True, vlim: tuple[float, float] | None = None):
     """Estimated map in the sensor's units, true boundaries, probe path and recommended cut.
@@ -118,6 +119,7 @@ def map_scale_label(soft_when: str) -> str:
     return f"estimated {what} μ (sensor units; soft reads {'low' if soft_when == 'low' else 'high'})"
 
 
+@matplotlib.rc_context(AS_WRITTEN)
 def plot_map(result: EpisodeResult, path: str | Path) -> list[Path]:
     """One episode's hardness map with probes, true boundaries and the cut (paper Fig. 3)."""
     fig, ax = plt.subplots(figsize=(5.4, 5.2))
@@ -125,6 +127,7 @@ def plot_map(result: EpisodeResult, path: str | Path) -> list[Path]:
     return save_figure(fig, path, dpi=130)
 
 
+@matplotlib.rc_context(AS_WRITTEN)
 def plot_maps(results: list[EpisodeResult], path: str | Path, ncols: int = 6,
               titles: list[str] | None = None) -> list[Path]:
     """One hardness-map panel per run (paper Fig. 3): e.g. one per solver preset,
@@ -179,6 +182,7 @@ _FAMILY_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:bro
 _FAMILY_MARKERS = ("s", "D", "^", "v", "P", "X", "<", ">", "h")
 
 
+@matplotlib.rc_context(AS_WRITTEN)
 def plot_curves(episodes: list[dict], path: str | Path, title: str | None = None) -> list[Path]:
     """F1, cumulative travel and cumulative rotation vs iteration (paper Fig. 4), small multiples.
 
@@ -252,6 +256,7 @@ def _kernel_panels():
 KERNEL_PANELS = ("SE", "TP", "OU", "SE-OU")
 
 
+@matplotlib.rc_context(AS_WRITTEN)
 def plot_kernels(path: str | Path, line_points: int = 51, grid_side: int = 10,
                  spacing_mm: float = 1.0) -> list[Path]:
     """Covariance matrices, one column per kernel (paper Fig. 2), and k(r) against distance.
@@ -305,6 +310,7 @@ def plot_kernels(path: str | Path, line_points: int = 51, grid_side: int = 10,
     return save_figure(fig, path)
 
 
+@matplotlib.rc_context(AS_WRITTEN)
 def plot_joints(result: EpisodeResult, path: str | Path) -> list[Path]:
     """The base (shoulder-pan) angle per probe and each step's rotation.
 
@@ -338,6 +344,7 @@ def plot_joints(result: EpisodeResult, path: str | Path) -> list[Path]:
     return save_figure(fig, path)
 
 
+@matplotlib.rc_context(AS_WRITTEN)
 def bench_figures(episodes: list[dict], rows: list[dict[str, Any]], out: str | Path,
                   maps: list[EpisodeResult] | None = None) -> list[Path]:
     """The bench's figures into ``out``: F1 / travel / rotation curves per problem

@@ -19,8 +19,13 @@ import matplotlib.pyplot as plt
 
 from .targets import TargetError, check_target
 
-__all__ = ["figure_files", "pareto_figure", "pareto_front", "plot_budget", "plot_pareto", "preset_styles",
+__all__ = ["AS_WRITTEN", "figure_files", "pareto_figure", "pareto_front", "plot_budget", "plot_pareto", "preset_styles",
            "write_figure"]
+
+#: Every figure function draws under these settings: a preset's name is its file's stem, and
+#: text between two ``$`` would be read as mathtext (``r$\\foo$`` failed the whole figure,
+#: ``m$x^2$`` was typeset), or sent to LaTeX with ``text.usetex``; the figures use neither.
+AS_WRITTEN = {"text.parse_math": False, "text.usetex": False}
 
 
 def pareto_front(R: list[dict[str, Any]], cost: str) -> list[dict[str, Any]]:
@@ -159,6 +164,7 @@ def write_figure(fig, path: str | Path, dpi: int, tight: bool = True) -> list[Pa
     return [out]
 
 
+@matplotlib.rc_context(AS_WRITTEN)
 def plot_pareto(rows: list[dict[str, Any]], path: str | Path, problems: list[str] | None = None) -> list[Path]:
     """:func:`pareto_figure` saved at ``path`` (.png when it has no suffix); the files."""
     figure_files(path)  # refused before the figure is drawn
@@ -179,6 +185,7 @@ def figure_files(path: str | Path) -> list[Path]:
     return [out]
 
 
+@matplotlib.rc_context(AS_WRITTEN)
 def plot_budget(rows: list[dict[str, Any]], path: str | Path) -> list[Path]:
     """The budget front (``reproduce --section budget``): final F1 against the travel (top row)
     and the rotation (bottom row), one column per problem family, log-scaled cost axes.
@@ -273,6 +280,7 @@ def _paper_label(ax, paper: float, markers: list[tuple[float, float, float, floa
     return [best[2], (frame.x0, py - 1.5, frame.x1, py + 1.5)]
 
 
+@matplotlib.rc_context(AS_WRITTEN)
 def pareto_figure(rows: list[dict[str, Any]], problems: list[str] | None = None):
     """Final F1 against total travel and against total base rotation, one row of panels per problem.
 

@@ -99,9 +99,9 @@ def test_bench_table_shows_a_hostile_preset_name_inert(hostile_folder, capsys, t
                              "--out", str(tmp_path / "out")], capsys)
     assert code == 0, err
     assert_inert(out)
-    assert "x\\x1b]0;owned" in out and "red]alarm" in out
+    assert "x\\x1b]0;" in out  # the table's 160 columns may cut the name with an ellipsis
     md = (tmp_path / "out" / "results.md").read_text()
-    assert "\x1b" not in md and "x\\x1b]0;owned" in _rendered(md)  # shown as written once rendered
+    assert "\x1b" not in md and inert(NAME) in _rendered(md)  # whole, as written
 
 
 def _rendered(md: str) -> str:
@@ -192,3 +192,30 @@ def test_results_md_keeps_a_hostile_name_in_its_cell_as_written(name):
 
     assert html_lib.unescape(solver_cell) == name, html
 
+
+
+@pytest.mark.parametrize("name", ["r$\\foo$", "m$x^2$", "a$b$c$"])
+def test_bench_figures_draw_a_preset_name_with_dollars_as_written(name, tmp_path):
+    """A preset's name is its file's stem; between two ``$`` matplotlib read mathtext: ``r$\\foo$``
+    failed the figures (and with them the whole bench output), ``m$x^2$`` was typeset."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    from rasec_opt import bench, plots
+
+    res = bench.run_bench(["paper_two_rings"], ["random"], trials=1, iterations=2)
+    episodes = [dict(e, solver=name) for e in res.episodes]
+    rows = [dict(r, solver=name) for r in res.rows]
+    written = plots.bench_figures(episodes, rows, tmp_path)
+    assert {p.name for p in written} >= {"pareto.png", "curves_paper_two_rings.png"}
+    drawn = []
+    real_close = plt.close
+    try:
+        plt.close = lambda fig=None: drawn.append(fig)
+        plots.plot_pareto(rows, tmp_path / "again")
+    finally:
+        plt.close = real_close
+    (fig,) = drawn
+    texts = [t for t in fig.findobj(matplotlib.text.Text) if name in t.get_text()]
+    assert texts and all(not t.get_parse_math() for t in texts)
+    real_close(fig)
