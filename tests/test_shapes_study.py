@@ -48,6 +48,7 @@ def test_plan_budgets_rows_and_text():
         assert over["total_travel_mm"] == 400.0 and over["max_step_mm"] == 10.0
         assert over["max_base_rotation_deg"] == (0.5 if r == "ur5" else 5.0)
         assert over["total_base_rotation_deg"] == (18.0 if r == "ur5" else 180.0)
+        assert over.get("robot") == ("ur5" if r == "ur5" else None)  # a preset's [problem] key
         assert later.changes[k] == ({"noise_std": NOISE_STD, "model_noise_std": NOISE_STD} if v == "noise" else {})
     res.update(_fake(plan2[len(plan):]))
     rows = shapes_rows(plan2, res)
@@ -62,6 +63,18 @@ def test_plan_budgets_rows_and_text():
     # the freedom check: route is worse free (0.85 < 0.9 - 0.01) on both families, grid_exact is not
     assert "Freedom check fails: route on random_shapes; route on two rings (UR5)." in text
     assert "σ = 0.1" in text
+
+
+def test_the_freedom_check_says_which_solvers_it_did_not_run():
+    b = EpisodeBatch(1)
+    plan = shapes_plan(b, FAMS[1:], ("route", "multistep"), noise=False, free_solvers=("route",))
+    assert [(s, c) for *_, s, c, _ in plan] == [("rasec", "rasec"), ("route", "free")]
+    res = _fake(plan)
+    later = EpisodeBatch(1)
+    plan = shapes_followup(plan, res, later, ("route", "multistep"))
+    res.update(_fake(plan[2:]))
+    text = "\n".join(shapes_text(shapes_rows(plan, res), 1))
+    assert "Not checked (not run without limits): multistep." in text
 
 
 def test_a_tiny_real_run_keeps_every_limit_at_rasecs_budgets():
