@@ -12,7 +12,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .plots_front import AS_WRITTEN, pareto_figure, pareto_front, plot_budget, plot_pareto, write_figure
+from .plots_front import (
+    AS_WRITTEN,
+    pareto_figure,
+    pareto_front,
+    plot_budget,
+    plot_pareto,
+    write_figure,
+)
 from .stats import std
 
 if TYPE_CHECKING:
