@@ -219,3 +219,23 @@ def test_bench_figures_draw_a_preset_name_with_dollars_as_written(name, tmp_path
     texts = [t for t in fig.findobj(matplotlib.text.Text) if name in t.get_text()]
     assert texts and all(not t.get_parse_math() for t in texts)
     real_close(fig)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.text(alphabet=st.sampled_from(list("ab_*`|\\<>&[]()!#~$- \t\n\x1b;:/=\"'")) | st.characters(),
+               max_size=30))
+def test_results_md_cell_shows_any_name_as_written(name):
+    """Whatever a preset's name holds, its results.md cell renders to the name (control characters
+    escaped) and the row keeps its cells."""
+    import html
+
+    from markdown_it import MarkdownIt
+
+    from rasec_opt.bench_report import TABLE_HEADER, format_markdown
+
+    rendered = MarkdownIt("commonmark").enable("table").render(format_markdown([_row("p", name)]))
+    body = rendered.split("<tbody>")[1]
+    assert body.count("<td") == len(TABLE_HEADER), rendered
+    cell = body.split("<td>")[2].split("</td>")[0]
+    assert "<" not in cell, rendered  # no element: every < is an entity
+    assert html.unescape(cell) == inert(name).strip(), rendered
