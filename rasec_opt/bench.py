@@ -33,6 +33,7 @@ import numpy as np
 from .bench_report import format_markdown, is_output_name, machine_info, print_table
 from .bounds import check_problem_run, check_sweep, max_jobs
 from .config import json_text
+from .mplrc import matplotlib_without_working_dir_rc
 from .numerics import blas_threads
 from .outputs import held_interrupts, replace_together
 from .presets import Preset, load_presets
@@ -207,7 +208,7 @@ def _run_pool(tasks, jobs, progress, mp_context):
     import multiprocessing as mp
 
     out: list[dict[str, Any] | None] = [None] * len(tasks)
-    ex = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context(mp_context))
+    ex = ProcessPoolExecutor(jobs, mp.get_context(mp_context), matplotlib_without_working_dir_rc)  # (initializer)
     # Ctrl-C is the parent's: workers start with SIGINT blocked (inherited), so one that comes while
     # they import prints no traceback; a Ctrl-C meanwhile is held until the unblock, not lost
     try:

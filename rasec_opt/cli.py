@@ -49,7 +49,8 @@ from .cli_commands import (
     cmd_solvers,
     run_json,
 )
-from .cli_io import matplotlib_without_working_dir_rc, pipe_guard, warnings_shown_once
+from .cli_io import pipe_guard, warnings_shown_once
+from .mplrc import matplotlib_without_working_dir_rc
 
 __all__ = ["main", "run_json"]
 

@@ -10,30 +10,7 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["matplotlib_without_working_dir_rc", "pipe_guard", "warnings_shown_once", "write_whole"]
-
-
-def matplotlib_without_working_dir_rc() -> None:
-    """Import matplotlib from outside the working folder if that folder holds a ``matplotlibrc``.
-
-    matplotlib reads ``./matplotlibrc`` before any other configuration. In a folder shared
-    between labs (where ``bench`` also finds ``./solvers/``) that file is someone else's data:
-    ``text.usetex`` in it makes every figure run LaTeX, and a FIFO of that name blocks the
-    import forever. At start-up (one thread) the command line imports matplotlib from the
-    package's own folder instead; the user's own configuration (``MATPLOTLIBRC``, the config
-    folder) still applies. A library user's working folder is their own and is left alone.
-    """
-    if "matplotlib" in sys.modules or not os.path.lexists("matplotlibrc"):
-        return
-    try:
-        here = os.getcwd()
-    except OSError:
-        return
-    os.chdir(os.path.dirname(os.path.abspath(__file__)))  # rasec_opt/ holds no matplotlibrc
-    try:
-        import matplotlib  # noqa: F401
-    finally:
-        os.chdir(here)
+__all__ = ["pipe_guard", "warnings_shown_once", "write_whole"]
 
 
 def write_whole(path: str | Path, text: str) -> None:

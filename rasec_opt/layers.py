@@ -24,6 +24,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "version": "the package's version, read from `pyproject.toml` or the installed metadata",
         "inert": "text from files made inert for the terminal: control characters escaped, no rich markup read",
         "targets": "where outputs are written: regular files or new paths, never a device, FIFO or socket",
+        "mplrc": "matplotlib imported without the working folder's matplotlibrc (the command line, bench's workers)",
         "config": "the validated config layer of problem files and presets: find, parse, check keys and values",
         "paper": "the numbers the RASEC paper reports (Tables II, III, Fig. 4)",
         "datafiles": "where problem files and presets are found (user folders, RASEC_OPT_PATH, package data)",

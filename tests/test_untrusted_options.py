@@ -398,3 +398,23 @@ def test_a_matplotlibrc_in_the_working_folder_is_not_read_by_the_command_line(rc
         pytest.fail("the command blocked on the working folder's matplotlibrc")
     assert r.returncode == 0, r.stderr[-2000:]
     assert (tmp_path / "x.png").stat().st_size > 0
+
+
+def test_bench_workers_do_not_read_a_matplotlibrc_fifo_in_the_working_folder(tmp_path):
+    """``bench -j 2`` starts its workers by spawning: each imported matplotlib (for the phantoms'
+    paths) in the working folder and blocked on a FIFO named matplotlibrc there."""
+    import os
+    import subprocess
+    import sys
+
+    os.mkfifo(tmp_path / "matplotlibrc")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env.pop("MPLBACKEND", None)
+    try:
+        r = subprocess.run([sys.executable, "-m", "rasec_opt", "bench", "paper_two_rings", "--solver", "random",
+                            "--trials", "2", "--iterations", "2", "-j", "2", "--out", "o", "-q", "--no-figures"],
+                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120, check=False)
+    except subprocess.TimeoutExpired:
+        pytest.fail("bench's workers blocked on the working folder's matplotlibrc")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert (tmp_path / "o" / "results.json").is_file()
