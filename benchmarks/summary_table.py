@@ -68,12 +68,12 @@ def own_limits(row: dict) -> str:
     """The preset's own M and N and episode budgets, as it ran ("none" when it had none)."""
     def num(key: str, unit: str) -> str | None:
         v = row.get(key)
-        return f"{v:g} {unit}" if isinstance(v, (int, float)) and math.isfinite(v) else None
+        return f"{v:g}{unit}" if isinstance(v, (int, float)) and math.isfinite(v) else None
 
     if "max_step_mm" not in row:
         return "—"
-    step = [x for x in (num("max_step_mm", "mm"), num("max_base_rotation_deg", "°")) if x]
-    total = [x for x in (num("total_travel_mm", "mm"), num("total_base_rotation_deg", "°")) if x]
+    step = [x for x in (num("max_step_mm", " mm"), num("max_base_rotation_deg", "°")) if x]
+    total = [x for x in (num("total_travel_mm", " mm"), num("total_base_rotation_deg", "°")) if x]
     parts = ([", ".join(step) + " a step"] if step else []) + ([", ".join(total) + " in all"] if total else [])
     return "; ".join(parts) or "none"
 
