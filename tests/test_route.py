@@ -262,3 +262,14 @@ def test_readings_a_saturated_sensor_makes_look_in_between_are_not_doubted():
     assert soft_genuine.sum() == 6 and between_readings(s.gp.y, s.level)[soft_genuine].all()   # the premise
     assert not s.doubtful[soft_genuine].any()
     assert soft_genuine.sum() == (np.abs(_vouched(s).gp.y - 1.0) < 0.1).sum()
+
+
+def test_without_budgets_exploration_ends_as_with_a_budget_the_size_of_the_tour():
+    """With no limits and no budgets, exploration is paced by a virtual budget set by what the
+    tour itself needs, not by the probes alone (which let it close hypotheses to the 46th probe)."""
+    free = {"max_step_mm": np.inf, "max_base_rotation_deg": np.inf, "total_travel_mm": np.inf,
+            "total_base_rotation_deg": np.inf}
+    res = run_episode(load_problem("c_groove").with_overrides(**free), "route", seed=1, record_every_step=False)
+    phases = [d.get("phase") for d in res.diagnostics[1:]]
+    exploring = sum(p in ("tour", "explore", "extend") for p in phases)
+    assert exploring <= 30, phases

@@ -23,7 +23,8 @@ routing problem:
   horizon) and approached by the feasible step that leaves the fewest steps
   to it, taking the most valuable one among those.
 * **Phases**: exploration while hypotheses are open and more than
-  ``pin_share`` of the probes and budgets are left; then lattice's edge
+  ``pin_share`` of the probes and budgets are left (without a budget, of a
+  virtual one: what the tour needs over ``tour_share``); then lattice's edge
   pinning values (straddling-pair bisection, fitted-box edges, splits).
 * **Hard limits**: every proposal lies within min(M, travel left) and
   min(N, rotation left) of the current pose; when nothing else is, the
@@ -209,6 +210,9 @@ class Route(Solver):
         self._ptr = 0
         self._tight = False
         self._budget0: tuple[float, float] | None = None
+        self._virtual: tuple[float, float] | None = None
+        self._used = [0.0, 0.0]
+        self._last: tuple[np.ndarray, float] | None = None
         self._pin.model = self.model = self._band_model(self._pin.model.prior.error_rate)
 
     def reset(self, context, rng) -> None:
@@ -237,6 +241,10 @@ class Route(Solver):
         tl, rl = max(0.0, s.travel_left_mm), max(0.0, s.rotation_left_deg)
         if self._budget0 is None:
             self._budget0 = (tl, rl)
+        if self._last is not None:
+            self._used[0] += float(np.hypot(*(s.prev_mm - self._last[0])))
+            self._used[1] += float(rotation_deg(np.array([s.prev_base_deg]), self._last[1])[0])
+        self._last = (np.asarray(s.prev_mm, float).copy(), float(s.prev_base_deg))
         Ml, Nl = s.step_limit_mm, s.rotation_limit_deg
         d, r = s.distance_mm, s.rotation_deg
         feas = (d <= Ml) & (r <= Nl)
@@ -295,13 +303,21 @@ class Route(Solver):
         return "pin", value, None
 
     def _share_left(self, tl: float, rl: float, left: int) -> float:
-        """The smallest share left of the probes and of each finite budget (1 at the start)."""
+        """The smallest share left of the probes and of each budget (1 at the start).
+
+        Without a budget, its share is of a virtual one: what the exploration tour needs over
+        ``tour_share`` (the share of a real budget a tour may fill), so that more freedom does
+        not stretch exploration to the probes alone and leave fewer probes to pin the edges."""
         T0, R0 = self._budget0
         share = left / self._horizon
         if math.isfinite(T0) and T0 > 0:
             share = min(share, tl / T0)
+        elif self._virtual is not None and self._virtual[0] > 0:
+            share = min(share, 1.0 - self._used[0] / self._virtual[0])
         if math.isfinite(R0) and R0 > 0:
             share = min(share, rl / R0)
+        elif self._virtual is not None and self._virtual[1] > 0:
+            share = min(share, 1.0 - self._used[1] / self._virtual[1])
         return share
 
     def _plan_tour(self, s: StepState, tl: float, rl: float) -> np.ndarray:
@@ -336,6 +352,12 @@ class Route(Solver):
                         fill=TourFill(self.tour_share * left, self.tour_share * tl, self.tour_share * rl))
         if not out:
             return np.zeros(0, int)
+        if self._virtual is None:
+            path = np.vstack([s.prev_mm, s.grid[out[1]]])
+            base = np.concatenate([[s.prev_base_deg], s.grid_base_deg[out[1]]])
+            need_mm = float(np.hypot(*np.diff(path, axis=0).T).sum())
+            need_deg = float(rotation_deg(base[1:], base[:-1]).sum())
+            self._virtual = (self._used[0] + need_mm / self.tour_share, self._used[1] + need_deg / self.tour_share)
         self._tight = out[2] > (1.0 - 0.5 * self.pin_share) * left
         return out[1]
 
