@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 
-__all__ = ["FAMILIES", "OTHER", "family_of", "group_by_family", "is_ur5"]
+__all__ = ["FAMILIES", "OTHER", "family_of", "group_by_family", "is_ur5", "robot_of"]
 
 #: family -> its shipped presets, in the order the table and the figures show them
 FAMILIES: dict[str, tuple[str, ...]] = {
@@ -48,14 +48,21 @@ def group_by_family(presets: list[str]) -> dict[str, list[str]]:
 
 
 @lru_cache(maxsize=256)
-def is_ur5(preset: str) -> bool:
-    """True when a preset runs on the UR5 model (its rotation is the shoulder-pan joint's).
-
-    Reads the preset file's ``[problem] robot``; a name no preset file holds is planar.
-    """
+def robot_of(preset: str) -> str:
+    """The robot model a preset runs on: its file's ``[problem] robot``, else the default model
+    (also for a name no preset file holds)."""
     from .presets import PresetError, load_preset
+    from .robots import default_robot
 
     try:
-        return load_preset(preset).problem.get("robot", "planar") == "ur5"
+        return load_preset(preset).problem.get("robot", default_robot())
     except PresetError:
-        return False
+        return default_robot()
+
+
+def is_ur5(preset: str) -> bool:
+    """True when a preset runs on a robot other than the default one (the UR5: its rotation is
+    the shoulder-pan joint's, not the planar base bearing's)."""
+    from .robots import default_robot
+
+    return robot_of(preset) != default_robot()

@@ -163,17 +163,19 @@ def paced_allowance(left: float, probes_left: int, quantum: float, steps: int = 
 
 #: The common per-step limits every benchmark row is counted against, whatever limits its
 #: preset ran under (the penalty form and the unconstrained presets have none): M = 10 mm,
-#: N = 5 deg of planar base rotation. On the UR5 the rotation is the shoulder-pan joint's,
-#: about a tenth of the planar bearing's per mm of travel, so its N is 0.5 deg.
-REFERENCE_LIMITS: dict[str, Limits] = {
-    "planar": Limits(max_step_mm=10.0, max_base_rotation_deg=5.0),
-    "ur5": Limits(max_step_mm=10.0, max_base_rotation_deg=0.5),
-}
+#: N = 5 deg of the default robot's base rotation. A robot model whose rotated joint moves
+#: less per mm of travel scales N by its ``study_rotation_scale`` (the UR5's shoulder pan:
+#: 0.1, so N = 0.5 deg).
+REFERENCE_LIMITS = Limits(max_step_mm=10.0, max_base_rotation_deg=5.0)
 
 
 def reference_limits(robot_model: str) -> Limits:
-    """The reference M and N for a robot model (``"planar"`` or ``"ur5"``)."""
+    """The reference M and N for a registered robot model (:data:`REFERENCE_LIMITS`, N scaled)."""
+    from .robots import robot_model as model
+
     try:
-        return REFERENCE_LIMITS[robot_model]
-    except KeyError:
-        raise ValueError(f"robot model: expected one of {sorted(REFERENCE_LIMITS)}, got {robot_model!r}") from None
+        scale = model(robot_model).study_rotation_scale
+    except KeyError as exc:
+        raise ValueError(str(exc).strip("'\"")) from None
+    return Limits(max_step_mm=REFERENCE_LIMITS.max_step_mm,
+                  max_base_rotation_deg=REFERENCE_LIMITS.max_base_rotation_deg * (1.0 if scale is None else scale))

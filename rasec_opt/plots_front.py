@@ -44,17 +44,30 @@ def pareto_front(R: list[dict[str, Any]], cost: str) -> list[dict[str, Any]]:
 _MARKERS = ("s", "D", "^", "v", "P", "X", "<", ">", "p", "h", "*", "d", "H")
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:gray",
             "tab:olive", "tab:cyan", "navy", "darkgoldenrod", "teal", "indigo", "sienna")
-#: the panels of a problem's row: (cost key, x label, title, which robot's points; None: all)
-_PANELS = (("travel_mm", "total probe travel per episode (mm)", "travel", None),
-           ("rotation_deg", "total base rotation per episode (deg, planar base bearing)", "base rotation (planar)",
-            "planar"),
-           ("rotation_deg", "total shoulder-pan rotation (deg, UR5)", "UR5 shoulder pan", "ur5"))
+_TRAVEL = ("travel_mm", "total probe travel per episode (mm)", "travel", None)
+
+
+def _panels(robots: set[str]) -> list[tuple[str, str, str, str | None]]:
+    """The panels of a problem's row: (cost key, x label, title, which robot's points; None: all).
+    Travel for every point; the rotation once per robot model present, default model first:
+    each model's rotated joint is its own quantity (the UR5's shoulder pan is not the planar
+    base bearing), so it gets its own axis and front."""
+    from .robots import default_robot, robot_model, robot_names
+
+    order = sorted(robots, key=lambda n: (n != default_robot(), robot_names().index(n) if n in robot_names() else 99))
+    out = [_TRAVEL]
+    for name in order:
+        m = robot_model(name)
+        joint = m.n_joint.removesuffix("_joint").replace("_", " ")
+        out.append(("rotation_deg", f"total {joint} rotation per episode (deg, {m.label})",
+                    f"{joint} rotation ({m.label})", name))
+    return out
 
 
 def _pareto_points(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Study rows (``form``, ``f1``, ...) or bench rows (``solver``, ``f1_mean``, ...) as points,
     each with its robot model (the row's ``robot``, else its preset file's)."""
-    from .families import is_ur5
+    from .families import robot_of
 
     out = []
     for r in rows:
@@ -64,7 +77,7 @@ def _pareto_points(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         else:
             p = {"problem": r["problem"], "form": r["solver"], "K": None, "f1": r["f1_mean"],
                  "travel_mm": r["travel_mm_mean"], "rotation_deg": r["rotation_deg_mean"]}
-        p["robot"] = r.get("robot") or ("ur5" if is_ur5(str(p["form"])) else "planar")
+        p["robot"] = r.get("robot") or robot_of(str(p["form"]))
         out.append(p)
     return out
 
@@ -300,10 +313,10 @@ def pareto_figure(rows: list[dict[str, Any]], problems: list[str] | None = None)
     probs = [p for p in dict.fromkeys(r["problem"] for r in pts) if problems is None or p in problems]
     styles = preset_styles(list(dict.fromkeys(r["form"] for r in pts)))
     robots = {r["robot"] for r in pts if r["problem"] in probs}
-    panels = [pn for pn in _PANELS if pn[3] is None or pn[3] in robots]
-    if robots == {"ur5"}:
-        panels = [pn for pn in panels if pn[3] != "planar"]
-    widths = [1.0 if pn[3] != "ur5" else 0.6 for pn in panels]
+    from .robots import default_robot, robot_model
+
+    panels = _panels(robots)
+    widths = [1.0 if pn[3] in (None, default_robot()) else 0.6 for pn in panels]
     fig, axes = plt.subplots(len(probs), len(panels), figsize=(6.4 * sum(widths) + 0.4, 5.2 * len(probs)),
                              squeeze=False, gridspec_kw={"width_ratios": widths})
     todo = []
@@ -330,8 +343,8 @@ def pareto_figure(rows: list[dict[str, Any]], problems: list[str] | None = None)
                         zorder=3 if is_rasec else 2, label="RASEC (the paper's method)" if is_rasec else None)
                 last = F[-1]
                 name = "RASEC" if is_rasec else form
-                if robot is None and last["robot"] == "ur5":
-                    name += " (UR5)"
+                if robot is None and last["robot"] != default_robot():
+                    name += f" ({robot_model(last['robot']).label})"
                 if is_rasec and len(F) > 1:
                     for r in F:
                         if r.get("K") is not None:
