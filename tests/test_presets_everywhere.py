@@ -7,23 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_invoke import invoke
 
 from rasec_opt import Planner, PlannerError, load_problem
 from rasec_opt.bench import run_bench
-from rasec_opt.cli import main
 from rasec_opt.datafiles import use_dirs
 from rasec_opt.presets import PresetError, load_preset, preset_paths
 from rasec_opt.problem import problem_paths
 from rasec_opt.solvers import make_solver
-
-
-def invoke(argv, capsys) -> tuple[int, str, str]:
-    try:
-        code = main(argv)
-    except SystemExit as e:
-        code = e.code
-    out = capsys.readouterr()
-    return code, out.out, out.err.strip()
 
 
 @pytest.mark.parametrize("name", ["grid_exact_hybrid", "lattice_energy", "casadi_joint"])

@@ -17,11 +17,11 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from cli_invoke import invoke
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rasec_opt import Planner, PlannerError
-from rasec_opt.cli import main
 from rasec_opt.solvers import SolverError, make_solver, solver_class, solver_names
 from rasec_opt.solvers.passthrough import IPOPT, NATIVE_CALLS, AllowList, Key
 
@@ -31,15 +31,6 @@ PKG = ROOT / "rasec_opt"
 #: keys IPOPT reads as a file, a library or a callback (none may pass)
 FORBIDDEN = ["hsllib", "output_file", "option_file_name", "file_print_level", "pardisolib", "print_options_mode",
              "derivative_test_print_all", "iteration_callback", "warm_start_file", "log_file", "linear_system_file"]
-
-
-def invoke(argv, capsys) -> tuple[int, str, str]:
-    try:
-        code = main(argv)
-    except SystemExit as e:
-        code = e.code
-    out = capsys.readouterr()
-    return code, out.out, out.err.strip()
 
 
 def one_line_error(code: int, err: str, *words: str) -> None:

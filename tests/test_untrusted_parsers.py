@@ -7,24 +7,15 @@ import re
 
 import numpy as np
 import pytest
+from cli_invoke import invoke
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rasec_opt import Planner, PlannerError
-from rasec_opt.cli import main
 from rasec_opt.config import DuplicateKeyError, json_loads
 from rasec_opt.solvers import SolverError, make_solver, solver_class, solver_names
 
 WS = {"name": "w", "workspace": {"size_mm": [6, 6], "spacing_mm": 1.0}, "model": {"level": 0.5}, "n_probes": 8}
-
-
-def invoke(argv, capsys) -> tuple[int, str, str]:
-    try:
-        code = main(argv)
-    except SystemExit as e:
-        code = e.code
-    out = capsys.readouterr()
-    return code, out.out, out.err.strip()
 
 
 # ------------------------------------------------------------------ duplicated JSON keys

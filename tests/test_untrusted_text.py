@@ -3,29 +3,23 @@
 from __future__ import annotations
 
 import logging
+from functools import partial
 from pathlib import Path
 
 import pytest
+from cli_invoke import invoke as _invoke
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rasec_opt.cli import main
 from rasec_opt.inert import inert, inert_text
+
+invoke = partial(_invoke, strip=False)
 
 ROOT = Path(__file__).resolve().parent.parent
 ESC = "\x1b]0;owned\x07\x1b[2J\x1b[31m"
 MARKUP = "[bold red]alarm[/bold red]"
 NAME = f"x{ESC}[bold red]alarm"  # a file name: no slash
 HOSTILE = f"{ESC}{MARKUP}\x9b6n\u202eevil"
-
-
-def invoke(argv, capsys) -> tuple[int, str, str]:
-    try:
-        code = main(argv)
-    except SystemExit as e:
-        code = e.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def assert_inert(text: str) -> None:

@@ -9,20 +9,11 @@ import stat
 from pathlib import Path
 
 import pytest
+from cli_invoke import invoke
 
 from rasec_opt import Planner, PlannerError
-from rasec_opt.cli import main
 
 WS = {"name": "w", "workspace": {"size_mm": [6, 6], "spacing_mm": 1.0}, "model": {"level": 0.5}, "n_probes": 8}
-
-
-def invoke(argv, capsys) -> tuple[int, str, str]:
-    try:
-        code = main(argv)
-    except SystemExit as e:
-        code = e.code
-    out = capsys.readouterr()
-    return code, out.out, out.err.strip()
 
 
 def _drive(p: Planner, n: int) -> None:

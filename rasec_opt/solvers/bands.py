@@ -4,25 +4,10 @@ Why: the planner's map is {μ ≥ h} of a GP with an isotropic kernel;
 a hard probe ~1 mm outside an edge pulls μ below h several mm inside, so
 pinning edges point by point never yields a straight estimated edge. Ring
 edges are long and straight (the paper's own prior: an incision region is a
-30 x 10 mm rectangle), so this solver owns its estimator
-(:meth:`Bands.estimate`): one rotated rectangle per cluster of soft probes.
-
-Estimator (reads only the probes X, y, the level h and the GP mean μ):
-
-1. *clusters*: soft probes (y ≥ h) grouped by the connected component of
-   {μ ≥ h} they lie in;
-2. *orientation*: for a cluster, every angle θ in [−90°, 90°) (step
-   ``angle_step_deg``) gives the soft probes' bounding box I_θ in the rotated
-   frame; θ* maximises the soft-min (temperature ``tau_mm``) of the hard
-   probes' box distance to I_θ — the max-margin box, which puts a straddled
-   edge's angle half-way between its pairs;
-3. *edges*: each side of the box lies half-way between the outermost soft
-   probe and the nearest constraint (hard probe, or soft probe of another
-   cluster) in that side's slab; with no constraint it is ``open_mm`` beyond;
-4. *repair / fallback*: a constraint that still falls inside the box moves the
-   nearest side half-way towards it; when the soft probes cannot be boxed at
-   any angle without a hard probe inside (a non-rectangular region), the
-   cluster falls back to its component of {μ ≥ h}.
+30 x 10 mm rectangle), so this solver holds the band model's estimator:
+one rotated rectangle per cluster of soft probes, as
+:mod:`rasec_opt.regions.band_fit` describes (clusters, max-margin orientation,
+edges half-way to the nearest constraint, repair and fallback).
 
 Acquisition (inherited from :class:`~rasec_opt.solvers.edge.Edge`):
 exploration of the largest empty circle against bisection of straddling
