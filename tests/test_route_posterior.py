@@ -7,6 +7,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from rasec_opt.band_family import BandFamily
 from rasec_opt.regions.band_posterior import _pair_area, band_posterior
 from rasec_opt.regions.band_region import f1_threshold
 
@@ -34,7 +35,7 @@ def test_posterior_at_one_angle_matches_counting_every_box():
     S = np.array([[-4.0, 0.0], [3.0, 1.0]])
     C = np.array([[-12.0, 0.0], [0.0, 5.0], [9.0, -3.0], [2.0, -5.0], [14.0, 1.0]])
     Lmin, Wmin, Lmax, Wmax = 10.0, 4.0, 20.0, 8.0
-    P, mean = band_posterior(GRID, S, C, LO, HI, (Lmin, Wmin), (Lmax, Wmax), max_angle_deg=0.0)
+    P, mean = band_posterior(GRID, S, C, LO, HI, BandFamily(length_mm=(Lmin, Lmax), width_mm=(Wmin, Wmax), angle_deg=(0.0, 0.0)))
     assert mean == 0.0
     h = 0.25
     a = np.arange(-25.0, -4.0 + 1e-9, h) - h / 2
@@ -154,7 +155,6 @@ def test_robust_posterior_at_one_angle_matches_counting_every_box_with_one_wrong
     """With one angle, the mixture of :func:`robust_terms` equals counting the boxes of a 0.5 mm side
     lattice with weight 1 when every reading agrees, ε/(1-ε) when exactly one disagrees (a soft reading
     outside, or a hard one inside), 0 otherwise."""
-    from rasec_opt.band_family import BandFamily
     from rasec_opt.regions.band_posterior import (
         BandSpace,
         Fixed,
@@ -168,11 +168,10 @@ def test_robust_posterior_at_one_angle_matches_counting_every_box_with_one_wrong
     lo, hi = G.min(0), G.max(0)
     S = np.array([[-4.0, 0.0], [3.0, 1.0], [9.0, 0.0]])
     H = np.array([[0.0, 0.0], [0.0, 5.0], [2.0, -4.0], [12.0, 1.0], [-10.0, 0.0]])
-    sizes = {"min_band_mm": (8.0, 3.0), "max_band_mm": (20.0, 7.0), "max_angle_deg": 0.0}
     eps = 0.1
     fam = BandFamily(length_mm=(8.0, 20.0), width_mm=(3.0, 7.0), angle_deg=(0.0, 0.0))
     terms = robust_terms(S, H, Fixed(), BandSpace(lo, hi, fam), Rates(eps))
-    P = robust_posterior(G, terms, lo, hi, **sizes)
+    P = robust_posterior(G, terms, lo, hi, fam)
     h = 0.5
     a = np.arange(-15.0, 15.0 + 1e-9, h) + h / 2
     A, B, Cc, D = np.meshgrid(a, a, a, a, indexing="ij", sparse=True)
@@ -188,7 +187,7 @@ def test_robust_posterior_at_one_angle_matches_counting_every_box_with_one_wrong
         assert abs(P[i] - q) < 0.03, (x, y, P[i], q)
     # the hard reading at (0, 0) cuts every band without a wrong reading: the mixture bridges it
     i0 = int(np.flatnonzero((G[:, 0] == 0.0) & (G[:, 1] == 0.0))[0])
-    assert band_posterior(G, S, H, lo, hi, **sizes)[0] is None and P[i0] > 0.3
+    assert band_posterior(G, S, H, lo, hi, fam)[0] is None and P[i0] > 0.3
 
 
 def _lattice_readings(cx, cy, length, width, angle_deg):

@@ -23,37 +23,19 @@ clusters are merged and split as :func:`band_estimate` says. Units: mm, degrees.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..acquisition import StepState
 from ..band_family import RING_FAMILY, BandFamily
 from ..numerics import sqdist
 from .base import RegionData
-from .boxes import fit_box, in_box, rotate
+from .boxes import BoxSettings, fit_box, in_box, rotate
 
 __all__ = ["BoxSettings", "band_estimate", "lattice_estimate", "split_cluster"]
 
 
 #: the band family at any angle (the default of :func:`band_estimate`: no prior on the angle)
 ANY_BAND = BandFamily()
-
-
-@dataclass(frozen=True)
-class BoxSettings:
-    """How boxes are fitted (:func:`band_estimate`): the angle search step (deg), the soft-min
-    temperature, open side and margin cap (mm), the compactness weight, the soft probes a
-    cluster needs, the merge distance (mm; 0: no merging) and splitting (:func:`split_cluster`)."""
-
-    angle_step_deg: float = 0.5
-    tau_mm: float = 0.3
-    open_mm: float = 1.0
-    cap_mm: float = 1.0
-    area_weight: float = 0.05
-    min_soft: int = 2
-    merge_mm: float = 0.0
-    split: bool = False
 
 
 def band_estimate(s: StepState | RegionData, box: BoxSettings = BoxSettings(), family: BandFamily = ANY_BAND,
@@ -71,8 +53,7 @@ def band_estimate(s: StepState | RegionData, box: BoxSettings = BoxSettings(), f
     ``E`` (e x 2, mm): readings on an edge, not among the probes; a box side pins
     through them (:func:`~rasec_opt.regions.boxes.fit_box`).
     """
-    angle_step_deg, tau_mm, open_mm, min_soft = box.angle_step_deg, box.tau_mm, box.open_mm, box.min_soft
-    cap_mm, area_weight, merge_mm = box.cap_mm, box.area_weight, box.merge_mm
+    angle_step_deg, min_soft, merge_mm = box.angle_step_deg, box.min_soft, box.merge_mm
     max_angle_deg, max_band_mm = family.max_angle_deg, family.max_band_mm
     X, y, h = s.gp.X, s.gp.y, s.level
     N = len(s.grid)
@@ -103,8 +84,7 @@ def band_estimate(s: StepState | RegionData, box: BoxSettings = BoxSettings(), f
     for c in sorted(set(cl[soft].tolist())):
         mine = soft & (cl == c)
         rows = np.flatnonzero(mine)
-        fit = (fit_box(X[mine], X[~mine], angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg,
-                       E=E) if len(rows) >= min_soft else None)
+        fit = fit_box(X[mine], X[~mine], box, max_angle_deg, E=E) if len(rows) >= min_soft else None
         if fit is None and split is not None and len(rows) >= 2:
             parts = [rows[q] for q in split(X[mine], X[~mine])]
             if len(parts) > 1:
@@ -112,8 +92,7 @@ def band_estimate(s: StepState | RegionData, box: BoxSettings = BoxSettings(), f
                 for q in parts:
                     m = np.zeros(len(X), dtype=bool)
                     m[q] = True
-                    pf.append(fit_box(X[m], X[~m], angle_step_deg, tau_mm, open_mm, cap_mm, area_weight,
-                                      max_angle_deg, E=E) if len(q) >= min_soft else None)
+                    pf.append(fit_box(X[m], X[~m], box, max_angle_deg, E=E) if len(q) >= min_soft else None)
                 if all(f is not None or len(q) < min_soft for f, q in zip(pf, parts)):
                     for f, q in zip(pf, parts):
                         fits.append(f)
@@ -155,7 +134,7 @@ def _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, angle_ste
         _, a, b = best
         tried.add((a, b))
         union = soft & ((cl == a) | (cl == b))
-        fit = fit_box(X[union], X[~union], angle_step_deg, open_mm=0.0, max_angle_deg=max_angle_deg)
+        fit = fit_box(X[union], X[~union], BoxSettings(angle_step_deg, open_mm=0.0), max_angle_deg)
         if fit is None:
             continue
         u0, u1, v0, v1 = fit[1]
@@ -179,7 +158,7 @@ def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = RING_FAMI
     still cannot be boxed is returned as it is.
     """
     idx = np.arange(len(S))
-    if len(S) < 2 or fit_box(S, H, max(angle_step_deg, 1.0), max_angle_deg=max_angle_deg) is not None:
+    if len(S) < 2 or fit_box(S, H, BoxSettings(max(angle_step_deg, 1.0)), max_angle_deg) is not None:
         return [idx]
     if depth <= 0:
         return [idx]

@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from ..band_family import RING_FAMILY
+from ..band_family import RING_FAMILY, BandFamily
 from .boxes import in_box, pull_back, rotate
 
 __all__ = ["box_of", "complete_box", "complete_fits", "prior_angle"]
@@ -126,9 +126,9 @@ def prior_angle(S: np.ndarray, C: np.ndarray, max_angle_deg: float = RING_FAMILY
 
 
 def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, region: np.ndarray, fits: list,
-                  min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm, prior_angle_deg: float | None = None
-                  ) -> tuple[np.ndarray, list]:
-    """``(region, fits)`` of the band model with every fitted box completed by :func:`complete_box`.
+                  family: BandFamily = RING_FAMILY, prior_angle_deg: float | None = None) -> tuple[np.ndarray, list]:
+    """``(region, fits)`` of the band model with every fitted box completed by :func:`complete_box`
+    to a band of ``family`` (its smallest and largest band).
 
     A fit's soft probes are the soft probes inside its box; the region keeps
     what the boxes did not produce (the {μ ≥ h} fallback of unfitted clusters).
@@ -156,7 +156,7 @@ def complete_fits(grid: np.ndarray, X: np.ndarray, y: np.ndarray, level: float, 
             t2 = prior_angle(X[mine], X[~mine], prior_angle_deg)
             if np.isfinite(t2):
                 t, box = t2, box_of(X[mine], t2)
-        nb = complete_box(t, box, X[mine], X[~mine], grid, min_band_mm, max_band_mm)
+        nb = complete_box(t, box, X[mine], X[~mine], grid, family.min_band_mm, family.max_band_mm)
         out.append((t, nb) + tuple(f[2:]))
     new = region & ~old
     for f in out:

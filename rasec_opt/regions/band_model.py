@@ -71,8 +71,7 @@ class BandModel:
         X, y = s.gp.X, s.gp.y
         fit = lattice_estimate(s, self.boxes, self.family)
         if self.complete:
-            fit = complete_fits(s.grid, X, y, s.level, fit[0], fit[1], self.family.min_band_mm,
-                                self.family.max_band_mm,
+            fit = complete_fits(s.grid, X, y, s.level, fit[0], fit[1], self.family,
                                 prior_angle_deg=self.family.max_angle_deg if self.prior_angle else None)
         return fit
 

@@ -144,14 +144,15 @@ def _cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm):
     return t_idx, f(U0), f(U1), f(A0), f(B1), f(c_lo), f(c_hi), f(d_lo), f(d_hi), area[k]
 
 
-def band_posterior(G: np.ndarray, S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=RING_FAMILY.min_band_mm,
-                   max_band_mm=RING_FAMILY.max_band_mm, max_angle_deg: float = RING_FAMILY.max_angle_deg, step_deg: float = 1.0,
-                   min_weight: float = 1e-3) -> tuple[np.ndarray | None, float]:
+def band_posterior(G: np.ndarray, S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, family: BandFamily = RING_FAMILY,
+                   step_deg: float = 1.0, min_weight: float = 1e-3) -> tuple[np.ndarray | None, float]:
     """P(grid point in the band) (N,) and the posterior mean angle (rad); ``(None, nan)`` when no band fits.
 
+    The bands are drawn from ``family`` (its band sizes and ``max_angle_deg``).
     Exact in the four sides for each angle of a ``step_deg`` grid; cells with
     less than ``min_weight`` of the largest cell's volume are left out of P.
     """
+    min_band_mm, max_band_mm, max_angle_deg = family.min_band_mm, family.max_band_mm, family.max_angle_deg
     (Lmin, Wmin), (Lmax, Wmax) = min_band_mm, max_band_mm
     th = np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg))
     t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w = _cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm)
@@ -417,16 +418,15 @@ def edge_terms(S: np.ndarray, H: np.ndarray, fixed: Fixed, space: BandSpace, rat
     return out
 
 
-def robust_posterior(G: np.ndarray, terms: list, lo_xy, hi_xy, min_band_mm=RING_FAMILY.min_band_mm,
-                     max_band_mm=RING_FAMILY.max_band_mm, max_angle_deg: float = RING_FAMILY.max_angle_deg) -> np.ndarray | None:
+def robust_posterior(G: np.ndarray, terms: list, lo_xy, hi_xy, family: BandFamily = RING_FAMILY) -> np.ndarray | None:
     """P(grid point in the band) (N,) under the weighted hypotheses of :func:`robust_terms`
-    (None when there are none): the weighted mean of their exact posteriors, a no-band
-    hypothesis (``C'`` None) counting with P = 0."""
+    (None when there are none): the weighted mean of their exact posteriors (bands of
+    ``family``), a no-band hypothesis (``C'`` None) counting with P = 0."""
     if len(terms) == 1 and terms[0][2] is not None:  # one hypothesis: its posterior as it is
-        return band_posterior(G, terms[0][1], terms[0][2], lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg)[0]
+        return band_posterior(G, terms[0][1], terms[0][2], lo_xy, hi_xy, family)[0]
     P, tot = np.zeros(len(G)), 0.0
     for w, A, B in terms:
-        Pj = None if B is None else band_posterior(G, A, B, lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg)[0]
+        Pj = None if B is None else band_posterior(G, A, B, lo_xy, hi_xy, family)[0]
         if Pj is not None:
             P += w * Pj
         if Pj is not None or B is None:

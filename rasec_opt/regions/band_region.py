@@ -304,13 +304,13 @@ def posterior_probability(grid: np.ndarray, r: BoxReadings, prior: BandPrior = B
                            X if error_rate > 0 else None)
     for g in groups:
         if doubt_edges and (g[1].any() or g[2].any()):
-            Pb = robust_posterior(grid, terms(g), lo, hi, min_band_mm, max_band_mm, max_angle_deg)
+            Pb = robust_posterior(grid, terms(g), lo, hi, fam)
         elif not g[1].any():
             Pb = None
         elif error_rate > 0:
-            Pb = robust_posterior(grid, terms(g), lo, hi, min_band_mm, max_band_mm, max_angle_deg)
+            Pb = robust_posterior(grid, terms(g), lo, hi, fam)
         else:
-            Pb = band_posterior(grid, *parts(g), lo, hi, min_band_mm, max_band_mm, max_angle_deg)[0]
+            Pb = band_posterior(grid, *parts(g), lo, hi, fam)[0]
         if Pb is None:
             Pb = np.zeros(len(grid))
             for j in g[0]:

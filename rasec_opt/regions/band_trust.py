@@ -43,7 +43,7 @@ from ..acquisition import StepState
 from ..band_family import RING_FAMILY, BandFamily
 from ..screen import class_values
 from .base import RegionData
-from .boxes import box_sd, fit_box, rotate
+from .boxes import BoxSettings, box_sd, fit_box, rotate
 
 __all__ = ["TrustTolerances", "band_room", "between_readings", "restrict", "trusted_readings"]
 
@@ -152,7 +152,7 @@ def trusted_readings(s: StepState, fit, family: BandFamily = RING_FAMILY,
                        & (vz > vs.min() + near_mm) & (vz < vs.max() - near_mm))
         cand = np.zeros(len(y), dtype=bool)
         for i in np.flatnonzero(mid & ~deep & ~edge):
-            g = fit_box(np.vstack([mine, X[i]]), hard_c, 1.0, open_mm=0.0, max_angle_deg=max_angle_deg)
+            g = fit_box(np.vstack([mine, X[i]]), hard_c, BoxSettings(1.0, open_mm=0.0), max_angle_deg)
             if g is not None:
                 u0, u1, v0, v1 = g[1]
                 cand[i] = max(u1 - u0, v1 - v0) <= L + 2.0 and min(u1 - u0, v1 - v0) <= W + 2.0

@@ -7,9 +7,28 @@ rotated by ``theta``: u along the box, v across it.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-__all__ = ["box_sd", "fit_box", "in_box", "pull_back", "rotate"]
+__all__ = ["BoxSettings", "box_sd", "fit_box", "in_box", "pull_back", "rotate"]
+
+
+@dataclass(frozen=True)
+class BoxSettings:
+    """How boxes are fitted (:func:`fit_box`, :func:`~rasec_opt.regions.band_fit.band_estimate`): the
+    angle search step (deg), the soft-min temperature, open side and margin cap (mm), the compactness
+    weight, the soft probes a cluster needs, the merge distance (mm; 0: no merging) and splitting
+    (:func:`~rasec_opt.regions.band_fit.split_cluster`). :func:`fit_box` reads the first five."""
+
+    angle_step_deg: float = 0.5
+    tau_mm: float = 0.3
+    open_mm: float = 1.0
+    cap_mm: float = 1.0
+    area_weight: float = 0.05
+    min_soft: int = 2
+    merge_mm: float = 0.0
+    split: bool = False
 
 
 def rotate(P: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -18,10 +37,13 @@ def rotate(P: np.ndarray, th: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return c * P[:, 0] + s * P[:, 1], -s * P[:, 0] + c * P[:, 1]
 
 
-def fit_box(S: np.ndarray, H: np.ndarray, angle_step_deg: float = 0.5, tau_mm: float = 0.3,
-            open_mm: float = 1.0, cap_mm: float = 1.0, area_weight: float = 0.05,
-            max_angle_deg: float = 90.0, E: np.ndarray | None = None, max_side_mm: float = 37.0):
+def fit_box(S: np.ndarray, H: np.ndarray, settings: BoxSettings = BoxSettings(), max_angle_deg: float = 90.0,
+            E: np.ndarray | None = None, max_side_mm: float = 37.0):
     """Max-margin rotated box around soft points ``S`` (k x 2) excluding ``H`` (m x 2).
+
+    ``settings``: the angle step (deg), soft-min temperature, open side and
+    margin cap (mm) and compactness weight of the fit; ``max_angle_deg``: the
+    box angle's prior (±, mod 90°; 90: any angle).
 
     Returns ``(theta_rad, (u0, u1, v0, v1), margin_mm)`` or ``None`` when no angle
     keeps every point of H out of the soft bounding box (margin < 0).
@@ -34,17 +56,19 @@ def fit_box(S: np.ndarray, H: np.ndarray, angle_step_deg: float = 0.5, tau_mm: f
     """
     if E is not None and len(E):
         HE = np.vstack([H.reshape(-1, 2), E])
-        fit = fit_box(S, HE, angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg)
+        fit = fit_box(S, HE, settings, max_angle_deg)
         if fit is None:
-            fit = fit_box(S, H, angle_step_deg, tau_mm, open_mm, cap_mm, area_weight, max_angle_deg)
+            fit = fit_box(S, H, settings, max_angle_deg)
         if fit is None:
             return None
         t, box, m = fit
         box = list(box)
         (uS, vS), (ue, ve) = rotate(S, np.array([t])), rotate(E, np.array([t]))
         _edge_sides(box, ue, ve, *(rotate(H, np.array([t])) if len(H) else (None, None)),
-                    uS.min(), uS.max(), vS.min(), vS.max(), max_side_mm)
+                    (uS.min(), uS.max(), vS.min(), vS.max()), max_side_mm)
         return t, tuple(box), m
+    angle_step_deg, tau_mm, open_mm = settings.angle_step_deg, settings.tau_mm, settings.open_mm
+    cap_mm, area_weight = settings.cap_mm, settings.area_weight
     a = np.arange(-90.0, 90.0, angle_step_deg)
     if max_angle_deg < 90.0:  # the prior: bands rotated at most ±max_angle_deg (mod 90°)
         a = a[(np.abs(a) <= max_angle_deg + 1e-9) | (np.abs(np.abs(a) - 90.0) <= max_angle_deg + 1e-9)]
@@ -88,8 +112,10 @@ def fit_box(S: np.ndarray, H: np.ndarray, angle_step_deg: float = 0.5, tau_mm: f
     return t, tuple(box), float(mmin[j])
 
 
-def _edge_sides(box: list, ue, ve, uh, vh, u0, u1, v0, v1, max_side_mm) -> None:
-    """Move each side of ``box`` (in place) onto the nearest edge point beyond it (see fit_box)."""
+def _edge_sides(box: list, ue, ve, uh, vh, extent, max_side_mm) -> None:
+    """Move each side of ``box`` (in place) onto the nearest edge point beyond it (see fit_box);
+    ``extent``: the soft points' ``(u0, u1, v0, v1)`` (mm)."""
+    u0, u1, v0, v1 = extent
     ue, ve = ue[0], ve[0]
     uh = np.zeros(0) if uh is None else uh[0]
     vh = np.zeros(0) if vh is None else vh[0]
