@@ -24,13 +24,14 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .bench_report import format_markdown, is_output_name, machine_info, print_table
+from .bench_task import Task, run_task, task_problem
+from .bench_task import cached_problem as _load
 from .bounds import check_problem_run, check_sweep, max_jobs
 from .config import json_text
 from .mplrc import matplotlib_without_working_dir_rc
@@ -72,19 +73,6 @@ TIMING_KEYS = ("step_ms_median", "episode_s_mean")
 Progress = Callable[[dict[str, Any]], None] | None
 
 
-@dataclass(frozen=True)
-class Task:
-    """One episode to run. ``problem`` is a problem file path (loaded once per
-    worker) or a :class:`Problem`; ``iterations`` ``None`` = the problem's probes."""
-
-    problem: str | Problem
-    preset: Preset
-    seed: int
-    iterations: int | None = None
-    index: int = 0
-    curves: bool = True  # False: F1 only after the last probe (same episode, cheaper); ``f1_curve`` None
-
-
 @dataclass
 class BenchResult:
     """The rows (one per problem × preset), the per-episode summaries, the machine."""
@@ -99,21 +87,6 @@ class BenchResult:
 
 
 # --------------------------------------------------------------------- tasks
-@lru_cache(maxsize=32)
-def _load(path: str) -> Problem:
-    return load_problem(path)
-
-
-def _problem_of(task: Task) -> Problem:
-    base = _load(task.problem) if isinstance(task.problem, str) else task.problem
-    return task.preset.apply(base.with_layout(task.seed))  # a random layout: one per seed
-
-
-def task_problem(task: Task) -> Problem:
-    """The problem the task's episode runs on (layout drawn, preset applied)."""
-    return _problem_of(task)
-
-
 _WORKER_BLAS = None  # the one-thread BLAS limit a worker process keeps for its life
 
 
@@ -122,58 +95,6 @@ def _single_thread_blas() -> None:
     global _WORKER_BLAS
     if _WORKER_BLAS is None:
         _WORKER_BLAS = blas_threads(1, user_api=None)
-
-
-def run_task(task: Task) -> dict[str, Any]:
-    """Run one episode and return its small summary (JSON-able, picklable)."""
-    from .episode import episode_region, run_episode
-    from .limits import reference_limits
-
-    problem = _problem_of(task)
-    base_name = (_load(task.problem) if isinstance(task.problem, str) else task.problem).name
-    t0 = time.perf_counter()
-    res = run_episode(problem, task.preset.solver, seed=task.seed, n_probes=task.iterations,
-                      solver_options=task.preset.options, record_every_step=task.curves)
-    wall = time.perf_counter() - t0
-    f = res.final
-    v = res.violations
-    return {
-        "index": task.index,
-        "problem": base_name,
-        "solver": task.preset.name,
-        "seed": task.seed,
-        "shape_class": res.shape_class,
-        "iterations": len(res.f1),
-        "start_mm": [float(a) for a in res.probes[0, :2]],
-        "precision": f["precision"], "recall": f["recall"], "f1": f["f1"], "f1_interior": f["f1_interior"],
-        "travel_mm": f["travel_mm"], "rotation_deg": f["rotation_deg"],
-        "violations": int(v["steps"]),
-        "worst_step_excess_mm": float(v["worst_step_excess_mm"]),
-        "worst_rotation_excess_deg": float(v["worst_rotation_excess_deg"]),
-        "fallbacks": int(np.sum(res.fallback)),
-        "total_travel_mm": _budget(problem.constraints.total_travel_mm),
-        "total_base_rotation_deg": _budget(problem.constraints.total_base_rotation_deg),
-        "budget_violations": int(v["budget_steps"]),
-        "travel_over_budget_mm": float(v["travel_over_budget_mm"]),
-        "rotation_over_budget_deg": float(v["rotation_over_budget_deg"]),
-        "robot": problem.robot_config.model,
-        "max_step_mm": _budget(problem.constraints.max_step_mm),
-        "max_base_rotation_deg": _budget(problem.constraints.max_base_rotation_deg),
-        "reference_violations": int(reference_limits(problem.robot_config.model).violations(
-            res.step_travel_mm, res.step_rotation_deg)["steps"]),
-        "f1_curve": [float(a) for a in res.f1] if task.curves else None,
-        "travel_curve_mm": [float(a) for a in res.travel_mm],
-        "rotation_curve_deg": [float(a) for a in res.rotation_deg],
-        "step_ms": [float(a) for a in res.step_ms],
-        "step_travel_mm": [float(a) for a in res.step_travel_mm],
-        "step_rotation_deg": [float(a) for a in res.step_rotation_deg],
-        "episode_s": wall,
-        "region": episode_region(res, problem),
-    }
-
-
-def _budget(b: float) -> float | None:
-    return float(b) if math.isfinite(b) else None
 
 
 def _worker_task(task: Task) -> dict[str, Any]:
@@ -458,7 +379,7 @@ def map_results(problem: str | Path | Problem, presets: Sequence[Preset], seed: 
     out = []
     with blas_threads(1, user_api=None):
         for pr in presets:
-            p = _problem_of(Task(ref, pr, seed, iterations))
+            p = task_problem(Task(ref, pr, seed, iterations))
             r = run_episode(p, pr.solver, seed=seed, n_probes=iterations, solver_options=pr.options)
             r.solver = pr.name
             out.append(r)

@@ -82,6 +82,7 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "plots_front": "the energy-front figures: F1 against travel and rotation, the budget front",
         "catalog": "the problems and presets available, with descriptions (`rasec-opt problems / presets`)",
         "bench_report": "the benchmark's table (terminal, Markdown) and the machine it ran on",
+        "bench_task": "one task of the sweep: its episode, run to a small summary",
         "bench": "the benchmark sweep (serial, processes, Dask) and its tables",
         "studies": "the comparison studies: reproduce (the paper's tables), pareto, quality",
     }),

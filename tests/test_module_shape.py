@@ -15,9 +15,7 @@ MAX_LINES = 450
 MAX_PARAMS = 8
 
 #: module -> line count allowed for now (none: every module fits)
-KNOWN_LONG_MODULES: dict[str, int] = {
-    "bench.py": 465,
-}
+KNOWN_LONG_MODULES: dict[str, int] = {}
 
 #: "module:function" -> its parameter count today (self and cls not counted, *args/**kwargs not counted)
 KNOWN_LONG_SIGNATURES: dict[str, int] = {
