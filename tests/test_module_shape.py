@@ -21,8 +21,6 @@ KNOWN_LONG_MODULES: dict[str, int] = {}
 KNOWN_LONG_SIGNATURES: dict[str, int] = {
     "regions/boxes.py:fit_box": 10,
     "regions/boxes.py:_edge_sides": 10,
-    "solvers/multistep/search.py:__init__": 9,
-    "solvers/multistep/search.py:_leaf_batches": 10,
     "regions/band_map.py:complete_fits": 9,
     "regions/band_posterior.py:band_posterior": 10,
 }

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -12,7 +13,7 @@ from ...robots import rotation_deg
 from ..grid_exact import feasible_window
 from .model import CHUNK, SLACK, TIE, Neighbours, PlanModel, better
 
-__all__ = ["BOUND_ENTRIES_PER_NODE", "FIRST_PLAN_BUDGETS", "MIN_BOUND_ENTRIES", "Search"]
+__all__ = ["BOUND_ENTRIES_PER_NODE", "FIRST_PLAN_BUDGETS", "MIN_BOUND_ENTRIES", "Search", "SearchLimits"]
 
 
 # ---------------------------------------------------------------- B&B search
@@ -34,10 +35,38 @@ MIN_BOUND_ENTRIES = 2_000_000
 FIRST_PLAN_BUDGETS = 4
 
 
+@dataclass(frozen=True)
+class SearchLimits:
+    """What one search may spend: the plan's travel (mm) and base rotation (deg) budgets, the
+    ``time.perf_counter()`` deadline (s) and the node budget; ``None``: no such limit."""
+
+    budget_mm: float | None
+    budget_deg: float | None
+    deadline: float | None
+    max_nodes: int | None = None
+
+
+@dataclass(frozen=True)
+class _Leaves:
+    """The children of a node one level above the leaves, in the order they are tried: grid
+    indices, fantasy rows, variances, objectives so far, travel (mm) and rotation (deg) so far,
+    bounds."""
+
+    Y: np.ndarray
+    vy: np.ndarray
+    var: np.ndarray
+    tot: np.ndarray
+    cum_d: np.ndarray
+    cum_r: np.ndarray
+    bnd: np.ndarray
+    order: np.ndarray
+
+
 class Search:
-    def __init__(self, m: PlanModel, nb: Neighbours, H: int, w: np.ndarray,
-                 budget_mm: float | None, budget_deg: float | None, deadline: float | None,
-                 bound: bool = True, max_nodes: int | None = None):
+    def __init__(self, m: PlanModel, nb: Neighbours, H: int, w: np.ndarray, limits: SearchLimits,
+                 bound: bool = True):
+        budget_mm, budget_deg = limits.budget_mm, limits.budget_deg
+        deadline, max_nodes = limits.deadline, limits.max_nodes
         self.m, self.nb, self.H, self.w = m, nb, H, w
         self.max_nodes = max_nodes
         self.capped = False
@@ -187,7 +216,7 @@ class Search:
                 bnd = tot.copy()
         order = np.lexsort((Y, -bnd))
         if k == self.H - 2:
-            self._leaf_batches(path, Lf, Y, vy, var, tot, cum_d + d, cum_r + r, bnd, order)
+            self._leaf_batches(path, Lf, _Leaves(Y, vy, var, tot, cum_d + d, cum_r + r, bnd, order))
             return
         for pos, j in enumerate(order):
             if bnd[j] < self.best_obj - TIE:
@@ -204,8 +233,10 @@ class Search:
                     self.open_bound = max(self.open_bound, float(bnd[order[pos + 1]]))
                 return
 
-    def _leaf_batches(self, path, Lf, Y, vy, var, tot, cum_d, cum_r, bnd, order):
+    def _leaf_batches(self, path, Lf, leaves: _Leaves):
         m, nb = self.m, self.nb
+        Y, vy, var, tot, bnd, order = leaves.Y, leaves.vy, leaves.var, leaves.tot, leaves.bnd, leaves.order
+        cum_d, cum_r = leaves.cum_d, leaves.cum_r
         pos = 0
         while pos < len(order):
             if bnd[order[pos]] < self.best_obj - TIE:

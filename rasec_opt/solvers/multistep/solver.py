@@ -18,7 +18,7 @@ from ..grid_exact import Eq1Options, GridExact
 from ..kit import option
 from .model import Neighbours, PlanModel
 from .scp import SCP, ContinuousObjective, cvxpy_errors
-from .search import FIRST_PLAN_BUDGETS, Search
+from .search import FIRST_PLAN_BUDGETS, Search, SearchLimits
 
 __all__ = ["Multistep", "MultistepOptions"]
 
@@ -106,7 +106,7 @@ class Multistep(Solver):
         if self.time_limit_ms is not None:
             deadline = time.perf_counter() + 1e-3 * self.time_limit_ms
         bmm, bdeg = self._budgets(s)
-        srch = Search(m, nb, H, w, bmm, bdeg, deadline, bound=bound, max_nodes=self.max_nodes)
+        srch = Search(m, nb, H, w, SearchLimits(bmm, bdeg, deadline, self.max_nodes), bound=bound)
         srch.run()
         return srch, m
 
