@@ -15,15 +15,10 @@ MAX_LINES = 450
 MAX_PARAMS = 8
 
 #: module -> line count allowed for now (none: every module fits)
-KNOWN_LONG_MODULES: dict[str, int] = {
-    "bench.py": 465,
-}
+KNOWN_LONG_MODULES: dict[str, int] = {}
 
 #: "module:function" -> its parameter count today (self and cls not counted, *args/**kwargs not counted)
-KNOWN_LONG_SIGNATURES: dict[str, int] = {
-    "solvers/multistep/search.py:__init__": 9,
-    "solvers/multistep/search.py:_leaf_batches": 10,
-}
+KNOWN_LONG_SIGNATURES: dict[str, int] = {}
 
 
 def _modules() -> list[Path]:
