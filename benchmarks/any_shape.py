@@ -21,7 +21,14 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from rasec_opt.bench import EpisodeBatch
 from rasec_opt.bench_report import machine_line
 from rasec_opt.config import json_text
-from rasec_opt.studies.shapes import SHAPE_FAMILIES, SHAPE_SOLVERS, shapes_followup, shapes_plan, shapes_rows, shapes_text
+from rasec_opt.studies.shapes import (
+    SHAPE_FAMILIES,
+    SHAPE_SOLVERS,
+    shapes_followup,
+    shapes_plan,
+    shapes_rows,
+    shapes_text,
+)
 
 
 def main() -> None:

@@ -134,8 +134,8 @@ def report(out: dict, args) -> str:
         lines.append(f"| {c} | {len(rs)} | " + " | ".join(cells) + " |")
     for m in [m for m in maps if m.endswith(f"T={T0}")]:
         members = [k for k in names if k in rows[0]["bma"][m]["weights"]]
-        lines += ["", f"## {m}: which model the evidence picks (largest weight) / which is best in hindsight "
-                  "(largest F1 of these)", "",
+        lines += ["", (f"## {m}: which model the evidence picks (largest weight) / which is best in hindsight "
+                   "(largest F1 of these)"), "",
                   "| class | " + " | ".join(members) + " |", "|---|" + "---|" * len(members)]
         for c in classes:
             rs = [r for r in rows if r["class"] == c]
@@ -146,8 +146,8 @@ def report(out: dict, args) -> str:
             lines.append(f"| {c} | " + " | ".join(f"{win[k]} / {bst[k]}" for k in members) + " |")
     cols = [*names, *[m.rsplit(" T=", 1)[0] for m in maps if m.endswith(f"T={T0}")]]
     lines += ["", f"## Calibration of P(inside): reliability bins over every grid point (maps at T = {T0})", "",
-              "Each cell: mean P / observed share inside (grid points in the bin). ECE: the points-weighted mean "
-              "|mean P − share inside| over the bins.", "",
+              ("Each cell: mean P / observed share inside (grid points in the bin). ECE: the points-weighted mean "
+               "|mean P − share inside| over the bins."), "",
               "| bin | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
     acc = {}
     for k in cols:

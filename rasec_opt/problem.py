@@ -199,7 +199,7 @@ def _random_layout(rnd: dict, where: str) -> RandomLayout:
         given["angle_deg"] = _pair(rnd, "angle_deg", where)
     layout = RandomLayout(**given, seed=int(_num(rnd, "seed", where, default=0, integer=True)))
     try:
-        layout.family
+        _ = layout.family  # the family is validated when it is built
     except FamilyError as exc:
         raise ProblemError(f"{where}.{exc}") from None
     return layout

@@ -143,7 +143,7 @@ def _ellipse(a_mm: float, b_mm: float) -> np.ndarray:
 
 def _arc(radius_mm: float, width_mm: float, span_deg: float) -> np.ndarray:
     """An annulus sector about the origin, symmetric about +y, then centred on its bounding box."""
-    n = max(int(math.ceil(CIRCLE_VERTICES * span_deg / 360.0)), 4)
+    n = max(math.ceil(CIRCLE_VERTICES * span_deg / 360.0), 4)
     t = np.radians(90.0 + np.linspace(-span_deg / 2, span_deg / 2, n + 1))
     ro, ri = radius_mm + width_mm / 2, max(radius_mm - width_mm / 2, 0.5)
     outer = np.column_stack([ro * np.cos(t), ro * np.sin(t)])
@@ -167,7 +167,7 @@ def _centred(V: np.ndarray) -> np.ndarray:
 
 def _shape(cls: str, g: ShapeLayout, rng: np.random.Generator) -> np.ndarray:
     """One shape of class ``cls`` in its local frame, centred, turned by its angle (mm)."""
-    u = lambda r: float(rng.uniform(*r))  # noqa: E731
+    u = lambda r: float(rng.uniform(*r))
     angle = u(g.angle_deg)
     if cls in ("arc", "union") and rng.random() < 0.5:
         angle += 180.0

@@ -120,13 +120,13 @@ def test_plot_pareto_with_a_mangled_problem_field_is_one_line(tmp_path, capsys, 
 
 
 # ------------------------------------------------------------------ what a run would allocate
-from rasec_opt import bench  # noqa: E402
-from rasec_opt.bounds import MAX_REGIONS, BoundError, check_problem_run  # noqa: E402
-from rasec_opt.planner import Planner, PlannerError  # noqa: E402
-from rasec_opt.problem import ProblemError, problem_from_dict  # noqa: E402
-from rasec_opt.readings import MAX_COLUMNS, MAX_READINGS, ReadingsError, read_readings  # noqa: E402
-from rasec_opt.robots import model_grid_cost, robot_model, robot_names  # noqa: E402
-from rasec_opt.solvers import SolverError, make_solver, solver_class, solver_names  # noqa: E402
+from rasec_opt import bench
+from rasec_opt.bounds import MAX_REGIONS, BoundError, check_problem_run
+from rasec_opt.planner import Planner, PlannerError
+from rasec_opt.problem import ProblemError, problem_from_dict
+from rasec_opt.readings import MAX_COLUMNS, MAX_READINGS, ReadingsError, read_readings
+from rasec_opt.robots import model_grid_cost, robot_model, robot_names
+from rasec_opt.solvers import SolverError, make_solver, solver_class, solver_names
 
 RECT = {"regions": [{"shape": "rect", "center_mm": [0, 0], "size_mm": [20, 10]}]}
 
@@ -267,8 +267,8 @@ def test_a_timestamp_the_platform_cannot_convert_names_the_file_and_the_row(tmp_
 
 
 # ------------------------------------------------------------------ the API's errors are named
-from rasec_opt.episode import run_episode  # noqa: E402
-from rasec_opt.presets import PresetError  # noqa: E402
+from rasec_opt.episode import run_episode
+from rasec_opt.presets import PresetError
 
 
 @pytest.mark.parametrize("bad", [5, None, True, ["a.json"], 1.5])

@@ -106,7 +106,7 @@ def _episodes():
 
 def test_curves_are_small_multiples_one_column_per_family(tmp_path, monkeypatch):
     """No panel holds more than one family, and no two lines of a panel look alike; RASEC is in every panel."""
-    import rasec_opt.plots as plots
+    from rasec_opt import plots
 
     seen = []
     monkeypatch.setattr(plots, "save_figure", lambda f, path, **kw: seen.append(f) or [path])
@@ -124,7 +124,7 @@ def test_curves_are_small_multiples_one_column_per_family(tmp_path, monkeypatch)
 def test_kernels_png_is_small_one_colour_bar_and_no_contours(tmp_path, monkeypatch):
     import matplotlib.contour
 
-    import rasec_opt.plots as plots
+    from rasec_opt import plots
 
     seen = []
     real = plots.save_figure
@@ -139,7 +139,7 @@ def test_kernels_png_is_small_one_colour_bar_and_no_contours(tmp_path, monkeypat
 
 
 def test_maps_share_one_colour_scale_one_colour_bar_and_readable_titles(tmp_path, monkeypatch):
-    import rasec_opt.plots as plots
+    from rasec_opt import plots
     from rasec_opt.episode import run_episode
     from rasec_opt.problem import load_problem
 

@@ -41,8 +41,7 @@ def test_the_allowance_never_exceeds_what_is_left_and_keeps_a_reserve(left, R, q
 @given(left=st.floats(1.0, 1e3), R=st.integers(2, 120), q=st.floats(0.01, 2.0))
 def test_spending_the_whole_allowance_every_probe_never_runs_dry_early(left, R, q):
     """Greedy spending: the budget lasts the episode, and each probe can still make a q-move."""
-    if left < q * R:
-        left = q * R
+    left = max(left, q * R)
     spent = []
     for r in range(R, 0, -1):
         a = paced_allowance(left, r, q)

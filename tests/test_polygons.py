@@ -25,7 +25,7 @@ def _crossing_rule(V: np.ndarray, P: np.ndarray) -> np.ndarray:
 def _dense(V: np.ndarray, step: float = 0.1) -> np.ndarray:
     pts = []
     for a, b in zip(V, np.roll(V, -1, axis=0)):
-        m = max(int(math.ceil(np.linalg.norm(b - a) / step)), 1)
+        m = max(math.ceil(np.linalg.norm(b - a) / step), 1)
         pts.append(a + (np.arange(m)[:, None] / m) * (b - a))
     return np.vstack(pts)
 

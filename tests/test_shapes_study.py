@@ -6,7 +6,13 @@ import numpy as np
 
 from rasec_opt.bench import EpisodeBatch
 from rasec_opt.studies.reproduce import SECTIONS
-from rasec_opt.studies.shapes import NOISE_STD, shapes_followup, shapes_plan, shapes_rows, shapes_text
+from rasec_opt.studies.shapes import (
+    NOISE_STD,
+    shapes_followup,
+    shapes_plan,
+    shapes_rows,
+    shapes_text,
+)
 
 FAMS = (("random_shapes", "planar", True), ("paper_two_rings", "ur5", False))
 

@@ -146,7 +146,7 @@ def test_every_allowed_ipopt_key_and_value_is_one_ipopt_knows():
     nlp = {"x": x, "f": ca.sumsqr(x - 1), "g": x[0] + x[1]}
     for key, spec in IPOPT.keys.items():
         for v in _representative(spec):
-            opts = {"print_level": 0, "sb": "yes", "max_iter": 50, **{key: v}}
+            opts = {"print_level": 0, "sb": "yes", "max_iter": 50, key: v}
             S = ca.nlpsol("s", "ipopt", nlp, {"print_time": False, "error_on_fail": False, "ipopt": opts})
             S(x0=[0, 0], lbg=-10, ubg=0.5)
             status = S.stats()["return_status"]
@@ -246,7 +246,7 @@ def _good_value(spec: Key) -> st.SearchStrategy:
     lo = spec.lo if spec.lo is not None else -1e6
     hi = spec.hi if spec.hi is not None else 1e6
     if spec.kind is int:
-        return st.integers(int(math.ceil(lo)) + (1 if spec.lo_open and lo == int(lo) else 0), int(hi))
+        return st.integers(math.ceil(lo) + (1 if spec.lo_open and lo == int(lo) else 0), int(hi))
     return st.floats(lo, hi, exclude_min=spec.lo_open, allow_nan=False)
 
 

@@ -114,7 +114,7 @@ def _rendered(md: str) -> str:
     ["run", "paper_two_rings", "--solver", f"no{ESC}such"],
 ])
 def test_an_error_naming_a_hostile_path_is_inert(argv, capsys):
-    code, out, err = invoke(argv, capsys)
+    code, _out, err = invoke(argv, capsys)
     assert code == 2, err
     assert_inert(err)
     assert len(err.strip().splitlines()) == 1, err
@@ -140,7 +140,7 @@ def test_a_warning_from_the_library_is_printed_inert(monkeypatch, capsys):
 
     monkeypatch.setattr(cc, "cmd_solvers", warn)
     monkeypatch.setattr("rasec_opt.cli.cmd_solvers", warn, raising=False)
-    code, out, err = invoke(["solvers"], capsys)
+    _code, _out, err = invoke(["solvers"], capsys)
     if "warning" not in err:
         pytest.fail(f"the warning was not shown: {err!r}")
     assert_inert(err)

@@ -315,7 +315,7 @@ def test_plot_pareto_refuses_a_device_at_the_file_it_saves(given, tmp_path, devi
                                                 (["pareto", "budget"], "fig_budget.png")])
 def test_reproduce_refuses_a_node_at_a_figure_file_before_any_episode(sections, node, tmp_path, capsys,
                                                                       monkeypatch):
-    import rasec_opt.studies.reproduce as reproduce
+    from rasec_opt.studies import reproduce
 
     def no_work(**kw):
         raise AssertionError("the episodes ran before the outputs were checked")

@@ -176,8 +176,8 @@ def shapes_text(rows: list[dict[str, Any]], trials) -> list[str]:
                      + " | ".join(_cell(_find(rows, fam, robot, s, "limits")) for s in solvers) + " |")
     bad = sum(r["violations"] + r["budget_violations"] for r in rows if r["condition"] != "rasec")
     stays = sum(r["reprobes_in_place"] for r in rows if r["condition"] == "limits" and r["shape_class"] is None)
-    lines += ["", f"Constrained solvers' steps past M, N or a budget, every cell: {bad}. In-place re-probes "
-              f"under the budgets (start and last probe aside), every cell: {stays}.", ""]
+    lines += ["", (f"Constrained solvers' steps past M, N or a budget, every cell: {bad}. In-place re-probes "
+               f"under the budgets (start and last probe aside), every cell: {stays}."), ""]
     cls_rows = [r for r in rows if r["shape_class"] is not None]
     if cls_rows:
         for fam, robot in dict.fromkeys((r["problem"], r["robot"]) for r in cls_rows):
@@ -188,8 +188,8 @@ def shapes_text(rows: list[dict[str, Any]], trials) -> list[str]:
                 lines.append(f"| {c} | {ra['trials'] if ra else '—'} | {_cell(ra)} | "
                              + " | ".join(_cell(_find(rows, fam, robot, s, "limits", cls=c)) for s in solvers) + " |")
             lines.append("")
-    lines += ["Freedom check: each solver with no limits and no budgets against itself under them "
-              "(free − limited, paired by seed ± SE; holds when the free mean is at least the limited one − 0.01):", "",
+    lines += [("Freedom check: each solver with no limits and no budgets against itself under them "
+               "(free − limited, paired by seed ± SE; holds when the free mean is at least the limited one − 0.01):"), "",
               "| family | " + " | ".join(solvers) + " |", "|---|" + "---|" * len(solvers)]
     fails = []
     for fam, robot in groups:
@@ -210,8 +210,8 @@ def shapes_text(rows: list[dict[str, Any]], trials) -> list[str]:
               + (f" Not checked (not run without limits): {', '.join(unchecked)}." if unchecked else ""), ""]
     noisy = [r for r in rows if r["variant"] == "noise" and r["shape_class"] is None]
     if noisy:
-        lines += [f"Probe noise σ = {NOISE_STD} (the GP told the same σ; budgets: RASEC's consumption with that "
-                  "noise): F1 and its change from the clean run, paired by seed.", "",
+        lines += [(f"Probe noise σ = {NOISE_STD} (the GP told the same σ; budgets: RASEC's consumption with that "
+                   "noise): F1 and its change from the clean run, paired by seed."), "",
                   "| family | solver | clean | σ = 0.1 | Δ ± SE |", "|---|---|---|---|---|"]
         for r in noisy:
             c = _find(rows, r["problem"], r["robot"], r["solver"], r["condition"])
