@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from .bench_report import format_markdown, is_output_name, machine_info, print_table
-from .bench_task import Task, run_task, task_problem
+from .bench_task import MapView, Task, run_task, task_problem
 from .bench_task import cached_problem as _load
 from .bounds import check_problem_run, check_sweep, max_jobs
 from .config import json_text
@@ -84,6 +84,12 @@ class BenchResult:
     iterations: int | None = None
     #: problem name -> the file path (or Problem) it was loaded from, for the figures
     sources: dict[str, str | Problem] = field(default_factory=dict)
+    #: the presets that ran, in order, and the map panel of each one's seed-0 episode on the
+    #: first problem (what the map figure shows, handed back by the sweep)
+    presets: list[Preset] = field(default_factory=list)
+    maps: list[MapView] = field(default_factory=list)
+    #: local worker processes the sweep ran in (1: this process or a Dask cluster); the figures use as many
+    jobs: int = 1
 
 
 # --------------------------------------------------------------------- tasks
@@ -104,12 +110,13 @@ def _worker_task(task: Task) -> dict[str, Any]:
 
 def make_tasks(problems: Sequence[str | Problem], presets: Sequence[Preset], trials: int,
                iterations: int | None = None) -> list[Task]:
-    """Problem-major, then preset, then seed; ``index`` is the position in this list."""
+    """Problem-major, then preset, then seed; ``index`` is the position in this list. Seed 0
+    of the first problem keeps its map (``keep_map``) for the map figure."""
     out: list[Task] = []
-    for p in problems:
+    for i, p in enumerate(problems):
         for pr in presets:
             for s in range(int(trials)):
-                out.append(Task(p, pr, s, iterations, len(out)))
+                out.append(Task(p, pr, s, iterations, len(out), keep_map=i == 0 and s == 0))
     return out
 
 
@@ -283,11 +290,13 @@ def run_bench(
     t0 = time.perf_counter()
     eps, mode = run_tasks(tasks, jobs, dask, progress, mp_context)
     seconds = time.perf_counter() - t0
+    maps = [m for m in (e.pop("map_view", None) for e in eps) if m is not None]
     machine = machine_info()
     machine.update({"execution": mode, "seconds": seconds, "episodes": len(tasks)})
     sources = {(_load(r) if isinstance(r, str) else r).name: r for r in refs}
+    workers = 1 if dask is not None else max(1, min(int(jobs), max_jobs(len(tasks))))
     return BenchResult(rows=aggregate(eps), episodes=eps, machine=machine, seconds=seconds,
-                       iterations=iterations, sources=sources)
+                       iterations=iterations, sources=sources, presets=list(pre), maps=maps, jobs=workers)
 
 
 # ------------------------------------------------------------- aggregation
@@ -354,19 +363,24 @@ def write_outputs(result: BenchResult, out_dir: str | Path, figures: bool = True
 
 def write_figures(result: BenchResult, out: Path, map_problem=None, map_seed: int = 0,
                   presets: Sequence[Preset] | None = None) -> list[Path]:
-    """The bench figures (:func:`rasec_opt.plots.bench_figures`); the map figure
-    re-runs seed ``map_seed`` of one problem (default: the first) for every preset."""
+    """The bench figures (:func:`rasec_opt.plots.bench_figures`), drawn in as many processes
+    as the sweep ran in. The map figure shows seed ``map_seed`` of one problem (default: the
+    first) for every preset: the sweep's own episodes when it ran them (the first problem,
+    seed 0, the same presets), else those episodes run again here (same seed, same result)."""
     from . import plots
 
-    maps = None
+    maps: list | None = None
     probs = list(dict.fromkeys(e["problem"] for e in result.episodes))
     if presets and probs:
-        ref = map_problem
-        if ref is None:
-            ref = result.sources.get(probs[0]) or next(
-                (str(p) for p in problem_paths() if _load(str(p)).name == probs[0]), probs[0])
-        maps = map_results(ref, presets, seed=map_seed, iterations=result.iterations)
-    return plots.bench_figures(result.episodes, result.rows, Path(out), maps=maps)
+        if map_problem is None and map_seed == 0 and list(presets) == result.presets and result.maps:
+            maps = result.maps
+        else:
+            ref = map_problem
+            if ref is None:
+                ref = result.sources.get(probs[0]) or next(
+                    (str(p) for p in problem_paths() if _load(str(p)).name == probs[0]), probs[0])
+            maps = map_results(ref, presets, seed=map_seed, iterations=result.iterations)
+    return plots.bench_figures(result.episodes, result.rows, Path(out), maps=maps, jobs=result.jobs)
 
 
 def map_results(problem: str | Path | Problem, presets: Sequence[Preset], seed: int = 0,

@@ -7,14 +7,18 @@ import math
 import time
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .presets import Preset
 from .problem import Problem, load_problem
 
-__all__ = ["Task", "cached_problem", "run_task", "task_problem"]
+if TYPE_CHECKING:
+    from .episode import EpisodeResult
+    from .planner_map import Estimate
+
+__all__ = ["MapView", "Task", "cached_problem", "map_view", "run_task", "task_problem"]
 
 
 @dataclass(frozen=True)
@@ -28,7 +32,46 @@ class Task:
     iterations: int | None = None
     index: int = 0
     curves: bool = True  # False: F1 only after the last probe (same episode, cheaper); ``f1_curve`` None
+    keep_map: bool = False  # True: the summary holds the episode's map panel too (``"map_view"``, a MapView)
 
+
+@dataclass(frozen=True)
+class MapView:
+    """What a map panel (:func:`rasec_opt.plots.draw_map`) shows of one episode, without its
+    planner: small and picklable, so a sweep's worker can hand back the map of an episode it
+    ran and the map figure need not run that episode again. Lengths in mm."""
+
+    problem: str
+    solver: str
+    seed: int
+    #: (T, 3) probed x_mm, y_mm, value, in order
+    probes: np.ndarray
+    #: the last step's metrics (:attr:`rasec_opt.episode.EpisodeResult.final`)
+    final: dict[str, float]
+    #: probes in the episode (its F1 curve's length)
+    n_probes: int
+    estimate: Estimate
+    #: the workspace grid's x and y axes (mm)
+    axes: tuple[np.ndarray, np.ndarray]
+    #: the true regions' outlines, each closed (first vertex repeated; mm)
+    outlines: tuple[np.ndarray, ...]
+    #: an image phantom's true region (ny, nx; 1 inside) where it has no outlines, else None
+    truth_image: np.ndarray | None
+
+
+def map_view(result: EpisodeResult | MapView) -> MapView:
+    """The :class:`MapView` of an episode's result (a MapView is returned as it is)."""
+    if isinstance(result, MapView):
+        return result
+    problem = result.planner.problem
+    ph = problem.phantom
+    outlines = tuple(np.vstack([r.vertices(), r.vertices()[:1]]) for r in ph.regions) if ph is not None else ()
+    truth = None
+    if ph is not None and not ph.regions:
+        truth = problem.truth_mask.reshape(problem.workspace.shape).astype(float)
+    return MapView(problem=result.problem, solver=result.solver, seed=result.seed, probes=np.asarray(result.probes),
+                   final=result.final, n_probes=len(result.f1), estimate=result.estimate,
+                   axes=tuple(problem.workspace.axes), outlines=outlines, truth_image=truth)
 
 
 @lru_cache(maxsize=32)
@@ -57,7 +100,7 @@ def run_task(task: Task) -> dict[str, Any]:
     wall = time.perf_counter() - t0
     f = res.final
     v = res.violations
-    return {
+    out = {
         "index": task.index,
         "problem": base_name,
         "solver": task.preset.name,
@@ -90,10 +133,10 @@ def run_task(task: Task) -> dict[str, Any]:
         "episode_s": wall,
         "region": episode_region(res, problem),
     }
-
-
-def _budget(b: float) -> float | None:
-    return float(b) if math.isfinite(b) else None
+    if task.keep_map:
+        res.solver = task.preset.name
+        out["map_view"] = map_view(res)
+    return out
 
 
 def _budget(b: float) -> float | None:

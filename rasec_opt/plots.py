@@ -12,6 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .bench_task import MapView, map_view
 from .plots_front import (
     AS_WRITTEN,
     pareto_figure,
@@ -63,20 +64,20 @@ def _margins(fig, left: float, right: float, bottom: float, top: float, **space)
 
 
 @matplotlib.rc_context(AS_WRITTEN)
-def draw_map(ax, result: EpisodeResult, title: str | None = None, legend: bool = True,
+def draw_map(ax, result: EpisodeResult | MapView, title: str | None = None, legend: bool = True,
              colorbar: bool = True, vlim: tuple[float, float] | None = None):
     """Estimated map in the sensor's units, true boundaries, probe path and recommended cut.
 
-    The colour scale follows the sensor's polarity: soft tissue is bright
+    ``result``: an episode's result, or its :class:`~rasec_opt.bench_task.MapView` (what a
+    bench worker hands back). The colour scale follows the sensor's polarity: soft tissue is bright
     either way, and the colour bar says "softness" or "hardness". With
     ``legend`` the key sits below the map (not over it); :func:`plot_maps`
     draws one key and one colour bar for all panels instead (``legend`` and
     ``colorbar`` False, ``vlim`` the shared colour range). Returns the image.
     """
-    planner = result.planner
-    ws = planner.problem.workspace
-    xs, ys = ws.axes
-    est = result.estimate
+    view = map_view(result)
+    xs, ys = view.axes
+    est = view.estimate
     extent = (xs[0], xs[-1], ys[0], ys[-1])
     hardness = est.soft_when == "low"
     lo, hi = vlim if vlim is not None else (None, None)
@@ -84,16 +85,13 @@ def draw_map(ax, result: EpisodeResult, title: str | None = None, legend: bool =
                    aspect="equal", vmin=lo, vmax=hi, interpolation="nearest")
     ax.contour(xs, ys, est.image(), levels=[est.level], colors="w", linewidths=1.0, linestyles="--")
     ax.plot([], [], color="0.45", ls="--", lw=1.0, label="estimated boundary (μ = h, white dashed)")
-    ph = planner.problem.phantom
-    if ph is not None and not ph.regions:  # an image phantom: the true boundary is its level set
-        truth = planner.problem.truth_mask.reshape(ws.shape).astype(float)
-        ax.contour(xs, ys, truth, levels=[0.5], colors="tab:red", linewidths=1.2)
-    if ph is not None:
-        for region in ph.regions:
-            v = np.vstack([region.vertices(), region.vertices()[:1]])
+    if view.truth_image is not None:  # an image phantom: the true boundary is its level set
+        ax.contour(xs, ys, view.truth_image, levels=[0.5], colors="tab:red", linewidths=1.2)
+    if view.outlines or view.truth_image is not None:
+        for v in view.outlines:
             ax.plot(v[:, 0], v[:, 1], color="tab:red", lw=1.2)
         ax.plot([], [], color="tab:red", lw=1.2, label="true boundary")
-    P = result.probes
+    P = view.probes
     ax.plot(P[:, 0], P[:, 1], "-", color="0.85", lw=0.6, alpha=0.8)
     ax.scatter(P[:, 0], P[:, 1], s=9, c="k", edgecolors="w", linewidths=0.3, zorder=3, label="probes, in order")
     ax.scatter(P[:1, 0], P[:1, 1], s=30, marker="s", c="tab:orange", zorder=4, label="start")
@@ -108,10 +106,10 @@ def draw_map(ax, result: EpisodeResult, title: str | None = None, legend: bool =
     ax.set_ylim(extent[2], extent[3])
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
-    f = result.final
+    f = view.final
     quality = f"F1 {f['f1']:.3f}" if math.isfinite(f["f1"]) else f"{len(P)} recorded probes"
     cut = f", cut P(soft) {best.cut_confidence:.2f}" if best is not None else ", no cut"
-    ax.set_title((title or f"{result.solver} on {result.problem}: {quality}, "
+    ax.set_title((title or f"{view.solver} on {view.problem}: {quality}, "
                   f"{f['travel_mm']:.0f} mm, {f['rotation_deg']:.0f}°") + ("" if title else cut), fontsize=9)
     if legend:
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, fontsize=7, frameon=False)
@@ -135,11 +133,13 @@ def plot_map(result: EpisodeResult, path: str | Path) -> list[Path]:
 
 
 @matplotlib.rc_context(AS_WRITTEN)
-def plot_maps(results: list[EpisodeResult], path: str | Path, ncols: int = 6,
+def plot_maps(results: list[EpisodeResult] | list[MapView], path: str | Path, ncols: int = 6,
               titles: list[str] | None = None) -> list[Path]:
     """One hardness-map panel per run (paper Fig. 3): e.g. one per solver preset,
     same problem and seed, on one colour scale with one colour bar and one key.
+    ``results``: episode results, or the :class:`~rasec_opt.bench_task.MapView` of each.
     ``titles`` defaults to the preset, its F1, travel and rotation."""
+    results = [map_view(r) for r in results]
     n = len(results)
     if n == 0:
         raise ValueError("plot_maps: no results to draw")
@@ -164,7 +164,7 @@ def plot_maps(results: list[EpisodeResult], path: str | Path, ncols: int = 6,
             ax.set_ylabel("")
         if i < n - ncols:
             ax.set_xlabel("")
-    fig.suptitle(f"{results[0].problem}, seed {results[0].seed}, {len(results[0].f1)} probes: the map each preset "
+    fig.suptitle(f"{results[0].problem}, seed {results[0].seed}, {results[0].n_probes} probes: the map each preset "
                  "estimates (title: F1 · total travel · total base rotation)", fontsize=12)
     handles, names = axes.flat[0].get_legend_handles_labels()
     _margins(fig, 0.7, 1.3, 0.85, 0.75, wspace=0.08, hspace=0.32)
@@ -351,22 +351,57 @@ def plot_joints(result: EpisodeResult, path: str | Path) -> list[Path]:
     return save_figure(fig, path)
 
 
+#: the keys of an episode summary that :func:`plot_curves` reads
+_CURVE_KEYS = ("problem", "solver", "seed", "f1_curve", "travel_curve_mm", "rotation_curve_deg")
+
+
 @matplotlib.rc_context(AS_WRITTEN)
 def bench_figures(episodes: list[dict], rows: list[dict[str, Any]], out: str | Path,
-                  maps: list[EpisodeResult] | None = None) -> list[Path]:
+                  maps: list[EpisodeResult] | list[MapView] | None = None, jobs: int = 1) -> list[Path]:
     """The bench's figures into ``out``: F1 / travel / rotation curves per problem
     (Fig. 4), the maps of ``maps`` (Fig. 3; one episode per preset), and F1
-    against energy (one point per preset, from the table ``rows``)."""
+    against energy (one point per preset, from the table ``rows``).
+
+    With ``jobs`` > 1 the figures are drawn in that many worker processes at once (each
+    figure is drawn whole by one process, so the files are the same either way).
+    """
     out = Path(out)
-    written: list[Path] = []
+    work: list[tuple[Any, tuple]] = []  # in the order the files are listed
     for prob in dict.fromkeys(e["problem"] for e in episodes):
-        eps = [e for e in episodes if e["problem"] == prob]
-        written += plot_curves(eps, out / f"curves_{_slug(prob)}")
+        eps = [{k: e.get(k) for k in _CURVE_KEYS} for e in episodes if e["problem"] == prob]
+        work.append((plot_curves, (eps, out / f"curves_{_slug(prob)}")))
     if maps:
-        written += plot_maps(maps, out / f"maps_{_slug(maps[0].problem)}")
+        views = [map_view(r) for r in maps]
+        work.append((plot_maps, (views, out / f"maps_{_slug(views[0].problem)}")))
     if rows:  # every preset is one point: F1 against total travel and rotation
-        written += plot_pareto(rows, out / "pareto")
-    return written
+        work.append((plot_pareto, (rows, out / "pareto")))
+    jobs = max(1, min(int(jobs), len(work)))
+    done = [f(*a) for f, a in work] if jobs == 1 else _draw_in_processes(work, jobs)
+    return [p for files in done for p in files]
+
+
+def _draw_in_processes(work: list[tuple[Any, tuple]], jobs: int) -> list[list[Path]]:
+    """Call each ``(function, args)`` of ``work`` in ``jobs`` fresh processes, the results in
+    the order of ``work``; the map figure (the largest) starts first."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from .mplrc import matplotlib_without_working_dir_rc
+    from .outputs import held_interrupts
+
+    first = sorted(range(len(work)), key=lambda i: work[i][0] is not plot_maps)
+    ex = ProcessPoolExecutor(jobs, mp.get_context("spawn"), matplotlib_without_working_dir_rc)
+    try:
+        with held_interrupts():  # the workers leave Ctrl-C to this process, as the sweep's do
+            futs = {i: ex.submit(work[i][0], *work[i][1]) for i in first}
+        done = [futs[i].result() for i in range(len(work))]
+    except BaseException:  # Ctrl-C or a failed figure: stop the other workers now
+        for proc in list((getattr(ex, "_processes", None) or {}).values()):
+            proc.terminate()
+        ex.shutdown(wait=True, cancel_futures=True)
+        raise
+    ex.shutdown(wait=True)
+    return done
 
 
 def _slug(name: str) -> str:

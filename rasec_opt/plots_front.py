@@ -160,21 +160,37 @@ def write_figure(fig, path: str | Path, dpi: int, tight: bool = True) -> list[Pa
         plt.close(fig)
         raise
     out.parent.mkdir(parents=True, exist_ok=True)
-    bbox = "tight" if tight else None
     if out.suffix.lower() == ".png":
-        import io
-
         from PIL import Image
 
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=dpi, bbox_inches=bbox)
-        buf.seek(0)
-        with Image.open(buf) as im:
+        with _pixels(fig, dpi, tight) as im:
             im.convert("RGB").quantize(256, method=Image.Quantize.FASTOCTREE).save(out, optimize=True)
     else:
-        fig.savefig(out, dpi=dpi, bbox_inches=bbox)
+        fig.savefig(out, dpi=dpi, bbox_inches="tight" if tight else None)
     plt.close(fig)
     return [out]
+
+
+def _pixels(fig, dpi: int, tight: bool):
+    """The figure drawn at ``dpi``, as a Pillow image. Without ``tight`` its size is known, so
+    the renderer's RGBA pixels are taken as they are (a full-colour PNG written and read back
+    holds the same pixels and costs a third of the figure's time); a cropped figure goes
+    through an in-memory PNG."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    if not tight:
+        fig.savefig(buf, format="rgba", dpi=dpi)
+        w, h = (int(v * dpi) for v in fig.get_size_inches())
+        raw = buf.getvalue()
+        if len(raw) == 4 * w * h:
+            return Image.frombuffer("RGBA", (w, h), raw, "raw", "RGBA", 0, 1)
+        buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight" if tight else None)
+    buf.seek(0)
+    return Image.open(buf)
 
 
 @matplotlib.rc_context(AS_WRITTEN)
