@@ -130,6 +130,27 @@ def test_dask_equals_jobs_1(tiny_serial):
     assert _numbers(res) == _numbers(tiny_serial)
 
 
+def test_the_map_figure_draws_the_sweeps_own_episodes_in_worker_processes_alike(tiny_serial, tmp_path, monkeypatch):
+    from rasec_opt import bench
+
+    maps = tiny_serial.maps
+    assert [(m.solver, m.seed, m.n_probes) for m in maps] == [("rasec", 0, 8), ("grid_exact_hybrid", 0, 8)]
+    assert all("map_view" not in e for e in tiny_serial.episodes)
+    again = bench.map_results("paper_two_rings", tiny_serial.presets, seed=0, iterations=8)
+    for m, r in zip(maps, again):  # what the figure would have run: the same episodes
+        assert (m.probes == r.probes).all() and (m.estimate.mu == r.estimate.mu).all() and m.final == r.final
+    monkeypatch.setattr(bench, "map_results", lambda *a, **k: pytest.fail("the map episodes were run again"))
+    one = bench.write_figures(tiny_serial, tmp_path / "one", presets=tiny_serial.presets)
+    tiny_serial.jobs = 2
+    try:
+        two = bench.write_figures(tiny_serial, tmp_path / "two", presets=tiny_serial.presets)
+    finally:
+        tiny_serial.jobs = 1
+    assert [f.name for f in one] == [f.name for f in two] == ["curves_paper_two_rings.png", "maps_paper_two_rings.png",
+                                                              "pareto.png"]
+    assert all(a.read_bytes() == b.read_bytes() for a, b in zip(one, two))
+
+
 def test_random_layout_problem_draws_one_layout_per_trial(tmp_path):
     path = tmp_path / "rnd.toml"
     path.write_text('name = "rnd"\nn_probes = 5\n[phantom]\nrandom = { count = [2, 3] }\n')
