@@ -35,21 +35,11 @@ from functools import lru_cache
 import numpy as np
 
 from ..band_family import RING_FAMILY, BandFamily
+from .band_sum import pair_area as _pair_area
+from .band_sum import posterior_of_cells
 from .boxes import rotate
 
 __all__ = ["BandSpace", "Fixed", "Rates", "band_posterior", "edge_terms", "robust_posterior", "robust_terms"]
-
-
-def _q(t: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """∫_0^t clip(s, 0, w) ds (elementwise; w ≥ 0)."""
-    t = np.maximum(t, 0.0)
-    m = np.minimum(t, w)
-    r = t - m
-    r *= w
-    m *= m
-    m *= 0.5
-    m += r  # 0.5 m² + w (t − m), in place: these arrays are the map's largest
-    return m
 
 
 def _ends(th, v, lo_xy, hi_xy):
@@ -62,22 +52,6 @@ def _ends(th, v, lo_xy, hi_xy):
     ya, yb = (y0 - v * ct) / sn, (y1 - v * ct) / sn
     return (np.where(tilt, np.maximum(amin, np.minimum(ya, yb)), amin),
             np.where(tilt, np.minimum(amax, np.maximum(ya, yb)), amax))
-
-
-def _pair_area(A0, A1, B0, B1, Lmin: float, Lmax: float) -> np.ndarray:
-    """Area of {(a, b): A0 ≤ a ≤ A1, B0 ≤ b ≤ B1, Lmin ≤ b − a ≤ Lmax} (elementwise; 0 if empty)."""
-    ok = (A1 >= A0) & (B1 >= B0)
-    w = np.where(ok, B1 - B0, 0.0)
-
-    def F(L):  # area with b − a ≥ L: ∫_{A0}^{A1} clip(B1 − L − a, 0, w) da
-        k = B1 - L
-        f = _q(k - A0, w)
-        f -= _q(k - A1, w)
-        return f
-
-    f = F(Lmin)
-    f -= F(Lmax)
-    return np.where(ok, np.maximum(f, 0.0), 0.0)
 
 
 def _side_cells(vc, uc, u0, u1, start, stop, sign):
@@ -153,34 +127,11 @@ def band_posterior(G: np.ndarray, S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, fa
     less than ``min_weight`` of the largest cell's volume are left out of P.
     """
     min_band_mm, max_band_mm, max_angle_deg = family.min_band_mm, family.max_band_mm, family.max_angle_deg
-    (Lmin, Wmin), (Lmax, Wmax) = min_band_mm, max_band_mm
     th = np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg))
-    t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w = _cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm)
-    if not len(w):
+    cells = _cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm)
+    if not len(cells[-1]):
         return None, float("nan")
-    mean = float((th[t] * w).sum() / w.sum())
-    k = w >= min_weight * w.max()
-    t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w = (a[k] for a in (t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w))
-    tu = np.unique(t)
-    ug, vg = rotate(G, th[tu])
-    row = np.searchsorted(tu, t)
-    # grid points some cell's box may hold
-    lo_u, hi_u = np.full(len(tu), np.inf), np.full(len(tu), -np.inf)
-    lo_v, hi_v = lo_u.copy(), hi_u.copy()
-    np.minimum.at(lo_u, row, A0)
-    np.maximum.at(hi_u, row, B1)
-    np.minimum.at(lo_v, row, np.maximum(c_lo, d_lo - Wmax))
-    np.maximum.at(hi_v, row, np.minimum(d_hi, c_hi + Wmax))
-    near = ((ug >= lo_u[:, None]) & (ug <= hi_u[:, None]) & (vg >= lo_v[:, None]) & (vg <= hi_v[:, None])).any(0)
-    P = np.zeros(len(G))
-    if not near.any():
-        return P, mean
-    u, v = ug[:, near][row], vg[:, near][row]               # (cells, n)
-    col = lambda a: a[:, None]
-    pv = _pair_area(col(c_lo), np.minimum(col(c_hi), v), np.maximum(col(d_lo), v), col(d_hi), Wmin, Wmax)
-    ab = _pair_area(col(A0), np.minimum(u, col(u0)), np.maximum(u, col(u1)), col(B1), Lmin, Lmax)  # a <= u <= b
-    P[near] = (ab * pv).sum(0) / w.sum()
-    return P, mean
+    return posterior_of_cells(np.asarray(G, dtype=float), th, cells, family, min_weight)
 
 
 def band_volume(S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm,
