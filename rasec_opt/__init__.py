@@ -43,6 +43,7 @@ if TYPE_CHECKING:  # for type checkers and the API reference; at run time see __
     from .regions.base import RegionData, RegionFit, RegionModel, fit_region
     from .regions.evidence import EvidenceFit, EvidenceMap, evidence_estimate
     from .regions.gp_level import GPLevelSet
+    from .regions.registry import region_model, region_model_names
     from .robots import PlanarRobot, Robot, RobotKey, RobotModel, register_robot, robot_names
     from .screen import Screen
     from .sensor import Sensor
@@ -64,6 +65,8 @@ _WHERE: dict[str, str] = {
     "RegionFit": "regions.base",
     "RegionModel": "regions.base",
     "evidence_estimate": "regions.evidence",
+    "region_model": "regions.registry",
+    "region_model_names": "regions.registry",
     "fit_region": "regions.base",
     "BandFamily": "band_family",
     "FamilyError": "band_family",
@@ -189,6 +192,8 @@ __all__ = [
     "random_rings",
     "random_shapes",
     "read_readings",
+    "region_model",
+    "region_model_names",
     "register",
     "register_robot",
     "robot_names",

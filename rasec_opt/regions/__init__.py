@@ -17,6 +17,10 @@ and :class:`~.evidence.EvidenceMap` weighs several by how well they explain
 the readings (Bayesian model averaging over their cross-validated label
 evidence), so bands are mapped as bands and a disc as a disc.
 
+:mod:`.registry` names them (``"bands"``, ``"background"``, ``"gp"``,
+``"evidence"``) for a planner that holds one by an option (``route``'s
+``region_model``).
+
 A planner reads a model through the protocol only: build a
 :class:`~.base.RegionData` from a step (:meth:`~.base.RegionData.from_state`)
 and ask ``model.probability(data)`` for P(inside) (N,), or

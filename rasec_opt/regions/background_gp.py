@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -103,20 +104,29 @@ class BackgroundGP:
                     best = (score, kern, m0)
         return best[1], best[2], sf2, sn
 
-    def posterior(self, data: RegionData) -> tuple[np.ndarray, np.ndarray]:
-        """(μ, σ) on the grid (N,) of the GP with the chosen kernel and prior mean."""
+    #: the model reads only the readings, not the planner's GP posterior (the evidence need not re-fit it)
+    reads_gp: ClassVar[bool] = False
+
+    def posterior(self, data: RegionData, at: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(μ, σ) on the grid (N,) of the GP with the chosen kernel and prior mean (``at``: at those
+        grid indices only)."""
         kern, m0, sf2, sn = self.choose(data)
-        N = len(data.grid)
+        G = data.grid if at is None else data.grid[np.asarray(at, dtype=int)]
+        N = len(G)
         if not data.gp.n:
             return np.full(N, m0), np.full(N, math.sqrt(sf2))
         X, r = data.X, data.y - m0
         L = np.linalg.cholesky(self._K(X, kern, sf2, sn))
-        V = np.linalg.solve(L, sf2 * self._corr(kern, X, data.grid))     # (n, N)
+        V = np.linalg.solve(L, sf2 * self._corr(kern, X, G))     # (n, N)
         mu = m0 + V.T @ np.linalg.solve(L, r)
         var = np.maximum(sf2 - (V * V).sum(0), 0.0)
         return mu, np.sqrt(var)
 
     def probability(self, data: RegionData) -> np.ndarray:
         """P(inside) (N,) = Φ((μ − h)/σ) of the background-prior GP."""
-        mu, sd = self.posterior(data)
+        return self.probability_at(data, None)
+
+    def probability_at(self, data: RegionData, at: np.ndarray | None) -> np.ndarray:
+        """P(inside) at the grid indices ``at`` (k,) only (None: every point)."""
+        mu, sd = self.posterior(data, at)
         return level_probability(mu, sd, data.level)

@@ -77,13 +77,18 @@ class BandModel:
 
     def probability(self, s) -> np.ndarray:
         """P(inside) (N,) on ``s`` (a StepState or :class:`~.base.RegionData`)."""
+        return self.probability_at(s, None)
+
+    def probability_at(self, s, at: np.ndarray | None) -> np.ndarray:
+        """P(inside) at the grid indices ``at`` (k,) only (None: every point), as :meth:`probability`
+        gives it there: what the evidence's held-out readings need, at a fraction of the cost."""
         region, fits = self.fit_boxes(s)
         if not self.posterior:
-            return region.astype(float)
+            return (region if at is None else region[at]).astype(float)
         edge = edge_readings(s.gp.y, s.level, self.near_level)
         r = BoxReadings(s.gp.X[~edge], s.gp.y[~edge], s.level, region, fits, s.gp.X[edge])
         prior = replace(self.prior, family=self.family, cell_mm=s.spacing_mm if self.doubt_edges else None)
-        return posterior_probability(s.grid, r, prior, shape=s.shape)
+        return posterior_probability(s.grid, r, prior, shape=s.shape, at=at)
 
     def region(self, s) -> np.ndarray:
         """The model's map (N,): {P ≥ τ}, τ from :func:`~.band_region.f1_threshold` (the boxes' region

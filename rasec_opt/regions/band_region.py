@@ -198,8 +198,11 @@ def posterior_region(grid: np.ndarray, r: BoxReadings, prior: BandPrior = BandPr
 
 
 def posterior_probability(grid: np.ndarray, r: BoxReadings, prior: BandPrior = BandPrior(),
-                          shape: tuple[int, int] | None = None) -> np.ndarray:
+                          shape: tuple[int, int] | None = None, at: np.ndarray | None = None) -> np.ndarray:
     """P(inside) (N,) of the band model: each fitted box replaced by its band's posterior.
+
+    ``at`` (k,): grid indices; then P only at those points (k,), the same values as the
+    full map's there at a fraction of the cost (the held-out readings of the evidence).
 
     ``region``, ``fits`` as :func:`complete_fits` returns them. For every fitted
     box, P(grid point in the band) given the box's soft probes and every other
@@ -238,6 +241,11 @@ def posterior_probability(grid: np.ndarray, r: BoxReadings, prior: BandPrior = B
     min_band_mm, max_band_mm, max_angle_deg = fam.min_band_mm, fam.max_band_mm, fam.max_angle_deg
     edge_mm, error_rate, band_rate, cell_mm = prior.edge_mm, prior.error_rate, prior.band_rate, prior.cell_mm
     loose = _loose_clusters(grid, X, y >= level, region, fits, shape) if error_rate > 0 else []
+    lo, hi = grid.min(0), grid.max(0)
+    if at is not None:
+        at = np.asarray(at, dtype=int)
+        grid, region = grid[at], region[at]
+        loose = [(comp[at], mine) for comp, mine in loose]
     if not loose and (not fits or not any(f is not None for f in fits)):
         return region.astype(float)
     E = np.zeros((0, 2)) if on_edge is None else np.asarray(on_edge, dtype=float).reshape(-1, 2)
@@ -254,7 +262,6 @@ def posterior_probability(grid: np.ndarray, r: BoxReadings, prior: BandPrior = B
     for comp, _ in loose:
         rest &= ~comp
     P = rest.astype(float)
-    lo, hi = grid.min(0), grid.max(0)
     space = BandSpace(lo, hi, fam)
     groups = []          # per fitted box: [its index], its soft probes, its edge probes, points just beyond those
     E_out = np.zeros_like(E)

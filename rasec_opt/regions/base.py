@@ -138,8 +138,10 @@ class RegionModel(Protocol):
     """A region model: ``name`` and ``probability(data) -> P(inside) (N,)`` in [0, 1].
 
     Optional: ``open_weight(data, P) -> (N,)`` (what is still open; default
-    :func:`entropy_bits`) and ``evidence(data) -> float`` (default
-    :func:`label_evidence`)."""
+    :func:`entropy_bits`), ``evidence(data) -> float`` (default
+    :func:`label_evidence`), ``probability_at(data, indices) -> (k,)`` (P at some grid
+    points only, for the evidence's held-out readings) and ``reads_gp`` (False: P reads
+    the readings only, not ``data.mu``/``data.sigma``)."""
 
     name: str
 
@@ -189,8 +191,10 @@ def label_evidence(model: RegionModel, data: RegionData, folds: int = 10) -> flo
 
     The readings are dealt into ``folds`` folds (reading i to fold i mod folds: no
     randomness); each fold's labels are scored by P(inside) at their grid points from
-    the model fitted without them (:meth:`RegionData.without`), floored at
-    :data:`LABEL_FLOOR`. Models are compared on the same readings by this number: it
+    the model fitted without them (:meth:`RegionData.without`; a model with ``reads_gp``
+    false reads only the readings, and the GP is not re-fitted for it), floored at
+    :data:`LABEL_FLOOR`. A model with ``probability_at(data, indices)`` is asked for P at
+    the held-out points only. Models are compared on the same readings by this number: it
     rewards calibrated P, not only a good mask. Fewer than 2 readings: 0.
     """
     n = data.gp.n
@@ -200,9 +204,11 @@ def label_evidence(model: RegionModel, data: RegionData, folds: int = 10) -> flo
     idx = np.array([data.nearest_index(x) for x in data.X], dtype=int)
     total = 0.0
     k = min(folds, n)
+    at = getattr(model, "probability_at", None)
     for f in range(k):
         drop = (np.arange(n) % k) == f
-        P = np.asarray(model.probability(data.without(drop)), dtype=float)[idx[drop]]
+        d = data.without(drop) if getattr(model, "reads_gp", True) else data.restrict(~drop)
+        P = np.asarray(at(d, idx[drop]) if at is not None else model.probability(d)[idx[drop]], dtype=float)
         p = np.where(soft[drop], P, 1.0 - P)
         total += float(np.log(np.clip(p, LABEL_FLOOR, 1.0)).sum())
     return total

@@ -102,13 +102,15 @@ class EvidenceMap:
             return float(model.evidence(data))
         return label_evidence(model, data, self.folds)
 
-    def fit(self, data: RegionData) -> EvidenceFit:
-        """Every model's P and evidence on ``data``, and their weighted map."""
+    def fit(self, data: RegionData, evidence: dict[str, float] | None = None) -> EvidenceFit:
+        """Every model's P and evidence on ``data``, and their weighted map. ``evidence``: the
+        models' evidence (nats, by name) computed before, e.g. on fewer readings
+        (:meth:`evidence_of`), instead of on ``data``; a model missing from it is dropped."""
         Ps, ev, dropped = {}, {}, {}
         for m in self.models:
             try:
                 P = np.clip(np.asarray(m.probability(data), dtype=float), 0.0, 1.0)
-                e = self.evidence(m, data)
+                e = self.evidence(m, data) if evidence is None else float(evidence.get(m.name, math.nan))
             except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
                 dropped[m.name] = f"fit failed: {type(exc).__name__}: {exc}"
                 continue
@@ -133,6 +135,17 @@ class EvidenceMap:
         mask, f1 = f1_mask(P)
         weights = {n: float(wi) for n, wi in zip(names, w)}
         return EvidenceFit(P, mask, f1, ev, weights, dropped, entropy_bits(P), names[int(np.argmax(w))])
+
+    def evidence_of(self, data: RegionData) -> dict[str, float]:
+        """Every model's evidence on ``data`` (nats, by name; NaN where the fit failed): what
+        :meth:`fit` weighs by, to compute once and reuse while the readings grow."""
+        out = {}
+        for m in self.models:
+            try:
+                out[m.name] = self.evidence(m, data)
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+                out[m.name] = math.nan
+        return out
 
     def probability(self, data: RegionData) -> np.ndarray:
         """The weighted P(inside) (so the map is itself a region model)."""

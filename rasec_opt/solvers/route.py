@@ -49,6 +49,14 @@ The band model is held, not inherited: ``Route.model`` is a
 whose protocol (P(inside), the F1-optimal mask, the evidence, what is open)
 any planner can read.
 
+The map the estimate returns comes from the region model named by
+``region_model`` (:mod:`rasec_opt.regions.registry`, held as ``Route.map``,
+:mod:`.route_region`): by default ``"evidence"``, the band model and a
+background-prior GP weighed by how well each explains the readings, so
+bands are mapped by the band posterior and discs, arcs and unions by the GP;
+``"bands"`` is the band posterior alone (above). The evidence (a
+cross-validated score) is re-computed every ``evidence_every`` readings.
+
 Only the StepState and the solver context (with the planned probe count) are
 read — never the phantom. Deterministic. Units: mm and degrees.
 """
@@ -71,6 +79,7 @@ from ..regions.band_model import BandModel, BoxSettings
 from ..regions.band_region import BandPrior
 from ..regions.band_trust import between_readings
 from ..regions.boxes import box_sd, rotate
+from ..regions.registry import REGION_MODELS, region_model_names
 from ..robots import rotation_deg
 from ..screen import Screen
 from .base import Proposal, Solver, register, stay_proposal
@@ -78,6 +87,7 @@ from .kit import SolverOptions, option
 from .lattice import Lattice, restrict_state
 from .route_cover import Hypotheses
 from .route_design import TourCost, TourFill, TourGrid, best_tour
+from .route_region import RouteMap
 
 __all__ = ["DEFAULT_PROBES", "DEFAULT_READING_ERROR", "Route", "RouteOptions", "open_sides"]
 
@@ -139,6 +149,12 @@ class RouteOptions(SolverOptions):
                                   "it, counted up to this many (a tour leaving more is as bad)", ge=0)
     residual_weight: float = option(2.0, "a candidate tour's cost per extra probe its residual needs (an extra probe "
                                     "off the tour costs about two on it: the way there and back)", ge=0)
+    region_model: str = option("evidence", "the region model the map comes from: " + ", ".join(
+        f"{k} ({v.doc})" for k, v in REGION_MODELS.items()) + "; bands maps as the band posterior thresholded "
+        "for the best expected F1, the others by their F1-optimal mask", choices=region_model_names())
+    evidence_every: int = option(10, "the evidence map's evidence (a cross-validated score) is re-computed "
+                                 "every this many readings, and on all of them from the last planned probe on",
+                                 ge=1)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
                                "point worth this many times the next tour point's rate (0: never)", ge=0)
 
@@ -202,6 +218,7 @@ class Route(Solver):
         self.model = self._pin.model = self._band_model(error_rate=0.0)
         self._horizon = DEFAULT_PROBES
         self._clear()
+        self.map = RouteMap(self.region_model, self.model, self.evidence_every, self._horizon)
 
     def _clear(self) -> None:
         self._hyp: Hypotheses | None = None
@@ -223,6 +240,7 @@ class Route(Solver):
         faulty = context.contacts_can_fail
         err = self.reading_error if self.reading_error is not None else DEFAULT_READING_ERROR * faulty
         self.model = self._pin.model = self._band_model(err)
+        self.map = RouteMap(self.region_model, self.model, self.evidence_every, self._horizon)
 
     def _band_model(self, error_rate: float) -> BandModel:
         """The band model this route holds (its family and settings from the options)."""
@@ -378,9 +396,12 @@ class Route(Solver):
 
     def estimate(self, s: StepState) -> np.ndarray | None:
         s = _vouched(s)
-        if not self.model.posterior:
+        if self.region_model != "bands":
+            region = self.map.mask(s)
+        elif not self.model.posterior:
             return self._pin.estimate(s)
-        region = self.model.region(s)
+        else:
+            region = self.model.region(s)
         return np.where(region, np.maximum(s.mu, s.level), np.minimum(s.mu, s.level - 1e-6))
 
 

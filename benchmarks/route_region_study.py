@@ -1,0 +1,97 @@
+"""``route``'s options side by side on tuning layouts (>= 1000) of random_shapes and random_rings.
+
+    python benchmarks/route_region_study.py [--layouts 21] [--first 1000] [--families random_shapes random_rings]
+        [--variants '{}' '{"region_model": "bands"}'] [--ur5] [-j 2] [--json PATH]
+
+Every variant (a JSON object of ``route`` options) runs the same episodes:
+layouts ``first .. first + layouts - 1`` of each family (seed = layout), at
+M = 10 mm, N = 5° (``--ur5``: also random_rings on the UR5, N = 0.5°) and
+fixed episode budgets near RASEC's own mean consumption on these families
+(docs/results.md, "Any shape": random_shapes 425 mm / 185°, random_rings
+412 mm / 187°, UR5 402 mm / 18°), so the variants are compared without
+running RASEC. Printed per family: mean F1 (± SE), per shape class, the
+violations, the median and 90th percentile of ``route``'s step (ms) and the
+wall time. Measurement only: choose on these layouts, report on 0..49.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from rasec_opt.bench_report import machine_line
+from rasec_opt.episode import run_episode
+from rasec_opt.problem import load_problem
+
+SETTINGS = {
+    "random_shapes": ("random_shapes", {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0,
+                                        "total_travel_mm": 425.0, "total_base_rotation_deg": 185.0}),
+    "random_rings": ("random_rings", {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0,
+                                      "total_travel_mm": 412.0, "total_base_rotation_deg": 187.0}),
+    "random_rings_ur5": ("random_rings", {"robot_model": "ur5", "max_step_mm": 10.0, "max_base_rotation_deg": 0.5,
+                                          "total_travel_mm": 402.0, "total_base_rotation_deg": 18.0}),
+}
+
+
+def _episode(job):
+    fam, layout, opts = job
+    name, over = SETTINGS[fam]
+    p = load_problem(name).with_layout(layout).with_overrides(**over)
+    t0 = time.perf_counter()
+    r = run_episode(p, "route", seed=layout, solver_options=opts, record_every_step=False)
+    return {"family": fam, "layout": layout, "cls": r.shape_class or "bands", "f1": float(r.final["f1"]),
+            "violations": int(r.violations["any"]), "wall_s": time.perf_counter() - t0,
+            "step_ms": [float(d.get("time_ms", np.nan)) for d in r.diagnostics[1:]]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--layouts", type=int, default=21)
+    ap.add_argument("--first", type=int, default=1000)
+    ap.add_argument("--families", nargs="+", default=["random_shapes", "random_rings"])
+    ap.add_argument("--ur5", action="store_true", help="also random_rings on the UR5")
+    ap.add_argument("--variants", nargs="+", default=["{}"], help="JSON objects of route options")
+    ap.add_argument("-j", "--jobs", type=int, default=1)
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args()
+    if a.first < 1000:
+        raise SystemExit("--first: expected a tuning layout >= 1000 (0..49 are for reporting)")
+    fams = list(a.families) + (["random_rings_ur5"] if a.ur5 else [])
+    variants = [json.loads(v) for v in a.variants]
+    jobs = [(f, a.first + i, v) for v in variants for f in fams for i in range(a.layouts)]
+    t0 = time.time()
+    with ProcessPoolExecutor(a.jobs) as ex:
+        rows = list(ex.map(_episode, jobs, chunksize=1))
+    wall = time.time() - t0
+    for k, v in enumerate(variants):
+        part = rows[k * len(fams) * a.layouts:(k + 1) * len(fams) * a.layouts]
+        print(f"== {json.dumps(v)}")
+        for f in fams:
+            R = [r for r in part if r["family"] == f]
+            f1 = np.array([r["f1"] for r in R])
+            ms = np.concatenate([r["step_ms"] for r in R])
+            print(f"  {f}: F1 {f1.mean():.3f} ± {f1.std(ddof=1) / np.sqrt(len(f1)):.3f} (n {len(f1)}), violations "
+                  f"{sum(r['violations'] for r in R)}, step median {np.nanmedian(ms):.1f} ms, p90 "
+                  f"{np.nanpercentile(ms, 90):.1f} ms, episode {np.mean([r['wall_s'] for r in R]):.1f} s")
+            by = collections.defaultdict(list)
+            for r in R:
+                by[r["cls"]].append(r["f1"])
+            if len(by) > 1:
+                print("    " + ", ".join(f"{c} {np.mean(x):.3f}" for c, x in sorted(by.items())))
+    print(f"{len(rows)} episodes, {wall:.0f} s wall, -j {a.jobs}; {machine_line()}")
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump({"variants": variants, "rows": rows, "wall_s": wall}, fh)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,71 @@
+"""``route`` holds a region model chosen by one option and maps with it, through the protocol only."""
+
+import numpy as np
+import pytest
+
+from rasec_opt.episode import run_episode
+from rasec_opt.problem import load_problem
+from rasec_opt.regions.background_gp import BackgroundGP
+from rasec_opt.regions.base import RegionData, f1_mask
+from rasec_opt.regions.registry import region_model, region_model_names
+from rasec_opt.solvers import SolverError, make_solver
+from rasec_opt.solvers.route import _vouched
+from rasec_opt.solvers.route_region import RouteMap
+
+LIMITS = {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0, "total_travel_mm": 160.0,
+          "total_base_rotation_deg": 70.0}
+
+
+@pytest.fixture(scope="module")
+def disc():
+    return load_problem("random_shapes").with_layout(1002).with_overrides(**LIMITS)
+
+
+@pytest.mark.parametrize("name", region_model_names())
+def test_route_with_each_region_model_keeps_the_limits_and_maps_with_that_model(disc, name):
+    r = run_episode(disc, "route", seed=1, n_probes=16, solver_options={"region_model": name},
+                    record_every_step=False)
+    assert r.violations["any"] == 0
+    assert r.final["travel_mm"] <= LIMITS["total_travel_mm"] + 1e-9
+    assert r.final["rotation_deg"] <= LIMITS["total_base_rotation_deg"] + 1e-9
+    route = r.planner.solver
+    s = _vouched(r.planner.state())
+    want = route.model.region(s) if name == "bands" else RouteMap(name, route.model, horizon=route.map.horizon).mask(s)
+    assert r.estimate.source == "solver"
+    np.testing.assert_array_equal(r.estimate.mask, want)
+    if name != "bands":   # the mask is the model's own F1-optimal mask of its P
+        P = region_model(name, route.model).probability(RegionData.from_state(s)) if name != "evidence" else None
+        if P is not None:
+            np.testing.assert_array_equal(want, f1_mask(P)[0])
+
+
+def test_an_unknown_region_model_is_refused_by_name():
+    with pytest.raises(SolverError, match="region_model"):
+        make_solver("route", region_model="discs")
+    with pytest.raises(ValueError, match="expected one of"):
+        region_model("discs", None)
+
+
+def test_the_evidence_map_is_a_function_of_the_readings_not_of_when_it_was_asked(disc):
+    """The evidence is re-computed every ``every`` readings: a map asked at every step and one
+    asked only at the end agree, and the evidence uses the first every·⌊n/every⌋ readings."""
+    r = run_episode(disc, "route", seed=2, n_probes=13, record_every_step=False)
+    route = r.planner.solver
+    s = _vouched(r.planner.state())
+    data = RegionData.from_state(s)
+    late = RouteMap("evidence", route.model, every=5, horizon=60)
+    assert late.evidence_count(13) == 10 and late.evidence_count(60) == 60
+    early = RouteMap("evidence", route.model, every=5, horizon=60)
+    for m in (5, 9, 12):
+        early.fit(data.without(np.arange(data.gp.n) >= m))
+    np.testing.assert_array_equal(early.mask(data), late.mask(data))
+    np.testing.assert_array_equal(early.fit(data)[0], late.fit(data)[0])
+
+
+def test_p_at_some_points_is_the_full_maps_there(disc):
+    """``probability_at`` (what the evidence's held-out readings ask) equals the full map's P there."""
+    r = run_episode(disc, "route", seed=0, n_probes=14, record_every_step=False)
+    data = RegionData.from_state(r.planner.state())
+    idx = np.array([data.nearest_index(x) for x in data.X[::2]])
+    for m in (r.planner.solver.model, BackgroundGP(mean_shares=(0.0, -1.0))):
+        np.testing.assert_allclose(m.probability_at(data, idx), m.probability(data)[idx], atol=1e-12)
