@@ -1,11 +1,19 @@
-"""The "any shape" table (``reproduce --section shapes``) with a chosen set of solvers and trials.
+"""The "any shape" table (``reproduce --section shapes``), resumable, its cost estimated before it runs.
 
     python benchmarks/any_shape.py [--trials 10] [--solvers route lattice grid_exact multistep casadi_joint]
-                                   [--free-solvers ...] [-j 2] [--out benchmarks/results/any_shape]
+                                   [--free-solvers ...] [--noise-solvers ...] [--families ...] [-j 2]
+                                   [--out benchmarks/results/any_shape] [--estimate] [--no-pilot] [--no-cache]
 
-Writes ``OUT.json`` (every row, per-trial F1 included) and ``OUT.md`` (the tables
-and the machine it ran on). Random families run layouts 0..5·trials−1, fixed
-problems seeds 0..trials−1; see :mod:`rasec_opt.studies.shapes`.
+Random families run layouts 0..5·trials−1, fixed problems seeds 0..trials−1 (the
+targets' setting is the default, 10); see :mod:`rasec_opt.studies.shapes`. Every
+finished episode is kept in ``OUT.cells/`` (one file per cell, valid for the same
+code and settings), so a run stopped with Ctrl-C, or split by ``--families``, is
+resumed by running the same command again. Before it runs, the script prints the
+episodes still to run per solver and condition and their measured cost (a pilot
+measures what the cache cannot tell yet); ``--estimate`` stops there.
+
+Writes ``OUT.json`` (every row, per-trial F1 included, the targets) and ``OUT.md``
+(the tables, the machine, wall and CPU time).
 """
 
 from __future__ import annotations
@@ -13,51 +21,67 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from rasec_opt.bench import EpisodeBatch
 from rasec_opt.bench_report import machine_line
 from rasec_opt.config import json_text
-from rasec_opt.studies.shapes import (
-    SHAPE_FAMILIES,
-    SHAPE_SOLVERS,
-    shapes_followup,
-    shapes_plan,
-    shapes_rows,
-    shapes_text,
-)
+from rasec_opt.studies.cells import CellCache, code_digest
+from rasec_opt.studies.shapes import SHAPE_FAMILIES, SHAPE_SOLVERS
+from rasec_opt.studies.shapes_report import shapes_targets, shapes_text
+from rasec_opt.studies.shapes_run import ShapesRun, estimate_text, run_shapes, shapes_estimate, shapes_pilot
 
 
-def main() -> None:
+def _args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=10)
     ap.add_argument("--solvers", nargs="+", default=list(SHAPE_SOLVERS))
-    ap.add_argument("--free-solvers", nargs="+", default=None,
-                    help="the solvers of the freedom check (default: --solvers)")
+    ap.add_argument("--free-solvers", nargs="*", default=None,
+                    help="the solvers of the freedom check (default: --solvers; none: give the flag alone)")
+    ap.add_argument("--noise-solvers", nargs="*", default=None,
+                    help="the solvers of the σ = 0.1 variant (default: --solvers; none: give the flag alone)")
     ap.add_argument("--families", nargs="+", default=None, help="problem names (default: every family)")
     ap.add_argument("-j", "--jobs", type=int, default=1)
     ap.add_argument("--out", default="benchmarks/results/any_shape")
-    a = ap.parse_args()
-    fams = [f for f in SHAPE_FAMILIES if a.families is None or f[0] in a.families]
-    t0 = time.time()
-    b = EpisodeBatch(a.trials)
-    plan = shapes_plan(b, fams, tuple(a.solvers), free_solvers=a.free_solvers)
-    res = b.run(jobs=a.jobs)
-    later = EpisodeBatch(a.trials)
-    plan = shapes_followup(plan, res, later, tuple(a.solvers))
-    res.update(later.run(jobs=a.jobs))
-    rows = shapes_rows(plan, res)
-    wall = time.time() - t0
+    ap.add_argument("--estimate", action="store_true", help="print the cost estimate (after the pilot) and stop")
+    ap.add_argument("--no-pilot", action="store_true", help="estimate from the cache only")
+    ap.add_argument("--no-cache", action="store_true", help="neither read nor write OUT.cells/")
+    a = ap.parse_args(argv)
+    if a.trials < 1:
+        ap.error(f"--trials: expected a positive integer, got {a.trials}")
+    known = {f[0] for f in SHAPE_FAMILIES}
+    bad = [f for f in a.families or [] if f not in known]
+    if bad:
+        ap.error(f"--families: unknown {', '.join(bad)}; expected some of {', '.join(sorted(known))}")
+    return a
+
+
+def main(argv=None) -> None:
+    a = _args(argv)
+    fams = tuple(f for f in SHAPE_FAMILIES if a.families is None or f[0] in a.families)
+    run = ShapesRun(trials=a.trials, solvers=tuple(a.solvers), families=fams, jobs=a.jobs,
+                    free_solvers=None if a.free_solvers is None else tuple(a.free_solvers),
+                    noise_solvers=None if a.noise_solvers is None else tuple(a.noise_solvers))
     out = Path(a.out)
+    digest = code_digest()
+    cache = None if a.no_cache else CellCache(out.parent / (out.name + ".cells"), digest)
+    if cache is not None and not a.no_pilot:
+        shapes_pilot(run, cache)
+    print("\n".join(estimate_text(shapes_estimate(run, cache), a.jobs)), flush=True)
+    if a.estimate:
+        return
+    rows, info = run_shapes(run, cache)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json_text({"trials": a.trials, "solvers": a.solvers, "wall_s": wall,
-                                                   "rows": rows}, indent=1))
+    cmd = "python benchmarks/any_shape.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    out.with_suffix(".json").write_text(json_text({
+        "trials": a.trials, "solvers": a.solvers, "command": cmd, "code_digest": digest, **info,
+        "machine": machine_line(), "rows": rows, "targets": shapes_targets(rows)}, indent=1))
     text = shapes_text(rows, a.trials)
-    cmd = "python benchmarks/any_shape.py " + " ".join(sys.argv[1:])
-    text += ["", f"`{cmd}`: {wall:.0f} s wall, {machine_line()}.", ""]
+    text += ["", (f"`{cmd}`: {info['wall_s']:.0f} s wall, {info['cpu_s']:.0f} s CPU for the "
+                  f"{info['episodes_run']} episodes run in this call ({info['episodes_reused']} more read back from "
+                  f"the cache); all {info['episodes_run'] + info['episodes_reused']} episodes took "
+                  f"{info['episode_s_sum']:.0f} s in their workers; code digest {digest}; {machine_line()}."), ""]
     out.with_suffix(".md").write_text("\n".join(text))
     print("\n".join(text))
 

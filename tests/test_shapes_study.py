@@ -6,13 +6,8 @@ import numpy as np
 
 from rasec_opt.bench import EpisodeBatch
 from rasec_opt.studies.reproduce import SECTIONS
-from rasec_opt.studies.shapes import (
-    NOISE_STD,
-    shapes_followup,
-    shapes_plan,
-    shapes_rows,
-    shapes_text,
-)
+from rasec_opt.studies.shapes import NOISE_STD, shapes_followup, shapes_plan, shapes_rows
+from rasec_opt.studies.shapes_report import shapes_text
 
 FAMS = (("random_shapes", "planar", True), ("paper_two_rings", "ur5", False))
 
@@ -44,9 +39,12 @@ def test_plan_budgets_rows_and_text():
     assert all(math.isinf(v) for p in free for v in p.problem.values() if not isinstance(v, str))
     res = _fake(plan)
     later = EpisodeBatch(2)
-    plan2 = shapes_followup(plan, res, later, ("route", "grid_exact"))
+    every = shapes_followup(plan, res, EpisodeBatch(2), ("route", "grid_exact"))
+    assert sorted((v, s) for f, r, v, s, c, k in every if c == "limits" and f == "random_shapes") == [
+        ("clean", "grid_exact"), ("clean", "route"), ("noise", "grid_exact"), ("noise", "route")]  # default: all
+    plan2 = shapes_followup(plan, res, later, ("route", "grid_exact"), noise_solvers=("route",))
     lim = [(f, r, v, s, k) for f, r, v, s, c, k in plan2 if c == "limits"]
-    # clean: both solvers; the noise variant: route only
+    # clean: both solvers; the noise variant: route only, as asked
     assert sorted((f, r, v, s) for f, r, v, s, _ in lim) == sorted(
         [(f, r, "clean", s) for f, r, _ in FAMS for s in ("route", "grid_exact")] + [(f, r, "noise", "route") for f, r, _ in FAMS])
     for f, r, v, s, k in lim:

@@ -27,7 +27,8 @@ from ..robots import robot_model, robot_names
 from ..stats import mean_std, paired_diff, plus_minus, verdict
 from .budget import BUDGET_TRIALS, budget_followup, budget_plan, budget_rows, budget_text
 from .kernel_sets import PRIOR_MEANS, kernel_params
-from .shapes import shapes_followup, shapes_plan, shapes_rows, shapes_text
+from .shapes import shapes_followup, shapes_plan, shapes_rows
+from .shapes_report import shapes_text
 
 __all__ = [
     "CONSTRAINED_SWEEP",

@@ -1,0 +1,164 @@
+"""A study's episodes kept on disk, one file per cell, so that a long study can be
+stopped, split over several sittings and resumed without losing an episode.
+
+A *cell* is one :class:`~rasec_opt.bench.EpisodeBatch` entry: a problem, a solver,
+its options, the preset's problem overrides (limits in mm and degrees, budgets),
+the problem changes (noise) and whether F1 curves are kept. Its seeds are
+independent episodes, so the file holds one JSON line per finished episode and is
+appended to as each one ends; the number of seeds asked for is not part of the
+cell (a cell of 10 seeds reuses the 4 a smaller run left). The file name is a hash
+of the cell and of the *code digest* — the bytes of the library below the studies,
+the problem files and the presets — so a cell is reused only by the same code on
+the same settings; any change to them starts the cell afresh (the old file stays).
+A line cut short by a stop mid-write is skipped on reading.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..bench import EpisodeBatch, run_tasks
+from ..bench_task import Task
+from ..problem import load_problem, resolve_problem_path
+
+__all__ = ["CellCache", "code_digest", "run_cells"]
+
+#: the episode summary's fields a study keeps (the region mask and the curves are left out)
+KEPT = ("seed", "problem", "solver", "shape_class", "iterations", "precision", "recall", "f1", "travel_mm",
+        "rotation_deg", "violations", "budget_violations", "fallbacks", "total_travel_mm", "total_base_rotation_deg",
+        "max_step_mm", "max_base_rotation_deg", "robot", "step_ms", "step_travel_mm", "episode_s")
+_ROOT = Path(__file__).resolve().parents[2]
+#: what the episodes depend on: the library (but the studies, which only plan and print), problems, presets
+_DIGESTED = ("rasec_opt", "problems", "solvers")
+
+
+def code_digest(root: Path | None = None) -> str:
+    """16 hex digits of SHA-256 over every file the episodes depend on (path and bytes, in sorted order)."""
+    root = Path(root or _ROOT)
+    h = hashlib.sha256()
+    for top in _DIGESTED:
+        for p in sorted((root / top).rglob("*")):
+            rel = p.relative_to(root).as_posix()
+            if not p.is_file() or "__pycache__" in rel or rel.startswith("rasec_opt/studies/") or rel.endswith(".pyc"):
+                continue
+            h.update(rel.encode() + b"\0" + p.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
+def _cell_id(key: tuple) -> str:
+    """The cell without its number of seeds (key[4]); repr keeps inf and float bits exact."""
+    return repr(key[:4] + key[5:])
+
+
+def _slim(ep: dict[str, Any]) -> dict[str, Any]:
+    return {k: ep[k] for k in KEPT if k in ep}
+
+
+@dataclass(frozen=True)
+class CellCache:
+    """Episode files under ``folder``, valid for the code with ``digest`` (:func:`code_digest`)."""
+
+    folder: Path
+    digest: str
+
+    def path(self, key: tuple) -> Path:
+        name = hashlib.sha256((_cell_id(key) + "\0" + self.digest).encode()).hexdigest()[:20]
+        return Path(self.folder) / f"{name}.jsonl"
+
+    def load(self, key: tuple) -> dict[int, dict[str, Any]]:
+        """Seed → episode of every finished episode of the cell (none when the file is missing or not this cell's)."""
+        p = self.path(key)
+        if not p.is_file():
+            return {}
+        out: dict[int, dict[str, Any]] = {}
+        with p.open(encoding="utf-8") as f:
+            head = f.readline()
+            try:
+                if json.loads(head) != {"cell": _cell_id(key), "digest": self.digest}:
+                    return {}
+            except json.JSONDecodeError:
+                return {}
+            for line in f:
+                try:
+                    ep = json.loads(line)
+                except json.JSONDecodeError:  # a line cut short by a stop mid-write
+                    continue
+                out[int(ep["seed"])] = ep
+        return out
+
+    def append(self, key: tuple, ep: dict[str, Any]) -> None:
+        """Add one finished episode to the cell's file (written and flushed at once)."""
+        p = self.path(key)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        new = not p.is_file()
+        with p.open("a", encoding="utf-8") as f:
+            if new:
+                f.write(json.dumps({"cell": _cell_id(key), "digest": self.digest}) + "\n")
+            f.write(json.dumps(_clean(_slim(ep))) + "\n")
+
+
+def _clean(v: Any) -> Any:
+    """JSON has no inf or NaN: write them as None (the summaries' own convention for no budget)."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, list):
+        return [_clean(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    return v
+
+
+def missing(batch: EpisodeBatch, cache: CellCache | None, seeds: dict[tuple, int] | None = None) -> dict[tuple, list[int]]:
+    """Per cell, the seeds still to run (of 0..n−1, n = ``seeds[key]`` or the cell's own trials)."""
+    out = {}
+    for key in batch.cells:
+        have = cache.load(key) if cache is not None else {}
+        out[key] = [s for s in range((seeds or {}).get(key, key[4])) if s not in have]
+    return out
+
+
+def run_cells(batch: EpisodeBatch, cache: CellCache | None, jobs: int = 1, seeds: dict[tuple, int] | None = None,
+              progress: Callable[[dict], None] | None = None) -> dict[tuple, list[dict[str, Any]]]:
+    """Every cell's episodes, seed order: the cached ones read, the others run (``jobs`` processes)
+    and each written to the cache as it ends. ``seeds``: run only seeds 0..n−1 of the cells named."""
+    todo = missing(batch, cache, seeds)
+    tasks: list[Task] = []
+    owner: list[tuple] = []
+    for key, preset in batch.cells.items():
+        if not todo[key]:
+            continue
+        path: Any = str(resolve_problem_path(key[0]))
+        if batch.changes.get(key):
+            path = load_problem(path).with_overrides(**batch.changes[key])
+        for seed in todo[key]:
+            tasks.append(Task(path, preset, seed, None, len(tasks), key[5]))
+            owner.append(key)
+    fresh: dict[tuple, dict[int, dict[str, Any]]] = {k: {} for k in batch.cells}
+
+    def done(ep: dict[str, Any]) -> None:
+        key = owner[ep["index"]]
+        fresh[key][int(ep["seed"])] = _clean(_slim(ep))  # as it reads back from the file
+        if cache is not None:
+            cache.append(key, ep)
+        if progress:
+            progress(ep)
+
+    if tasks:
+        run_tasks(tasks, jobs=jobs, progress=done)
+    out = {}
+    for key in batch.cells:
+        have = {**(cache.load(key) if cache is not None else {}), **fresh[key]}
+        out[key] = [have[s] for s in range((seeds or {}).get(key, key[4])) if s in have]
+    return out
+
+
+def episode_seconds(episodes: Iterable[dict[str, Any]]) -> float:
+    """Mean seconds per episode (``episode_s``, wall time in the worker), NaN for none."""
+    s = [float(e["episode_s"]) for e in episodes if e.get("episode_s") is not None]
+    return sum(s) / len(s) if s else math.nan

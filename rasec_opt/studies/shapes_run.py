@@ -1,0 +1,175 @@
+"""The "any shape" study run in stages over a cell cache, with its cost estimated first.
+
+Stage 1 runs RASEC on every family (cheap; its mean consumption sets the budgets),
+stage 2 every constrained solver under those budgets and, in the same sweep, every
+solver of the freedom check with no limits. Every finished episode is kept in a
+:class:`~.cells.CellCache`, so a stopped run resumes where it stopped and a finished
+one is printed again at no cost. The estimate counts the episodes still to run per
+solver and condition and multiplies them by the measured seconds an episode of that
+solver and condition took (from the cache; where none is there yet, a *pilot* runs
+one episode of each on one fixed problem first, and those episodes stay in the
+cache as part of the run).
+"""
+
+from __future__ import annotations
+
+import math
+import resource
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..bench import EpisodeBatch
+from .cells import CellCache, episode_seconds, missing, run_cells
+from .shapes import SHAPE_FAMILIES, SHAPE_SOLVERS, shapes_followup, shapes_plan, shapes_rows
+
+__all__ = ["ShapesRun", "estimate_text", "run_shapes", "shapes_estimate", "shapes_pilot"]
+
+Log = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class ShapesRun:
+    """What a run of the study covers. ``trials``: seeds on fixed problems (random families:
+    5 × as many layouts); ``free_solvers`` / ``noise_solvers``: the freedom check's and the
+    noise variant's solvers (None: every one of ``solvers``); ``jobs``: worker processes."""
+
+    trials: int = 10
+    solvers: tuple[str, ...] = SHAPE_SOLVERS
+    free_solvers: tuple[str, ...] | None = None
+    noise_solvers: tuple[str, ...] | None = None
+    families: tuple[tuple[str, str, bool], ...] = field(default=SHAPE_FAMILIES)
+    jobs: int = 1
+
+
+def _stage1(run: ShapesRun, families=None) -> tuple[EpisodeBatch, list]:
+    b = EpisodeBatch(run.trials)
+    noise = run.noise_solvers is None or bool(set(run.noise_solvers) & set(run.solvers))
+    return b, shapes_plan(b, families or run.families, run.solvers, noise=noise, free_solvers=run.free_solvers)
+
+
+def _subset(b: EpisodeBatch, keys) -> EpisodeBatch:
+    out = EpisodeBatch(b.trials)
+    for k in keys:
+        out.cells[k], out.changes[k] = b.cells[k], b.changes[k]
+    return out
+
+
+def _stage2(run: ShapesRun, plan: list, res: dict, extra: EpisodeBatch | None = None) -> tuple[EpisodeBatch, list]:
+    later = extra or EpisodeBatch(run.trials)
+    return later, shapes_followup(plan, res, later, run.solvers, noise_solvers=run.noise_solvers)
+
+
+def _complete_rasec(plan, cache: CellCache | None) -> dict[tuple, list[dict]]:
+    """The RASEC cells whose every seed is in the cache, with their episodes in seed order."""
+    out = {}
+    for *_, solver, cond, key in plan:
+        if cond == "rasec" and cache is not None:
+            have = cache.load(key)
+            if all(s in have for s in range(key[4])):
+                out[key] = [have[s] for s in range(key[4])]
+    return out
+
+
+def shapes_estimate(run: ShapesRun, cache: CellCache | None) -> list[dict[str, Any]]:
+    """Per (solver, condition; the noise variant counted with the clean ``limits``): episodes still to run, measured seconds per episode and on how many
+    episodes, CPU seconds (NaN where nothing is measured yet). Stage-2 cells of a family whose RASEC
+    cell is not complete are counted whole (their budgets, and so their cells, are not known yet)."""
+    b, plan = _stage1(run)
+    todo = missing(b, cache)
+    count: Counter = Counter()
+    spent: dict[tuple, list[dict]] = {}
+    for *_, solver, cond, key in plan:
+        count[(solver, cond)] += len(todo[key])
+        spent.setdefault((solver, cond), []).extend((cache.load(key) if cache else {}).values())
+    done = _complete_rasec(plan, cache)
+    noisy = run.solvers if run.noise_solvers is None else [s for s in run.solvers if s in run.noise_solvers]
+    for fam, robot, variant, solver, cond, key in plan:
+        if cond != "rasec":
+            continue
+        if key in done:
+            later, _ = _stage2(run, [(fam, robot, variant, solver, cond, key)], done)
+            for k, seeds in missing(later, cache).items():
+                count[(k[1], "limits")] += len(seeds)
+                spent.setdefault((k[1], "limits"), []).extend(cache.load(k).values() if cache else [])
+        else:
+            for s in run.solvers if variant == "clean" else noisy:
+                count[(s, "limits")] += key[4]
+    rows = []
+    for (solver, cond), n in count.items():
+        s = episode_seconds(spent.get((solver, cond), []))
+        rows.append({"solver": solver, "condition": cond, "episodes": n, "s_per_episode": s,
+                     "measured_on": len(spent.get((solver, cond), [])), "cpu_s": n * s})
+    return rows
+
+
+def estimate_text(rows: list[dict[str, Any]], jobs: int) -> list[str]:
+    """The estimate as Markdown, with the total CPU and the wall time at ``jobs`` workers."""
+    lines = ["| solver | condition | episodes to run | s / episode (measured on) | CPU s |", "|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['solver']} | {r['condition']} | {r['episodes']} | {r['s_per_episode']:.2f} "
+                     f"({r['measured_on']}) | {r['cpu_s']:.0f} |")
+    unknown = [f"{r['solver']} {r['condition']}" for r in rows if r["episodes"] and math.isnan(r["s_per_episode"])]
+    n = sum(r["episodes"] for r in rows)
+    known = sum(r["cpu_s"] for r in rows if not math.isnan(r["cpu_s"]))
+    lines += ["", f"Estimate: {n} episodes, {known:.0f} s of CPU, about {known / max(jobs, 1) / 60:.0f} min wall at "
+              f"-j {jobs} (seconds per episode as measured so far, on this machine at its load)"
+              + (f"; not measured yet: {', '.join(unknown)}" if unknown else "") + "."]
+    return lines
+
+
+def shapes_pilot(run: ShapesRun, cache: CellCache, log: Log = print) -> None:
+    """One episode of every (solver, condition) still unmeasured, on one fixed problem (two rings
+    when the run has them), RASEC's whole cell first for the budgets; all kept in the cache."""
+    est = shapes_estimate(run, cache)
+    if not any(r["episodes"] and math.isnan(r["s_per_episode"]) for r in est):
+        return
+    fixed = [f for f in run.families if not f[2]]
+    fam = next((f for f in fixed if f[0] == "paper_two_rings"), (fixed or list(run.families))[0])
+    log(f"pilot: one episode of each solver and condition on {fam[0]} ({fam[1]}) to measure their cost")
+    b, plan = _stage1(run, (fam,))
+    rasec = [k for *_, c, k in plan if c == "rasec"]
+    res = run_cells(_subset(b, [rasec[0]]), cache, run.jobs)
+    later, _ = _stage2(run, [p for p in plan if p[-1] == rasec[0]], res, _subset(b, [k for *_, c, k in plan
+                                                                                       if c == "free"]))
+    run_cells(later, cache, run.jobs, seeds=dict.fromkeys(later.cells, 1))
+
+
+def _cpu() -> float:
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _progress(total: int, log: Log, t0: float) -> Callable[[dict], None]:
+    state = {"n": 0}
+    step = max(1, total // 20)
+
+    def tick(_ep: dict) -> None:
+        state["n"] += 1
+        if state["n"] % step == 0 or state["n"] == total:
+            log(f"  {state['n']}/{total} episodes, {time.time() - t0:.0f} s")
+    return tick
+
+
+def run_shapes(run: ShapesRun, cache: CellCache | None, log: Log = print) -> tuple[list[dict[str, Any]], dict]:
+    """Run (or read back) every cell; the study's rows and ``{"wall_s", "cpu_s", "episodes_run",
+    "episodes_reused"}`` of this call (CPU: this process and its finished workers), with
+    ``episode_s_sum``, the seconds every episode of the study took, this call's or earlier."""
+    t0, c0 = time.time(), _cpu()
+    b, plan = _stage1(run)
+    rasec = [k for *_, c, k in plan if c == "rasec"]
+    first = _subset(b, rasec)
+    n1 = sum(len(v) for v in missing(first, cache).values())
+    log(f"stage 1: RASEC on {len(rasec)} cells, {n1} episodes to run")
+    res = run_cells(first, cache, run.jobs, progress=_progress(n1, log, t0))
+    later, plan2 = _stage2(run, plan, res, _subset(b, [k for *_, c, k in plan if c == "free"]))
+    n2 = sum(len(v) for v in missing(later, cache).values())
+    log(f"stage 2: {len(later.cells)} cells (limits at RASEC's budgets, and free), {n2} episodes to run")
+    res.update(run_cells(later, cache, run.jobs, progress=_progress(n2, log, t0)))
+    total = sum(len(v) for v in res.values())
+    info = {"wall_s": time.time() - t0, "cpu_s": _cpu() - c0, "episodes_run": n1 + n2,
+            "episodes_reused": total - n1 - n2,
+            "episode_s_sum": sum(float(e.get("episode_s") or 0.0) for v in res.values() for e in v)}
+    return shapes_rows(plan2, res), info
