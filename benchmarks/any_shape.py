@@ -30,7 +30,13 @@ from rasec_opt.config import json_text
 from rasec_opt.studies.cells import CellCache, code_digest
 from rasec_opt.studies.shapes import SHAPE_FAMILIES, SHAPE_SOLVERS
 from rasec_opt.studies.shapes_report import shapes_targets, shapes_text
-from rasec_opt.studies.shapes_run import ShapesRun, estimate_text, run_shapes, shapes_estimate, shapes_pilot
+from rasec_opt.studies.shapes_run import (
+    ShapesRun,
+    estimate_text,
+    run_shapes,
+    shapes_estimate,
+    shapes_pilot,
+)
 
 
 def _args(argv=None) -> argparse.Namespace:

@@ -149,7 +149,7 @@ def _targets_table(rows, trials) -> list[str]:
     T = shapes_targets(rows)
     small = trials < TARGET_TRIALS
     lines = [("Against the targets (M = 10 mm, N = 5° (UR5: 0.5°), both budgets RASEC's own mean consumption, "
-              f"60 probes; ✓ met, ✗ not; RASEC runs unconstrained, shown for reference)"
+              "60 probes; ✓ met, ✗ not; RASEC runs unconstrained, shown for reference)"
               + (f" — **a small run**: the targets ask for {TARGET_TRIALS} seeds and layouts "
                  f"0..{LAYOUTS_PER_TRIAL * TARGET_TRIALS - 1}, this is {trials} and 0..{LAYOUTS_PER_TRIAL * trials - 1}"
                  if small else "") + ":"), "",
@@ -160,8 +160,8 @@ def _targets_table(rows, trials) -> list[str]:
         cells = [("" if c not in by else by[c]["measured"] + (_mark(by[c]["met"]) if c != "rasec" else ""))
                  for c in cols]
         lines.append(f"| {label} | " + " | ".join(c or "" for c in cells) + " |")
-    return lines + ["", "Step time (`route` ≤ 20 ms median at 51², ≤ 50 ms at 101²) is measured in "
-                    "`benchmarks/bench_route_speed_grids.py`, not here.", ""]
+    return lines + ["", ("Step time (`route` ≤ 20 ms median at 51², ≤ 50 ms at 101²) is measured in "
+                         "`benchmarks/bench_route_speed.py`, not here."), ""]
 
 
 def shapes_text(rows: list[dict[str, Any]], trials) -> list[str]:

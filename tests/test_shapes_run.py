@@ -1,0 +1,131 @@
+"""The "any shape" study's cell cache, staged run, cost estimate, targets table and script (tiny settings)."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+from rasec_opt.bench import EpisodeBatch
+from rasec_opt.studies.cells import CellCache, code_digest, missing, run_cells
+from rasec_opt.studies.shapes_report import shapes_targets, shapes_text
+from rasec_opt.studies.shapes_run import (
+    ShapesRun,
+    estimate_text,
+    run_shapes,
+    shapes_estimate,
+    shapes_pilot,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+TWO = (("paper_two_rings", "planar", False),)
+
+
+def _batch(trials=2):
+    b = EpisodeBatch(trials)
+    key = b.add("paper_two_rings", "grid_exact", None, curves=False, max_step_mm=10.0, max_base_rotation_deg=5.0)
+    return b, key
+
+
+def test_the_cache_keeps_each_episode_and_runs_only_the_missing_seeds(tmp_path):
+    cache = CellCache(tmp_path / "cells", "d1")
+    b, key = _batch(1)
+    first = run_cells(b, cache, seeds={key: 1})[key]
+    assert [e["seed"] for e in first] == [0] and "region" not in first[0]
+    assert missing(b, cache, {key: 2})[key] == [1]
+    b2, key2 = _batch(2)  # the same cell with more seeds: seed 0 read back, seed 1 run
+    assert cache.path(key2) == cache.path(key)
+    both = run_cells(b2, cache)[key2]
+    assert [e["seed"] for e in both] == [0, 1] and both[0] == first[0]
+    # a line cut short by a stop mid-write is skipped, the others kept
+    with cache.path(key).open("a") as f:
+        f.write('{"seed": 7, "f1": 0.')
+    assert sorted(cache.load(key)) == [0, 1]
+    # other code (another digest): nothing reused
+    assert missing(b2, CellCache(tmp_path / "cells", "d2"))[key2] == [0, 1]
+    # other settings: another cell
+    b3 = EpisodeBatch(2)
+    k3 = b3.add("paper_two_rings", "grid_exact", None, curves=False, max_step_mm=10.0, max_base_rotation_deg=6.0)
+    assert cache.path(k3) != cache.path(key) and missing(b3, cache)[k3] == [0, 1]
+
+
+def test_the_code_digest_follows_the_library_not_the_studies(tmp_path):
+    for d in ("rasec_opt/studies", "problems", "solvers"):
+        (tmp_path / d).mkdir(parents=True)
+    (tmp_path / "rasec_opt/gp.py").write_text("a = 1\n")
+    d0 = code_digest(tmp_path)
+    (tmp_path / "rasec_opt/studies/shapes.py").write_text("b = 2\n")
+    assert code_digest(tmp_path) == d0
+    (tmp_path / "problems/x.toml").write_text("[problem]\n")
+    d1 = code_digest(tmp_path)
+    (tmp_path / "rasec_opt/gp.py").write_text("a = 2\n")
+    assert len({d0, d1, code_digest(tmp_path)}) == 3
+
+
+def test_a_tiny_run_estimates_runs_and_resumes(tmp_path):
+    run = ShapesRun(trials=1, solvers=("grid_exact",), families=TWO, noise_solvers=())
+    cache = CellCache(tmp_path / "cells", "d")
+    est = {(r["solver"], r["condition"]): r for r in shapes_estimate(run, cache)}
+    # one seed: RASEC (clean only: no solver has the noise variant), grid_exact free and under limits
+    assert {k: r["episodes"] for k, r in est.items()} == {("rasec", "rasec"): 1, ("grid_exact", "free"): 1,
+                                                          ("grid_exact", "limits"): 1}
+    assert "not measured yet" in "\n".join(estimate_text(list(est.values()), 1))
+    shapes_pilot(run, cache, log=lambda s: None)
+    est = shapes_estimate(run, cache)
+    assert sum(r["episodes"] for r in est) == 0 and all(r["s_per_episode"] > 0 for r in est)
+    rows, info = run_shapes(run, cache, log=lambda s: None)
+    assert info["episodes_run"] == 0 and info["episodes_reused"] == 3  # the pilot's episodes are the run's
+    lim = next(r for r in rows if r["condition"] == "limits")
+    ra = next(r for r in rows if r["solver"] == "rasec")
+    assert lim["total_travel_mm"] == ra["travel_mm"] and lim["violations"] == lim["budget_violations"] == 0
+    fresh, info2 = run_shapes(run, None, log=lambda s: None)  # no cache: the same rows, every episode run
+    assert info2["episodes_run"] == 3 and [r["f1_trials"] for r in fresh] == [r["f1_trials"] for r in rows]
+
+
+def _rows():
+    """Two rings: route 0.99 (met), lattice 0.90; random_shapes per class; noise, freedom."""
+    def row(fam, solver, cond, f1, variant="clean", cls=None, viol=0):
+        return {"problem": fam, "robot": "planar", "variant": variant, "solver": solver, "condition": cond,
+                "shape_class": cls, "trials": 2, "f1": f1, "f1_se": 0.01, "f1_trials": [f1 - 0.01, f1 + 0.01],
+                "seeds": [0, 1], "travel_mm": 400.0, "rotation_deg": 180.0, "violations": viol,
+                "budget_violations": 0, "reprobes_in_place": 0, "step_ms_median": 1.0,
+                "total_travel_mm": 400.0, "total_base_rotation_deg": 180.0}
+    rows = [row("paper_two_rings", "rasec", "rasec", 0.85, viol=40)]
+    for s, f in (("route", 0.99), ("lattice", 0.90)):
+        rows += [row("paper_two_rings", s, "limits", f), row("paper_two_rings", s, "limits", f - 0.03, "noise"),
+                 row("paper_two_rings", s, "free", f + (0.0 if s == "route" else -0.05))]
+    rows += [row("random_shapes", "rasec", "rasec", 0.70), row("random_shapes", "route", "limits", 0.80),
+             row("random_shapes", "lattice", "limits", 0.70)]
+    for c, ra, rt in (("disc", 0.80, 0.86), ("arc", 0.60, 0.64)):
+        rows += [row("random_shapes", "rasec", "rasec", ra, cls=c), row("random_shapes", "route", "limits", rt, cls=c),
+                 row("random_shapes", "lattice", "limits", 0.5, cls=c)]
+    return rows
+
+
+def test_the_targets_table_says_measured_and_met_per_solver():
+    T = {(t["target"], t["solver"]): t for t in shapes_targets(_rows())}
+    assert T[("two rings ≥ 0.98", "route")]["met"] is True and T[("two rings ≥ 0.98", "lattice")]["met"] is False
+    assert T[("two rings ≥ 0.98", "rasec")]["measured"] == "0.850"
+    assert T[("oval ≥ 0.95", "route")]["met"] is None  # not run
+    assert T[("every shape class ≥ RASEC + 0.05", "route")]["measured"] == "1/2 classes"  # disc yes, arc no
+    assert T[("σ = 0.1 costs ≤ 0.02", "route")]["met"] is False  # −0.03
+    assert T[("freedom check on every family", "lattice")]["measured"] == "0/1 families"
+    assert T[("zero step or budget violations", "route")]["met"] is True  # RASEC's 40 do not count
+    text = "\n".join(shapes_text(_rows(), 2))
+    assert "| two rings ≥ 0.98 | 0.850 | 0.990 ✓ | 0.900 ✗ |" in text
+    assert "| disc | 2 | 0.800 | 0.850 | 0.860 ✓ | 0.500 ✗ |" in text
+    assert "| classes at the bar | | | | 1/2 | 0/2 |" in text
+    assert "**a small run**" in text
+
+
+def test_the_script_writes_its_tables_and_resumes(tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location("any_shape", ROOT / "benchmarks" / "any_shape.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    argv = ["--trials", "1", "--families", "paper_two_rings", "--solvers", "grid_exact", "--free-solvers",
+            "--noise-solvers", "--no-pilot", "--out", str(tmp_path / "s")]
+    mod.main(argv)
+    out = json.loads((tmp_path / "s.json").read_text())
+    assert {r["robot"] for r in out["rows"]} == {"planar", "ur5"} and out["episodes_run"] == 4
+    assert "| two rings ≥ 0.98 |" in (tmp_path / "s.md").read_text()
+    mod.main(argv)
+    assert json.loads((tmp_path / "s.json").read_text())["episodes_run"] == 0
+    assert "Estimate: 0 episodes" in capsys.readouterr().out
