@@ -3,12 +3,13 @@
     python benchmarks/any_shape.py [--trials 10] [--solvers route lattice grid_exact multistep casadi_joint]
                                    [--free-solvers ...] [--noise-solvers ...] [--families ...] [-j 2]
                                    [--out benchmarks/results/any_shape] [--estimate] [--no-pilot] [--no-cache]
+                                   [--stop-after MINUTES]
 
 Random families run layouts 0..5·trials−1, fixed problems seeds 0..trials−1 (the
 targets' setting is the default, 10); see :mod:`rasec_opt.studies.shapes`. Every
 finished episode is kept in ``OUT.cells/`` (one file per cell, valid for the same
-code and settings), so a run stopped with Ctrl-C, or split by ``--families``, is
-resumed by running the same command again. Before it runs, the script prints the
+code and settings), so a run stopped with Ctrl-C or ``--stop-after``, or split by
+``--families``, is resumed by running the same command again. Before it runs, the script prints the
 episodes still to run per solver and condition and their measured cost (a pilot
 measures what the cache cannot tell yet); ``--estimate`` stops there.
 
@@ -53,9 +54,13 @@ def _args(argv=None) -> argparse.Namespace:
     ap.add_argument("--estimate", action="store_true", help="print the cost estimate (after the pilot) and stop")
     ap.add_argument("--no-pilot", action="store_true", help="estimate from the cache only")
     ap.add_argument("--no-cache", action="store_true", help="neither read nor write OUT.cells/")
+    ap.add_argument("--stop-after", type=float, default=None, metavar="MINUTES",
+                    help="stop after this many minutes, every finished episode kept (run again to resume)")
     a = ap.parse_args(argv)
     if a.trials < 1:
         ap.error(f"--trials: expected a positive integer, got {a.trials}")
+    if a.stop_after is not None and not a.stop_after > 0:
+        ap.error(f"--stop-after: expected a positive number of minutes, got {a.stop_after}")
     known = {f[0] for f in SHAPE_FAMILIES}
     bad = [f for f in a.families or [] if f not in known]
     if bad:
@@ -77,7 +82,10 @@ def main(argv=None) -> None:
     print("\n".join(estimate_text(shapes_estimate(run, cache), a.jobs)), flush=True)
     if a.estimate:
         return
-    rows, info = run_shapes(run, cache)
+    rows, info = run_shapes(run, cache, stop_after_s=None if a.stop_after is None else 60 * a.stop_after)
+    if rows is None:
+        print(f"{info['episodes_left']} episodes left; {a.out}.md and .json are not written until all are done.")
+        return
     out.parent.mkdir(parents=True, exist_ok=True)
     cmd = "python benchmarks/any_shape.py " + " ".join(sys.argv[1:] if argv is None else argv)
     out.with_suffix(".json").write_text(json_text({

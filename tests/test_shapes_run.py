@@ -1,10 +1,13 @@
 """The "any shape" study's cell cache, staged run, cost estimate, targets table and script (tiny settings)."""
 
 import importlib.util
+import itertools
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 from rasec_opt.bench import EpisodeBatch
+from rasec_opt.studies import cells
 from rasec_opt.studies.cells import CellCache, code_digest, missing, run_cells
 from rasec_opt.studies.shapes_report import shapes_targets, shapes_text
 from rasec_opt.studies.shapes_run import (
@@ -47,6 +50,15 @@ def test_the_cache_keeps_each_episode_and_runs_only_the_missing_seeds(tmp_path):
     assert cache.path(k3) != cache.path(key) and missing(b3, cache)[k3] == [0, 1]
 
 
+def test_a_deadline_stops_the_sweep_and_keeps_what_finished(tmp_path, monkeypatch):
+    clock = itertools.count(0.0)
+    monkeypatch.setattr(cells, "time", SimpleNamespace(time=lambda: next(clock)))
+    cache = CellCache(tmp_path / "cells", "d")
+    b, key = _batch(2)
+    got = run_cells(b, cache, deadline=0.5)  # the clock reads 0 before the sweep, 1 when the first episode ends
+    assert [e["seed"] for e in got[key]] == [0] and missing(b, cache)[key] == [1]
+
+
 def test_the_code_digest_follows_the_library_not_the_studies(tmp_path):
     for d in ("rasec_opt/studies", "problems", "solvers"):
         (tmp_path / d).mkdir(parents=True)
@@ -63,6 +75,8 @@ def test_the_code_digest_follows_the_library_not_the_studies(tmp_path):
 def test_a_tiny_run_estimates_runs_and_resumes(tmp_path):
     run = ShapesRun(trials=1, solvers=("grid_exact",), families=TWO, noise_solvers=())
     cache = CellCache(tmp_path / "cells", "d")
+    rows, info = run_shapes(run, cache, log=lambda s: None, stop_after_s=1e-9)
+    assert rows is None and info["episodes_left"] == 1 and info["episodes_run"] == 0  # RASEC's one, not run
     est = {(r["solver"], r["condition"]): r for r in shapes_estimate(run, cache)}
     # one seed: RASEC (clean only: no solver has the noise variant), grid_exact free and under limits
     assert {k: r["episodes"] for k, r in est.items()} == {("rasec", "rasec"): 1, ("grid_exact", "free"): 1,

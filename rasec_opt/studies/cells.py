@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -123,10 +124,18 @@ def missing(batch: EpisodeBatch, cache: CellCache | None, seeds: dict[tuple, int
     return out
 
 
+class _Deadline(Exception):
+    """Raised from the progress hook to stop a sweep at its deadline (the pool's workers are stopped)."""
+
+
 def run_cells(batch: EpisodeBatch, cache: CellCache | None, jobs: int = 1, seeds: dict[tuple, int] | None = None,
-              progress: Callable[[dict], None] | None = None) -> dict[tuple, list[dict[str, Any]]]:
+              progress: Callable[[dict], None] | None = None,
+              deadline: float | None = None) -> dict[tuple, list[dict[str, Any]]]:
     """Every cell's episodes, seed order: the cached ones read, the others run (``jobs`` processes)
-    and each written to the cache as it ends. ``seeds``: run only seeds 0..n−1 of the cells named."""
+    and each written to the cache as it ends. ``seeds``: run only seeds 0..n−1 of the cells named.
+    ``deadline`` (a :func:`time.time`): the sweep stops when the first episode ends after it; the
+    episodes running then are stopped and lost, the finished ones kept, and the cells come back
+    short (see :func:`missing`)."""
     todo = missing(batch, cache, seeds)
     tasks: list[Task] = []
     owner: list[tuple] = []
@@ -148,9 +157,14 @@ def run_cells(batch: EpisodeBatch, cache: CellCache | None, jobs: int = 1, seeds
             cache.append(key, ep)
         if progress:
             progress(ep)
+        if deadline is not None and time.time() >= deadline:
+            raise _Deadline
 
-    if tasks:
-        run_tasks(tasks, jobs=jobs, progress=done)
+    if tasks and (deadline is None or time.time() < deadline):
+        try:
+            run_tasks(tasks, jobs=jobs, progress=done)
+        except _Deadline:
+            pass
     out = {}
     for key in batch.cells:
         have = {**(cache.load(key) if cache is not None else {}), **fresh[key]}

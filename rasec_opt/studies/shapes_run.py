@@ -142,34 +142,51 @@ def _cpu() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def _progress(total: int, log: Log, t0: float) -> Callable[[dict], None]:
-    state = {"n": 0}
-    step = max(1, total // 20)
+class _Progress:
+    """Counts the episodes a sweep finishes and logs every twentieth of them."""
 
-    def tick(_ep: dict) -> None:
-        state["n"] += 1
-        if state["n"] % step == 0 or state["n"] == total:
-            log(f"  {state['n']}/{total} episodes, {time.time() - t0:.0f} s")
-    return tick
+    def __init__(self, total: int, log: Log, t0: float):
+        self.n, self.total, self.log, self.t0 = 0, total, log, t0
+
+    def __call__(self, _ep: dict) -> None:
+        self.n += 1
+        if self.n % max(1, self.total // 20) == 0 or self.n == self.total:
+            self.log(f"  {self.n}/{self.total} episodes, {time.time() - self.t0:.0f} s")
 
 
-def run_shapes(run: ShapesRun, cache: CellCache | None, log: Log = print) -> tuple[list[dict[str, Any]], dict]:
+def run_shapes(run: ShapesRun, cache: CellCache | None, log: Log = print,
+               stop_after_s: float | None = None) -> tuple[list[dict[str, Any]] | None, dict]:
     """Run (or read back) every cell; the study's rows and ``{"wall_s", "cpu_s", "episodes_run",
-    "episodes_reused"}`` of this call (CPU: this process and its finished workers), with
-    ``episode_s_sum``, the seconds every episode of the study took, this call's or earlier."""
+    "episodes_reused", "episodes_left"}`` of this call (CPU: this process and its finished workers), with
+    ``episode_s_sum``, the seconds every episode of the study took, this call's or earlier.
+
+    ``stop_after_s``: stop after this many seconds (the running episodes are lost, every finished
+    one is in the cache); the rows are then None and ``episodes_left`` says how many are still to
+    run (stage-2 cells not known yet counted as none)."""
     t0, c0 = time.time(), _cpu()
+    deadline = None if stop_after_s is None else t0 + stop_after_s
     b, plan = _stage1(run)
     rasec = [k for *_, c, k in plan if c == "rasec"]
     first = _subset(b, rasec)
     n1 = sum(len(v) for v in missing(first, cache).values())
     log(f"stage 1: RASEC on {len(rasec)} cells, {n1} episodes to run")
-    res = run_cells(first, cache, run.jobs, progress=_progress(n1, log, t0))
-    later, plan2 = _stage2(run, plan, res, _subset(b, [k for *_, c, k in plan if c == "free"]))
-    n2 = sum(len(v) for v in missing(later, cache).values())
-    log(f"stage 2: {len(later.cells)} cells (limits at RASEC's budgets, and free), {n2} episodes to run")
-    res.update(run_cells(later, cache, run.jobs, progress=_progress(n2, log, t0)))
+    p1 = p2 = _Progress(n1, log, t0)
+    res = run_cells(first, cache, run.jobs, progress=p1, deadline=deadline)
+    left = sum(k[4] - len(v) for k, v in res.items())
+    plan2: list = []
+    if not left:
+        later, plan2 = _stage2(run, plan, res, _subset(b, [k for *_, c, k in plan if c == "free"]))
+        n2 = sum(len(v) for v in missing(later, cache).values())
+        log(f"stage 2: {len(later.cells)} cells (limits at RASEC's budgets, and free), {n2} episodes to run")
+        p2 = _Progress(n2, log, t0)
+        res.update(run_cells(later, cache, run.jobs, progress=p2, deadline=deadline))
+        left = sum(k[4] - len(v) for k, v in res.items())
     total = sum(len(v) for v in res.values())
-    info = {"wall_s": time.time() - t0, "cpu_s": _cpu() - c0, "episodes_run": n1 + n2,
-            "episodes_reused": total - n1 - n2,
+    ran = p1.n + (p2.n if p2 is not p1 else 0)
+    info = {"wall_s": time.time() - t0, "cpu_s": _cpu() - c0, "episodes_run": ran, "episodes_reused": total - ran,
+            "episodes_left": left,
             "episode_s_sum": sum(float(e.get("episode_s") or 0.0) for v in res.values() for e in v)}
+    if left:
+        log(f"stopped after {info['wall_s']:.0f} s: {left} episodes left (the same command resumes)")
+        return None, info
     return shapes_rows(plan2, res), info
