@@ -77,7 +77,7 @@ def test_a_tiny_run_estimates_runs_and_resumes(tmp_path):
     cache = CellCache(tmp_path / "cells", "d")
     rows, info = run_shapes(run, cache, log=lambda s: None, stop_after_s=1e-9)
     assert rows is None and info["episodes_left"] == 1 and info["episodes_run"] == 0  # RASEC's one, not run
-    est = {(r["solver"], r["condition"]): r for r in shapes_estimate(run, cache)}
+    est = {(r["solver"], r["condition"]): r for r in shapes_estimate(run, cache) if r["robot"] == "planar"}
     # one seed: RASEC (clean only: no solver has the noise variant), grid_exact free and under limits
     assert {k: r["episodes"] for k, r in est.items()} == {("rasec", "rasec"): 1, ("grid_exact", "free"): 1,
                                                           ("grid_exact", "limits"): 1}

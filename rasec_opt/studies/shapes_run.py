@@ -74,43 +74,53 @@ def _complete_rasec(plan, cache: CellCache | None) -> dict[tuple, list[dict]]:
 
 
 def shapes_estimate(run: ShapesRun, cache: CellCache | None) -> list[dict[str, Any]]:
-    """Per (solver, condition; the noise variant counted with the clean ``limits``): episodes still to run, measured seconds per episode and on how many
-    episodes, CPU seconds (NaN where nothing is measured yet). Stage-2 cells of a family whose RASEC
-    cell is not complete are counted whole (their budgets, and so their cells, are not known yet)."""
+    """Per (solver, condition, robot; the noise variant counted with the clean ``limits``): episodes
+    still to run, measured seconds per episode (on that robot, else on any) and on how many episodes,
+    CPU seconds (NaN where nothing is measured yet). Stage-2 cells of a family whose RASEC cell is not
+    complete are counted whole (their budgets, and so their cells, are not known yet)."""
     b, plan = _stage1(run)
     todo = missing(b, cache)
     count: Counter = Counter()
     spent: dict[tuple, list[dict]] = {}
-    for *_, solver, cond, key in plan:
-        count[(solver, cond)] += len(todo[key])
-        spent.setdefault((solver, cond), []).extend((cache.load(key) if cache else {}).values())
+
+    def add(solver, cond, robot, key, n):
+        count[(solver, cond, robot)] += n
+        spent.setdefault((solver, cond, robot), []).extend((cache.load(key) if cache else {}).values())
+
+    for _, robot, _, solver, cond, key in plan:
+        add(solver, cond, robot, key, len(todo[key]))
     done = _complete_rasec(plan, cache)
     noisy = run.solvers if run.noise_solvers is None else [s for s in run.solvers if s in run.noise_solvers]
-    for fam, robot, variant, solver, cond, key in plan:
+    for item in plan:
+        _, robot, variant, _, cond, key = item
         if cond != "rasec":
             continue
         if key in done:
-            later, _ = _stage2(run, [(fam, robot, variant, solver, cond, key)], done)
-            for k, seeds in missing(later, cache).items():
-                count[(k[1], "limits")] += len(seeds)
-                spent.setdefault((k[1], "limits"), []).extend(cache.load(k).values() if cache else [])
+            later, plan2 = _stage2(run, [item], done)
+            left = missing(later, cache)
+            for _, _, _, s, c, k in plan2[1:]:
+                add(s, c, robot, k, len(left[k]))
         else:
             for s in run.solvers if variant == "clean" else noisy:
-                count[(s, "limits")] += key[4]
+                count[(s, "limits", robot)] += key[4]
     rows = []
-    for (solver, cond), n in count.items():
-        s = episode_seconds(spent.get((solver, cond), []))
-        rows.append({"solver": solver, "condition": cond, "episodes": n, "s_per_episode": s,
-                     "measured_on": len(spent.get((solver, cond), [])), "cpu_s": n * s})
+    for (solver, cond, robot), n in count.items():
+        own = spent.get((solver, cond, robot), [])
+        eps = own or [e for (s, c, _), v in spent.items() if (s, c) == (solver, cond) for e in v]
+        sec = episode_seconds(eps)
+        rows.append({"solver": solver, "condition": cond, "robot": robot, "episodes": n, "s_per_episode": sec,
+                     "measured_on": len(eps), "on_this_robot": bool(own), "cpu_s": n * sec})
     return rows
 
 
 def estimate_text(rows: list[dict[str, Any]], jobs: int) -> list[str]:
     """The estimate as Markdown, with the total CPU and the wall time at ``jobs`` workers."""
-    lines = ["| solver | condition | episodes to run | s / episode (measured on) | CPU s |", "|---|---|---|---|---|"]
+    lines = ["| solver | condition | robot | episodes to run | s / episode (measured on) | CPU s |",
+             "|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['solver']} | {r['condition']} | {r['episodes']} | {r['s_per_episode']:.2f} "
-                     f"({r['measured_on']}) | {r['cpu_s']:.0f} |")
+        where = "" if r["on_this_robot"] or not r["measured_on"] else ", another robot"
+        lines.append(f"| {r['solver']} | {r['condition']} | {r['robot']} | {r['episodes']} | {r['s_per_episode']:.2f} "
+                     f"({r['measured_on']}{where}) | {r['cpu_s']:.0f} |")
     unknown = [f"{r['solver']} {r['condition']}" for r in rows if r["episodes"] and math.isnan(r["s_per_episode"])]
     n = sum(r["episodes"] for r in rows)
     known = sum(r["cpu_s"] for r in rows if not math.isnan(r["cpu_s"]))
@@ -121,20 +131,23 @@ def estimate_text(rows: list[dict[str, Any]], jobs: int) -> list[str]:
 
 
 def shapes_pilot(run: ShapesRun, cache: CellCache, log: Log = print) -> None:
-    """One episode of every (solver, condition) still unmeasured, on one fixed problem (two rings
-    when the run has them), RASEC's whole cell first for the budgets; all kept in the cache."""
+    """On each robot with a (solver, condition) not measured on it yet: one episode of each on one
+    fixed problem (two rings when the run has them), RASEC's whole cell first for the budgets; all
+    kept in the cache as part of the run."""
     est = shapes_estimate(run, cache)
-    if not any(r["episodes"] and math.isnan(r["s_per_episode"]) for r in est):
-        return
-    fixed = [f for f in run.families if not f[2]]
-    fam = next((f for f in fixed if f[0] == "paper_two_rings"), (fixed or list(run.families))[0])
-    log(f"pilot: one episode of each solver and condition on {fam[0]} ({fam[1]}) to measure their cost")
-    b, plan = _stage1(run, (fam,))
-    rasec = [k for *_, c, k in plan if c == "rasec"]
-    res = run_cells(_subset(b, [rasec[0]]), cache, run.jobs)
-    later, _ = _stage2(run, [p for p in plan if p[-1] == rasec[0]], res, _subset(b, [k for *_, c, k in plan
-                                                                                       if c == "free"]))
-    run_cells(later, cache, run.jobs, seeds=dict.fromkeys(later.cells, 1))
+    for robot in dict.fromkeys(f[1] for f in run.families):
+        if not any(r["episodes"] and not r["on_this_robot"] for r in est if r["robot"] == robot):
+            continue
+        mine = [f for f in run.families if f[1] == robot]
+        fixed = [f for f in mine if not f[2]] or mine
+        fam = next((f for f in fixed if f[0] == "paper_two_rings"), fixed[0])
+        log(f"pilot: one episode of each solver and condition on {fam[0]} ({robot}) to measure their cost")
+        b, plan = _stage1(run, (fam,))
+        rasec = [k for *_, c, k in plan if c == "rasec"]
+        res = run_cells(_subset(b, [rasec[0]]), cache, run.jobs)
+        later, _ = _stage2(run, [p for p in plan if p[-1] == rasec[0]], res,
+                           _subset(b, [k for *_, c, k in plan if c == "free"]))
+        run_cells(later, cache, run.jobs, seeds=dict.fromkeys(later.cells, 1))
 
 
 def _cpu() -> float:
