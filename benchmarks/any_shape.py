@@ -1,7 +1,7 @@
 """The "any shape" table (``reproduce --section shapes``), resumable, its cost estimated before it runs.
 
     python benchmarks/any_shape.py [--trials 10] [--solvers route lattice grid_exact multistep casadi_joint]
-                                   [--free-solvers ...] [--noise-solvers ...] [--families ...] [-j 2]
+                                   [--free-solvers ...] [--free-trials N] [--noise-solvers ...] [--families ...] [-j 2]
                                    [--out benchmarks/results/any_shape] [--estimate] [--no-pilot] [--no-cache]
                                    [--stop-after MINUTES]
 
@@ -46,6 +46,8 @@ def _args(argv=None) -> argparse.Namespace:
     ap.add_argument("--solvers", nargs="+", default=list(SHAPE_SOLVERS))
     ap.add_argument("--free-solvers", nargs="*", default=None,
                     help="the solvers of the freedom check (default: --solvers; none: give the flag alone)")
+    ap.add_argument("--free-trials", type=int, default=None,
+                    help="trials of the freedom check, the first of the run's (default: --trials)")
     ap.add_argument("--noise-solvers", nargs="*", default=None,
                     help="the solvers of the σ = 0.1 variant (default: --solvers; none: give the flag alone)")
     ap.add_argument("--families", nargs="+", default=None, help="problem names (default: every family)")
@@ -59,6 +61,8 @@ def _args(argv=None) -> argparse.Namespace:
     a = ap.parse_args(argv)
     if a.trials < 1:
         ap.error(f"--trials: expected a positive integer, got {a.trials}")
+    if a.free_trials is not None and not 1 <= a.free_trials <= a.trials:
+        ap.error(f"--free-trials: expected 1..{a.trials} (--trials), got {a.free_trials}")
     if a.stop_after is not None and not a.stop_after > 0:
         ap.error(f"--stop-after: expected a positive number of minutes, got {a.stop_after}")
     known = {f[0] for f in SHAPE_FAMILIES}
@@ -71,7 +75,7 @@ def _args(argv=None) -> argparse.Namespace:
 def main(argv=None) -> None:
     a = _args(argv)
     fams = tuple(f for f in SHAPE_FAMILIES if a.families is None or f[0] in a.families)
-    run = ShapesRun(trials=a.trials, solvers=tuple(a.solvers), families=fams, jobs=a.jobs,
+    run = ShapesRun(trials=a.trials, solvers=tuple(a.solvers), families=fams, jobs=a.jobs, free_trials=a.free_trials,
                     free_solvers=None if a.free_solvers is None else tuple(a.free_solvers),
                     noise_solvers=None if a.noise_solvers is None else tuple(a.noise_solvers))
     out = Path(a.out)

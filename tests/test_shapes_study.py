@@ -97,3 +97,18 @@ def test_a_tiny_real_run_keeps_every_limit_at_rasecs_budgets():
     assert lim["violations"] == lim["budget_violations"] == 0
     assert ra["violations"] > 0  # RASEC is counted, not stopped
     assert np.isfinite(lim["f1"])
+
+
+def test_the_freedom_check_on_fewer_seeds_pairs_on_those():
+    b = EpisodeBatch(2)
+    plan = shapes_plan(b, FAMS, ("route",), noise=False, free_trials=1)
+    assert {(f, c): k[4] for f, _, _, s, c, k in plan} == {("random_shapes", "rasec"): 10, ("random_shapes", "free"): 5,
+                                                          ("paper_two_rings", "rasec"): 2, ("paper_two_rings", "free"): 1}
+    res = _fake(plan)
+    later = EpisodeBatch(2)
+    plan = shapes_followup(plan, res, later, ("route",))
+    res.update(_fake(plan[len(res):]))
+    text = "\n".join(shapes_text(shapes_rows(plan, res), 2))
+    assert "on the first 1 of 2 / 5 of 10 seeds or layouts" in text
+    # free 0.85 + 0.001 t against limited 0.9 + 0.001 t on the same seeds: −0.050 ± 0.000 on random_shapes
+    assert "| random_shapes | 0.852 (-0.050 ± 0.000) **fails** |" in text

@@ -90,6 +90,14 @@ def _class_table(rows, fam, robot, solvers) -> list[str]:
     return lines + [""]
 
 
+def _free_seeds(rows) -> str:
+    """Where the freedom check ran on fewer seeds than the limits rows: say on which."""
+    short = {(r["problem"], r["robot"]): r["trials"] for r in rows if r["condition"] == "free" and r["shape_class"] is None}
+    full = {(r["problem"], r["robot"]): r["trials"] for r in rows if r["condition"] == "limits" and r["shape_class"] is None}
+    fewer = sorted({f"{short[g]} of {full[g]}" for g in short if g in full and short[g] < full[g]})
+    return f", on the first {' / '.join(fewer)} seeds or layouts" if fewer else ""
+
+
 def shapes_targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Every target, per solver: ``{"target", "solver", "measured" (text), "met" (bool or None: not run)}``."""
     solvers = _solvers(rows)
@@ -137,7 +145,7 @@ def shapes_targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             a, f = _find(rows, fam, robot, s, "limits"), _find(rows, fam, robot, s, "free")
             if a is not None and f is not None:
                 n += 1
-                held += f["f1"] >= a["f1"] - FREEDOM_SLACK
+                held += _paired(f, a)[0] >= -FREEDOM_SLACK
         out.append({"target": "freedom check on every family", "solver": s,
                     "measured": f"{held}/{n} families" if n else "not run", "met": (held == n) if n else None})
     return out
@@ -191,7 +199,7 @@ def shapes_text(rows: list[dict[str, Any]], trials) -> list[str]:
     free_solvers = _solvers(rows)
     lines += [("Freedom check: each solver with no limits and no budgets against itself under them "
                "(free F1 (free − limited, paired by seed ± SE); holds when the free mean is at least the limited one "
-               f"− {FREEDOM_SLACK}):"), "",
+               f"− {FREEDOM_SLACK} on the same seeds)" + _free_seeds(rows) + ":"), "",
               "| family | " + " | ".join(free_solvers) + " |", "|---|" + "---|" * len(free_solvers)]
     fails = []
     for fam, robot in groups:
@@ -202,7 +210,7 @@ def shapes_text(rows: list[dict[str, Any]], trials) -> list[str]:
                 cells.append("—")
                 continue
             d, se = _paired(f, a)
-            ok = f["f1"] >= a["f1"] - FREEDOM_SLACK
+            ok = d >= -FREEDOM_SLACK
             if not ok:
                 fails.append(f"{s} on {_label(fam, robot)}")
             cells.append(f"{f['f1']:.3f} ({plus_minus(d, se, signed=True)}){'' if ok else ' **fails**'}")

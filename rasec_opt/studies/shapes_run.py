@@ -34,7 +34,8 @@ Log = Callable[[str], None]
 class ShapesRun:
     """What a run of the study covers. ``trials``: seeds on fixed problems (random families:
     5 × as many layouts); ``free_solvers`` / ``noise_solvers``: the freedom check's and the
-    noise variant's solvers (None: every one of ``solvers``); ``jobs``: worker processes."""
+    noise variant's solvers (None: every one of ``solvers``); ``free_trials``: the freedom check's
+    trials (None: ``trials``); ``jobs``: worker processes."""
 
     trials: int = 10
     solvers: tuple[str, ...] = SHAPE_SOLVERS
@@ -42,12 +43,14 @@ class ShapesRun:
     noise_solvers: tuple[str, ...] | None = None
     families: tuple[tuple[str, str, bool], ...] = field(default=SHAPE_FAMILIES)
     jobs: int = 1
+    free_trials: int | None = None
 
 
 def _stage1(run: ShapesRun, families=None) -> tuple[EpisodeBatch, list]:
     b = EpisodeBatch(run.trials)
     noise = run.noise_solvers is None or bool(set(run.noise_solvers) & set(run.solvers))
-    return b, shapes_plan(b, families or run.families, run.solvers, noise=noise, free_solvers=run.free_solvers)
+    return b, shapes_plan(b, families or run.families, run.solvers, noise=noise, free_solvers=run.free_solvers,
+                          free_trials=run.free_trials)
 
 
 def _subset(b: EpisodeBatch, keys) -> EpisodeBatch:
