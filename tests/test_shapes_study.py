@@ -63,9 +63,9 @@ def test_plan_budgets_rows_and_text():
     assert one["trials"] == 5 and one["reprobes_in_place"] == 5  # the in-place probe between the start and the last
     text = "\n".join(shapes_text(rows, 2))
     assert "### Any shape" in text and "| random_shapes (400 mm / 180°) | 0.804 ± 0.001 (20) | 0.905" in text
-    assert "| disc | 5 |" in text and "two rings (UR5)" in text
+    assert "| disc | 5 |" in text and "two rings, UR5" in text
     # the freedom check: route is worse free (0.85 < 0.9 - 0.01) on both families, grid_exact is not
-    assert "Freedom check fails: route on random_shapes; route on two rings (UR5)." in text
+    assert "Freedom check fails: route on random_shapes; route on two rings, UR5." in text
     assert "σ = 0.1" in text
 
 

@@ -35,7 +35,7 @@ TARGET_TRIALS = 10
 
 
 def _label(fam: str, robot: str) -> str:
-    return LABELS.get(fam, fam) + ("" if robot == default_robot() else f" ({robot_model(robot).label or robot})")
+    return LABELS.get(fam, fam) + ("" if robot == default_robot() else f", {robot_model(robot).label or robot}")
 
 
 def _find(rows, fam, robot, solver, cond, variant="clean", cls=None):
@@ -122,18 +122,18 @@ def shapes_targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         out.append({"target": f"every shape class ≥ RASEC + {CLASS_MARGIN}", "solver": s,
                     "measured": f"{met}/{n} classes" if n else "—", "met": (met == n) if n else None})
     for s in solvers:
-        worst, where, n = math.inf, "", 0
+        worst, where, n = (math.inf, math.nan), "", 0
         for fam, robot in groups:
             a, c = _find(rows, fam, robot, s, "limits", "noise"), _find(rows, fam, robot, s, "limits")
             if a is None or c is None:
                 continue
-            d, _ = _paired(a, c)
+            d = _paired(a, c)
             n += 1
-            if d < worst:
+            if d[0] < worst[0]:
                 worst, where = d, _label(fam, robot)
         out.append({"target": f"σ = {NOISE_STD} costs ≤ {NOISE_COST}", "solver": s,
-                    "measured": f"{worst:+.3f} ({where}; {n} families)" if n else "—",
-                    "met": (worst >= -NOISE_COST) if n else None})
+                    "measured": f"{plus_minus(*worst, signed=True)} (worst: {where}; {n} families)" if n else "—",
+                    "met": (worst[0] >= -NOISE_COST) if n else None})
     for s in solvers:
         R = [r for r in rows if r["solver"] == s and r["condition"] != "rasec" and r["shape_class"] is None]
         bad = sum(r["violations"] + r["budget_violations"] for r in R)
