@@ -8,7 +8,7 @@
 Random families run layouts 0..5·trials−1, fixed problems seeds 0..trials−1 (the
 targets' setting is the default, 10); see :mod:`rasec_opt.studies.shapes`. Every
 finished episode is kept in ``OUT.cells/`` (one file per cell, valid for the same
-code and settings), so a run stopped with Ctrl-C or ``--stop-after``, or split by
+code of its solver and settings: :mod:`rasec_opt.studies.code_digest`), so a run stopped with Ctrl-C or ``--stop-after``, or split by
 ``--families``, is resumed by running the same command again. Before it runs, the script prints the
 episodes still to run per solver and condition and their measured cost (a pilot
 measures what the cache cannot tell yet); ``--estimate`` stops there.
@@ -28,7 +28,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from rasec_opt.bench_report import machine_line
 from rasec_opt.config import json_text
-from rasec_opt.studies.cells import CellCache, code_digest
+from rasec_opt.studies.cells import CellCache
+from rasec_opt.studies.code_digest import solver_digest
 from rasec_opt.studies.shapes import SHAPE_FAMILIES, SHAPE_SOLVERS
 from rasec_opt.studies.shapes_report import shapes_targets, shapes_text
 from rasec_opt.studies.shapes_run import (
@@ -79,8 +80,8 @@ def main(argv=None) -> None:
                     free_solvers=None if a.free_solvers is None else tuple(a.free_solvers),
                     noise_solvers=None if a.noise_solvers is None else tuple(a.noise_solvers))
     out = Path(a.out)
-    digest = code_digest()
-    cache = None if a.no_cache else CellCache(out.parent / (out.name + ".cells"), digest)
+    digest = {s: solver_digest(s) for s in ("rasec", *a.solvers)}
+    cache = None if a.no_cache else CellCache(out.parent / (out.name + ".cells"))
     if cache is not None and not a.no_pilot:
         shapes_pilot(run, cache)
     print("\n".join(estimate_text(shapes_estimate(run, cache), a.jobs)), flush=True)
@@ -88,18 +89,20 @@ def main(argv=None) -> None:
         return
     rows, info = run_shapes(run, cache, stop_after_s=None if a.stop_after is None else 60 * a.stop_after)
     if rows is None:
-        print(f"{info['episodes_left']} episodes left; {a.out}.md and .json are not written until all are done.")
+        print(f"{a.out}.md and .json are not written: {info['episodes_left']} episodes left"
+              + (f", the code of {', '.join(info['code_changed'])} changed" if info["code_changed"] else "") + ".")
         return
     out.parent.mkdir(parents=True, exist_ok=True)
     cmd = "python benchmarks/any_shape.py " + " ".join(sys.argv[1:] if argv is None else argv)
     out.with_suffix(".json").write_text(json_text({
-        "trials": a.trials, "solvers": a.solvers, "command": cmd, "code_digest": digest, **info,
+        "trials": a.trials, "solvers": a.solvers, "command": cmd, "code_digests": digest, **info,
         "machine": machine_line(), "rows": rows, "targets": shapes_targets(rows)}, indent=1))
     text = shapes_text(rows, a.trials)
     text += ["", (f"`{cmd}`: {info['wall_s']:.0f} s wall, {info['cpu_s']:.0f} s CPU for the "
                   f"{info['episodes_run']} episodes run in this call ({info['episodes_reused']} more read back from "
                   f"the cache); all {info['episodes_run'] + info['episodes_reused']} episodes took "
-                  f"{info['episode_s_sum']:.0f} s in their workers; code digest {digest}; {machine_line()}."), ""]
+                  f"{info['episode_s_sum']:.0f} s in their workers; code digests "
+                  + ", ".join(f"{k} {v}" for k, v in digest.items()) + f"; {machine_line()}."), ""]
     out.with_suffix(".md").write_text("\n".join(text))
     print("\n".join(text))
 

@@ -8,7 +8,8 @@ from types import SimpleNamespace
 
 from rasec_opt.bench import EpisodeBatch
 from rasec_opt.studies import cells
-from rasec_opt.studies.cells import CellCache, code_digest, missing, run_cells
+from rasec_opt.studies.cells import CellCache, missing, run_cells
+from rasec_opt.studies.code_digest import code_digest, solver_digest, solver_files
 from rasec_opt.studies.shapes_report import shapes_targets, shapes_text
 from rasec_opt.studies.shapes_run import (
     ShapesRun,
@@ -70,6 +71,38 @@ def test_the_code_digest_follows_the_library_not_the_studies(tmp_path):
     d1 = code_digest(tmp_path)
     (tmp_path / "rasec_opt/gp.py").write_text("a = 2\n")
     assert len({d0, d1, code_digest(tmp_path)}) == 3
+
+
+def test_a_solvers_digest_holds_the_shared_library_and_only_its_own_solver_modules(tmp_path):
+    lib = tmp_path / "rasec_opt"
+    for d in ("solvers", "regions", "studies"):
+        (lib / d).mkdir(parents=True)
+        (lib / d / "__init__.py").write_text("")
+    (lib / "__init__.py").write_text("")
+    (lib / "planner.py").write_text("from typing import TYPE_CHECKING\nfrom .solvers import base\n"
+                                    "if TYPE_CHECKING:\n    from .regions import r\n")
+    (lib / "solvers/base.py").write_text("")
+    (lib / "solvers/a.py").write_text("def f():\n    from .b import g\n    from ..regions.q import h\n")
+    (lib / "solvers/b.py").write_text("")
+    (lib / "solvers/c.py").write_text("")
+    (lib / "regions/q.py").write_text("")
+    (lib / "regions/r.py").write_text("")
+    (lib / "studies/shapes.py").write_text("")
+    got = {p.relative_to(tmp_path).as_posix() for p in solver_files("rasec_opt.solvers.a", tmp_path)}
+    assert got == {"rasec_opt/__init__.py", "rasec_opt/planner.py", "rasec_opt/solvers/__init__.py",
+                   "rasec_opt/solvers/base.py", "rasec_opt/solvers/a.py", "rasec_opt/solvers/b.py",
+                   "rasec_opt/regions/__init__.py", "rasec_opt/regions/q.py"}
+    # in the library itself: route's modules do not count for RASEC, the planner counts for both
+    rasec = {p.name for p in solver_files("rasec_opt.solvers.scoring")}
+    route = {p.name for p in solver_files("rasec_opt.solvers.route")}
+    assert "route.py" in route and "route.py" not in rasec and "planner.py" in rasec & route
+    assert solver_digest("rasec") != solver_digest("route")
+
+
+def test_a_run_whose_code_changed_makes_no_table(tmp_path):
+    run = ShapesRun(trials=1, solvers=("grid_exact",), families=TWO, noise_solvers=(), free_solvers=())
+    rows, info = run_shapes(run, CellCache(tmp_path / "cells", lambda s: "the code at the start"), log=lambda s: None)
+    assert rows is None and info["code_changed"] == ["rasec", "grid_exact"]
 
 
 def test_a_tiny_run_estimates_runs_and_resumes(tmp_path):

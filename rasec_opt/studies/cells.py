@@ -7,9 +7,10 @@ the problem changes (noise) and whether F1 curves are kept. Its seeds are
 independent episodes, so the file holds one JSON line per finished episode and is
 appended to as each one ends; the number of seeds asked for is not part of the
 cell (a cell of 10 seeds reuses the 4 a smaller run left). The file name is a hash
-of the cell and of the *code digest* — the bytes of the library below the studies,
-the problem files and the presets — so a cell is reused only by the same code on
-the same settings; any change to them starts the cell afresh (the old file stays).
+of the cell and of the *code digest* of its solver (:mod:`.code_digest`: the bytes of
+the shared library, the problem files, the presets and the solver's own modules), so
+a cell is reused only by the same code on the same settings; any change to them
+starts the cell afresh (the old file stays).
 A line cut short by a stop mid-write is skipped on reading.
 """
 
@@ -27,31 +28,14 @@ from typing import Any
 from ..bench import EpisodeBatch, run_tasks
 from ..bench_task import Task
 from ..problem import load_problem, resolve_problem_path
+from .code_digest import solver_digest
 
-__all__ = ["CellCache", "code_digest", "run_cells"]
+__all__ = ["CellCache", "run_cells"]
 
 #: the episode summary's fields a study keeps (the region mask and the curves are left out)
 KEPT = ("seed", "problem", "solver", "shape_class", "iterations", "precision", "recall", "f1", "travel_mm",
         "rotation_deg", "violations", "budget_violations", "fallbacks", "total_travel_mm", "total_base_rotation_deg",
         "max_step_mm", "max_base_rotation_deg", "robot", "step_ms", "step_travel_mm", "episode_s")
-_ROOT = Path(__file__).resolve().parents[2]
-#: what the episodes depend on: the library (but the studies, which only plan and print), problems, presets
-_DIGESTED = ("rasec_opt", "problems", "solvers")
-
-
-def code_digest(root: Path | None = None) -> str:
-    """16 hex digits of SHA-256 over every file the episodes depend on (path and bytes, in sorted order)."""
-    root = Path(root or _ROOT)
-    h = hashlib.sha256()
-    for top in _DIGESTED:
-        for p in sorted((root / top).rglob("*")):
-            rel = p.relative_to(root).as_posix()
-            if not p.is_file() or "__pycache__" in rel or rel.startswith("rasec_opt/studies/") or rel.endswith(".pyc"):
-                continue
-            h.update(rel.encode() + b"\0" + p.read_bytes() + b"\0")
-    return h.hexdigest()[:16]
-
-
 def _cell_id(key: tuple) -> str:
     """The cell without its number of seeds (key[4]); repr keeps inf and float bits exact."""
     return repr(key[:4] + key[5:])
@@ -63,13 +47,18 @@ def _slim(ep: dict[str, Any]) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class CellCache:
-    """Episode files under ``folder``, valid for the code with ``digest`` (:func:`code_digest`)."""
+    """Episode files under ``folder``, valid for the code with ``digest``: one for every cell, or a
+    function of the cell's solver (default: :func:`~.code_digest.solver_digest`)."""
 
     folder: Path
-    digest: str
+    digest: str | Callable[[str], str] = solver_digest
+
+    def digest_of(self, key: tuple) -> str:
+        """The code digest the cell's episodes are kept under (key[1]: its solver)."""
+        return self.digest if isinstance(self.digest, str) else self.digest(key[1])
 
     def path(self, key: tuple) -> Path:
-        name = hashlib.sha256((_cell_id(key) + "\0" + self.digest).encode()).hexdigest()[:20]
+        name = hashlib.sha256((_cell_id(key) + "\0" + self.digest_of(key)).encode()).hexdigest()[:20]
         return Path(self.folder) / f"{name}.jsonl"
 
     def load(self, key: tuple) -> dict[int, dict[str, Any]]:
@@ -81,7 +70,7 @@ class CellCache:
         with p.open(encoding="utf-8") as f:
             head = f.readline()
             try:
-                if json.loads(head) != {"cell": _cell_id(key), "digest": self.digest}:
+                if json.loads(head) != {"cell": _cell_id(key), "digest": self.digest_of(key)}:
                     return {}
             except json.JSONDecodeError:
                 return {}
@@ -100,7 +89,7 @@ class CellCache:
         new = not p.is_file()
         with p.open("a", encoding="utf-8") as f:
             if new:
-                f.write(json.dumps({"cell": _cell_id(key), "digest": self.digest}) + "\n")
+                f.write(json.dumps({"cell": _cell_id(key), "digest": self.digest_of(key)}) + "\n")
             f.write(json.dumps(_clean(_slim(ep))) + "\n")
 
 

@@ -23,6 +23,7 @@ from typing import Any
 
 from ..bench import EpisodeBatch
 from .cells import CellCache, episode_seconds, missing, run_cells
+from .code_digest import solver_digest_now
 from .shapes import SHAPE_FAMILIES, SHAPE_SOLVERS, shapes_followup, shapes_plan, shapes_rows
 
 __all__ = ["ShapesRun", "estimate_text", "run_shapes", "shapes_estimate", "shapes_pilot"]
@@ -170,6 +171,13 @@ class _Progress:
             self.log(f"  {self.n}/{self.total} episodes, {time.time() - self.t0:.0f} s")
 
 
+def _changed(run: ShapesRun, cache: CellCache | None) -> list[str]:
+    """The solvers whose code differs now from the code the cache keys this run's episodes by."""
+    if cache is None or isinstance(cache.digest, str):
+        return []
+    return [s for s in ("rasec", *run.solvers) if cache.digest(s) != solver_digest_now(s)]
+
+
 def run_shapes(run: ShapesRun, cache: CellCache | None, log: Log = print,
                stop_after_s: float | None = None) -> tuple[list[dict[str, Any]] | None, dict]:
     """Run (or read back) every cell; the study's rows and ``{"wall_s", "cpu_s", "episodes_run",
@@ -178,7 +186,8 @@ def run_shapes(run: ShapesRun, cache: CellCache | None, log: Log = print,
 
     ``stop_after_s``: stop after this many seconds (the running episodes are lost, every finished
     one is in the cache); the rows are then None and ``episodes_left`` says how many are still to
-    run (stage-2 cells not known yet counted as none)."""
+    run (stage-2 cells not known yet counted as none). The rows are None too when the code of a
+    solver changed during the run (``code_changed`` names them)."""
     t0, c0 = time.time(), _cpu()
     deadline = None if stop_after_s is None else t0 + stop_after_s
     b, plan = _stage1(run)
@@ -197,11 +206,17 @@ def run_shapes(run: ShapesRun, cache: CellCache | None, log: Log = print,
         p2 = _Progress(n2, log, t0)
         res.update(run_cells(later, cache, run.jobs, progress=p2, deadline=deadline))
         left = sum(k[4] - len(v) for k, v in res.items())
+    changed = _changed(run, cache)
     total = sum(len(v) for v in res.values())
     ran = p1.n + (p2.n if p2 is not p1 else 0)
     info = {"wall_s": time.time() - t0, "cpu_s": _cpu() - c0, "episodes_run": ran, "episodes_reused": total - ran,
-            "episodes_left": left,
+            "episodes_left": left, "code_changed": changed,
             "episode_s_sum": sum(float(e.get("episode_s") or 0.0) for v in res.values() for e in v)}
+    if changed:
+        log(f"the code of {', '.join(changed)} changed during the run: no table is made from episodes of two "
+            "versions (they are kept under the digest of the code at the start); run again, from a checkout that "
+            "does not change meanwhile")
+        return None, info
     if left:
         log(f"stopped after {info['wall_s']:.0f} s: {left} episodes left (the same command resumes)")
         return None, info
