@@ -6,13 +6,8 @@ import numpy as np
 
 from rasec_opt.bench import EpisodeBatch
 from rasec_opt.studies.reproduce import SECTIONS
-from rasec_opt.studies.shapes import (
-    NOISE_STD,
-    shapes_followup,
-    shapes_plan,
-    shapes_rows,
-    shapes_text,
-)
+from rasec_opt.studies.shapes import NOISE_STD, shapes_followup, shapes_plan, shapes_rows
+from rasec_opt.studies.shapes_report import shapes_text
 
 FAMS = (("random_shapes", "planar", True), ("paper_two_rings", "ur5", False))
 
@@ -44,9 +39,12 @@ def test_plan_budgets_rows_and_text():
     assert all(math.isinf(v) for p in free for v in p.problem.values() if not isinstance(v, str))
     res = _fake(plan)
     later = EpisodeBatch(2)
-    plan2 = shapes_followup(plan, res, later, ("route", "grid_exact"))
+    every = shapes_followup(plan, res, EpisodeBatch(2), ("route", "grid_exact"))
+    assert sorted((v, s) for f, r, v, s, c, k in every if c == "limits" and f == "random_shapes") == [
+        ("clean", "grid_exact"), ("clean", "route"), ("noise", "grid_exact"), ("noise", "route")]  # default: all
+    plan2 = shapes_followup(plan, res, later, ("route", "grid_exact"), noise_solvers=("route",))
     lim = [(f, r, v, s, k) for f, r, v, s, c, k in plan2 if c == "limits"]
-    # clean: both solvers; the noise variant: route only
+    # clean: both solvers; the noise variant: route only, as asked
     assert sorted((f, r, v, s) for f, r, v, s, _ in lim) == sorted(
         [(f, r, "clean", s) for f, r, _ in FAMS for s in ("route", "grid_exact")] + [(f, r, "noise", "route") for f, r, _ in FAMS])
     for f, r, v, s, k in lim:
@@ -65,9 +63,9 @@ def test_plan_budgets_rows_and_text():
     assert one["trials"] == 5 and one["reprobes_in_place"] == 5  # the in-place probe between the start and the last
     text = "\n".join(shapes_text(rows, 2))
     assert "### Any shape" in text and "| random_shapes (400 mm / 180°) | 0.804 ± 0.001 (20) | 0.905" in text
-    assert "| disc | 5 |" in text and "two rings (UR5)" in text
+    assert "| disc | 5 |" in text and "two rings, UR5" in text
     # the freedom check: route is worse free (0.85 < 0.9 - 0.01) on both families, grid_exact is not
-    assert "Freedom check fails: route on random_shapes; route on two rings (UR5)." in text
+    assert "Freedom check fails: route on random_shapes; route on two rings, UR5." in text
     assert "σ = 0.1" in text
 
 
@@ -99,3 +97,18 @@ def test_a_tiny_real_run_keeps_every_limit_at_rasecs_budgets():
     assert lim["violations"] == lim["budget_violations"] == 0
     assert ra["violations"] > 0  # RASEC is counted, not stopped
     assert np.isfinite(lim["f1"])
+
+
+def test_the_freedom_check_on_fewer_seeds_pairs_on_those():
+    b = EpisodeBatch(2)
+    plan = shapes_plan(b, FAMS, ("route",), noise=False, free_trials=1)
+    assert {(f, c): k[4] for f, _, _, s, c, k in plan} == {("random_shapes", "rasec"): 10, ("random_shapes", "free"): 5,
+                                                          ("paper_two_rings", "rasec"): 2, ("paper_two_rings", "free"): 1}
+    res = _fake(plan)
+    later = EpisodeBatch(2)
+    plan = shapes_followup(plan, res, later, ("route",))
+    res.update(_fake(plan[len(res):]))
+    text = "\n".join(shapes_text(shapes_rows(plan, res), 2))
+    assert "on the first 1 of 2 / 5 of 10 seeds or layouts" in text
+    # free 0.85 + 0.001 t against limited 0.9 + 0.001 t on the same seeds: −0.050 ± 0.000 on random_shapes
+    assert "| random_shapes | 0.852 (-0.050 ± 0.000) **fails** |" in text
