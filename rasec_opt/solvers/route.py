@@ -152,7 +152,7 @@ class RouteOptions(SolverOptions):
     region_model: str = option("evidence", "the region model the map comes from: " + ", ".join(
         f"{k} ({v.doc})" for k, v in REGION_MODELS.items()) + "; bands maps as the band posterior thresholded "
         "for the best expected F1, the others by their F1-optimal mask", choices=region_model_names())
-    evidence_every: int = option(10, "the evidence map's evidence (a cross-validated score) is re-computed "
+    evidence_every: int = option(20, "the evidence map's evidence (a cross-validated score) is re-computed "
                                  "every this many readings, and on all of them from the last planned probe on",
                                  ge=1)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
