@@ -3,10 +3,17 @@
 import importlib.util
 import itertools
 import json
+import sys
 from pathlib import Path
 from types import SimpleNamespace
 
+import pytest
+
 from rasec_opt.bench import EpisodeBatch
+from rasec_opt.bench_task import Task, run_task
+from rasec_opt.presets import Preset
+from rasec_opt.problem import resolve_problem_path
+from rasec_opt.solvers import solver_class
 from rasec_opt.studies import cells
 from rasec_opt.studies.cells import CellCache, missing, run_cells
 from rasec_opt.studies.code_digest import code_digest, solver_digest, solver_files
@@ -73,14 +80,19 @@ def test_the_code_digest_follows_the_library_not_the_studies(tmp_path):
     assert len({d0, d1, code_digest(tmp_path)}) == 3
 
 
-def test_a_solvers_digest_holds_the_shared_library_and_only_its_own_solver_modules(tmp_path):
+def test_a_solvers_digest_follows_the_imports_of_the_task_and_the_solver(tmp_path):
     lib = tmp_path / "rasec_opt"
-    for d in ("solvers", "regions", "studies"):
+    for d in ("solvers", "regions", "studies", "robots"):
         (lib / d).mkdir(parents=True)
         (lib / d / "__init__.py").write_text("")
     (lib / "__init__.py").write_text("")
+    (lib / "bench_task.py").write_text("from .planner import plan\nfrom . import robots\n")
     (lib / "planner.py").write_text("from typing import TYPE_CHECKING\nfrom .solvers import base\n"
                                     "if TYPE_CHECKING:\n    from .regions import r\n")
+    (lib / "plots.py").write_text("from .regions import r\n")
+    (lib / "robots/__init__.py").write_text("import importlib\nimportlib.import_module('.x', __name__)\n")
+    (lib / "robots/x.py").write_text("")
+    (lib / "solvers/__init__.py").write_text("import importlib\nimportlib.import_module('.c', __name__)\n")
     (lib / "solvers/base.py").write_text("")
     (lib / "solvers/a.py").write_text("def f():\n    from .b import g\n    from ..regions.q import h\n")
     (lib / "solvers/b.py").write_text("")
@@ -89,14 +101,46 @@ def test_a_solvers_digest_holds_the_shared_library_and_only_its_own_solver_modul
     (lib / "regions/r.py").write_text("")
     (lib / "studies/shapes.py").write_text("")
     got = {p.relative_to(tmp_path).as_posix() for p in solver_files("rasec_opt.solvers.a", tmp_path)}
-    assert got == {"rasec_opt/__init__.py", "rasec_opt/planner.py", "rasec_opt/solvers/__init__.py",
+    assert got == {"rasec_opt/__init__.py", "rasec_opt/bench_task.py", "rasec_opt/planner.py",
+                   "rasec_opt/robots/__init__.py", "rasec_opt/robots/x.py", "rasec_opt/solvers/__init__.py",
                    "rasec_opt/solvers/base.py", "rasec_opt/solvers/a.py", "rasec_opt/solvers/b.py",
                    "rasec_opt/regions/__init__.py", "rasec_opt/regions/q.py"}
-    # in the library itself: route's modules do not count for RASEC, the planner counts for both
+    # in the library itself: route's modules do not count for RASEC, the planner counts for both, the plots for none
     rasec = {p.name for p in solver_files("rasec_opt.solvers.scoring")}
     route = {p.name for p in solver_files("rasec_opt.solvers.route")}
     assert "route.py" in route and "route.py" not in rasec and "planner.py" in rasec & route
+    assert "plots.py" not in rasec | route
     assert solver_digest("rasec") != solver_digest("route")
+
+
+LIMITS = {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0, "total_travel_mm": 300.0, "total_base_rotation_deg": 90.0}
+
+
+@pytest.mark.parametrize("solver,problem,over", [
+    ("rasec", "random_shapes", {"max_step_mm": 10.0}),
+    ("grid_exact", "oval", {**LIMITS, "robot": "ur5", "max_base_rotation_deg": 0.5, "total_base_rotation_deg": 9.0}),
+    ("route", "random_rings", LIMITS),
+    ("multistep", "paper_two_rings", LIMITS),
+    ("casadi_joint", "c_groove", LIMITS),
+])
+def test_every_module_an_episode_calls_into_is_in_its_solvers_digest(solver, problem, over):
+    ran: set[str] = set()
+
+    def prof(frame, event, arg):
+        if event == "call":
+            ran.add(frame.f_code.co_filename)
+
+    task = Task(str(resolve_problem_path(problem)), Preset(name=solver, solver=solver, options={}, problem=over,
+                                                           source="<test>"), 1, 6, 0, False)
+    sys.setprofile(prof)
+    try:
+        run_task(task)
+    finally:
+        sys.setprofile(None)
+    lib = ROOT / "rasec_opt"
+    called = {Path(f).resolve() for f in ran if f.startswith(str(lib))}
+    counted = set(solver_files(solver_class(solver).__module__))
+    assert len(called) > 20 and not sorted(str(f.relative_to(ROOT)) for f in called - counted)
 
 
 def test_a_run_whose_code_changed_makes_no_table(tmp_path):

@@ -1,15 +1,17 @@
 """Which code a solver's episodes run, as a digest: a study's kept episodes are reused
 only while it is unchanged (:mod:`.cells`).
 
-Every module of the library outside the solvers and the region models (the problem,
-GP, planner, episode, robots ...), the problem files and the presets count for every
-solver. Of ``rasec_opt/solvers/`` and ``rasec_opt/regions/`` only what the solver's
-own module imports counts, followed import by import (read with :mod:`ast`, as
-``tests/test_layers.py`` reads them), with the packages' ``__init__`` files on the
-way and whatever the shared modules import from there. A change to ``route`` then
-leaves the kept episodes of RASEC or ``grid_exact`` valid; a change to the planner
-starts every cell afresh. The studies themselves only plan and print: they do not
-count.
+What counts: the problem files, the presets, and the modules an episode's task
+(:mod:`rasec_opt.bench_task`) and the solver's own module import, followed import by
+import (read with :mod:`ast`, as ``tests/test_layers.py`` reads them; imports under
+``if TYPE_CHECKING:`` never run and are left out), with the packages' ``__init__``
+files on the way and every module of a registry package that imports all of its own
+(the robots). The solvers' package imports all solvers only to register them; of
+those only the episode's own solver and what it imports count. A change to ``route``
+then leaves the kept episodes of RASEC or ``grid_exact`` valid, a change to the
+planner or the GP starts every cell afresh, and a change to the benchmark's tables or
+figures none. ``tests/test_shapes_run.py`` checks, with a profiler, that every module
+an episode calls into is counted.
 """
 
 from __future__ import annotations
@@ -22,8 +24,11 @@ from pathlib import Path
 __all__ = ["code_digest", "solver_digest", "solver_digest_now", "solver_files"]
 
 _ROOT = Path(__file__).resolve().parents[2]
-#: the folders whose files count only when imported (by the solver or by a shared module)
-_OWN = ("rasec_opt/solvers/", "rasec_opt/regions/")
+#: where an episode starts (the task a worker runs) besides the solver's own module
+_ROOTS = ("rasec_opt.bench_task", "rasec_opt.version")
+#: packages whose ``__init__`` imports every module of theirs by name only to register them (the
+#: facade's lazy names; the solvers, of which the episode's own is a root): not followed
+_REGISTERS_ONLY = ("rasec_opt", "rasec_opt.solvers")
 _DATA = ("problems", "solvers")
 
 
@@ -81,12 +86,11 @@ def solver_files(module: str | None, root: Path | None = None) -> list[Path]:
     on, sorted; ``module`` None: every file of the library but the studies."""
     root = Path(root or _ROOT)
     lib = sorted(p for p in (root / "rasec_opt").rglob("*.py") if not _skip(p.relative_to(root).as_posix()))
-    shared = [p for p in lib if not p.relative_to(root).as_posix().startswith(_OWN)]
     if module is None:
         files = set(lib)
     else:
-        files = set(shared)
-        todo = [module, *(_dotted(root, p) for p in shared)]
+        files = set()
+        todo = [module, *_ROOTS]
         seen: set[str] = set()
         while todo:
             m = todo.pop()
@@ -98,6 +102,8 @@ def solver_files(module: str | None, root: Path | None = None) -> list[Path]:
             parts = m.split(".")
             todo += [".".join(parts[:i]) for i in range(1, len(parts))]  # the packages on the way run too
             todo += _imports(f, m)
+            if f.name == "__init__.py" and m not in _REGISTERS_ONLY and "import_module(" in f.read_text("utf-8"):
+                todo += [_dotted(root, p) for p in lib if p.parent == f.parent]  # a registry importing them all
     data = [p for top in _DATA for p in (root / top).rglob("*") if p.is_file() and not _skip(p.as_posix())]
     return sorted(files | set(data))
 
