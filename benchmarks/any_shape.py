@@ -1,7 +1,7 @@
 """The "any shape" table (``reproduce --section shapes``), resumable, its cost estimated before it runs.
 
     python benchmarks/any_shape.py [--trials 10] [--solvers route lattice grid_exact multistep casadi_joint]
-                                   [--free-solvers ...] [--free-trials N] [--noise-solvers ...] [--families ...] [-j 2]
+                                   [--free-solvers ...] [--free-trials N | SOLVER=N ...] [--noise-solvers ...] [--families ...] [-j 2]
                                    [--out benchmarks/results/any_shape] [--estimate] [--no-pilot] [--no-cache]
                                    [--stop-after MINUTES]
 
@@ -47,8 +47,9 @@ def _args(argv=None) -> argparse.Namespace:
     ap.add_argument("--solvers", nargs="+", default=list(SHAPE_SOLVERS))
     ap.add_argument("--free-solvers", nargs="*", default=None,
                     help="the solvers of the freedom check (default: --solvers; none: give the flag alone)")
-    ap.add_argument("--free-trials", type=int, default=None,
-                    help="trials of the freedom check, the first of the run's (default: --trials)")
+    ap.add_argument("--free-trials", nargs="+", default=None, metavar="N|SOLVER=N",
+                    help="trials of the freedom check, the first of the run's, for every solver or per solver "
+                         "(default: --trials)")
     ap.add_argument("--noise-solvers", nargs="*", default=None,
                     help="the solvers of the σ = 0.1 variant (default: --solvers; none: give the flag alone)")
     ap.add_argument("--families", nargs="+", default=None, help="problem names (default: every family)")
@@ -62,8 +63,8 @@ def _args(argv=None) -> argparse.Namespace:
     a = ap.parse_args(argv)
     if a.trials < 1:
         ap.error(f"--trials: expected a positive integer, got {a.trials}")
-    if a.free_trials is not None and not 1 <= a.free_trials <= a.trials:
-        ap.error(f"--free-trials: expected 1..{a.trials} (--trials), got {a.free_trials}")
+    if a.free_trials is not None:
+        a.free_trials = _free_trials(ap, a.free_trials, a.trials, a.solvers)
     if a.stop_after is not None and not a.stop_after > 0:
         ap.error(f"--stop-after: expected a positive number of minutes, got {a.stop_after}")
     known = {f[0] for f in SHAPE_FAMILIES}
@@ -71,6 +72,18 @@ def _args(argv=None) -> argparse.Namespace:
     if bad:
         ap.error(f"--families: unknown {', '.join(bad)}; expected some of {', '.join(sorted(known))}")
     return a
+
+
+def _free_trials(ap, given: list[str], trials: int, solvers: list[str]):
+    """``N`` (every solver) or ``SOLVER=N`` pairs, each N in 1..trials."""
+    pairs = []
+    for g in given:
+        name, _, n = g.rpartition("=")
+        if not n.isdigit() or not 1 <= int(n) <= trials or (name and name not in solvers) or (not name and len(given) > 1):
+            ap.error(f"--free-trials: expected N or SOLVER=N with N in 1..{trials} (--trials) and SOLVER one of "
+                     f"--solvers, got {g!r}")
+        pairs.append((name, int(n)))
+    return pairs[0][1] if not pairs[0][0] else tuple(pairs)
 
 
 def main(argv=None) -> None:

@@ -207,10 +207,26 @@ def test_the_targets_table_says_measured_and_met_per_solver():
     assert "**a small run**" in text
 
 
-def test_the_script_writes_its_tables_and_resumes(tmp_path, capsys):
+def _script():
     spec = importlib.util.spec_from_file_location("any_shape", ROOT / "benchmarks" / "any_shape.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_scripts_free_trials_are_all_or_per_solver(capsys):
+    mod = _script()
+    assert mod._args(["--free-trials", "3"]).free_trials == 3
+    assert mod._args(["--free-trials", "multistep=2", "route=1"]).free_trials == (("multistep", 2), ("route", 1))
+    for bad in (["nope=2"], ["multistep=11"], ["0"], ["2", "route=1"]):
+        with pytest.raises(SystemExit) as e:
+            mod._args(["--free-trials", *bad])
+        assert e.value.code == 2
+    assert "--free-trials: expected N or SOLVER=N" in capsys.readouterr().err
+
+
+def test_the_script_writes_its_tables_and_resumes(tmp_path, capsys):
+    mod = _script()
     argv = ["--trials", "1", "--families", "paper_two_rings", "--solvers", "grid_exact", "--free-solvers",
             "--noise-solvers", "--no-pilot", "--out", str(tmp_path / "s")]
     mod.main(argv)

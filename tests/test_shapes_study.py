@@ -112,3 +112,9 @@ def test_the_freedom_check_on_fewer_seeds_pairs_on_those():
     assert "on the first 1 of 2 / 5 of 10 seeds or layouts" in text
     # free 0.85 + 0.001 t against limited 0.9 + 0.001 t on the same seeds: −0.050 ± 0.000 on random_shapes
     assert "| random_shapes | 0.852 (-0.050 ± 0.000) **fails** |" in text
+
+
+def test_the_freedom_check_trials_per_solver():
+    b = EpisodeBatch(2)
+    plan = shapes_plan(b, FAMS[:1], ("route", "grid_exact"), noise=False, free_trials={"route": 1})
+    assert {s: k[4] for _, _, _, s, c, k in plan if c == "free"} == {"route": 5, "grid_exact": 10}

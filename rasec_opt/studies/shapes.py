@@ -23,6 +23,7 @@ seed, held out from tuning: tuning uses layouts ≥ 1000), fixed problems seeds
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -73,23 +74,30 @@ def _variant(variant: str) -> dict[str, Any]:
     return {"noise_std": NOISE_STD, "model_noise_std": NOISE_STD} if variant == "noise" else {}
 
 
+def _free_trials(free_trials, solver: str, trials: int) -> int:
+    if isinstance(free_trials, Mapping):
+        free_trials = free_trials.get(solver)
+    return min(trials, int(free_trials or trials))
+
+
 def shapes_plan(b: EpisodeBatch, families=SHAPE_FAMILIES, solvers=SHAPE_SOLVERS, noise: bool = True,
-                free_solvers=None, free_trials: int | None = None) -> list:
+                free_solvers=None, free_trials: int | Mapping[str, int] | None = None) -> list:
     """Stage 1 cells: (family, robot, variant, solver, condition, key); condition "rasec" or "free".
 
     ``free_solvers``: the solvers of the freedom check (default: every one of ``solvers``);
-    ``free_trials``: its trials, the first of the run's seeds (default: the batch's; fewer make a
-    costly free run affordable, the check then pairs the free and limited rows on those seeds)."""
+    ``free_trials``: its trials, the first of the run's seeds, for every solver or per solver name
+    (default: the batch's; fewer make a costly free run affordable, the check then pairs the free
+    and limited rows on those seeds)."""
     plan = []
     for fam, robot, rand in families:
         n = b.trials * (LAYOUTS_PER_TRIAL if rand else 1)
-        n_free = min(b.trials, free_trials or b.trials) * (LAYOUTS_PER_TRIAL if rand else 1)
         M, N = _step(robot)
         for variant in ("clean", "noise") if noise else ("clean",):
             key = b.add(fam, "rasec", RASEC, trials=n, curves=False, changes=_variant(variant), max_step_mm=M,
                         max_base_rotation_deg=N, **_robot(robot))
             plan.append((fam, robot, variant, "rasec", "rasec", key))
         for solver in solvers if free_solvers is None else free_solvers:
+            n_free = _free_trials(free_trials, solver, b.trials) * (LAYOUTS_PER_TRIAL if rand else 1)
             key = b.add(fam, solver, None, trials=n_free, curves=False, **FREE, **_robot(robot))
             plan.append((fam, robot, "clean", solver, "free", key))
     return plan

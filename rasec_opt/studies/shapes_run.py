@@ -36,7 +36,7 @@ class ShapesRun:
     """What a run of the study covers. ``trials``: seeds on fixed problems (random families:
     5 × as many layouts); ``free_solvers`` / ``noise_solvers``: the freedom check's and the
     noise variant's solvers (None: every one of ``solvers``); ``free_trials``: the freedom check's
-    trials (None: ``trials``); ``jobs``: worker processes."""
+    trials, for all or as (solver, trials) pairs (None: ``trials``); ``jobs``: worker processes."""
 
     trials: int = 10
     solvers: tuple[str, ...] = SHAPE_SOLVERS
@@ -44,14 +44,14 @@ class ShapesRun:
     noise_solvers: tuple[str, ...] | None = None
     families: tuple[tuple[str, str, bool], ...] = field(default=SHAPE_FAMILIES)
     jobs: int = 1
-    free_trials: int | None = None
+    free_trials: int | tuple[tuple[str, int], ...] | None = None
 
 
 def _stage1(run: ShapesRun, families=None) -> tuple[EpisodeBatch, list]:
     b = EpisodeBatch(run.trials)
     noise = run.noise_solvers is None or bool(set(run.noise_solvers) & set(run.solvers))
     return b, shapes_plan(b, families or run.families, run.solvers, noise=noise, free_solvers=run.free_solvers,
-                          free_trials=run.free_trials)
+                          free_trials=dict(run.free_trials) if isinstance(run.free_trials, tuple) else run.free_trials)
 
 
 def _subset(b: EpisodeBatch, keys) -> EpisodeBatch:
