@@ -273,3 +273,17 @@ def test_without_budgets_exploration_ends_as_with_a_budget_the_size_of_the_tour(
     phases = [d.get("phase") for d in res.diagnostics[1:]]
     exploring = sum(p in ("tour", "explore", "extend") for p in phases)
     assert exploring <= 30, phases
+
+
+def test_without_limits_an_open_side_is_bisected_not_walked_probe_by_probe():
+    """With no step limits route jumps straight to the middle line of a found band's open side. A
+    soft probe made there that is fitted to a box of its own, or an in-between reading, must bound
+    the side; while only hard probes did, the side stayed open and route walked its middle line
+    1 mm a probe (three rings, seed 0: 13 probes within 1.5 mm of an earlier one, in a 2 x 7 mm patch)."""
+    free = {"max_step_mm": np.inf, "max_base_rotation_deg": np.inf, "total_travel_mm": np.inf,
+            "total_base_rotation_deg": np.inf}
+    res = run_episode(load_problem("paper_three_rings").with_overrides(**free), "route", seed=0,
+                      record_every_step=False)
+    X = np.asarray(res.probes)[:, :2]
+    close = [i for i in range(1, len(X)) if np.hypot(*(X[:i] - X[i]).T).min() <= 1.5]
+    assert len(close) <= 3, X[close].tolist()

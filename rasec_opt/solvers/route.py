@@ -405,7 +405,10 @@ def open_sides(s: StepState, fits, ext_mm: float, max_band_mm=RING_FAMILY.max_ba
 
     For a side of a fitted box, the interval runs from the outermost soft probe
     of the box to the nearest hard probe beyond it in the side's slab, or up
-    to the largest band of the family when there is none. Grid points within
+    to the largest band of the family when there is none; a probe already on
+    the interval's middle line that is not the box's own (a soft probe fitted to
+    a box of its own, an in-between reading) halves it, so a side is bisected and
+    its middle line never walked probe by probe. Grid points within
     1 mm of the interval's middle line, along the side, are worth the interval's
     area over the smallest band's (the units of the hypotheses' gain).
     """
@@ -434,9 +437,19 @@ def open_sides(s: StepState, fits, ext_mm: float, max_band_mm=RING_FAMILY.max_ba
         sides = ((ux, ug, +1.0, us1, vx, vg, vs0, vs1, room_u), (ux, ug, -1.0, us0, vx, vg, vs0, vs1, room_u),
                  (vx, vg, +1.0, vs1, ux, ug, us0, us1, room_v), (vx, vg, -1.0, vs0, ux, ug, us0, us1, room_v))
         for nX, nG, sg, ext, aX, aG, lo, hi, room in sides:
-            inslab = hard & (aX >= lo - e) & (aX <= hi + e) & (sg * (nX - ext) > 0)
+            beyond = (aX >= lo - e) & (aX <= hi + e) & (sg * (nX - ext) > 0)
+            inslab = hard & beyond
             w = float((sg * (nX[inslab] - ext)).min()) if inslab.any() else math.inf
             w = min(w, room + 1.0)
+            # a probe already made on the middle line that is not the box's own (another box's soft
+            # probe, an in-between reading) bounds the interval too: bisect it, never walk the line
+            others = beyond & ~mine
+            while w > ext_mm:
+                on = others & (np.abs(nX - (ext + sg * 0.5 * w)) <= 1.0 + e)
+                nearer = float((sg * (nX[on] - ext)).min()) if on.any() else math.inf
+                if nearer >= w:
+                    break
+                w = nearer
             if w <= ext_mm:
                 continue
             target = ext + sg * 0.5 * w
