@@ -181,9 +181,10 @@ def test_a_fine_grid_on_the_ur5_is_refused_before_its_ik_cache_is_built():
 
 
 def test_multistep_with_no_step_limit_on_a_large_patch_is_refused_not_allocated(capsys):
-    # its neighbour table holds every grid offset for every point: 10,201 x 41,209 x 56 B
+    # uncapped, its neighbour table holds every grid offset for every point: 10,201 x 41,209 x 56 B
     with pytest.raises(PlannerError, match=r"GiB .*multistep"):
-        Planner(_problem(size=100.0), solver="multistep")
+        Planner(_problem(size=100.0), solver="multistep", solver_options={"reach_points": None})
+    Planner(_problem(size=100.0), solver="multistep")  # a later planned step within ~1000 points: fine
     Planner(_problem(size=100.0, constraints={"max_step_mm": 3.0}), solver="multistep")  # a small window: fine
 
 

@@ -300,3 +300,23 @@ def test_costly_bounds_finish_the_first_plan_greedily_without_a_clock():
     d = Multistep(horizon=4, max_nodes=1).propose(small).diagnostics
     assert not d["greedy_finish"] and d["node_capped"] and d["bound_gap"] >= 0.0
     check_plan(small, d["plan_mm"])
+
+
+def test_without_a_step_limit_a_later_planned_step_reaches_a_capped_disk_and_limited_tables_are_unchanged():
+    """With no step limit every point's neighbour table would hold the whole grid (51 x 51: 1.1 GB);
+    ``reach_points`` caps the disk a planned step after the first may reach, the first step stays
+    free, and where M's disk is smaller than the cap the table is exactly the uncapped one."""
+    from rasec_opt.solvers.multistep.model import Neighbours
+    s = small_state(2, M=3.0, N=10.0)
+    m = PlanModel(s, 0.5, 0.5, 0.5)
+    a, b = Neighbours(m, 3.0, 10.0, None), Neighbours(m, 3.0, 10.0, 40)   # r = 3 cells: 29 offsets < 40
+    np.testing.assert_array_equal(a.Z, b.Z)
+    np.testing.assert_array_equal(a.dist, b.dist)
+    free = Neighbours(m, math.inf, math.inf, 40)                          # r = floor(sqrt(40 / pi)) = 3
+    assert len(free.dist) <= 40 and free.dist.max() <= 3.0 + 1e-9
+    assert len(Neighbours(m, math.inf, math.inf, None).dist) == 23 ** 2  # uncapped: every offset of 11 x 11
+    s = small_state(2, M=math.inf, N=math.inf)
+    plan = np.asarray(Multistep(horizon=2, reach_points=40).propose(s).diagnostics["plan_mm"])
+    assert np.hypot(*(plan[1] - plan[0])) <= 3.0 + 1e-9
+    first = Multistep(horizon=1).propose(s)                                # H = 1: grid_exact's point
+    assert np.allclose(first.point_mm, GridExact().propose(s).point_mm)

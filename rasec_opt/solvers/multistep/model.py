@@ -11,7 +11,7 @@ from ...acquisition import StepState
 from ...numerics import minmax_span
 from ...robots import rotation_deg
 
-__all__ = ["CHUNK", "SLACK", "TIE", "Neighbours", "PlanModel", "better"]
+__all__ = ["CHUNK", "SLACK", "TIE", "Neighbours", "PlanModel", "better", "reach_cells"]
 
 SLACK = 1e-9     # same slack as feasible_window
 TIE = 1e-12      # objective tolerance for ties (then: smallest index tuple)
@@ -102,13 +102,26 @@ class PlanModel:
 
 
 # ------------------------------------------------------------ neighbour table
-class Neighbours:
-    """For every grid point, its feasible grid neighbours (disk ∩ wedge), padded."""
+def reach_cells(M: float, h: float, max_points: int | None, cells: int) -> int:
+    """The neighbour table's radius in grid cells: M's, at most the grid's ``cells`` across,
+    and at most the disk that holds about ``max_points`` grid points (None: no such cap)."""
+    r = math.floor(M / h + 1e-9) if math.isfinite(M) else cells
+    if max_points is not None:
+        r = min(r, max(1, math.floor(math.sqrt(max_points / math.pi))))
+    return min(r, cells)
 
-    def __init__(self, m: PlanModel, M: float, N: float):
+
+class Neighbours:
+    """For every grid point, its feasible grid neighbours (disk ∩ wedge), padded.
+
+    ``max_points`` caps the disk at about that many grid points where M allows more (without
+    a step limit the disk would be the whole grid for every point: 1.1 GB at 51 × 51)."""
+
+    def __init__(self, m: PlanModel, M: float, N: float, max_points: int | None = None):
         h, nx, ny = m.h, m.nx, m.ny
-        r = math.floor(M / h + 1e-9) if math.isfinite(M) else max(nx, ny)
-        r = min(r, max(nx, ny))
+        r = reach_cells(M, h, max_points, max(nx, ny))
+        if r < reach_cells(M, h, None, max(nx, ny)):
+            M = r * h  # capped: the disk of r cells
         oy, ox = np.meshgrid(np.arange(-r, r + 1), np.arange(-r, r + 1), indexing="ij")
         oy, ox = oy.ravel(), ox.ravel()
         dist = h * np.hypot(ox, oy)

@@ -16,7 +16,7 @@ from ...robots import rotation_deg
 from ..base import Proposal, Solver, register
 from ..grid_exact import Eq1Options, GridExact
 from ..kit import option
-from .model import Neighbours, PlanModel
+from .model import Neighbours, PlanModel, reach_cells
 from .scp import SCP, ContinuousObjective, cvxpy_errors
 from .search import FIRST_PLAN_BUDGETS, Search, SearchLimits
 
@@ -43,6 +43,11 @@ class MultistepOptions(Eq1Options):
                                    f"{FIRST_PLAN_BUDGETS} times "
                                    "as many, then a shorter horizon; the same plan on every machine; None: unbounded",
                                    ge=1)
+    reach_points: int | None = option(1_000, "a planned step after the first considers the grid points within M of "
+                                      "its waypoint, at most the disk of about this many points (the first step: "
+                                      "every feasible point); without it, no step limit puts the whole grid in "
+                                      "every point's table (51 × 51: 1.1 GB); None: no cap",
+                                      ge=1)
 
 
 @register("multistep")
@@ -66,9 +71,10 @@ class Multistep(Solver):
         nodes a step, ~1 us each."""
         nx, ny = (round(s / workspace.spacing_mm) + 1 for s in workspace.size_mm)
         M = limits.max_step_mm
-        r = min(math.floor(M / workspace.spacing_mm + 1e-9) if math.isfinite(M) else max(nx, ny), max(nx, ny))
-        offsets = (2 * r + 1) ** 2 if not math.isfinite(M) else min((2 * r + 1) ** 2, math.pi * (r + 1) ** 2)
         opts = cls.Options.build(options)
+        r = reach_cells(M, workspace.spacing_mm, opts.reach_points, max(nx, ny))
+        square = not math.isfinite(M) and opts.reach_points is None
+        offsets = (2 * r + 1) ** 2 if square else min((2 * r + 1) ** 2, math.pi * (r + 1) ** 2)
         H, nodes = opts.horizon, opts.max_nodes
         search_us = (H - 1) * (4 * nodes + H + 24) if nodes is not None else 0.0
         return cls.grid_cost + GridCost(bytes_per_point=56.0 * offsets,
@@ -89,7 +95,7 @@ class Multistep(Solver):
     def _neighbours(self, m: PlanModel, s: StepState) -> Neighbours:
         key = (s.max_step_mm, s.max_base_rotation_deg, s.shape, s.spacing_mm, id(s.grid_base_deg))
         if key != self._nb_key:
-            self._nb = Neighbours(m, s.max_step_mm, s.max_base_rotation_deg)
+            self._nb = Neighbours(m, s.max_step_mm, s.max_base_rotation_deg, self.reach_points)
             self._nb_key = key
             self._nb_ref = s.grid_base_deg  # keep the array alive so its id stays unique
         return self._nb
