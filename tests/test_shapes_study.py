@@ -63,9 +63,9 @@ def test_plan_budgets_rows_and_text():
     assert one["trials"] == 5 and one["reprobes_in_place"] == 5  # the in-place probe between the start and the last
     text = "\n".join(shapes_text(rows, 2))
     assert "### Any shape" in text and "| random_shapes (400 mm / 180°) | 0.804 ± 0.001 (20) | 0.905" in text
-    assert "| disc | 5 |" in text and "two rings (UR5)" in text
+    assert "| disc | 5 |" in text and "two rings, UR5" in text
     # the freedom check: route is worse free (0.85 < 0.9 - 0.01) on both families, grid_exact is not
-    assert "Freedom check fails: route on random_shapes; route on two rings (UR5)." in text
+    assert "Freedom check fails: route on random_shapes; route on two rings, UR5." in text
     assert "σ = 0.1" in text
 
 
@@ -112,3 +112,9 @@ def test_the_freedom_check_on_fewer_seeds_pairs_on_those():
     assert "on the first 1 of 2 / 5 of 10 seeds or layouts" in text
     # free 0.85 + 0.001 t against limited 0.9 + 0.001 t on the same seeds: −0.050 ± 0.000 on random_shapes
     assert "| random_shapes | 0.852 (-0.050 ± 0.000) **fails** |" in text
+
+
+def test_the_freedom_check_trials_per_solver():
+    b = EpisodeBatch(2)
+    plan = shapes_plan(b, FAMS[:1], ("route", "grid_exact"), noise=False, free_trials={"route": 1})
+    assert {s: k[4] for _, _, _, s, c, k in plan if c == "free"} == {"route": 5, "grid_exact": 10}
