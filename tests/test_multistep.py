@@ -291,7 +291,7 @@ def test_costly_bounds_finish_the_first_plan_greedily_without_a_clock():
     """The bounds of the first plan are charged to the node budget too: past it, the plan is
     finished greedily (gap unknown), the same way on every run, every limit kept."""
     s = run_episode(patch_problem(30.0, {}), "grid_exact", seed=0, n_probes=5).planner.state()
-    solver = Multistep(horizon=5, max_nodes=1)   # unlimited M, N: each bound table spans the grid
+    solver = Multistep(horizon=5, max_nodes=1, reach_points=None)   # unlimited M, N: each bound table spans the grid
     d = solver.propose(s).diagnostics
     assert d["greedy_finish"] and d["node_capped"] and not d["timed_out"]
     assert d["bound_gap"] is None and len(d["plan_mm"]) == 5

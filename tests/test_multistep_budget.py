@@ -62,11 +62,12 @@ def test_a_travel_budget_that_rules_out_the_horizon_costs_little():
 
 
 def test_the_greedy_finish_backtracks_out_of_dead_ends():
-    """One node of budget on an unlimited patch: the first plan is finished greedily, and where
-    the greedy descent meets the travel budget it backtracks instead of giving up."""
+    """One node of budget on an unlimited patch (its reach uncapped: every bound table spans the
+    grid): the first plan is finished greedily, and where the greedy descent meets the travel
+    budget it backtracks instead of giving up."""
     s = run_episode(patch_problem(30.0, {}), "grid_exact", seed=0, n_probes=5).planner.state()
     for budget in (4.2, 20.0):
-        prop = Multistep(horizon=5, max_nodes=1, budget_mm=budget).propose(s)
+        prop = Multistep(horizon=5, max_nodes=1, budget_mm=budget, reach_points=None).propose(s)
         d = prop.diagnostics
         assert prop.fallback is None and d["greedy_finish"] and d["node_capped"]
         assert d["horizon_used"] >= 4 and d["bound_gap"] is None
