@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -87,14 +88,8 @@ class StepState:
         q = self.__dict__.get("_rq")
         if q is None:
             b = np.asarray(self.grid_base_deg, dtype=float)
-            if self.shape is not None and min(self.shape) >= 2:
-                B = b.reshape(self.shape)
-                dx = rotation_deg(B[:-1, :-1], B[:-1, 1:])
-                dy = rotation_deg(B[:-1, :-1], B[1:, :-1])
-                q = float(np.median(np.minimum(dx, dy)))
-            else:
-                q = 0.0
-            self.__dict__["_rq"] = q
+            shape = tuple(self.shape) if self.shape is not None else None
+            q = self.__dict__["_rq"] = _rotation_quantum_deg(b.tobytes(), shape)
         return q
 
     def allowance(self, steps: int = 1) -> tuple[float, float]:
@@ -196,3 +191,15 @@ def evr_score(s: StepState) -> np.ndarray:
     var = s.sigma**2
     S = np.minimum(covariance_row_norms(gp.kernel, gp.grid, gp.grid_rows()), var * float(var.sum()))
     return S / (var + gp.noise_var + 1e-12)
+
+
+@lru_cache(maxsize=16)
+def _rotation_quantum_deg(grid_base_deg: bytes, shape: tuple[int, int] | None) -> float:
+    """:attr:`StepState.rotation_quantum_deg` of a grid's base angles (float64 bytes): the same for
+    every step of an episode, so computed once for it."""
+    if shape is None or min(shape) < 2:
+        return 0.0
+    B = np.frombuffer(grid_base_deg, dtype=float).reshape(shape)
+    dx = rotation_deg(B[:-1, :-1], B[:-1, 1:])
+    dy = rotation_deg(B[:-1, :-1], B[1:, :-1])
+    return float(np.median(np.minimum(dx, dy)))

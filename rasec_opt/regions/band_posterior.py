@@ -36,7 +36,7 @@ import numpy as np
 
 from ..band_family import RING_FAMILY, BandFamily
 from .band_sum import pair_area as _pair_area
-from .band_sum import posterior_of_cells
+from .band_sum import posterior_of_cells, remembered
 from .boxes import rotate
 
 __all__ = ["BandSpace", "Fixed", "Rates", "band_posterior", "edge_terms", "robust_posterior", "robust_terms"]
@@ -85,6 +85,14 @@ def _side_cells(vc, uc, u0, u1, start, stop, sign):
 
 
 def _cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm):
+    """:func:`_cells_now`, remembered by its inputs (a band's volume and its posterior ask for the same cells)."""
+    S, C = np.asarray(S, dtype=float), np.asarray(C, dtype=float)
+    key = ("cells", S.shape, S.tobytes(), C.shape, C.tobytes(), th.tobytes(), tuple(map(float, np.ravel(lo_xy))),
+           tuple(map(float, np.ravel(hi_xy))), tuple(map(float, min_band_mm)), tuple(map(float, max_band_mm)))
+    return remembered(key, lambda: _cells_now(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm))
+
+
+def _cells_now(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm):
     """Every angle's cells of the across-sides (c, d), flattened: the angle index, the soft
     probes' extent, the (a, b) rectangle's outer ends, the (c, d) cell, and its posterior volume."""
     (Lmin, Wmin), (Lmax, Wmax) = min_band_mm, max_band_mm

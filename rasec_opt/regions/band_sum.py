@@ -20,7 +20,7 @@ import numpy as np
 from ..band_family import BandFamily
 from .boxes import rotate
 
-__all__ = ["pair_area", "posterior_of_cells"]
+__all__ = ["pair_area", "posterior_of_cells", "remembered"]
 
 
 def _q(t: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -51,10 +51,26 @@ def pair_area(A0, A1, B0, B1, Lmin: float, Lmax: float) -> np.ndarray:
     return np.where(ok, np.maximum(f, 0.0), 0.0)
 
 
-#: the last posteriors computed, by their cells (a few per band model per step are asked again unchanged)
+#: the last answers computed, by their inputs' bytes (a few per band model per step are asked again)
 _SEEN: OrderedDict = OrderedDict()
-_SEEN_MAX = 64
+_SEEN_MAX = 128
 _LOCK = threading.Lock()
+
+
+def remembered(key: tuple, compute):
+    """``compute()``, or its answer for ``key`` when it was computed lately (the same answer, not a
+    copy: for arrays nobody writes into). ``key`` holds every input, as bytes where arrays."""
+    with _LOCK:
+        hit = _SEEN.get(key)
+        if hit is not None:
+            _SEEN.move_to_end(key)
+    if hit is None:
+        hit = compute()
+        with _LOCK:
+            _SEEN[key] = hit
+            while len(_SEEN) > _SEEN_MAX:
+                _SEEN.popitem(last=False)
+    return hit
 
 
 def posterior_of_cells(G: np.ndarray, th: np.ndarray, cells: tuple, family: BandFamily,
@@ -65,18 +81,10 @@ def posterior_of_cells(G: np.ndarray, th: np.ndarray, cells: tuple, family: Band
     The posterior depends on the probes only through the cells, so one whose cells are those
     of a posterior computed lately (a probe told since then moved no cell: it lies far from
     this band) is that posterior again, bit for bit (a copy)."""
-    key = (G.shape, G.tobytes(), th.tobytes(), family, float(min_weight)) + tuple(a.tobytes() for a in cells)
-    with _LOCK:
-        hit = _SEEN.get(key)
-        if hit is not None:
-            _SEEN.move_to_end(key)
-    if hit is None:
-        hit = _posterior(G, th, cells, family, min_weight)
-        with _LOCK:
-            _SEEN[key] = hit
-            while len(_SEEN) > _SEEN_MAX:
-                _SEEN.popitem(last=False)
-    return hit[0].copy(), hit[1]
+    key = ("posterior", G.shape, G.tobytes(), th.tobytes(), family, float(min_weight)) + tuple(
+        a.tobytes() for a in cells)
+    P, mean = remembered(key, lambda: _posterior(G, th, cells, family, min_weight))
+    return P.copy(), mean
 
 
 def _posterior(G: np.ndarray, th: np.ndarray, cells: tuple, family: BandFamily,
