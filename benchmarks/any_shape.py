@@ -3,7 +3,7 @@
     python benchmarks/any_shape.py [--trials 10] [--solvers route lattice grid_exact multistep casadi_joint]
                                    [--free-solvers ...] [--free-trials N | SOLVER=N ...] [--noise-solvers ...] [--families ...] [-j 2]
                                    [--out benchmarks/results/any_shape] [--estimate] [--no-pilot] [--no-cache]
-                                   [--stop-after MINUTES]
+                                   [--stop-after MINUTES [--partial]]
 
 Random families run layouts 0..5·trials−1, fixed problems seeds 0..trials−1 (the
 targets' setting is the default, 10); see :mod:`rasec_opt.studies.shapes`. Every
@@ -60,6 +60,8 @@ def _args(argv=None) -> argparse.Namespace:
     ap.add_argument("--no-cache", action="store_true", help="neither read nor write OUT.cells/")
     ap.add_argument("--stop-after", type=float, default=None, metavar="MINUTES",
                     help="stop after this many minutes, every finished episode kept (run again to resume)")
+    ap.add_argument("--partial", action="store_true",
+                    help="with episodes left (--stop-after), write the tables of the finished ones, labelled so")
     a = ap.parse_args(argv)
     if a.trials < 1:
         ap.error(f"--trials: expected a positive integer, got {a.trials}")
@@ -100,7 +102,8 @@ def main(argv=None) -> None:
     print("\n".join(estimate_text(shapes_estimate(run, cache), a.jobs)), flush=True)
     if a.estimate:
         return
-    rows, info = run_shapes(run, cache, stop_after_s=None if a.stop_after is None else 60 * a.stop_after)
+    rows, info = run_shapes(run, cache, stop_after_s=None if a.stop_after is None else 60 * a.stop_after,
+                            partial=a.partial)
     if rows is None:
         print(f"{a.out}.md and .json are not written: {info['episodes_left']} episodes left"
               + (f", the code of {', '.join(info['code_changed'])} changed" if info["code_changed"] else "") + ".")
@@ -111,6 +114,11 @@ def main(argv=None) -> None:
         "trials": a.trials, "solvers": a.solvers, "command": cmd, "code_digests": digest, **info,
         "machine": machine_line(), "rows": rows, "targets": shapes_targets(rows)}, indent=1))
     text = shapes_text(rows, a.trials)
+    if info["episodes_left"]:
+        done = info["episodes_run"] + info["episodes_reused"]
+        text = [text[0], "", (f"**A partial run**: {done} of {done + info['episodes_left']} episodes, each cell's "
+                              "first seeds or layouts (every cell advances in step; the number of each row is its "
+                              "`trials` in the JSON); the same command resumes it."), *text[1:]]
     text += ["", (f"`{cmd}`: {info['wall_s']:.0f} s wall, {info['cpu_s']:.0f} s CPU for the "
                   f"{info['episodes_run']} episodes run in this call ({info['episodes_reused']} more read back from "
                   f"the cache); all {info['episodes_run'] + info['episodes_reused']} episodes took "

@@ -14,7 +14,7 @@ from rasec_opt.bench_task import Task, run_task
 from rasec_opt.presets import Preset
 from rasec_opt.problem import resolve_problem_path
 from rasec_opt.solvers import solver_class
-from rasec_opt.studies import cells
+from rasec_opt.studies import cells, shapes_run
 from rasec_opt.studies.cells import CellCache, missing, run_cells
 from rasec_opt.studies.code_digest import code_digest, solver_digest, solver_files
 from rasec_opt.studies.shapes_report import shapes_targets, shapes_text
@@ -65,6 +65,46 @@ def test_a_deadline_stops_the_sweep_and_keeps_what_finished(tmp_path, monkeypatc
     b, key = _batch(2)
     got = run_cells(b, cache, deadline=0.5)  # the clock reads 0 before the sweep, 1 when the first episode ends
     assert [e["seed"] for e in got[key]] == [0] and missing(b, cache)[key] == [1]
+
+
+def _fake_run_tasks(clock):
+    """run_tasks without episodes: each task 'takes' one tick of ``clock`` and gives a small summary."""
+    def run(tasks, jobs=1, progress=None):
+        for t in tasks:
+            clock["t"] += 1.0
+            progress({"index": t.index, "seed": t.seed, "f1": 0.5, "travel_mm": 100.0, "rotation_deg": 10.0,
+                      "violations": 0, "budget_violations": 0, "step_travel_mm": [0.0, 1.0, 1.0],
+                      "step_ms": [1.0], "shape_class": None, "episode_s": 0.1, "solver": t.preset.name})
+        return [], "fake"
+    return run
+
+
+def test_every_cell_advances_in_step(tmp_path, monkeypatch):
+    seen = []
+    monkeypatch.setattr(cells, "run_tasks", _fake_run_tasks({"t": 0.0}))
+    b = EpisodeBatch(2)
+    a = b.add("paper_two_rings", "grid_exact", None, trials=2)
+    c = b.add("paper_two_rings", "route", None, trials=4)
+    run_cells(b, None, progress=lambda ep: seen.append((ep["solver"], ep["seed"])))
+    # by the share of each cell's seeds done, ties in cell order
+    assert seen == [("grid_exact", 0), ("route", 0), ("route", 1), ("grid_exact", 1), ("route", 2), ("route", 3)]
+    assert a != c
+
+
+def test_a_partial_run_makes_the_tables_of_what_finished(tmp_path, monkeypatch):
+    clock = {"t": 0.0}
+    fake = SimpleNamespace(time=lambda: clock["t"])
+    monkeypatch.setattr(cells, "run_tasks", _fake_run_tasks(clock))
+    monkeypatch.setattr(cells, "time", fake)
+    monkeypatch.setattr(shapes_run, "time", fake)
+    run = ShapesRun(trials=1, solvers=("grid_exact",), families=TWO[:1], noise_solvers=(), free_solvers=("grid_exact",))
+    cache = CellCache(tmp_path / "cells", "d")
+    # RASEC's one episode ends at 1, the first of stage 2's two at 2: past the deadline (1.5)
+    rows, info = run_shapes(run, cache, log=lambda s: None, stop_after_s=1.5, partial=True)
+    assert info["episodes_left"] == 1 and info["episodes_run"] == 2
+    assert {(r["solver"], r["condition"]) for r in rows} == {("rasec", "rasec"), ("grid_exact", "free")}
+    rows, info = run_shapes(run, cache, log=lambda s: None)  # resumed: the one left
+    assert info["episodes_run"] == 1 and {r["condition"] for r in rows} == {"rasec", "free", "limits"}
 
 
 def test_the_code_digest_follows_the_library_not_the_studies(tmp_path):

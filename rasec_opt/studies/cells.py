@@ -128,15 +128,20 @@ def run_cells(batch: EpisodeBatch, cache: CellCache | None, jobs: int = 1, seeds
     todo = missing(batch, cache, seeds)
     tasks: list[Task] = []
     owner: list[tuple] = []
-    for key, preset in batch.cells.items():
+    order = []
+    for c, (key, preset) in enumerate(batch.cells.items()):
         if not todo[key]:
             continue
         path: Any = str(resolve_problem_path(key[0]))
         if batch.changes.get(key):
             path = load_problem(path).with_overrides(**batch.changes[key])
-        for seed in todo[key]:
-            tasks.append(Task(path, preset, seed, None, len(tasks), key[5]))
-            owner.append(key)
+        n = (seeds or {}).get(key, key[4])
+        order += [(seed / n, c, seed, key, path, preset) for seed in todo[key]]
+    # every cell's seeds in step (a cell of 50 layouts runs 5 a cell of 10 seeds runs 1): stopped at
+    # any time, every cell has its first seeds
+    for _, _, seed, key, path, preset in sorted(order, key=lambda o: o[:3]):
+        tasks.append(Task(path, preset, seed, None, len(tasks), key[5]))
+        owner.append(key)
     fresh: dict[tuple, dict[int, dict[str, Any]]] = {k: {} for k in batch.cells}
 
     def done(ep: dict[str, Any]) -> None:

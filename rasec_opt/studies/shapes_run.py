@@ -179,7 +179,7 @@ def _changed(run: ShapesRun, cache: CellCache | None) -> list[str]:
 
 
 def run_shapes(run: ShapesRun, cache: CellCache | None, log: Log = print,
-               stop_after_s: float | None = None) -> tuple[list[dict[str, Any]] | None, dict]:
+               stop_after_s: float | None = None, partial: bool = False) -> tuple[list[dict[str, Any]] | None, dict]:
     """Run (or read back) every cell; the study's rows and ``{"wall_s", "cpu_s", "episodes_run",
     "episodes_reused", "episodes_left"}`` of this call (CPU: this process and its finished workers), with
     ``episode_s_sum``, the seconds every episode of the study took, this call's or earlier.
@@ -187,7 +187,9 @@ def run_shapes(run: ShapesRun, cache: CellCache | None, log: Log = print,
     ``stop_after_s``: stop after this many seconds (the running episodes are lost, every finished
     one is in the cache); the rows are then None and ``episodes_left`` says how many are still to
     run (stage-2 cells not known yet counted as none). The rows are None too when the code of a
-    solver changed during the run (``code_changed`` names them)."""
+    solver changed during the run (``code_changed`` names them). ``partial``: with episodes left,
+    the rows of what is finished (each cell's first seeds; cells with none left out) once RASEC's
+    cells, which set the budgets, are complete."""
     t0, c0 = time.time(), _cpu()
     deadline = None if stop_after_s is None else t0 + stop_after_s
     b, plan = _stage1(run)
@@ -219,5 +221,7 @@ def run_shapes(run: ShapesRun, cache: CellCache | None, log: Log = print,
         return None, info
     if left:
         log(f"stopped after {info['wall_s']:.0f} s: {left} episodes left (the same command resumes)")
-        return None, info
+        if not (partial and plan2):
+            return None, info
+        return shapes_rows([p for p in plan2 if res.get(p[-1])], res), info
     return shapes_rows(plan2, res), info
