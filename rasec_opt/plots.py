@@ -12,7 +12,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .bench_task import MapView, map_view
 from .plots_front import (
     AS_WRITTEN,
     pareto_figure,
@@ -24,6 +23,7 @@ from .plots_front import (
 from .stats import std
 
 if TYPE_CHECKING:
+    from .bench_task import MapView
     from .episode import EpisodeResult
 
 __all__ = [
@@ -75,6 +75,8 @@ def draw_map(ax, result: EpisodeResult | MapView, title: str | None = None, lege
     draws one key and one colour bar for all panels instead (``legend`` and
     ``colorbar`` False, ``vlim`` the shared colour range). Returns the image.
     """
+    from .bench_task import map_view  # lazy: a figure worker drawing curves needs no solvers
+
     view = map_view(result)
     xs, ys = view.axes
     est = view.estimate
@@ -139,6 +141,8 @@ def plot_maps(results: list[EpisodeResult] | list[MapView], path: str | Path, nc
     same problem and seed, on one colour scale with one colour bar and one key.
     ``results``: episode results, or the :class:`~rasec_opt.bench_task.MapView` of each.
     ``titles`` defaults to the preset, its F1, travel and rotation."""
+    from .bench_task import map_view
+
     results = [map_view(r) for r in results]
     n = len(results)
     if n == 0:
@@ -371,6 +375,8 @@ def bench_figures(episodes: list[dict], rows: list[dict[str, Any]], out: str | P
         eps = [{k: e.get(k) for k in _CURVE_KEYS} for e in episodes if e["problem"] == prob]
         work.append((plot_curves, (eps, out / f"curves_{_slug(prob)}")))
     if maps:
+        from .bench_task import map_view
+
         views = [map_view(r) for r in maps]
         work.append((plot_maps, (views, out / f"maps_{_slug(views[0].problem)}")))
     if rows:  # every preset is one point: F1 against total travel and rotation
@@ -381,8 +387,9 @@ def bench_figures(episodes: list[dict], rows: list[dict[str, Any]], out: str | P
 
 
 def _draw_in_processes(work: list[tuple[Any, tuple]], jobs: int) -> list[list[Path]]:
-    """Call each ``(function, args)`` of ``work`` in ``jobs`` fresh processes, the results in
-    the order of ``work``; the map figure (the largest) starts first."""
+    """Call each ``(function, args)`` of ``work`` in this process and ``jobs`` − 1 fresh ones, the
+    results in the order of ``work``: the workers take figures from the front (the map figure,
+    the largest, first), this process from the back, until none is left."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
@@ -390,18 +397,24 @@ def _draw_in_processes(work: list[tuple[Any, tuple]], jobs: int) -> list[list[Pa
     from .outputs import held_interrupts
 
     first = sorted(range(len(work)), key=lambda i: work[i][0] is not plot_maps)
-    ex = ProcessPoolExecutor(jobs, mp.get_context("spawn"), matplotlib_without_working_dir_rc)
+    ex = ProcessPoolExecutor(jobs - 1, mp.get_context("spawn"), matplotlib_without_working_dir_rc)
+    done: dict[int, list[Path]] = {}
     try:
         with held_interrupts():  # the workers leave Ctrl-C to this process, as the sweep's do
             futs = {i: ex.submit(work[i][0], *work[i][1]) for i in first}
-        done = [futs[i].result() for i in range(len(work))]
-    except BaseException:  # Ctrl-C or a failed figure: stop the other workers now
+        for i in reversed(first):
+            if futs[i].cancel():  # not started by a worker: drawn here
+                done[i] = work[i][0](*work[i][1])
+        for i in first:
+            if i not in done:
+                done[i] = futs[i].result()
+    except BaseException:  # Ctrl-C or a failed figure: stop the workers now
         for proc in list((getattr(ex, "_processes", None) or {}).values()):
             proc.terminate()
         ex.shutdown(wait=True, cancel_futures=True)
         raise
     ex.shutdown(wait=True)
-    return done
+    return [done[i] for i in range(len(work))]
 
 
 def _slug(name: str) -> str:
