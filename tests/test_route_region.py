@@ -13,7 +13,7 @@ from rasec_opt.solvers.route import _vouched
 from rasec_opt.solvers.route_region import RouteMap
 
 LIMITS = {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0, "total_travel_mm": 160.0,
-          "total_base_rotation_deg": 70.0}
+          "total_base_rotation_deg": 70.0, "n_probes": 16}
 
 
 @pytest.fixture(scope="module")
@@ -23,9 +23,11 @@ def disc():
 
 @pytest.mark.parametrize("name", region_model_names())
 def test_route_with_each_region_model_keeps_the_limits_and_maps_with_that_model(disc, name):
-    r = run_episode(disc, "route", seed=1, n_probes=16, solver_options={"region_model": name},
-                    record_every_step=False)
+    r = run_episode(disc, "route", seed=1, n_probes=16, record_every_step=False,
+                    solver_options={"region_model": name, "open_weight": 1.0, "open_every": 3})
     assert r.violations["any"] == 0
+    assert not any(d.get("fallback") == "guard" for d in r.diagnostics)
+    assert "pin" in [d.get("phase") for d in r.diagnostics]   # the pinning read the model's open field
     assert r.final["travel_mm"] <= LIMITS["total_travel_mm"] + 1e-9
     assert r.final["rotation_deg"] <= LIMITS["total_base_rotation_deg"] + 1e-9
     route = r.planner.solver
@@ -69,3 +71,21 @@ def test_p_at_some_points_is_the_full_maps_there(disc):
     idx = np.array([data.nearest_index(x) for x in data.X[::2]])
     for m in (r.planner.solver.model, BackgroundGP(mean_shares=(0.0, -1.0))):
         np.testing.assert_allclose(m.probability_at(data, idx), m.probability(data)[idx], atol=1e-12)
+
+
+def test_the_band_model_alone_leaves_the_edge_pinning_values_as_they_are(disc):
+    """With ``region_model = "bands"`` the open field's weight is 0: the pinning values are the
+    edge pinning's (scaled to [0, 1]); with the background GP alone, only the open field counts."""
+    r = run_episode(disc, "route", seed=0, n_probes=12, record_every_step=False)
+    s = _vouched(r.planner.state())
+    value = np.linspace(0.0, 3.0, len(s.grid))
+    band = RouteMap("bands", r.planner.solver.model)
+    np.testing.assert_allclose(band.pin_values(s, value, 1.0, every=4), value / 3.0)
+    bg = RouteMap("background", r.planner.solver.model)
+    H = bg.open_now(s, every=4)
+    np.testing.assert_allclose(bg.pin_values(s, value, 2.0, every=4), 2.0 * H * H)
+    fresh = bg.open(s)
+    n = len(s.gp.X)
+    assert H.shape == fresh.shape and np.all(H <= 1.0 + 1e-12)
+    if n % 4 == 0:
+        np.testing.assert_allclose(H, fresh)

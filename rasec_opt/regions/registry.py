@@ -9,8 +9,9 @@ from that band model:
   (:class:`~.background_gp.BackgroundGP`), shape-agnostic;
 - ``"gp"``: the planner's own GP level set (:class:`~.gp_level.GPLevelSet`);
 - ``"evidence"``: the evidence-weighted map (:class:`~.evidence.EvidenceMap`)
-  of the band model and the background GP, so bands are mapped as bands and
-  discs, arcs and unions by the GP, as their readings say.
+  of the band model (its family at any angle: :func:`any_angle`) and the
+  background GP, so bands are mapped as bands and discs, arcs and unions by
+  the GP, as their readings say.
 
 The background GP here tries three prior means (the hard class value, and a
 half and a whole level-to-hard gap below it) and keeps the one whose
@@ -30,7 +31,7 @@ from .base import RegionModel
 from .evidence import DEFAULT_TEMPERATURE, EvidenceMap
 from .gp_level import GPLevelSet
 
-__all__ = ["BACKGROUND_MEAN_SHARES", "REGION_MODELS", "RegionModelSpec", "region_model", "region_model_names"]
+__all__ = ["BACKGROUND_MEAN_SHARES", "REGION_MODELS", "RegionModelSpec", "any_angle", "region_model", "region_model_names"]
 
 #: the background GP's prior means, as a share of the way from the hard class value to the level
 #: (0: the hard value; negative: below it), one chosen per fit by the leave-one-out labels
@@ -51,12 +52,22 @@ def _background() -> BackgroundGP:
     return BackgroundGP(mean_shares=BACKGROUND_MEAN_SHARES)
 
 
+def any_angle(band: Any) -> Any:
+    """The planner's band model with its family at any angle (±45° mod 90°: every orientation),
+    its sizes and settings kept, its own cache: the band component of the evidence map, so a band
+    tilted outside the planner's angle range is still mapped as a band."""
+    from dataclasses import replace
+
+    fam = replace(band.family, angle_deg=(-45.0, 45.0))
+    return replace(band, family=fam, name=band.name, _key=None, _fit=None)
+
+
 REGION_MODELS: dict[str, RegionModelSpec] = {s.name: s for s in (
     RegionModelSpec("bands", "the band family's exact posterior (the planner's band model)", lambda band: band),
     RegionModelSpec("background", "the background-prior GP level set (shape-agnostic)", lambda band: _background()),
     RegionModelSpec("gp", "the planner's own GP level set, Φ((μ − h)/σ)", lambda band: GPLevelSet()),
     RegionModelSpec("evidence", "the band model and the background GP, weighted by their evidence",
-                    lambda band: EvidenceMap((band, _background()), temperature=DEFAULT_TEMPERATURE)),
+                    lambda band: EvidenceMap((any_angle(band), _background()), temperature=DEFAULT_TEMPERATURE)),
 )}
 
 

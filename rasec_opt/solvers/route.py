@@ -155,6 +155,12 @@ class RouteOptions(SolverOptions):
     evidence_every: int = option(20, "the evidence map's evidence (a cross-validated score) is re-computed "
                                  "every this many readings, and on all of them from the last planned probe on",
                                  ge=1)
+    open_weight: float = option(0.0, "while pinning, weight of what the region model leaves open (its P's "
+                                "entropy squared) against the edge-pinning values (scaled to [0, 1]), blended by "
+                                "the map's weight on the models other than the band model (0: edge pinning only)",
+                                ge=0)
+    open_every: int = option(1, "what the region model leaves open is re-computed every this many readings "
+                             "(damped near the probes made since)", ge=1)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
                                "point worth this many times the next tour point's rate (0: never)", ge=0)
 
@@ -318,6 +324,8 @@ class Route(Solver):
             if ext is not None and ext.any() and share > self.pin_share:
                 return "extend", ext, None
         value, _ = self._pin.values(s)
+        if self.open_weight > 0:
+            value = self.map.pin_values(s, value, self.open_weight, self.open_every)
         return "pin", value, None
 
     def _share_left(self, tl: float, rl: float, left: int) -> float:

@@ -8,6 +8,11 @@ two questions at a step: the map (the model's F1-optimal mask,
 :func:`~rasec_opt.regions.base.f1_mask`) and what is still open (the entropy
 of its P(inside), bits: 1 where P = 1/2, 0 where the model is sure).
 
+Pinning (``open_weight`` > 0): the edge-pinning values are blended with what
+the model leaves open, as much as the map believes the models other than the
+band model (:meth:`RouteMap.pin_values`), the model re-fitted every
+``open_every`` readings and its open field damped near the probes made since.
+
 Cost. The evidence (a cross-validated score: the models re-fitted once per
 fold) is the dear part of the evidence map. It is computed on the first
 ``every`` · ⌊n / every⌋ readings (all n from the planned last probe on) and
@@ -27,7 +32,11 @@ from ..regions.base import RegionData, entropy_bits, f1_mask
 from ..regions.evidence import EvidenceMap
 from ..regions.registry import region_model
 
-__all__ = ["RouteMap"]
+__all__ = ["OPEN_DAMP_MM", "RouteMap"]
+
+#: how far (mm) a probe made after the model was last fitted damps what is open around it: about
+#: the reach of one reading in the planner's GP (its length scale, 3.5-4 mm)
+OPEN_DAMP_MM: float = 3.0
 
 
 def _readings_key(data: RegionData, m: int | None = None) -> tuple:
@@ -42,9 +51,13 @@ class RouteMap:
     def __init__(self, name: str, band, every: int = 10, horizon: int = 60):
         self.name = name
         self.model = region_model(name, band)
+        self._band = band
         self.every, self.horizon = max(1, int(every)), int(horizon)
         self._ev: tuple[tuple, dict] | None = None
         self._fit: tuple[tuple, np.ndarray, np.ndarray] | None = None
+        self._open: tuple[tuple, np.ndarray, float] | None = None
+        self.band_name = getattr(band, "name", "bands")
+        self.weights: dict[str, float] = {}
 
     def evidence_count(self, n: int) -> int:
         """How many of ``n`` readings the evidence is computed on."""
@@ -67,6 +80,7 @@ class RouteMap:
             if isinstance(self.model, EvidenceMap):
                 f = self.model.fit(data, evidence=self._evidence(data))
                 P, mask = f.p_inside, f.mask
+                self.weights = f.weights
             else:
                 P = np.clip(np.asarray(self.model.probability(data), dtype=float), 0.0, 1.0)
                 mask = f1_mask(P)[0]
@@ -80,3 +94,44 @@ class RouteMap:
     def open(self, s) -> np.ndarray:
         """What is still open (N,): the entropy of the model's P (bits)."""
         return entropy_bits(self.fit(s)[0])
+
+    def open_now(self, s, every: int = 1) -> np.ndarray:
+        """What is open at ``s`` (N,, bits), the model fitted every ``every`` readings only: the
+        entropy of P on the first every · ⌊n / every⌋ readings, damped near the probes made
+        since (by 1 − exp(−d² / 2ℓ²), d their distance, ℓ :data:`OPEN_DAMP_MM`), so a
+        probe just made is not wanted again before the model is re-fitted."""
+        data = s if isinstance(s, RegionData) else RegionData.from_state(s)
+        n = data.gp.n
+        m = (n // max(1, int(every))) * max(1, int(every))
+        key = (m, _readings_key(data, m))
+        if self._open is None or self._open[0] != key:
+            prefix = data if m == n else data.without(np.arange(n) >= m)
+            P = self.fit(prefix)[0]
+            self._open = (key, entropy_bits(P), self.shape_weight())
+        H = self._open[1]
+        if m < n:
+            new = data.X[m:]
+            d2 = ((data.grid[:, None, :] - new[None, :, :]) ** 2).sum(-1).min(1)
+            H = H * (1.0 - np.exp(-0.5 * d2 / OPEN_DAMP_MM ** 2))
+        return H
+
+    def shape_weight(self) -> float:
+        """The weight the map gives the models other than the band model (1 for a model that is
+        not the band model; for the evidence map, one minus the band model's weight)."""
+        if self.model is self._band:
+            return 0.0
+        if isinstance(self.model, EvidenceMap):
+            return 1.0 - float(self.weights.get(self.band_name, 0.0))
+        return 1.0
+
+    def pin_values(self, s, value: np.ndarray, weight: float, every: int = 1) -> np.ndarray:
+        """The pinning values (N,) blended with what the model leaves open, as much as the map
+        believes the models other than the band model (:meth:`shape_weight` w, as of the last
+        fit): (1 − w) × ``value`` over its largest + ``weight`` × w × :meth:`open_now`², the
+        square keeping the boundary (P near 1/2) above the background far from every probe
+        (P ≈ 0.02-0.16). With the band model alone (w = 0) the values are the edge pinning's."""
+        top = float(np.max(value)) if len(value) else 0.0
+        base = value / top if top > 0 else np.zeros_like(value, dtype=float)
+        H = self.open_now(s, every)
+        w = self._open[2]
+        return (1.0 - w) * base + weight * w * H * H
