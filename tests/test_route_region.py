@@ -89,3 +89,23 @@ def test_the_band_model_alone_leaves_the_edge_pinning_values_as_they_are(disc):
     assert H.shape == fresh.shape and np.all(H <= 1.0 + 1e-12)
     if n % 4 == 0:
         np.testing.assert_allclose(H, fresh)
+
+
+def test_with_a_noisy_sensor_a_reading_near_the_level_scores_as_either_label(disc):
+    """The evidence scores labels by the odds the noise-free reading is soft only when the
+    readings' noise (the GP's) is at least 2 % of the contrast: clean readings keep their own
+    labels, so the clean evidence is as before."""
+    from dataclasses import replace
+
+    from rasec_opt.regions.base import label_odds
+
+    r = run_episode(disc, "route", seed=0, n_probes=14, record_every_step=False)
+    data = RegionData.from_state(r.planner.state())
+    assert label_odds(data) is None
+    noisy = replace(data, noise_std=0.1)
+    q = label_odds(noisy)
+    soft = data.y >= data.level
+    assert q is not None and np.all(q[soft] >= 0.5) and np.all(q[~soft] < 0.5)
+    from scipy.special import ndtr
+
+    np.testing.assert_allclose(q, ndtr((data.y - data.level) / 0.1))

@@ -193,7 +193,8 @@ def label_evidence(model: RegionModel, data: RegionData, folds: int = 10) -> flo
     randomness); each fold's labels are scored by P(inside) at their grid points from
     the model fitted without them (:meth:`RegionData.without`; a model with ``reads_gp``
     false reads only the readings, and the GP is not re-fitted for it), floored at
-    :data:`LABEL_FLOOR`. A model with ``probability_at(data, indices)`` is asked for P at
+    :data:`LABEL_FLOOR`; with a noisy sensor (:func:`label_odds`) a label is scored by
+    q P + (1 − q)(1 − P), q the odds the reading's noise-free value is soft. A model with ``probability_at(data, indices)`` is asked for P at
     the held-out points only. Models are compared on the same readings by this number: it
     rewards calibrated P, not only a good mask. Fewer than 2 readings: 0.
     """
@@ -201,6 +202,7 @@ def label_evidence(model: RegionModel, data: RegionData, folds: int = 10) -> flo
     if n < 2:
         return 0.0
     soft = data.y >= data.level
+    q_soft = label_odds(data)
     idx = np.array([data.nearest_index(x) for x in data.X], dtype=int)
     total = 0.0
     k = min(folds, n)
@@ -209,9 +211,34 @@ def label_evidence(model: RegionModel, data: RegionData, folds: int = 10) -> flo
         drop = (np.arange(n) % k) == f
         d = data.without(drop) if getattr(model, "reads_gp", True) else data.restrict(~drop)
         P = np.asarray(at(d, idx[drop]) if at is not None else model.probability(d)[idx[drop]], dtype=float)
-        p = np.where(soft[drop], P, 1.0 - P)
+        q = soft[drop] if q_soft is None else q_soft[drop]
+        p = q * P + (1.0 - q) * (1.0 - P)
         total += float(np.log(np.clip(p, LABEL_FLOOR, 1.0)).sum())
     return total
+
+
+#: below this share of the soft/hard contrast the readings' noise is taken as none: each label is
+#: what the reading says (a noise-free reading on an edge reads the level itself, and is soft)
+NOISY_SHARE: float = 0.02
+
+
+def label_odds(data: RegionData) -> np.ndarray | None:
+    """P(a reading's noise-free value is at or above the level) (n,), Φ((y − h) / σ) with σ the
+    readings' noise (``data.noise_std``), when that noise is at least :data:`NOISY_SHARE` of the
+    contrast between the classes (median soft and median hard reading); else None (the labels
+    are the readings' own). With noise a reading near the level may be of either class, and
+    scoring it as sure would make the evidence punish a sharp, right model for the noise."""
+    y, h = data.y, data.level
+    soft = y >= h
+    if not soft.any() or soft.all():
+        return None
+    c = float(np.median(y[soft]) - np.median(y[~soft]))
+    sn = float(data.noise_std)
+    if not (c > 0 and sn >= NOISY_SHARE * c):
+        return None
+    from scipy.special import ndtr
+
+    return ndtr((y - h) / sn)
 
 
 def fit_region(model: RegionModel, data: RegionData, evidence: bool = False) -> RegionFit:
