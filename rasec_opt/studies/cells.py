@@ -27,6 +27,7 @@ from typing import Any
 
 from ..bench import EpisodeBatch, run_tasks
 from ..bench_task import Task
+from ..config import json_text
 from ..problem import load_problem, resolve_problem_path
 from .code_digest import solver_digest
 
@@ -89,8 +90,8 @@ class CellCache:
         new = not p.is_file()
         with p.open("a", encoding="utf-8") as f:
             if new:
-                f.write(json.dumps({"cell": _cell_id(key), "digest": self.digest_of(key)}) + "\n")
-            f.write(json.dumps(_clean(_slim(ep))) + "\n")
+                f.write(json_text({"cell": _cell_id(key), "digest": self.digest_of(key)}) + "\n")
+            f.write(json_text(_clean(_slim(ep))) + "\n")
 
 
 def _clean(v: Any) -> Any:

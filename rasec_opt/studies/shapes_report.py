@@ -13,17 +13,15 @@ from typing import Any
 
 from ..robots import default_robot, robot_model
 from ..stats import paired_diff, plus_minus
-from .shapes import LABELS, LAYOUTS_PER_TRIAL, NOISE_STD
+from .shapes import LABELS, LAYOUTS_PER_TRIAL, NOISE_STD, SHAPE_FAMILIES
 
 __all__ = ["F1_TARGETS", "shapes_targets", "shapes_text"]
 
-#: (label, problem, robot, F1 bar) of the targets under M, N and RASEC's budgets; robot None: the default one
-F1_TARGETS = (("random_shapes ≥ 0.90", "random_shapes", None, 0.90), ("oval ≥ 0.95", "oval", None, 0.95),
-              ("c_groove ≥ 0.85", "c_groove", None, 0.85), ("two rings ≥ 0.98", "paper_two_rings", None, 0.98),
-              ("three rings ≥ 0.97", "paper_three_rings", None, 0.97),
-              ("random_rings ≥ 0.93", "random_rings", None, 0.93),
-              ("two rings, UR5 ≥ 0.96", "paper_two_rings", "ur5", 0.96),
-              ("random_rings, UR5 ≥ 0.91", "random_rings", "ur5", 0.91))
+#: (problem, robot, F1 bar) of the targets under M, N and RASEC's budgets; robot 0: the default
+#: robot, 1: the study's other robot (the first robot model with a ``study_rotation_scale``)
+F1_TARGETS = (("random_shapes", 0, 0.90), ("oval", 0, 0.95), ("c_groove", 0, 0.85), ("paper_two_rings", 0, 0.98),
+              ("paper_three_rings", 0, 0.97), ("random_rings", 0, 0.93), ("paper_two_rings", 1, 0.96),
+              ("random_rings", 1, 0.91))
 #: every shape class at least RASEC's F1 plus this
 CLASS_MARGIN = 0.05
 #: probe noise may cost at most this much F1 on every family
@@ -102,8 +100,12 @@ def shapes_targets(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Every target, per solver: ``{"target", "solver", "measured" (text), "met" (bool or None: not run)}``."""
     solvers = _solvers(rows)
     out = []
-    for label, fam, robot, bar in F1_TARGETS:
-        robot = robot or default_robot()
+    robots = list(dict.fromkeys(r for _, r, _ in SHAPE_FAMILIES))
+    for fam, role, bar in F1_TARGETS:
+        if role >= len(robots):
+            continue
+        robot = robots[role]
+        label = f"{_label(fam, robot)} ≥ {bar:.2f}"
         for s in ["rasec", *solvers]:
             r = _find(rows, fam, robot, s, "rasec" if s == "rasec" else "limits")
             out.append({"target": label, "solver": s, "measured": "—" if r is None else f"{r['f1']:.3f}",
