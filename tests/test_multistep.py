@@ -182,9 +182,14 @@ def test_time_limit_is_anytime_and_reports_a_gap():
     assert prop.diagnostics["timed_out"] and prop.fallback is None
     assert len(prop.diagnostics["plan_mm"]) == 3
     gap = prop.diagnostics["bound_gap"]
-    assert gap >= 0.0
-    # the bound is valid: the true optimum lies within the reported gap
-    assert full.diagnostics["plan_objective"] <= prop.diagnostics["plan_objective"] + gap + 1e-9
+    # where the deadline falls depends on the machine: before the bounds are done the search
+    # finishes greedily and says it has no bound (None); after, the bound it reports is valid
+    if prop.diagnostics["greedy_finish"]:
+        assert gap is None
+    else:
+        assert gap >= 0.0
+        # the true optimum lies within the reported gap
+        assert full.diagnostics["plan_objective"] <= prop.diagnostics["plan_objective"] + gap + 1e-9
     check_plan(s, prop.diagnostics["plan_mm"])
 
 
