@@ -184,7 +184,7 @@ def test_multistep_with_no_step_limit_on_a_large_patch_is_refused_not_allocated(
     # uncapped, its neighbour table holds every grid offset for every point: 10,201 x 41,209 x 56 B
     with pytest.raises(PlannerError, match=r"GiB .*multistep"):
         Planner(_problem(size=100.0), solver="multistep", solver_options={"reach_points": None})
-    Planner(_problem(size=100.0), solver="multistep")  # a later planned step within ~1000 points: fine
+    Planner(_problem(size=100.0), solver="multistep")  # a later planned step within ~3000 points: fine
     Planner(_problem(size=100.0, constraints={"max_step_mm": 3.0}), solver="multistep")  # a small window: fine
 
 

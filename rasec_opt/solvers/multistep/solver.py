@@ -43,7 +43,7 @@ class MultistepOptions(Eq1Options):
                                    f"{FIRST_PLAN_BUDGETS} times "
                                    "as many, then a shorter horizon; the same plan on every machine; None: unbounded",
                                    ge=1)
-    reach_points: int | None = option(1_000, "a planned step after the first considers the grid points within M of "
+    reach_points: int | None = option(3_000, "a planned step after the first considers the grid points within M of "
                                       "its waypoint, at most the disk of about this many points (the first step: "
                                       "every feasible point); without it, no step limit puts the whole grid in "
                                       "every point's table (51 × 51: 1.1 GB); None: no cap",
