@@ -27,6 +27,7 @@ from typing import Any
 
 from ..bench import EpisodeBatch, run_tasks
 from ..bench_task import Task
+from ..config import json_text
 from ..problem import load_problem, resolve_problem_path
 from .code_digest import solver_digest
 
@@ -89,8 +90,8 @@ class CellCache:
         new = not p.is_file()
         with p.open("a", encoding="utf-8") as f:
             if new:
-                f.write(json.dumps({"cell": _cell_id(key), "digest": self.digest_of(key)}) + "\n")
-            f.write(json.dumps(_clean(_slim(ep))) + "\n")
+                f.write(json_text({"cell": _cell_id(key), "digest": self.digest_of(key)}) + "\n")
+            f.write(json_text(_clean(_slim(ep))) + "\n")
 
 
 def _clean(v: Any) -> Any:
@@ -128,15 +129,20 @@ def run_cells(batch: EpisodeBatch, cache: CellCache | None, jobs: int = 1, seeds
     todo = missing(batch, cache, seeds)
     tasks: list[Task] = []
     owner: list[tuple] = []
-    for key, preset in batch.cells.items():
+    order = []
+    for c, (key, preset) in enumerate(batch.cells.items()):
         if not todo[key]:
             continue
         path: Any = str(resolve_problem_path(key[0]))
         if batch.changes.get(key):
             path = load_problem(path).with_overrides(**batch.changes[key])
-        for seed in todo[key]:
-            tasks.append(Task(path, preset, seed, None, len(tasks), key[5]))
-            owner.append(key)
+        n = (seeds or {}).get(key, key[4])
+        order += [(seed / n, c, seed, key, path, preset) for seed in todo[key]]
+    # every cell's seeds in step (a cell of 50 layouts runs 5 a cell of 10 seeds runs 1): stopped at
+    # any time, every cell has its first seeds
+    for _, _, seed, key, path, preset in sorted(order, key=lambda o: o[:3]):
+        tasks.append(Task(path, preset, seed, None, len(tasks), key[5]))
+        owner.append(key)
     fresh: dict[tuple, dict[int, dict[str, Any]]] = {k: {} for k in batch.cells}
 
     def done(ep: dict[str, Any]) -> None:
