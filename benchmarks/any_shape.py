@@ -116,9 +116,12 @@ def main(argv=None) -> None:
     text = shapes_text(rows, a.trials)
     if info["episodes_left"]:
         done = info["episodes_run"] + info["episodes_reused"]
-        text = [text[0], "", (f"**A partial run**: {done} of {done + info['episodes_left']} episodes, each cell's "
-                              "first seeds or layouts (every cell advances in step; the number of each row is its "
-                              "`trials` in the JSON); the same command resumes it."), *text[1:]]
+        n = sorted({(r["problem"], r["robot"], r["trials"]) for r in rows if r["shape_class"] is None})
+        text = [text[0], "", (f"**A partial run**: {done} of {done + info['episodes_left']} episodes finished; every "
+                              "row of a family is cut to the seeds all of its cells have (RASEC's too): "
+                              + ", ".join(f"{f}{'' if r == 'planar' else ' ' + r} {t}" for f, r, t in n)
+                              + ". The same command resumes it; the ranges in the next line are the full run's."),
+                *text[1:]]
     text += ["", (f"`{cmd}`: {info['wall_s']:.0f} s wall, {info['cpu_s']:.0f} s CPU for the "
                   f"{info['episodes_run']} episodes run in this call ({info['episodes_reused']} more read back from "
                   f"the cache); all {info['episodes_run'] + info['episodes_reused']} episodes took "

@@ -187,7 +187,12 @@ def shapes_text(rows: list[dict[str, Any]], trials) -> list[str]:
     for fam, robot in groups:
         ra = _find(rows, fam, robot, "rasec", "rasec")
         v = "—" if ra is None else f"{ra['violations'] / max(ra['trials'], 1):.0f}"
-        budget = "" if ra is None else f" ({ra['travel_mm']:.0f} mm / {ra['rotation_deg']:.0f}°)"
+        lim = next((r for r in rows if (r["problem"], r["robot"], r["condition"], r["variant"]) == (fam, robot, "limits",
+                                                                                              "clean")
+                    and r["total_travel_mm"] is not None), None)  # the budgets the solvers ran under
+        mm, deg = ((lim["total_travel_mm"], lim["total_base_rotation_deg"]) if lim is not None else
+                   (None, None) if ra is None else (ra["travel_mm"], ra["rotation_deg"]))
+        budget = "" if mm is None else f" ({mm:.0f} mm / {deg:.0f}°)"
         lines.append(f"| {_label(fam, robot)}{budget} | {_cell(ra)} ({v}) | "
                      + " | ".join(_cell(_find(rows, fam, robot, s, "limits")) for s in solvers) + " |")
     bad = sum(r["violations"] + r["budget_violations"] for r in rows if r["condition"] != "rasec")

@@ -171,6 +171,18 @@ class _Progress:
             self.log(f"  {self.n}/{self.total} episodes, {time.time() - self.t0:.0f} s")
 
 
+def _common_seeds(plan: list, res: dict) -> tuple[list, dict]:
+    """A partial run's cells with episodes, each family's cut to the seeds every one of them has
+    (RASEC's too), so that every comparison is paired on the same seeds."""
+    plan = [p for p in plan if res.get(p[-1])]
+    out = {}
+    for fam in dict.fromkeys(p[:2] for p in plan):
+        keys = [p[-1] for p in plan if p[:2] == fam]
+        common = set.intersection(*({e["seed"] for e in res[k]} for k in keys))
+        out.update({k: [e for e in res[k] if e["seed"] in common] for k in keys})
+    return [p for p in plan if out[p[-1]]], out
+
+
 def _changed(run: ShapesRun, cache: CellCache | None) -> list[str]:
     """The solvers whose code differs now from the code the cache keys this run's episodes by."""
     if cache is None or isinstance(cache.digest, str):
@@ -188,8 +200,8 @@ def run_shapes(run: ShapesRun, cache: CellCache | None, log: Log = print,
     one is in the cache); the rows are then None and ``episodes_left`` says how many are still to
     run (stage-2 cells not known yet counted as none). The rows are None too when the code of a
     solver changed during the run (``code_changed`` names them). ``partial``: with episodes left,
-    the rows of what is finished (each cell's first seeds; cells with none left out) once RASEC's
-    cells, which set the budgets, are complete."""
+    the rows of what is finished once RASEC's cells, which set the budgets, are complete: each
+    family's cells cut to the seeds all of them have (RASEC's too; cells with none left out)."""
     t0, c0 = time.time(), _cpu()
     deadline = None if stop_after_s is None else t0 + stop_after_s
     b, plan = _stage1(run)
@@ -223,5 +235,5 @@ def run_shapes(run: ShapesRun, cache: CellCache | None, log: Log = print,
         log(f"stopped after {info['wall_s']:.0f} s: {left} episodes left (the same command resumes)")
         if not (partial and plan2):
             return None, info
-        return shapes_rows([p for p in plan2 if res.get(p[-1])], res), info
+        return shapes_rows(*_common_seeds(plan2, res)), info
     return shapes_rows(plan2, res), info
