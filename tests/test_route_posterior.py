@@ -206,12 +206,13 @@ def _lattice_readings(cx, cy, length, width, angle_deg):
 
 
 def _route_map_f1(P, y, inside, reading_error):
+    """F1 of route's band map (its band posterior alone: the property under test) on these readings."""
     from rasec_opt.metrics import prf1
     from rasec_opt.planner import Planner
 
     pl = Planner({"model": {"level": 0.5}, "robot": {"start_mm": [0, 0]},
                   "workspace": {"size_mm": [50, 50], "spacing_mm": 1.0}}, "route",
-                 solver_options={"reading_error": reading_error})
+                 solver_options={"reading_error": reading_error, "region_model": "bands"})
     for p, v in zip(P, y):
         pl.tell(p, v)
     m = pl.region_mask()
