@@ -222,10 +222,9 @@ class Route(Solver):
         # lattice's pinning values (its lattice empty: route explores by itself) over this route's model
         self._pin = Lattice(angle_prior_deg=self.max_angle_deg, merge_mm=self.merge_mm, pin_weight=self.pin_weight)
         self._pin._lat = np.zeros((0, 2))
-        self.model = self._pin.model = self._band_model(error_rate=0.0)
         self._horizon = DEFAULT_PROBES
+        self._hold(error_rate=0.0)
         self._clear()
-        self.map = RouteMap(self.region_model, self.model, self.evidence_every, self._horizon)
 
     def _clear(self) -> None:
         self._hyp: Hypotheses | None = None
@@ -237,7 +236,7 @@ class Route(Solver):
         self._virtual: tuple[float, float] | None = None
         self._used = [0.0, 0.0]
         self._last: tuple[np.ndarray, float] | None = None
-        self._pin.model = self.model = self._band_model(self._pin.model.prior.error_rate)
+        self._hold(self.model.prior.error_rate)
 
     def reset(self, context, rng) -> None:
         self._clear()
@@ -246,7 +245,11 @@ class Route(Solver):
         # fail: on clean readings the exact map is better (a shape outside the band family is no error)
         faulty = context.contacts_can_fail
         err = self.reading_error if self.reading_error is not None else DEFAULT_READING_ERROR * faulty
-        self.model = self._pin.model = self._band_model(err)
+        self._hold(err)
+
+    def _hold(self, error_rate: float) -> None:
+        """A fresh band model (shared with the pinning values) and the map built on it."""
+        self.model = self._pin.model = self._band_model(error_rate)
         self.map = RouteMap(self.region_model, self.model, self.evidence_every, self._horizon)
 
     def _band_model(self, error_rate: float) -> BandModel:
