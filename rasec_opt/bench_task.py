@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import TYPE_CHECKING, Any
 
@@ -134,8 +134,7 @@ def run_task(task: Task) -> dict[str, Any]:
         "region": episode_region(res, problem),
     }
     if task.keep_map:
-        res.solver = task.preset.name
-        out["map_view"] = map_view(res)
+        out["map_view"] = replace(map_view(res), solver=task.preset.name)
     return out
 
 
