@@ -11,7 +11,8 @@ fixed episode budgets near RASEC's own mean consumption on these families
 412 mm / 187°, UR5 402 mm / 18°), so the variants are compared without
 running RASEC. Printed per family: mean F1 (± SE), per shape class, the
 violations, the median and 90th percentile of ``route``'s step (ms) and the
-wall time. Measurement only: choose on these layouts, report on 0..49.
+wall time; for every variant after the first, its F1 less the first's on the
+same episodes (mean ± SE of the paired differences, and per class). Measurement only: choose on these layouts, report on 0..49.
 """
 
 from __future__ import annotations
@@ -53,6 +54,17 @@ def _episode(job):
             "step_ms": [float(d.get("time_ms", np.nan)) for d in r.diagnostics[1:]]}
 
 
+def _paired(first: list[dict], rows: list[dict]) -> str:
+    """This variant's F1 less the first variant's on the same episodes: mean ± SE, and per class."""
+    d = np.array([r["f1"] - q["f1"] for q, r in zip(first, rows)])
+    se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else float("nan")
+    by = collections.defaultdict(list)
+    for q, r in zip(first, rows):
+        by[r["cls"]].append(r["f1"] - q["f1"])
+    per = ", ".join(f"{c} {np.mean(x):+.3f}" for c, x in sorted(by.items())) if len(by) > 1 else ""
+    return f"against the first variant: {d.mean():+.4f} ± {se:.4f} (paired){'; ' + per if per else ''}"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--layouts", type=int, default=21)
@@ -87,6 +99,8 @@ def main() -> None:
                 by[r["cls"]].append(r["f1"])
             if len(by) > 1:
                 print("    " + ", ".join(f"{c} {np.mean(x):.3f}" for c, x in sorted(by.items())))
+            if k:
+                print("    " + _paired([r for r in rows[:len(fams) * a.layouts] if r["family"] == f], R))
     print(f"{len(rows)} episodes, {wall:.0f} s wall, -j {a.jobs}; {machine_line()}")
     if a.json:
         with open(a.json, "w") as fh:

@@ -160,6 +160,10 @@ class RouteOptions(SolverOptions):
                                 "entropy squared) against the edge-pinning values (scaled to [0, 1]), blended by "
                                 "the map's weight on the models other than the band model (0: edge pinning only)",
                                 ge=0)
+    open_from: float = option(0.0, "the blend of open_weight counts the map's weight on the models other than "
+                              "the band model only above this share, rescaled to [0, 1] (0: all of it)", ge=0, lt=1)
+    open_spread_mm: float = option(0.0, "what is open is damped near every probe by 1 - exp(-d² / 2 s²), s this "
+                                   "(mm; 0: only near the probes made since the last fit)", ge=0)
     open_every: int = option(1, "what the region model leaves open is re-computed every this many readings "
                              "(damped near the probes made since)", ge=1)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
@@ -329,7 +333,8 @@ class Route(Solver):
                 return "extend", ext, None
         value, _ = self._pin.values(s)
         if self.open_weight > 0:
-            value = self.map.pin_values(s, value, self.open_weight, self.open_every)
+            value = self.map.pin_values(s, value, self.open_weight, self.open_every, (self.open_from,
+                                                                                         self.open_spread_mm))
         return "pin", value, None
 
     def _share_left(self, tl: float, rl: float, left: int) -> float:

@@ -124,7 +124,8 @@ class RouteMap:
             return 1.0 - float(self.weights.get(self.band_name, 0.0))
         return 1.0
 
-    def pin_values(self, s, value: np.ndarray, weight: float, every: int = 1) -> np.ndarray:
+    def pin_values(self, s, value: np.ndarray, weight: float, every: int = 1,
+                   gate: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
         """The pinning values (N,) blended with what the model leaves open, as much as the map
         believes the models other than the band model (:meth:`shape_weight` w, as of the last
         fit): (1 − w) × ``value`` over its largest + ``weight`` × w × :meth:`open_now`², the
@@ -133,5 +134,9 @@ class RouteMap:
         top = float(np.max(value)) if len(value) else 0.0
         base = value / top if top > 0 else np.zeros_like(value, dtype=float)
         H = self.open_now(s, every)
-        w = self._open[2]
+        above, spread = gate
+        w = max(0.0, self._open[2] - above) / (1.0 - above)
+        if spread > 0 and len(s.gp.X):
+            d2 = ((s.grid[:, None, :] - s.gp.X[None, :, :]) ** 2).sum(-1).min(1)
+            H = H * (1.0 - np.exp(-0.5 * d2 / spread ** 2))
         return (1.0 - w) * base + weight * w * H * H
