@@ -4,15 +4,19 @@
         [--variants '{}' '{"region_model": "bands"}'] [--ur5] [-j 2] [--json PATH]
 
 Every variant (a JSON object of ``route`` options) runs the same episodes:
-layouts ``first .. first + layouts - 1`` of each family (seed = layout), at
+layouts ``first .. first + layouts - 1`` of each family (seed = layout; the
+fixed problems ``two_rings``, ``three_rings``, ``oval``, ``c_groove``: their
+one layout, those seeds), at
 M = 10 mm, N = 5° (``--ur5``: also random_rings on the UR5, N = 0.5°) and
 fixed episode budgets near RASEC's own mean consumption on these families
 (docs/results.md, "Any shape": random_shapes 425 mm / 185°, random_rings
-412 mm / 187°, UR5 402 mm / 18°), so the variants are compared without
+412 mm / 187°, UR5 402 mm / 18°; two rings 398 mm / 190°, three rings
+405 mm / 187°, oval 464 mm / 208°, C-groove 409 mm / 165°), so the variants are compared without
 running RASEC. Printed per family: mean F1 (± SE), per shape class, the
 violations, the median and 90th percentile of ``route``'s step (ms) and the
 wall time; for every variant after the first, its F1 less the first's on the
-same episodes (mean ± SE of the paired differences, and per class). Measurement only: choose on these layouts, report on 0..49.
+same episodes (mean ± SE of the paired differences, and per class).
+Measurement only: choose on these layouts, report on 0..49.
 """
 
 from __future__ import annotations
@@ -40,13 +44,24 @@ SETTINGS = {
                                       "total_travel_mm": 412.0, "total_base_rotation_deg": 187.0}),
     "random_rings_ur5": ("random_rings", {"robot_model": "ur5", "max_step_mm": 10.0, "max_base_rotation_deg": 0.5,
                                           "total_travel_mm": 402.0, "total_base_rotation_deg": 18.0}),
+    # fixed problems (one layout: the seed varies)
+    "two_rings": ("paper_two_rings", {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0,
+                                      "total_travel_mm": 398.0, "total_base_rotation_deg": 190.0}),
+    "three_rings": ("paper_three_rings", {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0,
+                                          "total_travel_mm": 405.0, "total_base_rotation_deg": 187.0}),
+    "oval": ("oval", {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0,
+                      "total_travel_mm": 464.0, "total_base_rotation_deg": 208.0}),
+    "c_groove": ("c_groove", {"max_step_mm": 10.0, "max_base_rotation_deg": 5.0,
+                              "total_travel_mm": 409.0, "total_base_rotation_deg": 165.0}),
 }
+FIXED = {"two_rings", "three_rings", "oval", "c_groove"}
 
 
 def _episode(job):
     fam, layout, opts = job
     name, over = SETTINGS[fam]
-    p = load_problem(name).with_layout(layout).with_overrides(**over)
+    p = load_problem(name)
+    p = (p if fam in FIXED else p.with_layout(layout)).with_overrides(**over)
     t0 = time.perf_counter()
     r = run_episode(p, "route", seed=layout, solver_options=opts, record_every_step=False)
     return {"family": fam, "layout": layout, "cls": r.shape_class or "bands", "f1": float(r.final["f1"]),
@@ -69,7 +84,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--layouts", type=int, default=21)
     ap.add_argument("--first", type=int, default=1000)
-    ap.add_argument("--families", nargs="+", default=["random_shapes", "random_rings"])
+    ap.add_argument("--families", nargs="+", default=["random_shapes", "random_rings"], choices=sorted(SETTINGS))
     ap.add_argument("--ur5", action="store_true", help="also random_rings on the UR5")
     ap.add_argument("--variants", nargs="+", default=["{}"], help="JSON objects of route options")
     ap.add_argument("-j", "--jobs", type=int, default=1)

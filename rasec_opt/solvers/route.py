@@ -25,7 +25,12 @@ routing problem:
 * **Phases**: exploration while hypotheses are open and more than
   ``pin_share`` of the probes and budgets are left (without a budget, of a
   virtual one: what the tour needs over ``tour_share``); then lattice's edge
-  pinning values (straddling-pair bisection, fitted-box edges, splits).
+  pinning values (straddling-pair bisection, fitted-box edges, splits),
+  switched by the map's model weights towards what the region model leaves
+  open: as far as the map believes the models other than the band model
+  (beyond ``open_from``), the pinning goes where its P is uncertain and far
+  from every probe (:meth:`.route_region.RouteMap.pin_values`), so a disc or
+  an arc has its boundary pinned where the GP is unsure, not a box's edges.
 * **Hard limits**: every proposal lies within min(M, travel left) and
   min(N, rotation left) of the current pose; when nothing else is, the
   proposal is to stay (re-probe x_{t-1}), which is always feasible.
@@ -156,15 +161,15 @@ class RouteOptions(SolverOptions):
     evidence_every: int = option(20, "the evidence map's evidence (a cross-validated score) is re-computed "
                                  "every this many readings, and on all of them from the last planned probe on",
                                  ge=1)
-    open_weight: float = option(0.0, "while pinning, weight of what the region model leaves open (its P's "
+    open_weight: float = option(1.0, "while pinning, weight of what the region model leaves open (its P's "
                                 "entropy squared) against the edge-pinning values (scaled to [0, 1]), blended by "
                                 "the map's weight on the models other than the band model (0: edge pinning only)",
                                 ge=0)
-    open_from: float = option(0.0, "the blend of open_weight counts the map's weight on the models other than "
+    open_from: float = option(0.5, "the blend of open_weight counts the map's weight on the models other than "
                               "the band model only above this share, rescaled to [0, 1] (0: all of it)", ge=0, lt=1)
-    open_spread_mm: float = option(0.0, "what is open is damped near every probe by 1 - exp(-d² / 2 s²), s this "
+    open_spread_mm: float = option(5.0, "what is open is damped near every probe by 1 - exp(-d² / 2 s²), s this "
                                    "(mm; 0: only near the probes made since the last fit)", ge=0)
-    open_every: int = option(1, "what the region model leaves open is re-computed every this many readings "
+    open_every: int = option(4, "what the region model leaves open is re-computed every this many readings "
                              "(damped near the probes made since)", ge=1)
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
                                "point worth this many times the next tour point's rate (0: never)", ge=0)

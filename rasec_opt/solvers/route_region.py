@@ -10,8 +10,10 @@ of its P(inside), bits: 1 where P = 1/2, 0 where the model is sure).
 
 Pinning (``open_weight`` > 0): the edge-pinning values are blended with what
 the model leaves open, as much as the map believes the models other than the
-band model (:meth:`RouteMap.pin_values`), the model re-fitted every
-``open_every`` readings and its open field damped near the probes made since.
+band model beyond a share (:meth:`RouteMap.pin_values`), the model re-fitted
+every ``open_every`` readings, its open field damped near the probes made
+since and, optionally, near every probe (a point next to a reading is not
+worth probing however unsure the model is there).
 
 Cost. The evidence (a cross-validated score: the models re-fitted once per
 fold) is the dear part of the evidence map. It is computed on the first
@@ -127,10 +129,12 @@ class RouteMap:
     def pin_values(self, s, value: np.ndarray, weight: float, every: int = 1,
                    gate: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
         """The pinning values (N,) blended with what the model leaves open, as much as the map
-        believes the models other than the band model (:meth:`shape_weight` w, as of the last
-        fit): (1 − w) × ``value`` over its largest + ``weight`` × w × :meth:`open_now`², the
-        square keeping the boundary (P near 1/2) above the background far from every probe
-        (P ≈ 0.02-0.16). With the band model alone (w = 0) the values are the edge pinning's."""
+        believes the models other than the band model (:meth:`shape_weight` as of the last fit,
+        beyond ``gate[0]``: w = max(0, shape weight − a) / (1 − a)): (1 − w) × ``value`` over
+        its largest + ``weight`` × w × H², H :meth:`open_now`, the square keeping the boundary
+        (P near 1/2) above the background far from every probe (P ≈ 0.02-0.16). With
+        ``gate[1]`` = s > 0 (mm), H is damped by 1 − exp(−d² / 2s²) with d the distance to
+        the nearest probe. With the band model alone (w = 0) the values are the edge pinning's."""
         top = float(np.max(value)) if len(value) else 0.0
         base = value / top if top > 0 else np.zeros_like(value, dtype=float)
         H = self.open_now(s, every)
