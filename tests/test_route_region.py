@@ -91,6 +91,25 @@ def test_the_band_model_alone_leaves_the_edge_pinning_values_as_they_are(disc):
         np.testing.assert_allclose(H, fresh)
 
 
+def test_the_gate_and_the_damping_near_every_probe(disc):
+    """``gate = (a, s)``: the open field counts as far as the other models' weight exceeds a
+    (the background GP alone: weight 1, so w = 1 at any a < 1), and is damped to 0 at every
+    probe and by 1 - exp(-d^2 / 2 s^2) near it."""
+    r = run_episode(disc, "route", seed=0, n_probes=12, record_every_step=False)
+    s = _vouched(r.planner.state())
+    value = np.linspace(0.0, 3.0, len(s.grid))
+    bg = RouteMap("background", r.planner.solver.model)
+    H = bg.open_now(s, every=4)
+    np.testing.assert_allclose(bg.pin_values(s, value, 2.0, 4, (0.5, 0.0)), 2.0 * H * H)
+    damped = bg.pin_values(s, value, 1.0, 4, (0.5, 5.0))
+    d2 = ((s.grid[:, None, :] - s.gp.X[None, :, :]) ** 2).sum(-1).min(1)
+    np.testing.assert_allclose(damped, (H * (1.0 - np.exp(-0.5 * d2 / 25.0))) ** 2)
+    at = np.argmin(((s.grid[:, None, :] - s.gp.X[None, :, :]) ** 2).sum(-1), axis=0)
+    assert np.all(damped[at] <= 1e-2) and damped.max() > 0.1
+    band = RouteMap("bands", r.planner.solver.model)
+    np.testing.assert_allclose(band.pin_values(s, value, 1.0, 4, (0.5, 5.0)), value / 3.0)
+
+
 def test_with_a_noisy_sensor_a_reading_near_the_level_scores_as_either_label(disc):
     """The evidence scores labels by the odds the noise-free reading is soft only when the
     readings' noise (the GP's) is at least 2 % of the contrast: clean readings keep their own
