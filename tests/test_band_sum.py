@@ -49,3 +49,37 @@ def test_a_posterior_asked_again_is_the_same_and_a_copy():
     band_sum._SEEN.clear()
     Pf_fresh, _ = band_posterior(GRID, S, far, LO, HI)
     assert Pf.tobytes() == Pf_fresh.tobytes()
+
+
+def _random_cells(rng, n_angles: int, n_cells: int):
+    """Cells as :func:`.band_posterior._cells` gives them: sorted angle rows, the soft probes'
+    extent [u0, u1] inside the (a, b) rectangle [A0, B1], c_lo <= c_hi <= d_lo <= d_hi."""
+    row = np.sort(rng.integers(0, n_angles, n_cells))
+    u0 = rng.uniform(-8, 0, n_angles)[row]
+    u1 = u0 + rng.uniform(0, 10, n_angles)[row]
+    A0, B1 = u0 - rng.uniform(0, 12, n_cells), u1 + rng.uniform(0, 12, n_cells)
+    c_hi = rng.uniform(-4, 0, n_angles)[row] - rng.uniform(0, 3, n_cells)
+    c_lo = c_hi - rng.uniform(0, 3, n_cells)
+    d_lo = c_hi + rng.uniform(4, 10, n_cells)
+    d_hi = d_lo + rng.uniform(0, 3, n_cells)
+    return row, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_batched_cell_sum_is_the_plain_sum_in_order(seed, monkeypatch):
+    """The flat batches (pairs of many angles, in batches smaller than one angle's pairs too) add
+    the same terms in the same order as the plain loop over every cell at every point."""
+    from rasec_opt.band_family import RING_FAMILY
+
+    rng = np.random.default_rng(seed)
+    n_angles, n = 7, 400
+    cells = _random_cells(rng, n_angles, 60)
+    ug, vg = rng.uniform(-25, 25, (n_angles, n)), rng.uniform(-12, 12, (n_angles, n))
+    plain = np.zeros(n)
+    for k in range(len(cells[0])):
+        one = tuple(a[k:k + 1, None] for a in cells[1:])
+        plain += band_sum._terms(ug[cells[0][k]], vg[cells[0][k]], one, RING_FAMILY)[0]
+    assert (plain > 0).sum() > n // 4  # many points inside some cell's box
+    monkeypatch.setattr(band_sum, "_BY_ANGLE_MIN", 0)
+    monkeypatch.setattr(band_sum, "_BATCH", 500)
+    assert np.array_equal(band_sum._cell_sum(ug, vg, cells, RING_FAMILY), plain)

@@ -116,6 +116,19 @@ def _posterior(G: np.ndarray, th: np.ndarray, cells: tuple, family: BandFamily,
 #: cells x points above which :func:`_cell_sum` works one angle at a time
 _BY_ANGLE_MIN = 20_000
 
+#: (cell, point) pairs whose terms :func:`_cell_sum` computes in one batch (their arrays stay in cache)
+_BATCH = 1 << 14
+
+
+def _terms(u, v, cells: tuple, family: BandFamily) -> np.ndarray:
+    """Each cell's term at each point: the volume of its side sets that hold (u, v) (arrays of one
+    shape, or cell columns against point rows)."""
+    (Lmin, Wmin), (Lmax, Wmax) = family.min_band_mm, family.max_band_mm
+    u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi = cells
+    pv = pair_area(c_lo, np.minimum(c_hi, v), np.maximum(d_lo, v), d_hi, Wmin, Wmax)
+    ab = pair_area(A0, np.minimum(u, u0), np.maximum(u, u1), B1, Lmin, Lmax)
+    return ab * pv  # a <= u <= b
+
 
 def _cell_sum(ug: np.ndarray, vg: np.ndarray, cells: tuple, family: BandFamily) -> np.ndarray:
     """Σ over the cells, in order, of the volume of the cell's side sets that hold each point
@@ -123,35 +136,46 @@ def _cell_sum(ug: np.ndarray, vg: np.ndarray, cells: tuple, family: BandFamily) 
     row, sorted, and its bounds).
 
     A cell's term is exactly 0 where the point lies outside its box [A0, B1] x [c_lo, d_hi]
-    (a side set is empty there), so for many cells and points the terms are computed one
-    angle at a time, only at the points inside the box of some cell of that angle, and added
-    in the same order: the same sums, bit for bit, with a fraction of the work.
+    (a side set is empty there), so for many cells and points the terms are computed only at
+    the points inside the box of some cell of the same angle. An angle holds a few cells, so
+    the (cell, point) pairs of many angles are laid out flat and their terms computed in
+    batches of :data:`_BATCH`, then summed per point in the cells' order (``np.bincount`` adds
+    in order): the same sums, bit for bit, with a fraction of the work.
     """
-    (Lmin, Wmin), (Lmax, Wmax) = family.min_band_mm, family.max_band_mm
-    row, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi = cells
-    col = lambda a: a[:, None]
-
-    def terms(u, v, k):  # the cells k's terms at the points (u, v)
-        pv = pair_area(col(c_lo[k]), np.minimum(col(c_hi[k]), v), np.maximum(col(d_lo[k]), v), col(d_hi[k]),
-                        Wmin, Wmax)
-        ab = pair_area(col(A0[k]), np.minimum(u, col(u0[k])), np.maximum(u, col(u1[k])), col(B1[k]), Lmin, Lmax)
-        return ab * pv  # a <= u <= b
-
+    row, bounds = cells[0], cells[1:]
     n = ug.shape[1]
     if len(row) * n < _BY_ANGLE_MIN or n < 2:  # (one point: numpy sums a column pairwise, not in order)
-        return terms(ug[row], vg[row], slice(None)).sum(0)
-    acc = np.zeros(n)
-    ends = np.searchsorted(row, np.arange(len(ug) + 1))
-    for g in range(len(ug)):
-        k = slice(ends[g], ends[g + 1])
-        if k.start == k.stop:
-            continue
-        u, v = ug[g], vg[g]
-        at = np.flatnonzero((u >= A0[k].min()) & (u <= B1[k].max()) & (v >= c_lo[k].min()) & (v <= d_hi[k].max()))
-        if not len(at):
-            continue
-        a = acc[at]
-        for t in terms(u[at][None, :], v[at][None, :], k):
-            a += t
-        acc[at] = a
-    return acc
+        return _terms(ug[row], vg[row], tuple(a[:, None] for a in bounds), family).sum(0)
+    u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi = bounds
+    rows, st = np.unique(row, return_index=True)
+    en = np.append(st[1:], len(row))
+    u, v = ug[rows], vg[rows]
+    box = ((u >= np.minimum.reduceat(A0, st)[:, None]) & (u <= np.maximum.reduceat(B1, st)[:, None])
+           & (v >= np.minimum.reduceat(c_lo, st)[:, None]) & (v <= np.maximum.reduceat(d_hi, st)[:, None]))
+    cnt = box.sum(1)
+    size = cnt * (en - st)
+    total = int(size.sum())
+    if not total:
+        return np.zeros(n)
+    par = np.stack(bounds)
+    t, at_all = np.empty(total), np.empty(total, dtype=np.intp)
+    todo = np.flatnonzero(cnt)
+    pos = 0
+    while len(todo):  # a batch: the next angles up to _BATCH pairs (at least one angle)
+        m = max(1, int(np.searchsorted(np.cumsum(size[todo]), _BATCH, side="right")))
+        batch, todo = todo[:m], todo[m:]
+        nb = int(size[batch].sum())
+        buf, x, y = np.empty((len(par), nb)), np.empty(nb), np.empty(nb)
+        s = 0
+        for i in batch:
+            at = np.flatnonzero(box[i])
+            c, k = len(at), en[i] - st[i]
+            sl = slice(s, s + k * c)
+            buf[:, sl].reshape(len(par), k, c)[:] = par[:, st[i]:en[i], None]
+            x[sl].reshape(k, c)[:] = u[i, at]
+            y[sl].reshape(k, c)[:] = v[i, at]
+            at_all[pos + s:pos + s + k * c].reshape(k, c)[:] = at
+            s += k * c
+        t[pos:pos + nb] = _terms(x, y, tuple(buf), family)
+        pos += nb
+    return np.bincount(at_all, weights=t, minlength=n)
