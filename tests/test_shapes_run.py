@@ -3,6 +3,7 @@
 import importlib.util
 import itertools
 import json
+import os
 import sys
 from pathlib import Path
 from types import SimpleNamespace
@@ -56,6 +57,46 @@ def test_the_cache_keeps_each_episode_and_runs_only_the_missing_seeds(tmp_path):
     b3 = EpisodeBatch(2)
     k3 = b3.add("paper_two_rings", "grid_exact", None, curves=False, max_step_mm=10.0, max_base_rotation_deg=6.0)
     assert cache.path(k3) != cache.path(key) and missing(b3, cache)[k3] == [0, 1]
+
+
+def _head(cache, key):
+    return json.dumps({"cell": cells._cell_id(key), "digest": cache.digest_of(key)}) + "\n"
+
+
+@pytest.mark.parametrize("line", [
+    '{"seed": "0", "f1": 0.5}', '{"seed": true, "f1": 0.5}', '{"seed": -1}', '[0, 1]', '{"seed": 3, "f1": "high"}',
+    '{"seed": 3, "f1": [0.5, {"a": 1}]}', '{"seed": 3, "__class__": "os.system"}', '{"seed": 3, "problem": 5}',
+    '{"seed": 3, "f1": 0.5, "pad": "' + "x" * (cells.MAX_LINE_CHARS + 10) + '"}',
+])
+def test_a_cell_file_line_that_is_not_an_episode_is_skipped(tmp_path, line):
+    cache = CellCache(tmp_path / "cells", "d")
+    b, key = _batch(1)
+    p = cache.path(key)
+    p.parent.mkdir(parents=True)
+    p.write_text(_head(cache, key) + line + "\n" + '{"seed": 1, "f1": 0.75, "problem": "p", "step_ms": [1.0, null]}\n')
+    assert cache.load(key) == {1: {"seed": 1, "f1": 0.75, "problem": "p", "step_ms": [1.0, None]}}
+
+
+def test_a_cell_path_that_is_no_regular_file_is_never_read_or_written(tmp_path):
+    cache = CellCache(tmp_path / "cells", "d")
+    b, key = _batch(1)
+    p = cache.path(key)
+    p.parent.mkdir(parents=True)
+    elsewhere = tmp_path / "elsewhere.jsonl"
+    elsewhere.write_text(_head(cache, key) + '{"seed": 0, "f1": 1.0}\n')
+    p.symlink_to(elsewhere)
+    assert cache.load(key) == {}  # a link is not followed
+    for target in (elsewhere, tmp_path / "missing", "/dev/null"):
+        p.unlink()
+        p.symlink_to(target)
+        with pytest.raises(ValueError, match="study cell file"):
+            cache.append(key, {"seed": 0, "f1": 1.0})
+    assert elsewhere.read_text().count("\n") == 2 and not (tmp_path / "missing").exists()
+    p.unlink()
+    os.mkfifo(p)
+    assert cache.load(key) == {}  # not opened for reading as a file: no hang
+    with pytest.raises(ValueError, match="study cell file"):
+        cache.append(key, {"seed": 0, "f1": 1.0})
 
 
 def test_a_deadline_stops_the_sweep_and_keeps_what_finished(tmp_path, monkeypatch):

@@ -11,7 +11,11 @@ of the cell and of the *code digest* of its solver (:mod:`.code_digest`: the byt
 the shared library, the problem files, the presets and the solver's own modules), so
 a cell is reused only by the same code on the same settings; any change to them
 starts the cell afresh (the old file stays).
-A line cut short by a stop mid-write is skipped on reading.
+A line cut short by a stop mid-write is skipped on reading, and so is any line that is
+not one episode (not a JSON object with a whole-number seed, or longer than
+:data:`MAX_LINE_CHARS`): a cell file is data, whoever wrote it. A cell path that holds
+something other than a regular file (a symbolic link, a FIFO, a device) is never read and
+never written.
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
+import stat
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -29,9 +35,13 @@ from ..bench import EpisodeBatch, run_tasks
 from ..bench_task import Task
 from ..config import json_text
 from ..problem import load_problem, resolve_problem_path
+from ..targets import TargetError
 from .code_digest import solver_digest
 
-__all__ = ["CellCache", "run_cells"]
+__all__ = ["MAX_LINE_CHARS", "CellCache", "run_cells"]
+
+#: the longest line a cell file may hold (an episode's summary is about 5 kB: the step lists)
+MAX_LINE_CHARS = 200_000
 
 #: the episode summary's fields a study keeps (the region mask and the curves are left out)
 KEPT = ("seed", "problem", "solver", "shape_class", "iterations", "precision", "recall", "f1", "travel_mm",
@@ -65,33 +75,76 @@ class CellCache:
     def load(self, key: tuple) -> dict[int, dict[str, Any]]:
         """Seed → episode of every finished episode of the cell (none when the file is missing or not this cell's)."""
         p = self.path(key)
-        if not p.is_file():
+        try:
+            fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0))
+        except OSError:  # missing, or a symbolic link
             return {}
         out: dict[int, dict[str, Any]] = {}
-        with p.open(encoding="utf-8") as f:
-            head = f.readline()
-            try:
-                if json.loads(head) != {"cell": _cell_id(key), "digest": self.digest_of(key)}:
-                    return {}
-            except json.JSONDecodeError:
+        with open(fd, encoding="utf-8", errors="replace") as f:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
                 return {}
-            for line in f:
-                try:
-                    ep = json.loads(line)
-                except json.JSONDecodeError:  # a line cut short by a stop mid-write
-                    continue
-                out[int(ep["seed"])] = ep
+            if _episode_line(f.readline(MAX_LINE_CHARS + 1)) != {"cell": _cell_id(key), "digest": self.digest_of(key)}:
+                return {}
+            while line := f.readline(MAX_LINE_CHARS + 1):
+                ep = _episode_line(line)
+                if _is_episode(ep):
+                    out[ep["seed"]] = ep
+                elif not line.endswith("\n"):  # the rest of a line over MAX_LINE_CHARS
+                    while (more := f.readline(MAX_LINE_CHARS + 1)) and not more.endswith("\n"):
+                        pass
         return out
 
     def append(self, key: tuple, ep: dict[str, Any]) -> None:
-        """Add one finished episode to the cell's file (written and flushed at once)."""
+        """Add one finished episode to the cell's file (written and flushed at once). The file is
+        made in the folder itself: a symbolic link, FIFO or device at its path is refused
+        (:class:`~rasec_opt.targets.TargetError`), never followed or written into."""
         p = self.path(key)
         p.parent.mkdir(parents=True, exist_ok=True)
-        new = not p.is_file()
-        with p.open("a", encoding="utf-8") as f:
-            if new:
+        flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0)
+        try:
+            fd = os.open(p, flags, 0o644)
+        except OSError as exc:
+            raise TargetError(f"study cell file: {p}: {exc.strerror or exc}; expected a regular file or a new path") from None
+        with open(fd, "a", encoding="utf-8") as f:
+            st = os.fstat(fd)
+            if not stat.S_ISREG(st.st_mode):
+                raise TargetError(f"study cell file: {p}: not a regular file; expected a regular file or a new path")
+            if st.st_size == 0:
                 f.write(json_text({"cell": _cell_id(key), "digest": self.digest_of(key)}) + "\n")
             f.write(json_text(_clean(_slim(ep))) + "\n")
+
+
+def _episode_line(line: str) -> Any:
+    """One line's JSON value; None for a line cut short, too long or not JSON."""
+    if len(line) > MAX_LINE_CHARS or not line.endswith("\n"):
+        return None
+    try:
+        return json.loads(line)
+    except ValueError:  # a line cut short by a stop mid-write, or not JSON
+        return None
+
+
+_TEXT = ("problem", "solver", "shape_class", "robot")
+
+
+def _number(v: Any) -> bool:
+    return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+
+
+def _is_episode(ep: Any) -> bool:
+    """An episode summary as :meth:`CellCache.append` writes it: a whole-number seed ≥ 0, the
+    kept fields only, text where text, else numbers (None for no budget) or lists of numbers."""
+    if not isinstance(ep, dict) or not set(ep) <= set(KEPT):
+        return False
+    seed = ep.get("seed")
+    if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
+        return False
+    for k, v in ep.items():
+        ok = (v is None or isinstance(v, str)) if k in _TEXT else (
+            _number(v) or (isinstance(v, list) and all(_number(x) for x in v)))
+        if not ok:
+            return False
+    return True
 
 
 def _clean(v: Any) -> Any:
