@@ -101,6 +101,9 @@ def _cells_now(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm):
     uc, vc = rotate(C, th) if len(C) else (np.zeros((len(th), 0)), np.zeros((len(th), 0)))
     core = (vc >= v0[:, None]) & (vc <= v1[:, None])
     fits = (v1 - v0 <= Wmax) & (u1 - u0 <= Lmax) & ~(core & (uc >= u0[:, None]) & (uc <= u1[:, None])).any(1)
+    if not fits.any():  # no band holds S (half of a route's calls: two bands' probes in one): no cell
+        none = np.zeros(0)
+        return (np.zeros(0, dtype=np.intp),) + (none,) * 9
     lo0 = np.where(core & (uc < u0[:, None]), uc, -np.inf).max(1, initial=-np.inf)
     hi0 = np.where(core & (uc > u1[:, None]), uc, np.inf).min(1, initial=np.inf)
     ce, clo, chi = _side_cells(vc, uc, u0, u1, v0, v1 - Wmax, -1.0)
