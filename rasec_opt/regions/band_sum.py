@@ -95,7 +95,6 @@ def _posterior(G: np.ndarray, th: np.ndarray, cells: tuple, family: BandFamily,
     k = w >= min_weight * w.max()
     t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w = (a[k] for a in (t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w))
     tu = np.unique(t)
-    ug, vg = rotate(G, th[tu])
     row = np.searchsorted(tu, t)
     # grid points some cell's box may hold
     lo_u, hi_u = np.full(len(tu), np.inf), np.full(len(tu), -np.inf)
@@ -104,12 +103,24 @@ def _posterior(G: np.ndarray, th: np.ndarray, cells: tuple, family: BandFamily,
     np.maximum.at(hi_u, row, B1)
     np.minimum.at(lo_v, row, np.maximum(c_lo, d_lo - Wmax))
     np.maximum.at(hi_v, row, np.minimum(d_hi, c_hi + Wmax))
-    near = ((ug >= lo_u[:, None]) & (ug <= hi_u[:, None]) & (vg >= lo_v[:, None]) & (vg <= hi_v[:, None])).any(0)
+    # only the points in the boxes' (x, y) bounding rectangle, grown by a margin far above rounding,
+    # are rotated (a point's rotated coordinates do not depend on the others')
+    cs, sn = np.cos(th[tu]), np.sin(th[tu])
+    cu = np.stack([lo_u, lo_u, hi_u, hi_u])
+    cv = np.stack([lo_v, hi_v, lo_v, hi_v])
+    x, y = cs * cu - sn * cv, sn * cu + cs * cv
+    pad = 1e-6 * (1.0 + float(np.abs(G).max(initial=0.0)))
+    cand = np.flatnonzero((G[:, 0] >= x.min() - pad) & (G[:, 0] <= x.max() + pad)
+                          & (G[:, 1] >= y.min() - pad) & (G[:, 1] <= y.max() + pad))
     P = np.zeros(len(G))
+    if not len(cand):
+        return P, mean
+    ug, vg = rotate(G[cand], th[tu])
+    near = ((ug >= lo_u[:, None]) & (ug <= hi_u[:, None]) & (vg >= lo_v[:, None]) & (vg <= hi_v[:, None])).any(0)
     if not near.any():
         return P, mean
     cells = (row, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi)
-    P[near] = _cell_sum(ug[:, near], vg[:, near], cells, family) / w.sum()
+    P[cand[near]] = _cell_sum(ug[:, near], vg[:, near], cells, family) / w.sum()
     return P, mean
 
 
