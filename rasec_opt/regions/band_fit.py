@@ -146,6 +146,13 @@ def _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, angle_ste
     return cl
 
 
+def _rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rows a[0], b[0], a[1], b[1], ... (the angles' two axes in turn)."""
+    out = np.empty((2 * len(a),) + a.shape[1:], dtype=a.dtype)
+    out[0::2], out[1::2] = a, b
+    return out
+
+
 def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = RING_FAMILY.max_angle_deg, angle_step_deg: float = 2.0,
                   min_gap_mm: float = 1.0, depth: int = 3) -> list[np.ndarray]:
     """Partition soft points ``S`` into groups that each fit a box with no point of ``H`` inside.
@@ -166,30 +173,28 @@ def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = RING_FAMI
     th = np.deg2rad(a)
     us, vs = rotate(S, th)
     uh, vh = rotate(H, th) if len(H) else (np.zeros((len(th), 0)), np.zeros((len(th), 0)))
-    best = None
-    for j in range(len(th)):
-        for ps, ph, qs, qh in ((us[j], uh[j], vs[j], vh[j]), (vs[j], vh[j], us[j], uh[j])):
-            o = np.argsort(ps, kind="stable")
-            sp, sq = ps[o], qs[o]
-            gaps = np.diff(sp)
-            g = np.flatnonzero(gaps > min_gap_mm)
-            if not len(g):
-                continue
-            pmin, pmax = np.minimum.accumulate(sq), np.maximum.accumulate(sq)
-            smin, smax = np.minimum.accumulate(sq[::-1])[::-1], np.maximum.accumulate(sq[::-1])[::-1]
-            ph_, qh_ = ph[None, :], qh[None, :]
-            inA = (ph_ > sp[0]) & (ph_ < sp[g][:, None]) & (qh_ > pmin[g][:, None]) & (qh_ < pmax[g][:, None])
-            inB = ((ph_ > sp[g + 1][:, None]) & (ph_ < sp[-1]) & (qh_ > smin[g + 1][:, None])
-                   & (qh_ < smax[g + 1][:, None]))
-            n_in = inA.sum(1) + inB.sum(1)
-            # fewest hard points inside, then the widest gap
-            k = int(np.lexsort((-gaps[g], n_in))[0])
-            key = (int(n_in[k]), -float(gaps[g][k]))
-            if best is None or key < best[0]:
-                best = (key, ps <= 0.5 * (sp[g[k]] + sp[g[k] + 1]))
-    if best is None:
+    # every angle and both rotated axes at once, rows in the order (angle, axis): each row's
+    # projections sorted, its gaps, and the hard points inside the halves' bounding boxes
+    PS, QS = _rows(us, vs), _rows(vs, us)
+    PH, QH = _rows(uh, vh), _rows(vh, uh)
+    o = np.argsort(PS, axis=1, kind="stable")
+    SP, SQ = np.take_along_axis(PS, o, 1), np.take_along_axis(QS, o, 1)
+    gaps = np.diff(SP, axis=1)
+    ok = gaps > min_gap_mm
+    if not ok.any():
         return [idx]
-    A = best[1]
+    pmin, pmax = np.minimum.accumulate(SQ, 1), np.maximum.accumulate(SQ, 1)
+    smin, smax = np.minimum.accumulate(SQ[:, ::-1], 1)[:, ::-1], np.maximum.accumulate(SQ[:, ::-1], 1)[:, ::-1]
+    ph, qh = PH[:, None, :], QH[:, None, :]
+    e = lambda a: a[:, :, None]
+    inA = (ph > SP[:, :1, None]) & (ph < e(SP[:, :-1])) & (qh > e(pmin[:, :-1])) & (qh < e(pmax[:, :-1]))
+    inB = (ph > e(SP[:, 1:])) & (ph < SP[:, -1:, None]) & (qh > e(smin[:, 1:])) & (qh < e(smax[:, 1:]))
+    n_in = inA.sum(2) + inB.sum(2)
+    # fewest hard points inside, then the widest gap, then the first (angle, axis, gap)
+    r, g = np.nonzero(ok)
+    k = int(np.lexsort((np.arange(len(r)), -gaps[r, g], n_in[r, g]))[0])
+    r, g = int(r[k]), int(g[k])
+    A = PS[r] <= 0.5 * (SP[r, g] + SP[r, g + 1])
     out = []
     for part in (A, ~A):
         rest = np.vstack([H, S[~part]]) if len(H) else S[~part]
