@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 
 from rasec_opt.limits import PACE, paced_allowance
 from rasec_opt.planner import Planner
+from rasec_opt.solvers.fresh import FRESH_MM
 from rasec_opt.problem import load_problem, problem_from_dict
 
 SLACK = 1e-6
@@ -54,28 +55,53 @@ def test_no_budget_no_pacing():
     assert paced_allowance(math.inf, 3, 1.0) == math.inf
 
 
-def _small(M, N, travel, rotation, n):
+def _small(M, N, travel, rotation, n, start=(0.0, 0.0), robot="planar"):
     c = {"max_step_mm": M, "max_base_rotation_deg": N, "total_travel_mm": travel, "total_base_rotation_deg": rotation}
+    rob = {"model": "planar", "base_mm": [0.0, -30.0]} if robot == "planar" else {"model": robot}
     return problem_from_dict({
         "n_probes": n,
         "workspace": {"size_mm": [10.0, 10.0], "spacing_mm": 1.0},
         "model": {"level": 0.5, "kernel": "SE", "params": {"l_mm": 2.0}},
-        "robot": {"model": "planar", "start_mm": [0.0, 0.0], "base_mm": [0.0, -30.0]},
+        "robot": {**rob, "start_mm": [float(a) for a in start]},
         "constraints": c,
     }, source="<pacing>")
 
 
-def _episode_keeps_every_limit(name, M, N, travel, rotation, n, values):
-    p = _small(M, N, travel, rotation, n)
+def _fresh_within_the_limits(pl, s, M, N, earlier):
+    """Unprobed grid points (none within FRESH_MM of a probe) within M, N and all that is left of both
+    budgets (not the pacing): a probe there would not repeat one."""
+    tl, rl = max(0.0, pl.travel_left_mm), max(0.0, pl.rotation_left_deg)
+    ok = (s.distance_mm <= min(M, tl) + 1e-9) & (s.rotation_deg <= min(N, rl) + 1e-9)
+    if earlier:
+        E = np.array(earlier)
+        ok &= np.hypot(s.grid[:, None, 0] - E[None, :, 0], s.grid[:, None, 1] - E[None, :, 1]).min(axis=1) > FRESH_MM
+    return ok
+
+
+def _episode_keeps_every_limit(name, M, N, travel, rotation, n, values, start=(0.0, 0.0), robot="planar",
+                               repeats=True):
+    """Every step within M, N and the budgets; a move past the step's paced allowance only when it
+    offered no unprobed grid point (``borrow``); and no probe within FRESH_MM of an earlier one while
+    some unprobed grid point was within the limits and what was left of the budgets."""
+    p = _small(M, N, travel, rotation, n, start, robot)
     pl = Planner(p, name, seed=1)
+    earlier: list[np.ndarray] = []
     for t in range(n):
         s = pl.state()
+        fresh = _fresh_within_the_limits(pl, s, M, N, earlier)
         prop = pl.ask()
         d, r = prop.diagnostics["travel_mm"], prop.diagnostics["rotation_deg"]
         assert d <= M + SLACK and r <= N + SLACK
-        if d > 0:  # a move: within this step's paced allowance
+        if d > 0 and prop.fallback != "borrow":  # a move: within this step's paced allowance
             assert d <= s.step_limit_mm + SLACK and r <= s.rotation_limit_deg + SLACK
+        if prop.fallback == "borrow":  # ... unless that allowance held no unprobed grid point
+            assert not (s.feasible_mask() & ~s.probed).any()
         assert prop.fallback != "guard"
+        x = np.asarray(prop.point_mm, dtype=float)
+        if repeats and t > 0 and fresh.any():
+            gap = float(np.hypot(*(np.array(earlier) - x).T).min())
+            assert gap > FRESH_MM, (name, t, prop.fallback, gap, int(fresh.sum()))
+        earlier.append(x)
         pl.tell(prop.point_mm, values[t % len(values)])
         assert pl.travel_mm <= travel + SLACK and pl.rotation_deg <= rotation + SLACK
     assert pl.violations()["any"] == 0
@@ -83,8 +109,9 @@ def _episode_keeps_every_limit(name, M, N, travel, rotation, n, values):
 
 episodes = {
     "M": st.floats(1.0, 4.0), "N": st.sampled_from([0.5, 2.0, 5.0, 30.0]),
-    "travel": st.floats(2.0, 30.0), "rotation": st.floats(0.5, 40.0), "n": st.integers(3, 9),
-    "values": st.lists(st.sampled_from([0.0, 1.0, 0.5]), min_size=1, max_size=4),
+    "travel": st.floats(2.0, 30.0), "rotation": st.one_of(st.floats(0.01, 2.0), st.floats(0.5, 40.0)),
+    "n": st.integers(3, 12), "values": st.lists(st.sampled_from([0.0, 1.0, 0.5]), min_size=1, max_size=4),
+    "start": st.tuples(st.integers(-5, 5), st.integers(-5, 5)).map(lambda p: (p[0] * 1.0, p[1] * 1.0)),
 }
 
 
@@ -92,7 +119,16 @@ episodes = {
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(**episodes)
 def test_every_step_keeps_M_N_the_paced_allowance_and_the_budgets(name, **kw):
-    _episode_keeps_every_limit(name, **kw)
+    _episode_keeps_every_limit(name, **kw, repeats=name != "route")
+
+
+@pytest.mark.xfail(reason="route's own fallback stays put while unprobed grid points are in reach "
+                          "(e.g. M = 1 mm, N = 0.5°, 2 mm / 1° budgets, 3 probes from (0, 1)): not fixed yet",
+                   strict=False)
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(**episodes)
+def test_route_never_repeats_a_probe_while_a_fresh_one_is_in_reach(**kw):
+    _episode_keeps_every_limit("route", **kw)
 
 
 @settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -127,3 +163,26 @@ def test_no_re_probing_in_place_while_a_budget_remains(name):
     assert len(in_place) == 0, (name, in_place.tolist())
     assert r.violations["any"] == 0
     assert r.final["travel_mm"] > 0.9 * 400.0 or name == "route"  # the budgets are used, not hoarded
+
+
+@pytest.mark.parametrize("name", PACED[:3] + ("casadi_joint",))
+def test_a_spent_rotation_budget_leaves_moves_that_keep_the_base_angle(name):
+    """0.01° of rotation for 6 probes, 30 mm of travel: once the rotation is spent no grid point
+    near the probe keeps the bearing, yet no probe repeats an earlier one: the solvers move along
+    the bearing from the base (``base_fixed``), off the grid, within every limit (before, they
+    re-probed in place)."""
+    if name == "casadi_joint":
+        pytest.importorskip("casadi")
+    p = _small(3.0, 5.0, 30.0, 0.01, 6, start=(2.0, 1.0))
+    pl = Planner(p, name, seed=1)
+    earlier, kinds = [], []
+    for t in range(6):
+        prop = pl.ask()
+        x = np.asarray(prop.point_mm, dtype=float)
+        if t:
+            assert np.hypot(*(np.array(earlier) - x).T).min() > FRESH_MM, (t, prop.fallback)
+        kinds.append(prop.fallback)
+        earlier.append(x)
+        pl.tell(x, 1.0 if t % 2 else 0.0)
+    assert "base_fixed" in kinds
+    assert pl.violations()["any"] == 0 and pl.rotation_deg <= 0.01 + SLACK

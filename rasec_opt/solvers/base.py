@@ -18,6 +18,10 @@ __all__ = ["FALLBACKS", "Fallback", "Proposal", "Solver", "SolverError", "argmax
 
 #: Why a proposal is not the solver's regular answer (``Proposal.fallback``; ``None``: it is).
 #:
+#: - ``"borrow"``: no unprobed grid point within this step's paced share of the budgets; one within
+#:   the share of the next probes too (M, N and the budgets still hold);
+#: - ``"base_fixed"``: no unprobed grid point within what is left of the budgets; a move off the
+#:   grid that keeps the base angle (it spends travel only);
 #: - ``"reprobe"``: no unprobed point is feasible; a feasible probed grid point is re-probed;
 #: - ``"stay"``: no grid point is feasible; the probe stays exactly at x_{t−1} (always feasible);
 #: - ``"timeout"``: in records of earlier versions only: the search hit its time or node limit before
@@ -28,7 +32,7 @@ __all__ = ["FALLBACKS", "Fallback", "Proposal", "Solver", "SolverError", "argmax
 #: - ``"guard"``: the planner's check found the proposal over a limit and replaced it by the stay;
 #: - ``"budget_spent"``: the travel budget is spent (no move but the stay is left); the planner
 #:   re-probes where the probe stands.
-Fallback = Literal["reprobe", "stay", "timeout", "discrete", "grid", "error", "guard", "budget_spent"]
+Fallback = Literal["borrow", "base_fixed", "reprobe", "stay", "timeout", "discrete", "grid", "error", "guard", "budget_spent"]
 FALLBACKS: tuple[str, ...] = get_args(Fallback)
 
 

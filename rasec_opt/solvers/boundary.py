@@ -136,7 +136,7 @@ class Boundary(Solver):
             point_mm=s.grid[i].copy(),
             index=i,
             objective=float(score[k]),
-            feasible=bool(s.feasible_mask()[i]),
+            feasible=bool(s.feasible_mask()[i]) or fallback == "borrow",
             diagnostics={
                 "time_ms": 1e3 * (time.perf_counter() - t0),
                 "gain": float(g[k]),

@@ -34,9 +34,11 @@ terms, normalised over the whole grid) from value / max value.
 Hard limits: the candidates are the grid points of ``feasible_window``, within
 M, N and what is left of the episode budgets (every point when there are
 none); when no bisection midpoint is reachable the best reachable exploration
-point is taken, when nothing unprobed is reachable a probed feasible point is
-re-probed (``fallback = "reprobe"``), and when no grid point is feasible the
-probe stays (``fallback = "stay"``). So the solver is ``constrained``: the
+point is taken; when nothing unprobed is within the step's paced share of the
+budgets, the share of the next probes is lent (``fallback = "borrow"``); when
+nothing unprobed is within all that is left, a move that keeps the base angle
+(``"base_fixed"``, :mod:`.fresh`), else a probed feasible point is re-probed
+(``"reprobe"``), and when no grid point is feasible the probe stays (``"stay"``). So the solver is ``constrained``: the
 planner guards its every proposal. ``bands`` and ``lattice`` inherit this.
 """
 
@@ -51,6 +53,7 @@ from ..acquisition import StepState, minus_energy
 from ..bounds import GridCost
 from ..numerics import sqdist
 from .base import Proposal, Solver, register, stay_proposal
+from .fresh import base_fixed_move
 from .grid_exact import candidate_pool
 from .kit import EnergyOptions, option
 
@@ -136,6 +139,18 @@ class Edge(Solver):
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         _, fresh, fallback = candidate_pool(s)
+        if fallback in ("reprobe", "stay"):  # nothing unprobed within the budgets: keep the base angle
+            value, kind = self.values(s)
+            top = max(float(value.max()), 0.0)
+
+            def score_at(at):
+                return minus_energy(value[at] / top if top > 0 else np.zeros(len(at)), s, self.K_d, self.K_beta,
+                                    at=at)
+
+            moved = base_fixed_move(s, score_at)
+            if moved is not None:
+                moved.diagnostics["time_ms"] = 1e3 * (time.perf_counter() - t0)
+                return moved
         if fallback == "stay":
             return stay_proposal(s, time_ms=1e3 * (time.perf_counter() - t0))
         value, kind = self.values(s)
@@ -149,7 +164,7 @@ class Edge(Solver):
             point_mm=s.grid[i].copy(),
             index=i,
             objective=float(score[k]),
-            feasible=bool(s.feasible_mask()[i]),
+            feasible=bool(s.feasible_mask()[i]) or fallback == "borrow",
             diagnostics={
                 "time_ms": 1e3 * (time.perf_counter() - t0),
                 "kind": "bisect" if kind[i] else "explore",

@@ -14,10 +14,13 @@ normalised with the whole grid's minima and maxima, which are computed once.
 The limits are the per-step M and N capped by what is left of the episode
 budgets (:attr:`StepState.step_limit_mm`, :attr:`StepState.rotation_limit_deg`).
 
-Fallback when no unprobed point is feasible: the best feasible *probed* grid
-point (``fallback = "reprobe"``); when no grid point at all is feasible (x_{t−1}
-off the grid, tiny limits or a spent budget), the probe stays exactly at
-x_{t−1} (``fallback = "stay"``) — the one move that is always feasible.
+Fallbacks when no unprobed point is within this step's paced share of the
+budgets (:mod:`.fresh`): the best unprobed point within the share of the next
+probes too (``fallback = "borrow"``); when none is within all that is left of the
+budgets, the best move off the grid that keeps the base angle (``"base_fixed"``);
+then the best feasible *probed* grid point (``"reprobe"``); when no grid point at
+all is feasible (x_{t−1} off the grid, tiny limits or a spent budget), the probe
+stays exactly at x_{t−1} (``"stay"``) — the one move that is always feasible.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ import numpy as np
 from ..acquisition import StepState, minus_energy, normalize
 from ..bounds import GridCost
 from .base import Proposal, Solver, register, stay_proposal
+from .fresh import base_fixed_move, fresh_pool
 from .kit import EnergyOptions, ThetaOptions
 
 __all__ = ["Eq1Options", "GridExact", "candidate_pool", "eq1_objective", "feasible_window"]
@@ -64,15 +68,21 @@ def candidate_pool(s: StepState) -> tuple[np.ndarray, np.ndarray, str | None]:
     """Feasible grid indices, the unprobed ones among them, and the fallback used.
 
     Returns ``(feasible, pool, fallback)``: ``pool`` is the feasible unprobed
-    points (``fallback`` None); when there are none it is the feasible probed
-    points (``"reprobe"``: re-probing a feasible point never violates a
-    limit); when no grid point is feasible it is empty (``"stay"``: the caller
-    proposes x_{t−1} itself, :func:`~rasec_opt.solvers.base.stay_proposal`).
+    points (``fallback`` None); when there are none, the unprobed points within
+    the paced share of the next probes too (``"borrow"``, :func:`.fresh.fresh_pool`:
+    still within M, N and the budgets); when none is within all that is left,
+    the feasible probed points (``"reprobe"``: re-probing a feasible point never
+    violates a limit); when no grid point is feasible it is empty (``"stay"``: the
+    caller proposes x_{t−1} itself, :func:`~rasec_opt.solvers.base.stay_proposal`).
+    On ``"reprobe"`` and ``"stay"`` a caller first tries :func:`.fresh.base_fixed_move`.
     """
     idx = feasible_window(s)
     fresh = idx[~s.probed[idx]]
     if len(fresh):
         return idx, fresh, None
+    wide, _ = fresh_pool(s, feasible_window)
+    if len(wide):
+        return idx, wide, "borrow"
     if len(idx):
         return idx, idx, "reprobe"
     return idx, idx, "stay"
@@ -108,9 +118,14 @@ class GridExact(Solver):
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         _, pool, fallback = candidate_pool(s)
+        if fallback in ("reprobe", "stay"):  # nothing unprobed within the budgets: keep the base angle
+            moved = base_fixed_move(s, lambda at: eq1_objective(s, at, self.theta, self.K_d, self.K_beta))
+            if moved is not None:
+                moved.diagnostics.update(time_ms=1e3 * (time.perf_counter() - t0), feasible_count=0)
+                return moved
         if fallback == "stay":
             return stay_proposal(s, time_ms=1e3 * (time.perf_counter() - t0), feasible_count=0)
-        fresh = pool if fallback is None else pool[:0]
+        fresh = pool if fallback in (None, "borrow") else pool[:0]
         g = eq1_objective(s, pool, self.theta, self.K_d, self.K_beta)
         # ties: lowest grid index (pool is sorted ascending)
         order = np.argsort(pool, kind="stable")

@@ -141,12 +141,13 @@ class Multistep(Solver):
             return prop
 
     def _fallback(self, s: StepState) -> Proposal:
-        """``grid_exact``'s proposal within the plan's budgets too (they cap its travel and
-        rotation limits, as what is left of the episode's budgets does)."""
-        bmm, bdeg = self._budgets(s)
-        if bmm is not None or bdeg is not None:
-            s = replace(s, travel_left_mm=s.travel_left_mm if bmm is None else bmm,
-                        rotation_left_deg=s.rotation_left_deg if bdeg is None else bdeg)
+        """``grid_exact``'s proposal within this solver's own plan budgets too (``budget_mm``,
+        ``budget_deg`` cap its step limits); the episode's budgets it paces itself, lending the
+        next probes' share before it re-probes (:mod:`..fresh`)."""
+        if self.budget_mm is not None or self.budget_deg is not None:
+            s = replace(s, max_step_mm=min(s.max_step_mm, math.inf if self.budget_mm is None else self.budget_mm),
+                        max_base_rotation_deg=min(s.max_base_rotation_deg,
+                                                  math.inf if self.budget_deg is None else self.budget_deg))
         return self._fallback_solver.propose(s)
 
     def _propose(self, s: StepState, t0: float) -> Proposal:
