@@ -57,9 +57,9 @@ def base_fixed_move_left(pl: Planner, s, M: float) -> bool:
     for a in np.linspace(0.0, np.pi, 181, endpoint=False):  # the direction that keeps the angle, on either side
         for sgn in (1.0, -1.0):
             y = x + sgn * h * np.array([np.cos(a), np.sin(a)])
-            if np.all(y >= lo) and np.all(y <= hi):
-                if rotation_deg(b0, pl.robot.base_angle_deg(y[None, :])[0]) <= 0.01:
-                    return True
+            if (np.all(y >= lo) and np.all(y <= hi)
+                    and rotation_deg(b0, pl.robot.base_angle_deg(y[None, :])[0]) <= 0.01):
+                return True
     return False
 
 

@@ -20,8 +20,8 @@ from hypothesis import strategies as st
 
 from rasec_opt.limits import PACE, paced_allowance
 from rasec_opt.planner import Planner
-from rasec_opt.solvers.fresh import FRESH_MM
 from rasec_opt.problem import load_problem, problem_from_dict
+from rasec_opt.solvers.fresh import FRESH_MM
 
 SLACK = 1e-6
 PACED = ("grid_exact", "lattice", "multistep", "route")

@@ -40,8 +40,7 @@ probes; the training data are parameters), not per step. Each step:
    planner makes), and pinocchio FK of it must put the tip on p (1e-6 mm),
    on the plane (1e-6 mm) with the axis along −normal (1e-6), within joint
    limits, travel ≤ M and |Δq_pan| ≤ N; a point marginally over a limit is
-   shrunk towards x_{t−1}, otherwise rejected; so is a point within 0.5 mm
-   of a probe (it would repeat it: grid_exact's fresh fallbacks are better);
+   shrunk towards x_{t−1}, otherwise rejected (so is one within 0.5 mm of a probe);
 4. the true objective (exact numpy posterior, same normalisation) of the
    accepted solution must be ≥ grid_exact's, else grid_exact's point is
    returned with ``fallback = "grid"`` (``diagnostics["fallback_reason"]``
@@ -73,7 +72,7 @@ from ..numerics import VectorLayout
 from ..robots import rotation_deg
 from .base import Proposal, Solver, SolverError, register
 from .casadi_nlp import NLP, STEP, norm_constants, objective_at
-from .fresh import FRESH_MM
+from .fresh import near_a_probe, unprobed
 from .grid_exact import Eq1Options, GridExact, eq1_objective, feasible_window
 from .kit import SolverContext, option, passthrough_option
 from .passthrough import IPOPT
@@ -129,10 +128,8 @@ class CasadiJoint(Solver):
         elif hasattr(robot, "base_mm"):
             self._mode = "task"
         else:
-            raise SolverError(
-                f"casadi_joint: robot model {getattr(robot, 'name', robot)!r} has neither "
-                "symbolic FK nor a planar base; use --robot ur5 (or robot.model = 'ur5')"
-            )
+            raise SolverError(f"casadi_joint: robot model {getattr(robot, 'name', robot)!r} has neither "
+                              "symbolic FK nor a planar base; use --robot ur5 (or robot.model = 'ur5')")
         self._context = context
         self._robot = robot
         xs, ys = context.workspace.axes
@@ -307,7 +304,7 @@ class CasadiJoint(Solver):
 
         # starts: the best feasible grid candidates (grid_exact's ranking)
         idx = feasible_window(s)
-        fresh = idx[~s.probed[idx]]
+        fresh = unprobed(s, idx)
         pool = fresh if len(fresh) else idx
         if len(pool) == 0:
             return None
@@ -341,10 +338,8 @@ class CasadiJoint(Solver):
         rots = np.array([self._rotation_of(s, xs, pt) for (xs, _), pt in zip(sols, pts)])
         quick = self._objectives(s, sgp, consts, w, pts, rots)
         best_seen = -np.inf
-        probes = np.vstack([np.asarray(s.gp.X, dtype=float).reshape(-1, 2), s.grid[s.probed], s.prev_mm[None, :]])
-        for k in np.argsort(-quick, kind="stable"):
-            # a point this close to a probe repeats it: the grid reference (fresh where it can be) instead
-            ok = None if np.min(np.hypot(*(probes - pts[k]).T)) <= FRESH_MM else self._accept(s, pts[k])
+        for k in np.argsort(-quick, kind="stable"):  # a repeat of a probe: the grid's fresh fallbacks instead
+            ok = None if near_a_probe(s, pts[k]) else self._accept(s, pts[k])
             if ok is None:
                 diag["rejected"] = diag.get("rejected", 0) + 1
                 continue

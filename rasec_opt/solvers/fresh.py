@@ -32,7 +32,7 @@ from ..acquisition import StepState
 from ..robots import rotation_deg
 from .base import Proposal, grid_index_at
 
-__all__ = ["FRESH_MM", "base_fixed_move", "fresh_pool", "paced_wider"]
+__all__ = ["FRESH_MM", "base_fixed_move", "fresh_pool", "near_a_probe", "paced_wider", "unprobed"]
 
 #: A probe within this distance (mm) of an earlier one repeats it; a base-fixed move keeps
 #: at least this far from every probe.
@@ -54,16 +54,38 @@ def paced_wider(s: StepState) -> Iterator[StepState]:
     yield replace(s, probes_left=None)
 
 
+def unprobed(s: StepState, idx: np.ndarray) -> np.ndarray:
+    """The grid indices of ``idx`` not probed and no nearer than :data:`FRESH_MM` to a probe off the
+    grid (a continuous solver's probe marks no grid point)."""
+    idx = idx[~s.probed[idx]]
+    X = np.asarray(s.gp.X, dtype=float).reshape(-1, 2)
+    if len(idx) and len(X):
+        P = s.grid[idx]
+        d2 = (P[:, None, 0] - X[None, :, 0]) ** 2 + (P[:, None, 1] - X[None, :, 1]) ** 2
+        idx = idx[d2.min(axis=1) > FRESH_MM**2]
+    return idx
+
+
 def fresh_pool(s: StepState, window: Callable[[StepState], np.ndarray]) -> tuple[np.ndarray, StepState | None]:
     """The unprobed grid points of ``window(state)`` (the grid points within a state's step
     limits) for the first relaxation of :func:`paced_wider` that has any, and that state;
     ``(empty, None)`` when not even all that is left of the budgets reaches one."""
     for w in paced_wider(s):
-        idx = window(w)
-        fresh = idx[~s.probed[idx]]
+        fresh = unprobed(s, window(w))
         if len(fresh):
             return fresh, w
     return np.zeros(0, dtype=int), None
+
+
+def _probes(s: StepState) -> np.ndarray:
+    """Every point probed so far (mm): the readings, the probed grid points and x_{t−1}."""
+    return np.vstack([np.asarray(s.gp.X, dtype=float).reshape(-1, 2), s.grid[s.probed],
+                      np.asarray(s.prev_mm, dtype=float)[None, :]])
+
+
+def near_a_probe(s: StepState, p: np.ndarray) -> bool:
+    """True when ``p`` (mm) lies within :data:`FRESH_MM` of a probe: probing there repeats it."""
+    return bool(np.min(np.hypot(*(_probes(s) - np.asarray(p, dtype=float)).T)) <= FRESH_MM)
 
 
 def _base_angle(robot, P: np.ndarray) -> np.ndarray | None:
@@ -120,7 +142,7 @@ def base_fixed_move(s: StepState, score: Callable[[np.ndarray], np.ndarray]) -> 
         return None
     u = np.array([-grad[1], grad[0]]) / float(np.hypot(*grad))
     lo, hi = s.grid.min(axis=0), s.grid.max(axis=0)
-    probes = np.vstack([np.asarray(s.gp.X, dtype=float).reshape(-1, 2), s.grid[s.probed], x[None, :]])
+    probes = _probes(s)
     steps = np.arange(1, math.floor(reach / h) + 1) * h
     if not len(steps) or steps[-1] < reach - 1e-9:
         steps = np.append(steps, reach)

@@ -34,7 +34,7 @@ import numpy as np
 from ..acquisition import StepState, minus_energy, normalize
 from ..bounds import GridCost
 from .base import Proposal, Solver, register, stay_proposal
-from .fresh import base_fixed_move, fresh_pool
+from .fresh import base_fixed_move, fresh_pool, unprobed
 from .kit import EnergyOptions, ThetaOptions
 
 __all__ = ["Eq1Options", "GridExact", "candidate_pool", "eq1_objective", "feasible_window"]
@@ -68,7 +68,7 @@ def candidate_pool(s: StepState) -> tuple[np.ndarray, np.ndarray, str | None]:
     """Feasible grid indices, the unprobed ones among them, and the fallback used.
 
     Returns ``(feasible, pool, fallback)``: ``pool`` is the feasible unprobed
-    points (``fallback`` None); when there are none, the unprobed points within
+    points, none within 0.5 mm of a probe (``fallback`` None); when there are none, the unprobed points within
     the paced share of the next probes too (``"borrow"``, :func:`.fresh.fresh_pool`:
     still within M, N and the budgets); when none is within all that is left,
     the feasible probed points (``"reprobe"``: re-probing a feasible point never
@@ -77,7 +77,7 @@ def candidate_pool(s: StepState) -> tuple[np.ndarray, np.ndarray, str | None]:
     On ``"reprobe"`` and ``"stay"`` a caller first tries :func:`.fresh.base_fixed_move`.
     """
     idx = feasible_window(s)
-    fresh = idx[~s.probed[idx]]
+    fresh = unprobed(s, idx)
     if len(fresh):
         return idx, fresh, None
     wide, _ = fresh_pool(s, feasible_window)
