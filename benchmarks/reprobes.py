@@ -16,7 +16,7 @@ budgets on the same seeds. It steps each episode itself and, at every probe, cou
   keeps the base angle (a base-fixed move) was within the limits and budgets,
 
 the probes the outlier screen asks to repeat aside. A line per episode with any,
-then the totals per solver. No timings.
+then the totals per solver and its mean final F1. No timings.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from rasec_opt.limits import SLACK, reference_limits
+from rasec_opt.metrics import prf1
 from rasec_opt.planner import Planner
 from rasec_opt.presets import Preset
 from rasec_opt.problem import load_problem
@@ -70,7 +71,7 @@ def count_episode(problem, preset: Preset, seed: int) -> dict:
                             grid_lookup=(p.workspace, p.grid_softness))
     M, N = p.constraints.max_step_mm, p.constraints.max_base_rotation_deg
     pts: list[np.ndarray] = []
-    out = {"same": 0, "near": 0, "fresh": 0, "fixed": 0, "at": []}
+    out = {"same": 0, "near": 0, "fresh": 0, "fixed": 0, "at": [], "left": []}
     for t in range(p.n_probes):
         s = pl.state()
         screen = pl.screen.reprobe_reason is not None
@@ -87,6 +88,7 @@ def count_episode(problem, preset: Preset, seed: int) -> dict:
             dmin = float(np.min(np.hypot(*(P - x).T)))
             if dmin <= NEAR_MM:
                 out["near"] += 1
+                out["left"].append(f"{t}: {tl:.2f} mm")
                 out["same"] += int(np.hypot(*(x - pts[-1])) <= 1e-6)
                 if fresh_pool.any():
                     out["fresh"] += 1
@@ -96,6 +98,7 @@ def count_episode(problem, preset: Preset, seed: int) -> dict:
         pts.append(x)
         pl.tell(prop.point_mm, probe(prop.point_mm))
     out["travel_mm"], out["rotation_deg"] = pl.travel_mm, pl.rotation_deg
+    out["f1"] = float(prf1(pl.region_mask(), p.truth_mask)[2])
     out["violations"] = pl.violations()["any"]
     return out
 
@@ -127,20 +130,22 @@ def main() -> None:
                 pr = Preset(name=solver, solver=solver, options={}, source="<reprobes>",
                             problem={**step, "total_travel_mm": float(B[0]), "total_base_rotation_deg": float(B[1])})
                 tot = totals.setdefault(f"{solver} {robot}", {"same": 0, "near": 0, "fresh": 0, "fixed": 0,
-                                                              "violations": 0, "episodes": 0})
+                                                              "violations": 0, "episodes": 0, "f1": 0.0})
                 for seed in seeds:
                     r = count_episode(problem_for(fam, seed), pr, seed)
                     for k in ("same", "near", "fresh", "fixed", "violations"):
                         tot[k] += r[k]
                     tot["episodes"] += 1
+                    tot["f1"] += r["f1"]
                     if r["near"] or r["violations"]:
                         print(f"{solver:12s} {robot:7s} {fam:18s} seed {seed}: same {r['same']} near {r['near']} "
-                              f"fresh {r['fresh']} fixed {r['fixed']} at {r['at']} spent {r['travel_mm']:.1f} mm / "
+                              f"fresh {r['fresh']} fixed {r['fixed']} at {r['at']} (probe: travel left {r['left']}) spent {r['travel_mm']:.1f} mm / "
                               f"{r['rotation_deg']:.3f} deg, violations {r['violations']}", flush=True)
-    print("# totals: solver robot: same / near / with a fresh grid point / with a base-fixed move; violations; episodes")
+    print("# totals: solver robot: same / near / with a fresh grid point / with a base-fixed move; violations; "
+          "episodes; mean F1")
     for k, v in totals.items():
         print(f"{k:22s} {v['same']:4d} {v['near']:4d} {v['fresh']:4d} {v['fixed']:4d}  violations {v['violations']}"
-              f"  episodes {v['episodes']}")
+              f"  episodes {v['episodes']}  mean F1 {v['f1'] / max(v['episodes'], 1):.4f}")
 
 
 if __name__ == "__main__":
