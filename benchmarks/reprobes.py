@@ -88,7 +88,7 @@ def count_episode(problem, preset: Preset, seed: int) -> dict:
             dmin = float(np.min(np.hypot(*(P - x).T)))
             if dmin <= NEAR_MM:
                 out["near"] += 1
-                out["left"].append(f"{t}: {tl:.2f} mm")
+                out["left"].append(f"{t}: {dmin:.2f} mm from a probe, {tl:.2f} mm left")
                 out["same"] += int(np.hypot(*(x - pts[-1])) <= 1e-6)
                 if fresh_pool.any():
                     out["fresh"] += 1
@@ -139,7 +139,7 @@ def main() -> None:
                     tot["f1"] += r["f1"]
                     if r["near"] or r["violations"]:
                         print(f"{solver:12s} {robot:7s} {fam:18s} seed {seed}: same {r['same']} near {r['near']} "
-                              f"fresh {r['fresh']} fixed {r['fixed']} at {r['at']} (probe: travel left {r['left']}) spent {r['travel_mm']:.1f} mm / "
+                              f"fresh {r['fresh']} fixed {r['fixed']} at {r['at']} ({'; '.join(r['left'])}) spent {r['travel_mm']:.1f} mm / "
                               f"{r['rotation_deg']:.3f} deg, violations {r['violations']}", flush=True)
     print("# totals: solver robot: same / near / with a fresh grid point / with a base-fixed move; violations; "
           "episodes; mean F1")
