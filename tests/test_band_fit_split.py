@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rasec_opt.regions import band_fit
 from rasec_opt.regions.band_fit import split_cluster
 from rasec_opt.regions.boxes import rotate
 
@@ -33,7 +34,9 @@ def _first_split(S, H, max_angle_deg, angle_step_deg=2.0, min_gap_mm=1.0):
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_the_split_is_the_loops_split(seed):
+def test_the_split_is_the_loops_split(seed, monkeypatch):
+    if seed >= 3:  # a few rows at a time
+        monkeypatch.setattr(band_fit, "_SPLIT_CELLS", 50)
     rng = np.random.default_rng(seed)
     checked = 0
     for _ in range(12):

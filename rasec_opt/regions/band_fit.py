@@ -146,6 +146,10 @@ def _merge_clusters(X, soft, cl, merge_mm, max_band_mm, max_angle_deg, angle_ste
     return cl
 
 
+#: (row, gap, hard point) triples :func:`split_cluster` tests at once
+_SPLIT_CELLS = 1 << 20
+
+
 def _rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Rows a[0], b[0], a[1], b[1], ... (the angles' two axes in turn)."""
     out = np.empty((2 * len(a),) + a.shape[1:], dtype=a.dtype)
@@ -185,11 +189,15 @@ def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = RING_FAMI
         return [idx]
     pmin, pmax = np.minimum.accumulate(SQ, 1), np.maximum.accumulate(SQ, 1)
     smin, smax = np.minimum.accumulate(SQ[:, ::-1], 1)[:, ::-1], np.maximum.accumulate(SQ[:, ::-1], 1)[:, ::-1]
-    ph, qh = PH[:, None, :], QH[:, None, :]
-    e = lambda a: a[:, :, None]
-    inA = (ph > SP[:, :1, None]) & (ph < e(SP[:, :-1])) & (qh > e(pmin[:, :-1])) & (qh < e(pmax[:, :-1]))
-    inB = (ph > e(SP[:, 1:])) & (ph < SP[:, -1:, None]) & (qh > e(smin[:, 1:])) & (qh < e(smax[:, 1:]))
-    n_in = inA.sum(2) + inB.sum(2)
+    n_in = np.empty(gaps.shape, dtype=np.intp)
+    step = max(1, _SPLIT_CELLS // max(1, gaps.shape[1] * PH.shape[1]))  # rows at a time: bounded memory
+    for i in range(0, len(PS), step):
+        k = slice(i, i + step)
+        ph, qh = PH[k, None, :], QH[k, None, :]
+        e = lambda a: a[k, :, None]
+        inA = (ph > SP[k, :1, None]) & (ph < e(SP[:, :-1])) & (qh > e(pmin[:, :-1])) & (qh < e(pmax[:, :-1]))
+        inB = (ph > e(SP[:, 1:])) & (ph < SP[k, -1:, None]) & (qh > e(smin[:, 1:])) & (qh < e(smax[:, 1:]))
+        n_in[k] = inA.sum(2) + inB.sum(2)
     # fewest hard points inside, then the widest gap, then the first (angle, axis, gap)
     r, g = np.nonzero(ok)
     k = int(np.lexsort((np.arange(len(r)), -gaps[r, g], n_in[r, g]))[0])
