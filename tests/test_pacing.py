@@ -119,16 +119,7 @@ episodes = {
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(**episodes)
 def test_every_step_keeps_M_N_the_paced_allowance_and_the_budgets(name, **kw):
-    _episode_keeps_every_limit(name, **kw, repeats=name != "route")
-
-
-@pytest.mark.xfail(reason="route's own fallback stays put while unprobed grid points are in reach "
-                          "(e.g. M = 1 mm, N = 0.5°, 2 mm / 1° budgets, 3 probes from (0, 1)): not fixed yet",
-                   strict=False)
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(**episodes)
-def test_route_never_repeats_a_probe_while_a_fresh_one_is_in_reach(**kw):
-    _episode_keeps_every_limit("route", **kw)
+    _episode_keeps_every_limit(name, **kw)
 
 
 @settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -186,3 +177,10 @@ def test_a_spent_rotation_budget_leaves_moves_that_keep_the_base_angle(name):
         pl.tell(x, 1.0 if t % 2 else 0.0)
     assert "base_fixed" in kinds
     assert pl.violations()["any"] == 0 and pl.rotation_deg <= 0.01 + SLACK
+
+
+@pytest.mark.parametrize("values", [[0.0], [1.0], [0.5], [0.0, 1.0]])
+def test_route_moves_to_a_fresh_point_when_its_plan_offers_no_move(values):
+    """Tight limits and budgets (M = 1 mm, N = 0.5°, 2 mm / 1°): route's plan values nothing in
+    reach, and the probe goes to the best unprobed point in reach, not back to x_{t−1}."""
+    _episode_keeps_every_limit("route", M=1.0, N=0.5, travel=2.0, rotation=1.0, n=3, values=values, start=(0.0, 1.0))

@@ -18,6 +18,8 @@ __all__ = ["FALLBACKS", "Fallback", "Proposal", "Solver", "SolverError", "argmax
 
 #: Why a proposal is not the solver's regular answer (``Proposal.fallback``; ``None``: it is).
 #:
+#: - ``"fresh"``: the solver's own plan offered no move (nothing it values is within reach); the
+#:   unprobed grid point within this step's paced share that scores best on the solver's terms;
 #: - ``"borrow"``: no unprobed grid point within this step's paced share of the budgets; one within
 #:   the share of the next probes too (M, N and the budgets still hold);
 #: - ``"base_fixed"``: no unprobed grid point within what is left of the budgets; a move off the
@@ -32,7 +34,7 @@ __all__ = ["FALLBACKS", "Fallback", "Proposal", "Solver", "SolverError", "argmax
 #: - ``"guard"``: the planner's check found the proposal over a limit and replaced it by the stay;
 #: - ``"budget_spent"``: the travel budget is spent (no move but the stay is left); the planner
 #:   re-probes where the probe stands.
-Fallback = Literal["borrow", "base_fixed", "reprobe", "stay", "timeout", "discrete", "grid", "error", "guard", "budget_spent"]
+Fallback = Literal["fresh", "borrow", "base_fixed", "reprobe", "stay", "timeout", "discrete", "grid", "error", "guard", "budget_spent"]
 FALLBACKS: tuple[str, ...] = get_args(Fallback)
 
 

@@ -27,7 +27,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -86,6 +88,25 @@ def candidate_pool(s: StepState) -> tuple[np.ndarray, np.ndarray, str | None]:
     if len(idx):
         return idx, idx, "reprobe"
     return idx, idx, "stay"
+
+
+def fresh_or_stay(s: StepState, score: Callable[[np.ndarray], np.ndarray], **diagnostics: Any) -> Proposal:
+    """A solver's way out when its own plan offers no move: the unprobed grid point of
+    :func:`candidate_pool` with the largest ``score`` (grid indices → values; ties: the lowest
+    index), else a move that keeps the base angle (:func:`.fresh.base_fixed_move`), else x_{t−1}
+    again. Within M, N and the budgets, as the pool is."""
+    _, pool, fallback = candidate_pool(s)
+    if fallback in (None, "borrow"):
+        g = np.asarray(score(pool), dtype=float)
+        k = int(np.argmax(g))  # pool ascending: the lowest index wins ties
+        i = int(pool[k])
+        return Proposal(s.grid[i].copy(), i, float(g[k]), True, diagnostics=dict(diagnostics),
+                        fallback=fallback or "fresh")
+    moved = base_fixed_move(s, score)
+    if moved is not None:
+        moved.diagnostics.update(diagnostics)
+        return moved
+    return stay_proposal(s, **diagnostics)
 
 
 def eq1_objective(

@@ -82,7 +82,9 @@ from ..regions.boxes import box_sd
 from ..regions.registry import REGION_MODELS, region_model_names
 from ..robots import rotation_deg
 from ..screen import Screen
-from .base import Proposal, Solver, register, stay_proposal
+from .base import Proposal, Solver, register
+from .fresh import unprobed
+from .grid_exact import fresh_or_stay
 from .kit import SolverOptions, option
 from .lattice import Lattice, restrict_state
 from .route_cover import Hypotheses
@@ -284,12 +286,14 @@ class Route(Solver):
         rate = np.where((d <= tl) & (r <= rl) & (value > 0), value / cost, -np.inf)
         ms = lambda: 1e3 * (time.perf_counter() - t0)
         if not feas.any() or (forced is None and not np.isfinite(rate).any()):
-            return stay_proposal(s, time_ms=ms(), phase=phase)
+            return fresh_or_stay(s, lambda at: value[at] + s.sigma[at] * 1e-9, time_ms=ms(), phase=phase)
         target = int(np.argmax(rate))
         if forced is not None and not (self._tight and self.tour_yield > 0
                                        and rate[target] > self.tour_yield * max(rate[forced], 0.0)):
             target = forced
         i = self._step_toward(s, target, feas, value)
+        if i is None:
+            return fresh_or_stay(s, lambda at: value[at] + s.sigma[at] * 1e-9, time_ms=ms(), phase=phase)
         return Proposal(point_mm=s.grid[i].copy(), index=i,
                         objective=float(rate[target]) if np.isfinite(rate[target]) else 0.0,
                         feasible=bool(feas[i]),
@@ -391,11 +395,14 @@ class Route(Solver):
         self._tight = out[2] > (1.0 - 0.5 * self.pin_share) * left
         return out[1]
 
-    def _step_toward(self, s: StepState, target: int, feas: np.ndarray, value: np.ndarray) -> int:
-        """The feasible grid point leaving the fewest steps to ``target``; then the most valuable."""
-        if feas[target]:
+    def _step_toward(self, s: StepState, target: int, feas: np.ndarray, value: np.ndarray) -> int | None:
+        """The feasible unprobed grid point leaving the fewest steps to ``target``; then the most
+        valuable (None: every feasible point repeats a probe)."""
+        F = unprobed(s, np.flatnonzero(feas))
+        if not len(F):
+            return None
+        if target in F:
             return target
-        F = np.flatnonzero(feas)
         g = s.grid[target]
         dd = np.hypot(s.grid[F, 0] - g[0], s.grid[F, 1] - g[1])
         rr = rotation_deg(s.grid_base_deg[F], s.grid_base_deg[target])
