@@ -3,6 +3,7 @@
 import importlib.util
 import itertools
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -63,18 +64,45 @@ def _head(cache, key):
     return json.dumps({"cell": cells._cell_id(key), "digest": cache.digest_of(key)}) + "\n"
 
 
-@pytest.mark.parametrize("line", [
-    '{"seed": "0", "f1": 0.5}', '{"seed": true, "f1": 0.5}', '{"seed": -1}', '[0, 1]', '{"seed": 3, "f1": "high"}',
-    '{"seed": 3, "f1": [0.5, {"a": 1}]}', '{"seed": 3, "__class__": "os.system"}', '{"seed": 3, "problem": 5}',
-    '{"seed": 3, "f1": 0.5, "pad": "' + "x" * (cells.MAX_LINE_CHARS + 10) + '"}',
+def _summary(seed, kw=None, **more):
+    """An episode summary with every field a study keeps (as a worker's, slimmed)."""
+    ep = {"seed": seed, "problem": "paper_two_rings", "solver": "grid_exact", "shape_class": None, "iterations": 3,
+          "precision": 0.5, "recall": 0.5, "f1": 0.5, "travel_mm": 100.0, "rotation_deg": 10.0, "violations": 0,
+          "budget_violations": 0, "fallbacks": 0, "total_travel_mm": None, "total_base_rotation_deg": 190.0,
+          "max_step_mm": 10.0, "max_base_rotation_deg": 5.0, "robot": "planar", "step_ms": [1.0, 2.0],
+          "step_travel_mm": [0.0, 1.0, 1.0], "episode_s": 0.1}
+    assert set(ep) == set(cells.KEPT)
+    return {**ep, **(kw or {}), **more}
+
+
+_BAD = [{"seed": "0"}, {"seed": True}, {"seed": -1}, {"f1": "high"}, {"f1": None}, {"violations": 1.5},
+        {"violations": [1]}, {"step_ms": [0.5, {"a": 1}]}, {"problem": 5}, {"__class__": "os.system"},
+        {"episode_s": [1, 2]}]
+
+
+@pytest.mark.parametrize("line", [json.dumps(_summary(3, bad)) for bad in _BAD] + [
+    json.dumps({k: v for k, v in _summary(3).items() if k != "f1"}), "[0, 1]", "[" * 50_000 + "]" * 50_000,
+    json.dumps(_summary(3, problem="x" * (cells.MAX_LINE_CHARS + 10))),
 ])
 def test_a_cell_file_line_that_is_not_an_episode_is_skipped(tmp_path, line):
     cache = CellCache(tmp_path / "cells", "d")
     b, key = _batch(1)
     p = cache.path(key)
     p.parent.mkdir(parents=True)
-    p.write_text(_head(cache, key) + line + "\n" + '{"seed": 1, "f1": 0.75, "problem": "p", "step_ms": [1.0, null]}\n')
-    assert cache.load(key) == {1: {"seed": 1, "f1": 0.75, "problem": "p", "step_ms": [1.0, None]}}
+    p.write_text(_head(cache, key) + line + "\n" + json.dumps(_summary(1, step_ms=[None, 2.0])) + "\n")
+    got = cache.load(key)
+    assert list(got) == [1] and math.isnan(got[1]["step_ms"][0])  # JSON's None for a NaN: NaN again
+    assert {**got[1], "step_ms": [0.0, 2.0]} == _summary(1, step_ms=[0.0, 2.0])
+
+
+def test_an_episode_told_after_a_line_cut_short_is_kept(tmp_path):
+    cache = CellCache(tmp_path / "cells", "d")
+    b, key = _batch(1)
+    cache.append(key, _summary(0))
+    with cache.path(key).open("a") as f:
+        f.write('{"seed": 7, "f1": 0.')  # a stop mid-write
+    cache.append(key, _summary(2))
+    assert sorted(cache.load(key)) == [0, 2]
 
 
 def test_a_cell_path_that_is_no_regular_file_is_never_read_or_written(tmp_path):
@@ -90,13 +118,27 @@ def test_a_cell_path_that_is_no_regular_file_is_never_read_or_written(tmp_path):
         p.unlink()
         p.symlink_to(target)
         with pytest.raises(ValueError, match="study cell file"):
-            cache.append(key, {"seed": 0, "f1": 1.0})
+            cache.append(key, _summary(0))
     assert elsewhere.read_text().count("\n") == 2 and not (tmp_path / "missing").exists()
     p.unlink()
+    os.link(elsewhere, p)  # a hard link: the same file under another name
+    with pytest.raises(ValueError, match="hard link"):
+        cache.append(key, _summary(0))
+    p.unlink()
+    p.write_text("precious\n")  # somebody else's file at the cell's name
+    with pytest.raises(ValueError, match="header"):
+        cache.append(key, _summary(0))
+    assert p.read_text() == "precious\n" and elsewhere.read_text().count("\n") == 2
+    p.unlink()
+    p.mkdir()
+    assert cache.load(key) == {}
+    with pytest.raises(ValueError, match="study cell file"):
+        cache.append(key, _summary(0))
+    p.rmdir()
     os.mkfifo(p)
     assert cache.load(key) == {}  # not opened for reading as a file: no hang
     with pytest.raises(ValueError, match="study cell file"):
-        cache.append(key, {"seed": 0, "f1": 1.0})
+        cache.append(key, _summary(0))
 
 
 def test_a_deadline_stops_the_sweep_and_keeps_what_finished(tmp_path, monkeypatch):
@@ -113,9 +155,7 @@ def _fake_run_tasks(clock):
     def run(tasks, jobs=1, progress=None):
         for t in tasks:
             clock["t"] += 1.0
-            progress({"index": t.index, "seed": t.seed, "f1": 0.5, "travel_mm": 100.0, "rotation_deg": 10.0,
-                      "violations": 0, "budget_violations": 0, "step_travel_mm": [0.0, 1.0, 1.0],
-                      "step_ms": [1.0], "shape_class": None, "episode_s": 0.1, "solver": t.preset.name})
+            progress({**_summary(t.seed, solver=t.preset.name), "index": t.index})
         return [], "fake"
     return run
 

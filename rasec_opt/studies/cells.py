@@ -11,11 +11,11 @@ of the cell and of the *code digest* of its solver (:mod:`.code_digest`: the byt
 the shared library, the problem files, the presets and the solver's own modules), so
 a cell is reused only by the same code on the same settings; any change to them
 starts the cell afresh (the old file stays).
-A line cut short by a stop mid-write is skipped on reading, and so is any line that is
-not one episode (not a JSON object with a whole-number seed, or longer than
-:data:`MAX_LINE_CHARS`): a cell file is data, whoever wrote it. A cell path that holds
-something other than a regular file (a symbolic link, a FIFO, a device) is never read and
-never written.
+A line cut short by a stop mid-write is skipped on reading (the next episode starts a line of
+its own), and so is any line that is not one episode summary (every kept field, each of its
+kind, at most :data:`MAX_LINE_CHARS`): a cell file is data, whoever wrote it. A cell path that
+holds something other than a regular file of this cell (a symbolic link, a hard link, a FIFO,
+a device, a folder, a file without the cell's header) is never read and never written.
 """
 
 from __future__ import annotations
@@ -79,39 +79,60 @@ class CellCache:
             fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0))
         except OSError:  # missing, or a symbolic link
             return {}
+        if not stat.S_ISREG(os.fstat(fd).st_mode):  # a folder, a FIFO, a device
+            os.close(fd)
+            return {}
         out: dict[int, dict[str, Any]] = {}
         with open(fd, encoding="utf-8", errors="replace") as f:
-            if not stat.S_ISREG(os.fstat(fd).st_mode):
-                return {}
-            if _episode_line(f.readline(MAX_LINE_CHARS + 1)) != {"cell": _cell_id(key), "digest": self.digest_of(key)}:
+            if _episode_line(f.readline(MAX_LINE_CHARS + 1)) != self._head(key):
                 return {}
             while line := f.readline(MAX_LINE_CHARS + 1):
                 ep = _episode_line(line)
-                if _is_episode(ep):
-                    out[ep["seed"]] = ep
+                if _is_episode(ep):  # a list's None was a NaN (JSON has none): NaN again, as in the worker
+                    out[ep["seed"]] = {k: [math.nan if x is None else x for x in v] if _FIELDS[k] == "numbers" else v
+                                       for k, v in ep.items()}
                 elif not line.endswith("\n"):  # the rest of a line over MAX_LINE_CHARS
                     while (more := f.readline(MAX_LINE_CHARS + 1)) and not more.endswith("\n"):
                         pass
         return out
 
+    def _head(self, key: tuple) -> dict[str, str]:
+        return {"cell": _cell_id(key), "digest": self.digest_of(key)}
+
     def append(self, key: tuple, ep: dict[str, Any]) -> None:
-        """Add one finished episode to the cell's file (written and flushed at once). The file is
-        made in the folder itself: a symbolic link, FIFO or device at its path is refused
-        (:class:`~rasec_opt.targets.TargetError`), never followed or written into."""
+        """Add one finished episode to the cell's file (written and flushed at once).
+
+        Written only into a file of the folder's own: a symbolic link, FIFO, device or folder
+        at the path, a file with other names (a hard link) or another cell's file is refused
+        (:class:`~rasec_opt.targets.TargetError`), never followed or written into. After a line
+        cut short by a stop mid-write the episode starts a line of its own."""
         p = self.path(key)
         p.parent.mkdir(parents=True, exist_ok=True)
-        flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0)
+        flags = os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0)
+        refuse = lambda why: TargetError(f"study cell file: {p}: {why}; expected a regular file of this "
+                                         "study's cells or a new path")
         try:
             fd = os.open(p, flags, 0o644)
         except OSError as exc:
-            raise TargetError(f"study cell file: {p}: {exc.strerror or exc}; expected a regular file or a new path") from None
-        with open(fd, "a", encoding="utf-8") as f:
-            st = os.fstat(fd)
-            if not stat.S_ISREG(st.st_mode):
-                raise TargetError(f"study cell file: {p}: not a regular file; expected a regular file or a new path")
+            raise refuse(exc.strerror or str(exc)) from None
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_nlink != 1:
+            os.close(fd)
+            raise refuse("not a regular file" if not stat.S_ISREG(st.st_mode)
+                         else f"a file with {st.st_nlink} names (a hard link)")
+        with open(fd, "a+b") as f:
+            head = (json_text(self._head(key)) + "\n").encode()
+            text = b""
             if st.st_size == 0:
-                f.write(json_text({"cell": _cell_id(key), "digest": self.digest_of(key)}) + "\n")
-            f.write(json_text(_clean(_slim(ep))) + "\n")
+                text = head
+            else:
+                f.seek(0)
+                if _episode_line(f.readline(MAX_LINE_CHARS + 1).decode("utf-8", "replace")) != self._head(key):
+                    raise refuse("not this cell's file (its first line is not the cell's header)")
+                f.seek(st.st_size - 1)
+                if f.read(1) != b"\n":
+                    text = b"\n"  # the line a stop cut short ends here; the episode gets its own
+            f.write(text + (json_text(_clean(_slim(ep))) + "\n").encode())
 
 
 def _episode_line(line: str) -> Any:
@@ -120,31 +141,39 @@ def _episode_line(line: str) -> Any:
         return None
     try:
         return json.loads(line)
-    except ValueError:  # a line cut short by a stop mid-write, or not JSON
+    except (ValueError, RecursionError):  # cut short by a stop mid-write, not JSON, or nested too deep
         return None
 
 
-_TEXT = ("problem", "solver", "shape_class", "robot")
+#: what each kept field holds: text (None: a layout with no shape class), a whole count, a
+#: number, a limit (None: none), or a list of numbers (None: not measured)
+_FIELDS = {**dict.fromkeys(("problem", "solver", "robot"), "text"), "shape_class": "text?",
+           **dict.fromkeys(("seed", "iterations", "violations", "budget_violations", "fallbacks"), "count"),
+           **dict.fromkeys(("precision", "recall", "f1", "travel_mm", "rotation_deg", "episode_s"), "number"),
+           **dict.fromkeys(("total_travel_mm", "total_base_rotation_deg", "max_step_mm", "max_base_rotation_deg"),
+                           "number?"),
+           **dict.fromkeys(("step_ms", "step_travel_mm"), "numbers")}
 
 
-def _number(v: Any) -> bool:
-    return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool))
+def _num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+_KIND = {
+    "text": lambda v: isinstance(v, str),
+    "text?": lambda v: v is None or isinstance(v, str),
+    "count": lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0,
+    "number": _num,
+    "number?": lambda v: v is None or _num(v),
+    "numbers": lambda v: isinstance(v, list) and all(x is None or _num(x) for x in v),
+}
 
 
 def _is_episode(ep: Any) -> bool:
-    """An episode summary as :meth:`CellCache.append` writes it: a whole-number seed ≥ 0, the
-    kept fields only, text where text, else numbers (None for no budget) or lists of numbers."""
-    if not isinstance(ep, dict) or not set(ep) <= set(KEPT):
-        return False
-    seed = ep.get("seed")
-    if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
-        return False
-    for k, v in ep.items():
-        ok = (v is None or isinstance(v, str)) if k in _TEXT else (
-            _number(v) or (isinstance(v, list) and all(_number(x) for x in v)))
-        if not ok:
-            return False
-    return True
+    """An episode summary as :meth:`CellCache.append` writes it: every kept field (:data:`KEPT`)
+    and no other, each holding what :data:`_FIELDS` says."""
+    return (isinstance(ep, dict) and set(ep) == set(KEPT)
+            and all(_KIND[_FIELDS[k]](v) for k, v in ep.items()))
 
 
 def _clean(v: Any) -> Any:
