@@ -268,4 +268,8 @@ class PlannerMap:
             if prop.joints_deg is None:
                 prop.joints_deg = self.grid_joints(prop.index)
             return x, float(self.grid_base[prop.index])
-        return x, float(np.asarray(self.problem.robot.base_angle_deg(x[None, :]))[0])
+        robot = self.problem.robot
+        if prop.joints_deg is None:  # off the grid (a continuous or base-fixed move): solved at x
+            j = robot.joints_deg(x[None, :])
+            prop.joints_deg = None if j is None else np.asarray(j, dtype=float)[0].copy()
+        return x, float(np.asarray(robot.base_angle_deg(x[None, :]))[0])

@@ -184,3 +184,17 @@ def test_route_moves_to_a_fresh_point_when_its_plan_offers_no_move(values):
     """Tight limits and budgets (M = 1 mm, N = 0.5°, 2 mm / 1°): route's plan values nothing in
     reach, and the probe goes to the best unprobed point in reach, not back to x_{t−1}."""
     _episode_keeps_every_limit("route", M=1.0, N=0.5, travel=2.0, rotation=1.0, n=3, values=values, start=(0.0, 1.0))
+
+
+def test_a_base_fixed_move_on_the_ur5_comes_with_its_joints():
+    """Off the grid (the rotation budget spent, a move that keeps the shoulder pan), the proposal
+    still carries the pose a robot loop sends the arm: six joint angles."""
+    pytest.importorskip("pinocchio")
+    pl = Planner(_small(3.0, 5.0, 30.0, 0.001, 6, robot="ur5"), "grid_exact", seed=1)
+    kinds = []
+    for t in range(6):
+        prop = pl.ask()
+        kinds.append(prop.fallback)
+        assert prop.joints_deg is not None and np.shape(prop.joints_deg) == (6,), (t, prop.fallback)
+        pl.tell(prop.point_mm, 0.0)
+    assert "base_fixed" in kinds and pl.violations()["any"] == 0

@@ -29,6 +29,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..acquisition import StepState
+from ..limits import NOISE
 from ..robots import rotation_deg
 from .base import Proposal, grid_index_at
 
@@ -37,8 +38,9 @@ __all__ = ["FRESH_MM", "base_fixed_move", "fresh_pool", "near_a_probe", "paced_w
 #: A probe within this distance (mm) of an earlier one repeats it; a base-fixed move keeps
 #: at least this far from every probe.
 FRESH_MM = 0.5
-#: Rotation (deg) a base-fixed move may make past the step's rotation limit: rounding only.
-ROT_TOL_DEG = 1e-9
+#: Rotation (deg) a base-fixed move may make past the step's rotation limit: rounding only, and
+#: no more than the planner's checks count as no rotation at all (:data:`~rasec_opt.limits.NOISE`)
+ROT_TOL_DEG = NOISE
 
 
 def paced_wider(s: StepState) -> Iterator[StepState]:

@@ -32,8 +32,8 @@ routing problem:
   from every probe (:meth:`.route_region.RouteMap.pin_values`), so a disc or
   an arc has its boundary pinned where the GP is unsure, not a box's edges.
 * **Hard limits**: every proposal lies within min(M, travel left) and
-  min(N, rotation left) of the current pose; when nothing else is, the
-  proposal is to stay (re-probe x_{t-1}), which is always feasible.
+  min(N, rotation left) of the current pose, through unprobed points; else
+  :func:`.grid_exact.fresh_or_stay` (the stay last: always feasible).
 
 The map is lattice's band model (rotated boxes, cluster merging and
 splitting), which falls back to the GP's {μ ≥ h} component on regions no box

@@ -135,10 +135,12 @@ class RouteMap:
         (P near 1/2) above the background far from every probe (P ≈ 0.02-0.16). With
         ``gate[1]`` = s > 0 (mm), H is damped by 1 − exp(−d² / 2s²) with d the distance to
         the nearest probe. With the band model alone (w = 0) the values are the edge pinning's."""
+        above, spread = gate
+        if not (0.0 <= above < 1.0 and spread >= 0.0):
+            raise ValueError(f"gate: expected (share in [0, 1), spread_mm >= 0), got {gate!r}")
         top = float(np.max(value)) if len(value) else 0.0
         base = value / top if top > 0 else np.zeros_like(value, dtype=float)
         H = self.open_now(s, every)
-        above, spread = gate
         w = max(0.0, self._open[2] - above) / (1.0 - above)
         if spread > 0 and len(s.gp.X):
             d2 = ((s.grid[:, None, :] - s.gp.X[None, :, :]) ** 2).sum(-1).min(1)

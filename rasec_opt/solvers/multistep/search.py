@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...robots import rotation_deg
+from ..fresh import unprobed
 from ..grid_exact import feasible_window
 from .model import CHUNK, SLACK, TIE, Neighbours, PlanModel, better
 
@@ -160,8 +161,7 @@ class Search:
     # children of the root (x_{t-1}, possibly off the grid)
     def root_children(self):
         s, m = self.m.s, self.m
-        idx = feasible_window(s)
-        idx = idx[~s.probed[idx]]
+        idx = unprobed(s, feasible_window(s))  # nor within 0.5 mm of a probe off the grid
         d = s.distance_mm[idx]
         r = s.rotation_deg[idx]
         ok = (d + (self.H - 1) * self.min_step <= self.bmm + SLACK) & (r <= self.bdeg + SLACK)
