@@ -28,6 +28,12 @@ def _console_script(tmp_path: Path) -> Path:
     return p
 
 
+def _ctrl_c_as_at_a_terminal() -> None:
+    """SIGINT's default action in the command, as a terminal's shell gives it: a test run started
+    in the background of a script (``cmd &``) inherits SIGINT ignored, and so would the command."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _wait_for(cond, timeout_s: float = 60.0) -> None:
     t0 = time.monotonic()
     while not cond():
@@ -62,7 +68,7 @@ def test_ctrl_c_in_bench_with_two_workers_is_exit_130_without_traceback(tmp_path
     p = subprocess.Popen([str(script), "bench", "paper_two_rings", "--solver", "random", "rasec", "--trials", "4",
                           "--iterations", "30", "-j", "2", "-q", "--out", str(tmp_path / "out")],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, env=env,
-                         cwd=tmp_path)
+                         cwd=tmp_path, preexec_fn=_ctrl_c_as_at_a_terminal)
     try:
         _wait_for(lambda: _numpy_loaded(p.pid) if moment[0] == "numpy" else _has_children(p.pid))
         time.sleep(moment[1])
