@@ -156,7 +156,7 @@ def test_no_re_probing_in_place_while_a_budget_remains(name):
     assert r.final["travel_mm"] > 0.9 * 400.0 or name == "route"  # the budgets are used, not hoarded
 
 
-@pytest.mark.parametrize("name", PACED[:3] + ("casadi_joint",))
+@pytest.mark.parametrize("name", PACED[:3] + ("casadi_joint", "boundary"))
 def test_a_spent_rotation_budget_leaves_moves_that_keep_the_base_angle(name):
     """0.01° of rotation for 6 probes, 30 mm of travel: once the rotation is spent no grid point
     near the probe keeps the bearing, yet no probe repeats an earlier one: the solvers move along

@@ -23,8 +23,10 @@ state — never the phantom.
 Candidates: the ``candidates`` unprobed points with the largest current
 risk contribution min(p, 1 − p) (ambiguous points: edges and unexplored
 space) among those within the hard limits — M, N and what is left of the
-episode budgets (``feasible_window``); a probed feasible point when no
-unprobed one is, the stay when none is. So the solver is ``constrained``: the
+episode budgets (``feasible_window``), the next probes' share lent when this
+step's holds none (``"borrow"``); with none within all that is left, a move
+off the grid that keeps the base angle (``"base_fixed"``, :mod:`.fresh`),
+then a probed feasible point, then the stay. So the solver is ``constrained``: the
 planner guards its every proposal.
 Energy: the penalty form subtracts ``K_d``·Φ3 and ``K_beta``·Φ4 (normalised
 over the whole grid as in Eq. 6) from the normalised gain.
@@ -42,6 +44,7 @@ from ..acquisition import StepState, minus_energy, normalize
 from ..bounds import GridCost
 from ..numerics import normal_cdf
 from .base import Proposal, Solver, register, stay_proposal
+from .fresh import base_fixed_move
 from .grid_exact import candidate_pool
 from .kit import EnergyOptions, option
 
@@ -120,6 +123,11 @@ class Boundary(Solver):
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         _, fresh, fallback = candidate_pool(s)
+        if fallback in ("reprobe", "stay"):  # nothing unprobed within the budgets: keep the base angle
+            moved = base_fixed_move(s, lambda at: self.current_risk(s)[at])
+            if moved is not None:
+                moved.diagnostics["time_ms"] = 1e3 * (time.perf_counter() - t0)
+                return moved
         if fallback == "stay":
             return stay_proposal(s, time_ms=1e3 * (time.perf_counter() - t0))
         amb = self.current_risk(s)[fresh]
