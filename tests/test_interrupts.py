@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -28,10 +29,19 @@ def _console_script(tmp_path: Path) -> Path:
     return p
 
 
-def _ctrl_c_as_at_a_terminal() -> None:
-    """SIGINT's default action in the command, as a terminal's shell gives it: a test run started
-    in the background of a script (``cmd &``) inherits SIGINT ignored, and so would the command."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+@contextmanager
+def _ctrl_c_as_at_a_terminal():
+    """SIGINT's default action in the command started meanwhile, as a terminal's shell gives it: a
+    test run started in the background of a script (``cmd &``) inherits SIGINT ignored, and the
+    command would too (a handler, unlike an ignored signal, is reset to the default on exec)."""
+    ignored = signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    if ignored:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        if ignored:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _wait_for(cond, timeout_s: float = 60.0) -> None:
@@ -65,10 +75,11 @@ def test_ctrl_c_in_bench_with_two_workers_is_exit_130_without_traceback(tmp_path
     # the terminal sends SIGINT to the whole process group: the parent and its workers
     script = _console_script(tmp_path)
     env = {**os.environ, "PYTHONPATH": str(REPO), "MPLBACKEND": "Agg"}
-    p = subprocess.Popen([str(script), "bench", "paper_two_rings", "--solver", "random", "rasec", "--trials", "4",
-                          "--iterations", "30", "-j", "2", "-q", "--out", str(tmp_path / "out")],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, env=env,
-                         cwd=tmp_path, preexec_fn=_ctrl_c_as_at_a_terminal)
+    with _ctrl_c_as_at_a_terminal():
+        p = subprocess.Popen([str(script), "bench", "paper_two_rings", "--solver", "random", "rasec", "--trials", "4",
+                              "--iterations", "30", "-j", "2", "-q", "--out", str(tmp_path / "out")],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, env=env,
+                             cwd=tmp_path)
     try:
         _wait_for(lambda: _numpy_loaded(p.pid) if moment[0] == "numpy" else _has_children(p.pid))
         time.sleep(moment[1])

@@ -86,7 +86,7 @@ _BAD = [{"seed": "0"}, {"seed": True}, {"seed": -1}, {"f1": "high"}, {"f1": None
 ])
 def test_a_cell_file_line_that_is_not_an_episode_is_skipped(tmp_path, line):
     cache = CellCache(tmp_path / "cells", "d")
-    b, key = _batch(1)
+    _, key = _batch(1)
     p = cache.path(key)
     p.parent.mkdir(parents=True)
     p.write_text(_head(cache, key) + line + "\n" + json.dumps(_summary(1, step_ms=[None, 2.0])) + "\n")
@@ -97,7 +97,7 @@ def test_a_cell_file_line_that_is_not_an_episode_is_skipped(tmp_path, line):
 
 def test_an_episode_told_after_a_line_cut_short_is_kept(tmp_path):
     cache = CellCache(tmp_path / "cells", "d")
-    b, key = _batch(1)
+    _, key = _batch(1)
     cache.append(key, _summary(0))
     with cache.path(key).open("a") as f:
         f.write('{"seed": 7, "f1": 0.')  # a stop mid-write
@@ -107,7 +107,7 @@ def test_an_episode_told_after_a_line_cut_short_is_kept(tmp_path):
 
 def test_a_cell_path_that_is_no_regular_file_is_never_read_or_written(tmp_path):
     cache = CellCache(tmp_path / "cells", "d")
-    b, key = _batch(1)
+    _, key = _batch(1)
     p = cache.path(key)
     p.parent.mkdir(parents=True)
     elsewhere = tmp_path / "elsewhere.jsonl"

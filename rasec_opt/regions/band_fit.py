@@ -194,7 +194,7 @@ def split_cluster(S: np.ndarray, H: np.ndarray, max_angle_deg: float = RING_FAMI
     for i in range(0, len(PS), step):
         k = slice(i, i + step)
         ph, qh = PH[k, None, :], QH[k, None, :]
-        e = lambda a: a[k, :, None]
+        e = lambda a, k=k: a[k, :, None]
         inA = (ph > SP[k, :1, None]) & (ph < e(SP[:, :-1])) & (qh > e(pmin[:, :-1])) & (qh < e(pmax[:, :-1]))
         inB = (ph > e(SP[:, 1:])) & (ph < SP[k, -1:, None]) & (qh > e(smin[:, 1:])) & (qh < e(smax[:, 1:]))
         n_in[k] = inA.sum(2) + inB.sum(2)

@@ -157,7 +157,7 @@ def _cell_sum(ug: np.ndarray, vg: np.ndarray, cells: tuple, family: BandFamily) 
     n = ug.shape[1]
     if len(row) * n < _BY_ANGLE_MIN or n < 2:  # (one point: numpy sums a column pairwise, not in order)
         return _terms(ug[row], vg[row], tuple(a[:, None] for a in bounds), family).sum(0)
-    u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi = bounds
+    _, _, A0, B1, c_lo, _, _, d_hi = bounds  # the cells' boxes [A0, B1] x [c_lo, d_hi]
     rows, st = np.unique(row, return_index=True)
     en = np.append(st[1:], len(row))
     u, v = ug[rows], vg[rows]

@@ -43,9 +43,8 @@ import numpy as np
 from ..acquisition import StepState, minus_energy, normalize
 from ..bounds import GridCost
 from ..numerics import normal_cdf
-from .base import Proposal, Solver, register, stay_proposal
-from .fresh import base_fixed_move
-from .grid_exact import candidate_pool
+from .base import Proposal, Solver, register
+from .grid_exact import candidate_pool, no_fresh_point
 from .kit import EnergyOptions, option
 
 __all__ = ["Boundary", "BoundaryOptions", "class_values", "misclassification_risk"]
@@ -123,13 +122,9 @@ class Boundary(Solver):
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         _, fresh, fallback = candidate_pool(s)
-        if fallback in ("reprobe", "stay"):  # nothing unprobed within the budgets: keep the base angle
-            moved = base_fixed_move(s, lambda at: self.current_risk(s)[at])
-            if moved is not None:
-                moved.diagnostics["time_ms"] = 1e3 * (time.perf_counter() - t0)
-                return moved
-        if fallback == "stay":
-            return stay_proposal(s, time_ms=1e3 * (time.perf_counter() - t0))
+        out = no_fresh_point(s, fallback, lambda at: self.current_risk(s)[at], t0)
+        if out is not None:
+            return out
         amb = self.current_risk(s)[fresh]
         m = min(self.candidates, len(fresh))
         # most ambiguous first; ties by larger σ, then by lower index (deterministic)

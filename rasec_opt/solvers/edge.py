@@ -52,9 +52,8 @@ import numpy as np
 from ..acquisition import StepState, minus_energy
 from ..bounds import GridCost
 from ..numerics import sqdist
-from .base import Proposal, Solver, register, stay_proposal
-from .fresh import base_fixed_move
-from .grid_exact import candidate_pool
+from .base import Proposal, Solver, register
+from .grid_exact import candidate_pool, no_fresh_point
 from .kit import EnergyOptions, option
 
 __all__ = ["Edge", "EdgeOptions", "straddling_pairs"]
@@ -147,12 +146,9 @@ class Edge(Solver):
                 return minus_energy(value[at] / top if top > 0 else np.zeros(len(at)), s, self.K_d, self.K_beta,
                                     at=at)
 
-            moved = base_fixed_move(s, score_at)
-            if moved is not None:
-                moved.diagnostics["time_ms"] = 1e3 * (time.perf_counter() - t0)
-                return moved
-        if fallback == "stay":
-            return stay_proposal(s, time_ms=1e3 * (time.perf_counter() - t0))
+            out = no_fresh_point(s, fallback, score_at, t0)
+            if out is not None:
+                return out
         value, kind = self.values(s)
         v = value[fresh]
         top = float(v.max())

@@ -76,7 +76,7 @@ def candidate_pool(s: StepState) -> tuple[np.ndarray, np.ndarray, str | None]:
     the feasible probed points (``"reprobe"``: re-probing a feasible point never
     violates a limit); when no grid point is feasible it is empty (``"stay"``: the
     caller proposes x_{t−1} itself, :func:`~rasec_opt.solvers.base.stay_proposal`).
-    On ``"reprobe"`` and ``"stay"`` a caller first tries :func:`.fresh.base_fixed_move`.
+    On ``"reprobe"`` and ``"stay"`` a caller first tries :func:`no_fresh_point`.
     """
     idx = feasible_window(s)
     fresh = unprobed(s, idx)
@@ -88,6 +88,24 @@ def candidate_pool(s: StepState) -> tuple[np.ndarray, np.ndarray, str | None]:
     if len(idx):
         return idx, idx, "reprobe"
     return idx, idx, "stay"
+
+
+def no_fresh_point(s: StepState, fallback: str | None, score: Callable[[np.ndarray], np.ndarray],
+                   t0: float | None = None, **diagnostics: Any) -> Proposal | None:
+    """What a grid solver proposes when :func:`candidate_pool` found nothing unprobed within the
+    budgets (``fallback`` ``"reprobe"`` or ``"stay"``): a move that keeps the base angle, the best
+    by ``score`` (:func:`.fresh.base_fixed_move`), else on ``"stay"`` x_{t−1} again; None when the
+    caller's pool stands (fresh, borrowed, or the probed points to re-probe). ``diagnostics`` go
+    into the proposal, with ``time_ms`` since ``t0`` (:func:`time.perf_counter`) when given."""
+    if fallback not in ("reprobe", "stay"):
+        return None
+    moved = base_fixed_move(s, score)
+    if t0 is not None:
+        diagnostics["time_ms"] = 1e3 * (time.perf_counter() - t0)
+    if moved is not None:
+        moved.diagnostics.update(diagnostics)
+        return moved
+    return stay_proposal(s, **diagnostics) if fallback == "stay" else None
 
 
 def fresh_or_stay(s: StepState, score: Callable[[np.ndarray], np.ndarray], **diagnostics: Any) -> Proposal:
@@ -102,11 +120,7 @@ def fresh_or_stay(s: StepState, score: Callable[[np.ndarray], np.ndarray], **dia
         i = int(pool[k])
         return Proposal(s.grid[i].copy(), i, float(g[k]), True, diagnostics=dict(diagnostics),
                         fallback=fallback or "fresh")
-    moved = base_fixed_move(s, score)
-    if moved is not None:
-        moved.diagnostics.update(diagnostics)
-        return moved
-    return stay_proposal(s, **diagnostics)
+    return no_fresh_point(s, "stay", score, **diagnostics)
 
 
 def eq1_objective(
@@ -139,13 +153,10 @@ class GridExact(Solver):
     def propose(self, s: StepState) -> Proposal:
         t0 = time.perf_counter()
         _, pool, fallback = candidate_pool(s)
-        if fallback in ("reprobe", "stay"):  # nothing unprobed within the budgets: keep the base angle
-            moved = base_fixed_move(s, lambda at: eq1_objective(s, at, self.theta, self.K_d, self.K_beta))
-            if moved is not None:
-                moved.diagnostics.update(time_ms=1e3 * (time.perf_counter() - t0), feasible_count=0)
-                return moved
-        if fallback == "stay":
-            return stay_proposal(s, time_ms=1e3 * (time.perf_counter() - t0), feasible_count=0)
+        out = no_fresh_point(s, fallback, lambda at: eq1_objective(s, at, self.theta, self.K_d, self.K_beta), t0,
+                             feasible_count=0)
+        if out is not None:
+            return out
         fresh = pool if fallback in (None, "borrow") else pool[:0]
         g = eq1_objective(s, pool, self.theta, self.K_d, self.K_beta)
         # ties: lowest grid index (pool is sorted ascending)
