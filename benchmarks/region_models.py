@@ -1,7 +1,8 @@
 """Region models on the same readings: F1, evidence, which model the evidence picks, and calibration.
 
     python benchmarks/region_models.py [--problems random_shapes random_rings] [--layouts 0 21]
-        [--solver rasec] [--folds 10] [--temperatures 1 3 10] [--out benchmarks/results/region_models]
+        [--solver rasec] [--limits [BUDGETS_JSON]] [--folds 10] [--temperatures 1 3 10]
+        [--out benchmarks/results/region_models]
 
 For every problem and layout (layout = seed) one episode of the problem's probes is run
 with ``--solver`` (default ``rasec``: the paper's solver, no limits, so every model sees
@@ -15,6 +16,14 @@ evidence (nats), and the evidence-weighted map (Bayesian model averaging, weight
 - how often each model has the largest weight (wins) per class;
 - reliability bins of P(inside) over every grid point of every layout: the mean P
   against the observed share inside, per model, and the expected calibration error.
+
+``--limits``: the episodes run under M = 10 mm, N = 5° and, with a JSON of the any-shape
+table (``benchmarks/results/any_shape.json``), RASEC's own mean travel and rotation on the
+problem as budgets: with ``--solver route`` the models then map route's own probes, so a
+model's loss is told apart from the probes'. A solver that maps with an evidence map
+(``route``: ``solver.map.model``) adds its own members (``route: ...``) and its map
+(``route map``) to the models compared. Problems without random layouts (the image
+phantoms) run the layouts' numbers as seeds.
 
 Deterministic. Cost: one episode and (folds + 1) fits per model per layout.
 """
@@ -70,22 +79,54 @@ def f1(mask: np.ndarray, truth: np.ndarray) -> float:
     return 2.0 * float((mask & truth).sum()) / den if den else 1.0
 
 
+def budgets(path: str | None) -> dict[str, dict[str, float]]:
+    """RASEC's mean travel (mm) and rotation (deg) per problem of the any-shape table at ``path``
+    (its clean, planar rows), as the budget keys of a problem; {} without a path."""
+    if not path:
+        return {}
+    rows = json.load(open(path))["rows"]
+    return {r["problem"]: {"total_travel_mm": r["travel_mm"], "total_base_rotation_deg": r["rotation_deg"]}
+            for r in rows if r["solver"] == "rasec" and r["variant"] == "clean" and r["robot"] == "planar"
+            and r.get("shape_class") is None}
+
+
+def solver_models(planner) -> tuple:
+    """The solver's own evidence map's members and the map itself (``route``), else ()."""
+    m = getattr(getattr(planner.solver, "map", None), "model", None)
+    if not isinstance(m, EvidenceMap):
+        return ()
+    from dataclasses import replace
+
+    own = tuple(replace(x, name=f"route: {x.name}") for x in m.models)
+    return (*own, replace(m, models=own, name="route map"))
+
+
 def run(args) -> dict:
     ms = models()
     rows = []
+    spent = budgets(args.limits) if args.limits else {}
     for name in args.problems:
         for seed in range(args.layouts[0], args.layouts[1]):
             p = load_problem(name).with_layout(seed)
+            if args.limits is not None:
+                p = p.with_overrides(max_step_mm=10.0, max_base_rotation_deg=5.0, **spent.get(name, {}))
             res = run_episode(p, args.solver, seed=seed, record_every_step=False)
             d = RegionData.from_state(res.planner.state())
+            ms = models() + solver_models(res.planner)
             truth = np.asarray(p.truth_mask, dtype=bool)
-            row = {"problem": name, "layout": seed, "class": layout_class(p.phantom.random) or name, "models": {}}
+            row = {"problem": name, "layout": seed, "class": layout_class(p.phantom.random) or name, "models": {},
+                   "episode_f1": float(res.f1[-1])}
             Ps = {}
             for m in ms:
                 t0 = time.perf_counter()
                 em = EvidenceMap((m,), folds=args.folds)
-                P = np.clip(m.probability(d), 0.0, 1.0)
-                ev = em.evidence(m, d)
+                if isinstance(m, EvidenceMap):
+                    fit = m.fit(d)
+                    P, ev = fit.p_inside, float("nan")
+                    row["map"] = {"winner": fit.winner, "weights": fit.weights, "dropped": fit.dropped}
+                else:
+                    P = np.clip(m.probability(d), 0.0, 1.0)
+                    ev = em.evidence(m, d)
                 Ps[m.name] = P
                 row["models"][m.name] = {"f1": f1(f1_mask(P)[0], truth), "evidence": ev,
                                          "ms": 1e3 * (time.perf_counter() - t0)}
@@ -115,6 +156,10 @@ def run(args) -> dict:
     return {"rows": rows, "models": [m.name for m in ms]}
 
 
+def _single(name: str) -> bool:
+    return name != "route map"
+
+
 def report(out: dict, args) -> str:
     rows, names = out["rows"], out["models"]
     T0 = f"{args.temperatures[0]:g}"
@@ -130,8 +175,25 @@ def report(out: dict, args) -> str:
         rs = [r for r in rows if c in ("all", r["class"])]
         cells = [f"{np.mean([r['models'][k]['f1'] for r in rs]):.3f}" for k in names]
         cells += [f"{np.mean([r['bma'][m]['f1'] for r in rs]):.3f}" for m in maps]
-        cells.append(f"{np.mean([max(v['f1'] for v in r['models'].values()) for r in rs]):.3f}")
+        cells.append(f"{np.mean([max(v['f1'] for k, v in r['models'].items() if _single(k)) for r in rs]):.3f}")
         lines.append(f"| {c} | {len(rs)} | " + " | ".join(cells) + " |")
+    own = [k for k in names if k.startswith("route: ")]
+    if own:
+        lines += ["", ("## The solver's own map against its members on the same probes: mean F1, and which member "
+                       "the map weighs most / which is best in hindsight (layouts)"), "",
+                  "| class | n | episode | route map | best member (oracle) | " + " | ".join(own) + " |",
+                  "|---|---|---|---|---|" + "---|" * len(own)]
+        for c in [*classes, "all"]:
+            rs = [r for r in rows if c in ("all", r["class"])]
+            win = {k: sum(r["map"]["winner"] == k for r in rs) for k in own}
+            bst = {k: sum(max(own, key=lambda j: r["models"][j]["f1"]) == k for r in rs) for k in own}
+            lines.append(f"| {c} | {len(rs)} | {np.mean([r['episode_f1'] for r in rs]):.3f} | "
+                         f"{np.mean([r['models']['route map']['f1'] for r in rs]):.3f} | "
+                         f"{np.mean([max(r['models'][k]['f1'] for k in own) for r in rs]):.3f} | "
+                         + " | ".join(f"{np.mean([r['models'][k]['f1'] for r in rs]):.3f} ({win[k]} / {bst[k]})"
+                                      for k in own) + " |")
+        dropped = sum(bool(r["map"]["dropped"]) for r in rows)
+        lines += ["", f"Layouts where the map dropped a model (evidence not finite): {dropped}."]
     for m in [m for m in maps if m.endswith(f"T={T0}")]:
         members = [k for k in names if k in rows[0]["bma"][m]["weights"]]
         lines += ["", (f"## {m}: which model the evidence picks (largest weight) / which is best in hindsight "
@@ -160,6 +222,16 @@ def report(out: dict, args) -> str:
         lines.append(f"| {BINS[b]:.1f}–{BINS[b + 1]:.1f} | " + " | ".join(cells) + " |")
     lines.append("| ECE | " + " | ".join(f"{float(np.abs(acc[k][1] - acc[k][2]).sum() / acc[k][0].sum()):.3f}"
                                          for k in cols) + " |")
+    ece_cols = [k for k in cols if k.startswith("route") or k in ("bands any angle", "background gp")]
+    lines += ["", "## Expected calibration error per shape class", "", "| class | " + " | ".join(ece_cols) + " |",
+              "|---|" + "---|" * len(ece_cols)]
+    for c in [*classes, "all"]:
+        rs = [r for r in rows if c in ("all", r["class"])]
+        cells = []
+        for k in ece_cols:
+            n, sp, si = (np.sum([r[b][k] for r in rs], 0) for b in ("bins", "bins_p", "bins_in"))
+            cells.append(f"{float(np.abs(sp - si).sum() / n.sum()):.3f}")
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
     lines += ["", "Mean time per layout (P and the evidence, ms): " + ", ".join(
         f"{k} {np.mean([r['models'][k]['ms'] for r in rows]):.0f}" for k in names), ""]
     return "\n".join(lines)
@@ -170,6 +242,8 @@ def main() -> None:
     ap.add_argument("--problems", nargs="+", default=["random_shapes", "random_rings"])
     ap.add_argument("--layouts", nargs=2, type=int, default=[0, 21], metavar=("FIRST", "STOP"))
     ap.add_argument("--solver", default="rasec")
+    ap.add_argument("--limits", nargs="?", const="", default=None, metavar="BUDGETS_JSON",
+                    help="M = 10 mm, N = 5°, and RASEC's budgets from this any-shape JSON")
     ap.add_argument("--folds", type=int, default=10)
     ap.add_argument("--temperatures", nargs="+", type=float, default=[1.0, 3.0, 10.0])
     ap.add_argument("--out", default=None, help="write OUT.md and OUT.json")
