@@ -62,6 +62,10 @@ def test_layout_keys_build_the_family():
     ({"angle_deg": [-120, 90]}, "phantom.random.angle_deg"),
     ({"angle_deg": [10, -10]}, "phantom.random.angle_deg"),
     ({"angle_deg": [0, 10], "max_angle_deg": 5}, "phantom.random.angle_deg"),
+    ({"width_mm": [-1, 6]}, "phantom.random.width_mm"),            # a negative size
+    ({"length_mm": [math.nan, 30]}, "phantom.random.length_mm"),   # not finite
+    ({"angle_deg": [0, math.inf]}, "phantom.random.angle_deg"),
+    ({"max_angle_deg": math.nan}, "phantom.random.max_angle_deg"),
 ])
 def test_problem_file_family_errors_name_file_and_key(random, key):
     with pytest.raises(ProblemError, match="^" + re.escape(f"f.toml: {key}: ")):
