@@ -165,3 +165,16 @@ def test_region_data_of_a_planner_step():
 
     f = evidence_estimate(s)
     assert f.p_inside.shape == (len(s.grid),) and f.mask.dtype == bool and f.winner in f.weights
+
+
+def test_route_map_records_the_models_its_evidence_map_dropped():
+    from rasec_opt.solvers.route_region import RouteMap
+
+    X, y = _disc_readings()
+    d = _data(X, y)
+    rm = RouteMap("evidence", BandModel())
+    rm.model = EvidenceMap((_Fixed("a", 0.2, -10.0), _Fixed("b", 0.9, math.nan)))
+    rm.every = rm.horizon = 1
+    P, _ = rm.fit(d)
+    assert set(rm.weights) == {"a"} and "not finite" in rm.dropped["b"]
+    np.testing.assert_allclose(P, 0.2)

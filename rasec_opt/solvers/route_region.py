@@ -60,6 +60,8 @@ class RouteMap:
         self._open: tuple[tuple, np.ndarray, float] | None = None
         self.band_name = getattr(band, "name", "bands")
         self.weights: dict[str, float] = {}
+        #: the models the last evidence map left out of the average, with the reason (e.g. evidence not finite)
+        self.dropped: dict[str, str] = {}
 
     def evidence_count(self, n: int) -> int:
         """How many of ``n`` readings the evidence is computed on."""
@@ -82,7 +84,7 @@ class RouteMap:
             if isinstance(self.model, EvidenceMap):
                 f = self.model.fit(data, evidence=self._evidence(data))
                 P, mask = f.p_inside, f.mask
-                self.weights = f.weights
+                self.weights, self.dropped = f.weights, f.dropped
             else:
                 P = np.clip(np.asarray(self.model.probability(data), dtype=float), 0.0, 1.0)
                 mask = f1_mask(P)[0]
