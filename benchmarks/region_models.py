@@ -1,7 +1,7 @@
 """Region models on the same readings: F1, evidence, which model the evidence picks, and calibration.
 
     python benchmarks/region_models.py [--problems random_shapes random_rings] [--layouts 0 21]
-        [--solver rasec] [--limits [BUDGETS_JSON]] [--folds 10] [--temperatures 1 3 10]
+        [--solver rasec] [--limits [BUDGETS_JSON]] [--noise SIGMA] [--folds 10] [--temperatures 1 3 10]
         [--out benchmarks/results/region_models]
 
 For every problem and layout (layout = seed) one episode of the problem's probes is run
@@ -23,7 +23,9 @@ problem as budgets: with ``--solver route`` the models then map route's own prob
 model's loss is told apart from the probes'. A solver that maps with an evidence map
 (``route``: ``solver.map.model``) adds its own members (``route: ...``) and its map
 (``route map``) to the models compared. Problems without random layouts (the image
-phantoms) run the layouts' numbers as seeds.
+phantoms) run the layouts' numbers as seeds. ``--noise``: the probe noise's std σ (softness
+units; the GP told the same σ, as the any-shape table's noise variant, whose RASEC budgets
+``--limits`` then reads).
 
 Deterministic. Cost: one episode and (folds + 1) fits per model per layout.
 """
@@ -79,14 +81,15 @@ def f1(mask: np.ndarray, truth: np.ndarray) -> float:
     return 2.0 * float((mask & truth).sum()) / den if den else 1.0
 
 
-def budgets(path: str | None) -> dict[str, dict[str, float]]:
+def budgets(path: str | None, variant: str = "clean") -> dict[str, dict[str, float]]:
     """RASEC's mean travel (mm) and rotation (deg) per problem of the any-shape table at ``path``
-    (its clean, planar rows), as the budget keys of a problem; {} without a path."""
+    (its planar rows of ``variant``, "clean" or "noise"), as the budget keys of a problem; {}
+    without a path."""
     if not path:
         return {}
     rows = json.load(open(path))["rows"]
     return {r["problem"]: {"total_travel_mm": r["travel_mm"], "total_base_rotation_deg": r["rotation_deg"]}
-            for r in rows if r["solver"] == "rasec" and r["variant"] == "clean" and r["robot"] == "planar"
+            for r in rows if r["solver"] == "rasec" and r["variant"] == variant and r["robot"] == "planar"
             and r.get("shape_class") is None}
 
 
@@ -104,10 +107,12 @@ def solver_models(planner) -> tuple:
 def run(args) -> dict:
     ms = models()
     rows = []
-    spent = budgets(args.limits) if args.limits else {}
+    spent = budgets(args.limits, "noise" if args.noise else "clean") if args.limits else {}
     for name in args.problems:
         for seed in range(args.layouts[0], args.layouts[1]):
             p = load_problem(name).with_layout(seed)
+            if args.noise:
+                p = p.with_overrides(noise_std=args.noise, model_noise_std=args.noise)
             if args.limits is not None:
                 p = p.with_overrides(max_step_mm=10.0, max_base_rotation_deg=5.0, **spent.get(name, {}))
             res = run_episode(p, args.solver, seed=seed, record_every_step=False)
@@ -244,6 +249,7 @@ def main() -> None:
     ap.add_argument("--solver", default="rasec")
     ap.add_argument("--limits", nargs="?", const="", default=None, metavar="BUDGETS_JSON",
                     help="M = 10 mm, N = 5°, and RASEC's budgets from this any-shape JSON")
+    ap.add_argument("--noise", type=float, default=0.0, help="probe noise std (softness units), the GP told the same")
     ap.add_argument("--folds", type=int, default=10)
     ap.add_argument("--temperatures", nargs="+", type=float, default=[1.0, 3.0, 10.0])
     ap.add_argument("--out", default=None, help="write OUT.md and OUT.json")
