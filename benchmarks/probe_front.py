@@ -3,6 +3,7 @@
     python benchmarks/probe_front.py [--probes 60 90 120 180] [--layouts 25] [--seeds 5]
         [--rings-layouts N] [--families random_shapes oval c_groove random_rings] [--scales 1.5 2] [--no-lattice]
         [-j 1] [--out benchmarks/results/probe_front] [--no-cache]
+    python benchmarks/probe_front.py --plot benchmarks/results/probe_front.json   # its figure, OUT.png
 
 Report-only (nothing is tuned here): random families run layouts 0..layouts−1 (layout =
 seed), the image phantoms seeds 0..seeds−1, with their own noise. For every family and
@@ -69,6 +70,8 @@ def _args(argv=None) -> argparse.Namespace:
     ap.add_argument("-j", "--jobs", type=int, default=1)
     ap.add_argument("--out", default="benchmarks/results/probe_front")
     ap.add_argument("--no-cache", action="store_true", help="neither read nor write OUT.cells/")
+    ap.add_argument("--plot", metavar="JSON", default=None,
+                    help="draw the figure of a run's JSON (beside it, .png) and stop; nothing is run")
     a = ap.parse_args(argv)
     if not a.probes or any(not 2 <= n <= 1000 for n in a.probes) or len(set(a.probes)) != len(a.probes):
         ap.error(f"--probes: expected distinct integers in 2..1000, got {a.probes}")
@@ -260,8 +263,62 @@ def report(a, rows: list[dict], info: dict) -> list[str]:
     return lines
 
 
+def plot(path: str) -> Path:
+    """The front of a run's JSON at ``path``, one panel per family and one per shape class of
+    random_shapes: F1 against probes for RASEC, ``route`` and the lattice, the target's bar dashed."""
+    import json
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    try:
+        run = json.loads(Path(path).read_text())
+        rows, ns, fams = run["rows"], run["probes"], run["families"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        print(f"probe_front.py: --plot: {path}: expected a JSON this script wrote ({exc})", file=sys.stderr)
+        raise SystemExit(2) from None
+    get = {(r["kind"], r["problem"], r["probes"], r["budget_scale"]): r for r in rows}
+    panels = [(f, None) for f in fams]
+    if "random_shapes" in fams:
+        cls = sorted({c for c in get[("rasec", "random_shapes", ns[0], 1.0)]["shape_classes"] if c})
+        panels += [("random_shapes", c) for c in cls]
+    cols = 4
+    fig, axs = plt.subplots(-(-len(panels) // cols), cols, figsize=(11, 2.6 * -(-len(panels) // cols)),
+                            sharex=True, squeeze=False)
+    style = {"rasec": ("RASEC (unconstrained)", "tab:gray", "o"), "route": ("route (M, N, RASEC's energy)", "tab:blue", "s"),
+             "lattice": ("lattice, no limits", "tab:green", "^")}
+    for ax, (fam, c) in zip(axs.flat, panels):
+        for kind, (label, color, mark) in style.items():
+            if (kind, fam, ns[0], 1.0) in get:
+                ax.plot(ns, [_class_f1(get[(kind, fam, n, 1.0)], c) for n in ns], marker=mark, color=color,
+                        label=label, lw=1.2, ms=4)
+        bar = (TARGETS.get(fam) if c is None else
+               _class_f1(get[("rasec", fam, TARGET_PROBES, 1.0)], c) + CLASS_MARGIN if TARGET_PROBES in ns else None)
+        if bar is not None:
+            ax.axhline(bar, color="tab:red", ls="--", lw=1, label="target (class: RASEC at 60 + 0.05)")
+        ax.set_title(fam if c is None else f"random_shapes: {c}", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.set_xticks(ns)
+        ax.tick_params(labelsize=8)
+    for ax in axs.flat[len(panels):]:
+        ax.axis("off")
+    for ax in axs[-1]:
+        ax.set_xlabel("probes", fontsize=8)
+    axs[0][0].set_ylabel("F1", fontsize=8)
+    axs[0][0].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    out = Path(path).with_suffix(".png")
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
+    return out
+
+
 def main(argv=None) -> None:
     a = _args(argv)
+    if a.plot:
+        print(plot(a.plot))
+        return
     t0, c0 = time.time(), _cpu()
     out = Path(a.out)
     digest = {s: solver_digest(s) for s in ("rasec", "route")}

@@ -53,6 +53,12 @@ def test_a_tiny_run_writes_its_tables_keeps_the_limits_and_resumes(tmp_path):
     assert "| oval | 1 |" in (tmp_path / "f.md").read_text()
     mod.main(argv)
     assert json.loads((tmp_path / "f.json").read_text())["episodes_run"] == 0
+    mod.main(["--plot", str(tmp_path / "f.json")])
+    assert (tmp_path / "f.png").stat().st_size > 1000
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(SystemExit) as e:
+        mod.main(["--plot", str(tmp_path / "bad.json")])
+    assert e.value.code == 2
 
 
 def test_the_lattice_is_mapped_by_routes_own_map():
