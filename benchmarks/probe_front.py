@@ -306,7 +306,9 @@ def plot(path: str) -> Path:
     for ax in axs[-1]:
         ax.set_xlabel("probes", fontsize=8)
     axs[0][0].set_ylabel("F1", fontsize=8)
-    axs[0][0].legend(fontsize=7, loc="lower right")
+    spare = list(axs.flat[len(panels):])
+    h, lab = axs[0][0].get_legend_handles_labels()
+    (spare[0] if spare else axs[0][0]).legend(h, lab, fontsize=8 if spare else 7, loc="center" if spare else "lower right")
     fig.tight_layout()
     out = Path(path).with_suffix(".png")
     fig.savefig(out, dpi=80)
