@@ -1,4 +1,4 @@
-"""The band posterior's sums over cells: one angle at a time, or remembered, they are the same bits."""
+"""The band posterior's sums over cells: angle by angle or at once, remembered or not, the same bits."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from rasec_opt.regions import band_sum
+from rasec_opt.band_family import RING_FAMILY
 from rasec_opt.regions.band_posterior import band_posterior
 
 g = np.arange(-25.0, 25.01, 1.0)
@@ -22,17 +23,44 @@ def _cases():
         yield S, C
 
 
+def _plain(G, S, C, step_deg=1.0, min_weight=1e-3):
+    """P(point in band) as the plain sum over every cell at every point, with pair_area's masks."""
+    from rasec_opt.regions.band_posterior import _cells
+    from rasec_opt.regions.boxes import rotate
+
+    (Lmin, Wmin), (Lmax, Wmax) = RING_FAMILY.min_band_mm, RING_FAMILY.max_band_mm
+    th = np.deg2rad(np.arange(-RING_FAMILY.max_angle_deg, RING_FAMILY.max_angle_deg + 1e-9, step_deg))
+    t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w = _cells(S, C, th, LO, HI, RING_FAMILY.min_band_mm,
+                                                          RING_FAMILY.max_band_mm)
+    ug, vg = rotate(G, th)
+    P = np.zeros(len(G))
+    for k in np.flatnonzero(w >= min_weight * w.max()):
+        u, v = ug[t[k]], vg[t[k]]
+        pv = band_sum.pair_area(c_lo[k], np.minimum(c_hi[k], v), np.maximum(d_lo[k], v), d_hi[k], Wmin, Wmax)
+        ab = band_sum.pair_area(A0[k], np.minimum(u, u0[k]), np.maximum(u, u1[k]), B1[k], Lmin, Lmax)
+        P += ab * pv
+    return P / w[w >= min_weight * w.max()].sum()
+
+
 @pytest.mark.parametrize("case", list(range(4)))
-def test_summing_one_angle_at_a_time_gives_the_same_bits(case, monkeypatch):
+def test_the_sums_are_the_plain_sum_and_the_same_bits_by_angle_or_at_once(case, monkeypatch):
+    """Remembered angle by angle or summed at once, cold or warm, the same bits; and the plain sum
+    over every cell at every point (which adds rounding noise where no band of a cell reaches)."""
     S, C = list(_cases())[case]
     results = []
-    for threshold in (10**12, 0):  # every cell at every point at once / one angle at a time
-        monkeypatch.setattr(band_sum, "_BY_ANGLE_MIN", threshold)
+    for threshold, clear, batch in ((10**9, True, 1 << 14), (0, True, 1 << 14), (0, False, 1 << 14), (0, True, 64)):
+        monkeypatch.setattr(band_sum, "_BY_ANGLE_POINTS", threshold)
+        monkeypatch.setattr(band_sum, "_BATCH", batch)
         band_sum._SEEN.clear()
+        if clear:
+            band_sum._ANGLES.clear()
         P, mean = band_posterior(GRID, S, C, LO, HI)
         results.append((P.tobytes(), mean))
-    assert results[0] == results[1]
-    assert np.frombuffer(results[0][0]).max() > 0
+    assert results[0] == results[1] == results[2] == results[3]
+    P = np.frombuffer(results[0][0])
+    plain = _plain(GRID, S, C)
+    assert P.max() > 0 and np.abs(P - plain).max() <= 1e-12 * plain.max()
+    assert np.all(P[plain <= 1e-12 * plain.max()] <= 1e-12 * plain.max())
 
 
 def test_a_posterior_asked_again_is_the_same_and_a_copy():
@@ -49,37 +77,3 @@ def test_a_posterior_asked_again_is_the_same_and_a_copy():
     band_sum._SEEN.clear()
     Pf_fresh, _ = band_posterior(GRID, S, far, LO, HI)
     assert Pf.tobytes() == Pf_fresh.tobytes()
-
-
-def _random_cells(rng, n_angles: int, n_cells: int):
-    """Cells as :func:`.band_posterior._cells` gives them: sorted angle rows, the soft probes'
-    extent [u0, u1] inside the (a, b) rectangle [A0, B1], c_lo <= c_hi <= d_lo <= d_hi."""
-    row = np.sort(rng.integers(0, n_angles, n_cells))
-    u0 = rng.uniform(-8, 0, n_angles)[row]
-    u1 = u0 + rng.uniform(0, 10, n_angles)[row]
-    A0, B1 = u0 - rng.uniform(0, 12, n_cells), u1 + rng.uniform(0, 12, n_cells)
-    c_hi = rng.uniform(-4, 0, n_angles)[row] - rng.uniform(0, 3, n_cells)
-    c_lo = c_hi - rng.uniform(0, 3, n_cells)
-    d_lo = c_hi + rng.uniform(4, 10, n_cells)
-    d_hi = d_lo + rng.uniform(0, 3, n_cells)
-    return row, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi
-
-
-@pytest.mark.parametrize("seed", range(4))
-def test_the_batched_cell_sum_is_the_plain_sum_in_order(seed, monkeypatch):
-    """The flat batches (pairs of many angles, in batches smaller than one angle's pairs too) add
-    the same terms in the same order as the plain loop over every cell at every point."""
-    from rasec_opt.band_family import RING_FAMILY
-
-    rng = np.random.default_rng(seed)
-    n_angles, n = 7, 400
-    cells = _random_cells(rng, n_angles, 60)
-    ug, vg = rng.uniform(-25, 25, (n_angles, n)), rng.uniform(-12, 12, (n_angles, n))
-    plain = np.zeros(n)
-    for k in range(len(cells[0])):
-        one = tuple(a[k:k + 1, None] for a in cells[1:])
-        plain += band_sum._terms(ug[cells[0][k]], vg[cells[0][k]], one, RING_FAMILY)[0]
-    assert (plain > 0).sum() > n // 4  # many points inside some cell's box
-    monkeypatch.setattr(band_sum, "_BY_ANGLE_MIN", 0)
-    monkeypatch.setattr(band_sum, "_BATCH", 500)
-    assert np.array_equal(band_sum._cell_sum(ug, vg, cells, RING_FAMILY), plain)

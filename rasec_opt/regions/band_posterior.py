@@ -99,6 +99,12 @@ def _cells_now(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm):
     us, vs = rotate(S, th)
     u0, u1, v0, v1 = us.min(1), us.max(1), vs.min(1), vs.max(1)
     uc, vc = rotate(C, th) if len(C) else (np.zeros((len(th), 0)), np.zeros((len(th), 0)))
+    # a constraint no band holding S can reach at an angle (beyond the largest band around S) bounds
+    # nothing there: left out (NaN), so the cells do not change when such a probe is told
+    far = ((uc < (u1 - Lmax)[:, None]) | (uc > (u0 + Lmax)[:, None]) | (vc < (v1 - Wmax)[:, None])
+           | (vc > (v0 + Wmax)[:, None]))
+    if far.any():
+        uc, vc = np.where(far, np.nan, uc), np.where(far, np.nan, vc)
     core = (vc >= v0[:, None]) & (vc <= v1[:, None])
     fits = (v1 - v0 <= Wmax) & (u1 - u0 <= Lmax) & ~(core & (uc >= u0[:, None]) & (uc <= u1[:, None])).any(1)
     if not fits.any():  # no band holds S (half of a route's calls: two bands' probes in one): no cell
@@ -118,8 +124,9 @@ def _cells_now(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm):
     a2, b2 = _ends(th[:, None, None], d_m, lo_xy, hi_xy)
     amin, amax = np.maximum(amin, a2), np.minimum(amax, b2)
     U0, U1 = u0[:, None, None], u1[:, None, None]
-    A0 = np.minimum(np.maximum(A0, amin), U0)
-    B1 = np.maximum(np.minimum(B1, amax), U1)
+    # no band of the family holding S has a side beyond the largest band around S
+    A0 = np.maximum(np.minimum(np.maximum(A0, amin), U0), U1 - Lmax)
+    B1 = np.minimum(np.maximum(np.minimum(B1, amax), U1), U0 + Lmax)
     area = _pair_area(A0, U0, U1, B1, Lmin, Lmax) * _pair_area(c_lo, c_hi, d_lo, d_hi, Wmin, Wmax)
     area = np.where(fits[:, None, None], area, 0.0)
     k = area > 0
@@ -380,15 +387,16 @@ def edge_terms(S: np.ndarray, H: np.ndarray, fixed: Fixed, space: BandSpace, rat
     return out
 
 
-def robust_posterior(G: np.ndarray, terms: list, lo_xy, hi_xy, family: BandFamily = RING_FAMILY) -> np.ndarray | None:
+def robust_posterior(G: np.ndarray, terms: list, lo_xy, hi_xy, family: BandFamily = RING_FAMILY,
+                     step_deg: float = 1.0) -> np.ndarray | None:
     """P(grid point in the band) (N,) under the weighted hypotheses of :func:`robust_terms`
     (None when there are none): the weighted mean of their exact posteriors (bands of
-    ``family``), a no-band hypothesis (``C'`` None) counting with P = 0."""
+    ``family``, angles on a ``step_deg`` grid), a no-band hypothesis (``C'`` None) counting with P = 0."""
     if len(terms) == 1 and terms[0][2] is not None:  # one hypothesis: its posterior as it is
-        return band_posterior(G, terms[0][1], terms[0][2], lo_xy, hi_xy, family)[0]
+        return band_posterior(G, terms[0][1], terms[0][2], lo_xy, hi_xy, family, step_deg)[0]
     P, tot = np.zeros(len(G)), 0.0
     for w, A, B in terms:
-        Pj = None if B is None else band_posterior(G, A, B, lo_xy, hi_xy, family)[0]
+        Pj = None if B is None else band_posterior(G, A, B, lo_xy, hi_xy, family, step_deg)[0]
         if Pj is not None:
             P += w * Pj
         if Pj is not None or B is None:

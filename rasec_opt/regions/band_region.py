@@ -69,6 +69,11 @@ def edge_readings(y: np.ndarray, level: float, share: float) -> np.ndarray:
     return np.abs(y - level) <= share * c
 
 
+#: the angle grid of the band model's posterior (deg): a band's P(inside) sums the exact cells of
+#: every angle on it; halving the angles halves the map's cost, and the maps of the finer grid
+#: were no better (docs/speed.md)
+STEP_DEG: float = 2.0
+
 #: how far beyond a probe on an edge its constraint lies (mm): the band's boundary passes between them
 _EDGE_STEP_MM = 0.01
 
@@ -165,13 +170,15 @@ class BandPrior:
     edge probe may lie from the box it belongs to (mm); ``error_rate``, the probability a
     reading is wrong; ``band_rate``, the bands expected (the prior a lone soft reading's band
     is weighed with); ``cell_mm``, the width of a probe's cell (given: a box whose only
-    readings are edge readings is doubted)."""
+    readings are edge readings is doubted); ``step_deg``, the angle grid the posterior sums over
+    (deg; every volume the merging weighs is on the same grid)."""
 
     family: BandFamily = RING_FAMILY
     edge_mm: float = 2.0
     error_rate: float = 0.0
     band_rate: float = 0.0
     cell_mm: float | None = None
+    step_deg: float = STEP_DEG
 
 
 @dataclass(frozen=True)
@@ -240,6 +247,7 @@ def posterior_probability(grid: np.ndarray, r: BoxReadings, prior: BandPrior = B
     fam = prior.family
     min_band_mm, max_band_mm, max_angle_deg = fam.min_band_mm, fam.max_band_mm, fam.max_angle_deg
     edge_mm, error_rate, band_rate, cell_mm = prior.edge_mm, prior.error_rate, prior.band_rate, prior.cell_mm
+    step = prior.step_deg
     loose = _loose_clusters(grid, X, y >= level, region, fits, shape) if error_rate > 0 else []
     lo, hi = grid.min(0), grid.max(0)
     if at is not None:
@@ -262,7 +270,7 @@ def posterior_probability(grid: np.ndarray, r: BoxReadings, prior: BandPrior = B
     for comp, _ in loose:
         rest &= ~comp
     P = rest.astype(float)
-    space = BandSpace(lo, hi, fam)
+    space = BandSpace(lo, hi, fam, step)
     groups = []          # per fitted box: [its index], its soft probes, its edge probes, points just beyond those
     E_out = np.zeros_like(E)
     for j, f in enumerate(fits):
@@ -305,19 +313,19 @@ def posterior_probability(grid: np.ndarray, r: BoxReadings, prior: BandPrior = B
             return 0.0
         if error_rate > 0:
             return float(sum(t[0] for t in terms(g, merge=True)))
-        return band_volume(*parts(g), lo, hi, min_band_mm, max_band_mm, max_angle_deg)
+        return band_volume(*parts(g), lo, hi, min_band_mm, max_band_mm, max_angle_deg, step)
 
-    groups = _merge_groups(groups, vol, prior_volume(lo, hi, min_band_mm, max_band_mm, max_angle_deg),
+    groups = _merge_groups(groups, vol, prior_volume(lo, hi, min_band_mm, max_band_mm, max_angle_deg, step),
                            X if error_rate > 0 else None)
     for g in groups:
         if doubt_edges and (g[1].any() or g[2].any()):
-            Pb = robust_posterior(grid, terms(g), lo, hi, fam)
+            Pb = robust_posterior(grid, terms(g), lo, hi, fam, step)
         elif not g[1].any():
             Pb = None
         elif error_rate > 0:
-            Pb = robust_posterior(grid, terms(g), lo, hi, fam)
+            Pb = robust_posterior(grid, terms(g), lo, hi, fam, step)
         else:
-            Pb = band_posterior(grid, *parts(g), lo, hi, fam)[0]
+            Pb = band_posterior(grid, *parts(g), lo, hi, fam, step)[0]
         if Pb is None:
             Pb = np.zeros(len(grid))
             for j in g[0]:

@@ -3,9 +3,12 @@
 :mod:`.band_posterior` finds, for each angle, the cells of the four sides a band may take
 given the probes; here each cell's side sets that hold a grid point are measured
 (:func:`pair_area`) and summed over the cells (:func:`posterior_of_cells`). These sums are
-most of a band map's time, so they are done one angle at a time where that saves work, and
-a posterior asked again with the same cells is remembered; the numbers are the same bit for
-bit either way.
+most of a band map's time. A cell's term is 0 wherever no band of the cell holds the point,
+outside the cell's *reach* (below), so only the (cell, point) pairs within reach are
+computed. Each angle's pairs and terms are remembered by that angle's cells: a probe told
+far from a band leaves the cells of many angles as they were. A posterior asked again with
+the same cells is remembered too. The sums are a pure function of their inputs (the same
+bits whatever was remembered).
 
 Units: mm; angles in radians.
 """
@@ -87,106 +90,132 @@ def posterior_of_cells(G: np.ndarray, th: np.ndarray, cells: tuple, family: Band
     return P.copy(), mean
 
 
+#: grid points from which a posterior's terms are remembered angle by angle (fewer: the held-out
+#: points of a cross-validation, new each time)
+_BY_ANGLE_POINTS = 1000
+
+#: (cell, point) pairs whose terms are computed in one batch (their arrays stay in cache)
+_BATCH = 1 << 14
+
+
 def _posterior(G: np.ndarray, th: np.ndarray, cells: tuple, family: BandFamily,
                min_weight: float) -> tuple[np.ndarray, float]:
-    Wmax = family.max_band_mm[1]
     t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w = cells
     mean = float((th[t] * w).sum() / w.sum())
     k = w >= min_weight * w.max()
     t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w = (a[k] for a in (t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w))
-    tu = np.unique(t)
-    row = np.searchsorted(tu, t)
-    # grid points some cell's box may hold
-    lo_u, hi_u = np.full(len(tu), np.inf), np.full(len(tu), -np.inf)
-    lo_v, hi_v = lo_u.copy(), hi_u.copy()
-    np.minimum.at(lo_u, row, A0)
-    np.maximum.at(hi_u, row, B1)
-    np.minimum.at(lo_v, row, np.maximum(c_lo, d_lo - Wmax))
-    np.maximum.at(hi_v, row, np.minimum(d_hi, c_hi + Wmax))
-    # only the points in the boxes' (x, y) bounding rectangle, grown by a margin far above rounding,
-    # are rotated (a point's rotated coordinates do not depend on the others')
-    cs, sn = np.cos(th[tu]), np.sin(th[tu])
-    cu = np.stack([lo_u, lo_u, hi_u, hi_u])
-    cv = np.stack([lo_v, hi_v, lo_v, hi_v])
-    x, y = cs * cu - sn * cv, sn * cu + cs * cv
+    bounds = (u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi)
+    if len(G) >= _BY_ANGLE_POINTS:
+        parts = _by_angle(G, th, t, bounds, family)
+    else:
+        ug, vg = rotate(G, th[np.unique(t)])
+        parts = [_pairs(ug, vg, np.searchsorted(np.unique(t), t), bounds, family)]
+    at = np.concatenate([p[0] for p in parts])
+    terms = np.concatenate([p[1] for p in parts])
+    # bincount adds each point's terms in the cells' order (an int array when there are none)
+    return np.bincount(at, weights=terms, minlength=len(G)) / w.sum(), mean
+
+
+def reach(bounds: tuple, family: BandFamily) -> tuple[np.ndarray, ...]:
+    """Each cell's reach ``(u_lo, u_hi, v_lo, v_hi)`` in its angle's frame: the points some band of
+    the cell may hold. A band of the cell spans a ≤ u ≤ b, c ≤ v ≤ d with A0 ≤ a, b ≤ B1,
+    a ≤ u0, b ≥ u1, b − a ≤ Lmax, c ≤ c_hi, d ≥ d_lo and d − c ≤ Wmax, so
+    max(A0, u1 − Lmax) ≤ u ≤ min(B1, u0 + Lmax) and max(c_lo, d_lo − Wmax) ≤ v ≤ min(d_hi, c_hi + Wmax)."""
+    Lmax, Wmax = family.max_band_mm
+    u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi = bounds
+    return (np.maximum(A0, u1 - Lmax), np.minimum(B1, u0 + Lmax), np.maximum(c_lo, d_lo - Wmax),
+            np.minimum(d_hi, c_hi + Wmax))
+
+
+def _pairs(ug: np.ndarray, vg: np.ndarray, row: np.ndarray, bounds: tuple, family: BandFamily) -> tuple:
+    """The (point, term) pairs of the cells (``row``: each cell's row of ``ug``, ``vg``, the points
+    in the frames of its angle) at every point within the cell's :func:`reach`, cell by cell,
+    points in order."""
+    u_lo, u_hi, v_lo, v_hi = reach(bounds, family)
+    at, terms = [], []
+    step = max(1, 8 * _BATCH // max(1, ug.shape[1]))  # cells whose reach is tested at once
+    for s in range(0, len(row), step):
+        sl = slice(s, s + step)
+        u, v = ug[row[sl]], vg[row[sl]]
+        ci, pi = np.nonzero((u >= u_lo[sl, None]) & (u <= u_hi[sl, None]) & (v >= v_lo[sl, None])
+                            & (v <= v_hi[sl, None]))
+        x, y = u[ci, pi], v[ci, pi]
+        ci += s
+        for b in range(0, len(ci), _BATCH):
+            c = ci[b:b + _BATCH]
+            terms.append(_terms(x[b:b + _BATCH], y[b:b + _BATCH], tuple(a[c] for a in bounds), family))
+            at.append(pi[b:b + _BATCH])
+    if not at:
+        return np.zeros(0, dtype=np.intp), np.zeros(0)
+    return np.concatenate(at), np.concatenate(terms)
+
+
+#: each angle's pairs lately computed (:func:`_angle_pairs`), by their inputs; bounded in bytes
+_ANGLES: OrderedDict = OrderedDict()
+_ANGLES_BYTES = [0]
+_ANGLES_MAX_BYTES = 32 << 20
+
+
+def _by_angle(G: np.ndarray, th: np.ndarray, t: np.ndarray, bounds: tuple, family: BandFamily) -> list:
+    """Each angle's (point, term) pairs (:func:`_angle_pairs`), remembered by the angle's cells."""
+    gk = (G.shape, G.tobytes())
     pad = 1e-6 * (1.0 + float(np.abs(G).max(initial=0.0)))
-    cand = np.flatnonzero((G[:, 0] >= x.min() - pad) & (G[:, 0] <= x.max() + pad)
-                          & (G[:, 1] >= y.min() - pad) & (G[:, 1] <= y.max() + pad))
-    P = np.zeros(len(G))
-    if not len(cand):
-        return P, mean
-    ug, vg = rotate(G[cand], th[tu])
-    near = ((ug >= lo_u[:, None]) & (ug <= hi_u[:, None]) & (vg >= lo_v[:, None]) & (vg <= hi_v[:, None])).any(0)
-    if not near.any():
-        return P, mean
-    cells = (row, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi)
-    P[cand[near]] = _cell_sum(ug[:, near], vg[:, near], cells, family) / w.sum()
-    return P, mean
+    tu, st = np.unique(t, return_index=True)
+    en = np.append(st[1:], len(t))
+    parts = []
+    for a, i, j in zip(tu, st, en):
+        one = tuple(b[i:j] for b in bounds)
+        key = (gk, float(th[a]), family) + tuple(b.tobytes() for b in one)
+        with _LOCK:
+            hit = _ANGLES.get(key)
+            if hit is not None:
+                _ANGLES.move_to_end(key)
+        if hit is None:
+            hit = _angle_pairs(G, th[a:a + 1], one, family, pad)
+            with _LOCK:
+                _ANGLES[key] = hit
+                _ANGLES_BYTES[0] += sum(x.nbytes for x in hit)
+                while _ANGLES_BYTES[0] > _ANGLES_MAX_BYTES and len(_ANGLES) > 1:
+                    _ANGLES_BYTES[0] -= sum(x.nbytes for x in _ANGLES.popitem(last=False)[1])
+        parts.append(hit)
+    return parts
 
 
-#: cells x points above which :func:`_cell_sum` works one angle at a time
-_BY_ANGLE_MIN = 20_000
+def _angle_pairs(G: np.ndarray, th: np.ndarray, bounds: tuple, family: BandFamily, pad: float) -> tuple:
+    """The (point, term) pairs of one angle's cells (:func:`_pairs`), only the grid points in the
+    (x, y) bounding rectangle of the cells' reach (grown by ``pad``, far above rounding) rotated."""
+    u_lo, u_hi, v_lo, v_hi = (r.min() if i % 2 == 0 else r.max() for i, r in enumerate(reach(bounds, family)))
+    cs, sn = np.cos(th[0]), np.sin(th[0])
+    cu, cv = np.array([u_lo, u_lo, u_hi, u_hi]), np.array([v_lo, v_hi, v_lo, v_hi])
+    x, y = cs * cu - sn * cv, sn * cu + cs * cv
+    idx = np.flatnonzero((G[:, 0] >= x.min() - pad) & (G[:, 0] <= x.max() + pad)
+                         & (G[:, 1] >= y.min() - pad) & (G[:, 1] <= y.max() + pad))
+    ug, vg = rotate(G[idx], th)
+    at, terms = _pairs(ug, vg, np.zeros(len(bounds[0]), dtype=np.intp), bounds, family)
+    return idx[at].astype(np.int32), terms
 
-#: (cell, point) pairs whose terms :func:`_cell_sum` computes in one batch (their arrays stay in cache)
-_BATCH = 1 << 14
+
+def _area_inside(A0, A1, B0, B1, Lmin: float, Lmax: float) -> np.ndarray:
+    """:func:`pair_area` where A1 ≥ A0 and B1 ≥ B0 everywhere: the same operations on the same
+    numbers (its masks select everything there), so the same bits."""
+    w = B1 - B0
+    k = B1 - Lmin
+    f = _q(k - A0, w)
+    f -= _q(k - A1, w)
+    k = B1 - Lmax
+    g = _q(k - A0, w)
+    g -= _q(k - A1, w)
+    f -= g
+    return np.maximum(f, 0.0, out=f)
 
 
 def _terms(u, v, cells: tuple, family: BandFamily) -> np.ndarray:
-    """Each cell's term at each point: the volume of its side sets that hold (u, v) (arrays of one
-    shape, or cell columns against point rows)."""
+    """Each cell's term at each point within its reach (flat pairs): the volume of its side sets
+    that hold (u, v). There both side sets are non-empty rectangles (the soft probes' extent lies
+    in [A0, B1] and c_lo ≤ c_hi ≤ d_lo ≤ d_hi), so :func:`_area_inside` is :func:`pair_area`."""
     (Lmin, Wmin), (Lmax, Wmax) = family.min_band_mm, family.max_band_mm
     u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi = cells
-    pv = pair_area(c_lo, np.minimum(c_hi, v), np.maximum(d_lo, v), d_hi, Wmin, Wmax)
-    ab = pair_area(A0, np.minimum(u, u0), np.maximum(u, u1), B1, Lmin, Lmax)
-    return ab * pv  # a <= u <= b
-
-
-def _cell_sum(ug: np.ndarray, vg: np.ndarray, cells: tuple, family: BandFamily) -> np.ndarray:
-    """Σ over the cells, in order, of the volume of the cell's side sets that hold each point
-    (``ug``, ``vg``: the points in each angle's frame, angles x n; ``cells``: each cell's angle
-    row, sorted, and its bounds).
-
-    A cell's term is exactly 0 where the point lies outside its box [A0, B1] x [c_lo, d_hi]
-    (a side set is empty there), so for many cells and points the terms are computed only at
-    the points inside the box of some cell of the same angle. An angle holds a few cells, so
-    the (cell, point) pairs of many angles are laid out flat and their terms computed in
-    batches of :data:`_BATCH`, then summed per point in the cells' order (``np.bincount`` adds
-    in order): the same sums, bit for bit, with a fraction of the work.
-    """
-    row, bounds = cells[0], cells[1:]
-    n = ug.shape[1]
-    if len(row) * n < _BY_ANGLE_MIN or n < 2:  # (one point: numpy sums a column pairwise, not in order)
-        return _terms(ug[row], vg[row], tuple(a[:, None] for a in bounds), family).sum(0)
-    _, _, A0, B1, c_lo, _, _, d_hi = bounds  # the cells' boxes [A0, B1] x [c_lo, d_hi]
-    rows, st = np.unique(row, return_index=True)
-    en = np.append(st[1:], len(row))
-    u, v = ug[rows], vg[rows]
-    box = ((u >= np.minimum.reduceat(A0, st)[:, None]) & (u <= np.maximum.reduceat(B1, st)[:, None])
-           & (v >= np.minimum.reduceat(c_lo, st)[:, None]) & (v <= np.maximum.reduceat(d_hi, st)[:, None]))
-    cnt = box.sum(1)
-    size = cnt * (en - st)
-    total = int(size.sum())
-    if not total:
-        return np.zeros(n)
-    par = np.stack(bounds)
-    t, at_all = np.empty(total), np.empty(total, dtype=np.intp)
-    todo = np.flatnonzero(cnt)
-    pos = 0
-    while len(todo):  # a batch: the next angles up to _BATCH pairs (at least one angle)
-        m = max(1, int(np.searchsorted(np.cumsum(size[todo]), _BATCH, side="right")))
-        batch, todo = todo[:m], todo[m:]
-        nb = int(size[batch].sum())
-        buf, x, y = np.empty((len(par), nb)), np.empty(nb), np.empty(nb)
-        s = 0
-        for i in batch:
-            at = np.flatnonzero(box[i])
-            c, k = len(at), en[i] - st[i]
-            sl = slice(s, s + k * c)
-            buf[:, sl].reshape(len(par), k, c)[:] = par[:, st[i]:en[i], None]
-            x[sl].reshape(k, c)[:] = u[i, at]
-            y[sl].reshape(k, c)[:] = v[i, at]
-            at_all[pos + s:pos + s + k * c].reshape(k, c)[:] = at
-            s += k * c
-        t[pos:pos + nb] = _terms(x, y, tuple(buf), family)
-        pos += nb
-    return np.bincount(at_all, weights=t, minlength=n)
+    pv = _area_inside(c_lo, np.minimum(c_hi, v), np.maximum(d_lo, v), d_hi, Wmin, Wmax)
+    ab = _area_inside(A0, np.minimum(u, u0), np.maximum(u, u1), B1, Lmin, Lmax)
+    ab *= pv
+    return ab
