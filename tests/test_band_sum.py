@@ -77,3 +77,19 @@ def test_a_posterior_asked_again_is_the_same_and_a_copy():
     band_sum._SEEN.clear()
     Pf_fresh, _ = band_posterior(GRID, S, far, LO, HI)
     assert Pf.tobytes() == Pf_fresh.tobytes()
+
+
+@pytest.mark.parametrize("case", [1, 2, 3])
+def test_a_probe_beyond_the_largest_band_leaves_the_cells_as_they_were(case):
+    """A constraint the largest band around the soft probes cannot reach at any angle bounds no
+    cell: the cells with it are those without it, bit for bit, remembered or computed afresh."""
+    from rasec_opt.regions.band_posterior import _cells, _cells_now
+
+    S, C = list(_cases())[case]
+    th = np.deg2rad(np.arange(-20.0, 20.0 + 1e-9, 2.0))
+    far = np.vstack([C, S[0] + [40.0, 3.0], S[0] + [-2.0, -39.0]])  # beyond the 35 x 12 mm diagonal
+    args = (th, LO, HI, RING_FAMILY.min_band_mm, RING_FAMILY.max_band_mm)
+    base = _cells_now(S, C, *args)
+    for got in (_cells_now(S, far, *args), _cells(S, far, *args)):
+        assert all(a.tobytes() == b.tobytes() for a, b in zip(base, got))
+    assert len(base[-1]) > 0
