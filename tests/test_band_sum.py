@@ -93,3 +93,21 @@ def test_a_probe_beyond_the_largest_band_leaves_the_cells_as_they_were(case):
     for got in (_cells_now(S, far, *args), _cells(S, far, *args)):
         assert all(a.tobytes() == b.tobytes() for a, b in zip(base, got))
     assert len(base[-1]) > 0
+
+
+def test_a_posterior_partly_remembered_is_the_one_computed_afresh(monkeypatch):
+    """After a probe that moves the cells of some angles only, the angles remembered and those
+    computed anew together give the bits of a posterior computed with nothing remembered."""
+    monkeypatch.setattr(band_sum, "_BY_ANGLE_POINTS", 0)
+    S, C = list(_cases())[2]
+    moved = np.vstack([C, S.mean(0) + [20.0, 8.0]])  # the cells of about half the angles change
+    band_sum._SEEN.clear()
+    band_sum._ANGLES.clear()
+    band_posterior(GRID, S, C, LO, HI)
+    n_before = len(band_sum._ANGLES)
+    warm, _ = band_posterior(GRID, S, moved, LO, HI)
+    assert 0 < len(band_sum._ANGLES) - n_before < n_before  # some angles new, some remembered
+    band_sum._SEEN.clear()
+    band_sum._ANGLES.clear()
+    cold, _ = band_posterior(GRID, S, moved, LO, HI)
+    assert warm.tobytes() == cold.tobytes()

@@ -15,6 +15,7 @@ Units: mm; angles in radians.
 
 from __future__ import annotations
 
+import math
 import threading
 from collections import OrderedDict
 
@@ -109,7 +110,7 @@ def _posterior(G: np.ndarray, th: np.ndarray, cells: tuple, family: BandFamily,
         parts = _by_angle(G, th, t, bounds, family)
     else:
         ug, vg = rotate(G, th[np.unique(t)])
-        parts = [_pairs(ug, vg, np.searchsorted(np.unique(t), t), bounds, family)]
+        parts = [_pairs(ug, vg, np.searchsorted(np.unique(t), t), bounds, family)[:2]]
     at = np.concatenate([p[0] for p in parts])
     terms = np.concatenate([p[1] for p in parts])
     # bincount adds each point's terms in the cells' order (an int array when there are none)
@@ -128,11 +129,11 @@ def reach(bounds: tuple, family: BandFamily) -> tuple[np.ndarray, ...]:
 
 
 def _pairs(ug: np.ndarray, vg: np.ndarray, row: np.ndarray, bounds: tuple, family: BandFamily) -> tuple:
-    """The (point, term) pairs of the cells (``row``: each cell's row of ``ug``, ``vg``, the points
-    in the frames of its angle) at every point within the cell's :func:`reach`, cell by cell,
-    points in order."""
+    """The (point, term, cell) triples of the cells (``row``: each cell's row of ``ug``, ``vg``, the
+    points in the frames of its angle) at every point within the cell's :func:`reach`, cell by
+    cell, points in order."""
     u_lo, u_hi, v_lo, v_hi = reach(bounds, family)
-    at, terms = [], []
+    at, terms, cell = [], [], []
     step = max(1, 8 * _BATCH // max(1, ug.shape[1]))  # cells whose reach is tested at once
     for s in range(0, len(row), step):
         sl = slice(s, s + step)
@@ -145,9 +146,10 @@ def _pairs(ug: np.ndarray, vg: np.ndarray, row: np.ndarray, bounds: tuple, famil
             c = ci[b:b + _BATCH]
             terms.append(_terms(x[b:b + _BATCH], y[b:b + _BATCH], tuple(a[c] for a in bounds), family))
             at.append(pi[b:b + _BATCH])
+            cell.append(c)
     if not at:
-        return np.zeros(0, dtype=np.intp), np.zeros(0)
-    return np.concatenate(at), np.concatenate(terms)
+        return np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0, dtype=np.intp)
+    return np.concatenate(at), np.concatenate(terms), np.concatenate(cell)
 
 
 #: each angle's pairs lately computed (:func:`_angle_pairs`), by their inputs; bounded in bytes
@@ -159,40 +161,52 @@ _ANGLES_MAX_BYTES = 32 << 20
 def _by_angle(G: np.ndarray, th: np.ndarray, t: np.ndarray, bounds: tuple, family: BandFamily) -> list:
     """Each angle's (point, term) pairs (:func:`_angle_pairs`), remembered by the angle's cells."""
     gk = (G.shape, G.tobytes())
-    pad = 1e-6 * (1.0 + float(np.abs(G).max(initial=0.0)))
     tu, st = np.unique(t, return_index=True)
     en = np.append(st[1:], len(t))
-    parts = []
-    for a, i, j in zip(tu, st, en):
-        one = tuple(b[i:j] for b in bounds)
-        key = (gk, float(th[a]), family) + tuple(b.tobytes() for b in one)
-        with _LOCK:
+    keys, parts = [], []
+    with _LOCK:
+        for a, i, j in zip(tu, st, en):
+            key = (gk, float(th[a]), family) + tuple(b[i:j].tobytes() for b in bounds)
             hit = _ANGLES.get(key)
             if hit is not None:
                 _ANGLES.move_to_end(key)
-        if hit is None:
-            hit = _angle_pairs(G, th[a:a + 1], one, family, pad)
-            with _LOCK:
-                _ANGLES[key] = hit
+            keys.append(key)
+            parts.append(hit)
+    missed = [m for m, p in enumerate(parts) if p is None]
+    if missed:
+        new = _angle_pairs(G, th[tu[missed]], [(st[m], en[m]) for m in missed], bounds, family)
+        with _LOCK:
+            for m, hit in zip(missed, new):
+                parts[m] = _ANGLES[keys[m]] = hit
                 _ANGLES_BYTES[0] += sum(x.nbytes for x in hit)
-                while _ANGLES_BYTES[0] > _ANGLES_MAX_BYTES and len(_ANGLES) > 1:
-                    _ANGLES_BYTES[0] -= sum(x.nbytes for x in _ANGLES.popitem(last=False)[1])
-        parts.append(hit)
+            while _ANGLES_BYTES[0] > _ANGLES_MAX_BYTES and len(_ANGLES) > 1:
+                _ANGLES_BYTES[0] -= sum(x.nbytes for x in _ANGLES.popitem(last=False)[1])
     return parts
 
 
-def _angle_pairs(G: np.ndarray, th: np.ndarray, bounds: tuple, family: BandFamily, pad: float) -> tuple:
-    """The (point, term) pairs of one angle's cells (:func:`_pairs`), only the grid points in the
-    (x, y) bounding rectangle of the cells' reach (grown by ``pad``, far above rounding) rotated."""
-    u_lo, u_hi, v_lo, v_hi = (r.min() if i % 2 == 0 else r.max() for i, r in enumerate(reach(bounds, family)))
-    cs, sn = np.cos(th[0]), np.sin(th[0])
-    cu, cv = np.array([u_lo, u_lo, u_hi, u_hi]), np.array([v_lo, v_hi, v_lo, v_hi])
-    x, y = cs * cu - sn * cv, sn * cu + cs * cv
+def _angle_pairs(G: np.ndarray, th: np.ndarray, spans: list, bounds: tuple, family: BandFamily) -> list:
+    """The (point, term) pairs of each angle ``th[k]``'s cells (``bounds[spans[k][0]:spans[k][1]]``),
+    as :func:`_pairs` gives them; only the grid points in the (x, y) bounding rectangle of the
+    cells' reach (grown by a margin far above rounding) are rotated. The pairs of an angle are the
+    same bits whichever angles are computed with it (its sines and cosines one angle at a time)."""
+    sel = np.concatenate([np.arange(i, j) for i, j in spans])
+    cells = tuple(b[sel] for b in bounds)
+    n_cells = np.array([j - i for i, j in spans])
+    row = np.repeat(np.arange(len(spans)), n_cells)
+    u_lo, u_hi, v_lo, v_hi = reach(cells, family)
+    cs = np.array([math.cos(a) for a in th])[:, None]
+    sn = np.array([math.sin(a) for a in th])[:, None]
+    cu, cv = np.stack([u_lo, u_lo, u_hi, u_hi], 1), np.stack([v_lo, v_hi, v_lo, v_hi], 1)
+    x, y = cs[row] * cu - sn[row] * cv, sn[row] * cu + cs[row] * cv
+    pad = 1e-6 * (1.0 + float(np.abs(G).max(initial=0.0)))
     idx = np.flatnonzero((G[:, 0] >= x.min() - pad) & (G[:, 0] <= x.max() + pad)
                          & (G[:, 1] >= y.min() - pad) & (G[:, 1] <= y.max() + pad))
-    ug, vg = rotate(G[idx], th)
-    at, terms = _pairs(ug, vg, np.zeros(len(bounds[0]), dtype=np.intp), bounds, family)
-    return idx[at].astype(np.int32), terms
+    P = G[idx]
+    ug, vg = cs * P[:, 0] + sn * P[:, 1], -sn * P[:, 0] + cs * P[:, 1]  # as boxes.rotate
+    at, terms, cell = _pairs(ug, vg, row, cells, family)
+    at = idx[at].astype(np.int32)
+    cut = np.concatenate([[0], np.cumsum(np.bincount(row[cell], minlength=len(spans)))])
+    return [(at[cut[k]:cut[k + 1]].copy(), terms[cut[k]:cut[k + 1]].copy()) for k in range(len(spans))]
 
 
 def _area_inside(A0, A1, B0, B1, Lmin: float, Lmax: float) -> np.ndarray:
