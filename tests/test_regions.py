@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
@@ -178,3 +178,21 @@ def test_route_map_records_the_models_its_evidence_map_dropped():
     P, _ = rm.fit(d)
     assert set(rm.weights) == {"a"} and "not finite" in rm.dropped["b"]
     np.testing.assert_allclose(P, 0.2)
+
+
+def test_a_refit_continued_from_fewer_readings_is_the_fresh_refit():
+    from rasec_opt.gp import GridGP
+    from rasec_opt.regions import base
+
+    X, y = _disc_readings(step=4.0)
+    d = _data(X, y)
+    base._REFITS.clear()
+    folds = [np.arange(len(y)) % 5 == f for f in range(5)]
+    for m in (10, len(y) // 2, len(y)):  # the folds of a growing prefix, as the evidence refits them
+        dm = replace(d, gp=ProbeSet(X[:m], y[:m]))
+        for drop in folds:
+            w = dm.without(drop[:m])
+            g = GridGP(d.kernel, GRID, noise_std=d.noise_std, prior_mean=d.level)
+            g.reset_data(X[:m][~drop[:m]], y[:m][~drop[:m]])
+            assert np.array_equal(w.mu, g.mean) and np.array_equal(w.sigma, g.std)
+    assert 0 < len(base._REFITS) <= base._REFITS_MAX

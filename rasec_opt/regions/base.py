@@ -112,12 +112,45 @@ class RegionData:
         out = self.restrict(keep, self.gp.edge_mm)
         if self.kernel is None:
             return out
-        from ..gp import GridGP
-
-        g = GridGP(self.kernel, self.grid, noise_std=self.noise_std,
-                   prior_mean=self.level if self.prior_mean is None else self.prior_mean)
-        g.reset_data(out.X, out.y)
+        g = _refitted_gp(self, out.X, out.y)
         return replace(out, mu=g.mean, sigma=g.std)
+
+
+#: the GPs :meth:`RegionData.without` fitted last (at most this many, and at most
+#: :data:`_REFITS_BYTES` of stored rows): a later refit whose readings extend one of them
+#: continues it, the same bits as a refit from scratch (which adds the readings one by one)
+_REFITS_MAX = 12
+_REFITS_BYTES = 64 * 2 ** 20
+_REFITS: list = []
+
+
+def _refitted_gp(data: RegionData, X: np.ndarray, y: np.ndarray):
+    """The GP of ``data``'s kernel, grid, noise and prior mean conditioned on exactly (X, y), in
+    that order: a remembered GP on a prefix of them is continued by the rest (the evidence's folds
+    re-fitted on more readings a few probes later), else a fresh one."""
+    from ..gp import GridGP
+
+    m0 = data.level if data.prior_mean is None else data.prior_mean
+    ctx = (data.kernel, data.grid.shape, float(data.noise_std), float(m0))
+    best = None
+    for i, (c, grid, Xe, ye, g) in enumerate(_REFITS):
+        k = len(ye)
+        if (c[0] is ctx[0] and c[1:] == ctx[1:] and k <= len(y) and (best is None or k > len(_REFITS[best][3]))
+                and np.array_equal(Xe, X[:k]) and np.array_equal(ye, y[:k])
+                and (grid is data.grid or np.array_equal(grid, data.grid))):
+            best = i
+    if best is not None:
+        _, _, Xe, _, g = _REFITS.pop(best)
+        for x, v in zip(X[len(Xe):], y[len(Xe):]):
+            g.add(x, v)
+    else:
+        g = GridGP(data.kernel, data.grid, noise_std=data.noise_std, prior_mean=m0)
+        g.reset_data(X, y)
+    if not g._train_R:  # a kernel fitted to the readings' spread changes as they grow: no continuing
+        _REFITS.append((ctx, data.grid, np.array(X, dtype=float), np.array(y, dtype=float), g))
+        while len(_REFITS) > _REFITS_MAX or sum(e[4]._r.V.nbytes for e in _REFITS) > _REFITS_BYTES:
+            _REFITS.pop(0)
+    return g
 
 
 @dataclass(frozen=True, eq=False)
