@@ -84,6 +84,15 @@ def _side_cells(vc, uc, u0, u1, start, stop, sign):
     return ends, lo, hi
 
 
+def _angles_rad(max_angle_deg: float, step_deg: float) -> np.ndarray:
+    """The posterior's angle grid (rad): −a..a every ``step_deg`` (deg); at any angle (a = 90°) without
+    +90°, the band −90° already is."""
+    a = np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg)
+    if max_angle_deg >= 90.0 - 1e-9:
+        a = a[a < 90.0 - 1e-9]
+    return np.deg2rad(a)
+
+
 def _cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm):
     """:func:`_cells_now`, remembered by its inputs (a band's volume and its posterior ask for the same cells)."""
     S, C = np.asarray(S, dtype=float), np.asarray(C, dtype=float)
@@ -145,7 +154,7 @@ def band_posterior(G: np.ndarray, S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, fa
     less than ``min_weight`` of the largest cell's volume are left out of P.
     """
     min_band_mm, max_band_mm, max_angle_deg = family.min_band_mm, family.max_band_mm, family.max_angle_deg
-    th = np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg))
+    th = _angles_rad(max_angle_deg, step_deg)
     cells = _cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm)
     if not len(cells[-1]):
         return None, float("nan")
@@ -155,7 +164,7 @@ def band_posterior(G: np.ndarray, S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, fa
 def band_volume(S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm,
                 max_angle_deg: float = RING_FAMILY.max_angle_deg, step_deg: float = 1.0) -> float:
     """The volume (mm⁴, summed over the angle grid) of the bands of the family that hold ``S`` and no point of ``C``."""
-    th = np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg))
+    th = _angles_rad(max_angle_deg, step_deg)
     return float(_cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm)[-1].sum())
 
 
@@ -174,7 +183,7 @@ def _prior_volume(lo_xy, hi_xy, min_band_mm, max_band_mm, max_angle_deg, step_de
     corners = np.array([[x0, y0], [x0, y1], [x1, y0], [x1, y1]])
     W = np.arange(Wmin + 0.5 * side_step_mm, Wmax, side_step_mm)
     tot = 0.0
-    for t in np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg)):
+    for t in _angles_rad(max_angle_deg, step_deg):
         v = -math.sin(t) * corners[:, 0] + math.cos(t) * corners[:, 1]
         c = np.arange(v.min(), v.max() + 1e-9, side_step_mm)[:, None]
         a1, b1 = _ends(t, c, lo_xy, hi_xy)
@@ -276,7 +285,7 @@ def robust_terms(S: np.ndarray, H: np.ndarray, fixed: Fixed, space: BandSpace, r
     """
     max_angle_deg, step_deg, max_band_mm = space.family.max_angle_deg, space.step_deg, space.family.max_band_mm
     error_rate, band_rate = rates.error_rate, rates.band_rate
-    th = np.deg2rad(np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg))
+    th = _angles_rad(max_angle_deg, step_deg)
     r = error_rate / (1.0 - error_rate)
     memo = {} if memo is None else memo
 
