@@ -114,8 +114,8 @@ def prior_angle(S: np.ndarray, C: np.ndarray, max_angle_deg: float = RING_FAMILY
     th = np.deg2rad(a)
     us, vs = rotate(S, th)
     uh, vh = rotate(C, th)
-    m = np.maximum.reduce([uh - us.max(1)[:, None], us.min(1)[:, None] - uh, vh - vs.max(1)[:, None],
-                           vs.min(1)[:, None] - vh])
+    m = np.maximum(np.maximum(np.maximum(uh - us.max(1)[:, None], us.min(1)[:, None] - uh), vh - vs.max(1)[:, None]),
+                   vs.min(1)[:, None] - vh)
     z = -np.minimum(m, cap_mm) / tau_mm
     zmax = z.max(1, keepdims=True)
     soft = np.where(m.min(1) > 0, -tau_mm * (zmax[:, 0] + np.log(np.exp(z - zmax).sum(1))), -np.inf)

@@ -77,7 +77,7 @@ def fit_box(S: np.ndarray, H: np.ndarray, settings: BoxSettings = BoxSettings(),
     umin, umax, vmin, vmax = us.min(1), us.max(1), vs.min(1), vs.max(1)
     if len(H):
         uh, vh = rotate(H, th)
-        m = np.maximum.reduce([uh - umax[:, None], umin[:, None] - uh, vh - vmax[:, None], vmin[:, None] - vh])
+        m = np.maximum(np.maximum(np.maximum(uh - umax[:, None], umin[:, None] - uh), vh - vmax[:, None]), vmin[:, None] - vh)
         mmin = m.min(1)
         z = -np.minimum(m, cap_mm) / tau_mm
         zmax = z.max(1, keepdims=True)
