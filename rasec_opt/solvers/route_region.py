@@ -41,6 +41,13 @@ __all__ = ["OPEN_DAMP_MM", "RouteMap"]
 OPEN_DAMP_MM: float = 3.0
 
 
+def _nearest_sqdist(G: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """The squared distance (mm²) of each grid point (N,) to its nearest point of ``X`` (m x 2, mm)."""
+    dx = G[:, 0, None] - X[None, :, 0]
+    dy = G[:, 1, None] - X[None, :, 1]
+    return (dx * dx + dy * dy).min(1)
+
+
 def _readings_key(data: RegionData, m: int | None = None) -> tuple:
     X, y = data.X[:m], data.y[:m]
     return (X.shape, X.tobytes(), y.tobytes(), float(data.level))
@@ -115,7 +122,7 @@ class RouteMap:
         H = self._open[1]
         if m < n:
             new = data.X[m:]
-            d2 = ((data.grid[:, None, :] - new[None, :, :]) ** 2).sum(-1).min(1)
+            d2 = _nearest_sqdist(data.grid, new)
             H = H * (1.0 - np.exp(-0.5 * d2 / OPEN_DAMP_MM ** 2))
         return H
 
@@ -145,6 +152,6 @@ class RouteMap:
         H = self.open_now(s, every)
         w = max(0.0, self._open[2] - above) / (1.0 - above)
         if spread > 0 and len(s.gp.X):
-            d2 = ((s.grid[:, None, :] - s.gp.X[None, :, :]) ** 2).sum(-1).min(1)
+            d2 = _nearest_sqdist(s.grid, s.gp.X)
             H = H * (1.0 - np.exp(-0.5 * d2 / spread ** 2))
         return (1.0 - w) * base + weight * w * H * H
