@@ -203,7 +203,7 @@ def report(a, rows: list[dict], info: dict) -> list[str]:
             rr = [get[("rasec", fam, n, 1.0)] for n in ns]
             ro = [get[("route", fam, n, 1.0)] for n in ns]
             cnt = sum(1 for x in rr[0]["shape_classes"] if c is None or x == c)
-            fmt = (lambda r: f"{r['f1']:.3f} ± {r['f1_se']:.3f}") if c is None else (lambda r: f"{_class_f1(r, c):.3f}")
+            fmt = (lambda r: f"{r['f1']:.3f} ± {r['f1_se']:.3f}") if c is None else (lambda r, c=c: f"{_class_f1(r, c):.3f}")
             cells = [fmt(r) for r in rr] + [fmt(r) for r in ro]
             if not a.no_lattice:
                 cells += [fmt(get[("lattice", fam, n, 1.0)]) for n in ns]

@@ -87,7 +87,8 @@ def budgets(path: str | None, variant: str = "clean") -> dict[str, dict[str, flo
     without a path."""
     if not path:
         return {}
-    rows = json.load(open(path))["rows"]
+    with open(path, encoding="utf-8") as f:
+        rows = json.load(f)["rows"]
     return {r["problem"]: {"total_travel_mm": r["travel_mm"], "total_base_rotation_deg": r["rotation_deg"]}
             for r in rows if r["solver"] == "rasec" and r["variant"] == variant and r["robot"] == "planar"
             and r.get("shape_class") is None}
@@ -114,7 +115,10 @@ def run(args) -> dict:
             if args.noise:
                 p = p.with_overrides(noise_std=args.noise, model_noise_std=args.noise)
             if args.limits is not None:
-                p = p.with_overrides(max_step_mm=10.0, max_base_rotation_deg=5.0, **spent.get(name, {}))
+                if name not in spent:
+                    raise SystemExit(f"region_models: --limits {args.limits}: no RASEC row for problem {name!r} "
+                                     "(expected an any-shape JSON that ran it)")
+                p = p.with_overrides(max_step_mm=10.0, max_base_rotation_deg=5.0, **spent[name])
             res = run_episode(p, args.solver, seed=seed, record_every_step=False)
             d = RegionData.from_state(res.planner.state())
             ms = models() + solver_models(res.planner)

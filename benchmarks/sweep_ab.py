@@ -49,18 +49,26 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--before", required=True, help="the checkout to compare against (a folder holding rasec_opt/)")
     ap.add_argument("--after", required=True, help="the checkout measured (a folder holding rasec_opt/)")
-    ap.add_argument("--seed", type=int, default=1, help="the seed of every episode (default 1)")
-    ap.add_argument("--seeds", type=int, nargs="+", default=None, help="several seeds (instead of --seed)")
+    seed = ap.add_mutually_exclusive_group()
+    seed.add_argument("--seed", type=int, default=None, help="the seed of every episode (default 1)")
+    seed.add_argument("--seeds", type=int, nargs="+", default=None, help="several seeds (instead of --seed)")
     ap.add_argument("--presets", nargs="+", default=None, help="preset names (default: every non-slow preset)")
     ap.add_argument("--problems", nargs="+", default=None, help="problem names (default: the bench's)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     roots = {"before": os.path.abspath(args.before), "after": os.path.abspath(args.after)}
+    sys.path.insert(0, roots["after"])
+    from rasec_opt.problem import resolve_problem_path
+
+    for name in args.problems or ():
+        try:
+            resolve_problem_path(name)
+        except (OSError, ValueError) as exc:
+            ap.error(f"--problems: {name!r} is not a problem ({exc})")
     procs = {k: subprocess.Popen([sys.executable, os.path.abspath(__file__), "--worker", "--before", r, "--after", r],
                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=r,
                                  env={**os.environ, "PYTHONPATH": r, "MPLBACKEND": "Agg"})
              for k, r in roots.items()}
-    sys.path.insert(0, roots["after"])
     from rasec_opt.bench import resolve_problems
     from rasec_opt.bench_report import machine_line
     from rasec_opt.bench_task import cached_problem
@@ -69,7 +77,7 @@ def main() -> None:
     print("before:", machine_line(), flush=True)
     problems = args.problems or [cached_problem(r).name for r in resolve_problems(None)]
     names = [p.name for p in load_presets(args.presets)]
-    seeds = args.seeds or [args.seed]
+    seeds = args.seeds or [1 if args.seed is None else args.seed]
     diffs: dict[str, dict[str, list]] = collections.defaultdict(lambda: collections.defaultdict(list))
     total: collections.Counter = collections.Counter()
     by: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rasec_opt.regions import band_sum
 from rasec_opt.band_family import RING_FAMILY
+from rasec_opt.regions import band_sum
 from rasec_opt.regions.band_posterior import band_posterior
 
 g = np.arange(-25.0, 25.01, 1.0)
