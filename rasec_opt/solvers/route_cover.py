@@ -67,11 +67,12 @@ class Hypotheses:
     def total(self) -> int:
         return int(self.initial.sum())
 
-    def _inside(self, p: np.ndarray, t: float, grow: float = 0.0) -> np.ndarray:
-        """Centres (N,) whose rectangle at angle t (grown by ``grow``) contains point p."""
-        d = self.grid - p
+    def _inside(self, p: np.ndarray, t: float, grow: float = 0.0, d: tuple | None = None) -> np.ndarray:
+        """Centres (N,) whose rectangle at angle t (grown by ``grow``) contains point p (``d``: the
+        grid's offsets from p, (x, y), when known)."""
+        dx, dy = d if d is not None else ((self.grid - p)[:, 0], (self.grid - p)[:, 1])
         c, s = math.cos(t), math.sin(t)
-        u, v = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+        u, v = c * dx + s * dy, -s * dx + c * dy
         return (np.abs(u) <= 0.5 * self.L + grow + 1e-9) & (np.abs(v) <= 0.5 * self.W + grow + 1e-9)
 
     def update(self, X: np.ndarray) -> None:
@@ -80,8 +81,10 @@ class Hypotheses:
             self.open = self.initial.copy()
             self._seen = 0
         for p in X[self._seen:]:
+            d = self.grid - p
+            d = (np.ascontiguousarray(d[:, 0]), np.ascontiguousarray(d[:, 1]))
             for a, t in enumerate(self.angles):
-                self.open[a] &= ~self._inside(p, t)
+                self.open[a] &= ~self._inside(p, t, d=d)
         self._seen = len(X)
 
     def open_now(self, box_sd: list[np.ndarray] | None = None, gap_mm: float = 2.0) -> np.ndarray:
