@@ -23,13 +23,13 @@ def _cases():
         yield S, C
 
 
-def _plain(G, S, C, step_deg=1.0, min_weight=1e-3):
+def _plain(G, S, C, step_deg=None, min_weight=1e-3):
     """P(point in band) as the plain sum over every cell at every point, with pair_area's masks."""
-    from rasec_opt.regions.band_posterior import _cells
+    from rasec_opt.regions.band_posterior import STEP_DEG, _angles_rad, _cells
     from rasec_opt.regions.boxes import rotate
 
     (Lmin, Wmin), (Lmax, Wmax) = RING_FAMILY.min_band_mm, RING_FAMILY.max_band_mm
-    th = np.deg2rad(np.arange(-RING_FAMILY.max_angle_deg, RING_FAMILY.max_angle_deg + 1e-9, step_deg))
+    th = _angles_rad(RING_FAMILY.max_angle_deg, STEP_DEG if step_deg is None else step_deg)
     t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w = _cells(S, C, th, LO, HI, RING_FAMILY.min_band_mm,
                                                           RING_FAMILY.max_band_mm)
     ug, vg = rotate(G, th)
@@ -56,7 +56,9 @@ def test_the_sums_are_the_plain_sum_and_the_same_bits_by_angle_or_at_once(case, 
             band_sum._ANGLES.clear()
         P, mean = band_posterior(GRID, S, C, LO, HI)
         results.append((P.tobytes(), mean))
-    assert results[0] == results[1] == results[2] == results[3]
+    # the small path rotates with np.cos, the angle-by-angle one with math.cos: equal here, not promised
+    np.testing.assert_allclose(np.frombuffer(results[0][0]), np.frombuffer(results[1][0]), rtol=0, atol=1e-12)
+    assert results[1] == results[2] == results[3]
     P = np.frombuffer(results[0][0])
     plain = _plain(GRID, S, C)
     assert P.max() > 0 and np.abs(P - plain).max() <= 1e-12 * plain.max()
@@ -111,3 +113,24 @@ def test_a_posterior_partly_remembered_is_the_one_computed_afresh(monkeypatch):
     band_sum._ANGLES.clear()
     cold, _ = band_posterior(GRID, S, moved, LO, HI)
     assert warm.tobytes() == cold.tobytes()
+
+
+@pytest.mark.parametrize("a, step", [(20.0, 2.0), (20.5, 2.0), (0.5, 2.0), (23.0, 2.0), (90.0, 2.0), (90.0, 0.7), (7.3, 1.0)])
+def test_the_angle_grid_is_symmetric_with_both_ends_and_one_band_per_orientation(a, step):
+    """Both ends of −a..a on the grid, steps at most ``step_deg``; at any angle −90° without +90°."""
+    from rasec_opt.regions.band_posterior import angle_grid_deg
+
+    g = angle_grid_deg(a, step)
+    assert g[0] == -a and np.all(np.diff(g) <= step + 1e-12) and np.all(np.diff(g) > 0)
+    if a >= 90:
+        assert g[-1] < 90 and 90 - g[-1] <= step + 1e-12
+    else:
+        assert g[-1] == a and np.allclose(g, -g[::-1])
+
+
+@pytest.mark.parametrize("bad", [0, -2.0, float("nan"), float("inf"), 91.0, "two"])
+def test_a_bad_angle_step_is_an_error_naming_the_key(bad):
+    from rasec_opt.regions.band_region import BandPrior
+
+    with pytest.raises(ValueError, match=r"BandPrior\.step_deg: expected a finite angle step"):
+        BandPrior(step_deg=bad)

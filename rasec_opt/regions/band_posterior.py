@@ -39,7 +39,7 @@ from .band_sum import pair_area as _pair_area
 from .band_sum import posterior_of_cells, remembered
 from .boxes import rotate
 
-__all__ = ["BandSpace", "Fixed", "Rates", "band_posterior", "edge_terms", "robust_posterior", "robust_terms"]
+__all__ = ["STEP_DEG", "BandSpace", "Fixed", "Rates", "angle_grid_deg", "band_posterior", "check_step_deg", "edge_terms", "robust_posterior", "robust_terms"]
 
 
 def _ends(th, v, lo_xy, hi_xy):
@@ -84,13 +84,42 @@ def _side_cells(vc, uc, u0, u1, start, stop, sign):
     return ends, lo, hi
 
 
+#: the angle grid the band posterior sums over by default (deg): a band's P(inside) sums the exact
+#: cells of every angle on it; halving the angles halves the map's cost, and the maps of the finer
+#: grid were no better (docs/speed.md)
+STEP_DEG: float = 2.0
+
+
+def check_step_deg(step_deg: float, key: str = "step_deg") -> float:
+    """``step_deg`` as a float, or a ValueError naming ``key``: the angle grid's step must be a
+    finite angle in (0°, 90°]."""
+    try:
+        v = float(step_deg)
+    except (TypeError, ValueError):
+        v = math.nan
+    if not (math.isfinite(v) and 0.0 < v <= 90.0):
+        raise ValueError(f"{key}: expected a finite angle step in (0, 90] (deg), got {step_deg!r}")
+    return v
+
+
+def angle_grid_deg(max_angle_deg: float, step_deg: float) -> np.ndarray:
+    """The posterior's angles (deg): −a..a, both ends on it, at most ``step_deg`` apart (evenly
+    spaced; exactly ``step_deg`` when 2a is a whole number of steps); 0° alone for a = 0; at any
+    angle (a = 90°) without +90°, since the band at −90° is the same band."""
+    step = check_step_deg(step_deg)
+    a = float(max_angle_deg)
+    if not (math.isfinite(a) and a >= 0.0):
+        raise ValueError(f"max_angle_deg: expected a finite angle >= 0 (deg), got {max_angle_deg!r}")
+    if a == 0.0:
+        return np.zeros(1)
+    n = max(1, math.ceil(2.0 * a / step - 1e-9))
+    g = np.linspace(-a, a, n + 1)
+    return g[:-1] if a >= 90.0 - 1e-9 else g
+
+
 def _angles_rad(max_angle_deg: float, step_deg: float) -> np.ndarray:
-    """The posterior's angle grid (rad): −a..a every ``step_deg`` (deg); at any angle (a = 90°) without
-    +90°, the band −90° already is."""
-    a = np.arange(-max_angle_deg, max_angle_deg + 1e-9, step_deg)
-    if max_angle_deg >= 90.0 - 1e-9:
-        a = a[a < 90.0 - 1e-9]
-    return np.deg2rad(a)
+    """:func:`angle_grid_deg` in radians (the cells' rotations)."""
+    return np.deg2rad(angle_grid_deg(max_angle_deg, step_deg))
 
 
 def _cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm):
@@ -146,7 +175,7 @@ def _cells_now(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm):
 
 
 def band_posterior(G: np.ndarray, S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, family: BandFamily = RING_FAMILY,
-                   step_deg: float = 1.0, min_weight: float = 1e-3) -> tuple[np.ndarray | None, float]:
+                   step_deg: float = STEP_DEG, min_weight: float = 1e-3) -> tuple[np.ndarray | None, float]:
     """P(grid point in the band) (N,) and the posterior mean angle (rad); ``(None, nan)`` when no band fits.
 
     The bands are drawn from ``family`` (its band sizes and ``max_angle_deg``).
@@ -162,14 +191,14 @@ def band_posterior(G: np.ndarray, S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, fa
 
 
 def band_volume(S: np.ndarray, C: np.ndarray, lo_xy, hi_xy, min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm,
-                max_angle_deg: float = RING_FAMILY.max_angle_deg, step_deg: float = 1.0) -> float:
+                max_angle_deg: float = RING_FAMILY.max_angle_deg, step_deg: float = STEP_DEG) -> float:
     """The volume (mm⁴, summed over the angle grid) of the bands of the family that hold ``S`` and no point of ``C``."""
     th = _angles_rad(max_angle_deg, step_deg)
     return float(_cells(S, C, th, lo_xy, hi_xy, min_band_mm, max_band_mm)[-1].sum())
 
 
 def prior_volume(lo_xy, hi_xy, min_band_mm=RING_FAMILY.min_band_mm, max_band_mm=RING_FAMILY.max_band_mm, max_angle_deg: float = RING_FAMILY.max_angle_deg,
-                 step_deg: float = 1.0, side_step_mm: float = 0.5) -> float:
+                 step_deg: float = STEP_DEG, side_step_mm: float = 0.5) -> float:
     """The volume of every band of the family in the grid (no probe), as :func:`band_volume` counts it:
     the unit of the evidence. The across-sides on a ``side_step_mm`` grid, the along-sides exact."""
     return _prior_volume(tuple(map(float, lo_xy)), tuple(map(float, hi_xy)), tuple(map(float, min_band_mm)),
@@ -224,7 +253,7 @@ class BandSpace:
     lo_xy: tuple
     hi_xy: tuple
     family: BandFamily = RING_FAMILY
-    step_deg: float = 1.0
+    step_deg: float = STEP_DEG
 
     def volume(self, S: np.ndarray, C: np.ndarray) -> float:
         """:func:`band_volume` of the bands holding ``S`` and no point of ``C``."""
@@ -397,7 +426,7 @@ def edge_terms(S: np.ndarray, H: np.ndarray, fixed: Fixed, space: BandSpace, rat
 
 
 def robust_posterior(G: np.ndarray, terms: list, lo_xy, hi_xy, family: BandFamily = RING_FAMILY,
-                     step_deg: float = 1.0) -> np.ndarray | None:
+                     step_deg: float = STEP_DEG) -> np.ndarray | None:
     """P(grid point in the band) (N,) under the weighted hypotheses of :func:`robust_terms`
     (None when there are none): the weighted mean of their exact posteriors (bands of
     ``family``, angles on a ``step_deg`` grid), a no-band hypothesis (``C'`` None) counting with P = 0."""

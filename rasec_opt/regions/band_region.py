@@ -19,11 +19,13 @@ import numpy as np
 
 from ..band_family import RING_FAMILY, BandFamily
 from .band_posterior import (
+    STEP_DEG,
     BandSpace,
     Fixed,
     Rates,
     band_posterior,
     band_volume,
+    check_step_deg,
     edge_terms,
     prior_volume,
     robust_posterior,
@@ -68,11 +70,6 @@ def edge_readings(y: np.ndarray, level: float, share: float) -> np.ndarray:
     c = float(np.median(y[soft])) - float(np.median(y[~soft]))
     return np.abs(y - level) <= share * c
 
-
-#: the angle grid of the band model's posterior (deg): a band's P(inside) sums the exact cells of
-#: every angle on it; halving the angles halves the map's cost, and the maps of the finer grid
-#: were no better (docs/speed.md)
-STEP_DEG: float = 2.0
 
 #: how far beyond a probe on an edge its constraint lies (mm): the band's boundary passes between them
 _EDGE_STEP_MM = 0.01
@@ -179,6 +176,9 @@ class BandPrior:
     band_rate: float = 0.0
     cell_mm: float | None = None
     step_deg: float = STEP_DEG
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "step_deg", check_step_deg(self.step_deg, "BandPrior.step_deg"))
 
 
 @dataclass(frozen=True)

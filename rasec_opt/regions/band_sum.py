@@ -177,6 +177,9 @@ def _by_angle(G: np.ndarray, th: np.ndarray, t: np.ndarray, bounds: tuple, famil
         new = _angle_pairs(G, th[tu[missed]], [(st[m], en[m]) for m in missed], bounds, family)
         with _LOCK:
             for m, hit in zip(missed, new):
+                old = _ANGLES.pop(keys[m], None)
+                if old is not None:
+                    _ANGLES_BYTES[0] -= sum(x.nbytes for x in old)
                 parts[m] = _ANGLES[keys[m]] = hit
                 _ANGLES_BYTES[0] += sum(x.nbytes for x in hit)
             while _ANGLES_BYTES[0] > _ANGLES_MAX_BYTES and len(_ANGLES) > 1:
