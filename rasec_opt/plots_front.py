@@ -372,7 +372,7 @@ def pareto_figure(rows: list[dict[str, Any]], problems: list[str] | None = None)
             hi = max([r["f1"] for r in R] + ([paper] if paper else []))
             ax.set_xlim(min(xs) - 0.08 * span, max(xs) + 0.12 * span)
             ax.set_ylim(lo - 0.08 * (hi - lo + 1e-3), hi + 0.1 * (hi - lo + 1e-3))
-            ax.set_xlabel(f"{xlabel}  (less is better)", fontsize=9)
+            ax.set_xlabel(f"{xlabel}\n(less is better)", fontsize=9)
             ax.set_ylabel("final F1  (higher is better)", fontsize=9)
             ax.set_title(f"{prob}: F1 against {what}" if j == 0 else f"F1 against {what}", fontsize=10.5)
             ax.grid(alpha=0.3)
@@ -384,7 +384,7 @@ def pareto_figure(rows: list[dict[str, Any]], problems: list[str] | None = None)
                  fontsize=10, y=1 - 0.1 / (5.2 * len(probs)))
     handles, names = axes[0, 0].get_legend_handles_labels()
     w, h = fig.get_size_inches()  # fixed margins in inches: no tight-layout pass over every tick label
-    fig.subplots_adjust(left=0.7 / w, right=1 - 0.2 / w, bottom=0.85 / h, top=1 - 0.75 / h, wspace=0.22,
+    fig.subplots_adjust(left=0.7 / w, right=1 - 0.2 / w, bottom=1.0 / h, top=1 - 0.75 / h, wspace=0.22,
                         hspace=0.3)
     fig.legend(handles, names, loc="lower center", ncol=len(names), fontsize=8, frameon=False)
     for ax, labels, paper, xy in todo:  # placed in the final layout's pixels
