@@ -66,8 +66,10 @@ def test_an_old_state_file_in_metres_loads_and_replays_identically(tmp_path):
     f = tmp_path / "s.json"
     shutil.copy(DATA / "state_ur5_metres.json", f)
     want = json.loads((DATA / "state_ur5_metres.expected.json").read_text())
-    with pytest.warns(FutureWarning, match="tissue_center_m"):
+    with pytest.warns(FutureWarning) as caught:
         pl = Planner.load(f, state_path=None)
+    said = " ".join(str(w.message) for w in caught)
+    assert "tissue_center_m " in said and "tcp_offset_m " in said  # each old key named once it loads
     assert pl.problem.robot_config.tissue_center_mm == (420.0, 50.0, 10.0)
     assert pl.probes.tolist() == want["probes"]
     assert [s.joints_deg[0] for s in pl.steps] == want["shoulder_pan_deg"]
