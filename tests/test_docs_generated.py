@@ -4,13 +4,13 @@ rasec_opt, fails here."""
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from script_module import load_script
 
 import rasec_opt
 
@@ -19,10 +19,7 @@ GENERATORS = ["gen_solvers.py", "gen_layers.py"]
 
 
 def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name.removesuffix(".py"), ROOT / "docs" / name)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(f"docs/{name}")
 
 
 def test_the_tests_import_this_checkout():

@@ -12,6 +12,7 @@ import shlex
 from pathlib import Path
 
 import pytest
+from script_module import load_script
 
 from rasec_opt.cli import main
 
@@ -67,12 +68,9 @@ def test_readme_command_runs(argv, tmp_path, monkeypatch, capsys):
 
 
 def test_summary_table_is_the_committed_benchmark():
-    import importlib.util
     import json
 
-    spec = importlib.util.spec_from_file_location("summary_table", ROOT / "benchmarks" / "summary_table.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("benchmarks/summary_table.py")
     rows = json.loads(mod.RESULTS.read_text())
     assert mod.readme_table(README) == mod.table(rows), (
         "README's summary table differs from benchmarks/results/bench/results.json: "
@@ -80,11 +78,7 @@ def test_summary_table_is_the_committed_benchmark():
 
 
 def test_docs_bench_rows_are_the_committed_benchmark():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("summary_table", ROOT / "benchmarks" / "summary_table.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("benchmarks/summary_table.py")
     committed = mod.docs_rows((mod.RESULTS.parent / "results.md").read_text())
     assert mod.marked(mod.DOCS.read_text(), mod.DOCS_MARK, "docs/results.md") == committed, (
         "docs/results.md's bench rows differ from benchmarks/results/bench/results.md: "

@@ -1,6 +1,5 @@
 """The "any shape" study's cell cache, staged run, cost estimate, targets table and script (tiny settings)."""
 
-import importlib.util
 import itertools
 import json
 import math
@@ -10,6 +9,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
+from script_module import load_script
 
 from rasec_opt.bench import EpisodeBatch
 from rasec_opt.bench_task import Task, run_task
@@ -329,10 +329,7 @@ def test_the_targets_table_says_measured_and_met_per_solver():
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("any_shape", ROOT / "benchmarks" / "any_shape.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("benchmarks/any_shape.py")
 
 
 def test_the_scripts_free_trials_are_all_or_per_solver(capsys):

@@ -85,11 +85,9 @@ def test_reproduce_with_one_trial_gives_no_verdict():
 
 
 def test_summary_table_with_one_trial_prints_n_1():
-    import importlib.util
+    from script_module import load_script
 
-    spec = importlib.util.spec_from_file_location("summary_table", PKG.parent / "benchmarks" / "summary_table.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("benchmarks/summary_table.py")
     base = {"trials": 1, "f1_mean": 0.9, "travel_mm_mean": 400.0, "rotation_deg_mean": 190.0, "violations": 0.0}
     # an older results.json stored a std of 0 for one trial: still "n = 1"
     rows = [{**base, "problem": "paper_two_rings", "solver": "rasec", "f1_std": 0.0},

@@ -1,0 +1,18 @@
+"""A repository script (``benchmarks/*.py``, ``docs/*.py``) loaded as a module, so a test calls its functions."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+from types import ModuleType
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_script(relpath: str) -> ModuleType:
+    """The script at ``relpath`` (from the repository root), executed as a fresh module named after its file."""
+    path = ROOT / relpath
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
