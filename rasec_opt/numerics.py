@@ -1,6 +1,7 @@
 """Small numerical helpers every layer shares: one definition each.
 
 - :func:`sqdist`: squared distances (mm²) between two point sets;
+- :func:`nearest_sqdist`: each point's squared distance (mm²) to the nearest of a set, exactly;
 - :func:`minmax_span` / :func:`normalize`: min-max normalisation with the one
   guard for a constant vector (normalises to 0, never NaN);
 - :func:`nearest_grid_index`: the grid point nearest a point, with one tie rule;
@@ -16,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["VectorLayout", "blas_threads", "minmax_span", "nearest_grid_index", "normal_cdf", "normalize", "sqdist"]
+__all__ = ["VectorLayout", "blas_threads", "minmax_span", "nearest_grid_index", "nearest_sqdist", "normal_cdf", "normalize",
+           "sqdist"]
 
 #: relative size below which a span counts as zero (a constant vector)
 SPAN_REL = 1e-15
@@ -32,6 +34,14 @@ def sqdist(A: np.ndarray, B: np.ndarray) -> np.ndarray:
         - 2.0 * A @ B.T
     )
     return np.maximum(d2, 0.0)
+
+
+def nearest_sqdist(P: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Each point of ``P`` (N x 2)'s squared distance (mm²) to its nearest point of ``X`` (m ≥ 1
+    x 2), as dx² + dy² (exact where :func:`sqdist`'s expanded form rounds: for thresholds)."""
+    dx = P[:, 0, None] - X[None, :, 0]
+    dy = P[:, 1, None] - X[None, :, 1]
+    return (dx * dx + dy * dy).min(1)
 
 
 def normal_cdf(z: Any) -> np.ndarray:

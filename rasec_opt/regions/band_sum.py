@@ -85,9 +85,9 @@ def posterior_of_cells(G: np.ndarray, th: np.ndarray, cells: tuple, family: Band
     The posterior depends on the probes only through the cells, so one whose cells are those
     of a posterior computed lately (a probe told since then moved no cell: it lies far from
     this band) is that posterior again, bit for bit (a copy)."""
-    key = ("posterior", G.shape, G.tobytes(), th.tobytes(), family, float(min_weight)) + tuple(
-        a.tobytes() for a in cells)
-    P, mean = remembered(key, lambda: _posterior(G, th, cells, family, min_weight))
+    gk = (G.shape, G.tobytes())  # the grid's key, one copy for this posterior and its angles
+    key = ("posterior", gk, th.tobytes(), family, float(min_weight)) + tuple(a.tobytes() for a in cells)
+    P, mean = remembered(key, lambda: _posterior(G, gk, th, cells, family, min_weight))
     return P.copy(), mean
 
 
@@ -99,7 +99,7 @@ _BY_ANGLE_POINTS = 1000
 _BATCH = 1 << 14
 
 
-def _posterior(G: np.ndarray, th: np.ndarray, cells: tuple, family: BandFamily,
+def _posterior(G: np.ndarray, gk: tuple, th: np.ndarray, cells: tuple, family: BandFamily,
                min_weight: float) -> tuple[np.ndarray, float]:
     t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w = cells
     mean = float((th[t] * w).sum() / w.sum())
@@ -107,7 +107,7 @@ def _posterior(G: np.ndarray, th: np.ndarray, cells: tuple, family: BandFamily,
     t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w = (a[k] for a in (t, u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi, w))
     bounds = (u0, u1, A0, B1, c_lo, c_hi, d_lo, d_hi)
     if len(G) >= _BY_ANGLE_POINTS:
-        parts = _by_angle(G, th, t, bounds, family)
+        parts = _by_angle(G, gk, th, t, bounds, family)
     else:
         ug, vg = rotate(G, th[np.unique(t)])
         parts = [_pairs(ug, vg, np.searchsorted(np.unique(t), t), bounds, family)[:2]]
@@ -158,9 +158,9 @@ _ANGLES_BYTES = [0]
 _ANGLES_MAX_BYTES = 32 << 20
 
 
-def _by_angle(G: np.ndarray, th: np.ndarray, t: np.ndarray, bounds: tuple, family: BandFamily) -> list:
-    """Each angle's (point, term) pairs (:func:`_angle_pairs`), remembered by the angle's cells."""
-    gk = (G.shape, G.tobytes())
+def _by_angle(G: np.ndarray, gk: tuple, th: np.ndarray, t: np.ndarray, bounds: tuple, family: BandFamily) -> list:
+    """Each angle's (point, term) pairs (:func:`_angle_pairs`), remembered by the angle's cells
+    (``gk``: the grid's shape and bytes)."""
     tu, st = np.unique(t, return_index=True)
     en = np.append(st[1:], len(t))
     keys, parts = [], []

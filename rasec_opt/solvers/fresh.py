@@ -30,6 +30,7 @@ import numpy as np
 
 from ..acquisition import StepState
 from ..limits import NOISE
+from ..numerics import nearest_sqdist
 from ..robots import rotation_deg
 from .base import Proposal, grid_index_at
 
@@ -62,9 +63,7 @@ def unprobed(s: StepState, idx: np.ndarray) -> np.ndarray:
     idx = idx[~s.probed[idx]]
     X = np.asarray(s.gp.X, dtype=float).reshape(-1, 2)
     if len(idx) and len(X):
-        P = s.grid[idx]
-        d2 = (P[:, None, 0] - X[None, :, 0]) ** 2 + (P[:, None, 1] - X[None, :, 1]) ** 2
-        idx = idx[d2.min(axis=1) > FRESH_MM**2]
+        idx = idx[nearest_sqdist(s.grid[idx], X) > FRESH_MM**2]
     return idx
 
 

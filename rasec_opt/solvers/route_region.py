@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..numerics import nearest_sqdist
 from ..regions.base import RegionData, entropy_bits, f1_mask
 from ..regions.evidence import EvidenceMap
 from ..regions.registry import region_model
@@ -39,13 +40,6 @@ __all__ = ["OPEN_DAMP_MM", "RouteMap"]
 #: how far (mm) a probe made after the model was last fitted damps what is open around it: about
 #: the reach of one reading in the planner's GP (its length scale, 3.5-4 mm)
 OPEN_DAMP_MM: float = 3.0
-
-
-def _nearest_sqdist(G: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """The squared distance (mm²) of each grid point (N,) to its nearest point of ``X`` (m x 2, mm)."""
-    dx = G[:, 0, None] - X[None, :, 0]
-    dy = G[:, 1, None] - X[None, :, 1]
-    return (dx * dx + dy * dy).min(1)
 
 
 def _readings_key(data: RegionData, m: int | None = None) -> tuple:
@@ -122,7 +116,7 @@ class RouteMap:
         H = self._open[1]
         if m < n:
             new = data.X[m:]
-            d2 = _nearest_sqdist(data.grid, new)
+            d2 = nearest_sqdist(data.grid, new)
             H = H * (1.0 - np.exp(-0.5 * d2 / OPEN_DAMP_MM ** 2))
         return H
 
@@ -152,6 +146,6 @@ class RouteMap:
         H = self.open_now(s, every)
         w = max(0.0, self._open[2] - above) / (1.0 - above)
         if spread > 0 and len(s.gp.X):
-            d2 = _nearest_sqdist(s.grid, s.gp.X)
+            d2 = nearest_sqdist(s.grid, s.gp.X)
             H = H * (1.0 - np.exp(-0.5 * d2 / spread ** 2))
         return (1.0 - w) * base + weight * w * H * H
