@@ -274,8 +274,12 @@ class Problem:
         if ph is None or ph.random is None:
             return self
         layout = replace(ph.random, seed=int(seed))
-        return replace(self, phantom=replace(ph, regions=layout.draw(self.workspace.size_mm), random=layout),
-                       name=f"{self.name}[{seed}]")
+        try:
+            regions = layout.draw(self.workspace.size_mm)
+        except (RuntimeError, ValueError) as exc:  # a generator whose layout 0 loads may fail another seed
+            table = "shapes" if hasattr(layout, "classes") else "random"
+            raise ProblemError(f"{self.source}: phantom.{table}: cannot draw layout {seed}: {exc}") from None
+        return replace(self, phantom=replace(ph, regions=regions, random=layout), name=f"{self.name}[{seed}]")
 
 
 _FIELDS = {f.name for f in fields(Problem)}

@@ -95,14 +95,15 @@ def layout_class(random: Any) -> str | None:
 
 
 #: the keys of :class:`ShapeLayout` that are (low, high) ranges: name -> (integer?, largest high)
-_RANGES = {f.name: (f.name.endswith("count"), 6 if f.name.endswith("count") else math.inf)
+_RANGES = {f.name: (f.name.endswith("count"),
+                   6 if f.name.endswith("count") else 360.0 if f.name == "arc_span_deg" else math.inf)
            for f in fields(ShapeLayout) if f.name not in ("classes", "gap_mm", "margin_mm", "seed")}
 
 
 def check_layout(layout: ShapeLayout, where: str) -> None:
     """Every key of ``layout``: ``ValueError`` naming ``where`` and the key when a range is empty
-    (low > high), a size is not positive, a value is not finite, a class is unknown or the
-    angle range is wider than 180°."""
+    (low > high), a size is not positive, a value is not finite, a class is unknown, the
+    angle range is wider than 180° or an arc spans more than 360°."""
     cl = layout.classes
     if not isinstance(cl, tuple) or not cl or not all(isinstance(c, str) and c in SHAPE_CLASSES for c in cl):
         raise ValueError(f"{where}.classes: expected a non-empty list of {list(SHAPE_CLASSES)}, got {cl!r}")
@@ -123,6 +124,8 @@ def check_layout(layout: ShapeLayout, where: str) -> None:
             raise ValueError(f"{where}.{key}: expected integers 1 <= low <= high <= {top}, got {list(v)!r}")
         if not lo > 0:
             raise ValueError(f"{where}.{key}: expected positive sizes, got {list(v)!r}")
+        if hi > top:  # an arc spans at most the whole circle (its outline has one vertex per few degrees)
+            raise ValueError(f"{where}.{key}: expected values in (0, {top:g}], got {list(v)!r}")
     for key in ("gap_mm", "margin_mm"):
         v = getattr(layout, key)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:

@@ -87,6 +87,8 @@ BAD_SHAPES = [
     ("width_mm", [6, math.inf], r"phantom.shapes.width_mm: expected \[low, high\] \(two finite numbers\)"),
     ("arc_span_deg", [math.nan, 90], r"phantom.shapes.arc_span_deg: expected \[low, high\] \(two finite"),
     ("angle_deg", [-100, 90], "phantom.shapes.angle_deg: the range is 190° wide; expected at most 180°"),
+    ("arc_span_deg", [90, 400], r"phantom.shapes.arc_span_deg: expected values in \(0, 360\]"),
+    ("arc_span_deg", [90, 1e308], r"phantom.shapes.arc_span_deg: expected values in \(0, 360\]"),
     ("gap_mm", -1.0, "phantom.shapes.gap_mm: expected a number >= 0"),
     ("margin_mm", math.inf, "phantom.shapes.margin_mm: expected a finite number"),
     ("count", [1.5, 3], "phantom.shapes.count: expected integers"),
@@ -125,3 +127,20 @@ def test_a_layout_that_cannot_be_placed_names_the_table():
     too_big = {**BASE, "phantom": {"shapes": {"classes": ["disc"], "diameter_mm": [49, 49], "count": [1, 1]}}}
     with pytest.raises(ProblemError, match=f"^{SRC}: phantom.shapes: cannot draw this layout: .*could not place"):
         problem_from_dict(too_big, source=SRC)
+
+
+def test_a_seed_whose_layout_cannot_be_placed_is_a_problem_error(tmp_path, capsys):
+    """Layout 0 (a band) loads; layout 1 (a disc wider than the room inside the margins) cannot be
+    placed: ``with_layout``, ``run --seed 1`` and ``bench`` name the file, the table and the seed."""
+    from cli_invoke import invoke
+
+    data = {**BASE, "n_probes": 3, "phantom": {"shapes": {"classes": ["tilted", "disc"], "diameter_mm": [49, 49],
+                                                          "count": [1, 1]}}}
+    p = problem_from_dict(data, source=SRC)
+    with pytest.raises(ProblemError, match=f"^{SRC}: phantom.shapes: cannot draw layout 1: .*could not place"):
+        p.with_layout(1)
+    f = tmp_path / "crowded.toml"
+    f.write_text('n_probes = 3\n[workspace]\nsize_mm = [50, 50]\n[phantom.shapes]\nclasses = ["tilted", "disc"]\n'
+                 'diameter_mm = [49, 49]\ncount = [1, 1]\n')
+    code, _, err = invoke(["run", str(f), "--solver", "random", "--seed", "1"], capsys)
+    assert code == 2 and err.count("\n") == 0 and "phantom.shapes: cannot draw layout 1" in err, err
