@@ -319,3 +319,43 @@ def test_a_readings_file_too_large_is_refused_before_it_is_read(tmp_path):
         fh.truncate(MAX_READINGS_BYTES + 1)
     with pytest.raises(ReadingsError, match=r"huge\.csv: 50 MB; expected a readings file of at most"):
         read_readings(path)
+
+
+def _lattice_as_written(half, dx, dy, ox, oy, spacing):
+    """The lattice by its definition (rows dy apart, points dx apart, odd rows shifted by dx / 2)."""
+    pts = set()
+    for k, yy in enumerate(np.arange(-half[1] + oy, half[1] + 1e-9, dy)):
+        for xx in np.arange(-half[0] + ox + 0.5 * dx * (k % 2), half[0] + 1e-9, dx):
+            if abs(xx) <= half[0]:
+                pts.add((spacing * round(xx / spacing), spacing * round(yy / spacing)))
+    return np.array(sorted(pts), dtype=float).reshape(-1, 2)
+
+
+def test_the_lattice_is_bounded_by_the_grid_whatever_its_options():
+    """Steps below the grid spacing (0.01 mm ran for minutes, 1e-300 and an offset of 1e308 failed in
+    numpy with no key named) give the lattice of a one-spacing step; an offset past the patch, none."""
+    from rasec_opt.solvers.lattice import staggered_lattice
+
+    for dx, dy, ox, oy in [(15.0, 6.0, 7.5, 3.0), (10.0, 5.0, 0.0, 0.0), (1.0, 1.0, 0.0, 0.0), (1e308, 1e308, 0.0, 0.0)]:
+        assert np.array_equal(staggered_lattice((25, 20), dx, dy, ox, oy, 1.0),
+                              _lattice_as_written((25, 20), dx, dy, ox, oy, 1.0))
+    fine = staggered_lattice((25, 20), 1e-300, 1e-300, 0.0, 0.0, 1.0)
+    assert np.array_equal(fine, staggered_lattice((25, 20), 1.0, 1.0, 0.0, 0.0, 1.0)) and len(fine) <= 51 * 41
+    assert len(staggered_lattice((25, 20), 15.0, 6.0, 1e308, 0.0, 1.0)) == 0
+    assert len(staggered_lattice((25, 20), 15.0, 6.0, 0.0, 1e308, 1.0)) == 0
+    p = problem_from_dict({"n_probes": 4, "workspace": {"size_mm": [20, 10]},
+                           "phantom": {"regions": [{"shape": "rect", "center_mm": [0, 0], "size_mm": [10, 4]}]},
+                           "constraints": {"max_step_mm": 3.0}})
+    for opts in ({"dx_mm": 1e-300, "dy_mm": 1e-300}, {"ox_mm": 1e308}):
+        res = run_episode(p, "lattice", seed=1, solver_options=opts)
+        assert len(res.probes) == 4 and res.violations["any"] == 0
+
+
+@pytest.mark.parametrize("solver, option, value, allowed", [
+    ("bands", "angle_step_deg", 1e-300, r"\[0.01, 10\]"),     # np.arange(-90, 90, 1e-300): the box model dropped silently
+    ("lattice", "angle_step_deg", 1e-4, r"\[0.01, 10\]"),
+    ("casadi_joint", "n_max", 10**8, r"\[1, 2048\] or none"),  # std::bad_alloc traceback; 4096 held 1.4 GB, 19 s
+])
+def test_options_that_would_blow_up_are_refused_naming_the_option(solver, option, value, allowed):
+    with pytest.raises(SolverError, match=f"option {option}: expected .*{allowed}"):
+        make_solver(solver, **{option: value})

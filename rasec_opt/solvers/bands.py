@@ -45,7 +45,7 @@ __all__ = ["Bands", "BandsOptions", "box_map", "box_settings", "ellipse_gap_mm",
 
 @dataclass(frozen=True)
 class BandsOptions(EdgeOptions):
-    angle_step_deg: float = option(0.5, "step of the box-angle search (deg)", gt=0, le=10)
+    angle_step_deg: float = option(0.5, "step of the box-angle search (deg)", ge=0.01, le=10)
     tau_mm: float = option(0.3, "temperature of the soft-min box margin (mm)", gt=0)
     open_mm: float = option(1.0, "a side with no probe beyond it lies this far past the outermost soft probe (mm)", ge=0)
     explore_mm: float = option(13.0, "explore while an empty ellipse has a semi-axis above this (mm)", ge=0)

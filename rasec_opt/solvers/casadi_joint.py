@@ -92,7 +92,8 @@ class CasadiJointOptions(Eq1Options):
                           choices=("limited-memory", "exact"))
     tol: float = option(1e-6, "IPOPT convergence tolerance", gt=0)
     margin: float = option(1e-5, "tightening of the travel (mm) and rotation (deg) limits inside the NLP", ge=0)
-    n_max: int | None = option(None, "GP padding size (none: size classes 64, 128, 256, …; one NLP per class)", ge=1)
+    n_max: int | None = option(None, "GP padding size (none: size classes 64, 128, 256, …; one NLP per class, "
+                                        "of n_max² parameters)", ge=1, le=2048)
     graph: str = option("MX", "CasADi graph: MX (dense GP products) or SX (scalar; faster to build)",
                         choices=("MX", "SX"))
     start_sep: float = option(2.0, "starts at least this many grid spacings apart where possible", ge=0)

@@ -128,16 +128,24 @@ class _Memo:
         return v
 
 
+def _steps(start: float, stop: float, step: float) -> np.ndarray:
+    """``start``, ``start + step``, ... up to ``stop`` (mm); none when ``start`` lies beyond it."""
+    return np.arange(start, stop + 1e-9, step) if start <= stop + 1e-9 else np.zeros(0)
+
+
 def staggered_lattice(half_mm: tuple[float, float] = (25.0, 25.0), dx_mm: float = 15.0, dy_mm: float = 6.0,
                       ox_mm: float = 7.5, oy_mm: float = 3.0, spacing_mm: float = 1.0) -> np.ndarray:
     """Points (k x 2, mm, on the grid) of a staggered lattice: rows ``dy_mm`` apart, points
     ``dx_mm`` apart along a row, odd rows shifted by ``dx_mm / 2``; first row/column at
-    ``-half + oy_mm`` / ``-half + ox_mm``."""
+    ``-half + oy_mm`` / ``-half + ox_mm`` (none past the far edge). A step below ``spacing_mm``
+    is taken as ``spacing_mm``."""
     hx, hy = half_mm
+    # points snap to the grid, so a step below its spacing adds nothing but work (0.01 mm ran for minutes)
+    dx_mm, dy_mm = max(dx_mm, spacing_mm), max(dy_mm, spacing_mm)
     pts = set()
-    for k, yy in enumerate(np.arange(-hy + oy_mm, hy + 1e-9, dy_mm)):
+    for k, yy in enumerate(_steps(-hy + oy_mm, hy, dy_mm)):
         off = 0.5 * dx_mm * (k % 2)
-        for xx in np.arange(-hx + ox_mm + off, hx + 1e-9, dx_mm):
+        for xx in _steps(-hx + ox_mm + off, hx, dx_mm):
             if -hx <= xx <= hx:
                 pts.add((spacing_mm * round(xx / spacing_mm), spacing_mm * round(yy / spacing_mm)))
     P = np.array(sorted(pts), dtype=float).reshape(-1, 2)
