@@ -14,7 +14,7 @@ from rasec_opt.regions import ProbeSet, RegionData, RegionModel, f1_mask, fit_re
 from rasec_opt.regions.background_gp import BackgroundGP
 from rasec_opt.regions.band_model import BandModel
 from rasec_opt.regions.evidence import EvidenceMap, default_models
-from rasec_opt.regions.gp_level import GPLevelSet
+from rasec_opt.regions.gp_level import GPLevelSet, level_probability
 
 g = np.arange(-12.0, 12.5, 1.0)
 GRID = np.array([(x, y) for y in g for x in g])
@@ -196,3 +196,35 @@ def test_a_refit_continued_from_fewer_readings_is_the_fresh_refit():
             g.reset_data(X[:m][~drop[:m]], y[:m][~drop[:m]])
             assert np.array_equal(w.mu, g.mean) and np.array_equal(w.sigma, g.std)
     assert 0 < len(base._REFITS) <= base._REFITS_MAX
+
+
+@dataclass(frozen=True)
+class _Failing:
+    name: str = "broken"
+
+    def probability(self, data):
+        raise np.linalg.LinAlgError("matrix is not positive definite")
+
+    def evidence(self, data):
+        raise np.linalg.LinAlgError("matrix is not positive definite")
+
+
+def test_a_fit_that_fails_in_the_reused_evidence_is_dropped_with_its_error():
+    X, y = _disc_readings()
+    d = _data(X, y)
+    m = EvidenceMap((_Fixed("a", 0.2, -10.0), _Failing()))
+    failures: dict[str, str] = {}
+    ev = m.evidence_of(d, failures)
+    assert math.isnan(ev["broken"]) and "LinAlgError" in failures["broken"]
+    fit = m.fit(d, evidence=ev, failures=failures)
+    assert fit.weights == {"a": 1.0}
+    assert fit.dropped["broken"].startswith("fit failed: LinAlgError: matrix is not positive definite")
+
+
+def test_when_every_model_fails_the_map_falls_back_to_the_planners_gp():
+    X, y = _disc_readings()
+    d = _data(X, y)
+    fit = EvidenceMap((_Failing(),)).fit(d)
+    assert fit.weights == {} and "broken" in fit.dropped
+    assert np.isfinite(fit.p_inside).all()
+    np.testing.assert_allclose(fit.p_inside, level_probability(d.mu, d.sigma, d.level))

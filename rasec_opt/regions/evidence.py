@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .base import RegionData, RegionModel, entropy_bits, f1_mask, label_evidence
+from .gp_level import level_probability
 
 __all__ = ["DEFAULT_TEMPERATURE", "EvidenceFit", "EvidenceMap", "default_models", "evidence_estimate"]
 
@@ -102,11 +103,15 @@ class EvidenceMap:
             return float(model.evidence(data))
         return label_evidence(model, data, self.folds)
 
-    def fit(self, data: RegionData, evidence: dict[str, float] | None = None) -> EvidenceFit:
+    def fit(self, data: RegionData, evidence: dict[str, float] | None = None,
+            failures: dict[str, str] | None = None) -> EvidenceFit:
         """Every model's P and evidence on ``data``, and their weighted map. ``evidence``: the
         models' evidence (nats, by name) computed before, e.g. on fewer readings
-        (:meth:`evidence_of`), instead of on ``data``; a model missing from it is dropped."""
+        (:meth:`evidence_of`), instead of on ``data``; a model missing from it is dropped;
+        ``failures``: why a model's evidence there is missing or NaN (:meth:`evidence_of`),
+        the reason recorded for dropping it."""
         Ps, ev, dropped = {}, {}, {}
+        failures = failures or {}
         for m in self.models:
             try:
                 P = np.clip(np.asarray(m.probability(data), dtype=float), 0.0, 1.0)
@@ -115,16 +120,19 @@ class EvidenceMap:
                 dropped[m.name] = f"fit failed: {type(exc).__name__}: {exc}"
                 continue
             ev[m.name] = e
-            if not math.isfinite(e):
+            if m.name in failures and not math.isfinite(e):
+                dropped[m.name] = failures[m.name]
+            elif evidence is not None and m.name not in evidence:
+                dropped[m.name] = "no evidence given for it"
+            elif not math.isfinite(e):
                 dropped[m.name] = f"evidence is {e!r} (not finite)"
             elif not np.isfinite(P).all():
                 dropped[m.name] = "P(inside) is not finite everywhere"
             else:
                 Ps[m.name] = P
         if not Ps:
-            first = self.models[0]
-            P = np.clip(np.nan_to_num(np.asarray(first.probability(data), dtype=float), nan=0.5), 0.0, 1.0)
-            dropped.setdefault(first.name, "every model dropped")
+            P = _fallback_probability(self.models[0], data)
+            dropped.setdefault(self.models[0].name, "every model dropped")
             mask, f1 = f1_mask(P)
             return EvidenceFit(P, mask, f1, ev, {}, dropped, entropy_bits(P), "")
         names = list(Ps)
@@ -136,17 +144,33 @@ class EvidenceMap:
         weights = {n: float(wi) for n, wi in zip(names, w)}
         return EvidenceFit(P, mask, f1, ev, weights, dropped, entropy_bits(P), names[int(np.argmax(w))])
 
-    def evidence_of(self, data: RegionData) -> dict[str, float]:
+    def evidence_of(self, data: RegionData, failures: dict[str, str] | None = None) -> dict[str, float]:
         """Every model's evidence on ``data`` (nats, by name; NaN where the fit failed): what
-        :meth:`fit` weighs by, to compute once and reuse while the readings grow."""
+        :meth:`fit` weighs by, to compute once and reuse while the readings grow. ``failures``:
+        a dict that is given, for every failed fit, the reason (the error's type and text)."""
         out = {}
         for m in self.models:
             try:
                 out[m.name] = self.evidence(m, data)
-            except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
                 out[m.name] = math.nan
+                if failures is not None:
+                    failures[m.name] = f"fit failed: {type(exc).__name__}: {exc}"
         return out
 
     def probability(self, data: RegionData) -> np.ndarray:
         """The weighted P(inside) (so the map is itself a region model)."""
         return self.fit(data).p_inside
+
+
+def _fallback_probability(model: RegionModel, data: RegionData) -> np.ndarray:
+    """P(inside) (N,) when every model was dropped: ``model``'s P where it is finite, else the
+    planner's own GP level set (``data.mu``, ``data.sigma``), which needs no fit."""
+    try:
+        P = np.asarray(model.probability(data), dtype=float)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+        P = np.full(len(data.grid), math.nan)
+    if P.shape != (len(data.grid),):
+        P = np.full(len(data.grid), math.nan)
+    gp = level_probability(data.mu, data.sigma, data.level)
+    return np.clip(np.where(np.isfinite(P), P, gp), 0.0, 1.0)

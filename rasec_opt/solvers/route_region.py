@@ -56,7 +56,7 @@ class RouteMap:
         self.model = region_model(name, band)
         self._band = band
         self.every, self.horizon = max(1, int(every)), int(horizon)
-        self._ev: tuple[tuple, dict] | None = None
+        self._ev: tuple[tuple, dict, dict] | None = None
         self._fit: tuple[tuple, np.ndarray, np.ndarray] | None = None
         self._open: tuple[tuple, np.ndarray, float] | None = None
         self.band_name = getattr(band, "name", "bands")
@@ -68,14 +68,16 @@ class RouteMap:
         """How many of ``n`` readings the evidence is computed on."""
         return n if n >= self.horizon else (n // self.every) * self.every
 
-    def _evidence(self, data: RegionData) -> dict[str, float]:
+    def _evidence(self, data: RegionData) -> tuple[dict[str, float], dict[str, str]]:
+        """(every model's evidence, why a fit failed) on the first :meth:`evidence_count` readings."""
         m = self.evidence_count(data.gp.n)
         key = (m, _readings_key(data, m))
         if self._ev is None or self._ev[0] != key:
             n = data.gp.n
             prefix = data if m == n else data.without(np.arange(n) >= m)
-            self._ev = (key, self.model.evidence_of(prefix))
-        return self._ev[1]
+            failures: dict[str, str] = {}
+            self._ev = (key, self.model.evidence_of(prefix, failures), failures)
+        return self._ev[1], self._ev[2]
 
     def fit(self, s) -> tuple[np.ndarray, np.ndarray]:
         """(P(inside) (N,), the F1-optimal mask (N,)) on ``s`` (a StepState or RegionData)."""
@@ -83,7 +85,8 @@ class RouteMap:
         key = _readings_key(data)
         if self._fit is None or self._fit[0] != key:
             if isinstance(self.model, EvidenceMap):
-                f = self.model.fit(data, evidence=self._evidence(data))
+                ev, failures = self._evidence(data)
+                f = self.model.fit(data, evidence=ev, failures=failures)
                 P, mask = f.p_inside, f.mask
                 self.weights, self.dropped = f.weights, f.dropped
             else:
