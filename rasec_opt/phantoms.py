@@ -251,6 +251,18 @@ class Probe:
         return clean + sign * float(rng.uniform(2.0, 6.0)) * abs(lam - gam)
 
 
+def _may_fit(center_mm: np.ndarray, size_mm: tuple[float, float], angle_deg: float, room_mm: np.ndarray) -> bool:
+    """False when the band's bounding box (computed, with a slack for rounding) certainly leaves
+    ``±room_mm``: rejecting such draws before building them keeps hopeless size ranges
+    (``length_mm = [20, 1e308]``) from taking minutes, and accepts or rejects exactly as before."""
+    a = math.radians(angle_deg)
+    c, s = abs(math.cos(a)), abs(math.sin(a))
+    L, W = size_mm
+    ext = 0.5 * np.array([c * L + s * W, s * L + c * W])
+    slack = 1e-6 + 1e-9 * (L + W)
+    return bool(np.all(np.abs(center_mm) + ext <= room_mm + slack))
+
+
 def random_rings(
     seed: int,
     size_mm: tuple[float, float] = (50.0, 50.0),
@@ -278,6 +290,8 @@ def random_rings(
                 W = rng.uniform(*width_mm)
                 ang = rng.uniform(*angle_deg)
                 c = rng.uniform(-half, half)
+                if not _may_fit(c, (L, W), ang, half - margin_mm):
+                    continue  # the same draw as the exact test below rejects, without building the band
                 poly = Rect(c, (L, W), ang)
                 lo, hi = poly.bounds()
                 if np.any(lo < -half + margin_mm) or np.any(hi > half - margin_mm):

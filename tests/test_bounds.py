@@ -359,3 +359,20 @@ def test_the_lattice_is_bounded_by_the_grid_whatever_its_options():
 def test_options_that_would_blow_up_are_refused_naming_the_option(solver, option, value, allowed):
     with pytest.raises(SolverError, match=f"option {option}: expected .*{allowed}"):
         make_solver(solver, **{option: value})
+
+
+def test_hopeless_band_sizes_are_rejected_before_a_band_is_built(monkeypatch):
+    """``length_mm = [20, 1e308]`` loaded for minutes (each rejected draw built its polygon, ~0.2 ms):
+    a draw that cannot fit is rejected from its bounding box, and the polygons built are the few that may."""
+    from rasec_opt import phantoms
+    from rasec_opt.band_family import BandFamily
+
+    built = []
+    real = phantoms.Rect
+    monkeypatch.setattr(phantoms, "Rect", lambda *a, **k: built.append(a) or real(*a, **k))
+    with pytest.raises(RuntimeError, match="could not place"):
+        phantoms.random_rings(0, family=BandFamily(length_mm=(20.0, 1e308)), max_tries=3)
+    assert len(built) <= 3, len(built)
+    built.clear()
+    layout = phantoms.random_rings(7)   # an ordinary draw: what is built is what is tested exactly
+    assert 0 < len(layout) <= len(built)
