@@ -169,7 +169,7 @@ def number(d: dict, key: str, where: str, default=None, positive=False, nonneg=F
     if positive and not v > 0:
         raise error(f"{where}.{key}: expected a positive number, got {v!r}")
     if nonneg and not v >= 0:
-        raise error(f"{where}.{key}: expected a number >= 0, got {v!r}")
+        raise error(f"{where}.{key}: expected {'an integer' if integer else 'a number'} >= 0, got {v!r}")
     return v
 
 

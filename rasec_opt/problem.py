@@ -197,7 +197,7 @@ def _random_layout(rnd: dict, where: str) -> RandomLayout:
         if "max_angle_deg" in rnd:
             raise ProblemError(f"{where}.angle_deg: give either angle_deg or max_angle_deg, not both")
         given["angle_deg"] = _pair(rnd, "angle_deg", where)
-    layout = RandomLayout(**given, seed=int(_num(rnd, "seed", where, default=0, integer=True)))
+    layout = RandomLayout(**given, seed=int(_num(rnd, "seed", where, default=0, integer=True, nonneg=True)))
     try:
         _ = layout.family  # the family is validated when it is built
     except FamilyError as exc:
@@ -214,7 +214,7 @@ def _shape_layout(d: dict, where: str) -> ShapeLayout:
     given: dict[str, Any] = {}
     for key, v in d.items():
         if key == "seed":
-            given[key] = int(_num(d, "seed", where, integer=True))
+            given[key] = int(_num(d, "seed", where, integer=True, nonneg=True))
         elif key in ("gap_mm", "margin_mm"):
             given[key] = float(_num(d, key, where, nonneg=True))
         elif not isinstance(v, list):

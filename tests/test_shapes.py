@@ -144,3 +144,12 @@ def test_a_seed_whose_layout_cannot_be_placed_is_a_problem_error(tmp_path, capsy
                  'diameter_mm = [49, 49]\ncount = [1, 1]\n')
     code, _, err = invoke(["run", str(f), "--solver", "random", "--seed", "1"], capsys)
     assert code == 2 and err.count("\n") == 0 and "phantom.shapes: cannot draw layout 1" in err, err
+
+
+@pytest.mark.parametrize("table", [{"shapes": {"classes": ["disc"]}}, {"random": {"count": [1, 2]}}])
+@pytest.mark.parametrize("seed", [-1, 1.5, True])
+def test_a_layouts_seed_is_an_integer_at_least_zero(table, seed):
+    name = next(iter(table))
+    data = {**BASE, "phantom": {name: {**table[name], "seed": seed}}}
+    with pytest.raises(ProblemError, match=rf"^{SRC}: phantom\.{name}\.seed: expected an integer( >= 0)?, got"):
+        problem_from_dict(data, source=SRC)
