@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .inert import shown
+
 __all__ = ["RING_FAMILY", "BandFamily", "FamilyError"]
 
 
@@ -32,13 +34,13 @@ def _range(key: str, v, positive: bool) -> tuple[float, float]:
     try:
         lo, hi = (float(a) for a in v)
     except (TypeError, ValueError):
-        raise FamilyError(key, f"expected [min, max] (two numbers), got {v!r}") from None
+        raise FamilyError(key, f"expected [min, max] (two numbers), got {shown(v)}") from None
     if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise FamilyError(key, f"expected two finite numbers, got {v!r}")
+        raise FamilyError(key, f"expected two finite numbers, got {shown(v)}")
     if positive and lo <= 0:
-        raise FamilyError(key, f"expected positive sizes, got {v!r}")
+        raise FamilyError(key, f"expected positive sizes, got {shown(v)}")
     if lo > hi:
-        raise FamilyError(key, f"expected min <= max (an empty range), got {v!r}")
+        raise FamilyError(key, f"expected min <= max (an empty range), got {shown(v)}")
     return lo, hi
 
 
@@ -65,7 +67,7 @@ class BandFamily:
         lo, hi = _range("angle_deg", self.angle_deg, positive=False)
         if hi - lo > 180.0 + 1e-9:
             raise FamilyError("angle_deg", f"expected a range of at most 180 deg (a band turned by 180 deg is "
-                                           f"the same band), got {self.angle_deg!r}")
+                                           f"the same band), got {shown(self.angle_deg)}")
         set_("angle_deg", (lo, hi))
         c = self.count
         try:
@@ -74,7 +76,7 @@ class BandFamily:
         except (TypeError, ValueError, OverflowError):
             ok = False
         if not ok:
-            raise FamilyError("count", f"expected [min, max], integers 1 <= min <= max, got {c!r}")
+            raise FamilyError("count", f"expected [min, max], integers 1 <= min <= max, got {shown(c)}")
         set_("count", (int(c0), int(c1)))
 
     @classmethod

@@ -229,6 +229,7 @@ def _main(argv: Sequence[str] | None) -> int:
     # imported after parsing, so that --help and usage errors stay light
     from .datafiles import use_dirs
     from .gp import GPNumericalError
+    from .inert import shown
     from .numerics import blas_threads
     from .planner import PlannerError
     from .problem import ProblemError
@@ -241,7 +242,7 @@ def _main(argv: Sequence[str] | None) -> int:
         for flag in ("problems_dir", "presets_dir"):
             for d in getattr(args, flag, ()):
                 if not d.strip() or not Path(d).is_dir():
-                    raise UsageError(f"--{flag.replace('_', '-')}: expected a folder of .toml files, got {d!r}")
+                    raise UsageError(f"--{flag.replace('_', '-')}: expected a folder of .toml files, got {shown(d)}")
         with blas_threads(1, user_api=None), use_dirs(getattr(args, "problems_dir", ()), getattr(args, "presets_dir", ())):
             return int(args.func(args) or 0)
     except (UsageError, ProblemError, SolverError, PlannerError) as exc:
@@ -280,7 +281,12 @@ def _one_line(exc: BaseException) -> str:
     """The message on one line, control characters from files shown as escapes (``inert``)."""
     from .inert import inert
 
-    return inert(" ".join(str(exc).split()))
+    text = inert(" ".join(str(exc).split()))
+    return text if len(text) <= MAX_ERROR_CHARS else f"{text[:MAX_ERROR_CHARS]}… ({len(text)} characters)"
+
+
+#: the longest error line printed: a message quoting a huge value from a file is cut here
+MAX_ERROR_CHARS = 2000
 
 
 def _probe_dir(folder: Path, option: str) -> None:
@@ -300,6 +306,7 @@ def _probe_dir(folder: Path, option: str) -> None:
 def _check_outputs(args) -> None:
     """Output paths fail now, not after minutes of computing: files' folders and --out folders;
     a device, FIFO or socket where a file would be written is refused (``check_target``)."""
+    from .inert import shown
     from .targets import check_target
 
     for opt in ("json", "plot"):
@@ -313,7 +320,7 @@ def _check_outputs(args) -> None:
     out = getattr(args, "out", None)
     if out is not None:
         if not out.strip():  # Path("") is the current folder: files would land there unasked
-            raise UsageError(f"--out: expected a folder, got {out!r}")
+            raise UsageError(f"--out: expected a folder, got {shown(out)}")
         if Path(out).is_dir():
             for entry in Path(out).iterdir():
                 if entry.suffix in (".json", ".csv", ".md", ".png", ".svg") and not entry.is_dir():

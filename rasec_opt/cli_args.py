@@ -7,6 +7,8 @@ import math
 import re
 from pathlib import Path
 
+from .inert import shown
+
 __all__ = ["MAX_PROBES", "Parser", "int_at_least", "output_path", "positive_float", "positive_int", "solver_name"]
 
 #: what a number given with a leading '-' looks like: -3, -.5, -1e3, -inf, -nan, -Infinity
@@ -45,9 +47,9 @@ def positive_float(name: str):
         try:
             v = float(s)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {s!r}") from None
+            raise argparse.ArgumentTypeError(f"expected a number, got {shown(s)}") from None
         if not (v > 0 and not math.isnan(v)):
-            raise argparse.ArgumentTypeError(f"expected a positive number, got {s!r}")
+            raise argparse.ArgumentTypeError(f"expected a positive number, got {shown(s)}")
         return v
     return conv
 
@@ -61,12 +63,12 @@ def int_at_least(lo: int, hi: int | None = None):
         try:
             v = int(s)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {s!r}") from None
+            raise argparse.ArgumentTypeError(f"expected an integer, got {shown(s)}") from None
         if v < lo:
             kind = "a positive integer" if lo == 1 else f"an integer >= {lo}"
-            raise argparse.ArgumentTypeError(f"expected {kind}, got {s!r}")
+            raise argparse.ArgumentTypeError(f"expected {kind}, got {shown(s)}")
         if hi is not None and v > hi:
-            raise argparse.ArgumentTypeError(f"expected an integer in {lo}..{hi}, got {s!r}")
+            raise argparse.ArgumentTypeError(f"expected an integer in {lo}..{hi}, got {shown(s)}")
         return v
     return conv
 
@@ -96,7 +98,7 @@ def output_path(kind: str):
             formats = sorted(Figure().canvas.get_supported_filetypes())
             if p.suffix[1:].lower() not in formats:
                 raise argparse.ArgumentTypeError(
-                    f"expected a figure path ending in one of .{', .'.join(formats)} (or no suffix: .png), got {s!r}"
+                    f"expected a figure path ending in one of .{', .'.join(formats)} (or no suffix: .png), got {shown(s)}"
                 )
         return s
     return conv
@@ -112,8 +114,8 @@ def positive_int(name: str):
         try:
             v = int(s)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}") from None
+            raise argparse.ArgumentTypeError(f"expected a positive integer, got {shown(s)}") from None
         if v < 1:
-            raise argparse.ArgumentTypeError(f"expected a positive integer, got {s!r}")
+            raise argparse.ArgumentTypeError(f"expected a positive integer, got {shown(s)}")
         return v
     return conv

@@ -13,7 +13,7 @@ from typing import Any
 
 from .cli_io import write_whole
 from .config import DuplicateKeyError, json_loads, json_text
-from .inert import inert, inert_text
+from .inert import inert, inert_text, shown
 from .robots import robot_model, robot_names
 
 __all__ = ["BENCH_OUT", "UsageError", "cmd_bench", "cmd_estimate", "cmd_list", "cmd_plot", "cmd_reproduce", "cmd_run", "cmd_solvers",
@@ -36,7 +36,7 @@ def _parse_options(items: Sequence[str] | None, solver: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items or []:
         if "=" not in item:
-            raise UsageError(f"--option: expected KEY=VALUE (e.g. theta=0.3), got {item!r}")
+            raise UsageError(f"--option: expected KEY=VALUE (e.g. theta=0.3), got {shown(item)}")
         k, v = item.split("=", 1)
         try:
             out[k.strip()] = solver_class(solver).Options.parse(k.strip(), v)
@@ -350,7 +350,7 @@ def cmd_plot(args) -> int:
                     raise UsageError(f"--results: {src}: row {i + 1}: {key}: expected a name (a string), "
                                      f"got {type(r.get(key)).__name__ if key in r else 'nothing'}")
         if args.problem and args.problem not in {r.get("problem") for r in rows}:
-            raise UsageError(f"plot pareto: {args.problem!r} is not a problem in {src}")
+            raise UsageError(f"plot pareto: {shown(args.problem)} is not a problem in {src}")
         try:
             if args.problem:
                 written = plot_pareto(rows, out / f"pareto_{clean_name(args.problem)}", problems=[args.problem])

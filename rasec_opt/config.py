@@ -18,6 +18,7 @@ from typing import Any
 
 from .bounds import MAX_CONFIG_BYTES
 from .datafiles import data_files, find_data_file
+from .inert import shown
 
 __all__ = ["ConfigError", "DuplicateKeyError", "check_keys", "choice", "find_or_raise", "is_number", "json_loads",
            "json_text", "number", "pair", "plain", "read_toml", "table", "word_or_number"]
@@ -92,7 +93,7 @@ def _unique_pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in pairs:
         if k in out:
-            raise DuplicateKeyError(f"key {k!r} appears twice in one object")
+            raise DuplicateKeyError(f"key {shown(k)} appears twice in one object")
         out[k] = v
     return out
 
@@ -124,7 +125,7 @@ def check_keys(d: Any, allowed: set[str], where: str, error: type[Exception] = C
         raise error(f"{where}: expected a table, got {type(d).__name__}")
     unknown = sorted(set(d) - allowed)
     if unknown:
-        raise error(f"{where}: unknown key {unknown[0]!r}; expected one of {sorted(allowed)}")
+        raise error(f"{where}: unknown key {shown(unknown[0])}; expected one of {sorted(allowed)}")
 
 
 def table(d: dict, key: str, allowed: set[str], where: str, error: type[Exception] = ConfigError) -> dict[str, Any]:
@@ -140,7 +141,7 @@ def choice(d: dict, key: str, where: str, allowed: tuple[str, ...], default: str
     v = d.get(key, default)
     if not isinstance(v, str) or v not in allowed:
         words = f"{allowed[0]!r} or {allowed[1]!r}" if len(allowed) == 2 else f"one of {list(allowed)}"
-        raise error(f"{where}.{key}: expected {words}, got {v!r}")
+        raise error(f"{where}.{key}: expected {words}, got {shown(v)}")
     return v
 
 
@@ -150,7 +151,7 @@ def word_or_number(d: dict, key: str, where: str, words: tuple[str, ...], defaul
     v = d.get(key, default)
     if not ((isinstance(v, str) and v in words) or is_number(v)):
         said = " or ".join([", ".join(repr(w) for w in words), "a number"])
-        raise error(f"{where}.{key}: expected {said}, got {v!r}")
+        raise error(f"{where}.{key}: expected {said}, got {shown(v)}")
     return v
 
 
@@ -165,11 +166,11 @@ def number(d: dict, key: str, where: str, default=None, positive=False, nonneg=F
     ok = isinstance(v, int) if integer else isinstance(v, (int, float))
     if isinstance(v, bool) or not ok or not math.isfinite(v):
         kind = "an integer" if integer else "a finite number"
-        raise error(f"{where}.{key}: expected {kind}, got {v!r}")
+        raise error(f"{where}.{key}: expected {kind}, got {shown(v)}")
     if positive and not v > 0:
-        raise error(f"{where}.{key}: expected a positive number, got {v!r}")
+        raise error(f"{where}.{key}: expected a positive number, got {shown(v)}")
     if nonneg and not v >= 0:
-        raise error(f"{where}.{key}: expected {'an integer' if integer else 'a number'} >= 0, got {v!r}")
+        raise error(f"{where}.{key}: expected {'an integer' if integer else 'a number'} >= 0, got {shown(v)}")
     return v
 
 
@@ -182,7 +183,7 @@ def pair(d: dict, key: str, where: str, default=None, positive=False,
         return tuple(default)
     v = _seq(d[key])
     if v is None or len(v) != 2 or not all(is_number(a) for a in v):
-        raise error(f"{where}.{key}: expected [x, y] (two finite numbers), got {d[key]!r}")
+        raise error(f"{where}.{key}: expected [x, y] (two finite numbers), got {shown(d[key])}")
     if positive and not all(a > 0 for a in v):
-        raise error(f"{where}.{key}: expected positive sizes, got {v!r}")
+        raise error(f"{where}.{key}: expected positive sizes, got {shown(v)}")
     return tuple(float(a) for a in v)

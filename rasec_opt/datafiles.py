@@ -24,6 +24,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Literal
 
+from .inert import shown
+
 __all__ = ["ENV_VAR", "Kind", "data_files", "find_data_file", "search_dirs", "shipped_dir", "use_dirs"]
 
 ENV_VAR = "RASEC_OPT_PATH"
@@ -34,7 +36,7 @@ _extra: dict[str, list[Path]] = {"problems": [], "solvers": []}
 
 def _check(kind: str) -> None:
     if kind not in _KINDS:
-        raise ValueError(f"kind: expected one of {_KINDS}, got {kind!r}")
+        raise ValueError(f"kind: expected one of {_KINDS}, got {shown(kind)}")
 
 
 def shipped_dir(kind: Kind) -> Path:

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .inert import shown
 from .metrics import prf1
 from .planner import Estimate, Planner, PlannerError
 from .problem import MAX_PROBES, Problem, ProblemError
@@ -84,7 +85,7 @@ def run_episode(
         raise ProblemError(f"{problem.source}: phantom: missing; an episode needs a phantom (the truth)")
     if n_probes is not None and (isinstance(n_probes, bool) or not isinstance(n_probes, numbers.Integral)
                                  or not 1 <= n_probes <= MAX_PROBES):
-        raise PlannerError(f"n_probes: expected an integer in 1..{MAX_PROBES} or None, got {n_probes!r:.80}")
+        raise PlannerError(f"n_probes: expected an integer in 1..{MAX_PROBES} or None, got {shown(n_probes)}")
     T = int(n_probes or problem.n_probes)
     planner = Planner(problem, solver, seed=seed, solver_options=solver_options, **(planner_options or {}))
     noise_seed = np.random.SeedSequence([int(seed), 7919]).generate_state(1)[0]

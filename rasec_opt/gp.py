@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_triangular
 
+from .inert import shown
 from .kernels import TP, Kernel
 from .numerics import sqdist
 
@@ -93,7 +94,7 @@ class GridGP:
         self.noise_var = float(noise_std) ** 2
         self.prior_mean = float(prior_mean)
         if storage not in ("float64", "float32"):
-            raise ValueError(f"storage: expected 'float64' or 'float32', got {storage!r}")
+            raise ValueError(f"storage: expected 'float64' or 'float32', got {shown(storage)}")
         self._vdtype = np.dtype(storage)
         self._gx = np.ascontiguousarray(self.grid[:, 0])
         self._gy = np.ascontiguousarray(self.grid[:, 1])

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .inert import shown
 from .phantoms import PhantomReadings
 
 __all__ = ["MAX_IMAGE_PIXELS", "ImagePhantom", "load_image"]
@@ -212,21 +213,21 @@ def image_phantom(ph: dict, where: str, base_dir: Path, size_mm: tuple[float, fl
     """Build and check an image phantom from a ``[phantom]`` table (``where`` names it in errors)."""
     raw = ph["image"]
     if not isinstance(raw, str) or not raw:
-        raise ImageError(f"{where}.image: expected a file name (.png or .npy), got {raw!r}")
+        raise ImageError(f"{where}.image: expected a file name (.png or .npy), got {shown(raw)}")
     path = Path(raw)
     if not path.is_absolute():
         path = base_dir / path
     t = load_image(path, f"{where}.image")
     px = ph.get("pixel_mm")
     if isinstance(px, bool) or not isinstance(px, (int, float)) or not (math.isfinite(px) and px > 0):
-        raise ImageError(f"{where}.pixel_mm: expected a positive number (mm per pixel) with image, got {px!r}")
+        raise ImageError(f"{where}.pixel_mm: expected a positive number (mm per pixel) with image, got {shown(px)}")
     ny, nx = t.shape
     w, h = nx * px, ny * px
     if "origin_mm" in ph:
         o = ph["origin_mm"]
         if (not isinstance(o, list) or len(o) != 2
                 or not all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in o)):
-            raise ImageError(f"{where}.origin_mm: expected [x, y] (the image's lower-left corner, mm), got {o!r}")
+            raise ImageError(f"{where}.origin_mm: expected [x, y] (the image's lower-left corner, mm), got {shown(o)}")
         origin = (float(o[0]), float(o[1]))
     else:
         origin = (-w / 2.0, -h / 2.0)

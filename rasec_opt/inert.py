@@ -11,15 +11,20 @@ characters (C0, DEL, C1), bidirectional overrides and line separators are
 shown as visible escapes (``\\x1b``, ``\\u202e``), and rich never reads
 markup in them. :func:`inert_markdown` does the same for a Markdown table cell
 (``results.md``): a ``|`` cannot split the cell, and raw HTML, a link or code
-in a name is shown as written, not rendered.
+in a name is shown as written, not rendered. :func:`shown` is the ``repr`` an error
+message quotes a value from a file or a call with: bounded, so a 1 MB string or a
+100,000-item list in a file gives a short line, and never raising (``repr`` of an
+integer of 5000 digits raises ``ValueError``).
 """
 
 from __future__ import annotations
 
+import itertools
 import re
+import reprlib
 from typing import Any
 
-__all__ = ["inert", "inert_markdown", "inert_text"]
+__all__ = ["inert", "inert_markdown", "inert_text", "shown"]
 
 #: C0 controls (tab and newline too: a field is one line), DEL, C1 controls,
 #: the bidirectional marks, embeddings, overrides and isolates, and the
@@ -53,3 +58,39 @@ _ENTITY = {"<": "&lt;", ">": "&gt;", "&": "&amp;"}
 def inert_markdown(value: Any) -> str:
     """:func:`inert` ``(value)`` for a Markdown table cell: nothing in it is read as Markdown or HTML."""
     return _MARKDOWN.sub(lambda m: _ENTITY.get(m.group(), "\\" + m.group()), inert(value))
+
+
+class _Bounded(reprlib.Repr):
+    """``reprlib`` with room for the values error messages quote, and huge integers named by size."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.maxlevel, self.maxstring, self.maxother, self.maxlong = 4, 100, 100, 60
+        self.maxtuple = self.maxlist = self.maxarray = self.maxset = self.maxfrozenset = self.maxdeque = 12
+        self.maxdict = 8
+
+    def repr_int(self, x: int, level: int) -> str:
+        if x.bit_length() > 1024:   # repr() refuses past 4300 digits; the size says what it was
+            return f"<an integer of about {int(x.bit_length() * 0.30103) + 1} digits>"
+        return super().repr_int(x, level)
+
+    def repr_dict(self, x: dict, level: int) -> str:  # in the table's own order (reprlib sorts the keys)
+        if not x:
+            return "{}"
+        if level <= 0:
+            return "{...}"
+        items = [f"{self.repr1(k, level - 1)}: {self.repr1(v, level - 1)}" for k, v in itertools.islice(x.items(), self.maxdict)]
+        return "{" + ", ".join(items + ["..."] * (len(x) > self.maxdict)) + "}"
+
+
+_BOUNDED = _Bounded()
+
+
+def shown(value: Any, limit: int = 200) -> str:
+    """``repr(value)`` for an error message: the same for short values, cut to about ``limit``
+    characters (long strings, lists and tables elided with ``...``), and never raising."""
+    try:
+        text = _BOUNDED.repr(value)
+    except (ValueError, TypeError, OverflowError, RecursionError):  # a repr that fails still gets a message
+        text = f"<a {type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 1] + "…"

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from .inert import shown
 from .numerics import sqdist
 
 __all__ = ["K0_RANGE", "OU", "SE", "SEOU", "TP", "Kernel", "Product", "Scaled", "check_kernel_scale",
@@ -314,7 +315,7 @@ def kernel_from_spec(name: str, params: dict[str, Any] | None = None, where: str
     """
     params = dict(params or {})
     if not isinstance(name, str) or name not in _KERNELS:
-        raise ValueError(f"{where}: kernel: expected one of {sorted(_KERNELS)}, got {name!r}")
+        raise ValueError(f"{where}: kernel: expected one of {sorted(_KERNELS)}, got {shown(name)}")
     cls = _KERNELS[name]
     allowed = {f for f in cls.__dataclass_fields__}
     unknown = set(params) - allowed
@@ -328,13 +329,13 @@ def kernel_from_spec(name: str, params: dict[str, Any] | None = None, where: str
     for key, value in params.items():
         if key == "normalized":
             if not isinstance(value, bool):
-                raise ValueError(f"{where}: normalized: expected true or false, got {value!r}")
+                raise ValueError(f"{where}: normalized: expected true or false, got {shown(value)}")
             continue
         if value is not None and (isinstance(value, bool) or not (isinstance(value, (int, float))
                                                                  and math.isfinite(value))):
-            raise ValueError(f"{where}: {key}: expected a finite number, got {value!r}")
+            raise ValueError(f"{where}: {key}: expected a finite number, got {shown(value)}")
         if key != "alpha" and key != "beta" and value is not None and value <= 0:
-            raise ValueError(f"{where}: {key}: expected a positive number, got {value!r}")
+            raise ValueError(f"{where}: {key}: expected a positive number, got {shown(value)}")
     try:
         return cls(**params)
     except ValueError as exc:

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .band_family import RING_FAMILY, BandFamily, FamilyError
+from .inert import shown
 
 __all__ = ["OUTLIER_KINDS", "Phantom", "PhantomReadings", "Polygon", "Probe", "RandomLayout", "Rect", "point_segments_distance",
            "polygon_distance", "random_rings"]
@@ -209,7 +210,7 @@ class Probe:
         if not 0.0 <= self.outlier_rate < 1.0:
             raise ValueError(f"outlier_rate: expected a number in [0, 1), got {self.outlier_rate}")
         if self.outlier_kind not in OUTLIER_KINDS:
-            raise ValueError(f"outlier_kind: expected one of {list(OUTLIER_KINDS)}, got {self.outlier_kind!r}")
+            raise ValueError(f"outlier_kind: expected one of {list(OUTLIER_KINDS)}, got {shown(self.outlier_kind)}")
         self._out_rng = np.random.default_rng(np.random.SeedSequence([0 if self.seed is None else int(self.seed), 1871]))
         self._last: float | None = None
         #: True for each reading that was replaced by an outlier (for benchmarks)

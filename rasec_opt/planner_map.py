@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .incision import Incision, incision_zones, recommend, soft_probability
+from .inert import shown
 from .session import PlannerError
 from .solvers import Proposal, Solver
 
@@ -100,9 +101,9 @@ def real_array(value: Any, name: str, what: str) -> np.ndarray:
     try:
         a = np.asarray(value)
     except (TypeError, ValueError):  # ragged nesting
-        raise PlannerError(f"{name}: expected {what}, got {value!r}") from None
+        raise PlannerError(f"{name}: expected {what}, got {shown(value)}") from None
     if a.dtype.kind not in "iuf":
-        raise PlannerError(f"{name}: expected {what}, got {value!r}")
+        raise PlannerError(f"{name}: expected {what}, got {shown(value)}")
     return a.astype(float)
 
 

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from .bounds import check_problem_run
+from .inert import shown
 from .limits import Limits
 from .planner_map import check_point
 from .presets import Preset, load_preset
@@ -131,7 +132,7 @@ def build_solver(solver: str | Solver, preset_options: dict[str, Any], solver_op
 def _build_solver(solver: str | Solver, preset_options: dict[str, Any], solver_options: dict[str, Any] | None,
                   options: dict[str, Any]) -> tuple[Solver, str]:
     if solver_options is not None and not isinstance(solver_options, dict):
-        raise PlannerError(f"solver_options: expected a dict of solver options, got {solver_options!r}")
+        raise PlannerError(f"solver_options: expected a dict of solver options, got {shown(solver_options)}")
     both = sorted(set(solver_options or {}) & set(options))
     if both:
         raise PlannerError(f"{both[0]}: given both in solver_options and as a keyword; give it once")
@@ -172,12 +173,12 @@ def _check_session(s: Any) -> SessionOptions:
     for key in ("overwrite", "first_probe_at_start", "state_fsync"):
         v = getattr(s, key)
         if not isinstance(v, (bool, np.bool_)):
-            raise PlannerError(f"{key}: expected True or False, got {v!r}")
+            raise PlannerError(f"{key}: expected True or False, got {shown(v)}")
     if s.state_path is not None and not isinstance(s.state_path, (str, os.PathLike)):
-        raise PlannerError(f"state_path: expected a file path (str or Path) or None, got {s.state_path!r}")
+        raise PlannerError(f"state_path: expected a file path (str or Path) or None, got {shown(s.state_path)}")
     b = s.blas_threads
     if b is not None and (isinstance(b, bool) or not isinstance(b, int) or b < 1):
-        raise PlannerError(f"blas_threads: expected a positive integer or None, got {b!r}")
+        raise PlannerError(f"blas_threads: expected a positive integer or None, got {shown(b)}")
     return replace(s, overwrite=bool(s.overwrite), first_probe_at_start=bool(s.first_probe_at_start),
                    state_fsync=bool(s.state_fsync))
 
@@ -189,9 +190,9 @@ def _with_sensor(problem: Problem, sensor: Any) -> tuple[Problem, Sensor]:
     if isinstance(sensor, dict):
         for key, v in sensor.items():
             if key == "outliers" and (not isinstance(v, str) or v not in OUTLIER_MODES):
-                raise PlannerError(f"outliers: expected one of {list(OUTLIER_MODES)}, got {v!r}")
+                raise PlannerError(f"outliers: expected one of {list(OUTLIER_MODES)}, got {shown(v)}")
             if key == "soft_when" and (not isinstance(v, str) or v not in SOFT_WHEN):
-                raise PlannerError(f"soft_when: expected 'high' or 'low', got {v!r}")
+                raise PlannerError(f"soft_when: expected 'high' or 'low', got {shown(v)}")
         keys = dict(sensor)
         sensor = None
     elif isinstance(sensor, Sensor):
@@ -217,7 +218,7 @@ def _with_limits(problem: Problem, limits: Any) -> Problem:
     for key, v in limits.items():
         if key in _BUDGET_KEYS and (isinstance(v, bool) or not isinstance(v, numbers.Real) or math.isnan(v)
                                     or not v > 0):
-            raise PlannerError(f"{key}: expected a positive number (or None: the problem's), got {v!r}")
+            raise PlannerError(f"{key}: expected a positive number (or None: the problem's), got {shown(v)}")
     try:
         return problem.with_overrides(constraints={k: float(v) for k, v in limits.items()})
     except (ProblemError, TypeError) as exc:
@@ -245,13 +246,13 @@ def settings_of(a: PlannerArgs) -> Settings:
         problem.fixed_level()  # a phantom-less problem with level = "fixed" fails here, not at the first ask
     seed = a.seed
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise PlannerError(f"seed: expected an integer >= 0, got {seed!r}")
+        raise PlannerError(f"seed: expected an integer >= 0, got {shown(seed)}")
     built, name = build_solver(solver, preset_options, a.solver_options, a.options, problem)
     start_rng, rng = (np.random.default_rng(q) for q in np.random.SeedSequence(int(seed)).spawn(2))
     start_mm = problem.robot_config.start_mm if session.start_mm is None else session.start_mm
     if isinstance(start_mm, str):
         if start_mm != "random":
-            raise PlannerError(f"start_mm: expected (x_mm, y_mm) or 'random', got {start_mm!r}")
+            raise PlannerError(f"start_mm: expected (x_mm, y_mm) or 'random', got {shown(start_mm)}")
         start = problem.grid[int(start_rng.integers(len(problem.grid)))].copy()  # a seeded grid point
     else:
         start = check_point(problem.workspace, start_mm, "start_mm")

@@ -38,6 +38,7 @@ from typing import Any
 
 from . import config, robots
 from .datafiles import data_files, shipped_dir
+from .inert import shown
 from .kernels import kernel_from_spec
 from .limits import LIMIT_KEYS
 from .problem import Problem, ProblemError
@@ -129,7 +130,7 @@ def preset_paths(directory: Path | None = None) -> list[Path]:
 def load_preset(name_or_path: str | Path) -> Preset:
     """Load and validate ``solvers/NAME.toml`` (by name or path)."""
     if not isinstance(name_or_path, (str, os.PathLike)) or not str(name_or_path):
-        raise PresetError(f"preset: expected a preset name or a .toml path, got {name_or_path!r:.80}")
+        raise PresetError(f"preset: expected a preset name or a .toml path, got {shown(name_or_path)}")
     # only a .toml path counts as a path: a bare name is looked up in the preset folders
     path, data = config.read_toml(name_or_path, "solvers", "solver preset", "presets", PresetError,
                                   as_path=Path(name_or_path).suffix == ".toml")
@@ -156,24 +157,24 @@ def preset_from_dict(data: dict, name: str = "preset", source: str = "<dict>") -
     if solver is None:
         raise PresetError(f"{source}: solver: missing (required: one of {solver_names()})")
     if not isinstance(solver, str):
-        raise PresetError(f"{source}: solver: expected a solver name (string), got {solver!r}")
+        raise PresetError(f"{source}: solver: expected a solver name (string), got {shown(solver)}")
     if solver not in solver_names():
         raise PresetError(
-            f"{source}: solver: {solver!r} is not a registered solver; expected one of {solver_names()} "
+            f"{source}: solver: {shown(solver)} is not a registered solver; expected one of {solver_names()} "
             "(a solver registers itself when rasec_opt.solvers imports its module)"
         )
     slow = data.get("slow", False)
     if not isinstance(slow, bool):
-        raise PresetError(f"{source}: slow: expected true or false, got {slow!r}")
+        raise PresetError(f"{source}: slow: expected true or false, got {shown(slow)}")
     order = data.get("order", 100)
     if isinstance(order, bool) or not isinstance(order, int):
-        raise PresetError(f"{source}: order: expected an integer, got {order!r}")
+        raise PresetError(f"{source}: order: expected an integer, got {shown(order)}")
     desc = data.get("description", "")
     if not isinstance(desc, str):
-        raise PresetError(f"{source}: description: expected a string, got {desc!r}")
+        raise PresetError(f"{source}: description: expected a string, got {shown(desc)}")
     options = data.get("options", {})
     if not isinstance(options, dict):
-        raise PresetError(f"{source}: options: expected a table of solver options, got {options!r}")
+        raise PresetError(f"{source}: options: expected a table of solver options, got {shown(options)}")
     try:
         make_solver(solver, **options)
     except SolverError as exc:
@@ -181,20 +182,20 @@ def preset_from_dict(data: dict, name: str = "preset", source: str = "<dict>") -
         raise PresetError(f"{source}: {where}: {exc}") from None
     prob = data.get("problem", {})
     if not isinstance(prob, dict):
-        raise PresetError(f"{source}: problem: expected a table of problem overrides, got {prob!r}")
+        raise PresetError(f"{source}: problem: expected a table of problem overrides, got {shown(prob)}")
     unknown = sorted(set(prob) - set(PROBLEM_KEYS))
     if unknown:
         raise PresetError(f"{source}: problem.{unknown[0]}: unknown key; expected some of {sorted(PROBLEM_KEYS)}")
     P = f"{source}: problem"
     for key in LIMIT_KEYS:
         if key in prob and not (config.is_number(prob[key]) and prob[key] > 0):
-            raise PresetError(f"{P}.{key}: expected a positive number, got {prob[key]!r}")
+            raise PresetError(f"{P}.{key}: expected a positive number, got {shown(prob[key])}")
     if "robot" in prob:
         config.choice(prob, "robot", P, tuple(robots.robot_names()), robots.default_robot(), error=PresetError)
     if "prior_mean" in prob:
         config.word_or_number(prob, "prior_mean", P, ("level",), "level", error=PresetError)
     if "kernel_params" in prob and not isinstance(prob["kernel_params"], dict):
-        raise PresetError(f"{source}: problem.kernel_params: expected a table, got {prob['kernel_params']!r}")
+        raise PresetError(f"{source}: problem.kernel_params: expected a table, got {shown(prob['kernel_params'])}")
     if "kernel" in prob:
         try:
             kernel_from_spec(prob["kernel"], prob.get("kernel_params", {}), where=f"{source}: problem")

@@ -60,6 +60,7 @@ from .band_family import FamilyError
 from .bounds import MAX_REGIONS
 from .datafiles import data_files, find_data_file, shipped_dir
 from .images import ImageError, ImagePhantom, image_phantom
+from .inert import shown
 from .limits import LIMIT_KEYS, Limits
 from .phantoms import Phantom, Polygon, RandomLayout, Rect, random_rings
 from .problem_model import (
@@ -166,7 +167,7 @@ def _region(d: dict, where: str) -> Polygon:
         if not area > 1e-9:
             raise ProblemError(f"{where}.vertices_mm: the polygon has zero area; expected >= 3 points not on one line")
         return Polygon(pts)
-    raise ProblemError(f"{where}.shape: expected 'rect' or 'polygon', got {shape!r}")
+    raise ProblemError(f"{where}.shape: expected 'rect' or 'polygon', got {shown(shape)}")
 
 
 def _workspace(d: dict, W: str) -> Workspace:
@@ -186,13 +187,13 @@ def _random_layout(rnd: dict, where: str) -> RandomLayout:
         lo, hi = given["count"]
         if lo != int(lo) or hi != int(hi) or not 1 <= lo <= hi <= 4:
             raise ProblemError(f"{where}.count: expected [min, max], integers 1 <= min <= max <= 4, "
-                               f"got {rnd['count']!r}")
+                               f"got {shown(rnd['count'])}")
         given["count"] = (int(lo), int(hi))
     for key in ("max_angle_deg", "gap_mm", "margin_mm"):
         if key in rnd:
             given[key] = float(_num(rnd, key, where, nonneg=True))
     if given.get("max_angle_deg", 0.0) > 90.0:  # a band turned by 90° + a is the band turned by a - 90°
-        raise ProblemError(f"{where}.max_angle_deg: expected a number in [0, 90], got {rnd['max_angle_deg']!r}")
+        raise ProblemError(f"{where}.max_angle_deg: expected a number in [0, 90], got {shown(rnd['max_angle_deg'])}")
     if "angle_deg" in rnd:
         if "max_angle_deg" in rnd:
             raise ProblemError(f"{where}.angle_deg: give either angle_deg or max_angle_deg, not both")
@@ -219,7 +220,7 @@ def _shape_layout(d: dict, where: str) -> ShapeLayout:
             given[key] = float(_num(d, key, where, nonneg=True))
         elif not isinstance(v, list):
             what = "a list of class names" if key == "classes" else "[low, high]"
-            raise ProblemError(f"{where}.{key}: expected {what}, got {v!r}")
+            raise ProblemError(f"{where}.{key}: expected {what}, got {shown(v)}")
         elif key.endswith("count") and all(isinstance(a, int) and not isinstance(a, bool) for a in v):
             given[key] = tuple(int(a) for a in v)
         else:
@@ -358,14 +359,14 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
     constraints = _constraints(tables["constraints"], f"{source}: constraints")
     n_probes = data.get("n_probes", 60)
     if isinstance(n_probes, bool) or not isinstance(n_probes, int) or not 1 <= n_probes <= MAX_PROBES:
-        raise ProblemError(f"{source}: n_probes: expected an integer in 1..{MAX_PROBES}, got {n_probes!r}")
+        raise ProblemError(f"{source}: n_probes: expected an integer in 1..{MAX_PROBES}, got {shown(n_probes)}")
     name = data.get("name", default_name)
     if not isinstance(name, str) or not NAME_RE.fullmatch(name):
         raise ProblemError(f"{source}: name: expected a plain name (letters, digits, '_', '-', '.'; "
-                           f"at most 64, not starting with '.' or '-'), got {name!r}")
+                           f"at most 64, not starting with '.' or '-'), got {shown(name)}")
     description = data.get("description", "")
     if not isinstance(description, str):
-        raise ProblemError(f"{source}: description: expected a string, got {description!r}")
+        raise ProblemError(f"{source}: description: expected a string, got {shown(description)}")
     prob = Problem(name=name, description=description, n_probes=n_probes, workspace=ws, phantom=phantom,
                    model=model, robot_config=robot, constraints=constraints, source=source)
     validate_problem(prob)

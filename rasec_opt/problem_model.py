@@ -19,6 +19,7 @@ import numpy as np
 
 from . import config, robots
 from .bounds import check_phantom
+from .inert import shown
 from .kernels import Kernel, check_kernel_scale, kernel_from_spec
 from .limits import LIMIT_KEYS, Limits
 from .numerics import nearest_grid_index
@@ -178,7 +179,7 @@ class Problem:
             model = robots.robot_model(rc.model)
         except KeyError:
             raise ProblemError(f"{self.source}: robot.model: expected one of {robots.robot_names()}, "
-                               f"got {rc.model!r}") from None
+                               f"got {shown(rc.model)}") from None
         ws = self.workspace
         try:
             return model.build(robots.settings_for(rc.model, dict(rc.settings)), ws.grid, tuple(ws.size_mm),
@@ -295,7 +296,7 @@ def check_budget(value: Any, where: str) -> float:
     A budget smaller than the step limit M is valid: it simply binds sooner.
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or math.isnan(value) or not value > 0:
-        raise ProblemError(f"{where}: expected a positive number (omit it for no budget), got {value!r}")
+        raise ProblemError(f"{where}: expected a positive number (omit it for no budget), got {shown(value)}")
     return float(value)
 
 
@@ -326,7 +327,7 @@ def _check_sections(p: Problem) -> None:
     src, err = p.source, ProblemError
     for key in ("name", "source"):
         if not isinstance(getattr(p, key), str):
-            raise err(f"{src}: {key}: expected a string, got {getattr(p, key)!r}")
+            raise err(f"{src}: {key}: expected a string, got {shown(getattr(p, key))}")
     for attr, cls in (("workspace", Workspace), ("model", ModelConfig), ("robot_config", RobotConfig),
                       ("constraints", Limits), ("phantom", PhantomReadings)):
         sec = getattr(p, attr)
@@ -335,9 +336,9 @@ def _check_sections(p: Problem) -> None:
     check_grid(p.workspace, f"{src}: workspace")
     m, M = vars(p.model), f"{src}: model"
     if not isinstance(m["kernel"], str):
-        raise err(f"{M}.kernel: expected a kernel name ('SE', 'OU', 'TP' or 'SE-OU'), got {m['kernel']!r}")
+        raise err(f"{M}.kernel: expected a kernel name ('SE', 'OU', 'TP' or 'SE-OU'), got {shown(m['kernel'])}")
     if not isinstance(m["params"], dict):
-        raise err(f"{M}.params: expected a table of kernel parameters, got {m['params']!r}")
+        raise err(f"{M}.params: expected a table of kernel parameters, got {shown(m['params'])}")
     config.number(m, "noise_std", M, nonneg=True, error=err)
     config.word_or_number(m, "prior_mean", M, ("level",), "level", error=err)
     config.word_or_number(m, "level", M, ("fixed", "adaptive"), "fixed", error=err)
@@ -360,14 +361,14 @@ def _check_sections(p: Problem) -> None:
         _in_sensor_range(d, ("softness_inside", "softness_outside", "noise_std"), P)
         if isinstance(ph, Phantom) and (not isinstance(ph.regions, (tuple, list)) or not ph.regions
                                         or not all(isinstance(g, Polygon) for g in ph.regions)):
-            raise err(f"{P}.regions: expected a non-empty list of regions (Polygon, Rect), got {ph.regions!r}")
+            raise err(f"{P}.regions: expected a non-empty list of regions (Polygon, Rect), got {shown(ph.regions)}")
 
 
 def _in_sensor_range(d: dict[str, Any], keys: tuple[str, ...], where: str) -> None:
     for key in keys:
         v = d[key]
         if not isinstance(v, str) and not abs(float(v)) <= MAX_SENSOR_UNITS:
-            raise ProblemError(f"{where}.{key}: expected a magnitude <= {MAX_SENSOR_UNITS:g} (sensor units), got {v!r}")
+            raise ProblemError(f"{where}.{key}: expected a magnitude <= {MAX_SENSOR_UNITS:g} (sensor units), got {shown(v)}")
 
 
 def validate_problem(p: Problem) -> None:
@@ -396,7 +397,7 @@ def validate_problem(p: Problem) -> None:
     for key in LIMIT_KEYS[:2]:
         v = getattr(c, key)
         if isinstance(v, bool) or not isinstance(v, numbers.Real) or math.isnan(v):
-            raise ProblemError(f"{src}: constraints.{key}: expected a positive number (omit it for none), got {v!r}")
+            raise ProblemError(f"{src}: constraints.{key}: expected a positive number (omit it for none), got {shown(v)}")
     if rc.start_mm != "random" and not p.workspace.contains(np.asarray(rc.start_mm))[0]:
         raise ProblemError(f"{src}: robot.start_mm: {list(rc.start_mm)} is outside the workspace")
     if c.max_step_mm < p.workspace.spacing_mm:
@@ -410,19 +411,19 @@ def validate_problem(p: Problem) -> None:
     for key in BUDGET_KEYS:
         check_budget(getattr(c, key), f"{src}: constraints.{key}")
     if isinstance(p.n_probes, bool) or not isinstance(p.n_probes, int) or not 1 <= p.n_probes <= MAX_PROBES:
-        raise ProblemError(f"{src}: n_probes: expected an integer in 1..{MAX_PROBES}, got {p.n_probes!r}")
+        raise ProblemError(f"{src}: n_probes: expected an integer in 1..{MAX_PROBES}, got {shown(p.n_probes)}")
     if not isinstance(p.description, str):
-        raise ProblemError(f"{src}: description: expected a string, got {p.description!r}")
+        raise ProblemError(f"{src}: description: expected a string, got {shown(p.description)}")
     if m.outliers not in ("reprobe", "off"):
-        raise ProblemError(f"{src}: model.outliers: expected 'reprobe' or 'off', got {m.outliers!r}")
+        raise ProblemError(f"{src}: model.outliers: expected 'reprobe' or 'off', got {shown(m.outliers)}")
     if m.soft_when not in SOFT_WHEN:
-        raise ProblemError(f"{src}: model.soft_when: expected 'high' or 'low', got {m.soft_when!r}")
+        raise ProblemError(f"{src}: model.soft_when: expected 'high' or 'low', got {shown(m.soft_when)}")
     if ph is not None:
         if not 0.0 <= ph.outlier_rate < 1.0:
             raise ProblemError(f"{src}: phantom.outlier_rate: expected a number in [0, 1), got {ph.outlier_rate}")
         if ph.outlier_kind not in OUTLIER_KINDS:
             raise ProblemError(f"{src}: phantom.outlier_kind: expected one of {list(OUTLIER_KINDS)}, "
-                               f"got {ph.outlier_kind!r}")
+                               f"got {shown(ph.outlier_kind)}")
         lam, gam = ph.softness_inside, ph.softness_outside
         if not (lam < gam if m.soft_when == "low" else lam > gam):
             raise ProblemError(f"{src}: phantom.softness_inside: expected {'<' if m.soft_when == 'low' else '>'} "

@@ -41,6 +41,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .inert import shown
+
 __all__ = ["MAX_COLUMNS", "MAX_READINGS", "MAX_READINGS_BYTES", "Readings", "ReadingsError", "read_readings"]
 
 _ALIASES = {"x_mm": "x_mm", "x": "x_mm", "y_mm": "y_mm", "y": "y_mm", "value": "value", "reading": "value",
@@ -96,7 +98,7 @@ def _column(raw: str, where: str) -> tuple[str, str | None]:
             raise ReadingsError(f"{where}: column {raw.strip()!r}: coordinates must be in mm")
     name = _ALIASES.get(key, key)
     if unit is not None and name in ("x_mm", "y_mm") and unit != "mm":
-        raise ReadingsError(f"{where}: column {raw.strip()!r}: coordinates must be in mm, got {unit!r}")
+        raise ReadingsError(f"{where}: column {raw.strip()!r}: coordinates must be in mm, got {shown(unit)}")
     return name, unit
 
 
@@ -202,7 +204,7 @@ def read_readings(path: str | Path) -> Readings:
             if xu.strip("()[]") in _LENGTH_UNITS and yu.strip("()[]") in _LENGTH_UNITS:
                 if xu.strip("()[]") != "mm" or yu.strip("()[]") != "mm":
                     raise ReadingsError(f"{path}: line {body[0][0]}: units row: coordinates must be in mm, "
-                                        f"got {xu!r}, {yu!r}")
+                                        f"got {shown(xu)}, {yu!r}")
                 body = body[1:]
     pts, vals, lines, ts, kinds = [], [], [], [], []
     need = max(col.values()) + 1

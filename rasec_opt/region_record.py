@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from .inert import shown
 from .metrics import prf1
 
 __all__ = ["ORDER", "RegionRecordError", "f1_from_record", "mask_from_record", "region_record", "rle_decode", "rle_encode"]
@@ -92,7 +93,7 @@ def mask_from_record(rec: dict[str, Any], key: str = "mask_rle") -> np.ndarray:
         a = rec["grid"].get(axis)
         if (not isinstance(a, (list, tuple)) or len(a) != 3 or isinstance(a[2], bool)
                 or not isinstance(a[2], (int, np.integer)) or a[2] < 1):
-            raise RegionRecordError(f"grid.{axis}: expected [min, max, count] with a positive integer count, got {a!r}")
+            raise RegionRecordError(f"grid.{axis}: expected [min, max, count] with a positive integer count, got {shown(a)}")
         n.append(int(a[2]))
     if rec.get(key) is None:
         what = "null (no phantom): pass truth" if key == "truth_rle" and key in rec else "missing"

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from .bounds import check_problem_run
+from .inert import shown
 from .planner_map import real_array
 from .planner_setup import LEGACY_KEYWORDS, SessionOptions, coerce_problem
 from .problem import ProblemError, problem_from_dict, problem_to_dict
@@ -50,7 +51,7 @@ def session_of(session: Any, legacy: dict[str, Any]) -> Any:
     if bad:
         raise TypeError(f"unexpected keyword argument {bad[0]!r}")
     if session is not None and not isinstance(session, SessionOptions):
-        raise PlannerError(f"session: expected SessionOptions or None, got {session!r}")
+        raise PlannerError(f"session: expected SessionOptions or None, got {shown(session)}")
     if not legacy:
         return session
     if session is not None:
@@ -227,8 +228,8 @@ def from_dict(cls: Any, d: Any, source: str = "<state>", session: Any = None, se
     recorded = d.get("sensor", DEFAULT_SENSOR)
     given = DEFAULT_SENSOR if sensor is None else getattr(sensor, "name", DEFAULT_SENSOR)
     if given != recorded:
-        raise PlannerError(f"{path}: sensor: the session was recorded with sensor model {recorded!r}, "
-                           f"got {given!r}; pass the same sensor (Planner.load(path, sensor=...))")
+        raise PlannerError(f"{path}: sensor: the session was recorded with sensor model {shown(recorded)}, "
+                           f"got {shown(given)}; pass the same sensor (Planner.load(path, sensor=...))")
     if sensor is not None and any(getattr(problem.model, k) != v for k, v in sensor.model_keys().items()):
         raise PlannerError(f"{path}: sensor: its keys {sensor.model_keys()} differ from the recorded [model]")
     base = SessionOptions() if session is None else session

@@ -25,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar
 
+from .inert import shown
 from .screen import OUTLIER_MODES, Screen, contacts_can_fail
 from .screened import PlainScreen, ReprobeScreen
 
@@ -105,5 +106,5 @@ class Sensor:
         """The screen object of one planner session over its map ``view``
         (:class:`~rasec_opt.planner_map.PlannerMap`)."""
         if self.outliers not in OUTLIER_MODES:
-            raise ValueError(f"outliers: expected one of {list(OUTLIER_MODES)}, got {self.outliers!r}")
+            raise ValueError(f"outliers: expected one of {list(OUTLIER_MODES)}, got {shown(self.outliers)}")
         return ReprobeScreen(view, self.rules) if self.outliers == "reprobe" else PlainScreen(view)

@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import json_loads
+from .inert import shown
 from .targets import TargetError, check_target
 
 try:
@@ -65,7 +66,7 @@ class StateFile:
         self._lock: Any = None  # first: __del__ runs even when a check below raises
         self._held: int | None = None  # the open, flock-ed state file (its inode)
         if not isinstance(path, (str, os.PathLike)) or not str(path):
-            raise PlannerError(f"{what}: expected a file path (str or Path), got {path!r:.80}")
+            raise PlannerError(f"{what}: expected a file path (str or Path), got {shown(path)}")
         path = Path(path)
         parent = path.parent if str(path.parent) else Path(".")
         if not parent.is_dir():
@@ -232,26 +233,26 @@ def check_state(d: Any, source: str) -> None:
         raise PlannerError(f"{source}: expected a JSON object (a planner state), got {type(d).__name__}")
     unknown = sorted(set(d) - set(STATE_KEYS), key=str)
     if unknown:
-        raise PlannerError(f"{source}: unknown key {str(unknown[0])!r}; expected some of {list(STATE_KEYS)}")
+        raise PlannerError(f"{source}: unknown key {shown(str(unknown[0]))}; expected some of {list(STATE_KEYS)}")
     for key in _REQUIRED:
         if key not in d:
             raise PlannerError(f"{source}: {key}: missing (required)")
     v = d["version"]
     if isinstance(v, bool) or v != STATE_VERSION:
-        raise PlannerError(f"{source}: version: expected {STATE_VERSION}, got {v!r}")
+        raise PlannerError(f"{source}: version: expected {STATE_VERSION}, got {shown(v)}")
     if not isinstance(d["problem"], dict):
         raise PlannerError(f"{source}: problem: expected an object, got {type(d['problem']).__name__}")
     if not isinstance(d["solver"], str):
-        raise PlannerError(f"{source}: solver: expected a solver name, got {d['solver']!r}")
+        raise PlannerError(f"{source}: solver: expected a solver name, got {shown(d['solver'])}")
     seed = d["seed"]
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise PlannerError(f"{source}: seed: expected an integer >= 0, got {seed!r}")
+        raise PlannerError(f"{source}: seed: expected an integer >= 0, got {shown(seed)}")
     start = d["start_mm"]
     if not (start == "random" or (isinstance(start, list) and len(start) == 2 and all(map(_is_number, start)))):
-        raise PlannerError(f"{source}: start_mm: expected [x_mm, y_mm], got {start!r}")
+        raise PlannerError(f"{source}: start_mm: expected [x_mm, y_mm], got {shown(start)}")
     opts = d.get("solver_options", {})
     if not isinstance(opts, dict):
-        raise PlannerError(f"{source}: solver_options: expected an object, got {opts!r}")
+        raise PlannerError(f"{source}: solver_options: expected an object, got {shown(opts)}")
     probes = d["probes"]
     if not isinstance(probes, list) or not all(
             isinstance(q, list) and len(q) == 3 and all(map(_is_number, q)) for q in probes):
@@ -264,15 +265,15 @@ def check_state(d: Any, source: str) -> None:
                            "(the ask() calls before each probe)")
     fpas = d.get("first_probe_at_start", True)
     if not isinstance(fpas, bool):
-        raise PlannerError(f"{source}: first_probe_at_start: expected true or false, got {fpas!r}")
+        raise PlannerError(f"{source}: first_probe_at_start: expected true or false, got {shown(fpas)}")
     sensor = d.get("sensor", "default")
     if not isinstance(sensor, str):
-        raise PlannerError(f"{source}: sensor: expected the name of a sensor model, got {sensor!r}")
+        raise PlannerError(f"{source}: sensor: expected the name of a sensor model, got {shown(sensor)}")
     flushed = d.get("flushed")
     if flushed is not None and (isinstance(flushed, bool) or not isinstance(flushed, int)
                                 or not 1 <= flushed <= len(probes)):
         raise PlannerError(f"{source}: flushed: expected an integer in 1..{len(probes)} "
-                           f"(the probes told before a suspect reading was used), got {flushed!r}")
+                           f"(the probes told before a suspect reading was used), got {shown(flushed)}")
 
 
 def _one_line(exc: BaseException) -> str:

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from .inert import shown
 from .phantoms import Polygon, RandomLayout, Rect, polygon_distance
 
 __all__ = ["SHAPE_CLASSES", "ShapeLayout", "layout_class", "random_shapes"]
@@ -106,12 +107,12 @@ def check_layout(layout: ShapeLayout, where: str) -> None:
     angle range is wider than 180° or an arc spans more than 360°."""
     cl = layout.classes
     if not isinstance(cl, tuple) or not cl or not all(isinstance(c, str) and c in SHAPE_CLASSES for c in cl):
-        raise ValueError(f"{where}.classes: expected a non-empty list of {list(SHAPE_CLASSES)}, got {cl!r}")
+        raise ValueError(f"{where}.classes: expected a non-empty list of {list(SHAPE_CLASSES)}, got {shown(cl)}")
     for key, (integer, top) in _RANGES.items():
         v = getattr(layout, key)
         if (not isinstance(v, tuple) or len(v) != 2
                 or not all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in v)):
-            raise ValueError(f"{where}.{key}: expected [low, high] (two finite numbers), got {v!r}")
+            raise ValueError(f"{where}.{key}: expected [low, high] (two finite numbers), got {shown(v)}")
         lo, hi = v
         if lo > hi:
             raise ValueError(f"{where}.{key}: the range is empty (low {lo:g} > high {hi:g}); expected low <= high")
@@ -121,15 +122,15 @@ def check_layout(layout: ShapeLayout, where: str) -> None:
                                  "(a shape turned by 180° is the same band)")
             continue
         if integer and (lo != int(lo) or hi != int(hi) or not 1 <= lo <= hi <= top):
-            raise ValueError(f"{where}.{key}: expected integers 1 <= low <= high <= {top}, got {list(v)!r}")
+            raise ValueError(f"{where}.{key}: expected integers 1 <= low <= high <= {top}, got {shown(list(v))}")
         if not lo > 0:
-            raise ValueError(f"{where}.{key}: expected positive sizes, got {list(v)!r}")
+            raise ValueError(f"{where}.{key}: expected positive sizes, got {shown(list(v))}")
         if hi > top:  # an arc spans at most the whole circle (its outline has one vertex per few degrees)
-            raise ValueError(f"{where}.{key}: expected values in (0, {top:g}], got {list(v)!r}")
+            raise ValueError(f"{where}.{key}: expected values in (0, {top:g}], got {shown(list(v))}")
     for key in ("gap_mm", "margin_mm"):
         v = getattr(layout, key)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-            raise ValueError(f"{where}.{key}: expected a finite number >= 0, got {v!r}")
+            raise ValueError(f"{where}.{key}: expected a finite number >= 0, got {shown(v)}")
 
 
 # --------------------------------------------------------------- shapes (local frame, centred)

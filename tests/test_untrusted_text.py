@@ -11,7 +11,7 @@ from cli_invoke import invoke as _invoke
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rasec_opt.inert import inert, inert_text
+from rasec_opt.inert import inert, inert_text, shown
 
 invoke = partial(_invoke, strip=False)
 
@@ -233,3 +233,47 @@ def test_results_md_cell_shows_any_name_as_written(name):
     cell = body.split("<td>")[2].split("</td>")[0]
     assert "<" not in cell, rendered  # no element: every < is an entity
     assert html.unescape(cell) == inert(name).strip(), rendered
+
+
+# ---------------------------------------------------------------- quoted values are bounded
+HUGE = [lambda: 10**5000, lambda: -(10**5000), lambda: "A" * 10**6, lambda: [1] * 100_000,
+        lambda: {"k": "v" * 10**5}, lambda: ("x", [2, {3: 10**6000}])]
+
+
+@pytest.mark.parametrize("make", HUGE, ids=["int", "-int", "str", "list", "dict", "nested"])
+def test_shown_is_short_and_never_raises(make):
+    text = shown(make())
+    assert len(text) <= 200 and "\n" not in text
+
+
+@pytest.mark.parametrize("value", ["Random", 1e308, [50, 50, 50], {"sigma_f": 1.0, "l1_mm": 4.0}, None, "x\x1by",
+                                   list(range(12))])
+def test_shown_is_repr_for_short_values(value):
+    assert shown(value) == repr(value)
+
+
+HUGE_KEYS = [("n_probes", "[" + ",".join(["1"] * 100_000) + "]"), ("n_probes", '"' + "A" * 10**6 + '"'),
+             ("A" * 100_000, "1")]
+
+
+@pytest.mark.parametrize("key, value", HUGE_KEYS, ids=["100k-list", "1MB-string", "100k-key"])
+def test_a_huge_value_in_a_problem_file_is_one_short_line(tmp_path, capsys, key, value):
+    """A 1 MB value quoted whole made a 1 MB error line."""
+    f = tmp_path / "huge.toml"
+    f.write_text(f"{key} = {value}\n[workspace]\nsize_mm = [10, 10]\n")
+    code, _, err = invoke(["run", str(f)], capsys)
+    err = err.strip()
+    assert code == 2 and err.startswith("rasec-opt: error: ") and str(f) in err and "\n" not in err
+    assert len(err) < 600, len(err)
+
+
+def test_a_huge_integer_told_is_a_planner_error():
+    """``repr`` of an integer of 5000 digits raises ValueError, which escaped ``tell`` unnamed."""
+    from rasec_opt import Planner, PlannerError
+
+    pl = Planner({"workspace": {"size_mm": [10, 10]}, "model": {"level": "adaptive"}}, "grid_exact")
+    for point, value in [((0, 0), 10**5000), ((10**5000, 0), 1.0), ((0, 0), "1" * 10**6)]:
+        with pytest.raises(PlannerError, match="^tell: (value|point_mm): expected") as e:
+            pl.tell(point, value)
+        assert len(str(e.value)) < 300
+    assert pl.n == 0

@@ -35,6 +35,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..band_family import RING_FAMILY, BandFamily
+from ..inert import shown
 from .band_sum import pair_area as _pair_area
 from .band_sum import posterior_of_cells, remembered
 from .boxes import rotate
@@ -98,7 +99,7 @@ def check_step_deg(step_deg: float, key: str = "step_deg") -> float:
     except (TypeError, ValueError):
         v = math.nan
     if not (math.isfinite(v) and 0.0 < v <= 90.0):
-        raise ValueError(f"{key}: expected a finite angle step in (0, 90] (deg), got {step_deg!r}")
+        raise ValueError(f"{key}: expected a finite angle step in (0, 90] (deg), got {shown(step_deg)}")
     return v
 
 
@@ -109,7 +110,7 @@ def angle_grid_deg(max_angle_deg: float, step_deg: float) -> np.ndarray:
     step = check_step_deg(step_deg)
     a = float(max_angle_deg)
     if not (math.isfinite(a) and a >= 0.0):
-        raise ValueError(f"max_angle_deg: expected a finite angle >= 0 (deg), got {max_angle_deg!r}")
+        raise ValueError(f"max_angle_deg: expected a finite angle >= 0 (deg), got {shown(max_angle_deg)}")
     if a == 0.0:
         return np.zeros(1)
     n = max(1, math.ceil(2.0 * a / step - 1e-9))

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..inert import shown
 from .base import RegionData, RegionModel, entropy_bits, f1_mask, label_evidence
 from .gp_level import level_probability
 
@@ -92,7 +93,7 @@ class EvidenceMap:
 
     def __post_init__(self):
         if not (self.temperature > 0 and math.isfinite(self.temperature)):
-            raise ValueError(f"temperature: expected a finite number > 0, got {self.temperature!r}")
+            raise ValueError(f"temperature: expected a finite number > 0, got {shown(self.temperature)}")
         if not self.models:
             raise ValueError("models: expected at least one region model")
 

@@ -9,6 +9,7 @@ from decimal import Decimal
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 from ..bounds import GridCost
+from ..inert import shown
 
 if TYPE_CHECKING:
     import numpy as np
@@ -80,7 +81,7 @@ class RobotKey:
         if v is None or len(v) != n or not all(isinstance(a, (int, float)) and not isinstance(a, bool)
                                                 and math.isfinite(a) for a in v):
             count = "finite" if n == 1 else f"{n} finite numbers"
-            raise error(f"{where}.{self.name}: expected {_SHAPES[self.kind]} ({count}), got {value!r}")
+            raise error(f"{where}.{self.name}: expected {_SHAPES[self.kind]} ({count}), got {shown(value)}")
         return float(v[0]) if n == 1 else tuple(float(a) for a in v)
 
 

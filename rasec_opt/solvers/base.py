@@ -10,6 +10,7 @@ import numpy as np
 
 from ..acquisition import StepState
 from ..bounds import GridCost
+from ..inert import shown
 from ..numerics import nearest_grid_index
 from .kit import OptionError, SolverContext, SolverOptions
 
@@ -69,7 +70,7 @@ class Proposal:
 
     def __post_init__(self) -> None:
         if self.fallback is not None and self.fallback not in FALLBACKS:
-            raise ValueError(f"fallback: expected one of {FALLBACKS} or None, got {self.fallback!r}")
+            raise ValueError(f"fallback: expected one of {FALLBACKS} or None, got {shown(self.fallback)}")
 
 
 class Solver:
@@ -166,14 +167,14 @@ def solver_names() -> list[str]:
 def make_solver(name: str, **options: Any) -> Solver:
     """Build a registered solver; unknown names or bad options raise :class:`SolverError`."""
     if name not in _REGISTRY:
-        raise SolverError(f"solver: expected one of {solver_names()}, got {name!r}")
+        raise SolverError(f"solver: expected one of {solver_names()}, got {shown(name)}")
     return _REGISTRY[name](**options)
 
 
 def solver_class(name: str) -> type[Solver]:
     """The registered class of solver ``name`` (its ``Options`` describe its options)."""
     if name not in _REGISTRY:
-        raise SolverError(f"solver: expected one of {solver_names()}, got {name!r}")
+        raise SolverError(f"solver: expected one of {solver_names()}, got {shown(name)}")
     return _REGISTRY[name]
 
 

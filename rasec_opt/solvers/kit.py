@@ -27,6 +27,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..inert import shown
 from ..screen import contacts_can_fail
 
 __all__ = [
@@ -53,7 +54,7 @@ class OptionError(ValueError):
     @classmethod
     def unknown(cls, option: str, known: list[str]) -> OptionError:
         exc = cls(option, "")
-        exc.args = (f"unknown option {option!r}; expected some of {known}",)
+        exc.args = (f"unknown option {shown(option)}; expected some of {known}",)
         return exc
 
 
@@ -149,7 +150,7 @@ def _check(f: dataclasses.Field, tp: Any, optional: bool, v: Any) -> Any:
     if v is None and optional:
         return None
     m = f.metadata
-    bad = OptionError(f.name, f"expected {_range_text(f, tp, optional)}, got {v!r}")
+    bad = OptionError(f.name, f"expected {_range_text(f, tp, optional)}, got {shown(v)}")
     if tp is bool:
         if not isinstance(v, bool):
             raise bad
@@ -251,7 +252,7 @@ class SolverOptions:
             except DuplicateKeyError as exc:
                 raise OptionError(key, str(exc)) from None
             except json.JSONDecodeError:
-                raise OptionError(key, f"expected {_range_text(f, tp, optional)}, got {t!r}") from None
+                raise OptionError(key, f"expected {_range_text(f, tp, optional)}, got {shown(t)}") from None
         else:
             value = t
         return _check(f, tp, optional, value)

@@ -26,6 +26,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from ..inert import shown
+
 __all__ = ["CLARABEL", "IPOPT", "NATIVE_CALLS", "AllowList", "Key"]
 
 
@@ -82,10 +84,10 @@ class AllowList:
         for k, v in values.items():
             spec = self.keys.get(k) if isinstance(k, str) else None
             if spec is None:
-                raise OptionError(option, f"{self.solver} option {k!r} is not allowed (options from files may not "
+                raise OptionError(option, f"{self.solver} option {shown(k)} is not allowed (options from files may not "
                                           f"name a file, a library or a callback); allowed: {', '.join(self.keys)}")
             if not spec.accepts(v):
-                raise OptionError(f"{option}.{k}", f"expected {spec.text()}, got {v!r}")
+                raise OptionError(f"{option}.{k}", f"expected {spec.text()}, got {shown(v)}")
             out[k] = v if spec.kind is str else spec.kind(v)
         return out
 

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from ..inert import shown
+
 __all__ = ["PAPER", "PRIOR_MEANS", "TUNED", "kernel_params"]
 
 #: prior means compared: the paper's (Section III: "set to be zero") and ours (the level h)
@@ -42,4 +44,4 @@ def kernel_params(param_set: str, kernel: str, prior_mean: float | str) -> dict[
         return dict(PAPER[kernel])
     if param_set == "tuned":
         return dict(TUNED[str(prior_mean)][kernel])
-    raise ValueError(f"param_set: expected 'paper' or 'tuned', got {param_set!r}")
+    raise ValueError(f"param_set: expected 'paper' or 'tuned', got {shown(param_set)}")
