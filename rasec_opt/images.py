@@ -52,7 +52,9 @@ class ImageError(ValueError):
 def load_image(path: Path, key: str) -> np.ndarray:
     """The fractions t (ny x nx, row 0 = top) of a PNG or .npy file, validated."""
     if not path.is_file():
-        raise ImageError(f"{key}: {path}: no such file")
+        what = "no such file" if not path.exists() else "is a folder" if path.is_dir() else \
+            "not a regular file (a FIFO, device or socket)"
+        raise ImageError(f"{key}: {path}: {what}; expected a .png or .npy file")
     suffix = path.suffix.lower()
     if suffix == ".npy":
         shape, _ = _npy_header(path, key)

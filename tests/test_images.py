@@ -109,3 +109,14 @@ def test_png_data_of_another_format_is_refused(tmp_path):
     (tmp_path / "p.toml").write_text('[workspace]\nsize_mm = [20, 12]\n[phantom]\nimage = "j.png"\npixel_mm = 0.4\n')
     with pytest.raises(ProblemError, match=r"phantom.image: .*j.png: expected a PNG file, got JPEG data"):
         load_problem(tmp_path / "p.toml")
+
+
+def test_an_image_path_that_is_no_file_says_what_it_is(tmp_path):
+    """A folder or a FIFO as the image said "no such file"; neither is opened."""
+    import os
+
+    (tmp_path / "d.npy").mkdir()
+    os.mkfifo(tmp_path / "f.png")
+    for name, what in [("d.npy", "is a folder"), ("f.png", r"not a regular file \(a FIFO, device or socket\)")]:
+        with pytest.raises(ProblemError, match=f"phantom.image: .*{name}: {what}; expected a .png or .npy file"):
+            problem_from_dict({"phantom": {"image": str(tmp_path / name), "pixel_mm": 1.0}})
