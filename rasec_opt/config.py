@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -52,6 +53,11 @@ def find_or_raise(name_or_path: str | Path, folder: str, what: str, plural: str,
     path = find_data_file(name_or_path, folder, as_path=as_path)
     if path is None and as_path and Path(name_or_path).is_dir():
         raise error(f"{name_or_path}: is a folder; expected a {what} (.toml) or a {what.split()[0]} name")
+    if path is None and as_path and os.path.lexists(name_or_path):
+        raise error(f"{name_or_path}: not a regular file (a FIFO, device, socket or broken link); expected a {what}")
+    if path is None and as_path and ("/" in str(name_or_path) or os.sep in str(name_or_path)):
+        raise error(f"{name_or_path}: no such file; expected a {what} (a name without a folder is looked up: "
+                    f"{', '.join(q.stem for q in data_files(folder))})")
     if path is None:
         known = ", ".join(q.stem for q in data_files(folder))
         raise error(f"{name_or_path}: no such {what} (known {plural}: {known})")

@@ -75,16 +75,28 @@ def search_dirs(kind: Kind) -> list[Path]:
 
 
 def find_data_file(name_or_path: str | Path, kind: Kind, as_path: bool = True) -> Path | None:
-    """A ``.toml`` file by path (when ``as_path``) or by name in :func:`search_dirs`; ``None`` if absent."""
+    """A ``.toml`` file by path (when ``as_path``) or by name in :func:`search_dirs`; ``None`` if absent.
+
+    A path with a folder in it (``dir/x.toml``, ``./x.toml``), or an ``x.toml`` that is there but
+    no regular file (a FIFO, a device), is taken as it is: ``None`` when it is no file, never
+    another folder's file of the same name (a typo in the folder ran the shipped one)."""
     p = Path(name_or_path)
     if as_path and p.is_file():
         return p
+    if as_path and (_has_folder(name_or_path) or (p.suffix == ".toml" and os.path.lexists(p) and not p.is_dir())):
+        return None
     stem = p.name.removesuffix(".toml")
     for d in search_dirs(kind):
         cand = d / f"{stem}.toml"
         if cand.is_file():
             return cand
     return None
+
+
+def _has_folder(name_or_path: str | Path) -> bool:
+    """The name holds a folder part (``a/b.toml``, ``./b.toml``): it is a path, not a name."""
+    text = str(name_or_path)
+    return any(sep in text for sep in {os.sep, os.altsep or os.sep, "/"})
 
 
 def data_files(kind: Kind, directory: Path | None = None) -> list[Path]:

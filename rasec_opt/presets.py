@@ -131,9 +131,10 @@ def load_preset(name_or_path: str | Path) -> Preset:
     """Load and validate ``solvers/NAME.toml`` (by name or path)."""
     if not isinstance(name_or_path, (str, os.PathLike)) or not str(name_or_path):
         raise PresetError(f"preset: expected a preset name or a .toml path, got {shown(name_or_path)}")
-    # only a .toml path counts as a path: a bare name is looked up in the preset folders
-    path, data = config.read_toml(name_or_path, "solvers", "solver preset", "presets", PresetError,
-                                  as_path=Path(name_or_path).suffix == ".toml")
+    # a .toml path or one with a folder counts as a path: a bare name is looked up in the preset folders
+    text = str(name_or_path)
+    as_path = Path(name_or_path).suffix == ".toml" or "/" in text or os.sep in text
+    path, data = config.read_toml(name_or_path, "solvers", "solver preset", "presets", PresetError, as_path=as_path)
     return preset_from_dict(data, name=path.stem, source=str(path))
 
 

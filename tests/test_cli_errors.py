@@ -18,6 +18,9 @@ def invoke(argv, capsys) -> tuple[int, str]:
 
 @pytest.fixture
 def files(tmp_path):
+    import os
+
+    os.mkfifo(tmp_path / "fifo.toml")
     (tmp_path / "badkey.toml").write_text('[workspace]\nsize_mm = [50, 50]\nbogus = 1\n')
     (tmp_path / "badtoml.toml").write_text("name = \n")
     (tmp_path / "badvalue.toml").write_text('[model]\nnoise_std = -1\n')
@@ -127,6 +130,16 @@ CASES = [
     (["run", "{d}/margin.toml"], "margin.toml: phantom.random: the smallest band"),
     (["reproduce", "--plot", "{d}/p.png"], "--plot: expected --section pareto or --section budget"),
     (["run", "{d}/jpeg.toml"], "jpeg.toml: phantom.image: {d}/jpeg.png: expected a PNG file, got JPEG data"),
+    # a path is taken as it is: a typo in its folder ran the shipped file of that name
+    (["run", "{d}/nowhere/paper_two_rings.toml"], "nowhere/paper_two_rings.toml: no such file; expected a problem"),
+    (["run", "paper_two_rings", "--preset", "{d}/nowhere/route.toml"], "route.toml: no such file; expected a solver"),
+    (["run", "paper_two_rings", "--preset", "{d}/nowhere/route"], "nowhere/route: no such file; expected a solver"),
+    (["run", "{d}/fifo.toml"], "fifo.toml: not a regular file (a FIFO, device, socket or broken link)"),
+    (["run", "paper_two_rings", "--preset", "{d}/fifo.toml"], "fifo.toml: not a regular file"),
+    (["run", "paper_two_rings", "--solver", "grid_exact", "-o", "theta=1" + "0" * 5000],
+     "--option: solver grid_exact: option theta: expected a number in [0, 1], got '100"),
+    (["run", "paper_two_rings", "--solver", "grid_exact", "-o", "theta=" + "[" * 5000],
+     "--option: solver grid_exact: option theta: expected a number in [0, 1], got '[[["),
 ]
 
 #: every numeric flag given a value with a leading '-' that argparse alone would take for a flag

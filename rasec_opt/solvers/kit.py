@@ -251,7 +251,7 @@ class SolverOptions:
                 value = json_loads(t)  # a key given twice is refused, not the last one kept
             except DuplicateKeyError as exc:
                 raise OptionError(key, str(exc)) from None
-            except json.JSONDecodeError:
+            except (ValueError, RecursionError):  # not JSON, an integer past 4300 digits, nested too deeply
                 raise OptionError(key, f"expected {_range_text(f, tp, optional)}, got {shown(t)}") from None
         else:
             value = t
