@@ -55,40 +55,41 @@ def test_no_budget_no_pacing():
     assert paced_allowance(math.inf, 3, 1.0) == math.inf
 
 
-def _small(M, N, travel, rotation, n, start=(0.0, 0.0), robot="planar"):
+def _small(M, N, travel, rotation, n, start=(0.0, 0.0), robot="planar", spacing=1.0):
     c = {"max_step_mm": M, "max_base_rotation_deg": N, "total_travel_mm": travel, "total_base_rotation_deg": rotation}
     rob = {"model": "planar", "base_mm": [0.0, -30.0]} if robot == "planar" else {"model": robot}
     return problem_from_dict({
         "n_probes": n,
-        "workspace": {"size_mm": [10.0, 10.0], "spacing_mm": 1.0},
+        "workspace": {"size_mm": [10.0, 10.0], "spacing_mm": spacing},
         "model": {"level": 0.5, "kernel": "SE", "params": {"l_mm": 2.0}},
         "robot": {**rob, "start_mm": [float(a) for a in start]},
         "constraints": c,
     }, source="<pacing>")
 
 
-def _fresh_within_the_limits(pl, s, M, N, earlier):
+def _fresh_within_the_limits(pl, s, M, N, earlier, near=FRESH_MM):
     """Unprobed grid points (none within FRESH_MM of a probe) within M, N and all that is left of both
     budgets (not the pacing): a probe there would not repeat one."""
     tl, rl = max(0.0, pl.travel_left_mm), max(0.0, pl.rotation_left_deg)
     ok = (s.distance_mm <= min(M, tl) + 1e-9) & (s.rotation_deg <= min(N, rl) + 1e-9)
     if earlier:
         E = np.array(earlier)
-        ok &= np.hypot(s.grid[:, None, 0] - E[None, :, 0], s.grid[:, None, 1] - E[None, :, 1]).min(axis=1) > FRESH_MM
+        ok &= np.hypot(s.grid[:, None, 0] - E[None, :, 0], s.grid[:, None, 1] - E[None, :, 1]).min(axis=1) > near
     return ok
 
 
 def _episode_keeps_every_limit(name, M, N, travel, rotation, n, values, start=(0.0, 0.0), robot="planar",
-                               repeats=True):
+                               repeats=True, spacing=1.0):
     """Every step within M, N and the budgets; a move past the step's paced allowance only when it
     offered no unprobed grid point (``borrow``); and no probe within FRESH_MM of an earlier one while
     some unprobed grid point was within the limits and what was left of the budgets."""
-    p = _small(M, N, travel, rotation, n, start, robot)
+    p = _small(M, N, travel, rotation, n, start, robot, spacing)
+    near = min(FRESH_MM, spacing / 2)  # the repeat distance: half the spacing on a grid finer than 1 mm
     pl = Planner(p, name, seed=1)
     earlier: list[np.ndarray] = []
     for t in range(n):
         s = pl.state()
-        fresh = _fresh_within_the_limits(pl, s, M, N, earlier)
+        fresh = _fresh_within_the_limits(pl, s, M, N, earlier, near)
         prop = pl.ask()
         d, r = prop.diagnostics["travel_mm"], prop.diagnostics["rotation_deg"]
         assert d <= M + SLACK and r <= N + SLACK
@@ -100,7 +101,7 @@ def _episode_keeps_every_limit(name, M, N, travel, rotation, n, values, start=(0
         x = np.asarray(prop.point_mm, dtype=float)
         if repeats and t > 0 and fresh.any():
             gap = float(np.hypot(*(np.array(earlier) - x).T).min())
-            assert gap > FRESH_MM, (name, t, prop.fallback, gap, int(fresh.sum()))
+            assert gap > near, (name, t, prop.fallback, gap, int(fresh.sum()))
         earlier.append(x)
         pl.tell(prop.point_mm, values[t % len(values)])
         assert pl.travel_mm <= travel + SLACK and pl.rotation_deg <= rotation + SLACK
@@ -120,6 +121,13 @@ episodes = {
 @given(**episodes)
 def test_every_step_keeps_M_N_the_paced_allowance_and_the_budgets(name, **kw):
     _episode_keeps_every_limit(name, **kw)
+
+
+@pytest.mark.parametrize("name", PACED)
+def test_on_a_half_millimetre_grid_a_neighbour_is_a_fresh_point(name):
+    """Every neighbour of a probe on a 0.5 mm grid lies 0.5 mm away, which counted as repeating it:
+    lattice re-probed one point 23 times of 25 with 4.5 mm of travel left and fresh neighbours in reach."""
+    _episode_keeps_every_limit(name, 0.5, 0.5, 5.0, 40.0, 20, [0.0, 1.0, 1.0], start=(2.5, 2.5), spacing=0.5)
 
 
 @settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.too_slow])

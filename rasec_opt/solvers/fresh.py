@@ -34,11 +34,17 @@ from ..numerics import nearest_sqdist
 from ..robots import rotation_deg
 from .base import Proposal, grid_index_at
 
-__all__ = ["FRESH_MM", "base_fixed_move", "fresh_pool", "near_a_probe", "paced_wider", "unprobed"]
+__all__ = ["FRESH_MM", "base_fixed_move", "fresh_mm", "fresh_pool", "near_a_probe", "paced_wider", "unprobed"]
 
 #: A probe within this distance (mm) of an earlier one repeats it; a base-fixed move keeps
-#: at least this far from every probe.
+#: at least this far from every probe. On a grid finer than 1 mm, half its spacing
+#: (:func:`fresh_mm`): else every neighbour of a probe on a 0.5 mm grid repeated it.
 FRESH_MM = 0.5
+
+
+def fresh_mm(s: StepState) -> float:
+    """The repeat distance on ``s``'s grid (mm): :data:`FRESH_MM`, at most half the grid spacing."""
+    return min(FRESH_MM, 0.5 * float(s.spacing_mm))
 #: Rotation (deg) a base-fixed move may make past the step's rotation limit: rounding only, and
 #: no more than the planner's checks count as no rotation at all (:data:`~rasec_opt.limits.NOISE`)
 ROT_TOL_DEG = NOISE
@@ -63,7 +69,7 @@ def unprobed(s: StepState, idx: np.ndarray) -> np.ndarray:
     idx = idx[~s.probed[idx]]
     X = np.asarray(s.gp.X, dtype=float).reshape(-1, 2)
     if len(idx) and len(X):
-        idx = idx[nearest_sqdist(s.grid[idx], X) > FRESH_MM**2]
+        idx = idx[nearest_sqdist(s.grid[idx], X) > fresh_mm(s) ** 2]
     return idx
 
 
@@ -85,8 +91,8 @@ def _probes(s: StepState) -> np.ndarray:
 
 
 def near_a_probe(s: StepState, p: np.ndarray) -> bool:
-    """True when ``p`` (mm) lies within :data:`FRESH_MM` of a probe: probing there repeats it."""
-    return bool(np.min(np.hypot(*(_probes(s) - np.asarray(p, dtype=float)).T)) <= FRESH_MM)
+    """True when ``p`` (mm) lies within :func:`fresh_mm` of a probe: probing there repeats it."""
+    return bool(np.min(np.hypot(*(_probes(s) - np.asarray(p, dtype=float)).T)) <= fresh_mm(s))
 
 
 def _base_angle(robot, P: np.ndarray) -> np.ndarray | None:
@@ -131,7 +137,8 @@ def base_fixed_move(s: StepState, score: Callable[[np.ndarray], np.ndarray]) -> 
     h = s.spacing_mm
     if not math.isfinite(reach):  # no travel limit at all: a short move is enough
         reach = 10.0 * h
-    if robot is None or reach < FRESH_MM:
+    near = fresh_mm(s)
+    if robot is None or reach < near:
         return None
     x = np.asarray(s.prev_mm, dtype=float)
     b0 = float(s.prev_base_deg)
@@ -153,14 +160,14 @@ def base_fixed_move(s: StepState, score: Callable[[np.ndarray], np.ndarray]) -> 
             y = _keep_angle(robot, x, b0, x + sgn * t * u)
             if y is None or np.any(y < lo) or np.any(y > hi):
                 continue
-            if float(np.hypot(*(y - x))) > reach or np.min(np.hypot(*(probes - y).T)) <= FRESH_MM:
+            if float(np.hypot(*(y - x))) > reach or np.min(np.hypot(*(probes - y).T)) <= near:
                 continue
             cands.append(y)
     if not cands:
         return None
     P = np.array(cands)
-    near = np.array([s.nearest_index(p) for p in P])
-    val = np.asarray(score(near), dtype=float)
+    nearest = np.array([s.nearest_index(p) for p in P])
+    val = np.asarray(score(nearest), dtype=float)
     k = int(np.argmax(val))  # ties: the first, the shortest move in the first sense
     p = P[k]
     return Proposal(p.copy(), grid_index_at(s, p), float(val[k]), True,
