@@ -37,7 +37,7 @@ from .problem import SOFT_WHEN, Problem, ProblemError, load_problem, problem_fro
 from .robots import model_grid_cost
 from .screen import OUTLIER_MODES
 from .sensor import Sensor
-from .session import PlannerError
+from .session import MAX_SEED, PlannerError
 from .solvers import Solver, make_solver
 
 __all__ = ["LEGACY_KEYWORDS", "PlannerArgs", "SessionOptions", "Settings", "build_solver", "coerce_problem",
@@ -245,8 +245,8 @@ def settings_of(a: PlannerArgs) -> Settings:
     if problem.model.level != "adaptive":
         problem.fixed_level()  # a phantom-less problem with level = "fixed" fails here, not at the first ask
     seed = a.seed
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise PlannerError(f"seed: expected an integer >= 0, got {shown(seed)}")
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed <= MAX_SEED:
+        raise PlannerError(f"seed: expected an integer in 0..2**128 - 1, got {shown(seed)}")
     built, name = build_solver(solver, preset_options, a.solver_options, a.options, problem)
     start_rng, rng = (np.random.default_rng(q) for q in np.random.SeedSequence(int(seed)).spawn(2))
     start_mm = problem.robot_config.start_mm if session.start_mm is None else session.start_mm

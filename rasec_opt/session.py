@@ -41,7 +41,7 @@ try:
 except ImportError:  # not POSIX: the path lock alone
     fcntl = None  # type: ignore[assignment]
 
-__all__ = ["MAX_ASKS_PER_PROBE", "STATE_KEYS", "STATE_VERSION", "PlannerError", "StateFile", "check_state"]
+__all__ = ["MAX_ASKS_PER_PROBE", "MAX_SEED", "STATE_KEYS", "STATE_VERSION", "PlannerError", "StateFile", "check_state"]
 
 STATE_VERSION = 1
 
@@ -53,6 +53,9 @@ _REQUIRED = STATE_KEYS[:6]
 #: Most ``ask()`` calls recorded before one probe: a robot loop re-asks a few
 #: times at most; a state file claiming more is refused instead of replayed.
 MAX_ASKS_PER_PROBE = 1000
+#: the largest seed (128 bits): a state file must hold it, and JSON's reader refuses an integer of
+#: more than 4300 digits (a seed of 10**5000 made every tell fail with Python's own ValueError)
+MAX_SEED = 2**128 - 1
 
 
 class PlannerError(ValueError):
@@ -245,8 +248,8 @@ def check_state(d: Any, source: str) -> None:
     if not isinstance(d["solver"], str):
         raise PlannerError(f"{source}: solver: expected a solver name, got {shown(d['solver'])}")
     seed = d["seed"]
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise PlannerError(f"{source}: seed: expected an integer >= 0, got {shown(seed)}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise PlannerError(f"{source}: seed: expected an integer in 0..2**128 - 1, got {shown(seed)}")
     start = d["start_mm"]
     if not (start == "random" or (isinstance(start, list) and len(start) == 2 and all(map(_is_number, start)))):
         raise PlannerError(f"{source}: start_mm: expected [x_mm, y_mm], got {shown(start)}")

@@ -15,6 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rasec_opt.planner import Planner, PlannerError
+from rasec_opt.planner_setup import SessionOptions
 from rasec_opt.session import MAX_ASKS_PER_PROBE
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -131,7 +132,8 @@ def _bad_state(tmp_path, change) -> Path:
 @pytest.mark.parametrize("change, text", [
     (lambda d: json.dumps({**d, "extra": 1}), "unknown key 'extra'"),
     (lambda d: json.dumps({**d, "version": True}), "version: expected 1, got True"),
-    (lambda d: json.dumps({**d, "seed": True}), "seed: expected an integer >= 0, got True"),
+    (lambda d: json.dumps({**d, "seed": True}), r"seed: expected an integer in 0..2\*\*128 - 1, got True"),
+    (lambda d: json.dumps({**d, "seed": 2**128}), r"seed: expected an integer in 0..2\*\*128 - 1, got 3402"),
     (lambda d: json.dumps({**d, "start_mm": [True, 0]}), "start_mm: expected"),
     (lambda d: json.dumps({**d, "probes": [[0, 0, True]] * 3}), "probes: expected"),
     (lambda d: json.dumps({**d, "asks": [1, 10 ** 9, 1]}), f"asks: expected 3 integers in 0..{MAX_ASKS_PER_PROBE}"),
@@ -201,3 +203,17 @@ def test_whatever_a_loop_asks_its_state_file_loads(tmp_path_factory, asks):
     back = Planner.load(f, state_path=None)
     assert back.probes.tolist() == pl.probes.tolist()
     assert back.ask().point_mm.tolist() == pl.ask().point_mm.tolist()
+
+
+def test_the_seed_is_at_most_128_bits_so_its_state_file_can_be_read(tmp_path):
+    """A seed of 10**5000 made the planner's first save raise Python's own ValueError (no JSON writer or
+    reader takes an integer of more than 4300 digits); the largest seed saves and resumes."""
+    ws = {"workspace": {"size_mm": [10, 10]}, "model": {"level": "adaptive"}, "robot": {"start_mm": [0, 0]}}
+    for seed in (10**5000, 2**128, -1):
+        with pytest.raises(PlannerError, match=r"^seed: expected an integer in 0..2\*\*128 - 1, got"):
+            Planner(ws, "random", seed=seed, session=SessionOptions(state_path=tmp_path / "s.json"))
+    assert not (tmp_path / "s.json").exists()
+    with Planner(ws, "random", seed=2**128 - 1, session=SessionOptions(state_path=tmp_path / "s.json")) as pl:
+        pl.tell(pl.ask().point_mm, 1.0)
+        nxt = pl.ask().point_mm
+    assert Planner.load(tmp_path / "s.json", state_path=None).ask().point_mm.tolist() == nxt.tolist()
