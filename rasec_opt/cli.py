@@ -309,12 +309,18 @@ def _check_outputs(args) -> None:
     from .inert import shown
     from .targets import check_target
 
+    inputs = _input_files(args)
     for opt in ("json", "plot"):
         p = getattr(args, opt, None)
         if p and isinstance(p, str):
             path = Path(p)
             if path.is_dir():
                 raise UsageError(f"--{opt}: expected a file path, got the folder {p!r}")
+            written = {path, path.with_name(path.name + ".png"), path.with_suffix(".png"), path.with_suffix(".svg")}
+            for q, what in inputs:
+                if any(w.is_file() and os.path.samefile(w, q) for w in written):
+                    raise UsageError(f"--{opt}: {p} is the {what} this command reads; expected another path "
+                                     "(writing there would replace it)")
             check_target(path if opt == "json" or path.suffix else path.with_suffix(".png"), f"--{opt}")
             _probe_dir(path.parent if str(path.parent) else Path("."), f"--{opt}")
     out = getattr(args, "out", None)
@@ -326,6 +332,27 @@ def _check_outputs(args) -> None:
                 if entry.suffix in (".json", ".csv", ".md", ".png", ".svg") and not entry.is_dir():
                     check_target(entry, "--out")
         _probe_dir(Path(out), "--out")
+
+
+def _input_files(args) -> list[tuple[Path, str]]:
+    """The files this command reads that exist (a problem, preset, readings or results file, by path
+    or found by name), each with what it is: no output may be written over one of them."""
+    from .datafiles import find_data_file
+
+    named = [(getattr(args, "problem", None), "problems", "problem file"), (getattr(args, "preset", None), "solvers",
+             "solver preset"), (getattr(args, "readings", None), None, "readings"),
+             (getattr(args, "results", None), None, "results file")]
+    named += [(q, "problems", "problem file") for q in getattr(args, "problems", None) or ()]
+    if isinstance(getattr(args, "solver", None), list):
+        named += [(q, "solvers", "solver preset") for q in args.solver]
+    found = []
+    for name, kind, what in named:
+        if not isinstance(name, str) or not name:
+            continue
+        path = Path(name) if kind is None else find_data_file(name, kind)
+        if path is not None and path.is_file():
+            found.append((path, what))
+    return found
 
 
 if __name__ == "__main__":

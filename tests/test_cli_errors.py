@@ -216,3 +216,23 @@ def test_bench_accepts_a_problem_whose_name_is_not_its_file_stem(files, capsys):
                         "--out", str(files / "b")], capsys)
     assert code == 0, err
     assert (files / "b" / "maps_other_name.png").is_file() and (files / "b" / "curves_other_name.png").is_file()
+
+
+@pytest.mark.parametrize("argv, what", [
+    (["estimate", "{d}/in.csv", "--problem", "{d}/good.toml", "--json", "{d}/in.csv"], "readings"),
+    (["estimate", "{d}/in.csv", "--problem", "{d}/good.toml", "--json", "{d}/good.toml"], "problem file"),
+    (["run", "{d}/good.toml", "--solver", "random", "--json", "{d}/good.toml"], "problem file"),
+    (["run", "{d}/good.toml", "--preset", "{d}/mine.toml", "--json", "{d}/mine.toml"], "solver preset"),
+    (["run", "{d}/good.toml", "--solver", "random", "--plot", "{d}/picture"], "problem file"),
+])
+def test_an_output_over_an_input_is_refused_and_the_input_kept(tmp_path, capsys, argv, what):
+    """``estimate r.csv --json r.csv`` replaced the recorded readings with the JSON output."""
+    (tmp_path / "in.csv").write_text("x_mm,y_mm,value\n0,0,1\n1,0,0\n2,0,1\n3,0,0\n")
+    (tmp_path / "good.toml").write_text('n_probes = 2\n[phantom]\nregions = [{ shape = "rect", center_mm = [0, 0], '
+                                        'size_mm = [10, 4] }]\n')
+    (tmp_path / "mine.toml").write_text('solver = "random"\n')
+    (tmp_path / "picture.png").symlink_to(tmp_path / "good.toml")  # the figure the plot would write
+    before = {f.name: f.read_bytes() for f in tmp_path.iterdir() if f.is_file()}
+    code, err = invoke([a.replace("{d}", str(tmp_path)) for a in argv], capsys)
+    assert code == 2 and f"is the {what} this command reads" in err and len(err.splitlines()) == 1, err
+    assert {f.name: f.read_bytes() for f in tmp_path.iterdir() if f.is_file()} == before
