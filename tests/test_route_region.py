@@ -128,3 +128,42 @@ def test_with_a_noisy_sensor_a_reading_near_the_level_scores_as_either_label(dis
     from scipy.special import ndtr
 
     np.testing.assert_allclose(q, ndtr((data.y - data.level) / 0.1))
+
+
+def _rect_mask(grid, angle_deg, length_mm=24.0, width_mm=6.0, centre=(0.0, 0.0)):
+    t = np.deg2rad(angle_deg)
+    d = grid - np.asarray(centre)
+    u = np.cos(t) * d[:, 0] + np.sin(t) * d[:, 1]
+    v = -np.sin(t) * d[:, 0] + np.cos(t) * d[:, 1]
+    return (np.abs(u) <= length_mm / 2) & (np.abs(v) <= width_mm / 2)
+
+
+@pytest.mark.parametrize("angle_deg, weight, size, steep", [
+    (70.0, 0.2, (24.0, 6.0), True), (-60.0, 0.2, (24.0, 6.0), True), (10.0, 0.2, (24.0, 6.0), False),
+    (-24.0, 0.2, (24.0, 6.0), False),            # within the family's 20° and the margin
+    (70.0, 0.8, (24.0, 6.0), False),             # the map weighs the models other than bands most
+    (70.0, 0.2, (14.0, 14.0), False),            # not elongated
+    (70.0, 0.2, (10.0, 3.0), False),             # too small to tell an axis
+])
+def test_steep_band_is_an_elongated_mapped_region_beyond_the_familys_angles(disc, angle_deg, weight, size, steep):
+    m = RouteMap("evidence", make_solver("route").model)
+    s = RegionData.from_state(run_episode(disc, "route", seed=1, n_probes=3, record_every_step=False).planner.state())
+    mask = _rect_mask(s.grid, angle_deg, *size)
+    m.fit = lambda _s: (mask.astype(float), mask)
+    m.shape_weight = lambda: weight
+    assert m.steep_band(s, 20.0) is steep
+
+
+@pytest.mark.parametrize("layout, widened", [(1022, True)])
+def test_route_explores_at_any_angle_only_where_the_map_holds_a_band_beyond_its_angles(layout, widened):
+    """A tuning layout with a band tilted far beyond ±20°: after the tour the map shows it, and
+    route's exploration turns to bands at any angle (off: never); the two rings: never."""
+    lim = {**LIMITS, "n_probes": 60, "total_travel_mm": 425.0, "total_base_rotation_deg": 185.0}
+    p = load_problem("random_shapes").with_layout(layout).with_overrides(**lim)
+    for on in (True, False):
+        r = run_episode(p, "route", seed=layout, record_every_step=False, solver_options={"explore_any_angle": on})
+        assert r.violations["any"] == 0
+        assert (r.planner.solver._wide is not None) == (on and widened)
+    rings = load_problem("paper_two_rings").with_overrides(**{**lim, "total_travel_mm": 398.0})
+    r = run_episode(rings, "route", seed=0, record_every_step=False)
+    assert r.planner.solver._wide is None and r.violations["any"] == 0

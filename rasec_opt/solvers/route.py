@@ -11,7 +11,10 @@ routing problem:
   point is worth the number of open hypotheses it lies in. Every probe closes
   the hypotheses it lies in, including the probes made on the way to a
   target, so intermediate probes are never wasted, and hypotheses that
-  overlap a band already found are closed too.
+  overlap a band already found are closed too. After the tour, once the
+  map (weighing the band model most) holds an elongated region tilted beyond
+  the family's angles, the hypotheses are every smallest band at any angle
+  (``explore_any_angle``): the readings say the family is too narrow here.
 * **Cost in probes and budget**: reaching a point takes
   ``max(ceil(d / M), ceil(r / N))`` steps (travel d, base rotation r of the
   robot model: the planar bearing or the UR5's shoulder pan), and spends d
@@ -35,18 +38,11 @@ routing problem:
   min(N, rotation left) of the current pose, through unprobed points; else
   :func:`.grid_exact.fresh_or_stay` (the stay last: always feasible).
 
-The map is lattice's band model (rotated boxes, cluster merging and
-splitting), which falls back to the GP's {μ ≥ h} component on regions no box
-fits, with two changes (:mod:`rasec_opt.regions.band_map`): a box is fitted from a single
-soft probe on, at the max-margin angle nearest the family's mean angle (the
-margin is capped, so it is often flat; the most compact box would follow
-the line of the exploration probes instead of the band), and every box is
-*completed* to the family's band sizes: each side goes to its expected
-position between the outermost soft probe and the nearest constraint
-beyond it. With few probes per band the box then has a band's expected size
-instead of the soft probes' hull; with many, both agree. The boxes steer
-the pinning; the map the estimate returns is each box's band posterior given
-every probe (:mod:`rasec_opt.regions.band_posterior`), thresholded for the best expected F1.
+The boxes that steer the pinning are lattice's band model (rotated boxes, cluster
+merging and splitting, the GP's {μ ≥ h} component where no box fits), fitted from
+a single soft probe on at the max-margin angle nearest the family's mean angle and
+*completed* to the family's band sizes (:mod:`rasec_opt.regions.band_map`): with few
+probes per band a box has a band's expected size, not the soft probes' hull.
 
 The band model is held, not inherited: ``Route.model`` is a
 :class:`~rasec_opt.regions.band_model.BandModel` of the options' family
@@ -59,7 +55,8 @@ The map the estimate returns comes from the region model named by
 :mod:`.route_region`): by default ``"evidence"``, the band model and a
 background-prior GP weighed by how well each explains the readings, so
 bands are mapped by the band posterior and discs, arcs and unions by the GP;
-``"bands"`` is the band posterior alone (above). The evidence (a
+``"bands"`` is the band posterior alone (each box's posterior given every probe,
+:mod:`rasec_opt.regions.band_posterior`, thresholded for the best expected F1). The evidence (a
 cross-validated score) is re-computed every ``evidence_every`` readings.
 
 Only the StepState and the solver context (with the planned probe count) are
@@ -93,7 +90,7 @@ from .grid_exact import fresh_or_stay
 from .kit import SolverOptions, option
 from .lattice import Lattice, restrict_state
 from .route_cover import Hypotheses
-from .route_design import TourCost, TourFill, TourGrid, best_tour
+from .route_design import TourCost, TourFill, TourGrid, best_tour, budget_cost, move_steps
 from .route_region import RouteMap
 from .route_sides import open_sides
 
@@ -173,6 +170,9 @@ class RouteOptions(SolverOptions):
                                    "(mm; 0: only near the probes made since the last fit)", ge=0)
     open_every: int = option(4, "what the region model leaves open is re-computed every this many readings "
                              "(damped near the probes made since)", ge=1)
+    explore_any_angle: bool = option(True, "after the tour, explore for bands at any angle once the map, "
+                                     "weighing the band model most, holds an elongated region tilted beyond "
+                                     "max_angle_deg (the readings say the family's angles are too narrow here)")
     tour_yield: float = option(2.0, "when the tour needs more probes than exploration may use, leave it for a "
                                "point worth this many times the next tour point's rate (0: never)", ge=0)
 
@@ -239,7 +239,7 @@ class Route(Solver):
 
     def _clear(self) -> None:
         self._hyp: Hypotheses | None = None
-        self._gain_ref: float | None = None
+        self._wide: Hypotheses | None = None
         self._tour: np.ndarray | None = None
         self._ptr = 0
         self._tight = False
@@ -290,8 +290,8 @@ class Route(Solver):
         left = max(1, self._horizon - s.t)
         phase, value, forced = self._values(s, tl, rl, left)
         value = np.where(s.probed, 0.0, value)
-        steps = np.maximum(np.maximum(_steps(d, s.max_step_mm), _steps(r, s.max_base_rotation_deg)), 1.0)
-        cost = steps + _budget_cost(d, tl / left, self.w_travel) + _budget_cost(r, rl / left, self.w_rotation)
+        steps = np.maximum(np.maximum(move_steps(d, s.max_step_mm), move_steps(r, s.max_base_rotation_deg)), 1.0)
+        cost = steps + budget_cost(d, tl / left, self.w_travel) + budget_cost(r, rl / left, self.w_rotation)
         rate = np.where((d <= tl) & (r <= rl) & (value > 0), value / cost, -np.inf)
         ms = lambda: 1e3 * (time.perf_counter() - t0)
         if not feas.any() or (forced is None and not np.isfinite(rate).any()):
@@ -320,15 +320,15 @@ class Route(Solver):
         if share > 0.5 * self.pin_share:
             if self._hyp is None:
                 self._hyp = Hypotheses(s.grid, s.shape, s.spacing_mm, self.min_band_mm, self.max_angle_deg)
-                self._gain_ref = max(1.0, float(self._hyp.gain(self._hyp.initial).max()))
             self._hyp.update(probed_mm)
             sds = [box_sd(s.grid, f[0], f[1]) for f in (fits or ()) if f is not None]
-            op = self._hyp.open_now(sds, self.gap_mm)
+            hyp = self._exploring(s, probed_mm)
+            op = hyp.open_now(sds, self.gap_mm)
             ext = open_sides(s, fits, self.ext_mm, self.max_band_mm, self.min_band_mm) if fits else None
             # open hypotheses may hide a whole band: explore them down to half of pin_share;
             # open sides of found bands only down to pin_share
             if op.any():
-                gain = self._hyp.gain(op) / self._gain_ref
+                gain = hyp.gain(op) / hyp.reference_gain
                 if self._tour is None:
                     self._tour = self._plan_tour(s, tl, rl)
                 while self._ptr < len(self._tour) and gain[self._tour[self._ptr]] <= 0:
@@ -345,6 +345,18 @@ class Route(Solver):
             value = self.map.pin_values(s, value, self.open_weight, self.open_every, (self.open_from,
                                                                                          self.open_spread_mm))
         return "pin", value, None
+
+    def _exploring(self, s: StepState, probed_mm: np.ndarray) -> Hypotheses:
+        """The band hypotheses explored now: the family's; after the tour, once the map holds a
+        band beyond the family's angles (:meth:`.route_region.RouteMap.steep_band`), every smallest
+        band at any angle (``explore_any_angle``)."""
+        if (self._wide is None and self.explore_any_angle and self._tour is not None
+                and self._ptr >= len(self._tour) and self.map.steep_band(s, self.max_angle_deg)):
+            self._wide = Hypotheses(s.grid, s.shape, s.spacing_mm, self.min_band_mm, 90.0)
+        if self._wide is None:
+            return self._hyp
+        self._wide.update(probed_mm)
+        return self._wide
 
     def _share_left(self, tl: float, rl: float, left: int) -> float:
         """The smallest share left of the probes and of each budget (1 at the start).
@@ -416,7 +428,7 @@ class Route(Solver):
         g = s.grid[target]
         dd = np.hypot(s.grid[F, 0] - g[0], s.grid[F, 1] - g[1])
         rr = rotation_deg(s.grid_base_deg[F], s.grid_base_deg[target])
-        rest = np.maximum(_steps(dd, s.max_step_mm), _steps(rr, s.max_base_rotation_deg))
+        rest = np.maximum(move_steps(dd, s.max_step_mm), move_steps(rr, s.max_base_rotation_deg))
         best = rest == rest.min()
         cand, dc = F[best], dd[best]
         # the most valuable intermediate probe, then the one nearest the target, then the lowest index
@@ -433,18 +445,3 @@ class Route(Solver):
             region = self.model.region(s)
         return np.where(region, np.maximum(s.mu, s.level), np.minimum(s.mu, s.level - 1e-6))
 
-
-def _steps(a: np.ndarray, lim: float) -> np.ndarray:
-    """Steps of at most ``lim`` to cover ``a`` (one step when there is no limit)."""
-    if math.isinf(lim):
-        return np.ones_like(a)
-    return np.ceil(a / lim - 1e-9)
-
-
-def _budget_cost(a: np.ndarray, per_probe: float, w: float) -> np.ndarray | float:
-    """``w a / per_probe``: a move's share of what is left per remaining probe (0 without a budget)."""
-    if not math.isfinite(per_probe) or w == 0:
-        return 0.0
-    if per_probe <= 0:
-        return np.where(a > 0, np.inf, 0.0)
-    return w * a / per_probe

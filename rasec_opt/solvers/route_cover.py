@@ -62,10 +62,18 @@ class Hypotheses:
         self.open = self.initial.copy()
         self._seen = 0
         self._kf: tuple | None = None  # the kernels' spectra, built on the first gain
+        self._ref: float | None = None
 
     @property
     def total(self) -> int:
         return int(self.initial.sum())
+
+    @property
+    def reference_gain(self) -> float:
+        """The largest gain of a point before any probe (at least 1): the scale gains are divided by."""
+        if self._ref is None:
+            self._ref = max(1.0, float(self.gain(self.initial).max()))
+        return self._ref
 
     def _inside(self, p: np.ndarray, t: float, grow: float = 0.0, d: tuple | None = None) -> np.ndarray:
         """Centres (N,) whose rectangle at angle t (grown by ``grow``) contains point p (``d``: the

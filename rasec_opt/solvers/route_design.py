@@ -27,7 +27,7 @@ from ..band_family import RING_FAMILY, BandFamily
 from ..numerics import nearest_grid_index
 from ..robots import rotation_deg
 
-__all__ = ["TourCost", "TourFill", "TourGrid", "best_tour", "designs", "tour_cost"]
+__all__ = ["TourCost", "TourFill", "TourGrid", "best_tour", "budget_cost", "designs", "move_steps", "tour_cost"]
 
 
 def _nearest_index(grid: np.ndarray, shape: tuple[int, int], h: float, p: np.ndarray) -> int:
@@ -171,3 +171,19 @@ def best_tour(g: TourGrid, start: int, cost: TourCost, family: BandFamily = RING
     else:
         best = min(cands, key=lambda x: x[3] + (residual(x[1]) if residual is not None else 0.0))
     return best[0], best[1], best[2]
+
+
+def move_steps(a: np.ndarray, lim: float) -> np.ndarray:
+    """Steps of at most ``lim`` to cover ``a`` (one step when there is no limit)."""
+    if math.isinf(lim):
+        return np.ones_like(a)
+    return np.ceil(a / lim - 1e-9)
+
+
+def budget_cost(a: np.ndarray, per_probe: float, w: float) -> np.ndarray | float:
+    """``w a / per_probe``: a move's share of what is left per remaining probe (0 without a budget)."""
+    if not math.isfinite(per_probe) or w == 0:
+        return 0.0
+    if per_probe <= 0:
+        return np.where(a > 0, np.inf, 0.0)
+    return w * a / per_probe

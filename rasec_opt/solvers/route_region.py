@@ -35,7 +35,11 @@ from ..regions.base import RegionData, entropy_bits, f1_mask
 from ..regions.evidence import EvidenceMap
 from ..regions.registry import region_model
 
-__all__ = ["OPEN_DAMP_MM", "RouteMap"]
+__all__ = ["OPEN_DAMP_MM", "STEEP_MARGIN_DEG", "RouteMap"]
+
+#: how far (degrees) a region's axis must lie beyond the exploration family's angles before
+#: :meth:`RouteMap.steep_band` says so: about the error of an axis fitted to a few probes' map
+STEEP_MARGIN_DEG: float = 5.0
 
 #: how far (mm) a probe made after the model was last fitted damps what is open around it: about
 #: the reach of one reading in the planner's GP (its length scale, 3.5-4 mm)
@@ -122,6 +126,31 @@ class RouteMap:
             d2 = nearest_sqdist(data.grid, new)
             H = H * (1.0 - np.exp(-0.5 * d2 / OPEN_DAMP_MM ** 2))
         return H
+
+    def steep_band(self, s, max_angle_deg: float, margin_deg: float = STEEP_MARGIN_DEG) -> bool:
+        """Whether the map, while it weighs the band model most, holds an elongated region
+        (its axes' lengths at least 2 : 1, at least 40 mm²) whose long axis is tilted beyond
+        ±(``max_angle_deg`` + ``margin_deg``) (degrees from the x axis)."""
+        from scipy import ndimage  # lazy: keeps `import rasec_opt` light
+
+        mask = self.fit(s)[1]
+        if self.shape_weight() >= 0.5 or not mask.any():
+            return False
+        data = s if isinstance(s, RegionData) else RegionData.from_state(s)
+        lab, n = ndimage.label(mask.reshape(data.shape))
+        flat = lab.ravel()
+        for k in range(1, n + 1):
+            pts = data.grid[flat == k]
+            if len(pts) * data.spacing_mm ** 2 < 40.0:
+                continue
+            w, v = np.linalg.eigh(np.cov(pts.T))
+            if w[1] < 4.0 * max(w[0], 1e-9):
+                continue
+            ang = float(np.degrees(np.arctan2(v[1, 1], v[0, 1])))
+            ang = (ang + 90.0) % 180.0 - 90.0
+            if abs(ang) > max_angle_deg + margin_deg:
+                return True
+        return False
 
     def shape_weight(self) -> float:
         """The weight the map gives the models other than the band model (1 for a model that is
