@@ -34,10 +34,11 @@ from .bench_task import MapView, Task, run_task, task_problem
 from .bench_task import cached_problem as _load
 from .bounds import check_problem_run, check_sweep, max_jobs
 from .config import json_text
+from .inert import shown
 from .mplrc import matplotlib_without_working_dir_rc
 from .numerics import blas_threads
 from .outputs import held_interrupts, replace_together
-from .presets import Preset, load_presets
+from .presets import Preset, PresetError, load_presets
 from .problem import Problem, ProblemError, load_problem, problem_paths, resolve_problem_path
 from .robots import model_grid_cost
 from .solvers import solver_class
@@ -280,6 +281,8 @@ def run_bench(
         pre = [next(loaded) if isinstance(p, str) else p for p in presets]
     refs = resolve_problems(problems)
     bases = [_load(r) if isinstance(r, str) else r for r in refs]
+    _one_per_name([(b.name, b.source) for b in bases], "problem", ProblemError)
+    _one_per_name([(p.name, p.source) for p in pre], "preset", PresetError)
     check_sweep(len(refs) * len(pre) * int(trials), iterations or max(b.n_probes for b in bases), "--trials x --iterations")
     for base in bases:  # a preset that cannot apply to a problem, or a run too large, fails now, not in a worker
         for p in pre:
@@ -297,6 +300,18 @@ def run_bench(
     workers = 1 if dask is not None else max(1, min(int(jobs), max_jobs(len(tasks))))
     return BenchResult(rows=aggregate(eps), episodes=eps, machine=machine, seconds=seconds,
                        iterations=iterations, sources=sources, presets=list(pre), maps=maps, jobs=workers)
+
+
+def _one_per_name(named: Sequence[tuple[str, str]], what: str, error: type[Exception]) -> None:
+    """Rows are keyed by name: two problems (or presets) of one name would be merged into one row,
+    their episodes counted as trials of one, and one given twice would count each trial twice."""
+    seen: dict[str, str] = {}
+    for name, source in named:
+        if name in seen:
+            again = "is given twice" if source == seen[name] else f"has the name of {seen[name]}"
+            raise error(f"{source}: {what} {shown(name)} {again}; expected one {what} per name (its rows would "
+                        "merge with the other's, as trials of one)")
+        seen[name] = source
 
 
 # ------------------------------------------------------------- aggregation

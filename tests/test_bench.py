@@ -196,3 +196,24 @@ def test_plot_kernels_cli(tmp_path, capsys):
 def test_plot_needs_problem(capsys):
     assert main(["plot", "curves"]) == 2
     assert "PROBLEM" in capsys.readouterr().err
+
+
+def test_two_problems_or_presets_of_one_name_are_refused(tmp_path):
+    """Rows are keyed by name: two problem files named "same" (or two presets x.toml from two
+    folders, random and grid_exact) came out as one row of 2 trials mixing both, and a problem
+    given twice counted each trial twice."""
+    from rasec_opt.presets import PresetError
+    from rasec_opt.problem import ProblemError
+
+    body = 'name = "same"\nn_probes = 2\n[phantom]\nregions = [{ shape = "rect", center_mm = [0, 0], size_mm = [%s] }]\n'
+    (tmp_path / "a.toml").write_text(body % "10, 4")
+    (tmp_path / "b.toml").write_text(body % "20, 8")
+    with pytest.raises(ProblemError, match=r"b.toml: problem 'same' has the name of .*a.toml"):
+        run_bench([tmp_path / "a.toml", tmp_path / "b.toml"], ["random"], trials=1)
+    with pytest.raises(ProblemError, match="problem 'paper_two_rings' is given twice"):
+        run_bench(["paper_two_rings", "paper_two_rings"], ["random"], trials=1)
+    for d, solver in (("p", "random"), ("q", "grid_exact")):
+        (tmp_path / d).mkdir()
+        (tmp_path / d / "x.toml").write_text(f'solver = "{solver}"\n')
+    with pytest.raises(PresetError, match=r"q/x.toml: preset 'x' has the name of .*p/x.toml"):
+        run_bench(["paper_two_rings"], [str(tmp_path / "p" / "x.toml"), str(tmp_path / "q" / "x.toml")], trials=1)
