@@ -17,6 +17,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from .inert import inert, shown
 from .targets import TargetError, check_target
 
 __all__ = ["AS_WRITTEN", "figure_files", "pareto_figure", "pareto_front", "plot_budget", "plot_pareto", "preset_styles",
@@ -78,8 +79,17 @@ def _pareto_points(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             p = {"problem": r["problem"], "form": r["solver"], "K": None, "f1": r["f1_mean"],
                  "travel_mm": r["travel_mm_mean"], "rotation_deg": r["rotation_deg_mean"]}
         p["robot"] = r.get("robot") or robot_of(str(p["form"]))
+        for key, top in (("f1", 1.0), ("travel_mm", MAX_COST), ("rotation_deg", MAX_COST)):
+            v = p[key]  # NaN left the front empty (an IndexError), 1e308 broke the axis ticks
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= top:
+                raise ValueError(f"row {len(out) + 1} ({inert(p['problem'])}, {inert(p['form'])}): {key}: "
+                                 f"expected a number in [0, {top:g}], got {shown(v)}")
         out.append(p)
     return out
+
+
+#: the largest travel (mm) or rotation (deg) a results row may carry: far past any episode's
+MAX_COST = 1e9
 
 
 def preset_styles(forms: list[str]) -> dict[str, tuple[str, str]]:

@@ -119,6 +119,19 @@ def test_plot_pareto_with_a_mangled_problem_field_is_one_line(tmp_path, capsys, 
     _one_line(code, err, "row 1: problem: expected a name")
 
 
+@pytest.mark.parametrize("key, text", [("f1_mean", "NaN"), ("f1_mean", "1.5"), ("travel_mm_mean", "Infinity"),
+                                       ("travel_mm_mean", "1e308"), ("rotation_deg_mean", "-1"),
+                                       ("rotation_deg_mean", "true")])
+def test_plot_pareto_with_a_number_out_of_range_is_one_line(tmp_path, capsys, key, text):
+    """NaN left the front empty (an IndexError traceback); 1e308 failed numpy's axis ticks."""
+    row = {"problem": "p", "solver": "rasec", "f1_mean": 0.5, "travel_mm_mean": 10.0, "rotation_deg_mean": 4.0}
+    (tmp_path / "r.json").write_text(json.dumps([row]).replace(json.dumps(key) + ": " + json.dumps(row[key]),
+                                                               json.dumps(key) + ": " + text))
+    code, err = invoke(["plot", "pareto", "--results", str(tmp_path / "r.json"), "--out", str(tmp_path / "o")],
+                       capsys)
+    _one_line(code, err, f"row 1 (p, rasec): {key.removesuffix('_mean')}: expected a number in [0, ")
+
+
 # ------------------------------------------------------------------ what a run would allocate
 from rasec_opt import bench
 from rasec_opt.bounds import MAX_REGIONS, BoundError, check_problem_run
