@@ -389,3 +389,25 @@ def test_hopeless_band_sizes_are_rejected_before_a_band_is_built(monkeypatch):
     built.clear()
     layout = phantoms.random_rings(7)   # an ordinary draw: what is built is what is tested exactly
     assert 0 < len(layout) <= len(built)
+
+
+@pytest.mark.parametrize("size, spacing", [((0.004, 0.002), 0.001), ((2e5, 1e5), 1e4)], ids=["tiny", "huge"])
+def test_route_on_a_patch_far_from_the_band_sizes_is_bounded_by_its_grid(size, spacing):
+    """route sized its tables by the band family in mm over the spacing, not by the grid: on a
+    4 x 2 µm patch a 20 mm band's hypothesis kernel was 20,847² (3.2 GiB, the process killed), and on
+    a 200 x 100 m patch (21 x 11 points) its tour designs probed every 6 mm (billions of points)."""
+    from rasec_opt.solvers.route_cover import Hypotheses
+    from rasec_opt.solvers.route_design import designs
+
+    p = problem_from_dict({"n_probes": 6, "workspace": {"size_mm": list(size), "spacing_mm": spacing},
+                           "model": {"kernel": "SE", "params": {"l_mm": 4 * spacing}},
+                           "phantom": {"regions": [{"shape": "rect", "center_mm": [0, 0],
+                                                    "size_mm": [size[0] * 0.6, size[1] * 0.2]}]},
+                           "robot": {"base_mm": [0, -2 * size[0]]}, "constraints": {"max_step_mm": 3 * spacing}})
+    g, shape = p.workspace.grid, p.workspace.shape
+    hyp = Hypotheses(g, shape, spacing)
+    assert all(k.shape[0] <= 2 * max(shape) + 1 for k in hyp.kernels)
+    lines = designs(g, shape, spacing, p.grid_base_angle_deg)
+    assert sum(len(line) for d in lines.values() for line in d) <= 20 * len(g)
+    res = run_episode(p, "route", seed=1)
+    assert len(res.probes) == 6 and res.violations["any"] == 0

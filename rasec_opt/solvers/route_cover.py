@@ -24,11 +24,15 @@ from ..band_family import RING_FAMILY
 __all__ = ["Hypotheses"]
 
 
-def _rect_kernel(L: float, W: float, th: float, h: float) -> np.ndarray:
-    """Grid offsets (2k+1 square, spacing h) lying in an L x W rectangle at angle th (rad)."""
+def _rect_kernel(L: float, W: float, th: float, h: float, k_max: int | None = None) -> np.ndarray:
+    """Grid offsets (2k+1 square, spacing h) lying in an L x W rectangle at angle th (rad); at most
+    ``k_max`` spacings out (an offset past the grid links no two of its points: a 20 mm band on a
+    0.001 mm grid asked for a 20,847² kernel)."""
     c, s = math.cos(th), math.sin(th)
     r = 0.5 * (L * abs(c) + W * abs(s)), 0.5 * (L * abs(s) + W * abs(c))
     k = math.ceil(max(r) / h)
+    if k_max is not None:
+        k = min(k, k_max)
     o = np.arange(-k, k + 1) * h
     X, Y = np.meshgrid(o, o)  # row = y
     u, v = c * X + s * Y, -s * X + c * Y
@@ -50,7 +54,7 @@ class Hypotheses:
         self.angles = np.deg2rad(np.linspace(-max_angle_deg, max_angle_deg, n + 1)) if max_angle_deg > 0 \
             else np.zeros(1)
         lo, hi = grid.min(axis=0) + margin_mm, grid.max(axis=0) - margin_mm
-        self.kernels = [_rect_kernel(self.L, self.W, t, self.h) for t in self.angles]
+        self.kernels = [_rect_kernel(self.L, self.W, t, self.h, max(shape)) for t in self.angles]
         open_ = []
         for t in self.angles:
             c, s = abs(math.cos(t)), abs(math.sin(t))

@@ -42,6 +42,9 @@ def designs(grid: np.ndarray, shape: tuple[int, int], h: float, beta: np.ndarray
     stretch = max(W, L * math.cos(th) - W * math.sin(th))
     lo, hi = grid.min(axis=0), grid.max(axis=0)
     cx = 0.5 * (lo[0] + hi[0])
+    # lines snap to the grid: a band narrower than its spacing (6 mm on a 10 m grid, or min_width_mm
+    # = 1e-6) probed every W mm asked for billions of points, so W is at least one spacing
+    W = max(W, h)
     ys = np.arange(lo[1] + 0.5 * W, hi[1] - 0.5 * W + 1e-9, W)
     ys = ys + 0.5 * ((hi[1] - 0.5 * W) - ys[-1]) if len(ys) else ys
     ny, nx = shape
