@@ -287,3 +287,12 @@ def test_without_limits_an_open_side_is_bisected_not_walked_probe_by_probe():
     X = np.asarray(res.probes)[:, :2]
     close = [i for i in range(1, len(X)) if np.hypot(*(X[:i] - X[i]).T).min() <= 1.5]
     assert len(close) <= 3, X[close].tolist()
+
+
+@pytest.mark.parametrize("key, value", [("open_spread_mm", 1e308), ("max_length_mm", 1e6), ("max_width_mm", 1e4)])
+def test_band_sizes_and_the_damping_are_bounded_options_named_when_refused(key, value):
+    """Sizes past 1 m ran the band prior's volume out of memory, a spread of 1e308 overflowed
+    unnamed: both are refused where the options are read, naming the option."""
+    with pytest.raises(SolverError, match=rf"option {key}: expected a number in [\[(]0, 1000\]"):
+        make_solver("route", **{key: value})
+    make_solver("route", **{key: 1000.0})

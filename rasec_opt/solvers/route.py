@@ -113,8 +113,9 @@ class RouteOptions(SolverOptions):
                                   at_most="max_length_mm")
     min_width_mm: float = option(RING_FAMILY.width_mm[0], "width of the smallest band of the family (mm)", gt=0,
                                  at_most="max_width_mm")
-    max_length_mm: float = option(RING_FAMILY.length_mm[1], "length of the largest band of the family (mm)", gt=0)
-    max_width_mm: float = option(RING_FAMILY.width_mm[1], "width of the largest band of the family (mm)", gt=0)
+    max_length_mm: float = option(RING_FAMILY.length_mm[1], "length of the largest band of the family (mm)", gt=0,
+                                  le=1000)
+    max_width_mm: float = option(RING_FAMILY.width_mm[1], "width of the largest band of the family (mm)", gt=0, le=1000)
     max_angle_deg: float = option(RING_FAMILY.max_angle_deg, "bands are rotated within ± this (mod 90°) (deg)", ge=0, le=45)
     pin_share: float = option(0.45, "extend found bands while more than this share of the probes and "
                               "budgets is left; explore down to half of it", ge=0, lt=1)
@@ -167,7 +168,7 @@ class RouteOptions(SolverOptions):
     open_from: float = option(0.5, "the blend of open_weight counts the map's weight on the models other than "
                               "the band model only above this share, rescaled to [0, 1] (0: all of it)", ge=0, lt=1)
     open_spread_mm: float = option(5.0, "what is open is damped near every probe by 1 - exp(-d² / 2 s²), s this "
-                                   "(mm; 0: only near the probes made since the last fit)", ge=0)
+                                   "(mm; 0: only near the probes made since the last fit)", ge=0, le=1000)
     open_every: int = option(4, "what the region model leaves open is re-computed every this many readings "
                              "(damped near the probes made since)", ge=1)
     explore_any_angle: bool = option(True, "after the tour, explore for bands at any angle once the map, "
