@@ -314,7 +314,7 @@ def _check_outputs(args) -> None:
         p = getattr(args, opt, None)
         if p and isinstance(p, str):
             path = Path(p)
-            if path.is_dir():
+            if path.is_dir() or path.name in ("", ".."):
                 raise UsageError(f"--{opt}: expected a file path, got the folder {p!r}")
             written = {path, path.with_name(path.name + ".png"), path.with_suffix(".png"), path.with_suffix(".svg")}
             for q, what in inputs:

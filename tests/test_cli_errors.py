@@ -236,3 +236,12 @@ def test_an_output_over_an_input_is_refused_and_the_input_kept(tmp_path, capsys,
     code, err = invoke([a.replace("{d}", str(tmp_path)) for a in argv], capsys)
     assert code == 2 and f"is the {what} this command reads" in err and len(err.splitlines()) == 1, err
     assert {f.name: f.read_bytes() for f in tmp_path.iterdir() if f.is_file()} == before
+
+
+def test_an_output_path_ending_in_dotdot_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    """``--json gone/..`` names a folder once ``gone`` exists: refused before the episode runs,
+    and no folder is made."""
+    monkeypatch.chdir(tmp_path)
+    code, err = invoke(["run", "paper_two_rings", "--probes", "3", "--json", "gone/.."], capsys)
+    assert code == 2 and "--json: expected a file path" in err and err.count("\n") <= 1
+    assert not (tmp_path / "gone").exists()

@@ -30,3 +30,19 @@ def test_gain_is_the_exact_count(seed, share):
 
 def test_gain_of_nothing_open_is_zero():
     assert not _H.gain(np.zeros_like(_H.initial)).any()
+
+
+def test_hypotheses_at_any_angle_count_a_vertical_band_once():
+    """A band turned by 180° is the same band: ±90° (and any range past ±90°) hold each
+    orientation once, so no angle weighs double in the gain."""
+    import numpy as np
+
+    from rasec_opt.solvers.route_cover import Hypotheses
+
+    x = np.arange(-25, 26.0)
+    G = np.array([(a, b) for b in x for a in x])
+    for m in (90.0, 135.0):
+        deg = np.rad2deg(Hypotheses(G, (51, 51), 1.0, (20.0, 6.0), m).angles)
+        assert deg.min() == -90.0 and deg.max() < 90.0 and len(np.unique(np.round(deg % 180.0, 6))) == len(deg)
+    deg = np.rad2deg(Hypotheses(G, (51, 51), 1.0, (20.0, 6.0), 20.0).angles)
+    assert deg.min() == -20.0 and deg.max() == 20.0

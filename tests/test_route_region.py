@@ -167,3 +167,25 @@ def test_route_explores_at_any_angle_only_where_the_map_holds_a_band_beyond_its_
     rings = load_problem("paper_two_rings").with_overrides(**{**lim, "total_travel_mm": 398.0})
     r = run_episode(rings, "route", seed=0, record_every_step=False)
     assert r.planner.solver._wide is None and r.violations["any"] == 0
+
+
+def test_steep_band_on_a_coarse_grid_needs_cells_enough_for_an_axis():
+    """At 8 mm spacing one or two cells pass the area floor but tell no axis: no answer from
+    NaN comparisons, no numpy warnings on the user's stderr, and a two-cell column is no band."""
+    import warnings
+
+    from rasec_opt.regions.base import ProbeSet
+
+    ax = np.arange(-40.0, 41.0, 8.0)
+    grid = np.array([(a, b) for b in ax for a in ax])
+    d = RegionData(grid, (len(ax), len(ax)), 8.0, ProbeSet(np.zeros((1, 2)), np.ones(1)), 0.5,
+                   np.zeros(len(grid)), np.ones(len(grid)))
+    m = RouteMap("evidence", make_solver("route").model)
+    m.shape_weight = lambda: 0.2
+    for cells in ([60], [60, 71]):
+        mask = np.zeros(len(grid), bool)
+        mask[cells] = True
+        m.fit = lambda _s, mask=mask: (mask.astype(float), mask)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            assert m.steep_band(d, 20.0) is False

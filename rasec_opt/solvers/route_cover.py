@@ -50,9 +50,10 @@ class Hypotheses:
         self.h = float(spacing_mm)
         L, W = min_band_mm
         self.L, self.W = float(L), float(W)
-        n = max(1, round(float(2 * max_angle_deg / angle_step_deg)))   # an int on every numpy
-        self.angles = np.deg2rad(np.linspace(-max_angle_deg, max_angle_deg, n + 1)) if max_angle_deg > 0 \
-            else np.zeros(1)
+        m = min(float(max_angle_deg), 90.0)   # a band turned by 180° is the same band
+        n = max(1, round(2 * m / angle_step_deg))
+        deg = np.linspace(-m, m, n + 1) if m > 0 else np.zeros(1)
+        self.angles = np.deg2rad(deg[:-1] if m >= 90.0 else deg)   # ±90° once
         lo, hi = grid.min(axis=0) + margin_mm, grid.max(axis=0) - margin_mm
         self.kernels = [_rect_kernel(self.L, self.W, t, self.h, max(shape)) for t in self.angles]
         open_ = []

@@ -141,9 +141,11 @@ class RouteMap:
         flat = lab.ravel()
         for k in range(1, n + 1):
             pts = data.grid[flat == k]
-            if len(pts) * data.spacing_mm ** 2 < 40.0:
+            if len(pts) < 5 or len(pts) * data.spacing_mm ** 2 < 40.0:   # too few cells to tell an axis
                 continue
             w, v = np.linalg.eigh(np.cov(pts.T))
+            if not np.isfinite(w).all():
+                continue
             if w[1] < 4.0 * max(w[0], 1e-9):
                 continue
             ang = float(np.degrees(np.arctan2(v[1, 1], v[0, 1])))
