@@ -117,8 +117,8 @@ class EvidenceMap:
             try:
                 P = np.clip(np.asarray(m.probability(data), dtype=float), 0.0, 1.0)
                 e = self.evidence(m, data) if evidence is None else float(evidence.get(m.name, math.nan))
-            except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-                dropped[m.name] = f"fit failed: {type(exc).__name__}: {exc}"
+            except _FIT_ERRORS as exc:
+                dropped[m.name] = _failed(exc)
                 continue
             ev[m.name] = e
             if m.name in failures and not math.isfinite(e):
@@ -153,10 +153,10 @@ class EvidenceMap:
         for m in self.models:
             try:
                 out[m.name] = self.evidence(m, data)
-            except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            except _FIT_ERRORS as exc:
                 out[m.name] = math.nan
                 if failures is not None:
-                    failures[m.name] = f"fit failed: {type(exc).__name__}: {exc}"
+                    failures[m.name] = _failed(exc)
         return out
 
     def probability(self, data: RegionData) -> np.ndarray:
@@ -164,12 +164,21 @@ class EvidenceMap:
         return self.fit(data).p_inside
 
 
+#: the errors a model's fit may fail with on readings it cannot explain (it is then dropped, with the reason)
+_FIT_ERRORS = (ValueError, ArithmeticError, np.linalg.LinAlgError)
+
+
+def _failed(exc: BaseException) -> str:
+    """The reason a model whose fit raised ``exc`` is dropped."""
+    return f"fit failed: {type(exc).__name__}: {exc}"
+
+
 def _fallback_probability(model: RegionModel, data: RegionData) -> np.ndarray:
     """P(inside) (N,) when every model was dropped: ``model``'s P where it is finite, else the
     planner's own GP level set (``data.mu``, ``data.sigma``), which needs no fit."""
     try:
         P = np.asarray(model.probability(data), dtype=float)
-    except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+    except _FIT_ERRORS:
         P = np.full(len(data.grid), math.nan)
     if P.shape != (len(data.grid),):
         P = np.full(len(data.grid), math.nan)

@@ -45,6 +45,8 @@ FRESH_MM = 0.5
 def fresh_mm(s: StepState) -> float:
     """The repeat distance on ``s``'s grid (mm): :data:`FRESH_MM`, at most half the grid spacing."""
     return min(FRESH_MM, 0.5 * float(s.spacing_mm))
+
+
 #: Rotation (deg) a base-fixed move may make past the step's rotation limit: rounding only, and
 #: no more than the planner's checks count as no rotation at all (:data:`~rasec_opt.limits.NOISE`)
 ROT_TOL_DEG = NOISE

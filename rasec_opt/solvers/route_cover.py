@@ -83,7 +83,10 @@ class Hypotheses:
     def _inside(self, p: np.ndarray, t: float, grow: float = 0.0, d: tuple | None = None) -> np.ndarray:
         """Centres (N,) whose rectangle at angle t (grown by ``grow``) contains point p (``d``: the
         grid's offsets from p, (x, y), when known)."""
-        dx, dy = d if d is not None else ((self.grid - p)[:, 0], (self.grid - p)[:, 1])
+        if d is None:
+            g = self.grid - p
+            d = (g[:, 0], g[:, 1])
+        dx, dy = d
         c, s = math.cos(t), math.sin(t)
         u, v = c * dx + s * dy, -s * dx + c * dy
         return (np.abs(u) <= 0.5 * self.L + grow + 1e-9) & (np.abs(v) <= 0.5 * self.W + grow + 1e-9)
