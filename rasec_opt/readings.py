@@ -148,6 +148,15 @@ def _time(cell: str, where: str) -> tuple[float, str]:
     return seconds, "local" if t.tzinfo is None else "utc"
 
 
+def _fields(line: str, delim: str, where: str) -> list[str]:
+    """One line's cells; a cell past the ``csv`` module's field limit is refused, naming the line."""
+    try:
+        return next(csv.reader([line], delimiter=delim))
+    except csv.Error as exc:
+        raise ReadingsError(f"{where}: a line of {len(line)} characters the CSV reader cannot split "
+                            f"({' '.join(str(exc).split())}); expected short cells") from None
+
+
 def read_readings(path: str | Path) -> Readings:
     """Read a readings CSV (module docstring); raises :class:`ReadingsError` naming the line."""
     path = Path(path)
@@ -176,7 +185,7 @@ def read_readings(path: str | Path) -> Readings:
     hline, header = rows[0]
     delim = max((";", "\t", ","), key=header.count) if any(d in header for d in ";\t,") else ","
     where = f"{path}: line {hline}"
-    cells = next(csv.reader([header], delimiter=delim))
+    cells = _fields(header, delim, where)
     if len(cells) > MAX_COLUMNS:
         raise ReadingsError(f"{where}: {len(cells)} columns; expected at most {MAX_COLUMNS} "
                             "(x_mm, y_mm, value[, timestamp] and a few others)")
@@ -197,7 +206,7 @@ def read_readings(path: str | Path) -> Readings:
     col = {k: names.index(k) for k in ("x_mm", "y_mm", "value", "timestamp") if k in names}
     body = rows[1:]
     if body:  # a units row under the header
-        first = [c.strip().lower() for c in next(csv.reader([body[0][1]], delimiter=delim))]
+        first = [c.strip().lower() for c in _fields(body[0][1], delim, f"{path}: line {body[0][0]}")]
         xu = first[col["x_mm"]] if len(first) > col["x_mm"] else ""
         if xu and not re.match(r"^[-+]?[\d.]", xu):
             yu = first[col["y_mm"]] if len(first) > col["y_mm"] else ""
@@ -213,7 +222,7 @@ def read_readings(path: str | Path) -> Readings:
         if len(pts) == MAX_READINGS:
             raise ReadingsError(f"{where}: more than {MAX_READINGS} readings; expected at most {MAX_READINGS} "
                                 "(one session)")
-        f = next(csv.reader([line], delimiter=delim))
+        f = _fields(line, delim, where)
         if len(f) < need or any(c.strip() for c in f[len(names):]):
             # more fields than the header names: a decimal comma or a shifted row would be misread
             raise ReadingsError(f"{where}: expected {len(names)} fields ({delim!r}-separated), got {len(f)}")
