@@ -22,7 +22,7 @@ import math
 import numbers
 import os
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +35,7 @@ from .planner_map import check_point
 from .presets import Preset, load_preset
 from .problem import SOFT_WHEN, Problem, ProblemError, load_problem, problem_from_dict
 from .robots import model_grid_cost
-from .screen import OUTLIER_MODES
+from .screen import OUTLIER_MODES, Screen
 from .sensor import Sensor
 from .session import MAX_SEED, PlannerError
 from .solvers import Solver, make_solver
@@ -133,6 +133,9 @@ def _build_solver(solver: str | Solver, preset_options: dict[str, Any], solver_o
                   options: dict[str, Any]) -> tuple[Solver, str]:
     if solver_options is not None and not isinstance(solver_options, dict):
         raise PlannerError(f"solver_options: expected a dict of solver options, got {shown(solver_options)}")
+    odd = [k for k in solver_options or {} if not isinstance(k, str)]
+    if odd:
+        raise PlannerError(f"solver_options: key {shown(odd[0])}: expected option names (str)")
     both = sorted(set(solver_options or {}) & set(options))
     if both:
         raise PlannerError(f"{both[0]}: given both in solver_options and as a keyword; give it once")
@@ -188,6 +191,10 @@ def _with_sensor(problem: Problem, sensor: Any) -> tuple[Problem, Sensor]:
     if sensor is None:
         return problem, Sensor.of(problem.model)
     if isinstance(sensor, dict):
+        unknown = [k for k in sensor if k not in _SENSOR_DICT_KEYS]
+        if unknown:
+            raise PlannerError(f"sensor: unknown key {shown(unknown[0])}; expected some of {list(_SENSOR_DICT_KEYS)} "
+                               "(a Sensor for rules)")
         for key, v in sensor.items():
             if key == "outliers" and (not isinstance(v, str) or v not in OUTLIER_MODES):
                 raise PlannerError(f"outliers: expected one of {list(OUTLIER_MODES)}, got {shown(v)}")
@@ -196,6 +203,7 @@ def _with_sensor(problem: Problem, sensor: Any) -> tuple[Problem, Sensor]:
         keys = dict(sensor)
         sensor = None
     elif isinstance(sensor, Sensor):
+        _check_rules(sensor.rules)
         keys = sensor.model_keys()
     else:
         raise PlannerError(f"sensor: expected a Sensor, a dict of its keys or None, got {type(sensor).__name__}")
@@ -206,6 +214,27 @@ def _with_sensor(problem: Problem, sensor: Any) -> tuple[Problem, Sensor]:
         except ProblemError as exc:
             raise PlannerError(f"{next(iter(changed))}: {exc}") from None
     return problem, Sensor.of(problem.model) if sensor is None else sensor.of_model(problem.model)
+
+
+#: the keys of a sensor given as a dict: the ``[model]`` keys a :class:`Sensor` sets
+_SENSOR_DICT_KEYS = tuple(f.name for f in fields(Sensor) if f.name != "rules")
+
+
+def _check_rules(rules: Any) -> None:
+    """A sensor's screen thresholds: a :class:`Screen` whose every field is of its default's kind
+    (a bool, or a number >= 0: an integer where the default is one)."""
+    if not isinstance(rules, Screen):
+        raise PlannerError(f"sensor: rules: expected a Screen (rasec_opt.screen.Screen), got {type(rules).__name__}")
+    for f in fields(Screen):
+        v, kind = getattr(rules, f.name), type(f.default)
+        if kind is bool:
+            ok = isinstance(v, (bool, np.bool_))
+        else:
+            want = numbers.Integral if kind is int else numbers.Real
+            ok = not isinstance(v, (bool, np.bool_)) and isinstance(v, want) and v >= 0  # NaN fails
+        if not ok:
+            what = "true or false" if kind is bool else "an integer >= 0" if kind is int else "a number >= 0"
+            raise PlannerError(f"sensor: rules.{f.name}: expected {what}, got {shown(v)}")
 
 
 def _with_limits(problem: Problem, limits: Any) -> Problem:

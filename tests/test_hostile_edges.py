@@ -7,9 +7,14 @@ own exception.
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
+from rasec_opt import Planner, PlannerError
 from rasec_opt.readings import ReadingsError, read_readings
+from rasec_opt.screen import Screen
+from rasec_opt.sensor import Sensor
 
 
 @pytest.mark.parametrize("text", [
@@ -23,3 +28,32 @@ def test_a_cell_past_the_csv_field_limit_is_a_readings_error(tmp_path, text):
     with pytest.raises(ReadingsError, match=r"r\.csv: line \d: .*(characters|field)") as e:
         read_readings(f)
     assert "\n" not in str(e.value) and len(str(e.value)) < 400
+
+
+WORKSPACE = {"model": {"level": 0.5}, "robot": {"start_mm": [0, 0]}}
+
+
+@pytest.mark.parametrize("kw, names", [
+    ({"sensor": {"zz": 1}}, ["sensor", "'zz'", "soft_when"]),
+    ({"sensor": {1: "low"}}, ["sensor", "1", "soft_when"]),
+    ({"sensor": {"kernel": "SE"}}, ["sensor", "'kernel'"]),        # a [model] key, not the sensor's
+    ({"sensor": Sensor(rules=3)}, ["sensor", "rules", "Screen"]),
+    ({"sensor": Sensor(rules=Screen(spike=math.nan))}, ["sensor", "rules.spike"]),
+    ({"sensor": Sensor(rules=Screen(min_readings=2.5))}, ["sensor", "rules.min_readings"]),
+    ({"sensor": Sensor(rules=Screen(edge_needs_midpoint="no"))}, ["sensor", "rules.edge_needs_midpoint"]),
+    ({"solver_options": {1: 0.3}}, ["solver_options", "1", "option names"]),
+    ({"solver_options": {None: 0.3}}, ["solver_options", "None", "option names"]),
+])
+def test_planner_arguments_of_the_wrong_kind_are_one_line_planner_errors(kw, names):
+    with pytest.raises(PlannerError) as e:
+        Planner(WORKSPACE, "rasec", **kw)
+    msg = str(e.value)
+    assert "\n" not in msg and all(n in msg for n in names), msg
+
+
+def test_a_sensor_of_valid_keys_and_rules_is_taken():
+    p = Planner(WORKSPACE, "rasec", sensor={"soft_when": "low", "noise_std": 0.01, "level": 0.4,
+                                            "outliers": "reprobe"})
+    assert (p.sensor.soft_when, p.sensor.noise_std, p.sensor.level) == ("low", 0.01, 0.4)
+    p = Planner(WORKSPACE, "rasec", sensor=Sensor(outliers="reprobe", rules=Screen(spike=4.0, min_readings=4)))
+    assert p.screen.rules.spike == 4.0
