@@ -300,6 +300,11 @@ def check_budget(value: Any, where: str) -> float:
     return float(value)
 
 
+def _mm(v: np.ndarray) -> list[float]:
+    """A point for an error line, to 0.001 mm (Python's round: numpy's overflows past 1e305)."""
+    return [round(float(a), 3) for a in v]
+
+
 def check_grid(ws: Workspace, where: str) -> None:
     """The patch's sizes and spacing: positive, the spacing divides both sides, at most
     :data:`MAX_GRID_POINTS` grid points (``where`` names the table in errors)."""
@@ -313,7 +318,7 @@ def check_grid(ws: Workspace, where: str) -> None:
     if not rough <= 2 * MAX_GRID_POINTS:
         raise ProblemError(too_many.format(rough))
     for side, s, c in zip("xy", size, cells):
-        if abs(c - round(c)) > 1e-9 * max(1.0, c):
+        if round(c) < 1 or abs(c - round(c)) > 1e-9 * max(1.0, c):  # a spacing past the side: no cell
             raise ProblemError(f"{where}.spacing_mm: {spacing:g} mm does not divide size_mm ({side}: {s:g} mm, "
                                f"{c:.4g} cells); expected a spacing that divides both sides")
     n_grid = math.prod(round(c) + 1 for c in cells)  # exact, once the spacing divides both sides
@@ -390,7 +395,7 @@ def validate_problem(p: Problem) -> None:
             half = np.asarray(p.workspace.size_mm) / 2.0
             if np.any(lo < -half - 1e-9) or np.any(hi > half + 1e-9):
                 raise ProblemError(
-                    f"{src}: phantom.regions[{i}]: region spans {lo.round(3).tolist()}..{hi.round(3).tolist()} mm, "
+                    f"{src}: phantom.regions[{i}]: region spans {_mm(lo)}..{_mm(hi)} mm, "
                     f"outside the workspace ±{half.tolist()} mm"
                 )
     rc, c, m, ph = p.robot_config, p.constraints, p.model, p.phantom

@@ -8,10 +8,12 @@ own exception.
 from __future__ import annotations
 
 import math
+import warnings
 
 import pytest
 
 from rasec_opt import Planner, PlannerError
+from rasec_opt.problem import ProblemError, problem_from_dict
 from rasec_opt.readings import ReadingsError, read_readings
 from rasec_opt.screen import Screen
 from rasec_opt.sensor import Sensor
@@ -57,3 +59,27 @@ def test_a_sensor_of_valid_keys_and_rules_is_taken():
     assert (p.sensor.soft_when, p.sensor.noise_std, p.sensor.level) == ("low", 0.01, 0.4)
     p = Planner(WORKSPACE, "rasec", sensor=Sensor(outliers="reprobe", rules=Screen(spike=4.0, min_readings=4)))
     assert p.screen.rules.spike == 4.0
+
+
+@pytest.mark.parametrize("region", [
+    {"center_mm": [1e308, 0], "size_mm": [3, 3]},
+    {"center_mm": [0, -1e308], "size_mm": [3, 3]},
+    {"center_mm": [0, 0], "size_mm": [1e308, 3]},
+])
+def test_a_region_far_outside_the_patch_is_refused_without_numpy_warnings(region):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's overflow warning printed a line of its own before the error
+        with pytest.raises(ProblemError, match=r"phantom\.regions\[0\]: region spans .* outside the workspace"):
+            problem_from_dict({"phantom": {"regions": [{"shape": "rect", **region}]}})
+
+
+@pytest.mark.parametrize("spacing", [51.0, 1e11, 1e30, 1e308])
+def test_a_spacing_coarser_than_the_patch_names_the_spacing(spacing):
+    with pytest.raises(ProblemError, match=r"workspace\.spacing_mm: .*expected a spacing") as e:
+        problem_from_dict({"workspace": {"size_mm": [50, 50], "spacing_mm": spacing}, "model": {"level": 0.5}})
+    assert "l1_mm" not in str(e.value)
+
+
+def test_a_spacing_equal_to_the_patch_gives_its_corners():
+    p = problem_from_dict({"workspace": {"size_mm": [50, 50], "spacing_mm": 50.0}, "model": {"level": 0.5}})
+    assert p.workspace.shape == (2, 2)
