@@ -83,3 +83,13 @@ def test_a_spacing_coarser_than_the_patch_names_the_spacing(spacing):
 def test_a_spacing_equal_to_the_patch_gives_its_corners():
     p = problem_from_dict({"workspace": {"size_mm": [50, 50], "spacing_mm": 50.0}, "model": {"level": 0.5}})
     assert p.workspace.shape == (2, 2)
+
+
+@pytest.mark.parametrize("limits", [{"max_step_mm": 1e300}, {"max_step_mm": 1e300, "max_base_rotation_deg": 1e300}])
+def test_casadi_joint_takes_a_step_limit_too_large_to_square(limits):
+    """A finite M past 1e154 mm is no limit on the patch; its square overflowed Python's float power."""
+    p = Planner({**WORKSPACE, "workspace": {"size_mm": [10, 10]}}, "casadi_joint", limits=limits)
+    for _ in range(3):
+        q = p.ask()
+        p.tell(q.point_mm, 0.2)
+    assert p.n == 3 and p.violations()["any"] == 0

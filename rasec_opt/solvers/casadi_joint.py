@@ -278,8 +278,8 @@ class CasadiJoint(Solver):
         norm = [v for (lo, span), wi in zip(consts, w) for v in (wi / span if (wi and span) else 0.0, lo)]
         M, N = s.step_limit_mm, s.rotation_limit_deg
         lbg, ubg = nlp.lbg.copy(), nlp.ubg.copy()
-        if math.isfinite(M):
-            ubg[nlp.rows.index("travel")] = max(M - self.margin, 0.0) ** 2
+        if math.isfinite(M):  # past 1e154 mm (no limit on any patch) the square overflows
+            ubg[nlp.rows.index("travel")] = max(M - self.margin, 0.0) ** 2 if M < 1e154 else math.inf
         xmin, xmax, ymin, ymax = self._box
         lb_p, ub_p = [xmin, ymin, 0.0, 0.0], [xmax, ymax, np.inf, np.inf]
         if self._mode == "joint":
