@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from rasec_opt.cli import main
+from rasec_opt.robots import base as robots_base
 from rasec_opt.solvers import base
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -48,10 +49,11 @@ BLOCKS = _blocks()
 
 @pytest.fixture
 def scratch(tmp_path, monkeypatch):
-    """A fresh folder; solvers an example registers are forgotten afterwards."""
+    """A fresh folder; solvers and robot models an example registers are forgotten afterwards."""
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.setattr(base, "_REGISTRY", dict(base._REGISTRY))
+    monkeypatch.setattr(robots_base, "_REGISTRY", dict(robots_base._REGISTRY))
     return tmp_path
 
 
@@ -77,3 +79,12 @@ def test_example_runs(path, scratch, capsys):
         # the solver keeps the limits it promises, and the planner built it by name with its option
         assert g["result"].violations["steps"] == 0 and g["result"].violations["any"] == 0
         assert g["planner"].solver.w == 0.5
+    if path.name == "custom_robot_sensor.py":
+        # the resumed session is the user's robot and sensor: every lost contact (each 9th of 30)
+        # recorded but out of the map, every step within M = 8 mm and N = 6 deg of the turntable
+        planner = g["planner"]
+        assert planner.n == 30 and planner.problem.robot_config.model == "turntable"
+        assert type(planner.sensor).__name__ == "LostContactSensor" and planner.sensor.soft_when == "low"
+        assert list(planner.screen.left_out) == [8, 17, 26]
+        assert all(s.travel_mm <= 8.0 + 1e-9 and s.rotation_deg <= 6.0 + 1e-9 for s in planner.steps)
+        assert 2.0 <= g["best"].cut_mm[1] <= 8.0, "the cut lies in the soft band around y = 5 mm"
