@@ -1,0 +1,85 @@
+"""Hostile inputs at the edges the other hostile-input tests leave: readings cells past the
+``csv`` module's field limit, planner arguments of the wrong kind, grids coarser than the patch.
+
+Each is a one-line error naming what was given and what was expected, never a library's
+own exception.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import pytest
+
+from rasec_opt import Planner, PlannerError
+from rasec_opt.problem import ProblemError, problem_from_dict
+from rasec_opt.readings import ReadingsError, read_readings
+from rasec_opt.screen import Screen
+from rasec_opt.sensor import Sensor
+
+
+@pytest.mark.parametrize("text", [
+    "x_mm,y_mm,value\n0,0," + "1" * 200_000 + "\n",            # a body cell
+    "x_mm,y_mm,value," + "c" * 200_000 + "\n0,0,1,2\n",          # a header cell
+    "x_mm,y_mm,value\n" + "m" * 200_000 + ",mm,kPa\n0,0,1\n",    # the units row's place
+], ids=["body", "header", "units-row"])
+def test_a_cell_past_the_csv_field_limit_is_a_readings_error(tmp_path, text):
+    f = tmp_path / "r.csv"
+    f.write_text(text)
+    with pytest.raises(ReadingsError, match=r"r\.csv: line \d: .*(characters|field)") as e:
+        read_readings(f)
+    assert "\n" not in str(e.value) and len(str(e.value)) < 400
+
+
+WORKSPACE = {"model": {"level": 0.5}, "robot": {"start_mm": [0, 0]}}
+
+
+@pytest.mark.parametrize("kw, names", [
+    ({"sensor": {"zz": 1}}, ["sensor", "'zz'", "soft_when"]),
+    ({"sensor": {1: "low"}}, ["sensor", "1", "soft_when"]),
+    ({"sensor": {"kernel": "SE"}}, ["sensor", "'kernel'"]),        # a [model] key, not the sensor's
+    ({"sensor": Sensor(rules=3)}, ["sensor", "rules", "Screen"]),
+    ({"sensor": Sensor(rules=Screen(spike=math.nan))}, ["sensor", "rules.spike"]),
+    ({"sensor": Sensor(rules=Screen(min_readings=2.5))}, ["sensor", "rules.min_readings"]),
+    ({"sensor": Sensor(rules=Screen(edge_needs_midpoint="no"))}, ["sensor", "rules.edge_needs_midpoint"]),
+    ({"solver_options": {1: 0.3}}, ["solver_options", "1", "option names"]),
+    ({"solver_options": {None: 0.3}}, ["solver_options", "None", "option names"]),
+])
+def test_planner_arguments_of_the_wrong_kind_are_one_line_planner_errors(kw, names):
+    with pytest.raises(PlannerError) as e:
+        Planner(WORKSPACE, "rasec", **kw)
+    msg = str(e.value)
+    assert "\n" not in msg and all(n in msg for n in names), msg
+
+
+def test_a_sensor_of_valid_keys_and_rules_is_taken():
+    p = Planner(WORKSPACE, "rasec", sensor={"soft_when": "low", "noise_std": 0.01, "level": 0.4,
+                                            "outliers": "reprobe"})
+    assert (p.sensor.soft_when, p.sensor.noise_std, p.sensor.level) == ("low", 0.01, 0.4)
+    p = Planner(WORKSPACE, "rasec", sensor=Sensor(outliers="reprobe", rules=Screen(spike=4.0, min_readings=4)))
+    assert p.screen.rules.spike == 4.0
+
+
+@pytest.mark.parametrize("region", [
+    {"center_mm": [1e308, 0], "size_mm": [3, 3]},
+    {"center_mm": [0, -1e308], "size_mm": [3, 3]},
+    {"center_mm": [0, 0], "size_mm": [1e308, 3]},
+])
+def test_a_region_far_outside_the_patch_is_refused_without_numpy_warnings(region):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's overflow warning printed a line of its own before the error
+        with pytest.raises(ProblemError, match=r"phantom\.regions\[0\]: region spans .* outside the workspace"):
+            problem_from_dict({"phantom": {"regions": [{"shape": "rect", **region}]}})
+
+
+@pytest.mark.parametrize("spacing", [51.0, 1e11, 1e30, 1e308])
+def test_a_spacing_coarser_than_the_patch_names_the_spacing(spacing):
+    with pytest.raises(ProblemError, match=r"workspace\.spacing_mm: .*expected a spacing") as e:
+        problem_from_dict({"workspace": {"size_mm": [50, 50], "spacing_mm": spacing}, "model": {"level": 0.5}})
+    assert "l1_mm" not in str(e.value)
+
+
+def test_a_spacing_equal_to_the_patch_gives_its_corners():
+    p = problem_from_dict({"workspace": {"size_mm": [50, 50], "spacing_mm": 50.0}, "model": {"level": 0.5}})
+    assert p.workspace.shape == (2, 2)
