@@ -5,7 +5,8 @@ own settings): the soft probes are clustered and boxed (:mod:`.band_fit`),
 optionally completed to the family's band sizes (:mod:`.band_map`), and
 P(inside) is each box's exact band posterior given every probe
 (:mod:`.band_posterior`). Readings at the level (edge probes) can be left
-out of the fit (``near_level``), and a reading may be wrong (``error_rate``).
+out of the fit (``near_level``), and a reading may be wrong (``error_rate``, at least the
+readings' wrong-side rate under the noise the GP is told: :mod:`.band_noise`).
 
 Without the posterior (``posterior`` false), P is the fitted boxes' 0/1 region.
 Outside the family (a disc, an arc, an L) no box may fit a cluster and the
@@ -24,6 +25,7 @@ import numpy as np
 from ..band_family import RING_FAMILY, BandFamily
 from .band_fit import BoxSettings, lattice_estimate
 from .band_map import complete_fits
+from .band_noise import edge_clear, reading_noise_std, wrong_side_rate
 from .band_region import BandPrior, BoxReadings, edge_readings, f1_threshold, posterior_probability
 from .band_trust import restrict
 
@@ -67,7 +69,7 @@ class BandModel:
 
     def fit_boxes_now(self, s) -> tuple[np.ndarray, list]:
         """:meth:`fit_boxes` without the cache (the GP mean of ``s`` may have changed)."""
-        s = without_near_level(s, self.near_level)
+        s = without_near_level(s, self.near_level, reading_noise_std(s))
         X, y = s.gp.X, s.gp.y
         fit = lattice_estimate(s, self.boxes, self.family)
         if self.complete:
@@ -85,9 +87,12 @@ class BandModel:
         region, fits = self.fit_boxes(s)
         if not self.posterior:
             return (region if at is None else region[at]).astype(float)
-        edge = edge_readings(s.gp.y, s.level, self.near_level)
+        sigma = reading_noise_std(s)
+        edge = edge_readings(s.gp.y, s.level, self.near_level) & edge_clear(s.gp.y, s.level, sigma)
         r = BoxReadings(s.gp.X[~edge], s.gp.y[~edge], s.level, region, fits, s.gp.X[edge])
-        prior = replace(self.prior, family=self.family, cell_mm=s.spacing_mm if self.doubt_edges else None)
+        rate = max(self.prior.error_rate, wrong_side_rate(s.gp.y, s.level, sigma))
+        prior = replace(self.prior, family=self.family, cell_mm=s.spacing_mm if self.doubt_edges else None,
+                        error_rate=rate)
         return posterior_probability(s.grid, r, prior, shape=s.shape, at=at)
 
     def region(self, s) -> np.ndarray:
@@ -97,8 +102,9 @@ class BandModel:
         return P >= f1_threshold(P) if self.posterior else P > 0.5
 
 
-def without_near_level(s, share: float):
-    """``s`` without the readings at the level or within ``share`` of the soft/hard contrast below it.
+def without_near_level(s, share: float, noise_std: float = 0.0):
+    """``s`` without the readings at the level or within ``share`` of the soft/hard contrast below it
+    (where noise ``noise_std`` still lets them be edge readings: :func:`~.band_noise.edge_clear`).
 
     A probe on an edge reads the level itself (the truth counts it as soft); with
     noise about half of such readings fall just below it, and as hard probes
@@ -111,6 +117,7 @@ def without_near_level(s, share: float):
     if share <= 0 or soft.all() or not soft.any():
         return s
     near = (y <= h) & (y >= h - share * (float(np.median(y[soft])) - float(np.median(y[~soft]))))
+    near &= edge_clear(y, h, noise_std)
     if not near.any():
         return s
     return restrict(s, ~near)
