@@ -42,12 +42,11 @@ from .presets import Preset
 from .problem import Problem, ProblemError
 from .robots import rotation_deg
 from .sensor import Sensor
-from .session import MAX_ASKS_PER_PROBE, STATE_VERSION, PlannerError, StateFile
+from .session import MAX_ASKS_PER_PROBE, STATE_VERSION, PlannerError, StateFile, check_probe_count
 from .solvers import Proposal, Solver, SolverContext
 from .solvers.base import stay_proposal
 
-__all__ = ["MAX_ABS_VALUE", "STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError",
-           "SessionOptions", "Step"]
+__all__ = ["MAX_ABS_VALUE", "STATE_VERSION", "Estimate", "Planner", "PlannerError", "ProblemError", "SessionOptions", "Step"]
 
 
 class Planner:
@@ -327,14 +326,15 @@ class Planner:
         ``point_mm`` is the point actually probed: it may differ from the
         proposal and need not be a grid point. Duplicate probes are fine.
         Rejects a non-finite value, a wrong shape or type, or a point outside
-        the workspace (or out of the robot's reach) with :class:`PlannerError`,
-        leaving the planner — and its state file — unchanged. One caller at a time: a second
-        thread calling while another is inside gets :class:`PlannerError` and changes nothing.
+        the workspace (or out of the robot's reach), or a probe past the 10,000th, with
+        :class:`PlannerError`, leaving the planner — and its state file — unchanged. One caller at
+        a time: a second thread calling while another is inside gets it too and changes nothing.
         """
         with self._caller.enter("tell"):
             self._tell(point_mm, value)
 
     def _tell(self, point_mm: Any, value: Any) -> None:
+        check_probe_count(self.n)
         x = self.map.check_point(point_mm, "tell: point_mm")
         v = self.map.check_value(value)
         h = self.level()

@@ -18,8 +18,8 @@
   the next save or load by the lock holder.
 - **Checked.** :func:`check_state` validates a loaded state before anything is
   replayed: known keys only, numbers that are not booleans, and at most
-  :data:`MAX_ASKS_PER_PROBE` asks before each probe (a replay is bounded by
-  the probe count).
+  :data:`MAX_ASKS_PER_PROBE` asks before each probe and at most
+  :data:`MAX_SESSION_PROBES` probes (a replay is bounded).
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ from typing import Any
 
 from .config import json_loads
 from .inert import shown
+from .problem_model import MAX_PROBES
 from .targets import TargetError, check_target
 
 try:
@@ -41,7 +42,7 @@ try:
 except ImportError:  # not POSIX: the path lock alone
     fcntl = None  # type: ignore[assignment]
 
-__all__ = ["MAX_ASKS_PER_PROBE", "MAX_SEED", "STATE_KEYS", "STATE_VERSION", "PlannerError", "StateFile", "check_state"]
+__all__ = ["MAX_ASKS_PER_PROBE", "MAX_SEED", "MAX_SESSION_PROBES", "STATE_KEYS", "STATE_VERSION", "PlannerError", "StateFile", "check_state"]
 
 STATE_VERSION = 1
 
@@ -53,6 +54,10 @@ _REQUIRED = STATE_KEYS[:6]
 #: Most ``ask()`` calls recorded before one probe: a robot loop re-asks a few
 #: times at most; a state file claiming more is refused instead of replayed.
 MAX_ASKS_PER_PROBE = 1000
+#: Most probes one session records (an episode's most, ``MAX_PROBES``): the map's cost grows with
+#: the cube of the count (3000 probes replay in about 70 s), so a state file claiming more is
+#: refused before any replay, and the tell past it changes nothing (the file stays loadable).
+MAX_SESSION_PROBES = MAX_PROBES
 #: the largest seed (128 bits): a state file must hold it, and JSON's reader refuses an integer of
 #: more than 4300 digits (a seed of 10**5000 made every tell fail with Python's own ValueError)
 MAX_SEED = 2**128 - 1
@@ -257,6 +262,9 @@ def check_state(d: Any, source: str) -> None:
     if not isinstance(opts, dict):
         raise PlannerError(f"{source}: solver_options: expected an object, got {shown(opts)}")
     probes = d["probes"]
+    if isinstance(probes, list) and len(probes) > MAX_SESSION_PROBES:
+        raise PlannerError(f"{source}: probes: {len(probes)} probes; expected at most {MAX_SESSION_PROBES} "
+                           "(the most one session records)")
     if not isinstance(probes, list) or not all(
             isinstance(q, list) and len(q) == 3 and all(map(_is_number, q)) for q in probes):
         raise PlannerError(f"{source}: probes: expected a list of [x_mm, y_mm, value] (numbers)")
@@ -277,6 +285,12 @@ def check_state(d: Any, source: str) -> None:
                                 or not 1 <= flushed <= len(probes)):
         raise PlannerError(f"{source}: flushed: expected an integer in 1..{len(probes)} "
                            f"(the probes told before a suspect reading was used), got {shown(flushed)}")
+
+
+def check_probe_count(n: int) -> None:
+    """Refuse the probe past :data:`MAX_SESSION_PROBES` (``n`` told so far), before anything changes."""
+    if n >= MAX_SESSION_PROBES:
+        raise PlannerError(f"tell: {n} probes told, the most a session records; start a new session")
 
 
 def _one_line(exc: BaseException) -> str:

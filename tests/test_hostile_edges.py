@@ -12,7 +12,7 @@ import warnings
 
 import pytest
 
-from rasec_opt import Planner, PlannerError
+from rasec_opt import Planner, PlannerError, SessionOptions
 from rasec_opt.problem import ProblemError, problem_from_dict
 from rasec_opt.readings import ReadingsError, read_readings
 from rasec_opt.screen import Screen
@@ -93,3 +93,29 @@ def test_casadi_joint_takes_a_step_limit_too_large_to_square(limits):
         q = p.ask()
         p.tell(q.point_mm, 0.2)
     assert p.n == 3 and p.violations()["any"] == 0
+
+
+def test_a_state_file_of_more_probes_than_a_session_holds_is_refused_before_replay():
+    from rasec_opt.session import MAX_SESSION_PROBES
+
+    d = Planner(WORKSPACE, "grid_exact").to_dict()
+    d["probes"] = [[0.0, 0.0, 0.5]] * (MAX_SESSION_PROBES + 1)
+    d["asks"] = [0] * len(d["probes"])
+    with pytest.raises(PlannerError, match=rf"edited\.json: probes: {MAX_SESSION_PROBES + 1} probes; expected at most"):
+        Planner.from_dict(d, source="edited.json")  # replaying them would take hours
+
+
+def test_a_tell_past_the_most_probes_changes_nothing_and_the_file_still_loads(tmp_path, monkeypatch):
+    from rasec_opt import session
+
+    monkeypatch.setattr(session, "MAX_SESSION_PROBES", 3)
+    path = tmp_path / "s.json"
+    p = Planner(WORKSPACE, "grid_exact", session=SessionOptions(state_path=path))
+    for v in (0.1, 0.9, 0.2):
+        p.tell(p.ask().point_mm, v)
+    with pytest.raises(PlannerError, match=r"tell: 3 probes told, the most a session records"):
+        p.tell((1.0, 1.0), 0.5)
+    assert p.n == 3
+    p.close()
+    again = Planner.load(path)
+    assert again.n == 3 and again.probes.tolist() == p.probes.tolist()
