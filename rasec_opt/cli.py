@@ -1,4 +1,4 @@
-"""Command line: ``rasec-opt run | estimate | reproduce | bench | plot | problems | presets``.
+"""Command line: ``rasec-opt run | estimate | reproduce | bench | plot | problems | presets | solvers``.
 
 A user's mistake (bad file, key, flag or value) prints one line
 ``rasec-opt: error: <file>: <key>: expected ...`` and exits with code 2.
@@ -77,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="one seeded episode: summary, JSON, map figure")
     r.add_argument("problem", help="problem name (see `rasec-opt problems`) or path to a .toml file")
     r.add_argument("--solver", default=None, metavar="NAME", type=_solver_name,
-                   help="a registered solver (default rasec; `rasec-opt presets` lists them)")
+                   help="a registered solver (default rasec; `rasec-opt solvers` lists them and their options)")
     r.add_argument("--preset", default=None, metavar="PRESET",
                    help="a solver preset (see `rasec-opt presets`) or path: its solver, options and "
                         "problem overrides, as in bench; flags and -o given here override it")

@@ -84,10 +84,10 @@ LAYERS: tuple[tuple[str, dict[str, str]], ...] = (
         "bench_report": "the benchmark's table (terminal, Markdown) and the machine it ran on",
         "bench_task": "one task of the sweep: its episode, run to a small summary",
         "bench": "the benchmark sweep (serial, processes, Dask) and its tables",
-        "studies": "the comparison studies: reproduce (the paper's tables), pareto, quality",
+        "studies": "the comparison studies: reproduce (the paper's tables), pareto, budget, shapes, quality",
     }),
     ("cli", {
-        "cli": "`rasec-opt run / bench / plot / reproduce / problems / presets`",
+        "cli": "`rasec-opt run / estimate / reproduce / bench / plot / problems / presets / solvers`: the parser",
         "cli_commands": "the subcommands: run, estimate, reproduce, bench, plot, problems, presets, solvers",
         "cli_args": "argument types of the command line, with one-line messages",
         "cli_io": "the command line's streams: a closed pipe ends quietly, warnings shown once",

@@ -45,3 +45,40 @@ def test_plot_pareto_reads_what_bench_writes(tmp_path, monkeypatch, capsys):
     assert (tmp_path / "out" / "plots" / "pareto_paper_two_rings.png").is_file()
     rows = json.loads((bench / "results.json").read_text())
     assert any(r["problem"] == "paper_two_rings" for r in rows)
+
+
+def _subcommands() -> dict[str, argparse.ArgumentParser]:
+    (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    return dict(sub.choices)
+
+
+def _shown_commands() -> list[tuple[str, str, str]]:
+    """(page, subcommand, the command's text) for every `rasec-opt CMD ...` a page shows."""
+    import re
+
+    out = []
+    for page in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        text = page.read_text().replace("\\\n", " ")
+        for m in re.finditer(r"rasec-opt (\w+)((?:\\\||[^`\n|])*)", text):
+            out.append((page.name, m.group(1), m.group(2)))
+    return out
+
+
+def test_every_flag_the_pages_show_exists():
+    import re
+
+    subs, shown = _subcommands(), _shown_commands()
+    wrong = []
+    for page, cmd, rest in shown:
+        if cmd not in subs:
+            continue  # prose such as "rasec-opt presets lists them"
+        flags = {s for a in subs[cmd]._actions for s in a.option_strings}
+        wrong += [f"{page}: rasec-opt {cmd} {f}" for f in re.findall(r"(?<![\w-])(--?[a-z][\w-]*)", rest)
+                  if f not in flags]
+    assert len(shown) > 40 and not wrong, wrong
+
+
+def test_the_readme_table_names_every_section_of_reproduce():
+    (section,) = [a for a in _subcommands()["reproduce"]._actions if "--section" in a.option_strings]
+    row = next(ln for ln in (ROOT / "README.md").read_text().splitlines() if ln.startswith("| `rasec-opt reproduce"))
+    assert set(section.choices) == set(row.split("--section ", 1)[1].split("]", 1)[0].split("\\|")), row
