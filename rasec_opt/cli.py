@@ -113,7 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="problem name or .toml: workspace, model, robot, limits (default: a 50 x 50 mm patch, "
                         "1 mm grid, adaptive level, no phantom); with a phantom, F1 is reported")
     e.add_argument("--solver", default="rasec", type=_solver_name, metavar="NAME",
-                   help="whose estimator: a solver's own map when it keeps one (lattice, bands), else the GP mean")
+                   help="whose estimator: a solver's own map when it keeps one (lattice, bands, route), "
+                        "else the GP mean (default rasec)")
     e.add_argument("--soft-when", choices=("high", "low"), default=None,
                    help="sensor polarity: soft tissue reads high or low (default: the problem's)")
     e.add_argument("--outliers", choices=("reprobe", "off"), default=None,
@@ -122,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write the map's summary and incision as JSON")
     e.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
                    help="figure path (.png, .svg, .pdf...; no suffix: .png)")
+    _add_dirs(e)
     e.set_defaults(func=cmd_estimate)
 
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")

@@ -122,3 +122,11 @@ def test_a_users_folder_comes_first_and_adds_names(tmp_path, capsys, monkeypatch
     assert code == 0, err
     rows = {r["name"]: r["path"] for r in json.loads(out)}
     assert rows["paper_two_rings"] == str(mine / "paper_two_rings.toml") and "extra" in rows
+    # estimate finds a problem by name in the same folders (--problems-dir, as run and bench do)
+    monkeypatch.delenv("RASEC_OPT_PATH")
+    readings = tmp_path / "r.csv"
+    readings.write_text("x_mm,y_mm,value\n0,12,1.0\n0,0,0.0\n")
+    code, out, err = invoke(["estimate", str(readings), "--problem", "extra", "--problems-dir", str(mine)], capsys)
+    assert code == 0 and "F1" in out, err
+    code, _, err = invoke(["estimate", str(readings), "--problem", "extra"], capsys)
+    assert code == 2 and "extra" in err
