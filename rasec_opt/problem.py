@@ -349,6 +349,8 @@ def problem_from_dict(data: dict, source: str = "<dict>", default_name: str = "p
     :class:`ModelConfig`, :class:`RobotConfig`, :class:`~rasec_opt.limits.Limits`).
     """
     _check_keys(data, _TOP, source)
+    if isinstance(data.get("robot"), dict):  # a model not registered is named before the keys only it declares
+        _choice(data["robot"], "model", f"{source}: robot", tuple(robots.robot_names()), robots.default_robot())
     sections = {**_SECTIONS, "robot": _SECTIONS["robot"] | set(robots.key_names(renamed=True))}
     tables = {sec: _table(data, sec, keys, f"{source}: {sec}") for sec, keys in sections.items()}
     ws = _workspace(tables["workspace"], f"{source}: workspace")

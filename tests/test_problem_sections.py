@@ -145,6 +145,14 @@ def test_bad_keys_are_one_line_errors_naming_file_and_key(table, key, value, mes
     assert text.startswith(f"{SRC}: {message}") and "\n" not in text
 
 
+def test_an_unregistered_robot_model_is_named_before_its_own_keys():
+    """A robot model of the user's own code that was not registered (the import forgotten) is the
+    error, not the keys only that model declares."""
+    data = {**BASE, "robot": {"model": "turntable", "pivot_mm": [-60, 0]}}
+    with pytest.raises(ProblemError, match=r"^t\.toml: robot\.model: expected 'planar' or 'ur5', got 'turntable'$"):
+        problem_from_dict(data, source=SRC)
+
+
 def test_bad_top_level_keys():
     for data, message in (({"description": 5}, "description: expected a string"),
                           ({"n_probes": 0}, "n_probes: expected an integer"),
