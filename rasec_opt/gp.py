@@ -207,7 +207,7 @@ class GridGP:
             "use a positive noise_std or a different kernel"
         )
 
-    def add(self, x_mm, y: float, extra_noise_var: float = 0.0) -> None:
+    def add(self, x_mm: tuple[float, float] | np.ndarray, y: float, extra_noise_var: float = 0.0) -> None:
         """Condition on one probe ``y`` at ``x_mm`` (2,). O(n·N).
 
         ``extra_noise_var`` (softness units², ≥ 0) is added to this probe's noise variance

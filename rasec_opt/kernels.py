@@ -91,10 +91,10 @@ class SE(Kernel):
     sigma_f: float = 1.0
     name = "SE"
 
-    def of_sqdist(self, r2, xp=np, eps=CASADI_EPS_MM):
+    def of_sqdist(self, r2: Any, xp: Any = np, eps: float = CASADI_EPS_MM) -> Any:
         return self.sigma_f**2 * xp.exp(-r2 / (2.0 * self.l_mm**2))
 
-    def params(self):
+    def params(self) -> dict[str, float]:
         return {"sigma_f": self.sigma_f, "l_mm": self.l_mm}
 
 
@@ -109,10 +109,10 @@ class OU(Kernel):
     sigma_f: float = 1.0
     name = "OU"
 
-    def of_sqdist(self, r2, xp=np, eps=CASADI_EPS_MM):
+    def of_sqdist(self, r2: Any, xp: Any = np, eps: float = CASADI_EPS_MM) -> Any:
         return self.sigma_f**2 * xp.exp(-_sqrt(r2, xp, eps) / self.l_mm)
 
-    def params(self):
+    def params(self) -> dict[str, float]:
         return {"sigma_f": self.sigma_f, "l_mm": self.l_mm}
 
 
@@ -138,7 +138,7 @@ class TP(Kernel):
         """A copy with the support radius R (mm) changed."""
         return TP(R_mm=R_mm, normalized=self.normalized)
 
-    def of_sqdist(self, r2, xp=np, eps=CASADI_EPS_MM):
+    def of_sqdist(self, r2: Any, xp: Any = np, eps: float = CASADI_EPS_MM) -> Any:
         if self.R_mm is None:
             raise ValueError("TP(R_mm=None): R comes from the training set; call with_R(R) first")
         R = float(self.R_mm)
@@ -153,7 +153,7 @@ class TP(Kernel):
         k = rlogr - (1.0 + 2.0 * math.log(R)) * r2 + R * R
         return k / (R * R) if self.normalized else k
 
-    def params(self):
+    def params(self) -> dict[str, float]:
         return {"R_mm": float("nan") if self.R_mm is None else float(self.R_mm)}
 
 
@@ -168,10 +168,10 @@ class Product(Kernel):
     def name(self) -> str:  # type: ignore[override]
         return f"{self.k1.name}*{self.k2.name}"
 
-    def of_sqdist(self, r2, xp=np, eps=CASADI_EPS_MM):
+    def of_sqdist(self, r2: Any, xp: Any = np, eps: float = CASADI_EPS_MM) -> Any:
         return self.k1.of_sqdist(r2, xp, eps) * self.k2.of_sqdist(r2, xp, eps)
 
-    def params(self):
+    def params(self) -> dict[str, float]:
         out = {f"k1.{k}": v for k, v in self.k1.params().items()}
         out.update({f"k2.{k}": v for k, v in self.k2.params().items()})
         return out
@@ -192,10 +192,10 @@ class Scaled(Kernel):
     def name(self) -> str:  # type: ignore[override]
         return f"{self.c:g}*{self.k.name}"
 
-    def of_sqdist(self, r2, xp=np, eps=CASADI_EPS_MM):
+    def of_sqdist(self, r2: Any, xp: Any = np, eps: float = CASADI_EPS_MM) -> Any:
         return self.c * self.k.of_sqdist(r2, xp, eps)
 
-    def params(self):
+    def params(self) -> dict[str, float]:
         return {"c": self.c, **self.k.params()}
 
 
@@ -239,13 +239,13 @@ class SEOU(Kernel):
             k = k * p
         return self.sigma_f**2 * k
 
-    def of_sqdist(self, r2, xp=np, eps=CASADI_EPS_MM):
+    def of_sqdist(self, r2: Any, xp: Any = np, eps: float = CASADI_EPS_MM) -> Any:
         r = _sqrt(r2, xp, eps)
         return self.sigma_f**2 * xp.exp(
             -self.alpha * r2 / (2.0 * self.l1_mm**2) - self.beta * r / self.l2_mm
         )
 
-    def params(self):
+    def params(self) -> dict[str, float]:
         return {
             "sigma_f": self.sigma_f,
             "l1_mm": self.l1_mm,

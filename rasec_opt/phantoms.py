@@ -60,8 +60,10 @@ class Polygon:
         return V.min(axis=0), V.max(axis=0)
 
 
-def Rect(center_mm, size_mm, angle_deg: float = 0.0) -> Polygon:
-    """A rectangle ``size_mm = (width along x, height along y)`` rotated by ``angle_deg``."""
+def Rect(center_mm: tuple[float, float], size_mm: tuple[float, float], angle_deg: float = 0.0) -> Polygon:
+    """A rectangular soft region of a phantom (a problem file's ``shape = "rect"``), as the
+    :class:`Polygon` every region is: centred at ``center_mm`` (x, y in mm), ``size_mm`` =
+    (width along x, height along y) in mm, rotated counter-clockwise by ``angle_deg`` (deg)."""
     cx, cy = map(float, center_mm)
     w, h = map(float, size_mm)
     a = math.radians(angle_deg)

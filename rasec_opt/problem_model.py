@@ -89,7 +89,7 @@ class Workspace:
         hx, hy = self.size_mm[0] / 2.0 + tol_mm, self.size_mm[1] / 2.0 + tol_mm
         return (np.abs(P[:, 0]) <= hx) & (np.abs(P[:, 1]) <= hy)
 
-    def nearest_index(self, point_mm) -> int:
+    def nearest_index(self, point_mm: tuple[float, float] | np.ndarray) -> int:
         """Grid index nearest ``point_mm`` (exact halves go to the lower index)."""
         xs, ys = self.axes
         return nearest_grid_index(point_mm, (xs[0], ys[0]), self.spacing_mm, self.shape)

@@ -45,3 +45,43 @@ def test_every_export_resolves_and_is_listed_for_type_checkers():
     for name, module in rasec_opt._WHERE.items():
         obj = getattr(rasec_opt, name)
         assert obj is getattr(__import__(f"rasec_opt.{module}", fromlist=[name]), name)
+
+
+def _untyped(qual: str, fn) -> list[str]:
+    import inspect
+
+    sig = inspect.signature(fn)
+    out = [f"{qual}({n})" for n, p in sig.parameters.items() if n not in ("self", "cls")
+           and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD) and p.annotation is inspect.Parameter.empty]
+    if sig.return_annotation is inspect.Signature.empty and not qual.endswith("__init__"):
+        out.append(f"{qual} -> ?")
+    return out
+
+
+def test_every_export_is_documented_and_typed():
+    """The public API (the names of ``rasec_opt``) says what it is for and what it takes: a docstring
+    for every name, public method and property, and an annotation for every parameter and return."""
+    import inspect
+
+    undocumented, untyped = [], []
+    for name in rasec_opt.__all__:
+        obj = getattr(rasec_opt, name)
+        if not (inspect.getdoc(obj) or "").strip():
+            undocumented.append(name)
+        if inspect.isfunction(obj):
+            untyped += _untyped(name, obj)
+        if not inspect.isclass(obj):
+            continue
+        for attr, v in vars(obj).items():
+            if attr.startswith("_") and attr != "__init__":
+                continue
+            if isinstance(v, property):
+                undocumented += [f"{name}.{attr}"] if not (inspect.getdoc(v) or "").strip() else []
+                untyped += [f"{name}.{attr} -> ?"] if v.fget and "return" not in v.fget.__annotations__ else []
+                continue
+            fn = v.__func__ if isinstance(v, (classmethod, staticmethod)) else v
+            if inspect.isfunction(fn):
+                undocumented += [f"{name}.{attr}"] if attr != "__init__" and not inspect.getdoc(getattr(obj, attr)) else []
+                untyped += _untyped(f"{name}.{attr}", fn)
+    assert not undocumented, f"no docstring: {undocumented}"
+    assert not untyped, f"not annotated: {untyped}"

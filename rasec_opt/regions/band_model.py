@@ -18,6 +18,7 @@ Reads only the readings, the level and the GP mean. Units: mm, degrees.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +27,10 @@ from .band_fit import BoxSettings, lattice_estimate
 from .band_map import complete_fits
 from .band_region import BandPrior, BoxReadings, edge_readings, f1_threshold, posterior_probability
 from .band_trust import restrict
+
+if TYPE_CHECKING:
+    from ..acquisition import StepState
+    from .base import RegionData
 
 __all__ = ["BandModel", "BoxSettings", "without_near_level"]
 
@@ -56,7 +61,7 @@ class BandModel:
     _key: tuple | None = field(default=None, repr=False)
     _fit: tuple | None = field(default=None, repr=False)
 
-    def fit_boxes(self, s) -> tuple[np.ndarray, list]:
+    def fit_boxes(self, s: StepState | RegionData) -> tuple[np.ndarray, list]:
         """(region (N,), fits) of the box model on ``s`` (a StepState or RegionData), the
         readings at the level left out first; computed once per distinct readings."""
         X, y = s.gp.X, s.gp.y
@@ -65,7 +70,7 @@ class BandModel:
             self._key, self._fit = key, self.fit_boxes_now(s)
         return self._fit
 
-    def fit_boxes_now(self, s) -> tuple[np.ndarray, list]:
+    def fit_boxes_now(self, s: StepState | RegionData) -> tuple[np.ndarray, list]:
         """:meth:`fit_boxes` without the cache (the GP mean of ``s`` may have changed)."""
         s = without_near_level(s, self.near_level)
         X, y = s.gp.X, s.gp.y
@@ -75,11 +80,11 @@ class BandModel:
                                 prior_angle_deg=self.family.max_angle_deg if self.prior_angle else None)
         return fit
 
-    def probability(self, s) -> np.ndarray:
+    def probability(self, s: StepState | RegionData) -> np.ndarray:
         """P(inside) (N,) on ``s`` (a StepState or :class:`~.base.RegionData`)."""
         return self.probability_at(s, None)
 
-    def probability_at(self, s, at: np.ndarray | None) -> np.ndarray:
+    def probability_at(self, s: StepState | RegionData, at: np.ndarray | None) -> np.ndarray:
         """P(inside) at the grid indices ``at`` (k,) only (None: every point), as :meth:`probability`
         gives it there: what the evidence's held-out readings need, at a fraction of the cost."""
         region, fits = self.fit_boxes(s)
@@ -90,7 +95,7 @@ class BandModel:
         prior = replace(self.prior, family=self.family, cell_mm=s.spacing_mm if self.doubt_edges else None)
         return posterior_probability(s.grid, r, prior, shape=s.shape, at=at)
 
-    def region(self, s) -> np.ndarray:
+    def region(self, s: StepState | RegionData) -> np.ndarray:
         """The model's map (N,): {P ≥ τ}, τ from :func:`~.band_region.f1_threshold` (the boxes' region
         without the posterior)."""
         P = self.probability(s)

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -72,7 +72,7 @@ class RegionData:
     prior_mean: float | None = None
 
     @classmethod
-    def from_state(cls, s) -> RegionData:
+    def from_state(cls, s: Any) -> RegionData:
         """The region data of a solver's :class:`~rasec_opt.acquisition.StepState` (or a planner's map)."""
         gp = s.gp
         shape = s.shape if s.shape is not None else (round(math.sqrt(len(s.grid))),) * 2

@@ -23,12 +23,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..inert import shown
 from .base import RegionData, RegionModel, entropy_bits, f1_mask, label_evidence
 from .gp_level import level_probability
+
+if TYPE_CHECKING:
+    from ..acquisition import StepState
 
 __all__ = ["DEFAULT_TEMPERATURE", "EvidenceFit", "EvidenceMap", "default_models", "evidence_estimate"]
 
@@ -73,7 +77,7 @@ def default_models() -> tuple[RegionModel, ...]:
     return (band, BackgroundGP())
 
 
-def evidence_estimate(state, models: tuple | None = None, temperature: float = DEFAULT_TEMPERATURE) -> EvidenceFit:
+def evidence_estimate(state: StepState | RegionData, models: tuple | None = None, temperature: float = DEFAULT_TEMPERATURE) -> EvidenceFit:
     """The evidence-weighted map of a step (a :class:`~rasec_opt.acquisition.StepState`, e.g.
     ``Planner.state()``): :meth:`EvidenceMap.fit` of its :class:`~.base.RegionData` over
     ``models`` (default :func:`default_models`). The function a planner's estimate calls."""

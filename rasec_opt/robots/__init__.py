@@ -13,7 +13,8 @@ decorated with :func:`register_robot`. It declares
   (deg, :func:`rotation_deg`), for every robot alike.
 
 Importing the package imports every module in it, so a new robot is just a
-new module; problem files, presets and the command line ask this registry
+new module (a robot of your own code registers the same way, before a problem
+names it: ``examples/custom_robot_sensor.py``); problem files, presets and the command line ask this registry
 (:func:`robot_names`, :func:`robot_model`) and name no robot themselves.
 ``tests/test_robot_contract.py`` runs its battery over every registered robot.
 """

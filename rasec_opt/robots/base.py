@@ -86,7 +86,8 @@ class RobotKey:
 
 
 class RobotModel:
-    """A robot model: subclass it in a module of :mod:`rasec_opt.robots` and decorate it with :func:`register_robot`.
+    """A robot model: subclass it and decorate it with :func:`register_robot` (in a module of
+    :mod:`rasec_opt.robots`, or in your own code before a problem names the model).
 
     Class attributes: ``name``; ``keys`` (its :class:`RobotKey` s); ``n_joint``
     (the joint N limits, as docs and tables name it); ``label`` (its name in

@@ -15,8 +15,8 @@ __all__ = ["RobotConfig"]
 class RobotConfig:
     """The ``[robot]`` table: which robot, where it stands and where an episode starts.
 
-    ``model`` names a registered robot model (this package;
-    ``--robot`` of ``rasec-opt run --help`` lists them) and ``start_mm`` is a point of the
+    ``model`` names a registered robot model (this package's:
+    ``--robot`` of ``rasec-opt run --help`` lists them; or one your code registered) and ``start_mm`` is a point of the
     patch or ``"random"`` (a grid point drawn from the run's seed). The
     robot's own keys (``base_mm``, ``tissue_center_mm``, …, as each model
     declares them) are ``settings`` and read as attributes
