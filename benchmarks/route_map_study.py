@@ -34,7 +34,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from rasec_opt.episode import run_episode
-from rasec_opt.phantoms import Rect, _poly_distance
+from rasec_opt.phantoms import Rect, polygon_distance
 from rasec_opt.problem import load_problem
 from rasec_opt.regions.band_map import box_of, complete_box
 from rasec_opt.regions.boxes import in_box, rotate
@@ -61,7 +61,7 @@ def _aligned(p):
         x0, x1 = round(c[0] - L / 2), round(c[0] + L / 2)
         y0, y1 = round(c[1] - W / 2), round(c[1] + W / 2)
         regs.append(Rect(((x0 + x1) / 2, (y0 + y1) / 2), (x1 - x0, y1 - y0)))
-    if any(_poly_distance(a, b) < 1.0 for i, a in enumerate(regs) for b in regs[i + 1:]):
+    if any(polygon_distance(a, b) < 1.0 for i, a in enumerate(regs) for b in regs[i + 1:]):
         return None
     return replace(p, phantom=replace(p.phantom, regions=tuple(regs)))
 
@@ -166,7 +166,8 @@ def _episode(job):
             rec["err_true_across"] = err(_rect_mask(G, c1 + cv_t * d[1], L1, W0, a1))
             # the completed box refitted at the true angle (what a perfect angle estimate would give)
             Sm, Cm = X[soft & in_box(X, t, b)], X[~(soft & in_box(X, t, b))]
-            nb = complete_box(a0, box_of(Sm, a0), Sm, Cm, G, *pl.solver._pin.sizes)
+            fam = pl.solver.model.family
+            nb = complete_box(a0, box_of(Sm, a0), Sm, Cm, G, fam.min_band_mm, fam.max_band_mm)
             rec["err_refit_true_angle"] = err(in_box(G, a0, nb))
             rec["dL"], rec["dW"] = L1 - L0, W1 - W0
             rec["dangle_deg"] = math.degrees(a1 - a0)

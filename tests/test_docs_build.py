@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from script_module import load_script
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -45,3 +46,12 @@ def test_every_code_path_a_page_names_exists():
     missing = [f"{page}:{line}: {path}" for page, line, path in named
                if not (ROOT / path).is_file() and not (ROOT / "rasec_opt" / path).is_file()]
     assert len(named) > 50 and not missing, missing
+
+
+def test_every_script_a_page_names_loads():
+    """A benchmark script the docs tell the reader to run still imports what it uses (a helper
+    renamed in the package breaks the script, not its own tests)."""
+    scripts = sorted({path for _, _, path in _named_paths() if path.startswith("benchmarks/") and path.endswith(".py")})
+    assert len(scripts) > 15
+    for path in scripts:
+        load_script(path)
