@@ -359,9 +359,12 @@ def test_the_lattice_is_bounded_by_the_grid_whatever_its_options():
     p = problem_from_dict({"n_probes": 4, "workspace": {"size_mm": [20, 10]},
                            "phantom": {"regions": [{"shape": "rect", "center_mm": [0, 0], "size_mm": [10, 4]}]},
                            "constraints": {"max_step_mm": 3.0}})
-    for opts in ({"dx_mm": 1e-300, "dy_mm": 1e-300}, {"ox_mm": 1e308}):
+    for opts in ({"dx_mm": 1e-12, "dy_mm": 1e-12}, {"ox_mm": 1e9}):  # the options' extremes (kit.OPTION_*)
         res = run_episode(p, "lattice", seed=1, solver_options=opts)
         assert len(res.probes) == 4 and res.violations["any"] == 0
+    for opts in ({"dx_mm": 1e-300}, {"ox_mm": 1e308}):
+        with pytest.raises(SolverError, match=f"option {next(iter(opts))}: expected"):
+            make_solver("lattice", **opts)
 
 
 @pytest.mark.parametrize("solver, option, value, allowed", [

@@ -119,3 +119,49 @@ def test_a_tell_past_the_most_probes_changes_nothing_and_the_file_still_loads(tm
     p.close()
     again = Planner.load(path)
     assert again.n == 3 and again.probes.tolist() == p.probes.tolist()
+
+
+def _unbounded_numeric_options():
+    import dataclasses
+
+    from rasec_opt import solver_names
+    from rasec_opt.solvers import solver_class
+
+    for name in solver_names():
+        for f in dataclasses.fields(solver_class(name).Options):
+            m, d = f.metadata, f.default
+            numeric = not isinstance(d, bool) and isinstance(d, (int, float))
+            if numeric and m.get("le") is None and m.get("lt") is None:
+                yield name, f.name, isinstance(d, float) and m.get("gt") == 0, m.get("at_most")
+
+
+@pytest.mark.parametrize("solver, option, positive, at_most", list(_unbounded_numeric_options()))
+def test_a_numeric_option_past_any_sane_magnitude_is_refused_by_name(solver, option, positive, at_most):
+    from rasec_opt.solvers import SolverError, make_solver
+    from rasec_opt.solvers.kit import OPTION_MAGNITUDE, OPTION_TINY
+
+    for bad in [1e308, 10**12] + ([1e-308] if positive else []):
+        with pytest.raises(SolverError, match=rf"option {option}: expected .*at most 1e\+09"):
+            make_solver(solver, **{option: bad})
+    if at_most is None:  # a min_* below its max_* (route's band sizes: at most 1000 mm)
+        make_solver(solver, **{option: int(OPTION_MAGNITUDE)})
+    if positive:
+        make_solver(solver, **{option: OPTION_TINY})
+
+
+@pytest.mark.parametrize("solver, option, value", [
+    ("bands", "y_scale", 1e9), ("bands", "w_explore", 1e9), ("boundary", "kappa", 1e-12),
+    ("edge", "w_explore", 1e9), ("ei", "xi", 1e9), ("lattice", "area_weight", 1e9),
+    ("route", "min_length_mm", 1e-12), ("casadi_joint", "K_d", 1e9),
+])
+def test_an_option_at_its_extreme_runs_without_numeric_warnings(solver, option, value):
+    """At 1e308 (or 1e-308) each of these overflowed the solver's scores: numpy's warnings, or NaN in
+    casadi_joint's NLP; at the kit's extremes the loop runs quietly."""
+    problem = {"n_probes": 5, "workspace": {"size_mm": [12, 12]}, "robot": {"start_mm": [0, 0]},
+               "phantom": {"regions": [{"shape": "rect", "center_mm": [0, 0], "size_mm": [8, 4]}]}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        p = Planner(problem, solver, solver_options={option: value})
+        for v in (0.0, 1.0, 0.0, 1.0, 0.0):
+            p.tell(p.ask().point_mm, v)
+    assert p.n == 5

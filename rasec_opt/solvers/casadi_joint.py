@@ -86,7 +86,7 @@ AXIS_TOL = 1e-6
 
 @dataclass(frozen=True)
 class CasadiJointOptions(Eq1Options):
-    starts: int = option(2, "IPOPT starts: the best feasible grid candidates", ge=1)
+    starts: int = option(2, "IPOPT starts: the best feasible grid candidates", ge=1, le=64)
     max_iter: int = option(50, "IPOPT iteration limit per start", ge=0)
     hessian: str = option("limited-memory", "IPOPT's L-BFGS or the exact Hessian",
                           choices=("limited-memory", "exact"))

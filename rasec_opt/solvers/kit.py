@@ -117,6 +117,30 @@ def _base_type(tp: Any) -> tuple[Any, bool]:
     return (typing.get_origin(tp) or tp), False
 
 
+#: the largest magnitude of a numeric option with no bound of its own: weights, lengths and counts
+#: past it overflowed the solvers' scores (``K_d = 1e308``: NaN in the NLP; ``y_scale = 1e308``,
+#: ``xi = 1e308``: numpy's overflow warnings) or ran for ever (``starts = 1e9``)
+OPTION_MAGNITUDE = 1e9
+#: the smallest value of a float option that must be positive: dividing by 1e-308 overflowed
+OPTION_TINY = 1e-12
+
+
+def _limits(f: dataclasses.Field, tp: Any) -> tuple[tuple[float, bool], tuple[float, bool]]:
+    """A numeric option's (lower, open?) and (upper, open?) bounds: its declared ones, with
+    :data:`OPTION_MAGNITUDE` where none is declared and :data:`OPTION_TINY` for a float that
+    must be > 0."""
+    m = f.metadata
+    if m["ge"] is not None:
+        lo = (m["ge"], False)
+    elif m["gt"] is not None:
+        lo = (OPTION_TINY, False) if tp is float and m["gt"] == 0 else (m["gt"], True)
+    else:
+        lo = (-OPTION_MAGNITUDE, False)
+    hi = (m["le"], False) if m["le"] is not None else (m["lt"], True) if m["lt"] is not None \
+        else (OPTION_MAGNITUDE, False)
+    return lo, hi
+
+
 def _range_text(f: dataclasses.Field, tp: Any, optional: bool) -> str:
     m = f.metadata
     if m.get("choices"):
@@ -128,16 +152,15 @@ def _range_text(f: dataclasses.Field, tp: Any, optional: bool) -> str:
         text = f"a table of {allowed.solver} options (allow-listed)" if allowed else "a table (dict)"
     elif tp in (int, float):
         noun = "an integer" if tp is int else "a number"
-        lo = (m["ge"], "[") if m["ge"] is not None else (m["gt"], "(") if m["gt"] is not None else None
-        hi = (m["le"], "]") if m["le"] is not None else (m["lt"], ")") if m["lt"] is not None else None
-        if lo and hi:
-            text = f"{noun} in {lo[1]}{lo[0]:g}, {hi[0]:g}{hi[1]}"
-        elif lo:
-            text = f"{noun} {'>=' if lo[1] == '[' else '>'} {lo[0]:g}"
-        elif hi:
-            text = f"{noun} {'<=' if hi[1] == ']' else '<'} {hi[0]:g}"
+        (lo, lo_open), (hi, hi_open) = _limits(f, tp)
+        if m["le"] is not None or m["lt"] is not None:
+            text = f"{noun} in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+        elif tp is float and m["gt"] == 0:
+            text = f"{noun} > 0 (at least {lo:g}, at most {hi:g})"
+        elif lo > -OPTION_MAGNITUDE:
+            text = f"{noun} {'>' if lo_open else '>='} {lo:g} (at most {hi:g})"
         else:
-            text = noun
+            text = f"{noun} (within ±{hi:g})"
     else:
         text = getattr(tp, "__name__", str(tp))
     if m.get("at_most"):
@@ -172,8 +195,8 @@ def _check(f: dataclasses.Field, tp: Any, optional: bool, v: Any) -> Any:
             v = float(v)
             if not math.isfinite(v):
                 raise bad
-        if ((m["ge"] is not None and not v >= m["ge"]) or (m["gt"] is not None and not v > m["gt"])
-                or (m["le"] is not None and not v <= m["le"]) or (m["lt"] is not None and not v < m["lt"])):
+        (lo, lo_open), (hi, hi_open) = _limits(f, tp)
+        if not ((v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)):
             raise bad
         return v
     if tp is str:
