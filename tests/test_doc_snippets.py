@@ -88,3 +88,37 @@ def test_example_runs(path, scratch, capsys):
         assert list(planner.screen.left_out) == [8, 17, 26]
         assert all(s.travel_mm <= 8.0 + 1e-9 and s.rotation_deg <= 6.0 + 1e-9 for s in planner.steps)
         assert 2.0 <= g["best"].cut_mm[1] <= 8.0, "the cut lies in the soft band around y = 5 mm"
+
+
+def _keys(d: dict, *paths: str) -> set[str]:
+    out = set(d)
+    for path in paths:
+        sub = d
+        for part in path.split("."):
+            sub = sub[part][0] if isinstance(sub[part], list) else sub[part]
+        out |= set(sub)
+    return out
+
+
+def test_the_json_page_names_every_key_run_and_bench_write(scratch, capsys):
+    """Every key of `run --json` (and of its tables) and every column of bench's results.json is
+    on the JSON outputs page, so the page is the whole schema."""
+    import json
+
+    from rasec_opt.bench import ROW_KEYS
+
+    page = (ROOT / "docs" / "json.md").read_text()
+    run, bench = page.split("## `rasec-opt run --json`", 1)[1].split("## `rasec-opt bench`", 1)
+    run += bench.split("## The estimated region", 1)[1] + (ROOT / "docs" / "planner.md").read_text()
+    assert main(["run", "paper_two_rings", "--robot", "ur5", "--solver", "grid_exact", "--probes", "30",
+                 "--json", "out/run.json"]) == 0, capsys.readouterr().err
+    d = json.loads((scratch / "out" / "run.json").read_text())
+    assert d["incision"]["recommended"] and d["incision"]["zones"], "a run with a cut, to see every key"
+    keys = _keys(d, "model", "violations", "incision", "incision.recommended", "incision.zones", "region",
+                 "region.grid")
+    missing = sorted(k for k in keys if f'"{k}"' not in run and f"`{k}`" not in run)
+    assert not missing, f"docs/json.md does not name these keys of run --json: {missing}"
+    bench = bench.split("## `rasec-opt reproduce --json`", 1)[0]
+    missing = sorted(k for k in ROW_KEYS if f"`{k}`" not in bench  # `f1_mean`/`_std` names f1_std too
+                     and f"`{k.removesuffix('_std')}_mean`/`_std`" not in bench)
+    assert not missing, f"docs/json.md does not name these columns of results.json: {missing}"
