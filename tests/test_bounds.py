@@ -411,3 +411,21 @@ def test_route_on_a_patch_far_from_the_band_sizes_is_bounded_by_its_grid(size, s
     assert sum(len(line) for d in lines.values() for line in d) <= 20 * len(g)
     res = run_episode(p, "route", seed=1)
     assert len(res.probes) == 6 and res.violations["any"] == 0
+
+
+def test_the_guarantees_table_shows_every_cap_as_the_code_has_it():
+    """docs/guarantees.md's resource-bounds table names each cap's constant and its value: they agree."""
+    import importlib
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "guarantees.md").read_text()
+    units = {"GiB": 2**30, "MB": 10**6, "s": 1, "rows": 1, "values": 1}
+    rows = re.findall(r"^\| [^|]*\(`(\w+)\.(\w+)`\) \| ([^|,]+(?:,\d{3})*)(?:, estimated)? \|", text, flags=re.MULTILINE)
+    assert len(rows) >= 14, rows
+    for module, name, shown in rows:
+        m = re.fullmatch(r"([\d,]+)(?: × 10(\S+))?(?: (\w+))?", shown.strip())
+        assert m, shown
+        power = int(m.group(2).translate(str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹", "0123456789"))) if m.group(2) else 0
+        value = int(m.group(1).replace(",", "")) * 10**power * units.get(m.group(3) or "s", 0)
+        assert getattr(importlib.import_module(f"rasec_opt.{module}"), name) == value, (module, name, shown)
