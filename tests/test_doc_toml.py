@@ -110,3 +110,12 @@ def test_a_block_naming_a_shipped_file_is_caught_when_it_differs():
     assert changed != tomllib.loads((ROOT / "problems" / "paper_two_rings.toml").read_text())
     assert _shipped("# solvers/grid_exact_hybrid.toml\nsolver = 'x'", {}) == ROOT / "solvers" / "grid_exact_hybrid.toml"
     assert _shipped("# problems/my_own.toml\nname = 'my_own'", {"name": "my_own"}) is None
+
+
+def test_the_formats_page_lists_every_shipped_problem_with_its_probes():
+    from rasec_opt.problem import load_problem
+
+    rows = dict(re.findall(r"^\| `(\w+)` \| .* \| (\d+) \|$", (ROOT / "docs" / "formats.md").read_text(), flags=re.MULTILINE))
+    shipped = sorted(p.stem for p in (ROOT / "problems").glob("*.toml"))
+    assert sorted(rows) == shipped
+    assert {name: load_problem(name).n_probes for name in shipped} == {k: int(v) for k, v in rows.items()}
