@@ -64,11 +64,11 @@ def search_dirs(kind: Kind) -> list[Path]:
     out: list[Path] = []
     seen: set[Path] = set()
     for d in [*_extra[kind], *_env_dirs(kind), Path.cwd() / kind, shipped_dir(kind)]:
-        try:
-            key = d.resolve()
+        try:  # a name the system cannot look up (too long, say) is skipped like a missing folder
+            key, is_dir = d.resolve(), d.is_dir()
         except OSError:
             continue
-        if key not in seen and d.is_dir():
+        if key not in seen and is_dir:
             seen.add(key)
             out.append(d)
     return out

@@ -165,3 +165,15 @@ def test_an_option_at_its_extreme_runs_without_numeric_warnings(solver, option, 
         for v in (0.0, 1.0, 0.0, 1.0, 0.0):
             p.tell(p.ask().point_mm, v)
     assert p.n == 5
+
+
+@pytest.mark.parametrize("entry", ["x" * 5000, "/" + "d/" * 3000], ids=["long-name", "long-path"])
+def test_a_search_folder_the_system_cannot_name_is_skipped_like_a_missing_one(monkeypatch, entry):
+    """A RASEC_OPT_PATH entry too long for the file system made every lookup fail ('File name too
+    long', naming neither the variable nor the problem), where a missing folder is skipped."""
+    from rasec_opt.datafiles import search_dirs
+    from rasec_opt.problem import load_problem
+
+    monkeypatch.setenv("RASEC_OPT_PATH", entry)
+    assert search_dirs("problems") and search_dirs("solvers")
+    assert load_problem("paper_two_rings").name == "paper_two_rings"
