@@ -85,3 +85,11 @@ def test_every_export_is_documented_and_typed():
                 untyped += _untyped(f"{name}.{attr}", fn)
     assert not undocumented, f"no docstring: {undocumented}"
     assert not untyped, f"not annotated: {untyped}"
+
+
+def test_every_export_is_on_the_api_page():
+    import re
+
+    page = (ROOT / "docs" / "api.md").read_text()
+    listed = set(re.findall(r"^::: rasec_opt\.(\w+)$", page, flags=re.MULTILINE))
+    assert not set(rasec_opt.__all__) - listed, sorted(set(rasec_opt.__all__) - listed)
