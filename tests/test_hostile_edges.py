@@ -177,3 +177,16 @@ def test_a_search_folder_the_system_cannot_name_is_skipped_like_a_missing_one(mo
     monkeypatch.setenv("RASEC_OPT_PATH", entry)
     assert search_dirs("problems") and search_dirs("solvers")
     assert load_problem("paper_two_rings").name == "paper_two_rings"
+
+
+@pytest.mark.parametrize("robot, key", [
+    ({"base_mm": [0, -1e308]}, "base_mm"),                        # casadi_joint: CasADi's NaN warnings
+    ({"base_mm": [1e7, 0]}, "base_mm"),
+    ({"model": "ur5", "tissue_center_mm": [1e308, 0, 100]}, "tissue_center_mm"),  # numpy's overflow
+    ({"model": "ur5", "tcp_offset_mm": [0, 0, 1e308]}, "tcp_offset_mm"),          # blamed on tissue_center_mm
+])
+def test_a_robot_key_past_a_kilometre_is_refused_by_name(robot, key):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        with pytest.raises(ProblemError, match=rf"robot\.{key}: expected .*at most 1e\+06 mm"):
+            problem_from_dict({"model": {"level": 0.5}, "robot": robot})

@@ -51,6 +51,9 @@ def travel_mm(a_mm, b_mm):
 
 
 _KINDS = {"number": 1, "pair": 2, "triple": 3}
+#: the largest magnitude of a ``[robot]`` key (mm): past it the robot's geometry overflowed (a base
+#: at 1e308 mm filled casadi_joint's NLP with NaN; a UR5 offset of 1e308 mm, numpy's overflow warnings)
+MAX_ROBOT_MM = 1e6
 _SHAPES = {"number": "a number", "pair": "[x, y]", "triple": "[x, y, z]"}
 
 
@@ -79,9 +82,10 @@ class RobotKey:
         n = _KINDS[self.kind]
         v = [value] if n == 1 else list(value) if isinstance(value, (list, tuple)) else None
         if v is None or len(v) != n or not all(isinstance(a, (int, float)) and not isinstance(a, bool)
-                                                and math.isfinite(a) for a in v):
-            count = "finite" if n == 1 else f"{n} finite numbers"
-            raise error(f"{where}.{self.name}: expected {_SHAPES[self.kind]} ({count}), got {shown(value)}")
+                                                and abs(a) <= MAX_ROBOT_MM for a in v):  # NaN fails too
+            count = "a number" if n == 1 else f"{n} numbers"
+            raise error(f"{where}.{self.name}: expected {_SHAPES[self.kind]} ({count}, each at most "
+                        f"{MAX_ROBOT_MM:g} mm in magnitude), got {shown(value)}")
         return float(v[0]) if n == 1 else tuple(float(a) for a in v)
 
 
@@ -228,7 +232,7 @@ def check_keys(table: dict[str, Any], where: str, error: type[Exception], warn: 
                               "name still loads in this minor version and is refused from the next",
                               FutureWarning, stacklevel=3)
             v = RobotKey(old, k.kind).check(table[old], where, error)
-            out[k.name] = None if v is None else _scaled(v, k.renamed_scale)
+            out[k.name] = None if v is None else k.check(_scaled(v, k.renamed_scale), where, error)
         elif k.name in table:
             out[k.name] = k.check(table[k.name], where, error)
     return out
