@@ -104,7 +104,8 @@ def real_array(value: Any, name: str, what: str) -> np.ndarray:
         raise PlannerError(f"{name}: expected {what}, got {shown(value)}") from None
     if a.dtype.kind not in "iuf":
         raise PlannerError(f"{name}: expected {what}, got {shown(value)}")
-    return a.astype(float)
+    with np.errstate(over="ignore"):  # a long double past float64's range is inf, refused by the caller
+        return a.astype(float)
 
 
 def check_point(workspace: Any, point_mm: Any, name: str) -> np.ndarray:

@@ -190,3 +190,19 @@ def test_a_robot_key_past_a_kilometre_is_refused_by_name(robot, key):
         warnings.simplefilter("error", RuntimeWarning)
         with pytest.raises(ProblemError, match=rf"robot\.{key}: expected .*at most 1e\+06 mm"):
             problem_from_dict({"model": {"level": 0.5}, "robot": robot})
+
+
+def test_a_long_double_past_float64_is_refused_without_numpy_warnings():
+    import numpy as np
+
+    p = Planner(WORKSPACE, "grid_exact")
+    big = np.longdouble(10) ** 400
+    if not np.isfinite(big):
+        pytest.skip("this platform's long double is float64")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # numpy's 'overflow encountered in cast' line
+        with pytest.raises(PlannerError, match=r"tell: value: expected a finite number"):
+            p.tell((0.0, 0.0), big)
+        with pytest.raises(PlannerError, match=r"tell: point_mm: expected finite coordinates"):
+            p.tell(np.array([big, 0], dtype=np.longdouble), 0.5)
+    assert p.n == 0
