@@ -163,7 +163,11 @@ def _run_dask(tasks, dask, progress):
     except ImportError as exc:  # pragma: no cover
         raise ImportError("--dask needs dask.distributed: pip install 'rasec-opt[dask]'") from exc
     own = not isinstance(dask, Client)
-    client = Client(dask) if own else dask
+    try:
+        client = Client(dask) if own else dask
+    except (ValueError, TypeError, OSError) as exc:  # a malformed or unreachable address: dask's words only
+        raise ValueError(f"--dask {shown(dask)}: cannot connect to a Dask scheduler there "
+                         f"({' '.join(str(exc).split())}); expected an address such as tcp://host:8786") from None
     try:
         with blas_threads(1, user_api=None):  # in-process workers (LocalCluster(processes=False)) share our BLAS
             futs = client.map(_worker_task, tasks, pure=False)

@@ -206,3 +206,14 @@ def test_a_long_double_past_float64_is_refused_without_numpy_warnings():
         with pytest.raises(PlannerError, match=r"tell: point_mm: expected finite coordinates"):
             p.tell(np.array([big, 0], dtype=np.longdouble), 0.5)
     assert p.n == 0
+
+
+@pytest.mark.parametrize("address", ["nonsense", ""])
+def test_a_malformed_dask_address_names_the_flag(address, tmp_path, capsys):
+    pytest.importorskip("distributed")
+    from cli_invoke import invoke
+
+    code, _, err = invoke(["bench", "paper_two_rings", "--solver", "grid_exact", "--trials", "1", "--iterations",
+                           "2", "--no-figures", "-q", "--out", str(tmp_path), "--dask", address], capsys)
+    assert code == 2 and "\n" not in err, err
+    assert err.startswith(f"rasec-opt: error: --dask {address!r}: cannot connect") and "tcp://host:8786" in err
