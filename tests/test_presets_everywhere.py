@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from cli_invoke import invoke
 
-from rasec_opt import Planner, PlannerError, load_problem
+from rasec_opt import Limits, Planner, PlannerError, load_problem
 from rasec_opt.bench import run_bench
 from rasec_opt.datafiles import use_dirs
 from rasec_opt.presets import PresetError, load_preset, preset_paths
@@ -34,6 +34,16 @@ def test_planner_preset_is_the_presets_solver_options_and_overrides(name):
     if key is not None:
         q = Planner(base, preset=pr, **{key: pr.options[key]})
         assert q.solver_options == p.solver_options
+
+
+def test_limits_given_to_the_planner_replace_the_presets():
+    """The planner guide's advice for a robot of one's own: a preset's limits replace the problem's,
+    and limits= (applied after the preset) put the robot's own back."""
+    ws = {"workspace": {"size_mm": [20, 20], "spacing_mm": 2.0}, "model": {"level": "adaptive"},
+          "robot": {"model": "planar", "start_mm": [0, 0]}, "constraints": {"max_base_rotation_deg": 0.5}}
+    assert Planner(ws, preset="route").problem.constraints == Limits(10.0, 5.0, 400.0, 190.0)
+    own = Planner(ws, preset="route", limits={"max_base_rotation_deg": 0.5}).problem.constraints
+    assert own == Limits(10.0, 0.5, 400.0, 190.0)
 
 
 def test_planner_preset_runs_the_same_probes_as_the_solver_by_hand():
