@@ -165,3 +165,44 @@ def test_an_option_at_its_extreme_runs_without_numeric_warnings(solver, option, 
         for v in (0.0, 1.0, 0.0, 1.0, 0.0):
             p.tell(p.ask().point_mm, v)
     assert p.n == 5
+
+
+@pytest.mark.parametrize("entry", ["x" * 5000, "/" + "d/" * 3000], ids=["long-name", "long-path"])
+def test_a_search_folder_the_system_cannot_name_is_skipped_like_a_missing_one(monkeypatch, entry):
+    """A RASEC_OPT_PATH entry too long for the file system made every lookup fail ('File name too
+    long', naming neither the variable nor the problem), where a missing folder is skipped."""
+    from rasec_opt.datafiles import search_dirs
+    from rasec_opt.problem import load_problem
+
+    monkeypatch.setenv("RASEC_OPT_PATH", entry)
+    assert search_dirs("problems") and search_dirs("solvers")
+    assert load_problem("paper_two_rings").name == "paper_two_rings"
+
+
+@pytest.mark.parametrize("robot, key", [
+    ({"base_mm": [0, -1e308]}, "base_mm"),                        # casadi_joint: CasADi's NaN warnings
+    ({"base_mm": [1e7, 0]}, "base_mm"),
+    ({"model": "ur5", "tissue_center_mm": [1e308, 0, 100]}, "tissue_center_mm"),  # numpy's overflow
+    ({"model": "ur5", "tcp_offset_mm": [0, 0, 1e308]}, "tcp_offset_mm"),          # blamed on tissue_center_mm
+])
+def test_a_robot_key_past_a_kilometre_is_refused_by_name(robot, key):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        with pytest.raises(ProblemError, match=rf"robot\.{key}: expected .*at most 1e\+06 mm"):
+            problem_from_dict({"model": {"level": 0.5}, "robot": robot})
+
+
+def test_a_long_double_past_float64_is_refused_without_numpy_warnings():
+    import numpy as np
+
+    p = Planner(WORKSPACE, "grid_exact")
+    big = np.longdouble(10) ** 400
+    if not np.isfinite(big):
+        pytest.skip("this platform's long double is float64")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # numpy's 'overflow encountered in cast' line
+        with pytest.raises(PlannerError, match=r"tell: value: expected a finite number"):
+            p.tell((0.0, 0.0), big)
+        with pytest.raises(PlannerError, match=r"tell: point_mm: expected finite coordinates"):
+            p.tell(np.array([big, 0], dtype=np.longdouble), 0.5)
+    assert p.n == 0
