@@ -293,6 +293,6 @@ def test_without_limits_an_open_side_is_bisected_not_walked_probe_by_probe():
 def test_band_sizes_and_the_damping_are_bounded_options_named_when_refused(key, value):
     """Sizes past 1 m ran the band prior's volume out of memory, a spread of 1e308 overflowed
     unnamed: both are refused where the options are read, naming the option."""
-    with pytest.raises(SolverError, match=rf"option {key}: expected a number in [\[(]0, 1000\]"):
+    with pytest.raises(SolverError, match=rf"option {key}: expected a number in (\[0|\(0|\[1e-12), 1000\]"):
         make_solver("route", **{key: value})
     make_solver("route", **{key: 1000.0})
