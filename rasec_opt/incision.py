@@ -95,7 +95,7 @@ def soft_probability(mu: np.ndarray, sigma: np.ndarray, level: float) -> np.ndar
     """P(S(x) ≥ h) = Φ((μ − h)/σ) under the posterior; σ = 0 gives 0 or 1."""
     mu = np.asarray(mu, dtype=float)
     sigma = np.asarray(sigma, dtype=float)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # a subnormal σ: z is ±inf, P 0 or 1
         z = (mu - level) / sigma
     z = np.where(sigma > 0, z, np.where(mu >= level, np.inf, -np.inf))
     return normal_cdf(z)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import warnings
 
+import numpy as np
 import pytest
 
 from rasec_opt import Planner, PlannerError, SessionOptions
@@ -193,8 +194,6 @@ def test_a_robot_key_past_a_kilometre_is_refused_by_name(robot, key):
 
 
 def test_a_long_double_past_float64_is_refused_without_numpy_warnings():
-    import numpy as np
-
     p = Planner(WORKSPACE, "grid_exact")
     big = np.longdouble(10) ** 400
     if not np.isfinite(big):
@@ -217,3 +216,17 @@ def test_a_malformed_dask_address_names_the_flag(address, tmp_path, capsys):
                            "2", "--no-figures", "-q", "--out", str(tmp_path), "--dask", address], capsys)
     assert code == 2 and "\n" not in err, err
     assert err.startswith(f"rasec-opt: error: --dask {address!r}: cannot connect") and "tcp://host:8786" in err
+
+
+@pytest.mark.parametrize("solver", ["lattice", "bands", "route"])
+def test_readings_a_subnormal_apart_map_without_numpy_warnings(solver):
+    """Readings 5e-324 apart (legal: finite, small) made σ subnormal: P(soft) = Φ((μ − h)/σ) printed
+    numpy's 'overflow encountered in divide'; the quotient's limit ±inf is the answer."""
+    p = Planner({"workspace": {"size_mm": [30, 30]}, "model": {"level": "adaptive"}, "robot": {"start_mm": [0, 0]}},
+                solver)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        for x, v in [((-10, 0), 5e-324), ((10, 0), 0.0), ((0, 0), 5e-324)]:
+            p.tell(x, v)
+        e = p.estimate()
+    assert np.isfinite(e.mu).all() and np.isfinite(e.sigma).all()
