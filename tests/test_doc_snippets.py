@@ -122,3 +122,18 @@ def test_the_json_page_names_every_key_run_and_bench_write(scratch, capsys):
     missing = sorted(k for k in ROW_KEYS if f"`{k}`" not in bench  # `f1_mean`/`_std` names f1_std too
                      and f"`{k.removesuffix('_std')}_mean`/`_std`" not in bench)
     assert not missing, f"docs/json.md does not name these columns of results.json: {missing}"
+
+
+def test_the_docstring_examples_run():
+    """The `>>>` examples of the API reference (the Planner's, among others) run as shown."""
+    import doctest
+    import importlib
+
+    modules = sorted(p for p in (ROOT / "rasec_opt").rglob("*.py") if ">>>" in p.read_text())
+    attempted = 0
+    for path in modules:
+        name = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+        result = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS)
+        assert result.failed == 0, name
+        attempted += result.attempted
+    assert attempted >= 5
