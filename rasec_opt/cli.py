@@ -55,11 +55,12 @@ from .mplrc import matplotlib_without_working_dir_rc
 __all__ = ["main", "run_json"]
 
 
-def _add_dirs(p: argparse.ArgumentParser) -> None:
+def _add_dirs(p: argparse.ArgumentParser, presets: bool = True) -> None:
     p.add_argument("--problems-dir", action="append", default=[], metavar="DIR",
                    help="search this folder of problem files first (repeatable; also RASEC_OPT_PATH)")
-    p.add_argument("--presets-dir", action="append", default=[], metavar="DIR",
-                   help="search this folder of solver presets first (repeatable; also RASEC_OPT_PATH)")
+    if presets:
+        p.add_argument("--presets-dir", action="append", default=[], metavar="DIR",
+                       help="search this folder of solver presets first (repeatable; also RASEC_OPT_PATH)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -123,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write the map's summary and incision as JSON")
     e.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
                    help="figure path (.png, .svg, .pdf...; no suffix: .png)")
-    _add_dirs(e)
+    _add_dirs(e, presets=False)  # estimate names a problem, never a preset
     e.set_defaults(func=cmd_estimate)
 
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
