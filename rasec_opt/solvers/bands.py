@@ -58,7 +58,9 @@ class BandsOptions(EdgeOptions):
 
 @register("bands")
 class Bands(Edge):
-    """Edge-pinning acquisition with a rotated-rectangle estimator (module docstring)."""
+    """Edge-pinning acquisition with a rotated-rectangle estimator.
+
+    How: the module docstring."""
 
     grid_cost = GridCost(bytes_per_point=100, us_per_point=11)  # per grid point (rasec_opt.bounds)
 

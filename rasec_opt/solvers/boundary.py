@@ -80,9 +80,9 @@ class BoundaryOptions(EnergyOptions):
 
 @register("boundary")
 class Boundary(Solver):
-    """Lookahead on the expected misclassification of {μ ≥ h} (see the module docstring).
+    """Lookahead on the expected misclassification of {μ ≥ h}.
 
-    Options: :class:`BoundaryOptions`.
+    How: the module docstring. Options: :class:`BoundaryOptions`.
     """
 
     grid_cost = GridCost(bytes_per_point=25000, us_per_point=130)  # per grid point (rasec_opt.bounds)

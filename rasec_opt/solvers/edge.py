@@ -88,9 +88,9 @@ class EdgeOptions(EnergyOptions):
 
 @register("edge")
 class Edge(Solver):
-    """Explore, then bisect straddling pairs across the estimated edges (module docstring).
+    """Explore, then bisect straddling pairs across the estimated edges.
 
-    Options: :class:`EdgeOptions`.
+    How: the module docstring. Options: :class:`EdgeOptions`.
     """
 
     grid_cost = GridCost(bytes_per_point=100, us_per_point=6)  # per grid point (rasec_opt.bounds)

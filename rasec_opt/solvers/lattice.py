@@ -176,9 +176,9 @@ class LatticeOptions(BandsOptions):
 
 @register("lattice")
 class Lattice(Edge):
-    """Staggered-lattice exploration, then ``bands``' edge pinning (module docstring).
+    """Staggered-lattice exploration, then ``bands``' edge pinning.
 
-    ``edge``'s straddling-pair acquisition, ``bands``' box pinning values (functions of
+    How: the module docstring. ``edge``'s straddling-pair acquisition, ``bands``' box pinning values (functions of
     :mod:`.bands`, not its class) and a band model of its own (:attr:`model`)."""
 
     grid_cost = GridCost(bytes_per_point=2600, us_per_point=20)  # per grid point (rasec_opt.bounds)

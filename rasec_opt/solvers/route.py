@@ -214,7 +214,7 @@ def _vouched(s: StepState) -> StepState:
 
 @register("route")
 class Route(Solver):
-    """Band-hypothesis exploration and edge pinning, routed under limits and budgets (module docstring)."""
+    """Band-hypothesis exploration and edge pinning, routed under limits and budgets."""
 
     grid_cost = GridCost(bytes_per_point=1000, us_per_point=90)  # per grid point (rasec_opt.bounds)
 
