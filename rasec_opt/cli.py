@@ -138,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--plot", default=None, metavar="PATH",
                     help="with --section pareto: the Pareto figure; with --section budget: the budget front")
     rp.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
-                    help="local worker processes (results identical to -j 1)")
+                    help="local worker processes (default 1; results identical to -j 1)")
     rp.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH",
                    help="write every section's rows as JSON")
     rp.set_defaults(func=cmd_reproduce)
@@ -151,7 +151,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--trials", type=_int_at_least(1), default=10, help="seeds 0..N-1, paired across presets (default 10)")
     b.add_argument("--iterations", type=_int_at_least(1, MAX_PROBES), default=None,
                    help="probes per episode (default: each problem's n_probes)")
-    b.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1, help="local worker processes")
+    b.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
+                   help="local worker processes (default 1; results identical to -j 1)")
     b.add_argument("--dask", default=None, metavar="ADDRESS", help="run on an existing Dask scheduler (tcp://host:8786)")
     b.add_argument("--out", default=str(BENCH_OUT), metavar="DIR", help=f"output folder (default {BENCH_OUT})")
     b.add_argument("--no-figures", action="store_true", help="write the tables only")
@@ -165,12 +166,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="problem name or .toml path (maps, curves, joints; pareto: draw this problem only)")
     pl.add_argument("--solver", nargs="+", action="extend", metavar="PRESET", help="solver presets")
     pl.add_argument("--slow", action="store_true", help="include slow presets in the default set")
-    pl.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of the episode (maps, joints)")
-    pl.add_argument("--trials", type=_int_at_least(1), default=10, help="trials (curves)")
+    pl.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of the episode (maps, joints; default 0)")
+    pl.add_argument("--trials", type=_int_at_least(1), default=10, help="trials (curves; default 10)")
     pl.add_argument("--iterations", type=_int_at_least(1, MAX_PROBES), default=None,
                     help="probes per episode (default: the problem's n_probes)")
     pl.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
-                    help="local worker processes (curves; results identical to -j 1)")
+                    help="local worker processes (curves; default 1; results identical to -j 1)")
     pl.add_argument("--results", default=None, metavar="PATH",
                     help=f"pareto: a bench run's results.json (default {BENCH_OUT / 'results.json'}, bench's own output)")
     pl.add_argument("--out", default="out/plots", metavar="DIR", help="output folder (default out/plots)")

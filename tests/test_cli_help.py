@@ -82,3 +82,11 @@ def test_the_readme_table_names_every_section_of_reproduce():
     (section,) = [a for a in _subcommands()["reproduce"]._actions if "--section" in a.option_strings]
     row = next(ln for ln in (ROOT / "README.md").read_text().splitlines() if ln.startswith("| `rasec-opt reproduce"))
     assert set(section.choices) == set(row.split("--section ", 1)[1].split("]", 1)[0].split("\\|")), row
+
+
+def test_every_flag_with_a_default_says_it():
+    """`rasec-opt CMD -h` shows each flag's default where it has one (a count, a seed, a folder)."""
+    silent = [f"{p} {'/'.join(a.option_strings)}" for p, a in _actions(build_parser(), "rasec-opt")
+              if a.option_strings and a.default is not None and a.default is not False and a.default != []
+              and a.default != argparse.SUPPRESS and "default" not in (a.help or "")]
+    assert not silent, silent
