@@ -128,7 +128,7 @@ def map_scale_label(soft_when: str) -> str:
 
 @matplotlib.rc_context(AS_WRITTEN)
 def plot_map(result: EpisodeResult, path: str | Path) -> list[Path]:
-    """One episode's hardness map with probes, true boundaries and the cut (paper Fig. 3)."""
+    """One episode's map (softness, or hardness for soft_when = "low") with probes, true boundaries and the cut (paper Fig. 3)."""
     fig, ax = plt.subplots(figsize=(5.4, 5.2))
     draw_map(ax, result)
     return save_figure(fig, path, dpi=130)
