@@ -119,3 +119,12 @@ def test_the_formats_page_lists_every_shipped_problem_with_its_probes():
     shipped = sorted(p.stem for p in (ROOT / "problems").glob("*.toml"))
     assert sorted(rows) == shipped
     assert {name: load_problem(name).n_probes for name in shipped} == {k: int(v) for k, v in rows.items()}
+
+
+def test_the_preset_example_shows_every_key():
+    """The formats page's preset says "every key shown": every top-level key and every [problem] key."""
+    from rasec_opt.presets import _TOP, PROBLEM_KEYS
+
+    (text,) = [t for page, _, t in BLOCKS if page.name == "formats.md" and t.startswith("# solvers/")]
+    shown = set(re.findall(r"^#?\s*(\w+)\s*=", text, flags=re.MULTILINE)) | set(re.findall(r"^\[(\w+)\]", text, flags=re.MULTILINE))
+    assert (_TOP | set(PROBLEM_KEYS)) <= shown, sorted((_TOP | set(PROBLEM_KEYS)) - shown)
