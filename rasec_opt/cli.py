@@ -55,11 +55,12 @@ from .mplrc import matplotlib_without_working_dir_rc
 __all__ = ["main", "run_json"]
 
 
-def _add_dirs(p: argparse.ArgumentParser) -> None:
+def _add_dirs(p: argparse.ArgumentParser, presets: bool = True) -> None:
     p.add_argument("--problems-dir", action="append", default=[], metavar="DIR",
                    help="search this folder of problem files first (repeatable; also RASEC_OPT_PATH)")
-    p.add_argument("--presets-dir", action="append", default=[], metavar="DIR",
-                   help="search this folder of solver presets first (repeatable; also RASEC_OPT_PATH)")
+    if presets:
+        p.add_argument("--presets-dir", action="append", default=[], metavar="DIR",
+                       help="search this folder of solver presets first (repeatable; also RASEC_OPT_PATH)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -123,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write the map's summary and incision as JSON")
     e.add_argument("--plot", type=_output_path("figure"), default=None, metavar="PATH",
                    help="figure path (.png, .svg, .pdf...; no suffix: .png)")
-    _add_dirs(e)
+    _add_dirs(e, presets=False)  # estimate names a problem, never a preset
     e.set_defaults(func=cmd_estimate)
 
     rp = sub.add_parser("reproduce", help="the paper's Tables II, III, Fig. 4 and the constrained study")
@@ -137,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--plot", default=None, metavar="PATH",
                     help="with --section pareto: the Pareto figure; with --section budget: the budget front")
     rp.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
-                    help="local worker processes (results identical to -j 1)")
+                    help="local worker processes (default 1; results identical to -j 1)")
     rp.add_argument("--json", type=_output_path("json"), default=None, metavar="PATH",
                    help="write every section's rows as JSON")
     rp.set_defaults(func=cmd_reproduce)
@@ -150,7 +151,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--trials", type=_int_at_least(1), default=10, help="seeds 0..N-1, paired across presets (default 10)")
     b.add_argument("--iterations", type=_int_at_least(1, MAX_PROBES), default=None,
                    help="probes per episode (default: each problem's n_probes)")
-    b.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1, help="local worker processes")
+    b.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
+                   help="local worker processes (default 1; results identical to -j 1)")
     b.add_argument("--dask", default=None, metavar="ADDRESS", help="run on an existing Dask scheduler (tcp://host:8786)")
     b.add_argument("--out", default=str(BENCH_OUT), metavar="DIR", help=f"output folder (default {BENCH_OUT})")
     b.add_argument("--no-figures", action="store_true", help="write the tables only")
@@ -164,12 +166,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="problem name or .toml path (maps, curves, joints; pareto: draw this problem only)")
     pl.add_argument("--solver", nargs="+", action="extend", metavar="PRESET", help="solver presets")
     pl.add_argument("--slow", action="store_true", help="include slow presets in the default set")
-    pl.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of the episode (maps, joints)")
-    pl.add_argument("--trials", type=_int_at_least(1), default=10, help="trials (curves)")
+    pl.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of the episode (maps, joints; default 0)")
+    pl.add_argument("--trials", type=_int_at_least(1), default=10, help="trials (curves; default 10)")
     pl.add_argument("--iterations", type=_int_at_least(1, MAX_PROBES), default=None,
                     help="probes per episode (default: the problem's n_probes)")
     pl.add_argument("-j", "--jobs", type=_positive_int("--jobs"), default=1,
-                    help="local worker processes (curves; results identical to -j 1)")
+                    help="local worker processes (curves; default 1; results identical to -j 1)")
     pl.add_argument("--results", default=None, metavar="PATH",
                     help=f"pareto: a bench run's results.json (default {BENCH_OUT / 'results.json'}, bench's own output)")
     pl.add_argument("--out", default="out/plots", metavar="DIR", help="output folder (default out/plots)")
