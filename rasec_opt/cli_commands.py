@@ -190,7 +190,7 @@ def cmd_estimate(args) -> int:
     from .problem import load_problem, problem_from_dict
     from .recorded import estimate_json, recorded_result, summary_lines
 
-    problem = (load_problem(args.problem) if args.problem
+    problem = (load_problem(args.problem) if args.problem is not None
                else problem_from_dict(DEFAULT_ESTIMATE_PROBLEM, source="<default workspace>"))
     sensor = {k: v for k, v in (("soft_when", args.soft_when), ("outliers", args.outliers)) if v is not None}
     planner = Planner.from_readings(problem, args.readings, solver=args.solver, sensor=sensor or None)
@@ -349,10 +349,10 @@ def cmd_plot(args) -> int:
                 if not isinstance(r.get(key), str):
                     raise UsageError(f"--results: {src}: row {i + 1}: {key}: expected a name (a string), "
                                      f"got {type(r.get(key)).__name__ if key in r else 'nothing'}")
-        if args.problem and args.problem not in {r.get("problem") for r in rows}:
+        if args.problem is not None and args.problem not in {r.get("problem") for r in rows}:
             raise UsageError(f"plot pareto: {shown(args.problem)} is not a problem in {src}")
         try:
-            if args.problem:
+            if args.problem is not None:
                 written = plot_pareto(rows, out / f"pareto_{clean_name(args.problem)}", problems=[args.problem])
             else:
                 written = plot_pareto(rows, out / "pareto")

@@ -50,6 +50,9 @@ def read_toml(name_or_path: str | Path, folder: str, what: str, plural: str, err
 def find_or_raise(name_or_path: str | Path, folder: str, what: str, plural: str,
                   error: type[Exception] = ConfigError, as_path: bool = True) -> Path:
     """The file for a name or path; ``error`` listing the known names if there is none."""
+    if not str(name_or_path).strip():  # '' is the current folder to pathlib, and '  ' no name at all
+        noun = plural.removesuffix("s")  # problem, preset
+        raise error(f"{noun}: expected a {noun} name or a .toml path, got {shown(str(name_or_path))}")
     path = find_data_file(name_or_path, folder, as_path=as_path)
     if path is None and as_path and Path(name_or_path).is_dir():
         raise error(f"{name_or_path}: is a folder; expected a {what} (.toml) or a {what.split()[0]} name")

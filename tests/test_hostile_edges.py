@@ -230,3 +230,34 @@ def test_readings_a_subnormal_apart_map_without_numpy_warnings(solver):
             p.tell(x, v)
         e = p.estimate()
     assert np.isfinite(e.mu).all() and np.isfinite(e.sigma).all()
+
+
+@pytest.mark.parametrize("argv, what", [
+    (["run", ""], "problem"),
+    (["run", "   "], "problem"),
+    (["bench", " ", "--trials", "1"], "problem"),
+    (["run", "paper_two_rings", "--preset", " "], "preset"),
+    (["estimate", "READINGS", "--problem", ""], "problem"),    # was taken as no problem at all
+    (["estimate", "READINGS", "--problem", "  "], "problem"),
+])
+def test_a_blank_problem_or_preset_name_is_refused_naming_it(argv, what, tmp_path, capsys):
+    from cli_invoke import invoke
+
+    readings = tmp_path / "r.csv"
+    readings.write_text("x_mm,y_mm,value\n0,0,1\n1,0,0\n")
+    argv = [str(readings) if a == "READINGS" else a for a in argv]
+    code, out, err = invoke(argv + (["--out", str(tmp_path / "o")] if argv[0] == "bench" else []), capsys)
+    assert code == 2 and "\n" not in err, err
+    assert err.startswith(f"rasec-opt: error: {what}: expected a {what} name or a .toml path, got '"), err
+
+
+def test_plot_pareto_with_a_blank_problem_is_refused_not_drawn_for_all(tmp_path, capsys):
+    import json
+
+    from cli_invoke import invoke
+
+    row = {"problem": "p", "solver": "s", "f1_mean": 0.5, "travel_mm_mean": 10.0, "rotation_deg_mean": 1.0}
+    results = tmp_path / "results.json"
+    results.write_text(json.dumps([row, {**row, "solver": "t", "f1_mean": 0.6}]))
+    code, _, err = invoke(["plot", "pareto", "", "--results", str(results), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "'' is not a problem in" in err and not (tmp_path / "o" / "pareto.png").exists(), err
