@@ -246,7 +246,7 @@ def test_a_blank_problem_or_preset_name_is_refused_naming_it(argv, what, tmp_pat
     readings = tmp_path / "r.csv"
     readings.write_text("x_mm,y_mm,value\n0,0,1\n1,0,0\n")
     argv = [str(readings) if a == "READINGS" else a for a in argv]
-    code, out, err = invoke(argv + (["--out", str(tmp_path / "o")] if argv[0] == "bench" else []), capsys)
+    code, _, err = invoke(argv + (["--out", str(tmp_path / "o")] if argv[0] == "bench" else []), capsys)
     assert code == 2 and "\n" not in err, err
     assert err.startswith(f"rasec-opt: error: {what}: expected a {what} name or a .toml path, got '"), err
 
