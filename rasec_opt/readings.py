@@ -104,6 +104,7 @@ def _column(raw: str, where: str) -> tuple[str, str | None]:
 
 #: a plain decimal number (what ``float`` reads, less ``1_000``, non-ASCII digits, hex and words)
 _DECIMAL = re.compile(r"[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?", re.ASCII)  # unambiguous: linear
+_LINE_BREAK = re.compile(r"\r\n|\r|\n")
 _NONFINITE = re.compile(r"[-+]?(nan|inf|infinity)", re.IGNORECASE)
 
 
@@ -178,7 +179,9 @@ def read_readings(path: str | Path) -> Readings:
         raise ReadingsError(f"{path}: cannot read it: {exc.strerror or exc}") from None
     except UnicodeDecodeError as exc:
         raise ReadingsError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    rows = [(i + 1, line) for i, line in enumerate(text.splitlines())
+    # lines end at \n, \r\n or \r only (as an editor counts them): str.splitlines also breaks at a
+    # form feed or U+2028, which put errors on the wrong line and cut a row in two
+    rows = [(i + 1, line) for i, line in enumerate(_LINE_BREAK.split(text))
             if line.strip() and not line.lstrip().startswith("#")]
     if not rows:
         raise ReadingsError(f"{path}: no header: expected a first row naming x_mm, y_mm, value")

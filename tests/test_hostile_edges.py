@@ -261,3 +261,17 @@ def test_plot_pareto_with_a_blank_problem_is_refused_not_drawn_for_all(tmp_path,
     results.write_text(json.dumps([row, {**row, "solver": "t", "f1_mean": 0.6}]))
     code, _, err = invoke(["plot", "pareto", "", "--results", str(results), "--out", str(tmp_path / "o")], capsys)
     assert code == 2 and "'' is not a problem in" in err and not (tmp_path / "o" / "pareto.png").exists(), err
+
+
+@pytest.mark.parametrize("sep", ["\x0b", "\x0c", "\x1c", "\x1d", "\x1e", "\x85", "\u2028", "\u2029"],
+                         ids=lambda s: f"U+{ord(s):04X}")
+def test_readings_lines_are_counted_as_an_editor_counts_them(tmp_path, sep):
+    """A form feed or a Unicode line separator is not a line break in a CSV: splitting there put
+    the error on the wrong line (line 6 for the fifth) and cut a row in two."""
+    f = tmp_path / "r.csv"
+    f.write_text(f"x_mm,y_mm,value\n0,0,1{sep}\n1,1{sep},0\n2,2,0\n3,3,x\n", encoding="utf-8")
+    with pytest.raises(ReadingsError, match=r"r\.csv: line 5: value: expected a number, got 'x'"):
+        read_readings(f)
+    f.write_text(f"x_mm,y_mm,value\r\n0,0,1{sep}\r\n1,1,0\r2,2,0\n", encoding="utf-8")
+    r = read_readings(f)
+    assert r.lines == [2, 3, 4] and r.values.tolist() == [1.0, 0.0, 0.0]
