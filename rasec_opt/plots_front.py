@@ -8,7 +8,10 @@ marked. PNG, or the format the path's suffix names, like every figure of :mod:`r
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import secrets
 from pathlib import Path
 from typing import Any
 
@@ -170,14 +173,24 @@ def write_figure(fig, path: str | Path, dpi: int, tight: bool = True) -> list[Pa
         plt.close(fig)
         raise
     out.parent.mkdir(parents=True, exist_ok=True)
-    if out.suffix.lower() == ".png":
-        from PIL import Image
+    # a file beside it, then one rename: written whole or not at all, and a link at ``out`` is
+    # replaced (as --json and bench's files are), never written through into the file it names
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.{secrets.token_hex(4)}{out.suffix}")
+    try:
+        if out.suffix.lower() == ".png":
+            from PIL import Image
 
-        with _pixels(fig, dpi, tight) as im:
-            im.convert("RGB").quantize(256, method=Image.Quantize.FASTOCTREE).save(out, optimize=True)
-    else:
-        fig.savefig(out, dpi=dpi, bbox_inches="tight" if tight else None)
-    plt.close(fig)
+            with _pixels(fig, dpi, tight) as im:
+                im.convert("RGB").quantize(256, method=Image.Quantize.FASTOCTREE).save(tmp, optimize=True)
+        else:
+            fig.savefig(tmp, dpi=dpi, bbox_inches="tight" if tight else None)
+        os.replace(tmp, out)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    finally:
+        plt.close(fig)
     return [out]
 
 

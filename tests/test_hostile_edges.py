@@ -275,3 +275,19 @@ def test_readings_lines_are_counted_as_an_editor_counts_them(tmp_path, sep):
     f.write_text(f"x_mm,y_mm,value\r\n0,0,1{sep}\r\n1,1,0\r2,2,0\n", encoding="utf-8")
     r = read_readings(f)
     assert r.lines == [2, 3, 4] and r.values.tolist() == [1.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("name", ["fig.png", "fig.svg"])
+def test_a_figure_replaces_a_link_it_is_named_by_and_never_writes_through_it(tmp_path, capsys, name):
+    """--json and bench's files replace a link at their path; a figure wrote through one into the
+    file it points to (a user's notes.txt became a PNG)."""
+    from cli_invoke import invoke
+
+    notes = tmp_path / "notes.txt"
+    notes.write_text("mine")
+    (tmp_path / name).symlink_to(notes)
+    code, _, err = invoke(["run", "paper_two_rings", "--probes", "2", "--plot", str(tmp_path / name)], capsys)
+    assert code == 0, err
+    assert notes.read_text() == "mine" and not (tmp_path / name).is_symlink()
+    assert (tmp_path / name).stat().st_size > 1000
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([name, "notes.txt"])  # no temp file left
