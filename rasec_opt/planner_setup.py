@@ -30,7 +30,7 @@ import numpy as np
 
 from .bounds import check_problem_run
 from .inert import shown
-from .limits import Limits
+from .limits import LIMIT_KEYS, Limits
 from .planner_map import check_point
 from .presets import Preset, load_preset
 from .problem import SOFT_WHEN, Problem, ProblemError, load_problem, problem_from_dict
@@ -244,12 +244,15 @@ def _with_limits(problem: Problem, limits: Any) -> Problem:
         return problem.with_overrides(constraints=limits)
     if not isinstance(limits, dict):
         raise PlannerError(f"limits: expected a Limits, a dict of its keys or None, got {type(limits).__name__}")
-    for key, v in limits.items():
-        if key in _BUDGET_KEYS and (isinstance(v, bool) or not isinstance(v, numbers.Real) or math.isnan(v)
-                                    or not v > 0):
-            raise PlannerError(f"{key}: expected a positive number (or None: the problem's), got {shown(v)}")
+    for key, v in limits.items():  # checked here, not coerced: float("5") and float(True) were limits
+        if key not in LIMIT_KEYS:
+            raise PlannerError(f"limits: unknown key {shown(key)}; expected some of {list(LIMIT_KEYS)}")
+        if v is not None and (isinstance(v, bool) or not isinstance(v, numbers.Real) or math.isnan(v)
+                              or not v > 0):
+            raise PlannerError(f"limits: {key}: expected a positive number (inf: none; None: the problem's), "
+                               f"got {shown(v)}")
     try:
-        return problem.with_overrides(constraints={k: float(v) for k, v in limits.items()})
+        return problem.with_overrides(constraints={k: float(v) for k, v in limits.items() if v is not None})
     except (ProblemError, TypeError) as exc:
         raise PlannerError(f"limits: {exc}") from None
 

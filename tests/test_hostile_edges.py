@@ -291,3 +291,25 @@ def test_a_figure_replaces_a_link_it_is_named_by_and_never_writes_through_it(tmp
     assert notes.read_text() == "mine" and not (tmp_path / name).is_symlink()
     assert (tmp_path / name).stat().st_size > 1000
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([name, "notes.txt"])  # no temp file left
+
+
+@pytest.mark.parametrize("limits, key", [
+    ({"max_step_mm": True}, "max_step_mm"),              # was taken as M = 1 mm
+    ({"max_step_mm": "5"}, "max_step_mm"),               # was taken as M = 5 mm
+    ({"max_base_rotation_deg": "2"}, "max_base_rotation_deg"),
+    ({"max_step_mm": [5]}, "max_step_mm"),
+    ({"max_base_rotation_deg": -1.0}, "max_base_rotation_deg"),
+    ({1: 2.0}, "1"),
+    ({"travel_mm": 2.0}, "'travel_mm'"),
+])
+def test_a_limits_dict_refuses_what_is_no_limit_by_name(limits, key):
+    with pytest.raises(PlannerError, match=r"^limits: ") as e:
+        Planner(WORKSPACE, "grid_exact", limits=limits)
+    assert key in str(e.value) and "\n" not in str(e.value) and "float()" not in str(e.value), str(e.value)
+
+
+def test_a_limits_dict_key_of_none_keeps_the_problems_limit():
+    base = {**WORKSPACE, "constraints": {"max_step_mm": 4.0, "total_travel_mm": 80.0}}
+    p = Planner(base, "grid_exact", limits={"max_step_mm": None, "total_travel_mm": None,
+                                            "max_base_rotation_deg": 3.0})
+    assert (p.limits.max_step_mm, p.limits.total_travel_mm, p.limits.max_base_rotation_deg) == (4.0, 80.0, 3.0)
