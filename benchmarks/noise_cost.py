@@ -74,9 +74,9 @@ def main(argv=None) -> None:
     fams = []
     for r in rows:
         f = (r["problem"], r["robot"])
-        if r["solver"] == "rasec" and r["shape_class"] is None and f not in fams:
-            if (a.families is None or f[0] in a.families) and (a.robots is None or f[1] in a.robots):
-                fams.append(f)
+        wanted = (a.families is None or f[0] in a.families) and (a.robots is None or f[1] in a.robots)
+        if r["solver"] == "rasec" and r["shape_class"] is None and f not in fams and wanted:
+            fams.append(f)
     if not fams:
         ap.error("--families/--robots: none of them is in the results file")
     b = EpisodeBatch(1)
@@ -86,10 +86,10 @@ def main(argv=None) -> None:
         M, N = _step(robot)
         extra = {} if robot == "planar" else {"robot": robot}
         for s in a.solvers:
-            for reads in READINGS:
+            for reads, changes in READINGS.items():
                 for budget, bud in (("clean", clean_b), ("noisy", noisy_b)):
                     cells[(problem, robot, s, reads, budget)] = b.add(
-                        problem, s, None, trials=trials, curves=False, changes=READINGS[reads],
+                        problem, s, None, trials=trials, curves=False, changes=changes,
                         max_step_mm=M, max_base_rotation_deg=N, **bud, **extra)
     t0 = time.time()
     res = b.run(jobs=a.jobs)
