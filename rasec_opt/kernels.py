@@ -282,7 +282,7 @@ def check_kernel_scale(kernel: Kernel, spacing_mm: float, patch_mm: float, where
     sf = params.get("sigma_f")
     if sf is not None:
         k0 = float(sf) ** 2 if abs(float(sf)) < 1e154 else math.inf
-        if not lo_k <= k0 <= hi_k:
+        if not lo_k * (1 - 1e-12) <= k0 <= hi_k * (1 + 1e-12):  # 1e-75 ** 2 rounds below 1e-150
             raise ValueError(f"{where}.sigma_f: {sf!r} gives k(0) = sigma_f² = {k0:.3g}, which "
                              f"{'underflows' if k0 < lo_k else 'overflows'}; expected {math.sqrt(lo_k):g} "
                              f"<= sigma_f <= {math.sqrt(hi_k):g}")

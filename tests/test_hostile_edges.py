@@ -313,3 +313,13 @@ def test_a_limits_dict_key_of_none_keeps_the_problems_limit():
     p = Planner(base, "grid_exact", limits={"max_step_mm": None, "total_travel_mm": None,
                                             "max_base_rotation_deg": 3.0})
     assert (p.limits.max_step_mm, p.limits.total_travel_mm, p.limits.max_base_rotation_deg) == (4.0, 80.0, 3.0)
+
+
+@pytest.mark.parametrize("sigma_f", [1e-75, 1e75])
+def test_sigma_f_at_the_bound_its_error_states_is_taken(sigma_f):
+    """The error says 1e-75 <= sigma_f <= 1e+75, but 1e-75 ** 2 rounds below 1e-150 and was refused."""
+    p = problem_from_dict({"model": {"level": 0.5, "kernel": "SE-OU", "params": {"sigma_f": sigma_f}}})
+    assert p.kernel().params()["sigma_f"] == sigma_f
+    with pytest.raises(ProblemError, match=r"sigma_f: .*expected 1e-75 <= sigma_f <= 1e\+75"):
+        problem_from_dict({"model": {"level": 0.5, "kernel": "SE-OU", "params": {"sigma_f": sigma_f * 1.01 ** (
+            1 if sigma_f > 1 else -1)}}})
