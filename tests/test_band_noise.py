@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -19,12 +20,36 @@ def _readings(n_hard: int, n_edge: int, n_soft: int, sigma: float, seed: int = 0
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.integers(5, 40), st.integers(0, 40), st.integers(5, 40), st.floats(1e-9, 1e-3))
-def test_clean_readings_keep_every_edge_reading(n_hard, n_edge, n_soft, sigma):
-    y = _readings(n_hard, n_edge, n_soft, 0.0)
-    near = np.abs(y - 0.5) <= 0.25          # the band model's edge readings
-    assert edge_clear(y, 0.5, sigma)[near].all()
-    assert wrong_side_rate(y, 0.5, sigma) == 0.0
+@given(st.integers(5, 40), st.integers(0, 40), st.integers(5, 40), st.floats(0.1, 10.0),
+       st.lists(st.floats(-0.24, 0.24), max_size=6), st.floats(1e-12, 1e-3))
+def test_noise_free_readings_are_edges_within_a_quarter_of_the_contrast(n_hard, n_edge, n_soft, c, odd, share):
+    # without noise the cut is the band model's own: a quarter of the contrast either side of the
+    # level (readings nearer the level than a class, so the class values stay the classes' own)
+    h = 0.5 * c
+    y = np.r_[_readings(n_hard, n_edge, n_soft, 0.0) * c, h + np.array(odd) * c]
+    ok = edge_clear(y, h, share * c)
+    t = (y - h) / c
+    assert ok[np.abs(t) <= 0.24 + 1e-12].all()
+    assert not ok[np.abs(t) >= 0.26 - 1e-12].any()
+    assert wrong_side_rate(y, h, share * c) == 0.0
+
+
+def test_told_noise_far_below_the_contrast_is_quiet_and_noise_free():
+    y = np.r_[_readings(10, 4, 10, 0.0), 0.3, 0.62]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for sigma in (1e-160, 1e-300, 5e-324):
+            assert edge_clear(y, 0.5, sigma).tolist() == edge_clear(y, 0.5, 1e-9).tolist()
+            assert wrong_side_rate(y, 0.5, sigma) == 0.0
+
+
+def test_readings_that_are_not_finite_give_no_mixture():
+    y = _readings(10, 4, 10, 0.1)
+    for bad in (np.nan, np.inf):
+        z = np.r_[y, bad]
+        assert class_mixture(z, 0.5, 0.1) is None
+        assert edge_clear(z, 0.5, 0.1).all()
+        assert wrong_side_rate(z, 0.5, 0.1) == 0.0
 
 
 def test_class_levels_hold_when_edge_readings_outnumber_a_class():

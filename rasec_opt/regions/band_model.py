@@ -67,7 +67,7 @@ class BandModel:
         """(region (N,), fits) of the box model on ``s`` (a StepState or RegionData), the
         readings at the level left out first; computed once per distinct readings."""
         X, y = s.gp.X, s.gp.y
-        key = (X.shape, X.tobytes(), y.tobytes(), float(s.level))
+        key = (X.shape, X.tobytes(), y.tobytes(), float(s.level), reading_noise_std(s))
         if key != self._key:
             self._key, self._fit = key, self.fit_boxes_now(s)
         return self._fit

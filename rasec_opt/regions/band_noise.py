@@ -24,21 +24,26 @@ Units: the readings' own.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
-__all__ = ["MIN_RATE", "class_mixture", "edge_clear", "reading_noise_std", "wrong_side_rate"]
+__all__ = ["EM_ROUNDS", "MAX_RATE", "MIN_CLASS", "MIN_RATE", "class_mixture", "edge_clear", "reading_noise_std",
+           "wrong_side_rate"]
 
 #: a wrong-side rate below this is taken as none
 MIN_RATE: float = 1e-3
 #: the largest rate taken (readings this noisy say little of any band)
 MAX_RATE: float = 0.25
+#: EM rounds of the mixture (its shares settle within a few; 30 is ample for 1500 readings)
+EM_ROUNDS: int = 30
 #: readings a side of the level needs before its class value is estimated
 MIN_CLASS: int = 5
 
 
 def _told(s) -> float:
-    """The noise std the GP is told: a RegionData's ``noise_std``, a StepState's GP ``noise_var``."""
+    """The noise std the GP is told: a RegionData's ``noise_std``, or the square root of a
+    StepState's GP ``noise_var``."""
     n = getattr(s, "noise_std", None)
     if n is None:
         n = math.sqrt(max(float(getattr(s.gp, "noise_var", 0.0)), 0.0))
@@ -52,31 +57,43 @@ def reading_noise_std(s) -> float:
     return _told(s)
 
 
-def class_mixture(y: np.ndarray, level: float, sigma: float, rounds: int = 30):
+def class_mixture(y: np.ndarray, level: float, sigma: float) -> tuple[tuple[float, float], np.ndarray] | None:
     """The hard and soft class values and the shares of hard, edge and soft readings:
     ((lo, hi), w (3,)), a mixture of three Gaussians of std ``sigma`` at lo, the level and hi
     fitted to ``y`` by EM (the level fixed: an edge reading is the level plus noise), started
     from the readings' 10th percentile below the level and 90th above it. Edge readings may
     outnumber a class's own where a planner pins edges; the mixture gives them their own
-    component, so they move neither class value. None while a side has fewer than
-    :data:`MIN_CLASS` readings or a class value is not clear of the level."""
+    component, so they move neither class value. A σ below 1e-9 of the readings' range is
+    taken as that (noise-free readings; the squares stay finite). None while a side has fewer
+    than :data:`MIN_CLASS` readings, a reading is not finite, or a class value is not clear of
+    the level. Fitted once per readings, level and σ (a step asks for it several times)."""
     y = np.asarray(y, dtype=float)
+    return _mixture(y.tobytes(), float(level), float(sigma))
+
+
+@lru_cache(maxsize=16)
+def _mixture(yb: bytes, level: float, sigma: float):
+    y = np.frombuffer(yb, dtype=float)
     S, H = y[y >= level], y[y < level]
-    if len(S) < MIN_CLASS or len(H) < MIN_CLASS or not sigma > 0:
+    if len(S) < MIN_CLASS or len(H) < MIN_CLASS or not sigma > 0 or not np.isfinite(y).all():
         return None
+    sigma = max(sigma, 1e-9 * float(y.max() - y.min()), 1e-300)
     mu = np.array([np.quantile(H, 0.1), level, np.quantile(S, 0.9)])
     w = np.full(3, 1.0 / 3.0)
     col = y[:, None]
-    for _ in range(rounds):
-        a = -0.5 * ((col - mu[None, :]) / sigma) ** 2 + np.log(w)
-        r = np.exp(a - a.max(axis=1, keepdims=True))
-        r /= r.sum(axis=1, keepdims=True)
-        n = r.sum(axis=0)
-        w = np.maximum(n / len(y), 1e-3)
-        w /= w.sum()
-        for k in (0, 2):
-            if n[k] > 0:
-                mu[k] = float((r[:, k] * y).sum() / n[k])
+    with np.errstate(over="ignore", under="ignore"):
+        for _ in range(EM_ROUNDS):
+            a = -0.5 * ((col - mu[None, :]) / sigma) ** 2 + np.log(w)
+            r = np.exp(a - a.max(axis=1, keepdims=True))
+            r /= r.sum(axis=1, keepdims=True)
+            n = r.sum(axis=0)
+            w = np.maximum(n / len(y), 1e-3)
+            w /= w.sum()
+            for k in (0, 2):
+                if n[k] > 0:
+                    mu[k] = float((r[:, k] * y).sum() / n[k])
+    if not (np.isfinite(mu).all() and np.isfinite(w).all()):
+        return None
     lo, hi = float(mu[0]), float(mu[2])
     if not (lo < level - 1e-12 and hi > level + 1e-12):
         return None

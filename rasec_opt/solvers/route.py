@@ -145,7 +145,8 @@ class RouteOptions(SolverOptions):
                                          "where no band agrees with every reading, the posterior map weighs the "
                                          "bands with one wrong reading, and a lone soft reading competes with 'no "
                                          "band' (0: every reading is right; default: 0.05 where the problem says "
-                                         "contacts can fail, outliers = 'reprobe', else 0)", ge=0, lt=1)
+                                         "contacts can fail, outliers = 'reprobe', else 0; with noise told to the "
+                                         "GP, at least the share of readings its noise puts beyond the level)", ge=0, lt=1)
     doubt_edges: bool = option(True, "with a reading error, a box whose only readings are in-between ones (near the "
                                "level) weighs its band against 'they are wrong and there is no band' (a genuine "
                                "one lies on an edge, likely only where a band puts its edge next to it)")
@@ -254,7 +255,7 @@ class Route(Solver):
         self._clear()
         self._horizon = int(getattr(context, "n_probes", None) or DEFAULT_PROBES)
         # by default a reading may be wrong only where the problem says the sensor's contacts can
-        # fail: on clean readings the exact map is better (a shape outside the band family is no error)
+        # fail: on clean readings the exact map is better (the band model adds the noise's wrong-side share)
         faulty = context.contacts_can_fail
         err = self.reading_error if self.reading_error is not None else DEFAULT_READING_ERROR * faulty
         self._hold(err)
