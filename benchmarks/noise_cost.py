@@ -35,7 +35,7 @@ from rasec_opt.bench import EpisodeBatch
 from rasec_opt.bench_report import machine_line
 from rasec_opt.config import json_text
 from rasec_opt.stats import mean_se, paired_diff
-from rasec_opt.studies.shapes import LABELS, NOISE_STD, _step
+from rasec_opt.studies.shapes import LABELS, NOISE_STD, step_limits
 
 READINGS = {"clean": {}, "noisy": {"noise_std": NOISE_STD, "model_noise_std": NOISE_STD}}
 
@@ -83,7 +83,7 @@ def main(argv=None) -> None:
     cells = {}
     for problem, robot in fams:
         clean_b, noisy_b, trials = _budgets(rows, problem, robot)
-        M, N = _step(robot)
+        M, N = step_limits(robot)
         extra = {} if robot == "planar" else {"robot": robot}
         for s in a.solvers:
             for reads, changes in READINGS.items():

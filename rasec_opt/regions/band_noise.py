@@ -41,20 +41,15 @@ EM_ROUNDS: int = 30
 MIN_CLASS: int = 5
 
 
-def _told(s) -> float:
-    """The noise std the GP is told: a RegionData's ``noise_std``, or the square root of a
-    StepState's GP ``noise_var``."""
+def reading_noise_std(s) -> float:
+    """σ of the readings of ``s`` (a StepState or RegionData): the noise std the GP is told, a
+    RegionData's ``noise_std`` or the square root of a StepState's GP ``noise_var``. (The readings'
+    own spread is no substitute: where edge readings outnumber a class's own, they are that
+    spread.)"""
     n = getattr(s, "noise_std", None)
     if n is None:
         n = math.sqrt(max(float(getattr(s.gp, "noise_var", 0.0)), 0.0))
     return float(n) if math.isfinite(float(n)) else 0.0
-
-
-def reading_noise_std(s) -> float:
-    """σ of the readings of ``s`` (a StepState or RegionData): the noise the GP is told. (The
-    readings' own spread is no substitute: where edge readings outnumber a class's own, they
-    are that spread.)"""
-    return _told(s)
 
 
 def class_mixture(y: np.ndarray, level: float, sigma: float) -> tuple[tuple[float, float], np.ndarray] | None:

@@ -66,7 +66,8 @@ def _robot(robot: str) -> dict[str, Any]:
     return {} if robot == default_robot() else {"robot": robot}  # a preset's [problem] key
 
 
-def _step(robot: str) -> tuple[float, float]:
+def step_limits(robot: str) -> tuple[float, float]:
+    """The study's step limits on ``robot``: (M mm, N deg), N scaled by its study_rotation_scale."""
     return STEP_LIMITS[0], STEP_LIMITS[1] * (robot_model(robot).study_rotation_scale or 1.0)
 
 
@@ -91,7 +92,7 @@ def shapes_plan(b: EpisodeBatch, families=SHAPE_FAMILIES, solvers=SHAPE_SOLVERS,
     plan = []
     for fam, robot, rand in families:
         n = b.trials * (LAYOUTS_PER_TRIAL if rand else 1)
-        M, N = _step(robot)
+        M, N = step_limits(robot)
         for variant in ("clean", "noise") if noise else ("clean",):
             key = b.add(fam, "rasec", RASEC, trials=n, curves=False, changes=_variant(variant), max_step_mm=M,
                         max_base_rotation_deg=N, **_robot(robot))
@@ -113,7 +114,7 @@ def shapes_followup(plan: list, res: dict, b: EpisodeBatch, solvers=SHAPE_SOLVER
         if cond != "rasec":
             continue
         eps = res[key]
-        M, N = _step(robot)
+        M, N = step_limits(robot)
         budgets = {"total_travel_mm": float(np.mean([e["travel_mm"] for e in eps])),
                    "total_base_rotation_deg": float(np.mean([e["rotation_deg"] for e in eps]))}
         for s in (solvers if variant == "clean" else noisy):
